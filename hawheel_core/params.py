@@ -1,0 +1,225 @@
+"""Frozen parameter sets of the core, with the defaults of SPEC.md.
+
+Every field is a named parameter of the scenario file (``scenario.py`` maps the
+YAML keys one to one onto these fields). Units are SI; angles in radians.
+
+Derived quantities (e.g. the terminal weight ``s`` of the MPC, the virtual box
+radius ``R``) are properties, so a parameter set can never be inconsistent.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+SpeedMode = Literal["polygon", "thesis"]
+CrowdCostMode = Literal["exposure", "thesis"]
+PlannerName = Literal["rrt", "lattice"]
+Behaviour = Literal["constant", "social_force", "replay"]
+
+#: Hall's proxemic zones [m] (SPEC section 1).
+INTIMATE_M = 0.45
+PERSONAL_M = 1.2
+SOCIAL_M = 3.6
+#: Radius of a pedestrian's body disc [m] (SPEC section 4; lidar and collisions).
+BODY_RADIUS_M = 0.25
+
+
+@dataclass(frozen=True)
+class VehicleParams:
+    """Differential-drive wheelchair (Degonda Twist T4 2x2 class)."""
+
+    wheel_radius: float = 0.16
+    """Drive wheel radius r [m]."""
+    track: float = 0.56
+    """Distance d between the drive wheels [m]."""
+    length: float = 1.05
+    """Footprint length along the heading [m]."""
+    width: float = 0.66
+    """Footprint width [m]."""
+    footprint_offset: float = 0.0
+    """Footprint centre ahead of the odometric centre C along the heading [m]."""
+    w_max: float = 1.0
+    """Angular speed limit [rad/s]."""
+    wheel_speed_max: float = 6.5
+    """Drive wheel angular speed limit [rad/s] (|wR|, |wL|)."""
+
+    @property
+    def circumradius(self) -> float:
+        """Radius [m] of the smallest disc about C that contains the footprint."""
+        half_w = self.width / 2
+        front = self.length / 2 + abs(self.footprint_offset)
+        return math.hypot(front, half_w)
+
+
+@dataclass(frozen=True)
+class MpcParams:
+    """The linear MPC of thesis chapter 4 (SPEC section 3)."""
+
+    tau: float = 0.2
+    """Controller sampling time [s]."""
+    horizon: int = 20
+    """Prediction horizon N [steps]."""
+    eps: float = 0.2
+    """Feedback-linearisation offset of point P ahead of C [m]."""
+    q: float = 1.0
+    """State weight (Q = q I)."""
+    r: float = 1.0
+    """Input weight (R = r I)."""
+    n_aux: float = 2.0
+    """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
+    v_max: float = 0.7
+    """Speed limit of P [m/s]."""
+    a_max: float = 0.35
+    """Acceleration limit [m/s^2]; dv_max = a_max tau per step and axis."""
+    speed_mode: SpeedMode = "polygon"
+    """``polygon``: inscribed regular polygon of the speed disc; ``thesis``: ch. 4.4.2."""
+    speed_polygon_sides: int = 16
+    """Sides of the inscribed speed polygon (``polygon`` mode)."""
+    soft_position: bool = True
+    """Use the position slack s_pos with the tightening dl (thesis 4.5.2)."""
+    dl_sl: float = 0.5
+    """Tightening of the position constraints [m] (dl = dl_sl |h|)."""
+    s_p: float = 1e4
+    """Weight of the position slack."""
+    s_a: float = 1e4
+    """Weight of the acceleration slack."""
+    dv_sl_max: float = 0.07
+    """Upper bound of the acceleration slack [m/s per step]."""
+    l1_weight: float = 1e5
+    """Weight [1/m] of the last-resort exact-penalty slack on the position rows."""
+    ped_side: float = 0.5
+    """Side of a pedestrian's virtual box [m] (R = side / (2 sin(pi/n)))."""
+    ped_sides: int = 4
+    """Vertices of a pedestrian's virtual box."""
+    v_still: float = 0.05
+    """Below this speed [m/s] a virtual box faces the robot."""
+    wall_range: float = 4.0
+    """Walls farther than this from the robot [m] are left out of the QP."""
+    max_walls: int = 8
+    """At most this many wall polygons enter the QP (the nearest)."""
+    switch_radius: float = 0.3
+    """Intermediate waypoints count as reached within this distance of C [m]."""
+    goal_tolerance: float = 0.05
+    """The final goal counts as reached within this distance of C [m]."""
+    heading_tolerance: float = 0.05
+    """Final heading tolerance [rad]."""
+    k_theta: float = 1.5
+    """Gain [1/s] of the saturated proportional heading law (thesis 4.6)."""
+    max_iter: int = 4000
+    """Hard iteration cap of the QP solver."""
+    time_limit: float = 0.02
+    """Hard wall-time cap of one QP solve [s]."""
+    backend: str = "osqp"
+    """QP backend name (see ``mpc.solver``)."""
+
+    @property
+    def k_aux(self) -> float:
+        """Gain of the auxiliary law u = k xi [1/s]."""
+        return -1.0 / (self.n_aux * self.tau)
+
+    @property
+    def s(self) -> float:
+        """Terminal weight s = (q + k^2 r) / (1 - (1 + tau k)^2); 9.67 for the defaults."""
+        k = self.k_aux
+        return (self.q + k * k * self.r) / (1.0 - (1.0 + self.tau * k) ** 2)
+
+    @property
+    def dv_max(self) -> float:
+        """Largest speed change per step and axis [m/s]."""
+        return self.a_max * self.tau
+
+    @property
+    def ped_radius(self) -> float:
+        """Circumradius R of a pedestrian's virtual box [m]."""
+        return self.ped_side / (2.0 * math.sin(math.pi / self.ped_sides))
+
+
+@dataclass(frozen=True)
+class GoalRegion:
+    """Goal region of the global planner."""
+
+    center: tuple[float, float]
+    """Centre of the rectangle [m]."""
+    size: tuple[float, float] = (1.0, 1.0)
+    """Width and height of the rectangle [m]."""
+    heading: float | None = None
+    """Required final heading [rad], or None for any."""
+    heading_tolerance: float = 0.3
+    """Accepted heading error [rad] when a heading is given."""
+    speed: float = 0.0
+    """Final speed on the lattice [m/s]."""
+
+
+@dataclass(frozen=True)
+class GlobalPlannerParams:
+    """RRT* Motion Primitives and the exact lattice search (SPEC section 6)."""
+
+    goal_region: GoalRegion
+    planner: PlannerName = "rrt"
+    database: str = "wheelchair"
+    """``wheelchair``, ``thesis`` or a path to a database file."""
+    iterations: int = 200_000
+    """n_iter; the tree holds at most 2 n_iter nodes."""
+    w_p: float = 10.0
+    """Weight of the crowd cost."""
+    crowd_cost: CrowdCostMode = "exposure"
+    n_sigma: int = 10
+    """Samples per primitive in ``thesis`` crowd-cost mode."""
+    goal_bias: float = 0.0
+    """Probability of sampling inside the goal region."""
+    gamma: float | None = None
+    """Cost-radius constant of d(n); None picks one from the map size."""
+    start_speed: float = 0.0
+    """Speed of the start state on the lattice [m/s]."""
+    time_limit: float | None = None
+    """Wall-time cap of one plan [s], or None."""
+    segment_spacing: float = 1.0
+    """Waypoint spacing along the plan [m] (segmentation)."""
+
+
+@dataclass(frozen=True)
+class SimParams:
+    """Closed-loop simulation (SPEC section 7)."""
+
+    duration: float = 60.0
+    """Simulated time cap [s]."""
+    substeps: int = 4
+    """Exact unicycle integration sub-steps per controller step."""
+    perception: bool = False
+    """MPC sees lidar-perceived obstacles (True) or the simulated detector (False)."""
+    detector_noise: float = 0.0
+    """Std of the detector's position noise [m]."""
+    lidar: bool = True
+    """Simulate the two TiM561 units and record their rays."""
+    stop_on_collision: bool = False
+    """End the run at the first collision."""
+
+
+@dataclass(frozen=True)
+class LidarParams:
+    """Two SICK TiM561 units at opposite corners of the footprint (SPEC section 4)."""
+
+    fov: float = math.radians(270.0)
+    resolution: float = math.radians(0.33)
+    range_max: float = 10.0
+    rate_hz: float = 15.0
+
+
+__all__ = [
+    "BODY_RADIUS_M",
+    "INTIMATE_M",
+    "PERSONAL_M",
+    "SOCIAL_M",
+    "Behaviour",
+    "CrowdCostMode",
+    "GlobalPlannerParams",
+    "GoalRegion",
+    "LidarParams",
+    "MpcParams",
+    "PlannerName",
+    "SimParams",
+    "SpeedMode",
+    "VehicleParams",
+]

@@ -1,0 +1,105 @@
+"""Unicycle, differential drive and feedback linearisation (thesis 3.1, SPEC 1).
+
+Unicycle: ``x' = v cos(theta)``, ``y' = v sin(theta)``, ``theta' = w``.
+Differential drive: ``v = r (wR + wL) / 2``, ``w = r (wR - wL) / d``.
+Feedback linearisation: ``P = C + eps (cos theta, sin theta)`` moves as
+``P' = T(theta, eps) [v, w]`` with ``T = [[cos, -eps sin], [sin, eps cos]]``,
+``det T = eps``, so ``T^-1 = [[cos, sin], [-sin/eps, cos/eps]]``.
+
+Exact integration over a step h with constant (v, w):
+``theta1 = theta0 + w h``; for ``w != 0``
+``x1 = x0 + v/w (sin theta1 - sin theta0)``, ``y1 = y0 - v/w (cos theta1 - cos theta0)``;
+for ``w -> 0`` the straight-line limit (a series in ``w h`` keeps it smooth).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hawheel_core.params import VehicleParams
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
+    """Wrap angles [rad] to (-pi, pi]."""
+    w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+    return float(w) if np.ndim(w) == 0 else w
+
+
+def fl_matrix(theta: float, eps: float) -> np.ndarray:
+    """T(theta, eps) (2, 2): maps (v [m/s], w [rad/s]) to P's velocity [m/s]."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -eps * s], [s, eps * c]])
+
+
+def fl_matrix_inv(theta: float, eps: float) -> np.ndarray:
+    """T(theta, eps)^-1 (2, 2); eps must be non-zero."""
+    if eps == 0.0:
+        raise ValueError("feedback linearisation needs eps != 0")
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, s], [-s / eps, c / eps]])
+
+
+def point_p(pose: np.ndarray, eps: float) -> np.ndarray:
+    """Point P (2,) [m] of a pose (x, y, theta)."""
+    return np.array([pose[0] + eps * np.cos(pose[2]), pose[1] + eps * np.sin(pose[2])])
+
+
+def point_c(p: np.ndarray, theta: float, eps: float) -> np.ndarray:
+    """Odometric centre C (2,) [m] from point P and the heading."""
+    return np.array([p[0] - eps * np.cos(theta), p[1] - eps * np.sin(theta)])
+
+
+def wheels_from_unicycle(v: float, w: float, vp: VehicleParams) -> tuple[float, float]:
+    """(wR, wL) [rad/s] of the drive wheels for (v [m/s], w [rad/s])."""
+    r, d = vp.wheel_radius, vp.track
+    return (v + w * d / 2.0) / r, (v - w * d / 2.0) / r
+
+
+def unicycle_from_wheels(w_r: float, w_l: float, vp: VehicleParams) -> tuple[float, float]:
+    """(v [m/s], w [rad/s]) from the drive wheel speeds (wR, wL) [rad/s]."""
+    r, d = vp.wheel_radius, vp.track
+    return r * (w_r + w_l) / 2.0, r * (w_r - w_l) / d
+
+
+def saturate_command(v: float, w: float, vp: VehicleParams) -> tuple[float, float]:
+    """Clip w to w_max, then scale both wheels down to the wheel-speed limit.
+
+    Scaling the wheel pair by one factor keeps the curvature v/w, so the chair
+    follows the commanded arc, only slower.
+    """
+    w = float(np.clip(w, -vp.w_max, vp.w_max))
+    w_r, w_l = wheels_from_unicycle(v, w, vp)
+    peak = max(abs(w_r), abs(w_l))
+    if peak > vp.wheel_speed_max:
+        k = vp.wheel_speed_max / peak
+        w_r, w_l = w_r * k, w_l * k
+    return unicycle_from_wheels(w_r, w_l, vp)
+
+
+def integrate_unicycle(pose: np.ndarray, v: float, w: float, h: float) -> np.ndarray:
+    """Exact pose (3,) after h [s] at constant (v [m/s], w [rad/s]); heading wrapped."""
+    x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+    dth = w * h
+    if abs(dth) > 1e-6:
+        th1 = th + dth
+        x1 = x + v / w * (np.sin(th1) - np.sin(th))
+        y1 = y - v / w * (np.cos(th1) - np.cos(th))
+    else:
+        # sin(dth/2)/(dth/2) series: chord length of the arc, exact to O(dth^4).
+        sinc = 1.0 - dth * dth / 24.0
+        mid = th + dth / 2.0
+        x1 = x + v * h * sinc * np.cos(mid)
+        y1 = y + v * h * sinc * np.sin(mid)
+        th1 = th + dth
+    return np.array([x1, y1, wrap_angle(th1)])
+
+
+def footprint_corners(pose: np.ndarray, vp: VehicleParams) -> np.ndarray:
+    """Corners (4, 2) [m] of the oriented rectangular footprint, counter-clockwise."""
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    f = vp.footprint_offset
+    hl, hw = vp.length / 2.0, vp.width / 2.0
+    local = np.array([[f + hl, hw], [f - hl, hw], [f - hl, -hw], [f + hl, -hw]])
+    rot = np.array([[c, -s], [s, c]])
+    local = local[[3, 0, 1, 2]]  # front-right, front-left, rear-left, rear-right
+    return local @ rot.T + np.asarray(pose[:2], dtype=float)

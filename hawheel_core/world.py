@@ -1,0 +1,120 @@
+"""The scenario as the core sees it: frozen dataclasses over numpy arrays.
+
+``scenario.py`` is the only producer: it validates a YAML file with pydantic and
+converts it once into a :class:`World`. Nothing in the core reads files or knows
+pydantic; everything downstream (maps, MPC, planners, simulator) takes a World or
+parts of it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hawheel_core.params import (
+    Behaviour,
+    GlobalPlannerParams,
+    LidarParams,
+    MpcParams,
+    SimParams,
+    VehicleParams,
+)
+
+
+@dataclass(frozen=True)
+class FixedObstacle:
+    """A fixed obstacle of limited size, modelled as a virtual box (thesis 3.3)."""
+
+    position: np.ndarray
+    """Centre (2,) [m]."""
+    radius: float
+    """Circumradius of its polygon [m]."""
+    n_sides: int = 4
+    """Vertices of its polygon."""
+
+
+@dataclass(frozen=True)
+class CrowdCluster:
+    """A crowd polygon with a uniform occupancy probability (thesis 3.4)."""
+
+    polygon: np.ndarray
+    """Vertices (n, 2) [m], counter-clockwise or clockwise."""
+    probability: float
+    """Occupancy probability in [0, 1] (from ``counts`` via ``crowd.py`` if given so)."""
+    counts: tuple[int, ...] | None = None
+    """People-count series n_k the probability came from, if any."""
+
+
+@dataclass(frozen=True)
+class ReplayTrack:
+    """A recorded pedestrian track, already shifted into the scenario frame."""
+
+    t: np.ndarray
+    """Sample times (m,) [s], increasing, relative to the simulation start."""
+    xy: np.ndarray
+    """Positions (m, 2) [m]."""
+
+
+@dataclass(frozen=True)
+class PedestrianSpec:
+    """A pedestrian of the scenario at t = 0."""
+
+    id: str
+    position: np.ndarray
+    """Start position (2,) [m]."""
+    velocity: np.ndarray
+    """Start velocity (2,) [m/s]."""
+    behaviour: Behaviour = "constant"
+    goal: np.ndarray | None = None
+    """Goal (2,) [m] for ``social_force``; None keeps walking along the start velocity."""
+    track: ReplayTrack | None = None
+    """The recorded track for ``replay``."""
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """The wheelchair at t = 0."""
+
+    pose: np.ndarray
+    """(x, y, theta) of the odometric centre C [m, m, rad]."""
+    speed: float = 0.0
+    """Start speed [m/s]."""
+    vehicle: VehicleParams = field(default_factory=VehicleParams)
+
+
+@dataclass(frozen=True)
+class MapSpec:
+    """The floor plan: bounds, walls and fixed obstacles as polygons."""
+
+    bounds: np.ndarray
+    """[[xmin, ymin], [xmax, ymax]] (2, 2) [m]."""
+    resolution: float = 0.1
+    """Cell size of the layered map [m]."""
+    walls: tuple[np.ndarray, ...] = ()
+    """Wall polygons, each (n, 2) [m]."""
+    obstacles: tuple[FixedObstacle, ...] = ()
+    ros_occupancy: np.ndarray | None = None
+    """Binary layer imported from a ROS map (rows = y cells, cols = x cells), or None."""
+    ros_origin: np.ndarray | None = None
+    """World position (2,) [m] of cell (0, 0)'s corner of the imported layer."""
+    ros_resolution: float | None = None
+    """Cell size [m] of the imported layer."""
+
+
+@dataclass(frozen=True)
+class World:
+    """A whole scenario, validated and converted once at the edge."""
+
+    name: str
+    seed: int
+    map: MapSpec
+    robot: RobotSpec
+    crowds: tuple[CrowdCluster, ...] = ()
+    pedestrians: tuple[PedestrianSpec, ...] = ()
+    goals: tuple[np.ndarray, ...] = ()
+    """MPC waypoints, each (2,) [m] or (3,) with a final heading [rad]."""
+    mpc: MpcParams = field(default_factory=MpcParams)
+    global_planner: GlobalPlannerParams | None = None
+    sim: SimParams = field(default_factory=SimParams)
+    lidar: LidarParams = field(default_factory=LidarParams)

@@ -1,0 +1,1 @@
+"""The hawheel workbench: a thin viser app over ``hawheel_core.api``."""
