@@ -33,6 +33,10 @@ def box_phi0(velocity: np.ndarray, position: np.ndarray, robot: np.ndarray,
 
 def virtual_box(center: np.ndarray, radius: float, n_sides: int, phi0: float) -> np.ndarray:
     """Vertices (n_sides, 2) [m] of the virtual box, counter-clockwise."""
+    if n_sides < 3:
+        raise ValueError(f"a virtual box needs n_sides >= 3, got {n_sides}")
+    if radius <= 0.0:
+        raise ValueError(f"a virtual box needs a positive radius, got {radius}")
     ang = 2.0 * np.pi * np.arange(n_sides) / n_sides + phi0
     return np.asarray(center, dtype=float) + radius * np.stack([np.cos(ang), np.sin(ang)], axis=1)
 
@@ -40,6 +44,10 @@ def virtual_box(center: np.ndarray, radius: float, n_sides: int, phi0: float) ->
 def virtual_boxes(centers: np.ndarray, radius: float, n_sides: int,
                   phi0: np.ndarray) -> np.ndarray:
     """Vectorised :func:`virtual_box`: centres (m, 2), phi0 (m,) -> (m, n_sides, 2) [m]."""
+    if n_sides < 3:
+        raise ValueError(f"a virtual box needs n_sides >= 3, got {n_sides}")
+    if radius <= 0.0:
+        raise ValueError(f"a virtual box needs a positive radius, got {radius}")
     ang = 2.0 * np.pi * np.arange(n_sides)[None, :] / n_sides + np.asarray(phi0)[:, None]
     off = radius * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
     return np.asarray(centers, dtype=float)[:, None, :] + off

@@ -9,7 +9,11 @@ Feedback linearisation: ``P = C + eps (cos theta, sin theta)`` moves as
 Exact integration over a step h with constant (v, w):
 ``theta1 = theta0 + w h``; for ``w != 0``
 ``x1 = x0 + v/w (sin theta1 - sin theta0)``, ``y1 = y0 - v/w (cos theta1 - cos theta0)``;
-for ``w -> 0`` the straight-line limit (a series in ``w h`` keeps it smooth).
+equivalently (and numerically stable through ``w = 0``) the chord form
+``C1 = C0 + v h sinc(w h / 2) (cos, sin)(theta0 + w h / 2)``.
+
+Saturation scales (v, w) by one factor so the curvature is kept (see
+:func:`saturate_command`).
 """
 
 from __future__ import annotations
@@ -62,36 +66,36 @@ def unicycle_from_wheels(w_r: float, w_l: float, vp: VehicleParams) -> tuple[flo
 
 
 def saturate_command(v: float, w: float, vp: VehicleParams) -> tuple[float, float]:
-    """Clip w to w_max, then scale both wheels down to the wheel-speed limit.
+    """Scale (v [m/s], w [rad/s]) by one factor k in (0, 1] so |w| <= w_max and both
+    drive wheels satisfy |wR|, |wL| <= wheel_speed_max.
 
-    Scaling the wheel pair by one factor keeps the curvature v/w, so the chair
-    follows the commanded arc, only slower.
+    One common factor keeps the curvature w / v, so the chair follows the commanded
+    arc, only slower: ``k = min(1, w_max / |w|, wheel_speed_max / max(|wR|, |wL|))``.
     """
-    w = float(np.clip(w, -vp.w_max, vp.w_max))
+    v, w = float(v), float(w)
+    k = 1.0
+    if abs(w) > vp.w_max:
+        k = vp.w_max / abs(w)
     w_r, w_l = wheels_from_unicycle(v, w, vp)
     peak = max(abs(w_r), abs(w_l))
-    if peak > vp.wheel_speed_max:
+    if peak * k > vp.wheel_speed_max:
         k = vp.wheel_speed_max / peak
-        w_r, w_l = w_r * k, w_l * k
-    return unicycle_from_wheels(w_r, w_l, vp)
+    return v * k, w * k
 
 
 def integrate_unicycle(pose: np.ndarray, v: float, w: float, h: float) -> np.ndarray:
-    """Exact pose (3,) after h [s] at constant (v [m/s], w [rad/s]); heading wrapped."""
+    """Exact pose (3,) after h [s] at constant (v [m/s], w [rad/s]); heading wrapped.
+
+    Uses the chord form (exact for every w, smooth through w = 0):
+    ``C1 = C0 + v h sinc(w h / 2) (cos, sin)(theta0 + w h / 2)`` with
+    ``sinc(x) = sin(x) / x``.
+    """
     x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
-    dth = w * h
-    if abs(dth) > 1e-6:
-        th1 = th + dth
-        x1 = x + v / w * (np.sin(th1) - np.sin(th))
-        y1 = y - v / w * (np.cos(th1) - np.cos(th))
-    else:
-        # sin(dth/2)/(dth/2) series: chord length of the arc, exact to O(dth^4).
-        sinc = 1.0 - dth * dth / 24.0
-        mid = th + dth / 2.0
-        x1 = x + v * h * sinc * np.cos(mid)
-        y1 = y + v * h * sinc * np.sin(mid)
-        th1 = th + dth
-    return np.array([x1, y1, wrap_angle(th1)])
+    dth = float(w) * float(h)
+    # np.sinc(x) = sin(pi x) / (pi x), so np.sinc(dth / (2 pi)) = sin(dth/2) / (dth/2)
+    chord = float(v) * float(h) * float(np.sinc(dth / (2.0 * np.pi)))
+    mid = th + dth / 2.0
+    return np.array([x + chord * np.cos(mid), y + chord * np.sin(mid), wrap_angle(th + dth)])
 
 
 def footprint_corners(pose: np.ndarray, vp: VehicleParams) -> np.ndarray:
