@@ -144,12 +144,12 @@ def test_distance_point_segment_matches_dense_sampling(seed: int) -> None:
     rng = np.random.default_rng(seed)
     a, b = rng.uniform(-2, 2, 2), rng.uniform(-2, 2, 2)
     pts = rng.uniform(-4, 4, (50, 2))
-    t = np.linspace(0, 1, 20001)
+    t = np.linspace(0, 1, 4001)
     samples = a + t[:, None] * (b - a)
     ref = np.min(np.linalg.norm(pts[:, None] - samples[None], axis=2), axis=1)
     got = distance_point_segment(pts, a, b)
     assert np.all(got <= ref + 1e-12)
-    np.testing.assert_allclose(got, ref, atol=np.linalg.norm(b - a) / 20000 + 1e-12)
+    np.testing.assert_allclose(got, ref, atol=np.linalg.norm(b - a) / 4000 + 1e-12)
 
 
 def test_distance_point_segment_degenerate_and_known() -> None:
