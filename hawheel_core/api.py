@@ -7,6 +7,19 @@ Each section below belongs to one part of the core; functions here only wire
 from __future__ import annotations
 
 # --- scenarios -------------------------------------------------------------
+from hawheel_core.scenario import (  # noqa: E402, F401  (re-exported)
+    Problem,
+    Scenario,
+    ScenarioError,
+    dump_scenario,
+    load_scenario,
+    load_world,
+    parse_scenario,
+    save_scenario,
+    scenario_json_schema,
+    to_world,
+    validate_data,
+)
 
 # --- closed loop (sim, metrics) --------------------------------------------
 

@@ -1,0 +1,234 @@
+"""The scenario edge: YAML files <-> pydantic models -> the frozen core World.
+
+This package is the only part of the core that reads scenario files or imports
+pydantic / yaml. Flow: text --(``yamlio``: safe_load semantics, line marks)-->
+data --(``models``: pydantic, unknown keys rejected, every error collected)-->
+``Scenario`` --(``checks``: cross-field checks)--> valid ``Scenario``
+--(``convert``, once)--> ``world.World``.
+
+Every failure raises :class:`ScenarioError`, whose ``problems`` name each
+offending field path and, where the YAML gives it, the line, e.g.
+``scenarios/x.yaml:14: pedestrians[1].velocity: expected 2 numbers, got 3``.
+Saving is atomic: nothing is written unless the whole scenario is valid, and the
+target is replaced in one rename.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import tempfile
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from hawheel_core.scenario.checks import check_scenario
+from hawheel_core.scenario.convert import ConversionError, convert, pedestrian_data_dir
+from hawheel_core.scenario.errors import Problem, ScenarioError, format_loc
+from hawheel_core.scenario.models import Scenario
+from hawheel_core.scenario.yamlio import Parsed, YamlSyntaxError, dump_yaml, line_of, parse_yaml
+from hawheel_core.world import World
+
+#: Largest scenario file accepted [bytes].
+MAX_BYTES = 8 * 1024 * 1024
+
+
+def _problems(findings: list[tuple[tuple[str | int, ...], str]], parsed: Parsed | None,
+              source: str) -> list[Problem]:
+    root = parsed.root if parsed is not None else None
+    return [Problem(format_loc(loc), line_of(root, loc), msg, source) for loc, msg in findings]
+
+
+def _pydantic_findings(exc: ValidationError) -> list[tuple[tuple[str | int, ...], str]]:
+    out = []
+    for err in exc.errors(include_url=False):
+        msg = err["msg"]
+        if msg.startswith("Value error, "):
+            msg = msg[len("Value error, "):]
+        loc = tuple(err["loc"])
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        elif err["type"] == "missing":
+            msg = "required field missing"
+        elif err["type"] == "literal_error":
+            msg = f"{msg}, got {err['input']!r}"
+        out.append((loc, msg))
+    return out
+
+
+def _validate(data: Any, parsed: Parsed | None, source: str) -> Scenario:
+    findings: list[tuple[tuple[str | int, ...], str]] = []
+    if parsed is not None:
+        findings += [(loc, "key given twice (the last one wins in YAML)")
+                     for loc, _ in parsed.duplicates]
+    if not isinstance(data, dict):
+        kind = "empty" if data is None else type(data).__name__
+        findings.append(((), f"expected a mapping of scenario keys at the top level, got {kind}"))
+        raise ScenarioError(_problems(findings, parsed, source), source)
+    try:
+        scenario = Scenario.model_validate(data)
+    except ValidationError as exc:
+        findings += _pydantic_findings(exc)
+        raise ScenarioError(_problems(findings, parsed, source), source) from None
+    findings += check_scenario(scenario)
+    if findings:
+        raise ScenarioError(_problems(findings, parsed, source), source)
+    return scenario
+
+
+def validate_data(data: dict, source: str = "<data>") -> Scenario:
+    """Validate already-parsed data (e.g. JSON from the workbench); no line numbers."""
+    return _validate(data, None, source)
+
+
+def _parse(text: str, source: str) -> tuple[Scenario, Parsed]:
+    try:
+        parsed = parse_yaml(text)
+    except YamlSyntaxError as exc:
+        raise ScenarioError([Problem("", exc.line, exc.message, source)], source) from None
+    return _validate(parsed.data, parsed, source), parsed
+
+
+def parse_scenario(text: str | bytes, source: str = "<upload>") -> Scenario:
+    """Parse and validate YAML text (an upload, a string)."""
+    return _parse(_decode(text, source), source)[0]
+
+
+def _decode(text: str | bytes, source: str) -> str:
+    if isinstance(text, str):
+        return text
+    if len(text) > MAX_BYTES:
+        raise ScenarioError([Problem("", None, f"file larger than {MAX_BYTES} bytes", source)],
+                            source)
+    try:
+        return text.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = text.count(b"\n", 0, exc.start) + 1
+        raise ScenarioError(
+            [Problem("", line, f"not UTF-8 text (byte {exc.start})", source)], source
+        ) from None
+
+
+def _read(path: str | os.PathLike) -> str:
+    p = Path(path)
+    src = str(path)
+    try:
+        if p.is_dir():
+            raise ScenarioError([Problem("", None, "is a directory, not a file", src)], src)
+        if p.stat().st_size > MAX_BYTES:
+            raise ScenarioError([Problem("", None, f"file larger than {MAX_BYTES} bytes", src)],
+                                src)
+        raw = p.read_bytes()
+    except FileNotFoundError:
+        raise ScenarioError([Problem("", None, "file not found", src)], src) from None
+    except OSError as exc:
+        raise ScenarioError([Problem("", None, f"cannot read: {exc.strerror or exc}", src)],
+                            src) from None
+    return _decode(raw, src)
+
+
+def load_scenario(path: str | os.PathLike) -> Scenario:
+    """Read and validate a scenario file."""
+    return _parse(_read(path), str(path))[0]
+
+
+def to_world(scenario: Scenario, base_dir: str | os.PathLike | None = None) -> World:
+    """Convert once to the frozen core World.
+
+    ``base_dir`` resolves relative paths inside the scenario (ROS map, replay
+    CSVs); default the current directory. Use :func:`load_world` for a file.
+    """
+    base = Path(base_dir) if base_dir is not None else Path.cwd()
+    try:
+        return convert(scenario, base)
+    except ConversionError as exc:
+        raise ScenarioError(_problems(exc.findings, None, "<scenario>"), "<scenario>") from None
+
+
+def load_world(path: str | os.PathLike) -> World:
+    """Load, validate and convert a scenario file (paths relative to the file)."""
+    src = str(path)
+    scenario, parsed = _parse(_read(path), src)
+    try:
+        return convert(scenario, Path(path).resolve().parent)
+    except ConversionError as exc:
+        raise ScenarioError(_problems(exc.findings, parsed, src), src) from None
+
+
+def dump_scenario(scenario: Scenario) -> str:
+    """Stable, readable YAML of a scenario (the fields it sets, plus ``version``)."""
+    data = scenario.model_dump(mode="json", exclude_unset=True)
+    data = {"version": scenario.version, **{k: v for k, v in data.items() if k != "version"}}
+    return dump_yaml(data)
+
+
+def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
+    """Validate, then write atomically (temp file in the same directory, fsync, rename).
+
+    On any error nothing is written, an existing file is left byte-identical, no
+    temporary file is left behind, and :class:`ScenarioError` names the path.
+    """
+    src = str(path)
+    text = dump_scenario(scenario)
+    _parse(text, src)  # never write what we could not read back
+    target = Path(os.path.realpath(path))
+    tmp: str | None = None
+    try:
+        if target.is_dir():
+            raise IsADirectoryError(21, "is a directory", str(target))
+        mode = target.stat().st_mode & 0o7777 if target.exists() else _default_mode()
+        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
+            fh.write(text)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, mode)
+        os.replace(tmp, target)
+        tmp = None
+        _fsync_dir(target.parent)
+    except OSError as exc:
+        reason = exc.strerror or str(exc)
+        raise ScenarioError([Problem("", None, f"cannot save: {reason}", src)], src) from None
+    finally:
+        if tmp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+
+
+def _default_mode() -> int:
+    umask = os.umask(0)
+    os.umask(umask)
+    return 0o666 & ~umask
+
+
+def _fsync_dir(d: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(d, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def scenario_json_schema() -> dict:
+    """JSON Schema (draft 2020-12) of the scenario format, for editors."""
+    schema = Scenario.model_json_schema(mode="validation")
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", **schema}
+
+
+__all__ = [
+    "MAX_BYTES",
+    "Problem",
+    "Scenario",
+    "ScenarioError",
+    "dump_scenario",
+    "load_scenario",
+    "load_world",
+    "parse_scenario",
+    "pedestrian_data_dir",
+    "save_scenario",
+    "scenario_json_schema",
+    "to_world",
+    "validate_data",
+]

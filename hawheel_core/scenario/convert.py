@@ -1,0 +1,196 @@
+"""The one conversion from the validated pydantic models to the frozen core World.
+
+Also resolves the files a scenario refers to: recorded pedestrian tracks
+(``replay``) and an imported ROS map. A replay ``file`` without a path
+separator names a CSV in the pedestrian data directory (``$HAWHEEL_PEDESTRIAN_DATA``,
+else ``<repo>/../shared/data/pedestrians``); otherwise it is a path relative to
+the scenario's directory. Replay transform: ``xy' = R(rotation) xy + offset``,
+``t' = t - t_start``; samples before ``t_start`` are dropped.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hawheel_core import geometry
+from hawheel_core.params import (
+    GlobalPlannerParams,
+    GoalRegion,
+    LidarParams,
+    MpcParams,
+    SimParams,
+    VehicleParams,
+)
+from hawheel_core.scenario.checks import Finding
+from hawheel_core.scenario.models import ReplayModel, Scenario
+from hawheel_core.world import (
+    CrowdCluster,
+    FixedObstacle,
+    MapSpec,
+    PedestrianSpec,
+    ReplayTrack,
+    RobotSpec,
+    World,
+)
+
+
+class ConversionError(Exception):
+    """Raised with every finding of a failed conversion."""
+
+    def __init__(self, findings: list[Finding]) -> None:
+        super().__init__("; ".join(m for _, m in findings))
+        self.findings = findings
+
+
+def pedestrian_data_dir() -> Path:
+    """Directory of the bundled pedestrian CSVs."""
+    env = os.environ.get("HAWHEEL_PEDESTRIAN_DATA")
+    if env:
+        return Path(env)
+    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pedestrians"
+
+
+def resolve_replay_file(name: str, base_dir: Path) -> Path:
+    """Path of a replay CSV (see the module docstring); may not exist."""
+    if "/" not in name and os.sep not in name:
+        data = pedestrian_data_dir()
+        for cand in (data / name, data / f"{name}.csv"):
+            if cand.is_file():
+                return cand
+    p = Path(name).expanduser()
+    return p if p.is_absolute() else base_dir / p
+
+
+@functools.lru_cache(maxsize=16)
+def _read_tracks(path: str, mtime_ns: int) -> np.ndarray:
+    """Rows (m, 4) t, ped_id, x, y of a CSV with a header line."""
+    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
+    if rows.shape[1] != 4 or not np.all(np.isfinite(rows)):
+        raise ValueError("expected finite columns t,ped_id,x,y")
+    rows.setflags(write=False)
+    return rows
+
+
+def load_replay_track(r: ReplayModel, base_dir: Path) -> ReplayTrack:
+    """The recorded track of ``r`` in the scenario frame; ValueError with a reason."""
+    path = resolve_replay_file(r.file, base_dir)
+    if not path.is_file():
+        raise ValueError(f"no pedestrian data file {r.file!r} (looked for {path})")
+    try:
+        rows = _read_tracks(str(path), path.stat().st_mtime_ns)
+    except (OSError, ValueError) as exc:
+        raise ValueError(f"cannot read {path}: {exc}") from None
+    mine = rows[rows[:, 1] == r.ped_id]
+    if len(mine) == 0:
+        raise ValueError(f"ped_id {r.ped_id} is not in {path.name}")
+    mine = mine[np.argsort(mine[:, 0], kind="stable")]
+    t = mine[:, 0] - r.t_start
+    keep = t >= -1e-9
+    if not np.any(keep):
+        raise ValueError(f"ped_id {r.ped_id} leaves {path.name} before t_start = {r.t_start:g} s")
+    c, s = np.cos(r.rotation), np.sin(r.rotation)
+    rot = np.array([[c, -s], [s, c]])
+    xy = mine[keep, 2:4] @ rot.T + np.asarray(r.offset, float)
+    return ReplayTrack(t=np.maximum(t[keep], 0.0), xy=xy)
+
+
+def _ros_layer(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
+    from hawheel_core import maps  # A's module; imported late so scenarios load without it
+
+    occ, origin, res = maps.load_ros_map(path)
+    return np.asarray(occ, bool), np.asarray(origin, float), float(res)
+
+
+def _crowd_probability(polygon: np.ndarray, counts: list[int]) -> float:
+    from hawheel_core import crowd
+
+    area = abs(geometry.polygon_area(polygon))
+    return float(crowd.cluster_probability(np.asarray(counts, float), area))
+
+
+def convert(s: Scenario, base_dir: Path) -> World:
+    """World of a validated scenario; raises ConversionError with every finding."""
+    findings: list[Finding] = []
+
+    ros = (None, None, None)
+    if s.map.ros_map is not None:
+        p = Path(s.map.ros_map.yaml).expanduser()
+        p = p if p.is_absolute() else base_dir / p
+        try:
+            ros = _ros_layer(p)
+        except (OSError, ValueError, KeyError, TypeError) as exc:
+            findings.append((("map", "ros_map", "yaml"), f"cannot import ROS map {p}: {exc}"))
+    mapspec = MapSpec(
+        bounds=np.asarray(s.map.bounds, float),
+        resolution=s.map.resolution,
+        walls=tuple(np.asarray(w, float) for w in s.map.walls),
+        obstacles=tuple(
+            FixedObstacle(position=np.asarray(o.position, float), radius=o.radius,
+                          n_sides=o.n_sides)
+            for o in s.map.obstacles
+        ),
+        ros_occupancy=ros[0], ros_origin=ros[1], ros_resolution=ros[2],
+    )
+
+    crowds = []
+    for c in s.crowds:
+        poly = np.asarray(c.polygon, float)
+        if c.counts is not None:
+            prob = _crowd_probability(poly, c.counts)
+            crowds.append(CrowdCluster(poly, prob, tuple(c.counts)))
+        else:
+            crowds.append(CrowdCluster(poly, float(c.probability)))
+
+    peds = []
+    for i, ped in enumerate(s.pedestrians):
+        track = None
+        if ped.replay is not None:
+            try:
+                track = load_replay_track(ped.replay, base_dir)
+            except ValueError as exc:
+                findings.append((("pedestrians", i, "replay", "file"), str(exc)))
+                continue
+        pos = ped.position
+        vel = ped.velocity
+        if track is not None:
+            if pos is None:
+                pos = track.xy[0]
+            if vel is None:
+                dt = track.t[1] - track.t[0] if len(track.t) > 1 else 0.0
+                vel = (track.xy[1] - track.xy[0]) / dt if dt > 0 else np.zeros(2)
+        peds.append(PedestrianSpec(
+            id=ped.id, position=np.asarray(pos, float), velocity=np.asarray(vel, float),
+            behaviour=ped.behaviour,
+            goal=None if ped.goal is None else np.asarray(ped.goal, float),
+            track=track,
+        ))
+    if findings:
+        raise ConversionError(findings)
+
+    v = s.robot.vehicle
+    robot = RobotSpec(pose=np.asarray(s.robot.pose, float), speed=s.robot.speed,
+                      vehicle=VehicleParams(**v.model_dump()))
+    gp = None
+    if s.global_planner is not None:
+        d = s.global_planner.model_dump()
+        gr = d.pop("goal_region")
+        gr["center"] = tuple(gr["center"])
+        gr["size"] = tuple(gr["size"])
+        gp = GlobalPlannerParams(goal_region=GoalRegion(**gr), **d)
+    return World(
+        name=s.name,
+        seed=s.seed,
+        map=mapspec,
+        robot=robot,
+        crowds=tuple(crowds),
+        pedestrians=tuple(peds),
+        goals=tuple(np.asarray(g, float) for g in s.goals),
+        mpc=MpcParams(**s.mpc.model_dump()),
+        global_planner=gp,
+        sim=SimParams(**s.sim.model_dump()),
+        lidar=LidarParams(**s.lidar.model_dump()),
+    )

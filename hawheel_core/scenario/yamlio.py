@@ -1,0 +1,191 @@
+"""YAML with line marks: parse (``safe_load`` semantics) and a stable, readable dump.
+
+Parsing composes the node tree with ``SafeLoader`` and constructs the data from
+it, keeping the tree so that a field path (a pydantic error location such as
+``("pedestrians", 1, "velocity")``) can be mapped back to its 1-based line.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import yaml
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+
+Loc = tuple[str | int, ...]
+
+
+class YamlSyntaxError(Exception):
+    """A YAML syntax error with its 1-based line (None when unknown)."""
+
+    def __init__(self, line: int | None, message: str) -> None:
+        super().__init__(message)
+        self.line = line
+        self.message = message
+
+
+@dataclass(frozen=True)
+class Parsed:
+    data: Any
+    root: Node | None
+    duplicates: tuple[tuple[Loc, int], ...]
+    """Keys given twice in one mapping: (path of the repeated key, its line)."""
+
+
+def parse_yaml(text: str) -> Parsed:
+    """Parse one YAML document; raises YamlSyntaxError with the line."""
+    loader = yaml.SafeLoader(text)
+    try:
+        root = loader.get_single_node()
+        data = None if root is None else loader.construct_document(root)
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        line = None if mark is None else mark.line + 1
+        msg = ", ".join(s for s in (exc.context, exc.problem) if s) or str(exc)
+        msg = f"YAML syntax error: {msg}"
+        raise YamlSyntaxError(line, msg) from None
+    except yaml.YAMLError as exc:  # ReaderError (binary garbage) and friends
+        line = None
+        if getattr(exc, "position", None) is not None:
+            line = text.count("\n", 0, exc.position) + 1
+        reason = getattr(exc, "reason", None) or str(exc).splitlines()[0]
+        raise YamlSyntaxError(line, f"not readable YAML: {reason}") from None
+    finally:
+        loader.dispose()
+    dups: list[tuple[Loc, int]] = []
+    if root is not None:
+        _find_duplicates(root, (), dups, set())
+    return Parsed(data, root, tuple(dups))
+
+
+def _key(node: Node) -> Any:
+    return node.value if isinstance(node, ScalarNode) else None
+
+
+def _find_duplicates(node: Node, loc: Loc, out: list, seen: set[int]) -> None:
+    if id(node) in seen:  # aliases may share nodes
+        return
+    seen.add(id(node))
+    if isinstance(node, MappingNode):
+        keys: set[Any] = set()
+        for k, v in node.value:
+            name = _key(k)
+            if name is not None and name in keys:
+                out.append((loc + (name,), k.start_mark.line + 1))
+            keys.add(name)
+            _find_duplicates(v, loc + (name,), out, seen)
+    elif isinstance(node, SequenceNode):
+        for i, item in enumerate(node.value):
+            _find_duplicates(item, loc + (i,), out, seen)
+
+
+def line_of(root: Node | None, loc: Loc) -> int | None:
+    """1-based line of the deepest node along ``loc`` (the parent when a key is missing)."""
+    if root is None:
+        return None
+    node: Node = root
+    line = node.start_mark.line + 1
+    for part in loc:
+        if isinstance(node, MappingNode):
+            for k, v in node.value:
+                if _key(k) == str(part):
+                    node, line = v, k.start_mark.line + 1
+                    break
+            else:
+                return line
+        elif isinstance(node, SequenceNode) and isinstance(part, int):
+            if not 0 <= part < len(node.value):
+                return line
+            node = node.value[part]
+            line = node.start_mark.line + 1
+        else:
+            return line
+    return line
+
+
+# --- dumping ----------------------------------------------------------------------------------
+
+
+class _FlowList(list):
+    """A list dumped in flow style ([1, 2])."""
+
+
+class _FlowDict(dict):
+    """A small mapping dumped in flow style ({id: p1, position: [1, 2]})."""
+
+
+class _Dumper(yaml.SafeDumper):
+    def increase_indent(self, flow: bool = False, indentless: bool = False) -> None:
+        # Indent block sequences under their key (the pyyaml default does not).
+        super().increase_indent(flow, False)
+
+
+def _repr_flow(dumper: yaml.SafeDumper, data: _FlowList) -> yaml.Node:
+    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+
+def _repr_str(dumper: yaml.SafeDumper, data: str) -> yaml.Node:
+    if "\n" in data:
+        return dumper.represent_scalar("tag:yaml.org,2002:str", data, style="|")
+    return dumper.represent_scalar("tag:yaml.org,2002:str", data)
+
+
+def _repr_flow_dict(dumper: yaml.SafeDumper, data: _FlowDict) -> yaml.Node:
+    return dumper.represent_mapping("tag:yaml.org,2002:map", data, flow_style=True)
+
+
+_Dumper.add_representer(_FlowList, _repr_flow)
+_Dumper.add_representer(_FlowDict, _repr_flow_dict)
+_Dumper.add_representer(str, _repr_str)
+
+#: Lists of points with at most this many vertices go on one line.
+_FLOW_POINTS = 6
+
+
+def _scalar(x: Any) -> bool:
+    return x is None or isinstance(x, bool | int | float | str)
+
+
+#: Items of a list that are small flat mappings go on one line up to this width.
+_FLOW_DICT_CHARS = 90
+
+
+def _flat(v: Any) -> bool:
+    return _scalar(v) or (isinstance(v, list) and all(
+        _scalar(e) or (isinstance(e, list) and all(_scalar(f) for f in e)) for e in v))
+
+
+def _flowify(x: Any, in_list: bool = False) -> Any:
+    """Short coordinate lists in flow style, everything else in block style.
+
+    Integral floats are written as integers (``20`` for ``20.0``): the models read
+    them back as the same float.
+    """
+    if isinstance(x, float) and x.is_integer() and abs(x) < 1e15:
+        return int(x)
+    if isinstance(x, dict):
+        out = {k: _flowify(v) for k, v in x.items()}
+        flat = in_list and all(_flat(v) for v in x.values()) and not any(
+            isinstance(v, str) and "\n" in v for v in x.values())
+        if flat and len(yaml.dump(out, Dumper=_Dumper, default_flow_style=True, width=10**6,
+                                  sort_keys=False)) <= _FLOW_DICT_CHARS:
+            return _FlowDict(out)
+        return out
+    if isinstance(x, list):
+        if all(_scalar(v) and not isinstance(v, str) for v in x):
+            return _FlowList(_flowify(v) for v in x)
+        if all(isinstance(v, list) and all(_scalar(e) for e in v) for v in x):
+            inner = [_FlowList(_flowify(e) for e in v) for v in x]
+            return _FlowList(inner) if len(x) <= _FLOW_POINTS else inner
+        return [_flowify(v, in_list=True) for v in x]
+    return x
+
+
+def dump_yaml(data: Any) -> str:
+    """Stable YAML: keys in the given order, short coordinate lists in flow style."""
+    text = yaml.dump(
+        _flowify(data), Dumper=_Dumper, sort_keys=False, default_flow_style=False,
+        allow_unicode=True, width=100, indent=2,
+    )
+    return text
