@@ -1,0 +1,160 @@
+"""Simulated SICK TiM561 pair: vectorised 2-D ray casting (SPEC section 4).
+
+Mounting (our choice, the spec only says "opposite corners"): unit 0 sits on the
+front-left corner of the footprint facing +45 deg from the heading, unit 1 on the
+rear-right corner facing -135 deg. Each sees 270 deg, so unit 0 covers headings
+-90..+180 deg and unit 1 covers +90..+360 deg: together 360 deg, and neither sees
+the chair's own body (the 90 deg sector each leaves out is the footprint's quadrant).
+Beams: ``n = round(fov / resolution) + 1`` (819 for 270 deg at 0.33 deg), evenly
+from ``-fov/2`` to ``+fov/2`` about the unit's axis.
+
+Ray casting, all beams at once. A beam ``o + t d`` (|d| = 1, t > 0) meets
+- a segment ``a + s e`` (0 <= s <= 1) where ``t = (a - o) x e / (d x e)`` and
+  ``s = (a - o) x d / (d x e)`` (``x`` the 2-D cross product), skipped when
+  ``d x e = 0`` (parallel);
+- a disc (c, r) at ``t = d.(c - o) - sqrt(r^2 - |c - o|^2 + (d.(c - o))^2)`` when the
+  root is real (t = 0 when o is inside the disc).
+The range is the smallest t over all segments and discs; beams that hit nothing
+within ``range_max`` get range ``inf`` and hit point NaN.
+
+Fixed obstacles are solid discs of the inscribed radius of their polygon
+(``radius cos(pi / n_sides)``), so every orientation of their virtual box covers them;
+the same body is used for collisions (``collision.py``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hawheel_core.params import LidarParams, VehicleParams
+from hawheel_core.vehicle import footprint_corners
+
+#: Unit axes relative to the heading [rad]: front-left +45 deg, rear-right -135 deg.
+UNIT_YAW = (np.pi / 4.0, -3.0 * np.pi / 4.0)
+#: Footprint corner of each unit (index into ``vehicle.footprint_corners``).
+UNIT_CORNER = (1, 3)
+
+
+@dataclass(frozen=True)
+class Scan:
+    """One scan of both units."""
+
+    origin: np.ndarray
+    """Unit positions (2, 2) [m]."""
+    angles: np.ndarray
+    """World beam angles (2, B) [rad]."""
+    ranges: np.ndarray
+    """Ranges (2, B) [m]; inf where nothing was hit within range."""
+    points: np.ndarray
+    """Hit points (2, B, 2) [m]; NaN where nothing was hit."""
+
+
+def beam_count(lp: LidarParams) -> int:
+    """Beams per unit."""
+    return int(round(lp.fov / lp.resolution)) + 1
+
+
+def beam_offsets(lp: LidarParams) -> np.ndarray:
+    """Beam angles (B,) [rad] relative to a unit's axis."""
+    return np.linspace(-lp.fov / 2.0, lp.fov / 2.0, beam_count(lp))
+
+
+def mount_poses(pose: np.ndarray, vp: VehicleParams) -> tuple[np.ndarray, np.ndarray]:
+    """Unit positions (2, 2) [m] and axis angles (2,) [rad] for a chair pose."""
+    corners = footprint_corners(pose, vp)
+    origin = corners[list(UNIT_CORNER)]
+    yaw = float(pose[2]) + np.asarray(UNIT_YAW)
+    return origin, yaw
+
+
+def walls_to_segments(polygons: tuple[np.ndarray, ...] | list[np.ndarray]) -> np.ndarray:
+    """Closed polygons -> their edges (S, 2, 2) [m] (start, end)."""
+    segs = []
+    for poly in polygons:
+        p = np.asarray(poly, dtype=float).reshape(-1, 2)
+        if len(p) < 2:
+            continue
+        if len(p) == 2:  # an open wall: one segment
+            segs.append(p[None])
+            continue
+        segs.append(np.stack([p, np.roll(p, -1, axis=0)], axis=1))
+    if not segs:
+        return np.zeros((0, 2, 2))
+    return np.concatenate(segs, axis=0)
+
+
+def cast_rays(origins: np.ndarray, dirs: np.ndarray, segments: np.ndarray,
+              discs_c: np.ndarray, discs_r: np.ndarray, range_max: float) -> np.ndarray:
+    """Ranges (R,) [m] of rays from origins (R, 2) along unit dirs (R, 2).
+
+    ``segments`` (S, 2, 2), discs centres (D, 2) and radii (D,); inf where no hit
+    within ``range_max``. NaN disc centres are ignored.
+    """
+    n = len(origins)
+    best = np.full(n, np.inf)
+    ox, oy = origins[:, 0:1], origins[:, 1:2]
+    dx, dy = dirs[:, 0:1], dirs[:, 1:2]
+    if len(segments):
+        ax, ay = segments[None, :, 0, 0], segments[None, :, 0, 1]
+        ex = segments[None, :, 1, 0] - ax
+        ey = segments[None, :, 1, 1] - ay
+        wx, wy = ax - ox, ay - oy
+        den = dx * ey - dy * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / den
+            t = (wx * ey - wy * ex) * inv
+            s = (wx * dy - wy * dx) * inv
+        ok = (den != 0.0) & (t > 0.0) & (s >= 0.0) & (s <= 1.0)
+        t = np.where(ok, t, np.inf)
+        best = np.minimum(best, t.min(axis=1))
+    if len(discs_c):
+        c = np.asarray(discs_c, dtype=float)
+        r = np.asarray(discs_r, dtype=float)
+        keep = np.all(np.isfinite(c), axis=1)
+        c, r = c[keep], r[keep]
+        if len(c):
+            cx = c[None, :, 0] - ox
+            cy = c[None, :, 1] - oy
+            proj = dx * cx + dy * cy
+            dist2 = cx * cx + cy * cy
+            disc = r[None, :] ** 2 - dist2 + proj * proj
+            with np.errstate(invalid="ignore"):
+                root = np.sqrt(disc)
+            t = proj - root
+            inside = dist2 <= r[None, :] ** 2
+            t = np.where(inside, 0.0, t)
+            ok = inside | ((disc >= 0.0) & (t > 0.0))
+            t = np.where(ok, t, np.inf)
+            best = np.minimum(best, t.min(axis=1))
+    best[best > range_max] = np.inf
+    return best
+
+
+def scan(pose: np.ndarray, vp: VehicleParams, lp: LidarParams, segments: np.ndarray,
+         discs_c: np.ndarray, discs_r: np.ndarray) -> Scan:
+    """Scan of both units at a chair pose against segments and discs (see module doc)."""
+    origin, yaw = mount_poses(pose, vp)
+    off = beam_offsets(lp)
+    angles = yaw[:, None] + off[None, :]
+    b = len(off)
+    dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1).reshape(-1, 2)
+    orig = np.repeat(origin, b, axis=0)
+    ranges = cast_rays(orig, dirs, segments, discs_c, discs_r, lp.range_max)
+    pts = orig + dirs * np.where(np.isfinite(ranges), ranges, np.nan)[:, None]
+    return Scan(origin=origin, angles=angles, ranges=ranges.reshape(2, b),
+                points=pts.reshape(2, b, 2))
+
+
+__all__ = [
+    "UNIT_CORNER",
+    "UNIT_YAW",
+    "Scan",
+    "beam_count",
+    "beam_offsets",
+    "cast_rays",
+    "mount_poses",
+    "scan",
+    "walls_to_segments",
+]
