@@ -1,0 +1,291 @@
+"""Half-plane position constraints and speed rows of the MPC (thesis 4.4, SPEC 3).
+
+All obstacles (pedestrians, fixed obstacles, walls) are convex polygons held in S
+slots; everything below is vectorised over (slot, step, vertex) with numpy.
+
+**Polygons.** A slot is a centre ``c(i)`` (S, N+1, 2) per predicted step (pedestrians
+at constant velocity, fixed obstacles and walls still) and vertex offsets ``o``
+(S, V, 2) counter-clockwise; shorter polygons are padded by repeating their last
+vertex (the padding edges have zero length and are ignored). Edge e runs from
+``o_e`` to ``o_{e+1}``, outward unit normal ``n_e``, line ``n_e' x = n_e' (c + o_e)``.
+Pedestrian boxes use ``pedestrian.box_phi0`` (velocity-aligned, robot-facing when
+slower than ``v_still``); a fixed obstacle faces the robot.
+
+**Walls.** A wall polygon is replaced by its convex hull (walls are thin rectangles
+or segments in practice) and its "centre" is the hull's vertex mean. The edge
+choice below then yields the face towards the robot for a long thin wall (the two
+long faces are the only lines that separate a robot beside the wall from its
+centre line; the end faces join in only beyond the wall's ends). Walls always keep
+their edge (no activation test): a wall is not an agent, and the "safe approach"
+end-point line would let a plan slide into the middle of a long wall. Only walls
+within ``wall_range`` of P, at most ``max_walls`` (nearest first), enter the QP.
+
+**Edge choice** (maximum violated constraint with the disambiguation of thesis fig.
+4.6). The robot position at step i is P predicted by the previous solution,
+shifted one step and re-anchored at the measured P: ``r(i) = xi(0) + tau
+sum_{t<i} u_prev(t+1)``. Signed distance of r to edge line e: ``d_e = n_e' r -
+n_e' (c + o_e)``. The separating edges are those with ``d_e > 0``; the farthest of
+them is ``argmax_e d_e`` (this is also the most violated constraint). If no edge
+separates (``max d_e <= 0``, the robot is inside the polygon) the nearest face is
+chosen and the row demands leaving through it (flagged ``inside``).
+
+**Activation** (thesis eq. 4.7). With ``v1 = P1 - r``, ``v2 = P2 - r`` to the edge's
+end points and ``vR = v_robot - v_obs`` solve ``vR = a1 v1 + a2 v2`` by Cramer:
+``det = v1 x v2``, ``a1 = (vR x v2) / det``, ``a2 = (v1 x vR) / det``. ``a1 > 0 and
+a2 > 0`` (vR inside the collision cone) or a singular ``det`` is a dangerous
+approach and keeps the edge; otherwise the row is the line through the nearest end
+point ``Pm`` normal to ``Pm - r``: ``h = (Pm - r) / |Pm - r|``, ``l = h' Pm``.
+
+**Orientation.** Every half-plane ``h' x <= l`` is flipped if needed so that the
+robot position of its step satisfies it (the robot position the MPC knows for that
+step; at i = 0 the current position). Edges are built as ``h = -n_e`` which already
+satisfies this; the flip is kept as the general rule. Rows are unit-normalised, so
+``l - h' x`` is a distance [m] and ``dl = dl_sl |h| = dl_sl``.
+
+**Speed** (thesis 4.4.2). ``polygon`` mode: the regular n-gon inscribed in the disc
+``|u| <= v_max`` (face normals at ``2 pi k / n``, apothem ``v_max cos(pi/n)``), one
+two-sided row per pair of parallel faces (n even). ``thesis`` mode: if the previous
+velocity ``ub`` at that step is fast (``|ub| > dv_max``) the linearised bound
+``0 <= ub' u / |ub| <= v_max``, else the per-axis box ``|u_x|, |u_y| <= v_max``.
+The last step is bounded by ``dv_max`` instead of ``v_max`` when the terminal bound
+is active (the plan ends at rest).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hawheel_core.params import MpcParams
+
+INF = np.inf
+_SINGULAR = 1e-9
+
+
+@dataclass(frozen=True)
+class SlotGeometry:
+    """Obstacle slots of one step."""
+
+    centre: np.ndarray
+    """Centres (S, N+1, 2) [m] at steps 0..N."""
+    offsets: np.ndarray
+    """Vertex offsets (S, V, 2) [m] from the centre, counter-clockwise, padded."""
+    velocity: np.ndarray
+    """Obstacle velocities (S, 2) [m/s] (zero for fixed obstacles and walls)."""
+    activation: np.ndarray
+    """(S,) bool: apply the collision-cone test (False: always keep the edge)."""
+    active: np.ndarray
+    """(S,) bool: slot in use."""
+
+
+@dataclass(frozen=True)
+class HalfPlanes:
+    """One half-plane ``h' xi(i) <= l`` per slot and step i = 0..N."""
+
+    h: np.ndarray
+    """Unit normals (S, N+1, 2)."""
+    l: np.ndarray
+    """Limits (S, N+1) [m]."""
+    edge: np.ndarray
+    """(S, N+1) int: chosen edge of the polygon."""
+    dangerous: np.ndarray
+    """(S, N+1) bool: edge kept (dangerous approach, singular cone, or no activation)."""
+    inside: np.ndarray
+    """(S, N+1) bool: robot inside the polygon (no separating edge)."""
+
+
+def point_offsets(radius: np.ndarray, sides: np.ndarray, phi0: np.ndarray,
+                  n_vert: int) -> np.ndarray:
+    """Regular-polygon vertex offsets (p, n_vert, 2) [m], padded by repeating the last."""
+    k = np.minimum(np.arange(n_vert)[None, :], sides[:, None] - 1)
+    ang = 2.0 * np.pi * k / sides[:, None] + phi0[:, None]
+    return radius[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+
+
+def phi0_rule(pos: np.ndarray, vel: np.ndarray, robot: np.ndarray, v_still: float) -> np.ndarray:
+    """Vectorised ``pedestrian.box_phi0``: (p,) orientations [rad]."""
+    fast = np.hypot(vel[:, 0], vel[:, 1]) >= v_still
+    d = pos - robot[None, :]
+    return np.where(fast, np.arctan2(vel[:, 1], vel[:, 0]), np.arctan2(d[:, 1], d[:, 0]))
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Counter-clockwise convex hull (h, 2) of (n, 2) points (monotone chain)."""
+    p = np.unique(np.asarray(points, dtype=float), axis=0)
+    if len(p) <= 2:
+        return p
+    pts = [tuple(x) for x in p]
+
+    def cross(o: tuple, a: tuple, b: tuple) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: list[tuple] = []
+    for q in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], q) <= 0:
+            lower.pop()
+        lower.append(q)
+    upper: list[tuple] = []
+    for q in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], q) <= 0:
+            upper.pop()
+        upper.append(q)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+@dataclass(frozen=True)
+class PreparedWalls:
+    """Wall hulls padded to a common vertex count."""
+
+    vertices: np.ndarray
+    """(W, V, 2) [m], counter-clockwise, padded by repeating the last vertex."""
+    centre: np.ndarray
+    """(W, 2) [m] vertex mean of each hull."""
+
+
+def prepare_walls(walls: tuple[np.ndarray, ...]) -> PreparedWalls:
+    """Convex hulls of the wall polygons (once per wall set)."""
+    hulls = [convex_hull(np.asarray(w, float).reshape(-1, 2)) for w in walls]
+    hulls = [h for h in hulls if len(h) >= 2]
+    if not hulls:
+        return PreparedWalls(np.zeros((0, 2, 2)), np.zeros((0, 2)))
+    nv = max(len(h) for h in hulls)
+    verts = np.stack([np.vstack([h, np.repeat(h[-1:], nv - len(h), axis=0)]) for h in hulls])
+    centre = np.stack([h.mean(axis=0) for h in hulls])
+    return PreparedWalls(verts, centre)
+
+
+def wall_distances(walls: PreparedWalls, point: np.ndarray) -> np.ndarray:
+    """Distance (W,) [m] from ``point`` (2,) to each wall hull (0 inside)."""
+    if len(walls.vertices) == 0:
+        return np.zeros(0)
+    a = walls.vertices
+    b = np.roll(a, -1, axis=1)
+    ab = b - a
+    ap = point[None, None, :] - a
+    den = np.maximum(np.einsum("wvk,wvk->wv", ab, ab), 1e-18)
+    t = np.clip(np.einsum("wvk,wvk->wv", ap, ab) / den, 0.0, 1.0)
+    diff = ap - t[..., None] * ab
+    dist = np.sqrt(np.einsum("wvk,wvk->wv", diff, diff)).min(axis=1)
+    # Inside a (convex, ccw) hull: on the left of every non-degenerate edge.
+    crs = ab[..., 0] * ap[..., 1] - ab[..., 1] * ap[..., 0]
+    inside = np.all((crs >= 0.0) | (den <= 1e-17), axis=1) & (a.shape[1] >= 3)
+    return np.where(inside, 0.0, dist)
+
+
+def select_walls(walls: PreparedWalls, point: np.ndarray, wall_range: float,
+                 max_walls: int) -> np.ndarray:
+    """Indices of at most ``max_walls`` walls within ``wall_range`` of ``point``, nearest first."""
+    d = wall_distances(walls, point)
+    idx = np.flatnonzero(d <= wall_range)
+    idx = idx[np.argsort(d[idx], kind="stable")]
+    return idx[:max_walls]
+
+
+def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> HalfPlanes:
+    """Edge choice, activation and orientation for all slots and steps 0..N.
+
+    ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
+    """
+    o = geom.offsets
+    ox, oy = o[..., 0], o[..., 1]
+    o2x, o2y = np.roll(ox, -1, axis=1), np.roll(oy, -1, axis=1)
+    # Outward normal of a ccw edge (dy, -dx), unit; zero-length edges never win.
+    nx, ny = o2y - oy, ox - o2x
+    nrm = np.hypot(nx, ny)
+    valid = nrm > 1e-12
+    nrm = np.where(valid, nrm, 1.0)
+    nx, ny = nx / nrm, ny / nrm
+    k = np.where(valid, nx * ox + ny * oy, INF)  # (S, V)
+    dx = robot[None, :, 0] - geom.centre[..., 0]  # (S, N+1): r - c
+    dy = robot[None, :, 1] - geom.centre[..., 1]
+    sd = nx[:, None, :] * dx[..., None] + ny[:, None, :] * dy[..., None] - k[:, None, :]
+    e = np.argmax(sd, axis=2)  # (S, N+1)
+    sdmax = np.take_along_axis(sd, e[..., None], axis=2)[..., 0]
+    inside = sdmax <= 0.0
+    ex = np.take_along_axis(nx, e, axis=1)
+    ey = np.take_along_axis(ny, e, axis=1)
+    ek = np.take_along_axis(k, e, axis=1)
+    # Edge half-plane on the robot's side: -n' x <= -n' (c + o_e).
+    hx, hy = -ex, -ey
+    cx, cy = geom.centre[..., 0], geom.centre[..., 1]
+    lim = -(ex * cx + ey * cy + ek)
+    # Collision-cone activation.
+    e2 = (e + 1) % o.shape[1]
+    v1x = np.take_along_axis(ox, e, axis=1) - dx
+    v1y = np.take_along_axis(oy, e, axis=1) - dy
+    v2x = np.take_along_axis(ox, e2, axis=1) - dx
+    v2y = np.take_along_axis(oy, e2, axis=1) - dy
+    vrx = robot_vel[None, :, 0] - geom.velocity[:, None, 0]
+    vry = robot_vel[None, :, 1] - geom.velocity[:, None, 1]
+    det = v1x * v2y - v1y * v2x
+    n1 = np.hypot(v1x, v1y)
+    n2 = np.hypot(v2x, v2y)
+    singular = np.abs(det) <= _SINGULAR * np.maximum(n1 * n2, 1e-300)
+    c1 = (vrx * v2y - vry * v2x) * det  # sign of a1 times det^2
+    c2 = (v1x * vry - v1y * vrx) * det
+    dangerous = singular | ((c1 > 0.0) & (c2 > 0.0)) | ~geom.activation[:, None] | inside
+    near1 = n1 <= n2
+    px = np.where(near1, v1x, v2x)  # Pm - r
+    py = np.where(near1, v1y, v2y)
+    pn = np.where(near1, n1, n2)
+    alt = ~dangerous & (pn > 1e-12)
+    pn = np.where(alt, pn, 1.0)
+    ax_, ay_ = px / pn, py / pn
+    rx, ry = robot[None, :, 0], robot[None, :, 1]
+    hx = np.where(alt, ax_, hx)
+    hy = np.where(alt, ay_, hy)
+    lim = np.where(alt, ax_ * (px + rx) + ay_ * (py + ry), lim)
+    dangerous = dangerous | ~alt
+    # Orientation: the robot's position of that step satisfies the row.
+    flip = (hx * rx + hy * ry > lim) & ~inside
+    sgn = np.where(flip, -1.0, 1.0)
+    h = np.stack([sgn * hx, sgn * hy], axis=-1)
+    return HalfPlanes(h, sgn * lim, e, dangerous, inside)
+
+
+def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Speed rows ``lo <= coef' u(i) <= hi``: coef (N, K, 2), lo, hi (N, K).
+
+    ``u_prev`` (N, 2) [m/s]: the previous solution shifted (used in ``thesis`` mode).
+    """
+    N = params.horizon
+    v, dv = params.v_max, params.dv_max
+    if params.speed_mode == "polygon":
+        n = params.speed_polygon_sides
+        kk = n // 2 if n % 2 == 0 else n
+        ang = 2.0 * np.pi * np.arange(kk) / n
+        coef = np.broadcast_to(np.stack([np.cos(ang), np.sin(ang)], axis=-1), (N, kk, 2))
+        bound = np.full((N, kk), v * np.cos(np.pi / n))
+        if terminal:
+            bound[-1] = dv * np.cos(np.pi / n)
+        lo = -bound if n % 2 == 0 else np.full((N, kk), -INF)
+        return np.array(coef), lo, bound
+    if params.speed_mode != "thesis":
+        raise ValueError(f"unknown speed_mode {params.speed_mode!r}")
+    vb = np.hypot(u_prev[:, 0], u_prev[:, 1])
+    fast = vb > dv
+    vmax = np.full(N, v)
+    if terminal:
+        vmax[-1] = dv
+    coef = np.zeros((N, 2, 2))
+    lo = np.zeros((N, 2))
+    hi = np.zeros((N, 2))
+    safe = np.where(fast, vb, 1.0)
+    coef[:, 0, 0] = np.where(fast, u_prev[:, 0] / safe, 1.0)
+    coef[:, 0, 1] = np.where(fast, u_prev[:, 1] / safe, 0.0)
+    coef[:, 1, 1] = np.where(fast, 0.0, 1.0)
+    lo[:, 0] = np.where(fast, 0.0, -vmax)
+    hi[:, 0] = vmax
+    lo[:, 1] = np.where(fast, -INF, -vmax)
+    hi[:, 1] = np.where(fast, INF, vmax)
+    return coef, lo, hi
+
+
+def n_speed_rows(params: MpcParams) -> int:
+    """Speed rows per horizon step of the configured mode."""
+    if params.speed_mode == "thesis":
+        return 2
+    n = params.speed_polygon_sides
+    return n // 2 if n % 2 == 0 else n

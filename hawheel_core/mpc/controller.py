@@ -1,0 +1,404 @@
+"""The MPC local planner as the simulator calls it (thesis ch. 4, SPEC 3).
+
+One step (:func:`controller_step`): waypoint logic and final pose control
+(``mpc.pose``), P and its moved reference, the robot's predicted positions from the
+previous solution (shifted, re-anchored at the measured P), obstacle slots
+(pedestrians at constant velocity, fixed obstacles, the nearest walls), half-planes
+(``mpc.constraints``), the QP values (``mpc.problem``), a warm solve
+(``mpc.solver``), then ``(v, w) = T(theta, eps)^-1 u(0)``.
+
+**Always a command.** The position rows carry the thesis's soft tightening slack and
+a last-resort exact-penalty slack ``e_j >= 0`` per obstacle, weighted linearly by
+``w1 = l1_weight`` in the cost. Exactness: the penalised problem is
+``min J(U) + w1 sum_j e_j`` s.t. ``g_ij(U) <= e_j``; its KKT conditions for ``e_j``
+read ``w1 = sum_i lambda_ij + mu_j`` with ``mu_j >= 0`` the multiplier of
+``e_j >= 0``. If the thesis problem (``e = 0``) is feasible with multipliers
+``lambda*`` and ``w1 > max_j sum_i lambda*_ij``, its solution with ``e = 0`` (and
+``mu_j = w1 - sum_i lambda*_ij > 0``) satisfies these KKT conditions, and by
+convexity it is the optimum, so ``e = 0``. A bound on the multipliers: for any
+strictly feasible point ``U0`` with margin ``delta`` [m] on the rows of obstacle j,
+``sum_i lambda*_ij <= (J(U0) - J*) / delta``. The rows are unit-normalised (so
+``lambda`` is in cost units per metre); the tightening slack alone caps
+``sum_i lambda_ij = 2 s_p s_pos_j / dl <= 4e4`` while ``s_pos_j < 1``; and a
+horizon's cost difference is O(1e3) for a room-sized error, so ``w1 = 1e5`` leaves
+one to two orders of magnitude (tested: ``e = 0`` whenever the problem without
+``e`` is feasible). A positive ``e`` is reported as status ``violation``. A solver
+failure or time-out never raises: the command brakes, ``|u|`` shrinking by at most
+``dv_max`` per step (within ``a_max``), status ``failed``.
+
+The workspace is the only state: the warm solver, the previous solution, the last
+applied command (``notify_applied``), the waypoint index and phase.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import pose as posectl
+from hawheel_core.mpc.problem import QpLayout, QpStructure
+from hawheel_core.mpc.solver import QpResult, QpWorkspace, make_workspace
+from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.vehicle import fl_matrix, fl_matrix_inv, point_p
+
+STATUS_OK = 0
+STATUS_SLACK = 1
+STATUS_VIOLATION = 2
+STATUS_FAILED = 3
+STATUS_TURNING = 4
+STATUS_DONE = 5
+#: Names of the status codes of :class:`ControlOutput` (index = code).
+STATUS_NAMES: tuple[str, ...] = ("ok", "slack", "violation", "failed", "turning", "done")
+
+#: Slot kinds in :attr:`ControlOutput.slot_kind`.
+KIND_UNUSED, KIND_PED, KIND_FIXED, KIND_WALL = -1, 0, 1, 2
+
+_SLACK_TOL = 1e-3  # s_pos, s_acc [-, m/s] above this count as slack use
+_L1_TOL = 1e-3  # e [m] above this counts as a constraint violation
+_MAX_SLOTS = 64  # hard cap of pedestrian + fixed-obstacle slots
+
+
+def _empty2() -> np.ndarray:
+    return np.zeros((0, 2))
+
+
+@dataclass(frozen=True)
+class Obstacles:
+    """What the MPC sees at one step."""
+
+    ped_pos: np.ndarray = field(default_factory=_empty2)
+    """Pedestrian barycentres (m, 2) [m]."""
+    ped_vel: np.ndarray = field(default_factory=_empty2)
+    """Pedestrian velocities (m, 2) [m/s] (estimated)."""
+    fixed_pos: np.ndarray = field(default_factory=_empty2)
+    """Fixed obstacle centres (k, 2) [m]."""
+    fixed_radius: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Circumradii (k,) [m] of their polygons."""
+    fixed_sides: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """Vertex counts (k,) of their polygons."""
+    walls: tuple[np.ndarray, ...] = ()
+    """Wall polygons, each (n, 2) [m] (n >= 2; a segment is a 2-vertex polygon)."""
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One controller step."""
+
+    v: float
+    """Forward speed request [m/s] (before saturation)."""
+    w: float
+    """Turn rate request [rad/s] (before saturation)."""
+    u: np.ndarray
+    """Velocity (2,) [m/s] of P requested (u(0))."""
+    predicted: np.ndarray
+    """Predicted P positions (N+1, 2) [m] (xi(0..N))."""
+    status: int
+    """Code, see :data:`STATUS_NAMES`."""
+    solve_ms: float
+    """Wall time of the full step [ms] (constraints + update + solve)."""
+    waypoint_index: int
+    """Waypoint being regulated to."""
+    done: bool
+    """Last waypoint (and heading) reached."""
+    qp_ms: float = 0.0
+    """Wall time of the QP solve alone [ms]."""
+    qp_iters: int = 0
+    """Solver iterations."""
+    qp_status: str = ""
+    """Solver status string (``mpc.solver``), empty when no QP was solved."""
+    reference: np.ndarray = field(default_factory=lambda: np.full(2, np.nan))
+    """P reference (2,) [m] of this step."""
+    halfplane_h: np.ndarray = field(default_factory=_empty2)
+    """Unit normals (K, 2) of the active position rows ``h' xi <= l``."""
+    halfplane_l: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Limits (K,) [m] (the obstacle's line, before the tightening dl)."""
+    halfplane_slot: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """Slot (K,) of each row."""
+    halfplane_step: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """Horizon step i (K,) in 1..N of each row."""
+    slot_kind: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """(S,) kind per slot: -1 unused, 0 pedestrian, 1 fixed obstacle, 2 wall."""
+    slot_index: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """(S,) index into the corresponding :class:`Obstacles` array (or walls tuple)."""
+    s_pos: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Position (tightening) slack (S,) in [0, 1]."""
+    s_acc: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    """Acceleration slack (2,) [m/s]."""
+    l1: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Exact-penalty slack (S,) [m] (positive = the thesis problem was infeasible)."""
+    inside_now: bool = False
+    """P is inside an obstacle's polygon at step 0 (a violation without a QP row)."""
+
+
+@dataclass
+class ControllerWorkspace:
+    """Mutable controller state (the warm solver, previous solution, last command)."""
+
+    params: MpcParams
+    vehicle: VehicleParams
+    waypoints: np.ndarray
+    """(w, 3) x, y [m], heading [rad] or NaN."""
+    max_obstacles: int
+    """Pedestrian + fixed obstacle slots (grows on demand, each growth is a new setup)."""
+    obstacle_range: float
+    """Point obstacles farther than this from P [m] are left out."""
+    backend: str
+    qp: QpWorkspace = field(init=False)
+    struct: QpStructure = field(init=False)
+    u_prev: np.ndarray = field(init=False)
+    """Previous solution's inputs (N, 2) [m/s]."""
+    x_prev: np.ndarray | None = None
+    y_prev: np.ndarray | None = None
+    u_last: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    """Last applied P velocity (2,) [m/s]."""
+    waypoint_index: int = 0
+    phase: int = posectl.PHASE_MPC
+    setups: int = 0
+    steps: int = 0
+    failed_steps: int = 0
+    violation_steps: int = 0
+    slack_steps: int = 0
+    _walls_src: tuple | None = None
+    _walls: cons.PreparedWalls | None = None
+    _shift_x: np.ndarray | None = None
+    _shift_y: np.ndarray | None = None
+
+
+def _setup(ws: ControllerWorkspace) -> None:
+    p = ws.params
+    layout = QpLayout(p.horizon, ws.max_obstacles + p.max_walls, cons.n_speed_rows(p))
+    ws.struct = QpStructure(p, layout)
+    coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
+    ws.struct.set_speed_rows(coef, lo, hi)
+    ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit)
+    ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
+    ws.setups += 1
+    ws.x_prev = ws.y_prev = None
+    N, S, K = layout.horizon, layout.slots, layout.n_speed
+    # Warm-start maps: every per-step block moves one step ahead (last step repeated).
+    step = np.minimum(np.arange(N) + 1, N - 1)
+    sx = np.arange(layout.n)
+    sx[: 2 * N] = (2 * step[:, None] + np.arange(2)[None, :]).reshape(-1)
+    sy = np.arange(layout.m)
+    sy[: S * N] = (np.arange(S)[:, None] * N + step[None, :]).reshape(-1)
+    r = layout.r_speed
+    sy[r:r + N * K] = r + (step[:, None] * K + np.arange(K)[None, :]).reshape(-1)
+    r = layout.r_acc
+    sy[r:r + 4 * N] = r + (4 * step[:, None] + np.arange(4)[None, :]).reshape(-1)
+    ws._shift_x, ws._shift_y = sx, sy
+
+
+def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.ndarray,
+                    max_obstacles: int = 8, obstacle_range: float = 10.0,
+                    backend: str | None = None) -> ControllerWorkspace:
+    """A warm controller for ``waypoints`` (w, 3) (x, y [m] of C, heading [rad] or NaN)."""
+    if params.eps == 0.0:
+        raise ValueError("the MPC needs eps != 0 (feedback linearisation)")
+    if params.horizon < 2:
+        raise ValueError("the MPC needs a horizon of at least 2 steps")
+    if max_obstacles < 1:
+        raise ValueError("max_obstacles must be at least 1")
+    ws = ControllerWorkspace(params, vehicle, posectl.check_waypoints(waypoints),
+                             int(max_obstacles), float(obstacle_range),
+                             backend or params.backend)
+    ws.u_prev = np.zeros((params.horizon, 2))
+    _setup(ws)
+    return ws
+
+
+def notify_applied(ws: ControllerWorkspace, v: float, w: float, pose: np.ndarray) -> None:
+    """Record the command applied after saturation, at ``pose`` (3,) where it started."""
+    ws.u_last = fl_matrix(float(pose[2]), ws.params.eps) @ np.array([v, w], dtype=float)
+
+
+def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
+    """Braking inputs (steps, 2): |u| shrinks by dv per step towards 0."""
+    sp = float(np.hypot(u_last[0], u_last[1]))
+    if sp <= 0.0:
+        return np.zeros((steps, 2))
+    mag = np.maximum(sp - dv * np.arange(1, steps + 1), 0.0)
+    return (mag / sp)[:, None] * u_last[None, :]
+
+
+def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
+           ) -> tuple[cons.SlotGeometry, np.ndarray, np.ndarray]:
+    """Slot geometry and the (kind, index) of every slot."""
+    p = ws.params
+    N, tau = p.horizon, p.tau
+    pp = np.asarray(obs.ped_pos, float).reshape(-1, 2)
+    pv = np.asarray(obs.ped_vel, float).reshape(-1, 2)
+    fp = np.asarray(obs.fixed_pos, float).reshape(-1, 2)
+    fr = np.asarray(obs.fixed_radius, float).reshape(-1)
+    fs = np.asarray(obs.fixed_sides, int).reshape(-1)
+    if len(pv) != len(pp) or len(fr) != len(fp) or len(fs) != len(fp):
+        raise ValueError("Obstacles arrays disagree in length")
+    pos = np.vstack([pp, fp])
+    vel = np.vstack([pv, np.zeros_like(fp)])
+    kind = np.concatenate([np.full(len(pp), KIND_PED), np.full(len(fp), KIND_FIXED)])
+    index = np.concatenate([np.arange(len(pp)), np.arange(len(fp))])
+    radius = np.concatenate([np.full(len(pp), p.ped_radius), fr])
+    sides = np.concatenate([np.full(len(pp), p.ped_sides), fs]).astype(int)
+    if np.any(sides < 2):
+        raise ValueError("obstacle polygons need at least 2 vertices")
+    dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
+    keep = np.flatnonzero(dist <= ws.obstacle_range)
+    if len(keep) > ws.max_obstacles:
+        if ws.max_obstacles < _MAX_SLOTS:
+            ws.max_obstacles = min(_MAX_SLOTS, max(2 * ws.max_obstacles, len(keep)))
+            _setup(ws)
+        if len(keep) > ws.max_obstacles:
+            keep = np.sort(keep[np.argsort(dist[keep], kind="stable")[: ws.max_obstacles]])
+    # Walls (prepared once per wall tuple).
+    if ws._walls_src is not obs.walls:
+        ws._walls = cons.prepare_walls(obs.walls)
+        ws._walls_src = obs.walls
+    walls = ws._walls
+    assert walls is not None
+    widx = cons.select_walls(walls, xi0, p.wall_range, p.max_walls)
+    n_pt = len(keep)
+    nv = max(int(sides[keep].max()) if n_pt else 2, walls.vertices.shape[1] if len(widx) else 2)
+    S = ws.max_obstacles + p.max_walls
+    offsets = np.zeros((S, nv, 2))
+    centre = np.empty((S, N + 1, 2))
+    velocity = np.zeros((S, 2))
+    activation = np.zeros(S, dtype=bool)
+    active = np.zeros(S, dtype=bool)
+    skind = np.full(S, KIND_UNUSED)
+    sindex = np.full(S, -1)
+    # Unused slots: a small square far away (keeps every number finite).
+    offsets[:] = cons.point_offsets(np.ones(1), np.full(1, 4), np.zeros(1), nv)[0]
+    centre[:] = xi0 + np.array([1e4, 1e4])
+    if n_pt:
+        kp, kv = pos[keep], vel[keep]
+        phi0 = cons.phi0_rule(kp, kv, xi0, p.v_still)
+        offsets[:n_pt] = cons.point_offsets(radius[keep], sides[keep], phi0, nv)
+        steps = tau * np.arange(N + 1)
+        centre[:n_pt] = kp[:, None, :] + steps[None, :, None] * kv[:, None, :]
+        velocity[:n_pt] = kv
+        activation[:n_pt] = True
+        active[:n_pt] = True
+        skind[:n_pt] = kind[keep]
+        sindex[:n_pt] = index[keep]
+    nw = len(widx)
+    if nw:
+        w0 = ws.max_obstacles
+        wv = walls.vertices[widx]
+        if wv.shape[1] < nv:
+            wv = np.concatenate([wv, np.repeat(wv[:, -1:], nv - wv.shape[1], axis=1)], axis=1)
+        wc = walls.centre[widx]
+        offsets[w0:w0 + nw] = wv - wc[:, None, :]
+        centre[w0:w0 + nw] = wc[:, None, :]
+        active[w0:w0 + nw] = True
+        skind[w0:w0 + nw] = KIND_WALL
+        sindex[w0:w0 + nw] = widx
+    geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
+    return geom, skind, sindex
+
+
+def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,
+                 t0: float, done: bool) -> ControlOutput:
+    p = ws.params
+    u = fl_matrix(float(pose[2]), p.eps) @ np.array([0.0, w])
+    ws.u_last = u
+    ws.u_prev = np.zeros((p.horizon, 2))
+    xi0 = point_p(pose, p.eps)
+    pred = np.repeat(xi0[None, :], p.horizon + 1, axis=0)
+    return ControlOutput(0.0, w, u, pred, status, (time.perf_counter() - t0) * 1e3,
+                         ws.waypoint_index, done)
+
+
+def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
+                    obstacles: Obstacles) -> ControlOutput:
+    """One MPC step at ``pose`` (3,) (x, y [m] of C, theta [rad]); ``speed`` [m/s] is
+    informational (the acceleration rows use the last applied command)."""
+    t0 = time.perf_counter()
+    p = ws.params
+    N, tau = p.horizon, p.tau
+    pose = np.asarray(pose, dtype=float)
+    ws.steps += 1
+    wp = ws.waypoints
+    last = len(wp) - 1
+    if ws.phase == posectl.PHASE_MPC:
+        ws.waypoint_index, reached = posectl.advance(
+            wp, ws.waypoint_index, pose[:2], float(np.hypot(*ws.u_last)), p.switch_radius,
+            p.goal_tolerance, p.dv_max)
+        if reached:
+            ws.phase = (posectl.PHASE_DONE if math.isnan(wp[last, 2])
+                        else posectl.PHASE_TURNING)
+    if ws.phase == posectl.PHASE_TURNING:
+        err = float(np.abs(np.angle(np.exp(1j * (wp[last, 2] - pose[2])))))
+        if err <= p.heading_tolerance:
+            ws.phase = posectl.PHASE_DONE
+        else:
+            w = posectl.heading_rate(wp[last, 2], pose[2], p.k_theta, ws.vehicle.w_max)
+            return _idle_output(ws, pose, w, STATUS_TURNING, t0, False)
+    if ws.phase == posectl.PHASE_DONE:
+        return _idle_output(ws, pose, 0.0, STATUS_DONE, t0, True)
+
+    idx = ws.waypoint_index
+    xi0 = point_p(pose, p.eps)
+    ref = posectl.p_reference(wp[idx, :2], pose, p.eps)
+    terminal = idx == last
+    # Robot prediction from the previous solution, shifted and re-anchored.
+    u_sh = np.vstack([ws.u_prev[1:], ws.u_prev[-1:]])
+    robot = np.empty((N + 1, 2))
+    robot[0] = xi0
+    robot[1:] = xi0 + tau * np.cumsum(u_sh, axis=0)
+    rvel = np.vstack([u_sh, u_sh[-1:]])
+    geom, skind, sindex = _slots(ws, xi0, obstacles)
+    hp = cons.halfplanes(geom, robot, rvel)
+    st = ws.struct
+    S = st.layout.slots
+    act = np.broadcast_to(geom.active[:, None], (S, N))
+    dl = p.dl_sl if p.soft_position else 0.0
+    st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
+    coef, lo, hi = cons.speed_rows(p, u_sh, terminal)
+    st.set_speed_rows(coef, lo, hi)
+    st.set_last_command(ws.u_last)
+    st.set_cost(xi0, ref)
+    qp = ws.qp
+    qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
+    if ws.x_prev is not None and ws.y_prev is not None:
+        qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
+    res: QpResult = qp.solve()
+    inside_now = bool(np.any(hp.inside[:, 0] & geom.active))
+    if res.usable:
+        x = res.x
+        U = x[: 2 * N].reshape(N, 2)
+        lay = st.layout
+        s_pos = np.clip(x[lay.i_spos:lay.i_sacc], 0.0, 1.0)
+        s_acc = np.clip(x[lay.i_sacc:lay.i_e], 0.0, None)
+        l1 = np.clip(x[lay.i_e:], 0.0, None)
+        ws.x_prev, ws.y_prev = x, res.y
+        if inside_now or np.any(l1[geom.active] > _L1_TOL):
+            status = STATUS_VIOLATION
+            ws.violation_steps += 1
+        elif np.any(s_pos[geom.active] > _SLACK_TOL) or np.any(s_acc > _SLACK_TOL):
+            status = STATUS_SLACK
+            ws.slack_steps += 1
+        else:
+            status = STATUS_OK
+    else:
+        U = _brake(ws.u_last, p.dv_max, N)
+        s_pos, s_acc, l1 = np.zeros(S), np.zeros(2), np.zeros(S)
+        ws.x_prev = ws.y_prev = None
+        status = STATUS_FAILED
+        ws.failed_steps += 1
+    u0 = U[0].copy()
+    vw = fl_matrix_inv(float(pose[2]), p.eps) @ u0
+    ws.u_prev = U
+    ws.u_last = u0
+    pred = np.empty((N + 1, 2))
+    pred[0] = xi0
+    pred[1:] = xi0 + tau * np.cumsum(U, axis=0)
+    rows = np.flatnonzero(act.reshape(-1))
+    hh = hp.h[:, 1:].reshape(-1, 2)[rows]
+    ll = hp.l[:, 1:].reshape(-1)[rows]
+    return ControlOutput(
+        float(vw[0]), float(vw[1]), u0, pred, status, (time.perf_counter() - t0) * 1e3,
+        idx, False, res.solve_ms, res.iters, res.status, ref, hh, ll, rows // N,
+        rows % N + 1, skind, sindex, s_pos, s_acc, l1, inside_now)

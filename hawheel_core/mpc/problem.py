@@ -1,0 +1,285 @@
+"""Condensed MPC problem of thesis ch. 4 in OSQP standard form (SPEC section 3).
+
+Model (thesis eq. 4.4): ``xi(k+1) = A xi(k) + B u(k)`` with ``A = I``, ``B = tau I``
+(point P as a double integrator, positions [m], velocities [m/s]). Over the horizon
+``Xi = [xi(0); ...; xi(N)] = Abar xi(0) + Bbar U`` with ``Abar = [I; ...; I]`` and
+``Bbar[i, j] = tau I`` for ``j < i`` (block lower triangular, first block row zero).
+
+Cost ``J = sum_{i<N} |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2
++ s_p |s_pos|^2 + s_a |s_acc|^2 + w1 sum(e)`` with ``Qbar = blockdiag(Q, ..., Q, S)``.
+Condensed: ``J = 1/2 U' P U + q' U + const`` with
+``P_uu = 2 (Bbar' Qbar Bbar + Rbar)``, ``q_u = 2 Bbar' Qbar (Abar xi(0) - Xi_ref)``,
+``P`` of the slacks ``2 s_p`` and ``2 s_a`` on the diagonal, ``q_e = w1`` (the
+exact-penalty slack is linear). The thesis's factor-2 slips do not carry over.
+
+Decision vector ``Ubar = [u(0..N-1) (2N), s_pos (S), s_acc (2), e (S)]`` with S a
+fixed number of obstacle slots. Constraint rows ``l <= A Ubar <= u``, in this order:
+
+1. position, slot j, step i = 1..N (row ``j N + i - 1``):
+   ``tau h' sum_{t<i} u(t) - dl s_pos_j - e_j <= l_ij - dl - h' xi(0)``
+   (``h' xi(i) <= l - dl (1 - s_pos) + e``; the i = 0 row has no decision variable
+   and is left out). Unused slots keep their entries as explicit zeros, bounds inf.
+2. speed, ``n_speed`` rows per step i = 0..N-1, two coefficients on u(i) each.
+3. acceleration, per step i and axis a:
+   ``u_a(i) - u_a(i-1) - s_acc_a <= dv_max`` and ``u_a(i) - u_a(i-1) + s_acc_a >= -dv_max``
+   (``u(-1)`` is the last applied command, moved into the bounds at i = 0).
+4. slack boxes: ``0 <= s_pos <= 1``, ``0 <= s_acc <= dv_sl_max``, ``e >= 0``.
+
+The sparsity pattern is fixed for a layout; :class:`QpStructure` maps the blocked
+values of each step onto the CSC data order (sorted row indices per column), which is
+the order OSQP keeps after setup.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from hawheel_core.params import MpcParams
+
+INF = np.inf
+
+
+def prediction_matrices(horizon: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """``Abar`` (2(N+1), 2) and ``Bbar`` (2(N+1), 2N) of thesis eq. 4.4 (A = I, B = tau I)."""
+    n = horizon
+    abar = np.tile(np.eye(2), (n + 1, 1))
+    low = np.tril(np.ones((n + 1, n)), -1)  # block (i, j) nonzero for j < i
+    bbar = tau * np.kron(low, np.eye(2))
+    return abar, bbar
+
+
+def weight_matrices(params: MpcParams) -> tuple[np.ndarray, np.ndarray]:
+    """``Qbar`` (2(N+1), 2(N+1)) = blockdiag(qI, ..., qI, sI) and ``Rbar`` (2N, 2N) = rI."""
+    n = params.horizon
+    qdiag = np.full(2 * (n + 1), params.q)
+    qdiag[-2:] = params.s
+    return np.diag(qdiag), params.r * np.eye(2 * n)
+
+
+def condensed_cost(params: MpcParams) -> tuple[np.ndarray, np.ndarray]:
+    """Hessian ``P_uu`` (2N, 2N) and gradient map ``G`` (2N, 2(N+1)).
+
+    ``q_u = G (Abar xi(0) - Xi_ref)``; the unconstrained minimiser is ``-P_uu^-1 q_u``.
+    """
+    _, bbar = prediction_matrices(params.horizon, params.tau)
+    qbar, rbar = weight_matrices(params)
+    p_uu = 2.0 * (bbar.T @ qbar @ bbar + rbar)
+    g = 2.0 * bbar.T @ qbar
+    return p_uu, g
+
+
+@dataclass(frozen=True)
+class QpLayout:
+    """Sizes and offsets of the decision vector and the constraint rows."""
+
+    horizon: int
+    """N [steps]."""
+    slots: int
+    """S: obstacle slots (pedestrians, fixed obstacles and walls)."""
+    n_speed: int
+    """Speed rows per horizon step."""
+
+    @property
+    def n(self) -> int:
+        """Number of decision variables."""
+        return 2 * self.horizon + 2 * self.slots + 2
+
+    @property
+    def i_spos(self) -> int:
+        return 2 * self.horizon
+
+    @property
+    def i_sacc(self) -> int:
+        return 2 * self.horizon + self.slots
+
+    @property
+    def i_e(self) -> int:
+        return 2 * self.horizon + self.slots + 2
+
+    @property
+    def r_speed(self) -> int:
+        """First speed row."""
+        return self.slots * self.horizon
+
+    @property
+    def r_acc(self) -> int:
+        return self.r_speed + self.n_speed * self.horizon
+
+    @property
+    def r_slack(self) -> int:
+        return self.r_acc + 4 * self.horizon
+
+    @property
+    def m(self) -> int:
+        """Number of constraint rows."""
+        return self.r_slack + 2 * self.slots + 2
+
+
+class QpStructure:
+    """Fixed sparsity of ``P`` and ``A`` for a layout, and the per-step assembly.
+
+    ``A`` entries are generated block by block ("my order"); ``perm`` maps them to the
+    CSC data order, so ``Ax = values[perm]`` always matches the pattern given at setup.
+    """
+
+    def __init__(self, params: MpcParams, layout: QpLayout) -> None:
+        self.params = params
+        self.layout = layout
+        N, S, K = layout.horizon, layout.slots, layout.n_speed
+        tau = params.tau
+        rows: list[np.ndarray] = []
+        cols: list[np.ndarray] = []
+        # 1. position rows: (slot j, step i, t < i, axis); then s_pos, e.
+        ii, tt, aa = [], [], []
+        for i in range(1, N + 1):
+            t = np.repeat(np.arange(i), 2)
+            a = np.tile(np.arange(2), i)
+            ii.append(np.full(2 * i, i))
+            tt.append(t)
+            aa.append(a)
+        i_one = np.concatenate(ii)
+        t_one = np.concatenate(tt)
+        a_one = np.concatenate(aa)
+        per = len(i_one)  # N (N + 1) entries per slot
+        self.pos_slot = np.repeat(np.arange(S), per)
+        self.pos_step = np.tile(i_one - 1, S)  # 0-based step index (i - 1)
+        self.pos_axis = np.tile(a_one, S)
+        rows.append(self.pos_slot * N + self.pos_step)
+        cols.append(np.tile(2 * t_one + a_one, S))
+        self.n_pos_u = S * per
+        r_pos = np.arange(S * N)
+        rows += [r_pos, r_pos]
+        cols += [layout.i_spos + r_pos // N, layout.i_e + r_pos // N]
+        # 2. speed rows: K per step, coefficients on (u_x(i), u_y(i)).
+        r_sp = layout.r_speed + np.arange(N * K)
+        step_sp = np.arange(N * K) // K
+        rows += [r_sp, r_sp]
+        cols += [2 * step_sp, 2 * step_sp + 1]
+        # 3. acceleration rows: (step i, axis a, sign +/-) -> row r_acc + 4 i + 2 a + sign.
+        acc_rows, acc_cols, acc_vals = [], [], []
+        for i in range(N):
+            for a in range(2):
+                for sgn in range(2):
+                    r = layout.r_acc + 4 * i + 2 * a + sgn
+                    acc_rows.append(r)
+                    acc_cols.append(2 * i + a)
+                    acc_vals.append(1.0)
+                    if i > 0:
+                        acc_rows.append(r)
+                        acc_cols.append(2 * (i - 1) + a)
+                        acc_vals.append(-1.0)
+                    acc_rows.append(r)
+                    acc_cols.append(layout.i_sacc + a)
+                    acc_vals.append(-1.0 if sgn == 0 else 1.0)
+        rows.append(np.array(acc_rows))
+        cols.append(np.array(acc_cols))
+        # 4. slack boxes.
+        n_sl = 2 * S + 2
+        rows.append(layout.r_slack + np.arange(n_sl))
+        cols.append(layout.i_spos + np.arange(n_sl))
+        r_all = np.concatenate(rows)
+        c_all = np.concatenate(cols)
+        n_ent = len(r_all)
+        # CSC data order: by column, then row.
+        order = np.lexsort((r_all, c_all))
+        self.perm = order  # data = my_values[perm]
+        indptr = np.zeros(layout.n + 1, dtype=np.int64)
+        np.add.at(indptr, c_all + 1, 1)
+        self.A_indptr = np.cumsum(indptr)
+        self.A_indices = r_all[order]
+        self.nnz_A = n_ent
+        # Offsets of the blocks in my order.
+        self.o_pos_u = 0
+        self.o_spos = self.n_pos_u
+        self.o_e = self.o_spos + S * N
+        self.o_speed = self.o_e + S * N
+        self.o_acc = self.o_speed + 2 * N * K
+        self.o_slack = self.o_acc + len(acc_rows)
+        self.values = np.zeros(n_ent)
+        self.values[self.o_acc:self.o_slack] = acc_vals
+        self.values[self.o_slack:] = 1.0
+        # Static bounds (acceleration, slack boxes); the rest is written per step.
+        m = layout.m
+        self.l = np.full(m, -INF)
+        self.u = np.full(m, INF)
+        dv = params.dv_max
+        acc = layout.r_acc + np.arange(4 * N)
+        plus = acc[0::2]
+        minus = acc[1::2]
+        self.u[plus] = dv
+        self.l[minus] = -dv
+        rs = layout.r_slack
+        self.l[rs:rs + 2 * S + 2] = 0.0
+        self.u[rs:rs + S] = 1.0 if params.soft_position else 0.0
+        self.u[rs + S:rs + S + 2] = params.dv_sl_max
+        self.u[rs + S + 2:rs + 2 * S + 2] = INF
+        # Rows of u(0) acceleration: bounds shift with the last command.
+        self.acc0_plus = layout.r_acc + np.array([0, 2])
+        self.acc0_minus = layout.r_acc + np.array([1, 3])
+        # Cost.
+        p_uu, self.G = condensed_cost(params)
+        self.P_uu = p_uu
+        n = layout.n
+        p_full = np.zeros((n, n))
+        p_full[: 2 * N, : 2 * N] = p_uu
+        d = np.arange(layout.i_spos, layout.i_spos + S)
+        p_full[d, d] = 2.0 * params.s_p
+        d = np.arange(layout.i_sacc, layout.i_sacc + 2)
+        p_full[d, d] = 2.0 * params.s_a
+        self.P = sp.csc_matrix(np.triu(p_full))
+        self.P.sort_indices()
+        self.q = np.zeros(n)
+        self.q[layout.i_e:] = params.l1_weight
+        self.tau = tau
+
+    def a_matrix(self) -> sp.csc_matrix:
+        """``A`` (m, n) with the current values, explicit zeros kept, indices sorted."""
+        lay = self.layout
+        mat = sp.csc_matrix((self.values[self.perm], self.A_indices.copy(),
+                             self.A_indptr.copy()), shape=(lay.m, lay.n))
+        mat.has_sorted_indices = True
+        return mat
+
+    def a_data(self) -> np.ndarray:
+        """``A`` data (nnz,) in CSC order."""
+        return self.values[self.perm]
+
+    def set_cost(self, xi0: np.ndarray, ref: np.ndarray) -> None:
+        """Gradient for P's position ``xi0`` (2,) and reference ``ref`` (2,) [m]."""
+        N = self.layout.horizon
+        d = np.asarray(xi0, float) - np.asarray(ref, float)
+        self.q[: 2 * N] = self.G @ np.tile(d, N + 1)
+
+    def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
+                          active: np.ndarray, dl: float) -> None:
+        """Position rows from unit normals ``h`` (S, N, 2) and limits ``lim`` (S, N) [m].
+
+        Row (j, i) keeps ``h' xi(i+1) <= lim - dl (1 - s_pos_j) + e_j`` where ``active``
+        (S, N); inactive rows get zero coefficients and an infinite bound.
+        """
+        S, N = self.layout.slots, self.layout.horizon
+        hz = np.where(active[..., None], h, 0.0)
+        self.values[: self.n_pos_u] = self.tau * hz[self.pos_slot, self.pos_step, self.pos_axis]
+        act = active.reshape(-1)
+        self.values[self.o_spos:self.o_e] = np.where(act, -dl, 0.0)
+        self.values[self.o_e:self.o_speed] = np.where(act, -1.0, 0.0)
+        rhs = lim - dl - hz @ np.asarray(xi0, float)
+        self.u[: S * N] = np.where(active, rhs, INF).reshape(-1)
+
+    def set_speed_rows(self, coef: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> None:
+        """Speed rows: coefficients ``coef`` (N, K, 2) on u(i), bounds ``lo, hi`` (N, K)."""
+        N, K = self.layout.horizon, self.layout.n_speed
+        self.values[self.o_speed:self.o_acc] = np.concatenate(
+            [coef[..., 0].reshape(-1), coef[..., 1].reshape(-1)])
+        r = self.layout.r_speed
+        self.l[r:r + N * K] = lo.reshape(-1)
+        self.u[r:r + N * K] = hi.reshape(-1)
+
+    def set_last_command(self, u_last: np.ndarray) -> None:
+        """Acceleration rows of u(0) against the last applied command ``u_last`` (2,) [m/s]."""
+        dv = self.params.dv_max
+        self.u[self.acc0_plus] = dv + u_last
+        self.l[self.acc0_minus] = -dv + u_last

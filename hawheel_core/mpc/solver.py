@@ -1,0 +1,163 @@
+"""QP backends behind one workspace interface (the only module importing osqp).
+
+A :class:`QpWorkspace` is set up once with ``P`` (upper triangle, CSC, sorted
+indices), ``q``, ``A`` (CSC, sorted indices, explicit zeros kept), ``l``, ``u``;
+afterwards only values change: ``update(q=, l=, u=, Ax=)`` with ``Ax`` in the CSC
+data order of the ``A`` given at setup, so the sparsity (and OSQP's symbolic KKT
+factorisation) never changes. ``warm_start(x, y)`` seeds the next solve;
+``solve()`` returns a :class:`QpResult` and never raises.
+
+OSQP settings (tuned against ``benchmarks/mpc_step.py``): see :data:`OSQP_DEFAULTS`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import osqp
+import scipy.sparse as sp
+
+#: Result status strings shared by all backends.
+SOLVED = "solved"
+INACCURATE = "solved_inaccurate"
+INFEASIBLE = "infeasible"
+MAX_ITER = "max_iter"
+TIME_LIMIT = "time_limit"
+ERROR = "error"
+
+
+@dataclass(frozen=True)
+class QpResult:
+    """Outcome of one solve."""
+
+    x: np.ndarray
+    """Primal solution (n,) (NaN when unavailable)."""
+    y: np.ndarray
+    """Dual solution (m,) (NaN when unavailable)."""
+    status: str
+    """One of ``solved``, ``solved_inaccurate``, ``infeasible``, ``max_iter``,
+    ``time_limit``, ``error``."""
+    iters: int
+    """Iterations used."""
+    solve_ms: float
+    """Wall time of the solve call [ms]."""
+
+    @property
+    def usable(self) -> bool:
+        """True if ``x`` can be applied."""
+        return self.status in (SOLVED, INACCURATE) and bool(np.all(np.isfinite(self.x)))
+
+
+#: OSQP settings used by default (measured on the benchmark; see the module docstring).
+OSQP_DEFAULTS: dict = {
+    "verbose": False,
+    "eps_abs": 1e-4,
+    "eps_rel": 1e-4,
+    "eps_prim_inf": 1e-5,
+    "eps_dual_inf": 1e-5,
+    "polishing": False,
+    "adaptive_rho": True,
+    "adaptive_rho_interval": 25,
+    "check_termination": 5,
+    "check_dualgap": False,
+    "scaling": 10,
+    "rho": 0.1,
+    "warm_starting": True,
+}
+
+
+class QpWorkspace:
+    """Interface of a warm QP backend."""
+
+    n_setups: int = 0
+
+    def setup(self, P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray,
+              u: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
+               u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:
+        raise NotImplementedError
+
+    def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
+        raise NotImplementedError
+
+    def solve(self) -> QpResult:
+        raise NotImplementedError
+
+
+_STATUS = {
+    osqp.SolverStatus.OSQP_SOLVED: SOLVED,
+    osqp.SolverStatus.OSQP_SOLVED_INACCURATE: INACCURATE,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE: INFEASIBLE,
+    osqp.SolverStatus.OSQP_PRIMAL_INFEASIBLE_INACCURATE: INFEASIBLE,
+    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE: INFEASIBLE,
+    osqp.SolverStatus.OSQP_DUAL_INFEASIBLE_INACCURATE: INFEASIBLE,
+    osqp.SolverStatus.OSQP_MAX_ITER_REACHED: MAX_ITER,
+    osqp.SolverStatus.OSQP_TIME_LIMIT_REACHED: TIME_LIMIT,
+}
+
+
+class OsqpWorkspace(QpWorkspace):
+    """OSQP 1.x kept warm; ``max_iter`` and ``time_limit`` [s] are hard caps."""
+
+    def __init__(self, max_iter: int = 4000, time_limit: float = 0.02,
+                 **settings: object) -> None:
+        self.settings = dict(OSQP_DEFAULTS)
+        self.settings.update(settings)
+        self.settings["max_iter"] = int(max_iter)
+        self.settings["time_limit"] = float(time_limit)
+        self._solver: osqp.OSQP | None = None
+        self.n_setups = 0
+        self.n = 0
+        self.m = 0
+        self.nnz_A = 0
+
+    def setup(self, P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray,
+              u: np.ndarray) -> None:
+        if not (P.has_sorted_indices and A.has_sorted_indices):
+            raise ValueError("P and A must have sorted indices (the update order depends on it)")
+        self._solver = osqp.OSQP()
+        self._solver.setup(P, q, A, l, u, **self.settings)
+        self.n_setups += 1
+        self.n, self.m, self.nnz_A = A.shape[1], A.shape[0], A.nnz
+
+    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
+               u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:
+        assert self._solver is not None, "setup first"
+        kw: dict = {}
+        if q is not None:
+            kw["q"] = q
+        if l is not None:
+            kw["l"] = l
+        if u is not None:
+            kw["u"] = u
+        if Ax is not None:
+            if len(Ax) != self.nnz_A:
+                raise ValueError("Ax must keep the sparsity given at setup")
+            kw["Ax"] = Ax
+        self._solver.update(**kw)
+
+    def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
+        assert self._solver is not None, "setup first"
+        self._solver.warm_start(x=x, y=y)
+
+    def solve(self) -> QpResult:
+        t0 = time.perf_counter()
+        try:
+            assert self._solver is not None, "setup first"
+            res = self._solver.solve(raise_error=False)
+            status = _STATUS.get(res.info.status_val, ERROR)
+            x, y, iters = np.array(res.x), np.array(res.y), int(res.info.iter)
+        except Exception:  # noqa: BLE001 - a solver failure must never stop the loop
+            status, x, y, iters = ERROR, np.full(self.n, np.nan), np.full(self.m, np.nan), 0
+        return QpResult(x, y, status, iters, (time.perf_counter() - t0) * 1e3)
+
+
+def make_workspace(backend: str, max_iter: int, time_limit: float) -> QpWorkspace:
+    """A backend by name (``osqp``)."""
+    if backend == "osqp":
+        return OsqpWorkspace(max_iter=max_iter, time_limit=time_limit)
+    raise ValueError(f"unknown QP backend {backend!r} (available: osqp)")
