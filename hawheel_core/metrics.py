@@ -1,0 +1,184 @@
+"""Per-run metrics of a closed-loop trace (SPEC section 9, issue 3 item 6).
+
+Distances (``collision.py``): the *clearance* to a pedestrian is the distance between
+the footprint rectangle and the edge of the pedestrian's body disc (radius
+BODY_RADIUS_M), negative when they overlap (down to -BODY_RADIUS_M when the centre is
+inside the footprint; it is not a penetration depth); the centre distance is |C - p|.
+Proxemic times count controller steps (tau each) whose smallest pedestrian
+clearance is below Hall's intimate (0.45 m) or personal (1.2 m) distance.
+
+Kinematics, from the logged, applied commands (tau = ``world.mpc.tau``):
+- longitudinal: ``accel`` of the trace (``(v_k - v_{k-1}) / tau``, v_{-1} the start
+  speed), jerk ``(a_k - a_{k-1}) / tau`` for k >= 1;
+- point P (what the MPC bounds): speed ``|u_applied_k|``; per-axis acceleration
+  ``|u_applied_k - u_applied_{k-1}| / tau`` for k >= 1 (the MPC's constraint is per axis).
+A speed violation is a step with ``|u_applied| > v_max (1 + 1e-6)``; an acceleration
+violation a step whose per-axis P acceleration exceeds ``a_max`` (+1e-6), or
+``a_max + dv_sl_max / tau`` on steps where the MPC used its acceleration slack.
+
+Solver outcome counts use the MPC's status names: ``slack_steps`` (slack used),
+``violation_steps`` (the last-resort L1 slack was needed: a position constraint was
+violated), ``failed_steps`` (solver failure, braking), ``infeasible_steps`` =
+violation + failed (the thesis's problem had no solution). ``collisions`` is the
+number of contact starts: the simulator's sub-step events, or, for traces without
+them, the rising edges found at the logged steps, whichever is larger.
+Undefined values (no pedestrian, goal not reached) are None, so the dict is JSON.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from hawheel_core import collision, lidar
+from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
+from hawheel_core.trace import Trace
+from hawheel_core.world import World
+
+#: Tolerance of the limit checks (relative for speed, absolute [m/s^2] for acceleration).
+LIMIT_TOL = 1e-6
+
+
+def _f(x: Any) -> float | None:
+    x = float(x)
+    return x if np.isfinite(x) else None
+
+
+def _status_names() -> tuple[str, ...]:
+    from hawheel_core import sim
+
+    return sim.status_names()
+
+
+def _count(status: np.ndarray, names: tuple[str, ...], prefix: str) -> int:
+    codes = [i for i, n in enumerate(names) if n.lower().startswith(prefix)]
+    return int(np.isin(status, codes).sum()) if codes else 0
+
+
+def pedestrian_clearance(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
+    """Per step the smallest footprint-to-body-edge clearance and C-to-centre distance
+    (K,) [m]; inf where no pedestrian is present."""
+    k = len(trace.t)
+    clear = np.full(k, np.inf)
+    centre = np.full(k, np.inf)
+    if trace.ped_pos.size == 0:
+        return clear, centre
+    vp = world.robot.vehicle
+    for i in range(k):
+        p = trace.ped_pos[i]
+        ok = np.all(np.isfinite(p), axis=1)
+        if not np.any(ok):
+            continue
+        clear[i] = collision.disc_clearance(trace.pose[i], vp, p[ok], BODY_RADIUS_M).min()
+        centre[i] = np.linalg.norm(p[ok] - trace.pose[i, :2], axis=1).min()
+    return clear, centre
+
+
+def _geometric_contacts(trace: Trace, world: World) -> int:
+    """Contact starts found at the logged steps (pedestrians, obstacles, walls)."""
+    vp = world.robot.vehicle
+    segs = lidar.walls_to_segments(tuple(world.map.walls))
+    obs = world.map.obstacles
+    fpos = np.array([o.position for o in obs], dtype=float).reshape(-1, 2)
+    fbody = np.array([o.radius * np.cos(np.pi / max(o.n_sides, 3)) for o in obs])
+    prev: set[str] = set()
+    starts = 0
+    for i in range(len(trace.t)):
+        now: set[str] = set()
+        pose = trace.pose[i]
+        if trace.ped_pos.size:
+            cl = collision.disc_clearance(pose, vp, trace.ped_pos[i], BODY_RADIUS_M)
+            now |= {f"p{j}" for j in np.flatnonzero(np.nan_to_num(cl, nan=1.0) < 0.0)}
+        if len(fpos):
+            cl = collision.disc_clearance(pose, vp, fpos, fbody)
+            now |= {f"o{j}" for j in np.flatnonzero(cl < 0.0)}
+        if len(segs) and collision.wall_clearance(pose, vp, segs) <= 0.0:
+            now.add("wall")
+        starts += len(now - prev)
+        prev = now
+    return starts
+
+
+def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
+    """The metrics dict of one run (module docstring for the definitions)."""
+    mp = world.mpc
+    tau = float(mp.tau)
+    k = len(trace.t)
+    names = _status_names()
+    status = np.asarray(trace.status)
+
+    clear, centre = pedestrian_clearance(trace, world)
+    segs = lidar.walls_to_segments(tuple(world.map.walls))
+    wall_cl = min((collision.wall_clearance(trace.pose[i], world.robot.vehicle, segs)
+                   for i in range(k)), default=float("inf"))
+
+    n_events = sum(1 for _, text in trace.events if text.startswith("collision"))
+    collisions = max(n_events, _geometric_contacts(trace, world))
+
+    speed = np.abs(np.asarray(trace.speed, dtype=float))
+    accel = np.asarray(trace.accel, dtype=float)
+    jerk = np.diff(accel) / tau
+    ua = np.asarray(trace.u_applied, dtype=float).reshape(-1, 2)
+    p_speed = np.linalg.norm(ua, axis=1) if len(ua) else speed
+    if len(ua) >= 2:
+        p_acc_axis = np.abs(np.diff(ua, axis=0)).max(axis=1) / tau
+        p_acc_norm = np.linalg.norm(np.diff(ua, axis=0), axis=1) / tau
+    else:
+        p_acc_axis = p_acc_norm = np.zeros(0)
+    slack_used = np.zeros(len(p_acc_axis), dtype=bool)
+    acc_slack = np.asarray(trace.acc_slack, dtype=float)
+    if len(acc_slack) == k and k >= 2:
+        slack_used = np.nan_to_num(acc_slack[1:], nan=0.0) > 1e-6
+    allowed = np.where(slack_used, mp.a_max + mp.dv_sl_max / tau, mp.a_max) + LIMIT_TOL
+
+    pos = np.asarray(trace.pose, dtype=float)[:, :2]
+    path = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if k >= 2 else 0.0
+    ms = np.asarray(trace.solve_ms, dtype=float)
+    has_peds = bool(np.any(np.isfinite(clear)))
+    violation = _count(status, names, "violation")
+    failed = _count(status, names, "fail")
+
+    def mx(a: np.ndarray) -> float | None:
+        return _f(np.max(a)) if len(a) else 0.0
+
+    def rms(a: np.ndarray) -> float | None:
+        return _f(np.sqrt(np.mean(a * a))) if len(a) else 0.0
+
+    return {
+        "scenario": world.name,
+        "seed": int(trace.seed),
+        "steps": k,
+        "duration_s": _f(k * tau),
+        "success": bool(trace.reached and collisions == 0),
+        "reached": bool(trace.reached),
+        "collisions": int(collisions),
+        "min_pedestrian_distance_m": _f(clear.min()) if has_peds else None,
+        "min_pedestrian_center_distance_m": _f(centre.min()) if has_peds else None,
+        "min_wall_distance_m": _f(wall_cl),
+        "intimate_space_time_s": _f(tau * np.sum(clear < INTIMATE_M)),
+        "personal_space_time_s": _f(tau * np.sum(clear < PERSONAL_M)),
+        "time_to_goal_s": _f(trace.t[-1]) if trace.reached and k else None,
+        "path_length_m": _f(path),
+        "max_speed_mps": mx(speed),
+        "max_speed_p_mps": mx(p_speed),
+        "max_accel_mps2": mx(np.abs(accel)),
+        "rms_accel": rms(accel),
+        "max_accel_p_axis_mps2": mx(p_acc_axis),
+        "max_accel_p_mps2": mx(p_acc_norm),
+        "max_jerk": mx(np.abs(jerk)),
+        "rms_jerk": rms(jerk),
+        "speed_violation_steps": int(np.sum(p_speed > mp.v_max * (1.0 + LIMIT_TOL))),
+        "accel_violation_steps": int(np.sum(p_acc_axis > allowed)),
+        "accel_slack_steps": int(np.sum(slack_used)),
+        "slack_steps": _count(status, names, "slack"),
+        "violation_steps": violation,
+        "failed_steps": failed,
+        "infeasible_steps": violation + failed,
+        "mpc_step_ms_median": _f(np.median(ms)) if len(ms) else None,
+        "mpc_step_ms_p99": _f(np.percentile(ms, 99)) if len(ms) else None,
+        "mpc_step_ms_max": _f(np.max(ms)) if len(ms) else None,
+    }
+
+
+__all__ = ["LIMIT_TOL", "compute_metrics", "pedestrian_clearance"]

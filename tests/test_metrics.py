@@ -1,0 +1,109 @@
+"""Metrics on hand-made traces with hand-computed answers."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hawheel_core import sim
+from hawheel_core.metrics import compute_metrics
+from hawheel_core.params import MpcParams
+from hawheel_core.trace import Trace
+from hawheel_core.world import MapSpec, RobotSpec, World
+
+NAN = np.nan
+
+
+def _code(prefix: str) -> int:
+    names = sim.status_names()
+    return next(i for i, n in enumerate(names) if n.lower().startswith(prefix))
+
+
+def _trace(**kw) -> Trace:
+    """Five steps straight along +x with heading 0 (footprint 1.05 x 0.66 about C)."""
+    speed = np.array([0.07, 0.14, 0.21, 0.21, 0.0])
+    x = np.array([0.0, 0.014, 0.042, 0.084, 0.126])
+    pose = np.stack([x, np.zeros(5), np.zeros(5)], axis=1)
+    ped = np.full((5, 2, 2), NAN)
+    ped[:, 0] = [2.0, 0.0]          # pedestrian a, standing ahead
+    ped[3, 1] = [0.5, 0.9]          # pedestrian b, present at step 3 only
+    ok = _code("ok")
+    base = dict(
+        t=np.arange(5) * 0.2, pose=pose, speed=speed, omega=np.zeros(5),
+        accel=(speed - np.concatenate([[0.0], speed[:-1]])) / 0.2,
+        u=np.zeros((5, 2)), predicted=np.zeros((5, 21, 2)), ped_ids=("a", "b"),
+        ped_pos=ped, ped_vel=np.zeros((5, 2, 2)), waypoint_index=np.zeros(5, int),
+        status=np.array([ok, _code("slack"), _code("violation"), _code("fail"), ok], np.int8),
+        solve_ms=np.array([1.0, 2.0, 3.0, 4.0, 100.0]), waypoints=np.array([[0.126, 0, NAN]]),
+        u_applied=np.array([[0.07, 0], [0.14, 0], [0.21, 0.1], [0.21, 0], [0.0, 0]]),
+        acc_slack=np.array([0, 0, 0.02, 0, 0]), reached=True,
+    )
+    base.update(kw)
+    return Trace(**base)
+
+
+def _world(**kw) -> World:
+    wall = np.array([[-5.0, 1.0], [5.0, 1.0], [5.0, 1.2], [-5.0, 1.2]])
+    base = dict(name="hand", seed=0,
+                map=MapSpec(bounds=np.array([[-5.0, -5.0], [5.0, 5.0]]), walls=(wall,)),
+                robot=RobotSpec(pose=np.zeros(3)), mpc=MpcParams(v_max=0.2))
+    base.update(kw)
+    return World(**base)
+
+
+def test_hand_computed_metrics():
+    m = compute_metrics(_trace(), _world())
+    assert m["steps"] == 5 and m["reached"] and m["success"] and m["collisions"] == 0
+    # b at step 3: inside the footprint's x range, 0.9 - 0.33 - 0.25 = 0.32 from it
+    assert m["min_pedestrian_distance_m"] == pytest.approx(0.32)
+    assert m["min_pedestrian_center_distance_m"] == pytest.approx(math.hypot(0.5 - 0.084, 0.9))
+    # a: 2 - (x + 0.525) - 0.25 < 1.2 from x > 0.025 on (steps 2, 3, 4); b < 0.45 at step 3
+    assert m["personal_space_time_s"] == pytest.approx(0.6)
+    assert m["intimate_space_time_s"] == pytest.approx(0.2)
+    assert m["min_wall_distance_m"] == pytest.approx(1.0 - 0.33)
+    assert m["time_to_goal_s"] == pytest.approx(0.8)
+    assert m["path_length_m"] == pytest.approx(0.126)
+    assert m["max_speed_mps"] == pytest.approx(0.21)
+    assert m["max_speed_p_mps"] == pytest.approx(math.hypot(0.21, 0.1))
+    # accel 0.35, 0.35, 0.35, 0, -1.05; jerk 0, 0, -1.75, -5.25
+    assert m["max_accel_mps2"] == pytest.approx(1.05)
+    assert m["rms_accel"] == pytest.approx(math.sqrt((3 * 0.35**2 + 1.05**2) / 5))
+    assert m["max_jerk"] == pytest.approx(5.25)
+    assert m["rms_jerk"] == pytest.approx(math.sqrt((1.75**2 + 5.25**2) / 4))
+    # P per axis: 0.35, 0.5 (slack used: allowed 0.35 + 0.07/0.2), 0.5, 1.05
+    assert m["max_accel_p_axis_mps2"] == pytest.approx(1.05)
+    assert m["accel_violation_steps"] == 2 and m["accel_slack_steps"] == 1
+    assert m["speed_violation_steps"] == 2  # 0.2326 and 0.21 > v_max = 0.2
+    assert (m["slack_steps"], m["violation_steps"], m["failed_steps"]) == (1, 1, 1)
+    assert m["infeasible_steps"] == 2
+    assert m["mpc_step_ms_median"] == pytest.approx(3.0)
+    assert m["mpc_step_ms_p99"] == pytest.approx(4.0 + 0.96 * 96.0)
+    json.dumps(m, allow_nan=False)
+
+
+def test_collision_event_fails_success():
+    m = compute_metrics(_trace(events=((0.3, "collision with pedestrian a"),)), _world())
+    assert m["collisions"] == 1 and not m["success"] and m["reached"]
+
+
+def test_geometric_collision_without_events():
+    ped = np.full((5, 1, 2), NAN)
+    ped[2:4, 0] = [0.6, 0.0]  # overlaps the footprint front (x + 0.525 + 0.25 > 0.6)
+    tr = _trace(ped_ids=("a",), ped_pos=ped, ped_vel=np.zeros((5, 1, 2)))
+    m = compute_metrics(tr, _world())
+    assert m["collisions"] == 1 and not m["success"]
+    # step 3: front at 0.084 + 0.525 = 0.609 > 0.6, the centre is inside: -r
+    assert m["min_pedestrian_distance_m"] == pytest.approx(-0.25)
+
+
+def test_not_reached_and_no_pedestrians_give_none():
+    tr = _trace(reached=False, ped_ids=(), ped_pos=np.zeros((5, 0, 2)),
+                ped_vel=np.zeros((5, 0, 2)))
+    m = compute_metrics(tr, _world(map=MapSpec(bounds=np.array([[-5.0, -5.0], [5.0, 5.0]]))))
+    assert m["time_to_goal_s"] is None and not m["success"]
+    assert m["min_pedestrian_distance_m"] is None and m["min_wall_distance_m"] is None
+    assert m["intimate_space_time_s"] == 0.0
+    json.dumps(m, allow_nan=False)
