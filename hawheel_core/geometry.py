@@ -123,20 +123,33 @@ def point_in_polygon(points: np.ndarray, poly: np.ndarray, tol: float = TOL) -> 
     """Inside test (m,) bool of points (m, 2): even-odd rule, boundary (within tol) inside."""
     q = _as_points(points).reshape(-1, 2)
     p = _as_poly(poly)
-    if len(q) == 0:
-        return np.zeros(0, dtype=bool)
+    out = np.zeros(len(q), dtype=bool)
+    if len(q) == 0 or len(p) == 0:
+        return out
+    # only points in the polygon's bounding box (grown by tol) can be inside
+    cand = np.nonzero(np.all((q >= p.min(axis=0) - tol) & (q <= p.max(axis=0) + tol), axis=1))[0]
+    if len(cand) == 0:
+        return out
+    qc = q[cand]
     x0, y0 = p[:, 0][None, :], p[:, 1][None, :]
     x1, y1 = np.roll(p[:, 0], -1)[None, :], np.roll(p[:, 1], -1)[None, :]
-    px, py = q[:, 0][:, None], q[:, 1][:, None]
+    px, py = qc[:, 0][:, None], qc[:, 1][:, None]
     straddle = (y0 > py) != (y1 > py)
     with np.errstate(divide="ignore", invalid="ignore"):
         x_cross = x0 + (py - y0) * (x1 - x0) / np.where(straddle, y1 - y0, 1.0)
-    crossings = np.sum(straddle & (px < x_cross), axis=1)
-    inside = (crossings % 2) == 1
-    e = polygon_edges(p)
-    on_edge = np.any(distance_point_segment(q[:, None, :], e[None, :, 0], e[None, :, 1]) <= tol,
-                     axis=1)
-    return inside | on_edge
+    inside = (np.sum(straddle & (px < x_cross), axis=1) % 2) == 1
+    rest = ~inside
+    if np.any(rest):
+        # boundary points: within tol of an edge (squared distances, no sqrt)
+        r = qc[rest][:, None, :]
+        a = p[None, :, :]
+        d = np.roll(p, -1, axis=0)[None, :, :] - a
+        dd = np.sum(d * d, axis=-1)
+        t = np.clip(np.sum((r - a) * d, axis=-1) / np.where(dd > 0.0, dd, 1.0), 0.0, 1.0)
+        diff = r - (a + t[..., None] * d)
+        inside[rest] = np.any(np.sum(diff * diff, axis=-1) <= tol * tol, axis=1)
+    out[cand] = inside
+    return out
 
 
 def segments_intersect(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray,
