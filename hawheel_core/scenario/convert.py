@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hawheel_core import geometry
+from hawheel_core import crowd, geometry, maps
 from hawheel_core.params import (
     GlobalPlannerParams,
     GoalRegion,
@@ -99,15 +99,11 @@ def load_replay_track(r: ReplayModel, base_dir: Path) -> ReplayTrack:
 
 
 def _ros_layer(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
-    from hawheel_core import maps  # A's module; imported late so scenarios load without it
-
     occ, origin, res = maps.load_ros_map(path)
     return np.asarray(occ, bool), np.asarray(origin, float), float(res)
 
 
 def _crowd_probability(polygon: np.ndarray, counts: list[int]) -> float:
-    from hawheel_core import crowd
-
     area = abs(geometry.polygon_area(polygon))
     return float(crowd.cluster_probability(np.asarray(counts, float), area))
 
@@ -123,7 +119,7 @@ def convert(s: Scenario, base_dir: Path) -> World:
         try:
             ros = _ros_layer(p)
         except (OSError, ValueError, KeyError, TypeError) as exc:
-            findings.append((("map", "ros_map", "yaml"), f"cannot import ROS map {p}: {exc}"))
+            findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
     mapspec = MapSpec(
         bounds=np.asarray(s.map.bounds, float),
         resolution=s.map.resolution,
