@@ -26,6 +26,7 @@ from hawheel_core.params import VehicleParams
 def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     """Wrap angles [rad] to (-pi, pi]."""
     w = np.pi - np.mod(np.pi - np.asarray(a, dtype=float), 2.0 * np.pi)
+    w = np.where(w <= -np.pi, w + 2.0 * np.pi, w)  # rounding can land on -pi exactly
     return float(w) if np.ndim(w) == 0 else w
 
 

@@ -159,6 +159,12 @@ def test_wrap_angle_boundaries_and_arrays() -> None:
     assert wrap_angle(np.pi) == pytest.approx(np.pi)
     assert wrap_angle(-np.pi) == pytest.approx(np.pi)
     np.testing.assert_allclose(wrap_angle(np.array([0.0, 3 * np.pi / 2])), [0.0, -np.pi / 2])
+    # floats just above pi: the rounding of the modulo must not produce -pi
+    above = np.nextafter(np.pi, 4.0)
+    for a in (above, np.nextafter(above, 4.0), np.nextafter(-np.pi, -4.0), 3 * np.pi):
+        b = wrap_angle(a)
+        assert -np.pi < b <= np.pi
+        assert (np.cos(b), np.sin(b)) == pytest.approx((np.cos(a), np.sin(a)), abs=1e-12)
 
 
 def test_footprint_corners() -> None:
