@@ -39,12 +39,12 @@ PATH_RGB = (220, 30, 40)
 WAYPOINT_RGB = (250, 200, 0)
 HORIZON_RGB = (0, 170, 90)
 GOAL_RGB = (20, 180, 60)
-LIDAR_RAY_RGB = (255, 90, 90)
+LIDAR_RAY_RGB = (255, 170, 170)
 LIDAR_HIT_RGB = (200, 0, 0)
 DRAFT_RGB = (255, 0, 200)
 LIDAR_Z = 0.3
 HIDDEN = np.array([0.0, 0.0, -1000.0], np.float32)
-RAY_STRIDE = 3  # show every third beam as a ray; every hit as a point
+RAY_STRIDE = 8  # show every eighth beam as a ray; every hit as a point
 
 
 @dataclass
@@ -382,6 +382,6 @@ class SceneRenderer:
                 self._set_pedestrians(xy, np.zeros_like(xy), pose[:2], rel=f.box_rel[k],
                                       yaw=f.ped_yaw[k])
             self._segments("/mpc/horizon", f.horizon[k], HORIZON_RGB, 3.0)
-            self._segments("/lidar/rays", f.rays[k], LIDAR_RAY_RGB, 1.0)
+            self._segments("/lidar/rays", f.rays[k], LIDAR_RAY_RGB, 0.7)
             self._points("/lidar/hits", f.hits[k], LIDAR_HIT_RGB, 0.06)
         return k

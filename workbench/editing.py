@@ -1,0 +1,365 @@
+"""Editing the shared scenario from the browser.
+
+The edit functions at the top are pure: each changes a scenario data dict (the
+YAML's content) in place; :class:`Editor` wires them to GUI controls and floor
+clicks and commits every change through :meth:`ScenarioStore.edit`, which
+validates it (an invalid edit is refused with a notification to the tab that made
+it, and nothing is lost). A floor click is the pointer ray met with the plane
+z = 0: ``t = -o_z / d_z`` (rejected when the ray points away, t < 0).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+
+from workbench import facade
+from workbench.render import SceneRenderer
+from workbench.store import ScenarioStore
+
+MODES = ("view", "add goal", "set start", "goal region", "draw wall", "draw crowd",
+         "add pedestrian", "move pedestrian")
+BEHAVIOURS = ("constant", "social_force")
+Notify = Callable[[Any, str, str], None]
+
+
+# --- pure edits on scenario data ----------------------------------------------
+def floor_point(origin: Sequence[float], direction: Sequence[float]) -> tuple[float, float] | None:
+    """Where a pointer ray meets the floor z = 0, or None."""
+    oz, dz = float(origin[2]), float(direction[2])
+    if abs(dz) < 1e-9:
+        return None
+    t = -oz / dz
+    if t < 0:
+        return None
+    return float(origin[0] + t * direction[0]), float(origin[1] + t * direction[1])
+
+
+def _r(v: float) -> float:
+    return round(float(v), 3)
+
+
+def add_goal(data: dict, xy: Sequence[float]) -> None:
+    data.setdefault("goals", []).append([_r(xy[0]), _r(xy[1])])
+
+
+def set_start(data: dict, xy: Sequence[float], heading: float) -> None:
+    data["robot"]["pose"] = [_r(xy[0]), _r(xy[1]), _r(heading)]
+
+
+def set_goal_region(data: dict, xy: Sequence[float], size: Sequence[float] = (1.0, 1.0)) -> None:
+    gp = data.get("global_planner") or {}
+    region = dict(gp.get("goal_region") or {})
+    region["center"] = [_r(xy[0]), _r(xy[1])]
+    region.setdefault("size", [float(size[0]), float(size[1])])
+    gp["goal_region"] = region
+    data["global_planner"] = gp
+
+
+def add_wall_polygon(data: dict, points: Sequence[Sequence[float]]) -> None:
+    data["map"].setdefault("walls", []).append([[_r(x), _r(y)] for x, y in points])
+
+
+def wall_polyline(points: Sequence[Sequence[float]], thickness: float) -> list[list[list[float]]]:
+    """An open polyline as one rectangle (thickness [m]) per segment."""
+    out = []
+    pts = np.asarray(points, float)
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        d = b - a
+        n = float(np.hypot(*d))
+        if n < 1e-9:
+            continue
+        off = np.array([-d[1], d[0]]) / n * thickness / 2
+        out.append([[_r(x), _r(y)] for x, y in (a - off, b - off, b + off, a + off)])
+    return out
+
+
+def add_crowd(data: dict, points: Sequence[Sequence[float]], probability: float | None = None,
+              counts: Sequence[int] | None = None) -> None:
+    crowd: dict[str, Any] = {"polygon": [[_r(x), _r(y)] for x, y in points]}
+    if counts:
+        crowd["counts"] = [int(c) for c in counts]
+    else:
+        crowd["probability"] = float(probability if probability is not None else 0.5)
+    data.setdefault("crowds", []).append(crowd)
+
+
+def set_crowd(data: dict, index: int, probability: float | None = None,
+              counts: Sequence[int] | None = None) -> None:
+    crowd = data["crowds"][index]
+    crowd.pop("probability", None)
+    crowd.pop("counts", None)
+    if counts:
+        crowd["counts"] = [int(c) for c in counts]
+    else:
+        crowd["probability"] = float(probability if probability is not None else 0.5)
+
+
+def delete_crowd(data: dict, index: int) -> None:
+    del data["crowds"][index]
+
+
+def new_pedestrian_id(data: dict) -> str:
+    ids = {p.get("id") for p in data.get("pedestrians", [])}
+    k = len(ids) + 1
+    while f"p{k}" in ids:
+        k += 1
+    return f"p{k}"
+
+
+def add_pedestrian(data: dict, xy: Sequence[float], velocity: Sequence[float],
+                   behaviour: str = "constant") -> str:
+    pid = new_pedestrian_id(data)
+    ped: dict[str, Any] = {"id": pid, "position": [_r(xy[0]), _r(xy[1])],
+                           "velocity": [_r(velocity[0]), _r(velocity[1])],
+                           "behaviour": behaviour}
+    data.setdefault("pedestrians", []).append(ped)
+    return pid
+
+
+def _ped(data: dict, pid: str) -> dict:
+    for p in data.get("pedestrians", []):
+        if p.get("id") == pid:
+            return p
+    raise KeyError(f"no pedestrian {pid!r}")
+
+
+def move_pedestrian(data: dict, pid: str, xy: Sequence[float]) -> None:
+    _ped(data, pid)["position"] = [_r(xy[0]), _r(xy[1])]
+
+
+def set_pedestrian(data: dict, pid: str, velocity: Sequence[float], behaviour: str) -> None:
+    p = _ped(data, pid)
+    p["velocity"] = [_r(velocity[0]), _r(velocity[1])]
+    p["behaviour"] = behaviour
+
+
+def delete_pedestrian(data: dict, pid: str) -> None:
+    data["pedestrians"] = [p for p in data.get("pedestrians", []) if p.get("id") != pid]
+
+
+def set_section(data: dict, section: str, values: dict[str, Any]) -> None:
+    """Set parameters of ``mpc``, ``sim`` or ``global_planner`` (must exist for the latter)."""
+    if section == "global_planner" and not data.get("global_planner"):
+        raise KeyError("the scenario has no global planner: set a goal region first")
+    sec = dict(data.get(section) or {})
+    sec.update(values)
+    data[section] = sec
+
+
+def parse_counts(text: str) -> list[int] | None:
+    """``"3, 4, 5"`` -> [3, 4, 5]; empty -> None."""
+    parts = [p for p in text.replace(";", ",").replace(" ", ",").split(",") if p.strip()]
+    return [int(p) for p in parts] if parts else None
+
+
+# --- GUI -------------------------------------------------------------------------
+class Editor:
+    """Edit controls (in the current GUI container) and floor-click handling."""
+
+    def __init__(self, server: Any, store: ScenarioStore, renderer: SceneRenderer,
+                 notify: Notify) -> None:
+        self.server, self.store, self.renderer, self.notify = server, store, renderer, notify
+        self.draft: list[tuple[float, float]] = []
+        gui = server.gui
+        self.mode = gui.add_dropdown("Click mode", MODES, initial_value="view")
+        self.mode.on_update(lambda _e: self._clear_draft())
+        self.heading = gui.add_number("Start heading [deg]", 0.0, step=5.0)
+        self.undo_btn = gui.add_button("Undo last edit", icon="arrow-back-up")
+        self.undo_btn.on_click(self._undo)
+        self.status = gui.add_markdown("")
+        with gui.add_folder("Walls & crowds"):
+            self.thickness = gui.add_number("Wall thickness [m]", 0.2, min=0.02, step=0.05)
+            self.crowd_p = gui.add_number("New crowd probability", 0.5, min=0.0, max=1.0,
+                                          step=0.05)
+            self.crowd_counts = gui.add_text("New crowd counts", "")
+            self.close_btn = gui.add_button("Close polygon")
+            self.close_btn.on_click(self._close_polygon)
+            self.finish_btn = gui.add_button("Finish wall polyline")
+            self.finish_btn.on_click(self._finish_polyline)
+            self.cancel_btn = gui.add_button("Cancel drawing")
+            self.cancel_btn.on_click(lambda _e: self._clear_draft())
+            self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
+            self.crowd_edit_p = gui.add_number("Crowd probability", 0.5, min=0.0, max=1.0,
+                                               step=0.05)
+            self.crowd_edit_counts = gui.add_text("Crowd counts", "")
+            b = gui.add_button("Apply to crowd")
+            b.on_click(self._apply_crowd)
+            b = gui.add_button("Delete crowd", color="red")
+            b.on_click(self._delete_crowd)
+        with gui.add_folder("Pedestrians"):
+            self.ped_vel = gui.add_vector2("Velocity [m/s]", (0.5, 0.0), step=0.1)
+            self.ped_beh = gui.add_dropdown("Behaviour", BEHAVIOURS)
+            self.ped_sel = gui.add_dropdown("Pedestrian", ("-",))
+            self.ped_sel.on_update(self._ped_selected)
+            b = gui.add_button("Apply to pedestrian")
+            b.on_click(self._apply_ped)
+            b = gui.add_button("Delete pedestrian", color="red")
+            b.on_click(self._delete_ped)
+        with gui.add_folder("Goals"):
+            b = gui.add_button("Clear goals")
+            b.on_click(lambda e: self.commit(e.client, "clear goals",
+                                             lambda d: d.__setitem__("goals", [])))
+        with gui.add_folder("Parameters", expand_by_default=False):
+            self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
+            self.iterations = gui.add_number("RRT* iterations", 20000, min=1, step=1000)
+            self.w_p = gui.add_number("Crowd weight w_p", 10.0, min=0.0, step=1.0)
+            self.v_max = gui.add_number("MPC v_max [m/s]", 0.7, min=0.05, step=0.05)
+            self.a_max = gui.add_number("MPC a_max [m/s^2]", 0.35, min=0.05, step=0.05)
+            self.horizon = gui.add_number("MPC horizon N", 20, min=2, step=1)
+            self.duration = gui.add_number("Sim duration [s]", 60.0, min=1.0, step=5.0)
+            b = gui.add_button("Apply parameters")
+            b.on_click(self._apply_params)
+        self.refresh()
+
+    # --- plumbing ----------------------------------------------------------------
+    def commit(self, client: Any, label: str, change: Callable[[dict], None]) -> bool:
+        """Run an edit through the store; tell the client why if it is refused."""
+        try:
+            self.store.edit(label, change)
+        except facade.ScenarioError as exc:
+            self.notify(client, f"Edit refused: {label}", facade.describe_error(exc))
+            return False
+        except (KeyError, IndexError, ValueError) as exc:
+            self.notify(client, f"Edit refused: {label}", str(exc))
+            return False
+        return True
+
+    def refresh(self) -> None:
+        """Sync the GUI with the current scenario (lists, parameter values)."""
+        snap = self.store.snapshot
+        d = snap.data
+        crowds = [f"{i}" for i in range(len(d.get("crowds", [])))] or ["-"]
+        self.crowd_sel.options = tuple(crowds)
+        ids = [p["id"] for p in d.get("pedestrians", [])] or ["-"]
+        self.ped_sel.options = tuple(ids)
+        w = snap.world
+        if w.global_planner is not None:
+            self.planner.value = w.global_planner.planner
+            self.iterations.value = int(w.global_planner.iterations)
+            self.w_p.value = float(w.global_planner.w_p)
+        self.v_max.value = float(w.mpc.v_max)
+        self.a_max.value = float(w.mpc.a_max)
+        self.horizon.value = int(w.mpc.horizon)
+        self.duration.value = float(w.sim.duration)
+        self.status.content = f"Undo depth: {self.store.undo_depth}"
+
+    def _clear_draft(self) -> None:
+        self.draft = []
+        self.renderer.show_draft([], closed=False)
+
+    def _undo(self, event: Any) -> None:
+        label = self.store.undo()
+        if label is None:
+            self.notify(event.client, "Nothing to undo", "")
+
+    # --- clicks --------------------------------------------------------------------
+    def on_floor_click(self, client: Any, xy: tuple[float, float]) -> None:
+        mode = self.mode.value
+        if mode == "add goal":
+            self.commit(client, "add goal", lambda d: add_goal(d, xy))
+        elif mode == "set start":
+            th = math.radians(float(self.heading.value))
+            self.commit(client, "set start", lambda d: set_start(d, xy, th))
+        elif mode == "goal region":
+            self.commit(client, "set goal region", lambda d: set_goal_region(d, xy))
+        elif mode in ("draw wall", "draw crowd"):
+            self.draft.append(xy)
+            self.renderer.show_draft(self.draft, closed=mode == "draw crowd")
+        elif mode == "add pedestrian":
+            vel = tuple(self.ped_vel.value)
+            beh = self.ped_beh.value
+            self.commit(client, "add pedestrian", lambda d: add_pedestrian(d, xy, vel, beh))
+        elif mode == "move pedestrian":
+            pid = self.ped_sel.value
+            self.commit(client, f"move {pid}", lambda d: move_pedestrian(d, pid, xy))
+
+    def _close_polygon(self, event: Any) -> None:
+        pts = list(self.draft)
+        if len(pts) < 3:
+            self.notify(event.client, "Need at least 3 points", "Click on the floor first.")
+            return
+        if self.mode.value == "draw crowd":
+            counts_text = self.crowd_counts.value
+            try:
+                counts = parse_counts(counts_text)
+            except ValueError:
+                self.notify(event.client, "Bad counts", f"not integers: {counts_text!r}")
+                return
+            p = float(self.crowd_p.value)
+            ok = self.commit(event.client, "add crowd", lambda d: add_crowd(d, pts, p, counts))
+        else:
+            ok = self.commit(event.client, "add wall", lambda d: add_wall_polygon(d, pts))
+        if ok:
+            self._clear_draft()
+
+    def _finish_polyline(self, event: Any) -> None:
+        pts = list(self.draft)
+        if len(pts) < 2:
+            self.notify(event.client, "Need at least 2 points", "Click on the floor first.")
+            return
+        polys = wall_polyline(pts, float(self.thickness.value))
+
+        def change(d: dict) -> None:
+            for poly in polys:
+                add_wall_polygon(d, poly)
+
+        if self.commit(event.client, "add wall polyline", change):
+            self._clear_draft()
+
+    # --- crowds / pedestrians / parameters --------------------------------------------
+    def _crowd_index(self) -> int | None:
+        v = self.crowd_sel.value
+        return int(v) if v.isdigit() else None
+
+    def _apply_crowd(self, event: Any) -> None:
+        i = self._crowd_index()
+        if i is None:
+            self.notify(event.client, "No crowd selected", "")
+            return
+        try:
+            counts = parse_counts(self.crowd_edit_counts.value)
+        except ValueError:
+            self.notify(event.client, "Bad counts", self.crowd_edit_counts.value)
+            return
+        p = float(self.crowd_edit_p.value)
+        self.commit(event.client, f"crowd {i}", lambda d: set_crowd(d, i, p, counts))
+
+    def _delete_crowd(self, event: Any) -> None:
+        i = self._crowd_index()
+        if i is not None:
+            self.commit(event.client, f"delete crowd {i}", lambda d: delete_crowd(d, i))
+
+    def _ped_selected(self, _event: Any) -> None:
+        pid = self.ped_sel.value
+        for p in self.store.snapshot.data.get("pedestrians", []):
+            if p.get("id") == pid:
+                if p.get("velocity") is not None:
+                    self.ped_vel.value = tuple(float(v) for v in p["velocity"])
+                if p.get("behaviour") in BEHAVIOURS:
+                    self.ped_beh.value = p["behaviour"]
+
+    def _apply_ped(self, event: Any) -> None:
+        pid, vel, beh = self.ped_sel.value, tuple(self.ped_vel.value), self.ped_beh.value
+        self.commit(event.client, f"edit {pid}", lambda d: set_pedestrian(d, pid, vel, beh))
+
+    def _delete_ped(self, event: Any) -> None:
+        pid = self.ped_sel.value
+        self.commit(event.client, f"delete {pid}", lambda d: delete_pedestrian(d, pid))
+
+    def _apply_params(self, event: Any) -> None:
+        mpc = {"v_max": float(self.v_max.value), "a_max": float(self.a_max.value),
+               "horizon": int(self.horizon.value)}
+        gp = {"planner": self.planner.value, "iterations": int(self.iterations.value),
+              "w_p": float(self.w_p.value)}
+
+        def change(d: dict) -> None:
+            set_section(d, "mpc", mpc)
+            set_section(d, "sim", {"duration": float(self.duration.value)})
+            if d.get("global_planner"):
+                set_section(d, "global_planner", gp)
+
+        self.commit(event.client, "parameters", change)

@@ -1,0 +1,174 @@
+"""The workbench's only door into the core: scenario edge, maps, planner, closed loop.
+
+Thin on purpose: each function forwards to ``hawheel_core.scenario`` or
+``hawheel_core.api`` (and ``maps`` for the floor layer). A part of the core that
+is not importable yet raises :class:`CoreUnavailableError` with the missing name, so
+the GUI can say so instead of crashing.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hawheel_core import scenario as _sc
+from hawheel_core.trace import Plan, Trace
+from hawheel_core.world import World
+
+REPO_DIR = Path(__file__).resolve().parent.parent
+SCENARIO_DIR = REPO_DIR / "scenarios"
+DEFAULT_SCENARIO = SCENARIO_DIR / "default.yaml"
+#: Largest upload accepted [bytes].
+MAX_UPLOAD_BYTES = 1024 * 1024
+
+Scenario = _sc.Scenario
+ScenarioError = _sc.ScenarioError
+Progress = Callable[[float, str], None]
+
+
+class CoreUnavailableError(RuntimeError):
+    """A core function the workbench needs is not there (yet)."""
+
+
+def _core(module: str, name: str) -> Callable[..., Any]:
+    try:
+        mod = importlib.import_module(f"hawheel_core.{module}")
+        return getattr(mod, name)
+    except (ImportError, AttributeError) as exc:
+        raise CoreUnavailableError(
+            f"hawheel_core.{module}.{name} is not available: {exc}") from None
+
+
+# --- scenarios -----------------------------------------------------------------
+def list_scenarios() -> list[str]:
+    """Scenario files under ``scenarios/`` (paths relative to it, sorted)."""
+    if not SCENARIO_DIR.is_dir():
+        return []
+    return sorted(str(p.relative_to(SCENARIO_DIR)) for p in SCENARIO_DIR.rglob("*.yaml"))
+
+
+def resolve_scenario(name: str | Path) -> Path:
+    """A path as given, else relative to ``scenarios/``."""
+    p = Path(name)
+    if p.exists() or p.is_absolute():
+        return p
+    return SCENARIO_DIR / p
+
+
+def load(path: str | Path) -> Scenario:
+    return _sc.load_scenario(path)
+
+
+def parse(text: str | bytes, source: str = "<upload>") -> Scenario:
+    """Parse an upload (``yaml.safe_load`` semantics in the edge), size-capped."""
+    if len(text) > MAX_UPLOAD_BYTES:
+        raise ScenarioError([_sc.Problem("", None, f"file larger than {MAX_UPLOAD_BYTES} bytes",
+                                         source)], source)
+    return _sc.parse_scenario(text, source=source)
+
+
+def dump(scenario: Scenario) -> str:
+    return _sc.dump_scenario(scenario)
+
+
+def to_data(scenario: Scenario) -> dict:
+    """The plain data an edit works on (what the YAML file would hold)."""
+    return scenario.model_dump(mode="json", exclude_unset=True)
+
+
+def validate(data: dict) -> Scenario:
+    return _sc.validate_data(data, source="<edit>")
+
+
+def save(scenario: Scenario, path: str | Path) -> None:
+    _sc.save_scenario(scenario, path)
+
+
+def to_world(scenario: Scenario, base_dir: str | Path | None = None) -> World:
+    return _sc.to_world(scenario, base_dir)
+
+
+def describe_error(exc: BaseException) -> str:
+    """Human-readable lines for a ScenarioError (one per problem) or any error."""
+    problems = getattr(exc, "problems", None)
+    if not problems:
+        return str(exc) or type(exc).__name__
+    lines = []
+    for p in problems:
+        where = f"line {p.line}: " if getattr(p, "line", None) else ""
+        path = f"{p.path}: " if getattr(p, "path", "") else ""
+        lines.append(f"{where}{path}{p.message}")
+    return "\n".join(lines)
+
+
+# --- maps, planning, closed loop ----------------------------------------------
+def layered_map(world: World) -> Any | None:
+    """The layered map (probability layer for the floor), or None if maps is missing."""
+    try:
+        build = _core("maps", "build_layered_map")
+    except CoreUnavailableError:
+        return None
+    return build(world)
+
+
+def _progress_adapter(progress: Progress | None, label: str) -> Callable[..., None] | None:
+    """Accept ``f(fraction)``, ``f(done, total)`` or ``f(fraction, text)`` from the core."""
+    if progress is None:
+        return None
+
+    def cb(*args: Any, **_kw: Any) -> None:
+        frac = 0.0
+        if len(args) >= 2 and all(isinstance(a, int | float | np.integer | np.floating)
+                                  for a in args[:2]) and float(args[1]) > 0:
+            frac = float(args[0]) / float(args[1])
+        elif args and isinstance(args[0], int | float | np.integer | np.floating):
+            frac = float(args[0])
+        progress(min(max(frac, 0.0), 1.0), label)
+
+    return cb
+
+
+def _call(fn: Callable[..., Any], **kwargs: Any) -> Any:
+    """Call with the keyword arguments ``fn`` accepts."""
+    try:
+        params = inspect.signature(fn).parameters
+    except (TypeError, ValueError):
+        return fn(**kwargs)
+    if any(p.kind is p.VAR_KEYWORD for p in params.values()):
+        return fn(**kwargs)
+    return fn(**{k: v for k, v in kwargs.items() if k in params})
+
+
+def plan(world: World, planner: str | None = None, iterations: int | None = None,
+         seed: int | None = None, progress: Progress | None = None) -> Plan:
+    """Global plan (RRT* or lattice) through ``api.plan``."""
+    fn = _core("api", "plan")
+    rng = np.random.default_rng(world.seed if seed is None else seed)
+    return _call(fn, world=world, planner=planner, iterations=iterations, rng=rng,
+                 progress=_progress_adapter(progress, "planning"))
+
+
+def run(world: World, plan_: Plan | None = None, seed: int | None = None,
+        progress: Progress | None = None) -> Trace:
+    """Closed loop through ``api.run_closed_loop`` (``sim.simulate`` until the api has it)."""
+    try:
+        fn = _core("api", "run_closed_loop")
+    except CoreUnavailableError:
+        fn = _core("sim", "simulate")
+    rng = np.random.default_rng(world.seed if seed is None else seed)
+    return _call(fn, world=world, plan=plan_, rng=rng,
+                 progress=_progress_adapter(progress, "closed loop"))
+
+
+def metrics(trace: Trace, world: World) -> dict:
+    """Metrics of a run through ``api.run_metrics`` (``metrics.compute_metrics`` until then)."""
+    try:
+        fn = _core("api", "run_metrics")
+    except CoreUnavailableError:
+        fn = _core("metrics", "compute_metrics")
+    return fn(trace, world)

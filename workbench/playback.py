@@ -1,0 +1,319 @@
+"""Plan, run and play: background jobs with progress, the timeline, plots, metrics.
+
+Jobs (plan, closed loop) run one at a time in a worker thread and report through
+a progress bar; their results replace the shown plan / trace only if the scenario
+has not changed meanwhile (version check). The timeline is a thread ticking at
+``FPS``: playback time advances by ``speed / FPS`` per tick and every moving node
+is set inside one ``server.atomic()`` (``SceneRenderer.show_time``). The time
+slider is set from that thread under ``_own_update``, so its ``on_update`` can tell
+its own updates (ignored) from a user's scrub (``event.client`` set).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+import traceback
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from hawheel_core.trace import Plan, Trace
+from workbench import facade
+from workbench.render import SceneRenderer
+from workbench.store import ScenarioStore
+
+FPS = 30.0
+SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
+PLOT_EVERY = 6  # refresh the plot cursors every 6th frame (5 Hz)
+Notify = Callable[[Any, str, str], None]
+
+
+def metrics_markdown(m: dict | None, plan: Plan | None = None) -> str:
+    """A markdown table of metrics (numbers rounded) and the plan's figures."""
+    lines = ["| metric | value |", "|---|---|"]
+    if plan is not None:
+        lines += [f"| plan found | {plan.found} |", f"| plan cost | {plan.cost:.3g} |",
+                  f"| plan crowd cost | {plan.crowd_cost:.3g} |",
+                  f"| plan time | {plan.seconds:.2f} s |",
+                  f"| tree nodes | {plan.tree_nodes} |"]
+    for k, v in (m or {}).items():
+        if isinstance(v, bool | np.bool_):
+            s = str(bool(v))
+        elif isinstance(v, int | float | np.integer | np.floating):
+            s = f"{float(v):.4g}"
+        else:
+            s = str(v)
+        lines.append(f"| {k} | {s} |")
+    return "\n".join(lines) if len(lines) > 2 else "No run yet."
+
+
+class Playback:
+    def __init__(self, server: Any, store: ScenarioStore, renderer: SceneRenderer,
+                 notify: Notify, iterations: int | None = None) -> None:
+        self.server, self.store, self.renderer, self.notify = server, store, renderer, notify
+        self.iterations = iterations
+        self.plan: Plan | None = None
+        self.trace: Trace | None = None
+        self.metrics: dict | None = None
+        self.t = 0.0
+        self.playing = False
+        self.frame_ms: list[float] = []
+        self._own_update = False
+        self._job: threading.Thread | None = None
+        self._job_lock = threading.Lock()
+        self._stop = threading.Event()
+        self._frame = 0
+        self._plots: list[Any] = []
+        gui = server.gui
+        with gui.add_folder("Plan & run"):
+            self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
+            self.plan_btn = gui.add_button("Plan", icon="route")
+            self.plan_btn.on_click(lambda e: self.start_job("plan", e.client))
+            self.run_btn = gui.add_button("Run closed loop", icon="player-play")
+            self.run_btn.on_click(lambda e: self.start_job("run", e.client))
+            self.both_btn = gui.add_button("Plan + run")
+            self.both_btn.on_click(lambda e: self.start_job("both", e.client))
+            self.progress = gui.add_progress_bar(0.0, animated=False)
+            self.job_text = gui.add_markdown("Idle.")
+        with gui.add_folder("Timeline"):
+            self.play_btn = gui.add_button("Play", icon="player-play")
+            self.play_btn.on_click(lambda _e: self.play())
+            self.pause_btn = gui.add_button("Pause", icon="player-pause")
+            self.pause_btn.on_click(lambda _e: self.pause())
+            self.slider = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05,
+                                         initial_value=0.0)
+            self.slider.on_update(self._on_slider)
+            self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
+        self._plots_folder = gui.add_folder("Plots")
+        with self._plots_folder:
+            self._plot_box = gui.add_markdown("No run yet.")
+        with gui.add_folder("Metrics"):
+            self.metrics_md = gui.add_markdown("No run yet.")
+        self._thread = threading.Thread(target=self._loop, name="playback", daemon=True)
+        self._thread.start()
+
+    # --- jobs --------------------------------------------------------------------
+    def busy(self) -> bool:
+        return self._job is not None and self._job.is_alive()
+
+    def start_job(self, kind: str, client: Any = None) -> bool:
+        """Start 'plan', 'run' or 'both' in the background; False if one is running."""
+        with self._job_lock:
+            if self.busy():
+                self.notify(client, "Busy", "A plan or run is in progress.")
+                return False
+            self._job = threading.Thread(target=self._job_main, args=(kind, client),
+                                         name=f"job-{kind}", daemon=True)
+            self._job.start()
+            return True
+
+    def wait(self, timeout: float | None = None) -> None:
+        j = self._job
+        if j is not None:
+            j.join(timeout)
+
+    def _set_progress(self, frac: float, text: str) -> None:
+        self.progress.value = 100.0 * frac
+        self.job_text.content = f"{text}: {100 * frac:.0f} %"
+
+    def _job_main(self, kind: str, client: Any) -> None:
+        snap = self.store.snapshot
+        world = snap.world
+        plan = self.plan
+        try:
+            if kind == "plan" and world.global_planner is None:
+                raise RuntimeError("the scenario has no global planner: set a goal region first")
+            if kind in ("plan", "both") and world.global_planner is not None:
+                try:
+                    plan = self._do_plan(world, snap.version)
+                except Exception as exc:
+                    if kind == "plan":
+                        raise
+                    # Plan + run: fall back to the scenario's goals for the MPC.
+                    self.notify(client, "plan failed, running on the goals",
+                                facade.describe_error(exc))
+                    plan = None
+            if kind in ("run", "both"):
+                self._do_run(world, plan, snap.version)
+            self.progress.value = 100.0
+        except Exception as exc:
+            self.job_text.content = f"**{kind} failed:** {facade.describe_error(exc)}"
+            self.notify(client, f"{kind} failed", facade.describe_error(exc))
+            traceback.print_exc()
+
+    def _do_plan(self, world: Any, version: int) -> Plan:
+        self._set_progress(0.0, "planning")
+        t0 = time.perf_counter()
+        plan = facade.plan(world, planner=self.planner.value, iterations=self.iterations,
+                           progress=self._set_progress)
+        self._publish_plan(plan, version)
+        self.job_text.content = (f"Planned in {time.perf_counter() - t0:.1f} s "
+                                 f"(found: {plan.found}).")
+        return plan
+
+    def _do_run(self, world: Any, plan: Plan | None, version: int) -> Trace:
+        self._set_progress(0.0, "closed loop")
+        trace = facade.run(world, plan if plan is not None and plan.found else None,
+                           progress=self._set_progress)
+        try:
+            m = facade.metrics(trace, world)
+        except Exception as exc:  # metrics are optional for playback
+            m = {"metrics error": str(exc)}
+        self._publish_trace(trace, m, version)
+        self.job_text.content = f"Run done: {len(trace.t)} steps, reached {trace.reached}."
+        return trace
+
+    def _publish_plan(self, plan: Plan, version: int) -> None:
+        if self.store.snapshot.version != version:
+            return  # the scenario changed meanwhile: the plan is stale
+        self.plan = plan
+        self.renderer.show_plan(plan)
+        self.metrics_md.content = metrics_markdown(self.metrics, plan)
+
+    def _publish_trace(self, trace: Trace, m: dict | None, version: int) -> None:
+        if self.store.snapshot.version != version:
+            return
+        self.pause()
+        self.trace, self.metrics = trace, m
+        self.renderer.set_trace(trace)
+        t_end = float(trace.t[-1]) if len(trace.t) else 0.0
+        self._own_update = True
+        try:
+            self.slider.max = max(t_end, 0.05)
+            self.slider.value = 0.0
+        finally:
+            self._own_update = False
+        self.t = 0.0
+        self._build_plots(trace)
+        self.metrics_md.content = metrics_markdown(m, self.plan)
+
+    def clear(self) -> None:
+        """Forget plan and trace (the scenario changed)."""
+        self.pause()
+        self.plan, self.trace, self.metrics = None, None, None
+        self.renderer.show_plan(None)
+        self.renderer.set_trace(None)
+        self.metrics_md.content = "No run yet."
+
+    # --- plots ---------------------------------------------------------------------
+    def _build_plots(self, trace: Trace) -> None:
+        import viser.uplot as up
+
+        for p in self._plots:
+            p.remove()
+        self._plots = []
+        w = self.store.snapshot.world
+        t = np.asarray(trace.t, float)
+        ones = np.ones_like(t)
+        specs = [("speed v [m/s]", np.asarray(trace.speed, float), [w.mpc.v_max]),
+                 ("acceleration [m/s^2]", np.asarray(trace.accel, float),
+                  [w.mpc.a_max, -w.mpc.a_max]),
+                 ("angular speed w [rad/s]", np.asarray(trace.omega, float),
+                  [w.robot.vehicle.w_max, -w.robot.vehicle.w_max])]
+        self._plot_specs = []
+        self._plot_box.content = ""
+        with self._plots_folder:
+            for title, y, limits in specs:
+                y = np.nan_to_num(y)
+                series = [up.Series(label="t [s]"), up.Series(label=title, stroke="#1f77b4",
+                                                              width=1.5)]
+                data = [t, y]
+                for lim in limits:
+                    series.append(up.Series(label="limit", stroke="#d62728", dash=[6, 4],
+                                            width=1))
+                    data.append(lim * ones)
+                series.append(up.Series(label="now", stroke="#000000", width=0,
+                                        points={"show": True, "size": 9, "fill": "#000000"}))
+                data.append(np.full_like(t, np.nan))
+                # An explicit y range: uPlot's auto range breaks on the NaN of "now".
+                lo = min(float(y.min(initial=0.0)), *limits, 0.0)
+                hi = max(float(y.max(initial=0.0)), *limits, 0.0)
+                pad = 0.1 * max(hi - lo, 1e-3)
+                scales = {"x": {"time": False},
+                          "y": {"auto": False, "range": [lo - pad, hi + pad]}}
+                h = self.server.gui.add_uplot(tuple(data), tuple(series), title=title,
+                                              scales=scales, aspect=2.0)
+                self._plots.append(h)
+                self._plot_specs.append((data, y))
+        self._update_plot_cursor(0)
+
+    def _update_plot_cursor(self, k: int) -> None:
+        for h, (data, y) in zip(self._plots, self._plot_specs, strict=True):
+            now = np.full_like(y, np.nan)
+            if 0 <= k < len(y):
+                now[k] = y[k]
+            h.data = (*data[:-1], now)
+
+    # --- timeline ------------------------------------------------------------------
+    def play(self) -> None:
+        if self.trace is None:
+            return
+        if self.t >= float(self.trace.t[-1]):
+            self.t = 0.0
+        self.playing = True
+
+    def pause(self) -> None:
+        self.playing = False
+
+    def _speed(self) -> float:
+        return float(self.speed.value.rstrip("x"))
+
+    def _on_slider(self, event: Any) -> None:
+        if self._own_update or event.client is None:
+            return  # our own timeline update
+        self.playing = False
+        self.seek(float(self.slider.value))
+
+    def seek(self, t: float) -> int:
+        """Show time t (user scrub or tests); returns the step shown."""
+        self.t = t
+        k = self.renderer.show_time(t)
+        self._update_plot_cursor(k)
+        return k
+
+    def tick(self) -> None:
+        """One playback frame: advance, show, move the slider."""
+        tr = self.trace
+        if tr is None or not len(tr.t):
+            self.playing = False
+            return
+        t0 = time.perf_counter()
+        t_end = float(tr.t[-1])
+        self.t = min(self.t + self._speed() / FPS, t_end)
+        k = self.renderer.show_time(self.t)
+        self._own_update = True
+        try:
+            self.slider.value = round(self.t, 2)
+        finally:
+            self._own_update = False
+        self._frame += 1
+        if self._frame % PLOT_EVERY == 0:
+            self._update_plot_cursor(k)
+        if self.t >= t_end:
+            self.playing = False
+        self.frame_ms.append(1e3 * (time.perf_counter() - t0))
+        del self.frame_ms[:-1000]
+
+    def _loop(self) -> None:
+        period = 1.0 / FPS
+        nxt = time.perf_counter()
+        while not self._stop.is_set():
+            if self.playing:
+                try:
+                    self.tick()
+                except Exception:
+                    traceback.print_exc()
+                    self.playing = False
+            nxt += period
+            delay = nxt - time.perf_counter()
+            if delay < 0:
+                nxt = time.perf_counter()
+                delay = 0.0
+            self._stop.wait(delay)
+
+    def stop(self) -> None:
+        self._stop.set()
+        self._thread.join(timeout=2.0)
+
