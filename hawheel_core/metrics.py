@@ -4,6 +4,11 @@ Distances (``collision.py``): the *clearance* to a pedestrian is the distance be
 the footprint rectangle and the edge of the pedestrian's body disc (radius
 BODY_RADIUS_M), negative when they overlap (down to -BODY_RADIUS_M when the centre is
 inside the footprint; it is not a penetration depth); the centre distance is |C - p|.
+The MPC itself keeps the point P (``eps`` ahead of C) out of each pedestrian's
+virtual box (thesis 6.1.3: "a safety distance of around 0.5 m, which coincides with the
+dimension of the virtual box"): ``min_p_box_distance_m`` is the smallest signed
+distance from P to a virtual box (``pedestrian.virtual_box`` from the true position and
+velocity, oriented as the MPC does), negative when P is inside.
 Proxemic times count controller steps (tau each) whose smallest pedestrian
 clearance is below Hall's intimate (0.45 m) or personal (1.2 m) distance.
 
@@ -33,7 +38,9 @@ import numpy as np
 
 from hawheel_core import collision, lidar
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
+from hawheel_core.pedestrian import box_phi0, virtual_box
 from hawheel_core.trace import Trace
+from hawheel_core.vehicle import point_p
 from hawheel_core.world import World
 
 #: Tolerance of the limit checks (relative for speed, absolute [m/s^2] for acceleration).
@@ -75,6 +82,32 @@ def pedestrian_clearance(trace: Trace, world: World) -> tuple[np.ndarray, np.nda
     return clear, centre
 
 
+def p_box_distance(trace: Trace, world: World) -> np.ndarray:
+    """Per step the smallest signed distance (K,) [m] from P to a pedestrian's virtual
+    box (negative inside); inf where no pedestrian is present."""
+    mp = world.mpc
+    k = len(trace.t)
+    out = np.full(k, np.inf)
+    if trace.ped_pos.size == 0:
+        return out
+    for i in range(k):
+        p = point_p(trace.pose[i], mp.eps)
+        for pos, vel in zip(trace.ped_pos[i], trace.ped_vel[i], strict=True):
+            if not np.all(np.isfinite(pos)):
+                continue
+            v = np.nan_to_num(vel)
+            box = virtual_box(pos, mp.ped_radius, mp.ped_sides,
+                              box_phi0(v, pos, p, mp.v_still))
+            a, b = box, np.roll(box, -1, axis=0)
+            e = b - a
+            t = np.clip(np.sum((p - a) * e, axis=1) / np.sum(e * e, axis=1), 0.0, 1.0)
+            d = float(np.min(np.linalg.norm(a + t[:, None] * e - p, axis=1)))
+            if collision.points_in_polygon(p[None], box)[0]:
+                d = -d
+            out[i] = min(out[i], d)
+    return out
+
+
 def _geometric_contacts(trace: Trace, world: World) -> int:
     """Contact starts found at the logged steps (pedestrians, obstacles, walls)."""
     vp = world.robot.vehicle
@@ -109,6 +142,7 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     status = np.asarray(trace.status)
 
     clear, centre = pedestrian_clearance(trace, world)
+    pbox = p_box_distance(trace, world)
     segs = lidar.walls_to_segments(tuple(world.map.walls))
     wall_cl = min((collision.wall_clearance(trace.pose[i], world.robot.vehicle, segs)
                    for i in range(k)), default=float("inf"))
@@ -155,6 +189,7 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "collisions": int(collisions),
         "min_pedestrian_distance_m": _f(clear.min()) if has_peds else None,
         "min_pedestrian_center_distance_m": _f(centre.min()) if has_peds else None,
+        "min_p_box_distance_m": _f(pbox.min()) if has_peds else None,
         "min_wall_distance_m": _f(wall_cl),
         "intimate_space_time_s": _f(tau * np.sum(clear < INTIMATE_M)),
         "personal_space_time_s": _f(tau * np.sum(clear < PERSONAL_M)),
@@ -181,4 +216,4 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     }
 
 
-__all__ = ["LIMIT_TOL", "compute_metrics", "pedestrian_clearance"]
+__all__ = ["LIMIT_TOL", "compute_metrics", "p_box_distance", "pedestrian_clearance"]

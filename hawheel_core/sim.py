@@ -292,11 +292,14 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
             c_vel = np.array([v * math.cos(pose[2]), v * math.sin(pose[2])])
             crowd.advance(t + tau, tau, pose[:2], c_vel)
             p1 = crowd.pos
+            near = _near(pose[:2], abs(v) * tau + vp.circumradius + 0.05, p0, p1, fixed_pos,
+                         fixed_body, segments)
             for s in range(1, substeps + 1):
                 pose = integrate_unicycle(pose, v, w, h)
                 a = s / substeps
                 ped_s = p0 + a * (p1 - p0)
-                hit = _contacts(pose, vp, ids, ped_s, fixed_pos, fixed_body, segments, walls)
+                hit = _contacts(pose, vp, ids, ped_s, fixed_pos, fixed_body, segments, walls,
+                                near) if near is not None else set()
                 for key in sorted(hit - in_contact):
                     events.append((t + s * h, f"collision with {key}"))
                 in_contact = hit
@@ -332,20 +335,47 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
     return _build_trace(world, plan, wp, ids, log, reached, events, vp)
 
 
+def _near(c: np.ndarray, reach: float, p0: np.ndarray, p1: np.ndarray, fixed_pos: np.ndarray,
+          fixed_body: np.ndarray, segments: np.ndarray
+          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """What the footprint can touch during a step: pedestrian, obstacle and wall-edge
+    indices within ``reach`` [m] of C (+ their radius); None when nothing is."""
+    pi = np.zeros(0, dtype=int)
+    if len(p0):
+        d = np.minimum(np.linalg.norm(p0 - c, axis=1), np.linalg.norm(p1 - c, axis=1))
+        pi = np.flatnonzero(np.nan_to_num(d, nan=np.inf) < reach + BODY_RADIUS_M)
+    oi = np.zeros(0, dtype=int)
+    if len(fixed_pos):
+        oi = np.flatnonzero(np.linalg.norm(fixed_pos - c, axis=1) < reach + fixed_body)
+    si = np.zeros(0, dtype=int)
+    if len(segments):
+        a, b = segments[:, 0], segments[:, 1]
+        e = b - a
+        ee = np.maximum(np.sum(e * e, axis=1), 1e-18)
+        t = np.clip(np.sum((c - a) * e, axis=1) / ee, 0.0, 1.0)
+        q = a + t[:, None] * e
+        si = np.flatnonzero(np.linalg.norm(q - c, axis=1) < reach)
+    if len(pi) == 0 and len(oi) == 0 and len(si) == 0:
+        return None
+    return pi, oi, si
+
+
 def _contacts(pose: np.ndarray, vp: Any, ids: tuple[str, ...], ped: np.ndarray,
               fixed_pos: np.ndarray, fixed_body: np.ndarray, segments: np.ndarray,
-              walls: tuple[np.ndarray, ...]) -> set[str]:
-    """Names of everything the footprint touches at a pose."""
+              walls: tuple[np.ndarray, ...],
+              near: tuple[np.ndarray, np.ndarray, np.ndarray]) -> set[str]:
+    """Names of everything the footprint touches at a pose (among the ``near`` ones)."""
     hit: set[str] = set()
-    if len(ped):
-        cl = collision.disc_clearance(pose, vp, ped, BODY_RADIUS_M)
-        for i in np.flatnonzero(np.nan_to_num(cl, nan=1.0) < 0.0):
+    pi, oi, si = near
+    if len(pi):
+        cl = collision.disc_clearance(pose, vp, ped[pi], BODY_RADIUS_M)
+        for i in pi[np.nan_to_num(cl, nan=1.0) < 0.0]:
             hit.add(f"pedestrian {ids[i]}")
-    if len(fixed_pos):
-        cl = collision.disc_clearance(pose, vp, fixed_pos, fixed_body)
-        for i in np.flatnonzero(cl < 0.0):
+    if len(oi):
+        cl = collision.disc_clearance(pose, vp, fixed_pos[oi], fixed_body[oi])
+        for i in oi[cl < 0.0]:
             hit.add(f"obstacle {i}")
-    if len(segments) and collision.wall_clearance(pose, vp, segments) <= 0.0:
+    if len(si) and collision.wall_clearance(pose, vp, segments[si]) <= 0.0:
         for i, wpoly in enumerate(walls):
             if collision.footprint_hits_polygon(pose, vp, wpoly):
                 hit.add(f"wall {i}")

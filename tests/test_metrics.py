@@ -64,6 +64,18 @@ def test_hand_computed_metrics():
     assert m["personal_space_time_s"] == pytest.approx(0.6)
     assert m["intimate_space_time_s"] == pytest.approx(0.2)
     assert m["min_wall_distance_m"] == pytest.approx(1.0 - 0.33)
+    # P = (x + 0.2, 0); b's box (still: a vertex towards P, R = 0.354) at step 3 is nearest:
+    # the square's edges are 0.25 from its centre; P at (0.284, 0) sees b at angle
+    # atan2(0.9, 0.216): compare with a brute-force sample of the box boundary.
+    from hawheel_core.pedestrian import box_phi0, virtual_box
+
+    p = np.array([0.284, 0.0])
+    box = virtual_box([0.5, 0.9], 0.5 / math.sqrt(2), 4, box_phi0(np.zeros(2), [0.5, 0.9], p,
+                                                                    0.05))
+    s = np.linspace(0, 1, 20001)[:, None]
+    ring = np.vstack([a + s * (b - a) for a, b in zip(box, np.roll(box, -1, 0), strict=True)])
+    brute = np.linalg.norm(ring - p, axis=1).min()
+    assert m["min_p_box_distance_m"] == pytest.approx(brute, abs=1e-4)
     assert m["time_to_goal_s"] == pytest.approx(0.8)
     assert m["path_length_m"] == pytest.approx(0.126)
     assert m["max_speed_mps"] == pytest.approx(0.21)
