@@ -138,7 +138,7 @@ def test_star_polygons_are_simple(seed: int, n: int) -> None:
     assert not polygon_self_intersects(_star(np.random.default_rng(seed), n))
 
 
-@FAST
+@settings(max_examples=15, deadline=None)
 @given(seed=st.integers(0, 2**32 - 1))
 def test_distance_point_segment_matches_dense_sampling(seed: int) -> None:
     rng = np.random.default_rng(seed)
@@ -237,3 +237,34 @@ def test_rasterise_matches_centre_rule_plus_boundary_cells(seed: int, n: int, re
     extra = m & ~centre_in
     d = distance_point_polygon(centres[extra.ravel()], poly)
     assert np.all(d <= res * np.sqrt(2) / 2 + 1e-9)
+
+
+@FAST
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(3, 9))
+def test_rasterise_is_conservative_for_points_inside(seed: int, n: int) -> None:
+    # Every point of the polygon lies in a marked cell (no part of a wall is lost).
+    rng = np.random.default_rng(seed)
+    poly = _star(rng, n) * rng.uniform(0.05, 1.0)  # also walls much thinner than a cell
+    origin, res = np.array([-6.0, -6.0]), 0.1
+    m = rasterise_polygon(poly, origin, res, (120, 120))
+    pts = rng.uniform(poly.min(axis=0), poly.max(axis=0), (2000, 2))
+    pts = pts[point_in_polygon(pts, poly)]
+    e = polygon_edges(poly)
+    t = rng.random((200, 1))
+    pts = np.concatenate([pts, (e[:, 0][:, None] + t[None] * (e[:, 1] - e[:, 0])[:, None])
+                          .reshape(-1, 2)])
+    c = np.floor((pts - origin) / res).astype(int)
+    assert m[c[:, 1], c[:, 0]].all()
+
+
+@FAST
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(3, 9))
+def test_points_on_edges_are_inside(seed: int, n: int) -> None:
+    rng = np.random.default_rng(seed)
+    poly = _star(rng, n)
+    e = polygon_edges(poly)
+    t = rng.random(50)[:, None]
+    k = rng.integers(0, n, 50)
+    pts = e[k, 0] + t * (e[k, 1] - e[k, 0])
+    assert point_in_polygon(pts, poly).all()
+    assert point_in_polygon(poly, poly).all()  # vertices too
