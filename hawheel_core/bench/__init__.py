@@ -1,0 +1,1 @@
+"""The navigation benchmark: scenes, episodes, metrics, runner (``hawheel bench``)."""

@@ -1,0 +1,173 @@
+"""Per-episode benchmark metrics and their aggregation (docs/benchmark.md has the sources).
+
+With the chair's trace (steps k = 0..K-1 at times t_k, pose (x, y, theta) of C, applied
+speed v_k and turn rate w_k) and the humans' centres c_kj (NaN when absent):
+
+- outcome: ``success`` (C within the goal radius before the time limit, no collision),
+  ``collision`` (footprint rectangle against a body disc of radius b = 0.25 m, or a
+  wall; the episode ends there), ``timeout`` (CrowdNav, Chen et al. 2019);
+- ``time_to_goal_s``: the time of success (NaN otherwise; CrowdNav "navigation time");
+- ``path_length_m``: ``sum_k |C_k - C_{k-1}|``;
+- clearance ``g_kj = dist(c_kj, footprint_k) - b`` (surface to surface);
+  ``min_dist_m = min g``; the shares of steps with ``min_j g_kj`` below 0.45 m
+  (``intimate_space_frac``), 1.2 m (``personal_space_frac``, Hall's zones as in
+  SocNavBench, Biswas et al. 2022) and 0.2 m (``discomfort_frac``, CrowdNav's
+  discomfort distance);
+- C's planar velocity ``V_k = v_k (cos theta_k, sin theta_k)``, acceleration
+  ``A_k = (V_k - V_{k-1}) / dt_k`` (``V_{-1}`` the start velocity), jerk
+  ``J_k = (A_k - A_{k-1}) / dt_k``; peak and RMS of ``|A|`` and ``|J|``
+  (path irregularity and smoothness, Francis et al. 2023);
+- ``speed_violation_frac``: share of steps where P's speed ``sqrt(v^2 + eps^2 w^2)``
+  exceeds ``v_max`` by more than 1e-6 m/s; ``infeasible_steps``: MPC steps whose
+  status is ``violation`` or ``failed``; MPC step time median and p99 [ms].
+
+Aggregation: the mean and a 95 % percentile-bootstrap interval (2000 resamples,
+fixed generator) over the episodes where the metric is defined (not NaN).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
+
+DISCOMFORT_M = 0.2
+INFEASIBLE = ("violation", "failed")
+
+#: Metrics of the table, in order: (key, label, unit, scale).
+TABLE_METRICS: tuple[tuple[str, str, str, float], ...] = (
+    ("success", "success", "%", 100.0),
+    ("collision", "collision", "%", 100.0),
+    ("timeout", "timeout", "%", 100.0),
+    ("time_to_goal_s", "time to goal", "s", 1.0),
+    ("path_length_m", "path length", "m", 1.0),
+    ("min_dist_m", "min. distance", "m", 1.0),
+    ("intimate_space_frac", "intimate-space time", "%", 100.0),
+    ("personal_space_frac", "personal-space time", "%", 100.0),
+    ("discomfort_frac", "discomfort freq.", "%", 100.0),
+    ("accel_peak", "peak accel.", "m/s²", 1.0),
+    ("accel_rms", "RMS accel.", "m/s²", 1.0),
+    ("jerk_peak", "peak jerk", "m/s³", 1.0),
+    ("jerk_rms", "RMS jerk", "m/s³", 1.0),
+    ("solve_ms_p99", "MPC p99 step", "ms", 1.0),
+)
+
+
+def clearances(pose: np.ndarray, ped_pos: np.ndarray, length: float, width: float,
+               offset: float = 0.0, body: float = BODY_RADIUS_M) -> np.ndarray:
+    """Surface clearance (K, J) [m] between the footprint at poses (K, 3) and bodies (K, J, 2)."""
+    pose = np.asarray(pose, dtype=float)
+    c = np.cos(pose[:, 2])[:, None]
+    s = np.sin(pose[:, 2])[:, None]
+    d = np.asarray(ped_pos, dtype=float) - pose[:, None, :2]
+    lx = c * d[..., 0] + s * d[..., 1] - offset
+    ly = -s * d[..., 0] + c * d[..., 1]
+    dx = np.maximum(np.abs(lx) - length / 2.0, 0.0)
+    dy = np.maximum(np.abs(ly) - width / 2.0, 0.0)
+    return np.hypot(dx, dy) - body
+
+
+def _nanmin_rows(g: np.ndarray) -> np.ndarray:
+    out = np.full(g.shape[0], np.inf)
+    if g.shape[1]:
+        with np.errstate(invalid="ignore"):
+            m = np.where(np.isnan(g), np.inf, g).min(axis=1)
+        out = m
+    return out
+
+
+def trace_metrics(t: np.ndarray, pose: np.ndarray, speed: np.ndarray, omega: np.ndarray,
+                  ped_pos: np.ndarray, *, outcome: str, end_t: float, length: float,
+                  width: float, offset: float = 0.0, start_speed: float = 0.0,
+                  v_max: float = 0.7, eps: float = 0.2, solve_ms: np.ndarray | None = None,
+                  status: np.ndarray | None = None, status_names: tuple[str, ...] = ()
+                  ) -> dict[str, float]:
+    """The metrics of one episode from its arrays (module docstring)."""
+    t = np.asarray(t, dtype=float)
+    pose = np.asarray(pose, dtype=float).reshape(-1, 3)
+    speed = np.asarray(speed, dtype=float)
+    omega = np.asarray(omega, dtype=float)
+    k = len(t)
+    m: dict[str, float] = {
+        "success": float(outcome == "success"),
+        "collision": float(outcome == "collision"),
+        "timeout": float(outcome == "timeout"),
+        "time_to_goal_s": float(end_t) if outcome == "success" else math.nan,
+        "episode_s": float(end_t),
+    }
+    m["path_length_m"] = float(np.sum(np.hypot(*np.diff(pose[:, :2], axis=0).T))) if k else 0.0
+    if k and np.asarray(ped_pos).size:
+        g = clearances(pose, ped_pos, length, width, offset)
+        gmin = _nanmin_rows(g)
+        finite = np.isfinite(gmin)
+        m["min_dist_m"] = float(gmin[finite].min()) if finite.any() else math.nan
+        m["intimate_space_frac"] = float(np.mean(gmin < INTIMATE_M))
+        m["personal_space_frac"] = float(np.mean(gmin < PERSONAL_M))
+        m["discomfort_frac"] = float(np.mean(gmin < DISCOMFORT_M))
+    else:
+        m["min_dist_m"] = math.nan
+        m["intimate_space_frac"] = m["personal_space_frac"] = m["discomfort_frac"] = 0.0
+    if k:
+        vel = speed[:, None] * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+        v_start = start_speed * np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
+        dt = np.diff(np.r_[t[0] - (t[1] - t[0] if k > 1 else 0.2), t])
+        dt = np.maximum(dt, 1e-9)
+        acc = np.diff(np.vstack([v_start, vel]), axis=0) / dt[:, None]
+        an = np.hypot(acc[:, 0], acc[:, 1])
+        m["accel_peak"] = float(an.max())
+        m["accel_rms"] = float(np.sqrt(np.mean(an**2)))
+        if k > 1:
+            jerk = np.diff(acc, axis=0) / dt[1:, None]
+            jn = np.hypot(jerk[:, 0], jerk[:, 1])
+            m["jerk_peak"] = float(jn.max())
+            m["jerk_rms"] = float(np.sqrt(np.mean(jn**2)))
+        else:
+            m["jerk_peak"] = m["jerk_rms"] = 0.0
+        p_speed = np.sqrt(speed**2 + (eps * omega) ** 2)
+        m["speed_violation_frac"] = float(np.mean(p_speed > v_max + 1e-6))
+    else:
+        for key in ("accel_peak", "accel_rms", "jerk_peak", "jerk_rms", "speed_violation_frac"):
+            m[key] = 0.0
+    ms = np.asarray(solve_ms if solve_ms is not None else [], dtype=float)
+    ms = ms[np.isfinite(ms)]
+    m["solve_ms_median"] = float(np.median(ms)) if ms.size else math.nan
+    m["solve_ms_p99"] = float(np.percentile(ms, 99)) if ms.size else math.nan
+    bad = [i for i, n in enumerate(status_names) if n in INFEASIBLE]
+    st = np.asarray(status if status is not None else [], dtype=int)
+    m["infeasible_steps"] = float(np.isin(st, bad).sum()) if bad else 0.0
+    return m
+
+
+def episode_metrics(ep: Any) -> dict[str, float]:
+    """Metrics of a :class:`~hawheel_core.bench.episode.Episode`."""
+    tr, w = ep.trace, ep.scene.world
+    vp = w.robot.vehicle
+    is_mpc = ep.planner == "mpc"
+    return trace_metrics(
+        tr.t, tr.pose, tr.speed, tr.omega, tr.ped_pos, outcome=ep.outcome, end_t=ep.end_t,
+        length=vp.length, width=vp.width, offset=vp.footprint_offset,
+        start_speed=w.robot.speed, v_max=w.mpc.v_max, eps=w.mpc.eps,
+        solve_ms=tr.solve_ms if is_mpc else None, status=tr.status if is_mpc else None,
+        status_names=ep.status_names)
+
+
+def bootstrap_ci(x: np.ndarray, n_boot: int = 2000, level: float = 0.95,
+                 seed: int = 0) -> tuple[float, float, float, int]:
+    """(mean, low, high, n) of the finite values of x; NaNs when there are none."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    n = len(x)
+    if n == 0:
+        return math.nan, math.nan, math.nan, 0
+    mean = float(x.mean())
+    if n == 1:
+        return mean, mean, mean, 1
+    rng = np.random.default_rng(seed)
+    idx = rng.integers(0, n, size=(n_boot, n))
+    means = x[idx].mean(axis=1)
+    a = (1.0 - level) / 2.0
+    lo, hi = np.quantile(means, [a, 1.0 - a])
+    return mean, float(lo), float(hi), n

@@ -1,0 +1,260 @@
+"""``hawheel bench``: run a suite's episodes per planner, in parallel, and report.
+
+A job is (suite, seed, planner, human model); its scene is a pure function of
+(suite, seed), so results do not depend on the number of workers or their order
+(the MPC's QP wall-time cap is the one source of machine dependence). Jobs run
+in-process (``workers <= 1``), over a ``ProcessPoolExecutor`` (spawned workers),
+or on a ``dask.distributed`` scheduler when its address is given.
+
+Outputs in ``out``: ``episodes.jsonl`` (one JSON object per episode),
+``summary.json`` (``{planner: {metric: mean}}``), ``summary_ci.json``
+(``{planner: {metric: [mean, low, high, n]}}``), ``table.md`` (mean and 95 %
+bootstrap interval per metric and planner; for ``ethucy`` one table per scene too),
+``metrics.png`` (bars per planner) and ``worst_<planner>.png`` (the worst episodes'
+trajectories: collisions first, then timeouts, then the smallest clearance).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import traceback
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hawheel_core.bench.episode import PLANNERS, run_episode
+from hawheel_core.bench.metrics import TABLE_METRICS, bootstrap_ci, episode_metrics
+from hawheel_core.bench.scenes import SUITES, make_scene
+
+#: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
+TRAJ_STRIDE = 2
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run."""
+
+    suite: str
+    seed: int
+    planner: str
+    humans: str | None = None
+
+
+def run_job(job: Job) -> dict[str, Any]:
+    """Run one episode; never raises (an exception becomes ``outcome: error``)."""
+    rec: dict[str, Any] = {"suite": job.suite, "seed": job.seed, "planner": job.planner}
+    try:
+        scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
+        rec["label"] = scene.label
+        rec["humans"] = scene.humans
+        rec["see_robot"] = scene.see_robot
+        ep = run_episode(scene, job.planner)
+        rec["outcome"] = ep.outcome
+        rec.update(episode_metrics(ep))
+        rec["error"] = 0.0
+        tr = ep.trace
+        rec["_traj"] = {"pose": tr.pose[::TRAJ_STRIDE, :2].tolist() + tr.pose[-1:, :2].tolist(),
+                        "ped": np.round(tr.ped_pos[::TRAJ_STRIDE], 3).tolist(),
+                        "goal": np.asarray(scene.goal, float).tolist(),
+                        "walls": [np.asarray(w, float).tolist() for w in scene.world.map.walls]}
+        if job.planner == "mpc":
+            rec["_solve_ms"] = [float(x) for x in tr.solve_ms if np.isfinite(x)]
+    except Exception as exc:  # noqa: BLE001 - one bad episode must not stop a suite
+        rec.update({"outcome": "error", "error": 1.0, "success": 0.0, "collision": 0.0,
+                    "timeout": 0.0, "message": f"{type(exc).__name__}: {exc}",
+                    "traceback": traceback.format_exc(limit=6)})
+    return rec
+
+
+def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
+              humans: str | None = None) -> list[Job]:
+    """Jobs of a suite; ValueError for an unknown suite or planner."""
+    if suite not in SUITES:
+        raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
+    planners = list(planners)
+    bad = [p for p in planners if p not in PLANNERS]
+    if bad or not planners:
+        raise ValueError(f"unknown planner(s) {bad}; expected some of {', '.join(PLANNERS)}")
+    return [Job(suite, int(s), p, humans) for p in planners for s in seeds]
+
+
+def _execute(jobs: list[Job], workers: int, scheduler: str | None,
+             on_done: Callable[[dict[str, Any]], None]) -> list[dict[str, Any]]:
+    out: list[dict[str, Any]] = []
+    if scheduler:
+        from dask.distributed import Client
+        from dask.distributed import as_completed as dask_completed
+
+        with Client(scheduler, timeout="10s") as client:
+            futures = client.map(run_job, jobs, pure=False)
+            for fut in dask_completed(futures):
+                rec = fut.result()
+                out.append(rec)
+                on_done(rec)
+        return out
+    if workers <= 1:
+        for job in jobs:
+            rec = run_job(job)
+            out.append(rec)
+            on_done(rec)
+        return out
+    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
+        futs = [ex.submit(run_job, j) for j in jobs]
+        for fut in as_completed(futs):
+            rec = fut.result()
+            out.append(rec)
+            on_done(rec)
+    return out
+
+
+def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]],
+                                                      dict[str, dict[str, list[float]]]]:
+    """``({planner: {metric: mean}}, {planner: {metric: [mean, lo, hi, n]}})``."""
+    keys = [k for k, *_ in TABLE_METRICS] + ["error", "speed_violation_frac",
+                                             "infeasible_steps", "solve_ms_median"]
+    means: dict[str, dict[str, float]] = {}
+    cis: dict[str, dict[str, list[float]]] = {}
+    for planner in sorted({r["planner"] for r in records}, key=_planner_order):
+        rows = [r for r in records if r["planner"] == planner]
+        means[planner], cis[planner] = {}, {}
+        for key in keys:
+            if key == "solve_ms_p99":
+                pooled = [x for r in rows for x in r.get("_solve_ms", [])]
+                v = float(np.percentile(pooled, 99)) if pooled else math.nan
+                means[planner][key] = v
+                cis[planner][key] = [v, v, v, float(len(pooled))]
+                continue
+            x = np.array([r.get(key, math.nan) for r in rows], dtype=float)
+            if key in ("success", "collision", "timeout", "error"):
+                x = np.nan_to_num(x)
+            mean, lo, hi, n = bootstrap_ci(x)
+            means[planner][key] = mean
+            cis[planner][key] = [mean, lo, hi, float(n)]
+        means[planner]["episodes"] = float(len(rows))
+    return means, cis
+
+
+def _planner_order(p: str) -> int:
+    return PLANNERS.index(p) if p in PLANNERS else len(PLANNERS)
+
+
+def _fmt(v: float, scale: float) -> str:
+    if not math.isfinite(v):
+        return "–"
+    x = v * scale
+    return f"{x:.1f}" if scale == 100.0 else f"{x:.2f}"
+
+
+def markdown_table(cis: dict[str, dict[str, list[float]]], title: str = "") -> str:
+    """Rows = metrics, columns = planners, cells ``mean [low, high]``."""
+    planners = list(cis)
+    lines = [f"#### {title}", ""] if title else []
+    lines.append("| metric | " + " | ".join(planners) + " |")
+    lines.append("|---|" + "---|" * len(planners))
+    for key, label, unit, scale in TABLE_METRICS:
+        cells = []
+        for p in planners:
+            mean, lo, hi, n = cis[p].get(key, [math.nan] * 4)
+            if not math.isfinite(mean):
+                cells.append("–")
+            elif key == "solve_ms_p99" or lo == hi:
+                cells.append(_fmt(mean, scale))
+            else:
+                cells.append(f"{_fmt(mean, scale)} [{_fmt(lo, scale)}, {_fmt(hi, scale)}]")
+        lines.append(f"| {label} ({unit}) | " + " | ".join(cells) + " |")
+    n = {p: int(cis[p]["success"][3]) for p in planners}
+    lines.append("")
+    lines.append("episodes: " + ", ".join(f"{p} {n[p]}" for p in planners)
+                 + "; time to goal over successful episodes; 95 % bootstrap intervals.")
+    return "\n".join(lines) + "\n"
+
+
+def _json_safe(rec: dict[str, Any]) -> dict[str, Any]:
+    out = {}
+    for k, v in rec.items():
+        if k.startswith("_"):
+            continue
+        if isinstance(v, float) and not math.isfinite(v):
+            v = None
+        out[k] = v
+    return out
+
+
+def run_suite(suite: str, seeds: int | Iterable[int] = 100,
+              planners: Iterable[str] = ("mpc", "orca", "sf", "straight"), workers: int = 1,
+              scheduler: str | None = None, out: str | os.PathLike[str] | None = None,
+              humans: str | None = None, progress: bool = True, plots: bool = True
+              ) -> dict[str, Any]:
+    """Run a suite and write its reports to ``out`` (module docstring).
+
+    Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
+    "table": markdown}``.
+    """
+    seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
+    jobs = make_jobs(suite, seed_list, planners, humans)
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(jobs), desc=f"bench {suite}", file=sys.stderr, unit="ep")
+
+    def done(rec: dict[str, Any]) -> None:
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix_str(f"{rec['planner']} seed {rec['seed']}: {rec['outcome']}")
+
+    try:
+        records = _execute(jobs, int(workers), scheduler, done)
+    finally:
+        if bar is not None:
+            bar.close()
+    records.sort(key=lambda r: (_planner_order(r["planner"]), r["seed"]))
+    summary, cis = summarise(records)
+    table = markdown_table(cis, title=f"suite {suite}")
+    if suite == "ethucy":
+        for scene in sorted({r.get("label", "?").split()[0] for r in records}):
+            sub = [r for r in records if r.get("label", "").split()[:1] == [scene]]
+            table += "\n" + markdown_table(summarise(sub)[1], title=f"ethucy {scene}")
+    result = {"summary": summary, "ci": cis, "records": records, "table": table}
+    if out is not None:
+        write_outputs(Path(out), suite, result, plots=plots)
+    return result
+
+
+def write_outputs(out: Path, suite: str, result: dict[str, Any], plots: bool = True) -> None:
+    """Write the JSON lines, summaries, table and plots (atomic per file)."""
+    out.mkdir(parents=True, exist_ok=True)
+
+    def write(name: str, text: str) -> None:
+        tmp = out / f".{name}.tmp"
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, out / name)
+
+    write("episodes.jsonl", "".join(json.dumps(_json_safe(r)) + "\n" for r in result["records"]))
+
+    def clean(d: Any) -> Any:
+        if isinstance(d, dict):
+            return {k: clean(v) for k, v in d.items()}
+        if isinstance(d, list):
+            return [clean(v) for v in d]
+        return None if isinstance(d, float) and not math.isfinite(d) else d
+
+    write("summary.json", json.dumps(clean(result["summary"]), indent=1) + "\n")
+    write("summary_ci.json", json.dumps(clean(result["ci"]), indent=1) + "\n")
+    write("table.md", result["table"])
+    if plots:
+        from hawheel_core.bench.plots import plot_metrics, plot_worst
+
+        plot_metrics(result["ci"], out / "metrics.png", title=f"suite {suite}")
+        for planner in result["summary"]:
+            rows = [r for r in result["records"] if r["planner"] == planner and "_traj" in r]
+            if rows:
+                plot_worst(rows, out / f"worst_{planner}.png", title=f"{suite}: {planner}")

@@ -1,0 +1,296 @@
+"""Seeded benchmark scenes: CrowdNav crossings, corridor, doorway, ETH/UCY windows.
+
+Every generator is a pure function of its seed (``numpy.random.default_rng(seed)``).
+
+- **circle crossing** (CrowdNav, Chen et al. 2019): ``n`` humans at random angles on a
+  circle of radius ``r`` with uniform position noise of +-0.5 m, each walking to the
+  antipode of its start; a start is redrawn when it is closer than
+  ``2 body + 0.2 m`` to another human's start or goal, or than ``circumradius + body +
+  0.2 m`` to the chair's start or goal. The chair crosses the diameter ``(0, -r)`` to
+  ``(0, r)``.
+- **square crossing** (CrowdNav): humans start in one half of a 10 m square and walk to a
+  random point of the other half (left/right); the same rejection; the chair as above.
+- **corridor**: a 3.5 m wide, 16 m long corridor; the chair walks its length, four humans
+  come the other way (counter-flow) and two walk ahead of it, at 0.8-1.2 m/s.
+- **doorway**: a wall across the room with a 1.5 m door; the chair goes through it while
+  four humans come through it the other way (their start-goal lines cross the door, so
+  agents without a global planner still get through).
+- **ETH/UCY**: replayed pedestrians (they ignore the chair) of a scene's densest minute
+  (``ethucy.py``); the chair goes ``crossing_m`` metres through the window's centre along
+  the main flow or across it, in either sense (seed -> scene, direction, start time).
+
+Humans are ORCA (``orca``) or social-force (``sf``) agents that see the chair or not;
+the scene carries its :class:`~hawheel_core.world.World` (walls, chair, pedestrians
+with ``behaviour: social_force`` and their goals, or ``replay`` tracks) and the human
+model the benchmark's episode loop steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from hawheel_core.bench import ethucy
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, SimParams, VehicleParams
+from hawheel_core.world import MapSpec, PedestrianSpec, ReplayTrack, RobotSpec, World
+
+HumanKind = Literal["orca", "sf", "replay"]
+
+#: Suites and their default human model.
+SUITES: dict[str, HumanKind] = {
+    "circle": "orca",
+    "circle_blind": "orca",
+    "square": "orca",
+    "corridor": "sf",
+    "doorway": "sf",
+    "ethucy": "replay",
+}
+HUMAN_V_PREF = 1.0
+POSITION_NOISE = 0.5
+DISCOMFORT_M = 0.2
+
+
+@dataclass(frozen=True)
+class Scene:
+    """One benchmark episode's set-up."""
+
+    suite: str
+    seed: int
+    label: str
+    """What varies with the seed (e.g. ``zara1 across-``)."""
+    world: World
+    humans: HumanKind
+    see_robot: bool
+    """Humans avoid the chair (ORCA/social force; replays never do)."""
+    goal: np.ndarray
+    """Chair goal (2,) [m] (C must come within ``goal_radius``)."""
+    goal_radius: float = 0.3
+    time_limit: float = 30.0
+    """Episode time cap [s]."""
+    human_goals: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    """Human goals (m, 2) [m] (reactive humans)."""
+    human_v_pref: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Human desired speeds (m,) [m/s]."""
+
+
+def _world(name: str, seed: int, bounds: np.ndarray, walls: tuple[np.ndarray, ...],
+           start: np.ndarray, goal: np.ndarray, peds: tuple[PedestrianSpec, ...],
+           time_limit: float, vehicle: VehicleParams, mpc: MpcParams) -> World:
+    heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
+    return World(
+        name=name, seed=seed,
+        map=MapSpec(bounds=np.asarray(bounds, float), walls=walls),
+        robot=RobotSpec(pose=np.array([start[0], start[1], heading]), speed=0.0, vehicle=vehicle),
+        pedestrians=peds, goals=(np.asarray(goal, float),), mpc=mpc,
+        sim=SimParams(duration=time_limit, lidar=False),
+    )
+
+
+def _reactive_scene(suite: str, seed: int, label: str, kind: HumanKind, see: bool,
+                    bounds: np.ndarray, walls: tuple[np.ndarray, ...], start: np.ndarray,
+                    goal: np.ndarray, h_start: np.ndarray, h_goal: np.ndarray,
+                    v_pref: np.ndarray, time_limit: float, vehicle: VehicleParams,
+                    mpc: MpcParams) -> Scene:
+    peds = tuple(
+        PedestrianSpec(id=f"h{i}", position=h_start[i].copy(), velocity=np.zeros(2),
+                       behaviour="social_force", goal=h_goal[i].copy())
+        for i in range(len(h_start)))
+    world = _world(f"{suite} seed {seed}", seed, bounds, walls, start, goal, peds, time_limit,
+                   vehicle, mpc)
+    return Scene(suite=suite, seed=seed, label=label, world=world, humans=kind, see_robot=see,
+                 goal=np.asarray(goal, float), time_limit=time_limit,
+                 human_goals=np.asarray(h_goal, float).reshape(-1, 2),
+                 human_v_pref=np.asarray(v_pref, float))
+
+
+def _far_enough(p: np.ndarray, g: np.ndarray, others: list[np.ndarray],
+                chair: tuple[np.ndarray, np.ndarray], chair_r: float) -> bool:
+    d_h = 2 * BODY_RADIUS_M + DISCOMFORT_M
+    d_c = chair_r + BODY_RADIUS_M + DISCOMFORT_M
+    for q in others:
+        if np.hypot(*(p - q)) < d_h or np.hypot(*(g - q)) < d_h:
+            return False
+    return all(np.hypot(*(p - c)) >= d_c and np.hypot(*(g - c)) >= d_c for c in chair)
+
+
+def circle_crossing(seed: int, n: int = 5, radius: float = 4.0, see_robot: bool = True,
+                    humans: HumanKind = "orca", suite: str = "circle",
+                    vehicle: VehicleParams | None = None, mpc: MpcParams | None = None,
+                    time_limit: float = 30.0) -> Scene:
+    """CrowdNav circle crossing (module docstring)."""
+    vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
+    rng = np.random.default_rng(seed)
+    start, goal = np.array([0.0, -radius]), np.array([0.0, radius])
+    placed: list[np.ndarray] = []
+    starts, goals = [], []
+    while len(starts) < n:
+        a = rng.uniform(0.0, 2.0 * np.pi)
+        noise = (rng.random(2) - 0.5) * 2.0 * POSITION_NOISE
+        p = radius * np.array([np.cos(a), np.sin(a)]) + noise
+        g = -p
+        if _far_enough(p, g, placed, (start, goal), vp.circumradius):
+            starts.append(p)
+            goals.append(g)
+            placed += [p, g]
+    b = radius + 2.0
+    return _reactive_scene(suite, seed, f"{n} humans", humans, see_robot,
+                           np.array([[-b, -b], [b, b]]), (), start, goal, np.array(starts),
+                           np.array(goals), np.full(n, HUMAN_V_PREF), time_limit, vp, mp)
+
+
+def square_crossing(seed: int, n: int = 5, width: float = 10.0, see_robot: bool = True,
+                    humans: HumanKind = "orca", suite: str = "square",
+                    vehicle: VehicleParams | None = None, mpc: MpcParams | None = None,
+                    time_limit: float = 30.0) -> Scene:
+    """CrowdNav square crossing (module docstring)."""
+    vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
+    rng = np.random.default_rng(seed)
+    start, goal = np.array([0.0, -4.0]), np.array([0.0, 4.0])
+    placed: list[np.ndarray] = []
+    starts, goals = [], []
+    while len(starts) < n:
+        sign = -1.0 if rng.random() > 0.5 else 1.0
+        p = np.array([rng.random() * width * 0.5 * sign, (rng.random() - 0.5) * width])
+        g = np.array([rng.random() * width * 0.5 * -sign, (rng.random() - 0.5) * width])
+        if _far_enough(p, g, placed, (start, goal), vp.circumradius):
+            starts.append(p)
+            goals.append(g)
+            placed += [p, g]
+    b = width / 2 + 1.5
+    return _reactive_scene(suite, seed, f"{n} humans", humans, see_robot,
+                           np.array([[-b, -b], [b, b]]), (), start, goal, np.array(starts),
+                           np.array(goals), np.full(n, HUMAN_V_PREF), time_limit, vp, mp)
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], dtype=float)
+
+
+def corridor(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
+             suite: str = "corridor", vehicle: VehicleParams | None = None,
+             mpc: MpcParams | None = None, half_width: float = 1.75,
+             time_limit: float = 40.0) -> Scene:
+    """A corridor with a counter-flow (module docstring)."""
+    vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
+    rng = np.random.default_rng(seed)
+    walls = (_box(-1.0, -half_width - 0.2, 17.0, -half_width),
+             _box(-1.0, half_width, 17.0, half_width + 0.2))
+    start, goal = np.array([1.0, 0.0]), np.array([14.0, 0.0])
+    lane = half_width - BODY_RADIUS_M - 0.2
+    hs, hg = [], []
+    for i in range(6):
+        counter = i < 4
+        for _ in range(100):
+            if counter:
+                p = np.array([rng.uniform(8.0, 15.0), rng.uniform(-lane, lane)])
+                g = np.array([rng.uniform(-0.5, 0.5), rng.uniform(-lane, lane)])
+            else:
+                p = np.array([rng.uniform(3.5, 6.0), rng.uniform(-lane, lane)])
+                g = np.array([rng.uniform(15.5, 16.5), rng.uniform(-lane, lane)])
+            if all(np.hypot(*(p - q)) > 0.8 for q in hs) and np.hypot(*(p - goal)) > 1.5:
+                break
+        hs.append(p)
+        hg.append(g)
+    v = rng.uniform(0.8, 1.2, 6)
+    return _reactive_scene(suite, seed, "corridor counter-flow", humans, see_robot,
+                           np.array([[-1.0, -3.0], [17.0, 3.0]]), walls, start, goal,
+                           np.array(hs), np.array(hg), v, time_limit, vp, mp)
+
+
+def doorway(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
+            suite: str = "doorway", vehicle: VehicleParams | None = None,
+            mpc: MpcParams | None = None, door: float = 1.5, time_limit: float = 40.0) -> Scene:
+    """A door in a wall with people coming through it (module docstring)."""
+    vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
+    rng = np.random.default_rng(seed)
+    h = door / 2.0
+    walls = (_box(4.9, -5.0, 5.1, -h), _box(4.9, h, 5.1, 5.0))
+    start, goal = np.array([1.5, 0.0]), np.array([8.5, 0.0])
+    hs, hg = [], []
+    for _ in range(4):
+        for _ in range(100):
+            yd = rng.uniform(-0.3 * h, 0.3 * h)
+            slope = rng.uniform(-0.6, 0.6)
+            x0, x1 = rng.uniform(6.5, 9.5), rng.uniform(0.5, 3.0)
+            p = np.array([x0, yd + slope * (x0 - 5.0)])
+            g = np.array([x1, yd + slope * (x1 - 5.0)])
+            if all(np.hypot(*(p - q)) > 0.8 for q in hs) and np.hypot(*(p - goal)) > 1.5:
+                break
+        hs.append(p)
+        hg.append(g)
+    v = rng.uniform(0.8, 1.2, 4)
+    return _reactive_scene(suite, seed, "doorway counter-flow", humans, see_robot,
+                           np.array([[0.0, -5.0], [10.0, 5.0]]), walls, start, goal,
+                           np.array(hs), np.array(hg), v, time_limit, vp, mp)
+
+
+def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0,
+                    suite: str = "ethucy", vehicle: VehicleParams | None = None,
+                    mpc: MpcParams | None = None, scenes: tuple[str, ...] = ethucy.SCENES
+                    ) -> Scene:
+    """The chair crossing a replayed ETH/UCY window (module docstring).
+
+    seed -> scene ``seed % len(scenes)``, direction ``(seed // len(scenes)) % 4``
+    (along +, along -, across +, across -), start time uniform in the window (moved on
+    by 1 s steps while someone stands within 1 m of the chair's start).
+    """
+    vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
+    rng = np.random.default_rng(seed)
+    name = scenes[seed % len(scenes)]
+    direction = (seed // len(scenes)) % 4
+    win = ethucy.scene_window(name)
+    tr = ethucy.load_scene(name)
+    axis = win.flow if direction < 2 else np.array([-win.flow[1], win.flow[0]])
+    if direction % 2:
+        axis = -axis
+    half = crossing_m / 2.0
+    start_w, goal_w = win.centre - half * axis, win.centre + half * axis
+    span = max(0.0, (win.t1 - win.t0) - time_limit)
+    t0 = win.t0 + float(rng.uniform(0.0, span))
+    for _ in range(int(span) + 1):
+        q = ethucy.positions_at(tr, t0)
+        if len(q) == 0 or np.min(np.hypot(*(q - start_w).T)) > 1.0:
+            break
+        t0 = win.t0 + (t0 - win.t0 + 1.0) % max(span, 1.0)
+    peds = []
+    for pid, ts, xy in ethucy.tracks_between(tr, t0, t0 + time_limit):
+        track = ReplayTrack(t=ts - t0, xy=xy - win.centre)
+        i = int(np.clip(np.searchsorted(track.t, 0.0), 0, len(track.t) - 1))
+        v = np.zeros(2)
+        if len(ts) > 1:
+            j = min(max(i, 1), len(ts) - 1)
+            v = (track.xy[j] - track.xy[j - 1]) / max(track.t[j] - track.t[j - 1], 1e-6)
+        peds.append(PedestrianSpec(id=f"{name}:{pid}", position=track.xy[i].copy(), velocity=v,
+                                   behaviour="replay", track=track))
+    start, goal = start_w - win.centre, goal_w - win.centre
+    label = f"{name} {'along' if direction < 2 else 'across'}{'-' if direction % 2 else '+'}"
+    world = _world(f"{suite} {label} seed {seed}", seed, np.array([[-10.0, -10.0], [10.0, 10.0]]),
+                   (), start, goal, tuple(peds), time_limit, vp, mp)
+    return Scene(suite=suite, seed=seed, label=label, world=world, humans="replay",
+                 see_robot=False, goal=goal, time_limit=time_limit)
+
+
+def make_scene(suite: str, seed: int, humans: HumanKind | None = None,
+               vehicle: VehicleParams | None = None, mpc: MpcParams | None = None) -> Scene:
+    """The scene of ``suite`` for ``seed``; ``humans`` overrides the suite's human model."""
+    if suite not in SUITES:
+        raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
+    if humans is not None and humans not in ("orca", "sf"):
+        raise ValueError(f"humans must be 'orca' or 'sf', got {humans!r}")
+    if suite == "ethucy":
+        return ethucy_crossing(seed, vehicle=vehicle, mpc=mpc)
+    kind: HumanKind = humans or SUITES[suite]
+    kw = {"humans": kind, "suite": suite, "vehicle": vehicle, "mpc": mpc}
+    if suite == "circle":
+        return circle_crossing(seed, see_robot=True, **kw)
+    if suite == "circle_blind":
+        return circle_crossing(seed, see_robot=False, **kw)
+    if suite == "square":
+        return square_crossing(seed, see_robot=True, **kw)
+    if suite == "doorway":
+        return doorway(seed, **kw)
+    # ``corridor``: the corridor on even seeds, the doorway on odd ones
+    return corridor(seed, **kw) if seed % 2 == 0 else doorway(seed, **kw)
