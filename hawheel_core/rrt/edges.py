@@ -1,0 +1,260 @@
+"""Edges of the lattice: primitives placed at lattice positions, their collision and crowd cost.
+
+An edge is primitive k started at lattice position p. Its cost is
+``c(p, k) = cost_k + w_p * crowd(p, k)`` (infinite when it collides).
+
+Collision: any of the primitive's swept map cells (``SweptCells``, offsets from the
+map cell whose lower-left corner is p) is occupied in the binary layer; cells off
+the map count as occupied.
+
+Crowd cost, ``exposure`` mode (default): ``crowd = sum_c dwell_c p_c`` over the swept
+cells, i.e. the integral over the primitive's duration of the probability under the
+footprint, ``integral sum_{c under footprint(t)} p_c dt``. It is additive in time, so
+splitting a primitive into two pieces at an intermediate state leaves the total
+unchanged (the thesis count below grows with the number of pieces instead).
+``thesis`` mode: ``crowd = sum_{j=1..n_sigma} p(x_j)``, the probability at n_sigma
+positions equally spaced in time along the primitive's centre line (thesis 5.5).
+
+Speed: a summed-area table of "anything there" (occupied or p > 0) answers in four
+look-ups whether the primitive's bounding box of swept cells is empty; only edges
+whose box touches something are expanded cell by cell (vectorised over edges).
+Results are kept in a dense lazily filled cache over (position, primitive), float32,
+storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
+only committed for the pages actually touched.
+
+Index: for each (end heading, end speed) group the primitives ending there (for
+NearNodesToCome: a sample's candidate predecessors are those primitives shifted
+back from its position), and for each (start heading, start speed) the primitives
+starting there (NearNodesToGo, expansion of the exact search); each group is
+sorted by primitive cost so that a cost radius is a prefix.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from hawheel_core.primitives.types import PrimitiveTable
+from hawheel_core.rrt.lattice import Lattice, map_ratio
+
+#: Default ceiling [bytes] of the lazily committed edge cache.
+CACHE_LIMIT_BYTES = 1 << 30
+
+
+class SweptLike(Protocol):
+    indptr: np.ndarray
+    cells: np.ndarray
+    dwell: np.ndarray
+
+
+@dataclass(frozen=True)
+class PrimitiveIndex:
+    """Per (heading, speed) group g = h S + v, primitives sorted by cost (lists of arrays)."""
+
+    in_prim: list[np.ndarray]
+    """Primitives ending in group g."""
+    in_cost: list[np.ndarray]
+    """Their primitive costs (sorted ascending)."""
+    in_sdelta: list[np.ndarray]
+    """State index end - start (start = sample state - delta)."""
+    in_cdelta: list[np.ndarray]
+    """Cache index of the edge minus end_position * n."""
+    out_prim: list[np.ndarray]
+    """Primitives starting in group g."""
+    out_cost: list[np.ndarray]
+    out_sdelta: list[np.ndarray]
+    """State index end - start."""
+
+
+def build_index(lat: Lattice, table: PrimitiveTable) -> PrimitiveIndex:
+    """Group the primitives by end and by start (heading, speed), sorted by cost."""
+    S, HS, n = lat.n_speed, lat.hs, table.n
+    k = np.arange(n, dtype=np.int64)
+    dpos = table.dy.astype(np.int64) * lat.px + table.dx.astype(np.int64)
+    gs = table.start_heading.astype(np.int64) * S + table.start_speed.astype(np.int64)
+    ge = table.end_heading.astype(np.int64) * S + table.end_speed.astype(np.int64)
+    sdelta = dpos * HS + ge - gs
+    cdelta = k - dpos * n
+    cost = np.asarray(table.cost, dtype=float)
+    in_order = np.lexsort((cost, ge))
+    out_order = np.lexsort((cost, gs))
+    in_ptr = np.searchsorted(ge[in_order], np.arange(HS + 1))
+    out_ptr = np.searchsorted(gs[out_order], np.arange(HS + 1))
+    def split(order, ptr, arr):
+        return [np.ascontiguousarray(arr[order[ptr[g]:ptr[g + 1]]]) for g in range(HS)]
+    return PrimitiveIndex(
+        in_prim=split(in_order, in_ptr, k), in_cost=split(in_order, in_ptr, cost),
+        in_sdelta=split(in_order, in_ptr, sdelta), in_cdelta=split(in_order, in_ptr, cdelta),
+        out_prim=split(out_order, out_ptr, k), out_cost=split(out_order, out_ptr, cost),
+        out_sdelta=split(out_order, out_ptr, sdelta))
+
+
+@dataclass
+class EdgeModel:
+    """Workspace answering collision and crowd cost of edges (position, primitive)."""
+
+    n: int
+    prim_cost: np.ndarray
+    """(n,) primitive costs."""
+    w_p: float
+    mode: str
+    mw: int
+    """Padded map width [cells]."""
+    occ: np.ndarray
+    """Padded binary layer, flat (uint8)."""
+    prob: np.ndarray
+    """Padded probability layer, flat (float64)."""
+    sat: np.ndarray
+    """Summed-area table of occupied-or-crowded cells, flat ((mh + 1) (mw + 1),)."""
+    pos_mx: np.ndarray
+    """(n_pos,) padded-map column of each lattice position's start cell."""
+    pos_my: np.ndarray
+    indptr: np.ndarray
+    cell_flat: np.ndarray
+    """(K,) swept-cell offsets as flat padded-map offsets."""
+    dwell: np.ndarray
+    bx0: np.ndarray
+    """(n,) bounding box of swept (and sample) offsets [cells]."""
+    by0: np.ndarray
+    bx1: np.ndarray
+    by1: np.ndarray
+    sigma_flat: np.ndarray | None
+    """(n, n_sigma) flat padded-map offsets of the thesis-mode samples."""
+    cache: np.ndarray | None
+    """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
+
+    def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
+        """Crowd cost (m,) of edges (position, primitive), inf where they collide."""
+        pos = np.asarray(pos, dtype=np.int64)
+        prim = np.asarray(prim, dtype=np.int64)
+        out = np.zeros(pos.shape[0])
+        if pos.size == 0:
+            return out
+        mx, my = self.pos_mx[pos], self.pos_my[pos]
+        w1 = self.mw + 1
+        x0 = mx + self.bx0[prim]
+        x1 = mx + self.bx1[prim] + 1
+        y0 = (my + self.by0[prim]) * w1
+        y1 = (my + self.by1[prim] + 1) * w1
+        sat = self.sat
+        box = sat[y1 + x1] - sat[y0 + x1] - sat[y1 + x0] + sat[y0 + x0]
+        dirty = np.flatnonzero(box > 0)
+        if dirty.size == 0:
+            return out
+        kd = prim[dirty]
+        base = my[dirty] * self.mw + mx[dirty]
+        starts = self.indptr[kd]
+        lens = self.indptr[kd + 1] - starts
+        total = int(lens.sum())
+        grp = np.repeat(np.arange(dirty.size), lens)
+        first = np.cumsum(lens) - lens
+        idx = np.arange(total) + np.repeat(starts - first, lens)
+        cells = base[grp] + self.cell_flat[idx]
+        hit = np.bincount(grp, weights=self.occ[cells], minlength=dirty.size) > 0
+        if self.mode == "thesis":
+            assert self.sigma_flat is not None
+            crowd = self.prob[base[:, None] + self.sigma_flat[kd]].sum(axis=1)
+        else:
+            crowd = np.bincount(grp, weights=self.dwell[idx] * self.prob[cells],
+                                minlength=dirty.size)
+        crowd[hit] = np.inf
+        out[dirty] = crowd
+        return out
+
+    def crowd(self, cidx: np.ndarray) -> np.ndarray:
+        """Crowd cost (m,) of edges given by cache index ``pos * n + prim`` (inf = collision)."""
+        if self.cache is None:
+            return self.evaluate(cidx // self.n, cidx % self.n)
+        vals = self.cache[cidx]
+        unk = np.flatnonzero(vals == 0)
+        if unk.size:
+            ci = cidx[unk]
+            c = self.evaluate(ci // self.n, ci % self.n) + 1.0
+            self.cache[ci] = c
+            vals[unk] = c
+        return vals.astype(np.float64) - 1.0
+
+    def cost(self, cidx: np.ndarray) -> np.ndarray:
+        """Edge cost (m,) = primitive cost + w_p crowd (inf = collision)."""
+        c = self.crowd(cidx)
+        return self.prim_cost[cidx % self.n] + self.w_p * c
+
+
+def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,
+                     origin: np.ndarray, resolution: float, table: PrimitiveTable,
+                     swept: SweptLike, *, w_p: float, mode: str = "exposure",
+                     n_sigma: int = 10, states=None,
+                     cache_limit: int = CACHE_LIMIT_BYTES) -> EdgeModel:
+    """Pad the layers, flatten the swept cells and prepare the look-ups.
+
+    ``states(k) -> (m, 5)`` (the database's sampled states) is needed in ``thesis`` mode.
+    """
+    if mode not in ("exposure", "thesis"):
+        raise ValueError(f"unknown crowd cost mode {mode!r} (exposure or thesis)")
+    ratio, mx0, my0 = map_ratio(lat, origin, resolution)
+    occ0 = np.asarray(occupancy, dtype=bool)
+    prob0 = np.asarray(probability, dtype=float)
+    if occ0.shape != prob0.shape:
+        raise ValueError("occupancy and probability layers differ in shape")
+    n = table.n
+    indptr = np.asarray(swept.indptr, dtype=np.int64)
+    cells = np.asarray(swept.cells, dtype=np.int64).reshape(-1, 2)
+    dwell = np.asarray(swept.dwell, dtype=float)
+    if indptr.shape[0] != n + 1:
+        raise ValueError(f"swept cells cover {indptr.shape[0] - 1} primitives, table has {n}")
+    grp = np.repeat(np.arange(n), np.diff(indptr))
+    bx0 = np.full(n, 0, dtype=np.int64)
+    by0 = np.full(n, 0, dtype=np.int64)
+    bx1 = np.full(n, 0, dtype=np.int64)
+    by1 = np.full(n, 0, dtype=np.int64)
+    if cells.shape[0]:
+        np.minimum.at(bx0, grp, cells[:, 0])
+        np.minimum.at(by0, grp, cells[:, 1])
+        np.maximum.at(bx1, grp, cells[:, 0])
+        np.maximum.at(by1, grp, cells[:, 1])
+    sig = None
+    if mode == "thesis":
+        if states is None:
+            raise ValueError("thesis crowd cost needs the database's sampled states")
+        sig = np.zeros((n, n_sigma, 2), dtype=np.int64)
+        for k in range(n):
+            st = np.asarray(states(k))
+            t = st[:, 0]
+            tj = t[-1] * np.arange(1, n_sigma + 1) / n_sigma
+            x = np.interp(tj, t, st[:, 1])
+            y = np.interp(tj, t, st[:, 2])
+            sig[k, :, 0] = np.floor(x / resolution + 1e-9)
+            sig[k, :, 1] = np.floor(y / resolution + 1e-9)
+        bx0 = np.minimum(bx0, sig[:, :, 0].min(axis=1))
+        by0 = np.minimum(by0, sig[:, :, 1].min(axis=1))
+        bx1 = np.maximum(bx1, sig[:, :, 0].max(axis=1))
+        by1 = np.maximum(by1, sig[:, :, 1].max(axis=1))
+    reach = int(max(np.abs(bx0).max(initial=0), np.abs(bx1).max(initial=0),
+                    np.abs(by0).max(initial=0), np.abs(by1).max(initial=0)))
+    # Lattice positions (padding included) must map inside the padded map, and so must
+    # every swept cell of an edge started at an in-bounds position.
+    span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
+    span_y = max(my0 + (lat.ny - 1) * ratio - occ0.shape[0], 0)
+    pad = reach + lat.pad * ratio + max(abs(min(mx0, 0)), abs(min(my0, 0)), span_x, span_y) + 2
+    occ = np.pad(occ0, pad, constant_values=True)
+    prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
+    mh, mw = occ.shape
+    some = (occ | (prob > 0)).astype(np.int64)
+    sat = np.zeros((mh + 1, mw + 1), dtype=np.int64)
+    sat[1:, 1:] = some.cumsum(axis=0).cumsum(axis=1)
+    pos = np.arange(lat.n_pos)
+    pi = pos % lat.px - lat.pad
+    pj = pos // lat.px - lat.pad
+    pos_mx = (pad + mx0 + pi * ratio).astype(np.int64)
+    pos_my = (pad + my0 + pj * ratio).astype(np.int64)
+    cell_flat = cells[:, 1] * mw + cells[:, 0]
+    sigma_flat = None if sig is None else sig[:, :, 1] * mw + sig[:, :, 0]
+    size = lat.n_pos * n
+    cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
+    return EdgeModel(
+        n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
+        mw=mw, occ=occ.ravel().astype(np.uint8), prob=prob.ravel(), sat=sat.ravel(),
+        pos_mx=pos_mx, pos_my=pos_my, indptr=indptr, cell_flat=cell_flat, dwell=dwell,
+        bx0=bx0, by0=by0, bx1=bx1, by1=by1, sigma_flat=sigma_flat, cache=cache)

@@ -1,0 +1,99 @@
+"""The exact optimum over the lattice: A* over the same states, edges and costs as RRT* MP.
+
+States are the free lattice states, edges the database primitives placed at each
+state's position (``edges.EdgeModel``, cost ``cost_k + w_p crowd``). Every edge
+costs at least its duration (the cost integrand is ``1 + r_a a^2 + r_w w^2 >= 1``)
+and the crowd term is non-negative, so ``h(s) = dist(s, goal rectangle) / v_max``
+(Euclidean, ``v_max`` the database's speed bound) never overestimates the cost to
+go: A* with it returns the true optimum (``heuristic=False`` gives Dijkstra).
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+import time
+
+import numpy as np
+
+from hawheel_core.rrt.problem import Problem, SearchResult
+
+
+def goal_distance_heuristic(pb: Problem, v_max: float) -> np.ndarray:
+    """(n_pos,) lower bound [cost units] of the cost to go from each lattice position."""
+    xy = pb.lat.pos_xy(np.arange(pb.lat.n_pos))
+    cx, cy = pb.goal_region.center
+    w, h = pb.goal_region.size
+    dx = np.maximum(np.abs(xy[:, 0] - cx) - w / 2, 0.0)
+    dy = np.maximum(np.abs(xy[:, 1] - cy) - h / 2, 0.0)
+    return np.hypot(dx, dy) / v_max
+
+
+def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
+                 time_limit: float | None = None) -> SearchResult:
+    """A* (or Dijkstra) from ``pb.start`` to the nearest goal state in cost."""
+    t0 = time.perf_counter()
+    lat = pb.lat
+    HS = lat.hs
+    n = pb.edges.n
+    out_sdelta, out_prim = pb.index.out_sdelta, pb.index.out_prim
+    free = pb.free
+    goal = pb.goal
+    edge_cost = pb.edges.cost
+    hpos = goal_distance_heuristic(pb, v_max) if heuristic else np.zeros(lat.n_pos)
+    # A tiny relative deflation keeps h admissible under float32 edge-cost rounding.
+    hpos = hpos * (1.0 - 1e-6)
+    g = np.full(lat.n_states, np.inf)
+    closed = np.zeros(lat.n_states, dtype=bool)
+    par = np.full(lat.n_states, -1, dtype=np.int64)
+    pprim = np.full(lat.n_states, -1, dtype=np.int64)
+    g[pb.start] = 0.0
+    heap: list[tuple[float, int]] = [(float(hpos[pb.start // HS]), pb.start)]
+    expanded = 0
+    found = -1
+    while heap:
+        _, s = heapq.heappop(heap)
+        if closed[s]:
+            continue
+        closed[s] = True
+        expanded += 1
+        if goal[s]:
+            found = s
+            break
+        if time_limit is not None and expanded % 512 == 0 \
+                and time.perf_counter() - t0 > time_limit:
+            break
+        gi = s % HS
+        tgt = s + out_sdelta[gi]
+        ok = np.flatnonzero(free[tgt] & ~closed[tgt])
+        if ok.size == 0:
+            continue
+        tgt = tgt[ok]
+        ks = out_prim[gi][ok]
+        nc = g[s] + edge_cost((s // HS) * n + ks)
+        better = np.flatnonzero(nc < g[tgt])
+        if better.size == 0:
+            continue
+        tb = tgt[better]
+        cb = nc[better]
+        g[tb] = cb
+        par[tb] = s
+        pprim[tb] = ks[better]
+        fb = cb + hpos[tb // HS]
+        for f, t in zip(fb.tolist(), tb.tolist(), strict=True):
+            heapq.heappush(heap, (f, t))
+    seconds = time.perf_counter() - t0
+    empty = np.zeros((0, 2), dtype=np.int64)
+    if found < 0:
+        return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
+                            np.zeros((0, 3)), expanded, expanded, seconds, empty)
+    chain = [found]
+    prims = []
+    while par[chain[-1]] != -1:
+        prims.append(int(pprim[chain[-1]]))
+        chain.append(int(par[chain[-1]]))
+    cost = float(g[found])
+    return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
+                        np.array(prims[::-1], dtype=np.int64), cost,
+                        np.array([[expanded, seconds, cost]]), expanded, expanded, seconds,
+                        empty)

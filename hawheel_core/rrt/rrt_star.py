@@ -1,0 +1,248 @@
+"""RRT* Motion Primitives (thesis Algorithms 4-11) over the lattice, with the tree as arrays.
+
+Per iteration: Sample a free lattice state s (uniformly; with probability
+``goal_bias`` a goal state). NearNodesToCome(s): the primitives ending at s's
+(heading, speed), shifted back from s's position, whose cost is within the cost
+radius d(n) (the bounding box is the primitive set itself); their start states are
+looked up in the dense state -> node map at once. FindBestParent(Prob): the
+candidate minimising cost-to-come + primitive cost + w_p crowd cost among the
+collision-free ones (vectorised). UpdateNew adds s; UpdateExisting re-parents s
+when the best parent is cheaper than its current one, and the whole subtree's
+costs drop by the same amount (children are linked lists in arrays). Rewire: for
+NearNodesToGo(s) (primitives starting at s's heading and speed), every node
+reached more cheaply through s is re-parented, its subtree following. A node is
+also rewired from when it is re-sampled after its cost fell since its last rewire.
+BestTraj: the cheapest node in the goal region.
+
+Cost radius: ``d(n) = gamma (log n / n)^(1/dim)``, dim = 4 (x, y, heading, speed),
+n the tree size. The default gamma makes d(n0) equal the costliest primitive for
+n0 = the number of lattice states in one bounding box ((2 extent + 1)^2 H S): while
+the tree is smaller than one neighbourhood every stored primitive is a candidate,
+beyond it the radius shrinks (to about 0.4 of the largest primitive cost at 10^5
+nodes), which keeps the near sets small on big maps.
+
+Costs are monotone: a node's cost-to-come only decreases and goal nodes are never
+removed, so the best goal cost never rises (the anytime curve is non-increasing).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+
+import numpy as np
+
+from hawheel_core.rrt.problem import Problem, SearchResult
+
+#: Improvements smaller than this are ignored (cost units).
+EPS = 1e-9
+DIM = 4
+
+
+def default_gamma(pb: Problem) -> float:
+    """gamma with d(n0) = the largest primitive cost, n0 = states of one bounding box."""
+    n0 = (2 * pb.lat.pad + 1) ** 2 * pb.lat.hs
+    cmax = float(np.max(pb.table.cost))
+    return cmax / (math.log(n0) / n0) ** (1.0 / DIM)
+
+
+def cost_radius(n: int, gamma: float) -> float:
+    """d(n) = gamma (log n / n)^(1/4), with n clamped to >= 3 (where log n / n peaks)."""
+    m = max(n, 3)
+    return gamma * (math.log(m) / m) ** (1.0 / DIM)
+
+
+def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
+             gamma: float | None = None, time_limit: float | None = None,
+             progress: Callable[[int, int], None] | None = None,
+             on_iteration: Callable[[dict], None] | None = None) -> SearchResult:
+    """Run ``n_iter`` iterations of RRT* MP from ``pb.start``; the tree holds at most
+    ``2 n_iter`` nodes (and never more than the free lattice states)."""
+    t_start = time.perf_counter()
+    lat = pb.lat
+    HS = lat.hs
+    n = pb.edges.n
+    idx = pb.index
+    in_cost, in_sdelta, in_cdelta = idx.in_cost, idx.in_sdelta, idx.in_cdelta
+    out_cost, out_sdelta, out_prim = idx.out_cost, idx.out_sdelta, idx.out_prim
+    edge_cost = pb.edges.cost
+    gam = default_gamma(pb) if gamma is None else float(gamma)
+    nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
+    node_of = np.full(lat.n_states, -1, dtype=np.int64)
+    state = np.zeros(nodes_max, dtype=np.int64)
+    cost = np.full(nodes_max, np.inf)
+    parent = [-1] * nodes_max
+    eprim = [-1] * nodes_max
+    first_child = [-1] * nodes_max
+    next_sib = [-1] * nodes_max
+    prev_sib = [-1] * nodes_max
+    rewired_at = [math.inf] * nodes_max
+    goal_mask = pb.goal
+    goal_nodes = np.zeros(pb.goal_states.size + 1, dtype=np.int64)
+    n_goal = 0
+    node_of[pb.start] = 0
+    state[0] = pb.start
+    cost[0] = 0.0
+    n_nodes = 1
+    if goal_mask[pb.start]:
+        goal_nodes[0] = 0
+        n_goal = 1
+    best = 0.0 if n_goal else math.inf
+    anytime: list[tuple[int, float, float]] = []
+    if n_goal:
+        anytime.append((0, 0.0, 0.0))
+
+    def link(u: int, p: int) -> None:
+        nx = first_child[p]
+        next_sib[u] = nx
+        prev_sib[u] = -1
+        if nx != -1:
+            prev_sib[nx] = u
+        first_child[p] = u
+        parent[u] = p
+
+    def unlink(u: int) -> None:
+        p, pr, nx = parent[u], prev_sib[u], next_sib[u]
+        if pr != -1:
+            next_sib[pr] = nx
+        else:
+            first_child[p] = nx
+        if nx != -1:
+            prev_sib[nx] = pr
+
+    def lower_subtree(u: int, delta: float) -> None:
+        stack = [u]
+        out = []
+        while stack:
+            x = stack.pop()
+            out.append(x)
+            c = first_child[x]
+            while c != -1:
+                stack.append(c)
+                c = next_sib[c]
+        cost[out] -= delta
+
+    def rewire(u: int, d: float) -> bool:
+        s = int(state[u])
+        g = s % HS
+        m = int(out_cost[g].searchsorted(d, "right"))
+        if m == 0:
+            return False
+        tn = node_of[s + out_sdelta[g][:m]]
+        ok = np.flatnonzero(tn >= 0)
+        rewired_at[u] = cost[u]
+        if ok.size == 0:
+            return False
+        tn = tn[ok]
+        ks = out_prim[g][:m][ok]
+        ec = edge_cost((s // HS) * n + ks)
+        cu = cost[u]
+        imp = np.flatnonzero(cu + ec < cost[tn] - EPS)
+        changed = False
+        for q in imp.tolist():
+            v = int(tn[q])
+            nc = cu + ec[q]
+            if nc < cost[v] - EPS:
+                unlink(v)
+                link(v, u)
+                eprim[v] = int(ks[q])
+                lower_subtree(v, cost[v] - nc)
+                changed = True
+        return changed
+
+    block = 1024
+    samples = np.zeros(0, dtype=np.int64)
+    nfree = pb.free_states.size
+    d = cost_radius(n_nodes, gam)
+    d_n = n_nodes
+    it = 0
+    for it in range(n_iter):
+        b = it % block
+        if b == 0:
+            if time_limit is not None and time.perf_counter() - t_start > time_limit:
+                break
+            if progress is not None:
+                progress(it, n_iter)
+            samples = pb.free_states[rng.integers(0, nfree, block)]
+            if goal_bias > 0.0:
+                gb = np.flatnonzero(rng.random(block) < goal_bias)
+                if gb.size:
+                    samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
+        s = int(samples[b])
+        if d_n != n_nodes:
+            d = cost_radius(n_nodes, gam)
+            d_n = n_nodes
+        g = s % HS
+        changed = False
+        m = int(in_cost[g].searchsorted(d, "right"))
+        if m:
+            nodes = node_of[s - in_sdelta[g][:m]]
+            ok = np.flatnonzero(nodes >= 0)
+            if ok.size:
+                nodes = nodes[ok]
+                tot = cost[nodes] + edge_cost((s // HS) * n + in_cdelta[g][:m][ok])
+                j = int(tot.argmin())
+                c_new = float(tot[j])
+                if c_new < math.inf:
+                    u = int(node_of[s])
+                    p = int(nodes[j])
+                    k = int(pb.index.in_prim[g][:m][ok][j])
+                    if u < 0:
+                        if n_nodes < nodes_max:
+                            u = n_nodes
+                            n_nodes += 1
+                            node_of[s] = u
+                            state[u] = s
+                            cost[u] = c_new
+                            eprim[u] = k
+                            link(u, p)
+                            if goal_mask[s]:
+                                goal_nodes[n_goal] = u
+                                n_goal += 1
+                            changed = True
+                            rewire(u, d)
+                    elif c_new < cost[u] - EPS:
+                        unlink(u)
+                        link(u, p)
+                        eprim[u] = k
+                        lower_subtree(u, cost[u] - c_new)
+                        changed = True
+                        rewire(u, d)
+                    elif cost[u] < rewired_at[u] - EPS:
+                        changed = rewire(u, d)
+        if changed and n_goal:
+            c_best = float(cost[goal_nodes[:n_goal]].min())
+            if c_best < best:
+                best = c_best
+                anytime.append((it + 1, time.perf_counter() - t_start, best))
+        if on_iteration is not None:
+            on_iteration({"cost": cost[:n_nodes], "parent": np.array(parent[:n_nodes]),
+                          "eprim": np.array(eprim[:n_nodes]), "state": state[:n_nodes],
+                          "best": best})
+    else:
+        it = n_iter
+    iterations = it if it < n_iter else n_iter
+    if progress is not None:
+        progress(iterations, n_iter)
+    seconds = time.perf_counter() - t_start
+    par = np.array(parent[1:n_nodes], dtype=np.int64)
+    tree_edges = np.stack([state[par], state[1:n_nodes]], axis=1) if n_nodes > 1 \
+        else np.zeros((0, 2), dtype=np.int64)
+    if n_goal == 0:
+        return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
+                            np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
+                            tree_edges)
+    gn = goal_nodes[:n_goal]
+    u = int(gn[int(cost[gn].argmin())])
+    chain = []
+    prims = []
+    while u != -1:
+        chain.append(int(state[u]))
+        if parent[u] != -1:
+            prims.append(eprim[u])
+        u = parent[u]
+    return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
+                        np.array(prims[::-1], dtype=np.int64), best,
+                        np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
+                        tree_edges)

@@ -1,0 +1,71 @@
+"""The exact lattice search against brute-force relaxation of every edge."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hawheel_core.rrt.exact import exact_search
+from hawheel_core.rrt.planner import problem_for_world
+from tests.rrt.synthetic_db import rect, room_world
+
+
+def brute_force(pb) -> float:
+    """Bellman-Ford over all edges between free states (direct evaluation, no cache)."""
+    lat, t = pb.lat, pb.table
+    src, dst, ks = [], [], []
+    fs = pb.free_states
+    for g in range(lat.hs):
+        h, v = divmod(g, lat.n_speed)
+        k = np.flatnonzero((t.start_heading == h) & (t.start_speed == v))
+        s = fs[fs % lat.hs == g]
+        i, j, _, _ = lat.decode(s)
+        S, K = np.meshgrid(np.arange(s.size), k, indexing="ij")
+        ends = lat.state_index(i[S] + t.dx[K], j[S] + t.dy[K], t.end_heading[K], t.end_speed[K])
+        src.append(s[S].ravel())
+        dst.append(ends.ravel())
+        ks.append(K.ravel())
+    src, dst, ks = (np.concatenate(a) for a in (src, dst, ks))
+    keep = pb.free[dst]
+    src, dst, ks = src[keep], dst[keep], ks[keep]
+    c = t.cost[ks] + pb.edges.w_p * pb.edges.evaluate(src // lat.hs, ks)
+    dist = np.full(lat.n_states, np.inf)
+    dist[pb.start] = 0.0
+    for _ in range(pb.free_states.size):
+        new = dist.copy()
+        np.minimum.at(new, dst, dist[src] + c)
+        if np.array_equal(new, dist):
+            break
+        dist = new
+    return float(dist[pb.goal].min())
+
+
+@pytest.mark.parametrize("two", [False, True])
+def test_exact_equals_brute_force(two, db, swept, db2, swept2) -> None:
+    d, sw = (db2, swept2) if two else (db, swept)
+    w = room_world((6.0, 4.0), [rect(3.0, 0.0, 3.2, 2.0)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 1.0),
+                   start_speed=0.0 if two else 0.5)
+    pb = problem_for_world(w, w.global_planner, d, swept=sw)
+    want = brute_force(pb)
+    assert np.isfinite(want)
+    astar = exact_search(pb, v_max=d.grid.v_max)
+    dijk = exact_search(pb, v_max=d.grid.v_max, heuristic=False)
+    assert astar.found and dijk.found
+    assert astar.cost == pytest.approx(want, rel=1e-6)
+    assert dijk.cost == pytest.approx(want, rel=1e-6)
+    assert astar.iterations <= dijk.iterations
+    # the returned chain really costs what it says
+    lat = pb.lat
+    pos = astar.states[:-1] // lat.hs
+    chain = pb.table.cost[astar.prims] + pb.edges.w_p * pb.edges.evaluate(pos, astar.prims)
+    assert chain.sum() == pytest.approx(astar.cost, rel=1e-6)
+    assert pb.goal[astar.states[-1]]
+
+
+def test_unreachable_goal_is_reported(db, swept) -> None:
+    w = room_world((5.0, 4.0), [rect(2.4, 0.0, 2.6, 4.0)], start=(1.0, 1.0, 0.0), goal=(4.0, 1.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    res = exact_search(pb, v_max=db.grid.v_max)
+    assert not res.found and res.cost == np.inf
