@@ -1,16 +1,70 @@
-"""`hawheel bench`: not built yet (its issue fills this in)."""
+"""`hawheel bench SUITE`: the navigation benchmark (``hawheel_core.bench``)."""
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+
+SUITE_HELP = ("circle (CrowdNav circle crossing, humans see the chair), circle_blind (they "
+              "ignore it), square, corridor (corridor and doorway counter-flows), doorway, "
+              "ethucy (replayed ETH/UCY pedestrians)")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("bench", help="(not built yet)")
+    p = sub.add_parser("bench", help="run a navigation benchmark suite against baselines",
+                       description="Run a benchmark suite for the MPC and the baselines and "
+                                   "write episodes.jsonl, summary.json, table.md and plots.")
+    p.add_argument("suite", help=SUITE_HELP)
+    p.add_argument("--seeds", type=int, default=100, help="episodes per planner (default 100)")
+    p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
+    p.add_argument("--planners", default="mpc,orca,sf,straight",
+                   help="comma-separated planners among mpc, orca, sf, straight")
+    p.add_argument("--humans", choices=("orca", "sf"), default=None,
+                   help="human model for the synthetic suites (default: the suite's)")
+    p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
+    p.add_argument("--scheduler", default=None,
+                   help="dask.distributed scheduler address (e.g. tcp://host:8786)")
+    p.add_argument("--out", default=None, help="output directory (default bench_results/SUITE)")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
 
 
 def _run(args: argparse.Namespace) -> int:
-    print("hawheel bench: not built yet", file=sys.stderr)
-    return 2
+    from hawheel_core.bench.episode import PLANNERS
+    from hawheel_core.bench.runner import run_suite
+    from hawheel_core.bench.scenes import SUITES
+
+    problems = []
+    if args.suite not in SUITES:
+        problems.append(f"suite: unknown {args.suite!r}; expected one of {', '.join(SUITES)}")
+    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    bad = [p for p in planners if p not in PLANNERS]
+    if bad or not planners:
+        problems.append(f"--planners: unknown {', '.join(bad) or '(none)'}; "
+                        f"expected some of {', '.join(PLANNERS)}")
+    if args.seeds < 1:
+        problems.append("--seeds: must be at least 1")
+    if args.workers < 1:
+        problems.append("--workers: must be at least 1")
+    if problems:
+        for msg in problems:
+            print(f"hawheel bench: {msg}", file=sys.stderr)
+        return 1
+    out = args.out or os.path.join("bench_results", args.suite)
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    try:
+        result = run_suite(args.suite, seeds, planners, workers=args.workers,
+                           scheduler=args.scheduler, out=out, humans=args.humans,
+                           progress=not args.quiet, plots=not args.no_plots)
+    except OSError as exc:
+        print(f"hawheel bench: {exc}", file=sys.stderr)
+        return 1
+    print(result["table"])
+    errors = [r for r in result["records"] if r["outcome"] == "error"]
+    for r in errors[:5]:
+        print(f"error: {r['planner']} seed {r['seed']}: {r.get('message')}", file=sys.stderr)
+    print(f"wrote {out}/episodes.jsonl, summary.json, summary_ci.json, table.md"
+          + ("" if args.no_plots else ", metrics.png, worst_*.png"))
+    return 0 if not errors else 3
