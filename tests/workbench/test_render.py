@@ -1,0 +1,133 @@
+"""Scene calls the renderer makes for a world, a plan and a trace (recording scene),
+and one round on a real ViserServer."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hawheel_core.pedestrian import virtual_boxes
+from tests.workbench.fakes import FakeMap, RecordingScene, fake_plan, fake_trace, fake_world
+from workbench.render import HIDDEN, RAY_STRIDE, SceneRenderer
+
+
+@pytest.fixture()
+def rendered() -> tuple[RecordingScene, SceneRenderer]:
+    scene = RecordingScene()
+    r = SceneRenderer(scene, scene.atomic)
+    r.show_world(fake_world(), FakeMap())
+    return scene, r
+
+
+def test_world_makes_one_node_per_kind(rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    scene, _ = rendered
+    kinds = {name: kind for kind, name in scene.calls}
+    assert {"/floor", "/walls", "/obstacles", "/crowds/outline", "/chair", "/peds/figures",
+            "/peds/boxes", "/goals/g0", "/goals/g1", "/goals/region"} <= set(scene.live)
+    assert [n for k, n in scene.calls if n == "/walls"] == ["/walls"]  # all walls: one mesh
+    assert kinds["/walls"] == "add_mesh_simple" and kinds["/chair"] == "add_glb"
+    assert kinds["/peds/figures"] == "add_batched_meshes_simple"
+    walls = scene.live["/walls"]
+    assert len(walls.args[0]) == 2 * (4 + 4 + 6)  # floor and top ring of each polygon
+    floor = scene.live["/floor"]
+    img, w, h = floor.args
+    assert img.shape == (100, 100, 3) and (w, h) == pytest.approx((10.0, 10.0))
+    assert img[80, 60, 0] < img[50, 20, 0]  # the crowd cell is darker than free floor
+
+
+def test_pedestrians_and_boxes_at_start(rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    scene, _ = rendered
+    world = fake_world()
+    figs = scene.live["/peds/figures"]
+    assert np.allclose(figs.batched_positions[:, :2], [p.position for p in world.pedestrians])
+    boxes = scene.live["/peds/boxes"].points
+    R, n = world.mpc.ped_radius, world.mpc.ped_sides
+    assert boxes.shape == (3 * n, 2, 3)
+    # every moving pedestrian has one vertex along its velocity (thesis 3.2.2)
+    for j, p in enumerate(world.pedestrians):
+        first = boxes[j * n, 0, :2]
+        d = first - p.position
+        assert np.linalg.norm(d) == pytest.approx(R, rel=1e-5)
+        v = p.velocity / np.linalg.norm(p.velocity)
+        assert np.allclose(d / R, v, atol=1e-5)
+
+
+def test_plan_tree_is_one_segments_node(rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    scene, r = rendered
+    plan = fake_plan(n_tree=20_000)
+    before = len(scene.calls)
+    r.show_plan(plan)
+    tree = scene.live["/plan/tree"]
+    assert tree.kind == "add_line_segments" and tree.points.shape == (20_000, 2, 3)
+    assert np.allclose(tree.points[..., :2], plan.tree_segments, atol=1e-5)
+    path = scene.live["/plan/path"].points
+    assert np.allclose(path[:, 0, :2], plan.samples[:-1, 1:3], atol=1e-5)
+    assert scene.live["/plan/waypoints"].kwargs["precision"] == "float32"
+    r.show_plan(fake_plan(n_tree=10, seed=1))  # in place: no new nodes
+    assert len(scene.calls) == before + 3
+    assert scene.live["/plan/tree"].points.shape == (10, 2, 3)
+
+
+def test_trace_frames_interpolate_and_update_in_place(
+        rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    scene, r = rendered
+    tr = fake_trace(K=60, J=3, beams=30)
+    r.set_trace(tr)
+    n_calls = len(scene.calls)
+    k = r.show_time(2.1)  # between steps 10 (t = 2.0) and 11 (t = 2.2)
+    assert k == 10
+    chair = scene.live["/chair"]
+    expect = tr.pose[10, :2] + 0.5 * (tr.pose[11, :2] - tr.pose[10, :2])
+    assert np.allclose(chair.position[:2], expect)
+    assert np.allclose(chair.wxyz, [np.cos(0.1), 0, 0, np.sin(0.1)])
+    figs = scene.live["/peds/figures"].batched_positions
+    assert np.allclose(figs[:, :2], 0.5 * (tr.ped_pos[10] + tr.ped_pos[11]), atol=1e-5)
+    # pedestrian 0 stands still: its box faces the robot (one vertex on the robot line)
+    boxes = scene.live["/peds/boxes"].points
+    n = 4
+    d = tr.ped_pos[10, 0] - tr.pose[10, :2]
+    phi = np.arctan2(d[1], d[0])
+    ref = virtual_boxes(figs[:1, :2], fake_world().mpc.ped_radius, n, np.array([phi]))[0]
+    assert np.allclose(boxes[:n, 0, :2], ref, atol=1e-5)
+    hits = scene.live["/lidar/hits"]
+    assert hits.kwargs["precision"] == "float32"
+    assert np.allclose(hits.points[:, :2], tr.lidar_hits[10].reshape(-1, 2), atol=1e-5)
+    assert len(scene.live["/lidar/rays"].points) == 2 * len(range(0, 30, RAY_STRIDE))
+    hz = scene.live["/mpc/horizon"].points
+    assert np.allclose(hz[:, 0, :2], tr.predicted[10, :-1], atol=1e-5)
+    r.show_time(5.0)
+    assert len(scene.calls) == n_calls  # frames only assign properties
+
+
+def test_absent_replayed_pedestrian_is_hidden(
+        rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    scene, r = rendered
+    tr = fake_trace(K=10, J=2)
+    pos = tr.ped_pos.copy()
+    pos[:, 1] = np.nan
+    object.__setattr__(tr, "ped_pos", pos)
+    r.set_trace(tr)
+    r.show_time(0.5)
+    figs = scene.live["/peds/figures"].batched_positions
+    assert np.allclose(figs[1], HIDDEN) and np.all(np.isfinite(figs))
+    assert np.allclose(scene.live["/peds/boxes"].points[4:], HIDDEN)
+
+
+def test_real_server_accepts_every_node() -> None:
+    import viser
+
+    from workbench.render import setup_scene
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    try:
+        setup_scene(server.scene)
+        r = SceneRenderer(server.scene, server.atomic)
+        r.show_world(fake_world(), FakeMap())
+        r.show_plan(fake_plan())
+        r.set_trace(fake_trace())
+        r.show_time(1.0)
+        r.show_draft([(1, 1), (2, 1), (2, 2)], closed=True)
+        assert r.nodes["/plan/tree"].points.shape == (500, 2, 3)
+        assert r.nodes["/lidar/hits"].points.dtype == np.float32
+    finally:
+        server.stop()
