@@ -58,22 +58,22 @@ def _pydantic_findings(exc: ValidationError) -> list[tuple[tuple[str | int, ...]
 
 
 def _validate(data: Any, parsed: Parsed | None, source: str) -> Scenario:
-    findings: list[tuple[tuple[str | int, ...], str]] = []
+    dups: list[Problem] = []
     if parsed is not None:
-        findings += [(loc, "key given twice (the last one wins in YAML)")
-                     for loc, _ in parsed.duplicates]
+        dups = [Problem(format_loc(loc), line, "key given twice (the last one wins in YAML)",
+                        source) for loc, line in parsed.duplicates]
     if not isinstance(data, dict):
         kind = "empty" if data is None else type(data).__name__
-        findings.append(((), f"expected a mapping of scenario keys at the top level, got {kind}"))
-        raise ScenarioError(_problems(findings, parsed, source), source)
+        finding = ((), f"expected a mapping of scenario keys at the top level, got {kind}")
+        raise ScenarioError(dups + _problems([finding], parsed, source), source)
     try:
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
-        findings += _pydantic_findings(exc)
-        raise ScenarioError(_problems(findings, parsed, source), source) from None
-    findings += check_scenario(scenario)
-    if findings:
-        raise ScenarioError(_problems(findings, parsed, source), source)
+        problems = _problems(_pydantic_findings(exc), parsed, source)
+        raise ScenarioError(dups + problems, source) from None
+    problems = dups + _problems(check_scenario(scenario), parsed, source)
+    if problems:
+        raise ScenarioError(problems, source)
     return scenario
 
 

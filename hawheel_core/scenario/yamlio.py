@@ -35,8 +35,9 @@ class Parsed:
 
 def parse_yaml(text: str) -> Parsed:
     """Parse one YAML document; raises YamlSyntaxError with the line."""
-    loader = yaml.SafeLoader(text)
+    loader = None
     try:
+        loader = yaml.SafeLoader(text)  # the reader checks the characters here
         root = loader.get_single_node()
         data = None if root is None else loader.construct_document(root)
     except yaml.MarkedYAMLError as exc:
@@ -52,7 +53,8 @@ def parse_yaml(text: str) -> Parsed:
         reason = getattr(exc, "reason", None) or str(exc).splitlines()[0]
         raise YamlSyntaxError(line, f"not readable YAML: {reason}") from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     dups: list[tuple[Loc, int]] = []
     if root is not None:
         _find_duplicates(root, (), dups, set())
