@@ -7,11 +7,14 @@ Collision: any of the primitive's swept map cells (``SweptCells``, offsets from 
 map cell whose lower-left corner is p) is occupied in the binary layer; cells off
 the map count as occupied.
 
-Crowd cost, ``exposure`` mode (default): ``crowd = sum_c dwell_c p_c`` over the swept
-cells, i.e. the integral over the primitive's duration of the probability under the
-footprint, ``integral sum_{c under footprint(t)} p_c dt``. It is additive in time, so
-splitting a primitive into two pieces at an intermediate state leaves the total
-unchanged (the thesis count below grows with the number of pieces instead).
+Crowd cost, ``exposure`` mode (default): the exposure time [s]
+``crowd = integral pbar(t) dt``, pbar(t) the mean probability under the footprint at
+time t, computed as ``crowd = sum_c dwell_c p_c / m`` over the swept cells (dwell_c =
+time cell c spends under the footprint) with ``m = sum dwell / sum duration`` over the
+whole database, the mean number of cells under the footprint (one constant, so a
+primitive wholly inside a crowd of probability p costs p times its duration). It is
+additive in time: splitting a primitive into two pieces at an intermediate state
+leaves the total unchanged (the thesis count below grows with the number of pieces).
 ``thesis`` mode: ``crowd = sum_{j=1..n_sigma} p(x_j)``, the probability at n_sigma
 positions equally spaced in time along the primitive's centre line (thesis 5.5).
 
@@ -202,6 +205,9 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     indptr = np.asarray(swept.indptr, dtype=np.int64)
     cells = np.asarray(swept.cells, dtype=np.int64).reshape(-1, 2)
     dwell = np.asarray(swept.dwell, dtype=float)
+    total_dwell = float(dwell.sum())
+    if total_dwell > 0:
+        dwell = dwell * (float(np.sum(table.duration)) / total_dwell)
     if indptr.shape[0] != n + 1:
         raise ValueError(f"swept cells cover {indptr.shape[0] - 1} primitives, table has {n}")
     grp = np.repeat(np.arange(n), np.diff(indptr))

@@ -15,11 +15,15 @@ also rewired from when it is re-sampled after its cost fell since its last rewir
 BestTraj: the cheapest node in the goal region.
 
 Cost radius: ``d(n) = gamma (log n / n)^(1/dim)``, dim = 4 (x, y, heading, speed),
-n the tree size. The default gamma makes d(n0) equal the costliest primitive for
-n0 = the number of lattice states in one bounding box ((2 extent + 1)^2 H S): while
-the tree is smaller than one neighbourhood every stored primitive is a candidate,
-beyond it the radius shrinks (to about 0.4 of the largest primitive cost at 10^5
-nodes), which keeps the near sets small on big maps.
+n the tree size (clamped to n >= 3). The bounding box already limits the near sets
+to the primitive set, so the radius only prunes; but a primitive costlier than d(n)
+can never join the tree again, and the lattice optimum may need it (measured: with
+d shrinking to half the largest primitive cost RRT* stalls ~7% above the optimum).
+The default gamma therefore makes ``d(n_max) = c_max`` (the costliest primitive) at
+the largest tree the lattice admits, n_max = the number of free states: d(n) still
+shrinks with n but keeps every primitive a candidate, so RRT* MP converges to the
+lattice optimum. An explicit ``gamma`` (GlobalPlannerParams.gamma) smaller than that
+trades optimality for speed.
 
 Costs are monotone: a node's cost-to-come only decreases and goal nodes are never
 removed, so the best goal cost never rises (the anytime curve is non-increasing).
@@ -41,10 +45,10 @@ DIM = 4
 
 
 def default_gamma(pb: Problem) -> float:
-    """gamma with d(n0) = the largest primitive cost, n0 = states of one bounding box."""
-    n0 = (2 * pb.lat.pad + 1) ** 2 * pb.lat.hs
+    """gamma with d(n_max) = the largest primitive cost, n_max = the free lattice states."""
+    n_max = max(int(pb.free_states.size) + 1, 3)
     cmax = float(np.max(pb.table.cost))
-    return cmax / (math.log(n0) / n0) ** (1.0 / DIM)
+    return cmax / (math.log(n_max) / n_max) ** (1.0 / DIM) * (1.0 + 1e-9)
 
 
 def cost_radius(n: int, gamma: float) -> float:

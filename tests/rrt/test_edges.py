@@ -29,11 +29,12 @@ def naive(lay, lat, db, swept, pos, k):
     a, b = swept.indptr[k], swept.indptr[k + 1]
     ny, nx = lay.occupancy.shape
     crowd = 0.0
+    m = swept.dwell.sum() / db.table.duration.sum()
     for (cx, cy), dw in zip(swept.cells[a:b], swept.dwell[a:b], strict=True):
         x, y = mx + cx, my + cy
         if not (0 <= x < nx and 0 <= y < ny) or lay.occupancy[y, x]:
             return math.inf
-        crowd += dw * lay.probability[y, x]
+        crowd += dw * lay.probability[y, x] / m
     return crowd
 
 
