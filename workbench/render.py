@@ -82,6 +82,7 @@ class SceneRenderer:
         self._ped_count = 0
         self._ped_mesh = g3.pedestrian_figure()
         self._chair_key: Any = None
+        self.goal_nodes: list[Any] = []
 
     # --- helpers -------------------------------------------------------------
     def _replace(self, name: str, make: Callable[[], Any]) -> Any:
@@ -192,9 +193,11 @@ class SceneRenderer:
 
     def _show_goals(self, world: World) -> None:
         self.scene.remove_by_name("/goals")
+        self.goal_nodes = []
         for i, g in enumerate(world.goals):
-            self.scene.add_icosphere(f"/goals/g{i}", radius=0.15, color=GOAL_RGB,
-                                     position=(float(g[0]), float(g[1]), 0.15))
+            self.goal_nodes.append(self.scene.add_icosphere(
+                f"/goals/g{i}", radius=0.15, color=GOAL_RGB,
+                position=(float(g[0]), float(g[1]), 0.15)))
             self.scene.add_label(f"/goals/g{i}/label", f"goal {i + 1}", position=(0, 0, 0.35))
         gp = world.global_planner
         if gp is not None:

@@ -1,0 +1,131 @@
+"""The app on a real ViserServer (no browser): clicks, jobs, timeline, files."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import viser
+
+from tests.workbench.fakes import fake_trace
+from workbench import facade
+from workbench.app import Workbench
+from workbench.playback import FPS, metrics_markdown
+
+
+@pytest.fixture()
+def app(small_path: Path) -> Iterator[Workbench]:
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    wb = Workbench(server, facade.load(small_path), small_path, autorun=False)
+    wb.notes = []  # type: ignore[attr-defined]
+    wb.notify = lambda c, t, b: wb.notes.append((t, b))  # type: ignore[method-assign]
+    wb.editor.notify = wb.notify
+    wb.files.notify = wb.notify
+    try:
+        yield wb
+    finally:
+        wb.stop()
+        server.stop()
+
+
+class _Client:
+    def __init__(self) -> None:
+        self.notes: list[str] = []
+
+
+def _click(wb: Workbench, x: float, y: float) -> None:
+    # a ray from above the point, as the browser sends it
+    wb._on_click(SimpleNamespace(client=_Client(), ray_origin=(x - 1.0, y, 10.0),
+                                 ray_direction=(0.1, 0.0, -1.0)))
+
+
+def test_goal_mode_click_adds_goal_and_renders_it(app: Workbench) -> None:
+    n = len(app.store.snapshot.world.goals)
+    app.editor.mode.value = "add goal"
+    _click(app, 3.0, 4.0)
+    goals = app.store.snapshot.world.goals
+    assert len(goals) == n + 1 and np.allclose(goals[-1], [3.0, 4.0])
+    assert len(app.renderer.goal_nodes) == n + 1
+    assert np.allclose(app.renderer.goal_nodes[-1].position[:2], [3.0, 4.0])
+    app.editor.mode.value = "add goal"
+    _click(app, 30.0, 4.0)  # outside the map: refused, notified, nothing lost
+    assert len(app.store.snapshot.world.goals) == n + 1
+    assert app.notes and "refused" in app.notes[-1][0]
+    app.editor._undo(SimpleNamespace(client=None))
+    assert len(app.store.snapshot.world.goals) == n
+
+
+def test_drawing_a_wall_polygon_and_a_crowd(app: Workbench) -> None:
+    walls0 = len(app.store.snapshot.world.map.walls)
+    app.editor.mode.value = "draw wall"
+    for x, y in [(1, 5), (2, 5), (2, 5.3), (1, 5.3)]:
+        _click(app, x, y)
+    assert len(app.editor.draft) == 4
+    app.editor._close_polygon(SimpleNamespace(client=None))
+    assert len(app.store.snapshot.world.map.walls) == walls0 + 1 and app.editor.draft == []
+    app.editor.mode.value = "draw crowd"
+    for x, y in [(6, 2), (8, 2), (8, 4)]:
+        _click(app, x, y)
+    app.editor.crowd_p.value = 0.35
+    app.editor._close_polygon(SimpleNamespace(client=None))
+    assert app.store.snapshot.world.crowds[-1].probability == pytest.approx(0.35)
+
+
+def test_timeline_ticks_and_tells_own_slider_updates_from_users(app: Workbench) -> None:
+    pb = app.playback
+    pb._publish_trace(fake_trace(K=50), {"success": True}, app.store.snapshot.version)
+    assert pb.slider.max == pytest.approx(0.2 * 49)
+    assert len(pb._plots) == 3
+    pb.speed.value = "2x"
+    pb.playing = True
+    pb._stop.set()  # drive ticks by hand
+    pb._thread.join(1.0)
+    for _ in range(15):
+        pb.tick()
+    assert pb.t == pytest.approx(15 * 2.0 / FPS)
+    assert pb.slider.value == pytest.approx(round(pb.t, 2))
+    assert pb.playing  # our own slider updates did not pause playback
+    pb.slider.value = 3.0  # programmatic: event.client is None -> ignored
+    assert pb.playing and pb.t == pytest.approx(1.0)
+    pb._on_slider(SimpleNamespace(client=_Client()))  # a user's scrub
+    assert not pb.playing and pb.t == pytest.approx(3.0)
+    assert "success" in pb.metrics_md.content
+
+
+def test_real_closed_loop_job_publishes_a_trace(app: Workbench) -> None:
+    pb = app.playback
+    assert pb.start_job("run")
+    pb.wait(120)
+    assert pb.trace is not None and len(pb.trace.t) > 10
+    assert app.renderer.nodes["/chair"].position is not None
+    assert "| " in pb.metrics_md.content
+    app.editor.mode.value = "add goal"
+    _click(app, 3.0, 3.0)  # an edit makes the trace stale
+    assert pb.trace is None
+
+
+def test_upload_download_and_save(app: Workbench, small_path: Path, tmp_path: Path) -> None:
+    before = app.store.snapshot
+    assert not app.files.upload_bytes("bad.yaml", b"version: 1\nmap: {bounds: 3}\n")
+    assert app.store.snapshot is before
+    assert "Upload rejected" in app.files.message.content
+    text = app.files.download_text()
+    assert facade.to_data(facade.parse(text)) == before.data
+    other = facade.SCENARIO_DIR / "thesis" / "6_1_3.yaml"
+    assert app.files.upload_bytes("x.yaml", other.read_bytes())
+    assert app.store.snapshot.scenario.name == facade.load(other).name
+    app.files.save_path.value = str(tmp_path / "saved.yaml")
+    app.files._save(SimpleNamespace(client=None))
+    assert facade.to_data(facade.load(tmp_path / "saved.yaml")) == app.store.snapshot.data
+    app.files.choice.value = "default.yaml"
+    app.files._open(SimpleNamespace(client=None))
+    assert app.store.snapshot.path == facade.SCENARIO_DIR / "default.yaml"
+
+
+def test_metrics_markdown_rounds_numbers() -> None:
+    md = metrics_markdown({"min_distance": 0.123456, "success": True, "n": 3})
+    assert "| min_distance | 0.1235 |" in md and "| success | True |" in md
+    assert metrics_markdown(None) == "No run yet."
