@@ -22,7 +22,98 @@ from hawheel_core.scenario import (  # noqa: E402, F401  (re-exported)
 )
 
 # --- closed loop (sim, metrics) --------------------------------------------
+CLOSED_LOOP = ("run_closed_loop", "run_metrics")
+"""This section's functions (also a statement that keeps its imports a block of their own)."""
+
+from collections.abc import Callable as _Callable  # noqa: E402
+
+import numpy as _np  # noqa: E402
+
+from hawheel_core import metrics as _metrics  # noqa: E402
+from hawheel_core import sim as _sim  # noqa: E402
+from hawheel_core.trace import Plan as _Plan  # noqa: E402
+from hawheel_core.trace import Trace as _Trace  # noqa: E402
+from hawheel_core.world import World as _World  # noqa: E402
+
+
+def run_closed_loop(world: _World, plan: _Plan | None = None,
+                    rng: _np.random.Generator | None = None,
+                    progress: _Callable[[float], None] | None = None) -> _Trace:
+    """Simulate the MPC closed loop on ``plan.waypoints`` (or ``world.goals``);
+    ``rng`` defaults to ``numpy.random.default_rng(world.seed)``."""
+    if rng is None:
+        rng = _np.random.default_rng(world.seed)
+    return _sim.simulate(world, rng, plan=plan, progress=progress)
+
+
+def run_metrics(trace: _Trace, world: _World) -> dict:
+    """Metrics of one run (``metrics.compute_metrics``; JSON-ready values)."""
+    return _metrics.compute_metrics(trace, world)
+
 
 # --- global planning (rrt, lattice, segmentation) --------------------------
+GLOBAL_PLANNING = ("plan", "run_pipeline", "planner_database")
+"""This section's functions."""
+
+from hawheel_core import rrt as _rrt  # noqa: E402
+
+#: Loaded primitive databases by name or path, and swept cells by (db, resolution, vehicle).
+_DATABASES: dict[str, object] = {}
+_SWEPT: dict[tuple, object] = {}
+
+
+def planner_database(name: str):
+    """The primitive database ``name`` (``wheelchair``, ``thesis`` or a path), loaded once
+    per process (``primitives.database.load_database``)."""
+    if name not in _DATABASES:
+        from hawheel_core.primitives.database import load_database
+
+        _DATABASES[name] = load_database(name)
+    return _DATABASES[name]
+
+
+def _swept_for(db, resolution: float, vehicle) -> object:
+    key = (id(db), float(resolution), vehicle)
+    if key not in _SWEPT:
+        from hawheel_core.primitives.footprint import swept_cells
+
+        _SWEPT[key] = swept_cells(db, float(resolution), vehicle)
+    return _SWEPT[key]
+
+
+def plan(world: _World, planner: str | None = None, iterations: int | None = None,
+         rng: _np.random.Generator | None = None,
+         progress: _Callable[[float], None] | None = None) -> _Plan:
+    """Global plan of ``world`` (its ``global_planner`` section): RRT* MP or the exact
+    lattice search (``planner`` and ``iterations`` override the scenario's);
+    ``rng`` defaults to ``numpy.random.default_rng(world.seed)``."""
+    gp = world.global_planner
+    if gp is None:
+        raise ValueError("the scenario has no global_planner section")
+    from hawheel_core.maps import build_layered_map
+
+    db = planner_database(gp.database)
+    layers = build_layered_map(world)
+    swept = _swept_for(db, layers.resolution, world.robot.vehicle)
+    if rng is None:
+        rng = _np.random.default_rng(world.seed)
+    return _rrt.plan(world, gp, db, rng, progress, swept=swept, layers=layers,
+                     planner=planner, iterations=iterations)
+
+
+def run_pipeline(world: _World, rng: _np.random.Generator | None = None,
+                 progress: _Callable[[float], None] | None = None) -> _Trace:
+    """Plan globally, segment, then run the closed loop on the plan's waypoints (6.2d).
+    Progress runs 0 -> 0.5 while planning and 0.5 -> 1 while simulating."""
+    if rng is None:
+        rng = _np.random.default_rng(world.seed)
+    half = None if progress is None else (lambda f: progress(0.5 * f))
+    p = plan(world, rng=rng, progress=half)
+    if not p.found:
+        raise ValueError("the global planner found no path to the goal region "
+                         f"({p.iterations} iterations, {p.tree_nodes} tree nodes)")
+    rest = None if progress is None else (lambda f: progress(0.5 + 0.5 * f))
+    return run_closed_loop(world, plan=p, rng=rng, progress=rest)
+
 
 # --- primitives ------------------------------------------------------------

@@ -18,8 +18,10 @@ Kinematics, from the logged, applied commands (tau = ``world.mpc.tau``):
 - point P (what the MPC bounds): speed ``|u_applied_k|``; per-axis acceleration
   ``|u_applied_k - u_applied_{k-1}| / tau`` for k >= 1 (the MPC's constraint is per axis).
 A speed violation is a step with ``|u_applied| > v_max (1 + 1e-6)``; an acceleration
-violation a step whose per-axis P acceleration exceeds ``a_max`` (+1e-6), or
-``a_max + dv_sl_max / tau`` on steps where the MPC used its acceleration slack.
+violation a step whose per-axis P acceleration exceeds what the MPC allows that step,
+``a_max + min(|s_acc|, dv_sl_max) / tau`` (``|s_acc|`` the slack it reported, 0 when
+unknown), by more than ``ACC_TOL`` (the QP solver's accuracy). A step "used the
+acceleration slack" when ``|s_acc| > SLACK_EPS``.
 
 Solver outcome counts use the MPC's status names: ``slack_steps`` (slack used),
 ``violation_steps`` (the last-resort L1 slack was needed: a position constraint was
@@ -43,8 +45,12 @@ from hawheel_core.trace import Trace
 from hawheel_core.vehicle import point_p
 from hawheel_core.world import World
 
-#: Tolerance of the limit checks (relative for speed, absolute [m/s^2] for acceleration).
+#: Relative tolerance of the speed check.
 LIMIT_TOL = 1e-6
+#: Absolute tolerance [m/s^2] of the acceleration check (QP accuracy ~1e-3 m/s per step).
+ACC_TOL = 0.01
+#: Slack [m/s] above which a step counts as having used the acceleration slack.
+SLACK_EPS = 1e-4
 
 
 def _f(x: Any) -> float | None:
@@ -160,11 +166,12 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         p_acc_norm = np.linalg.norm(np.diff(ua, axis=0), axis=1) / tau
     else:
         p_acc_axis = p_acc_norm = np.zeros(0)
-    slack_used = np.zeros(len(p_acc_axis), dtype=bool)
+    sl = np.zeros(len(p_acc_axis))
     acc_slack = np.asarray(trace.acc_slack, dtype=float)
     if len(acc_slack) == k and k >= 2:
-        slack_used = np.nan_to_num(acc_slack[1:], nan=0.0) > 1e-6
-    allowed = np.where(slack_used, mp.a_max + mp.dv_sl_max / tau, mp.a_max) + LIMIT_TOL
+        sl = np.clip(np.nan_to_num(np.abs(acc_slack[1:]), nan=0.0), 0.0, mp.dv_sl_max)
+    slack_used = sl > SLACK_EPS
+    allowed = mp.a_max + sl / tau + ACC_TOL
 
     pos = np.asarray(trace.pose, dtype=float)[:, :2]
     path = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if k >= 2 else 0.0
@@ -216,4 +223,5 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     }
 
 
-__all__ = ["LIMIT_TOL", "compute_metrics", "p_box_distance", "pedestrian_clearance"]
+__all__ = ["ACC_TOL", "LIMIT_TOL", "SLACK_EPS", "compute_metrics", "p_box_distance",
+           "pedestrian_clearance"]

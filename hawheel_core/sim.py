@@ -322,8 +322,8 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
         if scan is not None and sp.lidar:
             log["lidar_origin"].append(scan.origin)
             log["lidar_hits"].append(scan.points.astype(np.float32))
-        if progress is not None:
-            progress(min(1.0, (k + 1) / n_steps))
+        if progress is not None and k + 1 < n_steps:
+            progress((k + 1) / n_steps)
         if done:
             reached = True
             events.append((t, "goal reached"))
@@ -332,6 +332,8 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
             events.append((t + tau, "stopped on collision"))
             break
 
+    if progress is not None:
+        progress(1.0)
     return _build_trace(world, plan, wp, ids, log, reached, events, vp)
 
 

@@ -39,7 +39,7 @@ def _trace(**kw) -> Trace:
         status=np.array([ok, _code("slack"), _code("violation"), _code("fail"), ok], np.int8),
         solve_ms=np.array([1.0, 2.0, 3.0, 4.0, 100.0]), waypoints=np.array([[0.126, 0, NAN]]),
         u_applied=np.array([[0.07, 0], [0.14, 0], [0.21, 0.1], [0.21, 0], [0.0, 0]]),
-        acc_slack=np.array([0, 0, 0.02, 0, 0]), reached=True,
+        acc_slack=np.array([0, 0, 0.04, 0.01, 0]), reached=True,
     )
     base.update(kw)
     return Trace(**base)
@@ -85,9 +85,10 @@ def test_hand_computed_metrics():
     assert m["rms_accel"] == pytest.approx(math.sqrt((3 * 0.35**2 + 1.05**2) / 5))
     assert m["max_jerk"] == pytest.approx(5.25)
     assert m["rms_jerk"] == pytest.approx(math.sqrt((1.75**2 + 5.25**2) / 4))
-    # P per axis: 0.35, 0.5 (slack used: allowed 0.35 + 0.07/0.2), 0.5, 1.05
+    # P per axis: 0.35, 0.5 (slack 0.04: allowed 0.35 + 0.04/0.2 = 0.55), 0.5 (slack 0.01:
+    # allowed 0.4 + 0.01 tolerance), 1.05
     assert m["max_accel_p_axis_mps2"] == pytest.approx(1.05)
-    assert m["accel_violation_steps"] == 2 and m["accel_slack_steps"] == 1
+    assert m["accel_violation_steps"] == 2 and m["accel_slack_steps"] == 2
     assert m["speed_violation_steps"] == 2  # 0.2326 and 0.21 > v_max = 0.2
     assert (m["slack_steps"], m["violation_steps"], m["failed_steps"]) == (1, 1, 1)
     assert m["infeasible_steps"] == 2

@@ -1,16 +1,142 @@
-"""`hawheel run`: not built yet (its issue fills this in)."""
+"""`hawheel run SCENARIO [--seed S] [--out FILE]`: one closed-loop run -> metrics JSON.
+
+The JSON object holds the keys of ``metrics.compute_metrics`` (plus ``scenario_file``
+and ``events``). It goes to stdout, or atomically to ``--out`` (temporary file in the
+same folder, then rename). Progress goes to stderr. Exit codes: 0 when the run
+completed, whatever its outcome (collisions, goal missed); 1 on bad input (the
+scenario file, the seed, the output path), one line per problem; 2 when the run
+itself failed unexpectedly.
+
+A scenario with a ``global_planner`` runs the full pipeline (``api.run_pipeline``:
+plan, segment, closed loop) when that part is installed; otherwise it runs on the
+scenario's ``goals`` (a note on stderr says so).
+"""
 
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
+import os
 import sys
+import tempfile
+from pathlib import Path
+from typing import Any
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("run", help="(not built yet)")
+    p = sub.add_parser(
+        "run", help="simulate one scenario closed-loop and print its metrics as JSON",
+        description="Simulate a scenario (MPC closed loop, or the full pipeline when it has a "
+                    "global planner) and write its metrics as one JSON object.",
+    )
+    p.add_argument("scenario", metavar="SCENARIO", help="scenario YAML file")
+    p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--out", metavar="FILE", default=None,
+                   help="write the JSON here (atomically) instead of stdout")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_run)
 
 
+class _Progress:
+    """Percent progress on stderr: in place on a terminal, every 10 % otherwise."""
+
+    def __init__(self, label: str, quiet: bool) -> None:
+        self.label, self.quiet = label, quiet
+        self.tty = sys.stderr.isatty()
+        self.last = -1
+
+    def __call__(self, frac: float) -> None:
+        if self.quiet:
+            return
+        pct = int(100 * max(0.0, min(1.0, float(frac))))
+        step = pct if self.tty else pct // 10 * 10
+        if step == self.last:
+            return
+        self.last = step
+        if self.tty:
+            print(f"\r{self.label}: {pct:3d}%", end="", file=sys.stderr, flush=True)
+        else:
+            print(f"{self.label}: {step}%", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.tty and not self.quiet and self.last >= 0:
+            print(file=sys.stderr)
+
+
+def write_json_atomic(obj: Any, path: str | os.PathLike) -> None:
+    """Write ``obj`` as JSON to ``path`` via a temporary file and a rename."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(obj, f, indent=2, allow_nan=False)
+            f.write("\n")
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+        raise
+
+
 def _run(args: argparse.Namespace) -> int:
-    print("hawheel run: not built yet", file=sys.stderr)
-    return 2
+    import numpy as np
+
+    from hawheel_core import api
+    from hawheel_core.scenario import ScenarioError, load_world
+
+    if args.out is not None:
+        parent = Path(args.out).resolve().parent
+        if not parent.is_dir():
+            print(f"hawheel run: --out {args.out}: folder {parent} does not exist",
+                  file=sys.stderr)
+            return 1
+    if args.seed is not None and args.seed < 0:
+        print(f"hawheel run: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+        return 1
+    try:
+        world = load_world(args.scenario)
+    except ScenarioError as exc:
+        for problem in exc.problems:
+            print(str(problem), file=sys.stderr)
+        return 1
+    except Exception as exc:  # a bad file never gives a traceback
+        print(f"{args.scenario}: cannot load: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 1
+    if args.seed is not None:
+        world = dataclasses.replace(world, seed=int(args.seed))
+    rng = np.random.default_rng(world.seed)
+    progress = _Progress(f"run {world.name}", args.quiet)
+    pipeline = getattr(api, "run_pipeline", None)
+    try:
+        if world.global_planner is not None and pipeline is not None:
+            trace = pipeline(world, rng=rng, progress=progress)
+        else:
+            if world.global_planner is not None:
+                print("hawheel run: the global-planning pipeline is not available; "
+                      "running on the scenario's goals", file=sys.stderr)
+            if not world.goals:
+                print(f"{args.scenario}: nothing to run: no goals (and no global planner "
+                      "available)", file=sys.stderr)
+                return 1
+            trace = api.run_closed_loop(world, rng=rng, progress=progress)
+        result = api.run_metrics(trace, world)
+    except ValueError as exc:
+        progress.close()
+        print(f"{args.scenario}: {exc}", file=sys.stderr)
+        return 1
+    except Exception as exc:
+        progress.close()
+        print(f"hawheel run: run failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    progress.close()
+    result["scenario_file"] = str(args.scenario)
+    result["events"] = [[round(float(t), 6), text] for t, text in trace.events]
+    if args.out is None:
+        json.dump(result, sys.stdout, indent=2, allow_nan=False)
+        sys.stdout.write("\n")
+    else:
+        write_json_atomic(result, args.out)
+    return 0

@@ -1,0 +1,47 @@
+"""`hawheel run`: JSON on stdout or atomically to --out, exit codes."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hawheel_core.cli import main
+
+REPO = Path(__file__).resolve().parent.parent
+SCEN = REPO / "scenarios" / "thesis" / "6_1_3.yaml"
+needs_scenario = pytest.mark.skipif(not SCEN.is_file(), reason="thesis scenario missing")
+
+KEYS = ("success", "collisions", "min_pedestrian_distance_m", "intimate_space_time_s",
+        "time_to_goal_s", "path_length_m", "max_speed_mps", "max_accel_mps2", "rms_jerk",
+        "infeasible_steps", "violation_steps", "mpc_step_ms_median", "mpc_step_ms_p99")
+
+
+@needs_scenario
+def test_run_to_file_and_stdout(tmp_path, capsys):
+    out = tmp_path / "r.json"
+    assert main(["run", str(SCEN), "--seed", "4", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    for k in KEYS:
+        assert k in data, k
+    assert data["seed"] == 4 and data["scenario_file"] == str(SCEN)
+    assert not list(tmp_path.glob(".r.json.*"))  # no temporary file left
+    err = capsys.readouterr().err
+    assert "100%" in err
+    assert main(["run", str(SCEN), "-q"]) == 0
+    cap = capsys.readouterr()
+    assert json.loads(cap.out)["steps"] > 0 and cap.err == ""
+
+
+def test_bad_input_exit_codes(tmp_path, capsys):
+    assert main(["run", str(tmp_path / "missing.yaml")]) == 1
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("version: 1\nname: x\nbogus: 3\n")
+    assert main(["run", str(bad)]) == 1
+    err = capsys.readouterr().err
+    assert "bogus" in err and "Traceback" not in err
+    if SCEN.is_file():
+        assert main(["run", str(SCEN), "--out", str(tmp_path / "no" / "x.json")]) == 1
+        assert main(["run", str(SCEN), "--seed", "-1"]) == 1
+        assert "--seed" in capsys.readouterr().err
