@@ -48,7 +48,7 @@ def problem_for_world(world: World, params: GlobalPlannerParams, db: DatabaseLik
 
 def search(pb: Problem, params: GlobalPlannerParams, v_max: float, rng: np.random.Generator,
            *, iterations: int | None = None, planner: str | None = None,
-           progress: Callable[[int, int], None] | None = None) -> SearchResult:
+           progress: Callable[[float], None] | None = None) -> SearchResult:
     """Run the planner named by ``planner`` (default ``params.planner``)."""
     name = planner or params.planner
     if name == "lattice":
@@ -91,7 +91,7 @@ def to_plan(pb: Problem, res: SearchResult, db: DatabaseLike, params: GlobalPlan
 
 
 def plan(world: World, params: GlobalPlannerParams, db: DatabaseLike,
-         rng: np.random.Generator, progress: Callable[[int, int], None] | None = None, *,
+         rng: np.random.Generator, progress: Callable[[float], None] | None = None, *,
          swept=None, layers: LayersLike | None = None, planner: str | None = None,
          iterations: int | None = None) -> Plan:
     """Plan from the world's robot pose to ``params.goal_region`` on the layered map."""

@@ -59,7 +59,7 @@ def cost_radius(n: int, gamma: float) -> float:
 
 def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
              gamma: float | None = None, time_limit: float | None = None,
-             progress: Callable[[int, int], None] | None = None,
+             progress: Callable[[float], None] | None = None,
              on_iteration: Callable[[dict], None] | None = None) -> SearchResult:
     """Run ``n_iter`` iterations of RRT* MP from ``pb.start``; the tree holds at most
     ``2 n_iter`` nodes (and never more than the free lattice states)."""
@@ -167,7 +167,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             if time_limit is not None and time.perf_counter() - t_start > time_limit:
                 break
             if progress is not None:
-                progress(it, n_iter)
+                progress(it / n_iter)
             samples = pb.free_states[rng.integers(0, nfree, block)]
             if goal_bias > 0.0:
                 gb = np.flatnonzero(rng.random(block) < goal_bias)
@@ -228,7 +228,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         it = n_iter
     iterations = it if it < n_iter else n_iter
     if progress is not None:
-        progress(iterations, n_iter)
+        progress(1.0)
     seconds = time.perf_counter() - t_start
     par = np.array(parent[1:n_nodes], dtype=np.int64)
     tree_edges = np.stack([state[par], state[1:n_nodes]], axis=1) if n_nodes > 1 \
