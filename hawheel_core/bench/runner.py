@@ -23,7 +23,7 @@ import sys
 import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
@@ -46,6 +46,8 @@ class Job:
     seed: int
     planner: str
     humans: str | None = None
+    time_limit: float | None = None
+    """Override of the scene's time cap [s] (short smoke runs)."""
 
 
 def run_job(job: Job) -> dict[str, Any]:
@@ -53,6 +55,8 @@ def run_job(job: Job) -> dict[str, Any]:
     rec: dict[str, Any] = {"suite": job.suite, "seed": job.seed, "planner": job.planner}
     try:
         scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
+        if job.time_limit is not None:
+            scene = replace(scene, time_limit=float(job.time_limit))
         rec["label"] = scene.label
         rec["humans"] = scene.humans
         rec["see_robot"] = scene.see_robot
@@ -75,7 +79,7 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
-              humans: str | None = None) -> list[Job]:
+              humans: str | None = None, time_limit: float | None = None) -> list[Job]:
     """Jobs of a suite; ValueError for an unknown suite or planner."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
@@ -83,7 +87,9 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
     bad = [p for p in planners if p not in PLANNERS]
     if bad or not planners:
         raise ValueError(f"unknown planner(s) {bad}; expected some of {', '.join(PLANNERS)}")
-    return [Job(suite, int(s), p, humans) for p in planners for s in seeds]
+    if time_limit is not None and not time_limit > 0:
+        raise ValueError(f"time_limit must be positive, got {time_limit}")
+    return [Job(suite, int(s), p, humans, time_limit) for p in planners for s in seeds]
 
 
 def _execute(jobs: list[Job], workers: int, scheduler: str | None,
@@ -191,15 +197,15 @@ def _json_safe(rec: dict[str, Any]) -> dict[str, Any]:
 def run_suite(suite: str, seeds: int | Iterable[int] = 100,
               planners: Iterable[str] = ("mpc", "orca", "sf", "straight"), workers: int = 1,
               scheduler: str | None = None, out: str | os.PathLike[str] | None = None,
-              humans: str | None = None, progress: bool = True, plots: bool = True
-              ) -> dict[str, Any]:
+              humans: str | None = None, progress: bool = True, plots: bool = True,
+              time_limit: float | None = None) -> dict[str, Any]:
     """Run a suite and write its reports to ``out`` (module docstring).
 
     Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
     "table": markdown}``.
     """
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
-    jobs = make_jobs(suite, seed_list, planners, humans)
+    jobs = make_jobs(suite, seed_list, planners, humans, time_limit)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -26,6 +26,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--scheduler", default=None,
                    help="dask.distributed scheduler address (e.g. tcp://host:8786)")
     p.add_argument("--out", default=None, help="output directory (default bench_results/SUITE)")
+    p.add_argument("--time-limit", type=float, default=None,
+                   help="episode time cap [s] (default: the suite's)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
@@ -46,6 +48,8 @@ def _run(args: argparse.Namespace) -> int:
                         f"expected some of {', '.join(PLANNERS)}")
     if args.seeds < 1:
         problems.append("--seeds: must be at least 1")
+    if args.time_limit is not None and not args.time_limit > 0:
+        problems.append("--time-limit: must be positive")
     if args.workers < 1:
         problems.append("--workers: must be at least 1")
     if problems:
@@ -57,7 +61,8 @@ def _run(args: argparse.Namespace) -> int:
     try:
         result = run_suite(args.suite, seeds, planners, workers=args.workers,
                            scheduler=args.scheduler, out=out, humans=args.humans,
-                           progress=not args.quiet, plots=not args.no_plots)
+                           progress=not args.quiet, plots=not args.no_plots,
+                           time_limit=args.time_limit)
     except OSError as exc:
         print(f"hawheel bench: {exc}", file=sys.stderr)
         return 1
