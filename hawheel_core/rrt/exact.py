@@ -40,6 +40,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     free = pb.free
     goal = pb.goal
     edge_cost = pb.edges.cost
+    prim_cost = pb.edges.prim_cost
     hpos = goal_distance_heuristic(pb, v_max) if heuristic else np.zeros(lat.n_pos)
     # A tiny relative deflation keeps h admissible under float32 edge-cost rounding.
     hpos = hpos * (1.0 - 1e-6)
@@ -70,6 +71,12 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
             continue
         tgt = tgt[ok]
         ks = out_prim[gi][ok]
+        # primitive cost alone is a lower bound: skip edges that cannot improve
+        lb = np.flatnonzero(g[s] + prim_cost[ks] < g[tgt])
+        if lb.size == 0:
+            continue
+        tgt = tgt[lb]
+        ks = ks[lb]
         nc = g[s] + edge_cost((s // HS) * n + ks)
         better = np.flatnonzero(nc < g[tgt])
         if better.size == 0:

@@ -57,6 +57,35 @@ def cost_radius(n: int, gamma: float) -> float:
     return gamma * (math.log(m) / m) ** (1.0 / DIM)
 
 
+def lazy_min(lb: np.ndarray, cidx: np.ndarray, crowd: Callable[[np.ndarray], np.ndarray],
+             w_p: float, bound: float = math.inf) -> tuple[float, int]:
+    """min over i of ``lb[i] + w_p crowd(cidx[i])`` below ``bound``, evaluating few edges.
+
+    ``lb`` (cost-to-come + primitive cost) is a lower bound of each candidate's full cost
+    (the crowd cost is >= 0, inf on collision), so only candidates whose bound is below
+    the best full cost found so far are evaluated, cheapest bounds first in growing
+    batches (1, 8, 64, ...). Returns (best, index), or (bound, -1) when none is below it.
+    """
+    best, bi = bound, -1
+    done = np.zeros(lb.shape[0], dtype=bool)
+    batch = 1
+    while True:
+        rem = np.flatnonzero((lb < best) & ~done)
+        if rem.size == 0:
+            return best, bi
+        if rem.size > batch:
+            if batch == 1:
+                rem = rem[[int(lb[rem].argmin())]]
+            else:
+                rem = rem[np.argpartition(lb[rem], batch - 1)[:batch]]
+        batch *= 8
+        done[rem] = True
+        full = lb[rem] + w_p * crowd(cidx[rem])
+        j = int(full.argmin())
+        if full[j] < best:
+            best, bi = float(full[j]), int(rem[j])
+
+
 def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
              gamma: float | None = None, time_limit: float | None = None,
              progress: Callable[[float], None] | None = None,
@@ -71,6 +100,9 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     in_cost, in_sdelta, in_cdelta = idx.in_cost, idx.in_sdelta, idx.in_cdelta
     out_cost, out_sdelta, out_prim = idx.out_cost, idx.out_sdelta, idx.out_prim
     edge_cost = pb.edges.cost
+    crowd = pb.edges.crowd
+    w_p = pb.edges.w_p
+    prim_cost = pb.edges.prim_cost
     gam = default_gamma(pb) if gamma is None else float(gamma)
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
     node_of = np.full(lat.n_states, -1, dtype=np.int64)
@@ -140,8 +172,13 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             return False
         tn = tn[ok]
         ks = out_prim[g][:m][ok]
-        ec = edge_cost((s // HS) * n + ks)
         cu = cost[u]
+        imp = np.flatnonzero(cu + prim_cost[ks] < cost[tn] - EPS)
+        if imp.size == 0:
+            return False
+        tn = tn[imp]
+        ks = ks[imp]
+        ec = edge_cost((s // HS) * n + ks)
         imp = np.flatnonzero(cu + ec < cost[tn] - EPS)
         changed = False
         for q in imp.tolist():
@@ -185,11 +222,11 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             ok = np.flatnonzero(nodes >= 0)
             if ok.size:
                 nodes = nodes[ok]
-                tot = cost[nodes] + edge_cost((s // HS) * n + in_cdelta[g][:m][ok])
-                j = int(tot.argmin())
-                c_new = float(tot[j])
-                if c_new < math.inf:
-                    u = int(node_of[s])
+                u = int(node_of[s])
+                lb = cost[nodes] + in_cost[g][:m][ok]
+                bound = math.inf if u < 0 else float(cost[u]) - EPS
+                c_new, j = lazy_min(lb, (s // HS) * n + in_cdelta[g][:m][ok], crowd, w_p, bound)
+                if j >= 0:
                     p = int(nodes[j])
                     k = int(pb.index.in_prim[g][:m][ok][j])
                     if u < 0:
@@ -206,15 +243,15 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                                 n_goal += 1
                             changed = True
                             rewire(u, d)
-                    elif c_new < cost[u] - EPS:
+                    else:
                         unlink(u)
                         link(u, p)
                         eprim[u] = k
                         lower_subtree(u, cost[u] - c_new)
                         changed = True
                         rewire(u, d)
-                    elif cost[u] < rewired_at[u] - EPS:
-                        changed = rewire(u, d)
+                elif u >= 0 and cost[u] < rewired_at[u] - EPS:
+                    changed = rewire(u, d)
         if changed and n_goal:
             c_best = float(cost[goal_nodes[:n_goal]].min())
             if c_best < best:
