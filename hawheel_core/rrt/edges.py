@@ -23,7 +23,9 @@ look-ups whether the primitive's bounding box of swept cells is empty; only edge
 whose box touches something are expanded cell by cell (vectorised over edges).
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
-only committed for the pages actually touched.
+only committed for the pages actually touched. When that table would exceed
+``cache_limit`` (big databases), a direct-mapped hash cache of 2^22 entries (key
+int64 + value float32, 48 MB; a colliding entry overwrites) takes its place.
 
 Index: for each (end heading, end speed) group the primitives ending there (for
 NearNodesToCome: a sample's candidate predecessors are those primitives shifted
@@ -42,8 +44,11 @@ import numpy as np
 from hawheel_core.primitives.types import PrimitiveTable
 from hawheel_core.rrt.lattice import Lattice, map_ratio
 
-#: Default ceiling [bytes] of the lazily committed edge cache.
-CACHE_LIMIT_BYTES = 1 << 30
+#: Default ceiling [bytes] of the lazily committed dense edge cache.
+CACHE_LIMIT_BYTES = 1 << 29
+#: log2 of the entries of the hash cache used when the dense one is too big.
+HASH_BITS = 22
+_MULT = np.uint64(0x9E3779B97F4A7C15)
 
 
 class SweptLike(Protocol):
@@ -127,6 +132,10 @@ class EdgeModel:
     """(n, n_sigma) flat padded-map offsets of the thesis-mode samples."""
     cache: np.ndarray | None
     """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
+    hkeys: np.ndarray | None = None
+    """(2^HASH_BITS,) int64 keys of the hash cache (-1 = empty), when ``cache`` is None."""
+    hvals: np.ndarray | None = None
+    """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide."""
@@ -169,7 +178,19 @@ class EdgeModel:
     def crowd(self, cidx: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges given by cache index ``pos * n + prim`` (inf = collision)."""
         if self.cache is None:
-            return self.evaluate(cidx // self.n, cidx % self.n)
+            if self.hkeys is None or self.hvals is None:
+                return self.evaluate(cidx // self.n, cidx % self.n)
+            h = ((cidx.astype(np.uint64) * _MULT) >> np.uint64(64 - HASH_BITS)).astype(np.int64)
+            hit = self.hkeys[h] == cidx
+            out = self.hvals[h].astype(np.float64)
+            miss = np.flatnonzero(~hit)
+            if miss.size:
+                ci = cidx[miss]
+                c = self.evaluate(ci // self.n, ci % self.n)
+                self.hkeys[h[miss]] = ci
+                self.hvals[h[miss]] = c
+                out[miss] = c.astype(np.float32)
+            return out
         vals = self.cache[cidx]
         unk = np.flatnonzero(vals == 0)
         if unk.size:
@@ -259,8 +280,13 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     sigma_flat = None if sig is None else sig[:, :, 1] * mw + sig[:, :, 0]
     size = lat.n_pos * n
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
+    hkeys = hvals = None
+    if cache is None and cache_limit > 0:
+        hkeys = np.full(1 << HASH_BITS, -1, dtype=np.int64)
+        hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
     return EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
         mw=mw, occ=occ.ravel().astype(np.uint8), prob=prob.ravel(), sat=sat.ravel(),
         pos_mx=pos_mx, pos_my=pos_my, indptr=indptr, cell_flat=cell_flat, dwell=dwell,
-        bx0=bx0, by0=by0, bx1=bx1, by1=by1, sigma_flat=sigma_flat, cache=cache)
+        bx0=bx0, by0=by0, bx1=bx1, by1=by1, sigma_flat=sigma_flat, cache=cache,
+        hkeys=hkeys, hvals=hvals)

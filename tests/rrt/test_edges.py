@@ -38,12 +38,14 @@ def naive(lay, lat, db, swept, pos, k):
     return crowd
 
 
-@pytest.mark.parametrize("use_cache", [True, False])
-def test_evaluate_matches_a_naive_loop(db, swept, use_cache) -> None:
+@pytest.mark.parametrize("cache", ["dense", "hash", "none"])
+def test_evaluate_matches_a_naive_loop(db, swept, cache) -> None:
     lay = layers()
     lat = build_lattice(BOUNDS, db.grid)
     em = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, db.table, swept,
-                          w_p=10.0, cache_limit=(1 << 30) if use_cache else 0)
+                          w_p=10.0, cache_limit={"dense": 1 << 30, "hash": 1, "none": 0}[cache])
+    assert (em.cache is not None) == (cache == "dense")
+    assert (em.hkeys is not None) == (cache == "hash")
     rng = np.random.default_rng(0)
     pos = lat.in_bounds_positions()[rng.integers(0, lat.nx * lat.ny, 400)]
     k = rng.integers(0, db.table.n, 400)
