@@ -18,8 +18,9 @@ speed v_k and turn rate w_k) and the humans' centres c_kj (NaN when absent):
   ``J_k = (A_k - A_{k-1}) / dt_k``; peak and RMS of ``|A|`` and ``|J|``
   (path irregularity and smoothness, Francis et al. 2023);
 - ``speed_violation_frac``: share of steps where P's speed ``sqrt(v^2 + eps^2 w^2)``
-  exceeds ``v_max`` by more than 1e-6 m/s; ``infeasible_steps``: MPC steps whose
-  status is ``violation`` or ``failed``; MPC step time median and p99 [ms].
+  exceeds ``v_max`` by more than ``SPEED_TOL`` = 1e-3 m/s (the QP's tolerance);
+  ``infeasible_steps``: MPC steps whose status is ``violation`` or ``failed``; MPC step
+  time median and p99 [ms].
 
 Aggregation: the mean and a 95 % percentile-bootstrap interval (2000 resamples,
 fixed generator) over the episodes where the metric is defined (not NaN).
@@ -35,6 +36,7 @@ import numpy as np
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
 
 DISCOMFORT_M = 0.2
+SPEED_TOL = 1e-3
 INFEASIBLE = ("violation", "failed")
 
 #: Metrics of the table, in order: (key, label, unit, scale).
@@ -127,7 +129,7 @@ def trace_metrics(t: np.ndarray, pose: np.ndarray, speed: np.ndarray, omega: np.
         else:
             m["jerk_peak"] = m["jerk_rms"] = 0.0
         p_speed = np.sqrt(speed**2 + (eps * omega) ** 2)
-        m["speed_violation_frac"] = float(np.mean(p_speed > v_max + 1e-6))
+        m["speed_violation_frac"] = float(np.mean(p_speed > v_max + SPEED_TOL))
     else:
         for key in ("accel_peak", "accel_rms", "jerk_peak", "jerk_rms", "speed_violation_frac"):
             m[key] = 0.0

@@ -1,8 +1,10 @@
 """``hawheel bench``: run a suite's episodes per planner, in parallel, and report.
 
 A job is (suite, seed, planner, human model); its scene is a pure function of
-(suite, seed), so results do not depend on the number of workers or their order
-(the MPC's QP wall-time cap is the one source of machine dependence). Jobs run
+(suite, seed), so results do not depend on the number of workers or their order.
+The MPC's QP wall-time cap would make them depend on the machine's load (a solve
+cut short under load gives another command), so it is lifted unless ``realtime``
+is asked; the MPC step times are measured either way (``solve_ms_p99``). Jobs run
 in-process (``workers <= 1``), over a ``ProcessPoolExecutor`` (spawned workers),
 or on a ``dask.distributed`` scheduler when its address is given.
 
@@ -48,6 +50,14 @@ class Job:
     humans: str | None = None
     time_limit: float | None = None
     """Override of the scene's time cap [s] (short smoke runs)."""
+    realtime: bool = False
+    """Keep the MPC's QP wall-time cap (``MpcParams.time_limit``); off by default so that
+    an episode does not depend on the machine's load (``DETERMINISTIC_QP_TIME_S``)."""
+
+
+#: QP wall-time cap [s] of deterministic runs: far above any solve, so the iteration
+#: cap ``max_iter`` is what ends a hard solve, identically on every machine.
+DETERMINISTIC_QP_TIME_S = 10.0
 
 
 def run_job(job: Job) -> dict[str, Any]:
@@ -57,6 +67,9 @@ def run_job(job: Job) -> dict[str, Any]:
         scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
         if job.time_limit is not None:
             scene = replace(scene, time_limit=float(job.time_limit))
+        if not job.realtime:
+            mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
+            scene = replace(scene, world=replace(scene.world, mpc=mpc))
         rec["label"] = scene.label
         rec["humans"] = scene.humans
         rec["see_robot"] = scene.see_robot
@@ -79,7 +92,8 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
-              humans: str | None = None, time_limit: float | None = None) -> list[Job]:
+              humans: str | None = None, time_limit: float | None = None,
+              realtime: bool = False) -> list[Job]:
     """Jobs of a suite; ValueError for an unknown suite or planner."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
@@ -89,7 +103,8 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
         raise ValueError(f"unknown planner(s) {bad}; expected some of {', '.join(PLANNERS)}")
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
-    return [Job(suite, int(s), p, humans, time_limit) for p in planners for s in seeds]
+    return [Job(suite, int(s), p, humans, time_limit, realtime)
+            for p in planners for s in seeds]
 
 
 def _execute(jobs: list[Job], workers: int, scheduler: str | None,
@@ -198,14 +213,14 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
               planners: Iterable[str] = ("mpc", "orca", "sf", "straight"), workers: int = 1,
               scheduler: str | None = None, out: str | os.PathLike[str] | None = None,
               humans: str | None = None, progress: bool = True, plots: bool = True,
-              time_limit: float | None = None) -> dict[str, Any]:
+              time_limit: float | None = None, realtime: bool = False) -> dict[str, Any]:
     """Run a suite and write its reports to ``out`` (module docstring).
 
     Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
     "table": markdown}``.
     """
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
-    jobs = make_jobs(suite, seed_list, planners, humans, time_limit)
+    jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -28,6 +28,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", default=None, help="output directory (default bench_results/SUITE)")
     p.add_argument("--time-limit", type=float, default=None,
                    help="episode time cap [s] (default: the suite's)")
+    p.add_argument("--realtime", action="store_true",
+                   help="keep the MPC's QP wall-time cap (results then depend on the load)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
@@ -62,7 +64,7 @@ def _run(args: argparse.Namespace) -> int:
         result = run_suite(args.suite, seeds, planners, workers=args.workers,
                            scheduler=args.scheduler, out=out, humans=args.humans,
                            progress=not args.quiet, plots=not args.no_plots,
-                           time_limit=args.time_limit)
+                           time_limit=args.time_limit, realtime=args.realtime)
     except OSError as exc:
         print(f"hawheel bench: {exc}", file=sys.stderr)
         return 1

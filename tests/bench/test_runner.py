@@ -48,6 +48,9 @@ def test_mpc_smoke_run_with_plots(tmp_path) -> None:
     assert math.isfinite(res["summary"]["mpc"]["solve_ms_p99"])
     for name in ("metrics.png", "worst_mpc.png", "worst_straight.png"):
         assert (tmp_path / name).read_bytes()[:4] == b"\x89PNG"
+    again = run_suite("circle", 2, ["mpc"], progress=False, plots=False, time_limit=2.0)
+    mpc = [r for r in res["records"] if r["planner"] == "mpc"]
+    assert [r["_traj"]["pose"] for r in again["records"]] == [r["_traj"]["pose"] for r in mpc]
 
 
 def test_results_do_not_depend_on_workers(tmp_path) -> None:
