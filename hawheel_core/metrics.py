@@ -17,8 +17,11 @@ Kinematics, from the logged, applied commands (tau = ``world.mpc.tau``):
   speed), jerk ``(a_k - a_{k-1}) / tau`` for k >= 1;
 - point P (what the MPC bounds): speed ``|u_applied_k|``; per-axis acceleration
   ``|u_applied_k - u_applied_{k-1}| / tau`` for k >= 1 (the MPC's constraint is per axis).
+The MPC's own acceleration constraint is on its command against the last applied one,
+``|u_k - u_applied_{k-1}| / tau`` per axis (``max_accel_cmd_axis_mps2``); saturation
+(w_max, wheel speeds) may then change the applied value.
 A speed violation is a step with ``|u_applied| > v_max (1 + 1e-6)``; an acceleration
-violation a step whose per-axis P acceleration exceeds what the MPC allows that step,
+violation a step whose per-axis command acceleration exceeds what the MPC allows that step,
 ``a_max + min(|s_acc|, dv_sl_max) / tau`` (``|s_acc|`` the slack it reported, 0 when
 unknown), by more than ``ACC_TOL`` (the QP solver's accuracy). A step "used the
 acceleration slack" when ``|s_acc| > SLACK_EPS``.
@@ -164,8 +167,10 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     if len(ua) >= 2:
         p_acc_axis = np.abs(np.diff(ua, axis=0)).max(axis=1) / tau
         p_acc_norm = np.linalg.norm(np.diff(ua, axis=0), axis=1) / tau
+        cmd = np.asarray(trace.u, dtype=float).reshape(-1, 2)
+        cmd_acc_axis = np.abs(cmd[1:] - ua[:-1]).max(axis=1) / tau
     else:
-        p_acc_axis = p_acc_norm = np.zeros(0)
+        p_acc_axis = p_acc_norm = cmd_acc_axis = np.zeros(0)
     sl = np.zeros(len(p_acc_axis))
     acc_slack = np.asarray(trace.acc_slack, dtype=float)
     if len(acc_slack) == k and k >= 2:
@@ -208,10 +213,11 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "rms_accel": rms(accel),
         "max_accel_p_axis_mps2": mx(p_acc_axis),
         "max_accel_p_mps2": mx(p_acc_norm),
+        "max_accel_cmd_axis_mps2": mx(cmd_acc_axis),
         "max_jerk": mx(np.abs(jerk)),
         "rms_jerk": rms(jerk),
         "speed_violation_steps": int(np.sum(p_speed > mp.v_max * (1.0 + LIMIT_TOL))),
-        "accel_violation_steps": int(np.sum(p_acc_axis > allowed)),
+        "accel_violation_steps": int(np.sum(cmd_acc_axis > allowed)),
         "accel_slack_steps": int(np.sum(slack_used)),
         "slack_steps": _count(status, names, "slack"),
         "violation_steps": violation,

@@ -195,6 +195,9 @@ class SimParams:
     """Simulate the two TiM561 units and record their rays."""
     stop_on_collision: bool = False
     """End the run at the first collision."""
+    wall_clock_limits: bool = False
+    """Honour the MPC's wall-clock ``time_limit`` in simulation (runs then depend on the
+    machine's load and are not reproducible); False keeps only the iteration cap."""
 
 
 @dataclass(frozen=True)

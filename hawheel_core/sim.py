@@ -26,11 +26,13 @@ The run stops when the controller reports ``done`` (the step is logged, not
 integrated), at ``sim.duration`` (steps k < round(duration / tau)), or at the first
 collision with ``sim.stop_on_collision``. Lidar hit points are recorded at every
 controller step (5 Hz for tau = 0.2 s, not the units' 15 Hz). Same world, plan and
-generator state -> bitwise identical trace.
+generator state -> bitwise identical trace: for that the MPC's wall-clock ``time_limit``
+is lifted (only its iteration cap stays) unless ``sim.wall_clock_limits`` is set.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import math
 from collections.abc import Callable
@@ -46,6 +48,8 @@ from hawheel_core.trace import Plan, Trace
 from hawheel_core.vehicle import fl_matrix, integrate_unicycle, saturate_command
 from hawheel_core.world import World
 
+#: QP time limit [s] used when ``sim.wall_clock_limits`` is off (OSQP's own default).
+NO_TIME_LIMIT_S = 1e10
 #: Default status names (the MPC's ``STATUS_NAMES`` wins when it defines them).
 DEFAULT_STATUS_NAMES = ("ok", "slack", "violation", "failed", "turning", "done")
 
@@ -224,6 +228,10 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
     use_lidar = bool(sp.lidar or sp.perception)
     tracks = perception.empty_tracks()
 
+    if not sp.wall_clock_limits:
+        # A wall-clock cap makes the QP's answer depend on the machine's load: keep only
+        # the iteration cap so the same seed gives the same trace.
+        mp = dataclasses.replace(mp, time_limit=NO_TIME_LIMIT_S)
     ws = backend.make_controller(mp, vp, wp)
     pose = np.asarray(world.robot.pose, dtype=float).copy()
     speed = float(world.robot.speed)

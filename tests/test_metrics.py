@@ -34,7 +34,8 @@ def _trace(**kw) -> Trace:
     base = dict(
         t=np.arange(5) * 0.2, pose=pose, speed=speed, omega=np.zeros(5),
         accel=(speed - np.concatenate([[0.0], speed[:-1]])) / 0.2,
-        u=np.zeros((5, 2)), predicted=np.zeros((5, 21, 2)), ped_ids=("a", "b"),
+        u=np.array([[0.07, 0], [0.14, 0], [0.21, 0.1], [0.21, 0], [0.0, 0]]),
+        predicted=np.zeros((5, 21, 2)), ped_ids=("a", "b"),
         ped_pos=ped, ped_vel=np.zeros((5, 2, 2)), waypoint_index=np.zeros(5, int),
         status=np.array([ok, _code("slack"), _code("violation"), _code("fail"), ok], np.int8),
         solve_ms=np.array([1.0, 2.0, 3.0, 4.0, 100.0]), waypoints=np.array([[0.126, 0, NAN]]),
@@ -89,12 +90,25 @@ def test_hand_computed_metrics():
     # allowed 0.4 + 0.01 tolerance), 1.05
     assert m["max_accel_p_axis_mps2"] == pytest.approx(1.05)
     assert m["accel_violation_steps"] == 2 and m["accel_slack_steps"] == 2
+    assert m["max_accel_cmd_axis_mps2"] == pytest.approx(1.05)
     assert m["speed_violation_steps"] == 2  # 0.2326 and 0.21 > v_max = 0.2
     assert (m["slack_steps"], m["violation_steps"], m["failed_steps"]) == (1, 1, 1)
     assert m["infeasible_steps"] == 2
     assert m["mpc_step_ms_median"] == pytest.approx(3.0)
     assert m["mpc_step_ms_p99"] == pytest.approx(4.0 + 0.96 * 96.0)
     json.dumps(m, allow_nan=False)
+
+
+def test_accel_violation_judges_the_command_against_the_last_applied():
+    """Saturation shrank the applied command at step 2: the MPC's command at step 3 is
+    measured from what was applied (0.1), not from what it asked (0.3)."""
+    u = np.array([[0.0, 0], [0.07, 0], [0.3, 0], [0.17, 0], [0.17, 0]])
+    ua = np.array([[0.0, 0], [0.07, 0], [0.1, 0], [0.17, 0], [0.17, 0]])
+    m = compute_metrics(_trace(u=u, u_applied=ua, acc_slack=np.zeros(5)), _world())
+    # command accelerations 0.35, 1.15 (step 2: violation), 0.35, 0
+    assert m["accel_violation_steps"] == 1
+    assert m["max_accel_cmd_axis_mps2"] == pytest.approx(1.15)
+    assert m["max_accel_p_axis_mps2"] == pytest.approx(0.35)
 
 
 def test_collision_event_fails_success():
