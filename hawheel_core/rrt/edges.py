@@ -200,10 +200,17 @@ class EdgeModel:
             vals[unk] = c
         return vals.astype(np.float64) - 1.0
 
+    def extra(self, cidx: np.ndarray) -> np.ndarray:
+        """w_p crowd (m,) of edges, inf where they collide (also when w_p = 0)."""
+        c = self.crowd(cidx)
+        if self.w_p != 1.0:
+            ok = np.isfinite(c)
+            c[ok] *= self.w_p
+        return c
+
     def cost(self, cidx: np.ndarray) -> np.ndarray:
         """Edge cost (m,) = primitive cost + w_p crowd (inf = collision)."""
-        c = self.crowd(cidx)
-        return self.prim_cost[cidx % self.n] + self.w_p * c
+        return self.prim_cost[cidx % self.n] + self.extra(cidx)
 
 
 def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,

@@ -57,9 +57,10 @@ def cost_radius(n: int, gamma: float) -> float:
     return gamma * (math.log(m) / m) ** (1.0 / DIM)
 
 
-def lazy_min(lb: np.ndarray, cidx: np.ndarray, crowd: Callable[[np.ndarray], np.ndarray],
-             w_p: float, bound: float = math.inf) -> tuple[float, int]:
-    """min over i of ``lb[i] + w_p crowd(cidx[i])`` below ``bound``, evaluating few edges.
+def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.ndarray],
+             bound: float = math.inf) -> tuple[float, int]:
+    """min over i of ``lb[i] + extra(cidx[i])`` (``extra`` = w_p crowd, inf on collision)
+    below ``bound``, evaluating few edges.
 
     ``lb`` (cost-to-come + primitive cost) is a lower bound of each candidate's full cost
     (the crowd cost is >= 0, inf on collision), so only candidates whose bound is below
@@ -80,7 +81,7 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, crowd: Callable[[np.ndarray], np.
                 rem = rem[np.argpartition(lb[rem], batch - 1)[:batch]]
         batch *= 8
         done[rem] = True
-        full = lb[rem] + w_p * crowd(cidx[rem])
+        full = lb[rem] + extra(cidx[rem])
         j = int(full.argmin())
         if full[j] < best:
             best, bi = float(full[j]), int(rem[j])
@@ -100,8 +101,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     in_cost, in_sdelta, in_cdelta = idx.in_cost, idx.in_sdelta, idx.in_cdelta
     out_cost, out_sdelta, out_prim = idx.out_cost, idx.out_sdelta, idx.out_prim
     edge_cost = pb.edges.cost
-    crowd = pb.edges.crowd
-    w_p = pb.edges.w_p
+    extra = pb.edges.extra
     prim_cost = pb.edges.prim_cost
     gam = default_gamma(pb) if gamma is None else float(gamma)
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
@@ -225,7 +225,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 u = int(node_of[s])
                 lb = cost[nodes] + in_cost[g][:m][ok]
                 bound = math.inf if u < 0 else float(cost[u]) - EPS
-                c_new, j = lazy_min(lb, (s // HS) * n + in_cdelta[g][:m][ok], crowd, w_p, bound)
+                c_new, j = lazy_min(lb, (s // HS) * n + in_cdelta[g][:m][ok], extra, bound)
                 if j >= 0:
                     p = int(nodes[j])
                     k = int(pb.index.in_prim[g][:m][ok][j])
