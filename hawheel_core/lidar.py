@@ -24,6 +24,8 @@ the same body is used for collisions (``collision.py``).
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -87,12 +89,12 @@ def walls_to_segments(polygons: tuple[np.ndarray, ...] | list[np.ndarray]) -> np
 
 def cast_rays(origins: np.ndarray, dirs: np.ndarray, segments: np.ndarray,
               discs_c: np.ndarray, discs_r: np.ndarray, range_max: float) -> np.ndarray:
-    """Ranges (R,) [m] of rays from origins (R, 2) along unit dirs (R, 2).
+    """Ranges (R,) [m] of rays from origins (R, 2) (or one (1, 2)) along unit dirs (R, 2).
 
     ``segments`` (S, 2, 2), discs centres (D, 2) and radii (D,); inf where no hit
     within ``range_max``. NaN disc centres are ignored.
     """
-    n = len(origins)
+    n = len(dirs)
     best = np.full(n, np.inf)
     ox, oy = origins[:, 0:1], origins[:, 1:2]
     dx, dy = dirs[:, 0:1], dirs[:, 1:2]
@@ -132,19 +134,69 @@ def cast_rays(origins: np.ndarray, dirs: np.ndarray, segments: np.ndarray,
     return best
 
 
+@functools.lru_cache(maxsize=8)
+def _beam_table(fov: float, resolution: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    off = np.linspace(-fov / 2.0, fov / 2.0, int(round(fov / resolution)) + 1)
+    cs, sn = np.cos(off), np.sin(off)
+    for a in (off, cs, sn):
+        a.setflags(write=False)
+    return off, cs, sn
+
+
+def _cast_discs_sorted(o: np.ndarray, yaw: float, off: np.ndarray, dirs: np.ndarray,
+                       centres: np.ndarray, radii: np.ndarray, best: np.ndarray) -> None:
+    """Discs against one unit's fan of beams (angles ``yaw + off``, off increasing): each
+    disc only meets the beams within its angular half-width ``asin(r / d)``."""
+    for c, r in zip(centres, radii, strict=True):
+        if not np.all(np.isfinite(c)):
+            continue
+        d = c - o
+        dist = math.hypot(d[0], d[1])
+        if dist <= r:
+            best[:] = 0.0
+            return
+        bearing = math.remainder(math.atan2(d[1], d[0]) - yaw, 2.0 * math.pi)
+        half = math.asin(r / dist)
+        # beams whose relative angle is within bearing +- half (mod 2 pi)
+        shifts = [0.0]
+        if bearing - half < -math.pi:
+            shifts.append(2.0 * math.pi)
+        if bearing + half > math.pi:
+            shifts.append(-2.0 * math.pi)
+        for shift in shifts:
+            lo = np.searchsorted(off, bearing + shift - half, side="left")
+            hi = np.searchsorted(off, bearing + shift + half, side="right")
+            if hi <= lo:
+                continue
+            dd = dirs[lo:hi]
+            proj = dd[:, 0] * d[0] + dd[:, 1] * d[1]
+            disc = r * r - dist * dist + proj * proj
+            ok = (disc >= 0.0) & (proj > 0.0)
+            t = np.where(ok, proj - np.sqrt(np.maximum(disc, 0.0)), np.inf)
+            np.minimum(best[lo:hi], t, out=best[lo:hi])
+
+
 def scan(pose: np.ndarray, vp: VehicleParams, lp: LidarParams, segments: np.ndarray,
          discs_c: np.ndarray, discs_r: np.ndarray) -> Scan:
     """Scan of both units at a chair pose against segments and discs (see module doc)."""
     origin, yaw = mount_poses(pose, vp)
-    off = beam_offsets(lp)
-    angles = yaw[:, None] + off[None, :]
+    off, cs, sn = _beam_table(float(lp.fov), float(lp.resolution))
     b = len(off)
-    dirs = np.stack([np.cos(angles), np.sin(angles)], axis=-1).reshape(-1, 2)
-    orig = np.repeat(origin, b, axis=0)
-    ranges = cast_rays(orig, dirs, segments, discs_c, discs_r, lp.range_max)
-    pts = orig + dirs * np.where(np.isfinite(ranges), ranges, np.nan)[:, None]
-    return Scan(origin=origin, angles=angles, ranges=ranges.reshape(2, b),
-                points=pts.reshape(2, b, 2))
+    ranges = np.empty((2, b))
+    points = np.empty((2, b, 2))
+    angles = yaw[:, None] + off[None, :]
+    dc = np.asarray(discs_c, dtype=float).reshape(-1, 2)
+    dr = np.asarray(discs_r, dtype=float).reshape(-1)
+    for u in range(2):
+        cy, sy = np.cos(yaw[u]), np.sin(yaw[u])
+        dirs = np.stack([cy * cs - sy * sn, sy * cs + cy * sn], axis=1)
+        o = origin[u]
+        best = cast_rays(o[None, :], dirs, segments, np.zeros((0, 2)), np.zeros(0), np.inf)
+        _cast_discs_sorted(o, float(yaw[u]), off, dirs, dc, dr, best)
+        best[best > lp.range_max] = np.inf
+        ranges[u] = best
+        points[u] = o + dirs * np.where(np.isfinite(best), best, np.nan)[:, None]
+    return Scan(origin=origin, angles=angles, ranges=ranges, points=points)
 
 
 __all__ = [

@@ -93,3 +93,24 @@ def test_scan_sees_pedestrian_disc_and_not_the_chair():
     fl = sc.origin[0]
     expected = math.hypot(*(ped[0] - fl)) - 0.25
     assert sc.ranges[0][np.isfinite(sc.ranges[0])].min() == pytest.approx(expected, abs=2e-3)
+
+
+def test_scan_fast_path_equals_brute_force_casting():
+    """``scan`` culls discs by angle; it must agree with casting every beam against every
+    disc and segment (random poses, headings across +-pi, discs all around)."""
+    lp, vp = LidarParams(), VehicleParams()
+    segs = lidar.walls_to_segments((np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float),
+                                    np.array([[4.0, 4.0], [6.0, 5.0]])))
+    for k in range(15):
+        rng = np.random.default_rng(k)
+        pose = np.array([rng.uniform(1, 9), rng.uniform(1, 9), rng.uniform(-3.2, 3.2)])
+        cc = rng.uniform(0, 10, (6, 2))
+        rr = rng.uniform(0.2, 0.5, 6)
+        sc = lidar.scan(pose, vp, lp, segs, cc, rr)
+        for u in range(2):
+            d = np.stack([np.cos(sc.angles[u]), np.sin(sc.angles[u])], axis=1)
+            ref = lidar.cast_rays(np.repeat(sc.origin[u][None], len(d), 0), d, segs, cc, rr,
+                                  lp.range_max)
+            np.testing.assert_array_equal(np.isinf(ref), np.isinf(sc.ranges[u]))
+            fin = np.isfinite(ref)
+            np.testing.assert_allclose(sc.ranges[u][fin], ref[fin], atol=1e-9)

@@ -333,3 +333,56 @@ def test_duration_cap_and_progress():
 def test_no_goals_is_a_clear_error():
     with pytest.raises(ValueError, match="no goals"):
         sim.simulate(_world(goals=()), np.random.default_rng(0), controller=STANDIN)
+
+
+# --- with the real MPC ------------------------------------------------------
+
+
+def _real_world(noise: float, **sim_kw) -> World:
+    peds = (PedestrianSpec(id="p1", position=np.array([5.5, 5.5]),
+                           velocity=np.array([-0.5, -0.5])),)
+    return World(name="real", seed=0, map=MapSpec(bounds=np.array([[0.0, 0.0], [8.0, 8.0]])),
+                 robot=RobotSpec(pose=np.array([2.0, 2.0, 0.785])), pedestrians=peds,
+                 goals=(np.array([6.0, 6.0]),),
+                 sim=SimParams(duration=4.0, detector_noise=noise, **sim_kw))
+
+
+def test_real_mpc_same_seed_identical_and_seeds_differ():
+    """Every array of the trace bitwise equal for the same seed (the step time ``solve_ms``
+    is a measurement, not state); different seeds differ when the detector is noisy."""
+    w = _real_world(0.05, lidar=True)
+    a = sim.simulate(w, np.random.default_rng(11))
+    b = sim.simulate(w, np.random.default_rng(11))
+    c = sim.simulate(w, np.random.default_rng(12))
+    aa, bb, cc = _trace_arrays(a), _trace_arrays(b), _trace_arrays(c)
+    for k in aa:
+        if k == "solve_ms":
+            continue
+        assert aa[k].shape == bb[k].shape and aa[k].tobytes() == bb[k].tobytes(), k
+    assert a.events == b.events
+    assert not np.array_equal(aa["pose"], cc["pose"][: len(aa["pose"])])
+
+
+def test_real_mpc_perception_mode_runs():
+    """``sim.perception``: the MPC sees lidar tracks and wall segments; the loop runs and
+    avoids the pedestrian at least as a point (P outside its body disc)."""
+    w = _real_world(0.0, perception=True)
+    tr = sim.simulate(w, np.random.default_rng(0))
+    assert len(tr.t) == 20 and tr.lidar_hits.shape[0] == 20
+    p = tr.pose[:, :2] + 0.2 * np.stack([np.cos(tr.pose[:, 2]), np.sin(tr.pose[:, 2])], 1)
+    assert np.min(np.linalg.norm(p - tr.ped_pos[:, 0], axis=1)) > 0.25
+
+
+@pytest.mark.slow
+def test_social_force_pedestrians_move_and_react():
+    """``behaviour: social_force`` goes through engineer H's SocialForceCrowd (first call
+    compiles numba: slow)."""
+    pytest.importorskip("pysocialforce")
+    peds = (PedestrianSpec(id="s", position=np.array([6.0, 1.0]), velocity=np.array([-0.8, 0]),
+                           behaviour="social_force", goal=np.array([0.5, 1.0])),)
+    w = _world(pedestrians=peds, sim=SimParams(duration=3.0, lidar=False))
+    tr = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
+    assert not any("unavailable" in e[1] for e in tr.events)
+    assert tr.ped_pos[-1, 0, 0] < 6.0 - 0.5  # walked towards its goal
+    a = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
+    assert a.ped_pos.tobytes() == tr.ped_pos.tobytes()
