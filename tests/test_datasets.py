@@ -99,3 +99,30 @@ def test_synthetic_csv_env_var_and_errors(tmp_path, monkeypatch):
         datasets.load_scene("nope")
     with pytest.raises(ValueError, match="duration"):
         datasets.tracks_in_window("toy", 0.0, 0.0)
+
+
+@needs_data
+def test_replayed_window_drives_the_simulator():
+    """A densest window of zara1 dropped into a scenario: the simulator replays each track
+    at its recorded positions (exact at the samples) and NaN outside it."""
+    from hawheel_core import sim
+    from hawheel_core.params import SimParams
+    from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
+    from tests.test_sim import STANDIN
+
+    t0 = datasets.densest_window("zara1", 6.0)
+    tracks = datasets.tracks_in_window("zara1", t0, 6.0, offset=(-5.0, 0.0))
+    assert len(tracks) >= 3
+    peds = tuple(PedestrianSpec(id=f"z{i}", position=tr.xy[0], velocity=np.zeros(2),
+                                behaviour="replay", track=tr) for i, tr in enumerate(tracks))
+    w = World(name="zara", seed=0, map=MapSpec(bounds=np.array([[-10.0, -5.0], [15.0, 15.0]])),
+              robot=RobotSpec(pose=np.array([-8.0, -4.0, 0.0])), pedestrians=peds,
+              goals=(np.array([-2.0, -4.0]),), sim=SimParams(duration=6.0, lidar=False))
+    trace = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
+    for j, tr in enumerate(tracks):
+        for k, t in enumerate(trace.t):
+            hit = np.flatnonzero(np.isclose(tr.t, t, atol=1e-9))
+            if len(hit):
+                np.testing.assert_allclose(trace.ped_pos[k, j], tr.xy[hit[0]], atol=1e-9)
+            elif t < tr.t[0] - 1e-9 or t > tr.t[-1] + 1e-9:
+                assert np.all(np.isnan(trace.ped_pos[k, j]))
