@@ -111,8 +111,9 @@ class MpcParams:
     """Hard iteration cap of the QP solver."""
     time_limit: float = 0.02
     """Hard wall-time cap of one QP solve [s]."""
-    backend: str = "osqp"
-    """QP backend name (see ``mpc.solver``)."""
+    backend: str = "activeset"
+    """QP backend name: ``activeset`` (dense dual active set, the default by the
+    benchmark) or ``osqp`` (see ``mpc.solver``)."""
 
     @property
     def k_aux(self) -> float:

@@ -182,66 +182,65 @@ def select_walls(walls: PreparedWalls, point: np.ndarray, wall_range: float,
     return idx[:max_walls]
 
 
+def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray) -> np.ndarray:
+    """Collision-cone test on complex plane vectors (any equal shapes) -> bool.
+
+    ``vr = a1 v1 + a2 v2``: True where ``a1 > 0 and a2 > 0`` or the system is singular
+    (``|v1 x v2| <= 1e-9 |v1| |v2|``, which includes a zero v1 or v2).
+    """
+    det = (v1.conj() * v2).imag
+    singular = np.abs(det) <= _SINGULAR * np.abs(v1) * np.abs(v2)
+    a1 = (vr.conj() * v2).imag * det  # a1 det^2
+    a2 = (v1.conj() * vr).imag * det  # a2 det^2
+    return singular | ((a1 > 0.0) & (a2 > 0.0))
+
+
 def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> HalfPlanes:
     """Edge choice, activation and orientation for all slots and steps 0..N.
 
     ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
+    Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
+    ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
-    o = geom.offsets
-    ox, oy = o[..., 0], o[..., 1]
-    o2x, o2y = np.roll(ox, -1, axis=1), np.roll(oy, -1, axis=1)
-    # Outward normal of a ccw edge (dy, -dx), unit; zero-length edges never win.
-    nx, ny = o2y - oy, ox - o2x
-    nrm = np.hypot(nx, ny)
+    S, V = geom.offsets.shape[:2]
+    o = geom.offsets[..., 0] + 1j * geom.offsets[..., 1]  # (S, V)
+    o2 = np.concatenate([o[:, 1:], o[:, :1]], axis=1)
+    n = -1j * (o2 - o)  # outward normal of a ccw edge: (dy, -dx)
+    nrm = np.abs(n)
     valid = nrm > 1e-12
-    nrm = np.where(valid, nrm, 1.0)
-    nx, ny = nx / nrm, ny / nrm
-    k = np.where(valid, nx * ox + ny * oy, INF)  # (S, V)
-    dx = robot[None, :, 0] - geom.centre[..., 0]  # (S, N+1): r - c
-    dy = robot[None, :, 1] - geom.centre[..., 1]
-    sd = nx[:, None, :] * dx[..., None] + ny[:, None, :] * dy[..., None] - k[:, None, :]
-    e = np.argmax(sd, axis=2)  # (S, N+1)
-    sdmax = np.take_along_axis(sd, e[..., None], axis=2)[..., 0]
-    inside = sdmax <= 0.0
-    ex = np.take_along_axis(nx, e, axis=1)
-    ey = np.take_along_axis(ny, e, axis=1)
-    ek = np.take_along_axis(k, e, axis=1)
+    n = n / np.where(valid, nrm, 1.0)
+    k = np.where(valid, (n * o.conj()).real, INF)  # n' o_e, (S, V)
+    c = geom.centre[..., 0] + 1j * geom.centre[..., 1]  # (S, N+1)
+    r = robot[:, 0] + 1j * robot[:, 1]  # (N+1,)
+    d = r[None, :] - c  # r - c
+    # Signed distance of the robot to every edge line; the farthest separating edge.
+    sd = (n[:, None, :] * d.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
+    e = np.argmax(sd, axis=2)
+    flat = e + V * np.arange(S)[:, None]
+    inside = sd.max(axis=2) <= 0.0
+    ne = n.ravel()[flat]
     # Edge half-plane on the robot's side: -n' x <= -n' (c + o_e).
-    hx, hy = -ex, -ey
-    cx, cy = geom.centre[..., 0], geom.centre[..., 1]
-    lim = -(ex * cx + ey * cy + ek)
-    # Collision-cone activation.
-    e2 = (e + 1) % o.shape[1]
-    v1x = np.take_along_axis(ox, e, axis=1) - dx
-    v1y = np.take_along_axis(oy, e, axis=1) - dy
-    v2x = np.take_along_axis(ox, e2, axis=1) - dx
-    v2y = np.take_along_axis(oy, e2, axis=1) - dy
-    vrx = robot_vel[None, :, 0] - geom.velocity[:, None, 0]
-    vry = robot_vel[None, :, 1] - geom.velocity[:, None, 1]
-    det = v1x * v2y - v1y * v2x
-    n1 = np.hypot(v1x, v1y)
-    n2 = np.hypot(v2x, v2y)
-    singular = np.abs(det) <= _SINGULAR * np.maximum(n1 * n2, 1e-300)
-    c1 = (vrx * v2y - vry * v2x) * det  # sign of a1 times det^2
-    c2 = (v1x * vry - v1y * vrx) * det
-    dangerous = singular | ((c1 > 0.0) & (c2 > 0.0)) | ~geom.activation[:, None] | inside
+    h = -ne
+    lim = -((ne * c.conj()).real + k.ravel()[flat])
+    # Collision-cone activation: vR = a1 v1 + a2 v2 (Cramer).
+    v1 = o.ravel()[flat] - d
+    v2 = o2.ravel()[flat] - d
+    vr = (robot_vel[:, 0] + 1j * robot_vel[:, 1])[None, :] - (
+        geom.velocity[:, 0] + 1j * geom.velocity[:, 1])[:, None]
+    n1, n2 = np.abs(v1), np.abs(v2)
+    keep = dangerous_approach(v1, v2, vr) | ~geom.activation[:, None] | inside
+    # Safe approach: line through the nearest end point Pm, normal to Pm - r.
     near1 = n1 <= n2
-    px = np.where(near1, v1x, v2x)  # Pm - r
-    py = np.where(near1, v1y, v2y)
+    pm = np.where(near1, v1, v2)
     pn = np.where(near1, n1, n2)
-    alt = ~dangerous & (pn > 1e-12)
-    pn = np.where(alt, pn, 1.0)
-    ax_, ay_ = px / pn, py / pn
-    rx, ry = robot[None, :, 0], robot[None, :, 1]
-    hx = np.where(alt, ax_, hx)
-    hy = np.where(alt, ay_, hy)
-    lim = np.where(alt, ax_ * (px + rx) + ay_ * (py + ry), lim)
-    dangerous = dangerous | ~alt
-    # Orientation: the robot's position of that step satisfies the row.
-    flip = (hx * rx + hy * ry > lim) & ~inside
-    sgn = np.where(flip, -1.0, 1.0)
-    h = np.stack([sgn * hx, sgn * hy], axis=-1)
-    return HalfPlanes(h, sgn * lim, e, dangerous, inside)
+    alt = ~keep & (pn > 1e-12)
+    hu = pm / np.where(alt, pn, 1.0)
+    h = np.where(alt, hu, h)
+    lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
+    # Orientation: the robot position of that step satisfies the row.
+    sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
+    h = sgn * h
+    return HalfPlanes(np.stack([h.real, h.imag], axis=-1), sgn * lim, e, ~alt, inside)
 
 
 def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool

@@ -144,9 +144,13 @@ class ControllerWorkspace:
     """(w, 3) x, y [m], heading [rad] or NaN."""
     max_obstacles: int
     """Pedestrian + fixed obstacle slots (grows on demand, each growth is a new setup)."""
+    wall_slots: int
+    """Wall slots (grows on demand up to ``params.max_walls``)."""
     obstacle_range: float
     """Point obstacles farther than this from P [m] are left out."""
     backend: str
+    solver_settings: dict = field(default_factory=dict)
+    """Backend setting overrides (e.g. OSQP ``eps_abs``)."""
     qp: QpWorkspace = field(init=False)
     struct: QpStructure = field(init=False)
     u_prev: np.ndarray = field(init=False)
@@ -170,11 +174,11 @@ class ControllerWorkspace:
 
 def _setup(ws: ControllerWorkspace) -> None:
     p = ws.params
-    layout = QpLayout(p.horizon, ws.max_obstacles + p.max_walls, cons.n_speed_rows(p))
+    layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p))
     ws.struct = QpStructure(p, layout)
     coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
     ws.struct.set_speed_rows(coef, lo, hi)
-    ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit)
+    ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit, **ws.solver_settings)
     ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
     ws.setups += 1
     ws.x_prev = ws.y_prev = None
@@ -193,9 +197,15 @@ def _setup(ws: ControllerWorkspace) -> None:
 
 
 def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.ndarray,
-                    max_obstacles: int = 8, obstacle_range: float = 10.0,
-                    backend: str | None = None) -> ControllerWorkspace:
-    """A warm controller for ``waypoints`` (w, 3) (x, y [m] of C, heading [rad] or NaN)."""
+                    max_obstacles: int = 4, obstacle_range: float = 10.0,
+                    backend: str | None = None, wall_slots: int = 0,
+                    solver_settings: dict | None = None) -> ControllerWorkspace:
+    """A warm controller for ``waypoints`` (w, 3) (x, y [m] of C, heading [rad] or NaN).
+
+    ``max_obstacles`` and ``wall_slots`` are the initial slot capacities; they grow
+    when more obstacles are in range (each growth is one new solver setup, counted in
+    ``ws.setups``), so the QP carries no more inactive rows than needed.
+    """
     if params.eps == 0.0:
         raise ValueError("the MPC needs eps != 0 (feedback linearisation)")
     if params.horizon < 2:
@@ -203,8 +213,9 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
     if max_obstacles < 1:
         raise ValueError("max_obstacles must be at least 1")
     ws = ControllerWorkspace(params, vehicle, posectl.check_waypoints(waypoints),
-                             int(max_obstacles), float(obstacle_range),
-                             backend or params.backend)
+                             int(max_obstacles), min(int(wall_slots), params.max_walls),
+                             float(obstacle_range),
+                             backend or params.backend, dict(solver_settings or {}))
     ws.u_prev = np.zeros((params.horizon, 2))
     _setup(ws)
     return ws
@@ -246,12 +257,6 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         raise ValueError("obstacle polygons need at least 2 vertices")
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
-    if len(keep) > ws.max_obstacles:
-        if ws.max_obstacles < _MAX_SLOTS:
-            ws.max_obstacles = min(_MAX_SLOTS, max(2 * ws.max_obstacles, len(keep)))
-            _setup(ws)
-        if len(keep) > ws.max_obstacles:
-            keep = np.sort(keep[np.argsort(dist[keep], kind="stable")[: ws.max_obstacles]])
     # Walls (prepared once per wall tuple).
     if ws._walls_src is not obs.walls:
         ws._walls = cons.prepare_walls(obs.walls)
@@ -259,9 +264,20 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     walls = ws._walls
     assert walls is not None
     widx = cons.select_walls(walls, xi0, p.wall_range, p.max_walls)
+    grow = False
+    if len(keep) > ws.max_obstacles and ws.max_obstacles < _MAX_SLOTS:
+        ws.max_obstacles = min(_MAX_SLOTS, max(2 * ws.max_obstacles, len(keep)))
+        grow = True
+    if len(widx) > ws.wall_slots:
+        ws.wall_slots = min(p.max_walls, max(2 * ws.wall_slots, len(widx)))
+        grow = True
+    if grow:
+        _setup(ws)
+    if len(keep) > ws.max_obstacles:
+        keep = np.sort(keep[np.argsort(dist[keep], kind="stable")[: ws.max_obstacles]])
     n_pt = len(keep)
     nv = max(int(sides[keep].max()) if n_pt else 2, walls.vertices.shape[1] if len(widx) else 2)
-    S = ws.max_obstacles + p.max_walls
+    S = ws.max_obstacles + ws.wall_slots
     offsets = np.zeros((S, nv, 2))
     centre = np.empty((S, N + 1, 2))
     velocity = np.zeros((S, 2))
@@ -364,6 +380,13 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
     if ws.x_prev is not None and ws.y_prev is not None:
         qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
+    else:
+        # Cold start: the bound e_j >= 0 carries the multiplier w1 - sum_i lambda_ij ~ w1;
+        # starting it at w1 saves the hundreds of ADMM iterations needed to build it up.
+        lay = st.layout
+        y0 = np.zeros(lay.m)
+        y0[lay.r_slack + S + 2:] = -p.l1_weight
+        qp.warm_start(np.zeros(lay.n), y0)
     res: QpResult = qp.solve()
     inside_now = bool(np.any(hp.inside[:, 0] & geom.active))
     if res.usable:
@@ -385,7 +408,10 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     else:
         U = _brake(ws.u_last, p.dv_max, N)
         s_pos, s_acc, l1 = np.zeros(S), np.zeros(2), np.zeros(S)
-        ws.x_prev = ws.y_prev = None
+        # A capped solve still made progress (e.g. the active set built so far): keep
+        # it as the next warm start; a broken one (NaN) restarts cold.
+        good = bool(np.all(np.isfinite(res.x)) and np.all(np.isfinite(res.y)))
+        ws.x_prev, ws.y_prev = (res.x, res.y) if good else (None, None)
         status = STATUS_FAILED
         ws.failed_steps += 1
     u0 = U[0].copy()

@@ -6,11 +6,14 @@ Model (thesis eq. 4.4): ``xi(k+1) = A xi(k) + B u(k)`` with ``A = I``, ``B = tau
 ``Bbar[i, j] = tau I`` for ``j < i`` (block lower triangular, first block row zero).
 
 Cost ``J = sum_{i<N} |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2
-+ s_p |s_pos|^2 + s_a |s_acc|^2 + w1 sum(e)`` with ``Qbar = blockdiag(Q, ..., Q, S)``.
++ s_p |s_pos|^2 + s_a |s_acc|^2 + sum(w1 e + e^2)`` with ``Qbar = blockdiag(Q, ..., Q, S)``.
 Condensed: ``J = 1/2 U' P U + q' U + const`` with
 ``P_uu = 2 (Bbar' Qbar Bbar + Rbar)``, ``q_u = 2 Bbar' Qbar (Abar xi(0) - Xi_ref)``,
 ``P`` of the slacks ``2 s_p`` and ``2 s_a`` on the diagonal, ``q_e = w1`` (the
-exact-penalty slack is linear). The thesis's factor-2 slips do not carry over.
+exact-penalty slack is linear, plus a unit curvature ``e^2`` that keeps ``P``
+positive definite for the active-set backend; it does not change exactness, the
+penalty's slope at ``e = 0`` is still ``w1``). The thesis's factor-2 slips do not
+carry over.
 
 Decision vector ``Ubar = [u(0..N-1) (2N), s_pos (S), s_acc (2), e (S)]`` with S a
 fixed number of obstacle slots. Constraint rows ``l <= A Ubar <= u``, in this order:
@@ -40,6 +43,8 @@ import scipy.sparse as sp
 from hawheel_core.params import MpcParams
 
 INF = np.inf
+#: Curvature [1/m^2] of the exact-penalty slack (cost w1 e + e^2).
+L1_CURVATURE = 1.0
 
 
 def prediction_matrices(horizon: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -229,6 +234,8 @@ class QpStructure:
         p_full[d, d] = 2.0 * params.s_p
         d = np.arange(layout.i_sacc, layout.i_sacc + 2)
         p_full[d, d] = 2.0 * params.s_a
+        d = np.arange(layout.i_e, layout.i_e + S)
+        p_full[d, d] = 2.0 * L1_CURVATURE
         self.P = sp.csc_matrix(np.triu(p_full))
         self.P.sort_indices()
         self.q = np.zeros(n)

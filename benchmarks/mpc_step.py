@@ -1,0 +1,128 @@
+"""Benchmark of one MPC step (constraint building + update + solve).
+
+A 1000-step closed loop of its own (no simulator needed): the chair circles the
+corners of a 10 x 10 m square (intermediate waypoints, so it never stops) while 4,
+then 10, constant-velocity pedestrians cross the square (leaving it, a pedestrian
+re-enters on the opposite side). Model ``unicycle`` (default: ``T^-1``, saturation,
+exact integration) or ``particle`` (P moves by u).
+
+Prints median and p99 of the full step and of the solver alone [ms]; the last line
+is one JSON object with keys peds4_median_ms, peds4_p99_ms, peds10_median_ms,
+peds10_p99_ms, worst_ms, realtime_factor (0.2 s / median step, 10 pedestrians),
+infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, ...
+
+    python benchmarks/mpc_step.py [--steps 1000] [--model unicycle] [--backend osqp]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from dataclasses import replace
+
+# Tiny matrices: BLAS threads only contend on a shared machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hawheel_core.mpc.controller import (  # noqa: E402
+    STATUS_FAILED,
+    STATUS_VIOLATION,
+    Obstacles,
+    controller_step,
+    make_controller,
+    notify_applied,
+)
+from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
+from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command  # noqa: E402
+
+SIDE = 10.0
+
+
+def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
+        settings: dict | None = None) -> dict:
+    """One closed loop; per-step timings and event counts."""
+    rng = np.random.default_rng(seed)
+    vp = VehicleParams()
+    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
+    wps = np.hstack([np.tile(corners, (60, 1)), np.full((240, 1), np.nan)])
+    ws = make_controller(params, vp, wps, solver_settings=settings)
+    pose = np.array([1.0, 1.0, 0.0])
+    # Crossing pedestrians: half move along x, half along y, 0.4-1.0 m/s.
+    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
+    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
+    vel = np.zeros((n_peds, 2))
+    vel[0::2, 0] = speed[0::2]
+    vel[1::2, 1] = speed[1::2]
+    step_ms, qp_ms = np.zeros(steps), np.zeros(steps)
+    failed = violation = 0
+    tau = params.tau
+    for k in range(steps):
+        out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
+        step_ms[k], qp_ms[k] = out.solve_ms, out.qp_ms
+        failed += out.status == STATUS_FAILED
+        violation += out.status == STATUS_VIOLATION
+        if model == "particle":
+            p_next = point_p(pose, params.eps) + tau * out.u
+            pose = np.array([p_next[0] - params.eps, p_next[1], 0.0])
+            notify_applied(ws, out.u[0], out.u[1] / params.eps, np.zeros(3))
+        else:
+            v, w = saturate_command(out.v, out.w, vp)
+            notify_applied(ws, v, w, pose)
+            pose = integrate_unicycle(pose, v, w, tau)
+        ped = np.mod(ped + tau * vel, SIDE)
+    return {"step_ms": step_ms, "qp_ms": qp_ms, "failed": failed, "violation": violation,
+            "setups": ws.setups, "waypoint": ws.waypoint_index}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--model", choices=("unicycle", "particle"), default="unicycle")
+    ap.add_argument("--backend", default=None)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="solver setting override (repeatable), e.g. --set eps_abs=1e-3")
+    args = ap.parse_args(argv)
+    settings = {}
+    for kv in args.set:
+        key, _, val = kv.partition("=")
+        settings[key] = json.loads(val.lower()) if val.lower() in ("true", "false") \
+            else (int(val) if val.lstrip("-").isdigit() else float(val))
+    params = MpcParams()
+    if args.backend:
+        params = replace(params, backend=args.backend)
+    result: dict = {"model": args.model, "backend": params.backend, "steps": args.steps,
+                    "settings": settings}
+    worst = 0.0
+    fails = viols = total = 0
+    for n in (4, 10):
+        r = run(n, args.steps, args.model, params, args.seed, settings)
+        st, qp = r["step_ms"][1:], r["qp_ms"][1:]  # step 0 includes the cold start
+        med, p99 = float(np.median(st)), float(np.percentile(st, 99))
+        qmed, qp99 = float(np.median(qp)), float(np.percentile(qp, 99))
+        print(f"{n:2d} peds: step median {med:.3f} ms  p99 {p99:.3f} ms  max {st.max():.3f} ms | "
+              f"solver median {qmed:.3f} ms p99 {qp99:.3f} ms (share {qmed / med:.0%}) | "
+              f"failed {r['failed']} violation {r['violation']} setups {r['setups']} "
+              f"waypoints passed {r['waypoint']}", file=sys.stderr)
+        result[f"peds{n}_median_ms"] = round(med, 4)
+        result[f"peds{n}_p99_ms"] = round(p99, 4)
+        result[f"peds{n}_solver_median_ms"] = round(qmed, 4)
+        result[f"peds{n}_solver_share"] = round(qmed / med, 3)
+        worst = max(worst, float(r["step_ms"].max()))
+        fails += r["failed"]
+        viols += r["violation"]
+        total += args.steps
+    result["worst_ms"] = round(worst, 3)
+    result["realtime_factor"] = round(params.tau * 1e3 / result["peds10_median_ms"], 1)
+    result["infeasible_frac"] = round(fails / total, 4)
+    result["violation_frac"] = round(viols / total, 4)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

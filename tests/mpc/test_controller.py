@@ -1,0 +1,205 @@
+"""The controller in closed loop (mpc.controller)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hawheel_core.mpc.controller import (
+    STATUS_FAILED,
+    STATUS_NAMES,
+    STATUS_VIOLATION,
+    ControllerWorkspace,
+    Obstacles,
+    controller_step,
+    make_controller,
+    notify_applied,
+)
+from hawheel_core.mpc.solver import SOLVED, OsqpWorkspace
+from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command
+
+# No wall-clock cap in tests (as in the simulator): the answer must not depend on load.
+P, VP = replace(MpcParams(), time_limit=1e3), VehicleParams()
+
+
+def _loop(ws: ControllerWorkspace, pose: np.ndarray, steps: int, model: str,
+          obstacles=None) -> tuple[list, list]:
+    """Closed loop; returns the poses (after each step) and the outputs."""
+    poses, outs = [pose.copy()], []
+    for k in range(steps):
+        obs = obstacles(k) if obstacles else Obstacles()
+        out = controller_step(ws, pose, 0.0, obs)
+        outs.append(out)
+        if model == "particle":
+            pp = point_p(pose, P.eps) + P.tau * out.u
+            pose = np.array([pp[0] - P.eps, pp[1], 0.0])
+            notify_applied(ws, out.u[0], out.u[1] / P.eps, np.zeros(3))
+        else:
+            v, w = saturate_command(out.v, out.w, VP)
+            notify_applied(ws, v, w, pose)
+            pose = integrate_unicycle(pose, v, w, P.tau)
+        poses.append(pose.copy())
+        if out.done:
+            break
+    return poses, outs
+
+
+@pytest.mark.parametrize("model,theta0", [("particle", 0.0), ("unicycle", 0.6)])
+def test_converges_monotonically_with_defaults(model: str, theta0: float) -> None:
+    goal = np.array([4.0, 3.0])
+    ws = make_controller(P, VP, np.array([[goal[0], goal[1], np.nan]]))
+    poses, outs = _loop(ws, np.array([0.0, 0.0, theta0]), 300, model)
+    dist = np.array([np.linalg.norm(q[:2] - goal) for q in poses])
+    assert outs[-1].done
+    assert dist[-1] <= P.goal_tolerance
+    assert np.all(np.diff(dist) <= 1e-9), "distance to the goal must never grow"
+    # Limits: |u| within v_max (+1%), per-axis speed change within dv_max plus the
+    # acceleration slack of that step (thesis 4.5.3), which never exceeds dv_sl_max.
+    u = np.array([o.u for o in outs])
+    assert np.all(np.linalg.norm(u, axis=1) <= P.v_max * 1.01)
+    du = np.abs(np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0))
+    s_acc = np.array([o.s_acc for o in outs])
+    assert np.all(du <= P.dv_max + s_acc + 1e-4)
+    assert np.all(s_acc <= P.dv_sl_max + 1e-6)
+    assert all(o.status in (0, 1) for o in outs[:-1])
+
+
+def _snapshot_qp(ws: ControllerWorkspace, hard: bool) -> np.ndarray | None:
+    """Re-solve the QP of the last step, with the exact-penalty slack pinned to 0 if hard."""
+    st = ws.struct
+    u = st.u.copy()
+    if hard:
+        rs, S = st.layout.r_slack, st.layout.slots
+        u[rs + S + 2:rs + 2 * S + 2] = 0.0
+    solver = OsqpWorkspace(eps_abs=1e-7, eps_rel=1e-7, max_iter=200000, time_limit=10.0,
+                           polishing=True)
+    solver.setup(st.P, st.q, st.a_matrix(), st.l, u)
+    res = solver.solve()
+    return res.x if res.status == SOLVED else None
+
+
+def _two_peds(k: int) -> Obstacles:
+    t = 0.2 * k
+    pos = np.array([[3.0 - 0.5 * t, 2.2], [5.0, 0.5 + 0.3 * t]])
+    vel = np.array([[-0.5, 0.0], [0.0, 0.3]])
+    return Obstacles(ped_pos=pos, ped_vel=vel)
+
+
+def test_exact_penalty_zero_when_thesis_problem_feasible() -> None:
+    ws = make_controller(P, VP, np.array([[6.0, 2.0, np.nan]]))
+    pose = np.array([0.0, 1.0, 0.0])
+    checked = 0
+    for k in range(40):
+        out = controller_step(ws, pose, 0.0, _two_peds(k))
+        v, w = saturate_command(out.v, out.w, VP)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, P.tau)
+        if k % 8 == 0:
+            x_hard = _snapshot_qp(ws, hard=True)
+            x_l1 = _snapshot_qp(ws, hard=False)
+            assert x_l1 is not None
+            if x_hard is not None:  # the thesis problem is feasible
+                lay = ws.struct.layout
+                assert np.all(x_l1[lay.i_e:] <= 1e-5)
+                np.testing.assert_allclose(x_l1[: 2 * lay.horizon], x_hard[: 2 * lay.horizon],
+                                           atol=1e-3)
+                checked += 1
+            assert out.status != STATUS_VIOLATION
+    assert checked >= 3
+
+
+def _squeeze(k: int) -> Obstacles:
+    """Two still pedestrians side by side just ahead of the chair, which is moving at
+    v_max towards the gap between them: their facing half-planes form a wedge whose
+    apex is nearer than the chair's stopping distance (even with the acceleration
+    slack), so the thesis problem is infeasible."""
+    pos = np.array([[0.55, 0.2], [0.55, -0.2]])
+    return Obstacles(ped_pos=pos, ped_vel=np.zeros((2, 2)))
+
+
+def test_adversarial_squeeze_uses_l1_slack_and_goes_on() -> None:
+    ws = make_controller(P, VP, np.array([[5.0, 0.0, np.nan]]))
+    pose = np.zeros(3)
+    notify_applied(ws, P.v_max, 0.0, pose)  # already moving at v_max
+    out = controller_step(ws, pose, P.v_max, _squeeze(0))
+    assert out.status == STATUS_VIOLATION and not out.inside_now
+    assert np.any(out.l1 > 1e-3)
+    assert _snapshot_qp(ws, hard=True) is None  # the thesis problem is infeasible here
+    assert _snapshot_qp(ws, hard=False) is not None
+    # The loop goes on: finite commands, events counted, no exception.
+    outs = [out]
+    for k in range(1, 30):
+        v, w = saturate_command(out.v, out.w, VP)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, P.tau)
+        out = controller_step(ws, pose, v, _squeeze(k))
+        outs.append(out)
+    assert all(np.all(np.isfinite(o.u)) and np.isfinite(o.v) for o in outs)
+    assert ws.violation_steps == sum(o.status == STATUS_VIOLATION for o in outs) >= 1
+
+
+def test_failed_solve_brakes_within_a_max() -> None:
+    p = replace(P, max_iter=1)
+    ws = make_controller(p, VP, np.array([[5.0, 0.0, np.nan]]))
+    notify_applied(ws, 0.5, 0.0, np.zeros(3))
+    pose = np.zeros(3)
+    prev = np.array([0.5, 0.0])
+    for _ in range(10):
+        out = controller_step(ws, pose, 0.5, Obstacles())
+        assert out.status == STATUS_FAILED and STATUS_NAMES[out.status] == "failed"
+        assert np.all(np.abs(out.u - prev) <= p.dv_max + 1e-12)
+        assert np.linalg.norm(out.u) <= max(np.linalg.norm(prev) - p.dv_max, 0.0) + 1e-12
+        v, w = saturate_command(out.v, out.w, VP)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, p.tau)
+        prev = out.u
+    assert ws.failed_steps == 10
+    assert np.linalg.norm(prev) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_same_inputs_identical_outputs_and_single_setup() -> None:
+    runs = []
+    for _ in range(2):
+        ws = make_controller(P, VP, np.array([[6.0, 2.0, np.nan]]))
+        _, outs = _loop(ws, np.array([0.0, 1.0, 0.0]), 30, "unicycle", _two_peds)
+        runs.append(outs)
+        assert ws.setups == 1 and ws.qp.n_setups == 1
+    for a, b in zip(*runs, strict=True):
+        np.testing.assert_array_equal(a.u, b.u)
+        np.testing.assert_array_equal(a.predicted, b.predicted)
+        assert a.status == b.status and a.v == b.v and a.w == b.w
+
+
+def test_slots_grow_with_a_new_setup_only_when_needed() -> None:
+    rng = np.random.default_rng(5)
+    pos = rng.uniform(2, 6, (6, 2))
+    obs = Obstacles(ped_pos=pos, ped_vel=np.zeros((6, 2)))
+    ws = make_controller(P, VP, np.array([[8.0, 8.0, np.nan]]), max_obstacles=4)
+    for _ in range(3):
+        out = controller_step(ws, np.zeros(3), 0.0, obs)
+    assert ws.setups == 2 and ws.max_obstacles >= 6
+    assert out.predicted.shape == (P.horizon + 1, 2)
+    assert len(out.halfplane_l) == 6 * P.horizon
+    assert set(out.slot_kind[:6]) == {0}
+
+
+def test_corridor_walls_are_respected() -> None:
+    walls = (np.array([[-1.0, 1.0], [12.0, 1.0], [12.0, 1.2], [-1.0, 1.2]]),
+             np.array([[-1.0, -1.0], [12.0, -1.0], [12.0, -1.2], [-1.0, -1.2]]))
+    goal = np.array([8.0, 0.0])
+    ws = make_controller(P, VP, np.array([[goal[0], goal[1], np.nan]]))
+    ped = np.array([[6.0, 0.1]])
+
+    def obs(k: int) -> Obstacles:
+        return Obstacles(ped_pos=ped + [-0.5 * 0.2 * k, 0.0], ped_vel=np.array([[-0.5, 0.0]]),
+                         walls=walls)
+
+    poses, outs = _loop(ws, np.array([0.0, -0.3, 0.2]), 250, "unicycle", obs)
+    pp = np.array([point_p(q, P.eps) for q in poses])
+    assert np.all(np.abs(pp[:, 1]) < 1.0)
+    assert np.all(np.abs(np.array(poses)[:, 1]) < 1.0)
+    assert outs[-1].done
+    assert 2 in set(outs[0].slot_kind)

@@ -1,0 +1,163 @@
+"""Prediction matrices, condensed cost and the fixed-sparsity assembly (mpc.problem)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc.problem import (
+    INF,
+    QpLayout,
+    QpStructure,
+    condensed_cost,
+    prediction_matrices,
+)
+from hawheel_core.mpc.solver import OsqpWorkspace
+from hawheel_core.params import MpcParams
+
+
+def test_terminal_weight_default_is_9_67() -> None:
+    p = MpcParams()
+    assert p.s == pytest.approx(9.67, abs=5e-3)
+    # s solves the scalar Lyapunov equation (4.1) with the auxiliary law u = k xi.
+    a_cl = 1.0 + p.tau * p.k_aux
+    assert a_cl * p.s * a_cl - p.s == pytest.approx(-(p.q + p.k_aux**2 * p.r))
+
+
+def test_prediction_matrices_reintegrate() -> None:
+    rng = np.random.default_rng(1)
+    n, tau = 7, 0.2
+    abar, bbar = prediction_matrices(n, tau)
+    xi0 = rng.normal(size=2)
+    u = rng.normal(size=(n, 2))
+    xi = [xi0]
+    for i in range(n):
+        xi.append(xi[-1] + tau * u[i])
+    np.testing.assert_allclose(abar @ xi0 + bbar @ u.reshape(-1), np.concatenate(xi))
+
+
+def _riccati_first_gain(p: MpcParams) -> float:
+    """Finite-horizon LQR (scalar per axis): u(0) = -K0 x(0) with terminal weight s."""
+    a, b = 1.0, p.tau
+    pk = p.s
+    k = 0.0
+    for _ in range(p.horizon):
+        k = b * pk * a / (p.r + b * pk * b)
+        pk = p.q + a * pk * a - a * pk * b * k
+    return k
+
+
+def _unconstrained_structure(p: MpcParams) -> QpStructure:
+    st = QpStructure(p, QpLayout(p.horizon, 1, cons.n_speed_rows(p)))
+    coef, _, _ = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
+    N, K = p.horizon, st.layout.n_speed
+    st.set_speed_rows(coef, np.full((N, K), -INF), np.full((N, K), INF))
+    st.set_position_rows(np.zeros(2), np.zeros((1, N, 2)), np.zeros((1, N)),
+                         np.zeros((1, N), bool), p.dl_sl)
+    r = st.layout.r_acc
+    st.l[r:r + 4 * N] = -INF
+    st.u[r:r + 4 * N] = INF
+    return st
+
+
+def test_unconstrained_qp_matches_normal_equations_and_riccati() -> None:
+    p = MpcParams()
+    st = _unconstrained_structure(p)
+    xi0, ref = np.array([0.3, -1.2]), np.array([2.0, 1.5])
+    st.set_cost(xi0, ref)
+    ws = OsqpWorkspace(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polishing=True)
+    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
+    res = ws.solve()
+    assert res.usable
+    u_qp = res.x[: 2 * p.horizon]
+    p_uu, g = condensed_cost(p)
+    u_cf = -np.linalg.solve(p_uu, g @ np.tile(xi0 - ref, p.horizon + 1))
+    np.testing.assert_allclose(u_qp, u_cf, atol=1e-6)
+    k0 = _riccati_first_gain(p)
+    np.testing.assert_allclose(u_cf[:2], -k0 * (xi0 - ref), atol=1e-9)
+    # The slacks stay at zero when nothing is active.
+    assert np.all(np.abs(res.x[2 * p.horizon:]) < 1e-6)
+
+
+def test_condensed_cost_equals_direct_cost() -> None:
+    p = replace(MpcParams(), horizon=6)
+    rng = np.random.default_rng(3)
+    p_uu, g = condensed_cost(p)
+    abar, bbar = prediction_matrices(p.horizon, p.tau)
+    xi0, ref = rng.normal(size=2), rng.normal(size=2)
+    u = rng.normal(size=2 * p.horizon)
+    xi = (abar @ xi0 + bbar @ u).reshape(-1, 2)
+    direct = (p.q * np.sum((xi[:-1] - ref) ** 2) + p.r * np.sum(u**2)
+              + p.s * np.sum((xi[-1] - ref) ** 2))
+    const = direct - (0.5 * u @ p_uu @ u + (g @ np.tile(xi0 - ref, p.horizon + 1)) @ u)
+    # The constant must not depend on U: compare with U = 0.
+    xi_0 = np.tile(xi0, (p.horizon + 1, 1))
+    j0 = p.q * np.sum((xi_0[:-1] - ref) ** 2) + p.s * np.sum((xi_0[-1] - ref) ** 2)
+    assert const == pytest.approx(j0)
+
+
+def test_assembly_rows_match_definitions() -> None:
+    """A (from the CSC pattern and the value permutation) times a random Ubar equals
+    the row definitions of the module docstring."""
+    p = replace(MpcParams(), horizon=5)
+    S, N = 3, p.horizon
+    st = QpStructure(p, QpLayout(N, S, cons.n_speed_rows(p)))
+    rng = np.random.default_rng(7)
+    h = rng.normal(size=(S, N, 2))
+    h /= np.linalg.norm(h, axis=-1, keepdims=True)
+    lim = rng.normal(size=(S, N))
+    active = np.array([[True] * N, [False] * N, [True] * N])
+    xi0 = rng.normal(size=2)
+    st.set_position_rows(xi0, h, lim, active, p.dl_sl)
+    coef, lo, hi = cons.speed_rows(p, np.zeros((N, 2)), True)
+    st.set_speed_rows(coef, lo, hi)
+    u_last = rng.normal(size=2) * 0.1
+    st.set_last_command(u_last)
+    a = st.a_matrix()
+    assert a.has_sorted_indices
+    for c in range(a.shape[1]):  # sorted row indices per column
+        col = a.indices[a.indptr[c]:a.indptr[c + 1]]
+        assert np.all(np.diff(col) > 0)
+    lay = st.layout
+    x = rng.normal(size=lay.n)
+    U = x[: 2 * N].reshape(N, 2)
+    s_pos, s_acc, e = x[lay.i_spos:lay.i_sacc], x[lay.i_sacc:lay.i_e], x[lay.i_e:]
+    ax = a @ x
+    xi = xi0 + p.tau * np.cumsum(U, axis=0)  # xi(1..N)
+    for j in range(S):
+        for i in range(N):
+            row = j * N + i
+            if active[j, i]:
+                assert ax[row] == pytest.approx(h[j, i] @ (xi[i] - xi0) - p.dl_sl * s_pos[j] - e[j])
+                assert st.u[row] == pytest.approx(lim[j, i] - p.dl_sl - h[j, i] @ xi0)
+            else:
+                assert ax[row] == 0.0 and st.u[row] == INF
+    K = lay.n_speed
+    for i in range(N):
+        for k in range(K):
+            assert ax[lay.r_speed + i * K + k] == pytest.approx(coef[i, k] @ U[i])
+    prev = np.vstack([np.zeros((1, 2)), U[:-1]])
+    for i in range(N):
+        for a_ in range(2):
+            base = lay.r_acc + 4 * i + 2 * a_
+            du = U[i, a_] - prev[i, a_]
+            assert ax[base] == pytest.approx(du - s_acc[a_])
+            assert ax[base + 1] == pytest.approx(du + s_acc[a_])
+    # u(-1) sits in the bounds of step 0.
+    assert st.u[lay.r_acc] == pytest.approx(p.dv_max + u_last[0])
+    assert st.l[lay.r_acc + 3] == pytest.approx(-p.dv_max + u_last[1])
+    np.testing.assert_allclose(ax[lay.r_slack:], x[lay.i_spos:])
+
+
+def test_position_values_keep_the_pattern_when_inactive() -> None:
+    """Inactive rows keep explicit zeros: the nnz count never changes."""
+    p = MpcParams()
+    st = QpStructure(p, QpLayout(p.horizon, 2, cons.n_speed_rows(p)))
+    nnz = st.a_matrix().nnz
+    N = p.horizon
+    st.set_position_rows(np.zeros(2), np.zeros((2, N, 2)), np.zeros((2, N)),
+                         np.zeros((2, N), bool), 0.5)
+    assert len(st.a_data()) == nnz == st.nnz_A
