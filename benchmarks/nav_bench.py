@@ -17,8 +17,10 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import subprocess
 import sys
 import time
+from pathlib import Path
 
 from hawheel_core.bench.runner import run_suite
 
@@ -39,6 +41,19 @@ def targets(cond: str, s: dict[str, float]) -> dict[str, bool]:
     return out
 
 
+def mpc_version() -> str:
+    """HEAD commit, with ``+dirty`` when the MPC's files differ from it."""
+    repo = Path(__file__).resolve().parents[1]
+    try:
+        head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=repo, check=True,
+                              capture_output=True, text=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "hawheel_core/mpc"], cwd=repo,
+                               check=True, capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return head + ("+dirty" if dirty else "")
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=500)
@@ -51,7 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     planners = [p for p in args.planners.split(",") if p]
     result: dict[str, object] = {"seeds": args.seeds, "humans": 5, "v_max": 0.7,
-                                 "realtime": args.realtime}
+                                 "realtime": args.realtime, "mpc_version": mpc_version()}
     t0 = time.perf_counter()
     for cond, suite in CONDITIONS:
         out = f"{args.out}/{suite}" if args.out else None

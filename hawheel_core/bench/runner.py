@@ -50,6 +50,8 @@ class Job:
     humans: str | None = None
     time_limit: float | None = None
     """Override of the scene's time cap [s] (short smoke runs)."""
+    blind: bool = False
+    """Reactive humans ignore the chair (whatever the suite says)."""
     realtime: bool = False
     """Keep the MPC's QP wall-time cap (``MpcParams.time_limit``); off by default so that
     an episode does not depend on the machine's load (``DETERMINISTIC_QP_TIME_S``)."""
@@ -67,6 +69,8 @@ def run_job(job: Job) -> dict[str, Any]:
         scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
         if job.time_limit is not None:
             scene = replace(scene, time_limit=float(job.time_limit))
+        if job.blind and scene.humans != "replay":
+            scene = replace(scene, see_robot=False)
         if not job.realtime:
             mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
             scene = replace(scene, world=replace(scene.world, mpc=mpc))
@@ -93,7 +97,7 @@ def run_job(job: Job) -> dict[str, Any]:
 
 def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
               humans: str | None = None, time_limit: float | None = None,
-              realtime: bool = False) -> list[Job]:
+              realtime: bool = False, blind: bool = False) -> list[Job]:
     """Jobs of a suite; ValueError for an unknown suite or planner."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
@@ -103,7 +107,7 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
         raise ValueError(f"unknown planner(s) {bad}; expected some of {', '.join(PLANNERS)}")
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
-    return [Job(suite, int(s), p, humans, time_limit, realtime)
+    return [Job(suite, int(s), p, humans, time_limit, realtime=realtime, blind=blind)
             for p in planners for s in seeds]
 
 
@@ -213,14 +217,15 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
               planners: Iterable[str] = ("mpc", "orca", "sf", "straight"), workers: int = 1,
               scheduler: str | None = None, out: str | os.PathLike[str] | None = None,
               humans: str | None = None, progress: bool = True, plots: bool = True,
-              time_limit: float | None = None, realtime: bool = False) -> dict[str, Any]:
+              time_limit: float | None = None, realtime: bool = False,
+              blind: bool = False) -> dict[str, Any]:
     """Run a suite and write its reports to ``out`` (module docstring).
 
     Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
     "table": markdown}``.
     """
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
-    jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime)
+    jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime, blind)
     bar = None
     if progress:
         from tqdm import tqdm

@@ -22,6 +22,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="comma-separated planners among mpc, orca, sf, straight")
     p.add_argument("--humans", choices=("orca", "sf"), default=None,
                    help="human model for the synthetic suites (default: the suite's)")
+    p.add_argument("--blind", action="store_true",
+                   help="reactive humans ignore the chair (any synthetic suite)")
     p.add_argument("--workers", type=int, default=1, help="worker processes (default 1)")
     p.add_argument("--scheduler", default=None,
                    help="dask.distributed scheduler address (e.g. tcp://host:8786)")
@@ -64,7 +66,8 @@ def _run(args: argparse.Namespace) -> int:
         result = run_suite(args.suite, seeds, planners, workers=args.workers,
                            scheduler=args.scheduler, out=out, humans=args.humans,
                            progress=not args.quiet, plots=not args.no_plots,
-                           time_limit=args.time_limit, realtime=args.realtime)
+                           time_limit=args.time_limit, realtime=args.realtime,
+                           blind=args.blind)
     except OSError as exc:
         print(f"hawheel bench: {exc}", file=sys.stderr)
         return 1

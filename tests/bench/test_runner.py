@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from hawheel_core.bench.runner import _json_safe, make_jobs, run_suite
+from hawheel_core.bench.runner import Job, _json_safe, make_jobs, run_job, run_suite
 from hawheel_core.bench.scenes import SUITES
 from hawheel_core.cli import main
 
@@ -88,3 +88,11 @@ def test_cli(tmp_path, capsys) -> None:
     assert main(["bench", "nope", "--planners", "x"]) == 1
     err = capsys.readouterr().err
     assert "suite: unknown 'nope'" in err and "--planners: unknown x" in err
+
+
+def test_blind_override_and_errors_become_records() -> None:
+    assert run_job(Job("circle", 0, "straight", time_limit=1.0))["see_robot"] is True
+    rec = run_job(Job("circle", 0, "straight", time_limit=1.0, blind=True))
+    assert rec["see_robot"] is False and rec["outcome"] in ("success", "timeout", "collision")
+    bad = run_job(Job("circle", 0, "teleport"))
+    assert bad["outcome"] == "error" and "unknown planner" in bad["message"]
