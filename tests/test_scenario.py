@@ -275,6 +275,15 @@ def test_edits_by_model_copy_are_dumped() -> None:
     assert again.goals == [(4.0, 5.0)] and again.seed == 3
 
 
+def test_edits_inside_an_absent_section_are_dumped() -> None:
+    s = parse_scenario(MINIMAL)
+    s.mpc.v_max = 0.5
+    s.robot.vehicle.w_max = 0.8
+    again = parse_scenario(dump_scenario(s))
+    assert again.mpc.v_max == 0.5 and again.robot.vehicle.w_max == 0.8
+    assert again == s
+
+
 def test_validate_data_accepts_a_dict_and_names_fields_without_lines() -> None:
     data = yaml.safe_load(MINIMAL)
     assert isinstance(validate_data(data), Scenario)

@@ -21,7 +21,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from pydantic import ValidationError
+from pydantic import BaseModel, ValidationError
 
 from hawheel_core.scenario.checks import check_scenario
 from hawheel_core.scenario.convert import ConversionError, convert, pedestrian_data_dir
@@ -156,11 +156,32 @@ def load_world(path: str | os.PathLike) -> World:
         raise ScenarioError(_problems(exc.findings, parsed, src), src) from None
 
 
+def _plain(value: Any) -> Any:
+    if isinstance(value, BaseModel):
+        return _explicit(value)
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
+def _explicit(model: BaseModel) -> dict[str, Any]:
+    """Fields that were given (in the file or by assignment) or differ from their default.
+
+    Unlike ``exclude_unset`` this keeps an edit inside a section the file did not
+    have (``s.mpc.v_max = 0.5`` on a file without ``mpc``).
+    """
+    out: dict[str, Any] = {}
+    for name, field in type(model).model_fields.items():
+        value = getattr(model, name)
+        if name in model.model_fields_set or value != field.get_default(
+                call_default_factory=True):
+            out[name] = _plain(value)
+    return out
+
+
 def dump_scenario(scenario: Scenario) -> str:
-    """Stable, readable YAML of a scenario (the fields it sets, plus ``version``)."""
-    data = scenario.model_dump(mode="json", exclude_unset=True)
-    data = {"version": scenario.version, **{k: v for k, v in data.items() if k != "version"}}
-    return dump_yaml(data)
+    """Stable, readable YAML of a scenario: the fields given or changed, in model order."""
+    return dump_yaml(_explicit(scenario))
 
 
 def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:

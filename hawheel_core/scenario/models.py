@@ -323,6 +323,7 @@ class SimModel(_Model):
     detector_noise: Num = Field(_SIM["detector_noise"], ge=0)
     lidar: Bool = _SIM["lidar"]
     stop_on_collision: Bool = _SIM["stop_on_collision"]
+    wall_clock_limits: Bool = _SIM["wall_clock_limits"]
 
 
 class LidarModel(_Model):
