@@ -23,6 +23,7 @@ from hawheel_core.scenario import (
     parse_scenario,
     save_scenario,
     scenario_json_schema,
+    scenario_to_data,
     to_world,
     validate_data,
 )
@@ -282,6 +283,10 @@ def test_edits_inside_an_absent_section_are_dumped() -> None:
     again = parse_scenario(dump_scenario(s))
     assert again.mpc.v_max == 0.5 and again.robot.vehicle.w_max == 0.8
     assert again == s
+    data = scenario_to_data(s)
+    assert data["mpc"] == {"v_max": 0.5}
+    assert json.loads(json.dumps(data)) == data
+    assert validate_data(data) == s
 
 
 def test_validate_data_accepts_a_dict_and_names_fields_without_lines() -> None:

@@ -179,6 +179,14 @@ def _explicit(model: BaseModel) -> dict[str, Any]:
     return out
 
 
+def scenario_to_data(scenario: Scenario) -> dict[str, Any]:
+    """Plain data (JSON types) of what the file holds: the fields given or changed.
+
+    ``validate_data(scenario_to_data(s)) == s``; an editor edits this dict.
+    """
+    return _explicit(scenario)
+
+
 def dump_scenario(scenario: Scenario) -> str:
     """Stable, readable YAML of a scenario: the fields given or changed, in model order."""
     return dump_yaml(_explicit(scenario))
@@ -250,6 +258,7 @@ __all__ = [
     "pedestrian_data_dir",
     "save_scenario",
     "scenario_json_schema",
+    "scenario_to_data",
     "to_world",
     "validate_data",
 ]
