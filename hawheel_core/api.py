@@ -17,6 +17,7 @@ from hawheel_core.scenario import (  # noqa: E402, F401  (re-exported)
     parse_scenario,
     save_scenario,
     scenario_json_schema,
+    scenario_to_data,
     to_world,
     validate_data,
 )

@@ -16,8 +16,10 @@ target is replaced in one rename.
 from __future__ import annotations
 
 import contextlib
+import difflib
 import os
 import tempfile
+import typing
 from pathlib import Path
 from typing import Any
 
@@ -40,19 +42,49 @@ def _problems(findings: list[tuple[tuple[str | int, ...], str]], parsed: Parsed 
     return [Problem(format_loc(loc), line_of(root, loc), msg, source) for loc, msg in findings]
 
 
+def _model_in(annotation: Any) -> type[BaseModel] | None:
+    if isinstance(annotation, type) and issubclass(annotation, BaseModel):
+        return annotation
+    for arg in typing.get_args(annotation):
+        found = _model_in(arg)
+        if found is not None:
+            return found
+    return None
+
+
+def _keys_at(loc: tuple[str | int, ...]) -> list[str]:
+    """Field names of the model at ``loc`` (empty when not a model)."""
+    model: type[BaseModel] | None = Scenario
+    for part in loc:
+        if isinstance(part, int):
+            continue
+        field = model.model_fields.get(part) if model is not None else None
+        model = _model_in(field.annotation) if field is not None else None
+        if model is None:
+            return []
+    return list(model.model_fields) if model is not None else []
+
+
 def _pydantic_findings(exc: ValidationError) -> list[tuple[tuple[str | int, ...], str]]:
     out = []
     for err in exc.errors(include_url=False):
-        msg = err["msg"]
+        msg, kind = err["msg"], err["type"]
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         loc = tuple(err["loc"])
-        if err["type"] == "extra_forbidden":
+        if kind == "extra_forbidden":
             msg = "unknown key"
-        elif err["type"] == "missing":
+            near = difflib.get_close_matches(str(loc[-1]), _keys_at(loc[:-1]), n=1)
+            if near:
+                msg += f" (did you mean {near[0]!r}?)"
+        elif kind == "missing":
             msg = "required field missing"
-        elif err["type"] == "literal_error":
+        elif kind == "literal_error":
             msg = f"{msg}, got {err['input']!r}"
+        elif kind in ("model_type", "dict_type", "model_attributes_type"):
+            msg = f"expected a mapping (key: value), got {type(err['input']).__name__}"
+        elif kind in ("list_type", "tuple_type"):
+            msg = f"expected a list, got {type(err['input']).__name__}"
         out.append((loc, msg))
     return out
 
