@@ -1,15 +1,17 @@
 """Benchmark of one MPC step (constraint building + update + solve).
 
 A 1000-step closed loop of its own (no simulator needed): the chair circles the
-corners of a 10 x 10 m square (intermediate waypoints, so it never stops) while 4,
-then 10, constant-velocity pedestrians cross the square (leaving it, a pedestrian
-re-enters on the opposite side). Model ``unicycle`` (default: ``T^-1``, saturation,
+corners of an 8 x 8 m square (intermediate waypoints, so it never stops) while 4,
+then 10, constant-velocity pedestrians cross it (a pedestrian leaving the 16 x 16 m
+area around it re-enters on the opposite side, out of the chair's way). Model ``unicycle`` (default: ``T^-1``, saturation,
 exact integration) or ``particle`` (P moves by u).
 
 Prints median and p99 of the full step and of the solver alone [ms]; the last line
 is one JSON object with keys peds4_median_ms, peds4_p99_ms, peds10_median_ms,
 peds10_p99_ms, worst_ms, realtime_factor (0.2 s / median step, 10 pedestrians),
-infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, ...
+infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, the
+process CPU time of a step (``*_cpu_*``: closer to an idle machine's wall time when
+the machine is shared) and the load average.
 
     python benchmarks/mpc_step.py [--steps 1000] [--model unicycle] [--backend osqp]
 """
@@ -20,6 +22,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from dataclasses import replace
 
 # Tiny matrices: BLAS threads only contend on a shared machine.
@@ -40,6 +43,7 @@ from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command  # noqa: E402
 
 SIDE = 10.0
+LO = -3.0  # pedestrians wrap around on [LO, SIDE - LO], out of the chair's square
 
 
 def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
@@ -57,11 +61,13 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
     vel = np.zeros((n_peds, 2))
     vel[0::2, 0] = speed[0::2]
     vel[1::2, 1] = speed[1::2]
-    step_ms, qp_ms = np.zeros(steps), np.zeros(steps)
+    step_ms, qp_ms, cpu_ms = np.zeros(steps), np.zeros(steps), np.zeros(steps)
     failed = violation = 0
     tau = params.tau
     for k in range(steps):
+        c0 = time.process_time()
         out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
+        cpu_ms[k] = (time.process_time() - c0) * 1e3
         step_ms[k], qp_ms[k] = out.solve_ms, out.qp_ms
         failed += out.status == STATUS_FAILED
         violation += out.status == STATUS_VIOLATION
@@ -73,8 +79,9 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
             v, w = saturate_command(out.v, out.w, vp)
             notify_applied(ws, v, w, pose)
             pose = integrate_unicycle(pose, v, w, tau)
-        ped = np.mod(ped + tau * vel, SIDE)
-    return {"step_ms": step_ms, "qp_ms": qp_ms, "failed": failed, "violation": violation,
+        ped = np.mod(ped + tau * vel - LO, SIDE - 2 * LO) + LO
+    return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "failed": failed,
+            "violation": violation,
             "setups": ws.setups, "waypoint": ws.waypoint_index}
 
 
@@ -112,6 +119,9 @@ def main(argv: list[str] | None = None) -> int:
         result[f"peds{n}_p99_ms"] = round(p99, 4)
         result[f"peds{n}_solver_median_ms"] = round(qmed, 4)
         result[f"peds{n}_solver_share"] = round(qmed / med, 3)
+        cpu = r["cpu_ms"][1:]
+        result[f"peds{n}_cpu_median_ms"] = round(float(np.median(cpu)), 4)
+        result[f"peds{n}_cpu_p99_ms"] = round(float(np.percentile(cpu, 99)), 4)
         worst = max(worst, float(r["step_ms"].max()))
         fails += r["failed"]
         viols += r["violation"]
@@ -120,6 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     result["realtime_factor"] = round(params.tau * 1e3 / result["peds10_median_ms"], 1)
     result["infeasible_frac"] = round(fails / total, 4)
     result["violation_frac"] = round(viols / total, 4)
+    result["load_average_1min"] = round(os.getloadavg()[0], 2)
     print(json.dumps(result))
     return 0
 

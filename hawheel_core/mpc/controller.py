@@ -81,7 +81,8 @@ class Obstacles:
     fixed_sides: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     """Vertex counts (k,) of their polygons."""
     walls: tuple[np.ndarray, ...] = ()
-    """Wall polygons, each (n, 2) [m] (n >= 2; a segment is a 2-vertex polygon)."""
+    """Wall polygons, each (n, 2) [m] (n >= 2; a segment is a 2-vertex polygon). Treated
+    as immutable: the controller keeps their hulls while the same arrays come back."""
 
 
 @dataclass(frozen=True)
@@ -258,9 +259,11 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
     # Walls (prepared once per wall tuple).
-    if ws._walls_src is not obs.walls:
+    src = ws._walls_src
+    if src is None or len(src) != len(obs.walls) or any(
+            a is not b for a, b in zip(src, obs.walls, strict=True)):
         ws._walls = cons.prepare_walls(obs.walls)
-        ws._walls_src = obs.walls
+        ws._walls_src = tuple(obs.walls)
     walls = ws._walls
     assert walls is not None
     widx = cons.select_walls(walls, xi0, p.wall_range, p.max_walls)

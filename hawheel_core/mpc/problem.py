@@ -155,6 +155,7 @@ class QpStructure:
         rows.append(self.pos_slot * N + self.pos_step)
         cols.append(np.tile(2 * t_one + a_one, S))
         self.n_pos_u = S * per
+        self.pos_flat = (self.pos_slot * N + self.pos_step) * 2 + self.pos_axis
         r_pos = np.arange(S * N)
         rows += [r_pos, r_pos]
         cols += [layout.i_spos + r_pos // N, layout.i_e + r_pos // N]
@@ -269,7 +270,7 @@ class QpStructure:
         """
         S, N = self.layout.slots, self.layout.horizon
         hz = np.where(active[..., None], h, 0.0)
-        self.values[: self.n_pos_u] = self.tau * hz[self.pos_slot, self.pos_step, self.pos_axis]
+        np.multiply(self.tau, hz.reshape(-1)[self.pos_flat], out=self.values[: self.n_pos_u])
         act = active.reshape(-1)
         self.values[self.o_spos:self.o_e] = np.where(act, -dl, 0.0)
         self.values[self.o_e:self.o_speed] = np.where(act, -1.0, 0.0)

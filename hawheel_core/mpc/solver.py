@@ -19,6 +19,7 @@ import numpy as np
 import osqp
 import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.linalg.lapack import dtrtrs as _dtrtrs
 
 #: Result status strings shared by all backends.
 SOLVED = "solved"
@@ -193,9 +194,9 @@ class ActiveSetWorkspace(QpWorkspace):
             raise ValueError("the active-set backend needs a positive definite P") from exc
         self.Linv = sla.solve_triangular(chol, np.eye(len(full)), lower=True)
         self.x0_map = -(self.Linv.T @ self.Linv)  # x_unconstrained = x0_map @ q
-        self.A = A.toarray()
-        self._rows = A.indices.copy()
-        self._cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+        self.A = np.ascontiguousarray(A.toarray())
+        cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
+        self._flat = A.indices.astype(np.int64) * A.shape[1] + cols
         self.nnz_A = A.nnz
         self.q = np.array(q, dtype=float)
         self.l = np.array(l, dtype=float)
@@ -215,7 +216,7 @@ class ActiveSetWorkspace(QpWorkspace):
         if Ax is not None:
             if len(Ax) != self.nnz_A:
                 raise ValueError("Ax must keep the sparsity given at setup")
-            self.A[self._rows, self._cols] = Ax
+            np.put(self.A, self._flat, Ax)
 
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         if y is None:
@@ -235,12 +236,12 @@ class ActiveSetWorkspace(QpWorkspace):
 
     @staticmethod
     def _factor(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Orthonormal Q (n, k) and R^-1 (k, k) of G = Q R; raises if G is rank deficient."""
+        """Economic G = Q R: Q (n, k), R (k, k); raises if G is rank deficient."""
         Q, R = np.linalg.qr(G)
         dg = np.abs(np.diag(R))
         if len(dg) and dg.min() <= 1e-10 * max(1.0, dg.max()):
             raise np.linalg.LinAlgError("dependent working set")
-        return Q, np.linalg.inv(R)
+        return Q, R
 
     def _solve(self, t0: float) -> tuple[np.ndarray, np.ndarray, str, int]:
         A, l, u, Linv = self.A, self.l, self.u, self.Linv
@@ -248,52 +249,63 @@ class ActiveSetWorkspace(QpWorkspace):
         x_unc = self.x0_map @ self.q
         eq = l == u
         fin_l, fin_u = np.isfinite(l), np.isfinite(u)
-        # Working set: rows, signs (+1: a'x >= l, -1: -a'x >= -u), droppable flags.
+        lb = np.where(fin_l, l, -1e300)
+        ub = np.where(fin_u, u, 1e300)
+        # Working set: rows, signs (+1: a'x >= l, -1: -a'x >= -u); the n_eq equalities
+        # come first and are never dropped.
         rows = list(np.flatnonzero(eq & fin_l))
-        sign = [1.0] * len(rows)
-        drop_ok = [False] * len(rows)
+        n_eq = len(rows)
+        sign = [1.0] * n_eq
         if self._warm is not None:
             wr, ws = self._warm
             ok = ~eq[wr] & np.where(ws > 0, fin_l[wr], fin_u[wr])
             rows += list(wr[ok])
             sign += list(ws[ok])
-            drop_ok += [True] * int(ok.sum())
-        # Phase 0: equality-constrained QP on the seeded set, made dual feasible.
+        # Phase 0: equality-constrained QP on the seeded set, made dual feasible
+        # (normal equations M lam = b - N' x_unc with M = G'G). Seed rows that depend
+        # on earlier ones (tiny pivot of G = QR) are left out.
+        Q = R = None
+        if len(rows) > n_eq:
+            G = Linv @ (A[np.asarray(rows)].T * np.asarray(sign)[None, :])
+            dg = np.abs(np.diag(np.linalg.qr(G, mode="r")))
+            indep = dg > 1e-8 * max(1.0, float(dg.max()))
+            if not indep[:n_eq].all():
+                raise np.linalg.LinAlgError("dependent equality constraints")
+            if not indep.all():
+                rows = [r for r, k in zip(rows, indep, strict=True) if k]
+                sign = [g for g, k in zip(sign, indep, strict=True) if k]
         while True:
             if not rows:
                 x, lam = x_unc.copy(), np.zeros(0)
-                G, Q, Rinv = np.zeros((n, 0)), np.zeros((n, 0)), np.zeros((0, 0))
+                G = np.zeros((n, 0))
+                Q, R = np.zeros((n, 0)), np.zeros((0, 0))
                 break
             ri, si = np.asarray(rows), np.asarray(sign)
             N = A[ri].T * si[None, :]
             G = Linv @ N
-            try:
-                Q, Rinv = self._factor(G)
-            except np.linalg.LinAlgError:
-                if any(drop_ok):  # dependent seed: keep the equalities only
-                    keep = [i for i, d in enumerate(drop_ok) if not d]
-                    rows = [rows[i] for i in keep]
-                    sign = [sign[i] for i in keep]
-                    drop_ok = [False] * len(rows)
-                    continue
-                raise
             b = np.where(si > 0, l[ri], -u[ri])
-            lam = Rinv @ (Rinv.T @ (b - N.T @ x_unc))
+            lam = np.linalg.solve(G.T @ G, b - N.T @ x_unc)
             x = x_unc + Linv.T @ (G @ lam)
-            neg = np.where(np.asarray(drop_ok), lam, np.inf)
-            j = int(np.argmin(neg))
-            if neg[j] >= -tol:
+            if len(lam) == n_eq:
                 break
-            del rows[j], sign[j], drop_ok[j]
+            j = n_eq + int(np.argmin(lam[n_eq:]))
+            if lam[j] >= -tol:
+                break
+            del rows[j], sign[j]
+        act_lo = np.zeros(len(l), bool)
+        act_hi = np.zeros(len(l), bool)
+        for r_, g_ in zip(rows, sign, strict=True):
+            if g_ > 0:
+                act_lo[r_] = True
+            else:
+                act_hi[r_] = True
         iters = 0
         while True:
             ax = A @ x
-            vlo = np.where(fin_l, l - ax, -np.inf)
-            vhi = np.where(fin_u, ax - u, -np.inf)
-            if rows:
-                ri, si = np.asarray(rows), np.asarray(sign)
-                vlo[ri[si > 0]] = -np.inf
-                vhi[ri[si < 0]] = -np.inf
+            vlo = lb - ax
+            vhi = ax - ub
+            vlo[act_lo] = -np.inf
+            vhi[act_hi] = -np.inf
             ilo, ihi = int(np.argmax(vlo)), int(np.argmax(vhi))
             if max(vlo[ilo], vhi[ihi]) <= tol * (1.0 + np.abs(x).max()):
                 break
@@ -302,6 +314,9 @@ class ActiveSetWorkspace(QpWorkspace):
             else:
                 p, sp_, s_p = ihi, -1.0, -vhi[ihi]
             d = Linv @ (sp_ * A[p])
+            dd = float(d @ d)
+            if Q is None or R is None:
+                Q, R = self._factor(G)
             up = 0.0
             while True:
                 iters += 1
@@ -316,23 +331,24 @@ class ActiveSetWorkspace(QpWorkspace):
                     w2 = Q.T @ dperp  # one re-orthogonalisation pass
                     dperp -= Q @ w2
                     w += w2
-                    r = Rinv @ w
+                    r = _dtrtrs(R, w)[0]  # R r = w (LAPACK, no wrapper overhead)
                 else:
                     w = r = np.zeros(0)
                     dperp = d
                 nz = float(dperp @ dperp)
-                t1 = -s_p / nz if nz > 1e-20 * max(1.0, float(d @ d)) else np.inf
+                t1 = -s_p / nz if nz > 1e-20 * max(1.0, dd) else np.inf
                 jd, t2 = -1, np.inf
-                if k:
-                    cand = np.asarray(drop_ok) & (r > 1e-12)
-                    if cand.any():
-                        ratio = np.where(cand, lam / np.where(cand, r, 1.0), np.inf)
-                        jd = int(np.argmin(ratio))
-                        t2 = float(ratio[jd])
-                if not (np.isfinite(t1) or np.isfinite(t2)):
+                if k > n_eq:
+                    rr = r[n_eq:]
+                    ratio = np.where(rr > 1e-12, lam[n_eq:] / np.where(rr > 1e-12, rr, 1.0),
+                                     np.inf)
+                    jd = int(np.argmin(ratio))
+                    t2 = float(ratio[jd])
+                    jd += n_eq
+                if not (t1 < np.inf or t2 < np.inf):
                     return x, self._duals(rows, sign, lam), INFEASIBLE, iters
                 t = min(t1, t2)
-                if np.isfinite(t1):
+                if t1 < np.inf:
                     x = x + t * (Linv.T @ dperp)
                     s_p += t * nz
                 if k:
@@ -342,24 +358,25 @@ class ActiveSetWorkspace(QpWorkspace):
                     rho = np.sqrt(nz)
                     rows.append(p)
                     sign.append(sp_)
-                    drop_ok.append(True)
+                    (act_lo if sp_ > 0 else act_hi)[p] = True
                     lam = np.append(lam, up)
                     G = np.column_stack([G, d])
                     Q = np.column_stack([Q, dperp / rho])
-                    ri_new = np.zeros((k + 1, k + 1))
-                    ri_new[:k, :k] = Rinv
-                    ri_new[:k, k] = -(Rinv @ w) / rho
-                    ri_new[k, k] = 1.0 / rho
-                    Rinv = ri_new
+                    r_new = np.zeros((k + 1, k + 1))
+                    r_new[:k, :k] = R
+                    r_new[:k, k] = w
+                    r_new[k, k] = rho
+                    R = r_new
                     break
                 # partial step: the blocking constraint leaves
-                del rows[jd], sign[jd], drop_ok[jd]
+                (act_lo if sign[jd] > 0 else act_hi)[rows[jd]] = False
+                del rows[jd], sign[jd]
                 lam = np.delete(lam, jd)
                 G = np.delete(G, jd, axis=1)
                 if rows:
-                    Q, Rinv = self._factor(G)
+                    Q, R = sla.qr_delete(Q, R, jd, 1, "col", check_finite=False)
                 else:
-                    Q, Rinv = np.zeros((n, 0)), np.zeros((0, 0))
+                    Q, R = np.zeros((n, 0)), np.zeros((0, 0))
         return x, self._duals(rows, sign, lam), SOLVED, iters
 
     def _duals(self, rows: list, sign: list, lam: np.ndarray) -> np.ndarray:
