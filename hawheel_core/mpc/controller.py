@@ -58,7 +58,7 @@ STATUS_NAMES: tuple[str, ...] = ("ok", "slack", "violation", "failed", "turning"
 KIND_UNUSED, KIND_PED, KIND_FIXED, KIND_WALL = -1, 0, 1, 2
 
 _SLACK_TOL = 1e-3  # s_pos, s_acc [-, m/s] above this count as slack use
-_L1_TOL = 1e-3  # e [m] above this counts as a constraint violation
+_L1_TOL = 2e-3  # e [m] above this counts as a violation (above OSQP's tolerance)
 _MAX_SLOTS = 64  # hard cap of pedestrian + fixed-obstacle slots
 
 

@@ -17,7 +17,7 @@ from hawheel_core.mpc.controller import (
     make_controller,
     notify_applied,
 )
-from hawheel_core.mpc.solver import SOLVED, OsqpWorkspace
+from hawheel_core.mpc.solver import INFEASIBLE, SOLVED, ActiveSetWorkspace, OsqpWorkspace
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command
 
@@ -47,10 +47,13 @@ def _loop(ws: ControllerWorkspace, pose: np.ndarray, steps: int, model: str,
     return poses, outs
 
 
-@pytest.mark.parametrize("model,theta0", [("particle", 0.0), ("unicycle", 0.6)])
-def test_converges_monotonically_with_defaults(model: str, theta0: float) -> None:
+@pytest.mark.parametrize("model,theta0,backend", [
+    ("particle", 0.0, "activeset"), ("unicycle", 0.6, "activeset"),
+    ("particle", 0.0, "osqp"), ("unicycle", 0.6, "osqp"), ("unicycle", -0.4, "thesis")])
+def test_converges_monotonically_with_defaults(model: str, theta0: float, backend: str) -> None:
     goal = np.array([4.0, 3.0])
-    ws = make_controller(P, VP, np.array([[goal[0], goal[1], np.nan]]))
+    p = replace(P, speed_mode="thesis") if backend == "thesis" else replace(P, backend=backend)
+    ws = make_controller(p, VP, np.array([[goal[0], goal[1], np.nan]]))
     poses, outs = _loop(ws, np.array([0.0, 0.0, theta0]), 300, model)
     dist = np.array([np.linalg.norm(q[:2] - goal) for q in poses])
     assert outs[-1].done
@@ -59,10 +62,13 @@ def test_converges_monotonically_with_defaults(model: str, theta0: float) -> Non
     # Limits: |u| within v_max (+1%), per-axis speed change within dv_max plus the
     # acceleration slack of that step (thesis 4.5.3), which never exceeds dv_sl_max.
     u = np.array([o.u for o in outs])
-    assert np.all(np.linalg.norm(u, axis=1) <= P.v_max * 1.01)
+    # thesis mode bounds |u| only along the previous velocity (per-axis when slow).
+    vmax = P.v_max * (np.sqrt(2.0) if backend == "thesis" else 1.01)
+    assert np.all(np.linalg.norm(u, axis=1) <= vmax)
     du = np.abs(np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0))
     s_acc = np.array([o.s_acc for o in outs])
-    assert np.all(du <= P.dv_max + s_acc + 1e-4)
+    tol = 1e-3 if backend == "osqp" else 1e-6  # OSQP: eps_abs/eps_rel 1e-4
+    assert np.all(du <= P.dv_max + s_acc + tol)
     assert np.all(s_acc <= P.dv_sl_max + 1e-6)
     assert all(o.status in (0, 1) for o in outs[:-1])
 
@@ -74,11 +80,29 @@ def _snapshot_qp(ws: ControllerWorkspace, hard: bool) -> np.ndarray | None:
     if hard:
         rs, S = st.layout.r_slack, st.layout.slots
         u[rs + S + 2:rs + 2 * S + 2] = 0.0
-    solver = OsqpWorkspace(eps_abs=1e-7, eps_rel=1e-7, max_iter=200000, time_limit=10.0,
-                           polishing=True)
-    solver.setup(st.P, st.q, st.a_matrix(), st.l, u)
-    res = solver.solve()
-    return res.x if res.status == SOLVED else None
+    # Exact reference: the dual active-set method (finite, with an infeasibility
+    # certificate); OSQP must agree with it when the problem is feasible.
+    exact = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
+    exact.setup(st.P, st.q, st.a_matrix(), st.l, u)
+    res = exact.solve()
+    if res.status == SOLVED:
+        admm = OsqpWorkspace(eps_abs=1e-7, eps_rel=1e-7, max_iter=200000, time_limit=100.0,
+                             polishing=True)
+        admm.setup(st.P, st.q, st.a_matrix(), st.l, u)
+        other = admm.solve()
+        assert other.usable
+        # Compare optimal values (OSQP's x is only accurate to its tolerances, and the
+        # e >= 0 bounds carry multipliers ~w1, so 1e-7 of slack is worth 1e-2 of cost).
+        p_full = st.P.toarray()
+        p_full = p_full + np.triu(p_full, 1).T
+
+        def cost(x: np.ndarray) -> float:
+            return float(0.5 * x @ p_full @ x + st.q @ x)
+
+        assert cost(other.x) == pytest.approx(cost(res.x), rel=1e-3, abs=1e-3)
+        return res.x
+    assert res.status == INFEASIBLE
+    return None
 
 
 def _two_peds(k: int) -> Obstacles:
@@ -88,8 +112,9 @@ def _two_peds(k: int) -> Obstacles:
     return Obstacles(ped_pos=pos, ped_vel=vel)
 
 
-def test_exact_penalty_zero_when_thesis_problem_feasible() -> None:
-    ws = make_controller(P, VP, np.array([[6.0, 2.0, np.nan]]))
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_exact_penalty_zero_when_thesis_problem_feasible(backend: str) -> None:
+    ws = make_controller(replace(P, backend=backend), VP, np.array([[6.0, 2.0, np.nan]]))
     pose = np.array([0.0, 1.0, 0.0])
     checked = 0
     for k in range(40):
@@ -105,7 +130,7 @@ def test_exact_penalty_zero_when_thesis_problem_feasible() -> None:
                 lay = ws.struct.layout
                 assert np.all(x_l1[lay.i_e:] <= 1e-5)
                 np.testing.assert_allclose(x_l1[: 2 * lay.horizon], x_hard[: 2 * lay.horizon],
-                                           atol=1e-3)
+                                           atol=1e-6)
                 checked += 1
             assert out.status != STATUS_VIOLATION
     assert checked >= 3
@@ -120,8 +145,9 @@ def _squeeze(k: int) -> Obstacles:
     return Obstacles(ped_pos=pos, ped_vel=np.zeros((2, 2)))
 
 
-def test_adversarial_squeeze_uses_l1_slack_and_goes_on() -> None:
-    ws = make_controller(P, VP, np.array([[5.0, 0.0, np.nan]]))
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_adversarial_squeeze_uses_l1_slack_and_goes_on(backend: str) -> None:
+    ws = make_controller(replace(P, backend=backend), VP, np.array([[5.0, 0.0, np.nan]]))
     pose = np.zeros(3)
     notify_applied(ws, P.v_max, 0.0, pose)  # already moving at v_max
     out = controller_step(ws, pose, P.v_max, _squeeze(0))
@@ -141,9 +167,11 @@ def test_adversarial_squeeze_uses_l1_slack_and_goes_on() -> None:
     assert ws.violation_steps == sum(o.status == STATUS_VIOLATION for o in outs) >= 1
 
 
-def test_failed_solve_brakes_within_a_max() -> None:
-    p = replace(P, max_iter=1)
-    ws = make_controller(p, VP, np.array([[5.0, 0.0, np.nan]]))
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_failed_solve_brakes_within_a_max(backend: str) -> None:
+    p = replace(P, max_iter=1, backend=backend)
+    tight = {"eps_abs": 1e-12, "eps_rel": 1e-12} if backend == "osqp" else {}
+    ws = make_controller(p, VP, np.array([[5.0, 0.0, np.nan]]), solver_settings=tight)
     notify_applied(ws, 0.5, 0.0, np.zeros(3))
     pose = np.zeros(3)
     prev = np.array([0.5, 0.0])
@@ -160,10 +188,11 @@ def test_failed_solve_brakes_within_a_max() -> None:
     assert np.linalg.norm(prev) == pytest.approx(0.0, abs=1e-12)
 
 
-def test_same_inputs_identical_outputs_and_single_setup() -> None:
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_same_inputs_identical_outputs_and_single_setup(backend: str) -> None:
     runs = []
     for _ in range(2):
-        ws = make_controller(P, VP, np.array([[6.0, 2.0, np.nan]]))
+        ws = make_controller(replace(P, backend=backend), VP, np.array([[6.0, 2.0, np.nan]]))
         _, outs = _loop(ws, np.array([0.0, 1.0, 0.0]), 30, "unicycle", _two_peds)
         runs.append(outs)
         assert ws.setups == 1 and ws.qp.n_setups == 1
