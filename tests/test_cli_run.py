@@ -45,3 +45,43 @@ def test_bad_input_exit_codes(tmp_path, capsys):
         assert main(["run", str(SCEN), "--out", str(tmp_path / "no" / "x.json")]) == 1
         assert main(["run", str(SCEN), "--seed", "-1"]) == 1
         assert "--seed" in capsys.readouterr().err
+
+
+@needs_scenario
+def test_global_planner_branch(tmp_path, monkeypatch, capsys):
+    """With a global_planner section the CLI plans first (``api.plan``): no path is a
+    failed outcome with exit 0; a found plan's waypoints drive the closed loop."""
+    import dataclasses
+
+    import numpy as np
+
+    from hawheel_core import api
+    from hawheel_core.params import GlobalPlannerParams, GoalRegion
+    from hawheel_core.scenario import load_world
+    from hawheel_core.trace import Plan
+
+    base = load_world(SCEN)
+    world = dataclasses.replace(base, global_planner=GlobalPlannerParams(
+        goal_region=GoalRegion(center=(6.0, 6.0))))
+    monkeypatch.setattr("hawheel_core.scenario.load_world", lambda path: world)
+
+    def plan_none(w, rng=None, progress=None, **kw):
+        return Plan(found=False, path=np.zeros((0, 4)), samples=np.zeros((0, 5)),
+                    waypoints=np.zeros((0, 3)), cost=float("inf"), crowd_cost=0.0,
+                    duration_s=0.0, iterations=7)
+
+    monkeypatch.setattr(api, "plan", plan_none)
+    assert main(["run", str(SCEN), "-q"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["plan_found"] is False and out["success"] is False and out["plan_cost"] is None
+
+    def plan_some(w, rng=None, progress=None, **kw):
+        return Plan(found=True, path=np.zeros((0, 4)), samples=np.zeros((0, 5)),
+                    waypoints=np.array([[3.0, 2.0, np.nan], [4.0, 2.0, np.nan]]), cost=5.0,
+                    crowd_cost=0.0, duration_s=6.0, iterations=7)
+
+    monkeypatch.setattr(api, "plan", plan_some)
+    assert main(["run", str(SCEN), "-q"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["plan_found"] is True and out["plan_cost"] == 5.0
+    assert ["waypoint 0 reached" in e[1] for e in out["events"]].count(True) == 1

@@ -7,9 +7,11 @@ completed, whatever its outcome (collisions, goal missed); 1 on bad input (the
 scenario file, the seed, the output path), one line per problem; 2 when the run
 itself failed unexpectedly.
 
-A scenario with a ``global_planner`` runs the full pipeline (``api.run_pipeline``:
-plan, segment, closed loop) when that part is installed; otherwise it runs on the
-scenario's ``goals`` (a note on stderr says so).
+A scenario with a ``global_planner`` runs the full pipeline (the steps of
+``api.run_pipeline``: ``api.plan``, then the closed loop on the plan's waypoints) when
+that part is installed; a plan that finds no path is a failed outcome (``success``
+false, ``plan_found`` false, exit 0). Without the planner it runs on the scenario's
+``goals`` (a note on stderr says so).
 """
 
 from __future__ import annotations
@@ -109,10 +111,17 @@ def _run(args: argparse.Namespace) -> int:
         world = dataclasses.replace(world, seed=int(args.seed))
     rng = np.random.default_rng(world.seed)
     progress = _Progress(f"run {world.name}", args.quiet)
-    pipeline = getattr(api, "run_pipeline", None)
+    planner = getattr(api, "plan", None)
+    plan = None
     try:
-        if world.global_planner is not None and pipeline is not None:
-            trace = pipeline(world, rng=rng, progress=progress)
+        if world.global_planner is not None and planner is not None:
+            # api.run_pipeline's steps, so that "no path found" is an outcome (exit 0)
+            plan = planner(world, rng=rng, progress=lambda f: progress(0.5 * f))
+            if not plan.found:
+                progress.close()
+                return _emit(_no_plan_result(world, plan, args), args)
+            trace = api.run_closed_loop(world, plan=plan, rng=rng,
+                                        progress=lambda f: progress(0.5 + 0.5 * f))
         else:
             if world.global_planner is not None:
                 print("hawheel run: the global-planning pipeline is not available; "
@@ -133,7 +142,31 @@ def _run(args: argparse.Namespace) -> int:
         return 2
     progress.close()
     result["scenario_file"] = str(args.scenario)
+    if plan is not None:
+        result.update(_plan_fields(plan))
     result["events"] = [[round(float(t), 6), text] for t, text in trace.events]
+    return _emit(result, args)
+
+
+def _plan_fields(plan: Any) -> dict[str, Any]:
+    return {"plan_found": bool(plan.found), "plan_cost": _num(plan.cost),
+            "plan_seconds": _num(plan.seconds), "plan_iterations": int(plan.iterations)}
+
+
+def _num(x: Any) -> float | None:
+    x = float(x)
+    return x if x == x and abs(x) != float("inf") else None
+
+
+def _no_plan_result(world: Any, plan: Any, args: argparse.Namespace) -> dict[str, Any]:
+    """The result of a run whose global planner found no path: a failed outcome."""
+    return {"scenario": world.name, "seed": int(world.seed), "steps": 0, "success": False,
+            "reached": False, "collisions": 0, "time_to_goal_s": None,
+            "scenario_file": str(args.scenario), **_plan_fields(plan),
+            "events": [[0.0, "the global planner found no path"]]}
+
+
+def _emit(result: dict[str, Any], args: argparse.Namespace) -> int:
     if args.out is None:
         json.dump(result, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
