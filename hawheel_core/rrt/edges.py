@@ -132,6 +132,26 @@ class EdgeModel:
     """(n, n_sigma) flat padded-map offsets of the thesis-mode samples."""
     cache: np.ndarray | None
     """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
+    run_ptr: np.ndarray | None = None
+    """(n + 1,) CSR of the swept cells' row runs per primitive."""
+    run_y: np.ndarray | None = None
+    """(R,) row offset of each run [cells]."""
+    run_x0: np.ndarray | None = None
+    """(R,) first column offset of each run."""
+    run_x1: np.ndarray | None = None
+    """(R,) last column offset of each run (inclusive)."""
+    run_cstart: np.ndarray | None = None
+    """(R,) index of each run's first cell in ``cell_flat`` / ``dwell`` (run order)."""
+    run_len: np.ndarray | None = None
+    """(R,) cells of each run."""
+    run_dwell: np.ndarray | None = None
+    """(R,) total dwell of each run [s]."""
+    row_change: np.ndarray | None = None
+    """Row prefix counts of probability changes (p[x] != p[x-1]), flat (mh (mw + 1),)."""
+    row_occ: np.ndarray | None = None
+    """Row prefix sums of the padded binary layer, flat (mh (mw + 1),)."""
+    row_crowd: np.ndarray | None = None
+    """Row prefix sums of (probability > 0), flat (mh (mw + 1),)."""
     hkeys: np.ndarray | None = None
     """(2^HASH_BITS,) int64 keys of the hash cache (-1 = empty), when ``cache`` is None."""
     hvals: np.ndarray | None = None
@@ -152,27 +172,53 @@ class EdgeModel:
         y1 = (my + self.by1[prim] + 1) * w1
         sat = self.sat
         box = sat[y1 + x1] - sat[y0 + x1] - sat[y1 + x0] + sat[y0 + x0]
-        dirty = np.flatnonzero(box > 0)
-        if dirty.size == 0:
+        need = np.flatnonzero(box > 0)
+        if need.size == 0:
             return out
-        kd = prim[dirty]
-        base = my[dirty] * self.mw + mx[dirty]
-        starts = self.indptr[kd]
-        lens = self.indptr[kd + 1] - starts
-        total = int(lens.sum())
-        grp = np.repeat(np.arange(dirty.size), lens)
-        first = np.cumsum(lens) - lens
-        idx = np.arange(total) + np.repeat(starts - first, lens)
-        cells = base[grp] + self.cell_flat[idx]
-        hit = np.bincount(grp, weights=self.occ[cells], minlength=dirty.size) > 0
+        # exact counts over the swept cells, one row run at a time
+        kd = prim[need]
+        rs = self.run_ptr[kd]
+        rl = self.run_ptr[kd + 1] - rs
+        grp = np.repeat(np.arange(need.size), rl)
+        first = np.cumsum(rl) - rl
+        idx = np.arange(int(rl.sum())) + np.repeat(rs - first, rl)
+        row = (my[need][grp] + self.run_y[idx]) * w1 + mx[need][grp]
+        a = row + self.run_x0[idx]
+        b = row + self.run_x1[idx] + 1
+        n_occ = np.bincount(grp, weights=self.row_occ[b] - self.row_occ[a], minlength=need.size)
+        hit = n_occ > 0
+        out[need[hit]] = np.inf
         if self.mode == "thesis":
             assert self.sigma_flat is not None
-            crowd = self.prob[base[:, None] + self.sigma_flat[kd]].sum(axis=1)
-        else:
-            crowd = np.bincount(grp, weights=self.dwell[idx] * self.prob[cells],
-                                minlength=dirty.size)
-        crowd[hit] = np.inf
-        out[dirty] = crowd
+            ok = np.flatnonzero(~hit)
+            base = my[need[ok]] * self.mw + mx[need[ok]]
+            out[need[ok]] = self.prob[base[:, None] + self.sigma_flat[kd[ok]]].sum(axis=1)
+            return out
+        n_crowd = np.bincount(grp, weights=self.row_crowd[b] - self.row_crowd[a],
+                              minlength=need.size)
+        touch = ~hit & (n_crowd > 0)
+        if not touch.any():
+            return out
+        # dwell-weighted probability: a run inside one constant-probability stretch of its
+        # row adds p * (its total dwell); only runs crossing a change go cell by cell
+        rsel = np.flatnonzero(touch[grp])
+        g_c, i_c, a_c = grp[rsel], idx[rsel], a[rsel]
+        ch = self.row_change[b[rsel]] - self.row_change[a_c + 1]
+        pstart = (my[need][g_c] + self.run_y[i_c]) * self.mw + mx[need][g_c] + self.run_x0[i_c]
+        val = self.prob[pstart] * self.run_dwell[i_c]
+        mixed = np.flatnonzero(ch > 0)
+        if mixed.size:
+            im = i_c[mixed]
+            lens = self.run_len[im]
+            g2 = np.repeat(np.arange(mixed.size), lens)
+            f2 = np.cumsum(lens) - lens
+            i2 = np.arange(int(lens.sum())) + np.repeat(self.run_cstart[im] - f2, lens)
+            base = (my[need][g_c[mixed]] * self.mw + mx[need][g_c[mixed]])[g2]
+            pc = self.prob[base + self.cell_flat[i2]]
+            val[mixed] = np.bincount(g2, weights=self.dwell[i2] * pc, minlength=mixed.size)
+        crowd = np.bincount(g_c, weights=val, minlength=need.size)
+        sel = np.flatnonzero(touch)
+        out[need[sel]] = crowd[sel]
         return out
 
     def crowd(self, cidx: np.ndarray) -> np.ndarray:
@@ -276,6 +322,18 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
     mh, mw = occ.shape
     some = (occ | (prob > 0)).astype(np.int64)
+    row_occ = np.zeros((mh, mw + 1), dtype=np.int32)
+    row_occ[:, 1:] = occ.cumsum(axis=1)
+    row_crowd = np.zeros((mh, mw + 1), dtype=np.int32)
+    row_crowd[:, 1:] = (prob > 0).cumsum(axis=1)
+    run_ptr, run_y, run_x0, run_x1, order, run_cstart = row_runs(indptr, cells)
+    cells, dwell = cells[order], dwell[order]
+    run_len = np.diff(np.append(run_cstart, cells.shape[0]))
+    run_dwell = np.add.reduceat(dwell, run_cstart) if run_cstart.size else np.zeros(0)
+    change = np.zeros((mh, mw), dtype=bool)
+    change[:, 1:] = prob[:, 1:] != prob[:, :-1]
+    row_change = np.zeros((mh, mw + 1), dtype=np.int32)
+    row_change[:, 1:] = change.cumsum(axis=1)
     sat = np.zeros((mh + 1, mw + 1), dtype=np.int64)
     sat[1:, 1:] = some.cumsum(axis=0).cumsum(axis=1)
     pos = np.arange(lat.n_pos)
@@ -296,4 +354,30 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         mw=mw, occ=occ.ravel().astype(np.uint8), prob=prob.ravel(), sat=sat.ravel(),
         pos_mx=pos_mx, pos_my=pos_my, indptr=indptr, cell_flat=cell_flat, dwell=dwell,
         bx0=bx0, by0=by0, bx1=bx1, by1=by1, sigma_flat=sigma_flat, cache=cache,
-        hkeys=hkeys, hvals=hvals)
+        hkeys=hkeys, hvals=hvals, run_ptr=run_ptr, run_y=run_y, run_x0=run_x0,
+        run_x1=run_x1, run_cstart=run_cstart, run_len=run_len, run_dwell=run_dwell,
+        row_change=row_change.ravel(), row_occ=row_occ.ravel(), row_crowd=row_crowd.ravel())
+
+
+def row_runs(indptr: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Row runs of each primitive's swept cells: run_ptr (n+1,), y, x0, x1 (R,), the order
+    that sorts the cells by (primitive, row, column) and each run's first sorted cell."""
+    n = indptr.shape[0] - 1
+    grp = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
+    if cells.shape[0] == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return np.zeros(n + 1, dtype=np.int64), z, z, z, z, z
+    x, y = cells[:, 0], cells[:, 1]
+    span = int(max(np.abs(x).max(), np.abs(y).max())) * 2 + 3
+    key = (grp * span + (y + span // 2)) * span + (x + span // 2)
+    order = np.arange(key.shape[0])
+    if np.any(np.diff(key) < 0):
+        order = np.argsort(key, kind="stable")
+        grp, x, y, key = grp[order], x[order], y[order], key[order]
+    new = np.ones(key.shape[0], dtype=bool)
+    new[1:] = np.diff(key) != 1   # same primitive and row, next column: same run
+    starts = np.flatnonzero(new)
+    ends = np.append(starts[1:], key.shape[0]) - 1
+    run_ptr = np.zeros(n + 1, dtype=np.int64)
+    run_ptr[1:] = np.cumsum(np.bincount(grp[starts], minlength=n))
+    return run_ptr, y[starts], x[starts], x[ends], order, starts

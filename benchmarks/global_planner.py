@@ -1,0 +1,225 @@
+"""Global planner benchmark on the 6.2a map (RRT* MP vs the lattice optimum vs OMPL RRT*).
+
+Over ``--seeds`` seeds (medians), each RRT* run for the same wall-clock ``--budget``:
+iterations per second on the binary map (no crowd layer) and on the probabilistic map
+(and their ratio), time to the first solution, time to within 5 % and 1 % of the
+lattice optimum (exact A* over the same lattice, edges and costs: its time too), and
+OMPL's RRT* over a Reeds-Shepp space of the chair's turning radius (v_max / w_max of
+the database) with a footprint validity checker on the same binary layer, for the same
+budget (``pip install ompl``; skipped with a note when missing). The last line is one
+JSON object.
+
+    python benchmarks/global_planner.py [--scenario scenarios/thesis/6_2a.yaml]
+        [--database NAME] [--seeds 5] [--budget 20]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import resource
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hawheel_core.maps import build_layered_map  # noqa: E402
+from hawheel_core.primitives.database import load_database  # noqa: E402
+from hawheel_core.rrt.exact import exact_search  # noqa: E402
+from hawheel_core.rrt.lattice import footprint_offsets  # noqa: E402
+from hawheel_core.rrt.problem import build_problem  # noqa: E402
+from hawheel_core.rrt.rrt_star import rrt_star  # noqa: E402
+from hawheel_core.scenario import load_world  # noqa: E402
+
+
+def med(xs: list[float | None]) -> float | None:
+    v = [x for x in xs if x is not None and math.isfinite(x)]
+    return statistics.median(v) if v else None
+
+
+def first_time_below(anytime: np.ndarray, level: float) -> float | None:
+    rows = anytime[anytime[:, 2] <= level + 1e-9]
+    return float(rows[0, 1]) if rows.shape[0] else None
+
+
+def run_ompl(world, layers, vehicle, radius: float, budget: float, seed: int,
+             w_p: float | None = None) -> dict:
+    """OMPL RRT* in a Reeds-Shepp space; footprint validity on the binary layer; with
+    ``w_p`` a state-cost integral objective 1 + w_p p(x) (Python callback)."""
+    from ompl import base as ob
+    from ompl import geometric as og
+    from ompl import util as ou
+
+    ou.RNG.setSeed(seed + 1)
+    ou.setLogLevel(ou.LOG_ERROR)
+    occ = np.asarray(layers.occupancy, bool)
+    prob = np.asarray(layers.probability, float)
+    ny, nx = occ.shape
+    res = float(layers.resolution)
+    ox, oy = float(layers.origin[0]), float(layers.origin[1])
+    offs = [footprint_offsets(2 * math.pi * h / 64, vehicle, res) for h in range(64)]
+    b = world.map.bounds
+    space = ob.ReedsSheppStateSpace(radius)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, float(b[0, 0]))
+    bounds.setLow(1, float(b[0, 1]))
+    bounds.setHigh(0, float(b[1, 0]))
+    bounds.setHigh(1, float(b[1, 1]))
+    space.setBounds(bounds)
+    ss = og.SimpleSetup(space)
+
+    def valid(st) -> bool:
+        x, y, th = st.getX(), st.getY(), st.getYaw()
+        o = offs[int(round((th % (2 * math.pi)) / (2 * math.pi) * 64)) % 64]
+        cx = int(math.floor((x - ox) / res)) + o[:, 0]
+        cy = int(math.floor((y - oy) / res)) + o[:, 1]
+        if cx.min() < 0 or cy.min() < 0 or cx.max() >= nx or cy.max() >= ny:
+            return False
+        return not occ[cy, cx].any()
+
+    ss.setStateValidityChecker(valid)
+    si = ss.getSpaceInformation()
+    si.setStateValidityCheckingResolution(0.005)
+    pose = world.robot.pose
+    start = space.allocState()
+    start.setXY(float(pose[0]), float(pose[1]))
+    start.setYaw(float(pose[2]))
+    g = world.global_planner.goal_region
+    goal = space.allocState()
+    goal.setXY(float(g.center[0]), float(g.center[1]))
+    goal.setYaw(0.0 if g.heading is None else float(g.heading))
+    ss.setStartAndGoalStates(start, goal, 0.5)
+    if w_p is not None:
+        class Crowd(ob.StateCostIntegralObjective):
+            def stateCost(self, st):  # noqa: N802
+                i = int((st.getX() - ox) / res)
+                j = int((st.getY() - oy) / res)
+                p = prob[j, i] if 0 <= i < nx and 0 <= j < ny else 0.0
+                return ob.Cost(1.0 + w_p * p)
+
+        ss.setOptimizationObjective(Crowd(si, True))
+    planner = og.RRTstar(si)
+    ss.setPlanner(planner)
+    t0 = time.perf_counter()
+    solved = ss.solve(budget)
+    secs = time.perf_counter() - t0
+    its = int(planner.numIterations())
+    length = ss.getSolutionPath().length() if bool(solved) else math.inf
+    return {"it_per_s": its / secs, "iterations": its, "found": bool(solved),
+            "path_length_m": length}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--scenario", default=str(ROOT / "scenarios/thesis/6_2a.yaml"))
+    ap.add_argument("--database", default=None, help="override the scenario's database")
+    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--budget", type=float, default=20.0, help="seconds per RRT* run")
+    ap.add_argument("--no-ompl", action="store_true")
+    args = ap.parse_args()
+
+    from hawheel_core.primitives.footprint import swept_cells
+
+    world = load_world(args.scenario)
+    gp = world.global_planner
+    if gp is None:
+        print("the scenario has no global_planner", file=sys.stderr)
+        return 1
+    name = args.database or gp.database
+    t0 = time.perf_counter()
+    db = load_database(name)
+    t_db = time.perf_counter() - t0
+    layers = build_layered_map(world)
+    t0 = time.perf_counter()
+    swept = swept_cells(db, float(layers.resolution), world.robot.vehicle)
+    t_swept = time.perf_counter() - t0
+    print(f"database {name}: {db.table.n} primitives (load {t_db:.1f} s), swept cells "
+          f"{int(swept.indptr[-1])} ({t_swept:.1f} s)", flush=True)
+
+    def problem(prob: bool):
+        lay = layers if prob else dataclasses.replace(
+            layers, probability=np.zeros_like(layers.probability))
+        t = time.perf_counter()
+        pb = build_problem(world.map.bounds, lay, db, swept, world.robot.vehicle,
+                           world.robot.pose, gp.start_speed, gp.goal_region, w_p=gp.w_p,
+                           crowd_cost=gp.crowd_cost, n_sigma=gp.n_sigma)
+        return pb, time.perf_counter() - t
+
+    pb_prob, t_build = problem(True)
+    print(f"lattice: {pb_prob.lat.nx} x {pb_prob.lat.ny} positions, {pb_prob.free_states.size} "
+          f"free states, problem build {t_build:.1f} s", flush=True)
+    ex = exact_search(pb_prob, v_max=float(db.grid.v_max))
+    lattice_s = ex.seconds
+    opt = ex.cost
+    print(f"lattice optimum {opt:.3f} in {lattice_s:.2f} s ({ex.iterations} expansions)",
+          flush=True)
+
+    rows = []
+    for seed in range(args.seeds):
+        pb_prob, _ = problem(True)   # fresh edge caches: every run pays its own evaluations
+        r = rrt_star(pb_prob, 50_000_000, np.random.default_rng(seed), time_limit=args.budget)
+        pb_bin, _ = problem(False)
+        rb = rrt_star(pb_bin, 50_000_000, np.random.default_rng(seed), time_limit=args.budget)
+        row = {
+            "seed": seed, "it_per_s_prob": r.iterations / r.seconds,
+            "it_per_s_binary": rb.iterations / rb.seconds, "cost": r.cost,
+            "iterations": r.iterations, "tree_nodes": r.tree_nodes,
+            "first_solution_s": float(r.anytime[0, 1]) if r.anytime.shape[0] else None,
+            "within_5pct_s": first_time_below(r.anytime, 1.05 * opt),
+            "within_1pct_s": first_time_below(r.anytime, 1.01 * opt),
+        }
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+
+    ompl = []
+    ompl_crowd = []
+    if not args.no_ompl:
+        try:
+            import ompl as _  # noqa: F401
+        except ImportError:
+            print("ompl not installed (pip install ompl): OMPL figures skipped", flush=True)
+        else:
+            radius = float(db.grid.v_max) / float(db.grid.w_max)
+            for seed in range(args.seeds):
+                o = run_ompl(world, layers, world.robot.vehicle, radius, args.budget, seed)
+                ompl.append(o)
+                print("ompl", json.dumps(o), flush=True)
+            oc = run_ompl(world, layers, world.robot.vehicle, radius, args.budget, 0, gp.w_p)
+            ompl_crowd.append(oc)
+            print("ompl with crowd cost", json.dumps(oc), flush=True)
+
+    ipb = med([r["it_per_s_binary"] for r in rows])
+    ipp = med([r["it_per_s_prob"] for r in rows])
+    out = {
+        "database": name, "primitives": int(db.table.n), "budget_s": args.budget,
+        "seeds": args.seeds,
+        "it_per_s_binary": ipb, "it_per_s_prob": ipp,
+        "crowd_slowdown": (ipb / ipp) if ipb and ipp else None,
+        "projected_700k_s": 700_000 / ipp if ipp else None,
+        "first_solution_s": med([r["first_solution_s"] for r in rows]),
+        "within_5pct_s": med([r["within_5pct_s"] for r in rows]),
+        "within_1pct_s": med([r["within_1pct_s"] for r in rows]),
+        "runs_within_1pct": sum(r["within_1pct_s"] is not None for r in rows),
+        "lattice_s": lattice_s, "lattice_cost": opt,
+        "rrt_cost": med([r["cost"] for r in rows]),
+        "ompl_it_per_s": med([o["it_per_s"] for o in ompl]) if ompl else None,
+        "ompl_cost": med([o["path_length_m"] / float(db.grid.v_max) for o in ompl])
+        if ompl else None,
+        "ompl_cost_note": "OMPL path length / v_max [s] (time at top speed, no crowd term)",
+        "ompl_it_per_s_crowd": ompl_crowd[0]["it_per_s"] if ompl_crowd else None,
+        "swept_cells_s": t_swept, "problem_build_s": t_build,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
