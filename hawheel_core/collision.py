@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from hawheel_core.geometry import distance_point_segment, point_in_polygon, segments_intersect
 from hawheel_core.params import VehicleParams
 from hawheel_core.vehicle import footprint_corners
 
@@ -43,47 +44,6 @@ def disc_clearance(pose: np.ndarray, vp: VehicleParams, centres: np.ndarray,
     return point_footprint_distance(pose, vp, centres) - np.asarray(radius, dtype=float)
 
 
-def _point_segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Distances (broadcast) from points p to segments a-b, all (..., 2)."""
-    e = b - a
-    ee = np.sum(e * e, axis=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        t = np.where(ee > 0, np.sum((p - a) * e, axis=-1) / ee, 0.0)
-    t = np.clip(t, 0.0, 1.0)
-    q = a + t[..., None] * e
-    d = p - q
-    return np.hypot(d[..., 0], d[..., 1])
-
-
-def _segments_cross(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray) -> np.ndarray:
-    """Whether segments a-b and c-d intersect (touching counts), broadcast (..., 2)."""
-
-    def orient(p, q, r):
-        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - \
-            (q[..., 1] - p[..., 1]) * (r[..., 0] - p[..., 0])
-
-    o1, o2 = orient(a, b, c), orient(a, b, d)
-    o3, o4 = orient(c, d, a), orient(c, d, b)
-    proper = (o1 * o2 <= 0) & (o3 * o4 <= 0)
-    # Collinear disjoint segments pass the sign test: require overlapping boxes.
-    box = (np.minimum(a[..., 0], b[..., 0]) <= np.maximum(c[..., 0], d[..., 0])) & \
-          (np.minimum(c[..., 0], d[..., 0]) <= np.maximum(a[..., 0], b[..., 0])) & \
-          (np.minimum(a[..., 1], b[..., 1]) <= np.maximum(c[..., 1], d[..., 1])) & \
-          (np.minimum(c[..., 1], d[..., 1]) <= np.maximum(a[..., 1], b[..., 1]))
-    return proper & box
-
-
-def points_in_polygon(pts: np.ndarray, poly: np.ndarray) -> np.ndarray:
-    """Even-odd test (n,) for points (n, 2) in a polygon (m, 2)."""
-    x, y = pts[:, 0:1], pts[:, 1:2]
-    a = poly[None, :, :]
-    b = np.roll(poly, -1, axis=0)[None, :, :]
-    cond = (a[..., 1] > y) != (b[..., 1] > y)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        xint = a[..., 0] + (y - a[..., 1]) * (b[..., 0] - a[..., 0]) / (b[..., 1] - a[..., 1])
-    return (np.sum(cond & (x < xint), axis=1) % 2) == 1
-
-
 def wall_clearance(pose: np.ndarray, vp: VehicleParams, segments: np.ndarray) -> float:
     """Smallest clearance [m] between the footprint and wall edges (S, 2, 2); inf if none."""
     if len(segments) == 0:
@@ -91,11 +51,11 @@ def wall_clearance(pose: np.ndarray, vp: VehicleParams, segments: np.ndarray) ->
     corners = footprint_corners(pose, vp)
     ra, rb = corners, np.roll(corners, -1, axis=0)
     sa, sb = segments[:, 0], segments[:, 1]
-    cross = _segments_cross(ra[:, None], rb[:, None], sa[None], sb[None])
+    cross = segments_intersect(ra[:, None], rb[:, None], sa[None], sb[None])
     if np.any(cross):
         return 0.0
     d1 = point_footprint_distance(pose, vp, segments.reshape(-1, 2))
-    d2 = _point_segment_distance(corners[:, None, :], sa[None], sb[None])
+    d2 = distance_point_segment(corners[:, None, :], sa[None], sb[None])
     return float(min(d1.min(), np.min(d2)))
 
 
@@ -105,9 +65,9 @@ def footprint_hits_polygon(pose: np.ndarray, vp: VehicleParams, poly: np.ndarray
     corners = footprint_corners(pose, vp)
     ra, rb = corners, np.roll(corners, -1, axis=0)
     pa, pb = poly, np.roll(poly, -1, axis=0)
-    if np.any(_segments_cross(ra[:, None], rb[:, None], pa[None], pb[None])):
+    if np.any(segments_intersect(ra[:, None], rb[:, None], pa[None], pb[None])):
         return True
-    if np.any(points_in_polygon(corners[:1], poly)):
+    if np.any(point_in_polygon(corners[:1], poly)):
         return True
     return bool(np.any(point_footprint_distance(pose, vp, poly[:1]) == 0.0))
 
@@ -116,6 +76,5 @@ __all__ = [
     "disc_clearance",
     "footprint_hits_polygon",
     "point_footprint_distance",
-    "points_in_polygon",
     "wall_clearance",
 ]

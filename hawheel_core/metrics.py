@@ -42,6 +42,7 @@ from typing import Any
 import numpy as np
 
 from hawheel_core import collision, lidar
+from hawheel_core.geometry import distance_point_polygon
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
 from hawheel_core.pedestrian import box_phi0, virtual_box
 from hawheel_core.trace import Trace
@@ -107,12 +108,7 @@ def p_box_distance(trace: Trace, world: World) -> np.ndarray:
             v = np.nan_to_num(vel)
             box = virtual_box(pos, mp.ped_radius, mp.ped_sides,
                               box_phi0(v, pos, p, mp.v_still))
-            a, b = box, np.roll(box, -1, axis=0)
-            e = b - a
-            t = np.clip(np.sum((p - a) * e, axis=1) / np.sum(e * e, axis=1), 0.0, 1.0)
-            d = float(np.min(np.linalg.norm(a + t[:, None] * e - p, axis=1)))
-            if collision.points_in_polygon(p[None], box)[0]:
-                d = -d
+            d = float(distance_point_polygon(p[None], box, signed=True)[0])
             out[i] = min(out[i], d)
     return out
 

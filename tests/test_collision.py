@@ -1,0 +1,54 @@
+"""Footprint clearance and contact tests on hand-computed cases."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hawheel_core import collision
+from hawheel_core.params import VehicleParams
+
+VP = VehicleParams()  # 1.05 x 0.66 m about C
+
+
+def test_point_distance_rotated_footprint():
+    pose = np.array([1.0, 2.0, math.pi / 2])  # heading +y: length along y
+    pts = np.array([[1.0, 2.0], [1.0, 2.0 + 0.525 + 0.3], [1.0 + 0.33 + 0.1, 2.0],
+                    [1.0 + 0.33 + 0.3, 2.0 + 0.525 + 0.4]])
+    d = collision.point_footprint_distance(pose, VP, pts)
+    np.testing.assert_allclose(d, [0.0, 0.3, 0.1, 0.5], atol=1e-12)
+    off = VehicleParams(footprint_offset=0.1)
+    assert collision.point_footprint_distance(np.zeros(3), off, np.array([[0.725, 0.0]])) == \
+        pytest.approx(0.1)
+
+
+def test_disc_clearance_sign():
+    c = collision.disc_clearance(np.zeros(3), VP, np.array([[1.0, 0.0], [0.6, 0.0]]), 0.25)
+    np.testing.assert_allclose(c, [1.0 - 0.525 - 0.25, 0.6 - 0.525 - 0.25])
+    assert c[1] < 0
+
+
+def test_wall_clearance_and_hits():
+    wall = np.array([[2.0, -1.0], [2.2, -1.0], [2.2, 1.0], [2.0, 1.0]])
+    segs = np.stack([wall, np.roll(wall, -1, axis=0)], axis=1)
+    assert collision.wall_clearance(np.zeros(3), VP, segs) == pytest.approx(2.0 - 0.525)
+    # rotated 90 deg: the side at x = 0.33 faces the wall
+    assert collision.wall_clearance(np.array([0, 0, math.pi / 2]), VP, segs) == \
+        pytest.approx(2.0 - 0.33)
+    assert collision.wall_clearance(np.array([1.6, 0, 0]), VP, segs) == 0.0
+    assert collision.footprint_hits_polygon(np.array([1.6, 0, 0]), VP, wall)
+    assert not collision.footprint_hits_polygon(np.zeros(3), VP, wall)
+    # footprint entirely inside a big polygon, and a small polygon inside the footprint
+    big = np.array([[-5.0, -5.0], [5.0, -5.0], [5.0, 5.0], [-5.0, 5.0]])
+    small = np.array([[-0.1, -0.1], [0.1, -0.1], [0.1, 0.1]])
+    assert collision.footprint_hits_polygon(np.zeros(3), VP, big)
+    assert collision.footprint_hits_polygon(np.zeros(3), VP, small)
+
+
+def test_wall_clearance_corner_to_corner():
+    sq = np.array([[1.0, 1.0], [2.0, 1.0], [2.0, 2.0], [1.0, 2.0]])
+    segs = np.stack([sq, np.roll(sq, -1, axis=0)], axis=1)
+    expected = math.hypot(1.0 - 0.525, 1.0 - 0.33)
+    assert collision.wall_clearance(np.zeros(3), VP, segs) == pytest.approx(expected)
