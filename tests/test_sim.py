@@ -48,6 +48,9 @@ class Ws:
     calls: list = field(default_factory=list)
 
 
+_DONE = sim.status_names().index("done")
+
+
 def _make(mp, vp, waypoints, gain=1.0):
     return Ws(mp, vp, np.asarray(waypoints, float), gain)
 
@@ -69,7 +72,7 @@ def _step(ws, pose, speed, obstacles):
         u *= ws.mp.v_max / n
     v, w = fl_matrix_inv(pose[2], ws.mp.eps) @ u
     n1 = ws.mp.horizon + 1
-    return SimpleNamespace(v=v, w=w, u=u, predicted=np.tile(p, (n1, 1)), status=5 if done else 0,
+    return SimpleNamespace(v=v, w=w, u=u, predicted=np.tile(p, (n1, 1)), status=_DONE if done else 0,
                            solve_ms=0.01, waypoint_index=ws.index, done=done,
                            s_acc=np.zeros(2))
 
@@ -79,7 +82,7 @@ def _notify(ws, v, w, pose):
 
 
 STANDIN = SimpleNamespace(Obstacles=Obstacles, make_controller=_make, controller_step=_step,
-                          notify_applied=_notify, STATUS_NAMES=sim.DEFAULT_STATUS_NAMES)
+                          notify_applied=_notify, STATUS_NAMES=sim.status_names())
 
 
 def _world(**kw) -> World:
@@ -386,3 +389,31 @@ def test_social_force_pedestrians_move_and_react():
     assert tr.ped_pos[-1, 0, 0] < 6.0 - 0.5  # walked towards its goal
     a = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
     assert a.ped_pos.tobytes() == tr.ped_pos.tobytes()
+
+
+def test_infeasible_statuses_are_events_and_counted():
+    """A controller that reports violation / failed on some steps: the loop goes on, each
+    such step is an event, and the metrics count them."""
+    from hawheel_core.metrics import compute_metrics
+
+    names = sim.status_names()
+    bad = {3: names.index("violation"), 4: names.index("failed"), 7: names.index("failed")}
+    count = {"k": 0}
+
+    def step(ws, pose, speed, obstacles):
+        out = _step(ws, pose, speed, obstacles)
+        k = count["k"]
+        count["k"] += 1
+        if k in bad:
+            out.status = bad[k]
+        return out
+
+    backend = SimpleNamespace(**{**vars(STANDIN), "controller_step": step})
+    w = _world()
+    tr = sim.simulate(w, np.random.default_rng(0), controller=backend)
+    assert tr.reached
+    ev = [(round(t, 6), e) for t, e in tr.events if e.startswith("infeasible")]
+    assert ev == [(0.6, "infeasible step: violation"), (0.8, "infeasible step: failed"),
+                  (1.4, "infeasible step: failed")]
+    m = compute_metrics(tr, w)
+    assert (m["violation_steps"], m["failed_steps"], m["infeasible_steps"]) == (1, 2, 3)
