@@ -73,8 +73,8 @@ def _step(ws, pose, speed, obstacles):
     v, w = fl_matrix_inv(pose[2], ws.mp.eps) @ u
     n1 = ws.mp.horizon + 1
     return SimpleNamespace(v=v, w=w, u=u, predicted=np.tile(p, (n1, 1)),
-                           status=_DONE if done else 0, solve_ms=0.01, waypoint_index=ws.index, done=done,
-                           s_acc=np.zeros(2))
+                           status=_DONE if done else 0, solve_ms=0.01,
+                           waypoint_index=ws.index, done=done, s_acc=np.zeros(2))
 
 
 def _notify(ws, v, w, pose):
