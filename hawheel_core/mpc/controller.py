@@ -60,6 +60,7 @@ KIND_UNUSED, KIND_PED, KIND_FIXED, KIND_WALL = -1, 0, 1, 2
 _SLACK_TOL = 1e-3  # s_pos, s_acc [-, m/s] above this count as slack use
 _L1_TOL = 2e-3  # e [m] above this counts as a violation (above OSQP's tolerance)
 _MAX_SLOTS = 64  # hard cap of pedestrian + fixed-obstacle slots
+_UNUSED_SQUARE = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
 
 
 def _empty2() -> np.ndarray:
@@ -170,6 +171,8 @@ class ControllerWorkspace:
     _walls_src: tuple | None = None
     _walls: cons.PreparedWalls | None = None
     _shift_x: np.ndarray | None = None
+    _slot_of: dict = field(default_factory=dict)
+    _wall_slot_of: dict = field(default_factory=dict)
     _shift_y: np.ndarray | None = None
 
 
@@ -236,6 +239,22 @@ def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
     return (mag / sp)[:, None] * u_last[None, :]
 
 
+def _assign_slots(prev: dict, keys: list, capacity: int) -> dict:
+    """Slot per key (in ``keys`` order): the previous slot if it had one, else a free one."""
+    out: dict = {}
+    used = set()
+    for key in keys:
+        s = prev.get(key)
+        if s is not None and s < capacity and s not in used:
+            out[key] = s
+            used.add(s)
+    free = (s for s in range(capacity) if s not in used)
+    res = {}
+    for key in keys:
+        res[key] = out[key] if key in out else next(free)
+    return res
+
+
 def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
            ) -> tuple[cons.SlotGeometry, np.ndarray, np.ndarray]:
     """Slot geometry and the (kind, index) of every slot."""
@@ -243,19 +262,29 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     N, tau = p.horizon, p.tau
     pp = np.asarray(obs.ped_pos, float).reshape(-1, 2)
     pv = np.asarray(obs.ped_vel, float).reshape(-1, 2)
-    fp = np.asarray(obs.fixed_pos, float).reshape(-1, 2)
-    fr = np.asarray(obs.fixed_radius, float).reshape(-1)
-    fs = np.asarray(obs.fixed_sides, int).reshape(-1)
-    if len(pv) != len(pp) or len(fr) != len(fp) or len(fs) != len(fp):
-        raise ValueError("Obstacles arrays disagree in length")
-    pos = np.vstack([pp, fp])
-    vel = np.vstack([pv, np.zeros_like(fp)])
-    kind = np.concatenate([np.full(len(pp), KIND_PED), np.full(len(fp), KIND_FIXED)])
-    index = np.concatenate([np.arange(len(pp)), np.arange(len(fp))])
-    radius = np.concatenate([np.full(len(pp), p.ped_radius), fr])
-    sides = np.concatenate([np.full(len(pp), p.ped_sides), fs]).astype(int)
-    if np.any(sides < 2):
-        raise ValueError("obstacle polygons need at least 2 vertices")
+    n_ped, n_fix = len(pp), len(obs.fixed_pos)
+    if len(pv) != n_ped:
+        raise ValueError("Obstacles.ped_pos and ped_vel disagree in length")
+    if n_fix:
+        fp = np.asarray(obs.fixed_pos, float).reshape(-1, 2)
+        fr = np.asarray(obs.fixed_radius, float).reshape(-1)
+        fs = np.asarray(obs.fixed_sides, int).reshape(-1)
+        if len(fr) != len(fp) or len(fs) != len(fp):
+            raise ValueError("Obstacles fixed_* arrays disagree in length")
+        if np.any(fs < 2):
+            raise ValueError("obstacle polygons need at least 2 vertices")
+        pos = np.vstack([pp, fp])
+        vel = np.vstack([pv, np.zeros_like(fp)])
+        kind = np.concatenate([np.full(n_ped, KIND_PED), np.full(n_fix, KIND_FIXED)])
+        index = np.concatenate([np.arange(n_ped), np.arange(n_fix)])
+        radius = np.concatenate([np.full(n_ped, p.ped_radius), fr])
+        sides = np.concatenate([np.full(n_ped, p.ped_sides), fs])
+    else:
+        pos, vel = pp, pv
+        kind = np.full(n_ped, KIND_PED)
+        index = np.arange(n_ped)
+        radius = np.full(n_ped, p.ped_radius)
+        sides = np.full(n_ped, p.ped_sides)
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
     # Walls (prepared once per wall tuple).
@@ -289,33 +318,80 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     skind = np.full(S, KIND_UNUSED)
     sindex = np.full(S, -1)
     # Unused slots: a small square far away (keeps every number finite).
-    offsets[:] = cons.point_offsets(np.ones(1), np.full(1, 4), np.zeros(1), nv)[0]
-    centre[:] = xi0 + np.array([1e4, 1e4])
+    offsets[:] = _UNUSED_SQUARE[np.minimum(np.arange(nv), 3)]
+    centre[:] = xi0 + 1e4
+    # Stable slots: an obstacle keeps its slot while it stays in the QP, so the warm
+    # start's multipliers stay with the obstacle they belong to.
+    pslot = _assign_slots(ws._slot_of, [(int(kind[i]), int(index[i])) for i in keep],
+                          ws.max_obstacles)
+    wslot = _assign_slots(ws._wall_slot_of, [(KIND_WALL, int(i)) for i in widx],
+                          ws.wall_slots)
+    ws._slot_of, ws._wall_slot_of = pslot, wslot
     if n_pt:
+        sl = np.fromiter(pslot.values(), int, n_pt)  # dict order = keep order
         kp, kv = pos[keep], vel[keep]
         phi0 = cons.phi0_rule(kp, kv, xi0, p.v_still)
-        offsets[:n_pt] = cons.point_offsets(radius[keep], sides[keep], phi0, nv)
+        offsets[sl] = cons.point_offsets(radius[keep], sides[keep], phi0, nv)
         steps = tau * np.arange(N + 1)
-        centre[:n_pt] = kp[:, None, :] + steps[None, :, None] * kv[:, None, :]
-        velocity[:n_pt] = kv
-        activation[:n_pt] = True
-        active[:n_pt] = True
-        skind[:n_pt] = kind[keep]
-        sindex[:n_pt] = index[keep]
+        centre[sl] = kp[:, None, :] + steps[None, :, None] * kv[:, None, :]
+        velocity[sl] = kv
+        activation[sl] = True
+        active[sl] = True
+        skind[sl] = kind[keep]
+        sindex[sl] = index[keep]
     nw = len(widx)
     if nw:
-        w0 = ws.max_obstacles
+        sl = ws.max_obstacles + np.fromiter(wslot.values(), int, nw)
         wv = walls.vertices[widx]
         if wv.shape[1] < nv:
             wv = np.concatenate([wv, np.repeat(wv[:, -1:], nv - wv.shape[1], axis=1)], axis=1)
         wc = walls.centre[widx]
-        offsets[w0:w0 + nw] = wv - wc[:, None, :]
-        centre[w0:w0 + nw] = wc[:, None, :]
-        active[w0:w0 + nw] = True
-        skind[w0:w0 + nw] = KIND_WALL
-        sindex[w0:w0 + nw] = widx
+        offsets[sl] = wv - wc[:, None, :]
+        centre[sl] = wc[:, None, :]
+        active[sl] = True
+        skind[sl] = KIND_WALL
+        sindex[sl] = widx
     geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
     return geom, skind, sindex
+
+
+def _cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np.ndarray
+               ) -> np.ndarray:
+    """Dual guess (m,) for a cold start (OSQP sign convention: < 0 lower, > 0 upper).
+
+    The bounds ``e_j >= 0`` carry the multiplier ``w1 - sum_i lambda_ij ~ w1`` (seeded at
+    ``w1``: OSQP would need hundreds of iterations to build it up). The acceleration
+    and speed rows that a forward pass finds saturated get a unit multiplier: the
+    unconstrained plan ``-P_uu^-1 q_u`` is followed step by step, each ``u(i)`` clipped
+    to ``u(i-1) +- dv_max`` per axis and then scaled into the speed rows. The dual
+    active-set method only needs the signs; a wrong guess is dropped in its phase 0.
+    """
+    st, p = ws.struct, ws.params
+    lay = st.layout
+    N, K = lay.horizon, lay.n_speed
+    y = np.zeros(lay.m)
+    y[lay.r_slack + lay.slots + 2:] = -p.l1_weight
+    want = -(st.P_uu_inv @ st.q[: 2 * N]).reshape(N, 2)
+    prev = ws.u_last.astype(float)
+    dv = p.dv_max
+    for i in range(N):
+        du = want[i] - prev
+        ui = prev + np.clip(du, -dv, dv)
+        for a in range(2):
+            if du[a] > dv:
+                y[lay.r_acc + 4 * i + 2 * a] = 1.0
+            elif du[a] < -dv:
+                y[lay.r_acc + 4 * i + 2 * a + 1] = -1.0
+        val = coef[i] @ ui
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.min(np.concatenate([
+                np.where(val > hi[i], hi[i] / val, 1.0), np.where(val < lo[i], lo[i] / val, 1.0)]))
+        if scale < 1.0:
+            k = int(np.argmax(np.maximum(val - hi[i], lo[i] - val)))
+            y[lay.r_speed + i * K + k] = 1.0 if val[k] > hi[i, k] else -1.0
+            ui = ui * max(scale, 0.0)
+        prev = ui
+    return y
 
 
 def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,
@@ -384,12 +460,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     if ws.x_prev is not None and ws.y_prev is not None:
         qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
     else:
-        # Cold start: the bound e_j >= 0 carries the multiplier w1 - sum_i lambda_ij ~ w1;
-        # starting it at w1 saves the hundreds of ADMM iterations needed to build it up.
-        lay = st.layout
-        y0 = np.zeros(lay.m)
-        y0[lay.r_slack + S + 2:] = -p.l1_weight
-        qp.warm_start(np.zeros(lay.n), y0)
+        qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, coef, lo, hi))
     res: QpResult = qp.solve()
     inside_now = bool(np.any(hp.inside[:, 0] & geom.active))
     if res.usable:

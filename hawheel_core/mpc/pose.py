@@ -3,9 +3,11 @@
 The MPC regulates point P; the goals are given for the odometric centre C. So that
 C (not P) reaches a goal g, the P reference is moved ahead of it along the approach
 direction: ``P_ref = g + eps (cos phi, sin phi)`` with ``phi = atan2(g - C)`` (the
-direction that keeps the heading unchanged on the way in); within ``eps`` of the
-goal the direction is frozen to the current heading (``phi = theta``), where
-``atan2`` would turn erratic. With ``phi = theta``, ``P - P_ref = C - g`` exactly.
+direction that keeps the heading unchanged on the way in) farther than ``2 eps``
+from the goal; within ``eps`` the current heading (``phi = theta``), where ``atan2``
+turns erratic and where ``P - P_ref = C - g`` exactly; in between the angle is
+blended linearly in the distance, so the reference never jumps (a jump of up to
+``eps |e^(i phi) - e^(i theta)|`` would make the acceleration-limited plan overshoot).
 
 Waypoints ``(x, y, heading)`` (heading NaN = free): an intermediate waypoint is
 reached within ``switch_radius`` of C, the last within ``goal_tolerance`` (and at a
@@ -32,7 +34,11 @@ def p_reference(goal: np.ndarray, pose: np.ndarray, eps: float) -> np.ndarray:
     """Reference (2,) [m] for P so that C reaches ``goal`` (2,) [m]."""
     gx, gy = float(goal[0]), float(goal[1])
     dx, dy = gx - float(pose[0]), gy - float(pose[1])
-    phi = math.atan2(dy, dx) if math.hypot(dx, dy) > eps else float(pose[2])
+    dist, theta = math.hypot(dx, dy), float(pose[2])
+    wgt = min(max((dist - eps) / eps, 0.0), 1.0) if eps > 0 else 1.0
+    phi = theta
+    if wgt > 0.0:
+        phi = theta + wgt * float(wrap_angle(math.atan2(dy, dx) - theta))
     return np.array([gx + eps * math.cos(phi), gy + eps * math.sin(phi)])
 
 

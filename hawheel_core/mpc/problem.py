@@ -228,6 +228,7 @@ class QpStructure:
         # Cost.
         p_uu, self.G = condensed_cost(params)
         self.P_uu = p_uu
+        self.P_uu_inv = np.linalg.inv(p_uu)
         n = layout.n
         p_full = np.zeros((n, n))
         p_full[: 2 * N, : 2 * N] = p_uu

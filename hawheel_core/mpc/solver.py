@@ -360,7 +360,6 @@ class ActiveSetWorkspace(QpWorkspace):
                     sign.append(sp_)
                     (act_lo if sp_ > 0 else act_hi)[p] = True
                     lam = np.append(lam, up)
-                    G = np.column_stack([G, d])
                     Q = np.column_stack([Q, dperp / rho])
                     r_new = np.zeros((k + 1, k + 1))
                     r_new[:k, :k] = R
@@ -372,7 +371,6 @@ class ActiveSetWorkspace(QpWorkspace):
                 (act_lo if sign[jd] > 0 else act_hi)[rows[jd]] = False
                 del rows[jd], sign[jd]
                 lam = np.delete(lam, jd)
-                G = np.delete(G, jd, axis=1)
                 if rows:
                     Q, R = sla.qr_delete(Q, R, jd, 1, "col", check_finite=False)
                 else:

@@ -26,6 +26,12 @@ def test_p_reference_far_and_near() -> None:
     pose = np.array([0.0, 0.0, 1.0])
     ref = pc.p_reference(goal, pose, eps)
     np.testing.assert_allclose(ref - goal, eps * goal / 5.0)  # along the approach
+    # Between eps and 2 eps the direction blends continuously (no jump at eps).
+    inner = pc.p_reference(goal, np.array([3.0 - eps * (1 + 1e-9), 4.0, 0.4]), eps)
+    outer = pc.p_reference(goal, np.array([3.0 - eps * (1 - 1e-9), 4.0, 0.4]), eps)
+    np.testing.assert_allclose(inner, outer, atol=1e-6)
+    half = pc.p_reference(goal, np.array([3.0 - 1.5 * eps, 4.0, 0.4]), eps)
+    np.testing.assert_allclose(half - goal, eps * np.array([np.cos(0.2), np.sin(0.2)]))
     pose = np.array([2.95, 3.9, -0.4])  # within eps: the heading decides
     ref = pc.p_reference(goal, pose, eps)
     np.testing.assert_allclose(point_p(pose, eps) - ref, pose[:2] - goal, atol=1e-12)
