@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -47,6 +48,15 @@ def test_validate_quiet_and_mixed(tmp_path: Path, capsys: pytest.CaptureFixture[
     assert f"{good}: ok" in out.out
     assert out.err.splitlines() == [
         f"{bad}:3: robot.pose: start (2, 2) is outside the map bounds", "1 of 2 valid"]
+
+
+def test_validate_refuses_devices_and_fifos(tmp_path: Path,
+                                            capsys: pytest.CaptureFixture[str]) -> None:
+    fifo = tmp_path / "pipe.yaml"
+    os.mkfifo(fifo)
+    assert cli_main(["validate", str(fifo), "/dev/zero"]) == 1
+    err = capsys.readouterr().err
+    assert f"{fifo}: not a regular file" in err and "/dev/zero: not a regular file" in err
 
 
 def test_validate_unexpected_errors_are_one_line(monkeypatch: pytest.MonkeyPatch,

@@ -148,6 +148,8 @@ def _read(path: str | os.PathLike) -> str:
     try:
         if p.is_dir():
             raise ScenarioError([Problem("", None, "is a directory, not a file", src)], src)
+        if p.exists() and not p.is_file():  # a FIFO or a device would block or never end
+            raise ScenarioError([Problem("", None, "not a regular file", src)], src)
         if p.stat().st_size > MAX_BYTES:
             raise ScenarioError([Problem("", None, f"file larger than {MAX_BYTES} bytes", src)],
                                 src)
