@@ -262,9 +262,14 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     N, tau = p.horizon, p.tau
     pp = np.asarray(obs.ped_pos, float).reshape(-1, 2)
     pv = np.asarray(obs.ped_vel, float).reshape(-1, 2)
-    n_ped, n_fix = len(pp), len(obs.fixed_pos)
-    if len(pv) != n_ped:
+    if len(pv) != len(pp):
         raise ValueError("Obstacles.ped_pos and ped_vel disagree in length")
+    seen = np.isfinite(pp).all(axis=1)
+    ped_index = np.arange(len(pp))
+    if not seen.all():  # a NaN detection is no detection (its index is kept)
+        ped_index = ped_index[seen]
+        pp, pv = pp[seen], np.nan_to_num(pv[seen])
+    n_ped, n_fix = len(pp), len(obs.fixed_pos)
     if n_fix:
         fp = np.asarray(obs.fixed_pos, float).reshape(-1, 2)
         fr = np.asarray(obs.fixed_radius, float).reshape(-1)
@@ -276,13 +281,13 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         pos = np.vstack([pp, fp])
         vel = np.vstack([pv, np.zeros_like(fp)])
         kind = np.concatenate([np.full(n_ped, KIND_PED), np.full(n_fix, KIND_FIXED)])
-        index = np.concatenate([np.arange(n_ped), np.arange(n_fix)])
+        index = np.concatenate([ped_index, np.arange(n_fix)])
         radius = np.concatenate([np.full(n_ped, p.ped_radius), fr])
         sides = np.concatenate([np.full(n_ped, p.ped_sides), fs])
     else:
         pos, vel = pp, pv
         kind = np.full(n_ped, KIND_PED)
-        index = np.arange(n_ped)
+        index = ped_index
         radius = np.full(n_ped, p.ped_radius)
         sides = np.full(n_ped, p.ped_sides)
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
@@ -456,12 +461,16 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     st.set_last_command(ws.u_last)
     st.set_cost(xi0, ref)
     qp = ws.qp
-    qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
-    if ws.x_prev is not None and ws.y_prev is not None:
-        qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
-    else:
-        qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, coef, lo, hi))
-    res: QpResult = qp.solve()
+    try:
+        qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
+        if ws.x_prev is not None and ws.y_prev is not None:
+            qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
+        else:
+            qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, coef, lo, hi))
+        res: QpResult = qp.solve()
+    except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
+        lay = st.layout
+        res = QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
     inside_now = bool(np.any(hp.inside[:, 0] & geom.active))
     if res.usable:
         x = res.x

@@ -232,3 +232,28 @@ def test_corridor_walls_are_respected() -> None:
     assert np.all(np.abs(np.array(poses)[:, 1]) < 1.0)
     assert outs[-1].done
     assert 2 in set(outs[0].slot_kind)
+
+
+def test_nan_detection_is_ignored_and_bad_input_is_a_clear_error() -> None:
+    ws = make_controller(P, VP, np.array([[4.0, 0.0, np.nan]]))
+    obs = Obstacles(ped_pos=np.array([[np.nan, np.nan], [2.0, 1.0]]),
+                    ped_vel=np.array([[np.nan, 0.0], [0.0, 0.0]]))
+    out = controller_step(ws, np.zeros(3), 0.0, obs)
+    assert np.all(np.isfinite(out.u)) and out.status in (0, 1)
+    assert list(out.slot_index[out.slot_kind == 0]) == [1]
+    with pytest.raises(ValueError, match="disagree"):
+        controller_step(ws, np.zeros(3), 0.0,
+                        Obstacles(ped_pos=np.zeros((2, 2)), ped_vel=np.zeros((1, 2))))
+
+
+def test_acceleration_rows_use_the_applied_command() -> None:
+    """After notify_applied, u(0) stays within dv_max (+ slack) of the applied P velocity."""
+    ws = make_controller(P, VP, np.array([[-3.0, 2.0, np.nan]]))
+    pose = np.array([0.0, 0.0, 0.5])
+    notify_applied(ws, 0.4, 0.3, pose)
+    applied = np.array([[np.cos(0.5), -P.eps * np.sin(0.5)],
+                        [np.sin(0.5), P.eps * np.cos(0.5)]]) @ np.array([0.4, 0.3])
+    np.testing.assert_allclose(ws.u_last, applied)
+    out = controller_step(ws, pose, 0.4, Obstacles())
+    assert np.all(np.abs(out.u - applied) <= P.dv_max + out.s_acc + 1e-9)
+    assert np.any(np.abs(out.u - applied) >= P.dv_max - 1e-6)  # it brakes hard towards the goal
