@@ -109,10 +109,14 @@ def test_acceleration_within_a_max_or_slack(name):
 @pytest.mark.parametrize("name", _param("pbox", tuple(n for n in ALL if n not in
                                                       ("6_1_1", "6_1_2"))))
 def test_p_never_inside_a_virtual_box(name):
-    """The MPC's hard constraint: P stays out of every pedestrian's virtual box (up to the
-    QP's accuracy; soft constraints only give back the tightening)."""
-    _, _, m = _run(name)
-    assert m["min_p_box_distance_m"] >= -0.01
+    """The MPC's hard constraint: P stays out of every pedestrian's virtual box (soft
+    constraints only give back the tightening). Tolerance: over one step P really moves
+    on an arc (its velocity T(theta) [v, w] turns with the heading) while the MPC's model
+    moves it straight, a gap of up to v_max tau (w_max tau) / 2; plus 5 mm of QP accuracy."""
+    world, _, m = _run(name)
+    mp, vp = world.mpc, world.robot.vehicle
+    tol = mp.v_max * mp.tau * (vp.w_max * mp.tau) / 2.0 + 0.005
+    assert m["min_p_box_distance_m"] >= -tol
 
 
 def test_6_1_1_walls_never_crossed():
