@@ -320,3 +320,61 @@ def test_api_reexports_the_scenario_functions() -> None:
                  "validate_data", "to_world", "load_world", "ScenarioError"):
         assert getattr(api, name) is not None
     assert issubclass(api.ScenarioError, ValueError)
+
+
+# --- property: any valid scenario survives dump -> parse ----------------------------------
+
+from hypothesis import given, settings  # noqa: E402
+from hypothesis import strategies as st  # noqa: E402
+
+_coord = st.floats(min_value=-50, max_value=50, allow_nan=False, allow_infinity=False)
+_any_float = st.floats(allow_nan=False, allow_infinity=False, width=64)
+_text = st.text(st.characters(blacklist_categories=("Cs", "Cc")), max_size=30)
+_point = st.tuples(_coord, _coord)
+
+
+@st.composite
+def _scenarios(draw: st.DrawFn) -> dict:
+    ids = draw(st.lists(_text.filter(bool), unique=True, max_size=4))
+    peds = [{"id": i, "position": list(draw(_point)), "velocity": list(draw(_point)),
+             "behaviour": draw(st.sampled_from(["constant", "social_force"]))} for i in ids]
+    x0, y0 = draw(_coord), draw(_coord)
+    w, h = draw(st.floats(0.5, 20)), draw(st.floats(0.5, 20))
+    crowds = [{"polygon": [[x0, y0], [x0 + w, y0], [x0 + w, y0 + h]],
+               **draw(st.one_of(
+                   st.builds(lambda p: {"probability": p}, st.floats(0, 1)),
+                   st.builds(lambda c: {"counts": c},
+                             st.lists(st.integers(0, 10**6), min_size=1, max_size=5))))}]
+    data = {
+        "version": 1, "name": draw(_text), "description": draw(_text),
+        "seed": draw(st.integers(0, 2**63)),
+        "map": {"bounds": [[-100, -100], [100, 100]], "resolution": draw(st.floats(0.01, 1))},
+        "crowds": crowds, "pedestrians": peds,
+        "robot": {"pose": [*draw(_point), draw(_any_float)]},
+        "goals": draw(st.lists(st.one_of(st.tuples(_coord, _coord),
+                                         st.tuples(_coord, _coord, _any_float)).map(list),
+                               max_size=3)),
+        "mpc": {"q": draw(st.floats(0, 1e9)), "backend": draw(_text.filter(bool))},
+    }
+    return data
+
+
+@settings(max_examples=40, deadline=None)
+@given(_scenarios())
+def test_any_valid_scenario_round_trips(data: dict) -> None:
+    s = validate_data(data)
+    text = dump_scenario(s)
+    assert parse_scenario(text) == s
+    assert dump_scenario(parse_scenario(text)) == text
+
+
+@pytest.mark.parametrize("tricky", ["yes", "null", "~", "0x10", "1e3", "007", "- a", "a: b",
+                                    "#c", " lead", "trail ", "multi\nline\n", "'q'", '"d"',
+                                    "{x: 1}", "[1]", "é ü 中", "", "true", ".nan"])
+def test_tricky_strings_round_trip(tricky: str) -> None:
+    data = yaml.safe_load(MINIMAL)
+    data["name"] = data["description"] = tricky
+    data["pedestrians"] = [{"id": tricky or "x", "position": [2, 2], "velocity": [0, 0]}]
+    s = validate_data(data)
+    again = parse_scenario(dump_scenario(s))
+    assert again == s and again.name == tricky and again.pedestrians[0].id == (tricky or "x")

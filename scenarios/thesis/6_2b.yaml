@@ -1,8 +1,9 @@
 # The building (ours, after thesis figure 6.14): 20 x 20 m, four rooms and a hall
 # (y in [7.1, 12.9]) across the middle; doors 1.6 m wide centred on lattice lines.
 # The start is in the north-west room, the goal region in the south-east room.
-# n_iter sweep: run this file with --iterations 1000 3000 10000 30000 100000 300000 700000
-# and once with planner: lattice for the optimum (nodes_max = 2 n_iter).
+# n_iter sweep: plan this file once per N in 1e3, 3e3, 1e4, 3e4, 1e5, 3e5, 7e5
+# (hawheel plan scenarios/thesis/6_2b.yaml --iterations N; nodes_max = 2 N) and once
+# with --planner lattice for the optimum of the same lattice.
 version: 1
 name: "6.2b iteration sweep"
 description: >-
