@@ -11,6 +11,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from hawheel_core import api, crowd
 from hawheel_core.params import GlobalPlannerParams, LidarParams, MpcParams, SimParams
@@ -323,9 +325,6 @@ def test_api_reexports_the_scenario_functions() -> None:
 
 
 # --- property: any valid scenario survives dump -> parse ----------------------------------
-
-from hypothesis import given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
 
 _coord = st.floats(min_value=-50, max_value=50, allow_nan=False, allow_infinity=False)
 _any_float = st.floats(allow_nan=False, allow_infinity=False, width=64)
