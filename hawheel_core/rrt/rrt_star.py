@@ -104,6 +104,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     extra = pb.edges.extra
     prim_cost = pb.edges.prim_cost
     gam = default_gamma(pb) if gamma is None else float(gamma)
+    in_top = [float(c[-1]) if c.size else -math.inf for c in in_cost]
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
     node_of = np.full(lat.n_states, -1, dtype=np.int64)
     state = np.zeros(nodes_max, dtype=np.int64)
@@ -216,19 +217,23 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             d_n = n_nodes
         g = s % HS
         changed = False
-        m = int(in_cost[g].searchsorted(d, "right"))
-        if m:
-            nodes = node_of[s - in_sdelta[g][:m]]
+        if d >= in_top[g]:
+            sd, cd, ic = in_sdelta[g], in_cdelta[g], in_cost[g]
+        else:
+            m = int(in_cost[g].searchsorted(d, "right"))
+            sd, cd, ic = in_sdelta[g][:m], in_cdelta[g][:m], in_cost[g][:m]
+        if sd.size:
+            nodes = node_of[s - sd]
             ok = np.flatnonzero(nodes >= 0)
             if ok.size:
                 nodes = nodes[ok]
                 u = int(node_of[s])
-                lb = cost[nodes] + in_cost[g][:m][ok]
+                lb = cost[nodes] + ic[ok]
                 bound = math.inf if u < 0 else float(cost[u]) - EPS
-                c_new, j = lazy_min(lb, (s // HS) * n + in_cdelta[g][:m][ok], extra, bound)
+                c_new, j = lazy_min(lb, (s // HS) * n + cd[ok], extra, bound)
                 if j >= 0:
                     p = int(nodes[j])
-                    k = int(pb.index.in_prim[g][:m][ok][j])
+                    k = int(pb.index.in_prim[g][ok[j]])
                     if u < 0:
                         if n_nodes < nodes_max:
                             u = n_nodes
