@@ -7,7 +7,29 @@ data order of the ``A`` given at setup, so the sparsity (and OSQP's symbolic KKT
 factorisation) never changes. ``warm_start(x, y)`` seeds the next solve;
 ``solve()`` returns a :class:`QpResult` and never raises.
 
-OSQP settings (tuned against ``benchmarks/mpc_step.py``): see :data:`OSQP_DEFAULTS`.
+Backends (:data:`BACKENDS`, chosen by ``MpcParams.backend``):
+
+* ``activeset`` (default): :class:`ActiveSetWorkspace`, a dense dual active-set
+  method (Goldfarb-Idnani) warm-started from the previous active set. Exact
+  (finite) answers, an infeasibility certificate, and an A update is a plain copy.
+* ``osqp``: :class:`OsqpWorkspace` (OSQP 1.x, ADMM), kept warm; settings in
+  :data:`OSQP_DEFAULTS`.
+
+Tuning notes, measured with ``benchmarks/mpc_step.py`` (4 pedestrians, 300-1000
+steps, on a shared 2-core machine at load 15-20, so absolute times are inflated):
+
+* OSQP: every ``Ax`` update re-runs the Ruiz scaling and the numeric KKT
+  factorisation: 0.31 ms with ``scaling=10`` vs 0.10 ms with ``scaling=0`` per
+  update (4 slots), but without scaling the iterations double (median 10 vs 5)
+  and p99 stays ~240-360 iterations whatever rho / adaptive-rho interval / sigma;
+  ``eps=1e-3`` halves the tail but the position rows then leak ~1e-3 m and the
+  exact-penalty slack fires falsely (47 of 300 steps). The e >= 0 bounds carry
+  multipliers ~w1 = 1e5, which ADMM builds up slowly: seeding them at a cold start
+  is essential. Kept: scaling 10, eps 1e-4, adaptive rho, no polishing.
+* Active set: median 0 iterations (the shifted active set is already optimal, one
+  linear solve), p99 ~100 (a pedestrian's rows entering the QP), cold start ~30-40
+  with the controller's forward-pass seed; on the loop it is about twice as fast as
+  OSQP at the median and has no accuracy or false-violation issue, hence the default.
 """
 
 from __future__ import annotations
