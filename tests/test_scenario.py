@@ -377,3 +377,19 @@ def test_tricky_strings_round_trip(tricky: str) -> None:
     s = validate_data(data)
     again = parse_scenario(dump_scenario(s))
     assert again == s and again.name == tricky and again.pedestrians[0].id == (tricky or "x")
+
+
+def test_the_format_example_in_scenarios_readme_is_valid(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    text = (REPO / "scenarios" / "README.md").read_text()
+    block = text.split("```yaml\n", 1)[1].split("```", 1)[0]
+    s = parse_scenario(block)
+    assert s.map.ros_map is not None and s.pedestrians[2].replay is not None
+    # without the files it refers to, the conversion names both
+    empty = tmp_path / "no_data"
+    empty.mkdir()
+    monkeypatch.setenv("HAWHEEL_PEDESTRIAN_DATA", str(empty))
+    with pytest.raises(ScenarioError) as info:
+        to_world(s, base_dir=tmp_path)
+    assert {p.path for p in info.value.problems} == {"map.ros_map.yaml",
+                                                      "pedestrians[2].replay.file"}
