@@ -67,8 +67,8 @@ class Workbench:
             c = (b[0] + b[1]) / 2
             s = float(max(b[1] - b[0]))
             cam = self.server.initial_camera
-            cam.position = (float(c[0]), float(c[1] - 0.85 * s), float(1.0 * s))
-            cam.look_at = (float(c[0]), float(c[1]), 0.0)
+            cam.position = (float(c[0]) + 0.1 * s, float(c[1] - 0.75 * s), float(0.9 * s))
+            cam.look_at = (float(c[0]) + 0.1 * s, float(c[1]), 0.0)
             cam.up = (0.0, 0.0, 1.0)
 
     def _on_change(self, snap: Snapshot, label: str) -> None:

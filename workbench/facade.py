@@ -78,7 +78,7 @@ def dump(scenario: Scenario) -> str:
 
 def to_data(scenario: Scenario) -> dict:
     """The plain data an edit works on (what the YAML file would hold)."""
-    return scenario.model_dump(mode="json", exclude_unset=True)
+    return _sc.scenario_to_data(scenario)
 
 
 def validate(data: dict) -> Scenario:
@@ -142,6 +142,19 @@ def _call(fn: Callable[..., Any], **kwargs: Any) -> Any:
     if any(p.kind is p.VAR_KEYWORD for p in params.values()):
         return fn(**kwargs)
     return fn(**{k: v for k, v in kwargs.items() if k in params})
+
+
+def planner_ready(world: World) -> bool:
+    """True when the primitive database of the world's planner is on disk (else the
+    first plan builds it, which takes minutes)."""
+    gp = world.global_planner
+    if gp is None:
+        return False
+    try:
+        resolve = _core("primitives.database", "resolve")
+        return Path(resolve(gp.database)).exists()
+    except CoreUnavailableError:
+        return False
 
 
 def plan(world: World, planner: str | None = None, iterations: int | None = None,

@@ -30,7 +30,7 @@ from workbench.make_mesh import wheelchair_glb
 
 WALL_HEIGHT_M = 0.8
 WALL_RGB = (150, 140, 128)
-OBSTACLE_RGB = (120, 70, 60)
+OBSTACLE_RGB = (70, 110, 125)
 CROWD_RGB = (150, 60, 170)
 PED_RGB = (40, 110, 210)
 BOX_RGB = (20, 60, 160)

@@ -1,0 +1,190 @@
+"""Real-browser tests: Playwright driving Debian Chromium (software WebGL).
+
+One workbench server and one page for the whole module, on a free port; the tests
+run in file order (render, click a goal, plan, run + play, upload, download).
+Skipped only when /usr/bin/chromium is absent.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from workbench import editing, facade
+from workbench.app import Workbench
+from workbench.make_mesh import CHAIR_RGB
+
+CHROMIUM = Path("/usr/bin/chromium")
+ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--disable-dev-shm-usage", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+VIEW = {"width": 1280, "height": 800}
+
+pytestmark = [
+    pytest.mark.browser,
+    pytest.mark.skipif(not CHROMIUM.exists(), reason="/usr/bin/chromium is not installed"),
+]
+
+
+def _wait(pred: Callable[[], Any], timeout: float, what: str) -> Any:
+    t_end = time.monotonic() + timeout
+    while time.monotonic() < t_end:
+        v = pred()
+        if v:
+            return v
+        time.sleep(0.1)
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+
+
+@pytest.fixture(scope="module")
+def wb() -> Iterator[Workbench]:
+    import viser
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    sc = facade.load(facade.DEFAULT_SCENARIO)
+    app = Workbench(server, sc, facade.DEFAULT_SCENARIO, iterations=3000, autorun=False)
+    # Short runs for the tests: 20 s of simulated time.
+    app.store.edit("test duration", lambda d: editing.set_section(d, "sim", {"duration": 20.0}))
+    try:
+        yield app
+    finally:
+        app.stop()
+        server.stop()
+
+
+@pytest.fixture(scope="module")
+def page(wb: Workbench) -> Iterator[Any]:
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        pg = browser.new_page(viewport=VIEW, accept_downloads=True)
+        pg.goto(f"http://127.0.0.1:{wb.server.get_port()}")
+        pg.wait_for_function(
+            "() => { const c = document.querySelector('canvas');"
+            " return c && parseFloat(getComputedStyle(c).opacity) >= 1; }", timeout=60_000)
+        _wait(lambda: len(wb.server.get_clients()) > 0, 20, "the client to connect")
+        try:
+            yield pg
+        finally:
+            browser.close()
+
+
+def _pixels(pg: Any) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    png = pg.locator("canvas").first.screenshot()
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32).copy()
+    img[:170, :330] = 255  # the "software WebGL" toast (orange bar) sits there
+    return img
+
+
+def _chair_pixels(img: np.ndarray) -> int:
+    """Pixels of the chair's orange (hue within ~12 deg, saturated), any shading."""
+    r, g, b = img[..., 0], img[..., 1], img[..., 2]
+    mx, mn = img.max(axis=2), img.min(axis=2)
+    sat = (mx - mn) / np.maximum(mx, 1)
+    hue = np.degrees(np.arctan2(np.sqrt(3) * (g - b), 2 * r - g - b)) % 360
+    ref = CHAIR_RGB
+    ref_hue = np.degrees(np.arctan2(np.sqrt(3) * (ref[1] - ref[2]),
+                                    2 * ref[0] - ref[1] - ref[2])) % 360
+    return int(np.sum((np.abs(hue - ref_hue) < 12) & (sat > 0.6) & (mx > 80)))
+
+
+def _zoom_on_chair(wb: Workbench) -> None:
+    pose = wb.store.snapshot.world.robot.pose
+    for c in wb.server.get_clients().values():
+        c.camera.position = (float(pose[0]) + 2.5, float(pose[1]) - 3.0, 3.0)
+        c.camera.look_at = (float(pose[0]), float(pose[1]), 0.3)
+
+
+def test_page_renders_the_default_scenario(wb: Workbench, page: Any) -> None:
+    time.sleep(1.0)
+    img = _pixels(page)
+    quant = (img // 16).reshape(-1, 3)
+    distinct = len(np.unique(quant[:, 0] * 256 + quant[:, 1] * 16 + quant[:, 2]))
+    assert distinct > 40, f"only {distinct} distinct colours: blank page?"
+    _zoom_on_chair(wb)
+    time.sleep(1.5)
+    with_chair = _chair_pixels(_pixels(page))
+    wb.renderer.nodes["/chair"].visible = False
+    time.sleep(1.5)
+    without = _chair_pixels(_pixels(page))
+    wb.renderer.nodes["/chair"].visible = True
+    assert with_chair > 200 and without < with_chair / 10, (with_chair, without)
+
+
+def test_click_on_floor_in_goal_mode_adds_goal(wb: Workbench, page: Any) -> None:
+    for c in wb.server.get_clients().values():  # look straight down on (10, 10)
+        c.camera.position = (10.0, 9.99, 25.0)
+        c.camera.look_at = (10.0, 10.0, 0.0)
+    time.sleep(1.0)
+    n = len(wb.store.snapshot.world.goals)
+    wb.editor.mode.value = "add goal"
+    box = page.locator("canvas").first.bounding_box()
+    page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    _wait(lambda: len(wb.store.snapshot.world.goals) == n + 1, 15, "the goal to be added")
+    g = wb.store.snapshot.world.goals[-1]
+    assert np.hypot(g[0] - 10.0, g[1] - 10.0) < 0.5, g
+    wb.editor.mode.value = "view"
+
+
+def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
+    if not facade.planner_ready(wb.store.snapshot.world):
+        pytest.skip("the primitive database is neither shipped nor cached "
+                    "(the first plan would build it for minutes)")
+    page.get_by_role("tab", name="Play").click()
+    page.get_by_role("button", name="Plan", exact=True).click()
+    _wait(lambda: wb.playback.plan is not None or "failed" in wb.playback.job_text.content,
+          90, "the plan")
+    assert wb.playback.plan is not None, wb.playback.job_text.content
+    tree = wb.renderer.nodes["/plan/tree"]
+    path = wb.renderer.nodes["/plan/path"]
+    assert tree.visible and len(tree.points) > 100
+    assert path.visible and len(path.points) > 2
+
+
+def test_play_advances_the_timeline(wb: Workbench, page: Any) -> None:
+    _wait(lambda: not wb.playback.busy(), 60, "the previous job to end")
+    page.get_by_role("tab", name="Play").click()
+    page.get_by_role("button", name="Run closed loop").click()
+    _wait(lambda: wb.playback.trace is not None or "failed" in wb.playback.job_text.content,
+          120, "the closed-loop run")
+    assert wb.playback.trace is not None, wb.playback.job_text.content
+    assert wb.playback.t == 0.0
+    page.get_by_role("button", name="Play", exact=True).click()
+    _wait(lambda: wb.playback.t > 1.0, 10, "playback time to advance")
+    page.get_by_role("button", name="Pause").click()
+    t_paused = wb.playback.t
+    time.sleep(0.5)
+    assert wb.playback.t == t_paused
+    k = wb.renderer.step_at(t_paused)[0]
+    chair = wb.renderer.nodes["/chair"].position
+    assert np.hypot(*(np.asarray(chair[:2]) - wb.playback.trace.pose[k, :2])) < 0.5
+
+
+def test_uploaded_broken_yaml_shows_error_and_keeps_scenario(wb: Workbench, page: Any) -> None:
+    page.get_by_role("tab", name="Files").click()
+    before = wb.store.snapshot
+    page.locator("input[type=file]").set_input_files(
+        files=[{"name": "broken.yaml", "mimeType": "application/x-yaml",
+                "buffer": b"version: 1\nmap:\n  bounds: [[0, 0], [10\n"}])
+    page.get_by_text("Upload rejected").first.wait_for(timeout=15_000)
+    assert wb.store.snapshot is before
+
+
+def test_download_returns_yaml_that_loads_equal(wb: Workbench, page: Any, tmp_path: Path) -> None:
+    page.get_by_role("tab", name="Files").click()
+    with page.expect_download(timeout=15_000) as dl:
+        page.get_by_role("button", name="Download YAML").click()
+    out = tmp_path / "down.yaml"
+    dl.value.save_as(out)
+    loaded = facade.load(out)
+    assert facade.to_data(loaded) == wb.store.snapshot.data
