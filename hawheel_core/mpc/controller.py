@@ -5,7 +5,9 @@ One step (:func:`controller_step`): waypoint logic and final pose control
 previous solution (shifted, re-anchored at the measured P), obstacle slots
 (pedestrians at constant velocity, fixed obstacles, the nearest walls), half-planes
 (``mpc.constraints``), the QP values (``mpc.problem``), a warm solve
-(``mpc.solver``), then ``(v, w) = T(theta, eps)^-1 u(0)``.
+(``mpc.solver``), then ``(v, w) = T(theta_mid, eps)^-1 u(0)`` with T at the
+mid-step heading (:func:`command_from_u`; ``midpoint=False`` gives the thesis's
+``T(theta)^-1``).
 
 **Always a command.** The position rows carry the thesis's soft tightening slack and
 a last-resort exact-penalty slack ``e_j >= 0`` per obstacle, weighted linearly by
@@ -153,6 +155,8 @@ class ControllerWorkspace:
     backend: str
     solver_settings: dict = field(default_factory=dict)
     """Backend setting overrides (e.g. OSQP ``eps_abs``)."""
+    midpoint: bool = True
+    """Map u to (v, w) with T^-1 at the mid-step heading (see :func:`command_from_u`)."""
     qp: QpWorkspace = field(init=False)
     struct: QpStructure = field(init=False)
     u_prev: np.ndarray = field(init=False)
@@ -203,7 +207,8 @@ def _setup(ws: ControllerWorkspace) -> None:
 def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.ndarray,
                     max_obstacles: int = 4, obstacle_range: float = 10.0,
                     backend: str | None = None, wall_slots: int = 0,
-                    solver_settings: dict | None = None) -> ControllerWorkspace:
+                    solver_settings: dict | None = None,
+                    midpoint: bool = True) -> ControllerWorkspace:
     """A warm controller for ``waypoints`` (w, 3) (x, y [m] of C, heading [rad] or NaN).
 
     ``max_obstacles`` and ``wall_slots`` are the initial slot capacities; they grow
@@ -219,15 +224,39 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
     ws = ControllerWorkspace(params, vehicle, posectl.check_waypoints(waypoints),
                              int(max_obstacles), min(int(wall_slots), params.max_walls),
                              float(obstacle_range),
-                             backend or params.backend, dict(solver_settings or {}))
+                             backend or params.backend, dict(solver_settings or {}),
+                             bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
     _setup(ws)
     return ws
 
 
+def command_from_u(u: np.ndarray, theta: float, eps: float, tau: float, w_max: float,
+                   midpoint: bool = True) -> np.ndarray:
+    """(v, w) [m/s, rad/s] for P's velocity ``u`` (2,) [m/s] at heading ``theta``.
+
+    ``T(theta)^-1 u`` makes u P's velocity at the start of the step; P then moves on
+    an arc and its displacement over tau misses ``tau u`` by O(tau^2 |u| w). With
+    ``midpoint`` T is evaluated at the mid-step heading ``theta + w tau / 2`` (two
+    fixed-point passes, w clipped to ``w_max``), so u is P's mean velocity over the
+    step to second order (the sample-time half-planes then hold for the real chair
+    to within a millimetre instead of a centimetre).
+    """
+    vw = fl_matrix_inv(theta, eps) @ u
+    if midpoint:
+        for _ in range(2):
+            w = min(max(float(vw[1]), -w_max), w_max)
+            vw = fl_matrix_inv(theta + 0.5 * tau * w, eps) @ u
+    return vw
+
+
 def notify_applied(ws: ControllerWorkspace, v: float, w: float, pose: np.ndarray) -> None:
-    """Record the command applied after saturation, at ``pose`` (3,) where it started."""
-    ws.u_last = fl_matrix(float(pose[2]), ws.params.eps) @ np.array([v, w], dtype=float)
+    """Record the command applied after saturation, at ``pose`` (3,) where it started.
+
+    The acceleration rows then use P's (mean, if ``ws.midpoint``) velocity under it.
+    """
+    th = float(pose[2]) + (0.5 * ws.params.tau * float(w) if ws.midpoint else 0.0)
+    ws.u_last = fl_matrix(th, ws.params.eps) @ np.array([v, w], dtype=float)
 
 
 def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
@@ -498,7 +527,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         status = STATUS_FAILED
         ws.failed_steps += 1
     u0 = U[0].copy()
-    vw = fl_matrix_inv(float(pose[2]), p.eps) @ u0
+    vw = command_from_u(u0, float(pose[2]), p.eps, tau, ws.vehicle.w_max, ws.midpoint)
     ws.u_prev = U
     ws.u_last = u0
     pred = np.empty((N + 1, 2))

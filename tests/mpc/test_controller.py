@@ -27,11 +27,14 @@ P, VP = replace(MpcParams(), time_limit=1e3), VehicleParams()
 
 def _loop(ws: ControllerWorkspace, pose: np.ndarray, steps: int, model: str,
           obstacles=None) -> tuple[list, list]:
-    """Closed loop; returns the poses (after each step) and the outputs."""
+    """Closed loop; returns the poses (after each step) and the outputs (each with the
+    applied command the step started from, as ``out.u_last``)."""
     poses, outs = [pose.copy()], []
     for k in range(steps):
         obs = obstacles(k) if obstacles else Obstacles()
+        u_last = ws.u_last.copy()
         out = controller_step(ws, pose, 0.0, obs)
+        object.__setattr__(out, "u_last", u_last)
         outs.append(out)
         if model == "particle":
             pp = point_p(pose, P.eps) + P.tau * out.u
@@ -53,7 +56,9 @@ def _loop(ws: ControllerWorkspace, pose: np.ndarray, steps: int, model: str,
 def test_converges_monotonically_with_defaults(model: str, theta0: float, backend: str) -> None:
     goal = np.array([4.0, 3.0])
     p = replace(P, speed_mode="thesis") if backend == "thesis" else replace(P, backend=backend)
-    ws = make_controller(p, VP, np.array([[goal[0], goal[1], np.nan]]))
+    # The particle is P itself (heading fixed at 0): u maps to (v, w) by T(0)^-1 exactly.
+    ws = make_controller(p, VP, np.array([[goal[0], goal[1], np.nan]]),
+                         midpoint=model != "particle")
     poses, outs = _loop(ws, np.array([0.0, 0.0, theta0]), 300, model)
     dist = np.array([np.linalg.norm(q[:2] - goal) for q in poses])
     assert outs[-1].done
@@ -65,7 +70,7 @@ def test_converges_monotonically_with_defaults(model: str, theta0: float, backen
     # thesis mode bounds |u| only along the previous velocity (per-axis when slow).
     vmax = P.v_max * (np.sqrt(2.0) if backend == "thesis" else 1.01)
     assert np.all(np.linalg.norm(u, axis=1) <= vmax)
-    du = np.abs(np.diff(np.vstack([np.zeros((1, 2)), u]), axis=0))
+    du = np.abs(u - np.array([o.u_last for o in outs]))
     s_acc = np.array([o.s_acc for o in outs])
     tol = 1e-3 if backend == "osqp" else 1e-6  # OSQP: eps_abs/eps_rel 1e-4
     assert np.all(du <= P.dv_max + s_acc + tol)
@@ -251,9 +256,28 @@ def test_acceleration_rows_use_the_applied_command() -> None:
     ws = make_controller(P, VP, np.array([[-3.0, 2.0, np.nan]]))
     pose = np.array([0.0, 0.0, 0.5])
     notify_applied(ws, 0.4, 0.3, pose)
-    applied = np.array([[np.cos(0.5), -P.eps * np.sin(0.5)],
-                        [np.sin(0.5), P.eps * np.cos(0.5)]]) @ np.array([0.4, 0.3])
+    th = 0.5 + 0.5 * P.tau * 0.3  # mean P velocity over the step: T at mid-step heading
+    applied = np.array([[np.cos(th), -P.eps * np.sin(th)],
+                        [np.sin(th), P.eps * np.cos(th)]]) @ np.array([0.4, 0.3])
     np.testing.assert_allclose(ws.u_last, applied)
     out = controller_step(ws, pose, 0.4, Obstacles())
     assert np.all(np.abs(out.u - applied) <= P.dv_max + out.s_acc + 1e-9)
     assert np.any(np.abs(out.u - applied) >= P.dv_max - 1e-6)  # it brakes hard towards the goal
+
+
+def test_midpoint_inverse_matches_p_displacement() -> None:
+    """Re-integrating the exact unicycle step: with T^-1 at the mid-step heading P moves
+    by tau u to second order, with T(theta)^-1 only to first order."""
+    from hawheel_core.mpc.controller import command_from_u
+
+    rng = np.random.default_rng(4)
+    err_mid, err_thesis = [], []
+    for _ in range(50):
+        pose = np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)])
+        u = rng.uniform(-0.5, 0.5, 2)
+        for mid, errs in ((True, err_mid), (False, err_thesis)):
+            v, w = command_from_u(u, pose[2], P.eps, P.tau, 1e9, mid)
+            end = integrate_unicycle(pose, v, w, P.tau)
+            errs.append(np.linalg.norm(point_p(end, P.eps) - point_p(pose, P.eps) - P.tau * u))
+    assert max(err_mid) < 0.2 * max(err_thesis)
+    assert max(err_mid) < 2e-3 < max(err_thesis)

@@ -68,7 +68,8 @@ def test_unconstrained_qp_matches_normal_equations_and_riccati() -> None:
     st = _unconstrained_structure(p)
     xi0, ref = np.array([0.3, -1.2]), np.array([2.0, 1.5])
     st.set_cost(xi0, ref)
-    ws = OsqpWorkspace(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polishing=True)
+    ws = OsqpWorkspace(eps_abs=1e-9, eps_rel=1e-9, max_iter=20000, polishing=True,
+                       time_limit=100.0)
     ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
     res = ws.solve()
     assert res.usable

@@ -10,6 +10,7 @@ from hawheel_core.mpc.solver import (
     INFEASIBLE,
     MAX_ITER,
     SOLVED,
+    ActiveSetWorkspace,
     OsqpWorkspace,
     make_workspace,
 )
@@ -28,7 +29,7 @@ def _box_qp(rng: np.random.Generator, n: int = 6):
 def test_box_qp_known_answer_and_in_place_update() -> None:
     rng = np.random.default_rng(0)
     d, q, P, A, lo, hi = _box_qp(rng)
-    ws = OsqpWorkspace(eps_abs=1e-8, eps_rel=1e-8, polishing=True)
+    ws = OsqpWorkspace(eps_abs=1e-8, eps_rel=1e-8, polishing=True, time_limit=100.0)
     ws.setup(P, q, A, lo, hi)
     res = ws.solve()
     assert res.status == SOLVED and res.usable
@@ -63,13 +64,14 @@ def test_unsorted_indices_rejected() -> None:
 def test_infeasible_and_iteration_cap_do_not_raise() -> None:
     P = sp.csc_matrix(np.eye(1))
     A = sp.csc_matrix(np.array([[1.0], [1.0]]))
-    ws = OsqpWorkspace()
+    ws = OsqpWorkspace(time_limit=100.0)
     ws.setup(P, np.zeros(1), A, np.array([1.0, -np.inf]), np.array([np.inf, -1.0]))
     res = ws.solve()
     assert res.status == INFEASIBLE and not res.usable
     rng = np.random.default_rng(2)
     _, q, P, A, lo, hi = _box_qp(rng)
-    ws = OsqpWorkspace(max_iter=1, eps_abs=1e-12, eps_rel=1e-12, check_termination=1)
+    ws = OsqpWorkspace(max_iter=1, eps_abs=1e-12, eps_rel=1e-12, check_termination=1,
+                       time_limit=100.0)
     ws.setup(P, q, A, lo, hi)
     res = ws.solve()
     assert res.status == MAX_ITER and not res.usable and res.iters == 1
@@ -78,3 +80,68 @@ def test_infeasible_and_iteration_cap_do_not_raise() -> None:
 def test_unknown_backend() -> None:
     with pytest.raises(ValueError, match="unknown QP backend"):
         make_workspace("nope", 10, 1.0)
+
+
+def _random_qp(rng: np.random.Generator, n: int = 8, m: int = 14):
+    """Strictly convex QP with a known interior point x0 (so it is feasible)."""
+    M = rng.normal(size=(n, n))
+    Pd = M @ M.T + 0.5 * np.eye(n)
+    q = rng.normal(size=n) * 3.0
+    A = rng.normal(size=(m, n))
+    x0 = rng.normal(size=n) * 0.1
+    ax0 = A @ x0
+    l = ax0 - rng.uniform(0.05, 0.5, m)
+    u = ax0 + rng.uniform(0.05, 0.5, m)
+    l[::4] = -np.inf  # some one-sided rows
+    u[1::5] = np.inf
+    return sp.csc_matrix(np.triu(Pd)), q, sp.csc_matrix(A), l, u
+
+
+def test_active_set_matches_osqp_on_random_qps() -> None:
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        P, q, A, l, u = _random_qp(rng)
+        exact = ActiveSetWorkspace(time_limit=100.0)
+        exact.setup(P, q, A, l, u)
+        res = exact.solve()
+        ref = OsqpWorkspace(eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=100000,
+                            time_limit=100.0)
+        ref.setup(P, q, A, l, u)
+        r2 = ref.solve()
+        assert res.status == SOLVED and r2.usable
+        np.testing.assert_allclose(res.x, r2.x, atol=1e-6)
+        # KKT: stationarity with OSQP's sign convention, complementarity.
+        Pd = P.toarray() + np.triu(P.toarray(), 1).T
+        np.testing.assert_allclose(Pd @ res.x + q + A.T @ res.y, 0.0, atol=1e-8)
+        ax = A @ res.x
+        assert np.all(ax >= l - 1e-9) and np.all(ax <= u + 1e-9)
+        assert np.all(np.abs(res.y[res.y > 0] * (u - ax)[res.y > 0]) < 1e-8)
+        assert np.all(np.abs(res.y[res.y < 0] * (ax - l)[res.y < 0]) < 1e-8)
+        # Warm start from its own active set: no iteration needed.
+        exact.warm_start(res.x, res.y)
+        again = exact.solve()
+        assert again.iters == 0
+        np.testing.assert_allclose(again.x, res.x, atol=1e-9)
+
+
+def test_active_set_box_equalities_and_infeasibility() -> None:
+    rng = np.random.default_rng(3)
+    d, q, P, A, lo, hi = _box_qp(rng)
+    ws = ActiveSetWorkspace(time_limit=100.0)
+    ws.setup(P, q, A, lo, hi)
+    np.testing.assert_allclose(ws.solve().x, np.clip(-q / d, lo, hi), atol=1e-12)
+    lo2, hi2 = lo.copy(), hi.copy()
+    lo2[2] = hi2[2] = 0.05  # an equality row
+    ws.update(l=lo2, u=hi2)
+    ws.warm_start(None, None)
+    x = ws.solve().x
+    assert x[2] == pytest.approx(0.05)
+    P1 = sp.csc_matrix(np.eye(1))
+    A1 = sp.csc_matrix(np.array([[1.0], [1.0]]))
+    ws = ActiveSetWorkspace(time_limit=100.0)
+    ws.setup(P1, np.zeros(1), A1, np.array([1.0, -np.inf]), np.array([np.inf, -1.0]))
+    res = ws.solve()
+    assert res.status == INFEASIBLE and not res.usable
+    with pytest.raises(ValueError, match="positive definite"):
+        ActiveSetWorkspace().setup(sp.csc_matrix(np.zeros((2, 2))), np.zeros(2),
+                                   sp.csc_matrix(np.eye(2)), -np.ones(2), np.ones(2))
