@@ -112,6 +112,12 @@ BAD: dict[str, tuple[str | bytes, str, int | None, str]] = {
     "empty_file": ("", "", None, "empty"),
     "binary_garbage": (b"\x89PNG\r\n\x1a\n\x00\x00\xff\xfe" + bytes(range(256)), "", 1, "UTF-8"),
     "control_characters": ("version: 1\x00\x07\n", "", 1, "YAML"),
+    "recursive_alias": (GOOD + "goals: &a [*a]\n", "", 21, "recursive alias"),
+    "billion_laughs": (GOOD.replace("goals:\n  - [9, 9]\n", "") + "".join(
+        f"{k}: &{k} [{', '.join([f'*{p}'] * 10) if p else '1'}]\n"
+        for p, k in zip(["", *"abcdef"], "abcdefg", strict=True)) + "goals: *g\n",
+        "", 25, "aliases are expanded"),
+    "deeply_nested": (GOOD + "goals: " + "[" * 1000 + "]" * 1000 + "\n", "", 21, "levels deep"),
 }
 
 

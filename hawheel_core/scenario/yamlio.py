@@ -33,11 +33,71 @@ class Parsed:
     """Keys given twice in one mapping: (path of the repeated key, its line)."""
 
 
+#: Deepest nesting of collections accepted (a scenario needs about 5).
+MAX_DEPTH = 100
+
+
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that refuses absurd nesting before Python's recursion limit does."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Node | None, index: Any) -> Node:
+        self._depth += 1
+        try:
+            if self._depth > MAX_DEPTH:
+                mark = self.peek_event().start_mark
+                raise YamlSyntaxError(mark.line + 1, f"nested more than {MAX_DEPTH} levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+
+def _flow_depth_check(text: str) -> None:
+    """Refuse deep ``[`` / ``{`` nesting up front: PyYAML's scanner is quadratic in it.
+
+    Linear and approximate (quotes and comments are skipped, escapes are not parsed),
+    which only matters for files with over MAX_DEPTH brackets open at once.
+    """
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return
+    depth, line, quote, comment = 0, 1, "", False
+    prev = "\n"
+    for ch in text:
+        if ch == "\n":
+            line += 1
+            comment = False
+        elif comment:
+            pass
+        elif quote:
+            if ch == quote:
+                quote = ""
+        elif ch in "'\"" and prev in " \t\n[{,:-":
+            quote = ch
+        elif ch == "#" and prev in " \t\n":
+            comment = True
+        elif ch in "[{":
+            depth += 1
+            if depth > MAX_DEPTH:
+                raise YamlSyntaxError(line, f"nested more than {MAX_DEPTH} levels deep")
+        elif ch in "]}":
+            depth = max(depth - 1, 0)
+        prev = ch
+
+
 def parse_yaml(text: str) -> Parsed:
     """Parse one YAML document; raises YamlSyntaxError with the line."""
+    _flow_depth_check(text)
+    try:
+        return _parse_yaml(text)
+    except RecursionError:
+        raise YamlSyntaxError(None, "nested too deeply") from None
+
+
+def _parse_yaml(text: str) -> Parsed:
     loader = None
     try:
-        loader = yaml.SafeLoader(text)  # the reader checks the characters here
+        loader = _Loader(text)  # the reader checks the characters here
         root = loader.get_single_node()
         data = None if root is None else loader.construct_document(root)
     except yaml.MarkedYAMLError as exc:
@@ -57,8 +117,42 @@ def parse_yaml(text: str) -> Parsed:
             loader.dispose()
     dups: list[tuple[Loc, int]] = []
     if root is not None:
+        _check_size(root)
         _find_duplicates(root, (), dups, set())
     return Parsed(data, root, tuple(dups))
+
+
+#: Most nodes a document may hold once its aliases are expanded (a "billion laughs"
+#: file is tiny on disk but would make validation iterate for ever).
+MAX_NODES = 1_000_000
+
+
+def _check_size(root: Node) -> None:
+    sizes: dict[int, int] = {}
+    active: set[int] = set()
+
+    def size(node: Node) -> int:
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        if key in active:
+            raise YamlSyntaxError(node.start_mark.line + 1, "recursive alias (an anchor inside "
+                                  "itself)")
+        active.add(key)
+        if isinstance(node, MappingNode):
+            n = 1 + sum(size(k) + size(v) for k, v in node.value)
+        elif isinstance(node, SequenceNode):
+            n = 1 + sum(size(v) for v in node.value)
+        else:
+            n = 1
+        active.discard(key)
+        if n > MAX_NODES:
+            raise YamlSyntaxError(node.start_mark.line + 1,
+                                  f"more than {MAX_NODES} values once aliases are expanded")
+        sizes[key] = n
+        return n
+
+    size(root)
 
 
 def _key(node: Node) -> Any:
