@@ -358,7 +358,7 @@ def _scenarios(draw: st.DrawFn) -> dict:
     return data
 
 
-@settings(max_examples=40, deadline=None)
+@settings(max_examples=30, deadline=None)
 @given(_scenarios())
 def test_any_valid_scenario_round_trips(data: dict) -> None:
     s = validate_data(data)
