@@ -1,7 +1,8 @@
 """Thesis 6.2a-d on the shipped scenario files with a real primitive database (slow).
 
-Skipped when no database file is available (a test never triggers a database build).
-The scenario's database is used when present, else the ``wheelchair`` one.
+The scenario's database is used when its file exists, else the ``wheelchair`` one, else
+``data/tiny_wheelchair.npz`` (8 headings, speeds 0.35 and 0.7 m/s, +-1 m, built with
+``primitives.build_database``); a test never triggers a database build.
 """
 
 from __future__ import annotations
@@ -18,13 +19,14 @@ from hawheel_core.scenario import load_world
 
 pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
+TINY = Path(__file__).resolve().parent / "data" / "tiny_wheelchair.npz"
 
 
 def world_with_db(name: str, **gp):
     from hawheel_core.primitives.database import resolve
 
     w = load_world(ROOT / "scenarios" / "thesis" / f"{name}.yaml")
-    for db in (w.global_planner.database, "wheelchair"):
+    for db in (w.global_planner.database, "wheelchair", str(TINY)):
         if resolve(db).exists():
             return dataclasses.replace(w, global_planner=dataclasses.replace(
                 w.global_planner, database=db, **gp))
@@ -81,3 +83,16 @@ def test_6_2d_full_pipeline_reaches_the_goal_without_collision() -> None:
     assert trace.plan is not None and trace.plan.found
     assert trace.reached
     assert not any("collision" in text.lower() for _, text in trace.events)
+
+
+def test_real_database_plans_are_collision_free_by_dense_recheck() -> None:
+    from tests.rrt.synthetic_db import footprint_collides
+
+    w = world_with_db("6_2a")
+    for planner in ("lattice", "rrt"):
+        p = api.plan(w, planner=planner, iterations=8_000)
+        assert p.found
+        hit = footprint_collides(p.samples, w.map.walls, w.map.bounds, w.robot.vehicle)
+        assert not hit.any()
+        # the dense samples are one continuous motion
+        assert np.hypot(*np.diff(p.samples[:, 1:3], axis=0).T).max() < 0.2
