@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hawheel_core.geometry import distance_point_segment
 from hawheel_core.params import LidarParams, VehicleParams
 from hawheel_core.vehicle import footprint_corners
 
@@ -191,7 +192,10 @@ def scan(pose: np.ndarray, vp: VehicleParams, lp: LidarParams, segments: np.ndar
         cy, sy = np.cos(yaw[u]), np.sin(yaw[u])
         dirs = np.stack([cy * cs - sy * sn, sy * cs + cy * sn], axis=1)
         o = origin[u]
-        best = cast_rays(o[None, :], dirs, segments, np.zeros((0, 2)), np.zeros(0), np.inf)
+        segs = segments
+        if len(segs):  # edges out of range cannot be hit
+            segs = segs[distance_point_segment(o, segs[:, 0], segs[:, 1]) <= lp.range_max]
+        best = cast_rays(o[None, :], dirs, segs, np.zeros((0, 2)), np.zeros(0), np.inf)
         _cast_discs_sorted(o, float(yaw[u]), off, dirs, dc, dr, best)
         best[best > lp.range_max] = np.inf
         ranges[u] = best

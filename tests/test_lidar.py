@@ -100,7 +100,8 @@ def test_scan_fast_path_equals_brute_force_casting():
     disc and segment (random poses, headings across +-pi, discs all around)."""
     lp, vp = LidarParams(), VehicleParams()
     segs = lidar.walls_to_segments((np.array([[0, 0], [10, 0], [10, 10], [0, 10]], float),
-                                    np.array([[4.0, 4.0], [6.0, 5.0]])))
+                                    np.array([[4.0, 4.0], [6.0, 5.0]]),
+                                    np.array([[25.0, -20.0], [25.0, 30.0]])))  # out of range
     for k in range(15):
         rng = np.random.default_rng(k)
         pose = np.array([rng.uniform(1, 9), rng.uniform(1, 9), rng.uniform(-3.2, 3.2)])
