@@ -48,6 +48,7 @@ from hawheel_core.trace import Plan, Trace
 from hawheel_core.vehicle import fl_matrix, integrate_unicycle, saturate_command
 from hawheel_core.world import World
 
+_EMPTY_IDX = np.zeros(0, dtype=int)
 #: QP time limit [s] used when ``sim.wall_clock_limits`` is off (OSQP's own default).
 NO_TIME_LIMIT_S = 1e10
 #: Default status names (the MPC's ``STATUS_NAMES`` wins when it defines them).
@@ -350,21 +351,22 @@ def _near(c: np.ndarray, reach: float, p0: np.ndarray, p1: np.ndarray, fixed_pos
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """What the footprint can touch during a step: pedestrian, obstacle and wall-edge
     indices within ``reach`` [m] of C (+ their radius); None when nothing is."""
-    pi = np.zeros(0, dtype=int)
+    cx, cy = float(c[0]), float(c[1])
+    pi = _EMPTY_IDX
     if len(p0):
-        d = np.minimum(np.linalg.norm(p0 - c, axis=1), np.linalg.norm(p1 - c, axis=1))
-        pi = np.flatnonzero(np.nan_to_num(d, nan=np.inf) < reach + BODY_RADIUS_M)
-    oi = np.zeros(0, dtype=int)
+        d = np.fmin(np.hypot(p0[:, 0] - cx, p0[:, 1] - cy), np.hypot(p1[:, 0] - cx, p1[:, 1] - cy))
+        pi = np.flatnonzero(d < reach + BODY_RADIUS_M)  # NaN compares False
+    oi = _EMPTY_IDX
     if len(fixed_pos):
-        oi = np.flatnonzero(np.linalg.norm(fixed_pos - c, axis=1) < reach + fixed_body)
-    si = np.zeros(0, dtype=int)
+        d = np.hypot(fixed_pos[:, 0] - cx, fixed_pos[:, 1] - cy)
+        oi = np.flatnonzero(d < reach + fixed_body)
+    si = _EMPTY_IDX
     if len(segments):
-        a, b = segments[:, 0], segments[:, 1]
-        e = b - a
-        ee = np.maximum(np.sum(e * e, axis=1), 1e-18)
-        t = np.clip(np.sum((c - a) * e, axis=1) / ee, 0.0, 1.0)
-        q = a + t[:, None] * e
-        si = np.flatnonzero(np.linalg.norm(q - c, axis=1) < reach)
+        ax, ay = segments[:, 0, 0], segments[:, 0, 1]
+        ex, ey = segments[:, 1, 0] - ax, segments[:, 1, 1] - ay
+        ee = np.maximum(ex * ex + ey * ey, 1e-18)
+        t = np.clip(((cx - ax) * ex + (cy - ay) * ey) / ee, 0.0, 1.0)
+        si = np.flatnonzero(np.hypot(ax + t * ex - cx, ay + t * ey - cy) < reach)
     if len(pi) == 0 and len(oi) == 0 and len(si) == 0:
         return None
     return pi, oi, si
