@@ -2,7 +2,8 @@
 
 Target (issue 3): a 60 s scenario simulates at >= 50x real time on this 2-core machine.
 Runs the scenario ``--repeat`` times (after one warm-up run that pays the imports and
-first solver set-up) and prints, per configuration, the median wall time, the simulated
+first solver set-up) and prints, per configuration, the median wall time (and process
+CPU time, less sensitive to other jobs on a shared machine), the simulated
 time, the real-time factor (simulated / wall), and the shares of the MPC step
 (``solve_ms``, measured by the controller) and of the simulator's own work (sensing,
 lidar, integration, collision checks, logging). Last line: one JSON object.
@@ -30,18 +31,21 @@ REPO = Path(__file__).resolve().parent.parent
 
 def _measure(world, repeat: int) -> dict:
     sim.simulate(world, np.random.default_rng(world.seed))  # warm-up
-    walls, mpcs, sims = [], [], []
+    walls, cpus, mpcs, sims = [], [], [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         tr = sim.simulate(world, np.random.default_rng(world.seed))
         wall = time.perf_counter() - t0
+        cpus.append(time.process_time() - c0)
         walls.append(wall)
         mpcs.append(float(np.sum(tr.solve_ms)) / 1e3)
         sims.append(len(tr.t) * world.mpc.tau)
     wall = statistics.median(walls)
     mpc = statistics.median(mpcs)
     simulated = sims[0]
-    return {"wall_s": wall, "simulated_s": simulated, "realtime_factor": simulated / wall,
+    cpu = statistics.median(cpus)
+    return {"wall_s": wall, "cpu_s": cpu, "simulated_s": simulated,
+            "realtime_factor": simulated / wall, "realtime_factor_cpu": simulated / cpu,
             "mpc_s": mpc, "sim_overhead_s": max(0.0, wall - mpc), "steps": int(round(
                 simulated / world.mpc.tau)), "reached": bool(tr.reached)}
 
@@ -61,12 +65,14 @@ def main() -> int:
         out[label] = r
         print(f"{label:9s}: {r['steps']} steps, {r['simulated_s']:.1f} s simulated in "
               f"{r['wall_s']:.3f} s wall (median of {args.repeat}) -> "
-              f"{r['realtime_factor']:.1f}x real time; MPC {r['mpc_s']:.3f} s, "
+              f"{r['realtime_factor']:.1f}x real time ({r['realtime_factor_cpu']:.1f}x by CPU "
+              f"time {r['cpu_s']:.3f} s); MPC {r['mpc_s']:.3f} s, "
               f"simulator {r['sim_overhead_s']:.3f} s", file=sys.stderr)
     on, off = out["lidar_on"], out["lidar_off"]
     print(json.dumps({
         "realtime_factor_6_1_5c": round(on["realtime_factor"], 2),
         "realtime_factor_6_1_5c_no_lidar": round(off["realtime_factor"], 2),
+        "realtime_factor_6_1_5c_cpu": round(on["realtime_factor_cpu"], 2),
         "wall_s": round(on["wall_s"], 4),
         "simulated_s": round(on["simulated_s"], 2),
         "mpc_share": round(on["mpc_s"] / on["wall_s"], 3),
