@@ -172,7 +172,7 @@ class EdgeModel:
         y1 = (my + self.by1[prim] + 1) * w1
         sat = self.sat
         box = sat[y1 + x1] - sat[y0 + x1] - sat[y1 + x0] + sat[y0 + x0]
-        need = np.flatnonzero(box > 0)
+        need = (box > 0).nonzero()[0]
         if need.size == 0:
             return out
         # exact counts over the swept cells, one row run at a time
@@ -190,7 +190,7 @@ class EdgeModel:
         out[need[hit]] = np.inf
         if self.mode == "thesis":
             assert self.sigma_flat is not None
-            ok = np.flatnonzero(~hit)
+            ok = (~hit).nonzero()[0]
             base = my[need[ok]] * self.mw + mx[need[ok]]
             out[need[ok]] = self.prob[base[:, None] + self.sigma_flat[kd[ok]]].sum(axis=1)
             return out
@@ -201,12 +201,12 @@ class EdgeModel:
             return out
         # dwell-weighted probability: a run inside one constant-probability stretch of its
         # row adds p * (its total dwell); only runs crossing a change go cell by cell
-        rsel = np.flatnonzero(touch[grp])
+        rsel = touch[grp].nonzero()[0]
         g_c, i_c, a_c = grp[rsel], idx[rsel], a[rsel]
         ch = self.row_change[b[rsel]] - self.row_change[a_c + 1]
         pstart = (my[need][g_c] + self.run_y[i_c]) * self.mw + mx[need][g_c] + self.run_x0[i_c]
         val = self.prob[pstart] * self.run_dwell[i_c]
-        mixed = np.flatnonzero(ch > 0)
+        mixed = (ch > 0).nonzero()[0]
         if mixed.size:
             im = i_c[mixed]
             lens = self.run_len[im]
@@ -217,7 +217,7 @@ class EdgeModel:
             pc = self.prob[base + self.cell_flat[i2]]
             val[mixed] = np.bincount(g2, weights=self.dwell[i2] * pc, minlength=mixed.size)
         crowd = np.bincount(g_c, weights=val, minlength=need.size)
-        sel = np.flatnonzero(touch)
+        sel = touch.nonzero()[0]
         out[need[sel]] = crowd[sel]
         return out
 
@@ -229,7 +229,7 @@ class EdgeModel:
             h = ((cidx.astype(np.uint64) * _MULT) >> np.uint64(64 - HASH_BITS)).astype(np.int64)
             hit = self.hkeys[h] == cidx
             out = self.hvals[h].astype(np.float64)
-            miss = np.flatnonzero(~hit)
+            miss = (~hit).nonzero()[0]
             if miss.size:
                 ci = cidx[miss]
                 c = self.evaluate(ci // self.n, ci % self.n)
@@ -238,7 +238,7 @@ class EdgeModel:
                 out[miss] = c.astype(np.float32)
             return out
         vals = self.cache[cidx]
-        unk = np.flatnonzero(vals == 0)
+        unk = (vals == 0).nonzero()[0]
         if unk.size:
             ci = cidx[unk]
             c = self.evaluate(ci // self.n, ci % self.n) + 1.0
@@ -376,7 +376,7 @@ def row_runs(indptr: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
         grp, x, y, key = grp[order], x[order], y[order], key[order]
     new = np.ones(key.shape[0], dtype=bool)
     new[1:] = np.diff(key) != 1   # same primitive and row, next column: same run
-    starts = np.flatnonzero(new)
+    starts = new.nonzero()[0]
     ends = np.append(starts[1:], key.shape[0]) - 1
     run_ptr = np.zeros(n + 1, dtype=np.int64)
     run_ptr[1:] = np.cumsum(np.bincount(grp[starts], minlength=n))

@@ -66,19 +66,19 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
             break
         gi = s % HS
         tgt = s + out_sdelta[gi]
-        ok = np.flatnonzero(free[tgt] & ~closed[tgt])
+        ok = (free[tgt] & ~closed[tgt]).nonzero()[0]
         if ok.size == 0:
             continue
         tgt = tgt[ok]
         ks = out_prim[gi][ok]
         # primitive cost alone is a lower bound: skip edges that cannot improve
-        lb = np.flatnonzero(g[s] + prim_cost[ks] < g[tgt])
+        lb = (g[s] + prim_cost[ks] < g[tgt]).nonzero()[0]
         if lb.size == 0:
             continue
         tgt = tgt[lb]
         ks = ks[lb]
         nc = g[s] + edge_cost((s // HS) * n + ks)
-        better = np.flatnonzero(nc < g[tgt])
+        better = (nc < g[tgt]).nonzero()[0]
         if better.size == 0:
             continue
         tb = tgt[better]

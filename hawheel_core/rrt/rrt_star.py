@@ -67,24 +67,32 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
     the best full cost found so far are evaluated, cheapest bounds first in growing
     batches (1, 8, 64, ...). Returns (best, index), or (bound, -1) when none is below it.
     """
-    best, bi = bound, -1
-    done = np.zeros(lb.shape[0], dtype=bool)
-    batch = 1
+    rem = (lb < bound).nonzero()[0]
+    if rem.size == 0:
+        return bound, -1
+    j = int(rem[int(lb[rem].argmin())])
+    best = float(lb[j] + extra(cidx[j:j + 1])[0])
+    if best >= bound:
+        best, bi = bound, -1
+    else:
+        bi = j
+        if best <= lb[j]:
+            return best, bi  # the smallest bound is attained: nothing can beat it
+    lbw = lb.copy()
+    lbw[j] = math.inf
+    batch = 8
     while True:
-        rem = np.flatnonzero((lb < best) & ~done)
+        rem = (lbw < best).nonzero()[0]
         if rem.size == 0:
             return best, bi
         if rem.size > batch:
-            if batch == 1:
-                rem = rem[[int(lb[rem].argmin())]]
-            else:
-                rem = rem[np.argpartition(lb[rem], batch - 1)[:batch]]
+            rem = rem[np.argpartition(lbw[rem], batch - 1)[:batch]]
         batch *= 8
-        done[rem] = True
+        lbw[rem] = math.inf
         full = lb[rem] + extra(cidx[rem])
-        j = int(full.argmin())
-        if full[j] < best:
-            best, bi = float(full[j]), int(rem[j])
+        k = int(full.argmin())
+        if full[k] < best:
+            best, bi = float(full[k]), int(rem[k])
 
 
 def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
@@ -167,20 +175,20 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         if m == 0:
             return False
         tn = node_of[s + out_sdelta[g][:m]]
-        ok = np.flatnonzero(tn >= 0)
+        ok = (tn >= 0).nonzero()[0]
         rewired_at[u] = cost[u]
         if ok.size == 0:
             return False
         tn = tn[ok]
         ks = out_prim[g][:m][ok]
         cu = cost[u]
-        imp = np.flatnonzero(cu + prim_cost[ks] < cost[tn] - EPS)
+        imp = (cu + prim_cost[ks] < cost[tn] - EPS).nonzero()[0]
         if imp.size == 0:
             return False
         tn = tn[imp]
         ks = ks[imp]
         ec = edge_cost((s // HS) * n + ks)
-        imp = np.flatnonzero(cu + ec < cost[tn] - EPS)
+        imp = (cu + ec < cost[tn] - EPS).nonzero()[0]
         changed = False
         for q in imp.tolist():
             v = int(tn[q])
@@ -208,7 +216,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 progress(it / n_iter)
             samples = pb.free_states[rng.integers(0, nfree, block)]
             if goal_bias > 0.0:
-                gb = np.flatnonzero(rng.random(block) < goal_bias)
+                gb = (rng.random(block) < goal_bias).nonzero()[0]
                 if gb.size:
                     samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
         s = int(samples[b])
@@ -224,7 +232,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             sd, cd, ic = in_sdelta[g][:m], in_cdelta[g][:m], in_cost[g][:m]
         if sd.size:
             nodes = node_of[s - sd]
-            ok = np.flatnonzero(nodes >= 0)
+            ok = (nodes >= 0).nonzero()[0]
             if ok.size:
                 nodes = nodes[ok]
                 u = int(node_of[s])
