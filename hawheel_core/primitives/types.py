@@ -39,6 +39,9 @@ class GridSpec:
     r_w: float
     """Weight of w^2 in the cost."""
     profile: str = "custom"
+    t_max: float = 10.0
+    """Longest primitive [s] (added by the builder: without a duration cap every pair is
+    feasible, see ``primitives/tpbvp.py``)."""
 
 
 @dataclass(frozen=True)

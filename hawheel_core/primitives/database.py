@@ -1,0 +1,273 @@
+"""The motion-primitive database: file format, loading, the full table (SPEC 5).
+
+File: one ``.npz`` (a zip written with fixed timestamps, so equal content gives equal
+bytes) holding
+
+* ``meta``: JSON (format, builder version, grid, bounds, weights, vehicle, n_seg, dt);
+* per representative pair r (ascending key): ``rep_key`` int64, ``rep_status`` int8
+  (0 solved, 1 pruned, 2 failed), ``rep_duration``, ``rep_cost`` float64 (NaN unless
+  solved), ``rep_a``, ``rep_w`` (R, n_seg) float64 piecewise-constant controls;
+* ``checksum``: sha256 over the names, dtypes, shapes and bytes of all other arrays.
+
+On load the checksum, format and builder version are checked (ValueError naming the
+file). The full table (every solved primitive of the full grid) is rebuilt from the
+representatives through the symmetry group (``grid.py``): no per-primitive heavy data
+is stored for non-representatives.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import io
+import json
+import os
+import zipfile
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hawheel_core.params import VehicleParams
+from hawheel_core.primitives import grid as pg
+from hawheel_core.primitives.types import GridSpec, PrimitiveTable
+
+FORMAT = "hawheel-primitives"
+BUILDER_VERSION = 1
+N_SEG = 16
+STATUS_NAMES = ("solved", "pruned", "failed")
+SOLVED, PRUNED, FAILED = 0, 1, 2
+ASSETS = Path(__file__).resolve().parents[2] / "assets" / "primitives"
+CACHE = Path(os.environ.get("HAWHEEL_CACHE", Path.home() / ".cache" / "hawheel"))
+
+
+@dataclass(frozen=True)
+class RepData:
+    """Solutions of the representative pairs (R = number of representatives)."""
+
+    key: np.ndarray
+    """Pair keys (R,) int64, ascending."""
+    status: np.ndarray
+    """(R,) int8: 0 solved, 1 pruned, 2 failed."""
+    duration: np.ndarray
+    """(R,) float64 [s], NaN unless solved."""
+    cost: np.ndarray
+    """(R,) float64 [s], NaN unless solved."""
+    a: np.ndarray
+    """(R, n_seg) float64 accelerations [m/s^2] (0 unless solved)."""
+    w: np.ndarray
+    """(R, n_seg) float64 angular speeds [rad/s] (0 unless solved)."""
+
+
+def grid_to_dict(g: GridSpec) -> dict[str, Any]:
+    """JSON-able grid."""
+    return {"cell": g.cell, "extent": g.extent, "n_headings": len(g.headings),
+            "speeds": [float(s) for s in g.speeds], "a_max": g.a_max, "w_max": g.w_max,
+            "v_max": g.v_max, "r_a": g.r_a, "r_w": g.r_w, "profile": g.profile,
+            "t_max": g.t_max}
+
+
+def grid_from_dict(d: dict[str, Any]) -> GridSpec:
+    """Inverse of ``grid_to_dict``."""
+    n = int(d["n_headings"])
+    return GridSpec(cell=float(d["cell"]), extent=int(d["extent"]),
+                    headings=2 * np.pi * np.arange(n) / n,
+                    speeds=np.asarray(d["speeds"], dtype=float), a_max=float(d["a_max"]),
+                    w_max=float(d["w_max"]), v_max=float(d["v_max"]), r_a=float(d["r_a"]),
+                    r_w=float(d["r_w"]), profile=str(d["profile"]), t_max=float(d["t_max"]))
+
+
+def default_dt(g: GridSpec) -> float:
+    """Sampling step [s] of ``states``: at most ~cell/10 of travel at v_max."""
+    return float(min(0.1, max(0.005, round(g.cell / (10 * g.v_max), 3))))
+
+
+def checksum(arrays: dict[str, np.ndarray]) -> str:
+    """sha256 hex over sorted (name, dtype, shape, bytes) of the arrays."""
+    h = hashlib.sha256()
+    for name in sorted(arrays):
+        a = np.ascontiguousarray(arrays[name])
+        h.update(name.encode())
+        h.update(str(a.dtype.str).encode())
+        h.update(str(a.shape).encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
+    """Deterministic, atomic .npz (fixed zip timestamps, sorted members, deflate)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(arrays):
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.ascontiguousarray(arrays[name]),
+                                      allow_pickle=False)
+            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            zf.writestr(info, buf.getvalue())
+    os.replace(tmp, path)
+
+
+def save_database(path: str | Path, grid: GridSpec, reps: RepData,
+                  vehicle: VehicleParams | None = None, n_seg: int = N_SEG,
+                  extra_meta: dict[str, Any] | None = None) -> None:
+    """Write a database file (see the module docstring)."""
+    meta = {"format": FORMAT, "builder_version": BUILDER_VERSION, "grid": grid_to_dict(grid),
+            "vehicle": asdict(vehicle or VehicleParams()), "n_seg": n_seg,
+            "dt": default_dt(grid), **(extra_meta or {})}
+    arrays = {
+        "meta": np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8),
+        "rep_key": reps.key.astype(np.int64), "rep_status": reps.status.astype(np.int8),
+        "rep_duration": reps.duration.astype(np.float64),
+        "rep_cost": reps.cost.astype(np.float64),
+        "rep_a": reps.a.astype(np.float64), "rep_w": reps.w.astype(np.float64),
+    }
+    arrays["checksum"] = np.frombuffer(checksum(arrays).encode(), dtype=np.uint8)
+    write_npz(path, arrays)
+
+
+def read_file(path: str | Path) -> tuple[dict[str, Any], RepData]:
+    """Read and check a database file; ValueError naming the file on any problem."""
+    path = Path(path)
+    names = ("meta", "rep_key", "rep_status", "rep_duration", "rep_cost", "rep_a", "rep_w")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            arrays = {k: z[k] for k in z.files}
+    except FileNotFoundError:
+        raise
+    except Exception as e:  # zip / npy corruption
+        raise ValueError(f"{path}: not a readable primitive database ({e})") from e
+    missing = [n for n in (*names, "checksum") if n not in arrays]
+    if missing:
+        raise ValueError(f"{path}: not a primitive database (missing {', '.join(missing)})")
+    stored = arrays.pop("checksum").tobytes().decode(errors="replace")
+    if checksum(arrays) != stored:
+        raise ValueError(f"{path}: checksum mismatch (file corrupted or edited)")
+    meta = json.loads(arrays["meta"].tobytes().decode())
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{path}: unknown format {meta.get('format')!r}")
+    if meta.get("builder_version") != BUILDER_VERSION:
+        raise ValueError(f"{path}: builder version {meta.get('builder_version')} "
+                         f"(this hawheel reads version {BUILDER_VERSION}; rebuild it)")
+    reps = RepData(key=arrays["rep_key"], status=arrays["rep_status"],
+                   duration=arrays["rep_duration"], cost=arrays["rep_cost"],
+                   a=arrays["rep_a"], w=arrays["rep_w"])
+    return meta, reps
+
+
+class PrimitiveDatabase:
+    """A loaded database: grid, full table, per-representative solutions."""
+
+    def __init__(self, meta: dict[str, Any], reps: RepData, path: Path | None = None) -> None:
+        self.meta = meta
+        self.path = path
+        self.grid: GridSpec = grid_from_dict(meta["grid"])
+        self.reps = reps
+        self.n_seg: int = int(meta["n_seg"])
+        self.dt: float = float(meta["dt"])
+        self.vehicle = VehicleParams(**meta["vehicle"])
+        self.checksum = content_checksum(reps, meta)
+        self.table: PrimitiveTable = _full_table(self.grid, reps)
+        H, S = len(self.grid.headings), len(self.grid.speeds)
+        start = self.table.start_heading.astype(np.int64) * S + self.table.start_speed
+        #: Rows of the table starting at (hs, vs) are start_ptr[hs*S+vs]:start_ptr[hs*S+vs+1].
+        self.start_ptr = np.searchsorted(start, np.arange(H * S + 1)).astype(np.int64)
+
+    def by_start(self, hs: int, vs: int) -> slice:
+        """Table rows of the primitives starting at heading index hs, speed index vs."""
+        k = hs * len(self.grid.speeds) + vs
+        return slice(int(self.start_ptr[k]), int(self.start_ptr[k + 1]))
+
+    def status_counts(self) -> dict[str, int]:
+        """Representative pairs per status."""
+        c = np.bincount(self.reps.status, minlength=3)
+        return {n: int(c[i]) for i, n in enumerate(STATUS_NAMES)}
+
+    def rep_states(self, r: int, dt: float | None = None) -> np.ndarray:
+        """States (m, 5) t, x, y, th, v of representative r (untransformed)."""
+        from hawheel_core.primitives.verify import sample_states
+
+        hs, vs, *_ = pg.decode(self.grid, self.reps.key[r : r + 1])
+        th0 = float(self.grid.headings[hs[0]])
+        v0 = float(self.grid.speeds[vs[0]])
+        return sample_states(th0, v0, float(self.reps.duration[r]), self.reps.a[r],
+                             self.reps.w[r], self.dt if dt is None else dt)
+
+    def states(self, i: int, dt: float | None = None) -> np.ndarray:
+        """States (m, 5) t, x, y, th, v of table primitive i at fixed dt (from (0, 0))."""
+        r = int(self.table.rep[i])
+        return pg.transform_states(self.grid, int(self.table.sym[i]), self.rep_states(r, dt))
+
+
+def content_checksum(reps: RepData, meta: dict[str, Any]) -> str:
+    """Content checksum of a database (identifies it in footprint caches)."""
+    arrays = {"meta": np.frombuffer(json.dumps(meta, sort_keys=True).encode(), np.uint8),
+              "rep_key": reps.key, "rep_status": reps.status, "rep_duration": reps.duration,
+              "rep_cost": reps.cost, "rep_a": reps.a, "rep_w": reps.w}
+    return checksum(arrays)
+
+
+def _full_table(g: GridSpec, reps: RepData) -> PrimitiveTable:
+    """Every solved primitive of the full grid, sorted by key."""
+    keys = pg.all_keys(g)
+    rep_key, sym = pg.representatives(g, keys)
+    r = np.searchsorted(reps.key, rep_key)
+    r = np.clip(r, 0, max(len(reps.key) - 1, 0))
+    ok = (reps.key[r] == rep_key) if len(reps.key) else np.zeros(len(keys), bool)
+    ok &= reps.status[r] == SOLVED
+    keys, r, sym = keys[ok], r[ok], sym[ok]
+    hs, vs, dx, dy, he, ve = pg.decode(g, keys)
+    return PrimitiveTable(
+        start_heading=hs.astype(np.int16), start_speed=vs.astype(np.int16),
+        dx=dx.astype(np.int16), dy=dy.astype(np.int16), end_heading=he.astype(np.int16),
+        end_speed=ve.astype(np.int16), cost=reps.cost[r].astype(np.float64),
+        duration=reps.duration[r].astype(np.float64), rep=r.astype(np.int32),
+        sym=sym.astype(np.int8))
+
+
+def resolve(name_or_path: str | Path) -> Path:
+    """File of a database name (``wheelchair``, ``thesis``) or a path."""
+    s = str(name_or_path)
+    if s in pg.PROFILES:
+        shipped = ASSETS / f"{s}.npz"
+        if shipped.exists():
+            return shipped
+        return CACHE / f"primitives-{s}-v{BUILDER_VERSION}.npz"
+    return Path(s)
+
+
+def load_database(name_or_path: str | Path, progress: Any = None,
+                  workers: int | None = None) -> PrimitiveDatabase:
+    """Load a database by profile name or path.
+
+    A profile name resolves to ``assets/primitives/<name>.npz``; when that is not
+    shipped the database is built once (progress bar on stderr unless ``progress`` is
+    given) and cached under ``~/.cache/hawheel/`` (``HAWHEEL_CACHE`` overrides).
+    """
+    path = resolve(name_or_path)
+    if not path.exists():
+        s = str(name_or_path)
+        if s not in pg.PROFILES:
+            raise FileNotFoundError(f"{path}: no such primitive database")
+        from hawheel_core.primitives.build import build_database
+
+        build_database(pg.PROFILES[s](), out=path, workers=workers, progress=progress,
+                       resume=True)
+    meta, reps = read_file(path)
+    return PrimitiveDatabase(meta, reps, path)
+
+
+def build_database(grid: GridSpec, out: str | Path, **kw: Any) -> PrimitiveDatabase:
+    """Build (see ``build.build_database``) and load a database."""
+    from hawheel_core.primitives.build import build_database as _build
+
+    _build(grid, out=out, **kw)
+    meta, reps = read_file(out)
+    return PrimitiveDatabase(meta, reps, Path(out))
+
+
+__all__ = ["PrimitiveDatabase", "load_database", "build_database", "save_database",
+           "read_file", "RepData", "STATUS_NAMES"]

@@ -1,0 +1,243 @@
+"""Map cells swept by the oriented footprint along each primitive (SPEC 5).
+
+For a map resolution ``res`` dividing the lattice cell and the chair's rectangle
+(``VehicleParams.length``, ``width``, ``footprint_offset``), the cells of every
+representative primitive are computed once, conservatively:
+
+* the primitive is sampled exactly (``verify.sample_states``) at a step ``dt`` such
+  that no point of the footprint moves more than ``delta = res / 4`` between two
+  samples: ``(max v + max |w| R) dt <= delta`` with R the footprint's circumradius
+  about C. The footprint at any time is then inside the footprint at the nearest
+  sample grown by ``delta / 2`` on every side;
+* each grown rectangle is rasterised *exactly* (every cell the closed convex polygon
+  touches, column strip by column strip: the polygon's y-range over the strip
+  ``[ix, ix + 1]`` is spanned by its edges clipped to the strip).
+
+So no touched cell is missed. Cells are offsets (ix, iy) from the map cell whose
+lower-left corner is the start lattice point; ``dwell`` is the time [s] the cell
+spends under the (grown) footprint (samples touching it times dt).
+
+Symmetry: a quarter turn about that corner maps cell (i, j) to (-j - 1, i) and the
+mirror about the x axis maps it to (i, -j - 1), exactly; the full table's cells are
+the representatives' cells mapped through each primitive's ``sym``. Cached on disk
+per (database checksum, resolution, footprint) under ``~/.cache/hawheel/``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from hawheel_core.params import VehicleParams
+from hawheel_core.primitives import grid as pg
+from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase, write_npz
+
+FOOTPRINT_VERSION = 1
+
+
+@dataclass(frozen=True)
+class SweptCells:
+    """Swept cells of every table primitive (CSR) and of the representatives."""
+
+    resolution: float
+    """Map cell [m]."""
+    indptr: np.ndarray
+    """(n + 1,) int64: cells of table primitive i are rows indptr[i]:indptr[i + 1]."""
+    cells: np.ndarray
+    """(K, 2) int16 map-cell offsets (ix, iy) from the start lattice point's cell."""
+    dwell: np.ndarray
+    """(K,) float32 seconds each cell spends under the footprint."""
+    rep_indptr: np.ndarray
+    """(R + 1,) int64 CSR over the database's representatives (``db.reps``)."""
+    rep_cells: np.ndarray
+    """(K_r, 2) int16 cells of the representatives."""
+    rep_dwell: np.ndarray
+    """(K_r,) float32."""
+
+    def of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
+        """(cells (k, 2), dwell (k,)) of table primitive i."""
+        a, b = int(self.indptr[i]), int(self.indptr[i + 1])
+        return self.cells[a:b], self.dwell[a:b]
+
+
+def transform_cells(cells: np.ndarray, sym: np.ndarray | int) -> np.ndarray:
+    """Cell offsets (k, 2) mapped through symmetry element(s) (scalar or (k,))."""
+    ix = cells[:, 0].astype(np.int32)
+    iy = cells[:, 1].astype(np.int32)
+    sym = np.broadcast_to(np.asarray(sym), ix.shape)
+    m = sym >= 4
+    iy = np.where(m, -iy - 1, iy)
+    r = sym % 4
+    for _ in range(3):
+        turn = r > 0
+        ix, iy = np.where(turn, -iy - 1, ix), np.where(turn, ix, iy)
+        r = np.where(turn, r - 1, r)
+    return np.stack((ix, iy), axis=1)
+
+
+def rasterise_rects(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Cells touched by convex quads ``corners`` (P, 4, 2) in cell units.
+
+    Returns (pose index (k,), cells (k, 2)) for every (pose, touched cell).
+    """
+    P = corners.shape[0]
+    eps = 1e-9
+    x0 = np.floor(corners[:, :, 0].min(axis=1) - eps).astype(np.int64)
+    x1 = np.floor(corners[:, :, 0].max(axis=1) + eps).astype(np.int64)
+    C = int((x1 - x0).max()) + 1
+    cols = x0[:, None] + np.arange(C)[None, :]  # (P, C)
+    valid = cols <= x1[:, None]
+    a = corners
+    b = np.roll(corners, -1, axis=1)
+    ax, ay = a[:, None, :, 0], a[:, None, :, 1]  # (P, 1, 4)
+    bx, by = b[:, None, :, 0], b[:, None, :, 1]
+    lo = cols[:, :, None].astype(float) - eps
+    hi = lo + 1.0 + 2 * eps
+    dx = bx - ax
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta = (lo - ax) / dx
+        tb = (hi - ax) / dx
+    vert = np.abs(dx) < 1e-15
+    t0 = np.where(vert, 0.0, np.minimum(ta, tb))
+    t1 = np.where(vert, 1.0, np.maximum(ta, tb))
+    t0 = np.clip(t0, 0.0, 1.0)
+    t1 = np.clip(t1, 0.0, 1.0)
+    inside_v = (ax >= lo) & (ax <= hi)
+    has = np.where(vert, inside_v, t0 <= t1)
+    ya = ay + t0 * (by - ay)
+    yb = ay + t1 * (by - ay)
+    ymin = np.where(has, np.minimum(ya, yb), np.inf).min(axis=2)
+    ymax = np.where(has, np.maximum(ya, yb), -np.inf).max(axis=2)
+    valid &= np.isfinite(ymin)
+    r0 = np.floor(ymin - eps).astype(np.int64)
+    r1 = np.floor(ymax + eps).astype(np.int64)
+    cnt = np.where(valid, r1 - r0 + 1, 0)
+    flat_cnt = cnt.ravel()
+    rep_idx = np.repeat(np.arange(P * C), flat_cnt)
+    start = np.repeat(np.cumsum(flat_cnt) - flat_cnt, flat_cnt)
+    iy = r0.ravel()[rep_idx] + (np.arange(rep_idx.size) - start)
+    ix = cols.ravel()[rep_idx]
+    return rep_idx // C, np.stack((ix, iy), axis=1)
+
+
+def rep_swept(states: np.ndarray, res: float, vehicle: VehicleParams, delta: float,
+              dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """(cells (k, 2) int, dwell (k,)) of one primitive sampled at dt (states (m, 5))."""
+    grow = delta / 2
+    hl, hw = vehicle.length / 2 + grow, vehicle.width / 2 + grow
+    f = vehicle.footprint_offset
+    local = np.array([[f + hl, -hw], [f + hl, hw], [f - hl, hw], [f - hl, -hw]])
+    c, s = np.cos(states[:, 3]), np.sin(states[:, 3])
+    X = states[:, 1, None] + c[:, None] * local[None, :, 0] - s[:, None] * local[None, :, 1]
+    Y = states[:, 2, None] + s[:, None] * local[None, :, 0] + c[:, None] * local[None, :, 1]
+    pose, cells = rasterise_rects(np.stack((X, Y), axis=2) / res)
+    # time weight of each sample: dt, last one the remainder
+    wt = np.diff(states[:, 0], append=states[-1, 0])
+    wt = 0.5 * (wt + np.concatenate(([0.0], wt[:-1])))
+    lo = cells.min(axis=0)
+    span = cells.max(axis=0) - lo + 1
+    flat = (cells[:, 0] - lo[0]) * span[1] + (cells[:, 1] - lo[1])
+    dwell_all = np.bincount(flat, weights=wt[pose], minlength=int(span[0] * span[1]))
+    touched = np.bincount(flat, minlength=int(span[0] * span[1])) > 0
+    idx = np.flatnonzero(touched)
+    out = np.stack((idx // span[1] + lo[0], idx % span[1] + lo[1]), axis=1)
+    dwell = dwell_all[idx]
+    return out, dwell
+
+
+def _sample_dt(db: PrimitiveDatabase, r: int, vehicle: VehicleParams, delta: float) -> float:
+    T0 = float(db.reps.duration[r])
+    v0 = float(db.grid.speeds[pg.decode(db.grid, db.reps.key[r : r + 1])[1][0]])
+    v_peak = v0 + float(np.max(np.abs(np.cumsum(db.reps.a[r])), initial=0.0)) * T0 / len(
+        db.reps.a[r])
+    w_peak = float(np.max(np.abs(db.reps.w[r]))) if db.reps.w.shape[1] else 0.0
+    rad = vehicle.circumradius
+    speed = v_peak + w_peak * rad
+    T = float(db.reps.duration[r])
+    return max(min(delta / max(speed, 1e-9), T), 1e-4)
+
+
+def compute_rep_cells(db: PrimitiveDatabase, res: float,
+                      vehicle: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR (indptr (R+1,), cells (K, 2) int16, dwell (K,) float32) over representatives."""
+    delta = res / 4
+    R = len(db.reps.key)
+    counts = np.zeros(R, dtype=np.int64)
+    all_c, all_d = [], []
+    for r in range(R):
+        if db.reps.status[r] != SOLVED:
+            continue
+        dt = _sample_dt(db, r, vehicle, delta)
+        st = db.rep_states(r, dt)
+        c, d = rep_swept(st, res, vehicle, delta, dt)
+        counts[r] = len(c)
+        all_c.append(c)
+        all_d.append(d)
+    indptr = np.concatenate(([0], np.cumsum(counts)))
+    cells = (np.concatenate(all_c) if all_c else np.zeros((0, 2))).astype(np.int16)
+    dwell = (np.concatenate(all_d) if all_d else np.zeros(0)).astype(np.float32)
+    return indptr, cells, dwell
+
+
+def _cache_path(db: PrimitiveDatabase, res: float, vehicle: VehicleParams) -> Path:
+    tag = f"{db.checksum}|{res:.9g}|{vehicle.length:.9g}|{vehicle.width:.9g}|" \
+          f"{vehicle.footprint_offset:.9g}|{FOOTPRINT_VERSION}"
+    h = hashlib.sha256(tag.encode()).hexdigest()[:24]
+    return CACHE / f"swept-{h}.npz"
+
+
+def swept_cells(db: PrimitiveDatabase, resolution: float,
+                vehicle: VehicleParams | None = None, cache: bool = True) -> SweptCells:
+    """Swept cells of every table primitive at map resolution ``resolution`` [m]."""
+    vehicle = vehicle or db.vehicle
+    res = float(resolution)
+    ratio = db.grid.cell / res
+    if not (res > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
+        raise ValueError(f"map resolution {res} m must divide the lattice cell "
+                         f"{db.grid.cell} m")
+    path = _cache_path(db, res, vehicle)
+    data = None
+    if cache and path.exists():
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                data = (z["indptr"], z["cells"], z["dwell"])
+            if data[0].shape[0] != len(db.reps.key) + 1:
+                data = None
+        except Exception:
+            data = None
+    if data is None:
+        data = compute_rep_cells(db, res, vehicle)
+        if cache:
+            with contextlib.suppress(OSError):
+                write_npz(path, {"indptr": data[0], "cells": data[1], "dwell": data[2]})
+    rip, rc, rd = data
+    return _expand(db, res, rip, rc, rd)
+
+
+def _expand(db: PrimitiveDatabase, res: float, rip: np.ndarray, rc: np.ndarray,
+            rd: np.ndarray) -> SweptCells:
+    """Map the representatives' cells to every table primitive."""
+    t = db.table
+    cnt = (rip[1:] - rip[:-1])[t.rep]
+    indptr = np.concatenate(([0], np.cumsum(cnt))).astype(np.int64)
+    K = int(indptr[-1])
+    cells = np.empty((K, 2), dtype=np.int16)
+    dwell = np.empty(K, dtype=np.float32)
+    block = 8192  # primitives per block: bounded temporaries
+    for a in range(0, t.n, block):
+        b = min(a + block, t.n)
+        c = cnt[a:b]
+        k0, k1 = int(indptr[a]), int(indptr[b])
+        prim = np.repeat(np.arange(a, b), c)
+        src = rip[t.rep[prim]] + (np.arange(k0, k1) - indptr[prim])
+        cells[k0:k1] = transform_cells(rc[src], t.sym[prim])
+        dwell[k0:k1] = rd[src]
+    return SweptCells(resolution=res, indptr=indptr, cells=cells, dwell=rd[src],
+                      rep_indptr=rip, rep_cells=rc, rep_dwell=rd)
+
+
+__all__ = ["SweptCells", "swept_cells", "transform_cells", "rasterise_rects"]

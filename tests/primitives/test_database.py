@@ -1,0 +1,94 @@
+"""Database: symmetry, re-integration of every primitive, file format."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hawheel_core.primitives import grid as pg
+from hawheel_core.primitives.build import limits
+from hawheel_core.primitives.database import load_database, read_file
+from hawheel_core.primitives.tpbvp import solve_pair
+from hawheel_core.primitives.verify import check_primitive
+
+
+def test_symmetry_maps_every_pair_exactly(tiny_db):
+    g = tiny_db.grid
+    keys = pg.all_keys(g)
+    rep, sym = pg.representatives(g, keys)
+    hs, vs, dx, dy, he, ve = pg.decode(g, rep)
+    h1, x1, y1, e1 = pg.apply_sym(g, sym, hs, dx, dy, he)
+    assert np.array_equal(pg.encode(g, h1, vs, x1, y1, e1, ve), keys)
+    # every solved representative's images are all in the table
+    assert tiny_db.table.n == int(np.sum(np.isin(rep, tiny_db.reps.key[tiny_db.reps.status == 0])))
+
+
+def test_every_table_primitive_reintegrates_to_its_lattice_end(tiny_db):
+    g, t = tiny_db.grid, tiny_db.table
+    assert t.n > 0
+    for i in range(t.n):
+        st = tiny_db.states(i)
+        r, s = int(t.rep[i]), int(t.sym[i])
+        a, w = tiny_db.reps.a[r], tiny_db.reps.w[r] * (-1 if s >= 4 else 1)
+        th0 = float(g.headings[t.start_heading[i]])
+        v0 = float(g.speeds[t.start_speed[i]])
+        target = (t.dx[i] * g.cell, t.dy[i] * g.cell, float(g.headings[t.end_heading[i]]),
+                  float(g.speeds[t.end_speed[i]]))
+        # the transformed controls, re-integrated by RK4 from the transformed start
+        assert check_primitive(th0, v0, target, float(t.duration[i]), a, w, g.a_max, g.w_max,
+                               g.v_max, g.t_max) == []
+        # the sampled (transformed) states start and end on the lattice
+        assert np.allclose(st[0, 1:3], 0.0) and abs(st[0, 4] - v0) < 1e-12
+        assert np.hypot(st[-1, 1] - target[0], st[-1, 2] - target[1]) < 1e-3
+        dth = (st[-1, 3] - target[2] + np.pi) % (2 * np.pi) - np.pi
+        assert abs(dth) < 1e-3 and abs(st[-1, 4] - target[3]) < 1e-3
+        assert abs(st[-1, 0] - t.duration[i]) < 1e-12
+        assert st[:, 4].min() >= -1e-9 and st[:, 4].max() <= g.v_max + 1e-9
+
+
+def test_transformed_primitive_equals_direct_solve(tiny_db, rng):
+    g, t = tiny_db.grid, tiny_db.table
+    lim = limits(g)
+    cand = np.flatnonzero(t.sym != 0)
+    for i in rng.choice(cand, size=min(8, cand.size), replace=False):
+        st, p = solve_pair(float(g.headings[t.start_heading[i]]),
+                           float(g.speeds[t.start_speed[i]]), t.dx[i] * g.cell,
+                           t.dy[i] * g.cell, float(g.headings[t.end_heading[i]]),
+                           float(g.speeds[t.end_speed[i]]), lim, n_seg=tiny_db.n_seg)
+        assert st == "solved"
+        assert abs(p.cost - t.cost[i]) <= 2e-3 * t.cost[i]
+
+
+def test_file_roundtrip_and_status(tiny_db):
+    meta, reps = read_file(tiny_db.path)
+    assert meta["builder_version"] >= 1 and meta["grid"]["n_headings"] == 4
+    counts = tiny_db.status_counts()
+    assert sum(counts.values()) == len(reps.key)
+    assert counts["failed"] == 0
+
+
+def test_corrupted_file_is_refused(tiny_db, tmp_path):
+    data = bytearray(tiny_db.path.read_bytes())
+    # flip bytes in the middle (inside some member's data)
+    for k in range(len(data) // 2, len(data) // 2 + 8):
+        data[k] ^= 0xFF
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="bad.npz"):
+        load_database(bad)
+    trunc = tmp_path / "trunc.npz"
+    trunc.write_bytes(bytes(data[: len(data) // 3]))
+    with pytest.raises(ValueError, match="trunc.npz"):
+        load_database(trunc)
+
+
+def test_edited_array_fails_checksum(tiny_db, tmp_path):
+    from hawheel_core.primitives.database import write_npz
+
+    with np.load(tiny_db.path) as z:
+        arrays = {k: z[k] for k in z.files}
+    arrays["rep_cost"] = arrays["rep_cost"] * 0.5
+    p = tmp_path / "edited.npz"
+    write_npz(p, arrays)
+    with pytest.raises(ValueError, match="checksum"):
+        load_database(p)
