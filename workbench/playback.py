@@ -66,6 +66,7 @@ class Playback:
         self._stop = threading.Event()
         self._frame = 0
         self._plots: list[Any] = []
+        self._plot_step = -1
         gui = server.gui
         with gui.add_folder("Plan & run"):
             self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
@@ -240,6 +241,7 @@ class Playback:
         self._update_plot_cursor(0)
 
     def _update_plot_cursor(self, k: int) -> None:
+        self._plot_step = k
         for h, (data, y) in zip(self._plots, self._plot_specs, strict=True):
             now = np.full_like(y, np.nan)
             if 0 <= k < len(y):
@@ -282,15 +284,16 @@ class Playback:
         t0 = time.perf_counter()
         t_end = float(tr.t[-1])
         self.t = min(self.t + self._speed() / FPS, t_end)
-        k = self.renderer.show_time(self.t)
-        self._own_update = True
-        try:
-            self.slider.value = round(self.t, 2)
-        finally:
-            self._own_update = False
-        self._frame += 1
-        if self._frame % PLOT_EVERY == 0:
-            self._update_plot_cursor(k)
+        with self.server.atomic():  # one flush per frame: scene, slider and plots
+            k = self.renderer.show_time(self.t)
+            self._own_update = True
+            try:
+                self.slider.value = round(self.t, 2)
+            finally:
+                self._own_update = False
+            self._frame += 1
+            if self._frame % PLOT_EVERY == 0 and k != self._plot_step:
+                self._update_plot_cursor(k)
         if self.t >= t_end:
             self.playing = False
         self.frame_ms.append(1e3 * (time.perf_counter() - t0))

@@ -83,6 +83,7 @@ class SceneRenderer:
         self._ped_mesh = g3.pedestrian_figure()
         self._chair_key: Any = None
         self.goal_nodes: list[Any] = []
+        self._shown_step = -1
 
     # --- helpers -------------------------------------------------------------
     def _replace(self, name: str, make: Callable[[], Any]) -> Any:
@@ -159,6 +160,7 @@ class SceneRenderer:
             for name in ("/lidar/rays", "/lidar/hits", "/mpc/horizon"):
                 if name in self.nodes:
                     self.nodes[name].visible = False
+            self._shown_step = -1
 
     @staticmethod
     def _obstacle_polygon(o: Any) -> np.ndarray:
@@ -313,6 +315,7 @@ class SceneRenderer:
     def set_trace(self, trace: Trace | None) -> None:
         """Precompute the per-step arrays of a trace for playback and show step 0."""
         self.trace = trace
+        self._shown_step = -1
         if trace is None:
             self._frames = None
             return
@@ -384,7 +387,9 @@ class SceneRenderer:
                 xy = np.where(np.isfinite(xy), xy, f.ped_xy[k])
                 self._set_pedestrians(xy, np.zeros_like(xy), pose[:2], rel=f.box_rel[k],
                                       yaw=f.ped_yaw[k])
-            self._segments("/mpc/horizon", f.horizon[k], HORIZON_RGB, 3.0)
-            self._segments("/lidar/rays", f.rays[k], LIDAR_RAY_RGB, 0.7)
-            self._points("/lidar/hits", f.hits[k], LIDAR_HIT_RGB, 0.06)
+            if k != self._shown_step:  # lidar and horizon change per controller step only
+                self._segments("/mpc/horizon", f.horizon[k], HORIZON_RGB, 3.0)
+                self._segments("/lidar/rays", f.rays[k], LIDAR_RAY_RGB, 0.7)
+                self._points("/lidar/hits", f.hits[k], LIDAR_HIT_RGB, 0.06)
+                self._shown_step = k
         return k

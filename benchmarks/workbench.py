@@ -1,0 +1,196 @@
+"""Workbench responsiveness in headless Chromium (software WebGL).
+
+Measures, in one process (the server) driving Debian Chromium through Playwright:
+
+- ``http_up_s``: from loading the default scenario to the first HTTP 200 of the app;
+- ``first_render_s``: from ``page.goto`` to the canvas being shown (viser fades the
+  canvas in after its first render) plus two animation frames; median of a few loads;
+- ``tree_visible_s``: from ``SceneRenderer.show_plan`` with a 20,000-segment tree to the
+  end of the first screenshot that shows the tree's colour over the floor; median of a
+  few trees (an upper bound: ``tree_not_yet_s`` is the end of the last screenshot
+  without it, ``screenshot_s`` the cost of one screenshot);
+- ``frame_ms``: server-side cost of one playback tick (``Playback.tick``: chair, 20
+  pedestrians with boxes, lidar rays and hits, MPC horizon, slider, plot cursor) with
+  the browser connected; median over 300 ticks (p90 too).
+
+Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms.
+Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import json
+import sys
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from hawheel_core.trace import Plan, Trace  # noqa: E402
+from workbench import facade  # noqa: E402
+from workbench.render import TREE_RGB  # noqa: E402
+
+CHROMIUM = "/usr/bin/chromium"
+ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+        "--disable-background-networking", "--disable-component-update", "--disable-sync",
+        "--disable-dev-shm-usage", "--use-angle=swiftshader", "--enable-unsafe-swiftshader"]
+SHOWN_JS = ("() => { const c = document.querySelector('canvas');"
+            " return c && parseFloat(getComputedStyle(c).opacity) >= 1; }")
+TWO_FRAMES_JS = ("() => new Promise(r => requestAnimationFrame(() =>"
+                 " requestAnimationFrame(() => r(true))))")
+
+
+def synthetic_tree(n: int, bounds: np.ndarray, seed: int) -> Plan:
+    rng = np.random.default_rng(seed)
+    a = rng.uniform(bounds[0] + 0.5, bounds[1] - 0.5, (n, 2))
+    ang = rng.uniform(0, 2 * np.pi, n)
+    b = a + 0.8 * np.column_stack([np.cos(ang), np.sin(ang)])
+    xy = np.linspace(bounds[0] + 1, bounds[1] - 1, 40)
+    samples = np.column_stack([np.arange(40.0), xy, np.zeros(40), np.full(40, 0.5)])
+    return Plan(found=True, path=samples[:, 1:5], samples=samples,
+                waypoints=np.column_stack([xy[::8], np.full(5, np.nan)]), cost=1.0,
+                crowd_cost=0.0, duration_s=40.0, tree_segments=np.stack([a, b], axis=1),
+                iterations=n, tree_nodes=n)
+
+
+def synthetic_trace(K: int, J: int, beams: int, N: int, bounds: np.ndarray) -> Trace:
+    """A recorded run with J walking pedestrians and two lidar units of ``beams`` rays."""
+    rng = np.random.default_rng(0)
+    t = 0.2 * np.arange(K)
+    c = (bounds[0] + bounds[1]) / 2
+    pose = np.column_stack([c[0] + 5 * np.cos(t / 10), c[1] + 5 * np.sin(t / 10), t / 10 + 1.57])
+    p0 = rng.uniform(bounds[0] + 1, bounds[1] - 1, (J, 2))
+    v = rng.normal(0, 0.5, (J, 2))
+    ped_pos = p0[None] + t[:, None, None] * v[None]
+    ped_vel = np.broadcast_to(v, (K, J, 2)).copy()
+    pred = pose[:, None, :2] + np.linspace(0, 3, N + 1)[None, :, None] * np.array([0.5, 0.5])
+    origin = np.stack([pose[:, :2] + 0.4, pose[:, :2] - 0.4], axis=1)
+    ang = np.linspace(-2.35, 2.35, beams)
+    r = rng.uniform(1, 8, (K, 2, beams, 1))
+    hits = origin[:, :, None, :] + r * np.stack([np.cos(ang), np.sin(ang)], -1)[None, None]
+    z = np.zeros(K)
+    return Trace(t=t, pose=pose, speed=0.5 + z, omega=z, accel=z, u=np.zeros((K, 2)),
+                 predicted=pred, ped_ids=tuple(f"p{j}" for j in range(J)), ped_pos=ped_pos,
+                 ped_vel=ped_vel, waypoint_index=z.astype(int), status=z.astype(np.int8),
+                 solve_ms=z, waypoints=np.zeros((1, 3)), lidar_origin=origin,
+                 lidar_hits=hits.astype(np.float32))
+
+
+def tree_pixels(page) -> int:
+    from PIL import Image
+
+    # the 3D view left of the GUI panel; a page clip avoids the element-stability wait
+    png = page.screenshot(clip={"x": 330, "y": 0, "width": 540, "height": 800},
+                          animations="disabled", timeout=60_000)
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32)
+    return int(np.sum(np.all(np.abs(img - np.array(TREE_RGB)) < 28, axis=2)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--ticks", type=int, default=300)
+    args = ap.parse_args(argv)
+    if not Path(CHROMIUM).exists():
+        print(f"{CHROMIUM} not found", file=sys.stderr)
+        return 2
+    import viser
+    from playwright.sync_api import sync_playwright
+
+    from workbench.app import Workbench
+
+    t0 = time.perf_counter()
+    sc = facade.load(facade.DEFAULT_SCENARIO)
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    app = Workbench(server, sc, facade.DEFAULT_SCENARIO, autorun=False)
+    url = f"http://127.0.0.1:{server.get_port()}"
+    while True:
+        try:
+            with urllib.request.urlopen(url, timeout=2) as r:
+                if r.status == 200:
+                    break
+        except OSError:
+            time.sleep(0.02)
+    http_up = time.perf_counter() - t0
+    print(f"http up: {http_up:.3f} s", flush=True)
+    bounds = np.asarray(app.store.snapshot.world.map.bounds, float)
+    out: dict[str, float | int | str] = {"http_up_s": round(http_up, 3)}
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
+            renders = []
+            page = None
+            for _ in range(args.repeats):
+                if page is not None:
+                    page.close()
+                page = browser.new_page(viewport={"width": 1280, "height": 800})
+                ts = time.perf_counter()
+                page.goto(url)
+                page.wait_for_function(SHOWN_JS, timeout=120_000)
+                page.evaluate(TWO_FRAMES_JS)
+                renders.append(time.perf_counter() - ts)
+            print("first render: " + ", ".join(f"{r:.2f}" for r in renders) + " s", flush=True)
+            time.sleep(1.0)
+            base = tree_pixels(page)
+            shots = []
+            for _ in range(3):
+                ts = time.perf_counter()
+                tree_pixels(page)
+                shots.append(time.perf_counter() - ts)
+            print(f"one screenshot (detection latency): {np.median(shots):.2f} s", flush=True)
+            trees, lower = [], []
+            for i in range(args.repeats):
+                app.renderer.show_plan(None)
+                time.sleep(1.0)
+                base = tree_pixels(page)
+                ts = time.perf_counter()
+                app.renderer.show_plan(synthetic_tree(20_000, bounds, seed=i))
+                last_negative = 0.0
+                while tree_pixels(page) < base + 20_000:
+                    last_negative = time.perf_counter() - ts
+                    if last_negative > 60:
+                        break
+                trees.append(time.perf_counter() - ts)
+                lower.append(last_negative)
+            print("20,000-segment tree visible: " + ", ".join(f"{t:.2f}" for t in trees)
+                  + " s (not yet visible at " + ", ".join(f"{t:.2f}" for t in lower) + " s)",
+                  flush=True)
+            pb = app.playback
+            pb._stop.set()  # tick by hand, timed
+            pb._thread.join(2.0)
+            pb._publish_trace(synthetic_trace(450, 20, 819, 20, bounds), {},
+                              app.store.snapshot.version)
+            pb.playing = True
+            pb.frame_ms.clear()
+            for _ in range(args.ticks):
+                if not pb.playing:
+                    pb.t = 0.0
+                    pb.playing = True
+                pb.tick()
+                time.sleep(1.0 / 30.0)
+            ms = np.array(pb.frame_ms)
+            print(f"playback frame (20 pedestrians, 2 x 819 lidar beams): median "
+                  f"{np.median(ms):.3f} ms, p90 {np.percentile(ms, 90):.3f} ms over {len(ms)}",
+                  flush=True)
+            browser.close()
+        out.update(first_render_s=round(float(np.median(renders)), 3),
+                   tree_visible_s=round(float(np.median(trees)), 3),
+                   tree_not_yet_s=round(float(np.median(lower)), 3),
+                   screenshot_s=round(float(np.median(shots)), 3),
+                   frame_ms=round(float(np.median(ms)), 3),
+                   frame_p90_ms=round(float(np.percentile(ms, 90)), 3),
+                   repeats=args.repeats, tree_segments=20_000, pedestrians=20)
+    finally:
+        app.stop()
+        server.stop()
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
