@@ -15,7 +15,13 @@ circumscribed disc about C (``VehicleParams.circumradius``).
   obstacles; one ORCA step from the chair's current velocity gives ``u``.
 - :class:`SocialForcePolicy`: the chair as a pysocialforce agent heading for its goal
   at ``v_max``, the humans as agents walking on at their observed velocities and as
-  body rings, walls as obstacle segments; one social-force step gives ``u``.
+  body rings, walls as obstacle segments; one social-force step gives ``u``. The
+  obstacle (body) force acts within ``obstacle_range`` = 0.5 m of the chair's disc
+  (the library compares ``|x - o| - r`` with ``threshold + r``, hence ``threshold =
+  obstacle_range - r``)
+  (pysocialforce's default, 3 m, is meant for walls: against humans standing near
+  the goal it balances the goal force and the chair stops short); anticipation of
+  moving humans is the social term's job.
 """
 
 from __future__ import annotations
@@ -134,10 +140,11 @@ class SocialForcePolicy:
     name = "sf"
 
     def __init__(self, goal: np.ndarray, v_max: float, a_max: float, dt: float, radius: float,
-                 walls: tuple[np.ndarray, ...] = ()) -> None:
+                 walls: tuple[np.ndarray, ...] = (), obstacle_range: float = 0.5) -> None:
         self.goal = as_vec2(goal, "goal")
         self.v_max, self.a_max, self.dt = float(v_max), float(a_max), float(dt)
         self.radius = float(radius)
+        self.obstacle_range = float(obstacle_range)
         self._walls = _as_obstacles(polygon_segments(walls))
         self._sim = None
         self._m = -1
@@ -154,7 +161,9 @@ class SocialForcePolicy:
                 # chair: its body disc against the humans' rings and the walls.
                 f.write(f"step_width = {self.dt!r}\nagent_radius = {self.radius!r}\n"
                         "max_speed_multiplier = 1.3\ntau = 0.5\nresolution = 10.0\n"
-                        "[scene]\nenable_group = false\n")
+                        "[scene]\nenable_group = false\n"
+                        f"[obstacle_force]\nfactor = 10.0\nsigma = 0.2\n"
+                        f"threshold = {self.obstacle_range - self.radius!r}\n")
             sim = psf.Simulator(state, groups=None, obstacles=self._walls or None,
                                 config_file=cfg)
         peds = sim.peds
