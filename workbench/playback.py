@@ -271,8 +271,15 @@ class Playback:
     def seek(self, t: float) -> int:
         """Show time t (user scrub or tests); returns the step shown."""
         self.t = t
-        k = self.renderer.show_time(t)
-        self._update_plot_cursor(k)
+        with self.server.atomic():
+            k = self.renderer.show_time(t)
+            self._update_plot_cursor(k)
+            if self.trace is not None and abs(float(self.slider.value) - t) > 1e-6:
+                self._own_update = True
+                try:
+                    self.slider.value = min(round(t, 2), float(self.slider.max))
+                finally:
+                    self._own_update = False
         return k
 
     def tick(self) -> None:

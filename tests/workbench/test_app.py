@@ -129,3 +129,36 @@ def test_metrics_markdown_rounds_numbers() -> None:
     md = metrics_markdown({"min_distance": 0.123456, "success": True, "n": 3})
     assert "| min_distance | 0.1235 |" in md and "| success | True |" in md
     assert metrics_markdown(None) == "No run yet."
+
+
+def test_cli_rejects_a_broken_scenario(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    from workbench.app import main
+
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("version: 1\nrobot: {pose: [1, 2]}\n")
+    assert main([str(bad), "--port", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "bad.yaml" in err and "map" in err
+
+
+def test_cli_serves_the_default_scenario_on_localhost() -> None:
+    import subprocess
+    import sys
+    import urllib.request
+
+    proc = subprocess.Popen([sys.executable, "-m", "workbench.app", "--port", "0", "--no-run"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=str(facade.REPO_DIR))
+    try:
+        line = ""
+        while not line.startswith("hawheel-workbench:"):  # viser prints a banner first
+            line = proc.stdout.readline()
+            assert line or proc.poll() is None, proc.stderr.read()
+        url = line[line.index("http://"):].strip()
+        assert url.startswith("http://127.0.0.1:") and not url.endswith(":0")
+        assert "default" in line
+        with urllib.request.urlopen(url, timeout=10) as r:
+            assert r.status == 200 and b"<html" in r.read().lower()
+    finally:
+        proc.terminate()
+        proc.wait(10)
