@@ -5,9 +5,8 @@ One step (:func:`controller_step`): waypoint logic and final pose control
 previous solution (shifted, re-anchored at the measured P), obstacle slots
 (pedestrians at constant velocity, fixed obstacles, the nearest walls), half-planes
 (``mpc.constraints``), the QP values (``mpc.problem``), a warm solve
-(``mpc.solver``), then ``(v, w) = T(theta_mid, eps)^-1 u(0)`` with T at the
-mid-step heading (:func:`command_from_u`; ``midpoint=False`` gives the thesis's
-``T(theta)^-1``).
+(``mpc.solver``), then ``(v, w) = T(theta, eps)^-1 u(0)`` (or, with
+``midpoint=True``, T at the mid-step heading: :func:`command_from_u`).
 
 **Always a command.** The position rows carry the thesis's soft tightening slack and
 a last-resort exact-penalty slack ``e_j >= 0`` per obstacle, weighted linearly by
@@ -155,8 +154,10 @@ class ControllerWorkspace:
     backend: str
     solver_settings: dict = field(default_factory=dict)
     """Backend setting overrides (e.g. OSQP ``eps_abs``)."""
-    midpoint: bool = True
-    """Map u to (v, w) with T^-1 at the mid-step heading (see :func:`command_from_u`)."""
+    midpoint: bool = False
+    """Map u to (v, w) with T^-1 at the mid-step heading (see :func:`command_from_u`);
+    off by default (the thesis's T(theta)^-1, and the applied P velocity the metrics
+    use is T(theta) [v, w] at the start of the step)."""
     qp: QpWorkspace = field(init=False)
     struct: QpStructure = field(init=False)
     u_prev: np.ndarray = field(init=False)
@@ -208,7 +209,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                     max_obstacles: int = 4, obstacle_range: float = 10.0,
                     backend: str | None = None, wall_slots: int = 0,
                     solver_settings: dict | None = None,
-                    midpoint: bool = True) -> ControllerWorkspace:
+                    midpoint: bool = False) -> ControllerWorkspace:
     """A warm controller for ``waypoints`` (w, 3) (x, y [m] of C, heading [rad] or NaN).
 
     ``max_obstacles`` and ``wall_slots`` are the initial slot capacities; they grow
@@ -232,7 +233,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
 
 
 def command_from_u(u: np.ndarray, theta: float, eps: float, tau: float, w_max: float,
-                   midpoint: bool = True) -> np.ndarray:
+                   midpoint: bool = False) -> np.ndarray:
     """(v, w) [m/s, rad/s] for P's velocity ``u`` (2,) [m/s] at heading ``theta``.
 
     ``T(theta)^-1 u`` makes u P's velocity at the start of the step; P then moves on

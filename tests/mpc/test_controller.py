@@ -58,7 +58,7 @@ def test_converges_monotonically_with_defaults(model: str, theta0: float, backen
     p = replace(P, speed_mode="thesis") if backend == "thesis" else replace(P, backend=backend)
     # The particle is P itself (heading fixed at 0): u maps to (v, w) by T(0)^-1 exactly.
     ws = make_controller(p, VP, np.array([[goal[0], goal[1], np.nan]]),
-                         midpoint=model != "particle")
+                         midpoint=model != "particle" and backend == "activeset")
     poses, outs = _loop(ws, np.array([0.0, 0.0, theta0]), 300, model)
     dist = np.array([np.linalg.norm(q[:2] - goal) for q in poses])
     assert outs[-1].done
@@ -256,7 +256,7 @@ def test_acceleration_rows_use_the_applied_command() -> None:
     ws = make_controller(P, VP, np.array([[-3.0, 2.0, np.nan]]))
     pose = np.array([0.0, 0.0, 0.5])
     notify_applied(ws, 0.4, 0.3, pose)
-    th = 0.5 + 0.5 * P.tau * 0.3  # mean P velocity over the step: T at mid-step heading
+    th = 0.5  # P's velocity at the start of the step (midpoint=False, the default)
     applied = np.array([[np.cos(th), -P.eps * np.sin(th)],
                         [np.sin(th), P.eps * np.cos(th)]]) @ np.array([0.4, 0.3])
     np.testing.assert_allclose(ws.u_last, applied)
