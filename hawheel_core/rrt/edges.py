@@ -49,6 +49,8 @@ CACHE_LIMIT_BYTES = 1 << 29
 #: log2 of the entries of the hash cache used when the dense one is too big.
 HASH_BITS = 22
 _MULT = np.uint64(0x9E3779B97F4A7C15)
+#: Summed-area table corners (x0 y0, x1 y0, x0 y1, x1 y1) -> box sum.
+_SAT_SIGN = np.array([1, -1, -1, 1], dtype=np.int64)
 
 
 class SweptLike(Protocol):
@@ -110,36 +112,28 @@ class EdgeModel:
     mode: str
     mw: int
     """Padded map width [cells]."""
-    occ: np.ndarray
-    """Padded binary layer, flat (uint8)."""
     prob: np.ndarray
-    """Padded probability layer, flat (float64)."""
+    """Padded probability layer, flat with row stride mw + 1 (float64)."""
     sat: np.ndarray
     """Summed-area table of occupied-or-crowded cells, flat ((mh + 1) (mw + 1),)."""
-    pos_mx: np.ndarray
-    """(n_pos,) padded-map column of each lattice position's start cell."""
-    pos_my: np.ndarray
+    pos_base: np.ndarray
+    """(n_pos,) flat index (stride mw + 1) of each lattice position's start cell."""
+    corners: np.ndarray
+    """(n, 4) flat offsets of each primitive's bounding-box corners in the SAT."""
     indptr: np.ndarray
     cell_flat: np.ndarray
-    """(K,) swept-cell offsets as flat padded-map offsets."""
+    """(K,) swept-cell offsets as flat offsets (stride mw + 1), in run order."""
     dwell: np.ndarray
-    bx0: np.ndarray
-    """(n,) bounding box of swept (and sample) offsets [cells]."""
-    by0: np.ndarray
-    bx1: np.ndarray
-    by1: np.ndarray
     sigma_flat: np.ndarray | None
-    """(n, n_sigma) flat padded-map offsets of the thesis-mode samples."""
+    """(n, n_sigma) flat offsets of the thesis-mode samples."""
     cache: np.ndarray | None
     """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
     run_ptr: np.ndarray | None = None
     """(n + 1,) CSR of the swept cells' row runs per primitive."""
-    run_y: np.ndarray | None = None
-    """(R,) row offset of each run [cells]."""
-    run_x0: np.ndarray | None = None
-    """(R,) first column offset of each run."""
-    run_x1: np.ndarray | None = None
-    """(R,) last column offset of each run (inclusive)."""
+    run_a: np.ndarray | None = None
+    """(R,) flat offset of each run's first cell."""
+    run_b: np.ndarray | None = None
+    """(R,) flat offset one past each run's last cell."""
     run_cstart: np.ndarray | None = None
     """(R,) index of each run's first cell in ``cell_flat`` / ``dwell`` (run order)."""
     run_len: np.ndarray | None = None
@@ -158,20 +152,17 @@ class EdgeModel:
     """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
-        """Crowd cost (m,) of edges (position, primitive), inf where they collide."""
+        """Crowd cost (m,) of edges (position, primitive), inf where they collide.
+
+        All padded layers are flat with one row stride ``mw + 1``, so a map cell offset
+        is one integer added to the position's base index."""
         pos = np.asarray(pos, dtype=np.int64)
         prim = np.asarray(prim, dtype=np.int64)
         out = np.zeros(pos.shape[0])
         if pos.size == 0:
             return out
-        mx, my = self.pos_mx[pos], self.pos_my[pos]
-        w1 = self.mw + 1
-        x0 = mx + self.bx0[prim]
-        x1 = mx + self.bx1[prim] + 1
-        y0 = (my + self.by0[prim]) * w1
-        y1 = (my + self.by1[prim] + 1) * w1
-        sat = self.sat
-        box = sat[y1 + x1] - sat[y0 + x1] - sat[y1 + x0] + sat[y0 + x0]
+        base = self.pos_base[pos]
+        box = self.sat[base[:, None] + self.corners[prim]] @ _SAT_SIGN
         need = (box > 0).nonzero()[0]
         if need.size == 0:
             return out
@@ -180,19 +171,18 @@ class EdgeModel:
         rs = self.run_ptr[kd]
         rl = self.run_ptr[kd + 1] - rs
         grp = np.repeat(np.arange(need.size), rl)
-        first = np.cumsum(rl) - rl
-        idx = np.arange(int(rl.sum())) + np.repeat(rs - first, rl)
-        row = (my[need][grp] + self.run_y[idx]) * w1 + mx[need][grp]
-        a = row + self.run_x0[idx]
-        b = row + self.run_x1[idx] + 1
+        idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
+        bg = base[need][grp]
+        a = bg + self.run_a[idx]
+        b = bg + self.run_b[idx]
         n_occ = np.bincount(grp, weights=self.row_occ[b] - self.row_occ[a], minlength=need.size)
         hit = n_occ > 0
         out[need[hit]] = np.inf
         if self.mode == "thesis":
             assert self.sigma_flat is not None
             ok = (~hit).nonzero()[0]
-            base = my[need[ok]] * self.mw + mx[need[ok]]
-            out[need[ok]] = self.prob[base[:, None] + self.sigma_flat[kd[ok]]].sum(axis=1)
+            bo = base[need[ok]]
+            out[need[ok]] = self.prob[bo[:, None] + self.sigma_flat[kd[ok]]].sum(axis=1)
             return out
         n_crowd = np.bincount(grp, weights=self.row_crowd[b] - self.row_crowd[a],
                               minlength=need.size)
@@ -204,17 +194,16 @@ class EdgeModel:
         rsel = touch[grp].nonzero()[0]
         g_c, i_c, a_c = grp[rsel], idx[rsel], a[rsel]
         ch = self.row_change[b[rsel]] - self.row_change[a_c + 1]
-        pstart = (my[need][g_c] + self.run_y[i_c]) * self.mw + mx[need][g_c] + self.run_x0[i_c]
-        val = self.prob[pstart] * self.run_dwell[i_c]
+        val = self.prob[a_c] * self.run_dwell[i_c]
         mixed = (ch > 0).nonzero()[0]
         if mixed.size:
             im = i_c[mixed]
             lens = self.run_len[im]
             g2 = np.repeat(np.arange(mixed.size), lens)
-            f2 = np.cumsum(lens) - lens
-            i2 = np.arange(int(lens.sum())) + np.repeat(self.run_cstart[im] - f2, lens)
-            base = (my[need][g_c[mixed]] * self.mw + mx[need][g_c[mixed]])[g2]
-            pc = self.prob[base + self.cell_flat[i2]]
+            i2 = np.arange(int(lens.sum())) + np.repeat(self.run_cstart[im] - (np.cumsum(lens)
+                                                                                - lens), lens)
+            bm = base[need][g_c[mixed]][g2]
+            pc = self.prob[bm + self.cell_flat[i2]]
             val[mixed] = np.bincount(g2, weights=self.dwell[i2] * pc, minlength=mixed.size)
         crowd = np.bincount(g_c, weights=val, minlength=need.size)
         sel = touch.nonzero()[0]
@@ -321,28 +310,32 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     occ = np.pad(occ0, pad, constant_values=True)
     prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
     mh, mw = occ.shape
+    w1 = mw + 1
     some = (occ | (prob > 0)).astype(np.int64)
-    row_occ = np.zeros((mh, mw + 1), dtype=np.int32)
+    sat = np.zeros((mh + 1, w1), dtype=np.int64)
+    sat[1:, 1:] = some.cumsum(axis=0).cumsum(axis=1)
+    row_occ = np.zeros((mh, w1), dtype=np.int32)
     row_occ[:, 1:] = occ.cumsum(axis=1)
-    row_crowd = np.zeros((mh, mw + 1), dtype=np.int32)
+    row_crowd = np.zeros((mh, w1), dtype=np.int32)
     row_crowd[:, 1:] = (prob > 0).cumsum(axis=1)
+    change = np.zeros((mh, mw), dtype=bool)
+    change[:, 1:] = prob[:, 1:] != prob[:, :-1]
+    row_change = np.zeros((mh, w1), dtype=np.int32)
+    row_change[:, 1:] = change.cumsum(axis=1)
+    prob_w = np.zeros((mh, w1))
+    prob_w[:, :mw] = prob
     run_ptr, run_y, run_x0, run_x1, order, run_cstart = row_runs(indptr, cells)
     cells, dwell = cells[order], dwell[order]
     run_len = np.diff(np.append(run_cstart, cells.shape[0]))
     run_dwell = np.add.reduceat(dwell, run_cstart) if run_cstart.size else np.zeros(0)
-    change = np.zeros((mh, mw), dtype=bool)
-    change[:, 1:] = prob[:, 1:] != prob[:, :-1]
-    row_change = np.zeros((mh, mw + 1), dtype=np.int32)
-    row_change[:, 1:] = change.cumsum(axis=1)
-    sat = np.zeros((mh + 1, mw + 1), dtype=np.int64)
-    sat[1:, 1:] = some.cumsum(axis=0).cumsum(axis=1)
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
-    pos_mx = (pad + mx0 + pi * ratio).astype(np.int64)
-    pos_my = (pad + my0 + pj * ratio).astype(np.int64)
-    cell_flat = cells[:, 1] * mw + cells[:, 0]
-    sigma_flat = None if sig is None else sig[:, :, 1] * mw + sig[:, :, 0]
+    pos_base = ((pad + my0 + pj * ratio) * w1 + pad + mx0 + pi * ratio).astype(np.int64)
+    corners = np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
+                        (by1 + 1) * w1 + bx1 + 1], axis=1).astype(np.int64)
+    cell_flat = cells[:, 1] * w1 + cells[:, 0]
+    sigma_flat = None if sig is None else sig[:, :, 1] * w1 + sig[:, :, 0]
     size = lat.n_pos * n
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
     hkeys = hvals = None
@@ -351,11 +344,11 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
     return EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
-        mw=mw, occ=occ.ravel().astype(np.uint8), prob=prob.ravel(), sat=sat.ravel(),
-        pos_mx=pos_mx, pos_my=pos_my, indptr=indptr, cell_flat=cell_flat, dwell=dwell,
-        bx0=bx0, by0=by0, bx1=bx1, by1=by1, sigma_flat=sigma_flat, cache=cache,
-        hkeys=hkeys, hvals=hvals, run_ptr=run_ptr, run_y=run_y, run_x0=run_x0,
-        run_x1=run_x1, run_cstart=run_cstart, run_len=run_len, run_dwell=run_dwell,
+        mw=mw, prob=prob_w.ravel(), sat=sat.ravel(), pos_base=pos_base, corners=corners,
+        indptr=indptr, cell_flat=cell_flat, dwell=dwell, sigma_flat=sigma_flat, cache=cache,
+        hkeys=hkeys, hvals=hvals, run_ptr=run_ptr, run_a=(run_y * w1 + run_x0).astype(np.int64),
+        run_b=(run_y * w1 + run_x1 + 1).astype(np.int64), run_cstart=run_cstart,
+        run_len=run_len, run_dwell=run_dwell,
         row_change=row_change.ravel(), row_occ=row_occ.ravel(), row_crowd=row_crowd.ravel())
 
 
