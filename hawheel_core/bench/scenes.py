@@ -17,7 +17,8 @@ Every generator is a pure function of its seed (``numpy.random.default_rng(seed)
   agents without a global planner still get through).
 - **ETH/UCY**: replayed pedestrians (they ignore the chair) of a scene's densest minute
   (``ethucy.py``); the chair goes ``crossing_m`` metres through the window's centre along
-  the main flow or across it, in either sense (seed -> scene, direction, start time).
+  the main flow or across it, in either sense (seed -> scene, direction, start time;
+  the start time is moved on until nobody comes within 1.5 m of the start in 1 s).
 
 Humans are ORCA (``orca``) or social-force (``sf``) agents that see the chair or not;
 the scene carries its :class:`~hawheel_core.world.World` (walls, chair, pedestrians
@@ -227,6 +228,37 @@ def doorway(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
                            np.array(hs), np.array(hg), v, time_limit, vp, mp)
 
 
+#: The chair's start must stay this far [m] from every pedestrian's centre during the
+#: first ``START_FREE_S`` seconds (else the next start time on the 0.4 s grid is tried).
+START_FREE_M = 1.5
+START_FREE_S = 1.0
+
+
+def _free_start(tr: ethucy.Tracks, w0: float, span: float, offset: float,
+                start: np.ndarray) -> float:
+    """First start time from ``w0 + offset`` (cyclic over the span, 0.4 s grid) at which no
+    one comes within ``START_FREE_M`` of ``start`` for ``START_FREE_S``; else the start
+    time with the largest such distance."""
+    cand = w0 + (offset + np.arange(0.0, max(span, 0.4), ethucy.GRID_S)) % max(span, 0.4)
+    probe = np.arange(0.0, START_FREE_S + 1e-9, 0.2)
+    best_t, best_d = float(cand[0]), -1.0
+    tracks = ethucy.tracks_between(tr, w0, w0 + span + START_FREE_S)
+    for t0 in cand:
+        times = t0 + probe
+        d = np.inf
+        for _, ts, xy in tracks:
+            inside = (times >= ts[0]) & (times <= ts[-1])
+            if inside.any():
+                x = np.interp(times[inside], ts, xy[:, 0]) - start[0]
+                y = np.interp(times[inside], ts, xy[:, 1]) - start[1]
+                d = min(d, float(np.min(np.hypot(x, y))))
+        if d >= START_FREE_M:
+            return float(t0)
+        if d > best_d:
+            best_t, best_d = float(t0), d
+    return best_t
+
+
 def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0,
                     suite: str = "ethucy", vehicle: VehicleParams | None = None,
                     mpc: MpcParams | None = None, scenes: tuple[str, ...] = ethucy.SCENES
@@ -234,8 +266,9 @@ def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0
     """The chair crossing a replayed ETH/UCY window (module docstring).
 
     seed -> scene ``seed % len(scenes)``, direction ``(seed // len(scenes)) % 4``
-    (along +, along -, across +, across -), start time uniform in the window (moved on
-    by 1 s steps while someone stands within 1 m of the chair's start).
+    (along +, along -, across +, across -), start time uniform in the window, moved on
+    along the 0.4 s grid until nobody comes within 1.5 m of the chair's start in the
+    first second (``_free_start``).
     """
     vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
     rng = np.random.default_rng(seed)
@@ -249,12 +282,7 @@ def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0
     half = crossing_m / 2.0
     start_w, goal_w = win.centre - half * axis, win.centre + half * axis
     span = max(0.0, (win.t1 - win.t0) - time_limit)
-    t0 = win.t0 + float(rng.uniform(0.0, span))
-    for _ in range(int(span) + 1):
-        q = ethucy.positions_at(tr, t0)
-        if len(q) == 0 or np.min(np.hypot(*(q - start_w).T)) > 1.0:
-            break
-        t0 = win.t0 + (t0 - win.t0 + 1.0) % max(span, 1.0)
+    t0 = _free_start(tr, win.t0, span, float(rng.uniform(0.0, span)), start_w)
     peds = []
     for pid, ts, xy in ethucy.tracks_between(tr, t0, t0 + time_limit):
         track = ReplayTrack(t=ts - t0, xy=xy - win.centre)
