@@ -284,6 +284,11 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
         # 4. control
         v, w = saturate_command(float(out.v), float(out.w), vp)
         backend.notify_applied(ws, v, w, pose.copy())
+        # P's velocity under the applied command as the MPC counts it (its ``u_last``, e.g.
+        # at the mid-step heading), else T(theta_k) [v, w]
+        u_last = getattr(ws, "u_last", None)
+        u_applied = (np.array(u_last, dtype=float).reshape(2) if u_last is not None
+                     else fl_matrix(pose[2], mp.eps) @ np.array([v, w]))
         status = int(out.status)
         if status in violation_codes:
             events.append((t, f"infeasible step: {names[status]}"))
@@ -319,7 +324,7 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
         log["speed"].append(v)
         log["omega"].append(w)
         log["u"].append(np.asarray(out.u, dtype=float).reshape(2))
-        log["u_applied"].append(fl_matrix(pose_k[2], mp.eps) @ np.array([v, w]))
+        log["u_applied"].append(u_applied)
         log["predicted"].append(np.asarray(out.predicted, dtype=float).reshape(-1, 2))
         log["ped_pos"].append(ped_pos_k)
         log["ped_vel"].append(ped_vel_k)

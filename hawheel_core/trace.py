@@ -73,7 +73,8 @@ class Trace:
     lidar_hits: np.ndarray = field(default_factory=lambda: np.zeros((0, 2, 0, 2)))
     """Per step and unit the beam end points (K, 2, B, 2) [m], float32."""
     u_applied: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    """P velocity of the applied (saturated) command, T(theta_k) [v, w] (K, 2) [m/s]."""
+    """P velocity of the applied (saturated) command (K, 2) [m/s]: as the MPC counts it
+    (its workspace's ``u_last``), else T(theta_k) [v, w]."""
     acc_slack: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Largest acceleration slack |s_acc| the MPC used per step (K,) [m/s]; NaN if unknown."""
     plan: Plan | None = None
