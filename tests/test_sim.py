@@ -417,3 +417,14 @@ def test_infeasible_statuses_are_events_and_counted():
                   (1.4, "infeasible step: failed")]
     m = compute_metrics(tr, w)
     assert (m["violation_steps"], m["failed_steps"], m["infeasible_steps"]) == (1, 2, 3)
+
+
+def test_api_closed_loop_uses_the_world_seed():
+    from hawheel_core import api
+
+    w = replace(_real_world(0.05, lidar=False), seed=5)
+    a = api.run_closed_loop(w)
+    b = sim.simulate(w, np.random.default_rng(5))
+    assert a.pose.tobytes() == b.pose.tobytes() and a.seed == 5
+    m = api.run_metrics(a, w)
+    assert m["seed"] == 5 and m["steps"] == len(a.t)
