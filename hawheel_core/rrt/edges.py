@@ -334,7 +334,8 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     pos_base = ((pad + my0 + pj * ratio) * w1 + pad + mx0 + pi * ratio).astype(np.int64)
     corners = np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
                         (by1 + 1) * w1 + bx1 + 1], axis=1).astype(np.int64)
-    cell_flat = cells[:, 1] * w1 + cells[:, 0]
+    cell_flat = (cells[:, 1] * w1 + cells[:, 0]).astype(np.int32)
+    dwell = dwell.astype(np.float32)
     sigma_flat = None if sig is None else sig[:, :, 1] * w1 + sig[:, :, 0]
     size = lat.n_pos * n
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None

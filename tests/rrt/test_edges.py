@@ -53,7 +53,7 @@ def test_evaluate_matches_a_naive_loop(db, swept, cache) -> None:
     assert np.isinf(want).any() and (want[np.isfinite(want)] > 0).any()
     assert (want == 0).any()
     got = em.evaluate(pos, k)
-    np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(got, want, rtol=1e-6, atol=1e-9)  # dwell is float32
     cidx = pos * db.table.n + k
     for _ in range(2):  # second pass from the cache
         np.testing.assert_allclose(em.crowd(cidx), want, rtol=1e-6, atol=1e-6)
