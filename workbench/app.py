@@ -75,6 +75,7 @@ class Workbench:
         self.playback.clear()
         self._show(snap, frame_camera=label.startswith(("open", "upload", "undo")))
         self.editor.refresh()
+        self.playback.refresh()
 
     def _on_click(self, event: Any) -> None:
         xy = floor_point(event.ray_origin, event.ray_direction)

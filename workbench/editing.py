@@ -183,6 +183,7 @@ class Editor:
             self.cancel_btn = gui.add_button("Cancel drawing")
             self.cancel_btn.on_click(lambda _e: self._clear_draft())
             self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
+            self.crowd_sel.on_update(self._crowd_selected)
             self.crowd_edit_p = gui.add_number("Crowd probability", 0.5, min=0.0, max=1.0,
                                                step=0.05)
             self.crowd_edit_counts = gui.add_text("Crowd counts", "")
@@ -314,6 +315,14 @@ class Editor:
     def _crowd_index(self) -> int | None:
         v = self.crowd_sel.value
         return int(v) if v.isdigit() else None
+
+    def _crowd_selected(self, _event: Any) -> None:
+        i = self._crowd_index()
+        crowds = self.store.snapshot.world.crowds
+        if i is not None and i < len(crowds):
+            self.crowd_edit_p.value = round(float(crowds[i].probability), 3)
+            counts = crowds[i].counts
+            self.crowd_edit_counts.value = ", ".join(map(str, counts)) if counts else ""
 
     def _apply_crowd(self, event: Any) -> None:
         i = self._crowd_index()

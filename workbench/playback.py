@@ -92,8 +92,17 @@ class Playback:
             self._plot_box = gui.add_markdown("No run yet.")
         with gui.add_folder("Metrics"):
             self.metrics_md = gui.add_markdown("No run yet.")
+        self.refresh()
         self._thread = threading.Thread(target=self._loop, name="playback", daemon=True)
         self._thread.start()
+
+    def refresh(self) -> None:
+        """Follow the scenario: its planner is the default choice."""
+        gp = self.store.snapshot.world.global_planner
+        if gp is not None:
+            self.planner.value = gp.planner
+        self.plan_btn.disabled = gp is None
+        self.both_btn.disabled = False
 
     # --- jobs --------------------------------------------------------------------
     def busy(self) -> bool:
@@ -145,7 +154,11 @@ class Playback:
             traceback.print_exc()
 
     def _do_plan(self, world: Any, version: int) -> Plan:
-        self._set_progress(0.0, "planning")
+        if not facade.planner_ready(world):
+            self.job_text.content = ("Building the primitive database first (once; this can "
+                                     "take minutes, see the server's terminal)...")
+        else:
+            self._set_progress(0.0, "planning")
         t0 = time.perf_counter()
         plan = facade.plan(world, planner=self.planner.value, iterations=self.iterations,
                            progress=self._set_progress)
