@@ -177,6 +177,8 @@ class ControllerWorkspace:
     _walls: cons.PreparedWalls | None = None
     _shift_x: np.ndarray | None = None
     _slot_of: dict = field(default_factory=dict)
+    _speed_key: tuple | None = None
+    _speed_rows: tuple | None = None
     _wall_slot_of: dict = field(default_factory=dict)
     _shift_y: np.ndarray | None = None
 
@@ -191,6 +193,7 @@ def _setup(ws: ControllerWorkspace) -> None:
     ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
     ws.setups += 1
     ws.x_prev = ws.y_prev = None
+    ws._speed_key = None  # the new structure holds the terminal-step speed rows
     N, S, K = layout.horizon, layout.slots, layout.n_speed
     # Warm-start maps: every per-step block moves one step ahead (last step repeated).
     step = np.minimum(np.arange(N) + 1, N - 1)
@@ -486,8 +489,16 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     act = np.broadcast_to(geom.active[:, None], (S, N))
     dl = p.dl_sl if p.soft_position else 0.0
     st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
-    coef, lo, hi = cons.speed_rows(p, u_sh, terminal)
-    st.set_speed_rows(coef, lo, hi)
+    if p.speed_mode == "polygon":  # rows depend on the terminal flag only
+        key = (terminal,)
+        if ws._speed_key != key:
+            ws._speed_rows = cons.speed_rows(p, u_sh, terminal)
+            st.set_speed_rows(*ws._speed_rows)
+            ws._speed_key = key
+        coef, lo, hi = ws._speed_rows
+    else:
+        coef, lo, hi = cons.speed_rows(p, u_sh, terminal)
+        st.set_speed_rows(coef, lo, hi)
     st.set_last_command(ws.u_last)
     st.set_cost(xi0, ref)
     qp = ws.qp
