@@ -30,8 +30,10 @@ PLOT_EVERY = 6  # refresh the plot cursors every 6th frame (5 Hz)
 Notify = Callable[[Any, str, str], None]
 
 
-def metrics_markdown(m: dict | None, plan: Plan | None = None) -> str:
-    """A markdown table of metrics (numbers rounded) and the plan's figures."""
+def metrics_markdown(m: dict | None, plan: Plan | None = None,
+                     events: tuple[tuple[float, str], ...] = ()) -> str:
+    """A markdown table of metrics (numbers rounded), the plan's figures and the run's
+    first events."""
     lines = ["| metric | value |", "|---|---|"]
     if plan is not None:
         lines += [f"| plan found | {plan.found} |", f"| plan cost | {plan.cost:.3g} |",
@@ -46,7 +48,14 @@ def metrics_markdown(m: dict | None, plan: Plan | None = None) -> str:
         else:
             s = str(v)
         lines.append(f"| {k} | {s} |")
-    return "\n".join(lines) if len(lines) > 2 else "No run yet."
+    if len(lines) == 2:
+        return "No run yet."
+    if events:
+        lines += ["", "**Events**", ""]
+        lines += [f"- t = {t:.1f} s: {text}" for t, text in events[:15]]
+        if len(events) > 15:
+            lines.append(f"- ... {len(events) - 15} more")
+    return "\n".join(lines)
 
 
 class Playback:
@@ -87,6 +96,10 @@ class Playback:
                                          initial_value=0.0)
             self.slider.on_update(self._on_slider)
             self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
+        with gui.add_folder("Layers", expand_by_default=False):
+            for label, prefix in SceneRenderer.LAYERS.items():
+                cb = gui.add_checkbox(label, True)
+                cb.on_update(lambda e, p=prefix: self.renderer.set_layer(p, bool(e.target.value)))
         self._plots_folder = gui.add_folder("Plots")
         with self._plots_folder:
             self._plot_box = gui.add_markdown("No run yet.")
@@ -201,7 +214,7 @@ class Playback:
             self._own_update = False
         self.t = 0.0
         self._build_plots(trace)
-        self.metrics_md.content = metrics_markdown(m, self.plan)
+        self.metrics_md.content = metrics_markdown(m, self.plan, tuple(trace.events))
 
     def clear(self) -> None:
         """Forget plan and trace (the scenario changed)."""

@@ -84,6 +84,35 @@ class SceneRenderer:
         self._chair_key: Any = None
         self.goal_nodes: list[Any] = []
         self._shown_step = -1
+        self.hidden: set[str] = set()
+        self.crowd_labels: list[Any] = []
+
+    # --- layers ------------------------------------------------------------------
+    #: Toggleable layers: label -> node-name prefix.
+    LAYERS = {"RRT* tree": "/plan/tree", "lidar": "/lidar", "MPC horizon": "/mpc",
+              "virtual boxes": "/peds/boxes", "crowd labels": "/crowds/labels"}
+
+    def is_hidden(self, name: str) -> bool:
+        return any(name.startswith(p) for p in self.hidden)
+
+    def set_layer(self, prefix: str, visible: bool) -> None:
+        """Show or hide every node under ``prefix`` (kept across updates)."""
+        if visible:
+            self.hidden.discard(prefix)
+        else:
+            self.hidden.add(prefix)
+        with self._atomic():
+            for name, h in self.nodes.items():
+                if name.startswith(prefix):
+                    h.visible = visible and self._has_content(h)
+            if prefix == "/crowds/labels":
+                for h in self.crowd_labels:
+                    h.visible = visible
+
+    @staticmethod
+    def _has_content(h: Any) -> bool:
+        pts = getattr(h, "points", None)
+        return pts is None or not np.allclose(np.asarray(pts).reshape(-1, 3)[0], HIDDEN)
 
     # --- helpers -------------------------------------------------------------
     def _replace(self, name: str, make: Callable[[], Any]) -> Any:
@@ -99,7 +128,7 @@ class SceneRenderer:
                   thickness: float, visible: bool = True) -> Any:
         """Create or update a line-segments node (empty arrays hide it)."""
         pts = np.asarray(points, np.float32).reshape(-1, 2, 3)
-        show = visible and len(pts) > 0
+        show = visible and len(pts) > 0 and not self.is_hidden(name)
         if len(pts) == 0:
             pts = np.zeros((1, 2, 3), np.float32) + HIDDEN
         h = self.nodes.get(name)
@@ -115,7 +144,7 @@ class SceneRenderer:
     def _points(self, name: str, points: np.ndarray, color: tuple[int, int, int],
                 size: float, visible: bool = True) -> Any:
         pts = np.asarray(points, np.float32).reshape(-1, 3)
-        show = visible and len(pts) > 0
+        show = visible and len(pts) > 0 and not self.is_hidden(name)
         if len(pts) == 0:
             pts = HIDDEN[None, :].copy()
         h = self.nodes.get(name)
@@ -188,10 +217,13 @@ class SceneRenderer:
         polys = [np.asarray(c.polygon, float) for c in world.crowds]
         self._segments("/crowds/outline", g3.polygon_outline_segments(polys, 0.01), CROWD_RGB, 2.5)
         self.scene.remove_by_name("/crowds/labels")
+        self.crowd_labels = []
         for i, c in enumerate(world.crowds):
             centre = np.asarray(c.polygon, float).mean(axis=0)
-            self.scene.add_label(f"/crowds/labels/c{i}", f"crowd {i}: p={c.probability:.2f}",
-                                 position=(float(centre[0]), float(centre[1]), 0.3))
+            self.crowd_labels.append(self.scene.add_label(
+                f"/crowds/labels/c{i}", f"crowd {i}: p={c.probability:.2f}",
+                position=(float(centre[0]), float(centre[1]), 0.3),
+                visible=not self.is_hidden("/crowds/labels")))
 
     def _show_goals(self, world: World) -> None:
         self.scene.remove_by_name("/goals")

@@ -131,3 +131,19 @@ def test_real_server_accepts_every_node() -> None:
         assert r.nodes["/lidar/hits"].points.dtype == np.float32
     finally:
         server.stop()
+
+
+def test_hidden_layer_stays_hidden_across_updates(
+        rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    scene, r = rendered
+    r.show_plan(fake_plan())
+    r.set_layer("/plan/tree", False)
+    assert not scene.live["/plan/tree"].visible
+    r.show_plan(fake_plan(seed=3))
+    assert not scene.live["/plan/tree"].visible and scene.live["/plan/path"].visible
+    r.set_layer("/plan/tree", True)
+    assert scene.live["/plan/tree"].visible
+    r.set_trace(fake_trace())
+    r.set_layer("/lidar", False)
+    r.show_time(3.0)
+    assert not scene.live["/lidar/hits"].visible and not scene.live["/lidar/rays"].visible
