@@ -227,6 +227,7 @@ class QpStructure:
         self.acc0_minus = layout.r_acc + np.array([1, 3])
         # Cost.
         p_uu, self.G = condensed_cost(params)
+        self.G_sum = self.G.reshape(2 * layout.horizon, layout.horizon + 1, 2).sum(axis=1)
         self.P_uu = p_uu
         self.P_uu_inv = np.linalg.inv(p_uu)
         n = layout.n
@@ -260,7 +261,7 @@ class QpStructure:
         """Gradient for P's position ``xi0`` (2,) and reference ``ref`` (2,) [m]."""
         N = self.layout.horizon
         d = np.asarray(xi0, float) - np.asarray(ref, float)
-        self.q[: 2 * N] = self.G @ np.tile(d, N + 1)
+        self.q[: 2 * N] = self.G_sum @ d  # = G (1_{N+1} kron d)
 
     def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
                           active: np.ndarray, dl: float) -> None:

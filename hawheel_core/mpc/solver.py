@@ -287,15 +287,7 @@ class ActiveSetWorkspace(QpWorkspace):
         # (normal equations M lam = b - N' x_unc with M = G'G). Seed rows that depend
         # on earlier ones (tiny pivot of G = QR) are left out.
         Q = R = None
-        if len(rows) > n_eq:
-            G = Linv @ (A[np.asarray(rows)].T * np.asarray(sign)[None, :])
-            dg = np.abs(np.diag(np.linalg.qr(G, mode="r")))
-            indep = dg > 1e-8 * max(1.0, float(dg.max()))
-            if not indep[:n_eq].all():
-                raise np.linalg.LinAlgError("dependent equality constraints")
-            if not indep.all():
-                rows = [r for r, k in zip(rows, indep, strict=True) if k]
-                sign = [g for g, k in zip(sign, indep, strict=True) if k]
+        pruned = False
         while True:
             if not rows:
                 x, lam = x_unc.copy(), np.zeros(0)
@@ -305,8 +297,26 @@ class ActiveSetWorkspace(QpWorkspace):
             ri, si = np.asarray(rows), np.asarray(sign)
             N = A[ri].T * si[None, :]
             G = Linv @ N
+            M = G.T @ G
+            try:
+                chol = np.linalg.cholesky(M)
+                dg = np.diag(chol)
+                if dg.min() <= 1e-8 * max(1.0, float(dg.max())):
+                    raise np.linalg.LinAlgError("dependent working set")
+            except np.linalg.LinAlgError:
+                if pruned:
+                    raise
+                # Seed rows that depend on earlier ones (tiny pivot of G = QR) leave.
+                dq = np.abs(np.diag(np.linalg.qr(G, mode="r")))
+                indep = dq > 1e-8 * max(1.0, float(dq.max()))
+                if not indep[:n_eq].all():
+                    raise
+                rows = [r for r, k in zip(rows, indep, strict=True) if k]
+                sign = [g for g, k in zip(sign, indep, strict=True) if k]
+                pruned = True
+                continue
             b = np.where(si > 0, l[ri], -u[ri])
-            lam = np.linalg.solve(G.T @ G, b - N.T @ x_unc)
+            lam = np.linalg.solve(M, b - N.T @ x_unc)
             x = x_unc + Linv.T @ (G @ lam)
             if len(lam) == n_eq:
                 break
