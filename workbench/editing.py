@@ -23,6 +23,7 @@ from workbench.store import ScenarioStore
 MODES = ("view", "add goal", "set start", "goal region", "draw wall", "draw crowd",
          "add pedestrian", "move pedestrian")
 BEHAVIOURS = ("constant", "social_force")
+PICK_RADIUS_M = 0.6
 Notify = Callable[[Any, str, str], None]
 
 
@@ -120,6 +121,18 @@ def add_pedestrian(data: dict, xy: Sequence[float], velocity: Sequence[float],
     return pid
 
 
+def nearest_pedestrian(data: dict, xy: Sequence[float], radius: float) -> str | None:
+    """Id of the pedestrian whose start is nearest to ``xy`` within ``radius`` [m]."""
+    best, best_d = None, radius
+    for p in data.get("pedestrians", []):
+        if p.get("position") is None:
+            continue
+        d = math.hypot(p["position"][0] - xy[0], p["position"][1] - xy[1])
+        if d <= best_d:
+            best, best_d = p["id"], d
+    return best
+
+
 def _ped(data: dict, pid: str) -> dict:
     for p in data.get("pedestrians", []):
         if p.get("id") == pid:
@@ -164,9 +177,11 @@ class Editor:
                  notify: Notify) -> None:
         self.server, self.store, self.renderer, self.notify = server, store, renderer, notify
         self.draft: list[tuple[float, float]] = []
+        self._armed: str | None = None
         gui = server.gui
         self.mode = gui.add_dropdown("Click mode", MODES, initial_value="view")
         self.mode.on_update(lambda _e: self._clear_draft())
+        self.mode.on_update(lambda _e: setattr(self, "_armed", None))
         self.heading = gui.add_number("Start heading [deg]", 0.0, step=5.0)
         self.undo_btn = gui.add_button("Undo last edit", icon="arrow-back-up")
         self.undo_btn.on_click(self._undo)
@@ -275,7 +290,14 @@ class Editor:
             beh = self.ped_beh.value
             self.commit(client, "add pedestrian", lambda d: add_pedestrian(d, xy, vel, beh))
         elif mode == "move pedestrian":
-            pid = self.ped_sel.value
+            near = nearest_pedestrian(self.store.snapshot.data, xy, PICK_RADIUS_M)
+            if self._armed is None and near is not None:
+                self.ped_sel.value = near  # first click picks a pedestrian ...
+                self._ped_selected(None)
+                self._armed = near
+                return
+            pid = self._armed or self.ped_sel.value
+            self._armed = None  # ... the next one puts it down
             self.commit(client, f"move {pid}", lambda d: move_pedestrian(d, pid, xy))
 
     def _close_polygon(self, event: Any) -> None:

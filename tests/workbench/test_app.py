@@ -74,6 +74,16 @@ def test_drawing_a_wall_polygon_and_a_crowd(app: Workbench) -> None:
     assert app.store.snapshot.world.crowds[-1].probability == pytest.approx(0.35)
 
 
+def test_move_pedestrian_by_two_clicks(app: Workbench) -> None:
+    app.editor.mode.value = "move pedestrian"
+    _click(app, 6.6, 5.4)  # near p1 at (6.5, 5.5): picks it
+    assert app.editor.ped_sel.value == "p1"
+    assert np.allclose(app.store.snapshot.world.pedestrians[0].position, [6.5, 5.5])
+    _click(app, 3.0, 8.0)  # puts it down
+    assert np.allclose(app.store.snapshot.world.pedestrians[0].position, [3.0, 8.0])
+    assert np.allclose(app.store.snapshot.world.pedestrians[1].position, [2.0, 7.0])
+
+
 def test_timeline_ticks_and_tells_own_slider_updates_from_users(app: Workbench) -> None:
     pb = app.playback
     pb._publish_trace(fake_trace(K=50), {"success": True}, app.store.snapshot.version)
