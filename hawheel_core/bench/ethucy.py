@@ -8,8 +8,8 @@ on a 0.4 s grid is largest. Its *main flow* is the principal axis of the pedestr
 finite-difference velocities inside it (the eigenvector of ``sum v v^T`` with the
 largest eigenvalue) and its *centre* the median of the positions sampled in it.
 
-This is a minimal private reader; ``hawheel_core.datasets`` (the simulator's loader)
-is used instead when it provides ``load_csv(path) -> (t, ids, xy)``.
+Files are read with the simulator's loader ``hawheel_core.datasets.load_scene`` (a
+minimal private reader, :func:`read_csv`, stands in when it is missing or fails).
 """
 
 from __future__ import annotations
@@ -85,25 +85,24 @@ def read_csv(path: Path) -> Tracks:
 
 @functools.lru_cache(maxsize=16)
 def load_scene(scene: str) -> Tracks:
-    """Tracks of a scene (cached per process)."""
+    """Tracks of a scene (cached per process): the simulator's loader
+    (``hawheel_core.datasets.load_scene``) when it is there, else :func:`read_csv`."""
     path = data_dir() / f"{scene}.csv"
     if not path.exists():
         raise FileNotFoundError(f"pedestrian data not found: {path} (set HAWHEEL_PEDESTRIANS)")
-    try:  # the shared loader, when it has the expected shape
-        from hawheel_core import datasets  # type: ignore[attr-defined]
-
-        loader = getattr(datasets, "load_csv", None)
+    try:
+        from hawheel_core import datasets
     except ImportError:
-        loader = None
-    if loader is not None:
-        try:
-            t, ids, xy = loader(path)
-            t, ids, xy = np.asarray(t, float), np.asarray(ids).astype(int), np.asarray(xy, float)
-            order = np.lexsort((t, ids))
-            return Tracks(t=t[order], ids=ids[order], xy=xy[order])
-        except (TypeError, ValueError):
-            pass
-    return read_csv(path)
+        return read_csv(path)
+    try:
+        sc = datasets.load_scene(str(path))
+        t = np.asarray(sc.t, dtype=float)
+        ids = np.asarray(sc.ped_id).astype(int)
+        xy = np.stack([np.asarray(sc.x, dtype=float), np.asarray(sc.y, dtype=float)], axis=1)
+    except (AttributeError, TypeError, ValueError):
+        return read_csv(path)
+    order = np.lexsort((t, ids))
+    return Tracks(t=t[order], ids=ids[order], xy=xy[order])
 
 
 def track_bounds(tr: Tracks) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -107,3 +107,15 @@ def test_ethucy_crossing_geometry() -> None:
 def test_unknown_suite_is_rejected() -> None:
     with pytest.raises(ValueError, match="unknown suite"):
         make_scene("triangle", 0)
+
+
+def test_shared_loader_and_private_reader_agree(tmp_path) -> None:
+    a = ethucy.load_scene("zara1")
+    b = ethucy.read_csv(ethucy.data_dir() / "zara1.csv")
+    np.testing.assert_array_equal(a.t, b.t)
+    np.testing.assert_array_equal(a.ids, b.ids)
+    np.testing.assert_allclose(a.xy, b.xy)
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,ped_id,x,y\n0.0,1,2.0,3.0\n0.4,1,oops,3.0\n")
+    with pytest.raises(ValueError, match="bad.csv:3"):
+        ethucy.read_csv(bad)
