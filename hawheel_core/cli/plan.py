@@ -1,4 +1,5 @@
-"""`hawheel plan SCENARIO [--planner rrt|lattice] [--iterations N] [--seed S] [--out FILE]`.
+"""`hawheel plan SCENARIO [--planner rrt|lattice] [--iterations N] [--seed S] [--out FILE]
+[--database NAME]`.
 
 Plans the scenario's ``global_planner`` problem and writes one JSON object: ``found``,
 ``planner``, ``cost``, ``crowd_cost``, ``duration_s``, ``path`` (list of [x, y, heading,
@@ -28,6 +29,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="override the scenario's planner")
     p.add_argument("--iterations", type=int, default=None, help="RRT* iterations n_iter")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+    p.add_argument("--database", default=None, metavar="NAME",
+                   help="primitive database (wheelchair, thesis or a file) instead of the "
+                        "scenario's")
     p.add_argument("--out", metavar="FILE", default=None,
                    help="write the JSON here (atomically) instead of stdout")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
@@ -92,11 +96,14 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     if args.seed is not None:
         world = dataclasses.replace(world, seed=int(args.seed))
+    if args.database is not None:
+        world = dataclasses.replace(world, global_planner=dataclasses.replace(
+            world.global_planner, database=args.database))
     progress = _Progress(f"plan {world.name}", args.quiet)
     try:
         plan = api.plan(world, planner=args.planner, iterations=args.iterations,
                         rng=np.random.default_rng(world.seed), progress=progress)
-    except ValueError as exc:  # blocked start, empty goal, misaligned map ...
+    except (ValueError, FileNotFoundError) as exc:  # blocked start, no such database ...
         progress.close()
         print(f"{args.scenario}: {exc}", file=sys.stderr)
         return 1

@@ -62,6 +62,12 @@ def test_cli_plan_writes_the_result(scenario, tmp_path) -> None:
     assert lat["found"] and lat["cost"] <= r["cost"] + 1e-6
 
 
+def test_cli_plan_database_override(scenario, tmp_path, capsys) -> None:
+    assert main(["plan", str(scenario), "--database", str(tmp_path / "missing.npz"),
+                 "-q"]) == 1
+    assert "missing.npz" in capsys.readouterr().err
+
+
 def test_cli_plan_rejects_bad_options(scenario, capsys) -> None:
     assert main(["plan", str(scenario), "--iterations", "0"]) == 1
     assert "iterations" in capsys.readouterr().err
