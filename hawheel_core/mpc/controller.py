@@ -33,6 +33,7 @@ applied command (``notify_applied``), the waypoint index and phase.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -393,6 +394,12 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     return geom, skind, sindex
 
 
+@functools.lru_cache(maxsize=8)
+def _shift_index(horizon: int) -> np.ndarray:
+    """Indices (N+1,) 1, 2, ..., N-1, N-1, N-1: the previous inputs shifted one step."""
+    return np.minimum(np.arange(horizon + 1) + 1, horizon - 1)
+
+
 def _cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np.ndarray
                ) -> np.ndarray:
     """Dual guess (m,) for a cold start (OSQP sign convention: < 0 lower, > 0 upper).
@@ -477,16 +484,19 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ref = posectl.p_reference(wp[idx, :2], pose, p.eps)
     terminal = idx == last
     # Robot prediction from the previous solution, shifted and re-anchored.
-    u_sh = np.vstack([ws.u_prev[1:], ws.u_prev[-1:]])
+    shift = _shift_index(N)
+    u_sh = ws.u_prev[shift[:N]]  # u_prev(1..N-1), u_prev(N-1)
     robot = np.empty((N + 1, 2))
     robot[0] = xi0
-    robot[1:] = xi0 + tau * np.cumsum(u_sh, axis=0)
-    rvel = np.vstack([u_sh, u_sh[-1:]])
+    np.cumsum(u_sh, axis=0, out=robot[1:])
+    robot[1:] *= tau
+    robot[1:] += xi0
+    rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
     hp = cons.halfplanes(geom, robot, rvel)
     st = ws.struct
     S = st.layout.slots
-    act = np.broadcast_to(geom.active[:, None], (S, N))
+    act = np.repeat(geom.active[:, None], N, axis=1)
     dl = p.dl_sl if p.soft_position else 0.0
     st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
     if p.speed_mode == "polygon":  # rows depend on the terminal flag only
@@ -517,14 +527,14 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         x = res.x
         U = x[: 2 * N].reshape(N, 2)
         lay = st.layout
-        s_pos = np.clip(x[lay.i_spos:lay.i_sacc], 0.0, 1.0)
-        s_acc = np.clip(x[lay.i_sacc:lay.i_e], 0.0, None)
-        l1 = np.clip(x[lay.i_e:], 0.0, None)
+        s_pos = np.minimum(np.maximum(x[lay.i_spos:lay.i_sacc], 0.0), 1.0)
+        s_acc = np.maximum(x[lay.i_sacc:lay.i_e], 0.0)
+        l1 = np.maximum(x[lay.i_e:], 0.0)
         ws.x_prev, ws.y_prev = x, res.y
-        if inside_now or np.any(l1[geom.active] > _L1_TOL):
+        if inside_now or float((l1 * geom.active).max()) > _L1_TOL:
             status = STATUS_VIOLATION
             ws.violation_steps += 1
-        elif np.any(s_pos[geom.active] > _SLACK_TOL) or np.any(s_acc > _SLACK_TOL):
+        elif float((s_pos * geom.active).max()) > _SLACK_TOL or float(s_acc.max()) > _SLACK_TOL:
             status = STATUS_SLACK
             ws.slack_steps += 1
         else:
@@ -544,7 +554,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.u_last = u0
     pred = np.empty((N + 1, 2))
     pred[0] = xi0
-    pred[1:] = xi0 + tau * np.cumsum(U, axis=0)
+    np.cumsum(U, axis=0, out=pred[1:])
+    pred[1:] *= tau
+    pred[1:] += xi0
     rows = np.flatnonzero(act.reshape(-1))
     hh = hp.h[:, 1:].reshape(-1, 2)[rows]
     ll = hp.l[:, 1:].reshape(-1)[rows]
