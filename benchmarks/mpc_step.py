@@ -3,8 +3,9 @@
 A 1000-step closed loop of its own (no simulator needed): the chair circles the
 corners of an 8 x 8 m square (intermediate waypoints, so it never stops) while 4,
 then 10, constant-velocity pedestrians cross it (a pedestrian leaving the 16 x 16 m
-area around it re-enters on the opposite side, out of the chair's way). Model ``unicycle`` (default: ``T^-1``, saturation,
-exact integration) or ``particle`` (P moves by u).
+area around it re-enters on the opposite side, out of the chair's way). Model
+``unicycle`` (default: ``T^-1``, saturation, exact integration) or ``particle``
+(P moves by u).
 
 Prints median and p99 of the full step and of the solver alone [ms]; the last line
 is one JSON object with keys peds4_median_ms, peds4_p99_ms, peds10_median_ms,

@@ -7,6 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from hawheel_core.mpc.activeset import ActiveSetWorkspace
 from hawheel_core.mpc.controller import (
     STATUS_FAILED,
     STATUS_NAMES,
@@ -17,7 +18,7 @@ from hawheel_core.mpc.controller import (
     make_controller,
     notify_applied,
 )
-from hawheel_core.mpc.solver import INFEASIBLE, SOLVED, ActiveSetWorkspace, OsqpWorkspace
+from hawheel_core.mpc.solver import INFEASIBLE, SOLVED, OsqpWorkspace
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command
 

@@ -6,11 +6,11 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from hawheel_core.mpc.activeset import ActiveSetWorkspace
 from hawheel_core.mpc.solver import (
     INFEASIBLE,
     MAX_ITER,
     SOLVED,
-    ActiveSetWorkspace,
     OsqpWorkspace,
     make_workspace,
 )
