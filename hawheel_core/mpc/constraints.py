@@ -11,8 +11,9 @@ vertex (the padding edges have zero length and are ignored). Edge e runs from
 Pedestrian boxes use ``pedestrian.box_phi0`` (velocity-aligned, robot-facing when
 slower than ``v_still``); a fixed obstacle faces the robot.
 
-**Walls.** A wall polygon is replaced by its convex hull (walls are thin rectangles
-or segments in practice) and its "centre" is the hull's vertex mean. The edge
+**Walls.** A convex wall polygon (a thin rectangle or a segment in practice) is used
+as it is; a non-convex one is split into triangles (ear clipping), since its hull
+would fill its concave corners. A piece's "centre" is its vertex mean. The edge
 choice below then yields the face towards the robot for a long thin wall (the two
 long faces are the only lines that separate a robot beside the wall from its
 centre line; the end faces join in only beyond the wall's ends). Walls always keep
@@ -53,7 +54,7 @@ is active (the plan ends at rest).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -135,24 +136,80 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class PreparedWalls:
-    """Wall hulls padded to a common vertex count."""
+    """Convex wall pieces padded to a common vertex count."""
 
     vertices: np.ndarray
     """(W, V, 2) [m], counter-clockwise, padded by repeating the last vertex."""
     centre: np.ndarray
-    """(W, 2) [m] vertex mean of each hull."""
+    """(W, 2) [m] vertex mean of each piece."""
+    source: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
+    """(W,) index of the wall polygon each piece comes from."""
+
+
+def _signed_area(p: np.ndarray) -> float:
+    return 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+
+
+def ear_clip(poly: np.ndarray) -> list[np.ndarray]:
+    """Triangles (each (3, 2), ccw) of a simple polygon (n, 2) by ear clipping."""
+    p = np.asarray(poly, float)
+    if _signed_area(p) < 0:
+        p = p[::-1]
+    idx = list(range(len(p)))
+    tris: list[np.ndarray] = []
+
+    def cross(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> float:
+        return float((b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]))
+
+    guard = 0
+    while len(idx) > 3 and guard < 10 * len(p) ** 2:
+        guard += 1
+        for j in range(len(idx)):
+            i0, i1, i2 = idx[j - 1], idx[j], idx[(j + 1) % len(idx)]
+            a, b, c = p[i0], p[i1], p[i2]
+            if cross(a, b, c) <= 1e-12:
+                continue  # reflex or degenerate corner
+            if any(cross(a, b, p[k]) >= 0 and cross(b, c, p[k]) >= 0 and cross(c, a, p[k]) >= 0
+                   for k in idx if k not in (i0, i1, i2)):
+                continue  # another vertex inside: not an ear
+            tris.append(np.array([a, b, c]))
+            del idx[j]
+            break
+        else:
+            break  # no ear (self-intersecting input): keep the rest as it is
+    if len(idx) >= 3:
+        tris.append(p[idx])
+    return tris
 
 
 def prepare_walls(walls: tuple[np.ndarray, ...]) -> PreparedWalls:
-    """Convex hulls of the wall polygons (once per wall set)."""
-    hulls = [convex_hull(np.asarray(w, float).reshape(-1, 2)) for w in walls]
-    hulls = [h for h in hulls if len(h) >= 2]
-    if not hulls:
-        return PreparedWalls(np.zeros((0, 2, 2)), np.zeros((0, 2)))
-    nv = max(len(h) for h in hulls)
-    verts = np.stack([np.vstack([h, np.repeat(h[-1:], nv - len(h), axis=0)]) for h in hulls])
-    centre = np.stack([h.mean(axis=0) for h in hulls])
-    return PreparedWalls(verts, centre)
+    """Convex pieces of the wall polygons (once per wall set).
+
+    A convex polygon (or a segment) is kept as it is (as its hull, ccw); a
+    non-convex one is split into triangles by ear clipping, since its hull would
+    cover the free space in its concave corners.
+    """
+    pieces: list[np.ndarray] = []
+    source: list[int] = []
+    for i, w in enumerate(walls):
+        p = np.asarray(w, float).reshape(-1, 2)
+        if len(p) > 1 and np.array_equal(p[0], p[-1]):
+            p = p[:-1]
+        hull = convex_hull(p)
+        if len(hull) < 2:
+            continue
+        convex = len(p) <= 3 or abs(_signed_area(hull)) <= abs(_signed_area(p)) * (1 + 1e-9) + 1e-12
+        parts = [hull] if convex else [convex_hull(t) for t in ear_clip(p)]
+        for part in parts:
+            if len(part) >= 2:
+                pieces.append(part)
+                source.append(i)
+    if not pieces:
+        return PreparedWalls(np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0, dtype=int))
+    nv = max(len(h) for h in pieces)
+    verts = np.stack([np.vstack([h, np.repeat(h[-1:], nv - len(h), axis=0)]) for h in pieces])
+    centre = np.stack([h.mean(axis=0) for h in pieces])
+    return PreparedWalls(verts, centre, np.array(source, dtype=int))
 
 
 def wall_distances(walls: PreparedWalls, point: np.ndarray) -> np.ndarray:

@@ -389,7 +389,7 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         centre[sl] = wc[:, None, :]
         active[sl] = True
         skind[sl] = KIND_WALL
-        sindex[sl] = widx
+        sindex[sl] = walls.source[widx]
     geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
     return geom, skind, sindex
 

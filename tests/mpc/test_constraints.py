@@ -169,12 +169,23 @@ def test_wall_segment_and_selection() -> None:
     assert cons.wall_distances(walls, np.array([0.5, 5.5]))[0] == 0.0
 
 
-def test_convex_hull_of_non_convex_wall() -> None:
+def _area(p: np.ndarray) -> float:
+    return 0.5 * float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+
+
+def test_convex_hull_and_non_convex_wall_pieces() -> None:
     ell = np.array([[0, 0], [2, 0], [2, 1], [1, 1], [1, 2], [0, 2]], float)
     hull = cons.convex_hull(ell)
     assert len(hull) == 5
-    area = 0.5 * np.sum(hull[:, 0] * np.roll(hull[:, 1], -1) - np.roll(hull[:, 0], -1) * hull[:, 1])
-    assert area == pytest.approx(3.5)  # ccw, positive
+    assert _area(hull) == pytest.approx(3.5)  # ccw, positive
+    walls = cons.prepare_walls((ell[::-1], np.array([[5.0, 0.0], [6.0, 0.0], [6.0, 1.0]])))
+    src = walls.source
+    assert list(src) == [0] * 4 + [1]  # the L in 4 triangles, the triangle kept
+    pieces = [walls.vertices[i][: 3] for i in range(4)]
+    assert sum(_area(t) for t in pieces) == pytest.approx(3.0)  # the L's own area
+    assert all(_area(t) > 0 for t in pieces)
+    # The concave corner (1.5, 1.5) is free: outside every piece.
+    assert np.all(cons.wall_distances(walls, np.array([1.5, 1.5]))[:4] > 0.4)
 
 
 @pytest.mark.parametrize("sides", [16, 8, 7])
