@@ -3,8 +3,9 @@
 Measures, in one process (the server) driving Debian Chromium through Playwright:
 
 - ``http_up_s``: from loading the default scenario to the first HTTP 200 of the app;
-- ``first_render_s``: from ``page.goto`` to the canvas being shown (viser fades the
-  canvas in after its first render) plus two animation frames; median of a few loads;
+- ``first_render_s``: from ``page.goto`` to the end of the first screenshot showing the
+  chair (the last asset to arrive) after viser faded the canvas in
+  (``canvas_shown_s``: canvas shown + two animation frames); median of a few loads;
 - ``tree_visible_s``: from ``SceneRenderer.show_plan`` with a 20,000-segment tree to the
   end of the first screenshot that shows the tree's colour over the floor; median of a
   few trees (an upper bound: ``tree_not_yet_s`` is the end of the last screenshot
@@ -33,6 +34,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
 from hawheel_core.trace import Plan, Trace  # noqa: E402
 from workbench import facade  # noqa: E402
+from workbench.make_mesh import chair_pixel_count  # noqa: E402
 from workbench.render import TREE_RGB  # noqa: E402
 
 CHROMIUM = "/usr/bin/chromium"
@@ -81,13 +83,18 @@ def synthetic_trace(K: int, J: int, beams: int, N: int, bounds: np.ndarray) -> T
                  lidar_hits=hits.astype(np.float32))
 
 
-def tree_pixels(page) -> int:
+def view_pixels(page) -> np.ndarray:
+    """The 3D view left of the GUI panel, below the software-WebGL toast (a page clip
+    avoids Playwright's element-stability wait)."""
     from PIL import Image
 
-    # the 3D view left of the GUI panel; a page clip avoids the element-stability wait
-    png = page.screenshot(clip={"x": 330, "y": 0, "width": 540, "height": 800},
+    png = page.screenshot(clip={"x": 0, "y": 160, "width": 870, "height": 640},
                           animations="disabled", timeout=60_000)
-    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32)
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32)
+
+
+def tree_pixels(page) -> int:
+    img = view_pixels(page)
     return int(np.sum(np.all(np.abs(img - np.array(TREE_RGB)) < 28, axis=2)))
 
 
@@ -123,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)
-            renders = []
+            renders, shown = [], []
             page = None
             for _ in range(args.repeats):
                 if page is not None:
@@ -133,8 +140,14 @@ def main(argv: list[str] | None = None) -> int:
                 page.goto(url)
                 page.wait_for_function(SHOWN_JS, timeout=120_000)
                 page.evaluate(TWO_FRAMES_JS)
+                shown.append(time.perf_counter() - ts)
+                while chair_pixel_count(view_pixels(page)) < 10:  # the chair's GLB is drawn
+                    if time.perf_counter() - ts > 120:
+                        break
                 renders.append(time.perf_counter() - ts)
-            print("first render: " + ", ".join(f"{r:.2f}" for r in renders) + " s", flush=True)
+            print("canvas shown: " + ", ".join(f"{r:.2f}" for r in shown) + " s", flush=True)
+            print("first full render (chair drawn): " + ", ".join(f"{r:.2f}" for r in renders)
+                  + " s", flush=True)
             time.sleep(1.0)
             base = tree_pixels(page)
             shots = []
@@ -179,6 +192,7 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)
             browser.close()
         out.update(first_render_s=round(float(np.median(renders)), 3),
+                   canvas_shown_s=round(float(np.median(shown)), 3),
                    tree_visible_s=round(float(np.median(trees)), 3),
                    tree_not_yet_s=round(float(np.median(lower)), 3),
                    screenshot_s=round(float(np.median(shots)), 3),

@@ -128,6 +128,22 @@ def wheelchair_glb(vp: VehicleParams | None = None) -> bytes:
     return glb_bytes(vp)
 
 
+def _hue_deg(r: np.ndarray, g: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.degrees(np.arctan2(np.sqrt(3.0) * (g - b), 2.0 * r - g - b)) % 360.0
+
+
+def chair_pixel_count(img: np.ndarray, hue_tol_deg: float = 12.0) -> int:
+    """Pixels of an RGB screenshot (h, w, 3) showing the chair's colour under any
+    shading: hue within ``hue_tol_deg`` of :data:`CHAIR_RGB`, saturated and not dark."""
+    x = np.asarray(img, dtype=float)[..., :3]
+    mx, mn = x.max(axis=-1), x.min(axis=-1)
+    sat = (mx - mn) / np.maximum(mx, 1.0)
+    hue = _hue_deg(x[..., 0], x[..., 1], x[..., 2])
+    ref = _hue_deg(*(np.array(c, float) for c in CHAIR_RGB))
+    dh = np.abs((hue - ref + 180.0) % 360.0 - 180.0)
+    return int(np.sum((dh < hue_tol_deg) & (sat > 0.6) & (mx > 80)))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="Build assets/wheelchair.glb from VehicleParams.")
     ap.add_argument("--out", type=Path, default=ASSET_PATH)

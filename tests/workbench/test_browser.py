@@ -17,7 +17,7 @@ import pytest
 
 from workbench import editing, facade
 from workbench.app import Workbench
-from workbench.make_mesh import CHAIR_RGB
+from workbench.make_mesh import chair_pixel_count
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--headless=new", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
@@ -87,15 +87,7 @@ def _pixels(pg: Any) -> np.ndarray:
 
 
 def _chair_pixels(img: np.ndarray) -> int:
-    """Pixels of the chair's orange (hue within ~12 deg, saturated), any shading."""
-    r, g, b = img[..., 0], img[..., 1], img[..., 2]
-    mx, mn = img.max(axis=2), img.min(axis=2)
-    sat = (mx - mn) / np.maximum(mx, 1)
-    hue = np.degrees(np.arctan2(np.sqrt(3) * (g - b), 2 * r - g - b)) % 360
-    ref = CHAIR_RGB
-    ref_hue = np.degrees(np.arctan2(np.sqrt(3) * (ref[1] - ref[2]),
-                                    2 * ref[0] - ref[1] - ref[2])) % 360
-    return int(np.sum((np.abs(hue - ref_hue) < 12) & (sat > 0.6) & (mx > 80)))
+    return chair_pixel_count(img)
 
 
 def _zoom_on_chair(wb: Workbench) -> None:

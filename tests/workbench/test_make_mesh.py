@@ -52,3 +52,12 @@ def test_other_vehicle_gets_its_own_mesh(tmp_path) -> None:
     m = trimesh.load(out, force="mesh")
     assert m.extents[0] > 1.3
     assert make_mesh.wheelchair_glb(vp) != make_mesh.wheelchair_glb()
+
+
+def test_chair_pixel_count_finds_shaded_chair_colour_only() -> None:
+    img = np.full((10, 10, 3), 235, np.uint8)
+    img[0, :4] = make_mesh.CHAIR_RGB
+    img[1, :3] = (np.array(make_mesh.CHAIR_RGB) * 0.55).astype(np.uint8)  # in shadow
+    img[2, :5] = (230, 40, 40)  # red: another hue
+    img[3, :5] = (150, 140, 128)  # the walls' grey
+    assert make_mesh.chair_pixel_count(img) == 7
