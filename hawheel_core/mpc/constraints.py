@@ -54,6 +54,7 @@ is active (the plan ends at rest).
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -239,14 +240,31 @@ def select_walls(walls: PreparedWalls, point: np.ndarray, wall_range: float,
     return idx[:max_walls]
 
 
-def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray) -> np.ndarray:
+@functools.lru_cache(maxsize=32)
+def _grid(S: int, n1: int, V: int) -> tuple[np.ndarray, np.ndarray]:
+    """Flat-index bases: (S, 1) rows of (S, V) arrays, (S, n1) cells of (S, n1, V) ones."""
+    return V * np.arange(S)[:, None], V * (np.arange(S)[:, None] * n1 + np.arange(n1)[None, :])
+
+
+def _cview(a: np.ndarray) -> np.ndarray:
+    """(..., 2) float array as complex (...,) (a view when contiguous)."""
+    a = np.ascontiguousarray(a, dtype=float)
+    return a.view(complex)[..., 0]
+
+
+def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray,
+                       n1: np.ndarray | None = None, n2: np.ndarray | None = None
+                       ) -> np.ndarray:
     """Collision-cone test on complex plane vectors (any equal shapes) -> bool.
 
     ``vr = a1 v1 + a2 v2``: True where ``a1 > 0 and a2 > 0`` or the system is singular
-    (``|v1 x v2| <= 1e-9 |v1| |v2|``, which includes a zero v1 or v2).
+    (``|v1 x v2| <= 1e-9 |v1| |v2|``, which includes a zero v1 or v2); ``n1, n2`` are
+    ``|v1|, |v2|`` if known.
     """
     det = (v1.conj() * v2).imag
-    singular = np.abs(det) <= _SINGULAR * np.abs(v1) * np.abs(v2)
+    n1 = np.abs(v1) if n1 is None else n1
+    n2 = np.abs(v2) if n2 is None else n2
+    singular = np.abs(det) <= _SINGULAR * n1 * n2
     a1 = (vr.conj() * v2).imag * det  # a1 det^2
     a2 = (v1.conj() * vr).imag * det  # a2 det^2
     return singular | ((a1 > 0.0) & (a2 > 0.0))
@@ -260,21 +278,22 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
     S, V = geom.offsets.shape[:2]
-    o = geom.offsets[..., 0] + 1j * geom.offsets[..., 1]  # (S, V)
+    o = _cview(geom.offsets)  # (S, V)
     o2 = np.concatenate([o[:, 1:], o[:, :1]], axis=1)
     n = -1j * (o2 - o)  # outward normal of a ccw edge: (dy, -dx)
     nrm = np.abs(n)
     valid = nrm > 1e-12
     n = n / np.where(valid, nrm, 1.0)
     k = np.where(valid, (n * o.conj()).real, INF)  # n' o_e, (S, V)
-    c = geom.centre[..., 0] + 1j * geom.centre[..., 1]  # (S, N+1)
-    r = robot[:, 0] + 1j * robot[:, 1]  # (N+1,)
+    c = _cview(geom.centre)  # (S, N+1)
+    r = _cview(robot)  # (N+1,)
     d = r[None, :] - c  # r - c
     # Signed distance of the robot to every edge line; the farthest separating edge.
     sd = (n[:, None, :] * d.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
     e = np.argmax(sd, axis=2)
-    flat = e + V * np.arange(S)[:, None]
-    inside = sd.max(axis=2) <= 0.0
+    row0, cell0 = _grid(S, sd.shape[1], V)
+    flat = e + row0  # index into (S, V) arrays
+    inside = sd.reshape(-1)[cell0 + e] <= 0.0  # max_e d_e <= 0
     ne = n.ravel()[flat]
     # Edge half-plane on the robot's side: -n' x <= -n' (c + o_e).
     h = -ne
@@ -282,10 +301,9 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     # Collision-cone activation: vR = a1 v1 + a2 v2 (Cramer).
     v1 = o.ravel()[flat] - d
     v2 = o2.ravel()[flat] - d
-    vr = (robot_vel[:, 0] + 1j * robot_vel[:, 1])[None, :] - (
-        geom.velocity[:, 0] + 1j * geom.velocity[:, 1])[:, None]
+    vr = _cview(robot_vel)[None, :] - _cview(geom.velocity)[:, None]
     n1, n2 = np.abs(v1), np.abs(v2)
-    keep = dangerous_approach(v1, v2, vr) | ~geom.activation[:, None] | inside
+    keep = dangerous_approach(v1, v2, vr, n1, n2) | ~geom.activation[:, None] | inside
     # Safe approach: line through the nearest end point Pm, normal to Pm - r.
     near1 = n1 <= n2
     pm = np.where(near1, v1, v2)

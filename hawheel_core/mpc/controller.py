@@ -298,11 +298,13 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     pv = np.asarray(obs.ped_vel, float).reshape(-1, 2)
     if len(pv) != len(pp):
         raise ValueError("Obstacles.ped_pos and ped_vel disagree in length")
-    seen = np.isfinite(pp).all(axis=1)
     ped_index = np.arange(len(pp))
-    if not seen.all():  # a NaN detection is no detection (its index is kept)
+    if not np.isfinite(pp).all():  # a NaN detection is no detection (its index is kept)
+        seen = np.isfinite(pp).all(axis=1)
         ped_index = ped_index[seen]
-        pp, pv = pp[seen], np.nan_to_num(pv[seen])
+        pp, pv = pp[seen], pv[seen]
+    if not np.isfinite(pv).all():
+        pv = np.nan_to_num(pv)
     n_ped, n_fix = len(pp), len(obs.fixed_pos)
     if n_fix:
         fp = np.asarray(obs.fixed_pos, float).reshape(-1, 2)
@@ -347,7 +349,8 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     if len(keep) > ws.max_obstacles:
         keep = np.sort(keep[np.argsort(dist[keep], kind="stable")[: ws.max_obstacles]])
     n_pt = len(keep)
-    nv = max(int(sides[keep].max()) if n_pt else 2, walls.vertices.shape[1] if len(widx) else 2)
+    nv_pt = (int(sides[keep].max()) if n_fix else p.ped_sides) if n_pt else 2
+    nv = max(nv_pt, walls.vertices.shape[1] if len(widx) else 2)
     S = ws.max_obstacles + ws.wall_slots
     offsets = np.zeros((S, nv, 2))
     centre = np.empty((S, N + 1, 2))
@@ -371,7 +374,7 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         kp, kv = pos[keep], vel[keep]
         phi0 = cons.phi0_rule(kp, kv, xi0, p.v_still)
         offsets[sl] = cons.point_offsets(radius[keep], sides[keep], phi0, nv)
-        steps = tau * np.arange(N + 1)
+        steps = _steps(N, tau)
         centre[sl] = kp[:, None, :] + steps[None, :, None] * kv[:, None, :]
         velocity[sl] = kv
         activation[sl] = True
@@ -392,6 +395,12 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         sindex[sl] = walls.source[widx]
     geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
     return geom, skind, sindex
+
+
+@functools.lru_cache(maxsize=8)
+def _steps(horizon: int, tau: float) -> np.ndarray:
+    """Times (N+1,) [s] of the horizon steps."""
+    return tau * np.arange(horizon + 1)
 
 
 @functools.lru_cache(maxsize=8)
