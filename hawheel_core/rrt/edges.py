@@ -36,6 +36,7 @@ sorted by primitive cost so that a cost radius is a prefix.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -46,6 +47,8 @@ from hawheel_core.rrt.lattice import Lattice, map_ratio
 
 #: Default ceiling [bytes] of the lazily committed dense edge cache.
 CACHE_LIMIT_BYTES = 1 << 29
+#: Batches of at most this many edges are evaluated one by one with scalar look-ups.
+SCALAR_EDGES = 4
 #: log2 of the entries of the hash cache used when the dense one is too big.
 HASH_BITS = 22
 _MULT = np.uint64(0x9E3779B97F4A7C15)
@@ -158,6 +161,9 @@ class EdgeModel:
         is one integer added to the position's base index."""
         pos = np.asarray(pos, dtype=np.int64)
         prim = np.asarray(prim, dtype=np.int64)
+        if pos.size <= SCALAR_EDGES and self.mode == "exposure":
+            return np.array([self._evaluate_one(p, k)
+                             for p, k in zip(pos.tolist(), prim.tolist(), strict=True)])
         out = np.zeros(pos.shape[0])
         if pos.size == 0:
             return out
@@ -209,6 +215,32 @@ class EdgeModel:
         sel = touch.nonzero()[0]
         out[need[sel]] = crowd[sel]
         return out
+
+    def _evaluate_one(self, pos: int, k: int) -> float:
+        """``evaluate`` of one edge with scalar look-ups (no per-call array overhead)."""
+        b = self.pos_base.item(pos)
+        sat = self.sat
+        c = self.corners[k]
+        if sat.item(b + c.item(3)) - sat.item(b + c.item(1)) - sat.item(b + c.item(2)) \
+                + sat.item(b + c.item(0)) == 0:
+            return 0.0
+        r0, r1 = self.run_ptr.item(k), self.run_ptr.item(k + 1)
+        ra = self.run_a[r0:r1] + b
+        rb = self.run_b[r0:r1] + b
+        if (self.row_occ[rb] - self.row_occ[ra]).any():
+            return math.inf
+        touch = (self.row_crowd[rb] - self.row_crowd[ra]).nonzero()[0]
+        if touch.size == 0:
+            return 0.0
+        ra, rb = ra[touch], rb[touch]
+        runs = touch + r0
+        mixed = (self.row_change[rb] - self.row_change[ra + 1]) > 0
+        total = float((self.prob[ra[~mixed]] * self.run_dwell[runs[~mixed]]).sum())
+        for r in runs[mixed].tolist():
+            c0 = self.run_cstart.item(r)
+            c1 = c0 + self.run_len.item(r)
+            total += float((self.dwell[c0:c1] * self.prob[self.cell_flat[c0:c1] + b]).sum())
+        return total
 
     def crowd(self, cidx: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges given by cache index ``pos * n + prim`` (inf = collision)."""

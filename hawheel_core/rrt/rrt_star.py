@@ -67,10 +67,15 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
     the best full cost found so far are evaluated, cheapest bounds first in growing
     batches (1, 8, 64, ...). Returns (best, index), or (bound, -1) when none is below it.
     """
-    rem = (lb < bound).nonzero()[0]
-    if rem.size == 0:
-        return bound, -1
-    j = int(rem[int(lb[rem].argmin())])
+    if bound == math.inf:
+        if lb.size == 0:
+            return bound, -1
+        j = int(lb.argmin())
+    else:
+        rem = (lb < bound).nonzero()[0]
+        if rem.size == 0:
+            return bound, -1
+        j = int(rem[int(lb[rem].argmin())])
     best = float(lb[j] + extra(cidx[j:j + 1])[0])
     if best >= bound:
         best, bi = bound, -1

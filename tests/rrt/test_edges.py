@@ -103,3 +103,17 @@ def test_index_groups(db2) -> None:
         i, j, he, ve = lat.decode(s + sd)
         assert (t.start_heading[k], t.start_speed[k]) == (h, v)
         assert (i, j, he, ve) == (5 + t.dx[k], 4 + t.dy[k], t.end_heading[k], t.end_speed[k])
+
+
+def test_single_edge_path_matches_the_batch_path(db, swept) -> None:
+    lay = layers()
+    lat = build_lattice(BOUNDS, db.grid)
+    em = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, db.table, swept,
+                          w_p=10.0, cache_limit=0)
+    rng = np.random.default_rng(4)
+    pos = lat.in_bounds_positions()[rng.integers(0, lat.nx * lat.ny, 300)]
+    k = rng.integers(0, db.table.n, 300)
+    batch = em.evaluate(pos, k)
+    one = np.array([em.evaluate(pos[i:i + 1], k[i:i + 1])[0] for i in range(300)])
+    assert np.isinf(batch).any() and (batch[np.isfinite(batch)] > 0).any()
+    np.testing.assert_allclose(one, batch, rtol=1e-9, atol=1e-12)
