@@ -88,6 +88,25 @@ def walls_to_segments(polygons: tuple[np.ndarray, ...] | list[np.ndarray]) -> np
     return np.concatenate(segs, axis=0)
 
 
+def _cast_segments_one_origin(o: np.ndarray, dirs: np.ndarray, segments: np.ndarray
+                              ) -> np.ndarray:
+    """Nearest segment hit (R,) [m] of rays from one origin (2,); inf where none. The
+    numerator of t depends on the segment only, so it is computed once per segment."""
+    ax = segments[:, 0, 0] - o[0]
+    ay = segments[:, 0, 1] - o[1]
+    ex = segments[:, 1, 0] - segments[:, 0, 0]
+    ey = segments[:, 1, 1] - segments[:, 0, 1]
+    tn = ax * ey - ay * ex
+    dx, dy = dirs[:, 0:1], dirs[:, 1:2]
+    den = dx * ey - dy * ex
+    sn = ax * dy - ay * dx
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = tn / den
+        s = sn / den
+    t[~((t > 0.0) & (s >= 0.0) & (s <= 1.0))] = np.inf  # also drops parallel (NaN, inf)
+    return t.min(axis=1)
+
+
 def cast_rays(origins: np.ndarray, dirs: np.ndarray, segments: np.ndarray,
               discs_c: np.ndarray, discs_r: np.ndarray, range_max: float) -> np.ndarray:
     """Ranges (R,) [m] of rays from origins (R, 2) (or one (1, 2)) along unit dirs (R, 2).
@@ -99,7 +118,9 @@ def cast_rays(origins: np.ndarray, dirs: np.ndarray, segments: np.ndarray,
     best = np.full(n, np.inf)
     ox, oy = origins[:, 0:1], origins[:, 1:2]
     dx, dy = dirs[:, 0:1], dirs[:, 1:2]
-    if len(segments):
+    if len(segments) and len(origins) == 1:
+        best = np.minimum(best, _cast_segments_one_origin(origins[0], dirs, segments))
+    elif len(segments):
         ax, ay = segments[None, :, 0, 0], segments[None, :, 0, 1]
         ex = segments[None, :, 1, 0] - ax
         ey = segments[None, :, 1, 1] - ay
