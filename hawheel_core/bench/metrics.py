@@ -7,6 +7,8 @@ speed v_k and turn rate w_k) and the humans' centres c_kj (NaN when absent):
   ``collision`` (footprint rectangle against a body disc of radius b = 0.25 m, or a
   wall; the episode ends there), ``timeout`` (CrowdNav, Chen et al. 2019);
 - ``time_to_goal_s``: the time of success (NaN otherwise; CrowdNav "navigation time");
+  ``collision_speed``: the chair's speed |v| at the contact (NaN without one: a chair
+  hit at rest by someone who ignores it is told apart from one that drives into them);
 - ``path_length_m``: ``sum_k |C_k - C_{k-1}|``;
 - clearance ``g_kj = dist(c_kj, footprint_k) - b`` (surface to surface);
   ``min_dist_m = min g``; the shares of steps with ``min_j g_kj`` below 0.45 m
@@ -99,6 +101,7 @@ def trace_metrics(t: np.ndarray, pose: np.ndarray, speed: np.ndarray, omega: np.
         "timeout": float(outcome == "timeout"),
         "time_to_goal_s": float(end_t) if outcome == "success" else math.nan,
         "episode_s": float(end_t),
+        "collision_speed": float(abs(speed[-1])) if outcome == "collision" and k else math.nan,
     }
     m["path_length_m"] = float(np.sum(np.hypot(*np.diff(pose[:, :2], axis=0).T))) if k else 0.0
     if k and np.asarray(ped_pos).size:

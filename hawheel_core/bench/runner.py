@@ -144,7 +144,8 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
                                                       dict[str, dict[str, list[float]]]]:
     """``({planner: {metric: mean}}, {planner: {metric: [mean, lo, hi, n]}})``."""
     keys = [k for k, *_ in TABLE_METRICS] + ["error", "speed_violation_frac",
-                                             "infeasible_steps", "solve_ms_median"]
+                                             "infeasible_steps", "solve_ms_median",
+                                             "collision_speed"]
     means: dict[str, dict[str, float]] = {}
     cis: dict[str, dict[str, list[float]]] = {}
     for planner in sorted({r["planner"] for r in records}, key=_planner_order):

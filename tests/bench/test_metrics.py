@@ -60,6 +60,7 @@ def test_turn_counts_as_acceleration_and_speed_violation() -> None:
     assert m["accel_peak"] == pytest.approx(0.5 * math.sqrt(2) / 0.2)
     assert m["speed_violation_frac"] == 0.5  # P speed sqrt(0.25 + 0.04) > 0.5 on step 1
     assert math.isnan(m["time_to_goal_s"]) and m["timeout"] == 1.0
+    assert math.isnan(m["collision_speed"])
     assert math.isnan(m["min_dist_m"]) and m["intimate_space_frac"] == 0.0
 
 
@@ -70,6 +71,7 @@ def test_mpc_step_times_and_infeasible_steps() -> None:
                       length=L, width=W, solve_ms=ms, status=np.array([0, 2, 3, 1, 0]),
                       status_names=("ok", "slack", "violation", "failed"))
     assert m["collision"] == 1.0
+    assert m["collision_speed"] == 0.5
     assert m["solve_ms_median"] == 3.0
     assert m["solve_ms_p99"] == pytest.approx(np.percentile(ms, 99))
     assert m["infeasible_steps"] == 2.0
