@@ -26,8 +26,7 @@ def single_thread_blas() -> int:
     try:
         with open("/proc/self/maps") as f:
             for line in f:
-                if "openblas" in line.lower() and line.rstrip().endswith(".so") or (
-                        "openblas" in line.lower() and ".so" in line):
+                if "openblas" in line.lower() and ".so" in line:
                     paths.add(line.split()[-1])
     except OSError:
         return 0

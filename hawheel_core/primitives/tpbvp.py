@@ -33,6 +33,12 @@ Heading winding: the total heading change dth is ``wrap(thf - th0) + 2 pi k``; t
 short way is solved first and the other windings only while their cost lower bound
 ``min_T T + (r_w dth^2 + r_a dv^2) / T`` (Jensen) can beat the best cost found.
 
+Feasibility: with free final time and v = 0 allowed, *every* pair is feasible (brake
+to rest, turn in place, drive anywhere, turn, accelerate into the end state), so
+without a cap nothing could be pruned and the optimum of a hard pair may be a long
+multi-stop manoeuvre. A primitive is therefore at most ``t_max`` long (a grid
+parameter; longer motions are compositions of primitives for the planner).
+
 Necessary conditions (``lower_bound_time``): any feasible trajectory satisfies
 ``T >= T_lb`` where T_lb is the largest of ``|dth| / w_max`` (heading) and the 1D
 minimum time to cover a path length of at least ``|pf - p0|`` (the path length is
@@ -43,7 +49,10 @@ never shorter than the chord) with the speed going from v0 to vf under |a| <= a_
 
 from __future__ import annotations
 
+import functools
+import itertools
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 import numpy as np
@@ -173,6 +182,32 @@ def _cost_lb(T_lb: float, dth: float, dvv: float, lim: Limits) -> float:
     return T + q / T
 
 
+@functools.lru_cache(maxsize=16)
+def _linear_rows(n: int, a_max: float, w_max: float,
+                 v_max: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Constant linear rows: eq (2, nz), ineq (m, nz) as ``A z >= b`` and b for v0 = 0."""
+    nz = 2 * n + 1
+    eq = np.zeros((2, nz))
+    eq[0, :n] = 1.0
+    eq[1, n : 2 * n] = 1.0
+    low = np.tril(np.ones((n - 1, n)))  # cumsum(dv)_k for k = 1..n-1
+    G = np.zeros((n - 1, nz))
+    G[:, :n] = low
+    rows = [G, -G]
+    rhs = [np.zeros(n - 1), np.full(n - 1, -v_max)]
+    for off, bound in ((0, a_max), (n, w_max)):
+        for sgn in (1.0, -1.0):
+            R = np.zeros((n, nz))
+            R[:, off : off + n] = -sgn * np.eye(n)
+            R[:, 2 * n] = bound / n
+            rows.append(R)  # bound T / n - sgn x >= 0
+            rhs.append(np.zeros(n))
+    out = (eq, np.vstack(rows), np.concatenate(rhs))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
 class _Problem:
     """NLP data of one (pair, winding) in the start frame (th0 = 0)."""
 
@@ -180,31 +215,11 @@ class _Problem:
                  n: int, T_lb: float) -> None:
         self.X, self.Y, self.dth, self.v0, self.vf = X, Y, dth, v0, vf
         self.lim, self.n = lim, n
-        nz = 2 * n + 1
-        # Linear constraint rows: eq (sum dv, sum phi), then ineq (A z >= b form, b in d).
-        eq = np.zeros((2, nz))
-        eq[0, :n] = 1.0
-        eq[1, n : 2 * n] = 1.0
-        self.eq_lin = eq
+        self.eq_lin, self.ineq, ineq_rhs0 = _linear_rows(n, lim.a_max, lim.w_max, lim.v_max)
         self.eq_rhs = np.array([vf - v0, dth])
-        low = np.tril(np.ones((n - 1, n)))  # cumsum(dv)_k for k = 1..n-1
-        rows = []
-        rhs = []
-        G = np.zeros((n - 1, nz))
-        G[:, :n] = low
-        rows.append(G)  # v_k >= 0  ->  cumsum >= -v0
-        rhs.append(np.full(n - 1, -v0))
-        rows.append(-G)  # v_k <= v_max
-        rhs.append(np.full(n - 1, v0 - lim.v_max))
-        for off, bound in ((0, lim.a_max), (n, lim.w_max)):
-            for sgn in (1.0, -1.0):
-                R = np.zeros((n, nz))
-                R[:, off : off + n] = -sgn * np.eye(n)
-                R[:, 2 * n] = bound / n
-                rows.append(R)  # bound T / n - sgn x >= 0
-                rhs.append(np.zeros(n))
-        self.ineq = np.vstack(rows)
-        self.ineq_rhs = np.concatenate(rhs)
+        self.ineq_rhs = ineq_rhs0.copy()
+        self.ineq_rhs[: n - 1] = -v0  # v_k >= 0  ->  cumsum >= -v0
+        self.ineq_rhs[n - 1 : 2 * n - 2] = v0 - lim.v_max  # v_k <= v_max
         self.m = 4 + self.ineq.shape[0]
         self.meq = 4
         t_hi = lim.t_max
@@ -311,7 +326,7 @@ def _run_scipy(prob: _Problem, z0: np.ndarray, maxiter: int = 100) -> np.ndarray
     return res.x if res.success else None
 
 
-def _guesses(prob: _Problem, T_lb: float) -> list[np.ndarray]:
+def _guesses(prob: _Problem, T_lb: float) -> Iterator[np.ndarray]:
     """Initial decision vectors: heading profiles x speed profiles x durations."""
     n, lim = prob.n, prob.lim
     X, Y, dth, v0, vf = prob.X, prob.Y, prob.dth, prob.v0, prob.vf
@@ -328,7 +343,6 @@ def _guesses(prob: _Problem, T_lb: float) -> list[np.ndarray]:
     profiles.append(dth * tau)  # uniform turning (arc-like)
     # Hermite-like: heading of a cubic from (0,0,0) to (X,Y,dth).
     profiles.append(np.interp(tau, [0.0, 0.5, 1.0], [0.0, beta, dth]))
-    out = []
     v_c = min(lim.v_max, max(v0, vf, math.sqrt(lim.a_max * max(dist, 1e-3)), 0.3 * lim.v_max))
     for prof in profiles:
         phi = np.diff(prof)
@@ -342,8 +356,7 @@ def _guesses(prob: _Problem, T_lb: float) -> list[np.ndarray]:
             T = min(T, 0.95 * lim.t_max)
             vfit = _fit_speeds(phi, vprof, T, X, Y, lim)
             dv = np.diff(vfit)
-            out.append(np.concatenate((dv, phi, [T])))
-    return out
+            yield np.concatenate((dv, phi, [T]))
 
 
 def _fit_speeds(phi: np.ndarray, vnom: np.ndarray, T: float, X: float, Y: float,
@@ -418,8 +431,7 @@ def solve_pair(th0: float, v0: float, xf: float, yf: float, thf: float, vf: floa
         for p in warm or []:
             if p.a.shape[0] == n_seg and abs(np.sum(p.w) * p.duration / n_seg - dth) < math.pi:
                 inits.append(_warm_vector(p, prob))
-        inits += _guesses(prob, T_lb)
-        for z0 in inits:
+        for z0 in itertools.chain(inits, _guesses(prob, T_lb)):
             z = _run_slsqp(prob, z0) if _slsqp_kernel is not None else _run_scipy(prob, z0)
             if z is None:
                 continue
