@@ -26,6 +26,7 @@ per (database checksum, resolution, footprint) under ``~/.cache/hawheel/``.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 from dataclasses import dataclass
 from pathlib import Path
@@ -41,27 +42,80 @@ FOOTPRINT_VERSION = 1
 
 @dataclass(frozen=True)
 class SweptCells:
-    """Swept cells of every table primitive (CSR) and of the representatives."""
+    """Swept cells of the representatives, mapped to any table primitive on demand.
+
+    The lean data are the representatives' CSR (``rep_*``) and the table's ``rep`` /
+    ``sym``: ``of(i)`` and ``gather(idx)`` map cells at lookup (SPEC 5 memory rule).
+    ``indptr`` / ``cells`` / ``dwell`` are the full-table CSR, expanded on first access
+    (about 8 bytes per cell: the wheelchair database at 0.1 m is ~96 M cells, 0.77 GB;
+    prefer ``of`` / ``gather`` or work on the representatives).
+    """
 
     resolution: float
     """Map cell [m]."""
-    indptr: np.ndarray
-    """(n + 1,) int64: cells of table primitive i are rows indptr[i]:indptr[i + 1]."""
-    cells: np.ndarray
-    """(K, 2) int16 map-cell offsets (ix, iy) from the start lattice point's cell."""
-    dwell: np.ndarray
-    """(K,) float32 seconds each cell spends under the footprint."""
     rep_indptr: np.ndarray
     """(R + 1,) int64 CSR over the database's representatives (``db.reps``)."""
     rep_cells: np.ndarray
-    """(K_r, 2) int16 cells of the representatives."""
+    """(K_r, 2) int16 map-cell offsets (ix, iy) from the start lattice point's cell."""
     rep_dwell: np.ndarray
-    """(K_r,) float32."""
+    """(K_r,) float32 seconds each cell spends under the footprint."""
+    table_rep: np.ndarray
+    """(n,) representative of each table primitive (``db.table.rep``)."""
+    table_sym: np.ndarray
+    """(n,) symmetry element of each table primitive (``db.table.sym``)."""
+
+    @property
+    def n(self) -> int:
+        """Number of table primitives."""
+        return int(self.table_rep.shape[0])
+
+    def counts(self) -> np.ndarray:
+        """(n,) number of swept cells of each table primitive."""
+        return (self.rep_indptr[1:] - self.rep_indptr[:-1])[self.table_rep]
 
     def of(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """(cells (k, 2), dwell (k,)) of table primitive i."""
-        a, b = int(self.indptr[i]), int(self.indptr[i + 1])
-        return self.cells[a:b], self.dwell[a:b]
+        """(cells (k, 2) int32, dwell (k,)) of table primitive i."""
+        r = int(self.table_rep[i])
+        a, b = int(self.rep_indptr[r]), int(self.rep_indptr[r + 1])
+        return transform_cells(self.rep_cells[a:b], int(self.table_sym[i])), self.rep_dwell[a:b]
+
+    def gather(self, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """CSR (indptr (k+1,), cells (K, 2) int16, dwell (K,)) of table primitives idx."""
+        idx = np.asarray(idx, dtype=np.int64)
+        reps = self.table_rep[idx]
+        cnt = self.rep_indptr[reps + 1] - self.rep_indptr[reps]
+        indptr = np.concatenate(([0], np.cumsum(cnt))).astype(np.int64)
+        K = int(indptr[-1])
+        cells = np.empty((K, 2), dtype=np.int16)
+        dwell = np.empty(K, dtype=np.float32)
+        block = 8192  # primitives per block: bounded temporaries
+        for a in range(0, len(idx), block):
+            b = min(a + block, len(idx))
+            k0, k1 = int(indptr[a]), int(indptr[b])
+            loc = np.repeat(np.arange(a, b), cnt[a:b])
+            src = self.rep_indptr[reps[loc]] + (np.arange(k0, k1) - indptr[loc])
+            cells[k0:k1] = transform_cells(self.rep_cells[src], self.table_sym[idx[loc]])
+            dwell[k0:k1] = self.rep_dwell[src]
+        return indptr, cells, dwell
+
+    @functools.cached_property
+    def _full(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        return self.gather(np.arange(self.n))
+
+    @property
+    def indptr(self) -> np.ndarray:
+        """(n + 1,) int64 full-table CSR offsets (expanded on first access)."""
+        return self._full[0]
+
+    @property
+    def cells(self) -> np.ndarray:
+        """(K, 2) int16 full-table cells (expanded on first access)."""
+        return self._full[1]
+
+    @property
+    def dwell(self) -> np.ndarray:
+        """(K,) float32 full-table dwell [s] (expanded on first access)."""
+        return self._full[2]
 
 
 def transform_cells(cells: np.ndarray, sym: np.ndarray | int) -> np.ndarray:
@@ -220,24 +274,9 @@ def swept_cells(db: PrimitiveDatabase, resolution: float,
 
 def _expand(db: PrimitiveDatabase, res: float, rip: np.ndarray, rc: np.ndarray,
             rd: np.ndarray) -> SweptCells:
-    """Map the representatives' cells to every table primitive."""
-    t = db.table
-    cnt = (rip[1:] - rip[:-1])[t.rep]
-    indptr = np.concatenate(([0], np.cumsum(cnt))).astype(np.int64)
-    K = int(indptr[-1])
-    cells = np.empty((K, 2), dtype=np.int16)
-    dwell = np.empty(K, dtype=np.float32)
-    block = 8192  # primitives per block: bounded temporaries
-    for a in range(0, t.n, block):
-        b = min(a + block, t.n)
-        c = cnt[a:b]
-        k0, k1 = int(indptr[a]), int(indptr[b])
-        prim = np.repeat(np.arange(a, b), c)
-        src = rip[t.rep[prim]] + (np.arange(k0, k1) - indptr[prim])
-        cells[k0:k1] = transform_cells(rc[src], t.sym[prim])
-        dwell[k0:k1] = rd[src]
-    return SweptCells(resolution=res, indptr=indptr, cells=cells, dwell=rd[src],
-                      rep_indptr=rip, rep_cells=rc, rep_dwell=rd)
+    """The lazily mapped swept cells of every table primitive."""
+    return SweptCells(resolution=res, rep_indptr=rip, rep_cells=rc, rep_dwell=rd,
+                      table_rep=db.table.rep, table_sym=db.table.sym)
 
 
 __all__ = ["SweptCells", "swept_cells", "transform_cells", "rasterise_rects"]
