@@ -2,7 +2,8 @@
 
 Modules: ``problem`` (prediction matrices, condensed cost, fixed-sparsity QP
 assembly), ``constraints`` (half-planes from obstacle polygons, speed rows),
-``solver`` (the QP backends; the only osqp import), ``pose`` (final pose control and
+``solver`` (the QP workspace interface, the OSQP backend, the only osqp import),
+``activeset`` (the default dense dual active-set backend), ``pose`` (final pose control and
 waypoints), ``controller`` (the step the simulator calls: ``make_controller``,
 ``controller_step``, ``notify_applied``, ``Obstacles``, ``ControlOutput``,
 ``STATUS_NAMES``).
