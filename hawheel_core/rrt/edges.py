@@ -18,9 +18,20 @@ leaves the total unchanged (the thesis count below grows with the number of piec
 ``thesis`` mode: ``crowd = sum_{j=1..n_sigma} p(x_j)``, the probability at n_sigma
 positions equally spaced in time along the primitive's centre line (thesis 5.5).
 
+Memory: swept cells are kept for the symmetry representatives only (``SweptCells.rep_*``,
+SPEC 5) as *runs*: maximal stretches of consecutive cells in one row. A table
+primitive is its representative mapped by ``sym`` (mirror y -> -y - 1, then quarter
+turns (x, y) -> (-y - 1, x), exact on the map grid): a row run maps to a row run
+(even number of quarter turns) or a column run (odd). Per symmetry element the runs'
+start / end offsets are precomputed, in a "row space" (prefix sums along rows, stride
+mw + 1) or a "column space" (prefix sums along columns of the transposed layers).
+
 Speed: a summed-area table of "anything there" (occupied or p > 0) answers in four
-look-ups whether the primitive's bounding box of swept cells is empty; only edges
-whose box touches something are expanded cell by cell (vectorised over edges).
+look-ups whether the primitive's bounding box is empty; for the others, per run two
+look-ups in prefix sums count occupied cells (collision) and crowded cells; a run in
+one constant-probability stretch adds p * (its dwell); only runs crossing a change of
+probability are summed cell by cell. Vectorised over edges; batches of at most
+``SCALAR_EDGES`` edges take a scalar path without per-call array overhead.
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
 only committed for the pages actually touched. When that table would exceed
@@ -113,52 +124,52 @@ class EdgeModel:
     """(n,) primitive costs."""
     w_p: float
     mode: str
-    mw: int
-    """Padded map width [cells]."""
-    prob: np.ndarray
-    """Padded probability layer, flat with row stride mw + 1 (float64)."""
     sat: np.ndarray
     """Summed-area table of occupied-or-crowded cells, flat ((mh + 1) (mw + 1),)."""
+    pos_sat: np.ndarray
+    """(n_pos,) flat SAT index (stride mw + 1) of each lattice position's start cell."""
     pos_base: np.ndarray
-    """(n_pos,) flat index (stride mw + 1) of each lattice position's start cell."""
+    """(n_pos, 2) base index of each lattice position in row space and column space."""
     corners: np.ndarray
-    """(n, 4) flat offsets of each primitive's bounding-box corners in the SAT."""
-    indptr: np.ndarray
-    cell_flat: np.ndarray
-    """(K,) swept-cell offsets as flat offsets (stride mw + 1), in run order."""
+    """(n, 4) SAT offsets of each primitive's bounding box corners."""
+    rep: np.ndarray
+    """(n,) representative of each primitive."""
+    sym: np.ndarray
+    """(n,) symmetry element of each primitive."""
+    run_ptr: np.ndarray
+    """(R + 1,) CSR of the row runs of each representative."""
+    run_off: np.ndarray
+    """(8, Q, 2) per symmetry element, start and one-past-end offsets of every run."""
+    run_dwell: np.ndarray
+    """(Q,) total dwell of each run [s] (normalised, see the module docstring)."""
+    run_cstart: np.ndarray
+    """(Q,) first cell of each run in ``cells`` / ``dwell``."""
+    run_len: np.ndarray
+    cells: np.ndarray
+    """(K_r, 2) int32 representative cells (ix, iy), in run order."""
     dwell: np.ndarray
-    sigma_flat: np.ndarray | None
-    """(n, n_sigma) flat offsets of the thesis-mode samples."""
+    """(K_r,) float32 normalised dwell of each cell."""
+    occ: np.ndarray
+    """Row-space then column-space prefix counts of occupied cells, flat."""
+    crowded: np.ndarray
+    """Same for cells with p > 0."""
+    change: np.ndarray
+    """Same for probability changes (p differs from the previous cell of the row/column)."""
+    prob: np.ndarray
+    """Row-space then column-space probability layer, flat."""
+    w1: int
+    """Row stride of row space (mw + 1)."""
+    sigma: np.ndarray | None
+    """(R, n_sigma, 2) int32 cells of the thesis-mode samples of each representative."""
     cache: np.ndarray | None
     """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
-    run_ptr: np.ndarray | None = None
-    """(n + 1,) CSR of the swept cells' row runs per primitive."""
-    run_a: np.ndarray | None = None
-    """(R,) flat offset of each run's first cell."""
-    run_b: np.ndarray | None = None
-    """(R,) flat offset one past each run's last cell."""
-    run_cstart: np.ndarray | None = None
-    """(R,) index of each run's first cell in ``cell_flat`` / ``dwell`` (run order)."""
-    run_len: np.ndarray | None = None
-    """(R,) cells of each run."""
-    run_dwell: np.ndarray | None = None
-    """(R,) total dwell of each run [s]."""
-    row_change: np.ndarray | None = None
-    """Row prefix counts of probability changes (p[x] != p[x-1]), flat (mh (mw + 1),)."""
-    row_occ: np.ndarray | None = None
-    """Row prefix sums of the padded binary layer, flat (mh (mw + 1),)."""
-    row_crowd: np.ndarray | None = None
-    """Row prefix sums of (probability > 0), flat (mh (mw + 1),)."""
     hkeys: np.ndarray | None = None
     """(2^HASH_BITS,) int64 keys of the hash cache (-1 = empty), when ``cache`` is None."""
     hvals: np.ndarray | None = None
     """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
-        """Crowd cost (m,) of edges (position, primitive), inf where they collide.
-
-        All padded layers are flat with one row stride ``mw + 1``, so a map cell offset
-        is one integer added to the position's base index."""
+        """Crowd cost (m,) of edges (position, primitive), inf where they collide."""
         pos = np.asarray(pos, dtype=np.int64)
         prim = np.asarray(prim, dtype=np.int64)
         if pos.size <= SCALAR_EDGES and self.mode == "exposure":
@@ -167,79 +178,93 @@ class EdgeModel:
         out = np.zeros(pos.shape[0])
         if pos.size == 0:
             return out
-        base = self.pos_base[pos]
-        box = self.sat[base[:, None] + self.corners[prim]] @ _SAT_SIGN
+        box = self.sat[self.pos_sat[pos][:, None] + self.corners[prim]] @ _SAT_SIGN
         need = (box > 0).nonzero()[0]
         if need.size == 0:
             return out
-        # exact counts over the swept cells, one row run at a time
         kd = prim[need]
-        rs = self.run_ptr[kd]
-        rl = self.run_ptr[kd + 1] - rs
+        rd = self.rep[kd]
+        sd = self.sym[kd].astype(np.int64)
+        base = self.pos_base[pos[need], sd & 1]
+        rs = self.run_ptr[rd]
+        rl = self.run_ptr[rd + 1] - rs
         grp = np.repeat(np.arange(need.size), rl)
         idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
-        bg = base[need][grp]
-        a = bg + self.run_a[idx]
-        b = bg + self.run_b[idx]
-        n_occ = np.bincount(grp, weights=self.row_occ[b] - self.row_occ[a], minlength=need.size)
-        hit = n_occ > 0
+        off = self.run_off.reshape(-1, 2)[sd[grp] * self.run_dwell.shape[0] + idx]
+        bg = base[grp]
+        a = bg + off[:, 0]
+        b = bg + off[:, 1]
+        hit = np.bincount(grp, weights=self.occ[b] - self.occ[a], minlength=need.size) > 0
         out[need[hit]] = np.inf
         if self.mode == "thesis":
-            assert self.sigma_flat is not None
             ok = (~hit).nonzero()[0]
-            bo = base[need[ok]]
-            out[need[ok]] = self.prob[bo[:, None] + self.sigma_flat[kd[ok]]].sum(axis=1)
+            out[need[ok]] = self._thesis(pos[need[ok]], kd[ok])
             return out
-        n_crowd = np.bincount(grp, weights=self.row_crowd[b] - self.row_crowd[a],
+        n_crowd = np.bincount(grp, weights=self.crowded[b] - self.crowded[a],
                               minlength=need.size)
         touch = ~hit & (n_crowd > 0)
         if not touch.any():
             return out
-        # dwell-weighted probability: a run inside one constant-probability stretch of its
-        # row adds p * (its total dwell); only runs crossing a change go cell by cell
         rsel = touch[grp].nonzero()[0]
-        g_c, i_c, a_c = grp[rsel], idx[rsel], a[rsel]
-        ch = self.row_change[b[rsel]] - self.row_change[a_c + 1]
+        g_c, i_c, a_c, b_c = grp[rsel], idx[rsel], a[rsel], b[rsel]
         val = self.prob[a_c] * self.run_dwell[i_c]
-        mixed = (ch > 0).nonzero()[0]
+        mixed = ((self.change[b_c - 1] - self.change[a_c]) > 0).nonzero()[0]
         if mixed.size:
-            im = i_c[mixed]
-            lens = self.run_len[im]
-            g2 = np.repeat(np.arange(mixed.size), lens)
-            i2 = np.arange(int(lens.sum())) + np.repeat(self.run_cstart[im] - (np.cumsum(lens)
-                                                                                - lens), lens)
-            bm = base[need][g_c[mixed]][g2]
-            pc = self.prob[bm + self.cell_flat[i2]]
-            val[mixed] = np.bincount(g2, weights=self.dwell[i2] * pc, minlength=mixed.size)
+            e = need[g_c[mixed]]
+            val[mixed] = self._cells_sum(pos[e], self.sym[prim[e]].astype(np.int64),
+                                         i_c[mixed])
         crowd = np.bincount(g_c, weights=val, minlength=need.size)
         sel = touch.nonzero()[0]
         out[need[sel]] = crowd[sel]
         return out
 
+    def _cells_sum(self, pos: np.ndarray, sym: np.ndarray, runs: np.ndarray) -> np.ndarray:
+        """sum dwell p over the cells of ``runs`` of edges (pos, sym), cell by cell."""
+        lens = self.run_len[runs]
+        g2 = np.repeat(np.arange(runs.size), lens)
+        i2 = np.arange(int(lens.sum())) + np.repeat(self.run_cstart[runs]
+                                                    - (np.cumsum(lens) - lens), lens)
+        xy = transform_cells(self.cells[i2], sym[g2])
+        flat = self.pos_base[pos, 0][g2] + xy[:, 1] * self.w1 + xy[:, 0]
+        return np.bincount(g2, weights=self.dwell[i2] * self.prob[flat], minlength=runs.size)
+
+    def _thesis(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
+        assert self.sigma is not None
+        pts = self.sigma[self.rep[prim]]                         # (m, n_sigma, 2)
+        m, q = pts.shape[0], pts.shape[1]
+        sy = np.repeat(self.sym[prim].astype(np.int64), q)
+        xy = transform_cells(pts.reshape(-1, 2), sy).reshape(m, q, 2)
+        flat = self.pos_base[pos, 0][:, None] + xy[:, :, 1] * self.w1 + xy[:, :, 0]
+        return self.prob[flat].sum(axis=1)
+
     def _evaluate_one(self, pos: int, k: int) -> float:
         """``evaluate`` of one edge with scalar look-ups (no per-call array overhead)."""
-        b = self.pos_base.item(pos)
         sat = self.sat
+        b = self.pos_sat.item(pos)
         c = self.corners[k]
         if sat.item(b + c.item(3)) - sat.item(b + c.item(1)) - sat.item(b + c.item(2)) \
                 + sat.item(b + c.item(0)) == 0:
             return 0.0
-        r0, r1 = self.run_ptr.item(k), self.run_ptr.item(k + 1)
-        ra = self.run_a[r0:r1] + b
-        rb = self.run_b[r0:r1] + b
-        if (self.row_occ[rb] - self.row_occ[ra]).any():
+        r = self.rep.item(k)
+        sy = self.sym.item(k)
+        r0, r1 = self.run_ptr.item(r), self.run_ptr.item(r + 1)
+        off = self.run_off[sy, r0:r1]
+        base = self.pos_base.item(pos, sy & 1)
+        ra = off[:, 0] + base
+        rb = off[:, 1] + base
+        if (self.occ[rb] - self.occ[ra]).any():
             return math.inf
-        touch = (self.row_crowd[rb] - self.row_crowd[ra]).nonzero()[0]
+        touch = (self.crowded[rb] - self.crowded[ra]).nonzero()[0]
         if touch.size == 0:
             return 0.0
         ra, rb = ra[touch], rb[touch]
         runs = touch + r0
-        mixed = (self.row_change[rb] - self.row_change[ra + 1]) > 0
+        mixed = (self.change[rb - 1] - self.change[ra]) > 0
         total = float((self.prob[ra[~mixed]] * self.run_dwell[runs[~mixed]]).sum())
-        for r in runs[mixed].tolist():
-            c0 = self.run_cstart.item(r)
-            c1 = c0 + self.run_len.item(r)
-            total += float((self.dwell[c0:c1] * self.prob[self.cell_flat[c0:c1] + b]).sum())
+        if mixed.any():
+            mr = runs[mixed]
+            total += float(self._cells_sum(np.full(mr.size, pos), np.full(mr.size, sy),
+                                           mr).sum())
         return total
 
     def crowd(self, cidx: np.ndarray) -> np.ndarray:
@@ -280,12 +305,40 @@ class EdgeModel:
         return self.prim_cost[cidx % self.n] + self.extra(cidx)
 
 
+def _swept_reps(swept, n: int) -> tuple[np.ndarray, ...]:
+    """(rep_indptr, rep_cells, rep_dwell, table_rep, table_sym) of ``SweptCells`` or of a
+    plain full-table CSR (each primitive its own representative)."""
+    if hasattr(swept, "rep_indptr") and hasattr(swept, "table_rep"):
+        return (np.asarray(swept.rep_indptr, np.int64), np.asarray(swept.rep_cells),
+                np.asarray(swept.rep_dwell), np.asarray(swept.table_rep, np.int64),
+                np.asarray(swept.table_sym, np.int64))
+    indptr = np.asarray(swept.indptr, np.int64)
+    if indptr.shape[0] != n + 1:
+        raise ValueError(f"swept cells cover {indptr.shape[0] - 1} primitives, table has {n}")
+    return (indptr, np.asarray(swept.cells), np.asarray(swept.dwell),
+            np.arange(n, dtype=np.int64), np.zeros(n, dtype=np.int64))
+
+
+def transform_cells(cells: np.ndarray, sym: np.ndarray | int) -> np.ndarray:
+    """Cell offsets (k, 2) int64 mapped by symmetry element(s) ``sym`` (scalar or (k,)):
+    mirror (x, y) -> (x, -y - 1) when sym >= 4, then sym % 4 quarter turns
+    (x, y) -> (-y - 1, x) (exact for cells whose lower-left corner is the origin)."""
+    x = cells[:, 0].astype(np.int64)
+    y = cells[:, 1].astype(np.int64)
+    sym = np.broadcast_to(np.asarray(sym, dtype=np.int64), x.shape)
+    y = np.where(sym >= 4, -y - 1, y)
+    r = sym % 4
+    x, y = np.where(r == 1, -y - 1, np.where(r == 2, -x - 1, np.where(r == 3, y, x))), \
+        np.where(r == 1, x, np.where(r == 2, -y - 1, np.where(r == 3, -x - 1, y)))
+    return np.stack([x, y], axis=1)
+
+
 def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,
                      origin: np.ndarray, resolution: float, table: PrimitiveTable,
                      swept: SweptLike, *, w_p: float, mode: str = "exposure",
                      n_sigma: int = 10, states=None,
                      cache_limit: int = CACHE_LIMIT_BYTES) -> EdgeModel:
-    """Pad the layers, flatten the swept cells and prepare the look-ups.
+    """Pad the layers, encode the representatives' swept cells as runs, prepare look-ups.
 
     ``states(k) -> (m, 5)`` (the database's sampled states) is needed in ``thesis`` mode.
     """
@@ -297,78 +350,108 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     if occ0.shape != prob0.shape:
         raise ValueError("occupancy and probability layers differ in shape")
     n = table.n
-    indptr = np.asarray(swept.indptr, dtype=np.int64)
-    cells = np.asarray(swept.cells, dtype=np.int64).reshape(-1, 2)
-    dwell = np.asarray(swept.dwell, dtype=float)
-    total_dwell = float(dwell.sum())
+    rip, rcells, rdwell, trep, tsym = _swept_reps(swept, n)
+    R = rip.shape[0] - 1
+    rcells = rcells.astype(np.int32).reshape(-1, 2)
+    rdwell = rdwell.astype(np.float64)
+    # normalisation m = sum dwell / sum duration over the whole table
+    rep_total = np.add.reduceat(rdwell, rip[:-1]) if rdwell.size else np.zeros(R)
+    rep_total[np.diff(rip) == 0] = 0.0
+    total_dwell = float(rep_total[trep].sum())
     if total_dwell > 0:
-        dwell = dwell * (float(np.sum(table.duration)) / total_dwell)
-    if indptr.shape[0] != n + 1:
-        raise ValueError(f"swept cells cover {indptr.shape[0] - 1} primitives, table has {n}")
-    grp = np.repeat(np.arange(n), np.diff(indptr))
-    bx0 = np.full(n, 0, dtype=np.int64)
-    by0 = np.full(n, 0, dtype=np.int64)
-    bx1 = np.full(n, 0, dtype=np.int64)
-    by1 = np.full(n, 0, dtype=np.int64)
-    if cells.shape[0]:
-        np.minimum.at(bx0, grp, cells[:, 0])
-        np.minimum.at(by0, grp, cells[:, 1])
-        np.maximum.at(bx1, grp, cells[:, 0])
-        np.maximum.at(by1, grp, cells[:, 1])
+        rdwell = rdwell * (float(np.sum(table.duration)) / total_dwell)
+    # runs of the representatives, cells in run order
+    run_ptr, run_y, run_x0, run_x1, order, run_cstart = row_runs(rip, rcells)
+    rcells, rdwell = rcells[order], rdwell[order]
+    run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int64)
+    run_dwell = np.add.reduceat(rdwell, run_cstart) if run_cstart.size else np.zeros(0)
+    # bounding boxes of the representatives, then of each table primitive via its sym
+    rgrp = np.repeat(np.arange(R), np.diff(rip))
+    rb = np.zeros((R, 4), dtype=np.int64)
+    if rcells.shape[0]:
+        big = np.iinfo(np.int64).max
+        rb[:, 0] = big
+        rb[:, 1] = big
+        rb[:, 2] = -big
+        rb[:, 3] = -big
+        np.minimum.at(rb[:, 0], rgrp[order], rcells[:, 0])
+        np.minimum.at(rb[:, 1], rgrp[order], rcells[:, 1])
+        np.maximum.at(rb[:, 2], rgrp[order], rcells[:, 0])
+        np.maximum.at(rb[:, 3], rgrp[order], rcells[:, 1])
+        rb[np.diff(rip) == 0] = 0
     sig = None
     if mode == "thesis":
         if states is None:
             raise ValueError("thesis crowd cost needs the database's sampled states")
-        sig = np.zeros((n, n_sigma, 2), dtype=np.int64)
-        for k in range(n):
-            st = np.asarray(states(k))
+        first = np.full(R, -1, dtype=np.int64)
+        own = np.flatnonzero(tsym == 0)
+        first[trep[own[::-1]]] = own[::-1]
+        sig = np.zeros((R, n_sigma, 2), dtype=np.int32)
+        for r in np.flatnonzero(first >= 0):
+            st = np.asarray(states(int(first[r])))
             t = st[:, 0]
             tj = t[-1] * np.arange(1, n_sigma + 1) / n_sigma
-            x = np.interp(tj, t, st[:, 1])
-            y = np.interp(tj, t, st[:, 2])
-            sig[k, :, 0] = np.floor(x / resolution + 1e-9)
-            sig[k, :, 1] = np.floor(y / resolution + 1e-9)
-        bx0 = np.minimum(bx0, sig[:, :, 0].min(axis=1))
-        by0 = np.minimum(by0, sig[:, :, 1].min(axis=1))
-        bx1 = np.maximum(bx1, sig[:, :, 0].max(axis=1))
-        by1 = np.maximum(by1, sig[:, :, 1].max(axis=1))
-    reach = int(max(np.abs(bx0).max(initial=0), np.abs(bx1).max(initial=0),
-                    np.abs(by0).max(initial=0), np.abs(by1).max(initial=0)))
-    # Lattice positions (padding included) must map inside the padded map, and so must
-    # every swept cell of an edge started at an in-bounds position.
+            sig[r, :, 0] = np.floor(np.interp(tj, t, st[:, 1]) / resolution + 1e-9)
+            sig[r, :, 1] = np.floor(np.interp(tj, t, st[:, 2]) / resolution + 1e-9)
+        rb[:, 0] = np.minimum(rb[:, 0], sig[:, :, 0].min(axis=1))
+        rb[:, 1] = np.minimum(rb[:, 1], sig[:, :, 1].min(axis=1))
+        rb[:, 2] = np.maximum(rb[:, 2], sig[:, :, 0].max(axis=1))
+        rb[:, 3] = np.maximum(rb[:, 3], sig[:, :, 1].max(axis=1))
+    lo = transform_cells(rb[trep][:, [0, 1]], tsym)
+    hi = transform_cells(rb[trep][:, [2, 3]], tsym)
+    bx0, bx1 = np.minimum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 0], hi[:, 0])
+    by0, by1 = np.minimum(lo[:, 1], hi[:, 1]), np.maximum(lo[:, 1], hi[:, 1])
+    reach = int(max(np.abs(rb).max(initial=0), 0)) + 1
     span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
     span_y = max(my0 + (lat.ny - 1) * ratio - occ0.shape[0], 0)
     pad = reach + lat.pad * ratio + max(abs(min(mx0, 0)), abs(min(my0, 0)), span_x, span_y) + 2
     occ = np.pad(occ0, pad, constant_values=True)
     prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
     mh, mw = occ.shape
-    w1 = mw + 1
+    w1, h1 = mw + 1, mh + 1
     some = (occ | (prob > 0)).astype(np.int64)
-    sat = np.zeros((mh + 1, w1), dtype=np.int64)
+    sat = np.zeros((h1, w1), dtype=np.int64)
     sat[1:, 1:] = some.cumsum(axis=0).cumsum(axis=1)
-    row_occ = np.zeros((mh, w1), dtype=np.int32)
-    row_occ[:, 1:] = occ.cumsum(axis=1)
-    row_crowd = np.zeros((mh, w1), dtype=np.int32)
-    row_crowd[:, 1:] = (prob > 0).cumsum(axis=1)
-    change = np.zeros((mh, mw), dtype=bool)
-    change[:, 1:] = prob[:, 1:] != prob[:, :-1]
-    row_change = np.zeros((mh, w1), dtype=np.int32)
-    row_change[:, 1:] = change.cumsum(axis=1)
-    prob_w = np.zeros((mh, w1))
-    prob_w[:, :mw] = prob
-    run_ptr, run_y, run_x0, run_x1, order, run_cstart = row_runs(indptr, cells)
-    cells, dwell = cells[order], dwell[order]
-    run_len = np.diff(np.append(run_cstart, cells.shape[0]))
-    run_dwell = np.add.reduceat(dwell, run_cstart) if run_cstart.size else np.zeros(0)
+
+    def spaces(layer: np.ndarray, dtype) -> np.ndarray:
+        """Row-space (mh, w1) then column-space (mw, h1) prefix sums, flat."""
+        row = np.zeros((mh, w1), dtype=dtype)
+        row[:, 1:] = layer.cumsum(axis=1)
+        col = np.zeros((mw, h1), dtype=dtype)
+        col[:, 1:] = layer.T.cumsum(axis=1)
+        return np.concatenate([row.ravel(), col.ravel()])
+
+    n_row = mh * w1
+    chg_row = np.zeros((mh, mw), dtype=bool)
+    chg_row[:, 1:] = prob[:, 1:] != prob[:, :-1]
+    chg_col = np.zeros((mh, mw), dtype=bool)
+    chg_col[1:, :] = prob[1:, :] != prob[:-1, :]
+    change = np.concatenate([_shifted(chg_row, w1), _shifted(chg_col.T, h1)])
+    prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
+                              np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
+    # run offsets per symmetry element: row space for even quarter turns, column space odd
+    Q = run_y.shape[0]
+    run_off = np.zeros((8, Q, 2), dtype=np.int64)
+    for sy in range(8):
+        p0 = transform_cells(np.stack([run_x0, run_y], axis=1), sy)
+        p1 = transform_cells(np.stack([run_x1, run_y], axis=1), sy)
+        if sy % 2 == 0:   # row run: y fixed, x from min to max
+            yy, xa, xb = p0[:, 1], np.minimum(p0[:, 0], p1[:, 0]), np.maximum(p0[:, 0], p1[:, 0])
+            run_off[sy, :, 0] = yy * w1 + xa
+            run_off[sy, :, 1] = yy * w1 + xb + 1
+        else:             # column run: x fixed, y from min to max
+            xx, ya, yb = p0[:, 0], np.minimum(p0[:, 1], p1[:, 1]), np.maximum(p0[:, 1], p1[:, 1])
+            run_off[sy, :, 0] = n_row + xx * h1 + ya
+            run_off[sy, :, 1] = n_row + xx * h1 + yb + 1
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
-    pos_base = ((pad + my0 + pj * ratio) * w1 + pad + mx0 + pi * ratio).astype(np.int64)
+    cx = (pad + mx0 + pi * ratio).astype(np.int64)
+    cy = (pad + my0 + pj * ratio).astype(np.int64)
+    pos_sat = cy * w1 + cx
+    pos_base = np.stack([cy * w1 + cx, cx * h1 + cy], axis=1)
     corners = np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
                         (by1 + 1) * w1 + bx1 + 1], axis=1).astype(np.int64)
-    cell_flat = (cells[:, 1] * w1 + cells[:, 0]).astype(np.int32)
-    dwell = dwell.astype(np.float32)
-    sigma_flat = None if sig is None else sig[:, :, 1] * w1 + sig[:, :, 0]
     size = lat.n_pos * n
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
     hkeys = hvals = None
@@ -377,12 +460,22 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
     return EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
-        mw=mw, prob=prob_w.ravel(), sat=sat.ravel(), pos_base=pos_base, corners=corners,
-        indptr=indptr, cell_flat=cell_flat, dwell=dwell, sigma_flat=sigma_flat, cache=cache,
-        hkeys=hkeys, hvals=hvals, run_ptr=run_ptr, run_a=(run_y * w1 + run_x0).astype(np.int64),
-        run_b=(run_y * w1 + run_x1 + 1).astype(np.int64), run_cstart=run_cstart,
-        run_len=run_len, run_dwell=run_dwell,
-        row_change=row_change.ravel(), row_occ=row_occ.ravel(), row_crowd=row_crowd.ravel())
+        sat=sat.ravel(), pos_sat=pos_sat, pos_base=pos_base, corners=corners,
+        rep=trep, sym=tsym.astype(np.int8), run_ptr=run_ptr, run_off=run_off,
+        run_dwell=run_dwell, run_cstart=run_cstart.astype(np.int64), run_len=run_len,
+        cells=rcells, dwell=rdwell.astype(np.float32), occ=spaces(occ, np.int32),
+        crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
+        sigma=sig, cache=cache, hkeys=hkeys, hvals=hvals)
+
+
+def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:
+    """Flat (lines, stride) counts c with c[i] = changes at cells 1..i of the line, so the
+    cells a .. b - 1 of a run hold a change inside iff c[b - 1] - c[a] > 0."""
+    lines, length = chg.shape
+    out = np.zeros((lines, stride), dtype=np.int32)
+    out[:, :length] = chg.cumsum(axis=1)
+    out[:, length:] = out[:, length - 1:length]
+    return out.ravel()
 
 
 def row_runs(indptr: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:

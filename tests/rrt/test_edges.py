@@ -117,3 +117,54 @@ def test_single_edge_path_matches_the_batch_path(db, swept) -> None:
     one = np.array([em.evaluate(pos[i:i + 1], k[i:i + 1])[0] for i in range(300)])
     assert np.isinf(batch).any() and (batch[np.isfinite(batch)] > 0).any()
     np.testing.assert_allclose(one, batch, rtol=1e-9, atol=1e-12)
+
+
+def test_symmetry_runs_match_explicitly_transformed_cells(db, swept) -> None:
+    """Edges of primitives stored as (representative, sym) give the same answers as the
+    same primitives with their cells transformed explicitly (all 8 symmetry elements)."""
+    from dataclasses import dataclass, replace
+
+    from hawheel_core.primitives.footprint import transform_cells
+
+    @dataclass
+    class RepSwept:
+        rep_indptr: np.ndarray
+        rep_cells: np.ndarray
+        rep_dwell: np.ndarray
+        table_rep: np.ndarray
+        table_sym: np.ndarray
+
+    @dataclass
+    class FullSwept:
+        indptr: np.ndarray
+        cells: np.ndarray
+        dwell: np.ndarray
+
+    R = db.table.n
+    trep = np.tile(np.arange(R), 8)
+    tsym = np.repeat(np.arange(8), R)
+    cells, dwell, ptr = [], [], [0]
+    for r, sy in zip(trep, tsym, strict=True):
+        a, b = swept.indptr[r], swept.indptr[r + 1]
+        cells.append(transform_cells(swept.cells[a:b], int(sy)))
+        dwell.append(swept.dwell[a:b])
+        ptr.append(ptr[-1] + b - a)
+    t = db.table
+    table = replace(t, **{f: np.tile(getattr(t, f), 8) for f in (
+        "start_heading", "start_speed", "dx", "dy", "end_heading", "end_speed", "cost",
+        "duration", "rep", "sym")})
+    rep_sw = RepSwept(swept.indptr, swept.cells, swept.dwell, trep, tsym)
+    full_sw = FullSwept(np.array(ptr), np.concatenate(cells), np.concatenate(dwell))
+    lay = layers()
+    lat = build_lattice(BOUNDS, db.grid)
+    args = (lat, lay.occupancy, lay.probability, lay.origin, 0.1, table)
+    em_rep = build_edge_model(*args, rep_sw, w_p=1.0, cache_limit=0)
+    em_full = build_edge_model(*args, full_sw, w_p=1.0, cache_limit=0)
+    rng = np.random.default_rng(7)
+    pos = lat.in_bounds_positions()[rng.integers(0, lat.nx * lat.ny, 2000)]
+    k = rng.integers(0, table.n, 2000)
+    want = em_full.evaluate(pos, k)
+    assert np.isinf(want).any() and (want[np.isfinite(want)] > 0).any() and (want == 0).any()
+    np.testing.assert_allclose(em_rep.evaluate(pos, k), want, rtol=1e-6, atol=1e-9)
+    one = np.array([em_rep.evaluate(pos[i:i + 1], k[i:i + 1])[0] for i in range(300)])
+    np.testing.assert_allclose(one, want[:300], rtol=1e-6, atol=1e-9)
