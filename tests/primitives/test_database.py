@@ -92,3 +92,24 @@ def test_edited_array_fails_checksum(tiny_db, tmp_path):
     write_npz(p, arrays)
     with pytest.raises(ValueError, match="checksum"):
         load_database(p)
+
+
+def test_shipped_wheelchair_database_loads_and_verifies(rng):
+    from hawheel_core.primitives.database import resolve
+    from hawheel_core.primitives.verify import check_batch
+
+    if not resolve("wheelchair").exists():
+        pytest.skip("wheelchair database not shipped")
+    db = load_database("wheelchair")
+    g = db.grid
+    assert g.profile == "wheelchair" and len(g.headings) == 16
+    assert db.table.n > 0
+    r = rng.choice(np.flatnonzero(db.reps.status == 0), size=200, replace=False)
+    hs, vs, dx, dy, he, ve = pg.decode(g, db.reps.key[r])
+    target = np.stack((dx * g.cell, dy * g.cell, g.headings[he], g.speeds[ve]), axis=1)
+    assert check_batch(g.headings[hs], g.speeds[vs], target, db.reps.duration[r],
+                       db.reps.a[r], db.reps.w[r], g.a_max, g.w_max, g.v_max, g.t_max).all()
+    # start-state slices of the table really start there
+    sl = db.by_start(3, 1)
+    assert np.all(db.table.start_heading[sl] == 3) and np.all(db.table.start_speed[sl] == 1)
+    assert sl.stop - sl.start == 80 * 16 * 3
