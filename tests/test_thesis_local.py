@@ -35,13 +35,9 @@ FOOTPRINT = ("the MPC keeps point P out of the virtual boxes, not the 1.05 x 0.6
 XFAIL = {
     ("no_collision", "6_1_4_noslack"): "without the position slack's tightening P grazes the "
                                        "box (the thesis's figure 6.9 case); " + FOOTPRINT,
-    ("no_collision", "6_1_5a"): FOOTPRINT,
-    ("no_collision", "6_1_5b"): FOOTPRINT + "; the rear corner also sweeps the corridor wall",
-    ("no_collision", "6_1_5c"): FOOTPRINT + " (p1 walks into the chair waiting at goal 1)",
-    ("reached", "6_1_5a"): "the chair flees the crossing pedestrians and does not converge to "
-                           "(7, 7) within the scenario's 30 s",
-    ("reached", "6_1_5c"): "final pose control: C stays ~0.07 m from (6.5, 2) (tolerance "
-                           "0.05 m) turning slowly until the 90 s cap",
+    ("no_collision", "6_1_5b"): FOOTPRINT + ": at t = 4 s it turns on the spot (w = -1 rad/s, "
+                                "v ~ 0) as p1 arrives; the rear corner then sweeps the south "
+                                "wall at t = 7.5 s",
 }
 
 
