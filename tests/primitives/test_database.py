@@ -24,24 +24,30 @@ def test_symmetry_maps_every_pair_exactly(tiny_db):
 
 
 def test_every_table_primitive_reintegrates_to_its_lattice_end(tiny_db):
+    from hawheel_core.primitives.verify import check_batch
+
     g, t = tiny_db.grid, tiny_db.table
     assert t.n > 0
+    # the transformed controls (mirror flips w), re-integrated by RK4 from the
+    # transformed start state, reach the transformed end state; bounds hold
+    a = tiny_db.reps.a[t.rep]
+    w = tiny_db.reps.w[t.rep] * np.where(t.sym >= 4, -1.0, 1.0)[:, None]
+    th0, v0 = g.headings[t.start_heading], g.speeds[t.start_speed]
+    target = np.stack((t.dx * g.cell, t.dy * g.cell, g.headings[t.end_heading],
+                       g.speeds[t.end_speed]), axis=1)
+    assert check_batch(th0, v0, target, t.duration, a, w, g.a_max, g.w_max, g.v_max,
+                       g.t_max).all()
+    for i in range(0, t.n, 7):
+        assert check_primitive(float(th0[i]), float(v0[i]), tuple(target[i]),
+                               float(t.duration[i]), a[i], w[i], g.a_max, g.w_max, g.v_max,
+                               g.t_max) == []
     for i in range(t.n):
         st = tiny_db.states(i)
-        r, s = int(t.rep[i]), int(t.sym[i])
-        a, w = tiny_db.reps.a[r], tiny_db.reps.w[r] * (-1 if s >= 4 else 1)
-        th0 = float(g.headings[t.start_heading[i]])
-        v0 = float(g.speeds[t.start_speed[i]])
-        target = (t.dx[i] * g.cell, t.dy[i] * g.cell, float(g.headings[t.end_heading[i]]),
-                  float(g.speeds[t.end_speed[i]]))
-        # the transformed controls, re-integrated by RK4 from the transformed start
-        assert check_primitive(th0, v0, target, float(t.duration[i]), a, w, g.a_max, g.w_max,
-                               g.v_max, g.t_max) == []
         # the sampled (transformed) states start and end on the lattice
-        assert np.allclose(st[0, 1:3], 0.0) and abs(st[0, 4] - v0) < 1e-12
-        assert np.hypot(st[-1, 1] - target[0], st[-1, 2] - target[1]) < 1e-3
-        dth = (st[-1, 3] - target[2] + np.pi) % (2 * np.pi) - np.pi
-        assert abs(dth) < 1e-3 and abs(st[-1, 4] - target[3]) < 1e-3
+        assert np.allclose(st[0, 1:3], 0.0) and abs(st[0, 4] - v0[i]) < 1e-12
+        assert np.hypot(st[-1, 1] - target[i, 0], st[-1, 2] - target[i, 1]) < 1e-3
+        dth = (st[-1, 3] - target[i, 2] + np.pi) % (2 * np.pi) - np.pi
+        assert abs(dth) < 1e-3 and abs(st[-1, 4] - target[i, 3]) < 1e-3
         assert abs(st[-1, 0] - t.duration[i]) < 1e-12
         assert st[:, 4].min() >= -1e-9 and st[:, 4].max() <= g.v_max + 1e-9
 

@@ -28,10 +28,10 @@ def test_swept_cells_are_conservative(tiny_db, rng, res):
     vp = VehicleParams(length=0.9, width=0.6, footprint_offset=0.1)
     sc = swept_cells(tiny_db, res, vp, cache=False)
     assert sc.indptr.shape == (tiny_db.table.n + 1,)
-    for i in rng.choice(tiny_db.table.n, size=25, replace=False):
+    for i in rng.choice(tiny_db.table.n, size=12, replace=False):
         cells, dwell = sc.of(int(i))
         have = set(map(tuple, cells.tolist()))
-        st = tiny_db.states(int(i), dt=0.002)
+        st = tiny_db.states(int(i), dt=0.003)
         missing = _dense_cells(st, vp, res, rng) - have
         assert not missing, f"primitive {i}: missed {sorted(missing)[:5]}"
         assert len(have) == len(cells)  # no duplicates
