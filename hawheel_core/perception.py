@@ -18,6 +18,10 @@
    velocity is the finite difference ``(c_k - c_{k-1}) / dt``, a new track starts at
    rest, an unmatched track is dropped.
 For the MPC a wall segment becomes a thin quadrilateral extruded away from the robot.
+
+Limitations: a pedestrian standing against a wall (or two walking shoulder to shoulder)
+falls into one cluster with it and is seen as wall segments (still an obstacle, but
+static); a track lost for one scan restarts at rest.
 """
 
 from __future__ import annotations
