@@ -252,10 +252,17 @@ def load_database(name_or_path: str | Path, progress: Any = None,
         s = str(name_or_path)
         if s not in pg.PROFILES:
             raise FileNotFoundError(f"{path}: no such primitive database")
-        from hawheel_core.primitives.build import build_database
+        from hawheel_core.primitives.build import build_database, tqdm_progress
 
-        build_database(pg.PROFILES[s](), out=path, workers=workers, progress=progress,
-                       resume=True)
+        close = None
+        if progress is None:
+            progress, close = tqdm_progress(f"building the {s} primitive database (once)")
+        try:
+            build_database(pg.PROFILES[s](), out=path, workers=workers, progress=progress,
+                           resume=True)
+        finally:
+            if close is not None:
+                close()
     meta, reps = read_file(path)
     return PrimitiveDatabase(meta, reps, path)
 
