@@ -35,8 +35,8 @@ probability are summed cell by cell. Vectorised over edges; batches of at most
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
 only committed for the pages actually touched. When that table would exceed
-``cache_limit`` (big databases), a direct-mapped hash cache of 2^22 entries (key
-int64 + value float32, 48 MB; a colliding entry overwrites) takes its place.
+``cache_limit`` (big databases), a direct-mapped hash cache of 2^23 entries (key
+int64 + value float32, 96 MB; a colliding entry overwrites) takes its place.
 
 Index: for each (end heading, end speed) group the primitives ending there (for
 NearNodesToCome: a sample's candidate predecessors are those primitives shifted
@@ -61,7 +61,7 @@ CACHE_LIMIT_BYTES = 1 << 29
 #: Batches of at most this many edges are evaluated one by one with scalar look-ups.
 SCALAR_EDGES = 4
 #: log2 of the entries of the hash cache used when the dense one is too big.
-HASH_BITS = 22
+HASH_BITS = 23
 _MULT = np.uint64(0x9E3779B97F4A7C15)
 #: Summed-area table corners (x0 y0, x1 y0, x0 y1, x1 y1) -> box sum.
 _SAT_SIGN = np.array([1, -1, -1, 1], dtype=np.int64)
