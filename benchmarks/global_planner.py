@@ -19,6 +19,7 @@ import argparse
 import dataclasses
 import json
 import math
+import os
 import resource
 import statistics
 import sys
@@ -57,7 +58,6 @@ def run_ompl(world, layers, vehicle, radius: float, budget: float, seed: int,
     from ompl import geometric as og
     from ompl import util as ou
 
-    ou.RNG.setSeed(seed + 1)
     ou.setLogLevel(ou.LOG_ERROR)
     occ = np.asarray(layers.occupancy, bool)
     prob = np.asarray(layers.probability, float)
@@ -155,21 +155,29 @@ def main() -> int:
     pb_prob, t_build = problem(True)
     print(f"lattice: {pb_prob.lat.nx} x {pb_prob.lat.ny} positions, {pb_prob.free_states.size} "
           f"free states, problem build {t_build:.1f} s", flush=True)
+    c0 = time.process_time()
     ex = exact_search(pb_prob, v_max=float(db.grid.v_max))
+    lattice_cpu_s = time.process_time() - c0
     lattice_s = ex.seconds
     opt = ex.cost
     print(f"lattice optimum {opt:.3f} in {lattice_s:.2f} s ({ex.iterations} expansions)",
           flush=True)
 
+    pb_bin, _ = problem(False)
     rows = []
     for seed in range(args.seeds):
-        pb_prob, _ = problem(True)   # fresh edge caches: every run pays its own evaluations
+        pb_prob.edges.clear_cache()   # every run pays its own edge evaluations
+        c0 = time.process_time()
         r = rrt_star(pb_prob, 50_000_000, np.random.default_rng(seed), time_limit=args.budget)
-        pb_bin, _ = problem(False)
+        c1 = time.process_time()
+        pb_bin.edges.clear_cache()
         rb = rrt_star(pb_bin, 50_000_000, np.random.default_rng(seed), time_limit=args.budget)
+        c2 = time.process_time()
         row = {
             "seed": seed, "it_per_s_prob": r.iterations / r.seconds,
-            "it_per_s_binary": rb.iterations / rb.seconds, "cost": r.cost,
+            "it_per_s_binary": rb.iterations / rb.seconds,
+            "it_per_cpu_s_prob": r.iterations / max(c1 - c0, 1e-9),
+            "it_per_cpu_s_binary": rb.iterations / max(c2 - c1, 1e-9), "cost": r.cost,
             "iterations": r.iterations, "tree_nodes": r.tree_nodes,
             "first_solution_s": float(r.anytime[0, 1]) if r.anytime.shape[0] else None,
             "within_5pct_s": first_time_below(r.anytime, 1.05 * opt),
@@ -207,7 +215,10 @@ def main() -> int:
         "within_5pct_s": med([r["within_5pct_s"] for r in rows]),
         "within_1pct_s": med([r["within_1pct_s"] for r in rows]),
         "runs_within_1pct": sum(r["within_1pct_s"] is not None for r in rows),
-        "lattice_s": lattice_s, "lattice_cost": opt,
+        "lattice_s": lattice_s, "lattice_cpu_s": lattice_cpu_s, "lattice_cost": opt,
+        "it_per_cpu_s_binary": med([r["it_per_cpu_s_binary"] for r in rows]),
+        "it_per_cpu_s_prob": med([r["it_per_cpu_s_prob"] for r in rows]),
+        "load_average_1min": os.getloadavg()[0],
         "rrt_cost": med([r["cost"] for r in rows]),
         "ompl_it_per_s": med([o["it_per_s"] for o in ompl]) if ompl else None,
         "ompl_cost": med([o["path_length_m"] / float(db.grid.v_max) for o in ompl])

@@ -267,6 +267,13 @@ class EdgeModel:
                                            mr).sum())
         return total
 
+    def clear_cache(self) -> None:
+        """Forget every cached edge (benchmarks: each run pays its own evaluations)."""
+        if self.cache is not None:
+            self.cache[:] = 0.0
+        if self.hkeys is not None:
+            self.hkeys[:] = -1
+
     def crowd(self, cidx: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges given by cache index ``pos * n + prim`` (inf = collision)."""
         if self.cache is None:
