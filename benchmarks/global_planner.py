@@ -140,8 +140,9 @@ def main() -> int:
     t0 = time.perf_counter()
     swept = swept_cells(db, float(layers.resolution), world.robot.vehicle)
     t_swept = time.perf_counter() - t0
+    n_cells = int(swept.counts().sum()) if hasattr(swept, "counts") else int(swept.indptr[-1])
     print(f"database {name}: {db.table.n} primitives (load {t_db:.1f} s), swept cells "
-          f"{int(swept.indptr[-1])} ({t_swept:.1f} s)", flush=True)
+          f"{n_cells} over the table ({t_swept:.1f} s)", flush=True)
 
     def problem(prob: bool):
         lay = layers if prob else dataclasses.replace(
