@@ -62,8 +62,10 @@ class _TraceFrames:
 
 
 def setup_scene(scene: Any) -> None:
-    """Lights without the environment map (its download delays the first frame ~3x)."""
+    """Lights without the environment map (its download delays the first frame ~3x) and
+    without shadow maps (costly in software WebGL)."""
     scene.configure_environment_map(hdri=None)
+    scene.configure_default_lights(enabled=True, cast_shadow=False)
     scene.add_light_ambient("/lights/ambient", intensity=1.1)
     scene.add_light_directional("/lights/sun", intensity=2.2, position=(6.0, -8.0, 12.0))
     scene.add_light_hemisphere("/lights/sky", intensity=0.6)
@@ -163,6 +165,7 @@ class SceneRenderer:
         """Floor + crowd layer, walls, obstacles, crowds, goals, start, pedestrians at t=0."""
         self.world = world
         with self._atomic():
+            self._show_chair(world)  # first: its GLB takes the longest on the client
             self._show_floor(world, layered_map)
             walls = [np.asarray(w, float) for w in world.map.walls]
             v, f = g3.extrude_polygons(walls, WALL_HEIGHT_M)
@@ -178,7 +181,6 @@ class SceneRenderer:
                 flat_shading=True, visible=len(v) > 0))
             self._show_crowds(world)
             self._show_goals(world)
-            self._show_chair(world)
             self.set_chair_pose(np.asarray(world.robot.pose, float))
             self._show_start(world)
             self._init_pedestrians(len(world.pedestrians))
