@@ -58,6 +58,27 @@ def test_goal_mode_click_adds_goal_and_renders_it(app: Workbench) -> None:
     assert len(app.store.snapshot.world.goals) == n
 
 
+def test_clicks_from_several_tabs_at_once_are_all_kept(app: Workbench) -> None:
+    import threading
+
+    n = len(app.store.snapshot.world.goals)
+    app.editor.mode.value = "add goal"
+
+    def tab(i: int) -> None:
+        for j in range(5):
+            _click(app, 1.0 + 0.5 * i, 1.0 + 0.5 * j)
+
+    ts = [threading.Thread(target=tab, args=(i,)) for i in range(4)]
+    for t in ts:
+        t.start()
+    for t in ts:
+        t.join()
+    goals = app.store.snapshot.world.goals
+    assert len(goals) == n + 20
+    assert len({(float(g[0]), float(g[1])) for g in goals[n:]}) == 20
+    assert len(app.renderer.goal_nodes) == n + 20  # the scene shows the final state
+
+
 def test_drawing_a_wall_polygon_and_a_crowd(app: Workbench) -> None:
     walls0 = len(app.store.snapshot.world.map.walls)
     app.editor.mode.value = "draw wall"
