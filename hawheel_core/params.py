@@ -99,6 +99,21 @@ class MpcParams:
     """Walls farther than this from the robot [m] are left out of the QP."""
     max_walls: int = 8
     """At most this many wall polygons enter the QP (the nearest)."""
+    wall_margin: float = 0.4
+    """Hard tightening of wall half-planes [m] (margin |h|): P keeps this far from walls,
+    so the chair's side (half width 0.33 m) stays off them (capped at P's current
+    clearance, so a start closer than this is not infeasible)."""
+    ped_margin: float = 0.0
+    """Added to a pedestrian virtual box's circumradius in the MPC's hard constraint [m]
+    (the soft tightening shrinks by the apothem growth, so the preferred distance stays
+    dl). Off by default: measured 0.2 m raises the body clearance of 6.1.3 from 0.18 to
+    0.24 m but makes 6.1.5b exceed the acceleration bound (0.91 m/s^2)."""
+    hold_ped_edge: bool = False
+    """A pedestrian's box keeps its step-0 edge over the horizon (a committed side)
+    instead of the thesis's per-step choice (``mpc.constraints.halfplanes``)."""
+    turn_clearance: float = 0.05
+    """Turning on the spot (final pose) only when the disc of the footprint's circumradius
+    about C keeps this far [m] from walls and pedestrians' body discs; else wait."""
     switch_radius: float = 0.3
     """Intermediate waypoints count as reached within this distance of C [m]."""
     goal_tolerance: float = 0.05

@@ -34,10 +34,16 @@ FOOTPRINT = ("the MPC keeps point P out of the virtual boxes, not the 1.05 x 0.6
              "touches the body disc")
 XFAIL = {
     ("no_collision", "6_1_4_noslack"): "without the position slack's tightening P grazes the "
-                                       "box (the thesis's figure 6.9 case); " + FOOTPRINT,
-    ("no_collision", "6_1_5b"): FOOTPRINT + ": at t = 4 s it turns on the spot (w = -1 rad/s, "
-                                "v ~ 0) as p1 arrives; the rear corner then sweeps the south "
-                                "wall at t = 7.5 s",
+                                       "box (the thesis's figure 6.9 case; measured P-box "
+                                       "-0.005 m, body -0.25 m; with mpc.ped_margin 0.2 still "
+                                       "-0.18 m); " + FOOTPRINT,
+    ("no_collision", "6_1_5b"): FOOTPRINT + ": head-on in the 2.5 m corridor the chair brakes "
+                                "and turns on the spot (w = -1 rad/s, v ~ 0) as p1 arrives at "
+                                "t = 4 s; the rear corner then sweeps the south wall (measured "
+                                "with wall_margin 0.4; ped_margin 0.1-0.5 and a held edge did "
+                                "not remove the contact: the velocity-aligned diamond box's "
+                                "diagonal half-plane needs more lateral room than the corridor "
+                                "leaves)",
 }
 
 

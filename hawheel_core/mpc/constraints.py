@@ -270,10 +270,14 @@ def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray,
     return singular | ((a1 > 0.0) & (a2 > 0.0))
 
 
-def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> HalfPlanes:
+def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
+               hold: np.ndarray | None = None) -> HalfPlanes:
     """Edge choice, activation and orientation for all slots and steps 0..N.
 
-    ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
+    ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s]. ``hold``
+    (S,) bool: those slots keep their step-0 edge over the whole horizon (a committed
+    side: the predicted robot passing through a head-on pedestrian would otherwise get
+    the far edge at late steps, a row that drags it backwards), and are not flipped.
     Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
@@ -291,6 +295,8 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     # Signed distance of the robot to every edge line; the farthest separating edge.
     sd = (n[:, None, :] * d.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
     e = np.argmax(sd, axis=2)
+    if hold is not None:
+        e = np.where(hold[:, None], e[:, :1], e)
     row0, cell0 = _grid(S, sd.shape[1], V)
     flat = e + row0  # index into (S, V) arrays
     inside = sd.reshape(-1)[cell0 + e] <= 0.0  # max_e d_e <= 0
@@ -313,9 +319,25 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     h = np.where(alt, hu, h)
     lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
     # Orientation: the robot position of that step satisfies the row.
-    sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
+    flip = ((h * r[None, :].conj()).real > lim) & ~inside
+    if hold is not None:
+        flip &= ~hold[:, None]
+    sgn = np.where(flip, -1.0, 1.0)
     h = sgn * h
     return HalfPlanes(np.stack([h.real, h.imag], axis=-1), sgn * lim, e, ~alt, inside)
+
+
+def tighten(hp: HalfPlanes, slots: np.ndarray, margin: float, xi0: np.ndarray) -> HalfPlanes:
+    """Half-planes of the ``slots`` (S,) bool moved in by ``margin`` [m] (``l - margin |h|``,
+    rows unit-normalised): P keeps ``margin`` from those obstacles. The margin of a slot
+    is capped at P's current clearance to its step-0 line (``l0 - h0' xi0``, at least
+    0), so a P already closer than ``margin`` is asked not to come closer, not to jump
+    out (which the acceleration limits may not allow)."""
+    if not np.any(slots):
+        return hp
+    clear0 = hp.l[:, 0] - hp.h[:, 0] @ np.asarray(xi0, float)
+    m = np.where(slots, np.clip(clear0, 0.0, margin), 0.0)
+    return HalfPlanes(hp.h, hp.l - m[:, None], hp.edge, hp.dangerous, hp.inside)
 
 
 def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool

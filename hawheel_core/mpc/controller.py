@@ -40,11 +40,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hawheel_core import collision, geometry
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc.problem import QpLayout, QpStructure
 from hawheel_core.mpc.solver import QpResult, QpWorkspace, make_workspace
-from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 from hawheel_core.vehicle import fl_matrix, fl_matrix_inv, point_p
 
 STATUS_OK = 0
@@ -182,6 +183,8 @@ class ControllerWorkspace:
     _speed_rows: tuple | None = None
     _wall_slot_of: dict = field(default_factory=dict)
     _shift_y: np.ndarray | None = None
+    _segs_src: tuple | None = None
+    _segs: np.ndarray | None = None
 
 
 def _setup(ws: ControllerWorkspace) -> None:
@@ -318,13 +321,13 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         vel = np.vstack([pv, np.zeros_like(fp)])
         kind = np.concatenate([np.full(n_ped, KIND_PED), np.full(n_fix, KIND_FIXED)])
         index = np.concatenate([ped_index, np.arange(n_fix)])
-        radius = np.concatenate([np.full(n_ped, p.ped_radius), fr])
+        radius = np.concatenate([np.full(n_ped, p.ped_radius + p.ped_margin), fr])
         sides = np.concatenate([np.full(n_ped, p.ped_sides), fs])
     else:
         pos, vel = pp, pv
         kind = np.full(n_ped, KIND_PED)
         index = ped_index
-        radius = np.full(n_ped, p.ped_radius)
+        radius = np.full(n_ped, p.ped_radius + p.ped_margin)
         sides = np.full(n_ped, p.ped_sides)
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
@@ -448,6 +451,57 @@ def _cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np
     return y
 
 
+def _wall_segments(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Edges (S, 2, 2) [m] of the wall polygons (closed; a 2-vertex wall is one segment)."""
+    if ws._segs_src is None or len(ws._segs_src) != len(walls) or any(
+            a is not b for a, b in zip(ws._segs_src, walls, strict=True)):
+        segs = []
+        for w in walls:
+            q = np.asarray(w, float).reshape(-1, 2)
+            if len(q) == 2:
+                segs.append(q[None])
+            elif len(q) > 2:
+                segs.append(np.stack([q, np.roll(q, -1, axis=0)], axis=1))
+        ws._segs = np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+        ws._segs_src = tuple(walls)
+    return ws._segs
+
+
+def _turn_is_free(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obstacles) -> bool:
+    """Whether turning on the spot at ``w`` [rad/s] for one step keeps the footprint at
+    least ``turn_clearance`` [m] from walls and pedestrians' body discs (headings
+    sampled every <= 0.05 rad over the step). A pose that is already closer is not
+    blocked by an obstacle the turn moves away from (clearance not decreasing)."""
+    vp, clr = ws.vehicle, ws.params.turn_clearance
+    dth = w * ws.params.tau
+    n = max(1, int(math.ceil(abs(dth) / 0.05)))
+    segs = _wall_segments(ws, obs.walls)
+    peds = np.asarray(obs.ped_pos, float).reshape(-1, 2)
+    peds = peds[np.isfinite(peds).all(axis=1)]
+    if len(peds):
+        peds = peds[np.hypot(*(peds - pose[:2]).T) <= vp.circumradius + BODY_RADIUS_M + 1.0]
+    if len(segs):
+        near = np.minimum(
+            np.hypot(*(segs[:, 0] - pose[:2]).T), np.hypot(*(segs[:, 1] - pose[:2]).T))
+        mid = geometry.distance_point_segment(pose[None, :2], segs[:, 0], segs[:, 1])
+        segs = segs[np.minimum(near, mid) <= vp.circumradius + 1.0]
+    if not len(segs) and not len(peds):
+        return True
+
+    def clearance(q: np.ndarray) -> float:
+        c = collision.wall_clearance(q, vp, segs) if len(segs) else math.inf
+        if len(peds):
+            c = min(c, float(collision.disc_clearance(q, vp, peds, BODY_RADIUS_M).min()))
+        return c
+
+    now = clearance(pose)
+    for k in range(1, n + 1):
+        c = clearance(np.array([pose[0], pose[1], pose[2] + dth * k / n]))
+        if c < clr and c < now - 1e-9:
+            return False
+    return True
+
+
 def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,
                  t0: float, done: bool) -> ControlOutput:
     p = ws.params
@@ -484,6 +538,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
             ws.phase = posectl.PHASE_DONE
         else:
             w = posectl.heading_rate(wp[last, 2], pose[2], p.k_theta, ws.vehicle.w_max)
+            if not _turn_is_free(ws, pose, w, obstacles):
+                w = 0.0  # the swept footprint would touch something: wait
             return _idle_output(ws, pose, w, STATUS_TURNING, t0, False)
     if ws.phase == posectl.PHASE_DONE:
         return _idle_output(ws, pose, 0.0, STATUS_DONE, t0, True)
@@ -502,11 +558,21 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     robot[1:] += xi0
     rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
-    hp = cons.halfplanes(geom, robot, rvel)
+    hp = cons.halfplanes(geom, robot, rvel, (skind == KIND_PED) if p.hold_ped_edge else None)
     st = ws.struct
     S = st.layout.slots
     act = np.repeat(geom.active[:, None], N, axis=1)
-    dl = p.dl_sl if p.soft_position else 0.0
+    dl: float | np.ndarray = p.dl_sl if p.soft_position else 0.0
+    if p.wall_margin > 0.0 or p.ped_margin > 0.0:
+        # The margins are hard; the soft tightening keeps the rest of dl (SPEC's dl is
+        # the total preferred distance, the margins move part of it into the hard row).
+        wall = skind == KIND_WALL
+        if p.wall_margin > 0.0:
+            hp = cons.tighten(hp, wall, p.wall_margin, xi0)
+        grow = p.ped_margin * math.cos(math.pi / p.ped_sides)  # apothem growth [m]
+        per = np.where(wall, max(dl - p.wall_margin, 0.0),
+                       np.where(skind == KIND_PED, max(dl - grow, 0.0), dl))
+        dl = np.repeat(per[:, None], N, axis=1)
     st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
     if p.speed_mode == "polygon":  # rows depend on the terminal flag only
         key = (terminal,)

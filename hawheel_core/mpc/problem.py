@@ -264,17 +264,19 @@ class QpStructure:
         self.q[: 2 * N] = self.G_sum @ d  # = G (1_{N+1} kron d)
 
     def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
-                          active: np.ndarray, dl: float) -> None:
+                          active: np.ndarray, dl: float | np.ndarray) -> None:
         """Position rows from unit normals ``h`` (S, N, 2) and limits ``lim`` (S, N) [m].
 
         Row (j, i) keeps ``h' xi(i+1) <= lim - dl (1 - s_pos_j) + e_j`` where ``active``
-        (S, N); inactive rows get zero coefficients and an infinite bound.
+        (S, N); inactive rows get zero coefficients and an infinite bound. ``dl`` [m] is
+        one tightening for all rows or one per row (S, N).
         """
+        dl = np.asarray(dl, float)
         S, N = self.layout.slots, self.layout.horizon
         hz = np.where(active[..., None], h, 0.0)
         np.multiply(self.tau, hz.reshape(-1)[self.pos_flat], out=self.values[: self.n_pos_u])
         act = active.reshape(-1)
-        self.values[self.o_spos:self.o_e] = np.where(act, -dl, 0.0)
+        self.values[self.o_spos:self.o_e] = np.where(act, -dl.reshape(-1) if dl.ndim else -dl, 0.0)
         self.values[self.o_e:self.o_speed] = np.where(act, -1.0, 0.0)
         rhs = lim - dl - hz @ np.asarray(xi0, float)
         self.u[: S * N] = np.where(active, rhs, INF).reshape(-1)

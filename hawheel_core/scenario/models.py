@@ -307,6 +307,10 @@ class MpcModel(_Model):
     v_still: Num = Field(_MPC["v_still"], ge=0)
     wall_range: Num = Field(_MPC["wall_range"], gt=0)
     max_walls: Int = Field(_MPC["max_walls"], ge=0)
+    wall_margin: Num = Field(_MPC["wall_margin"], ge=0)
+    ped_margin: Num = Field(_MPC["ped_margin"], ge=0)
+    turn_clearance: Num = Field(_MPC["turn_clearance"], ge=0)
+    hold_ped_edge: Bool = _MPC["hold_ped_edge"]
     switch_radius: Num = Field(_MPC["switch_radius"], gt=0)
     goal_tolerance: Num = Field(_MPC["goal_tolerance"], gt=0)
     heading_tolerance: Num = Field(_MPC["heading_tolerance"], gt=0)
