@@ -111,6 +111,9 @@ class MpcParams:
     hold_ped_edge: bool = False
     """A pedestrian's box keeps its step-0 edge over the horizon (a committed side)
     instead of the thesis's per-step choice (``mpc.constraints.halfplanes``)."""
+    reverse_speed: float = 0.1
+    """P's velocity along the current heading is at least -reverse_speed [m/s] (inf: no
+    bound, the thesis). Reversing P with a sideways part spins the chair round."""
     turn_clearance: float = 0.05
     """Turning on the spot (final pose) only when the disc of the footprint's circumradius
     about C keeps this far [m] from walls and pedestrians' body discs; else wait."""

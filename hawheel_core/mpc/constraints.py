@@ -340,12 +340,34 @@ def tighten(hp: HalfPlanes, slots: np.ndarray, margin: float, xi0: np.ndarray) -
     return HalfPlanes(hp.h, hp.l - m[:, None], hp.edge, hp.dangerous, hp.inside)
 
 
-def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
+def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool,
+               heading: float = 0.0, u_last: np.ndarray | None = None
                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Speed rows ``lo <= coef' u(i) <= hi``: coef (N, K, 2), lo, hi (N, K).
 
     ``u_prev`` (N, 2) [m/s]: the previous solution shifted (used in ``thesis`` mode).
+    With a finite ``params.reverse_speed`` one more row per step bounds P's velocity
+    along the current ``heading`` [rad]: ``e' u(i) >= -reverse_speed`` (P driven
+    backwards with a sideways part makes the chair spin round, the unstable zero
+    dynamics of the offset point in reverse). The bound is relaxed to what braking
+    from ``u_last`` (2,) [m/s] reaches, ``e' u_last + (i+1) dv_max``, so it is never
+    infeasible against the acceleration rows.
     """
+    coef, lo, hi = _speed_rows(params, u_prev, terminal)
+    if not np.isfinite(params.reverse_speed):
+        return coef, lo, hi
+    N = params.horizon
+    e = np.array([np.cos(heading), np.sin(heading)])
+    reach = -INF if u_last is None else float(e @ u_last) + params.dv_max * np.arange(1, N + 1)
+    low = np.minimum(-params.reverse_speed, reach)
+    coef = np.concatenate([coef, np.broadcast_to(e, (N, 1, 2))], axis=1)
+    lo = np.concatenate([lo, np.broadcast_to(low, (N,))[:, None]], axis=1)
+    hi = np.concatenate([hi, np.full((N, 1), INF)], axis=1)
+    return coef, lo, hi
+
+
+def _speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     N = params.horizon
     v, dv = params.v_max, params.dv_max
     if params.speed_mode == "polygon":
@@ -380,8 +402,9 @@ def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
 
 
 def n_speed_rows(params: MpcParams) -> int:
-    """Speed rows per horizon step of the configured mode."""
+    """Speed rows per horizon step of the configured mode (+1 for the reverse bound)."""
+    extra = 1 if np.isfinite(params.reverse_speed) else 0
     if params.speed_mode == "thesis":
-        return 2
+        return 2 + extra
     n = params.speed_polygon_sides
-    return n // 2 if n % 2 == 0 else n
+    return (n // 2 if n % 2 == 0 else n) + extra

@@ -574,7 +574,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                        np.where(skind == KIND_PED, max(dl - grow, 0.0), dl))
         dl = np.repeat(per[:, None], N, axis=1)
     st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
-    if p.speed_mode == "polygon":  # rows depend on the terminal flag only
+    if p.speed_mode == "polygon" and not math.isfinite(p.reverse_speed):
+        # rows depend on the terminal flag only
         key = (terminal,)
         if ws._speed_key != key:
             ws._speed_rows = cons.speed_rows(p, u_sh, terminal)
@@ -582,7 +583,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
             ws._speed_key = key
         coef, lo, hi = ws._speed_rows
     else:
-        coef, lo, hi = cons.speed_rows(p, u_sh, terminal)
+        coef, lo, hi = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
         st.set_speed_rows(coef, lo, hi)
     st.set_last_command(ws.u_last)
     st.set_cost(xi0, ref)

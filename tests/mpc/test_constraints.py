@@ -214,7 +214,7 @@ def test_speed_polygon_is_inscribed(sides: int) -> None:
 
 
 def test_speed_thesis_mode() -> None:
-    p = replace(MpcParams(), speed_mode="thesis")
+    p = replace(MpcParams(), speed_mode="thesis", reverse_speed=np.inf)  # the thesis rows only
     N = p.horizon
     u_prev = np.zeros((N, 2))
     u_prev[:5] = [0.3, 0.4]  # fast: linearised about (0.6, 0.8)
@@ -228,3 +228,19 @@ def test_speed_thesis_mode() -> None:
     _, lo, hi = cons.speed_rows(p, u_prev, terminal=True)
     np.testing.assert_allclose(hi[-1], p.dv_max)
     np.testing.assert_allclose(lo[-1], -p.dv_max)
+
+
+def test_reverse_row_bounds_p_velocity_along_the_heading() -> None:
+    """The extra row per step: e(heading)' u(i) >= -reverse_speed, relaxed to what
+    braking from u_last reaches (e' u_last + (i+1) dv_max)."""
+    p = replace(MpcParams(), reverse_speed=0.1)
+    N, th = p.horizon, 0.7
+    e = np.array([np.cos(th), np.sin(th)])
+    base = cons.speed_rows(replace(p, reverse_speed=np.inf), np.zeros((N, 2)), False)[0]
+    coef, lo, hi = cons.speed_rows(p, np.zeros((N, 2)), False, th, -0.3 * e)
+    assert coef.shape[1] == base.shape[1] + 1 == cons.n_speed_rows(p)
+    np.testing.assert_allclose(coef[:, -1], np.broadcast_to(e, (N, 2)))
+    reach = -0.3 + p.dv_max * np.arange(1, N + 1)
+    np.testing.assert_allclose(lo[:, -1], np.minimum(-0.1, reach))
+    assert lo[0, -1] == pytest.approx(-0.3 + p.dv_max) and lo[-1, -1] == -0.1
+    assert np.all(hi[:, -1] == np.inf)

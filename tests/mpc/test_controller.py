@@ -58,6 +58,10 @@ def test_converges_monotonically_with_defaults(model: str, theta0: float, backen
     goal = np.array([4.0, 3.0])
     p = replace(P, speed_mode="thesis") if backend == "thesis" else replace(P, backend=backend)
     # The particle is P itself (heading fixed at 0): u maps to (v, w) by T(0)^-1 exactly.
+    # Its heading never follows the motion, so the reverse bound (about the unicycle's
+    # zero dynamics) does not apply to it.
+    if model == "particle":
+        p = replace(p, reverse_speed=np.inf)
     ws = make_controller(p, VP, np.array([[goal[0], goal[1], np.nan]]),
                          midpoint=model != "particle" and backend == "activeset")
     poses, outs = _loop(ws, np.array([0.0, 0.0, theta0]), 300, model)
