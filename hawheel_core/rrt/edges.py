@@ -19,10 +19,11 @@ leaves the total unchanged (the thesis count below grows with the number of piec
 positions equally spaced in time along the primitive's centre line (thesis 5.5).
 
 Memory: swept cells are kept for the symmetry representatives only (``SweptCells.rep_*``,
-SPEC 5) as *runs*: maximal stretches of consecutive cells in one row. A table
-primitive is its representative mapped by ``sym`` (mirror y -> -y - 1, then quarter
-turns (x, y) -> (-y - 1, x), exact on the map grid): a row run maps to a row run
-(even number of quarter turns) or a column run (odd). Per symmetry element the runs'
+SPEC 5) as *runs*: maximal stretches of consecutive cells in one column (the order in
+which ``primitives.footprint`` lists them, so no sort is needed). A table primitive is
+its representative mapped by ``sym`` (mirror y -> -y - 1, then quarter turns
+(x, y) -> (-y - 1, x), exact on the map grid): a column run maps to a column run (even
+number of quarter turns) or a row run (odd). Per symmetry element the runs'
 start / end offsets are precomputed, in a "row space" (prefix sums along rows, stride
 mw + 1) or a "column space" (prefix sums along columns of the transposed layers).
 
@@ -146,7 +147,7 @@ class EdgeModel:
     """(Q,) first cell of each run in ``cells`` / ``dwell``."""
     run_len: np.ndarray
     cells: np.ndarray
-    """(K_r, 2) int32 representative cells (ix, iy), in run order."""
+    """(K_r, 2) int16 representative cells (ix, iy), in run order."""
     dwell: np.ndarray
     """(K_r,) float32 normalised dwell of each cell."""
     occ: np.ndarray
@@ -185,7 +186,7 @@ class EdgeModel:
         kd = prim[need]
         rd = self.rep[kd]
         sd = self.sym[kd].astype(np.int64)
-        base = self.pos_base[pos[need], sd & 1]
+        base = self.pos_base[pos[need], 1 - (sd & 1)]
         rs = self.run_ptr[rd]
         rl = self.run_ptr[rd + 1] - rs
         grp = np.repeat(np.arange(need.size), rl)
@@ -249,7 +250,7 @@ class EdgeModel:
         sy = self.sym.item(k)
         r0, r1 = self.run_ptr.item(r), self.run_ptr.item(r + 1)
         off = self.run_off[sy, r0:r1]
-        base = self.pos_base.item(pos, sy & 1)
+        base = self.pos_base.item(pos, 1 - (sy & 1))
         ra = off[:, 0] + base
         rb = off[:, 1] + base
         if (self.occ[rb] - self.occ[ra]).any():
@@ -368,24 +369,19 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     if total_dwell > 0:
         rdwell = rdwell * (float(np.sum(table.duration)) / total_dwell)
     # runs of the representatives, cells in run order
-    run_ptr, run_y, run_x0, run_x1, order, run_cstart = row_runs(rip, rcells)
+    # base runs are column runs (x fixed): the footprint module lists cells by (x, y)
+    run_ptr, run_x, run_y0, run_y1, order, run_cstart = row_runs(rip, rcells[:, ::-1])
     rcells, rdwell = rcells[order], rdwell[order]
     run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int64)
     run_dwell = np.add.reduceat(rdwell, run_cstart) if run_cstart.size else np.zeros(0)
     # bounding boxes of the representatives, then of each table primitive via its sym
-    rgrp = np.repeat(np.arange(R), np.diff(rip))
     rb = np.zeros((R, 4), dtype=np.int64)
+    nonempty = np.diff(rip) > 0
     if rcells.shape[0]:
-        big = np.iinfo(np.int64).max
-        rb[:, 0] = big
-        rb[:, 1] = big
-        rb[:, 2] = -big
-        rb[:, 3] = -big
-        np.minimum.at(rb[:, 0], rgrp[order], rcells[:, 0])
-        np.minimum.at(rb[:, 1], rgrp[order], rcells[:, 1])
-        np.maximum.at(rb[:, 2], rgrp[order], rcells[:, 0])
-        np.maximum.at(rb[:, 3], rgrp[order], rcells[:, 1])
-        rb[np.diff(rip) == 0] = 0
+        st = rip[:-1][nonempty]
+        for col, (fn, c) in enumerate(((np.minimum, 0), (np.minimum, 1), (np.maximum, 0),
+                                       (np.maximum, 1))):
+            rb[nonempty, col] = fn.reduceat(rcells[:, c], st)
     sig = None
     if mode == "thesis":
         if states is None:
@@ -437,12 +433,12 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for even quarter turns, column space odd
-    Q = run_y.shape[0]
-    run_off = np.zeros((8, Q, 2), dtype=np.int64)
+    Q = run_x.shape[0]
+    run_off = np.zeros((8, Q, 2), dtype=np.int32)
     for sy in range(8):
-        p0 = transform_cells(np.stack([run_x0, run_y], axis=1), sy)
-        p1 = transform_cells(np.stack([run_x1, run_y], axis=1), sy)
-        if sy % 2 == 0:   # row run: y fixed, x from min to max
+        p0 = transform_cells(np.stack([run_x, run_y0], axis=1), sy)
+        p1 = transform_cells(np.stack([run_x, run_y1], axis=1), sy)
+        if sy % 2 == 1:   # row run: y fixed, x from min to max
             yy, xa, xb = p0[:, 1], np.minimum(p0[:, 0], p1[:, 0]), np.maximum(p0[:, 0], p1[:, 0])
             run_off[sy, :, 0] = yy * w1 + xa
             run_off[sy, :, 1] = yy * w1 + xb + 1
@@ -470,7 +466,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         sat=sat.ravel(), pos_sat=pos_sat, pos_base=pos_base, corners=corners,
         rep=trep, sym=tsym.astype(np.int8), run_ptr=run_ptr, run_off=run_off,
         run_dwell=run_dwell, run_cstart=run_cstart.astype(np.int64), run_len=run_len,
-        cells=rcells, dwell=rdwell.astype(np.float32), occ=spaces(occ, np.int32),
+        cells=rcells.astype(np.int16), dwell=rdwell.astype(np.float32), occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=sig, cache=cache, hkeys=hkeys, hvals=hvals)
 
