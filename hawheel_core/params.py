@@ -108,9 +108,6 @@ class MpcParams:
     (the soft tightening shrinks by the apothem growth, so the preferred distance stays
     dl). Off by default: measured 0.2 m raises the body clearance of 6.1.3 from 0.18 to
     0.24 m but makes 6.1.5b exceed the acceleration bound (0.91 m/s^2)."""
-    hold_ped_edge: bool = False
-    """A pedestrian's box keeps its step-0 edge over the horizon (a committed side)
-    instead of the thesis's per-step choice (``mpc.constraints.halfplanes``)."""
     reverse_speed: float = 0.1
     """P's velocity along the current heading is at least -reverse_speed [m/s] (inf: no
     bound, the thesis). Reversing P with a sideways part spins the chair round."""

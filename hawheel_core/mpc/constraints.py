@@ -270,14 +270,10 @@ def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray,
     return singular | ((a1 > 0.0) & (a2 > 0.0))
 
 
-def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
-               hold: np.ndarray | None = None) -> HalfPlanes:
+def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> HalfPlanes:
     """Edge choice, activation and orientation for all slots and steps 0..N.
 
-    ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s]. ``hold``
-    (S,) bool: those slots keep their step-0 edge over the whole horizon (a committed
-    side: the predicted robot passing through a head-on pedestrian would otherwise get
-    the far edge at late steps, a row that drags it backwards), and are not flipped.
+    ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
     Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
@@ -295,8 +291,6 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     # Signed distance of the robot to every edge line; the farthest separating edge.
     sd = (n[:, None, :] * d.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
     e = np.argmax(sd, axis=2)
-    if hold is not None:
-        e = np.where(hold[:, None], e[:, :1], e)
     row0, cell0 = _grid(S, sd.shape[1], V)
     flat = e + row0  # index into (S, V) arrays
     inside = sd.reshape(-1)[cell0 + e] <= 0.0  # max_e d_e <= 0
@@ -319,10 +313,7 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     h = np.where(alt, hu, h)
     lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
     # Orientation: the robot position of that step satisfies the row.
-    flip = ((h * r[None, :].conj()).real > lim) & ~inside
-    if hold is not None:
-        flip &= ~hold[:, None]
-    sgn = np.where(flip, -1.0, 1.0)
+    sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
     h = sgn * h
     return HalfPlanes(np.stack([h.real, h.imag], axis=-1), sgn * lim, e, ~alt, inside)
 

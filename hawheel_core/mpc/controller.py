@@ -27,6 +27,18 @@ one to two orders of magnitude (tested: ``e = 0`` whenever the problem without
 failure or time-out never raises: the command brakes, ``|u|`` shrinking by at most
 ``dv_max`` per step (within ``a_max``), status ``failed``.
 
+**Footprint margins** (beyond the thesis, which keeps only P out of obstacles; the
+chair's 1.05 x 0.66 m footprint reaches 0.325 m ahead of P, 0.33 m to its sides and
+0.725 m behind it). ``wall_margin``: wall rows are moved in by ``margin |h|``
+(``constraints.tighten``, capped at P's current clearance), hard, and the soft
+tightening of wall rows keeps ``max(dl - wall_margin, 0)``; ``ped_margin`` (off by
+default, measured) grows the pedestrians' boxes, the soft tightening shrinking by the
+apothem growth. ``reverse_speed``: P's velocity along the heading is bounded below
+(``constraints.speed_rows``); reversing P with a sideways part spins the chair round
+(measured in 6.1.5b: the rear corner then hit the corridor wall). The final turn on
+the spot waits (``w = 0``) while the footprint swept over the next step would come
+within ``turn_clearance`` of a wall or a pedestrian's body disc (:func:`_turn_is_free`).
+
 The workspace is the only state: the warm solver, the previous solution, the last
 applied command (``notify_applied``), the waypoint index and phase.
 """
@@ -558,7 +570,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     robot[1:] += xi0
     rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
-    hp = cons.halfplanes(geom, robot, rvel, (skind == KIND_PED) if p.hold_ped_edge else None)
+    hp = cons.halfplanes(geom, robot, rvel)
     st = ws.struct
     S = st.layout.slots
     act = np.repeat(geom.active[:, None], N, axis=1)

@@ -311,7 +311,6 @@ class MpcModel(_Model):
     ped_margin: Num = Field(_MPC["ped_margin"], ge=0)
     turn_clearance: Num = Field(_MPC["turn_clearance"], ge=0)
     reverse_speed: Num = Field(_MPC["reverse_speed"], ge=0)
-    hold_ped_edge: Bool = _MPC["hold_ped_edge"]
     switch_radius: Num = Field(_MPC["switch_radius"], gt=0)
     goal_tolerance: Num = Field(_MPC["goal_tolerance"], gt=0)
     heading_tolerance: Num = Field(_MPC["heading_tolerance"], gt=0)
