@@ -341,22 +341,52 @@ def transform_cells(cells: np.ndarray, sym: np.ndarray | int) -> np.ndarray:
     return np.stack([x, y], axis=1)
 
 
-def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,
-                     origin: np.ndarray, resolution: float, table: PrimitiveTable,
-                     swept: SweptLike, *, w_p: float, mode: str = "exposure",
-                     n_sigma: int = 10, states=None,
-                     cache_limit: int = CACHE_LIMIT_BYTES) -> EdgeModel:
-    """Pad the layers, encode the representatives' swept cells as runs, prepare look-ups.
+@dataclass(frozen=True)
+class RunGeometry:
+    """The map-independent part of an edge model: runs, bounding boxes, normalisation."""
 
-    ``states(k) -> (m, 5)`` (the database's sampled states) is needed in ``thesis`` mode.
-    """
-    if mode not in ("exposure", "thesis"):
-        raise ValueError(f"unknown crowd cost mode {mode!r} (exposure or thesis)")
-    ratio, mx0, my0 = map_ratio(lat, origin, resolution)
-    occ0 = np.asarray(occupancy, dtype=bool)
-    prob0 = np.asarray(probability, dtype=float)
-    if occ0.shape != prob0.shape:
-        raise ValueError("occupancy and probability layers differ in shape")
+    trep: np.ndarray
+    tsym: np.ndarray
+    run_ptr: np.ndarray
+    run_dwell: np.ndarray
+    run_cstart: np.ndarray
+    run_len: np.ndarray
+    cells: np.ndarray
+    """(K_r, 2) int16 cells in run order."""
+    dwell: np.ndarray
+    """(K_r,) float32 normalised dwell."""
+    run_sym: np.ndarray
+    """(8, Q, 3) int32 per symmetry element: line coordinate, first, last cell along it."""
+    bbox: np.ndarray
+    """(n, 4) int64 x0, y0, x1, y1 of each table primitive's cells."""
+    reach: int
+    sigma: np.ndarray | None
+
+
+#: RunGeometry per (swept, table, mode, n_sigma, resolution) object ids; holds the keyed
+#: objects so the ids stay valid. A few entries only (one per database in practice).
+_GEOMETRY: dict[tuple, tuple] = {}
+_GEOMETRY_MAX = 4
+
+
+def run_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str = "exposure",
+                 n_sigma: int = 10, states=None, resolution: float = 0.1) -> RunGeometry:
+    """``RunGeometry`` of (table, swept), computed once per process for the same objects."""
+    key = (id(table), id(swept), mode, int(n_sigma) if mode == "thesis" else 0,
+           float(resolution) if mode == "thesis" else 0.0)
+    hit = _GEOMETRY.get(key)
+    if hit is not None and hit[0] is table and hit[1] is swept:
+        return hit[2]
+    geo = _build_geometry(table, swept, mode=mode, n_sigma=n_sigma, states=states,
+                          resolution=resolution)
+    if len(_GEOMETRY) >= _GEOMETRY_MAX:
+        _GEOMETRY.pop(next(iter(_GEOMETRY)))
+    _GEOMETRY[key] = (table, swept, geo)
+    return geo
+
+
+def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sigma: int,
+                    states, resolution: float) -> RunGeometry:
     n = table.n
     rip, rcells, rdwell, trep, tsym = _swept_reps(swept, n)
     R = rip.shape[0] - 1
@@ -402,9 +432,52 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         rb[:, 3] = np.maximum(rb[:, 3], sig[:, :, 1].max(axis=1))
     lo = transform_cells(rb[trep][:, [0, 1]], tsym)
     hi = transform_cells(rb[trep][:, [2, 3]], tsym)
-    bx0, bx1 = np.minimum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 0], hi[:, 0])
-    by0, by1 = np.minimum(lo[:, 1], hi[:, 1]), np.maximum(lo[:, 1], hi[:, 1])
+    bbox = np.stack([np.minimum(lo[:, 0], hi[:, 0]), np.minimum(lo[:, 1], hi[:, 1]),
+                     np.maximum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 1], hi[:, 1])], axis=1)
     reach = int(max(np.abs(rb).max(initial=0), 0)) + 1
+    # per symmetry element: row runs (odd quarter turns) or column runs (even)
+    Q = run_x.shape[0]
+    run_sym = np.zeros((8, Q, 3), dtype=np.int32)
+    for sy in range(8):
+        p0 = transform_cells(np.stack([run_x, run_y0], axis=1), sy)
+        p1 = transform_cells(np.stack([run_x, run_y1], axis=1), sy)
+        if sy % 2 == 1:   # row run: y fixed, x from min to max
+            run_sym[sy, :, 0] = p0[:, 1]
+            run_sym[sy, :, 1] = np.minimum(p0[:, 0], p1[:, 0])
+            run_sym[sy, :, 2] = np.maximum(p0[:, 0], p1[:, 0])
+        else:             # column run: x fixed, y from min to max
+            run_sym[sy, :, 0] = p0[:, 0]
+            run_sym[sy, :, 1] = np.minimum(p0[:, 1], p1[:, 1])
+            run_sym[sy, :, 2] = np.maximum(p0[:, 1], p1[:, 1])
+    return RunGeometry(trep=trep, tsym=tsym.astype(np.int8), run_ptr=run_ptr,
+                       run_dwell=run_dwell, run_cstart=run_cstart.astype(np.int64),
+                       run_len=run_len, cells=rcells.astype(np.int16),
+                       dwell=rdwell.astype(np.float32), run_sym=run_sym, bbox=bbox,
+                       reach=reach, sigma=sig)
+
+
+def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,
+                     origin: np.ndarray, resolution: float, table: PrimitiveTable,
+                     swept: SweptLike, *, w_p: float, mode: str = "exposure",
+                     n_sigma: int = 10, states=None,
+                     cache_limit: int = CACHE_LIMIT_BYTES) -> EdgeModel:
+    """Pad the layers, encode the representatives' swept cells as runs, prepare look-ups.
+
+    ``states(k) -> (m, 5)`` (the database's sampled states) is needed in ``thesis`` mode.
+    The map-independent runs (``run_geometry``) are computed once per (table, swept).
+    """
+    if mode not in ("exposure", "thesis"):
+        raise ValueError(f"unknown crowd cost mode {mode!r} (exposure or thesis)")
+    ratio, mx0, my0 = map_ratio(lat, origin, resolution)
+    occ0 = np.asarray(occupancy, dtype=bool)
+    prob0 = np.asarray(probability, dtype=float)
+    if occ0.shape != prob0.shape:
+        raise ValueError("occupancy and probability layers differ in shape")
+    n = table.n
+    geo = run_geometry(table, swept, mode=mode, n_sigma=n_sigma, states=states,
+                       resolution=resolution)
+    bx0, by0, bx1, by1 = (geo.bbox[:, i] for i in range(4))
+    reach = geo.reach
     span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
     span_y = max(my0 + (lat.ny - 1) * ratio - occ0.shape[0], 0)
     pad = reach + lat.pad * ratio + max(abs(min(mx0, 0)), abs(min(my0, 0)), span_x, span_y) + 2
@@ -432,20 +505,13 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     change = np.concatenate([_shifted(chg_row, w1), _shifted(chg_col.T, h1)])
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
-    # run offsets per symmetry element: row space for even quarter turns, column space odd
-    Q = run_x.shape[0]
-    run_off = np.zeros((8, Q, 2), dtype=np.int32)
-    for sy in range(8):
-        p0 = transform_cells(np.stack([run_x, run_y0], axis=1), sy)
-        p1 = transform_cells(np.stack([run_x, run_y1], axis=1), sy)
-        if sy % 2 == 1:   # row run: y fixed, x from min to max
-            yy, xa, xb = p0[:, 1], np.minimum(p0[:, 0], p1[:, 0]), np.maximum(p0[:, 0], p1[:, 0])
-            run_off[sy, :, 0] = yy * w1 + xa
-            run_off[sy, :, 1] = yy * w1 + xb + 1
-        else:             # column run: x fixed, y from min to max
-            xx, ya, yb = p0[:, 0], np.minimum(p0[:, 1], p1[:, 1]), np.maximum(p0[:, 1], p1[:, 1])
-            run_off[sy, :, 0] = n_row + xx * h1 + ya
-            run_off[sy, :, 1] = n_row + xx * h1 + yb + 1
+    # run offsets per symmetry element: row space for odd quarter turns, column space even
+    rs = geo.run_sym
+    run_off = np.empty((8, rs.shape[1], 2), dtype=np.int32)
+    run_off[1::2, :, 0] = rs[1::2, :, 0] * w1 + rs[1::2, :, 1]
+    run_off[1::2, :, 1] = rs[1::2, :, 0] * w1 + rs[1::2, :, 2] + 1
+    run_off[0::2, :, 0] = n_row + rs[0::2, :, 0] * h1 + rs[0::2, :, 1]
+    run_off[0::2, :, 1] = n_row + rs[0::2, :, 0] * h1 + rs[0::2, :, 2] + 1
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
@@ -464,11 +530,11 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     return EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
         sat=sat.ravel(), pos_sat=pos_sat, pos_base=pos_base, corners=corners,
-        rep=trep, sym=tsym.astype(np.int8), run_ptr=run_ptr, run_off=run_off,
-        run_dwell=run_dwell, run_cstart=run_cstart.astype(np.int64), run_len=run_len,
-        cells=rcells.astype(np.int16), dwell=rdwell.astype(np.float32), occ=spaces(occ, np.int32),
+        rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off,
+        run_dwell=geo.run_dwell, run_cstart=geo.run_cstart, run_len=geo.run_len,
+        cells=geo.cells, dwell=geo.dwell, occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
-        sigma=sig, cache=cache, hkeys=hkeys, hvals=hvals)
+        sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals)
 
 
 def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:

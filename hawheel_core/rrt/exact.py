@@ -6,17 +6,25 @@ costs at least its duration (the cost integrand is ``1 + r_a a^2 + r_w w^2 >= 1`
 and the crowd term is non-negative, so ``h(s) = dist(s, goal rectangle) / v_max``
 (Euclidean, ``v_max`` the database's speed bound) never overestimates the cost to
 go: A* with it returns the true optimum (``heuristic=False`` gives Dijkstra).
+
+The open list is a dense array of f values over the states (inf = not open) with
+per-block minima (blocks of ``BLOCK`` states): an expansion relaxes all outgoing
+primitives of the popped state at once with numpy and writes the improved f values
+in one scatter (decrease-key for free), and a pop is an argmin over the block
+minima then over one block, so there is no per-edge Python work.
 """
 
 from __future__ import annotations
 
-import heapq
 import math
 import time
 
 import numpy as np
 
 from hawheel_core.rrt.problem import Problem, SearchResult
+
+#: States per block of the open list's two-level argmin.
+BLOCK = 512
 
 
 def goal_distance_heuristic(pb: Problem, v_max: float) -> np.ndarray:
@@ -49,13 +57,24 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     par = np.full(lat.n_states, -1, dtype=np.int64)
     pprim = np.full(lat.n_states, -1, dtype=np.int64)
     g[pb.start] = 0.0
-    heap: list[tuple[float, int]] = [(float(hpos[pb.start // HS]), pb.start)]
+    n_states = lat.n_states
+    n_blocks = -(-n_states // BLOCK)
+    fopen = np.full(n_blocks * BLOCK, np.inf)
+    fblock = fopen.reshape(n_blocks, BLOCK)
+    bmin = np.full(n_blocks, np.inf)
+    fopen[pb.start] = float(hpos[pb.start // HS])
+    bmin[pb.start // BLOCK] = fopen[pb.start]
     expanded = 0
     found = -1
-    while heap:
-        _, s = heapq.heappop(heap)
-        if closed[s]:
-            continue
+    while True:
+        b = int(bmin.argmin())
+        if bmin[b] == np.inf:
+            break
+        row = fblock[b]
+        j = int(row.argmin())
+        s = b * BLOCK + j
+        row[j] = np.inf
+        bmin[b] = row.min()
         closed[s] = True
         expanded += 1
         if goal[s]:
@@ -71,24 +90,33 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
             continue
         tgt = tgt[ok]
         ks = out_prim[gi][ok]
+        gs = g[s]
         # primitive cost alone is a lower bound: skip edges that cannot improve
-        lb = (g[s] + prim_cost[ks] < g[tgt]).nonzero()[0]
+        lb = (gs + prim_cost[ks] < g[tgt]).nonzero()[0]
         if lb.size == 0:
             continue
         tgt = tgt[lb]
         ks = ks[lb]
-        nc = g[s] + edge_cost((s // HS) * n + ks)
+        nc = gs + edge_cost((s // HS) * n + ks)
         better = (nc < g[tgt]).nonzero()[0]
         if better.size == 0:
             continue
         tb = tgt[better]
         cb = nc[better]
+        kb = ks[better]
+        if tb.size > 1:
+            # several primitives may reach the same state: keep the cheapest of each
+            o = np.lexsort((cb, tb))
+            tb, cb, kb = tb[o], cb[o], kb[o]
+            first = np.ones(tb.size, dtype=bool)
+            first[1:] = tb[1:] != tb[:-1]
+            tb, cb, kb = tb[first], cb[first], kb[first]
         g[tb] = cb
         par[tb] = s
-        pprim[tb] = ks[better]
+        pprim[tb] = kb
         fb = cb + hpos[tb // HS]
-        for f, t in zip(fb.tolist(), tb.tolist(), strict=True):
-            heapq.heappush(heap, (f, t))
+        fopen[tb] = fb
+        np.minimum.at(bmin, tb // BLOCK, fb)
     seconds = time.perf_counter() - t0
     empty = np.zeros((0, 2), dtype=np.int64)
     if found < 0:

@@ -7,6 +7,7 @@ cost), the free and goal states and the start state, and turns a found chain of
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -95,13 +96,43 @@ def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swep
         x, y, th, v = lat.state_values(start)[0]
         raise ValueError(f"the start lattice state ({x:.2f}, {y:.2f}, {th:.2f} rad) is "
                          "not free: the footprint touches an obstacle")
-    edges = build_edge_model(lat, layers.occupancy, layers.probability, origin, res,
-                             db.table, swept, w_p=w_p, mode=crowd_cost, n_sigma=n_sigma,
-                             states=db.states, cache_limit=cache_limit)
-    return Problem(lat=lat, table=db.table, index=build_index(lat, db.table), edges=edges,
+    edges, index = _edges_for(lat, layers, origin, res, db, swept, w_p=w_p, mode=crowd_cost,
+                              n_sigma=n_sigma, cache_limit=cache_limit)
+    return Problem(lat=lat, table=db.table, index=index, edges=edges,
                    free=free, free_states=np.flatnonzero(free).astype(np.int64), goal=goal,
                    goal_states=np.flatnonzero(goal).astype(np.int64), start=start,
                    goal_region=goal_region)
+
+
+#: The last (key, held objects, edge model, index): the workbench plans the same map
+#: repeatedly; its edge model (and the edges it already evaluated) is reused.
+_EDGES: list[tuple] = []
+
+
+def _edges_for(lat: Lattice, layers: LayersLike, origin: np.ndarray, res: float,
+               db: DatabaseLike, swept: SweptLike, *, w_p: float, mode: str, n_sigma: int,
+               cache_limit: int) -> tuple[EdgeModel, PrimitiveIndex]:
+    """Edge model and primitive index of a map, reused when the map arrays, lattice,
+    database, swept cells and cost parameters equal those of the previous call."""
+    h = hashlib.blake2b(digest_size=16)
+    for a in (layers.occupancy, layers.probability):
+        arr = np.ascontiguousarray(a)
+        h.update(str((arr.shape, arr.dtype.str)).encode())
+        h.update(arr.tobytes())
+    key = (h.hexdigest(), tuple(np.asarray(origin, float).tolist()), float(res),
+           float(lat.cell), float(lat.x0), float(lat.y0), lat.nx, lat.ny, lat.pad,
+           lat.headings.tobytes(), lat.speeds.tobytes(), id(db.table), id(swept), float(w_p), mode,
+           int(n_sigma), int(cache_limit))
+    if _EDGES and _EDGES[0][0] == key and _EDGES[0][1][0] is db.table \
+            and _EDGES[0][1][1] is swept:
+        return _EDGES[0][2], _EDGES[0][3]
+    _EDGES.clear()
+    edges = build_edge_model(lat, layers.occupancy, layers.probability, origin, res,
+                             db.table, swept, w_p=w_p, mode=mode, n_sigma=n_sigma,
+                             states=db.states, cache_limit=cache_limit)
+    index = build_index(lat, db.table)
+    _EDGES.append((key, (db.table, swept), edges, index))
+    return edges, index
 
 
 def edge_cidx(pb: Problem, states: np.ndarray, prims: np.ndarray) -> np.ndarray:
