@@ -66,6 +66,8 @@ HASH_BITS = 23
 _MULT = np.uint64(0x9E3779B97F4A7C15)
 #: Summed-area table corners (x0 y0, x1 y0, x0 y1, x1 y1) -> box sum.
 _SAT_SIGN = np.array([1, -1, -1, 1], dtype=np.int64)
+#: Symmetry elements whose runs keep the base cell order (ascending along the run).
+_SYM_ASC = np.array([1, 0, 0, 1, 0, 1, 1, 0], dtype=bool)
 
 
 class SweptLike(Protocol):
@@ -211,22 +213,22 @@ class EdgeModel:
         val = self.prob[a_c] * self.run_dwell[i_c]
         mixed = ((self.change[b_c - 1] - self.change[a_c]) > 0).nonzero()[0]
         if mixed.size:
-            e = need[g_c[mixed]]
-            val[mixed] = self._cells_sum(pos[e], self.sym[prim[e]].astype(np.int64),
+            val[mixed] = self._cells_sum(a_c[mixed], b_c[mixed], sd[g_c[mixed]],
                                          i_c[mixed])
         crowd = np.bincount(g_c, weights=val, minlength=need.size)
         sel = touch.nonzero()[0]
         out[need[sel]] = crowd[sel]
         return out
 
-    def _cells_sum(self, pos: np.ndarray, sym: np.ndarray, runs: np.ndarray) -> np.ndarray:
-        """sum dwell p over the cells of ``runs`` of edges (pos, sym), cell by cell."""
+    def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
+                   runs: np.ndarray) -> np.ndarray:
+        """sum dwell p over the cells of ``runs`` (flat run-space span a .. b - 1, symmetry
+        element ``sym``), cell by cell: cell i of a run lies at a + i or b - 1 - i."""
         lens = self.run_len[runs]
         g2 = np.repeat(np.arange(runs.size), lens)
-        i2 = np.arange(int(lens.sum())) + np.repeat(self.run_cstart[runs]
-                                                    - (np.cumsum(lens) - lens), lens)
-        xy = transform_cells(self.cells[i2], sym[g2])
-        flat = self.pos_base[pos, 0][g2] + xy[:, 1] * self.w1 + xy[:, 0]
+        i_in = np.arange(int(lens.sum())) - np.repeat(np.cumsum(lens) - lens, lens)
+        i2 = self.run_cstart[runs][g2] + i_in
+        flat = np.where(_SYM_ASC[sym][g2], a[g2] + i_in, b[g2] - 1 - i_in)
         return np.bincount(g2, weights=self.dwell[i2] * self.prob[flat], minlength=runs.size)
 
     def _thesis(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
@@ -264,7 +266,7 @@ class EdgeModel:
         total = float((self.prob[ra[~mixed]] * self.run_dwell[runs[~mixed]]).sum())
         if mixed.any():
             mr = runs[mixed]
-            total += float(self._cells_sum(np.full(mr.size, pos), np.full(mr.size, sy),
+            total += float(self._cells_sum(ra[mixed], rb[mixed], np.full(mr.size, sy),
                                            mr).sum())
         return total
 
