@@ -170,6 +170,10 @@ class EdgeModel:
     """(2^HASH_BITS,) int64 keys of the hash cache (-1 = empty), when ``cache`` is None."""
     hvals: np.ndarray | None = None
     """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
+    cdwell: np.ndarray | None = None
+    """(K_r,) float64 dwell of each run's cells up to and including this one."""
+    next_change: np.ndarray | None = None
+    """Flat (like ``prob``) index of the first probability change at or after each cell."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide."""
@@ -223,13 +227,28 @@ class EdgeModel:
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
                    runs: np.ndarray) -> np.ndarray:
         """sum dwell p over the cells of ``runs`` (flat run-space span a .. b - 1, symmetry
-        element ``sym``), cell by cell: cell i of a run lies at a + i or b - 1 - i."""
-        lens = self.run_len[runs]
-        g2 = np.repeat(np.arange(runs.size), lens)
-        i_in = np.arange(int(lens.sum())) - np.repeat(np.cumsum(lens) - lens, lens)
-        i2 = self.run_cstart[runs][g2] + i_in
-        flat = np.where(_SYM_ASC[sym][g2], a[g2] + i_in, b[g2] - 1 - i_in)
-        return np.bincount(g2, weights=self.dwell[i2] * self.prob[flat], minlength=runs.size)
+        element ``sym``): by constant-probability stretch [x0, x1) (jumping from change to
+        change), each p times the run's dwell over it from the cumulative dwell; cell i of
+        a run lies at a + i (ascending symmetry) or b - 1 - i."""
+        assert self.cdwell is not None and self.next_change is not None
+        cd, nxc, prob = self.cdwell, self.next_change, self.prob
+        cs = self.run_cstart[runs]
+        asc = _SYM_ASC[sym]
+        total = np.zeros(runs.size)
+        act = np.arange(runs.size)
+        cur = a.astype(np.int64)
+        while act.size:
+            ca, aa, ba, sa = cur[act], a[act], b[act], asc[act]
+            x1 = np.minimum(nxc[ca + 1], ba)
+            i0 = np.where(sa, ca - aa, ba - x1)
+            i1 = np.where(sa, x1 - aa, ba - ca)
+            csa = cs[act]
+            e1 = cd[csa + i1 - 1]
+            e0 = np.where(i0 > 0, cd[csa + np.maximum(i0, 1) - 1], 0.0)
+            total[act] += prob[ca] * (e1 - e0)
+            cur[act] = x1
+            act = act[x1 < ba]
+        return total
 
     def _thesis(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         assert self.sigma is not None
@@ -363,6 +382,8 @@ class RunGeometry:
     """(n, 4) int64 x0, y0, x1, y1 of each table primitive's cells."""
     reach: int
     sigma: np.ndarray | None
+    cdwell: np.ndarray
+    """(K_r,) float64 cumulative dwell within each run (inclusive)."""
 
 
 #: RunGeometry per (swept, table, mode, n_sigma, resolution) object ids; holds the keyed
@@ -451,7 +472,11 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
             run_sym[sy, :, 0] = p0[:, 0]
             run_sym[sy, :, 1] = np.minimum(p0[:, 1], p1[:, 1])
             run_sym[sy, :, 2] = np.maximum(p0[:, 1], p1[:, 1])
-    return RunGeometry(trep=trep, tsym=tsym.astype(np.int8), run_ptr=run_ptr,
+    cum = np.cumsum(rdwell)
+    if run_cstart.size:
+        cum -= np.repeat(cum[run_cstart] - rdwell[run_cstart], run_len)
+    return RunGeometry(cdwell=cum, trep=trep, tsym=tsym.astype(np.int8),
+                       run_ptr=run_ptr,
                        run_dwell=run_dwell, run_cstart=run_cstart.astype(np.int64),
                        run_len=run_len, cells=rcells.astype(np.int16),
                        dwell=rdwell.astype(np.float32), run_sym=run_sym, bbox=bbox,
@@ -536,7 +561,19 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         run_dwell=geo.run_dwell, run_cstart=geo.run_cstart, run_len=geo.run_len,
         cells=geo.cells, dwell=geo.dwell, occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
-        sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals)
+        sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cdwell=geo.cdwell,
+        next_change=_next_change(prob_sp))
+
+
+def _next_change(prob_sp: np.ndarray) -> np.ndarray:
+    """(L + 1,) int64: first flat index >= i where the value differs from the previous one
+    (L when none); runs never straddle lines, so line starts need no special case."""
+    size = prob_sp.shape[0]
+    flag = np.zeros(size + 1, dtype=bool)
+    flag[1:size] = prob_sp[1:] != prob_sp[:-1]
+    flag[size] = True
+    idx = np.where(flag, np.arange(size + 1), size)
+    return np.minimum.accumulate(idx[::-1])[::-1].astype(np.int64)
 
 
 def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:
