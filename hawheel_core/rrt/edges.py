@@ -30,8 +30,11 @@ mw + 1) or a "column space" (prefix sums along columns of the transposed layers)
 Speed: a summed-area table of "anything there" (occupied or p > 0) answers in four
 look-ups whether the primitive's bounding box is empty; for the others, per run two
 look-ups in prefix sums count occupied cells (collision) and crowded cells; a run in
-one constant-probability stretch adds p * (its dwell); only runs crossing a change of
-probability are summed cell by cell. Vectorised over edges; batches of at most
+one constant-probability stretch adds p * (its dwell); a run crossing changes of
+probability is summed stretch by stretch: ``next_change`` jumps to the next change in
+the line and the run's cumulative dwell (``cdwell``) gives each stretch's dwell.
+The map-independent part (runs, boxes, cumulative dwell: ``run_geometry``) is computed
+once per (table, swept cells) per process. Vectorised over edges; batches of at most
 ``SCALAR_EDGES`` edges take a scalar path without per-call array overhead.
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
