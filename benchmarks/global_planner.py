@@ -154,8 +154,10 @@ def main() -> int:
         return pb, time.perf_counter() - t
 
     pb_prob, t_build = problem(True)
+    _, t_rebuild = problem(True)   # same map again: cached geometry and edge model
     print(f"lattice: {pb_prob.lat.nx} x {pb_prob.lat.ny} positions, {pb_prob.free_states.size} "
-          f"free states, problem build {t_build:.1f} s", flush=True)
+          f"free states, problem build {t_build:.1f} s (same map again {t_rebuild:.2f} s)",
+          flush=True)
     c0 = time.process_time()
     ex = exact_search(pb_prob, v_max=float(db.grid.v_max))
     lattice_cpu_s = time.process_time() - c0
@@ -227,6 +229,7 @@ def main() -> int:
         "ompl_cost_note": "OMPL path length / v_max [s] (time at top speed, no crowd term)",
         "ompl_it_per_s_crowd": ompl_crowd[0]["it_per_s"] if ompl_crowd else None,
         "swept_cells_s": t_swept, "problem_build_s": t_build,
+        "problem_rebuild_s": t_rebuild,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
     print(json.dumps(out))
