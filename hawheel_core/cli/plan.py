@@ -69,8 +69,8 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hawheel_core import api
+    from hawheel_core.cli.common import load_world_or_report
     from hawheel_core.cli.run import _Progress, write_json_atomic
-    from hawheel_core.scenario import ScenarioError, load_world
 
     if args.out is not None and not Path(args.out).resolve().parent.is_dir():
         print(f"hawheel plan: --out {args.out}: folder does not exist", file=sys.stderr)
@@ -82,20 +82,12 @@ def _run(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         print(f"hawheel plan: --seed must be >= 0, got {args.seed}", file=sys.stderr)
         return 1
-    try:
-        world = load_world(args.scenario)
-    except ScenarioError as exc:
-        for problem in exc.problems:
-            print(str(problem), file=sys.stderr)
-        return 1
-    except Exception as exc:  # a bad file never gives a traceback
-        print(f"{args.scenario}: cannot load: {type(exc).__name__}: {exc}", file=sys.stderr)
+    world = load_world_or_report(args.scenario, args.seed)
+    if world is None:
         return 1
     if world.global_planner is None:
         print(f"{args.scenario}: the scenario has no global_planner section", file=sys.stderr)
         return 1
-    if args.seed is not None:
-        world = dataclasses.replace(world, seed=int(args.seed))
     if args.database is not None:
         world = dataclasses.replace(world, global_planner=dataclasses.replace(
             world.global_planner, database=args.database))

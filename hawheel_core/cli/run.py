@@ -17,7 +17,6 @@ false, ``plan_found`` false, exit 0). Without the planner it runs on the scenari
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
@@ -87,7 +86,7 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hawheel_core import api
-    from hawheel_core.scenario import ScenarioError, load_world
+    from hawheel_core.cli.common import load_world_or_report
 
     if args.out is not None:
         parent = Path(args.out).resolve().parent
@@ -98,17 +97,9 @@ def _run(args: argparse.Namespace) -> int:
     if args.seed is not None and args.seed < 0:
         print(f"hawheel run: --seed must be >= 0, got {args.seed}", file=sys.stderr)
         return 1
-    try:
-        world = load_world(args.scenario)
-    except ScenarioError as exc:
-        for problem in exc.problems:
-            print(str(problem), file=sys.stderr)
+    world = load_world_or_report(args.scenario, args.seed)
+    if world is None:
         return 1
-    except Exception as exc:  # a bad file never gives a traceback
-        print(f"{args.scenario}: cannot load: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 1
-    if args.seed is not None:
-        world = dataclasses.replace(world, seed=int(args.seed))
     rng = np.random.default_rng(world.seed)
     progress = _Progress(f"run {world.name}", args.quiet)
     planner = getattr(api, "plan", None)
