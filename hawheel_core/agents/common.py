@@ -55,3 +55,20 @@ def polygon_segments(walls: tuple[np.ndarray, ...]) -> np.ndarray:
     if not segs:
         return np.zeros((0, 2, 2))
     return np.concatenate(segs, axis=0)
+
+
+class CrowdState:
+    """Read-only views shared by the crowd wrappers: they keep ``_pos`` and ``_vel``."""
+
+    _pos: np.ndarray
+    _vel: np.ndarray
+
+    @property
+    def positions(self) -> np.ndarray:
+        """Current positions (m, 2) [m]."""
+        return self._pos.copy()
+
+    @property
+    def velocities(self) -> np.ndarray:
+        """Current velocities (m, 2) [m/s]."""
+        return self._vel.copy()

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from hawheel_core.agents.common import as_points, as_vec2, wall_polygons_ccw
+from hawheel_core.agents.common import CrowdState, as_points, as_vec2, wall_polygons_ccw
 
 
 def import_pyrvo():  # noqa: ANN201 - an extension module
@@ -42,7 +42,7 @@ def pref_velocity(pos: np.ndarray, goal: np.ndarray, v_pref: np.ndarray, dt: flo
     return v
 
 
-class OrcaCrowd:
+class OrcaCrowd(CrowdState):
     """A crowd of ORCA humans walking to their goals (same API as SocialForceCrowd).
 
     ``positions``, ``velocities``, ``goals``: (m, 2) [m, m/s, m]; ``dt`` [s];
@@ -102,16 +102,6 @@ class OrcaCrowd:
         self._sim = sim
         self._pos = pos
         self._vel = vel
-
-    @property
-    def positions(self) -> np.ndarray:
-        """Current positions (m, 2) [m]."""
-        return self._pos.copy()
-
-    @property
-    def velocities(self) -> np.ndarray:
-        """Current velocities (m, 2) [m/s]."""
-        return self._vel.copy()
 
     def step(self, robot_xy: np.ndarray, robot_vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance dt with the chair at ``robot_xy`` (2,) [m] moving at ``robot_vel`` (2,) [m/s]."""

@@ -33,7 +33,7 @@ from types import ModuleType
 
 import numpy as np
 
-from hawheel_core.agents.common import as_points, as_vec2, polygon_segments
+from hawheel_core.agents.common import CrowdState, as_points, as_vec2, polygon_segments
 from hawheel_core.params import BODY_RADIUS_M
 
 _LOCK = threading.Lock()
@@ -87,7 +87,7 @@ def _as_obstacles(segs: np.ndarray) -> list[tuple[float, float, float, float]]:
     return [(float(s[0, 0]), float(s[1, 0]), float(s[0, 1]), float(s[1, 1])) for s in segs]
 
 
-class SocialForceCrowd:
+class SocialForceCrowd(CrowdState):
     """A crowd of social-force pedestrians walking to their goals.
 
     ``positions``, ``velocities``, ``goals``: (m, 2) [m, m/s, m]; ``dt``: step of
@@ -166,16 +166,6 @@ class SocialForceCrowd:
         peds.max_speeds = peds.max_speed_multiplier * peds.initial_speeds
         self._pos = self._sim.peds.pos()[:m].copy()
         self._vel = vel.copy()
-
-    @property
-    def positions(self) -> np.ndarray:
-        """Current positions (m, 2) [m]."""
-        return self._pos.copy()
-
-    @property
-    def velocities(self) -> np.ndarray:
-        """Current velocities (m, 2) [m/s]."""
-        return self._vel.copy()
 
     def step(self, robot_xy: np.ndarray, robot_vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance dt with the chair at ``robot_xy`` (2,) [m] moving at ``robot_vel`` (2,) [m/s].
