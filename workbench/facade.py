@@ -64,6 +64,14 @@ def load(path: str | Path) -> Scenario:
     return _sc.load_scenario(path)
 
 
+def read_text(path: str | Path) -> str | None:
+    """The text of a scenario file (the template a save keeps comments from), if readable."""
+    try:
+        return Path(path).read_text(encoding="utf-8-sig")
+    except (OSError, UnicodeDecodeError):
+        return None
+
+
 def parse(text: str | bytes, source: str = "<upload>") -> Scenario:
     """Parse an upload (``yaml.safe_load`` semantics in the edge), size-capped."""
     if len(text) > MAX_UPLOAD_BYTES:
@@ -72,8 +80,10 @@ def parse(text: str | bytes, source: str = "<upload>") -> Scenario:
     return _sc.parse_scenario(text, source=source)
 
 
-def dump(scenario: Scenario) -> str:
-    return _sc.dump_scenario(scenario)
+def dump(scenario: Scenario, template: str | None = None) -> str:
+    """YAML of ``scenario``; with ``template`` (the text it was read from) its comments
+    and layout are kept and only edits change."""
+    return _sc.dump_scenario(scenario, template)
 
 
 def to_data(scenario: Scenario) -> dict:
@@ -85,8 +95,9 @@ def validate(data: dict) -> Scenario:
     return _sc.validate_data(data, source="<edit>")
 
 
-def save(scenario: Scenario, path: str | Path) -> None:
-    _sc.save_scenario(scenario, path)
+def save(scenario: Scenario, path: str | Path, template: str | None = None) -> str:
+    """Save atomically (keeping ``template``'s comments); returns the text written."""
+    return _sc.save_scenario(scenario, path, template)
 
 
 def to_world(scenario: Scenario, base_dir: str | Path | None = None) -> World:

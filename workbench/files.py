@@ -48,7 +48,7 @@ class FilesPanel:
     def open_path(self, path: Path, client: Any = None) -> bool:
         try:
             sc = facade.load(path)
-            self.store.replace(sc, path, f"open {path.name}")
+            self.store.replace(sc, path, f"open {path.name}", facade.read_text(path))
         except Exception as exc:
             self._error(client, f"Cannot open {path}", exc)
             return False
@@ -64,7 +64,8 @@ class FilesPanel:
         """Validate an uploaded file; switch to it only if it is a valid scenario."""
         try:
             sc = facade.parse(content, source=name or "<upload>")
-            self.store.replace(sc, None, f"upload {name}")
+            text = content.decode("utf-8-sig") if isinstance(content, bytes) else content
+            self.store.replace(sc, None, f"upload {name}", text)
         except Exception as exc:
             self._error(client, f"Upload rejected: {name}", exc)
             return False
@@ -76,7 +77,8 @@ class FilesPanel:
         self.upload_bytes(f.name, f.content, event.client)
 
     def download_text(self) -> str:
-        return facade.dump(self.store.snapshot.scenario)
+        snap = self.store.snapshot
+        return facade.dump(snap.scenario, snap.text)
 
     def _download(self, event: Any) -> None:
         snap = self.store.snapshot
@@ -88,9 +90,10 @@ class FilesPanel:
     def _save(self, event: Any) -> None:
         path = Path(self.save_path.value).expanduser()
         try:
-            facade.save(self.store.snapshot.scenario, path)
+            snap = self.store.snapshot
+            text = facade.save(snap.scenario, path, snap.text)
         except Exception as exc:
             self._error(event.client, f"Cannot save {path}", exc)
             return
-        self.store.set_path(path)
+        self.store.set_path(path, text)
         self.message.content = f"Saved `{path}`."

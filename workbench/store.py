@@ -31,15 +31,21 @@ class Snapshot:
     world: World
     path: Path | None
     version: int
+    text: str | None = None
+    """The YAML text the scenario came from (file, upload, last save): the template
+    whose comments and layout a save or download keeps. Edits keep it."""
 
 
 class ScenarioStore:
-    def __init__(self, scenario: facade.Scenario, path: Path | None = None) -> None:
+    def __init__(self, scenario: facade.Scenario, path: Path | None = None,
+                 text: str | None = None) -> None:
         self.lock = threading.RLock()
         self._undo: list[tuple[Snapshot, str]] = []
         self._listeners: list[Listener] = []
         data = facade.to_data(scenario)
-        self._snap = Snapshot(scenario, data, self._world(scenario, path), path, 0)
+        if text is None and path is not None:
+            text = facade.read_text(path)
+        self._snap = Snapshot(scenario, data, self._world(scenario, path), path, 0, text)
 
     @staticmethod
     def _world(scenario: facade.Scenario, path: Path | None) -> World:
@@ -59,11 +65,12 @@ class ScenarioStore:
             self._listeners.append(fn)
 
     def _commit(self, scenario: facade.Scenario, world: World, path: Path | None,
-                label: str) -> Snapshot:
+                label: str, text: str | None) -> Snapshot:
         old = self._snap
         self._undo.append((old, label))
         del self._undo[:-MAX_UNDO]
-        self._snap = Snapshot(scenario, facade.to_data(scenario), world, path, old.version + 1)
+        self._snap = Snapshot(scenario, facade.to_data(scenario), world, path, old.version + 1,
+                              text)
         self._notify(label)
         return self._snap
 
@@ -78,14 +85,16 @@ class ScenarioStore:
             change(data)
             scenario = facade.validate(data)
             world = self._world(scenario, self._snap.path)
-            return self._commit(scenario, world, self._snap.path, label)
+            return self._commit(scenario, world, self._snap.path, label, self._snap.text)
 
-    def replace(self, scenario: facade.Scenario, path: Path | None, label: str) -> Snapshot:
-        """Switch to another scenario (open, upload); undoable like an edit."""
+    def replace(self, scenario: facade.Scenario, path: Path | None, label: str,
+                text: str | None = None) -> Snapshot:
+        """Switch to another scenario (open, upload; ``text``: what it was read from);
+        undoable like an edit."""
         with self.lock:
             world = self._world(scenario, path if path is not None else self._snap.path)
             return self._commit(scenario, world, path if path is not None else self._snap.path,
-                                label)
+                                label, text)
 
     def undo(self) -> str | None:
         """Go back one state; returns the label undone, or None if there is nothing."""
@@ -94,7 +103,7 @@ class ScenarioStore:
                 return None
             snap, label = self._undo.pop()
             self._snap = Snapshot(snap.scenario, snap.data, snap.world, snap.path,
-                                  self._snap.version + 1)
+                                  self._snap.version + 1, snap.text)
             self._notify(f"undo {label}")
             return label
 
@@ -102,7 +111,9 @@ class ScenarioStore:
     def undo_depth(self) -> int:
         return len(self._undo)
 
-    def set_path(self, path: Path) -> None:
+    def set_path(self, path: Path, text: str | None = None) -> None:
+        """Record where the scenario now lives (after a save: ``text`` is what was written)."""
         with self.lock:
             s = self._snap
-            self._snap = Snapshot(s.scenario, s.data, s.world, path, s.version)
+            self._snap = Snapshot(s.scenario, s.data, s.world, path, s.version,
+                                  s.text if text is None else text)

@@ -29,6 +29,7 @@ from hawheel_core.scenario.checks import check_scenario
 from hawheel_core.scenario.convert import ConversionError, convert, pedestrian_data_dir
 from hawheel_core.scenario.errors import Problem, ScenarioError, format_loc
 from hawheel_core.scenario.models import Scenario
+from hawheel_core.scenario.roundtrip import dump_over
 from hawheel_core.scenario.yamlio import Parsed, YamlSyntaxError, dump_yaml, line_of, parse_yaml
 from hawheel_core.world import World
 
@@ -221,19 +222,37 @@ def scenario_to_data(scenario: Scenario) -> dict[str, Any]:
     return _explicit(scenario)
 
 
-def dump_scenario(scenario: Scenario) -> str:
-    """Stable, readable YAML of a scenario: the fields given or changed, in model order."""
-    return dump_yaml(_explicit(scenario))
+def dump_scenario(scenario: Scenario, template: str | None = None) -> str:
+    """Stable, readable YAML of a scenario: the fields given or changed, in model order.
+
+    With ``template`` (the text the scenario was read from), that text's comments,
+    key order and layout are kept and only what changed is rewritten
+    (``roundtrip.dump_over``); if that text would not read back as ``scenario``, a
+    fresh dump is returned instead.
+    """
+    data = _explicit(scenario)
+    if template is not None:
+        text = dump_over(data, template)
+        if text is not None:
+            try:
+                if _parse(text, "<dump>")[0] == scenario:
+                    return text
+            except ScenarioError:
+                pass
+    return dump_yaml(data)
 
 
-def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
+def save_scenario(scenario: Scenario, path: str | os.PathLike,
+                  template: str | None = None) -> str:
     """Validate, then write atomically (temp file in the same directory, fsync, rename).
 
-    On any error nothing is written, an existing file is left byte-identical, no
-    temporary file is left behind, and :class:`ScenarioError` names the path.
+    ``template``: the text the scenario was read from, whose comments and layout
+    are kept (see ``dump_scenario``). On any error nothing is written, an existing
+    file is left byte-identical, no temporary file is left behind, and
+    :class:`ScenarioError` names the path. Returns the text written.
     """
     src = str(path)
-    text = dump_scenario(scenario)
+    text = dump_scenario(scenario, template)
     _parse(text, src)  # never write what we could not read back
     target = Path(os.path.realpath(path))
     tmp: str | None = None
@@ -250,6 +269,7 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike) -> None:
         os.replace(tmp, target)
         tmp = None
         _fsync_dir(target.parent)
+        return text
     except OSError as exc:
         reason = exc.strerror or str(exc)
         raise ScenarioError([Problem("", None, f"cannot save: {reason}", src)], src) from None

@@ -193,3 +193,24 @@ def test_cli_serves_the_default_scenario_on_localhost() -> None:
     finally:
         proc.terminate()
         proc.wait(10)
+
+
+def test_edit_then_save_keeps_the_files_comments(app: Workbench, tmp_path: Path) -> None:
+    src = facade.SCENARIO_DIR / "default.yaml"
+    text = src.read_text()
+    path = tmp_path / "default.yaml"
+    path.write_text(text)
+    assert app.files.open_path(path)
+    app.editor.mode.value = "add goal"
+    _click(app, 3.0, 3.0)
+    app.files.save_path.value = str(path)
+    app.files._save(SimpleNamespace(client=None))
+    saved = path.read_text()
+    comments = [ln.strip() for ln in text.splitlines() if ln.strip().startswith("#")]
+    assert comments and all(c in saved for c in comments)
+    assert facade.to_data(facade.load(path)) == app.store.snapshot.data
+    assert app.files.download_text() == saved
+    # only the added goal changed: every other line is still there, in order
+    kept = [ln for ln in saved.splitlines() if ln in set(text.splitlines())]
+    assert kept == [ln for ln in text.splitlines() if ln in set(saved.splitlines())]
+    assert len(saved.splitlines()) - len(text.splitlines()) in (1, 2)
