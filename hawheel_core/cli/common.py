@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+from pathlib import Path
 
 from hawheel_core.world import World
 
@@ -25,3 +26,17 @@ def load_world_or_report(path: str, seed: int | None = None) -> World | None:
     if seed is not None:
         world = dataclasses.replace(world, seed=int(seed))
     return world
+
+
+def bad_out_or_seed(command: str, out: str | None, seed: int | None) -> bool:
+    """True (after one line on stderr) when ``--out``'s folder is missing or ``--seed`` < 0."""
+    if out is not None:
+        parent = Path(out).resolve().parent
+        if not parent.is_dir():
+            print(f"hawheel {command}: --out {out}: folder {parent} does not exist",
+                  file=sys.stderr)
+            return True
+    if seed is not None and seed < 0:
+        print(f"hawheel {command}: --seed must be >= 0, got {seed}", file=sys.stderr)
+        return True
+    return False

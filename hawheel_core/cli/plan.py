@@ -16,7 +16,6 @@ import argparse
 import dataclasses
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 
@@ -69,18 +68,14 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hawheel_core import api
-    from hawheel_core.cli.common import load_world_or_report
+    from hawheel_core.cli.common import bad_out_or_seed, load_world_or_report
     from hawheel_core.cli.run import _Progress, write_json_atomic
 
-    if args.out is not None and not Path(args.out).resolve().parent.is_dir():
-        print(f"hawheel plan: --out {args.out}: folder does not exist", file=sys.stderr)
+    if bad_out_or_seed("plan", args.out, args.seed):
         return 1
     if args.iterations is not None and args.iterations < 1:
         print(f"hawheel plan: --iterations must be >= 1, got {args.iterations}",
               file=sys.stderr)
-        return 1
-    if args.seed is not None and args.seed < 0:
-        print(f"hawheel plan: --seed must be >= 0, got {args.seed}", file=sys.stderr)
         return 1
     world = load_world_or_report(args.scenario, args.seed)
     if world is None:

@@ -86,16 +86,9 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hawheel_core import api
-    from hawheel_core.cli.common import load_world_or_report
+    from hawheel_core.cli.common import bad_out_or_seed, load_world_or_report
 
-    if args.out is not None:
-        parent = Path(args.out).resolve().parent
-        if not parent.is_dir():
-            print(f"hawheel run: --out {args.out}: folder {parent} does not exist",
-                  file=sys.stderr)
-            return 1
-    if args.seed is not None and args.seed < 0:
-        print(f"hawheel run: --seed must be >= 0, got {args.seed}", file=sys.stderr)
+    if bad_out_or_seed("run", args.out, args.seed):
         return 1
     world = load_world_or_report(args.scenario, args.seed)
     if world is None:
