@@ -2,6 +2,37 @@
 
 Behind the :class:`hawheel_core.mpc.solver.QpWorkspace` interface; chosen with
 ``MpcParams.backend = "activeset"`` (the default, by ``benchmarks/mpc_step.py``).
+
+**Method.** The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (P positive definite)
+is read as one-sided rows ``c' x >= b`` (``a' x >= l`` and ``-a' x >= -u``; rows with
+``l == u`` are equalities, always in the working set). With ``P = L L'`` and
+``y = L' x`` it is the least-distance problem ``min 1/2 |y - y0|^2`` with normals
+``g = L^-1 c``. For a working set W (normals ``G_W = L^-1 N_W = Q R``, economic QR
+kept up to date), adding a violated row p (``d = L^-1 c_p``, ``d_perp = d - Q Q'd``,
+``r = R^-1 Q'd``) takes the primal-dual step ``x += t L^-T d_perp``,
+``lambda_W -= t r``, ``lambda_p += t`` with ``t = min(t1, t2)``,
+``t1 = -s_p / |d_perp|^2`` (s_p < 0 the row's slack) and
+``t2 = min_{r_j > 0} lambda_j / r_j``; a partial step (t2) drops the blocking row
+(``scipy.linalg.qr_delete``: a Givens sweep, no refactorisation), a full step appends
+p (``Q <- [Q, d_perp/|d_perp|]``, ``R <- [[R, Q'd], [0, |d_perp|]]``). No violated row
+left (beyond ``tol (1 + |x|_inf)``) = optimal; no blocking row and a dependent
+``d`` = infeasible.
+
+**Warm start.** The working set is seeded with the rows whose multipliers in ``y``
+are non-zero (OSQP convention: ``y < 0`` lower bound, ``y > 0`` upper bound) and
+solved as an equality-constrained QP: ``M lambda = b_W - N_W' x_unc`` with
+``M = G_W' G_W = U'U`` (Cholesky), ``x = x_unc + L^-T G_W lambda``. If
+``lambda >= 0`` and no row is violated the seed was optimal: one factorisation of a
+k x k matrix, no iteration (the usual receding-horizon step). Otherwise the seed is
+factorised once by Householder QR and the most negative multiplier is dropped
+(``qr_delete``, then ``R lambda = R^-T (b_W - N_W' x_unc)`` again) until the pair is
+dual feasible, a valid start of the dual method. Seed rows that depend on earlier
+ones (tiny pivot) are left out.
+
+**Bounded work.** ``max_iter`` adds/drops and ``time_limit`` [s] of wall time cap a
+solve (status ``max_iter`` / ``time_limit``; the controller then brakes). Everything
+works on preallocated buffers (``Q``, ``R`` n x n, multipliers, masked bounds), so an
+iteration is a handful of BLAS-2 calls on n <= ~100.
 """
 
 from __future__ import annotations
@@ -11,6 +42,9 @@ import time
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sp
+from scipy.linalg.lapack import dgeqrf as _dgeqrf
+from scipy.linalg.lapack import dorgqr as _dorgqr
+from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dtrtrs as _dtrtrs
 
 from hawheel_core.mpc.solver import (
@@ -23,23 +57,15 @@ from hawheel_core.mpc.solver import (
     QpWorkspace,
 )
 
+_INF = np.inf
+_PIVOT = 1e-8  # relative pivot below which a working-set row counts as dependent
+
 
 class ActiveSetWorkspace(QpWorkspace):
     """Dense dual active-set method (Goldfarb-Idnani) for strictly convex QPs.
 
-    Constraints ``l <= A x <= u`` are the inequalities ``a' x >= l`` and ``-a' x >= -u``
-    (rows with ``l == u`` are equalities). With ``P = L L'`` and ``G_W = L^-1 N_W``
-    for the working set W (normals N_W), ``M = G_W' G_W``, adding a violated
-    constraint p (``d = L^-1 n_p``, ``r = M^-1 G_W' d``, ``z = L^-T (d - G_W r)``)
-    takes the primal-dual step ``x += t z``, ``lambda_W -= t r``, ``lambda_p += t`` with
-    ``t = min(t1 = -s_p / |d - G_W r|^2, t2 = min_{r_j > 0} lambda_j / r_j)``; a partial
-    step (t2) drops the blocking constraint. No violated constraint left = optimal.
-
-    Warm start: the working set is seeded with the constraints whose multipliers in
-    ``y`` are non-zero (OSQP convention: ``y < 0`` lower bound, ``y > 0`` upper bound),
-    solved as an equality-constrained QP; negative multipliers are dropped one by one
-    until the pair is dual feasible, which is a valid start of the dual method. So a
-    receding-horizon step that keeps its active set costs one linear solve.
+    See the module docstring for the method; ``tol`` is the feasibility and
+    multiplier tolerance (relative to ``1 + |x|_inf`` for rows).
     """
 
     def __init__(self, max_iter: int = 500, time_limit: float = 0.02,
@@ -58,8 +84,10 @@ class ActiveSetWorkspace(QpWorkspace):
             chol = np.linalg.cholesky(full)
         except np.linalg.LinAlgError as exc:
             raise ValueError("the active-set backend needs a positive definite P") from exc
-        self.Linv = sla.solve_triangular(chol, np.eye(len(full)), lower=True)
-        self.x0_map = -(self.Linv.T @ self.Linv)  # x_unconstrained = x0_map @ q
+        self.Linv = np.ascontiguousarray(
+            sla.solve_triangular(chol, np.eye(len(full)), lower=True))
+        self.LinvT = np.ascontiguousarray(self.Linv.T)
+        self.x0_map = -(self.LinvT @ self.Linv)  # x_unconstrained = x0_map @ q
         self.A = np.ascontiguousarray(A.toarray())
         cols = np.repeat(np.arange(A.shape[1]), np.diff(A.indptr))
         self._flat = A.indices.astype(np.int64) * A.shape[1] + cols
@@ -68,6 +96,13 @@ class ActiveSetWorkspace(QpWorkspace):
         self.l = np.array(l, dtype=float)
         self.u = np.array(u, dtype=float)
         self.n, self.m = A.shape[1], A.shape[0]
+        n, m = self.n, self.m
+        self._Q = np.zeros((n, n), order="F")  # columns 0..k-1: orthonormal basis of G_W
+        self._R = np.zeros((n, n), order="F")  # leading k x k: upper triangular
+        self._lam = np.zeros(n)
+        self._viol = np.empty((2, m))
+        self._lbm = np.empty(m)
+        self._ubm = np.empty(m)
         self.n_setups += 1
         self._warm = None
 
@@ -100,161 +135,241 @@ class ActiveSetWorkspace(QpWorkspace):
             x, y, status, iters = np.full(self.n, np.nan), np.full(self.m, np.nan), ERROR, 0
         return QpResult(x, y, status, iters, (time.perf_counter() - t0) * 1e3)
 
-    @staticmethod
-    def _factor(G: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Economic G = Q R: Q (n, k), R (k, k); raises if G is rank deficient."""
-        Q, R = np.linalg.qr(G)
-        dg = np.abs(np.diag(R))
-        if len(dg) and dg.min() <= 1e-10 * max(1.0, dg.max()):
-            raise np.linalg.LinAlgError("dependent working set")
-        return Q, R
+    # -- phase 0 -----------------------------------------------------------------
+
+    def _seed(self, x_unc: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+        """Working-set rows and signs (equalities first, then the warm rows), n_eq."""
+        l, u = self.l, self.u
+        eq_rows = np.flatnonzero(l == u)
+        n_eq = len(eq_rows)
+        if self._warm is None:
+            return eq_rows, np.ones(n_eq), n_eq
+        wr, ws = self._warm
+        bound = np.where(ws > 0, l[wr], u[wr])
+        ok = np.isfinite(bound) & (l[wr] != u[wr])
+        return (np.concatenate([eq_rows, wr[ok]]), np.concatenate([np.ones(n_eq), ws[ok]]),
+                n_eq)
+
+    def _normals(self, rows: np.ndarray, sign: np.ndarray
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Signed rows N (k, n), G = L^-1 N' (n, k) and bounds b (k,)."""
+        N = self.A[rows]
+        N *= sign[:, None]
+        b = np.where(sign > 0, self.l[rows], -self.u[rows])
+        return N, self.Linv @ N.T, b
+
+    def _independent(self, G: np.ndarray, n_eq: int) -> np.ndarray:
+        """Mask of the columns of G independent of the earlier ones (pivots of QR)."""
+        dq = np.abs(np.diag(np.linalg.qr(G, mode="r")))
+        keep = dq > _PIVOT * max(1.0, float(dq.max()))
+        if not keep[:n_eq].all():
+            raise np.linalg.LinAlgError("dependent equality rows")
+        return keep
+
+    def _drop_choice(self, R: np.ndarray, lam: np.ndarray, n_eq: int, j: int) -> int:
+        """Which negative multiplier of the seed to drop first.
+
+        Dropping row j of an equality-constrained working set changes the other
+        multipliers to ``lam - lam_j Minv[:, j] / Minv[j, j]`` (``Minv = (G'G)^-1 =
+        R^-1 R^-T``), so every candidate is tried at once: the most negative one
+        whose removal leaves all others non-negative, else the one leaving the
+        least negative minimum (``j``, the most negative, if that is no better). A
+        single wrong row in the seed (a face of the speed polygon left behind by a
+        turn) then leaves alone instead of dragging its neighbours out with it.
+        """
+        tol = self.tol
+        k = len(lam)
+        neg = n_eq + np.flatnonzero(lam[n_eq:] < -tol)
+        if len(neg) < 2:
+            return j
+        Ri = _dtrtrs(R, np.eye(k))[0]
+        Minv = Ri @ Ri[neg].T  # (k, |neg|) columns of (R'R)^-1
+        dM = Minv[neg, np.arange(len(neg))]
+        after = lam[:, None] - Minv * (lam[neg] / dM)[None, :]
+        after[neg, np.arange(len(neg))] = 0.0
+        worst = after[n_eq:].min(axis=0)
+        ok = np.flatnonzero(worst >= -tol)
+        if len(ok):
+            return int(neg[ok[np.argmin(lam[neg[ok]])]])
+        return int(neg[np.argmax(worst)])
+
+    # -- solve -------------------------------------------------------------------
 
     def _solve(self, t0: float) -> tuple[np.ndarray, np.ndarray, str, int]:
-        A, l, u, Linv = self.A, self.l, self.u, self.Linv
+        A, l, u, LinvT = self.A, self.l, self.u, self.LinvT
         n, tol = self.n, self.tol
         x_unc = self.x0_map @ self.q
-        eq = l == u
-        fin_l, fin_u = np.isfinite(l), np.isfinite(u)
-        lb = np.where(fin_l, l, -1e300)
-        ub = np.where(fin_u, u, 1e300)
-        # Working set: rows, signs (+1: a'x >= l, -1: -a'x >= -u); the n_eq equalities
-        # come first and are never dropped.
-        rows = list(np.flatnonzero(eq & fin_l))
-        n_eq = len(rows)
-        sign = [1.0] * n_eq
-        if self._warm is not None:
-            wr, ws = self._warm
-            ok = ~eq[wr] & np.where(ws > 0, fin_l[wr], fin_u[wr])
-            rows += list(wr[ok])
-            sign += list(ws[ok])
-        # Phase 0: equality-constrained QP on the seeded set, made dual feasible
-        # (normal equations M lam = b - N' x_unc with M = G'G). Seed rows that depend
-        # on earlier ones (tiny pivot of G = QR) are left out.
-        Q = R = None
-        pruned = False
-        while True:
-            if not rows:
-                x, lam = x_unc.copy(), np.zeros(0)
-                G = np.zeros((n, 0))
-                Q, R = np.zeros((n, 0)), np.zeros((0, 0))
-                break
-            ri, si = np.asarray(rows), np.asarray(sign)
-            N = A[ri].T * si[None, :]
-            G = Linv @ N
-            M = G.T @ G
-            try:
-                chol = np.linalg.cholesky(M)
-                dg = np.diag(chol)
-                if dg.min() <= 1e-8 * max(1.0, float(dg.max())):
-                    raise np.linalg.LinAlgError("dependent working set")
-            except np.linalg.LinAlgError:
-                if pruned:
-                    raise
-                # Seed rows that depend on earlier ones (tiny pivot of G = QR) leave.
-                dq = np.abs(np.diag(np.linalg.qr(G, mode="r")))
-                indep = dq > 1e-8 * max(1.0, float(dq.max()))
-                if not indep[:n_eq].all():
-                    raise
-                rows = [r for r, k in zip(rows, indep, strict=True) if k]
-                sign = [g for g, k in zip(sign, indep, strict=True) if k]
-                pruned = True
-                continue
-            b = np.where(si > 0, l[ri], -u[ri])
-            lam = np.linalg.solve(M, b - N.T @ x_unc)
-            x = x_unc + Linv.T @ (G @ lam)
-            if len(lam) == n_eq:
-                break
-            j = n_eq + int(np.argmin(lam[n_eq:]))
-            if lam[j] >= -tol:
-                break
-            del rows[j], sign[j]
-        act_lo = np.zeros(len(l), bool)
-        act_hi = np.zeros(len(l), bool)
-        for r_, g_ in zip(rows, sign, strict=True):
+        rows, sign, n_eq = self._seed(x_unc)
+        k = len(rows)
+        lam_b = self._lam
+        G = N = b = None
+        if k > n:  # more rows than variables: keep the equalities and the first ones
+            rows, sign, k = rows[:n], sign[:n], n
+        fast = False
+        if k:
+            N, G, b = self._normals(rows, sign)
+            U, info = _dpotrf(G.T @ G, lower=0, clean=1, overwrite_a=1)
+            dg = np.diag(U) if info == 0 else None
+            if dg is not None and dg.min() > _PIVOT * max(1.0, float(dg.max())):
+                z = _dtrtrs(U, b - N @ x_unc, trans=1)[0]
+                lam = _dtrtrs(U, z)[0]
+                fast = k == n_eq or float(lam[n_eq:].min()) >= -tol
+            else:  # dependent seed rows leave
+                keep = self._independent(G, n_eq)
+                rows, sign, N, G, b = rows[keep], sign[keep], N[keep], G[:, keep], b[keep]
+                k = len(rows)
+        lbm, ubm, V = self._lbm, self._ubm, self._viol
+        if fast:
+            x = x_unc + LinvT @ (G @ lam)
+            ax = A @ x
+            lbm[:] = l
+            ubm[:] = u
+            lbm[rows[sign > 0]] = -_INF
+            ubm[rows[sign < 0]] = _INF
+            np.subtract(lbm, ax, out=V[0])
+            np.subtract(ax, ubm, out=V[1])
+            pf = int(V.argmax())
+            thr = tol * (1.0 + float(np.abs(x).max()))
+            if V.flat[pf] <= thr:
+                return x, self._duals(rows, sign, lam), SOLVED, 0
+        # Factorise the working set (Householder) and make it dual feasible.
+        Qb, Rb = self._Q, self._R
+        if k:
+            qr, tau, _, _ = _dgeqrf(G)
+            Rb[:k, :k] = np.triu(qr[:k, :k])
+            Qb[:, :k] = _dorgqr(qr, tau)[0]
+            # R lam = R^-T (b - N x_unc) on the current rows
+            rhs = b - N @ x_unc
+            while True:
+                R = Rb[:k, :k]
+                lam = _dtrtrs(R, _dtrtrs(R, rhs, trans=1)[0])[0]
+                if k == n_eq:
+                    break
+                j = n_eq + int(np.argmin(lam[n_eq:]))
+                if lam[j] >= -tol:
+                    break
+                j = self._drop_choice(R, lam, n_eq, j)
+                Q1, R1 = sla.qr_delete(Qb[:, :k], R, j, 1, "col", check_finite=False)
+                k -= 1
+                Qb[:, :k] = Q1[:, :k]  # k == n: qr_delete answers in full mode
+                Rb[:k, :k] = R1[:k, :k]
+                rows = np.delete(rows, j)
+                sign = np.delete(sign, j)
+                rhs = np.delete(rhs, j)
+            # x = x_unc + L^-T G lam with G = Q R
+            x = x_unc + LinvT @ (Qb[:, :k] @ (Rb[:k, :k] @ lam))
+            lam_b[:k] = lam
+        else:
+            x = x_unc.copy()
+        rows_l = rows.tolist()
+        sign_l = sign.tolist()
+        lbm[:] = l
+        ubm[:] = u
+        for r_, g_ in zip(rows_l, sign_l, strict=True):
             if g_ > 0:
-                act_lo[r_] = True
+                lbm[r_] = -_INF
             else:
-                act_hi[r_] = True
+                ubm[r_] = _INF
+        thr = tol * (1.0 + float(np.abs(x).max()))
+        return self._loop(t0, x, rows_l, sign_l, n_eq, thr)
+
+    def _loop(self, t0: float, x: np.ndarray, rows: list, sign: list, n_eq: int,
+              thr: float) -> tuple[np.ndarray, np.ndarray, str, int]:
+        """The dual active-set iterations from a dual-feasible (x, W)."""
+        A, l, u, Linv, LinvT = self.A, self.l, self.u, self.Linv, self.LinvT
+        m = self.m
+        Qb, Rb, lam, lbm, ubm, V = self._Q, self._R, self._lam, self._lbm, self._ubm, self._viol
+        max_iter, limit = self.max_iter, self.time_limit
         iters = 0
+        k = len(rows)
         while True:
             ax = A @ x
-            vlo = lb - ax
-            vhi = ax - ub
-            vlo[act_lo] = -np.inf
-            vhi[act_hi] = -np.inf
-            ilo, ihi = int(np.argmax(vlo)), int(np.argmax(vhi))
-            if max(vlo[ilo], vhi[ihi]) <= tol * (1.0 + np.abs(x).max()):
-                break
-            if vlo[ilo] >= vhi[ihi]:
-                p, sp_, s_p = ilo, 1.0, -vlo[ilo]
+            np.subtract(lbm, ax, out=V[0])
+            np.subtract(ax, ubm, out=V[1])
+            pf = int(V.argmax())
+            if V.flat[pf] <= thr:
+                return x, self._duals(rows, sign, lam[:k]), SOLVED, iters
+            if pf < m:
+                p, sp_, s_p = pf, 1.0, -float(V[0, pf])
+                d = Linv @ A[p]
             else:
-                p, sp_, s_p = ihi, -1.0, -vhi[ihi]
-            d = Linv @ (sp_ * A[p])
+                p, sp_, s_p = pf - m, -1.0, -float(V[1, pf - m])
+                d = Linv @ -A[p]
             dd = float(d @ d)
-            if Q is None or R is None:
-                Q, R = self._factor(G)
             up = 0.0
             while True:
                 iters += 1
-                if iters > self.max_iter:
-                    return x, self._duals(rows, sign, lam), MAX_ITER, iters
-                if time.perf_counter() - t0 > self.time_limit:
-                    return x, self._duals(rows, sign, lam), TIME_LIMIT, iters
-                k = len(rows)
+                if iters > max_iter:
+                    return x, self._duals(rows, sign, lam[:k]), MAX_ITER, max_iter
+                if time.perf_counter() - t0 > limit:
+                    return x, self._duals(rows, sign, lam[:k]), TIME_LIMIT, iters
                 if k:
+                    Q = Qb[:, :k]
                     w = Q.T @ d
                     dperp = d - Q @ w
-                    w2 = Q.T @ dperp  # one re-orthogonalisation pass
-                    dperp -= Q @ w2
-                    w += w2
-                    r = _dtrtrs(R, w)[0]  # R r = w (LAPACK, no wrapper overhead)
+                    nz = float(dperp @ dperp)
+                    if nz < 0.5 * dd:  # cancellation: one re-orthogonalisation pass
+                        w2 = Q.T @ dperp
+                        dperp -= Q @ w2
+                        w += w2
+                        nz = float(dperp @ dperp)
+                    r = _dtrtrs(Rb[:k, :k], w)[0]  # R r = w
                 else:
-                    w = r = np.zeros(0)
-                    dperp = d
-                nz = float(dperp @ dperp)
-                t1 = -s_p / nz if nz > 1e-20 * max(1.0, dd) else np.inf
-                jd, t2 = -1, np.inf
-                if k > n_eq:
+                    dperp, nz = d, dd
+                t1 = -s_p / nz if nz > 1e-20 * max(1.0, dd) else _INF
+                jd, t2 = -1, _INF
+                if k > n_eq:  # ratio test over the inequalities with r_j > 0
                     rr = r[n_eq:]
-                    ratio = np.where(rr > 1e-12, lam[n_eq:] / np.where(rr > 1e-12, rr, 1.0),
-                                     np.inf)
-                    jd = int(np.argmin(ratio))
-                    t2 = float(ratio[jd])
-                    jd += n_eq
-                if not (t1 < np.inf or t2 < np.inf):
-                    return x, self._duals(rows, sign, lam), INFEASIBLE, iters
-                t = min(t1, t2)
-                if t1 < np.inf:
-                    x = x + t * (Linv.T @ dperp)
-                    s_p += t * nz
-                if k:
-                    lam = lam - t * r
-                up += t
+                    ratio = np.where(rr > 1e-12, lam[n_eq:k], _INF)
+                    ratio /= np.maximum(rr, 1e-12)
+                    j = int(ratio.argmin())
+                    if ratio[j] < _INF:
+                        t2 = float(ratio[j])
+                        jd = n_eq + j
+                if t1 == _INF and t2 == _INF:
+                    return x, self._duals(rows, sign, lam[:k]), INFEASIBLE, iters
                 if t1 <= t2:  # full step: p joins the working set
+                    x += t1 * (LinvT @ dperp)
+                    if k:
+                        lam[:k] -= t1 * r
+                    lam[k] = up + t1
                     rho = np.sqrt(nz)
+                    Qb[:, k] = dperp / rho
+                    if k:
+                        Rb[:k, k] = w
+                        Rb[k, :k] = 0.0
+                    Rb[k, k] = rho
                     rows.append(p)
                     sign.append(sp_)
-                    (act_lo if sp_ > 0 else act_hi)[p] = True
-                    lam = np.append(lam, up)
-                    Q = np.column_stack([Q, dperp / rho])
-                    r_new = np.zeros((k + 1, k + 1))
-                    r_new[:k, :k] = R
-                    r_new[:k, k] = w
-                    r_new[k, k] = rho
-                    R = r_new
+                    if sp_ > 0:
+                        lbm[p] = -_INF
+                    else:
+                        ubm[p] = _INF
+                    k += 1
                     break
-                # partial step: the blocking constraint leaves
-                (act_lo if sign[jd] > 0 else act_hi)[rows[jd]] = False
-                del rows[jd], sign[jd]
-                lam = np.delete(lam, jd)
-                if rows:
-                    Q, R = sla.qr_delete(Q, R, jd, 1, "col", check_finite=False)
+                # partial step: the blocking row leaves
+                if t1 < _INF:
+                    x += t2 * (LinvT @ dperp)
+                    s_p += t2 * nz
+                lam[:k] -= t2 * r
+                up += t2
+                rj = rows[jd]
+                if sign[jd] > 0:
+                    lbm[rj] = l[rj]
                 else:
-                    Q, R = np.zeros((n, 0)), np.zeros((0, 0))
-        return x, self._duals(rows, sign, lam), SOLVED, iters
+                    ubm[rj] = u[rj]
+                del rows[jd], sign[jd]
+                lam[jd:k - 1] = lam[jd + 1:k]
+                k -= 1
+                if k:
+                    Q1, R1 = sla.qr_delete(Qb[:, :k + 1], Rb[:k + 1, :k + 1], jd, 1, "col",
+                                           check_finite=False)
+                    Qb[:, :k] = Q1[:, :k]
+                    Rb[:k, :k] = R1[:k, :k]
 
-    def _duals(self, rows: list, sign: list, lam: np.ndarray) -> np.ndarray:
+    def _duals(self, rows: list | np.ndarray, sign: list | np.ndarray,
+               lam: np.ndarray) -> np.ndarray:
         y = np.zeros(self.m)
-        if rows:
+        if len(rows):
             y[np.asarray(rows)] = -np.asarray(sign) * lam
         return y

@@ -1,0 +1,115 @@
+"""The dual active-set backend (mpc.activeset): KKT answers from any warm start."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from hawheel_core.mpc.activeset import ActiveSetWorkspace
+from hawheel_core.mpc.solver import INFEASIBLE, MAX_ITER, SOLVED, OsqpWorkspace
+
+
+def _qp(rng: np.random.Generator, n: int, m: int, n_eq: int = 0, dup: int = 0):
+    """Strictly convex feasible QP (interior point x0), some one-sided, equality and
+    duplicated rows."""
+    M = rng.normal(size=(n, n))
+    Pd = M @ M.T + 0.3 * np.eye(n)
+    q = rng.normal(size=n) * 4.0
+    A = rng.normal(size=(m, n))
+    if dup:
+        A[-dup:] = A[:dup]  # dependent rows (identical normals)
+    x0 = rng.normal(size=n) * 0.1
+    ax0 = A @ x0
+    l = ax0 - rng.uniform(0.02, 0.3, m)
+    u = ax0 + rng.uniform(0.02, 0.3, m)
+    if dup:
+        l[-dup:], u[-dup:] = l[:dup], u[:dup]
+    l[1::4] = -np.inf
+    u[2::5] = np.inf
+    if n_eq:
+        rows = rng.choice(np.arange(dup, m - dup), n_eq, replace=False)
+        l[rows] = u[rows] = ax0[rows]
+    return Pd, q, A, l, u
+
+
+def _check_kkt(Pd, q, A, l, u, x, y, tol=1e-7) -> None:
+    np.testing.assert_allclose(Pd @ x + q + A.T @ y, 0.0, atol=tol)
+    ax = A @ x
+    assert np.all(ax >= l - tol) and np.all(ax <= u + tol)
+    hi, lo = y > 0, y < 0
+    assert np.all(np.abs(y[hi] * (u - ax)[hi]) < tol)
+    assert np.all(np.abs(y[lo] * (ax - l)[lo]) < tol)
+
+
+def _ws(Pd, q, A, l, u, **kw) -> ActiveSetWorkspace:
+    ws = ActiveSetWorkspace(time_limit=100.0, **kw)
+    ws.setup(sp.csc_matrix(np.triu(Pd)), q, sp.csc_matrix(A), l, u)
+    return ws
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_any_warm_start_reaches_the_same_kkt_point(seed: int) -> None:
+    """Cold, exact, wrong and over-full seeds (random rows, random sides, rows
+    pointing at infinite bounds, more rows than variables) give one answer."""
+    rng = np.random.default_rng(seed)
+    n, m = int(rng.integers(4, 14)), int(rng.integers(10, 40))
+    Pd, q, A, l, u = _qp(rng, n, m, n_eq=int(rng.integers(0, 3)), dup=int(rng.integers(0, 3)))
+    ws = _ws(Pd, q, A, l, u)
+    cold = ws.solve()
+    assert cold.status == SOLVED
+    _check_kkt(Pd, q, A, l, u, cold.x, cold.y)
+    ws.warm_start(cold.x, cold.y)
+    again = ws.solve()
+    assert again.iters == 0
+    np.testing.assert_allclose(again.x, cold.x, atol=1e-9)
+    for _ in range(6):
+        y = np.zeros(m)
+        pick = rng.choice(m, int(rng.integers(1, m)), replace=False)
+        y[pick] = rng.choice([-1.0, 1.0], len(pick))
+        ws.warm_start(None, y)
+        res = ws.solve()
+        assert res.status == SOLVED
+        np.testing.assert_allclose(res.x, cold.x, atol=1e-7)
+        _check_kkt(Pd, q, A, l, u, res.x, res.y)
+
+
+def test_matches_osqp_on_an_mpc_sized_problem() -> None:
+    """n = 60 variables, 400 rows, many of them active (as in the 10-pedestrian loop)."""
+    rng = np.random.default_rng(7)
+    Pd, q, A, l, u = _qp(rng, 60, 400)
+    q *= 10.0  # pull the unconstrained optimum far out: many rows bind
+    ws = _ws(Pd, q, A, l, u)
+    res = ws.solve()
+    assert res.status == SOLVED
+    assert np.count_nonzero(res.y) > 20
+    ref = OsqpWorkspace(eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000,
+                        time_limit=100.0)
+    ref.setup(sp.csc_matrix(np.triu(Pd)), q, sp.csc_matrix(A), l, u)
+    r2 = ref.solve()
+    assert r2.usable
+    np.testing.assert_allclose(res.x, r2.x, atol=1e-5)
+    _check_kkt(Pd, q, A, l, u, res.x, res.y, tol=1e-6)
+    # Perturbed data (the next receding-horizon step) from the previous active set.
+    q2 = q + rng.normal(size=len(q))
+    ws.update(q=q2)
+    ws.warm_start(res.x, res.y)
+    res2 = ws.solve()
+    cold = _ws(Pd, q2, A, l, u).solve()
+    assert res2.status == SOLVED and res2.iters < cold.iters
+    np.testing.assert_allclose(res2.x, cold.x, atol=1e-7)
+
+
+def test_caps_and_infeasibility_never_raise() -> None:
+    rng = np.random.default_rng(3)
+    Pd, q, A, l, u = _qp(rng, 10, 30)
+    q *= 10.0
+    res = _ws(Pd, q, A, l, u, max_iter=1).solve()
+    assert res.status == MAX_ITER and res.iters == 1 and not res.usable
+    # x >= 1 and x <= -1 on one variable: infeasible, with a partial answer.
+    A2 = np.array([[1.0], [1.0]])
+    ws = _ws(np.eye(1), np.zeros(1), A2, np.array([1.0, -np.inf]), np.array([np.inf, -1.0]))
+    assert ws.solve().status == INFEASIBLE
+    # the same from a warm start naming both rows
+    ws.warm_start(None, np.array([-1.0, 1.0]))
+    assert ws.solve().status == INFEASIBLE
