@@ -17,6 +17,7 @@ SpeedMode = Literal["polygon", "thesis"]
 CrowdCostMode = Literal["exposure", "thesis"]
 PlannerName = Literal["rrt", "lattice"]
 Behaviour = Literal["constant", "social_force", "replay"]
+FootprintMode = Literal["point", "rectangle"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -102,12 +103,20 @@ class MpcParams:
     wall_margin: float = 0.4
     """Hard tightening of wall half-planes [m] (margin |h|): P keeps this far from walls,
     so the chair's side (half width 0.33 m) stays off them (capped at P's current
-    clearance, so a start closer than this is not infeasible)."""
+    clearance, so a start closer than this is not infeasible). With ``footprint:
+    rectangle`` a wall row moves in by the larger of this and the footprint's support."""
     ped_margin: float = 0.0
     """Added to a pedestrian virtual box's circumradius in the MPC's hard constraint [m]
     (the soft tightening shrinks by the apothem growth, so the preferred distance stays
     dl). Off by default: measured 0.2 m raises the body clearance of 6.1.3 from 0.18 to
     0.24 m but makes 6.1.5b exceed the acceleration bound (0.91 m/s^2)."""
+    footprint: FootprintMode = "rectangle"
+    """What the position rows keep out of obstacles: ``rectangle`` the chair's footprint
+    (``VehicleParams`` length, width, footprint_offset; each row's limit moves in by the
+    footprint's support beyond P at the heading the previous prediction gives, swept over
+    the step, ``mpc.footprint``; the collision-cone test and edge choice see the chair's
+    length and width, ``mpc.constraints``); ``point`` only P (the thesis; the footprint
+    then relies on ``wall_margin`` and ``ped_margin``). Same number of QP rows."""
     reverse_speed: float = 0.1
     """P's velocity along the current heading is at least -reverse_speed [m/s] (inf: no
     bound, the thesis). Reversing P with a sideways part spins the chair round."""

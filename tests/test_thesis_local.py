@@ -29,25 +29,9 @@ FAST = ("6_1_3",)
 #: Speed tolerance of issue 3: within v_max + 1 %.
 SPEED_TOL = 0.01
 
-FOOTPRINT = ("the MPC keeps point P out of the virtual boxes, not the 1.05 x 0.66 m footprint: "
-             "the chair's body (turning on the spot, or a pedestrian walking into its side) "
-             "touches the body disc")
-XFAIL = {
-    # The row of SPEC 10 for 6.1.4 asks only "clearance larger with slack", asserted in
-    # test_6_1_4_clearance_larger_with_slack; the contact below is what the thesis's
-    # formulation without the tightening does: P is kept out of the 0.5 m box only, and
-    # the chair's front reaches 0.325 m beyond P, so head-on the body disc is touched.
-    ("no_collision", "6_1_4_noslack"): "without the position slack's tightening P grazes the "
-                                       "box (the thesis's figure 6.9 case; measured P-box "
-                                       "-0.005 m, body -0.25 m; with mpc.ped_margin 0.2 still "
-                                       "-0.18 m); " + FOOTPRINT,
-    ("no_collision", "6_1_5b"): FOOTPRINT + ": head-on in the 2.5 m corridor the plan defers its "
-                                "side step to the end of the horizon, the chair stops, then "
-                                "turns on the spot (w = -1 rad/s) as p1 arrives and its corner "
-                                "touches p1 at t = 4.85 s (measured with wall_margin 0.4 and "
-                                "reverse_speed 0.1, which removed the wall contact; ped_margin "
-                                "0.1-0.5 did not remove the pedestrian contact)",
-}
+#: Known failures (kind, scenario) -> measured reason; none since the MPC keeps the
+#: chair's footprint (``mpc.footprint: rectangle``), not only P, out of the boxes.
+XFAIL: dict[tuple[str, str], str] = {}
 
 
 def _param(kind: str, names: tuple[str, ...]) -> list:

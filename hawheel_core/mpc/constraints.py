@@ -37,6 +37,19 @@ a2 > 0`` (vR inside the collision cone) or a singular ``det`` is a dangerous
 approach and keeps the edge; otherwise the row is the line through the nearest end
 point ``Pm`` normal to ``Pm - r``: ``h = (Pm - r) / |Pm - r|``, ``l = h' Pm``.
 
+**Footprint mode** (``mpc.footprint: rectangle``, beyond the thesis; the controller
+passes the chair's extent). The cone test uses the end points moved out from the
+polygon's centre by ``cone_inflation`` (half the chair's length, 0.525 m): a chair
+heading straight for an oncoming box's vertex has vR on the boundary of P's cone, and
+the "safe" end-point line normal to ``Pm - r`` is then a front wall that moves at the
+pedestrian's speed (measured in 6.1.5b: the chair backed off instead of stepping
+aside); the chair's cone keeps the face, along which P can step aside. The edge choice
+of activated slots sees r moved by ``pass_bias`` (half the chair's width, 0.33 m) to
+the right of its line of sight to the obstacle: near a tie between two faces (head-on
+at a vertex) the right-hand face wins at every step and solve, instead of the side
+flipping with centimetres of noise; a robot clearly on one side keeps its side. The
+rows then move in by the footprint's support (``mpc.footprint``).
+
 **Orientation.** Every half-plane ``h' x <= l`` is flipped if needed so that the
 robot position of its step satisfies it (the robot position the MPC knows for that
 step; at i = 0 the current position). Edges are built as ``h = -n_e`` which already
@@ -270,10 +283,16 @@ def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray,
     return singular | ((a1 > 0.0) & (a2 > 0.0))
 
 
-def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> HalfPlanes:
+def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
+               cone_inflation: float = 0.0, pass_bias: float = 0.0) -> HalfPlanes:
     """Edge choice, activation and orientation for all slots and steps 0..N.
 
     ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
+    ``cone_inflation`` [m]: the collision-cone test uses the edge's end points moved
+    this far out from the polygon's centre (the cone of the obstacle grown by the
+    robot's extent; 0: the thesis's cone of P). ``pass_bias`` [m]: the edge choice of
+    activated slots sees P moved this far to the right of its line of sight to the
+    obstacle (0: the thesis).
     Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
@@ -289,7 +308,12 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     r = _cview(robot)  # (N+1,)
     d = r[None, :] - c  # r - c
     # Signed distance of the robot to every edge line; the farthest separating edge.
-    sd = (n[:, None, :] * d.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
+    if pass_bias > 0.0:
+        los = -d / np.maximum(np.abs(d), 1e-12)  # line of sight robot -> centre
+        dc = d + np.where(geom.activation[:, None], pass_bias * (-1j) * los, 0.0)
+    else:
+        dc = d
+    sd = (n[:, None, :] * dc.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
     e = np.argmax(sd, axis=2)
     row0, cell0 = _grid(S, sd.shape[1], V)
     flat = e + row0  # index into (S, V) arrays
@@ -303,7 +327,14 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     v2 = o2.ravel()[flat] - d
     vr = _cview(robot_vel)[None, :] - _cview(geom.velocity)[:, None]
     n1, n2 = np.abs(v1), np.abs(v2)
-    keep = dangerous_approach(v1, v2, vr, n1, n2) | ~geom.activation[:, None] | inside
+    if cone_inflation > 0.0:
+        e1, e2 = o.ravel()[flat], o2.ravel()[flat]
+        w1 = v1 + cone_inflation * e1 / np.maximum(np.abs(e1), 1e-12)
+        w2 = v2 + cone_inflation * e2 / np.maximum(np.abs(e2), 1e-12)
+        danger = dangerous_approach(w1, w2, vr)
+    else:
+        danger = dangerous_approach(v1, v2, vr, n1, n2)
+    keep = danger | ~geom.activation[:, None] | inside
     # Safe approach: line through the nearest end point Pm, normal to Pm - r.
     near1 = n1 <= n2
     pm = np.where(near1, v1, v2)
@@ -318,17 +349,20 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray) -> 
     return HalfPlanes(np.stack([h.real, h.imag], axis=-1), sgn * lim, e, ~alt, inside)
 
 
-def tighten(hp: HalfPlanes, slots: np.ndarray, margin: float, xi0: np.ndarray) -> HalfPlanes:
+def tighten(hp: HalfPlanes, slots: np.ndarray, margin: float | np.ndarray,
+            xi0: np.ndarray) -> HalfPlanes:
     """Half-planes of the ``slots`` (S,) bool moved in by ``margin`` [m] (``l - margin |h|``,
-    rows unit-normalised): P keeps ``margin`` from those obstacles. The margin of a slot
-    is capped at P's current clearance to its step-0 line (``l0 - h0' xi0``, at least
-    0), so a P already closer than ``margin`` is asked not to come closer, not to jump
-    out (which the acceleration limits may not allow)."""
+    rows unit-normalised): P keeps ``margin`` from those obstacles. ``margin`` is one
+    value or one per row (S, N+1) (the footprint's support, ``mpc.footprint``). The
+    margin of a slot is capped at P's current clearance to its step-0 line
+    (``l0 - h0' xi0``, at least 0), so a P already closer than ``margin`` is asked not to
+    come closer, not to jump out (which the acceleration limits may not allow)."""
     if not np.any(slots):
         return hp
     clear0 = hp.l[:, 0] - hp.h[:, 0] @ np.asarray(xi0, float)
-    m = np.where(slots, np.clip(clear0, 0.0, margin), 0.0)
-    return HalfPlanes(hp.h, hp.l - m[:, None], hp.edge, hp.dangerous, hp.inside)
+    cap = np.maximum(clear0, 0.0)[:, None]
+    m = np.where(slots[:, None], np.minimum(np.maximum(margin, 0.0), cap), 0.0)
+    return HalfPlanes(hp.h, hp.l - m, hp.edge, hp.dangerous, hp.inside)
 
 
 def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool,

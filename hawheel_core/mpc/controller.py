@@ -27,7 +27,15 @@ one to two orders of magnitude (tested: ``e = 0`` whenever the problem without
 failure or time-out never raises: the command brakes, ``|u|`` shrinking by at most
 ``dv_max`` per step (within ``a_max``), status ``failed``.
 
-**Footprint margins** (beyond the thesis, which keeps only P out of obstacles; the
+**Footprint** (``footprint: rectangle``, the default; beyond the thesis): every
+position row keeps the chair's rectangle, not only P, on its side: its limit moves in
+by the footprint's support at the heading predicted for that step, swept over the
+neighbouring steps, step 1 over every reachable turn (``mpc.footprint``; walls by at
+least ``wall_margin``); the soft tightening keeps what is left of dl; the cone test and
+the edge choice see the chair's extent (``constraints`` module docstring). Same rows
+as the thesis's formulation.
+
+**Footprint margins** of ``footprint: point`` (the thesis keeps only P out of obstacles; the
 chair's 1.05 x 0.66 m footprint reaches 0.325 m ahead of P, 0.33 m to its sides and
 0.725 m behind it). ``wall_margin``: wall rows are moved in by ``margin |h|``
 (``constraints.tighten``, capped at P's current clearance), hard, and the soft
@@ -54,6 +62,7 @@ import numpy as np
 
 from hawheel_core import collision, geometry
 from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc.problem import QpLayout, QpStructure
 from hawheel_core.mpc.solver import QpResult, QpWorkspace, make_workspace
@@ -197,6 +206,8 @@ class ControllerWorkspace:
     _shift_y: np.ndarray | None = None
     _segs_src: tuple | None = None
     _segs: np.ndarray | None = None
+    _corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    """Footprint corners (4, 2) [m] about P (``footprint.corners_about_p``)."""
 
 
 def _setup(ws: ControllerWorkspace) -> None:
@@ -247,6 +258,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                              backend or params.backend, dict(solver_settings or {}),
                              bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
+    ws._corners = fp.corners_about_p(vehicle, params.eps)
     _setup(ws)
     return ws
 
@@ -514,6 +526,26 @@ def _turn_is_free(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obst
     return True
 
 
+def _footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndarray,
+                    active: np.ndarray, xi0: np.ndarray, theta0: float, u_sh: np.ndarray,
+                    dl: float) -> tuple[cons.HalfPlanes, np.ndarray]:
+    """Rows moved in by the footprint's swept support (``mpc.footprint``; walls by at
+    least ``wall_margin``, capped at P's clearance) and the soft tightening per row
+    (S, N): what is left of dl beyond the hard move (and the box growth of
+    ``ped_margin``), so dl stays P's total preferred distance."""
+    p, vp = ws.params, ws.vehicle
+    theta = fp.predicted_headings(theta0, u_sh, p.eps, p.tau, vp.w_max)
+    lo, hi = fp.heading_intervals(theta, vp.w_max * p.tau)
+    sigma = fp.support(hp.h, lo, hi, ws._corners)
+    wall = skind == KIND_WALL
+    if p.wall_margin > 0.0:
+        sigma = np.where(wall[:, None], np.maximum(sigma, p.wall_margin), sigma)
+    hp = cons.tighten(hp, active, sigma, xi0)
+    grow = p.ped_margin * math.cos(math.pi / p.ped_sides)  # apothem growth [m]
+    base = np.where(skind == KIND_PED, dl - grow, dl)
+    return hp, np.maximum(base[:, None] - sigma[:, 1:], 0.0)
+
+
 def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,
                  t0: float, done: bool) -> ControlOutput:
     p = ws.params
@@ -570,12 +602,18 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     robot[1:] += xi0
     rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
-    hp = cons.halfplanes(geom, robot, rvel)
+    if p.footprint == "rectangle":  # the chair's extent in the cone and the edge choice
+        vp = ws.vehicle
+        hp = cons.halfplanes(geom, robot, rvel, vp.length / 2.0, vp.width / 2.0)
+    else:
+        hp = cons.halfplanes(geom, robot, rvel)
     st = ws.struct
     S = st.layout.slots
     act = np.repeat(geom.active[:, None], N, axis=1)
     dl: float | np.ndarray = p.dl_sl if p.soft_position else 0.0
-    if p.wall_margin > 0.0 or p.ped_margin > 0.0:
+    if p.footprint == "rectangle":
+        hp, dl = _footprint_rows(ws, hp, skind, geom.active, xi0, float(pose[2]), u_sh, dl)
+    elif p.wall_margin > 0.0 or p.ped_margin > 0.0:
         # The margins are hard; the soft tightening keeps the rest of dl (SPEC's dl is
         # the total preferred distance, the margins move part of it into the hard row).
         wall = skind == KIND_WALL

@@ -310,6 +310,7 @@ class MpcModel(_Model):
     wall_margin: Num = Field(_MPC["wall_margin"], ge=0)
     ped_margin: Num = Field(_MPC["ped_margin"], ge=0)
     turn_clearance: Num = Field(_MPC["turn_clearance"], ge=0)
+    footprint: Literal["point", "rectangle"] = _MPC["footprint"]
     reverse_speed: Num = Field(_MPC["reverse_speed"], ge=0)
     switch_radius: Num = Field(_MPC["switch_radius"], gt=0)
     goal_tolerance: Num = Field(_MPC["goal_tolerance"], gt=0)

@@ -1,5 +1,6 @@
-"""Footprint margins of the MPC: the wall half-planes' hard tightening (``wall_margin``),
-the split of the soft tightening dl, and the on-the-spot turn guard (``mpc.controller``)."""
+"""Footprint margins of the MPC's point-P formulation (``footprint: point``): the wall
+half-planes' hard tightening (``wall_margin``), the split of the soft tightening dl, and
+the on-the-spot turn guard (``mpc.controller``)."""
 
 from __future__ import annotations
 
@@ -43,7 +44,7 @@ def test_tighten_moves_the_selected_rows_by_exactly_the_margin():
 
 
 def _corridor_step(margin: float):
-    p = replace(MpcParams(), wall_margin=margin)
+    p = replace(MpcParams(), wall_margin=margin, footprint="point")
     ws = make_controller(p, VehicleParams(), np.array([[6.5, 5.0, np.nan]]), wall_slots=2)
     out = controller_step(ws, np.array([1.5, 5.0, 0.0]), 0.0, Obstacles(walls=(SOUTH, NORTH)))
     return out
@@ -63,7 +64,7 @@ def test_wall_rows_reported_tightened_by_the_margin():
 def _corridor_run(margin: float, steps: int = 90) -> float:
     """Closed loop towards a goal 0.25 m from the south wall face; min wall clearance.
     Without the soft tightening (which alone keeps P dl from a wall when it is cheap)."""
-    p = replace(MpcParams(), wall_margin=margin, soft_position=False)
+    p = replace(MpcParams(), wall_margin=margin, soft_position=False, footprint="point")
     vp = VehicleParams()
     ws = make_controller(p, vp, np.array([[6.5, 4.0, np.nan]]), wall_slots=2)
     pose = np.array([1.5, 5.0, 0.0])

@@ -1,0 +1,136 @@
+"""Footprint tightening of the MPC's position rows (``mpc.footprint``) against known
+geometry, and in closed loop against the thesis's point-P formulation."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hawheel_core import collision
+from hawheel_core.mpc import footprint as fp
+from hawheel_core.mpc.controller import Obstacles, controller_step, make_controller, notify_applied
+from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command
+
+VP = VehicleParams()  # 1.05 x 0.66 m, centred on C
+EPS = 0.2
+CORNERS = fp.corners_about_p(VP, EPS)  # x in [-0.725, 0.325], y in [-0.33, 0.33]
+
+
+def _sigma(h, theta_lo, theta_hi=None):
+    h = np.asarray(h, float).reshape(1, 1, 2)
+    lo = np.array([theta_lo])
+    hi = np.array([theta_lo if theta_hi is None else theta_hi])
+    return float(fp.support(h, lo, hi, CORNERS)[0, 0])
+
+
+def test_corners_about_p():
+    np.testing.assert_allclose(CORNERS[:, 0].max(), 0.325)
+    np.testing.assert_allclose(CORNERS[:, 0].min(), -0.725)
+    np.testing.assert_allclose(np.abs(CORNERS[:, 1]), 0.33)
+
+
+@pytest.mark.parametrize("h,theta,want", [
+    ((1.0, 0.0), 0.0, 0.325),  # obstacle straight ahead at heading 0: the front
+    ((0.0, 1.0), math.pi / 2, 0.325),  # straight ahead at heading 90 deg
+    ((0.0, 1.0), 0.0, 0.33),  # to the left at heading 0: the side
+    ((1.0, 0.0), math.pi / 2, 0.33),  # to the right at heading 90 deg
+    ((-1.0, 0.0), 0.0, 0.725),  # behind
+    ((0.0, -1.0), math.pi / 2, 0.725),  # behind at heading 90 deg
+    ((math.sqrt(0.5), math.sqrt(0.5)), 0.0, (0.325 + 0.33) / math.sqrt(2.0)),  # ahead-left
+])
+def test_support_at_one_heading(h, theta, want):
+    assert _sigma(h, theta) == pytest.approx(want, abs=1e-12)
+
+
+def test_support_matches_brute_force_over_the_sweep():
+    rng = np.random.default_rng(3)
+    for _ in range(200):
+        beta = rng.uniform(-np.pi, np.pi)
+        lo = rng.uniform(-4.0, 4.0)
+        hi = lo + rng.uniform(0.0, 1.5)
+        h = np.array([math.cos(beta), math.sin(beta)])
+        phi = np.linspace(lo, hi, 2001)
+        c, s = np.cos(phi), np.sin(phi)
+        # h' R(phi) f for every corner f and heading phi
+        rot = (h[0] * c + h[1] * s)[:, None] * CORNERS[None, :, 0] + \
+              (-h[0] * s + h[1] * c)[:, None] * CORNERS[None, :, 1]
+        assert _sigma(h, lo, hi) == pytest.approx(rot.max(), abs=1e-5)
+
+
+def test_turning_on_the_spot_reaches_the_rear_corner():
+    """Obstacle ahead-left; the sweep over a half turn contains the heading at which the
+    rear corner (0.792 m from P) points at it."""
+    rear = math.hypot(0.725, 0.33)
+    assert _sigma((1.0, 0.0), 0.0, math.pi) == pytest.approx(rear, abs=1e-12)
+    assert _sigma((1.0, 0.0), 0.0, 0.0) == pytest.approx(0.325)
+
+
+def test_predicted_headings_follow_the_inverse_feedback_linearisation():
+    # P moved sideways (left) at eps w: the chair turns at w, clipped to w_max.
+    u = np.tile([0.0, 0.1], (3, 1))
+    th = fp.predicted_headings(0.0, u, EPS, 0.2, 1.0)
+    assert th[1] == pytest.approx(0.2 * 0.1 / EPS)
+    u_fast = np.tile([0.0, 1.0], (2, 1))
+    th = fp.predicted_headings(0.0, u_fast, EPS, 0.2, 1.0)
+    assert th[1] == pytest.approx(0.2)  # w = 5 rad/s clipped to 1
+    straight = fp.predicted_headings(0.7, np.tile([math.cos(0.7), math.sin(0.7)], (4, 1)),
+                                     EPS, 0.2, 1.0)
+    np.testing.assert_allclose(straight, 0.7)
+
+
+def test_intervals_hold_neighbours_and_the_first_turn():
+    th = np.array([0.0, 0.0, 0.1, 0.3, 0.3])
+    lo, hi = fp.heading_intervals(th, 0.2)
+    np.testing.assert_allclose(lo, [0.0, -0.2, 0.0, 0.1, 0.3])
+    np.testing.assert_allclose(hi, [0.0, 0.2, 0.3, 0.3, 0.3])
+
+
+def _row_at_step1(params: MpcParams, ped: np.ndarray, pose: np.ndarray):
+    ws = make_controller(replace(params, soft_position=False), VP,
+                         np.array([[10.0, pose[1], np.nan]]))
+    out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped[None], ped_vel=np.zeros((1, 2))))
+    sel = out.halfplane_step == 1
+    return out.halfplane_h[sel][0], out.halfplane_l[sel][0]
+
+
+def test_controller_rows_move_in_by_the_support():
+    """A still pedestrian straight ahead: the step-1 row's limit is the point-P one less
+    the support over the first step's reachable turn (+-w_max tau about heading 0)."""
+    pose = np.array([0.0, 0.0, 0.0])
+    ped = np.array([3.0, 0.0])
+    h_pt, l_pt = _row_at_step1(replace(MpcParams(), footprint="point"), ped, pose)
+    h_fp, l_fp = _row_at_step1(MpcParams(), ped, pose)
+    np.testing.assert_allclose(h_fp, h_pt, atol=1e-12)
+    want = _sigma(h_pt, -0.2, 0.2)
+    assert l_pt - l_fp == pytest.approx(want, abs=1e-9)
+    assert want > 0.325  # the front, plus the front corner turned by 0.2 rad
+
+
+def _pass_run(footprint: str, steps: int = 80) -> float:
+    """A still box on the path with P aimed 0.5 m beside it (hard rows only): the
+    smallest footprint clearance to the body disc."""
+    p = replace(MpcParams(), footprint=footprint, soft_position=False, time_limit=1e3)
+    ped = np.array([3.0, 0.5])
+    ws = make_controller(p, VP, np.array([[6.0, 0.0, np.nan]]))
+    pose = np.array([0.0, 0.0, 0.0])
+    worst = np.inf
+    obs = Obstacles(ped_pos=ped[None], ped_vel=np.zeros((1, 2)))
+    for _ in range(steps):
+        out = controller_step(ws, pose, 0.0, obs)
+        v, w = saturate_command(out.v, out.w, VP)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, p.tau)
+        worst = min(worst, float(collision.disc_clearance(pose, VP, ped[None], 0.25)[0]))
+    assert np.hypot(*(point_p(pose, p.eps) - [6.0 + p.eps, 0.0])) < 0.5  # it got past
+    return worst
+
+
+def test_closed_loop_point_touches_and_footprint_does_not():
+    """P passes the box's face (0.25 m from its centre) with its side 0.33 m away: the
+    point formulation's chair side enters the body disc, the footprint's does not."""
+    assert _pass_run("point") < 0.0
+    assert _pass_run("rectangle") > 0.0
