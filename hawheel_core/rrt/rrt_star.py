@@ -25,6 +25,26 @@ shrinks with n but keeps every primitive a candidate, so RRT* MP converges to th
 lattice optimum. An explicit ``gamma`` (GlobalPlannerParams.gamma) smaller than that
 trades optimality for speed.
 
+Lazy FindBestParent (``lazy_min``): cost-to-come + primitive cost is a lower bound of
+a candidate's full cost (crowd >= 0), so candidates are evaluated cheapest bound first
+and only while the bound is below the best full cost found.
+
+Work that cannot lower the best goal cost is skipped (c_best = best goal cost so far,
+h / g_lb the consistent cost-to-go / cost-to-come bounds of ``bounds``; ``prune=False``
+keeps the first rule off, i.e. the thesis's tree over the whole map):
+
+* branch and bound: a sample with ``g_lb(s) + h(s) >= c_best`` is outside the informed
+  set (no chain through it beats c_best) and costs nothing; FindBestParent only looks
+  for parents below ``c_best - h(s)``, Rewire only re-parents targets v with
+  ``cost(u) + c(u, v) + h(v) < c_best``. States on a chain cheaper than c_best always pass
+  these tests, so the convergence to the lattice optimum is kept;
+* re-sampled nodes: after FindBestParent(s) every candidate q had
+  ``cost(q) + c(q, s) >= cost(s)`` (or was pruned); costs only fall, so a later
+  FindBestParent(s) need only look at candidates whose cost fell (or that joined)
+  since -- a change stamp per node (set for a whole subtree when its cost drops)
+  against the stamp of s's last look;
+* Rewire from a node whose cost did not fall since its last Rewire changes nothing.
+
 Costs are monotone: a node's cost-to-come only decreases and goal nodes are never
 removed, so the best goal cost never rises (the anytime curve is non-increasing).
 """
@@ -37,6 +57,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from hawheel_core.rrt.bounds import cost_rate, goal_bound, start_bound
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: Improvements smaller than this are ignored (cost units).
@@ -103,9 +124,11 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
 def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
              gamma: float | None = None, time_limit: float | None = None,
              progress: Callable[[float], None] | None = None,
-             on_iteration: Callable[[dict], None] | None = None) -> SearchResult:
+             on_iteration: Callable[[dict], None] | None = None,
+             prune: bool = True) -> SearchResult:
     """Run ``n_iter`` iterations of RRT* MP from ``pb.start``; the tree holds at most
-    ``2 n_iter`` nodes (and never more than the free lattice states)."""
+    ``2 n_iter`` nodes (and never more than the free lattice states). ``prune=False``
+    turns off the branch-and-bound pruning (see the module docstring)."""
     t_start = time.perf_counter()
     lat = pb.lat
     HS = lat.hs
@@ -113,15 +136,22 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     idx = pb.index
     in_cost, in_sdelta, in_cdelta = idx.in_cost, idx.in_sdelta, idx.in_cdelta
     out_cost, out_sdelta, out_prim = idx.out_cost, idx.out_sdelta, idx.out_prim
-    edge_cost = pb.edges.cost
     extra = pb.edges.extra
     prim_cost = pb.edges.prim_cost
     gam = default_gamma(pb) if gamma is None else float(gamma)
     in_top = [float(c[-1]) if c.size else -math.inf for c in in_cost]
+    out_top = [float(c[-1]) if c.size else -math.inf for c in out_cost]
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
+    rate = cost_rate(lat, pb.table)
+    hgo = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
+    hcome = start_bound(lat, pb.start, rate)
+    # per state: h(x) of its position (cost-to-go bound), for the rewire targets
     node_of = np.full(lat.n_states, -1, dtype=np.int64)
     state = np.zeros(nodes_max, dtype=np.int64)
     cost = np.full(nodes_max, np.inf)
+    hnode = np.zeros(nodes_max)
+    stamp = np.zeros(nodes_max, dtype=np.int64)
+    seen = np.full(nodes_max, -1, dtype=np.int64)
     parent = [-1] * nodes_max
     eprim = [-1] * nodes_max
     first_child = [-1] * nodes_max
@@ -134,7 +164,9 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     node_of[pb.start] = 0
     state[0] = pb.start
     cost[0] = 0.0
+    hnode[0] = hgo[pb.start // HS]
     n_nodes = 1
+    tick = 1
     if goal_mask[pb.start]:
         goal_nodes[0] = 0
         n_goal = 1
@@ -161,7 +193,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         if nx != -1:
             prev_sib[nx] = pr
 
-    def lower_subtree(u: int, delta: float) -> None:
+    def lower_subtree(u: int, delta: float, t: int) -> None:
         stack = [u]
         out = []
         while stack:
@@ -172,37 +204,46 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 stack.append(c)
                 c = next_sib[c]
         cost[out] -= delta
+        stamp[out] = t
 
-    def rewire(u: int, d: float) -> bool:
+    def rewire(u: int, d: float, limit: float) -> bool:
+        """Re-parent the nodes reached more cheaply through u (NearNodesToGo(u));
+        ``limit`` = the best goal cost (targets with cost + h >= it are not evaluated)."""
+        nonlocal tick
         s = int(state[u])
         g = s % HS
-        m = int(out_cost[g].searchsorted(d, "right"))
+        cu = float(cost[u])
+        rewired_at[u] = cu
+        m = out_cost[g].size if d >= out_top[g] else int(out_cost[g].searchsorted(d, "right"))
         if m == 0:
             return False
         tn = node_of[s + out_sdelta[g][:m]]
         ok = (tn >= 0).nonzero()[0]
-        rewired_at[u] = cost[u]
         if ok.size == 0:
             return False
         tn = tn[ok]
         ks = out_prim[g][:m][ok]
-        cu = cost[u]
-        imp = (cu + prim_cost[ks] < cost[tn] - EPS).nonzero()[0]
+        lb = cu + prim_cost[ks]
+        gap = cost[tn] - EPS
+        if limit < math.inf:
+            gap = np.minimum(gap, limit - hnode[tn])
+        imp = (lb < gap).nonzero()[0]
         if imp.size == 0:
             return False
         tn = tn[imp]
         ks = ks[imp]
-        ec = edge_cost((s // HS) * n + ks)
-        imp = (cu + ec < cost[tn] - EPS).nonzero()[0]
+        ec = lb[imp] + extra((s // HS) * n + ks)
+        imp = (ec < cost[tn] - EPS).nonzero()[0]
         changed = False
         for q in imp.tolist():
             v = int(tn[q])
-            nc = cu + ec[q]
+            nc = float(ec[q])
             if nc < cost[v] - EPS:
                 unlink(v)
                 link(v, u)
                 eprim[v] = int(ks[q])
-                lower_subtree(v, cost[v] - nc)
+                tick += 1
+                lower_subtree(v, cost[v] - nc, tick)
                 changed = True
         return changed
 
@@ -225,6 +266,15 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 if gb.size:
                     samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
         s = int(samples[b])
+        limit = best if prune else math.inf
+        hs_ = float(hgo[s // HS])
+        if limit < math.inf and hcome[s // HS] + hs_ >= limit:
+            # outside the informed set: no chain through s can beat the best goal cost
+            if on_iteration is not None:
+                on_iteration({"cost": cost[:n_nodes], "parent": np.array(parent[:n_nodes]),
+                              "eprim": np.array(eprim[:n_nodes]), "state": state[:n_nodes],
+                              "best": best})
+            continue
         if d_n != n_nodes:
             d = cost_radius(n_nodes, gam)
             d_n = n_nodes
@@ -235,14 +285,23 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         else:
             m = int(in_cost[g].searchsorted(d, "right"))
             sd, cd, ic = in_sdelta[g][:m], in_cdelta[g][:m], in_cost[g][:m]
+        u = int(node_of[s])
         if sd.size:
             nodes = node_of[s - sd]
-            ok = (nodes >= 0).nonzero()[0]
+            if u >= 0:
+                # only candidates whose cost fell since u's last look can beat its parent
+                ok = (nodes >= 0).nonzero()[0]
+                ok = ok[stamp[nodes[ok]] > seen[u]]
+                seen[u] = tick
+                bound = float(cost[u]) - EPS
+            else:
+                ok = (nodes >= 0).nonzero()[0]
+                bound = math.inf
+            if limit < math.inf:
+                bound = min(bound, limit - hs_)
             if ok.size:
                 nodes = nodes[ok]
-                u = int(node_of[s])
                 lb = cost[nodes] + ic[ok]
-                bound = math.inf if u < 0 else float(cost[u]) - EPS
                 c_new, j = lazy_min(lb, (s // HS) * n + cd[ok], extra, bound)
                 if j >= 0:
                     p = int(nodes[j])
@@ -254,22 +313,29 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                             node_of[s] = u
                             state[u] = s
                             cost[u] = c_new
+                            hnode[u] = hs_
+                            tick += 1
+                            stamp[u] = tick
+                            seen[u] = tick
                             eprim[u] = k
                             link(u, p)
                             if goal_mask[s]:
                                 goal_nodes[n_goal] = u
                                 n_goal += 1
                             changed = True
-                            rewire(u, d)
+                            rewire(u, d, limit)
                     else:
                         unlink(u)
                         link(u, p)
                         eprim[u] = k
-                        lower_subtree(u, cost[u] - c_new)
+                        tick += 1
+                        lower_subtree(u, cost[u] - c_new, tick)
                         changed = True
-                        rewire(u, d)
+                        rewire(u, d, limit)
                 elif u >= 0 and cost[u] < rewired_at[u] - EPS:
-                    changed = rewire(u, d)
+                    changed = rewire(u, d, limit)
+            elif u >= 0 and cost[u] < rewired_at[u] - EPS:
+                changed = rewire(u, d, limit)
         if changed and n_goal:
             c_best = float(cost[goal_nodes[:n_goal]].min())
             if c_best < best:
