@@ -13,9 +13,11 @@ representative primitive are computed once, conservatively:
   touches, column strip by column strip: the polygon's y-range over the strip
   ``[ix, ix + 1]`` is spanned by its edges clipped to the strip).
 
-So no touched cell is missed. Cells are offsets (ix, iy) from the map cell whose
-lower-left corner is the start lattice point; ``dwell`` is the time [s] the cell
-spends under the (grown) footprint (samples touching it times dt).
+So no touched cell is missed. ``sweep.py`` computes this for many representatives
+at once (``reference_rep_cells``, one at a time, is its test oracle). Cells are
+offsets (ix, iy) from the map cell whose lower-left corner is the start lattice
+point; ``dwell`` is the time [s] the cell spends under the (grown) footprint
+(samples touching it times dt).
 
 Symmetry: a quarter turn about that corner maps cell (i, j) to (-j - 1, i) and the
 mirror about the x axis maps it to (i, -j - 1), exactly; the full table's cells are
@@ -28,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -36,8 +39,11 @@ import numpy as np
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase, write_npz
+from hawheel_core.primitives.sweep import batched_rep_cells
 
-FOOTPRINT_VERSION = 1
+#: 2: strips clipped to the edges that meet them (version 1 rasterised every pose's
+#: axis-aligned bounding box, ~1.5x the cells); batched computation.
+FOOTPRINT_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -158,17 +164,18 @@ def rasterise_rects(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     vert = np.abs(dx) < 1e-15
     t0 = np.where(vert, 0.0, np.minimum(ta, tb))
     t1 = np.where(vert, 1.0, np.maximum(ta, tb))
+    inside_v = (ax >= lo) & (ax <= hi)
+    # the edge meets the strip when its parameter interval [t0, t1] meets [0, 1]
+    has = np.where(vert, inside_v, (t0 <= 1.0) & (t1 >= 0.0))
     t0 = np.clip(t0, 0.0, 1.0)
     t1 = np.clip(t1, 0.0, 1.0)
-    inside_v = (ax >= lo) & (ax <= hi)
-    has = np.where(vert, inside_v, t0 <= t1)
     ya = ay + t0 * (by - ay)
     yb = ay + t1 * (by - ay)
     ymin = np.where(has, np.minimum(ya, yb), np.inf).min(axis=2)
     ymax = np.where(has, np.maximum(ya, yb), -np.inf).max(axis=2)
     valid &= np.isfinite(ymin)
-    r0 = np.floor(ymin - eps).astype(np.int64)
-    r1 = np.floor(ymax + eps).astype(np.int64)
+    r0 = np.floor(np.where(valid, ymin, 0.0) - eps).astype(np.int64)
+    r1 = np.floor(np.where(valid, ymax, 0.0) + eps).astype(np.int64)
     cnt = np.where(valid, r1 - r0 + 1, 0)
     flat_cnt = cnt.ravel()
     rep_idx = np.repeat(np.arange(P * C), flat_cnt)
@@ -215,26 +222,36 @@ def _sample_dt(db: PrimitiveDatabase, r: int, vehicle: VehicleParams, delta: flo
     return max(min(delta / max(speed, 1e-9), T), 1e-4)
 
 
-def compute_rep_cells(db: PrimitiveDatabase, res: float,
-                      vehicle: VehicleParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSR (indptr (R+1,), cells (K, 2) int16, dwell (K,) float32) over representatives."""
+def reference_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
+                        reps: np.ndarray | None = None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``compute_rep_cells`` one representative at a time (``sample_states`` and
+    ``rasterise_rects``): the oracle of the batched computation (~3 ms each)."""
     delta = res / 4
-    R = len(db.reps.key)
-    counts = np.zeros(R, dtype=np.int64)
+    reps = np.arange(len(db.reps.key)) if reps is None else np.asarray(reps)
+    counts = np.zeros(len(reps), dtype=np.int64)
     all_c, all_d = [], []
-    for r in range(R):
+    for i, r in enumerate(reps):
         if db.reps.status[r] != SOLVED:
             continue
-        dt = _sample_dt(db, r, vehicle, delta)
-        st = db.rep_states(r, dt)
+        dt = _sample_dt(db, int(r), vehicle, delta)
+        st = db.rep_states(int(r), dt)
         c, d = rep_swept(st, res, vehicle, delta, dt)
-        counts[r] = len(c)
+        counts[i] = len(c)
         all_c.append(c)
         all_d.append(d)
     indptr = np.concatenate(([0], np.cumsum(counts)))
     cells = (np.concatenate(all_c) if all_c else np.zeros((0, 2))).astype(np.int16)
     dwell = (np.concatenate(all_d) if all_d else np.zeros(0)).astype(np.float32)
     return indptr, cells, dwell
+
+
+def compute_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
+                      progress: Callable[[int, int], None] | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR (indptr (R+1,), cells (K, 2) int16, dwell (K,) float32) over representatives
+    (batched: ``sweep.batched_rep_cells``)."""
+    return batched_rep_cells(db, res, vehicle, progress=progress)
 
 
 def _cache_path(db: PrimitiveDatabase, res: float, vehicle: VehicleParams) -> Path:

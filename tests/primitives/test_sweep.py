@@ -1,0 +1,139 @@
+"""Batched swept cells: equal to the one-at-a-time reference; exact rasterisation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hawheel_core.params import VehicleParams
+from hawheel_core.primitives import sweep
+from hawheel_core.primitives.database import ASSETS, load_database
+from hawheel_core.primitives.footprint import (
+    compute_rep_cells,
+    rasterise_rects,
+    reference_rep_cells,
+)
+from hawheel_core.primitives.tpbvp import seg_integrals
+
+F32_ULP = 2.0**-23  # relative spacing of float32
+
+
+def _rects(rng, n: int, hl=5.375, hw=3.425) -> np.ndarray:
+    th = rng.uniform(0, 2 * np.pi, n)
+    th[: n // 4] = np.round(th[: n // 4] / (np.pi / 4)) * np.pi / 4  # axis-aligned, 45 deg
+    cx, cy = rng.uniform(-20, 20, (2, n))
+    loc = np.array([[hl, -hw], [hl, hw], [-hl, hw], [-hl, -hw]])
+    c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+    X = cx[:, None] + c * loc[:, 0] - s * loc[:, 1]
+    Y = cy[:, None] + s * loc[:, 0] + c * loc[:, 1]
+    return np.stack((X, Y), axis=2)
+
+
+def _quad_meets_cell(q: np.ndarray, ix: int, iy: int, tol: float = 1e-6) -> bool:
+    """Separating-axis test of convex quad q (4, 2) against the unit cell (ix, iy)."""
+    sq = np.array([[ix, iy], [ix + 1, iy], [ix + 1, iy + 1], [ix, iy + 1]], float)
+    edges = np.roll(q, -1, axis=0) - q
+    axes = np.vstack(([1.0, 0.0], [0.0, 1.0], np.column_stack((-edges[:, 1], edges[:, 0]))))
+    for ax in axes:
+        a, b = q @ ax, sq @ ax
+        gap = tol * np.linalg.norm(ax)
+        if a.max() < b.min() - gap or b.max() < a.min() - gap:
+            return False
+    return True
+
+
+def test_rasterise_rects_is_tight_and_complete(rng):
+    """Every cell returned meets the rectangle (not its bounding box), none is missed."""
+    quads = _rects(rng, 40)
+    pose, cells = rasterise_rects(quads)
+    for p in range(len(quads)):
+        got = {tuple(c) for c in cells[pose == p].tolist()}
+        assert all(_quad_meets_cell(quads[p], *c) for c in got)
+        u = rng.uniform(0, 1, (4000, 2))  # dense points of the rectangle
+        a, b, d = quads[p, 0], quads[p, 1], quads[p, 3]
+        pts = a + u[:, :1] * (b - a) + u[:, 1:] * (d - a)
+        assert {tuple(c) for c in np.floor(pts).astype(int).tolist()} <= got
+    # a 45-degree square covers about its area, not twice it (its bounding box)
+    sq = _rects(np.random.default_rng(1), 1, hl=5.0, hw=5.0)
+    c, s = np.cos(np.pi / 4), np.sin(np.pi / 4)
+    sq[0] = np.array([[5, -5], [5, 5], [-5, 5], [-5, -5]]) @ np.array([[c, s], [-s, c]]) + 0.3
+    assert len(rasterise_rects(sq)[1]) < 1.5 * 100
+
+
+def test_rect_column_spans_equal_rasterise_rects(rng):
+    quads = _rects(rng, 3000)
+    pose, cells = rasterise_rects(quads)
+    want = set(zip(pose.tolist(), cells[:, 0].tolist(), cells[:, 1].tolist(), strict=True))
+    x0, valid, r0, r1 = sweep.rect_column_spans(quads)
+    p, j = np.nonzero(valid)
+    n = r1[p, j] - r0[p, j] + 1
+    assert n.min() >= 1
+    pp = np.repeat(p, n)
+    ix = np.repeat(x0[p] + j, n)
+    iy = np.repeat(r0[p, j], n) + np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)
+    got = set(zip(pp.tolist(), ix.tolist(), iy.tolist(), strict=True))
+    assert got == want
+
+
+def test_segment_integrals_match_quadrature():
+    x = np.concatenate([np.linspace(-1.6, 1.6, 4001), [0.0, 1e-300, -1e-12, 1.5, -1.5]])
+    E0, E1, cx, sx = sweep.e01(x)
+    ref = seg_integrals(x)
+    assert np.allclose(E0, ref[0], rtol=4e-15, atol=0)
+    assert np.allclose(E1, ref[1], rtol=4e-15, atol=0)
+    assert np.allclose(cx, np.cos(x), rtol=0, atol=4e-16)
+    assert np.allclose(sx, np.sin(x), rtol=0, atol=4e-16)
+
+
+def _wheelchair():
+    if not (ASSETS / "wheelchair.npz").exists():
+        pytest.skip("the wheelchair database is not shipped")
+    return load_database("wheelchair")
+
+
+@pytest.fixture(scope="module")
+def wheelchair_db():
+    return _wheelchair()
+
+
+def test_batch_states_match_sample_states(tiny_db, wheelchair_db, rng):
+    for db, reps in ((tiny_db, np.arange(len(tiny_db.reps.key))),
+                     (wheelchair_db, rng.choice(len(wheelchair_db.reps.key), 80, False))):
+        reps = reps[db.reps.status[reps] == 0]
+        dt = sweep.sample_dt(db, reps, db.vehicle, 0.025)
+        ptr, t, pos, th, rot = sweep.batch_states(db, reps, dt)
+        for b, r in enumerate(reps):
+            st = db.rep_states(int(r), float(dt[b]))
+            sl = slice(ptr[b], ptr[b + 1])
+            assert np.array_equal(t[sl], st[:, 0])
+            assert np.allclose(pos[sl].real, st[:, 1], rtol=0, atol=1e-12)
+            assert np.allclose(pos[sl].imag, st[:, 2], rtol=0, atol=1e-12)
+            assert np.allclose(th[sl], st[:, 3], rtol=0, atol=1e-12)
+            assert np.allclose(rot[sl], np.exp(1j * st[:, 3]), rtol=0, atol=1e-12)
+
+
+def _assert_same(got, want):
+    ip, c, d = got
+    rip, rc, rd = want
+    assert np.array_equal(ip, rip)
+    assert np.array_equal(c, rc)  # cell for cell, in the same order
+    assert c.dtype == rc.dtype == np.int16 and d.dtype == rd.dtype == np.float32
+    assert np.all(np.abs(d - rd) <= F32_ULP * np.abs(rd))  # float32 rounding
+
+
+@pytest.mark.parametrize("res", [0.1, 0.25])
+def test_batched_equals_reference_tiny(tiny_db, res, monkeypatch):
+    vp = VehicleParams(length=0.9, width=0.6, footprint_offset=0.1)
+    want = reference_rep_cells(tiny_db, res, vp)
+    _assert_same(compute_rep_cells(tiny_db, res, vp), want)
+    monkeypatch.setattr(sweep, "SAMPLES_PER_BATCH", 50)  # many small batches
+    _assert_same(compute_rep_cells(tiny_db, res, vp), want)
+
+
+def test_batched_equals_reference_wheelchair_subset(wheelchair_db, rng):
+    db = wheelchair_db
+    reps = np.sort(rng.choice(len(db.reps.key), 60, replace=False))
+    for res, vp in ((0.1, db.vehicle), (0.05, VehicleParams(footprint_offset=0.12))):
+        reps = reps[: 60 if res == 0.1 else 15]
+        want = reference_rep_cells(db, res, vp, reps=reps)
+        _assert_same(sweep.batched_rep_cells(db, res, vp, reps=reps), want)
