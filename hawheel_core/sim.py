@@ -42,7 +42,7 @@ from typing import Any
 
 import numpy as np
 
-from hawheel_core import collision, lidar, perception
+from hawheel_core import blas, collision, lidar, perception
 from hawheel_core.params import BODY_RADIUS_M
 from hawheel_core.trace import Plan, Trace
 from hawheel_core.vehicle import fl_matrix, integrate_unicycle, saturate_command
@@ -201,8 +201,16 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
 
     ``controller``: a namespace with ``Obstacles``, ``make_controller``,
     ``controller_step``, ``notify_applied`` (default: ``hawheel_core.mpc.controller``).
+    BLAS runs single-threaded meanwhile (``blas.single_threaded``: the QP's matrices
+    are tiny, and a threaded BLAS waits for busy cores).
     """
     backend = controller if controller is not None else _load_controller()
+    with blas.single_threaded():
+        return _simulate(world, rng, plan, progress, backend)
+
+
+def _simulate(world: World, rng: np.random.Generator, plan: Plan | None,
+              progress: Callable[[float], None] | None, backend: Any) -> Trace:
     mp, sp, vp = world.mpc, world.sim, world.robot.vehicle
     tau = float(mp.tau)
     n_steps = max(1, int(round(sp.duration / tau)))
