@@ -34,8 +34,11 @@ one constant-probability stretch adds p * (its dwell); a run crossing changes of
 probability is summed stretch by stretch: ``next_change`` jumps to the next change in
 the line and the run's cumulative dwell (``cdwell``) gives each stretch's dwell.
 The map-independent part (runs, boxes, cumulative dwell: ``run_geometry``) is computed
-once per (table, swept cells) per process. Vectorised over edges; batches of at most
-``SCALAR_EDGES`` edges take a scalar path without per-call array overhead.
+once per (table, swept cells) and persisted under ``HAWHEEL_CACHE`` (~/.cache/hawheel)
+as ``runs-<digest>.npz`` (digest of the swept cells, the table and the mode; atomic
+write), so later processes load it (0.7 s instead of 3-5 s for the wheelchair database).
+Vectorised over edges; batches of at most ``SCALAR_EDGES`` edges take a scalar path
+without per-call array overhead.
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
 only committed for the pages actually touched. When that table would exceed
@@ -51,8 +54,11 @@ sorted by primitive cost so that a cost radius is a prefix.
 
 from __future__ import annotations
 
+import contextlib
+import hashlib
 import math
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Protocol
 
 import numpy as np
@@ -151,10 +157,6 @@ class EdgeModel:
     run_cstart: np.ndarray
     """(Q,) first cell of each run in ``cells`` / ``dwell``."""
     run_len: np.ndarray
-    cells: np.ndarray
-    """(K_r, 2) int16 representative cells (ix, iy), in run order."""
-    dwell: np.ndarray
-    """(K_r,) float32 normalised dwell of each cell."""
     occ: np.ndarray
     """Row-space then column-space prefix counts of occupied cells, flat."""
     crowded: np.ndarray
@@ -375,59 +377,142 @@ class RunGeometry:
     run_dwell: np.ndarray
     run_cstart: np.ndarray
     run_len: np.ndarray
-    cells: np.ndarray
-    """(K_r, 2) int16 cells in run order."""
-    dwell: np.ndarray
-    """(K_r,) float32 normalised dwell."""
     run_sym: np.ndarray
-    """(8, Q, 3) int32 per symmetry element: line coordinate, first, last cell along it."""
+    """(8, Q, 3) int16 per symmetry element: line coordinate, first, last cell along it."""
     bbox: np.ndarray
     """(n, 4) int64 x0, y0, x1, y1 of each table primitive's cells."""
     reach: int
     sigma: np.ndarray | None
     cdwell: np.ndarray
-    """(K_r,) float64 cumulative dwell within each run (inclusive)."""
+    """(K_r,) float64 cumulative normalised dwell within each run (inclusive)."""
 
 
 #: RunGeometry per (swept, table, mode, n_sigma, resolution) object ids; holds the keyed
 #: objects so the ids stay valid. A few entries only (one per database in practice).
 _GEOMETRY: dict[tuple, tuple] = {}
 _GEOMETRY_MAX = 4
+#: Version of the on-disk run geometry (bump when its layout or meaning changes).
+GEOMETRY_VERSION = 1
+#: Arrays of a RunGeometry stored on disk (``cdwell`` is recomputed from the dwell).
+_STORED = ("trep", "tsym", "run_ptr", "run_dwell", "run_cstart", "run_sym", "bbox")
 
 
 def run_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str = "exposure",
-                 n_sigma: int = 10, states=None, resolution: float = 0.1) -> RunGeometry:
-    """``RunGeometry`` of (table, swept), computed once per process for the same objects."""
+                 n_sigma: int = 10, states=None, resolution: float = 0.1,
+                 cache_dir: Path | None | bool = None) -> RunGeometry:
+    """``RunGeometry`` of (table, swept): computed once per process for the same objects
+    and persisted on disk (``cache_dir``, default ``HAWHEEL_CACHE`` or ~/.cache/hawheel;
+    ``False`` = memory only), keyed by a digest of the swept cells, the table and the
+    mode, so a new process loads it instead of rebuilding it (~3 s for the wheelchair
+    database)."""
     key = (id(table), id(swept), mode, int(n_sigma) if mode == "thesis" else 0,
            float(resolution) if mode == "thesis" else 0.0)
     hit = _GEOMETRY.get(key)
     if hit is not None and hit[0] is table and hit[1] is swept:
         return hit[2]
-    geo = _build_geometry(table, swept, mode=mode, n_sigma=n_sigma, states=states,
-                          resolution=resolution)
+    path = None if cache_dir is False else _geometry_path(
+        table, swept, mode, n_sigma, resolution, cache_dir)
+    geo = _load_geometry(path, table, swept) if path is not None else None
+    if geo is None:
+        geo, order = _build_geometry(table, swept, mode=mode, n_sigma=n_sigma, states=states,
+                                     resolution=resolution)
+        if path is not None:
+            _save_geometry(path, geo, order)
     if len(_GEOMETRY) >= _GEOMETRY_MAX:
         _GEOMETRY.pop(next(iter(_GEOMETRY)))
     _GEOMETRY[key] = (table, swept, geo)
     return geo
 
 
-def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sigma: int,
-                    states, resolution: float) -> RunGeometry:
-    n = table.n
-    rip, rcells, rdwell, trep, tsym = _swept_reps(swept, n)
-    R = rip.shape[0] - 1
-    rcells = rcells.astype(np.int32).reshape(-1, 2)
+def _geometry_path(table: PrimitiveTable, swept: SweptLike, mode: str, n_sigma: int,
+                   resolution: float, cache_dir: Path | None | bool) -> Path:
+    from hawheel_core.primitives.database import CACHE
+
+    h = hashlib.blake2b(digest_size=16)
+    h.update(f"v{GEOMETRY_VERSION}|{mode}|{int(n_sigma) if mode == 'thesis' else 0}|"
+             f"{float(resolution) if mode == 'thesis' else 0.0:.9g}|{table.n}".encode())
+    for arr in (*_swept_reps(swept, table.n), table.duration, table.dx, table.dy,
+                table.start_heading, table.end_heading):
+        a = np.ascontiguousarray(arr)
+        h.update(str((a.shape, a.dtype.str)).encode())
+        h.update(a.data)
+    base = CACHE if cache_dir is None or cache_dir is True else Path(cache_dir)
+    return base / f"runs-{h.hexdigest()}.npz"
+
+
+def _save_geometry(path: Path, geo: RunGeometry, order: np.ndarray | None) -> None:
+    from hawheel_core.primitives.database import write_npz
+
+    arrays = {name: getattr(geo, name) for name in _STORED}
+    arrays.update(bbox=geo.bbox.astype(np.int16), trep=geo.trep.astype(np.int32),
+                  run_cstart=geo.run_cstart.astype(np.int32))
+    arrays["reach"] = np.array(geo.reach)
+    arrays["order"] = np.zeros(0, np.int64) if order is None else order
+    if geo.sigma is not None:
+        arrays["sigma"] = geo.sigma
+    with contextlib.suppress(OSError):
+        write_npz(path, arrays)
+
+
+def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGeometry | None:
+    if not path.exists():
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            d = {name: z[name] for name in z.files}
+        rdwell = _normalised_dwell(table, swept)
+        order = d["order"]
+        if order.size:
+            rdwell = rdwell[order]
+        run_cstart = d["run_cstart"].astype(np.int64)
+        run_len = np.diff(np.append(run_cstart, rdwell.shape[0])).astype(np.int64)
+        return RunGeometry(
+            trep=d["trep"].astype(np.int64), tsym=d["tsym"].astype(np.int8),
+            run_ptr=d["run_ptr"].astype(np.int64), run_dwell=d["run_dwell"],
+            run_cstart=run_cstart, run_len=run_len, run_sym=d["run_sym"],
+            bbox=d["bbox"].astype(np.int64), reach=int(d["reach"].reshape(-1)[0]),
+            sigma=d.get("sigma"),
+            cdwell=_run_cumsum(rdwell, run_cstart, run_len))
+    except Exception:  # a damaged or foreign file: rebuild (and overwrite it)
+        return None
+
+
+def _normalised_dwell(table: PrimitiveTable, swept: SweptLike) -> np.ndarray:
+    """(K_r,) float64 representative dwell scaled by m^-1 = sum duration / sum dwell
+    (sums over the whole table, each primitive counted through its representative)."""
+    rip, _, rdwell, trep, _ = _swept_reps(swept, table.n)
     rdwell = rdwell.astype(np.float64)
-    # normalisation m = sum dwell / sum duration over the whole table
+    R = rip.shape[0] - 1
     rep_total = np.add.reduceat(rdwell, rip[:-1]) if rdwell.size else np.zeros(R)
     rep_total[np.diff(rip) == 0] = 0.0
     total_dwell = float(rep_total[trep].sum())
     if total_dwell > 0:
         rdwell = rdwell * (float(np.sum(table.duration)) / total_dwell)
+    return rdwell
+
+
+def _run_cumsum(rdwell: np.ndarray, run_cstart: np.ndarray, run_len: np.ndarray) -> np.ndarray:
+    """Cumulative dwell within each run (inclusive), float64."""
+    cum = np.cumsum(rdwell)
+    if run_cstart.size:
+        cum -= np.repeat(cum[run_cstart] - rdwell[run_cstart], run_len)
+    return cum
+
+
+def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sigma: int,
+                    states, resolution: float) -> tuple[RunGeometry, np.ndarray | None]:
+    """(geometry, the cell order of the runs or None when the stored order is kept)."""
+    n = table.n
+    rip, rcells, _, trep, tsym = _swept_reps(swept, n)
+    R = rip.shape[0] - 1
+    rcells = rcells.astype(np.int32).reshape(-1, 2)
+    rdwell = _normalised_dwell(table, swept)
     # runs of the representatives, cells in run order
     # base runs are column runs (x fixed): the footprint module lists cells by (x, y)
     run_ptr, run_x, run_y0, run_y1, order, run_cstart = row_runs(rip, rcells[:, ::-1])
-    rcells, rdwell = rcells[order], rdwell[order]
+    identity = order.size == 0 or bool(np.all(order == np.arange(order.size)))
+    if not identity:
+        rcells, rdwell = rcells[order], rdwell[order]
     run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int64)
     run_dwell = np.add.reduceat(rdwell, run_cstart) if run_cstart.size else np.zeros(0)
     # bounding boxes of the representatives, then of each table primitive via its sym
@@ -463,7 +548,7 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     reach = int(max(np.abs(rb).max(initial=0), 0)) + 1
     # per symmetry element: row runs (odd quarter turns) or column runs (even)
     Q = run_x.shape[0]
-    run_sym = np.zeros((8, Q, 3), dtype=np.int32)
+    run_sym = np.zeros((8, Q, 3), dtype=np.int16)
     for sy in range(8):
         p0 = transform_cells(np.stack([run_x, run_y0], axis=1), sy)
         p1 = transform_cells(np.stack([run_x, run_y1], axis=1), sy)
@@ -475,15 +560,11 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
             run_sym[sy, :, 0] = p0[:, 0]
             run_sym[sy, :, 1] = np.minimum(p0[:, 1], p1[:, 1])
             run_sym[sy, :, 2] = np.maximum(p0[:, 1], p1[:, 1])
-    cum = np.cumsum(rdwell)
-    if run_cstart.size:
-        cum -= np.repeat(cum[run_cstart] - rdwell[run_cstart], run_len)
-    return RunGeometry(cdwell=cum, trep=trep, tsym=tsym.astype(np.int8),
-                       run_ptr=run_ptr,
-                       run_dwell=run_dwell, run_cstart=run_cstart.astype(np.int64),
-                       run_len=run_len, cells=rcells.astype(np.int16),
-                       dwell=rdwell.astype(np.float32), run_sym=run_sym, bbox=bbox,
-                       reach=reach, sigma=sig)
+    geo = RunGeometry(cdwell=_run_cumsum(rdwell, run_cstart, run_len), trep=trep,
+                      tsym=tsym.astype(np.int8), run_ptr=run_ptr, run_dwell=run_dwell,
+                      run_cstart=run_cstart.astype(np.int64), run_len=run_len,
+                      run_sym=run_sym, bbox=bbox, reach=reach, sigma=sig)
+    return geo, None if identity else order
 
 
 def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,
@@ -536,7 +617,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
-    rs = geo.run_sym
+    rs = geo.run_sym.astype(np.int32)
     run_off = np.empty((8, rs.shape[1], 2), dtype=np.int32)
     run_off[1::2, :, 0] = rs[1::2, :, 0] * w1 + rs[1::2, :, 1]
     run_off[1::2, :, 1] = rs[1::2, :, 0] * w1 + rs[1::2, :, 2] + 1
@@ -562,7 +643,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         sat=sat.ravel(), pos_sat=pos_sat, pos_base=pos_base, corners=corners,
         rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off,
         run_dwell=geo.run_dwell, run_cstart=geo.run_cstart, run_len=geo.run_len,
-        cells=geo.cells, dwell=geo.dwell, occ=spaces(occ, np.int32),
+        occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cdwell=geo.cdwell,
         next_change=_next_change(prob_sp))

@@ -31,3 +31,12 @@ def db2() -> SyntheticDB:
 @pytest.fixture(scope="session")
 def swept2(db2, vehicle):
     return db2.swept(0.1, vehicle)
+
+
+@pytest.fixture(autouse=True)
+def _run_geometry_cache(request, tmp_path_factory, monkeypatch):
+    """Fast tests keep the persisted run geometry out of the user's cache folder."""
+    if request.node.get_closest_marker("slow") is None:
+        from hawheel_core.primitives import database
+
+        monkeypatch.setattr(database, "CACHE", tmp_path_factory.getbasetemp() / "cache")

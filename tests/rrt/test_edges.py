@@ -168,3 +168,25 @@ def test_symmetry_runs_match_explicitly_transformed_cells(db, swept) -> None:
     np.testing.assert_allclose(em_rep.evaluate(pos, k), want, rtol=1e-6, atol=1e-9)
     one = np.array([em_rep.evaluate(pos[i:i + 1], k[i:i + 1])[0] for i in range(300)])
     np.testing.assert_allclose(one, want[:300], rtol=1e-6, atol=1e-9)
+
+
+def test_run_geometry_is_persisted_and_a_damaged_file_is_rebuilt(db, swept, tmp_path) -> None:
+    from hawheel_core.rrt import edges
+
+    def fresh():
+        edges._GEOMETRY.clear()
+        return edges.run_geometry(db.table, swept, cache_dir=tmp_path)
+
+    built = fresh()
+    files = list(tmp_path.glob("runs-*.npz"))
+    assert len(files) == 1
+    loaded = fresh()
+    for name in ("trep", "tsym", "run_ptr", "run_dwell", "run_cstart", "run_len", "run_sym",
+                 "bbox", "cdwell"):
+        np.testing.assert_array_equal(getattr(loaded, name), getattr(built, name))
+    assert loaded.reach == built.reach
+    files[0].write_bytes(b"not a zip file")
+    again = fresh()
+    np.testing.assert_array_equal(again.cdwell, built.cdwell)
+    assert files[0].stat().st_size > 100   # rewritten
+    edges._GEOMETRY.clear()
