@@ -14,8 +14,18 @@ Measures, in one process (the server) driving Debian Chromium through Playwright
   pedestrians with boxes, lidar rays and hits, MPC horizon, slider, plot cursor) with
   the browser connected; median over 300 ticks (p90 too).
 
+- ``fresh_first_plan_s``: a fresh machine's ``hawheel-workbench`` start: a new Python
+  process with an empty cache (``HAWHEEL_CACHE`` set to a new temporary folder) builds
+  the app on the default scenario as ``hawheel-workbench`` does (plan and run at once)
+  until the first plan is shown (``fresh_playing_s``: until the closed loop is ready
+  to play); ``warm_first_plan_s`` the same with that cache filled (a second start).
+  The phases of the first plan (database, swept cells, planner) are timed in another
+  fresh process through ``hawheel_core.api`` (``fresh_phases``). ``--fresh-only`` runs
+  this part alone (no browser needed).
+
 Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms.
-Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]``.
+Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]
+[--fresh-only]``.
 """
 
 from __future__ import annotations
@@ -23,7 +33,10 @@ from __future__ import annotations
 import argparse
 import io
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 import urllib.request
 from pathlib import Path
@@ -83,6 +96,98 @@ def synthetic_trace(K: int, J: int, beams: int, N: int, bounds: np.ndarray) -> T
                  lidar_hits=hits.astype(np.float32))
 
 
+ROOT = Path(__file__).resolve().parent.parent
+# Run in a new process: the app as hawheel-workbench builds it, timed from the start.
+START_JS = r"""
+import time
+t0 = time.perf_counter()
+import json, sys
+from pathlib import Path
+sys.path.insert(0, sys.argv[1])
+import viser
+from workbench import facade
+from workbench.app import Workbench
+sc = facade.load(facade.DEFAULT_SCENARIO)
+server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+ready = facade.planner_ready(facade.to_world(sc, facade.DEFAULT_SCENARIO.parent))
+app = Workbench(server, sc, facade.DEFAULT_SCENARIO)
+t_app = time.perf_counter() - t0
+pb = app.playback
+t_plan = t_play = None
+while time.perf_counter() - t0 < 900:
+    if t_plan is None and pb.plan is not None:
+        t_plan = time.perf_counter() - t0
+    if pb.trace is not None or "failed" in pb.job_text.content:
+        t_play = time.perf_counter() - t0
+        break
+    time.sleep(0.05)
+print(json.dumps({"app_s": t_app, "first_plan_s": t_plan, "playing_s": t_play,
+                  "planner_ready": ready, "job": pb.job_text.content,
+                  "plan_seconds": getattr(pb.plan, "seconds", None)}))
+app.stop()
+server.stop()
+"""
+PHASES_JS = r"""
+import time
+t0 = time.perf_counter()
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from hawheel_core import api
+from hawheel_core.maps import build_layered_map
+from workbench import facade
+w = facade.to_world(facade.load(facade.DEFAULT_SCENARIO), facade.DEFAULT_SCENARIO.parent)
+t1 = time.perf_counter()
+db = api.planner_database(w.global_planner.database)
+t2 = time.perf_counter()
+layers = build_layered_map(w)
+t3 = time.perf_counter()
+api._swept_for(db, layers.resolution, w.robot.vehicle)
+t4 = time.perf_counter()
+c4 = time.process_time()
+p = facade.plan(w)
+t5 = time.perf_counter()
+print(json.dumps({"import_load_s": t1 - t0, "database_s": t2 - t1, "layers_s": t3 - t2,
+                  "swept_cells_s": t4 - t3, "plan_s": t5 - t4,
+                  "plan_cpu_s": time.process_time() - c4, "found": bool(p.found),
+                  "cpu_s": time.process_time()}))
+"""
+
+
+def _fresh(code: str, cache: str) -> dict:
+    env = dict(os.environ, HAWHEEL_CACHE=cache)
+    out = subprocess.run([sys.executable, "-c", code, str(ROOT)], env=env, cwd=ROOT,
+                         capture_output=True, text=True, timeout=1200, check=True)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def fresh_start() -> dict:
+    """Time-to-first-plan of a fresh and of a warm workbench start (see the docstring)."""
+    out: dict = {"load_avg_start": round(os.getloadavg()[0], 2)}
+    with tempfile.TemporaryDirectory() as cache:
+        cold = _fresh(START_JS, cache)
+        files = sorted(p.name for p in Path(cache).iterdir())
+        mb = sum(p.stat().st_size for p in Path(cache).iterdir()) / 1e6
+        warm = _fresh(START_JS, cache)
+    with tempfile.TemporaryDirectory() as cache:
+        phases = _fresh(PHASES_JS, cache)
+    print(f"fresh start (empty cache, planner ready: {cold['planner_ready']}): app built "
+          f"{cold['app_s']:.2f} s, first plan shown {cold['first_plan_s']:.2f} s, playing "
+          f"{cold['playing_s']:.2f} s ({cold['job']})", flush=True)
+    print(f"  cache after it: {mb:.1f} MB ({', '.join(files)})", flush=True)
+    print(f"warm start (same cache): first plan {warm['first_plan_s']:.2f} s, playing "
+          f"{warm['playing_s']:.2f} s", flush=True)
+    print("fresh first plan through the api: " + ", ".join(
+        f"{k} {v:.2f}" for k, v in phases.items() if isinstance(v, float)), flush=True)
+    out.update(fresh_first_plan_s=round(cold["first_plan_s"], 2),
+               fresh_playing_s=round(cold["playing_s"], 2),
+               warm_first_plan_s=round(warm["first_plan_s"], 2),
+               warm_playing_s=round(warm["playing_s"], 2), fresh_cache_mb=round(mb, 1),
+               fresh_phases={k: round(v, 2) if isinstance(v, float) else v
+                             for k, v in phases.items()},
+               load_avg_end=round(os.getloadavg()[0], 2))
+    return out
+
+
 def view_pixels(page) -> np.ndarray:
     """The 3D view left of the GUI panel, below the software-WebGL toast (a page clip
     avoids Playwright's element-stability wait)."""
@@ -102,7 +207,13 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--ticks", type=int, default=300)
+    ap.add_argument("--fresh-only", action="store_true",
+                    help="only the fresh-machine time-to-first-plan (no browser)")
     args = ap.parse_args(argv)
+    fresh = fresh_start()
+    if args.fresh_only:
+        print(json.dumps(fresh))
+        return 0
     if not Path(CHROMIUM).exists():
         print(f"{CHROMIUM} not found", file=sys.stderr)
         return 2
@@ -126,7 +237,7 @@ def main(argv: list[str] | None = None) -> int:
     http_up = time.perf_counter() - t0
     print(f"http up: {http_up:.3f} s", flush=True)
     bounds = np.asarray(app.store.snapshot.world.map.bounds, float)
-    out: dict[str, float | int | str] = {"http_up_s": round(http_up, 3)}
+    out: dict[str, object] = {"http_up_s": round(http_up, 3), **fresh}
     try:
         with sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=ARGS)

@@ -17,18 +17,24 @@ representatives in a handful of array operations:
   highest y likewise with T: the exact strip y-range of ``rasterise_rects`` from a few
   operations per (pose, column) instead of clipping all four edges;
 * **accumulation**: on a dense per-representative grid, each (pose, column, rows
-  r0..r1) adds +1 / +wt at row r0 and -1 / -wt at row r1 + 1 of its column (two
-  ``bincount`` s); a cumulative sum along each column gives the number of poses over
-  every cell (touched when > 0, exact in integers) and its dwell, the sum of the
-  samples' time weights (the same terms as the reference in another order: equal to
-  float32 rounding).
+  r0..r1) adds +wt at row r0 and -wt at row r1 + 1 of its column (two weighted
+  ``bincount`` s); a cumulative sum along each column gives every cell's dwell, the
+  sum of the time weights of the samples over it (the reference's terms in another
+  order: equal to float32 rounding). A touched cell has dwell >= the smallest weight
+  w_min (> 5e-10 s: the last gap of ``sample_states`` exceeds 1e-9 s) while an
+  untouched one is a rounding residue (~1e-12 s), so cells are cut at w_min / 2; if
+  any value falls near the cut, the batch counts poses per cell in integers instead.
 
-Temporaries are bounded by batching about ``SAMPLES_PER_BATCH`` samples.
+Temporaries are bounded by batching about ``SAMPLES_PER_BATCH`` samples; batches run
+on up to two threads.
 """
 
 from __future__ import annotations
 
 import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
@@ -40,6 +46,8 @@ from hawheel_core.primitives.tpbvp import seg_integrals
 #: Footprint samples per batch (bounds the (samples x columns) temporaries).
 SAMPLES_PER_BATCH = 8_000
 EPS = 1e-9
+#: Dwell values in (CUT_BAND[0], CUT_BAND[1]) x w_min / 2 are "near the cut".
+CUT_BAND = (0.02, 1.9)
 
 
 def sample_dt(db: PrimitiveDatabase, reps: np.ndarray, vehicle: VehicleParams,
@@ -269,23 +277,36 @@ def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: f
     stop = np.concatenate(stops)
     w = np.concatenate(weights)
     size = B * SX * SY
-    hits = np.bincount(start, minlength=size) - np.bincount(stop, minlength=size)
     dw = (np.bincount(start, weights=w, minlength=size)
           - np.bincount(stop, weights=w, minlength=size))
-    hits = np.cumsum(hits.reshape(B * SX, SY), axis=1)[:, :-1]
-    dw = np.cumsum(dw.reshape(B * SX, SY), axis=1)[:, :-1]
-    flat = np.flatnonzero(hits.ravel() > 0)
+    dw = np.cumsum(dw.reshape(B * SX, SY), axis=1)[:, :-1].ravel()
+    # A touched cell's dwell is at least the smallest sample weight w_min; an untouched
+    # one is a rounding residue (< 1e-10 s): cut at w_min / 2, or count poses exactly
+    # when some value lies near the cut.
+    thr = 0.5 * float(wt.min())
+    if np.any((dw > CUT_BAND[0] * thr) & (dw < CUT_BAND[1] * thr)):
+        hits = np.bincount(start, minlength=size) - np.bincount(stop, minlength=size)
+        touched = np.cumsum(hits.reshape(B * SX, SY), axis=1)[:, :-1].ravel() > 0
+    else:
+        touched = dw > thr
+    flat = np.flatnonzero(touched)
     b, rem = np.divmod(flat, SX * (SY - 1))
     ix, iy = np.divmod(rem, SY - 1)
     cells = np.stack((ix + cx0[b], iy + cy0[b]), axis=1).astype(np.int64)
-    return np.bincount(b, minlength=B), cells, dw.ravel()[flat]
+    return np.bincount(b, minlength=B), cells, dw[flat]
 
 
 def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
-                      reps: np.ndarray | None = None, progress=None
+                      reps: np.ndarray | None = None,
+                      progress: Callable[[int, int], None] | None = None,
+                      workers: int | None = None
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """CSR (indptr (R'+1,), cells (K, 2) int16, dwell (K,) float32) over ``reps`` (default
-    every representative; unsolved ones have no cells). ``progress(done, total)``."""
+    every representative; unsolved ones have no cells). ``progress(done, total)``.
+
+    Batches run on ``workers`` threads (default: up to 2 cores; numpy releases the GIL
+    in the array operations); the result does not depend on it.
+    """
     delta = res / 4
     if reps is None:
         reps = np.arange(len(db.reps.key))
@@ -298,14 +319,23 @@ def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
     edges = np.searchsorted(np.cumsum(nsamp), np.arange(SAMPLES_PER_BATCH, nsamp.sum(),
                                                         SAMPLES_PER_BATCH))
     bounds = np.unique(np.concatenate(([0], edges, [len(solved)])))
-    all_c, all_d = [], []
-    for a, b in zip(bounds[:-1], bounds[1:], strict=True):
+    spans = list(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
+
+    def one(span: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        a, b = span
         cnt, c, d = _batch_cells(db, reps[solved[a:b]], dt[a:b], res, vehicle, delta)
-        counts[solved[a:b]] = cnt
-        all_c.append(c.astype(np.int16))
-        all_d.append(d.astype(np.float32))
-        if progress is not None:
-            progress(int(b), len(solved))
+        return cnt, c.astype(np.int16), d.astype(np.float32)
+
+    if workers is None:
+        workers = min(2, os.cpu_count() or 1)
+    all_c, all_d = [], []
+    with ThreadPoolExecutor(max(1, min(workers, len(spans)))) as ex:
+        for (a, b), (cnt, c, d) in zip(spans, ex.map(one, spans), strict=True):
+            counts[solved[a:b]] = cnt
+            all_c.append(c)
+            all_d.append(d)
+            if progress is not None:
+                progress(int(b), len(solved))
     indptr = np.concatenate(([0], np.cumsum(counts)))
     cells = np.concatenate(all_c) if all_c else np.zeros((0, 2), np.int16)
     dwell = np.concatenate(all_d) if all_d else np.zeros(0, np.float32)

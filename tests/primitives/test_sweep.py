@@ -128,6 +128,9 @@ def test_batched_equals_reference_tiny(tiny_db, res, monkeypatch):
     _assert_same(compute_rep_cells(tiny_db, res, vp), want)
     monkeypatch.setattr(sweep, "SAMPLES_PER_BATCH", 50)  # many small batches
     _assert_same(compute_rep_cells(tiny_db, res, vp), want)
+    _assert_same(sweep.batched_rep_cells(tiny_db, res, vp, workers=1), want)
+    monkeypatch.setattr(sweep, "CUT_BAND", (-np.inf, np.inf))  # integer pose counts
+    _assert_same(sweep.batched_rep_cells(tiny_db, res, vp), want)
 
 
 def test_batched_equals_reference_wheelchair_subset(wheelchair_db, rng):
