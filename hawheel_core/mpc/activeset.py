@@ -19,15 +19,16 @@ left (beyond ``tol (1 + |x|_inf)``) = optimal; no blocking row and a dependent
 ``d`` = infeasible.
 
 **Warm start.** The working set is seeded with the rows whose multipliers in ``y``
-are non-zero (OSQP convention: ``y < 0`` lower bound, ``y > 0`` upper bound) and
-solved as an equality-constrained QP: ``M lambda = b_W - N_W' x_unc`` with
+are non-zero (OSQP convention: ``y < 0`` lower bound, ``y > 0`` upper bound), the
+largest first, and solved as an equality-constrained QP: ``M lambda = b_W - N_W' x_unc`` with
 ``M = G_W' G_W = U'U`` (Cholesky), ``x = x_unc + L^-T G_W lambda``. If
 ``lambda >= 0`` and no row is violated the seed was optimal: one factorisation of a
 k x k matrix, no iteration (the usual receding-horizon step). Otherwise the seed is
 factorised once by Householder QR and the most negative multiplier is dropped
 (``qr_delete``, then ``R lambda = R^-T (b_W - N_W' x_unc)`` again) until the pair is
-dual feasible, a valid start of the dual method. Seed rows that depend on earlier
-ones (tiny pivot) are left out.
+dual feasible, a valid start of the dual method (``_drop_choice`` picks the row to
+drop). Seed rows that depend on earlier ones (tiny pivot of R, so the weaker of a
+dependent group) are left out.
 
 **Bounded work.** ``max_iter`` adds/drops and ``time_limit`` [s] of wall time cap a
 solve (status ``max_iter`` / ``time_limit``; the controller then brakes). Everything
@@ -58,7 +59,8 @@ from hawheel_core.mpc.solver import (
 )
 
 _INF = np.inf
-_PIVOT = 1e-8  # relative pivot below which a working-set row counts as dependent
+_PIVOT = 1e-8  # relative pivot of R below which a working-set row counts as dependent
+_CHOL_PIVOT = 1e-6  # relative pivot of chol(G'G) below which the seed goes to QR
 
 
 class ActiveSetWorkspace(QpWorkspace):
@@ -124,7 +126,10 @@ class ActiveSetWorkspace(QpWorkspace):
             self._warm = None
             return
         y = np.asarray(y, dtype=float)
-        rows = np.flatnonzero(np.abs(y) > 1e-9)
+        mag = np.abs(y)
+        rows = np.flatnonzero(mag > 1e-9)
+        # strongest first: a seed row depending on earlier ones is the weaker one
+        rows = rows[np.argsort(-mag[rows], kind="stable")]
         self._warm = (rows, np.where(y[rows] < 0.0, 1.0, -1.0))
 
     def solve(self) -> QpResult:
@@ -158,40 +163,35 @@ class ActiveSetWorkspace(QpWorkspace):
         b = np.where(sign > 0, self.l[rows], -self.u[rows])
         return N, self.Linv @ N.T, b
 
-    def _independent(self, G: np.ndarray, n_eq: int) -> np.ndarray:
-        """Mask of the columns of G independent of the earlier ones (pivots of QR)."""
-        dq = np.abs(np.diag(np.linalg.qr(G, mode="r")))
-        keep = dq > _PIVOT * max(1.0, float(dq.max()))
-        if not keep[:n_eq].all():
-            raise np.linalg.LinAlgError("dependent equality rows")
-        return keep
-
     def _drop_choice(self, R: np.ndarray, lam: np.ndarray, n_eq: int, j: int) -> int:
-        """Which negative multiplier of the seed to drop first.
+        """Which seed row to drop while the seed's multipliers are not all >= 0.
 
-        Dropping row j of an equality-constrained working set changes the other
-        multipliers to ``lam - lam_j Minv[:, j] / Minv[j, j]`` (``Minv = (G'G)^-1 =
-        R^-1 R^-T``), so every candidate is tried at once: the most negative one
-        whose removal leaves all others non-negative, else the one leaving the
-        least negative minimum (``j``, the most negative, if that is no better). A
-        single wrong row in the seed (a face of the speed polygon left behind by a
-        turn) then leaves alone instead of dragging its neighbours out with it.
+        Dropping row c of an equality-constrained working set changes the other
+        multipliers to ``lam - lam_c Minv[:, c] / Minv[c, c]`` (``Minv = (G'G)^-1 =
+        R^-1 R^-T``), so every inequality row is tried at once: a row whose removal
+        leaves all others non-negative (the most negative such), else the negative
+        row leaving the least negative minimum. A single wrong row in the seed (a
+        face of the speed polygon left behind by a turn, whose own multiplier may
+        even be positive) then leaves alone instead of dragging its neighbours out
+        with it; ``j`` (the most negative) is the answer when nothing is better.
         """
         tol = self.tol
         k = len(lam)
-        neg = n_eq + np.flatnonzero(lam[n_eq:] < -tol)
-        if len(neg) < 2:
-            return j
         Ri = _dtrtrs(R, np.eye(k))[0]
-        Minv = Ri @ Ri[neg].T  # (k, |neg|) columns of (R'R)^-1
-        dM = Minv[neg, np.arange(len(neg))]
-        after = lam[:, None] - Minv * (lam[neg] / dM)[None, :]
-        after[neg, np.arange(len(neg))] = 0.0
+        Minv = Ri @ Ri[n_eq:].T  # (k, k - n_eq) columns of (R'R)^-1
+        cand = np.arange(k - n_eq)
+        dM = Minv[n_eq + cand, cand]
+        if not np.all(dM > 0.0):
+            return j
+        after = lam[:, None] - Minv * (lam[n_eq:] / dM)[None, :]
+        after[n_eq + cand, cand] = 0.0
         worst = after[n_eq:].min(axis=0)
         ok = np.flatnonzero(worst >= -tol)
         if len(ok):
-            return int(neg[ok[np.argmin(lam[neg[ok]])]])
-        return int(neg[np.argmax(worst)])
+            return n_eq + int(ok[np.argmin(lam[n_eq:][ok])])
+        neg = np.flatnonzero(lam[n_eq:] < -tol)
+        best = int(neg[np.argmax(worst[neg])])
+        return n_eq + best if worst[best] > worst[j - n_eq] else j
 
     # -- solve -------------------------------------------------------------------
 
@@ -210,14 +210,12 @@ class ActiveSetWorkspace(QpWorkspace):
             N, G, b = self._normals(rows, sign)
             U, info = _dpotrf(G.T @ G, lower=0, clean=1, overwrite_a=1)
             dg = np.diag(U) if info == 0 else None
-            if dg is not None and dg.min() > _PIVOT * max(1.0, float(dg.max())):
+            # G'G squares the condition number: a pivot below ~sqrt(eps) cannot tell a
+            # dependent seed from a poorly conditioned one, which Householder QR can.
+            if dg is not None and dg.min() > _CHOL_PIVOT * max(1.0, float(dg.max())):
                 z = _dtrtrs(U, b - N @ x_unc, trans=1)[0]
                 lam = _dtrtrs(U, z)[0]
                 fast = k == n_eq or float(lam[n_eq:].min()) >= -tol
-            else:  # dependent seed rows leave
-                keep = self._independent(G, n_eq)
-                rows, sign, N, G, b = rows[keep], sign[keep], N[keep], G[:, keep], b[keep]
-                k = len(rows)
         lbm, ubm, V = self._lbm, self._ubm, self._viol
         if fast:
             x = x_unc + LinvT @ (G @ lam)
@@ -234,8 +232,18 @@ class ActiveSetWorkspace(QpWorkspace):
                 return x, self._duals(rows, sign, lam), SOLVED, 0
         # Factorise the working set (Householder) and make it dual feasible.
         Qb, Rb = self._Q, self._R
-        if k:
+        while k:
             qr, tau, _, _ = _dgeqrf(G)
+            dr = np.abs(np.diag(qr[:k, :k]))
+            keep = dr > _PIVOT * max(1.0, float(dr.max()))
+            if keep.all():
+                break
+            if not keep[:n_eq].all():
+                raise np.linalg.LinAlgError("dependent equality rows")
+            # seed rows in the span of earlier ones leave
+            rows, sign, N, G, b = rows[keep], sign[keep], N[keep], G[:, keep], b[keep]
+            k = len(rows)
+        if k:
             Rb[:k, :k] = np.triu(qr[:k, :k])
             Qb[:, :k] = _dorgqr(qr, tau)[0]
             # R lam = R^-T (b - N x_unc) on the current rows
@@ -276,25 +284,36 @@ class ActiveSetWorkspace(QpWorkspace):
     def _loop(self, t0: float, x: np.ndarray, rows: list, sign: list, n_eq: int,
               thr: float) -> tuple[np.ndarray, np.ndarray, str, int]:
         """The dual active-set iterations from a dual-feasible (x, W)."""
-        A, l, u, Linv, LinvT = self.A, self.l, self.u, self.Linv, self.LinvT
+        A, l, u, LinvT = self.A, self.l, self.u, self.LinvT
         m = self.m
         Qb, Rb, lam, lbm, ubm, V = self._Q, self._R, self._lam, self._lbm, self._ubm, self._viol
         max_iter, limit = self.max_iter, self.time_limit
         iters = 0
         k = len(rows)
+        # Rows in y-space (g_i' = a_i' L^-T) and their inverse norms: the entering row is
+        # the one farthest from feasibility in y-space (distance, not residual), which
+        # measured fewer iterations on the MPC loop (p99 161 -> 122 with 4 pedestrians).
+        AL = A @ LinvT
+        inv = np.sqrt(np.einsum("ij,ij->i", AL, AL))
+        np.maximum(inv, 1e-12, out=inv)
+        np.divide(1.0, inv, out=inv)
+        W = np.empty_like(V)
         while True:
             ax = A @ x
             np.subtract(lbm, ax, out=V[0])
             np.subtract(ax, ubm, out=V[1])
-            pf = int(V.argmax())
+            np.multiply(V, inv, out=W)
+            pf = int(W.argmax())
             if V.flat[pf] <= thr:
-                return x, self._duals(rows, sign, lam[:k]), SOLVED, iters
+                pf = int(V.argmax())  # a tiny row's large residual, scaled down
+                if V.flat[pf] <= thr:
+                    return x, self._duals(rows, sign, lam[:k]), SOLVED, iters
             if pf < m:
                 p, sp_, s_p = pf, 1.0, -float(V[0, pf])
-                d = Linv @ A[p]
+                d = AL[p].copy()
             else:
                 p, sp_, s_p = pf - m, -1.0, -float(V[1, pf - m])
-                d = Linv @ -A[p]
+                d = -AL[p]
             dd = float(d @ d)
             up = 0.0
             while True:
