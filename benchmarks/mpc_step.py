@@ -12,7 +12,8 @@ is one JSON object with keys peds4_median_ms, peds4_p99_ms, peds10_median_ms,
 peds10_p99_ms, worst_ms, realtime_factor (0.2 s / median step, 10 pedestrians),
 infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, the
 process CPU time of a step (``*_cpu_*``: closer to an idle machine's wall time when
-the machine is shared) and the load average.
+the machine is shared), the solver's p99 and its iterations (``*_iters_p99``,
+``*_iters_max``: the load-independent cause of a slow step) and the load average.
 
     python benchmarks/mpc_step.py [--steps 1000] [--model unicycle] [--backend osqp]
 """
@@ -63,13 +64,14 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
     vel[0::2, 0] = speed[0::2]
     vel[1::2, 1] = speed[1::2]
     step_ms, qp_ms, cpu_ms = np.zeros(steps), np.zeros(steps), np.zeros(steps)
+    iters = np.zeros(steps, dtype=int)
     failed = violation = 0
     tau = params.tau
     for k in range(steps):
         c0 = time.process_time()
         out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
         cpu_ms[k] = (time.process_time() - c0) * 1e3
-        step_ms[k], qp_ms[k] = out.solve_ms, out.qp_ms
+        step_ms[k], qp_ms[k], iters[k] = out.solve_ms, out.qp_ms, out.qp_iters
         failed += out.status == STATUS_FAILED
         violation += out.status == STATUS_VIOLATION
         if model == "particle":
@@ -81,7 +83,8 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
             notify_applied(ws, v, w, pose)
             pose = integrate_unicycle(pose, v, w, tau)
         ped = np.mod(ped + tau * vel - LO, SIDE - 2 * LO) + LO
-    return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "failed": failed,
+    return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "iters": iters,
+            "failed": failed,
             "violation": violation,
             "setups": ws.setups, "waypoint": ws.waypoint_index}
 
@@ -123,6 +126,13 @@ def main(argv: list[str] | None = None) -> int:
         cpu = r["cpu_ms"][1:]
         result[f"peds{n}_cpu_median_ms"] = round(float(np.median(cpu)), 4)
         result[f"peds{n}_cpu_p99_ms"] = round(float(np.percentile(cpu, 99)), 4)
+        result[f"peds{n}_solver_p99_ms"] = round(qp99, 4)
+        it = r["iters"][1:]
+        result[f"peds{n}_iters_p99"] = float(np.percentile(it, 99))
+        result[f"peds{n}_iters_max"] = int(it.max())
+        print(f"        cpu median {np.median(cpu):.3f} ms  p99 {np.percentile(cpu, 99):.3f} ms | "
+              f"solver iterations median {np.median(it):.0f} p99 {np.percentile(it, 99):.0f} "
+              f"max {it.max()}", file=sys.stderr)
         worst = max(worst, float(r["step_ms"].max()))
         fails += r["failed"]
         viols += r["violation"]
