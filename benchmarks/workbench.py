@@ -157,7 +157,7 @@ def _fresh(code: str, cache: str) -> dict:
     env = dict(os.environ, HAWHEEL_CACHE=cache)
     out = subprocess.run([sys.executable, "-c", code, str(ROOT)], env=env, cwd=ROOT,
                          capture_output=True, text=True, timeout=1200, check=True)
-    return json.loads(out.stdout.strip().splitlines()[-1])
+    return json.loads([ln for ln in out.stdout.splitlines() if ln.startswith("{")][-1])
 
 
 def fresh_start() -> dict:

@@ -22,7 +22,8 @@ point; ``dwell`` is the time [s] the cell spends under the (grown) footprint
 Symmetry: a quarter turn about that corner maps cell (i, j) to (-j - 1, i) and the
 mirror about the x axis maps it to (i, -j - 1), exactly; the full table's cells are
 the representatives' cells mapped through each primitive's ``sym``. Cached on disk
-per (database checksum, resolution, footprint) under ``~/.cache/hawheel/``.
+per (database checksum, resolution, footprint) under ``~/.cache/hawheel/`` (written
+on a background thread after the first computation).
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -261,6 +263,30 @@ def _cache_path(db: PrimitiveDatabase, res: float, vehicle: VehicleParams) -> Pa
     return CACHE / f"swept-{h}.npz"
 
 
+_WRITES: list[threading.Thread] = []
+
+
+def _write_cache(path: Path, data: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
+    """Write the cache file on a (non-daemon) thread: compressing ~20 MB takes ~2 s,
+    off the first plan's path; the interpreter waits for it at exit."""
+
+    def run() -> None:
+        with contextlib.suppress(OSError):
+            write_npz(path, {"indptr": data[0], "cells": data[1], "dwell": data[2]})
+
+    t = threading.Thread(target=run, name="hawheel-swept-cache")
+    t.start()
+    _WRITES.append(t)
+
+
+def wait_for_cache_writes(timeout: float | None = None) -> None:
+    """Join the cache writes started so far (tests, benchmarks)."""
+    for t in list(_WRITES):
+        t.join(timeout)
+        if not t.is_alive():
+            _WRITES.remove(t)
+
+
 def swept_cells(db: PrimitiveDatabase, resolution: float,
                 vehicle: VehicleParams | None = None, cache: bool = True) -> SweptCells:
     """Swept cells of every table primitive at map resolution ``resolution`` [m]."""
@@ -283,8 +309,7 @@ def swept_cells(db: PrimitiveDatabase, resolution: float,
     if data is None:
         data = compute_rep_cells(db, res, vehicle)
         if cache:
-            with contextlib.suppress(OSError):
-                write_npz(path, {"indptr": data[0], "cells": data[1], "dwell": data[2]})
+            _write_cache(path, data)
     rip, rc, rd = data
     return _expand(db, res, rip, rc, rd)
 
@@ -296,4 +321,5 @@ def _expand(db: PrimitiveDatabase, res: float, rip: np.ndarray, rc: np.ndarray,
                       table_rep=db.table.rep, table_sym=db.table.sym)
 
 
-__all__ = ["SweptCells", "swept_cells", "transform_cells", "rasterise_rects"]
+__all__ = ["SweptCells", "swept_cells", "transform_cells", "rasterise_rects",
+           "wait_for_cache_writes"]

@@ -140,3 +140,20 @@ def test_batched_equals_reference_wheelchair_subset(wheelchair_db, rng):
         reps = reps[: 60 if res == 0.1 else 15]
         want = reference_rep_cells(db, res, vp, reps=reps)
         _assert_same(sweep.batched_rep_cells(db, res, vp, reps=reps), want)
+
+
+def test_swept_cells_cache_round_trip(tiny_db, tmp_path, monkeypatch):
+    from hawheel_core.primitives import footprint
+
+    monkeypatch.setattr(footprint, "CACHE", tmp_path)
+    vp = VehicleParams()
+    first = footprint.swept_cells(tiny_db, 0.25, vp)
+    footprint.wait_for_cache_writes()
+    files = list(tmp_path.iterdir())
+    assert [p.suffix for p in files] == [".npz"]  # no temporary left behind
+    again = footprint.swept_cells(tiny_db, 0.25, vp)
+    for name in ("rep_indptr", "rep_cells", "rep_dwell"):
+        assert np.array_equal(getattr(first, name), getattr(again, name))
+    files[0].write_bytes(b"not a zip")  # a damaged cache is rebuilt
+    assert np.array_equal(footprint.swept_cells(tiny_db, 0.25, vp).rep_cells, first.rep_cells)
+    footprint.wait_for_cache_writes()
