@@ -199,8 +199,9 @@ def _chain(u: np.ndarray, yv: np.ndarray, sl: np.ndarray, sr: np.ndarray, C: int
     dx = np.maximum(u, j - EPS)
     np.minimum(dx, j + (1 + EPS), out=dx)
     dx -= u
-    pick = np.maximum if lower else np.minimum
-    y = pick(dx * sl[:, None], dx * sr[:, None])
+    y = dx * sl[:, None]
+    np.multiply(dx, sr[:, None], out=dx)
+    (np.maximum if lower else np.minimum)(y, dx, out=y)
     y += yv[:, None]
     return y
 
@@ -269,9 +270,13 @@ def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: f
         base = q0[i][:, None] + (SY * np.arange(C, dtype=float))[None, :]
         ylo = _chain(xb[i] - x0[i], yb[i] - EPS, slb[i], srb[i], int(C), True)
         yhi = _chain(xt[i] - x0[i], yt[i] + EPS, slt[i], srt[i], int(C), False)
-        starts.append((np.floor(ylo, out=ylo) + base).astype(np.int64).ravel())
-        base += 1.0
-        stops.append((np.floor(yhi, out=yhi) + base).astype(np.int64).ravel())
+        np.floor(ylo, out=ylo)
+        ylo += base
+        starts.append(ylo.astype(np.int64).ravel())
+        np.floor(yhi, out=yhi)
+        yhi += base
+        yhi += 1.0
+        stops.append(yhi.astype(np.int64).ravel())
         weights.append(np.repeat(wt[i], C))
     start = np.concatenate(starts)
     stop = np.concatenate(stops)

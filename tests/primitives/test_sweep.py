@@ -157,3 +157,19 @@ def test_swept_cells_cache_round_trip(tiny_db, tmp_path, monkeypatch):
     files[0].write_bytes(b"not a zip")  # a damaged cache is rebuilt
     assert np.array_equal(footprint.swept_cells(tiny_db, 0.25, vp).rep_cells, first.rep_cells)
     footprint.wait_for_cache_writes()
+
+
+def test_unsolved_representatives_have_no_cells(tiny_db):
+    import dataclasses
+
+    from hawheel_core.primitives.database import PRUNED, PrimitiveDatabase
+
+    status = tiny_db.reps.status.copy()
+    status[::3] = PRUNED
+    db = PrimitiveDatabase(tiny_db.meta, dataclasses.replace(tiny_db.reps, status=status))
+    vp = VehicleParams()
+    got = sweep.batched_rep_cells(db, 0.25, vp)
+    _assert_same(got, reference_rep_cells(db, 0.25, vp))
+    assert np.all(np.diff(got[0])[::3] == 0) and np.all(np.diff(got[0])[1::3] > 0)
+    empty = sweep.batched_rep_cells(db, 0.25, vp, reps=np.zeros(0, dtype=np.int64))
+    assert empty[0].tolist() == [0] and empty[1].shape == (0, 2)
