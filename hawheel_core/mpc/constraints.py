@@ -48,7 +48,10 @@ of activated slots sees r moved by ``pass_bias`` (half the chair's width, 0.33 m
 the right of its line of sight to the obstacle: near a tie between two faces (head-on
 at a vertex) the right-hand face wins at every step and solve, instead of the side
 flipping with centimetres of noise; a robot clearly on one side keeps its side. The
-rows then move in by the footprint's support (``mpc.footprint``).
+end-point line of a safe approach keeps its normal ``h`` but passes through the
+polygon's nearest point along it, ``l = h' c + min_v h' o_v`` (the thesis's line
+through Pm separates P from Pm only; a footprint on its side could still reach the
+polygon). The rows then move in by the footprint's support (``mpc.footprint``).
 
 **Orientation.** Every half-plane ``h' x <= l`` is flipped if needed so that the
 robot position of its step satisfies it (the robot position the MPC knows for that
@@ -289,10 +292,10 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
 
     ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
     ``cone_inflation`` [m]: the collision-cone test uses the edge's end points moved
-    this far out from the polygon's centre (the cone of the obstacle grown by the
-    robot's extent; 0: the thesis's cone of P). ``pass_bias`` [m]: the edge choice of
-    activated slots sees P moved this far to the right of its line of sight to the
-    obstacle (0: the thesis).
+    this far out from the polygon's centre, radially (the cone of the polygon grown at
+    its vertices by the robot's extent; 0: the thesis's cone of P). ``pass_bias`` [m]:
+    the edge choice of activated slots sees P moved this far to the right of its line
+    of sight to the obstacle (0: the thesis).
     Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
@@ -342,7 +345,13 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     alt = ~keep & (pn > 1e-12)
     hu = pm / np.where(alt, pn, 1.0)
     h = np.where(alt, hu, h)
-    lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
+    if cone_inflation > 0.0 and np.any(alt):
+        # Footprint mode: the line moved to the polygon's nearest point along hu (it
+        # touches the polygon, so the half-plane holds all of it, not only Pm).
+        sup = (hu[..., None] * o.conj()[:, None, :]).real.min(axis=-1)
+        lim = np.where(alt, (hu * c.conj()).real + sup, lim)
+    else:
+        lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
     # Orientation: the robot position of that step satisfies the row.
     sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
     h = sgn * h

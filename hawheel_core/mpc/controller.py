@@ -32,8 +32,12 @@ position row keeps the chair's rectangle, not only P, on its side: its limit mov
 by the footprint's support at the heading predicted for that step, swept over the
 neighbouring steps, step 1 over every reachable turn (``mpc.footprint``; walls by at
 least ``wall_margin``); the soft tightening keeps what is left of dl; the cone test and
-the edge choice see the chair's extent (``constraints`` module docstring). Same rows
-as the thesis's formulation.
+the edge choice see the chair's extent, and a safe approach's end-point line is moved
+to the polygon so that it holds all of it (``constraints`` module docstring). Same
+rows and variables as the thesis's formulation. The headings are the previous plan's,
+so a footprint may not fit far ahead (e.g. still turned when it passes a pedestrian in
+a corridor): the exact-penalty slack then reports ``violation`` although the step it
+applies keeps clear (6.1.5b: 15 such steps, body clearance 0.14 m).
 
 **Footprint margins** of ``footprint: point`` (the thesis keeps only P out of obstacles; the
 chair's 1.05 x 0.66 m footprint reaches 0.325 m ahead of P, 0.33 m to its sides and
@@ -431,6 +435,12 @@ def _steps(horizon: int, tau: float) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=8)
+def _escape(n1: int, tau: float, a_max: float) -> np.ndarray:
+    """Distances (n1,) [m] P gains from rest at a_max over steps 0..n1-1: a (k tau)^2 / 2."""
+    return 0.5 * a_max * (tau * np.arange(n1)) ** 2
+
+
+@functools.lru_cache(maxsize=8)
 def _shift_index(horizon: int) -> np.ndarray:
     """Indices (N+1,) 1, 2, ..., N-1, N-1, N-1: the previous inputs shifted one step."""
     return np.minimum(np.arange(horizon + 1) + 1, horizon - 1)
@@ -530,9 +540,9 @@ def _footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndar
                     active: np.ndarray, xi0: np.ndarray, theta0: float, u_sh: np.ndarray,
                     dl: float) -> tuple[cons.HalfPlanes, np.ndarray]:
     """Rows moved in by the footprint's swept support (``mpc.footprint``; walls by at
-    least ``wall_margin``, capped at P's clearance) and the soft tightening per row
-    (S, N): what is left of dl beyond the hard move (and the box growth of
-    ``ped_margin``), so dl stays P's total preferred distance."""
+    least ``wall_margin``; capped as in the comment below) and
+    the soft tightening per row (S, N): what is left of dl beyond the hard move (and
+    the box growth of ``ped_margin``), so dl stays P's total preferred distance."""
     p, vp = ws.params, ws.vehicle
     theta = fp.predicted_headings(theta0, u_sh, p.eps, p.tau, vp.w_max)
     lo, hi = fp.heading_intervals(theta, vp.w_max * p.tau)
@@ -540,10 +550,22 @@ def _footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndar
     wall = skind == KIND_WALL
     if p.wall_margin > 0.0:
         sigma = np.where(wall[:, None], np.maximum(sigma, p.wall_margin), sigma)
-    hp = cons.tighten(hp, active, sigma, xi0)
+    # Walls: capped at P's clearance (a start near a wall stays feasible). Pedestrians
+    # and fixed obstacles: capped at P's clearance plus what P can gain from rest at
+    # a_max, a_max (k tau)^2 / 2, so a footprint over a (moving) line is pushed out as
+    # fast as the chair can, not allowed to stay over it (a constant cap was: measured
+    # contact in 6.1.5b) nor asked to jump out (no cap: acceleration slack at its
+    # bound, and the applied velocity over it after the w_max saturation, in 6.1.5c).
+    hp = cons.tighten(hp, active & wall, sigma, xi0)
+    clear0 = np.maximum(hp.l[:, 0] - hp.h[:, 0] @ xi0, 0.0)
+    reach = _escape(hp.l.shape[1], p.tau, p.a_max)
+    m = np.minimum(sigma, clear0[:, None] + reach[None, :])
+    hp = cons.HalfPlanes(hp.h, hp.l - np.where((active & ~wall)[:, None], m, 0.0),
+                         hp.edge, hp.dangerous, hp.inside)
     grow = p.ped_margin * math.cos(math.pi / p.ped_sides)  # apothem growth [m]
     base = np.where(skind == KIND_PED, dl - grow, dl)
-    return hp, np.maximum(base[:, None] - sigma[:, 1:], 0.0)
+    soft = np.maximum(base[:, None] - sigma[:, 1:], 0.0)
+    return hp, soft
 
 
 def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,

@@ -43,9 +43,13 @@ row holds whatever turn the new solution asks (the predicted headings lag a new 
 by up to one step's turn). Every executed sample therefore keeps the footprint on the
 row's side when the QP is solved without the exact-penalty slack.
 
-**Cap.** As ``constraints.tighten``: the move of a slot's rows is at most P's current
-clearance to its step-0 line (``l_0 - h_0' xi(0)``, at least 0), so a chair already
-closer than its support is asked not to come closer, not to jump out.
+**Cap.** Wall rows, as ``constraints.tighten``: the move is at most P's current
+clearance to the step-0 line (``l_0 - h_0' xi(0)``, at least 0), so a start closer to
+a wall than the support is not infeasible. Pedestrian and fixed-obstacle rows of step
+k move by at most that clearance plus ``a_max (k tau)^2 / 2``, what P gains from rest
+at the acceleration limit: a footprint over such a line (which moves with the
+pedestrian) is pushed out as fast as the chair can, not allowed to stay over it and
+not asked to jump out.
 """
 
 from __future__ import annotations

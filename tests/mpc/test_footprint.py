@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from hawheel_core import collision
+from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc.controller import Obstacles, controller_step, make_controller, notify_applied
 from hawheel_core.params import MpcParams, VehicleParams
@@ -134,3 +135,56 @@ def test_closed_loop_point_touches_and_footprint_does_not():
     point formulation's chair side enters the body disc, the footprint's does not."""
     assert _pass_run("point") < 0.0
     assert _pass_run("rectangle") > 0.0
+
+
+def _diamond(centre, velocity) -> cons.SlotGeometry:
+    """A pedestrian's 0.5 m box moving along x (a vertex ahead, ``phi0`` = velocity)."""
+    off = cons.point_offsets(np.array([0.25 * math.sqrt(2.0)]), np.array([4]),
+                             np.array([math.atan2(velocity[1], velocity[0])]), 4)
+    c = np.asarray(centre, float)[None, None, :]
+    return cons.SlotGeometry(c, off, np.asarray(velocity, float)[None, :],
+                             np.array([True]), np.array([True]))
+
+
+def test_chair_cone_keeps_the_face_where_p_cone_calls_the_approach_safe():
+    """Robot 0.3 m right of an oncoming box's axis, drifting further right: vR passes just
+    outside P's cone, so the thesis replaces the face by the end-point line, nearly a
+    front wall (h ~ +x) that comes at the robot at the pedestrian's speed; the cone of
+    the box grown by half the chair's length at its vertices holds vR and keeps the
+    face, along which P can step aside."""
+    g = _diamond((3.0, 0.0), (-0.7, 0.0))
+    r, v = np.array([[0.0, -0.3]]), np.array([[0.3, -0.1]])
+    thesis = cons.halfplanes(g, r, v)
+    chair = cons.halfplanes(g, r, v, VP.length / 2.0, VP.width / 2.0)
+    assert not thesis.dangerous[0, 0]
+    assert thesis.h[0, 0, 0] > 0.99
+    assert chair.dangerous[0, 0]
+    np.testing.assert_allclose(chair.h[0, 0], [math.sqrt(0.5), math.sqrt(0.5)], atol=1e-9)
+
+
+def test_pass_bias_picks_the_right_hand_face_near_a_tie_only():
+    """Head-on at the box's vertex the two front faces tie; the bias takes the right-hand
+    one (edge 0, pedestrian on the chair's left) within W/2 of the axis at every solve,
+    where the thesis's choice flips with the sign of a few centimetres."""
+    g = _diamond((3.0, 0.0), (-0.7, 0.0))
+    v = np.array([[0.3, 0.0]])
+    assert cons.halfplanes(g, np.array([[0.0, 0.05]]), v).edge[0, 0] == 3
+    assert cons.halfplanes(g, np.array([[0.0, -0.05]]), v).edge[0, 0] == 0
+    for y in (-0.05, 0.0, 0.05, 0.2):
+        assert cons.halfplanes(g, np.array([[0.0, y]]), v, 0.525, 0.33).edge[0, 0] == 0
+    assert cons.halfplanes(g, np.array([[0.0, 1.5]]), v, 0.525, 0.33).edge[0, 0] == 3
+
+
+def test_safe_approach_line_holds_the_whole_box_in_footprint_mode():
+    """A box moving away sideways (not a dangerous approach): the thesis's end-point line
+    passes through the nearest vertex normal to Pm - r; the footprint mode moves it to
+    the box's nearest point along that normal, so every vertex is on the far side."""
+    g = _diamond((2.0, 1.0), (0.0, 1.0))
+    r, v = np.array([[0.0, 0.0]]), np.array([[0.0, 0.0]])
+    hp = cons.halfplanes(g, r, v, 0.525, 0.33)
+    assert not hp.dangerous[0, 0]
+    verts = g.centre[0, 0] + g.offsets[0]
+    h, lim = hp.h[0, 0], hp.l[0, 0]
+    assert np.all(verts @ h >= lim - 1e-12)
+    assert np.min(verts @ h) == pytest.approx(lim)
+    assert h @ r[0] <= lim  # the robot's side
