@@ -27,9 +27,10 @@ number of quarter turns) or a row run (odd). Per symmetry element the runs'
 start / end offsets are precomputed, in a "row space" (prefix sums along rows, stride
 mw + 1) or a "column space" (prefix sums along columns of the transposed layers).
 
-Speed: a summed-area table of "anything there" (occupied or p > 0) answers in four
-look-ups whether the primitive's bounding box is empty; for the others, per run two
-look-ups in prefix sums count occupied cells (collision) and crowded cells; a run in
+Speed: two summed-area tables (occupied cells; cells with p > 0) answer in four
+look-ups each whether the primitive's bounding box holds an obstacle / a crowd; only
+then, per run, two look-ups in prefix sums count occupied cells (collision) and
+crowded cells (crowd, for the collision-free edges only); a run in
 one constant-probability stretch adds p * (its dwell); a run crossing changes of
 probability is summed stretch by stretch: ``next_change`` jumps to the next change in
 the line and the run's cumulative dwell (``cdwell``) gives each stretch's dwell.
@@ -137,7 +138,9 @@ class EdgeModel:
     w_p: float
     mode: str
     sat: np.ndarray
-    """Summed-area table of occupied-or-crowded cells, flat ((mh + 1) (mw + 1),)."""
+    """Summed-area table of occupied cells, flat ((mh + 1) (mw + 1),)."""
+    sat_crowd: np.ndarray
+    """Summed-area table of crowded cells (p > 0), same layout."""
     pos_sat: np.ndarray
     """(n_pos,) flat SAT index (stride mw + 1) of each lattice position's start cell."""
     pos_base: np.ndarray
@@ -181,7 +184,12 @@ class EdgeModel:
     """Flat (like ``prob``) index of the first probability change at or after each cell."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
-        """Crowd cost (m,) of edges (position, primitive), inf where they collide."""
+        """Crowd cost (m,) of edges (position, primitive), inf where they collide.
+
+        Two summed-area tables answer per edge whether its bounding box holds an
+        occupied cell and whether it holds a crowded one: the run-by-run collision test
+        only runs where the first does, the crowd sum only for the collision-free edges
+        where the second does."""
         pos = np.asarray(pos, dtype=np.int64)
         prim = np.asarray(prim, dtype=np.int64)
         if pos.size <= SCALAR_EDGES and self.mode == "exposure":
@@ -190,44 +198,44 @@ class EdgeModel:
         out = np.zeros(pos.shape[0])
         if pos.size == 0:
             return out
-        box = self.sat[self.pos_sat[pos][:, None] + self.corners[prim]] @ _SAT_SIGN
-        need = (box > 0).nonzero()[0]
+        corner = self.pos_sat[pos][:, None] + self.corners[prim]
+        box_occ = self.sat[corner] @ _SAT_SIGN
+        need = (box_occ > 0).nonzero()[0]
+        if need.size:
+            grp, idx, a, b, _ = self._runs(pos[need], prim[need])
+            hit = np.bincount(grp, weights=self.occ[b] - self.occ[a], minlength=need.size) > 0
+            out[need[hit]] = np.inf
+        box_crowd = self.sat_crowd[corner] @ _SAT_SIGN
+        need = ((box_crowd > 0) & (out == 0)).nonzero()[0]
         if need.size == 0:
             return out
-        kd = prim[need]
-        rd = self.rep[kd]
-        sd = self.sym[kd].astype(np.int64)
-        base = self.pos_base[pos[need], 1 - (sd & 1)]
-        rs = self.run_ptr[rd]
-        rl = self.run_ptr[rd + 1] - rs
-        grp = np.repeat(np.arange(need.size), rl)
-        idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
-        off = self.run_off.reshape(-1, 2)[sd[grp] * self.run_dwell.shape[0] + idx]
-        bg = base[grp]
-        a = bg + off[:, 0]
-        b = bg + off[:, 1]
-        hit = np.bincount(grp, weights=self.occ[b] - self.occ[a], minlength=need.size) > 0
-        out[need[hit]] = np.inf
         if self.mode == "thesis":
-            ok = (~hit).nonzero()[0]
-            out[need[ok]] = self._thesis(pos[need[ok]], kd[ok])
+            out[need] = self._thesis(pos[need], prim[need])
             return out
-        n_crowd = np.bincount(grp, weights=self.crowded[b] - self.crowded[a],
-                              minlength=need.size)
-        touch = ~hit & (n_crowd > 0)
-        if not touch.any():
-            return out
-        rsel = touch[grp].nonzero()[0]
+        grp, idx, a, b, sd = self._runs(pos[need], prim[need])
+        rsel = (self.crowded[b] - self.crowded[a]).nonzero()[0]
         g_c, i_c, a_c, b_c = grp[rsel], idx[rsel], a[rsel], b[rsel]
         val = self.prob[a_c] * self.run_dwell[i_c]
         mixed = ((self.change[b_c - 1] - self.change[a_c]) > 0).nonzero()[0]
         if mixed.size:
             val[mixed] = self._cells_sum(a_c[mixed], b_c[mixed], sd[g_c[mixed]],
                                          i_c[mixed])
-        crowd = np.bincount(g_c, weights=val, minlength=need.size)
-        sel = touch.nonzero()[0]
-        out[need[sel]] = crowd[sel]
+        out[need] = np.bincount(g_c, weights=val, minlength=need.size)
         return out
+
+    def _runs(self, pos: np.ndarray, prim: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The runs of edges (pos, prim): (edge of each run, run id, flat start, flat
+        one-past-end in its line space, symmetry element of each edge)."""
+        rd = self.rep[prim]
+        sd = self.sym[prim].astype(np.int64)
+        base = self.pos_base[pos, 1 - (sd & 1)]
+        rs = self.run_ptr[rd]
+        rl = self.run_ptr[rd + 1] - rs
+        grp = np.repeat(np.arange(pos.size), rl)
+        idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
+        off = self.run_off.reshape(-1, 2)[sd[grp] * self.run_dwell.shape[0] + idx]
+        bg = base[grp]
+        return grp, idx, bg + off[:, 0], bg + off[:, 1], sd
 
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
                    runs: np.ndarray) -> np.ndarray:
@@ -266,11 +274,14 @@ class EdgeModel:
 
     def _evaluate_one(self, pos: int, k: int) -> float:
         """``evaluate`` of one edge with scalar look-ups (no per-call array overhead)."""
-        sat = self.sat
         b = self.pos_sat.item(pos)
         c = self.corners[k]
-        if sat.item(b + c.item(3)) - sat.item(b + c.item(1)) - sat.item(b + c.item(2)) \
-                + sat.item(b + c.item(0)) == 0:
+        c0, c1, c2, c3 = c.item(0), c.item(1), c.item(2), c.item(3)
+        sat, satc = self.sat, self.sat_crowd
+        occ_box = sat.item(b + c3) - sat.item(b + c1) - sat.item(b + c2) + sat.item(b + c0)
+        crowd_box = satc.item(b + c3) - satc.item(b + c1) - satc.item(b + c2) \
+            + satc.item(b + c0)
+        if occ_box == 0 and crowd_box == 0:
             return 0.0
         r = self.rep.item(k)
         sy = self.sym.item(k)
@@ -279,8 +290,10 @@ class EdgeModel:
         base = self.pos_base.item(pos, 1 - (sy & 1))
         ra = off[:, 0] + base
         rb = off[:, 1] + base
-        if (self.occ[rb] - self.occ[ra]).any():
+        if occ_box and (self.occ[rb] - self.occ[ra]).any():
             return math.inf
+        if crowd_box == 0:
+            return 0.0
         touch = (self.crowded[rb] - self.crowded[ra]).nonzero()[0]
         if touch.size == 0:
             return 0.0
@@ -596,9 +609,10 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
     mh, mw = occ.shape
     w1, h1 = mw + 1, mh + 1
-    some = (occ | (prob > 0)).astype(np.int64)
     sat = np.zeros((h1, w1), dtype=np.int64)
-    sat[1:, 1:] = some.cumsum(axis=0).cumsum(axis=1)
+    sat[1:, 1:] = occ.astype(np.int64).cumsum(axis=0).cumsum(axis=1)
+    sat_crowd = np.zeros((h1, w1), dtype=np.int64)
+    sat_crowd[1:, 1:] = (prob > 0).astype(np.int64).cumsum(axis=0).cumsum(axis=1)
 
     def spaces(layer: np.ndarray, dtype) -> np.ndarray:
         """Row-space (mh, w1) then column-space (mw, h1) prefix sums, flat."""
@@ -640,7 +654,8 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
     return EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
-        sat=sat.ravel(), pos_sat=pos_sat, pos_base=pos_base, corners=corners,
+        sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
+        corners=corners,
         rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off,
         run_dwell=geo.run_dwell, run_cstart=geo.run_cstart, run_len=geo.run_len,
         occ=spaces(occ, np.int32),

@@ -1,40 +1,50 @@
 """The exact optimum over the lattice: A* over the same states, edges and costs as RRT* MP.
 
 States are the free lattice states, edges the database primitives placed at each
-state's position (``edges.EdgeModel``, cost ``cost_k + w_p crowd``). Every edge
-costs at least its duration (the cost integrand is ``1 + r_a a^2 + r_w w^2 >= 1``)
-and the crowd term is non-negative, so ``h(s) = dist(s, goal rectangle) / v_max``
-(Euclidean, ``v_max`` the database's speed bound) never overestimates the cost to
-go: A* with it returns the true optimum (``heuristic=False`` gives Dijkstra).
+state's position (``edges.EdgeModel``, cost ``cost_k + w_p crowd``). The heuristic is
+``bounds.goal_bound``: the distance to the goal rectangle over the most ground a
+primitive covers per unit of cost (never more than ``v_max``: every cost integrand is
+>= 1), admissible and consistent, so A* returns the true optimum (``heuristic=False``
+gives Dijkstra).
+
+Lazy, deferred edges: the primitive cost alone is a lower bound of an edge's cost
+(crowd >= 0), so an edge s -> t has ``f_lb = g(s) + cost_k + h(t) <= f`` of t through
+it. It can only matter once the search reaches that f: edges with ``f_lb`` above the
+current ``f(s) + BUCKET`` are not evaluated at expansion but kept (as source state and
+slot in its out list, 16 bytes) in buckets by ``floor(f_lb / BUCKET)``; before the open
+list pops a state with value F, every bucket starting at or below F is rebuilt into
+edges, evaluated in one vectorised batch and relaxed.
+Edges whose ``f_lb`` exceeds the optimum are thus never evaluated, and the result is
+the same as eager A*'s (a popped state's g is final: no unevaluated edge could lower
+it, as every such edge has ``f_lb`` > F).
 
 The open list is a dense array of f values over the states (inf = not open) with
-per-block minima (blocks of ``BLOCK`` states): an expansion relaxes all outgoing
-primitives of the popped state at once with numpy and writes the improved f values
-in one scatter (decrease-key for free), and a pop is an argmin over the block
-minima then over one block, so there is no per-edge Python work.
+per-block minima (blocks of ``BLOCK`` states): relaxations write the improved f values
+in one scatter (decrease-key for free), and a pop is an argmin over the block minima
+then over one block, so there is no per-edge Python work.
 """
 
 from __future__ import annotations
 
+import heapq
 import math
 import time
 
 import numpy as np
 
+from hawheel_core.rrt.bounds import cost_rate, goal_bound
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: States per block of the open list's two-level argmin.
 BLOCK = 512
+#: Width [cost units] of the f buckets of deferred edges.
+BUCKET = 0.25
 
 
 def goal_distance_heuristic(pb: Problem, v_max: float) -> np.ndarray:
     """(n_pos,) lower bound [cost units] of the cost to go from each lattice position."""
-    xy = pb.lat.pos_xy(np.arange(pb.lat.n_pos))
-    cx, cy = pb.goal_region.center
-    w, h = pb.goal_region.size
-    dx = np.maximum(np.abs(xy[:, 0] - cx) - w / 2, 0.0)
-    dy = np.maximum(np.abs(xy[:, 1] - cy) - h / 2, 0.0)
-    return np.hypot(dx, dy) / v_max
+    rate = cost_rate(pb.lat, pb.table, v_max)
+    return goal_bound(pb.lat, pb.goal_region.center, pb.goal_region.size, rate)
 
 
 def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
@@ -47,11 +57,9 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     out_sdelta, out_prim = pb.index.out_sdelta, pb.index.out_prim
     free = pb.free
     goal = pb.goal
-    edge_cost = pb.edges.cost
+    extra = pb.edges.extra
     prim_cost = pb.edges.prim_cost
     hpos = goal_distance_heuristic(pb, v_max) if heuristic else np.zeros(lat.n_pos)
-    # A tiny relative deflation keeps h admissible under float32 edge-cost rounding.
-    hpos = hpos * (1.0 - 1e-6)
     g = np.full(lat.n_states, np.inf)
     closed = np.zeros(lat.n_states, dtype=bool)
     par = np.full(lat.n_states, -1, dtype=np.int64)
@@ -64,11 +72,54 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     bmin = np.full(n_blocks, np.inf)
     fopen[pb.start] = float(hpos[pb.start // HS])
     bmin[pb.start // BLOCK] = fopen[pb.start]
+    # deferred edges by bucket floor(f_lb / BUCKET): lists of (source states, flat index
+    # into the concatenated out lists), rebuilt into edges when the bucket is reached
+    out_len = np.array([a.size for a in out_prim], dtype=np.int64)
+    out_ptr = np.concatenate([[0], np.cumsum(out_len)])
+    flat_sdelta = np.concatenate(out_sdelta) if out_len.sum() else np.zeros(0, np.int64)
+    flat_prim = np.concatenate(out_prim) if out_len.sum() else np.zeros(0, np.int64)
+    deferred: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+    dheap: list[int] = []
+
+    def relax(src: np.ndarray, tgt: np.ndarray, ks: np.ndarray, lb: np.ndarray,
+              cidx: np.ndarray) -> None:
+        keep = (~closed[tgt] & (lb < g[tgt])).nonzero()[0]
+        if keep.size == 0:
+            return
+        src, tgt, ks, lb, cidx = src[keep], tgt[keep], ks[keep], lb[keep], cidx[keep]
+        nc = lb + extra(cidx)
+        better = (nc < g[tgt]).nonzero()[0]
+        if better.size == 0:
+            return
+        tb, cb, kb, sb = tgt[better], nc[better], ks[better], src[better]
+        if tb.size > 1:
+            # several primitives may reach the same state: keep the cheapest of each
+            o = np.lexsort((cb, tb))
+            tb, cb, kb, sb = tb[o], cb[o], kb[o], sb[o]
+            first = np.ones(tb.size, dtype=bool)
+            first[1:] = tb[1:] != tb[:-1]
+            tb, cb, kb, sb = tb[first], cb[first], kb[first], sb[first]
+        g[tb] = cb
+        par[tb] = sb
+        pprim[tb] = kb
+        fb = cb + hpos[tb // HS]
+        fopen[tb] = fb
+        np.minimum.at(bmin, tb // BLOCK, fb)
+
     expanded = 0
     found = -1
     while True:
         b = int(bmin.argmin())
-        if bmin[b] == np.inf:
+        f_top = float(bmin[b])
+        if dheap and dheap[0] * BUCKET <= f_top:
+            parts = deferred.pop(heapq.heappop(dheap))
+            src = np.concatenate([p[0] for p in parts])
+            fi = np.concatenate([p[1] for p in parts])
+            tgt = src + flat_sdelta[fi]
+            ks = flat_prim[fi]
+            relax(src, tgt, ks, g[src] + prim_cost[ks], (src // HS) * n + ks)
+            continue
+        if f_top == np.inf:
             break
         row = fblock[b]
         j = int(row.argmin())
@@ -92,31 +143,36 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         ks = out_prim[gi][ok]
         gs = g[s]
         # primitive cost alone is a lower bound: skip edges that cannot improve
-        lb = (gs + prim_cost[ks] < g[tgt]).nonzero()[0]
-        if lb.size == 0:
+        lb = gs + prim_cost[ks]
+        imp = (lb < g[tgt]).nonzero()[0]
+        if imp.size == 0:
             continue
-        tgt = tgt[lb]
-        ks = ks[lb]
-        nc = gs + edge_cost((s // HS) * n + ks)
-        better = (nc < g[tgt]).nonzero()[0]
-        if better.size == 0:
+        tgt, ks, lb = tgt[imp], ks[imp], lb[imp]
+        cidx = (s // HS) * n + ks
+        src = np.full(tgt.size, s, dtype=np.int64)
+        key = np.floor((lb + hpos[tgt // HS]) / BUCKET).astype(np.int64)
+        now = key * BUCKET <= f_top + BUCKET
+        if now.all():
+            relax(src, tgt, ks, lb, cidx)
             continue
-        tb = tgt[better]
-        cb = nc[better]
-        kb = ks[better]
-        if tb.size > 1:
-            # several primitives may reach the same state: keep the cheapest of each
-            o = np.lexsort((cb, tb))
-            tb, cb, kb = tb[o], cb[o], kb[o]
-            first = np.ones(tb.size, dtype=bool)
-            first[1:] = tb[1:] != tb[:-1]
-            tb, cb, kb = tb[first], cb[first], kb[first]
-        g[tb] = cb
-        par[tb] = s
-        pprim[tb] = kb
-        fb = cb + hpos[tb // HS]
-        fopen[tb] = fb
-        np.minimum.at(bmin, tb // BLOCK, fb)
+        nw = now.nonzero()[0]
+        if nw.size:
+            relax(src[nw], tgt[nw], ks[nw], lb[nw], cidx[nw])
+        later = (~now).nonzero()[0]
+        fi = ok[imp[later]] + out_ptr[gi]
+        kl = key[later]
+        o = np.argsort(kl, kind="stable")
+        kl, fi = kl[o], fi[o]
+        starts = np.flatnonzero(np.diff(kl)) + 1
+        bounds = [0, *starts.tolist(), kl.size]
+        for q0, q1 in zip(bounds[:-1], bounds[1:], strict=True):
+            q = int(kl[q0])
+            part = (src[:q1 - q0], fi[q0:q1])
+            if q in deferred:
+                deferred[q].append(part)
+            else:
+                deferred[q] = [part]
+                heapq.heappush(dheap, q)
     seconds = time.perf_counter() - t0
     empty = np.zeros((0, 2), dtype=np.int64)
     if found < 0:
