@@ -103,15 +103,18 @@ def heading_intervals(theta: np.ndarray, first_turn: float) -> tuple[np.ndarray,
 def support(h: np.ndarray, lo: np.ndarray, hi: np.ndarray, corners: np.ndarray) -> np.ndarray:
     """Largest ``h' R(phi) f`` [m] over headings ``phi in [lo, hi]`` and footprint
     corners ``f`` (C, 2) in the chair frame: (S, N+1) for unit normals ``h`` (S, N+1, 2)
-    and intervals ``lo, hi`` (N+1,) [rad] (``lo == hi``: the support at one heading)."""
-    rho = np.hypot(corners[:, 0], corners[:, 1])  # (C,)
-    alpha = np.arctan2(corners[:, 1], corners[:, 0])
-    beta = np.arctan2(h[..., 1], h[..., 0])[..., None]  # (S, N+1, 1)
-    lo3, hi3 = lo[None, :, None], hi[None, :, None]
-    a = lo3 + alpha - beta  # phase of corner c at phi = lo
-    span = hi3 - lo3
-    # phi* = beta - alpha is in [lo, hi] iff (phi* - lo) mod 2 pi <= span.
-    peak = np.mod(-a, TWO_PI) <= span
-    ends = np.maximum(np.cos(a), np.cos(a + span))
-    val = rho * np.where(peak, 1.0, ends)
+    and intervals ``lo, hi`` (N+1,) [rad] (``lo == hi``: the support at one heading).
+
+    In complex numbers ``h' R(phi) f = Re(conj(h) e^{i phi} f)``; with ``z = conj(h)
+    e^{i phi} f`` at the two ends, corner c peaks inside a span below pi iff z turns
+    through the positive real axis (``Im z_lo <= 0 <= Im z_hi`` and one of them in the
+    right half-plane); a span of pi or more is taken as a peak (an upper bound)."""
+    f = corners[:, 0] + 1j * corners[:, 1]  # (C,)
+    rho = np.abs(f)
+    hc = (h[..., 0] - 1j * h[..., 1])[..., None]  # conj(h), (S, N+1, 1)
+    z_lo = hc * (np.exp(1j * lo)[None, :, None] * f)
+    z_hi = hc * (np.exp(1j * hi)[None, :, None] * f)
+    peak = (z_lo.imag <= 0.0) & (z_hi.imag >= 0.0) & ((z_lo.real > 0.0) | (z_hi.real > 0.0))
+    peak |= (hi - lo >= np.pi)[None, :, None]
+    val = np.where(peak, rho, np.maximum(z_lo.real, z_hi.real))
     return np.maximum(val.max(axis=-1), 0.0)
