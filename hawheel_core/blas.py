@@ -12,13 +12,15 @@ restores their previous counts afterwards. The libraries are found in
 ``/proc/self/maps`` and driven through their ``*_set_num_threads`` entry points
 (what threadpoolctl does); where neither exists (another OS, another BLAS) it does
 nothing. The setting is process-wide: other threads' BLAS calls inside the block are
-single-threaded too.
+single-threaded too, and overlapping blocks restore the counts only when the last
+one ends.
 """
 
 from __future__ import annotations
 
 import contextlib
 import ctypes
+import threading
 from collections.abc import Callable, Iterator
 
 _PREFIXES = ("openblas", "scipy_openblas")
@@ -72,17 +74,33 @@ def thread_controls() -> list[tuple[Callable[[], int], Callable[[int], None]]]:
     return out
 
 
+_lock = threading.Lock()
+_depth = 0
+_saved: list[tuple[Callable[[int], None], int]] = []
+
+
 @contextlib.contextmanager
 def single_threaded() -> Iterator[None]:
-    """Run the block with every loaded OpenBLAS on one thread (see module doc)."""
+    """Run the block with every loaded OpenBLAS on one thread (see module doc).
+
+    Nested or concurrent blocks (two simulations in two threads) share one setting:
+    the counts are saved by the first block to enter and restored by the last to leave.
+    """
+    global _depth
     import scipy.linalg  # noqa: F401  (loads scipy's OpenBLAS, which the QP uses)
 
-    ctls = thread_controls()
-    before = [get() for get, _ in ctls]
-    for _, put in ctls:
-        put(1)
+    with _lock:
+        if _depth == 0:
+            _saved[:] = [(put, get()) for get, put in thread_controls()]
+            for put, _ in _saved:
+                put(1)
+        _depth += 1
     try:
         yield
     finally:
-        for (_, put), n in zip(ctls, before, strict=True):
-            put(max(1, int(n)))
+        with _lock:
+            _depth -= 1
+            if _depth == 0:
+                for put, n in _saved:
+                    put(max(1, int(n)))
+                _saved.clear()

@@ -30,3 +30,18 @@ def test_restored_after_an_exception() -> None:
     with pytest.raises(RuntimeError), blas.single_threaded():
         raise RuntimeError("boom")
     assert [get() for get, _ in ctls] == before
+
+
+def test_overlapping_blocks_restore_once_at_the_end() -> None:
+    ctls = blas.thread_controls()
+    if not ctls:
+        pytest.skip("no OpenBLAS with thread control in this process")
+    before = [get() for get, _ in ctls]
+    outer = blas.single_threaded()
+    inner = blas.single_threaded()
+    outer.__enter__()
+    inner.__enter__()
+    outer.__exit__(None, None, None)  # the first block ends while the second runs
+    assert all(get() == 1 for get, _ in ctls)
+    inner.__exit__(None, None, None)
+    assert [get() for get, _ in ctls] == before
