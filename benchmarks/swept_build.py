@@ -5,7 +5,8 @@ at one map resolution, ``--repeats`` times (median wall and CPU seconds, CPU fro
 ``time.process_time`` of this process, all threads), once per ``--workers`` value,
 then the one-at-a-time reference (``footprint.reference_rep_cells``) on
 ``--ref-sample`` random representatives, extrapolated to the database, and the
-write / load time and size of the cache file. Last line: one JSON object.
+write / load time and size of the cache file, and the process's peak RSS. Last line:
+one JSON object.
 
     python benchmarks/swept_build.py [--db wheelchair] [--res 0.1] [--repeats 3]
 """
@@ -15,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import sys
 import tempfile
 import time
@@ -90,6 +92,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  reference: {1e3 * wall / len(pick):.2f} ms per representative "
               f"({1e3 * cpu / len(pick):.2f} ms CPU), whole database ~{wall * R / len(pick):.0f} s",
               file=sys.stderr)
+    res["peak_rss_mb"] = round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 0)
     res["load_avg_end"] = round(os.getloadavg()[0], 2)
     print(json.dumps(res))
     return 0

@@ -18,7 +18,6 @@ is stored for non-representatives.
 from __future__ import annotations
 
 import hashlib
-import io
 import json
 import os
 import threading
@@ -106,13 +105,13 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
     try:
         with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
             for name in sorted(arrays):
-                buf = io.BytesIO()
-                np.lib.format.write_array(buf, np.ascontiguousarray(arrays[name]),
-                                          allow_pickle=False)
+                a = np.ascontiguousarray(arrays[name])
                 info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
                 info.compress_type = zipfile.ZIP_DEFLATED
                 info.external_attr = 0o644 << 16
-                zf.writestr(info, buf.getvalue())
+                # streamed (no in-memory copy of the array); same bytes as writestr
+                with zf.open(info, "w", force_zip64=a.nbytes > 2**31 - 2**24) as f:
+                    np.lib.format.write_array(f, a, allow_pickle=False)
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
