@@ -8,14 +8,20 @@ representatives in a handful of array operations:
 * **states**: every representative's sample times ``t = 0, dt, ..., T`` (exactly the
   ``np.arange`` of ``sample_states``) laid end to end; the position inside control
   segment k at fraction sigma is ``p_k + h e^{i th_k} (v_k sigma E_0(phi_k sigma)
-  + dv_k sigma^2 E_1(phi_k sigma))`` (``tpbvp.seg_integrals``), as in ``sample_states``;
+  + dv_k sigma^2 E_1(phi_k sigma))`` as in ``sample_states``, with
+  ``E_n(x) = int_0^1 s^n e^{i x s} ds`` in closed form / series (``e01``: one sine and
+  cosine per sample instead of a 10-node quadrature; equal to ~1e-15);
 * **column spans of a rectangle**: the footprint is a rectangle, so its lower boundary
   is the two edges at the lowest vertex B (convex in x) and the upper boundary the two
   edges at the highest vertex T. Over the column strip ``[c - eps, c + 1 + eps]`` the
   lowest y is therefore y_B when x_B is in the strip, else the lower boundary at the
   strip's side nearer to x_B (``hi`` when x_B > hi, ``lo`` when x_B < lo), and the
-  highest y likewise with T: the exact strip y-range of ``rasterise_rects`` from a few
-  operations per (pose, column) instead of clipping all four edges;
+  highest y likewise with T: ``y_v + max(dx s_l, dx s_r)`` (min for T) with
+  ``dx = clip(x_v, lo, hi) - x_v`` and s_l, s_r the slopes of the edges left and right
+  of the vertex, taken from the corner coordinates themselves (a near-vertical edge
+  stays consistent). The exact strip y-range of ``rasterise_rects`` in a few
+  operations per (pose, column) instead of clipping all four edges; poses are grouped
+  by their number of columns (no padding);
 * **accumulation**: on a dense per-representative grid, each (pose, column, rows
   r0..r1) adds +wt at row r0 and -wt at row r1 + 1 of its column (two weighted
   ``bincount`` s); a cumulative sum along each column gives every cell's dwell, the

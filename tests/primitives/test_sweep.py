@@ -121,7 +121,7 @@ def _assert_same(got, want):
     assert np.all(np.abs(d - rd) <= F32_ULP * np.abs(rd))  # float32 rounding
 
 
-@pytest.mark.parametrize("res", [0.1, 0.25])
+@pytest.mark.parametrize("res", [0.1, 0.25, 0.5])
 def test_batched_equals_reference_tiny(tiny_db, res, monkeypatch):
     vp = VehicleParams(length=0.9, width=0.6, footprint_offset=0.1)
     want = reference_rep_cells(tiny_db, res, vp)
