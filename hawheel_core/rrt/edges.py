@@ -32,8 +32,9 @@ look-ups each whether the primitive's bounding box holds an obstacle / a crowd; 
 then, per run, two look-ups in prefix sums count occupied cells (collision) and
 crowded cells (crowd, for the collision-free edges only); a run in
 one constant-probability stretch adds p * (its dwell); a run crossing changes of
-probability is summed stretch by stretch: ``next_change`` jumps to the next change in
-the line and the run's cumulative dwell (``cdwell``) gives each stretch's dwell.
+probability is summed as p(first cell) times its dwell plus, per change of probability
+inside it (``change_pos``), the step times the run's dwell beyond the change (from the
+run's cumulative dwell ``cdwell``), all runs at once.
 The map-independent part (runs, boxes, cumulative dwell: ``run_geometry``) is computed
 once per (table, swept cells) and persisted under ``HAWHEEL_CACHE`` (~/.cache/hawheel)
 as ``runs-<digest>.npz`` (digest of the swept cells, the table and the mode; atomic
@@ -74,6 +75,8 @@ SCALAR_EDGES = 4
 #: log2 of the entries of the hash cache used when the dense one is too big.
 HASH_BITS = 23
 _MULT = np.uint64(0x9E3779B97F4A7C15)
+_MULT_INT = 0x9E3779B97F4A7C15
+_MASK64 = (1 << 64) - 1
 #: Summed-area table corners (x0 y0, x1 y0, x0 y1, x1 y1) -> box sum.
 _SAT_SIGN = np.array([1, -1, -1, 1], dtype=np.int64)
 #: Symmetry elements whose runs keep the base cell order (ascending along the run).
@@ -180,8 +183,8 @@ class EdgeModel:
     """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
     cdwell: np.ndarray | None = None
     """(K_r,) float64 dwell of each run's cells up to and including this one."""
-    next_change: np.ndarray | None = None
-    """Flat (like ``prob``) index of the first probability change at or after each cell."""
+    change_pos: np.ndarray | None = None
+    """Sorted flat (like ``prob``) indices c where the probability differs from c - 1."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide.
@@ -240,27 +243,24 @@ class EdgeModel:
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
                    runs: np.ndarray) -> np.ndarray:
         """sum dwell p over the cells of ``runs`` (flat run-space span a .. b - 1, symmetry
-        element ``sym``): by constant-probability stretch [x0, x1) (jumping from change to
-        change), each p times the run's dwell over it from the cumulative dwell; cell i of
-        a run lies at a + i (ascending symmetry) or b - 1 - i."""
-        assert self.cdwell is not None and self.next_change is not None
-        cd, nxc, prob = self.cdwell, self.next_change, self.prob
+        element ``sym``; cell i of a run lies at a + i (ascending symmetry) or b - 1 - i),
+        without a loop: with D(x) the run's dwell over the flat cells [a, x) (from the
+        cumulative dwell) and W its total,
+        ``sum = p(a) W + sum over changes a < c < b of (p(c) - p(c - 1)) (W - D(c))``."""
+        assert self.cdwell is not None and self.change_pos is not None
+        cd, prob, cp = self.cdwell, self.prob, self.change_pos
         cs = self.run_cstart[runs]
-        asc = _SYM_ASC[sym]
-        total = np.zeros(runs.size)
-        act = np.arange(runs.size)
-        cur = a.astype(np.int64)
-        while act.size:
-            ca, aa, ba, sa = cur[act], a[act], b[act], asc[act]
-            x1 = np.minimum(nxc[ca + 1], ba)
-            i0 = np.where(sa, ca - aa, ba - x1)
-            i1 = np.where(sa, x1 - aa, ba - ca)
-            csa = cs[act]
-            e1 = cd[csa + i1 - 1]
-            e0 = np.where(i0 > 0, cd[csa + np.maximum(i0, 1) - 1], 0.0)
-            total[act] += prob[ca] * (e1 - e0)
-            cur[act] = x1
-            act = act[x1 < ba]
+        W = cd[cs + (b - a) - 1]
+        total = prob[a] * W
+        lo = cp.searchsorted(a, "right")
+        cnt = cp.searchsorted(b - 1, "right") - lo
+        r = np.repeat(np.arange(runs.size), cnt)
+        c = cp[np.arange(r.size) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)]
+        ar, br, csr = a[r], b[r], cs[r]
+        d = np.where(_SYM_ASC[sym[r]], cd[csr + np.maximum(c - ar, 1) - 1],
+                     W[r] - cd[csr + br - c - 1])
+        total += np.bincount(r, weights=(prob[c] - prob[c - 1]) * (W[r] - d),
+                             minlength=runs.size)
         return total
 
     def _thesis(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
@@ -338,6 +338,28 @@ class EdgeModel:
             self.cache[ci] = c
             vals[unk] = c
         return vals.astype(np.float64) - 1.0
+
+    def extra_one(self, c: int) -> float:
+        """``extra`` of one edge (cache index c) with scalar look-ups; same values."""
+        if self.mode != "exposure":
+            return float(self.extra(np.array([c], dtype=np.int64))[0])
+        if self.cache is not None:
+            v = self.cache.item(c)
+            if v == 0.0:
+                v = float(np.float32(self._evaluate_one(c // self.n, c % self.n) + 1.0))
+                self.cache[c] = v
+            crowd = v - 1.0
+        elif self.hkeys is not None and self.hvals is not None:
+            h = ((c * _MULT_INT) & _MASK64) >> (64 - HASH_BITS)
+            if self.hkeys.item(h) == c:
+                crowd = float(self.hvals.item(h))
+            else:
+                crowd = float(np.float32(self._evaluate_one(c // self.n, c % self.n)))
+                self.hkeys[h] = c
+                self.hvals[h] = crowd
+        else:
+            crowd = self._evaluate_one(c // self.n, c % self.n)
+        return crowd * self.w_p if crowd != math.inf else math.inf
 
     def extra(self, cidx: np.ndarray) -> np.ndarray:
         """w_p crowd (m,) of edges, inf where they collide (also when w_p = 0)."""
@@ -661,18 +683,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cdwell=geo.cdwell,
-        next_change=_next_change(prob_sp))
-
-
-def _next_change(prob_sp: np.ndarray) -> np.ndarray:
-    """(L + 1,) int64: first flat index >= i where the value differs from the previous one
-    (L when none); runs never straddle lines, so line starts need no special case."""
-    size = prob_sp.shape[0]
-    flag = np.zeros(size + 1, dtype=bool)
-    flag[1:size] = prob_sp[1:] != prob_sp[:-1]
-    flag[size] = True
-    idx = np.where(flag, np.arange(size + 1), size)
-    return np.minimum.accumulate(idx[::-1])[::-1].astype(np.int64)
+        change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
 
 
 def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:

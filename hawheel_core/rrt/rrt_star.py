@@ -79,14 +79,16 @@ def cost_radius(n: int, gamma: float) -> float:
 
 
 def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.ndarray],
-             bound: float = math.inf) -> tuple[float, int]:
+             bound: float = math.inf,
+             extra_one: Callable[[int], float] | None = None) -> tuple[float, int]:
     """min over i of ``lb[i] + extra(cidx[i])`` (``extra`` = w_p crowd, inf on collision)
     below ``bound``, evaluating few edges.
 
     ``lb`` (cost-to-come + primitive cost) is a lower bound of each candidate's full cost
     (the crowd cost is >= 0, inf on collision), so only candidates whose bound is below
     the best full cost found so far are evaluated, cheapest bounds first in growing
-    batches (1, 8, 64, ...). Returns (best, index), or (bound, -1) when none is below it.
+    batches (1, 8, 64, ...; ``extra_one``, when given, evaluates the first with scalar
+    look-ups). Returns (best, index), or (bound, -1) when none is below it.
     """
     if bound == math.inf:
         if lb.size == 0:
@@ -97,7 +99,8 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
         if rem.size == 0:
             return bound, -1
         j = int(rem[int(lb[rem].argmin())])
-    best = float(lb[j] + extra(cidx[j:j + 1])[0])
+    best = float(lb[j]) + (extra_one(int(cidx[j])) if extra_one is not None
+                           else float(extra(cidx[j:j + 1])[0]))
     if best >= bound:
         best, bi = bound, -1
     else:
@@ -137,6 +140,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     in_cost, in_sdelta, in_cdelta = idx.in_cost, idx.in_sdelta, idx.in_cdelta
     out_cost, out_sdelta, out_prim = idx.out_cost, idx.out_sdelta, idx.out_prim
     extra = pb.edges.extra
+    extra_one = pb.edges.extra_one
     prim_cost = pb.edges.prim_cost
     gam = default_gamma(pb) if gamma is None else float(gamma)
     in_top = [float(c[-1]) if c.size else -math.inf for c in in_cost]
@@ -302,7 +306,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             if ok.size:
                 nodes = nodes[ok]
                 lb = cost[nodes] + ic[ok]
-                c_new, j = lazy_min(lb, (s // HS) * n + cd[ok], extra, bound)
+                c_new, j = lazy_min(lb, (s // HS) * n + cd[ok], extra, bound, extra_one)
                 if j >= 0:
                     p = int(nodes[j])
                     k = int(pb.index.in_prim[g][ok[j]])

@@ -58,6 +58,11 @@ def test_evaluate_matches_a_naive_loop(db, swept, cache) -> None:
     for _ in range(2):  # second pass from the cache
         np.testing.assert_allclose(em.crowd(cidx), want, rtol=1e-6, atol=1e-6)
     np.testing.assert_allclose(em.cost(cidx), db.table.cost[k] + 10.0 * want, rtol=1e-6)
+    # the scalar path (first candidate of lazy_min), cold and from the cache
+    em.clear_cache()
+    for _ in range(2):
+        one = np.array([em.extra_one(int(c)) for c in cidx])
+        np.testing.assert_allclose(one, 10.0 * want, rtol=1e-6, atol=1e-6)
 
 
 def straight(db, h, cells):
