@@ -173,3 +173,11 @@ def test_unsolved_representatives_have_no_cells(tiny_db):
     assert np.all(np.diff(got[0])[::3] == 0) and np.all(np.diff(got[0])[1::3] > 0)
     empty = sweep.batched_rep_cells(db, 0.25, vp, reps=np.zeros(0, dtype=np.int64))
     assert empty[0].tolist() == [0] and empty[1].shape == (0, 2)
+
+
+@pytest.mark.slow
+def test_batched_equals_reference_whole_wheelchair_db(wheelchair_db):
+    """The whole bundled database at its default resolution (~70 s of reference)."""
+    db = wheelchair_db
+    _assert_same(compute_rep_cells(db, 0.1, db.vehicle),
+                 reference_rep_cells(db, 0.1, db.vehicle))
