@@ -285,7 +285,7 @@ class ActiveSetWorkspace(QpWorkspace):
               thr: float) -> tuple[np.ndarray, np.ndarray, str, int]:
         """The dual active-set iterations from a dual-feasible (x, W)."""
         A, l, u, LinvT = self.A, self.l, self.u, self.LinvT
-        m = self.m
+        m, tol = self.m, self.tol
         Qb, Rb, lam, lbm, ubm, V = self._Q, self._R, self._lam, self._lbm, self._ubm, self._viol
         max_iter, limit = self.max_iter, self.time_limit
         iters = 0
@@ -306,6 +306,8 @@ class ActiveSetWorkspace(QpWorkspace):
             pf = int(W.argmax())
             if V.flat[pf] <= thr:
                 pf = int(V.argmax())  # a tiny row's large residual, scaled down
+                # the tolerance scales with |x|, which shrinks from a cold start's x_unc
+                thr = tol * (1.0 + float(np.abs(x).max()))
                 if V.flat[pf] <= thr:
                     return x, self._duals(rows, sign, lam[:k]), SOLVED, iters
             if pf < m:

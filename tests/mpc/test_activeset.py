@@ -113,3 +113,19 @@ def test_caps_and_infeasibility_never_raise() -> None:
     # the same from a warm start naming both rows
     ws.warm_start(None, np.array([-1.0, 1.0]))
     assert ws.solve().status == INFEASIBLE
+
+
+def test_tolerance_follows_the_answer_not_the_cold_start() -> None:
+    """An exact-penalty-like variable (cost 1e9 e + e^2, e >= 0) puts the unconstrained
+    minimum at e = -5e8; the rows must still hold to ~1e-9 at the answer (|x| ~ 1)."""
+    rng = np.random.default_rng(5)
+    n = 8
+    Pd, q, A, l, u = _qp(rng, n, 20)
+    Pd = np.block([[Pd, np.zeros((n, 1))], [np.zeros((1, n)), 2.0 * np.eye(1)]])
+    q = np.concatenate([q, [1e9]])
+    A = np.block([[A, np.zeros((20, 1))], [np.zeros((1, n)), np.ones((1, 1))]])
+    l, u = np.concatenate([l, [0.0]]), np.concatenate([u, [np.inf]])
+    res = _ws(Pd, q, A, l, u).solve()
+    assert res.status == SOLVED and abs(res.x[-1]) < 1e-12
+    ax = A @ res.x
+    assert np.all(ax >= l - 1e-9) and np.all(ax <= u + 1e-9)
