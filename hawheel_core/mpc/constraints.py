@@ -387,17 +387,45 @@ def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool,
     from ``u_last`` (2,) [m/s] reaches, ``e' u_last + (i+1) dv_max``, so it is never
     infeasible against the acceleration rows.
     """
-    coef, lo, hi = _speed_rows(params, u_prev, terminal)
     if not np.isfinite(params.reverse_speed):
-        return coef, lo, hi
+        return _speed_rows(params, u_prev, terminal)
     N = params.horizon
     e = np.array([np.cos(heading), np.sin(heading)])
     reach = -INF if u_last is None else float(e @ u_last) + params.dv_max * np.arange(1, N + 1)
     low = np.minimum(-params.reverse_speed, reach)
+    if params.speed_mode == "polygon":  # only the reverse column changes from step to step
+        base = _polygon_rows(N, float(params.v_max), float(params.dv_max),
+                             int(params.speed_polygon_sides), bool(terminal), True)
+        coef, lo, hi = base[0].copy(), base[1].copy(), base[2]
+        coef[:, -1] = e
+        lo[:, -1] = low
+        return coef, lo, hi
+    coef, lo, hi = _speed_rows(params, u_prev, terminal)
     coef = np.concatenate([coef, np.broadcast_to(e, (N, 1, 2))], axis=1)
     lo = np.concatenate([lo, np.broadcast_to(low, (N,))[:, None]], axis=1)
     hi = np.concatenate([hi, np.full((N, 1), INF)], axis=1)
     return coef, lo, hi
+
+
+@functools.lru_cache(maxsize=16)
+def _polygon_rows(N: int, v: float, dv: float, n: int, terminal: bool, reverse: bool
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``polygon`` mode rows (read-only, cached): coef (N, K, 2), lo, hi (N, K); with
+    ``reverse`` one more column (coefficients 0, bounds -inf..inf) for the reverse row."""
+    kk = n // 2 if n % 2 == 0 else n
+    ang = 2.0 * np.pi * np.arange(kk) / n
+    coef = np.array(np.broadcast_to(np.stack([np.cos(ang), np.sin(ang)], axis=-1), (N, kk, 2)))
+    bound = np.full((N, kk), v * np.cos(np.pi / n))
+    if terminal:
+        bound[-1] = dv * np.cos(np.pi / n)
+    lo = -bound if n % 2 == 0 else np.full((N, kk), -INF)
+    if reverse:
+        coef = np.concatenate([coef, np.zeros((N, 1, 2))], axis=1)
+        lo = np.concatenate([lo, np.full((N, 1), -INF)], axis=1)
+        bound = np.concatenate([bound, np.full((N, 1), INF)], axis=1)
+    for a in (coef, lo, bound):
+        a.setflags(write=False)
+    return coef, lo, bound
 
 
 def _speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
@@ -405,15 +433,8 @@ def _speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
     N = params.horizon
     v, dv = params.v_max, params.dv_max
     if params.speed_mode == "polygon":
-        n = params.speed_polygon_sides
-        kk = n // 2 if n % 2 == 0 else n
-        ang = 2.0 * np.pi * np.arange(kk) / n
-        coef = np.broadcast_to(np.stack([np.cos(ang), np.sin(ang)], axis=-1), (N, kk, 2))
-        bound = np.full((N, kk), v * np.cos(np.pi / n))
-        if terminal:
-            bound[-1] = dv * np.cos(np.pi / n)
-        lo = -bound if n % 2 == 0 else np.full((N, kk), -INF)
-        return np.array(coef), lo, bound
+        return _polygon_rows(N, float(v), float(dv), int(params.speed_polygon_sides),
+                             bool(terminal), False)
     if params.speed_mode != "thesis":
         raise ValueError(f"unknown speed_mode {params.speed_mode!r}")
     vb = np.hypot(u_prev[:, 0], u_prev[:, 1])
