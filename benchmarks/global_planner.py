@@ -6,11 +6,14 @@ iterations per second on the binary map (no crowd layer) and on the probabilisti
 lattice optimum (exact A* over the same lattice, edges and costs: its time too), and
 OMPL's RRT* over a Reeds-Shepp space of the chair's turning radius (v_max / w_max of
 the database) with a footprint validity checker on the same binary layer, for the same
-budget (``pip install ompl``; skipped with a note when missing). The last line is one
-JSON object.
+budget (``pip install ompl``; skipped with a note when missing). Then one run of the
+thesis's 700,000 iterations (``--full``, time capped at 2 x 70 s), and one budget run
+without the branch-and-bound pruning (the thesis's whole-map tree) for comparison.
+Wall-clock and CPU-time (``time.process_time``) figures are both printed, with the load
+average before and after: the machine is shared. The last line is one JSON object.
 
     python benchmarks/global_planner.py [--scenario scenarios/thesis/6_2a.yaml]
-        [--database NAME] [--seeds 5] [--budget 20]
+        [--database NAME] [--seeds 5] [--budget 20] [--full 700000]
 """
 
 from __future__ import annotations
@@ -108,12 +111,14 @@ def run_ompl(world, layers, vehicle, radius: float, budget: float, seed: int,
     planner = og.RRTstar(si)
     ss.setPlanner(planner)
     t0 = time.perf_counter()
+    c0 = time.process_time()
     solved = ss.solve(budget)
     secs = time.perf_counter() - t0
+    cpu = time.process_time() - c0
     its = int(planner.numIterations())
     length = ss.getSolutionPath().length() if bool(solved) else math.inf
-    return {"it_per_s": its / secs, "iterations": its, "found": bool(solved),
-            "path_length_m": length}
+    return {"it_per_s": its / secs, "it_per_cpu_s": its / max(cpu, 1e-9), "iterations": its,
+            "found": bool(solved), "path_length_m": length}
 
 
 def main() -> int:
@@ -123,10 +128,15 @@ def main() -> int:
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--budget", type=float, default=20.0, help="seconds per RRT* run")
     ap.add_argument("--no-ompl", action="store_true")
+    ap.add_argument("--full", type=int, default=700_000,
+                    help="iterations of the single full run (0 = skip)")
     args = ap.parse_args()
 
     from hawheel_core.primitives.footprint import swept_cells
 
+    load_before = os.getloadavg()
+    print(f"load average before: {load_before[0]:.2f} {load_before[1]:.2f} "
+          f"{load_before[2]:.2f} on {os.cpu_count()} cores", flush=True)
     world = load_world(args.scenario)
     gp = world.global_planner
     if gp is None:
@@ -163,8 +173,8 @@ def main() -> int:
     lattice_cpu_s = time.process_time() - c0
     lattice_s = ex.seconds
     opt = ex.cost
-    print(f"lattice optimum {opt:.3f} in {lattice_s:.2f} s ({ex.iterations} expansions)",
-          flush=True)
+    print(f"lattice optimum {opt:.3f} in {lattice_s:.2f} s, CPU {lattice_cpu_s:.2f} s "
+          f"({ex.iterations} expansions, {ex.evaluated} edges evaluated)", flush=True)
 
     pb_bin, _ = problem(False)
     rows = []
@@ -178,6 +188,9 @@ def main() -> int:
         c2 = time.process_time()
         row = {
             "seed": seed, "it_per_s_prob": r.iterations / r.seconds,
+            "pruned_frac_prob": r.pruned / max(r.iterations, 1),
+            "edges_per_it_prob": r.evaluated / max(r.iterations, 1),
+            "edges_per_it_binary": rb.evaluated / max(rb.iterations, 1),
             "it_per_s_binary": rb.iterations / rb.seconds,
             "it_per_cpu_s_prob": r.iterations / max(c1 - c0, 1e-9),
             "it_per_cpu_s_binary": rb.iterations / max(c2 - c1, 1e-9), "cost": r.cost,
@@ -206,6 +219,27 @@ def main() -> int:
             ompl_crowd.append(oc)
             print("ompl with crowd cost", json.dumps(oc), flush=True)
 
+    # the thesis's tree over the whole map (no branch-and-bound pruning), one seed
+    pb_prob.edges.clear_cache()
+    c0 = time.process_time()
+    rn = rrt_star(pb_prob, 50_000_000, np.random.default_rng(0), time_limit=args.budget,
+                  prune=False)
+    unpruned = {"it_per_s": rn.iterations / rn.seconds,
+                "it_per_cpu_s": rn.iterations / max(time.process_time() - c0, 1e-9),
+                "cost": rn.cost, "tree_nodes": rn.tree_nodes,
+                "within_1pct_s": first_time_below(rn.anytime, 1.01 * opt)}
+    print("rrt* without pruning", json.dumps(unpruned), flush=True)
+    full = None
+    if args.full > 0:
+        pb_prob.edges.clear_cache()
+        c0 = time.process_time()
+        rf = rrt_star(pb_prob, args.full, np.random.default_rng(0), time_limit=140.0)
+        full = {"iterations": rf.iterations, "seconds": rf.seconds,
+                "cpu_s": time.process_time() - c0, "cost": rf.cost,
+                "gap_to_optimum": rf.cost / opt - 1.0, "tree_nodes": rf.tree_nodes,
+                "pruned_frac": rf.pruned / max(rf.iterations, 1)}
+        print(f"full run {args.full} iterations", json.dumps(full), flush=True)
+
     ipb = med([r["it_per_s_binary"] for r in rows])
     ipp = med([r["it_per_s_prob"] for r in rows])
     out = {
@@ -228,6 +262,19 @@ def main() -> int:
         if ompl else None,
         "ompl_cost_note": "OMPL path length / v_max [s] (time at top speed, no crowd term)",
         "ompl_it_per_s_crowd": ompl_crowd[0]["it_per_s"] if ompl_crowd else None,
+        "ompl_it_per_cpu_s": med([o["it_per_cpu_s"] for o in ompl]) if ompl else None,
+        "pruned_frac_prob": med([r["pruned_frac_prob"] for r in rows]),
+        "edges_per_it_prob": med([r["edges_per_it_prob"] for r in rows]),
+        "edges_per_it_binary": med([r["edges_per_it_binary"] for r in rows]),
+        "unpruned_it_per_s_prob": unpruned["it_per_s"],
+        "unpruned_it_per_cpu_s_prob": unpruned["it_per_cpu_s"],
+        "unpruned_within_1pct_s": unpruned["within_1pct_s"],
+        "full_iterations": full["iterations"] if full else None,
+        "full_run_s": full["seconds"] if full else None,
+        "full_run_cpu_s": full["cpu_s"] if full else None,
+        "full_run_gap": full["gap_to_optimum"] if full else None,
+        "lattice_evaluated": ex.evaluated,
+        "load_average_before": load_before[0],
         "swept_cells_s": t_swept, "problem_build_s": t_build,
         "problem_rebuild_s": t_rebuild,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

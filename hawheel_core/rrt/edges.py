@@ -33,8 +33,8 @@ then, per run, two look-ups in prefix sums count occupied cells (collision) and
 crowded cells (crowd, for the collision-free edges only); a run in
 one constant-probability stretch adds p * (its dwell); a run crossing changes of
 probability is summed as p(first cell) times its dwell plus, per change of probability
-inside it (``change_pos``), the step times the run's dwell beyond the change (from the
-run's cumulative dwell ``cdwell``), all runs at once.
+inside it (``change_pos``), the step times the run's dwell beyond the change (a partial
+sum of the swept cells' own dwell array, no per-cell copy), all runs at once.
 The map-independent part (runs, boxes, cumulative dwell: ``run_geometry``) is computed
 once per (table, swept cells) and persisted under ``HAWHEEL_CACHE`` (~/.cache/hawheel)
 as ``runs-<digest>.npz`` (digest of the swept cells, the table and the mode; atomic
@@ -45,7 +45,7 @@ Results are kept in a dense lazily filled cache over (position, primitive), floa
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
 only committed for the pages actually touched. When that table would exceed
 ``cache_limit`` (big databases), a direct-mapped hash cache of 2^23 entries (key
-int64 + value float32, 96 MB; a colliding entry overwrites) takes its place.
+int32 + value float32, 64 MB; a colliding entry overwrites) takes its place.
 
 Index: for each (end heading, end speed) group the primitives ending there (for
 NearNodesToCome: a sample's candidate predecessors are those primitives shifted
@@ -178,13 +178,18 @@ class EdgeModel:
     cache: np.ndarray | None
     """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
     hkeys: np.ndarray | None = None
-    """(2^HASH_BITS,) int64 keys of the hash cache (-1 = empty), when ``cache`` is None."""
+    """(2^HASH_BITS,) int32 (int64 for huge key spaces) keys of the hash cache (-1 = empty),
+    when ``cache`` is None."""
     hvals: np.ndarray | None = None
     """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
-    cdwell: np.ndarray | None = None
-    """(K_r,) float64 dwell of each run's cells up to and including this one."""
+    cell_dwell: np.ndarray | None = None
+    """(K_r,) float32 raw dwell of each representative cell, in run order."""
+    dwell_scale: float = 1.0
+    """Normalisation 1 / m applied to ``cell_dwell`` (see the module docstring)."""
     change_pos: np.ndarray | None = None
     """Sorted flat (like ``prob``) indices c where the probability differs from c - 1."""
+    n_evaluated: int = 0
+    """Edges evaluated so far (cache misses), for benchmarks."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide.
@@ -195,6 +200,7 @@ class EdgeModel:
         where the second does."""
         pos = np.asarray(pos, dtype=np.int64)
         prim = np.asarray(prim, dtype=np.int64)
+        self.n_evaluated += pos.size
         if pos.size <= SCALAR_EDGES and self.mode == "exposure":
             return np.array([self._evaluate_one(p, k)
                              for p, k in zip(pos.tolist(), prim.tolist(), strict=True)])
@@ -244,23 +250,28 @@ class EdgeModel:
                    runs: np.ndarray) -> np.ndarray:
         """sum dwell p over the cells of ``runs`` (flat run-space span a .. b - 1, symmetry
         element ``sym``; cell i of a run lies at a + i (ascending symmetry) or b - 1 - i),
-        without a loop: with D(x) the run's dwell over the flat cells [a, x) (from the
-        cumulative dwell) and W its total,
-        ``sum = p(a) W + sum over changes a < c < b of (p(c) - p(c - 1)) (W - D(c))``."""
-        assert self.cdwell is not None and self.change_pos is not None
-        cd, prob, cp = self.cdwell, self.prob, self.change_pos
+        without a loop: with D(x) the run's dwell over the flat cells [a, x) and W its
+        total, ``sum = p(a) W + sum over changes a < c < b of (p(c) - p(c - 1)) (W - D(c))``;
+        D(c) is the dwell of the run's first c - a cells (ascending) or W minus that of
+        its first b - c cells (descending), summed from the raw cell dwell."""
+        assert self.cell_dwell is not None and self.change_pos is not None
+        prob, cp = self.prob, self.change_pos
         cs = self.run_cstart[runs]
-        W = cd[cs + (b - a) - 1]
+        W = self.run_dwell[runs]
         total = prob[a] * W
         lo = cp.searchsorted(a, "right")
         cnt = cp.searchsorted(b - 1, "right") - lo
         r = np.repeat(np.arange(runs.size), cnt)
         c = cp[np.arange(r.size) + np.repeat(lo - (np.cumsum(cnt) - cnt), cnt)]
-        ar, br, csr = a[r], b[r], cs[r]
-        d = np.where(_SYM_ASC[sym[r]], cd[csr + np.maximum(c - ar, 1) - 1],
-                     W[r] - cd[csr + br - c - 1])
-        total += np.bincount(r, weights=(prob[c] - prob[c - 1]) * (W[r] - d),
-                             minlength=runs.size)
+        asc = _SYM_ASC[sym[r]]
+        j = np.where(asc, c - a[r], b[r] - c)          # >= 1 cells
+        starts = np.cumsum(j) - j
+        cells = np.arange(int(j.sum())) + np.repeat(cs[r] - starts, j)
+        pre = np.add.reduceat(self.cell_dwell[cells], starts, dtype=np.float64) \
+            * self.dwell_scale if r.size else np.zeros(0)
+        Wr = W[r]
+        beyond = np.where(asc, Wr - pre, pre)           # W - D(c)
+        total += np.bincount(r, weights=(prob[c] - prob[c - 1]) * beyond, minlength=runs.size)
         return total
 
     def _thesis(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
@@ -346,6 +357,7 @@ class EdgeModel:
         if self.cache is not None:
             v = self.cache.item(c)
             if v == 0.0:
+                self.n_evaluated += 1
                 v = float(np.float32(self._evaluate_one(c // self.n, c % self.n) + 1.0))
                 self.cache[c] = v
             crowd = v - 1.0
@@ -354,10 +366,12 @@ class EdgeModel:
             if self.hkeys.item(h) == c:
                 crowd = float(self.hvals.item(h))
             else:
+                self.n_evaluated += 1
                 crowd = float(np.float32(self._evaluate_one(c // self.n, c % self.n)))
                 self.hkeys[h] = c
                 self.hvals[h] = crowd
         else:
+            self.n_evaluated += 1
             crowd = self._evaluate_one(c // self.n, c % self.n)
         return crowd * self.w_p if crowd != math.inf else math.inf
 
@@ -418,8 +432,11 @@ class RunGeometry:
     """(n, 4) int64 x0, y0, x1, y1 of each table primitive's cells."""
     reach: int
     sigma: np.ndarray | None
-    cdwell: np.ndarray
-    """(K_r,) float64 cumulative normalised dwell within each run (inclusive)."""
+    cell_dwell: np.ndarray
+    """(K_r,) float32 raw dwell of each representative cell in run order (the swept
+    cells' own array when the runs keep its order)."""
+    dwell_scale: float
+    """1 / m: the normalisation of the dwell."""
 
 
 #: RunGeometry per (swept, table, mode, n_sigma, resolution) object ids; holds the keyed
@@ -427,8 +444,8 @@ class RunGeometry:
 _GEOMETRY: dict[tuple, tuple] = {}
 _GEOMETRY_MAX = 4
 #: Version of the on-disk run geometry (bump when its layout or meaning changes).
-GEOMETRY_VERSION = 1
-#: Arrays of a RunGeometry stored on disk (``cdwell`` is recomputed from the dwell).
+GEOMETRY_VERSION = 2
+#: Arrays of a RunGeometry stored on disk (the cell dwell comes from the swept cells).
 _STORED = ("trep", "tsym", "run_ptr", "run_dwell", "run_cstart", "run_sym", "bbox")
 
 
@@ -495,43 +512,34 @@ def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGe
     try:
         with np.load(path, allow_pickle=False) as z:
             d = {name: z[name] for name in z.files}
-        rdwell = _normalised_dwell(table, swept)
+        cell_dwell, scale = _dwell_and_scale(table, swept)
         order = d["order"]
         if order.size:
-            rdwell = rdwell[order]
+            cell_dwell = cell_dwell[order]
         run_cstart = d["run_cstart"].astype(np.int64)
-        run_len = np.diff(np.append(run_cstart, rdwell.shape[0])).astype(np.int64)
+        run_len = np.diff(np.append(run_cstart, cell_dwell.shape[0])).astype(np.int64)
         return RunGeometry(
             trep=d["trep"].astype(np.int64), tsym=d["tsym"].astype(np.int8),
             run_ptr=d["run_ptr"].astype(np.int64), run_dwell=d["run_dwell"],
             run_cstart=run_cstart, run_len=run_len, run_sym=d["run_sym"],
             bbox=d["bbox"].astype(np.int64), reach=int(d["reach"].reshape(-1)[0]),
-            sigma=d.get("sigma"),
-            cdwell=_run_cumsum(rdwell, run_cstart, run_len))
+            sigma=d.get("sigma"), cell_dwell=cell_dwell, dwell_scale=scale)
     except Exception:  # a damaged or foreign file: rebuild (and overwrite it)
         return None
 
 
-def _normalised_dwell(table: PrimitiveTable, swept: SweptLike) -> np.ndarray:
-    """(K_r,) float64 representative dwell scaled by m^-1 = sum duration / sum dwell
-    (sums over the whole table, each primitive counted through its representative)."""
+def _dwell_and_scale(table: PrimitiveTable, swept: SweptLike) -> tuple[np.ndarray, float]:
+    """(raw float32 representative dwell, m^-1 = sum duration / sum dwell), the sums over
+    the whole table, each primitive counted through its representative."""
     rip, _, rdwell, trep, _ = _swept_reps(swept, table.n)
-    rdwell = rdwell.astype(np.float64)
+    rdwell = np.asarray(rdwell, dtype=np.float32)
     R = rip.shape[0] - 1
-    rep_total = np.add.reduceat(rdwell, rip[:-1]) if rdwell.size else np.zeros(R)
+    rep_total = np.add.reduceat(rdwell, rip[:-1], dtype=np.float64) if rdwell.size \
+        else np.zeros(R)
     rep_total[np.diff(rip) == 0] = 0.0
     total_dwell = float(rep_total[trep].sum())
-    if total_dwell > 0:
-        rdwell = rdwell * (float(np.sum(table.duration)) / total_dwell)
-    return rdwell
-
-
-def _run_cumsum(rdwell: np.ndarray, run_cstart: np.ndarray, run_len: np.ndarray) -> np.ndarray:
-    """Cumulative dwell within each run (inclusive), float64."""
-    cum = np.cumsum(rdwell)
-    if run_cstart.size:
-        cum -= np.repeat(cum[run_cstart] - rdwell[run_cstart], run_len)
-    return cum
+    scale = float(np.sum(table.duration)) / total_dwell if total_dwell > 0 else 1.0
+    return rdwell, scale
 
 
 def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sigma: int,
@@ -541,15 +549,16 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     rip, rcells, _, trep, tsym = _swept_reps(swept, n)
     R = rip.shape[0] - 1
     rcells = rcells.astype(np.int32).reshape(-1, 2)
-    rdwell = _normalised_dwell(table, swept)
+    cell_dwell, scale = _dwell_and_scale(table, swept)
     # runs of the representatives, cells in run order
     # base runs are column runs (x fixed): the footprint module lists cells by (x, y)
     run_ptr, run_x, run_y0, run_y1, order, run_cstart = row_runs(rip, rcells[:, ::-1])
     identity = order.size == 0 or bool(np.all(order == np.arange(order.size)))
     if not identity:
-        rcells, rdwell = rcells[order], rdwell[order]
+        rcells, cell_dwell = rcells[order], cell_dwell[order]
     run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int64)
-    run_dwell = np.add.reduceat(rdwell, run_cstart) if run_cstart.size else np.zeros(0)
+    run_dwell = np.add.reduceat(cell_dwell, run_cstart, dtype=np.float64) * scale \
+        if run_cstart.size else np.zeros(0)
     # bounding boxes of the representatives, then of each table primitive via its sym
     rb = np.zeros((R, 4), dtype=np.int64)
     nonempty = np.diff(rip) > 0
@@ -595,7 +604,7 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
             run_sym[sy, :, 0] = p0[:, 0]
             run_sym[sy, :, 1] = np.minimum(p0[:, 1], p1[:, 1])
             run_sym[sy, :, 2] = np.maximum(p0[:, 1], p1[:, 1])
-    geo = RunGeometry(cdwell=_run_cumsum(rdwell, run_cstart, run_len), trep=trep,
+    geo = RunGeometry(cell_dwell=cell_dwell, dwell_scale=scale, trep=trep,
                       tsym=tsym.astype(np.int8), run_ptr=run_ptr, run_dwell=run_dwell,
                       run_cstart=run_cstart.astype(np.int64), run_len=run_len,
                       run_sym=run_sym, bbox=bbox, reach=reach, sigma=sig)
@@ -672,7 +681,8 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
     hkeys = hvals = None
     if cache is None and cache_limit > 0:
-        hkeys = np.full(1 << HASH_BITS, -1, dtype=np.int64)
+        key_type = np.int32 if size < (1 << 31) else np.int64
+        hkeys = np.full(1 << HASH_BITS, -1, dtype=key_type)
         hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
     return EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
@@ -682,7 +692,8 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         run_dwell=geo.run_dwell, run_cstart=geo.run_cstart, run_len=geo.run_len,
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
-        sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cdwell=geo.cdwell,
+        sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
+        dwell_scale=geo.dwell_scale,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
 
 

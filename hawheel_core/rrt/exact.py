@@ -51,6 +51,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
                  time_limit: float | None = None) -> SearchResult:
     """A* (or Dijkstra) from ``pb.start`` to the nearest goal state in cost."""
     t0 = time.perf_counter()
+    ev0 = pb.edges.n_evaluated
     lat = pb.lat
     HS = lat.hs
     n = pb.edges.n
@@ -177,7 +178,8 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     empty = np.zeros((0, 2), dtype=np.int64)
     if found < 0:
         return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
-                            np.zeros((0, 3)), expanded, expanded, seconds, empty)
+                            np.zeros((0, 3)), expanded, expanded, seconds, empty,
+                            evaluated=pb.edges.n_evaluated - ev0)
     chain = [found]
     prims = []
     while par[chain[-1]] != -1:
@@ -187,4 +189,4 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
                         np.array(prims[::-1], dtype=np.int64), cost,
                         np.array([[expanded, seconds, cost]]), expanded, expanded, seconds,
-                        empty)
+                        empty, evaluated=pb.edges.n_evaluated - ev0)

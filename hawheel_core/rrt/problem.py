@@ -76,6 +76,10 @@ class SearchResult:
     seconds: float
     tree_edges: np.ndarray
     """(e, 2) parent state, child state of the search tree."""
+    pruned: int = 0
+    """RRT*: iterations whose sample lay outside the informed set (no work done)."""
+    evaluated: int = 0
+    """Edges whose collision / crowd cost was computed (not from the cache)."""
 
 
 def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swept: SweptLike,

@@ -133,6 +133,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     ``2 n_iter`` nodes (and never more than the free lattice states). ``prune=False``
     turns off the branch-and-bound pruning (see the module docstring)."""
     t_start = time.perf_counter()
+    ev0 = pb.edges.n_evaluated
     lat = pb.lat
     HS = lat.hs
     n = pb.edges.n
@@ -257,6 +258,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     d = cost_radius(n_nodes, gam)
     d_n = n_nodes
     it = 0
+    n_pruned = 0
     for it in range(n_iter):
         b = it % block
         if b == 0:
@@ -274,6 +276,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         hs_ = float(hgo[s // HS])
         if limit < math.inf and hcome[s // HS] + hs_ >= limit:
             # outside the informed set: no chain through s can beat the best goal cost
+            n_pruned += 1
             if on_iteration is not None:
                 on_iteration({"cost": cost[:n_nodes], "parent": np.array(parent[:n_nodes]),
                               "eprim": np.array(eprim[:n_nodes]), "state": state[:n_nodes],
@@ -361,7 +364,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     if n_goal == 0:
         return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
                             np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
-                            tree_edges)
+                            tree_edges, pruned=n_pruned,
+                        evaluated=pb.edges.n_evaluated - ev0)
     gn = goal_nodes[:n_goal]
     u = int(gn[int(cost[gn].argmin())])
     chain = []
@@ -374,4 +378,5 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
                         np.array(prims[::-1], dtype=np.int64), best,
                         np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
-                        tree_edges)
+                        tree_edges, pruned=n_pruned,
+                        evaluated=pb.edges.n_evaluated - ev0)

@@ -187,11 +187,11 @@ def test_run_geometry_is_persisted_and_a_damaged_file_is_rebuilt(db, swept, tmp_
     assert len(files) == 1
     loaded = fresh()
     for name in ("trep", "tsym", "run_ptr", "run_dwell", "run_cstart", "run_len", "run_sym",
-                 "bbox", "cdwell"):
+                 "bbox", "cell_dwell"):
         np.testing.assert_array_equal(getattr(loaded, name), getattr(built, name))
-    assert loaded.reach == built.reach
+    assert loaded.reach == built.reach and loaded.dwell_scale == built.dwell_scale
     files[0].write_bytes(b"not a zip file")
     again = fresh()
-    np.testing.assert_array_equal(again.cdwell, built.cdwell)
+    np.testing.assert_array_equal(again.run_dwell, built.run_dwell)
     assert files[0].stat().st_size > 100   # rewritten
     edges._GEOMETRY.clear()
