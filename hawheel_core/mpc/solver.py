@@ -26,10 +26,17 @@ steps, on a shared 2-core machine at load 15-20, so absolute times are inflated)
   exact-penalty slack fires falsely (47 of 300 steps). The e >= 0 bounds carry
   multipliers ~w1 = 1e5, which ADMM builds up slowly: seeding them at a cold start
   is essential. Kept: scaling 10, eps 1e-4, adaptive rho, no polishing.
-* Active set: median 0 iterations (the shifted active set is already optimal, one
-  linear solve), p99 ~100 (a pedestrian's rows entering the QP), cold start ~30-40
-  with the controller's forward-pass seed; on the loop it is about twice as fast as
-  OSQP at the median and has no accuracy or false-violation issue, hence the default.
+* Active set: median 0 iterations (the shifted active set is already optimal: one
+  Cholesky of the k x k seed system, ~0.05-0.1 ms), cold start ~30-40 with the
+  controller's forward-pass seed; on the loop it is several times faster than OSQP at
+  the median and has no accuracy or false-violation issue, hence the default. Its
+  tail is the number of add/drop iterations (~35-40 us each in numpy): p99 ~30 (4
+  pedestrians) before the footprint rows, ~110-130 with them (session 2, load 3:
+  solver p99 ~6 ms), almost all in the speed-polygon and acceleration rows of the
+  horizon when the plan changes between steps.
+* BLAS threads: these matrices are tiny; OpenBLAS's threads then only wait for busy
+  cores (``blas.single_threaded``, used by ``sim.simulate``; the benchmark sets
+  ``OPENBLAS_NUM_THREADS=1``).
 """
 
 from __future__ import annotations
