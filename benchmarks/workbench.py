@@ -141,13 +141,14 @@ db = api.planner_database(w.global_planner.database)
 t2 = time.perf_counter()
 layers = build_layered_map(w)
 t3 = time.perf_counter()
+c3 = time.process_time()
 api._swept_for(db, layers.resolution, w.robot.vehicle)
 t4 = time.perf_counter()
 c4 = time.process_time()
 p = facade.plan(w)
 t5 = time.perf_counter()
 print(json.dumps({"import_load_s": t1 - t0, "database_s": t2 - t1, "layers_s": t3 - t2,
-                  "swept_cells_s": t4 - t3, "plan_s": t5 - t4,
+                  "swept_cells_s": t4 - t3, "swept_cells_cpu_s": c4 - c3, "plan_s": t5 - t4,
                   "plan_cpu_s": time.process_time() - c4, "found": bool(p.found),
                   "cpu_s": time.process_time()}))
 """
