@@ -55,8 +55,8 @@ class SweptCells:
     The lean data are the representatives' CSR (``rep_*``) and the table's ``rep`` /
     ``sym``: ``of(i)`` and ``gather(idx)`` map cells at lookup (SPEC 5 memory rule).
     ``indptr`` / ``cells`` / ``dwell`` are the full-table CSR, expanded on first access
-    (about 8 bytes per cell: the wheelchair database at 0.1 m is ~96 M cells, 0.77 GB;
-    prefer ``of`` / ``gather`` or work on the representatives).
+    (about 8 bytes per cell: the wheelchair database at 0.1 m is ~69 M cells, 0.55 GB,
+    against 8.7 M for its representatives; prefer ``of`` / ``gather`` or work on those).
     """
 
     resolution: float
