@@ -122,17 +122,7 @@ def _two_peds(k: int) -> Obstacles:
     return Obstacles(ped_pos=pos, ped_vel=vel)
 
 
-#: Measured 2026-12-16 with mpc/activeset.py of 43e3931 and the footprint mode: at k = 32
-#: the active-set solve of the penalised QP returns "solved" with a speed row violated by
-#: 2.8e-5 (tol 1e-9), so its u differs from the hard QP's by 7e-5 (e = 0 in both; OSQP
-#: agrees with the hard solution). A solver issue, reported to its owner.
-_ACTIVESET_SPEED_ROW = pytest.mark.xfail(
-    reason="activeset returns a speed row violated by 2.8e-5 on the penalised QP at k=32",
-    strict=False)
-
-
-@pytest.mark.parametrize("backend", [pytest.param("activeset", marks=_ACTIVESET_SPEED_ROW),
-                                     "osqp"])
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
 def test_exact_penalty_zero_when_thesis_problem_feasible(backend: str) -> None:
     ws = make_controller(replace(P, backend=backend), VP, np.array([[6.0, 2.0, np.nan]]))
     pose = np.array([0.0, 1.0, 0.0])
