@@ -250,6 +250,9 @@ class ActiveSetWorkspace(QpWorkspace):
             rhs = b - N @ x_unc
             while True:
                 R = Rb[:k, :k]
+                if k == 0:  # every seed row left
+                    lam = np.zeros(0)
+                    break
                 lam = _dtrtrs(R, _dtrtrs(R, rhs, trans=1)[0])[0]
                 if k == n_eq:
                     break
