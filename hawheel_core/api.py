@@ -82,12 +82,20 @@ def _swept_for(db, resolution: float, vehicle) -> object:
     return _SWEPT[key]
 
 
+#: What ``plan`` reports through ``status`` before its first search of a database in a
+#: process (swept cells and run geometry: read from the disk cache, or built once).
+PREPARING = "preparing the planner (swept cells, edge geometry; built once, then cached)"
+
+
 def plan(world: _World, planner: str | None = None, iterations: int | None = None,
          rng: _np.random.Generator | None = None,
-         progress: _Callable[[float], None] | None = None) -> _Plan:
+         progress: _Callable[[float], None] | None = None,
+         status: _Callable[[str], None] | None = None) -> _Plan:
     """Global plan of ``world`` (its ``global_planner`` section): RRT* MP or the exact
     lattice search (``planner`` and ``iterations`` override the scenario's);
-    ``rng`` defaults to ``numpy.random.default_rng(world.seed)``."""
+    ``rng`` defaults to ``numpy.random.default_rng(world.seed)``. ``progress(fraction)``
+    follows the search; ``status(text)`` is told ``PREPARING`` when the first plan of a
+    database in this process is about to set it up (seconds, more on a fresh machine)."""
     gp = world.global_planner
     if gp is None:
         raise ValueError("the scenario has no global_planner section")
@@ -95,6 +103,9 @@ def plan(world: _World, planner: str | None = None, iterations: int | None = Non
 
     db = planner_database(gp.database)
     layers = build_layered_map(world)
+    if status is not None and (id(db), float(layers.resolution),
+                               world.robot.vehicle) not in _SWEPT:
+        status(PREPARING)
     swept = _swept_for(db, layers.resolution, world.robot.vehicle)
     if rng is None:
         rng = _np.random.default_rng(world.seed)

@@ -177,8 +177,9 @@ def plan(world: World, planner: str | None = None, iterations: int | None = None
     """Global plan (RRT* or lattice) through ``api.plan``."""
     fn = _core("api", "plan")
     rng = np.random.default_rng(world.seed if seed is None else seed)
+    status = None if progress is None else (lambda text: progress(0.0, text))
     return _call(fn, world=world, planner=planner, iterations=iterations, rng=rng,
-                 progress=_progress_adapter(progress, "planning"))
+                 progress=_progress_adapter(progress, "planning"), status=status)
 
 
 def run(world: World, plan_: Plan | None = None, seed: int | None = None,

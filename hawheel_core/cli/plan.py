@@ -89,7 +89,8 @@ def _run(args: argparse.Namespace) -> int:
     progress = _Progress(f"plan {world.name}", args.quiet)
     try:
         plan = api.plan(world, planner=args.planner, iterations=args.iterations,
-                        rng=np.random.default_rng(world.seed), progress=progress)
+                        rng=np.random.default_rng(world.seed), progress=progress,
+                        status=progress.status)
     except (ValueError, FileNotFoundError) as exc:  # blocked start, no such database ...
         progress.close()
         print(f"{args.scenario}: {exc}", file=sys.stderr)

@@ -60,6 +60,11 @@ class _Progress:
         else:
             print(f"{self.label}: {step}%", file=sys.stderr, flush=True)
 
+    def status(self, text: str) -> None:
+        """One line of what is happening before the percentages start."""
+        if not self.quiet:
+            print(f"{self.label}: {text}", file=sys.stderr, flush=True)
+
     def close(self) -> None:
         if self.tty and not self.quiet and self.last >= 0:
             print(file=sys.stderr)

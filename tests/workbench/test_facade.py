@@ -55,3 +55,18 @@ def test_call_passes_only_accepted_keywords() -> None:
 def test_missing_core_function_is_reported_by_name() -> None:
     with pytest.raises(facade.CoreUnavailableError, match="no_such_function"):
         facade._core("api", "no_such_function")
+
+
+def test_first_plan_of_a_database_says_it_is_preparing(monkeypatch) -> None:
+    from hawheel_core import api
+
+    monkeypatch.setattr(api, "_SWEPT", {})  # as in a new process
+    world = facade.to_world(facade.load(facade.DEFAULT_SCENARIO))
+    seen: list[tuple[float, str]] = []
+    p = facade.plan(world, iterations=200, progress=lambda f, text: seen.append((f, text)))
+    assert p.found or p.iterations == 200
+    assert seen[0] == (0.0, api.PREPARING)
+    assert seen[-1][1] == "planning" and all(t == "planning" for _, t in seen[1:])
+    seen.clear()
+    facade.plan(world, iterations=200, progress=lambda f, text: seen.append((f, text)))
+    assert seen and all(t == "planning" for _, t in seen)
