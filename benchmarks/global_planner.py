@@ -142,7 +142,14 @@ def main() -> int:
     if gp is None:
         print("the scenario has no global_planner", file=sys.stderr)
         return 1
+    from hawheel_core.primitives.database import resolve
+
     name = args.database or gp.database
+    if args.database is None and not resolve(name).exists():
+        # never start a long database build from a benchmark: the shipped one instead
+        print(f"database {name!r} is not built here: using 'wheelchair' "
+              "(pass --database to choose)", flush=True)
+        name = "wheelchair"
     t0 = time.perf_counter()
     db = load_database(name)
     t_db = time.perf_counter() - t0

@@ -10,10 +10,12 @@ gives Dijkstra).
 Lazy, deferred edges: the primitive cost alone is a lower bound of an edge's cost
 (crowd >= 0), so an edge s -> t has ``f_lb = g(s) + cost_k + h(t) <= f`` of t through
 it. It can only matter once the search reaches that f: edges with ``f_lb`` above the
-current ``f(s) + BUCKET`` are not evaluated at expansion but kept (as source state and
-slot in its out list, 16 bytes) in buckets by ``floor(f_lb / BUCKET)``; before the open
-list pops a state with value F, every bucket starting at or below F is rebuilt into
-edges, evaluated in one vectorised batch and relaxed.
+current ``f(s) + BUCKET`` are not evaluated at expansion but kept (source state, slot
+in its out list and bucket ``floor(f_lb / BUCKET)``, 24 bytes an edge), one piece per
+expansion filed under its least bucket; before the open list pops a state with value F,
+every bucket starting at or below F is taken: its edges up to ``F + BUCKET`` are
+rebuilt, evaluated in one vectorised batch and relaxed, the others filed under their
+own buckets (one sort per bucket taken, none per expansion).
 Edges whose ``f_lb`` exceeds the optimum are thus never evaluated, and the result is
 the same as eager A*'s (a popped state's g is final: no unevaluated edge could lower
 it, as every such edge has ``f_lb`` > F).
@@ -39,6 +41,7 @@ from hawheel_core.rrt.problem import Problem, SearchResult
 BLOCK = 512
 #: Width [cost units] of the f buckets of deferred edges.
 BUCKET = 0.25
+KEY_CAP = np.iinfo(np.int16).max
 
 
 def goal_distance_heuristic(pb: Problem, v_max: float) -> np.ndarray:
@@ -79,8 +82,15 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     out_ptr = np.concatenate([[0], np.cumsum(out_len)])
     flat_sdelta = np.concatenate(out_sdelta) if out_len.sum() else np.zeros(0, np.int64)
     flat_prim = np.concatenate(out_prim) if out_len.sum() else np.zeros(0, np.int64)
-    deferred: dict[int, list[tuple[np.ndarray, np.ndarray]]] = {}
+    deferred: dict[int, list[tuple[np.ndarray, ...]]] = {}
     dheap: list[int] = []
+
+    def add(q: int, part: tuple[np.ndarray, ...]) -> None:
+        if q in deferred:
+            deferred[q].append(part)
+        else:
+            deferred[q] = [part]
+            heapq.heappush(dheap, q)
 
     def relax(src: np.ndarray, tgt: np.ndarray, ks: np.ndarray, lb: np.ndarray,
               cidx: np.ndarray) -> None:
@@ -116,6 +126,19 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
             parts = deferred.pop(heapq.heappop(dheap))
             src = np.concatenate([p[0] for p in parts])
             fi = np.concatenate([p[1] for p in parts])
+            key = np.concatenate([p[2] for p in parts])
+            now = key.astype(np.float64) * BUCKET <= f_top + BUCKET
+            if not now.all():
+                rest = (~now).nonzero()[0]
+                kr = key[rest]
+                o = rest[np.argsort(kr, kind="stable")]
+                ko = key[o]
+                cut = [0, *(np.flatnonzero(np.diff(ko)) + 1).tolist(), o.size]
+                for q0, q1 in zip(cut[:-1], cut[1:], strict=True):
+                    sel = o[q0:q1]
+                    add(int(ko[q0]), (src[sel], fi[sel], ko[q0:q1]))
+                keep = now.nonzero()[0]
+                src, fi = src[keep], fi[keep]
             tgt = src + flat_sdelta[fi]
             ks = flat_prim[fi]
             relax(src, tgt, ks, g[src] + prim_cost[ks], (src // HS) * n + ks)
@@ -151,8 +174,10 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         tgt, ks, lb = tgt[imp], ks[imp], lb[imp]
         cidx = (s // HS) * n + ks
         src = np.full(tgt.size, s, dtype=np.int64)
-        key = np.floor((lb + hpos[tgt // HS]) / BUCKET).astype(np.int64)
-        now = key * BUCKET <= f_top + BUCKET
+        # int16 buckets (capped: a capped edge is only evaluated early, which is safe) so
+        # that numpy's stable sort is a radix sort
+        key = np.minimum(np.floor((lb + hpos[tgt // HS]) / BUCKET), KEY_CAP).astype(np.int16)
+        now = key.astype(np.float64) * BUCKET <= f_top + BUCKET
         if now.all():
             relax(src, tgt, ks, lb, cidx)
             continue
@@ -160,20 +185,9 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         if nw.size:
             relax(src[nw], tgt[nw], ks[nw], lb[nw], cidx[nw])
         later = (~now).nonzero()[0]
-        fi = ok[imp[later]] + out_ptr[gi]
         kl = key[later]
-        o = np.argsort(kl, kind="stable")
-        kl, fi = kl[o], fi[o]
-        starts = np.flatnonzero(np.diff(kl)) + 1
-        bounds = [0, *starts.tolist(), kl.size]
-        for q0, q1 in zip(bounds[:-1], bounds[1:], strict=True):
-            q = int(kl[q0])
-            part = (src[:q1 - q0], fi[q0:q1])
-            if q in deferred:
-                deferred[q].append(part)
-            else:
-                deferred[q] = [part]
-                heapq.heappush(dheap, q)
+        # one piece per expansion, filed under its least bucket; split when reached
+        add(int(kl.min()), (src[:later.size], ok[imp[later]] + out_ptr[gi], kl))
     seconds = time.perf_counter() - t0
     empty = np.zeros((0, 2), dtype=np.int64)
     if found < 0:
