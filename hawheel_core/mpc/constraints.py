@@ -51,7 +51,13 @@ flipping with centimetres of noise; a robot clearly on one side keeps its side. 
 end-point line of a safe approach keeps its normal ``h`` but passes through the
 polygon's nearest point along it, ``l = h' c + min_v h' o_v`` (the thesis's line
 through Pm separates P from Pm only; a footprint on its side could still reach the
-polygon). The rows then move in by the footprint's support (``mpc.footprint``).
+polygon). A wall's row is the line through the polygon's point q nearest to r, normal
+to ``q - r`` (``nearest_walls``): the face line beside a face, and at a corner a line
+that turns with r, so P slides round the end of a wall; the farthest face of the
+thesis's rule holds P at a corner when the goal lies round it (measured: 6.2d stuck
+0.33 m from a waypoint below a door jamb, 6.1.1 with 11 violation steps at the end of
+wall B; with the nearest point, goal reached and 0 violations). The rows then move in
+by the footprint's support (``mpc.footprint``).
 
 **Orientation.** Every half-plane ``h' x <= l`` is flipped if needed so that the
 robot position of its step satisfies it (the robot position the MPC knows for that
@@ -287,7 +293,8 @@ def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray,
 
 
 def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
-               cone_inflation: float = 0.0, pass_bias: float = 0.0) -> HalfPlanes:
+               cone_inflation: float = 0.0, pass_bias: float = 0.0,
+               nearest_walls: bool = False) -> HalfPlanes:
     """Edge choice, activation and orientation for all slots and steps 0..N.
 
     ``robot`` (N+1, 2) [m]: P at each step; ``robot_vel`` (N+1, 2) [m/s].
@@ -295,7 +302,8 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     this far out from the polygon's centre, radially (the cone of the polygon grown at
     its vertices by the robot's extent; 0: the thesis's cone of P). ``pass_bias`` [m]:
     the edge choice of activated slots sees P moved this far to the right of its line
-    of sight to the obstacle (0: the thesis).
+    of sight to the obstacle (0: the thesis). ``nearest_walls``: slots without
+    activation (walls) get the line through their point nearest to P.
     Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
@@ -352,6 +360,24 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
         lim = np.where(alt, (hu * c.conj()).real + sup, lim)
     else:
         lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
+    if nearest_walls and np.any(~geom.activation):
+        # Slots without activation (walls): the line through the polygon's point nearest
+        # to r, normal to it (the face line when that point is inside a face; at a
+        # corner it turns with r, so P can slide round the corner).
+        a = o[:, None, :] - d[..., None]  # vertices - r, (S, N+1, V)
+        b = o2[:, None, :] - d[..., None]
+        ab = b - a
+        den = np.maximum((ab * ab.conj()).real, 1e-18)
+        t = np.clip(-(a * ab.conj()).real / den, 0.0, 1.0)
+        q = a + t * ab  # nearest point of each edge, relative to r
+        qd = np.abs(q)
+        j = np.argmin(np.where((ab * ab.conj()).real > 1e-18, qd, INF), axis=-1)
+        qn = np.take_along_axis(q, j[..., None], axis=-1)[..., 0]
+        qa = np.abs(qn)
+        use = ~geom.activation[:, None] & ~inside & (qa > 1e-9)
+        hq = qn / np.where(use, qa, 1.0)
+        h = np.where(use, hq, h)
+        lim = np.where(use, (hq * (qn + r[None, :]).conj()).real, lim)
     # Orientation: the robot position of that step satisfies the row.
     sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
     h = sgn * h

@@ -32,8 +32,9 @@ position row keeps the chair's rectangle, not only P, on its side: its limit mov
 by the footprint's support at the heading predicted for that step, swept over the
 neighbouring steps, step 1 over every reachable turn (``mpc.footprint``; walls by at
 least ``wall_margin``); the soft tightening keeps what is left of dl; the cone test and
-the edge choice see the chair's extent, and a safe approach's end-point line is moved
-to the polygon so that it holds all of it (``constraints`` module docstring). Same
+the edge choice see the chair's extent, a safe approach's end-point line is moved to
+the polygon so that it holds all of it, and a wall's row is the line through its point
+nearest to P (``constraints`` module docstring). Same
 rows and variables as the thesis's formulation. The headings are the previous plan's,
 so a footprint may not fit far ahead (e.g. still turned when it passes a pedestrian in
 a corridor): the exact-penalty slack then reports ``violation`` although the step it
@@ -624,9 +625,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     robot[1:] += xi0
     rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
-    if p.footprint == "rectangle":  # the chair's extent in the cone and the edge choice
+    if p.footprint == "rectangle":  # chair-sized cone and edge choice, nearest-point walls
         vp = ws.vehicle
-        hp = cons.halfplanes(geom, robot, rvel, vp.length / 2.0, vp.width / 2.0)
+        hp = cons.halfplanes(geom, robot, rvel, vp.length / 2.0, vp.width / 2.0, True)
     else:
         hp = cons.halfplanes(geom, robot, rvel)
     st = ws.struct

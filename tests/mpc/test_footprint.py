@@ -188,3 +188,22 @@ def test_safe_approach_line_holds_the_whole_box_in_footprint_mode():
     assert np.all(verts @ h >= lim - 1e-12)
     assert np.min(verts @ h) == pytest.approx(lim)
     assert h @ r[0] <= lim  # the robot's side
+
+
+def test_nearest_point_wall_rows():
+    """A wall rectangle [0, 2] x [0, 0.2]: beside its face the row is the face line; past
+    its corner it is the line through the corner normal to corner - r (P can slide round
+    the corner), where the thesis's farthest face would block one direction."""
+    verts = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 0.2], [0.0, 0.2]])
+    c = verts.mean(axis=0)
+    g = cons.SlotGeometry(c[None, None, :] + np.zeros((1, 2, 2)), (verts - c)[None],
+                          np.zeros((1, 2)), np.array([False]), np.array([True]))
+    r = np.array([[1.0, -0.5], [2.4, -0.3]])
+    v = np.zeros((2, 2))
+    hp = cons.halfplanes(g, r, v, 0.525, 0.33, True)
+    np.testing.assert_allclose(hp.h[0, 0], [0.0, 1.0], atol=1e-12)  # y <= 0
+    assert hp.l[0, 0] == pytest.approx(0.0)
+    np.testing.assert_allclose(hp.h[0, 1], [-0.8, 0.6], atol=1e-12)  # towards (2, 0)
+    assert hp.l[0, 1] == pytest.approx(-0.8 * 2.0)
+    thesis = cons.halfplanes(g, r, v)
+    np.testing.assert_allclose(thesis.h[0, 1], [-1.0, 0.0], atol=1e-12)  # end face x >= 2
