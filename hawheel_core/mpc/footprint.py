@@ -41,7 +41,8 @@ a moving pedestrian's line is only checked at the samples).
 interval also holds ``theta_0 +- w_max tau``, every heading one step can reach, so its
 row holds whatever turn the new solution asks (the predicted headings lag a new plan
 by up to one step's turn). Every executed sample therefore keeps the footprint on the
-row's side when the QP is solved without the exact-penalty slack.
+row's side when the QP is solved without the exact-penalty slack and the row is not
+capped (below).
 
 **Cap.** Wall rows, as ``constraints.tighten``: the move is at most P's current
 clearance to the step-0 line (``l_0 - h_0' xi(0)``, at least 0), so a start closer to
