@@ -72,6 +72,8 @@ from hawheel_core.rrt.lattice import Lattice, map_ratio
 CACHE_LIMIT_BYTES = 1 << 29
 #: Batches of at most this many edges are evaluated one by one with scalar look-ups.
 SCALAR_EDGES = 4
+#: Larger batches are evaluated in chunks of this many edges (bounded temporaries).
+EVAL_CHUNK = 8192
 #: log2 of the entries of the hash cache used when the dense one is too big.
 HASH_BITS = 23
 _MULT = np.uint64(0x9E3779B97F4A7C15)
@@ -200,10 +202,15 @@ class EdgeModel:
         where the second does."""
         pos = np.asarray(pos, dtype=np.int64)
         prim = np.asarray(prim, dtype=np.int64)
-        self.n_evaluated += pos.size
+        if pos.size <= EVAL_CHUNK:
+            self.n_evaluated += pos.size
         if pos.size <= SCALAR_EDGES and self.mode == "exposure":
             return np.array([self._evaluate_one(p, k)
                              for p, k in zip(pos.tolist(), prim.tolist(), strict=True)])
+        if pos.size > EVAL_CHUNK:  # bounded temporaries (~26 runs an edge)
+            return np.concatenate([self.evaluate(pos[i:i + EVAL_CHUNK],
+                                                 prim[i:i + EVAL_CHUNK])
+                                   for i in range(0, pos.size, EVAL_CHUNK)])
         out = np.zeros(pos.shape[0])
         if pos.size == 0:
             return out

@@ -11,11 +11,14 @@ Lazy, deferred edges: the primitive cost alone is a lower bound of an edge's cos
 (crowd >= 0), so an edge s -> t has ``f_lb = g(s) + cost_k + h(t) <= f`` of t through
 it. It can only matter once the search reaches that f: edges with ``f_lb`` above the
 current ``f(s) + BUCKET`` are not evaluated at expansion but kept (source state, slot
-in its out list and bucket ``floor(f_lb / BUCKET)``, 24 bytes an edge), one piece per
+in its out list and bucket ``floor(f_lb / BUCKET)``: 8 bytes an edge), one piece per
 expansion filed under its least bucket; before the open list pops a state with value F,
 every bucket starting at or below F is taken: its edges up to ``F + BUCKET`` are
 rebuilt, evaluated in one vectorised batch and relaxed, the others filed under their
-own buckets (one sort per bucket taken, none per expansion).
+own buckets (one sort per bucket taken, none per expansion). Edges beyond
+``f(s) + HORIZON`` are not stored at all: a marker under the bucket just past the horizon
+makes the search re-expand s (g(s) is final) for them when it gets there, so memory stays
+bounded (the edges of one expansion within the horizon).
 Edges whose ``f_lb`` exceeds the optimum are thus never evaluated, and the result is
 the same as eager A*'s (a popped state's g is final: no unevaluated edge could lower
 it, as every such edge has ``f_lb`` > F).
@@ -42,6 +45,11 @@ BLOCK = 512
 #: Width [cost units] of the f buckets of deferred edges.
 BUCKET = 0.25
 KEY_CAP = np.iinfo(np.int16).max
+#: Deferred edges are rebuilt and relaxed in chunks of this many.
+RELAX_CHUNK = 1 << 16
+#: Edges beyond f + HORIZON [cost units] are not stored: a marker brings the search back
+#: to the state when it gets there (bounded memory; on 6.2a no state needs it twice).
+HORIZON = 4.0
 
 
 def goal_distance_heuristic(pb: Problem, v_max: float) -> np.ndarray:
@@ -82,6 +90,8 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     out_ptr = np.concatenate([[0], np.cumsum(out_len)])
     flat_sdelta = np.concatenate(out_sdelta) if out_len.sum() else np.zeros(0, np.int64)
     flat_prim = np.concatenate(out_prim) if out_len.sum() else np.zeros(0, np.int64)
+    state_type = np.int32 if lat.n_states < (1 << 31) else np.int64
+    slot_type = np.int16 if out_len.max(initial=0) <= np.iinfo(np.int16).max else np.int32
     deferred: dict[int, list[tuple[np.ndarray, ...]]] = {}
     dheap: list[int] = []
 
@@ -117,31 +127,90 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         fopen[tb] = fb
         np.minimum.at(bmin, tb // BLOCK, fb)
 
+    def bucket_of(f: float) -> int:
+        return KEY_CAP + 1 if f >= (KEY_CAP + 1) * BUCKET else int(math.floor(f / BUCKET))
+
+    markers: dict[int, list[tuple[int, int]]] = {}
+    mheap: list[int] = []
+
+    def expand(s: int, f_top: float, lo_key: int) -> None:
+        """Relax s's out-edges with bucket <= F's + 1, defer those up to F + HORIZON and
+        leave a marker to come back for the rest; ``lo_key`` >= 0 (coming back): only the
+        edges beyond that bucket, the others were handled before."""
+        gi = s % HS
+        tgt = s + out_sdelta[gi]
+        ok = (free[tgt] & ~closed[tgt]).nonzero()[0]
+        if ok.size == 0:
+            return
+        tgt = tgt[ok]
+        ks = out_prim[gi][ok]
+        # primitive cost alone is a lower bound: skip edges that cannot improve
+        lb = g[s] + prim_cost[ks]
+        imp = (lb < g[tgt]).nonzero()[0]
+        if imp.size == 0:
+            return
+        slot = ok[imp]
+        tgt, ks, lb = tgt[imp], ks[imp], lb[imp]
+        # int16 buckets (capped: a capped edge is only evaluated early, which is safe) so
+        # that numpy's stable sort is a radix sort
+        key = np.minimum(np.floor((lb + hpos[tgt // HS]) / BUCKET), KEY_CAP).astype(np.int16)
+        if lo_key >= 0:
+            sel = (key > lo_key).nonzero()[0]
+            slot, tgt, ks, lb, key = slot[sel], tgt[sel], ks[sel], lb[sel], key[sel]
+        now_key = bucket_of(f_top) + 1
+        now = key <= now_key
+        if now.all():
+            relax(np.full(tgt.size, s, dtype=np.int64), tgt, ks, lb, (s // HS) * n + ks)
+            return
+        nw = now.nonzero()[0]
+        if nw.size:
+            relax(np.full(nw.size, s, dtype=np.int64), tgt[nw], ks[nw], lb[nw],
+                  (s // HS) * n + ks[nw])
+        h_key = bucket_of(f_top + HORIZON)
+        mid = (~now & (key <= h_key)).nonzero()[0]
+        if mid.size:
+            # one piece per expansion, filed under its least bucket; split when reached
+            km = key[mid]
+            add(int(km.min()), (np.full(mid.size, s, dtype=state_type),
+                                slot[mid].astype(slot_type), km))
+        if (key > h_key).any():
+            q = h_key + 1
+            if q in markers:
+                markers[q].append((s, h_key))
+            else:
+                markers[q] = [(s, h_key)]
+                heapq.heappush(mheap, q)
+
     expanded = 0
     found = -1
     while True:
         b = int(bmin.argmin())
         f_top = float(bmin[b])
+        if mheap and mheap[0] * BUCKET <= f_top and (not dheap or mheap[0] <= dheap[0]):
+            for s_m, k_m in markers.pop(heapq.heappop(mheap)):
+                expand(s_m, f_top, k_m)
+            continue
         if dheap and dheap[0] * BUCKET <= f_top:
             parts = deferred.pop(heapq.heappop(dheap))
             src = np.concatenate([p[0] for p in parts])
-            fi = np.concatenate([p[1] for p in parts])
+            slot = np.concatenate([p[1] for p in parts])
             key = np.concatenate([p[2] for p in parts])
-            now = key.astype(np.float64) * BUCKET <= f_top + BUCKET
+            now = key <= bucket_of(f_top) + 1
             if not now.all():
                 rest = (~now).nonzero()[0]
-                kr = key[rest]
-                o = rest[np.argsort(kr, kind="stable")]
+                o = rest[np.argsort(key[rest], kind="stable")]
                 ko = key[o]
                 cut = [0, *(np.flatnonzero(np.diff(ko)) + 1).tolist(), o.size]
                 for q0, q1 in zip(cut[:-1], cut[1:], strict=True):
                     sel = o[q0:q1]
-                    add(int(ko[q0]), (src[sel], fi[sel], ko[q0:q1]))
+                    add(int(ko[q0]), (src[sel], slot[sel], ko[q0:q1]))
                 keep = now.nonzero()[0]
-                src, fi = src[keep], fi[keep]
-            tgt = src + flat_sdelta[fi]
-            ks = flat_prim[fi]
-            relax(src, tgt, ks, g[src] + prim_cost[ks], (src // HS) * n + ks)
+                src, slot = src[keep], slot[keep]
+            for i in range(0, src.size, RELAX_CHUNK):   # bounded temporaries
+                sc = src[i:i + RELAX_CHUNK].astype(np.int64)
+                fi = out_ptr[sc % HS] + slot[i:i + RELAX_CHUNK]
+                ks = flat_prim[fi]
+                relax(sc, sc + flat_sdelta[fi], ks, g[sc] + prim_cost[ks], (sc // HS) * n + ks)
             continue
         if f_top == np.inf:
             break
@@ -158,36 +227,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         if time_limit is not None and expanded % 512 == 0 \
                 and time.perf_counter() - t0 > time_limit:
             break
-        gi = s % HS
-        tgt = s + out_sdelta[gi]
-        ok = (free[tgt] & ~closed[tgt]).nonzero()[0]
-        if ok.size == 0:
-            continue
-        tgt = tgt[ok]
-        ks = out_prim[gi][ok]
-        gs = g[s]
-        # primitive cost alone is a lower bound: skip edges that cannot improve
-        lb = gs + prim_cost[ks]
-        imp = (lb < g[tgt]).nonzero()[0]
-        if imp.size == 0:
-            continue
-        tgt, ks, lb = tgt[imp], ks[imp], lb[imp]
-        cidx = (s // HS) * n + ks
-        src = np.full(tgt.size, s, dtype=np.int64)
-        # int16 buckets (capped: a capped edge is only evaluated early, which is safe) so
-        # that numpy's stable sort is a radix sort
-        key = np.minimum(np.floor((lb + hpos[tgt // HS]) / BUCKET), KEY_CAP).astype(np.int16)
-        now = key.astype(np.float64) * BUCKET <= f_top + BUCKET
-        if now.all():
-            relax(src, tgt, ks, lb, cidx)
-            continue
-        nw = now.nonzero()[0]
-        if nw.size:
-            relax(src[nw], tgt[nw], ks[nw], lb[nw], cidx[nw])
-        later = (~now).nonzero()[0]
-        kl = key[later]
-        # one piece per expansion, filed under its least bucket; split when reached
-        add(int(kl.min()), (src[:later.size], ok[imp[later]] + out_ptr[gi], kl))
+        expand(s, f_top, -1)
     seconds = time.perf_counter() - t0
     empty = np.zeros((0, 2), dtype=np.int64)
     if found < 0:

@@ -69,3 +69,20 @@ def test_unreachable_goal_is_reported(db, swept) -> None:
     pb = problem_for_world(w, w.global_planner, db, swept=swept)
     res = exact_search(pb, v_max=db.grid.v_max)
     assert not res.found and res.cost == np.inf
+
+
+@pytest.mark.parametrize("horizon", [0.3, 1.0])
+def test_deferred_edges_and_revisits_keep_the_optimum(horizon, db, swept, monkeypatch) -> None:
+    """A short horizon makes the search come back to expanded states (markers) many
+    times; the optimum is the eager Dijkstra's."""
+    from hawheel_core.rrt import exact
+
+    w = room_world((6.0, 4.0), [rect(3.0, 0.0, 3.2, 2.0)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 1.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    want = exact_search(pb, v_max=db.grid.v_max, heuristic=False).cost
+    monkeypatch.setattr(exact, "HORIZON", horizon)
+    got = exact_search(pb, v_max=db.grid.v_max)
+    assert got.found and got.cost == pytest.approx(want, rel=1e-9)
+    assert got.cost == pytest.approx(brute_force(pb), rel=1e-6)
