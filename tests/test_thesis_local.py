@@ -25,7 +25,9 @@ from hawheel_core import metrics, sim
 THESIS = Path(__file__).resolve().parent.parent / "scenarios" / "thesis"
 ALL = ("6_1_1", "6_1_2", "6_1_3", "6_1_4_slack", "6_1_4_noslack", "6_1_5a", "6_1_5b",
        "6_1_5c")
-FAST = ("6_1_3",)
+#: Rows run in the default (CI) set: all of them, ~5 s in all on 2 cores (each scenario is
+#: simulated once per session, ``_run`` is cached); none is left to ``-m slow``.
+FAST = ALL
 #: Speed tolerance of issue 3: within v_max + 1 %.
 SPEED_TOL = 0.01
 
@@ -127,7 +129,6 @@ def test_6_1_3_deviates_and_keeps_the_virtual_box():
     assert m["reached"] and m["collisions"] == 0
 
 
-@pytest.mark.slow
 def test_6_1_4_clearance_larger_with_slack():
     _, _, with_slack = _run("6_1_4_slack")
     _, _, without = _run("6_1_4_noslack")
@@ -135,7 +136,6 @@ def test_6_1_4_clearance_larger_with_slack():
     assert with_slack["min_pedestrian_distance_m"] > without["min_pedestrian_distance_m"]
 
 
-@pytest.mark.slow
 def test_6_1_5c_follows_then_overtakes_the_slow_pedestrian():
     """p1 walks down at 0.3 m/s on the first leg (1.5, 8.5) -> (1.5, 1.5): the chair is
     first behind it (larger y), later ahead of it (smaller y), before waypoint 0."""
