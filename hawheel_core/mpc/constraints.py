@@ -122,9 +122,23 @@ class HalfPlanes:
 def point_offsets(radius: np.ndarray, sides: np.ndarray, phi0: np.ndarray,
                   n_vert: int) -> np.ndarray:
     """Regular-polygon vertex offsets (p, n_vert, 2) [m], padded by repeating the last."""
-    k = np.minimum(np.arange(n_vert)[None, :], sides[:, None] - 1)
-    ang = 2.0 * np.pi * k / sides[:, None] + phi0[:, None]
-    return radius[:, None, None] * np.stack([np.cos(ang), np.sin(ang)], axis=-1)
+    ang = _polygon_angles(tuple(np.asarray(sides).tolist()), n_vert) + phi0[:, None]
+    out = np.empty((len(ang), n_vert, 2))
+    r = np.asarray(radius)[:, None]
+    np.multiply(r, np.cos(ang), out=out[..., 0])
+    np.multiply(r, np.sin(ang), out=out[..., 1])
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _polygon_angles(sides: tuple[int, ...], n_vert: int) -> np.ndarray:
+    """Vertex angles (p, n_vert) [rad] of regular polygons before the rotation phi0
+    (read-only, cached: the same slots come back every step)."""
+    s = np.array(sides)
+    k = np.minimum(np.arange(n_vert)[None, :], s[:, None] - 1)
+    ang = 2.0 * np.pi * k / s[:, None]
+    ang.setflags(write=False)
+    return ang
 
 
 def phi0_rule(pos: np.ndarray, vel: np.ndarray, robot: np.ndarray, v_still: float) -> np.ndarray:
@@ -256,6 +270,8 @@ def wall_distances(walls: PreparedWalls, point: np.ndarray) -> np.ndarray:
 def select_walls(walls: PreparedWalls, point: np.ndarray, wall_range: float,
                  max_walls: int) -> np.ndarray:
     """Indices of at most ``max_walls`` walls within ``wall_range`` of ``point``, nearest first."""
+    if len(walls.vertices) == 0:
+        return np.zeros(0, dtype=np.intp)
     d = wall_distances(walls, point)
     idx = np.flatnonzero(d <= wall_range)
     idx = idx[np.argsort(d[idx], kind="stable")]
@@ -353,14 +369,14 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     alt = ~keep & (pn > 1e-12)
     hu = pm / np.where(alt, pn, 1.0)
     h = np.where(alt, hu, h)
-    if cone_inflation > 0.0 and np.any(alt):
+    if cone_inflation > 0.0 and alt.any():
         # Footprint mode: the line moved to the polygon's nearest point along hu (it
         # touches the polygon, so the half-plane holds all of it, not only Pm).
         sup = (hu[..., None] * o.conj()[:, None, :]).real.min(axis=-1)
         lim = np.where(alt, (hu * c.conj()).real + sup, lim)
     else:
         lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
-    if nearest_walls and np.any(~geom.activation):
+    if nearest_walls and not geom.activation.all():
         # Slots without activation (walls): the line through the polygon's point nearest
         # to r, normal to it (the face line when that point is inside a face; at a
         # corner it turns with r, so P can slide round the corner).
@@ -372,7 +388,7 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
         q = a + t * ab  # nearest point of each edge, relative to r
         qd = np.abs(q)
         j = np.argmin(np.where((ab * ab.conj()).real > 1e-18, qd, INF), axis=-1)
-        qn = np.take_along_axis(q, j[..., None], axis=-1)[..., 0]
+        qn = q.reshape(-1)[cell0 + j]  # q[s, i, j[s, i]]
         qa = np.abs(qn)
         use = ~geom.activation[:, None] & ~inside & (qa > 1e-9)
         hq = qn / np.where(use, qa, 1.0)
@@ -381,7 +397,8 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     # Orientation: the robot position of that step satisfies the row.
     sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
     h = sgn * h
-    return HalfPlanes(np.stack([h.real, h.imag], axis=-1), sgn * lim, e, ~alt, inside)
+    h = np.ascontiguousarray(h)  # (S, N+1) complex viewed as (S, N+1, 2) floats
+    return HalfPlanes(h.view(float).reshape(*h.shape, 2), sgn * lim, e, ~alt, inside)
 
 
 def tighten(hp: HalfPlanes, slots: np.ndarray, margin: float | np.ndarray,

@@ -392,13 +392,13 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     skind = np.full(S, KIND_UNUSED)
     sindex = np.full(S, -1)
     # Unused slots: a small square far away (keeps every number finite).
-    offsets[:] = _UNUSED_SQUARE[np.minimum(np.arange(nv), 3)]
+    offsets[:] = _unused_offsets(nv)
     centre[:] = xi0 + 1e4
     # Stable slots: an obstacle keeps its slot while it stays in the QP, so the warm
     # start's multipliers stay with the obstacle they belong to.
-    pslot = _assign_slots(ws._slot_of, [(int(kind[i]), int(index[i])) for i in keep],
-                          ws.max_obstacles)
-    wslot = _assign_slots(ws._wall_slot_of, [(KIND_WALL, int(i)) for i in widx],
+    pslot = _assign_slots(ws._slot_of, list(zip(kind[keep].tolist(), index[keep].tolist(),
+                                                strict=True)), ws.max_obstacles)
+    wslot = _assign_slots(ws._wall_slot_of, [(KIND_WALL, i) for i in widx.tolist()],
                           ws.wall_slots)
     ws._slot_of, ws._wall_slot_of = pslot, wslot
     if n_pt:
@@ -427,6 +427,14 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         sindex[sl] = walls.source[widx]
     geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
     return geom, skind, sindex
+
+
+@functools.lru_cache(maxsize=8)
+def _unused_offsets(nv: int) -> np.ndarray:
+    """Offsets (nv, 2) [m] of an unused slot's square (read-only, cached)."""
+    o = _UNUSED_SQUARE[np.minimum(np.arange(nv), 3)]
+    o.setflags(write=False)
+    return o
 
 
 @functools.lru_cache(maxsize=8)
