@@ -100,7 +100,8 @@ class SlotGeometry:
     activation: np.ndarray
     """(S,) bool: apply the collision-cone test (False: always keep the edge)."""
     active: np.ndarray
-    """(S,) bool: slot in use."""
+    """(S,) bool: slot in use (the rows of unused slots are left unspecified: the QP
+    zeroes them)."""
 
 
 @dataclass(frozen=True)
@@ -376,7 +377,8 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
         lim = np.where(alt, (hu * c.conj()).real + sup, lim)
     else:
         lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
-    if nearest_walls and not geom.activation.all():
+    walls = geom.active & ~geom.activation
+    if nearest_walls and walls.any():
         # Slots without activation (walls): the line through the polygon's point nearest
         # to r, normal to it (the face line when that point is inside a face; at a
         # corner it turns with r, so P can slide round the corner).
@@ -390,7 +392,7 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
         j = np.argmin(np.where((ab * ab.conj()).real > 1e-18, qd, INF), axis=-1)
         qn = q.reshape(-1)[cell0 + j]  # q[s, i, j[s, i]]
         qa = np.abs(qn)
-        use = ~geom.activation[:, None] & ~inside & (qa > 1e-9)
+        use = walls[:, None] & ~inside & (qa > 1e-9)
         hq = qn / np.where(use, qa, 1.0)
         h = np.where(use, hq, h)
         lim = np.where(use, (hq * (qn + r[None, :]).conj()).real, lim)

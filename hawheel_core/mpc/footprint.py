@@ -76,16 +76,13 @@ def predicted_headings(theta0: float, u: np.ndarray, eps: float, tau: float,
     """Headings (N+1,) [rad] (unwrapped) at steps 0..N under P velocities ``u`` (N, 2)
     [m/s] from ``theta0`` [rad]: ``w = (-sin th u_x + cos th u_y) / eps`` clipped to
     ``w_max`` [rad/s], ``th += tau w``."""
-    n = len(u)
-    out = np.empty(n + 1)
     th = float(theta0)
-    out[0] = th
-    ux, uy = u[:, 0].tolist(), u[:, 1].tolist()
-    for k in range(n):
-        w = (-math.sin(th) * ux[k] + math.cos(th) * uy[k]) / eps
+    out = [th]
+    for ux, uy in u.tolist():
+        w = (-math.sin(th) * ux + math.cos(th) * uy) / eps
         th += tau * min(max(w, -w_max), w_max)
-        out[k + 1] = th
-    return out
+        out.append(th)
+    return np.array(out)
 
 
 def heading_intervals(theta: np.ndarray, first_turn: float) -> tuple[np.ndarray, np.ndarray]:
@@ -110,9 +107,9 @@ def support(h: np.ndarray, lo: np.ndarray, hi: np.ndarray, corners: np.ndarray) 
     e^{i phi} f`` at the two ends, corner c peaks inside a span below pi iff z turns
     through the positive real axis (``Im z_lo <= 0 <= Im z_hi`` and one of them in the
     right half-plane); a span of pi or more is taken as a peak (an upper bound)."""
-    f = corners[:, 0] + 1j * corners[:, 1]  # (C,)
+    f = np.ascontiguousarray(corners, dtype=float).view(complex)[:, 0]  # (C,)
     rho = np.abs(f)
-    hc = (h[..., 0] - 1j * h[..., 1])[..., None]  # conj(h), (S, N+1, 1)
+    hc = np.ascontiguousarray(h, dtype=float).view(complex).conj()  # conj(h), (S, N+1, 1)
     z_lo = hc * (np.exp(1j * lo)[None, :, None] * f)
     z_hi = hc * (np.exp(1j * hi)[None, :, None] * f)
     peak = (z_lo.imag <= 0.0) & (z_hi.imag >= 0.0) & ((z_lo.real > 0.0) | (z_hi.real > 0.0))
