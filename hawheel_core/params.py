@@ -133,8 +133,11 @@ class MpcParams:
     """Gain [1/s] of the saturated proportional heading law (thesis 4.6)."""
     max_iter: int = 4000
     """Hard iteration cap of the QP solver."""
-    time_limit: float = 0.02
-    """Hard wall-time cap of one QP solve [s]."""
+    time_limit: float = 0.016
+    """Hard wall-time cap of one QP solve [s]: 16 ms, so that a capped solve plus the
+    rest of the step (constraint building, update, output: median 0.5-0.65 ms, at most
+    3.3 ms measured by ``benchmarks/mpc_step.py`` at load 2 on 2 cores) stays within
+    the 20 ms worst-step target of issue 3."""
     backend: str = "activeset"
     """QP backend name: ``activeset`` (dense dual active set, the default by the
     benchmark) or ``osqp`` (see ``mpc.solver``)."""
