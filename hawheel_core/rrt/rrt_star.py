@@ -80,7 +80,8 @@ def cost_radius(n: int, gamma: float) -> float:
 
 def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.ndarray],
              bound: float = math.inf,
-             extra_one: Callable[[int], float] | None = None) -> tuple[float, int]:
+             extra_one: Callable[[int], float] | None = None, *, base: int = 0,
+             sel: np.ndarray | None = None) -> tuple[float, int]:
     """min over i of ``lb[i] + extra(cidx[i])`` (``extra`` = w_p crowd, inf on collision)
     below ``bound``, evaluating few edges.
 
@@ -88,8 +89,17 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
     (the crowd cost is >= 0, inf on collision), so only candidates whose bound is below
     the best full cost found so far are evaluated, cheapest bounds first in growing
     batches (1, 8, 64, ...; ``extra_one``, when given, evaluates the first with scalar
-    look-ups). Returns (best, index), or (bound, -1) when none is below it.
+    look-ups). With ``sel``, candidate i's cache index is ``base + cidx[sel[i]]`` (built
+    only for the evaluated ones). Returns (best, index), or (bound, -1) when none is below.
     """
+    if sel is not None:
+        table, pick = cidx, sel
+
+        def ci(i):
+            return base + table[pick[i]]
+    else:
+        def ci(i):
+            return cidx[i]
     if bound == math.inf:
         if lb.size == 0:
             return bound, -1
@@ -99,8 +109,8 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
         if rem.size == 0:
             return bound, -1
         j = int(rem[int(lb[rem].argmin())])
-    best = float(lb[j]) + (extra_one(int(cidx[j])) if extra_one is not None
-                           else float(extra(cidx[j:j + 1])[0]))
+    best = float(lb[j]) + (extra_one(int(ci(j))) if extra_one is not None
+                           else float(extra(np.atleast_1d(ci(j)))[0]))
     if best >= bound:
         best, bi = bound, -1
     else:
@@ -118,7 +128,7 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
             rem = rem[np.argpartition(lbw[rem], batch - 1)[:batch]]
         batch *= 8
         lbw[rem] = math.inf
-        full = lb[rem] + extra(cidx[rem])
+        full = lb[rem] + extra(ci(rem))
         k = int(full.argmin())
         if full[k] < best:
             best, bi = float(full[k]), int(rem[k])
@@ -309,7 +319,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             if ok.size:
                 nodes = nodes[ok]
                 lb = cost[nodes] + ic[ok]
-                c_new, j = lazy_min(lb, (s // HS) * n + cd[ok], extra, bound, extra_one)
+                c_new, j = lazy_min(lb, cd, extra, bound, extra_one, base=(s // HS) * n,
+                                    sel=ok)
                 if j >= 0:
                     p = int(nodes[j])
                     k = int(pb.index.in_prim[g][ok[j]])
