@@ -411,7 +411,7 @@ def tighten(hp: HalfPlanes, slots: np.ndarray, margin: float | np.ndarray,
     margin of a slot is capped at P's current clearance to its step-0 line
     (``l0 - h0' xi0``, at least 0), so a P already closer than ``margin`` is asked not to
     come closer, not to jump out (which the acceleration limits may not allow)."""
-    if not np.any(slots):
+    if not np.asarray(slots).any():
         return hp
     clear0 = hp.l[:, 0] - hp.h[:, 0] @ np.asarray(xi0, float)
     cap = np.maximum(clear0, 0.0)[:, None]

@@ -679,7 +679,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
         lay = st.layout
         res = QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
-    inside_now = bool(np.any(hp.inside[:, 0] & geom.active))
+    inside_now = bool((hp.inside[:, 0] & geom.active).any())
     if res.usable:
         x = res.x
         U = x[: 2 * N].reshape(N, 2)
