@@ -244,16 +244,13 @@ class EdgeModel:
         one-past-end in its line space, symmetry element of each edge)."""
         rd = self.rep[prim]
         sd = self.sym[prim].astype(np.int64)
-        base = self.pos_base[pos, 1 - (sd & 1)].astype(np.int32)
+        base = self.pos_base[pos, 1 - (sd & 1)]
         rs = self.run_ptr[rd]
         rl = self.run_ptr[rd + 1] - rs
-        # int32 run arrays (every flat space here is < 2^31): half the memory traffic
-        grp = np.repeat(np.arange(pos.size, dtype=np.int32), rl)
-        idx = np.arange(int(rl.sum()), dtype=np.int32) \
-            + np.repeat((rs - (np.cumsum(rl) - rl)).astype(np.int32), rl)
-        off = self.run_off.reshape(-1, 2)[np.repeat((sd * self.run_dwell.shape[0])
-                                                    .astype(np.int32), rl) + idx]
-        bg = np.repeat(base, rl)
+        grp = np.repeat(np.arange(pos.size), rl)
+        idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
+        off = self.run_off.reshape(-1, 2)[sd[grp] * self.run_dwell.shape[0] + idx]
+        bg = base[grp]
         return grp, idx, bg + off[:, 0], bg + off[:, 1], sd
 
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
