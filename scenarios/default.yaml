@@ -49,7 +49,7 @@ robot:
 global_planner:
   planner: rrt
   database: wheelchair
-  iterations: 10000   # ~10 s on 2 cores; the workbench opens planned and playing
+  iterations: 10000   # ~5 s on 2 cores (first plan of a process); the workbench opens planned and playing
   w_p: 10
   crowd_cost: exposure
   goal_region: {center: [17.5, 2.5], size: [1, 1]}
