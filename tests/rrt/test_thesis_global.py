@@ -1,6 +1,9 @@
-"""Thesis 6.2a-d on the shipped scenario files with a real primitive database (slow).
+"""Thesis 6.2a-d on the shipped scenario files with a real primitive database.
 
-The scenario's database is used when its file exists, else the ``wheelchair`` one, else
+6.2a, 6.2d and the dense re-check run in the default set (~25 s on 2 cores) on the
+shipped ``wheelchair`` database, so CI checks them on every machine alike; 6.2b and
+6.2c (iteration sweep, ~1 min) are ``slow`` and use the scenario's database when its
+file exists (``thesis``, built once into the cache), else ``wheelchair``, else
 ``data/tiny_wheelchair.npz`` (8 headings, speeds 0.35 and 0.7 m/s, +-1 m, built with
 ``primitives.build_database``); a test never triggers a database build.
 """
@@ -17,16 +20,18 @@ from hawheel_core import api
 from hawheel_core.geometry import point_in_polygon
 from hawheel_core.scenario import load_world
 
-pytestmark = pytest.mark.slow
 ROOT = Path(__file__).resolve().parents[2]
 TINY = Path(__file__).resolve().parent / "data" / "tiny_wheelchair.npz"
 
 
-def world_with_db(name: str, **gp):
+def world_with_db(name: str, shipped: bool = False, **gp):
+    """The thesis scenario ``name`` with the first database file found (``shipped``: skip
+    the scenario's own database and start from the shipped ``wheelchair`` one)."""
     from hawheel_core.primitives.database import resolve
 
     w = load_world(ROOT / "scenarios" / "thesis" / f"{name}.yaml")
-    for db in (w.global_planner.database, "wheelchair", str(TINY)):
+    own = () if shipped else (w.global_planner.database,)
+    for db in (*own, "wheelchair", str(TINY)):
         if resolve(db).exists():
             return dataclasses.replace(w, global_planner=dataclasses.replace(
                 w.global_planner, database=db, **gp))
@@ -43,7 +48,7 @@ def densest(world) -> np.ndarray:
 
 
 def test_6_2a_crowd_aware_plan_avoids_the_dense_cluster() -> None:
-    w = world_with_db("6_2a", planner="lattice")
+    w = world_with_db("6_2a", shipped=True, planner="lattice")
     free_w = dataclasses.replace(w, global_planner=dataclasses.replace(w.global_planner,
                                                                       w_p=0.0))
     crowded = api.plan(w)
@@ -55,6 +60,7 @@ def test_6_2a_crowd_aware_plan_avoids_the_dense_cluster() -> None:
     assert crowded.crowd_cost < 0.5 * free.crowd_cost
 
 
+@pytest.mark.slow
 def test_6_2b_cost_over_iterations_falls_to_the_lattice_optimum() -> None:
     w = world_with_db("6_2b")
     opt = api.plan(w, planner="lattice").cost
@@ -65,6 +71,7 @@ def test_6_2b_cost_over_iterations_falls_to_the_lattice_optimum() -> None:
     assert costs[-1] <= 1.05 * opt
 
 
+@pytest.mark.slow
 def test_6_2c_crosses_the_only_passage_by_the_shortest_way() -> None:
     w = world_with_db("6_2c", planner="lattice")
     p = api.plan(w)
@@ -78,7 +85,7 @@ def test_6_2c_crosses_the_only_passage_by_the_shortest_way() -> None:
 
 
 def test_6_2d_full_pipeline_reaches_the_goal_without_collision() -> None:
-    w = world_with_db("6_2d")
+    w = world_with_db("6_2d", shipped=True)
     trace = api.run_pipeline(w)
     assert trace.plan is not None and trace.plan.found
     assert trace.reached
@@ -88,7 +95,7 @@ def test_6_2d_full_pipeline_reaches_the_goal_without_collision() -> None:
 def test_real_database_plans_are_collision_free_by_dense_recheck() -> None:
     from tests.rrt.synthetic_db import footprint_collides
 
-    w = world_with_db("6_2a")
+    w = world_with_db("6_2a", shipped=True)
     for planner in ("lattice", "rrt"):
         p = api.plan(w, planner=planner, iterations=8_000)
         assert p.found
