@@ -2,10 +2,14 @@
 
 States are the free lattice states, edges the database primitives placed at each
 state's position (``edges.EdgeModel``, cost ``cost_k + w_p crowd``). The heuristic is
-``bounds.goal_bound``: the distance to the goal rectangle over the most ground a
-primitive covers per unit of cost (never more than ``v_max``: every cost integrand is
->= 1), admissible and consistent, so A* returns the true optimum (``heuristic=False``
-gives Dijkstra).
+the larger of ``bounds.goal_bound`` (the distance to the goal rectangle over the most
+ground a primitive covers per unit of cost, never more than ``v_max``: every cost
+integrand is >= 1) and ``bounds.wall_bound`` (the cheapest chain of table displacements
+to the goal through positions with a free state: it goes around walls), both admissible
+and consistent, so A* returns the true optimum (``heuristic=False`` gives Dijkstra;
+``heuristic="distance"`` the straight-line bound alone). States whose position has no
+displacement chain to the goal (``wall_bound`` = inf) cannot reach it and are never
+opened.
 
 Lazy, deferred edges: the primitive cost alone is a lower bound of an edge's cost
 (crowd >= 0), so an edge s -> t has ``f_lb = g(s) + cost_k + h(t) <= f`` of t through
@@ -37,7 +41,7 @@ import time
 
 import numpy as np
 
-from hawheel_core.rrt.bounds import cost_rate, goal_bound
+from hawheel_core.rrt.bounds import cost_rate, goal_bound, wall_bound
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: States per block of the open list's two-level argmin.
@@ -52,26 +56,40 @@ RELAX_CHUNK = 1 << 16
 HORIZON = 4.0
 
 
-def goal_distance_heuristic(pb: Problem, v_max: float) -> np.ndarray:
-    """(n_pos,) lower bound [cost units] of the cost to go from each lattice position."""
-    rate = cost_rate(pb.lat, pb.table, v_max)
-    return goal_bound(pb.lat, pb.goal_region.center, pb.goal_region.size, rate)
+def goal_distance_heuristic(pb: Problem, v_max: float, *, walls: bool = True) -> np.ndarray:
+    """(n_states,) lower bound [cost units] of the cost to go from each lattice state:
+    the straight-line bound, and with ``walls`` the larger of it and ``wall_bound``
+    (which depends on the state's speed)."""
+    lat = pb.lat
+    rate = cost_rate(lat, pb.table, v_max)
+    h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
+    hs = np.broadcast_to(h[:, None, None], (lat.n_pos, lat.n_heading, lat.n_speed))
+    if walls:
+        hw = wall_bound(lat, pb.table, pb.free, pb.goal)
+        hs = np.maximum(hs, hw[:, None, :])
+    return np.ascontiguousarray(hs).ravel()
 
 
-def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
+def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
                  time_limit: float | None = None) -> SearchResult:
-    """A* (or Dijkstra) from ``pb.start`` to the nearest goal state in cost."""
+    """A* (or Dijkstra) from ``pb.start`` to the nearest goal state in cost;
+    ``heuristic``: True (wall-aware), "distance" (straight line only) or False."""
     t0 = time.perf_counter()
     ev0 = pb.edges.n_evaluated
     lat = pb.lat
     HS = lat.hs
     n = pb.edges.n
     out_sdelta, out_prim = pb.index.out_sdelta, pb.index.out_prim
-    free = pb.free
     goal = pb.goal
     extra = pb.edges.extra
     prim_cost = pb.edges.prim_cost
-    hpos = goal_distance_heuristic(pb, v_max) if heuristic else np.zeros(lat.n_pos)
+    if heuristic:
+        hst = goal_distance_heuristic(pb, v_max, walls=heuristic != "distance")
+        # states that cannot reach the goal (h = inf) are treated as blocked
+        free = pb.free & np.isfinite(hst)
+    else:
+        hst = np.zeros(lat.n_states)
+        free = pb.free
     g = np.full(lat.n_states, np.inf)
     closed = np.zeros(lat.n_states, dtype=bool)
     par = np.full(lat.n_states, -1, dtype=np.int64)
@@ -82,7 +100,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
     fopen = np.full(n_blocks * BLOCK, np.inf)
     fblock = fopen.reshape(n_blocks, BLOCK)
     bmin = np.full(n_blocks, np.inf)
-    fopen[pb.start] = float(hpos[pb.start // HS])
+    fopen[pb.start] = float(hst[pb.start])
     bmin[pb.start // BLOCK] = fopen[pb.start]
     # deferred edges by bucket floor(f_lb / BUCKET): lists of (source states, flat index
     # into the concatenated out lists), rebuilt into edges when the bucket is reached
@@ -123,7 +141,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         g[tb] = cb
         par[tb] = sb
         pprim[tb] = kb
-        fb = cb + hpos[tb // HS]
+        fb = cb + hst[tb]
         fopen[tb] = fb
         np.minimum.at(bmin, tb // BLOCK, fb)
 
@@ -153,7 +171,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool = True,
         tgt, ks, lb = tgt[imp], ks[imp], lb[imp]
         # int16 buckets (capped: a capped edge is only evaluated early, which is safe) so
         # that numpy's stable sort is a radix sort
-        key = np.minimum(np.floor((lb + hpos[tgt // HS]) / BUCKET), KEY_CAP).astype(np.int16)
+        key = np.minimum(np.floor((lb + hst[tgt]) / BUCKET), KEY_CAP).astype(np.int16)
         if lo_key >= 0:
             sel = (key > lo_key).nonzero()[0]
             slot, tgt, ks, lb, key = slot[sel], tgt[sel], ks[sel], lb[sel], key[sel]

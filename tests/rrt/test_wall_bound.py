@@ -1,0 +1,84 @@
+"""The wall-aware heuristic (``bounds.wall_bound``): admissible against the true
+cost-to-go of every state, and the exact optimum is unchanged with fewer expansions."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from hawheel_core.rrt.exact import exact_search, goal_distance_heuristic
+from hawheel_core.rrt.planner import problem_for_world
+from tests.rrt.synthetic_db import rect, room_world
+
+
+@pytest.fixture(scope="module")
+def wall_problem(db, swept):
+    # a thick wall across most of the room between start and goal: the straight line is
+    # blocked (moves may jump a thin wall in the relaxation: swept cells are not checked)
+    w = room_world((6.0, 4.0), [rect(2.4, 0.0, 3.6, 2.4)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 1.0))
+    return problem_for_world(w, w.global_planner, db, swept=swept)
+
+
+def cost_to_go(pb) -> np.ndarray:
+    """(n_states,) true optimal cost to a goal state: Dijkstra over the reversed edges
+    between free states (collision-checked, crowd cost included)."""
+    lat, t = pb.lat, pb.table
+    src, dst, ks = [], [], []
+    fs = pb.free_states
+    for g in range(lat.hs):
+        h, v = divmod(g, lat.n_speed)
+        k = np.flatnonzero((t.start_heading == h) & (t.start_speed == v))
+        s = fs[fs % lat.hs == g]
+        i, j, _, _ = lat.decode(s)
+        S, K = np.meshgrid(np.arange(s.size), k, indexing="ij")
+        ends = lat.state_index(i[S] + t.dx[K], j[S] + t.dy[K], t.end_heading[K], t.end_speed[K])
+        src.append(s[S].ravel())
+        dst.append(ends.ravel())
+        ks.append(K.ravel())
+    src, dst, ks = (np.concatenate(a) for a in (src, dst, ks))
+    keep = pb.free[dst]
+    src, dst, ks = src[keep], dst[keep], ks[keep]
+    c = t.cost[ks] + pb.edges.w_p * pb.edges.evaluate(src // lat.hs, ks)
+    ok = np.isfinite(c)
+    # several primitives may join the same pair: keep the cheapest (the constructor sums)
+    o = np.lexsort((c[ok], src[ok], dst[ok]))
+    a, b, w = dst[ok][o], src[ok][o], c[ok][o]
+    first = np.ones(a.size, dtype=bool)
+    first[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])
+    g = sp.csr_matrix((w[first], (a[first], b[first])), shape=(lat.n_states, lat.n_states))
+    return dijkstra(g, directed=True, indices=pb.goal_states, min_only=True)
+
+
+def test_wall_heuristic_is_admissible_for_every_state(db, wall_problem):
+    pb = wall_problem
+    truth = cost_to_go(pb)
+    h = goal_distance_heuristic(pb, db.grid.v_max)
+    h0 = goal_distance_heuristic(pb, db.grid.v_max, walls=False)
+    fs = pb.free_states
+    assert np.isfinite(truth[pb.start])
+    assert np.all(h[fs] <= truth[fs] * (1 + 1e-9) + 1e-9)
+    assert np.all(h >= h0)
+    # it is tighter than the straight line where the wall is in the way
+    assert h[pb.start] > h0[pb.start] + 0.5
+    # inf only where the goal is unreachable
+    assert np.all(~np.isfinite(truth[fs][~np.isfinite(h[fs])]))
+
+
+def test_wall_heuristic_keeps_the_optimum_with_fewer_expansions(db, swept):
+    w = room_world((6.0, 4.0), [rect(2.9, 0.0, 3.1, 2.4)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 1.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    truth = cost_to_go(pb)
+    new = exact_search(pb, v_max=db.grid.v_max)
+    old = exact_search(pb, v_max=db.grid.v_max, heuristic="distance")
+    dijk = exact_search(pb, v_max=db.grid.v_max, heuristic=False)
+    assert new.found and old.found and dijk.found
+    assert new.cost == pytest.approx(truth[pb.start], rel=1e-6)
+    assert old.cost == pytest.approx(new.cost, rel=1e-9)
+    assert dijk.cost == pytest.approx(new.cost, rel=1e-9)
+    assert new.iterations < old.iterations <= dijk.iterations
