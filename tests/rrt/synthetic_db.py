@@ -256,3 +256,25 @@ def footprint_collides(samples: np.ndarray, walls, bounds: np.ndarray,
         held = ((np.abs(lx) <= vehicle.length / 2) & (np.abs(ly) <= vehicle.width / 2)).any(axis=1)
         out |= inside | cross | held
     return out
+
+
+def all_edges(pb) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(src, dst, cost) of every lattice edge between free states of problem ``pb``,
+    evaluated directly (collision inf, crowd cost included): the brute-force reference."""
+    lat, t = pb.lat, pb.table
+    src, dst, ks = [], [], []
+    fs = pb.free_states
+    for g in range(lat.hs):
+        h, v = divmod(g, lat.n_speed)
+        k = np.flatnonzero((t.start_heading == h) & (t.start_speed == v))
+        s = fs[fs % lat.hs == g]
+        i, j, _, _ = lat.decode(s)
+        S, K = np.meshgrid(np.arange(s.size), k, indexing="ij")
+        ends = lat.state_index(i[S] + t.dx[K], j[S] + t.dy[K], t.end_heading[K], t.end_speed[K])
+        src.append(s[S].ravel())
+        dst.append(ends.ravel())
+        ks.append(K.ravel())
+    src, dst, ks = (np.concatenate(a) for a in (src, dst, ks))
+    keep = pb.free[dst]
+    src, dst, ks = src[keep], dst[keep], ks[keep]
+    return src, dst, t.cost[ks] + pb.edges.w_p * pb.edges.evaluate(src // lat.hs, ks)

@@ -7,28 +7,13 @@ import pytest
 
 from hawheel_core.rrt.exact import exact_search
 from hawheel_core.rrt.planner import problem_for_world
-from tests.rrt.synthetic_db import rect, room_world
+from tests.rrt.synthetic_db import all_edges, rect, room_world
 
 
 def brute_force(pb) -> float:
     """Bellman-Ford over all edges between free states (direct evaluation, no cache)."""
-    lat, t = pb.lat, pb.table
-    src, dst, ks = [], [], []
-    fs = pb.free_states
-    for g in range(lat.hs):
-        h, v = divmod(g, lat.n_speed)
-        k = np.flatnonzero((t.start_heading == h) & (t.start_speed == v))
-        s = fs[fs % lat.hs == g]
-        i, j, _, _ = lat.decode(s)
-        S, K = np.meshgrid(np.arange(s.size), k, indexing="ij")
-        ends = lat.state_index(i[S] + t.dx[K], j[S] + t.dy[K], t.end_heading[K], t.end_speed[K])
-        src.append(s[S].ravel())
-        dst.append(ends.ravel())
-        ks.append(K.ravel())
-    src, dst, ks = (np.concatenate(a) for a in (src, dst, ks))
-    keep = pb.free[dst]
-    src, dst, ks = src[keep], dst[keep], ks[keep]
-    c = t.cost[ks] + pb.edges.w_p * pb.edges.evaluate(src // lat.hs, ks)
+    lat = pb.lat
+    src, dst, c = all_edges(pb)
     dist = np.full(lat.n_states, np.inf)
     dist[pb.start] = 0.0
     for _ in range(pb.free_states.size):

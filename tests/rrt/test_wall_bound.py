@@ -10,7 +10,7 @@ from scipy.sparse.csgraph import dijkstra
 
 from hawheel_core.rrt.exact import exact_search, goal_distance_heuristic
 from hawheel_core.rrt.planner import problem_for_world
-from tests.rrt.synthetic_db import rect, room_world
+from tests.rrt.synthetic_db import all_edges, rect, room_world
 
 
 @pytest.fixture(scope="module")
@@ -26,23 +26,8 @@ def wall_problem(db, swept):
 def cost_to_go(pb) -> np.ndarray:
     """(n_states,) true optimal cost to a goal state: Dijkstra over the reversed edges
     between free states (collision-checked, crowd cost included)."""
-    lat, t = pb.lat, pb.table
-    src, dst, ks = [], [], []
-    fs = pb.free_states
-    for g in range(lat.hs):
-        h, v = divmod(g, lat.n_speed)
-        k = np.flatnonzero((t.start_heading == h) & (t.start_speed == v))
-        s = fs[fs % lat.hs == g]
-        i, j, _, _ = lat.decode(s)
-        S, K = np.meshgrid(np.arange(s.size), k, indexing="ij")
-        ends = lat.state_index(i[S] + t.dx[K], j[S] + t.dy[K], t.end_heading[K], t.end_speed[K])
-        src.append(s[S].ravel())
-        dst.append(ends.ravel())
-        ks.append(K.ravel())
-    src, dst, ks = (np.concatenate(a) for a in (src, dst, ks))
-    keep = pb.free[dst]
-    src, dst, ks = src[keep], dst[keep], ks[keep]
-    c = t.cost[ks] + pb.edges.w_p * pb.edges.evaluate(src // lat.hs, ks)
+    lat = pb.lat
+    src, dst, c = all_edges(pb)
     ok = np.isfinite(c)
     # several primitives may join the same pair: keep the cheapest (the constructor sums)
     o = np.lexsort((c[ok], src[ok], dst[ok]))
