@@ -1,0 +1,545 @@
+"""Compiled (numba) kernels of the dual active-set QP backend (``mpc.activeset``).
+
+The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (``P = L L'``) is solved as in
+``mpc.activeset``'s docstring; this module holds the loops, on preallocated arrays:
+
+* ``A`` is kept in CSR (``indptr``, ``indices``, ``data``): ``A x`` costs nnz(A), and
+  a row's y-space normal is ``g_i = L^-1 a_i = sum_j a_ij (L^-T)[j, :]`` (``LinvT`` is
+  ``L^-T``, upper triangular, C order).
+* The working set W (k rows; equalities first) is factorised as
+  ``G_W = [g_w1 ... g_wk] = Q R``: ``QT`` (rows 0..k-1) holds Q' (orthonormal rows),
+  ``R`` (leading k x k) is upper triangular. Appending g: ``w = Q'g``,
+  ``g_perp = g - Q w`` (one re-orthogonalisation pass when ``|g_perp|^2 < |g|^2 / 2``),
+  ``R <- [[R, w], [0, |g_perp|]]``, ``Q <- [Q, g_perp / |g_perp|]``. Deleting column j:
+  shift R's columns j+1.. left and zero the sub-diagonal by Givens rotations
+  ``[c s; -s c]`` (``c = a / hypot(a, b)``, ``s = b / hypot(a, b)``) on rows
+  (i, i+1) of R and the same rotation on Q's columns (i, i+1), i = j..k-2.
+* **Seed** (:func:`seed`): equalities, then the warm rows (largest |y| first, sign from
+  y's sign), each appended in turn; a row with ``|g_perp| <= 1e-8 max(1, max_i R_ii)``
+  depends on earlier ones and is left out (a dependent equality is an error). The
+  multipliers solve ``R'R lambda = b_W - N_W x_unc`` (``x_unc = -P^-1 q``); while an
+  inequality multiplier is < -tol one row leaves (:func:`_drop_choice`, the rule of
+  ``mpc.activeset``), then ``x = x_unc + L^-T Q R lambda``.
+* **Iterations** (:func:`iterate`): the entering row is the violated one farthest in
+  y-space (``V_i / |g_i|``, norms computed on first use), then the primal-dual step of
+  Goldfarb-Idnani (``t1 = -s_p / |g_perp|^2``, ``t2 = min_{r_j > 0} lambda_j / r_j``
+  with ``R r = w``): full step appends p, partial step deletes the blocking row.
+  ``iterate`` stops after ``stop_at`` add/drop steps in total and can be resumed (the
+  entering row in progress is kept in ``istate``/``fstate``), so the caller checks the
+  wall clock between chunks; chunking never changes the arithmetic.
+
+No BLAS, no ``fastmath``, no ``parallel``: the same inputs give bitwise the same
+answer. Status codes: :data:`K_SOLVED`, :data:`K_INFEASIBLE`, :data:`K_MAX_ITER`,
+:data:`K_PAUSED` (``stop_at`` reached), :data:`K_ERROR` (dependent equality rows).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+K_SOLVED = 0
+K_INFEASIBLE = 1
+K_MAX_ITER = 2
+K_PAUSED = 3
+K_ERROR = 4
+
+PIVOT = 1e-8  # relative |g_perp| below which a seed row counts as dependent
+
+# istate slots
+I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS = 0, 1, 2, 3, 4, 5
+# fstate slots
+F_SP, F_UP, F_DD, F_THR, F_SIGN = 0, 1, 2, 3, 4
+# rows of the work array (5, n)
+W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
+
+
+@njit(cache=True, error_model="numpy")
+def _normal(out, indptr, indices, data, LinvT, row, sgn):
+    """out = sgn L^-1 a_row (y-space normal of a signed row)."""
+    n = LinvT.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    for t in range(indptr[row], indptr[row + 1]):
+        a = sgn * data[t]
+        if a != 0.0:
+            j = indices[t]
+            for i in range(j, n):  # (L^-T)[j, :] = (L^-1)[:, j], zero left of j
+                out[i] += a * LinvT[j, i]
+
+
+@njit(cache=True, error_model="numpy")
+def _orth(QT, k, d, dd, dperp, w):
+    """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
+    n = d.shape[0]
+    for i in range(n):
+        dperp[i] = d[i]
+    if k == 0:
+        return dd
+    for c in range(k):
+        s = 0.0
+        for i in range(n):
+            s += QT[c, i] * d[i]
+        w[c] = s
+    for c in range(k):
+        s = w[c]
+        for i in range(n):
+            dperp[i] -= s * QT[c, i]
+    nz = 0.0
+    for i in range(n):
+        nz += dperp[i] * dperp[i]
+    if nz < 0.5 * dd:  # cancellation: one re-orthogonalisation pass
+        for c in range(k):
+            s = 0.0
+            for i in range(n):
+                s += QT[c, i] * dperp[i]
+            w[c] += s
+            for i in range(n):
+                dperp[i] -= s * QT[c, i]
+        nz = 0.0
+        for i in range(n):
+            nz += dperp[i] * dperp[i]
+    return nz
+
+
+@njit(cache=True, error_model="numpy")
+def _append(QT, R, k, w, dperp, nz):
+    """Column append: R[:k, k] = w, R[k, k] = |dperp|, QT[k] = dperp / |dperp|."""
+    n = dperp.shape[0]
+    rho = math.sqrt(nz)
+    for i in range(n):
+        QT[k, i] = dperp[i] / rho
+    for i in range(k):
+        R[i, k] = w[i]
+        R[k, i] = 0.0
+    R[k, k] = rho
+
+
+@njit(cache=True, error_model="numpy")
+def _qr_delete(QT, R, k, j):
+    """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1."""
+    n = QT.shape[1]
+    for i in range(k):
+        for c in range(j, k - 1):
+            R[i, c] = R[i, c + 1]
+    for i in range(j, k - 1):
+        a = R[i, i]
+        b = R[i + 1, i]
+        if b == 0.0:
+            continue
+        h = math.hypot(a, b)
+        c = a / h
+        s = b / h
+        R[i, i] = h
+        R[i + 1, i] = 0.0
+        for col in range(i + 1, k - 1):
+            r1 = R[i, col]
+            r2 = R[i + 1, col]
+            R[i, col] = c * r1 + s * r2
+            R[i + 1, col] = -s * r1 + c * r2
+        for t in range(n):
+            q1 = QT[i, t]
+            q2 = QT[i + 1, t]
+            QT[i, t] = c * q1 + s * q2
+            QT[i + 1, t] = -s * q1 + c * q2
+    for c in range(k):
+        R[k - 1, c] = 0.0
+        R[c, k - 1] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_upper(R, k, b, out):
+    """out = R^-1 b (leading k x k of R upper triangular)."""
+    for i in range(k - 1, -1, -1):
+        s = b[i]
+        for c in range(i + 1, k):
+            s -= R[i, c] * out[c]
+        out[i] = s / R[i, i]
+
+
+@njit(cache=True, error_model="numpy")
+def _solve_upper_t(R, k, b, out):
+    """out = R^-T b."""
+    for i in range(k):
+        s = b[i]
+        for c in range(i):
+            s -= R[c, i] * out[c]
+        out[i] = s / R[i, i]
+
+
+@njit(cache=True, error_model="numpy")
+def _drop_choice(R, k, lam, n_eq, j, tol):
+    """Which seed row to drop (see ``ActiveSetWorkspace._drop_choice``)."""
+    # Ri = R^-1 (upper triangular), by columns of the identity
+    Ri = np.zeros((k, k))
+    e = np.zeros(k)
+    col = np.zeros(k)
+    for c in range(k):
+        e[:] = 0.0
+        e[c] = 1.0
+        _solve_upper(R, c + 1, e, col)
+        for i in range(c + 1):
+            Ri[i, c] = col[i]
+    nc = k - n_eq
+    # Minv[:, c] = Ri @ Ri[n_eq + c, :]  (columns of (R'R)^-1)
+    Minv = np.zeros((k, nc))
+    for c in range(nc):
+        rc = n_eq + c
+        for a in range(k):
+            s = 0.0
+            for b in range(max(a, rc), k):
+                s += Ri[a, b] * Ri[rc, b]
+            Minv[a, c] = s
+    for c in range(nc):
+        if not Minv[n_eq + c, c] > 0.0:
+            return j
+    worst = np.empty(nc)
+    for c in range(nc):
+        f = lam[n_eq + c] / Minv[n_eq + c, c]
+        wv = np.inf
+        for a in range(n_eq, k):
+            v = 0.0 if a == n_eq + c else lam[a] - Minv[a, c] * f
+            if v < wv:
+                wv = v
+        worst[c] = wv
+    best_ok = -1
+    for c in range(nc):
+        if worst[c] >= -tol and (best_ok < 0 or lam[n_eq + c] < lam[n_eq + best_ok]):
+            best_ok = c
+    if best_ok >= 0:
+        return n_eq + best_ok
+    best = -1
+    for c in range(nc):
+        if lam[n_eq + c] < -tol and (best < 0 or worst[c] > worst[best]):
+            best = c
+    if best >= 0 and worst[best] > worst[j - n_eq]:
+        return n_eq + best
+    return j
+
+
+@njit(cache=True, error_model="numpy")
+def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
+         QT, R, lam, rows, sign, x, lbm, ubm, ninv, work, istate, fstate):
+    """Phase 0: factorised, dual-feasible working set and its x (see the docstring).
+
+    Sets ``istate`` (k, n_eq, iters = 0, no entering row, status) and ``fstate[F_THR]``;
+    returns the status (:data:`K_PAUSED`: go on with :func:`iterate`, or :data:`K_ERROR`).
+    """
+    n = LinvT.shape[0]
+    m = l.shape[0]
+    d = work[W_D]
+    dperp = work[W_DPERP]
+    w = work[W_W]
+    tmp = work[W_T]
+    # x_unc = x0_map @ q
+    xu = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for c in range(n):
+            s += x0_map[i, c] * q[c]
+        xu[i] = s
+    for i in range(m):
+        ninv[i] = -1.0  # not computed yet
+    # candidate rows: equalities, then warm rows by decreasing |y| (stable)
+    cand = np.empty(m, dtype=np.int64)
+    csgn = np.empty(m)
+    nc = 0
+    for i in range(m):
+        if l[i] == u[i]:
+            cand[nc] = i
+            csgn[nc] = 1.0
+            nc += 1
+    n_eq_c = nc
+    if use_warm:
+        idx = np.empty(m, dtype=np.int64)
+        nw = 0
+        for i in range(m):
+            if abs(warm_y[i]) > 1e-9:
+                idx[nw] = i
+                nw += 1
+        key = np.empty(nw)
+        for t in range(nw):
+            key[t] = -abs(warm_y[idx[t]])
+        order = np.argsort(key, kind="mergesort")
+        for t in range(nw):
+            i = idx[order[t]]
+            s = 1.0 if warm_y[i] < 0.0 else -1.0
+            bnd = l[i] if s > 0.0 else u[i]
+            if math.isfinite(bnd) and l[i] != u[i]:
+                cand[nc] = i
+                csgn[nc] = s
+                nc += 1
+    if nc > n:  # more rows than variables: the equalities and the first ones
+        nc = n
+    # append the candidates, leaving out dependent ones
+    rhs = np.empty(n)
+    k = 0
+    n_eq = 0
+    rmax = 1.0
+    for t in range(nc):
+        i = cand[t]
+        s = csgn[t]
+        _normal(d, indptr, indices, data, LinvT, i, s)
+        dd = 0.0
+        for c in range(n):
+            dd += d[c] * d[c]
+        nz = _orth(QT, k, d, dd, dperp, w)
+        rho = math.sqrt(nz)
+        if not rho > PIVOT * max(rmax, rho):
+            if t < n_eq_c:
+                istate[I_STATUS] = K_ERROR
+                return K_ERROR
+            continue
+        if rho > rmax:
+            rmax = rho
+        _append(QT, R, k, w, dperp, nz)
+        rows[k] = i
+        sign[k] = s
+        ax = 0.0
+        for tt in range(indptr[i], indptr[i + 1]):
+            ax += data[tt] * xu[indices[tt]]
+        rhs[k] = (l[i] - ax) if s > 0.0 else (-u[i] + ax)
+        k += 1
+        if t < n_eq_c:
+            n_eq += 1
+    # multipliers R'R lam = rhs; drop rows until the inequality ones are >= -tol
+    while k > 0:
+        _solve_upper_t(R, k, rhs, tmp)
+        _solve_upper(R, k, tmp, lam)
+        if k == n_eq:
+            break
+        j = n_eq
+        for c in range(n_eq + 1, k):
+            if lam[c] < lam[j]:
+                j = c
+        if lam[j] >= -tol:
+            break
+        j = _drop_choice(R, k, lam, n_eq, j, tol)
+        _qr_delete(QT, R, k, j)
+        for c in range(j, k - 1):
+            rows[c] = rows[c + 1]
+            sign[c] = sign[c + 1]
+            rhs[c] = rhs[c + 1]
+        k -= 1
+    # x = x_unc + L^-T Q R lam
+    for i in range(n):
+        tmp[i] = 0.0
+    for c in range(k):
+        s = 0.0
+        for b in range(c, k):
+            s += R[c, b] * lam[b]
+        for i in range(n):
+            tmp[i] += s * QT[c, i]
+    xmax = 0.0
+    for i in range(n):
+        s = xu[i]
+        for c in range(i, n):
+            s += LinvT[i, c] * tmp[c]
+        x[i] = s
+        if abs(s) > xmax:
+            xmax = abs(s)
+    for i in range(m):
+        lbm[i] = l[i]
+        ubm[i] = u[i]
+    for c in range(k):
+        if sign[c] > 0.0:
+            lbm[rows[c]] = -np.inf
+        else:
+            ubm[rows[c]] = np.inf
+    istate[I_K] = k
+    istate[I_NEQ] = n_eq
+    istate[I_ITERS] = 0
+    istate[I_HAVE_P] = 0
+    istate[I_STATUS] = K_PAUSED
+    fstate[F_THR] = tol * (1.0 + xmax)
+    return K_PAUSED
+
+
+@njit(cache=True, error_model="numpy")
+def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
+    """1 / max(|L^-1 a_i|, 1e-12), cached in ninv (negative: not computed)."""
+    v = ninv[i]
+    if v >= 0.0:
+        return v
+    _normal(buf, indptr, indices, data, LinvT, i, 1.0)
+    s = 0.0
+    for c in range(buf.shape[0]):
+        s += buf[c] * buf[c]
+    v = 1.0 / max(math.sqrt(s), 1e-12)
+    ninv[i] = v
+    return v
+
+
+@njit(cache=True, error_model="numpy")
+def iterate(indptr, indices, data, LinvT, l, u, tol, max_iter, stop_at,
+            QT, R, lam, rows, sign, x, lbm, ubm, ninv, work, istate, fstate):
+    """Dual active-set iterations from :func:`seed`'s state, at most up to ``stop_at``
+    add/drop steps in total; returns the status (:data:`K_PAUSED` when stopped)."""
+    n = LinvT.shape[0]
+    m = l.shape[0]
+    d = work[W_D]
+    dperp = work[W_DPERP]
+    w = work[W_W]
+    r = work[W_R]
+    buf = work[W_T]
+    k = istate[I_K]
+    n_eq = istate[I_NEQ]
+    iters = istate[I_ITERS]
+    thr = fstate[F_THR]
+    status = K_PAUSED
+    while True:
+        if istate[I_HAVE_P] == 0:
+            # search: farthest violated row in y-space; flat order [lower sides, upper
+            # sides], first index on ties (numpy's argmax)
+            bw0 = bw1 = bv0 = bv1 = -np.inf
+            vw0 = vw1 = -np.inf
+            pw0 = pw1 = pv0 = pv1 = -1
+            for i in range(m):
+                s = 0.0
+                for t in range(indptr[i], indptr[i + 1]):
+                    s += data[t] * x[indices[t]]
+                v0 = lbm[i] - s
+                v1 = s - ubm[i]
+                if v0 > bv0:
+                    bv0 = v0
+                    pv0 = i
+                if v1 > bv1:
+                    bv1 = v1
+                    pv1 = i
+                if v0 > 0.0 or v1 > 0.0:
+                    g = _row_ninv(ninv, indptr, indices, data, LinvT, i, buf)
+                    if v0 > 0.0 and v0 * g > bw0:
+                        bw0 = v0 * g
+                        vw0 = v0
+                        pw0 = i
+                    if v1 > 0.0 and v1 * g > bw1:
+                        bw1 = v1 * g
+                        vw1 = v1
+                        pw1 = i
+            if pw0 >= 0 and (pw1 < 0 or bw0 >= bw1):
+                pf = pw0
+                vpf = vw0
+            elif pw1 >= 0:
+                pf = pw1 + m
+                vpf = vw1
+            else:
+                pf = -1
+                vpf = -np.inf
+            if pf < 0 or vpf <= thr:
+                if bv0 >= bv1:
+                    pf = pv0
+                    vpf = bv0
+                else:
+                    pf = pv1 + m
+                    vpf = bv1
+                xmax = 0.0
+                for i in range(n):
+                    if abs(x[i]) > xmax:
+                        xmax = abs(x[i])
+                thr = tol * (1.0 + xmax)
+                fstate[F_THR] = thr
+                if vpf <= thr:
+                    status = K_SOLVED
+                    break
+            if pf < m:
+                p = pf
+                sp_ = 1.0
+            else:
+                p = pf - m
+                sp_ = -1.0
+            _normal(d, indptr, indices, data, LinvT, p, sp_)
+            dd = 0.0
+            for i in range(n):
+                dd += d[i] * d[i]
+            istate[I_P] = p
+            istate[I_HAVE_P] = 1
+            fstate[F_SP] = -vpf
+            fstate[F_UP] = 0.0
+            fstate[F_DD] = dd
+            fstate[F_SIGN] = sp_
+        p = istate[I_P]
+        sp_ = fstate[F_SIGN]
+        s_p = fstate[F_SP]
+        up = fstate[F_UP]
+        dd = fstate[F_DD]
+        if iters >= stop_at:
+            status = K_PAUSED
+            break
+        iters += 1
+        if iters > max_iter:
+            iters = max_iter
+            status = K_MAX_ITER
+            break
+        nz = _orth(QT, k, d, dd, dperp, w)
+        if k:
+            _solve_upper(R, k, w, r)
+        t1 = -s_p / nz if (nz > 1e-20 * max(1.0, dd) and k < n) else np.inf
+        jd = -1
+        t2 = np.inf
+        for j in range(n_eq, k):  # ratio test over the inequalities with r_j > 0
+            rj = r[j]
+            ratio = lam[j] / rj if rj > 1e-12 else np.inf
+            if ratio < t2:
+                t2 = ratio
+                jd = j
+        if t1 == np.inf and t2 == np.inf:
+            status = K_INFEASIBLE
+            break
+        if t1 <= t2:  # full step: p joins the working set
+            for i in range(n):
+                s = 0.0
+                for c in range(i, n):
+                    s += LinvT[i, c] * dperp[c]
+                x[i] += t1 * s
+            for c in range(k):
+                lam[c] -= t1 * r[c]
+            lam[k] = up + t1
+            _append(QT, R, k, w, dperp, nz)
+            rows[k] = p
+            sign[k] = sp_
+            if sp_ > 0.0:
+                lbm[p] = -np.inf
+            else:
+                ubm[p] = np.inf
+            k += 1
+            istate[I_HAVE_P] = 0
+            continue
+        # partial step: the blocking row leaves
+        if t1 < np.inf:
+            for i in range(n):
+                s = 0.0
+                for c in range(i, n):
+                    s += LinvT[i, c] * dperp[c]
+                x[i] += t2 * s
+            s_p += t2 * nz
+        for c in range(k):
+            lam[c] -= t2 * r[c]
+        up += t2
+        rj = rows[jd]
+        if sign[jd] > 0.0:
+            lbm[rj] = l[rj]
+        else:
+            ubm[rj] = u[rj]
+        for c in range(jd, k - 1):
+            rows[c] = rows[c + 1]
+            sign[c] = sign[c + 1]
+            lam[c] = lam[c + 1]
+        _qr_delete(QT, R, k, jd)
+        k -= 1
+        fstate[F_SP] = s_p
+        fstate[F_UP] = up
+    istate[I_K] = k
+    istate[I_ITERS] = iters
+    istate[I_STATUS] = status
+    return status
+
+
+@njit(cache=True, error_model="numpy")
+def duals(rows, sign, lam, k, m):
+    """y (m,): y[rows] = -sign lam (OSQP's sign convention)."""
+    y = np.zeros(m)
+    for c in range(k):
+        y[rows[c]] = -sign[c] * lam[c]
+    return y
