@@ -19,7 +19,8 @@ Uses: the exact search's A* heuristic, and RRT*'s branch-and-bound pruning (a st
 with ``g_lb(x) + h(x) >= c_best`` or a candidate with ``cost-to-come + edge + h >= c_best``
 cannot improve the best goal cost ``c_best``, so it is not evaluated).
 
-Wall-aware bound (``wall_bound``, exact search only): relax the state graph to
+Wall-aware bounds (``move_bounds``: cost-to-go ``h_w`` for the exact search and RRT*,
+cost-to-come ``g_w`` for RRT*): relax the state graph to
 (position, speed) nodes, dropping the heading. A node is kept when at least one of its
 states (any heading) is free; every (displacement d, start speed v, end speed v') of the
 table becomes a move ``(p, v) -> (p + d, v')`` between kept nodes of cost
@@ -30,7 +31,15 @@ nodes over the reversed moves), ``h_w(p, v)``, never exceeds the true cost-to-go
 is consistent (a shortest path distance: ``h_w(p, v) <= c_min + h_w(p', v') <= cost_k +
 h_w(p', v')``). Nodes with no path get ``inf`` (no state there reaches the goal). It
 runs around walls where the straight-line bound goes through them, and counts speeding
-up and slowing down; ``max(h, h_w)`` is admissible and consistent too.
+up and slowing down; ``max(h, h_w)`` is admissible and consistent too. The same
+moves searched forward from the start state's node (Dijkstra over the moves, not
+reversed) give ``g_w(p, v)``, by the same argument a lower bound of the cost-to-come of
+every state at (p, v) (``inf``: not reachable), and ``max(g_lb, g_w)`` likewise.
+
+A crowd floor (a move's least primitive cost plus ``w_p`` times its least total dwell
+times the least probability over the union of its primitives' bounding boxes) was
+tried and dropped: on 6.2a those union boxes are ~3.3 m across (any heading), wider
+than the 3 m dense cluster, so the floor was 0 everywhere and changed no bound.
 """
 
 from __future__ import annotations
@@ -74,49 +83,87 @@ def start_bound(lat: Lattice, start_state: int, rate: float) -> np.ndarray:
     return np.hypot(xy[:, 0] - s[0], xy[:, 1] - s[1]) / rate * (1.0 - 1e-6)
 
 
-def wall_bound(lat: Lattice, table: PrimitiveTable, free: np.ndarray,
-               goal: np.ndarray) -> np.ndarray:
-    """(n_pos, S) h_w [cost units] of (position, speed index): the cheapest chain of table
-    moves (displacement, start speed -> end speed, each at the least cost of a primitive
-    making it) to a goal (position, speed) through positions with a free state; ``inf``
-    where none exists (deflated by 1e-6 relative like ``goal_bound``). ``free`` and
-    ``goal`` are (n_states,) bool."""
-    H, S = lat.n_heading, lat.n_speed
-    pfree = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1)
-    pgoal = np.asarray(goal, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1) & pfree
-    out = np.full((lat.n_pos, S), np.inf)
-    if not pgoal.any():
-        return out
-    node = np.flatnonzero(pfree.ravel())          # free (position, speed) nodes: pos S + v
-    comp = np.full(lat.n_pos * S, -1, dtype=np.int64)
-    comp[node] = np.arange(node.size)
-    # node offset of each move: displacement and speed change
+def _moves(lat: Lattice, table: PrimitiveTable):
+    """The relaxation's moves: per distinct (start speed, displacement, end speed) key,
+    its start speed, node offset and the primitives making it (``inv``: move of each)."""
+    S = lat.n_speed
     delta = (np.asarray(table.dy, dtype=np.int64) * lat.px
              + np.asarray(table.dx, dtype=np.int64)) * S \
         + np.asarray(table.end_speed, dtype=np.int64)
     key = np.asarray(table.start_speed, dtype=np.int64) * (1 << 40) + (delta + (1 << 39))
     ukey, inv = np.unique(key, return_inverse=True)
-    cmin = np.full(ukey.size, np.inf)
-    np.minimum.at(cmin, inv, np.asarray(table.cost, dtype=float))
     vs = ukey >> 40
     dn = (ukey & ((1 << 40) - 1)) - (1 << 39)     # end node - start position's node base
+    return vs, dn, inv
+
+
+def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray):
+    """Edges (start node, end node, least primitive cost of the move) of the relaxation
+    between kept (position, speed) nodes, the kept nodes' flat indices (pos S + v) and
+    the node of each flat index (-1 = not kept)."""
+    H, S = lat.n_heading, lat.n_speed
+    pfree = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1)
+    node = np.flatnonzero(pfree.ravel())          # free (position, speed) nodes: pos S + v
+    comp = np.full(lat.n_pos * S, -1, dtype=np.int64)
+    comp[node] = np.arange(node.size)
+    vs, dn, inv = _moves(lat, table)
+    cmin = np.full(vs.size, np.inf)
+    np.minimum.at(cmin, inv, np.asarray(table.cost, dtype=float))
     rows, cols, wts = [], [], []
     for v in range(S):
-        sel = vs == v
+        sel = (vs == v).nonzero()[0]
         src = node[node % S == v]
         tgt = (src - v)[:, None] + dn[sel][None, :]
         ok = (tgt >= 0) & (tgt < comp.size)
         ok[ok] = comp[tgt[ok]] >= 0
         ii, kk = ok.nonzero()
-        # reversed move: end node -> start node (one per (start node, move key): no
-        # duplicate entries, which the sparse constructor would add up)
-        rows.append(comp[tgt[ii, kk]])
-        cols.append(comp[src[ii]])
+        rows.append(comp[src[ii]])
+        cols.append(comp[tgt[ii, kk]])
         wts.append(np.maximum(cmin[sel][kk], 1e-12))
-    m = node.size
-    graph = sp.csr_matrix((np.concatenate(wts), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(m, m))
-    dist = dijkstra(graph, directed=True, indices=comp[np.flatnonzero(pgoal.ravel())],
-                    min_only=True)
-    out.ravel()[node] = dist * (1.0 - 1e-6)
-    return out
+    return (np.concatenate(rows), np.concatenate(cols), np.concatenate(wts), node, comp)
+
+
+def _dijkstra(graph_edges, m: int, sources: np.ndarray, reverse: bool) -> np.ndarray:
+    """Least distances from ``sources`` over the moves (``reverse``: over the reversed
+    moves, i.e. to the sources). One entry per (start node, move): distinct moves from
+    one start speed have distinct end nodes, so no pair repeats (the sparse constructor
+    would add repeats up)."""
+    rows, cols, wts = graph_edges
+    if reverse:
+        rows, cols = cols, rows
+    graph = sp.csr_matrix((wts, (rows, cols)), shape=(m, m))
+    return dijkstra(graph, directed=True, indices=sources, min_only=True)
+
+
+def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.ndarray,
+                start: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+    """(h_w, g_w), each (n_pos, S) [cost units] of (position, speed index): the cheapest
+    chain of table moves (displacement, start speed -> end speed, each at the least
+    cost of a primitive making it, plus with ``edges`` its crowd floor) to a goal
+    (position, speed), and from the ``start`` state's node (None: g_w is None), through
+    positions with a free state; ``inf`` where none exists; deflated by 1e-6 relative
+    like ``goal_bound``. ``free`` and ``goal`` are (n_states,) bool."""
+    H, S = lat.n_heading, lat.n_speed
+    pfree = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1)
+    pgoal = np.asarray(goal, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1) & pfree
+    h = np.full((lat.n_pos, S), np.inf)
+    g = None if start is None else np.full((lat.n_pos, S), np.inf)
+    if not pgoal.any() and start is None:
+        return h, g
+    rows, cols, wts, node, comp = _move_graph(lat, table, free)
+    if pgoal.any():
+        dist = _dijkstra((rows, cols, wts), node.size, comp[np.flatnonzero(pgoal.ravel())],
+                         reverse=True)
+        h.ravel()[node] = dist * (1.0 - 1e-6)
+    if g is not None:
+        s0 = comp[(start // lat.hs) * S + start % S]
+        if s0 >= 0:
+            dist = _dijkstra((rows, cols, wts), node.size, np.array([s0]), reverse=False)
+            g.ravel()[node] = dist.ravel() * (1.0 - 1e-6)
+    return h, g
+
+
+def wall_bound(lat: Lattice, table: PrimitiveTable, free: np.ndarray,
+               goal: np.ndarray) -> np.ndarray:
+    """(n_pos, S) h_w of ``move_bounds``: the cost-to-go lower bound alone."""
+    return move_bounds(lat, table, free, goal)[0]

@@ -30,14 +30,17 @@ a candidate's full cost (crowd >= 0), so candidates are evaluated cheapest bound
 and only while the bound is below the best full cost found.
 
 Work that cannot lower the best goal cost is skipped (c_best = best goal cost so far,
-h / g_lb the consistent cost-to-go / cost-to-come bounds of ``bounds``; ``prune=False``
-keeps the first rule off, i.e. the thesis's tree over the whole map):
+h / g_lb the admissible cost-to-go / cost-to-come bounds of ``bounds`` per state: the
+larger of the straight-line bound and the wall- and speed-aware move relaxation,
+``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the thesis's tree over
+the whole map):
 
 * branch and bound: a sample with ``g_lb(s) + h(s) >= c_best`` is outside the informed
-  set (no chain through it beats c_best) and costs nothing; FindBestParent only looks
-  for parents below ``c_best - h(s)``, Rewire only re-parents targets v with
-  ``cost(u) + c(u, v) + h(v) < c_best``. States on a chain cheaper than c_best always pass
-  these tests, so the convergence to the lattice optimum is kept;
+  set (no chain through it beats c_best) and costs nothing (before the first solution,
+  c_best = inf, only states that cannot reach the goal or be reached are skipped);
+  FindBestParent only looks for parents below ``c_best - h(s)``, Rewire only re-parents
+  targets v with ``cost(u) + c(u, v) + h(v) < c_best``. States on a chain cheaper than
+  c_best always pass these tests, so the convergence to the lattice optimum is kept;
 * re-sampled nodes: after FindBestParent(s) every candidate q had
   ``cost(q) + c(q, s) >= cost(s)`` (or was pruned); costs only fall, so a later
   FindBestParent(s) need only look at candidates whose cost fell (or that joined)
@@ -57,7 +60,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hawheel_core.rrt.bounds import cost_rate, goal_bound, start_bound
+from hawheel_core.rrt.bounds import cost_rate, goal_bound, move_bounds, start_bound
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: Improvements smaller than this are ignored (cost units).
@@ -134,6 +137,22 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
             best, bi = float(full[k]), int(rem[k])
 
 
+def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """(n_states,) cost-to-go and cost-to-come lower bounds of every lattice state: the
+    larger of the straight-line bounds and the move relaxation's (``bounds.move_bounds``:
+    around walls, counting speed changes)."""
+    lat = pb.lat
+    rate = cost_rate(lat, pb.table)
+    h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
+    g = start_bound(lat, pb.start, rate)
+    hw, gw = move_bounds(lat, pb.table, pb.free, pb.goal, pb.start)
+    hs = np.maximum(h[:, None, None], hw[:, None, :])
+    gs = np.maximum(g[:, None, None], gw[:, None, :])
+    shape = (lat.n_pos, lat.n_heading, lat.n_speed)
+    return (np.ascontiguousarray(np.broadcast_to(hs, shape)).ravel(),
+            np.ascontiguousarray(np.broadcast_to(gs, shape)).ravel())
+
+
 def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
              gamma: float | None = None, time_limit: float | None = None,
              progress: Callable[[float], None] | None = None,
@@ -157,9 +176,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     in_top = [float(c[-1]) if c.size else -math.inf for c in in_cost]
     out_top = [float(c[-1]) if c.size else -math.inf for c in out_cost]
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
-    rate = cost_rate(lat, pb.table)
-    hgo = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
-    hcome = start_bound(lat, pb.start, rate)
+    hgo, hcome = state_bounds(pb) if prune else (None, None)
     # per state: h(x) of its position (cost-to-go bound), for the rewire targets
     node_of = np.full(lat.n_states, -1, dtype=np.int64)
     state = np.zeros(nodes_max, dtype=np.int64)
@@ -179,7 +196,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     node_of[pb.start] = 0
     state[0] = pb.start
     cost[0] = 0.0
-    hnode[0] = hgo[pb.start // HS]
+    hnode[0] = hgo[pb.start] if prune else 0.0
     n_nodes = 1
     tick = 1
     if goal_mask[pb.start]:
@@ -283,8 +300,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                     samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
         s = int(samples[b])
         limit = best if prune else math.inf
-        hs_ = float(hgo[s // HS])
-        if limit < math.inf and hcome[s // HS] + hs_ >= limit:
+        hs_ = float(hgo[s]) if prune else 0.0
+        if prune and hcome[s] + hs_ >= limit:
             # outside the informed set: no chain through s can beat the best goal cost
             n_pruned += 1
             if on_iteration is not None:

@@ -1,5 +1,7 @@
 """The wall-aware heuristic (``bounds.wall_bound``): admissible against the true
-cost-to-go of every state, and the exact optimum is unchanged with fewer expansions."""
+cost-to-go of every state, and the exact optimum is unchanged with fewer expansions.
+RRT*'s per-state bounds (``rrt_star.state_bounds``: cost-to-go and cost-to-come)
+against the true costs of every state, with one and with two speeds."""
 
 from __future__ import annotations
 
@@ -8,8 +10,10 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
+from hawheel_core.rrt.bounds import cost_rate, goal_bound, start_bound
 from hawheel_core.rrt.exact import exact_search, goal_distance_heuristic
 from hawheel_core.rrt.planner import problem_for_world
+from hawheel_core.rrt.rrt_star import state_bounds
 from tests.rrt.synthetic_db import all_edges, rect, room_world
 
 
@@ -23,9 +27,10 @@ def wall_problem(db, swept):
     return problem_for_world(w, w.global_planner, db, swept=swept)
 
 
-def cost_to_go(pb) -> np.ndarray:
+def cost_to_go(pb, *, come: bool = False) -> np.ndarray:
     """(n_states,) true optimal cost to a goal state: Dijkstra over the reversed edges
-    between free states (collision-checked, crowd cost included)."""
+    between free states (collision-checked, crowd cost included); with ``come`` the
+    cost from the start state instead (over the edges forward)."""
     lat = pb.lat
     src, dst, c = all_edges(pb)
     ok = np.isfinite(c)
@@ -34,8 +39,11 @@ def cost_to_go(pb) -> np.ndarray:
     a, b, w = dst[ok][o], src[ok][o], c[ok][o]
     first = np.ones(a.size, dtype=bool)
     first[1:] = (a[1:] != a[:-1]) | (b[1:] != b[:-1])
+    if come:
+        a, b = b, a
     g = sp.csr_matrix((w[first], (a[first], b[first])), shape=(lat.n_states, lat.n_states))
-    return dijkstra(g, directed=True, indices=pb.goal_states, min_only=True)
+    return dijkstra(g, directed=True, indices=[pb.start] if come else pb.goal_states,
+                    min_only=True)
 
 
 def test_wall_heuristic_is_admissible_for_every_state(db, wall_problem):
@@ -67,3 +75,32 @@ def test_wall_heuristic_keeps_the_optimum_with_fewer_expansions(db, swept):
     assert old.cost == pytest.approx(new.cost, rel=1e-9)
     assert dijk.cost == pytest.approx(new.cost, rel=1e-9)
     assert new.iterations < old.iterations <= dijk.iterations
+
+
+@pytest.mark.parametrize("two_speeds", [False, True])
+def test_rrt_state_bounds_are_admissible_for_every_state(request, two_speeds):
+    db = request.getfixturevalue("db2" if two_speeds else "db")
+    swept = request.getfixturevalue("swept2" if two_speeds else "swept")
+    w = room_world((6.0, 4.0), [rect(2.4, 0.0, 3.6, 2.4)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 1.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    go, come = cost_to_go(pb), cost_to_go(pb, come=True)
+    h, g = state_bounds(pb)
+    fs = pb.free_states
+    assert np.isfinite(go[pb.start]) and g[pb.start] == 0.0
+    assert np.all(h[fs] <= go[fs] * (1 + 1e-9) + 1e-9)
+    assert np.all(g[fs] <= come[fs] * (1 + 1e-9) + 1e-9)
+    # inf only where the goal cannot be reached / the state cannot be reached
+    assert np.all(~np.isfinite(go[fs][~np.isfinite(h[fs])]))
+    assert np.all(~np.isfinite(come[fs][~np.isfinite(g[fs])]))
+    # tighter than the straight line (the wall is in the way of many states)
+    opt = go[pb.start]
+    rate = cost_rate(pb.lat, pb.table)
+    pos = fs // pb.lat.hs
+    line = start_bound(pb.lat, pb.start, rate)[pos] + goal_bound(
+        pb.lat, pb.goal_region.center, pb.goal_region.size, rate)[pos]
+    assert np.all(g[fs] + h[fs] >= line)
+    assert np.mean(g[fs] + h[fs] > line + 1.0) > 0.3
+    on_chain = np.isclose(come[fs] + go[fs], opt)
+    assert np.all(g[fs][on_chain] + h[fs][on_chain] <= opt * (1 + 1e-9))
