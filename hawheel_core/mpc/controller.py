@@ -69,6 +69,7 @@ from hawheel_core import collision, geometry
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import pose as posectl
+from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.mpc.problem import QpLayout, QpStructure
 from hawheel_core.mpc.solver import QpResult, QpWorkspace, make_workspace
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
@@ -213,6 +214,10 @@ class ControllerWorkspace:
     _segs: np.ndarray | None = None
     _corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     """Footprint corners (4, 2) [m] about P (``footprint.corners_about_p``)."""
+    compiled_rows: bool = True
+    """``footprint: rectangle``: build the position rows with the compiled kernel
+    (``mpc.rows_kernel``, bit-identical QP inputs); False: the numpy functions."""
+    _fpar: np.ndarray = field(default_factory=lambda: np.zeros(8))
 
 
 def _setup(ws: ControllerWorkspace) -> None:
@@ -264,8 +269,26 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                              bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
     ws._corners = fp.corners_about_p(vehicle, params.eps)
+    ws._fpar = np.array([vehicle.length / 2.0, vehicle.width / 2.0, params.eps, params.tau,
+                         vehicle.w_max, params.wall_margin,
+                         params.dl_sl if params.soft_position else 0.0,
+                         params.ped_margin * math.cos(math.pi / params.ped_sides)])
     _setup(ws)
+    if params.footprint == "rectangle":
+        _warm_kernel(ws)
     return ws
+
+
+def _warm_kernel(ws: ControllerWorkspace) -> None:
+    """Compile (or load from numba's cache) the row kernel outside any timed step."""
+    st, N = ws.struct, ws.params.horizon
+    S = st.layout.slots
+    values, u = st.values.copy(), st.u.copy()
+    geom = cons.SlotGeometry(np.zeros((S, N + 1, 2)), np.tile(_unused_offsets(4), (S, 1, 1)),
+                             np.zeros((S, 2)), np.zeros(S, bool), np.ones(S, bool))
+    robot = np.zeros((N + 1, 2)) + 5.0
+    _compiled_rows(ws, geom, np.full(S, KIND_PED), robot, np.zeros((N + 1, 2)), np.zeros(2),
+                   0.0, np.zeros((N, 2)), values, u)
 
 
 def command_from_u(u: np.ndarray, theta: float, eps: float, tau: float, w_max: float,
@@ -577,6 +600,54 @@ def _footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndar
     return hp, soft
 
 
+def _compiled_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
+                   robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
+                   u_sh: np.ndarray, values: np.ndarray, ubound: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``footprint: rectangle`` rows by ``rows_kernel.position_rows``: the same rows as
+    ``halfplanes`` + :func:`_footprint_rows` + ``set_position_rows``, written into the
+    QP's ``values`` / ``ubound``; returns the rows' h (S, N+1, 2), l (S, N+1) and the
+    inside flags (S, N+1) (unused slots' h and l unspecified)."""
+    S, n1 = geom.centre.shape[:2]
+    h = np.empty((S, n1, 2))
+    lim = np.empty((S, n1))
+    inside = np.empty((S, n1), dtype=bool)
+    st, p = ws.struct, ws.params
+    rk.position_rows(geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
+                     skind == KIND_WALL, skind == KIND_PED, robot, rvel, xi0, theta0, u_sh,
+                     ws._corners, _escape(n1, p.tau, p.a_max), ws._fpar, True,
+                     h, lim, inside, values, ubound, st.o_spos, st.o_e)
+    return h, lim, inside
+
+
+def _numpy_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
+                robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
+                u_sh: np.ndarray, act: np.ndarray) -> cons.HalfPlanes:
+    """Position rows with the numpy functions (the reference of :func:`_compiled_rows`;
+    ``footprint: point`` always), written into the QP by ``set_position_rows``."""
+    p, st, N = ws.params, ws.struct, ws.params.horizon
+    if p.footprint == "rectangle":  # chair-sized cone and edge choice, nearest-point walls
+        vp = ws.vehicle
+        hp = cons.halfplanes(geom, robot, rvel, vp.length / 2.0, vp.width / 2.0, True)
+    else:
+        hp = cons.halfplanes(geom, robot, rvel)
+    dl: float | np.ndarray = p.dl_sl if p.soft_position else 0.0
+    if p.footprint == "rectangle":
+        hp, dl = _footprint_rows(ws, hp, skind, geom.active, xi0, theta0, u_sh, dl)
+    elif p.wall_margin > 0.0 or p.ped_margin > 0.0:
+        # The margins are hard; the soft tightening keeps the rest of dl (SPEC's dl is
+        # the total preferred distance, the margins move part of it into the hard row).
+        wall = skind == KIND_WALL
+        if p.wall_margin > 0.0:
+            hp = cons.tighten(hp, wall, p.wall_margin, xi0)
+        grow = p.ped_margin * math.cos(math.pi / p.ped_sides)  # apothem growth [m]
+        per = np.where(wall, max(dl - p.wall_margin, 0.0),
+                       np.where(skind == KIND_PED, max(dl - grow, 0.0), dl))
+        dl = np.repeat(per[:, None], N, axis=1)
+    st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
+    return hp
+
+
 def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,
                  t0: float, done: bool) -> ControlOutput:
     p = ws.params
@@ -633,28 +704,15 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     robot[1:] += xi0
     rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
-    if p.footprint == "rectangle":  # chair-sized cone and edge choice, nearest-point walls
-        vp = ws.vehicle
-        hp = cons.halfplanes(geom, robot, rvel, vp.length / 2.0, vp.width / 2.0, True)
-    else:
-        hp = cons.halfplanes(geom, robot, rvel)
     st = ws.struct
     S = st.layout.slots
     act = np.repeat(geom.active[:, None], N, axis=1)
-    dl: float | np.ndarray = p.dl_sl if p.soft_position else 0.0
-    if p.footprint == "rectangle":
-        hp, dl = _footprint_rows(ws, hp, skind, geom.active, xi0, float(pose[2]), u_sh, dl)
-    elif p.wall_margin > 0.0 or p.ped_margin > 0.0:
-        # The margins are hard; the soft tightening keeps the rest of dl (SPEC's dl is
-        # the total preferred distance, the margins move part of it into the hard row).
-        wall = skind == KIND_WALL
-        if p.wall_margin > 0.0:
-            hp = cons.tighten(hp, wall, p.wall_margin, xi0)
-        grow = p.ped_margin * math.cos(math.pi / p.ped_sides)  # apothem growth [m]
-        per = np.where(wall, max(dl - p.wall_margin, 0.0),
-                       np.where(skind == KIND_PED, max(dl - grow, 0.0), dl))
-        dl = np.repeat(per[:, None], N, axis=1)
-    st.set_position_rows(xi0, hp.h[:, 1:], hp.l[:, 1:], act, dl)
+    if p.footprint == "rectangle" and ws.compiled_rows:
+        hp_h, hp_l, hp_inside = _compiled_rows(ws, geom, skind, robot, rvel, xi0,
+                                               float(pose[2]), u_sh, st.values, st.u)
+    else:
+        hp = _numpy_rows(ws, geom, skind, robot, rvel, xi0, float(pose[2]), u_sh, act)
+        hp_h, hp_l, hp_inside = hp.h, hp.l, hp.inside
     if p.speed_mode == "polygon" and not math.isfinite(p.reverse_speed):
         # rows depend on the terminal flag only
         key = (terminal,)
@@ -679,7 +737,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
         lay = st.layout
         res = QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
-    inside_now = bool((hp.inside[:, 0] & geom.active).any())
+    inside_now = bool((hp_inside[:, 0] & geom.active).any())
     if res.usable:
         x = res.x
         U = x[: 2 * N].reshape(N, 2)
@@ -715,8 +773,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     pred[1:] *= tau
     pred[1:] += xi0
     rows = np.flatnonzero(act.reshape(-1))
-    hh = hp.h[:, 1:].reshape(-1, 2)[rows]
-    ll = hp.l[:, 1:].reshape(-1)[rows]
+    hh = hp_h[:, 1:].reshape(-1, 2)[rows]
+    ll = hp_l[:, 1:].reshape(-1)[rows]
     return ControlOutput(
         float(vw[0]), float(vw[1]), u0, pred, status, (time.perf_counter() - t0) * 1e3,
         idx, False, res.solve_ms, res.iters, res.status, ref, hh, ll, rows // N,

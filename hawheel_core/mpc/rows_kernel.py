@@ -1,0 +1,343 @@
+"""Compiled position rows of one MPC step (numba; the fast path of ``footprint: rectangle``).
+
+One call does, per active slot s and horizon step i, what ``constraints.halfplanes``,
+``controller._footprint_rows`` (``footprint.predicted_headings``, ``heading_intervals``,
+``support``, ``constraints.tighten``) and ``problem.QpStructure.set_position_rows`` do
+with ~150 small numpy calls; the maths is in those functions' docstrings and is not
+repeated here. In short, for step i with robot position r(i) and velocity vR(i):
+
+* edge e = argmax_e (n_e' dc - n_e' o_e) over the polygon's edges (dc = r - c moved by
+  the pass bias to the right of the line of sight), ``inside`` if that maximum <= 0;
+  row ``-n_e' x <= -n_e' (c + o_e)``;
+* collision-cone test on the (inflated) end points by Cramer's rule; a safe approach
+  gets the line normal to the nearest end point, moved to the polygon's support;
+  a wall gets the line through its point nearest to r; each row is oriented to hold r;
+* footprint support sigma (the largest of ``Re(conj(h) e^{i phi} f_c)`` over the
+  predicted heading interval, or the corner radius when the interval passes its peak),
+  walls at least ``wall_margin``; walls move in by sigma capped at P's step-0
+  clearance, pedestrians by ``min(sigma, clearance + a_max (k tau)^2 / 2)``;
+* QP values: ``tau h`` on u(t < i), ``-dl_soft`` on s_pos, ``-1`` on e and the bound
+  ``l - dl_soft - h' xi(0)``, unused slots zero with an infinite bound.
+
+**Bit-identical to numpy.** The loops repeat numpy's own arithmetic element by element,
+so the QP inputs equal the numpy path's to the bit on this machine (tested on recorded
+loop steps, ``tests/mpc/test_rows_kernel.py``): a complex product is numpy's SIMD form
+``(fma(a_r, b_r, -a_i b_i), fma(a_r, b_i, a_i b_r))`` (first operand's real part
+fused), a complex modulus ``max(|re|, |im|) sqrt(fma(t, t, 1))`` with ``t = min / max``,
+a complex divided by a real Smith's ``(a_r + a_i 0) (1 / b)``, the 2-vector dot
+products of OpenBLAS's gemv ``fma(h_x, x_0, h_y x_1)``, ``e^{i phi} = (cos phi,
+sin phi)`` from the C library as numpy's ``exp``. Where numpy evaluates without FMA
+(a CPU without it), the two paths differ by rounding only (<= 1e-15 m on the rows).
+"""
+
+from __future__ import annotations
+
+import math
+
+import llvmlite.ir as llir
+import numpy as np
+from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
+
+_INF = np.inf
+_SINGULAR = 1e-9  # constraints._SINGULAR
+
+
+@intrinsic
+def _fma(typingctx, a, b, c):  # noqa: ARG001 - numba intrinsic signature
+    """Fused multiply-add ``a b + c`` rounded once (LLVM ``llvm.fma.f64``)."""
+    sig = types.float64(types.float64, types.float64, types.float64)
+
+    def codegen(context, builder, signature, args):  # noqa: ARG001
+        fnty = llir.FunctionType(llir.DoubleType(), [llir.DoubleType()] * 3)
+        fn = cgutils.get_or_insert_function(builder.module, fnty, "llvm.fma.f64")
+        return builder.call(fn, args)
+
+    return sig, codegen
+
+
+@njit(cache=True, error_model="numpy")
+def _mul_re(ar, ai, br, bi):
+    """Re(a b) as numpy computes it."""
+    return _fma(ar, br, -(ai * bi))
+
+
+@njit(cache=True, error_model="numpy")
+def _mul_im(ar, ai, br, bi):
+    """Im(a b) as numpy computes it."""
+    return _fma(ar, bi, ai * br)
+
+
+@njit(cache=True, error_model="numpy")
+def _cabs(re, im):
+    """|re + i im| as numpy computes it."""
+    a, b = abs(re), abs(im)
+    big = a if a > b else b
+    small = b if b < a else a
+    ratio = 0.0 if (big == 0.0 or small == _INF) else small / big
+    return math.sqrt(_fma(ratio, ratio, 1.0)) * big
+
+
+@njit(cache=True, error_model="numpy")
+def _div_re(ar, ai, b):
+    """Re(a / b) for a real b > 0 as numpy computes it (Smith's method)."""
+    rat = 0.0 / b
+    scl = 1.0 / (b + 0.0 * rat)
+    return (ar + ai * rat) * scl
+
+
+@njit(cache=True, error_model="numpy")
+def _div_im(ar, ai, b):
+    rat = 0.0 / b
+    scl = 1.0 / (b + 0.0 * rat)
+    return (ai - ar * rat) * scl
+
+
+@njit(cache=True, error_model="numpy")
+def _dot2(hx, hy, x0, x1):
+    """h' x of a 2-vector as numpy's matmul (OpenBLAS gemv) computes it."""
+    return _fma(hx, x0, hy * x1)
+
+
+@njit(cache=True, error_model="numpy")
+def _maxf(a, b):
+    return a if a >= b else b
+
+
+@njit(cache=True, error_model="numpy")
+def _minf(a, b):
+    return a if a <= b else b
+
+
+@njit(cache=True, error_model="numpy")
+def headings(theta0, u, eps, tau, w_max, first_turn, lo, hi):
+    """Predicted headings' intervals ``lo, hi`` (N+1,) [rad] (``footprint.predicted_headings``
+    then ``heading_intervals``); returns the headings (N+1,)."""
+    n = u.shape[0]
+    th = np.empty(n + 1)
+    t = theta0
+    th[0] = t
+    for k in range(n):
+        w = (-math.sin(t) * u[k, 0] + math.cos(t) * u[k, 1]) / eps
+        t += tau * min(max(w, -w_max), w_max)
+        th[k + 1] = t
+    for k in range(n + 1):
+        p = th[k - 1] if k > 0 else th[0]
+        q = th[k + 1] if k < n else th[n]
+        lo[k] = _minf(_minf(p, th[k]), q)
+        hi[k] = _maxf(_maxf(p, th[k]), q)
+    if n >= 1 and first_turn > 0.0:
+        lo[1] = min(lo[1], th[0] - first_turn)
+        hi[1] = max(hi[1], th[0] + first_turn)
+    return th
+
+
+@njit(cache=True, error_model="numpy")
+def position_rows(offsets, centre, velocity, activation, active, wall, ped,
+                  robot, rvel, xi0, theta0, u_sh, corners, reach, fpar, nearest_walls,
+                  h_out, l_out, inside_out, values, ubound, o_spos, o_e):
+    """Rows of every active slot and step, written into ``h_out`` (S, N+1, 2), ``l_out``
+    (S, N+1), ``inside_out`` (S, N+1) and the QP's ``values`` / ``ubound`` (entries of
+    ``QpStructure``'s position block; s_pos at ``o_spos``, e at ``o_e``).
+
+    ``fpar``: cone_inflation, pass_bias, eps, tau, w_max, wall_margin, dl, grow;
+    ``reach`` (N+1,) [m]: a_max (k tau)^2 / 2.
+    Inactive slots' ``h_out``/``l_out`` are left as they are (unspecified), their QP
+    entries zero with an infinite bound."""
+    S, V = offsets.shape[0], offsets.shape[1]
+    n1 = centre.shape[1]
+    N = n1 - 1
+    ci, pb, eps, tau, w_max = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
+    wall_margin, dl, grow = fpar[5], fpar[6], fpar[7]
+    # pass_bias * (-1j) as Python computes it: (pb * -0.0 - 0.0 * -1.0, pb * -1.0 + 0.0 * -0.0)
+    pbr = pb * -0.0 - 0.0 * -1.0
+    pbi = pb * -1.0 + 0.0 * -0.0
+    # Footprint: heading intervals, e^{i lo}, e^{i hi}, corner radii.
+    lo = np.empty(n1)
+    hi = np.empty(n1)
+    headings(theta0, u_sh, eps, tau, w_max, w_max * tau, lo, hi)
+    C = corners.shape[0]
+    rho = np.empty(C)
+    for c in range(C):
+        rho[c] = _cabs(corners[c, 0], corners[c, 1])
+    elo = np.empty((n1, 2))
+    ehi = np.empty((n1, 2))
+    for i in range(n1):
+        # numpy's exp(1j * x): Im(1j x) = fma(0, 0, x) (x + 0: -0 becomes +0), Re = +-0
+        zi = _fma(0.0, 0.0, lo[i])
+        elo[i, 0], elo[i, 1] = math.cos(zi), math.sin(zi)
+        zi = _fma(0.0, 0.0, hi[i])
+        ehi[i, 0], ehi[i, 1] = math.cos(zi), math.sin(zi)
+    on = np.empty((V, 2))
+    o2 = np.empty((V, 2))
+    kk = np.empty(V)
+    sigma = np.empty(n1)
+    for s in range(S):
+        base = s * N * (N + 1)
+        if not active[s]:
+            for j in range(N * (N + 1)):
+                values[base + j] = 0.0
+            for i in range(N):
+                values[o_spos + s * N + i] = 0.0
+                values[o_e + s * N + i] = 0.0
+                ubound[s * N + i] = _INF
+            continue
+        act_s = activation[s]
+        walls_s = nearest_walls and not act_s
+        # Edge normals n = -1j (o2 - o) / |.| and k = n' o.
+        for v in range(V):
+            w = v + 1 if v + 1 < V else 0
+            o2[v, 0], o2[v, 1] = offsets[s, w, 0], offsets[s, w, 1]
+            dx = o2[v, 0] - offsets[s, v, 0]
+            dy = o2[v, 1] - offsets[s, v, 1]
+            nr = _mul_re(-0.0, -1.0, dx, dy)
+            ni = _mul_im(-0.0, -1.0, dx, dy)
+            nrm = _cabs(nr, ni)
+            valid = nrm > 1e-12
+            den = nrm if valid else 1.0
+            on[v, 0], on[v, 1] = _div_re(nr, ni, den), _div_im(nr, ni, den)
+            kk[v] = _mul_re(on[v, 0], on[v, 1], offsets[s, v, 0], -offsets[s, v, 1]) \
+                if valid else _INF
+        vsr = velocity[s, 0]
+        vsi = velocity[s, 1]
+        for i in range(n1):
+            cr, cim = centre[s, i, 0], centre[s, i, 1]
+            rr, ri = robot[i, 0], robot[i, 1]
+            dr, di = rr - cr, ri - cim
+            if pb > 0.0:
+                ad = _maxf(_cabs(dr, di), 1e-12)
+                lr, li = _div_re(-dr, -di, ad), _div_im(-dr, -di, ad)
+                if act_s:
+                    br, bi = _mul_re(pbr, pbi, lr, li), _mul_im(pbr, pbi, lr, li)
+                else:
+                    br, bi = 0.0, 0.0
+                dcr, dci = dr + br, di + bi
+            else:
+                dcr, dci = dr, di
+            e = 0
+            best = -_INF
+            for v in range(V):
+                sd = _mul_re(on[v, 0], on[v, 1], dcr, -dci) - kk[v]
+                if v == 0 or sd > best:
+                    best = sd
+                    e = v
+            inside = best <= 0.0
+            ner, nei = on[e, 0], on[e, 1]
+            hr, hi_ = -ner, -nei
+            lim = -(_mul_re(ner, nei, cr, -cim) + kk[e])
+            e1r, e1i = offsets[s, e, 0], offsets[s, e, 1]
+            e2r, e2i = o2[e, 0], o2[e, 1]
+            v1r, v1i = e1r - dr, e1i - di
+            v2r, v2i = e2r - dr, e2i - di
+            vrr, vri = rvel[i, 0] - vsr, rvel[i, 1] - vsi
+            n1_ = _cabs(v1r, v1i)
+            n2_ = _cabs(v2r, v2i)
+            if ci > 0.0:
+                m1 = _maxf(_cabs(e1r, e1i), 1e-12)
+                m2 = _maxf(_cabs(e2r, e2i), 1e-12)
+                t1r, t1i = _mul_re(ci, 0.0, e1r, e1i), _mul_im(ci, 0.0, e1r, e1i)
+                t2r, t2i = _mul_re(ci, 0.0, e2r, e2i), _mul_im(ci, 0.0, e2r, e2i)
+                w1r, w1i = v1r + _div_re(t1r, t1i, m1), v1i + _div_im(t1r, t1i, m1)
+                w2r, w2i = v2r + _div_re(t2r, t2i, m2), v2i + _div_im(t2r, t2i, m2)
+                a_n1, a_n2 = _cabs(w1r, w1i), _cabs(w2r, w2i)
+            else:
+                w1r, w1i, w2r, w2i = v1r, v1i, v2r, v2i
+                a_n1, a_n2 = n1_, n2_
+            det = _mul_im(w1r, -w1i, w2r, w2i)
+            singular = abs(det) <= _SINGULAR * a_n1 * a_n2
+            a1 = _mul_im(vrr, -vri, w2r, w2i) * det
+            a2 = _mul_im(w1r, -w1i, vrr, vri) * det
+            danger = singular or (a1 > 0.0 and a2 > 0.0)
+            keep = danger or (not act_s) or inside
+            near1 = n1_ <= n2_
+            pmr, pmi = (v1r, v1i) if near1 else (v2r, v2i)
+            pn = n1_ if near1 else n2_
+            alt = (not keep) and pn > 1e-12
+            if alt:
+                hur, hui = _div_re(pmr, pmi, pn), _div_im(pmr, pmi, pn)
+                hr, hi_ = hur, hui
+                if ci > 0.0:
+                    sup = _INF
+                    for v in range(V):
+                        x = _mul_re(hur, hui, offsets[s, v, 0], -offsets[s, v, 1])
+                        if x < sup:
+                            sup = x
+                    lim = _mul_re(hur, hui, cr, -cim) + sup
+                else:
+                    lim = _mul_re(hur, hui, pmr + rr, -(pmi + ri))
+            if walls_s:
+                j = 0
+                bestq = _INF
+                qnr, qni = 0.0, 0.0
+                for v in range(V):
+                    ar_, ai_ = offsets[s, v, 0] - dr, offsets[s, v, 1] - di
+                    br_, bi_ = o2[v, 0] - dr, o2[v, 1] - di
+                    abr, abi = br_ - ar_, bi_ - ai_
+                    abab = _mul_re(abr, abi, abr, -abi)
+                    den = _maxf(abab, 1e-18)
+                    t = -_mul_re(ar_, ai_, abr, -abi) / den
+                    t = t if t > 0.0 else 0.0
+                    t = t if t < 1.0 else 1.0
+                    qr = ar_ + _mul_re(t, 0.0, abr, abi)
+                    qi = ai_ + _mul_im(t, 0.0, abr, abi)
+                    cand = _cabs(qr, qi) if abab > 1e-18 else _INF
+                    if v == 0 or cand < bestq:
+                        bestq = cand
+                        j = v
+                        qnr, qni = qr, qi
+                qa = _cabs(qnr, qni)
+                if (not inside) and qa > 1e-9:
+                    hqr, hqi = _div_re(qnr, qni, qa), _div_im(qnr, qni, qa)
+                    hr, hi_ = hqr, hqi
+                    lim = _mul_re(hqr, hqi, qnr + rr, -(qni + ri))
+            sgn = -1.0 if (_mul_re(hr, hi_, rr, -ri) > lim and not inside) else 1.0
+            h_out[s, i, 0] = _mul_re(sgn, 0.0, hr, hi_)
+            h_out[s, i, 1] = _mul_im(sgn, 0.0, hr, hi_)
+            l_out[s, i] = sgn * lim
+            inside_out[s, i] = inside
+        # Footprint support along each row's normal over the heading interval.
+        for i in range(n1):
+            hcr, hci = h_out[s, i, 0], -h_out[s, i, 1]
+            span = hi[i] - lo[i] >= np.pi
+            best = -_INF
+            for c in range(C):
+                fr, fi = corners[c, 0], corners[c, 1]
+                er, ei = elo[i, 0], elo[i, 1]
+                tr, ti = _mul_re(er, ei, fr, fi), _mul_im(er, ei, fr, fi)
+                zlr, zli = _mul_re(hcr, hci, tr, ti), _mul_im(hcr, hci, tr, ti)
+                er, ei = ehi[i, 0], ehi[i, 1]
+                tr, ti = _mul_re(er, ei, fr, fi), _mul_im(er, ei, fr, fi)
+                zhr, zhi = _mul_re(hcr, hci, tr, ti), _mul_im(hcr, hci, tr, ti)
+                peak = span or (zli <= 0.0 and zhi >= 0.0 and (zlr > 0.0 or zhr > 0.0))
+                val = rho[c] if peak else _maxf(zlr, zhr)
+                if c == 0 or val > best:
+                    best = val
+            sig = _maxf(best, 0.0)
+            if wall[s] and wall_margin > 0.0:
+                sig = _maxf(sig, wall_margin)
+            sigma[i] = sig
+        # Hard move: walls capped at P's step-0 clearance; pedestrians and fixed
+        # obstacles at that clearance plus a_max (k tau)^2 / 2.
+        clear0 = l_out[s, 0] - _dot2(h_out[s, 0, 0], h_out[s, 0, 1], xi0[0], xi0[1])
+        if wall[s]:
+            cap = _maxf(clear0, 0.0)
+            for i in range(n1):
+                l_out[s, i] = l_out[s, i] - _minf(_maxf(sigma[i], 0.0), cap)
+        else:
+            cap = _maxf(clear0, 0.0)
+            for i in range(n1):
+                l_out[s, i] = l_out[s, i] - _minf(sigma[i], cap + reach[i])
+        # QP entries of rows i = 1..N.
+        dlb = dl - grow if ped[s] else dl
+        for i in range(1, n1):
+            hx, hy = h_out[s, i, 0], h_out[s, i, 1]
+            soft = _maxf(dlb - sigma[i], 0.0)
+            off = base + i * (i - 1)
+            vx, vy = tau * hx, tau * hy
+            for t in range(i):
+                values[off + 2 * t] = vx
+                values[off + 2 * t + 1] = vy
+            values[o_spos + s * N + i - 1] = -soft
+            values[o_e + s * N + i - 1] = -1.0
+            ubound[s * N + i - 1] = l_out[s, i] - soft - _dot2(hx, hy, xi0[0], xi0[1])

@@ -1,0 +1,172 @@
+"""The compiled position rows (``mpc.rows_kernel``) equal the numpy path, to the bit.
+
+The numpy functions (``constraints.halfplanes``, ``controller._footprint_rows``,
+``QpStructure.set_position_rows``) are the reference; the controller's default for
+``footprint: rectangle`` is the kernel. Checked on random geometry (pedestrians, a
+fixed 6-gon, walls, an unused slot; P outside, inside, on vertex diagonals) and in
+lockstep on real loops: two controllers, one per path, fed the same poses and
+obstacles; their QP inputs (A values, l, u, q) must be equal at every step (then the
+solver's answers and hence the loops are too). Equality is to the bit where numpy's
+complex product is fused (this machine kind); elsewhere to 1e-12 with the same
+discrete choices (the module docstring of ``rows_kernel``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+from fractions import Fraction
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hawheel_core import sim
+from hawheel_core.mpc import controller as ctl
+from hawheel_core.params import MpcParams, VehicleParams
+from tests.mpc.test_equivalence import N, _geometry, _robot
+
+THESIS = Path(__file__).resolve().parents[2] / "scenarios" / "thesis"
+
+
+def _numpy_fuses() -> bool:
+    """Whether numpy's complex product rounds Re(a b) once (FMA), as the kernel does."""
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=64) + 1j * rng.normal(size=64)
+    b = rng.normal(size=64) + 1j * rng.normal(size=64)
+    fused = [float(Fraction(x.real) * Fraction(y.real) - Fraction(float(x.imag * y.imag)))
+             for x, y in zip(a.tolist(), b.tolist(), strict=True)]
+    return bool(np.array_equal((a * b).real, fused))
+
+
+EXACT = _numpy_fuses()
+
+
+def _assert_equal(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    if EXACT:
+        np.testing.assert_array_equal(a, b, err_msg=what)
+        # to the bit, signed zeros included
+        np.testing.assert_array_equal(a.view(np.int64), b.view(np.int64), err_msg=what)
+    else:
+        np.testing.assert_allclose(a, b, rtol=0.0, atol=1e-12, err_msg=what)
+
+
+def _workspace(S_pt: int, S_wall: int) -> ctl.ControllerWorkspace:
+    return ctl.make_controller(MpcParams(), VehicleParams(), np.array([[5.0, 5.0, np.nan]]),
+                               max_obstacles=S_pt, wall_slots=S_wall)
+
+
+def _compare(ws: ctl.ControllerWorkspace, geom, skind, robot, vel, theta0) -> None:
+    st = ws.struct
+    u_sh = np.ascontiguousarray(vel[1:])
+    xi0 = robot[0].copy()
+    act = np.repeat(geom.active[:, None], N, axis=1)
+    values, ub = st.values.copy(), st.u.copy()
+    h, lim, inside = ctl._compiled_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh,
+                                        values, ub)
+    hp = ctl._numpy_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh, act)
+    _assert_equal(values, st.values, "A values")
+    _assert_equal(ub, st.u, "u")
+    a = geom.active
+    _assert_equal(h[a], hp.h[a], "h")
+    _assert_equal(lim[a], hp.l[a], "l")
+    np.testing.assert_array_equal(inside[a], hp.inside[a])
+
+
+SKIND = np.array([ctl.KIND_PED] * 3 + [ctl.KIND_FIXED] + [ctl.KIND_WALL] * 2 + [ctl.KIND_UNUSED])
+
+
+def test_kernel_rows_equal_numpy_on_random_geometry() -> None:
+    ws = _workspace(4, 3)
+    rng = np.random.default_rng(17)
+    for _ in range(80):
+        robot0 = rng.uniform(-5.0, 5.0, 2)
+        geom = _geometry(rng, robot0)
+        robot, vel = _robot(rng, robot0)
+        _compare(ws, geom, SKIND, robot, vel, rng.uniform(-4.0, 4.0))
+
+
+def test_kernel_rows_equal_numpy_inside_and_on_diagonals() -> None:
+    ws = _workspace(4, 3)
+    rng = np.random.default_rng(3)
+    geom = _geometry(rng, np.zeros(2))
+    for s in range(6):  # P at every slot's centre (inside), on a vertex diagonal, far out
+        c = geom.centre[s, 0]
+        v = geom.offsets[s, 0]
+        for start in (c, c + 2.0 * v, c + 0.5 * v, c + np.array([0.0, 3.0])):
+            robot = np.repeat(start[None, :], N + 1, axis=0)
+            for vel in (np.zeros((N + 1, 2)), np.repeat(-(v / np.linalg.norm(v))[None], N + 1, 0)):
+                for theta0 in (0.0, 2.5):
+                    _compare(ws, geom, SKIND, robot, vel, theta0)
+
+
+class _Pair:
+    """Two controllers in lockstep: ``ref`` on the numpy rows, ``new`` on the kernel."""
+
+    def __init__(self, ref: ctl.ControllerWorkspace, new: ctl.ControllerWorkspace) -> None:
+        self.ref, self.new, self.steps = ref, new, 0
+
+    def __getattr__(self, name: str):
+        return getattr(self.ref, name)
+
+
+def _make(*args, **kwargs) -> _Pair:
+    ref = ctl.make_controller(*args, **kwargs)
+    ref.compiled_rows = False
+    return _Pair(ref, ctl.make_controller(*args, **kwargs))
+
+
+def _step(pair: _Pair, pose, speed, obstacles) -> ctl.ControlOutput:
+    out = ctl.controller_step(pair.ref, np.array(pose, float), speed, obstacles)
+    new = ctl.controller_step(pair.new, np.array(pose, float), speed, obstacles)
+    a, b = pair.ref.struct, pair.new.struct
+    for name in ("values", "l", "u", "q"):
+        _assert_equal(getattr(b, name), getattr(a, name), f"step {pair.steps}: {name}")
+    np.testing.assert_array_equal(new.u, out.u)
+    np.testing.assert_array_equal(new.halfplane_l, out.halfplane_l)
+    pair.steps += 1
+    return out
+
+
+def _notify(pair: _Pair, v, w, pose) -> None:
+    ctl.notify_applied(pair.ref, v, w, pose)
+    ctl.notify_applied(pair.new, v, w, pose)
+
+
+LOCKSTEP = types.SimpleNamespace(Obstacles=ctl.Obstacles, make_controller=_make,
+                                 controller_step=_step, notify_applied=_notify)
+
+
+@pytest.mark.parametrize("n_peds", [4, 10])
+def test_lockstep_crossing_pedestrians(n_peds: int) -> None:
+    """benchmarks/mpc_step.py's loop (chair round a square, crossing pedestrians)."""
+    from hawheel_core.vehicle import integrate_unicycle, saturate_command
+
+    params, vp = MpcParams(), VehicleParams()
+    rng = np.random.default_rng(0)
+    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
+    pair = _make(params, vp, np.hstack([np.tile(corners, (3, 1)), np.full((12, 1), np.nan)]))
+    pose = np.array([1.0, 1.0, 0.0])
+    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
+    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
+    vel = np.zeros((n_peds, 2))
+    vel[0::2, 0] = speed[0::2]
+    vel[1::2, 1] = speed[1::2]
+    for _ in range(250):
+        out = _step(pair, pose, 0.0, ctl.Obstacles(ped_pos=ped, ped_vel=vel))
+        v, w = saturate_command(out.v, out.w, vp)
+        _notify(pair, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, params.tau)
+        ped = np.mod(ped + params.tau * vel + 3.0, 16.0) - 3.0
+    assert pair.steps == 250
+
+
+@pytest.mark.parametrize("name", ["6_1_1", "6_1_5b", "6_1_5c"])
+def test_lockstep_thesis_scenarios(name: str) -> None:
+    """Walls (6.1.1), the fragile corridor (6.1.5b), a long overtaking run (6.1.5c)."""
+    from hawheel_core.scenario import load_world
+
+    world = load_world(THESIS / f"{name}.yaml")
+    world = dataclasses.replace(world, sim=dataclasses.replace(world.sim, lidar=False))
+    trace = sim.simulate(world, np.random.default_rng(world.seed), controller=LOCKSTEP)
+    assert len(trace.t) > 40
