@@ -490,8 +490,11 @@ def _geometry_path(table: PrimitiveTable, swept: SweptLike, mode: str, n_sigma: 
     h = hashlib.blake2b(digest_size=16)
     h.update(f"v{GEOMETRY_VERSION}|{mode}|{int(n_sigma) if mode == 'thesis' else 0}|"
              f"{float(resolution) if mode == 'thesis' else 0.0:.9g}|{table.n}".encode())
-    for arr in (*_swept_reps(swept, table.n), table.duration, table.dx, table.dy,
-                table.start_heading, table.end_heading):
+    key = getattr(swept, "key", "")
+    if key:  # ``SweptCells.key`` identifies the cells: no need to read them
+        h.update(f"swept {key}".encode())
+    for arr in (*(() if key else _swept_reps(swept, table.n)), table.duration, table.dx,
+                table.dy, table.start_heading, table.end_heading):
         a = np.ascontiguousarray(arr)
         h.update(str((a.shape, a.dtype.str)).encode())
         h.update(a.data)
@@ -541,9 +544,11 @@ def _dwell_and_scale(table: PrimitiveTable, swept: SweptLike) -> tuple[np.ndarra
     rip, _, rdwell, trep, _ = _swept_reps(swept, table.n)
     rdwell = np.asarray(rdwell, dtype=np.float32)
     R = rip.shape[0] - 1
-    rep_total = np.add.reduceat(rdwell, rip[:-1], dtype=np.float64) if rdwell.size \
-        else np.zeros(R)
-    rep_total[np.diff(rip) == 0] = 0.0
+    rep_total = getattr(swept, "rep_total", None)  # SweptCells: without reading the dwell
+    if rep_total is None:
+        rep_total = np.add.reduceat(rdwell, rip[:-1], dtype=np.float64) if rdwell.size \
+            else np.zeros(R)
+        rep_total[np.diff(rip) == 0] = 0.0
     total_dwell = float(rep_total[trep].sum())
     scale = float(np.sum(table.duration)) / total_dwell if total_dwell > 0 else 1.0
     return rdwell, scale
@@ -669,12 +674,13 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
-    rs = geo.run_sym.astype(np.int32)
-    run_off = np.empty((8, rs.shape[1], 2), dtype=np.int32)
-    run_off[1::2, :, 0] = rs[1::2, :, 0] * w1 + rs[1::2, :, 1]
-    run_off[1::2, :, 1] = rs[1::2, :, 0] * w1 + rs[1::2, :, 2] + 1
-    run_off[0::2, :, 0] = n_row + rs[0::2, :, 0] * h1 + rs[0::2, :, 1]
-    run_off[0::2, :, 1] = n_row + rs[0::2, :, 0] * h1 + rs[0::2, :, 2] + 1
+    # (one symmetry element at a time: no int32 copy of the whole (8, Q, 3) table)
+    run_off = np.empty((8, geo.run_sym.shape[1], 2), dtype=np.int32)
+    for sy in range(8):
+        rs = geo.run_sym[sy].astype(np.int32)
+        stride, base0 = (w1, 0) if sy % 2 == 1 else (h1, n_row)
+        run_off[sy, :, 0] = base0 + rs[:, 0] * stride + rs[:, 1]
+        run_off[sy, :, 1] = base0 + rs[:, 0] * stride + rs[:, 2] + 1
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
