@@ -23,7 +23,10 @@ Symmetry: a quarter turn about that corner maps cell (i, j) to (-j - 1, i) and t
 mirror about the x axis maps it to (i, -j - 1), exactly; the full table's cells are
 the representatives' cells mapped through each primitive's ``sym``. Cached on disk
 per (database checksum, resolution, footprint) under ``~/.cache/hawheel/`` (written
-on a background thread after the first computation).
+on a background thread after the first computation) as uncompressed ``.npy`` files
+that later processes map read-only (``np.load(mmap_mode="r")``): only the pages a
+search reads become resident (a warm planner never reads the cells, only some of the
+dwell; the edge model works on runs, ``rrt/edges.py``).
 """
 
 from __future__ import annotations
@@ -31,6 +34,7 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
+import os
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -40,12 +44,17 @@ import numpy as np
 
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
-from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase, write_npz
+from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase
 from hawheel_core.primitives.sweep import batched_rep_cells
 
 #: 2: strips clipped to the edges that meet them (version 1 rasterised every pose's
 #: axis-aligned bounding box, ~1.5x the cells); batched computation.
 FOOTPRINT_VERSION = 2
+#: On-disk layout of the swept-cells cache: 2 = one uncompressed ``.npy`` per array
+#: (indptr, cells, dwell, total), memory-mapped on load (1 was one compressed ``.npz``).
+CACHE_LAYOUT = 2
+#: The arrays of a cache entry, ``swept-<key>.<name>.npy``.
+_CACHE_ARRAYS = ("indptr", "cells", "dwell", "total")
 
 
 @dataclass(frozen=True)
@@ -71,6 +80,11 @@ class SweptCells:
     """(n,) representative of each table primitive (``db.table.rep``)."""
     table_sym: np.ndarray
     """(n,) symmetry element of each table primitive (``db.table.sym``)."""
+    key: str = ""
+    """Content key: equal non-empty keys mean equal cells (database checksum, resolution,
+    footprint, ``FOOTPRINT_VERSION``); lets consumers key caches without hashing cells."""
+    rep_total: np.ndarray | None = None
+    """(R,) float64 total dwell [s] of each representative (``rep_dwell_totals``)."""
 
     @property
     def n(self) -> int:
@@ -256,27 +270,67 @@ def compute_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
     return batched_rep_cells(db, res, vehicle, progress=progress)
 
 
-def _cache_path(db: PrimitiveDatabase, res: float, vehicle: VehicleParams) -> Path:
+def rep_dwell_totals(indptr: np.ndarray, dwell: np.ndarray) -> np.ndarray:
+    """(R,) float64 sum of each representative's dwell (``np.add.reduceat`` over the
+    non-empty ones, 0 for the empty ones)."""
+    R = int(indptr.shape[0]) - 1
+    total = np.zeros(R, dtype=np.float64)
+    ne = np.flatnonzero(np.diff(indptr) > 0)
+    if ne.size:
+        total[ne] = np.add.reduceat(dwell, indptr[:-1][ne], dtype=np.float64)
+    return total
+
+
+def _cache_key(db: PrimitiveDatabase, res: float, vehicle: VehicleParams) -> str:
     tag = f"{db.checksum}|{res:.9g}|{vehicle.length:.9g}|{vehicle.width:.9g}|" \
           f"{vehicle.footprint_offset:.9g}|{FOOTPRINT_VERSION}"
-    h = hashlib.sha256(tag.encode()).hexdigest()[:24]
-    return CACHE / f"swept-{h}.npz"
+    return hashlib.sha256(tag.encode()).hexdigest()[:24]
+
+
+def _cache_files(key: str) -> dict[str, Path]:
+    return {name: CACHE / f"swept-{key}.v{CACHE_LAYOUT}.{name}.npy" for name in _CACHE_ARRAYS}
 
 
 _WRITES: list[threading.Thread] = []
 
 
-def _write_cache(path: Path, data: tuple[np.ndarray, np.ndarray, np.ndarray]) -> None:
-    """Write the cache file on a (non-daemon) thread: compressing ~20 MB takes ~2 s,
-    off the first plan's path; the interpreter waits for it at exit."""
+def _write_cache(files: dict[str, Path], arrays: dict[str, np.ndarray]) -> None:
+    """Write the cache files on a (non-daemon) thread (each to a temporary name, then
+    renamed); the interpreter waits for it at exit."""
 
     def run() -> None:
         with contextlib.suppress(OSError):
-            write_npz(path, {"indptr": data[0], "cells": data[1], "dwell": data[2]})
+            for name, path in files.items():
+                path.parent.mkdir(parents=True, exist_ok=True)
+                tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+                try:
+                    with open(tmp, "wb") as f:
+                        np.lib.format.write_array(f, np.ascontiguousarray(arrays[name]),
+                                                  allow_pickle=False)
+                    os.replace(tmp, path)
+                finally:
+                    tmp.unlink(missing_ok=True)
 
     t = threading.Thread(target=run, name="hawheel-swept-cache")
     t.start()
     _WRITES.append(t)
+
+
+def _read_cache(files: dict[str, Path], n_reps: int) -> tuple[np.ndarray, ...] | None:
+    """(indptr, cells, dwell, total) from the cache (cells and dwell memory-mapped), or
+    None when an entry is missing, unreadable or inconsistent."""
+    try:
+        indptr = np.load(files["indptr"], allow_pickle=False)
+        total = np.load(files["total"], allow_pickle=False)
+        cells = np.load(files["cells"], mmap_mode="r", allow_pickle=False)
+        dwell = np.load(files["dwell"], mmap_mode="r", allow_pickle=False)
+    except Exception:  # missing, truncated or foreign files: rebuild
+        return None
+    K = int(indptr[-1]) if indptr.ndim == 1 and indptr.size else -1
+    if (indptr.shape != (n_reps + 1,) or total.shape != (n_reps,) or cells.shape != (K, 2)
+            or dwell.shape != (K,) or cells.dtype != np.int16 or dwell.dtype != np.float32):
+        return None
+    return indptr, cells, dwell, total
 
 
 def wait_for_cache_writes(timeout: float | None = None) -> None:
@@ -296,30 +350,19 @@ def swept_cells(db: PrimitiveDatabase, resolution: float,
     if not (res > 0 and abs(ratio - round(ratio)) < 1e-9 and round(ratio) >= 1):
         raise ValueError(f"map resolution {res} m must divide the lattice cell "
                          f"{db.grid.cell} m")
-    path = _cache_path(db, res, vehicle)
-    data = None
-    if cache and path.exists():
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                data = (z["indptr"], z["cells"], z["dwell"])
-            if data[0].shape[0] != len(db.reps.key) + 1:
-                data = None
-        except Exception:
-            data = None
+    key = _cache_key(db, res, vehicle)
+    files = _cache_files(key)
+    data = _read_cache(files, len(db.reps.key)) if cache else None
     if data is None:
-        data = compute_rep_cells(db, res, vehicle)
+        rip, rc, rd = compute_rep_cells(db, res, vehicle)
+        data = (rip, rc, rd, rep_dwell_totals(rip, rd))
         if cache:
-            _write_cache(path, data)
-    rip, rc, rd = data
-    return _expand(db, res, rip, rc, rd)
-
-
-def _expand(db: PrimitiveDatabase, res: float, rip: np.ndarray, rc: np.ndarray,
-            rd: np.ndarray) -> SweptCells:
-    """The lazily mapped swept cells of every table primitive."""
+            _write_cache(files, dict(zip(_CACHE_ARRAYS, data, strict=True)))
+    rip, rc, rd, total = data
     return SweptCells(resolution=res, rep_indptr=rip, rep_cells=rc, rep_dwell=rd,
-                      table_rep=db.table.rep, table_sym=db.table.sym)
+                      table_rep=db.table.rep, table_sym=db.table.sym, key=key,
+                      rep_total=total)
 
 
 __all__ = ["SweptCells", "swept_cells", "transform_cells", "rasterise_rects",
-           "wait_for_cache_writes"]
+           "rep_dwell_totals", "wait_for_cache_writes"]

@@ -149,14 +149,33 @@ def test_swept_cells_cache_round_trip(tiny_db, tmp_path, monkeypatch):
     vp = VehicleParams()
     first = footprint.swept_cells(tiny_db, 0.25, vp)
     footprint.wait_for_cache_writes()
-    files = list(tmp_path.iterdir())
-    assert [p.suffix for p in files] == [".npz"]  # no temporary left behind
+    files = sorted(tmp_path.iterdir())
+    # one .npy per array, no temporary left behind
+    assert sorted(p.name.split(".")[-2] for p in files) == ["cells", "dwell", "indptr", "total"]
+    assert all(p.suffix == ".npy" for p in files)
     again = footprint.swept_cells(tiny_db, 0.25, vp)
-    for name in ("rep_indptr", "rep_cells", "rep_dwell"):
+    assert isinstance(again.rep_cells, np.memmap) and isinstance(again.rep_dwell, np.memmap)
+    assert again.key == first.key != ""
+    for name in ("rep_indptr", "rep_cells", "rep_dwell", "rep_total"):
         assert np.array_equal(getattr(first, name), getattr(again, name))
-    files[0].write_bytes(b"not a zip")  # a damaged cache is rebuilt
+    assert np.array_equal(first.rep_total, footprint.rep_dwell_totals(first.rep_indptr,
+                                                                      first.rep_dwell))
+    cells = next(p for p in files if p.name.endswith(".cells.npy"))
+    cells.write_bytes(b"not an array")  # a damaged cache is rebuilt
     assert np.array_equal(footprint.swept_cells(tiny_db, 0.25, vp).rep_cells, first.rep_cells)
     footprint.wait_for_cache_writes()
+    cells.unlink()  # an incomplete one too
+    assert np.array_equal(footprint.swept_cells(tiny_db, 0.25, vp).rep_cells, first.rep_cells)
+    footprint.wait_for_cache_writes()
+
+
+def test_rep_dwell_totals_sums_each_representative():
+    from hawheel_core.primitives.footprint import rep_dwell_totals
+
+    indptr = np.array([0, 0, 2, 2, 5, 5, 5])   # empty first, middle and trailing reps
+    dwell = np.array([0.5, 0.25, 1.0, 2.0, 4.0], dtype=np.float32)
+    assert rep_dwell_totals(indptr, dwell).tolist() == [0.0, 0.75, 0.0, 7.0, 0.0, 0.0]
+    assert rep_dwell_totals(np.zeros(3, np.int64), np.zeros(0, np.float32)).tolist() == [0, 0]
 
 
 def test_unsolved_representatives_have_no_cells(tiny_db):
