@@ -66,6 +66,8 @@ from typing import Protocol
 import numpy as np
 
 from hawheel_core.primitives.types import PrimitiveTable
+from hawheel_core.rrt.edgekernel import _one as edge_one
+from hawheel_core.rrt.edgekernel import evaluate_edges, extra_cached, extra_hashed
 from hawheel_core.rrt.lattice import Lattice, map_ratio
 
 #: Default ceiling [bytes] of the lazily committed dense edge cache.
@@ -192,8 +194,25 @@ class EdgeModel:
     """Sorted flat (like ``prob``) indices c where the probability differs from c - 1."""
     n_evaluated: int = 0
     """Edges evaluated so far (cache misses), for benchmarks."""
+    kern: tuple | None = None
+    """``exposure`` mode: the arrays of the compiled path (``edgekernel``), in its order;
+    None = the numpy path only."""
+    compiled: bool = True
+    """Use the compiled path when there is one (False: the numpy reference path)."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
+        """Crowd cost (m,) of edges (position, primitive), inf where they collide (the
+        compiled kernel in ``exposure`` mode, else ``evaluate_numpy``)."""
+        if self.kern is None or not self.compiled:
+            return self.evaluate_numpy(pos, prim)
+        pos = np.ascontiguousarray(pos, dtype=np.int64)
+        prim = np.ascontiguousarray(prim, dtype=np.int64)
+        out = np.empty(pos.shape[0])
+        evaluate_edges(pos, prim, out, *self.kern)
+        self.n_evaluated += pos.size
+        return out
+
+    def evaluate_numpy(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide.
 
         Two summed-area tables answer per edge whether its bounding box holds an
@@ -208,7 +227,7 @@ class EdgeModel:
             return np.array([self._evaluate_one(p, k)
                              for p, k in zip(pos.tolist(), prim.tolist(), strict=True)])
         if pos.size > EVAL_CHUNK:  # bounded temporaries (~26 runs an edge)
-            return np.concatenate([self.evaluate(pos[i:i + EVAL_CHUNK],
+            return np.concatenate([self.evaluate_numpy(pos[i:i + EVAL_CHUNK],
                                                  prim[i:i + EVAL_CHUNK])
                                    for i in range(0, pos.size, EVAL_CHUNK)])
         out = np.zeros(pos.shape[0])
@@ -291,7 +310,9 @@ class EdgeModel:
         return self.prob[flat].sum(axis=1)
 
     def _evaluate_one(self, pos: int, k: int) -> float:
-        """``evaluate`` of one edge with scalar look-ups (no per-call array overhead)."""
+        """``evaluate`` of one edge (the kernel, or scalar look-ups)."""
+        if self.kern is not None and self.compiled:
+            return float(edge_one(pos, k, *self.kern))
         b = self.pos_sat.item(pos)
         c = self.corners[k]
         c0, c1, c2, c3 = c.item(0), c.item(1), c.item(2), c.item(3)
@@ -384,6 +405,17 @@ class EdgeModel:
 
     def extra(self, cidx: np.ndarray) -> np.ndarray:
         """w_p crowd (m,) of edges, inf where they collide (also when w_p = 0)."""
+        if self.kern is not None and self.compiled:
+            out = np.empty(cidx.shape[0])
+            ci = np.ascontiguousarray(cidx, dtype=np.int64)
+            if self.cache is not None:
+                self.n_evaluated += extra_cached(ci, self.n, self.w_p, self.cache, out,
+                                                 *self.kern)
+                return out
+            if self.hkeys is not None and self.hvals is not None:
+                self.n_evaluated += extra_hashed(ci, self.n, self.w_p, self.hkeys,
+                                                 self.hvals, 64 - HASH_BITS, out, *self.kern)
+                return out
         c = self.crowd(cidx)
         if self.w_p != 1.0:
             ok = np.isfinite(c)
@@ -697,7 +729,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         key_type = np.int32 if size < (1 << 31) else np.int64
         hkeys = np.full(1 << HASH_BITS, -1, dtype=key_type)
         hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
-    return EdgeModel(
+    model = EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
         sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
         corners=corners,
@@ -708,6 +740,29 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
         dwell_scale=geo.dwell_scale,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
+    if mode == "exposure" and geo.cell_dwell is not None:
+        model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,
+                      model.sym, model.run_ptr, model.run_off, model.pos_base, model.occ,
+                      model.crowded, model.change, model.prob, model.run_dwell,
+                      model.run_cstart, np.ascontiguousarray(geo.cell_dwell),
+                      float(geo.dwell_scale), _SYM_ASC)
+        warm_kernels(model)
+    return model
+
+
+def warm_kernels(model: EdgeModel) -> None:
+    """Compile (or load from numba's cache) the edge kernels for this model's array
+    types, outside any timed search: empty calls, no edge is evaluated."""
+    if model.kern is None:
+        return
+    z = np.zeros(0, dtype=np.int64)
+    evaluate_edges(z, z, np.zeros(0), *model.kern)
+    extra_cached(z, model.n, model.w_p, np.zeros(1, dtype=np.float32), np.zeros(0),
+                 *model.kern)
+    if model.hkeys is not None and model.hvals is not None:
+        extra_hashed(z, model.n, model.w_p, model.hkeys, model.hvals, 64 - HASH_BITS,
+                     np.zeros(0), *model.kern)
+    edge_one(0, 0, *model.kern)   # pure read of position 0's padding: a valid look-up
 
 
 def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:

@@ -278,3 +278,38 @@ def all_edges(pb) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     keep = pb.free[dst]
     src, dst, ks = src[keep], dst[keep], ks[keep]
     return src, dst, t.cost[ks] + pb.edges.w_p * pb.edges.evaluate(src // lat.hs, ks)
+
+
+@dataclass
+class RepSwept:
+    """Swept cells stored per representative (the ``SweptCells`` contract)."""
+
+    rep_indptr: np.ndarray
+    rep_cells: np.ndarray
+    rep_dwell: np.ndarray
+    table_rep: np.ndarray
+    table_sym: np.ndarray
+
+
+def all_symmetries(db, swept) -> tuple[PrimitiveTable, RepSwept, Swept]:
+    """The table repeated under all 8 symmetry elements: (table, swept cells as
+    (representative, sym), the same cells transformed explicitly as a full CSR)."""
+    from dataclasses import replace
+
+    from hawheel_core.primitives.footprint import transform_cells
+
+    R = db.table.n
+    trep = np.tile(np.arange(R), 8)
+    tsym = np.repeat(np.arange(8), R)
+    cells, dwell, ptr = [], [], [0]
+    for r, sy in zip(trep, tsym, strict=True):
+        a, b = swept.indptr[r], swept.indptr[r + 1]
+        cells.append(transform_cells(swept.cells[a:b], int(sy)))
+        dwell.append(swept.dwell[a:b])
+        ptr.append(ptr[-1] + b - a)
+    t = db.table
+    table = replace(t, **{f: np.tile(getattr(t, f), 8) for f in (
+        "start_heading", "start_speed", "dx", "dy", "end_heading", "end_speed", "cost",
+        "duration", "rep", "sym")})
+    return (table, RepSwept(swept.indptr, swept.cells, swept.dwell, trep, tsym),
+            Swept(np.array(ptr), np.concatenate(cells), np.concatenate(dwell)))

@@ -9,7 +9,7 @@ import pytest
 
 from hawheel_core.rrt.edges import build_edge_model, build_index
 from hawheel_core.rrt.lattice import build_lattice
-from tests.rrt.synthetic_db import box_layers, fill_rect
+from tests.rrt.synthetic_db import all_symmetries, box_layers, fill_rect
 
 BOUNDS = np.array([[0.0, 0.0], [6.0, 4.0]])
 
@@ -127,39 +127,7 @@ def test_single_edge_path_matches_the_batch_path(db, swept) -> None:
 def test_symmetry_runs_match_explicitly_transformed_cells(db, swept) -> None:
     """Edges of primitives stored as (representative, sym) give the same answers as the
     same primitives with their cells transformed explicitly (all 8 symmetry elements)."""
-    from dataclasses import dataclass, replace
-
-    from hawheel_core.primitives.footprint import transform_cells
-
-    @dataclass
-    class RepSwept:
-        rep_indptr: np.ndarray
-        rep_cells: np.ndarray
-        rep_dwell: np.ndarray
-        table_rep: np.ndarray
-        table_sym: np.ndarray
-
-    @dataclass
-    class FullSwept:
-        indptr: np.ndarray
-        cells: np.ndarray
-        dwell: np.ndarray
-
-    R = db.table.n
-    trep = np.tile(np.arange(R), 8)
-    tsym = np.repeat(np.arange(8), R)
-    cells, dwell, ptr = [], [], [0]
-    for r, sy in zip(trep, tsym, strict=True):
-        a, b = swept.indptr[r], swept.indptr[r + 1]
-        cells.append(transform_cells(swept.cells[a:b], int(sy)))
-        dwell.append(swept.dwell[a:b])
-        ptr.append(ptr[-1] + b - a)
-    t = db.table
-    table = replace(t, **{f: np.tile(getattr(t, f), 8) for f in (
-        "start_heading", "start_speed", "dx", "dy", "end_heading", "end_speed", "cost",
-        "duration", "rep", "sym")})
-    rep_sw = RepSwept(swept.indptr, swept.cells, swept.dwell, trep, tsym)
-    full_sw = FullSwept(np.array(ptr), np.concatenate(cells), np.concatenate(dwell))
+    table, rep_sw, full_sw = all_symmetries(db, swept)
     lay = layers()
     lat = build_lattice(BOUNDS, db.grid)
     args = (lat, lay.occupancy, lay.probability, lay.origin, 0.1, table)

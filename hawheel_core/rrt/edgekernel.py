@@ -1,0 +1,135 @@
+"""Compiled (numba) edge evaluation, ``exposure`` mode: collision and crowd cost per edge.
+
+The same look-ups as ``edges.EdgeModel.evaluate`` (see ``edges`` for the layout), one
+edge at a time in a loop instead of vectorised over a batch, so a small batch costs no
+per-call array work. For an edge (lattice position p, primitive k) with representative
+r, symmetry element s and start cell b = ``pos_sat[p]``:
+
+* box tests: ``B = SAT[b + c3] - SAT[b + c1] - SAT[b + c2] + SAT[b + c0]`` over the
+  bounding box corners c of k, for the occupied cells and for the crowded cells (p > 0);
+  both 0 -> crowd 0;
+* collision (only when the occupied box count is > 0): run q of r spans the flat cells
+  ``[a, e)`` (``a = base + run_off[s, q, 0]``, ``e = base + run_off[s, q, 1]``, base the
+  position in row or column space by the parity of s); it holds an occupied cell iff
+  ``occ[e] - occ[a] > 0`` -> crowd inf;
+* crowd: ``sum over runs holding a crowded cell of`` ``p(a) W_q`` when the run holds no
+  change of probability (``change[e - 1] - change[a] = 0``), else
+  ``scale * sum_i dwell_i p(cell i)`` over its cells (cell i at flat ``a + i`` for the
+  ascending symmetry elements, ``e - 1 - i`` for the others; dwell_i from the
+  representative's raw cell dwell starting at ``run_cstart[q]``). The numpy path sums a
+  mixed run as ``p(a) W + sum over changes c of (p(c) - p(c - 1)) (W - D(c))``, the same
+  sum in another order: results agree to rounding (~1e-15 relative).
+
+``extra_cached`` adds the dense float32 cache of ``edges`` (``crowd + 1``, 0 = unknown,
+inf = collision): it evaluates the misses, stores them and returns ``w_p crowd`` (inf on
+collision) as the numpy ``EdgeModel.extra`` does, with the number of misses;
+``extra_hashed`` the same through the direct-mapped hash cache (slot
+``(c * MULT mod 2^64) >> (64 - bits)``, key c, float32 crowd; a miss overwrites).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base,
+         occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+    b = pos_sat[p]
+    c0 = b + corners[k, 0]
+    c1 = b + corners[k, 1]
+    c2 = b + corners[k, 2]
+    c3 = b + corners[k, 3]
+    occ_box = sat[c3] - sat[c1] - sat[c2] + sat[c0]
+    crowd_box = sat_crowd[c3] - sat_crowd[c1] - sat_crowd[c2] + sat_crowd[c0]
+    if occ_box == 0 and crowd_box == 0:
+        return 0.0
+    r = rep[k]
+    s = sym[k]
+    r0 = run_ptr[r]
+    r1 = run_ptr[r + 1]
+    base = pos_base[p, 1 - (s & 1)]
+    if occ_box > 0:
+        for q in range(r0, r1):
+            if occ[base + run_off[s, q, 1]] - occ[base + run_off[s, q, 0]] > 0:
+                return math.inf
+    if crowd_box == 0:
+        return 0.0
+    total = 0.0
+    up = asc[s]
+    for q in range(r0, r1):
+        a = base + run_off[s, q, 0]
+        e = base + run_off[s, q, 1]
+        if crowded[e] - crowded[a] == 0:
+            continue
+        if change[e - 1] - change[a] == 0:
+            total += prob[a] * run_dwell[q]
+        else:
+            cs = run_cstart[q]
+            acc = 0.0
+            m = e - a
+            for i in range(m):
+                f = a + i if up else e - 1 - i
+                acc += np.float64(cell_dwell[cs + i]) * prob[f]
+            total += acc * scale
+    return total
+
+
+@njit(cache=True)
+def evaluate_edges(pos, prim, out, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                   run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                   cell_dwell, scale, asc):
+    """out[i] = crowd cost of edge (pos[i], prim[i]), inf on collision."""
+    for i in range(pos.shape[0]):
+        out[i] = _one(pos[i], prim[i], pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                      run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                      cell_dwell, scale, asc)
+
+
+@njit(cache=True)
+def extra_cached(cidx, n, w_p, cache, out, pos_sat, corners, sat, sat_crowd, rep, sym,
+                 run_ptr, run_off, pos_base, occ, crowded, change, prob, run_dwell,
+                 run_cstart, cell_dwell, scale, asc):
+    """out[i] = w_p crowd of edge cidx[i] = pos n + prim (inf on collision) through the
+    float32 cache (crowd + 1, 0 = unknown); returns the number of edges evaluated."""
+    misses = 0
+    for i in range(cidx.shape[0]):
+        c = cidx[i]
+        v = cache[c]
+        if v == 0.0:
+            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
+                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
+                                run_dwell, run_cstart, cell_dwell, scale, asc) + 1.0)
+            cache[c] = v
+            misses += 1
+        crowd = np.float64(v) - 1.0
+        out[i] = crowd * w_p if crowd != math.inf else math.inf
+    return misses
+
+
+@njit(cache=True)
+def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, pos_sat, corners, sat,
+                 sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ, crowded, change,
+                 prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+    """``extra_cached`` through the hash cache (``shift`` = 64 - its bits)."""
+    misses = 0
+    mult = np.uint64(0x9E3779B97F4A7C15)
+    sh = np.uint64(shift)
+    for i in range(cidx.shape[0]):
+        c = cidx[i]
+        h = np.int64((np.uint64(c) * mult) >> sh)
+        if hkeys[h] == c:
+            crowd = np.float64(hvals[h])
+        else:
+            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
+                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
+                                run_dwell, run_cstart, cell_dwell, scale, asc))
+            hkeys[h] = c
+            hvals[h] = v
+            misses += 1
+            crowd = np.float64(v)
+        out[i] = crowd * w_p if crowd != math.inf else math.inf
+    return misses
