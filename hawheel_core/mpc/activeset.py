@@ -108,6 +108,7 @@ class ActiveSetWorkspace(QpWorkspace):
         except np.linalg.LinAlgError as exc:
             raise ValueError("the active-set backend needs a positive definite P") from exc
         Linv = sla.solve_triangular(chol, np.eye(len(full)), lower=True)
+        self.Linv = np.ascontiguousarray(Linv)
         self.LinvT = np.ascontiguousarray(Linv.T)
         self.x0_map = np.ascontiguousarray(-(Linv.T @ Linv))  # x_unconstrained = x0_map @ q
         # CSR copy of A; perm maps the CSC data order (update's Ax) to CSR order
@@ -130,9 +131,7 @@ class ActiveSetWorkspace(QpWorkspace):
         self._rows = np.zeros(n + 1, dtype=np.int64)
         self._sign = np.zeros(n + 1)
         self._x = np.zeros(n)
-        self._lbm = np.empty(m)
-        self._ubm = np.empty(m)
-        self._ninv = np.empty(m)
+        self._rowbuf = np.zeros((4, m))  # masked l, masked u, 1/|g_i|, A x
         self._work = np.zeros((5, n))
         self._istate = np.zeros(8, dtype=np.int64)
         self._fstate = np.zeros(8)
@@ -164,8 +163,8 @@ class ActiveSetWorkspace(QpWorkspace):
         t0 = time.perf_counter()
         m = self.m
         ist, fst = self._istate, self._fstate
-        args = (self._QT, self._R, self._lam, self._rows, self._sign, self._x, self._lbm,
-                self._ubm, self._ninv, self._work, ist, fst)
+        args = (self._QT, self._R, self._lam, self._rows, self._sign, self._x, self._rowbuf,
+                self._work, ist, fst)
         st = kern.seed(self._indptr, self._indices, self._data, self.LinvT, self.x0_map,
                        self.q, self.l, self.u, self._wy, self._use_warm, self.tol, *args)
         if st == kern.K_ERROR:  # dependent equality rows
@@ -173,8 +172,8 @@ class ActiveSetWorkspace(QpWorkspace):
                             (time.perf_counter() - t0) * 1e3)
         limit, max_iter = self.time_limit, self.max_iter
         while True:
-            st = kern.iterate(self._indptr, self._indices, self._data, self.LinvT, self.l,
-                              self.u, self.tol, max_iter, int(ist[kern.I_ITERS]) + CHUNK,
+            st = kern.iterate(self._indptr, self._indices, self._data, self.LinvT, self.Linv,
+                              self.l, self.u, self.tol, max_iter, int(ist[kern.I_ITERS]) + CHUNK,
                               *args)
             if st != kern.K_PAUSED:
                 status = _STATUS[st]

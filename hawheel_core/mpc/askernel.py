@@ -54,6 +54,8 @@ I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS = 0, 1, 2, 3, 4, 5
 F_SP, F_UP, F_DD, F_THR, F_SIGN = 0, 1, 2, 3, 4
 # rows of the work array (5, n)
 W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
+# rows of the row buffer (4, m): masked lower/upper bounds, 1/|g_i| (< 0: unknown), A x
+B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
 
 
 @njit(cache=True, error_model="numpy")
@@ -71,18 +73,41 @@ def _normal(out, indptr, indices, data, LinvT, row, sgn):
 
 
 @njit(cache=True, error_model="numpy")
-def _orth(QT, k, d, dd, dperp, w):
+def _dots(QT, k, v, out):
+    """out[c] = QT[c] . v for c < k, four rows per pass over v (independent sums, each
+    in index order: the same bits as one row at a time, ~4x the throughput)."""
+    n = v.shape[0]
+    c = 0
+    while c + 4 <= k:
+        s0 = s1 = s2 = s3 = 0.0
+        for i in range(n):
+            vi = v[i]
+            s0 += QT[c, i] * vi
+            s1 += QT[c + 1, i] * vi
+            s2 += QT[c + 2, i] * vi
+            s3 += QT[c + 3, i] * vi
+        out[c] = s0
+        out[c + 1] = s1
+        out[c + 2] = s2
+        out[c + 3] = s3
+        c += 4
+    while c < k:
+        s0 = 0.0
+        for i in range(n):
+            s0 += QT[c, i] * v[i]
+        out[c] = s0
+        c += 1
+
+
+@njit(cache=True, error_model="numpy")
+def _orth(QT, k, d, dd, dperp, w, tmp):
     """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
     n = d.shape[0]
     for i in range(n):
         dperp[i] = d[i]
     if k == 0:
         return dd
-    for c in range(k):
-        s = 0.0
-        for i in range(n):
-            s += QT[c, i] * d[i]
-        w[c] = s
+    _dots(QT, k, d, w)
     for c in range(k):
         s = w[c]
         for i in range(n):
@@ -91,10 +116,9 @@ def _orth(QT, k, d, dd, dperp, w):
     for i in range(n):
         nz += dperp[i] * dperp[i]
     if nz < 0.5 * dd:  # cancellation: one re-orthogonalisation pass
+        _dots(QT, k, dperp, tmp)
         for c in range(k):
-            s = 0.0
-            for i in range(n):
-                s += QT[c, i] * dperp[i]
+            s = tmp[c]
             w[c] += s
             for i in range(n):
                 dperp[i] -= s * QT[c, i]
@@ -151,12 +175,15 @@ def _qr_delete(QT, R, k, j):
 
 @njit(cache=True, error_model="numpy")
 def _solve_upper(R, k, b, out):
-    """out = R^-1 b (leading k x k of R upper triangular)."""
+    """out = R^-1 b (leading k x k of R upper triangular), by columns: the updates of
+    the remaining right-hand side are independent (no long chain of additions)."""
+    for i in range(k):
+        out[i] = b[i]
     for i in range(k - 1, -1, -1):
-        s = b[i]
-        for c in range(i + 1, k):
-            s -= R[i, c] * out[c]
-        out[i] = s / R[i, i]
+        oi = out[i] / R[i, i]
+        out[i] = oi
+        for c in range(i):
+            out[c] -= R[c, i] * oi
 
 
 @njit(cache=True, error_model="numpy")
@@ -170,58 +197,102 @@ def _solve_upper_t(R, k, b, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _drop_choice(R, k, lam, n_eq, j, tol):
-    """Which seed row to drop (see ``ActiveSetWorkspace._drop_choice``)."""
-    # Ri = R^-1 (upper triangular), by columns of the identity
-    Ri = np.zeros((k, k))
-    e = np.zeros(k)
-    col = np.zeros(k)
+def _inv_gram(R, k, M):
+    """M[:k, :k] = (R'R)^-1 = R^-1 R^-T (columns of R^-1 by back substitution, then
+    the sum of their outer products)."""
+    RiT = np.zeros((k, k))  # row c: column c of R^-1 (entries 0..c)
     for c in range(k):
-        e[:] = 0.0
-        e[c] = 1.0
-        _solve_upper(R, c + 1, e, col)
-        for i in range(c + 1):
-            Ri[i, c] = col[i]
-    nc = k - n_eq
-    # Minv[:, c] = Ri @ Ri[n_eq + c, :]  (columns of (R'R)^-1)
-    Minv = np.zeros((k, nc))
-    for c in range(nc):
-        rc = n_eq + c
-        for a in range(k):
-            s = 0.0
-            for b in range(max(a, rc), k):
-                s += Ri[a, b] * Ri[rc, b]
-            Minv[a, c] = s
-    for c in range(nc):
-        if not Minv[n_eq + c, c] > 0.0:
+        z = RiT[c]
+        z[c] = 1.0
+        for i in range(c, -1, -1):
+            zi = z[i] / R[i, i]
+            z[i] = zi
+            for a in range(i):
+                z[a] -= R[a, i] * zi
+    for a in range(k):
+        for b in range(k):
+            M[a, b] = 0.0
+    for c in range(k):
+        z = RiT[c]
+        for a in range(c + 1):
+            za = z[a]
+            for b in range(c + 1):
+                M[a, b] += za * z[b]
+
+
+@njit(cache=True, error_model="numpy")
+def _drop_choice(M, k, lam, n_eq, j, tol, worst):
+    """Which seed row to drop while the seed's multipliers are not all >= 0.
+
+    Dropping row c of an equality-constrained working set changes the other
+    multipliers to ``lam - lam_c M[:, c] / M[c, c]`` (``M = (G'G)^-1``), so every
+    inequality row is tried at once: a row whose removal leaves all others
+    non-negative (the most negative such), else the negative row leaving the least
+    negative minimum; ``j`` (the most negative) when nothing is better. A single wrong
+    row in the seed (a face of the speed polygon left behind by a turn) then leaves
+    alone instead of dragging its neighbours out with it.
+    """
+    for c in range(n_eq, k):
+        if not M[c, c] > 0.0:
             return j
-    worst = np.empty(nc)
-    for c in range(nc):
-        f = lam[n_eq + c] / Minv[n_eq + c, c]
+    for c in range(n_eq, k):
+        f = lam[c] / M[c, c]
         wv = np.inf
         for a in range(n_eq, k):
-            v = 0.0 if a == n_eq + c else lam[a] - Minv[a, c] * f
+            v = 0.0 if a == c else lam[a] - M[a, c] * f
             if v < wv:
                 wv = v
         worst[c] = wv
     best_ok = -1
-    for c in range(nc):
-        if worst[c] >= -tol and (best_ok < 0 or lam[n_eq + c] < lam[n_eq + best_ok]):
+    for c in range(n_eq, k):
+        if worst[c] >= -tol and (best_ok < 0 or lam[c] < lam[best_ok]):
             best_ok = c
     if best_ok >= 0:
-        return n_eq + best_ok
+        return best_ok
     best = -1
-    for c in range(nc):
-        if lam[n_eq + c] < -tol and (best < 0 or worst[c] > worst[best]):
+    for c in range(n_eq, k):
+        if lam[c] < -tol and (best < 0 or worst[c] > worst[best]):
             best = c
-    if best >= 0 and worst[best] > worst[j - n_eq]:
-        return n_eq + best
+    if best >= 0 and worst[best] > worst[j]:
+        return best
     return j
 
 
 @njit(cache=True, error_model="numpy")
+def _downdate(M, k, lam, j):
+    """Drop row/column j: lam -= M[:, j] lam_j / M[j, j] and the Schur complement of
+    M[j, j] in M (the inverse Gram matrix of the remaining rows), compacted."""
+    f = lam[j] / M[j, j]
+    for a in range(k):
+        lam[a] -= M[a, j] * f
+    g = 1.0 / M[j, j]
+    for a in range(k):
+        maj = M[a, j] * g
+        for b in range(k):
+            M[a, b] -= maj * M[j, b]
+    for a in range(k):
+        for b in range(j, k - 1):
+            M[a, b] = M[a, b + 1]
+    for a in range(j, k - 1):
+        for b in range(k - 1):
+            M[a, b] = M[a + 1, b]
+    for a in range(j, k - 1):
+        lam[a] = lam[a + 1]
+
+
+@njit(cache=True, error_model="numpy")
+def _argmin_from(v, a, b):
+    """(first index of the minimum of v[a:b], the minimum)."""
+    j = a
+    for c in range(a + 1, b):
+        if v[c] < v[j]:
+            j = c
+    return j, v[j]
+
+
+@njit(cache=True, error_model="numpy")
 def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
-         QT, R, lam, rows, sign, x, lbm, ubm, ninv, work, istate, fstate):
+         QT, R, lam, rows, sign, x, rowbuf, work, istate, fstate):
     """Phase 0: factorised, dual-feasible working set and its x (see the docstring).
 
     Sets ``istate`` (k, n_eq, iters = 0, no entering row, status) and ``fstate[F_THR]``;
@@ -229,6 +300,9 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
     """
     n = LinvT.shape[0]
     m = l.shape[0]
+    lbm = rowbuf[B_LB]
+    ubm = rowbuf[B_UB]
+    ninv = rowbuf[B_NINV]
     d = work[W_D]
     dperp = work[W_DPERP]
     w = work[W_W]
@@ -285,7 +359,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
         dd = 0.0
         for c in range(n):
             dd += d[c] * d[c]
-        nz = _orth(QT, k, d, dd, dperp, w)
+        nz = _orth(QT, k, d, dd, dperp, w, tmp)
         rho = math.sqrt(nz)
         if not rho > PIVOT * max(rmax, rho):
             if t < n_eq_c:
@@ -297,32 +371,35 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
         _append(QT, R, k, w, dperp, nz)
         rows[k] = i
         sign[k] = s
-        ax = 0.0
+        ai = 0.0
         for tt in range(indptr[i], indptr[i + 1]):
-            ax += data[tt] * xu[indices[tt]]
-        rhs[k] = (l[i] - ax) if s > 0.0 else (-u[i] + ax)
+            ai += data[tt] * xu[indices[tt]]
+        rhs[k] = (l[i] - ai) if s > 0.0 else (-u[i] + ai)
         k += 1
         if t < n_eq_c:
             n_eq += 1
     # multipliers R'R lam = rhs; drop rows until the inequality ones are >= -tol
+    # (choice and multipliers from M = (G'G)^-1, downdated per drop; then solved again)
+    M = np.empty((n, n))
+    worst = np.empty(n)
     while k > 0:
         _solve_upper_t(R, k, rhs, tmp)
         _solve_upper(R, k, tmp, lam)
-        if k == n_eq:
+        if k == n_eq or _argmin_from(lam, n_eq, k)[1] >= -tol:
             break
-        j = n_eq
-        for c in range(n_eq + 1, k):
-            if lam[c] < lam[j]:
-                j = c
-        if lam[j] >= -tol:
-            break
-        j = _drop_choice(R, k, lam, n_eq, j, tol)
-        _qr_delete(QT, R, k, j)
-        for c in range(j, k - 1):
-            rows[c] = rows[c + 1]
-            sign[c] = sign[c + 1]
-            rhs[c] = rhs[c + 1]
-        k -= 1
+        _inv_gram(R, k, M)
+        while k > n_eq:
+            j, lj = _argmin_from(lam, n_eq, k)
+            if lj >= -tol:
+                break
+            j = _drop_choice(M, k, lam, n_eq, j, tol, worst)
+            _downdate(M, k, lam, j)
+            _qr_delete(QT, R, k, j)
+            for c in range(j, k - 1):
+                rows[c] = rows[c + 1]
+                sign[c] = sign[c + 1]
+                rhs[c] = rhs[c + 1]
+            k -= 1
     # x = x_unc + L^-T Q R lam
     for i in range(n):
         tmp[i] = 0.0
@@ -358,6 +435,40 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
 
 
 @njit(cache=True, error_model="numpy")
+def _step_x(x, Linv, v, t, z):
+    """x += t L^-T v, as z = sum_c v_c (L^-1)[c, :] (rows of L^-1: axpys)."""
+    n = x.shape[0]
+    for i in range(n):
+        z[i] = 0.0
+    for c in range(n):
+        vc = v[c]
+        for i in range(c + 1):
+            z[i] += vc * Linv[c, i]
+    for i in range(n):
+        x[i] += t * z[i]
+
+
+@njit(cache=True, error_model="numpy")
+def _csr_matvec(indptr, indices, data, x, out):
+    """out = A x; four partial sums per row (long rows: no single chain of additions)."""
+    for i in range(out.shape[0]):
+        t0 = indptr[i]
+        t1 = indptr[i + 1]
+        s0 = s1 = s2 = s3 = 0.0
+        t = t0
+        while t + 4 <= t1:
+            s0 += data[t] * x[indices[t]]
+            s1 += data[t + 1] * x[indices[t + 1]]
+            s2 += data[t + 2] * x[indices[t + 2]]
+            s3 += data[t + 3] * x[indices[t + 3]]
+            t += 4
+        while t < t1:
+            s0 += data[t] * x[indices[t]]
+            t += 1
+        out[i] = (s0 + s1) + (s2 + s3)
+
+
+@njit(cache=True, error_model="numpy")
 def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
     """1 / max(|L^-1 a_i|, 1e-12), cached in ninv (negative: not computed)."""
     v = ninv[i]
@@ -373,12 +484,16 @@ def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
 
 
 @njit(cache=True, error_model="numpy")
-def iterate(indptr, indices, data, LinvT, l, u, tol, max_iter, stop_at,
-            QT, R, lam, rows, sign, x, lbm, ubm, ninv, work, istate, fstate):
+def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
+            QT, R, lam, rows, sign, x, rowbuf, work, istate, fstate):
     """Dual active-set iterations from :func:`seed`'s state, at most up to ``stop_at``
     add/drop steps in total; returns the status (:data:`K_PAUSED` when stopped)."""
     n = LinvT.shape[0]
     m = l.shape[0]
+    lbm = rowbuf[B_LB]
+    ubm = rowbuf[B_UB]
+    ninv = rowbuf[B_NINV]
+    ax = rowbuf[B_AX]
     d = work[W_D]
     dperp = work[W_DPERP]
     w = work[W_W]
@@ -396,12 +511,10 @@ def iterate(indptr, indices, data, LinvT, l, u, tol, max_iter, stop_at,
             bw0 = bw1 = bv0 = bv1 = -np.inf
             vw0 = vw1 = -np.inf
             pw0 = pw1 = pv0 = pv1 = -1
+            _csr_matvec(indptr, indices, data, x, ax)
             for i in range(m):
-                s = 0.0
-                for t in range(indptr[i], indptr[i + 1]):
-                    s += data[t] * x[indices[t]]
-                v0 = lbm[i] - s
-                v1 = s - ubm[i]
+                v0 = lbm[i] - ax[i]
+                v1 = ax[i] - ubm[i]
                 if v0 > bv0:
                     bv0 = v0
                     pv0 = i
@@ -472,7 +585,7 @@ def iterate(indptr, indices, data, LinvT, l, u, tol, max_iter, stop_at,
             iters = max_iter
             status = K_MAX_ITER
             break
-        nz = _orth(QT, k, d, dd, dperp, w)
+        nz = _orth(QT, k, d, dd, dperp, w, buf)
         if k:
             _solve_upper(R, k, w, r)
         t1 = -s_p / nz if (nz > 1e-20 * max(1.0, dd) and k < n) else np.inf
@@ -488,11 +601,7 @@ def iterate(indptr, indices, data, LinvT, l, u, tol, max_iter, stop_at,
             status = K_INFEASIBLE
             break
         if t1 <= t2:  # full step: p joins the working set
-            for i in range(n):
-                s = 0.0
-                for c in range(i, n):
-                    s += LinvT[i, c] * dperp[c]
-                x[i] += t1 * s
+            _step_x(x, Linv, dperp, t1, buf)
             for c in range(k):
                 lam[c] -= t1 * r[c]
             lam[k] = up + t1
@@ -508,11 +617,7 @@ def iterate(indptr, indices, data, LinvT, l, u, tol, max_iter, stop_at,
             continue
         # partial step: the blocking row leaves
         if t1 < np.inf:
-            for i in range(n):
-                s = 0.0
-                for c in range(i, n):
-                    s += LinvT[i, c] * dperp[c]
-                x[i] += t2 * s
+            _step_x(x, Linv, dperp, t2, buf)
             s_p += t2 * nz
         for c in range(k):
             lam[c] -= t2 * r[c]
