@@ -435,9 +435,7 @@ def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool,
     if not np.isfinite(params.reverse_speed):
         return _speed_rows(params, u_prev, terminal)
     N = params.horizon
-    e = np.array([np.cos(heading), np.sin(heading)])
-    reach = -INF if u_last is None else float(e @ u_last) + params.dv_max * np.arange(1, N + 1)
-    low = np.minimum(-params.reverse_speed, reach)
+    e, low = reverse_row(params, heading, u_last)
     if params.speed_mode == "polygon":  # only the reverse column changes from step to step
         base = _polygon_rows(N, float(params.v_max), float(params.dv_max),
                              int(params.speed_polygon_sides), bool(terminal), True)
@@ -450,6 +448,26 @@ def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool,
     lo = np.concatenate([lo, np.broadcast_to(low, (N,))[:, None]], axis=1)
     hi = np.concatenate([hi, np.full((N, 1), INF)], axis=1)
     return coef, lo, hi
+
+
+def reverse_row(params: MpcParams, heading: float, u_last: np.ndarray | None
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """The reverse-speed row of :func:`speed_rows`: coefficients ``e`` (2,) (the heading's
+    unit vector) and lower bounds (N,) [m/s] ``min(-reverse_speed, e' u_last + (i+1)
+    dv_max)``."""
+    e = np.array([np.cos(heading), np.sin(heading)])
+    if u_last is None:
+        return e, np.minimum(-params.reverse_speed, np.full(params.horizon, -INF))
+    return e, np.minimum(-params.reverse_speed,
+                         float(e @ u_last) + _ramp(params.horizon, float(params.dv_max)))
+
+
+@functools.lru_cache(maxsize=16)
+def _ramp(N: int, dv: float) -> np.ndarray:
+    """``dv (1, 2, ..., N)`` (N,) [m/s] (read-only, cached)."""
+    r = dv * np.arange(1, N + 1)
+    r.setflags(write=False)
+    return r
 
 
 @functools.lru_cache(maxsize=16)

@@ -207,7 +207,6 @@ class ControllerWorkspace:
     _shift_x: np.ndarray | None = None
     _slot_of: dict = field(default_factory=dict)
     _speed_key: tuple | None = None
-    _speed_rows: tuple | None = None
     _wall_slot_of: dict = field(default_factory=dict)
     _shift_y: np.ndarray | None = None
     _segs_src: tuple | None = None
@@ -218,6 +217,8 @@ class ControllerWorkspace:
     """``footprint: rectangle``: build the position rows with the compiled kernel
     (``mpc.rows_kernel``, bit-identical QP inputs); False: the numpy functions."""
     _fpar: np.ndarray = field(default_factory=lambda: np.zeros(8))
+    _act_key: bytes | None = None
+    _act: tuple = ()
 
 
 def _setup(ws: ControllerWorkspace) -> None:
@@ -287,6 +288,8 @@ def _warm_kernel(ws: ControllerWorkspace) -> None:
     geom = cons.SlotGeometry(np.zeros((S, N + 1, 2)), np.tile(_unused_offsets(4), (S, 1, 1)),
                              np.zeros((S, 2)), np.zeros(S, bool), np.ones(S, bool))
     robot = np.zeros((N + 1, 2)) + 5.0
+    rk.robot_prediction(ws.u_prev, np.zeros(2), ws.params.tau, robot, np.empty((N + 1, 2)),
+                        np.empty((N, 2)))
     _compiled_rows(ws, geom, np.full(S, KIND_PED), robot, np.zeros((N + 1, 2)), np.zeros(2),
                    0.0, np.zeros((N, 2)), values, u)
 
@@ -353,13 +356,16 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     pv = np.asarray(obs.ped_vel, float).reshape(-1, 2)
     if len(pv) != len(pp):
         raise ValueError("Obstacles.ped_pos and ped_vel disagree in length")
-    ped_index = np.arange(len(pp))
-    if not np.isfinite(pp).all():  # a NaN detection is no detection (its index is kept)
-        seen = np.isfinite(pp).all(axis=1)
-        ped_index = ped_index[seen]
-        pp, pv = pp[seen], pv[seen]
-    if not np.isfinite(pv).all():
-        pv = np.nan_to_num(pv)
+    ped_index = _arange(len(pp))
+    # One sum tells that all are finite (a NaN or inf makes it non-finite; an overflow
+    # only sends finite values through the checks).
+    if len(pp) and not math.isfinite(float(pp.sum()) + float(pv.sum())):
+        if not np.isfinite(pp).all():  # a NaN detection is no detection (its index is kept)
+            seen = np.isfinite(pp).all(axis=1)
+            ped_index = ped_index[seen]
+            pp, pv = pp[seen], pv[seen]
+        if not np.isfinite(pv).all():
+            pv = np.nan_to_num(pv)
     n_ped, n_fix = len(pp), len(obs.fixed_pos)
     if n_fix:
         fp = np.asarray(obs.fixed_pos, float).reshape(-1, 2)
@@ -377,10 +383,8 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         sides = np.concatenate([np.full(n_ped, p.ped_sides), fs])
     else:
         pos, vel = pp, pv
-        kind = np.full(n_ped, KIND_PED)
         index = ped_index
-        radius = np.full(n_ped, p.ped_radius + p.ped_margin)
-        sides = np.full(n_ped, p.ped_sides)
+        kind, radius, sides = _ped_constants(n_ped, p.ped_radius + p.ped_margin, p.ped_sides)
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
     # Walls (prepared once per wall tuple).
@@ -407,15 +411,14 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     nv_pt = (int(sides[keep].max()) if n_fix else p.ped_sides) if n_pt else 2
     nv = max(nv_pt, walls.vertices.shape[1] if len(widx) else 2)
     S = ws.max_obstacles + ws.wall_slots
-    offsets = np.zeros((S, nv, 2))
-    centre = np.empty((S, N + 1, 2))
+    offsets = _unused_offsets(nv)[None].repeat(S, axis=0)
     velocity = np.zeros((S, 2))
     activation = np.zeros(S, dtype=bool)
     active = np.zeros(S, dtype=bool)
     skind = np.full(S, KIND_UNUSED)
     sindex = np.full(S, -1)
     # Unused slots: a small square far away (keeps every number finite).
-    offsets[:] = _unused_offsets(nv)
+    centre = np.empty((S, N + 1, 2))
     centre[:] = xi0 + 1e4
     # Stable slots: an obstacle keeps its slot while it stays in the QP, so the warm
     # start's multipliers stay with the obstacle they belong to.
@@ -450,6 +453,24 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         sindex[sl] = walls.source[widx]
     geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
     return geom, skind, sindex
+
+
+@functools.lru_cache(maxsize=8)
+def _arange(n: int) -> np.ndarray:
+    """``np.arange(n)`` (read-only, cached)."""
+    a = np.arange(n)
+    a.setflags(write=False)
+    return a
+
+
+@functools.lru_cache(maxsize=16)
+def _ped_constants(n: int, radius: float, sides: int
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Kinds, radii [m] and vertex counts (n,) of n pedestrian slots (read-only, cached)."""
+    out = (np.full(n, KIND_PED), np.full(n, radius), np.full(n, sides))
+    for a in out:
+        a.setflags(write=False)
+    return out
 
 
 @functools.lru_cache(maxsize=8)
@@ -603,21 +624,36 @@ def _footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndar
 def _compiled_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
                    robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
                    u_sh: np.ndarray, values: np.ndarray, ubound: np.ndarray
-                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """``footprint: rectangle`` rows by ``rows_kernel.position_rows``: the same rows as
     ``halfplanes`` + :func:`_footprint_rows` + ``set_position_rows``, written into the
-    QP's ``values`` / ``ubound``; returns the rows' h (S, N+1, 2), l (S, N+1) and the
-    inside flags (S, N+1) (unused slots' h and l unspecified)."""
+    QP's ``values`` / ``ubound``; returns the rows' h (S, N+1, 2), l (S, N+1), the
+    inside flags (S, N+1) (unused slots' h and l unspecified) and the number of active
+    slots with P inside at step 0."""
     S, n1 = geom.centre.shape[:2]
     h = np.empty((S, n1, 2))
     lim = np.empty((S, n1))
     inside = np.empty((S, n1), dtype=bool)
     st, p = ws.struct, ws.params
-    rk.position_rows(geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
-                     skind == KIND_WALL, skind == KIND_PED, robot, rvel, xi0, theta0, u_sh,
-                     ws._corners, _escape(n1, p.tau, p.a_max), ws._fpar, True,
-                     h, lim, inside, values, ubound, st.o_spos, st.o_e)
-    return h, lim, inside
+    n_inside = rk.position_rows(
+        geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
+        skind == KIND_WALL, skind == KIND_PED, robot, rvel, xi0, theta0, u_sh, ws._corners,
+        _escape(n1, p.tau, p.a_max), ws._fpar, True, h, lim, inside, values, ubound,
+        st.o_spos, st.o_e)
+    return h, lim, inside, int(n_inside)
+
+
+def _active_rows(ws: ControllerWorkspace, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``act`` (S, N) bool (the slot's rows are used) and their flat row indices (K,)
+    (read-only, kept while the active slots stay the same)."""
+    key = active.tobytes()
+    if ws._act_key != key:
+        act = np.repeat(active[:, None], ws.params.horizon, axis=1)
+        rows = np.flatnonzero(act.reshape(-1))
+        act.setflags(write=False)
+        rows.setflags(write=False)
+        ws._act_key, ws._act = key, (act, rows)
+    return ws._act
 
 
 def _numpy_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
@@ -695,35 +731,45 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ref = posectl.p_reference(wp[idx, :2], pose, p.eps)
     terminal = idx == last
     # Robot prediction from the previous solution, shifted and re-anchored.
-    shift = _shift_index(N)
-    u_sh = ws.u_prev[shift[:N]]  # u_prev(1..N-1), u_prev(N-1)
+    fast = p.footprint == "rectangle" and ws.compiled_rows
     robot = np.empty((N + 1, 2))
-    robot[0] = xi0
-    np.cumsum(u_sh, axis=0, out=robot[1:])
-    robot[1:] *= tau
-    robot[1:] += xi0
-    rvel = ws.u_prev[shift]  # velocity at steps 0..N
+    if fast:
+        rvel, u_sh = np.empty((N + 1, 2)), np.empty((N, 2))
+        rk.robot_prediction(ws.u_prev, xi0, tau, robot, rvel, u_sh)
+    else:
+        shift = _shift_index(N)
+        u_sh = ws.u_prev[shift[:N]]  # u_prev(1..N-1), u_prev(N-1)
+        robot[0] = xi0
+        np.cumsum(u_sh, axis=0, out=robot[1:])
+        robot[1:] *= tau
+        robot[1:] += xi0
+        rvel = ws.u_prev[shift]  # velocity at steps 0..N
     geom, skind, sindex = _slots(ws, xi0, obstacles)
     st = ws.struct
     S = st.layout.slots
-    act = np.repeat(geom.active[:, None], N, axis=1)
-    if p.footprint == "rectangle" and ws.compiled_rows:
-        hp_h, hp_l, hp_inside = _compiled_rows(ws, geom, skind, robot, rvel, xi0,
-                                               float(pose[2]), u_sh, st.values, st.u)
+    act, rows = _active_rows(ws, geom.active)
+    if fast:
+        hp_h, hp_l, hp_inside, n_inside = _compiled_rows(
+            ws, geom, skind, robot, rvel, xi0, float(pose[2]), u_sh, st.values, st.u)
+        inside_now = n_inside > 0
     else:
         hp = _numpy_rows(ws, geom, skind, robot, rvel, xi0, float(pose[2]), u_sh, act)
-        hp_h, hp_l, hp_inside = hp.h, hp.l, hp.inside
-    if p.speed_mode == "polygon" and not math.isfinite(p.reverse_speed):
-        # rows depend on the terminal flag only
+        hp_h, hp_l = hp.h, hp.l
+        inside_now = bool((hp.inside[:, 0] & geom.active).any())
+    speed = None  # (coef, lo, hi) when built in this step
+    if p.speed_mode == "polygon":
+        # The polygon rows depend on the terminal flag only, the reverse row on the
+        # heading and the last command.
         key = (terminal,)
         if ws._speed_key != key:
-            ws._speed_rows = cons.speed_rows(p, u_sh, terminal)
-            st.set_speed_rows(*ws._speed_rows)
+            speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
+            st.set_speed_rows(*speed)
             ws._speed_key = key
-        coef, lo, hi = ws._speed_rows
+        elif math.isfinite(p.reverse_speed):
+            st.set_reverse_row(*cons.reverse_row(p, float(pose[2]), ws.u_last))
     else:
-        coef, lo, hi = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
-        st.set_speed_rows(coef, lo, hi)
+        speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
+        st.set_speed_rows(*speed)
     st.set_last_command(ws.u_last)
     st.set_cost(xi0, ref)
     qp = ws.qp
@@ -732,12 +778,13 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         if ws.x_prev is not None and ws.y_prev is not None:
             qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
         else:
-            qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, coef, lo, hi))
+            if speed is None:
+                speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
+            qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, *speed))
         res: QpResult = qp.solve()
     except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
         lay = st.layout
         res = QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
-    inside_now = bool((hp_inside[:, 0] & geom.active).any())
     if res.usable:
         x = res.x
         U = x[: 2 * N].reshape(N, 2)
@@ -772,7 +819,6 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     np.cumsum(U, axis=0, out=pred[1:])
     pred[1:] *= tau
     pred[1:] += xi0
-    rows = np.flatnonzero(act.reshape(-1))
     hh = hp_h[:, 1:].reshape(-1, 2)[rows]
     ll = hp_l[:, 1:].reshape(-1)[rows]
     return ControlOutput(

@@ -38,8 +38,15 @@ def p_reference(goal: np.ndarray, pose: np.ndarray, eps: float) -> np.ndarray:
     wgt = min(max((dist - eps) / eps, 0.0), 1.0) if eps > 0 else 1.0
     phi = theta
     if wgt > 0.0:
-        phi = theta + wgt * float(wrap_angle(math.atan2(dy, dx) - theta))
+        phi = theta + wgt * _wrap(math.atan2(dy, dx) - theta)
     return np.array([gx + eps * math.cos(phi), gy + eps * math.sin(phi)])
+
+
+def _wrap(a: float) -> float:
+    """``vehicle.wrap_angle`` of one float, in plain floats (the same value, to the bit:
+    Python's ``%`` and ``np.mod`` are both fmod with the sign of the divisor)."""
+    w = math.pi - (math.pi - a) % (2.0 * math.pi)
+    return w + 2.0 * math.pi if w <= -math.pi else w
 
 
 def heading_rate(theta_ref: float, theta: float, k_theta: float, w_max: float) -> float:

@@ -290,6 +290,17 @@ class QpStructure:
         self.l[r:r + N * K] = lo.reshape(-1)
         self.u[r:r + N * K] = hi.reshape(-1)
 
+    def set_reverse_row(self, e: np.ndarray, low: np.ndarray) -> None:
+        """The last speed row of every step only (``constraints.reverse_row``):
+        coefficients ``e`` (2,), lower bounds ``low`` (N,) [m/s]; the other speed rows
+        keep what :meth:`set_speed_rows` wrote."""
+        N, K = self.layout.horizon, self.layout.n_speed
+        o = self.o_speed + K - 1
+        self.values[o:o + N * K:K] = e[0]
+        self.values[o + N * K:o + 2 * N * K:K] = e[1]
+        r = self.layout.r_speed + K - 1
+        self.l[r:r + N * K:K] = low
+
     def set_last_command(self, u_last: np.ndarray) -> None:
         """Acceleration rows of u(0) against the last applied command ``u_last`` (2,) [m/s]."""
         dv = self.params.dv_max

@@ -134,6 +134,29 @@ def headings(theta0, u, eps, tau, w_max, first_turn, lo, hi):
 
 
 @njit(cache=True, error_model="numpy")
+def robot_prediction(u_prev, xi0, tau, robot, rvel, u_sh):
+    """The previous inputs shifted one step (last repeated): ``u_sh`` (N, 2) =
+    u_prev(1..N-1), u_prev(N-1); velocities ``rvel`` (N+1, 2) at steps 0..N; positions
+    ``robot`` (N+1, 2) = ``xi0 + tau sum_{t<i} u_sh(t)`` (the controller's numpy
+    prediction: a running sum, times tau, plus xi0)."""
+    n = u_prev.shape[0]
+    for i in range(n + 1):
+        j = min(i + 1, n - 1)
+        rvel[i, 0] = u_prev[j, 0]
+        rvel[i, 1] = u_prev[j, 1]
+        if i < n:
+            u_sh[i, 0] = u_prev[j, 0]
+            u_sh[i, 1] = u_prev[j, 1]
+    robot[0, 0], robot[0, 1] = xi0[0], xi0[1]
+    sx, sy = 0.0, 0.0
+    for i in range(n):
+        sx = u_sh[i, 0] if i == 0 else sx + u_sh[i, 0]
+        sy = u_sh[i, 1] if i == 0 else sy + u_sh[i, 1]
+        robot[i + 1, 0] = sx * tau + xi0[0]
+        robot[i + 1, 1] = sy * tau + xi0[1]
+
+
+@njit(cache=True, error_model="numpy")
 def position_rows(offsets, centre, velocity, activation, active, wall, ped,
                   robot, rvel, xi0, theta0, u_sh, corners, reach, fpar, nearest_walls,
                   h_out, l_out, inside_out, values, ubound, o_spos, o_e):
@@ -144,7 +167,8 @@ def position_rows(offsets, centre, velocity, activation, active, wall, ped,
     ``fpar``: cone_inflation, pass_bias, eps, tau, w_max, wall_margin, dl, grow;
     ``reach`` (N+1,) [m]: a_max (k tau)^2 / 2.
     Inactive slots' ``h_out``/``l_out`` are left as they are (unspecified), their QP
-    entries zero with an infinite bound."""
+    entries zero with an infinite bound. Returns the number of active slots with P
+    inside their polygon at step 0."""
     S, V = offsets.shape[0], offsets.shape[1]
     n1 = centre.shape[1]
     N = n1 - 1
@@ -173,6 +197,7 @@ def position_rows(offsets, centre, velocity, activation, active, wall, ped,
     o2 = np.empty((V, 2))
     kk = np.empty(V)
     sigma = np.empty(n1)
+    n_inside = 0
     for s in range(S):
         base = s * N * (N + 1)
         if not active[s]:
@@ -296,6 +321,8 @@ def position_rows(offsets, centre, velocity, activation, active, wall, ped,
             h_out[s, i, 1] = _mul_im(sgn, 0.0, hr, hi_)
             l_out[s, i] = sgn * lim
             inside_out[s, i] = inside
+            if i == 0 and inside:
+                n_inside += 1
         # Footprint support along each row's normal over the heading interval.
         for i in range(n1):
             hcr, hci = h_out[s, i, 0], -h_out[s, i, 1]
@@ -341,3 +368,4 @@ def position_rows(offsets, centre, velocity, activation, active, wall, ped,
             values[o_spos + s * N + i - 1] = -soft
             values[o_e + s * N + i - 1] = -1.0
             ubound[s * N + i - 1] = l_out[s, i] - soft - _dot2(hx, hy, xi0[0], xi0[1])
+    return n_inside

@@ -23,6 +23,7 @@ import pytest
 
 from hawheel_core import sim
 from hawheel_core.mpc import controller as ctl
+from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.params import MpcParams, VehicleParams
 from tests.mpc.test_equivalence import N, _geometry, _robot
 
@@ -62,8 +63,8 @@ def _compare(ws: ctl.ControllerWorkspace, geom, skind, robot, vel, theta0) -> No
     xi0 = robot[0].copy()
     act = np.repeat(geom.active[:, None], N, axis=1)
     values, ub = st.values.copy(), st.u.copy()
-    h, lim, inside = ctl._compiled_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh,
-                                        values, ub)
+    h, lim, inside, n_inside = ctl._compiled_rows(ws, geom, skind, robot, vel, xi0, theta0,
+                                                  u_sh, values, ub)
     hp = ctl._numpy_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh, act)
     _assert_equal(values, st.values, "A values")
     _assert_equal(ub, st.u, "u")
@@ -71,6 +72,24 @@ def _compare(ws: ctl.ControllerWorkspace, geom, skind, robot, vel, theta0) -> No
     _assert_equal(h[a], hp.h[a], "h")
     _assert_equal(lim[a], hp.l[a], "l")
     np.testing.assert_array_equal(inside[a], hp.inside[a])
+    assert n_inside == int((hp.inside[:, 0] & a).sum())
+
+
+def test_robot_prediction_equals_numpy() -> None:
+    rng = np.random.default_rng(5)
+    shift = np.minimum(np.arange(N + 1) + 1, N - 1)
+    for _ in range(50):
+        u_prev, xi0 = rng.uniform(-0.7, 0.7, (N, 2)), rng.uniform(-50.0, 50.0, 2)
+        robot, rvel, u_sh = np.empty((N + 1, 2)), np.empty((N + 1, 2)), np.empty((N, 2))
+        rk.robot_prediction(u_prev, xi0, 0.2, robot, rvel, u_sh)
+        ref = np.empty((N + 1, 2))  # controller_step's numpy prediction
+        ref[0] = xi0
+        np.cumsum(u_prev[shift[:N]], axis=0, out=ref[1:])
+        ref[1:] *= 0.2
+        ref[1:] += xi0
+        _assert_equal(robot, ref, "robot")
+        _assert_equal(rvel, u_prev[shift], "rvel")
+        _assert_equal(u_sh, u_prev[shift[:N]], "u_sh")
 
 
 SKIND = np.array([ctl.KIND_PED] * 3 + [ctl.KIND_FIXED] + [ctl.KIND_WALL] * 2 + [ctl.KIND_UNUSED])
@@ -142,7 +161,9 @@ def test_lockstep_crossing_pedestrians(n_peds: int) -> None:
     """benchmarks/mpc_step.py's loop (chair round a square, crossing pedestrians)."""
     from hawheel_core.vehicle import integrate_unicycle, saturate_command
 
-    params, vp = MpcParams(), VehicleParams()
+    # no wall-clock cap (as in sim.simulate): a solve preempted under load must not stop
+    # one of the two controllers early
+    params, vp = dataclasses.replace(MpcParams(), time_limit=60.0), VehicleParams()
     rng = np.random.default_rng(0)
     corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
     pair = _make(params, vp, np.hstack([np.tile(corners, (3, 1)), np.full((12, 1), np.nan)]))
