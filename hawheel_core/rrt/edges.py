@@ -76,6 +76,8 @@ CACHE_LIMIT_BYTES = 1 << 29
 SCALAR_EDGES = 4
 #: Larger batches are evaluated in chunks of this many edges (bounded temporaries).
 EVAL_CHUNK = 8192
+#: Cells per chunk of ``row_runs`` (bounded temporaries when the run geometry is built).
+RUN_CHUNK = 1 << 20
 #: log2 of the entries of the hash cache used when the dense one is too big.
 HASH_BITS = 23
 _MULT = np.uint64(0x9E3779B97F4A7C15)
@@ -592,7 +594,7 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     n = table.n
     rip, rcells, _, trep, tsym = _swept_reps(swept, n)
     R = rip.shape[0] - 1
-    rcells = rcells.astype(np.int32).reshape(-1, 2)
+    rcells = rcells.reshape(-1, 2)   # int16 as stored (row_runs widens per chunk)
     cell_dwell, scale = _dwell_and_scale(table, swept)
     # runs of the representatives, cells in run order
     # base runs are column runs (x fixed): the footprint module lists cells by (x, y)
@@ -777,23 +779,47 @@ def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:
 
 def row_runs(indptr: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
     """Row runs of each primitive's swept cells: run_ptr (n+1,), y, x0, x1 (R,), the order
-    that sorts the cells by (primitive, row, column) and each run's first sorted cell."""
+    that sorts the cells by (primitive, row, column) (empty when they already are sorted)
+    and each run's first sorted cell.
+
+    Computed over chunks of whole primitives of about ``RUN_CHUNK`` cells (a run never
+    spans two primitives, and the sort key orders primitives first), so the int64
+    temporaries stay bounded."""
     n = indptr.shape[0] - 1
-    grp = np.repeat(np.arange(n, dtype=np.int64), np.diff(indptr))
-    if cells.shape[0] == 0:
+    K = cells.shape[0]
+    if K == 0:
         z = np.zeros(0, dtype=np.int64)
         return np.zeros(n + 1, dtype=np.int64), z, z, z, z, z
     x, y = cells[:, 0], cells[:, 1]
-    span = int(max(np.abs(x).max(), np.abs(y).max())) * 2 + 3
-    key = (grp * span + (y + span // 2)) * span + (x + span // 2)
-    order = np.arange(key.shape[0])
-    if np.any(np.diff(key) < 0):
-        order = np.argsort(key, kind="stable")
-        grp, x, y, key = grp[order], x[order], y[order], key[order]
-    new = np.ones(key.shape[0], dtype=bool)
-    new[1:] = np.diff(key) != 1   # same primitive and row, next column: same run
-    starts = new.nonzero()[0]
-    ends = np.append(starts[1:], key.shape[0]) - 1
+    span = int(max(-int(x.min()), int(x.max()), -int(y.min()), int(y.max()))) * 2 + 3
+    counts = np.zeros(n, dtype=np.int64)
+    parts: list[tuple[np.ndarray, ...]] = []
+    order = np.zeros(0, dtype=np.int64)
+    p0 = 0
+    while p0 < n:
+        c0 = int(indptr[p0])
+        p1 = max(int(np.searchsorted(indptr, c0 + RUN_CHUNK, side="right")) - 1, p0 + 1)
+        p1 = min(p1, n)
+        c1 = int(indptr[p1])
+        if c1 > c0:
+            grp = np.repeat(np.arange(p0, p1, dtype=np.int64), np.diff(indptr[p0:p1 + 1]))
+            cx, cy = x[c0:c1], y[c0:c1]
+            key = (grp * span + (cy.astype(np.int64) + span // 2)) * span \
+                + (cx.astype(np.int64) + span // 2)
+            if np.any(np.diff(key) < 0):
+                o = np.argsort(key, kind="stable")
+                grp, cx, cy, key = grp[o], cx[o], cy[o], key[o]
+                if order.size == 0:
+                    order = np.arange(K, dtype=np.int64)
+                order[c0:c1] = o + c0
+            new = np.ones(key.shape[0], dtype=bool)
+            new[1:] = np.diff(key) != 1   # same primitive and row, next column: same run
+            starts = new.nonzero()[0]
+            ends = np.append(starts[1:], key.shape[0]) - 1
+            counts[p0:p1] = np.bincount(grp[starts] - p0, minlength=p1 - p0)
+            parts.append((cy[starts], cx[starts], cx[ends], starts + c0))
+        p0 = p1
     run_ptr = np.zeros(n + 1, dtype=np.int64)
-    run_ptr[1:] = np.cumsum(np.bincount(grp[starts], minlength=n))
-    return run_ptr, y[starts], x[starts], x[ends], order, starts
+    run_ptr[1:] = np.cumsum(counts)
+    ry, rx0, rx1, rstart = (np.concatenate([p[i] for p in parts]) for i in range(4))
+    return run_ptr, ry, rx0, rx1, order, rstart
