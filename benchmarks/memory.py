@@ -40,12 +40,15 @@ SCENARIO = ROOT / "scenarios" / "thesis" / "6_2a.yaml"
 TOP = 12
 
 
-def _rss_mb() -> tuple[float, float]:
-    """(peak RSS so far, current RSS) [MB] of this process."""
+def _rss_mb() -> tuple[float, float, float, float]:
+    """(peak RSS so far, current RSS, its anonymous part, its file-backed part) [MB]."""
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    with open("/proc/self/statm") as f:
-        cur = int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
-    return peak, cur
+    kb = {}
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith(("VmRSS:", "RssAnon:", "RssFile:")):
+                kb[line.split(":")[0]] = int(line.split()[1])
+    return peak, kb["VmRSS"] / 1024, kb["RssAnon"] / 1024, kb["RssFile"] / 1024
 
 
 def child(case: str, database: str, iterations: int | None, trace: bool) -> dict:
@@ -59,8 +62,9 @@ def child(case: str, database: str, iterations: int | None, trace: bool) -> dict
     w_start = time.perf_counter()
 
     def step(name: str) -> None:
-        peak, cur = _rss_mb()
+        peak, cur, anon, file = _rss_mb()
         row = {"step": name, "peak_rss_mb": round(peak, 1), "rss_mb": round(cur, 1),
+               "anon_mb": round(anon, 1), "file_mb": round(file, 1),
                "cpu_s": round(time.process_time() - c_start, 2),
                "wall_s": round(time.perf_counter() - w_start, 2)}
         if trace:
@@ -157,6 +161,7 @@ def main() -> int:
               f"{r['cost']:.4f}, path {r['path_digest']}", flush=True)
         for s in r["steps"]:
             print(f"  {s['step']:<14} peak {s['peak_rss_mb']:7.1f} MB  now {s['rss_mb']:7.1f} MB"
+                  f" (anon {s['anon_mb']:6.1f}, file {s['file_mb']:5.1f})"
                   f"  cpu {s['cpu_s']:6.2f} s", flush=True)
         out[f"{case}_peak_rss_mb"] = r["peak_rss_mb"]
         out[f"{case}_cpu_s"] = r["cpu_s"]
