@@ -266,10 +266,11 @@ def _downdate(M, k, lam, j):
     for a in range(k):
         lam[a] -= M[a, j] * f
     g = 1.0 / M[j, j]
+    mj = M[j, :k].copy()
     for a in range(k):
         maj = M[a, j] * g
         for b in range(k):
-            M[a, b] -= maj * M[j, b]
+            M[a, b] -= maj * mj[b]
     for a in range(k):
         for b in range(j, k - 1):
             M[a, b] = M[a, b + 1]
