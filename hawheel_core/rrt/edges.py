@@ -765,6 +765,9 @@ def warm_kernels(model: EdgeModel) -> None:
         extra_hashed(z, model.n, model.w_p, model.hkeys, model.hvals, 64 - HASH_BITS,
                      np.zeros(0), *model.kern)
     edge_one(0, 0, *model.kern)   # pure read of position 0's padding: a valid look-up
+    from hawheel_core.rrt.treekernel import warm
+
+    warm(model.kern, np.int32 if model.hkeys is None else model.hkeys.dtype)
 
 
 def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:

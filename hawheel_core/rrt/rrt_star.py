@@ -86,14 +86,16 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
              extra_one: Callable[[int], float] | None = None, *, base: int = 0,
              sel: np.ndarray | None = None) -> tuple[float, int]:
     """min over i of ``lb[i] + extra(cidx[i])`` (``extra`` = w_p crowd, inf on collision)
-    below ``bound``, evaluating few edges.
+    below ``bound``, evaluating few edges; of equal minima the least index i.
 
     ``lb`` (cost-to-come + primitive cost) is a lower bound of each candidate's full cost
     (the crowd cost is >= 0, inf on collision), so only candidates whose bound is below
-    the best full cost found so far are evaluated, cheapest bounds first in growing
-    batches (1, 8, 64, ...; ``extra_one``, when given, evaluates the first with scalar
-    look-ups). With ``sel``, candidate i's cache index is ``base + cidx[sel[i]]`` (built
-    only for the evaluated ones). Returns (best, index), or (bound, -1) when none is below.
+    the best full cost found so far (or equal to it, at a smaller index) are evaluated,
+    cheapest bounds first in growing batches (1, 8, 64, ...; ``extra_one``, when given,
+    evaluates the first with scalar look-ups). The answer, the least (full cost, index),
+    does not depend on the evaluation order (``treekernel`` finds the same). With
+    ``sel``, candidate i's cache index is ``base + cidx[sel[i]]`` (built only for the
+    evaluated ones). Returns (best, index), or (bound, -1) when none is below.
     """
     if sel is not None:
         table, pick = cidx, sel
@@ -122,9 +124,13 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
             return best, bi  # the smallest bound is attained: nothing can beat it
     lbw = lb.copy()
     lbw[j] = math.inf
+    index = np.arange(lb.size)
     batch = 8
     while True:
-        rem = (lbw < best).nonzero()[0]
+        if bi >= 0:
+            rem = ((lbw < best) | ((lbw == best) & (index < bi))).nonzero()[0]
+        else:
+            rem = (lbw < best).nonzero()[0]
         if rem.size == 0:
             return best, bi
         if rem.size > batch:
@@ -132,9 +138,10 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
         batch *= 8
         lbw[rem] = math.inf
         full = lb[rem] + extra(ci(rem))
-        k = int(full.argmin())
-        if full[k] < best:
-            best, bi = float(full[k]), int(rem[k])
+        k = int(np.lexsort((rem, full))[0])
+        f, i = float(full[k]), int(rem[k])
+        if f < best or (bi >= 0 and f == best and i < bi):
+            best, bi = f, i
 
 
 def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -157,10 +164,13 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
              gamma: float | None = None, time_limit: float | None = None,
              progress: Callable[[float], None] | None = None,
              on_iteration: Callable[[dict], None] | None = None,
-             prune: bool = True) -> SearchResult:
+             prune: bool = True, compiled: bool = True) -> SearchResult:
     """Run ``n_iter`` iterations of RRT* MP from ``pb.start``; the tree holds at most
     ``2 n_iter`` nodes (and never more than the free lattice states). ``prune=False``
-    turns off the branch-and-bound pruning (see the module docstring)."""
+    turns off the branch-and-bound pruning (see the module docstring). The iterations
+    run compiled (``treekernel``, the same steps and results) unless ``compiled`` is
+    False, ``on_iteration`` is given or the edge model has no compiled path (thesis
+    crowd cost)."""
     t_start = time.perf_counter()
     ev0 = pb.edges.n_evaluated
     lat = pb.lat
@@ -206,6 +216,11 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     anytime: list[tuple[int, float, float]] = []
     if n_goal:
         anytime.append((0, 0.0, 0.0))
+    if compiled and on_iteration is None and pb.edges.kern is not None \
+            and pb.edges.compiled:
+        return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
+                             t_start, ev0, gam, nodes_max, hgo, hcome, node_of, state, cost,
+                             hnode, stamp, seen, goal_nodes, n_goal, best, anytime)
 
     def link(u: int, p: int) -> None:
         nx = first_child[p]
@@ -408,3 +423,128 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                         np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
                         tree_edges, pruned=n_pruned,
                         evaluated=pb.edges.n_evaluated - ev0)
+
+
+#: Flat (CSR) copies of a PrimitiveIndex for the compiled loop, by id (object kept).
+_FLAT: list[tuple] = []
+#: Samples per compiled call (the clock is read between calls and on improvements).
+CHUNK = 256
+
+
+def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
+    idx = pb.index
+    if _FLAT and _FLAT[0][0] is idx:
+        return _FLAT[0][1]
+
+    def csr(parts: list[np.ndarray], dtype) -> np.ndarray:
+        return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+
+    in_ptr = np.concatenate([[0], np.cumsum([a.size for a in idx.in_prim])]).astype(np.int64)
+    out_ptr = np.concatenate([[0], np.cumsum([a.size for a in idx.out_prim])]).astype(np.int64)
+    flat = (in_ptr, csr(idx.in_cost, np.float64), csr(idx.in_sdelta, np.int64),
+            csr(idx.in_cdelta, np.int64), csr(idx.in_prim, np.int64),
+            out_ptr, csr(idx.out_cost, np.float64), csr(idx.out_sdelta, np.int64),
+            csr(idx.out_prim, np.int64))
+    _FLAT.clear()
+    _FLAT.append((idx, flat))
+    return flat
+
+
+def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
+                  time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
+                  gam: float, nodes_max: int, hgo, hcome, node_of, state, cost, hnode, stamp,
+                  seen, goal_nodes, n_goal: int, best: float,
+                  anytime: list) -> SearchResult:
+    """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
+    Python, exactly as the Python loop draws them)."""
+    from hawheel_core.rrt import treekernel as tk
+    from hawheel_core.rrt.edges import HASH_BITS
+
+    em = pb.edges
+    HS = pb.lat.hs
+    flat = _flat_index(pb)
+    gmax = int(max(np.diff(flat[0]).max(initial=0), np.diff(flat[5]).max(initial=0), 1))
+    parent = np.full(nodes_max, -1, dtype=np.int64)
+    eprim = np.full(nodes_max, -1, dtype=np.int64)
+    first_child = np.full(nodes_max, -1, dtype=np.int64)
+    next_sib = np.full(nodes_max, -1, dtype=np.int64)
+    prev_sib = np.full(nodes_max, -1, dtype=np.int64)
+    rewired_at = np.full(nodes_max, np.inf)
+    stack = np.zeros(nodes_max, dtype=np.int64)
+    ist = np.zeros(8, dtype=np.int64)
+    ist[tk.N_NODES], ist[1], ist[tk.N_GOAL] = 1, 1, n_goal
+    ist[4] = -1   # D_N: no radius yet
+    fst = np.zeros(2)
+    fst[tk.BEST] = best
+    dtab = np.array([cost_radius(k, gam) for k in range(nodes_max + 1)])
+    cand, cnode, order = (np.zeros(gmax, dtype=np.int64) for _ in range(3))
+    rt, rk = np.zeros(gmax, dtype=np.int64), np.zeros(gmax, dtype=np.int64)
+    clb, rlb = np.zeros(gmax), np.zeros(gmax)
+    rec = np.zeros(gmax, dtype=np.bool_)
+    any_it = np.zeros(CHUNK, dtype=np.int64)
+    any_t, any_c = np.zeros(CHUNK), np.zeros(CHUNK)
+    if prune:
+        hg, hc = hgo, hcome
+    else:
+        hg = hc = np.zeros(1)
+    if em.cache is not None:
+        kind, cache, hkeys, hvals = 0, em.cache, np.zeros(1, np.int32), np.zeros(1, np.float32)
+    elif em.hkeys is not None and em.hvals is not None:
+        kind, cache, hkeys, hvals = 1, np.zeros(1, np.float32), em.hkeys, em.hvals
+    else:
+        kind, cache, hkeys, hvals = 2, np.zeros(1, np.float32), np.zeros(1, np.int32), \
+            np.zeros(1, np.float32)
+    goal_mask = np.ascontiguousarray(pb.goal, dtype=np.bool_)
+    block = 1024
+    nfree = pb.free_states.size
+    it = 0
+    while it < n_iter:
+        if time_limit is not None and time.perf_counter() - t_start > time_limit:
+            break
+        if progress is not None:
+            progress(it / n_iter)
+        samples = pb.free_states[rng.integers(0, nfree, block)]
+        if goal_bias > 0.0:
+            gb = (rng.random(block) < goal_bias).nonzero()[0]
+            if gb.size:
+                samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
+        end = min(block, n_iter - it)
+        for b0 in range(0, end, CHUNK):
+            ist[tk.N_ANY] = 0
+            tk.run_chunk(it, b0, min(b0 + CHUNK, end), samples, t_start, any_it, any_t, any_c,
+                      node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
+                      next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
+                      cand, cnode, clb, order, rt, rk, rlb, rec,
+                      HS, prune, hg, hc, goal_mask, dtab, *flat, em.prim_cost,
+                      kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
+            for a in range(int(ist[tk.N_ANY])):
+                anytime.append((int(any_it[a]), float(any_t[a]), float(any_c[a])))
+        it += end
+    em.n_evaluated += int(ist[tk.EVALS])
+    iterations = min(it, n_iter)
+    if progress is not None:
+        progress(1.0)
+    seconds = time.perf_counter() - t_start
+    n_nodes, n_goal, n_pruned = int(ist[tk.N_NODES]), int(ist[tk.N_GOAL]), int(ist[tk.N_PRUNED])
+    best = float(fst[tk.BEST])
+    par = parent[1:n_nodes]
+    tree_edges = np.stack([state[par], state[1:n_nodes]], axis=1) if n_nodes > 1 \
+        else np.zeros((0, 2), dtype=np.int64)
+    any_arr = np.array(anytime).reshape(-1, 3)
+    evaluated = em.n_evaluated - ev0
+    if n_goal == 0:
+        return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
+                            any_arr, iterations, n_nodes, seconds, tree_edges,
+                            pruned=n_pruned, evaluated=evaluated)
+    gn = goal_nodes[:n_goal]
+    u = int(gn[int(cost[gn].argmin())])
+    chain = []
+    prims = []
+    while u != -1:
+        chain.append(int(state[u]))
+        if parent[u] != -1:
+            prims.append(int(eprim[u]))
+        u = int(parent[u])
+    return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
+                        np.array(prims[::-1], dtype=np.int64), best, any_arr, iterations,
+                        n_nodes, seconds, tree_edges, pruned=n_pruned, evaluated=evaluated)

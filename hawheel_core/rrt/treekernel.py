@@ -1,0 +1,358 @@
+"""Compiled (numba) RRT* MP iterations: ``rrt_star``'s loop body over a chunk of samples.
+
+The same algorithm, step for step, as the Python loop of ``rrt_star`` (see its module
+docstring): for each sample s, the informed-set test ``g_lb(s) + h(s) >= c_best``;
+FindBestParent over the primitives ending at s's (heading, speed) within the cost
+radius d(n) (``dtab[n]``, computed by ``rrt_star.cost_radius``), whose start states are
+tree nodes (for a re-sampled node only those whose change stamp is newer than its last
+look); the lazy minimum of ``lb = cost-to-come + primitive cost`` plus ``w_p crowd``
+(the candidate of least (full cost, candidate index) below the bound, which
+does not depend on the order the edges are evaluated in, so it equals the Python
+``lazy_min``); UpdateNew / UpdateExisting with the whole subtree's costs lowered by the
+same amount; Rewire over the primitives starting at s; BestTraj when something changed.
+Two cuts of the sorted primitive lists skip only candidates the Python loop rejects too:
+FindBestParent needs ``cost + c_k < bound`` with cost >= 0, so ``c_k < bound``; Rewire
+needs ``cost(u) + c_k < limit - h(v) <= limit``, so ``c_k < limit - cost(u)`` (plus a
+1e-9 margin for rounding).
+
+The tree is arrays (parent, first child, next / previous sibling, cost, change stamp,
+last look, cost at the last rewire); scalars live in ``ist`` (n_nodes, tick, n_goal,
+n_pruned, d_n, evaluated edges, n_anytime) and ``fst`` (best, d). Edge costs come from
+``edgekernel._one`` through the same float32 caches as ``edges.EdgeModel.extra``
+(``cache_kind`` 0 dense, 1 hash, 2 none), so the values are identical. An improvement
+of the best goal cost reads the clock once (``objmode``) for the anytime curve.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit, objmode
+
+from hawheel_core.rrt.edgekernel import _one
+
+EPS = 1e-9
+N_NODES, TICK, N_GOAL, N_PRUNED, D_N, EVALS, N_ANY = range(7)
+BEST, DRAD = range(2)
+
+
+@njit(cache=True)
+def _extra1(c, ist, cache_kind, n, w_p, cache, hkeys, hvals, shift, pos_sat, corners,
+            sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ, crowded, change,
+            prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+    """w_p crowd of edge c (inf on collision), through the cache (as EdgeModel.extra)."""
+    if cache_kind == 0:
+        v = cache[c]
+        if v == 0.0:
+            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
+                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
+                                run_dwell, run_cstart, cell_dwell, scale, asc) + 1.0)
+            cache[c] = v
+            ist[EVALS] += 1
+        crowd = np.float64(v) - 1.0
+    elif cache_kind == 1:
+        h = np.int64((np.uint64(c) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(shift))
+        if hkeys[h] == c:
+            crowd = np.float64(hvals[h])
+        else:
+            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
+                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
+                                run_dwell, run_cstart, cell_dwell, scale, asc))
+            hkeys[h] = c
+            hvals[h] = v
+            ist[EVALS] += 1
+            crowd = np.float64(v)
+    else:
+        crowd = _one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                     run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                     cell_dwell, scale, asc)
+        ist[EVALS] += 1
+    if crowd == math.inf:
+        return math.inf
+    return crowd * w_p
+
+
+@njit(cache=True)
+def _prefix(costs, lo, hi, d):
+    """Number of costs[lo:hi] (sorted ascending) that are <= d."""
+    if hi == lo or d >= costs[hi - 1]:
+        return hi - lo
+    a, b = lo, hi
+    while a < b:
+        mid = (a + b) // 2
+        if costs[mid] <= d:
+            a = mid + 1
+        else:
+            b = mid
+    return a - lo
+
+
+@njit(cache=True)
+def _below(costs, lo, hi, x):
+    """Number of costs[lo:hi] (sorted ascending) that are < x."""
+    a, b = lo, hi
+    while a < b:
+        mid = (a + b) // 2
+        if costs[mid] < x:
+            a = mid + 1
+        else:
+            b = mid
+    return a - lo
+
+
+@njit(cache=True)
+def _link(u, p, parent, first_child, next_sib, prev_sib):
+    nx = first_child[p]
+    next_sib[u] = nx
+    prev_sib[u] = -1
+    if nx != -1:
+        prev_sib[nx] = u
+    first_child[p] = u
+    parent[u] = p
+
+
+@njit(cache=True)
+def _unlink(u, parent, first_child, next_sib, prev_sib):
+    p, pr, nx = parent[u], prev_sib[u], next_sib[u]
+    if pr != -1:
+        next_sib[pr] = nx
+    else:
+        first_child[p] = nx
+    if nx != -1:
+        prev_sib[nx] = pr
+
+
+@njit(cache=True)
+def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
+    """cost -= delta and stamp = t over u's subtree."""
+    top = 0
+    stack[0] = u
+    top = 1
+    while top > 0:
+        top -= 1
+        x = stack[top]
+        cost[x] -= delta
+        stamp[x] = t
+        c = first_child[x]
+        while c != -1:
+            stack[top] = c
+            top += 1
+            c = next_sib[c]
+
+
+@njit(cache=True)
+def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
+              node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child, next_sib,
+              prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
+              cand, cnode, clb, order, rt, rk, rlb, rec,
+              HS, prune, hgo, hcome, goal_mask, dtab,
+              in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
+              out_ptr, out_cost, out_sdelta, out_prim, prim_cost,
+              cache_kind, n, w_p, cache, hkeys, hvals, shift,
+              pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
+              crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+    """Iterations it_base + b for b in [b0, b1) on samples[b]; updates the tree in place
+    and appends improvements of the best goal cost to any_* (ist[N_ANY] of them)."""
+    inf = math.inf
+    for b in range(b0, b1):
+        s = samples[b]
+        best = fst[BEST]
+        limit = best if prune else inf
+        hs_ = hgo[s] if prune else 0.0
+        if prune and hcome[s] + hs_ >= limit:
+            ist[N_PRUNED] += 1
+            continue
+        n_nodes = ist[N_NODES]
+        if ist[D_N] != n_nodes:
+            fst[DRAD] = dtab[n_nodes]
+            ist[D_N] = n_nodes
+        d = fst[DRAD]
+        g = s % HS
+        changed = False
+        i0 = in_ptr[g]
+        m = _prefix(in_cost, i0, in_ptr[g + 1], d)
+        u = node_of[s]
+        do_rewire = False
+        if m > 0:
+            cnt = 0
+            last = seen[u] if u >= 0 else 0
+            bound = cost[u] - EPS if u >= 0 else inf
+            if limit < inf:
+                bound = min(bound, limit - hs_)
+            # lb = cost + c_k >= c_k: primitives with c_k >= bound cannot be below it
+            mc = m if bound == inf else min(m, _below(in_cost, i0, i0 + m, bound))
+            for q in range(mc):
+                nd = node_of[s - in_sdelta[i0 + q]]
+                if nd >= 0 and (u < 0 or stamp[nd] > last):
+                    cand[cnt] = q
+                    cnode[cnt] = nd
+                    clb[cnt] = cost[nd] + in_cost[i0 + q]
+                    cnt += 1
+            if u >= 0:
+                seen[u] = ist[TICK]
+            if cnt > 0:
+                base = (s // HS) * n
+                # ---- lazy minimum (see the module docstring)
+                j = -1
+                for i in range(cnt):
+                    if clb[i] < bound and (j < 0 or clb[i] < clb[j]):
+                        j = i
+                if j < 0:
+                    c_new, bi = bound, -1
+                else:
+                    c_new = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, cache_kind,
+                                             n, w_p, cache, hkeys, hvals, shift, pos_sat,
+                                             corners, sat, sat_crowd, rep, sym, run_ptr,
+                                             run_off, pos_base, occ, crowded, change, prob,
+                                             run_dwell, run_cstart, cell_dwell, scale, asc)
+                    if c_new >= bound:
+                        c_new, bi = bound, -1
+                    else:
+                        bi = j
+                    if not (bi >= 0 and c_new <= clb[j]):
+                        k2 = 0
+                        for i in range(cnt):
+                            if i != j and (clb[i] < c_new or (bi >= 0 and clb[i] == c_new
+                                                              and i < bi)):
+                                order[k2] = i
+                                k2 += 1
+                        if k2 > 0:
+                            srt = np.argsort(clb[order[:k2]])
+                            for r in range(k2):
+                                i = order[srt[r]]
+                                li = clb[i]
+                                if li > c_new:
+                                    break
+                                if not (li < c_new or (bi >= 0 and li == c_new and i < bi)):
+                                    continue
+                                f = li + _extra1(base + in_cdelta[i0 + cand[i]], ist,
+                                                 cache_kind, n, w_p, cache, hkeys, hvals,
+                                                 shift, pos_sat, corners, sat, sat_crowd,
+                                                 rep, sym, run_ptr, run_off, pos_base, occ,
+                                                 crowded, change, prob, run_dwell,
+                                                 run_cstart, cell_dwell, scale, asc)
+                                if f < c_new or (bi >= 0 and f == c_new and i < bi):
+                                    c_new, bi = f, i
+                j = bi
+                # ---- UpdateNew / UpdateExisting
+                if j >= 0:
+                    p = cnode[j]
+                    k = in_prim[i0 + cand[j]]
+                    if u < 0:
+                        if n_nodes < nodes_max:
+                            u = n_nodes
+                            ist[N_NODES] = n_nodes + 1
+                            node_of[s] = u
+                            state[u] = s
+                            cost[u] = c_new
+                            hnode[u] = hs_
+                            ist[TICK] += 1
+                            stamp[u] = ist[TICK]
+                            seen[u] = ist[TICK]
+                            eprim[u] = k
+                            _link(u, p, parent, first_child, next_sib, prev_sib)
+                            if goal_mask[s]:
+                                goal_nodes[ist[N_GOAL]] = u
+                                ist[N_GOAL] += 1
+                            changed = True
+                            do_rewire = True
+                    else:
+                        _unlink(u, parent, first_child, next_sib, prev_sib)
+                        _link(u, p, parent, first_child, next_sib, prev_sib)
+                        eprim[u] = k
+                        ist[TICK] += 1
+                        _lower(u, cost[u] - c_new, ist[TICK], cost, stamp, first_child,
+                               next_sib, stack)
+                        changed = True
+                        do_rewire = True
+                elif u >= 0 and cost[u] < rewired_at[u] - EPS:
+                    do_rewire = True
+            elif u >= 0 and cost[u] < rewired_at[u] - EPS:
+                do_rewire = True
+        elif u >= 0 and cost[u] < rewired_at[u] - EPS:
+            do_rewire = True
+        if do_rewire:
+            # ---- Rewire from u (NearNodesToGo(u))
+            su = state[u]
+            gu = su % HS
+            cu = cost[u]
+            rewired_at[u] = cu
+            o0 = out_ptr[gu]
+            mo = _prefix(out_cost, o0, out_ptr[gu + 1], d)
+            if limit < inf:
+                # lb = cu + c_k must stay below gap <= limit (h >= 0): with a margin for
+                # the rounding of cu + c_k
+                mo = min(mo, _below(out_cost, o0, o0 + mo,
+                                    limit - cu + 1e-9 * max(1.0, abs(limit))))
+            nr = 0
+            for q in range(mo):
+                tn = node_of[su + out_sdelta[o0 + q]]
+                if tn >= 0:
+                    kq = out_prim[o0 + q]
+                    lb = cu + prim_cost[kq]
+                    gap = cost[tn] - EPS
+                    if limit < inf:
+                        gap = min(gap, limit - hnode[tn])
+                    if lb < gap:
+                        rt[nr] = tn
+                        rk[nr] = kq
+                        rlb[nr] = lb
+                        nr += 1
+            if nr > 0:
+                base = (su // HS) * n
+                for q in range(nr):
+                    ec = rlb[q] + _extra1(base + rk[q], ist, cache_kind, n, w_p, cache,
+                                          hkeys, hvals, shift, pos_sat, corners, sat,
+                                          sat_crowd, rep, sym, run_ptr, run_off, pos_base,
+                                          occ, crowded, change, prob, run_dwell, run_cstart,
+                                          cell_dwell, scale, asc)
+                    rlb[q] = ec
+                    rec[q] = ec < cost[rt[q]] - EPS
+                rchanged = False
+                for q in range(nr):
+                    if rec[q]:
+                        v = rt[q]
+                        nc = rlb[q]
+                        if nc < cost[v] - EPS:
+                            _unlink(v, parent, first_child, next_sib, prev_sib)
+                            _link(v, u, parent, first_child, next_sib, prev_sib)
+                            eprim[v] = rk[q]
+                            ist[TICK] += 1
+                            _lower(v, cost[v] - nc, ist[TICK], cost, stamp, first_child,
+                                   next_sib, stack)
+                            rchanged = True
+                if not changed:
+                    changed = rchanged
+        # ---- BestTraj
+        ng = ist[N_GOAL]
+        if changed and ng > 0:
+            c_best = inf
+            for q in range(ng):
+                cq = cost[goal_nodes[q]]
+                if cq < c_best:
+                    c_best = cq
+            if c_best < best:
+                fst[BEST] = c_best
+                with objmode(now="float64"):
+                    now = time.perf_counter()
+                a = ist[N_ANY]
+                any_it[a] = it_base + b + 1
+                any_t[a] = now - t_start
+                any_c[a] = c_best
+                ist[N_ANY] = a + 1
+
+
+def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
+    """Compile (or load from numba's cache) ``run_chunk`` for these edge arrays' types
+    with an empty range of samples: nothing is read or written."""
+    i1, f1 = np.zeros(1, dtype=np.int64), np.zeros(1)
+    b1, c1 = np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.float32)
+    ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
+    run_chunk(0, 0, 0, i1, 0.0, i1, f1, f1,
+              i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
+              i1, i1, f1, i1, i1, i1, f1, b1,
+              1, True, f1, f1, b1, f1,
+              i1, f1, i1, i1, i1, i1, f1, i1, i1, f1,
+              0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)
