@@ -290,6 +290,9 @@ def _warm_kernel(ws: ControllerWorkspace) -> None:
     robot = np.zeros((N + 1, 2)) + 5.0
     rk.robot_prediction(ws.u_prev, np.zeros(2), ws.params.tau, robot, np.empty((N + 1, 2)),
                         np.empty((N, 2)))
+    lay = st.layout
+    rk.solution_parts(np.zeros(lay.n), np.ones(S, bool), lay.i_spos, lay.i_sacc, lay.i_e,
+                      np.empty(S), np.empty(2), np.empty(S))
     _compiled_rows(ws, geom, np.full(S, KIND_PED), robot, np.zeros((N + 1, 2)), np.zeros(2),
                    0.0, np.zeros((N, 2)), values, u)
 
@@ -637,7 +640,7 @@ def _compiled_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.n
     st, p = ws.struct, ws.params
     n_inside = rk.position_rows(
         geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
-        skind == KIND_WALL, skind == KIND_PED, robot, rvel, xi0, theta0, u_sh, ws._corners,
+        skind, robot, rvel, xi0, theta0, u_sh, ws._corners,
         _escape(n1, p.tau, p.a_max), ws._fpar, True, h, lim, inside, values, ubound,
         st.o_spos, st.o_e)
     return h, lim, inside, int(n_inside)
@@ -789,14 +792,14 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         x = res.x
         U = x[: 2 * N].reshape(N, 2)
         lay = st.layout
-        s_pos = np.minimum(np.maximum(x[lay.i_spos:lay.i_sacc], 0.0), 1.0)
-        s_acc = np.maximum(x[lay.i_sacc:lay.i_e], 0.0)
-        l1 = np.maximum(x[lay.i_e:], 0.0)
+        s_pos, s_acc, l1 = np.empty(S), np.empty(2), np.empty(S)
+        l1_max, sp_max, sa_max = rk.solution_parts(x, geom.active, lay.i_spos, lay.i_sacc,
+                                                   lay.i_e, s_pos, s_acc, l1)
         ws.x_prev, ws.y_prev = x, res.y
-        if inside_now or float((l1 * geom.active).max()) > _L1_TOL:
+        if inside_now or l1_max > _L1_TOL:
             status = STATUS_VIOLATION
             ws.violation_steps += 1
-        elif float((s_pos * geom.active).max()) > _SLACK_TOL or float(s_acc.max()) > _SLACK_TOL:
+        elif sp_max > _SLACK_TOL or sa_max > _SLACK_TOL:
             status = STATUS_SLACK
             ws.slack_steps += 1
         else:
@@ -815,10 +818,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.u_prev = U
     ws.u_last = u0
     pred = np.empty((N + 1, 2))
-    pred[0] = xi0
-    np.cumsum(U, axis=0, out=pred[1:])
-    pred[1:] *= tau
-    pred[1:] += xi0
+    rk.positions(np.ascontiguousarray(U), xi0, tau, pred)
     hh = hp_h[:, 1:].reshape(-1, 2)[rows]
     ll = hp_l[:, 1:].reshape(-1)[rows]
     return ControlOutput(

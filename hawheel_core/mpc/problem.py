@@ -304,5 +304,6 @@ class QpStructure:
     def set_last_command(self, u_last: np.ndarray) -> None:
         """Acceleration rows of u(0) against the last applied command ``u_last`` (2,) [m/s]."""
         dv = self.params.dv_max
-        self.u[self.acc0_plus] = dv + u_last
-        self.l[self.acc0_minus] = -dv + u_last
+        r = self.layout.r_acc  # rows r + 2a (+) and r + 2a + 1 (-), axis a
+        self.u[r:r + 3:2] = dv + u_last
+        self.l[r + 1:r + 4:2] = -dv + u_last

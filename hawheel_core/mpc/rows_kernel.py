@@ -42,6 +42,7 @@ from numba.extending import intrinsic
 
 _INF = np.inf
 _SINGULAR = 1e-9  # constraints._SINGULAR
+_KIND_PED, _KIND_WALL = 0, 2  # controller.KIND_PED, KIND_WALL
 
 
 @intrinsic
@@ -147,23 +148,55 @@ def robot_prediction(u_prev, xi0, tau, robot, rvel, u_sh):
         if i < n:
             u_sh[i, 0] = u_prev[j, 0]
             u_sh[i, 1] = u_prev[j, 1]
-    robot[0, 0], robot[0, 1] = xi0[0], xi0[1]
-    sx, sy = 0.0, 0.0
-    for i in range(n):
-        sx = u_sh[i, 0] if i == 0 else sx + u_sh[i, 0]
-        sy = u_sh[i, 1] if i == 0 else sy + u_sh[i, 1]
-        robot[i + 1, 0] = sx * tau + xi0[0]
-        robot[i + 1, 1] = sy * tau + xi0[1]
+    positions(u_sh, xi0, tau, robot)
 
 
 @njit(cache=True, error_model="numpy")
-def position_rows(offsets, centre, velocity, activation, active, wall, ped,
+def positions(u, xi0, tau, out):
+    """P positions ``out`` (N+1, 2) [m] under inputs ``u`` (N, 2) [m/s] from ``xi0``:
+    ``xi0 + tau sum_{t<i} u(t)``, as numpy's ``cumsum``, ``*= tau``, ``+= xi0``."""
+    out[0, 0], out[0, 1] = xi0[0], xi0[1]
+    sx, sy = 0.0, 0.0
+    for i in range(u.shape[0]):
+        sx = u[i, 0] if i == 0 else sx + u[i, 0]
+        sy = u[i, 1] if i == 0 else sy + u[i, 1]
+        out[i + 1, 0] = sx * tau + xi0[0]
+        out[i + 1, 1] = sy * tau + xi0[1]
+
+
+@njit(cache=True, error_model="numpy")
+def solution_parts(x, active, i_spos, i_sacc, i_e, s_pos, s_acc, l1):
+    """Slacks of a solution ``x``: ``s_pos`` clipped to [0, 1], ``s_acc`` and ``l1`` at
+    least 0 (written in place); returns the largest l1 and s_pos over the ``active``
+    slots and the largest s_acc."""
+    S = s_pos.shape[0]
+    l1_max, sp_max = -np.inf, -np.inf
+    for j in range(S):
+        v = x[i_spos + j]
+        v = v if v >= 0.0 else 0.0
+        s_pos[j] = v if v <= 1.0 else 1.0
+        v = x[i_e + j]
+        l1[j] = v if v >= 0.0 else 0.0
+        a = 1.0 if active[j] else 0.0
+        l1_max = max(l1_max, l1[j] * a)
+        sp_max = max(sp_max, s_pos[j] * a)
+    sa_max = -np.inf
+    for j in range(s_acc.shape[0]):
+        v = x[i_sacc + j]
+        s_acc[j] = v if v >= 0.0 else 0.0
+        sa_max = max(sa_max, s_acc[j])
+    return l1_max, sp_max, sa_max
+
+
+@njit(cache=True, error_model="numpy")
+def position_rows(offsets, centre, velocity, activation, active, skind,
                   robot, rvel, xi0, theta0, u_sh, corners, reach, fpar, nearest_walls,
                   h_out, l_out, inside_out, values, ubound, o_spos, o_e):
     """Rows of every active slot and step, written into ``h_out`` (S, N+1, 2), ``l_out``
     (S, N+1), ``inside_out`` (S, N+1) and the QP's ``values`` / ``ubound`` (entries of
     ``QpStructure``'s position block; s_pos at ``o_spos``, e at ``o_e``).
 
+    ``skind`` (S,): slot kinds (``controller.KIND_*``: 0 pedestrian, 2 wall).
     ``fpar``: cone_inflation, pass_bias, eps, tau, w_max, wall_margin, dl, grow;
     ``reach`` (N+1,) [m]: a_max (k tau)^2 / 2.
     Inactive slots' ``h_out``/``l_out`` are left as they are (unspecified), their QP
@@ -341,13 +374,13 @@ def position_rows(offsets, centre, velocity, activation, active, wall, ped,
                 if c == 0 or val > best:
                     best = val
             sig = _maxf(best, 0.0)
-            if wall[s] and wall_margin > 0.0:
+            if skind[s] == _KIND_WALL and wall_margin > 0.0:
                 sig = _maxf(sig, wall_margin)
             sigma[i] = sig
         # Hard move: walls capped at P's step-0 clearance; pedestrians and fixed
         # obstacles at that clearance plus a_max (k tau)^2 / 2.
         clear0 = l_out[s, 0] - _dot2(h_out[s, 0, 0], h_out[s, 0, 1], xi0[0], xi0[1])
-        if wall[s]:
+        if skind[s] == _KIND_WALL:
             cap = _maxf(clear0, 0.0)
             for i in range(n1):
                 l_out[s, i] = l_out[s, i] - _minf(_maxf(sigma[i], 0.0), cap)
@@ -356,7 +389,7 @@ def position_rows(offsets, centre, velocity, activation, active, wall, ped,
             for i in range(n1):
                 l_out[s, i] = l_out[s, i] - _minf(sigma[i], cap + reach[i])
         # QP entries of rows i = 1..N.
-        dlb = dl - grow if ped[s] else dl
+        dlb = dl - grow if skind[s] == _KIND_PED else dl
         for i in range(1, n1):
             hx, hy = h_out[s, i, 0], h_out[s, i, 1]
             soft = _maxf(dlb - sigma[i], 0.0)

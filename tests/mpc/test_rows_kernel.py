@@ -119,6 +119,36 @@ def test_kernel_rows_equal_numpy_inside_and_on_diagonals() -> None:
                     _compare(ws, geom, SKIND, robot, vel, theta0)
 
 
+def test_solution_parts_and_positions_equal_numpy() -> None:
+    assert (rk._KIND_PED, rk._KIND_WALL) == (ctl.KIND_PED, ctl.KIND_WALL)
+    rng = np.random.default_rng(9)
+    S, n = 5, 2 * N + 12
+    for _ in range(30):
+        x = rng.uniform(-0.5, 1.5, n)
+        x[rng.integers(0, n, 3)] = 0.0
+        active = rng.random(S) < 0.7
+        i_spos, i_sacc, i_e = 2 * N, 2 * N + S, 2 * N + S + 2
+        s_pos, s_acc, l1 = np.empty(S), np.empty(2), np.empty(S)
+        l1_max, sp_max, sa_max = rk.solution_parts(x, active, i_spos, i_sacc, i_e,
+                                                   s_pos, s_acc, l1)
+        ref_sp = np.minimum(np.maximum(x[i_spos:i_sacc], 0.0), 1.0)
+        ref_l1 = np.maximum(x[i_e:], 0.0)
+        np.testing.assert_array_equal(s_pos, ref_sp)
+        np.testing.assert_array_equal(s_acc, np.maximum(x[i_sacc:i_e], 0.0))
+        np.testing.assert_array_equal(l1, ref_l1)
+        assert l1_max == float((ref_l1 * active).max())
+        assert sp_max == float((ref_sp * active).max())
+        assert sa_max == float(np.maximum(x[i_sacc:i_e], 0.0).max())
+        U, xi0 = rng.uniform(-0.7, 0.7, (N, 2)), rng.uniform(-20.0, 20.0, 2)
+        pred, ref = np.empty((N + 1, 2)), np.empty((N + 1, 2))
+        rk.positions(U, xi0, 0.2, pred)
+        ref[0] = xi0
+        np.cumsum(U, axis=0, out=ref[1:])
+        ref[1:] *= 0.2
+        ref[1:] += xi0
+        _assert_equal(pred, ref, "positions")
+
+
 class _Pair:
     """Two controllers in lockstep: ``ref`` on the numpy rows, ``new`` on the kernel."""
 
