@@ -467,8 +467,9 @@ class RunGeometry:
     run_dwell: np.ndarray
     run_cstart: np.ndarray
     run_len: np.ndarray
-    run_sym: np.ndarray
-    """(8, Q, 3) int16 per symmetry element: line coordinate, first, last cell along it."""
+    run_base: np.ndarray
+    """(Q, 3) int16 x, first y, last y of each base (column) run; a symmetry element's
+    runs follow by ``sym_runs`` (8 x smaller than storing all eight, SPEC 5 memory)."""
     bbox: np.ndarray
     """(n, 4) int64 x0, y0, x1, y1 of each table primitive's cells."""
     reach: int
@@ -479,15 +480,32 @@ class RunGeometry:
     dwell_scale: float
     """1 / m: the normalisation of the dwell."""
 
+    @property
+    def run_sym(self) -> np.ndarray:
+        """(8, Q, 3) int16 per symmetry element: line coordinate, first, last cell along
+        it (computed on access)."""
+        return np.stack([sym_runs(self.run_base, sy) for sy in range(8)]).astype(np.int16)
+
+
+def sym_runs(run_base: np.ndarray, sy: int) -> np.ndarray:
+    """(Q, 3) int64 runs of symmetry element ``sy`` from the base column runs (x, y0, y1):
+    row runs (y fixed; line y, first and last x) for odd quarter turns, column runs (x
+    fixed; line x, first and last y) for even ones."""
+    p0 = transform_cells(run_base[:, [0, 1]], sy)
+    p1 = transform_cells(run_base[:, [0, 2]], sy)
+    line, along = (1, 0) if sy % 2 == 1 else (0, 1)
+    return np.stack([p0[:, line], np.minimum(p0[:, along], p1[:, along]),
+                     np.maximum(p0[:, along], p1[:, along])], axis=1)
+
 
 #: RunGeometry per (swept, table, mode, n_sigma, resolution) object ids; holds the keyed
 #: objects so the ids stay valid. A few entries only (one per database in practice).
 _GEOMETRY: dict[tuple, tuple] = {}
 _GEOMETRY_MAX = 4
 #: Version of the on-disk run geometry (bump when its layout or meaning changes).
-GEOMETRY_VERSION = 2
+GEOMETRY_VERSION = 3  # 3: base runs only (was the runs of all 8 symmetry elements)
 #: Arrays of a RunGeometry stored on disk (the cell dwell comes from the swept cells).
-_STORED = ("trep", "tsym", "run_ptr", "run_dwell", "run_cstart", "run_sym", "bbox")
+_STORED = ("trep", "tsym", "run_ptr", "run_dwell", "run_cstart", "run_base", "bbox")
 
 
 def run_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str = "exposure",
@@ -565,7 +583,7 @@ def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGe
         return RunGeometry(
             trep=d["trep"].astype(np.int64), tsym=d["tsym"].astype(np.int8),
             run_ptr=d["run_ptr"].astype(np.int64), run_dwell=d["run_dwell"],
-            run_cstart=run_cstart, run_len=run_len, run_sym=d["run_sym"],
+            run_cstart=run_cstart, run_len=run_len, run_base=d["run_base"],
             bbox=d["bbox"].astype(np.int64), reach=int(d["reach"].reshape(-1)[0]),
             sigma=d.get("sigma"), cell_dwell=cell_dwell, dwell_scale=scale)
     except Exception:  # a damaged or foreign file: rebuild (and overwrite it)
@@ -636,24 +654,11 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     bbox = np.stack([np.minimum(lo[:, 0], hi[:, 0]), np.minimum(lo[:, 1], hi[:, 1]),
                      np.maximum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 1], hi[:, 1])], axis=1)
     reach = int(max(np.abs(rb).max(initial=0), 0)) + 1
-    # per symmetry element: row runs (odd quarter turns) or column runs (even)
-    Q = run_x.shape[0]
-    run_sym = np.zeros((8, Q, 3), dtype=np.int16)
-    for sy in range(8):
-        p0 = transform_cells(np.stack([run_x, run_y0], axis=1), sy)
-        p1 = transform_cells(np.stack([run_x, run_y1], axis=1), sy)
-        if sy % 2 == 1:   # row run: y fixed, x from min to max
-            run_sym[sy, :, 0] = p0[:, 1]
-            run_sym[sy, :, 1] = np.minimum(p0[:, 0], p1[:, 0])
-            run_sym[sy, :, 2] = np.maximum(p0[:, 0], p1[:, 0])
-        else:             # column run: x fixed, y from min to max
-            run_sym[sy, :, 0] = p0[:, 0]
-            run_sym[sy, :, 1] = np.minimum(p0[:, 1], p1[:, 1])
-            run_sym[sy, :, 2] = np.maximum(p0[:, 1], p1[:, 1])
+    run_base = np.stack([run_x, run_y0, run_y1], axis=1).astype(np.int16)
     geo = RunGeometry(cell_dwell=cell_dwell, dwell_scale=scale, trep=trep,
                       tsym=tsym.astype(np.int8), run_ptr=run_ptr, run_dwell=run_dwell,
                       run_cstart=run_cstart.astype(np.int64), run_len=run_len,
-                      run_sym=run_sym, bbox=bbox, reach=reach, sigma=sig)
+                      run_base=run_base, bbox=bbox, reach=reach, sigma=sig)
     return geo, None if identity else order
 
 
@@ -708,10 +713,10 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
-    # (one symmetry element at a time: no int32 copy of the whole (8, Q, 3) table)
-    run_off = np.empty((8, geo.run_sym.shape[1], 2), dtype=np.int32)
+    # (from the base runs, one symmetry element at a time)
+    run_off = np.empty((8, geo.run_base.shape[0], 2), dtype=np.int32)
     for sy in range(8):
-        rs = geo.run_sym[sy].astype(np.int32)
+        rs = sym_runs(geo.run_base, sy).astype(np.int32)
         stride, base0 = (w1, 0) if sy % 2 == 1 else (h1, n_row)
         run_off[sy, :, 0] = base0 + rs[:, 0] * stride + rs[:, 1]
         run_off[sy, :, 1] = base0 + rs[:, 0] * stride + rs[:, 2] + 1
