@@ -91,6 +91,8 @@ _SLACK_TOL = 1e-3  # s_pos, s_acc [-, m/s] above this count as slack use
 _L1_TOL = 2e-3  # e [m] above this counts as a violation (above OSQP's tolerance)
 _MAX_SLOTS = 64  # hard cap of pedestrian + fixed-obstacle slots
 _UNUSED_SQUARE = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
+#: No wall slots: slot indices, vertices, centres and sources of zero pieces.
+_NO_WALLS = (np.zeros(0, np.int64), np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0, np.int64))
 
 
 def _empty2() -> np.ndarray:
@@ -290,6 +292,12 @@ def _warm_kernel(ws: ControllerWorkspace) -> None:
     robot = np.zeros((N + 1, 2)) + 5.0
     rk.robot_prediction(ws.u_prev, np.zeros(2), ws.params.tau, robot, np.empty((N + 1, 2)),
                         np.empty((N, 2)))
+    one, nv = np.zeros(1, np.int64), 4
+    rk.fill_slots(np.zeros(2), _steps(N, ws.params.tau), one, np.zeros((1, 2)), np.zeros((1, 2)),
+                  np.zeros((1, nv, 2)), one, one, *_NO_WALLS, _unused_offsets(nv),
+                  np.empty((S, nv, 2)), np.empty((S, N + 1, 2)), np.empty((S, 2)),
+                  np.empty(S, bool), np.empty(S, bool), np.empty(S, np.int64),
+                  np.empty(S, np.int64))
     lay = st.layout
     rk.solution_parts(np.zeros(lay.n), np.ones(S, bool), lay.i_spos, lay.i_sacc, lay.i_e,
                       np.empty(S), np.empty(2), np.empty(S))
@@ -414,48 +422,76 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     nv_pt = (int(sides[keep].max()) if n_fix else p.ped_sides) if n_pt else 2
     nv = max(nv_pt, walls.vertices.shape[1] if len(widx) else 2)
     S = ws.max_obstacles + ws.wall_slots
+    # Stable slots: an obstacle keeps its slot while it stays in the QP, so the warm
+    # start's multipliers stay with the obstacle they belong to.
+    kind_k, index_k = kind[keep], index[keep]
+    pslot = _assign_slots(ws._slot_of, list(zip(kind_k.tolist(), index_k.tolist(),
+                                                strict=True)), ws.max_obstacles)
+    wslot = _assign_slots(ws._wall_slot_of, [(KIND_WALL, i) for i in widx.tolist()],
+                          ws.wall_slots)
+    ws._slot_of, ws._wall_slot_of = pslot, wslot
+    sl = np.fromiter(pslot.values(), np.int64, n_pt)  # dict order = keep order
+    kp, kv = pos[keep], vel[keep]
+    if n_pt:
+        phi0 = cons.phi0_rule(kp, kv, xi0, p.v_still)
+        offs_pt = cons.point_offsets(radius[keep], sides[keep], phi0, nv)
+    else:
+        offs_pt = np.zeros((0, nv, 2))
+    nw = len(widx)
+    if nw:
+        wsl = ws.max_obstacles + np.fromiter(wslot.values(), np.int64, nw)
+        wv, wc, wsrc = walls.vertices[widx], walls.centre[widx], walls.source[widx]
+    else:
+        wsl, wv, wc, wsrc = _NO_WALLS
+    shape = (S, nv, 2), (S, N + 1, 2), (S, 2)
+    if p.footprint == "rectangle" and ws.compiled_rows:
+        offsets, centre, velocity = np.empty(shape[0]), np.empty(shape[1]), np.empty(shape[2])
+        activation, active = np.empty(S, dtype=bool), np.empty(S, dtype=bool)
+        skind, sindex = np.empty(S, dtype=np.int64), np.empty(S, dtype=np.int64)
+        rk.fill_slots(xi0, _steps(N, tau), sl, kp, kv, offs_pt, kind_k, index_k, wsl,
+                      wv, wc, wsrc, _unused_offsets(nv), offsets, centre, velocity,
+                      activation, active, skind, sindex)
+    else:
+        offsets, centre, velocity, activation, active, skind, sindex = _fill_slots_numpy(
+            shape, xi0, _steps(N, tau), sl, kp, kv, offs_pt, kind_k, index_k, wsl, wv,
+            wc, wsrc)
+    geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
+    return geom, skind, sindex
+
+
+def _fill_slots_numpy(shape: tuple, xi0: np.ndarray, steps: np.ndarray, sl: np.ndarray,
+                      kp: np.ndarray, kv: np.ndarray, offs_pt: np.ndarray, kind_k: np.ndarray,
+                      index_k: np.ndarray, wsl: np.ndarray, wv: np.ndarray, wc: np.ndarray,
+                      wsrc: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``rows_kernel.fill_slots`` in numpy (the reference): offsets, centre, velocity,
+    activation, active, skind, sindex of the slots."""
+    S, nv = shape[0][:2]
     offsets = _unused_offsets(nv)[None].repeat(S, axis=0)
-    velocity = np.zeros((S, 2))
+    velocity = np.zeros(shape[2])
     activation = np.zeros(S, dtype=bool)
     active = np.zeros(S, dtype=bool)
     skind = np.full(S, KIND_UNUSED)
     sindex = np.full(S, -1)
     # Unused slots: a small square far away (keeps every number finite).
-    centre = np.empty((S, N + 1, 2))
+    centre = np.empty(shape[1])
     centre[:] = xi0 + 1e4
-    # Stable slots: an obstacle keeps its slot while it stays in the QP, so the warm
-    # start's multipliers stay with the obstacle they belong to.
-    pslot = _assign_slots(ws._slot_of, list(zip(kind[keep].tolist(), index[keep].tolist(),
-                                                strict=True)), ws.max_obstacles)
-    wslot = _assign_slots(ws._wall_slot_of, [(KIND_WALL, i) for i in widx.tolist()],
-                          ws.wall_slots)
-    ws._slot_of, ws._wall_slot_of = pslot, wslot
-    if n_pt:
-        sl = np.fromiter(pslot.values(), int, n_pt)  # dict order = keep order
-        kp, kv = pos[keep], vel[keep]
-        phi0 = cons.phi0_rule(kp, kv, xi0, p.v_still)
-        offsets[sl] = cons.point_offsets(radius[keep], sides[keep], phi0, nv)
-        steps = _steps(N, tau)
+    if len(sl):
+        offsets[sl] = offs_pt
         centre[sl] = kp[:, None, :] + steps[None, :, None] * kv[:, None, :]
         velocity[sl] = kv
         activation[sl] = True
         active[sl] = True
-        skind[sl] = kind[keep]
-        sindex[sl] = index[keep]
-    nw = len(widx)
-    if nw:
-        sl = ws.max_obstacles + np.fromiter(wslot.values(), int, nw)
-        wv = walls.vertices[widx]
+        skind[sl] = kind_k
+        sindex[sl] = index_k
+    if len(wsl):
         if wv.shape[1] < nv:
             wv = np.concatenate([wv, np.repeat(wv[:, -1:], nv - wv.shape[1], axis=1)], axis=1)
-        wc = walls.centre[widx]
-        offsets[sl] = wv - wc[:, None, :]
-        centre[sl] = wc[:, None, :]
-        active[sl] = True
-        skind[sl] = KIND_WALL
-        sindex[sl] = walls.source[widx]
-    geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
-    return geom, skind, sindex
+        offsets[wsl] = wv - wc[:, None, :]
+        centre[wsl] = wc[:, None, :]
+        active[wsl] = True
+        skind[wsl] = KIND_WALL
+        sindex[wsl] = wsrc
+    return offsets, centre, velocity, activation, active, skind, sindex
 
 
 @functools.lru_cache(maxsize=8)

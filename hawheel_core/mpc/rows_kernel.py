@@ -152,6 +152,61 @@ def robot_prediction(u_prev, xi0, tau, robot, rvel, u_sh):
 
 
 @njit(cache=True, error_model="numpy")
+def fill_slots(xi0, steps, sl, kp, kv, offs_pt, kind_k, index_k, wsl, wv, wc, wsrc,
+               unused, offsets, centre, velocity, activation, active, skind, sindex):
+    """Slot geometry of one step (``controller._slots`` after the obstacle selection),
+    written into ``offsets`` (S, V, 2), ``centre`` (S, N+1, 2), ``velocity`` (S, 2),
+    ``activation``, ``active``, ``skind``, ``sindex`` (S,). Unused slots: the square
+    ``unused`` (V, 2) centred at ``xi0 + 1e4``. Point obstacle j goes to slot ``sl[j]``:
+    offsets ``offs_pt[j]``, centre ``kp[j] + steps[i] kv[j]`` at step i (constant
+    velocity), cone test on. Wall piece j goes to slot ``wsl[j]``: offsets ``wv[j] - wc[j]``
+    (the last vertex repeated up to V), centre ``wc[j]`` at every step, kind 2."""
+    S, V = offsets.shape[0], offsets.shape[1]
+    n1 = centre.shape[1]
+    fx, fy = xi0[0] + 1e4, xi0[1] + 1e4
+    for s in range(S):
+        for v in range(V):
+            offsets[s, v, 0] = unused[v, 0]
+            offsets[s, v, 1] = unused[v, 1]
+        for i in range(n1):
+            centre[s, i, 0] = fx
+            centre[s, i, 1] = fy
+        velocity[s, 0] = 0.0
+        velocity[s, 1] = 0.0
+        activation[s] = False
+        active[s] = False
+        skind[s] = -1
+        sindex[s] = -1
+    for j in range(sl.shape[0]):
+        s = sl[j]
+        for v in range(V):
+            offsets[s, v, 0] = offs_pt[j, v, 0]
+            offsets[s, v, 1] = offs_pt[j, v, 1]
+        for i in range(n1):
+            centre[s, i, 0] = kp[j, 0] + steps[i] * kv[j, 0]
+            centre[s, i, 1] = kp[j, 1] + steps[i] * kv[j, 1]
+        velocity[s, 0] = kv[j, 0]
+        velocity[s, 1] = kv[j, 1]
+        activation[s] = True
+        active[s] = True
+        skind[s] = kind_k[j]
+        sindex[s] = index_k[j]
+    nw = wv.shape[1]
+    for j in range(wsl.shape[0]):
+        s = wsl[j]
+        for v in range(V):
+            u = v if v < nw else nw - 1
+            offsets[s, v, 0] = wv[j, u, 0] - wc[j, 0]
+            offsets[s, v, 1] = wv[j, u, 1] - wc[j, 1]
+        for i in range(n1):
+            centre[s, i, 0] = wc[j, 0]
+            centre[s, i, 1] = wc[j, 1]
+        active[s] = True
+        skind[s] = _KIND_WALL
+        sindex[s] = wsrc[j]
+
+
+@njit(cache=True, error_model="numpy")
 def positions(u, xi0, tau, out):
     """P positions ``out`` (N+1, 2) [m] under inputs ``u`` (N, 2) [m/s] from ``xi0``:
     ``xi0 + tau sum_{t<i} u(t)``, as numpy's ``cumsum``, ``*= tau``, ``+= xi0``."""

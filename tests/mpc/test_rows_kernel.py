@@ -149,6 +149,32 @@ def test_solution_parts_and_positions_equal_numpy() -> None:
         _assert_equal(pred, ref, "positions")
 
 
+def test_fill_slots_equals_numpy() -> None:
+    rng = np.random.default_rng(21)
+    steps = 0.2 * np.arange(N + 1)
+    for n_pt, nw, nv, S in ((3, 2, 6, 9), (0, 3, 4, 5), (4, 0, 4, 4), (0, 0, 2, 2)):
+        sl = rng.permutation(S - nw)[:n_pt].astype(np.int64)
+        kp, kv = rng.uniform(-5, 5, (n_pt, 2)), rng.uniform(-1, 1, (n_pt, 2))
+        offs = rng.uniform(-1, 1, (n_pt, nv, 2))
+        kind_k = rng.integers(0, 2, n_pt).astype(np.int64)
+        index_k = rng.integers(0, 9, n_pt).astype(np.int64)
+        wsl = (S - nw + rng.permutation(nw)).astype(np.int64)
+        wv, wc = rng.uniform(-5, 5, (nw, min(nv, 3), 2)), rng.uniform(-5, 5, (nw, 2))
+        wsrc = rng.integers(0, 4, nw).astype(np.int64)
+        xi0 = rng.uniform(-5, 5, 2)
+        ref = ctl._fill_slots_numpy(((S, nv, 2), (S, N + 1, 2), (S, 2)), xi0, steps, sl, kp,
+                                    kv, offs, kind_k, index_k, wsl, wv, wc, wsrc)
+        out = (np.empty((S, nv, 2)), np.empty((S, N + 1, 2)), np.empty((S, 2)),
+               np.empty(S, bool), np.empty(S, bool), np.empty(S, np.int64), np.empty(S, np.int64))
+        rk.fill_slots(xi0, steps, sl, kp, kv, offs, kind_k, index_k, wsl, wv, wc, wsrc,
+                      ctl._unused_offsets(nv), *out)
+        for a, b in zip(out, ref, strict=True):
+            if a.dtype == float:
+                _assert_equal(a, b, "slots")
+            else:
+                np.testing.assert_array_equal(a, b)
+
+
 class _Pair:
     """Two controllers in lockstep: ``ref`` on the numpy rows, ``new`` on the kernel."""
 
