@@ -52,6 +52,13 @@ apothem growth. ``reverse_speed``: P's velocity along the heading is bounded bel
 the spot waits (``w = 0``) while the footprint swept over the next step would come
 within ``turn_clearance`` of a wall or a pedestrian's body disc (:func:`_turn_is_free`).
 
+**Compiled rows.** With ``footprint: rectangle`` the step builds its slots, position
+rows, robot prediction and solution slacks with the numba kernels of
+``mpc.rows_kernel`` (warmed in :func:`make_controller`), which repeat the numpy
+functions' arithmetic: the QP inputs are the same to the bit (tested in lockstep on
+the benchmark loops and thesis scenarios). ``ws.compiled_rows = False`` runs the numpy
+functions instead (the reference; ``footprint: point`` always does).
+
 The workspace is the only state: the warm solver, the previous solution, the last
 applied command (``notify_applied``), the waypoint index and phase.
 """

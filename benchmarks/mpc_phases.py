@@ -1,0 +1,139 @@
+"""Per-phase split of one MPC step, compiled rows against the numpy rows, in one process.
+
+Two controllers run benchmarks/mpc_step.py's loop (the chair round an 8 x 8 m square,
+crossing constant-velocity pedestrians) in lockstep: ``compiled`` (the default,
+``mpc.rows_kernel``) and ``numpy`` (``ws.compiled_rows = False``, the numpy functions
+the kernels must equal). Both see the same poses and obstacles, the order alternates
+every step, and their QP inputs (A values, l, u, q) are compared to the bit at every
+step (``qp_input_mismatch`` must be 0). Phases (median wall time per step [ms]): slots
+(``controller._slots``), rows (position rows into the QP: ``_compiled_rows`` or
+``_numpy_rows``), speed_cost (speed rows, last command, gradient), qp_update (values
+and warm start into the solver), solve, rest (waypoints, prediction, slacks, output).
+
+    python benchmarks/mpc_phases.py [--steps 1000]
+
+The last line is one JSON object: ``peds{4,10}_{compiled,numpy}_{phase}_ms``, the
+totals, the CPU-time medians and ``qp_input_mismatch``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections import defaultdict
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hawheel_core.mpc import controller as ctl  # noqa: E402
+from hawheel_core.mpc import problem, solver  # noqa: E402
+from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
+from hawheel_core.vehicle import integrate_unicycle, saturate_command  # noqa: E402
+
+SIDE, LO = 10.0, -3.0  # as benchmarks/mpc_step.py
+PHASES = ("slots", "rows", "speed_cost", "qp_update", "solve", "rest")
+
+_acc: dict[str, float] = defaultdict(float)
+
+
+def _timed(obj: object, name: str, phase: str) -> None:
+    f = getattr(obj, name)
+
+    def g(*a, **k):
+        t = time.perf_counter()
+        try:
+            return f(*a, **k)
+        finally:
+            _acc[phase] += time.perf_counter() - t
+
+    setattr(obj, name, g)
+
+
+def _instrument() -> None:
+    _timed(ctl, "_slots", "slots")
+    _timed(ctl, "_compiled_rows", "rows")
+    _timed(ctl, "_numpy_rows", "rows")
+    for m in ("set_speed_rows", "set_reverse_row", "set_last_command", "set_cost"):
+        _timed(problem.QpStructure, m, "speed_cost")
+    _timed(ctl.cons, "reverse_row", "speed_cost")
+    _timed(ctl.cons, "speed_rows", "speed_cost")
+    backend = solver.make_workspace(MpcParams().backend, 10, 1.0).__class__
+    _timed(backend, "update", "qp_update")
+    _timed(backend, "warm_start", "qp_update")
+    _timed(backend, "solve", "solve")
+
+
+def run(n_peds: int, steps: int, seed: int = 0) -> tuple[dict, int]:
+    params, vp = MpcParams(), VehicleParams()
+    rng = np.random.default_rng(seed)
+    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
+    wps = np.hstack([np.tile(corners, (60, 1)), np.full((240, 1), np.nan)])
+    wss = {"compiled": ctl.make_controller(params, vp, wps),
+           "numpy": ctl.make_controller(params, vp, wps)}
+    wss["numpy"].compiled_rows = False
+    pose = np.array([1.0, 1.0, 0.0])
+    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
+    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
+    vel = np.zeros((n_peds, 2))
+    vel[0::2, 0] = speed[0::2]
+    vel[1::2, 1] = speed[1::2]
+    rec: dict[str, list] = defaultdict(list)
+    mismatch = 0
+    for k in range(steps):
+        obs = ctl.Obstacles(ped_pos=ped, ped_vel=vel)
+        names = ("compiled", "numpy") if k % 2 == 0 else ("numpy", "compiled")
+        outs = {}
+        for name in names:
+            _acc.clear()
+            c0, t0 = time.process_time(), time.perf_counter()
+            outs[name] = ctl.controller_step(wss[name], pose.copy(), 0.0, obs)
+            total = time.perf_counter() - t0
+            rec[f"{name}_cpu"].append(time.process_time() - c0)
+            rec[f"{name}_total"].append(total)
+            for ph in PHASES[:-1]:
+                rec[f"{name}_{ph}"].append(_acc.get(ph, 0.0))
+            rec[f"{name}_rest"].append(total - sum(_acc.values()))
+        a, b = wss["compiled"].struct, wss["numpy"].struct
+        mismatch += any(not np.array_equal(getattr(a, f).view(np.int64),
+                                           getattr(b, f).view(np.int64))
+                        for f in ("values", "l", "u", "q"))
+        out = outs["numpy"]
+        v, w = saturate_command(out.v, out.w, vp)
+        for ws in wss.values():
+            ctl.notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, params.tau)
+        ped = np.mod(ped + params.tau * vel - LO, SIDE - 2 * LO) + LO
+    med = {key: float(np.median(np.array(val[1:]))) * 1e3 for key, val in rec.items()}
+    return med, mismatch
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--steps", type=int, default=1000)
+    args = ap.parse_args(argv)
+    _instrument()
+    result: dict = {"steps": args.steps, "load_average_1min_start": round(os.getloadavg()[0], 2)}
+    mismatch = 0
+    for n in (4, 10):
+        med, mm = run(n, args.steps)
+        mismatch += mm
+        for name in ("compiled", "numpy"):
+            parts = "  ".join(f"{ph} {med[f'{name}_{ph}']:.3f}" for ph in PHASES)
+            print(f"{n:2d} peds {name:8s}: total {med[f'{name}_total']:.3f} ms "
+                  f"(cpu {med[f'{name}_cpu']:.3f}) | {parts}", file=sys.stderr)
+            for key in ("total", "cpu", *PHASES):
+                result[f"peds{n}_{name}_{key}_ms"] = round(med[f"{name}_{key}"], 4)
+        result[f"peds{n}_speedup"] = round(med["numpy_total"] / med["compiled_total"], 2)
+    result["qp_input_mismatch"] = mismatch
+    result["load_average_1min"] = round(os.getloadavg()[0], 2)
+    print(json.dumps(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
