@@ -36,10 +36,12 @@ moves searched forward from the start state's node (Dijkstra over the moves, not
 reversed) give ``g_w(p, v)``, by the same argument a lower bound of the cost-to-come of
 every state at (p, v) (``inf``: not reachable), and ``max(g_lb, g_w)`` likewise.
 
-A crowd floor (a move's least primitive cost plus ``w_p`` times its least total dwell
-times the least probability over the union of its primitives' bounding boxes) was
-tried and dropped: on 6.2a those union boxes are ~3.3 m across (any heading), wider
-than the 3 m dense cluster, so the floor was 0 everywhere and changed no bound.
+With the edge model, each move's weight also gets a crowd floor, ``w_p (A Q(p) +
+B Q(p'))`` (``crowd_floor``): the exposure over the cells near the move's start and end
+points, where the chair is at any heading, is at least their dwell times the least
+probability there, so every edge still maps to a move of no greater cost. (A floor from
+the union of the move's bounding boxes was tried first: those boxes are ~3.3 m across on
+6.2a, wider than its 3 m dense cluster, so it was 0 everywhere.)
 """
 
 from __future__ import annotations
@@ -50,6 +52,11 @@ from scipy.sparse.csgraph import dijkstra
 
 from hawheel_core.primitives.types import PrimitiveTable
 from hawheel_core.rrt.lattice import Lattice
+
+#: Half-width [map cells] of the squares around a move's start and end points whose
+#: least probability the crowd floor uses.
+CROWD_SQUARE = 3
+_DWELL: list[tuple] = []
 
 
 def cost_rate(lat: Lattice, table: PrimitiveTable, v_max: float | None = None) -> float:
@@ -97,10 +104,13 @@ def _moves(lat: Lattice, table: PrimitiveTable):
     return vs, dn, inv
 
 
-def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray):
-    """Edges (start node, end node, least primitive cost of the move) of the relaxation
-    between kept (position, speed) nodes, the kept nodes' flat indices (pos S + v) and
-    the node of each flat index (-1 = not kept)."""
+def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray, edges=None,
+                half: int = CROWD_SQUARE):
+    """Edges (start node, end node, weight) of the relaxation between kept (position,
+    speed) nodes, the kept nodes' flat indices (pos S + v) and the node of each flat
+    index (-1 = not kept). The weight is the least primitive cost of the move, plus
+    with ``edges`` (an ``EdgeModel`` of this table whose map has a crowd) its crowd floor
+    (``crowd_floor``)."""
     H, S = lat.n_heading, lat.n_speed
     pfree = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1)
     node = np.flatnonzero(pfree.ravel())          # free (position, speed) nodes: pos S + v
@@ -109,6 +119,7 @@ def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray):
     vs, dn, inv = _moves(lat, table)
     cmin = np.full(vs.size, np.inf)
     np.minimum.at(cmin, inv, np.asarray(table.cost, dtype=float))
+    floor = crowd_floor(edges, table, inv, vs.size, half) if edges is not None else None
     rows, cols, wts = [], [], []
     for v in range(S):
         sel = (vs == v).nonzero()[0]
@@ -117,10 +128,60 @@ def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray):
         ok = (tgt >= 0) & (tgt < comp.size)
         ok[ok] = comp[tgt[ok]] >= 0
         ii, kk = ok.nonzero()
+        w = cmin[sel][kk]
+        if floor is not None:
+            a, b, q = floor
+            cr = a[sel][kk] * q[src[ii] // S] + b[sel][kk] * q[tgt[ii, kk] // S]
+            w = w + edges.w_p * np.maximum(cr * (1.0 - 1e-5) - 1e-6, 0.0)
         rows.append(comp[src[ii]])
         cols.append(comp[tgt[ii, kk]])
-        wts.append(np.maximum(cmin[sel][kk], 1e-12))
+        wts.append(np.maximum(w, 1e-12))
     return (np.concatenate(rows), np.concatenate(cols), np.concatenate(wts), node, comp)
+
+
+def crowd_floor(edges, table: PrimitiveTable, inv: np.ndarray, n_moves: int,
+                half: int = CROWD_SQUARE):
+    """(A, B, Q) of the crowd floor, or None (no crowd, w_p = 0, thesis mode): a move
+    started at position p and ending at p' has crowd cost >= ``A Q(p) + B Q(p')``.
+
+    For a primitive k the exposure crowd is ``sum_c dwell_c p_c`` (normalised dwell) over
+    its swept cells. Take the square E of (2 half)^2 map cells centred on its end point
+    and the square S centred on its start point: the sum over the cells of S not in E
+    and over those of E is part of it (p >= 0), and is >= ``A_k min_S p + B_k min_E p``
+    with A_k / B_k k's dwell in S minus E / in E. Per move (the relaxation drops the
+    heading) A, B are the least A_k, B_k of its primitives; Q(x) is the least
+    probability over the square at lattice position x."""
+    if edges is None or edges.w_p <= 0 or edges.kern is None or edges.run_sym is None \
+            or not bool(edges.sat_crowd[-1] > 0):
+        return None
+    from hawheel_core.rrt.edgekernel import square_dwell
+
+    ratio = int(edges.pos_base[1, 0] - edges.pos_base[0, 0])
+    key = (id(edges.run_sym), id(table), ratio, half)
+    if _DWELL and _DWELL[0][0] == key and _DWELL[0][1] is edges.run_sym:
+        d_start, d_end = _DWELL[0][2]
+    else:
+        k = edges.kern
+        d_start, d_end = np.zeros(table.n), np.zeros(table.n)
+        square_dwell(edges.rep, edges.sym, np.asarray(table.dx, np.int64) * ratio,
+                     np.asarray(table.dy, np.int64) * ratio, half, edges.run_ptr,
+                     edges.run_sym, edges.run_cstart, k[15], float(k[16]), k[17],
+                     d_start, d_end)
+        _DWELL.clear()
+        _DWELL.append((key, edges.run_sym, (d_start, d_end)))
+    a = np.full(n_moves, np.inf)
+    b = np.full(n_moves, np.inf)
+    np.minimum.at(a, inv, d_start)
+    np.minimum.at(b, inv, d_end)
+    w1 = edges.w1
+    mh = edges.sat.size // w1 - 1
+    grid = edges.prob[:mh * w1].reshape(mh, w1)     # row space: the padded layer
+    cy, cx = np.divmod(edges.pos_base[:, 0], w1)
+    q = np.full(cy.shape, np.inf)
+    for oy in range(-half, half):
+        for ox in range(-half, half):
+            q = np.minimum(q, grid[cy + oy, cx + ox])
+    return a, b, q
 
 
 def _dijkstra(graph_edges, m: int, sources: np.ndarray, reverse: bool) -> np.ndarray:
@@ -136,7 +197,8 @@ def _dijkstra(graph_edges, m: int, sources: np.ndarray, reverse: bool) -> np.nda
 
 
 def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.ndarray,
-                start: int | None = None) -> tuple[np.ndarray, np.ndarray | None]:
+                start: int | None = None, edges=None,
+                half: int = CROWD_SQUARE) -> tuple[np.ndarray, np.ndarray | None]:
     """(h_w, g_w), each (n_pos, S) [cost units] of (position, speed index): the cheapest
     chain of table moves (displacement, start speed -> end speed, each at the least
     cost of a primitive making it, plus with ``edges`` its crowd floor) to a goal
@@ -150,7 +212,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
     g = None if start is None else np.full((lat.n_pos, S), np.inf)
     if not pgoal.any() and start is None:
         return h, g
-    rows, cols, wts, node, comp = _move_graph(lat, table, free)
+    rows, cols, wts, node, comp = _move_graph(lat, table, free, edges, half)
     if pgoal.any():
         dist = _dijkstra((rows, cols, wts), node.size, comp[np.flatnonzero(pgoal.ravel())],
                          reverse=True)

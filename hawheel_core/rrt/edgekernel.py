@@ -133,3 +133,37 @@ def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, pos_sat, corners, sat,
             crowd = np.float64(v)
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses
+
+
+@njit(cache=True)
+def square_dwell(rep, sym, ex, ey, r, run_ptr, run_sym, run_cstart, cell_dwell, scale, asc,
+                 d_start, d_end):
+    """Per primitive k: its normalised dwell in the cells of the square S = [-r, r)^2
+    around its start point that are not in the square E of the same size around its
+    end point (``ex[k], ey[k]`` cells away), and in E (``bounds``' crowd floor)."""
+    for k in range(rep.shape[0]):
+        rr = rep[k]
+        s = sym[k]
+        up = asc[s]
+        row = (s & 1) == 1
+        xe, ye = ex[k], ey[k]
+        a = 0.0
+        e = 0.0
+        for q in range(run_ptr[rr], run_ptr[rr + 1]):
+            line = np.int64(run_sym[s, q, 0])
+            f = np.int64(run_sym[s, q, 1])
+            last = np.int64(run_sym[s, q, 2])
+            cs = run_cstart[q]
+            for i in range(last - f + 1):
+                t = f + i if up else last - i
+                if row:
+                    x, y = t, line
+                else:
+                    x, y = line, t
+                in_e = xe - r <= x < xe + r and ye - r <= y < ye + r
+                if in_e:
+                    e += cell_dwell[cs + i]
+                elif -r <= x < r and -r <= y < r:
+                    a += cell_dwell[cs + i]
+        d_start[k] = a * scale
+        d_end[k] = e * scale

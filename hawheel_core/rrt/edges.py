@@ -196,6 +196,8 @@ class EdgeModel:
     """Sorted flat (like ``prob``) indices c where the probability differs from c - 1."""
     n_evaluated: int = 0
     """Edges evaluated so far (cache misses), for benchmarks."""
+    run_sym: np.ndarray | None = None
+    """(8, Q, 3) ``RunGeometry.run_sym`` (the runs in cell offsets, for ``bounds``)."""
     kern: tuple | None = None
     """``exposure`` mode: the arrays of the compiled path (``edgekernel``), in its order;
     None = the numpy path only."""
@@ -745,7 +747,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
-        dwell_scale=geo.dwell_scale,
+        dwell_scale=geo.dwell_scale, run_sym=geo.run_sym,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
     if mode == "exposure" and geo.cell_dwell is not None:
         model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,

@@ -31,8 +31,8 @@ and only while the bound is below the best full cost found.
 
 Work that cannot lower the best goal cost is skipped (c_best = best goal cost so far,
 h / g_lb the admissible cost-to-go / cost-to-come bounds of ``bounds`` per state: the
-larger of the straight-line bound and the wall- and speed-aware move relaxation,
-``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the thesis's tree over
+larger of the straight-line bound and the wall-, speed- and crowd-aware move
+relaxation, ``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the thesis's tree over
 the whole map):
 
 * branch and bound: a sample with ``g_lb(s) + h(s) >= c_best`` is outside the informed
@@ -147,12 +147,12 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
 def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
     """(n_states,) cost-to-go and cost-to-come lower bounds of every lattice state: the
     larger of the straight-line bounds and the move relaxation's (``bounds.move_bounds``:
-    around walls, counting speed changes)."""
+    around walls, counting speed changes and the crowd floor)."""
     lat = pb.lat
     rate = cost_rate(lat, pb.table)
     h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
     g = start_bound(lat, pb.start, rate)
-    hw, gw = move_bounds(lat, pb.table, pb.free, pb.goal, pb.start)
+    hw, gw = move_bounds(lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
     hs = np.maximum(h[:, None, None], hw[:, None, :])
     gs = np.maximum(g[:, None, None], gw[:, None, :])
     shape = (lat.n_pos, lat.n_heading, lat.n_speed)

@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from hawheel_core.rrt.bounds import cost_rate, goal_bound, start_bound
+from hawheel_core.rrt.bounds import cost_rate, goal_bound, move_bounds, start_bound
 from hawheel_core.rrt.exact import exact_search, goal_distance_heuristic
 from hawheel_core.rrt.planner import problem_for_world
 from hawheel_core.rrt.rrt_star import state_bounds
@@ -104,3 +104,52 @@ def test_rrt_state_bounds_are_admissible_for_every_state(request, two_speeds):
     assert np.mean(g[fs] + h[fs] > line + 1.0) > 0.3
     on_chain = np.isclose(come[fs] + go[fs], opt)
     assert np.all(g[fs][on_chain] + h[fs][on_chain] <= opt * (1 + 1e-9))
+
+
+def test_crowd_floor_raises_the_bounds_and_stays_admissible(db, swept):
+    w = room_world((6.0, 4.0), [rect(2.9, 0.0, 3.1, 2.4)],
+                   crowds=[(rect(1.5, 1.5, 5.0, 4.0), 0.6)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 3.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    go, come = cost_to_go(pb), cost_to_go(pb, come=True)
+    hc, gc = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    h0, g0 = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start)
+    fs = pb.free_states
+    p, v = fs // pb.lat.hs, fs % pb.lat.n_speed
+    assert np.all(hc[p, v] <= go[fs] * (1 + 1e-9) + 1e-9)
+    assert np.all(gc[p, v] <= come[fs] * (1 + 1e-9) + 1e-9)
+    assert np.all(hc >= h0) and np.all(gc >= g0)
+    assert np.mean(hc[p, v] > h0[p, v] + 0.1) > 0.2 and np.mean(gc[p, v] > g0[p, v] + 0.1) > 0.2
+
+
+def test_square_dwell_matches_the_transformed_cells(db, swept):
+    """The per-primitive dwell near the start and end points (compiled, from the runs of
+    the representatives under all 8 symmetry elements) equals a direct sum over the
+    explicitly transformed cells."""
+    from hawheel_core.rrt.edgekernel import square_dwell
+    from hawheel_core.rrt.edges import build_edge_model
+    from hawheel_core.rrt.lattice import build_lattice
+    from tests.rrt.synthetic_db import all_symmetries, box_layers
+
+    table, rep_sw, full_sw = all_symmetries(db, swept)
+    lay = box_layers((6.0, 4.0))
+    lat = build_lattice(np.array([[0.0, 0.0], [6.0, 4.0]]), db.grid)
+    em = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, table,
+                          rep_sw, w_p=1.0)
+    r, ratio = 3, 5
+    ex, ey = table.dx.astype(np.int64) * ratio, table.dy.astype(np.int64) * ratio
+    a, b = np.zeros(table.n), np.zeros(table.n)
+    k = em.kern
+    square_dwell(em.rep, em.sym, ex, ey, r, em.run_ptr, em.run_sym, em.run_cstart, k[15],
+                 float(k[16]), k[17], a, b)
+    scale = float(k[16])
+    for i in range(table.n):
+        c = full_sw.cells[full_sw.indptr[i]:full_sw.indptr[i + 1]]
+        d = full_sw.dwell[full_sw.indptr[i]:full_sw.indptr[i + 1]]
+        in_e = (np.abs(c[:, 0] - ex[i] + 0.5) < r) & (np.abs(c[:, 1] - ey[i] + 0.5) < r)
+        in_s = (np.abs(c[:, 0] + 0.5) < r) & (np.abs(c[:, 1] + 0.5) < r) & ~in_e
+        assert a[i] == pytest.approx(float(d[in_s].sum()) * scale, rel=1e-5, abs=1e-9)
+        assert b[i] == pytest.approx(float(d[in_e].sum()) * scale, rel=1e-5, abs=1e-9)
+    # (the tiled table keeps the representatives' end offsets, so under a symmetry the
+    # end square may miss the transformed cells: B is 0 there, still a correct sum)
+    assert (a > 0).all() and (b > 0).sum() > table.n // 8
