@@ -226,6 +226,6 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
 
 
 def wall_bound(lat: Lattice, table: PrimitiveTable, free: np.ndarray,
-               goal: np.ndarray) -> np.ndarray:
+               goal: np.ndarray, edges=None) -> np.ndarray:
     """(n_pos, S) h_w of ``move_bounds``: the cost-to-go lower bound alone."""
-    return move_bounds(lat, table, free, goal)[0]
+    return move_bounds(lat, table, free, goal, None, edges)[0]

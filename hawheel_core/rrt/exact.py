@@ -56,16 +56,18 @@ RELAX_CHUNK = 1 << 16
 HORIZON = 4.0
 
 
-def goal_distance_heuristic(pb: Problem, v_max: float, *, walls: bool = True) -> np.ndarray:
+def goal_distance_heuristic(pb: Problem, v_max: float, *, walls: bool = True,
+                            crowd: bool = True) -> np.ndarray:
     """(n_states,) lower bound [cost units] of the cost to go from each lattice state:
     the straight-line bound, and with ``walls`` the larger of it and ``wall_bound``
-    (which depends on the state's speed)."""
+    (which depends on the state's speed; with ``crowd`` its moves carry the crowd
+    floor)."""
     lat = pb.lat
     rate = cost_rate(lat, pb.table, v_max)
     h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
     hs = np.broadcast_to(h[:, None, None], (lat.n_pos, lat.n_heading, lat.n_speed))
     if walls:
-        hw = wall_bound(lat, pb.table, pb.free, pb.goal)
+        hw = wall_bound(lat, pb.table, pb.free, pb.goal, pb.edges if crowd else None)
         hs = np.maximum(hs, hw[:, None, :])
     return np.ascontiguousarray(hs).ravel()
 
