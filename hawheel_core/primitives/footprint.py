@@ -22,16 +22,18 @@ point; ``dwell`` is the time [s] the cell spends under the (grown) footprint
 Symmetry: a quarter turn about that corner maps cell (i, j) to (-j - 1, i) and the
 mirror about the x axis maps it to (i, -j - 1), exactly; the full table's cells are
 the representatives' cells mapped through each primitive's ``sym``. Cached on disk
-per (database checksum, resolution, footprint) under ``~/.cache/hawheel/`` (written
-on a background thread after the first computation) as uncompressed ``.npy`` files
-that later processes map read-only (``np.load(mmap_mode="r")``): only the pages a
-search reads become resident (a warm planner never reads the cells, only some of the
-dwell; the edge model works on runs, ``rrt/edges.py``).
+per (database checksum, resolution, footprint) under ``~/.cache/hawheel/`` as
+uncompressed ``.npy`` files (written batch by batch while they are computed, so the
+build holds one batch at a time) that every process then maps read-only
+(``np.load(mmap_mode="r")``): only the pages a search reads become resident (a warm
+planner never reads the cells, only the dwell; the edge model works on runs,
+``rrt/edges.py``). Entries are only ever replaced by renaming a new file onto the name,
+never written in place (a process mapping the old file keeps reading it); editing a
+mapped file in place would crash its readers (SIGBUS).
 """
 
 from __future__ import annotations
 
-import contextlib
 import functools
 import hashlib
 import os
@@ -45,7 +47,7 @@ import numpy as np
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase
-from hawheel_core.primitives.sweep import batched_rep_cells
+from hawheel_core.primitives.sweep import batched_rep_cells, write_rep_cells
 
 #: 2: strips clipped to the edges that meet them (version 1 rasterised every pose's
 #: axis-aligned bounding box, ~1.5x the cells); batched computation.
@@ -291,29 +293,31 @@ def _cache_files(key: str) -> dict[str, Path]:
     return {name: CACHE / f"swept-{key}.v{CACHE_LAYOUT}.{name}.npy" for name in _CACHE_ARRAYS}
 
 
-_WRITES: list[threading.Thread] = []
+def _save_npy(path: Path, a: np.ndarray) -> None:
+    """One ``.npy`` file, atomically (temporary name, then rename)."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+    try:
+        with open(tmp, "wb") as f:
+            np.lib.format.write_array(f, np.ascontiguousarray(a), allow_pickle=False)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
 
 
-def _write_cache(files: dict[str, Path], arrays: dict[str, np.ndarray]) -> None:
-    """Write the cache files on a (non-daemon) thread (each to a temporary name, then
-    renamed); the interpreter waits for it at exit."""
-
-    def run() -> None:
-        with contextlib.suppress(OSError):
-            for name, path in files.items():
-                path.parent.mkdir(parents=True, exist_ok=True)
-                tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-                try:
-                    with open(tmp, "wb") as f:
-                        np.lib.format.write_array(f, np.ascontiguousarray(arrays[name]),
-                                                  allow_pickle=False)
-                    os.replace(tmp, path)
-                finally:
-                    tmp.unlink(missing_ok=True)
-
-    t = threading.Thread(target=run, name="hawheel-swept-cache")
-    t.start()
-    _WRITES.append(t)
+def _build_cache(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
+                 files: dict[str, Path]) -> tuple[np.ndarray, ...] | None:
+    """Compute the swept cells straight into the cache files (one batch in memory at a
+    time, ``sweep.write_rep_cells``), then map them; None when the folder is not
+    writable."""
+    try:
+        files["cells"].parent.mkdir(parents=True, exist_ok=True)
+        indptr = write_rep_cells(db, res, vehicle, files["cells"], files["dwell"])
+        dwell = np.load(files["dwell"], mmap_mode="r", allow_pickle=False)
+        _save_npy(files["total"], rep_dwell_totals(indptr, dwell))
+        _save_npy(files["indptr"], indptr)   # last: marks the entry complete
+    except OSError:
+        return None
+    return _read_cache(files, len(db.reps.key))
 
 
 def _read_cache(files: dict[str, Path], n_reps: int) -> tuple[np.ndarray, ...] | None:
@@ -334,11 +338,8 @@ def _read_cache(files: dict[str, Path], n_reps: int) -> tuple[np.ndarray, ...] |
 
 
 def wait_for_cache_writes(timeout: float | None = None) -> None:
-    """Join the cache writes started so far (tests, benchmarks)."""
-    for t in list(_WRITES):
-        t.join(timeout)
-        if not t.is_alive():
-            _WRITES.remove(t)
+    """Nothing to wait for: the cache is written while the cells are computed (kept for
+    callers of the former background write)."""
 
 
 def swept_cells(db: PrimitiveDatabase, resolution: float,
@@ -352,12 +353,12 @@ def swept_cells(db: PrimitiveDatabase, resolution: float,
                          f"{db.grid.cell} m")
     key = _cache_key(db, res, vehicle)
     files = _cache_files(key)
-    data = _read_cache(files, len(db.reps.key)) if cache else None
-    if data is None:
+    data = None
+    if cache:
+        data = _read_cache(files, len(db.reps.key)) or _build_cache(db, res, vehicle, files)
+    if data is None:   # no cache (or an unwritable one): in memory
         rip, rc, rd = compute_rep_cells(db, res, vehicle)
         data = (rip, rc, rd, rep_dwell_totals(rip, rd))
-        if cache:
-            _write_cache(files, dict(zip(_CACHE_ARRAYS, data, strict=True)))
     rip, rc, rd, total = data
     return SweptCells(resolution=res, rep_indptr=rip, rep_cells=rc, rep_dwell=rd,
                       table_rep=db.table.rep, table_sym=db.table.sym, key=key,

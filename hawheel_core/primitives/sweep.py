@@ -32,15 +32,20 @@ representatives in a handful of array operations:
   any value falls near the cut, the batch counts poses per cell in integers instead.
 
 Temporaries are bounded by batching about ``SAMPLES_PER_BATCH`` samples; batches run
-on up to two threads.
+on up to two threads, a few ahead of the consumer. ``write_rep_cells`` streams the
+batches to ``.npy`` files (the swept-cells cache), holding one batch at a time.
 """
 
 from __future__ import annotations
 
 import math
 import os
-from collections.abc import Callable
+import shutil
+import threading
+from collections import deque
+from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
 
 import numpy as np
 
@@ -307,22 +312,16 @@ def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: f
     return np.bincount(b, minlength=B), cells, dw[flat]
 
 
-def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
-                      reps: np.ndarray | None = None,
-                      progress: Callable[[int, int], None] | None = None,
-                      workers: int | None = None
-                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """CSR (indptr (R'+1,), cells (K, 2) int16, dwell (K,) float32) over ``reps`` (default
-    every representative; unsolved ones have no cells). ``progress(done, total)``.
-
-    Batches run on ``workers`` threads (default: up to 2 cores; numpy releases the GIL
-    in the array operations); the result does not depend on it.
-    """
+def iter_rep_cell_batches(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
+                          reps: np.ndarray, workers: int | None = None
+                          ) -> Iterator[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """The batches of ``batched_rep_cells`` in order: (positions in ``reps`` (B,), their
+    cell counts (B,), cells (K_b, 2) int16, dwell (K_b,) float32). Unsolved
+    representatives appear in no batch (no cells). Batches run on ``workers`` threads
+    (default: up to 2 cores; numpy releases the GIL in the array operations), at most
+    ``2 workers`` of them ahead of the consumer (bounded memory)."""
     delta = res / 4
-    if reps is None:
-        reps = np.arange(len(db.reps.key))
     reps = np.asarray(reps, dtype=np.int64)
-    counts = np.zeros(len(reps), dtype=np.int64)
     solved = np.flatnonzero(db.reps.status[reps] == SOLVED)
     dt = sample_dt(db, reps[solved], vehicle, delta)
     nsamp = np.ceil(db.reps.duration[reps[solved]] / dt) + 1
@@ -332,24 +331,52 @@ def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
     bounds = np.unique(np.concatenate(([0], edges, [len(solved)])))
     spans = list(zip(bounds[:-1].tolist(), bounds[1:].tolist(), strict=True))
 
-    def one(span: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def one(span: tuple[int, int]) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         a, b = span
         cnt, c, d = _batch_cells(db, reps[solved[a:b]], dt[a:b], res, vehicle, delta)
-        return cnt, c.astype(np.int16), d.astype(np.float32)
+        return solved[a:b], cnt, c.astype(np.int16), d.astype(np.float32)
 
     if workers is None:
         workers = min(2, os.cpu_count() or 1)
+    workers = max(1, min(workers, len(spans)))
+    with ThreadPoolExecutor(workers) as ex:
+        ahead: deque = deque()
+        for span in spans:
+            ahead.append(ex.submit(one, span))
+            if len(ahead) > 2 * workers:
+                yield ahead.popleft().result()
+        while ahead:
+            yield ahead.popleft().result()
+
+
+def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
+                      reps: np.ndarray | None = None,
+                      progress: Callable[[int, int], None] | None = None,
+                      workers: int | None = None
+                      ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR (indptr (R'+1,), cells (K, 2) int16, dwell (K,) float32) over ``reps`` (default
+    every representative; unsolved ones have no cells). ``progress(done, total)``.
+
+    Batches run on ``workers`` threads (``iter_rep_cell_batches``); the result does not
+    depend on it. ``write_rep_cells`` streams the same arrays to files instead.
+    """
+    if reps is None:
+        reps = np.arange(len(db.reps.key))
+    reps = np.asarray(reps, dtype=np.int64)
+    counts = np.zeros(len(reps), dtype=np.int64)
+    n_solved = int(np.count_nonzero(db.reps.status[reps] == SOLVED))
     all_c, all_d = [], []
-    with ThreadPoolExecutor(max(1, min(workers, len(spans)))) as ex:
-        for (a, b), (cnt, c, d) in zip(spans, ex.map(one, spans), strict=True):
-            counts[solved[a:b]] = cnt
-            all_c.append(c)
-            all_d.append(d)
-            if progress is not None:
-                progress(int(b), len(solved))
+    done = 0
+    for idx, cnt, c, d in iter_rep_cell_batches(db, res, vehicle, reps, workers):
+        counts[idx] = cnt
+        all_c.append(c)
+        all_d.append(d)
+        done += len(idx)
+        if progress is not None:
+            progress(done, n_solved)
     indptr = np.concatenate(([0], np.cumsum(counts)))
     # one array at a time, parts freed: peak ~1.5x the output (thesis DB at 0.1 m:
-    # 72 M cells, 0.58 GB)
+    # 72 M cells, 0.58 GB; ``write_rep_cells`` keeps one batch at a time)
     cells = np.concatenate(all_c) if all_c else np.zeros((0, 2), np.int16)
     all_c.clear()
     dwell = np.concatenate(all_d) if all_d else np.zeros(0, np.float32)
@@ -357,4 +384,52 @@ def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
     return indptr, cells, dwell
 
 
-__all__ = ["batched_rep_cells", "batch_states", "rect_column_spans", "sample_dt"]
+def write_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
+                    cells_path: Path, dwell_path: Path,
+                    progress: Callable[[int, int], None] | None = None,
+                    workers: int | None = None) -> np.ndarray:
+    """``batched_rep_cells`` of every representative written to ``cells_path`` and
+    ``dwell_path`` as ``.npy`` files, one batch in memory at a time (each batch appended
+    to a raw temporary file, then the ``.npy`` header and the raw bytes copied into a
+    temporary name renamed onto the path). Returns indptr (R + 1,)."""
+    reps = np.arange(len(db.reps.key))
+    counts = np.zeros(len(reps), dtype=np.int64)
+    n_solved = int(np.count_nonzero(db.reps.status == SOLVED))
+    tag = f"{os.getpid()}-{threading.get_ident()}"
+    raw_c = cells_path.with_name(f"{cells_path.name}.{tag}.raw")
+    raw_d = dwell_path.with_name(f"{dwell_path.name}.{tag}.raw")
+    try:
+        done = 0
+        with open(raw_c, "wb") as fc, open(raw_d, "wb") as fd:
+            for idx, cnt, c, d in iter_rep_cell_batches(db, res, vehicle, reps, workers):
+                counts[idx] = cnt
+                fc.write(np.ascontiguousarray(c).data)
+                fd.write(np.ascontiguousarray(d).data)
+                done += len(idx)
+                if progress is not None:
+                    progress(done, n_solved)
+        K = int(counts.sum())
+        _raw_to_npy(raw_c, cells_path, np.dtype(np.int16), (K, 2))
+        _raw_to_npy(raw_d, dwell_path, np.dtype(np.float32), (K,))
+    finally:
+        raw_c.unlink(missing_ok=True)
+        raw_d.unlink(missing_ok=True)
+    return np.concatenate(([0], np.cumsum(counts)))
+
+
+def _raw_to_npy(raw: Path, path: Path, dtype: np.dtype, shape: tuple[int, ...]) -> None:
+    """The ``.npy`` file of a raw C-order array file (atomic: temporary name, rename)."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+    try:
+        with open(tmp, "wb") as f, open(raw, "rb") as r:
+            np.lib.format.write_array_header_1_0(
+                f, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
+                    "shape": shape})
+            shutil.copyfileobj(r, f, 1 << 20)
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+__all__ = ["batched_rep_cells", "batch_states", "iter_rep_cell_batches", "rect_column_spans",
+           "sample_dt", "write_rep_cells"]

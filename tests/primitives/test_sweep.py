@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -161,12 +163,39 @@ def test_swept_cells_cache_round_trip(tiny_db, tmp_path, monkeypatch):
     assert np.array_equal(first.rep_total, footprint.rep_dwell_totals(first.rep_indptr,
                                                                       first.rep_dwell))
     cells = next(p for p in files if p.name.endswith(".cells.npy"))
-    cells.write_bytes(b"not an array")  # a damaged cache is rebuilt
+    # a damaged cache is rebuilt (damaged by replacing the file: writing into a file a
+    # process has mapped would pull the pages from under it; the cache never does that)
+    bad = tmp_path / "bad"
+    bad.write_bytes(b"not an array")
+    os.replace(bad, cells)
     assert np.array_equal(footprint.swept_cells(tiny_db, 0.25, vp).rep_cells, first.rep_cells)
     footprint.wait_for_cache_writes()
     cells.unlink()  # an incomplete one too
     assert np.array_equal(footprint.swept_cells(tiny_db, 0.25, vp).rep_cells, first.rep_cells)
     footprint.wait_for_cache_writes()
+
+
+def test_cells_written_to_files_equal_the_in_memory_ones(tiny_db, tmp_path):
+    vp = VehicleParams()
+    want = sweep.batched_rep_cells(tiny_db, 0.25, vp)
+    for workers in (1, 2):
+        c, d = tmp_path / f"c{workers}.npy", tmp_path / f"d{workers}.npy"
+        indptr = sweep.write_rep_cells(tiny_db, 0.25, vp, c, d, workers=workers)
+        _assert_same((indptr, np.load(c), np.load(d)), want)
+        assert np.load(c).dtype == np.int16 and np.load(d).dtype == np.float32
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".npy"] * 4  # no raw/tmp left
+
+
+def test_swept_cells_with_and_without_cache_agree(tiny_db, tmp_path, monkeypatch):
+    from hawheel_core.primitives import footprint
+
+    monkeypatch.setattr(footprint, "CACHE", tmp_path)
+    vp = VehicleParams()
+    mem = footprint.swept_cells(tiny_db, 0.25, vp, cache=False)
+    built = footprint.swept_cells(tiny_db, 0.25, vp)   # computed into the cache files
+    assert isinstance(built.rep_cells, np.memmap)
+    for name in ("rep_indptr", "rep_cells", "rep_dwell", "rep_total"):
+        assert np.array_equal(getattr(mem, name), getattr(built, name))
 
 
 def test_rep_dwell_totals_sums_each_representative():
