@@ -689,16 +689,20 @@ def _compiled_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.n
     return h, lim, inside, int(n_inside)
 
 
-def _active_rows(ws: ControllerWorkspace, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``act`` (S, N) bool (the slot's rows are used) and their flat row indices (K,)
+def _active_rows(ws: ControllerWorkspace, active: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``act`` (S, N) bool (the slot's rows are used), their flat row indices (K,), each
+    row's slot and horizon step i in 1..N (K,), and its index into (S, N+1) arrays (K,)
     (read-only, kept while the active slots stay the same)."""
     key = active.tobytes()
     if ws._act_key != key:
-        act = np.repeat(active[:, None], ws.params.horizon, axis=1)
+        N = ws.params.horizon
+        act = np.repeat(active[:, None], N, axis=1)
         rows = np.flatnonzero(act.reshape(-1))
-        act.setflags(write=False)
-        rows.setflags(write=False)
-        ws._act_key, ws._act = key, (act, rows)
+        slot, step = rows // N, rows % N + 1
+        out = (act, rows, slot, step, slot * (N + 1) + step)
+        for a in out:
+            a.setflags(write=False)
+        ws._act_key, ws._act = key, out
     return ws._act
 
 
@@ -793,7 +797,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     geom, skind, sindex = _slots(ws, xi0, obstacles)
     st = ws.struct
     S = st.layout.slots
-    act, rows = _active_rows(ws, geom.active)
+    act, rows, row_slot, row_step, row_cell = _active_rows(ws, geom.active)
     if fast:
         hp_h, hp_l, hp_inside, n_inside = _compiled_rows(
             ws, geom, skind, robot, rvel, xi0, float(pose[2]), u_sh, st.values, st.u)
@@ -862,9 +866,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.u_last = u0
     pred = np.empty((N + 1, 2))
     rk.positions(np.ascontiguousarray(U), xi0, tau, pred)
-    hh = hp_h[:, 1:].reshape(-1, 2)[rows]
-    ll = hp_l[:, 1:].reshape(-1)[rows]
+    hh = hp_h.reshape(-1, 2)[row_cell]  # hp_h[:, 1:] and hp_l[:, 1:] of the active rows
+    ll = hp_l.reshape(-1)[row_cell]
     return ControlOutput(
         float(vw[0]), float(vw[1]), u0, pred, status, (time.perf_counter() - t0) * 1e3,
-        idx, False, res.solve_ms, res.iters, res.status, ref, hh, ll, rows // N,
-        rows % N + 1, skind, sindex, s_pos, s_acc, l1, inside_now)
+        idx, False, res.solve_ms, res.iters, res.status, ref, hh, ll, row_slot.copy(),
+        row_step.copy(), skind, sindex, s_pos, s_acc, l1, inside_now)
