@@ -429,6 +429,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
 _FLAT: list[tuple] = []
 #: Samples per compiled call (the clock is read between calls and on improvements).
 CHUNK = 256
+#: Skip candidate edges on per-position bit masks of the tree's (heading, speed) groups.
+USE_MASK = True
 
 
 def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
@@ -441,10 +443,16 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
 
     in_ptr = np.concatenate([[0], np.cumsum([a.size for a in idx.in_prim])]).astype(np.int64)
     out_ptr = np.concatenate([[0], np.cumsum([a.size for a in idx.out_prim])]).astype(np.int64)
+    in_prim, out_prim = csr(idx.in_prim, np.int64), csr(idx.out_prim, np.int64)
+    t, lat = pb.table, pb.lat
+    dpos = t.dy.astype(np.int64) * lat.px + t.dx.astype(np.int64)
+    gs = t.start_heading.astype(np.int64) * lat.n_speed + t.start_speed.astype(np.int64)
+    ge = t.end_heading.astype(np.int64) * lat.n_speed + t.end_speed.astype(np.int64)
+    bit = (lambda g: np.left_shift(np.int64(1), g)) if lat.hs <= 62 else (lambda g: g * 0)
     flat = (in_ptr, csr(idx.in_cost, np.float64), csr(idx.in_sdelta, np.int64),
-            csr(idx.in_cdelta, np.int64), csr(idx.in_prim, np.int64),
-            out_ptr, csr(idx.out_cost, np.float64), csr(idx.out_sdelta, np.int64),
-            csr(idx.out_prim, np.int64))
+            csr(idx.in_cdelta, np.int64), in_prim,
+            out_ptr, csr(idx.out_cost, np.float64), csr(idx.out_sdelta, np.int64), out_prim,
+            dpos[in_prim], bit(gs[in_prim]), dpos[out_prim], bit(ge[out_prim]))
     _FLAT.clear()
     _FLAT.append((idx, flat))
     return flat
@@ -495,6 +503,11 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
         kind, cache, hkeys, hvals = 2, np.zeros(1, np.float32), np.zeros(1, np.int32), \
             np.zeros(1, np.float32)
     goal_mask = np.ascontiguousarray(pb.goal, dtype=np.bool_)
+    # bit masks of the groups holding a node, per position (one element: not used)
+    masks = HS <= 62 and USE_MASK
+    posmask = np.zeros(pb.lat.n_pos if masks else 1, dtype=np.int64)
+    if masks:
+        posmask[pb.start // HS] |= np.int64(1) << np.int64(pb.start % HS)
     block = 1024
     nfree = pb.free_states.size
     it = 0
@@ -515,7 +528,7 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
                       node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
                       next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
                       cand, cnode, clb, order, rt, rk, rlb, rec,
-                      HS, prune, hg, hc, goal_mask, dtab, *flat, em.prim_cost,
+                      HS, prune, hg, hc, goal_mask, dtab, *flat, posmask, em.prim_cost,
                       kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
             for a in range(int(ist[tk.N_ANY])):
                 anytime.append((int(any_it[a]), float(any_t[a]), float(any_c[a])))

@@ -16,11 +16,15 @@ needs ``cost(u) + c_k < limit - h(v) <= limit``, so ``c_k < limit - cost(u)`` (p
 1e-9 margin for rounding).
 
 The tree is arrays (parent, first child, next / previous sibling, cost, change stamp,
-last look, cost at the last rewire); scalars live in ``ist`` (n_nodes, tick, n_goal,
-n_pruned, d_n, evaluated edges, n_anytime) and ``fst`` (best, d). Edge costs come from
-``edgekernel._one`` through the same float32 caches as ``edges.EdgeModel.extra``
-(``cache_kind`` 0 dense, 1 hash, 2 none), so the values are identical. An improvement
-of the best goal cost reads the clock once (``objmode``) for the anytime curve.
+last look, cost at the last rewire), plus per lattice position a bit mask of the
+(heading, speed) groups holding a tree node (``posmask``, when there are at most 62
+groups; a one-element array otherwise): a candidate edge is skipped on its bit before
+the dense state -> node look-up (~9% of the states are nodes). Scalars live in ``ist``
+(n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and ``fst`` (best,
+d). Edge costs come from ``edgekernel._one`` through the same float32 caches as
+``edges.EdgeModel.extra`` (``cache_kind`` 0 dense, 1 hash, 2 none), so the values are
+identical. An improvement of the best goal cost reads the clock once (``objmode``) for
+the anytime curve.
 """
 
 from __future__ import annotations
@@ -149,13 +153,14 @@ def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
               cand, cnode, clb, order, rt, rk, rlb, rec,
               HS, prune, hgo, hcome, goal_mask, dtab,
               in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
-              out_ptr, out_cost, out_sdelta, out_prim, prim_cost,
-              cache_kind, n, w_p, cache, hkeys, hvals, shift,
+              out_ptr, out_cost, out_sdelta, out_prim, in_dpos, in_bit, out_dpos, out_bit,
+              posmask, prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
               pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
               crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, asc):
     """Iterations it_base + b for b in [b0, b1) on samples[b]; updates the tree in place
     and appends improvements of the best goal cost to any_* (ist[N_ANY] of them)."""
     inf = math.inf
+    use_mask = posmask.shape[0] > 1
     for b in range(b0, b1):
         s = samples[b]
         best = fst[BEST]
@@ -183,7 +188,10 @@ def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
                 bound = min(bound, limit - hs_)
             # lb = cost + c_k >= c_k: primitives with c_k >= bound cannot be below it
             mc = m if bound == inf else min(m, _below(in_cost, i0, i0 + m, bound))
+            ps = s // HS
             for q in range(mc):
+                if use_mask and posmask[ps - in_dpos[i0 + q]] & in_bit[i0 + q] == 0:
+                    continue
                 nd = node_of[s - in_sdelta[i0 + q]]
                 if nd >= 0 and (u < 0 or stamp[nd] > last):
                     cand[cnt] = q
@@ -245,6 +253,8 @@ def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
                             u = n_nodes
                             ist[N_NODES] = n_nodes + 1
                             node_of[s] = u
+                            if use_mask:
+                                posmask[s // HS] |= np.int64(1) << (s % HS)
                             state[u] = s
                             cost[u] = c_new
                             hnode[u] = hs_
@@ -287,7 +297,10 @@ def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
                 mo = min(mo, _below(out_cost, o0, o0 + mo,
                                     limit - cu + 1e-9 * max(1.0, abs(limit))))
             nr = 0
+            pu = su // HS
             for q in range(mo):
+                if use_mask and posmask[pu + out_dpos[o0 + q]] & out_bit[o0 + q] == 0:
+                    continue
                 tn = node_of[su + out_sdelta[o0 + q]]
                 if tn >= 0:
                     kq = out_prim[o0 + q]
@@ -354,5 +367,5 @@ def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
               i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, i1, f1, b1,
               1, True, f1, f1, b1, f1,
-              i1, f1, i1, i1, i1, i1, f1, i1, i1, f1,
+              i1, f1, i1, i1, i1, i1, f1, i1, i1, i1, i1, i1, i1, i1, f1,
               0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)
