@@ -284,13 +284,13 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                          params.dl_sl if params.soft_position else 0.0,
                          params.ped_margin * math.cos(math.pi / params.ped_sides)])
     _setup(ws)
-    if params.footprint == "rectangle":
-        _warm_kernel(ws)
+    _warm_kernel(ws)
     return ws
 
 
 def _warm_kernel(ws: ControllerWorkspace) -> None:
-    """Compile (or load from numba's cache) the row kernel outside any timed step."""
+    """Compile (or load from numba's cache) the ``rows_kernel`` functions outside any
+    timed step (each footprint mode uses ``positions`` and ``solution_parts``)."""
     st, N = ws.struct, ws.params.horizon
     S = st.layout.slots
     values, u = st.values.copy(), st.u.copy()
