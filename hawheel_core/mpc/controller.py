@@ -299,6 +299,7 @@ def _warm_kernel(ws: ControllerWorkspace) -> None:
     robot = np.zeros((N + 1, 2)) + 5.0
     rk.robot_prediction(ws.u_prev, np.zeros(2), ws.params.tau, robot, np.empty((N + 1, 2)),
                         np.empty((N, 2)))
+    rk.positions(ws.u_prev, np.zeros(2), ws.params.tau, robot)
     one, nv = np.zeros(1, np.int64), 4
     rk.fill_slots(np.zeros(2), _steps(N, ws.params.tau), one, np.zeros((1, 2)), np.zeros((1, 2)),
                   np.zeros((1, nv, 2)), one, one, *_NO_WALLS, _unused_offsets(nv),
