@@ -29,7 +29,10 @@ The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (``P = L L'``) is solved as
   wall clock between chunks; chunking never changes the arithmetic.
 
 No BLAS, no ``fastmath``, no ``parallel``: the same inputs give bitwise the same
-answer. Status codes: :data:`K_SOLVED`, :data:`K_INFEASIBLE`, :data:`K_MAX_ITER`,
+answer. ``error_model="numpy"``: a division never raises (none divides by zero: every
+divisor is checked or a positive diagonal). Explicit signatures (C-contiguous float64 /
+int64 arrays, int64 and float64 scalars) compile each kernel once, at import, into
+numba's on-disk cache. Status codes: :data:`K_SOLVED`, :data:`K_INFEASIBLE`, :data:`K_MAX_ITER`,
 :data:`K_PAUSED` (``stop_at`` reached), :data:`K_ERROR` (dependent equality rows).
 """
 
@@ -58,7 +61,33 @@ W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
 B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
 
 
-@njit(cache=True, error_model="numpy")
+# Explicit signatures (C-contiguous float64 / int64 arrays): compiled once, at import,
+# and no extra specialisations (e.g. for a literal 0 argument).
+_F1, _F2, _I1 = "f8[::1]", "f8[:, ::1]", "i8[::1]"
+_sig = {
+    "_normal": f"void({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, f8)",
+    "_dots": f"void({_F2}, i8, {_F1}, {_F1})",
+    "_orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
+    "_append": f"void({_F2}, {_F2}, i8, {_F1}, {_F1}, f8)",
+    "_qr_delete": f"void({_F2}, {_F2}, i8, i8)",
+    "_solve_upper": f"void({_F2}, i8, {_F1}, {_F1})",
+    "_solve_upper_t": f"void({_F2}, i8, {_F1}, {_F1})",
+    "_inv_gram": f"void({_F2}, i8, {_F2})",
+    "_drop_choice": f"i8({_F2}, i8, {_F1}, i8, i8, f8, {_F1})",
+    "_downdate": f"void({_F2}, i8, {_F1}, i8)",
+    "_argmin_from": f"Tuple((i8, f8))({_F1}, i8, i8)",
+    "seed": f"i8({_I1}, {_I1}, {_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F1}, {_F1}, b1, f8, "
+            f"{_F2}, {_F2}, {_F1}, {_I1}, {_F1}, {_F1}, {_F2}, {_F2}, {_I1}, {_F1})",
+    "_step_x": f"void({_F1}, {_F2}, {_F1}, f8, {_F1})",
+    "_csr_matvec": f"void({_I1}, {_I1}, {_F1}, {_F1}, {_F1})",
+    "_row_ninv": f"f8({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, {_F1})",
+    "iterate": f"i8({_I1}, {_I1}, {_F1}, {_F2}, {_F2}, {_F1}, {_F1}, f8, i8, i8, "
+               f"{_F2}, {_F2}, {_F1}, {_I1}, {_F1}, {_F1}, {_F2}, {_F2}, {_I1}, {_F1})",
+    "duals": f"{_F1}({_I1}, {_F1}, {_F1}, i8, i8)",
+}
+
+
+@njit(_sig["_normal"], cache=True, error_model="numpy")
 def _normal(out, indptr, indices, data, LinvT, row, sgn):
     """out = sgn L^-1 a_row (y-space normal of a signed row)."""
     n = LinvT.shape[0]
@@ -72,7 +101,7 @@ def _normal(out, indptr, indices, data, LinvT, row, sgn):
                 out[i] += a * LinvT[j, i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_dots"], cache=True, error_model="numpy")
 def _dots(QT, k, v, out):
     """out[c] = QT[c] . v for c < k, four rows per pass over v (independent sums, each
     in index order: the same bits as one row at a time, ~4x the throughput)."""
@@ -99,7 +128,7 @@ def _dots(QT, k, v, out):
         c += 1
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_orth"], cache=True, error_model="numpy")
 def _orth(QT, k, d, dd, dperp, w, tmp):
     """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
     n = d.shape[0]
@@ -128,7 +157,7 @@ def _orth(QT, k, d, dd, dperp, w, tmp):
     return nz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_append"], cache=True, error_model="numpy")
 def _append(QT, R, k, w, dperp, nz):
     """Column append: R[:k, k] = w, R[k, k] = |dperp|, QT[k] = dperp / |dperp|."""
     n = dperp.shape[0]
@@ -141,7 +170,7 @@ def _append(QT, R, k, w, dperp, nz):
     R[k, k] = rho
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_qr_delete"], cache=True, error_model="numpy")
 def _qr_delete(QT, R, k, j):
     """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1."""
     n = QT.shape[1]
@@ -173,7 +202,7 @@ def _qr_delete(QT, R, k, j):
         R[c, k - 1] = 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_solve_upper"], cache=True, error_model="numpy")
 def _solve_upper(R, k, b, out):
     """out = R^-1 b (leading k x k of R upper triangular), by columns: the updates of
     the remaining right-hand side are independent (no long chain of additions)."""
@@ -186,7 +215,7 @@ def _solve_upper(R, k, b, out):
             out[c] -= R[c, i] * oi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_solve_upper_t"], cache=True, error_model="numpy")
 def _solve_upper_t(R, k, b, out):
     """out = R^-T b."""
     for i in range(k):
@@ -196,7 +225,7 @@ def _solve_upper_t(R, k, b, out):
         out[i] = s / R[i, i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_inv_gram"], cache=True, error_model="numpy")
 def _inv_gram(R, k, M):
     """M[:k, :k] = (R'R)^-1 = R^-1 R^-T (columns of R^-1 by back substitution, then
     the sum of their outer products)."""
@@ -220,7 +249,7 @@ def _inv_gram(R, k, M):
                 M[a, b] += za * z[b]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_drop_choice"], cache=True, error_model="numpy")
 def _drop_choice(M, k, lam, n_eq, j, tol, worst):
     """Which seed row to drop while the seed's multipliers are not all >= 0.
 
@@ -258,7 +287,7 @@ def _drop_choice(M, k, lam, n_eq, j, tol, worst):
     return j
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_downdate"], cache=True, error_model="numpy")
 def _downdate(M, k, lam, j):
     """Drop row/column j: lam -= M[:, j] lam_j / M[j, j] and the Schur complement of
     M[j, j] in M (the inverse Gram matrix of the remaining rows), compacted."""
@@ -281,7 +310,7 @@ def _downdate(M, k, lam, j):
         lam[a] = lam[a + 1]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_argmin_from"], cache=True, error_model="numpy")
 def _argmin_from(v, a, b):
     """(first index of the minimum of v[a:b], the minimum)."""
     j = a
@@ -291,7 +320,7 @@ def _argmin_from(v, a, b):
     return j, v[j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["seed"], cache=True, error_model="numpy")
 def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
          QT, R, lam, rows, sign, x, rowbuf, work, istate, fstate):
     """Phase 0: factorised, dual-feasible working set and its x (see the docstring).
@@ -334,12 +363,21 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
             if abs(warm_y[i]) > 1e-9:
                 idx[nw] = i
                 nw += 1
+        # stable insertion sort by decreasing |y| (a few dozen rows; np.argsort would
+        # add seconds of compilation)
         key = np.empty(nw)
         for t in range(nw):
-            key[t] = -abs(warm_y[idx[t]])
-        order = np.argsort(key, kind="mergesort")
+            kt = abs(warm_y[idx[t]])
+            it = idx[t]
+            c = t
+            while c > 0 and key[c - 1] < kt:
+                key[c] = key[c - 1]
+                idx[c] = idx[c - 1]
+                c -= 1
+            key[c] = kt
+            idx[c] = it
         for t in range(nw):
-            i = idx[order[t]]
+            i = idx[t]
             s = 1.0 if warm_y[i] < 0.0 else -1.0
             bnd = l[i] if s > 0.0 else u[i]
             if math.isfinite(bnd) and l[i] != u[i]:
@@ -435,7 +473,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
     return K_PAUSED
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_step_x"], cache=True, error_model="numpy")
 def _step_x(x, Linv, v, t, z):
     """x += t L^-T v, as z = sum_c v_c (L^-1)[c, :] (rows of L^-1: axpys)."""
     n = x.shape[0]
@@ -449,7 +487,7 @@ def _step_x(x, Linv, v, t, z):
         x[i] += t * z[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_csr_matvec"], cache=True, error_model="numpy")
 def _csr_matvec(indptr, indices, data, x, out):
     """out = A x; four partial sums per row (long rows: no single chain of additions)."""
     for i in range(out.shape[0]):
@@ -469,7 +507,7 @@ def _csr_matvec(indptr, indices, data, x, out):
         out[i] = (s0 + s1) + (s2 + s3)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["_row_ninv"], cache=True, error_model="numpy")
 def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
     """1 / max(|L^-1 a_i|, 1e-12), cached in ninv (negative: not computed)."""
     v = ninv[i]
@@ -484,7 +522,7 @@ def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
     return v
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["iterate"], cache=True, error_model="numpy")
 def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             QT, R, lam, rows, sign, x, rowbuf, work, istate, fstate):
     """Dual active-set iterations from :func:`seed`'s state, at most up to ``stop_at``
@@ -642,7 +680,7 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
     return status
 
 
-@njit(cache=True, error_model="numpy")
+@njit(_sig["duals"], cache=True, error_model="numpy")
 def duals(rows, sign, lam, k, m):
     """y (m,): y[rows] = -sign lam (OSQP's sign convention)."""
     y = np.zeros(m)
