@@ -57,6 +57,7 @@ sorted by primitive cost so that a cost radius is a prefix.
 from __future__ import annotations
 
 import contextlib
+import functools
 import hashlib
 import math
 from dataclasses import dataclass
@@ -482,11 +483,14 @@ class RunGeometry:
     dwell_scale: float
     """1 / m: the normalisation of the dwell."""
 
-    @property
+    @functools.cached_property
     def run_sym(self) -> np.ndarray:
         """(8, Q, 3) int16 per symmetry element: line coordinate, first, last cell along
-        it (computed on access)."""
-        return np.stack([sym_runs(self.run_base, sy) for sy in range(8)]).astype(np.int16)
+        it (computed on first access, one element at a time, then kept)."""
+        out = np.empty((8, self.run_base.shape[0], 3), dtype=np.int16)
+        for sy in range(8):
+            out[sy] = sym_runs(self.run_base, sy)
+        return out
 
 
 def sym_runs(run_base: np.ndarray, sy: int) -> np.ndarray:
@@ -715,10 +719,10 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
-    # (from the base runs, one symmetry element at a time)
+    # (one symmetry element at a time: no int32 copy of the whole (8, Q, 3) table)
     run_off = np.empty((8, geo.run_base.shape[0], 2), dtype=np.int32)
     for sy in range(8):
-        rs = sym_runs(geo.run_base, sy).astype(np.int32)
+        rs = geo.run_sym[sy].astype(np.int32)
         stride, base0 = (w1, 0) if sy % 2 == 1 else (h1, n_row)
         run_off[sy, :, 0] = base0 + rs[:, 0] * stride + rs[:, 1]
         run_off[sy, :, 1] = base0 + rs[:, 0] * stride + rs[:, 2] + 1
