@@ -300,6 +300,7 @@ def _warm_kernel(ws: ControllerWorkspace) -> None:
     rk.robot_prediction(ws.u_prev, np.zeros(2), ws.params.tau, robot, np.empty((N + 1, 2)),
                         np.empty((N, 2)))
     rk.positions(ws.u_prev, np.zeros(2), ws.params.tau, robot)
+    rk.select_walls(np.zeros((1, 2, 2)), np.zeros(2), 1.0, 1)
     one, nv = np.zeros(1, np.int64), 4
     rk.fill_slots(np.zeros(2), _steps(N, ws.params.tau), one, np.zeros((1, 2)), np.zeros((1, 2)),
                   np.zeros((1, nv, 2)), one, one, *_NO_WALLS, _unused_offsets(nv),
@@ -414,7 +415,11 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         ws._walls_src = tuple(obs.walls)
     walls = ws._walls
     assert walls is not None
-    widx = cons.select_walls(walls, xi0, p.wall_range, p.max_walls)
+    fast = p.footprint == "rectangle" and ws.compiled_rows
+    if fast and len(walls.vertices):
+        widx = rk.select_walls(walls.vertices, xi0, float(p.wall_range), int(p.max_walls))
+    else:
+        widx = cons.select_walls(walls, xi0, p.wall_range, p.max_walls)
     grow = False
     if len(keep) > ws.max_obstacles and ws.max_obstacles < _MAX_SLOTS:
         ws.max_obstacles = min(_MAX_SLOTS, max(2 * ws.max_obstacles, len(keep)))
@@ -452,7 +457,7 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     else:
         wsl, wv, wc, wsrc = _NO_WALLS
     shape = (S, nv, 2), (S, N + 1, 2), (S, 2)
-    if p.footprint == "rectangle" and ws.compiled_rows:
+    if fast:
         offsets, centre, velocity = np.empty(shape[0]), np.empty(shape[1]), np.empty(shape[2])
         activation, active = np.empty(S, dtype=bool), np.empty(S, dtype=bool)
         skind, sindex = np.empty(S, dtype=np.int64), np.empty(S, dtype=np.int64)

@@ -207,6 +207,51 @@ def fill_slots(xi0, steps, sl, kp, kv, offs_pt, kind_k, index_k, wsl, wv, wc, ws
 
 
 @njit(cache=True, error_model="numpy")
+def select_walls(vertices, point, wall_range, max_walls):
+    """Indices (<= max_walls,) of the wall pieces ``vertices`` (W, V, 2) within
+    ``wall_range`` [m] of ``point`` (2,), nearest first, ties in index order: the numpy
+    ``constraints.select_walls``. Distance to a piece: the least over its edges of
+    ``|ap - t ab|``, ``t = clip(ap'ab / max(ab'ab, 1e-18), 0, 1)``, 0 inside a ccw piece
+    of 3 or more vertices (on the left of every edge longer than ~3e-9 m); the 2-vector
+    dot products as numpy's einsum computes them, ``x0 y0 + x1 y1``."""
+    W, V = vertices.shape[0], vertices.shape[1]
+    px, py = point[0], point[1]
+    dist = np.empty(W)
+    for w in range(W):
+        best = np.inf
+        inside = V >= 3
+        for v in range(V):
+            u = v + 1 if v + 1 < V else 0
+            ax, ay = vertices[w, v, 0], vertices[w, v, 1]
+            abx, aby = vertices[w, u, 0] - ax, vertices[w, u, 1] - ay
+            apx, apy = px - ax, py - ay
+            den = _maxf(abx * abx + aby * aby, 1e-18)
+            t = (apx * abx + apy * aby) / den
+            t = t if t > 0.0 else 0.0
+            t = t if t < 1.0 else 1.0
+            dx, dy = apx - t * abx, apy - t * aby
+            d = math.sqrt(dx * dx + dy * dy)
+            if v == 0 or d < best:
+                best = d
+            crs = abx * apy - aby * apx
+            if not (crs >= 0.0 or den <= 1e-17):
+                inside = False
+        dist[w] = 0.0 if inside else best
+    order = np.empty(W, np.int64)
+    n = 0
+    for w in range(W):  # stable insertion by distance
+        if not dist[w] <= wall_range:
+            continue
+        k = n
+        while k > 0 and dist[order[k - 1]] > dist[w]:
+            order[k] = order[k - 1]
+            k -= 1
+        order[k] = w
+        n += 1
+    return order[:min(n, max_walls)].copy()
+
+
+@njit(cache=True, error_model="numpy")
 def positions(u, xi0, tau, out):
     """P positions ``out`` (N+1, 2) [m] under inputs ``u`` (N, 2) [m/s] from ``xi0``:
     ``xi0 + tau sum_{t<i} u(t)``, as numpy's ``cumsum``, ``*= tau``, ``+= xi0``."""

@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from hawheel_core import sim
+from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.params import MpcParams, VehicleParams
@@ -173,6 +174,28 @@ def test_fill_slots_equals_numpy() -> None:
                 _assert_equal(a, b, "slots")
             else:
                 np.testing.assert_array_equal(a, b)
+
+
+def test_wall_selection_equals_numpy() -> None:
+    """Segments, thin rectangles, triangles of a split non-convex wall (shared vertices:
+    near-ties), the scenario walls; points on vertices, on edges, inside, far away."""
+    rng = np.random.default_rng(13)
+    walls = [np.array([[0.0, 0.0], [4.0, 0.0]]), np.array([[1.0, 1.0], [3.0, 1.0], [3.0, 1.1],
+                                                         [1.0, 1.1]]),
+             np.array([[0.0, 2.0], [3.0, 2.0], [3.0, 5.0], [2.0, 5.0], [2.0, 3.0], [0.0, 3.0]])]
+    walls += [rng.uniform(-5.0, 5.0, (int(rng.integers(2, 4)), 2)) for _ in range(6)]
+    for name in ("6_1_1", "6_1_2", "6_1_5b"):
+        from hawheel_core.scenario import load_world
+        walls += [np.asarray(w, float) for w in load_world(THESIS / f"{name}.yaml").map.walls]
+    pw = cons.prepare_walls(tuple(walls))
+    pts = [rng.uniform(-6.0, 8.0, 2) for _ in range(300)]
+    pts += [v.copy() for v in pw.vertices.reshape(-1, 2)]  # on vertices
+    pts += [0.5 * (a + b) for a, b in zip(pw.vertices[:, 0], pw.vertices[:, 1], strict=True)]
+    pts += list(pw.centre)  # inside
+    for pt in pts:
+        for rng_m, k in ((4.0, 8), (1.0, 3), (50.0, 100), (0.0, 8)):
+            got = rk.select_walls(pw.vertices, pt, rng_m, k)
+            np.testing.assert_array_equal(got, cons.select_walls(pw, pt, rng_m, k))
 
 
 class _Pair:
