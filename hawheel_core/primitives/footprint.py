@@ -36,10 +36,12 @@ from __future__ import annotations
 
 import functools
 import hashlib
+import math
+import mmap
 import os
 import threading
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -87,6 +89,17 @@ class SweptCells:
     footprint, ``FOOTPRINT_VERSION``); lets consumers key caches without hashing cells."""
     rep_total: np.ndarray | None = None
     """(R,) float64 total dwell [s] of each representative (``rep_dwell_totals``)."""
+    maps: tuple = field(default=(), repr=False, compare=False)
+    """The read-only file mappings behind ``rep_cells`` / ``rep_dwell`` (cached cells)."""
+
+    def release_pages(self) -> None:
+        """Drop the mapped cache pages from this process's memory (Linux ``MADV_DONTNEED``
+        on the read-only mappings; the arrays stay valid and read them back on demand).
+        Called once the edge model holds what it needs (``rrt/problem.py``)."""
+        if not hasattr(mmap, "MADV_DONTNEED"):
+            return
+        for m in self.maps:
+            m.madvise(mmap.MADV_DONTNEED)
 
     @property
     def n(self) -> int:
@@ -320,21 +333,39 @@ def _build_cache(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
     return _read_cache(files, len(db.reps.key))
 
 
-def _read_cache(files: dict[str, Path], n_reps: int) -> tuple[np.ndarray, ...] | None:
-    """(indptr, cells, dwell, total) from the cache (cells and dwell memory-mapped), or
-    None when an entry is missing, unreadable or inconsistent."""
+def _map_npy(path: Path) -> tuple[np.ndarray, mmap.mmap | None]:
+    """A C-order ``.npy`` file as a read-only array over a file mapping (and the mapping;
+    None for an empty array)."""
+    with open(path, "rb") as f:
+        major, _ = np.lib.format.read_magic(f)
+        read = np.lib.format.read_array_header_1_0 if major == 1 \
+            else np.lib.format.read_array_header_2_0
+        shape, fortran, dtype = read(f)
+        offset = f.tell()
+        count = math.prod(shape)
+        if fortran or dtype.hasobject:
+            raise ValueError(f"{path}: not a plain C-order array")
+        if count == 0:
+            return np.zeros(shape, dtype=dtype), None
+        m = mmap.mmap(f.fileno(), 0, access=mmap.ACCESS_READ)
+    return np.frombuffer(m, dtype=dtype, count=count, offset=offset).reshape(shape), m
+
+
+def _read_cache(files: dict[str, Path], n_reps: int) -> tuple | None:
+    """(indptr, cells, dwell, total, mappings) from the cache (cells and dwell mapped
+    read-only), or None when an entry is missing, unreadable or inconsistent."""
     try:
         indptr = np.load(files["indptr"], allow_pickle=False)
         total = np.load(files["total"], allow_pickle=False)
-        cells = np.load(files["cells"], mmap_mode="r", allow_pickle=False)
-        dwell = np.load(files["dwell"], mmap_mode="r", allow_pickle=False)
+        cells, mc = _map_npy(files["cells"])
+        dwell, md = _map_npy(files["dwell"])
     except Exception:  # missing, truncated or foreign files: rebuild
         return None
     K = int(indptr[-1]) if indptr.ndim == 1 and indptr.size else -1
     if (indptr.shape != (n_reps + 1,) or total.shape != (n_reps,) or cells.shape != (K, 2)
             or dwell.shape != (K,) or cells.dtype != np.int16 or dwell.dtype != np.float32):
         return None
-    return indptr, cells, dwell, total
+    return indptr, cells, dwell, total, tuple(m for m in (mc, md) if m is not None)
 
 
 def wait_for_cache_writes(timeout: float | None = None) -> None:
@@ -358,11 +389,11 @@ def swept_cells(db: PrimitiveDatabase, resolution: float,
         data = _read_cache(files, len(db.reps.key)) or _build_cache(db, res, vehicle, files)
     if data is None:   # no cache (or an unwritable one): in memory
         rip, rc, rd = compute_rep_cells(db, res, vehicle)
-        data = (rip, rc, rd, rep_dwell_totals(rip, rd))
-    rip, rc, rd, total = data
+        data = (rip, rc, rd, rep_dwell_totals(rip, rd), ())
+    rip, rc, rd, total, maps = data
     return SweptCells(resolution=res, rep_indptr=rip, rep_cells=rc, rep_dwell=rd,
                       table_rep=db.table.rep, table_sym=db.table.sym, key=key,
-                      rep_total=total)
+                      rep_total=total, maps=maps)
 
 
 __all__ = ["SweptCells", "swept_cells", "transform_cells", "rasterise_rects",

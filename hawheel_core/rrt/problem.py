@@ -136,6 +136,9 @@ def _edges_for(lat: Lattice, layers: LayersLike, origin: np.ndarray, res: float,
                              states=db.states, cache_limit=cache_limit)
     index = build_index(lat, db.table)
     _EDGES.append((key, (db.table, swept), edges, index))
+    release = getattr(swept, "release_pages", None)
+    if release is not None:   # the cells were read for the run geometry: drop them
+        release()
     return edges, index
 
 

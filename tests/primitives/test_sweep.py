@@ -156,7 +156,8 @@ def test_swept_cells_cache_round_trip(tiny_db, tmp_path, monkeypatch):
     assert sorted(p.name.split(".")[-2] for p in files) == ["cells", "dwell", "indptr", "total"]
     assert all(p.suffix == ".npy" for p in files)
     again = footprint.swept_cells(tiny_db, 0.25, vp)
-    assert isinstance(again.rep_cells, np.memmap) and isinstance(again.rep_dwell, np.memmap)
+    assert len(again.maps) == 2   # cells and dwell mapped from the files
+    assert not again.rep_cells.flags.writeable and not again.rep_dwell.flags.writeable
     assert again.key == first.key != ""
     for name in ("rep_indptr", "rep_cells", "rep_dwell", "rep_total"):
         assert np.array_equal(getattr(first, name), getattr(again, name))
@@ -193,8 +194,11 @@ def test_swept_cells_with_and_without_cache_agree(tiny_db, tmp_path, monkeypatch
     vp = VehicleParams()
     mem = footprint.swept_cells(tiny_db, 0.25, vp, cache=False)
     built = footprint.swept_cells(tiny_db, 0.25, vp)   # computed into the cache files
-    assert isinstance(built.rep_cells, np.memmap)
+    assert len(built.maps) == 2 and mem.maps == ()
     for name in ("rep_indptr", "rep_cells", "rep_dwell", "rep_total"):
+        assert np.array_equal(getattr(mem, name), getattr(built, name))
+    built.release_pages()   # pages dropped, the arrays read them back
+    for name in ("rep_cells", "rep_dwell"):
         assert np.array_equal(getattr(mem, name), getattr(built, name))
 
 
