@@ -13,7 +13,10 @@ peds10_p99_ms, worst_ms, realtime_factor (0.2 s / median step, 10 pedestrians),
 infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, the
 process CPU time of a step (``*_cpu_*``: closer to an idle machine's wall time when
 the machine is shared), the solver's p99 and its iterations (``*_iters_p99``,
-``*_iters_max``: the load-independent cause of a slow step) and the load average.
+``*_iters_max``: the load-independent cause of a slow step), the solver's share of
+the slowest 1% of steps (``*_solver_share_p99``), the controller setup time
+(``*_setup_s``; the first includes loading or compiling the numba kernels) and the
+load average.
 
     python benchmarks/mpc_step.py [--steps 1000] [--model unicycle] [--backend osqp]
 """
@@ -55,7 +58,9 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
     vp = VehicleParams()
     corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
     wps = np.hstack([np.tile(corners, (60, 1)), np.full((240, 1), np.nan)])
+    t_setup = time.perf_counter()
     ws = make_controller(params, vp, wps, solver_settings=settings)
+    setup_s = time.perf_counter() - t_setup  # the first one includes the JIT warm-up
     pose = np.array([1.0, 1.0, 0.0])
     # Crossing pedestrians: half move along x, half along y, 0.4-1.0 m/s.
     ped = rng.uniform(2.0, 8.0, (n_peds, 2))
@@ -86,7 +91,7 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
     return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "iters": iters,
             "failed": failed,
             "violation": violation,
-            "setups": ws.setups, "waypoint": ws.waypoint_index}
+            "setups": ws.setups, "waypoint": ws.waypoint_index, "setup_s": setup_s}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -130,9 +135,14 @@ def main(argv: list[str] | None = None) -> int:
         it = r["iters"][1:]
         result[f"peds{n}_iters_p99"] = float(np.percentile(it, 99))
         result[f"peds{n}_iters_max"] = int(it.max())
+        slow = st >= np.percentile(st, 99)  # the steps that make the p99
+        result[f"peds{n}_solver_share_p99"] = round(float(qp[slow].sum() / st[slow].sum()), 3)
         print(f"        cpu median {np.median(cpu):.3f} ms  p99 {np.percentile(cpu, 99):.3f} ms | "
               f"solver iterations median {np.median(it):.0f} p99 {np.percentile(it, 99):.0f} "
-              f"max {it.max()}", file=sys.stderr)
+              f"max {it.max()} | solver share of the slowest 1% of steps "
+              f"{result[f'peds{n}_solver_share_p99']:.0%} | controller setup "
+              f"{r['setup_s']:.2f} s", file=sys.stderr)
+        result[f"peds{n}_setup_s"] = round(r["setup_s"], 3)
         worst = max(worst, float(r["step_ms"].max()))
         fails += r["failed"]
         viols += r["violation"]
