@@ -27,13 +27,22 @@ trades optimality for speed.
 
 Lazy FindBestParent (``lazy_min``): cost-to-come + primitive cost is a lower bound of
 a candidate's full cost (crowd >= 0), so candidates are evaluated cheapest bound first
-and only while the bound is below the best full cost found.
+and only while the bound is below the best full cost found; of equal full costs the
+first candidate (in the cost-sorted primitive order) wins, whatever the order of
+evaluation.
+
+Compiled loop: by default the iterations run in ``treekernel.run_chunk`` (numba), the
+same steps on the same arrays with the same edge costs; Python draws the samples per
+block of 1024 exactly as its own loop does, checks the time limit per block and
+calls the kernel per chunk of ``CHUNK`` samples. The Python loop below is the
+reference (``compiled=False``; also used with ``on_iteration`` and for the thesis
+crowd cost, which has no compiled edge path). Both give identical trees and plans.
 
 Work that cannot lower the best goal cost is skipped (c_best = best goal cost so far,
 h / g_lb the admissible cost-to-go / cost-to-come bounds of ``bounds`` per state: the
 larger of the straight-line bound and the wall-, speed- and crowd-aware move
-relaxation, ``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the thesis's tree over
-the whole map):
+relaxation, ``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the
+thesis's tree over the whole map):
 
 * branch and bound: a sample with ``g_lb(s) + h(s) >= c_best`` is outside the informed
   set (no chain through it beats c_best) and costs nothing (before the first solution,
