@@ -6,7 +6,13 @@ Each case runs in a fresh subprocess (so one case's memory never counts in anoth
   (swept cells and run geometry read from ``HAWHEEL_CACHE`` / ~/.cache/hawheel);
 * ``exact``: one exact lattice plan, caches warm;
 * ``fresh``: one RRT* plan with ``HAWHEEL_CACHE`` pointed at an empty temporary folder,
-  so the swept cells and the run geometry are built (and written) first.
+  so the swept cells and the run geometry are built (and written) first;
+* ``cold``: ``fresh`` with ``NUMBA_CACHE_DIR`` empty too (a fresh machine: the compiled
+  kernels are compiled, not loaded).
+
+Before the warm cases, one short plan in a throwaway process fills the caches (swept
+cells, run geometry, numba's compiled kernels), so a code change that recompiles a kernel
+does not count in the warm figures (``--no-warmup`` skips it).
 
 A case goes through the steps ``api.plan`` takes (database, layers, swept cells, problem,
 search, plan), recording after each the process's peak RSS so far (``ru_maxrss``) and its
@@ -17,8 +23,8 @@ memory change can be checked not to change the plan. CPU time (``time.process_ti
 and the load average go with every figure: the machine is shared. The last line is one
 JSON object.
 
-    python benchmarks/memory.py [--cases rrt,exact,fresh] [--database wheelchair]
-        [--iterations N] [--no-trace]
+    python benchmarks/memory.py [--cases rrt,exact,fresh,cold] [--database wheelchair]
+        [--iterations N] [--no-trace] [--no-warmup]
 """
 
 from __future__ import annotations
@@ -130,8 +136,10 @@ def run_case(case: str, database: str, iterations: int | None, trace: bool) -> d
     if trace:
         cmd.append("--trace")
     with tempfile.TemporaryDirectory(prefix="hawheel-mem-") as tmp:
-        if case == "fresh":
-            env["HAWHEEL_CACHE"] = tmp
+        if case in ("fresh", "cold"):
+            env["HAWHEEL_CACHE"] = str(Path(tmp) / "hawheel")
+        if case == "cold":
+            env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")
         r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if r.returncode != 0:
         raise RuntimeError(f"case {case} failed:\n{r.stderr[-3000:]}")
@@ -140,11 +148,13 @@ def run_case(case: str, database: str, iterations: int | None, trace: bool) -> d
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--cases", default="rrt,exact,fresh")
+    ap.add_argument("--cases", default="rrt,exact,fresh,cold")
     ap.add_argument("--database", default="wheelchair")
     ap.add_argument("--iterations", type=int, default=None,
                     help="RRT* iterations (default: the scenario's)")
     ap.add_argument("--no-trace", action="store_true", help="skip the tracemalloc runs")
+    ap.add_argument("--no-warmup", action="store_true",
+                    help="measure the warm cases without filling the caches first")
     ap.add_argument("--child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--trace", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -155,7 +165,12 @@ def main() -> int:
     print(f"load average before: {load_before[0]:.2f} {load_before[1]:.2f} "
           f"{load_before[2]:.2f} on {os.cpu_count()} cores", flush=True)
     out: dict = {"database": args.database, "load_average_before": load_before[0]}
-    for case in [c.strip() for c in args.cases.split(",") if c.strip()]:
+    cases = [c.strip() for c in args.cases.split(",") if c.strip()]
+    if not args.no_warmup and {"rrt", "exact"} & set(cases):
+        w = run_case("rrt", args.database, 2000, trace=False)
+        print(f"warm-up plan (2000 iterations, fills the caches): CPU {w['cpu_s']:.1f} s",
+              flush=True)
+    for case in cases:
         r = run_case(case, args.database, args.iterations, trace=False)
         print(f"{case}: peak RSS {r['peak_rss_mb']:.0f} MB, CPU {r['cpu_s']:.1f} s, cost "
               f"{r['cost']:.4f}, path {r['path_digest']}", flush=True)
