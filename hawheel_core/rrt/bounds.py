@@ -133,9 +133,10 @@ def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray, edges=Non
             a, b, q = floor
             cr = a[sel][kk] * q[src[ii] // S] + b[sel][kk] * q[tgt[ii, kk] // S]
             w = w + edges.w_p * np.maximum(cr * (1.0 - 1e-5) - 1e-6, 0.0)
-        rows.append(comp[src[ii]])
-        cols.append(comp[tgt[ii, kk]])
+        rows.append(comp[src[ii]].astype(np.int32))
+        cols.append(comp[tgt[ii, kk]].astype(np.int32))
         wts.append(np.maximum(w, 1e-12))
+        del tgt, ok, ii, kk, w
     return (np.concatenate(rows), np.concatenate(cols), np.concatenate(wts), node, comp)
 
 
@@ -184,16 +185,11 @@ def crowd_floor(edges, table: PrimitiveTable, inv: np.ndarray, n_moves: int,
     return a, b, q
 
 
-def _dijkstra(graph_edges, m: int, sources: np.ndarray, reverse: bool) -> np.ndarray:
-    """Least distances from ``sources`` over the moves (``reverse``: over the reversed
-    moves, i.e. to the sources). One entry per (start node, move): distinct moves from
-    one start speed have distinct end nodes, so no pair repeats (the sparse constructor
-    would add repeats up)."""
-    rows, cols, wts = graph_edges
-    if reverse:
-        rows, cols = cols, rows
-    graph = sp.csr_matrix((wts, (rows, cols)), shape=(m, m))
-    return dijkstra(graph, directed=True, indices=sources, min_only=True)
+def _graph(rows: np.ndarray, cols: np.ndarray, wts: np.ndarray, m: int) -> sp.csr_matrix:
+    """The moves as a sparse matrix (start node, end node). One entry per (start node,
+    move): distinct moves from one start speed have distinct end nodes, so no pair
+    repeats (the sparse constructor would add repeats up)."""
+    return sp.csr_matrix((wts, (rows, cols)), shape=(m, m))
 
 
 def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.ndarray,
@@ -213,15 +209,17 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
     if not pgoal.any() and start is None:
         return h, g
     rows, cols, wts, node, comp = _move_graph(lat, table, free, edges, half)
-    if pgoal.any():
-        dist = _dijkstra((rows, cols, wts), node.size, comp[np.flatnonzero(pgoal.ravel())],
-                         reverse=True)
-        h.ravel()[node] = dist * (1.0 - 1e-6)
+    graph = _graph(rows, cols, wts, node.size)
+    del rows, cols, wts
     if g is not None:
         s0 = comp[(start // lat.hs) * S + start % S]
         if s0 >= 0:
-            dist = _dijkstra((rows, cols, wts), node.size, np.array([s0]), reverse=False)
+            dist = dijkstra(graph, directed=True, indices=np.array([s0]), min_only=True)
             g.ravel()[node] = dist.ravel() * (1.0 - 1e-6)
+    if pgoal.any():   # over the reversed moves, to the goal nodes
+        dist = dijkstra(graph.T.tocsr(), directed=True,
+                        indices=comp[np.flatnonzero(pgoal.ravel())], min_only=True)
+        h.ravel()[node] = dist * (1.0 - 1e-6)
     return h, g
 
 

@@ -113,6 +113,9 @@ class PrimitiveIndex:
     out_cost: list[np.ndarray]
     out_sdelta: list[np.ndarray]
     """State index end - start."""
+    flat: tuple | None = None
+    """The same as CSR arrays (the lists are views of them): in_ptr (HS + 1,), in_cost,
+    in_sdelta, in_cdelta, in_prim, out_ptr, out_cost, out_sdelta, out_prim."""
 
 
 def build_index(lat: Lattice, table: PrimitiveTable) -> PrimitiveIndex:
@@ -129,13 +132,17 @@ def build_index(lat: Lattice, table: PrimitiveTable) -> PrimitiveIndex:
     out_order = np.lexsort((cost, gs))
     in_ptr = np.searchsorted(ge[in_order], np.arange(HS + 1))
     out_ptr = np.searchsorted(gs[out_order], np.arange(HS + 1))
-    def split(order, ptr, arr):
-        return [np.ascontiguousarray(arr[order[ptr[g]:ptr[g + 1]]]) for g in range(HS)]
+    flat = (in_ptr.astype(np.int64), cost[in_order], sdelta[in_order], cdelta[in_order],
+            k[in_order], out_ptr.astype(np.int64), cost[out_order], sdelta[out_order],
+            k[out_order])
+
+    def split(ptr, arr):   # per group views of the flat (group-sorted) array
+        return [arr[ptr[g]:ptr[g + 1]] for g in range(HS)]
     return PrimitiveIndex(
-        in_prim=split(in_order, in_ptr, k), in_cost=split(in_order, in_ptr, cost),
-        in_sdelta=split(in_order, in_ptr, sdelta), in_cdelta=split(in_order, in_ptr, cdelta),
-        out_prim=split(out_order, out_ptr, k), out_cost=split(out_order, out_ptr, cost),
-        out_sdelta=split(out_order, out_ptr, sdelta))
+        in_prim=split(in_ptr, flat[4]), in_cost=split(in_ptr, flat[1]),
+        in_sdelta=split(in_ptr, flat[2]), in_cdelta=split(in_ptr, flat[3]),
+        out_prim=split(out_ptr, flat[8]), out_cost=split(out_ptr, flat[6]),
+        out_sdelta=split(out_ptr, flat[7]), flat=flat)
 
 
 @dataclass

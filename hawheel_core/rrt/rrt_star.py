@@ -447,21 +447,26 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
     if _FLAT and _FLAT[0][0] is idx:
         return _FLAT[0][1]
 
-    def csr(parts: list[np.ndarray], dtype) -> np.ndarray:
-        return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
+    if idx.flat is not None:
+        base = idx.flat
+    else:
+        def csr(parts: list[np.ndarray], dtype) -> np.ndarray:
+            return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype)
 
-    in_ptr = np.concatenate([[0], np.cumsum([a.size for a in idx.in_prim])]).astype(np.int64)
-    out_ptr = np.concatenate([[0], np.cumsum([a.size for a in idx.out_prim])]).astype(np.int64)
-    in_prim, out_prim = csr(idx.in_prim, np.int64), csr(idx.out_prim, np.int64)
+        def ptr(parts: list[np.ndarray]) -> np.ndarray:
+            return np.concatenate([[0], np.cumsum([a.size for a in parts])]).astype(np.int64)
+
+        base = (ptr(idx.in_prim), csr(idx.in_cost, np.float64), csr(idx.in_sdelta, np.int64),
+                csr(idx.in_cdelta, np.int64), csr(idx.in_prim, np.int64), ptr(idx.out_prim),
+                csr(idx.out_cost, np.float64), csr(idx.out_sdelta, np.int64),
+                csr(idx.out_prim, np.int64))
+    in_prim, out_prim = base[4], base[8]
     t, lat = pb.table, pb.lat
-    dpos = t.dy.astype(np.int64) * lat.px + t.dx.astype(np.int64)
+    dpos = (t.dy.astype(np.int64) * lat.px + t.dx.astype(np.int64)).astype(np.int32)
     gs = t.start_heading.astype(np.int64) * lat.n_speed + t.start_speed.astype(np.int64)
     ge = t.end_heading.astype(np.int64) * lat.n_speed + t.end_speed.astype(np.int64)
     bit = (lambda g: np.left_shift(np.int64(1), g)) if lat.hs <= 62 else (lambda g: g * 0)
-    flat = (in_ptr, csr(idx.in_cost, np.float64), csr(idx.in_sdelta, np.int64),
-            csr(idx.in_cdelta, np.int64), in_prim,
-            out_ptr, csr(idx.out_cost, np.float64), csr(idx.out_sdelta, np.int64), out_prim,
-            dpos[in_prim], bit(gs[in_prim]), dpos[out_prim], bit(ge[out_prim]))
+    flat = (*base, dpos[in_prim], bit(gs[in_prim]), dpos[out_prim], bit(ge[out_prim]))
     _FLAT.clear()
     _FLAT.append((idx, flat))
     return flat

@@ -363,9 +363,10 @@ def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
     i1, f1 = np.zeros(1, dtype=np.int64), np.zeros(1)
     b1, c1 = np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.float32)
     ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
+    d32 = np.zeros(1, dtype=np.int32)
     run_chunk(0, 0, 0, i1, 0.0, i1, f1, f1,
               i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, i1, f1, b1,
               1, True, f1, f1, b1, f1,
-              i1, f1, i1, i1, i1, i1, f1, i1, i1, i1, i1, i1, i1, i1, f1,
+              i1, f1, i1, i1, i1, i1, f1, i1, i1, d32, i1, d32, i1, i1, f1,
               0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)
