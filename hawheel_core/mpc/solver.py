@@ -33,7 +33,10 @@ steps, on a shared 2-core machine at load 15-20, so absolute times are inflated)
   tail is the number of add/drop iterations (~35-40 us each in numpy): p99 ~30 (4
   pedestrians) before the footprint rows, ~110-130 with them (session 2, load 3:
   solver p99 ~6 ms), almost all in the speed-polygon and acceleration rows of the
-  horizon when the plan changes between steps.
+  horizon when the plan changes between steps. Session 3: the loops are compiled
+  (``mpc.askernel``, numba): ~7-10 us per iteration instead of ~35-40 us, so on the
+  same recorded QPs the solver p99 fell from ~6.9 / 10.2 ms to ~1.1-1.3 / 2-3 ms
+  (4 / 10 pedestrians, shared machine), with the same answers.
 * BLAS threads: these matrices are tiny; OpenBLAS's threads then only wait for busy
   cores (``blas.single_threaded``, used by ``sim.simulate``; the benchmark sets
   ``OPENBLAS_NUM_THREADS=1``).
