@@ -6,8 +6,8 @@ crossing constant-velocity pedestrians) in lockstep: ``compiled`` (the default,
 the kernels must equal). Both see the same poses and obstacles, the order alternates
 every step, and their QP inputs (A values, l, u, q) are compared to the bit at every
 step (``qp_input_mismatch`` must be 0). Phases (median wall time per step [ms]): slots
-(``controller._slots``), rows (position rows into the QP: ``_compiled_rows`` or
-``_numpy_rows``), speed_cost (speed rows, last command, gradient), qp_update (values
+(``controller._slots``), rows (position rows into the QP: ``rows.compiled_rows`` or
+``rows.numpy_rows``), speed_cost (speed rows, last command, gradient), qp_update (values
 and warm start into the solver), solve, rest (waypoints, prediction, slacks, output).
 
     python benchmarks/mpc_phases.py [--steps 1000]
@@ -32,6 +32,7 @@ import numpy as np  # noqa: E402
 
 from hawheel_core.mpc import controller as ctl  # noqa: E402
 from hawheel_core.mpc import problem, solver  # noqa: E402
+from hawheel_core.mpc import rows as mrows  # noqa: E402
 from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, saturate_command  # noqa: E402
 
@@ -56,8 +57,8 @@ def _timed(obj: object, name: str, phase: str) -> None:
 
 def _instrument() -> None:
     _timed(ctl, "_slots", "slots")
-    _timed(ctl, "_compiled_rows", "rows")
-    _timed(ctl, "_numpy_rows", "rows")
+    _timed(mrows, "compiled_rows", "rows")
+    _timed(mrows, "numpy_rows", "rows")
     for m in ("set_speed_rows", "set_reverse_row", "set_last_command", "set_cost"):
         _timed(problem.QpStructure, m, "speed_cost")
     _timed(ctl.cons, "reverse_row", "speed_cost")

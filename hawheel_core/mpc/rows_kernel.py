@@ -1,7 +1,7 @@
 """Compiled position rows of one MPC step (numba; the fast path of ``footprint: rectangle``).
 
 One call does, per active slot s and horizon step i, what ``constraints.halfplanes``,
-``controller._footprint_rows`` (``footprint.predicted_headings``, ``heading_intervals``,
+``rows.footprint_rows`` (``footprint.predicted_headings``, ``heading_intervals``,
 ``support``, ``constraints.tighten``) and ``problem.QpStructure.set_position_rows`` do
 with ~150 small numpy calls; the maths is in those functions' docstrings and is not
 repeated here. In short, for step i with robot position r(i) and velocity vR(i):
@@ -42,7 +42,7 @@ from numba.extending import intrinsic
 
 _INF = np.inf
 _SINGULAR = 1e-9  # constraints._SINGULAR
-_KIND_PED, _KIND_WALL = 0, 2  # controller.KIND_PED, KIND_WALL
+_KIND_PED, _KIND_WALL = 0, 2  # rows.KIND_PED, KIND_WALL
 
 
 @intrinsic
@@ -154,7 +154,8 @@ def robot_prediction(u_prev, xi0, tau, robot, rvel, u_sh):
 @njit(cache=True, error_model="numpy")
 def fill_slots(xi0, steps, sl, kp, kv, offs_pt, kind_k, index_k, wsl, wv, wc, wsrc,
                unused, offsets, centre, velocity, activation, active, skind, sindex):
-    """Slot geometry of one step (``controller._slots`` after the obstacle selection),
+    """Slot geometry of one step (``controller._slots`` after the obstacle selection;
+    ``rows.fill_slots_numpy`` in numpy),
     written into ``offsets`` (S, V, 2), ``centre`` (S, N+1, 2), ``velocity`` (S, 2),
     ``activation``, ``active``, ``skind``, ``sindex`` (S,). Unused slots: the square
     ``unused`` (V, 2) centred at ``xi0 + 1e4``. Point obstacle j goes to slot ``sl[j]``:
@@ -296,7 +297,7 @@ def position_rows(offsets, centre, velocity, activation, active, skind,
     (S, N+1), ``inside_out`` (S, N+1) and the QP's ``values`` / ``ubound`` (entries of
     ``QpStructure``'s position block; s_pos at ``o_spos``, e at ``o_e``).
 
-    ``skind`` (S,): slot kinds (``controller.KIND_*``: 0 pedestrian, 2 wall).
+    ``skind`` (S,): slot kinds (``rows.KIND_*``: 0 pedestrian, 2 wall).
     ``fpar``: cone_inflation, pass_bias, eps, tau, w_max, wall_margin, dl, grow;
     ``reach`` (N+1,) [m]: a_max (k tau)^2 / 2.
     Inactive slots' ``h_out``/``l_out`` are left as they are (unspecified), their QP

@@ -1,6 +1,6 @@
 """The compiled position rows (``mpc.rows_kernel``) equal the numpy path, to the bit.
 
-The numpy functions (``constraints.halfplanes``, ``controller._footprint_rows``,
+The numpy functions (``constraints.halfplanes``, ``rows.footprint_rows``,
 ``QpStructure.set_position_rows``) are the reference; the controller's default for
 ``footprint: rectangle`` is the kernel. Checked on random geometry (pedestrians, a
 fixed 6-gon, walls, an unused slot; P outside, inside, on vertex diagonals) and in
@@ -24,6 +24,7 @@ import pytest
 from hawheel_core import sim
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import controller as ctl
+from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.params import MpcParams, VehicleParams
 from tests.mpc.test_equivalence import N, _geometry, _robot
@@ -64,9 +65,9 @@ def _compare(ws: ctl.ControllerWorkspace, geom, skind, robot, vel, theta0) -> No
     xi0 = robot[0].copy()
     act = np.repeat(geom.active[:, None], N, axis=1)
     values, ub = st.values.copy(), st.u.copy()
-    h, lim, inside, n_inside = ctl._compiled_rows(ws, geom, skind, robot, vel, xi0, theta0,
+    h, lim, inside, n_inside = mrows.compiled_rows(ws, geom, skind, robot, vel, xi0, theta0,
                                                   u_sh, values, ub)
-    hp = ctl._numpy_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh, act)
+    hp = mrows.numpy_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh, act)
     _assert_equal(values, st.values, "A values")
     _assert_equal(ub, st.u, "u")
     a = geom.active
@@ -163,12 +164,12 @@ def test_fill_slots_equals_numpy() -> None:
         wv, wc = rng.uniform(-5, 5, (nw, min(nv, 3), 2)), rng.uniform(-5, 5, (nw, 2))
         wsrc = rng.integers(0, 4, nw).astype(np.int64)
         xi0 = rng.uniform(-5, 5, 2)
-        ref = ctl._fill_slots_numpy(((S, nv, 2), (S, N + 1, 2), (S, 2)), xi0, steps, sl, kp,
+        ref = mrows.fill_slots_numpy(((S, nv, 2), (S, N + 1, 2), (S, 2)), xi0, steps, sl, kp,
                                     kv, offs, kind_k, index_k, wsl, wv, wc, wsrc)
         out = (np.empty((S, nv, 2)), np.empty((S, N + 1, 2)), np.empty((S, 2)),
                np.empty(S, bool), np.empty(S, bool), np.empty(S, np.int64), np.empty(S, np.int64))
         rk.fill_slots(xi0, steps, sl, kp, kv, offs, kind_k, index_k, wsl, wv, wc, wsrc,
-                      ctl._unused_offsets(nv), *out)
+                      mrows.unused_offsets(nv), *out)
         for a, b in zip(out, ref, strict=True):
             if a.dtype == float:
                 _assert_equal(a, b, "slots")
