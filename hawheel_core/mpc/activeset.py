@@ -188,5 +188,8 @@ class ActiveSetWorkspace(QpWorkspace):
                 break
         k = int(ist[kern.I_K])
         y = kern.duals(self._rows, self._sign, self._lam, k, m)
-        return QpResult(self._x.copy(), y, status, int(ist[kern.I_ITERS]),
+        x = self._x.copy()
+        if not np.isfinite(x).all():  # NaN/inf data: the comparisons cannot tell
+            status = ERROR
+        return QpResult(x, y, status, int(ist[kern.I_ITERS]),
                         (time.perf_counter() - t0) * 1e3)

@@ -626,3 +626,16 @@ def test_caps_statuses_and_warm_up() -> None:
     assert few.status == MAX_ITER and few.iters == 7
     # the kernels were compiled when the workspace was set up, not in the first solve
     assert activeset._warmed and askernel.iterate.signatures and askernel.seed.signatures
+
+
+def test_non_finite_data_gives_an_error_status() -> None:
+    rng = np.random.default_rng(11)
+    Pd, q, A, l, u = _random_qp(rng, 8, 20)
+    new = _pair(Pd, q, A, l, u)[1]
+    q2 = q.copy()
+    q2[3] = np.nan
+    new.update(q=q2)
+    res = new.solve()
+    assert res.status == ERROR and not res.usable
+    new.update(q=q)  # and it recovers with good data
+    assert new.solve().status == SOLVED
