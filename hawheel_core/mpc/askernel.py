@@ -24,6 +24,9 @@ The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (``P = L L'``) is solved as
   y-space (``V_i / |g_i|``, norms computed on first use), then the primal-dual step of
   Goldfarb-Idnani (``t1 = -s_p / |g_perp|^2``, ``t2 = min_{r_j > 0} lambda_j / r_j``
   with ``R r = w``): full step appends p, partial step deletes the blocking row.
+  After a delete the same row p goes on: ``w`` is rotated with Q's columns and
+  ``d_perp += w_last q_last`` (d's component along the direction that left), so the
+  next step needs no new orthogonalisation (O(n) instead of O(kn)).
   ``iterate`` stops after ``stop_at`` add/drop steps in total and can be resumed (the
   entering row in progress is kept in ``istate``/``fstate``), so the caller checks the
   wall clock between chunks; chunking never changes the arithmetic.
@@ -52,9 +55,9 @@ K_ERROR = 4
 PIVOT = 1e-8  # relative |g_perp| below which a seed row counts as dependent
 
 # istate slots
-I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS = 0, 1, 2, 3, 4, 5
+I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS, I_ORTH = 0, 1, 2, 3, 4, 5, 6
 # fstate slots
-F_SP, F_UP, F_DD, F_THR, F_SIGN = 0, 1, 2, 3, 4
+F_SP, F_UP, F_DD, F_THR, F_SIGN, F_NZ = 0, 1, 2, 3, 4, 5
 # rows of the work array (5, n)
 W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
 # rows of the row buffer (4, m): masked lower/upper bounds, 1/|g_i| (< 0: unknown), A x
@@ -69,7 +72,7 @@ _sig = {
     "_dots": f"void({_F2}, i8, {_F1}, {_F1})",
     "_orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
     "_append": f"void({_F2}, {_F2}, i8, {_F1}, {_F1}, f8)",
-    "_qr_delete": f"void({_F2}, {_F2}, i8, i8)",
+    "_qr_delete": f"void({_F2}, {_F2}, i8, i8, {_F1}, b1)",
     "_solve_upper": f"void({_F2}, i8, {_F1}, {_F1})",
     "_solve_upper_t": f"void({_F2}, i8, {_F1}, {_F1})",
     "_inv_gram": f"void({_F2}, i8, {_F2})",
@@ -171,8 +174,12 @@ def _append(QT, R, k, w, dperp, nz):
 
 
 @njit(_sig["_qr_delete"], cache=True, error_model="numpy")
-def _qr_delete(QT, R, k, j):
-    """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1."""
+def _qr_delete(QT, R, k, j, w, rot_w):
+    """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1.
+
+    With ``rot_w``, ``w = Q'd`` (k entries) is rotated along: afterwards ``w[:k-1]`` is
+    Q'd for the new Q and ``w[k-1]`` is d's component along the direction that left
+    (``QT[k-1]``)."""
     n = QT.shape[1]
     for i in range(k):
         for c in range(j, k - 1):
@@ -197,6 +204,11 @@ def _qr_delete(QT, R, k, j):
             q2 = QT[i + 1, t]
             QT[i, t] = c * q1 + s * q2
             QT[i + 1, t] = -s * q1 + c * q2
+        if rot_w:
+            w1 = w[i]
+            w2 = w[i + 1]
+            w[i] = c * w1 + s * w2
+            w[i + 1] = -s * w1 + c * w2
     for c in range(k):
         R[k - 1, c] = 0.0
         R[c, k - 1] = 0.0
@@ -433,7 +445,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
                 break
             j = _drop_choice(M, k, lam, n_eq, j, tol, worst)
             _downdate(M, k, lam, j)
-            _qr_delete(QT, R, k, j)
+            _qr_delete(QT, R, k, j, w, False)
             for c in range(j, k - 1):
                 rows[c] = rows[c + 1]
                 sign[c] = sign[c + 1]
@@ -469,6 +481,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
     istate[I_ITERS] = 0
     istate[I_HAVE_P] = 0
     istate[I_STATUS] = K_PAUSED
+    istate[I_ORTH] = 0
     fstate[F_THR] = tol * (1.0 + xmax)
     return K_PAUSED
 
@@ -624,7 +637,11 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             iters = max_iter
             status = K_MAX_ITER
             break
-        nz = _orth(QT, k, d, dd, dperp, w, buf)
+        if istate[I_ORTH]:  # w, dperp kept up to date through the last delete
+            nz = fstate[F_NZ]
+            istate[I_ORTH] = 0
+        else:
+            nz = _orth(QT, k, d, dd, dperp, w, buf)
         if k:
             _solve_upper(R, k, w, r)
         t1 = -s_p / nz if (nz > 1e-20 * max(1.0, dd) and k < n) else np.inf
@@ -670,8 +687,16 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             rows[c] = rows[c + 1]
             sign[c] = sign[c + 1]
             lam[c] = lam[c + 1]
-        _qr_delete(QT, R, k, jd)
+        _qr_delete(QT, R, k, jd, w, True)
         k -= 1
+        # same entering row: dperp gains d's component along the direction that left
+        wl = w[k]
+        nz = 0.0
+        for i in range(n):
+            dperp[i] += wl * QT[k, i]
+            nz += dperp[i] * dperp[i]
+        fstate[F_NZ] = nz
+        istate[I_ORTH] = 1
         fstate[F_SP] = s_p
         fstate[F_UP] = up
     istate[I_K] = k
