@@ -15,13 +15,18 @@ Measures, in one process (the server) driving Debian Chromium through Playwright
   the browser connected; median over 300 ticks (p90 too).
 
 - ``fresh_first_plan_s``: a fresh machine's ``hawheel-workbench`` start: a new Python
-  process with an empty cache (``HAWHEEL_CACHE`` set to a new temporary folder) builds
+  process with empty caches (``HAWHEEL_CACHE`` and ``NUMBA_CACHE_DIR`` set to new
+  temporary folders: the kernels compile) builds
   the app on the default scenario as ``hawheel-workbench`` does (plan and run at once)
   until the first plan is shown (``fresh_playing_s``: until the closed loop is ready
   to play); ``warm_first_plan_s`` the same with that cache filled (a second start).
   The phases of the first plan (database, swept cells, planner) are timed in another
   fresh process through ``hawheel_core.api`` (``fresh_phases``). ``--fresh-only`` runs
-  this part alone (no browser needed).
+  this part alone (no browser needed). Each start also reports its CPU time and what
+  numba compiled (``workbench.kernels.CompileWatch``: functions, seconds of outermost
+  compilations, the part before the plan was shown), ``fresh_phases`` the compile time
+  inside the plan (``plan_compile_s``) and the MPC controller setup
+  (``mpc_setup_s``, ``mpc_compile_s``).
 
 Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms.
 Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]
@@ -107,6 +112,8 @@ sys.path.insert(0, sys.argv[1])
 import viser
 from workbench import facade
 from workbench.app import Workbench
+from workbench.kernels import CompileWatch
+watch = CompileWatch().install()
 sc = facade.load(facade.DEFAULT_SCENARIO)
 server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
 ready = facade.planner_ready(facade.to_world(sc, facade.DEFAULT_SCENARIO.parent))
@@ -114,16 +121,24 @@ app = Workbench(server, sc, facade.DEFAULT_SCENARIO)
 t_app = time.perf_counter() - t0
 pb = app.playback
 t_plan = t_play = None
+c_plan = n_plan = None
+texts = []
 while time.perf_counter() - t0 < 900:
+    if not texts or texts[-1] != pb.job_text.content:
+        texts.append(pb.job_text.content)
     if t_plan is None and pb.plan is not None:
         t_plan = time.perf_counter() - t0
+        c_plan, n_plan = watch.seconds, watch.count
     if pb.trace is not None or "failed" in pb.job_text.content:
         t_play = time.perf_counter() - t0
         break
     time.sleep(0.05)
 print(json.dumps({"app_s": t_app, "first_plan_s": t_plan, "playing_s": t_play,
                   "planner_ready": ready, "job": pb.job_text.content,
-                  "plan_seconds": getattr(pb.plan, "seconds", None)}))
+                  "plan_seconds": getattr(pb.plan, "seconds", None),
+                  "cpu_s": time.process_time(), "compile_s": watch.seconds,
+                  "compiled": watch.count, "compile_by_plan_s": c_plan,
+                  "compiled_by_plan": n_plan, "texts": texts[:40]}))
 app.stop()
 server.stop()
 """
@@ -132,6 +147,8 @@ import time
 t0 = time.perf_counter()
 import json, sys
 sys.path.insert(0, sys.argv[1])
+from workbench.kernels import CompileWatch
+watch = CompileWatch().install()
 from hawheel_core import api
 from hawheel_core.maps import build_layered_map
 from workbench import facade
@@ -145,44 +162,70 @@ c3 = time.process_time()
 api._swept_for(db, layers.resolution, w.robot.vehicle)
 t4 = time.perf_counter()
 c4 = time.process_time()
+k4 = watch.seconds
 p = facade.plan(w)
 t5 = time.perf_counter()
-print(json.dumps({"import_load_s": t1 - t0, "database_s": t2 - t1, "layers_s": t3 - t2,
+k5, n5 = watch.seconds, watch.count
+c5 = time.process_time()
+t6 = time.perf_counter()
+from hawheel_core import sim
+from hawheel_core.mpc import controller
+ctl = controller.make_controller(w.mpc, w.robot.vehicle, sim.waypoints_of(w, p))
+t7 = time.perf_counter()
+print(json.dumps({"plan_compile_s": k5 - k4, "compile_before_plan_s": k4,
+                  "compiled_by_plan": n5,
+                  "mpc_setup_s": t7 - t6, "mpc_setup_cpu_s": time.process_time() - c5,
+                  "mpc_compile_s": watch.seconds - k5, "compiled": watch.count,
+                  "import_load_s": t1 - t0, "database_s": t2 - t1, "layers_s": t3 - t2,
                   "swept_cells_s": t4 - t3, "swept_cells_cpu_s": c4 - c3, "plan_s": t5 - t4,
-                  "plan_cpu_s": time.process_time() - c4, "found": bool(p.found),
+                  "plan_cpu_s": c5 - c4, "found": bool(p.found),
                   "cpu_s": time.process_time()}))
 """
 
 
-def _fresh(code: str, cache: str) -> dict:
-    env = dict(os.environ, HAWHEEL_CACHE=cache)
+def _fresh(code: str, cache: str, numba_cache: str) -> dict:
+    env = dict(os.environ, HAWHEEL_CACHE=cache, NUMBA_CACHE_DIR=numba_cache)
     out = subprocess.run([sys.executable, "-c", code, str(ROOT)], env=env, cwd=ROOT,
                          capture_output=True, text=True, timeout=1200, check=True)
     return json.loads([ln for ln in out.stdout.splitlines() if ln.startswith("{")][-1])
 
 
+def _f(d: dict, key: str) -> float:
+    v = d.get(key)
+    return round(float(v), 2) if isinstance(v, int | float) else float("nan")
+
+
 def fresh_start() -> dict:
     """Time-to-first-plan of a fresh and of a warm workbench start (see the docstring)."""
     out: dict = {"load_avg_start": round(os.getloadavg()[0], 2)}
-    with tempfile.TemporaryDirectory() as cache:
-        cold = _fresh(START_JS, cache)
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as nb:
+        cold = _fresh(START_JS, cache, nb)
         files = sorted(p.name for p in Path(cache).iterdir())
         mb = sum(p.stat().st_size for p in Path(cache).iterdir()) / 1e6
-        warm = _fresh(START_JS, cache)
-    with tempfile.TemporaryDirectory() as cache:
-        phases = _fresh(PHASES_JS, cache)
-    print(f"fresh start (empty cache, planner ready: {cold['planner_ready']}): app built "
-          f"{cold['app_s']:.2f} s, first plan shown {cold['first_plan_s']:.2f} s, playing "
-          f"{cold['playing_s']:.2f} s ({cold['job']})", flush=True)
-    print(f"  cache after it: {mb:.1f} MB ({', '.join(files)})", flush=True)
-    print(f"warm start (same cache): first plan {warm['first_plan_s']:.2f} s, playing "
-          f"{warm['playing_s']:.2f} s", flush=True)
+        nb_files = sum(1 for _ in Path(nb).rglob("*.nbc"))
+        warm = _fresh(START_JS, cache, nb)
+    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as nb:
+        phases = _fresh(PHASES_JS, cache, nb)
+    for name, r in (("fresh start (empty HAWHEEL_CACHE and NUMBA_CACHE_DIR)", cold),
+                    ("warm start (same caches)", warm)):
+        print(f"{name}, planner ready {r['planner_ready']}: app built {r['app_s']:.2f} s, "
+              f"first plan shown {_f(r, 'first_plan_s')} s, playing {_f(r, 'playing_s')} s, "
+              f"CPU {r['cpu_s']:.1f} s; numba compiled {r['compiled']} functions in "
+              f"{r['compile_s']:.1f} s ({r['compiled_by_plan']} / "
+              f"{_f(r, 'compile_by_plan_s')} s before the plan was shown); {r['job']}",
+              flush=True)
+    print("  job texts shown (fresh): " + " | ".join(cold["texts"]), flush=True)
+    print(f"  caches after the fresh start: {mb:.1f} MB ({', '.join(files)}), "
+          f"{nb_files} numba cache files", flush=True)
     print("fresh first plan through the api: " + ", ".join(
         f"{k} {v:.2f}" for k, v in phases.items() if isinstance(v, float)), flush=True)
-    out.update(fresh_first_plan_s=round(cold["first_plan_s"], 2),
-               fresh_playing_s=round(cold["playing_s"], 2),
-               warm_first_plan_s=round(warm["first_plan_s"], 2),
-               warm_playing_s=round(warm["playing_s"], 2), fresh_cache_mb=round(mb, 1),
+    out.update(fresh_first_plan_s=_f(cold, "first_plan_s"),
+               fresh_playing_s=_f(cold, "playing_s"), fresh_cpu_s=_f(cold, "cpu_s"),
+               fresh_compile_s=_f(cold, "compile_s"), fresh_compiled=cold["compiled"],
+               warm_first_plan_s=_f(warm, "first_plan_s"),
+               warm_playing_s=_f(warm, "playing_s"), warm_cpu_s=_f(warm, "cpu_s"),
+               warm_compile_s=_f(warm, "compile_s"), warm_compiled=warm["compiled"],
+               fresh_cache_mb=round(mb, 1),
                fresh_phases={k: round(v, 2) if isinstance(v, float) else v
                              for k, v in phases.items()},
                load_avg_end=round(os.getloadavg()[0], 2))
