@@ -173,11 +173,14 @@ def planner_ready(world: World) -> bool:
 
 
 def plan(world: World, planner: str | None = None, iterations: int | None = None,
-         seed: int | None = None, progress: Progress | None = None) -> Plan:
-    """Global plan (RRT* or lattice) through ``api.plan``."""
+         seed: int | None = None, progress: Progress | None = None,
+         status: Callable[[str], None] | None = None) -> Plan:
+    """Global plan (RRT* or lattice) through ``api.plan``; ``status(text)`` hears of a
+    phase without a fraction (the planner's first setup in this process)."""
     fn = _core("api", "plan")
     rng = np.random.default_rng(world.seed if seed is None else seed)
-    status = None if progress is None else (lambda text: progress(0.0, text))
+    if status is None and progress is not None:
+        status = lambda text: progress(0.0, text)  # noqa: E731
     return _call(fn, world=world, planner=planner, iterations=iterations, rng=rng,
                  progress=_progress_adapter(progress, "planning"), status=status)
 

@@ -18,7 +18,7 @@ from collections.abc import Callable
 
 #: What a compile in a core package is reported as.
 AREAS = {"hawheel_core.rrt": "planner kernels", "hawheel_core.mpc": "MPC kernels"}
-FIRST_RUN = "first run on this machine, cached afterwards"
+FIRST_RUN = "first run on this machine or after an update; cached afterwards"
 
 
 def area_of(module: str) -> str:

@@ -21,6 +21,7 @@ import numpy as np
 
 from hawheel_core.trace import Plan, Trace
 from workbench import facade
+from workbench.kernels import FIRST_RUN, CompileWatch
 from workbench.render import SceneRenderer
 from workbench.store import ScenarioStore
 
@@ -76,6 +77,11 @@ class Playback:
         self._frame = 0
         self._plots: list[Any] = []
         self._plot_step = -1
+        self._status: str | None = None  # a job phase without a fraction (bar animated)
+        self._status_detail = ""
+        self._status_t0 = 0.0
+        self._status_shown = 0.0
+        self.kernels = CompileWatch(self._on_compile).install()
         gui = server.gui
         with gui.add_folder("Plan & run"):
             self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
@@ -138,8 +144,41 @@ class Playback:
             j.join(timeout)
 
     def _set_progress(self, frac: float, text: str) -> None:
+        if self._status is not None:
+            if frac <= 0.0:
+                return  # a 0 % report does not hide what the job is doing
+            self._status = None
+            self.progress.animated = False
         self.progress.value = 100.0 * frac
         self.job_text.content = f"{text}: {100 * frac:.0f} %"
+
+    def _set_status(self, text: str, detail: str = "") -> None:
+        """A job phase without a fraction (preparing, compiling): the text, ``detail``,
+        the seconds the phase has taken (refreshed by the timeline thread) and a striped
+        bar."""
+        if text != self._status:
+            self._status, self._status_t0 = text, time.perf_counter()
+        self._status_detail = detail
+        self.progress.value, self.progress.animated = 100.0, True  # a striped "busy" bar
+        self._show_status()
+
+    def _show_status(self) -> None:
+        text = self._status
+        if text is None:
+            return
+        self._status_shown = time.perf_counter()
+        self.job_text.content = (f"{text}: {self._status_detail}"
+                                 f"{self._status_shown - self._status_t0:.0f} s")
+
+    def _end_status(self) -> None:
+        self._status = None
+        self.progress.animated = False
+
+    def _on_compile(self, area: str, name: str) -> None:
+        """numba started compiling a kernel (any thread): say so while a job runs."""
+        if self.busy():
+            self._set_status(f"compiling {area} ({FIRST_RUN})",
+                             f"{self.kernels.count} compiled so far, ")
 
     def _job_main(self, kind: str, client: Any) -> None:
         snap = self.store.snapshot
@@ -160,8 +199,10 @@ class Playback:
                     plan = None
             if kind in ("run", "both"):
                 self._do_run(world, plan, snap.version)
+            self._end_status()
             self.progress.value = 100.0
         except Exception as exc:
+            self._end_status()
             self.job_text.content = f"**{kind} failed:** {facade.describe_error(exc)}"
             self.notify(client, f"{kind} failed", facade.describe_error(exc))
             traceback.print_exc()
@@ -174,7 +215,8 @@ class Playback:
             self._set_progress(0.0, "planning")
         t0 = time.perf_counter()
         plan = facade.plan(world, planner=self.planner.value, iterations=self.iterations,
-                           progress=self._set_progress)
+                           progress=self._set_progress, status=self._set_status)
+        self._end_status()
         self._publish_plan(plan, version)
         self.job_text.content = (f"Planned in {time.perf_counter() - t0:.1f} s "
                                  f"(found: {plan.found}).")
@@ -188,6 +230,7 @@ class Playback:
             m = facade.metrics(trace, world)
         except Exception as exc:  # metrics are optional for playback
             m = {"metrics error": str(exc)}
+        self._end_status()
         self._publish_trace(trace, m, version)
         self.job_text.content = f"Run done: {len(trace.t)} steps, reached {trace.reached}."
         return trace
@@ -336,6 +379,8 @@ class Playback:
         period = 1.0 / FPS
         nxt = time.perf_counter()
         while not self._stop.is_set():
+            if self._status is not None and time.perf_counter() - self._status_shown >= 1.0:
+                self._show_status()  # the seconds of a phase without a fraction
             if self.playing:
                 try:
                     self.tick()
@@ -350,6 +395,7 @@ class Playback:
             self._stop.wait(delay)
 
     def stop(self) -> None:
+        self.kernels.uninstall()
         self._stop.set()
         self._thread.join(timeout=2.0)
 
