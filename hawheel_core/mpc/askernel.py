@@ -67,6 +67,9 @@ B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
 # Explicit signatures (C-contiguous float64 / int64 arrays): compiled once, at import,
 # and no extra specialisations (e.g. for a literal 0 argument).
 _F1, _F2, _I1 = "f8[::1]", "f8[:, ::1]", "i8[::1]"
+# helpers are only called from the kernels: no Python/C entry points (less to compile)
+_INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,
+          "no_cfunc_wrapper": True}
 _sig = {
     "_normal": f"void({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, f8)",
     "_dots": f"void({_F2}, i8, {_F1}, {_F1})",
@@ -90,7 +93,7 @@ _sig = {
 }
 
 
-@njit(_sig["_normal"], cache=True, error_model="numpy")
+@njit(_sig["_normal"], **_INNER)
 def _normal(out, indptr, indices, data, LinvT, row, sgn):
     """out = sgn L^-1 a_row (y-space normal of a signed row)."""
     n = LinvT.shape[0]
@@ -104,7 +107,7 @@ def _normal(out, indptr, indices, data, LinvT, row, sgn):
                 out[i] += a * LinvT[j, i]
 
 
-@njit(_sig["_dots"], cache=True, error_model="numpy")
+@njit(_sig["_dots"], **_INNER)
 def _dots(QT, k, v, out):
     """out[c] = QT[c] . v for c < k, four rows per pass over v (independent sums, each
     in index order: the same bits as one row at a time, ~4x the throughput)."""
@@ -131,7 +134,7 @@ def _dots(QT, k, v, out):
         c += 1
 
 
-@njit(_sig["_orth"], cache=True, error_model="numpy")
+@njit(_sig["_orth"], **_INNER)
 def _orth(QT, k, d, dd, dperp, w, tmp):
     """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
     n = d.shape[0]
@@ -160,7 +163,7 @@ def _orth(QT, k, d, dd, dperp, w, tmp):
     return nz
 
 
-@njit(_sig["_append"], cache=True, error_model="numpy")
+@njit(_sig["_append"], **_INNER)
 def _append(QT, R, k, w, dperp, nz):
     """Column append: R[:k, k] = w, R[k, k] = |dperp|, QT[k] = dperp / |dperp|."""
     n = dperp.shape[0]
@@ -173,7 +176,7 @@ def _append(QT, R, k, w, dperp, nz):
     R[k, k] = rho
 
 
-@njit(_sig["_qr_delete"], cache=True, error_model="numpy")
+@njit(_sig["_qr_delete"], **_INNER)
 def _qr_delete(QT, R, k, j, w, rot_w):
     """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1.
 
@@ -214,7 +217,7 @@ def _qr_delete(QT, R, k, j, w, rot_w):
         R[c, k - 1] = 0.0
 
 
-@njit(_sig["_solve_upper"], cache=True, error_model="numpy")
+@njit(_sig["_solve_upper"], **_INNER)
 def _solve_upper(R, k, b, out):
     """out = R^-1 b (leading k x k of R upper triangular), by columns: the updates of
     the remaining right-hand side are independent (no long chain of additions)."""
@@ -227,7 +230,7 @@ def _solve_upper(R, k, b, out):
             out[c] -= R[c, i] * oi
 
 
-@njit(_sig["_solve_upper_t"], cache=True, error_model="numpy")
+@njit(_sig["_solve_upper_t"], **_INNER)
 def _solve_upper_t(R, k, b, out):
     """out = R^-T b."""
     for i in range(k):
@@ -237,7 +240,7 @@ def _solve_upper_t(R, k, b, out):
         out[i] = s / R[i, i]
 
 
-@njit(_sig["_inv_gram"], cache=True, error_model="numpy")
+@njit(_sig["_inv_gram"], **_INNER)
 def _inv_gram(R, k, M):
     """M[:k, :k] = (R'R)^-1 = R^-1 R^-T (columns of R^-1 by back substitution, then
     the sum of their outer products)."""
@@ -261,7 +264,7 @@ def _inv_gram(R, k, M):
                 M[a, b] += za * z[b]
 
 
-@njit(_sig["_drop_choice"], cache=True, error_model="numpy")
+@njit(_sig["_drop_choice"], **_INNER)
 def _drop_choice(M, k, lam, n_eq, j, tol, worst):
     """Which seed row to drop while the seed's multipliers are not all >= 0.
 
@@ -299,7 +302,7 @@ def _drop_choice(M, k, lam, n_eq, j, tol, worst):
     return j
 
 
-@njit(_sig["_downdate"], cache=True, error_model="numpy")
+@njit(_sig["_downdate"], **_INNER)
 def _downdate(M, k, lam, j):
     """Drop row/column j: lam -= M[:, j] lam_j / M[j, j] and the Schur complement of
     M[j, j] in M (the inverse Gram matrix of the remaining rows), compacted."""
@@ -322,7 +325,7 @@ def _downdate(M, k, lam, j):
         lam[a] = lam[a + 1]
 
 
-@njit(_sig["_argmin_from"], cache=True, error_model="numpy")
+@njit(_sig["_argmin_from"], **_INNER)
 def _argmin_from(v, a, b):
     """(first index of the minimum of v[a:b], the minimum)."""
     j = a
@@ -486,7 +489,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
     return K_PAUSED
 
 
-@njit(_sig["_step_x"], cache=True, error_model="numpy")
+@njit(_sig["_step_x"], **_INNER)
 def _step_x(x, Linv, v, t, z):
     """x += t L^-T v, as z = sum_c v_c (L^-1)[c, :] (rows of L^-1: axpys)."""
     n = x.shape[0]
@@ -500,7 +503,7 @@ def _step_x(x, Linv, v, t, z):
         x[i] += t * z[i]
 
 
-@njit(_sig["_csr_matvec"], cache=True, error_model="numpy")
+@njit(_sig["_csr_matvec"], **_INNER)
 def _csr_matvec(indptr, indices, data, x, out):
     """out = A x; four partial sums per row (long rows: no single chain of additions)."""
     for i in range(out.shape[0]):
@@ -520,7 +523,7 @@ def _csr_matvec(indptr, indices, data, x, out):
         out[i] = (s0 + s1) + (s2 + s3)
 
 
-@njit(_sig["_row_ninv"], cache=True, error_model="numpy")
+@njit(_sig["_row_ninv"], **_INNER)
 def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
     """1 / max(|L^-1 a_i|, 1e-12), cached in ninv (negative: not computed)."""
     v = ninv[i]
