@@ -3,10 +3,16 @@
 One workbench server and one page for the whole module, on a free port; the tests
 run in file order (render, click a goal, plan, run + play, upload, download).
 Skipped only when /usr/bin/chromium is absent.
+
+The waits are deadlock guards, not timings: on a fresh checkout (empty numba cache,
+as in CI) the first plan compiles the planner's kernels and the first run the MPC's,
+~27 s and ~18 s here with both caches empty at load 3.5 on 2 cores (~4 s and ~6 s
+warm), so they allow several times that.
 """
 
 from __future__ import annotations
 
+import re
 import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -31,14 +37,16 @@ pytestmark = [
 ]
 
 
-def _wait(pred: Callable[[], Any], timeout: float, what: str) -> Any:
+def _wait(pred: Callable[[], Any], timeout: float, what: str,
+          doing: Callable[[], str] | None = None) -> Any:
     t_end = time.monotonic() + timeout
     while time.monotonic() < t_end:
         v = pred()
         if v:
             return v
         time.sleep(0.1)
-    raise AssertionError(f"timed out after {timeout} s waiting for {what}")
+    now = f" (the job said: {doing()!r})" if doing is not None else ""
+    raise AssertionError(f"timed out after {timeout} s waiting for {what}{now}")
 
 
 @pytest.fixture(scope="module")
@@ -134,8 +142,11 @@ def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
                     "(the first plan would build it for minutes)")
     page.get_by_role("tab", name="Play").click()
     page.get_by_role("button", name="Plan", exact=True).click()
+    # The page follows the job while it runs (compiling, preparing, planning: N %).
+    page.get_by_text(re.compile(r"^(compiling|preparing|planning|Planned)")).first.wait_for(
+        timeout=60_000)
     _wait(lambda: wb.playback.plan is not None or "failed" in wb.playback.job_text.content,
-          90, "the plan")
+          240, "the plan", lambda: wb.playback.job_text.content)
     assert wb.playback.plan is not None, wb.playback.job_text.content
     tree = wb.renderer.nodes["/plan/tree"]
     path = wb.renderer.nodes["/plan/path"]
@@ -144,11 +155,12 @@ def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
 
 
 def test_play_advances_the_timeline(wb: Workbench, page: Any) -> None:
-    _wait(lambda: not wb.playback.busy(), 60, "the previous job to end")
+    _wait(lambda: not wb.playback.busy(), 120, "the previous job to end",
+          lambda: wb.playback.job_text.content)
     page.get_by_role("tab", name="Play").click()
     page.get_by_role("button", name="Run closed loop").click()
     _wait(lambda: wb.playback.trace is not None or "failed" in wb.playback.job_text.content,
-          120, "the closed-loop run")
+          240, "the closed-loop run", lambda: wb.playback.job_text.content)
     assert wb.playback.trace is not None, wb.playback.job_text.content
     assert wb.playback.t == 0.0
     page.get_by_role("button", name="Play", exact=True).click()
