@@ -9,7 +9,8 @@ r, symmetry element s and start cell b = ``pos_sat[p]``:
   bounding box corners c of k, for the occupied cells and for the crowded cells (p > 0);
   both 0 -> crowd 0;
 * collision (only when the occupied box count is > 0): run q of r spans the flat cells
-  ``[a, e)`` (``a = base + run_off[s, q, 0]``, ``e = base + run_off[s, q, 1]``, base the
+  ``[a, e)`` (``a = base + run_off[s, q]``, ``e = a + run_cstart[q + 1] - run_cstart[q]``
+  (its number of cells: ``run_cstart`` has a sentinel, the total cell count), base the
   position in row or column space by the parity of s); it holds an occupied cell iff
   ``occ[e] - occ[a] > 0`` -> crowd inf;
 * crowd: ``sum over runs holding a crowded cell of`` ``p(a) W_q`` when the run holds no
@@ -54,23 +55,24 @@ def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos
     base = pos_base[p, 1 - (s & 1)]
     if occ_box > 0:
         for q in range(r0, r1):
-            if occ[base + run_off[s, q, 1]] - occ[base + run_off[s, q, 0]] > 0:
+            a = base + run_off[s, q]
+            if occ[a + run_cstart[q + 1] - run_cstart[q]] - occ[a] > 0:
                 return math.inf
     if crowd_box == 0:
         return 0.0
     total = 0.0
     up = asc[s]
     for q in range(r0, r1):
-        a = base + run_off[s, q, 0]
-        e = base + run_off[s, q, 1]
+        a = base + run_off[s, q]
+        cs = run_cstart[q]
+        m = run_cstart[q + 1] - cs
+        e = a + m
         if crowded[e] - crowded[a] == 0:
             continue
         if change[e - 1] - change[a] == 0:
             total += prob[a] * run_dwell[q]
         else:
-            cs = run_cstart[q]
             acc = 0.0
-            m = e - a
             for i in range(m):
                 f = a + i if up else e - 1 - i
                 acc += np.float64(cell_dwell[cs + i]) * prob[f]

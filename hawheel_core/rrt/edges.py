@@ -23,9 +23,10 @@ SPEC 5) as *runs*: maximal stretches of consecutive cells in one column (the ord
 which ``primitives.footprint`` lists them, so no sort is needed). A table primitive is
 its representative mapped by ``sym`` (mirror y -> -y - 1, then quarter turns
 (x, y) -> (-y - 1, x), exact on the map grid): a column run maps to a column run (even
-number of quarter turns) or a row run (odd). Per symmetry element the runs'
-start / end offsets are precomputed, in a "row space" (prefix sums along rows, stride
-mw + 1) or a "column space" (prefix sums along columns of the transposed layers).
+number of quarter turns) or a row run (odd). Per symmetry element the runs' start
+offsets are precomputed (int32; one past the end is the start plus the run's number of
+cells), in a "row space" (prefix sums along rows, stride mw + 1) or a "column space"
+(prefix sums along columns of the transposed layers).
 
 Speed: two summed-area tables (occupied cells; cells with p > 0) answer in four
 look-ups each whether the primitive's bounding box holds an obstacle / a crowd; only
@@ -171,11 +172,13 @@ class EdgeModel:
     run_ptr: np.ndarray
     """(R + 1,) CSR of the row runs of each representative."""
     run_off: np.ndarray
-    """(8, Q, 2) per symmetry element, start and one-past-end offsets of every run."""
+    """(8, Q) int32 per symmetry element, the start offset of every run (one past its
+    end: start + ``run_len``)."""
     run_dwell: np.ndarray
     """(Q,) total dwell of each run [s] (normalised, see the module docstring)."""
     run_cstart: np.ndarray
-    """(Q,) first cell of each run in ``cells`` / ``dwell``."""
+    """(Q,) first cell of each run in ``cells`` / ``dwell`` (a view of the kernels'
+    (Q + 1,) array, whose last entry is the number of cells)."""
     run_len: np.ndarray
     occ: np.ndarray
     """Row-space then column-space prefix counts of occupied cells, flat."""
@@ -280,9 +283,8 @@ class EdgeModel:
         rl = self.run_ptr[rd + 1] - rs
         grp = np.repeat(np.arange(pos.size), rl)
         idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
-        off = self.run_off.reshape(-1, 2)[sd[grp] * self.run_dwell.shape[0] + idx]
-        bg = base[grp]
-        return grp, idx, bg + off[:, 0], bg + off[:, 1], sd
+        a = base[grp] + self.run_off.reshape(-1)[sd[grp] * self.run_dwell.shape[0] + idx]
+        return grp, idx, a, a + self.run_len[idx], sd
 
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
                    runs: np.ndarray) -> np.ndarray:
@@ -337,10 +339,9 @@ class EdgeModel:
         r = self.rep.item(k)
         sy = self.sym.item(k)
         r0, r1 = self.run_ptr.item(r), self.run_ptr.item(r + 1)
-        off = self.run_off[sy, r0:r1]
         base = self.pos_base.item(pos, 1 - (sy & 1))
-        ra = off[:, 0] + base
-        rb = off[:, 1] + base
+        ra = self.run_off[sy, r0:r1] + base
+        rb = ra + self.run_len[r0:r1]
         if occ_box and (self.occ[rb] - self.occ[ra]).any():
             return math.inf
         if crowd_box == 0:
@@ -727,12 +728,15 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
     # (one symmetry element at a time: no int32 copy of the whole (8, Q, 3) table)
-    run_off = np.empty((8, geo.run_base.shape[0], 2), dtype=np.int32)
+    run_off = np.empty((8, geo.run_base.shape[0]), dtype=np.int32)
     for sy in range(8):
         rs = geo.run_sym[sy].astype(np.int32)
         stride, base0 = (w1, 0) if sy % 2 == 1 else (h1, n_row)
-        run_off[sy, :, 0] = base0 + rs[:, 0] * stride + rs[:, 1]
-        run_off[sy, :, 1] = base0 + rs[:, 0] * stride + rs[:, 2] + 1
+        run_off[sy] = base0 + rs[:, 0] * stride + rs[:, 1]
+    # the kernels' run_cstart has a sentinel (the cell count): run q has
+    # run_cstart[q + 1] - run_cstart[q] cells; the model keeps a view without it
+    n_cells = int(geo.run_cstart[-1] + geo.run_len[-1]) if geo.run_len.size else 0
+    cstart = np.append(geo.run_cstart, n_cells).astype(np.int64)
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
@@ -754,7 +758,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
         corners=corners,
         rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off,
-        run_dwell=geo.run_dwell, run_cstart=geo.run_cstart, run_len=geo.run_len,
+        run_dwell=geo.run_dwell, run_cstart=cstart[:-1], run_len=geo.run_len,
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
@@ -764,7 +768,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,
                       model.sym, model.run_ptr, model.run_off, model.pos_base, model.occ,
                       model.crowded, model.change, model.prob, model.run_dwell,
-                      model.run_cstart, np.ascontiguousarray(geo.cell_dwell),
+                      cstart, np.ascontiguousarray(geo.cell_dwell),
                       float(geo.dwell_scale), _SYM_ASC)
         warm_kernels(model)
     return model
