@@ -152,24 +152,24 @@ def crowd_floor(edges, table: PrimitiveTable, inv: np.ndarray, n_moves: int,
     with A_k / B_k k's dwell in S minus E / in E. Per move (the relaxation drops the
     heading) A, B are the least A_k, B_k of its primitives; Q(x) is the least
     probability over the square at lattice position x."""
-    if edges is None or edges.w_p <= 0 or edges.kern is None or edges.run_sym is None \
+    if edges is None or edges.w_p <= 0 or edges.kern is None or edges.run_base is None \
             or not bool(edges.sat_crowd[-1] > 0):
         return None
     from hawheel_core.rrt.edgekernel import square_dwell
 
     ratio = int(edges.pos_base[1, 0] - edges.pos_base[0, 0])
-    key = (id(edges.run_sym), id(table), ratio, half)
-    if _DWELL and _DWELL[0][0] == key and _DWELL[0][1] is edges.run_sym:
+    key = (id(edges.run_base), id(table), ratio, half)
+    if _DWELL and _DWELL[0][0] == key and _DWELL[0][1] is edges.run_base:
         d_start, d_end = _DWELL[0][2]
     else:
         k = edges.kern
         d_start, d_end = np.zeros(table.n), np.zeros(table.n)
         square_dwell(edges.rep, edges.sym, np.asarray(table.dx, np.int64) * ratio,
                      np.asarray(table.dy, np.int64) * ratio, half, edges.run_ptr,
-                     edges.run_sym, edges.run_cstart, k[15], float(k[16]), k[17],
-                     d_start, d_end)
+                     edges.run_base, edges.run_cstart, k[15], float(k[16]), d_start,
+                     d_end)
         _DWELL.clear()
-        _DWELL.append((key, edges.run_sym, (d_start, d_end)))
+        _DWELL.append((key, edges.run_base, (d_start, d_end)))
     a = np.full(n_moves, np.inf)
     b = np.full(n_moves, np.inf)
     np.minimum.at(a, inv, d_start)

@@ -138,30 +138,40 @@ def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, pos_sat, corners, sat,
 
 
 @njit(cache=True)
-def square_dwell(rep, sym, ex, ey, r, run_ptr, run_sym, run_cstart, cell_dwell, scale, asc,
+def square_dwell(rep, sym, ex, ey, r, run_ptr, run_base, run_cstart, cell_dwell, scale,
                  d_start, d_end):
     """Per primitive k: its normalised dwell in the cells of the square S = [-r, r)^2
     around its start point that are not in the square E of the same size around its
-    end point (``ex[k], ey[k]`` cells away), and in E (``bounds``' crowd floor)."""
+    end point (``ex[k], ey[k]`` cells away), and in E (``bounds``' crowd floor).
+
+    The cells come from the representative's base column runs ``run_base`` (x, first y,
+    last y; cell i of run q is (x, y0 + i), dwell ``cell_dwell[run_cstart[q] + i]``),
+    each mapped by k's symmetry element as ``edges.transform_cells`` does: mirror
+    y -> -y - 1 when s >= 4, then s mod 4 quarter turns (x, y) -> (-y - 1, x)."""
     for k in range(rep.shape[0]):
         rr = rep[k]
         s = sym[k]
-        up = asc[s]
-        row = (s & 1) == 1
+        mirror = s >= 4
+        turns = s & 3
         xe, ye = ex[k], ey[k]
         a = 0.0
         e = 0.0
         for q in range(run_ptr[rr], run_ptr[rr + 1]):
-            line = np.int64(run_sym[s, q, 0])
-            f = np.int64(run_sym[s, q, 1])
-            last = np.int64(run_sym[s, q, 2])
+            bx = np.int64(run_base[q, 0])
+            y0 = np.int64(run_base[q, 1])
             cs = run_cstart[q]
-            for i in range(last - f + 1):
-                t = f + i if up else last - i
-                if row:
-                    x, y = t, line
+            for i in range(np.int64(run_base[q, 2]) - y0 + 1):
+                by = y0 + i
+                if mirror:
+                    by = -by - 1
+                if turns == 0:
+                    x, y = bx, by
+                elif turns == 1:
+                    x, y = -by - 1, bx
+                elif turns == 2:
+                    x, y = -bx - 1, -by - 1
                 else:
-                    x, y = line, t
+                    x, y = by, -bx - 1
                 in_e = xe - r <= x < xe + r and ye - r <= y < ye + r
                 if in_e:
                     e += cell_dwell[cs + i]

@@ -207,8 +207,9 @@ class EdgeModel:
     """Sorted flat (like ``prob``) indices c where the probability differs from c - 1."""
     n_evaluated: int = 0
     """Edges evaluated so far (cache misses), for benchmarks."""
-    run_sym: np.ndarray | None = None
-    """(8, Q, 3) ``RunGeometry.run_sym`` (the runs in cell offsets, for ``bounds``)."""
+    run_base: np.ndarray | None = None
+    """(Q, 3) int16 ``RunGeometry.run_base``: the base column runs in cell offsets (for
+    ``bounds``; a symmetry element's runs follow by ``sym_runs``)."""
     kern: tuple | None = None
     """``exposure`` mode: the arrays of the compiled path (``edgekernel``), in its order;
     None = the numpy path only."""
@@ -727,10 +728,10 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
-    # (one symmetry element at a time: no int32 copy of the whole (8, Q, 3) table)
+    # (one symmetry element at a time from the base runs: no (8, Q, 3) table is kept)
     run_off = np.empty((8, geo.run_base.shape[0]), dtype=np.int32)
     for sy in range(8):
-        rs = geo.run_sym[sy].astype(np.int32)
+        rs = sym_runs(geo.run_base, sy)
         stride, base0 = (w1, 0) if sy % 2 == 1 else (h1, n_row)
         run_off[sy] = base0 + rs[:, 0] * stride + rs[:, 1]
     # the kernels' run_cstart has a sentinel (the cell count): run q has
@@ -762,7 +763,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
-        dwell_scale=geo.dwell_scale, run_sym=geo.run_sym,
+        dwell_scale=geo.dwell_scale, run_base=geo.run_base,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
     if mode == "exposure" and geo.cell_dwell is not None:
         model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,
