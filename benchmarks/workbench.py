@@ -26,7 +26,9 @@ Measures, in one process (the server) driving Debian Chromium through Playwright
   numba compiled (``workbench.kernels.CompileWatch``: functions, seconds of outermost
   compilations, the part before the plan was shown), ``fresh_phases`` the compile time
   inside the plan (``plan_compile_s``) and the MPC controller setup
-  (``mpc_setup_s``, ``mpc_compile_s``).
+  (``mpc_setup_s``, ``mpc_compile_s``); ``fresh_max_poll_gap_s`` is the longest wait of
+  a Python thread polling every 50 ms meanwhile (does the GIL let the server's thread
+  answer the page while the kernels compile?).
 
 Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms.
 Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]
@@ -123,7 +125,10 @@ pb = app.playback
 t_plan = t_play = None
 c_plan = n_plan = None
 texts = []
+gap, last = 0.0, time.perf_counter()
 while time.perf_counter() - t0 < 900:
+    now = time.perf_counter()
+    gap, last = max(gap, now - last), now
     if not texts or texts[-1] != pb.job_text.content:
         texts.append(pb.job_text.content)
     if t_plan is None and pb.plan is not None:
@@ -138,7 +143,7 @@ print(json.dumps({"app_s": t_app, "first_plan_s": t_plan, "playing_s": t_play,
                   "plan_seconds": getattr(pb.plan, "seconds", None),
                   "cpu_s": time.process_time(), "compile_s": watch.seconds,
                   "compiled": watch.count, "compile_by_plan_s": c_plan,
-                  "compiled_by_plan": n_plan, "texts": texts[:40]}))
+                  "compiled_by_plan": n_plan, "texts": texts[:40], "max_poll_gap_s": gap}))
 app.stop()
 server.stop()
 """
@@ -212,7 +217,8 @@ def fresh_start() -> dict:
               f"first plan shown {_f(r, 'first_plan_s')} s, playing {_f(r, 'playing_s')} s, "
               f"CPU {r['cpu_s']:.1f} s; numba compiled {r['compiled']} functions in "
               f"{r['compile_s']:.1f} s ({r['compiled_by_plan']} / "
-              f"{_f(r, 'compile_by_plan_s')} s before the plan was shown); {r['job']}",
+              f"{_f(r, 'compile_by_plan_s')} s before the plan was shown); longest gap of a "
+              f"50 ms polling thread {r['max_poll_gap_s']:.2f} s; {r['job']}",
               flush=True)
     print("  job texts shown (fresh): " + " | ".join(cold["texts"]), flush=True)
     print(f"  caches after the fresh start: {mb:.1f} MB ({', '.join(files)}), "
@@ -222,6 +228,7 @@ def fresh_start() -> dict:
     out.update(fresh_first_plan_s=_f(cold, "first_plan_s"),
                fresh_playing_s=_f(cold, "playing_s"), fresh_cpu_s=_f(cold, "cpu_s"),
                fresh_compile_s=_f(cold, "compile_s"), fresh_compiled=cold["compiled"],
+               fresh_max_poll_gap_s=_f(cold, "max_poll_gap_s"),
                warm_first_plan_s=_f(warm, "first_plan_s"),
                warm_playing_s=_f(warm, "playing_s"), warm_cpu_s=_f(warm, "cpu_s"),
                warm_compile_s=_f(warm, "compile_s"), warm_compiled=warm["compiled"],
