@@ -6,7 +6,7 @@ The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (``P = L L'``) is solved as
 * ``A`` is kept in CSR (``indptr``, ``indices``, ``data``): ``A x`` costs nnz(A), and
   a row's y-space normal is ``g_i = L^-1 a_i = sum_j a_ij (L^-T)[j, :]`` (``LinvT`` is
   ``L^-T``, upper triangular, C order).
-* The working set W (k rows; equalities first) is factorised as
+* The working set W (k rows; equalities first) is factorised (``mpc.qrupdate``) as
   ``G_W = [g_w1 ... g_wk] = Q R``: ``QT`` (rows 0..k-1) holds Q' (orthonormal rows),
   ``R`` (leading k x k) is upper triangular. Appending g: ``w = Q'g``,
   ``g_perp = g - Q w`` (one re-orthogonalisation pass when ``|g_perp|^2 < |g|^2 / 2``),
@@ -46,6 +46,16 @@ import math
 import numpy as np
 from numba import njit
 
+from hawheel_core.mpc.qrupdate import (
+    append,
+    downdate,
+    inv_gram,
+    orth,
+    qr_delete,
+    solve_upper,
+    solve_upper_t,
+)
+
 K_SOLVED = 0
 K_INFEASIBLE = 1
 K_MAX_ITER = 2
@@ -72,15 +82,7 @@ _INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,
           "no_cfunc_wrapper": True}
 _sig = {
     "_normal": f"void({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, f8)",
-    "_dots": f"void({_F2}, i8, {_F1}, {_F1})",
-    "_orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
-    "_append": f"void({_F2}, {_F2}, i8, {_F1}, {_F1}, f8)",
-    "_qr_delete": f"void({_F2}, {_F2}, i8, i8, {_F1}, b1)",
-    "_solve_upper": f"void({_F2}, i8, {_F1}, {_F1})",
-    "_solve_upper_t": f"void({_F2}, i8, {_F1}, {_F1})",
-    "_inv_gram": f"void({_F2}, i8, {_F2})",
     "_drop_choice": f"i8({_F2}, i8, {_F1}, i8, i8, f8, {_F1})",
-    "_downdate": f"void({_F2}, i8, {_F1}, i8)",
     "_argmin_from": f"Tuple((i8, f8))({_F1}, i8, i8)",
     "seed": f"i8({_I1}, {_I1}, {_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F1}, {_F1}, b1, f8, "
             f"{_F2}, {_F2}, {_F1}, {_I1}, {_F1}, {_F1}, {_F2}, {_F2}, {_I1}, {_F1})",
@@ -105,163 +107,6 @@ def _normal(out, indptr, indices, data, LinvT, row, sgn):
             j = indices[t]
             for i in range(j, n):  # (L^-T)[j, :] = (L^-1)[:, j], zero left of j
                 out[i] += a * LinvT[j, i]
-
-
-@njit(_sig["_dots"], **_INNER)
-def _dots(QT, k, v, out):
-    """out[c] = QT[c] . v for c < k, four rows per pass over v (independent sums, each
-    in index order: the same bits as one row at a time, ~4x the throughput)."""
-    n = v.shape[0]
-    c = 0
-    while c + 4 <= k:
-        s0 = s1 = s2 = s3 = 0.0
-        for i in range(n):
-            vi = v[i]
-            s0 += QT[c, i] * vi
-            s1 += QT[c + 1, i] * vi
-            s2 += QT[c + 2, i] * vi
-            s3 += QT[c + 3, i] * vi
-        out[c] = s0
-        out[c + 1] = s1
-        out[c + 2] = s2
-        out[c + 3] = s3
-        c += 4
-    while c < k:
-        s0 = 0.0
-        for i in range(n):
-            s0 += QT[c, i] * v[i]
-        out[c] = s0
-        c += 1
-
-
-@njit(_sig["_orth"], **_INNER)
-def _orth(QT, k, d, dd, dperp, w, tmp):
-    """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
-    n = d.shape[0]
-    for i in range(n):
-        dperp[i] = d[i]
-    if k == 0:
-        return dd
-    _dots(QT, k, d, w)
-    for c in range(k):
-        s = w[c]
-        for i in range(n):
-            dperp[i] -= s * QT[c, i]
-    nz = 0.0
-    for i in range(n):
-        nz += dperp[i] * dperp[i]
-    if nz < 0.5 * dd:  # cancellation: one re-orthogonalisation pass
-        _dots(QT, k, dperp, tmp)
-        for c in range(k):
-            s = tmp[c]
-            w[c] += s
-            for i in range(n):
-                dperp[i] -= s * QT[c, i]
-        nz = 0.0
-        for i in range(n):
-            nz += dperp[i] * dperp[i]
-    return nz
-
-
-@njit(_sig["_append"], **_INNER)
-def _append(QT, R, k, w, dperp, nz):
-    """Column append: R[:k, k] = w, R[k, k] = |dperp|, QT[k] = dperp / |dperp|."""
-    n = dperp.shape[0]
-    rho = math.sqrt(nz)
-    for i in range(n):
-        QT[k, i] = dperp[i] / rho
-    for i in range(k):
-        R[i, k] = w[i]
-        R[k, i] = 0.0
-    R[k, k] = rho
-
-
-@njit(_sig["_qr_delete"], **_INNER)
-def _qr_delete(QT, R, k, j, w, rot_w):
-    """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1.
-
-    With ``rot_w``, ``w = Q'd`` (k entries) is rotated along: afterwards ``w[:k-1]`` is
-    Q'd for the new Q and ``w[k-1]`` is d's component along the direction that left
-    (``QT[k-1]``)."""
-    n = QT.shape[1]
-    for i in range(k):
-        for c in range(j, k - 1):
-            R[i, c] = R[i, c + 1]
-    for i in range(j, k - 1):
-        a = R[i, i]
-        b = R[i + 1, i]
-        if b == 0.0:
-            continue
-        h = math.hypot(a, b)
-        c = a / h
-        s = b / h
-        R[i, i] = h
-        R[i + 1, i] = 0.0
-        for col in range(i + 1, k - 1):
-            r1 = R[i, col]
-            r2 = R[i + 1, col]
-            R[i, col] = c * r1 + s * r2
-            R[i + 1, col] = -s * r1 + c * r2
-        for t in range(n):
-            q1 = QT[i, t]
-            q2 = QT[i + 1, t]
-            QT[i, t] = c * q1 + s * q2
-            QT[i + 1, t] = -s * q1 + c * q2
-        if rot_w:
-            w1 = w[i]
-            w2 = w[i + 1]
-            w[i] = c * w1 + s * w2
-            w[i + 1] = -s * w1 + c * w2
-    for c in range(k):
-        R[k - 1, c] = 0.0
-        R[c, k - 1] = 0.0
-
-
-@njit(_sig["_solve_upper"], **_INNER)
-def _solve_upper(R, k, b, out):
-    """out = R^-1 b (leading k x k of R upper triangular), by columns: the updates of
-    the remaining right-hand side are independent (no long chain of additions)."""
-    for i in range(k):
-        out[i] = b[i]
-    for i in range(k - 1, -1, -1):
-        oi = out[i] / R[i, i]
-        out[i] = oi
-        for c in range(i):
-            out[c] -= R[c, i] * oi
-
-
-@njit(_sig["_solve_upper_t"], **_INNER)
-def _solve_upper_t(R, k, b, out):
-    """out = R^-T b."""
-    for i in range(k):
-        s = b[i]
-        for c in range(i):
-            s -= R[c, i] * out[c]
-        out[i] = s / R[i, i]
-
-
-@njit(_sig["_inv_gram"], **_INNER)
-def _inv_gram(R, k, M):
-    """M[:k, :k] = (R'R)^-1 = R^-1 R^-T (columns of R^-1 by back substitution, then
-    the sum of their outer products)."""
-    RiT = np.zeros((k, k))  # row c: column c of R^-1 (entries 0..c)
-    for c in range(k):
-        z = RiT[c]
-        z[c] = 1.0
-        for i in range(c, -1, -1):
-            zi = z[i] / R[i, i]
-            z[i] = zi
-            for a in range(i):
-                z[a] -= R[a, i] * zi
-    for a in range(k):
-        for b in range(k):
-            M[a, b] = 0.0
-    for c in range(k):
-        z = RiT[c]
-        for a in range(c + 1):
-            za = z[a]
-            for b in range(c + 1):
-                M[a, b] += za * z[b]
 
 
 @njit(_sig["_drop_choice"], **_INNER)
@@ -300,29 +145,6 @@ def _drop_choice(M, k, lam, n_eq, j, tol, worst):
     if best >= 0 and worst[best] > worst[j]:
         return best
     return j
-
-
-@njit(_sig["_downdate"], **_INNER)
-def _downdate(M, k, lam, j):
-    """Drop row/column j: lam -= M[:, j] lam_j / M[j, j] and the Schur complement of
-    M[j, j] in M (the inverse Gram matrix of the remaining rows), compacted."""
-    f = lam[j] / M[j, j]
-    for a in range(k):
-        lam[a] -= M[a, j] * f
-    g = 1.0 / M[j, j]
-    mj = M[j, :k].copy()
-    for a in range(k):
-        maj = M[a, j] * g
-        for b in range(k):
-            M[a, b] -= maj * mj[b]
-    for a in range(k):
-        for b in range(j, k - 1):
-            M[a, b] = M[a, b + 1]
-    for a in range(j, k - 1):
-        for b in range(k - 1):
-            M[a, b] = M[a + 1, b]
-    for a in range(j, k - 1):
-        lam[a] = lam[a + 1]
 
 
 @njit(_sig["_argmin_from"], **_INNER)
@@ -413,7 +235,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
         dd = 0.0
         for c in range(n):
             dd += d[c] * d[c]
-        nz = _orth(QT, k, d, dd, dperp, w, tmp)
+        nz = orth(QT, k, d, dd, dperp, w, tmp)
         rho = math.sqrt(nz)
         if not rho > PIVOT * max(rmax, rho):
             if t < n_eq_c:
@@ -422,7 +244,7 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
             continue
         if rho > rmax:
             rmax = rho
-        _append(QT, R, k, w, dperp, nz)
+        append(QT, R, k, w, dperp, nz)
         rows[k] = i
         sign[k] = s
         ai = 0.0
@@ -437,18 +259,18 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
     M = np.empty((n, n))
     worst = np.empty(n)
     while k > 0:
-        _solve_upper_t(R, k, rhs, tmp)
-        _solve_upper(R, k, tmp, lam)
+        solve_upper_t(R, k, rhs, tmp)
+        solve_upper(R, k, tmp, lam)
         if k == n_eq or _argmin_from(lam, n_eq, k)[1] >= -tol:
             break
-        _inv_gram(R, k, M)
+        inv_gram(R, k, M)
         while k > n_eq:
             j, lj = _argmin_from(lam, n_eq, k)
             if lj >= -tol:
                 break
             j = _drop_choice(M, k, lam, n_eq, j, tol, worst)
-            _downdate(M, k, lam, j)
-            _qr_delete(QT, R, k, j, w, False)
+            downdate(M, k, lam, j)
+            qr_delete(QT, R, k, j, w, False)
             for c in range(j, k - 1):
                 rows[c] = rows[c + 1]
                 sign[c] = sign[c + 1]
@@ -644,9 +466,9 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             nz = fstate[F_NZ]
             istate[I_ORTH] = 0
         else:
-            nz = _orth(QT, k, d, dd, dperp, w, buf)
+            nz = orth(QT, k, d, dd, dperp, w, buf)
         if k:
-            _solve_upper(R, k, w, r)
+            solve_upper(R, k, w, r)
         t1 = -s_p / nz if (nz > 1e-20 * max(1.0, dd) and k < n) else np.inf
         jd = -1
         t2 = np.inf
@@ -664,7 +486,7 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             for c in range(k):
                 lam[c] -= t1 * r[c]
             lam[k] = up + t1
-            _append(QT, R, k, w, dperp, nz)
+            append(QT, R, k, w, dperp, nz)
             rows[k] = p
             sign[k] = sp_
             if sp_ > 0.0:
@@ -690,7 +512,7 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             rows[c] = rows[c + 1]
             sign[c] = sign[c + 1]
             lam[c] = lam[c + 1]
-        _qr_delete(QT, R, k, jd, w, True)
+        qr_delete(QT, R, k, jd, w, True)
         k -= 1
         # same entering row: dperp gains d's component along the direction that left
         wl = w[k]

@@ -1,0 +1,228 @@
+"""Compiled dense QR updating for the active-set kernels (``mpc.askernel``).
+
+A k-column factorisation ``G = Q R`` (``G`` n x k, k <= n) is kept in preallocated
+arrays: ``QT`` (n x n, rows 0..k-1 hold Q', orthonormal rows) and ``R`` (n x n, the
+leading k x k upper triangular, positive diagonal).
+
+* :func:`orth`: ``w = Q'd`` and ``d_perp = d - Q w`` with one re-orthogonalisation
+  pass (``w += Q'd_perp``, ``d_perp -= Q Q'd_perp``) when ``|d_perp|^2 < |d|^2 / 2``
+  (cancellation); the dot products run four rows per pass (:func:`dots`: independent
+  sums, each in index order).
+* :func:`append`: ``R <- [[R, w], [0, |d_perp|]]``, ``Q <- [Q, d_perp / |d_perp|]``.
+* :func:`qr_delete`: drop column j: R's columns j+1.. shift left, and Givens rotations
+  ``[c s; -s c]`` (``c = a / hypot(a, b)``, ``s = b / hypot(a, b)``, a = R[i, i],
+  b = R[i+1, i]) on rows (i, i+1) of R and columns (i, i+1) of Q, i = j..k-2, restore
+  the triangle; optionally ``w = Q'd`` is rotated along (then ``w[k-1]`` is d's
+  component along the column that left, ``QT[k-1]``).
+* :func:`solve_upper` / :func:`solve_upper_t`: ``R^-1 b`` (by columns: independent
+  updates of the right-hand side) and ``R^-T b``.
+* :func:`inv_gram`: ``M = (R'R)^-1 = R^-1 R^-T`` (= ``(G'G)^-1``), and
+  :func:`downdate`: dropping column j of G turns M into the Schur complement
+  ``M - M[:, j] M[j, :] / M[j, j]`` (row and column j removed) and a multiplier vector
+  ``lam`` of ``G'G lam = b`` into ``lam - M[:, j] lam_j / M[j, j]``.
+
+No BLAS, no ``fastmath``: bitwise reproducible. Explicit signatures (C-contiguous
+float64 arrays, int64/float64 scalars), cached; no Python entry points (only the
+kernels call these).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+_F1, _F2 = "f8[::1]", "f8[:, ::1]"
+_INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,
+          "no_cfunc_wrapper": True}
+_sig = {
+    "dots": f"void({_F2}, i8, {_F1}, {_F1})",
+    "orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
+    "append": f"void({_F2}, {_F2}, i8, {_F1}, {_F1}, f8)",
+    "qr_delete": f"void({_F2}, {_F2}, i8, i8, {_F1}, b1)",
+    "solve_upper": f"void({_F2}, i8, {_F1}, {_F1})",
+    "solve_upper_t": f"void({_F2}, i8, {_F1}, {_F1})",
+    "inv_gram": f"void({_F2}, i8, {_F2})",
+    "downdate": f"void({_F2}, i8, {_F1}, i8)",
+}
+
+
+@njit(_sig["dots"], **_INNER)
+def dots(QT, k, v, out):
+    """out[c] = QT[c] . v for c < k, four rows per pass over v (independent sums, each
+    in index order: the same bits as one row at a time, ~4x the throughput)."""
+    n = v.shape[0]
+    c = 0
+    while c + 4 <= k:
+        s0 = s1 = s2 = s3 = 0.0
+        for i in range(n):
+            vi = v[i]
+            s0 += QT[c, i] * vi
+            s1 += QT[c + 1, i] * vi
+            s2 += QT[c + 2, i] * vi
+            s3 += QT[c + 3, i] * vi
+        out[c] = s0
+        out[c + 1] = s1
+        out[c + 2] = s2
+        out[c + 3] = s3
+        c += 4
+    while c < k:
+        s0 = 0.0
+        for i in range(n):
+            s0 += QT[c, i] * v[i]
+        out[c] = s0
+        c += 1
+
+
+@njit(_sig["orth"], **_INNER)
+def orth(QT, k, d, dd, dperp, w, tmp):
+    """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
+    n = d.shape[0]
+    for i in range(n):
+        dperp[i] = d[i]
+    if k == 0:
+        return dd
+    dots(QT, k, d, w)
+    for c in range(k):
+        s = w[c]
+        for i in range(n):
+            dperp[i] -= s * QT[c, i]
+    nz = 0.0
+    for i in range(n):
+        nz += dperp[i] * dperp[i]
+    if nz < 0.5 * dd:  # cancellation: one re-orthogonalisation pass
+        dots(QT, k, dperp, tmp)
+        for c in range(k):
+            s = tmp[c]
+            w[c] += s
+            for i in range(n):
+                dperp[i] -= s * QT[c, i]
+        nz = 0.0
+        for i in range(n):
+            nz += dperp[i] * dperp[i]
+    return nz
+
+
+@njit(_sig["append"], **_INNER)
+def append(QT, R, k, w, dperp, nz):
+    """Column append: R[:k, k] = w, R[k, k] = |dperp|, QT[k] = dperp / |dperp|."""
+    n = dperp.shape[0]
+    rho = math.sqrt(nz)
+    for i in range(n):
+        QT[k, i] = dperp[i] / rho
+    for i in range(k):
+        R[i, k] = w[i]
+        R[k, i] = 0.0
+    R[k, k] = rho
+
+
+@njit(_sig["qr_delete"], **_INNER)
+def qr_delete(QT, R, k, j, w, rot_w):
+    """Delete column j of the k-column factorisation Q R (Givens), leaving k - 1.
+
+    With ``rot_w``, ``w = Q'd`` (k entries) is rotated along: afterwards ``w[:k-1]`` is
+    Q'd for the new Q and ``w[k-1]`` is d's component along the direction that left
+    (``QT[k-1]``)."""
+    n = QT.shape[1]
+    for i in range(k):
+        for c in range(j, k - 1):
+            R[i, c] = R[i, c + 1]
+    for i in range(j, k - 1):
+        a = R[i, i]
+        b = R[i + 1, i]
+        if b == 0.0:
+            continue
+        h = math.hypot(a, b)
+        c = a / h
+        s = b / h
+        R[i, i] = h
+        R[i + 1, i] = 0.0
+        for col in range(i + 1, k - 1):
+            r1 = R[i, col]
+            r2 = R[i + 1, col]
+            R[i, col] = c * r1 + s * r2
+            R[i + 1, col] = -s * r1 + c * r2
+        for t in range(n):
+            q1 = QT[i, t]
+            q2 = QT[i + 1, t]
+            QT[i, t] = c * q1 + s * q2
+            QT[i + 1, t] = -s * q1 + c * q2
+        if rot_w:
+            w1 = w[i]
+            w2 = w[i + 1]
+            w[i] = c * w1 + s * w2
+            w[i + 1] = -s * w1 + c * w2
+    for c in range(k):
+        R[k - 1, c] = 0.0
+        R[c, k - 1] = 0.0
+
+
+@njit(_sig["solve_upper"], **_INNER)
+def solve_upper(R, k, b, out):
+    """out = R^-1 b (leading k x k of R upper triangular), by columns: the updates of
+    the remaining right-hand side are independent (no long chain of additions)."""
+    for i in range(k):
+        out[i] = b[i]
+    for i in range(k - 1, -1, -1):
+        oi = out[i] / R[i, i]
+        out[i] = oi
+        for c in range(i):
+            out[c] -= R[c, i] * oi
+
+
+@njit(_sig["solve_upper_t"], **_INNER)
+def solve_upper_t(R, k, b, out):
+    """out = R^-T b."""
+    for i in range(k):
+        s = b[i]
+        for c in range(i):
+            s -= R[c, i] * out[c]
+        out[i] = s / R[i, i]
+
+
+@njit(_sig["inv_gram"], **_INNER)
+def inv_gram(R, k, M):
+    """M[:k, :k] = (R'R)^-1 = R^-1 R^-T (columns of R^-1 by back substitution, then
+    the sum of their outer products)."""
+    RiT = np.zeros((k, k))  # row c: column c of R^-1 (entries 0..c)
+    for c in range(k):
+        z = RiT[c]
+        z[c] = 1.0
+        for i in range(c, -1, -1):
+            zi = z[i] / R[i, i]
+            z[i] = zi
+            for a in range(i):
+                z[a] -= R[a, i] * zi
+    for a in range(k):
+        for b in range(k):
+            M[a, b] = 0.0
+    for c in range(k):
+        z = RiT[c]
+        for a in range(c + 1):
+            za = z[a]
+            for b in range(c + 1):
+                M[a, b] += za * z[b]
+
+
+@njit(_sig["downdate"], **_INNER)
+def downdate(M, k, lam, j):
+    """Drop row/column j: lam -= M[:, j] lam_j / M[j, j] and the Schur complement of
+    M[j, j] in M (the inverse Gram matrix of the remaining rows), compacted."""
+    f = lam[j] / M[j, j]
+    for a in range(k):
+        lam[a] -= M[a, j] * f
+    g = 1.0 / M[j, j]
+    mj = M[j, :k].copy()
+    for a in range(k):
+        maj = M[a, j] * g
+        for b in range(k):
+            M[a, b] -= maj * mj[b]
+    for a in range(k):
+        for b in range(j, k - 1):
+            M[a, b] = M[a, b + 1]
+    for a in range(j, k - 1):
+        for b in range(k - 1):
+            M[a, b] = M[a + 1, b]
+    for a in range(j, k - 1):
+        lam[a] = lam[a + 1]
