@@ -30,6 +30,10 @@ Measures, in one process (the server) driving Debian Chromium through Playwright
   a Python thread polling every 50 ms meanwhile (does the GIL let the server's thread
   answer the page while the kernels compile?).
 
+``--warm-ab``: the MPC kernels compiled in a background thread during the first plan
+against after it, twice each, empty ``NUMBA_CACHE_DIR`` (the workbench does not do it:
+numba compiles under one global lock and mostly holds the GIL).
+
 Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms.
 Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]
 [--fresh-only]``.
@@ -187,6 +191,51 @@ print(json.dumps({"plan_compile_s": k5 - k4, "compile_before_plan_s": k4,
                   "cpu_s": time.process_time()}))
 """
 
+# A/B: the MPC kernels compiled in a background thread while the first plan runs
+# ("bg") against after it ("seq"); empty NUMBA_CACHE_DIR, HAWHEEL_CACHE as given.
+WARM_AB_JS = r"""
+import threading, time, sys, json
+t0 = time.perf_counter()
+sys.path.insert(0, sys.argv[1])
+mode = sys.argv[2]
+import numpy as np
+from workbench import facade
+w = facade.to_world(facade.load(facade.DEFAULT_SCENARIO), facade.DEFAULT_SCENARIO.parent)
+res = {}
+def mpc():
+    from hawheel_core.mpc import controller
+    controller.make_controller(w.mpc, w.robot.vehicle, np.array([[1.0, 1, 0], [5, 5, 0]]))
+    res["mpc_ready_s"] = time.perf_counter() - t0
+th = threading.Thread(target=mpc)
+if mode == "bg":
+    th.start()
+p = facade.plan(w)
+res["plan_s"] = time.perf_counter() - t0
+if mode == "seq":
+    th.start()
+th.join()
+res.update(both_s=time.perf_counter() - t0, cpu_s=time.process_time(), cost=p.cost)
+print(json.dumps(res))
+"""
+
+
+def warm_ab() -> dict:
+    """Does compiling the MPC kernels in a background thread during the first plan help?"""
+    out: dict = {"load_avg_start": round(os.getloadavg()[0], 2)}
+    for mode in ("seq", "bg", "seq", "bg"):
+        with tempfile.TemporaryDirectory() as nb:
+            env = dict(os.environ, NUMBA_CACHE_DIR=nb)
+            r = subprocess.run([sys.executable, "-c", WARM_AB_JS, str(ROOT), mode], env=env,
+                               cwd=ROOT, capture_output=True, text=True, timeout=1200,
+                               check=True)
+        d = json.loads(r.stdout.strip().splitlines()[-1])
+        print(f"MPC warm {mode}: plan {d['plan_s']:.1f} s, MPC ready {d['mpc_ready_s']:.1f} s, "
+              f"both {d['both_s']:.1f} s, CPU {d['cpu_s']:.1f} s", flush=True)
+        for k, v in d.items():
+            out.setdefault(f"{mode}_{k}", []).append(round(v, 2))
+    out["load_avg_end"] = round(os.getloadavg()[0], 2)
+    return out
+
 
 def _fresh(code: str, cache: str, numba_cache: str) -> dict:
     env = dict(os.environ, HAWHEEL_CACHE=cache, NUMBA_CACHE_DIR=numba_cache)
@@ -260,7 +309,12 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--ticks", type=int, default=300)
     ap.add_argument("--fresh-only", action="store_true",
                     help="only the fresh-machine time-to-first-plan (no browser)")
+    ap.add_argument("--warm-ab", action="store_true",
+                    help="only the A/B of compiling the MPC kernels in a background thread")
     args = ap.parse_args(argv)
+    if args.warm_ab:
+        print(json.dumps(warm_ab()))
+        return 0
     fresh = fresh_start()
     if args.fresh_only:
         print(json.dumps(fresh))
