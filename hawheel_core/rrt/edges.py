@@ -156,7 +156,7 @@ class EdgeModel:
     w_p: float
     mode: str
     sat: np.ndarray
-    """Summed-area table of occupied cells, flat ((mh + 1) (mw + 1),)."""
+    """Summed-area table of occupied cells, flat ((mh + 1) (mw + 1),) int32."""
     sat_crowd: np.ndarray
     """Summed-area table of crowded cells (p > 0), same layout."""
     pos_sat: np.ndarray
@@ -164,7 +164,7 @@ class EdgeModel:
     pos_base: np.ndarray
     """(n_pos, 2) base index of each lattice position in row space and column space."""
     corners: np.ndarray
-    """(n, 4) SAT offsets of each primitive's bounding box corners."""
+    """(n, 4) int32 SAT offsets of each primitive's bounding box corners."""
     rep: np.ndarray
     """(n,) representative of each primitive."""
     sym: np.ndarray
@@ -483,7 +483,7 @@ class RunGeometry:
     """(Q, 3) int16 x, first y, last y of each base (column) run; a symmetry element's
     runs follow by ``sym_runs`` (8 x smaller than storing all eight, SPEC 5 memory)."""
     bbox: np.ndarray
-    """(n, 4) int64 x0, y0, x1, y1 of each table primitive's cells."""
+    """(n, 4) int32 x0, y0, x1, y1 of each table primitive's cells."""
     reach: int
     sigma: np.ndarray | None
     cell_dwell: np.ndarray
@@ -593,13 +593,13 @@ def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGe
         order = d["order"]
         if order.size:
             cell_dwell = cell_dwell[order]
-        run_cstart = d["run_cstart"].astype(np.int64)
-        run_len = np.diff(np.append(run_cstart, cell_dwell.shape[0])).astype(np.int64)
+        run_cstart = d["run_cstart"].astype(np.int32)
+        run_len = np.diff(np.append(run_cstart, cell_dwell.shape[0])).astype(np.int32)
         return RunGeometry(
             trep=d["trep"].astype(np.int64), tsym=d["tsym"].astype(np.int8),
             run_ptr=d["run_ptr"].astype(np.int64), run_dwell=d["run_dwell"],
             run_cstart=run_cstart, run_len=run_len, run_base=d["run_base"],
-            bbox=d["bbox"].astype(np.int64), reach=int(d["reach"].reshape(-1)[0]),
+            bbox=d["bbox"].astype(np.int32), reach=int(d["reach"].reshape(-1)[0]),
             sigma=d.get("sigma"), cell_dwell=cell_dwell, dwell_scale=scale)
     except Exception:  # a damaged or foreign file: rebuild (and overwrite it)
         return None
@@ -635,7 +635,7 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     identity = order.size == 0 or bool(np.all(order == np.arange(order.size)))
     if not identity:
         rcells, cell_dwell = rcells[order], cell_dwell[order]
-    run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int64)
+    run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int32)
     run_dwell = np.add.reduceat(cell_dwell, run_cstart, dtype=np.float64) * scale \
         if run_cstart.size else np.zeros(0)
     # bounding boxes of the representatives, then of each table primitive via its sym
@@ -667,12 +667,13 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     lo = transform_cells(rb[trep][:, [0, 1]], tsym)
     hi = transform_cells(rb[trep][:, [2, 3]], tsym)
     bbox = np.stack([np.minimum(lo[:, 0], hi[:, 0]), np.minimum(lo[:, 1], hi[:, 1]),
-                     np.maximum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 1], hi[:, 1])], axis=1)
+                     np.maximum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 1], hi[:, 1])],
+                    axis=1).astype(np.int32)
     reach = int(max(np.abs(rb).max(initial=0), 0)) + 1
     run_base = np.stack([run_x, run_y0, run_y1], axis=1).astype(np.int16)
     geo = RunGeometry(cell_dwell=cell_dwell, dwell_scale=scale, trep=trep,
                       tsym=tsym.astype(np.int8), run_ptr=run_ptr, run_dwell=run_dwell,
-                      run_cstart=run_cstart.astype(np.int64), run_len=run_len,
+                      run_cstart=run_cstart.astype(np.int32), run_len=run_len,
                       run_base=run_base, bbox=bbox, reach=reach, sigma=sig)
     return geo, None if identity else order
 
@@ -697,7 +698,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     n = table.n
     geo = run_geometry(table, swept, mode=mode, n_sigma=n_sigma, states=states,
                        resolution=resolution)
-    bx0, by0, bx1, by1 = (geo.bbox[:, i] for i in range(4))
+    bx0, by0, bx1, by1 = (geo.bbox[:, i].astype(np.int64) for i in range(4))
     reach = geo.reach
     span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
     span_y = max(my0 + (lat.ny - 1) * ratio - occ0.shape[0], 0)
@@ -706,10 +707,12 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
     mh, mw = occ.shape
     w1, h1 = mw + 1, mh + 1
-    sat = np.zeros((h1, w1), dtype=np.int64)
-    sat[1:, 1:] = occ.astype(np.int64).cumsum(axis=0).cumsum(axis=1)
-    sat_crowd = np.zeros((h1, w1), dtype=np.int64)
-    sat_crowd[1:, 1:] = (prob > 0).astype(np.int64).cumsum(axis=0).cumsum(axis=1)
+    # int32 counts (at most the number of map cells)
+    sat = np.zeros((h1, w1), dtype=np.int32)
+    sat[1:, 1:] = occ.cumsum(axis=0, dtype=np.int32).cumsum(axis=1, dtype=np.int32)
+    sat_crowd = np.zeros((h1, w1), dtype=np.int32)
+    sat_crowd[1:, 1:] = (prob > 0).cumsum(axis=0, dtype=np.int32).cumsum(axis=1,
+                                                                        dtype=np.int32)
 
     def spaces(layer: np.ndarray, dtype) -> np.ndarray:
         """Row-space (mh, w1) then column-space (mw, h1) prefix sums, flat."""
@@ -737,7 +740,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     # the kernels' run_cstart has a sentinel (the cell count): run q has
     # run_cstart[q + 1] - run_cstart[q] cells; the model keeps a view without it
     n_cells = int(geo.run_cstart[-1] + geo.run_len[-1]) if geo.run_len.size else 0
-    cstart = np.append(geo.run_cstart, n_cells).astype(np.int64)
+    cstart = np.append(geo.run_cstart, n_cells).astype(np.int32)
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
@@ -746,7 +749,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     pos_sat = cy * w1 + cx
     pos_base = np.stack([cy * w1 + cx, cx * h1 + cy], axis=1)
     corners = np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
-                        (by1 + 1) * w1 + bx1 + 1], axis=1).astype(np.int64)
+                        (by1 + 1) * w1 + bx1 + 1], axis=1).astype(np.int32)
     size = lat.n_pos * n
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
     hkeys = hvals = None
