@@ -30,13 +30,13 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop  # noqa: E402
 from hawheel_core.mpc import controller as ctl  # noqa: E402
 from hawheel_core.mpc import problem, solver  # noqa: E402
 from hawheel_core.mpc import rows as mrows  # noqa: E402
 from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, saturate_command  # noqa: E402
 
-SIDE, LO = 10.0, -3.0  # as benchmarks/mpc_step.py
 PHASES = ("slots", "rows", "speed_cost", "qp_update", "solve", "rest")
 
 _acc: dict[str, float] = defaultdict(float)
@@ -72,17 +72,11 @@ def _instrument() -> None:
 def run(n_peds: int, steps: int, seed: int = 0) -> tuple[dict, int]:
     params, vp = MpcParams(), VehicleParams()
     rng = np.random.default_rng(seed)
-    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
-    wps = np.hstack([np.tile(corners, (60, 1)), np.full((240, 1), np.nan)])
-    wss = {"compiled": ctl.make_controller(params, vp, wps),
-           "numpy": ctl.make_controller(params, vp, wps)}
+    loop = crossing_loop(n_peds, rng)
+    wss = {"compiled": ctl.make_controller(params, vp, loop.waypoints),
+           "numpy": ctl.make_controller(params, vp, loop.waypoints)}
     wss["numpy"].compiled_rows = False
-    pose = np.array([1.0, 1.0, 0.0])
-    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
-    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
-    vel = np.zeros((n_peds, 2))
-    vel[0::2, 0] = speed[0::2]
-    vel[1::2, 1] = speed[1::2]
+    pose, ped, vel = loop.pose, loop.ped_pos, loop.ped_vel
     rec: dict[str, list] = defaultdict(list)
     mismatch = 0
     for k in range(steps):
@@ -108,7 +102,7 @@ def run(n_peds: int, steps: int, seed: int = 0) -> tuple[dict, int]:
         for ws in wss.values():
             ctl.notify_applied(ws, v, w, pose)
         pose = integrate_unicycle(pose, v, w, params.tau)
-        ped = np.mod(ped + params.tau * vel - LO, SIDE - 2 * LO) + LO
+        ped = advance_pedestrians(ped, vel, params.tau)
     med = {key: float(np.median(np.array(val[1:]))) * 1e3 for key, val in rec.items()}
     return med, mismatch
 

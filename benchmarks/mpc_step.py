@@ -36,6 +36,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
+from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop  # noqa: E402
 from hawheel_core.mpc.controller import (  # noqa: E402
     STATUS_FAILED,
     STATUS_VIOLATION,
@@ -47,27 +48,17 @@ from hawheel_core.mpc.controller import (  # noqa: E402
 from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command  # noqa: E402
 
-SIDE = 10.0
-LO = -3.0  # pedestrians wrap around on [LO, SIDE - LO], out of the chair's square
-
 
 def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
         settings: dict | None = None) -> dict:
     """One closed loop; per-step timings and event counts."""
     rng = np.random.default_rng(seed)
     vp = VehicleParams()
-    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
-    wps = np.hstack([np.tile(corners, (60, 1)), np.full((240, 1), np.nan)])
+    loop = crossing_loop(n_peds, rng)
     t_setup = time.perf_counter()
-    ws = make_controller(params, vp, wps, solver_settings=settings)
+    ws = make_controller(params, vp, loop.waypoints, solver_settings=settings)
     setup_s = time.perf_counter() - t_setup  # the first one includes the JIT warm-up
-    pose = np.array([1.0, 1.0, 0.0])
-    # Crossing pedestrians: half move along x, half along y, 0.4-1.0 m/s.
-    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
-    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
-    vel = np.zeros((n_peds, 2))
-    vel[0::2, 0] = speed[0::2]
-    vel[1::2, 1] = speed[1::2]
+    pose, ped, vel = loop.pose, loop.ped_pos, loop.ped_vel
     step_ms, qp_ms, cpu_ms = np.zeros(steps), np.zeros(steps), np.zeros(steps)
     iters = np.zeros(steps, dtype=int)
     failed = violation = 0
@@ -87,7 +78,7 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
             v, w = saturate_command(out.v, out.w, vp)
             notify_applied(ws, v, w, pose)
             pose = integrate_unicycle(pose, v, w, tau)
-        ped = np.mod(ped + tau * vel - LO, SIDE - 2 * LO) + LO
+        ped = advance_pedestrians(ped, vel, tau)
     return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "iters": iters,
             "failed": failed,
             "violation": violation,

@@ -24,6 +24,7 @@ from scipy.linalg.lapack import dpotrf as _dpotrf
 from scipy.linalg.lapack import dtrtrs as _dtrtrs
 
 from hawheel_core import blas
+from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop
 from hawheel_core.mpc import activeset, askernel
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc.activeset import ActiveSetWorkspace
@@ -550,21 +551,15 @@ def _closed_loop_qps(monkeypatch, n_peds: int, steps: int) -> list:
                         lambda *a, **k: _Recorder(make(*a, **k), log))
     rng = np.random.default_rng(0)
     params, vp = MpcParams(), VehicleParams()
-    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
-    wps = np.hstack([np.tile(corners, (60, 1)), np.full((240, 1), np.nan)])
-    ws = ctl.make_controller(params, vp, wps)
-    pose = np.array([1.0, 1.0, 0.0])
-    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
-    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
-    vel = np.zeros((n_peds, 2))
-    vel[0::2, 0] = speed[0::2]
-    vel[1::2, 1] = speed[1::2]
+    loop = crossing_loop(n_peds, rng)
+    ws = ctl.make_controller(params, vp, loop.waypoints)
+    pose, ped, vel = loop.pose, loop.ped_pos, loop.ped_vel
     for _ in range(steps):
         out = ctl.controller_step(ws, pose, 0.0, ctl.Obstacles(ped_pos=ped, ped_vel=vel))
         v, w = saturate_command(out.v, out.w, vp)
         ctl.notify_applied(ws, v, w, pose)
         pose = integrate_unicycle(pose, v, w, params.tau)
-        ped = np.mod(ped + params.tau * vel + 3.0, 16.0) - 3.0
+        ped = advance_pedestrians(ped, vel, params.tau)
     return log
 
 

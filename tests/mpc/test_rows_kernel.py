@@ -22,6 +22,7 @@ import numpy as np
 import pytest
 
 from hawheel_core import sim
+from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import rows as mrows
@@ -245,20 +246,15 @@ def test_lockstep_crossing_pedestrians(n_peds: int) -> None:
     # one of the two controllers early
     params, vp = dataclasses.replace(MpcParams(), time_limit=60.0), VehicleParams()
     rng = np.random.default_rng(0)
-    corners = np.array([[1.0, 1.0], [9.0, 1.0], [9.0, 9.0], [1.0, 9.0]])
-    pair = _make(params, vp, np.hstack([np.tile(corners, (3, 1)), np.full((12, 1), np.nan)]))
-    pose = np.array([1.0, 1.0, 0.0])
-    ped = rng.uniform(2.0, 8.0, (n_peds, 2))
-    speed = rng.uniform(0.4, 1.0, n_peds) * rng.choice([-1.0, 1.0], n_peds)
-    vel = np.zeros((n_peds, 2))
-    vel[0::2, 0] = speed[0::2]
-    vel[1::2, 1] = speed[1::2]
+    loop = crossing_loop(n_peds, rng, laps=3)
+    pair = _make(params, vp, loop.waypoints)
+    pose, ped, vel = loop.pose, loop.ped_pos, loop.ped_vel
     for _ in range(250):
         out = _step(pair, pose, 0.0, ctl.Obstacles(ped_pos=ped, ped_vel=vel))
         v, w = saturate_command(out.v, out.w, vp)
         _notify(pair, v, w, pose)
         pose = integrate_unicycle(pose, v, w, params.tau)
-        ped = np.mod(ped + params.tau * vel + 3.0, 16.0) - 3.0
+        ped = advance_pedestrians(ped, vel, params.tau)
     assert pair.steps == 250
 
 
