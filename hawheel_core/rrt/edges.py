@@ -45,8 +45,11 @@ without per-call array overhead.
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
 only committed for the pages actually touched. When that table would exceed
-``cache_limit`` (big databases), a direct-mapped hash cache of 2^23 entries (key
-int32 + value float32, 64 MB; a colliding entry overwrites) takes its place.
+``cache_limit`` (big databases), a direct-mapped hash cache of 2^21 entries (key
+int32 + value float32, 16 MB; a colliding entry overwrites) takes its place (6.2a,
+wheelchair database: ~340k distinct edges in 700k RRT* iterations; 2^21 slots re-evaluate
+24% more edges than 2^23 but run no slower, the smaller table missing the CPU caches
+less).
 
 Index: for each (end heading, end speed) group the primitives ending there (for
 NearNodesToCome: a sample's candidate predecessors are those primitives shifted
@@ -81,7 +84,7 @@ EVAL_CHUNK = 8192
 #: Cells per chunk of ``row_runs`` (bounded temporaries when the run geometry is built).
 RUN_CHUNK = 1 << 20
 #: log2 of the entries of the hash cache used when the dense one is too big.
-HASH_BITS = 23
+HASH_BITS = 21
 _MULT = np.uint64(0x9E3779B97F4A7C15)
 _MULT_INT = 0x9E3779B97F4A7C15
 _MASK64 = (1 << 64) - 1
