@@ -215,15 +215,15 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
             src = np.concatenate([p[0] for p in parts])
             slot = np.concatenate([p[1] for p in parts])
             key = np.concatenate([p[2] for p in parts])
+            del parts   # the concatenations hold the edges now (bounded memory)
             now = key <= bucket_of(f_top) + 1
             if not now.all():
-                rest = (~now).nonzero()[0]
-                o = rest[np.argsort(key[rest], kind="stable")]
-                ko = key[o]
-                cut = [0, *(np.flatnonzero(np.diff(ko)) + 1).tolist(), o.size]
-                for q0, q1 in zip(cut[:-1], cut[1:], strict=True):
-                    sel = o[q0:q1]
-                    add(int(ko[q0]), (src[sel], slot[sel], ko[q0:q1]))
+                # the others go under their own buckets (at most ~HORIZON / BUCKET of
+                # them), ascending, each in the edges' order: what a stable sort by
+                # bucket gives, without its int64 permutation
+                for q in np.unique(key[~now]).tolist():
+                    sel = (key == q).nonzero()[0]
+                    add(int(q), (src[sel], slot[sel], key[sel]))
                 keep = now.nonzero()[0]
                 src, slot = src[keep], slot[keep]
             for i in range(0, src.size, RELAX_CHUNK):   # bounded temporaries
