@@ -15,8 +15,9 @@ Lazy, deferred edges: the primitive cost alone is a lower bound of an edge's cos
 (crowd >= 0), so an edge s -> t has ``f_lb = g(s) + cost_k + h(t) <= f`` of t through
 it. It can only matter once the search reaches that f: edges with ``f_lb`` above the
 current ``f(s) + BUCKET`` are not evaluated at expansion but kept (source state, slot
-in its out list and bucket ``floor(f_lb / BUCKET)``: 8 bytes an edge), one piece per
-expansion filed under its least bucket; before the open list pops a state with value F,
+in its out list and bucket ``floor(f_lb / BUCKET)``: 4 bytes an edge, the source once
+per piece; 6 bytes once re-filed, the bucket once per piece), one piece per expansion
+filed under its least bucket; before the open list pops a state with value F,
 every bucket starting at or below F is taken: its edges up to ``F + BUCKET`` are
 rebuilt, evaluated in one vectorised batch and relaxed, the others filed under their
 own buckets (one sort per bucket taken, none per expansion). Edges beyond
@@ -191,8 +192,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
         if mid.size:
             # one piece per expansion, filed under its least bucket; split when reached
             km = key[mid]
-            add(int(km.min()), (np.full(mid.size, s, dtype=state_type),
-                                slot[mid].astype(slot_type), km))
+            add(int(km.min()), (s, slot[mid].astype(slot_type), km))   # one source
         if (key > h_key).any():
             q = h_key + 1
             if q in markers:
@@ -212,9 +212,14 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
             continue
         if dheap and dheap[0] * BUCKET <= f_top:
             parts = deferred.pop(heapq.heappop(dheap))
-            src = np.concatenate([p[0] for p in parts])
+            # a piece's source or bucket may be one number (see ``expand`` and below)
+            src = np.concatenate([p[0] if isinstance(p[0], np.ndarray)
+                                  else np.full(p[1].size, p[0], dtype=state_type)
+                                  for p in parts])
             slot = np.concatenate([p[1] for p in parts])
-            key = np.concatenate([p[2] for p in parts])
+            key = np.concatenate([p[2] if isinstance(p[2], np.ndarray)
+                                  else np.full(p[1].size, p[2], dtype=np.int16)
+                                  for p in parts])
             del parts   # the concatenations hold the edges now (bounded memory)
             now = key <= bucket_of(f_top) + 1
             if not now.all():
@@ -223,7 +228,7 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
                 # bucket gives, without its int64 permutation
                 for q in np.unique(key[~now]).tolist():
                     sel = (key == q).nonzero()[0]
-                    add(int(q), (src[sel], slot[sel], key[sel]))
+                    add(int(q), (src[sel], slot[sel], int(q)))   # one bucket
                 keep = now.nonzero()[0]
                 src, slot = src[keep], slot[keep]
             for i in range(0, src.size, RELAX_CHUNK):   # bounded temporaries
