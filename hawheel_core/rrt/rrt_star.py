@@ -504,7 +504,7 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     clb, rlb = np.zeros(gmax), np.zeros(gmax)
     rec = np.zeros(gmax, dtype=np.bool_)
     any_it = np.zeros(CHUNK, dtype=np.int64)
-    any_t, any_c = np.zeros(CHUNK), np.zeros(CHUNK)
+    any_c = np.zeros(CHUNK)
     if prune:
         hg, hc = hgo, hcome
     else:
@@ -538,14 +538,19 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
         end = min(block, n_iter - it)
         for b0 in range(0, end, CHUNK):
             ist[tk.N_ANY] = 0
-            tk.run_chunk(it, b0, min(b0 + CHUNK, end), samples, t_start, any_it, any_t, any_c,
+            b1 = min(b0 + CHUNK, end)
+            c0 = time.perf_counter()
+            tk.run_chunk(it, b0, b1, samples, any_it, any_c,
                       node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
                       next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
                       cand, cnode, clb, order, rt, rk, rlb, rec,
                       HS, prune, hg, hc, goal_mask, dtab, *flat, posmask, em.prim_cost,
                       kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
-            for a in range(int(ist[tk.N_ANY])):
-                anytime.append((int(any_it[a]), float(any_t[a]), float(any_c[a])))
+            c1 = time.perf_counter()
+            for a in range(int(ist[tk.N_ANY])):  # dated within the chunk by iteration
+                frac = (int(any_it[a]) - it - b0) / (b1 - b0)
+                anytime.append((int(any_it[a]), c0 - t_start + frac * (c1 - c0),
+                                float(any_c[a])))
         it += end
     em.n_evaluated += int(ist[tk.EVALS])
     iterations = min(it, n_iter)

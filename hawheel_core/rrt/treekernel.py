@@ -23,17 +23,18 @@ the dense state -> node look-up (~9% of the states are nodes). Scalars live in `
 (n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and ``fst`` (best,
 d). Edge costs come from ``edgekernel._one`` through the same float32 caches as
 ``edges.EdgeModel.extra`` (``cache_kind`` 0 dense, 1 hash, 2 none), so the values are
-identical. An improvement of the best goal cost reads the clock once (``objmode``) for
-the anytime curve.
+identical. An improvement of the best goal cost records its iteration and cost; the caller
+dates it by the clock read around the chunk, interpolated by iteration (no clock in the
+kernel: a function with an ``objmode`` block cannot be cached, so it compiled again in
+every process).
 """
 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
-from numba import njit, objmode
+from numba import njit
 
 from hawheel_core.rrt.edgekernel import _one
 
@@ -147,7 +148,7 @@ def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
 
 
 @njit(cache=True)
-def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
+def run_chunk(it_base, b0, b1, samples, any_it, any_c,
               node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child, next_sib,
               prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
               cand, cnode, clb, order, rt, rk, rlb, rec,
@@ -348,11 +349,8 @@ def run_chunk(it_base, b0, b1, samples, t_start, any_it, any_t, any_c,
                     c_best = cq
             if c_best < best:
                 fst[BEST] = c_best
-                with objmode(now="float64"):
-                    now = time.perf_counter()
                 a = ist[N_ANY]
                 any_it[a] = it_base + b + 1
-                any_t[a] = now - t_start
                 any_c[a] = c_best
                 ist[N_ANY] = a + 1
 
@@ -364,7 +362,7 @@ def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
     b1, c1 = np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.float32)
     ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
     d32 = np.zeros(1, dtype=np.int32)
-    run_chunk(0, 0, 0, i1, 0.0, i1, f1, f1,
+    run_chunk(0, 0, 0, i1, i1, f1,
               i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, i1, f1, b1,
               1, True, f1, f1, b1, f1,
