@@ -9,9 +9,12 @@ r, symmetry element s and start cell b = ``pos_sat[p]``:
   bounding box corners c of k, for the occupied cells and for the crowded cells (p > 0);
   both 0 -> crowd 0;
 * collision (only when the occupied box count is > 0): run q of r spans the flat cells
-  ``[a, e)`` (``a = base + run_off[s, q]``, ``e = a + run_cstart[q + 1] - run_cstart[q]``
-  (its number of cells: ``run_cstart`` has a sentinel, the total cell count), base the
-  position in row or column space by the parity of s); it holds an occupied cell iff
+  ``[a, e)``, ``a = base + (-1)^[s & 2] run_off[s & 1, q] + run_off[2 or 3, q]`` (the
+  base run's x times the line stride, and y0 for the ascending symmetry elements, -y1
+  for the others: ``edges.EdgeModel.run_off``; base = ``pos_base[p, s]``, the position
+  in row or column space by the parity of s plus the element's constant part) and
+  ``e = a + run_cstart[q + 1] - run_cstart[q]`` (its number of cells: ``run_cstart`` has
+  a sentinel, the total cell count); it holds an occupied cell iff
   ``occ[e] - occ[a] > 0`` -> crowd inf;
 * crowd: ``sum over runs holding a crowded cell of`` ``p(a) W_q`` when the run holds no
   change of probability (``change[e - 1] - change[a] = 0``), else
@@ -52,18 +55,23 @@ def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos
     s = sym[k]
     r0 = run_ptr[r]
     r1 = run_ptr[r + 1]
-    base = pos_base[p, 1 - (s & 1)]
+    base = pos_base[p, s]
+    col = s & 1
+    neg = (s & 2) != 0
+    up = asc[s]
+    yrow = 2 if up else 3
     if occ_box > 0:
         for q in range(r0, r1):
-            a = base + run_off[s, q]
+            x = np.int64(run_off[col, q])
+            a = base + (-x if neg else x) + run_off[yrow, q]
             if occ[a + run_cstart[q + 1] - run_cstart[q]] - occ[a] > 0:
                 return math.inf
     if crowd_box == 0:
         return 0.0
     total = 0.0
-    up = asc[s]
     for q in range(r0, r1):
-        a = base + run_off[s, q]
+        x = np.int64(run_off[col, q])
+        a = base + (-x if neg else x) + run_off[yrow, q]
         cs = run_cstart[q]
         m = run_cstart[q + 1] - cs
         e = a + m

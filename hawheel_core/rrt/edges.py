@@ -175,8 +175,12 @@ class EdgeModel:
     run_ptr: np.ndarray
     """(R + 1,) CSR of the row runs of each representative."""
     run_off: np.ndarray
-    """(8, Q) int32 per symmetry element, the start offset of every run (one past its
-    end: start + ``run_len``)."""
+    """(4, Q) int32 per base run (x, y0, y1): x (mh + 1), x (mw + 1), y0, -y1. Symmetry
+    element s puts the run's first cell at ``sym_base[s] + (-1)^[s & 2] run_off[s & 1]
+    + run_off[2 if ascending else 3]`` in its line space (+ the position's base), one past
+    its end ``run_len`` cells further (see ``_run_starts``)."""
+    sym_base: np.ndarray
+    """(8,) int64 the constant part of the run offsets of each symmetry element."""
     run_dwell: np.ndarray
     """(Q,) total dwell of each run [s] (normalised, see the module docstring)."""
     run_cstart: np.ndarray
@@ -287,8 +291,17 @@ class EdgeModel:
         rl = self.run_ptr[rd + 1] - rs
         grp = np.repeat(np.arange(pos.size), rl)
         idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
-        a = base[grp] + self.run_off.reshape(-1)[sd[grp] * self.run_dwell.shape[0] + idx]
+        a = base[grp] + self._run_starts(sd[grp], idx)
         return grp, idx, a, a + self.run_len[idx], sd
+
+    def _run_starts(self, s: np.ndarray, q: np.ndarray) -> np.ndarray:
+        """Start offsets (int64) of runs q under symmetry elements s in their line space
+        (row space for odd s, column space after it for even s): ``base0 + line stride +
+        first`` with line x or -x - 1 (s & 2) and first y0 or -y1 - 1 (descending s)."""
+        ro = self.run_off
+        x = np.where(s & 1, ro[1, q], ro[0, q]).astype(np.int64)
+        y = np.where(_SYM_ASC[s], ro[2, q], ro[3, q])
+        return self.sym_base[s] + np.where(s & 2, -x, x) + y
 
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
                    runs: np.ndarray) -> np.ndarray:
@@ -344,7 +357,7 @@ class EdgeModel:
         sy = self.sym.item(k)
         r0, r1 = self.run_ptr.item(r), self.run_ptr.item(r + 1)
         base = self.pos_base.item(pos, 1 - (sy & 1))
-        ra = self.run_off[sy, r0:r1] + base
+        ra = self._run_starts(np.full(r1 - r0, sy), np.arange(r0, r1)) + base
         rb = ra + self.run_len[r0:r1]
         if occ_box and (self.occ[rb] - self.occ[ra]).any():
             return math.inf
@@ -735,11 +748,13 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
     # run offsets per symmetry element: row space for odd quarter turns, column space even
     # (one symmetry element at a time from the base runs: no (8, Q, 3) table is kept)
-    run_off = np.empty((8, geo.run_base.shape[0]), dtype=np.int32)
-    for sy in range(8):
-        rs = sym_runs(geo.run_base, sy)
-        stride, base0 = (w1, 0) if sy % 2 == 1 else (h1, n_row)
-        run_off[sy] = base0 + rs[:, 0] * stride + rs[:, 1]
+    # (from the base runs in the kernels: 16 bytes a run instead of 32 for all eight)
+    rb = geo.run_base.astype(np.int32)
+    run_off = np.stack([rb[:, 0] * h1, rb[:, 0] * w1, rb[:, 1], -rb[:, 2]])
+    del rb
+    sym_base = np.array([(0 if sy % 2 == 1 else n_row) - (0 if sy & 2 == 0 else
+                         (w1 if sy % 2 == 1 else h1)) - (0 if _SYM_ASC[sy] else 1)
+                         for sy in range(8)], dtype=np.int64)
     # the kernels' run_cstart has a sentinel (the cell count): run q has
     # run_cstart[q + 1] - run_cstart[q] cells; the model keeps a view without it
     n_cells = int(geo.run_cstart[-1] + geo.run_len[-1]) if geo.run_len.size else 0
@@ -764,7 +779,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
         sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
         corners=corners,
-        rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off,
+        rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off, sym_base=sym_base,
         run_dwell=geo.run_dwell, run_cstart=cstart[:-1], run_len=geo.run_len,
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
@@ -773,7 +788,12 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
     if mode == "exposure" and geo.cell_dwell is not None:
         model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,
-                      model.sym, model.run_ptr, model.run_off, model.pos_base, model.occ,
+                      model.sym, model.run_ptr, model.run_off,
+                      # int32: also a new type for the kernels compiled with the
+                      # previous (n_pos, 2) int64 one (numba's cache of treekernel does
+                      # not see edgekernel change; a stale one would misread run_off)
+                      (model.pos_base[:, 1 - (np.arange(8) & 1)] + sym_base).astype(
+                          np.int32), model.occ,
                       model.crowded, model.change, model.prob, model.run_dwell,
                       cstart, np.ascontiguousarray(geo.cell_dwell),
                       float(geo.dwell_scale), _SYM_ASC)
