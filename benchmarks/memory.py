@@ -135,11 +135,15 @@ def run_case(case: str, database: str, iterations: int | None, trace: bool) -> d
         cmd += ["--iterations", str(iterations)]
     if trace:
         cmd.append("--trace")
+    from hawheel_core.jit import cache_root as jit_cache_root
+
     with tempfile.TemporaryDirectory(prefix="hawheel-mem-") as tmp:
         if case in ("fresh", "cold"):
             env["HAWHEEL_CACHE"] = str(Path(tmp) / "hawheel")
-        if case == "cold":
-            env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba")
+        # numba's cache sits under HAWHEEL_CACHE by default (hawheel_core.jit): ``fresh``
+        # keeps this machine's, ``cold`` starts from an empty one
+        env["NUMBA_CACHE_DIR"] = str(Path(tmp) / "numba") if case == "cold" \
+            else os.environ.get("NUMBA_CACHE_DIR", str(jit_cache_root()))
         r = subprocess.run(cmd, env=env, capture_output=True, text=True, check=False)
     if r.returncode != 0:
         raise RuntimeError(f"case {case} failed:\n{r.stderr[-3000:]}")

@@ -44,8 +44,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from hawheel_core.jit import njit
 from hawheel_core.mpc.qrupdate import (
     append,
     downdate,

@@ -31,7 +31,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from hawheel_core.jit import njit
 
 _F1, _F2 = "f8[::1]", "f8[:, ::1]"
 _INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,

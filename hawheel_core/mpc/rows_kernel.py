@@ -36,9 +36,11 @@ import math
 
 import llvmlite.ir as llir
 import numpy as np
-from numba import njit, types
+from numba import types
 from numba.core import cgutils
 from numba.extending import intrinsic
+
+from hawheel_core.jit import njit
 
 _INF = np.inf
 _SINGULAR = 1e-9  # constraints._SINGULAR

@@ -36,7 +36,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+
+from hawheel_core.jit import njit
 
 
 @njit(cache=True)

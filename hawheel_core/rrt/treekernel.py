@@ -34,8 +34,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
 
+from hawheel_core.jit import njit
 from hawheel_core.rrt.edgekernel import _one
 
 EPS = 1e-9

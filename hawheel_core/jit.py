@@ -1,0 +1,89 @@
+"""numba for the core's kernels, with an on-disk cache that cannot go stale.
+
+Every compiled kernel is declared with this module's :func:`njit` (``numba.njit`` with
+``cache=True``), so the first process on a machine compiles it and later ones load it.
+
+**Why a cache directory of our own.** numba keys a cached function by its own source
+file's time stamp. A kernel that calls a kernel of another module (``treekernel`` calls
+``edgekernel``, ``askernel`` calls ``qrupdate``) keeps the callee it was compiled with
+after only the callee's module changed: with the same argument types it silently runs the
+old code (seen here as a crash after an edit). So the cache lives in a directory named
+after a digest of the sources of every ``hawheel_core`` module that uses numba (and of
+numba's version): ``<root>/<digest>``, with ``root`` = ``$NUMBA_CACHE_DIR`` if set, else
+``$HAWHEEL_CACHE/numba`` (default ``~/.cache/hawheel/numba``). Any change to a kernel
+source starts a fresh directory; when one is made, only the newest :data:`KEEP` stay, so
+updates do not pile up (a few, because several checkouts may share the root).
+
+This module must be imported before a kernel is decorated (the kernel modules import
+:func:`njit` from here, which guarantees it).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+from pathlib import Path
+
+import numba
+from numba.core import config as _config
+
+_PACKAGE = Path(__file__).resolve().parent
+_USES_NUMBA = re.compile(r"^(from numba\b|import numba\b|from hawheel_core\.jit import)", re.M)
+KEEP = 4
+"""How many digest directories (this one included) stay in the cache root."""
+
+
+def kernel_sources(package: Path = _PACKAGE) -> list[Path]:
+    """The source files under ``package`` (``hawheel_core``) that use numba, sorted."""
+    return [path for path in sorted(package.rglob("*.py"))
+            if _USES_NUMBA.search(path.read_text(encoding="utf-8"))]
+
+
+def source_digest(package: Path = _PACKAGE) -> str:
+    """16 hex digits over numba's version and every kernel source (path and bytes)."""
+    h = hashlib.sha256(numba.__version__.encode())
+    for path in kernel_sources(package):
+        h.update(str(path.relative_to(package)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()[:16]
+
+
+def cache_root() -> Path:
+    """Where the per-digest cache directories live."""
+    env = os.environ.get("NUMBA_CACHE_DIR")
+    if env:
+        return Path(env)
+    base = Path(os.environ.get("HAWHEEL_CACHE", Path.home() / ".cache" / "hawheel"))
+    return base / "numba"
+
+
+def prepare_cache_dir(root: Path, digest: str) -> Path | None:
+    """Make ``root / digest`` (pruning old digests beyond KEEP); None if unwritable."""
+    path = root / digest
+    if path.is_dir():
+        return path
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        # caches of older sources: keep the newest few (other checkouts may share root)
+        others = sorted((d for d in root.iterdir()
+                         if d.is_dir() and d.name != digest and len(d.name) == 16),
+                        key=lambda d: d.stat().st_mtime, reverse=True)
+        for old in others[KEEP - 1:]:
+            shutil.rmtree(old, ignore_errors=True)
+    except OSError:
+        return None
+    return path
+
+
+CACHE_DIR: Path | None = prepare_cache_dir(cache_root(), source_digest())
+"""This process's numba cache directory (None: unwritable, numba keeps its default)."""
+if CACHE_DIR is not None:
+    _config.CACHE_DIR = str(CACHE_DIR)
+
+
+def njit(*args, **kwargs):
+    """``numba.njit`` with ``cache=True`` (in :data:`CACHE_DIR`)."""
+    kwargs.setdefault("cache", True)
+    return numba.njit(*args, **kwargs)
