@@ -153,6 +153,18 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
             best, bi = f, i
 
 
+def sample_block(pb: Problem, rng: np.random.Generator, block: int,
+                 goal_bias: float) -> np.ndarray:
+    """``block`` samples (state indices): uniform over the free states, each replaced by a
+    uniform goal state with probability ``goal_bias`` (Sample of Algorithm 4)."""
+    samples = pb.free_states[rng.integers(0, pb.free_states.size, block)]
+    if goal_bias > 0.0:
+        gb = (rng.random(block) < goal_bias).nonzero()[0]
+        if gb.size:
+            samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
+    return samples
+
+
 def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
     """(n_states,) cost-to-go and cost-to-come lower bounds of every lattice state: the
     larger of the straight-line bounds and the move relaxation's (``bounds.move_bounds``:
@@ -305,7 +317,6 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
 
     block = 1024
     samples = np.zeros(0, dtype=np.int64)
-    nfree = pb.free_states.size
     d = cost_radius(n_nodes, gam)
     d_n = n_nodes
     it = 0
@@ -317,11 +328,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 break
             if progress is not None:
                 progress(it / n_iter)
-            samples = pb.free_states[rng.integers(0, nfree, block)]
-            if goal_bias > 0.0:
-                gb = (rng.random(block) < goal_bias).nonzero()[0]
-                if gb.size:
-                    samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
+            samples = sample_block(pb, rng, block, goal_bias)
         s = int(samples[b])
         limit = best if prune else math.inf
         hs_ = float(hgo[s]) if prune else 0.0
@@ -523,18 +530,13 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     if masks:
         posmask[pb.start // HS] |= np.int64(1) << np.int64(pb.start % HS)
     block = 1024
-    nfree = pb.free_states.size
     it = 0
     while it < n_iter:
         if time_limit is not None and time.perf_counter() - t_start > time_limit:
             break
         if progress is not None:
             progress(it / n_iter)
-        samples = pb.free_states[rng.integers(0, nfree, block)]
-        if goal_bias > 0.0:
-            gb = (rng.random(block) < goal_bias).nonzero()[0]
-            if gb.size:
-                samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
+        samples = sample_block(pb, rng, block, goal_bias)
         end = min(block, n_iter - it)
         for b0 in range(0, end, CHUNK):
             ist[tk.N_ANY] = 0

@@ -8,29 +8,7 @@ import scipy.sparse as sp
 
 from hawheel_core.mpc.activeset import ActiveSetWorkspace
 from hawheel_core.mpc.solver import INFEASIBLE, MAX_ITER, SOLVED, OsqpWorkspace
-
-
-def _qp(rng: np.random.Generator, n: int, m: int, n_eq: int = 0, dup: int = 0):
-    """Strictly convex feasible QP (interior point x0), some one-sided, equality and
-    duplicated rows."""
-    M = rng.normal(size=(n, n))
-    Pd = M @ M.T + 0.3 * np.eye(n)
-    q = rng.normal(size=n) * 4.0
-    A = rng.normal(size=(m, n))
-    if dup:
-        A[-dup:] = A[:dup]  # dependent rows (identical normals)
-    x0 = rng.normal(size=n) * 0.1
-    ax0 = A @ x0
-    l = ax0 - rng.uniform(0.02, 0.3, m)
-    u = ax0 + rng.uniform(0.02, 0.3, m)
-    if dup:
-        l[-dup:], u[-dup:] = l[:dup], u[:dup]
-    l[1::4] = -np.inf
-    u[2::5] = np.inf
-    if n_eq:
-        rows = rng.choice(np.arange(dup, m - dup), n_eq, replace=False)
-        l[rows] = u[rows] = ax0[rows]
-    return Pd, q, A, l, u
+from tests.mpc.qps import random_qp
 
 
 def _check_kkt(Pd, q, A, l, u, x, y, tol=1e-7) -> None:
@@ -54,7 +32,7 @@ def test_any_warm_start_reaches_the_same_kkt_point(seed: int) -> None:
     pointing at infinite bounds, more rows than variables) give one answer."""
     rng = np.random.default_rng(seed)
     n, m = int(rng.integers(4, 14)), int(rng.integers(10, 40))
-    Pd, q, A, l, u = _qp(rng, n, m, n_eq=int(rng.integers(0, 3)), dup=int(rng.integers(0, 3)))
+    Pd, q, A, l, u = random_qp(rng, n, m, n_eq=int(rng.integers(0, 3)), dup=int(rng.integers(0, 3)))
     ws = _ws(Pd, q, A, l, u)
     cold = ws.solve()
     assert cold.status == SOLVED
@@ -77,7 +55,7 @@ def test_any_warm_start_reaches_the_same_kkt_point(seed: int) -> None:
 def test_matches_osqp_on_an_mpc_sized_problem() -> None:
     """n = 60 variables, 400 rows, many of them active (as in the 10-pedestrian loop)."""
     rng = np.random.default_rng(7)
-    Pd, q, A, l, u = _qp(rng, 60, 400)
+    Pd, q, A, l, u = random_qp(rng, 60, 400)
     q *= 10.0  # pull the unconstrained optimum far out: many rows bind
     ws = _ws(Pd, q, A, l, u)
     res = ws.solve()
@@ -102,7 +80,7 @@ def test_matches_osqp_on_an_mpc_sized_problem() -> None:
 
 def test_caps_and_infeasibility_never_raise() -> None:
     rng = np.random.default_rng(3)
-    Pd, q, A, l, u = _qp(rng, 10, 30)
+    Pd, q, A, l, u = random_qp(rng, 10, 30)
     q *= 10.0
     res = _ws(Pd, q, A, l, u, max_iter=1).solve()
     assert res.status == MAX_ITER and res.iters == 1 and not res.usable
@@ -120,7 +98,7 @@ def test_tolerance_follows_the_answer_not_the_cold_start() -> None:
     minimum at e = -5e8; the rows must still hold to ~1e-9 at the answer (|x| ~ 1)."""
     rng = np.random.default_rng(5)
     n = 8
-    Pd, q, A, l, u = _qp(rng, n, 20)
+    Pd, q, A, l, u = random_qp(rng, n, 20)
     Pd = np.block([[Pd, np.zeros((n, 1))], [np.zeros((1, n)), 2.0 * np.eye(1)]])
     q = np.concatenate([q, [1e9]])
     A = np.block([[A, np.zeros((20, 1))], [np.zeros((1, n)), np.ones((1, 1))]])

@@ -40,6 +40,7 @@ from hawheel_core.mpc.solver import (
 )
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, saturate_command
+from tests.mpc.qps import random_qp
 
 # --- the oracle: mpc/activeset.py as of 6e4a733 ------------------------------------
 
@@ -391,32 +392,6 @@ def _one_blas_thread():
         yield
 
 
-def _random_qp(rng: np.random.Generator, n: int, m: int, n_eq: int = 0, dup: int = 0,
-               zero: int = 0):
-    """Strictly convex QP, feasible (interior point x0): one-sided, equality, duplicated
-    (identical normals) and all-zero rows."""
-    M = rng.normal(size=(n, n))
-    Pd = M @ M.T + 0.3 * np.eye(n)
-    q = rng.normal(size=n) * 4.0
-    A = rng.normal(size=(m, n))
-    if dup:
-        A[-dup:] = A[:dup]
-    if zero:
-        A[dup:dup + zero] = 0.0
-    x0 = rng.normal(size=n) * 0.1
-    ax0 = A @ x0
-    l = ax0 - rng.uniform(0.02, 0.3, m)
-    u = ax0 + rng.uniform(0.02, 0.3, m)
-    if dup:
-        l[-dup:], u[-dup:] = l[:dup], u[:dup]
-    l[1::4] = -np.inf
-    u[2::5] = np.inf
-    if n_eq:
-        rows = rng.choice(np.arange(dup + zero, m - dup), n_eq, replace=False)
-        l[rows] = u[rows] = ax0[rows]
-    return Pd, q, A, l, u
-
-
 def _pair(Pd, q, A, l, u, max_iter: int = 500, time_limit: float = 100.0):
     out = []
     for cls in (NumpyActiveSet, ActiveSetWorkspace):
@@ -448,7 +423,7 @@ def test_random_qps_equal_the_numpy_solver_and_osqp(seed: int) -> None:
     rng = np.random.default_rng(100 + seed)
     n, m = int(rng.integers(3, 21)), int(rng.integers(5, 61))
     n_eq = int(rng.integers(0, min(3, n - 1) + 1))
-    Pd, q, A, l, u = _random_qp(rng, n, m, n_eq=n_eq, dup=int(rng.integers(0, 3)),
+    Pd, q, A, l, u = random_qp(rng, n, m, n_eq=n_eq, dup=int(rng.integers(0, 3)),
                                 zero=int(rng.integers(0, 2)))
     q *= rng.choice([1.0, 10.0])  # far unconstrained optimum: many active rows
     old, new = _pair(Pd, q, A, l, u)
@@ -482,7 +457,7 @@ def test_infeasible_qps_are_reported_by_both(seed: int) -> None:
     over the feasible set), a zero row with l > 0, contradicting duplicates."""
     rng = np.random.default_rng(200 + seed)
     n, m = int(rng.integers(3, 12)), int(rng.integers(8, 30))
-    Pd, q, A, l, u = _random_qp(rng, n, m)
+    Pd, q, A, l, u = random_qp(rng, n, m)
     kind = seed % 3
     if kind == 0:  # a copy of row 0 whose interval lies above row 0's
         A = np.vstack([A, A[:1]])
@@ -505,7 +480,7 @@ def test_infeasible_qps_are_reported_by_both(seed: int) -> None:
 
 def test_dependent_equalities_give_an_error_status_not_an_exception() -> None:
     rng = np.random.default_rng(5)
-    Pd, q, A, l, u = _random_qp(rng, 6, 10)
+    Pd, q, A, l, u = random_qp(rng, 6, 10)
     A[1] = A[0]
     l[0] = u[0] = l[1] = u[1] = 0.0
     old, new = _pair(Pd, q, A, l, u)
@@ -609,7 +584,7 @@ def test_closed_loop_qps_equal_the_numpy_solver(monkeypatch, n_peds: int, steps:
 
 def test_caps_statuses_and_warm_up() -> None:
     rng = np.random.default_rng(9)
-    Pd, q, A, l, u = _random_qp(rng, 30, 120)
+    Pd, q, A, l, u = random_qp(rng, 30, 120)
     q *= 10.0
     cold = _pair(Pd, q, A, l, u)[1].solve()
     assert cold.status == SOLVED and cold.iters > 2 * activeset.CHUNK
@@ -625,7 +600,7 @@ def test_caps_statuses_and_warm_up() -> None:
 
 def test_non_finite_data_gives_an_error_status() -> None:
     rng = np.random.default_rng(11)
-    Pd, q, A, l, u = _random_qp(rng, 8, 20)
+    Pd, q, A, l, u = random_qp(rng, 8, 20)
     new = _pair(Pd, q, A, l, u)[1]
     q2 = q.copy()
     q2[3] = np.nan

@@ -1,0 +1,31 @@
+"""Random strictly convex QPs for the solver tests (tests/mpc/test_activeset*.py)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def random_qp(rng: np.random.Generator, n: int, m: int, n_eq: int = 0, dup: int = 0,
+              zero: int = 0):
+    """Strictly convex QP, feasible (interior point x0): one-sided, equality, duplicated
+    (identical normals) and all-zero rows."""
+    M = rng.normal(size=(n, n))
+    Pd = M @ M.T + 0.3 * np.eye(n)
+    q = rng.normal(size=n) * 4.0
+    A = rng.normal(size=(m, n))
+    if dup:
+        A[-dup:] = A[:dup]
+    if zero:
+        A[dup:dup + zero] = 0.0
+    x0 = rng.normal(size=n) * 0.1
+    ax0 = A @ x0
+    l = ax0 - rng.uniform(0.02, 0.3, m)
+    u = ax0 + rng.uniform(0.02, 0.3, m)
+    if dup:
+        l[-dup:], u[-dup:] = l[:dup], u[:dup]
+    l[1::4] = -np.inf
+    u[2::5] = np.inf
+    if n_eq:
+        rows = rng.choice(np.arange(dup + zero, m - dup), n_eq, replace=False)
+        l[rows] = u[rows] = ax0[rows]
+    return Pd, q, A, l, u
