@@ -24,7 +24,8 @@ r, symmetry element s and start cell b = ``pos_sat[p]``:
   mixed run as ``p(a) W + sum over changes c of (p(c) - p(c - 1)) (W - D(c))``, the same
   sum in another order: results agree to rounding (~1e-15 relative).
 
-``extra_cached`` adds the dense float32 cache of ``edges`` (``crowd + 1``, 0 = unknown,
+``crowd_dense`` / ``crowd_hashed`` look one edge up (and evaluate it on a miss) in the
+caches below; ``treekernel`` uses them too. ``extra_cached`` adds the dense float32 cache of ``edges`` (``crowd + 1``, 0 = unknown,
 inf = collision): it evaluates the misses, stores them and returns ``w_p crowd`` (inf on
 collision) as the numpy ``EdgeModel.extra`` does, with the number of misses;
 ``extra_hashed`` the same through the direct-mapped hash cache (slot
@@ -100,23 +101,51 @@ def evaluate_edges(pos, prim, out, pos_sat, corners, sat, sat_crowd, rep, sym, r
                       cell_dwell, scale, asc)
 
 
+@njit(cache=True, inline="always")
+def crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                cell_dwell, scale, asc):
+    """(crowd cost of edge c = pos n + prim, inf on collision; 1 if it was evaluated now)
+    through the dense float32 cache (crowd + 1, 0 = unknown)."""
+    v = cache[c]
+    if v != 0.0:
+        return np.float64(v) - 1.0, 0
+    v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                        run_off, pos_base, occ, crowded, change, prob, run_dwell,
+                        run_cstart, cell_dwell, scale, asc) + 1.0)
+    cache[c] = v
+    return np.float64(v) - 1.0, 1
+
+
+@njit(cache=True, inline="always")
+def crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat, sat_crowd, rep, sym,
+                 run_ptr, run_off, pos_base, occ, crowded, change, prob, run_dwell,
+                 run_cstart, cell_dwell, scale, asc):
+    """``crowd_dense`` through the direct-mapped hash cache (``shift`` = 64 - its bits;
+    a slot holds the last edge that hashed there)."""
+    h = np.int64((np.uint64(c) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(shift))
+    if hkeys[h] == c:
+        return np.float64(hvals[h]), 0
+    v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                        run_off, pos_base, occ, crowded, change, prob, run_dwell,
+                        run_cstart, cell_dwell, scale, asc))
+    hkeys[h] = c
+    hvals[h] = v
+    return np.float64(v), 1
+
+
 @njit(cache=True)
 def extra_cached(cidx, n, w_p, cache, out, pos_sat, corners, sat, sat_crowd, rep, sym,
                  run_ptr, run_off, pos_base, occ, crowded, change, prob, run_dwell,
                  run_cstart, cell_dwell, scale, asc):
     """out[i] = w_p crowd of edge cidx[i] = pos n + prim (inf on collision) through the
-    float32 cache (crowd + 1, 0 = unknown); returns the number of edges evaluated."""
+    dense cache; returns the number of edges evaluated."""
     misses = 0
     for i in range(cidx.shape[0]):
-        c = cidx[i]
-        v = cache[c]
-        if v == 0.0:
-            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
-                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
-                                run_dwell, run_cstart, cell_dwell, scale, asc) + 1.0)
-            cache[c] = v
-            misses += 1
-        crowd = np.float64(v) - 1.0
+        crowd, m = crowd_dense(cidx[i], n, cache, pos_sat, corners, sat, sat_crowd, rep,
+                               sym, run_ptr, run_off, pos_base, occ, crowded, change, prob,
+                               run_dwell, run_cstart, cell_dwell, scale, asc)
+        misses += m
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses
 
@@ -127,21 +156,12 @@ def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, pos_sat, corners, sat,
                  prob, run_dwell, run_cstart, cell_dwell, scale, asc):
     """``extra_cached`` through the hash cache (``shift`` = 64 - its bits)."""
     misses = 0
-    mult = np.uint64(0x9E3779B97F4A7C15)
-    sh = np.uint64(shift)
     for i in range(cidx.shape[0]):
-        c = cidx[i]
-        h = np.int64((np.uint64(c) * mult) >> sh)
-        if hkeys[h] == c:
-            crowd = np.float64(hvals[h])
-        else:
-            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
-                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
-                                run_dwell, run_cstart, cell_dwell, scale, asc))
-            hkeys[h] = c
-            hvals[h] = v
-            misses += 1
-            crowd = np.float64(v)
+        crowd, m = crowd_hashed(cidx[i], n, hkeys, hvals, shift, pos_sat, corners, sat,
+                                sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
+                                crowded, change, prob, run_dwell, run_cstart, cell_dwell,
+                                scale, asc)
+        misses += m
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses
 

@@ -36,7 +36,7 @@ import math
 import numpy as np
 
 from hawheel_core.jit import njit
-from hawheel_core.rrt.edgekernel import _one
+from hawheel_core.rrt.edgekernel import _one, crowd_dense, crowd_hashed
 
 EPS = 1e-9
 N_NODES, TICK, N_GOAL, N_PRUNED, D_N, EVALS, N_ANY = range(7)
@@ -49,31 +49,20 @@ def _extra1(c, ist, cache_kind, n, w_p, cache, hkeys, hvals, shift, pos_sat, cor
             prob, run_dwell, run_cstart, cell_dwell, scale, asc):
     """w_p crowd of edge c (inf on collision), through the cache (as EdgeModel.extra)."""
     if cache_kind == 0:
-        v = cache[c]
-        if v == 0.0:
-            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
-                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
-                                run_dwell, run_cstart, cell_dwell, scale, asc) + 1.0)
-            cache[c] = v
-            ist[EVALS] += 1
-        crowd = np.float64(v) - 1.0
+        crowd, m = crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym,
+                               run_ptr, run_off, pos_base, occ, crowded, change, prob,
+                               run_dwell, run_cstart, cell_dwell, scale, asc)
     elif cache_kind == 1:
-        h = np.int64((np.uint64(c) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(shift))
-        if hkeys[h] == c:
-            crowd = np.float64(hvals[h])
-        else:
-            v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym,
-                                run_ptr, run_off, pos_base, occ, crowded, change, prob,
-                                run_dwell, run_cstart, cell_dwell, scale, asc))
-            hkeys[h] = c
-            hvals[h] = v
-            ist[EVALS] += 1
-            crowd = np.float64(v)
+        crowd, m = crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat,
+                                sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
+                                crowded, change, prob, run_dwell, run_cstart, cell_dwell,
+                                scale, asc)
     else:
         crowd = _one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
                      run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
                      cell_dwell, scale, asc)
-        ist[EVALS] += 1
+        m = 1
+    ist[EVALS] += m
     if crowd == math.inf:
         return math.inf
     return crowd * w_p
