@@ -25,9 +25,10 @@ r, symmetry element s and start cell b = ``pos_sat[p]``:
   sum in another order: results agree to rounding (~1e-15 relative).
 
 ``crowd_dense`` / ``crowd_hashed`` look one edge up (and evaluate it on a miss) in the
-caches below; ``treekernel`` uses them too. ``extra_cached`` adds the dense float32 cache of ``edges`` (``crowd + 1``, 0 = unknown,
-inf = collision): it evaluates the misses, stores them and returns ``w_p crowd`` (inf on
-collision) as the numpy ``EdgeModel.extra`` does, with the number of misses;
+caches below; ``treekernel`` uses them too. ``extra_cached`` adds the dense float32 cache
+of ``edges`` (``crowd + 1``, 0 = unknown, inf = collision): it evaluates the misses,
+stores them and returns ``w_p crowd`` (inf on collision) as the numpy
+``EdgeModel.extra`` does, with the number of misses;
 ``extra_hashed`` the same through the direct-mapped hash cache (slot
 ``(c * MULT mod 2^64) >> (64 - bits)``, key c, float32 crowd; a miss overwrites).
 """

@@ -417,14 +417,23 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     if progress is not None:
         progress(1.0)
     seconds = time.perf_counter() - t_start
-    par = np.array(parent[1:n_nodes], dtype=np.int64)
+    return _result(state, parent, eprim, cost, goal_nodes, n_nodes, n_goal, best, anytime,
+                   iterations, seconds, n_pruned, pb.edges.n_evaluated - ev0)
+
+
+def _result(state: np.ndarray, parent, eprim, cost: np.ndarray, goal_nodes, n_nodes: int,
+            n_goal: int, best: float, anytime: list, iterations: int, seconds: float,
+            n_pruned: int, evaluated: int) -> SearchResult:
+    """The SearchResult of a finished tree (node arrays, first ``n_nodes`` used): the
+    cheapest goal node's chain of states and primitives (BestTraj), and the tree edges."""
+    par = np.asarray(parent[1:n_nodes], dtype=np.int64)
     tree_edges = np.stack([state[par], state[1:n_nodes]], axis=1) if n_nodes > 1 \
         else np.zeros((0, 2), dtype=np.int64)
+    any_arr = np.array(anytime).reshape(-1, 3)
     if n_goal == 0:
         return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
-                            np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
-                            tree_edges, pruned=n_pruned,
-                        evaluated=pb.edges.n_evaluated - ev0)
+                            any_arr, iterations, n_nodes, seconds, tree_edges,
+                            pruned=n_pruned, evaluated=evaluated)
     gn = goal_nodes[:n_goal]
     u = int(gn[int(cost[gn].argmin())])
     chain = []
@@ -432,13 +441,11 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     while u != -1:
         chain.append(int(state[u]))
         if parent[u] != -1:
-            prims.append(eprim[u])
-        u = parent[u]
+            prims.append(int(eprim[u]))
+        u = int(parent[u])
     return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
-                        np.array(prims[::-1], dtype=np.int64), best,
-                        np.array(anytime).reshape(-1, 3), iterations, n_nodes, seconds,
-                        tree_edges, pruned=n_pruned,
-                        evaluated=pb.edges.n_evaluated - ev0)
+                        np.array(prims[::-1], dtype=np.int64), best, any_arr, iterations,
+                        n_nodes, seconds, tree_edges, pruned=n_pruned, evaluated=evaluated)
 
 
 #: Flat (CSR) copies of a PrimitiveIndex for the compiled loop, by id (object kept).
@@ -561,24 +568,5 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     seconds = time.perf_counter() - t_start
     n_nodes, n_goal, n_pruned = int(ist[tk.N_NODES]), int(ist[tk.N_GOAL]), int(ist[tk.N_PRUNED])
     best = float(fst[tk.BEST])
-    par = parent[1:n_nodes]
-    tree_edges = np.stack([state[par], state[1:n_nodes]], axis=1) if n_nodes > 1 \
-        else np.zeros((0, 2), dtype=np.int64)
-    any_arr = np.array(anytime).reshape(-1, 3)
-    evaluated = em.n_evaluated - ev0
-    if n_goal == 0:
-        return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
-                            any_arr, iterations, n_nodes, seconds, tree_edges,
-                            pruned=n_pruned, evaluated=evaluated)
-    gn = goal_nodes[:n_goal]
-    u = int(gn[int(cost[gn].argmin())])
-    chain = []
-    prims = []
-    while u != -1:
-        chain.append(int(state[u]))
-        if parent[u] != -1:
-            prims.append(int(eprim[u]))
-        u = int(parent[u])
-    return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
-                        np.array(prims[::-1], dtype=np.int64), best, any_arr, iterations,
-                        n_nodes, seconds, tree_edges, pruned=n_pruned, evaluated=evaluated)
+    return _result(state, parent, eprim, cost, goal_nodes, n_nodes, n_goal, best, anytime,
+                   iterations, seconds, n_pruned, em.n_evaluated - ev0)

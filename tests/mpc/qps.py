@@ -1,4 +1,4 @@
-"""Random strictly convex QPs for the solver tests (tests/mpc/test_activeset*.py)."""
+"""Random strictly convex QPs and a KKT check for tests/mpc/test_activeset*.py."""
 
 from __future__ import annotations
 
@@ -29,3 +29,14 @@ def random_qp(rng: np.random.Generator, n: int, m: int, n_eq: int = 0, dup: int 
         rows = rng.choice(np.arange(dup + zero, m - dup), n_eq, replace=False)
         l[rows] = u[rows] = ax0[rows]
     return Pd, q, A, l, u
+
+
+def check_kkt(Pd, q, A, l, u, x, y, tol: float = 1e-7) -> None:
+    """Assert (x, y) is a KKT pair of min 1/2 x'Pd x + q'x s.t. l <= Ax <= u (OSQP's sign
+    convention: y > 0 at an upper bound, y < 0 at a lower one)."""
+    np.testing.assert_allclose(Pd @ x + q + A.T @ y, 0.0, atol=tol)
+    ax = A @ x
+    assert np.all(ax >= l - tol) and np.all(ax <= u + tol)
+    hi, lo = y > 0, y < 0
+    assert np.all(np.abs(y[hi] * (u - ax)[hi]) < tol)
+    assert np.all(np.abs(y[lo] * (ax - l)[lo]) < tol)

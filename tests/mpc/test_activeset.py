@@ -8,16 +8,7 @@ import scipy.sparse as sp
 
 from hawheel_core.mpc.activeset import ActiveSetWorkspace
 from hawheel_core.mpc.solver import INFEASIBLE, MAX_ITER, SOLVED, OsqpWorkspace
-from tests.mpc.qps import random_qp
-
-
-def _check_kkt(Pd, q, A, l, u, x, y, tol=1e-7) -> None:
-    np.testing.assert_allclose(Pd @ x + q + A.T @ y, 0.0, atol=tol)
-    ax = A @ x
-    assert np.all(ax >= l - tol) and np.all(ax <= u + tol)
-    hi, lo = y > 0, y < 0
-    assert np.all(np.abs(y[hi] * (u - ax)[hi]) < tol)
-    assert np.all(np.abs(y[lo] * (ax - l)[lo]) < tol)
+from tests.mpc.qps import check_kkt, random_qp
 
 
 def _ws(Pd, q, A, l, u, **kw) -> ActiveSetWorkspace:
@@ -36,7 +27,7 @@ def test_any_warm_start_reaches_the_same_kkt_point(seed: int) -> None:
     ws = _ws(Pd, q, A, l, u)
     cold = ws.solve()
     assert cold.status == SOLVED
-    _check_kkt(Pd, q, A, l, u, cold.x, cold.y)
+    check_kkt(Pd, q, A, l, u, cold.x, cold.y)
     ws.warm_start(cold.x, cold.y)
     again = ws.solve()
     assert again.iters == 0
@@ -49,7 +40,7 @@ def test_any_warm_start_reaches_the_same_kkt_point(seed: int) -> None:
         res = ws.solve()
         assert res.status == SOLVED
         np.testing.assert_allclose(res.x, cold.x, atol=1e-7)
-        _check_kkt(Pd, q, A, l, u, res.x, res.y)
+        check_kkt(Pd, q, A, l, u, res.x, res.y)
 
 
 def test_matches_osqp_on_an_mpc_sized_problem() -> None:
@@ -67,7 +58,7 @@ def test_matches_osqp_on_an_mpc_sized_problem() -> None:
     r2 = ref.solve()
     assert r2.usable
     np.testing.assert_allclose(res.x, r2.x, atol=1e-5)
-    _check_kkt(Pd, q, A, l, u, res.x, res.y, tol=1e-6)
+    check_kkt(Pd, q, A, l, u, res.x, res.y, tol=1e-6)
     # Perturbed data (the next receding-horizon step) from the previous active set.
     q2 = q + rng.normal(size=len(q))
     ws.update(q=q2)

@@ -40,7 +40,7 @@ from hawheel_core.mpc.solver import (
 )
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, saturate_command
-from tests.mpc.qps import random_qp
+from tests.mpc.qps import check_kkt, random_qp
 
 # --- the oracle: mpc/activeset.py as of 6e4a733 ------------------------------------
 
@@ -401,15 +401,6 @@ def _pair(Pd, q, A, l, u, max_iter: int = 500, time_limit: float = 100.0):
     return out
 
 
-def _kkt(Pd, q, A, l, u, x, y, tol=1e-7) -> None:
-    np.testing.assert_allclose(Pd @ x + q + A.T @ y, 0.0, atol=tol)
-    ax = A @ x
-    assert np.all(ax >= l - tol) and np.all(ax <= u + tol)
-    hi, lo = y > 0, y < 0
-    assert np.all(np.abs(y[hi] * (u - ax)[hi]) < tol)
-    assert np.all(np.abs(y[lo] * (ax - l)[lo]) < tol)
-
-
 def _same(a: QpResult, b: QpResult, atol: float = 1e-8) -> None:
     assert a.status == b.status
     if a.status == SOLVED:
@@ -430,7 +421,7 @@ def test_random_qps_equal_the_numpy_solver_and_osqp(seed: int) -> None:
     cold_o, cold_n = old.solve(), new.solve()
     _same(cold_o, cold_n)
     assert cold_n.status == SOLVED
-    _kkt(Pd, q, A, l, u, cold_n.x, cold_n.y)
+    check_kkt(Pd, q, A, l, u, cold_n.x, cold_n.y)
     ref = OsqpWorkspace(eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000,
                         time_limit=100.0)
     ref.setup(sp.csc_matrix(np.triu(Pd)), q, sp.csc_matrix(A), l, u)
@@ -444,7 +435,7 @@ def test_random_qps_equal_the_numpy_solver_and_osqp(seed: int) -> None:
         ro, rn = old.solve(), new.solve()
         _same(ro, rn)
         np.testing.assert_allclose(rn.x, cold_n.x, atol=1e-7)
-        _kkt(Pd, q, A, l, u, rn.x, rn.y)
+        check_kkt(Pd, q, A, l, u, rn.x, rn.y)
     # the exact active set as warm start: no iteration
     new.warm_start(cold_n.x, cold_n.y)
     again = new.solve()
