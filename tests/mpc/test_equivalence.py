@@ -154,6 +154,18 @@ def _ref_halfplanes(geom: cons.SlotGeometry, robot: np.ndarray, robot_vel: np.nd
 N = 20
 
 
+def probe_cases(geom: cons.SlotGeometry):
+    """(robot (N+1, 2), velocity (N+1, 2)) with P held at each of the first 6 slots'
+    centre (inside), on a vertex diagonal and far out, still or heading at the vertex."""
+    for s in range(6):
+        c = geom.centre[s, 0]
+        v = geom.offsets[s, 0]
+        for start in (c, c + 2.0 * v, c + 0.5 * v, c + np.array([0.0, 3.0])):
+            robot = np.repeat(start[None, :], N + 1, axis=0)
+            for vel in (np.zeros((N + 1, 2)), np.repeat(-(v / np.linalg.norm(v))[None], N + 1, 0)):
+                yield robot, vel
+
+
 def _geometry(rng: np.random.Generator, robot0: np.ndarray) -> cons.SlotGeometry:
     """3 pedestrians, 1 fixed 6-gon, 2 walls, 1 unused slot (8 vertices, padded)."""
     nv, t = 8, 0.2 * np.arange(N + 1)
@@ -211,15 +223,9 @@ def test_halfplanes_equal_the_reference_on_random_geometry(mode) -> None:
 
 @pytest.mark.parametrize("mode", MODES, ids=["thesis", "footprint", "cone", "bias-walls"])
 def test_halfplanes_equal_the_reference_inside_and_on_diagonals(mode) -> None:
-    rng = np.random.default_rng(3)
-    geom = _geometry(rng, np.zeros(2))
-    for s in range(6):  # P at every slot's centre (inside), on a vertex diagonal, far out
-        c = geom.centre[s, 0]
-        v = geom.offsets[s, 0]
-        for start in (c, c + 2.0 * v, c + 0.5 * v, c + np.array([0.0, 3.0])):
-            robot = np.repeat(start[None, :], N + 1, axis=0)
-            for vel in (np.zeros((N + 1, 2)), np.repeat(-(v / np.linalg.norm(v))[None], N + 1, 0)):
-                _assert_same(geom, robot, vel, *mode)
+    geom = _geometry(np.random.default_rng(3), np.zeros(2))
+    for robot, vel in probe_cases(geom):
+        _assert_same(geom, robot, vel, *mode)
 
 
 def test_support_and_headings_equal_the_reference() -> None:

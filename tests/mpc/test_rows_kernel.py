@@ -28,7 +28,7 @@ from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.params import MpcParams, VehicleParams
-from tests.mpc.test_equivalence import N, _geometry, _robot
+from tests.mpc.test_equivalence import N, _geometry, _robot, probe_cases
 
 THESIS = Path(__file__).resolve().parents[2] / "scenarios" / "thesis"
 
@@ -110,16 +110,10 @@ def test_kernel_rows_equal_numpy_on_random_geometry() -> None:
 
 def test_kernel_rows_equal_numpy_inside_and_on_diagonals() -> None:
     ws = _workspace(4, 3)
-    rng = np.random.default_rng(3)
-    geom = _geometry(rng, np.zeros(2))
-    for s in range(6):  # P at every slot's centre (inside), on a vertex diagonal, far out
-        c = geom.centre[s, 0]
-        v = geom.offsets[s, 0]
-        for start in (c, c + 2.0 * v, c + 0.5 * v, c + np.array([0.0, 3.0])):
-            robot = np.repeat(start[None, :], N + 1, axis=0)
-            for vel in (np.zeros((N + 1, 2)), np.repeat(-(v / np.linalg.norm(v))[None], N + 1, 0)):
-                for theta0 in (0.0, 2.5):
-                    _compare(ws, geom, SKIND, robot, vel, theta0)
+    geom = _geometry(np.random.default_rng(3), np.zeros(2))
+    for robot, vel in probe_cases(geom):
+        for theta0 in (0.0, 2.5):
+            _compare(ws, geom, SKIND, robot, vel, theta0)
 
 
 def test_solution_parts_and_positions_equal_numpy() -> None:
