@@ -1,10 +1,10 @@
 """RRT* Motion Primitives (thesis Algorithms 4-11) over the lattice, with the tree as arrays.
 
-Per iteration: Sample a free lattice state s (uniformly; with probability
-``goal_bias`` a goal state). NearNodesToCome(s): the primitives ending at s's
-(heading, speed), shifted back from s's position, whose cost is within the cost
-radius d(n) (the bounding box is the primitive set itself); their start states are
-looked up in the dense state -> node map at once. FindBestParent(Prob): the
+Per iteration: Sample a free lattice state s (uniformly over the informed set, see
+below; with probability ``goal_bias`` a goal state). NearNodesToCome(s): the
+primitives ending at s's (heading, speed), shifted back from s's position, whose
+cost is within the cost radius d(n) (the bounding box is the primitive set itself);
+their start states are looked up in the dense state -> node map at once. FindBestParent(Prob): the
 candidate minimising cost-to-come + primitive cost + w_p crowd cost among the
 collision-free ones (vectorised). UpdateNew adds s; UpdateExisting re-parents s
 when the best parent is cheaper than its current one, and the whole subtree's
@@ -44,9 +44,18 @@ larger of the straight-line bound and the wall-, speed- and crowd-aware move
 relaxation, ``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the
 thesis's tree over the whole map):
 
-* branch and bound: a sample with ``g_lb(s) + h(s) >= c_best`` is outside the informed
-  set (no chain through it beats c_best) and costs nothing (before the first solution,
-  c_best = inf, only states that cannot reach the goal or be reached are skipped);
+* informed sampling (Informed RRT*, Gammell et al. 2014, on the lattice): a state with
+  ``g_lb(s) + h(s) >= c_best`` is outside the informed set (no chain through it beats
+  c_best), so it is never drawn. The free states are sorted once by ``g_lb + h``
+  (``informed_pool``); each block of samples is drawn uniformly from the prefix whose
+  bound is below c_best at the block's start (``informed_size``; before the first
+  solution, c_best = inf, every state that can reach the goal and be reached). This
+  is the uniform sampling of the thesis conditioned on the informed set: the same
+  samples survive as with rejection, without paying for the rejected ones, so an
+  iteration is a sample that does work on any map. A sample whose bound reached
+  c_best within its block (c_best fell) is still skipped by the same test, and
+  counted in ``pruned``. An empty informed set ends the search (no state can lower
+  c_best: it is the lattice optimum, or no path exists);
   FindBestParent only looks for parents below ``c_best - h(s)``, Rewire only re-parents
   targets v with ``cost(u) + c(u, v) + h(v) < c_best``. States on a chain cheaper than
   c_best always pass these tests, so the convergence to the lattice optimum is kept;
@@ -154,15 +163,38 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
 
 
 def sample_block(pb: Problem, rng: np.random.Generator, block: int,
-                 goal_bias: float) -> np.ndarray:
-    """``block`` samples (state indices): uniform over the free states, each replaced by a
-    uniform goal state with probability ``goal_bias`` (Sample of Algorithm 4)."""
-    samples = pb.free_states[rng.integers(0, pb.free_states.size, block)]
+                 goal_bias: float, pool: np.ndarray | None = None,
+                 n_pool: int = 0) -> np.ndarray:
+    """``block`` samples (state indices): uniform over the free states, or with ``pool``
+    uniform over its first ``n_pool`` states (the informed set, ``informed_pool``), each
+    replaced by a uniform goal state with probability ``goal_bias`` (Sample of
+    Algorithm 4)."""
+    if pool is None:
+        samples = pb.free_states[rng.integers(0, pb.free_states.size, block)]
+    else:
+        samples = pool[rng.integers(0, n_pool, block)]
     if goal_bias > 0.0:
         gb = (rng.random(block) < goal_bias).nonzero()[0]
         if gb.size:
             samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
     return samples
+
+
+def informed_pool(pb: Problem, hgo: np.ndarray,
+                  hcome: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(free states sorted by ``hcome + hgo``, the sorted bounds): the informed set of a
+    best cost c is the prefix of the states whose bound is below c (``informed_size``).
+    A stable sort, so the order (and the samples of a seed) is fixed."""
+    fs = pb.free_states
+    key = hcome[fs] + hgo[fs]
+    order = np.argsort(key, kind="stable")
+    return fs[order], key[order]
+
+
+def informed_size(keys: np.ndarray, best: float) -> int:
+    """Number of pool states whose bound ``hcome + hgo`` is below ``best`` (those the
+    pruning test keeps: a state with bound >= best is never worth sampling)."""
+    return int(keys.searchsorted(best, "left"))
 
 
 def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -208,6 +240,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     out_top = [float(c[-1]) if c.size else -math.inf for c in out_cost]
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
     hgo, hcome = state_bounds(pb) if prune else (None, None)
+    pool, keys = informed_pool(pb, hgo, hcome) if prune else (None, None)
     # per state: h(x) of its position (cost-to-go bound), for the rewire targets
     node_of = np.full(lat.n_states, -1, dtype=np.int64)
     state = np.zeros(nodes_max, dtype=np.int64)
@@ -241,7 +274,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             and pb.edges.compiled:
         return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
                              t_start, ev0, gam, nodes_max, hgo, hcome, node_of, state, cost,
-                             hnode, stamp, seen, goal_nodes, n_goal, best, anytime)
+                             hnode, stamp, seen, goal_nodes, n_goal, best, anytime, pool,
+                             keys)
 
     def link(u: int, p: int) -> None:
         nx = first_child[p]
@@ -328,7 +362,10 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 break
             if progress is not None:
                 progress(it / n_iter)
-            samples = sample_block(pb, rng, block, goal_bias)
+            n_pool = informed_size(keys, best) if keys is not None else 0
+            if keys is not None and n_pool == 0:
+                break   # no state can lower the best cost (or, before one, reach the goal)
+            samples = sample_block(pb, rng, block, goal_bias, pool, n_pool)
         s = int(samples[b])
         limit = best if prune else math.inf
         hs_ = float(hgo[s]) if prune else 0.0
@@ -489,8 +526,8 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
 def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
                   gam: float, nodes_max: int, hgo, hcome, node_of, state, cost, hnode, stamp,
-                  seen, goal_nodes, n_goal: int, best: float,
-                  anytime: list) -> SearchResult:
+                  seen, goal_nodes, n_goal: int, best: float, anytime: list,
+                  pool: np.ndarray | None, keys: np.ndarray | None) -> SearchResult:
     """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
     Python, exactly as the Python loop draws them)."""
     from hawheel_core.rrt import treekernel as tk
@@ -543,7 +580,10 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
             break
         if progress is not None:
             progress(it / n_iter)
-        samples = sample_block(pb, rng, block, goal_bias)
+        n_pool = informed_size(keys, float(fst[tk.BEST])) if keys is not None else 0
+        if keys is not None and n_pool == 0:
+            break
+        samples = sample_block(pb, rng, block, goal_bias, pool, n_pool)
         end = min(block, n_iter - it)
         for b0 in range(0, end, CHUNK):
             ist[tk.N_ANY] = 0

@@ -2,12 +2,22 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 from hawheel_core.rrt.exact import exact_search
 from hawheel_core.rrt.planner import plan, problem_for_world
-from hawheel_core.rrt.rrt_star import cost_radius, default_gamma, rrt_star
+from hawheel_core.rrt.rrt_star import (
+    cost_radius,
+    default_gamma,
+    informed_pool,
+    informed_size,
+    rrt_star,
+    sample_block,
+    state_bounds,
+)
 from tests.rrt.synthetic_db import footprint_collides, rect, room_world
 
 
@@ -121,3 +131,35 @@ def test_cost_radius_keeps_every_primitive_up_to_the_largest_tree(door_problem) 
     assert cost_radius(2, gam) > cost_radius(n_max // 2, gam) >= cost_radius(n_max, gam)
     assert cost_radius(n_max, gam) >= cmax
     assert cost_radius(100 * n_max, gam) < cmax
+
+
+def test_informed_samples_lie_inside_the_informed_set_and_cover_it(door_problem, db) -> None:
+    """The pool is sorted by g_lb + h; a block drawn with the prefix below the optimum
+    holds only states that could lie on a cheaper chain, and reaches all of them."""
+    _, pb = door_problem
+    opt = exact_search(pb, v_max=db.grid.v_max).cost
+    hgo, hcome = state_bounds(pb)
+    pool, keys = informed_pool(pb, hgo, hcome)
+    assert np.all(np.diff(keys) >= 0)
+    assert np.array_equal(np.sort(pool), pb.free_states)
+    k = informed_size(keys, opt)
+    inside = hcome[pb.free_states] + hgo[pb.free_states] < opt
+    assert 0 < k == int(inside.sum()) < pool.size
+    s = sample_block(pb, np.random.default_rng(0), 40 * k, 0.0, pool, k)
+    assert np.all(hcome[s] + hgo[s] < opt)
+    assert np.unique(s).size == k          # 40 draws per state: all of them drawn
+    assert informed_size(keys, math.inf) == int(np.isfinite(keys).sum())
+
+
+def test_informed_sampling_spends_its_iterations_inside_the_informed_set(door_problem,
+                                                                          db) -> None:
+    """With pruning, almost no drawn sample is rejected (only those whose bound reached
+    the best cost within their block); without it none is, and both reach the optimum."""
+    _, pb = door_problem
+    opt = exact_search(pb, v_max=db.grid.v_max).cost
+    res = rrt_star(pb, 40_000, np.random.default_rng(3))
+    assert res.cost <= 1.01 * opt
+    assert res.pruned < 0.02 * res.iterations
+    hgo, hcome = state_bounds(pb)
+    outside = np.mean(hcome[pb.free_states] + hgo[pb.free_states] >= res.cost)
+    assert outside > 0.3    # rejection sampling would have wasted these draws
