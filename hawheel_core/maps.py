@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from scipy import ndimage
 
 from hawheel_core.crowd import combine_probabilities
 from hawheel_core.geometry import point_in_polygon, rasterise_polygon
@@ -166,6 +165,8 @@ class LayeredMap:
             gx = np.maximum(np.abs(d)[None, :] - 0.5, 0.0)
             gy = np.maximum(np.abs(d)[:, None] - 0.5, 0.0)
             structure = np.hypot(gx, gy) <= r * (1.0 + 1e-12)
+            from scipy import ndimage  # here: planning never inflates (scipy ~15 MB RSS)
+
             occ = ndimage.binary_dilation(occ, structure=structure,
                                           border_value=1 if boundary else 0)
         return LayeredMap(self.origin, self.resolution, occ, self.probability)
@@ -179,6 +180,8 @@ class LayeredMap:
             free = np.pad(free, 1, constant_values=False)
         if not np.any(~free):
             return np.full(self.shape, np.inf)
+        from scipy import ndimage
+
         dist = ndimage.distance_transform_edt(free, sampling=self.resolution)
         return dist[1:-1, 1:-1] if boundary else dist
 

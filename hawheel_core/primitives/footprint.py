@@ -49,7 +49,6 @@ import numpy as np
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase
-from hawheel_core.primitives.sweep import batched_rep_cells, write_rep_cells
 
 #: 2: strips clipped to the edges that meet them (version 1 rasterised every pose's
 #: axis-aligned bounding box, ~1.5x the cells); batched computation.
@@ -282,6 +281,8 @@ def compute_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """CSR (indptr (R+1,), cells (K, 2) int16, dwell (K,) float32) over representatives
     (batched: ``sweep.batched_rep_cells``)."""
+    from hawheel_core.primitives.sweep import batched_rep_cells
+
     return batched_rep_cells(db, res, vehicle, progress=progress)
 
 
@@ -322,6 +323,8 @@ def _build_cache(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
     """Compute the swept cells straight into the cache files (one batch in memory at a
     time, ``sweep.write_rep_cells``), then map them; None when the folder is not
     writable."""
+    from hawheel_core.primitives.sweep import write_rep_cells
+
     try:
         files["cells"].parent.mkdir(parents=True, exist_ok=True)
         indptr = write_rep_cells(db, res, vehicle, files["cells"], files["dwell"])

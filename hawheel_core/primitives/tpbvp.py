@@ -59,10 +59,18 @@ import numpy as np
 
 from hawheel_core.primitives._blas import single_thread_blas
 
-try:  # scipy's SLSQP kernel, driven without the minimize() wrapper (much faster).
-    from scipy.optimize._slsqplib import slsqp as _slsqp_kernel
-except ImportError:  # pragma: no cover - older / newer scipy layout
-    _slsqp_kernel = None
+
+@functools.cache
+def _slsqp():
+    """scipy's SLSQP kernel, driven without the minimize() wrapper (much faster), or None
+    (another scipy layout). Imported on first use: planning reads this module (``verify``
+    samples primitives with ``seg_integrals``) but never solves, and scipy.optimize costs
+    ~12 MB of RSS."""
+    try:
+        from scipy.optimize._slsqplib import slsqp
+    except ImportError:  # pragma: no cover - older / newer scipy layout
+        return None
+    return slsqp
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(10)
 _GL_S = 0.5 * (_GL_X + 1.0)
@@ -253,6 +261,7 @@ class _Problem:
 def _run_slsqp(prob: _Problem, z0: np.ndarray, maxiter: int = 100,
                acc: float = 1e-9) -> np.ndarray | None:
     """Drive scipy's SLSQP kernel; return z at exit mode 0, else None."""
+    kernel = _slsqp()
     n = z0.shape[0]
     m, meq = prob.m, prob.meq
     x = np.clip(z0.astype(float), prob.xl, prob.xu)
@@ -280,7 +289,7 @@ def _run_slsqp(prob: _Problem, z0: np.ndarray, maxiter: int = 100,
     xu = np.full(n, np.nan)
     xl[-1], xu[-1] = prob.xl[-1], prob.xu[-1]
     for _ in range(20 * maxiter):
-        _slsqp_kernel(state, fx, g, C, d, x, mult, xl, xu, buf, indices)
+        kernel(state, fx, g, C, d, x, mult, xl, xu, buf, indices)
         mode = state["mode"]
         if mode == 1 or mode == -1:
             xc = x.copy()
@@ -432,7 +441,7 @@ def solve_pair(th0: float, v0: float, xf: float, yf: float, thf: float, vf: floa
             if p.a.shape[0] == n_seg and abs(np.sum(p.w) * p.duration / n_seg - dth) < math.pi:
                 inits.append(_warm_vector(p, prob))
         for z0 in itertools.chain(inits, _guesses(prob, T_lb)):
-            z = _run_slsqp(prob, z0) if _slsqp_kernel is not None else _run_scipy(prob, z0)
+            z = _run_slsqp(prob, z0) if _slsqp() is not None else _run_scipy(prob, z0)
             if z is None:
                 continue
             sol = _extract(prob, z)
