@@ -248,6 +248,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     hnode = np.zeros(nodes_max)
     stamp = np.zeros(nodes_max, dtype=np.int64)
     seen = np.full(nodes_max, -1, dtype=np.int64)
+    sseen = np.full(lat.n_states, -1, dtype=np.int64)
     parent = [-1] * nodes_max
     eprim = [-1] * nodes_max
     first_child = [-1] * nodes_max
@@ -274,8 +275,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             and pb.edges.compiled:
         return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
                              t_start, ev0, gam, nodes_max, hgo, hcome, node_of, state, cost,
-                             hnode, stamp, seen, goal_nodes, n_goal, best, anytime, pool,
-                             keys)
+                             hnode, stamp, seen, sseen, goal_nodes, n_goal, best, anytime,
+                             pool, keys)
 
     def link(u: int, p: int) -> None:
         nx = first_child[p]
@@ -397,7 +398,10 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 seen[u] = tick
                 bound = float(cost[u]) - EPS
             else:
+                # a state not in the tree: likewise since its last failed look
                 ok = (nodes >= 0).nonzero()[0]
+                ok = ok[stamp[nodes[ok]] > sseen[s]]
+                sseen[s] = tick
                 bound = math.inf
             if limit < math.inf:
                 bound = min(bound, limit - hs_)
@@ -526,7 +530,7 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
 def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
                   gam: float, nodes_max: int, hgo, hcome, node_of, state, cost, hnode, stamp,
-                  seen, goal_nodes, n_goal: int, best: float, anytime: list,
+                  seen, sseen, goal_nodes, n_goal: int, best: float, anytime: list,
                   pool: np.ndarray | None, keys: np.ndarray | None) -> SearchResult:
     """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
     Python, exactly as the Python loop draws them)."""
@@ -590,7 +594,8 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
             b1 = min(b0 + CHUNK, end)
             c0 = time.perf_counter()
             tk.run_chunk(it, b0, b1, samples, any_it, any_c,
-                      node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
+                      node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim,
+                      first_child,
                       next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
                       cand, cnode, clb, order, rt, rk, rlb, rec,
                       HS, prune, hg, hc, goal_mask, dtab, *flat, posmask, em.prim_cost,

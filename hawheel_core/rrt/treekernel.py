@@ -138,8 +138,8 @@ def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
 
 @njit(cache=True)
 def run_chunk(it_base, b0, b1, samples, any_it, any_c,
-              node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child, next_sib,
-              prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
+              node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim, first_child,
+              next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
               cand, cnode, clb, order, rt, rk, rlb, rec,
               HS, prune, hgo, hcome, goal_mask, dtab,
               in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
@@ -172,7 +172,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
         do_rewire = False
         if m > 0:
             cnt = 0
-            last = seen[u] if u >= 0 else 0
+            last = seen[u] if u >= 0 else sseen[s]
             bound = cost[u] - EPS if u >= 0 else inf
             if limit < inf:
                 bound = min(bound, limit - hs_)
@@ -183,13 +183,15 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                 if use_mask and posmask[ps - in_dpos[i0 + q]] & in_bit[i0 + q] == 0:
                     continue
                 nd = node_of[s - in_sdelta[i0 + q]]
-                if nd >= 0 and (u < 0 or stamp[nd] > last):
+                if nd >= 0 and stamp[nd] > last:
                     cand[cnt] = q
                     cnode[cnt] = nd
                     clb[cnt] = cost[nd] + in_cost[i0 + q]
                     cnt += 1
             if u >= 0:
                 seen[u] = ist[TICK]
+            else:
+                sseen[s] = ist[TICK]
             if cnt > 0:
                 base = (s // HS) * n
                 # ---- lazy minimum (see the module docstring)
@@ -352,7 +354,7 @@ def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
     ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
     d32 = np.zeros(1, dtype=np.int32)
     run_chunk(0, 0, 0, i1, i1, f1,
-              i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
+              i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, i1, f1, b1,
               1, True, f1, f1, b1, f1,
               i1, f1, i1, i1, i1, i1, f1, i1, i1, d32, i1, d32, i1, i1, f1,
