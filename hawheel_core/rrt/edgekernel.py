@@ -8,20 +8,19 @@ r, symmetry element s and start cell b = ``pos_sat[p]``:
 * box tests: ``B = SAT[b + c3] - SAT[b + c1] - SAT[b + c2] + SAT[b + c0]`` over the
   bounding box corners c of k, for the occupied cells and for the crowded cells (p > 0);
   both 0 -> crowd 0;
-* collision (only when the occupied box count is > 0): run q of r spans the flat cells
-  ``[a, e)``, ``a = base + (-1)^[s & 2] run_off[s & 1, q] + run_off[2 or 3, q]`` (the
-  base run's x times the line stride, and y0 for the ascending symmetry elements, -y1
-  for the others: ``edges.EdgeModel.run_off``; base = ``pos_base[p, s]``, the position
-  in row or column space by the parity of s plus the element's constant part) and
-  ``e = a + run_cstart[q + 1] - run_cstart[q]`` (its number of cells: ``run_cstart`` has
-  a sentinel, the total cell count); it holds an occupied cell iff
-  ``occ[e] - occ[a] > 0`` -> crowd inf;
+* collision (only when the occupied box count is > 0): base run q = (x, y0, y1) of r
+  (``run_base``, int16) spans the flat cells ``[a, e)``, ``a = base + stride_s x +
+  (y0 if ascending else -y1)`` (``symtab[s] = (stride_s, ascending)``: the line stride
+  of s's line space, negative when s & 2, ``edges.EdgeModel.symtab``; base =
+  ``pos_base[p, s]``, the position in row or column space by the parity of s plus the
+  element's constant part) and ``e = a + y1 - y0 + 1`` (its number of cells); it holds
+  an occupied cell iff ``occ[e] - occ[a] > 0`` -> crowd inf;
 * crowd: ``sum over runs holding a crowded cell of`` ``p(a) W_q`` when the run holds no
   change of probability (``change[e - 1] - change[a] = 0``), else
   ``scale * sum_i dwell_i p(cell i)`` over its cells (cell i at flat ``a + i`` for the
   ascending symmetry elements, ``e - 1 - i`` for the others; dwell_i from the
-  representative's raw cell dwell starting at ``run_cstart[q]``). The numpy path sums a
-  mixed run as ``p(a) W + sum over changes c of (p(c) - p(c - 1)) (W - D(c))``, the same
+  representative's raw cell dwell from ``run_cstart[q]``, its first cell). The numpy
+  path sums a mixed run as ``p(a) W + sum over changes c of (p(c) - p(c - 1)) (W - D(c))``, the same
   sum in another order: results agree to rounding (~1e-15 relative).
 
 ``crowd_dense`` / ``crowd_hashed`` look one edge up (and evaluate it on a miss) in the
@@ -43,8 +42,8 @@ from hawheel_core.jit import njit
 
 
 @njit(cache=True)
-def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base,
-         occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
+         occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
     b = pos_sat[p]
     c0 = b + corners[k, 0]
     c1 = b + corners[k, 1]
@@ -59,30 +58,30 @@ def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos
     r0 = run_ptr[r]
     r1 = run_ptr[r + 1]
     base = pos_base[p, s]
-    col = s & 1
-    neg = (s & 2) != 0
-    up = asc[s]
-    yrow = 2 if up else 3
+    stride = symtab[s, 0]
+    up = symtab[s, 1] != 0
     if occ_box > 0:
         for q in range(r0, r1):
-            x = np.int64(run_off[col, q])
-            a = base + (-x if neg else x) + run_off[yrow, q]
-            if occ[a + run_cstart[q + 1] - run_cstart[q]] - occ[a] > 0:
+            y0 = np.int64(run_base[q, 1])
+            y1 = np.int64(run_base[q, 2])
+            a = base + stride * np.int64(run_base[q, 0]) + (y0 if up else -y1)
+            if occ[a + y1 - y0 + 1] - occ[a] > 0:
                 return math.inf
     if crowd_box == 0:
         return 0.0
     total = 0.0
     for q in range(r0, r1):
-        x = np.int64(run_off[col, q])
-        a = base + (-x if neg else x) + run_off[yrow, q]
-        cs = run_cstart[q]
-        m = run_cstart[q + 1] - cs
+        y0 = np.int64(run_base[q, 1])
+        y1 = np.int64(run_base[q, 2])
+        a = base + stride * np.int64(run_base[q, 0]) + (y0 if up else -y1)
+        m = y1 - y0 + 1
         e = a + m
         if crowded[e] - crowded[a] == 0:
             continue
         if change[e - 1] - change[a] == 0:
             total += prob[a] * run_dwell[q]
         else:
+            cs = run_cstart[q]
             acc = 0.0
             for i in range(m):
                 f = a + i if up else e - 1 - i
@@ -93,43 +92,43 @@ def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos
 
 @njit(cache=True)
 def evaluate_edges(pos, prim, out, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                   run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                   cell_dwell, scale, asc):
+                   run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                   cell_dwell, scale, symtab):
     """out[i] = crowd cost of edge (pos[i], prim[i]), inf on collision."""
     for i in range(pos.shape[0]):
         out[i] = _one(pos[i], prim[i], pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                      run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                      cell_dwell, scale, asc)
+                      run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                      cell_dwell, scale, symtab)
 
 
 @njit(cache=True, inline="always")
 def crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                cell_dwell, scale, asc):
+                run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                cell_dwell, scale, symtab):
     """(crowd cost of edge c = pos n + prim, inf on collision; 1 if it was evaluated now)
     through the dense float32 cache (crowd + 1, 0 = unknown)."""
     v = cache[c]
     if v != 0.0:
         return np.float64(v) - 1.0, 0
     v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                        run_off, pos_base, occ, crowded, change, prob, run_dwell,
-                        run_cstart, cell_dwell, scale, asc) + 1.0)
+                        run_base, pos_base, occ, crowded, change, prob, run_dwell,
+                        run_cstart, cell_dwell, scale, symtab) + 1.0)
     cache[c] = v
     return np.float64(v) - 1.0, 1
 
 
 @njit(cache=True, inline="always")
 def crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat, sat_crowd, rep, sym,
-                 run_ptr, run_off, pos_base, occ, crowded, change, prob, run_dwell,
-                 run_cstart, cell_dwell, scale, asc):
+                 run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
+                 run_cstart, cell_dwell, scale, symtab):
     """``crowd_dense`` through the direct-mapped hash cache (``shift`` = 64 - its bits;
     a slot holds the last edge that hashed there)."""
     h = np.int64((np.uint64(c) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(shift))
     if hkeys[h] == c:
         return np.float64(hvals[h]), 0
     v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                        run_off, pos_base, occ, crowded, change, prob, run_dwell,
-                        run_cstart, cell_dwell, scale, asc))
+                        run_base, pos_base, occ, crowded, change, prob, run_dwell,
+                        run_cstart, cell_dwell, scale, symtab))
     hkeys[h] = c
     hvals[h] = v
     return np.float64(v), 1
@@ -137,15 +136,15 @@ def crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat, sat_crowd, re
 
 @njit(cache=True)
 def extra_cached(cidx, n, w_p, cache, out, pos_sat, corners, sat, sat_crowd, rep, sym,
-                 run_ptr, run_off, pos_base, occ, crowded, change, prob, run_dwell,
-                 run_cstart, cell_dwell, scale, asc):
+                 run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
+                 run_cstart, cell_dwell, scale, symtab):
     """out[i] = w_p crowd of edge cidx[i] = pos n + prim (inf on collision) through the
     dense cache; returns the number of edges evaluated."""
     misses = 0
     for i in range(cidx.shape[0]):
         crowd, m = crowd_dense(cidx[i], n, cache, pos_sat, corners, sat, sat_crowd, rep,
-                               sym, run_ptr, run_off, pos_base, occ, crowded, change, prob,
-                               run_dwell, run_cstart, cell_dwell, scale, asc)
+                               sym, run_ptr, run_base, pos_base, occ, crowded, change, prob,
+                               run_dwell, run_cstart, cell_dwell, scale, symtab)
         misses += m
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses
@@ -153,15 +152,15 @@ def extra_cached(cidx, n, w_p, cache, out, pos_sat, corners, sat, sat_crowd, rep
 
 @njit(cache=True)
 def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, pos_sat, corners, sat,
-                 sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ, crowded, change,
-                 prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+                 sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ, crowded, change,
+                 prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
     """``extra_cached`` through the hash cache (``shift`` = 64 - its bits)."""
     misses = 0
     for i in range(cidx.shape[0]):
         crowd, m = crowd_hashed(cidx[i], n, hkeys, hvals, shift, pos_sat, corners, sat,
-                                sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
+                                sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
                                 crowded, change, prob, run_dwell, run_cstart, cell_dwell,
-                                scale, asc)
+                                scale, symtab)
         misses += m
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses

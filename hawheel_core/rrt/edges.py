@@ -23,9 +23,11 @@ SPEC 5) as *runs*: maximal stretches of consecutive cells in one column (the ord
 which ``primitives.footprint`` lists them, so no sort is needed). A table primitive is
 its representative mapped by ``sym`` (mirror y -> -y - 1, then quarter turns
 (x, y) -> (-y - 1, x), exact on the map grid): a column run maps to a column run (even
-number of quarter turns) or a row run (odd). Per symmetry element the runs' start
-offsets are precomputed (int32; one past the end is the start plus the run's number of
-cells), in a "row space" (prefix sums along rows, stride mw + 1) or a "column space"
+number of quarter turns) or a row run (odd). Only the base runs are kept, (x, y0, y1)
+int16 (``run_base``): symmetry element s puts run q's first cell at
+``sym_base[s] + stride_s x + (y0 or -y1)`` (``symtab``: the signed line stride and
+whether the run keeps ascending order), one past its end ``y1 - y0 + 1`` cells
+further, in a "row space" (prefix sums along rows, stride mw + 1) or a "column space"
 (prefix sums along columns of the transposed layers).
 
 Speed: two summed-area tables (occupied cells; cells with p > 0) answer in four
@@ -174,19 +176,19 @@ class EdgeModel:
     """(n,) symmetry element of each primitive."""
     run_ptr: np.ndarray
     """(R + 1,) CSR of the row runs of each representative."""
-    run_off: np.ndarray
-    """(4, Q) int32 per base run (x, y0, y1): x (mh + 1), x (mw + 1), y0, -y1. Symmetry
-    element s puts the run's first cell at ``sym_base[s] + (-1)^[s & 2] run_off[s & 1]
-    + run_off[2 if ascending else 3]`` in its line space (+ the position's base), one past
-    its end ``run_len`` cells further (see ``_run_starts``)."""
+    symtab: np.ndarray
+    """(8, 2) int64 per symmetry element s: the signed line stride ``(-1)^[s & 2]
+    (mh + 1 if s even else mw + 1)`` and 1 if its runs keep the base cell order
+    (ascending), else 0. Element s puts base run q = (x, y0, y1) (``run_base``) at
+    ``sym_base[s] + stride x + (y0 if ascending else -y1)`` in its line space (+ the
+    position's base), one past its end ``y1 - y0 + 1`` cells further (``_run_starts``)."""
     sym_base: np.ndarray
     """(8,) int64 the constant part of the run offsets of each symmetry element."""
     run_dwell: np.ndarray
     """(Q,) total dwell of each run [s] (normalised, see the module docstring)."""
     run_cstart: np.ndarray
-    """(Q,) first cell of each run in ``cells`` / ``dwell`` (a view of the kernels'
-    (Q + 1,) array, whose last entry is the number of cells)."""
-    run_len: np.ndarray
+    """(Q,) int32 first cell of each run in ``cells`` / ``dwell`` (a view of the
+    geometry's (Q + 1,) array, whose last entry is the number of cells)."""
     occ: np.ndarray
     """Row-space then column-space prefix counts of occupied cells, flat."""
     crowded: np.ndarray
@@ -215,8 +217,8 @@ class EdgeModel:
     n_evaluated: int = 0
     """Edges evaluated so far (cache misses), for benchmarks."""
     run_base: np.ndarray | None = None
-    """(Q, 3) int16 ``RunGeometry.run_base``: the base column runs in cell offsets (for
-    ``bounds``; a symmetry element's runs follow by ``sym_runs``)."""
+    """(Q, 3) int16 ``RunGeometry.run_base``: the base column runs (x, y0, y1) in cell
+    offsets (the run look-ups above, and ``bounds``)."""
     kern: tuple | None = None
     """``exposure`` mode: the arrays of the compiled path (``edgekernel``), in its order;
     None = the numpy path only."""
@@ -292,16 +294,22 @@ class EdgeModel:
         grp = np.repeat(np.arange(pos.size), rl)
         idx = np.arange(int(rl.sum())) + np.repeat(rs - (np.cumsum(rl) - rl), rl)
         a = base[grp] + self._run_starts(sd[grp], idx)
-        return grp, idx, a, a + self.run_len[idx], sd
+        return grp, idx, a, a + self._run_len(idx), sd
+
+    def _run_len(self, q: np.ndarray) -> np.ndarray:
+        """Number of cells (int64) of runs q: y1 - y0 + 1 of the base run."""
+        assert self.run_base is not None
+        return self.run_base[q, 2].astype(np.int64) - self.run_base[q, 1] + 1
 
     def _run_starts(self, s: np.ndarray, q: np.ndarray) -> np.ndarray:
         """Start offsets (int64) of runs q under symmetry elements s in their line space
         (row space for odd s, column space after it for even s): ``base0 + line stride +
         first`` with line x or -x - 1 (s & 2) and first y0 or -y1 - 1 (descending s)."""
-        ro = self.run_off
-        x = np.where(s & 1, ro[1, q], ro[0, q]).astype(np.int64)
-        y = np.where(_SYM_ASC[s], ro[2, q], ro[3, q])
-        return self.sym_base[s] + np.where(s & 2, -x, x) + y
+        assert self.run_base is not None
+        rb = self.run_base[q].astype(np.int64)
+        st = self.symtab[s]
+        y = np.where(st[:, 1] == 1, rb[:, 1], -rb[:, 2])
+        return self.sym_base[s] + st[:, 0] * rb[:, 0] + y
 
     def _cells_sum(self, a: np.ndarray, b: np.ndarray, sym: np.ndarray,
                    runs: np.ndarray) -> np.ndarray:
@@ -358,7 +366,7 @@ class EdgeModel:
         r0, r1 = self.run_ptr.item(r), self.run_ptr.item(r + 1)
         base = self.pos_base.item(pos, 1 - (sy & 1))
         ra = self._run_starts(np.full(r1 - r0, sy), np.arange(r0, r1)) + base
-        rb = ra + self.run_len[r0:r1]
+        rb = ra + self._run_len(np.arange(r0, r1))
         if occ_box and (self.occ[rb] - self.occ[ra]).any():
             return math.inf
         if crowd_box == 0:
@@ -494,12 +502,13 @@ class RunGeometry:
     run_ptr: np.ndarray
     run_dwell: np.ndarray
     run_cstart: np.ndarray
-    run_len: np.ndarray
+    """(Q + 1,) int32 first cell of each run in ``cell_dwell``, then the cell count."""
     run_base: np.ndarray
     """(Q, 3) int16 x, first y, last y of each base (column) run; a symmetry element's
     runs follow by ``sym_runs`` (8 x smaller than storing all eight, SPEC 5 memory)."""
     bbox: np.ndarray
-    """(n, 4) int32 x0, y0, x1, y1 of each table primitive's cells."""
+    """(n, 4) int16 (int32 if they do not fit) x0, y0, x1, y1 of each table primitive's
+    cells."""
     reach: int
     sigma: np.ndarray | None
     cell_dwell: np.ndarray
@@ -507,6 +516,11 @@ class RunGeometry:
     cells' own array when the runs keep its order)."""
     dwell_scale: float
     """1 / m: the normalisation of the dwell."""
+
+    @property
+    def run_len(self) -> np.ndarray:
+        """(Q,) int32 number of cells of each run (derived, not kept)."""
+        return np.diff(self.run_cstart).astype(np.int32)
 
     @functools.cached_property
     def run_sym(self) -> np.ndarray:
@@ -590,7 +604,7 @@ def _save_geometry(path: Path, geo: RunGeometry, order: np.ndarray | None) -> No
 
     arrays = {name: getattr(geo, name) for name in _STORED}
     arrays.update(bbox=geo.bbox.astype(np.int16), trep=geo.trep.astype(np.int32),
-                  run_cstart=geo.run_cstart.astype(np.int32))
+                  run_cstart=geo.run_cstart[:-1].astype(np.int32))
     arrays["reach"] = np.array(geo.reach)
     arrays["order"] = np.zeros(0, np.int64) if order is None else order
     if geo.sigma is not None:
@@ -609,13 +623,13 @@ def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGe
         order = d["order"]
         if order.size:
             cell_dwell = cell_dwell[order]
-        run_cstart = d["run_cstart"].astype(np.int32)
-        run_len = np.diff(np.append(run_cstart, cell_dwell.shape[0])).astype(np.int32)
+        run_cstart = np.append(d["run_cstart"], cell_dwell.shape[0]).astype(np.int32)
         return RunGeometry(
-            trep=d["trep"].astype(np.int64), tsym=d["tsym"].astype(np.int8),
-            run_ptr=d["run_ptr"].astype(np.int64), run_dwell=d["run_dwell"],
-            run_cstart=run_cstart, run_len=run_len, run_base=d["run_base"],
-            bbox=d["bbox"].astype(np.int32), reach=int(d["reach"].reshape(-1)[0]),
+            trep=d["trep"].astype(np.int32, copy=False),
+            tsym=d["tsym"].astype(np.int8, copy=False),
+            run_ptr=d["run_ptr"].astype(np.int64, copy=False), run_dwell=d["run_dwell"],
+            run_cstart=run_cstart, run_base=d["run_base"], bbox=_small(d["bbox"]),
+            reach=int(d["reach"].reshape(-1)[0]),
             sigma=d.get("sigma"), cell_dwell=cell_dwell, dwell_scale=scale)
     except Exception:  # a damaged or foreign file: rebuild (and overwrite it)
         return None
@@ -651,7 +665,6 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     identity = order.size == 0 or bool(np.all(order == np.arange(order.size)))
     if not identity:
         rcells, cell_dwell = rcells[order], cell_dwell[order]
-    run_len = np.diff(np.append(run_cstart, rcells.shape[0])).astype(np.int32)
     run_dwell = np.add.reduceat(cell_dwell, run_cstart, dtype=np.float64) * scale \
         if run_cstart.size else np.zeros(0)
     # bounding boxes of the representatives, then of each table primitive via its sym
@@ -682,14 +695,17 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
         rb[:, 3] = np.maximum(rb[:, 3], sig[:, :, 1].max(axis=1))
     lo = transform_cells(rb[trep][:, [0, 1]], tsym)
     hi = transform_cells(rb[trep][:, [2, 3]], tsym)
-    bbox = np.stack([np.minimum(lo[:, 0], hi[:, 0]), np.minimum(lo[:, 1], hi[:, 1]),
-                     np.maximum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 1], hi[:, 1])],
-                    axis=1).astype(np.int32)
+    bbox = _small(np.stack([np.minimum(lo[:, 0], hi[:, 0]), np.minimum(lo[:, 1], hi[:, 1]),
+                            np.maximum(lo[:, 0], hi[:, 0]), np.maximum(lo[:, 1], hi[:, 1])],
+                           axis=1))
     reach = int(max(np.abs(rb).max(initial=0), 0)) + 1
     run_base = np.stack([run_x, run_y0, run_y1], axis=1).astype(np.int16)
-    geo = RunGeometry(cell_dwell=cell_dwell, dwell_scale=scale, trep=trep,
+    if not np.array_equal(np.diff(np.append(run_cstart, rcells.shape[0])),
+                          run_base[:, 2].astype(np.int64) - run_base[:, 1] + 1):
+        raise AssertionError("a base run is not one stretch of consecutive cells")
+    geo = RunGeometry(cell_dwell=cell_dwell, dwell_scale=scale, trep=trep.astype(np.int32),
                       tsym=tsym.astype(np.int8), run_ptr=run_ptr, run_dwell=run_dwell,
-                      run_cstart=run_cstart.astype(np.int32), run_len=run_len,
+                      run_cstart=np.append(run_cstart, rcells.shape[0]).astype(np.int32),
                       run_base=run_base, bbox=bbox, reach=reach, sigma=sig)
     return geo, None if identity else order
 
@@ -746,19 +762,16 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     change = np.concatenate([_shifted(chg_row, w1), _shifted(chg_col.T, h1)])
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
-    # run offsets per symmetry element: row space for odd quarter turns, column space even
-    # (one symmetry element at a time from the base runs: no (8, Q, 3) table is kept)
-    # (from the base runs in the kernels: 16 bytes a run instead of 32 for all eight)
-    rb = geo.run_base.astype(np.int32)
-    run_off = np.stack([rb[:, 0] * h1, rb[:, 0] * w1, rb[:, 1], -rb[:, 2]])
-    del rb
+    # run offsets per symmetry element: row space for odd quarter turns, column space even,
+    # from the base runs (x, y0, y1) in the look-ups (6 bytes a run, no per-element table)
+    symtab = np.array([[(-1 if sy & 2 else 1) * (w1 if sy % 2 == 1 else h1),
+                        int(_SYM_ASC[sy])] for sy in range(8)], dtype=np.int64)
     sym_base = np.array([(0 if sy % 2 == 1 else n_row) - (0 if sy & 2 == 0 else
                          (w1 if sy % 2 == 1 else h1)) - (0 if _SYM_ASC[sy] else 1)
                          for sy in range(8)], dtype=np.int64)
-    # the kernels' run_cstart has a sentinel (the cell count): run q has
-    # run_cstart[q + 1] - run_cstart[q] cells; the model keeps a view without it
-    n_cells = int(geo.run_cstart[-1] + geo.run_len[-1]) if geo.run_len.size else 0
-    cstart = np.append(geo.run_cstart, n_cells).astype(np.int32)
+    # the geometry's run_cstart has a sentinel (the cell count); the model keeps a view
+    # without it
+    cstart = geo.run_cstart
     pos = np.arange(lat.n_pos)
     pi = pos % lat.px - lat.pad
     pj = pos // lat.px - lat.pad
@@ -779,8 +792,8 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
         sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
         corners=corners,
-        rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, run_off=run_off, sym_base=sym_base,
-        run_dwell=geo.run_dwell, run_cstart=cstart[:-1], run_len=geo.run_len,
+        rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, symtab=symtab, sym_base=sym_base,
+        run_dwell=geo.run_dwell, run_cstart=cstart[:-1],
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
@@ -788,15 +801,12 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
     if mode == "exposure" and geo.cell_dwell is not None:
         model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,
-                      model.sym, model.run_ptr, model.run_off,
-                      # int32: also a new type for the kernels compiled with the
-                      # previous (n_pos, 2) int64 one (numba's cache of treekernel does
-                      # not see edgekernel change; a stale one would misread run_off)
+                      model.sym, model.run_ptr, geo.run_base,
                       (model.pos_base[:, 1 - (np.arange(8) & 1)] + sym_base).astype(
                           np.int32), model.occ,
                       model.crowded, model.change, model.prob, model.run_dwell,
                       cstart, np.ascontiguousarray(geo.cell_dwell),
-                      float(geo.dwell_scale), _SYM_ASC)
+                      float(geo.dwell_scale), symtab)
         warm_kernels(model)
     return model
 
@@ -817,6 +827,14 @@ def warm_kernels(model: EdgeModel) -> None:
     from hawheel_core.rrt.treekernel import warm
 
     warm(model.kern, np.int32 if model.hkeys is None else model.hkeys.dtype)
+
+
+def _small(a: np.ndarray) -> np.ndarray:
+    """Integer array as int16 when its values fit, else int32."""
+    a = np.asarray(a)
+    if a.size == 0 or (int(a.min()) >= -32768 and int(a.max()) <= 32767):
+        return a.astype(np.int16, copy=False)
+    return a.astype(np.int32, copy=False)
 
 
 def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:
