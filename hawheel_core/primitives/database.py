@@ -90,7 +90,7 @@ def checksum(arrays: dict[str, np.ndarray]) -> str:
         h.update(name.encode())
         h.update(str(a.dtype.str).encode())
         h.update(str(a.shape).encode())
-        h.update(a.tobytes())
+        h.update(a.reshape(-1).view(np.uint8).data)   # the bytes, without a copy
     return h.hexdigest()
 
 
@@ -216,22 +216,42 @@ def content_checksum(reps: RepData, meta: dict[str, Any]) -> str:
     return checksum(arrays)
 
 
+#: Keys per chunk of ``_full_table`` (bounded int64 temporaries: the symmetry search
+#: holds ~20 arrays of the chunk's size; the whole wheelchair grid at once took ~25 MB).
+TABLE_CHUNK = 1 << 13
+
+
 def _full_table(g: GridSpec, reps: RepData) -> PrimitiveTable:
-    """Every solved primitive of the full grid, sorted by key."""
-    keys = pg.all_keys(g)
-    rep_key, sym = pg.representatives(g, keys)
-    r = np.searchsorted(reps.key, rep_key)
-    r = np.clip(r, 0, max(len(reps.key) - 1, 0))
-    ok = (reps.key[r] == rep_key) if len(reps.key) else np.zeros(len(keys), bool)
-    ok &= reps.status[r] == SOLVED
-    keys, r, sym = keys[ok], r[ok], sym[ok]
-    hs, vs, dx, dy, he, ve = pg.decode(g, keys)
+    """Every solved primitive of the full grid, sorted by key (over chunks of
+    ``TABLE_CHUNK`` keys of ``grid.all_keys``: first each key's representative, then the
+    solved ones' fields written into the preallocated table)."""
+    keys_all = pg.all_keys(g)
+    N = len(keys_all)
+    r_all = np.zeros(N, dtype=np.int32)
+    sym_all = np.zeros(N, dtype=np.int8)
+    ok_all = np.zeros(N, dtype=bool)
+    for c0 in range(0, N, TABLE_CHUNK):
+        keys = keys_all[c0:c0 + TABLE_CHUNK]
+        rep_key, sym = pg.representatives(g, keys)
+        r = np.searchsorted(reps.key, rep_key)
+        r = np.clip(r, 0, max(len(reps.key) - 1, 0))
+        if len(reps.key):
+            ok_all[c0:c0 + len(keys)] = (reps.key[r] == rep_key) & (reps.status[r] == SOLVED)
+        r_all[c0:c0 + len(keys)] = r
+        sym_all[c0:c0 + len(keys)] = sym
+    sel = np.flatnonzero(ok_all)
+    n = sel.size
+    cols = [np.empty(n, dtype=np.int16) for _ in range(6)]
+    for c0 in range(0, n, TABLE_CHUNK):
+        part = sel[c0:c0 + TABLE_CHUNK]
+        for col, v in zip(cols, pg.decode(g, keys_all[part]), strict=True):
+            col[c0:c0 + part.size] = v
+    r = r_all[sel]
     return PrimitiveTable(
-        start_heading=hs.astype(np.int16), start_speed=vs.astype(np.int16),
-        dx=dx.astype(np.int16), dy=dy.astype(np.int16), end_heading=he.astype(np.int16),
-        end_speed=ve.astype(np.int16), cost=reps.cost[r].astype(np.float64),
-        duration=reps.duration[r].astype(np.float64), rep=r.astype(np.int32),
-        sym=sym.astype(np.int8))
+        start_heading=cols[0], start_speed=cols[1], dx=cols[2], dy=cols[3],
+        end_heading=cols[4], end_speed=cols[5], cost=reps.cost[r].astype(np.float64, copy=False),
+        duration=reps.duration[r].astype(np.float64, copy=False), rep=r,
+        sym=sym_all[sel])
 
 
 def resolve(name_or_path: str | Path) -> Path:

@@ -122,8 +122,8 @@ def all_keys(g: GridSpec) -> np.ndarray:
     H, S, E, W = dims(g)
     n = H * S * W * W * H * S
     keys = np.arange(n, dtype=np.int64)
-    _, _, dx, dy, _, _ = decode(g, keys)
-    return keys[(dx != 0) | (dy != 0)]
+    # (dx + E) W + (dy + E) is the key's digit pair above (he, ve): the origin is E W + E
+    return keys[(keys // (H * S)) % (W * W) != E * W + E]
 
 
 def group(g: GridSpec) -> list[int]:
