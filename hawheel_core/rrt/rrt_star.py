@@ -554,7 +554,7 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     fst = np.zeros(2)
     fst[tk.BEST] = best
     dtab = np.array([cost_radius(k, gam) for k in range(nodes_max + 1)])
-    cand, cnode, order = (np.zeros(gmax, dtype=np.int64) for _ in range(3))
+    cand, cnode = np.zeros(gmax, dtype=np.int64), np.zeros(gmax, dtype=np.int64)
     rt, rk = np.zeros(gmax, dtype=np.int64), np.zeros(gmax, dtype=np.int64)
     clb, rlb = np.zeros(gmax), np.zeros(gmax)
     rec = np.zeros(gmax, dtype=np.bool_)
@@ -597,7 +597,7 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
                       node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim,
                       first_child,
                       next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
-                      cand, cnode, clb, order, rt, rk, rlb, rec,
+                      cand, cnode, clb, rt, rk, rlb, rec,
                       HS, prune, hg, hc, goal_mask, dtab, *flat, posmask, em.prim_cost,
                       kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
             c1 = time.perf_counter()

@@ -140,7 +140,7 @@ def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
 def run_chunk(it_base, b0, b1, samples, any_it, any_c,
               node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim, first_child,
               next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
-              cand, cnode, clb, order, rt, rk, rlb, rec,
+              cand, cnode, clb, rt, rk, rlb, rec,
               HS, prune, hgo, hcome, goal_mask, dtab,
               in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
               out_ptr, out_cost, out_sdelta, out_prim, in_dpos, in_bit, out_dpos, out_bit,
@@ -184,57 +184,39 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                     continue
                 nd = node_of[s - in_sdelta[i0 + q]]
                 if nd >= 0 and stamp[nd] > last:
-                    cand[cnt] = q
-                    cnode[cnt] = nd
-                    clb[cnt] = cost[nd] + in_cost[i0 + q]
-                    cnt += 1
+                    lb = cost[nd] + in_cost[i0 + q]
+                    if lb < bound:      # else never below the bound (crowd >= 0)
+                        cand[cnt] = q
+                        cnode[cnt] = nd
+                        clb[cnt] = lb
+                        cnt += 1
             if u >= 0:
                 seen[u] = ist[TICK]
             else:
                 sseen[s] = ist[TICK]
             if cnt > 0:
                 base = (s // HS) * n
-                # ---- lazy minimum (see the module docstring)
-                j = -1
-                for i in range(cnt):
-                    if clb[i] < bound and (j < 0 or clb[i] < clb[j]):
-                        j = i
-                if j < 0:
-                    c_new, bi = bound, -1
-                else:
-                    c_new = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, cache_kind,
-                                             n, w_p, cache, hkeys, hvals, shift, pos_sat,
-                                             corners, sat, sat_crowd, rep, sym, run_ptr,
-                                             run_off, pos_base, occ, crowded, change, prob,
-                                             run_dwell, run_cstart, cell_dwell, scale, asc)
-                    if c_new >= bound:
-                        c_new, bi = bound, -1
-                    else:
-                        bi = j
-                    if not (bi >= 0 and c_new <= clb[j]):
-                        k2 = 0
-                        for i in range(cnt):
-                            if i != j and (clb[i] < c_new or (bi >= 0 and clb[i] == c_new
-                                                              and i < bi)):
-                                order[k2] = i
-                                k2 += 1
-                        if k2 > 0:
-                            srt = np.argsort(clb[order[:k2]])
-                            for r in range(k2):
-                                i = order[srt[r]]
-                                li = clb[i]
-                                if li > c_new:
-                                    break
-                                if not (li < c_new or (bi >= 0 and li == c_new and i < bi)):
-                                    continue
-                                f = li + _extra1(base + in_cdelta[i0 + cand[i]], ist,
-                                                 cache_kind, n, w_p, cache, hkeys, hvals,
-                                                 shift, pos_sat, corners, sat, sat_crowd,
-                                                 rep, sym, run_ptr, run_off, pos_base, occ,
-                                                 crowded, change, prob, run_dwell,
-                                                 run_cstart, cell_dwell, scale, asc)
-                                if f < c_new or (bi >= 0 and f == c_new and i < bi):
-                                    c_new, bi = f, i
+                # ---- lazy minimum (see the module docstring): evaluate the candidates in
+                # ascending (lb, index) order, each picked by a scan, while one can still
+                # beat (or, at a smaller index, tie) the best full cost found
+                c_new, bi = bound, -1
+                while True:
+                    j = -1
+                    for i in range(cnt):
+                        li = clb[i]
+                        if (li < c_new or (bi >= 0 and li == c_new and i < bi)) \
+                                and (j < 0 or li < clb[j]):
+                            j = i
+                    if j < 0:
+                        break
+                    f = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, cache_kind, n,
+                                         w_p, cache, hkeys, hvals, shift, pos_sat, corners,
+                                         sat, sat_crowd, rep, sym, run_ptr, run_off,
+                                         pos_base, occ, crowded, change, prob, run_dwell,
+                                         run_cstart, cell_dwell, scale, asc)
+                    clb[j] = inf     # evaluated
+                    if f < c_new or (bi >= 0 and f == c_new and j < bi):
+                        c_new, bi = f, j
                 j = bi
                 # ---- UpdateNew / UpdateExisting
                 if j >= 0:
@@ -355,7 +337,7 @@ def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
     d32 = np.zeros(1, dtype=np.int32)
     run_chunk(0, 0, 0, i1, i1, f1,
               i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
-              i1, i1, f1, i1, i1, i1, f1, b1,
+              i1, i1, f1, i1, i1, f1, b1,
               1, True, f1, f1, b1, f1,
               i1, f1, i1, i1, i1, i1, f1, i1, i1, d32, i1, d32, i1, i1, f1,
               0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)
