@@ -121,26 +121,44 @@ class PrimitiveIndex:
     """State index end - start."""
     flat: tuple | None = None
     """The same as CSR arrays (the lists are views of them): in_ptr (HS + 1,), in_cost,
-    in_sdelta, in_cdelta, in_prim, out_ptr, out_cost, out_sdelta, out_prim."""
+    in_sdelta, in_cdelta, in_prim, out_ptr, out_cost, out_sdelta, out_prim. Pointers
+    int64, costs float64; the deltas and primitive ids int32 when every state index
+    (sdelta), every cache index ``pos n + prim`` (cdelta) and every id fit in int32 (so
+    ``state - sdelta`` and ``pos n + cdelta`` cannot overflow even in int32 arithmetic),
+    else int64."""
+
+
+def _index_dtype(limit: int):
+    """int32 when every value, and every sum of a valid index with one, is below
+    ``limit`` < 2^31 - 1 (``index + delta`` stays a valid index), else int64."""
+    return np.int32 if limit < np.iinfo(np.int32).max else np.int64
 
 
 def build_index(lat: Lattice, table: PrimitiveTable) -> PrimitiveIndex:
     """Group the primitives by end and by start (heading, speed), sorted by cost."""
     S, HS, n = lat.n_speed, lat.hs, table.n
-    k = np.arange(n, dtype=np.int64)
     dpos = table.dy.astype(np.int64) * lat.px + table.dx.astype(np.int64)
-    gs = table.start_heading.astype(np.int64) * S + table.start_speed.astype(np.int64)
-    ge = table.end_heading.astype(np.int64) * S + table.end_speed.astype(np.int64)
-    sdelta = dpos * HS + ge - gs
-    cdelta = k - dpos * n
+    gs = table.start_heading.astype(np.int32) * S + table.start_speed
+    ge = table.end_heading.astype(np.int32) * S + table.end_speed
     cost = np.asarray(table.cost, dtype=float)
     in_order = np.lexsort((cost, ge))
     out_order = np.lexsort((cost, gs))
-    in_ptr = np.searchsorted(ge[in_order], np.arange(HS + 1))
-    out_ptr = np.searchsorted(gs[out_order], np.arange(HS + 1))
-    flat = (in_ptr.astype(np.int64), cost[in_order], sdelta[in_order], cdelta[in_order],
-            k[in_order], out_ptr.astype(np.int64), cost[out_order], sdelta[out_order],
-            k[out_order])
+    in_ptr = np.searchsorted(ge[in_order], np.arange(HS + 1)).astype(np.int64)
+    out_ptr = np.searchsorted(gs[out_order], np.arange(HS + 1)).astype(np.int64)
+    s_type = _index_dtype(lat.n_states)
+    c_type = _index_dtype(lat.n_pos * n)
+    k_type = c_type   # ids enter ``pos n + prim`` sums with Python ints too
+
+    def sdelta(order: np.ndarray) -> np.ndarray:   # state index end - start
+        d = dpos[order] * HS + ge[order] - gs[order]
+        return d.astype(s_type, copy=False)
+
+    def cdelta(order: np.ndarray) -> np.ndarray:   # cache index minus end position * n
+        return (order - dpos[order] * n).astype(c_type, copy=False)
+
+    flat = (in_ptr, cost[in_order], sdelta(in_order), cdelta(in_order),
+            in_order.astype(k_type), out_ptr, cost[out_order], sdelta(out_order),
+            out_order.astype(k_type))
 
     def split(ptr, arr):   # per group views of the flat (group-sorted) array
         return [arr[ptr[g]:ptr[g + 1]] for g in range(HS)]
