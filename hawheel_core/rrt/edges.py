@@ -63,10 +63,13 @@ sorted by primitive cost so that a cost radius is a prefix.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import hashlib
 import math
-from dataclasses import dataclass
+import os
+import threading
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
 
@@ -74,7 +77,7 @@ import numpy as np
 
 from hawheel_core.primitives.types import PrimitiveTable
 from hawheel_core.rrt.edgekernel import _one as edge_one
-from hawheel_core.rrt.edgekernel import evaluate_edges, extra_cached, extra_hashed
+from hawheel_core.rrt.edgekernel import evaluate_edges, extra_cached, extra_hashed, square_dwell
 from hawheel_core.rrt.lattice import Lattice, map_ratio
 
 #: Default ceiling [bytes] of the lazily committed dense edge cache.
@@ -242,6 +245,9 @@ class EdgeModel:
     None = the numpy path only."""
     compiled: bool = True
     """Use the compiled path when there is one (False: the numpy reference path)."""
+    geometry: RunGeometry | None = None
+    """The run geometry the model was built from (``square_dwell`` keeps its results
+    next to it)."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide (the
@@ -402,6 +408,41 @@ class EdgeModel:
                                            mr).sum())
         return total
 
+    def square_dwell(self, dx: np.ndarray, dy: np.ndarray, ratio: int,
+                     half: int) -> tuple[np.ndarray, np.ndarray]:
+        """(d_start, d_end) (n,) of ``edgekernel.square_dwell`` for every primitive, its
+        end point ``(dx, dy)`` lattice cells away (the table's offsets), ``ratio`` map
+        cells per lattice cell, squares of half-width ``half`` map cells: its normalised
+        dwell [s] near its start point (outside the end square) and near its end point
+        (``bounds.crowd_floor``). Map-independent, so kept per process and on disk next to
+        the run geometry (``runs-<digest>.sq<ratio>-<half>-<offsets digest>.npy``): a
+        process with a warm cache then never reads the cells' dwell (the mapped
+        swept-cells file, 33 MB on the wheelchair database)."""
+        assert self.run_base is not None and self.cell_dwell is not None
+        dx = np.asarray(dx, dtype=np.int64)
+        dy = np.asarray(dy, dtype=np.int64)
+        h = hashlib.blake2b(digest_size=8)
+        h.update(np.ascontiguousarray(dx).data)
+        h.update(np.ascontiguousarray(dy).data)
+        key = (int(ratio), int(half), h.hexdigest())
+        geo = self.geometry
+        memo = geo.square if geo is not None else {}
+        if key in memo:
+            return memo[key]
+        path = None
+        if geo is not None and geo.path is not None:
+            path = geo.path.with_name(f"{geo.path.stem}.sq{key[0]}-{key[1]}-{key[2]}.npy")
+        out = _load_npy(path, (2, self.n)) if path is not None else None
+        if out is None:
+            out = np.zeros((2, self.n))
+            square_dwell(self.rep, self.sym, dx * ratio, dy * ratio, int(half), self.run_ptr,
+                         self.run_base, self.run_cstart, self.cell_dwell, self.dwell_scale,
+                         out[0], out[1])
+            if path is not None:
+                _save_npy(path, out)
+        memo[key] = (out[0], out[1])
+        return memo[key]
+
     def clear_cache(self) -> None:
         """Forget every cached edge (benchmarks: each run pays its own evaluations)."""
         if self.cache is not None:
@@ -534,6 +575,10 @@ class RunGeometry:
     cells' own array when the runs keep its order)."""
     dwell_scale: float
     """1 / m: the normalisation of the dwell."""
+    path: Path | None = None
+    """Where it is kept on disk (None: memory only)."""
+    square: dict = field(default_factory=dict, compare=False, repr=False)
+    """``EdgeModel.square_dwell`` results by (ratio, half, offsets digest)."""
 
     @property
     def run_len(self) -> np.ndarray:
@@ -592,6 +637,8 @@ def run_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str = "exposu
                                      resolution=resolution)
         if path is not None:
             _save_geometry(path, geo, order)
+    if path is not None:
+        geo = dataclasses.replace(geo, path=path)
     if len(_GEOMETRY) >= _GEOMETRY_MAX:
         _GEOMETRY.pop(next(iter(_GEOMETRY)))
     _GEOMETRY[key] = (table, swept, geo)
@@ -629,6 +676,28 @@ def _save_geometry(path: Path, geo: RunGeometry, order: np.ndarray | None) -> No
         arrays["sigma"] = geo.sigma
     with contextlib.suppress(OSError):
         write_npz(path, arrays)
+
+
+def _save_npy(path: Path, a: np.ndarray) -> None:
+    """One ``.npy`` file, atomically (a temporary name, then renamed); no error when the
+    folder is not writable (the value is recomputed next time)."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+    with contextlib.suppress(OSError):
+        try:
+            with open(tmp, "wb") as f:
+                np.lib.format.write_array(f, np.ascontiguousarray(a), allow_pickle=False)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+
+def _load_npy(path: Path, shape: tuple) -> np.ndarray | None:
+    """The float64 array of a ``.npy`` file of this shape, or None (missing, damaged)."""
+    try:
+        a = np.load(path, allow_pickle=False)
+    except Exception:  # missing or damaged: recompute (and overwrite)
+        return None
+    return a if a.shape == shape and a.dtype == np.float64 else None
 
 
 def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGeometry | None:
@@ -815,7 +884,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         occ=spaces(occ, np.int32),
         crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
-        dwell_scale=geo.dwell_scale, run_base=geo.run_base,
+        dwell_scale=geo.dwell_scale, run_base=geo.run_base, geometry=geo,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
     if mode == "exposure" and geo.cell_dwell is not None:
         model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,

@@ -163,3 +163,45 @@ def test_run_geometry_is_persisted_and_a_damaged_file_is_rebuilt(db, swept, tmp_
     np.testing.assert_array_equal(again.run_dwell, built.run_dwell)
     assert files[0].stat().st_size > 100   # rewritten
     edges._GEOMETRY.clear()
+
+
+def test_square_dwell_is_the_kernel_and_kept_on_disk(db, swept, tmp_path, monkeypatch) -> None:
+    """``EdgeModel.square_dwell`` equals ``edgekernel.square_dwell`` on the model's arrays;
+    it is kept next to the run geometry, so a new process (here: the geometry forgotten)
+    reads it back without evaluating the kernel; a damaged file is recomputed."""
+    from hawheel_core.rrt import edgekernel, edges
+
+    monkeypatch.setattr(edges, "_geometry_path",
+                        lambda *a: tmp_path / "runs-test.npz")
+    edges._GEOMETRY.clear()
+    lay = layers()
+    lat = build_lattice(BOUNDS, db.grid)
+    em = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, db.table,
+                          swept, w_p=1.0)
+    t = db.table
+    want = np.zeros((2, t.n))
+    edgekernel.square_dwell(em.rep, em.sym, t.dx.astype(np.int64) * 5,
+                            t.dy.astype(np.int64) * 5, 3, em.run_ptr, em.run_base,
+                            em.run_cstart, em.kern[15], float(em.kern[16]), want[0], want[1])
+    assert (want[0] > 0).any() and (want[1] > 0).any()
+    a, b = em.square_dwell(t.dx, t.dy, 5, 3)
+    np.testing.assert_array_equal(a, want[0])
+    np.testing.assert_array_equal(b, want[1])
+    files = list(tmp_path.glob("runs-test.sq5-3-*.npy"))
+    assert len(files) == 1
+    edges._GEOMETRY.clear()
+    em2 = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, db.table,
+                           swept, w_p=1.0)
+    with monkeypatch.context() as m:
+        m.setattr(edges, "square_dwell", None)   # a kernel call would fail now
+        a2, b2 = em2.square_dwell(t.dx, t.dy, 5, 3)
+    np.testing.assert_array_equal(a2, want[0])
+    np.testing.assert_array_equal(b2, want[1])
+    files[0].write_bytes(b"damaged")
+    edges._GEOMETRY.clear()
+    em3 = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, db.table,
+                           swept, w_p=1.0)
+    a3, _ = em3.square_dwell(t.dx, t.dy, 5, 3)
+    np.testing.assert_array_equal(a3, want[0])
+    assert files[0].stat().st_size > 100   # rewritten
+    edges._GEOMETRY.clear()
