@@ -28,8 +28,13 @@ caches below; ``treekernel`` uses them too. ``extra_cached`` adds the dense floa
 of ``edges`` (``crowd + 1``, 0 = unknown, inf = collision): it evaluates the misses,
 stores them and returns ``w_p crowd`` (inf on collision) as the numpy
 ``EdgeModel.extra`` does, with the number of misses;
-``extra_hashed`` the same through the direct-mapped hash cache (slot
-``(c * MULT mod 2^64) >> (64 - bits)``, key c, float32 crowd; a miss overwrites).
+``extra_hashed`` the same through the hash cache: 4-way set associative, edge c in the
+bucket of the 4 slots from ``h & ~3``, ``h = (c * MULT mod 2^64) >> (64 - bits)`` (key
+c, float32 crowd; a miss takes the bucket's first empty slot, or slot ``h`` when it is
+full, so a bucket's empty slots (-1) are always its last ones and a look-up stops at
+the first). A hit returns exactly what evaluating the edge again would (the same float32
+rounding), so the cache's size and policy change the number of evaluations, never a
+result.
 """
 
 from __future__ import annotations
@@ -121,16 +126,23 @@ def crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr
 def crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat, sat_crowd, rep, sym,
                  run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
                  run_cstart, cell_dwell, scale, symtab):
-    """``crowd_dense`` through the direct-mapped hash cache (``shift`` = 64 - its bits;
-    a slot holds the last edge that hashed there)."""
+    """``crowd_dense`` through the 4-way hash cache (``shift`` = 64 - its bits; see the
+    module docstring)."""
     h = np.int64((np.uint64(c) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(shift))
-    if hkeys[h] == c:
-        return np.float64(hvals[h]), 0
+    b = h - (h & 3)
+    slot = h
+    for j in range(4):
+        kj = hkeys[b + j]
+        if kj == c:
+            return np.float64(hvals[b + j]), 0
+        if kj == -1:
+            slot = b + j
+            break
     v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
                         run_base, pos_base, occ, crowded, change, prob, run_dwell,
                         run_cstart, cell_dwell, scale, symtab))
-    hkeys[h] = c
-    hvals[h] = v
+    hkeys[slot] = c
+    hvals[slot] = v
     return np.float64(v), 1
 
 

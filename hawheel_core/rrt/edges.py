@@ -47,11 +47,12 @@ without per-call array overhead.
 Results are kept in a dense lazily filled cache over (position, primitive), float32,
 storing ``crowd + 1`` (0 = not computed yet, inf = collision); ``np.zeros`` memory is
 only committed for the pages actually touched. When that table would exceed
-``cache_limit`` (big databases), a direct-mapped hash cache of 2^21 entries (key
-int32 + value float32, 16 MB; a colliding entry overwrites) takes its place (6.2a,
-wheelchair database: ~340k distinct edges in 700k RRT* iterations; 2^21 slots re-evaluate
-24% more edges than 2^23 but run no slower, the smaller table missing the CPU caches
-less).
+``cache_limit`` (big databases), a 4-way set-associative hash cache of 2^20 entries
+(key int32 + value float32, 8 MB; buckets of 4 slots, a miss in a full bucket overwrites
+one, ``edgekernel``) takes its place (6.2a, wheelchair database: ~340k distinct edges in
+700k RRT* iterations). A direct-mapped table of 2^21 entries (16 MB) re-evaluated 24%
+more edges than 2^23 but ran no slower; the 4-way one of half that size loses fewer
+edges to collisions than either.
 
 Index: for each (end heading, end speed) group the primitives ending there (for
 NearNodesToCome: a sample's candidate predecessors are those primitives shifted
@@ -88,8 +89,8 @@ SCALAR_EDGES = 4
 EVAL_CHUNK = 8192
 #: Cells per chunk of ``row_runs`` (bounded temporaries when the run geometry is built).
 RUN_CHUNK = 1 << 20
-#: log2 of the entries of the hash cache used when the dense one is too big.
-HASH_BITS = 21
+#: log2 of the entries of the (4-way) hash cache used when the dense one is too big.
+HASH_BITS = 20
 _MULT = np.uint64(0x9E3779B97F4A7C15)
 _MULT_INT = 0x9E3779B97F4A7C15
 _MASK64 = (1 << 64) - 1
@@ -226,7 +227,7 @@ class EdgeModel:
     """(n_pos n,) float32 lazily filled crowd + 1 (0 unknown, inf collision), or None."""
     hkeys: np.ndarray | None = None
     """(2^HASH_BITS,) int32 (int64 for huge key spaces) keys of the hash cache (-1 = empty),
-    when ``cache`` is None."""
+    when ``cache`` is None: buckets of 4 slots (``edgekernel``'s docstring)."""
     hvals: np.ndarray | None = None
     """(2^HASH_BITS,) float32 crowd costs of the hash cache."""
     cell_dwell: np.ndarray | None = None
@@ -456,14 +457,20 @@ class EdgeModel:
             if self.hkeys is None or self.hvals is None:
                 return self.evaluate(cidx // self.n, cidx % self.n)
             h = ((cidx.astype(np.uint64) * _MULT) >> np.uint64(64 - HASH_BITS)).astype(np.int64)
-            hit = self.hkeys[h] == cidx
-            out = self.hvals[h].astype(np.float64)
-            miss = (~hit).nonzero()[0]
+            slots = (h - (h & 3))[:, None] + np.arange(4)
+            keys = self.hkeys[slots]
+            hit = keys == cidx[:, None]
+            way = hit.argmax(axis=1)
+            found = hit.any(axis=1)
+            out = self.hvals[slots[np.arange(h.size), way]].astype(np.float64)
+            miss = (~found).nonzero()[0]
             if miss.size:
                 ci = cidx[miss]
                 c = self.evaluate(ci // self.n, ci % self.n)
-                self.hkeys[h[miss]] = ci
-                self.hvals[h[miss]] = c
+                empty = keys[miss] == -1     # the first empty slot, else slot h
+                slot = np.where(empty.any(axis=1), slots[miss, empty.argmax(axis=1)], h[miss])
+                self.hkeys[slot] = ci
+                self.hvals[slot] = c
                 out[miss] = c.astype(np.float32)
             return out
         vals = self.cache[cidx]
@@ -488,13 +495,22 @@ class EdgeModel:
             crowd = v - 1.0
         elif self.hkeys is not None and self.hvals is not None:
             h = ((c * _MULT_INT) & _MASK64) >> (64 - HASH_BITS)
-            if self.hkeys.item(h) == c:
-                crowd = float(self.hvals.item(h))
+            slot = -1
+            for j in range(h - (h & 3), h - (h & 3) + 4):
+                kj = self.hkeys.item(j)
+                if kj == c:
+                    slot = j
+                    break
+                if kj == -1:
+                    break
+            if slot >= 0:
+                crowd = float(self.hvals.item(slot))
             else:
                 self.n_evaluated += 1
                 crowd = float(np.float32(self._evaluate_one(c // self.n, c % self.n)))
-                self.hkeys[h] = c
-                self.hvals[h] = crowd
+                slot = j if kj == -1 else h
+                self.hkeys[slot] = c
+                self.hvals[slot] = crowd
         else:
             self.n_evaluated += 1
             crowd = self._evaluate_one(c // self.n, c % self.n)
