@@ -191,7 +191,8 @@ class EdgeModel:
     pos_base: np.ndarray
     """(n_pos, 2) base index of each lattice position in row space and column space."""
     corners: np.ndarray
-    """(n, 4) int32 SAT offsets of each primitive's bounding box corners."""
+    """(n, 4) int16 (int32 when they do not fit) SAT offsets of each primitive's bounding
+    box corners."""
     rep: np.ndarray
     """(n,) representative of each primitive."""
     sym: np.ndarray
@@ -882,8 +883,8 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     cy = (pad + my0 + pj * ratio).astype(np.int64)
     pos_sat = cy * w1 + cx
     pos_base = np.stack([cy * w1 + cx, cx * h1 + cy], axis=1)
-    corners = np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
-                        (by1 + 1) * w1 + bx1 + 1], axis=1).astype(np.int32)
+    corners = _small(np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
+                               (by1 + 1) * w1 + bx1 + 1], axis=1))
     size = lat.n_pos * n
     cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
     hkeys = hvals = None
