@@ -140,7 +140,7 @@ def test_informed_samples_lie_inside_the_informed_set_and_cover_it(door_problem,
     opt = exact_search(pb, v_max=db.grid.v_max).cost
     hgo, hcome = state_bounds(pb)
     pool, keys = informed_pool(pb, hgo, hcome)
-    assert np.all(np.diff(keys) >= 0)
+    assert np.all(keys[1:] >= keys[:-1])   # (inf keys: states that reach no goal)
     assert np.array_equal(np.sort(pool), pb.free_states)
     k = informed_size(keys, opt)
     inside = hcome[pb.free_states] + hgo[pb.free_states] < opt
