@@ -20,43 +20,61 @@ with ``g_lb(x) + h(x) >= c_best`` or a candidate with ``cost-to-come + edge + h 
 cannot improve the best goal cost ``c_best``, so it is not evaluated).
 
 Wall-aware bounds (``move_bounds``: cost-to-go ``h_w`` for the exact search and RRT*,
-cost-to-come ``g_w`` for RRT*): relax the state graph to
-(position, speed) nodes, dropping the heading. A node is kept when at least one of its
-states (any heading) is free; every (displacement d, start speed v, end speed v') of the
-table becomes a move ``(p, v) -> (p + d, v')`` between kept nodes of cost
-``c_min(d, v, v') = min {cost_k : primitive k makes that move}``. Every edge of the state
-graph maps to such a move of no greater cost (crowd >= 0; the swept cells are not
-checked, only the end node), so the shortest path to a goal node (Dijkstra from the goal
-nodes over the reversed moves), ``h_w(p, v)``, never exceeds the true cost-to-go, and it
-is consistent (a shortest path distance: ``h_w(p, v) <= c_min + h_w(p', v') <= cost_k +
-h_w(p', v')``). Nodes with no path get ``inf`` (no state there reaches the goal). It
+cost-to-come ``g_w`` for RRT*): relax the state graph to (position, speed) nodes,
+dropping the heading. A node is kept when at least one of its states (any heading) is
+free; every (displacement d, start speed v, end speed v') of the table is a move class
+``(p, v) -> (p + d, v')`` between kept nodes of weight ``w(p, m) <= cost_k + w_p
+crowd_k(p)`` for every primitive k of the class (without the edge model: ``c_min(m) =
+min {cost_k : primitive k makes that move}``; the swept cells are not checked, only the
+end node). Every edge of the state graph maps to such a move of no greater weight, so
+the shortest path to a goal node (Dijkstra from the goal nodes over the reversed
+moves), ``h_w(p, v)``, never exceeds the true cost-to-go, and it is consistent (a
+shortest path distance: ``h_w(p, v) <= w(p, m) + h_w(p', v') <= cost_k + w_p crowd_k
++ h_w(p', v')``). Nodes with no path get ``inf`` (no state there reaches the goal). It
 runs around walls where the straight-line bound goes through them, and counts speeding
-up and slowing down; ``max(h, h_w)`` is admissible and consistent too. The same
-moves searched forward from the start state's node (Dijkstra over the moves, not
-reversed) give ``g_w(p, v)``, by the same argument a lower bound of the cost-to-come of
-every state at (p, v) (``inf``: not reachable), and ``max(g_lb, g_w)`` likewise.
+up and slowing down; ``max(h, h_w)`` is admissible and consistent too. The same moves
+searched forward from the start state's node (Dijkstra over the moves, not reversed)
+give ``g_w(p, v)``, by the same argument a lower bound of the cost-to-come of every
+state at (p, v) (``inf``: not reachable), and ``max(g_lb, g_w)`` likewise.
 
-With the edge model, each move's weight also gets a crowd floor, ``w_p (A Q(p) +
-B Q(p'))`` (``crowd_floor``): the exposure over the cells near the move's start and end
-points, where the chair is at any heading, is at least their dwell times the least
-probability there, so every edge still maps to a move of no greater cost. (A floor from
-the union of the move's bounding boxes was tried first: those boxes are ~3.3 m across on
-6.2a, wider than its 3 m dense cluster, so it was 0 everywhere.)
+With the edge model (``exposure`` mode, compiled path), the move of class m (the
+table's primitives of one (start speed, displacement, end speed): all heading pairs)
+from position p weighs ``w(p, m)``, a lower bound of ``cost_k + w_p crowd_k(p)`` (inf
+on collision) over the class's primitives k at p (``boundkernel``: the exact edge cost
+for the cheapest few whose bounding box holds an occupied cell, a floor from the least
+probability in lattice-aligned tiles times k's dwell there for the others, the least
+cost where the class's bounding box is clear; branch and bound over heading groups).
+Every edge still maps to a move of no greater weight, so both bounds stay admissible
+and consistent; they now see the crowd along the whole swept area and the walls along
+the swept cells, not only at the end node. Without it (no edge model, ``thesis``
+mode) a move weighs the least primitive cost of its class. Both searches run compiled
+over the implicit move graph (no sparse matrix: the moves are generated per settled
+node from the class offsets).
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
-import scipy.sparse as sp
-from scipy.sparse.csgraph import dijkstra
 
 from hawheel_core.primitives.types import PrimitiveTable
+from hawheel_core.rrt.boundkernel import (
+    crowd_dijkstra,
+    fixed_dijkstra,
+    group_tiles,
+    rep_tiles,
+)
 from hawheel_core.rrt.lattice import Lattice
 
-#: Half-width [map cells] of the squares around a move's start and end points whose
-#: least probability the crowd floor uses.
-CROWD_SQUARE = 3
-_DWELL: list[tuple] = []
+#: Tiles kept per representative primitive (largest dwell first) for the crowd floor.
+TILES = 16
+#: Common tiles kept per heading group.
+GROUP_TILES = 8
+#: Primitives evaluated exactly per (position, move class) (those whose bounding box
+#: holds an occupied cell: collisions); the others count with their tile floor.
+EXACT_PER_MOVE = 8
+_MEMO: dict[str, tuple] = {}
 
 
 def cost_rate(lat: Lattice, table: PrimitiveTable, v_max: float | None = None) -> float:
@@ -90,136 +108,205 @@ def start_bound(lat: Lattice, start_state: int, rate: float) -> np.ndarray:
     return np.hypot(xy[:, 0] - s[0], xy[:, 1] - s[1]) / rate * (1.0 - 1e-6)
 
 
-def _moves(lat: Lattice, table: PrimitiveTable):
-    """The relaxation's moves: per distinct (start speed, displacement, end speed) key,
-    its start speed, node offset and the primitives making it (``inv``: move of each)."""
+@dataclass(frozen=True)
+class MoveClasses:
+    """The relaxation's move classes: per distinct (start speed, position offset, end
+    speed) of the table, its primitives grouped by start heading, cost-sorted."""
+
+    vs: np.ndarray
+    """(M,) start speed index."""
+    ve: np.ndarray
+    """(M,) end speed index."""
+    dpos: np.ndarray
+    """(M,) lattice position offset (flat, padded grid)."""
+    cmin: np.ndarray
+    """(M,) least primitive cost of the class."""
+    gptr: np.ndarray
+    """(M + 1,) the class's groups ``gptr[m]:gptr[m + 1]``."""
+    g_ptr: np.ndarray
+    """(n_groups + 1,) each group's members ``g_ptr[g]:g_ptr[g + 1]``."""
+    prim: np.ndarray
+    """(n,) members in group order (ascending cost inside a group)."""
+    cost: np.ndarray
+    """(n,) their primitive costs."""
+    fw: tuple[np.ndarray, np.ndarray]
+    """(ptr (S + 1,), classes) leaving each start speed."""
+    rv: tuple[np.ndarray, np.ndarray]
+    """(ptr (S + 1,), classes) entering each end speed."""
+
+
+def move_classes(lat: Lattice, table: PrimitiveTable) -> MoveClasses:
+    """``MoveClasses`` of the table on this lattice (kept per process for the last one)."""
+    key = ("classes", id(table), lat.px, lat.n_speed, lat.n_heading)
+    hit = _MEMO.get("classes")
+    if hit is not None and hit[0] == key and hit[1] is table:
+        return hit[2]
     S = lat.n_speed
-    delta = (np.asarray(table.dy, dtype=np.int64) * lat.px
-             + np.asarray(table.dx, dtype=np.int64)) * S \
-        + np.asarray(table.end_speed, dtype=np.int64)
-    key = np.asarray(table.start_speed, dtype=np.int64) * (1 << 40) + (delta + (1 << 39))
-    ukey, inv = np.unique(key, return_inverse=True)
-    vs = ukey >> 40
-    dn = (ukey & ((1 << 40) - 1)) - (1 << 39)     # end node - start position's node base
-    return vs, dn, inv
+    dpos = np.asarray(table.dy, dtype=np.int64) * lat.px + np.asarray(table.dx, dtype=np.int64)
+    ckey = (np.asarray(table.start_speed, dtype=np.int64) * S
+            + np.asarray(table.end_speed, dtype=np.int64)) * (1 << 40) + dpos + (1 << 39)
+    ukey, inv = np.unique(ckey, return_inverse=True)
+    inv = inv.ravel()
+    M = ukey.size
+    cost = np.asarray(table.cost, dtype=float)
+    hs = np.asarray(table.start_heading, dtype=np.int64)
+    order = np.lexsort((cost, hs, inv))
+    gk = inv[order] * max(lat.n_heading, 1) + hs[order]
+    new = np.ones(order.size, dtype=bool)
+    new[1:] = gk[1:] != gk[:-1]
+    g_ptr = np.append(np.flatnonzero(new), order.size)
+    gptr = np.searchsorted(inv[order][new], np.arange(M + 1))
+    cmin = np.full(M, np.inf)
+    np.minimum.at(cmin, inv, cost)
+    vs = (ukey >> 40) // S
+    ve = (ukey >> 40) % S
+    fo = np.argsort(vs, kind="stable")
+    ro = np.argsort(ve, kind="stable")
+    mc = MoveClasses(vs=vs, ve=ve, dpos=(ukey & ((1 << 40) - 1)) - (1 << 39), cmin=cmin,
+                     gptr=gptr, g_ptr=g_ptr, prim=order, cost=cost[order],
+                     fw=(np.searchsorted(vs[fo], np.arange(S + 1)), fo),
+                     rv=(np.searchsorted(ve[ro], np.arange(S + 1)), ro))
+    _MEMO["classes"] = (key, table, mc)
+    return mc
 
 
-def _move_graph(lat: Lattice, table: PrimitiveTable, free: np.ndarray, edges=None,
-                half: int = CROWD_SQUARE):
-    """Edges (start node, end node, weight) of the relaxation between kept (position,
-    speed) nodes, the kept nodes' flat indices (pos S + v) and the node of each flat
-    index (-1 = not kept). The weight is the least primitive cost of the move, plus
-    with ``edges`` (an ``EdgeModel`` of this table whose map has a crowd) its crowd floor
-    (``crowd_floor``)."""
-    H, S = lat.n_heading, lat.n_speed
-    pfree = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1)
-    node = np.flatnonzero(pfree.ravel())          # free (position, speed) nodes: pos S + v
-    comp = np.full(lat.n_pos * S, -1, dtype=np.int64)
-    comp[node] = np.arange(node.size)
-    vs, dn, inv = _moves(lat, table)
-    cmin = np.full(vs.size, np.inf)
-    np.minimum.at(cmin, inv, np.asarray(table.cost, dtype=float))
-    floor = crowd_floor(edges, table, inv, vs.size, half) if edges is not None else None
-    rows, cols, wts = [], [], []
-    for v in range(S):
-        sel = (vs == v).nonzero()[0]
-        src = node[node % S == v]
-        tgt = (src - v)[:, None] + dn[sel][None, :]
-        ok = (tgt >= 0) & (tgt < comp.size)
-        ok[ok] = comp[tgt[ok]] >= 0
-        ii, kk = ok.nonzero()
-        w = cmin[sel][kk]
-        if floor is not None:
-            a, b, q = floor
-            cr = a[sel][kk] * q[src[ii] // S] + b[sel][kk] * q[tgt[ii, kk] // S]
-            w = w + edges.w_p * np.maximum(cr * (1.0 - 1e-5) - 1e-6, 0.0)
-        rows.append(comp[src[ii]].astype(np.int32))
-        cols.append(comp[tgt[ii, kk]].astype(np.int32))
-        wts.append(np.maximum(w, 1e-12))
-        del tgt, ok, ii, kk, w
-    return (np.concatenate(rows), np.concatenate(cols), np.concatenate(wts), node, comp)
+def _tiles(edges, ratio: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """(t_ab (R, TILES, 2) int8, t_dw (R, TILES) float32, A) of ``boundkernel.rep_tiles``
+    for the edge model's representatives (kept per process for the last run geometry)."""
+    rb = edges.run_base
+    hit = _MEMO.get("tiles")
+    if hit is not None and hit[0] == (ratio, TILES) and hit[1] is rb:
+        return hit[2]
+    R = edges.run_ptr.shape[0] - 1
+    reach = int(np.abs(rb.astype(np.int64)).max(initial=0)) + 1
+    A = min(reach // ratio + 1, 127)
+    t_ab = np.zeros((R, TILES, 2), dtype=np.int8)
+    t_dw = np.zeros((R, TILES), dtype=np.float32)
+    rep_tiles(ratio, A, edges.run_ptr, rb, edges.run_cstart, edges.cell_dwell,
+              float(edges.dwell_scale), t_ab, t_dw)
+    _MEMO["tiles"] = ((ratio, TILES), rb, (t_ab, t_dw, A))
+    return t_ab, t_dw, A
 
 
-def crowd_floor(edges, table: PrimitiveTable, inv: np.ndarray, n_moves: int,
-                half: int = CROWD_SQUARE):
-    """(A, B, Q) of the crowd floor, or None (no crowd, w_p = 0, thesis mode): a move
-    started at position p and ending at p' has crowd cost >= ``A Q(p) + B Q(p')``.
+def _group_floors(edges, mc: MoveClasses, t_ab, t_dw, A: int, tw: int):
+    hit = _MEMO.get("groups")
+    key = (tw, GROUP_TILES)
+    if hit is not None and hit[0] == key and hit[1] is mc and hit[2] is t_dw:
+        return hit[3]
+    ng = mc.g_ptr.size - 1
+    g_off = np.zeros((ng, GROUP_TILES), dtype=np.int32)
+    g_dw = np.zeros((ng, GROUP_TILES), dtype=np.float32)
+    group_tiles(mc.g_ptr, mc.prim, edges.rep, edges.sym, t_ab, t_dw, A, tw, g_off, g_dw)
+    _MEMO["groups"] = (key, mc, t_dw, (g_off, g_dw))
+    return g_off, g_dw
 
-    For a primitive k the exposure crowd is ``sum_c dwell_c p_c`` (normalised dwell) over
-    its swept cells. Take the square E of (2 half)^2 map cells centred on its end point
-    and the square S centred on its start point: the sum over the cells of S not in E
-    and over those of E is part of it (p >= 0), and is >= ``A_k min_S p + B_k min_E p``
-    with A_k / B_k k's dwell in S minus E / in E. Per move (the relaxation drops the
-    heading) A, B are the least A_k, B_k of its primitives; Q(x) is the least
-    probability over the square at lattice position x."""
-    if edges is None or edges.w_p <= 0 or edges.kern is None or edges.run_base is None \
-            or not bool(edges.sat_crowd[-1] > 0):
-        return None
-    from hawheel_core.rrt.edgekernel import square_dwell
 
-    ratio = int(edges.pos_base[1, 0] - edges.pos_base[0, 0])
-    key = (id(edges.run_base), id(table), ratio, half)
-    if _DWELL and _DWELL[0][0] == key and _DWELL[0][1] is edges.run_base:
-        d_start, d_end = _DWELL[0][2]
-    else:
-        k = edges.kern
-        d_start, d_end = np.zeros(table.n), np.zeros(table.n)
-        square_dwell(edges.rep, edges.sym, np.asarray(table.dx, np.int64) * ratio,
-                     np.asarray(table.dy, np.int64) * ratio, half, edges.run_ptr,
-                     edges.run_base, edges.run_cstart, k[15], float(k[16]), d_start,
-                     d_end)
-        _DWELL.clear()
-        _DWELL.append((key, edges.run_base, (d_start, d_end)))
-    a = np.full(n_moves, np.inf)
-    b = np.full(n_moves, np.inf)
-    np.minimum.at(a, inv, d_start)
-    np.minimum.at(b, inv, d_end)
+def tile_layers(edges, lat: Lattice, ratio: int, E: int):
+    """(tpos (n_pos,), tw, q, tocc): the tile grid (the padded lattice grid grown by E on
+    every side, stride tw) and, per tile, the least probability of its map cells and
+    whether it holds an occupied cell (tiles off the padded map: 0, False; no kept
+    position reaches them)."""
     w1 = edges.w1
     mh = edges.sat.size // w1 - 1
-    grid = edges.prob[:mh * w1].reshape(mh, w1)     # row space: the padded layer
-    cy, cx = np.divmod(edges.pos_base[:, 0], w1)
-    q = np.full(cy.shape, np.inf)
-    for oy in range(-half, half):
-        for ox in range(-half, half):
-            q = np.minimum(q, grid[cy + oy, cx + ox])
-    return a, b, q
+    mw = w1 - 1
+    grid = edges.prob[:mh * w1].reshape(mh, w1)[:, :mw]
+    sat = edges.sat.reshape(mh + 1, w1)
+    cy0, cx0 = divmod(int(edges.pos_base[0, 0]), w1)
+    tw, th = lat.px + 2 * E, lat.py + 2 * E
+    y0 = cy0 + (np.arange(th) - E) * ratio
+    x0 = cx0 + (np.arange(tw) - E) * ratio
+    oky = (y0 >= 0) & (y0 + ratio <= mh)
+    okx = (x0 >= 0) & (x0 + ratio <= mw)
+    yc, xc = np.where(oky, y0, 0), np.where(okx, x0, 0)
+    q = np.full((th, tw), np.inf)
+    for oy in range(ratio):
+        for ox in range(ratio):
+            q = np.minimum(q, grid[(yc + oy)[:, None], (xc + ox)[None, :]])
+    ya, yb = yc[:, None], (yc + ratio)[:, None]
+    xa, xb = xc[None, :], (xc + ratio)[None, :]
+    occ = (sat[yb, xb] - sat[ya, xb] - sat[yb, xa] + sat[ya, xa]) > 0
+    inside = oky[:, None] & okx[None, :]
+    q = np.where(inside, q, 0.0).ravel()
+    tocc = (occ & inside).ravel()
+    pos = np.arange(lat.n_pos)
+    tpos = (pos // lat.px + E) * tw + pos % lat.px + E
+    return tpos, tw, q, tocc
 
 
-def _graph(rows: np.ndarray, cols: np.ndarray, wts: np.ndarray, m: int) -> sp.csr_matrix:
-    """The moves as a sparse matrix (start node, end node). One entry per (start node,
-    move): distinct moves from one start speed have distinct end nodes, so no pair
-    repeats (the sparse constructor would add repeats up)."""
-    return sp.csr_matrix((wts, (rows, cols)), shape=(m, m))
+def _class_boxes(edges, mc: MoveClasses) -> np.ndarray:
+    """(M, 4) summed-area offsets (like ``EdgeModel.corners``) of each class's union of
+    its primitives' bounding boxes."""
+    w1 = edges.w1
+    c = edges.corners.astype(np.int64)
+    by0 = np.floor_divide(c[:, 0] + w1 // 2, w1)
+    bx0 = c[:, 0] - by0 * w1
+    by1 = np.floor_divide(c[:, 3] + w1 // 2, w1)   # exclusive corner (y1 + 1, x1 + 1)
+    bx1 = c[:, 3] - by1 * w1
+    M = mc.vs.size
+    cls = np.repeat(np.arange(M), np.diff(mc.g_ptr[mc.gptr]))
+    X0 = np.full(M, np.iinfo(np.int64).max)
+    Y0 = X0.copy()
+    X1 = np.full(M, np.iinfo(np.int64).min)
+    Y1 = X1.copy()
+    k = mc.prim
+    np.minimum.at(X0, cls, bx0[k])
+    np.minimum.at(Y0, cls, by0[k])
+    np.maximum.at(X1, cls, bx1[k])
+    np.maximum.at(Y1, cls, by1[k])
+    return np.stack([Y0 * w1 + X0, Y0 * w1 + X1, Y1 * w1 + X0, Y1 * w1 + X1], axis=1)
+
+
+def _crowd_aware(edges) -> bool:
+    return (edges is not None and getattr(edges, "kern", None) is not None
+            and edges.mode == "exposure" and edges.run_base is not None
+            and edges.cell_dwell is not None)
 
 
 def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.ndarray,
-                start: int | None = None, edges=None,
-                half: int = CROWD_SQUARE) -> tuple[np.ndarray, np.ndarray | None]:
+                start: int | None = None,
+                edges=None) -> tuple[np.ndarray, np.ndarray | None]:
     """(h_w, g_w), each (n_pos, S) [cost units] of (position, speed index): the cheapest
-    chain of table moves (displacement, start speed -> end speed, each at the least
-    cost of a primitive making it, plus with ``edges`` its crowd floor) to a goal
-    (position, speed), and from the ``start`` state's node (None: g_w is None), through
-    positions with a free state; ``inf`` where none exists; deflated by 1e-6 relative
-    like ``goal_bound``. ``free`` and ``goal`` are (n_states,) bool."""
+    chain of table moves to a goal (position, speed), and from the ``start`` state's
+    node (None: g_w is None), through positions with a free state, each move weighing
+    the least cost of a primitive making it, or with ``edges`` (compiled ``exposure``
+    model) the crowd- and collision-aware ``w(p, m)`` of ``boundkernel``; ``inf``
+    where none exists; deflated by 1e-6 relative like ``goal_bound``. ``free`` and
+    ``goal`` are (n_states,) bool."""
     H, S = lat.n_heading, lat.n_speed
-    pfree = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1)
-    pgoal = np.asarray(goal, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1) & pfree
+    kept = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1).ravel()
+    pgoal = np.asarray(goal, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1).ravel() & kept
     h = np.full((lat.n_pos, S), np.inf)
     g = None if start is None else np.full((lat.n_pos, S), np.inf)
-    if not pgoal.any() and start is None:
+    s0 = -1 if start is None else (start // lat.hs) * S + start % S
+    sources = [(np.flatnonzero(pgoal), True, h)] if pgoal.any() else []
+    if g is not None and kept[s0]:
+        sources.append((np.array([s0], dtype=np.int64), False, g))
+    if not sources:
         return h, g
-    rows, cols, wts, node, comp = _move_graph(lat, table, free, edges, half)
-    graph = _graph(rows, cols, wts, node.size)
-    del rows, cols, wts
-    if g is not None:
-        s0 = comp[(start // lat.hs) * S + start % S]
-        if s0 >= 0:
-            dist = dijkstra(graph, directed=True, indices=np.array([s0]), min_only=True)
-            g.ravel()[node] = dist.ravel() * (1.0 - 1e-6)
-    if pgoal.any():   # over the reversed moves, to the goal nodes
-        dist = dijkstra(graph.T.tocsr(), directed=True,
-                        indices=comp[np.flatnonzero(pgoal.ravel())], min_only=True)
-        h.ravel()[node] = dist * (1.0 - 1e-6)
+    mc = move_classes(lat, table)
+    if not _crowd_aware(edges):
+        for src, rev, out in sources:
+            ptr, cls = mc.rv if rev else mc.fw
+            d = fixed_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr,
+                               cls, mc.cmin)
+            out.ravel()[:] = d * (1.0 - 1e-6)
+        return h, g
+    ratio = int(edges.pos_base[1, 0] - edges.pos_base[0, 0])
+    t_ab, t_dw, A = _tiles(edges, ratio)
+    E = max(A + 2 - lat.pad, 1)
+    tpos, tw, q, tocc = tile_layers(edges, lat, ratio, E)
+    g_off, g_dw = _group_floors(edges, mc, t_ab, t_dw, A, tw)
+    ubox = _class_boxes(edges, mc)
+    M = mc.vs.size
+    wval = np.zeros(lat.n_pos * M)
+    wexact = np.zeros(lat.n_pos * M, dtype=bool)
+    for src, rev, out in sources:
+        ptr, cls = mc.rv if rev else mc.fw
+        d, _ = crowd_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr, cls,
+                              EXACT_PER_MOVE, wval, wexact, tpos, tw, q, tocc, mc.cmin,
+                              mc.gptr, mc.g_ptr, g_off, g_dw, mc.prim, mc.cost, ubox, t_ab,
+                              t_dw, float(edges.w_p), *edges.kern)
+        out.ravel()[:] = d * (1.0 - 1e-6)
     return h, g
 
 

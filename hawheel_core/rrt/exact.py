@@ -4,12 +4,15 @@ States are the free lattice states, edges the database primitives placed at each
 state's position (``edges.EdgeModel``, cost ``cost_k + w_p crowd``). The heuristic is
 the larger of ``bounds.goal_bound`` (the distance to the goal rectangle over the most
 ground a primitive covers per unit of cost, never more than ``v_max``: every cost
-integrand is >= 1) and ``bounds.wall_bound`` (the cheapest chain of table displacements
-to the goal through positions with a free state: it goes around walls), both admissible
-and consistent, so A* returns the true optimum (``heuristic=False`` gives Dijkstra;
-``heuristic="distance"`` the straight-line bound alone). States whose position has no
-displacement chain to the goal (``wall_bound`` = inf) cannot reach it and are never
-opened.
+integrand is >= 1) and ``bounds.wall_bound`` (the cheapest chain of heading-free moves
+to the goal through positions with a free state, each move weighing no more than any
+of its primitives' edge costs there: it goes around walls and counts the crowd along
+the swept area), both admissible and consistent, so A* returns the true optimum
+(``heuristic=False`` gives Dijkstra; ``heuristic="distance"`` the straight-line bound
+alone). States whose position has no move chain to the goal (``wall_bound`` = inf)
+cannot reach it and are never opened. On 6.2a (wheelchair database) the crowd-aware
+heuristic leaves 115 expansions and 1,402 edge evaluations (11,054 and 413,899 with the
+end-node-only bound of before).
 
 Lazy, deferred edges: the primitive cost alone is a lower bound of an edge's cost
 (crowd >= 0), so an edge s -> t has ``f_lb = g(s) + cost_k + h(t) <= f`` of t through
@@ -61,8 +64,8 @@ def goal_distance_heuristic(pb: Problem, v_max: float, *, walls: bool = True,
                             crowd: bool = True) -> np.ndarray:
     """(n_states,) lower bound [cost units] of the cost to go from each lattice state:
     the straight-line bound, and with ``walls`` the larger of it and ``wall_bound``
-    (which depends on the state's speed; with ``crowd`` its moves carry the crowd
-    floor)."""
+    (which depends on the state's speed; with ``crowd`` its moves weigh the edge model's
+    crowd- and collision-aware ``w(p, m)``, else the least primitive cost)."""
     lat = pb.lat
     rate = cost_rate(lat, pb.table, v_max)
     h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)

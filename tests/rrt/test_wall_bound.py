@@ -106,20 +106,54 @@ def test_rrt_state_bounds_are_admissible_for_every_state(request, two_speeds):
     assert np.all(g[fs][on_chain] + h[fs][on_chain] <= opt * (1 + 1e-9))
 
 
-def test_crowd_floor_raises_the_bounds_and_stays_admissible(db, swept):
+@pytest.fixture(scope="module")
+def crowd_problem(db, swept):
     w = room_world((6.0, 4.0), [rect(2.9, 0.0, 3.1, 2.4)],
-                   crowds=[(rect(1.5, 1.5, 5.0, 4.0), 0.6)],
+                   crowds=[(rect(1.5, 1.5, 5.0, 4.0), 0.6), (rect(3.2, 0.2, 4.0, 1.6), 0.2)],
                    start=(1.0, 1.0, 0.0), goal=(5.0, 3.0))
-    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    return problem_for_world(w, w.global_planner, db, swept=swept)
+
+
+def test_crowd_aware_bounds_are_admissible_and_tighter(crowd_problem):
+    """The edge model's move weights (crowd along the swept area, walls along the swept
+    cells): never above the true cost-to-go / cost-to-come of any state, never below
+    the bounds without the map, and well above them for many states."""
+    pb = crowd_problem
     go, come = cost_to_go(pb), cost_to_go(pb, come=True)
     hc, gc = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
     h0, g0 = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start)
     fs = pb.free_states
     p, v = fs // pb.lat.hs, fs % pb.lat.n_speed
+    assert np.isfinite(go[pb.start])
     assert np.all(hc[p, v] <= go[fs] * (1 + 1e-9) + 1e-9)
     assert np.all(gc[p, v] <= come[fs] * (1 + 1e-9) + 1e-9)
     assert np.all(hc >= h0) and np.all(gc >= g0)
-    assert np.mean(hc[p, v] > h0[p, v] + 0.1) > 0.2 and np.mean(gc[p, v] > g0[p, v] + 0.1) > 0.2
+    assert np.mean(hc[p, v] > h0[p, v] + 0.5) > 0.3 and np.mean(gc[p, v] > g0[p, v] + 0.5) > 0.3
+    # at the start: most of the gap between the map-free bound and the optimum closed
+    i0 = np.flatnonzero(fs == pb.start)[0]
+    assert hc[p[i0], v[i0]] - h0[p[i0], v[i0]] >= 0.6 * (go[pb.start] - h0[p[i0], v[i0]])
+    # inf only where the goal cannot be reached / the state cannot be reached
+    assert np.all(~np.isfinite(go[fs][~np.isfinite(hc[p, v])]))
+    assert np.all(~np.isfinite(come[fs][~np.isfinite(gc[p, v])]))
+
+
+def test_bounds_are_consistent_on_every_edge(crowd_problem):
+    """h(x) <= c(x, x') + h(x') and g(x') <= g(x) + c(x, x') on every collision-free edge
+    between free states (the exact search's A* needs a consistent heuristic), for the
+    RRT* state bounds and the exact search's heuristic."""
+    pb = crowd_problem
+    src, dst, c = all_edges(pb)
+    ok = np.isfinite(c)
+    src, dst, c = src[ok], dst[ok], c[ok]
+    assert (c > pb.table.cost.max()).any()      # some edges pay a real crowd cost
+    h, g = state_bounds(pb)
+    ha = goal_distance_heuristic(pb, 0.5)
+    for hh in (h, ha):
+        fin = np.isfinite(hh[dst])
+        assert np.all(hh[src][fin] <= c[fin] + hh[dst][fin] + 1e-9 * (1 + hh[src][fin]))
+        assert np.all(~np.isfinite(hh[src][~fin]) | ~np.isfinite(hh[dst][~fin]))
+    fin = np.isfinite(g[src])
+    assert np.all(g[dst][fin] <= g[src][fin] + c[fin] + 1e-9 * (1 + g[dst][fin]))
 
 
 def test_square_dwell_matches_the_transformed_cells(db, swept):

@@ -1,0 +1,433 @@
+"""Compiled (numba) Dijkstra searches over the heading-free move relaxation of ``bounds``.
+
+Nodes are (lattice position p, speed v), flat ``p S + v``; ``kept[node]`` = some state
+there (any heading) is free. A move class m = (start speed vs, position offset dpos, end
+speed ve) joins ``(p, vs) -> (p + dpos, ve)``; its members are the table primitives
+making that move (all heading pairs), grouped by start heading, each group sorted by
+primitive cost. Dijkstra from the source nodes over the moves (``reverse``: over the
+reversed moves, i.e. the distance *to* the sources) with a binary heap (lazy deletion),
+the moves generated from the class offsets per settled node; no graph is stored.
+
+``fixed_dijkstra``: every move of class m weighs ``cls_w[m]`` (the least primitive cost
+of the class: the relaxation without the map).
+
+``crowd_dijkstra``: the move of class m from p weighs ``w(p, m)``, a lower bound of the
+true cost ``cost_k + w_p crowd_k(p)`` (inf on collision) of every member k at p,
+computed on demand and kept per (p, m) in ``wval`` / ``wexact`` (shared by the forward
+and the reverse search):
+
+* shortcut: when the class's union bounding box holds no occupied and no crowded cell
+  at p (summed-area tables), every member is free with crowd 0: ``w`` = the least cost;
+* tile floor: the map cells are cut into tiles of ``ratio x ratio`` cells aligned with
+  the lattice (tile (a, b) of position p = the cells ``[a r, a r + r) x [b r, b r + r)``
+  from p's cell; the symmetries of the table, x -> -x - 1, map tiles onto tiles). With
+  ``q(T)`` the least probability in tile T, ``crowd_k(p) = sum_c dwell_c p_c >=
+  sum_T D_kT q(p + T)`` over any of k's tiles (D_kT its normalised dwell in T, p >= 0);
+  a tile that k sweeps entirely (D stored negative) and that holds an occupied cell
+  means a collision. ``F_k(p)`` uses k's ``T`` tiles of largest dwell (its
+  representative's, mapped by its symmetry element); a group's floor ``F_g(p)`` uses
+  the dwell its members all have in a tile (the least), so ``F_g <= F_k`` for its
+  members;
+* branch and bound: groups in increasing ``least cost + w_p F_g``, members in cost
+  order, stop where ``cost + w_p F >= min(best, thr)``; a member whose own bounding box
+  holds an occupied cell is evaluated exactly (``edgekernel._one``: inf on collision,
+  else its crowd), at most ``n_exact`` per (p, m); the others count as
+  ``cost_k + w_p F_k(p)``. So ``w(p, m) <= cost_k + w_p crowd_k(p)`` for every member
+  k: every true edge maps to a move of no greater weight.
+
+``thr`` is what the relaxation needs: with ``d`` the settled node's distance and
+``dist[t]`` its neighbour's, a weight ``>= thr = dist[t] - d`` changes nothing, so the
+search stops there and stores ``thr`` as a lower bound (``wexact`` False; a later call
+with a larger ``thr`` recomputes). Floors are deflated (``(1 - 1e-5) F - 1e-6``) and
+exact crowd costs by ``1e-6 (1 + c)`` so that the float32 edge caches of the searches,
+which round crowd costs, still never cost less than the bound.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hawheel_core.jit import njit
+from hawheel_core.rrt.edgekernel import _one
+
+
+@njit(cache=True, inline="always")
+def _push(hk, hv, size, key, val):
+    if size == hk.shape[0]:
+        hk2 = np.empty(2 * size, np.float64)
+        hk2[:size] = hk
+        hk = hk2
+        hv2 = np.empty(2 * size, np.int64)
+        hv2[:size] = hv
+        hv = hv2
+    i = size
+    while i > 0:
+        par = (i - 1) >> 1
+        if hk[par] <= key:
+            break
+        hk[i] = hk[par]
+        hv[i] = hv[par]
+        i = par
+    hk[i] = key
+    hv[i] = val
+    return hk, hv, size + 1
+
+
+@njit(cache=True, inline="always")
+def _pop(hk, hv, size):
+    size -= 1
+    if size > 0:
+        kk = hk[size]
+        vv = hv[size]
+        i = 0
+        while True:
+            c = 2 * i + 1
+            if c >= size:
+                break
+            if c + 1 < size and hk[c + 1] < hk[c]:
+                c += 1
+            if hk[c] >= kk:
+                break
+            hk[i] = hk[c]
+            hv[i] = hv[c]
+            i = c
+        hk[i] = kk
+        hv[i] = vv
+    return size
+
+
+@njit(cache=True)
+def fixed_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
+                   by_cls, cls_w):
+    """(n_pos S,) distance from (``reverse``: to) the source nodes, move of class m
+    weighing ``cls_w[m]``; ``by_cls[by_ptr[v]:by_ptr[v + 1]]`` are the classes leaving
+    (reverse: entering) speed v."""
+    dist = np.full(n_pos * S, np.inf)
+    done = np.zeros(n_pos * S, np.bool_)
+    hk = np.empty(1024, np.float64)
+    hv = np.empty(1024, np.int64)
+    size = 0
+    for s in sources:
+        dist[s] = 0.0
+        hk, hv, size = _push(hk, hv, size, 0.0, s)
+    while size > 0:
+        d = hk[0]
+        u = hv[0]
+        size = _pop(hk, hv, size)
+        if done[u] or d > dist[u]:
+            continue
+        done[u] = True
+        pu = u // S
+        v = u - pu * S
+        for i in range(by_ptr[v], by_ptr[v + 1]):
+            m = by_cls[i]
+            if reverse:
+                pt = pu - cls_dpos[m]
+                t = pt * S + cls_vs[m]
+            else:
+                pt = pu + cls_dpos[m]
+                t = pt * S + cls_ve[m]
+            if pt < 0 or pt >= n_pos or not kept[t] or done[t]:
+                continue
+            nd = d + cls_w[m]
+            if nd < dist[t]:
+                dist[t] = nd
+                hk, hv, size = _push(hk, hv, size, nd, t)
+    return dist
+
+
+@njit(cache=True, inline="always")
+def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
+    """Tile floor of one member (representative tiles ab/dw, symmetry s) at tile
+    position tp: ``(floor, False)``, or ``(0, True)`` on a collision found by a full tile
+    or once ``cost + w_p floor`` reaches ``lim``."""
+    fl = 0.0
+    for t in range(dw.shape[0]):
+        d = np.float64(dw[t])
+        if d == 0.0:
+            break
+        a = np.int64(ab[t, 0])
+        b = np.int64(ab[t, 1])
+        if s >= 4:
+            b = -b - 1
+        r = s & 3
+        if r == 1:
+            a, b = -b - 1, a
+        elif r == 2:
+            a, b = -a - 1, -b - 1
+        elif r == 3:
+            a, b = b, -a - 1
+        x = tp + b * tw + a
+        if d < 0.0:
+            if tocc[x]:
+                return 0.0, True
+            d = -d
+        fl += d * q[x]
+        if cost + w_p * (fl * (1.0 - 1e-5) - 1e-6) >= lim:
+            return 0.0, True
+    return fl, False
+
+
+@njit(cache=True)
+def _weight(p, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q, tocc,
+            cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw,
+            w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
+            occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+    """(w(p, m) if below thr else a lower bound >= thr, edges evaluated exactly)."""
+    i = p * M + m
+    if wexact[i] or wval[i] >= thr:
+        return wval[i], 0
+    b = pos_sat[p]
+    ob = sat[b + ubox[m, 3]] - sat[b + ubox[m, 1]] - sat[b + ubox[m, 2]] + sat[b + ubox[m, 0]]
+    cb = sat_crowd[b + ubox[m, 3]] - sat_crowd[b + ubox[m, 1]] - sat_crowd[b + ubox[m, 2]] \
+        + sat_crowd[b + ubox[m, 0]]
+    if ob == 0 and cb == 0:
+        wval[i] = cls_cmin[m]
+        wexact[i] = True
+        return cls_cmin[m], 0
+    tp = tpos[p]
+    g0 = cls_gptr[m]
+    ng = cls_gptr[m + 1] - g0
+    for gi in range(ng):       # group floors, insertion-sorted by least cost + w_p F_g
+        g = g0 + gi
+        fl = 0.0
+        for t in range(g_dw.shape[1]):
+            d = np.float64(g_dw[g, t])
+            if d == 0.0:
+                break
+            x = tp + g_off[g, t]
+            if d < 0.0:
+                if tocc[x]:
+                    fl = math.inf
+                    break
+                d = -d
+            fl += d * q[x]
+        key = mem_cost[g_ptr[g]] + w_p * fl
+        gkey[gi] = fl
+        j = gi
+        while j > 0 and gkey[ng + order[j - 1]] > key:
+            order[j] = order[j - 1]
+            j -= 1
+        order[j] = gi
+        gkey[ng + gi] = key
+    best = math.inf
+    ev = 0
+    n_ex = 0
+    for oi in range(ng):
+        gi = order[oi]
+        g = g0 + gi
+        if gkey[gi] == math.inf:
+            break
+        gf = w_p * max(gkey[gi] * (1.0 - 1e-5) - 1e-6, 0.0)
+        lim = min(best, thr)
+        for jj in range(g_ptr[g], g_ptr[g + 1]):
+            c0 = mem_cost[jj]
+            if c0 + gf >= lim:
+                break
+            k = mem_prim[jj]
+            r = rep[k]
+            fl, stop = _member_floor(tp, lim, c0, w_p, t_ab[r], t_dw[r], sym[k], tw, q, tocc)
+            if stop:
+                continue
+            lb = c0 + max(w_p * max(fl * (1.0 - 1e-5) - 1e-6, 0.0), gf)
+            if n_ex < n_exact and sat[b + corners[k, 3]] - sat[b + corners[k, 1]] \
+                    - sat[b + corners[k, 2]] + sat[b + corners[k, 0]] > 0:
+                n_ex += 1
+                ev += 1
+                c = _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                         run_base, pos_base, occ, crowded, change, prob, run_dwell,
+                         run_cstart, cell_dwell, scale, symtab)
+                if c == math.inf:
+                    continue
+                lb = c0 + w_p * max(c - 1e-6 * (1.0 + c), 0.0)
+            if lb < best:
+                best = lb
+                lim = min(best, thr)
+    if best < thr:
+        wval[i] = best
+        wexact[i] = True
+        return best, ev
+    wval[i] = thr
+    return thr, ev
+
+
+@njit(cache=True)
+def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
+                   by_cls, n_exact, wval, wexact, tpos, tw, q, tocc, cls_cmin, cls_gptr,
+                   g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw, w_p, pos_sat,
+                   corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
+                   crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+    """``fixed_dijkstra`` with the per-(position, class) weights ``w(p, m)`` (module
+    docstring; the trailing arguments are ``EdgeModel.kern``). Returns (distances,
+    edges evaluated exactly)."""
+    M = cls_vs.shape[0]
+    dist = np.full(n_pos * S, np.inf)
+    done = np.zeros(n_pos * S, np.bool_)
+    hk = np.empty(1024, np.float64)
+    hv = np.empty(1024, np.int64)
+    ngmax = 1
+    for m in range(M):
+        ngmax = max(ngmax, cls_gptr[m + 1] - cls_gptr[m])
+    gkey = np.empty(2 * ngmax)
+    order = np.empty(ngmax, np.int64)
+    size = 0
+    evals = 0
+    for s in sources:
+        dist[s] = 0.0
+        hk, hv, size = _push(hk, hv, size, 0.0, s)
+    while size > 0:
+        d = hk[0]
+        u = hv[0]
+        size = _pop(hk, hv, size)
+        if done[u] or d > dist[u]:
+            continue
+        done[u] = True
+        pu = u // S
+        v = u - pu * S
+        for i in range(by_ptr[v], by_ptr[v + 1]):
+            m = by_cls[i]
+            if reverse:
+                pt = pu - cls_dpos[m]
+                t = pt * S + cls_vs[m]
+                ps = pt
+            else:
+                pt = pu + cls_dpos[m]
+                t = pt * S + cls_ve[m]
+                ps = pu
+            if pt < 0 or pt >= n_pos or not kept[t] or done[t]:
+                continue
+            thr = dist[t] - d
+            if cls_cmin[m] >= thr:
+                continue
+            w, e = _weight(ps, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q,
+                           tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
+                           ubox, t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym,
+                           run_ptr, run_base, pos_base, occ, crowded, change, prob,
+                           run_dwell, run_cstart, cell_dwell, scale, symtab)
+            evals += e
+            nd = d + w
+            if nd < dist[t]:
+                dist[t] = nd
+                hk, hv, size = _push(hk, hv, size, nd, t)
+    return dist, evals
+
+
+@njit(cache=True)
+def rep_tiles(ratio, A, run_ptr, run_base, run_cstart, cell_dwell, scale, t_ab, t_dw):
+    """Per representative r: its ``T = t_dw.shape[1]`` tiles of largest dwell (tile
+    (a, b) = the cells [a ratio, a ratio + ratio) x [b ratio, b ratio + ratio) from the
+    start cell, |a|, |b| <= A; cells beyond are left out), sorted by decreasing dwell:
+    ``t_ab[r, t]`` = (a, b), ``t_dw[r, t]`` = the normalised dwell, negative when every
+    cell of the tile is swept, 0 past the last tile."""
+    W = 2 * A + 1
+    acc = np.zeros(W * W)
+    cnt = np.zeros(W * W, np.int64)
+    touched = np.zeros(W * W, np.int64)
+    T = t_dw.shape[1]
+    for r in range(run_ptr.shape[0] - 1):
+        nt = 0
+        for q in range(run_ptr[r], run_ptr[r + 1]):
+            x = np.int64(run_base[q, 0])
+            y0 = np.int64(run_base[q, 1])
+            cs = run_cstart[q]
+            a = x // ratio
+            if a < -A or a > A:
+                continue
+            for i in range(np.int64(run_base[q, 2]) - y0 + 1):
+                b = (y0 + i) // ratio
+                if b < -A or b > A:
+                    continue
+                j = (b + A) * W + a + A
+                if cnt[j] == 0:
+                    touched[nt] = j
+                    nt += 1
+                acc[j] += cell_dwell[cs + i]
+                cnt[j] += 1
+        for t in range(T):
+            bj = -1
+            bv = 0.0
+            for u in range(nt):
+                j = touched[u]
+                if acc[j] > bv:
+                    bv = acc[j]
+                    bj = j
+            if bj < 0:
+                t_ab[r, t, 0] = 0
+                t_ab[r, t, 1] = 0
+                t_dw[r, t] = 0.0
+            else:
+                t_ab[r, t, 0] = bj % W - A
+                t_ab[r, t, 1] = bj // W - A
+                t_dw[r, t] = -bv * scale if cnt[bj] >= ratio * ratio else bv * scale
+                acc[bj] = 0.0
+        for u in range(nt):
+            acc[touched[u]] = 0.0
+            cnt[touched[u]] = 0
+
+
+@njit(cache=True)
+def group_tiles(g_ptr, mem_prim, rep, sym, t_ab, t_dw, A, tw, g_off, g_dw):
+    """Per group g (members ``mem_prim[g_ptr[g]:g_ptr[g + 1]]``): the ``G =
+    g_dw.shape[1]`` tiles of largest common dwell (the least dwell of the members in a
+    tile that each of them has among its own tiles), offsets ``b tw + a``; negative
+    when the tile is full in every member, 0 past the last."""
+    W = 2 * A + 3
+    H = A + 1
+    cnt = np.zeros(W * W, np.int64)
+    full = np.zeros(W * W, np.int64)
+    mn = np.zeros(W * W)
+    touched = np.zeros(W * W, np.int64)
+    T = t_dw.shape[1]
+    G = g_dw.shape[1]
+    for g in range(g_ptr.shape[0] - 1):
+        nm = g_ptr[g + 1] - g_ptr[g]
+        nt = 0
+        for jj in range(g_ptr[g], g_ptr[g + 1]):
+            k = mem_prim[jj]
+            r = rep[k]
+            s = sym[k]
+            for t in range(T):
+                d = np.float64(t_dw[r, t])
+                if d == 0.0:
+                    break
+                a = np.int64(t_ab[r, t, 0])
+                b = np.int64(t_ab[r, t, 1])
+                if s >= 4:
+                    b = -b - 1
+                rr = s & 3
+                if rr == 1:
+                    a, b = -b - 1, a
+                elif rr == 2:
+                    a, b = -a - 1, -b - 1
+                elif rr == 3:
+                    a, b = b, -a - 1
+                j = (b + H) * W + a + H
+                if cnt[j] == 0:
+                    touched[nt] = j
+                    nt += 1
+                    mn[j] = abs(d)
+                else:
+                    mn[j] = min(mn[j], abs(d))
+                cnt[j] += 1
+                if d < 0.0:
+                    full[j] += 1
+        for t in range(G):
+            bj = -1
+            bv = 0.0
+            for u in range(nt):
+                j = touched[u]
+                if cnt[j] == nm and mn[j] > bv:
+                    bv = mn[j]
+                    bj = j
+            if bj < 0:
+                g_off[g, t] = 0
+                g_dw[g, t] = 0.0
+            else:
+                g_off[g, t] = (bj // W - H) * tw + (bj % W - H)
+                g_dw[g, t] = -bv if full[bj] == nm else bv
+                cnt[bj] = 0
+        for u in range(nt):
+            cnt[touched[u]] = 0
+            full[touched[u]] = 0
