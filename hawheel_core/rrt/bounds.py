@@ -54,7 +54,11 @@ node from the class offsets).
 
 from __future__ import annotations
 
+import contextlib
+import os
+import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
@@ -172,7 +176,9 @@ def move_classes(lat: Lattice, table: PrimitiveTable) -> MoveClasses:
 
 def _tiles(edges, ratio: int) -> tuple[np.ndarray, np.ndarray, int]:
     """(t_ab (R, TILES, 2) int8, t_dw (R, TILES) float32, A) of ``boundkernel.rep_tiles``
-    for the edge model's representatives (kept per process for the last run geometry)."""
+    for the edge model's representatives: kept per process for the last run geometry
+    and on disk next to it (``runs-<digest>.tiles<ratio>-<TILES>.npz``, 2.2 MB on the
+    wheelchair database), so a warm process need not read the cells' dwell for them."""
     rb = edges.run_base
     hit = _MEMO.get("tiles")
     if hit is not None and hit[0] == (ratio, TILES) and hit[1] is rb:
@@ -180,12 +186,46 @@ def _tiles(edges, ratio: int) -> tuple[np.ndarray, np.ndarray, int]:
     R = edges.run_ptr.shape[0] - 1
     reach = int(np.abs(rb.astype(np.int64)).max(initial=0)) + 1
     A = min(reach // ratio + 1, 127)
-    t_ab = np.zeros((R, TILES, 2), dtype=np.int8)
-    t_dw = np.zeros((R, TILES), dtype=np.float32)
-    rep_tiles(ratio, A, edges.run_ptr, rb, edges.run_cstart, edges.cell_dwell,
-              float(edges.dwell_scale), t_ab, t_dw)
+    geo_path = getattr(getattr(edges, "geometry", None), "path", None)
+    path = None if geo_path is None else geo_path.with_name(
+        f"{geo_path.stem}.tiles{ratio}-{TILES}.npz")
+    got = _load_tiles(path, R) if path is not None else None
+    if got is None:
+        t_ab = np.zeros((R, TILES, 2), dtype=np.int8)
+        t_dw = np.zeros((R, TILES), dtype=np.float32)
+        rep_tiles(ratio, A, edges.run_ptr, rb, edges.run_cstart, edges.cell_dwell,
+                  float(edges.dwell_scale), t_ab, t_dw)
+        if path is not None:
+            _save_tiles(path, t_ab, t_dw)
+    else:
+        t_ab, t_dw = got
     _MEMO["tiles"] = ((ratio, TILES), rb, (t_ab, t_dw, A))
     return t_ab, t_dw, A
+
+
+def _save_tiles(path: Path, t_ab: np.ndarray, t_dw: np.ndarray) -> None:
+    """Atomically (a temporary name, then renamed); no error if the folder is read-only."""
+    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+    with contextlib.suppress(OSError):
+        try:
+            with open(tmp, "wb") as f:
+                np.savez(f, t_ab=t_ab, t_dw=t_dw)
+            os.replace(tmp, path)
+        finally:
+            tmp.unlink(missing_ok=True)
+
+
+def _load_tiles(path: Path, R: int) -> tuple[np.ndarray, np.ndarray] | None:
+    """The stored tiles, or None (missing, damaged, other shape or type)."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            t_ab, t_dw = z["t_ab"], z["t_dw"]
+    except Exception:  # missing or damaged: recompute (and overwrite)
+        return None
+    if t_ab.shape != (R, TILES, 2) or t_ab.dtype != np.int8 or t_dw.shape != (R, TILES) \
+            or t_dw.dtype != np.float32:
+        return None
+    return t_ab, t_dw
 
 
 def _group_floors(edges, mc: MoveClasses, t_ab, t_dw, A: int, tw: int):

@@ -172,3 +172,29 @@ def test_tile_floors_and_collisions_bound_every_edge(crowd_problem):
             assert np.all(gfl[g] <= mfl[ks] * (1 + 1e-6) + 1e-12)
             if gfull[g]:
                 assert mhit[ks].all()
+
+
+def test_tiles_are_kept_on_disk_next_to_the_run_geometry(crowd_problem, tmp_path,
+                                                        monkeypatch):
+    """Written once, read back equal without the kernel (so without the cells' dwell); a
+    damaged file is recomputed and rewritten."""
+    import copy
+    import dataclasses
+
+    em = copy.copy(crowd_problem.edges)
+    assert em.geometry is not None
+    em.geometry = dataclasses.replace(em.geometry, path=tmp_path / "runs-test.npz")
+    monkeypatch.setattr(bounds, "_MEMO", {})
+    t_ab, t_dw, A = bounds._tiles(em, 5)
+    files = list(tmp_path.glob("runs-test.tiles5-*.npz"))
+    assert len(files) == 1
+    monkeypatch.setattr(bounds, "_MEMO", {})
+    with monkeypatch.context() as m:
+        m.setattr(bounds, "rep_tiles", None)   # a kernel call would fail now
+        t_ab2, t_dw2, A2 = bounds._tiles(em, 5)
+    assert np.array_equal(t_ab2, t_ab) and np.array_equal(t_dw2, t_dw) and A2 == A
+    files[0].write_bytes(b"not a zip file")
+    monkeypatch.setattr(bounds, "_MEMO", {})
+    t_ab3, t_dw3, _ = bounds._tiles(em, 5)
+    assert np.array_equal(t_ab3, t_ab) and np.array_equal(t_dw3, t_dw)
+    assert bounds._load_tiles(files[0], t_dw.shape[0]) is not None
