@@ -125,9 +125,9 @@ class PrimitiveIndex:
     """State index end - start."""
     flat: tuple | None = None
     """The same as CSR arrays (the lists are views of them): in_ptr (HS + 1,), in_cost,
-    in_sdelta, in_cdelta, in_prim, out_ptr, out_cost, out_sdelta, out_prim. Pointers
-    int64, costs float64; the deltas and primitive ids int32 when every state index
-    (sdelta), every cache index ``pos n + prim`` (cdelta) and every id fit in int32 (so
+    in_sdelta, in_cdelta, in_prim, out_ptr, out_cost, out_sdelta, out_prim. Pointers,
+    out_sdelta and out_prim int64, costs float64; in_sdelta, in_cdelta and in_prim int32
+    when every state index and every cache index ``pos n + prim`` fit in int32 (so
     ``state - sdelta`` and ``pos n + cdelta`` cannot overflow even in int32 arithmetic),
     else int64."""
 
@@ -160,9 +160,11 @@ def build_index(lat: Lattice, table: PrimitiveTable) -> PrimitiveIndex:
     def cdelta(order: np.ndarray) -> np.ndarray:   # cache index minus end position * n
         return (order - dpos[order] * n).astype(c_type, copy=False)
 
+    # the out lists stay int64: the exact search indexes numpy arrays with them (an int32
+    # index array is cast on every use: +35% CPU in exact.expand as of 7ab6124)
     flat = (in_ptr, cost[in_order], sdelta(in_order), cdelta(in_order),
-            in_order.astype(k_type), out_ptr, cost[out_order], sdelta(out_order),
-            out_order.astype(k_type))
+            in_order.astype(k_type), out_ptr, cost[out_order],
+            sdelta(out_order).astype(np.int64), out_order.astype(np.int64))
 
     def split(ptr, arr):   # per group views of the flat (group-sorted) array
         return [arr[ptr[g]:ptr[g + 1]] for g in range(HS)]
