@@ -65,7 +65,11 @@ _SWEPT: dict[tuple, object] = {}
 
 def planner_database(name: str):
     """The primitive database ``name`` (``wheelchair``, ``thesis`` or a path), loaded once
-    per process (``primitives.database.load_database``)."""
+    per process (``primitives.database.load_database``). Planning's freed temporaries
+    go back to the system from here on (``primitives._malloc``)."""
+    from hawheel_core.primitives._malloc import release_freed_memory
+
+    release_freed_memory()
     if name not in _DATABASES:
         from hawheel_core.primitives.database import load_database
 

@@ -14,6 +14,7 @@ from typing import Protocol
 import numpy as np
 
 from hawheel_core.params import GoalRegion, VehicleParams
+from hawheel_core.primitives._malloc import release_freed_memory
 from hawheel_core.primitives.types import GridSpec, PrimitiveTable
 from hawheel_core.rrt.edges import (
     CACHE_LIMIT_BYTES,
@@ -86,7 +87,9 @@ def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swep
                   vehicle: VehicleParams, start_pose: np.ndarray, start_speed: float,
                   goal_region: GoalRegion, *, w_p: float, crowd_cost: str = "exposure",
                   n_sigma: int = 10, cache_limit: int = CACHE_LIMIT_BYTES) -> Problem:
-    """Prepare the lattice search of one map; ValueError on a blocked start or an empty goal."""
+    """Prepare the lattice search of one map; ValueError on a blocked start or an empty goal.
+    Freed temporaries go back to the system from here on (``primitives._malloc``)."""
+    release_freed_memory()
     lat = build_lattice(bounds, db.grid)
     origin = np.asarray(layers.origin, dtype=float)
     res = float(layers.resolution)
