@@ -255,13 +255,16 @@ def _weight(p, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q, tocc,
 
 @njit(cache=True)
 def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
-                   by_cls, n_exact, wval, wexact, tpos, tw, q, tocc, cls_cmin, cls_gptr,
-                   g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw, w_p, pos_sat,
-                   corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
-                   crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+                   by_cls, other, horizon, track, kappa, n_exact, wval, wexact, tpos, tw, q,
+                   tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
+                   t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
+                   run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                   cell_dwell, scale, symtab):
     """``fixed_dijkstra`` with the per-(position, class) weights ``w(p, m)`` (module
-    docstring; the trailing arguments are ``EdgeModel.kern``). Returns (distances,
-    edges evaluated exactly)."""
+    docstring; the trailing arguments are ``EdgeModel.kern``), except that a move to t
+    relaxed at distance d with ``d + cls_cmin[m] + other[t] >= horizon`` keeps
+    ``cls_cmin[m]`` (``bounds``' horizon); once node ``track`` is settled at distance
+    D, horizon = min(horizon, kappa D). Returns (distances, edges evaluated exactly)."""
     M = cls_vs.shape[0]
     dist = np.full(n_pos * S, np.inf)
     done = np.zeros(n_pos * S, np.bool_)
@@ -284,6 +287,8 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
         if done[u] or d > dist[u]:
             continue
         done[u] = True
+        if u == track:
+            horizon = min(horizon, kappa * d)
         pu = u // S
         v = u - pu * S
         for i in range(by_ptr[v], by_ptr[v + 1]):
@@ -300,6 +305,10 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
                 continue
             thr = dist[t] - d
             if cls_cmin[m] >= thr:
+                continue
+            if d + cls_cmin[m] + other[t] >= horizon:   # no chain below it: least cost
+                dist[t] = d + cls_cmin[m]
+                hk, hv, size = _push(hk, hv, size, dist[t], t)
                 continue
             w, e = _weight(ps, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q,
                            tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,

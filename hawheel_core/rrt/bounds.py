@@ -50,6 +50,19 @@ the swept cells, not only at the end node. Without it (no edge model, ``thesis``
 mode) a move weighs the least primitive cost of its class. Both searches run compiled
 over the implicit move graph (no sparse matrix: the moves are generated per settled
 node from the class offsets).
+
+Horizon: a move's weight only has to be a lower bound of its primitives' costs, so a
+search may use any such weight per move and stay admissible and consistent (a shortest
+path over fixed valid weights). The crowd-aware weights are worked out only for moves
+that can lie on a chain from the start to the goal cheaper than a horizon U: a move
+x -> t relaxed at distance d with ``d + c_min + other(t) >= U``, ``other`` the other
+search's distances (cost-to-go: the map-free forward distances; cost-to-come: the
+crowd-aware cost-to-go), keeps ``c_min``. U = inf for the cost-to-go search until it
+settles the start node, then (and for the cost-to-come search) ``HORIZON`` x the
+start's crowd-aware cost-to-go. States whose bound is below ~U get the same bounds as
+without a horizon (6.2a: identical informed sets up to 1.1 x the optimum, state_bounds
+1.08 -> 0.69 s CPU): RRT*'s c_best only falls, and its first solution on 6.2a is
+already within 5 %. The exact search (no start node given) uses no horizon.
 """
 
 from __future__ import annotations
@@ -78,6 +91,9 @@ GROUP_TILES = 8
 #: Primitives evaluated exactly per (position, move class) (those whose bounding box
 #: holds an occupied cell: collisions); the others count with their tile floor.
 EXACT_PER_MOVE = 8
+#: Moves on no chain cheaper than HORIZON x the start's cost-to-go bound keep the least
+#: cost of their class (the crowd-aware weights are only worked out below it).
+HORIZON = 1.2
 _MEMO: dict[str, tuple] = {}
 
 
@@ -340,13 +356,23 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
     M = mc.vs.size
     wval = np.zeros(lat.n_pos * M)
     wexact = np.zeros(lat.n_pos * M, dtype=bool)
+    # horizon (module docstring): the map-free forward distances first
+    other = np.zeros(lat.n_pos * S)
+    if g is not None and kept[s0]:
+        other = fixed_dijkstra(np.array([s0], dtype=np.int64), False, kept, S, lat.n_pos,
+                               mc.vs, mc.ve, mc.dpos, mc.fw[0], mc.fw[1], mc.cmin)
+    horizon = np.inf
     for src, rev, out in sources:
         ptr, cls = mc.rv if rev else mc.fw
         d, _ = crowd_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr, cls,
+                              other, horizon, s0 if rev else -1, HORIZON,
                               EXACT_PER_MOVE, wval, wexact, tpos, tw, q, tocc, mc.cmin,
                               mc.gptr, mc.g_ptr, g_off, g_dw, mc.prim, mc.cost, ubox, t_ab,
                               t_dw, float(edges.w_p), *edges.kern)
         out.ravel()[:] = d * (1.0 - 1e-6)
+        if rev:
+            other = d
+            horizon = HORIZON * float(d[s0]) if g is not None and kept[s0] else np.inf
     return h, g
 
 

@@ -187,3 +187,27 @@ def test_square_dwell_matches_the_transformed_cells(db, swept):
     # (the tiled table keeps the representatives' end offsets, so under a symmetry the
     # end square may miss the transformed cells: B is 0 there, still a correct sum)
     assert (a > 0).all() and (b > 0).sum() > table.n // 8
+
+
+def test_horizon_only_lowers_far_bounds(crowd_problem, monkeypatch):
+    """With the horizon the crowd-aware weights are skipped on moves of no chain below
+    HORIZON x h(start): the move bounds never rise, h(start) is unchanged, and RRT*'s
+    informed sets below the horizon are the same."""
+    from hawheel_core.rrt import bounds
+
+    pb = crowd_problem
+    hz, gz = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    sz = state_bounds(pb)
+    monkeypatch.setattr(bounds, "HORIZON", np.inf)
+    hf, gf = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    sf = state_bounds(pb)
+    # (beyond it a move keeps its least cost even where all its primitives collide)
+    assert np.all(hz <= hf) and np.all(gz <= gf)
+    p0, v0 = pb.start // pb.lat.hs, pb.start % pb.lat.n_speed
+    assert hz[p0, v0] == hf[p0, v0]
+    fs = pb.free_states
+    kz, kf = sz[0][fs] + sz[1][fs], sf[0][fs] + sf[1][fs]
+    c0 = sf[0][pb.start]
+    for f in (1.0, 1.05, 1.1, 1.15):
+        assert np.array_equal(kz < f * c0, kf < f * c0)
+    assert np.mean(kf < 1.15 * c0) > 0.2
