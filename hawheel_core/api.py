@@ -30,8 +30,6 @@ from collections.abc import Callable as _Callable  # noqa: E402
 
 import numpy as _np  # noqa: E402
 
-from hawheel_core import metrics as _metrics  # noqa: E402
-from hawheel_core import sim as _sim  # noqa: E402
 from hawheel_core.trace import Plan as _Plan  # noqa: E402
 from hawheel_core.trace import Trace as _Trace  # noqa: E402
 from hawheel_core.world import World as _World  # noqa: E402
@@ -42,14 +40,18 @@ def run_closed_loop(world: _World, plan: _Plan | None = None,
                     progress: _Callable[[float], None] | None = None) -> _Trace:
     """Simulate the MPC closed loop on ``plan.waypoints`` (or ``world.goals``);
     ``rng`` defaults to ``numpy.random.default_rng(world.seed)``."""
+    from hawheel_core import sim  # here: planning alone never loads the MPC (and scipy)
+
     if rng is None:
         rng = _np.random.default_rng(world.seed)
-    return _sim.simulate(world, rng, plan=plan, progress=progress)
+    return sim.simulate(world, rng, plan=plan, progress=progress)
 
 
 def run_metrics(trace: _Trace, world: _World) -> dict:
     """Metrics of one run (``metrics.compute_metrics``; JSON-ready values)."""
-    return _metrics.compute_metrics(trace, world)
+    from hawheel_core import metrics
+
+    return metrics.compute_metrics(trace, world)
 
 
 # --- global planning (rrt, lattice, segmentation) --------------------------

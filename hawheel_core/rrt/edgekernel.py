@@ -40,10 +40,43 @@ result.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
 from hawheel_core.jit import njit
+
+
+def _skip_numba_blas_probe() -> None:
+    """Let numba's first compile or cache load not import scipy.linalg (~20 MB RSS).
+
+    numba's CPU target imports ``numba.np.arraymath`` then, which probes for a BLAS by
+    importing ``scipy.linalg`` only to choose the inner product of ``np.convolve`` /
+    ``np.correlate`` (none of our kernels calls them). This imports that module once
+    with the probe answering "no BLAS" (it then uses its own loop there); numba's linear
+    algebra (``np.dot``, ``@``) still imports scipy itself when a kernel using it is
+    compiled. Nothing is done when the module is already loaded."""
+    if "numba.np.arraymath" in sys.modules:
+        return
+    try:
+        import numba.np.linalg as linalg
+    except ImportError:   # pragma: no cover - another numba layout
+        return
+    probe = getattr(linalg, "ensure_blas", None)
+    if probe is None:   # pragma: no cover
+        return
+
+    def no_blas() -> None:
+        raise ImportError("BLAS probe skipped (hawheel_core.rrt.edgekernel)")
+
+    linalg.ensure_blas = no_blas
+    try:
+        import numba.np.arraymath  # noqa: F401
+    finally:
+        linalg.ensure_blas = probe
+
+
+_skip_numba_blas_probe()
 
 
 @njit(cache=True)
