@@ -13,8 +13,9 @@ of the class: the relaxation without the map).
 
 ``crowd_dijkstra``: the move of class m from p weighs ``w(p, m)``, a lower bound of the
 true cost ``cost_k + w_p crowd_k(p)`` (inf on collision) of every member k at p,
-computed on demand and kept per (p, m) in ``wval`` / ``wexact`` (shared by the forward
-and the reverse search):
+computed on demand and kept per (p, m) in the float32 ``wval`` (shared by the forward
+and the reverse search; 0 = not known, > 0 the weight, < 0 minus a lower bound, both
+rounded down: ``x (1 - 2e-7)``):
 
 * shortcut: when the class's union bounding box holds no occupied and no crowded cell
   at p (summed-area tables), every member is free with crowd 0: ``w`` = the least cost;
@@ -37,8 +38,8 @@ and the reverse search):
 
 ``thr`` is what the relaxation needs: with ``d`` the settled node's distance and
 ``dist[t]`` its neighbour's, a weight ``>= thr = dist[t] - d`` changes nothing, so the
-search stops there and stores ``thr`` as a lower bound (``wexact`` False; a later call
-with a larger ``thr`` recomputes). Floors are deflated (``(1 - 1e-5) F - 1e-6``) and
+search stops there and stores ``thr`` as a lower bound (negative; a later call with a
+larger ``thr`` recomputes). Floors are deflated (``(1 - 1e-5) F - 1e-6``) and
 exact crowd costs by ``1e-6 (1 + c)`` so that the float32 edge caches of the searches,
 which round crowd costs, still never cost less than the bound.
 """
@@ -171,21 +172,23 @@ def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
 
 
 @njit(cache=True)
-def _weight(p, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q, tocc,
+def _weight(p, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q, tocc,
             cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw,
             w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
             occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
     """(w(p, m) if below thr else a lower bound >= thr, edges evaluated exactly)."""
     i = p * M + m
-    if wexact[i] or wval[i] >= thr:
-        return wval[i], 0
+    known = np.float64(wval[i])
+    if known > 0.0:     # (never below the least cost: undo the rounding there)
+        return max(known, cls_cmin[m]), 0
+    if known < 0.0 and -known >= thr:
+        return -known, 0
     b = pos_sat[p]
     ob = sat[b + ubox[m, 3]] - sat[b + ubox[m, 1]] - sat[b + ubox[m, 2]] + sat[b + ubox[m, 0]]
     cb = sat_crowd[b + ubox[m, 3]] - sat_crowd[b + ubox[m, 1]] - sat_crowd[b + ubox[m, 2]] \
         + sat_crowd[b + ubox[m, 0]]
     if ob == 0 and cb == 0:
-        wval[i] = cls_cmin[m]
-        wexact[i] = True
+        wval[i] = np.float32(cls_cmin[m] * (1.0 - 2e-7))
         return cls_cmin[m], 0
     tp = tpos[p]
     g0 = cls_gptr[m]
@@ -246,16 +249,15 @@ def _weight(p, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q, tocc,
                 best = lb
                 lim = min(best, thr)
     if best < thr:
-        wval[i] = best
-        wexact[i] = True
+        wval[i] = np.float32(best * (1.0 - 2e-7))
         return best, ev
-    wval[i] = thr
+    wval[i] = -np.float32(thr * (1.0 - 2e-7))
     return thr, ev
 
 
 @njit(cache=True)
 def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
-                   by_cls, other, horizon, track, kappa, n_exact, wval, wexact, tpos, tw, q,
+                   by_cls, other, horizon, track, kappa, n_exact, wval, tpos, tw, q,
                    tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
                    t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
                    run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
@@ -310,7 +312,7 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
                 dist[t] = d + cls_cmin[m]
                 hk, hv, size = _push(hk, hv, size, dist[t], t)
                 continue
-            w, e = _weight(ps, m, thr, M, n_exact, wval, wexact, gkey, order, tpos, tw, q,
+            w, e = _weight(ps, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q,
                            tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
                            ubox, t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym,
                            run_ptr, run_base, pos_base, occ, crowded, change, prob,

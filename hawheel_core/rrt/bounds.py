@@ -291,25 +291,24 @@ def tile_layers(edges, lat: Lattice, ratio: int, E: int):
 
 def _class_boxes(edges, mc: MoveClasses) -> np.ndarray:
     """(M, 4) summed-area offsets (like ``EdgeModel.corners``) of each class's union of
-    its primitives' bounding boxes."""
-    w1 = edges.w1
-    c = edges.corners.astype(np.int64)
-    by0 = np.floor_divide(c[:, 0] + w1 // 2, w1)
-    bx0 = c[:, 0] - by0 * w1
-    by1 = np.floor_divide(c[:, 3] + w1 // 2, w1)   # exclusive corner (y1 + 1, x1 + 1)
-    bx1 = c[:, 3] - by1 * w1
-    M = mc.vs.size
-    cls = np.repeat(np.arange(M), np.diff(mc.g_ptr[mc.gptr]))
-    X0 = np.full(M, np.iinfo(np.int64).max)
-    Y0 = X0.copy()
-    X1 = np.full(M, np.iinfo(np.int64).min)
-    Y1 = X1.copy()
-    k = mc.prim
-    np.minimum.at(X0, cls, bx0[k])
-    np.minimum.at(Y0, cls, by0[k])
-    np.maximum.at(X1, cls, bx1[k])
-    np.maximum.at(Y1, cls, by1[k])
-    return np.stack([Y0 * w1 + X0, Y0 * w1 + X1, Y1 * w1 + X0, Y1 * w1 + X1], axis=1)
+    its primitives' bounding boxes (kept per process for the last classes and corners)."""
+    corners, w1 = edges.corners, edges.w1
+    hit = _MEMO.get("boxes")
+    if hit is not None and hit[0] == w1 and hit[1] is mc and hit[2] is corners:
+        return hit[3]
+    starts = mc.g_ptr[mc.gptr[:-1]]      # each class's first member (classes contiguous)
+    box = []
+    for col in (0, 3):   # corner (y0, x0) and the exclusive (y1 + 1, x1 + 1)
+        c = corners[mc.prim, col].astype(np.int64)
+        y = np.floor_divide(c + w1 // 2, w1)
+        x = c - y * w1
+        red = np.minimum if col == 0 else np.maximum
+        box += [red.reduceat(y, starts), red.reduceat(x, starts)]
+        del c, y, x
+    Y0, X0, Y1, X1 = box
+    out = np.stack([Y0 * w1 + X0, Y0 * w1 + X1, Y1 * w1 + X0, Y1 * w1 + X1], axis=1)
+    _MEMO["boxes"] = (w1, mc, corners, out)
+    return out
 
 
 def _crowd_aware(edges) -> bool:
@@ -354,8 +353,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
     g_off, g_dw = _group_floors(edges, mc, t_ab, t_dw, A, tw)
     ubox = _class_boxes(edges, mc)
     M = mc.vs.size
-    wval = np.zeros(lat.n_pos * M)
-    wexact = np.zeros(lat.n_pos * M, dtype=bool)
+    wval = np.zeros(lat.n_pos * M, dtype=np.float32)
     # horizon (module docstring): the map-free forward distances first
     other = np.zeros(lat.n_pos * S)
     if g is not None and kept[s0]:
@@ -366,7 +364,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
         ptr, cls = mc.rv if rev else mc.fw
         d, _ = crowd_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr, cls,
                               other, horizon, s0 if rev else -1, HORIZON,
-                              EXACT_PER_MOVE, wval, wexact, tpos, tw, q, tocc, mc.cmin,
+                              EXACT_PER_MOVE, wval, tpos, tw, q, tocc, mc.cmin,
                               mc.gptr, mc.g_ptr, g_off, g_dw, mc.prim, mc.cost, ubox, t_ab,
                               t_dw, float(edges.w_p), *edges.kern)
         out.ravel()[:] = d * (1.0 - 1e-6)
