@@ -70,6 +70,7 @@ import hashlib
 import math
 import os
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Protocol
@@ -765,14 +766,21 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     R = rip.shape[0] - 1
     rcells = rcells.reshape(-1, 2)   # int16 as stored (row_runs widens per chunk)
     cell_dwell, scale = _dwell_and_scale(table, swept)
+    # mapped cache files (SweptCells): their pages are dropped after each pass over them,
+    # so the cells (35 MB on the wheelchair DB) and the dwell (35 MB) are never resident
+    # together
+    release = getattr(swept, "release_pages", None) or (lambda: None)
     # runs of the representatives, cells in run order
     # base runs are column runs (x fixed): the footprint module lists cells by (x, y)
-    run_ptr, run_x, run_y0, run_y1, order, run_cstart = row_runs(rip, rcells[:, ::-1])
+    run_ptr, run_x, run_y0, run_y1, order, run_cstart = row_runs(rip, rcells[:, ::-1],
+                                                                 release=release)
     identity = order.size == 0 or bool(np.all(order == np.arange(order.size)))
     if not identity:
         rcells, cell_dwell = rcells[order], cell_dwell[order]
+    release()
     run_dwell = np.add.reduceat(cell_dwell, run_cstart, dtype=np.float64) * scale \
         if run_cstart.size else np.zeros(0)
+    release()
     # bounding boxes of the representatives, then of each table primitive via its sym
     rb = np.zeros((R, 4), dtype=np.int64)
     nonempty = np.diff(rip) > 0
@@ -781,6 +789,7 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
         for col, (fn, c) in enumerate(((np.minimum, 0), (np.minimum, 1), (np.maximum, 0),
                                        (np.maximum, 1))):
             rb[nonempty, col] = fn.reduceat(rcells[:, c], st)
+    release()
     sig = None
     if mode == "thesis":
         if states is None:
@@ -953,14 +962,16 @@ def _shifted(chg: np.ndarray, stride: int) -> np.ndarray:
     return out.ravel()
 
 
-def row_runs(indptr: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
+def row_runs(indptr: np.ndarray, cells: np.ndarray,
+             release: Callable[[], None] | None = None) -> tuple[np.ndarray, ...]:
     """Row runs of each primitive's swept cells: run_ptr (n+1,), y, x0, x1 (R,), the order
     that sorts the cells by (primitive, row, column) (empty when they already are sorted)
     and each run's first sorted cell.
 
     Computed over chunks of whole primitives of about ``RUN_CHUNK`` cells (a run never
     spans two primitives, and the sort key orders primitives first), so the int64
-    temporaries stay bounded."""
+    temporaries stay bounded; ``release()`` (if given) is called after each chunk (the
+    swept cells' ``release_pages``: a mapped file's pages then never pile up)."""
     n = indptr.shape[0] - 1
     K = cells.shape[0]
     if K == 0:
@@ -994,6 +1005,8 @@ def row_runs(indptr: np.ndarray, cells: np.ndarray) -> tuple[np.ndarray, ...]:
             ends = np.append(starts[1:], key.shape[0]) - 1
             counts[p0:p1] = np.bincount(grp[starts] - p0, minlength=p1 - p0)
             parts.append((cy[starts], cx[starts], cx[ends], starts + c0))
+            if release is not None:
+                release()
         p0 = p1
     run_ptr = np.zeros(n + 1, dtype=np.int64)
     run_ptr[1:] = np.cumsum(counts)
