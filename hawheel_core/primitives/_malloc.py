@@ -9,6 +9,11 @@ database, the edge model and the bounds stay in the process's RSS after they are
 turns that adjustment off: every array of 128 KiB or more is mapped and unmapped on its
 own. The planner's hot loops allocate no such arrays, so speed is unchanged.
 
+Threads (the swept-cell build's two workers) also get malloc arenas of their own, whose
+freed small blocks stay resident after the threads are done (~15 MB after a fresh
+build): ``trim()`` (``malloc_trim``) hands the free pages of every arena back once the
+build is over.
+
 Process-wide and idempotent; a no-op where ``mallopt`` is missing (not glibc).
 """
 
@@ -39,3 +44,15 @@ def release_freed_memory() -> bool:
     mallopt.restype = ctypes.c_int
     return bool(mallopt(M_MMAP_THRESHOLD, THRESHOLD)) & bool(
         mallopt(M_TRIM_THRESHOLD, THRESHOLD))
+
+
+def trim() -> bool:
+    """Give the free pages of every malloc arena back to the system (``malloc_trim(0)``);
+    False where it is missing."""
+    try:
+        malloc_trim = ctypes.CDLL(None).malloc_trim
+    except (OSError, AttributeError):
+        return False
+    malloc_trim.argtypes = (ctypes.c_size_t,)
+    malloc_trim.restype = ctypes.c_int
+    return bool(malloc_trim(0))

@@ -48,6 +48,7 @@ import numpy as np
 
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
+from hawheel_core.primitives._malloc import trim
 from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase
 
 #: 2: strips clipped to the edges that meet them (version 1 rasterised every pose's
@@ -333,6 +334,8 @@ def _build_cache(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
         _save_npy(files["indptr"], indptr)   # last: marks the entry complete
     except OSError:
         return None
+    finally:
+        trim()   # the build threads' freed blocks (``_malloc``)
     return _read_cache(files, len(db.reps.key))
 
 
