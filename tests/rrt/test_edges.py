@@ -170,8 +170,9 @@ def test_square_dwell_is_the_kernel_and_kept_on_disk(db, swept, tmp_path, monkey
     it is kept next to the run geometry, so a new process (here: the geometry forgotten)
     reads it back without evaluating the kernel; a damaged file is recomputed."""
     from hawheel_core.rrt import edgekernel, edges
+    from hawheel_core.rrt.edges import geometry, model
 
-    monkeypatch.setattr(edges, "_geometry_path",
+    monkeypatch.setattr(geometry, "_geometry_path",
                         lambda *a: tmp_path / "runs-test.npz")
     edges._GEOMETRY.clear()
     lay = layers()
@@ -193,7 +194,7 @@ def test_square_dwell_is_the_kernel_and_kept_on_disk(db, swept, tmp_path, monkey
     em2 = build_edge_model(lat, lay.occupancy, lay.probability, lay.origin, 0.1, db.table,
                            swept, w_p=1.0)
     with monkeypatch.context() as m:
-        m.setattr(edges, "square_dwell", None)   # a kernel call would fail now
+        m.setattr(model, "square_dwell", None)   # a kernel call would fail now
         a2, b2 = em2.square_dwell(t.dx, t.dy, 5, 3)
     np.testing.assert_array_equal(a2, want[0])
     np.testing.assert_array_equal(b2, want[1])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from hawheel_core.rrt import edges
+from hawheel_core.rrt.edges import geometry as edges  # row_runs reads its RUN_CHUNK
 
 
 def reference_runs(indptr: np.ndarray, cells: np.ndarray) -> list[list[tuple[int, int, int]]]:
@@ -47,7 +47,11 @@ def test_row_runs_match_reference_in_any_chunking(monkeypatch, shuffle: bool, ch
     rng = np.random.default_rng(3 + shuffle)
     indptr, cells = random_csr(rng, 60, shuffle)
     monkeypatch.setattr(edges, "RUN_CHUNK", chunk)
-    run_ptr, y, x0, x1, order, start = edges.row_runs(indptr, cells)
+    calls = []
+    run_ptr, y, x0, x1, order, start = edges.row_runs(indptr, cells,
+                                                      release=lambda: calls.append(1))
+    nonempty = int((np.diff(indptr) > 0).sum())   # release after every (non-empty) chunk
+    assert len(calls) == nonempty if chunk == 1 else 1 <= len(calls) <= nonempty
     want = reference_runs(indptr, cells)
     assert run_ptr.tolist() == np.cumsum([0] + [len(r) for r in want]).tolist()
     got = list(zip(y.tolist(), x0.tolist(), x1.tolist(), strict=True))
