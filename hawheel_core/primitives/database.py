@@ -22,7 +22,7 @@ import json
 import os
 import threading
 import zipfile
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -176,6 +176,7 @@ class PrimitiveDatabase:
         self.dt: float = float(meta["dt"])
         self.vehicle = VehicleParams(**meta["vehicle"])
         self.checksum = content_checksum(reps, meta)
+        self.reps = _mapped_controls(reps, self.checksum)
         self.table: PrimitiveTable = _full_table(self.grid, reps)
         H, S = len(self.grid.headings), len(self.grid.speeds)
         start = self.table.start_heading.astype(np.int64) * S + self.table.start_speed
@@ -219,6 +220,48 @@ def content_checksum(reps: RepData, meta: dict[str, Any]) -> str:
 #: Keys per chunk of ``_full_table`` (bounded int64 temporaries: the symmetry search
 #: holds ~20 arrays of the chunk's size; the whole wheelchair grid at once took ~25 MB).
 TABLE_CHUNK = 1 << 13
+
+
+#: Controls smaller than this [bytes] stay in memory (``_mapped_controls``).
+MAP_CONTROLS_BYTES = 1 << 20
+
+
+def _mapped_controls(reps: RepData, key: str) -> RepData:
+    """``reps`` whose ``a`` / ``w`` are read-only views of an uncompressed copy in the
+    cache (``controls-<key>.npy``, (2, R, n_seg) float64, content-keyed by the database
+    checksum, written once and atomically, never in place), mapped: only the rows a
+    process samples (a plan's path) become resident, not the two (R, n_seg) arrays
+    (5.9 MB for the wheelchair database; the file's bytes are the arrays' own). ``reps``
+    itself when they are small (< ``MAP_CONTROLS_BYTES``) or the cache is not writable."""
+    if reps.a.nbytes + reps.w.nbytes < MAP_CONTROLS_BYTES or reps.a.shape != reps.w.shape:
+        return reps
+    path = CACHE / f"controls-{key[:24]}.npy"
+    shape = (2, *reps.a.shape)
+
+    def mapped():
+        try:
+            m = np.load(path, mmap_mode="r", allow_pickle=False)
+        except Exception:  # missing, truncated or foreign: (re)write it
+            return None
+        return m if m.shape == shape and m.dtype == np.float64 else None
+
+    m = mapped()
+    if m is None:
+        tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
+        try:
+            path.parent.mkdir(parents=True, exist_ok=True)
+            with open(tmp, "wb") as f:
+                np.lib.format.write_array(f, np.stack([reps.a, reps.w]).astype(np.float64),
+                                          allow_pickle=False)
+            os.replace(tmp, path)
+        except OSError:
+            return reps
+        finally:
+            tmp.unlink(missing_ok=True)
+        m = mapped()
+        if m is None:
+            return reps
+    return replace(reps, a=m[0], w=m[1])
 
 
 def _full_table(g: GridSpec, reps: RepData) -> PrimitiveTable:
