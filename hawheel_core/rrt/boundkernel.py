@@ -33,8 +33,10 @@ rounded down: ``x (1 - 2e-7)``):
   order, stop where ``cost + w_p F >= min(best, thr)``; a member whose own bounding box
   holds an occupied cell is evaluated exactly (``edgekernel._one``: inf on collision,
   else its crowd), at most ``n_exact`` per (p, m); the others count as
-  ``cost_k + w_p F_k(p)``. So ``w(p, m) <= cost_k + w_p crowd_k(p)`` for every member
-  k: every true edge maps to a move of no greater weight.
+  ``cost_k + w_p F_k(p)``; after ``n_visit`` members a group's unvisited members count
+  as its least unvisited cost + ``w_p F_g`` (members are cost-sorted). So ``w(p, m) <=
+  cost_k + w_p crowd_k(p)`` for every member k: every true edge maps to a move of no
+  greater weight.
 
 ``thr`` is what the relaxation needs: with ``d`` the settled node's distance and
 ``dist[t]`` its neighbour's, a weight ``>= thr = dist[t] - d`` changes nothing, so the
@@ -172,7 +174,7 @@ def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
 
 
 @njit(cache=True)
-def _weight(p, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q, tocc,
+def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc,
             cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw,
             w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
             occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
@@ -218,6 +220,8 @@ def _weight(p, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q, tocc,
     best = math.inf
     ev = 0
     n_ex = 0
+    nv = 0
+    capped = False
     for oi in range(ng):
         gi = order[oi]
         g = g0 + gi
@@ -225,10 +229,18 @@ def _weight(p, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q, tocc,
             break
         gf = w_p * max(gkey[gi] * (1.0 - 1e-5) - 1e-6, 0.0)
         lim = min(best, thr)
+        if capped:   # members left unvisited: each costs >= its group's least + floor
+            best = min(best, mem_cost[g_ptr[g]] + gf)
+            continue
         for jj in range(g_ptr[g], g_ptr[g + 1]):
             c0 = mem_cost[jj]
             if c0 + gf >= lim:
                 break
+            if nv >= n_visit:
+                best = min(best, c0 + gf)
+                capped = True
+                break
+            nv += 1
             k = mem_prim[jj]
             r = rep[k]
             fl, stop = _member_floor(tp, lim, c0, w_p, t_ab[r], t_dw[r], sym[k], tw, q, tocc)
@@ -257,7 +269,7 @@ def _weight(p, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q, tocc,
 
 @njit(cache=True)
 def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
-                   by_cls, other, horizon, track, kappa, n_exact, wval, tpos, tw, q,
+                   by_cls, other, horizon, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
                    tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
                    t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
                    run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
@@ -312,7 +324,7 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
                 dist[t] = d + cls_cmin[m]
                 hk, hv, size = _push(hk, hv, size, dist[t], t)
                 continue
-            w, e = _weight(ps, m, thr, M, n_exact, wval, gkey, order, tpos, tw, q,
+            w, e = _weight(ps, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q,
                            tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
                            ubox, t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym,
                            run_ptr, run_base, pos_base, occ, crowded, change, prob,

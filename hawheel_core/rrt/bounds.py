@@ -94,6 +94,11 @@ EXACT_PER_MOVE = 8
 #: Moves on no chain cheaper than HORIZON x the start's cost-to-go bound keep the least
 #: cost of their class (the crowd-aware weights are only worked out below it).
 HORIZON = 1.2
+#: Members whose floor is worked out per (position, move class) at most; the rest count
+#: with their group's floor (6.2a: never reached with the wheelchair database's 256
+#: heading pairs a class; with the thesis database's 576, 2.97 -> 1.24 s CPU for the
+#: crowd map's bounds, same informed set at the optimum, 11.2 %).
+VISITS_PER_MOVE = 256
 _MEMO: dict[str, tuple] = {}
 
 
@@ -364,7 +369,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
         ptr, cls = mc.rv if rev else mc.fw
         d, _ = crowd_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr, cls,
                               other, horizon, s0 if rev else -1, HORIZON,
-                              EXACT_PER_MOVE, wval, tpos, tw, q, tocc, mc.cmin,
+                              EXACT_PER_MOVE, VISITS_PER_MOVE, wval, tpos, tw, q, tocc, mc.cmin,
                               mc.gptr, mc.g_ptr, g_off, g_dw, mc.prim, mc.cost, ubox, t_ab,
                               t_dw, float(edges.w_p), *edges.kern)
         out.ravel()[:] = d * (1.0 - 1e-6)

@@ -211,3 +211,30 @@ def test_horizon_only_lowers_far_bounds(crowd_problem, monkeypatch):
     for f in (1.0, 1.05, 1.1, 1.15):
         assert np.array_equal(kz < f * c0, kf < f * c0)
     assert np.mean(kf < 1.15 * c0) > 0.2
+
+
+@pytest.mark.parametrize("visits", [1, 2])
+def test_capped_member_visits_stay_admissible_and_consistent(crowd_problem, monkeypatch,
+                                                             visits):
+    """Past the cap a group's unvisited members count with the group's floor: still
+    never above the true costs, never below the map-free bounds, and consistent on
+    every true edge (the synthetic classes have 1-4 members: a cap of 1 or 2 binds)."""
+    from hawheel_core.rrt import bounds
+
+    pb = crowd_problem
+    monkeypatch.setattr(bounds, "VISITS_PER_MOVE", visits)
+    monkeypatch.setattr(bounds, "HORIZON", np.inf)
+    hc, gc = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    h0, g0 = move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start)
+    go, come = cost_to_go(pb), cost_to_go(pb, come=True)
+    fs = pb.free_states
+    p, v = fs // pb.lat.hs, fs % pb.lat.n_speed
+    assert np.all(hc[p, v] <= go[fs] * (1 + 1e-9) + 1e-9)
+    assert np.all(gc[p, v] <= come[fs] * (1 + 1e-9) + 1e-9)
+    assert np.all(hc >= h0) and np.all(gc >= g0)
+    src, dst, c = all_edges(pb)
+    ok = np.isfinite(c) & np.isfinite(hc.ravel()[(dst // pb.lat.hs) * pb.lat.n_speed
+                                               + dst % pb.lat.n_speed])
+    hs_ = hc.ravel()[(src[ok] // pb.lat.hs) * pb.lat.n_speed + src[ok] % pb.lat.n_speed]
+    hd_ = hc.ravel()[(dst[ok] // pb.lat.hs) * pb.lat.n_speed + dst[ok] % pb.lat.n_speed]
+    assert np.all(hs_ <= c[ok] + hd_ + 1e-9 * (1 + hs_))
