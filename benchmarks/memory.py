@@ -12,7 +12,11 @@ Each case runs in a fresh subprocess (so one case's memory never counts in anoth
 
 Before the warm cases, one short plan in a throwaway process fills the caches (swept
 cells, run geometry, numba's compiled kernels), so a code change that recompiles a kernel
-does not count in the warm figures (``--no-warmup`` skips it).
+does not count in the warm figures; before ``fresh``, a second one with an empty
+``HAWHEEL_CACHE`` compiles the kernels only a build runs (the bounds' tiles of a fresh
+run geometry: without it the first ``fresh`` run after a kernel change measured 293 MB
+and the later ones 277 MB; compiling is what ``cold`` measures). ``--no-warmup`` skips
+both.
 
 A case goes through the steps ``api.plan`` takes (database, layers, swept cells, problem,
 search, plan), recording after each the process's peak RSS so far (``ru_maxrss``) and its
@@ -170,10 +174,14 @@ def main() -> int:
           f"{load_before[2]:.2f} on {os.cpu_count()} cores", flush=True)
     out: dict = {"database": args.database, "load_average_before": load_before[0]}
     cases = [c.strip() for c in args.cases.split(",") if c.strip()]
-    if not args.no_warmup and {"rrt", "exact"} & set(cases):
+    if not args.no_warmup and {"rrt", "exact", "fresh"} & set(cases):
         w = run_case("rrt", args.database, 2000, trace=False)
         print(f"warm-up plan (2000 iterations, fills the caches): CPU {w['cpu_s']:.1f} s",
               flush=True)
+    if not args.no_warmup and "fresh" in cases:
+        w = run_case("fresh", args.database, 2000, trace=False)
+        print(f"warm-up fresh plan (2000 iterations, compiles the build's kernels): CPU "
+              f"{w['cpu_s']:.1f} s", flush=True)
     for case in cases:
         r = run_case(case, args.database, args.iterations, trace=False)
         print(f"{case}: peak RSS {r['peak_rss_mb']:.0f} MB, CPU {r['cpu_s']:.1f} s, cost "
