@@ -200,7 +200,8 @@ def informed_size(keys: np.ndarray, best: float) -> int:
 def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
     """(n_states,) cost-to-go and cost-to-come lower bounds of every lattice state: the
     larger of the straight-line bounds and the move relaxation's (``bounds.move_bounds``:
-    around walls, counting speed changes and the crowd floor)."""
+    around walls, counting speed changes, the crowd along and the walls across each
+    move's swept area)."""
     lat = pb.lat
     rate = cost_rate(lat, pb.table)
     h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
