@@ -9,10 +9,8 @@ import contextlib
 import dataclasses
 import functools
 import hashlib
-import os
-import threading
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -83,8 +81,6 @@ class RunGeometry:
     """1 / m: the normalisation of the dwell."""
     path: Path | None = None
     """Where it is kept on disk (None: memory only)."""
-    square: dict = field(default_factory=dict, compare=False, repr=False)
-    """``EdgeModel.square_dwell`` results by (ratio, half, offsets digest)."""
 
     @property
     def run_len(self) -> np.ndarray:
@@ -182,28 +178,6 @@ def _save_geometry(path: Path, geo: RunGeometry, order: np.ndarray | None) -> No
         arrays["sigma"] = geo.sigma
     with contextlib.suppress(OSError):
         write_npz(path, arrays)
-
-
-def _save_npy(path: Path, a: np.ndarray) -> None:
-    """One ``.npy`` file, atomically (a temporary name, then renamed); no error when the
-    folder is not writable (the value is recomputed next time)."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    with contextlib.suppress(OSError):
-        try:
-            with open(tmp, "wb") as f:
-                np.lib.format.write_array(f, np.ascontiguousarray(a), allow_pickle=False)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
-
-
-def _load_npy(path: Path, shape: tuple) -> np.ndarray | None:
-    """The float64 array of a ``.npy`` file of this shape, or None (missing, damaged)."""
-    try:
-        a = np.load(path, allow_pickle=False)
-    except Exception:  # missing or damaged: recompute (and overwrite)
-        return None
-    return a if a.shape == shape and a.dtype == np.float64 else None
 
 
 def _load_geometry(path: Path, table: PrimitiveTable, swept: SweptLike) -> RunGeometry | None:

@@ -3,7 +3,6 @@ maths, the look-ups and the caches)."""
 
 from __future__ import annotations
 
-import hashlib
 import math
 from dataclasses import dataclass
 
@@ -11,12 +10,10 @@ import numpy as np
 
 from hawheel_core.primitives.types import PrimitiveTable
 from hawheel_core.rrt.edgekernel import _one as edge_one
-from hawheel_core.rrt.edgekernel import evaluate_edges, extra_cached, extra_hashed, square_dwell
+from hawheel_core.rrt.edgekernel import evaluate_edges, extra_cached, extra_hashed
 from hawheel_core.rrt.edges.geometry import (
     RunGeometry,
     SweptLike,
-    _load_npy,
-    _save_npy,
     _small,
     run_geometry,
     transform_cells,
@@ -115,8 +112,8 @@ class EdgeModel:
     compiled: bool = True
     """Use the compiled path when there is one (False: the numpy reference path)."""
     geometry: RunGeometry | None = None
-    """The run geometry the model was built from (``square_dwell`` keeps its results
-    next to it)."""
+    """The run geometry the model was built from (its ``path``: where map-independent
+    data derived from it can be kept, e.g. ``bounds``' tiles)."""
 
     def evaluate(self, pos: np.ndarray, prim: np.ndarray) -> np.ndarray:
         """Crowd cost (m,) of edges (position, primitive), inf where they collide (the
@@ -276,41 +273,6 @@ class EdgeModel:
             total += float(self._cells_sum(ra[mixed], rb[mixed], np.full(mr.size, sy),
                                            mr).sum())
         return total
-
-    def square_dwell(self, dx: np.ndarray, dy: np.ndarray, ratio: int,
-                     half: int) -> tuple[np.ndarray, np.ndarray]:
-        """(d_start, d_end) (n,) of ``edgekernel.square_dwell`` for every primitive, its
-        end point ``(dx, dy)`` lattice cells away (the table's offsets), ``ratio`` map
-        cells per lattice cell, squares of half-width ``half`` map cells: its normalised
-        dwell [s] near its start point (outside the end square) and near its end point
-        (``bounds.crowd_floor``). Map-independent, so kept per process and on disk next to
-        the run geometry (``runs-<digest>.sq<ratio>-<half>-<offsets digest>.npy``): a
-        process with a warm cache then never reads the cells' dwell (the mapped
-        swept-cells file, 33 MB on the wheelchair database)."""
-        assert self.run_base is not None and self.cell_dwell is not None
-        dx = np.asarray(dx, dtype=np.int64)
-        dy = np.asarray(dy, dtype=np.int64)
-        h = hashlib.blake2b(digest_size=8)
-        h.update(np.ascontiguousarray(dx).data)
-        h.update(np.ascontiguousarray(dy).data)
-        key = (int(ratio), int(half), h.hexdigest())
-        geo = self.geometry
-        memo = geo.square if geo is not None else {}
-        if key in memo:
-            return memo[key]
-        path = None
-        if geo is not None and geo.path is not None:
-            path = geo.path.with_name(f"{geo.path.stem}.sq{key[0]}-{key[1]}-{key[2]}.npy")
-        out = _load_npy(path, (2, self.n)) if path is not None else None
-        if out is None:
-            out = np.zeros((2, self.n))
-            square_dwell(self.rep, self.sym, dx * ratio, dy * ratio, int(half), self.run_ptr,
-                         self.run_base, self.run_cstart, self.cell_dwell, self.dwell_scale,
-                         out[0], out[1])
-            if path is not None:
-                _save_npy(path, out)
-        memo[key] = (out[0], out[1])
-        return memo[key]
 
     def clear_cache(self) -> None:
         """Forget every cached edge (benchmarks: each run pays its own evaluations)."""
