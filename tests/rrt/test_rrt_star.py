@@ -16,6 +16,7 @@ from hawheel_core.rrt.rrt_star import (
     informed_size,
     rrt_star,
     sample_block,
+    sampling_limit,
     state_bounds,
 )
 from tests.rrt.synthetic_db import footprint_collides, rect, room_world
@@ -163,3 +164,25 @@ def test_informed_sampling_spends_its_iterations_inside_the_informed_set(door_pr
     hgo, hcome = state_bounds(pb)
     outside = np.mean(hcome[pb.free_states] + hgo[pb.free_states] >= res.cost)
     assert outside > 0.3    # rejection sampling would have wasted these draws
+
+
+def test_sampling_before_the_first_solution_starts_near_the_least_bound(door_problem) -> None:
+    """Until a solution exists, block k samples below a threshold 5 % above the least
+    bound whose margin doubles every two blocks (so every state is reached in the end);
+    after it, below the best cost."""
+    _, pb = door_problem
+    hgo, hcome = state_bounds(pb)
+    pool, keys = informed_pool(pb, hgo, hcome)
+    lo = float(keys[0])
+    assert lo == pytest.approx(float(hgo[pb.start]))     # the start's own bound is least
+    lims = [sampling_limit(keys, math.inf, k) for k in range(40)]
+    assert lims[0] == pytest.approx(lo + 0.05 * max(lo, 1.0))
+    assert lims[2] == pytest.approx(lo + 0.10 * max(lo, 1.0))
+    assert all(b > a for a, b in zip(lims, lims[1:], strict=False))
+    finite = keys[np.isfinite(keys)]
+    assert lims[-1] > finite[-1]                          # in the end: every state
+    n0 = informed_size(keys, lims[0])
+    assert 0 < n0 < finite.size
+    s = sample_block(pb, np.random.default_rng(1), 2000, 0.0, pool, n0)
+    assert np.all(hcome[s] + hgo[s] < lims[0])
+    assert sampling_limit(keys, 12.5, 0) == 12.5 and sampling_limit(keys, 12.5, 30) == 12.5
