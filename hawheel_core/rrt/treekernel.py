@@ -45,22 +45,22 @@ BEST, DRAD = range(2)
 
 @njit(cache=True)
 def _extra1(c, ist, cache_kind, n, w_p, cache, hkeys, hvals, shift, pos_sat, corners,
-            sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ, crowded, change,
-            prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+            sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ, crowded, change,
+            prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
     """w_p crowd of edge c (inf on collision), through the cache (as EdgeModel.extra)."""
     if cache_kind == 0:
         crowd, m = crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym,
-                               run_ptr, run_off, pos_base, occ, crowded, change, prob,
-                               run_dwell, run_cstart, cell_dwell, scale, asc)
+                               run_ptr, run_base, pos_base, occ, crowded, change, prob,
+                               run_dwell, run_cstart, cell_dwell, scale, symtab)
     elif cache_kind == 1:
         crowd, m = crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat,
-                                sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
+                                sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
                                 crowded, change, prob, run_dwell, run_cstart, cell_dwell,
-                                scale, asc)
+                                scale, symtab)
     else:
         crowd = _one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                     run_off, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                     cell_dwell, scale, asc)
+                     run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
+                     cell_dwell, scale, symtab)
         m = 1
     ist[EVALS] += m
     if crowd == math.inf:
@@ -145,8 +145,8 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
               in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
               out_ptr, out_cost, out_sdelta, out_prim, in_dpos, in_bit, out_dpos, out_bit,
               posmask, prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
-              pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_off, pos_base, occ,
-              crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, asc):
+              pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
+              crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
     """Iterations it_base + b for b in [b0, b1) on samples[b]; updates the tree in place
     and appends improvements of the best goal cost to any_* (ist[N_ANY] of them)."""
     inf = math.inf
@@ -211,9 +211,9 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                         break
                     f = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, cache_kind, n,
                                          w_p, cache, hkeys, hvals, shift, pos_sat, corners,
-                                         sat, sat_crowd, rep, sym, run_ptr, run_off,
+                                         sat, sat_crowd, rep, sym, run_ptr, run_base,
                                          pos_base, occ, crowded, change, prob, run_dwell,
-                                         run_cstart, cell_dwell, scale, asc)
+                                         run_cstart, cell_dwell, scale, symtab)
                     clb[j] = inf     # evaluated
                     if f < c_new or (bi >= 0 and f == c_new and j < bi):
                         c_new, bi = f, j
@@ -292,9 +292,9 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                 for q in range(nr):
                     ec = rlb[q] + _extra1(base + rk[q], ist, cache_kind, n, w_p, cache,
                                           hkeys, hvals, shift, pos_sat, corners, sat,
-                                          sat_crowd, rep, sym, run_ptr, run_off, pos_base,
+                                          sat_crowd, rep, sym, run_ptr, run_base, pos_base,
                                           occ, crowded, change, prob, run_dwell, run_cstart,
-                                          cell_dwell, scale, asc)
+                                          cell_dwell, scale, symtab)
                     rlb[q] = ec
                     rec[q] = ec < cost[rt[q]] - EPS
                 rchanged = False
