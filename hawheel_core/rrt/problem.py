@@ -105,10 +105,14 @@ def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swep
                          "not free: the footprint touches an obstacle")
     edges, index = _edges_for(lat, layers, origin, res, db, swept, w_p=w_p, mode=crowd_cost,
                               n_sigma=n_sigma, cache_limit=cache_limit)
-    return Problem(lat=lat, table=db.table, index=index, edges=edges,
-                   free=free, free_states=np.flatnonzero(free).astype(np.int64), goal=goal,
-                   goal_states=np.flatnonzero(goal).astype(np.int64), start=start,
-                   goal_region=goal_region)
+    pb = Problem(lat=lat, table=db.table, index=index, edges=edges,
+                 free=free, free_states=np.flatnonzero(free).astype(np.int64), goal=goal,
+                 goal_states=np.flatnonzero(goal).astype(np.int64), start=start,
+                 goal_region=goal_region)
+    from hawheel_core.rrt.rrt_star import warm_loop  # rrt_star imports this module
+
+    warm_loop(pb)
+    return pb
 
 
 #: The last (key, held objects, edge model, index): the workbench plans the same map

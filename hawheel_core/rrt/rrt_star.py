@@ -550,6 +550,19 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
     return flat
 
 
+def warm_loop(pb: Problem) -> None:
+    """Compile (or load from numba's cache) the compiled loop for this problem's array
+    types, outside any timed search (``build_problem`` calls it): the edge model's
+    warm-up cannot know the index's dtypes."""
+    em = pb.edges
+    if em.kern is None or not em.compiled:
+        return
+    from hawheel_core.rrt import treekernel as tk
+
+    tk.warm(em.kern, np.int32 if em.hkeys is None else em.hkeys.dtype, _flat_index(pb),
+            em.prim_cost)
+
+
 def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
                   gam: float, nodes_max: int, hgo, hcome, node_of, state, cost, hnode, stamp,

@@ -328,16 +328,21 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                 ist[N_ANY] = a + 1
 
 
-def warm(kern: tuple, hkeys_dtype=np.int32) -> None:
+def warm(kern: tuple, hkeys_dtype=np.int32, flat: tuple | None = None,
+         prim_cost: np.ndarray | None = None) -> None:
     """Compile (or load from numba's cache) ``run_chunk`` for these edge arrays' types
-    with an empty range of samples: nothing is read or written."""
+    with an empty range of samples: nothing is read or written. ``flat`` (the index's
+    arrays as ``rrt_star`` passes them) and ``prim_cost`` give their own dtypes (the
+    index's lists are int32 when they fit), else int64 / float64 stand-ins."""
     i1, f1 = np.zeros(1, dtype=np.int64), np.zeros(1)
     b1, c1 = np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.float32)
     ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
     d32 = np.zeros(1, dtype=np.int32)
+    if flat is None:
+        flat = (i1, f1, i1, i1, i1, i1, f1, i1, i1, d32, i1, d32, i1)
     run_chunk(0, 0, 0, i1, i1, f1,
               i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, f1, b1,
               1, True, f1, f1, b1, f1,
-              i1, f1, i1, i1, i1, i1, f1, i1, i1, d32, i1, d32, i1, i1, f1,
+              *flat, i1, f1 if prim_cost is None else prim_cost,
               0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)

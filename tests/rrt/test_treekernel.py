@@ -55,3 +55,20 @@ def test_compiled_loop_prunes_on_a_map_with_a_solution(db, swept) -> None:
     assert b.found and b.pruned > 0 and a.pruned == b.pruned
     assert a.cost == b.cost and np.array_equal(a.tree_edges, b.tree_edges)
     assert np.all(np.diff(b.anytime[:, 2]) < 0)
+
+
+def test_the_search_compiles_nothing_after_the_problem_is_built(db, swept) -> None:
+    """build_problem warms the compiled loop for the index's own dtypes (int32 lists
+    where they fit): the first search adds no signature, so it is not timed compiling."""
+    from hawheel_core.rrt import treekernel as tk
+
+    w = room_world((6.0, 4.0), [rect(2.9, 0.0, 3.1, 2.4)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)], start=(1.0, 1.0, 0.0),
+                   goal=(5.0, 1.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    assert pb.index.flat is not None
+    n0 = len(tk.run_chunk.signatures)
+    assert n0 >= 1
+    res = rrt_star(pb, 500, np.random.default_rng(0))
+    assert res.iterations > 0
+    assert len(tk.run_chunk.signatures) == n0
