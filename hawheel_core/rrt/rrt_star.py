@@ -84,6 +84,7 @@ from collections.abc import Callable
 import numpy as np
 
 from hawheel_core.rrt.bounds import cost_rate, goal_bound, move_bounds, start_bound
+from hawheel_core.rrt.bounds import prepare as prepare_bounds
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: Improvements smaller than this are ignored (cost units).
@@ -551,10 +552,12 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
 
 
 def warm_loop(pb: Problem) -> None:
-    """Compile (or load from numba's cache) the compiled loop for this problem's array
-    types, outside any timed search (``build_problem`` calls it): the edge model's
-    warm-up cannot know the index's dtypes."""
+    """Set-up that depends on the database and lattice, not on the search, done outside
+    any timed search (``build_problem`` calls it): the bounds' tables
+    (``bounds.prepare``) and the compiled loop for this problem's array types (the edge
+    model's warm-up cannot know the index's dtypes)."""
     em = pb.edges
+    prepare_bounds(pb.lat, pb.table, em)
     if em.kern is None or not em.compiled:
         return
     from hawheel_core.rrt import treekernel as tk

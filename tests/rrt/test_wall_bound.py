@@ -238,3 +238,23 @@ def test_capped_member_visits_stay_admissible_and_consistent(crowd_problem, monk
     hs_ = hc.ravel()[(src[ok] // pb.lat.hs) * pb.lat.n_speed + src[ok] % pb.lat.n_speed]
     hd_ = hc.ravel()[(dst[ok] // pb.lat.hs) * pb.lat.n_speed + dst[ok] % pb.lat.n_speed]
     assert np.all(hs_ <= c[ok] + hd_ + 1e-9 * (1 + hs_))
+
+
+def test_the_problem_build_prepares_the_map_independent_bound_tables(db, swept):
+    """build_problem works out the move classes, tiles, group floors and class boxes
+    (``bounds.prepare``), so the timed search reuses them (the same objects) and gets
+    the same bounds as a cold computation."""
+    from hawheel_core.rrt import bounds
+
+    w = room_world((6.0, 4.0), [rect(2.4, 0.0, 3.6, 2.4)],
+                   crowds=[(rect(3.5, 2.0, 5.0, 4.0), 0.5)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 1.0))
+    bounds._MEMO.clear()
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    held = {k: id(v) for k, v in bounds._MEMO.items()}
+    assert set(held) == {"classes", "tiles", "groups", "boxes"}
+    warm = state_bounds(pb)
+    assert {k: id(v) for k, v in bounds._MEMO.items()} == held     # nothing recomputed
+    bounds._MEMO.clear()
+    for a, b in zip(warm, state_bounds(pb), strict=True):
+        np.testing.assert_array_equal(a, b)
