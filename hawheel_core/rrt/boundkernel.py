@@ -101,37 +101,77 @@ def _pop(hk, hv, size):
     return size
 
 
-@njit(cache=True)
-def fixed_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
-                   by_cls, cls_w):
-    """(n_pos S,) distance from (``reverse``: to) the source nodes, move of class m
-    weighing ``cls_w[m]``; ``by_cls[by_ptr[v]:by_ptr[v + 1]]`` are the classes leaving
-    (reverse: entering) speed v."""
-    dist = np.full(n_pos * S, np.inf)
-    done = np.zeros(n_pos * S, np.bool_)
+@njit(cache=True, inline="always")
+def _sym_tile(a, b, s):
+    """Tile offset (a, b) of a representative mapped by symmetry element s (mirror
+    b -> -b - 1 for s >= 4, then s & 3 quarter turns (a, b) -> (-b - 1, a))."""
+    if s >= 4:
+        b = -b - 1
+    r = s & 3
+    if r == 1:
+        return -b - 1, a
+    if r == 2:
+        return -a - 1, -b - 1
+    if r == 3:
+        return b, -a - 1
+    return a, b
+
+
+@njit(cache=True, inline="always")
+def _seed(sources, n):
+    """(dist, done, heap keys, heap values, heap size) of a Dijkstra over n nodes with
+    ``sources`` at distance 0."""
+    dist = np.full(n, np.inf)
+    done = np.zeros(n, np.bool_)
     hk = np.empty(1024, np.float64)
     hv = np.empty(1024, np.int64)
     size = 0
     for s in sources:
         dist[s] = 0.0
         hk, hv, size = _push(hk, hv, size, 0.0, s)
+    return dist, done, hk, hv, size
+
+
+@njit(cache=True, inline="always")
+def _settle(hk, hv, size, dist, done):
+    """Pop the heap's least (distance, node): (d, node, new size), node -1 when it was
+    settled already or its entry is stale; else the node is marked settled."""
+    d = hk[0]
+    u = hv[0]
+    size = _pop(hk, hv, size)
+    if done[u] or d > dist[u]:
+        return d, -1, size
+    done[u] = True
+    return d, u, size
+
+
+@njit(cache=True, inline="always")
+def _target(pu, m, reverse, S, cls_vs, cls_ve, cls_dpos):
+    """(position, node) that class m's move reaches from position pu (``reverse``: the
+    move's start, whose speed is the class's start speed)."""
+    if reverse:
+        pt = pu - cls_dpos[m]
+        return pt, pt * S + cls_vs[m]
+    pt = pu + cls_dpos[m]
+    return pt, pt * S + cls_ve[m]
+
+
+@njit(cache=True)
+def fixed_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
+                   by_cls, cls_w):
+    """(n_pos S,) distance from (``reverse``: to) the source nodes, move of class m
+    weighing ``cls_w[m]``; ``by_cls[by_ptr[v]:by_ptr[v + 1]]`` are the classes leaving
+    (reverse: entering) speed v."""
+    dist, done, hk, hv, size = _seed(sources, n_pos * S)
     while size > 0:
-        d = hk[0]
-        u = hv[0]
-        size = _pop(hk, hv, size)
-        if done[u] or d > dist[u]:
+        d, u, size = _settle(hk, hv, size, dist, done)
+        if u < 0:
             continue
-        done[u] = True
         pu = u // S
         v = u - pu * S
         for i in range(by_ptr[v], by_ptr[v + 1]):
             m = by_cls[i]
-            if reverse:
-                pt = pu - cls_dpos[m]
-                t = pt * S + cls_vs[m]
-            else:
-                pt = pu + cls_dpos[m]
-                t = pt * S + cls_ve[m]
+            pt, t = _target(pu, m, reverse, S, cls_vs, cls_ve, cls_dpos)
             if pt < 0 or pt >= n_pos or not kept[t] or done[t]:
                 continue
             nd = d + cls_w[m]
@@ -151,17 +191,7 @@ def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
         d = np.float64(dw[t])
         if d == 0.0:
             break
-        a = np.int64(ab[t, 0])
-        b = np.int64(ab[t, 1])
-        if s >= 4:
-            b = -b - 1
-        r = s & 3
-        if r == 1:
-            a, b = -b - 1, a
-        elif r == 2:
-            a, b = -a - 1, -b - 1
-        elif r == 3:
-            a, b = b, -a - 1
+        a, b = _sym_tile(np.int64(ab[t, 0]), np.int64(ab[t, 1]), s)
         x = tp + b * tw + a
         if d < 0.0:
             if tocc[x]:
@@ -280,41 +310,25 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
     ``cls_cmin[m]`` (``bounds``' horizon); once node ``track`` is settled at distance
     D, horizon = min(horizon, kappa D). Returns (distances, edges evaluated exactly)."""
     M = cls_vs.shape[0]
-    dist = np.full(n_pos * S, np.inf)
-    done = np.zeros(n_pos * S, np.bool_)
-    hk = np.empty(1024, np.float64)
-    hv = np.empty(1024, np.int64)
+    dist, done, hk, hv, size = _seed(sources, n_pos * S)
     ngmax = 1
     for m in range(M):
         ngmax = max(ngmax, cls_gptr[m + 1] - cls_gptr[m])
     gkey = np.empty(2 * ngmax)
     order = np.empty(ngmax, np.int64)
-    size = 0
     evals = 0
-    for s in sources:
-        dist[s] = 0.0
-        hk, hv, size = _push(hk, hv, size, 0.0, s)
     while size > 0:
-        d = hk[0]
-        u = hv[0]
-        size = _pop(hk, hv, size)
-        if done[u] or d > dist[u]:
+        d, u, size = _settle(hk, hv, size, dist, done)
+        if u < 0:
             continue
-        done[u] = True
         if u == track:
             horizon = min(horizon, kappa * d)
         pu = u // S
         v = u - pu * S
         for i in range(by_ptr[v], by_ptr[v + 1]):
             m = by_cls[i]
-            if reverse:
-                pt = pu - cls_dpos[m]
-                t = pt * S + cls_vs[m]
-                ps = pt
-            else:
-                pt = pu + cls_dpos[m]
-                t = pt * S + cls_ve[m]
-                ps = pu
+            pt, t = _target(pu, m, reverse, S, cls_vs, cls_ve, cls_dpos)
+            ps = pt if reverse else pu
             if pt < 0 or pt >= n_pos or not kept[t] or done[t]:
                 continue
             thr = dist[t] - d
@@ -415,17 +429,7 @@ def group_tiles(g_ptr, mem_prim, rep, sym, t_ab, t_dw, A, tw, g_off, g_dw):
                 d = np.float64(t_dw[r, t])
                 if d == 0.0:
                     break
-                a = np.int64(t_ab[r, t, 0])
-                b = np.int64(t_ab[r, t, 1])
-                if s >= 4:
-                    b = -b - 1
-                rr = s & 3
-                if rr == 1:
-                    a, b = -b - 1, a
-                elif rr == 2:
-                    a, b = -a - 1, -b - 1
-                elif rr == 3:
-                    a, b = b, -a - 1
+                a, b = _sym_tile(np.int64(t_ab[r, t, 0]), np.int64(t_ab[r, t, 1]), s)
                 j = (b + H) * W + a + H
                 if cnt[j] == 0:
                     touched[nt] = j
