@@ -54,8 +54,8 @@ thesis's tree over the whole map):
   (``sampling_limit``) until it holds every state that can reach the goal and be
   reached: the first samples gather where the optimum can lie (6.2a, thesis
   database: first solution 2.0 s instead of 4.1 s, within 1 % 3.7 s instead of 6.2 s),
-  and no state is left out for long. This
-  is the uniform sampling of the thesis conditioned on the informed set: the same
+  and no state is left out for long. From the first solution on this is the
+  uniform sampling of the thesis conditioned on the informed set: the same
   samples survive as with rejection, without paying for the rejected ones, so an
   iteration is a sample that does work on any map. A sample whose bound reached
   c_best within its block (c_best fell) is still skipped by the same test, and
