@@ -83,6 +83,14 @@ if CACHE_DIR is not None:
     _config.CACHE_DIR = str(CACHE_DIR)
 
 
+#: Options of a helper kernel that only other kernels call: no Python / C entry points
+#: (less to compile), numpy's error model (no division checks).
+INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,
+         "no_cfunc_wrapper": True}
+#: Signature strings of C-contiguous float64 vectors / matrices and int64 vectors.
+F1, F2, I1 = "f8[::1]", "f8[:, ::1]", "i8[::1]"
+
+
 def njit(*args, **kwargs):
     """``numba.njit`` with ``cache=True`` (in :data:`CACHE_DIR`)."""
     kwargs.setdefault("cache", True)

@@ -45,7 +45,7 @@ import math
 
 import numpy as np
 
-from hawheel_core.jit import njit
+from hawheel_core.jit import F1, F2, I1, INNER, njit
 from hawheel_core.mpc.qrupdate import (
     append,
     downdate,
@@ -76,10 +76,8 @@ B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
 
 # Explicit signatures (C-contiguous float64 / int64 arrays): compiled once, at import,
 # and no extra specialisations (e.g. for a literal 0 argument).
-_F1, _F2, _I1 = "f8[::1]", "f8[:, ::1]", "i8[::1]"
-# helpers are only called from the kernels: no Python/C entry points (less to compile)
-_INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,
-          "no_cfunc_wrapper": True}
+# helpers are only called from the kernels (jit.INNER: no Python/C entry points)
+_F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _sig = {
     "_normal": f"void({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, f8)",
     "_drop_choice": f"i8({_F2}, i8, {_F1}, i8, i8, f8, {_F1})",

@@ -32,11 +32,9 @@ import math
 
 import numpy as np
 
-from hawheel_core.jit import njit
+from hawheel_core.jit import F1, F2, INNER, njit
 
-_F1, _F2 = "f8[::1]", "f8[:, ::1]"
-_INNER = {"cache": True, "error_model": "numpy", "no_cpython_wrapper": True,
-          "no_cfunc_wrapper": True}
+_F1, _F2, _INNER = F1, F2, INNER
 _sig = {
     "dots": f"void({_F2}, i8, {_F1}, {_F1})",
     "orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
