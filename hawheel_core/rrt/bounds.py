@@ -398,3 +398,28 @@ def wall_bound(lat: Lattice, table: PrimitiveTable, free: np.ndarray,
                goal: np.ndarray, edges=None) -> np.ndarray:
     """(n_pos, S) h_w of ``move_bounds``: the cost-to-go lower bound alone."""
     return move_bounds(lat, table, free, goal, None, edges)[0]
+
+
+def near_floor(lat: Lattice, table: PrimitiveTable, per_state: np.ndarray) -> np.ndarray:
+    """(n_pos,) per lattice position p: the least ``per_state`` value (a cost bound,
+    (n_states,)) over every state at a position a primitive can join to p, i.e. the
+    positions within the table's largest |dx|, |dy| of p (inf where none is finite).
+
+    RRT* uses it to cut its sorted candidate lists: a tree node q at such a position
+    has cost-to-come >= g_lb(q) >= this floor of g_lb, so a primitive of cost c into s
+    with ``floor + c >= bound`` cannot give a parent below the bound; likewise for the
+    targets of a rewire with the floor of h."""
+    r = int(max(np.abs(table.dx).max(initial=0), np.abs(table.dy).max(initial=0)))
+    f = np.asarray(per_state, dtype=float).reshape(lat.n_pos, lat.hs).min(axis=1)
+    f = f.reshape(lat.py, lat.px)
+    for axis in (0, 1):       # separable (2r + 1) x (2r + 1) minimum, clipped at the edges
+        n = f.shape[axis]
+        out = f.copy()
+        for k in range(1, min(r, n - 1) + 1):
+            lo = [slice(None)] * 2
+            hi = [slice(None)] * 2
+            lo[axis], hi[axis] = slice(0, n - k), slice(k, n)
+            np.minimum(out[tuple(lo)], f[tuple(hi)], out=out[tuple(lo)])
+            np.minimum(out[tuple(hi)], f[tuple(lo)], out=out[tuple(hi)])
+        f = out
+    return f.ravel()

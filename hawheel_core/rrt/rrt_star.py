@@ -62,7 +62,11 @@ thesis's tree over the whole map):
   counted in ``pruned``. An empty informed set ends the search (no state can lower
   c_best: it is the lattice optimum, or no path exists);
   FindBestParent only looks for parents below ``c_best - h(s)``, Rewire only re-parents
-  targets v with ``cost(u) + c(u, v) + h(v) < c_best``. States on a chain cheaper than
+  targets v with ``cost(u) + c(u, v) + h(v) < c_best``; a parent q costs at least
+  g_lb(q) and a target v has at least h(v), so the primitive lists (sorted by cost)
+  are cut at ``bound - min g_lb`` and ``c_best - cost(u) - min h`` over the positions
+  within a primitive's reach (``bounds.near_floor``): the same candidates, ~3 % of
+  the entries read on 6.2a. States on a chain cheaper than
   c_best always pass these tests, so the convergence to the lattice optimum is kept;
 * re-sampled nodes: after FindBestParent(s) every candidate q had
   ``cost(q) + c(q, s) >= cost(s)`` (or was pruned); costs only fall, so a later
@@ -83,13 +87,29 @@ from collections.abc import Callable
 
 import numpy as np
 
-from hawheel_core.rrt.bounds import cost_rate, goal_bound, move_bounds, start_bound
+from hawheel_core.rrt.bounds import (
+    cost_rate,
+    goal_bound,
+    move_bounds,
+    near_floor,
+    start_bound,
+)
 from hawheel_core.rrt.bounds import prepare as prepare_bounds
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: Improvements smaller than this are ignored (cost units).
 EPS = 1e-9
 DIM = 4
+
+
+def cut(bound: float, floor: float) -> float:
+    """``bound - floor`` plus a 1e-9 relative margin for rounding (-inf for inf - inf):
+    a sorted primitive list's costs >= it cannot give ``floor + cost < bound``; the
+    same as ``treekernel._cut``."""
+    x = bound - floor
+    if math.isinf(x) or math.isnan(x):
+        return x if x > 0 else -math.inf
+    return x + 1e-9 * max(1.0, abs(bound), abs(floor))
 
 
 def default_gamma(pb: Problem) -> float:
@@ -264,6 +284,8 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
     hgo, hcome = state_bounds(pb) if prune else (None, None)
     pool, keys = informed_pool(pb, hgo, hcome) if prune else (None, None)
+    gnear, hnear = (near_floor(lat, pb.table, hcome), near_floor(lat, pb.table, hgo)) \
+        if prune else (np.zeros(lat.n_pos), np.zeros(lat.n_pos))
     # per state: h(x) of its position (cost-to-go bound), for the rewire targets
     node_of = np.full(lat.n_states, -1, dtype=np.int64)
     state = np.zeros(nodes_max, dtype=np.int64)
@@ -299,7 +321,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
                              t_start, ev0, gam, nodes_max, hgo, hcome, node_of, state, cost,
                              hnode, stamp, seen, sseen, goal_nodes, n_goal, best, anytime,
-                             pool, keys)
+                             pool, keys, gnear, hnear)
 
     def link(u: int, p: int) -> None:
         nx = first_child[p]
@@ -341,6 +363,9 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
         cu = float(cost[u])
         rewired_at[u] = cu
         m = out_cost[g].size if d >= out_top[g] else int(out_cost[g].searchsorted(d, "right"))
+        if limit < math.inf:   # a target v has h(v) >= hnear: c_k >= limit - cu - hnear fails
+            m = min(m, int(out_cost[g].searchsorted(cut(limit - cu, float(hnear[s // HS])),
+                                                    "left")))
         if m == 0:
             return False
         tn = node_of[s + out_sdelta[g][:m]]
@@ -414,21 +439,24 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
             sd, cd, ic = in_sdelta[g][:m], in_cdelta[g][:m], in_cost[g][:m]
         u = int(node_of[s])
         if sd.size:
+            bound = float(cost[u]) - EPS if u >= 0 else math.inf
+            if limit < math.inf:
+                bound = min(bound, limit - hs_)
+            if bound < math.inf:
+                # a parent q costs >= g_lb(q) >= gnear: c_k >= bound - gnear is never below
+                mb = int(ic.searchsorted(cut(bound, float(gnear[s // HS])), "left"))
+                sd, cd, ic = sd[:mb], cd[:mb], ic[:mb]
             nodes = node_of[s - sd]
             if u >= 0:
                 # only candidates whose cost fell since u's last look can beat its parent
                 ok = (nodes >= 0).nonzero()[0]
                 ok = ok[stamp[nodes[ok]] > seen[u]]
                 seen[u] = tick
-                bound = float(cost[u]) - EPS
             else:
                 # a state not in the tree: likewise since its last failed look
                 ok = (nodes >= 0).nonzero()[0]
                 ok = ok[stamp[nodes[ok]] > sseen[s]]
                 sseen[s] = tick
-                bound = math.inf
-            if limit < math.inf:
-                bound = min(bound, limit - hs_)
             if ok.size:
                 nodes = nodes[ok]
                 lb = cost[nodes] + ic[ok]
@@ -570,7 +598,8 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
                   gam: float, nodes_max: int, hgo, hcome, node_of, state, cost, hnode, stamp,
                   seen, sseen, goal_nodes, n_goal: int, best: float, anytime: list,
-                  pool: np.ndarray | None, keys: np.ndarray | None) -> SearchResult:
+                  pool: np.ndarray | None, keys: np.ndarray | None, gnear: np.ndarray,
+                  hnear: np.ndarray) -> SearchResult:
     """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
     Python, exactly as the Python loop draws them)."""
     from hawheel_core.rrt import treekernel as tk
@@ -638,7 +667,8 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
                       first_child,
                       next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
                       cand, cnode, clb, rt, rk, rlb, rec,
-                      HS, prune, hg, hc, goal_mask, dtab, *flat, posmask, em.prim_cost,
+                      HS, prune, hg, hc, gnear, hnear, goal_mask, dtab, *flat, posmask,
+                      em.prim_cost,
                       kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
             c1 = time.perf_counter()
             for a in range(int(ist[tk.N_ANY])):  # dated within the chunk by iteration

@@ -10,10 +10,14 @@ look); the lazy minimum of ``lb = cost-to-come + primitive cost`` plus ``w_p cro
 does not depend on the order the edges are evaluated in, so it equals the Python
 ``lazy_min``); UpdateNew / UpdateExisting with the whole subtree's costs lowered by the
 same amount; Rewire over the primitives starting at s; BestTraj when something changed.
-Two cuts of the sorted primitive lists skip only candidates the Python loop rejects too:
-FindBestParent needs ``cost + c_k < bound`` with cost >= 0, so ``c_k < bound``; Rewire
-needs ``cost(u) + c_k < limit - h(v) <= limit``, so ``c_k < limit - cost(u)`` (plus a
-1e-9 margin for rounding).
+The cuts of the sorted primitive lists skip only candidates that fail the tests anyway
+(``_cut``: plus a 1e-9 margin for rounding): FindBestParent needs ``cost(q) + c_k <
+bound`` for a tree node q, whose cost-to-come is at least g_lb(q) >= ``gnear[p]`` (the
+least g_lb within a primitive's reach of s's position p, ``bounds.near_floor``), so
+``c_k < bound - gnear[p]``; Rewire needs ``cost(u) + c_k < limit - h(v)`` with h(v) >=
+``hnear[p]``, so ``c_k < limit - cost(u) - hnear[p]``. The lists are sorted by c_k, so
+each cut is a binary search; on 6.2a (thesis database) it leaves ~220 of the ~7,300
+entries a sample used to read. The Python loop makes the same cuts.
 
 The tree is arrays (parent, first child, next / previous sibling, cost, change stamp,
 last look, cost at the last rewire), plus per lattice position a bit mask of the
@@ -39,6 +43,7 @@ from hawheel_core.jit import njit
 from hawheel_core.rrt.edgekernel import _one, crowd_dense, crowd_hashed
 
 EPS = 1e-9
+inf_ = math.inf
 N_NODES, TICK, N_GOAL, N_PRUNED, D_N, EVALS, N_ANY = range(7)
 BEST, DRAD = range(2)
 
@@ -97,6 +102,16 @@ def _below(costs, lo, hi, x):
 
 
 @njit(cache=True)
+def _cut(bound, floor):
+    """The primitive-cost cut ``bound - floor`` plus a margin (1e-9 relative) for the
+    rounding of the sums it stands for: ``c_k >=`` it implies ``floor + c_k >= bound``."""
+    x = bound - floor
+    if math.isinf(x) or math.isnan(x):
+        return x if x > 0 else -inf_      # inf - inf (no parent can be there): none
+    return x + 1e-9 * max(1.0, abs(bound), abs(floor))
+
+
+@njit(cache=True)
 def _link(u, p, parent, first_child, next_sib, prev_sib):
     nx = first_child[p]
     next_sib[u] = nx
@@ -141,7 +156,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
               node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim, first_child,
               next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
               cand, cnode, clb, rt, rk, rlb, rec,
-              HS, prune, hgo, hcome, goal_mask, dtab,
+              HS, prune, hgo, hcome, gnear, hnear, goal_mask, dtab,
               in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
               out_ptr, out_cost, out_sdelta, out_prim, in_dpos, in_bit, out_dpos, out_bit,
               posmask, prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
@@ -176,9 +191,11 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
             bound = cost[u] - EPS if u >= 0 else inf
             if limit < inf:
                 bound = min(bound, limit - hs_)
-            # lb = cost + c_k >= c_k: primitives with c_k >= bound cannot be below it
-            mc = m if bound == inf else min(m, _below(in_cost, i0, i0 + m, bound))
             ps = s // HS
+            # lb = cost + c_k >= gnear + c_k: primitives with c_k >= bound - gnear (the
+            # least g_lb where a parent can be) cannot be below it
+            mc = m if bound == inf else min(m, _below(in_cost, i0, i0 + m,
+                                                      _cut(bound, gnear[ps])))
             for q in range(mc):
                 if use_mask and posmask[ps - in_dpos[i0 + q]] & in_bit[i0 + q] == 0:
                     continue
@@ -265,13 +282,12 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
             rewired_at[u] = cu
             o0 = out_ptr[gu]
             mo = _prefix(out_cost, o0, out_ptr[gu + 1], d)
-            if limit < inf:
-                # lb = cu + c_k must stay below gap <= limit (h >= 0): with a margin for
-                # the rounding of cu + c_k
-                mo = min(mo, _below(out_cost, o0, o0 + mo,
-                                    limit - cu + 1e-9 * max(1.0, abs(limit))))
-            nr = 0
             pu = su // HS
+            if limit < inf:
+                # lb = cu + c_k must stay below gap <= limit - h(target), h(target) >=
+                # hnear (the least h where a target can be)
+                mo = min(mo, _below(out_cost, o0, o0 + mo, _cut(limit - cu, hnear[pu])))
+            nr = 0
             for q in range(mo):
                 if use_mask and posmask[pu + out_dpos[o0 + q]] & out_bit[o0 + q] == 0:
                     continue
@@ -343,6 +359,6 @@ def warm(kern: tuple, hkeys_dtype=np.int32, flat: tuple | None = None,
     run_chunk(0, 0, 0, i1, i1, f1,
               i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, f1, b1,
-              1, True, f1, f1, b1, f1,
+              1, True, f1, f1, f1, f1, b1, f1,
               *flat, i1, f1 if prim_cost is None else prim_cost,
               0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)

@@ -54,3 +54,48 @@ def test_pruned_and_unpruned_rrt_reach_the_optimum(db, door_problem):
     assert pruned.pruned > 0 and full.pruned == 0
     assert pruned.tree_nodes < full.tree_nodes
     assert pruned.evaluated < full.evaluated
+
+
+def test_near_floor_is_the_least_bound_a_primitive_can_start_from(door_problem):
+    """Brute force: per position, the least state bound over the positions that the
+    table's displacements join to it."""
+    from hawheel_core.rrt.bounds import near_floor
+    from hawheel_core.rrt.rrt_star import state_bounds
+
+    pb = door_problem
+    lat, t = pb.lat, pb.table
+    _, hcome = state_bounds(pb)
+    got = near_floor(lat, t, hcome)
+    per_pos = hcome.reshape(lat.n_pos, lat.hs).min(axis=1)
+    r = int(max(np.abs(t.dx).max(), np.abs(t.dy).max()))
+    iy, ix = np.divmod(np.arange(lat.n_pos), lat.px)
+    for p in range(lat.n_pos):
+        near = (np.abs(iy - iy[p]) <= r) & (np.abs(ix - ix[p]) <= r)
+        assert got[p] == per_pos[near].min()
+    # every primitive's start position is within reach: the floor never exceeds the bound
+    # of a state that a primitive into p starts from
+    dpos = t.dy.astype(np.int64) * lat.px + t.dx.astype(np.int64)
+    inner = np.flatnonzero(np.isfinite(per_pos))
+    src = inner[:, None] - dpos[None, :]
+    ok = (src >= 0) & (src < lat.n_pos)
+    assert np.all(got[inner][:, None].repeat(dpos.size, 1)[ok] <= per_pos[src[ok]])
+
+
+def test_the_near_floor_cut_changes_no_tree(door_problem, monkeypatch):
+    """RRT* with the floors cut its sorted candidate lists; with zero floors (the cost
+    >= 0 cut only) it must grow the same tree and plan, compiled and in Python."""
+    import hawheel_core.rrt.rrt_star as rs
+
+    pb = door_problem
+    runs = {}
+    for floors in ("near", "zero"):
+        if floors == "zero":
+            monkeypatch.setattr(rs, "near_floor", lambda lat, table, v: np.zeros(lat.n_pos))
+        for compiled in (True, False):
+            pb.edges.clear_cache()
+            runs[floors, compiled] = rs.rrt_star(pb, 4000 if compiled else 1500,
+                                                np.random.default_rng(3), compiled=compiled)
+    for compiled in (True, False):
+        a, b = runs["near", compiled], runs["zero", compiled]
+        assert a.found and a.cost == b.cost and np.array_equal(a.states, b.states)
+        assert np.array_equal(a.tree_edges, b.tree_edges) and a.evaluated == b.evaluated
