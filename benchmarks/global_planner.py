@@ -48,6 +48,17 @@ def med(xs: list[float | None]) -> float | None:
     return statistics.median(v) if v else None
 
 
+#: Iterations asked of a budget run: more than any run reaches, so the clock ends it.
+RUN_CAP = 10**12
+
+
+def best_found(res) -> tuple[int, float]:
+    """(iterations, seconds) when a run found its final best cost (both 0: none)."""
+    if res.anytime.shape[0] == 0:
+        return 0, 0.0
+    return int(res.anytime[-1, 0]), float(res.anytime[-1, 1])
+
+
 def first_time_below(anytime: np.ndarray, level: float) -> float | None:
     rows = anytime[anytime[:, 2] <= level + 1e-9]
     return float(rows[0, 1]) if rows.shape[0] else None
@@ -188,10 +199,10 @@ def main() -> int:
     for seed in range(args.seeds):
         pb_prob.edges.clear_cache()   # every run pays its own edge evaluations
         c0 = time.process_time()
-        r = rrt_star(pb_prob, 50_000_000, np.random.default_rng(seed), time_limit=args.budget)
+        r = rrt_star(pb_prob, RUN_CAP, np.random.default_rng(seed), time_limit=args.budget)
         c1 = time.process_time()
         pb_bin.edges.clear_cache()
-        rb = rrt_star(pb_bin, 50_000_000, np.random.default_rng(seed), time_limit=args.budget)
+        rb = rrt_star(pb_bin, RUN_CAP, np.random.default_rng(seed), time_limit=args.budget)
         c2 = time.process_time()
         row = {
             "seed": seed, "it_per_s_prob": r.iterations / r.seconds,
@@ -205,6 +216,9 @@ def main() -> int:
             "first_solution_s": float(r.anytime[0, 1]) if r.anytime.shape[0] else None,
             "within_5pct_s": first_time_below(r.anytime, 1.05 * opt),
             "within_1pct_s": first_time_below(r.anytime, 1.01 * opt),
+            "best_found_s_prob": best_found(r)[1], "best_found_s_binary": best_found(rb)[1],
+            "it_per_s_until_best_prob": best_found(r)[0] / max(best_found(r)[1], 1e-9),
+            "it_per_s_until_best_binary": best_found(rb)[0] / max(best_found(rb)[1], 1e-9),
         }
         rows.append(row)
         print(json.dumps(row), flush=True)
@@ -229,7 +243,7 @@ def main() -> int:
     # the thesis's tree over the whole map (no branch-and-bound pruning), one seed
     pb_prob.edges.clear_cache()
     c0 = time.process_time()
-    rn = rrt_star(pb_prob, 50_000_000, np.random.default_rng(0), time_limit=args.budget,
+    rn = rrt_star(pb_prob, RUN_CAP, np.random.default_rng(0), time_limit=args.budget,
                   prune=False)
     unpruned = {"it_per_s": rn.iterations / rn.seconds,
                 "it_per_cpu_s": rn.iterations / max(time.process_time() - c0, 1e-9),
@@ -254,6 +268,10 @@ def main() -> int:
         "seeds": args.seeds,
         "it_per_s_binary": ipb, "it_per_s_prob": ipp,
         "crowd_slowdown": (ipb / ipp) if ipb and ipp else None,
+        "it_per_s_until_best_prob": med([r["it_per_s_until_best_prob"] for r in rows]),
+        "it_per_s_until_best_binary": med([r["it_per_s_until_best_binary"] for r in rows]),
+        "best_found_s_prob": med([r["best_found_s_prob"] for r in rows]),
+        "best_found_s_binary": med([r["best_found_s_binary"] for r in rows]),
         "projected_700k_s": 700_000 / ipp if ipp else None,
         "first_solution_s": med([r["first_solution_s"] for r in rows]),
         "within_5pct_s": med([r["within_5pct_s"] for r in rows]),

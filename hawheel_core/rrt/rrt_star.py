@@ -32,9 +32,10 @@ first candidate (in the cost-sorted primitive order) wins, whatever the order of
 evaluation.
 
 Compiled loop: by default the iterations run in ``treekernel.run_chunk`` (numba), the
-same steps on the same arrays with the same edge costs; Python draws the samples per
-block of 1024 exactly as its own loop does, checks the time limit per block and
-calls the kernel per chunk of ``CHUNK`` samples. The Python loop below is the
+same steps with the same edge costs (and exact skips of the work that finds nothing:
+see its docstring); Python draws the samples per block of 1024 exactly as its own loop
+does (as pool indices, ``sample_indices``), checks the time limit per block and calls
+the kernel per chunk of ``CHUNK`` samples. The Python loop below is the
 reference (``compiled=False``; also used with ``on_iteration`` and for the thesis
 crowd cost, which has no compiled edge path). Both give identical trees and plans.
 
@@ -196,14 +197,31 @@ def sample_block(pb: Problem, rng: np.random.Generator, block: int,
     replaced by a uniform goal state with probability ``goal_bias`` (Sample of
     Algorithm 4)."""
     if pool is None:
-        samples = pb.free_states[rng.integers(0, pb.free_states.size, block)]
-    else:
-        samples = pool[rng.integers(0, n_pool, block)]
+        pool, n_pool = pb.free_states, pb.free_states.size
+    return pool[sample_indices(pb, rng, block, goal_bias, pool, n_pool)]
+
+
+def sample_indices(pb: Problem, rng: np.random.Generator, block: int, goal_bias: float,
+                   pool: np.ndarray, n_pool: int,
+                   goal_at: np.ndarray | None = None) -> np.ndarray:
+    """The samples of ``sample_block`` as indices into ``pool`` (the same draws):
+    ``block`` uniform indices below ``n_pool``, each replaced by a uniform goal state's
+    index with probability ``goal_bias`` (``goal_at``: the pool index of each of
+    ``pb.goal_states``, worked out when not given)."""
+    idx = rng.integers(0, n_pool, block)
     if goal_bias > 0.0:
         gb = (rng.random(block) < goal_bias).nonzero()[0]
         if gb.size:
-            samples[gb] = pb.goal_states[rng.integers(0, pb.goal_states.size, gb.size)]
-    return samples
+            if goal_at is None:
+                goal_at = pool_index(pool, pb.goal_states)
+            idx[gb] = goal_at[rng.integers(0, pb.goal_states.size, gb.size)]
+    return idx
+
+
+def pool_index(pool: np.ndarray, states: np.ndarray) -> np.ndarray:
+    """The index in ``pool`` (a permutation of the free states) of each of ``states``."""
+    at = np.argsort(pool, kind="stable")
+    return at[np.searchsorted(pool[at], states)]
 
 
 def informed_pool(pb: Problem, hgo: np.ndarray,
@@ -293,7 +311,6 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     hnode = np.zeros(nodes_max)
     stamp = np.zeros(nodes_max, dtype=np.int64)
     seen = np.full(nodes_max, -1, dtype=np.int64)
-    sseen = np.full(lat.n_states, -1, dtype=np.int64)
     parent = [-1] * nodes_max
     eprim = [-1] * nodes_max
     first_child = [-1] * nodes_max
@@ -319,9 +336,11 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     if compiled and on_iteration is None and pb.edges.kern is not None \
             and pb.edges.compiled:
         return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
-                             t_start, ev0, gam, nodes_max, hgo, hcome, node_of, state, cost,
-                             hnode, stamp, seen, sseen, goal_nodes, n_goal, best, anytime,
+                             t_start, ev0, gam, nodes_max, hgo, node_of, state, cost,
+                             hnode, stamp, seen, goal_nodes, n_goal, best, anytime,
                              pool, keys, gnear, hnear)
+
+    sseen = np.full(lat.n_states, -1, dtype=np.int64)   # a state's last failed look
 
     def link(u: int, p: int) -> None:
         nx = first_child[p]
@@ -544,9 +563,7 @@ def _result(state: np.ndarray, parent, eprim, cost: np.ndarray, goal_nodes, n_no
 #: Flat (CSR) copies of a PrimitiveIndex for the compiled loop, by id (object kept).
 _FLAT: list[tuple] = []
 #: Samples per compiled call (the clock is read between calls and on improvements).
-CHUNK = 256
-#: Skip candidate edges on per-position bit masks of the tree's (heading, speed) groups.
-USE_MASK = True
+CHUNK = 1024
 
 
 def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
@@ -567,13 +584,7 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
                 csr(idx.in_cdelta, np.int64), csr(idx.in_prim, np.int64), ptr(idx.out_prim),
                 csr(idx.out_cost, np.float64), csr(idx.out_sdelta, np.int64),
                 csr(idx.out_prim, np.int64))
-    in_prim, out_prim = base[4], base[8]
-    t, lat = pb.table, pb.lat
-    dpos = (t.dy.astype(np.int64) * lat.px + t.dx.astype(np.int64)).astype(np.int32)
-    gs = t.start_heading.astype(np.int64) * lat.n_speed + t.start_speed.astype(np.int64)
-    ge = t.end_heading.astype(np.int64) * lat.n_speed + t.end_speed.astype(np.int64)
-    bit = (lambda g: np.left_shift(np.int64(1), g)) if lat.hs <= 62 else (lambda g: g * 0)
-    flat = (*base, dpos[in_prim], bit(gs[in_prim]), dpos[out_prim], bit(ge[out_prim]))
+    flat = tuple(base)
     _FLAT.clear()
     _FLAT.append((idx, flat))
     return flat
@@ -596,8 +607,8 @@ def warm_loop(pb: Problem) -> None:
 
 def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
-                  gam: float, nodes_max: int, hgo, hcome, node_of, state, cost, hnode, stamp,
-                  seen, sseen, goal_nodes, n_goal: int, best: float, anytime: list,
+                  gam: float, nodes_max: int, hgo, node_of, state, cost, hnode, stamp,
+                  seen, goal_nodes, n_goal: int, best: float, anytime: list,
                   pool: np.ndarray | None, keys: np.ndarray | None, gnear: np.ndarray,
                   hnear: np.ndarray) -> SearchResult:
     """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
@@ -628,10 +639,18 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     rec = np.zeros(gmax, dtype=np.bool_)
     any_it = np.zeros(CHUNK, dtype=np.int64)
     any_c = np.zeros(CHUNK)
+    # per pool state (the informed set's order, or the free states when not pruning):
+    # the state, its bound g_lb + h, its h, its node (-1: none) and its last failed look,
+    # so that a sample reads a few contiguous arrays, not the lattice-wide ones
     if prune:
-        hg, hc = hgo, hcome
+        pstate, pkey, phgo = pool, keys, hgo[pool]
     else:
-        hg = hc = np.zeros(1)
+        pstate = pb.free_states
+        pkey = phgo = np.zeros(pstate.size)
+    pnode = np.full(pstate.size, -1, dtype=np.int64)
+    psseen = np.full(pstate.size, -1, dtype=np.int64)
+    pnode[pool_index(pstate, np.array([pb.start]))] = 0
+    goal_at = pool_index(pstate, pb.goal_states) if goal_bias > 0.0 else None
     if em.cache is not None:
         kind, cache, hkeys, hvals = 0, em.cache, np.zeros(1, np.int32), np.zeros(1, np.float32)
     elif em.hkeys is not None and em.hvals is not None:
@@ -640,11 +659,18 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
         kind, cache, hkeys, hvals = 2, np.zeros(1, np.float32), np.zeros(1, np.int32), \
             np.zeros(1, np.float32)
     goal_mask = np.ascontiguousarray(pb.goal, dtype=np.bool_)
-    # bit masks of the groups holding a node, per position (one element: not used)
-    masks = HS <= 62 and USE_MASK
-    posmask = np.zeros(pb.lat.n_pos if masks else 1, dtype=np.int64)
-    if masks:
-        posmask[pb.start // HS] |= np.int64(1) << np.int64(pb.start % HS)
+    # one bit per lattice state: is it a tree node (25 KB on 6.2a with the thesis
+    # database, so a candidate edge is tested in L1 before the state -> node look-up)
+    inbits = np.zeros((pb.lat.n_states + 63) // 64, dtype=np.int64)
+    inbits[pb.start >> 6] |= np.int64(1) << np.int64(pb.start & 63)
+    # per position: the newest change stamp of a node there (a look after it can skip
+    # the position, and a sample with nothing newer within reach its whole scan)
+    pstamp = np.zeros(pb.lat.n_pos, dtype=np.int64)
+    nstamp = np.zeros(pb.lat.n_pos, dtype=np.int64)
+    t = pb.table
+    reach = int(max(np.abs(t.dx).max(initial=0), np.abs(t.dy).max(initial=0)))
+    in_dpos = (t.dy.astype(np.int64) * pb.lat.px + t.dx.astype(np.int64)).astype(np.int32)[
+        flat[4]]
     block = 1024
     it = 0
     while it < n_iter:
@@ -656,19 +682,20 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
             if keys is not None else 0
         if keys is not None and n_pool == 0:
             break
-        samples = sample_block(pb, rng, block, goal_bias, pool, n_pool)
+        samples = sample_indices(pb, rng, block, goal_bias, pstate,
+                                 n_pool if keys is not None else pstate.size, goal_at)
         end = min(block, n_iter - it)
         for b0 in range(0, end, CHUNK):
             ist[tk.N_ANY] = 0
             b1 = min(b0 + CHUNK, end)
             c0 = time.perf_counter()
             tk.run_chunk(it, b0, b1, samples, any_it, any_c,
-                      node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim,
-                      first_child,
-                      next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
-                      cand, cnode, clb, rt, rk, rlb, rec,
-                      HS, prune, hg, hc, gnear, hnear, goal_mask, dtab, *flat, posmask,
-                      em.prim_cost,
+                         pstate, pkey, phgo, pnode, psseen,
+                         node_of, state, cost, hnode, stamp, seen, parent, eprim,
+                         first_child, next_sib, prev_sib, rewired_at, goal_nodes, stack, ist,
+                         fst, nodes_max, cand, cnode, clb, rt, rk, rlb, rec,
+                         HS, prune, gnear, hnear, goal_mask, dtab, *flat, in_dpos, inbits,
+                         pstamp, nstamp, reach, pb.lat.px, em.prim_cost,
                       kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
             c1 = time.perf_counter()
             for a in range(int(ist[tk.N_ANY])):  # dated within the chunk by iteration

@@ -19,11 +19,23 @@ least g_lb within a primitive's reach of s's position p, ``bounds.near_floor``),
 each cut is a binary search; on 6.2a (thesis database) it leaves ~220 of the ~7,300
 entries a sample used to read. The Python loop makes the same cuts.
 
+A look only needs candidates whose stamp is newer than the last look, so it is tested
+from the coarse to the fine before any tree array is read, each test exact:
+``nstamp[p]``, the newest stamp of a node within a primitive's reach of s's position p
+(kept by ``_stamp_at`` whenever a stamp is set: (2 reach + 1)^2 writes, rare once the
+tree has grown): no newer one, no scan at all (the usual case for a re-sampled state:
+~40 ns an iteration then, against ~200 ns with the scan); then per candidate
+``pstamp`` of its start position; then one bit per lattice state (``inbits``: is it a
+tree node; 25 KB on 6.2a with the thesis database, in L1) before the dense state ->
+node look-up and the node's own stamp.
+
 The tree is arrays (parent, first child, next / previous sibling, cost, change stamp,
-last look, cost at the last rewire), plus per lattice position a bit mask of the
-(heading, speed) groups holding a tree node (``posmask``, when there are at most 62
-groups; a one-element array otherwise): a candidate edge is skipped on its bit before
-the dense state -> node look-up (~9% of the states are nodes). Scalars live in ``ist``
+last look, cost at the last rewire). A sample is an index into the pool (the informed
+order of the free states, ``rrt_star.informed_pool``; the free states when not
+pruning): its state, bound g_lb + h, h, node and last failed look are read from
+pool-ordered arrays (``pool``, ``pkey``, ``phgo``, ``pnode``, ``psseen``), so the
+samples of the informed set touch a contiguous prefix, not lattice-wide arrays (the
+crowd map's informed set is 2.3x the binary map's on 6.2a). Scalars live in ``ist``
 (n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and ``fst`` (best,
 d). Edge costs come from ``edgekernel._one`` through the same float32 caches as
 ``edges.EdgeModel.extra`` (``cache_kind`` 0 dense, 1 hash, 2 none), so the values are
@@ -112,6 +124,20 @@ def _cut(bound, floor):
 
 
 @njit(cache=True)
+def _stamp_at(p, t, pstamp, nstamp, reach, px):
+    """A node at position p got the change stamp t (the newest): ``pstamp[p]`` (the
+    newest stamp at each position) and ``nstamp`` over the positions within ``reach``
+    lattice cells of p (the newest stamp within a primitive's reach of each position)."""
+    if pstamp[p] == t:
+        return
+    pstamp[p] = t
+    for dy in range(-reach, reach + 1):
+        row = p + dy * px
+        for dx in range(-reach, reach + 1):
+            nstamp[row + dx] = t
+
+
+@njit(cache=True)
 def _link(u, p, parent, first_child, next_sib, prev_sib):
     nx = first_child[p]
     next_sib[u] = nx
@@ -134,8 +160,9 @@ def _unlink(u, parent, first_child, next_sib, prev_sib):
 
 
 @njit(cache=True)
-def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
-    """cost -= delta and stamp = t over u's subtree."""
+def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack, state, pstamp, nstamp,
+           reach, px, HS):
+    """cost -= delta and stamp = t over u's subtree (and at its nodes' positions)."""
     top = 0
     stack[0] = u
     top = 1
@@ -144,6 +171,7 @@ def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
         x = stack[top]
         cost[x] -= delta
         stamp[x] = t
+        _stamp_at(state[x] // HS, t, pstamp, nstamp, reach, px)
         c = first_child[x]
         while c != -1:
             stack[top] = c
@@ -153,25 +181,28 @@ def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack):
 
 @njit(cache=True)
 def run_chunk(it_base, b0, b1, samples, any_it, any_c,
-              node_of, state, cost, hnode, stamp, seen, sseen, parent, eprim, first_child,
+              pool, pkey, phgo, pnode, psseen,
+              node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
               next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
               cand, cnode, clb, rt, rk, rlb, rec,
-              HS, prune, hgo, hcome, gnear, hnear, goal_mask, dtab,
+              HS, prune, gnear, hnear, goal_mask, dtab,
               in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
-              out_ptr, out_cost, out_sdelta, out_prim, in_dpos, in_bit, out_dpos, out_bit,
-              posmask, prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
+              out_ptr, out_cost, out_sdelta, out_prim,
+              in_dpos, inbits, pstamp, nstamp, reach, px,
+              prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
               pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
               crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
-    """Iterations it_base + b for b in [b0, b1) on samples[b]; updates the tree in place
-    and appends improvements of the best goal cost to any_* (ist[N_ANY] of them)."""
+    """Iterations it_base + b for b in [b0, b1) on the pool states ``pool[samples[b]]``;
+    updates the tree in place and appends improvements of the best goal cost to any_*
+    (ist[N_ANY] of them)."""
     inf = math.inf
-    use_mask = posmask.shape[0] > 1
     for b in range(b0, b1):
-        s = samples[b]
+        si = samples[b]
+        s = pool[si]
         best = fst[BEST]
         limit = best if prune else inf
-        hs_ = hgo[s] if prune else 0.0
-        if prune and hcome[s] + hs_ >= limit:
+        hs_ = phgo[si]
+        if prune and pkey[si] >= limit:
             ist[N_PRUNED] += 1
             continue
         n_nodes = ist[N_NODES]
@@ -183,24 +214,29 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
         changed = False
         i0 = in_ptr[g]
         m = _prefix(in_cost, i0, in_ptr[g + 1], d)
-        u = node_of[s]
+        u = pnode[si]
         do_rewire = False
         if m > 0:
             cnt = 0
-            last = seen[u] if u >= 0 else sseen[s]
+            last = seen[u] if u >= 0 else psseen[si]
             bound = cost[u] - EPS if u >= 0 else inf
             if limit < inf:
                 bound = min(bound, limit - hs_)
             ps = s // HS
-            # lb = cost + c_k >= gnear + c_k: primitives with c_k >= bound - gnear (the
-            # least g_lb where a parent can be) cannot be below it
-            mc = m if bound == inf else min(m, _below(in_cost, i0, i0 + m,
-                                                      _cut(bound, gnear[ps])))
+            mc = 0
+            if nstamp[ps] > last:   # else no node within reach changed since the last look
+                # lb = cost + c_k >= gnear + c_k: primitives with c_k >= bound - gnear
+                # (the least g_lb where a parent can be) cannot be below it
+                mc = m if bound == inf else min(m, _below(in_cost, i0, i0 + m,
+                                                          _cut(bound, gnear[ps])))
             for q in range(mc):
-                if use_mask and posmask[ps - in_dpos[i0 + q]] & in_bit[i0 + q] == 0:
+                if pstamp[ps - in_dpos[i0 + q]] <= last:    # nothing new at that position
                     continue
-                nd = node_of[s - in_sdelta[i0 + q]]
-                if nd >= 0 and stamp[nd] > last:
+                x = s - in_sdelta[i0 + q]
+                if (inbits[x >> 6] >> (x & 63)) & 1 == 0:    # not a tree node
+                    continue
+                nd = node_of[x]
+                if stamp[nd] > last:
                     lb = cost[nd] + in_cost[i0 + q]
                     if lb < bound:      # else never below the bound (crowd >= 0)
                         cand[cnt] = q
@@ -210,7 +246,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
             if u >= 0:
                 seen[u] = ist[TICK]
             else:
-                sseen[s] = ist[TICK]
+                psseen[si] = ist[TICK]
             if cnt > 0:
                 base = (s // HS) * n
                 # ---- lazy minimum (see the module docstring): evaluate the candidates in
@@ -244,13 +280,14 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                             u = n_nodes
                             ist[N_NODES] = n_nodes + 1
                             node_of[s] = u
-                            if use_mask:
-                                posmask[s // HS] |= np.int64(1) << (s % HS)
+                            pnode[si] = u
+                            inbits[s >> 6] |= np.int64(1) << (s & 63)
                             state[u] = s
                             cost[u] = c_new
                             hnode[u] = hs_
                             ist[TICK] += 1
                             stamp[u] = ist[TICK]
+                            _stamp_at(s // HS, ist[TICK], pstamp, nstamp, reach, px)
                             seen[u] = ist[TICK]
                             eprim[u] = k
                             _link(u, p, parent, first_child, next_sib, prev_sib)
@@ -265,7 +302,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                         eprim[u] = k
                         ist[TICK] += 1
                         _lower(u, cost[u] - c_new, ist[TICK], cost, stamp, first_child,
-                               next_sib, stack)
+                               next_sib, stack, state, pstamp, nstamp, reach, px, HS)
                         changed = True
                         do_rewire = True
                 elif u >= 0 and cost[u] < rewired_at[u] - EPS:
@@ -289,20 +326,20 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                 mo = min(mo, _below(out_cost, o0, o0 + mo, _cut(limit - cu, hnear[pu])))
             nr = 0
             for q in range(mo):
-                if use_mask and posmask[pu + out_dpos[o0 + q]] & out_bit[o0 + q] == 0:
+                x = su + out_sdelta[o0 + q]
+                if (inbits[x >> 6] >> (x & 63)) & 1 == 0:
                     continue
-                tn = node_of[su + out_sdelta[o0 + q]]
-                if tn >= 0:
-                    kq = out_prim[o0 + q]
-                    lb = cu + prim_cost[kq]
-                    gap = cost[tn] - EPS
-                    if limit < inf:
-                        gap = min(gap, limit - hnode[tn])
-                    if lb < gap:
-                        rt[nr] = tn
-                        rk[nr] = kq
-                        rlb[nr] = lb
-                        nr += 1
+                tn = node_of[x]
+                kq = out_prim[o0 + q]
+                lb = cu + prim_cost[kq]
+                gap = cost[tn] - EPS
+                if limit < inf:
+                    gap = min(gap, limit - hnode[tn])
+                if lb < gap:
+                    rt[nr] = tn
+                    rk[nr] = kq
+                    rlb[nr] = lb
+                    nr += 1
             if nr > 0:
                 base = (su // HS) * n
                 for q in range(nr):
@@ -324,7 +361,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                             eprim[v] = rk[q]
                             ist[TICK] += 1
                             _lower(v, cost[v] - nc, ist[TICK], cost, stamp, first_child,
-                                   next_sib, stack)
+                                   next_sib, stack, state, pstamp, nstamp, reach, px, HS)
                             rchanged = True
                 if not changed:
                     changed = rchanged
@@ -353,12 +390,13 @@ def warm(kern: tuple, hkeys_dtype=np.int32, flat: tuple | None = None,
     i1, f1 = np.zeros(1, dtype=np.int64), np.zeros(1)
     b1, c1 = np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.float32)
     ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
-    d32 = np.zeros(1, dtype=np.int32)
     if flat is None:
-        flat = (i1, f1, i1, i1, i1, i1, f1, i1, i1, d32, i1, d32, i1)
+        flat = (i1, f1, i1, i1, i1, i1, f1, i1, i1)
     run_chunk(0, 0, 0, i1, i1, f1,
-              i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
+              i1, f1, f1, i1, i1,
+              i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
               i1, i1, f1, i1, i1, f1, b1,
-              1, True, f1, f1, f1, f1, b1, f1,
-              *flat, i1, f1 if prim_cost is None else prim_cost,
+              1, True, f1, f1, b1, f1,
+              *flat, np.zeros(1, dtype=np.int32), i1, i1, i1, 0, 1,
+              f1 if prim_cost is None else prim_cost,
               0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)
