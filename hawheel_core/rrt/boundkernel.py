@@ -203,7 +203,7 @@ def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
     return fl, False
 
 
-@njit(cache=True)
+@njit(cache=True, _nrt=False)   # no reference counting (see _crowd_loop)
 def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc,
             cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw,
             w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
@@ -316,8 +316,75 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
         ngmax = max(ngmax, cls_gptr[m + 1] - cls_gptr[m])
     gkey = np.empty(2 * ngmax)
     order = np.empty(ngmax, np.int64)
-    evals = 0
+    deg = 1
+    for v in range(S):
+        deg = max(deg, by_ptr[v + 1] - by_ptr[v])
+    st = np.zeros(2, np.int64)     # heap size, edges evaluated exactly
+    st[0] = size
+    # start tight (the sources and one node's moves), then double: few copies, and every
+    # search (a small test map too) takes the growing path
+    hk, hv = hk[:size + deg].copy(), hv[:size + deg].copy()
+    hz = np.zeros(1)
+    hz[0] = horizon
+    while True:
+        if hk.shape[0] < st[0] + deg:    # room for one settled node's moves
+            hk2 = np.empty(2 * hk.shape[0] + deg, np.float64)
+            hk2[:st[0]] = hk[:st[0]]
+            hv2 = np.empty(2 * hk.shape[0] + deg, np.int64)
+            hv2[:st[0]] = hv[:st[0]]
+            hk, hv = hk2, hv2
+        if not _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_pos,
+                           cls_vs, cls_ve, cls_dpos, by_ptr,
+                           by_cls, other, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
+                           tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
+                           ubox, t_ab, t_dw, w_p, gkey, order, pos_sat, corners, sat,
+                           sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ, crowded,
+                           change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+            break
+    return dist, st[1]
+
+
+@njit(cache=True, _nrt=False)
+def _push_fixed(hk, hv, size, key, val):
+    i = size
+    while i > 0:
+        par = (i - 1) >> 1
+        if hk[par] <= key:
+            break
+        hk[i] = hk[par]
+        hv[i] = hv[par]
+        i = par
+    hk[i] = key
+    hv[i] = val
+    return size + 1
+
+
+@njit(cache=True, _nrt=False)
+def _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_pos, cls_vs,
+                cls_ve, cls_dpos, by_ptr,
+                by_cls, other, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
+                tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
+                t_ab, t_dw, w_p, gkey, order, pos_sat, corners, sat, sat_crowd, rep, sym,
+                run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
+                run_cstart, cell_dwell, scale, symtab):
+    """``crowd_dijkstra``'s search loop, compiled without reference counting (numba's
+    ``_nrt=False``: it allocates nothing; the heap comes from the caller, with room for
+    ``deg`` more entries checked before each settled node). Called with ~50 arrays, an
+    NRT function would count a reference of every array at each call of ``_weight``:
+    that was half of the bounds' time (6.2a thesis database, crowd map: 1.1 -> 0.62 s,
+    identical bounds). Returns False when the heap is empty (the search is over), True
+    when it needs a larger heap (``st``: heap size and edges evaluated, ``hz``: the
+    horizon, carried across calls)."""
+    M = cls_vs.shape[0]
+    size = st[0]
+    horizon = hz[0]
+    evals = st[1]
     while size > 0:
+        if size + deg > hk.shape[0]:
+            st[0] = size
+            st[1] = evals
+            hz[0] = horizon
+            return True
         d, u, size = _settle(hk, hv, size, dist, done)
         if u < 0:
             continue
@@ -336,7 +403,7 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
                 continue
             if d + cls_cmin[m] + other[t] >= horizon:   # no chain below it: least cost
                 dist[t] = d + cls_cmin[m]
-                hk, hv, size = _push(hk, hv, size, dist[t], t)
+                size = _push_fixed(hk, hv, size, dist[t], t)
                 continue
             w, e = _weight(ps, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q,
                            tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
@@ -347,8 +414,11 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
             nd = d + w
             if nd < dist[t]:
                 dist[t] = nd
-                hk, hv, size = _push(hk, hv, size, nd, t)
-    return dist, evals
+                size = _push_fixed(hk, hv, size, nd, t)
+    st[0] = size
+    st[1] = evals
+    hz[0] = horizon
+    return False
 
 
 @njit(cache=True)

@@ -198,3 +198,22 @@ def test_tiles_are_kept_on_disk_next_to_the_run_geometry(crowd_problem, tmp_path
     t_ab3, t_dw3, _ = bounds._tiles(em, 5)
     assert np.array_equal(t_ab3, t_ab) and np.array_equal(t_dw3, t_dw)
     assert bounds._load_tiles(files[0], t_dw.shape[0]) is not None
+
+
+def test_crowd_search_grows_its_heap_and_equals_the_map_free_search_on_an_open_room(
+        db2, swept2):
+    """In an open room (no crowd, no wall but the border) every crowd-aware move weight
+    away from the border is the least cost of its class, so where both searches reach a
+    node they give the same distance. The crowd-aware search starts from a heap sized
+    for one node's moves and grows it between settled nodes (every search does): an
+    entry lost on growing shows as a larger distance (measured: up to 2.3 s)."""
+    w = room_world((28.0, 20.0), [], crowds=[], start=(1.0, 18.5, 0.0), goal=(26.5, 2.5))
+    pb = problem_for_world(w, w.global_planner, db2, swept=swept2)
+    hc, gc = bounds.move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    h0, g0 = bounds.move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start)
+    for crowd, free_only in ((hc, h0), (gc, g0)):
+        both = np.isfinite(crowd) & np.isfinite(free_only)
+        assert both.sum() > 3000
+        # the border's walls only remove nodes (swept area checked), never add any
+        assert not np.any(np.isfinite(crowd) & ~np.isfinite(free_only))
+        np.testing.assert_array_equal(crowd[both], free_only[both])
