@@ -191,14 +191,14 @@ def lazy_min(lb: np.ndarray, cidx: np.ndarray, extra: Callable[[np.ndarray], np.
 
 def sample_block(pb: Problem, rng: np.random.Generator, block: int,
                  goal_bias: float, pool: np.ndarray | None = None,
-                 n_pool: int = 0) -> np.ndarray:
+                 n_pool: int = 0, goal_at: np.ndarray | None = None) -> np.ndarray:
     """``block`` samples (state indices): uniform over the free states, or with ``pool``
     uniform over its first ``n_pool`` states (the informed set, ``informed_pool``), each
     replaced by a uniform goal state with probability ``goal_bias`` (Sample of
-    Algorithm 4)."""
+    Algorithm 4; ``goal_at`` as for ``sample_indices``)."""
     if pool is None:
         pool, n_pool = pb.free_states, pb.free_states.size
-    return pool[sample_indices(pb, rng, block, goal_bias, pool, n_pool)]
+    return pool[sample_indices(pb, rng, block, goal_bias, pool, n_pool, goal_at)]
 
 
 def sample_indices(pb: Problem, rng: np.random.Generator, block: int, goal_bias: float,
@@ -304,8 +304,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     pool, keys = informed_pool(pb, hgo, hcome) if prune else (None, None)
     gnear, hnear = (near_floor(lat, pb.table, hcome), near_floor(lat, pb.table, hgo)) \
         if prune else (np.zeros(lat.n_pos), np.zeros(lat.n_pos))
-    # per state: h(x) of its position (cost-to-go bound), for the rewire targets
-    node_of = np.full(lat.n_states, -1, dtype=np.int64)
+    node_of = np.full(lat.n_states, -1, dtype=np.int64)   # state -> tree node (-1: none)
     state = np.zeros(nodes_max, dtype=np.int64)
     cost = np.full(nodes_max, np.inf)
     hnode = np.zeros(nodes_max)
@@ -419,6 +418,7 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
 
     block = 1024
     samples = np.zeros(0, dtype=np.int64)
+    goal_at = None
     d = cost_radius(n_nodes, gam)
     d_n = n_nodes
     it = 0
@@ -434,7 +434,10 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
                 if keys is not None else 0
             if keys is not None and n_pool == 0:
                 break   # no state can lower the best cost (or, before one, reach the goal)
-            samples = sample_block(pb, rng, block, goal_bias, pool, n_pool)
+            if goal_bias > 0.0 and goal_at is None:   # once, not per block
+                goal_at = pool_index(pb.free_states if pool is None else pool,
+                                     pb.goal_states)
+            samples = sample_block(pb, rng, block, goal_bias, pool, n_pool, goal_at)
         s = int(samples[b])
         limit = best if prune else math.inf
         hs_ = float(hgo[s]) if prune else 0.0
