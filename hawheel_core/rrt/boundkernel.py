@@ -57,14 +57,9 @@ from hawheel_core.rrt.edgekernel import _one
 
 
 @njit(cache=True, inline="always")
-def _push(hk, hv, size, key, val):
-    if size == hk.shape[0]:
-        hk2 = np.empty(2 * size, np.float64)
-        hk2[:size] = hk
-        hk = hk2
-        hv2 = np.empty(2 * size, np.int64)
-        hv2[:size] = hv
-        hv = hv2
+def _push_fixed(hk, hv, size, key, val):
+    """Push (key, val) onto the heap of ``size`` entries, which has room for it; the new
+    size (allocates nothing: ``_crowd_loop`` uses it without reference counting)."""
     i = size
     while i > 0:
         par = (i - 1) >> 1
@@ -75,7 +70,20 @@ def _push(hk, hv, size, key, val):
         i = par
     hk[i] = key
     hv[i] = val
-    return hk, hv, size + 1
+    return size + 1
+
+
+@njit(cache=True, inline="always")
+def _push(hk, hv, size, key, val):
+    """``_push_fixed``, doubling the heap first when it is full: (keys, values, size)."""
+    if size == hk.shape[0]:
+        hk2 = np.empty(2 * size, np.float64)
+        hk2[:size] = hk
+        hk = hk2
+        hv2 = np.empty(2 * size, np.int64)
+        hv2[:size] = hv
+        hv = hv2
+    return hk, hv, _push_fixed(hk, hv, size, key, val)
 
 
 @njit(cache=True, inline="always")
@@ -342,21 +350,6 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
                            change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
             break
     return dist, st[1]
-
-
-@njit(cache=True, _nrt=False)
-def _push_fixed(hk, hv, size, key, val):
-    i = size
-    while i > 0:
-        par = (i - 1) >> 1
-        if hk[par] <= key:
-            break
-        hk[i] = hk[par]
-        hv[i] = hv[par]
-        i = par
-    hk[i] = key
-    hv[i] = val
-    return size + 1
 
 
 @njit(cache=True, _nrt=False)
