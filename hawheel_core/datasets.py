@@ -1,10 +1,10 @@
 """ETH/UCY pedestrian trajectories as replay tracks (issue 3 item 5).
 
 The CSVs (``t,ped_id,x,y``; t [s] from the file's first frame, x, y [m] in the
-scene's own frame; see ``SOURCE.md`` next to them) live in the directory named by
-the environment variable ``HAWHEEL_PEDESTRIAN_DATA``, else ``<repo>/../shared/data/
-pedestrians``. Scenes: ``eth``, ``hotel``, ``univ``, ``univ_students001``, ``zara1``,
-``zara2``.
+scene's own frame; see ``SOURCE.md`` next to them, with their origin and research-use
+terms) ship in ``<repo>/assets/pedestrians``; the environment variable
+``HAWHEEL_PEDESTRIAN_DATA`` names another directory instead. Scenes: ``eth``,
+``hotel``, ``univ``, ``univ_students001``, ``zara1``, ``zara2``.
 
 Times are used exactly as given: ``eth.csv`` has rows off the 0.4 s grid (two
 annotation gaps that are not multiples of the frame step), so nothing is snapped;
@@ -47,11 +47,11 @@ class Scene(NamedTuple):
 
 
 def data_dir() -> Path:
-    """Directory of the CSVs (environment variable, else the shared data folder)."""
+    """Directory of the CSVs (environment variable, else the copy shipped in ``assets``)."""
     env = os.environ.get(ENV_VAR)
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "pedestrians"
+    return Path(__file__).resolve().parent.parent / "assets" / "pedestrians"
 
 
 _CACHE: dict[str, Scene] = {}

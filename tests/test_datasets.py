@@ -11,8 +11,6 @@ import pytest
 from hawheel_core import datasets
 
 REAL = datasets.data_dir()
-needs_data = pytest.mark.skipif(not (REAL / "eth.csv").is_file(),
-                                reason="shared pedestrian data not present")
 
 
 def _rows(name: str) -> list[tuple[float, int, float, float]]:
@@ -22,7 +20,6 @@ def _rows(name: str) -> list[tuple[float, int, float, float]]:
         return [(float(a), int(b), float(c), float(d)) for a, b, c, d in r]
 
 
-@needs_data
 def test_eth_times_exact_not_snapped():
     sc = datasets.load_scene("eth")
     rows = _rows("eth")
@@ -32,7 +29,6 @@ def test_eth_times_exact_not_snapped():
     assert set(np.round(sc.t[off], 3)) <= {round(r[0], 3) for r in rows}
 
 
-@needs_data
 def test_window_interpolates_at_the_ends_and_transforms():
     rows = _rows("eth")
     # a pedestrian with an off-grid sample: window starting between two of its samples
@@ -65,7 +61,6 @@ def test_window_interpolates_at_the_ends_and_transforms():
     np.testing.assert_array_equal(r.t, tr.t)
 
 
-@needs_data
 def test_densest_window_is_the_brute_force_maximum():
     grid, count = datasets.presence("zara1")
     rows = _rows("zara1")
@@ -101,7 +96,6 @@ def test_synthetic_csv_env_var_and_errors(tmp_path, monkeypatch):
         datasets.tracks_in_window("toy", 0.0, 0.0)
 
 
-@needs_data
 def test_replayed_window_drives_the_simulator():
     """A densest window of zara1 dropped into a scenario: the simulator replays each track
     at its recorded positions (exact at the samples) and NaN outside it."""

@@ -206,8 +206,6 @@ def test_replay_of_the_bundled_zara1() -> None:
     from hawheel_core.scenario import pedestrian_data_dir
 
     csv = pedestrian_data_dir() / "zara1.csv"
-    if not csv.is_file():
-        pytest.skip("pedestrian data not present")
     rows = np.loadtxt(csv, delimiter=",", skiprows=1)
     pid = int(rows[0, 1])
     mine = rows[rows[:, 1] == pid]

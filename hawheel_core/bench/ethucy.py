@@ -22,8 +22,6 @@ from pathlib import Path
 
 import numpy as np
 
-#: Where the data live (``HAWHEEL_PEDESTRIANS`` overrides).
-DEFAULT_DATA_DIR = Path("/work/shared/data/pedestrians")
 #: Scenes of the benchmark, in the order seeds cycle through them.
 SCENES = ("eth", "hotel", "univ", "univ_students001", "zara1", "zara2")
 WINDOW_S = 60.0
@@ -31,8 +29,12 @@ GRID_S = 0.4
 
 
 def data_dir() -> Path:
-    """The pedestrian data directory."""
-    return Path(os.environ.get("HAWHEEL_PEDESTRIANS", str(DEFAULT_DATA_DIR)))
+    """The pedestrian data directory (``HAWHEEL_PEDESTRIANS`` overrides
+    ``datasets.data_dir``: the shipped copy or ``HAWHEEL_PEDESTRIAN_DATA``)."""
+    from hawheel_core.datasets import data_dir as shipped
+
+    env = os.environ.get("HAWHEEL_PEDESTRIANS")
+    return Path(env) if env else shipped()
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,7 @@
 Also resolves the files a scenario refers to: recorded pedestrian tracks
 (``replay``) and an imported ROS map. A replay ``file`` without a path
 separator names a CSV in the pedestrian data directory (``$HAWHEEL_PEDESTRIAN_DATA``,
-else ``<repo>/../shared/data/pedestrians``); otherwise it is a path relative to
+else ``<repo>/assets/pedestrians``); otherwise it is a path relative to
 the scenario's directory. Replay transform: ``xy' = R(rotation) xy + offset``,
 ``t' = t - t_start``; samples before ``t_start`` are dropped.
 """
@@ -47,11 +47,10 @@ class ConversionError(Exception):
 
 
 def pedestrian_data_dir() -> Path:
-    """Directory of the bundled pedestrian CSVs."""
-    env = os.environ.get("HAWHEEL_PEDESTRIAN_DATA")
-    if env:
-        return Path(env)
-    return Path(__file__).resolve().parents[2].parent / "shared" / "data" / "pedestrians"
+    """Directory of the bundled pedestrian CSVs (``datasets.data_dir``)."""
+    from hawheel_core.datasets import data_dir
+
+    return data_dir()
 
 
 def resolve_replay_file(name: str, base_dir: Path) -> Path:
