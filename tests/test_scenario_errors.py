@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from hawheel_core import fileio
 from hawheel_core import scenario as sc
 from hawheel_core.cli import main as cli_main
 from hawheel_core.scenario import ScenarioError, load_scenario, parse_scenario, save_scenario
@@ -231,10 +232,14 @@ def test_save_into_a_read_only_directory(existing: Path,
     try:
         if os.access(existing.parent, os.W_OK):
             # root ignores the mode bits: fail where the kernel would (creating the temp file)
-            def denied(*args: object, **kwargs: object) -> None:
-                raise PermissionError(13, "Permission denied", str(existing.parent))
+            real_open = os.open
 
-            monkeypatch.setattr(sc.tempfile, "mkstemp", denied)
+            def denied(path: object, flags: int, *args: object, **kwargs: object) -> int:
+                if flags & os.O_CREAT:
+                    raise PermissionError(13, "Permission denied", str(existing.parent))
+                return real_open(path, flags, *args, **kwargs)
+
+            monkeypatch.setattr(fileio.os, "open", denied)
         with pytest.raises(ScenarioError) as info:
             save_scenario(parse_scenario(GOOD), existing)
         assert str(existing) in str(info.value)
@@ -257,23 +262,13 @@ def test_save_failing_midway_leaves_target_and_no_temp(existing: Path, fail_at: 
     elif fail_at == "fsync":
         monkeypatch.setattr(sc.os, "fsync", boom)
     else:
-        real_fdopen = os.fdopen
+        real_write = os.write
 
-        class Broken:
-            def __init__(self, fd: int, *a: object, **k: object) -> None:
-                self._fh = real_fdopen(fd, *a, **k)
+        def half(fd: int, data: bytes) -> int:
+            real_write(fd, bytes(data[: len(data) // 2]))
+            raise OSError(28, "No space left on device")
 
-            def __enter__(self) -> Broken:
-                return self
-
-            def __exit__(self, *exc: object) -> None:
-                self._fh.close()
-
-            def write(self, text: str) -> int:
-                self._fh.write(text[: len(text) // 2])
-                raise OSError(28, "No space left on device")
-
-        monkeypatch.setattr(sc.os, "fdopen", Broken)
+        monkeypatch.setattr(fileio.os, "write", half)
     with pytest.raises(ScenarioError) as info:
         save_scenario(parse_scenario(GOOD), existing)
     assert str(existing) in str(info.value)

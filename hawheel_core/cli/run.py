@@ -20,8 +20,6 @@ import argparse
 import json
 import os
 import sys
-import tempfile
-from pathlib import Path
 from typing import Any
 
 
@@ -71,20 +69,11 @@ class _Progress:
 
 
 def write_json_atomic(obj: Any, path: str | os.PathLike) -> None:
-    """Write ``obj`` as JSON to ``path`` via a temporary file and a rename."""
-    path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(obj, f, indent=2, allow_nan=False)
-            f.write("\n")
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    """Write ``obj`` as JSON to ``path`` atomically (``fileio.atomic_write``: the target's
+    mode kept, a symlink written through, a non-regular file refused)."""
+    from hawheel_core.fileio import atomic_write
+
+    atomic_write(path, json.dumps(obj, indent=2, allow_nan=False) + "\n", what="--out")
 
 
 def _run(args: argparse.Namespace) -> int:

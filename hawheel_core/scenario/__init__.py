@@ -15,16 +15,15 @@ target is replaced in one rename.
 
 from __future__ import annotations
 
-import contextlib
 import difflib
 import os
-import tempfile
 import typing
 from pathlib import Path
 from typing import Any
 
 from pydantic import BaseModel, ValidationError
 
+from hawheel_core.fileio import FileError, atomic_write, read_regular_file
 from hawheel_core.scenario.checks import check_scenario
 from hawheel_core.scenario.convert import ConversionError, convert, pedestrian_data_dir
 from hawheel_core.scenario.errors import Problem, ScenarioError, format_loc
@@ -144,22 +143,11 @@ def _decode(text: str | bytes, source: str) -> str:
 
 
 def _read(path: str | os.PathLike) -> str:
-    p = Path(path)
     src = str(path)
     try:
-        if p.is_dir():
-            raise ScenarioError([Problem("", None, "is a directory, not a file", src)], src)
-        if p.exists() and not p.is_file():  # a FIFO or a device would block or never end
-            raise ScenarioError([Problem("", None, "not a regular file", src)], src)
-        if p.stat().st_size > MAX_BYTES:
-            raise ScenarioError([Problem("", None, f"file larger than {MAX_BYTES} bytes", src)],
-                                src)
-        raw = p.read_bytes()
-    except FileNotFoundError:
-        raise ScenarioError([Problem("", None, "file not found", src)], src) from None
-    except OSError as exc:
-        raise ScenarioError([Problem("", None, f"cannot read: {exc.strerror or exc}", src)],
-                            src) from None
+        raw = read_regular_file(path, MAX_BYTES)
+    except FileError as exc:
+        raise ScenarioError([Problem("", None, exc.reason, src)], src) from None
     return _decode(raw, src)
 
 
@@ -254,44 +242,12 @@ def save_scenario(scenario: Scenario, path: str | os.PathLike,
     src = str(path)
     text = dump_scenario(scenario, template)
     _parse(text, src)  # never write what we could not read back
-    target = Path(os.path.realpath(path))
-    tmp: str | None = None
     try:
-        if target.is_dir():
-            raise IsADirectoryError(21, "is a directory", str(target))
-        mode = target.stat().st_mode & 0o7777 if target.exists() else _default_mode()
-        fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as fh:
-            fh.write(text)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-        tmp = None
-        _fsync_dir(target.parent)
-        return text
-    except OSError as exc:
-        reason = exc.strerror or str(exc)
-        raise ScenarioError([Problem("", None, f"cannot save: {reason}", src)], src) from None
-    finally:
-        if tmp is not None:
-            with contextlib.suppress(OSError):
-                os.unlink(tmp)
-
-
-def _default_mode() -> int:
-    umask = os.umask(0)
-    os.umask(umask)
-    return 0o666 & ~umask
-
-
-def _fsync_dir(d: Path) -> None:
-    with contextlib.suppress(OSError):
-        fd = os.open(d, os.O_RDONLY)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        atomic_write(path, text)
+    except FileError as exc:
+        raise ScenarioError([Problem("", None, f"cannot save: {exc.reason}", src)],
+                            src) from None
+    return text
 
 
 def scenario_json_schema() -> dict:
