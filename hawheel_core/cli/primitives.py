@@ -3,6 +3,7 @@
 build   solve a grid profile (or a custom grid) into one .npz, in parallel, resumable.
 info    JSON metadata and status counts on stdout.
 verify  re-integrate every stored primitive; exit 1 on any failure.
+convert rewrite a database (any format this hawheel reads) in the current format.
 """
 
 from __future__ import annotations
@@ -46,6 +47,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     v.add_argument("--strict", action="store_true",
                    help="also fail when some pair is neither solved nor pruned")
     v.set_defaults(func=_verify)
+    c = ps.add_parser("convert", help="rewrite a database in the current file format")
+    c.add_argument("file")
+    c.add_argument("out")
+    c.set_defaults(func=_convert)
 
 
 def _err(msg: str) -> int:
@@ -111,9 +116,8 @@ def _info(args: argparse.Namespace) -> int:
 def _verify(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from hawheel_core.primitives import grid as pg
     from hawheel_core.primitives.database import SOLVED, load_database
-    from hawheel_core.primitives.verify import check_batch
+    from hawheel_core.primitives.verify import check_reps
 
     try:
         db = load_database(args.file)
@@ -121,16 +125,11 @@ def _verify(args: argparse.Namespace) -> int:
         return _err(str(e))
     g, r = db.grid, db.reps
     s = np.flatnonzero(r.status == SOLVED)
-    hs, vs, dx, dy, he, ve = pg.decode(g, r.key[s])
-    target = np.stack((dx * g.cell, dy * g.cell, g.headings[he], g.speeds[ve]), axis=1)
-    ok = np.ones(len(s), dtype=bool)
-    for a in range(0, len(s), 4096):
-        b = min(a + 4096, len(s))
-        ok[a:b] = check_batch(g.headings[hs[a:b]], g.speeds[vs[a:b]], target[a:b],
-                              r.duration[s[a:b]], r.a[s[a:b]], r.w[s[a:b]], g.a_max,
-                              g.w_max, g.v_max, g.t_max)
+    ok = check_reps(g, r.key[s], r.duration[s], r.a[s], r.w[s])
+    # the stored cost is the solver's; format 2 stores the controls rounded to float32
+    rel = 1e-9 if db.meta.get("format_version", 1) < 2 else 1e-6
     cost_ok = np.abs(r.cost[s] - (r.duration[s] + r.duration[s] / db.n_seg * np.sum(
-        g.r_a * r.a[s] ** 2 + g.r_w * r.w[s] ** 2, axis=1))) <= 1e-9 * np.maximum(1, r.cost[s])
+        g.r_a * r.a[s] ** 2 + g.r_w * r.w[s] ** 2, axis=1))) <= rel * np.maximum(1, r.cost[s])
     bad = int(np.sum(~ok | ~cost_ok))
     counts = db.status_counts()
     print(json.dumps({"file": args.file, "verified": int(len(s)), "bad": bad,
@@ -139,4 +138,27 @@ def _verify(args: argparse.Namespace) -> int:
         return _err(f"{bad} stored primitives fail verification")
     if args.strict and counts["failed"]:
         return _err(f"{counts['failed']} pairs neither solved nor pruned")
+    return 0
+
+
+def _convert(args: argparse.Namespace) -> int:
+    import os
+    from pathlib import Path
+
+    from hawheel_core.params import VehicleParams
+    from hawheel_core.primitives.database import grid_from_dict, read_file, save_database
+
+    if Path(args.out).resolve() == Path(args.file).resolve():
+        return _err("convert: the output must be another file")
+    try:
+        meta, reps = read_file(args.file)
+    except (ValueError, FileNotFoundError) as e:
+        return _err(str(e))
+    extra = {k: v for k, v in meta.items() if k not in (
+        "format", "format_version", "builder_version", "grid", "vehicle", "n_seg", "dt")}
+    save_database(args.out, grid_from_dict(meta["grid"]), reps,
+                  vehicle=VehicleParams(**meta["vehicle"]), n_seg=int(meta["n_seg"]),
+                  extra_meta=extra)
+    print(json.dumps({"file": args.file, "out": args.out, "bytes_in": os.path.getsize(args.file),
+                      "bytes_out": os.path.getsize(args.out)}))
     return 0

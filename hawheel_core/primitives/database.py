@@ -3,16 +3,20 @@
 File: one ``.npz`` (a zip written with fixed timestamps, so equal content gives equal
 bytes) holding
 
-* ``meta``: JSON (format, builder version, grid, bounds, weights, vehicle, n_seg, dt);
+* ``meta``: JSON (format and its ``format_version``, ``builder_version``, grid, bounds,
+  weights, vehicle, n_seg, dt);
 * per representative pair r (ascending key): ``rep_key`` int64, ``rep_status`` int8
   (0 solved, 1 pruned, 2 failed), ``rep_duration``, ``rep_cost`` float64 (NaN unless
-  solved), ``rep_a``, ``rep_w`` (R, n_seg) float64 piecewise-constant controls;
+  solved), ``rep_a``, ``rep_w`` (R, n_seg) piecewise-constant controls: float32 in
+  format 2, except the rows ``rep_exact`` whose float32 rounding would fail the
+  re-integration check (``verify``), stored float64 in ``rep_a_exact``, ``rep_w_exact``;
+  format 1 (still read) stores every row float64;
 * ``checksum``: sha256 over the names, dtypes, shapes and bytes of all other arrays.
 
-On load the checksum, format and builder version are checked (ValueError naming the
-file). The full table (every solved primitive of the full grid) is rebuilt from the
-representatives through the symmetry group (``grid.py``): no per-primitive heavy data
-is stored for non-representatives.
+On load the checksum, format, builder version and the re-integration of a sample of
+solved primitives (``verify.check_reps``, RK4, ``LOAD_CHECKS`` of them) are checked
+(ValueError naming the file). The full table (every solved primitive of the full grid)
+is rebuilt from the representatives through the symmetry group (``grid.py``).
 """
 
 from __future__ import annotations
@@ -33,7 +37,14 @@ from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.types import GridSpec, PrimitiveTable
 
 FORMAT = "hawheel-primitives"
+#: File layout: 2 = float32 controls with float64 exceptions, 1 = float64 controls.
+FORMAT_VERSION = 2
+READS_FORMATS = (1, 2)
+#: The solver and grid conventions that produced the primitives (checkpoints, cache names).
 BUILDER_VERSION = 1
+#: Solved primitives re-integrated on every load (evenly spread over the file, plus every
+#: float64 exception).
+LOAD_CHECKS = 256
 N_SEG = 16
 STATUS_NAMES = ("solved", "pruned", "failed")
 SOLVED, PRUNED, FAILED = 0, 1, 2
@@ -120,25 +131,37 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 def save_database(path: str | Path, grid: GridSpec, reps: RepData,
                   vehicle: VehicleParams | None = None, n_seg: int = N_SEG,
                   extra_meta: dict[str, Any] | None = None) -> None:
-    """Write a database file (see the module docstring)."""
-    meta = {"format": FORMAT, "builder_version": BUILDER_VERSION, "grid": grid_to_dict(grid),
+    """Write a database file (format ``FORMAT_VERSION``, see the module docstring): the
+    controls rounded to float32, except the solved rows whose rounding would fail the
+    re-integration check although the float64 row passes (kept float64)."""
+    from hawheel_core.primitives.verify import check_reps
+
+    meta = {"format": FORMAT, "format_version": FORMAT_VERSION,
+            "builder_version": BUILDER_VERSION, "grid": grid_to_dict(grid),
             "vehicle": asdict(vehicle or VehicleParams()), "n_seg": n_seg,
             "dt": default_dt(grid), **(extra_meta or {})}
+    a64, w64 = reps.a.astype(np.float64), reps.w.astype(np.float64)
+    a32, w32 = a64.astype(np.float32), w64.astype(np.float32)
+    s = np.flatnonzero(reps.status == SOLVED)
+    lossy = s[~check_reps(grid, reps.key[s], reps.duration[s], a32[s], w32[s])]
+    exact = lossy[check_reps(grid, reps.key[lossy], reps.duration[lossy], a64[lossy],
+                             w64[lossy])].astype(np.int64)
     arrays = {
         "meta": np.frombuffer(json.dumps(meta, sort_keys=True).encode(), dtype=np.uint8),
         "rep_key": reps.key.astype(np.int64), "rep_status": reps.status.astype(np.int8),
         "rep_duration": reps.duration.astype(np.float64),
-        "rep_cost": reps.cost.astype(np.float64),
-        "rep_a": reps.a.astype(np.float64), "rep_w": reps.w.astype(np.float64),
+        "rep_cost": reps.cost.astype(np.float64), "rep_a": a32, "rep_w": w32,
+        "rep_exact": exact, "rep_a_exact": a64[exact], "rep_w_exact": w64[exact],
     }
     arrays["checksum"] = np.frombuffer(checksum(arrays).encode(), dtype=np.uint8)
     write_npz(path, arrays)
 
 
 def read_file(path: str | Path) -> tuple[dict[str, Any], RepData]:
-    """Read and check a database file; ValueError naming the file on any problem."""
+    """Read and check a database file; ValueError naming the file on any problem. The
+    controls come back float64 (format 2: float32 rows widened, exceptions restored)."""
     path = Path(path)
-    names = ("meta", "rep_key", "rep_status", "rep_duration", "rep_cost", "rep_a", "rep_w")
+    names = ["meta", "rep_key", "rep_status", "rep_duration", "rep_cost", "rep_a", "rep_w"]
     try:
         with np.load(path, allow_pickle=False) as z:
             arrays = {k: z[k] for k in z.files}
@@ -155,13 +178,42 @@ def read_file(path: str | Path) -> tuple[dict[str, Any], RepData]:
     meta = json.loads(arrays["meta"].tobytes().decode())
     if meta.get("format") != FORMAT:
         raise ValueError(f"{path}: unknown format {meta.get('format')!r}")
+    version = meta.get("format_version", 1)
+    if version not in READS_FORMATS:
+        raise ValueError(f"{path}: format version {version} (this hawheel reads "
+                         f"{', '.join(map(str, READS_FORMATS))}; update hawheel)")
     if meta.get("builder_version") != BUILDER_VERSION:
         raise ValueError(f"{path}: builder version {meta.get('builder_version')} "
                          f"(this hawheel reads version {BUILDER_VERSION}; rebuild it)")
+    a = arrays["rep_a"].astype(np.float64)
+    w = arrays["rep_w"].astype(np.float64)
+    if version >= 2:
+        ex = [arrays.get(k) for k in ("rep_exact", "rep_a_exact", "rep_w_exact")]
+        if any(x is None for x in ex):
+            raise ValueError(f"{path}: not a primitive database (missing rep_exact)")
+        a[ex[0]], w[ex[0]] = ex[1], ex[2]
     reps = RepData(key=arrays["rep_key"], status=arrays["rep_status"],
-                   duration=arrays["rep_duration"], cost=arrays["rep_cost"],
-                   a=arrays["rep_a"], w=arrays["rep_w"])
+                   duration=arrays["rep_duration"], cost=arrays["rep_cost"], a=a, w=w)
+    _check_sample(path, grid_from_dict(meta["grid"]), reps,
+                  arrays.get("rep_exact", np.zeros(0, np.int64)))
     return meta, reps
+
+
+def _check_sample(path: Path, g: GridSpec, reps: RepData, exact: np.ndarray) -> None:
+    """Re-integrate ``LOAD_CHECKS`` solved primitives spread over the file and every
+    float64 exception; ValueError naming the file when any misses its end state or
+    bounds (``hawheel primitives verify`` checks them all)."""
+    from hawheel_core.primitives.verify import check_reps
+
+    s = np.flatnonzero(reps.status == SOLVED)
+    if s.size == 0:
+        return
+    pick = np.union1d(s[np.linspace(0, s.size - 1, min(s.size, LOAD_CHECKS)).astype(np.int64)],
+                      exact)
+    ok = check_reps(g, reps.key[pick], reps.duration[pick], reps.a[pick], reps.w[pick])
+    if not ok.all():
+        raise ValueError(f"{path}: {int((~ok).sum())} of {pick.size} primitives checked on "
+                         "load fail the re-integration (run hawheel primitives verify)")
 
 
 class PrimitiveDatabase:

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.tpbvp import BOUND_TOL, seg_integrals
+from hawheel_core.primitives.types import GridSpec
 
 #: Verification tolerances (SPEC 5): end position [m], heading [rad], speed [m/s].
 POS_TOL_M = 1e-3
@@ -127,4 +129,19 @@ def check_batch(th0: np.ndarray, v0: np.ndarray, target: np.ndarray, T: np.ndarr
     dth = (end[:, 2] - target[:, 2] + np.pi) % (2 * np.pi) - np.pi
     ok &= np.abs(dth) <= HEAD_TOL_RAD
     ok &= np.abs(end[:, 3] - target[:, 3]) <= SPEED_TOL
+    return ok
+
+
+def check_reps(g: GridSpec, key: np.ndarray, duration: np.ndarray, a: np.ndarray,
+               w: np.ndarray, batch: int = 4096) -> np.ndarray:
+    """``check_batch`` of representative pairs ``key`` (R,) of grid ``g`` with their
+    durations (R,) and controls (R, n): mask (R,) of those that pass (in batches)."""
+    ok = np.zeros(len(key), dtype=bool)
+    for i in range(0, len(key), batch):
+        j = min(i + batch, len(key))
+        hs, vs, dx, dy, he, ve = pg.decode(g, np.asarray(key[i:j]))
+        target = np.stack((dx * g.cell, dy * g.cell, g.headings[he], g.speeds[ve]), axis=1)
+        ok[i:j] = check_batch(g.headings[hs], g.speeds[vs], target, np.asarray(duration[i:j]),
+                              np.asarray(a[i:j], dtype=float), np.asarray(w[i:j], dtype=float),
+                              g.a_max, g.w_max, g.v_max, g.t_max)
     return ok

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -119,3 +121,69 @@ def test_shipped_wheelchair_database_loads_and_verifies(rng):
     sl = db.by_start(3, 1)
     assert np.all(db.table.start_heading[sl] == 3) and np.all(db.table.start_speed[sl] == 1)
     assert sl.stop - sl.start == 80 * 16 * 3
+
+
+def _rewritten(tiny_db, tmp_path, name: str, **changes) -> Path:
+    """The tiny database written again by ``save_database`` with RepData fields changed."""
+    from dataclasses import replace
+
+    from hawheel_core.primitives.database import save_database
+
+    meta, reps = read_file(tiny_db.path)
+    out = tmp_path / name
+    save_database(out, tiny_db.grid, replace(reps, **changes), n_seg=tiny_db.n_seg)
+    return out
+
+
+def test_format_2_stores_float32_except_where_verification_needs_float64(tiny_db, tmp_path):
+    from hawheel_core.primitives.database import FORMAT_VERSION
+    from hawheel_core.primitives.verify import check_reps
+
+    meta, reps = read_file(tiny_db.path)
+    s = np.flatnonzero(reps.status == 0)
+    # a primitive braking to rest exactly: float32 rounding of its accelerations leaves a
+    # speed of ~-1e-8 m/s at some node (outside the 1e-9 bound) unless kept float64
+    out = _rewritten(tiny_db, tmp_path, "f2.npz")
+    with np.load(out) as z:
+        assert z["rep_a"].dtype == np.float32 and z["rep_w"].dtype == np.float32
+        ex, a_ex = z["rep_exact"], z["rep_a_exact"]
+        a32 = z["rep_a"]
+    m2, r2 = read_file(out)
+    assert m2["format_version"] == FORMAT_VERSION and m2["builder_version"] >= 1
+    assert np.array_equal(r2.a[ex], a_ex) and np.array_equal(r2.a[ex], reps.a[ex])
+    rest = np.setdiff1d(s, ex)
+    assert np.array_equal(r2.a[rest], a32[rest].astype(np.float64))
+    assert np.abs(r2.a - reps.a).max() <= 1e-7 * max(1.0, np.abs(reps.a).max())
+    # every solved row passes as read; every float32 one would have failed rounded
+    assert check_reps(tiny_db.grid, r2.key[s], r2.duration[s], r2.a[s], r2.w[s]).all()
+    rounded = reps.a[ex].astype(np.float32), reps.w[ex].astype(np.float32)
+    assert not check_reps(tiny_db.grid, reps.key[ex], reps.duration[ex], *rounded).any()
+    # durations and costs are kept exactly
+    assert np.array_equal(r2.duration, reps.duration, equal_nan=True)
+    assert np.array_equal(r2.cost, reps.cost, equal_nan=True)
+
+
+def test_load_reintegrates_a_sample_and_refuses_a_wrong_primitive(tiny_db, tmp_path):
+    meta, reps = read_file(tiny_db.path)
+    a = reps.a.copy()
+    a[np.flatnonzero(reps.status == 0)[0], 0] += 0.05   # consistent checksum, wrong end
+    bad = _rewritten(tiny_db, tmp_path, "wrong.npz", a=a)
+    with pytest.raises(ValueError, match="wrong.npz.*re-integration"):
+        load_database(bad)
+
+
+def test_unknown_format_version_is_refused(tiny_db, tmp_path):
+    import json
+
+    from hawheel_core.primitives.database import checksum, write_npz
+
+    with np.load(tiny_db.path) as z:
+        arrays = {k: z[k] for k in z.files if k != "checksum"}
+    meta = json.loads(arrays["meta"].tobytes().decode())
+    meta["format_version"] = 99
+    arrays["meta"] = np.frombuffer(json.dumps(meta).encode(), np.uint8)
+    arrays["checksum"] = np.frombuffer(checksum(arrays).encode(), np.uint8)
+    p = tmp_path / "future.npz"
+    write_npz(p, arrays)
+    with pytest.raises(ValueError, match="future.npz: format version 99"):
+        load_database(p)
