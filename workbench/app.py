@@ -10,6 +10,7 @@ the background with a progress bar.
 from __future__ import annotations
 
 import argparse
+import collections
 import sys
 import threading
 import time
@@ -21,20 +22,25 @@ import numpy as np
 from workbench import facade
 from workbench.editing import Editor, floor_point
 from workbench.files import FilesPanel
+from workbench.guard import is_loopback, new_token, start_server
 from workbench.playback import Playback
 from workbench.render import SceneRenderer, setup_scene
 from workbench.store import ScenarioStore, Snapshot
+from workbench.workspace import Workspace, WorkspaceError
 
 
 class Workbench:
     """The app on a running ``viser.ViserServer``."""
 
     def __init__(self, server: Any, scenario: facade.Scenario, path: Path | None = None, *,
-                 iterations: int | None = None, autorun: bool = True) -> None:
+                 iterations: int | None = None, autorun: bool = True,
+                 workspace: Workspace | None = None) -> None:
         self.server = server
+        self.recent_notes: collections.deque[tuple[str, str]] = collections.deque(maxlen=50)
+        self.workspace = workspace if workspace is not None else Workspace(facade.SCENARIO_DIR)
         server.gui.configure_theme(control_width="large", dark_mode=False)
         setup_scene(server.scene)
-        self.store = ScenarioStore(scenario, path)
+        self.store = ScenarioStore(scenario, path, base=self.workspace.root)
         self.renderer = SceneRenderer(server.scene, server.atomic)
         self._render_lock = threading.Lock()
         self._show(self.store.snapshot, frame_camera=True)
@@ -45,7 +51,7 @@ class Workbench:
         with tabs.add_tab("Edit", icon="pencil"):
             self.editor = Editor(server, self.store, self.renderer, self.notify)
         with tabs.add_tab("Files", icon="file"):
-            self.files = FilesPanel(server, self.store, self.notify)
+            self.files = FilesPanel(server, self.store, self.notify, self.workspace)
         self.store.subscribe(self._on_change)
         server.scene.on_click()(self._on_click)
         if autorun:
@@ -84,6 +90,7 @@ class Workbench:
 
     def notify(self, client: Any, title: str, body: str) -> None:
         """A notification for the tab that caused it (stderr when there is none)."""
+        self.recent_notes.append((title, body))
         if client is None:
             print(f"hawheel-workbench: {title}: {body}", file=sys.stderr)
             return
@@ -98,12 +105,22 @@ def _parser() -> argparse.ArgumentParser:
                                  description="Human-aware wheelchair planning workbench (viser).")
     ap.add_argument("scenario", nargs="?", default=None,
                     help="scenario YAML (default: the bundled scenarios/default.yaml)")
-    ap.add_argument("--host", default="127.0.0.1", help="bind address (default 127.0.0.1)")
+    ap.add_argument("--host", default="127.0.0.1",
+                    help="bind address (default 127.0.0.1; any other address needs the "
+                         "token printed in the URL)")
     ap.add_argument("--port", type=int, default=8080, help="port (default 8080; 0 = any free)")
     ap.add_argument("--iterations", type=int, default=None,
                     help="override the planner's iteration count")
     ap.add_argument("--no-run", action="store_true", help="do not plan and run at start")
+    ap.add_argument("--workspace", default=None, metavar="DIR",
+                    help="the folder the browser opens and saves scenarios in, by name "
+                         "(default: the bundled scenarios folder)")
     return ap
+
+
+def _serve_forever() -> None:
+    while True:
+        time.sleep(3600)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -115,17 +132,28 @@ def main(argv: list[str] | None = None) -> int:
     except facade.ScenarioError as exc:
         print(f"hawheel-workbench: {path}:\n{facade.describe_error(exc)}", file=sys.stderr)
         return 2
-    import viser
-
-    server = viser.ViserServer(host=args.host, port=args.port, verbose=False)
-    app = Workbench(server, scenario, Path(path), iterations=args.iterations,
-                    autorun=not args.no_run)
-    host = "127.0.0.1" if args.host in ("0.0.0.0", "") else args.host
-    print(f"hawheel-workbench: {scenario.name or path} at http://{host}:{server.get_port()}",
-          flush=True)
     try:
-        while True:
-            time.sleep(3600)
+        workspace = Workspace(args.workspace if args.workspace else facade.SCENARIO_DIR)
+    except WorkspaceError as exc:
+        print(f"hawheel-workbench: {exc}", file=sys.stderr)
+        return 2
+    token = None
+    if not is_loopback(args.host):
+        token = new_token()
+        print(f"hawheel-workbench: WARNING: --host {args.host} serves this workbench beyond "
+              f"this machine; anyone with the URL below (its token) can edit scenarios and "
+              f"save them in {workspace.root}", file=sys.stderr, flush=True)
+    server, _guard = start_server(args.host, args.port, token)
+    app = Workbench(server, scenario, Path(path), iterations=args.iterations,
+                    autorun=not args.no_run, workspace=workspace)
+    host = "127.0.0.1" if args.host in ("0.0.0.0", "::", "") else args.host
+    if ":" in host:
+        host = f"[{host}]"
+    query = f"/?token={token}" if token else ""
+    print(f"hawheel-workbench: {scenario.name or path} at "
+          f"http://{host}:{server.get_port()}{query} (workspace {workspace.root})", flush=True)
+    try:
+        _serve_forever()
     except KeyboardInterrupt:
         pass
     finally:

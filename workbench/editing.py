@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from workbench import facade
+from workbench.inputs import choice_value, guard_choice
 from workbench.render import SceneRenderer
 from workbench.store import ScenarioStore
 
@@ -180,6 +181,7 @@ class Editor:
         self._armed: str | None = None
         gui = server.gui
         self.mode = gui.add_dropdown("Click mode", MODES, initial_value="view")
+        guard_choice(self.mode, notify)
         self.mode.on_update(lambda _e: self._clear_draft())
         self.mode.on_update(lambda _e: setattr(self, "_armed", None))
         self.heading = gui.add_number("Start heading [deg]", 0.0, step=5.0)
@@ -198,6 +200,7 @@ class Editor:
             self.cancel_btn = gui.add_button("Cancel drawing")
             self.cancel_btn.on_click(lambda _e: self._clear_draft())
             self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
+            guard_choice(self.crowd_sel, notify)
             self.crowd_sel.on_update(self._crowd_selected)
             self.crowd_edit_p = gui.add_number("Crowd probability", 0.5, min=0.0, max=1.0,
                                                step=0.05)
@@ -209,7 +212,9 @@ class Editor:
         with gui.add_folder("Pedestrians"):
             self.ped_vel = gui.add_vector2("Velocity [m/s]", (0.5, 0.0), step=0.1)
             self.ped_beh = gui.add_dropdown("Behaviour", BEHAVIOURS)
+            guard_choice(self.ped_beh, notify)
             self.ped_sel = gui.add_dropdown("Pedestrian", ("-",))
+            guard_choice(self.ped_sel, notify)
             self.ped_sel.on_update(self._ped_selected)
             b = gui.add_button("Apply to pedestrian")
             b.on_click(self._apply_ped)
@@ -221,6 +226,7 @@ class Editor:
                                              lambda d: d.__setitem__("goals", [])))
         with gui.add_folder("Parameters", expand_by_default=False):
             self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
+            guard_choice(self.planner, notify)
             self.iterations = gui.add_number("RRT* iterations", 20000, min=1, step=1000)
             self.w_p = gui.add_number("Crowd weight w_p", 10.0, min=0.0, step=1.0)
             self.v_max = gui.add_number("MPC v_max [m/s]", 0.7, min=0.05, step=0.05)
@@ -274,7 +280,7 @@ class Editor:
 
     # --- clicks --------------------------------------------------------------------
     def on_floor_click(self, client: Any, xy: tuple[float, float]) -> None:
-        mode = self.mode.value
+        mode = choice_value(self.mode, "view")
         if mode == "add goal":
             self.commit(client, "add goal", lambda d: add_goal(d, xy))
         elif mode == "set start":

@@ -1,8 +1,13 @@
-"""Files: open a bundled scenario, upload / download YAML, save to disk atomically.
+"""Files: open and save scenarios by name inside the workspace, upload / download YAML.
 
-Uploads are size-capped (``facade.MAX_UPLOAD_BYTES``) and parsed by the scenario
-edge (``yaml.safe_load`` semantics, full validation); on any error the message is
-shown (notification + markdown) and the current scenario stays as it was.
+Every name a browser sends goes through :class:`workbench.workspace.Workspace`
+(no absolute path, no ``..``, no symlink, regular files only) and the scenario
+selector keeps only one of its own options (:func:`workbench.inputs.guard_choice`).
+Saving writes atomically (the scenario edge's ``save_scenario``); it replaces an
+existing file without asking only when that file is the one the scenario was
+opened from or last saved to and is not bundled with hawheel; anything else asks
+for a confirmation first. The save target follows Open and Upload. Uploads are
+size-capped and parsed by the scenario edge; a refused upload changes nothing.
 """
 
 from __future__ import annotations
@@ -11,23 +16,24 @@ from pathlib import Path
 from typing import Any
 
 from workbench import facade
+from workbench.inputs import choice_value, guard_choice
 from workbench.store import ScenarioStore
+from workbench.workspace import Workspace, WorkspaceError
+
+NO_FILES = "-"
 
 
 class FilesPanel:
-    def __init__(self, server: Any, store: ScenarioStore, notify: Any) -> None:
-        self.server, self.store, self.notify = server, store, notify
-        gui = server.gui
-        names = tuple(facade.list_scenarios()) or ("-",)
-        cur = store.snapshot.path
-        initial = names[0]
-        if cur is not None:
-            try:
-                rel = str(cur.resolve().relative_to(facade.SCENARIO_DIR.resolve()))
-                initial = rel if rel in names else initial
-            except ValueError:
-                pass
-        self.choice = gui.add_dropdown("Scenario", names, initial_value=initial)
+    def __init__(self, server: Any, store: ScenarioStore, notify: Any, workspace: Workspace,
+                 gui: Any = None) -> None:
+        self.server, self.store, self.notify, self.ws = server, store, notify, workspace
+        gui = gui if gui is not None else server.gui
+        self.gui = gui
+        names = tuple(workspace.names()) or (NO_FILES,)
+        own = workspace.name_of(store.snapshot.path)
+        self.choice = gui.add_dropdown("Scenario", names,
+                                       initial_value=own if own in names else names[0])
+        guard_choice(self.choice, notify)
         self.open_btn = gui.add_button("Open", icon="folder-open")
         self.open_btn.on_click(self._open)
         self.upload = gui.add_upload_button("Upload YAML", icon="upload",
@@ -35,41 +41,79 @@ class FilesPanel:
         self.upload.on_upload(self._on_upload)
         self.download_btn = gui.add_button("Download YAML", icon="download")
         self.download_btn.on_click(self._download)
-        self.save_path = gui.add_text("Save to", str(cur) if cur is not None else "scenario.yaml")
+        self.save_name = gui.add_text("Save as", self._default_target())
         self.save_btn = gui.add_button("Save", icon="device-floppy")
-        self.save_btn.on_click(self._save)
+        self.save_btn.on_click(lambda e: self.save(self.save_name.value, e.client))
+        self.where = gui.add_markdown(f"Workspace: `{workspace.root}`")
         self.message = gui.add_markdown("")
+
+    # --- helpers --------------------------------------------------------------------
+    def _default_target(self) -> str:
+        """The scenario's own file when it may be replaced, else a free name."""
+        snap = self.store.snapshot
+        own = self.ws.name_of(snap.path)
+        if own is not None and own not in self.ws.bundled:
+            return own
+        stem = snap.path.stem if snap.path is not None else "my_scene"
+        return self.ws.free_name(f"{stem}-copy" if own is not None else stem)
+
+    def _relist(self) -> None:
+        names = tuple(self.ws.names()) or (NO_FILES,)
+        own = self.ws.name_of(self.store.snapshot.path)
+        self.choice.options = names
+        if own in names:
+            self.choice.value = own
 
     def _error(self, client: Any, title: str, exc: BaseException) -> None:
         text = facade.describe_error(exc)
         self.message.content = f"**{title}**\n\n```\n{text}\n```"
         self.notify(client, title, text)
 
-    def open_path(self, path: Path, client: Any = None) -> bool:
+    # --- open / upload / download ------------------------------------------------------
+    def open_name(self, name: str, client: Any = None) -> bool:
+        """Open the workspace scenario ``name``; False (and a message) if refused."""
         try:
-            sc = facade.load(path)
-            self.store.replace(sc, path, f"open {path.name}", facade.read_text(path))
-        except Exception as exc:
-            self._error(client, f"Cannot open {path}", exc)
+            entry = self.ws.existing(name)
+            sc = facade.load(entry.path)
+            self.store.replace(sc, entry.path, f"open {entry.name}", facade.read_text(entry.path))
+        except (WorkspaceError, facade.ScenarioError, OSError) as exc:
+            self._error(client, f"Cannot open {name}", exc)
             return False
-        self.save_path.value = str(path)
-        self.message.content = f"Opened `{path}`."
+        self.save_name.value = entry.name
+        self.message.content = f"Opened `{entry.name}`."
         return True
 
+    def open_path(self, path: Path, client: Any = None) -> bool:
+        """Open a file by path: only a workspace scenario (tests, command line)."""
+        name = self.ws.name_of(path)
+        if name is None:
+            self._error(client, f"Cannot open {path}",
+                        WorkspaceError("not a scenario file inside the workspace"))
+            return False
+        return self.open_name(name, client)
+
     def _open(self, event: Any) -> None:
-        if self.choice.value != "-":
-            self.open_path(facade.SCENARIO_DIR / self.choice.value, event.client)
+        name = choice_value(self.choice)
+        if name is None or name == NO_FILES:
+            self.notify(event.client, "Nothing to open", "Pick a scenario of the workspace.")
+            return
+        self.open_name(name, event.client)
 
     def upload_bytes(self, name: str, content: bytes, client: Any = None) -> bool:
         """Validate an uploaded file; switch to it only if it is a valid scenario."""
         try:
-            sc = facade.parse(content, source=name or "<upload>")
+            sc = facade.parse(content, source=Path(str(name)).name or "<upload>")
             text = content.decode("utf-8-sig") if isinstance(content, bytes) else content
-            self.store.replace(sc, None, f"upload {name}", text)
+            self.store.replace(sc, None, f"upload {name}", text, base=self.ws.root)
         except Exception as exc:
             self._error(client, f"Upload rejected: {name}", exc)
             return False
-        self.message.content = f"Loaded upload `{name}`."
+        try:  # the save target follows the upload (its own name, made safe)
+            target = self.ws.check_name(Path(str(name)).name)
+        except WorkspaceError:
+            target = self.ws.free_name(Path(str(name)).stem or "upload")
+        self.save_name.value = target
+        self.message.content = f"Loaded upload `{Path(str(name)).name}` (not saved yet)."
         return True
 
     def _on_upload(self, event: Any) -> None:
@@ -87,13 +131,55 @@ class FilesPanel:
         target = event.client if event.client is not None else self.server
         target.send_file_download(name, data, save_immediately=True)
 
-    def _save(self, event: Any) -> None:
-        path = Path(self.save_path.value).expanduser()
+    # --- save --------------------------------------------------------------------------
+    def needs_confirmation(self, name: str) -> str | None:
+        """Why saving to ``name`` must be confirmed first, or None."""
+        entry = self.ws.entry(name)
+        if not entry.exists:
+            return None
+        if entry.bundled:
+            return f"`{entry.name}` is a scenario bundled with hawheel."
+        if entry.path != self.store.snapshot.path:
+            return f"`{entry.name}` exists and is not the file this scenario came from."
+        return None
+
+    def save(self, name: str, client: Any = None, confirmed: bool = False) -> bool:
+        """Save the scenario as workspace file ``name``; False if refused or pending a
+        confirmation (asked in a dialog of the client that clicked)."""
         try:
+            entry = self.ws.entry(name)
+            why = None if confirmed else self.needs_confirmation(entry.name)
+        except WorkspaceError as exc:
+            self._error(client, f"Cannot save {name!r}", exc)
+            return False
+        if why is not None:
+            self.message.content = f"{why} Confirm to overwrite it."
+            self._confirm(client, entry.name, why)
+            return False
+        try:
+            entry = self.ws.entry(entry.name)  # again, just before writing
             snap = self.store.snapshot
-            text = facade.save(snap.scenario, path, snap.text)
-        except Exception as exc:
-            self._error(event.client, f"Cannot save {path}", exc)
+            text = facade.save(snap.scenario, entry.path, snap.text)
+        except (WorkspaceError, facade.ScenarioError, OSError) as exc:
+            self._error(client, f"Cannot save {entry.name}", exc)
+            return False
+        self.store.set_path(entry.path, text)
+        self.save_name.value = entry.name
+        self._relist()
+        self.message.content = f"Saved `{entry.name}` in the workspace."
+        return True
+
+    def _confirm(self, client: Any, name: str, why: str) -> None:
+        if client is None:
             return
-        self.store.set_path(path, text)
-        self.message.content = f"Saved `{path}`."
+        with client.gui.add_modal("Overwrite?") as modal:
+            client.gui.add_markdown(f"{why}\n\nReplace it with the current scenario?")
+            yes = client.gui.add_button("Overwrite", color="red")
+            no = client.gui.add_button("Cancel")
+
+        def overwrite(event: Any) -> None:
+            modal.close()
+            self.save(name, event.client, confirmed=True)
+
+        yes.on_click(overwrite)
+        no.on_click(lambda _e: modal.close())

@@ -21,6 +21,7 @@ import numpy as np
 
 from hawheel_core.trace import Plan, Trace
 from workbench import facade
+from workbench.inputs import choice_value, guard_choice
 from workbench.kernels import FIRST_RUN, CompileWatch
 from workbench.render import SceneRenderer
 from workbench.store import ScenarioStore
@@ -85,6 +86,7 @@ class Playback:
         gui = server.gui
         with gui.add_folder("Plan & run"):
             self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
+            guard_choice(self.planner, notify)
             self.plan_btn = gui.add_button("Plan", icon="route")
             self.plan_btn.on_click(lambda e: self.start_job("plan", e.client))
             self.run_btn = gui.add_button("Run closed loop", icon="player-play")
@@ -102,6 +104,7 @@ class Playback:
                                          initial_value=0.0)
             self.slider.on_update(self._on_slider)
             self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
+            guard_choice(self.speed, notify)
         with gui.add_folder("Layers", expand_by_default=False):
             for label, prefix in SceneRenderer.LAYERS.items():
                 cb = gui.add_checkbox(label, True)
@@ -214,7 +217,8 @@ class Playback:
         else:
             self._set_progress(0.0, "planning")
         t0 = time.perf_counter()
-        plan = facade.plan(world, planner=self.planner.value, iterations=self.iterations,
+        plan = facade.plan(world, planner=choice_value(self.planner, "rrt"),
+                           iterations=self.iterations,
                            progress=self._set_progress, status=self._set_status)
         self._end_status()
         self._publish_plan(plan, version)
@@ -329,7 +333,7 @@ class Playback:
         self.playing = False
 
     def _speed(self) -> float:
-        return float(self.speed.value.rstrip("x"))
+        return float(str(choice_value(self.speed, "1x")).rstrip("x"))
 
     def _on_slider(self, event: Any) -> None:
         if self._own_update or event.client is None:

@@ -34,22 +34,26 @@ class Snapshot:
     text: str | None = None
     """The YAML text the scenario came from (file, upload, last save): the template
     whose comments and layout a save or download keeps. Edits keep it."""
+    base: Path | None = None
+    """The folder the scenario's relative file references resolve in (its file's
+    folder; for an upload, the workspace)."""
 
 
 class ScenarioStore:
     def __init__(self, scenario: facade.Scenario, path: Path | None = None,
-                 text: str | None = None) -> None:
+                 text: str | None = None, base: Path | None = None) -> None:
         self.lock = threading.RLock()
         self._undo: list[tuple[Snapshot, str]] = []
         self._listeners: list[Listener] = []
         data = facade.to_data(scenario)
         if text is None and path is not None:
             text = facade.read_text(path)
-        self._snap = Snapshot(scenario, data, self._world(scenario, path), path, 0, text)
+        base = path.parent if path is not None else base
+        self._snap = Snapshot(scenario, data, self._world(scenario, base), path, 0, text, base)
 
     @staticmethod
-    def _world(scenario: facade.Scenario, path: Path | None) -> World:
-        return facade.to_world(scenario, path.parent if path is not None else None)
+    def _world(scenario: facade.Scenario, base: Path | None) -> World:
+        return facade.to_world(scenario, base)
 
     @property
     def snapshot(self) -> Snapshot:
@@ -65,12 +69,12 @@ class ScenarioStore:
             self._listeners.append(fn)
 
     def _commit(self, scenario: facade.Scenario, world: World, path: Path | None,
-                label: str, text: str | None) -> Snapshot:
+                label: str, text: str | None, base: Path | None) -> Snapshot:
         old = self._snap
         self._undo.append((old, label))
         del self._undo[:-MAX_UNDO]
         self._snap = Snapshot(scenario, facade.to_data(scenario), world, path, old.version + 1,
-                              text)
+                              text, base)
         self._notify(label)
         return self._snap
 
@@ -84,17 +88,19 @@ class ScenarioStore:
             data = copy.deepcopy(self._snap.data)
             change(data)
             scenario = facade.validate(data)
-            world = self._world(scenario, self._snap.path)
-            return self._commit(scenario, world, self._snap.path, label, self._snap.text)
+            s = self._snap
+            world = self._world(scenario, s.base)
+            return self._commit(scenario, world, s.path, label, s.text, s.base)
 
     def replace(self, scenario: facade.Scenario, path: Path | None, label: str,
-                text: str | None = None) -> Snapshot:
-        """Switch to another scenario (open, upload; ``text``: what it was read from);
-        undoable like an edit."""
+                text: str | None = None, base: Path | None = None) -> Snapshot:
+        """Switch to another scenario (open: ``path`` is its file; upload: ``path``
+        None, relative references resolve in ``base``; ``text``: what it was read
+        from); undoable like an edit."""
         with self.lock:
-            world = self._world(scenario, path if path is not None else self._snap.path)
-            return self._commit(scenario, world, path if path is not None else self._snap.path,
-                                label, text)
+            base = path.parent if path is not None else (base or self._snap.base)
+            world = self._world(scenario, base)
+            return self._commit(scenario, world, path, label, text, base)
 
     def undo(self) -> str | None:
         """Go back one state; returns the label undone, or None if there is nothing."""
@@ -103,7 +109,7 @@ class ScenarioStore:
                 return None
             snap, label = self._undo.pop()
             self._snap = Snapshot(snap.scenario, snap.data, snap.world, snap.path,
-                                  self._snap.version + 1, snap.text)
+                                  self._snap.version + 1, snap.text, snap.base)
             self._notify(f"undo {label}")
             return label
 
@@ -116,4 +122,4 @@ class ScenarioStore:
         with self.lock:
             s = self._snap
             self._snap = Snapshot(s.scenario, s.data, s.world, path, s.version,
-                                  s.text if text is None else text)
+                                  s.text if text is None else text, s.base)

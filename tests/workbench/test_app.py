@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Iterator
 from pathlib import Path
 from types import SimpleNamespace
@@ -14,12 +15,24 @@ from tests.workbench.fakes import fake_trace
 from workbench import facade
 from workbench.app import Workbench
 from workbench.playback import FPS, metrics_markdown
+from workbench.workspace import Workspace
 
 
 @pytest.fixture()
-def app(small_path: Path) -> Iterator[Workbench]:
+def workspace(small_path: Path, tmp_path: Path) -> Workspace:
+    """A workspace holding the test room and a copy of the bundled default."""
+    root = tmp_path / "ws"
+    root.mkdir()
+    shutil.copy(small_path, root / "small.yaml")
+    shutil.copy(facade.DEFAULT_SCENARIO, root / "default.yaml")
+    return Workspace(root)
+
+
+@pytest.fixture()
+def app(workspace: Workspace) -> Iterator[Workbench]:
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    wb = Workbench(server, facade.load(small_path), small_path, autorun=False)
+    path = workspace.root / "small.yaml"
+    wb = Workbench(server, facade.load(path), path, autorun=False, workspace=workspace)
     wb.notes = []  # type: ignore[attr-defined]
     wb.notify = lambda c, t, b: wb.notes.append((t, b))  # type: ignore[method-assign]
     wb.editor.notify = wb.notify
@@ -138,7 +151,7 @@ def test_real_closed_loop_job_publishes_a_trace(app: Workbench) -> None:
     assert pb.trace is None
 
 
-def test_upload_download_and_save(app: Workbench, small_path: Path, tmp_path: Path) -> None:
+def test_upload_download_and_save(app: Workbench) -> None:
     before = app.store.snapshot
     assert not app.files.upload_bytes("bad.yaml", b"version: 1\nmap: {bounds: 3}\n")
     assert app.store.snapshot is before
@@ -148,12 +161,14 @@ def test_upload_download_and_save(app: Workbench, small_path: Path, tmp_path: Pa
     other = facade.SCENARIO_DIR / "thesis" / "6_1_3.yaml"
     assert app.files.upload_bytes("x.yaml", other.read_bytes())
     assert app.store.snapshot.scenario.name == facade.load(other).name
-    app.files.save_path.value = str(tmp_path / "saved.yaml")
-    app.files._save(SimpleNamespace(client=None))
-    assert facade.to_data(facade.load(tmp_path / "saved.yaml")) == app.store.snapshot.data
+    assert app.files.save_name.value == "x.yaml"  # the target follows the upload
+    assert app.files.save("saved", None)
+    saved = app.workspace.root / "saved.yaml"
+    assert facade.to_data(facade.load(saved)) == app.store.snapshot.data
     app.files.choice.value = "default.yaml"
     app.files._open(SimpleNamespace(client=None))
-    assert app.store.snapshot.path == facade.SCENARIO_DIR / "default.yaml"
+    assert app.store.snapshot.path == app.workspace.root / "default.yaml"
+    assert app.files.save_name.value == "default.yaml"  # ... and the opened file
 
 
 def test_metrics_markdown_rounds_numbers() -> None:
@@ -185,7 +200,7 @@ def test_cli_serves_the_default_scenario_on_localhost() -> None:
         while not line.startswith("hawheel-workbench:"):  # viser prints a banner first
             line = proc.stdout.readline()
             assert line or proc.poll() is None, proc.stderr.read()
-        url = line[line.index("http://"):].strip()
+        url = line[line.index("http://"):].split()[0]
         assert url.startswith("http://127.0.0.1:") and not url.endswith(":0")
         assert "default" in line
         with urllib.request.urlopen(url, timeout=10) as r:
@@ -195,16 +210,13 @@ def test_cli_serves_the_default_scenario_on_localhost() -> None:
         proc.wait(10)
 
 
-def test_edit_then_save_keeps_the_files_comments(app: Workbench, tmp_path: Path) -> None:
-    src = facade.SCENARIO_DIR / "default.yaml"
-    text = src.read_text()
-    path = tmp_path / "default.yaml"
-    path.write_text(text)
+def test_edit_then_save_keeps_the_files_comments(app: Workbench) -> None:
+    text = facade.DEFAULT_SCENARIO.read_text()
+    path = app.workspace.root / "default.yaml"
     assert app.files.open_path(path)
     app.editor.mode.value = "add goal"
     _click(app, 3.0, 3.0)
-    app.files.save_path.value = str(path)
-    app.files._save(SimpleNamespace(client=None))
+    assert app.files.save(app.files.save_name.value, None)
     saved = path.read_text()
     comments = [ln.strip() for ln in text.splitlines() if ln.strip().startswith("#")]
     assert comments and all(c in saved for c in comments)
