@@ -35,9 +35,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from hawheel_core.maps import build_layered_map  # noqa: E402
-from hawheel_core.primitives.database import load_database  # noqa: E402
+from hawheel_core.primitives.build import load_database  # noqa: E402
 from hawheel_core.rrt.exact import exact_search  # noqa: E402
 from hawheel_core.rrt.lattice import footprint_offsets  # noqa: E402
+from hawheel_core.rrt.planner import warm_up  # noqa: E402
 from hawheel_core.rrt.problem import build_problem  # noqa: E402
 from hawheel_core.rrt.rrt_star import rrt_star  # noqa: E402
 from hawheel_core.scenario import load_world  # noqa: E402
@@ -179,6 +180,7 @@ def main() -> int:
         pb = build_problem(world.map.bounds, lay, db, swept, world.robot.vehicle,
                            world.robot.pose, gp.start_speed, gp.goal_region, w_p=gp.w_p,
                            crowd_cost=gp.crowd_cost, n_sigma=gp.n_sigma)
+        warm_up(pb)
         return pb, time.perf_counter() - t
 
     pb_prob, t_build = problem(True)

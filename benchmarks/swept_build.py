@@ -24,7 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hawheel_core.primitives.database import load_database, write_npz
+from hawheel_core.primitives.build import load_database
+from hawheel_core.primitives.database import write_npz
 from hawheel_core.primitives.footprint import reference_rep_cells
 from hawheel_core.primitives.sweep import batched_rep_cells
 

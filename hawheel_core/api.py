@@ -67,13 +67,13 @@ _SWEPT: dict[tuple, object] = {}
 
 def planner_database(name: str):
     """The primitive database ``name`` (``wheelchair``, ``thesis`` or a path), loaded once
-    per process (``primitives.database.load_database``). Planning's freed temporaries
+    per process (``primitives.build.load_database``). Planning's freed temporaries
     go back to the system from here on (``primitives._malloc``)."""
     from hawheel_core.primitives._malloc import release_freed_memory
 
     release_freed_memory()
     if name not in _DATABASES:
-        from hawheel_core.primitives.database import load_database
+        from hawheel_core.primitives.build import load_database
 
         _DATABASES[name] = load_database(name)
     return _DATABASES[name]

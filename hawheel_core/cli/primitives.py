@@ -90,9 +90,9 @@ def _build(args: argparse.Namespace) -> int:
 def _summary(path: str) -> dict:
     import os
 
-    from hawheel_core.primitives.database import load_database
+    from hawheel_core.primitives.database import open_database
 
-    db = load_database(path)
+    db = open_database(path)
     return {"bytes": os.path.getsize(path), "representatives": len(db.reps.key),
             "primitives": db.table.n, "status": db.status_counts()}
 
@@ -100,10 +100,10 @@ def _summary(path: str) -> dict:
 def _info(args: argparse.Namespace) -> int:
     import os
 
-    from hawheel_core.primitives.database import load_database
+    from hawheel_core.primitives.database import open_database
 
     try:
-        db = load_database(args.file)
+        db = open_database(args.file)
     except (ValueError, FileNotFoundError) as e:
         return _err(str(e))
     out = {"file": args.file, "bytes": os.path.getsize(db.path), **db.meta,
@@ -116,11 +116,11 @@ def _info(args: argparse.Namespace) -> int:
 def _verify(args: argparse.Namespace) -> int:
     import numpy as np
 
-    from hawheel_core.primitives.database import SOLVED, load_database
+    from hawheel_core.primitives.database import SOLVED, open_database
     from hawheel_core.primitives.verify import check_reps
 
     try:
-        db = load_database(args.file)
+        db = open_database(args.file)
     except (ValueError, FileNotFoundError) as e:
         return _err(str(e))
     g, r = db.grid, db.reps

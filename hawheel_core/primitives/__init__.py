@@ -3,12 +3,13 @@
 Modules: ``tpbvp`` (one optimal primitive: shooting + SLSQP, necessary conditions),
 ``grid`` (profiles, pair keys, the D4 lattice symmetry), ``verify`` (exact sampling,
 RK4 re-integration and bound checks), ``database`` (file format, ``PrimitiveDatabase``,
-``load_database``), ``build`` (parallel / dask / resumable build job), ``footprint``
+``open_database``), ``build`` (parallel / dask / resumable build job, and
+``load_database``, which builds a missing profile once), ``footprint``
 (conservative swept map cells with dwell times), ``types`` (the planner contract).
 
 Typical use::
 
-    from hawheel_core.primitives.database import load_database
+    from hawheel_core.primitives.build import load_database
     from hawheel_core.primitives.footprint import swept_cells
     db = load_database("wheelchair")          # assets/primitives/wheelchair.npz
     rows = db.by_start(hs, vs)                 # table rows leaving (heading hs, speed vs)

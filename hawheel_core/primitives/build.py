@@ -11,6 +11,7 @@ is written.
 
 Every solved primitive is verified in the worker (``verify.check_batch``: RK4
 re-integration and bounds); a primitive failing it is stored as ``failed``.
+``load_database`` opens a profile's file, building it once when it is missing.
 """
 
 from __future__ import annotations
@@ -32,9 +33,12 @@ from hawheel_core.primitives.database import (
     N_SEG,
     PRUNED,
     SOLVED,
+    PrimitiveDatabase,
     RepData,
     grid_from_dict,
     grid_to_dict,
+    open_database,
+    resolve,
     save_database,
     write_npz,
 )
@@ -206,6 +210,27 @@ def build_database(grid: GridSpec, out: str | Path, workers: int | None = None,
     save_database(out, grid, reps, vehicle=vehicle, n_seg=n_seg)
     shutil.rmtree(ck, ignore_errors=True)
     return out
+
+
+def load_database(name_or_path: str | Path, progress: Progress | None = None,
+                  workers: int | None = None) -> PrimitiveDatabase:
+    """Open a database by profile name or path (``database.open_database``); a profile
+    whose file is neither shipped (``assets/primitives/<name>.npz``) nor cached is built
+    once into the cache (``~/.cache/hawheel/``, ``HAWHEEL_CACHE`` overrides; progress bar
+    on stderr unless ``progress`` is given; resumable)."""
+    path = resolve(name_or_path)
+    s = str(name_or_path)
+    if not path.exists() and s in pg.PROFILES:
+        close = None
+        if progress is None:
+            progress, close = tqdm_progress(f"building the {s} primitive database (once)")
+        try:
+            build_database(pg.PROFILES[s](), out=path, workers=workers, progress=progress,
+                           resume=True)
+        finally:
+            if close is not None:
+                close()
+    return open_database(path)
 
 
 def _run_dask(address: str, gd: dict[str, Any], all_k: np.ndarray,

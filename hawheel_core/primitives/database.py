@@ -360,42 +360,18 @@ def resolve(name_or_path: str | Path) -> Path:
     return Path(s)
 
 
-def load_database(name_or_path: str | Path, progress: Any = None,
-                  workers: int | None = None) -> PrimitiveDatabase:
-    """Load a database by profile name or path.
-
-    A profile name resolves to ``assets/primitives/<name>.npz``; when that is not
-    shipped the database is built once (progress bar on stderr unless ``progress`` is
-    given) and cached under ``~/.cache/hawheel/`` (``HAWHEEL_CACHE`` overrides).
-    """
+def open_database(name_or_path: str | Path) -> PrimitiveDatabase:
+    """Open a database file by profile name (``assets/primitives/<name>.npz``, else the
+    cache's copy) or path; FileNotFoundError when there is none (``build.load_database``
+    builds a missing profile once)."""
     path = resolve(name_or_path)
     if not path.exists():
-        s = str(name_or_path)
-        if s not in pg.PROFILES:
-            raise FileNotFoundError(f"{path}: no such primitive database")
-        from hawheel_core.primitives.build import build_database, tqdm_progress
-
-        close = None
-        if progress is None:
-            progress, close = tqdm_progress(f"building the {s} primitive database (once)")
-        try:
-            build_database(pg.PROFILES[s](), out=path, workers=workers, progress=progress,
-                           resume=True)
-        finally:
-            if close is not None:
-                close()
+        hint = (f" (build it: hawheel primitives build --profile {name_or_path} --out {path})"
+                if str(name_or_path) in pg.PROFILES else "")
+        raise FileNotFoundError(f"{path}: no such primitive database{hint}")
     meta, reps = read_file(path)
     return PrimitiveDatabase(meta, reps, path)
 
 
-def build_database(grid: GridSpec, out: str | Path, **kw: Any) -> PrimitiveDatabase:
-    """Build (see ``build.build_database``) and load a database."""
-    from hawheel_core.primitives.build import build_database as _build
-
-    _build(grid, out=out, **kw)
-    meta, reps = read_file(out)
-    return PrimitiveDatabase(meta, reps, Path(out))
-
-
-__all__ = ["PrimitiveDatabase", "load_database", "build_database", "save_database",
-           "read_file", "RepData", "STATUS_NAMES"]
+__all__ = ["PrimitiveDatabase", "open_database", "save_database", "read_file", "RepData",
+           "STATUS_NAMES"]

@@ -326,7 +326,7 @@ def prepare(lat: Lattice, table: PrimitiveTable, edges=None) -> None:
     """Work out now the map-independent tables ``move_bounds`` uses (move classes, the
     representatives' tiles, the heading groups' floors, the class boxes; kept per
     process for the last table and edge model), so that a timed search does not pay
-    for them (``build_problem`` calls it; 6.2a, thesis database: ~1.7 s)."""
+    for them (``planner.warm_up`` calls it)."""
     mc = move_classes(lat, table)
     if not _crowd_aware(edges):
         return

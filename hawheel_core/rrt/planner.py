@@ -13,6 +13,7 @@ from collections.abc import Callable
 import numpy as np
 
 from hawheel_core.params import GlobalPlannerParams
+from hawheel_core.rrt.bounds import prepare as prepare_bounds
 from hawheel_core.rrt.exact import exact_search
 from hawheel_core.rrt.problem import (
     DatabaseLike,
@@ -23,7 +24,7 @@ from hawheel_core.rrt.problem import (
     dense_samples,
     edge_cidx,
 )
-from hawheel_core.rrt.rrt_star import rrt_star
+from hawheel_core.rrt.rrt_star import flat_index, rrt_star
 from hawheel_core.segment import segment
 from hawheel_core.trace import Plan
 from hawheel_core.world import World
@@ -41,9 +42,26 @@ def problem_for_world(world: World, params: GlobalPlannerParams, db: DatabaseLik
         from hawheel_core.primitives.footprint import swept_cells
 
         swept = swept_cells(db, float(layers.resolution), vehicle)
-    return build_problem(world.map.bounds, layers, db, swept, vehicle, world.robot.pose,
-                         params.start_speed, params.goal_region, w_p=params.w_p,
-                         crowd_cost=params.crowd_cost, n_sigma=params.n_sigma)
+    pb = build_problem(world.map.bounds, layers, db, swept, vehicle, world.robot.pose,
+                       params.start_speed, params.goal_region, w_p=params.w_p,
+                       crowd_cost=params.crowd_cost, n_sigma=params.n_sigma)
+    warm_up(pb)
+    return pb
+
+
+def warm_up(pb: Problem) -> None:
+    """Set-up that depends on the database and lattice, not on the search, done before
+    any timed search: the bounds' tables (``bounds.prepare``) and the compiled RRT* loop
+    for this problem's array types (the edge model's warm-up cannot know the index's
+    dtypes)."""
+    em = pb.edges
+    prepare_bounds(pb.lat, pb.table, em)
+    if em.kern is None or not em.compiled:
+        return
+    from hawheel_core.rrt import treekernel as tk
+
+    tk.warm(em.kern, np.int32 if em.hkeys is None else em.hkeys.dtype, flat_index(pb),
+            em.prim_cost)
 
 
 def search(pb: Problem, params: GlobalPlannerParams, v_max: float, rng: np.random.Generator,

@@ -88,7 +88,8 @@ def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swep
                   goal_region: GoalRegion, *, w_p: float, crowd_cost: str = "exposure",
                   n_sigma: int = 10, cache_limit: int = CACHE_LIMIT_BYTES) -> Problem:
     """Prepare the lattice search of one map; ValueError on a blocked start or an empty goal.
-    Freed temporaries go back to the system from here on (``primitives._malloc``)."""
+    Freed temporaries go back to the system from here on (``primitives._malloc``). The
+    planner warms its searches for the problem (``planner.warm_up``)."""
     release_freed_memory()
     lat = build_lattice(bounds, db.grid)
     origin = np.asarray(layers.origin, dtype=float)
@@ -109,9 +110,6 @@ def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swep
                  free=free, free_states=np.flatnonzero(free).astype(np.int64), goal=goal,
                  goal_states=np.flatnonzero(goal).astype(np.int64), start=start,
                  goal_region=goal_region)
-    from hawheel_core.rrt.rrt_star import warm_loop  # rrt_star imports this module
-
-    warm_loop(pb)
     return pb
 
 

@@ -95,7 +95,6 @@ from hawheel_core.rrt.bounds import (
     near_floor,
     start_bound,
 )
-from hawheel_core.rrt.bounds import prepare as prepare_bounds
 from hawheel_core.rrt.problem import Problem, SearchResult
 
 #: Improvements smaller than this are ignored (cost units).
@@ -569,7 +568,9 @@ _FLAT: list[tuple] = []
 CHUNK = 1024
 
 
-def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
+def flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
+    """The primitive index as CSR arrays (in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
+    out_ptr, out_cost, out_sdelta, out_prim) for the compiled loop, kept for the last index."""
     idx = pb.index
     if _FLAT and _FLAT[0][0] is idx:
         return _FLAT[0][1]
@@ -593,21 +594,6 @@ def _flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
     return flat
 
 
-def warm_loop(pb: Problem) -> None:
-    """Set-up that depends on the database and lattice, not on the search, done outside
-    any timed search (``build_problem`` calls it): the bounds' tables
-    (``bounds.prepare``) and the compiled loop for this problem's array types (the edge
-    model's warm-up cannot know the index's dtypes)."""
-    em = pb.edges
-    prepare_bounds(pb.lat, pb.table, em)
-    if em.kern is None or not em.compiled:
-        return
-    from hawheel_core.rrt import treekernel as tk
-
-    tk.warm(em.kern, np.int32 if em.hkeys is None else em.hkeys.dtype, _flat_index(pb),
-            em.prim_cost)
-
-
 def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
                   gam: float, nodes_max: int, hgo, node_of, state, cost, hnode, stamp,
@@ -621,7 +607,7 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
 
     em = pb.edges
     HS = pb.lat.hs
-    flat = _flat_index(pb)
+    flat = flat_index(pb)
     gmax = int(max(np.diff(flat[0]).max(initial=0), np.diff(flat[5]).max(initial=0), 1))
     parent = np.full(nodes_max, -1, dtype=np.int64)
     eprim = np.full(nodes_max, -1, dtype=np.int64)

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from hawheel_core.primitives import grid as pg
-from hawheel_core.primitives.database import PrimitiveDatabase, build_database
+from hawheel_core.primitives.build import build_database
+from hawheel_core.primitives.database import PrimitiveDatabase, open_database
 
 
 def tiny_grid():
@@ -18,7 +19,7 @@ def tiny_grid():
 @pytest.fixture(scope="session")
 def tiny_db(tmp_path_factory) -> PrimitiveDatabase:
     out = tmp_path_factory.mktemp("prim") / "tiny.npz"
-    return build_database(tiny_grid(), out, workers=1)
+    return open_database(build_database(tiny_grid(), out, workers=1))
 
 
 @pytest.fixture(scope="session")

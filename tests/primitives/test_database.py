@@ -9,7 +9,7 @@ import pytest
 
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.build import limits
-from hawheel_core.primitives.database import load_database, read_file
+from hawheel_core.primitives.database import open_database, read_file
 from hawheel_core.primitives.tpbvp import solve_pair
 from hawheel_core.primitives.verify import check_primitive
 
@@ -83,11 +83,11 @@ def test_corrupted_file_is_refused(tiny_db, tmp_path):
     bad = tmp_path / "bad.npz"
     bad.write_bytes(bytes(data))
     with pytest.raises(ValueError, match="bad.npz"):
-        load_database(bad)
+        open_database(bad)
     trunc = tmp_path / "trunc.npz"
     trunc.write_bytes(bytes(data[: len(data) // 3]))
     with pytest.raises(ValueError, match="trunc.npz"):
-        load_database(trunc)
+        open_database(trunc)
 
 
 def test_edited_array_fails_checksum(tiny_db, tmp_path):
@@ -99,7 +99,7 @@ def test_edited_array_fails_checksum(tiny_db, tmp_path):
     p = tmp_path / "edited.npz"
     write_npz(p, arrays)
     with pytest.raises(ValueError, match="checksum"):
-        load_database(p)
+        open_database(p)
 
 
 def test_shipped_wheelchair_database_loads_and_verifies(rng):
@@ -108,7 +108,7 @@ def test_shipped_wheelchair_database_loads_and_verifies(rng):
 
     if not resolve("wheelchair").exists():
         pytest.skip("wheelchair database not shipped")
-    db = load_database("wheelchair")
+    db = open_database("wheelchair")
     g = db.grid
     assert g.profile == "wheelchair" and len(g.headings) == 16
     assert db.table.n > 0
@@ -169,7 +169,7 @@ def test_load_reintegrates_a_sample_and_refuses_a_wrong_primitive(tiny_db, tmp_p
     a[np.flatnonzero(reps.status == 0)[0], 0] += 0.05   # consistent checksum, wrong end
     bad = _rewritten(tiny_db, tmp_path, "wrong.npz", a=a)
     with pytest.raises(ValueError, match="wrong.npz.*re-integration"):
-        load_database(bad)
+        open_database(bad)
 
 
 def test_unknown_format_version_is_refused(tiny_db, tmp_path):
@@ -186,4 +186,4 @@ def test_unknown_format_version_is_refused(tiny_db, tmp_path):
     p = tmp_path / "future.npz"
     write_npz(p, arrays)
     with pytest.raises(ValueError, match="future.npz: format version 99"):
-        load_database(p)
+        open_database(p)

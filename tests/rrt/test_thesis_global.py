@@ -5,7 +5,7 @@ shipped ``wheelchair`` database, so CI checks them on every machine alike; 6.2b 
 6.2c (iteration sweep, ~1 min) are ``slow`` and use the scenario's database when its
 file exists (``thesis``, built once into the cache), else ``wheelchair``, else
 ``data/tiny_wheelchair.npz`` (8 headings, speeds 0.35 and 0.7 m/s, +-1 m, built with
-``primitives.build_database``); a test never triggers a database build.
+``primitives.build.build_database``); a test never triggers a database build.
 """
 
 from __future__ import annotations
