@@ -1,27 +1,32 @@
-"""Lidar perception: a scan -> pedestrian tracks and wall segments (SPEC section 4).
+"""Lidar perception: a scan -> pedestrian detections and wall segments (SPEC section 4).
 
-1. **Clustering.** Per unit, the hit points in beam order break into clusters where a
-   beam hits nothing or two consecutive hits are more than ``jump`` apart
-   (``jump = jump_min + 2 range sin(resolution)`` grows with the range).
-2. **Pedestrian blobs.** A cluster of at least ``min_points`` whose end-to-end extent
+1. **Known walls.** With the map's wall edges given, a hit within ``wall_tol`` of one
+   is a wall point and left out, so a person standing against a wall is a cluster of
+   their own (the map is what tells them apart); the segments found are then what the
+   map does not know (the caller keeps the map's walls).
+2. **Clustering.** Per unit, the hit points in beam order break into clusters where a
+   beam hits nothing (or a point of the other kind) or two consecutive hits are more than
+   ``jump`` apart (``jump = jump_min + 2 range sin(resolution)`` grows with the range).
+3. **Pedestrian blobs.** A cluster of at least ``min_points`` whose end-to-end extent
    is at most ``2 BODY_RADIUS_M + extent_margin`` and whose points bulge from their
    chord by at least ``min_sagitta`` (a body disc is curved, a cut piece of wall is
-   not) is a blob. Its centre is the least-squares circle of known radius
-   BODY_RADIUS_M (Gauss-Newton on ``sum (|p - c| - r)^2`` from the centroid pushed
-   ``r/2`` away from the unit). Blobs of the two units closer than ``merge_dist`` are
-   averaged. Blobs on a known fixed obstacle (the map knows those) are dropped.
-3. **Wall segments.** Every other cluster is split recursively at the point farthest
+   not) is a blob. A longer off-wall cluster (up to ``group_extent``) is split at its
+   interior range maxima (where two bodies side by side meet, seen from the unit) and
+   kept as blobs when every piece is one. A blob's centre is the least-squares circle of
+   known radius BODY_RADIUS_M (Gauss-Newton on ``sum (|p - c| - r)^2`` from the centroid
+   pushed ``r/2`` away from the unit). Blobs of the two units closer than ``merge_dist``
+   are averaged. Blobs on a known fixed obstacle (the map knows those) are dropped.
+4. **Wall segments.** Every other cluster is split recursively at the point farthest
    from the chord while that distance exceeds ``split_tol`` (split-and-merge), then
-   consecutive collinear pieces are merged back.
-4. **Tracks.** Greedy nearest-neighbour association of the blobs with the previous
-   tracks' predicted positions (``pos + dt vel``) within ``gate``; a matched track's
-   velocity is the finite difference ``(c_k - c_{k-1}) / dt``, a new track starts at
-   rest, an unmatched track is dropped.
+   consecutive collinear pieces are merged back. A segment with both ends within
+   ``BODY_RADIUS_M + body_tol`` of a blob centre is that body's edge (seen by one unit
+   only, too little of it to be a blob) and dropped.
+Tracking (Kalman filters, global assignment, M-of-N, coasting) is ``tracker.py``.
 For the MPC a wall segment becomes a thin quadrilateral extruded away from the robot.
 
-Limitations: a pedestrian standing against a wall (or two walking shoulder to shoulder)
-falls into one cluster with it and is seen as wall segments (still an obstacle, but
-static); a track lost for one scan restarts at rest.
+Limitations: without the map's walls (a bag replayed with no map) a person touching a
+wall falls into the wall's cluster and is seen as wall segments (still an obstacle,
+but static).
 """
 
 from __future__ import annotations
@@ -30,13 +35,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hawheel_core.geometry import distance_point_segment
 from hawheel_core.lidar import Scan
 from hawheel_core.params import BODY_RADIUS_M
 
 
 @dataclass(frozen=True)
 class PerceptionParams:
-    """Thresholds of the perception pipeline [m unless stated]."""
+    """Thresholds of the perception pipeline [m unless stated] (module docstring):
+    ``wall_tol`` hit-to-known-wall distance of a wall point, ``group_extent`` longest
+    cluster split into bodies side by side, ``valley_depth`` least range rise at their
+    junction, ``body_tol`` how far outside a found body a segment still belongs to it."""
 
     jump_min: float = 0.15
     min_points: int = 3
@@ -47,24 +56,10 @@ class PerceptionParams:
     min_segment_points: int = 3
     gate: float = 0.6
     wall_thickness: float = 0.1
-
-
-@dataclass(frozen=True)
-class Tracks:
-    """Perceived pedestrians."""
-
-    ids: np.ndarray
-    """Track ids (m,) int."""
-    pos: np.ndarray
-    """Centres (m, 2) [m]."""
-    vel: np.ndarray
-    """Finite-difference velocities (m, 2) [m/s]."""
-    next_id: int = 0
-
-
-def empty_tracks() -> Tracks:
-    """No track yet."""
-    return Tracks(ids=np.zeros(0, dtype=int), pos=np.zeros((0, 2)), vel=np.zeros((0, 2)))
+    wall_tol: float = 0.04
+    group_extent: float = 1.8
+    valley_depth: float = 0.02
+    body_tol: float = 0.05
 
 
 def clusters(points: np.ndarray, ranges: np.ndarray, resolution: float,
@@ -149,31 +144,87 @@ def split_segments(c: np.ndarray, tol: float, min_points: int) -> list[np.ndarra
     return [np.stack([c[a], c[b]]) for a, b in merged]
 
 
+def known_wall_points(points: np.ndarray, walls: np.ndarray, tol: float) -> np.ndarray:
+    """Hits (B, 2) within ``tol`` of a known wall edge (S, 2, 2) (NaN points: False)."""
+    out = np.zeros(len(points), dtype=bool)
+    ok = np.flatnonzero(np.all(np.isfinite(points), axis=1))
+    if len(walls) == 0 or len(ok) == 0:
+        return out
+    p = points[ok]
+    lo, hi = p.min(axis=0) - tol, p.max(axis=0) + tol
+    smin, smax = walls.min(axis=1), walls.max(axis=1)
+    w = walls[np.all((smax >= lo) & (smin <= hi), axis=1)]
+    near = np.zeros(len(p), dtype=bool)
+    for c in range(0, len(w), 64):
+        d = distance_point_segment(p[:, None, :], w[None, c:c + 64, 0], w[None, c:c + 64, 1])
+        near |= d.min(axis=1) <= tol
+    out[ok] = near
+    return out
+
+
+def split_bodies(c: np.ndarray, sensor: np.ndarray, pp: PerceptionParams
+                 ) -> list[np.ndarray] | None:
+    """Pieces of a cluster (n, 2) cut at interior range maxima, if each is a blob."""
+    if np.hypot(*(c[-1] - c[0])) > pp.group_extent:
+        return None
+    r = np.hypot(c[:, 0] - sensor[0], c[:, 1] - sensor[1])
+    pieces, stack = [], [(0, len(c))]
+    while stack:
+        a, b = stack.pop()
+        part = c[a:b]
+        if is_blob(part, pp):
+            pieces.append((a, part))
+            continue
+        if b - a < 2 * pp.min_points:
+            return None
+        rr, mp = r[a:b], pp.min_points
+        i = mp + int(np.argmax(rr[mp:b - a - mp + 1]))
+        if rr[i] - max(rr[:i].min(), rr[i:].min()) < pp.valley_depth:
+            return None
+        stack.extend([(a, a + i), (a + i, b)])
+    return [p for _, p in sorted(pieces, key=lambda t: t[0])]
+
+
 def extract(scan: Scan, fixed_pos: np.ndarray | None = None,
             fixed_radius: np.ndarray | None = None,
             pp: PerceptionParams | None = None,
-            resolution: float = np.radians(0.33)) -> tuple[np.ndarray, np.ndarray]:
-    """Pedestrian blob centres (m, 2) and wall segments (s, 2, 2) of a scan."""
+            resolution: float = np.radians(0.33),
+            known_walls: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Pedestrian blob centres (m, 2) and wall segments (s, 2, 2) of a scan.
+
+    ``known_walls``: the map's wall edges (S, 2, 2) [m] (step 1), or None; with them the
+    segments are only what the map does not know (its walls' hits are left out)."""
     pp = pp or PerceptionParams()
     fpos = np.zeros((0, 2)) if fixed_pos is None else np.asarray(fixed_pos, float).reshape(-1, 2)
     frad = np.zeros(0) if fixed_radius is None else np.asarray(fixed_radius, float)
+    kw = (np.zeros((0, 2, 2)) if known_walls is None
+          else np.asarray(known_walls, float).reshape(-1, 2, 2))
     blobs: list[np.ndarray] = []
     segs: list[np.ndarray] = []
     for u in range(scan.points.shape[0]):
-        for c in clusters(scan.points[u], scan.ranges[u], resolution, pp.jump_min):
+        pts = scan.points[u]
+        on_wall = known_wall_points(pts, kw, pp.wall_tol)
+        if on_wall.any():
+            pts = np.where(on_wall[:, None], np.nan, pts)
+        for c in clusters(pts, scan.ranges[u], resolution, pp.jump_min):
             on_fixed = False
             if len(fpos):
                 m = c.mean(axis=0)
                 on_fixed = bool(np.any(np.linalg.norm(fpos - m, axis=1) <= frad + 0.1))
-            if is_blob(c, pp):
+            pieces = [c] if is_blob(c, pp) else split_bodies(c, scan.origin[u], pp)
+            if pieces is not None:
                 if not on_fixed:
-                    blobs.append(fit_disc(c, scan.origin[u]))
+                    blobs.extend(fit_disc(p, scan.origin[u]) for p in pieces)
                 continue
             if on_fixed:
                 continue
             segs.extend(split_segments(c, pp.split_tol, pp.min_segment_points))
     centres = _merge_blobs(blobs, pp.merge_dist)
     seg_arr = np.asarray(segs, dtype=float).reshape(-1, 2, 2)
+    if len(centres) and len(seg_arr):  # a body's edge seen by one unit only is no wall
+        d = np.linalg.norm(seg_arr[:, :, None, :] - centres[None, None], axis=3)
+        on_body = np.any(np.all(d <= BODY_RADIUS_M + pp.body_tol, axis=1), axis=1)
+        seg_arr = seg_arr[~on_body]
     return centres, seg_arr
 
 
@@ -187,34 +238,6 @@ def _merge_blobs(blobs: list[np.ndarray], dist: float) -> np.ndarray:
         else:
             out.append([b])
     return np.asarray([np.mean(g, axis=0) for g in out], dtype=float).reshape(-1, 2)
-
-
-def associate(prev: Tracks, detections: np.ndarray, dt: float,
-              gate: float = PerceptionParams.gate) -> Tracks:
-    """New tracks from the previous ones and this scan's blob centres (m, 2)."""
-    det = np.asarray(detections, dtype=float).reshape(-1, 2)
-    m = len(det)
-    ids = np.zeros(m, dtype=int)
-    vel = np.zeros((m, 2))
-    matched = np.zeros(m, dtype=bool)
-    next_id = prev.next_id
-    if len(prev.ids) and m:
-        pred = prev.pos + dt * prev.vel
-        d = np.linalg.norm(pred[:, None, :] - det[None, :, :], axis=2)
-        used = np.zeros(len(prev.ids), dtype=bool)
-        for flat in np.argsort(d, axis=None, kind="stable"):
-            i, k = divmod(int(flat), m)
-            if d[i, k] > gate:
-                break
-            if used[i] or matched[k]:
-                continue
-            used[i] = matched[k] = True
-            ids[k] = prev.ids[i]
-            vel[k] = (det[k] - prev.pos[i]) / dt
-    for k in np.flatnonzero(~matched):
-        ids[k] = next_id
-        next_id += 1
-    return Tracks(ids=ids, pos=det, vel=vel, next_id=next_id)
 
 
 def segments_to_polygons(segments: np.ndarray, robot_xy: np.ndarray,
@@ -238,13 +261,12 @@ def segments_to_polygons(segments: np.ndarray, robot_xy: np.ndarray,
 
 __all__ = [
     "PerceptionParams",
-    "Tracks",
-    "associate",
     "clusters",
-    "empty_tracks",
     "extract",
     "fit_disc",
     "is_blob",
+    "known_wall_points",
+    "split_bodies",
     "segments_to_polygons",
     "split_segments",
 ]

@@ -8,8 +8,10 @@ One fixed step order per controller step k (time ``t_k = k tau``):
    detector is assumed to have seen the pedestrian one step earlier on its start
    velocity, so d_{-1} = p_0 - tau v_0 (+ noise); a pedestrian that has just appeared
    gets velocity 0. With ``sim.lidar`` (or ``sim.perception``) both TiM561 units scan
-   (``lidar.py``); with ``sim.perception`` the MPC sees the perceived pedestrian tracks
-   and wall segments (``perception.py``) instead of the detector and the map's walls.
+   (``lidar.py``); with ``sim.perception`` the MPC sees the confirmed tracks
+   (``perception.py`` detections, ``tracker.py``: Kalman velocities, position covariance)
+   instead of the detector, and the map's walls plus the wall segments of what the map
+   does not know. The tracker first sees ``PREROLL_SCANS`` scans before t = 0.
 2. **predict**: constant-velocity prediction of the pedestrians happens inside the MPC.
 3. **plan**: ``controller_step`` -> the requested (v, w).
 4. **control**: ``vehicle.saturate_command`` (w_max, then both wheels scaled to the
@@ -42,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from hawheel_core import blas, collision, lidar, perception
+from hawheel_core import blas, collision, lidar, perception, tracker
 from hawheel_core.params import BODY_RADIUS_M
 from hawheel_core.trace import Plan, Trace
 from hawheel_core.vehicle import fl_matrix, integrate_unicycle, saturate_command
@@ -235,7 +237,10 @@ def _simulate(world: World, rng: np.random.Generator, plan: Plan | None,
     fixed_sides = np.array([o.n_sides for o in obs], dtype=int)
     fixed_body = fixed_rad * np.cos(np.pi / np.maximum(fixed_sides, 3))
     use_lidar = bool(sp.lidar or sp.perception)
-    tracks = perception.empty_tracks()
+    tracker_state = tracker.TrackerState()
+    if sp.perception:
+        tracker_state = _tracker_preroll(world, segments, fixed_pos, fixed_rad, fixed_body,
+                                         crowd, tau)
 
     if not sp.wall_clock_limits:
         # A wall-clock cap makes the QP's answer depend on the machine's load: keep only
@@ -255,7 +260,7 @@ def _simulate(world: World, rng: np.random.Generator, plan: Plan | None,
 
     log: dict[str, list[Any]] = {k: [] for k in (
         "t", "pose", "speed", "omega", "u", "u_applied", "predicted", "ped_pos", "ped_vel",
-        "wp", "status", "solve_ms", "acc_slack", "lidar_origin", "lidar_hits")}
+        "wp", "status", "solve_ms", "acc_slack", "lidar_origin", "lidar_hits", "tracks")}
     in_contact: set[str] = set()
     reached = False
     last_wp = 0
@@ -274,19 +279,25 @@ def _simulate(world: World, rng: np.random.Generator, plan: Plan | None,
             scan = lidar.scan(pose, vp, world.lidar, segments, discs_c, discs_r)
         if sp.perception and scan is not None:
             blobs, wall_segs = perception.extract(scan, fixed_pos, fixed_rad,
-                                                  resolution=world.lidar.resolution)
-            tracks = perception.associate(tracks, blobs, tau)
+                                                  resolution=world.lidar.resolution,
+                                                  known_walls=segments)
+            tracker_state = tracker.step(tracker_state, blobs, tau, scan=scan)
+            tracks = tracker.confirmed_tracks(tracker_state)
             ped_p, ped_v = tracks.pos, tracks.vel
-            mpc_walls = perception.segments_to_polygons(wall_segs, pose[:2])
+            # the map's walls (the scan's hits on them were left out) + what it does not know
+            mpc_walls = walls + perception.segments_to_polygons(wall_segs, pose[:2])
+            extra = {"ped_pos_cov": tracks.pos_cov}
+            log["tracks"].append(tracks)
         else:
             ok = np.all(np.isfinite(det), axis=1)
             ped_p, ped_v = det[ok], det_vel[ok]
             mpc_walls = walls
+            extra = {}
         obstacles = backend.Obstacles(
             ped_pos=np.asarray(ped_p, float).reshape(-1, 2),
             ped_vel=np.asarray(ped_v, float).reshape(-1, 2),
             fixed_pos=fixed_pos, fixed_radius=fixed_rad, fixed_sides=fixed_sides,
-            walls=tuple(mpc_walls))
+            walls=tuple(mpc_walls), **extra)
         # 2-3. predict + plan
         out = backend.controller_step(ws, pose.copy(), speed, obstacles)
         # 4. control
@@ -359,6 +370,28 @@ def _simulate(world: World, rng: np.random.Generator, plan: Plan | None,
     return _build_trace(world, plan, wp, ids, log, reached, events, vp)
 
 
+#: Scans the tracker sees before t = 0 (the chair at rest at its start pose) [scans].
+PREROLL_SCANS = 5
+
+
+def _tracker_preroll(world: World, segments: np.ndarray, fixed_pos: np.ndarray,
+                     fixed_rad: np.ndarray, fixed_body: np.ndarray, crowd: _Crowd,
+                     tau: float) -> tracker.TrackerState:
+    """Tracker state after ``PREROLL_SCANS`` scans at t = -n tau .. -tau, the people on
+    their start velocity (as the detector's d_{-1}): perception runs before the chair moves."""
+    st = tracker.TrackerState()
+    pose = np.asarray(world.robot.pose, dtype=float)
+    vel = np.nan_to_num(crowd.vel)
+    radii = np.concatenate([np.full(len(crowd.pos), BODY_RADIUS_M), fixed_body])
+    for n in range(PREROLL_SCANS, 0, -1):
+        discs = np.vstack([crowd.pos - n * tau * vel, fixed_pos])
+        scan = lidar.scan(pose, world.robot.vehicle, world.lidar, segments, discs, radii)
+        blobs, _ = perception.extract(scan, fixed_pos, fixed_rad,
+                                      resolution=world.lidar.resolution, known_walls=segments)
+        st = tracker.step(st, blobs, tau, scan=scan)
+    return st
+
+
 def _near(c: np.ndarray, reach: float, p0: np.ndarray, p1: np.ndarray, fixed_pos: np.ndarray,
           fixed_body: np.ndarray, segments: np.ndarray
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -407,6 +440,20 @@ def _contacts(pose: np.ndarray, vp: Any, ids: tuple[str, ...], ped: np.ndarray,
     return hit
 
 
+def _track_arrays(tracks: list[tracker.Tracks]) -> dict[str, np.ndarray]:
+    """Per-step confirmed tracks padded to the most at any step (id -1, NaN elsewhere)."""
+    k = len(tracks)
+    m = max((len(t.ids) for t in tracks), default=0)
+    ids = np.full((k, m), -1, dtype=np.int64)
+    pos = np.full((k, m, 2), np.nan)
+    vel = np.full((k, m, 2), np.nan)
+    cov = np.full((k, m, 2, 2), np.nan)
+    for i, t in enumerate(tracks):
+        n = len(t.ids)
+        ids[i, :n], pos[i, :n], vel[i, :n], cov[i, :n] = t.ids, t.pos, t.vel, t.pos_cov
+    return dict(track_ids=ids, track_pos=pos, track_vel=vel, track_pos_cov=cov)
+
+
 def _build_trace(world: World, plan: Plan | None, wp: np.ndarray, ids: tuple[str, ...],
                  log: dict[str, list[Any]], reached: bool,
                  events: list[tuple[float, str]], vp: Any) -> Trace:
@@ -441,6 +488,7 @@ def _build_trace(world: World, plan: Plan | None, wp: np.ndarray, ids: tuple[str
         lidar_hits=lidar_hits,
         u_applied=np.asarray(log["u_applied"], dtype=float).reshape(k, 2),
         acc_slack=np.asarray(log["acc_slack"], dtype=float),
+        **_track_arrays(log["tracks"]),
     )
     arrays = {name: _freeze(a) for name, a in arrays.items()}
     return Trace(ped_ids=ids, plan=plan, seed=int(world.seed), reached=reached,

@@ -77,6 +77,15 @@ class Trace:
     (its workspace's ``u_last``), else T(theta_k) [v, w]."""
     acc_slack: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Largest acceleration slack |s_acc| the MPC used per step (K,) [m/s]; NaN if unknown."""
+    track_ids: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))
+    """Perceived (confirmed) track ids per step (K, M), -1 in unused columns (``sim.perception``;
+    empty otherwise)."""
+    track_pos: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    """Their estimated centres (K, M, 2) [m], NaN in unused columns."""
+    track_vel: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2)))
+    """Their estimated velocities (K, M, 2) [m/s]."""
+    track_pos_cov: np.ndarray = field(default_factory=lambda: np.zeros((0, 0, 2, 2)))
+    """Their position covariances (K, M, 2, 2) [m^2]."""
     plan: Plan | None = None
     seed: int = 0
     reached: bool = False

@@ -53,34 +53,37 @@ def test_split_and_merge_on_an_l_shape():
     np.testing.assert_allclose(segs[1][1], [2, 2], atol=1e-12)
 
 
-def test_tracks_finite_difference_velocity():
-    tau = 0.2
-    p0 = np.array([[2.5, 1.0], [-2.0, -1.5]])
-    v = np.array([[-0.5, 0.2], [0.4, 0.0]])
-    tracks = perception.empty_tracks()
-    pos = []
-    for k in range(3):
-        blobs, _ = perception.extract(_scan(p0 + k * tau * v))
-        tracks = perception.associate(tracks, blobs, tau)
-        pos.append(tracks)
-    t0, t2 = pos[0], pos[2]
-    assert len(t2.ids) == 2 and sorted(t2.ids) == sorted(t0.ids)
-    assert np.all(t0.vel == 0.0)
-    for i, tid in enumerate(t2.ids):
-        j = int(np.flatnonzero(pos[1].ids == tid)[0])
-        fd = (t2.pos[i] - pos[1].pos[j]) / tau
-        np.testing.assert_allclose(t2.vel[i], fd, atol=1e-12)
-        true = v[np.argmin(np.linalg.norm(p0 + 2 * tau * v - t2.pos[i], axis=1))]
-        np.testing.assert_allclose(t2.vel[i], true, atol=0.3)
+def test_person_03_m_from_a_wall_is_a_blob_not_wall():
+    peds = np.array([[3.0, 3.7]])           # 0.3 m from the wall y = 4 (0.05 m gap)
+    segs = lidar.walls_to_segments((ROOM,))
+    blobs, found = perception.extract(_scan(peds), known_walls=segs)
+    assert len(blobs) == 1 and np.linalg.norm(blobs[0] - peds[0]) < 0.05
+    # what the map does not know is nothing: the wall's hits are left out
+    assert len(found) == 0
+    # touching it (0.26 m), the map is what tells them apart
+    touch = np.array([[3.0, 3.74]])
+    assert len(perception.extract(_scan(touch))[0]) == 0
+    blobs1, found1 = perception.extract(_scan(touch), known_walls=segs)
+    assert len(blobs1) == 1 and np.linalg.norm(blobs1[0] - touch[0]) < 0.05
+    assert len(found1) == 0
 
 
-def test_new_and_lost_tracks():
-    t = perception.associate(perception.empty_tracks(), np.array([[0.0, 0.0]]), 0.2)
-    t = perception.associate(t, np.array([[0.1, 0.0], [3.0, 3.0]]), 0.2)
-    assert list(t.ids) == [0, 1] and t.next_id == 2
-    np.testing.assert_allclose(t.vel, [[0.5, 0.0], [0.0, 0.0]])
-    t = perception.associate(t, np.array([[3.0, 3.1]]), 0.2)
-    assert list(t.ids) == [1]
+def test_two_people_side_by_side_are_two_blobs():
+    peds = np.array([[3.0, 0.75], [3.0, 1.25]])  # touching shoulders
+    blobs, _ = perception.extract(_scan(peds), known_walls=lidar.walls_to_segments((ROOM,)))
+    assert len(blobs) == 2
+    for p in peds:
+        assert np.linalg.norm(blobs - p, axis=1).min() < 0.06
+
+
+def test_a_box_is_not_split_into_people():
+    box = np.array([[2.5, -0.6], [2.5, 0.6], [2.6, 0.6], [2.6, -0.6]])
+    segs = lidar.walls_to_segments((ROOM, box))
+    sc = lidar.scan(np.array([0.0, 0.0, 0.2]), VehicleParams(), LidarParams(), segs,
+                    np.zeros((0, 2)), np.zeros(0))
+    blobs, found = perception.extract(sc, known_walls=lidar.walls_to_segments((ROOM,)))
+    assert len(blobs) == 0 and len(found) >= 1
+    assert np.all(np.abs(found[..., 0] - 2.5) < 0.02)
 
 
 def test_segments_to_polygons_extrude_away_from_robot():

@@ -122,6 +122,26 @@ class Obstacles:
     walls: tuple[np.ndarray, ...] = ()
     """Wall polygons, each (n, 2) [m] (n >= 2; a segment is a 2-vertex polygon). Treated
     as immutable: the controller keeps their hulls while the same arrays come back."""
+    ped_pos_cov: np.ndarray | None = None
+    """Position covariances (m, 2, 2) [m^2] of perceived pedestrians, or None (exact): each
+    box grows by ``PED_COV_SIGMAS`` standard deviations beyond ``PED_COV_FLOOR_M`` (larger
+    axis), at most ``PED_COV_MAX_M``."""
+
+
+#: Standard deviations of position uncertainty added to a pedestrian box (0 .. 4).
+PED_COV_SIGMAS = 2.0
+#: Largest growth [m] of a pedestrian box for its position uncertainty (0 .. 1).
+PED_COV_MAX_M = 0.3
+#: Position std [m] the box already absorbs (a steadily tracked person's) (0 .. 0.3).
+PED_COV_FLOOR_M = 0.06
+
+
+def _cov_growth(cov: np.ndarray) -> np.ndarray:
+    """Box growth (m,) [m] for position covariances (m, 2, 2) (``Obstacles.ped_pos_cov``)."""
+    c = np.nan_to_num(np.asarray(cov, float).reshape(-1, 2, 2))
+    lam = np.linalg.eigvalsh(0.5 * (c + c.transpose(0, 2, 1)))[:, -1] if len(c) else np.zeros(0)
+    excess = np.sqrt(np.maximum(lam - PED_COV_FLOOR_M ** 2, 0.0))
+    return np.minimum(PED_COV_SIGMAS * excess, PED_COV_MAX_M)
 
 
 @dataclass(frozen=True)
@@ -350,6 +370,9 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     if len(pv) != len(pp):
         raise ValueError("Obstacles.ped_pos and ped_vel disagree in length")
     ped_index = mrows.cached_arange(len(pp))
+    grow_cov = None if obs.ped_pos_cov is None else _cov_growth(obs.ped_pos_cov)
+    if grow_cov is not None and len(grow_cov) != len(pp):
+        raise ValueError("Obstacles.ped_pos and ped_pos_cov disagree in length")
     # One sum tells that all are finite (a NaN or inf makes it non-finite; an overflow
     # only sends finite values through the checks).
     if len(pp) and not math.isfinite(float(pp.sum()) + float(pv.sum())):
@@ -357,6 +380,7 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
             seen = np.isfinite(pp).all(axis=1)
             ped_index = ped_index[seen]
             pp, pv = pp[seen], pv[seen]
+            grow_cov = None if grow_cov is None else grow_cov[seen]
         if not np.isfinite(pv).all():
             pv = np.nan_to_num(pv)
     n_ped, n_fix = len(pp), len(obs.fixed_pos)
@@ -373,11 +397,15 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         kind = np.concatenate([np.full(n_ped, KIND_PED), np.full(n_fix, KIND_FIXED)])
         index = np.concatenate([ped_index, np.arange(n_fix)])
         radius = np.concatenate([np.full(n_ped, p.ped_radius + p.ped_margin), fr])
+        if grow_cov is not None:
+            radius[:n_ped] += grow_cov
         sides = np.concatenate([np.full(n_ped, p.ped_sides), fs])
     else:
         pos, vel = pp, pv
         index = ped_index
         kind, radius, sides = mrows.ped_constants(n_ped, p.ped_radius + p.ped_margin, p.ped_sides)
+        if grow_cov is not None:
+            radius = radius + grow_cov
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
     # Walls (prepared once per wall tuple).
