@@ -345,7 +345,7 @@ def _scenarios(draw: st.DrawFn) -> dict:
     data = {
         "version": 1, "name": draw(_text), "description": draw(_text),
         "seed": draw(st.integers(0, 2**63)),
-        "map": {"bounds": [[-100, -100], [100, 100]], "resolution": draw(st.floats(0.01, 1))},
+        "map": {"bounds": [[-100, -100], [100, 100]], "resolution": draw(st.floats(0.1, 1))},
         "crowds": crowds, "pedestrians": peds,
         "robot": {"pose": [*draw(_point), draw(_any_float)]},
         "goals": draw(st.lists(st.one_of(st.tuples(_coord, _coord),

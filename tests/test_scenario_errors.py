@@ -117,7 +117,7 @@ BAD: dict[str, tuple[str | bytes, str, int | None, str]] = {
     "billion_laughs": (GOOD.replace("goals:\n  - [9, 9]\n", "") + "".join(
         f"{k}: &{k} [{', '.join([f'*{p}'] * 10) if p else '1'}]\n"
         for p, k in zip(["", *"abcdef"], "abcdefg", strict=True)) + "goals: *g\n",
-        "", 25, "aliases are expanded"),
+        "", 24, "aliases are expanded"),
     "deeply_nested": (GOOD + "goals: " + "[" * 1000 + "]" * 1000 + "\n", "", 21, "levels deep"),
 }
 

@@ -29,17 +29,27 @@ from hawheel_core.scenario.convert import ConversionError, convert, pedestrian_d
 from hawheel_core.scenario.errors import Problem, ScenarioError, format_loc
 from hawheel_core.scenario.models import Scenario
 from hawheel_core.scenario.roundtrip import dump_over
-from hawheel_core.scenario.yamlio import Parsed, YamlSyntaxError, dump_yaml, line_of, parse_yaml
+from hawheel_core.scenario.yamlio import LineIndex, Parsed, YamlSyntaxError, dump_yaml, parse_yaml
 from hawheel_core.world import World
 
 #: Largest scenario file accepted [bytes].
 MAX_BYTES = 8 * 1024 * 1024
 
 
+#: Most problems listed for one file (the rest are counted in one last line).
+MAX_PROBLEMS = 1000
+
+
 def _problems(findings: list[tuple[tuple[str | int, ...], str]], parsed: Parsed | None,
               source: str) -> list[Problem]:
-    root = parsed.root if parsed is not None else None
-    return [Problem(format_loc(loc), line_of(root, loc), msg, source) for loc, msg in findings]
+    """One Problem per finding, the lines from one index of the file (built once)."""
+    index = LineIndex(parsed.root if parsed is not None else None)
+    out = [Problem(format_loc(loc), index.line(loc), msg, source)
+           for loc, msg in findings[:MAX_PROBLEMS]]
+    if len(findings) > MAX_PROBLEMS:
+        out.append(Problem("", None, f"... and {len(findings) - MAX_PROBLEMS} more problems",
+                           source))
+    return out
 
 
 def _model_in(annotation: Any) -> type[BaseModel] | None:
@@ -118,7 +128,8 @@ def _parse(text: str, source: str) -> tuple[Scenario, Parsed]:
     try:
         parsed = parse_yaml(text)
     except YamlSyntaxError as exc:
-        raise ScenarioError([Problem("", exc.line, exc.message, source)], source) from None
+        raise ScenarioError([Problem(format_loc(exc.loc), exc.line, exc.message, source)],
+                            source) from None
     return _validate(parsed.data, parsed, source), parsed
 
 

@@ -17,6 +17,7 @@ import math
 from typing import Annotated, Any, Literal
 
 import numpy as np
+import shapely
 from pydantic import (
     AfterValidator,
     BaseModel,
@@ -64,6 +65,57 @@ _LIDAR = _defaults(LidarParams)
 _MAP = _defaults(MapSpec)
 _OBST = _defaults(FixedObstacle)
 
+# --- limits: sizes that bound a file's time and memory (issue 21) ------------------------
+# Far above any real use (the thesis scenarios use horizon 20, 16 sides, < 40 vertices, < 30
+# pedestrians); each bounds one dimension of the work, see scenarios/README.md "Limits".
+
+MAX_HORIZON = 200
+"""mpc.horizon [steps]: QP size grows linearly, the dense active-set solve cubically."""
+MAX_POLYGON_SIDES = 64
+"""mpc.speed_polygon_sides, mpc.ped_sides, map.obstacles[].n_sides [vertices]."""
+MAX_POLYGON_VERTICES = 10_000
+"""Vertices of one wall or crowd polygon."""
+MAX_TOTAL_VERTICES = 30_000
+"""Vertices of all walls and crowd polygons together."""
+MAX_POLYGONS = 10_000
+"""map.walls, crowds [polygons]."""
+MAX_OBSTACLES = 1_000
+"""map.obstacles."""
+MAX_PEDESTRIANS = 500
+"""pedestrians (social force and the lidar are quadratic / linear in them per step)."""
+MAX_GOALS = 1_000
+"""goals (MPC waypoints)."""
+MAX_COUNTS = 10_000
+"""crowds[].counts: people-count samples of one crowd."""
+MAX_GRID_CELLS = 10_000_000
+"""(map.bounds extent / map.resolution) cells of the occupancy grid (float64 layers:
+80 MB each)."""
+MAX_LIDAR_BEAMS = 3_600
+"""lidar.fov / lidar.resolution beams per unit and scan."""
+MAX_SUBSTEPS = 100
+"""sim.substeps per controller step."""
+MIN_TAU = 0.01
+"""Lower bound of mpc.tau [s]."""
+MAX_DURATION = 3_600.0
+"""sim.duration [s] of simulated time."""
+MAX_STEPS = 100_000
+"""sim.duration / mpc.tau controller steps of one run."""
+MAX_ITERATIONS = 100_000_000
+"""global_planner.iterations (RRT* n_iter; the tree holds up to 2 n_iter nodes)."""
+MAX_QP_ITERATIONS = 1_000_000
+"""mpc.max_iter (QP solver iteration cap)."""
+MAX_INT = 2**63 - 1
+"""Largest id or count: a machine integer."""
+MAX_SEED = 2**64 - 1
+"""Largest seed (numpy's generators take 64-bit seeds)."""
+
+
+def _not_bool(v: Any) -> Any:
+    if isinstance(v, bool):
+        raise PydanticCustomError("bool_type", "expected the number 1, got a boolean")
+    return v
+
+
 # --- scalar and point types ---------------------------------------------------------------
 
 Num = StrictFloat
@@ -95,13 +147,33 @@ Waypoint = Annotated[tuple[Num, ...], BeforeValidator(_arity(2, 3))]
 """[x, y] or [x, y, theta]."""
 
 
+def _self_intersects(p: np.ndarray, tol: float = geometry.TOL) -> bool:
+    """``geometry.polygon_self_intersects`` in O(n log n): the degenerate-ring tests
+    (zero-length edge, collinear spike) in numpy, crossing or touching non-adjacent edges
+    by GEOS's simplicity test of the ring (shapely) instead of all pairs of edges."""
+    if len(p) > 1 and np.array_equal(p[0], p[-1]):
+        p = p[:-1]
+    if len(p) < 3:
+        return True
+    d = np.roll(p, -1, axis=0) - p
+    lengths = np.hypot(d[:, 0], d[:, 1])
+    if np.any(lengths <= tol):
+        return True
+    dn = np.roll(d, -1, axis=0)
+    cr = d[:, 0] * dn[:, 1] - d[:, 1] * dn[:, 0]
+    dot = np.sum(d * dn, axis=1)
+    if np.any((np.abs(cr) <= tol * lengths * np.roll(lengths, -1)) & (dot < 0)):
+        return True
+    return not bool(shapely.is_simple(shapely.linearrings(p)))
+
+
 def _polygon_shape(v: list[tuple[float, float]]) -> list[tuple[float, float]]:
     if len(v) < 3:
         raise PydanticCustomError(
             "polygon_vertices", f"a polygon needs at least 3 vertices, got {len(v)}"
         )
     p = np.asarray(v, dtype=float)
-    if geometry.polygon_self_intersects(p):
+    if _self_intersects(p):
         raise PydanticCustomError(
             "polygon_self_intersects", "polygon is self-intersecting or degenerate"
         )
@@ -110,8 +182,9 @@ def _polygon_shape(v: list[tuple[float, float]]) -> list[tuple[float, float]]:
     return v
 
 
-Polygon = Annotated[list[Point], AfterValidator(_polygon_shape)]
-"""Vertices [[x, y], ...] [m], at least 3, simple (not self-intersecting)."""
+Polygon = Annotated[list[Point], Field(max_length=MAX_POLYGON_VERTICES),
+                    AfterValidator(_polygon_shape)]
+"""Vertices [[x, y], ...] [m], at least 3, at most MAX_POLYGON_VERTICES, simple."""
 
 
 def _ped_id(v: Any) -> Any:
@@ -138,7 +211,7 @@ class ObstacleModel(_Model):
 
     position: Point
     radius: Num = Field(gt=0)
-    n_sides: Int = Field(_OBST["n_sides"], ge=3)
+    n_sides: Int = Field(_OBST["n_sides"], ge=3, le=MAX_POLYGON_SIDES)
 
 
 class RosMapModel(_Model):
@@ -149,9 +222,12 @@ class RosMapModel(_Model):
 
 class MapModel(_Model):
     bounds: tuple[Point, Point] = Field(description="[[xmin, ymin], [xmax, ymax]] [m]")
-    resolution: Num = Field(_MAP["resolution"], gt=0, description="Cell size [m]")
-    walls: list[Polygon] = Field(default_factory=list)
-    obstacles: list[ObstacleModel] = Field(default_factory=list)
+    resolution: Num = Field(_MAP["resolution"], gt=0, description=(
+        f"Cell size [m]; the grid (bounds extent / resolution) has at most {MAX_GRID_CELLS} "
+        "cells"))
+    walls: list[Polygon] = Field(default_factory=list, max_length=MAX_POLYGONS, description=(
+        f"Wall polygons; with the crowd polygons at most {MAX_TOTAL_VERTICES} vertices"))
+    obstacles: list[ObstacleModel] = Field(default_factory=list, max_length=MAX_OBSTACLES)
     ros_map: RosMapModel | None = None
 
 
@@ -163,7 +239,8 @@ class CrowdModel(_Model):
 
     polygon: Polygon
     probability: Num | None = Field(None, ge=0, le=1)
-    counts: list[Annotated[Int, Field(ge=0)]] | None = Field(None, min_length=1)
+    counts: list[Annotated[Int, Field(ge=0, le=MAX_INT)]] | None = Field(
+        None, min_length=1, max_length=MAX_COUNTS)
 
     @model_validator(mode="after")
     def _one_of(self) -> CrowdModel:
@@ -185,7 +262,7 @@ class ReplayModel(_Model):
         min_length=1,
         description="Dataset name in the pedestrian data directory (e.g. 'zara1') or a CSV path",
     )
-    ped_id: Int
+    ped_id: Int = Field(ge=-MAX_INT, le=MAX_INT)
     t_start: Num = 0.0
     offset: Point = (0.0, 0.0)
     rotation: Num = 0.0
@@ -266,10 +343,10 @@ class GlobalPlannerModel(_Model):
     goal_region: GoalRegionModel
     planner: Literal["rrt", "lattice"] = _GP["planner"]
     database: str = Field(_GP["database"], min_length=1)
-    iterations: Int = Field(_GP["iterations"], ge=1)
+    iterations: Int = Field(_GP["iterations"], ge=1, le=MAX_ITERATIONS)
     w_p: Num = Field(_GP["w_p"], ge=0)
     crowd_cost: Literal["exposure", "thesis"] = _GP["crowd_cost"]
-    n_sigma: Int = Field(_GP["n_sigma"], ge=1)
+    n_sigma: Int = Field(_GP["n_sigma"], ge=1, le=1000)
     goal_bias: Num = Field(_GP["goal_bias"], ge=0, le=1)
     gamma: Num | None = Field(_GP["gamma"], gt=0)
     start_speed: Num = Field(_GP["start_speed"], ge=0)
@@ -286,8 +363,8 @@ def _nonzero_eps(v: float) -> float:
 class MpcModel(_Model):
     """MpcParams (SPEC section 3), every field optional."""
 
-    tau: Num = Field(_MPC["tau"], gt=0)
-    horizon: Int = Field(_MPC["horizon"], ge=2)
+    tau: Num = Field(_MPC["tau"], ge=MIN_TAU, le=10.0, description="[s]")
+    horizon: Int = Field(_MPC["horizon"], ge=2, le=MAX_HORIZON, description="[steps]")
     eps: Annotated[Num, AfterValidator(_nonzero_eps)] = _MPC["eps"]
     q: Num = Field(_MPC["q"], ge=0)
     r: Num = Field(_MPC["r"], gt=0)
@@ -295,7 +372,7 @@ class MpcModel(_Model):
     v_max: Num = Field(_MPC["v_max"], gt=0)
     a_max: Num = Field(_MPC["a_max"], gt=0)
     speed_mode: Literal["polygon", "thesis"] = _MPC["speed_mode"]
-    speed_polygon_sides: Int = Field(_MPC["speed_polygon_sides"], ge=3)
+    speed_polygon_sides: Int = Field(_MPC["speed_polygon_sides"], ge=3, le=MAX_POLYGON_SIDES)
     soft_position: Bool = _MPC["soft_position"]
     dl_sl: Num = Field(_MPC["dl_sl"], ge=0)
     s_p: Num = Field(_MPC["s_p"], gt=0)
@@ -303,10 +380,10 @@ class MpcModel(_Model):
     dv_sl_max: Num = Field(_MPC["dv_sl_max"], ge=0)
     l1_weight: Num = Field(_MPC["l1_weight"], gt=0)
     ped_side: Num = Field(_MPC["ped_side"], gt=0)
-    ped_sides: Int = Field(_MPC["ped_sides"], ge=3)
+    ped_sides: Int = Field(_MPC["ped_sides"], ge=3, le=MAX_POLYGON_SIDES)
     v_still: Num = Field(_MPC["v_still"], ge=0)
     wall_range: Num = Field(_MPC["wall_range"], gt=0)
-    max_walls: Int = Field(_MPC["max_walls"], ge=0)
+    max_walls: Int = Field(_MPC["max_walls"], ge=0, le=MAX_POLYGONS)
     wall_margin: Num = Field(_MPC["wall_margin"], ge=0)
     ped_margin: Num = Field(_MPC["ped_margin"], ge=0)
     turn_clearance: Num = Field(_MPC["turn_clearance"], ge=0)
@@ -316,14 +393,15 @@ class MpcModel(_Model):
     goal_tolerance: Num = Field(_MPC["goal_tolerance"], gt=0)
     heading_tolerance: Num = Field(_MPC["heading_tolerance"], gt=0)
     k_theta: Num = Field(_MPC["k_theta"], gt=0)
-    max_iter: Int = Field(_MPC["max_iter"], ge=1)
+    max_iter: Int = Field(_MPC["max_iter"], ge=1, le=MAX_QP_ITERATIONS)
     time_limit: Num = Field(_MPC["time_limit"], gt=0)
     backend: str = Field(_MPC["backend"], min_length=1)
 
 
 class SimModel(_Model):
-    duration: Num = Field(_SIM["duration"], gt=0)
-    substeps: Int = Field(_SIM["substeps"], ge=1)
+    duration: Num = Field(_SIM["duration"], gt=0, le=MAX_DURATION, description=(
+        f"[s]; at most {MAX_STEPS} controller steps (duration / mpc.tau)"))
+    substeps: Int = Field(_SIM["substeps"], ge=1, le=MAX_SUBSTEPS)
     perception: Bool = _SIM["perception"]
     detector_noise: Num = Field(_SIM["detector_noise"], ge=0)
     lidar: Bool = _SIM["lidar"]
@@ -333,9 +411,10 @@ class SimModel(_Model):
 
 class LidarModel(_Model):
     fov: Num = Field(_LIDAR["fov"], gt=0, le=2 * math.pi, description="[rad]")
-    resolution: Num = Field(_LIDAR["resolution"], gt=0, description="[rad]")
-    range_max: Num = Field(_LIDAR["range_max"], gt=0, description="[m]")
-    rate_hz: Num = Field(_LIDAR["rate_hz"], gt=0, description="[Hz]")
+    resolution: Num = Field(_LIDAR["resolution"], gt=0, description=(
+        f"[rad]; at most {MAX_LIDAR_BEAMS} beams (fov / resolution)"))
+    range_max: Num = Field(_LIDAR["range_max"], gt=0, le=1000.0, description="[m]")
+    rate_hz: Num = Field(_LIDAR["rate_hz"], gt=0, le=1000.0, description="[Hz]")
 
 
 # --- the whole file -------------------------------------------------------------------------
@@ -348,16 +427,18 @@ class Scenario(_Model):
         **_STRICT, title="hawheel scenario", json_schema_extra={"$id": "hawheel-scenario-v1"}
     )
 
-    version: Literal[1]
+    version: Annotated[Literal[1], BeforeValidator(_not_bool)]
     name: str = ""
     description: str = Field("", description="What the scenario must show")
-    seed: Int = Field(0, ge=0)
+    seed: Int = Field(0, ge=0, le=MAX_SEED)
     map: MapModel
-    crowds: list[CrowdModel] = Field(default_factory=list)
-    pedestrians: list[PedestrianModel] = Field(default_factory=list)
+    crowds: list[CrowdModel] = Field(default_factory=list, max_length=MAX_POLYGONS)
+    pedestrians: list[PedestrianModel] = Field(default_factory=list,
+                                               max_length=MAX_PEDESTRIANS)
     robot: RobotModel
     goals: list[Waypoint] = Field(
-        default_factory=list, description="MPC waypoints [x, y] or [x, y, theta]"
+        default_factory=list, max_length=MAX_GOALS,
+        description="MPC waypoints [x, y] or [x, y, theta]"
     )
     global_planner: GlobalPlannerModel | None = None
     mpc: MpcModel = Field(default_factory=MpcModel)

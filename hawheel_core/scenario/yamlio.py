@@ -11,7 +11,10 @@ from dataclasses import dataclass
 from typing import Any
 
 import yaml
+from yaml.composer import Composer
+from yaml.constructor import SafeConstructor
 from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from yaml.resolver import Resolver
 
 Loc = tuple[str | int, ...]
 
@@ -19,10 +22,12 @@ Loc = tuple[str | int, ...]
 class YamlSyntaxError(Exception):
     """A YAML syntax error with its 1-based line (None when unknown)."""
 
-    def __init__(self, line: int | None, message: str) -> None:
+    def __init__(self, line: int | None, message: str, loc: tuple = ()) -> None:
         super().__init__(message)
         self.line = line
         self.message = message
+        self.loc = loc
+        """Field path of the offending value, when known."""
 
 
 @dataclass(frozen=True)
@@ -35,22 +40,74 @@ class Parsed:
 
 #: Deepest nesting of collections accepted (a scenario needs about 5).
 MAX_DEPTH = 100
+#: Most values (YAML nodes: numbers, strings, lists, mappings) in one file, counted while
+#: composing so a huge file stops early (30,000 wall vertices need 90,000).
+MAX_FILE_NODES = 100_000
 
 
-class _Loader(yaml.SafeLoader):
-    """SafeLoader that refuses absurd nesting before Python's recursion limit does."""
+class _DepthLimit:
+    """Refuses absurd nesting while composing, before Python's recursion limit does."""
 
     _depth = 0
+    _count = 0
+    _path: list | None = None
 
     def compose_node(self, parent: Node | None, index: Any) -> Node:
+        if self._path is None:
+            self._path = []
         self._depth += 1
+        self._count += 1
+        if isinstance(index, ScalarNode):
+            self._path.append(index.value)
+        elif isinstance(index, int) and not isinstance(index, bool):
+            self._path.append(index)
+        else:
+            self._path.append(None)  # a mapping key, or the root
         try:
             if self._depth > MAX_DEPTH:
                 mark = self.peek_event().start_mark
                 raise YamlSyntaxError(mark.line + 1, f"nested more than {MAX_DEPTH} levels deep")
-            return super().compose_node(parent, index)
+            if self._count > MAX_FILE_NODES:
+                mark = self.peek_event().start_mark
+                loc = tuple(p for p in self._path if p is not None)
+                raise YamlSyntaxError(mark.line + 1, f"more than {MAX_FILE_NODES} values in the "
+                                      "file", loc)
+            return Composer.compose_node(self, parent, index)
         finally:
             self._depth -= 1
+            self._path.pop()
+
+
+class _PyLoader(_DepthLimit, yaml.SafeLoader):
+    """Pure-Python SafeLoader with the depth limit (used when libyaml is missing)."""
+
+
+try:
+    from yaml._yaml import CParser
+
+    class _CLoader(_DepthLimit, Composer, CParser, SafeConstructor, Resolver):
+        """libyaml's scanner and parser (C, ~3x faster on big files) with PyYAML's own
+        composer (so the depth limit applies: libyaml's composer recurses in C) and the
+        safe constructor: ``safe_load`` semantics."""
+
+        def __init__(self, stream: str) -> None:
+            CParser.__init__(self, stream)
+            Composer.__init__(self)
+            SafeConstructor.__init__(self)
+            Resolver.__init__(self)
+
+        # CParser defines these in C; take the Python composer's.
+        get_single_node = Composer.get_single_node
+        compose_document = Composer.compose_document
+        compose_scalar_node = Composer.compose_scalar_node
+        compose_sequence_node = Composer.compose_sequence_node
+        compose_mapping_node = Composer.compose_mapping_node
+        check_node = Composer.check_node
+        get_node = Composer.get_node
+
+    _Loader: type = _CLoader
+except ImportError:  # pragma: no cover - pyyaml without libyaml
+    _Loader = _PyLoader
 
 
 def _flow_depth_check(text: str) -> None:
@@ -99,6 +156,10 @@ def _parse_yaml(text: str) -> Parsed:
     try:
         loader = _Loader(text)  # the reader checks the characters here
         root = loader.get_single_node()
+        dups: list[tuple[Loc, int]] = []
+        if root is not None:
+            _check_size(root)
+            _find_duplicates(root, (), dups, set())
         data = None if root is None else loader.construct_document(root)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
@@ -115,16 +176,12 @@ def _parse_yaml(text: str) -> Parsed:
     finally:
         if loader is not None:
             loader.dispose()
-    dups: list[tuple[Loc, int]] = []
-    if root is not None:
-        _check_size(root)
-        _find_duplicates(root, (), dups, set())
     return Parsed(data, root, tuple(dups))
 
 
 #: Most nodes a document may hold once its aliases are expanded (a "billion laughs"
 #: file is tiny on disk but would make validation iterate for ever).
-MAX_NODES = 1_000_000
+MAX_NODES = 200_000
 
 
 def _check_size(root: Node) -> None:
@@ -159,6 +216,12 @@ def _key(node: Node) -> Any:
     return node.value if isinstance(node, ScalarNode) else None
 
 
+_INT_TAG = "tag:yaml.org,2002:int"
+#: Longest integer literal read (a 64-bit integer has 19 digits; a huge one would take
+#: quadratic time to convert, and Python refuses over 4,300 digits).
+MAX_INT_CHARS = 100
+
+
 def _find_duplicates(node: Node, loc: Loc, out: list, seen: set[int]) -> None:
     if id(node) in seen:  # aliases may share nodes
         return
@@ -174,30 +237,55 @@ def _find_duplicates(node: Node, loc: Loc, out: list, seen: set[int]) -> None:
     elif isinstance(node, SequenceNode):
         for i, item in enumerate(node.value):
             _find_duplicates(item, loc + (i,), out, seen)
+    elif node.tag == _INT_TAG and len(node.value) > MAX_INT_CHARS:
+        raise YamlSyntaxError(node.start_mark.line + 1, f"integer of {len(node.value)} "
+                              f"characters; at most {MAX_INT_CHARS}", loc)
+
+
+class LineIndex:
+    """Field path -> 1-based line, for one parsed file: each mapping's keys are indexed
+    once (on first use), so looking up k errors costs O(k depth), not O(k file size)."""
+
+    def __init__(self, root: Node | None) -> None:
+        self.root = root
+        self._maps: dict[int, dict[str, tuple[Node, Node]]] = {}
+
+    def _keys(self, node: MappingNode) -> dict[str, tuple[Node, Node]]:
+        keys = self._maps.get(id(node))
+        if keys is None:
+            keys = {}
+            for k, v in node.value:
+                name = _key(k)
+                if name is not None:
+                    keys.setdefault(str(name), (k, v))
+            self._maps[id(node)] = keys
+        return keys
+
+    def line(self, loc: Loc) -> int | None:
+        """1-based line of the deepest node along ``loc`` (the parent when a key is missing)."""
+        if self.root is None:
+            return None
+        node: Node = self.root
+        line = node.start_mark.line + 1
+        for part in loc:
+            if isinstance(node, MappingNode):
+                hit = self._keys(node).get(str(part))
+                if hit is None:
+                    return line
+                node, line = hit[1], hit[0].start_mark.line + 1
+            elif isinstance(node, SequenceNode) and isinstance(part, int):
+                if not 0 <= part < len(node.value):
+                    return line
+                node = node.value[part]
+                line = node.start_mark.line + 1
+            else:
+                return line
+        return line
 
 
 def line_of(root: Node | None, loc: Loc) -> int | None:
-    """1-based line of the deepest node along ``loc`` (the parent when a key is missing)."""
-    if root is None:
-        return None
-    node: Node = root
-    line = node.start_mark.line + 1
-    for part in loc:
-        if isinstance(node, MappingNode):
-            for k, v in node.value:
-                if _key(k) == str(part):
-                    node, line = v, k.start_mark.line + 1
-                    break
-            else:
-                return line
-        elif isinstance(node, SequenceNode) and isinstance(part, int):
-            if not 0 <= part < len(node.value):
-                return line
-            node = node.value[part]
-            line = node.start_mark.line + 1
-        else:
-            return line
-    return line
+    """1-based line of the deepest node along ``loc`` (one look-up; see LineIndex)."""
+    return LineIndex(root).line(loc)
 
 
 # --- dumping ----------------------------------------------------------------------------------
