@@ -33,6 +33,8 @@ violation + failed (the thesis's problem had no solution). ``collisions`` is the
 number of contact starts: the simulator's sub-step events, or, for traces without
 them, the rising edges found at the logged steps, whichever is larger.
 Undefined values (no pedestrian, goal not reached) are None, so the dict is JSON.
+With ``sim.perception`` the ``perception`` object holds the tracking quality (``mot.py``:
+``mota``, ``motp_m``, ``id_switches``, ``pos_rmse_m``, ``vel_rmse_mps`` and the counts).
 """
 
 from __future__ import annotations
@@ -187,7 +189,7 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     def rms(a: np.ndarray) -> float | None:
         return _f(np.sqrt(np.mean(a * a))) if len(a) else 0.0
 
-    return {
+    out = {
         "scenario": world.name,
         "seed": int(trace.seed),
         "steps": k,
@@ -223,6 +225,10 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "mpc_step_ms_p99": _f(np.percentile(ms, 99)) if len(ms) else None,
         "mpc_step_ms_max": _f(np.max(ms)) if len(ms) else None,
     }
+    if world.sim.perception:  # tracking quality against the ground truth (mot.py)
+        from hawheel_core import mot
+        out["perception"] = mot.perception_metrics(trace, float(world.lidar.range_max))
+    return out
 
 
 __all__ = ["ACC_TOL", "LIMIT_TOL", "SLACK_EPS", "compute_metrics", "p_box_distance",

@@ -1,0 +1,148 @@
+"""Tracking quality against ground truth: CLEAR-MOT and estimation errors per run.
+
+CLEAR-MOT (Bernardin and Stiefelhagen 2008), frame by frame with the match threshold
+``max_dist`` [m]:
+1. a ground-truth person o kept matched to the hypothesis h of the previous frame
+   while both are present and ``|o - h| <= max_dist``;
+2. the remaining people and hypotheses are matched by least total distance
+   (``linear_sum_assignment``) among pairs within ``max_dist``;
+3. a match (o, h) whose h differs from the last hypothesis o was ever matched to is an
+   identity switch; unmatched people are misses (FN), unmatched hypotheses false
+   positives (FP).
+``MOTA = 1 - (FN + FP + IDSW) / GT`` (GT: people present over all frames; None when no
+person was ever present), ``MOTP`` the mean distance of the matches [m]. Position and
+velocity RMSE are over the matches: ``sqrt(mean |p_h - p_o|^2)``, likewise for velocity.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from hawheel_core.trace import Trace
+
+#: Match threshold [m] of CLEAR-MOT (a body diameter; 0.1 .. 2).
+MATCH_DIST_M = 0.5
+
+
+@dataclass(frozen=True)
+class MotResult:
+    """CLEAR-MOT counts and errors of a sequence of frames."""
+
+    gt: int
+    matches: int
+    misses: int
+    false_positives: int
+    id_switches: int
+    dist_sum: float
+    pos_sq_sum: float
+    vel_sq_sum: float
+
+    @property
+    def mota(self) -> float | None:
+        """1 - (FN + FP + IDSW) / GT, None without ground truth."""
+        if self.gt == 0:
+            return None
+        return 1.0 - (self.misses + self.false_positives + self.id_switches) / self.gt
+
+    @property
+    def motp_m(self) -> float | None:
+        """Mean match distance [m], None without matches."""
+        return self.dist_sum / self.matches if self.matches else None
+
+    @property
+    def pos_rmse_m(self) -> float | None:
+        return float(np.sqrt(self.pos_sq_sum / self.matches)) if self.matches else None
+
+    @property
+    def vel_rmse_mps(self) -> float | None:
+        return float(np.sqrt(self.vel_sq_sum / self.matches)) if self.matches else None
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        """The JSON fields (``hawheel run``'s ``perception`` object)."""
+        return {"mota": self.mota, "motp_m": self.motp_m, "id_switches": self.id_switches,
+                "pos_rmse_m": self.pos_rmse_m, "vel_rmse_mps": self.vel_rmse_mps,
+                "gt": self.gt, "matches": self.matches, "misses": self.misses,
+                "false_positives": self.false_positives}
+
+
+def _match_frame(gt_ids: np.ndarray, gt_pos: np.ndarray, hyp_ids: np.ndarray,
+                 hyp_pos: np.ndarray, prev: dict[int, int], max_dist: float
+                 ) -> list[tuple[int, int, float]]:
+    """Matches (gt index, hyp index, distance) of one frame (module docstring, 1-2)."""
+    d = np.linalg.norm(gt_pos[:, None, :] - hyp_pos[None, :, :], axis=2)
+    out = []
+    g_used = np.zeros(len(gt_ids), dtype=bool)
+    h_used = np.zeros(len(hyp_ids), dtype=bool)
+    hyp_index = {int(h): i for i, h in enumerate(hyp_ids)}
+    for gi, o in enumerate(gt_ids):
+        hi = hyp_index.get(prev.get(int(o), -1))
+        if hi is not None and not h_used[hi] and d[gi, hi] <= max_dist:
+            out.append((gi, hi, float(d[gi, hi])))
+            g_used[gi] = h_used[hi] = True
+    gi_f, hi_f = np.flatnonzero(~g_used), np.flatnonzero(~h_used)
+    if len(gi_f) and len(hi_f):
+        sub = d[np.ix_(gi_f, hi_f)]
+        cost = np.where(sub <= max_dist, sub, 1e6)
+        rows, cols = linear_sum_assignment(cost)
+        for r, c in zip(rows, cols, strict=True):
+            if sub[r, c] <= max_dist:
+                out.append((int(gi_f[r]), int(hi_f[c]), float(sub[r, c])))
+    return out
+
+
+def clear_mot(frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray,
+                                 np.ndarray]], max_dist: float = MATCH_DIST_M) -> MotResult:
+    """CLEAR-MOT over frames of (gt ids (g,), gt pos (g, 2), gt vel (g, 2), hyp ids (h,),
+    hyp pos (h, 2), hyp vel (h, 2)) (module docstring)."""
+    prev: dict[int, int] = {}   # last frame's matches
+    last: dict[int, int] = {}   # the hypothesis each person was last matched to, ever
+    gt = matches = fn = fp = idsw = 0
+    dsum = psq = vsq = 0.0
+    for g_ids, g_pos, g_vel, h_ids, h_pos, h_vel in frames:
+        m = _match_frame(np.asarray(g_ids), np.asarray(g_pos, float).reshape(-1, 2),
+                         np.asarray(h_ids), np.asarray(h_pos, float).reshape(-1, 2),
+                         prev, max_dist)
+        gt += len(g_ids)
+        matches += len(m)
+        fn += len(g_ids) - len(m)
+        fp += len(h_ids) - len(m)
+        prev = {}
+        for gi, hi, dist in m:
+            o, h = int(g_ids[gi]), int(h_ids[hi])
+            if o in last and last[o] != h:
+                idsw += 1
+            last[o] = prev[o] = h
+            dsum += dist
+            psq += dist * dist
+            dv = np.asarray(h_vel[hi], float) - np.asarray(g_vel[gi], float)
+            vsq += float(dv @ dv)
+    return MotResult(gt, matches, fn, fp, idsw, dsum, psq, vsq)
+
+
+def trace_frames(trace: Trace, range_max: float) -> list[tuple[np.ndarray, ...]]:
+    """Frames of a run with perception: the people present within ``range_max`` [m] of
+    the chair (ground truth, index = id) against the confirmed tracks of each step."""
+    frames = []
+    pose = np.asarray(trace.pose)
+    tid = np.asarray(trace.track_ids)
+    for k in range(len(pose)):
+        p, v = trace.ped_pos[k], trace.ped_vel[k]
+        ok = np.all(np.isfinite(p), axis=1)
+        ok &= np.hypot(p[:, 0] - pose[k, 0], p[:, 1] - pose[k, 1]) <= range_max
+        g = np.flatnonzero(ok)
+        h = np.flatnonzero(tid[k] >= 0) if k < len(tid) else np.zeros(0, dtype=int)
+        frames.append((g, p[g], v[g], tid[k][h] if len(h) else np.zeros(0, dtype=int),
+                       trace.track_pos[k][h] if len(h) else np.zeros((0, 2)),
+                       trace.track_vel[k][h] if len(h) else np.zeros((0, 2))))
+    return frames
+
+
+def perception_metrics(trace: Trace, range_max: float) -> dict[str, float | int | None]:
+    """``hawheel run``'s ``perception`` object of a run with ``sim.perception``."""
+    return clear_mot(trace_frames(trace, range_max)).as_dict()
+
+
+__all__ = ["MATCH_DIST_M", "MotResult", "clear_mot", "perception_metrics", "trace_frames"]
