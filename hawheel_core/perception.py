@@ -66,18 +66,17 @@ def clusters(points: np.ndarray, ranges: np.ndarray, resolution: float,
              jump_min: float) -> list[np.ndarray]:
     """Clusters of one unit's hits, points (B, 2) in beam order (NaN = no hit)."""
     ok = np.all(np.isfinite(points), axis=1)
-    d = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    jump = jump_min + 2.0 * np.nan_to_num(ranges[1:], posinf=0.0) * np.sin(resolution)
-    brk = ~(ok[1:] & ok[:-1] & (d <= jump))
-    starts = np.concatenate([[0], np.flatnonzero(brk) + 1])
-    ends = np.concatenate([starts[1:], [len(points)]])
-    out = []
-    for a, b in zip(starts, ends, strict=True):
-        c = points[a:b]
-        c = c[np.all(np.isfinite(c), axis=1)]
-        if len(c):
-            out.append(c)
-    return out
+    if not ok.any():
+        return []
+    with np.errstate(invalid="ignore"):
+        d = np.hypot(*np.diff(points, axis=0).T)
+        jump = jump_min + 2.0 * np.nan_to_num(ranges[1:], posinf=0.0) * np.sin(resolution)
+        link = ok[1:] & ok[:-1] & (d <= jump)
+    before = np.concatenate([[False], link])   # linked to the previous beam
+    after = np.concatenate([link, [False]])    # linked to the next beam
+    starts = np.flatnonzero(ok & ~before)
+    ends = np.flatnonzero(ok & ~after) + 1
+    return [points[a:b] for a, b in zip(starts, ends, strict=True)]
 
 
 def _chord_dist(c: np.ndarray) -> np.ndarray:
@@ -101,18 +100,38 @@ def is_blob(c: np.ndarray, pp: PerceptionParams) -> bool:
 def fit_disc(c: np.ndarray, sensor: np.ndarray, radius: float = BODY_RADIUS_M,
              iters: int = 10) -> np.ndarray:
     """Centre (2,) of the circle of given radius that best fits the points (n, 2)."""
-    m = c.mean(axis=0)
-    u = m - sensor
-    u = u / max(np.hypot(*u), 1e-9)
-    x = m + 0.5 * radius * u
+    return fit_discs([c], np.asarray(sensor, float)[None], radius, iters)[0]
+
+
+def fit_discs(cs: list[np.ndarray], sensors: np.ndarray, radius: float = BODY_RADIUS_M,
+              iters: int = 10) -> np.ndarray:
+    """Centres (m, 2) of the known-radius circles fitting each cluster of ``cs`` (step 3):
+    Gauss-Newton on ``sum (|p - c| - r)^2``, all clusters at once (padded, weight 0)."""
+    m = len(cs)
+    if m == 0:
+        return np.zeros((0, 2))
+    n = max(len(c) for c in cs)
+    pts = np.zeros((m, n, 2))
+    wt = np.zeros((m, n))
+    for i, c in enumerate(cs):
+        pts[i, :len(c)] = c
+        wt[i, :len(c)] = 1.0
+    mean = (pts * wt[..., None]).sum(axis=1) / wt.sum(axis=1)[:, None]
+    u = mean - sensors
+    u /= np.maximum(np.hypot(u[:, 0], u[:, 1]), 1e-9)[:, None]
+    x = mean + 0.5 * radius * u
     for _ in range(iters):
-        d = x - c
-        n = np.maximum(np.linalg.norm(d, axis=1), 1e-9)
-        res = n - radius
-        jac = d / n[:, None]
-        step, *_ = np.linalg.lstsq(jac, -res, rcond=None)
+        d = x[:, None, :] - pts
+        nrm = np.maximum(np.hypot(d[..., 0], d[..., 1]), 1e-9)
+        res = (nrm - radius) * wt
+        jx, jy = d[..., 0] / nrm * wt, d[..., 1] / nrm * wt
+        a, b_, c_ = (jx * jx).sum(1), (jx * jy).sum(1), (jy * jy).sum(1)
+        gx, gy = -(jx * res).sum(1), -(jy * res).sum(1)
+        det = a * c_ - b_ * b_
+        det = np.where(np.abs(det) < 1e-12, np.inf, det)
+        step = np.stack([(c_ * gx - b_ * gy) / det, (a * gy - b_ * gx) / det], axis=1)
         x = x + step
-        if np.hypot(*step) < 1e-6:
+        if np.abs(step).max() < 1e-7:
             break
     return x
 
@@ -200,6 +219,7 @@ def extract(scan: Scan, fixed_pos: np.ndarray | None = None,
     kw = (np.zeros((0, 2, 2)) if known_walls is None
           else np.asarray(known_walls, float).reshape(-1, 2, 2))
     blobs: list[np.ndarray] = []
+    blob_sensor: list[np.ndarray] = []
     segs: list[np.ndarray] = []
     for u in range(scan.points.shape[0]):
         pts = scan.points[u]
@@ -214,12 +234,14 @@ def extract(scan: Scan, fixed_pos: np.ndarray | None = None,
             pieces = [c] if is_blob(c, pp) else split_bodies(c, scan.origin[u], pp)
             if pieces is not None:
                 if not on_fixed:
-                    blobs.extend(fit_disc(p, scan.origin[u]) for p in pieces)
+                    blobs.extend(pieces)
+                    blob_sensor.extend([scan.origin[u]] * len(pieces))
                 continue
             if on_fixed:
                 continue
             segs.extend(split_segments(c, pp.split_tol, pp.min_segment_points))
-    centres = _merge_blobs(blobs, pp.merge_dist)
+    fitted = fit_discs(blobs, np.asarray(blob_sensor, float).reshape(-1, 2))
+    centres = _merge_blobs(list(fitted), pp.merge_dist)
     seg_arr = np.asarray(segs, dtype=float).reshape(-1, 2, 2)
     if len(centres) and len(seg_arr):  # a body's edge seen by one unit only is no wall
         d = np.linalg.norm(seg_arr[:, :, None, :] - centres[None, None], axis=3)
@@ -229,15 +251,18 @@ def extract(scan: Scan, fixed_pos: np.ndarray | None = None,
 
 
 def _merge_blobs(blobs: list[np.ndarray], dist: float) -> np.ndarray:
-    out: list[list[np.ndarray]] = []
-    for b in blobs:
-        for group in out:
-            if np.hypot(*(np.mean(group, axis=0) - b)) < dist:
-                group.append(b)
+    """Greedy groups of centres closer than ``dist`` to their group's mean, averaged."""
+    sums: list[list[float]] = []
+    for bx, by in blobs:
+        for g in sums:
+            if np.hypot(g[0] / g[2] - bx, g[1] / g[2] - by) < dist:
+                g[0] += bx
+                g[1] += by
+                g[2] += 1.0
                 break
         else:
-            out.append([b])
-    return np.asarray([np.mean(g, axis=0) for g in out], dtype=float).reshape(-1, 2)
+            sums.append([float(bx), float(by), 1.0])
+    return np.array([[g[0] / g[2], g[1] / g[2]] for g in sums], dtype=float).reshape(-1, 2)
 
 
 def segments_to_polygons(segments: np.ndarray, robot_xy: np.ndarray,
@@ -264,6 +289,7 @@ __all__ = [
     "clusters",
     "extract",
     "fit_disc",
+    "fit_discs",
     "is_blob",
     "known_wall_points",
     "split_bodies",

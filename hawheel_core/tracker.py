@@ -156,14 +156,14 @@ def assign(cost: np.ndarray) -> list[tuple[int, int]]:
 
 def _update(x: np.ndarray, p: np.ndarray, z: np.ndarray, r2: float
             ) -> tuple[np.ndarray, np.ndarray]:
-    h = np.zeros((2, 4))
-    h[0, 0] = h[1, 1] = 1.0
-    s = p[:2, :2] + r2 * np.eye(2)
-    k = p[:, :2] @ np.linalg.inv(s)
-    x = x + k @ (z - x[:2])
-    a = np.eye(4) - k @ h
-    p = a @ p @ a.T + r2 * (k @ k.T)
-    return x, 0.5 * (p + p.T)
+    """Kalman updates of states (k, 4), covariances (k, 4, 4) with positions z (k, 2)."""
+    s = p[:, :2, :2] + r2 * np.eye(2)
+    k = p[:, :, :2] @ np.linalg.inv(s)                     # (k, 4, 2)
+    x = x + np.einsum("kij,kj->ki", k, z - x[:, :2])
+    a = np.broadcast_to(np.eye(4), p.shape).copy()
+    a[:, :, :2] -= k
+    p = a @ p @ a.transpose(0, 2, 1) + r2 * (k @ k.transpose(0, 2, 1))
+    return x, 0.5 * (p + p.transpose(0, 2, 1))
 
 
 def seen_through(pos: np.ndarray, scan: Scan, margin: float) -> np.ndarray:
@@ -199,9 +199,10 @@ def step(st: TrackerState, detections: np.ndarray, dt: float,
     hit = np.zeros(n, dtype=bool)
     used = np.zeros(len(z), dtype=bool)
     r2 = tp.meas_std ** 2
-    for i, k in pairs:
-        x[i], cov[i] = _update(x[i], cov[i], z[k], r2)
-        hit[i] = used[k] = True
+    if pairs:
+        ti, di = np.array(pairs).T
+        x[ti], cov[ti] = _update(x[ti], cov[ti], z[di], r2)
+        hit[ti] = used[di] = True
     sp = np.hypot(x[:, 2], x[:, 3])
     fast = sp > tp.max_speed
     x[fast, 2:] *= (tp.max_speed / sp[fast])[:, None]

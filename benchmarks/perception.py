@@ -1,0 +1,117 @@
+"""Benchmark of perception: tracking quality and the closed loop on perceived people.
+
+For each suite (default circle and square crossings, ``bench/scenes.py``) and seed, the
+scene's world runs in the simulator (``sim.py``) with ``sim.perception`` on: both TiM561
+units scan the scene, ``perception.extract`` finds the people, ``tracker.step`` tracks
+them and the MPC drives on the confirmed tracks (social-force humans that see the
+chair). Per episode: CLEAR-MOT and RMSE against the ground truth (``mot.py``), the
+outcome (success = goal reached with no contact) and the time of perception + tracking
+per scan pair, re-run on the recorded steps (the scan simulation itself not counted).
+
+Targets (issue 17): MOTA >= 0.90, velocity RMSE <= 0.15 m/s, <= 1 identity switch per
+episode on average, success >= 0.98 with 0 collisions, perception + tracking <= 2 ms per
+scan pair (median; CPU time reported too, as the wall time counts a shared machine's load).
+The last line is one JSON object.
+
+    python benchmarks/perception.py [--suites circle,square] [--seeds 20] [--first-seed 100]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import os
+import sys
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+from hawheel_core import lidar, metrics, mot, perception, sim, tracker  # noqa: E402
+from hawheel_core.bench.scenes import make_scene  # noqa: E402
+from hawheel_core.params import BODY_RADIUS_M  # noqa: E402
+
+
+def perception_ms(trace: object, world: object) -> tuple[list[float], list[float]]:
+    """Wall and CPU (thread) time [ms] of extract + tracker step for each recorded step's
+    scan (CPU time: what it costs on an unloaded core; wall time counts the load)."""
+    segs = lidar.walls_to_segments(tuple(world.map.walls))
+    st = tracker.TrackerState()
+    tau = float(world.mpc.tau)
+    out, cpu = [], []
+    for k in range(len(trace.t)):
+        p = trace.ped_pos[k]
+        sc = lidar.scan(trace.pose[k], world.robot.vehicle, world.lidar, segs, p,
+                        np.full(len(p), BODY_RADIUS_M))
+        t0, c0 = time.perf_counter(), time.thread_time()
+        blobs, _ = perception.extract(sc, resolution=world.lidar.resolution, known_walls=segs)
+        st = tracker.step(st, blobs, tau, scan=sc)
+        out.append((time.perf_counter() - t0) * 1e3)
+        cpu.append((time.thread_time() - c0) * 1e3)
+    return out, cpu
+
+
+def episode(suite: str, seed: int) -> dict:
+    scene = make_scene(suite, seed)
+    w = scene.world
+    w = dataclasses.replace(w, sim=dataclasses.replace(w.sim, perception=True, lidar=False))
+    tr = sim.simulate(w, np.random.default_rng(seed))
+    m = metrics.compute_metrics(tr, w)
+    p = mot.perception_metrics(tr, float(w.lidar.range_max))
+    ms, cpu = perception_ms(tr, w)
+    return {"suite": suite, "seed": seed, "success": bool(m["success"]),
+            "collisions": int(m["collisions"]), **p, "ms": ms, "cpu_ms": cpu}
+
+
+def summarise(rows: list[dict]) -> dict:
+    def mean(key: str) -> float | None:
+        v = [r[key] for r in rows if r[key] is not None]
+        return float(np.mean(v)) if v else None
+
+    gt = sum(r["gt"] for r in rows)
+    bad = sum(r["misses"] + r["false_positives"] + r["id_switches"] for r in rows)
+    ms = np.concatenate([r["ms"] for r in rows]) if rows else np.zeros(0)
+    cpu = np.concatenate([r["cpu_ms"] for r in rows]) if rows else np.zeros(0)
+    return {
+        "episodes": len(rows),
+        "mota": 1.0 - bad / gt if gt else None,
+        "motp_m": mean("motp_m"),
+        "id_switches_per_episode": mean("id_switches"),
+        "pos_rmse_m": mean("pos_rmse_m"),
+        "vel_rmse_mps": mean("vel_rmse_mps"),
+        "success": mean("success"),
+        "collisions": int(sum(r["collisions"] for r in rows)),
+        "perception_ms_median": float(np.median(ms)) if len(ms) else None,
+        "perception_ms_p95": float(np.percentile(ms, 95)) if len(ms) else None,
+        "perception_cpu_ms_median": float(np.median(cpu)) if len(cpu) else None,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--suites", default="circle,square")
+    ap.add_argument("--seeds", type=int, default=20)
+    ap.add_argument("--first-seed", type=int, default=100)
+    args = ap.parse_args()
+    out: dict = {"seeds": [args.first_seed, args.first_seed + args.seeds - 1],
+                 "load": os.getloadavg()[0]}
+    for suite in args.suites.split(","):
+        rows = []
+        for s in range(args.first_seed, args.first_seed + args.seeds):
+            r = episode(suite, s)
+            rows.append(r)
+            print(f"{suite} seed {s}: success {r['success']} contacts {r['collisions']} "
+                  f"MOTA {r['mota']:.3f} IDSW {r['id_switches']} vel RMSE "
+                  f"{r['vel_rmse_mps']:.3f} m/s, perception {np.median(r['ms']):.2f} ms "
+                  f"(CPU {np.median(r['cpu_ms']):.2f} ms)",
+                  file=sys.stderr, flush=True)
+        out[suite] = summarise(rows)
+        print(suite, json.dumps(out[suite]), flush=True)
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
