@@ -20,12 +20,16 @@ left out.
 
 from __future__ import annotations
 
+import io
+import math
 import os
+import warnings
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 
+from hawheel_core.fileio import read_regular_file
 from hawheel_core.world import ReplayTrack
 
 #: Scene names (CSV file stems).
@@ -56,6 +60,55 @@ def data_dir() -> Path:
 
 _CACHE: dict[str, Scene] = {}
 
+#: Largest track CSV read [bytes] (the largest shipped scene, univ_students001, is 0.55 MB).
+MAX_CSV_BYTES = 16 * 1024 * 1024
+
+
+def read_tracks_csv(path: str | os.PathLike, what: str = "") -> np.ndarray:
+    """Rows (m, 4) t, ped_id, x, y of a CSV with one header line; finite numbers.
+
+    The file must be a regular file of at most MAX_CSV_BYTES. Errors are ValueError
+    (``fileio.FileError`` for the file itself) naming the file, ``what`` (e.g. the
+    scenario field) and the first bad line, never the file's content.
+    """
+    raw = read_regular_file(path, MAX_CSV_BYTES, what)
+    head = f"{what}: {path}" if what else str(path)
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError as exc:
+        line = raw.count(b"\n", 0, exc.start) + 1
+        raise ValueError(f"{head}: not UTF-8 text (line {line})") from None
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # "input contained no data"
+            rows = np.loadtxt(io.StringIO(text), delimiter=",", skiprows=1, ndmin=2,
+                              dtype=float)
+    except ValueError:
+        rows = None
+    if rows is not None and rows.size == 0:
+        raise ValueError(f"{head}: no rows after the header line")
+    if rows is None or rows.shape[1] != 4 or not np.all(np.isfinite(rows)):
+        line = _first_bad_line(text)
+        where = f" (line {line})" if line else ""
+        raise ValueError(f"{head}: not a CSV of finite numbers t,ped_id,x,y after one "
+                         f"header line{where}") from None
+    return rows
+
+
+def _first_bad_line(text: str) -> int | None:
+    """1-based line of the first data row that is not 4 finite numbers."""
+    for i, line in enumerate(text.splitlines()[1:], start=2):
+        if not line.strip():
+            continue
+        parts = line.split(",")
+        try:
+            ok = len(parts) == 4 and all(math.isfinite(float(p)) for p in parts)
+        except ValueError:
+            ok = False
+        if not ok:
+            return i
+    return None
+
 
 def load_scene(name: str) -> Scene:
     """Rows of a scene by name (or a path to a CSV with the same columns)."""
@@ -65,16 +118,11 @@ def load_scene(name: str) -> Scene:
     key = str(path.resolve()) if path.exists() else str(path)
     if key in _CACHE:
         return _CACHE[key]
-    if not path.is_file():
+    if not path.exists():
         raise FileNotFoundError(
             f"pedestrian data {name!r} not found at {path} (scenes: {', '.join(SCENES)}; "
             f"set {ENV_VAR} to the folder of the CSVs)")
-    try:
-        raw = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    except ValueError as exc:
-        raise ValueError(f"{path}: not a t,ped_id,x,y CSV ({exc})") from exc
-    if raw.shape[1] != 4:
-        raise ValueError(f"{path}: expected 4 columns t,ped_id,x,y, got {raw.shape[1]}")
+    raw = read_tracks_csv(path)
     order = np.lexsort((raw[:, 0], raw[:, 1]))
     raw = raw[order]
     scene = Scene(t=raw[:, 0].copy(), ped_id=raw[:, 1].astype(np.int64), x=raw[:, 2].copy(),
@@ -168,6 +216,7 @@ __all__ = [
     "data_dir",
     "densest_window",
     "load_scene",
+    "read_tracks_csv",
     "presence",
     "track_ids_in_window",
     "tracks_in_window",

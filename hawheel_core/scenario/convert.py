@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hawheel_core import crowd, geometry, maps
+from hawheel_core.fileio import FileError
 from hawheel_core.params import (
     GlobalPlannerParams,
     GoalRegion,
@@ -66,10 +67,11 @@ def resolve_replay_file(name: str, base_dir: Path) -> Path:
 
 @functools.lru_cache(maxsize=16)
 def _read_tracks(path: str, mtime_ns: int) -> np.ndarray:
-    """Rows (m, 4) t, ped_id, x, y of a CSV with a header line."""
-    rows = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2, dtype=float)
-    if rows.shape[1] != 4 or not np.all(np.isfinite(rows)):
-        raise ValueError("expected finite columns t,ped_id,x,y")
+    """Rows (m, 4) t, ped_id, x, y of a CSV with a header line (``datasets.read_tracks_csv``:
+    a regular file of bounded size, errors without the file's content)."""
+    from hawheel_core.datasets import read_tracks_csv
+
+    rows = read_tracks_csv(path)
     rows.setflags(write=False)
     return rows
 
@@ -77,12 +79,16 @@ def _read_tracks(path: str, mtime_ns: int) -> np.ndarray:
 def load_replay_track(r: ReplayModel, base_dir: Path) -> ReplayTrack:
     """The recorded track of ``r`` in the scenario frame; ValueError with a reason."""
     path = resolve_replay_file(r.file, base_dir)
-    if not path.is_file():
+    if not path.exists():
         raise ValueError(f"no pedestrian data file {r.file!r} (looked for {path})")
     try:
         rows = _read_tracks(str(path), path.stat().st_mtime_ns)
-    except (OSError, ValueError) as exc:
-        raise ValueError(f"cannot read {path}: {exc}") from None
+    except FileError as exc:
+        raise ValueError(f"cannot read {path}: {exc.reason}") from None
+    except ValueError as exc:
+        raise ValueError(str(exc)) from None
+    except OSError as exc:
+        raise ValueError(f"cannot read {path}: {exc.strerror or type(exc).__name__}") from None
     mine = rows[rows[:, 1] == r.ped_id]
     if len(mine) == 0:
         raise ValueError(f"ped_id {r.ped_id} is not in {path.name}")
