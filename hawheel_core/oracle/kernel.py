@@ -1,0 +1,419 @@
+"""Compiled space-time A* of the oracle (issue 22) and its contact test.
+
+The chair moves as the benchmark's loop moves it: per control step k (period tau) a
+constant command (v_k, w_k), integrated exactly in ``substeps`` sub-steps
+(``vehicle.integrate_unicycle``'s chord form); contacts are decided at every sub-step
+against the people interpolated linearly over the step and the walls, as
+``bench/episode.py`` decides them (footprint rectangle against body discs, separating
+axes against convex wall polygons), with a signed ``margin`` [m] added to the body
+radius and to the footprint's half-sizes (> 0 conservative, < 0 relaxed). The
+conservative check (``sweep``) also covers the time between its instants
+(:func:`step_free`), so its trajectories touch no one at any instant.
+
+Search state: exact (x, y, theta) of C, speed index i (v = i dv) and depth k (t = k tau).
+A successor changes i by one of ``dvi`` and takes a turn rate from ``omegas``; P's speed
+``sqrt(v^2 + eps^2 w^2)`` is kept <= ``vp_max``. States are pruned to the first one
+reaching a cell (x, y, theta, i, k) of size ``cell`` x ``cell`` x 2 pi / ``n_theta`` (the
+hybrid-A* resolution). Cost = arrival time; the heuristic is the time to cover the
+distance to the goal disc from speed |v| at acceleration ``a_h`` up to ``v_h``
+(admissible: it ignores heading and people). Expansion is in f order, so the first goal
+state popped is the fastest of the lattice.
+
+Kernels take three named tuples: :class:`Bodies` (the scene, per episode),
+:class:`Chair` (footprint and loop timing) and :class:`Lattice` (the search's
+resolution and limits).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from hawheel_core.jit import njit
+
+
+class Bodies(NamedTuple):
+    """The scene's obstacles."""
+
+    ped: np.ndarray
+    """(K + 1, J, 2) [m] people's centres at the steps, NaN while absent."""
+    wall_xy: np.ndarray
+    """(n, 2) [m] vertices of the convex wall polygons, concatenated."""
+    wall_ptr: np.ndarray
+    """(w + 1,) int64: polygon q is ``wall_xy[wall_ptr[q]:wall_ptr[q + 1]]``."""
+    speed: np.ndarray
+    """(K, J) [m/s] person j's speed over step k (0 while absent)."""
+
+
+class Chair(NamedTuple):
+    """Footprint, contact margin, loop timing and goal."""
+
+    half_l: float
+    """Footprint half-length [m]."""
+    half_w: float
+    """Footprint half-width [m]."""
+    offset: float
+    """Footprint centre ahead of C [m]."""
+    body_r: float
+    """Body disc radius [m]."""
+    margin: float
+    """Signed contact margin [m] (> 0 conservative, < 0 relaxed)."""
+    tau: float
+    """Control period [s]."""
+    check: int
+    """Contact instants per step (the loop integrates and checks at ``substeps``; a
+    multiple of it keeps its instants among the checked ones)."""
+    sweep: bool
+    """Also the step's start, and margins that cover the time between instants."""
+    reach: float
+    """Largest distance [m] of a footprint point from C."""
+    eps: float
+    """Distance of P ahead of C [m]."""
+    goal_x: float
+    goal_y: float
+    goal_r: float
+    """C must come within goal_r [m] of the goal."""
+
+
+class Lattice(NamedTuple):
+    """The search's controls, limits and resolution."""
+
+    dv: float
+    """Speed quantum [m/s]."""
+    v_lo: int
+    v_hi: int
+    """Speed index bounds (v = i dv)."""
+    dvi: np.ndarray
+    """(a,) int64 speed-index changes per step."""
+    omegas: np.ndarray
+    """(b,) float64 turn rates [rad/s]."""
+    vp_max: float
+    """Cap on P's speed [m/s] (inf: none)."""
+    v_h: float
+    a_h: float
+    """Speed [m/s] and acceleration [m/s^2] of the heuristic (>= the chair's)."""
+    cell: float
+    """Pruning cell side [m]."""
+    n_theta: int
+    """Pruning heading bins."""
+    max_depth: int
+    """Last step index at which the goal may be reached."""
+    max_nodes: int
+    """Node budget (the search stops undecided when it is spent)."""
+
+
+#: Search outcomes.
+FOUND, EXHAUSTED, BUDGET = 0, 1, 2
+
+
+@njit
+def _wrap(a: float) -> float:
+    """Angle wrapped to (-pi, pi] as ``vehicle.wrap_angle``."""
+    a = math.pi - ((math.pi - a) % (2.0 * math.pi))
+    if a <= -math.pi:
+        a += 2.0 * math.pi
+    return a
+
+
+@njit
+def integrate(x: float, y: float, th: float, v: float, w: float, h: float
+              ) -> tuple[float, float, float]:
+    """Exact unicycle step (``vehicle.integrate_unicycle``, heading wrapped)."""
+    dth = w * h
+    half = dth / 2.0
+    sinc = 1.0 if half == 0.0 else math.sin(half) / half
+    chord = v * h * sinc
+    mid = th + half
+    return x + chord * math.cos(mid), y + chord * math.sin(mid), _wrap(th + dth)
+
+
+@njit
+def body_gap(x: float, y: float, th: float, px: float, py: float, hl: float, hw: float,
+             off: float) -> float:
+    """Distance [m] from point (px, py) to the footprint at pose (x, y, th), 0 inside."""
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = px - x, py - y
+    lx = c * dx + s * dy - off
+    ly = -s * dx + c * dy
+    ex = max(abs(lx) - hl, 0.0)
+    ey = max(abs(ly) - hw, 0.0)
+    return math.sqrt(ex * ex + ey * ey)
+
+
+@njit
+def _extent(ax: float, ay: float, cx: float, cy: float, hl: float, hw: float, c: float,
+            s: float) -> tuple[float, float]:
+    """Projection interval of the rectangle (centre, half-sizes, axes) on (ax, ay)."""
+    mid = cx * ax + cy * ay
+    r = hl * abs(c * ax + s * ay) + hw * abs(-s * ax + c * ay)
+    return mid - r, mid + r
+
+
+@njit
+def hits_wall(x: float, y: float, th: float, grow: float, chair: Chair, bodies: Bodies
+              ) -> bool:
+    """Footprint grown by ``grow`` [m] overlaps a convex wall polygon (separating axes:
+    the footprint's two axes and the polygon's edge normals)."""
+    nw = bodies.wall_ptr.shape[0] - 1
+    if nw <= 0:
+        return False
+    xy = bodies.wall_xy
+    c, s = math.cos(th), math.sin(th)
+    hl, hw = chair.half_l + grow, chair.half_w + grow
+    cx, cy = x + chair.offset * c, y + chair.offset * s
+    rad = math.sqrt(hl * hl + hw * hw)
+    for q in range(nw):
+        a, b = bodies.wall_ptr[q], bodies.wall_ptr[q + 1]
+        lo_x, hi_x, lo_y, hi_y = np.inf, -np.inf, np.inf, -np.inf
+        for i in range(a, b):
+            lo_x, hi_x = min(lo_x, xy[i, 0]), max(hi_x, xy[i, 0])
+            lo_y, hi_y = min(lo_y, xy[i, 1]), max(hi_y, xy[i, 1])
+        if cx + rad < lo_x or cx - rad > hi_x or cy + rad < lo_y or cy - rad > hi_y:
+            continue
+        m = b - a
+        separated = False
+        for e in range(2 + m):
+            if e == 0:
+                ax, ay = c, s
+            elif e == 1:
+                ax, ay = -s, c
+            else:
+                i0 = a + e - 2
+                i1 = a + (e - 1) % m
+                ax = -(xy[i1, 1] - xy[i0, 1])
+                ay = xy[i1, 0] - xy[i0, 0]
+                if abs(ax) + abs(ay) < 1e-12:
+                    continue
+            r0, r1 = _extent(ax, ay, cx, cy, hl, hw, c, s)
+            p0, p1 = np.inf, -np.inf
+            for i in range(a, b):
+                d = xy[i, 0] * ax + xy[i, 1] * ay
+                p0, p1 = min(p0, d), max(p1, d)
+            if r1 < p0 or p1 < r0:
+                separated = True
+                break
+        if not separated:
+            return True
+    return False
+
+
+@njit
+def step_free(x: float, y: float, th: float, v: float, w: float, k: int, chair: Chair,
+              bodies: Bodies, near: np.ndarray, n_near: int
+              ) -> tuple[bool, float, float, float]:
+    """Integrate step k with (v, w) in ``chair.check`` sub-steps; (no contact, end pose).
+
+    With ``chair.sweep`` the pose at the step's start is checked too and each instant's
+    margin grows by the most the gap can shrink within half a sub-step: (|v| + |w| R +
+    the person's speed over the step) h / 2, R the footprint's reach from C -- so no
+    contact at any instant of the step, not only at the checked ones. Only the people
+    ``near[:n_near]`` are looked at (:func:`near_people`).
+    """
+    n = chair.check
+    h = chair.tau / n
+    ped, spd = bodies.ped, bodies.speed
+    hl, hw, off = chair.half_l, chair.half_w, chair.offset
+    own = (abs(v) + abs(w) * chair.reach) * h / 2.0 if chair.sweep else 0.0
+    far = abs(chair.offset) + chair.reach  # no contact beyond far + lim (a cheap skip)
+    # the chord form of ``integrate`` by rotations: e(theta_s) = e(theta_0) e(w h)^s and
+    # the chord's direction e(theta_{s-1} + w h / 2)
+    half = w * h / 2.0
+    sinc = 1.0 if half == 0.0 else math.sin(half) / half
+    chord = v * h * sinc
+    ch, sh = math.cos(half), math.sin(half)
+    cf, sf = math.cos(2.0 * half), math.sin(2.0 * half)
+    c, sn = math.cos(th), math.sin(th)
+    th0 = th
+    s0 = 0 if chair.sweep else 1
+    for s in range(s0, n + 1):
+        if s > 0:
+            mc, ms = c * ch - sn * sh, sn * ch + c * sh
+            x += chord * mc
+            y += chord * ms
+            c, sn = c * cf - sn * sf, sn * cf + c * sf
+        a = s / n
+        for q in range(n_near):
+            j = near[q]
+            px = ped[k, j, 0] + a * (ped[k + 1, j, 0] - ped[k, j, 0])
+            py = ped[k, j, 1] + a * (ped[k + 1, j, 1] - ped[k, j, 1])
+            if not (np.isfinite(px) and np.isfinite(py)):
+                continue
+            lim = chair.body_r + chair.margin
+            if chair.sweep:
+                lim += own + spd[k, j] * h / 2.0
+            dx, dy = px - x, py - y
+            if abs(dx) > far + lim or abs(dy) > far + lim:
+                continue
+            ex = max(abs(c * dx + sn * dy - off) - hl, 0.0)
+            ey = max(abs(-sn * dx + c * dy) - hw, 0.0)
+            if ex * ex + ey * ey < lim * lim:
+                return False, x, y, th
+        if bodies.wall_ptr.shape[0] > 1:
+            th_s = th0 + s * 2.0 * half
+            if hits_wall(x, y, th_s, chair.margin + own, chair, bodies):
+                return False, x, y, th
+    th = th0
+    for _ in range(n):  # the heading as the loop wraps it, sub-step by sub-step
+        th = _wrap(th + 2.0 * half)
+    return True, x, y, th
+
+
+@njit
+def near_people(x: float, y: float, k: int, v_top: float, w_top: float, chair: Chair,
+                bodies: Bodies, near: np.ndarray) -> int:
+    """Write into ``near`` the people who can touch a chair at (x, y) during step k with
+    |v| <= v_top, |w| <= w_top (farther ones cannot: the chair's point moves at most
+    (v_top + w_top R) tau, the person spd tau); their count."""
+    ped, spd = bodies.ped, bodies.speed
+    h = chair.tau / chair.check
+    base = abs(chair.offset) + chair.reach + chair.body_r + abs(chair.margin)
+    move = (v_top + w_top * chair.reach) * (chair.tau + h / 2.0)
+    m = 0
+    for j in range(ped.shape[1]):
+        px, py = ped[k, j, 0], ped[k, j, 1]
+        if not (np.isfinite(px) and np.isfinite(py)):
+            continue  # absent at the step's start: the loop's interpolation skips them
+        r = base + move + spd[k, j] * (chair.tau + h / 2.0)
+        if abs(px - x) <= r and abs(py - y) <= r:
+            near[m] = j
+            m += 1
+    return m
+
+
+@njit
+def time_to_go(d: float, v: float, v_h: float, a_h: float) -> float:
+    """Least time [s] to cover d [m] from speed v at acceleration a_h up to speed v_h."""
+    if d <= 0.0:
+        return 0.0
+    v = min(abs(v), v_h)
+    t1 = (v_h - v) / a_h
+    d1 = 0.5 * (v + v_h) * t1
+    if d <= d1:
+        return (-v + math.sqrt(v * v + 2.0 * a_h * d)) / a_h
+    return t1 + (d - d1) / v_h
+
+
+@njit
+def _key(x: float, y: float, th: float, i: int, k: int, lat: Lattice) -> np.int64:
+    ix = int(math.floor(x / lat.cell)) + 32768
+    iy = int(math.floor(y / lat.cell)) + 32768
+    it = int(math.floor((th + math.pi) / (2.0 * math.pi) * lat.n_theta)) % lat.n_theta
+    nv = lat.v_hi - lat.v_lo + 1
+    return np.int64(((((k * 65536) + ix) * 65536 + iy) * lat.n_theta + it) * nv + (i - lat.v_lo))
+
+
+@njit
+def _insert(table: np.ndarray, key: np.int64) -> bool:
+    """Add key (open addressing); False when it was there."""
+    mask = table.shape[0] - 1
+    slot = ((int(key) * 0x5851F42D4C957F2D) >> 20) & mask
+    while True:
+        cur = table[slot]
+        if cur == 0:
+            table[slot] = key + 1
+            return True
+        if cur == key + 1:
+            return False
+        slot = (slot + 1) & mask
+
+
+@njit
+def _push(hf: np.ndarray, hn: np.ndarray, size: int, f: float, node: int) -> int:
+    i = size
+    hf[i], hn[i] = f, node
+    while i > 0:
+        p = (i - 1) // 2
+        if hf[p] <= hf[i]:
+            break
+        hf[p], hf[i] = hf[i], hf[p]
+        hn[p], hn[i] = hn[i], hn[p]
+        i = p
+    return size + 1
+
+
+@njit
+def _pop(hf: np.ndarray, hn: np.ndarray, size: int) -> tuple[int, int]:
+    top = hn[0]
+    size -= 1
+    hf[0], hn[0] = hf[size], hn[size]
+    i = 0
+    while True:
+        lft, best = 2 * i + 1, i
+        if lft < size and hf[lft] < hf[best]:
+            best = lft
+        if lft + 1 < size and hf[lft + 1] < hf[best]:
+            best = lft + 1
+        if best == i:
+            break
+        hf[best], hf[i] = hf[i], hf[best]
+        hn[best], hn[i] = hn[i], hn[best]
+        i = best
+    return top, size
+
+
+@njit
+def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chair,
+          lat: Lattice) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]:
+    """Fastest lattice trajectory to the goal disc (module docstring).
+
+    Returns (outcome FOUND / EXHAUSTED / BUDGET, goal node, nodes made, parent, speed
+    index, turn-rate index) per node; node 0 is the start.
+    """
+    cap = lat.max_nodes
+    parent = np.full(cap, -1, np.int32)
+    vidx = np.zeros(cap, np.int16)
+    widx = np.full(cap, -1, np.int8)
+    depth = np.zeros(cap, np.int16)
+    px, py, pth = np.empty(cap), np.empty(cap), np.empty(cap)
+    goal = np.zeros(cap, np.bool_)
+    size = 1
+    while size < 2 * cap:
+        size *= 2
+    table = np.zeros(size, np.int64)
+    hf, hn = np.empty(cap), np.empty(cap, np.int32)
+    near = np.empty(bodies.ped.shape[1], np.int64)
+    v_top = max(abs(lat.v_lo), abs(lat.v_hi)) * lat.dv
+    w_top = np.max(np.abs(lat.omegas))
+    px[0], py[0], pth[0], vidx[0] = x0, y0, th0, i0
+    _insert(table, _key(x0, y0, th0, i0, 0, lat))
+    d0 = math.hypot(x0 - chair.goal_x, y0 - chair.goal_y) - chair.goal_r
+    nh = _push(hf, hn, 0, time_to_go(d0, i0 * lat.dv, lat.v_h, lat.a_h), 0)
+    goal[0] = d0 <= 0.0
+    n = 1
+    while nh > 0:
+        node, nh = _pop(hf, hn, nh)
+        if goal[node]:
+            return FOUND, node, n, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+        k = int(depth[node])
+        if k >= lat.max_depth:
+            continue
+        n_near = near_people(px[node], py[node], k, v_top, w_top, chair, bodies, near)
+        for a in range(lat.dvi.shape[0]):
+            i = int(vidx[node]) + int(lat.dvi[a])
+            if i < lat.v_lo or i > lat.v_hi:
+                continue
+            v = i * lat.dv
+            for b in range(lat.omegas.shape[0]):
+                w = lat.omegas[b]
+                if math.sqrt(v * v + chair.eps * chair.eps * w * w) > lat.vp_max + 1e-12:
+                    continue
+                ok, x, y, th = step_free(px[node], py[node], pth[node], v, w, k, chair, bodies,
+                                         near, n_near)
+                if not ok:
+                    continue
+                if not _insert(table, _key(x, y, th, i, k + 1, lat)):
+                    continue
+                if n >= cap:
+                    return BUDGET, -1, n, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+                px[n], py[n], pth[n] = x, y, th
+                parent[n], vidx[n], widx[n], depth[n] = node, i, b, k + 1
+                d = math.hypot(x - chair.goal_x, y - chair.goal_y) - chair.goal_r
+                goal[n] = d <= 0.0
+                g = (k + 1) * chair.tau
+                # equal f: the deeper state first (1e-9 s per step, far below a step)
+                f = g + time_to_go(d, v, lat.v_h, lat.a_h) - 1e-9 * (k + 1)
+                nh = _push(hf, hn, nh, f, n)
+                n += 1
+    return EXHAUSTED, -1, n, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()

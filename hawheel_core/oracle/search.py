@@ -1,0 +1,203 @@
+"""The oracle's two searches and their verdict (issue 22; docs/benchmark.md *Oracle*).
+
+1. **Conservative** (:data:`CONSERVATIVE`): the chair's own limits -- P's speed
+   ``sqrt(v^2 + eps^2 w^2) <= v_max``, forward speed changing by at most ``a_max tau``
+   per step (``a_max``), ``|w| <= w_max`` -- with the loop's own integration and contact
+   instants and a 1 um contact margin. A trajectory it finds is a command sequence the
+   closed loop replays without contact: the seed is **solved**, in the lattice's fastest
+   time.
+2. **Relaxed** (:data:`RELAXED`, only when 1. finds nothing): a more capable chair --
+   footprint smaller by ``RELAX_MARGIN`` on every side, speed ``v_max + dv``,
+   acceleration ``RELAX_ACCEL`` x ``a_max``, reverse allowed, no speed-turn coupling,
+   finer turn rates and a finer pruning grid. When even it exhausts every state without
+   reaching the goal in time, the seed is **infeasible**; otherwise (it reaches the goal,
+   or its node budget runs out) **undecided**: the gap between the two searches.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from hawheel_core.bench.scenes import Scene
+from hawheel_core.oracle import kernel
+from hawheel_core.oracle.future import Future, people_future
+from hawheel_core.params import BODY_RADIUS_M
+
+#: Contact margin [m] of the conservative search (float rounding of the replay).
+SAFE_MARGIN = 1e-6
+#: The relaxed chair's footprint is smaller by this on every side [m].
+RELAX_MARGIN = 0.02
+#: The relaxed chair's acceleration as a multiple of a_max.
+RELAX_ACCEL = 1.5
+
+
+@dataclass(frozen=True)
+class SearchSpec:
+    """One search's resolution and limits (scaled by the scene's chair)."""
+
+    name: str
+    v_quanta: int
+    """Speed quantum = a_max tau / v_quanta."""
+    accel: float
+    """Acceleration as a multiple of a_max."""
+    n_omega: int
+    """Turn rates evenly over [-w_max, w_max]."""
+    cell: float
+    """Pruning cell [m]."""
+    n_theta: int
+    """Pruning heading bins."""
+    margin: float
+    """Signed contact margin [m]."""
+    check: int
+    """Contact instants per step as a multiple of the loop's sub-steps."""
+    sweep: bool
+    """Contact-free between the instants too (``kernel.step_free``)."""
+    reverse: bool
+    """Backwards driving allowed."""
+    couple: bool
+    """P's speed capped at v_max (else only |v| is)."""
+    max_nodes: int = 1_500_000
+
+
+CONSERVATIVE = SearchSpec("conservative", 1, 1.0, 5, 0.1, 36, SAFE_MARGIN, 2, True,
+                          False, True)
+RELAXED = SearchSpec("relaxed", 2, RELAX_ACCEL, 9, 0.07, 48, -RELAX_MARGIN, 1, False,
+                     True, False)
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """The oracle's answer on one scene."""
+
+    status: str
+    """``solved``, ``infeasible`` or ``undecided``."""
+    commands: np.ndarray
+    """(n, 2) (v [m/s], w [rad/s]) per step of the solution ((0, 2) when unsolved)."""
+    poses: np.ndarray
+    """(n + 1, 3) C's pose at the steps of the solution."""
+    arrival_s: float
+    """Time [s] the solution reaches the goal (NaN unsolved)."""
+    nodes: tuple[int, ...]
+    """States made by each search run."""
+    outcomes: tuple[str, ...]
+    """``found`` / ``exhausted`` / ``budget`` per search run."""
+    seconds: float
+    """Wall time of the searches [s]."""
+
+
+OUTCOME = {kernel.FOUND: "found", kernel.EXHAUSTED: "exhausted", kernel.BUDGET: "budget"}
+
+
+def build(scene: Scene, future: Future, spec: SearchSpec
+          ) -> tuple[kernel.Bodies, kernel.Chair, kernel.Lattice, tuple[float, float, float, int]]:
+    """The kernel's named tuples for ``spec`` on ``scene`` and the start state."""
+    w = scene.world
+    vp, mp = w.robot.vehicle, w.mpc
+    tau = future.tau
+    walls = future.walls
+    xy = np.concatenate([np.asarray(p, float) for p in walls]) if walls else np.zeros((0, 2))
+    ptr = np.cumsum([0] + [len(p) for p in walls]).astype(np.int64)
+    pos = np.ascontiguousarray(future.pos, dtype=float)
+    speed = np.nan_to_num(np.hypot(*np.moveaxis(np.diff(pos, axis=0), 2, 0)) / tau)
+    bodies = kernel.Bodies(pos, np.ascontiguousarray(xy), ptr, np.ascontiguousarray(speed))
+    r_goal = scene.goal_radius - 1e-7 if spec.margin > 0 else scene.goal_radius - spec.margin
+    reach = math.hypot(vp.length / 2 + abs(vp.footprint_offset), vp.width / 2)
+    chair = kernel.Chair(vp.length / 2, vp.width / 2, vp.footprint_offset, BODY_RADIUS_M,
+                         spec.margin, tau, max(1, int(w.sim.substeps)) * spec.check,
+                         spec.sweep, reach, float(mp.eps), float(scene.goal[0]),
+                         float(scene.goal[1]), float(r_goal))
+    dv = mp.a_max * tau / spec.v_quanta
+    extra = 0 if spec.couple else 1
+    v_hi = int(math.floor(mp.v_max / dv + 1e-9)) + extra
+    steps = int(round(spec.accel * spec.v_quanta))
+    lat = kernel.Lattice(
+        dv=dv, v_lo=-v_hi if spec.reverse else 0, v_hi=v_hi,
+        dvi=np.arange(-steps, steps + 1, dtype=np.int64),
+        omegas=np.linspace(-vp.w_max, vp.w_max, spec.n_omega),
+        vp_max=mp.v_max if spec.couple else math.inf,
+        v_h=v_hi * dv, a_h=spec.accel * mp.a_max, cell=spec.cell, n_theta=spec.n_theta,
+        max_depth=future.pos.shape[0] - 2, max_nodes=spec.max_nodes)
+    pose = np.asarray(w.robot.pose, float)
+    i0 = int(round(float(w.robot.speed) / dv))
+    return bodies, chair, lat, (float(pose[0]), float(pose[1]), float(pose[2]), i0)
+
+
+def run_search(scene: Scene, future: Future, spec: SearchSpec, python: bool = False
+               ) -> tuple[str, np.ndarray, np.ndarray, int]:
+    """One search: (outcome, commands (n, 2), poses (n + 1, 3), states made).
+
+    ``python`` runs the kernels' pure-Python reference (``py_func``) instead.
+    """
+    bodies, chair, lat, (x0, y0, th0, i0) = build(scene, future, spec)
+    fn = kernel.astar.py_func if python else kernel.astar
+    if python:
+        _as_python(True)
+    try:
+        out, node, n, parent, vidx, widx = fn(x0, y0, th0, i0, bodies, chair, lat)
+    finally:
+        if python:
+            _as_python(False)
+    if out != kernel.FOUND:
+        return OUTCOME[out], np.zeros((0, 2)), np.zeros((0, 3)), int(n)
+    chain = []
+    while node > 0:
+        chain.append(node)
+        node = int(parent[node])
+    chain.reverse()
+    cmd = np.array([[vidx[c] * lat.dv, lat.omegas[widx[c]]] for c in chain]).reshape(-1, 2)
+    return "found", cmd, replay_poses((x0, y0, th0), cmd, chair), int(n)
+
+
+_KERNELS = ("_wrap", "integrate", "body_gap", "_extent", "hits_wall", "step_free",
+            "near_people", "time_to_go", "_key", "_insert", "_push", "_pop")
+_SAVED: dict[str, object] = {}
+
+
+def _as_python(on: bool) -> None:
+    """Point the kernel module's helpers at their pure-Python bodies (or back)."""
+    for name in _KERNELS:
+        if on:
+            _SAVED[name] = getattr(kernel, name)
+            setattr(kernel, name, getattr(kernel, name).py_func)
+        elif name in _SAVED:
+            setattr(kernel, name, _SAVED.pop(name))
+
+
+def replay_poses(start: tuple[float, float, float], cmd: np.ndarray, chair: kernel.Chair
+                 ) -> np.ndarray:
+    """C's poses at the steps of command sequence ``cmd`` (the loop's sub-stepping)."""
+    x, y, th = start
+    out = [(x, y, th)]
+    h = chair.tau / chair.check
+    for v, w in cmd:
+        for _ in range(chair.check):
+            x, y, th = kernel.integrate(x, y, th, float(v), float(w), h)
+        out.append((x, y, th))
+    return np.array(out)
+
+
+def solve(scene: Scene, future: Future | None = None,
+          specs: tuple[SearchSpec, SearchSpec] = (CONSERVATIVE, RELAXED),
+          max_nodes: int | None = None) -> Verdict:
+    """The oracle's verdict on ``scene`` (module docstring)."""
+    t0 = time.perf_counter()
+    future = future or people_future(scene)
+    if max_nodes is not None:
+        specs = tuple(replace(s, max_nodes=int(max_nodes)) for s in specs)  # type: ignore
+    out, cmd, poses, n = run_search(scene, future, specs[0])
+    nodes, outcomes = [n], [out]
+    if out == "found":
+        status = "solved"
+    else:
+        out2, _, _, n2 = run_search(scene, future, specs[1])
+        nodes.append(n2)
+        outcomes.append(out2)
+        status = "infeasible" if out2 == "exhausted" else "undecided"
+    arrival = len(cmd) * future.tau if status == "solved" else math.nan
+    return Verdict(status=status, commands=cmd, poses=poses, arrival_s=arrival,
+                   nodes=tuple(nodes), outcomes=tuple(outcomes),
+                   seconds=time.perf_counter() - t0)
