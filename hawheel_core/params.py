@@ -71,9 +71,9 @@ class MpcParams:
     n_aux: float = 2.0
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
     v_max: float = 0.7
-    """Speed limit of P [m/s]."""
+    """Speed limit of P [m/s]; in (0, 3]."""
     a_max: float = 0.35
-    """Acceleration limit [m/s^2]; dv_max = a_max tau per step and axis."""
+    """Acceleration limit [m/s^2], in (0, 3]; dv_max = a_max tau per step and axis."""
     speed_mode: SpeedMode = "polygon"
     """``polygon``: inscribed regular polygon of the speed disc; ``thesis``: ch. 4.4.2."""
     speed_polygon_sides: int = 16

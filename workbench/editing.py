@@ -25,6 +25,15 @@ MODES = ("view", "add goal", "set start", "goal region", "draw wall", "draw crow
          "add pedestrian", "move pedestrian")
 BEHAVIOURS = ("constant", "social_force")
 PICK_RADIUS_M = 0.6
+#: Parameter fields: (section.field, label, hint).
+PARAMETERS = (
+    ("global_planner.iterations", "RRT* iterations", "global_planner.iterations"),
+    ("global_planner.w_p", "Crowd weight", "global_planner.w_p: crowd cost weight"),
+    ("mpc.v_max", "Max speed [m/s]", "mpc.v_max"),
+    ("mpc.a_max", "Max accel [m/s²]", "mpc.a_max"),
+    ("mpc.horizon", "Horizon [steps]", "mpc.horizon: prediction horizon N"),
+    ("sim.duration", "Duration [s]", "sim.duration: simulated time"),
+)
 Notify = Callable[[Any, str, str], None]
 
 
@@ -164,6 +173,17 @@ def set_section(data: dict, section: str, values: dict[str, Any]) -> None:
     data[section] = sec
 
 
+def param_text(world: Any, key: str) -> str:
+    """The value in force of parameter ``section.field`` as text ("" if the section is
+    absent, e.g. no global planner)."""
+    section, name = key.split(".")
+    sec = getattr(world, section, None)
+    if sec is None:
+        return ""
+    v = getattr(sec, name)
+    return str(v) if isinstance(v, int | str) else f"{float(v):g}"
+
+
 def parse_counts(text: str) -> list[int] | None:
     """``"3, 4, 5"`` -> [3, 4, 5]; empty -> None."""
     parts = [p for p in text.replace(";", ",").replace(" ", ",").split(",") if p.strip()]
@@ -210,12 +230,17 @@ class Editor:
             b = gui.add_button("Delete crowd", color="red")
             b.on_click(self._delete_crowd)
         with gui.add_folder("Pedestrians"):
-            self.ped_vel = gui.add_vector2("Velocity [m/s]", (0.5, 0.0), step=0.1)
-            self.ped_beh = gui.add_dropdown("Behaviour", BEHAVIOURS)
-            guard_choice(self.ped_beh, notify)
+            # What a click in "add pedestrian" mode creates ...
+            self.new_vel = gui.add_vector2("New: velocity [m/s]", (0.5, 0.0), step=0.1)
+            self.new_beh = gui.add_dropdown("New: behaviour", BEHAVIOURS)
+            guard_choice(self.new_beh, notify)
+            # ... and the selected pedestrian's own fields (separate).
             self.ped_sel = gui.add_dropdown("Pedestrian", ("-",))
             guard_choice(self.ped_sel, notify)
             self.ped_sel.on_update(self._ped_selected)
+            self.ped_vel = gui.add_vector2("Its velocity [m/s]", (0.0, 0.0), step=0.1)
+            self.ped_beh = gui.add_dropdown("Its behaviour", BEHAVIOURS)
+            guard_choice(self.ped_beh, notify)
             b = gui.add_button("Apply to pedestrian")
             b.on_click(self._apply_ped)
             b = gui.add_button("Delete pedestrian", color="red")
@@ -227,12 +252,10 @@ class Editor:
         with gui.add_folder("Parameters", expand_by_default=False):
             self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
             guard_choice(self.planner, notify)
-            self.iterations = gui.add_number("RRT* iterations", 20000, min=1, step=1000)
-            self.w_p = gui.add_number("Crowd weight w_p", 10.0, min=0.0, step=1.0)
-            self.v_max = gui.add_number("MPC v_max [m/s]", 0.7, min=0.05, step=0.05)
-            self.a_max = gui.add_number("MPC a_max [m/s^2]", 0.35, min=0.05, step=0.05)
-            self.horizon = gui.add_number("MPC horizon N", 20, min=2, step=1)
-            self.duration = gui.add_number("Sim duration [s]", 60.0, min=1.0, step=5.0)
+            # Text fields: the browser clamps or blanks nothing; the scenario edge reads
+            # each value as YAML would and the models refuse it with field and limit.
+            self.params = {key: gui.add_text(label, "", hint=hint)
+                           for key, label, hint in PARAMETERS}
             b = gui.add_button("Apply parameters")
             b.on_click(self._apply_params)
         self.refresh()
@@ -261,12 +284,8 @@ class Editor:
         w = snap.world
         if w.global_planner is not None:
             self.planner.value = w.global_planner.planner
-            self.iterations.value = int(w.global_planner.iterations)
-            self.w_p.value = float(w.global_planner.w_p)
-        self.v_max.value = float(w.mpc.v_max)
-        self.a_max.value = float(w.mpc.a_max)
-        self.horizon.value = int(w.mpc.horizon)
-        self.duration.value = float(w.sim.duration)
+        for key, field in self.params.items():  # the values in force
+            field.value = param_text(w, key)
         self.status.content = f"Undo depth: {self.store.undo_depth}"
 
     def _clear_draft(self) -> None:
@@ -292,9 +311,12 @@ class Editor:
             self.draft.append(xy)
             self.renderer.show_draft(self.draft, closed=mode == "draw crowd")
         elif mode == "add pedestrian":
-            vel = tuple(self.ped_vel.value)
-            beh = self.ped_beh.value
-            self.commit(client, "add pedestrian", lambda d: add_pedestrian(d, xy, vel, beh))
+            vel = tuple(self.new_vel.value)
+            beh = choice_value(self.new_beh, BEHAVIOURS[0])
+            added: list[str] = []
+            if self.commit(client, "add pedestrian",
+                           lambda d: added.append(add_pedestrian(d, xy, vel, beh))):
+                self.select_pedestrian(added[-1])
         elif mode == "move pedestrian":
             near = nearest_pedestrian(self.store.snapshot.data, xy, PICK_RADIUS_M)
             if self._armed is None and near is not None:
@@ -370,6 +392,12 @@ class Editor:
         if i is not None:
             self.commit(event.client, f"delete crowd {i}", lambda d: delete_crowd(d, i))
 
+    def select_pedestrian(self, pid: str) -> None:
+        """Make ``pid`` the selection and show its fields."""
+        if pid in self.ped_sel.options:
+            self.ped_sel.value = pid
+            self._ped_selected(None)
+
     def _ped_selected(self, _event: Any) -> None:
         pid = self.ped_sel.value
         for p in self.store.snapshot.data.get("pedestrians", []):
@@ -388,15 +416,23 @@ class Editor:
         self.commit(event.client, f"delete {pid}", lambda d: delete_pedestrian(d, pid))
 
     def _apply_params(self, event: Any) -> None:
-        mpc = {"v_max": float(self.v_max.value), "a_max": float(self.a_max.value),
-               "horizon": int(self.horizon.value)}
-        gp = {"planner": self.planner.value, "iterations": int(self.iterations.value),
-              "w_p": float(self.w_p.value)}
+        texts = {key: field.value for key, field in self.params.items()}
+        planner = choice_value(self.planner, "rrt")
+        try:
+            values = {key: facade.parse_value(text, key) for key, text in texts.items()}
+        except facade.ScenarioError as exc:
+            self.notify(event.client, "Edit refused: parameters", facade.describe_error(exc))
+            self.refresh()
+            return
 
         def change(d: dict) -> None:
-            set_section(d, "mpc", mpc)
-            set_section(d, "sim", {"duration": float(self.duration.value)})
+            for key, v in values.items():
+                section, name = key.split(".")
+                if section == "global_planner" and not d.get("global_planner"):
+                    continue
+                set_section(d, section, {name: v})
             if d.get("global_planner"):
-                set_section(d, "global_planner", gp)
+                set_section(d, "global_planner", {"planner": planner})
 
-        self.commit(event.client, "parameters", change)
+        if not self.commit(event.client, "parameters", change):
+            self.refresh()  # the fields show the values still in force

@@ -80,6 +80,23 @@ def parse(text: str | bytes, source: str = "<upload>") -> Scenario:
     return _sc.parse_scenario(text, source=source)
 
 
+def parse_value(text: str, field: str) -> Any:
+    """One GUI field's text read as the scenario file would read it (YAML scalar, the
+    edge's safe loader): ``"0.5"`` -> 0.5, ``"20"`` -> 20, ``"abc"`` -> "abc" (which the
+    model then refuses for a number). Syntax errors name ``field``."""
+    from hawheel_core.scenario.yamlio import YamlSyntaxError, parse_yaml
+
+    s = str(text)
+    if len(s) > 100 or "\n" in s:
+        raise ScenarioError([_sc.Problem(field, None, "expected one value", "<edit>")],
+                            "<edit>")
+    try:
+        return parse_yaml(s).data if s.strip() else None
+    except YamlSyntaxError as exc:
+        raise ScenarioError([_sc.Problem(field, None, f"cannot read {s!r}: {exc}", "<edit>")],
+                            "<edit>") from None
+
+
 def dump(scenario: Scenario, template: str | None = None) -> str:
     """YAML of ``scenario``; with ``template`` (the text it was read from) its comments
     and layout are kept and only edits change."""

@@ -23,6 +23,14 @@ from workbench.workspace import Workspace, WorkspaceError
 NO_FILES = "-"
 
 
+def error_markdown(title: str, text: str) -> str:
+    """A refusal as wrapping markdown (a code block would run off the panel's right)."""
+    def esc(line: str) -> str:
+        return "".join("\\" + c if c in "\\`*_[]<>#|" else c for c in line)
+
+    return "\n".join([f"**{esc(title)}**", ""] + [f"- {esc(ln)}" for ln in text.splitlines()])
+
+
 class FilesPanel:
     def __init__(self, server: Any, store: ScenarioStore, notify: Any, workspace: Workspace,
                  gui: Any = None) -> None:
@@ -66,7 +74,7 @@ class FilesPanel:
 
     def _error(self, client: Any, title: str, exc: BaseException) -> None:
         text = facade.describe_error(exc)
-        self.message.content = f"**{title}**\n\n```\n{text}\n```"
+        self.message.content = error_markdown(title, text)
         self.notify(client, title, text)
 
     # --- open / upload / download ------------------------------------------------------

@@ -29,7 +29,39 @@ from workbench.store import ScenarioStore
 FPS = 30.0
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 PLOT_EVERY = 6  # refresh the plot cursors every 6th frame (5 Hz)
+REFRESH_S = 0.25  # longest time the job text goes without an update while a job runs
 Notify = Callable[[Any, str, str], None]
+
+
+#: Metric names whose unit the key does not spell.
+_METRIC_LABELS = {
+    "rms_accel": "RMS acceleration [m/s²]", "max_jerk": "Max jerk [m/s³]",
+    "rms_jerk": "RMS jerk [m/s³]", "steps": "Controller steps", "seed": "Seed",
+    "success": "Success (reached, no contact)",
+}
+_UNITS = (("_mps2", "m/s²"), ("_mps", "m/s"), ("_ms", "ms"), ("_m", "m"), ("_s", "s"))
+_WORDS = {"mpc": "MPC", "rms": "RMS", "p": "P", "cmd": "command", "min": "min.",
+          "max": "max.", "accel": "acceleration", "p99": "99th percentile"}
+
+
+def metric_label(key: str) -> str:
+    """``"min_pedestrian_distance_m"`` -> ``"Min. pedestrian distance [m]"``;
+    ``"mpc_step_ms_p99"`` -> ``"MPC step 99th percentile [ms]"``."""
+    if key in _METRIC_LABELS:
+        return _METRIC_LABELS[key]
+    words = key.split("_")
+    unit = ""
+    for i in range(len(words) - 1, 0, -1):  # the unit may sit before a statistic
+        for suffix, u in _UNITS:
+            if "_" + words[i] == suffix:
+                unit = u
+                del words[i]
+                break
+        if unit:
+            break
+    text = " ".join(_WORDS.get(w, w) for w in words if w)
+    text = text[:1].upper() + text[1:]
+    return f"{text} [{unit}]" if unit else text
 
 
 def metrics_markdown(m: dict | None, plan: Plan | None = None,
@@ -49,7 +81,7 @@ def metrics_markdown(m: dict | None, plan: Plan | None = None,
             s = f"{float(v):.4g}"
         else:
             s = str(v)
-        lines.append(f"| {k} | {s} |")
+        lines.append(f"| {metric_label(k)} | {s} |")
     if len(lines) == 2:
         return "No run yet."
     if events:
@@ -82,6 +114,10 @@ class Playback:
         self._status_detail = ""
         self._status_t0 = 0.0
         self._status_shown = 0.0
+        self._progress: tuple[float, str] | None = None
+        self._text_lock = threading.Lock()
+        self._job_t0 = 0.0
+        self.progress_log: list[tuple[float, float]] = []  # (perf_counter, fraction)
         self.kernels = CompileWatch(self._on_compile).install()
         gui = server.gui
         with gui.add_folder("Plan & run"):
@@ -152,8 +188,28 @@ class Playback:
                 return  # a 0 % report does not hide what the job is doing
             self._status = None
             self.progress.animated = False
+        self.progress_log.append((time.perf_counter(), float(frac)))
+        del self.progress_log[:-10000]
+        self._progress = (float(frac), text)
         self.progress.value = 100.0 * frac
-        self.job_text.content = f"{text}: {100 * frac:.0f} %"
+        self._show_progress()
+
+    def _show_progress(self) -> None:
+        """The job's fraction and its running seconds (refreshed by the timeline thread
+        between the core's reports)."""
+        with self._text_lock:
+            shown = self._progress
+            if shown is None:
+                return
+            frac, text = shown
+            self._status_shown = now = time.perf_counter()
+            self.job_text.content = f"{text}: {100 * frac:.0f} % ({now - self._job_t0:.1f} s)"
+
+    def _say(self, text: str) -> None:
+        """A job's own words (done, failed, ...): the refreshers stop overwriting them."""
+        with self._text_lock:
+            self._status, self._progress = None, None
+            self.job_text.content = text
 
     def _set_status(self, text: str, detail: str = "") -> None:
         """A job phase without a fraction (preparing, compiling): the text, ``detail``,
@@ -166,15 +222,16 @@ class Playback:
         self._show_status()
 
     def _show_status(self) -> None:
-        text = self._status
-        if text is None:
-            return
-        self._status_shown = time.perf_counter()
-        self.job_text.content = (f"{text}: {self._status_detail}"
-                                 f"{self._status_shown - self._status_t0:.0f} s")
+        with self._text_lock:
+            text = self._status
+            if text is None:
+                return
+            self._status_shown = time.perf_counter()
+            self.job_text.content = (f"{text}: {self._status_detail}"
+                                     f"{self._status_shown - self._status_t0:.1f} s")
 
     def _end_status(self) -> None:
-        self._status = None
+        self._status, self._progress = None, None
         self.progress.animated = False
 
     def _on_compile(self, area: str, name: str) -> None:
@@ -184,6 +241,8 @@ class Playback:
                              f"{self.kernels.count} compiled so far, ")
 
     def _job_main(self, kind: str, client: Any) -> None:
+        self._job_t0, self._progress = time.perf_counter(), None
+        self.progress_log = [(self._job_t0, 0.0)]
         snap = self.store.snapshot
         world = snap.world
         plan = self.plan
@@ -206,24 +265,24 @@ class Playback:
             self.progress.value = 100.0
         except Exception as exc:
             self._end_status()
-            self.job_text.content = f"**{kind} failed:** {facade.describe_error(exc)}"
+            self._say(f"**{kind} failed:** {facade.describe_error(exc)}")
             self.notify(client, f"{kind} failed", facade.describe_error(exc))
             traceback.print_exc()
 
     def _do_plan(self, world: Any, version: int) -> Plan:
         if not facade.planner_ready(world):
-            self.job_text.content = ("Building the primitive database first (once; this can "
-                                     "take minutes, see the server's terminal)...")
-        else:
-            self._set_progress(0.0, "planning")
+            self._say("Building the primitive database first (once; this can "
+                      "take minutes, see the server's terminal)...")
+        else:  # the planner's set-up reports no fraction: say so, with the seconds
+            self._set_status("planning", "setting up the search, ")
         t0 = time.perf_counter()
         plan = facade.plan(world, planner=choice_value(self.planner, "rrt"),
                            iterations=self.iterations,
                            progress=self._set_progress, status=self._set_status)
         self._end_status()
         self._publish_plan(plan, version)
-        self.job_text.content = (f"Planned in {time.perf_counter() - t0:.1f} s "
-                                 f"(found: {plan.found}).")
+        self._say(f"Planned in {time.perf_counter() - t0:.1f} s "
+                  f"(found: {plan.found}).")
         return plan
 
     def _do_run(self, world: Any, plan: Plan | None, version: int) -> Trace:
@@ -236,15 +295,16 @@ class Playback:
             m = {"metrics error": str(exc)}
         self._end_status()
         self._publish_trace(trace, m, version)
-        self.job_text.content = f"Run done: {len(trace.t)} steps, reached {trace.reached}."
+        self._say(f"Run done: {len(trace.t)} steps, reached {trace.reached}.")
         return trace
 
     def _publish_plan(self, plan: Plan, version: int) -> None:
         if self.store.snapshot.version != version:
             return  # the scenario changed meanwhile: the plan is stale
+        self._forget_run()  # the old run followed the old plan: never mix the two
         self.plan = plan
         self.renderer.show_plan(plan)
-        self.metrics_md.content = metrics_markdown(self.metrics, plan)
+        self.metrics_md.content = metrics_markdown(None, plan)
 
     def _publish_trace(self, trace: Trace, m: dict | None, version: int) -> None:
         if self.store.snapshot.version != version:
@@ -264,12 +324,29 @@ class Playback:
         self.metrics_md.content = metrics_markdown(m, self.plan, tuple(trace.events))
 
     def clear(self) -> None:
-        """Forget plan and trace (the scenario changed)."""
-        self.pause()
-        self.plan, self.trace, self.metrics = None, None, None
+        """Forget plan and run (the scenario changed): timeline, plots, metrics too."""
+        self._forget_run()
+        self.plan = None
         self.renderer.show_plan(None)
-        self.renderer.set_trace(None)
         self.metrics_md.content = "No run yet."
+
+    def _forget_run(self) -> None:
+        """Drop the run: no trace, an empty timeline, no plots, no run metrics."""
+        self.pause()
+        self.trace, self.metrics = None, None
+        self.renderer.set_trace(None)
+        self.t = 0.0
+        self._own_update = True
+        try:
+            self.slider.value = 0.0
+            self.slider.max = 1.0
+        finally:
+            self._own_update = False
+        for p in self._plots:
+            p.remove()
+        self._plots, self._plot_specs, self._plot_step = [], [], -1
+        self._plot_box.content = "No run yet."
+        self.metrics_md.content = metrics_markdown(None, self.plan)
 
     # --- plots ---------------------------------------------------------------------
     def _build_plots(self, trace: Trace) -> None:
@@ -383,8 +460,11 @@ class Playback:
         period = 1.0 / FPS
         nxt = time.perf_counter()
         while not self._stop.is_set():
-            if self._status is not None and time.perf_counter() - self._status_shown >= 1.0:
-                self._show_status()  # the seconds of a phase without a fraction
+            if self.busy() and time.perf_counter() - self._status_shown >= REFRESH_S:
+                if self._status is not None:  # the seconds of a phase without a fraction
+                    self._show_status()
+                elif self._progress is not None:
+                    self._show_progress()
             if self.playing:
                 try:
                     self.tick()

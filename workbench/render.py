@@ -181,8 +181,13 @@ class SceneRenderer:
                 flat_shading=True, visible=len(v) > 0))
             self._show_crowds(world)
             self._show_goals(world)
-            self.set_chair_pose(np.asarray(world.robot.pose, float))
             self._show_start(world)
+            self._show_initial(world)
+
+    def _show_initial(self, world: World) -> None:
+        """Chair and pedestrians where the scenario starts them; no lidar, no horizon."""
+        with self._atomic():
+            self.set_chair_pose(np.asarray(world.robot.pose, float))
             self._init_pedestrians(len(world.pedestrians))
             if world.pedestrians:
                 xy = np.array([p.position for p in world.pedestrians], float)
@@ -352,6 +357,8 @@ class SceneRenderer:
         self._shown_step = -1
         if trace is None:
             self._frames = None
+            if self.world is not None:
+                self._show_initial(self.world)
             return
         K = len(trace.t)
         J = len(trace.ped_ids)
@@ -385,12 +392,16 @@ class SceneRenderer:
         U, B = hits.shape[1], hits.shape[2]
         h3 = np.empty((K, U, B, 3), np.float32)
         h3[..., :2], h3[..., 2] = hits, LIDAR_Z
-        h3 = np.where(np.isfinite(h3), h3, HIDDEN)
+        # A beam without a return (NaN end point) is hidden as a whole point: a
+        # per-component mask would keep z and draw it at (0, 0, LIDAR_Z).
+        h3 = np.where(np.isfinite(h3).all(-1, keepdims=True), h3, HIDDEN)
         sel = h3[:, :, ::RAY_STRIDE]
         rays = np.empty((K, U, sel.shape[2], 2, 3), np.float32)
         rays[..., 0, :2] = origin[:, :, None, :]
         rays[..., 0, 2] = LIDAR_Z
         rays[..., 1, :] = sel
+        # A beam without a return has no ray: both ends hidden (not a line to HIDDEN).
+        rays[..., 0, :] = np.where((sel == HIDDEN).all(-1)[..., None], HIDDEN, rays[..., 0, :])
         return rays.reshape(K, -1, 2, 3), h3.reshape(K, -1, 3)
 
     def step_at(self, t: float) -> tuple[int, float]:

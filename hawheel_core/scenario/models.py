@@ -369,8 +369,8 @@ class MpcModel(_Model):
     q: Num = Field(_MPC["q"], ge=0)
     r: Num = Field(_MPC["r"], gt=0)
     n_aux: Num = Field(_MPC["n_aux"], gt=0.5, description="> 0.5 so the terminal weight exists")
-    v_max: Num = Field(_MPC["v_max"], gt=0)
-    a_max: Num = Field(_MPC["a_max"], gt=0)
+    v_max: Num = Field(_MPC["v_max"], gt=0, le=3.0, description="[m/s] a wheelchair's range")
+    a_max: Num = Field(_MPC["a_max"], gt=0, le=3.0, description="[m/s^2] a wheelchair's range")
     speed_mode: Literal["polygon", "thesis"] = _MPC["speed_mode"]
     speed_polygon_sides: Int = Field(_MPC["speed_polygon_sides"], ge=3, le=MAX_POLYGON_SIDES)
     soft_position: Bool = _MPC["soft_position"]

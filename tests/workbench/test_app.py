@@ -136,7 +136,7 @@ def test_timeline_ticks_and_tells_own_slider_updates_from_users(app: Workbench) 
     assert pb.playing and pb.t == pytest.approx(1.0)
     pb._on_slider(SimpleNamespace(client=_Client()))  # a user's scrub
     assert not pb.playing and pb.t == pytest.approx(3.0)
-    assert "success" in pb.metrics_md.content
+    assert "Success" in pb.metrics_md.content
 
 
 def test_real_closed_loop_job_publishes_a_trace(app: Workbench) -> None:
@@ -173,7 +173,8 @@ def test_upload_download_and_save(app: Workbench) -> None:
 
 def test_metrics_markdown_rounds_numbers() -> None:
     md = metrics_markdown({"min_distance": 0.123456, "success": True, "n": 3})
-    assert "| min_distance | 0.1235 |" in md and "| success | True |" in md
+    assert "| Min. distance | 0.1235 |" in md and "| Success (reached, no contact) | True |" in md
+    assert "| Min. pedestrian distance [m] |" in metrics_markdown({"min_pedestrian_distance_m": 1})
     assert metrics_markdown(None) == "No run yet."
 
 
@@ -226,3 +227,106 @@ def test_edit_then_save_keeps_the_files_comments(app: Workbench) -> None:
     kept = [ln for ln in saved.splitlines() if ln in set(text.splitlines())]
     assert kept == [ln for ln in text.splitlines() if ln in set(saved.splitlines())]
     assert len(saved.splitlines()) - len(text.splitlines()) in (1, 2)
+
+
+# --- issue 18 -------------------------------------------------------------------------
+def test_bad_parameters_are_refused_naming_field_and_limit(app: Workbench) -> None:
+    """Item 1: no clamping, no blanking; the scenario edge names field and limit and the
+    fields show the values still in force."""
+    ed, before = app.editor, app.store.snapshot
+    cases = [("mpc.v_max", "-1", "mpc.v_max: Input should be greater than 0"),
+             ("mpc.horizon", "abc", "mpc.horizon: Input should be a valid integer"),
+             ("global_planner.iterations", "12x34", "global_planner.iterations: Input should"),
+             ("mpc.a_max", "1000", "mpc.a_max: Input should be less than or equal to 3"),
+             ("sim.duration", "", "sim.duration: Input should be a valid number")]
+    for key, text, message in cases:
+        shown = {k: f.value for k, f in ed.params.items()}
+        ed.params[key].value = text
+        ed._apply_params(SimpleNamespace(client=None))
+        assert app.store.snapshot is before, key
+        title, body = app.notes[-1]
+        assert "refused" in title and message in body, (key, body)
+        assert {k: f.value for k, f in ed.params.items()} == shown  # the values in force
+    assert ed.params["mpc.v_max"].value == "0.7"
+    ed.params["mpc.v_max"].value = "0.5"
+    ed.params["mpc.horizon"].value = "15"
+    ed._apply_params(SimpleNamespace(client=None))
+    w = app.store.snapshot.world
+    assert w.mpc.v_max == 0.5 and w.mpc.horizon == 15
+
+
+def test_a_scenario_change_or_new_plan_drops_the_old_run(app: Workbench) -> None:
+    """Item 2: timeline, plots and metrics never show a run of another scenario/plan."""
+    from tests.workbench.fakes import fake_plan
+
+    pb = app.playback
+    pb._publish_trace(fake_trace(K=50), {"success": True}, app.store.snapshot.version)
+    pb.seek(4.0)
+    assert pb.slider.max == pytest.approx(9.8) and len(pb._plots) == 3
+    app.store.edit("goal", lambda d: d["goals"].append([3.0, 3.0]))
+    assert pb.trace is None and pb._plots == [] and pb.slider.max == 1.0
+    assert pb.slider.value == 0.0 and "No run yet" in pb.metrics_md.content
+    start = app.store.snapshot.world.robot.pose
+    assert np.allclose(app.renderer.nodes["/chair"].position[:2], start[:2])
+    pb._publish_trace(fake_trace(K=50), {"success": True}, app.store.snapshot.version)
+    pb._publish_plan(fake_plan(), app.store.snapshot.version)  # a new plan, same scenario
+    assert pb.trace is None and pb._plots == [] and pb.slider.max == 1.0
+    assert "plan cost" in pb.metrics_md.content and "Success" not in pb.metrics_md.content
+
+
+def test_new_pedestrian_is_selected_and_keeps_its_own_fields(app: Workbench) -> None:
+    """Item 10."""
+    ed = app.editor
+    ed.select_pedestrian("p1")
+    assert tuple(ed.ped_vel.value) == (-0.5, -0.3)
+    ed.new_vel.value = (0.2, 0.1)
+    ed.mode.value = "add pedestrian"
+    _click(app, 3.0, 3.0)
+    new = app.store.snapshot.data["pedestrians"][-1]
+    assert new["velocity"] == [0.2, 0.1] and ed.ped_sel.value == new["id"]
+    assert tuple(ed.ped_vel.value) == (0.2, 0.1)  # the selection's fields show the new one
+    ed.ped_vel.value = (0.0, -0.4)  # editing the selection leaves the new-pedestrian fields
+    assert tuple(ed.new_vel.value) == (0.2, 0.1)
+
+
+def test_plan_progress_never_goes_quiet(app: Workbench, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Item 8: a plan whose set-up reports nothing for 1.5 s still shows a moving status
+    (gaps <= 0.5 s), not a frozen 'planning: 0 %'."""
+    import threading
+    import time
+
+    from tests.workbench.fakes import fake_plan
+
+    def slow_plan(world: object, **kw: object) -> object:
+        time.sleep(1.5)  # set-up: no report
+        for k in range(1, 5):
+            kw["progress"](k / 4, "planning")  # type: ignore[operator]
+            time.sleep(0.3)
+        return fake_plan()
+
+    monkeypatch.setattr(facade, "plan", slow_plan)
+    monkeypatch.setattr(facade, "planner_ready", lambda _w: True)
+    pb = app.playback
+    seen: list[tuple[float, str]] = []
+    done = threading.Event()
+
+    def watch() -> None:
+        while not done.is_set():
+            text = pb.job_text.content
+            if not seen or seen[-1][1] != text:
+                seen.append((time.perf_counter(), text))
+            time.sleep(0.02)
+
+    w = threading.Thread(target=watch)
+    w.start()
+    assert pb.start_job("plan")
+    pb.wait(20)
+    done.set()
+    w.join()
+    seen.append((time.perf_counter(), pb.job_text.content))
+    texts = [t for _, t in seen]
+    assert any(t.startswith("planning: setting up") for t in texts), texts
+    assert not any(t.startswith("planning: 0 %") for t in texts), texts
+    gaps = np.diff([t for t, _ in seen[:-1]])
+    assert gaps.max() <= 0.5, (gaps.max(), texts)
+    assert texts[-1].startswith("Planned")

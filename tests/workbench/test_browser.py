@@ -192,3 +192,28 @@ def test_download_returns_yaml_that_loads_equal(wb: Workbench, page: Any, tmp_pa
     dl.value.save_as(out)
     loaded = facade.load(out)
     assert facade.to_data(loaded) == wb.store.snapshot.data
+
+
+def _input_of(pg: Any, label: str) -> Any:
+    """The input next to a viser label (get_by_label does not work with viser's labels)."""
+    return pg.get_by_text(label, exact=True).first.locator(
+        "xpath=ancestor::*[.//input][1]").locator("input").first
+
+
+def test_a_bad_parameter_is_refused_with_field_and_limit(wb: Workbench, page: Any) -> None:
+    """Issue 18 item 1: v_max -1 is neither clamped nor applied; the page says which
+    field and which limit, and the field shows the value in force again."""
+    page.get_by_role("tab", name="Edit").click()
+    page.get_by_text("Parameters", exact=True).first.click()
+    field = _input_of(page, "Max speed [m/s]")
+    field.wait_for(timeout=10_000)
+    before = wb.store.snapshot
+    in_force = field.input_value()
+    field.fill("-1")
+    field.press("Enter")
+    _wait(lambda: wb.editor.params["mpc.v_max"].value == "-1", 10, "the field's value")
+    page.get_by_role("button", name="Apply parameters").click()
+    page.get_by_text(re.compile(r"mpc\.v_max: Input should be greater than 0")).first.wait_for(
+        timeout=15_000)
+    _wait(lambda: field.input_value() == in_force, 10, "the field to show the value in force")
+    assert wb.store.snapshot is before

@@ -98,6 +98,6 @@ def test_job_text_says_what_it_waits_for_instead_of_zero_percent(
     assert text.startswith(f"compiling kernels ({FIRST_RUN}): 1 compiled so far, ")
     assert animated
     assert value == 100.0  # a full striped bar, not a frozen 0 %
-    assert seen["half"] == ("planning: 50 %", False)
+    assert seen["half"][0].startswith("planning: 50 % (") and seen["half"][1] is False
     assert pb.plan is not None and not pb.progress.animated
     assert pb.job_text.content.startswith("Planned in")

@@ -3,6 +3,8 @@ and one round on a real ViserServer."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -147,3 +149,27 @@ def test_hidden_layer_stays_hidden_across_updates(
     r.set_layer("/lidar", False)
     r.show_time(3.0)
     assert not scene.live["/lidar/hits"].visible and not scene.live["/lidar/rays"].visible
+
+
+def test_beams_without_a_return_draw_no_ray_and_no_hit() -> None:
+    """Issue 18 item 6: a NaN end point was hidden per component, so z stayed and the
+    beam was drawn to (0, 0) through the walls."""
+    tr = fake_trace(K=5, beams=16)
+    hits = tr.lidar_hits.copy()
+    hits[:, :, 1::2] = np.nan  # every other beam has no return ...
+    hits[:, :, 8] = np.nan  # ... and beam 8, which is drawn as a ray (RAY_STRIDE 8)
+    tr = dataclasses.replace(tr, lidar_hits=hits)
+    scene = RecordingScene()
+    r = SceneRenderer(scene)
+    r.show_world(fake_world())
+    r.set_trace(tr)
+    r.show_time(0.4)
+    rays = np.asarray(scene.live["/lidar/rays"].points)
+    pts = np.asarray(scene.live["/lidar/hits"].points)
+    near_origin = (np.hypot(rays[..., 0], rays[..., 1]) < 0.5) & (rays[..., 2] > -1.0)
+    assert not near_origin.any()  # no visible segment end at (0, 0)
+    hidden = np.all(np.isclose(pts, HIDDEN), axis=1)
+    assert hidden.sum() == 2 * 9 and not (np.hypot(pts[~hidden, 0], pts[~hidden, 1]) < 0.5).any()
+    shown = ~np.all(np.isclose(rays.reshape(-1, 3), HIDDEN), axis=1).reshape(-1, 2)
+    assert (shown.all(1) | ~shown.any(1)).all()  # a ray has both ends or none
+    assert shown.all(1).sum() == 2  # beam 0 of each unit; beam 8 has no ray
