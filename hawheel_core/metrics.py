@@ -29,9 +29,13 @@ acceleration slack" when ``|s_acc| > SLACK_EPS``.
 Solver outcome counts use the MPC's status names: ``slack_steps`` (slack used),
 ``violation_steps`` (the last-resort L1 slack was needed: a position constraint was
 violated), ``failed_steps`` (solver failure, braking), ``infeasible_steps`` =
-violation + failed (the thesis's problem had no solution). ``collisions`` is the
-number of contact starts: the simulator's sub-step events, or, for traces without
-them, the rising edges found at the logged steps, whichever is larger.
+violation + failed (the thesis's problem had no solution) (``trace.StepStatus``).
+``collisions`` is the number of contact starts: the simulator's sub-step contacts
+(``trace.contacts``), or, for traces without them, the rising edges found at the
+logged steps by ``collision.Geometry``, whichever is larger; ``collision`` is whether
+there was any, ``collisions_at_fault`` / ``collisions_struck`` count the labelled
+contacts (``collision.fault_of``) and ``collision_at_fault`` / ``collision_struck``
+say whether there was one of each kind.
 Undefined values (no pedestrian, goal not reached) are None, so the dict is JSON.
 With ``sim.perception`` the ``perception`` object holds the tracking quality (``mot.py``:
 ``mota``, ``motp_m``, ``id_switches``, ``pos_rmse_m``, ``vel_rmse_mps`` and the counts).
@@ -47,7 +51,7 @@ from hawheel_core import collision, lidar
 from hawheel_core.geometry import distance_point_polygon
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
 from hawheel_core.pedestrian import box_phi0, virtual_box
-from hawheel_core.trace import Trace
+from hawheel_core.trace import Fault, StepStatus, Trace
 from hawheel_core.vehicle import point_p
 from hawheel_core.world import World
 
@@ -64,15 +68,8 @@ def _f(x: Any) -> float | None:
     return x if np.isfinite(x) else None
 
 
-def _status_names() -> tuple[str, ...]:
-    from hawheel_core import sim
-
-    return sim.status_names()
-
-
-def _count(status: np.ndarray, names: tuple[str, ...], prefix: str) -> int:
-    codes = [i for i, n in enumerate(names) if n.lower().startswith(prefix)]
-    return int(np.isin(status, codes).sum()) if codes else 0
+def _count(status: np.ndarray, which: StepStatus) -> int:
+    return int(np.sum(np.asarray(status) == int(which)))
 
 
 def pedestrian_clearance(trace: Trace, world: World) -> tuple[np.ndarray, np.ndarray]:
@@ -118,23 +115,13 @@ def p_box_distance(trace: Trace, world: World) -> np.ndarray:
 def _geometric_contacts(trace: Trace, world: World) -> int:
     """Contact starts found at the logged steps (pedestrians, obstacles, walls)."""
     vp = world.robot.vehicle
-    segs = lidar.walls_to_segments(tuple(world.map.walls))
-    obs = world.map.obstacles
-    fpos = np.array([o.position for o in obs], dtype=float).reshape(-1, 2)
-    fbody = np.array([o.radius * np.cos(np.pi / max(o.n_sides, 3)) for o in obs])
-    prev: set[str] = set()
+    geom = collision.Geometry.of(tuple(world.map.walls), world.map.obstacles)
+    prev: set[tuple[str, int]] = set()
     starts = 0
+    j = len(trace.ped_ids)
     for i in range(len(trace.t)):
-        now: set[str] = set()
-        pose = trace.pose[i]
-        if trace.ped_pos.size:
-            cl = collision.disc_clearance(pose, vp, trace.ped_pos[i], BODY_RADIUS_M)
-            now |= {f"p{j}" for j in np.flatnonzero(np.nan_to_num(cl, nan=1.0) < 0.0)}
-        if len(fpos):
-            cl = collision.disc_clearance(pose, vp, fpos, fbody)
-            now |= {f"o{j}" for j in np.flatnonzero(cl < 0.0)}
-        if len(segs) and collision.wall_clearance(pose, vp, segs) <= 0.0:
-            now.add("wall")
+        ped = trace.ped_pos[i] if trace.ped_pos.size else np.zeros((j, 2))
+        now = {(h.kind.value, h.index) for h in geom.contacts_at(trace.pose[i], vp, ped)}
         starts += len(now - prev)
         prev = now
     return starts
@@ -145,17 +132,19 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     mp = world.mpc
     tau = float(mp.tau)
     k = len(trace.t)
-    names = _status_names()
     status = np.asarray(trace.status)
 
     clear, centre = pedestrian_clearance(trace, world)
     pbox = p_box_distance(trace, world)
-    segs = lidar.walls_to_segments(tuple(world.map.walls))
-    wall_cl = min((collision.wall_clearance(trace.pose[i], world.robot.vehicle, segs)
+    walls = tuple(np.asarray(w, float) for w in world.map.walls)
+    segs = lidar.walls_to_segments(walls)
+    wall_cl = min((collision.footprint_wall_clearance(trace.pose[i], world.robot.vehicle,
+                                                       segs, walls)
                    for i in range(k)), default=float("inf"))
 
-    n_events = sum(1 for _, text in trace.events if text.startswith("collision"))
-    collisions = max(n_events, _geometric_contacts(trace, world))
+    collisions = max(len(trace.contacts), _geometric_contacts(trace, world))
+    at_fault = sum(1 for c in trace.contacts if c.fault is Fault.AT_FAULT)
+    struck = sum(1 for c in trace.contacts if c.fault is Fault.STRUCK)
 
     speed = np.abs(np.asarray(trace.speed, dtype=float))
     accel = np.asarray(trace.accel, dtype=float)
@@ -180,8 +169,8 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     path = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if k >= 2 else 0.0
     ms = np.asarray(trace.solve_ms, dtype=float)
     has_peds = bool(np.any(np.isfinite(clear)))
-    violation = _count(status, names, "violation")
-    failed = _count(status, names, "fail")
+    violation = _count(status, StepStatus.VIOLATION)
+    failed = _count(status, StepStatus.FAILED)
 
     def mx(a: np.ndarray) -> float | None:
         return _f(np.max(a)) if len(a) else 0.0
@@ -197,6 +186,14 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "success": bool(trace.reached and collisions == 0),
         "reached": bool(trace.reached),
         "collisions": int(collisions),
+        "collision": bool(collisions > 0),
+        "collisions_at_fault": int(at_fault),
+        "collisions_struck": int(struck),
+        "collision_at_fault": bool(at_fault > 0),
+        "collision_struck": bool(struck > 0),
+        "contacts": [{"t": round(c.t, 6), "kind": c.kind.value, "with": c.name,
+                      "label": c.fault.value, "chair_speed": round(c.chair_speed, 4),
+                      "other_speed": round(c.other_speed, 4)} for c in trace.contacts],
         "min_pedestrian_distance_m": _f(clear.min()) if has_peds else None,
         "min_pedestrian_center_distance_m": _f(centre.min()) if has_peds else None,
         "min_p_box_distance_m": _f(pbox.min()) if has_peds else None,
@@ -217,7 +214,7 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "speed_violation_steps": int(np.sum(p_speed > mp.v_max * (1.0 + LIMIT_TOL))),
         "accel_violation_steps": int(np.sum(cmd_acc_axis > allowed)),
         "accel_slack_steps": int(np.sum(slack_used)),
-        "slack_steps": _count(status, names, "slack"),
+        "slack_steps": _count(status, StepStatus.SLACK),
         "violation_steps": violation,
         "failed_steps": failed,
         "infeasible_steps": violation + failed,

@@ -16,7 +16,8 @@ from typing import Literal
 SpeedMode = Literal["polygon", "thesis"]
 CrowdCostMode = Literal["exposure", "thesis"]
 PlannerName = Literal["rrt", "lattice"]
-Behaviour = Literal["constant", "social_force", "replay"]
+Behaviour = Literal["constant", "social_force", "orca", "replay"]
+ChairName = Literal["mpc", "orca", "sf", "straight"]
 FootprintMode = Literal["point", "rectangle"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
@@ -219,6 +220,9 @@ class SimParams:
     """MPC sees lidar-perceived obstacles (True) or the simulated detector (False)."""
     detector_noise: float = 0.0
     """Std of the detector's position noise [m]."""
+    detector_velocity: Literal["difference", "true"] = "difference"
+    """Pedestrian velocities the detector reports: ``difference`` of its last two
+    detections over tau, or the ``true`` ones (the benchmark, CrowdNav's observation)."""
     lidar: bool = True
     """Simulate the two TiM561 units and record their rays."""
     stop_on_collision: bool = False
@@ -226,6 +230,12 @@ class SimParams:
     wall_clock_limits: bool = False
     """Honour the MPC's wall-clock ``time_limit`` in simulation (runs then depend on the
     machine's load and are not reproducible); False keeps only the iteration cap."""
+    chair: ChairName = "mpc"
+    """Chair policy: ``mpc`` (the thesis's MPC), or a benchmark baseline: ``orca``,
+    ``sf`` (social force), ``straight`` (straight line, blind)."""
+    goal_radius: float | None = None
+    """End the run as reached when C comes within this distance [m] of the last goal
+    (the benchmark's 0.3 m, CrowdNav); None: when the chair policy reports done."""
 
 
 @dataclass(frozen=True)
@@ -244,6 +254,7 @@ __all__ = [
     "PERSONAL_M",
     "SOCIAL_M",
     "Behaviour",
+    "ChairName",
     "CrowdCostMode",
     "GlobalPlannerParams",
     "GoalRegion",

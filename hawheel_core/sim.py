@@ -1,32 +1,42 @@
-"""Closed-loop simulator: the MPC on the real unicycle among pedestrians (SPEC 1, 3, 4).
+"""The closed loop: a chair policy on the real unicycle among pedestrians (SPEC 1, 3, 4).
+
+This is the only closed loop: ``hawheel run``, the workbench and every benchmark
+episode (``bench/episode.py``) run here. The chair policy (``sim.chair``: the MPC or a
+baseline, ``agents/chairs.py``) and the people (constant velocity, social force, ORCA,
+replay, seeing or ignoring the chair, ``agents/people.py``) are plug-ins; contacts are
+decided by ``collision.py`` only.
 
 One fixed step order per controller step k (time ``t_k = k tau``):
 
 1. **sense**: the detector sees the true pedestrian positions plus Gaussian noise
    (std ``sim.detector_noise``) and estimates velocities by finite difference over the
-   last step, ``(d_k - d_{k-1}) / tau`` (never the true velocity). Before t = 0 the
-   detector is assumed to have seen the pedestrian one step earlier on its start
-   velocity, so d_{-1} = p_0 - tau v_0 (+ noise); a pedestrian that has just appeared
-   gets velocity 0. With ``sim.lidar`` (or ``sim.perception``) both TiM561 units scan
-   (``lidar.py``); with ``sim.perception`` the MPC sees the confirmed tracks
-   (``perception.py`` detections, ``tracker.py``: Kalman velocities, position covariance)
-   instead of the detector, and the map's walls plus the wall segments of what the map
-   does not know. The tracker first sees ``PREROLL_SCANS`` scans before t = 0.
+   last step, ``(d_k - d_{k-1}) / tau``. Before t = 0 the detector is assumed to have
+   seen the pedestrian one step earlier on its start velocity, so d_{-1} = p_0 - tau v_0
+   (+ noise); a pedestrian that has just appeared gets velocity 0. With
+   ``sim.detector_velocity: true`` it reports the true velocities (the benchmark's
+   observation, as CrowdNav's). With ``sim.lidar`` (or ``sim.perception``) both
+   TiM561 units scan (``lidar.py``); with ``sim.perception`` the MPC sees the confirmed
+   tracks (``perception.py`` detections, ``tracker.py``: Kalman velocities, position
+   covariance) instead of the detector, and the map's walls plus the wall segments of
+   what the map does not know. The tracker first sees ``PREROLL_SCANS`` scans before
+   t = 0.
 2. **predict**: constant-velocity prediction of the pedestrians happens inside the MPC.
-3. **plan**: ``controller_step`` -> the requested (v, w).
+3. **plan**: the chair policy's ``step`` -> the requested (v, w).
 4. **control**: ``vehicle.saturate_command`` (w_max, then both wheels scaled to the
-   wheel-speed limit); the applied command goes back to the MPC (``notify_applied``).
-5. **integrate**: exact unicycle over ``sim.substeps`` sub-steps; pedestrians advance
-   (``constant``: straight line; ``social_force``: engineer H's ``SocialForceCrowd`` at
-   dt = tau, seeing the chair; ``replay``: linear interpolation of the recorded track,
-   NaN outside it). Collisions (footprint against body discs, fixed-obstacle discs and
-   wall edges, see ``collision.py``) are checked at every sub-step, pedestrians linearly
-   interpolated between steps; each contact start is one event.
+   wheel-speed limit); the applied command goes back to the policy (``applied``).
+5. **integrate**: exact unicycle over ``sim.substeps`` sub-steps; the people advance
+   one step (reactive ones see the chair at C moving at the applied speed).
+   Contacts (footprint against body discs, fixed-obstacle discs and wall polygons,
+   ``collision.Geometry``) are checked at every sub-step, pedestrians linearly
+   interpolated between steps; each contact start is one labelled
+   :class:`~hawheel_core.trace.Contact` (at fault or struck) and one event.
 6. **log**: the state at t_k and the command applied over [t_k, t_k + tau].
 
-The run stops when the controller reports ``done`` (the step is logged, not
-integrated), at ``sim.duration`` (steps k < round(duration / tau)), or at the first
-collision with ``sim.stop_on_collision``. Lidar hit points are recorded at every
+The run stops when the policy reports ``done`` or C is within ``sim.goal_radius`` of
+the last goal (the step is logged, not integrated), at ``sim.duration`` (steps
+k < round(duration / tau)), or at the first contact with ``sim.stop_on_collision``:
+then the sub-steps stop at the contact and one more row logs the contact state (its
+time off the tau grid). Lidar hit points are recorded at every
 controller step (5 Hz for tau = 0.2 s, not the units' 15 Hz). Same world, plan and
 generator state -> bitwise identical trace: for that the MPC's wall-clock ``time_limit``
 is lifted (only its iteration cap stays) unless ``sim.wall_clock_limits`` is set.
@@ -35,63 +45,38 @@ is lifted (only its iteration cap stays) unless ``sim.wall_clock_limits`` is set
 from __future__ import annotations
 
 import dataclasses
-import importlib
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
-from types import ModuleType
 from typing import Any
 
 import numpy as np
 
 from hawheel_core import blas, collision, lidar, perception, tracker
+from hawheel_core.agents.chairs import BaselineChair, ChairPolicy, MpcChair, Seen
+from hawheel_core.agents.people import Crowd
 from hawheel_core.params import BODY_RADIUS_M
-from hawheel_core.trace import Plan, Trace
-from hawheel_core.vehicle import fl_matrix, integrate_unicycle, saturate_command
+from hawheel_core.trace import Contact, ContactKind, Event, EventKind, Plan, StepStatus, Trace
+from hawheel_core.vehicle import integrate_unicycle, saturate_command
 from hawheel_core.world import World
 
-_EMPTY_IDX = np.zeros(0, dtype=int)
+#: Scans the tracker sees before t = 0 (the chair at rest at its start pose) [scans].
+PREROLL_SCANS = 5
 #: QP time limit [s] used when ``sim.wall_clock_limits`` is off (OSQP's own default).
 NO_TIME_LIMIT_S = 1e10
-#: Default status names (the MPC's ``STATUS_NAMES`` wins when it defines them).
-DEFAULT_STATUS_NAMES = ("ok", "slack", "violation", "failed", "turning", "done")
-
-
-def _load_controller() -> ModuleType:
-    try:
-        return importlib.import_module("hawheel_core.mpc.controller")
-    except ImportError as exc:  # pragma: no cover - only before the MPC exists
-        raise RuntimeError(f"the MPC (hawheel_core.mpc.controller) is not available: {exc}") \
-            from exc
+#: Chair policies ``sim.chair`` may name.
+CHAIRS = ("mpc", "orca", "sf", "straight")
+#: Status names indexed by code (``trace.StepStatus``).
+STATUS_NAMES: tuple[str, ...] = tuple(s.name.lower() for s in StepStatus)
+DEFAULT_STATUS_NAMES = STATUS_NAMES
 
 
 def status_names(backend: Any | None = None) -> tuple[str, ...]:
-    """Status names indexed by code (from the controller module when it has them)."""
-    if backend is None:
-        try:
-            backend = _load_controller()
-        except RuntimeError:
-            return DEFAULT_STATUS_NAMES
-    names = getattr(backend, "STATUS_NAMES", None)
-    if names is None:
-        return DEFAULT_STATUS_NAMES
-    if isinstance(names, dict):
-        n = max(int(k) for k in names) + 1
-        out = [f"status{i}" for i in range(n)]
-        for k, v in names.items():
-            out[int(k)] = str(v)
-        return tuple(out)
-    return tuple(str(x) for x in names)
-
-
-def __getattr__(name: str) -> Any:
-    if name == "STATUS_NAMES":
-        return status_names()
-    raise AttributeError(name)
+    """Status names indexed by code (``StepStatus``)."""
+    return STATUS_NAMES
 
 
 def waypoints_of(world: World, plan: Plan | None) -> np.ndarray:
-    """MPC waypoints (w, 3): ``plan.waypoints`` if a plan is given, else ``world.goals``."""
+    """Waypoints (w, 3): ``plan.waypoints`` if a plan is given, else ``world.goals``."""
     if plan is not None:
         wp = np.asarray(plan.waypoints, dtype=float).reshape(-1, 3)
         return wp.copy()
@@ -102,92 +87,20 @@ def waypoints_of(world: World, plan: Plan | None) -> np.ndarray:
     return np.asarray(rows, dtype=float).reshape(-1, 3)
 
 
-# --- pedestrians ------------------------------------------------------------
-
-
-def _replay_at(track: Any, t: float) -> tuple[np.ndarray, np.ndarray]:
-    """Position and velocity (2,) of a replayed track at t; NaN outside the track."""
-    tt = np.asarray(track.t, dtype=float)
-    xy = np.asarray(track.xy, dtype=float)
-    nan = np.full(2, np.nan)
-    if len(tt) == 0 or t < tt[0] - 1e-9 or t > tt[-1] + 1e-9:
-        return nan, nan.copy()
-    if len(tt) == 1:
-        return xy[0].copy(), np.zeros(2)
-    i = int(np.clip(np.searchsorted(tt, t, side="right") - 1, 0, len(tt) - 2))
-    dt = tt[i + 1] - tt[i]
-    a = (t - tt[i]) / dt if dt > 0 else 0.0
-    pos = xy[i] + a * (xy[i + 1] - xy[i])
-    vel = (xy[i + 1] - xy[i]) / dt if dt > 0 else np.zeros(2)
-    return pos, vel
-
-
-@dataclass
-class _Crowd:
-    """The pedestrians' true state and how each one moves (mutable, sim-internal)."""
-
-    world: World
-    pos: np.ndarray
-    vel: np.ndarray
-    kinds: list[str]
-    sf: Any = None
-    sf_idx: np.ndarray | None = None
-
-    @classmethod
-    def create(cls, world: World, tau: float, events: list[tuple[float, str]]) -> _Crowd:
-        peds = world.pedestrians
-        j = len(peds)
-        pos = np.full((j, 2), np.nan)
-        vel = np.full((j, 2), np.nan)
-        kinds = []
-        for i, p in enumerate(peds):
-            kind = p.behaviour
-            if kind == "replay":
-                if p.track is None:
-                    raise ValueError(f"pedestrian {p.id}: behaviour replay needs a track")
-                pos[i], vel[i] = _replay_at(p.track, 0.0)
-            else:
-                pos[i] = np.asarray(p.position, dtype=float)
-                vel[i] = np.asarray(p.velocity, dtype=float)
-            kinds.append(kind)
-        crowd = cls(world=world, pos=pos, vel=vel, kinds=kinds)
-        sf_idx = np.array([i for i, k in enumerate(kinds) if k == "social_force"], dtype=int)
-        if len(sf_idx):
-            try:
-                from hawheel_core.agents.social_force import SocialForceCrowd
-            except ImportError as exc:
-                events.append((0.0, f"social_force unavailable ({exc}); "
-                                    "those pedestrians walk at constant velocity"))
-                for i in sf_idx:
-                    crowd.kinds[i] = "constant"
-            else:
-                goals = []
-                for i in sf_idx:
-                    g = peds[i].goal
-                    if g is None:  # keep walking along the start velocity
-                        g = pos[i] + 100.0 * vel[i]
-                    goals.append(np.asarray(g, dtype=float))
-                crowd.sf = SocialForceCrowd(pos[sf_idx], vel[sf_idx], np.asarray(goals), tau,
-                                            walls=tuple(world.map.walls), see_robot=True,
-                                            robot_radius=world.robot.vehicle.circumradius)
-                crowd.sf_idx = sf_idx
-        return crowd
-
-    def advance(self, t1: float, dt: float, robot_xy: np.ndarray,
-                robot_vel: np.ndarray) -> None:
-        """Move every pedestrian from t1 - dt to t1."""
-        for i, kind in enumerate(self.kinds):
-            if kind == "constant":
-                self.pos[i] = self.pos[i] + dt * self.vel[i]
-            elif kind == "replay":
-                self.pos[i], self.vel[i] = _replay_at(self.world.pedestrians[i].track, t1)
-        if self.sf is not None and self.sf_idx is not None:
-            p, v = self.sf.step(np.asarray(robot_xy, float), np.asarray(robot_vel, float))
-            self.pos[self.sf_idx] = p
-            self.vel[self.sf_idx] = v
-
-
-# --- the loop ---------------------------------------------------------------
+def make_chair(world: World, waypoints: np.ndarray, controller: Any | None = None
+               ) -> ChairPolicy:
+    """The chair policy ``world.sim.chair`` (``controller``: an MPC stand-in backend)."""
+    mp, vp, name = world.mpc, world.robot.vehicle, world.sim.chair
+    if not world.sim.wall_clock_limits:
+        # A wall-clock cap makes the QP's answer depend on the machine's load: keep only
+        # the iteration cap so the same seed gives the same trace.
+        mp = dataclasses.replace(mp, time_limit=NO_TIME_LIMIT_S)
+    if name == "mpc":
+        return MpcChair(mp, vp, waypoints, backend=controller)
+    if name not in CHAIRS:
+        raise ValueError(f"sim.chair: unknown {name!r}; expected one of {', '.join(CHAIRS)}")
+    return BaselineChair(name, mp, vp, waypoints, tuple(world.map.walls),
+                         np.asarray(world.robot.pose, float), float(world.robot.speed))
 
 
 def _freeze(a: np.ndarray) -> np.ndarray:
@@ -198,246 +111,26 @@ def _freeze(a: np.ndarray) -> np.ndarray:
 
 def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
              progress: Callable[[float], None] | None = None, *,
-             controller: Any | None = None) -> Trace:
+             controller: Any | None = None, chair: ChairPolicy | None = None) -> Trace:
     """Run the closed loop (module docstring) and return the frozen trace.
 
-    ``controller``: a namespace with ``Obstacles``, ``make_controller``,
-    ``controller_step``, ``notify_applied`` (default: ``hawheel_core.mpc.controller``).
+    ``chair``: a policy to drive (default ``make_chair``: ``world.sim.chair``);
+    ``controller``: a stand-in MPC backend with ``Obstacles``, ``make_controller``,
+    ``controller_step``, ``notify_applied`` (default ``hawheel_core.mpc.controller``).
     BLAS runs single-threaded meanwhile (``blas.single_threaded``: the QP's matrices
     are tiny, and a threaded BLAS waits for busy cores).
     """
-    backend = controller if controller is not None else _load_controller()
-    with blas.single_threaded():
-        return _simulate(world, rng, plan, progress, backend)
-
-
-def _simulate(world: World, rng: np.random.Generator, plan: Plan | None,
-              progress: Callable[[float], None] | None, backend: Any) -> Trace:
-    mp, sp, vp = world.mpc, world.sim, world.robot.vehicle
-    tau = float(mp.tau)
-    n_steps = max(1, int(round(sp.duration / tau)))
-    substeps = max(1, int(sp.substeps))
-    h = tau / substeps
     wp = waypoints_of(world, plan)
     if len(wp) == 0:
         raise ValueError("nothing to track: the scenario has no goals and no plan was given")
-    names = status_names(backend)
-    violation_codes = {i for i, n in enumerate(names) if n in ("violation", "failed")}
-
-    events: list[tuple[float, str]] = []
-    crowd = _Crowd.create(world, tau, events)
-    ids = tuple(p.id for p in world.pedestrians)
-    j = len(ids)
-
-    walls = tuple(np.asarray(w, dtype=float) for w in world.map.walls)
-    segments = lidar.walls_to_segments(walls)
-    obs = world.map.obstacles
-    fixed_pos = np.array([o.position for o in obs], dtype=float).reshape(-1, 2)
-    fixed_rad = np.array([o.radius for o in obs], dtype=float)
-    fixed_sides = np.array([o.n_sides for o in obs], dtype=int)
-    fixed_body = fixed_rad * np.cos(np.pi / np.maximum(fixed_sides, 3))
-    use_lidar = bool(sp.lidar or sp.perception)
-    tracker_state = tracker.TrackerState()
-    if sp.perception:
-        tracker_state = _tracker_preroll(world, segments, fixed_pos, fixed_rad, fixed_body,
-                                         crowd, tau)
-
-    if not sp.wall_clock_limits:
-        # A wall-clock cap makes the QP's answer depend on the machine's load: keep only
-        # the iteration cap so the same seed gives the same trace.
-        mp = dataclasses.replace(mp, time_limit=NO_TIME_LIMIT_S)
-    ws = backend.make_controller(mp, vp, wp)
-    pose = np.asarray(world.robot.pose, dtype=float).copy()
-    speed = float(world.robot.speed)
-    sigma = float(sp.detector_noise)
-
-    def detect(p: np.ndarray) -> np.ndarray:
-        if sigma > 0.0:
-            return p + rng.normal(0.0, sigma, size=p.shape)
-        return p.copy()
-
-    prev_det = detect(crowd.pos - tau * np.nan_to_num(crowd.vel))
-
-    log: dict[str, list[Any]] = {k: [] for k in (
-        "t", "pose", "speed", "omega", "u", "u_applied", "predicted", "ped_pos", "ped_vel",
-        "wp", "status", "solve_ms", "acc_slack", "lidar_origin", "lidar_hits", "tracks")}
-    in_contact: set[str] = set()
-    reached = False
-    last_wp = 0
-
-    for k in range(n_steps):
-        t = k * tau
-        # 1. sense
-        det = detect(crowd.pos)
-        det_vel = (det - prev_det) / tau
-        det_vel[~np.isfinite(det_vel)] = 0.0
-        prev_det = det
-        scan = None
-        if use_lidar:
-            discs_c = np.vstack([crowd.pos, fixed_pos])
-            discs_r = np.concatenate([np.full(j, BODY_RADIUS_M), fixed_body])
-            scan = lidar.scan(pose, vp, world.lidar, segments, discs_c, discs_r)
-        if sp.perception and scan is not None:
-            blobs, wall_segs = perception.extract(scan, fixed_pos, fixed_rad,
-                                                  resolution=world.lidar.resolution,
-                                                  known_walls=segments)
-            tracker_state = tracker.step(tracker_state, blobs, tau, scan=scan)
-            tracks = tracker.confirmed_tracks(tracker_state)
-            ped_p, ped_v = tracks.pos, tracks.vel
-            # the map's walls (the scan's hits on them were left out) + what it does not know
-            mpc_walls = walls + perception.segments_to_polygons(wall_segs, pose[:2])
-            extra = {"ped_pos_cov": tracks.pos_cov}
-            log["tracks"].append(tracks)
-        else:
-            ok = np.all(np.isfinite(det), axis=1)
-            ped_p, ped_v = det[ok], det_vel[ok]
-            mpc_walls = walls
-            extra = {}
-        obstacles = backend.Obstacles(
-            ped_pos=np.asarray(ped_p, float).reshape(-1, 2),
-            ped_vel=np.asarray(ped_v, float).reshape(-1, 2),
-            fixed_pos=fixed_pos, fixed_radius=fixed_rad, fixed_sides=fixed_sides,
-            walls=tuple(mpc_walls), **extra)
-        # 2-3. predict + plan
-        out = backend.controller_step(ws, pose.copy(), speed, obstacles)
-        # 4. control
-        v, w = saturate_command(float(out.v), float(out.w), vp)
-        backend.notify_applied(ws, v, w, pose.copy())
-        # P's velocity under the applied command as the MPC counts it (its ``u_last``, e.g.
-        # at the mid-step heading), else T(theta_k) [v, w]
-        u_last = getattr(ws, "u_last", None)
-        u_applied = (np.array(u_last, dtype=float).reshape(2) if u_last is not None
-                     else fl_matrix(pose[2], mp.eps) @ np.array([v, w]))
-        status = int(out.status)
-        if status in violation_codes:
-            events.append((t, f"infeasible step: {names[status]}"))
-        widx = int(getattr(out, "waypoint_index", 0))
-        if widx > last_wp:
-            for i in range(last_wp, widx):
-                events.append((t, f"waypoint {i} reached"))
-            last_wp = widx
-        done = bool(out.done)
-        pose_k = pose.copy()
-        ped_pos_k, ped_vel_k = crowd.pos.copy(), crowd.vel.copy()
-        # 5. integrate
-        if not done:
-            p0 = crowd.pos.copy()
-            c_vel = np.array([v * math.cos(pose[2]), v * math.sin(pose[2])])
-            crowd.advance(t + tau, tau, pose[:2], c_vel)
-            p1 = crowd.pos
-            near = _near(pose[:2], abs(v) * tau + vp.circumradius + 0.05, p0, p1, fixed_pos,
-                         fixed_body, segments)
-            for s in range(1, substeps + 1):
-                pose = integrate_unicycle(pose, v, w, h)
-                a = s / substeps
-                ped_s = p0 + a * (p1 - p0)
-                hit = _contacts(pose, vp, ids, ped_s, fixed_pos, fixed_body, segments, walls,
-                                near) if near is not None else set()
-                for key in sorted(hit - in_contact):
-                    events.append((t + s * h, f"collision with {key}"))
-                in_contact = hit
-            speed = v
-        # 6. log
-        log["t"].append(t)
-        log["pose"].append(pose_k)
-        log["speed"].append(v)
-        log["omega"].append(w)
-        log["u"].append(np.asarray(out.u, dtype=float).reshape(2))
-        log["u_applied"].append(u_applied)
-        log["predicted"].append(np.asarray(out.predicted, dtype=float).reshape(-1, 2))
-        log["ped_pos"].append(ped_pos_k)
-        log["ped_vel"].append(ped_vel_k)
-        log["wp"].append(widx)
-        log["status"].append(status)
-        log["solve_ms"].append(float(out.solve_ms))
-        sacc = getattr(out, "s_acc", None)
-        log["acc_slack"].append(float(np.max(np.abs(sacc))) if sacc is not None else np.nan)
-        if scan is not None and sp.lidar:
-            log["lidar_origin"].append(scan.origin)
-            log["lidar_hits"].append(scan.points.astype(np.float32))
-        if progress is not None and k + 1 < n_steps:
-            progress((k + 1) / n_steps)
-        if done:
-            reached = True
-            events.append((t, "goal reached"))
-            break
-        if sp.stop_on_collision and in_contact:
-            events.append((t + tau, "stopped on collision"))
-            break
-
-    if progress is not None:
-        progress(1.0)
-    return _build_trace(world, plan, wp, ids, log, reached, events, vp)
+    with blas.single_threaded():
+        policy = chair if chair is not None else make_chair(world, wp, controller)
+        return _Loop(world, rng, plan, wp, policy).run(progress)
 
 
-#: Scans the tracker sees before t = 0 (the chair at rest at its start pose) [scans].
-PREROLL_SCANS = 5
-
-
-def _tracker_preroll(world: World, segments: np.ndarray, fixed_pos: np.ndarray,
-                     fixed_rad: np.ndarray, fixed_body: np.ndarray, crowd: _Crowd,
-                     tau: float) -> tracker.TrackerState:
-    """Tracker state after ``PREROLL_SCANS`` scans at t = -n tau .. -tau, the people on
-    their start velocity (as the detector's d_{-1}): perception runs before the chair moves."""
-    st = tracker.TrackerState()
-    pose = np.asarray(world.robot.pose, dtype=float)
-    vel = np.nan_to_num(crowd.vel)
-    radii = np.concatenate([np.full(len(crowd.pos), BODY_RADIUS_M), fixed_body])
-    for n in range(PREROLL_SCANS, 0, -1):
-        discs = np.vstack([crowd.pos - n * tau * vel, fixed_pos])
-        scan = lidar.scan(pose, world.robot.vehicle, world.lidar, segments, discs, radii)
-        blobs, _ = perception.extract(scan, fixed_pos, fixed_rad,
-                                      resolution=world.lidar.resolution, known_walls=segments)
-        st = tracker.step(st, blobs, tau, scan=scan)
-    return st
-
-
-def _near(c: np.ndarray, reach: float, p0: np.ndarray, p1: np.ndarray, fixed_pos: np.ndarray,
-          fixed_body: np.ndarray, segments: np.ndarray
-          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-    """What the footprint can touch during a step: pedestrian, obstacle and wall-edge
-    indices within ``reach`` [m] of C (+ their radius); None when nothing is."""
-    cx, cy = float(c[0]), float(c[1])
-    pi = _EMPTY_IDX
-    if len(p0):
-        d = np.fmin(np.hypot(p0[:, 0] - cx, p0[:, 1] - cy), np.hypot(p1[:, 0] - cx, p1[:, 1] - cy))
-        pi = np.flatnonzero(d < reach + BODY_RADIUS_M)  # NaN compares False
-    oi = _EMPTY_IDX
-    if len(fixed_pos):
-        d = np.hypot(fixed_pos[:, 0] - cx, fixed_pos[:, 1] - cy)
-        oi = np.flatnonzero(d < reach + fixed_body)
-    si = _EMPTY_IDX
-    if len(segments):
-        ax, ay = segments[:, 0, 0], segments[:, 0, 1]
-        ex, ey = segments[:, 1, 0] - ax, segments[:, 1, 1] - ay
-        ee = np.maximum(ex * ex + ey * ey, 1e-18)
-        t = np.clip(((cx - ax) * ex + (cy - ay) * ey) / ee, 0.0, 1.0)
-        si = np.flatnonzero(np.hypot(ax + t * ex - cx, ay + t * ey - cy) < reach)
-    if len(pi) == 0 and len(oi) == 0 and len(si) == 0:
-        return None
-    return pi, oi, si
-
-
-def _contacts(pose: np.ndarray, vp: Any, ids: tuple[str, ...], ped: np.ndarray,
-              fixed_pos: np.ndarray, fixed_body: np.ndarray, segments: np.ndarray,
-              walls: tuple[np.ndarray, ...],
-              near: tuple[np.ndarray, np.ndarray, np.ndarray]) -> set[str]:
-    """Names of everything the footprint touches at a pose (among the ``near`` ones)."""
-    hit: set[str] = set()
-    pi, oi, si = near
-    if len(pi):
-        cl = collision.disc_clearance(pose, vp, ped[pi], BODY_RADIUS_M)
-        for i in pi[np.nan_to_num(cl, nan=1.0) < 0.0]:
-            hit.add(f"pedestrian {ids[i]}")
-    if len(oi):
-        cl = collision.disc_clearance(pose, vp, fixed_pos[oi], fixed_body[oi])
-        for i in oi[cl < 0.0]:
-            hit.add(f"obstacle {i}")
-    if len(si) and collision.wall_clearance(pose, vp, segments[si]) <= 0.0:
-        for i, wpoly in enumerate(walls):
-            if collision.footprint_hits_polygon(pose, vp, wpoly):
-                hit.add(f"wall {i}")
-    return hit
+_LOG_KEYS = ("t", "pose", "speed", "omega", "u", "u_applied", "predicted", "ped_pos",
+             "ped_vel", "wp", "status", "solve_ms", "acc_slack", "lidar_origin", "lidar_hits",
+             "tracks")
 
 
 def _track_arrays(tracks: list[tracker.Tracks]) -> dict[str, np.ndarray]:
@@ -454,45 +147,228 @@ def _track_arrays(tracks: list[tracker.Tracks]) -> dict[str, np.ndarray]:
     return dict(track_ids=ids, track_pos=pos, track_vel=vel, track_pos_cov=cov)
 
 
-def _build_trace(world: World, plan: Plan | None, wp: np.ndarray, ids: tuple[str, ...],
-                 log: dict[str, list[Any]], reached: bool,
-                 events: list[tuple[float, str]], vp: Any) -> Trace:
-    tau = world.mpc.tau
-    j = len(ids)
-    speed = np.asarray(log["speed"], dtype=float)
-    prev = np.concatenate([[float(world.robot.speed)], speed[:-1]])
-    accel = (speed - prev) / tau
-    lidar_origin = (np.asarray(log["lidar_origin"], dtype=float) if log["lidar_origin"]
-                    else np.zeros((0, 2, 2)))
-    lidar_hits = (np.asarray(log["lidar_hits"], dtype=np.float32) if log["lidar_hits"]
-                  else np.zeros((0, 2, 0, 2), dtype=np.float32))
-    n1 = world.mpc.horizon + 1
-    pred = log["predicted"]
-    predicted = np.asarray(pred, dtype=float) if pred else np.zeros((0, n1, 2))
-    k = len(log["t"])
-    arrays = dict(
-        t=np.asarray(log["t"], dtype=float),
-        pose=np.asarray(log["pose"], dtype=float).reshape(k, 3),
-        speed=speed,
-        omega=np.asarray(log["omega"], dtype=float),
-        accel=accel,
-        u=np.asarray(log["u"], dtype=float).reshape(k, 2),
-        predicted=predicted,
-        ped_pos=np.asarray(log["ped_pos"], dtype=float).reshape(k, j, 2),
-        ped_vel=np.asarray(log["ped_vel"], dtype=float).reshape(k, j, 2),
-        waypoint_index=np.asarray(log["wp"], dtype=np.int32),
-        status=np.asarray(log["status"], dtype=np.int8),
-        solve_ms=np.asarray(log["solve_ms"], dtype=float),
-        waypoints=wp,
-        lidar_origin=lidar_origin,
-        lidar_hits=lidar_hits,
-        u_applied=np.asarray(log["u_applied"], dtype=float).reshape(k, 2),
-        acc_slack=np.asarray(log["acc_slack"], dtype=float),
-        **_track_arrays(log["tracks"]),
-    )
-    arrays = {name: _freeze(a) for name, a in arrays.items()}
-    return Trace(ped_ids=ids, plan=plan, seed=int(world.seed), reached=reached,
-                 events=tuple(events), **arrays)
+class _Loop:
+    """The loop's state across steps (sim-internal)."""
+
+    def __init__(self, world: World, rng: np.random.Generator, plan: Plan | None,
+                 wp: np.ndarray, policy: ChairPolicy) -> None:
+        self.world, self.rng, self.plan, self.wp, self.policy = world, rng, plan, wp, policy
+        self.tau = float(world.mpc.tau)
+        self.vp = world.robot.vehicle
+        self.geom = collision.Geometry.of(tuple(world.map.walls), world.map.obstacles)
+        self.segments = lidar.walls_to_segments(self.geom.walls)
+        self.crowd = Crowd.create(world, self.tau, self.geom.segments)
+        self.ids = tuple(p.id for p in world.pedestrians)
+        obs = world.map.obstacles
+        self.fixed_rad = np.array([o.radius for o in obs], dtype=float)
+        self.fixed_sides = np.array([o.n_sides for o in obs], dtype=int)
+        self.events: list[Event] = []
+        self.contacts: list[Contact] = []
+        self.in_contact: set[tuple[ContactKind, int]] = set()
+        self.log: dict[str, list[Any]] = {k: [] for k in _LOG_KEYS}
+        self.tracker = tracker.TrackerState()
+        if world.sim.perception:
+            self.tracker = self.tracker_preroll()
+
+    def tracker_preroll(self) -> tracker.TrackerState:
+        """Tracker state after ``PREROLL_SCANS`` scans at t = -n tau .. -tau, the people on
+        their start velocity (as the detector's d_{-1}): perception runs before the chair
+        moves."""
+        st = tracker.TrackerState()
+        world, g, crowd = self.world, self.geom, self.crowd
+        pose = np.asarray(world.robot.pose, dtype=float)
+        vel = np.nan_to_num(crowd.vel)
+        radii = np.concatenate([np.full(len(crowd.pos), BODY_RADIUS_M), g.fixed_body])
+        for n in range(PREROLL_SCANS, 0, -1):
+            discs = np.vstack([crowd.pos - n * self.tau * vel, g.fixed_pos])
+            scan = lidar.scan(pose, self.vp, world.lidar, self.segments, discs, radii)
+            blobs, _ = perception.extract(scan, g.fixed_pos, self.fixed_rad,
+                                          resolution=world.lidar.resolution,
+                                          known_walls=self.segments)
+            st = tracker.step(st, blobs, self.tau, scan=scan)
+        return st
+
+    def detect(self, p: np.ndarray) -> np.ndarray:
+        sigma = float(self.world.sim.detector_noise)
+        if sigma > 0.0:
+            return p + self.rng.normal(0.0, sigma, size=p.shape)
+        return p.copy()
+
+    def sense(self, pose: np.ndarray, det: np.ndarray, det_vel: np.ndarray
+              ) -> tuple[Seen, Any]:
+        """Step 1: what the chair perceives (detector, or lidar perception)."""
+        sp, g = self.world.sim, self.geom
+        scan = None
+        if sp.lidar or sp.perception:
+            j = len(self.ids)
+            discs_c = np.vstack([self.crowd.pos, g.fixed_pos])
+            discs_r = np.concatenate([np.full(j, BODY_RADIUS_M), g.fixed_body])
+            scan = lidar.scan(pose, self.vp, self.world.lidar, self.segments, discs_c, discs_r)
+        cov = None
+        if sp.perception and scan is not None:
+            blobs, wall_segs = perception.extract(scan, g.fixed_pos, self.fixed_rad,
+                                                  resolution=self.world.lidar.resolution,
+                                                  known_walls=self.segments)
+            self.tracker = tracker.step(self.tracker, blobs, self.tau, scan=scan)
+            tracks = tracker.confirmed_tracks(self.tracker)
+            ped_p, ped_v, cov = tracks.pos, tracks.vel, tracks.pos_cov
+            # the map's walls (the scan's hits on them were left out) + what it does not know
+            walls = g.walls + tuple(perception.segments_to_polygons(wall_segs, pose[:2]))
+            self.log["tracks"].append(tracks)
+        else:
+            ok = np.all(np.isfinite(det), axis=1)
+            ped_p, ped_v = det[ok], det_vel[ok]
+            walls = g.walls
+        seen = Seen(ped_pos=np.asarray(ped_p, float).reshape(-1, 2),
+                    ped_vel=np.asarray(ped_v, float).reshape(-1, 2), fixed_pos=g.fixed_pos,
+                    fixed_radius=self.fixed_rad, fixed_sides=self.fixed_sides, walls=walls,
+                    ped_pos_cov=cov)
+        return seen, scan
+
+    def touch(self, t: float, pose: np.ndarray, v: float, w: float, ped: np.ndarray,
+              ped_vel: np.ndarray, near: Any) -> bool:
+        """Contacts at a sub-step (``collision.Geometry``); True when one began."""
+        hits = self.geom.contacts(pose, self.vp, ped, near)
+        now = {(h.kind, h.index) for h in hits}
+        began = False
+        for h in sorted(hits, key=lambda h: (h.kind.value, h.index)):
+            if (h.kind, h.index) in self.in_contact:
+                continue
+            ov = ped_vel[h.index] if h.kind is ContactKind.PEDESTRIAN else np.zeros(2)
+            cs, os_ = collision.approach_speeds(pose, v, w, self.vp, h.point, ov,
+                                                inside=h.kind is ContactKind.WALL)
+            name = (self.ids[h.index] if h.kind is ContactKind.PEDESTRIAN
+                    else f"{h.kind.value} {h.index}")
+            c = Contact(t=t, kind=h.kind, index=h.index, name=name,
+                        fault=collision.fault_of(cs), chair_speed=cs, other_speed=os_)
+            self.contacts.append(c)
+            self.events.append(Event(t, EventKind.CONTACT, name, c))
+            began = True
+        self.in_contact = now
+        return began
+
+    def record(self, **row: Any) -> None:
+        for k, v in row.items():
+            self.log[k].append(v)
+
+    def reached_goal(self, pose: np.ndarray) -> bool:
+        r = self.world.sim.goal_radius
+        return r is not None and float(np.hypot(*(pose[:2] - self.wp[-1, :2]))) <= r
+
+    def run(self, progress: Callable[[float], None] | None) -> Trace:
+        world, sp, tau, vp = self.world, self.world.sim, self.tau, self.vp
+        n_steps = max(1, int(round(sp.duration / tau)))
+        substeps = max(1, int(sp.substeps))
+        h = tau / substeps
+        crowd = self.crowd
+        pose = np.asarray(world.robot.pose, dtype=float).copy()
+        speed = float(world.robot.speed)
+        prev_det = self.detect(crowd.pos - tau * np.nan_to_num(crowd.vel))
+        reached, last_wp = False, 0
+        for k in range(n_steps):
+            t = k * tau
+            # 1. sense
+            det = self.detect(crowd.pos)
+            if sp.detector_velocity == "true":
+                det_vel = np.nan_to_num(crowd.vel)
+            else:
+                det_vel = (det - prev_det) / tau
+            det_vel[~np.isfinite(det_vel)] = 0.0
+            prev_det = det
+            seen, scan = self.sense(pose, det, det_vel)
+            # 2-3. predict + plan
+            out = self.policy.step(pose.copy(), speed, seen)
+            # 4. control
+            v, w = saturate_command(out.v, out.w, vp)
+            u_applied = self.policy.applied(v, w, pose.copy())
+            if out.status.infeasible:
+                self.events.append(Event(t, EventKind.INFEASIBLE, out.status.name.lower()))
+            if out.waypoint_index > last_wp:
+                for i in range(last_wp, out.waypoint_index):
+                    self.events.append(Event(t, EventKind.WAYPOINT, str(i)))
+                last_wp = out.waypoint_index
+            done = out.done or self.reached_goal(pose)
+            row = dict(t=t, pose=pose.copy(), speed=v, omega=w, u=out.u,
+                       u_applied=u_applied, predicted=out.predicted, ped_pos=crowd.pos.copy(),
+                       ped_vel=crowd.vel.copy(), wp=out.waypoint_index,
+                       status=int(out.status), solve_ms=out.solve_ms, acc_slack=out.acc_slack)
+            # 5. integrate
+            stop_at = None
+            if not done:
+                p0 = crowd.pos.copy()
+                c_vel = np.array([v * math.cos(pose[2]), v * math.sin(pose[2])])
+                crowd.advance(t + tau, tau, pose[:2], c_vel)
+                p1 = crowd.pos
+                near = self.geom.near(pose[:2], abs(v) * tau + vp.circumradius + 0.05, p0, p1)
+                for s in range(1, substeps + 1):
+                    pose = integrate_unicycle(pose, v, w, h)
+                    ped_s = p0 + (s / substeps) * (p1 - p0)
+                    if (self.touch(t + s * h, pose, v, w, ped_s, crowd.vel, near)
+                            and sp.stop_on_collision):
+                        stop_at = (t + s * h, ped_s)
+                        break
+                speed = v
+            # 6. log
+            self.record(**row)
+            if scan is not None and sp.lidar:
+                self.record(lidar_origin=scan.origin,
+                            lidar_hits=scan.points.astype(np.float32))
+            if progress is not None and k + 1 < n_steps:
+                progress((k + 1) / n_steps)
+            if done:
+                reached = True
+                self.events.append(Event(t, EventKind.GOAL))
+                break
+            if stop_at is not None:  # the contact state, so the record shows it
+                self.record(**{**row, "t": stop_at[0], "pose": pose.copy(),
+                               "ped_pos": stop_at[1].copy(), "solve_ms": math.nan})
+                if scan is not None and sp.lidar:
+                    self.record(lidar_origin=scan.origin,
+                                lidar_hits=scan.points.astype(np.float32))
+                self.events.append(Event(stop_at[0], EventKind.STOPPED))
+                break
+        if progress is not None:
+            progress(1.0)
+        return self.build(reached)
+
+    def build(self, reached: bool) -> Trace:
+        log, world = self.log, self.world
+        tau = self.tau
+        j = len(self.ids)
+        t = np.asarray(log["t"], dtype=float)
+        speed = np.asarray(log["speed"], dtype=float)
+        prev = np.concatenate([[float(world.robot.speed)], speed[:-1]])
+        dt = np.diff(t, prepend=t[0] - tau) if len(t) else t
+        accel = (speed - prev) / np.maximum(dt, 1e-9)
+        lidar_origin = (np.asarray(log["lidar_origin"], dtype=float) if log["lidar_origin"]
+                        else np.zeros((0, 2, 2)))
+        lidar_hits = (np.asarray(log["lidar_hits"], dtype=np.float32) if log["lidar_hits"]
+                      else np.zeros((0, 2, 0, 2), dtype=np.float32))
+        n1 = world.mpc.horizon + 1
+        pred = log["predicted"]
+        n = max((len(p) for p in pred), default=n1)
+        predicted = np.full((len(pred), n, 2), np.nan)
+        for i, p in enumerate(pred):
+            predicted[i, : len(p)] = p
+        k = len(t)
+        arrays = dict(
+            t=t, pose=np.asarray(log["pose"], dtype=float).reshape(k, 3), speed=speed,
+            omega=np.asarray(log["omega"], dtype=float), accel=accel,
+            u=np.asarray(log["u"], dtype=float).reshape(k, 2), predicted=predicted,
+            ped_pos=np.asarray(log["ped_pos"], dtype=float).reshape(k, j, 2),
+            ped_vel=np.asarray(log["ped_vel"], dtype=float).reshape(k, j, 2),
+            waypoint_index=np.asarray(log["wp"], dtype=np.int32),
+            status=np.asarray(log["status"], dtype=np.int8),
+            solve_ms=np.asarray(log["solve_ms"], dtype=float), waypoints=self.wp,
+            lidar_origin=lidar_origin, lidar_hits=lidar_hits,
+            u_applied=np.asarray(log["u_applied"], dtype=float).reshape(k, 2),
+            acc_slack=np.asarray(log["acc_slack"], dtype=float),
+            **_track_arrays(log["tracks"]),
+        )
+        arrays = {name: _freeze(a) for name, a in arrays.items()}
+        return Trace(ped_ids=self.ids, plan=self.plan, seed=int(world.seed), reached=reached,
+                     events=tuple(self.events), contacts=tuple(self.contacts),
+                     chair=self.policy.name, **arrays)
 
 
-__all__ = ["DEFAULT_STATUS_NAMES", "simulate", "status_names", "waypoints_of"]
+__all__ = ["CHAIRS", "STATUS_NAMES", "make_chair", "simulate", "status_names", "waypoints_of"]

@@ -8,8 +8,113 @@ producer; metrics (``metrics.py``) and the workbench are consumers.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from enum import IntEnum, StrEnum
 
 import numpy as np
+
+
+class StepStatus(IntEnum):
+    """Outcome of one controller step (the MPC's status codes; baselines report OK)."""
+
+    OK = 0
+    SLACK = 1
+    """The soft position constraints' slack was used."""
+    VIOLATION = 2
+    """The last-resort L1 slack was needed: a position constraint was violated."""
+    FAILED = 3
+    """The solver failed; the chair brakes."""
+    TURNING = 4
+    """Turning on the spot to the final heading."""
+    DONE = 5
+    """Goal (and final heading) reached."""
+
+    @property
+    def infeasible(self) -> bool:
+        """The thesis's problem had no solution this step (violation or failure)."""
+        return self in (StepStatus.VIOLATION, StepStatus.FAILED)
+
+
+class ContactKind(StrEnum):
+    """What the footprint touched."""
+
+    PEDESTRIAN = "pedestrian"
+    OBSTACLE = "obstacle"
+    WALL = "wall"
+
+
+class Fault(StrEnum):
+    """Who ran into whom (issue 14): the chair moving towards the other one, or not."""
+
+    AT_FAULT = "at_fault"
+    """The chair's velocity at its nearest footprint point, along the line to the other
+    one, exceeded ``collision.FAULT_SPEED``."""
+    STRUCK = "struck"
+    """The chair was at rest or moving away: the other one ran into it."""
+
+
+@dataclass(frozen=True)
+class Contact:
+    """The start of one contact of the footprint with a body, obstacle or wall."""
+
+    t: float
+    """Time [s] of the sub-step at which the contact began."""
+    kind: ContactKind
+    index: int
+    """Index of the pedestrian (``Trace.ped_ids``), obstacle or wall polygon."""
+    name: str
+    """Pedestrian id, or ``obstacle i`` / ``wall i``."""
+    fault: Fault
+    chair_speed: float
+    """Chair's speed towards the other one [m/s] (negative: moving away)."""
+    other_speed: float
+    """The other one's speed towards the chair [m/s] (0 for walls and obstacles)."""
+
+
+class EventKind(StrEnum):
+    """Kinds of notable events of a run."""
+
+    CONTACT = "contact"
+    WAYPOINT = "waypoint"
+    GOAL = "goal"
+    INFEASIBLE = "infeasible"
+    STOPPED = "stopped"
+    NOTE = "note"
+
+
+@dataclass(frozen=True)
+class Event:
+    """A notable event; ``t, text = event`` unpacks it for display."""
+
+    t: float
+    """Time [s]."""
+    kind: EventKind
+    detail: str = ""
+    """What, for display (waypoint number, status name, note text)."""
+    contact: Contact | None = None
+    """The contact, for ``EventKind.CONTACT``."""
+
+    @property
+    def text(self) -> str:
+        """One line for people to read."""
+        if self.kind is EventKind.CONTACT and self.contact is not None:
+            c = self.contact
+            who = f"pedestrian {c.name}" if c.kind is ContactKind.PEDESTRIAN else c.name
+            return f"collision with {who} ({c.fault.value.replace('_', ' ')})"
+        if self.kind is EventKind.WAYPOINT:
+            return f"waypoint {self.detail} reached"
+        if self.kind is EventKind.GOAL:
+            return "goal reached"
+        if self.kind is EventKind.INFEASIBLE:
+            return f"infeasible step: {self.detail}"
+        if self.kind is EventKind.STOPPED:
+            return "stopped on collision"
+        return self.detail
+
+    def __iter__(self):  # noqa: ANN204 - (t, text) for display loops
+        return iter((self.t, self.text))
+
+    def __getitem__(self, i: int) -> float | str:
+        return (self.t, self.text)[i]
 
 
 @dataclass(frozen=True)
@@ -63,7 +168,7 @@ class Trace:
     waypoint_index: np.ndarray
     """Index of the waypoint being tracked (K,)."""
     status: np.ndarray
-    """Per-step solver outcome codes (K,) int8: see ``sim.STATUS_NAMES``."""
+    """Per-step solver outcome codes (K,) int8: :class:`StepStatus` values."""
     solve_ms: np.ndarray
     """Full MPC step time (K,) [ms]: constraint building + update + solve."""
     waypoints: np.ndarray
@@ -90,5 +195,9 @@ class Trace:
     seed: int = 0
     reached: bool = False
     """All waypoints reached (and the final heading, if one was asked)."""
-    events: tuple[tuple[float, str], ...] = ()
-    """(t [s], text) of notable events: collisions, infeasible steps, goal reached."""
+    events: tuple[Event, ...] = ()
+    """Notable events in time order: contacts, waypoints, infeasible steps, goal reached."""
+    contacts: tuple[Contact, ...] = ()
+    """Every contact start (decided by ``collision.py`` at each sub-step), labelled."""
+    chair: str = "mpc"
+    """The chair policy that drove (``sim.CHAIRS``)."""

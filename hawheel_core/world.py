@@ -67,7 +67,12 @@ class PedestrianSpec:
     """Start velocity (2,) [m/s]."""
     behaviour: Behaviour = "constant"
     goal: np.ndarray | None = None
-    """Goal (2,) [m] for ``social_force``; None keeps walking along the start velocity."""
+    """Goal (2,) [m] for ``social_force`` and ``orca``; None keeps walking along the start
+    velocity."""
+    sees_chair: bool = True
+    """A reactive (social-force, ORCA) person avoids the chair; False ignores it."""
+    v_pref: float | None = None
+    """Desired walking speed [m/s] of a reactive person (None: the model's default)."""
     track: ReplayTrack | None = None
     """The recorded track for ``replay``."""
 

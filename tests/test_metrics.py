@@ -11,7 +11,7 @@ import pytest
 from hawheel_core import sim
 from hawheel_core.metrics import compute_metrics
 from hawheel_core.params import MpcParams
-from hawheel_core.trace import Trace
+from hawheel_core.trace import Contact, ContactKind, Fault, Trace
 from hawheel_core.world import MapSpec, RobotSpec, World
 
 NAN = np.nan
@@ -112,8 +112,13 @@ def test_accel_violation_judges_the_command_against_the_last_applied():
 
 
 def test_collision_event_fails_success():
-    m = compute_metrics(_trace(events=((0.3, "collision with pedestrian a"),)), _world())
+    c = Contact(t=0.3, kind=ContactKind.PEDESTRIAN, index=0, name="a", fault=Fault.STRUCK,
+                chair_speed=0.0, other_speed=1.0)
+    m = compute_metrics(_trace(contacts=(c,)), _world())
     assert m["collisions"] == 1 and not m["success"] and m["reached"]
+    assert m["collision"] and m["collision_struck"] and not m["collision_at_fault"]
+    assert m["contacts"] == [{"t": 0.3, "kind": "pedestrian", "with": "a", "label": "struck",
+                              "chair_speed": 0.0, "other_speed": 1.0}]
 
 
 def test_geometric_collision_without_events():

@@ -16,7 +16,7 @@ import pytest
 
 from hawheel_core import sim
 from hawheel_core.params import MpcParams, SimParams, VehicleParams
-from hawheel_core.trace import Plan
+from hawheel_core.trace import ContactKind, EventKind, Fault, Plan
 from hawheel_core.vehicle import fl_matrix, fl_matrix_inv, integrate_unicycle, point_p
 from hawheel_core.world import (
     FixedObstacle,
@@ -261,9 +261,11 @@ def test_collision_with_pedestrian_detected():
     peds = (PedestrianSpec(id="p", position=np.array([4.0, 1.0]), velocity=np.zeros(2)),)
     w = _world(pedestrians=peds)
     tr = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
-    hits = [e for e in tr.events if e[1] == "collision with pedestrian p"]
-    assert len(hits) == 1
-    t_hit = hits[0][0]
+    hits = [c for c in tr.contacts if (c.kind, c.name) == (ContactKind.PEDESTRIAN, "p")]
+    assert len(hits) == 1 and len(tr.contacts) == 1
+    assert hits[0].fault is Fault.AT_FAULT  # driving into a standing person
+    assert [e.contact for e in tr.events if e.kind is EventKind.CONTACT] == hits
+    t_hit = hits[0].t
     k = int(np.searchsorted(tr.t, t_hit)) - 1
     assert tr.pose[k, 0] < 3.225
     x_after = integrate_unicycle(tr.pose[k], tr.speed[k], tr.omega[k], t_hit - tr.t[k])[0]
@@ -279,8 +281,8 @@ def test_collision_with_wall_and_stop_on_collision():
     w = _world(map=MapSpec(bounds=np.array([[0.0, 0.0], [10.0, 10.0]]), walls=(wall,)),
                sim=SimParams(duration=20.0, lidar=False, stop_on_collision=True))
     tr = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
-    texts = [e[1] for e in tr.events]
-    assert "collision with wall 0" in texts and texts[-1] == "stopped on collision"
+    assert [(c.kind, c.index) for c in tr.contacts] == [(ContactKind.WALL, 0)]
+    assert tr.events[-1].kind is EventKind.STOPPED
     assert not tr.reached
     assert tr.pose[-1, 0] + 0.525 < 5.0 + 0.2  # stopped at the contact, not through
 
@@ -290,12 +292,11 @@ def test_fixed_obstacle_collision_uses_inscribed_disc():
     # inscribed radius 0.354: the footprint edge at y = 1.33 is 0.57 m away -> no contact
     w = _world(map=MapSpec(bounds=np.array([[0.0, 0.0], [10.0, 10.0]]), obstacles=obs))
     tr = sim.simulate(w, np.random.default_rng(0), controller=STANDIN)
-    assert not any(e[1].startswith("collision") for e in tr.events)
+    assert not tr.contacts
     obs2 = (FixedObstacle(position=np.array([4.0, 1.6]), radius=0.5, n_sides=4),)
     tr2 = sim.simulate(replace(w, map=replace(w.map, obstacles=obs2)),
                        np.random.default_rng(0), controller=STANDIN)
-    hits = [e[1] for e in tr2.events if e[1].startswith("collision")]
-    assert hits == ["collision with obstacle 0"]
+    assert [(c.kind, c.name) for c in tr2.contacts] == [(ContactKind.OBSTACLE, "obstacle 0")]
 
 
 def test_replay_pedestrian_interpolated_and_nan_outside():

@@ -6,6 +6,9 @@ speed v_k and turn rate w_k) and the humans' centres c_kj (NaN when absent):
 - outcome: ``success`` (C within the goal radius before the time limit, no collision),
   ``collision`` (footprint rectangle against a body disc of radius b = 0.25 m, or a
   wall; the episode ends there), ``timeout`` (CrowdNav, Chen et al. 2019);
+- ``collision_at_fault`` / ``collision_struck``: the episode's contact was the chair's
+  fault (it moved towards the other one) or not (``collision.fault_of``); both count
+  in ``collision``;
 - ``time_to_goal_s``: the time of success (NaN otherwise; CrowdNav "navigation time");
   ``collision_speed``: the chair's speed |v| at the contact (NaN without one: a chair
   hit at rest by someone who ignores it is told apart from one that drives into them);
@@ -36,6 +39,7 @@ from typing import Any
 import numpy as np
 
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
+from hawheel_core.trace import Fault
 
 DISCOMFORT_M = 0.2
 SPEED_TOL = 1e-3
@@ -45,6 +49,8 @@ INFEASIBLE = ("violation", "failed")
 TABLE_METRICS: tuple[tuple[str, str, str, float], ...] = (
     ("success", "success", "%", 100.0),
     ("collision", "collision", "%", 100.0),
+    ("collision_at_fault", "collision, chair at fault", "%", 100.0),
+    ("collision_struck", "collision, chair struck", "%", 100.0),
     ("timeout", "timeout", "%", 100.0),
     ("time_to_goal_s", "time to goal", "s", 1.0),
     ("path_length_m", "path length", "m", 1.0),
@@ -151,12 +157,23 @@ def episode_metrics(ep: Any) -> dict[str, float]:
     tr, w = ep.trace, ep.scene.world
     vp = w.robot.vehicle
     is_mpc = ep.planner == "mpc"
-    return trace_metrics(
+    m = trace_metrics(
         tr.t, tr.pose, tr.speed, tr.omega, tr.ped_pos, outcome=ep.outcome, end_t=ep.end_t,
         length=vp.length, width=vp.width, offset=vp.footprint_offset,
         start_speed=w.robot.speed, v_max=w.mpc.v_max, eps=w.mpc.eps,
         solve_ms=tr.solve_ms if is_mpc else None, status=tr.status if is_mpc else None,
         status_names=ep.status_names)
+    faults = {c.fault for c in tr.contacts}
+    m["collision_at_fault"] = float(Fault.AT_FAULT in faults)
+    m["collision_struck"] = float(Fault.STRUCK in faults and Fault.AT_FAULT not in faults)
+    return m
+
+
+def contact_records(tr: Any) -> list[dict[str, Any]]:
+    """The trace's contacts as JSON objects (episodes.jsonl)."""
+    return [{"t": round(c.t, 6), "kind": c.kind.value, "with": c.name,
+             "label": c.fault.value, "chair_speed": round(c.chair_speed, 4),
+             "other_speed": round(c.other_speed, 4)} for c in tr.contacts]
 
 
 def bootstrap_ci(x: np.ndarray, n_boot: int = 2000, level: float = 0.95,

@@ -13,7 +13,10 @@ Outputs in ``out``: ``episodes.jsonl`` (one JSON object per episode),
 (``{planner: {metric: [mean, low, high, n]}}``), ``table.md`` (mean and 95 %
 bootstrap interval per metric and planner; for ``ethucy`` one table per scene too),
 ``metrics.png`` (bars per planner) and ``worst_<planner>.png`` (the worst episodes'
-trajectories: collisions first, then timeouts, then the smallest clearance).
+trajectories: collisions first, then timeouts, then the smallest clearance). Each
+episode record lists its contacts (time, with whom, ``at_fault`` / ``struck``).
+With ``save_scenes`` every episode's world is also written there as a scenario file
+(``SUITE_SEED_PLANNER.yaml``) that ``hawheel run`` replays to the same trace.
 """
 
 from __future__ import annotations
@@ -32,8 +35,13 @@ from typing import Any
 
 import numpy as np
 
-from hawheel_core.bench.episode import PLANNERS, run_episode
-from hawheel_core.bench.metrics import TABLE_METRICS, bootstrap_ci, episode_metrics
+from hawheel_core.bench.episode import PLANNERS, episode_world, run_episode
+from hawheel_core.bench.metrics import (
+    TABLE_METRICS,
+    bootstrap_ci,
+    contact_records,
+    episode_metrics,
+)
 from hawheel_core.bench.scenes import SUITES, make_scene
 
 #: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
@@ -53,8 +61,10 @@ class Job:
     blind: bool = False
     """Reactive humans ignore the chair (whatever the suite says)."""
     realtime: bool = False
-    """Keep the MPC's QP wall-time cap (``MpcParams.time_limit``); off by default so that
-    an episode does not depend on the machine's load (``DETERMINISTIC_QP_TIME_S``)."""
+    """Keep the MPC's QP wall-time cap (``MpcParams.time_limit``, ``sim.wall_clock_limits``);
+    off by default so that an episode does not depend on the machine's load."""
+    save_scene: str | None = None
+    """Directory to write the episode's world to as a scenario file (``--save-scenes``)."""
 
 
 #: QP wall-time cap [s] of deterministic runs: far above any solve, so the iteration
@@ -74,12 +84,18 @@ def run_job(job: Job) -> dict[str, Any]:
         if not job.realtime:
             mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
             scene = replace(scene, world=replace(scene.world, mpc=mpc))
+        else:
+            scene = replace(scene, world=replace(
+                scene.world, sim=replace(scene.world.sim, wall_clock_limits=True)))
+        if job.save_scene is not None:
+            rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene))
         rec["label"] = scene.label
         rec["humans"] = scene.humans
         rec["see_robot"] = scene.see_robot
         ep = run_episode(scene, job.planner)
-        rec["outcome"] = ep.outcome
+        rec["outcome"] = ep.outcome.value
         rec.update(episode_metrics(ep))
+        rec["contacts"] = contact_records(ep.trace)
         rec["error"] = 0.0
         tr = ep.trace
         rec["_traj"] = {"pose": tr.pose[::TRAJ_STRIDE, :2].tolist() + tr.pose[-1:, :2].tolist(),
@@ -90,14 +106,30 @@ def run_job(job: Job) -> dict[str, Any]:
             rec["_solve_ms"] = [float(x) for x in tr.solve_ms if np.isfinite(x)]
     except Exception as exc:  # noqa: BLE001 - one bad episode must not stop a suite
         rec.update({"outcome": "error", "error": 1.0, "success": 0.0, "collision": 0.0,
-                    "timeout": 0.0, "message": f"{type(exc).__name__}: {exc}",
+                    "collision_at_fault": 0.0, "collision_struck": 0.0, "timeout": 0.0,
+                    "message": f"{type(exc).__name__}: {exc}",
                     "traceback": traceback.format_exc(limit=6)})
     return rec
 
 
+def save_scene(scene: Any, planner: str, folder: Path) -> str:
+    """Write the episode's world (``episode_world``) as ``folder/SUITE_SEED_PLANNER.yaml``
+    (atomically); returns the path."""
+    from hawheel_core.scenario import save_scenario
+    from hawheel_core.scenario.fromworld import world_to_scenario
+
+    world = episode_world(scene, planner)
+    desc = (f"hawheel bench {scene.suite} seed {scene.seed} ({scene.label}), chair {planner}: "
+            f"humans {scene.humans}{'' if scene.see_robot else ' ignoring the chair'}")
+    path = folder / f"{scene.suite}_{scene.seed:04d}_{planner}.yaml"
+    save_scenario(world_to_scenario(world, desc), path)
+    return str(path)
+
+
 def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
               humans: str | None = None, time_limit: float | None = None,
-              realtime: bool = False, blind: bool = False) -> list[Job]:
+              realtime: bool = False, blind: bool = False,
+              save_scenes: str | os.PathLike[str] | None = None) -> list[Job]:
     """Jobs of a suite; ValueError for an unknown suite or planner."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
@@ -107,8 +139,9 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
         raise ValueError(f"unknown planner(s) {bad}; expected some of {', '.join(PLANNERS)}")
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
-    return [Job(suite, int(s), p, humans, time_limit, realtime=realtime, blind=blind)
-            for p in planners for s in seeds]
+    save = None if save_scenes is None else str(save_scenes)
+    return [Job(suite, int(s), p, humans, time_limit, realtime=realtime, blind=blind,
+                save_scene=save) for p in planners for s in seeds]
 
 
 def _execute(jobs: list[Job], workers: int, scheduler: str | None,
@@ -159,7 +192,8 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
                 cis[planner][key] = [v, v, v, float(len(pooled))]
                 continue
             x = np.array([r.get(key, math.nan) for r in rows], dtype=float)
-            if key in ("success", "collision", "timeout", "error"):
+            if key in ("success", "collision", "collision_at_fault", "collision_struck",
+                       "timeout", "error"):
                 x = np.nan_to_num(x)
             mean, lo, hi, n = bootstrap_ci(x)
             means[planner][key] = mean
@@ -219,14 +253,18 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
               scheduler: str | None = None, out: str | os.PathLike[str] | None = None,
               humans: str | None = None, progress: bool = True, plots: bool = True,
               time_limit: float | None = None, realtime: bool = False,
-              blind: bool = False) -> dict[str, Any]:
+              blind: bool = False, save_scenes: str | os.PathLike[str] | None = None
+              ) -> dict[str, Any]:
     """Run a suite and write its reports to ``out`` (module docstring).
 
     Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
     "table": markdown}``.
     """
     seed_list = list(range(seeds)) if isinstance(seeds, int) else [int(s) for s in seeds]
-    jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime, blind)
+    if save_scenes is not None:
+        Path(save_scenes).mkdir(parents=True, exist_ok=True)
+    jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime, blind,
+                     save_scenes)
     bar = None
     if progress:
         from tqdm import tqdm

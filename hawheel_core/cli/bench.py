@@ -32,6 +32,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="episode time cap [s] (default: the suite's)")
     p.add_argument("--realtime", action="store_true",
                    help="keep the MPC's QP wall-time cap (results then depend on the load)")
+    p.add_argument("--save-scenes", metavar="DIR", default=None,
+                   help="also write every episode as a scenario file in DIR "
+                        "(SUITE_SEED_PLANNER.yaml, for hawheel run or the workbench)")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
@@ -67,7 +70,7 @@ def _run(args: argparse.Namespace) -> int:
                            scheduler=args.scheduler, out=out, humans=args.humans,
                            progress=not args.quiet, plots=not args.no_plots,
                            time_limit=args.time_limit, realtime=args.realtime,
-                           blind=args.blind)
+                           blind=args.blind, save_scenes=args.save_scenes)
     except OSError as exc:
         print(f"hawheel bench: {exc}", file=sys.stderr)
         return 1

@@ -122,7 +122,7 @@ def _run(args: argparse.Namespace) -> int:
     result["scenario_file"] = str(args.scenario)
     if plan is not None:
         result.update(_plan_fields(plan))
-    result["events"] = [[round(float(t), 6), text] for t, text in trace.events]
+    result["events"] = [[round(float(e.t), 6), e.text] for e in trace.events]
     return _emit(result, args)
 
 

@@ -78,6 +78,9 @@ def _read_tracks(path: str, mtime_ns: int) -> np.ndarray:
 
 def load_replay_track(r: ReplayModel, base_dir: Path) -> ReplayTrack:
     """The recorded track of ``r`` in the scenario frame; ValueError with a reason."""
+    if r.samples is not None:
+        rows = np.asarray(r.samples, dtype=float).reshape(-1, 3)
+        return _placed(rows[:, 0], rows[:, 1:3], r, clip=False)
     path = resolve_replay_file(r.file, base_dir)
     if not path.exists():
         raise ValueError(f"no pedestrian data file {r.file!r} (looked for {path})")
@@ -93,14 +96,25 @@ def load_replay_track(r: ReplayModel, base_dir: Path) -> ReplayTrack:
     if len(mine) == 0:
         raise ValueError(f"ped_id {r.ped_id} is not in {path.name}")
     mine = mine[np.argsort(mine[:, 0], kind="stable")]
-    t = mine[:, 0] - r.t_start
-    keep = t >= -1e-9
-    if not np.any(keep):
+    if not np.any(mine[:, 0] - r.t_start >= -1e-9):
         raise ValueError(f"ped_id {r.ped_id} leaves {path.name} before t_start = {r.t_start:g} s")
-    c, s = np.cos(r.rotation), np.sin(r.rotation)
-    rot = np.array([[c, -s], [s, c]])
-    xy = mine[keep, 2:4] @ rot.T + np.asarray(r.offset, float)
-    return ReplayTrack(t=np.maximum(t[keep], 0.0), xy=xy)
+    return _placed(mine[:, 0], mine[:, 2:4], r)
+
+
+def _placed(t: np.ndarray, xy: np.ndarray, r: ReplayModel, clip: bool = True) -> ReplayTrack:
+    """Samples from ``t_start`` on (all of them for inline samples, ``clip`` False: one
+    before t = 0 interpolates the start), rotated by ``rotation``, shifted by ``offset``."""
+    t = t - r.t_start
+    keep = t >= -1e-9 if clip else np.ones(len(t), dtype=bool)
+    if not np.any(keep):
+        raise ValueError(f"the track ends before t_start = {r.t_start:g} s")
+    if r.rotation == 0.0 and r.offset == (0.0, 0.0):
+        out = xy[keep].copy()  # bitwise as given
+    else:
+        c, s = np.cos(r.rotation), np.sin(r.rotation)
+        rot = np.array([[c, -s], [s, c]])
+        out = xy[keep] @ rot.T + np.asarray(r.offset, float)
+    return ReplayTrack(t=np.maximum(t[keep], 0.0) if clip else t, xy=out)
 
 
 def _ros_layer(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
@@ -167,6 +181,8 @@ def convert(s: Scenario, base_dir: Path) -> World:
             id=ped.id, position=np.asarray(pos, float), velocity=np.asarray(vel, float),
             behaviour=ped.behaviour,
             goal=None if ped.goal is None else np.asarray(ped.goal, float),
+            sees_chair=bool(ped.sees_chair),
+            v_pref=None if ped.v_pref is None else float(ped.v_pref),
             track=track,
         ))
     if findings:

@@ -106,6 +106,8 @@ MAX_QP_ITERATIONS = 1_000_000
 """mpc.max_iter (QP solver iteration cap)."""
 MAX_INT = 2**63 - 1
 """Largest id or count: a machine integer."""
+MAX_TRACK_SAMPLES = 100_000
+"""Samples of one inline replay track (an hour at 2.5 Hz, ETH/UCY's rate, is 9000)."""
 MAX_SEED = 2**64 - 1
 """Largest seed (numpy's generators take 64-bit seeds)."""
 
@@ -255,20 +257,36 @@ class ReplayModel(_Model):
     """A recorded track (CSV ``t,ped_id,x,y``) shifted into the scenario frame.
 
     Recorded positions are rotated by ``rotation`` about the recording's origin,
-    then shifted by ``offset``; the sample at ``t_start`` becomes t = 0.
+    then shifted by ``offset``; the sample at ``t_start`` becomes t = 0. Instead of
+    ``file`` and ``ped_id``, ``samples`` may give the track inline ([t, x, y] rows,
+    e.g. a benchmark scene written by ``hawheel bench --save-scenes``).
     """
 
-    file: str = Field(
-        min_length=1,
+    file: str | None = Field(
+        None, min_length=1,
         description="Dataset name in the pedestrian data directory (e.g. 'zara1') or a CSV path",
     )
-    ped_id: Int = Field(ge=-MAX_INT, le=MAX_INT)
+    ped_id: Int | None = Field(None, ge=-MAX_INT, le=MAX_INT)
+    samples: list[Annotated[tuple[Num, Num, Num], BeforeValidator(_arity(3))]] | None = Field(
+        None, min_length=1, max_length=MAX_TRACK_SAMPLES,
+        description="Inline track rows [t, x, y] [s, m, m], t increasing")
     t_start: Num = 0.0
     offset: Point = (0.0, 0.0)
     rotation: Num = 0.0
 
+    @model_validator(mode="after")
+    def _file_or_samples(self) -> ReplayModel:
+        if (self.file is None) == (self.samples is None):
+            raise PydanticCustomError("replay_one_of", "give exactly one of 'file' or 'samples'")
+        if self.file is not None and self.ped_id is None:
+            raise PydanticCustomError("replay_ped_id", "'file' needs 'ped_id'")
+        if self.samples is not None and any(
+                b[0] <= a[0] for a, b in zip(self.samples, self.samples[1:], strict=False)):
+            raise PydanticCustomError("replay_order", "'samples' times must increase")
+        return self
 
-Behaviour = Literal["constant", "social_force", "replay"]
+
+Behaviour = Literal["constant", "social_force", "orca", "replay"]
 
 
 class PedestrianModel(_Model):
@@ -277,6 +295,9 @@ class PedestrianModel(_Model):
     velocity: Point | None = Field(None, description="Start velocity [m/s]; from the track")
     behaviour: Behaviour = "constant"
     goal: Point | None = None
+    sees_chair: Bool = Field(True, description="social_force/orca: avoid the chair (False: "
+                                               "ignore it)")
+    v_pref: Num | None = Field(None, gt=0, description="social_force/orca: desired speed [m/s]")
     replay: ReplayModel | None = None
 
     @model_validator(mode="after")
@@ -404,9 +425,12 @@ class SimModel(_Model):
     substeps: Int = Field(_SIM["substeps"], ge=1, le=MAX_SUBSTEPS)
     perception: Bool = _SIM["perception"]
     detector_noise: Num = Field(_SIM["detector_noise"], ge=0)
+    detector_velocity: Literal["difference", "true"] = _SIM["detector_velocity"]
     lidar: Bool = _SIM["lidar"]
     stop_on_collision: Bool = _SIM["stop_on_collision"]
     wall_clock_limits: Bool = _SIM["wall_clock_limits"]
+    chair: Literal["mpc", "orca", "sf", "straight"] = _SIM["chair"]
+    goal_radius: Num | None = Field(_SIM["goal_radius"], gt=0)
 
 
 class LidarModel(_Model):

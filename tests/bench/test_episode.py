@@ -7,9 +7,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from hawheel_core import collision
 from hawheel_core.agents.robot import OrcaPolicy, StraightLinePolicy, limit_command
-from hawheel_core.bench.episode import _hits_wall, footprint_gap, run_episode
+from hawheel_core.bench.episode import Outcome, run_episode
 from hawheel_core.bench.scenes import circle_crossing, make_scene
+from hawheel_core.params import VehicleParams
+from hawheel_core.trace import ContactKind, Fault
 from hawheel_core.world import PedestrianSpec
 
 
@@ -21,13 +24,14 @@ def test_limit_command() -> None:
 
 
 def test_footprint_gap_and_wall_hits() -> None:
+    vp = VehicleParams(length=1.05, width=0.66, footprint_offset=0.0)
     pose = np.array([1.0, 1.0, np.pi / 2])
     pts = np.array([[1.0, 2.0], [2.0, 1.0], [1.1, 1.2]])
-    np.testing.assert_allclose(footprint_gap(pose, 1.05, 0.66, 0.0, pts),
+    np.testing.assert_allclose(collision.point_footprint_distance(pose, vp, pts),
                                [1.0 - 0.525, 1.0 - 0.33, 0.0])
     wall = np.array([[1.3, 0.0], [1.5, 0.0], [1.5, 3.0], [1.3, 3.0]])
-    assert _hits_wall(pose, 1.05, 0.66, 0.0, (wall,))  # side at x = 1.33 > 1.3
-    assert not _hits_wall(pose, 1.05, 0.66, 0.0, (wall + [0.05, 0.0],))
+    assert collision.footprint_hits_polygon(pose, vp, wall)  # side at x = 1.33 > 1.3
+    assert not collision.footprint_hits_polygon(pose, vp, wall + [0.05, 0.0])
 
 
 def _limits_hold(ep, v_max=0.7, dv=0.35 * 0.2) -> None:
@@ -57,12 +61,16 @@ def test_straight_line_collides_with_blind_humans() -> None:
 def test_head_on_blind_human_is_a_collision_for_straight_and_not_for_orca() -> None:
     s = circle_crossing(0, n=1, see_robot=False)
     ped = PedestrianSpec(id="h0", position=np.array([0.05, 4.0]), velocity=np.zeros(2),
-                         behaviour="social_force", goal=np.array([0.05, -4.0]))
+                         behaviour="orca", goal=np.array([0.05, -4.0]), sees_chair=False)
     s = replace(s, world=replace(s.world, pedestrians=(ped,)),
                 human_goals=np.array([[0.05, -4.0]]), goal=np.array([0.0, 5.5]))
     ep = run_episode(s, "straight")
-    assert ep.outcome == "collision"
-    assert "collision with h0" in ep.trace.events[-1][1]
+    assert ep.outcome is Outcome.COLLISION
+    (c,) = ep.trace.contacts
+    assert (c.kind, c.name) == (ContactKind.PEDESTRIAN, "h0")
+    assert c.fault is Fault.AT_FAULT  # head on at speed: both close in
+    assert c.chair_speed > 0.3 and c.other_speed > 0.3
+    assert "collision with pedestrian h0" in ep.trace.events[-2].text  # then "stopped"
     assert ep.trace.t[-1] == pytest.approx(ep.end_t)
     assert run_episode(s, "orca").outcome == "success"
 
