@@ -125,6 +125,8 @@ def _target(path: str | os.PathLike, what: str, follow_symlinks: bool) -> Path:
         st = None
     except OSError as exc:
         raise FileError(path, f"cannot write: {_reason(exc)}", what, exc.errno or 0) from None
+    if st is not None and stat.S_ISDIR(st.st_mode):
+        raise FileError(path, "is a directory, not a file", what, errno.EISDIR)
     if st is not None and not stat.S_ISREG(st.st_mode):
         raise FileError(path, f"not a regular file ({_kind(st.st_mode)}); only a regular "
                         "file is replaced", what)

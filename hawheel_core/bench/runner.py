@@ -27,7 +27,7 @@ import os
 import sys
 import traceback
 from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from dataclasses import dataclass, replace
 from multiprocessing import get_context
 from pathlib import Path
@@ -43,6 +43,8 @@ from hawheel_core.bench.metrics import (
     episode_metrics,
 )
 from hawheel_core.bench.scenes import SUITES, make_scene
+from hawheel_core.fileio import atomic_write
+from hawheel_core.workers import process_pool
 
 #: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
 TRAJ_STRIDE = 2
@@ -164,7 +166,7 @@ def _execute(jobs: list[Job], workers: int, scheduler: str | None,
             out.append(rec)
             on_done(rec)
         return out
-    with ProcessPoolExecutor(max_workers=workers, mp_context=get_context("spawn")) as ex:
+    with process_pool(workers, mp_context=get_context("spawn")) as ex:
         futs = [ex.submit(run_job, j) for j in jobs]
         for fut in as_completed(futs):
             rec = fut.result()
@@ -299,9 +301,7 @@ def write_outputs(out: Path, suite: str, result: dict[str, Any], plots: bool = T
     out.mkdir(parents=True, exist_ok=True)
 
     def write(name: str, text: str) -> None:
-        tmp = out / f".{name}.tmp"
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, out / name)
+        atomic_write(out / name, text)
 
     write("episodes.jsonl", "".join(json.dumps(_json_safe(r)) + "\n" for r in result["records"]))
 

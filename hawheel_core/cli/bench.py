@@ -64,6 +64,10 @@ def _run(args: argparse.Namespace) -> int:
             print(f"hawheel bench: {msg}", file=sys.stderr)
         return 1
     out = args.out or os.path.join("bench_results", args.suite)
+    from hawheel_core.cli.common import bad_out_dir
+
+    if bad_out_dir("bench", out):
+        return 1
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     try:
         result = run_suite(args.suite, seeds, planners, workers=args.workers,

@@ -29,14 +29,48 @@ def load_world_or_report(path: str, seed: int | None = None) -> World | None:
 
 
 def bad_out_or_seed(command: str, out: str | None, seed: int | None) -> bool:
-    """True (after one line on stderr) when ``--out``'s folder is missing or ``--seed`` < 0."""
-    if out is not None:
-        parent = Path(out).resolve().parent
-        if not parent.is_dir():
-            print(f"hawheel {command}: --out {out}: folder {parent} does not exist",
-                  file=sys.stderr)
-            return True
+    """True (after one line on stderr) when ``--out`` cannot be written or ``--seed`` < 0.
+
+    ``--out`` is checked before any work (``fileio.check_writable``: its folder exists,
+    a file can be created there, the target is not a directory, FIFO or device)."""
+    if out is not None and bad_out_file(command, out):
+        return True
     if seed is not None and seed < 0:
         print(f"hawheel {command}: --seed must be >= 0, got {seed}", file=sys.stderr)
+        return True
+    return False
+
+
+def bad_out_file(command: str, out: str, what: str = "--out") -> bool:
+    """True (after one line on stderr) when the file ``out`` cannot be written safely."""
+    from hawheel_core.fileio import FileError, check_writable
+
+    try:
+        check_writable(out, what=what)
+    except FileError as exc:
+        print(f"hawheel {command}: {exc}", file=sys.stderr)
+        return True
+    return False
+
+
+def bad_out_dir(command: str, out: str, what: str = "--out") -> bool:
+    """True (after one line on stderr) when the folder ``out`` cannot be made or written."""
+    from hawheel_core.fileio import FileError, check_writable
+
+    p = Path(out)
+    if p.exists() and not p.is_dir():
+        print(f"hawheel {command}: {what}: {out}: exists and is not a folder", file=sys.stderr)
+        return True
+    probe = p.absolute()
+    while not probe.exists() and probe != probe.parent:  # made with its parents later
+        probe = probe.parent
+    if not probe.is_dir():
+        print(f"hawheel {command}: {what}: {out}: {probe} is not a folder", file=sys.stderr)
+        return True
+    try:
+        check_writable(probe / ".hawheel-probe", what=what)
+    except FileError as exc:
+        print(f"hawheel {command}: {what}: {out}: cannot write there ({exc.reason})",
+              file=sys.stderr)
         return True
     return False

@@ -104,5 +104,11 @@ def _run(args: argparse.Namespace) -> int:
     if args.out is None:
         print(json.dumps(out, allow_nan=False))
     else:
-        write_json_atomic(out, args.out)
+        from hawheel_core.fileio import FileError
+
+        try:
+            write_json_atomic(out, args.out)
+        except FileError as exc:  # checked before planning; e.g. the disk filled up since
+            print(f"hawheel plan: {exc}", file=sys.stderr)
+            return 1
     return 0

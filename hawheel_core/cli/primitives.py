@@ -72,6 +72,10 @@ def _build(args: argparse.Namespace) -> int:
         return _err(str(e))
     if args.workers is not None and args.workers < 1:
         return _err("--workers must be >= 1")
+    from hawheel_core.cli.common import bad_out_file
+
+    if bad_out_file("primitives build", args.out):
+        return 1
     prog, close = (None, lambda: None) if args.no_progress else tqdm_progress(g.profile)
     t0 = time.perf_counter()
     try:
@@ -150,6 +154,10 @@ def _convert(args: argparse.Namespace) -> int:
 
     if Path(args.out).resolve() == Path(args.file).resolve():
         return _err("convert: the output must be another file")
+    from hawheel_core.cli.common import bad_out_file
+
+    if bad_out_file("primitives convert", args.out, what="OUT"):
+        return 1
     try:
         meta, reps = read_file(args.file)
     except (ValueError, FileNotFoundError) as e:

@@ -149,5 +149,11 @@ def _emit(result: dict[str, Any], args: argparse.Namespace) -> int:
         json.dump(result, sys.stdout, indent=2, allow_nan=False)
         sys.stdout.write("\n")
     else:
-        write_json_atomic(result, args.out)
+        from hawheel_core.fileio import FileError
+
+        try:
+            write_json_atomic(result, args.out)
+        except FileError as exc:  # checked before the run; e.g. the disk filled up since
+            print(f"hawheel run: {exc}", file=sys.stderr)
+            return 1
     return 0

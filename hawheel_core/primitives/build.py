@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import shutil
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from pathlib import Path
 from typing import Any
 
@@ -45,6 +45,7 @@ from hawheel_core.primitives.database import (
 from hawheel_core.primitives.tpbvp import Limits, Primitive, solve_pair
 from hawheel_core.primitives.types import GridSpec
 from hawheel_core.primitives.verify import check_batch
+from hawheel_core.workers import process_pool
 
 Progress = Callable[[int, int], None]
 """progress(done_pairs, total_pairs)."""
@@ -193,7 +194,7 @@ def build_database(grid: GridSpec, out: str | Path, workers: int | None = None,
                 a, b = bounds[c]
                 finish(c, solve_chunk(gd, all_k[a:b], n_seg))
         else:
-            with ProcessPoolExecutor(max_workers=nw) as ex:
+            with process_pool(nw) as ex:  # workers stopped on Ctrl-C / SIGTERM
                 futs = {ex.submit(solve_chunk, gd, all_k[bounds[c][0]:bounds[c][1]], n_seg): c
                         for c in todo}
                 for f in as_completed(futs):
