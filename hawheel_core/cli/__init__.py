@@ -15,7 +15,7 @@ import threading
 import typing
 
 #: Sub-command modules, in the order ``hawheel --help`` lists them.
-COMMANDS = ("validate", "schema", "run", "plan", "bench", "primitives")
+COMMANDS = ("validate", "schema", "run", "plan", "bench", "primitives", "replay")
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,0 +1,218 @@
+"""`hawheel replay BAG --scan-topic T [--scan-topic T2] --odom-topic T [--out DIR]`.
+
+Reads sensor_msgs/LaserScan and nav_msgs/Odometry from a rosbag1 (``.bag``) or rosbag2
+(directory) file, streamed (``rosbag_io``), runs the live loop's perception and
+tracker on every scan pair (``replay.py``) and writes into DIR (default
+``BAG.replay`` next to the bag; created if its folder exists):
+
+- ``tracks.csv``: ``t,ped_id,x,y`` of the confirmed tracks (t [s] from the first
+  frame; the pedestrian CSV format, so a scenario can replay them);
+- ``tracks_state.csv``: ``t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y`` (Kalman estimates);
+- ``replay.yaml``: a scenario the workbench opens: the chair from its first recorded
+  pose to its last, the perceived people as replayed pedestrians, the map of
+  ``--scenario`` if given;
+- ``summary.json``: frames, tracks, and what was skipped.
+With ``--scenario FILE`` the map's walls and fixed obstacles are known to perception
+(a person against a wall is told apart from it). Every file is written to a temporary
+name and renamed at the end: a failed replay leaves nothing half-written. Exit codes:
+0 done, 1 bad input (the topic or field named on stderr), 2 unexpected failure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "replay", help="run perception on a recorded bag's scans and write the tracks",
+        description="Run the chair's lidar perception and tracker on LaserScan and Odometry "
+                    "topics of a rosbag1/rosbag2 file.")
+    p.add_argument("bag", metavar="BAG", help="rosbag1 .bag file or rosbag2 directory")
+    p.add_argument("--scan-topic", action="append", required=True, metavar="T",
+                   help="sensor_msgs/LaserScan topic (give it twice for the two units)")
+    p.add_argument("--odom-topic", required=True, metavar="T", help="nav_msgs/Odometry topic")
+    p.add_argument("--tf-topic", default="/tf_static", metavar="T",
+                   help="tf2_msgs/TFMessage topic of the static laser mounts (default "
+                        "/tf_static)")
+    p.add_argument("--scenario", metavar="FILE", default=None,
+                   help="scenario whose map (walls, fixed obstacles) perception may use")
+    p.add_argument("--out", metavar="DIR", default=None, help="output folder")
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
+    p.set_defaults(func=_run)
+
+
+class _Writer:
+    """Rows of the two CSVs, streamed into temporary files in the output folder."""
+
+    def __init__(self, out: Path) -> None:
+        self.out = out
+        self.tmp: dict[str, Path] = {}
+        self.files: dict[str, Any] = {}
+        for name, head in (("tracks.csv", "t,ped_id,x,y"),
+                           ("tracks_state.csv", "t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y")):
+            tmp = out / f".{name}.{os.getpid()}.tmp"
+            self.tmp[name] = tmp
+            self.files[name] = open(tmp, "w")  # noqa: SIM115 - closed in finish/abort
+            self.files[name].write(head + "\n")
+        self.t0: float | None = None
+        self.first_pose: Any = None
+        self.last_pose: Any = None
+        self.t_last = 0.0
+        self.samples: dict[int, int] = {}
+        self.lo = [float("inf")] * 2
+        self.hi = [float("-inf")] * 2
+
+    def __call__(self, frame: Any, tracks: Any) -> None:
+        if self.t0 is None:
+            self.t0, self.first_pose = frame.t, frame.pose
+        t = frame.t - self.t0
+        self.t_last, self.last_pose = t, frame.pose
+        self._extent(frame.pose[:2])
+        a, b = self.files["tracks.csv"], self.files["tracks_state.csv"]
+        for i, tid in enumerate(tracks.ids):
+            x, y = tracks.pos[i]
+            vx, vy = tracks.vel[i]
+            c = tracks.pos_cov[i]
+            a.write(f"{t:.6f},{int(tid)},{x:.6f},{y:.6f}\n")
+            b.write(f"{t:.6f},{int(tid)},{x:.6f},{y:.6f},{vx:.6f},{vy:.6f},"
+                    f"{c[0, 0]:.8g},{c[0, 1]:.8g},{c[1, 1]:.8g}\n")
+            self.samples[int(tid)] = self.samples.get(int(tid), 0) + 1
+            self._extent((x, y))
+
+    def _extent(self, p: Any) -> None:
+        for k in range(2):
+            self.lo[k] = min(self.lo[k], float(p[k]))
+            self.hi[k] = max(self.hi[k], float(p[k]))
+
+    def abort(self) -> None:
+        for f in self.files.values():
+            f.close()
+        for p in self.tmp.values():
+            p.unlink(missing_ok=True)
+
+    def finish(self, extra: dict[str, Path]) -> None:
+        for f in self.files.values():
+            f.flush()
+            os.fsync(f.fileno())
+            f.close()
+        for name, tmp in {**self.tmp, **extra}.items():
+            os.replace(tmp, self.out / name)
+
+
+def _scenario_yaml(w: _Writer, bag: str, world: Any) -> str:
+    """A scenario (YAML text) replaying the perceived people around the recorded chair."""
+    import math
+
+    import yaml
+    m = 2.0
+    bounds = [[math.floor(w.lo[0] - m), math.floor(w.lo[1] - m)],
+              [math.ceil(w.hi[0] + m), math.ceil(w.hi[1] + m)]]
+    mp: dict[str, Any] = {"bounds": bounds, "resolution": 0.1}
+    if world is not None:
+        mp["walls"] = [[[float(x), float(y)] for x, y in wall] for wall in world.map.walls]
+        mp["obstacles"] = [{"position": [float(o.position[0]), float(o.position[1])],
+                            "radius": float(o.radius), "n_sides": int(o.n_sides)}
+                           for o in world.map.obstacles]
+        lo = world.map.bounds[0]
+        hi = world.map.bounds[1]
+        mp["bounds"] = [[min(bounds[0][0], float(lo[0])), min(bounds[0][1], float(lo[1]))],
+                        [max(bounds[1][0], float(hi[0])), max(bounds[1][1], float(hi[1]))]]
+    peds = [{"id": f"track{tid}", "behaviour": "replay",
+             "replay": {"file": "tracks.csv", "ped_id": tid}}
+            for tid, n in sorted(w.samples.items()) if n >= 2]
+    p0, p1 = w.first_pose, w.last_pose
+    doc = {"version": 1, "name": f"replay of {Path(bag).name}",
+           "description": f"Perceived people of {bag} (hawheel replay), replayed; the chair "
+                          "from its first recorded pose to its last.",
+           "seed": 0, "map": mp, "pedestrians": peds,
+           "robot": {"pose": [float(p0[0]), float(p0[1]), float(p0[2])]},
+           "goals": [[float(p1[0]), float(p1[1])]],
+           "sim": {"duration": max(1.0, round(w.t_last + 10.0, 1))}}
+    return yaml.safe_dump(doc, sort_keys=False)
+
+
+def _run(args: argparse.Namespace) -> int:
+    from hawheel_core import replay, rosbag_io
+    from hawheel_core.cli.common import load_world_or_report
+
+    bag = Path(args.bag)
+    out = Path(args.out) if args.out else bag.parent / f"{bag.name}.replay"
+    if not out.resolve().parent.is_dir():
+        print(f"hawheel replay: --out {out}: folder {out.resolve().parent} does not exist",
+              file=sys.stderr)
+        return 1
+    if len(set(args.scan_topic)) != len(args.scan_topic):
+        print("hawheel replay: --scan-topic given twice with the same topic", file=sys.stderr)
+        return 1
+    world = None
+    if args.scenario is not None:
+        world = load_world_or_report(args.scenario)
+        if world is None:
+            return 1
+    prior = replay.map_prior(world) if world is not None else replay.NO_MAP
+    stats = rosbag_io.ReadStats()
+    frames = rosbag_io.read_frames(bag, args.scan_topic, args.odom_topic, stats,
+                                   tf_topic=args.tf_topic)
+    try:
+        first = next(frames)
+    except StopIteration:
+        print(f"{bag}: no scan frames on {', '.join(args.scan_topic)} with odometry on "
+              f"{args.odom_topic}", file=sys.stderr)
+        return 1
+    except rosbag_io.BagError as exc:
+        print(str(exc), file=sys.stderr)
+        return 1
+    created = not out.exists()
+    try:
+        out.mkdir(exist_ok=True)
+    except OSError as exc:
+        print(f"hawheel replay: --out {out}: {exc.strerror}", file=sys.stderr)
+        return 1
+    w = _Writer(out)
+
+    def chain() -> Any:
+        yield first
+        for i, f in enumerate(frames):
+            if not args.quiet and (i + 1) % 200 == 0:
+                print(f"replay: {i + 2} frames, t = {f.t - first.t:.1f} s", file=sys.stderr,
+                      flush=True)
+            yield f
+
+    try:
+        n = replay.track_frames(chain(), w, prior)
+        yml = out / f".replay.yaml.{os.getpid()}.tmp"
+        yml.write_text(_scenario_yaml(w, str(bag), world))
+        summ = out / f".summary.json.{os.getpid()}.tmp"
+        summary = {"bag": str(bag), "frames": n, "scans": stats.scans,
+                   "duration_s": w.t_last, "tracks": len(w.samples),
+                   "tracks_replayed": sum(1 for v in w.samples.values() if v >= 2),
+                   "notes": stats.notes()}
+        summ.write_text(json.dumps(summary, indent=2) + "\n")
+        w.finish({"replay.yaml": yml, "summary.json": summ})
+    except rosbag_io.BagError as exc:
+        w.abort()
+        for p in out.glob(".*.tmp"):
+            p.unlink(missing_ok=True)
+        if created:
+            out.rmdir()
+        print(str(exc), file=sys.stderr)
+        return 1
+    except Exception as exc:  # an unexpected failure: one line, nothing half-written
+        w.abort()
+        for p in out.glob(".*.tmp"):
+            p.unlink(missing_ok=True)
+        if created and not any(out.iterdir()):
+            out.rmdir()
+        print(f"hawheel replay: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        return 2
+    for note in stats.notes():
+        print(f"replay: {note}", file=sys.stderr)
+    if not args.quiet:
+        print(f"replay: {n} frames, {len(w.samples)} tracks -> {out}", file=sys.stderr)
+    return 0
