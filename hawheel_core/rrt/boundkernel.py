@@ -214,8 +214,7 @@ def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
 @njit(cache=True, _nrt=False)   # no reference counting (see _crowd_loop)
 def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc,
             cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw,
-            w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
-            occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+            w_p, ek):
     """(w(p, m) if below thr else a lower bound >= thr, edges evaluated exactly)."""
     i = p * M + m
     known = np.float64(wval[i])
@@ -223,10 +222,10 @@ def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc
         return max(known, cls_cmin[m]), 0
     if known < 0.0 and -known >= thr:
         return -known, 0
-    b = pos_sat[p]
+    b = ek.pos_sat[p]
+    sat, sc = ek.sat, ek.sat_crowd
     ob = sat[b + ubox[m, 3]] - sat[b + ubox[m, 1]] - sat[b + ubox[m, 2]] + sat[b + ubox[m, 0]]
-    cb = sat_crowd[b + ubox[m, 3]] - sat_crowd[b + ubox[m, 1]] - sat_crowd[b + ubox[m, 2]] \
-        + sat_crowd[b + ubox[m, 0]]
+    cb = sc[b + ubox[m, 3]] - sc[b + ubox[m, 1]] - sc[b + ubox[m, 2]] + sc[b + ubox[m, 0]]
     if ob == 0 and cb == 0:
         wval[i] = np.float32(cls_cmin[m] * (1.0 - 2e-7))
         return cls_cmin[m], 0
@@ -280,18 +279,16 @@ def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc
                 break
             nv += 1
             k = mem_prim[jj]
-            r = rep[k]
-            fl, stop = _member_floor(tp, lim, c0, w_p, t_ab[r], t_dw[r], sym[k], tw, q, tocc)
+            r = ek.rep[k]
+            fl, stop = _member_floor(tp, lim, c0, w_p, t_ab[r], t_dw[r], ek.sym[k], tw, q, tocc)
             if stop:
                 continue
             lb = c0 + max(w_p * max(fl * (1.0 - 1e-5) - 1e-6, 0.0), gf)
-            if n_ex < n_exact and sat[b + corners[k, 3]] - sat[b + corners[k, 1]] \
-                    - sat[b + corners[k, 2]] + sat[b + corners[k, 0]] > 0:
+            if n_ex < n_exact and ek.sat[b + ek.corners[k, 3]] - ek.sat[b + ek.corners[k, 1]] \
+                    - ek.sat[b + ek.corners[k, 2]] + ek.sat[b + ek.corners[k, 0]] > 0:
                 n_ex += 1
                 ev += 1
-                c = _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                         run_base, pos_base, occ, crowded, change, prob, run_dwell,
-                         run_cstart, cell_dwell, scale, symtab)
+                c = _one(p, k, ek)
                 if c == math.inf:
                     continue
                 lb = c0 + w_p * max(c - 1e-6 * (1.0 + c), 0.0)
@@ -309,9 +306,7 @@ def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc
 def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
                    by_cls, other, horizon, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
                    tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
-                   t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                   run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                   cell_dwell, scale, symtab):
+                   t_ab, t_dw, w_p, ek):
     """``fixed_dijkstra`` with the per-(position, class) weights ``w(p, m)`` (module
     docstring; the trailing arguments are ``EdgeModel.kern``), except that a move to t
     relaxed at distance d with ``d + cls_cmin[m] + other[t] >= horizon`` keeps
@@ -345,9 +340,7 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
                            cls_vs, cls_ve, cls_dpos, by_ptr,
                            by_cls, other, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
                            tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
-                           ubox, t_ab, t_dw, w_p, gkey, order, pos_sat, corners, sat,
-                           sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ, crowded,
-                           change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+                           ubox, t_ab, t_dw, w_p, gkey, order, ek):
             break
     return dist, st[1]
 
@@ -357,9 +350,7 @@ def _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_po
                 cls_ve, cls_dpos, by_ptr,
                 by_cls, other, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
                 tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
-                t_ab, t_dw, w_p, gkey, order, pos_sat, corners, sat, sat_crowd, rep, sym,
-                run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
-                run_cstart, cell_dwell, scale, symtab):
+                t_ab, t_dw, w_p, gkey, order, ek):
     """``crowd_dijkstra``'s search loop, compiled without reference counting (numba's
     ``_nrt=False``: it allocates nothing; the heap comes from the caller, with room for
     ``deg`` more entries checked before each settled node). Called with ~50 arrays, an
@@ -400,9 +391,7 @@ def _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_po
                 continue
             w, e = _weight(ps, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q,
                            tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
-                           ubox, t_ab, t_dw, w_p, pos_sat, corners, sat, sat_crowd, rep, sym,
-                           run_ptr, run_base, pos_base, occ, crowded, change, prob,
-                           run_dwell, run_cstart, cell_dwell, scale, symtab)
+                           ubox, t_ab, t_dw, w_p, ek)
             evals += e
             nd = d + w
             if nd < dist[t]:

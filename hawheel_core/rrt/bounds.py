@@ -386,7 +386,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
                               other, horizon, s0 if rev else -1, HORIZON,
                               EXACT_PER_MOVE, VISITS_PER_MOVE, wval, tpos, tw, q, tocc, mc.cmin,
                               mc.gptr, mc.g_ptr, g_off, g_dw, mc.prim, mc.cost, ubox, t_ab,
-                              t_dw, float(edges.w_p), *edges.kern)
+                              t_dw, float(edges.w_p), edges.kern)
         out.ravel()[:] = d * (1.0 - 1e-6)
         if rev:
             other = d

@@ -41,10 +41,53 @@ from __future__ import annotations
 
 import math
 import sys
+from typing import NamedTuple
 
 import numpy as np
 
 from hawheel_core.jit import njit
+
+
+class EdgeKern(NamedTuple):
+    """The edge model's arrays for the compiled kernels (``EdgeModel.kern``; layout in
+    the module docstring and ``edges.EdgeModel``), passed as one argument ``ek``."""
+
+    pos_sat: np.ndarray
+    """(n_pos,) int64 flat SAT index of each lattice position's start cell."""
+    corners: np.ndarray
+    """(n, 4) int64 SAT offsets of each primitive's bounding-box corners."""
+    sat: np.ndarray
+    """Summed-area table of the occupied cells (flat)."""
+    sat_crowd: np.ndarray
+    """Summed-area table of the crowded cells (probability > 0, flat)."""
+    rep: np.ndarray
+    """(n,) representative of each primitive."""
+    sym: np.ndarray
+    """(n,) symmetry element of each primitive."""
+    run_ptr: np.ndarray
+    """(R + 1,) first base run of each representative."""
+    run_base: np.ndarray
+    """(Q, 3) int16 base column runs (x, y0, y1)."""
+    pos_base: np.ndarray
+    """(n_pos, 8) int32 start of each position in the line space of each element."""
+    occ: np.ndarray
+    """Prefix counts of occupied cells along the line spaces."""
+    crowded: np.ndarray
+    """Prefix counts of crowded cells along the line spaces."""
+    change: np.ndarray
+    """Prefix counts of probability changes along the line spaces."""
+    prob: np.ndarray
+    """Probability of each cell in the line spaces."""
+    run_dwell: np.ndarray
+    """(Q,) normalised dwell of each base run."""
+    run_cstart: np.ndarray
+    """(Q + 1,) first raw cell dwell of each base run."""
+    cell_dwell: np.ndarray
+    """(K_r,) float32 raw dwell of each representative cell, in run order."""
+    scale: float
+    """Normalisation of ``cell_dwell``."""
+    symtab: np.ndarray
+    """(8, 2) line stride and ascending flag of each symmetry element."""
 
 
 def _skip_numba_blas_probe() -> None:
@@ -80,85 +123,75 @@ _skip_numba_blas_probe()
 
 
 @njit(cache=True)
-def _one(p, k, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base,
-         occ, crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
-    b = pos_sat[p]
-    c0 = b + corners[k, 0]
-    c1 = b + corners[k, 1]
-    c2 = b + corners[k, 2]
-    c3 = b + corners[k, 3]
-    occ_box = sat[c3] - sat[c1] - sat[c2] + sat[c0]
-    crowd_box = sat_crowd[c3] - sat_crowd[c1] - sat_crowd[c2] + sat_crowd[c0]
+def _one(p, k, ek):
+    """Crowd cost of edge (position p, primitive k), inf on collision (``ek``: EdgeKern)."""
+    b = ek.pos_sat[p]
+    c0 = b + ek.corners[k, 0]
+    c1 = b + ek.corners[k, 1]
+    c2 = b + ek.corners[k, 2]
+    c3 = b + ek.corners[k, 3]
+    occ_box = ek.sat[c3] - ek.sat[c1] - ek.sat[c2] + ek.sat[c0]
+    crowd_box = ek.sat_crowd[c3] - ek.sat_crowd[c1] - ek.sat_crowd[c2] + ek.sat_crowd[c0]
     if occ_box == 0 and crowd_box == 0:
         return 0.0
-    r = rep[k]
-    s = sym[k]
-    r0 = run_ptr[r]
-    r1 = run_ptr[r + 1]
-    base = pos_base[p, s]
-    stride = symtab[s, 0]
-    up = symtab[s, 1] != 0
+    r = ek.rep[k]
+    s = ek.sym[k]
+    r0 = ek.run_ptr[r]
+    r1 = ek.run_ptr[r + 1]
+    base = ek.pos_base[p, s]
+    stride = ek.symtab[s, 0]
+    up = ek.symtab[s, 1] != 0
     if occ_box > 0:
         for q in range(r0, r1):
-            y0 = np.int64(run_base[q, 1])
-            y1 = np.int64(run_base[q, 2])
-            a = base + stride * np.int64(run_base[q, 0]) + (y0 if up else -y1)
-            if occ[a + y1 - y0 + 1] - occ[a] > 0:
+            y0 = np.int64(ek.run_base[q, 1])
+            y1 = np.int64(ek.run_base[q, 2])
+            a = base + stride * np.int64(ek.run_base[q, 0]) + (y0 if up else -y1)
+            if ek.occ[a + y1 - y0 + 1] - ek.occ[a] > 0:
                 return math.inf
     if crowd_box == 0:
         return 0.0
     total = 0.0
     for q in range(r0, r1):
-        y0 = np.int64(run_base[q, 1])
-        y1 = np.int64(run_base[q, 2])
-        a = base + stride * np.int64(run_base[q, 0]) + (y0 if up else -y1)
+        y0 = np.int64(ek.run_base[q, 1])
+        y1 = np.int64(ek.run_base[q, 2])
+        a = base + stride * np.int64(ek.run_base[q, 0]) + (y0 if up else -y1)
         m = y1 - y0 + 1
         e = a + m
-        if crowded[e] - crowded[a] == 0:
+        if ek.crowded[e] - ek.crowded[a] == 0:
             continue
-        if change[e - 1] - change[a] == 0:
-            total += prob[a] * run_dwell[q]
+        if ek.change[e - 1] - ek.change[a] == 0:
+            total += ek.prob[a] * ek.run_dwell[q]
         else:
-            cs = run_cstart[q]
+            cs = ek.run_cstart[q]
             acc = 0.0
             for i in range(m):
                 f = a + i if up else e - 1 - i
-                acc += np.float64(cell_dwell[cs + i]) * prob[f]
-            total += acc * scale
+                acc += np.float64(ek.cell_dwell[cs + i]) * ek.prob[f]
+            total += acc * ek.scale
     return total
 
 
 @njit(cache=True)
-def evaluate_edges(pos, prim, out, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                   run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                   cell_dwell, scale, symtab):
+def evaluate_edges(pos, prim, out, ek):
     """out[i] = crowd cost of edge (pos[i], prim[i]), inf on collision."""
     for i in range(pos.shape[0]):
-        out[i] = _one(pos[i], prim[i], pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                      run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                      cell_dwell, scale, symtab)
+        out[i] = _one(pos[i], prim[i], ek)
 
 
 @njit(cache=True, inline="always")
-def crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                cell_dwell, scale, symtab):
+def crowd_dense(c, n, cache, ek):
     """(crowd cost of edge c = pos n + prim, inf on collision; 1 if it was evaluated now)
     through the dense float32 cache (crowd + 1, 0 = unknown)."""
     v = cache[c]
     if v != 0.0:
         return np.float64(v) - 1.0, 0
-    v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                        run_base, pos_base, occ, crowded, change, prob, run_dwell,
-                        run_cstart, cell_dwell, scale, symtab) + 1.0)
+    v = np.float32(_one(c // n, c % n, ek) + 1.0)
     cache[c] = v
     return np.float64(v) - 1.0, 1
 
 
 @njit(cache=True, inline="always")
-def crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat, sat_crowd, rep, sym,
-                 run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
-                 run_cstart, cell_dwell, scale, symtab):
+def crowd_hashed(c, n, hkeys, hvals, shift, ek):
     """``crowd_dense`` through the 4-way hash cache (``shift`` = 64 - its bits; see the
     module docstring)."""
     h = np.int64((np.uint64(c) * np.uint64(0x9E3779B97F4A7C15)) >> np.uint64(shift))
@@ -171,41 +204,30 @@ def crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat, sat_crowd, re
         if kj == -1:
             slot = b + j
             break
-    v = np.float32(_one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                        run_base, pos_base, occ, crowded, change, prob, run_dwell,
-                        run_cstart, cell_dwell, scale, symtab))
+    v = np.float32(_one(c // n, c % n, ek))
     hkeys[slot] = c
     hvals[slot] = v
     return np.float64(v), 1
 
 
 @njit(cache=True)
-def extra_cached(cidx, n, w_p, cache, out, pos_sat, corners, sat, sat_crowd, rep, sym,
-                 run_ptr, run_base, pos_base, occ, crowded, change, prob, run_dwell,
-                 run_cstart, cell_dwell, scale, symtab):
+def extra_cached(cidx, n, w_p, cache, out, ek):
     """out[i] = w_p crowd of edge cidx[i] = pos n + prim (inf on collision) through the
     dense cache; returns the number of edges evaluated."""
     misses = 0
     for i in range(cidx.shape[0]):
-        crowd, m = crowd_dense(cidx[i], n, cache, pos_sat, corners, sat, sat_crowd, rep,
-                               sym, run_ptr, run_base, pos_base, occ, crowded, change, prob,
-                               run_dwell, run_cstart, cell_dwell, scale, symtab)
+        crowd, m = crowd_dense(cidx[i], n, cache, ek)
         misses += m
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses
 
 
 @njit(cache=True)
-def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, pos_sat, corners, sat,
-                 sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ, crowded, change,
-                 prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+def extra_hashed(cidx, n, w_p, hkeys, hvals, shift, out, ek):
     """``extra_cached`` through the hash cache (``shift`` = 64 - its bits)."""
     misses = 0
     for i in range(cidx.shape[0]):
-        crowd, m = crowd_hashed(cidx[i], n, hkeys, hvals, shift, pos_sat, corners, sat,
-                                sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
-                                crowded, change, prob, run_dwell, run_cstart, cell_dwell,
-                                scale, symtab)
+        crowd, m = crowd_hashed(cidx[i], n, hkeys, hvals, shift, ek)
         misses += m
         out[i] = crowd * w_p if crowd != math.inf else math.inf
     return misses

@@ -685,7 +685,7 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
                          fst, nodes_max, cand, cnode, clb, rt, rk, rlb, rec,
                          HS, prune, gnear, hnear, goal_mask, dtab, *flat, in_dpos, inbits,
                          pstamp, nstamp, reach, pb.lat.px, em.prim_cost,
-                      kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, *em.kern)
+                      kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, em.kern)
             c1 = time.perf_counter()
             for a in range(int(ist[tk.N_ANY])):  # dated within the chunk by iteration
                 frac = (int(any_it[a]) - it - b0) / (b1 - b0)

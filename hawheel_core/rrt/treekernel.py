@@ -61,23 +61,14 @@ BEST, DRAD = range(2)
 
 
 @njit(cache=True)
-def _extra1(c, ist, cache_kind, n, w_p, cache, hkeys, hvals, shift, pos_sat, corners,
-            sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ, crowded, change,
-            prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+def _extra1(c, ist, cache_kind, n, w_p, cache, hkeys, hvals, shift, ek):
     """w_p crowd of edge c (inf on collision), through the cache (as EdgeModel.extra)."""
     if cache_kind == 0:
-        crowd, m = crowd_dense(c, n, cache, pos_sat, corners, sat, sat_crowd, rep, sym,
-                               run_ptr, run_base, pos_base, occ, crowded, change, prob,
-                               run_dwell, run_cstart, cell_dwell, scale, symtab)
+        crowd, m = crowd_dense(c, n, cache, ek)
     elif cache_kind == 1:
-        crowd, m = crowd_hashed(c, n, hkeys, hvals, shift, pos_sat, corners, sat,
-                                sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
-                                crowded, change, prob, run_dwell, run_cstart, cell_dwell,
-                                scale, symtab)
+        crowd, m = crowd_hashed(c, n, hkeys, hvals, shift, ek)
     else:
-        crowd = _one(c // n, c % n, pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr,
-                     run_base, pos_base, occ, crowded, change, prob, run_dwell, run_cstart,
-                     cell_dwell, scale, symtab)
+        crowd = _one(c // n, c % n, ek)
         m = 1
     ist[EVALS] += m
     if crowd == math.inf:
@@ -190,8 +181,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
               out_ptr, out_cost, out_sdelta, out_prim,
               in_dpos, inbits, pstamp, nstamp, reach, px,
               prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
-              pos_sat, corners, sat, sat_crowd, rep, sym, run_ptr, run_base, pos_base, occ,
-              crowded, change, prob, run_dwell, run_cstart, cell_dwell, scale, symtab):
+              ek):
     """Iterations it_base + b for b in [b0, b1) on the pool states ``pool[samples[b]]``;
     updates the tree in place and appends improvements of the best goal cost to any_*
     (ist[N_ANY] of them)."""
@@ -263,10 +253,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                     if j < 0:
                         break
                     f = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, cache_kind, n,
-                                         w_p, cache, hkeys, hvals, shift, pos_sat, corners,
-                                         sat, sat_crowd, rep, sym, run_ptr, run_base,
-                                         pos_base, occ, crowded, change, prob, run_dwell,
-                                         run_cstart, cell_dwell, scale, symtab)
+                                         w_p, cache, hkeys, hvals, shift, ek)
                     clb[j] = inf     # evaluated
                     if f < c_new or (bi >= 0 and f == c_new and j < bi):
                         c_new, bi = f, j
@@ -344,10 +331,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                 base = (su // HS) * n
                 for q in range(nr):
                     ec = rlb[q] + _extra1(base + rk[q], ist, cache_kind, n, w_p, cache,
-                                          hkeys, hvals, shift, pos_sat, corners, sat,
-                                          sat_crowd, rep, sym, run_ptr, run_base, pos_base,
-                                          occ, crowded, change, prob, run_dwell, run_cstart,
-                                          cell_dwell, scale, symtab)
+                                          hkeys, hvals, shift, ek)
                     rlb[q] = ec
                     rec[q] = ec < cost[rt[q]] - EPS
                 rchanged = False
@@ -399,4 +383,4 @@ def warm(kern: tuple, hkeys_dtype=np.int32, flat: tuple | None = None,
               1, True, f1, f1, b1, f1,
               *flat, np.zeros(1, dtype=np.int32), i1, i1, i1, 0, 1,
               f1 if prim_cost is None else prim_cost,
-              0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, *kern)
+              0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, kern)

@@ -174,9 +174,9 @@ def test_square_dwell_matches_the_transformed_cells(db, swept):
     ex, ey = table.dx.astype(np.int64) * ratio, table.dy.astype(np.int64) * ratio
     a, b = np.zeros(table.n), np.zeros(table.n)
     k = em.kern
-    square_dwell(em.rep, em.sym, ex, ey, r, em.run_ptr, em.run_base, em.run_cstart, k[15],
-                 float(k[16]), a, b)
-    scale = float(k[16])
+    square_dwell(em.rep, em.sym, ex, ey, r, em.run_ptr, em.run_base, em.run_cstart,
+                 k.cell_dwell, float(k.scale), a, b)
+    scale = float(k.scale)
     for i in range(table.n):
         c = full_sw.cells[full_sw.indptr[i]:full_sw.indptr[i + 1]]
         d = full_sw.dwell[full_sw.indptr[i]:full_sw.indptr[i + 1]]

@@ -9,8 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from hawheel_core.primitives.types import PrimitiveTable
+from hawheel_core.rrt.edgekernel import EdgeKern, evaluate_edges, extra_cached, extra_hashed
 from hawheel_core.rrt.edgekernel import _one as edge_one
-from hawheel_core.rrt.edgekernel import evaluate_edges, extra_cached, extra_hashed
 from hawheel_core.rrt.edges.geometry import (
     RunGeometry,
     SweptLike,
@@ -106,8 +106,8 @@ class EdgeModel:
     run_base: np.ndarray | None = None
     """(Q, 3) int16 ``RunGeometry.run_base``: the base column runs (x, y0, y1) in cell
     offsets (the run look-ups above, and ``bounds``)."""
-    kern: tuple | None = None
-    """``exposure`` mode: the arrays of the compiled path (``edgekernel``), in its order;
+    kern: EdgeKern | None = None
+    """``exposure`` mode: the arrays of the compiled path (``edgekernel.EdgeKern``);
     None = the numpy path only."""
     compiled: bool = True
     """Use the compiled path when there is one (False: the numpy reference path)."""
@@ -123,7 +123,7 @@ class EdgeModel:
         pos = np.ascontiguousarray(pos, dtype=np.int64)
         prim = np.ascontiguousarray(prim, dtype=np.int64)
         out = np.empty(pos.shape[0])
-        evaluate_edges(pos, prim, out, *self.kern)
+        evaluate_edges(pos, prim, out, self.kern)
         self.n_evaluated += pos.size
         return out
 
@@ -241,7 +241,7 @@ class EdgeModel:
     def _evaluate_one(self, pos: int, k: int) -> float:
         """``evaluate`` of one edge (the kernel, or scalar look-ups)."""
         if self.kern is not None and self.compiled:
-            return float(edge_one(pos, k, *self.kern))
+            return float(edge_one(pos, k, self.kern))
         b = self.pos_sat.item(pos)
         c = self.corners[k]
         c0, c1, c2, c3 = c.item(0), c.item(1), c.item(2), c.item(3)
@@ -353,11 +353,11 @@ class EdgeModel:
             ci = np.ascontiguousarray(cidx, dtype=np.int64)
             if self.cache is not None:
                 self.n_evaluated += extra_cached(ci, self.n, self.w_p, self.cache, out,
-                                                 *self.kern)
+                                                 self.kern)
                 return out
             if self.hkeys is not None and self.hvals is not None:
                 self.n_evaluated += extra_hashed(ci, self.n, self.w_p, self.hkeys,
-                                                 self.hvals, 64 - HASH_BITS, out, *self.kern)
+                                                 self.hvals, 64 - HASH_BITS, out, self.kern)
                 return out
         c = self.crowd(cidx)
         if self.w_p != 1.0:
@@ -460,13 +460,12 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         dwell_scale=geo.dwell_scale, run_base=geo.run_base, geometry=geo,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
     if mode == "exposure" and geo.cell_dwell is not None:
-        model.kern = (model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep,
-                      model.sym, model.run_ptr, geo.run_base,
-                      (model.pos_base[:, 1 - (np.arange(8) & 1)] + sym_base).astype(
-                          np.int32), model.occ,
-                      model.crowded, model.change, model.prob, model.run_dwell,
-                      cstart, np.ascontiguousarray(geo.cell_dwell),
-                      float(geo.dwell_scale), symtab)
+        model.kern = EdgeKern(
+            model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep, model.sym,
+            model.run_ptr, geo.run_base,
+            (model.pos_base[:, 1 - (np.arange(8) & 1)] + sym_base).astype(np.int32),
+            model.occ, model.crowded, model.change, model.prob, model.run_dwell, cstart,
+            np.ascontiguousarray(geo.cell_dwell), float(geo.dwell_scale), symtab)
         warm_kernels(model)
     return model
 
@@ -477,13 +476,13 @@ def warm_kernels(model: EdgeModel) -> None:
     if model.kern is None:
         return
     z = np.zeros(0, dtype=np.int64)
-    evaluate_edges(z, z, np.zeros(0), *model.kern)
+    evaluate_edges(z, z, np.zeros(0), model.kern)
     extra_cached(z, model.n, model.w_p, np.zeros(1, dtype=np.float32), np.zeros(0),
-                 *model.kern)
+                 model.kern)
     if model.hkeys is not None and model.hvals is not None:
         extra_hashed(z, model.n, model.w_p, model.hkeys, model.hvals, 64 - HASH_BITS,
-                     np.zeros(0), *model.kern)
-    edge_one(0, 0, *model.kern)   # pure read of position 0's padding: a valid look-up
+                     np.zeros(0), model.kern)
+    edge_one(0, 0, model.kern)   # pure read of position 0's padding: a valid look-up
     from hawheel_core.rrt.treekernel import warm
 
     warm(model.kern, np.int32 if model.hkeys is None else model.hkeys.dtype)
