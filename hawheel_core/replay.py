@@ -64,10 +64,11 @@ def map_prior(world: World) -> MapPrior:
                     np.array([o.radius for o in obs], float))
 
 
-def live_frames(trace: Trace, world: World
+def live_frames(trace: Trace, world: World, preroll: bool = True
                 ) -> Iterator[tuple[float, np.ndarray, float, float, Scan]]:
     """(t, pose, v, w, scan) of every scan the live loop's perception saw in a run: the
-    ``sim.PREROLL_SCANS`` before t = 0, then each step's, t shifted so the first is 0."""
+    ``sim.PREROLL_SCANS`` before t = 0 (with ``preroll``; t then shifted so the first is
+    0), then each step's."""
     from hawheel_core.sim import PREROLL_SCANS
     obs = world.map.obstacles
     fpos = np.array([o.position for o in obs], float).reshape(-1, 2)
@@ -79,13 +80,14 @@ def live_frames(trace: Trace, world: World
     radii = np.concatenate([np.full(j, BODY_RADIUS_M), fbody])
     pose0 = np.asarray(world.robot.pose, float)
     p0, v0 = trace.ped_pos[0], np.nan_to_num(trace.ped_vel[0])
-    for n in range(PREROLL_SCANS, 0, -1):
+    shift = PREROLL_SCANS * tau if preroll else 0.0
+    for n in range(PREROLL_SCANS, 0, -1) if preroll else ():
         t = (PREROLL_SCANS - n) * tau
         discs = np.vstack([p0 - n * tau * v0, fpos])
         yield t, pose0, 0.0, 0.0, lidar.scan(pose0, vp, lp, segs, discs, radii)
     for k in range(len(trace.t)):
         discs = np.vstack([trace.ped_pos[k], fpos])
-        yield (float(trace.t[k]) + PREROLL_SCANS * tau, trace.pose[k], float(trace.speed[k]),
+        yield (float(trace.t[k]) + shift, trace.pose[k], float(trace.speed[k]),
                float(trace.omega[k]), lidar.scan(trace.pose[k], vp, lp, segs, discs, radii))
 
 

@@ -33,6 +33,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--out", metavar="FILE", default=None,
                    help="write the JSON here (atomically) instead of stdout")
+    p.add_argument("--mcap", metavar="FILE", default=None,
+                   help="also write the run as MCAP (ROS 2 schemas: tf, LaserScan, Odometry, "
+                        "Path, markers) for Foxglove/RViz")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress on stderr")
     p.set_defaults(func=_run)
 
@@ -84,6 +87,9 @@ def _run(args: argparse.Namespace) -> int:
 
     if bad_out_or_seed("run", args.out, args.seed):
         return 1
+    from hawheel_core.cli.common import bad_out_file
+    if args.mcap is not None and bad_out_file("run", args.mcap, "--mcap"):
+        return 1
     world = load_world_or_report(args.scenario, args.seed)
     if world is None:
         return 1
@@ -123,6 +129,13 @@ def _run(args: argparse.Namespace) -> int:
     if plan is not None:
         result.update(_plan_fields(plan))
     result["events"] = [[round(float(e.t), 6), e.text] for e in trace.events]
+    if args.mcap is not None:
+        from hawheel_core import mcap_out
+        try:
+            mcap_out.write_run(args.mcap, trace, world)
+        except OSError as exc:
+            print(f"hawheel run: --mcap {args.mcap}: {exc.strerror or exc}", file=sys.stderr)
+            return 1
     return _emit(result, args)
 
 
