@@ -81,3 +81,25 @@ def test_load_scene_errors_name_line_not_content(tmp_path: Path) -> None:
     (tmp_path / "nan.csv").write_text("t,ped_id,x,y\n0,1,2,3\n0.4,1,nan,3\n")
     with pytest.raises(ValueError, match=r"line 3"):
         datasets.read_tracks_csv(tmp_path / "nan.csv")
+
+
+def test_ros_map_yaml_fifo_and_device_refused(tmp_path: Path) -> None:
+    os.mkfifo(tmp_path / "map.yaml")
+    text = ("version: 1\nmap:\n  bounds: [[-50, -50], [50, 50]]\n  ros_map: {{yaml: {y}}}\n"
+            "robot: {{pose: [1, 1, 0]}}\n")
+    got: list[str] = []
+    for y in ("./map.yaml", "/dev/zero"):
+        sc = tmp_path / "s.yaml"
+        sc.write_text(text.format(y=y))
+        t = threading.Thread(target=lambda sc=sc: got.append(_load_error(sc)), daemon=True)
+        t.start()
+        t.join(10)
+    assert len(got) == 2, got
+    assert "map.ros_map.yaml" in got[0] and "not a regular file (a FIFO)" in got[0]
+    assert "map.ros_map.yaml" in got[1] and "not a regular file (a device)" in got[1]
+
+
+def _load_error(sc: Path) -> str:
+    with pytest.raises(ScenarioError) as info:
+        load_world(sc)
+    return str(info.value)

@@ -148,14 +148,13 @@ def test_many_unknown_keys_each_get_their_line() -> None:
     assert probs[-1] == "s.yaml: ... and 4000 more problems"
 
 
-@pytest.mark.slow
 def test_file_node_cap_names_the_field() -> None:
     n = MAX_FILE_NODES // 3 + 10
     text = BASE + "goals:\n" + "".join(f"  - [1, {i % 50}]\n" for i in range(n))
     probs = _problem(text)
     assert len(probs) == 1
     assert f"more than {MAX_FILE_NODES} values in the file" in probs[0]
-    assert probs[0].startswith("s.yaml:") and ": goals[" in probs[0]
+    assert probs[0].startswith("s.yaml:") and ": goals: more than" in probs[0]
 
 
 def test_version_true_and_huge_integers_refused() -> None:

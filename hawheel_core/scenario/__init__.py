@@ -82,6 +82,9 @@ def _pydantic_findings(exc: ValidationError) -> list[tuple[tuple[str | int, ...]
         if msg.startswith("Value error, "):
             msg = msg[len("Value error, "):]
         loc = tuple(err["loc"])
+        if len(out) >= MAX_PROBLEMS:  # counted, not listed: no need to word it
+            out.append((loc, msg))
+            continue
         if kind == "extra_forbidden":
             msg = "unknown key"
             near = difflib.get_close_matches(str(loc[-1]), _keys_at(loc[:-1]), n=1)
@@ -90,7 +93,8 @@ def _pydantic_findings(exc: ValidationError) -> list[tuple[tuple[str | int, ...]
         elif kind == "missing":
             msg = "required field missing"
         elif kind == "literal_error":
-            msg = f"{msg}, got {err['input']!r}"
+            got = repr(err["input"])
+            msg = f"{msg}, got {got if len(got) <= 60 else got[:57] + '...'}"
         elif kind in ("model_type", "dict_type", "model_attributes_type"):
             msg = f"expected a mapping (key: value), got {type(err['input']).__name__}"
         elif kind in ("list_type", "tuple_type"):

@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from hawheel_core import crowd, geometry, maps
-from hawheel_core.fileio import FileError
+from hawheel_core.fileio import FileError, read_regular_file
 from hawheel_core.params import (
     GlobalPlannerParams,
     GoalRegion,
@@ -37,6 +37,9 @@ from hawheel_core.world import (
     RobotSpec,
     World,
 )
+
+#: Largest ROS map YAML read [bytes] (map_server files are a few hundred bytes).
+MAX_ROS_YAML_BYTES = 1024 * 1024
 
 
 class ConversionError(Exception):
@@ -136,7 +139,10 @@ def convert(s: Scenario, base_dir: Path) -> World:
         p = Path(s.map.ros_map.yaml).expanduser()
         p = p if p.is_absolute() else base_dir / p
         try:
+            read_regular_file(p, MAX_ROS_YAML_BYTES)  # no FIFO, device or huge file
             ros = _ros_layer(p)
+        except FileError as exc:
+            findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
         except (OSError, ValueError, KeyError, TypeError) as exc:
             findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
     mapspec = MapSpec(

@@ -107,6 +107,7 @@ try:
 
     _Loader: type = _CLoader
 except ImportError:  # pragma: no cover - pyyaml without libyaml
+    CParser = None
     _Loader = _PyLoader
 
 
@@ -151,9 +152,43 @@ def parse_yaml(text: str) -> Parsed:
         raise YamlSyntaxError(None, "nested too deeply") from None
 
 
+def _count_nodes_first(text: str) -> None:
+    """Refuse a file of more than MAX_FILE_NODES values before composing it.
+
+    libyaml counts the parse events in C (~1 us each); only a file with more events
+    than the cap is walked again event by event (stopping at the cap) to name the
+    top-level key and the line where the cap is passed. Composing costs ~20 us a node.
+    """
+    if CParser is None or len(text) < MAX_FILE_NODES:  # fewer characters than the cap
+        return
+    if CParser(text).raw_parse() <= MAX_FILE_NODES:
+        return
+    parser = CParser(text)
+    count, depth, key, expect_key, top_is_map = 0, 0, None, False, False
+    starts = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
+    while parser.check_event():
+        ev = parser.get_event()
+        if isinstance(ev, (yaml.ScalarEvent, yaml.AliasEvent, *starts)):
+            count += 1
+            if depth == 1 and top_is_map:
+                if expect_key:
+                    key = ev.value if isinstance(ev, yaml.ScalarEvent) else None
+                expect_key = not expect_key
+            if count > MAX_FILE_NODES:
+                raise YamlSyntaxError(ev.start_mark.line + 1, f"more than {MAX_FILE_NODES} "
+                                      "values in the file", () if key is None else (key,))
+        if isinstance(ev, starts):
+            depth += 1
+            if depth == 1:
+                top_is_map = expect_key = isinstance(ev, yaml.MappingStartEvent)
+        elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
+            depth -= 1
+
+
 def _parse_yaml(text: str) -> Parsed:
     loader = None
     try:
+        _count_nodes_first(text)
         loader = _Loader(text)  # the reader checks the characters here
         root = loader.get_single_node()
         dups: list[tuple[Loc, int]] = []
