@@ -1,12 +1,12 @@
 """Benchmark of perception: tracking quality and the closed loop on perceived people.
 
 For each suite (default circle and square crossings, ``bench/scenes.py``) and seed, the
-scene's world runs in the simulator (``sim.py``) with ``sim.perception`` on: both TiM561
-units scan the scene, ``perception.extract`` finds the people, ``tracker.step`` tracks
-them and the MPC drives on the confirmed tracks (social-force humans that see the
-chair). Per episode: CLEAR-MOT and RMSE against the ground truth (``mot.py``), the
-outcome (success = goal reached with no contact) and the time of perception + tracking
-per scan pair, re-run on the recorded steps (the scan simulation itself not counted).
+MPC episode of ``hawheel bench SUITE --perception`` (``bench.episode.run_episode`` with
+``perception``, ORCA humans that see the chair, CrowdNav ending): both TiM561 units scan
+the scene, ``perception.extract`` finds the people, ``tracker.step`` tracks them and the
+MPC drives on the confirmed tracks. Per episode: CLEAR-MOT and RMSE against the ground
+truth (``mot.py``), the outcome and the time of perception + tracking per scan pair,
+re-run on the recorded steps (the scan simulation itself not counted).
 
 Targets (issue 17): MOTA >= 0.90, velocity RMSE <= 0.15 m/s, <= 1 identity switch per
 episode on average, success >= 0.98 with 0 collisions, perception + tracking <= 2 ms per
@@ -30,7 +30,9 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import numpy as np  # noqa: E402
 
-from hawheel_core import lidar, metrics, mot, perception, sim, tracker  # noqa: E402
+from hawheel_core import lidar, mot, perception, tracker  # noqa: E402
+from hawheel_core.bench.episode import run_episode  # noqa: E402
+from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S  # noqa: E402
 from hawheel_core.bench.scenes import make_scene  # noqa: E402
 from hawheel_core.params import BODY_RADIUS_M  # noqa: E402
 
@@ -56,14 +58,14 @@ def perception_ms(trace: object, world: object) -> tuple[list[float], list[float
 
 def episode(suite: str, seed: int) -> dict:
     scene = make_scene(suite, seed)
+    mpc = dataclasses.replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
+    scene = dataclasses.replace(scene, world=dataclasses.replace(scene.world, mpc=mpc))
+    ep = run_episode(scene, "mpc", perception=True)
     w = scene.world
-    w = dataclasses.replace(w, sim=dataclasses.replace(w.sim, perception=True, lidar=False))
-    tr = sim.simulate(w, np.random.default_rng(seed))
-    m = metrics.compute_metrics(tr, w)
-    p = mot.perception_metrics(tr, float(w.lidar.range_max))
-    ms, cpu = perception_ms(tr, w)
-    return {"suite": suite, "seed": seed, "success": bool(m["success"]),
-            "collisions": int(m["collisions"]), **p, "ms": ms, "cpu_ms": cpu}
+    p = mot.perception_metrics(ep.trace, float(w.lidar.range_max))
+    ms, cpu = perception_ms(ep.trace, w)
+    return {"suite": suite, "seed": seed, "success": ep.outcome.value == "success",
+            "collisions": len(ep.trace.contacts), **p, "ms": ms, "cpu_ms": cpu}
 
 
 def summarise(rows: list[dict]) -> dict:

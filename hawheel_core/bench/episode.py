@@ -50,8 +50,9 @@ class Episode:
     status_names: tuple[str, ...] = sim.STATUS_NAMES
 
 
-def episode_world(scene: Scene, planner: str) -> World:
-    """The scene's world with the episode's settings (module docstring)."""
+def episode_world(scene: Scene, planner: str, perception: bool = False) -> World:
+    """The scene's world with the episode's settings (module docstring); ``perception``:
+    the chair drives on the lidar-perceived people and walls (``sim.perception``)."""
     if planner not in PLANNERS:
         raise ValueError(f"unknown planner {planner!r}; expected one of {', '.join(PLANNERS)}")
     w = scene.world
@@ -64,7 +65,7 @@ def episode_world(scene: Scene, planner: str) -> World:
                         goal=None if goal is None else np.asarray(goal, float),
                         v_pref=None if v is None else float(v))
         peds.append(p)
-    simp = replace(w.sim, duration=float(scene.time_limit), lidar=False, perception=False,
+    simp = replace(w.sim, duration=float(scene.time_limit), lidar=False, perception=perception,
                    detector_noise=0.0, detector_velocity="true", stop_on_collision=True,
                    goal_radius=float(scene.goal_radius), chair=planner)
     return replace(w, pedestrians=tuple(peds), goals=(np.asarray(scene.goal, float),),
@@ -80,9 +81,9 @@ def outcome_of(trace: Trace, time_limit: float) -> tuple[Outcome, float]:
     return Outcome.TIMEOUT, float(time_limit)
 
 
-def run_episode(scene: Scene, planner: str) -> Episode:
+def run_episode(scene: Scene, planner: str, perception: bool = False) -> Episode:
     """Run ``planner`` (one of ``PLANNERS``) on ``scene`` through ``sim.simulate``."""
-    world = episode_world(scene, planner)
+    world = episode_world(scene, planner, perception)
     trace = sim.simulate(world, np.random.default_rng(world.seed))
     outcome, end_t = outcome_of(trace, scene.time_limit)
     return Episode(scene=scene, planner=planner, outcome=outcome, trace=trace, end_t=end_t)

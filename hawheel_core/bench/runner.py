@@ -67,6 +67,9 @@ class Job:
     off by default so that an episode does not depend on the machine's load."""
     save_scene: str | None = None
     """Directory to write the episode's world to as a scenario file (``--save-scenes``)."""
+    perception: bool = False
+    """The chair drives on lidar-perceived people and walls (``--perception``); the record
+    then has the tracking quality (``mot.py``: mota, id_switches, vel_rmse_mps, ...)."""
 
 
 #: QP wall-time cap [s] of deterministic runs: far above any solve, so the iteration
@@ -90,13 +93,17 @@ def run_job(job: Job) -> dict[str, Any]:
             scene = replace(scene, world=replace(
                 scene.world, sim=replace(scene.world.sim, wall_clock_limits=True)))
         if job.save_scene is not None:
-            rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene))
+            rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene),
+                                           job.perception)
         rec["label"] = scene.label
         rec["humans"] = scene.humans
         rec["see_robot"] = scene.see_robot
-        ep = run_episode(scene, job.planner)
+        ep = run_episode(scene, job.planner, job.perception)
         rec["outcome"] = ep.outcome.value
         rec.update(episode_metrics(ep))
+        if job.perception:
+            from hawheel_core import mot
+            rec.update(mot.perception_metrics(ep.trace, float(scene.world.lidar.range_max)))
         rec["contacts"] = contact_records(ep.trace)
         rec["error"] = 0.0
         tr = ep.trace
@@ -114,13 +121,13 @@ def run_job(job: Job) -> dict[str, Any]:
     return rec
 
 
-def save_scene(scene: Any, planner: str, folder: Path) -> str:
+def save_scene(scene: Any, planner: str, folder: Path, perception: bool = False) -> str:
     """Write the episode's world (``episode_world``) as ``folder/SUITE_SEED_PLANNER.yaml``
     (atomically); returns the path."""
     from hawheel_core.scenario import save_scenario
     from hawheel_core.scenario.fromworld import world_to_scenario
 
-    world = episode_world(scene, planner)
+    world = episode_world(scene, planner, perception)
     desc = (f"hawheel bench {scene.suite} seed {scene.seed} ({scene.label}), chair {planner}: "
             f"humans {scene.humans}{'' if scene.see_robot else ' ignoring the chair'}")
     path = folder / f"{scene.suite}_{scene.seed:04d}_{planner}.yaml"
@@ -131,7 +138,8 @@ def save_scene(scene: Any, planner: str, folder: Path) -> str:
 def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
               humans: str | None = None, time_limit: float | None = None,
               realtime: bool = False, blind: bool = False,
-              save_scenes: str | os.PathLike[str] | None = None) -> list[Job]:
+              save_scenes: str | os.PathLike[str] | None = None,
+              perception: bool = False) -> list[Job]:
     """Jobs of a suite; ValueError for an unknown suite or planner."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
@@ -143,7 +151,7 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
         raise ValueError(f"time_limit must be positive, got {time_limit}")
     save = None if save_scenes is None else str(save_scenes)
     return [Job(suite, int(s), p, humans, time_limit, realtime=realtime, blind=blind,
-                save_scene=save) for p in planners for s in seeds]
+                save_scene=save, perception=perception) for p in planners for s in seeds]
 
 
 def _execute(jobs: list[Job], workers: int, scheduler: str | None,
@@ -175,12 +183,17 @@ def _execute(jobs: list[Job], workers: int, scheduler: str | None,
     return out
 
 
+#: Tracking-quality fields of ``--perception`` records (``mot.MotResult.as_dict``).
+PERCEPTION_METRICS = ("mota", "motp_m", "id_switches", "pos_rmse_m", "vel_rmse_mps")
+
+
 def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]],
                                                       dict[str, dict[str, list[float]]]]:
     """``({planner: {metric: mean}}, {planner: {metric: [mean, lo, hi, n]}})``."""
     keys = [k for k, *_ in TABLE_METRICS] + ["error", "speed_violation_frac",
                                              "infeasible_steps", "solve_ms_median",
                                              "collision_speed"]
+    keys += [k for k in PERCEPTION_METRICS if any(k in r for r in records)]
     means: dict[str, dict[str, float]] = {}
     cis: dict[str, dict[str, list[float]]] = {}
     for planner in sorted({r["planner"] for r in records}, key=_planner_order):
@@ -255,8 +268,8 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
               scheduler: str | None = None, out: str | os.PathLike[str] | None = None,
               humans: str | None = None, progress: bool = True, plots: bool = True,
               time_limit: float | None = None, realtime: bool = False,
-              blind: bool = False, save_scenes: str | os.PathLike[str] | None = None
-              ) -> dict[str, Any]:
+              blind: bool = False, save_scenes: str | os.PathLike[str] | None = None,
+              perception: bool = False) -> dict[str, Any]:
     """Run a suite and write its reports to ``out`` (module docstring).
 
     Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
@@ -266,7 +279,7 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
     if save_scenes is not None:
         Path(save_scenes).mkdir(parents=True, exist_ok=True)
     jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime, blind,
-                     save_scenes)
+                     save_scenes, perception)
     bar = None
     if progress:
         from tqdm import tqdm

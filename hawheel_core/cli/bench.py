@@ -35,6 +35,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--save-scenes", metavar="DIR", default=None,
                    help="also write every episode as a scenario file in DIR "
                         "(SUITE_SEED_PLANNER.yaml, for hawheel run or the workbench)")
+    p.add_argument("--perception", action="store_true",
+                   help="the chair drives on lidar-perceived people and walls (both TiM561 "
+                        "units simulated, tracker); records add MOTA, ID switches, RMSE")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=_run)
@@ -74,7 +77,8 @@ def _run(args: argparse.Namespace) -> int:
                            scheduler=args.scheduler, out=out, humans=args.humans,
                            progress=not args.quiet, plots=not args.no_plots,
                            time_limit=args.time_limit, realtime=args.realtime,
-                           blind=args.blind, save_scenes=args.save_scenes)
+                           blind=args.blind, save_scenes=args.save_scenes,
+                           perception=args.perception)
     except OSError as exc:
         print(f"hawheel bench: {exc}", file=sys.stderr)
         return 1
