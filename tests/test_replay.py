@@ -55,6 +55,8 @@ def test_bag_round_trip_gives_the_live_tracks(live, tmp_path, ros):
             i = int(np.flatnonzero(tr.track_ids[k] == int(r["ped_id"]))[0])
             assert abs(float(r["x"]) - tr.track_pos[k, i, 0]) < 1e-4
             assert abs(float(r["vy"]) - tr.track_vel[k, i, 1]) < 1e-3
+            assert abs(float(r["var_x"]) - tr.track_pos_cov[k, i, 0, 0]) < 1e-6
+            assert 0.0 < float(r["var_vx"]) < 1.0
             n_cmp += 1
     assert n_cmp > 4 * 40   # four people tracked through most of the run
     assert main(["validate", str(out / "replay.yaml")]) == 0

@@ -7,7 +7,8 @@ tracker on every scan pair (``replay.py``) and writes into DIR (default
 
 - ``tracks.csv``: ``t,ped_id,x,y`` of the confirmed tracks (t [s] from the first
   frame; the pedestrian CSV format, so a scenario can replay them);
-- ``tracks_state.csv``: ``t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y`` (Kalman estimates);
+- ``tracks_state.csv``: ``t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y,var_vx,cov_vxy,var_vy``
+  (Kalman estimates: position and velocity covariances [m^2, m^2/s^2]);
 - ``replay.yaml``: a scenario the workbench opens: the chair from its first recorded
   pose to its last, the perceived people as replayed pedestrians, the map of
   ``--scenario`` if given;
@@ -55,7 +56,8 @@ class _Writer:
         self.tmp: dict[str, Path] = {}
         self.files: dict[str, Any] = {}
         for name, head in (("tracks.csv", "t,ped_id,x,y"),
-                           ("tracks_state.csv", "t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y")):
+                           ("tracks_state.csv",
+                            "t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y,var_vx,cov_vxy,var_vy")):
             tmp = out / f".{name}.{os.getpid()}.tmp"
             self.tmp[name] = tmp
             self.files[name] = open(tmp, "w")  # noqa: SIM115 - closed in finish/abort
@@ -78,10 +80,11 @@ class _Writer:
         for i, tid in enumerate(tracks.ids):
             x, y = tracks.pos[i]
             vx, vy = tracks.vel[i]
-            c = tracks.pos_cov[i]
+            c, cv = tracks.pos_cov[i], tracks.vel_cov[i]
             a.write(f"{t:.6f},{int(tid)},{x:.6f},{y:.6f}\n")
             b.write(f"{t:.6f},{int(tid)},{x:.6f},{y:.6f},{vx:.6f},{vy:.6f},"
-                    f"{c[0, 0]:.8g},{c[0, 1]:.8g},{c[1, 1]:.8g}\n")
+                    f"{c[0, 0]:.8g},{c[0, 1]:.8g},{c[1, 1]:.8g},"
+                    f"{cv[0, 0]:.8g},{cv[0, 1]:.8g},{cv[1, 1]:.8g}\n")
             self.samples[int(tid)] = self.samples.get(int(tid), 0) + 1
             self._extent((x, y))
 
