@@ -78,7 +78,7 @@ def test_counts_of_things_bounded() -> None:
     peds = "pedestrians:\n" + "".join(
         f"  - {{id: p{i}, position: [{i % 90}, 1], velocity: [0, 0]}}\n"
         for i in range(m.MAX_PEDESTRIANS + 1))
-    assert any(p.startswith("s.yaml:5: pedestrians: List should have at most 500")
+    assert any(p.startswith(f"s.yaml:5: pedestrians: List should have at most {m.MAX_PEDESTRIANS}")
                for p in _problem(BASE + peds))
 
 

@@ -69,7 +69,7 @@ _OBST = _defaults(FixedObstacle)
 # Far above any real use (the thesis scenarios use horizon 20, 16 sides, < 40 vertices, < 30
 # pedestrians); each bounds one dimension of the work, see scenarios/README.md "Limits".
 
-MAX_HORIZON = 200
+MAX_HORIZON = 100
 """mpc.horizon [steps]: QP size grows linearly, the dense active-set solve cubically."""
 MAX_POLYGON_SIDES = 64
 """mpc.speed_polygon_sides, mpc.ped_sides, map.obstacles[].n_sides [vertices]."""
@@ -81,7 +81,7 @@ MAX_POLYGONS = 10_000
 """map.walls, crowds [polygons]."""
 MAX_OBSTACLES = 1_000
 """map.obstacles."""
-MAX_PEDESTRIANS = 500
+MAX_PEDESTRIANS = 200
 """pedestrians (social force and the lidar are quadratic / linear in them per step)."""
 MAX_GOALS = 1_000
 """goals (MPC waypoints)."""
@@ -98,7 +98,7 @@ MIN_TAU = 0.01
 """Lower bound of mpc.tau [s]."""
 MAX_DURATION = 3_600.0
 """sim.duration [s] of simulated time."""
-MAX_STEPS = 100_000
+MAX_STEPS = 20_000
 """sim.duration / mpc.tau controller steps of one run."""
 MAX_ITERATIONS = 100_000_000
 """global_planner.iterations (RRT* n_iter; the tree holds up to 2 n_iter nodes)."""
