@@ -149,3 +149,21 @@ def test_signal_during_database_build_stops_workers(sig: int, code: int, word: s
     assert not out.exists()
     assert not [p for p in tmp_path.rglob("*") if p.name.endswith(".tmp")
                 or p.name.endswith(".hawheel-tmp")]
+
+
+def test_primitives_commands_refuse_fifos_and_devices(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]
+                                                      ) -> None:
+    import threading
+
+    os.mkfifo(tmp_path / "db.npz")
+    codes: list[int] = []
+    for argv in (["primitives", "info", str(tmp_path / "db.npz")],
+                 ["primitives", "verify", "/dev/zero"],
+                 ["primitives", "convert", str(tmp_path / "db.npz"), str(tmp_path / "o.npz")]):
+        t = threading.Thread(target=lambda a=argv: codes.append(_exit(a)), daemon=True)
+        t.start()
+        t.join(10)
+    assert codes == [1, 1, 1]
+    err = capsys.readouterr().err
+    assert err.count("not a regular file") == 3

@@ -58,6 +58,22 @@ def _err(msg: str) -> int:
     return 1
 
 
+def _not_regular(path: str) -> bool:
+    """True (after one line) when ``path`` exists but is a FIFO, device or directory
+    (reading it would block or never end); a profile name that is no file passes."""
+    import os
+    import stat
+
+    try:
+        mode = os.stat(path).st_mode
+    except OSError:
+        return False
+    if stat.S_ISREG(mode):
+        return False
+    _err(f"{path}: not a regular file")
+    return True
+
+
 def _build(args: argparse.Namespace) -> int:
     from hawheel_core.primitives import grid as pg
     from hawheel_core.primitives.build import DEFAULT_CHUNK, build_database, tqdm_progress
@@ -106,6 +122,8 @@ def _info(args: argparse.Namespace) -> int:
 
     from hawheel_core.primitives.database import open_database
 
+    if _not_regular(args.file):
+        return 1
     try:
         db = open_database(args.file)
     except (ValueError, FileNotFoundError) as e:
@@ -123,6 +141,8 @@ def _verify(args: argparse.Namespace) -> int:
     from hawheel_core.primitives.database import SOLVED, open_database
     from hawheel_core.primitives.verify import check_reps
 
+    if _not_regular(args.file):
+        return 1
     try:
         db = open_database(args.file)
     except (ValueError, FileNotFoundError) as e:
@@ -157,6 +177,8 @@ def _convert(args: argparse.Namespace) -> int:
     from hawheel_core.cli.common import bad_out_file
 
     if bad_out_file("primitives convert", args.out, what="OUT"):
+        return 1
+    if _not_regular(args.file):
         return 1
     try:
         meta, reps = read_file(args.file)
