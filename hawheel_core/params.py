@@ -19,6 +19,7 @@ PlannerName = Literal["rrt", "lattice"]
 Behaviour = Literal["constant", "social_force", "orca", "replay"]
 ChairName = Literal["mpc", "orca", "sf", "straight"]
 FootprintMode = Literal["point", "rectangle"]
+PeopleFilter = Literal["reach", "range"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -142,6 +143,41 @@ class MpcParams:
     backend: str = "activeset"
     """QP backend name: ``activeset`` (dense dual active set, the default by the
     benchmark) or ``osqp`` (see ``mpc.solver``)."""
+    passing_people: int = 2
+    """People whose passing side is decided per step (``mpc.passing``: one QP per side
+    combination of the most threatening ones, plus wait; the best feasible one is
+    executed) [-], 0..3; 0: one side per person from the previous plan (the thesis)."""
+    passing_range: float = 1.5
+    """A person is a threat (gets a passing-side decision) when the previous plan comes
+    within this gap [m] of their predicted box over the horizon."""
+    passing_hysteresis: float = 0.05
+    """A committed passing side is only left for a candidate whose cost is lower by this
+    fraction [-] of the committed one's (plus ``passing_hysteresis_abs``); an infeasible
+    committed side is always left."""
+    passing_hysteresis_abs: float = 1.0
+    """Absolute part [cost units] of the switching margin (``passing_hysteresis``)."""
+    ped_growth: float = 0.1
+    """Growth [m/s] of a predicted person's box over the horizon in the passing-side rows
+    (``mpc.passing``; prediction uncertainty: the hard row of step k keeps the footprint
+    ``ped_growth k tau`` farther, capped as the footprint move is, ``mpc.footprint``);
+    0: a fixed box. People without a passing decision keep the thesis's fixed box."""
+    proxemic_weight: float = 20.0
+    """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
+    gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""
+    people_filter: PeopleFilter = "reach"
+    """Which people enter the QP: ``reach`` only those whose predicted body (box grown by
+    ``ped_growth``) can reach the chair's reachable footprint (C within ``v_max t``)
+    within the horizon, at most ``max_people`` (earliest first; ``mpc.reach``);
+    ``range`` all within ``obstacle_range`` (the thesis)."""
+    max_people: int = 16
+    """At most this many people enter the QP with ``people_filter: reach`` [-]."""
+    density_radius: float = 2.0
+    """Radius [m] about C in which people count towards the local density."""
+    density_speed: float = 0.08
+    """Speed limit reduction [(m/s) per person] within ``density_radius`` beyond the
+    first (0: no density adaptation); the limit never drops below ``density_v_min``."""
+    density_v_min: float = 0.4
+    """Lowest density-adapted speed limit of P [m/s]."""
 
     @property
     def k_aux(self) -> float:
@@ -260,6 +296,7 @@ __all__ = [
     "GoalRegion",
     "LidarParams",
     "MpcParams",
+    "PeopleFilter",
     "PlannerName",
     "SimParams",
     "SpeedMode",

@@ -75,7 +75,9 @@ import numpy as np
 from hawheel_core import collision, geometry
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
+from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
+from hawheel_core.mpc import reach as mreach
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.mpc.problem import QpLayout, QpStructure
@@ -99,6 +101,8 @@ KIND_UNUSED, KIND_PED, KIND_FIXED, KIND_WALL = (
 _SLACK_TOL = 1e-3  # s_pos, s_acc [-, m/s] above this count as slack use
 _L1_TOL = 2e-3  # e [m] above this counts as a violation (above OSQP's tolerance)
 _MAX_SLOTS = 64  # hard cap of pedestrian + fixed-obstacle slots
+#: Exact-penalty weight of wall slots in units of ``l1_weight`` (module docstring).
+WALL_L1_FACTOR = 10.0
 
 
 def _empty2() -> np.ndarray:
@@ -247,18 +251,28 @@ class ControllerWorkspace:
     _fpar: np.ndarray = field(default_factory=lambda: np.zeros(8))
     _act_key: bytes | None = None
     _act: tuple = ()
+    heading: float = 0.0
+    """Heading [rad] of the pose of the current step."""
+    passing: mpass.PassingState = field(default_factory=mpass.PassingState)
+    """Committed passing sides (``mpc.passing``)."""
+    decision: mpass.Decision | None = None
+    """The passing decision of the last step (None: no threat)."""
 
 
 def _setup(ws: ControllerWorkspace) -> None:
     p = ws.params
     layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p))
     ws.struct = QpStructure(p, layout)
+    # Walls are rigid, a person's box is a prediction: when no plan keeps clear of both,
+    # the exact penalty gives up a person's row before a wall's.
+    ws.struct.q[layout.i_e + ws.max_obstacles:] = WALL_L1_FACTOR * p.l1_weight
     coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
     ws.struct.set_speed_rows(coef, lo, hi)
     ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit, **ws.solver_settings)
     ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
     ws.setups += 1
     ws.x_prev = ws.y_prev = None
+    ws.passing.warm = {}
     ws._speed_key = None  # the new structure holds the terminal-step speed rows
     N, S, K = layout.horizon, layout.slots, layout.n_speed
     # Warm-start maps: every per-step block moves one step ahead (last step repeated).
@@ -408,6 +422,9 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
             radius = radius + grow_cov
     dist = np.hypot(pos[:, 0] - xi0[0], pos[:, 1] - xi0[1]) - radius
     keep = np.flatnonzero(dist <= ws.obstacle_range)
+    if p.people_filter == "reach" and n_ped:
+        keep = np.concatenate([_reach_filter(ws, xi0, pp, pv, keep[keep < n_ped]),
+                               keep[keep >= n_ped]])
     # Walls (prepared once per wall tuple).
     src = ws._walls_src
     if src is None or len(src) != len(obs.walls) or any(
@@ -473,6 +490,18 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     return geom, skind, sindex
 
 
+def _reach_filter(ws: ControllerWorkspace, xi0: np.ndarray, pp: np.ndarray, pv: np.ndarray,
+                  cand: np.ndarray) -> np.ndarray:
+    """The people among ``cand`` whose grown box can reach the chair's reachable
+    footprint within the horizon, at most ``max_people`` (``mpc.reach``)."""
+    p, vp = ws.params, ws.vehicle
+    c0 = xi0 - p.eps * np.array([math.cos(ws.heading), math.sin(ws.heading)])
+    a = vp.circumradius + p.ped_radius + p.ped_margin
+    sel = mreach.select_people(pp[cand], pv[cand], c0, p.horizon * p.tau, a,
+                               p.v_max + p.ped_growth, p.max_people)
+    return cand[sel]
+
+
 @functools.lru_cache(maxsize=8)
 def _shift_index(horizon: int) -> np.ndarray:
     """Indices (N+1,) 1, 2, ..., N-1, N-1, N-1: the previous inputs shifted one step."""
@@ -494,7 +523,7 @@ def _cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np
     lay = st.layout
     N, K = lay.horizon, lay.n_speed
     y = np.zeros(lay.m)
-    y[lay.r_slack + lay.slots + 2:] = -p.l1_weight
+    y[lay.r_slack + lay.slots + 2:] = -st.q[lay.i_e:]
     want = -(st.P_uu_inv @ st.q[: 2 * N]).reshape(N, 2)
     prev = ws.u_last.astype(float)
     dv = p.dv_max
@@ -516,6 +545,209 @@ def _cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np
             ui = ui * max(scale, 0.0)
         prev = ui
     return y
+
+
+def _solve_qp(ws: ControllerWorkspace, speed: tuple | None,
+              warm: tuple[np.ndarray, np.ndarray] | None = None) -> QpResult:
+    """Update, warm start (``warm`` (x, y) of the last step if given, else the previous
+    solution, shifted; or the cold seed from the speed rows ``speed``) and solve the QP
+    as it stands in ``ws.struct``; never raises."""
+    st, qp = ws.struct, ws.qp
+    try:
+        qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
+        if warm is not None and len(warm[0]) == st.layout.n and len(warm[1]) == st.layout.m:
+            qp.warm_start(warm[0][ws._shift_x], warm[1][ws._shift_y])
+        elif ws.x_prev is not None and ws.y_prev is not None:
+            qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
+        else:
+            qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, *speed))
+        return qp.solve()
+    except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
+        lay = st.layout
+        return QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
+
+
+def _score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.ndarray,
+           centres: np.ndarray) -> tuple[float, bool]:
+    """A candidate's score (the QP cost with the true reference plus the personal-space
+    cost, ``mpc.passing``) and whether it is feasible (usable, no exact-penalty slack)."""
+    if not res.usable:
+        return math.inf, False
+    p, lay, st = ws.params, ws.struct.layout, ws.struct
+    x = res.x
+    N, S = lay.horizon, lay.slots
+    u = x[: 2 * N]
+    sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_sacc + 2], x[lay.i_e:]
+    cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + p.s_p * sp @ sp + p.s_a * sa @ sa
+            + q_true[lay.i_e:] @ e + e @ e)
+    pred = np.empty((N + 1, 2))
+    rk.positions(np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, pred)
+    cost += p.proxemic_weight * mpass.proxemic_cost(
+        pred, centres, p.ped_radius + ws.vehicle.width / 2.0)
+    return float(cost), bool(e.max(initial=0.0) <= _L1_TOL)
+
+
+def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
+                    walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
+                    skind: np.ndarray, sindex: np.ndarray,
+                    robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray,
+                    theta0: float, u_sh: np.ndarray, hp_h: np.ndarray, hp_l: np.ndarray
+                    ) -> QpResult | None:
+    """Passing-side candidates (``mpc.passing``): solve one QP per side combination of the
+    threats plus *wait* and return the chosen one's result (its rows stay in the QP and
+    in ``hp_h``, ``hp_l``); None without a threat (the controller's rows stand)."""
+    p, vp, st = ws.params, ws.vehicle, ws.struct
+    N, tau = p.horizon, p.tau
+    ped = np.flatnonzero(geom.active & (skind == KIND_PED))
+    state = ws.passing
+    present = set(sindex[ped].tolist())
+    for k in [k for k in state.side if k not in present]:
+        del state.side[k]
+        state.since.pop(k, None)
+    top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
+                            vp.width / 2.0, p.passing_range, p.passing_people)]
+    segs = _wall_segments(ws, walls)
+    if len(top) and len(segs):
+        near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
+        segs = segs[near <= p.wall_range]
+    frames, sides_ok = {}, {}
+    for s in top.tolist():
+        frames[s] = mpass.relative_frame(geom.centre[s], geom.velocity[s], rvel, xi0)
+        sides_ok[s] = mpass.open_sides(
+            geom.centre[s], frames[s], segs, p.ped_radius + vp.width + 0.1,
+            vp.width / 2.0 + p.wall_margin)
+    top = np.array([s for s in top.tolist() if sides_ok[s]], dtype=int)
+    if not len(top):
+        state.waiting = False
+        return None
+    theta = fp.predicted_headings(theta0, u_sh, p.eps, tau, vp.w_max)
+    lo, hi = fp.heading_intervals(theta, vp.w_max * tau)
+    reach = mrows.escape(N + 1, tau, p.a_max)
+    growth = p.ped_growth * mrows.step_times(N, tau)
+    dl = p.dl_sl if p.soft_position else 0.0
+    dl_base = dl - p.ped_margin * math.cos(math.pi / p.ped_sides)
+    clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
+    corners = ws._corners if p.footprint == "rectangle" else np.zeros((1, 2))  # point: P
+    ids = tuple(int(sindex[s]) for s in top)
+    warm_prev, warm_now = state.warm, {}
+    rows: dict = {}
+
+    def rows_of(combo: tuple[int, ...]) -> list:
+        """The side rows of ``combo``, linearised about that candidate's own previous
+        solution (shifted, re-anchored; the controller's prediction if it has none)."""
+        if combo in rows:
+            return rows[combo]
+        warm = warm_prev.get((ids, combo))
+        g, glo, ghi = robot, lo, hi
+        if warm is not None and len(warm[0]) == st.layout.n:
+            u_c = warm[0][: 2 * N].reshape(N, 2)[_shift_index(N)[:N]]
+            g = np.empty((N + 1, 2))
+            g[0] = xi0
+            g[1:] = xi0 + tau * np.cumsum(u_c, axis=0)
+            glo, ghi = fp.heading_intervals(
+                fp.predicted_headings(theta0, u_c, p.eps, tau, vp.w_max), vp.w_max * tau)
+        out = []
+        for s, side in zip(top.tolist(), combo, strict=True):
+            h, lim = mpass.side_rows(geom.centre[s], geom.offsets[s], g, frames[s], side,
+                                     clearance)
+            out.append((h, *mpass.hard_moves(h, lim, xi0, glo, ghi, corners, reach, growth,
+                                            dl_base)))
+        rows[combo] = out
+        return out
+
+    committed = tuple(state.side.get(int(sindex[s])) or
+                      mpass.natural_side(geom.centre[s], robot, frames[s]) for s in top)
+    committed = tuple(c if c in sides_ok[s] else sides_ok[s][0]
+                      for s, c in zip(top.tolist(), committed, strict=True))
+    combos = [c for c in mpass.combinations(len(top))
+              if all(x in sides_ok[s] for s, x in zip(top.tolist(), c, strict=True))]
+    q_true = st.q.copy()
+    centres = geom.centre[ped]
+    results, scores, feas = [], [], []
+
+    own = {s: ((st.values[s * N * (N + 1):(s + 1) * N * (N + 1)].copy(),
+                st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N].copy(),
+                st.values[st.o_e + s * N:st.o_e + (s + 1) * N].copy()),
+               st.u[s * N:(s + 1) * N].copy()) for s in top.tolist()}
+
+    def apply(combo: tuple[int, ...] | None) -> None:
+        if combo is None:  # the controller's own rows
+            for s, (vals, ub) in own.items():
+                st.values[s * N * (N + 1):(s + 1) * N * (N + 1)] = vals[0]
+                st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] = vals[1]
+                st.values[st.o_e + s * N:st.o_e + (s + 1) * N] = vals[2]
+                st.u[s * N:(s + 1) * N] = ub
+            return
+        for s, (h, lim, soft) in zip(top.tolist(), rows_of(combo), strict=True):
+            mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, xi0,
+                                  h[1:], lim[1:], soft)
+
+    ci = combos.index(committed)
+    alts = [i for i in range(len(combos)) if i != ci]
+    order = [ci] + alts[ws.steps % len(alts):][:1] if alts else [ci]
+    cands: list[tuple[int, ...]] = []
+
+    def solve(combo: tuple[int, ...], stop: bool = False) -> bool:
+        """Solve ``combo`` (``stop``: P's reference at P), keep its result; feasible?"""
+        apply(combo)
+        key = (ids, combo)
+        if stop:
+            st.set_cost(xi0, xi0)
+        r = _solve_qp(ws, speed, None if stop else warm_prev.get(key))
+        st.q[:] = q_true
+        sc, ok = _score(ws, r, q_true, xi0, centres)
+        results.append(r)
+        scores.append(sc)
+        feas.append(ok)
+        cands.append(combo)
+        if r.usable and not stop:
+            warm_now[key] = (r.x, r.y)
+        return ok
+
+    # The committed sides and one alternative per step (round robin); all of them when
+    # the committed sides became infeasible.
+    for i in order:
+        solve(combos[i])
+    if not feas[0]:
+        for i in alts:
+            if combos[i] not in cands:
+                solve(combos[i])
+    pick = mpass.choose(scores, feas, 0, p.passing_hysteresis, p.passing_hysteresis_abs)
+    n_side = len(cands)
+    if not feas[pick]:
+        # No side is feasible: the controller's own rows (one face per step from the
+        # previous plan), then wait (the committed sides, P's reference at P: brake and
+        # let them pass); the least violating candidate when all fail.
+        apply(None)
+        r = _solve_qp(ws, speed)
+        sc, ok = _score(ws, r, q_true, xi0, centres)
+        results.append(r)
+        scores.append(sc)
+        feas.append(ok)
+        cands.append(None)
+        if ok:
+            pick = n_side
+        else:
+            ok = solve(committed, stop=True)
+            pick = n_side + 1 if ok else int(np.argmin(scores))
+    for key, val in warm_prev.items():
+        if key[0] == ids and key not in warm_now:
+            warm_now[key] = val  # not solved this step: keep its last warm start
+    state.warm = warm_now
+    chosen = cands[pick]
+    apply(chosen)
+    if chosen is None:  # the controller's own rows: the sides stay as committed
+        chosen = committed
+    else:
+        for s, side, (h, lim, _) in zip(top.tolist(), chosen, rows_of(chosen), strict=True):
+            key = int(sindex[s])
+            if state.side.get(key) != side:
+                state.since[key] = ws.steps
+            state.side[key] = side
+            hp_h[s], hp_l[s] = h, lim
+    state.waiting = pick == n_side + 1
+    ws.decision = mpass.Decision(ids, tuple(chosen), state.waiting, tuple(scores), len(cands))
+    return results[pick]
 
 
 def _wall_segments(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...]) -> np.ndarray:
@@ -613,6 +845,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
 
     idx = ws.waypoint_index
     xi0 = point_p(pose, p.eps)
+    ws.heading = float(pose[2])
     ref = posectl.p_reference(wp[idx, :2], pose, p.eps)
     terminal = idx == last
     # Robot prediction from the previous solution, shifted and re-anchored.
@@ -657,19 +890,15 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         st.set_speed_rows(*speed)
     st.set_last_command(ws.u_last)
     st.set_cost(xi0, ref)
-    qp = ws.qp
-    try:
-        qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
-        if ws.x_prev is not None and ws.y_prev is not None:
-            qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
-        else:
-            if speed is None:
-                speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
-            qp.warm_start(np.zeros(st.layout.n), _cold_seed(ws, *speed))
-        res: QpResult = qp.solve()
-    except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
-        lay = st.layout
-        res = QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
+    if speed is None and (ws.x_prev is None or ws.y_prev is None):
+        speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
+    ws.decision = None
+    res: QpResult | None = None
+    if p.passing_people > 0:
+        res = _decide_passing(ws, speed, obstacles.walls, geom, skind, sindex, robot, rvel, xi0,
+                              float(pose[2]), u_sh, hp_h, hp_l)
+    if res is None:
+        res = _solve_qp(ws, speed)
     if res.usable:
         x = res.x
         U = x[: 2 * N].reshape(N, 2)

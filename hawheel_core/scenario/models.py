@@ -417,6 +417,17 @@ class MpcModel(_Model):
     max_iter: Int = Field(_MPC["max_iter"], ge=1, le=MAX_QP_ITERATIONS)
     time_limit: Num = Field(_MPC["time_limit"], gt=0)
     backend: str = Field(_MPC["backend"], min_length=1)
+    passing_people: Int = Field(_MPC["passing_people"], ge=0, le=3)
+    passing_range: Num = Field(_MPC["passing_range"], ge=0)
+    passing_hysteresis: Num = Field(_MPC["passing_hysteresis"], ge=0, le=1)
+    passing_hysteresis_abs: Num = Field(_MPC["passing_hysteresis_abs"], ge=0)
+    ped_growth: Num = Field(_MPC["ped_growth"], ge=0)
+    proxemic_weight: Num = Field(_MPC["proxemic_weight"], ge=0)
+    people_filter: Literal["reach", "range"] = _MPC["people_filter"]
+    max_people: Int = Field(_MPC["max_people"], ge=1)
+    density_radius: Num = Field(_MPC["density_radius"], ge=0)
+    density_speed: Num = Field(_MPC["density_speed"], ge=0)
+    density_v_min: Num = Field(_MPC["density_v_min"], gt=0)
 
 
 class SimModel(_Model):

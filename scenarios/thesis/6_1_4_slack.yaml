@@ -16,5 +16,7 @@ robot:
   pose: [2, 2, 0.7854]
 goals:
   - [6, 6]
-mpc: {soft_position: true, dl_sl: 0.5}
+# The thesis's soft tightening under study: one face per step (passing_people: 0), as
+# in the thesis (the passing-side rows keep the same clearance with and without slack).
+mpc: {soft_position: true, dl_sl: 0.5, passing_people: 0}
 sim: {duration: 30}

@@ -516,8 +516,10 @@ def _closed_loop_qps(monkeypatch, n_peds: int, steps: int) -> list:
     monkeypatch.setattr(ctl, "make_workspace",
                         lambda *a, **k: _Recorder(make(*a, **k), log))
     rng = np.random.default_rng(0)
-    # The wall-clock cap lifted: a loaded machine must not change the recorded QPs.
-    params, vp = MpcParams(time_limit=100.0), VehicleParams()
+    # The wall-clock cap lifted: a loaded machine must not change the recorded QPs. The QPs
+    # of the controller's own rows (no passing-side candidates, whose extra solves per step
+    # change the recorded sequence; their QPs have the same structure).
+    params, vp = MpcParams(time_limit=100.0, passing_people=0), VehicleParams()
     loop = crossing_loop(n_peds, rng)
     ws = ctl.make_controller(params, vp, loop.waypoints)
     pose, ped, vel = loop.pose, loop.ped_pos, loop.ped_vel

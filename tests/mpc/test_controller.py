@@ -96,7 +96,9 @@ def _snapshot_qp(ws: ControllerWorkspace, hard: bool) -> np.ndarray | None:
     exact.setup(st.P, st.q, st.a_matrix(), st.l, u)
     res = exact.solve()
     if res.status == SOLVED:
-        admm = OsqpWorkspace(eps_abs=1e-7, eps_rel=1e-7, max_iter=200000, time_limit=100.0,
+        # eps 1e-6: at 1e-7 OSQP stalls on one of these QPs (200k iterations; 3k at 1e-6);
+        # the optimal values are compared to 1e-3 below.
+        admm = OsqpWorkspace(eps_abs=1e-6, eps_rel=1e-6, max_iter=200000, time_limit=100.0,
                              polishing=True)
         admm.setup(st.P, st.q, st.a_matrix(), st.l, u)
         other = admm.solve()
@@ -216,7 +218,9 @@ def test_slots_grow_with_a_new_setup_only_when_needed() -> None:
     rng = np.random.default_rng(5)
     pos = rng.uniform(2, 6, (6, 2))
     obs = Obstacles(ped_pos=pos, ped_vel=np.zeros((6, 2)))
-    ws = make_controller(P, VP, np.array([[8.0, 8.0, np.nan]]), max_obstacles=4)
+    # people_filter range: all six in range enter (reach would leave out the farthest).
+    ws = make_controller(replace(P, people_filter="range"), VP, np.array([[8.0, 8.0, np.nan]]),
+                         max_obstacles=4)
     for _ in range(3):
         out = controller_step(ws, np.zeros(3), 0.0, obs)
     assert ws.setups == 2 and ws.max_obstacles >= 6

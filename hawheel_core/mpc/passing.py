@@ -1,0 +1,220 @@
+"""Passing side as a decision: one QP per side combination (issue 15).
+
+Anchor: topology-driven parallel MPC (T-MPC, de Groot et al., IEEE T-RO 2024): a few
+homotopy-distinct guidance trajectories each fix the linearisation of the collision
+constraints; the local planners are solved side by side and the best feasible one is
+executed, with a preference for the one executed before.
+
+**Threats.** A person's slot is a threat when the previous plan (shifted, re-anchored:
+the controller's robot prediction ``r(i)``) comes within ``passing_range`` of the
+person's predicted box; the ``passing_people`` nearest threats get a decision.
+
+**Side rows.** In the frame of the relative motion (``e_l`` the direction of the
+chair's mean predicted velocity minus the person's, or the line of sight when they
+nearly match; ``e_n = side * perp(e_l)``, side +1 left, -1 right) the previous plan's
+point ``r(i) - c(i) = s_i e_l + d_i e_n`` is moved to the chosen side, the guide
+``g(i) = c(i) + s_i e_l + max(d_i, D) e_n`` (``D`` the box's circumradius plus the
+chair's half width). Every step's row is the tangent of the box facing the guide:
+``h = (c - g) / |c - g|``, ``l = h' c + min_v h' o_v`` (the box on ``h' x > l``); far
+ahead of the person it is nearly a front line, alongside them the side line, so the
+chair can only meet the person on the chosen side. The row then moves in by the
+footprint's swept support plus the prediction's growth ``ped_growth t`` (the person's
+box grows with the horizon; capped as ``mpc.footprint`` caps the footprint move) and
+keeps the soft tightening (``dl``). Side rows are only used where the chair fits beside
+the person (:func:`open_sides`); in a narrow passage the person keeps the controller's
+rows (one face per step, the box not grown). The
+other people keep the controller's rows.
+
+**Candidates and choice.** Every combination of sides of the K threats (2^K QPs) and
+*wait* (the committed sides with P's reference at its current position: brake and let
+them pass). A candidate's score is the QP's cost with the true reference (progress,
+effort, slacks, exact penalty) plus the personal-space cost ``proxemic_weight sum
+max(0, PERSONAL_M - gap)^2`` of its predicted P positions (gap: distance to the
+person's centre minus the box's circumradius and the chair's half width). Feasible:
+usable solution without exact-penalty slack. The committed combination is kept unless
+it became infeasible or another feasible one scores lower by ``passing_hysteresis``
+times its score plus ``passing_hysteresis_abs`` (no flip-flop); a person's side is
+forgotten when they leave the QP.
+"""
+
+from __future__ import annotations
+
+import functools
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hawheel_core import geometry
+from hawheel_core.mpc import footprint as fp
+from hawheel_core.params import PERSONAL_M
+
+LEFT, RIGHT = 1, -1
+#: Label of the wait candidate in :attr:`Decision.sides`.
+WAIT = 0
+
+
+@dataclass
+class PassingState:
+    """Committed passing sides (the controller workspace keeps one)."""
+
+    side: dict = field(default_factory=dict)
+    """Person index -> side (+1 left, -1 right, in the relative-motion frame)."""
+    since: dict = field(default_factory=dict)
+    """Person index -> controller step at which the side was last changed."""
+    waiting: bool = False
+    """The last executed candidate was *wait*."""
+    warm: dict = field(default_factory=dict)
+    """(people, sides) -> (x, y) of that candidate's last solution (its warm start)."""
+
+
+@dataclass(frozen=True)
+class Decision:
+    """The executed candidate of one step."""
+
+    people: tuple[int, ...]
+    """Person indices with a decided side."""
+    sides: tuple[int, ...]
+    """Their sides (+1 / -1)."""
+    wait: bool
+    """The *wait* candidate was executed."""
+    scores: tuple[float, ...]
+    """Scores of all candidates solved (inf: unusable)."""
+    n_qp: int
+    """QPs solved this step."""
+
+
+@functools.lru_cache(maxsize=8)
+def _entry_index(horizon: int) -> tuple[np.ndarray, np.ndarray]:
+    """Row step (0-based) and axis of each of a slot's N (N + 1) position-row entries
+    (``QpStructure``'s order: row i = 1..N holds u(0..i-1), two axes each)."""
+    steps, axes = [], []
+    for i in range(1, horizon + 1):
+        steps.append(np.full(2 * i, i - 1))
+        axes.append(np.tile(np.arange(2), i))
+    out = (np.concatenate(steps), np.concatenate(axes))
+    for a in out:
+        a.setflags(write=False)
+    return out
+
+
+def write_slot_rows(values: np.ndarray, ubound: np.ndarray, o_spos: int, o_e: int,
+                    slot: int, horizon: int, tau: float, xi0: np.ndarray, h: np.ndarray,
+                    lim: np.ndarray, soft: np.ndarray) -> None:
+    """Position rows i = 1..N of one slot into the QP's ``values`` / ``ubound``
+    (``QpStructure.set_position_rows`` for a single slot): unit normals ``h`` (N, 2),
+    limits ``lim`` (N,) [m] (after the hard moves), soft tightening ``soft`` (N,) [m]."""
+    N = horizon
+    step, axis = _entry_index(N)
+    base = slot * N * (N + 1)
+    values[base:base + N * (N + 1)] = tau * h[step, axis]
+    values[o_spos + slot * N:o_spos + (slot + 1) * N] = -soft
+    values[o_e + slot * N:o_e + (slot + 1) * N] = -1.0
+    ubound[slot * N:(slot + 1) * N] = lim - soft - h @ xi0
+
+
+def relative_frame(centre: np.ndarray, vel: np.ndarray, rvel: np.ndarray,
+                   xi0: np.ndarray) -> np.ndarray:
+    """Unit ``e_l`` (2,): the chair's mean predicted velocity minus the person's (or the
+    line of sight P -> person when that is under 0.1 m/s)."""
+    rel = rvel[1:].mean(axis=0) - vel
+    n = math.hypot(rel[0], rel[1])
+    if n < 0.1:
+        rel = centre[0] - xi0
+        n = max(math.hypot(rel[0], rel[1]), 1e-9)
+    return rel / n
+
+
+def natural_side(centre: np.ndarray, robot: np.ndarray, e_l: np.ndarray) -> int:
+    """The side the previous plan passes on (at its closest approach); right on a tie."""
+    r = robot - centre
+    i = int(np.argmin(np.hypot(r[:, 0], r[:, 1])))
+    d = -e_l[1] * r[i, 0] + e_l[0] * r[i, 1]
+    return LEFT if d > 0.05 else RIGHT
+
+
+def side_rows(centre: np.ndarray, offsets: np.ndarray, robot: np.ndarray, e_l: np.ndarray,
+              side: int, clearance: float) -> tuple[np.ndarray, np.ndarray]:
+    """Rows (module docstring) before the hard moves: unit ``h`` (N+1, 2), ``l`` (N+1,)
+    [m] for the box ``offsets`` (V, 2) at ``centre`` (N+1, 2), passed on ``side``."""
+    e_n = side * np.array([-e_l[1], e_l[0]])
+    r = robot - centre
+    s = r @ e_l
+    d = np.maximum(r @ e_n, clearance)
+    g = centre + s[:, None] * e_l[None, :] + d[:, None] * e_n[None, :]
+    h = centre - g
+    h /= np.hypot(h[:, 0], h[:, 1])[:, None]
+    lim = np.einsum("ik,ik->i", h, centre) + (h @ offsets.T).min(axis=1)
+    return h, lim
+
+
+def hard_moves(h: np.ndarray, lim: np.ndarray, xi0: np.ndarray, lo: np.ndarray,
+               hi: np.ndarray, corners: np.ndarray, reach: np.ndarray, growth: np.ndarray,
+               dl_base: float) -> tuple[np.ndarray, np.ndarray]:
+    """Limits (N+1,) moved in by the footprint's swept support plus the prediction's
+    ``growth`` (N+1,) [m], capped at P's step-0 clearance plus ``reach``
+    (``mpc.footprint``), and the soft tightening (N,) of rows 1..N."""
+    sigma = fp.support(h[None], lo, hi, corners)[0]
+    clear0 = max(float(lim[0] - h[0] @ xi0), 0.0)
+    lim = lim - np.minimum(sigma + growth, clear0 + reach)
+    return lim, np.maximum(dl_base - sigma[1:], 0.0)
+
+
+def open_sides(centre: np.ndarray, e_l: np.ndarray, segs: np.ndarray, need: float,
+               room: float) -> list[int]:
+    """The sides (+1 / -1) on which the chair fits beside the person: the point ``need``
+    [m] to that side of the person's predicted centre (N+1, 2), at the first and last
+    step, is at least ``room`` [m] from every wall segment ``segs`` (W, 2, 2). A side
+    that does not fit is left to the controller's own rows (a narrow passage)."""
+    if not len(segs):
+        return [LEFT, RIGHT]
+    out = []
+    ends = centre[[0, -1]]
+    for side in (LEFT, RIGHT):
+        e_n = side * np.array([-e_l[1], e_l[0]])
+        q = ends + need * e_n[None, :]
+        d = geometry.distance_point_segment(q[:, None, :], segs[None, :, 0], segs[None, :, 1])
+        if d.min() >= room:
+            out.append(side)
+    return out
+
+
+def threats(centre: np.ndarray, radius: float, robot: np.ndarray, half_width: float,
+            passing_range: float, k: int) -> np.ndarray:
+    """Indices (<= k) of the slots (S, N+1, 2 ``centre``) whose box comes within
+    ``passing_range`` of the plan ``robot`` (N+1, 2), nearest first."""
+    if k <= 0 or not len(centre):
+        return np.zeros(0, dtype=int)
+    gap = np.hypot(*(robot[None] - centre).transpose(2, 0, 1)).min(axis=1) - radius - half_width
+    idx = np.flatnonzero(gap < passing_range)
+    return idx[np.argsort(gap[idx], kind="stable")[:k]]
+
+
+def proxemic_cost(pred: np.ndarray, centres: np.ndarray, reach: float) -> float:
+    """``sum max(0, PERSONAL_M - gap)^2`` over steps 1..N and people: ``pred`` (N+1, 2)
+    P positions, ``centres`` (m, N+1, 2), gap = distance - ``reach`` [m]."""
+    if not len(centres):
+        return 0.0
+    gap = np.hypot(*(pred[None, 1:] - centres[:, 1:]).transpose(2, 0, 1)) - reach
+    return float(np.sum(np.maximum(PERSONAL_M - gap, 0.0) ** 2))
+
+
+def choose(scores: list[float], feasible: list[bool], committed: int | None,
+           hysteresis: float, hysteresis_abs: float) -> int:
+    """Index of the candidate to execute (module docstring): the committed one unless
+    it is infeasible or a feasible one beats it by the margin; else the best feasible;
+    with none feasible the committed one unless another scores lower by the margin."""
+    best_f = [i for i in range(len(scores)) if feasible[i]]
+    if not best_f:
+        return choose(scores, [True] * len(scores), committed, hysteresis, hysteresis_abs)
+    best = min(best_f, key=lambda i: scores[i])
+    if committed is None or not feasible[committed]:
+        return best
+    margin = hysteresis * abs(scores[committed]) + hysteresis_abs
+    return best if scores[best] < scores[committed] - margin else committed
+
+
+def combinations(k: int) -> list[tuple[int, ...]]:
+    """Side tuples of k people (2^k)."""
+    return list(itertools.product((LEFT, RIGHT), repeat=k))

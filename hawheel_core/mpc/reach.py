@@ -1,0 +1,65 @@
+"""Which people enter the MPC's QP: reach sets over the horizon (issue 15).
+
+Over the horizon ``T = N tau`` the chair's centre C moves at most ``v_max t`` (P's
+speed bound holds C's speed too: ``|u|^2 = v^2 + (eps w)^2``), so its swept footprint
+lies in the disc ``|x - C0| <= rho + v_max t`` (``rho`` the footprint's circumradius
+about C). A person predicted at constant velocity ``p + v t`` with a body of radius
+``r`` growing by ``g t`` (``mpc.ped_growth``) can reach that footprint at time t only if
+
+    |d + v t| <= a + b t,   d = p - C0,  a = rho + r,  b = v_max + g.
+
+Both sides are non-negative, so this is ``f(t) = |d + v t|^2 - (a + b t)^2 <= 0`` with
+the quadratic ``f(t) = A t^2 + 2 B t + C``, ``A = |v|^2 - b^2``, ``B = d'v - a b``,
+``C = |d|^2 - a^2``. Its least value on [0, T] is at an end or, for ``A > 0``, at the
+vertex ``-B / A``; the earliest reach time is 0 if ``C <= 0``, else the smallest root in
+[0, T] (:func:`reach_times`, exact; infinity when f stays positive). A person who
+cannot reach the disc cannot reach the swept footprint either, so the filter never
+drops anyone whose predicted body meets the footprint of any motion the chair can make
+within the horizon. The QP keeps at most ``max_people`` of them, earliest reach first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def reach_times(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: float,
+                a: float, b: float) -> np.ndarray:
+    """Earliest time (m,) [s] in [0, T] at which ``|pos + vel t - c0| <= a + b t``
+    (inf if never): ``pos``, ``vel`` (m, 2) [m, m/s], ``c0`` (2,) [m], ``a`` [m] and
+    ``b`` [m/s] >= 0 (module docstring)."""
+    d = np.asarray(pos, float).reshape(-1, 2) - np.asarray(c0, float)[None, :]
+    v = np.asarray(vel, float).reshape(-1, 2)
+    A = v[:, 0] ** 2 + v[:, 1] ** 2 - b * b
+    B = d[:, 0] * v[:, 0] + d[:, 1] * v[:, 1] - a * b
+    C = d[:, 0] ** 2 + d[:, 1] ** 2 - a * a
+    out = np.full(len(d), np.inf)
+    out[C <= 0.0] = 0.0
+    rest = C > 0.0
+    # Smallest root of A t^2 + 2 B t + C in (0, T] (f(0) = C > 0).
+    disc = B * B - A * C
+    lin = rest & (np.abs(A) <= 1e-12)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t_lin = np.where(B < 0.0, -C / (2.0 * B), np.inf)
+        sq = np.sqrt(np.maximum(disc, 0.0))
+        # First crossing (f(0) = C > 0): the root (-B - sq) / A. For A > 0 it is the
+        # smaller root (positive iff B < 0); for A < 0 the roots have opposite signs
+        # (C / A < 0) and it is the positive one.
+        r1 = (-B - sq) / A
+    quad = rest & ~lin & (disc >= 0.0)
+    t_q = np.where(quad & (A > 0.0) & (B >= 0.0), np.inf, r1)
+    t = np.where(lin, t_lin, np.where(quad, t_q, np.inf))
+    ok = rest & np.isfinite(t) & (t >= 0.0) & (t <= horizon_s)
+    out[ok] = t[ok]
+    return out
+
+
+def select_people(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: float,
+                  a: float, b: float, max_people: int) -> np.ndarray:
+    """Indices (sorted) of the people (m,) who can reach the chair's reachable footprint
+    within ``horizon_s`` (:func:`reach_times`), at most ``max_people``, earliest first."""
+    t = reach_times(pos, vel, c0, horizon_s, a, b)
+    idx = np.flatnonzero(np.isfinite(t))
+    if len(idx) > max_people:
+        idx = idx[np.argsort(t[idx], kind="stable")[:max_people]]
+    return np.sort(idx)

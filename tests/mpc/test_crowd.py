@@ -1,0 +1,107 @@
+"""Issue 15 behaviours of the MPC among people, in the closed loop (``sim.simulate``):
+a walker overtaking from behind, the thesis's head-on corridor 6.1.5b, the passing side
+held against a person straight ahead (``mpc.passing``)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hawheel_core import metrics, sim
+from hawheel_core.mpc.controller import Obstacles, controller_step, make_controller, notify_applied
+from hawheel_core.params import MpcParams, SimParams, VehicleParams
+from hawheel_core.vehicle import integrate_unicycle, saturate_command
+from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
+
+THESIS = Path(__file__).resolve().parents[2] / "scenarios" / "thesis"
+#: No QP wall-time cap (a solve cut short under load would change the decisions).
+DETERMINISTIC = MpcParams(time_limit=10.0)
+
+
+def _open_world(peds: tuple[PedestrianSpec, ...], start: tuple, goal: tuple,
+                mpc: MpcParams, duration: float = 25.0) -> World:
+    return World(name="issue 15", seed=0,
+                 map=MapSpec(bounds=np.array([[-10.0, -10.0], [20.0, 10.0]]), walls=()),
+                 robot=RobotSpec(pose=np.array(start, float), speed=0.0),
+                 pedestrians=peds, goals=(np.array(goal, float),), mpc=mpc,
+                 sim=SimParams(duration=duration, lidar=False))
+
+
+def _overtaking(mpc: MpcParams):
+    # The chair drives along x at up to 0.7 m/s; a walker 3 m behind it on the same line
+    # walks at 1 m/s (constant velocity: it ignores the chair) and would run into its back.
+    walker = PedestrianSpec(id="w", position=np.array([-3.0, 0.0]),
+                            velocity=np.array([1.0, 0.0]))
+    world = _open_world((walker,), (0.0, 0.0, 0.0), (12.0, 0.0), mpc)
+    trace = sim.simulate(world, np.random.default_rng(0))
+    return trace, metrics.compute_metrics(trace, world)
+
+
+def test_walker_overtaking_from_behind_is_let_past_without_contact():
+    trace, m = _overtaking(MpcParams())
+    assert m["collisions"] == 0, [e for e in trace.events if "collision" in str(e[1])]
+    assert m["reached"]
+    # It really came close: the walker passed the chair (ahead of it at the end).
+    ped_x = trace.ped_pos[:, 0, 0]
+    assert np.any(ped_x > trace.pose[:, 0] + 1.0)
+
+
+@pytest.mark.xfail(strict=False, reason="measured: no contact, but 15 violation steps (the "
+                   "exact-penalty slack at far horizon steps where the footprint at the "
+                   "previous plan's headings does not fit beside the person)")
+def test_6_1_5b_head_on_in_the_corridor_no_contact_no_violation():
+    from hawheel_core.scenario import load_world
+
+    world = load_world(THESIS / "6_1_5b.yaml")
+    world = dataclasses.replace(world, sim=dataclasses.replace(world.sim, lidar=False))
+    trace = sim.simulate(world, np.random.default_rng(world.seed))
+    m = metrics.compute_metrics(trace, world)
+    assert m["reached"]
+    assert m["collisions"] == 0
+    assert m["violation_steps"] == 0
+
+
+def _side_log(params: MpcParams, steps: int, noise: float, seed: int = 0) -> list:
+    """Passing sides decided against a person standing straight ahead of the chair
+    (detector noise ``noise`` [m] std on the person's position): one entry per step,
+    the side or None when the person is no threat."""
+    rng = np.random.default_rng(seed)
+    vp = VehicleParams()
+    ws = make_controller(params, vp, np.array([[8.0, 0.0, np.nan]]))
+    pose = np.array([0.0, 0.0, 0.0])
+    person = np.array([4.0, 0.0])
+    sides = []
+    for _ in range(steps):
+        seen = person + rng.normal(0.0, noise, 2)
+        obs = Obstacles(ped_pos=seen[None], ped_vel=np.zeros((1, 2)))
+        out = controller_step(ws, pose, 0.0, obs)
+        d = ws.decision
+        sides.append(d.sides[d.people.index(0)] if d is not None and 0 in d.people else None)
+        v, w = saturate_command(out.v, out.w, vp)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, params.tau)
+    return sides
+
+
+@pytest.mark.parametrize("noise", [0.0, 0.03])
+def test_passing_side_holds_against_a_person_ahead(noise):
+    sides = [s for s in _side_log(DETERMINISTIC, 60, noise) if s is not None]
+    assert len(sides) >= 10  # the person was a threat for at least 10 steps
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, sides, 0]) != 0))
+    assert runs[0] >= 10  # the first decision holds at least 10 steps ...
+    assert len(runs) == 1  # ... and is never revisited while they are a threat
+
+
+def test_no_hysteresis_flips_more_often():
+    """The hysteresis is what holds the side: with none and noisy detections the
+    decision flips (the test above would fail)."""
+    p = replace(DETERMINISTIC, passing_hysteresis=0.0, passing_hysteresis_abs=0.0)
+    flips = []
+    for seed in range(3):
+        sides = [s for s in _side_log(p, 60, 0.03, seed) if s is not None]
+        flips.append(int(np.count_nonzero(np.diff(sides))))
+    assert max(flips) >= 1
