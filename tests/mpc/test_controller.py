@@ -96,13 +96,17 @@ def _snapshot_qp(ws: ControllerWorkspace, hard: bool) -> np.ndarray | None:
     exact.setup(st.P, st.q, st.a_matrix(), st.l, u)
     res = exact.solve()
     if res.status == SOLVED:
-        # eps 1e-6: at 1e-7 OSQP stalls on one of these QPs (200k iterations; 3k at 1e-6);
-        # the optimal values are compared to 1e-3 below.
-        admm = OsqpWorkspace(eps_abs=1e-6, eps_rel=1e-6, max_iter=200000, time_limit=100.0,
-                             polishing=True)
-        admm.setup(st.P, st.q, st.a_matrix(), st.l, u)
-        other = admm.solve()
+        # OSQP at eps 1e-7 (8-18k iterations); it stalls on some passing-side QPs (no
+        # convergence in 200k at 1e-7 or 1e-6): then at 1e-5 (~6k), value within 0.5 %.
+        for eps, cap in ((1e-7, 40000), (1e-5, 100000)):
+            admm = OsqpWorkspace(eps_abs=eps, eps_rel=eps, max_iter=cap, time_limit=100.0,
+                                 polishing=True)
+            admm.setup(st.P, st.q, st.a_matrix(), st.l, u)
+            other = admm.solve()
+            if other.usable:
+                break
         assert other.usable
+        rel = 1e-3 if eps < 1e-6 else 5e-3
         # Compare optimal values (OSQP's x is only accurate to its tolerances, and the
         # e >= 0 bounds carry multipliers ~w1, so 1e-7 of slack is worth 1e-2 of cost).
         p_full = st.P.toarray()
@@ -111,7 +115,7 @@ def _snapshot_qp(ws: ControllerWorkspace, hard: bool) -> np.ndarray | None:
         def cost(x: np.ndarray) -> float:
             return float(0.5 * x @ p_full @ x + st.q @ x)
 
-        assert cost(other.x) == pytest.approx(cost(res.x), rel=1e-3, abs=1e-3)
+        assert cost(other.x) == pytest.approx(cost(res.x), rel=rel, abs=1e-3)
         return res.x
     assert res.status == INFEASIBLE
     return None
