@@ -13,14 +13,17 @@ ROS map YAML/images that are FIFOs, ``/dev/zero``, directories, text files holdi
 secret, garbage, over the cap; the scenario file itself as a FIFO or a device).
 
 Each file is loaded with ``scenario.load_world`` (parse, validate, convert: what
-``hawheel validate`` does) in a worker process, one case at a time, the parent waiting
-at most ``--hang`` seconds (a case still running then is a hang: the worker is killed
-and restarted). Counted: cases, accepted, refusals (``ScenarioError``), tracebacks (any
+``hawheel validate`` does) in a worker process, one case at a time. A case is a hang
+when it has used more than ``--hang`` CPU seconds (5) or run ``--hang-wall`` wall
+seconds (30: a read blocked on a FIFO uses no CPU); the worker is then killed and
+restarted. CPU time is the figure that holds on the shared machine, where a case may
+wait for a core most of its wall time; both are reported. Counted: cases, accepted,
+refusals (``ScenarioError``), tracebacks (any
 other exception), crashes (the worker died), hangs, refusals whose problems do not all
 start with the file's name, leaks (a secret planted in a referenced file appearing in a
 message), problems naming a field, the slowest case and the worker's peak RSS.
 
-    python benchmarks/fuzz.py --cases 2000 [--seed 0] [--hang 5] [--keep DIR]
+    python benchmarks/fuzz.py --cases 2000 [--seed 0] [--hang 5] [--hang-wall 30] [--keep DIR]
 
 Last line: one JSON object.
 """
@@ -337,7 +340,7 @@ def worker(conn) -> None:  # noqa: ANN001 - a multiprocessing connection
         job = conn.recv()
         if job is None:
             return
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out: dict = {}
         try:
             load_world(job)
@@ -349,6 +352,7 @@ def worker(conn) -> None:  # noqa: ANN001 - a multiprocessing connection
             out["outcome"] = "traceback"
             out["error"] = f"{type(exc).__name__}: {str(exc)[:300]}"
         out["seconds"] = time.perf_counter() - t0
+        out["cpu_s"] = time.process_time() - c0
         out["rss_mb"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
         conn.send(out)
 
@@ -369,13 +373,30 @@ class Runner:
         self.proc.start()
         self.conn = parent
 
-    def run(self, path: Path, hang: float) -> dict:
+    def _cpu(self) -> float:
+        """CPU seconds the worker has used (utime + stime from /proc)."""
+        try:
+            f = Path(f"/proc/{self.proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            return (int(f[11]) + int(f[12])) / os.sysconf("SC_CLK_TCK")
+        except (OSError, IndexError, ValueError):
+            return 0.0
+
+    def run(self, path: Path, hang: float, hang_wall: float) -> dict:
+        """A hang: the case used more than ``hang`` CPU seconds, or ran ``hang_wall``
+        seconds of wall time (a blocked read uses no CPU). On a loaded machine wall time
+        alone would count slow-because-starved cases as hangs."""
         if self.proc is None or not self.proc.is_alive():
             self._start()
+        cpu0, t0 = self._cpu(), time.perf_counter()
         self.conn.send(str(path))
-        if not self.conn.poll(hang):
-            self.kill()
-            return {"outcome": "hang", "seconds": hang}
+        while not self.conn.poll(0.25):
+            used, wall = self._cpu() - cpu0, time.perf_counter() - t0
+            if used > hang or wall > hang_wall or not self.proc.is_alive():
+                if not self.proc.is_alive():
+                    break
+                self.kill()
+                return {"outcome": "hang", "seconds": wall, "cpu_s": used,
+                        "error": f"{used:.1f} s CPU, {wall:.1f} s wall"}
         try:
             res = self.conn.recv()
         except EOFError:
@@ -402,7 +423,10 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cases", type=int, default=2000)
     ap.add_argument("--seed", type=int, default=0, help="first seed of the generators")
-    ap.add_argument("--hang", type=float, default=5.0, help="seconds before a case is a hang")
+    ap.add_argument("--hang", type=float, default=5.0,
+                    help="CPU seconds after which a case is a hang")
+    ap.add_argument("--hang-wall", type=float, default=30.0,
+                    help="wall seconds after which a case is a hang (blocked reads)")
     ap.add_argument("--keep", default=None, help="write the cases here (default: a temp dir, "
                     "removed)")
     args = ap.parse_args()
@@ -411,7 +435,7 @@ def main() -> int:
     counts = dict.fromkeys(("accepted", "refused", "traceback", "crash", "hang"), 0)
     by_gen: dict[str, dict[str, int]] = {}
     unnamed, leaks, field_named, problems_total = 0, 0, 0, 0
-    slowest = (0.0, "")
+    slowest, slowest_cpu = (0.0, ""), (0.0, "")
     examples: dict[str, list[str]] = {"traceback": [], "crash": [], "hang": [], "unnamed": [],
                                       "leak": []}
     runner = Runner()
@@ -420,7 +444,7 @@ def main() -> int:
     try:
         for i in range(args.cases):
             gen, _, path = make_case(i, args.seed, root)
-            res = runner.run(path, args.hang)
+            res = runner.run(path, args.hang, args.hang_wall)
             out = res["outcome"]
             counts[out] += 1
             by_gen.setdefault(gen.split("/")[0], dict.fromkeys(counts, 0))[out] += 1
@@ -429,6 +453,8 @@ def main() -> int:
             runner.peak_seen = max(runner.peak_seen, res.get("rss_mb", 0))
             if res["seconds"] > slowest[0]:
                 slowest = (res["seconds"], f"case{i:05d} ({gen})")
+            if res.get("cpu_s", 0.0) > slowest_cpu[0]:
+                slowest_cpu = (res["cpu_s"], f"case{i:05d} ({gen})")
             if out in ("traceback", "crash", "hang") and len(examples[out]) < 5:
                 examples[out].append(f"case{i:05d} ({gen}): {res.get('error', '')}")
             for fpath, source, text in res.get("problems", []):
@@ -464,14 +490,17 @@ def main() -> int:
         "refusals_not_naming_the_file": unnamed, "content_leaks": leaks,
         "problems": problems_total, "problems_naming_a_field": field_named,
         "slowest_s": round(slowest[0], 3), "slowest_case": slowest[1],
+        "slowest_cpu_s": round(slowest_cpu[0], 3), "slowest_cpu_case": slowest_cpu[1],
         "peak_rss_mb": round(runner.peak_rss, 1), "seconds": round(time.perf_counter() -
                                                                    t_start, 1),
         "load_avg_1min": round(load, 2),
     }
     print(f"cases {args.cases}: accepted {counts['accepted']}, refusals {counts['refused']}, "
           f"tracebacks {counts['traceback']}, crashes {counts['crash']}, hangs "
-          f"{counts['hang']} (> {args.hang:g} s); refusals not naming the file {unnamed}, "
-          f"content leaks {leaks}; slowest {slowest[0]:.2f} s ({slowest[1]}); peak RSS "
+          f"{counts['hang']} (> {args.hang:g} s CPU or {args.hang_wall:g} s wall); "
+          f"refusals not naming the file {unnamed}, "
+          f"content leaks {leaks}; slowest {slowest[0]:.2f} s wall ({slowest[1]}), "
+          f"{slowest_cpu[0]:.2f} s CPU ({slowest_cpu[1]}); peak RSS "
           f"{runner.peak_rss:.0f} MB; load {load:.1f}")
     print(json.dumps(summary))
     return 0
