@@ -102,6 +102,9 @@ class Lattice(NamedTuple):
     """Last step index at which the goal may be reached."""
     max_nodes: int
     """Node budget (the search stops undecided when it is spent)."""
+    h_weight: float
+    """Weight of the heuristic in f (1: A*, the fastest; > 1: weighted A*, a solution
+    within that factor of the fastest, found sooner)."""
 
 
 #: Search outcomes.
@@ -355,11 +358,12 @@ def _pop(hf: np.ndarray, hn: np.ndarray, size: int) -> tuple[int, int]:
 
 @njit
 def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chair,
-          lat: Lattice) -> tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]:
+          lat: Lattice) -> tuple[int, int, int, float, np.ndarray, np.ndarray, np.ndarray]:
     """Fastest lattice trajectory to the goal disc (module docstring).
 
-    Returns (outcome FOUND / EXHAUSTED / BUDGET, goal node, nodes made, parent, speed
-    index, turn-rate index) per node; node 0 is the start.
+    Returns (outcome FOUND / EXHAUSTED / BUDGET, goal node, nodes made, the largest f
+    popped (with ``h_weight`` 1 a lower bound [s] on the lattice's fastest arrival),
+    parent, speed index, turn-rate index per node); node 0 is the start.
     """
     cap = lat.max_nodes
     parent = np.full(cap, -1, np.int32)
@@ -379,13 +383,16 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
     px[0], py[0], pth[0], vidx[0] = x0, y0, th0, i0
     _insert(table, _key(x0, y0, th0, i0, 0, lat))
     d0 = math.hypot(x0 - chair.goal_x, y0 - chair.goal_y) - chair.goal_r
-    nh = _push(hf, hn, 0, time_to_go(d0, i0 * lat.dv, lat.v_h, lat.a_h), 0)
+    nh = _push(hf, hn, 0, lat.h_weight * time_to_go(d0, i0 * lat.dv, lat.v_h, lat.a_h), 0)
     goal[0] = d0 <= 0.0
     n = 1
+    f_top = 0.0
     while nh > 0:
+        f_top = max(f_top, hf[0])
         node, nh = _pop(hf, hn, nh)
         if goal[node]:
-            return FOUND, node, n, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+            return (FOUND, node, n, f_top, parent[:n].copy(), vidx[:n].copy(),
+                    widx[:n].copy())
         k = int(depth[node])
         if k >= lat.max_depth:
             continue
@@ -406,14 +413,15 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
                 if not _insert(table, _key(x, y, th, i, k + 1, lat)):
                     continue
                 if n >= cap:
-                    return BUDGET, -1, n, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+                    return (BUDGET, -1, n, f_top, parent[:n].copy(), vidx[:n].copy(),
+                            widx[:n].copy())
                 px[n], py[n], pth[n] = x, y, th
                 parent[n], vidx[n], widx[n], depth[n] = node, i, b, k + 1
                 d = math.hypot(x - chair.goal_x, y - chair.goal_y) - chair.goal_r
                 goal[n] = d <= 0.0
                 g = (k + 1) * chair.tau
                 # equal f: the deeper state first (1e-9 s per step, far below a step)
-                f = g + time_to_go(d, v, lat.v_h, lat.a_h) - 1e-9 * (k + 1)
+                f = g + lat.h_weight * time_to_go(d, v, lat.v_h, lat.a_h) - 1e-9 * (k + 1)
                 nh = _push(hf, hn, nh, f, n)
                 n += 1
-    return EXHAUSTED, -1, n, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+    return EXHAUSTED, -1, n, f_top, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()

@@ -12,6 +12,10 @@
    finer turn rates and a finer pruning grid. When even it exhausts every state without
    reaching the goal in time, the seed is **infeasible**; otherwise (it reaches the goal,
    or its node budget runs out) **undecided**: the gap between the two searches.
+
+When A* spends its node budget first (dense crowds), weighted A* (f = g + 3 h) on the
+same lattice looks for any solution: found, the seed is solved (not proven fastest:
+``Verdict.optimal`` False, ``lower_bound_s`` the least time A* had not ruled out).
 """
 
 from __future__ import annotations
@@ -60,13 +64,17 @@ class SearchSpec:
     """Backwards driving allowed."""
     couple: bool
     """P's speed capped at v_max (else only |v| is)."""
-    max_nodes: int = 1_500_000
+    max_nodes: int = 600_000
+    h_weight: float = 1.0
+    """1: A* (the lattice's fastest); > 1: weighted A* (a solution, sooner)."""
 
 
 CONSERVATIVE = SearchSpec("conservative", 1, 1.0, 5, 0.1, 36, SAFE_MARGIN, 2, True,
                           False, True)
 RELAXED = SearchSpec("relaxed", 2, RELAX_ACCEL, 9, 0.07, 48, -RELAX_MARGIN, 1, False,
                      True, False)
+#: When A* spends its budget: weighted A* on the same lattice for *a* solution.
+GREEDY = replace(CONSERVATIVE, name="greedy", h_weight=3.0, max_nodes=600_000)
 
 
 @dataclass(frozen=True)
@@ -81,10 +89,15 @@ class Verdict:
     """(n + 1, 3) C's pose at the steps of the solution."""
     arrival_s: float
     """Time [s] the solution reaches the goal (NaN unsolved)."""
+    optimal: bool
+    """The solution is the lattice's fastest (A* finished; else weighted A* found it)."""
+    lower_bound_s: float
+    """Largest f A* popped [s]: no lattice trajectory arrives sooner."""
     nodes: tuple[int, ...]
     """States made by each search run."""
     outcomes: tuple[str, ...]
-    """``found`` / ``exhausted`` / ``budget`` per search run."""
+    """``found`` / ``exhausted`` / ``budget`` per search run (A*, then weighted A* when
+    A* ran out of budget, then the relaxed search when the lattice was exhausted)."""
     seconds: float
     """Wall time of the searches [s]."""
 
@@ -120,15 +133,17 @@ def build(scene: Scene, future: Future, spec: SearchSpec
         omegas=np.linspace(-vp.w_max, vp.w_max, spec.n_omega),
         vp_max=mp.v_max if spec.couple else math.inf,
         v_h=v_hi * dv, a_h=spec.accel * mp.a_max, cell=spec.cell, n_theta=spec.n_theta,
-        max_depth=future.pos.shape[0] - 2, max_nodes=spec.max_nodes)
+        max_depth=future.pos.shape[0] - 2, max_nodes=spec.max_nodes,
+        h_weight=float(spec.h_weight))
     pose = np.asarray(w.robot.pose, float)
     i0 = int(round(float(w.robot.speed) / dv))
     return bodies, chair, lat, (float(pose[0]), float(pose[1]), float(pose[2]), i0)
 
 
 def run_search(scene: Scene, future: Future, spec: SearchSpec, python: bool = False
-               ) -> tuple[str, np.ndarray, np.ndarray, int]:
-    """One search: (outcome, commands (n, 2), poses (n + 1, 3), states made).
+               ) -> tuple[str, np.ndarray, np.ndarray, int, float]:
+    """One search: (outcome, commands (n, 2), poses (n + 1, 3), states made, largest f
+    popped [s]).
 
     ``python`` runs the kernels' pure-Python reference (``py_func``) instead.
     """
@@ -137,19 +152,19 @@ def run_search(scene: Scene, future: Future, spec: SearchSpec, python: bool = Fa
     if python:
         _as_python(True)
     try:
-        out, node, n, parent, vidx, widx = fn(x0, y0, th0, i0, bodies, chair, lat)
+        out, node, n, f_top, parent, vidx, widx = fn(x0, y0, th0, i0, bodies, chair, lat)
     finally:
         if python:
             _as_python(False)
     if out != kernel.FOUND:
-        return OUTCOME[out], np.zeros((0, 2)), np.zeros((0, 3)), int(n)
+        return OUTCOME[out], np.zeros((0, 2)), np.zeros((0, 3)), int(n), float(f_top)
     chain = []
     while node > 0:
         chain.append(node)
         node = int(parent[node])
     chain.reverse()
     cmd = np.array([[vidx[c] * lat.dv, lat.omegas[widx[c]]] for c in chain]).reshape(-1, 2)
-    return "found", cmd, replay_poses((x0, y0, th0), cmd, chair), int(n)
+    return "found", cmd, replay_poses((x0, y0, th0), cmd, chair), int(n), float(f_top)
 
 
 _KERNELS = ("_wrap", "integrate", "body_gap", "_extent", "hits_wall", "step_free",
@@ -181,23 +196,36 @@ def replay_poses(start: tuple[float, float, float], cmd: np.ndarray, chair: kern
 
 
 def solve(scene: Scene, future: Future | None = None,
-          specs: tuple[SearchSpec, SearchSpec] = (CONSERVATIVE, RELAXED),
+          specs: tuple[SearchSpec, SearchSpec, SearchSpec] = (CONSERVATIVE, GREEDY, RELAXED),
           max_nodes: int | None = None) -> Verdict:
-    """The oracle's verdict on ``scene`` (module docstring)."""
+    """The oracle's verdict on ``scene`` (module docstring).
+
+    A* (``specs[0]``) first. When it spends its budget, weighted A* (``specs[1]``) on the
+    same lattice looks for any solution (solved, not proven fastest). When A* exhausts
+    the lattice, the relaxed search (``specs[2]``) decides infeasible or undecided.
+    """
     t0 = time.perf_counter()
     future = future or people_future(scene)
     if max_nodes is not None:
         specs = tuple(replace(s, max_nodes=int(max_nodes)) for s in specs)  # type: ignore
-    out, cmd, poses, n = run_search(scene, future, specs[0])
+    exact, greedy, relaxed = specs
+    out, cmd, poses, n, f_top = run_search(scene, future, exact)
     nodes, outcomes = [n], [out]
-    if out == "found":
-        status = "solved"
-    else:
-        out2, _, _, n2 = run_search(scene, future, specs[1])
+    optimal = out == "found"
+    status = "solved" if optimal else "undecided"
+    if out == "budget":
+        out2, cmd, poses, n2, _ = run_search(scene, future, greedy)
         nodes.append(n2)
         outcomes.append(out2)
-        status = "infeasible" if out2 == "exhausted" else "undecided"
+        status = "solved" if out2 == "found" else "undecided"
+        if out2 == "exhausted":
+            out = "exhausted"
+    if out == "exhausted":
+        out3, _, _, n3, _ = run_search(scene, future, relaxed)
+        nodes.append(n3)
+        outcomes.append(out3)
+        status = "infeasible" if out3 == "exhausted" else "undecided"
     arrival = len(cmd) * future.tau if status == "solved" else math.nan
     return Verdict(status=status, commands=cmd, poses=poses, arrival_s=arrival,
-                   nodes=tuple(nodes), outcomes=tuple(outcomes),
-                   seconds=time.perf_counter() - t0)
+                   optimal=optimal, lower_bound_s=f_top, nodes=tuple(nodes),
+                   outcomes=tuple(outcomes), seconds=time.perf_counter() - t0)

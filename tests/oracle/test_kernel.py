@@ -89,6 +89,6 @@ def test_compiled_search_equals_python_reference(spec, drop, nodes):
     fut = people_future(scene)
     got = run_search(scene, fut, spec)
     want = run_search(scene, fut, spec, python=True)
-    assert got[0] == want[0] and got[3] == want[3]
+    assert got[0] == want[0] and got[3] == want[3] and got[4] == want[4]
     np.testing.assert_array_equal(got[1], want[1])
     assert math.isfinite(float(np.sum(got[2])))
