@@ -46,6 +46,10 @@ from hawheel_core.bench.scenes import SUITES, make_scene
 from hawheel_core.fileio import atomic_write
 from hawheel_core.workers import process_pool
 
+#: Planners ``hawheel bench`` runs: the loop's chairs and the oracle (issue 22; blind
+#: scenes only: ``hawheel_core/oracle``).
+BENCH_PLANNERS = (*PLANNERS, "oracle")
+
 #: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
 TRAJ_STRIDE = 2
 
@@ -92,16 +96,21 @@ def run_job(job: Job) -> dict[str, Any]:
         else:
             scene = replace(scene, world=replace(
                 scene.world, sim=replace(scene.world.sim, wall_clock_limits=True)))
-        if job.save_scene is not None:
+        if job.save_scene is not None and job.planner != "oracle":
             rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene),
                                            job.perception)
         rec["label"] = scene.label
         rec["humans"] = scene.humans
         rec["see_robot"] = scene.see_robot
-        ep = run_episode(scene, job.planner, job.perception)
+        if job.planner == "oracle":
+            ep = _oracle_episode(scene, rec)
+            if ep is None:
+                return rec
+        else:
+            ep = run_episode(scene, job.planner, job.perception)
         rec["outcome"] = ep.outcome.value
         rec.update(episode_metrics(ep))
-        if job.perception:
+        if job.perception and job.planner != "oracle":
             from hawheel_core import mot
             rec.update(mot.perception_metrics(ep.trace, float(scene.world.lidar.range_max)))
         rec["contacts"] = contact_records(ep.trace)
@@ -119,6 +128,17 @@ def run_job(job: Job) -> dict[str, Any]:
                     "message": f"{type(exc).__name__}: {exc}",
                     "traceback": traceback.format_exc(limit=6)})
     return rec
+
+
+def _oracle_episode(scene: Any, rec: dict[str, Any]) -> Any:
+    """The oracle's verdict into ``rec``; its replayed episode, None when unsolved."""
+    from hawheel_core.oracle.policy import UNSOLVED, run_oracle, verdict_fields
+
+    res = run_oracle(scene)
+    rec.update(verdict_fields(res.verdict))
+    if res.episode is None:
+        rec.update({"outcome": res.verdict.status, "error": 0.0, **UNSOLVED})
+    return res.episode
 
 
 def save_scene(scene: Any, planner: str, folder: Path, perception: bool = False) -> str:
@@ -144,9 +164,14 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
     planners = list(planners)
-    bad = [p for p in planners if p not in PLANNERS]
+    bad = [p for p in planners if p not in BENCH_PLANNERS]
     if bad or not planners:
-        raise ValueError(f"unknown planner(s) {bad}; expected some of {', '.join(PLANNERS)}")
+        raise ValueError(f"unknown planner(s) {bad}; expected some of "
+                         f"{', '.join(BENCH_PLANNERS)}")
+    if ("oracle" in planners and not blind and SUITES[suite] != "replay"
+            and make_scene(suite, 0).see_robot):
+        raise ValueError(f"planner oracle needs people who ignore the chair; suite {suite!r}'s "
+                         "see it (use circle_blind, ethucy or --blind)")
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
     save = None if save_scenes is None else str(save_scenes)
@@ -218,7 +243,7 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
 
 
 def _planner_order(p: str) -> int:
-    return PLANNERS.index(p) if p in PLANNERS else len(PLANNERS)
+    return BENCH_PLANNERS.index(p) if p in BENCH_PLANNERS else len(BENCH_PLANNERS)
 
 
 def _fmt(v: float, scale: float) -> str:
@@ -304,6 +329,12 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
             sub = [r for r in records if r.get("label", "").split()[:1] == [scene]]
             table += "\n" + markdown_table(summarise(sub)[1], title=f"ethucy {scene}")
     result = {"summary": summary, "ci": cis, "records": records, "table": table}
+    if any(r["planner"] == "oracle" for r in records):
+        from hawheel_core.oracle.report import oracle_markdown, oracle_summary
+
+        result["oracle"] = oracle_summary(records)
+        if result["oracle"] is not None:
+            result["table"] += "\n" + oracle_markdown(result["oracle"], suite)
     if out is not None:
         write_outputs(Path(out), suite, result, plots=plots)
     return result
@@ -328,6 +359,8 @@ def write_outputs(out: Path, suite: str, result: dict[str, Any], plots: bool = T
     write("summary.json", json.dumps(clean(result["summary"]), indent=1) + "\n")
     write("summary_ci.json", json.dumps(clean(result["ci"]), indent=1) + "\n")
     write("table.md", result["table"])
+    if result.get("oracle") is not None:
+        write("oracle.json", json.dumps(clean(result["oracle"]), indent=1) + "\n")
     if plots:
         from hawheel_core.bench.plots import plot_metrics, plot_worst
 

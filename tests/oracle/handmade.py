@@ -49,3 +49,20 @@ def sweep(drop: int | None = None) -> Scene:
     peds = [walker(f"r{i}", (3.8, y), (-1.0, 0.0), 12.0) for i, y in enumerate(ROW)
             if i != drop]
     return scene(peds, (1.0, 0.0), (3.0, 0.0), 10.0, walls=walls, name="sweep")
+
+
+def random_sweep(seed: int) -> Scene:
+    """A seeded variant of :func:`sweep`: a row of 2-4 people with jittered lateral
+    positions and speed walks down the corridor at the chair, so some seeds leave a gap
+    wide enough and some do not."""
+    rng = np.random.default_rng(seed)
+    h = CORRIDOR_HALF
+    walls = (_box(-0.5, -h - 0.2, 8.0, -h), _box(-0.5, h, 8.0, h + 0.2),
+             _box(-0.5, -h, 0.2, h))
+    m = int(rng.integers(2, 5))
+    ys = np.sort(rng.uniform(-h + 0.2, h - 0.2, m))
+    speed = rng.uniform(1.0, 1.4)
+    x0 = rng.uniform(3.6, 4.2)
+    peds = [walker(f"r{i}", (x0 + rng.uniform(-0.2, 0.2), float(y)), (-speed, 0.0), 14.0)
+            for i, y in enumerate(ys)]
+    return scene(peds, (1.0, 0.0), (3.5, 0.0), 12.0, walls=walls, name=f"sweep {seed}")
