@@ -48,7 +48,7 @@ def track_frames(frames: Iterable[Frame], sink: Callable[[Frame, tracker.Tracks]
         res = float(abs(a[ok][1] - a[ok][0])) if ok.sum() >= 2 else np.radians(0.33)
         blobs, _ = perception.extract(f.scan, prior.fixed_pos, prior.fixed_radius, pp,
                                       resolution=res, known_walls=prior.walls)
-        dt = 0.0 if prev_t is None else f.t - prev_t
+        dt = 0.0 if prev_t is None else max(f.t - prev_t, 0.0)  # units' stamps may interleave
         st = tracker.step(st, blobs, dt, tp, scan=f.scan)
         prev_t = f.t
         sink(f, tracker.confirmed_tracks(st))
