@@ -617,8 +617,8 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     rewired_at = np.full(nodes_max, np.inf)
     stack = np.zeros(nodes_max, dtype=np.int64)
     ist = np.zeros(8, dtype=np.int64)
-    ist[tk.N_NODES], ist[1], ist[tk.N_GOAL] = 1, 1, n_goal
-    ist[4] = -1   # D_N: no radius yet
+    ist[tk.N_NODES], ist[tk.TICK], ist[tk.N_GOAL] = 1, 1, n_goal
+    ist[tk.D_N] = -1   # no radius yet
     fst = np.zeros(2)
     fst[tk.BEST] = best
     dtab = np.array([cost_radius(k, gam) for k in range(nodes_max + 1)])
@@ -660,6 +660,13 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     reach = int(max(np.abs(t.dx).max(initial=0), np.abs(t.dy).max(initial=0)))
     in_dpos = (t.dy.astype(np.int64) * pb.lat.px + t.dx.astype(np.int64)).astype(np.int32)[
         flat[4]]
+    tree = tk.Tree(node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
+                   next_sib, prev_sib, rewired_at, goal_nodes, inbits, pstamp, nstamp, ist, fst)
+    pool_t = tk.Pool(pstate, pkey, phgo, pnode, psseen)
+    lists = tk.Lists(*flat, in_dpos, em.prim_cost)
+    space = tk.Space(HS, pb.lat.px, reach, prune, nodes_max, gnear, hnear, goal_mask, dtab)
+    ecache = tk.EdgeCache(kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS)
+    scratch = tk.Scratch(cand, cnode, clb, rt, rk, rlb, rec, stack, any_it, any_c)
     block = 1024
     it = 0
     while it < n_iter:
@@ -678,14 +685,8 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
             ist[tk.N_ANY] = 0
             b1 = min(b0 + CHUNK, end)
             c0 = time.perf_counter()
-            tk.run_chunk(it, b0, b1, samples, any_it, any_c,
-                         pstate, pkey, phgo, pnode, psseen,
-                         node_of, state, cost, hnode, stamp, seen, parent, eprim,
-                         first_child, next_sib, prev_sib, rewired_at, goal_nodes, stack, ist,
-                         fst, nodes_max, cand, cnode, clb, rt, rk, rlb, rec,
-                         HS, prune, gnear, hnear, goal_mask, dtab, *flat, in_dpos, inbits,
-                         pstamp, nstamp, reach, pb.lat.px, em.prim_cost,
-                      kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS, em.kern)
+            tk.run_chunk(it, b0, b1, samples, tree, pool_t, lists, space, ecache, scratch,
+                         em.kern)
             c1 = time.perf_counter()
             for a in range(int(ist[tk.N_ANY])):  # dated within the chunk by iteration
                 frac = (int(any_it[a]) - it - b0) / (b1 - b0)

@@ -35,9 +35,11 @@ order of the free states, ``rrt_star.informed_pool``; the free states when not
 pruning): its state, bound g_lb + h, h, node and last failed look are read from
 pool-ordered arrays (``pool``, ``pkey``, ``phgo``, ``pnode``, ``psseen``), so the
 samples of the informed set touch a contiguous prefix, not lattice-wide arrays (the
-crowd map's informed set is 2.3x the binary map's on 6.2a). Scalars live in ``ist``
-(n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and ``fst`` (best,
-d). Edge costs come from ``edgekernel._one`` through the same float32 caches as
+crowd map's informed set is 2.3x the binary map's on 6.2a). Scalars live in
+``Tree.ist`` (n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and
+``Tree.fst`` (best, d). ``run_chunk`` takes its arrays grouped by lifetime in named
+tuples (``Tree``, ``Pool``, ``Lists``, ``Space``, ``EdgeCache``, ``Scratch`` and the edge
+model's ``EdgeKern``), unpacked at its top. Edge costs come from ``edgekernel._one`` through the same float32 caches as
 ``edges.EdgeModel.extra`` (``cache_kind`` 0 dense, 1 hash, 2 none), so the values are
 identical. An improvement of the best goal cost records its iteration and cost; the caller
 dates it by the clock read around the chunk, interpolated by iteration (no clock in the
@@ -48,6 +50,7 @@ every process).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -56,16 +59,142 @@ from hawheel_core.rrt.edgekernel import _one, crowd_dense, crowd_hashed
 
 EPS = 1e-9
 inf_ = math.inf
+#: Slots of ``Tree.ist`` (int64 counters) and ``Tree.fst`` (float64).
 N_NODES, TICK, N_GOAL, N_PRUNED, D_N, EVALS, N_ANY = range(7)
 BEST, DRAD = range(2)
 
 
+class Tree(NamedTuple):
+    """The search tree (lifetime: one search; node arrays of ``nodes_max``)."""
+
+    node_of: np.ndarray
+    """(n_states,) node of each lattice state, -1 if none."""
+    state: np.ndarray
+    """Lattice state of each node."""
+    cost: np.ndarray
+    """Cost-to-come of each node."""
+    hnode: np.ndarray
+    """Cost-to-go bound h of each node's state."""
+    stamp: np.ndarray
+    """Change stamp of each node (set for a whole subtree when its cost drops)."""
+    seen: np.ndarray
+    """Stamp of each node's last FindBestParent look."""
+    parent: np.ndarray
+    eprim: np.ndarray
+    """Primitive of the edge parent -> node."""
+    first_child: np.ndarray
+    next_sib: np.ndarray
+    prev_sib: np.ndarray
+    rewired_at: np.ndarray
+    """Cost of each node at its last Rewire."""
+    goal_nodes: np.ndarray
+    """Nodes in the goal region (first ``ist[N_GOAL]``)."""
+    inbits: np.ndarray
+    """One bit per lattice state: is it a tree node."""
+    pstamp: np.ndarray
+    """(n_pos,) newest change stamp of a node at each position."""
+    nstamp: np.ndarray
+    """(n_pos,) newest change stamp within a primitive's reach of each position."""
+    ist: np.ndarray
+    """int64 counters, slots ``N_NODES, TICK, N_GOAL, N_PRUNED, D_N, EVALS, N_ANY``."""
+    fst: np.ndarray
+    """float64 values, slots ``BEST`` (best goal cost), ``DRAD`` (cost radius d(n))."""
+
+
+class Pool(NamedTuple):
+    """Per state of the sample pool (the informed order of the free states; lifetime:
+    one search), so that a sample reads contiguous arrays."""
+
+    state: np.ndarray
+    key: np.ndarray
+    """Bound g_lb + h (informed order)."""
+    hgo: np.ndarray
+    """Cost-to-go bound h."""
+    node: np.ndarray
+    """Tree node, -1 if none."""
+    sseen: np.ndarray
+    """Stamp of the last failed look of a state that is not a node."""
+
+
+class Lists(NamedTuple):
+    """The primitive lists per (heading, speed) as CSR arrays sorted by cost (lifetime:
+    the database and lattice; ``rrt_star.flat_index``)."""
+
+    in_ptr: np.ndarray
+    in_cost: np.ndarray
+    in_sdelta: np.ndarray
+    """State offset back to the start of each incoming primitive."""
+    in_cdelta: np.ndarray
+    """Edge-cache offset of each incoming primitive."""
+    in_prim: np.ndarray
+    out_ptr: np.ndarray
+    out_cost: np.ndarray
+    out_sdelta: np.ndarray
+    out_prim: np.ndarray
+    in_dpos: np.ndarray
+    """int32 position offset of each incoming primitive."""
+    prim_cost: np.ndarray
+    """(n,) cost of each primitive."""
+
+
+class Space(NamedTuple):
+    """The problem's lattice, bounds and limits (lifetime: one problem)."""
+
+    HS: int
+    """Headings x speeds per position."""
+    px: int
+    """Positions per lattice row."""
+    reach: int
+    """Largest primitive offset [cells]."""
+    prune: bool
+    nodes_max: int
+    gnear: np.ndarray
+    """(n_pos,) least cost-to-come bound within a primitive's reach."""
+    hnear: np.ndarray
+    """(n_pos,) least cost-to-go bound within a primitive's reach."""
+    goal_mask: np.ndarray
+    dtab: np.ndarray
+    """Cost radius d(n) for n = 0..nodes_max."""
+
+
+class EdgeCache(NamedTuple):
+    """Where edge costs are cached (``edges.EdgeModel``; lifetime: the edge model)."""
+
+    kind: int
+    """0 dense, 1 hash, 2 none."""
+    n: int
+    """Primitives per position (edge c = position n + primitive)."""
+    w_p: float
+    cache: np.ndarray
+    hkeys: np.ndarray
+    hvals: np.ndarray
+    shift: int
+    """64 - the hash cache's bits."""
+
+
+class Scratch(NamedTuple):
+    """Work arrays of one chunk (candidates, rewire targets, subtree stack, anytime)."""
+
+    cand: np.ndarray
+    cnode: np.ndarray
+    clb: np.ndarray
+    rt: np.ndarray
+    rk: np.ndarray
+    rlb: np.ndarray
+    rec: np.ndarray
+    stack: np.ndarray
+    any_it: np.ndarray
+    any_c: np.ndarray
+
+
 @njit(cache=True)
-def _extra1(c, ist, cache_kind, n, w_p, cache, hkeys, hvals, shift, ek):
-    """w_p crowd of edge c (inf on collision), through the cache (as EdgeModel.extra)."""
-    if cache_kind == 0:
+def _extra1(c, ist, ec, ek):
+    """w_p crowd of edge c (inf on collision), through the cache ``ec`` (EdgeCache, as
+    EdgeModel.extra)."""
+    n, cache, hkeys, hvals, shift, w_p = ec.n, ec.cache, ec.hkeys, ec.hvals, ec.shift, ec.w_p
+    if ec.kind == 0:
         crowd, m = crowd_dense(c, n, cache, ek)
-    elif cache_kind == 1:
+    elif ec.kind == 1:
         crowd, m = crowd_hashed(c, n, hkeys, hvals, shift, ek)
     else:
         crowd = _one(c // n, c % n, ek)
@@ -151,9 +280,10 @@ def _unlink(u, parent, first_child, next_sib, prev_sib):
 
 
 @njit(cache=True)
-def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack, state, pstamp, nstamp,
-           reach, px, HS):
+def _lower(u, delta, t, tree, stack, reach, px, HS):
     """cost -= delta and stamp = t over u's subtree (and at its nodes' positions)."""
+    cost, stamp, first_child, next_sib = tree.cost, tree.stamp, tree.first_child, tree.next_sib
+    state, pstamp, nstamp = tree.state, tree.pstamp, tree.nstamp
     top = 0
     stack[0] = u
     top = 1
@@ -171,20 +301,19 @@ def _lower(u, delta, t, cost, stamp, first_child, next_sib, stack, state, pstamp
 
 
 @njit(cache=True)
-def run_chunk(it_base, b0, b1, samples, any_it, any_c,
-              pool, pkey, phgo, pnode, psseen,
-              node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
-              next_sib, prev_sib, rewired_at, goal_nodes, stack, ist, fst, nodes_max,
-              cand, cnode, clb, rt, rk, rlb, rec,
-              HS, prune, gnear, hnear, goal_mask, dtab,
-              in_ptr, in_cost, in_sdelta, in_cdelta, in_prim,
-              out_ptr, out_cost, out_sdelta, out_prim,
-              in_dpos, inbits, pstamp, nstamp, reach, px,
-              prim_cost, cache_kind, n, w_p, cache, hkeys, hvals, shift,
-              ek):
-    """Iterations it_base + b for b in [b0, b1) on the pool states ``pool[samples[b]]``;
-    updates the tree in place and appends improvements of the best goal cost to any_*
-    (ist[N_ANY] of them)."""
+def run_chunk(it_base, b0, b1, samples, tree, pool, lists, space, ec, scratch, ek):
+    """Iterations it_base + b for b in [b0, b1) on the pool states ``pool.state[samples[b]]``;
+    updates ``tree`` in place and appends improvements of the best goal cost to
+    ``scratch.any_*`` (``tree.ist[N_ANY]`` of them). Arguments by lifetime: Tree, Pool,
+    Lists, Space, EdgeCache, Scratch, edgekernel.EdgeKern."""
+    (node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child, next_sib,
+     prev_sib, rewired_at, goal_nodes, inbits, pstamp, nstamp, ist, fst) = tree
+    pool, pkey, phgo, pnode, psseen = pool
+    (in_ptr, in_cost, in_sdelta, in_cdelta, in_prim, out_ptr, out_cost, out_sdelta, out_prim,
+     in_dpos, prim_cost) = lists
+    HS, px, reach, prune, nodes_max, gnear, hnear, goal_mask, dtab = space
+    n = ec.n
+    cand, cnode, clb, rt, rk, rlb, rec, stack, any_it, any_c = scratch
     inf = math.inf
     for b in range(b0, b1):
         si = samples[b]
@@ -252,8 +381,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                             j = i
                     if j < 0:
                         break
-                    f = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, cache_kind, n,
-                                         w_p, cache, hkeys, hvals, shift, ek)
+                    f = clb[j] + _extra1(base + in_cdelta[i0 + cand[j]], ist, ec, ek)
                     clb[j] = inf     # evaluated
                     if f < c_new or (bi >= 0 and f == c_new and j < bi):
                         c_new, bi = f, j
@@ -288,8 +416,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                         _link(u, p, parent, first_child, next_sib, prev_sib)
                         eprim[u] = k
                         ist[TICK] += 1
-                        _lower(u, cost[u] - c_new, ist[TICK], cost, stamp, first_child,
-                               next_sib, stack, state, pstamp, nstamp, reach, px, HS)
+                        _lower(u, cost[u] - c_new, ist[TICK], tree, stack, reach, px, HS)
                         changed = True
                         do_rewire = True
                 elif u >= 0 and cost[u] < rewired_at[u] - EPS:
@@ -330,10 +457,9 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
             if nr > 0:
                 base = (su // HS) * n
                 for q in range(nr):
-                    ec = rlb[q] + _extra1(base + rk[q], ist, cache_kind, n, w_p, cache,
-                                          hkeys, hvals, shift, ek)
-                    rlb[q] = ec
-                    rec[q] = ec < cost[rt[q]] - EPS
+                    full = rlb[q] + _extra1(base + rk[q], ist, ec, ek)
+                    rlb[q] = full
+                    rec[q] = full < cost[rt[q]] - EPS
                 rchanged = False
                 for q in range(nr):
                     if rec[q]:
@@ -344,8 +470,7 @@ def run_chunk(it_base, b0, b1, samples, any_it, any_c,
                             _link(v, u, parent, first_child, next_sib, prev_sib)
                             eprim[v] = rk[q]
                             ist[TICK] += 1
-                            _lower(v, cost[v] - nc, ist[TICK], cost, stamp, first_child,
-                                   next_sib, stack, state, pstamp, nstamp, reach, px, HS)
+                            _lower(v, cost[v] - nc, ist[TICK], tree, stack, reach, px, HS)
                             rchanged = True
                 if not changed:
                     changed = rchanged
@@ -369,18 +494,16 @@ def warm(kern: tuple, hkeys_dtype=np.int32, flat: tuple | None = None,
          prim_cost: np.ndarray | None = None) -> None:
     """Compile (or load from numba's cache) ``run_chunk`` for these edge arrays' types
     with an empty range of samples: nothing is read or written. ``flat`` (the index's
-    arrays as ``rrt_star`` passes them) and ``prim_cost`` give their own dtypes (the
-    index's lists are int32 when they fit), else int64 / float64 stand-ins."""
+    arrays as ``rrt_star.flat_index`` gives them) and ``prim_cost`` give their own dtypes
+    (the index's lists are int32 when they fit), else int64 / float64 stand-ins."""
     i1, f1 = np.zeros(1, dtype=np.int64), np.zeros(1)
     b1, c1 = np.zeros(1, dtype=np.bool_), np.zeros(1, dtype=np.float32)
-    ist, fst = np.zeros(8, dtype=np.int64), np.zeros(2)
     if flat is None:
         flat = (i1, f1, i1, i1, i1, i1, f1, i1, i1)
-    run_chunk(0, 0, 0, i1, i1, f1,
-              i1, f1, f1, i1, i1,
-              i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, ist, fst, 1,
-              i1, i1, f1, i1, i1, f1, b1,
-              1, True, f1, f1, b1, f1,
-              *flat, np.zeros(1, dtype=np.int32), i1, i1, i1, 0, 1,
-              f1 if prim_cost is None else prim_cost,
-              0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41, kern)
+    tree = Tree(i1, i1, f1, f1, i1, i1, i1, i1, i1, i1, i1, f1, i1, i1, i1, i1,
+                np.zeros(8, dtype=np.int64), np.zeros(2))
+    lists = Lists(*flat, np.zeros(1, dtype=np.int32), f1 if prim_cost is None else prim_cost)
+    run_chunk(0, 0, 0, i1, tree, Pool(i1, f1, f1, i1, i1), lists,
+              Space(1, 1, 0, True, 1, f1, f1, b1, f1),
+              EdgeCache(0, 1, 1.0, c1, np.zeros(1, dtype=hkeys_dtype), c1, 41),
+              Scratch(i1, i1, f1, i1, i1, f1, b1, i1, i1, f1), kern)
