@@ -200,12 +200,13 @@ def gen_bytes(r: random.Random) -> tuple:
 def gen_referenced(r: random.Random) -> tuple:
     """Replay CSVs and ROS maps that are not what they claim to be."""
     target = r.choice(["replay", "ros_yaml", "ros_image"])
-    kind = r.choice(["fifo", "dev_zero", "dir", "secret", "garbage", "huge", "missing"])
+    kind = r.choice(["fifo", "dev_zero", "dir", "secret", "garbage", "huge", "missing",
+                     "bomb"])
     _KIND[0] = f"{target}/{kind}"
     extra: dict[str, object] = {}
     name = {"fifo": "ref.fifo", "dev_zero": "/dev/zero", "dir": "refdir",
             "secret": "ref.txt", "garbage": "ref.bin", "huge": "ref.big",
-            "missing": "nope.csv"}[kind]
+            "missing": "nope.csv", "bomb": "ref.bomb"}[kind]
     if kind == "fifo":
         extra[name] = "FIFO"
     elif kind == "dir":
@@ -214,6 +215,10 @@ def gen_referenced(r: random.Random) -> tuple:
         extra[name] = f"header\n{SECRET}: {SECRET}\n{SECRET},1,2,3\n"
     elif kind == "garbage":
         extra[name] = bytes(r.randrange(256) for _ in range(2000))
+    elif kind == "bomb":  # a billion laughs in 1 KB: 10^9 values once expanded
+        lines = ["a0: &a0 [1, 1, 1, 1, 1, 1, 1, 1, 1, 1]"]
+        lines += [f"a{k}: &a{k} [" + ", ".join([f"*a{k - 1}"] * 10) + "]" for k in range(1, 9)]
+        extra[name] = "\n".join(lines) + "\nimage: *a8\n"
     elif kind == "huge":
         extra[name] = "SPARSE"  # a sparse file over every cap
     ref = name if name.startswith("/") else f"./{name}"

@@ -103,3 +103,21 @@ def _load_error(sc: Path) -> str:
     with pytest.raises(ScenarioError) as info:
         load_world(sc)
     return str(info.value)
+
+
+def test_save_scenario_never_replaces_a_device_or_a_link(tmp_path: Path) -> None:
+    import stat
+
+    from hawheel_core.scenario import parse_scenario, save_scenario
+
+    s = parse_scenario("version: 1\nmap: {bounds: [[0, 0], [5, 5]]}\nrobot: {pose: [1, 1, 0]}\n")
+    with pytest.raises(ScenarioError, match="not a regular file"):
+        save_scenario(s, "/dev/null")
+    assert stat.S_ISCHR(os.lstat("/dev/null").st_mode)
+    real = tmp_path / "real.yaml"
+    real.write_text("old")
+    os.chmod(real, 0o640)
+    (tmp_path / "link.yaml").symlink_to(real)
+    save_scenario(s, tmp_path / "link.yaml")
+    assert (tmp_path / "link.yaml").is_symlink() and "version: 1" in real.read_text()
+    assert stat.S_IMODE(real.stat().st_mode) == 0o640
