@@ -26,6 +26,16 @@ violation a step whose per-axis command acceleration exceeds what the MPC allows
 unknown), by more than ``ACC_TOL`` (the QP solver's accuracy). A step "used the
 acceleration slack" when ``|s_acc| > SLACK_EPS``.
 
+Comfort (issue 14), of the odometric centre C, which carries the passenger: planar
+velocity ``V_k = v_k (cos theta_k, sin theta_k)``, planar acceleration
+``A_k = (V_k - V_{k-1}) / tau`` (``planar_accel_*``: what the passenger feels, tangential
+and centripetal; the MPC's ``a_max`` bounds P's per-axis acceleration instead) and jerk
+``J_k = (A_k - A_{k-1}) / tau`` (``jerk_c_rms_mps3``, ``jerk_c_peak_mps3``). Speed dips
+(``speed_dips``): while cruising (from the first step at 90 % of the run's top speed to
+the last one), a fall of at least ``DIP_FALL`` = 0.15 m/s below the largest speed of
+the last ``DIP_WINDOW_S`` = 3 s that recovers to within 0.05 m/s of that maximum;
+``speed_std_cruise_mps`` is the speed's standard deviation over the same span.
+
 Solver outcome counts use the MPC's status names: ``slack_steps`` (slack used),
 ``violation_steps`` (the last-resort L1 slack was needed: a position constraint was
 violated), ``failed_steps`` (solver failure, braking), ``infeasible_steps`` =
@@ -66,6 +76,53 @@ SLACK_EPS = 1e-4
 def _f(x: Any) -> float | None:
     x = float(x)
     return x if np.isfinite(x) else None
+
+
+#: A speed dip is a fall of at least this much [m/s] below the recent maximum ...
+DIP_FALL = 0.15
+#: ... of the last this many seconds [s] ...
+DIP_WINDOW_S = 3.0
+#: ... that comes back to within this much [m/s] of it.
+DIP_RECOVER = 0.05
+
+
+def cruise_span(speed: np.ndarray) -> tuple[int, int]:
+    """[first, last] step indices of cruising: from the first step at 90 % of the top
+    speed to the last such step; (0, -1) for a run that never moves."""
+    v = np.abs(np.asarray(speed, dtype=float))
+    if len(v) == 0 or v.max() <= 0.0:
+        return 0, -1
+    fast = np.flatnonzero(v >= 0.9 * v.max())
+    return int(fast[0]), int(fast[-1])
+
+
+def speed_dips(speed: np.ndarray, tau: float, fall: float = DIP_FALL,
+               window_s: float = DIP_WINDOW_S, recover: float = DIP_RECOVER) -> int:
+    """Speed dips while cruising (module docstring)."""
+    v = np.abs(np.asarray(speed, dtype=float))
+    a, b = cruise_span(v)
+    w = max(1, int(round(window_s / tau)))
+    dips, ref = 0, None
+    for k in range(a, b + 1):
+        top = float(v[max(a, k - w):k + 1].max())
+        if ref is None and top - v[k] >= fall:
+            ref = top
+        elif ref is not None and v[k] >= ref - recover:
+            dips, ref = dips + 1, None
+    return dips
+
+
+def planar_kinematics(pose: np.ndarray, speed: np.ndarray, tau: float,
+                      start_speed: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """C's planar acceleration (K, 2) [m/s^2] and jerk (K-1, 2) [m/s^3] (module doc)."""
+    pose = np.asarray(pose, dtype=float).reshape(-1, 3)
+    v = np.asarray(speed, dtype=float)
+    if len(v) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 2))
+    vel = v[:, None] * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+    v0 = start_speed * np.array([np.cos(pose[0, 2]), np.sin(pose[0, 2])])
+    acc = np.diff(np.vstack([v0, vel]), axis=0) / tau
+    return acc, np.diff(acc, axis=0) / tau
 
 
 def _count(status: np.ndarray, which: StepStatus) -> int:
@@ -165,6 +222,9 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     slack_used = sl > SLACK_EPS
     allowed = mp.a_max + sl / tau + ACC_TOL
 
+    # issue 14 comfort: C's planar acceleration and jerk, speed dips while cruising
+    acc_c, jerk_c = planar_kinematics(trace.pose, trace.speed, tau, float(world.robot.speed))
+    c0, c1 = cruise_span(speed)
     pos = np.asarray(trace.pose, dtype=float)[:, :2]
     path = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if k >= 2 else 0.0
     ms = np.asarray(trace.solve_ms, dtype=float)
@@ -211,6 +271,12 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "max_accel_cmd_axis_mps2": mx(cmd_acc_axis),
         "max_jerk": mx(np.abs(jerk)),
         "rms_jerk": rms(jerk),
+        "planar_accel_peak_mps2": mx(np.hypot(*acc_c.T)) if len(acc_c) else 0.0,
+        "planar_accel_rms_mps2": rms(np.hypot(*acc_c.T)) if len(acc_c) else 0.0,
+        "jerk_c_peak_mps3": mx(np.hypot(*jerk_c.T)) if len(jerk_c) else 0.0,
+        "jerk_c_rms_mps3": rms(np.hypot(*jerk_c.T)) if len(jerk_c) else 0.0,
+        "speed_dips": speed_dips(speed, tau),
+        "speed_std_cruise_mps": _f(np.std(speed[c0:c1 + 1])) if c1 >= c0 else None,
         "speed_violation_steps": int(np.sum(p_speed > mp.v_max * (1.0 + LIMIT_TOL))),
         "accel_violation_steps": int(np.sum(cmd_acc_axis > allowed)),
         "accel_slack_steps": int(np.sum(slack_used)),
@@ -228,5 +294,6 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     return out
 
 
-__all__ = ["ACC_TOL", "LIMIT_TOL", "SLACK_EPS", "compute_metrics", "p_box_distance",
+__all__ = ["ACC_TOL", "DIP_FALL", "LIMIT_TOL", "SLACK_EPS", "compute_metrics", "cruise_span",
+           "planar_kinematics", "speed_dips", "p_box_distance",
            "pedestrian_clearance"]

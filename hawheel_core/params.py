@@ -140,6 +140,11 @@ class MpcParams:
     rest of the step (constraint building, update, output: median 0.5-0.65 ms, at most
     3.3 ms measured by ``benchmarks/mpc_step.py`` at load 2 on 2 cores) stays within
     the 20 ms worst-step target of issue 3."""
+    reference: Literal["trajectory", "waypoints"] = "trajectory"
+    """What P tracks with a global plan: ``trajectory``, the plan's time-parameterised
+    samples over the horizon, re-synchronised to the chair's progress, final-pose
+    control at the end (``mpc/reference.py``); ``waypoints``, the thesis's regulation to
+    one waypoint at a time. Without a plan (goals only) always ``waypoints``."""
     backend: str = "activeset"
     """QP backend name: ``activeset`` (dense dual active set, the default by the
     benchmark) or ``osqp`` (see ``mpc.solver``)."""

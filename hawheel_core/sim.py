@@ -87,16 +87,18 @@ def waypoints_of(world: World, plan: Plan | None) -> np.ndarray:
     return np.asarray(rows, dtype=float).reshape(-1, 3)
 
 
-def make_chair(world: World, waypoints: np.ndarray, controller: Any | None = None
-               ) -> ChairPolicy:
-    """The chair policy ``world.sim.chair`` (``controller``: an MPC stand-in backend)."""
+def make_chair(world: World, waypoints: np.ndarray, controller: Any | None = None,
+               plan: Plan | None = None) -> ChairPolicy:
+    """The chair policy ``world.sim.chair`` (``controller``: an MPC stand-in backend;
+    ``plan``: the MPC tracks its samples with ``mpc.reference: trajectory``)."""
     mp, vp, name = world.mpc, world.robot.vehicle, world.sim.chair
     if not world.sim.wall_clock_limits:
         # A wall-clock cap makes the QP's answer depend on the machine's load: keep only
         # the iteration cap so the same seed gives the same trace.
         mp = dataclasses.replace(mp, time_limit=NO_TIME_LIMIT_S)
     if name == "mpc":
-        return MpcChair(mp, vp, waypoints, backend=controller)
+        samples = plan.samples if plan is not None and len(plan.samples) >= 2 else None
+        return MpcChair(mp, vp, waypoints, backend=controller, samples=samples)
     if name not in CHAIRS:
         raise ValueError(f"sim.chair: unknown {name!r}; expected one of {', '.join(CHAIRS)}")
     return BaselineChair(name, mp, vp, waypoints, tuple(world.map.walls),
@@ -124,7 +126,7 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
     if len(wp) == 0:
         raise ValueError("nothing to track: the scenario has no goals and no plan was given")
     with blas.single_threaded():
-        policy = chair if chair is not None else make_chair(world, wp, controller)
+        policy = chair if chair is not None else make_chair(world, wp, controller, plan)
         return _Loop(world, rng, plan, wp, policy).run(progress)
 
 

@@ -201,3 +201,18 @@ class Trace:
     """Every contact start (decided by ``collision.py`` at each sub-step), labelled."""
     chair: str = "mpc"
     """The chair policy that drove (``sim.CHAIRS``)."""
+
+    @property
+    def accel_p_cmd(self) -> np.ndarray:
+        """P's command acceleration on its larger axis, signed (K,) [m/s^2]:
+        ``(u_k - u_applied_{k-1}) / tau`` per axis (``u_applied_{-1}`` = the first applied
+        command), the quantity ``mpc.a_max`` bounds (plus the slack ``|s_acc| / tau``) and
+        ``metrics``' ``max_accel_cmd_axis_mps2`` / ``accel_violation_steps`` count."""
+        u = np.asarray(self.u, dtype=float).reshape(-1, 2)
+        ua = np.asarray(self.u_applied, dtype=float).reshape(-1, 2)
+        if len(u) < 2 or len(ua) != len(u):
+            return np.zeros(len(u))
+        dt = np.maximum(np.diff(np.asarray(self.t, dtype=float)), 1e-9)
+        a = (u[1:] - ua[:-1]) / dt[:, None]
+        big = np.take_along_axis(a, np.argmax(np.abs(a), axis=1)[:, None], axis=1)[:, 0]
+        return np.concatenate([[0.0], big])

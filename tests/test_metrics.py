@@ -139,3 +139,27 @@ def test_not_reached_and_no_pedestrians_give_none():
     assert m["min_pedestrian_distance_m"] is None and m["min_wall_distance_m"] is None
     assert m["intimate_space_time_s"] == 0.0
     json.dumps(m, allow_nan=False)
+
+
+def test_speed_dips_count_falls_that_recover():
+    from hawheel_core.metrics import speed_dips
+
+    v = np.r_[np.linspace(0, 0.7, 8), np.full(20, 0.7), [0.6, 0.5, 0.5, 0.6, 0.7],
+              np.full(10, 0.7), [0.6, 0.6, 0.62], np.full(10, 0.7), np.linspace(0.7, 0, 8)]
+    # one dip of 0.2 that recovers; a fall of 0.1 is not one; the final stop is not cruising
+    assert speed_dips(v, 0.2) == 1
+    assert speed_dips(np.r_[v[:30], np.full(10, 0.4)], 0.2) == 0  # never recovers
+
+
+def test_planar_acceleration_and_jerk_of_c():
+    from hawheel_core.metrics import planar_kinematics
+
+    # a quarter circle at constant speed 0.5 m/s and 0.5 rad/s: centripetal 0.25 m/s^2
+    k = 40
+    th = 0.5 * 0.2 * np.arange(k)
+    pose = np.stack([np.sin(th), 1 - np.cos(th), th], axis=1)
+    acc, jerk = planar_kinematics(pose, np.full(k, 0.5), 0.2, start_speed=0.5)
+    a = np.hypot(*acc[1:].T)
+    np.testing.assert_allclose(a, 0.5 * 2 * np.sin(0.05) / 0.2, rtol=1e-9)
+    assert a.mean() == pytest.approx(0.25, rel=0.01)
+    np.testing.assert_allclose(np.hypot(*jerk[1:].T), 0.125, rtol=0.01)

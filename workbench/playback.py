@@ -359,7 +359,8 @@ class Playback:
         t = np.asarray(trace.t, float)
         ones = np.ones_like(t)
         specs = [("speed v [m/s]", np.asarray(trace.speed, float), [w.mpc.v_max]),
-                 ("acceleration [m/s^2]", np.asarray(trace.accel, float),
+                 # what a_max bounds: P's command acceleration (larger axis), issue 14
+                 ("P acceleration, larger axis [m/s^2]", np.asarray(trace.accel_p_cmd, float),
                   [w.mpc.a_max, -w.mpc.a_max]),
                  ("angular speed w [rad/s]", np.asarray(trace.omega, float),
                   [w.robot.vehicle.w_max, -w.robot.vehicle.w_max])]

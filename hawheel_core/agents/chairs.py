@@ -96,10 +96,13 @@ class MpcChair:
     name = "mpc"
 
     def __init__(self, mp: MpcParams, vp: VehicleParams, waypoints: np.ndarray,
-                 backend: Any | None = None) -> None:
+                 backend: Any | None = None, samples: np.ndarray | None = None) -> None:
+        """``samples``: the plan's (``Plan.samples``) for ``mpc.reference: trajectory``
+        (the real controller only; a stand-in backend gets the waypoints)."""
         self.backend = backend if backend is not None else mpc_module()
         self.mp, self.vp = mp, vp
-        self.ws = self.backend.make_controller(mp, vp, waypoints)
+        extra = {} if backend is not None or samples is None else {"trajectory": samples}
+        self.ws = self.backend.make_controller(mp, vp, waypoints, **extra)
 
     def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
         extra = {} if seen.ped_pos_cov is None else {"ped_pos_cov": seen.ped_pos_cov}

@@ -78,6 +78,7 @@ from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import reach as mreach
+from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.mpc.problem import QpLayout, QpStructure
@@ -257,6 +258,12 @@ class ControllerWorkspace:
     """Committed passing sides (``mpc.passing``)."""
     decision: mpass.Decision | None = None
     """The passing decision of the last step (None: no threat)."""
+    traj: mref.Trajectory | None = None
+    """P's reference trajectory (``mpc.reference: trajectory`` with a plan), else None."""
+    progress: float = 0.0
+    """The chair's progress along ``traj`` [s of plan time] (``reference.synchronise``)."""
+    wp_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Plan time [s] at which ``traj`` passes each waypoint."""
 
 
 def _setup(ws: ControllerWorkspace) -> None:
@@ -292,12 +299,16 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                     max_obstacles: int = 4, obstacle_range: float = 10.0,
                     backend: str | None = None, wall_slots: int = 0,
                     solver_settings: dict | None = None,
-                    midpoint: bool = False) -> ControllerWorkspace:
+                    midpoint: bool = False,
+                    trajectory: np.ndarray | None = None) -> ControllerWorkspace:
     """A warm controller for ``waypoints`` (w, 3) (x, y [m] of C, heading [rad] or NaN).
 
     ``max_obstacles`` and ``wall_slots`` are the initial slot capacities; they grow
     when more obstacles are in range (each growth is one new solver setup, counted in
     ``ws.setups``), so the QP carries no more inactive rows than needed.
+    ``trajectory``: the plan's samples (``Plan.samples``: t, x, y, heading, speed of C);
+    with ``mpc.reference: trajectory`` the horizon tracks it (``mpc/reference.py``),
+    else (or without it) the thesis's waypoint regulation.
     """
     if params.eps == 0.0:
         raise ValueError("the MPC needs eps != 0 (feedback linearisation)")
@@ -316,9 +327,39 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                          vehicle.w_max, params.wall_margin,
                          params.dl_sl if params.soft_position else 0.0,
                          params.ped_margin * math.cos(math.pi / params.ped_sides)])
+    if trajectory is not None and params.reference == "trajectory":
+        cap = params.v_max * (math.cos(math.pi / params.speed_polygon_sides)
+                              if params.speed_mode == "polygon" else 1.0)
+        ws.traj = mref.trajectory_of(trajectory, params.eps, cap)
+        if ws.traj is not None:
+            d = np.hypot(ws.traj.c[None, :, 0] - ws.waypoints[:, None, 0],
+                         ws.traj.c[None, :, 1] - ws.waypoints[:, None, 1])
+            ws.wp_times = ws.traj.t[np.argmin(d, axis=1)]
     _setup(ws)
     mrows.warm_kernels(ws)
     return ws
+
+
+def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: int
+               ) -> tuple[np.ndarray, np.ndarray | None]:
+    """P's reference: the waypoint's (2,) (thesis), or per horizon step (N+1, 2) with the
+    velocity feed-forward (N, 2) from the plan, re-synchronised to the chair's progress
+    and led by the previous prediction (``mpc/reference.py``); steps past the plan's end
+    regulate to the final pose (``pose.p_reference``)."""
+    p = ws.params
+    goal_ref = posectl.p_reference(ws.waypoints[idx, :2], pose, p.eps)
+    if ws.traj is None:
+        return goal_ref, None
+    ws.progress = mref.synchronise(ws.traj, xi0, ws.progress, p.tau)
+    # the previous solution's prediction from here (u_prev shifted one step)
+    u_sh = ws.u_prev[_shift_index(p.horizon)[: p.horizon]]
+    pred = xi0 + p.tau * np.vstack([np.zeros((1, 2)), np.cumsum(u_sh, axis=0)])
+    ref, u_ref = mref.horizon(ws.traj, ws.progress, p.horizon, p.tau, pred)
+    past = ws.progress + p.tau * np.arange(p.horizon + 1) >= ws.traj.duration - 1e-9
+    if past.any():
+        ref[past] = posectl.p_reference(ws.waypoints[-1, :2], pose, p.eps)
+        u_ref[past[:-1] | past[1:]] = 0.0
+    return ref, u_ref
 
 
 def command_from_u(u: np.ndarray, theta: float, eps: float, tau: float, w_max: float,
@@ -825,6 +866,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     wp = ws.waypoints
     last = len(wp) - 1
     if ws.phase == posectl.PHASE_MPC:
+        if ws.traj is not None:  # waypoints the plan's progress has passed
+            ws.waypoint_index = max(ws.waypoint_index, min(
+                int(np.searchsorted(ws.wp_times, ws.progress, side="right")), last))
         ws.waypoint_index, reached = posectl.advance(
             wp, ws.waypoint_index, pose[:2], float(np.hypot(*ws.u_last)), p.switch_radius,
             p.goal_tolerance, p.dv_max)
@@ -846,7 +890,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     idx = ws.waypoint_index
     xi0 = point_p(pose, p.eps)
     ws.heading = float(pose[2])
-    ref = posectl.p_reference(wp[idx, :2], pose, p.eps)
+    ref, u_ref = _reference(ws, pose, xi0, idx)
     terminal = idx == last
     # Robot prediction from the previous solution, shifted and re-anchored.
     fast = p.footprint == "rectangle" and ws.compiled_rows
@@ -889,7 +933,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
         st.set_speed_rows(*speed)
     st.set_last_command(ws.u_last)
-    st.set_cost(xi0, ref)
+    st.set_cost(xi0, ref, u_ref)
     if speed is None and (ws.x_prev is None or ws.y_prev is None):
         speed = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
     ws.decision = None

@@ -6,7 +6,11 @@ Model (thesis eq. 4.4): ``xi(k+1) = A xi(k) + B u(k)`` with ``A = I``, ``B = tau
 ``Bbar[i, j] = tau I`` for ``j < i`` (block lower triangular, first block row zero).
 
 Cost ``J = sum_{i<N} |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2
-+ s_p |s_pos|^2 + s_a |s_acc|^2 + sum(w1 e + e^2)`` with ``Qbar = blockdiag(Q, ..., Q, S)``.
++ s_p |s_pos|^2 + s_a |s_acc|^2 + sum(w1 e + e^2)`` with ``Qbar = blockdiag(Q, ..., Q, S)``
+(thesis: one waypoint reference ``ref``). Tracking a trajectory (``mpc.reference:
+trajectory``, ``mpc/reference.py``) the reference is per step, ``ref(i)``, and the input
+cost ``|u(i) - u_ref(i)|_R^2`` with the plan's velocity ``u_ref(i)`` as feed-forward:
+``q_u = G (Abar xi(0) - Xi_ref) - 2 Rbar U_ref`` (same Hessian).
 Condensed: ``J = 1/2 U' P U + q' U + const`` with
 ``P_uu = 2 (Bbar' Qbar Bbar + Rbar)``, ``q_u = 2 Bbar' Qbar (Abar xi(0) - Xi_ref)``,
 ``P`` of the slacks ``2 s_p`` and ``2 s_a`` on the diagonal, ``q_e = w1`` (the
@@ -257,11 +261,21 @@ class QpStructure:
         """``A`` data (nnz,) in CSC order."""
         return self.values[self.perm]
 
-    def set_cost(self, xi0: np.ndarray, ref: np.ndarray) -> None:
-        """Gradient for P's position ``xi0`` (2,) and reference ``ref`` (2,) [m]."""
+    def set_cost(self, xi0: np.ndarray, ref: np.ndarray,
+                 u_ref: np.ndarray | None = None) -> None:
+        """Gradient for P's position ``xi0`` (2,) and reference ``ref`` (2,) [m], or per
+        step ``ref`` (N+1, 2) [m] with the velocity feed-forward ``u_ref`` (N, 2) [m/s]."""
         N = self.layout.horizon
-        d = np.asarray(xi0, float) - np.asarray(ref, float)
-        self.q[: 2 * N] = self.G_sum @ d  # = G (1_{N+1} kron d)
+        ref = np.asarray(ref, float)
+        if ref.ndim == 1:
+            d = np.asarray(xi0, float) - ref
+            self.q[: 2 * N] = self.G_sum @ d  # = G (1_{N+1} kron d)
+            return
+        d = (np.asarray(xi0, float)[None, :] - ref.reshape(N + 1, 2)).reshape(-1)
+        q = self.G @ d
+        if u_ref is not None:
+            q -= 2.0 * self.params.r * np.asarray(u_ref, float).reshape(-1)
+        self.q[: 2 * N] = q
 
     def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
                           active: np.ndarray, dl: float | np.ndarray) -> None:

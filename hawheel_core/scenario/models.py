@@ -416,6 +416,7 @@ class MpcModel(_Model):
     k_theta: Num = Field(_MPC["k_theta"], gt=0)
     max_iter: Int = Field(_MPC["max_iter"], ge=1, le=MAX_QP_ITERATIONS)
     time_limit: Num = Field(_MPC["time_limit"], gt=0)
+    reference: Literal["trajectory", "waypoints"] = _MPC["reference"]
     backend: str = Field(_MPC["backend"], min_length=1)
     passing_people: Int = Field(_MPC["passing_people"], ge=0, le=3)
     passing_range: Num = Field(_MPC["passing_range"], ge=0)

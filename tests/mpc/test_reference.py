@@ -1,0 +1,115 @@
+"""Trajectory reference of the MPC (issue 14 step 2): re-timing, re-synchronisation,
+the lead over the previous prediction, and the closed loop on a straight plan."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from hawheel_core import sim
+from hawheel_core.metrics import ACC_TOL, compute_metrics, speed_dips
+from hawheel_core.mpc import reference as mref
+from hawheel_core.params import MpcParams, SimParams
+from hawheel_core.trace import Plan
+from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
+
+
+def _straight_samples(length: float = 8.0, v: float = 0.7, a: float = 0.35,
+                      dt: float = 0.05) -> np.ndarray:
+    """C along +x from 0 with a trapezoidal speed profile (accelerate, cruise, brake)."""
+    t_acc = v / a
+    d_acc = 0.5 * a * t_acc**2
+    t_end = 2 * t_acc + (length - 2 * d_acc) / v
+    t = np.arange(0.0, t_end + dt / 2, dt)
+    speed = np.minimum.reduce([a * t, np.full_like(t, v), a * (t_end - t)]).clip(0.0)
+    x = np.concatenate([[0.0], np.cumsum(0.5 * (speed[1:] + speed[:-1]) * dt)])
+    return np.stack([t, x, np.zeros_like(t), np.zeros_like(t), speed], axis=1)
+
+
+def test_retiming_keeps_p_within_its_cap():
+    s = _straight_samples()
+    s[:, 4] *= 1.0  # a plan at v_max
+    tr = mref.trajectory_of(s, 0.2, 0.5)
+    v = np.hypot(*np.diff(tr.p, axis=0).T) / np.diff(tr.t)
+    assert v.max() <= mref.V_SHARE * 0.5 + 1e-9
+    assert tr.duration > s[-1, 0]  # slowed where the plan was faster
+
+
+def test_synchronise_does_not_run_away_from_a_held_chair():
+    tr = mref.trajectory_of(_straight_samples(), 0.2, 0.7)
+    t = 0.0
+    for _ in range(50):  # the chair's P held at x = 1.2 m for 10 s
+        t = mref.synchronise(tr, np.array([1.2, 0.0]), t, 0.2)
+    x_at = np.interp(t, tr.t, tr.p[:, 0])
+    assert x_at == pytest.approx(1.2, abs=1e-6)
+    # off the path (avoiding someone), progress is the projection: no corner cutting
+    t2 = mref.synchronise(tr, np.array([1.5, 0.6]), t, 0.2)
+    assert np.interp(t2, tr.t, tr.p[:, 0]) == pytest.approx(1.5, abs=1e-6)
+
+
+def test_horizon_leads_a_stalled_prediction_by_lead_steps_only():
+    tr = mref.trajectory_of(_straight_samples(), 0.2, 0.7)
+    t0 = 5.0
+    x0 = np.interp(t0, tr.t, tr.p[:, 0])
+    free, _ = mref.horizon(tr, t0, 20, 0.2)
+    stalled = np.tile([x0, 0.0], (21, 1))
+    held, vel = mref.horizon(tr, t0, 20, 0.2, stalled)
+    assert free[-1, 0] - x0 > 2.0  # the plan runs on 4 s at cruise speed
+    steps = np.minimum(np.arange(21), mref.LEAD_STEPS)
+    lead = np.interp(t0 + steps * 0.2, tr.t, tr.p[:, 0])
+    np.testing.assert_allclose(held[:, 0], lead, atol=1e-9)
+    np.testing.assert_allclose(vel[mref.LEAD_STEPS:], 0.0, atol=1e-9)
+
+
+def _open_world(**kw) -> World:
+    base = dict(name="straight", seed=0,
+                map=MapSpec(bounds=np.array([[-2.0, -4.0], [12.0, 4.0]])),
+                robot=RobotSpec(pose=np.array([0.0, 0.0, 0.0])),
+                goals=(np.array([8.0, 0.0]),), sim=SimParams(duration=25.0, lidar=False))
+    base.update(kw)
+    return World(**base)
+
+
+def _plan(samples: np.ndarray) -> Plan:
+    return Plan(found=True, path=samples[::20, 1:5], samples=samples,
+                waypoints=np.array([[x, 0.0, np.nan] for x in range(1, 9)], float),
+                cost=8.0, crowd_cost=0.0, duration_s=float(samples[-1, 0]))
+
+
+def test_straight_open_plan_is_tracked_at_the_plan_speed():
+    s = _straight_samples()
+    w = _open_world()
+    tr = sim.simulate(w, np.random.default_rng(0), plan=_plan(s))
+    assert tr.reached and not tr.contacts
+    cruise = (tr.t > 3.0) & (tr.t < s[-1, 0] - 3.0)
+    plan_speed = np.interp(tr.t[cruise], s[:, 0], s[:, 4])
+    assert np.max(np.abs(tr.speed[cruise] - plan_speed)) <= 0.05
+    m = compute_metrics(tr, w)
+    assert m["speed_dips"] == 0 and m["jerk_c_rms_mps3"] < 0.6
+    # the plotted quantity is the one a_max bounds: within its lines iff no violation
+    allowed = w.mpc.a_max + np.nan_to_num(tr.acc_slack) / w.mpc.tau + ACC_TOL
+    assert m["accel_violation_steps"] == 0
+    assert np.all(np.abs(tr.accel_p_cmd) <= allowed)
+    assert np.max(np.abs(tr.accel_p_cmd)) > 0.9 * w.mpc.a_max  # it does accelerate
+    # the thesis's waypoint regulation on the same plan stops and goes at the waypoints
+    wp = replace(w, mpc=replace(w.mpc, reference="waypoints"))
+    tr_wp = sim.simulate(wp, np.random.default_rng(0), plan=_plan(s))
+    assert tr_wp.reached
+    assert speed_dips(tr_wp.speed, 0.2) > speed_dips(tr.speed, 0.2)
+
+
+def test_a_person_standing_on_the_plan_holds_the_chair_up_without_contact():
+    s = _straight_samples()
+    ped = PedestrianSpec(id="p", position=np.array([4.0, 0.0]), velocity=np.zeros(2))
+    w = _open_world(pedestrians=(ped,), sim=SimParams(duration=12.0, lidar=False))
+    tr = sim.simulate(w, np.random.default_rng(0), plan=_plan(s))
+    assert not tr.contacts
+    assert compute_metrics(tr, w)["min_pedestrian_distance_m"] > 0.0
+
+
+def test_goals_only_scenarios_keep_the_waypoint_regulation():
+    w = _open_world(mpc=MpcParams(reference="trajectory"))
+    tr = sim.simulate(w, np.random.default_rng(0))  # no plan: goals only
+    assert tr.reached and not tr.contacts
