@@ -34,7 +34,14 @@ Measures, in one process (the server) driving Debian Chromium through Playwright
 against after it, twice each, empty ``NUMBA_CACHE_DIR`` (the workbench does not do it:
 numba compiles under one global lock and mostly holds the GIL).
 
-Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms.
+- ``plan_to_drawn_s``: Plan clicked in the page (RRT*, ``--iterations``) to the tree's
+  colour in the page's screenshot (``plan_seconds``: the planner's own time);
+  ``run_to_playing_s``: Run clicked to the first playback tick after Play is clicked
+  once the trace is there; ``progress_gap_*_s``: the longest time the page's job text
+  went unchanged while the job ran (polled from the DOM every ~30 ms);
+  ``core_report_gap_*_s``: the longest interval between the core's progress reports.
+
+Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms, progress gap <= 0.5 s.
 Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]
 [--fresh-only]``.
 """
@@ -48,6 +55,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 import urllib.request
 from pathlib import Path
@@ -303,6 +311,65 @@ def tree_pixels(page) -> int:
     return int(np.sum(np.all(np.abs(img - np.array(TREE_RGB)) < 28, axis=2)))
 
 
+JOB_TEXT_JS = r"""() => {
+  const t = document.body.innerText.split("\n").map(s => s.trim());
+  return t.find(s => /^(planning|compiling|preparing|closed loop|Planned|Run done|Building|\*\*)/
+                .test(s)) || "";
+}"""
+
+
+def job_timings(page, app, bounds: np.ndarray) -> dict:
+    """Plan and Run clicked in the page: Plan to the tree drawn in the page, Run to
+    playing, and the longest time the page's job text went unchanged while a job ran."""
+    pb = app.playback
+
+    def follow(done, limit: float) -> tuple[float, float, list[str]]:
+        ts = time.perf_counter()
+        last_text, last_change, gap, texts = page.evaluate(JOB_TEXT_JS), ts, 0.0, []
+        while not done():
+            now = time.perf_counter()
+            text = page.evaluate(JOB_TEXT_JS)
+            if text != last_text:
+                gap, last_change, last_text = max(gap, now - last_change), now, text
+                texts.append(text)
+            if now - ts > limit:
+                break
+            time.sleep(0.03)
+        return time.perf_counter() - ts, gap, texts
+
+    page.get_by_role("tab", name="Play").click()
+    app.renderer.show_plan(None)
+    time.sleep(1.0)
+    base = tree_pixels(page)
+    page.get_by_role("button", name="Plan", exact=True).click()
+    t_job, gap_plan, texts = follow(lambda: not pb.busy() and pb.plan is not None, 600)
+    ts = time.perf_counter()
+    while tree_pixels(page) < base + 2_000 and time.perf_counter() - ts < 60:
+        pass
+    plan_drawn = t_job + (time.perf_counter() - ts)
+    core_plan_gap = float(np.max(np.diff([t for t, _ in pb.jobs.progress_log]), initial=0.0))
+    page.get_by_role("button", name="Run closed loop").click()
+    t_run, gap_run, texts_run = follow(lambda: not pb.busy() and pb.trace is not None, 600)
+    ts = time.perf_counter()
+    page.get_by_role("button", name="Play", exact=True).click()
+    while pb.t <= 0.0 and time.perf_counter() - ts < 30:
+        time.sleep(0.01)
+    playing = t_run + (time.perf_counter() - ts)
+    pb.pause()
+    core_run_gap = float(np.max(np.diff([t for t, _ in pb.jobs.progress_log]), initial=0.0))
+    print(f"Plan to drawn: {plan_drawn:.2f} s (planner {pb.plan.seconds:.2f} s), longest "
+          f"job-text gap in the page {gap_plan:.2f} s, between core reports "
+          f"{core_plan_gap:.2f} s", flush=True)
+    print(f"Run to playing: {playing:.2f} s, longest job-text gap {gap_run:.2f} s, between "
+          f"core reports {core_run_gap:.2f} s", flush=True)
+    return {"plan_to_drawn_s": round(plan_drawn, 3), "plan_seconds": round(pb.plan.seconds, 3),
+            "run_to_playing_s": round(playing, 3),
+            "progress_gap_plan_s": round(gap_plan, 3), "progress_gap_run_s": round(gap_run, 3),
+            "core_report_gap_plan_s": round(core_plan_gap, 3),
+            "core_report_gap_run_s": round(core_run_gap, 3),
+            "plan_texts": texts[:8], "run_texts": texts_run[:8]}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
@@ -311,11 +378,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the fresh-machine time-to-first-plan (no browser)")
     ap.add_argument("--warm-ab", action="store_true",
                     help="only the A/B of compiling the MPC kernels in a background thread")
+    ap.add_argument("--skip-fresh", action="store_true",
+                    help="skip the fresh-machine start (two fresh processes compiling)")
+    ap.add_argument("--iterations", type=int, default=3000,
+                    help="RRT* iterations of the Plan clicked in the page (default 3000)")
     args = ap.parse_args(argv)
     if args.warm_ab:
         print(json.dumps(warm_ab()))
         return 0
-    fresh = fresh_start()
+    fresh = {} if args.skip_fresh else fresh_start()
     if args.fresh_only:
         print(json.dumps(fresh))
         return 0
@@ -330,7 +401,8 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     sc = facade.load(facade.DEFAULT_SCENARIO)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
-    app = Workbench(server, sc, facade.DEFAULT_SCENARIO, autorun=False)
+    app = Workbench(server, sc, facade.DEFAULT_SCENARIO, autorun=False,
+                    iterations=args.iterations)
     url = f"http://127.0.0.1:{server.get_port()}"
     while True:
         try:
@@ -403,6 +475,11 @@ def main(argv: list[str] | None = None) -> int:
                 pb.tick()
                 time.sleep(1.0 / 30.0)
             ms = np.array(pb.frame_ms)
+            pb.jobs.clear()
+            pb._stop.clear()  # the timeline thread again, for Play
+            pb._thread = threading.Thread(target=pb._loop, daemon=True)
+            pb._thread.start()
+            out.update(job_timings(page, app, bounds))
             print(f"playback frame (20 pedestrians, 2 x 819 lidar beams): median "
                   f"{np.median(ms):.3f} ms, p90 {np.percentile(ms, 90):.3f} ms over {len(ms)}",
                   flush=True)

@@ -1,10 +1,13 @@
-"""``hawheel-workbench [SCENARIO] [--port P] [--host H]``: the browser workbench.
+"""``hawheel-workbench [SCENARIO] [--port P] [--host H] [--workspace DIR]``: the workbench.
 
-Wires the GUI to the core through :mod:`workbench.facade`: one shared
-:class:`ScenarioStore` (every tab edits the same scenario), a
-:class:`SceneRenderer` (scene nodes), an :class:`Editor`, a :class:`Playback`
-and a :class:`FilesPanel`. The scene is drawn at once; plan + closed loop run in
-the background with a progress bar.
+Wires the GUI to the core through :mod:`workbench.facade`. Shared by every browser
+tab: one :class:`ScenarioStore` (the scenario, edits serialised, undo / redo), the
+static scene (:class:`SceneRenderer` "static": floor, walls, crowds, goals, plan) and
+the :class:`Jobs` (plan, closed loop, their results). Each tab's own (a
+:class:`View`, built when the tab connects): its GUI with an :class:`Editor` (click
+mode, draft, selection), a :class:`Playback` (playback position, plots) and a
+:class:`FilesPanel` (save name), its moving scene nodes (chair, people, lidar) and
+its camera.
 """
 
 from __future__ import annotations
@@ -21,45 +24,132 @@ import numpy as np
 
 from workbench import facade
 from workbench.editing import Editor, floor_point
-from workbench.files import FilesPanel
+from workbench.files import FilesPanel, UploadToasts
 from workbench.guard import is_loopback, new_token, start_server
+from workbench.jobs import Jobs
 from workbench.playback import Playback
 from workbench.render import SceneRenderer, setup_scene
 from workbench.store import ScenarioStore, Snapshot
 from workbench.workspace import Workspace, WorkspaceError
 
 
+def frame_camera(camera: Any, world: Any) -> None:
+    """Look at the whole floor from above and in front (``camera``: a client's or the
+    server's initial camera)."""
+    b = np.asarray(world.map.bounds, float)
+    c = (b[0] + b[1]) / 2
+    s = float(max(b[1] - b[0]))
+    camera.position = (float(c[0]) + 0.1 * s, float(c[1] - 0.75 * s), float(0.9 * s))
+    camera.look_at = (float(c[0]) + 0.1 * s, float(c[1]), 0.0)
+    camera.up = (0.0, 0.0, 1.0)
+
+
+class View:
+    """One browser tab: its own GUI (tabs Play / Edit / Files), click mode, draft,
+    selection, camera and playback position, on the shared scenario and jobs."""
+
+    def __init__(self, app: Workbench, gui: Any, scene: Any, client: Any,
+                 atomic: Any) -> None:
+        self.app, self.client = app, client
+        self.renderer = SceneRenderer(scene, atomic, parts="moving")
+        self.renderer.show_world(app.store.snapshot.world)
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Play", icon="player-play"):
+            self.playback = Playback(gui, app.store, self.renderer, app.notify, app.jobs,
+                                     atomic, shared=app.renderer)
+        with tabs.add_tab("Edit", icon="pencil"):
+            self.editor = Editor(gui, app.store, self.renderer, app.notify)
+        with tabs.add_tab("Files", icon="file"):
+            self.files = FilesPanel(app.server, app.store, app.notify, app.workspace, gui=gui,
+                                    toasts=app.toasts)
+        app.jobs.add_view(self.playback)
+
+    def on_change(self, snap: Snapshot, label: str) -> None:
+        self.renderer.show_world(snap.world)
+        self.editor.refresh()
+        self.playback.refresh()
+        if self.client is not None and label.startswith(("open", "upload")):
+            frame_camera(self.client.camera, snap.world)  # a new scene: show all of it
+
+    def stop(self) -> None:
+        self.app.jobs.remove_view(self.playback)
+        self.playback.stop()
+
+
 class Workbench:
-    """The app on a running ``viser.ViserServer``."""
+    """The app on a running ``viser.ViserServer``: the shared scenario, scene and jobs,
+    and one :class:`View` per browser tab (``headless=True``: one view on the server's
+    own GUI and scene instead, for scripts and tests)."""
 
     def __init__(self, server: Any, scenario: facade.Scenario, path: Path | None = None, *,
                  iterations: int | None = None, autorun: bool = True,
-                 workspace: Workspace | None = None) -> None:
+                 workspace: Workspace | None = None, headless: bool = True) -> None:
         self.server = server
         self.recent_notes: collections.deque[tuple[str, str]] = collections.deque(maxlen=50)
         self.workspace = workspace if workspace is not None else Workspace(facade.SCENARIO_DIR)
         server.gui.configure_theme(control_width="large", dark_mode=False)
         setup_scene(server.scene)
         self.store = ScenarioStore(scenario, path, base=self.workspace.root)
-        self.renderer = SceneRenderer(server.scene, server.atomic)
+        self.renderer = SceneRenderer(server.scene, server.atomic, parts="static")
         self._render_lock = threading.Lock()
-        self._show(self.store.snapshot, frame_camera=True)
-        tabs = server.gui.add_tab_group()
-        with tabs.add_tab("Play", icon="player-play"):
-            self.playback = Playback(server, self.store, self.renderer, self.notify,
-                                     iterations=iterations)
-        with tabs.add_tab("Edit", icon="pencil"):
-            self.editor = Editor(server, self.store, self.renderer, self.notify)
-        with tabs.add_tab("Files", icon="file"):
-            self.files = FilesPanel(server, self.store, self.notify, self.workspace)
+        self._show(self.store.snapshot, frame=True)
+        self.jobs = Jobs(self.store, self.notify, iterations, static=self.renderer)
+        self.toasts = UploadToasts(server)
+        self.views: dict[Any, View] = {}
+        self._views_lock = threading.Lock()
+        self.headless: View | None = None
+        if headless:
+            self.headless = View(self, server.gui, server.scene, None, server.atomic)
+        else:
+            server.on_client_connect(self._connect)
+            server.on_client_disconnect(self._disconnect)
         self.store.subscribe(self._on_change)
         server.scene.on_click()(self._on_click)
         if autorun:
-            self.playback.start_job("both" if self.store.snapshot.world.global_planner
-                                    else "run")
+            self.jobs.start("both" if self.store.snapshot.world.global_planner else "run")
+
+    # --- views ----------------------------------------------------------------------
+    def _connect(self, client: Any) -> None:
+        view = View(self, client.gui, client.scene, client, client.atomic)
+        with self._views_lock:
+            self.views[client.client_id] = view
+
+    def _disconnect(self, client: Any) -> None:
+        with self._views_lock:
+            view = self.views.pop(client.client_id, None)
+        if view is not None:
+            view.stop()
+
+    def view_of(self, client: Any) -> View | None:
+        """The tab of ``client`` (the headless view when there is one)."""
+        if self.headless is not None:
+            return self.headless
+        with self._views_lock:
+            return self.views.get(getattr(client, "client_id", None))
+
+    def all_views(self) -> list[View]:
+        with self._views_lock:
+            views = list(self.views.values())
+        return ([self.headless] if self.headless is not None else []) + views
+
+    # The headless view's panels (scripts, tests, benchmarks).
+    @property
+    def editor(self) -> Editor:
+        assert self.headless is not None, "per-tab views: use view_of(client)"
+        return self.headless.editor
+
+    @property
+    def playback(self) -> Playback:
+        assert self.headless is not None, "per-tab views: use view_of(client)"
+        return self.headless.playback
+
+    @property
+    def files(self) -> FilesPanel:
+        assert self.headless is not None, "per-tab views: use view_of(client)"
+        return self.headless.files
 
     # --- scenario changes ---------------------------------------------------------
-    def _show(self, snap: Snapshot, frame_camera: bool = False) -> None:
+    def _show(self, snap: Snapshot, frame: bool = False) -> None:
         world = snap.world
         try:
             lm = facade.layered_map(world)
@@ -68,36 +158,33 @@ class Workbench:
             lm = None
         with self._render_lock:
             self.renderer.show_world(world, lm)
-        if frame_camera:
-            b = np.asarray(world.map.bounds, float)
-            c = (b[0] + b[1]) / 2
-            s = float(max(b[1] - b[0]))
-            cam = self.server.initial_camera
-            cam.position = (float(c[0]) + 0.1 * s, float(c[1] - 0.75 * s), float(0.9 * s))
-            cam.look_at = (float(c[0]) + 0.1 * s, float(c[1]), 0.0)
-            cam.up = (0.0, 0.0, 1.0)
+        if frame:
+            frame_camera(self.server.initial_camera, world)
 
     def _on_change(self, snap: Snapshot, label: str) -> None:
-        self.playback.clear()
-        self._show(snap, frame_camera=label.startswith(("open", "upload", "undo")))
-        self.editor.refresh()
-        self.playback.refresh()
+        self.jobs.clear()
+        self._show(snap, frame=label.startswith(("open", "upload", "undo")))
+        for view in self.all_views():
+            view.on_change(snap, label)
 
     def _on_click(self, event: Any) -> None:
         xy = floor_point(event.ray_origin, event.ray_direction)
-        if xy is not None:
-            self.editor.on_floor_click(event.client, xy)
+        view = self.view_of(event.client)
+        if xy is not None and view is not None:
+            view.editor.on_floor_click(event.client, xy)
 
     def notify(self, client: Any, title: str, body: str) -> None:
         """A notification for the tab that caused it (stderr when there is none)."""
         self.recent_notes.append((title, body))
-        if client is None:
+        if client is None or not hasattr(client, "add_notification"):
             print(f"hawheel-workbench: {title}: {body}", file=sys.stderr)
             return
         client.add_notification(title, body or " ", auto_close_seconds=10.0, color="red")
 
     def stop(self) -> None:
-        self.playback.stop()
+        for view in self.all_views():
+            view.stop()
+        self.jobs.stop()
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -145,7 +232,7 @@ def main(argv: list[str] | None = None) -> int:
               f"save them in {workspace.root}", file=sys.stderr, flush=True)
     server, _guard = start_server(args.host, args.port, token)
     app = Workbench(server, scenario, Path(path), iterations=args.iterations,
-                    autorun=not args.no_run, workspace=workspace)
+                    autorun=not args.no_run, workspace=workspace, headless=False)
     host = "127.0.0.1" if args.host in ("0.0.0.0", "::", "") else args.host
     if ":" in host:
         host = f"[{host}]"

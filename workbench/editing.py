@@ -109,6 +109,25 @@ def set_crowd(data: dict, index: int, probability: float | None = None,
         crowd["probability"] = float(probability if probability is not None else 0.5)
 
 
+def polygon_targets(data: dict) -> list[str]:
+    """The polygons whose vertices can be dragged: ``wall i`` and ``crowd i``."""
+    walls = (data.get("map") or {}).get("walls") or []
+    return ([f"wall {i}" for i in range(len(walls))]
+            + [f"crowd {i}" for i in range(len(data.get("crowds") or []))])
+
+
+def polygon_of(data: dict, target: str) -> list:
+    """The vertex list of ``target`` (``wall i`` / ``crowd i``) inside ``data``."""
+    kind, i = target.split()
+    if kind == "wall":
+        return data["map"]["walls"][int(i)]
+    return data["crowds"][int(i)]["polygon"]
+
+
+def move_vertex(data: dict, target: str, k: int, xy: Sequence[float]) -> None:
+    polygon_of(data, target)[k] = [_r(xy[0]), _r(xy[1])]
+
+
 def delete_crowd(data: dict, index: int) -> None:
     del data["crowds"][index]
 
@@ -194,12 +213,13 @@ def parse_counts(text: str) -> list[int] | None:
 class Editor:
     """Edit controls (in the current GUI container) and floor-click handling."""
 
-    def __init__(self, server: Any, store: ScenarioStore, renderer: SceneRenderer,
+    def __init__(self, gui: Any, store: ScenarioStore, renderer: SceneRenderer,
                  notify: Notify) -> None:
-        self.server, self.store, self.renderer, self.notify = server, store, renderer, notify
+        """``gui``: this tab's GUI (click mode, draft and selection are the tab's own);
+        ``renderer``: this tab's moving scene (the draft is drawn there)."""
+        self.gui, self.store, self.renderer, self.notify = gui, store, renderer, notify
         self.draft: list[tuple[float, float]] = []
         self._armed: str | None = None
-        gui = server.gui
         self.mode = gui.add_dropdown("Click mode", MODES, initial_value="view")
         guard_choice(self.mode, notify)
         self.mode.on_update(lambda _e: self._clear_draft())
@@ -207,6 +227,9 @@ class Editor:
         self.heading = gui.add_number("Start heading [deg]", 0.0, step=5.0)
         self.undo_btn = gui.add_button("Undo last edit", icon="arrow-back-up")
         self.undo_btn.on_click(self._undo)
+        self.redo_btn = gui.add_button("Redo", icon="arrow-forward-up")
+        self.redo_btn.on_click(self._redo)
+        self.cursor = gui.add_markdown("Cursor: click the floor for its world coordinates.")
         self.status = gui.add_markdown("")
         with gui.add_folder("Walls & crowds"):
             self.thickness = gui.add_number("Wall thickness [m]", 0.2, min=0.02, step=0.05)
@@ -219,6 +242,10 @@ class Editor:
             self.finish_btn.on_click(self._finish_polyline)
             self.cancel_btn = gui.add_button("Cancel drawing")
             self.cancel_btn.on_click(lambda _e: self._clear_draft())
+            self.drag_sel = gui.add_dropdown("Drag vertices of", ("-",))
+            guard_choice(self.drag_sel, notify)
+            self.drag_sel.on_update(lambda _e: self._show_vertex_handles())
+            self._vertex_handles: list[Any] = []
             self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
             guard_choice(self.crowd_sel, notify)
             self.crowd_sel.on_update(self._crowd_selected)
@@ -281,12 +308,44 @@ class Editor:
         self.crowd_sel.options = tuple(crowds)
         ids = [p["id"] for p in d.get("pedestrians", [])] or ["-"]
         self.ped_sel.options = tuple(ids)
+        self.drag_sel.options = ("-", *polygon_targets(d))
+        self._show_vertex_handles()
         w = snap.world
         if w.global_planner is not None:
             self.planner.value = w.global_planner.planner
         for key, field in self.params.items():  # the values in force
             field.value = param_text(w, key)
-        self.status.content = f"Undo depth: {self.store.undo_depth}"
+        self.status.content = (f"Undo depth: {self.store.undo_depth}, "
+                               f"redo depth: {self.store.redo_depth}")
+
+    # --- vertex dragging (this tab's handles) --------------------------------------------
+    def _show_vertex_handles(self) -> None:
+        """A 2-D drag handle on each vertex of the chosen polygon (none for "-")."""
+        for h in self._vertex_handles:
+            h.remove()
+        self._vertex_handles = []
+        target = choice_value(self.drag_sel, "-")
+        if target in (None, "-"):
+            return
+        try:
+            pts = polygon_of(self.store.snapshot.data, target)
+        except (KeyError, IndexError, ValueError):
+            return
+        scene = self.renderer.scene
+        for k, (x, y) in enumerate(pts):
+            h = scene.add_transform_controls(
+                f"/edit/vertices/{k}", scale=0.6, active_axes=(True, True, False),
+                disable_rotations=True, depth_test=False, position=(float(x), float(y), 0.05))
+            h.on_update(lambda e, k=k, target=target: self._vertex_moved(e, target, k))
+            self._vertex_handles.append(h)
+
+    def _vertex_moved(self, event: Any, target: str, k: int) -> None:
+        if getattr(event, "phase", "end") != "end":
+            return
+        xy = tuple(float(v) for v in event.target.position[:2])
+        if not self.commit(event.client, f"move {target} vertex {k}",
+                           lambda d: move_vertex(d, target, k, xy)):
+            self._show_vertex_handles()  # back where the scenario has it
 
     def _clear_draft(self) -> None:
         self.draft = []
@@ -297,8 +356,14 @@ class Editor:
         if label is None:
             self.notify(event.client, "Nothing to undo", "")
 
+    def _redo(self, event: Any) -> None:
+        label = self.store.redo()
+        if label is None:
+            self.notify(event.client, "Nothing to redo", "")
+
     # --- clicks --------------------------------------------------------------------
     def on_floor_click(self, client: Any, xy: tuple[float, float]) -> None:
+        self.cursor.content = f"Cursor: x = {xy[0]:.2f} m, y = {xy[1]:.2f} m (world frame)"
         mode = choice_value(self.mode, "view")
         if mode == "add goal":
             self.commit(client, "add goal", lambda d: add_goal(d, xy))

@@ -12,6 +12,8 @@ size-capped and parsed by the scenario edge; a refused upload changes nothing.
 
 from __future__ import annotations
 
+import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -31,10 +33,42 @@ def error_markdown(title: str, text: str) -> str:
     return "\n".join([f"**{esc(title)}**", ""] + [f"- {esc(ln)}" for ln in text.splitlines()])
 
 
+class UploadToasts:
+    """viser's upload button shows its own green "File uploaded successfully" toast
+    (id ``upload-<transfer uuid>``) whatever the server makes of the file; for a refused
+    upload it is hidden again, so only the red refusal stays (issue 18 item 9). The
+    transfer ids are read from viser's FileTransferStartUpload messages."""
+
+    def __init__(self, server: Any) -> None:
+        from viser import _messages
+
+        self._last: dict[Any, str] = {}
+        self._remove = _messages.RemoveNotificationMessage
+        server._websock_server.register_handler(_messages.FileTransferStartUpload,
+                                                self._started)
+
+    def _started(self, client_id: Any, message: Any) -> None:
+        self._last[client_id] = str(message.transfer_uuid)
+
+    def hide_success(self, client: Any) -> None:
+        uuid = self._last.get(getattr(client, "client_id", None))
+        conn = getattr(client, "_websock_connection", None)
+        if uuid is None or conn is None:
+            return
+
+        def hide() -> None:
+            for _ in range(3):  # the toast turns green after the last part's ack
+                conn.queue_message(self._remove(f"upload-{uuid}"))
+                time.sleep(0.4)
+
+        threading.Thread(target=hide, daemon=True).start()
+
+
 class FilesPanel:
     def __init__(self, server: Any, store: ScenarioStore, notify: Any, workspace: Workspace,
-                 gui: Any = None) -> None:
+                 gui: Any = None, toasts: UploadToasts | None = None) -> None:
         self.server, self.store, self.notify, self.ws = server, store, notify, workspace
+        self.toasts = toasts
         gui = gui if gui is not None else server.gui
         self.gui = gui
         names = tuple(workspace.names()) or (NO_FILES,)
@@ -114,6 +148,8 @@ class FilesPanel:
             text = content.decode("utf-8-sig") if isinstance(content, bytes) else content
             self.store.replace(sc, None, f"upload {name}", text, base=self.ws.root)
         except Exception as exc:
+            if self.toasts is not None:
+                self.toasts.hide_success(client)
             self._error(client, f"Upload rejected: {name}", exc)
             return False
         try:  # the save target follows the upload (its own name, made safe)

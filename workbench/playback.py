@@ -1,10 +1,9 @@
-"""Plan, run and play: background jobs with progress, the timeline, plots, metrics.
+"""One tab's Play panel: job buttons and progress, its own timeline, plots, metrics.
 
-Jobs (plan, closed loop) run one at a time in a worker thread and report through
-a progress bar; their results replace the shown plan / trace only if the scenario
-has not changed meanwhile (version check). The timeline is a thread ticking at
-``FPS``: playback time advances by ``speed / FPS`` per tick and every moving node
-is set inside one ``server.atomic()`` (``SceneRenderer.show_time``). The time
+The jobs (plan, closed loop) and their results are shared by every tab
+(:mod:`workbench.jobs`); the playback position is this tab's own. The timeline is a
+thread ticking at ``FPS``: playback time advances by ``speed / FPS`` per tick and
+every moving node of this tab is set inside one ``atomic()`` (``SceneRenderer.show_time``). The time
 slider is set from that thread under ``_own_update``, so its ``on_update`` can tell
 its own updates (ignored) from a user's scrub (``event.client`` set).
 """
@@ -20,16 +19,14 @@ from typing import Any
 import numpy as np
 
 from hawheel_core.trace import Plan, Trace
-from workbench import facade
 from workbench.inputs import choice_value, guard_choice
-from workbench.kernels import FIRST_RUN, CompileWatch
-from workbench.render import SceneRenderer
+from workbench.jobs import Jobs
+from workbench.render import SceneRenderer, legend_markdown
 from workbench.store import ScenarioStore
 
 FPS = 30.0
 SPEEDS = ("0.25x", "0.5x", "1x", "2x", "4x", "8x")
 PLOT_EVERY = 6  # refresh the plot cursors every 6th frame (5 Hz)
-REFRESH_S = 0.25  # longest time the job text goes without an update while a job runs
 Notify = Callable[[Any, str, str], None]
 
 
@@ -93,33 +90,26 @@ def metrics_markdown(m: dict | None, plan: Plan | None = None,
 
 
 class Playback:
-    def __init__(self, server: Any, store: ScenarioStore, renderer: SceneRenderer,
-                 notify: Notify, iterations: int | None = None) -> None:
-        self.server, self.store, self.renderer, self.notify = server, store, renderer, notify
-        self.iterations = iterations
-        self.plan: Plan | None = None
+    """One tab's Play panel: job buttons and progress, its own timeline (time, speed,
+    play / pause) driving its own moving nodes (``renderer``), plots and metrics. The
+    jobs and their results are shared (:class:`workbench.jobs.Jobs`)."""
+
+    def __init__(self, gui: Any, store: ScenarioStore, renderer: SceneRenderer,
+                 notify: Notify, jobs: Jobs, atomic: Callable[[], Any],
+                 shared: SceneRenderer | None = None) -> None:
+        self.gui, self.store, self.renderer, self.notify = gui, store, renderer, notify
+        self.jobs, self._atomic, self.shared = jobs, atomic, shared
         self.trace: Trace | None = None
         self.metrics: dict | None = None
         self.t = 0.0
         self.playing = False
         self.frame_ms: list[float] = []
         self._own_update = False
-        self._job: threading.Thread | None = None
-        self._job_lock = threading.Lock()
         self._stop = threading.Event()
         self._frame = 0
         self._plots: list[Any] = []
+        self._plot_specs: list[Any] = []
         self._plot_step = -1
-        self._status: str | None = None  # a job phase without a fraction (bar animated)
-        self._status_detail = ""
-        self._status_t0 = 0.0
-        self._status_shown = 0.0
-        self._progress: tuple[float, str] | None = None
-        self._text_lock = threading.Lock()
-        self._job_t0 = 0.0
-        self.progress_log: list[tuple[float, float]] = []  # (perf_counter, fraction)
-        self.kernels = CompileWatch(self._on_compile).install()
-        gui = server.gui
         with gui.add_folder("Plan & run"):
             self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
             guard_choice(self.planner, notify)
@@ -141,10 +131,16 @@ class Playback:
             self.slider.on_update(self._on_slider)
             self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
             guard_choice(self.speed, notify)
+        with gui.add_folder("View", expand_by_default=False):
+            b = gui.add_button("Top-down 2-D", icon="map")
+            b.on_click(lambda e: self.set_view(e.client, top_down=True))
+            b = gui.add_button("Perspective 3-D", icon="box")
+            b.on_click(lambda e: self.set_view(e.client, top_down=False))
+            gui.add_markdown(legend_markdown())
         with gui.add_folder("Layers", expand_by_default=False):
             for label, prefix in SceneRenderer.LAYERS.items():
                 cb = gui.add_checkbox(label, True)
-                cb.on_update(lambda e, p=prefix: self.renderer.set_layer(p, bool(e.target.value)))
+                cb.on_update(lambda e, p=prefix: self.set_layer(p, bool(e.target.value)))
         self._plots_folder = gui.add_folder("Plots")
         with self._plots_folder:
             self._plot_box = gui.add_markdown("No run yet.")
@@ -162,153 +158,67 @@ class Playback:
         self.plan_btn.disabled = gp is None
         self.both_btn.disabled = False
 
-    # --- jobs --------------------------------------------------------------------
+    def set_view(self, client: Any, top_down: bool) -> None:
+        """This tab's camera: straight down on the map with a narrow field of view (a
+        near-orthographic 2-D plan, +y up), or the perspective overview."""
+        if client is None:
+            return
+        w = self.store.snapshot.world
+        b = np.asarray(w.map.bounds, float)
+        c, size = (b[0] + b[1]) / 2, float(max(b[1] - b[0]))
+        cam = client.camera
+        if top_down:
+            fov = 0.35
+            h = 1.15 * size / (2 * np.tan(fov / 2))
+            cam.fov = fov
+            cam.position = (float(c[0]), float(c[1]) - 1e-3 * size, h)
+            cam.look_at = (float(c[0]), float(c[1]), 0.0)
+        else:
+            cam.fov = float(np.radians(50.0))
+            cam.position = (float(c[0]) + 0.1 * size, float(c[1] - 0.75 * size), 0.9 * size)
+            cam.look_at = (float(c[0]) + 0.1 * size, float(c[1]), 0.0)
+        cam.up = (0.0, 0.0, 1.0)
+
+    def set_layer(self, prefix: str, visible: bool) -> None:
+        """This tab's moving layers; the shared ones (tree, labels) for every tab."""
+        self.renderer.set_layer(prefix, visible)
+        if self.shared is not None:
+            self.shared.set_layer(prefix, visible)
+
+    # --- jobs (shared) ----------------------------------------------------------------
+    @property
+    def plan(self) -> Plan | None:
+        return self.jobs.plan
+
+    @property
+    def kernels(self) -> Any:
+        return self.jobs.kernels
+
     def busy(self) -> bool:
-        return self._job is not None and self._job.is_alive()
+        return self.jobs.busy()
 
     def start_job(self, kind: str, client: Any = None) -> bool:
-        """Start 'plan', 'run' or 'both' in the background; False if one is running."""
-        with self._job_lock:
-            if self.busy():
-                self.notify(client, "Busy", "A plan or run is in progress.")
-                return False
-            self._job = threading.Thread(target=self._job_main, args=(kind, client),
-                                         name=f"job-{kind}", daemon=True)
-            self._job.start()
-            return True
+        """Start 'plan', 'run' or 'both' for every tab; False if one is running."""
+        return self.jobs.start(kind, client, planner=choice_value(self.planner, "rrt"))
 
     def wait(self, timeout: float | None = None) -> None:
-        j = self._job
-        if j is not None:
-            j.join(timeout)
-
-    def _set_progress(self, frac: float, text: str) -> None:
-        if self._status is not None:
-            if frac <= 0.0:
-                return  # a 0 % report does not hide what the job is doing
-            self._status = None
-            self.progress.animated = False
-        self.progress_log.append((time.perf_counter(), float(frac)))
-        del self.progress_log[:-10000]
-        self._progress = (float(frac), text)
-        self.progress.value = 100.0 * frac
-        self._show_progress()
-
-    def _show_progress(self) -> None:
-        """The job's fraction and its running seconds (refreshed by the timeline thread
-        between the core's reports)."""
-        with self._text_lock:
-            shown = self._progress
-            if shown is None:
-                return
-            frac, text = shown
-            self._status_shown = now = time.perf_counter()
-            self.job_text.content = f"{text}: {100 * frac:.0f} % ({now - self._job_t0:.1f} s)"
-
-    def _say(self, text: str) -> None:
-        """A job's own words (done, failed, ...): the refreshers stop overwriting them."""
-        with self._text_lock:
-            self._status, self._progress = None, None
-            self.job_text.content = text
-
-    def _set_status(self, text: str, detail: str = "") -> None:
-        """A job phase without a fraction (preparing, compiling): the text, ``detail``,
-        the seconds the phase has taken (refreshed by the timeline thread) and a striped
-        bar."""
-        if text != self._status:
-            self._status, self._status_t0 = text, time.perf_counter()
-        self._status_detail = detail
-        self.progress.value, self.progress.animated = 100.0, True  # a striped "busy" bar
-        self._show_status()
-
-    def _show_status(self) -> None:
-        with self._text_lock:
-            text = self._status
-            if text is None:
-                return
-            self._status_shown = time.perf_counter()
-            self.job_text.content = (f"{text}: {self._status_detail}"
-                                     f"{self._status_shown - self._status_t0:.1f} s")
-
-    def _end_status(self) -> None:
-        self._status, self._progress = None, None
-        self.progress.animated = False
-
-    def _on_compile(self, area: str, name: str) -> None:
-        """numba started compiling a kernel (any thread): say so while a job runs."""
-        if self.busy():
-            self._set_status(f"compiling {area} ({FIRST_RUN})",
-                             f"{self.kernels.count} compiled so far, ")
-
-    def _job_main(self, kind: str, client: Any) -> None:
-        self._job_t0, self._progress = time.perf_counter(), None
-        self.progress_log = [(self._job_t0, 0.0)]
-        snap = self.store.snapshot
-        world = snap.world
-        plan = self.plan
-        try:
-            if kind == "plan" and world.global_planner is None:
-                raise RuntimeError("the scenario has no global planner: set a goal region first")
-            if kind in ("plan", "both") and world.global_planner is not None:
-                try:
-                    plan = self._do_plan(world, snap.version)
-                except Exception as exc:
-                    if kind == "plan":
-                        raise
-                    # Plan + run: fall back to the scenario's goals for the MPC.
-                    self.notify(client, "plan failed, running on the goals",
-                                facade.describe_error(exc))
-                    plan = None
-            if kind in ("run", "both"):
-                self._do_run(world, plan, snap.version)
-            self._end_status()
-            self.progress.value = 100.0
-        except Exception as exc:
-            self._end_status()
-            self._say(f"**{kind} failed:** {facade.describe_error(exc)}")
-            self.notify(client, f"{kind} failed", facade.describe_error(exc))
-            traceback.print_exc()
-
-    def _do_plan(self, world: Any, version: int) -> Plan:
-        if not facade.planner_ready(world):
-            self._say("Building the primitive database first (once; this can "
-                      "take minutes, see the server's terminal)...")
-        else:  # the planner's set-up reports no fraction: say so, with the seconds
-            self._set_status("planning", "setting up the search, ")
-        t0 = time.perf_counter()
-        plan = facade.plan(world, planner=choice_value(self.planner, "rrt"),
-                           iterations=self.iterations,
-                           progress=self._set_progress, status=self._set_status)
-        self._end_status()
-        self._publish_plan(plan, version)
-        self._say(f"Planned in {time.perf_counter() - t0:.1f} s "
-                  f"(found: {plan.found}).")
-        return plan
-
-    def _do_run(self, world: Any, plan: Plan | None, version: int) -> Trace:
-        self._set_progress(0.0, "closed loop")
-        trace = facade.run(world, plan if plan is not None and plan.found else None,
-                           progress=self._set_progress)
-        try:
-            m = facade.metrics(trace, world)
-        except Exception as exc:  # metrics are optional for playback
-            m = {"metrics error": str(exc)}
-        self._end_status()
-        self._publish_trace(trace, m, version)
-        self._say(f"Run done: {len(trace.t)} steps, reached {trace.reached}.")
-        return trace
+        self.jobs.wait(timeout)
 
     def _publish_plan(self, plan: Plan, version: int) -> None:
-        if self.store.snapshot.version != version:
-            return  # the scenario changed meanwhile: the plan is stale
-        self._forget_run()  # the old run followed the old plan: never mix the two
-        self.plan = plan
-        self.renderer.show_plan(plan)
-        self.metrics_md.content = metrics_markdown(None, plan)
+        self.jobs.publish_plan(plan, version)
 
     def _publish_trace(self, trace: Trace, m: dict | None, version: int) -> None:
-        if self.store.snapshot.version != version:
-            return
+        self.jobs.publish_trace(trace, m, version)
+
+    # --- what the jobs show in this tab ------------------------------------------------
+    def show_job(self, text: str, value: float, animated: bool) -> None:
+        self.job_text.content = text
+        self.progress.value, self.progress.animated = value, animated
+
+    def show_plan(self, plan: Plan | None) -> None:
+        self.metrics_md.content = metrics_markdown(None, plan)
+
+    def show_trace(self, trace: Trace, m: dict | None) -> None:
         self.pause()
         self.trace, self.metrics = trace, m
         self.renderer.set_trace(trace)
@@ -323,14 +233,7 @@ class Playback:
         self._build_plots(trace)
         self.metrics_md.content = metrics_markdown(m, self.plan, tuple(trace.events))
 
-    def clear(self) -> None:
-        """Forget plan and run (the scenario changed): timeline, plots, metrics too."""
-        self._forget_run()
-        self.plan = None
-        self.renderer.show_plan(None)
-        self.metrics_md.content = "No run yet."
-
-    def _forget_run(self) -> None:
+    def forget_run(self) -> None:
         """Drop the run: no trace, an empty timeline, no plots, no run metrics."""
         self.pause()
         self.trace, self.metrics = None, None
@@ -385,7 +288,7 @@ class Playback:
                 pad = 0.1 * max(hi - lo, 1e-3)
                 scales = {"x": {"time": False},
                           "y": {"auto": False, "range": [lo - pad, hi + pad]}}
-                h = self.server.gui.add_uplot(tuple(data), tuple(series), title=title,
+                h = self.gui.add_uplot(tuple(data), tuple(series), title=title,
                                               scales=scales, aspect=2.0)
                 self._plots.append(h)
                 self._plot_specs.append((data, y))
@@ -422,7 +325,7 @@ class Playback:
     def seek(self, t: float) -> int:
         """Show time t (user scrub or tests); returns the step shown."""
         self.t = t
-        with self.server.atomic():
+        with self._atomic():
             k = self.renderer.show_time(t)
             self._update_plot_cursor(k)
             if self.trace is not None and abs(float(self.slider.value) - t) > 1e-6:
@@ -442,7 +345,7 @@ class Playback:
         t0 = time.perf_counter()
         t_end = float(tr.t[-1])
         self.t = min(self.t + self._speed() / FPS, t_end)
-        with self.server.atomic():  # one flush per frame: scene, slider and plots
+        with self._atomic():  # one flush per frame: scene, slider and plots
             k = self.renderer.show_time(self.t)
             self._own_update = True
             try:
@@ -461,11 +364,6 @@ class Playback:
         period = 1.0 / FPS
         nxt = time.perf_counter()
         while not self._stop.is_set():
-            if self.busy() and time.perf_counter() - self._status_shown >= REFRESH_S:
-                if self._status is not None:  # the seconds of a phase without a fraction
-                    self._show_status()
-                elif self._progress is not None:
-                    self._show_progress()
             if self.playing:
                 try:
                     self.tick()
@@ -480,7 +378,6 @@ class Playback:
             self._stop.wait(delay)
 
     def stop(self) -> None:
-        self.kernels.uninstall()
         self._stop.set()
         self._thread.join(timeout=2.0)
 

@@ -42,6 +42,7 @@ GOAL_RGB = (20, 180, 60)
 LIDAR_RAY_RGB = (255, 170, 170)
 LIDAR_HIT_RGB = (200, 0, 0)
 DRAFT_RGB = (255, 0, 200)
+VELOCITY_RGB = (240, 120, 0)
 LIDAR_Z = 0.3
 HIDDEN = np.array([0.0, 0.0, -1000.0], np.float32)
 RAY_STRIDE = 8  # show every eighth beam as a ray; every hit as a point
@@ -59,6 +60,53 @@ class _TraceFrames:
     horizon: np.ndarray  # (K, N, 2, 3)
     rays: np.ndarray  # (K, R, 2, 3)
     hits: np.ndarray  # (K, H, 3)
+    ped_v: np.ndarray  # (K, J, 2) [m/s]
+
+
+#: What each colour is (the Play tab's legend).
+LEGEND = (("chair path (plan)", PATH_RGB), ("RRT* tree", TREE_RGB),
+          ("MPC horizon", HORIZON_RGB), ("waypoints", WAYPOINT_RGB), ("goals, start", GOAL_RGB),
+          ("pedestrians", PED_RGB), ("virtual boxes", BOX_RGB),
+          ("velocity arrows (1 s ahead)", VELOCITY_RGB), ("crowd area", CROWD_RGB),
+          ("walls", WALL_RGB), ("obstacles", OBSTACLE_RGB), ("lidar rays", LIDAR_RAY_RGB),
+          ("lidar returns", LIDAR_HIT_RGB), ("polygon being drawn", DRAFT_RGB))
+
+
+def legend_markdown() -> str:
+    """The legend as markdown: a coloured square (HTML) and the name per entry."""
+    rows = [f'<span style="color:rgb{rgb}">&#9632;</span> {name}' for name, rgb in LEGEND]
+    return "  \n".join(rows)
+
+
+def scale_bar_length(width_m: float) -> float:
+    """A round length (1, 2 or 5 x 10^k m) near a fifth of ``width_m``."""
+    target = max(width_m / 5.0, 1e-3)
+    k = 10.0 ** np.floor(np.log10(target))
+    return float(max(m * k for m in (1.0, 2.0, 5.0) if m * k <= target * 1.0001))
+
+
+def velocity_arrows(xy: np.ndarray, vel: np.ndarray, ok: np.ndarray,
+                    horizon_s: float = 1.0) -> np.ndarray:
+    """Arrows (J*3, 2, 3): a shaft from each pedestrian to where it is ``horizon_s``
+    later at its velocity, and a two-stroke head; hidden for absent or standing ones."""
+    v = np.nan_to_num(np.asarray(vel, float).reshape(-1, 2))
+    J = len(v)
+    out = np.tile(HIDDEN, (J, 3, 2, 1)).astype(np.float32)
+    speed = np.hypot(v[:, 0], v[:, 1])
+    show = np.asarray(ok, bool) & (speed > 0.05)
+    if not show.any():
+        return out.reshape(-1, 2, 3)
+    p = np.asarray(xy, float)[show]
+    tip = p + horizon_s * v[show]
+    d = v[show] / speed[show, None]
+    head = min(0.25, 0.4 * float(horizon_s * speed[show].min()))
+    out[show, :, :, 2] = 0.1
+    out[show, 0, 0, :2], out[show, 0, 1, :2] = p, tip
+    for i, a in enumerate((2.6, -2.6), start=1):  # +-150 degrees from the direction
+        c, s_ = np.cos(a), np.sin(a)
+        back = np.column_stack([c * d[:, 0] - s_ * d[:, 1], s_ * d[:, 0] + c * d[:, 1]])
+        out[show, i, 0, :2], out[show, i, 1, :2] = tip, tip + head * back
+    return out.reshape(-1, 2, 3)
 
 
 def setup_scene(scene: Any) -> None:
@@ -74,8 +122,13 @@ def setup_scene(scene: Any) -> None:
 class SceneRenderer:
     """Owns the scene nodes; every public method is safe to call from any thread."""
 
-    def __init__(self, scene: Any, atomic: Callable[[], Any] | None = None) -> None:
+    def __init__(self, scene: Any, atomic: Callable[[], Any] | None = None,
+                 parts: str = "all") -> None:
+        """``parts``: "static" (floor, walls, crowds, goals, start, plan: the shared
+        scene), "moving" (chair, people, lidar, horizon, draft: one tab's scene) or
+        "all"."""
         self.scene = scene
+        self.static, self.moving = parts in ("all", "static"), parts in ("all", "moving")
         self._atomic = atomic or contextlib.nullcontext
         self.nodes: dict[str, Any] = {}
         self.world: World | None = None
@@ -92,7 +145,8 @@ class SceneRenderer:
     # --- layers ------------------------------------------------------------------
     #: Toggleable layers: label -> node-name prefix.
     LAYERS = {"RRT* tree": "/plan/tree", "lidar": "/lidar", "MPC horizon": "/mpc",
-              "virtual boxes": "/peds/boxes", "crowd labels": "/crowds/labels"}
+              "virtual boxes": "/peds/boxes", "velocity arrows": "/peds/velocity",
+              "crowd labels": "/crowds/labels", "grid and scale": "/grid"}
 
     def is_hidden(self, name: str) -> bool:
         return any(name.startswith(p) for p in self.hidden)
@@ -165,8 +219,13 @@ class SceneRenderer:
         """Floor + crowd layer, walls, obstacles, crowds, goals, start, pedestrians at t=0."""
         self.world = world
         with self._atomic():
-            self._show_chair(world)  # first: its GLB takes the longest on the client
+            if self.moving:
+                self._show_chair(world)  # first: its GLB takes the longest on the client
+                self._show_initial(world)
+            if not self.static:
+                return
             self._show_floor(world, layered_map)
+            self._show_grid(world)
             walls = [np.asarray(w, float) for w in world.map.walls]
             v, f = g3.extrude_polygons(walls, WALL_HEIGHT_M)
             self._replace("/walls", lambda: self.scene.add_mesh_simple(
@@ -182,7 +241,6 @@ class SceneRenderer:
             self._show_crowds(world)
             self._show_goals(world)
             self._show_start(world)
-            self._show_initial(world)
 
     def _show_initial(self, world: World) -> None:
         """Chair and pedestrians where the scenario starts them; no lidar, no horizon."""
@@ -247,6 +305,24 @@ class SceneRenderer:
             self.scene.add_box("/goals/region", color=GOAL_RGB, dimensions=(s[0], s[1], 0.04),
                                opacity=0.45, position=(float(c[0]), float(c[1]), 0.02))
             self.scene.add_label("/goals/region/label", "goal region", position=(0, 0, 0.4))
+
+    def _show_grid(self, world: World) -> None:
+        """A 1 m grid (5 m sections) over the map bounds and a scale bar below them."""
+        b = np.asarray(world.map.bounds, float)
+        size, c = b[1] - b[0], (b[0] + b[1]) / 2
+        self._replace("/grid/lines", lambda: self.scene.add_grid(
+            "/grid/lines", width=float(size[0]), height=float(size[1]), plane="xy", cell_size=1.0,
+            section_size=5.0, cell_color=(185, 185, 185), section_color=(120, 120, 120),
+            position=(float(c[0]), float(c[1]), 0.004), visible=not self.is_hidden("/grid")))
+        length = scale_bar_length(float(size[0]))
+        x0, y0 = float(b[0, 0]), float(b[0, 1]) - 0.6
+        bar = np.array([[[x0, y0, 0.02], [x0 + length, y0, 0.02]],
+                        [[x0, y0 - 0.15, 0.02], [x0, y0 + 0.15, 0.02]],
+                        [[x0 + length, y0 - 0.15, 0.02], [x0 + length, y0 + 0.15, 0.02]]])
+        self._segments("/grid/scale", bar, (0, 0, 0), 3.0)
+        self._replace("/grid/scale_label", lambda: self.scene.add_label(
+            "/grid/scale_label", f"{length:g} m", position=(x0 + length / 2, y0 - 0.4, 0.05),
+            visible=not self.is_hidden("/grid")))
 
     def _show_start(self, world: World) -> None:
         x, y, th = (float(a) for a in world.robot.pose)
@@ -319,6 +395,8 @@ class SceneRenderer:
         seg[..., 2] = 0.05
         seg[np.repeat(~ok, n)] = HIDDEN
         self._segments("/peds/boxes", seg, BOX_RGB, 2.0)
+        self._segments("/peds/velocity", velocity_arrows(pos[:, :2], vel, ok), VELOCITY_RGB,
+                       2.5)
 
     # --- plan ----------------------------------------------------------------
     def show_plan(self, plan: Plan | None) -> None:
@@ -378,7 +456,8 @@ class SceneRenderer:
             horizon[..., 2] = 0.08
         rays, hits = self._lidar_frames(trace, K)
         self._frames = _TraceFrames(np.asarray(trace.t, float), np.asarray(trace.pose, float),
-                                    ped_xy, yaw, box_rel, horizon, rays, hits)
+                                    ped_xy, yaw, box_rel, horizon, rays, hits,
+                                    np.nan_to_num(ped_vel))
         with self._atomic():
             self._init_pedestrians(J)
         self.show_time(float(trace.t[0]) if K else 0.0)
@@ -430,7 +509,7 @@ class SceneRenderer:
             if J:
                 xy = f.ped_xy[k] + a * (f.ped_xy[k1] - f.ped_xy[k])
                 xy = np.where(np.isfinite(xy), xy, f.ped_xy[k])
-                self._set_pedestrians(xy, np.zeros_like(xy), pose[:2], rel=f.box_rel[k],
+                self._set_pedestrians(xy, f.ped_v[k], pose[:2], rel=f.box_rel[k],
                                       yaw=f.ped_yaw[k])
             if k != self._shown_step:  # lidar and horizon change per controller step only
                 self._segments("/mpc/horizon", f.horizon[k], HORIZON_RGB, 3.0)

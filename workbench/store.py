@@ -44,6 +44,7 @@ class ScenarioStore:
                  text: str | None = None, base: Path | None = None) -> None:
         self.lock = threading.RLock()
         self._undo: list[tuple[Snapshot, str]] = []
+        self._redo: list[tuple[Snapshot, str]] = []
         self._listeners: list[Listener] = []
         data = facade.to_data(scenario)
         if text is None and path is not None:
@@ -73,6 +74,7 @@ class ScenarioStore:
         old = self._snap
         self._undo.append((old, label))
         del self._undo[:-MAX_UNDO]
+        self._redo.clear()  # a new edit ends the redo history
         self._snap = Snapshot(scenario, facade.to_data(scenario), world, path, old.version + 1,
                               text, base)
         self._notify(label)
@@ -108,10 +110,29 @@ class ScenarioStore:
             if not self._undo:
                 return None
             snap, label = self._undo.pop()
-            self._snap = Snapshot(snap.scenario, snap.data, snap.world, snap.path,
-                                  self._snap.version + 1, snap.text, snap.base)
+            self._redo.append((self._snap, label))
+            self._restore(snap)
             self._notify(f"undo {label}")
             return label
+
+    def redo(self) -> str | None:
+        """Apply again the last undone change; returns its label, or None."""
+        with self.lock:
+            if not self._redo:
+                return None
+            snap, label = self._redo.pop()
+            self._undo.append((self._snap, label))
+            self._restore(snap)
+            self._notify(f"redo {label}")
+            return label
+
+    def _restore(self, snap: Snapshot) -> None:
+        self._snap = Snapshot(snap.scenario, snap.data, snap.world, snap.path,
+                              self._snap.version + 1, snap.text, snap.base)
+
+    @property
+    def redo_depth(self) -> int:
+        return len(self._redo)
 
     @property
     def undo_depth(self) -> int:

@@ -144,7 +144,7 @@ def test_real_closed_loop_job_publishes_a_trace(app: Workbench) -> None:
     assert pb.start_job("run")
     pb.wait(120)
     assert pb.trace is not None and len(pb.trace.t) > 10
-    assert app.renderer.nodes["/chair"].position is not None
+    assert app.playback.renderer.nodes["/chair"].position is not None
     assert "| " in pb.metrics_md.content
     app.editor.mode.value = "add goal"
     _click(app, 3.0, 3.0)  # an edit makes the trace stale
@@ -267,7 +267,7 @@ def test_a_scenario_change_or_new_plan_drops_the_old_run(app: Workbench) -> None
     assert pb.trace is None and pb._plots == [] and pb.slider.max == 1.0
     assert pb.slider.value == 0.0 and "No run yet" in pb.metrics_md.content
     start = app.store.snapshot.world.robot.pose
-    assert np.allclose(app.renderer.nodes["/chair"].position[:2], start[:2])
+    assert np.allclose(app.playback.renderer.nodes["/chair"].position[:2], start[:2])
     pb._publish_trace(fake_trace(K=50), {"success": True}, app.store.snapshot.version)
     pb._publish_plan(fake_plan(), app.store.snapshot.version)  # a new plan, same scenario
     assert pb.trace is None and pb._plots == [] and pb.slider.max == 1.0
@@ -330,3 +330,22 @@ def test_plan_progress_never_goes_quiet(app: Workbench, monkeypatch: pytest.Monk
     gaps = np.diff([t for t, _ in seen[:-1]])
     assert gaps.max() <= 0.5, (gaps.max(), texts)
     assert texts[-1].startswith("Planned")
+
+
+def test_dragging_a_wall_vertex_moves_it_and_a_bad_drag_is_refused(app: Workbench) -> None:
+    ed = app.editor
+    assert "wall 2" in ed.drag_sel.options and "crowd 0" in ed.drag_sel.options
+    ed.drag_sel.value = "wall 2"  # [[4, 2], [4.2, 2], [4.2, 6], [4, 6]]
+    assert len(ed._vertex_handles) == 4
+    h = ed._vertex_handles[2]
+    assert np.allclose(h.position[:2], [4.2, 6.0])
+    h.position = (4.5, 6.5, 0.05)
+    ed._vertex_moved(SimpleNamespace(phase="end", target=h, client=None), "wall 2", 2)
+    assert np.allclose(app.store.snapshot.world.map.walls[2][2], [4.5, 6.5])
+    assert np.allclose(ed._vertex_handles[2].position[:2], [4.5, 6.5])  # rebuilt there
+    before = app.store.snapshot
+    h = ed._vertex_handles[2]
+    h.position = (40.0, 6.5, 0.05)  # outside the map: refused, handle put back
+    ed._vertex_moved(SimpleNamespace(phase="end", target=h, client=None), "wall 2", 2)
+    assert app.store.snapshot is before and "refused" in app.notes[-1][0]
+    assert np.allclose(ed._vertex_handles[2].position[:2], [4.5, 6.5])

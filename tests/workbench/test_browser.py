@@ -55,7 +55,8 @@ def wb() -> Iterator[Workbench]:
 
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
     sc = facade.load(facade.DEFAULT_SCENARIO)
-    app = Workbench(server, sc, facade.DEFAULT_SCENARIO, iterations=3000, autorun=False)
+    app = Workbench(server, sc, facade.DEFAULT_SCENARIO, iterations=3000, autorun=False,
+                    headless=False)  # one view per page, as hawheel-workbench serves
     # Short runs for the tests: 20 s of simulated time.
     app.store.edit("test duration", lambda d: editing.set_section(d, "sim", {"duration": 20.0}))
     try:
@@ -76,11 +77,16 @@ def page(wb: Workbench) -> Iterator[Any]:
         pg.wait_for_function(
             "() => { const c = document.querySelector('canvas');"
             " return c && parseFloat(getComputedStyle(c).opacity) >= 1; }", timeout=60_000)
-        _wait(lambda: len(wb.server.get_clients()) > 0, 20, "the client to connect")
+        _wait(lambda: len(wb.views) > 0, 20, "the client to connect")
         try:
             yield pg
         finally:
             browser.close()
+
+
+def _view(wb: Workbench, i: int = 0) -> Any:
+    """The i-th page's own view (GUI, click mode, timeline, moving nodes)."""
+    return wb.all_views()[i]
 
 
 def _pixels(pg: Any) -> np.ndarray:
@@ -114,10 +120,10 @@ def test_page_renders_the_default_scenario(wb: Workbench, page: Any) -> None:
     _zoom_on_chair(wb)
     time.sleep(1.5)
     with_chair = _chair_pixels(_pixels(page))
-    wb.renderer.nodes["/chair"].visible = False
+    _view(wb).renderer.nodes["/chair"].visible = False
     time.sleep(1.5)
     without = _chair_pixels(_pixels(page))
-    wb.renderer.nodes["/chair"].visible = True
+    _view(wb).renderer.nodes["/chair"].visible = True
     assert with_chair > 200 and without < with_chair / 10, (with_chair, without)
 
 
@@ -127,13 +133,13 @@ def test_click_on_floor_in_goal_mode_adds_goal(wb: Workbench, page: Any) -> None
         c.camera.look_at = (10.0, 10.0, 0.0)
     time.sleep(1.0)
     n = len(wb.store.snapshot.world.goals)
-    wb.editor.mode.value = "add goal"
+    _view(wb).editor.mode.value = "add goal"
     box = page.locator("canvas").first.bounding_box()
     page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
     _wait(lambda: len(wb.store.snapshot.world.goals) == n + 1, 15, "the goal to be added")
     g = wb.store.snapshot.world.goals[-1]
     assert np.hypot(g[0] - 10.0, g[1] - 10.0) < 0.5, g
-    wb.editor.mode.value = "view"
+    _view(wb).editor.mode.value = "view"
 
 
 def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
@@ -145,9 +151,10 @@ def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
     # The page follows the job while it runs (compiling, preparing, planning: N %).
     page.get_by_text(re.compile(r"^(compiling|preparing|planning|Planned)")).first.wait_for(
         timeout=60_000)
-    _wait(lambda: wb.playback.plan is not None or "failed" in wb.playback.job_text.content,
-          240, "the plan", lambda: wb.playback.job_text.content)
-    assert wb.playback.plan is not None, wb.playback.job_text.content
+    pb = _view(wb).playback
+    _wait(lambda: pb.plan is not None or "failed" in pb.job_text.content,
+          240, "the plan", lambda: pb.job_text.content)
+    assert _view(wb).playback.plan is not None, _view(wb).playback.job_text.content
     tree = wb.renderer.nodes["/plan/tree"]
     path = wb.renderer.nodes["/plan/path"]
     assert tree.visible and len(tree.points) > 100
@@ -155,23 +162,24 @@ def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
 
 
 def test_play_advances_the_timeline(wb: Workbench, page: Any) -> None:
-    _wait(lambda: not wb.playback.busy(), 120, "the previous job to end",
-          lambda: wb.playback.job_text.content)
+    _wait(lambda: not _view(wb).playback.busy(), 120, "the previous job to end",
+          lambda: _view(wb).playback.job_text.content)
     page.get_by_role("tab", name="Play").click()
     page.get_by_role("button", name="Run closed loop").click()
-    _wait(lambda: wb.playback.trace is not None or "failed" in wb.playback.job_text.content,
-          240, "the closed-loop run", lambda: wb.playback.job_text.content)
-    assert wb.playback.trace is not None, wb.playback.job_text.content
-    assert wb.playback.t == 0.0
+    pb = _view(wb).playback
+    _wait(lambda: pb.trace is not None or "failed" in pb.job_text.content,
+          240, "the closed-loop run", lambda: pb.job_text.content)
+    assert _view(wb).playback.trace is not None, _view(wb).playback.job_text.content
+    assert _view(wb).playback.t == 0.0
     page.get_by_role("button", name="Play", exact=True).click()
-    _wait(lambda: wb.playback.t > 1.0, 10, "playback time to advance")
+    _wait(lambda: _view(wb).playback.t > 1.0, 10, "playback time to advance")
     page.get_by_role("button", name="Pause").click()
-    t_paused = wb.playback.t
+    t_paused = _view(wb).playback.t
     time.sleep(0.5)
-    assert wb.playback.t == t_paused
-    k = wb.renderer.step_at(t_paused)[0]
-    chair = wb.renderer.nodes["/chair"].position
-    assert np.hypot(*(np.asarray(chair[:2]) - wb.playback.trace.pose[k, :2])) < 0.5
+    assert _view(wb).playback.t == t_paused
+    k = _view(wb).renderer.step_at(t_paused)[0]
+    chair = _view(wb).renderer.nodes["/chair"].position
+    assert np.hypot(*(np.asarray(chair[:2]) - _view(wb).playback.trace.pose[k, :2])) < 0.5
 
 
 def test_uploaded_broken_yaml_shows_error_and_keeps_scenario(wb: Workbench, page: Any) -> None:
@@ -182,6 +190,12 @@ def test_uploaded_broken_yaml_shows_error_and_keeps_scenario(wb: Workbench, page
                 "buffer": b"version: 1\nmap:\n  bounds: [[0, 0], [10\n"}])
     page.get_by_text("Upload rejected").first.wait_for(timeout=15_000)
     assert wb.store.snapshot is before
+    # Issue 18 item 9: no green "uploaded successfully" next to the refusal.
+    _wait(lambda: page.get_by_text("File uploaded successfully").count() == 0, 1.5,
+          "viser's success toast to be hidden")
+    time.sleep(1.5)
+    assert page.get_by_text("File uploaded successfully").count() == 0
+    assert page.get_by_text("Upload rejected").count() > 0
 
 
 def test_download_returns_yaml_that_loads_equal(wb: Workbench, page: Any, tmp_path: Path) -> None:
@@ -211,9 +225,66 @@ def test_a_bad_parameter_is_refused_with_field_and_limit(wb: Workbench, page: An
     in_force = field.input_value()
     field.fill("-1")
     field.press("Enter")
-    _wait(lambda: wb.editor.params["mpc.v_max"].value == "-1", 10, "the field's value")
+    _wait(lambda: _view(wb).editor.params["mpc.v_max"].value == "-1", 10, "the field's value")
     page.get_by_role("button", name="Apply parameters").click()
     page.get_by_text(re.compile(r"mpc\.v_max: Input should be greater than 0")).first.wait_for(
         timeout=15_000)
     _wait(lambda: field.input_value() == in_force, 10, "the field to show the value in force")
     assert wb.store.snapshot is before
+
+
+def test_two_pages_have_their_own_mode_draft_and_timeline_and_share_edits(
+        wb: Workbench, page: Any) -> None:
+    """Issue 18 item 3 and per-tab view state: a click mode and a half-drawn polygon in
+    one page do not reach the other; an edit made in one shows in both."""
+    one = _view(wb)
+    pg2 = page.context.browser.new_page(viewport=VIEW)
+    try:
+        pg2.goto(page.url)
+        _wait(lambda: len(wb.views) > 1, 30, "the second page to connect")
+        two = _view(wb, 1)
+        page.bring_to_front()
+        for c in wb.server.get_clients().values():  # look straight down on (10, 10)
+            c.camera.position = (10.0, 9.99, 25.0)
+            c.camera.look_at = (10.0, 10.0, 0.0)
+        time.sleep(1.0)
+        one.editor.mode.value = "draw wall"
+        assert two.editor.mode.value == "view"
+        box = page.locator("canvas").first.bounding_box()
+        page.mouse.click(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+        _wait(lambda: len(one.editor.draft) == 1, 15, "the draft point in page 1")
+        assert two.editor.draft == [] and "/edit/draft" not in str(two.renderer.nodes.keys())
+        one.editor.mode.value = "add pedestrian"
+        n = len(wb.store.snapshot.data.get("pedestrians", []))
+        page.mouse.click(box["x"] + box["width"] / 2 + 40, box["y"] + box["height"] / 2)
+        _wait(lambda: len(wb.store.snapshot.data.get("pedestrians", [])) == n + 1, 15,
+              "the pedestrian added in page 1")
+        pid = wb.store.snapshot.data["pedestrians"][-1]["id"]
+        _wait(lambda: one.editor.ped_sel.value == pid, 5,  # item 10: the new one is selected
+              "the new pedestrian to be selected in page 1")
+        assert pid in two.editor.ped_sel.options and two.editor.ped_sel.value != pid
+        pg2.get_by_role("tab", name="Edit").click()  # ... and page 2 lists it
+        assert two.editor.mode.value == "view"
+        one.editor.mode.value = "view"
+    finally:
+        pg2.close()
+    _wait(lambda: len(wb.views) == 1, 15, "the second page's view to go")
+
+
+def test_open_frames_the_camera_on_the_new_scenario(wb: Workbench, page: Any) -> None:
+    """Issue 18 item 4: after Open the page looks at the new building."""
+    view = _view(wb)
+    client = next(iter(wb.server.get_clients().values()))
+    client.camera.position = (100.0, 100.0, 5.0)
+    client.camera.look_at = (100.0, 100.0, 0.0)
+    time.sleep(0.5)
+    assert view.files.open_name("thesis/6_1_3.yaml", client)
+    b = np.asarray(wb.store.snapshot.world.map.bounds, float)
+    centre = (b[0] + b[1]) / 2
+
+    def framed() -> bool:
+        la = np.asarray(client.camera.look_at, float)
+        return bool(np.all(la[:2] >= b[0] - 1) and np.all(la[:2] <= b[1] + 1))
+
+    _wait(framed, 15, "the camera to look at the new scenario")
+    assert np.hypot(*(np.asarray(client.camera.look_at)[:2] - centre)) < 0.25 * max(b[1] - b[0])

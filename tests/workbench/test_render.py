@@ -173,3 +173,31 @@ def test_beams_without_a_return_draw_no_ray_and_no_hit() -> None:
     shown = ~np.all(np.isclose(rays.reshape(-1, 3), HIDDEN), axis=1).reshape(-1, 2)
     assert (shown.all(1) | ~shown.any(1)).all()  # a ray has both ends or none
     assert shown.all(1).sum() == 2  # beam 0 of each unit; beam 8 has no ray
+
+
+def test_velocity_arrows_point_one_second_ahead() -> None:
+    from workbench.render import velocity_arrows
+
+    xy = np.array([[1.0, 2.0], [5.0, 5.0], [0.0, 0.0]])
+    vel = np.array([[0.5, 0.0], [0.0, 0.0], [0.3, 0.4]])
+    ok = np.array([True, True, False])
+    a = velocity_arrows(xy, vel, ok).reshape(3, 3, 2, 3)
+    assert np.allclose(a[0, 0, :, :2], [[1.0, 2.0], [1.5, 2.0]])  # shaft to x + v * 1 s
+    assert np.allclose(a[0, 1:, 0, :2], [1.5, 2.0])  # the head strokes start at the tip
+    assert (a[0, 1:, 1, 0] < 1.5).all()  # ... and go back, one to each side
+    assert (a[0, 1, 1, 1] - 2.0) * (a[0, 2, 1, 1] - 2.0) < 0
+    assert np.allclose(a[1], HIDDEN) and np.allclose(a[2], HIDDEN)  # standing / absent
+
+
+def test_grid_scale_bar_and_legend(rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    from workbench.render import LEGEND, legend_markdown, scale_bar_length
+
+    scene, _ = rendered
+    grid = scene.live["/grid/lines"]
+    assert grid.kwargs["width"] == 10.0 and grid.kwargs["cell_size"] == 1.0
+    bar = scene.live["/grid/scale"].points
+    assert np.isclose(bar[0, 1, 0] - bar[0, 0, 0], 2.0)  # 10 m map: a 2 m bar
+    assert scene.live["/grid/scale_label"].args[0] == "2 m"
+    assert [scale_bar_length(w) for w in (10, 20, 37, 100, 3)] == [2, 2, 5, 20, 0.5]
+    md = legend_markdown()
+    assert all(name in md for name, _ in LEGEND) and md.count("rgb(") == len(LEGEND)

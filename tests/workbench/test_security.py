@@ -150,24 +150,40 @@ def test_default_target_is_not_a_bundled_file(small_path: Path) -> None:
 
 
 # --- a hostile websocket client ----------------------------------------------------------
-def test_crafted_selector_value_is_refused_and_reset(served: tuple[Workbench, Any]) -> None:
-    app, _ = served
+@pytest.fixture()
+def served_tabs(workspace: Workspace) -> Iterator[Workbench]:
+    """As hawheel-workbench serves: one view per connected tab."""
+    server, _guard = start_server("127.0.0.1", 0)
+    path = workspace.root / "small.yaml"
+    app = Workbench(server, facade.load(path), path, autorun=False, workspace=workspace,
+                    headless=False)
+    try:
+        yield app
+    finally:
+        app.stop()
+        server.stop()
+
+
+def test_crafted_selector_value_is_refused_and_reset(served_tabs: Workbench) -> None:
+    app = served_tabs
     port = app.server.get_port()
-    choice, own = app.files.choice, app.workspace.root / "small.yaml"
+    own = app.workspace.root / "small.yaml"
     with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL],
                  origin=f"http://127.0.0.1:{port}") as ws:
         _hello(ws)
-        _wait(lambda: len(app.server.get_clients()) > 0, 10, "the raw client")
+        _wait(lambda: len(app.views) > 0, 10, "the raw client's view")
+        view = app.all_views()[0]
+        choice = view.files.choice
         _send(ws, choice._impl.uuid, "../../../etc/passwd")
-        _send(ws, app.files.open_btn._impl.uuid, True)  # ... and Open clicked at once
+        _send(ws, view.files.open_btn._impl.uuid, True)  # ... and Open clicked at once
         _wait(lambda: choice.value == "small.yaml", 5, "the selector to be reset")
-        _wait(lambda: "Opened" in app.files.message.content, 5, "the Open click")
-        _send(ws, app.editor.mode._impl.uuid, "rm -rf /")
+        _wait(lambda: "Opened" in view.files.message.content, 5, "the Open click")
+        _send(ws, view.editor.mode._impl.uuid, "rm -rf /")
         time.sleep(0.5)
-    assert choice.value == "small.yaml"
-    assert app.editor.mode.value == "view"
+        assert choice.value == "small.yaml"
+        assert view.editor.mode.value == "view"
     assert app.store.snapshot.path == own  # the workspace's file, nothing else
-    assert "passwd" not in app.files.message.content
+    assert "passwd" not in view.files.message.content
     assert any(t.startswith("Refused") for t, _ in app.recent_notes)
 
 

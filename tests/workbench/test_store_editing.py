@@ -107,3 +107,17 @@ def test_parse_counts() -> None:
     assert ed.parse_counts("  ") is None
     with pytest.raises(ValueError):
         ed.parse_counts("3, x")
+
+
+def test_redo_applies_an_undone_edit_again_until_a_new_edit(store: ScenarioStore) -> None:
+    """Issue 18: redo."""
+    store.edit("goal a", lambda d: ed.add_goal(d, (3.0, 4.0)))
+    store.edit("goal b", lambda d: ed.add_goal(d, (5.0, 4.0)))
+    with_b = store.snapshot.data
+    assert store.undo() == "goal b" and store.redo_depth == 1
+    assert store.redo() == "goal b" and store.snapshot.data == with_b
+    assert store.redo() is None
+    store.undo()
+    store.edit("goal c", lambda d: ed.add_goal(d, (6.0, 4.0)))  # a new edit ends redo
+    assert store.redo_depth == 0 and store.redo() is None
+    assert store.snapshot.data["goals"][-1] == [6.0, 4.0]
