@@ -262,8 +262,7 @@ def test_two_pages_have_their_own_mode_draft_and_timeline_and_share_edits(
         pid = wb.store.snapshot.data["pedestrians"][-1]["id"]
         _wait(lambda: one.editor.ped_sel.value == pid, 5,  # item 10: the new one is selected
               "the new pedestrian to be selected in page 1")
-        assert pid in two.editor.ped_sel.options and two.editor.ped_sel.value != pid
-        pg2.get_by_role("tab", name="Edit").click()  # ... and page 2 lists it
+        assert pid in two.editor.ped_sel.options and two.editor.ped_sel.value != pid  # listed
         assert two.editor.mode.value == "view"
         one.editor.mode.value = "view"
     finally:
