@@ -82,57 +82,96 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
     ``heuristic``: True (wall-aware), "distance" (straight line only) or False."""
     t0 = time.perf_counter()
     ev0 = pb.edges.n_evaluated
-    lat = pb.lat
-    HS = lat.hs
-    n = pb.edges.n
-    out_sdelta, out_prim = pb.index.out_sdelta, pb.index.out_prim
-    goal = pb.goal
-    extra = pb.edges.extra
-    prim_cost = pb.edges.prim_cost
     if heuristic:
         hst = goal_distance_heuristic(pb, v_max, walls=heuristic != "distance")
         # states that cannot reach the goal (h = inf) are treated as blocked
         free = pb.free & np.isfinite(hst)
     else:
-        hst = np.zeros(lat.n_states)
+        hst = np.zeros(pb.lat.n_states)
         free = pb.free
-    g = np.full(lat.n_states, np.inf)
-    closed = np.zeros(lat.n_states, dtype=bool)
-    par = np.full(lat.n_states, -1, dtype=np.int64)
-    pprim = np.full(lat.n_states, -1, dtype=np.int64)
-    g[pb.start] = 0.0
-    n_states = lat.n_states
-    n_blocks = -(-n_states // BLOCK)
-    fopen = np.full(n_blocks * BLOCK, np.inf)
-    fblock = fopen.reshape(n_blocks, BLOCK)
-    bmin = np.full(n_blocks, np.inf)
-    fopen[pb.start] = float(hst[pb.start])
-    bmin[pb.start // BLOCK] = fopen[pb.start]
-    # deferred edges by bucket floor(f_lb / BUCKET): lists of (source states, flat index
-    # into the concatenated out lists), rebuilt into edges when the bucket is reached
-    out_len = np.array([a.size for a in out_prim], dtype=np.int64)
-    out_ptr = np.concatenate([[0], np.cumsum(out_len)])
-    flat_sdelta = np.concatenate(out_sdelta) if out_len.sum() else np.zeros(0, np.int64)
-    flat_prim = np.concatenate(out_prim) if out_len.sum() else np.zeros(0, np.int64)
-    state_type = np.int32 if lat.n_states < (1 << 31) else np.int64
-    slot_type = np.int16 if out_len.max(initial=0) <= np.iinfo(np.int16).max else np.int32
-    deferred: dict[int, list[tuple[np.ndarray, ...]]] = {}
-    dheap: list[int] = []
+    a = _AStar(pb, hst, free)
+    expanded = 0
+    found = -1
+    while True:
+        b = int(a.bmin.argmin())
+        f_top = float(a.bmin[b])
+        if a.marker_due(f_top):
+            a.revisit_markers(f_top)
+            continue
+        if a.dheap and a.dheap[0] * BUCKET <= f_top:
+            a.relax_deferred(f_top)
+            continue
+        if f_top == np.inf:
+            break
+        s = a.pop(b)
+        expanded += 1
+        if pb.goal[s]:
+            found = s
+            break
+        if time_limit is not None and expanded % 512 == 0 \
+                and time.perf_counter() - t0 > time_limit:
+            break
+        a.expand(s, f_top, -1)
+    return a.result(found, expanded, time.perf_counter() - t0, pb.edges.n_evaluated - ev0)
 
-    def add(q: int, part: tuple[np.ndarray, ...]) -> None:
-        if q in deferred:
-            deferred[q].append(part)
+
+class _AStar:
+    """The state of one ``exact_search``: g, parents, the open list (dense f values with
+    per-block minima), the deferred edges by bucket and the horizon markers (module
+    docstring); its steps are the methods."""
+
+    def __init__(self, pb: Problem, hst: np.ndarray, free: np.ndarray) -> None:
+        lat = pb.lat
+        self.HS, self.n = lat.hs, pb.edges.n
+        self.out_sdelta, self.out_prim = pb.index.out_sdelta, pb.index.out_prim
+        self.extra, self.prim_cost = pb.edges.extra, pb.edges.prim_cost
+        self.hst, self.free = hst, free
+        self.g = np.full(lat.n_states, np.inf)
+        self.closed = np.zeros(lat.n_states, dtype=bool)
+        self.par = np.full(lat.n_states, -1, dtype=np.int64)
+        self.pprim = np.full(lat.n_states, -1, dtype=np.int64)
+        self.g[pb.start] = 0.0
+        n_blocks = -(-lat.n_states // BLOCK)
+        self.fopen = np.full(n_blocks * BLOCK, np.inf)
+        self.fblock = self.fopen.reshape(n_blocks, BLOCK)
+        self.bmin = np.full(n_blocks, np.inf)
+        self.fopen[pb.start] = float(hst[pb.start])
+        self.bmin[pb.start // BLOCK] = self.fopen[pb.start]
+        # deferred edges by bucket floor(f_lb / BUCKET): lists of (source states, flat
+        # index into the concatenated out lists), rebuilt into edges when the bucket is
+        # reached
+        out_len = np.array([a.size for a in self.out_prim], dtype=np.int64)
+        self.out_ptr = np.concatenate([[0], np.cumsum(out_len)])
+        self.flat_sdelta = np.concatenate(self.out_sdelta) if out_len.sum() \
+            else np.zeros(0, np.int64)
+        self.flat_prim = np.concatenate(self.out_prim) if out_len.sum() \
+            else np.zeros(0, np.int64)
+        self.state_type = np.int32 if lat.n_states < (1 << 31) else np.int64
+        self.slot_type = np.int16 if out_len.max(initial=0) <= np.iinfo(np.int16).max \
+            else np.int32
+        self.deferred: dict[int, list[tuple[np.ndarray, ...]]] = {}
+        self.dheap: list[int] = []
+        self.markers: dict[int, list[tuple[int, int]]] = {}
+        self.mheap: list[int] = []
+
+    def add(self, q: int, part: tuple[np.ndarray, ...]) -> None:
+        """File a piece of deferred edges under bucket q."""
+        if q in self.deferred:
+            self.deferred[q].append(part)
         else:
-            deferred[q] = [part]
-            heapq.heappush(dheap, q)
+            self.deferred[q] = [part]
+            heapq.heappush(self.dheap, q)
 
-    def relax(src: np.ndarray, tgt: np.ndarray, ks: np.ndarray, lb: np.ndarray,
+    def relax(self, src: np.ndarray, tgt: np.ndarray, ks: np.ndarray, lb: np.ndarray,
               cidx: np.ndarray) -> None:
+        """Evaluate the edges src -k-> tgt that can improve g(tgt) (lower bound ``lb``)
+        and open their targets with the cheapest of each."""
+        g, closed = self.g, self.closed
         keep = (~closed[tgt] & (lb < g[tgt])).nonzero()[0]
         if keep.size == 0:
             return
         src, tgt, ks, lb, cidx = src[keep], tgt[keep], ks[keep], lb[keep], cidx[keep]
-        nc = lb + extra(cidx)
+        nc = lb + self.extra(cidx)
         better = (nc < g[tgt]).nonzero()[0]
         if better.size == 0:
             return
@@ -145,31 +184,30 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
             first[1:] = tb[1:] != tb[:-1]
             tb, cb, kb, sb = tb[first], cb[first], kb[first], sb[first]
         g[tb] = cb
-        par[tb] = sb
-        pprim[tb] = kb
-        fb = cb + hst[tb]
-        fopen[tb] = fb
-        np.minimum.at(bmin, tb // BLOCK, fb)
+        self.par[tb] = sb
+        self.pprim[tb] = kb
+        fb = cb + self.hst[tb]
+        self.fopen[tb] = fb
+        np.minimum.at(self.bmin, tb // BLOCK, fb)
 
+    @staticmethod
     def bucket_of(f: float) -> int:
         return KEY_CAP + 1 if f >= (KEY_CAP + 1) * BUCKET else int(math.floor(f / BUCKET))
 
-    markers: dict[int, list[tuple[int, int]]] = {}
-    mheap: list[int] = []
-
-    def expand(s: int, f_top: float, lo_key: int) -> None:
+    def expand(self, s: int, f_top: float, lo_key: int) -> None:
         """Relax s's out-edges with bucket <= F's + 1, defer those up to F + HORIZON and
         leave a marker to come back for the rest; ``lo_key`` >= 0 (coming back): only the
         edges beyond that bucket, the others were handled before."""
+        HS, n, g = self.HS, self.n, self.g
         gi = s % HS
-        tgt = s + out_sdelta[gi]
-        ok = (free[tgt] & ~closed[tgt]).nonzero()[0]
+        tgt = s + self.out_sdelta[gi]
+        ok = (self.free[tgt] & ~self.closed[tgt]).nonzero()[0]
         if ok.size == 0:
             return
         tgt = tgt[ok]
-        ks = out_prim[gi][ok]
+        ks = self.out_prim[gi][ok]
         # primitive cost alone is a lower bound: skip edges that cannot improve
-        lb = g[s] + prim_cost[ks]
+        lb = g[s] + self.prim_cost[ks]
         imp = (lb < g[tgt]).nonzero()[0]
         if imp.size == 0:
             return
@@ -177,98 +215,99 @@ def exact_search(pb: Problem, *, v_max: float, heuristic: bool | str = True,
         tgt, ks, lb = tgt[imp], ks[imp], lb[imp]
         # int16 buckets (capped: a capped edge is only evaluated early, which is safe) so
         # that numpy's stable sort is a radix sort
-        key = np.minimum(np.floor((lb + hst[tgt]) / BUCKET), KEY_CAP).astype(np.int16)
+        key = np.minimum(np.floor((lb + self.hst[tgt]) / BUCKET), KEY_CAP).astype(np.int16)
         if lo_key >= 0:
             sel = (key > lo_key).nonzero()[0]
             slot, tgt, ks, lb, key = slot[sel], tgt[sel], ks[sel], lb[sel], key[sel]
-        now_key = bucket_of(f_top) + 1
+        now_key = self.bucket_of(f_top) + 1
         now = key <= now_key
         if now.all():
-            relax(np.full(tgt.size, s, dtype=np.int64), tgt, ks, lb, (s // HS) * n + ks)
+            self.relax(np.full(tgt.size, s, dtype=np.int64), tgt, ks, lb, (s // HS) * n + ks)
             return
         nw = now.nonzero()[0]
         if nw.size:
-            relax(np.full(nw.size, s, dtype=np.int64), tgt[nw], ks[nw], lb[nw],
-                  (s // HS) * n + ks[nw])
-        h_key = bucket_of(f_top + HORIZON)
+            self.relax(np.full(nw.size, s, dtype=np.int64), tgt[nw], ks[nw], lb[nw],
+                       (s // HS) * n + ks[nw])
+        h_key = self.bucket_of(f_top + HORIZON)
         mid = (~now & (key <= h_key)).nonzero()[0]
         if mid.size:
             # one piece per expansion, filed under its least bucket; split when reached
             km = key[mid]
-            add(int(km.min()), (s, slot[mid].astype(slot_type), km))   # one source
+            self.add(int(km.min()), (s, slot[mid].astype(self.slot_type), km))  # one source
         if (key > h_key).any():
             q = h_key + 1
-            if q in markers:
-                markers[q].append((s, h_key))
+            if q in self.markers:
+                self.markers[q].append((s, h_key))
             else:
-                markers[q] = [(s, h_key)]
-                heapq.heappush(mheap, q)
+                self.markers[q] = [(s, h_key)]
+                heapq.heappush(self.mheap, q)
 
-    expanded = 0
-    found = -1
-    while True:
-        b = int(bmin.argmin())
-        f_top = float(bmin[b])
-        if mheap and mheap[0] * BUCKET <= f_top and (not dheap or mheap[0] <= dheap[0]):
-            for s_m, k_m in markers.pop(heapq.heappop(mheap)):
-                expand(s_m, f_top, k_m)
-            continue
-        if dheap and dheap[0] * BUCKET <= f_top:
-            parts = deferred.pop(heapq.heappop(dheap))
-            # a piece's source or bucket may be one number (see ``expand`` and below)
-            src = np.concatenate([p[0] if isinstance(p[0], np.ndarray)
-                                  else np.full(p[1].size, p[0], dtype=state_type)
-                                  for p in parts])
-            slot = np.concatenate([p[1] for p in parts])
-            key = np.concatenate([p[2] if isinstance(p[2], np.ndarray)
-                                  else np.full(p[1].size, p[2], dtype=np.int16)
-                                  for p in parts])
-            del parts   # the concatenations hold the edges now (bounded memory)
-            now = key <= bucket_of(f_top) + 1
-            if not now.all():
-                # the others go under their own buckets (at most ~HORIZON / BUCKET of
-                # them), ascending, each in the edges' order: what a stable sort by
-                # bucket gives, without its int64 permutation
-                for q in np.unique(key[~now]).tolist():
-                    sel = (key == q).nonzero()[0]
-                    add(int(q), (src[sel], slot[sel], int(q)))   # one bucket
-                keep = now.nonzero()[0]
-                src, slot = src[keep], slot[keep]
-            for i in range(0, src.size, RELAX_CHUNK):   # bounded temporaries
-                sc = src[i:i + RELAX_CHUNK].astype(np.int64)
-                fi = out_ptr[sc % HS] + slot[i:i + RELAX_CHUNK]
-                ks = flat_prim[fi]
-                relax(sc, sc + flat_sdelta[fi], ks, g[sc] + prim_cost[ks], (sc // HS) * n + ks)
-            continue
-        if f_top == np.inf:
-            break
-        row = fblock[b]
+    def marker_due(self, f_top: float) -> bool:
+        """Is a horizon marker due before the open list's next pop (and the deferred)?"""
+        m, d = self.mheap, self.dheap
+        return bool(m) and m[0] * BUCKET <= f_top and (not d or m[0] <= d[0])
+
+    def revisit_markers(self, f_top: float) -> None:
+        """Re-expand the states of the next marker for their edges beyond the horizon."""
+        for s_m, k_m in self.markers.pop(heapq.heappop(self.mheap)):
+            self.expand(s_m, f_top, k_m)
+
+    def relax_deferred(self, f_top: float) -> None:
+        """Take the next bucket of deferred edges: relax those up to F + BUCKET, file the
+        others under their own buckets."""
+        HS, n = self.HS, self.n
+        parts = self.deferred.pop(heapq.heappop(self.dheap))
+        # a piece's source or bucket may be one number (see ``expand`` and below)
+        src = np.concatenate([p[0] if isinstance(p[0], np.ndarray)
+                              else np.full(p[1].size, p[0], dtype=self.state_type)
+                              for p in parts])
+        slot = np.concatenate([p[1] for p in parts])
+        key = np.concatenate([p[2] if isinstance(p[2], np.ndarray)
+                              else np.full(p[1].size, p[2], dtype=np.int16)
+                              for p in parts])
+        del parts   # the concatenations hold the edges now (bounded memory)
+        now = key <= self.bucket_of(f_top) + 1
+        if not now.all():
+            # the others go under their own buckets (at most ~HORIZON / BUCKET of
+            # them), ascending, each in the edges' order: what a stable sort by
+            # bucket gives, without its int64 permutation
+            for q in np.unique(key[~now]).tolist():
+                sel = (key == q).nonzero()[0]
+                self.add(int(q), (src[sel], slot[sel], int(q)))   # one bucket
+            keep = now.nonzero()[0]
+            src, slot = src[keep], slot[keep]
+        for i in range(0, src.size, RELAX_CHUNK):   # bounded temporaries
+            sc = src[i:i + RELAX_CHUNK].astype(np.int64)
+            fi = self.out_ptr[sc % HS] + slot[i:i + RELAX_CHUNK]
+            ks = self.flat_prim[fi]
+            self.relax(sc, sc + self.flat_sdelta[fi], ks, self.g[sc] + self.prim_cost[ks],
+                       (sc // HS) * n + ks)
+
+    def pop(self, b: int) -> int:
+        """Close the open state of least f (in block b, that of the least block minimum)."""
+        row = self.fblock[b]
         j = int(row.argmin())
         s = b * BLOCK + j
         row[j] = np.inf
-        bmin[b] = row.min()
-        closed[s] = True
-        expanded += 1
-        if goal[s]:
-            found = s
-            break
-        if time_limit is not None and expanded % 512 == 0 \
-                and time.perf_counter() - t0 > time_limit:
-            break
-        expand(s, f_top, -1)
-    seconds = time.perf_counter() - t0
-    empty = np.zeros((0, 2), dtype=np.int64)
-    if found < 0:
-        return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64), math.inf,
-                            np.zeros((0, 3)), expanded, expanded, seconds, empty,
-                            evaluated=pb.edges.n_evaluated - ev0)
-    chain = [found]
-    prims = []
-    while par[chain[-1]] != -1:
-        prims.append(int(pprim[chain[-1]]))
-        chain.append(int(par[chain[-1]]))
-    cost = float(g[found])
-    return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
-                        np.array(prims[::-1], dtype=np.int64), cost,
-                        np.array([[expanded, seconds, cost]]), expanded, expanded, seconds,
-                        empty, evaluated=pb.edges.n_evaluated - ev0)
+        self.bmin[b] = row.min()
+        self.closed[s] = True
+        return s
+
+    def result(self, found: int, expanded: int, seconds: float,
+               evaluated: int) -> SearchResult:
+        """The chain of states and primitives to ``found`` (-1: none)."""
+        empty = np.zeros((0, 2), dtype=np.int64)
+        if found < 0:
+            return SearchResult(False, np.zeros(0, np.int64), np.zeros(0, np.int64),
+                                math.inf, np.zeros((0, 3)), expanded, expanded, seconds,
+                                empty, evaluated=evaluated)
+        chain = [found]
+        prims = []
+        while self.par[chain[-1]] != -1:
+            prims.append(int(self.pprim[chain[-1]]))
+            chain.append(int(self.par[chain[-1]]))
+        cost = float(self.g[found])
+        return SearchResult(True, np.array(chain[::-1], dtype=np.int64),
+                            np.array(prims[::-1], dtype=np.int64), cost,
+                            np.array([[expanded, seconds, cost]]), expanded, expanded,
+                            seconds, empty, evaluated=evaluated)
