@@ -1,4 +1,5 @@
-"""Peak memory of the global planner on the 6.2a map (SPEC 5: wheelchair DB <= 300 MB).
+"""Peak memory of the global planner on the 6.2a map (SPEC 5: wheelchair DB <= 300 MB;
+issue 20: thesis DB <= 1 GB; ``cold`` is also the first plan of a fresh clone).
 
 Each case runs in a fresh subprocess (so one case's memory never counts in another's):
 
@@ -184,14 +185,16 @@ def main() -> int:
               f"{w['cpu_s']:.1f} s", flush=True)
     for case in cases:
         r = run_case(case, args.database, args.iterations, trace=False)
-        print(f"{case}: peak RSS {r['peak_rss_mb']:.0f} MB, CPU {r['cpu_s']:.1f} s, cost "
+        print(f"{case}: peak RSS {r['peak_rss_mb']:.0f} MB, CPU {r['cpu_s']:.1f} s, wall "
+              f"{r['steps'][-1]['wall_s']:.1f} s, cost "
               f"{r['cost']:.4f}, path {r['path_digest']}", flush=True)
         for s in r["steps"]:
             print(f"  {s['step']:<14} peak {s['peak_rss_mb']:7.1f} MB  now {s['rss_mb']:7.1f} MB"
                   f" (anon {s['anon_mb']:6.1f}, file {s['file_mb']:5.1f})"
-                  f"  cpu {s['cpu_s']:6.2f} s", flush=True)
+                  f"  cpu {s['cpu_s']:6.2f} s  wall {s['wall_s']:6.2f} s", flush=True)
         out[f"{case}_peak_rss_mb"] = r["peak_rss_mb"]
         out[f"{case}_cpu_s"] = r["cpu_s"]
+        out[f"{case}_wall_s"] = r["steps"][-1]["wall_s"]
         out[f"{case}_cost"] = r["cost"]
         out[f"{case}_path_digest"] = r["path_digest"]
         out[f"{case}_steps"] = {s["step"]: s["peak_rss_mb"] for s in r["steps"]}
