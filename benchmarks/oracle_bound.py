@@ -1,0 +1,62 @@
+"""The oracle bound (issue 22): the achievable limit on a blind suite and each planner's gap.
+
+Runs ``hawheel bench SUITE --planners oracle,...`` (``run_suite``), prints the oracle's
+verdict counts, success (achievable limit) and upper bound, its search time per seed,
+each planner's success relative to it, the seeds the oracle solves and the MPC does not,
+and seeds a planner solved where the oracle says infeasible (must be none); then the
+wall time of the run and the oracle's projected time for 500 seeds on ``workers``
+processes (median search time x 500 / workers). Last line: one JSON object.
+
+    python benchmarks/oracle_bound.py [--suite circle_blind] [--seeds 100]
+                                      [--first-seed 10000] [--planners oracle,mpc,orca]
+                                      [--workers 2] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+
+from hawheel_core.bench.runner import run_suite
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--suite", default="circle_blind")
+    ap.add_argument("--seeds", type=int, default=100)
+    ap.add_argument("--first-seed", type=int, default=10000)
+    ap.add_argument("--planners", default="oracle,mpc,orca")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--out", default=None)
+    a = ap.parse_args()
+    planners = [p for p in a.planners.split(",") if p]
+    if "oracle" not in planners:
+        planners.insert(0, "oracle")
+    t0 = time.perf_counter()
+    res = run_suite(a.suite, range(a.first_seed, a.first_seed + a.seeds), planners,
+                    workers=a.workers, out=a.out, progress=True, plots=False)
+    wall = time.perf_counter() - t0
+    o = res["oracle"]
+    t = o["time_per_seed_s"]
+    print(res["table"].split("#### oracle bound")[-1])
+    load = os.getloadavg()[0]
+    proj = t["mean"] * 500 / max(1, a.workers)
+    print(f"run: {a.seeds} seeds {a.first_seed}..{a.first_seed + a.seeds - 1}, planners "
+          f"{','.join(planners)}, {a.workers} workers, {wall:.0f} s wall, load {load:.1f}; "
+          f"oracle search mean {t['mean']:.2f} s per seed -> 500 seeds ~{proj / 60:.1f} min "
+          f"on {a.workers} workers at this load")
+    out = {"suite": a.suite, "seeds": a.seeds, "first_seed": a.first_seed,
+           "oracle_success": o["success"], "upper_bound": o["upper_bound"],
+           "infeasible": len(o["infeasible"]), "undecided": len(o["undecided"]),
+           "oracle_s_median": t["median"], "oracle_s_mean": t["mean"], "oracle_s_max": t["max"],
+           "projected_500_seeds_min": proj / 60, "wall_s": wall, "load": load,
+           "planners": {p: {k: d[k] for k in ("success", "relative", "gap")}
+                        | {"beaten": len(d["beaten"]), "oracle_only": len(d["oracle_only"])}
+                        for p, d in o["planners"].items()}}
+    print(json.dumps(out))
+
+
+if __name__ == "__main__":
+    main()
