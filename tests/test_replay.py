@@ -60,6 +60,11 @@ def test_bag_round_trip_gives_the_live_tracks(live, tmp_path, ros):
             n_cmp += 1
     assert n_cmp > 4 * 40   # four people tracked through most of the run
     assert main(["validate", str(out / "replay.yaml")]) == 0
+    # the scenario replays the perceived people: one per live track, on their positions
+    wr = load_world(out / "replay.yaml")
+    assert len(wr.pedestrians) == len({int(i) for i in tr.track_ids[tr.track_ids >= 0]})
+    p0 = wr.pedestrians[0]
+    assert p0.behaviour == "replay" and p0.track is not None and len(p0.track.t) > 40
     assert not list(out.glob(".*"))
 
 
