@@ -3,13 +3,17 @@
 A 1000-step closed loop of its own (no simulator needed): the chair circles the
 corners of an 8 x 8 m square (intermediate waypoints, so it never stops) while 4,
 then 10, constant-velocity pedestrians cross it (a pedestrian leaving the 16 x 16 m
-area around it re-enters on the opposite side, out of the chair's way). Model
+area around it re-enters on the opposite side, out of the chair's way); then the
+"50-person" case: the chair circles a 6 x 6 m square in the middle of the recorded
+``univ`` scene's densest 200 s, among the replayed walkers (34-52 present at a time,
+median reported as ``peds50_people_median``; they ignore the chair). Model
 ``unicycle`` (default: ``T^-1``, saturation, exact integration) or ``particle``
-(P moves by u).
+(P moves by u; the 4 and 10 cases only).
 
 Prints median and p99 of the full step and of the solver alone [ms]; the last line
 is one JSON object with keys peds4_median_ms, peds4_p99_ms, peds10_median_ms,
-peds10_p99_ms, worst_ms, realtime_factor (0.2 s / median step, 10 pedestrians),
+peds10_p99_ms, peds50_median_ms, peds50_p99_ms (each case also the keys below), worst_ms,
+realtime_factor (0.2 s / median step, 10 pedestrians),
 infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, the
 process CPU time of a step (``*_cpu_*``: closer to an idle machine's wall time when
 the machine is shared), the solver's p99 and its iterations (``*_iters_p99``,
@@ -85,6 +89,63 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
             "setups": ws.setups, "waypoint": ws.waypoint_index, "setup_s": setup_s}
 
 
+def univ_frames(steps: int, tau: float, t_start: float | None = None
+                ) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Positions (m, 2) [m] and velocities (m, 2) [m/s] of the people present in recorded
+    ``univ`` frames, every ``tau`` from ``t_start`` (default: the densest window's start)."""
+    from hawheel_core import datasets
+
+    sc = datasets.load_scene("univ")
+    if t_start is None:
+        t_start = datasets.densest_window(sc, steps * tau)
+    tracks = datasets.tracks_in_window(sc, t_start, steps * tau + 2 * tau)
+    frames = []
+    for k in range(steps):
+        t = k * tau
+        pos, vel = [], []
+        for tr in tracks:
+            if tr.t[0] <= t and t + tau <= tr.t[-1]:
+                p0 = np.array([np.interp(t, tr.t, tr.xy[:, 0]), np.interp(t, tr.t, tr.xy[:, 1])])
+                p1 = np.array([np.interp(t + tau, tr.t, tr.xy[:, 0]),
+                               np.interp(t + tau, tr.t, tr.xy[:, 1])])
+                pos.append(p0)
+                vel.append((p1 - p0) / tau)
+        frames.append((np.array(pos).reshape(-1, 2), np.array(vel).reshape(-1, 2)))
+    return frames
+
+
+def run_univ(steps: int, params: MpcParams, settings: dict | None = None) -> dict:
+    """The chair circles a 6 x 6 m square in the middle of ``univ``'s densest minutes
+    among the recorded walkers (34-52 present at a time; they ignore the chair)."""
+    vp = VehicleParams()
+    frames = univ_frames(steps, params.tau)
+    c = np.array([7.5, 7.0])
+    corners = c + 3.0 * np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float)
+    wp = np.column_stack([np.tile(corners, (60, 1)), np.full(240, np.nan)])
+    t_setup = time.perf_counter()
+    ws = make_controller(params, vp, wp, solver_settings=settings)
+    setup_s = time.perf_counter() - t_setup
+    pose = np.array([corners[-1, 0], corners[-1, 1], 0.0])
+    step_ms, qp_ms, cpu_ms = np.zeros(steps), np.zeros(steps), np.zeros(steps)
+    iters, people = np.zeros(steps, dtype=int), np.zeros(steps, dtype=int)
+    failed = violation = 0
+    for k in range(steps):
+        ped, vel = frames[k]
+        people[k] = len(ped)
+        c0 = time.process_time()
+        out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
+        cpu_ms[k] = (time.process_time() - c0) * 1e3
+        step_ms[k], qp_ms[k], iters[k] = out.solve_ms, out.qp_ms, out.qp_iters
+        failed += out.status == STATUS_FAILED
+        violation += out.status == STATUS_VIOLATION
+        v, w = saturate_command(out.v, out.w, vp)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, params.tau)
+    return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "iters": iters,
+            "failed": failed, "violation": violation, "setups": ws.setups,
+            "waypoint": ws.waypoint_index, "setup_s": setup_s, "people": people}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=1000)
@@ -106,8 +167,13 @@ def main(argv: list[str] | None = None) -> int:
                     "settings": settings}
     worst = 0.0
     fails = viols = total = 0
-    for n in (4, 10):
-        r = run(n, args.steps, args.model, params, args.seed, settings)
+    for n in (4, 10, 50):
+        if n == 50:
+            r = run_univ(args.steps, params, settings)
+            result["peds50_people_median"] = float(np.median(r["people"]))
+            result["peds50_people_max"] = int(r["people"].max())
+        else:
+            r = run(n, args.steps, args.model, params, args.seed, settings)
         st, qp = r["step_ms"][1:], r["qp_ms"][1:]  # step 0 includes the cold start
         med, p99 = float(np.median(st)), float(np.percentile(st, 99))
         qmed, qp99 = float(np.median(qp)), float(np.percentile(qp, 99))

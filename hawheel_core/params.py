@@ -166,6 +166,10 @@ class MpcParams:
     (``mpc.passing``; prediction uncertainty: the hard row of step k keeps the footprint
     ``ped_growth k tau`` farther, capped as the footprint move is, ``mpc.footprint``);
     0: a fixed box. People without a passing decision keep the thesis's fixed box."""
+    personal_gap: float = 0.45
+    """Gap [m] the footprint prefers to keep from a person's box in the passing-side rows
+    (soft, the position slack s_pos gives it back at cost s_p; Hall's intimate zone
+    0.45 m); the hard row keeps the box (``mpc.passing``)."""
     proxemic_weight: float = 20.0
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""
@@ -174,11 +178,11 @@ class MpcParams:
     ``ped_growth``) can reach the chair's reachable footprint (C within ``v_max t``)
     within the horizon, at most ``max_people`` (earliest first; ``mpc.reach``);
     ``range`` all within ``obstacle_range`` (the thesis)."""
-    max_people: int = 16
+    max_people: int = 12
     """At most this many people enter the QP with ``people_filter: reach`` [-]."""
     density_radius: float = 2.0
     """Radius [m] about C in which people count towards the local density."""
-    density_speed: float = 0.08
+    density_speed: float = 0.05
     """Speed limit reduction [(m/s) per person] within ``density_radius`` beyond the
     first (0: no density adaptation); the limit never drops below ``density_v_min``."""
     density_v_min: float = 0.4

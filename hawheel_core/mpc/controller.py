@@ -588,6 +588,41 @@ def _cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np
     return y
 
 
+def _density_speed(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles) -> float:
+    """P's speed limit [m/s] for the local density (``mpc.density_speed``): ``v_max``
+    less ``density_speed`` per person beyond the first within ``density_radius`` of C,
+    at least ``density_v_min``."""
+    p = ws.params
+    if p.density_speed <= 0.0 or p.density_radius <= 0.0:
+        return p.v_max
+    pp = np.asarray(obs.ped_pos, float).reshape(-1, 2)
+    if len(pp) < 2:
+        return p.v_max
+    d = np.hypot(pp[:, 0] - pose[0], pp[:, 1] - pose[1])
+    n = int(np.count_nonzero(d <= p.density_radius))
+    if n < 2:
+        return p.v_max
+    return max(min(p.v_max, p.density_v_min), p.v_max - p.density_speed * (n - 1))
+
+
+def _capped_speed_rows(ws: ControllerWorkspace, u_sh: np.ndarray, terminal: bool,
+                       heading: float, v_cap: float) -> tuple:
+    """The speed rows with P's limit lowered to ``v_cap`` [m/s], ramped down from the last
+    command's speed by ``dv_max`` a step (the acceleration rows keep them feasible)."""
+    p = ws.params
+    coef, lo, hi = cons.speed_rows(p, u_sh, terminal, heading, ws.u_last)
+    n = int(p.speed_polygon_sides)
+    kk = n // 2 if n % 2 == 0 else n
+    now = float(np.hypot(*ws.u_last))
+    vlim = np.minimum(p.v_max, np.maximum(v_cap, now - p.dv_max * np.arange(1, p.horizon + 1)))
+    bound = vlim[:, None] * math.cos(math.pi / n)
+    hi, lo = hi.copy(), lo.copy()
+    hi[:, :kk] = np.minimum(hi[:, :kk], bound)
+    if n % 2 == 0:
+        lo[:, :kk] = np.maximum(lo[:, :kk], -bound)
+    return coef, lo, hi
+
+
 def _solve_qp(ws: ControllerWorkspace, speed: tuple | None,
               warm: tuple[np.ndarray, np.ndarray] | None = None) -> QpResult:
     """Update, warm start (``warm`` (x, y) of the last step if given, else the previous
@@ -665,8 +700,7 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     lo, hi = fp.heading_intervals(theta, vp.w_max * tau)
     reach = mrows.escape(N + 1, tau, p.a_max)
     growth = p.ped_growth * mrows.step_times(N, tau)
-    dl = p.dl_sl if p.soft_position else 0.0
-    dl_base = dl - p.ped_margin * math.cos(math.pi / p.ped_sides)
+    soft_gap = p.personal_gap if p.soft_position else 0.0
     clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
     corners = ws._corners if p.footprint == "rectangle" else np.zeros((1, 2))  # point: P
     ids = tuple(int(sindex[s]) for s in top)
@@ -691,8 +725,12 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
         for s, side in zip(top.tolist(), combo, strict=True):
             h, lim = mpass.side_rows(geom.centre[s], geom.offsets[s], g, frames[s], side,
                                      clearance)
-            out.append((h, *mpass.hard_moves(h, lim, xi0, glo, ghi, corners, reach, growth,
-                                            dl_base)))
+            # A standing person's position is certain and they are often where someone
+            # must pass close (a goal beside them): no growth, the smaller gap.
+            walking = math.hypot(*geom.velocity[s]) >= mpass.WALKING_MPS
+            out.append((h, *mpass.hard_moves(
+                h, lim, xi0, glo, ghi, corners, reach, growth if walking else 0.0 * growth,
+                soft_gap if walking else min(soft_gap, mpass.STANDING_GAP_M))))
         rows[combo] = out
         return out
 
@@ -745,14 +783,10 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
             warm_now[key] = (r.x, r.y)
         return ok
 
-    # The committed sides and one alternative per step (round robin); all of them when
-    # the committed sides became infeasible.
+    # The committed sides and one alternative per step (round robin: with K people each
+    # alternative is visited every 2^K - 1 steps).
     for i in order:
         solve(combos[i])
-    if not feas[0]:
-        for i in alts:
-            if combos[i] not in cands:
-                solve(combos[i])
     pick = mpass.choose(scores, feas, 0, p.passing_hysteresis, p.passing_hysteresis_abs)
     n_side = len(cands)
     if not feas[pick]:
@@ -919,7 +953,12 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         hp_h, hp_l = hp.h, hp.l
         inside_now = bool((hp.inside[:, 0] & geom.active).any())
     speed = None  # (coef, lo, hi) when built in this step
-    if p.speed_mode == "polygon":
+    v_cap = _density_speed(ws, pose, obstacles)
+    if v_cap < p.v_max and p.speed_mode == "polygon":
+        speed = _capped_speed_rows(ws, u_sh, terminal, float(pose[2]), v_cap)
+        st.set_speed_rows(*speed)
+        ws._speed_key = None  # rebuilt once the cap is lifted
+    elif p.speed_mode == "polygon":
         # The polygon rows depend on the terminal flag only, the reverse row on the
         # heading and the last command.
         key = (terminal,)

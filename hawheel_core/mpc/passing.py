@@ -19,8 +19,10 @@ chair's half width). Every step's row is the tangent of the box facing the guide
 ahead of the person it is nearly a front line, alongside them the side line, so the
 chair can only meet the person on the chosen side. The row then moves in by the
 footprint's swept support plus the prediction's growth ``ped_growth t`` (the person's
-box grows with the horizon; capped as ``mpc.footprint`` caps the footprint move) and
-keeps the soft tightening (``dl``). Side rows are only used where the chair fits beside
+box grows with the horizon; capped as ``mpc.footprint`` caps the footprint move); the
+soft tightening beyond it is ``personal_gap`` (the footprint's preferred gap from the
+box, Hall's intimate zone: proxemics as cost, the box as constraint). Side rows are only
+used where the chair fits beside
 the person (:func:`open_sides`); in a narrow passage the person keeps the controller's
 rows (one face per step, the box not grown). The
 other people keep the controller's rows.
@@ -51,6 +53,11 @@ from hawheel_core.mpc import footprint as fp
 from hawheel_core.params import PERSONAL_M
 
 LEFT, RIGHT = 1, -1
+#: A person at least this fast [m/s] is walking: their box grows over the horizon and the
+#: footprint prefers ``personal_gap``; a standing one keeps a fixed box and at most
+#: ``STANDING_GAP_M`` [m] (CrowdNav's discomfort distance).
+WALKING_MPS = 0.3
+STANDING_GAP_M = 0.2
 #: Label of the wait candidate in :attr:`Decision.sides`.
 WAIT = 0
 
@@ -151,14 +158,15 @@ def side_rows(centre: np.ndarray, offsets: np.ndarray, robot: np.ndarray, e_l: n
 
 def hard_moves(h: np.ndarray, lim: np.ndarray, xi0: np.ndarray, lo: np.ndarray,
                hi: np.ndarray, corners: np.ndarray, reach: np.ndarray, growth: np.ndarray,
-               dl_base: float) -> tuple[np.ndarray, np.ndarray]:
+               soft_gap: float) -> tuple[np.ndarray, np.ndarray]:
     """Limits (N+1,) moved in by the footprint's swept support plus the prediction's
     ``growth`` (N+1,) [m], capped at P's step-0 clearance plus ``reach``
-    (``mpc.footprint``), and the soft tightening (N,) of rows 1..N."""
+    (``mpc.footprint``), and the soft tightening (N,) of rows 1..N: ``soft_gap`` [m]
+    beyond the hard row, the gap the footprint prefers to keep from the box."""
     sigma = fp.support(h[None], lo, hi, corners)[0]
     clear0 = max(float(lim[0] - h[0] @ xi0), 0.0)
     lim = lim - np.minimum(sigma + growth, clear0 + reach)
-    return lim, np.maximum(dl_base - sigma[1:], 0.0)
+    return lim, np.full(len(lim) - 1, soft_gap)
 
 
 def open_sides(centre: np.ndarray, e_l: np.ndarray, segs: np.ndarray, need: float,

@@ -423,6 +423,7 @@ class MpcModel(_Model):
     passing_hysteresis: Num = Field(_MPC["passing_hysteresis"], ge=0, le=1)
     passing_hysteresis_abs: Num = Field(_MPC["passing_hysteresis_abs"], ge=0)
     ped_growth: Num = Field(_MPC["ped_growth"], ge=0)
+    personal_gap: Num = Field(_MPC["personal_gap"], ge=0)
     proxemic_weight: Num = Field(_MPC["proxemic_weight"], ge=0)
     people_filter: Literal["reach", "range"] = _MPC["people_filter"]
     max_people: Int = Field(_MPC["max_people"], ge=1)

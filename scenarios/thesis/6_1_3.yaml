@@ -16,5 +16,7 @@ robot:
   pose: [2, 2, 0.7854]
 goals:
   - [6, 6]
-mpc: {ped_side: 0.5, ped_sides: 4}
+# The thesis's local planner (one face per step, passing_people: 0): the thesis's ~0.5 m
+# safety distance to the virtual box; the passing-side rows keep 1.17 m (personal gap).
+mpc: {ped_side: 0.5, ped_sides: 4, passing_people: 0}
 sim: {duration: 30}

@@ -26,4 +26,8 @@ goals:
   - [4, 1.5]
   - [4, 8.5]
   - [6.5, 2]
+# The thesis's local planner (one face per step, passing_people: 0): with the passing-side
+# rows 6.1.5c has 0 violation steps (5 here) but takes 53 s (42 s) and the applied P
+# acceleration after the w_max saturation reaches 1.0 m/s^2 (0.70 m/s^2 here).
+mpc: {passing_people: 0}
 sim: {duration: 90}
