@@ -301,10 +301,12 @@ def _kind(r: random.Random, kinds: list[str]) -> str:
     return k
 
 
-def make_case(i: int, seed: int, root: Path) -> tuple[str, str, Path]:
+def make_case(i: int, seed: int, root: Path, only: str | None = None
+              ) -> tuple[str, str, Path]:
     """Write case i into its own folder; (generator/kind, file name, scenario path)."""
     r = random.Random(f"{seed}-{i}")
-    gens, weights = zip(*GENERATORS, strict=True)
+    gens, weights = zip(*[g for g in GENERATORS if only in (None, g[0].__name__[4:])],
+                        strict=True)
     gen = r.choices(gens, weights)[0]
     _KIND[0] = ""
     name, content, extra = gen(r)
@@ -432,6 +434,8 @@ def main() -> int:
                     help="CPU seconds after which a case is a hang")
     ap.add_argument("--hang-wall", type=float, default=30.0,
                     help="wall seconds after which a case is a hang (blocked reads)")
+    ap.add_argument("--only", default=None, help="one generator (mutation, limit, sizes, "
+                    "big, bytes, referenced, self)")
     ap.add_argument("--keep", default=None, help="write the cases here (default: a temp dir, "
                     "removed)")
     args = ap.parse_args()
@@ -448,7 +452,7 @@ def main() -> int:
     t_start = time.perf_counter()
     try:
         for i in range(args.cases):
-            gen, _, path = make_case(i, args.seed, root)
+            gen, _, path = make_case(i, args.seed, root, args.only)
             res = runner.run(path, args.hang, args.hang_wall)
             out = res["outcome"]
             counts[out] += 1
@@ -456,9 +460,9 @@ def main() -> int:
             if res.get("rss_mb", 0) > runner.peak_seen + 20:
                 rss_steps.append(f"case{i:05d} ({gen}): {res['rss_mb']:.0f} MB")
             runner.peak_seen = max(runner.peak_seen, res.get("rss_mb", 0))
-            if res["seconds"] > slowest[0]:
+            if out != "hang" and res["seconds"] > slowest[0]:
                 slowest = (res["seconds"], f"case{i:05d} ({gen})")
-            if res.get("cpu_s", 0.0) > slowest_cpu[0]:
+            if out != "hang" and res.get("cpu_s", 0.0) > slowest_cpu[0]:
                 slowest_cpu = (res["cpu_s"], f"case{i:05d} ({gen})")
             if out in ("traceback", "crash", "hang") and len(examples[out]) < 5:
                 examples[out].append(f"case{i:05d} ({gen}): {res.get('error', '')}")
@@ -494,8 +498,9 @@ def main() -> int:
         "cases": args.cases, "seed": args.seed, **counts,
         "refusals_not_naming_the_file": unnamed, "content_leaks": leaks,
         "problems": problems_total, "problems_naming_a_field": field_named,
-        "slowest_s": round(slowest[0], 3), "slowest_case": slowest[1],
-        "slowest_cpu_s": round(slowest_cpu[0], 3), "slowest_cpu_case": slowest_cpu[1],
+        "slowest_s_excluding_hangs": round(slowest[0], 3), "slowest_case": slowest[1],
+        "slowest_cpu_s_excluding_hangs": round(slowest_cpu[0], 3),
+        "slowest_cpu_case": slowest_cpu[1],
         "peak_rss_mb": round(runner.peak_rss, 1), "seconds": round(time.perf_counter() -
                                                                    t_start, 1),
         "load_avg_1min": round(load, 2),
@@ -504,7 +509,7 @@ def main() -> int:
           f"tracebacks {counts['traceback']}, crashes {counts['crash']}, hangs "
           f"{counts['hang']} (> {args.hang:g} s CPU or {args.hang_wall:g} s wall); "
           f"refusals not naming the file {unnamed}, "
-          f"content leaks {leaks}; slowest {slowest[0]:.2f} s wall ({slowest[1]}), "
+          f"content leaks {leaks}; slowest (not a hang) {slowest[0]:.2f} s wall ({slowest[1]}), "
           f"{slowest_cpu[0]:.2f} s CPU ({slowest_cpu[1]}); peak RSS "
           f"{runner.peak_rss:.0f} MB; load {load:.1f}")
     print(json.dumps(summary))
