@@ -283,256 +283,308 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     turns off the branch-and-bound pruning (see the module docstring). The iterations
     run compiled (``treekernel``, the same steps and results) unless ``compiled`` is
     False, ``on_iteration`` is given or the edge model has no compiled path (thesis
-    crowd cost)."""
+    crowd cost); else in ``_PyTree.run``, the Python reference."""
     t_start = time.perf_counter()
     ev0 = pb.edges.n_evaluated
     lat = pb.lat
-    HS = lat.hs
-    n = pb.edges.n
-    idx = pb.index
-    in_cost, in_sdelta, in_cdelta = idx.in_cost, idx.in_sdelta, idx.in_cdelta
-    out_cost, out_sdelta, out_prim = idx.out_cost, idx.out_sdelta, idx.out_prim
-    extra = pb.edges.extra
-    extra_one = pb.edges.extra_one
-    prim_cost = pb.edges.prim_cost
     gam = default_gamma(pb) if gamma is None else float(gamma)
-    in_top = [float(c[-1]) if c.size else -math.inf for c in in_cost]
-    out_top = [float(c[-1]) if c.size else -math.inf for c in out_cost]
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
     hgo, hcome = state_bounds(pb) if prune else (None, None)
     pool, keys = informed_pool(pb, hgo, hcome) if prune else (None, None)
     gnear, hnear = (near_floor(lat, pb.table, hcome), near_floor(lat, pb.table, hgo)) \
         if prune else (np.zeros(lat.n_pos), np.zeros(lat.n_pos))
-    node_of = np.full(lat.n_states, -1, dtype=np.int64)   # state -> tree node (-1: none)
-    state = np.zeros(nodes_max, dtype=np.int64)
-    cost = np.full(nodes_max, np.inf)
-    hnode = np.zeros(nodes_max)
-    stamp = np.zeros(nodes_max, dtype=np.int64)
-    seen = np.full(nodes_max, -1, dtype=np.int64)
-    parent = [-1] * nodes_max
-    eprim = [-1] * nodes_max
-    first_child = [-1] * nodes_max
-    next_sib = [-1] * nodes_max
-    prev_sib = [-1] * nodes_max
-    rewired_at = [math.inf] * nodes_max
-    goal_mask = pb.goal
-    goal_nodes = np.zeros(pb.goal_states.size + 1, dtype=np.int64)
-    n_goal = 0
-    node_of[pb.start] = 0
-    state[0] = pb.start
-    cost[0] = 0.0
-    hnode[0] = hgo[pb.start] if prune else 0.0
-    n_nodes = 1
-    tick = 1
-    if goal_mask[pb.start]:
-        goal_nodes[0] = 0
-        n_goal = 1
-    best = 0.0 if n_goal else math.inf
-    anytime: list[tuple[int, float, float]] = []
-    if n_goal:
-        anytime.append((0, 0.0, 0.0))
+    t = _PyTree(pb, nodes_max, gam, hgo, hcome, gnear, hnear)
     if compiled and on_iteration is None and pb.edges.kern is not None \
             and pb.edges.compiled:
         return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
-                             t_start, ev0, gam, nodes_max, hgo, node_of, state, cost,
-                             hnode, stamp, seen, goal_nodes, n_goal, best, anytime,
-                             pool, keys, gnear, hnear)
+                             t_start, ev0, gam, nodes_max, hgo, t.node_of, t.state, t.cost,
+                             t.hnode, t.stamp, t.seen, t.goal_nodes, t.n_goal, t.best,
+                             t.anytime, pool, keys, gnear, hnear)
+    return t.run(n_iter, rng, goal_bias, time_limit, progress, on_iteration, prune, pool,
+                 keys, t_start, ev0)
 
-    sseen = np.full(lat.n_states, -1, dtype=np.int64)   # a state's last failed look
 
-    def link(u: int, p: int) -> None:
-        nx = first_child[p]
-        next_sib[u] = nx
-        prev_sib[u] = -1
+class _PyTree:
+    """RRT* MP's tree as arrays and its steps in Python (the reference of
+    ``treekernel.run_chunk``): Sample (``run``), NearNodesToCome and FindBestParent
+    (``find_best_parent``), UpdateNew / UpdateExisting, Rewire (NearNodesToGo), BestTraj.
+    Built rooted at ``pb.start``."""
+
+    def __init__(self, pb: Problem, nodes_max: int, gam: float, hgo, hcome,
+                 gnear: np.ndarray, hnear: np.ndarray) -> None:
+        lat = pb.lat
+        self.pb, self.nodes_max, self.gam = pb, nodes_max, gam
+        self.hgo, self.hcome, self.gnear, self.hnear = hgo, hcome, gnear, hnear
+        self.HS, self.n = lat.hs, pb.edges.n
+        idx = pb.index
+        self.in_top = [float(c[-1]) if c.size else -math.inf for c in idx.in_cost]
+        self.node_of = np.full(lat.n_states, -1, dtype=np.int64)   # state -> node (-1: none)
+        self.state = np.zeros(nodes_max, dtype=np.int64)
+        self.cost = np.full(nodes_max, np.inf)
+        self.hnode = np.zeros(nodes_max)
+        self.stamp = np.zeros(nodes_max, dtype=np.int64)
+        self.seen = np.full(nodes_max, -1, dtype=np.int64)
+        self.parent = [-1] * nodes_max
+        self.eprim = [-1] * nodes_max
+        self.first_child = [-1] * nodes_max
+        self.next_sib = [-1] * nodes_max
+        self.prev_sib = [-1] * nodes_max
+        self.rewired_at = [math.inf] * nodes_max
+        self.goal_nodes = np.zeros(pb.goal_states.size + 1, dtype=np.int64)
+        self.n_goal = 0
+        self.node_of[pb.start] = 0
+        self.state[0] = pb.start
+        self.cost[0] = 0.0
+        self.hnode[0] = hgo[pb.start] if hgo is not None else 0.0
+        self.n_nodes = 1
+        self.tick = 1
+        if pb.goal[pb.start]:
+            self.goal_nodes[0] = 0
+            self.n_goal = 1
+        self.best = 0.0 if self.n_goal else math.inf
+        self.anytime: list[tuple[int, float, float]] = []
+        if self.n_goal:
+            self.anytime.append((0, 0.0, 0.0))
+        self.sseen: np.ndarray | None = None
+
+    def link(self, u: int, p: int) -> None:
+        nx = self.first_child[p]
+        self.next_sib[u] = nx
+        self.prev_sib[u] = -1
         if nx != -1:
-            prev_sib[nx] = u
-        first_child[p] = u
-        parent[u] = p
+            self.prev_sib[nx] = u
+        self.first_child[p] = u
+        self.parent[u] = p
 
-    def unlink(u: int) -> None:
-        p, pr, nx = parent[u], prev_sib[u], next_sib[u]
+    def unlink(self, u: int) -> None:
+        p, pr, nx = self.parent[u], self.prev_sib[u], self.next_sib[u]
         if pr != -1:
-            next_sib[pr] = nx
+            self.next_sib[pr] = nx
         else:
-            first_child[p] = nx
+            self.first_child[p] = nx
         if nx != -1:
-            prev_sib[nx] = pr
+            self.prev_sib[nx] = pr
 
-    def lower_subtree(u: int, delta: float, t: int) -> None:
+    def lower_subtree(self, u: int, delta: float, t: int) -> None:
+        """cost -= delta and stamp = t over u's subtree."""
         stack = [u]
         out = []
         while stack:
             x = stack.pop()
             out.append(x)
-            c = first_child[x]
+            c = self.first_child[x]
             while c != -1:
                 stack.append(c)
-                c = next_sib[c]
-        cost[out] -= delta
-        stamp[out] = t
+                c = self.next_sib[c]
+        self.cost[out] -= delta
+        self.stamp[out] = t
 
-    def rewire(u: int, d: float, limit: float) -> bool:
+    def rewire(self, u: int, d: float, limit: float) -> bool:
         """Re-parent the nodes reached more cheaply through u (NearNodesToGo(u));
         ``limit`` = the best goal cost (targets with cost + h >= it are not evaluated)."""
-        nonlocal tick
-        s = int(state[u])
+        pb, HS, cost = self.pb, self.HS, self.cost
+        idx = pb.index
+        s = int(self.state[u])
         g = s % HS
         cu = float(cost[u])
-        rewired_at[u] = cu
-        m = out_cost[g].size if d >= out_top[g] else int(out_cost[g].searchsorted(d, "right"))
+        self.rewired_at[u] = cu
+        oc = idx.out_cost[g]
+        m = oc.size if d >= (float(oc[-1]) if oc.size else -math.inf) \
+            else int(oc.searchsorted(d, "right"))
         if limit < math.inf:   # a target v has h(v) >= hnear: c_k >= limit - cu - hnear fails
-            m = min(m, int(out_cost[g].searchsorted(cut(limit - cu, float(hnear[s // HS])),
-                                                    "left")))
+            m = min(m, int(oc.searchsorted(cut(limit - cu, float(self.hnear[s // HS])),
+                                           "left")))
         if m == 0:
             return False
-        tn = node_of[s + out_sdelta[g][:m]]
+        tn = self.node_of[s + idx.out_sdelta[g][:m]]
         ok = (tn >= 0).nonzero()[0]
         if ok.size == 0:
             return False
         tn = tn[ok]
-        ks = out_prim[g][:m][ok]
-        lb = cu + prim_cost[ks]
+        ks = idx.out_prim[g][:m][ok]
+        lb = cu + pb.edges.prim_cost[ks]
         gap = cost[tn] - EPS
         if limit < math.inf:
-            gap = np.minimum(gap, limit - hnode[tn])
+            gap = np.minimum(gap, limit - self.hnode[tn])
         imp = (lb < gap).nonzero()[0]
         if imp.size == 0:
             return False
         tn = tn[imp]
         ks = ks[imp]
-        ec = lb[imp] + extra((s // HS) * n + ks)
+        ec = lb[imp] + pb.edges.extra((s // HS) * self.n + ks)
         imp = (ec < cost[tn] - EPS).nonzero()[0]
         changed = False
         for q in imp.tolist():
             v = int(tn[q])
             nc = float(ec[q])
             if nc < cost[v] - EPS:
-                unlink(v)
-                link(v, u)
-                eprim[v] = int(ks[q])
-                tick += 1
-                lower_subtree(v, cost[v] - nc, tick)
+                self.unlink(v)
+                self.link(v, u)
+                self.eprim[v] = int(ks[q])
+                self.tick += 1
+                self.lower_subtree(v, cost[v] - nc, self.tick)
                 changed = True
         return changed
 
-    block = 1024
-    samples = np.zeros(0, dtype=np.int64)
-    goal_at = None
-    d = cost_radius(n_nodes, gam)
-    d_n = n_nodes
-    it = 0
-    n_pruned = 0
-    for it in range(n_iter):
-        b = it % block
-        if b == 0:
-            if time_limit is not None and time.perf_counter() - t_start > time_limit:
-                break
-            if progress is not None:
-                progress(it / n_iter)
-            n_pool = informed_size(keys, sampling_limit(keys, best, it // block)) \
-                if keys is not None else 0
-            if keys is not None and n_pool == 0:
-                break   # no state can lower the best cost (or, before one, reach the goal)
-            if goal_bias > 0.0 and goal_at is None:   # once, not per block
-                goal_at = pool_index(pb.free_states if pool is None else pool,
-                                     pb.goal_states)
-            samples = sample_block(pb, rng, block, goal_bias, pool, n_pool, goal_at)
-        s = int(samples[b])
-        limit = best if prune else math.inf
-        hs_ = float(hgo[s]) if prune else 0.0
-        if prune and hcome[s] + hs_ >= limit:
-            # outside the informed set: no chain through s can beat the best goal cost
-            n_pruned += 1
-            if on_iteration is not None:
-                on_iteration({"cost": cost[:n_nodes], "parent": np.array(parent[:n_nodes]),
-                              "eprim": np.array(eprim[:n_nodes]), "state": state[:n_nodes],
-                              "best": best})
-            continue
-        if d_n != n_nodes:
-            d = cost_radius(n_nodes, gam)
-            d_n = n_nodes
+    def find_best_parent(self, s: int, u: int, d: float, limit: float,
+                         hs_: float) -> tuple[float, int, int] | None:
+        """NearNodesToCome(s) within the cost radius d and FindBestParent: (cost through
+        the best parent, parent node, primitive), or None when no candidate is below
+        the bound (u's cost, and ``limit - h(s)``); None too when there is no candidate
+        at all (then -1 for the node). Marks s's look (its stamp)."""
+        pb, HS, idx = self.pb, self.HS, self.pb.index
         g = s % HS
-        changed = False
-        if d >= in_top[g]:
-            sd, cd, ic = in_sdelta[g], in_cdelta[g], in_cost[g]
+        if d >= self.in_top[g]:
+            sd, cd, ic = idx.in_sdelta[g], idx.in_cdelta[g], idx.in_cost[g]
         else:
-            m = int(in_cost[g].searchsorted(d, "right"))
-            sd, cd, ic = in_sdelta[g][:m], in_cdelta[g][:m], in_cost[g][:m]
-        u = int(node_of[s])
-        if sd.size:
-            bound = float(cost[u]) - EPS if u >= 0 else math.inf
-            if limit < math.inf:
-                bound = min(bound, limit - hs_)
-            if bound < math.inf:
-                # a parent q costs >= g_lb(q) >= gnear: c_k >= bound - gnear is never below
-                mb = int(ic.searchsorted(cut(bound, float(gnear[s // HS])), "left"))
-                sd, cd, ic = sd[:mb], cd[:mb], ic[:mb]
-            nodes = node_of[s - sd]
-            if u >= 0:
-                # only candidates whose cost fell since u's last look can beat its parent
-                ok = (nodes >= 0).nonzero()[0]
-                ok = ok[stamp[nodes[ok]] > seen[u]]
-                seen[u] = tick
-            else:
-                # a state not in the tree: likewise since its last failed look
-                ok = (nodes >= 0).nonzero()[0]
-                ok = ok[stamp[nodes[ok]] > sseen[s]]
-                sseen[s] = tick
-            if ok.size:
-                nodes = nodes[ok]
-                lb = cost[nodes] + ic[ok]
-                c_new, j = lazy_min(lb, cd, extra, bound, extra_one, base=(s // HS) * n,
-                                    sel=ok)
-                if j >= 0:
-                    p = int(nodes[j])
-                    k = int(pb.index.in_prim[g][ok[j]])
-                    if u < 0:
-                        if n_nodes < nodes_max:
-                            u = n_nodes
-                            n_nodes += 1
-                            node_of[s] = u
-                            state[u] = s
-                            cost[u] = c_new
-                            hnode[u] = hs_
-                            tick += 1
-                            stamp[u] = tick
-                            seen[u] = tick
-                            eprim[u] = k
-                            link(u, p)
-                            if goal_mask[s]:
-                                goal_nodes[n_goal] = u
-                                n_goal += 1
-                            changed = True
-                            rewire(u, d, limit)
-                    else:
-                        unlink(u)
-                        link(u, p)
-                        eprim[u] = k
-                        tick += 1
-                        lower_subtree(u, cost[u] - c_new, tick)
-                        changed = True
-                        rewire(u, d, limit)
-                elif u >= 0 and cost[u] < rewired_at[u] - EPS:
-                    changed = rewire(u, d, limit)
-            elif u >= 0 and cost[u] < rewired_at[u] - EPS:
-                changed = rewire(u, d, limit)
-        if changed and n_goal:
-            c_best = float(cost[goal_nodes[:n_goal]].min())
-            if c_best < best:
-                best = c_best
-                anytime.append((it + 1, time.perf_counter() - t_start, best))
-        if on_iteration is not None:
-            on_iteration({"cost": cost[:n_nodes], "parent": np.array(parent[:n_nodes]),
-                          "eprim": np.array(eprim[:n_nodes]), "state": state[:n_nodes],
-                          "best": best})
-    else:
-        it = n_iter
-    iterations = it if it < n_iter else n_iter
-    if progress is not None:
-        progress(1.0)
-    seconds = time.perf_counter() - t_start
-    return _result(state, parent, eprim, cost, goal_nodes, n_nodes, n_goal, best, anytime,
-                   iterations, seconds, n_pruned, pb.edges.n_evaluated - ev0)
+            m = int(idx.in_cost[g].searchsorted(d, "right"))
+            sd, cd, ic = idx.in_sdelta[g][:m], idx.in_cdelta[g][:m], idx.in_cost[g][:m]
+        if not sd.size:
+            return None
+        cost = self.cost
+        bound = float(cost[u]) - EPS if u >= 0 else math.inf
+        if limit < math.inf:
+            bound = min(bound, limit - hs_)
+        if bound < math.inf:
+            # a parent q costs >= g_lb(q) >= gnear: c_k >= bound - gnear is never below
+            mb = int(ic.searchsorted(cut(bound, float(self.gnear[s // HS])), "left"))
+            sd, cd, ic = sd[:mb], cd[:mb], ic[:mb]
+        nodes = self.node_of[s - sd]
+        ok = (nodes >= 0).nonzero()[0]
+        if u >= 0:
+            # only candidates whose cost fell since u's last look can beat its parent
+            ok = ok[self.stamp[nodes[ok]] > self.seen[u]]
+            self.seen[u] = self.tick
+        else:
+            # a state not in the tree: likewise since its last failed look
+            ok = ok[self.stamp[nodes[ok]] > self.sseen[s]]
+            self.sseen[s] = self.tick
+        if not ok.size:
+            return None
+        nodes = nodes[ok]
+        lb = cost[nodes] + ic[ok]
+        c_new, j = lazy_min(lb, cd, pb.edges.extra, bound, pb.edges.extra_one,
+                            base=(s // HS) * self.n, sel=ok)
+        if j < 0:
+            return None
+        return c_new, int(nodes[j]), int(idx.in_prim[g][ok[j]])
+
+    def update_new(self, s: int, p: int, k: int, c_new: float, hs_: float) -> int:
+        """UpdateNew: add state s as a node under p by primitive k; returns the node."""
+        u = self.n_nodes
+        self.n_nodes += 1
+        self.node_of[s] = u
+        self.state[u] = s
+        self.cost[u] = c_new
+        self.hnode[u] = hs_
+        self.tick += 1
+        self.stamp[u] = self.tick
+        self.seen[u] = self.tick
+        self.eprim[u] = k
+        self.link(u, p)
+        if self.pb.goal[s]:
+            self.goal_nodes[self.n_goal] = u
+            self.n_goal += 1
+        return u
+
+    def update_existing(self, u: int, p: int, k: int, c_new: float) -> None:
+        """UpdateExisting: re-parent node u under p by primitive k, its subtree's costs
+        lowered by the same amount."""
+        self.unlink(u)
+        self.link(u, p)
+        self.eprim[u] = k
+        self.tick += 1
+        self.lower_subtree(u, self.cost[u] - c_new, self.tick)
+
+    def extend(self, s: int, d: float, limit: float, hs_: float) -> bool:
+        """One iteration's work on sample s: FindBestParent, UpdateNew or UpdateExisting
+        and Rewire (also from a node whose cost fell since its last Rewire); True when
+        the tree changed."""
+        u = int(self.node_of[s])
+        found = self.find_best_parent(s, u, d, limit, hs_)
+        if found is not None:
+            c_new, p, k = found
+            if u < 0:
+                if self.n_nodes < self.nodes_max:
+                    u = self.update_new(s, p, k, c_new, hs_)
+                    self.rewire(u, d, limit)
+                    return True
+                return False
+            self.update_existing(u, p, k, c_new)
+            self.rewire(u, d, limit)
+            return True
+        if u >= 0 and self.cost[u] < self.rewired_at[u] - EPS:
+            return self.rewire(u, d, limit)
+        return False
+
+    def best_traj(self, it: int, t_start: float) -> None:
+        """BestTraj: the cheapest goal node's cost, recorded when it fell."""
+        c_best = float(self.cost[self.goal_nodes[:self.n_goal]].min())
+        if c_best < self.best:
+            self.best = c_best
+            self.anytime.append((it + 1, time.perf_counter() - t_start, self.best))
+
+    def snapshot(self) -> dict:
+        n = self.n_nodes
+        return {"cost": self.cost[:n], "parent": np.array(self.parent[:n]),
+                "eprim": np.array(self.eprim[:n]), "state": self.state[:n], "best": self.best}
+
+    def run(self, n_iter: int, rng: np.random.Generator, goal_bias: float,
+            time_limit: float | None, progress, on_iteration, prune: bool,
+            pool: np.ndarray | None, keys: np.ndarray | None, t_start: float,
+            ev0: int) -> SearchResult:
+        """The iterations: Sample per block of 1024 (informed pool, see the module
+        docstring), the informed-set test, ``extend``, BestTraj."""
+        pb, hgo, hcome = self.pb, self.hgo, self.hcome
+        self.sseen = np.full(pb.lat.n_states, -1, dtype=np.int64)  # a state's last failed look
+        block = 1024
+        samples = np.zeros(0, dtype=np.int64)
+        goal_at = None
+        d = cost_radius(self.n_nodes, self.gam)
+        d_n = self.n_nodes
+        it = 0
+        n_pruned = 0
+        for it in range(n_iter):
+            b = it % block
+            if b == 0:
+                if time_limit is not None and time.perf_counter() - t_start > time_limit:
+                    break
+                if progress is not None:
+                    progress(it / n_iter)
+                n_pool = informed_size(keys, sampling_limit(keys, self.best, it // block)) \
+                    if keys is not None else 0
+                if keys is not None and n_pool == 0:
+                    break   # no state can lower the best cost (or, before one, reach the goal)
+                if goal_bias > 0.0 and goal_at is None:   # once, not per block
+                    goal_at = pool_index(pb.free_states if pool is None else pool,
+                                         pb.goal_states)
+                samples = sample_block(pb, rng, block, goal_bias, pool, n_pool, goal_at)
+            s = int(samples[b])
+            limit = self.best if prune else math.inf
+            hs_ = float(hgo[s]) if prune else 0.0
+            if prune and hcome[s] + hs_ >= limit:
+                # outside the informed set: no chain through s can beat the best goal cost
+                n_pruned += 1
+                if on_iteration is not None:
+                    on_iteration(self.snapshot())
+                continue
+            if d_n != self.n_nodes:
+                d = cost_radius(self.n_nodes, self.gam)
+                d_n = self.n_nodes
+            changed = self.extend(s, d, limit, hs_)
+            if changed and self.n_goal:
+                self.best_traj(it, t_start)
+            if on_iteration is not None:
+                on_iteration(self.snapshot())
+        else:
+            it = n_iter
+        iterations = it if it < n_iter else n_iter
+        if progress is not None:
+            progress(1.0)
+        seconds = time.perf_counter() - t_start
+        return _result(self.state, self.parent, self.eprim, self.cost, self.goal_nodes,
+                       self.n_nodes, self.n_goal, self.best, self.anytime, iterations,
+                       seconds, n_pruned, pb.edges.n_evaluated - ev0)
 
 
 def _result(state: np.ndarray, parent, eprim, cost: np.ndarray, goal_nodes, n_nodes: int,
