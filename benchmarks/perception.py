@@ -51,7 +51,6 @@ def open_loop(trace: object, world: object, noise: float, seed: int
     tau = float(world.mpc.tau)
     rng = np.random.default_rng(seed)
     out, cpu, frames = [], [], []
-    rmax = float(world.lidar.range_max)
     for k in range(len(trace.t)):
         p = trace.ped_pos[k]
         sc = lidar.scan(trace.pose[k], world.robot.vehicle, world.lidar, segs, p,
@@ -67,7 +66,7 @@ def open_loop(trace: object, world: object, noise: float, seed: int
         out.append((time.perf_counter() - t0) * 1e3)
         cpu.append((time.thread_time() - c0) * 1e3)
         tr = tracker.confirmed_tracks(st)
-        ok = np.all(np.isfinite(p), axis=1) & (np.hypot(*(p - trace.pose[k, :2]).T) <= rmax)
+        ok = mot.in_view(trace.pose[k], p, world)
         g = np.flatnonzero(ok)
         frames.append((g, p[g], trace.ped_vel[k][g], tr.ids, tr.pos, tr.vel))
     return out, cpu, mot.clear_mot(frames).as_dict()
@@ -79,7 +78,7 @@ def episode(suite: str, seed: int, noise: float) -> dict:
     scene = dataclasses.replace(scene, world=dataclasses.replace(scene.world, mpc=mpc))
     ep = run_episode(scene, "mpc", perception=True)
     w = scene.world
-    p = mot.perception_metrics(ep.trace, float(w.lidar.range_max))
+    p = mot.perception_metrics(ep.trace, w)
     ms, cpu, noisy = open_loop(ep.trace, w, noise, seed)
     return {"suite": suite, "seed": seed, "success": ep.outcome.value == "success",
             "collisions": len(ep.trace.contacts), **p, "ms": ms, "cpu_ms": cpu,

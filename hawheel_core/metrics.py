@@ -290,7 +290,7 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
     }
     if world.sim.perception:  # tracking quality against the ground truth (mot.py)
         from hawheel_core import mot
-        out["perception"] = mot.perception_metrics(trace, float(world.lidar.range_max))
+        out["perception"] = mot.perception_metrics(trace, world)
     return out
 
 

@@ -12,6 +12,9 @@ CLEAR-MOT (Bernardin and Stiefelhagen 2008), frame by frame with the match thres
 ``MOTA = 1 - (FN + FP + IDSW) / GT`` (GT: people present over all frames; None when no
 person was ever present), ``MOTP`` the mean distance of the matches [m]. Position and
 velocity RMSE are over the matches: ``sqrt(mean |p_h - p_o|^2)``, likewise for velocity.
+The ground truth of a run is the people in view at each step: within a unit's range and
+not behind a wall or fixed obstacle (``in_view``); people hidden by other people count
+(the tracker is to coast through that).
 """
 
 from __future__ import annotations
@@ -21,7 +24,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
+from hawheel_core import lidar
+from hawheel_core.params import BODY_RADIUS_M
 from hawheel_core.trace import Trace
+from hawheel_core.world import World
 
 #: Match threshold [m] of CLEAR-MOT (a body diameter; 0.1 .. 2).
 MATCH_DIST_M = 0.5
@@ -122,16 +128,37 @@ def clear_mot(frames: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray,
     return MotResult(gt, matches, fn, fp, idsw, dsum, psq, vsq)
 
 
-def trace_frames(trace: Trace, range_max: float) -> list[tuple[np.ndarray, ...]]:
-    """Frames of a run with perception: the people present within ``range_max`` [m] of
-    the chair (ground truth, index = id) against the confirmed tracks of each step."""
+def in_view(pose: np.ndarray, people: np.ndarray, world: World) -> np.ndarray:
+    """People (n, 2) a lidar unit could see at a chair pose but for other people: within
+    range of a unit and not behind a wall or fixed obstacle (the line to their centre is
+    clear), present (finite)."""
+    ok = np.all(np.isfinite(people), axis=1)
+    origin, _ = lidar.mount_poses(pose, world.robot.vehicle)
+    segs = lidar.walls_to_segments(tuple(world.map.walls))
+    obs = world.map.obstacles
+    fpos = np.array([o.position for o in obs], float).reshape(-1, 2)
+    frad = np.array([o.radius * np.cos(np.pi / max(o.n_sides, 3)) for o in obs], float)
+    seen = np.zeros(len(people), dtype=bool)
+    idx = np.flatnonzero(ok)
+    rmax = float(world.lidar.range_max)
+    for o in origin:
+        d = people[idx] - o
+        dist = np.hypot(d[:, 0], d[:, 1])
+        dirs = d / np.maximum(dist, 1e-9)[:, None]
+        hit = lidar.cast_rays(o[None], dirs, segs, fpos, frad, np.inf)
+        seen[idx] |= (dist <= rmax) & (hit >= dist - BODY_RADIUS_M)
+    return seen
+
+
+def trace_frames(trace: Trace, world: World) -> list[tuple[np.ndarray, ...]]:
+    """Frames of a run with perception: the people in view (``in_view``; ground truth,
+    index = id) against the confirmed tracks of each step."""
     frames = []
     pose = np.asarray(trace.pose)
     tid = np.asarray(trace.track_ids)
     for k in range(len(pose)):
         p, v = trace.ped_pos[k], trace.ped_vel[k]
-        ok = np.all(np.isfinite(p), axis=1)
-        ok &= np.hypot(p[:, 0] - pose[k, 0], p[:, 1] - pose[k, 1]) <= range_max
+        ok = in_view(pose[k], p, world)
         g = np.flatnonzero(ok)
         h = np.flatnonzero(tid[k] >= 0) if k < len(tid) else np.zeros(0, dtype=int)
         frames.append((g, p[g], v[g], tid[k][h] if len(h) else np.zeros(0, dtype=int),
@@ -140,9 +167,10 @@ def trace_frames(trace: Trace, range_max: float) -> list[tuple[np.ndarray, ...]]
     return frames
 
 
-def perception_metrics(trace: Trace, range_max: float) -> dict[str, float | int | None]:
+def perception_metrics(trace: Trace, world: World) -> dict[str, float | int | None]:
     """``hawheel run``'s ``perception`` object of a run with ``sim.perception``."""
-    return clear_mot(trace_frames(trace, range_max)).as_dict()
+    return clear_mot(trace_frames(trace, world)).as_dict()
 
 
-__all__ = ["MATCH_DIST_M", "MotResult", "clear_mot", "perception_metrics", "trace_frames"]
+__all__ = ["MATCH_DIST_M", "MotResult", "clear_mot", "in_view", "perception_metrics",
+           "trace_frames"]

@@ -15,10 +15,12 @@ State per track ``x = [px, py, vx, vy]`` with covariance P (4, 4). Between scans
 - **manage**: an unmatched detection starts a tentative track at rest with velocity
   std ``birth_vel_std``; a track is confirmed after ``confirm_m`` hits in its last
   ``confirm_n`` scans; a confirmed track coasts (predicted, its covariance growing)
-  for up to ``coast_s`` without a hit, a tentative one is dropped at its first miss
-  that makes M of N impossible. A coasting track whose predicted centre the scan saw
-  through (the beam at its bearing reaches ``see_through_m`` beyond it, so it is not
-  hidden) is dropped after ``visible_misses`` such scans.
+  for up to ``coast_s`` without a hit (``hidden_coast_s`` while a unit's beam towards its
+  predicted centre stops ``see_through_m`` short of it: someone nearer hides it), a
+  tentative one is dropped at its first miss that makes M of N impossible. A coasting
+  track whose predicted centre the scan saw through (the beam at its bearing reaches
+  ``see_through_m`` beyond it, so it is not hidden) is dropped after ``visible_misses``
+  such scans.
 """
 
 from __future__ import annotations
@@ -55,6 +57,9 @@ class TrackerParams:
     """A beam reaching this far [m] past a coasting centre saw it absent (0.1 .. 2)."""
     visible_misses: int = 2
     """Scans seen through after which a coasting track is dropped (1 .. 10)."""
+    hidden_coast_s: float = 4.0
+    """Longest coast [s] of a confirmed track while something nearer hides its predicted
+    centre from the units (0 .. 10; never shorter than ``coast_s``)."""
     max_speed: float = 2.5
     """Track speeds are clipped to this [m/s] (0.5 .. 5)."""
 
@@ -168,9 +173,16 @@ def _update(x: np.ndarray, p: np.ndarray, z: np.ndarray, r2: float
 
 def seen_through(pos: np.ndarray, scan: Scan, margin: float) -> np.ndarray:
     """Per centre (n, 2): some unit's beam towards it reaches ``margin`` beyond it."""
+    return _beam_test(pos, scan, margin)[0]
+
+
+def _beam_test(pos: np.ndarray, scan: Scan, margin: float) -> tuple[np.ndarray, np.ndarray]:
+    """Per centre (n, 2): (some unit's beam towards it reaches ``margin`` beyond it, some
+    unit's beam towards it stops ``margin`` short of it: hidden by something nearer)."""
     out = np.zeros(len(pos), dtype=bool)
+    short = np.zeros(len(pos), dtype=bool)
     if len(pos) == 0:
-        return out
+        return out, short
     for u in range(scan.origin.shape[0]):
         ang = scan.angles[u]
         d = pos - scan.origin[u]
@@ -182,7 +194,8 @@ def seen_through(pos: np.ndarray, scan: Scan, margin: float) -> np.ndarray:
         r = np.where(ok, scan.ranges[u][np.clip(i, 0, len(ang) - 1)], 0.0)
         r = np.where(np.isnan(r), 0.0, r)
         out |= ok & (r > dist + margin)
-    return out
+        short |= ok & (r < dist - margin)
+    return out, short
 
 
 def step(st: TrackerState, detections: np.ndarray, dt: float,
@@ -212,13 +225,17 @@ def step(st: TrackerState, detections: np.ndarray, dt: float,
     confirmed = st.confirmed | (nhits >= tp.confirm_m)
     since = np.where(hit, 0.0, st.since_hit)
     absent = np.zeros(n, dtype=np.int64)
+    hidden = np.zeros(n, dtype=bool)
     if scan is not None and n:
-        through = ~hit & seen_through(x[:, :2], scan, tp.see_through_m)
+        through, short = _beam_test(x[:, :2], scan, tp.see_through_m)
+        through &= ~hit
+        hidden = ~hit & short & ~through
         absent = np.where(through, st.seen_absent + 1, 0)
     age = st.age + 1
     # a tentative track must confirm within its first confirm_n scans
     can_confirm = nhits + np.maximum(tp.confirm_n - age, 0) >= tp.confirm_m
-    keep = np.where(confirmed, (since <= tp.coast_s + 1e-9) & (absent < tp.visible_misses),
+    coast = np.where(hidden, max(tp.hidden_coast_s, tp.coast_s), tp.coast_s)
+    keep = np.where(confirmed, (since <= coast + 1e-9) & (absent < tp.visible_misses),
                     hit | can_confirm)
     new = z[~used]
     nb = len(new)

@@ -71,3 +71,14 @@ def test_run_json_has_perception_figures():
     assert set(p) >= {"mota", "motp_m", "id_switches", "pos_rmse_m", "vel_rmse_mps"}
     assert p["gt"] > 0 and p["mota"] > 0.9 and p["id_switches"] == 0
     assert p["vel_rmse_mps"] < 0.2 and p["motp_m"] < 0.05
+
+
+def test_ground_truth_is_the_people_in_view():
+    from hawheel_core.scenario import load_world as lw
+    w = lw(Path(__file__).resolve().parents[1] / "scenarios" / "thesis" / "6_1_5b.yaml")
+    pose = np.array([1.5, 5.0, 0.0])             # corridor between walls y 3.55-3.75, 6.25-6.45
+    people = np.array([[4.0, 5.0], [4.0, 2.5], [4.0, 7.5], [13.0, 5.0], [np.nan, np.nan],
+                       [4.0, 3.95]])
+    # in the corridor: seen; behind either wall: not; beyond 10 m: not; absent: not;
+    # 0.2 m off the wall face: seen
+    assert mot.in_view(pose, people, w).tolist() == [True, False, False, False, False, True]

@@ -112,7 +112,7 @@ def run_job(job: Job) -> dict[str, Any]:
         rec.update(episode_metrics(ep))
         if job.perception and job.planner != "oracle":
             from hawheel_core import mot
-            rec.update(mot.perception_metrics(ep.trace, float(scene.world.lidar.range_max)))
+            rec.update(mot.perception_metrics(ep.trace, episode_world(scene, job.planner, True)))
         rec["contacts"] = contact_records(ep.trace)
         rec["error"] = 0.0
         tr = ep.trace
