@@ -8,8 +8,8 @@ targets of issue 7, and ends with one JSON line.
 Targets (MPC): seeing: success >= 0.99, no collision, mean time <= 14 s; ignoring:
 success >= 0.90, collisions <= 0.05; both: intimate-space time <= 1 %.
 
-    python benchmarks/nav_bench.py [--seeds 500] [--planners mpc,orca,sf,straight]
-                                   [--workers 2] [--out DIR]
+    python benchmarks/nav_bench.py [--seeds 500] [--first-seed 0]
+                                   [--planners mpc,orca,sf,straight] [--workers 2] [--out DIR]
 """
 
 from __future__ import annotations
@@ -57,6 +57,8 @@ def mpc_version() -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seeds", type=int, default=500)
+    ap.add_argument("--first-seed", type=int, default=0,
+                    help="first seed (judge on seeds nobody tuned on)")
     ap.add_argument("--planners", default="mpc,orca,sf,straight")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", default=None, help="also write each suite's reports under DIR/")
@@ -65,22 +67,26 @@ def main(argv: list[str] | None = None) -> int:
                     help="keep the MPC's QP wall-time cap (load-dependent results)")
     args = ap.parse_args(argv)
     planners = [p for p in args.planners.split(",") if p]
-    result: dict[str, object] = {"seeds": args.seeds, "humans": 5, "v_max": 0.7,
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    result: dict[str, object] = {"seeds": args.seeds, "first_seed": args.first_seed,
+                                 "humans": 5, "v_max": 0.7,
                                  "realtime": args.realtime, "mpc_version": mpc_version()}
     t0 = time.perf_counter()
     for cond, suite in CONDITIONS:
         out = f"{args.out}/{suite}" if args.out else None
-        res = run_suite(suite, args.seeds, planners, workers=args.workers, out=out,
+        res = run_suite(suite, seeds, planners, workers=args.workers, out=out,
                         progress=not args.quiet, plots=out is not None,
                         realtime=args.realtime)
-        print(f"\n== circle crossing, humans {cond} the chair ({args.seeds} seeds) ==")
+        print(f"\n== circle crossing, humans {cond} the chair (seeds {seeds[0]}-{seeds[-1]}) ==")
         print(f"{'planner':10s} {'success':>8s} {'collision':>9s} {'timeout':>8s} "
-              f"{'time [s]':>9s} {'intimate':>9s} {'p99 ms':>7s}")
+              f"{'time [s]':>9s} {'intimate':>9s} {'at fault':>8s} {'struck':>7s} "
+              f"{'jerk':>5s} {'p99 ms':>7s}")
         cond_out: dict[str, object] = {}
         for p, s in res["summary"].items():
             print(f"{p:10s} {s['success']:8.3f} {s['collision']:9.3f} {s['timeout']:8.3f} "
                   f"{s['time_to_goal_s']:9.2f} {100 * s['intimate_space_frac']:8.2f}% "
-                  f"{s['solve_ms_p99']:7.1f}")
+                  f"{s['collision_at_fault']:8.3f} {s['collision_struck']:7.3f} "
+                  f"{s['jerk_rms']:5.2f} {s['solve_ms_p99']:7.1f}")
             cond_out[p] = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                            for k, v in s.items()}
         if "mpc" in res["summary"]:

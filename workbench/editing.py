@@ -23,7 +23,7 @@ from workbench.store import ScenarioStore
 
 MODES = ("view", "add goal", "set start", "goal region", "draw wall", "draw crowd",
          "add pedestrian", "move pedestrian")
-BEHAVIOURS = ("constant", "social_force")
+BEHAVIOURS = ("constant", "social_force", "orca")
 PICK_RADIUS_M = 0.6
 #: Parameter fields: (section.field, label, hint).
 PARAMETERS = (
