@@ -5,7 +5,7 @@ verdict counts, success (achievable limit) and upper bound, its search time per 
 each planner's success relative to it, the seeds the oracle solves and the MPC does not,
 and seeds a planner solved where the oracle says infeasible (must be none); then the
 wall time of the run and the oracle's projected time for 500 seeds on ``workers``
-processes (median search time x 500 / workers). Last line: one JSON object.
+unshared cores (mean search CPU time x 500 / workers). Last line: one JSON object.
 
     python benchmarks/oracle_bound.py [--suite circle_blind] [--seeds 100]
                                       [--first-seed 10000] [--planners oracle,mpc,orca]
@@ -39,18 +39,19 @@ def main() -> None:
                     workers=a.workers, out=a.out, progress=True, plots=False)
     wall = time.perf_counter() - t0
     o = res["oracle"]
-    t = o["time_per_seed_s"]
+    t, c = o["time_per_seed_s"], o["cpu_per_seed_s"]
     print(res["table"].split("#### oracle bound")[-1])
     load = os.getloadavg()[0]
-    proj = t["mean"] * 500 / max(1, a.workers)
+    proj = c["mean"] * 500 / max(1, a.workers)  # CPU time: what an unshared core gives
     print(f"run: {a.seeds} seeds {a.first_seed}..{a.first_seed + a.seeds - 1}, planners "
           f"{','.join(planners)}, {a.workers} workers, {wall:.0f} s wall, load {load:.1f}; "
-          f"oracle search mean {t['mean']:.2f} s per seed -> 500 seeds ~{proj / 60:.1f} min "
-          f"on {a.workers} workers at this load")
+          f"oracle search wall mean {t['mean']:.2f} s, CPU mean {c['mean']:.2f} s per seed -> "
+          f"500 seeds ~{proj / 60:.1f} min on {a.workers} unshared cores")
     out = {"suite": a.suite, "seeds": a.seeds, "first_seed": a.first_seed,
            "oracle_success": o["success"], "upper_bound": o["upper_bound"],
            "infeasible": len(o["infeasible"]), "undecided": len(o["undecided"]),
            "oracle_s_median": t["median"], "oracle_s_mean": t["mean"], "oracle_s_max": t["max"],
+           "oracle_cpu_s_mean": c["mean"],
            "projected_500_seeds_min": proj / 60, "wall_s": wall, "load": load,
            "planners": {p: {k: d[k] for k in ("success", "relative", "gap")}
                         | {"beaten": len(d["beaten"]), "oracle_only": len(d["oracle_only"])}

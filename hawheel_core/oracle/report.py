@@ -29,6 +29,7 @@ def oracle_summary(records: list[dict[str, Any]]) -> dict[str, Any] | None:
     infeasible = sorted(s for s, v in status.items() if v == "infeasible")
     undecided = sorted(s for s, v in status.items() if v == "undecided")
     secs = np.array([r.get("oracle_s", math.nan) for r in orc.values()], dtype=float)
+    cpu = np.array([r.get("oracle_cpu_s", math.nan) for r in orc.values()], dtype=float)
     arrival = {s: orc[s].get("time_to_goal_s", math.nan) for s in solved}
     out: dict[str, Any] = {
         "seeds": n, "success": len(solved) / n, "upper_bound": (n - len(infeasible)) / n,
@@ -38,6 +39,7 @@ def oracle_summary(records: list[dict[str, Any]]) -> dict[str, Any] | None:
         "not_proven_fastest": sorted(s for s in solved if not orc[s].get("oracle_optimal", True)),
         "time_per_seed_s": {"median": _q(secs, 50), "mean": float(np.nanmean(secs)),
                             "p90": _q(secs, 90), "max": float(np.nanmax(secs))},
+        "cpu_per_seed_s": {"median": _q(cpu, 50), "mean": _mean(cpu), "max": _q(cpu, 100)},
         "arrival_s_mean": float(np.nanmean(list(arrival.values()))) if solved else math.nan,
         "planners": {},
     }
@@ -63,6 +65,11 @@ def oracle_summary(records: list[dict[str, Any]]) -> dict[str, Any] | None:
     return out
 
 
+def _mean(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.mean(x)) if len(x) else math.nan
+
+
 def _q(x: np.ndarray, q: float) -> float:
     x = x[np.isfinite(x)]
     return float(np.percentile(x, q)) if len(x) else math.nan
@@ -81,13 +88,14 @@ def _seeds(s: list[int], cap: int = 40) -> str:
 
 def oracle_markdown(summary: dict[str, Any], suite: str) -> str:
     """The bound as a markdown section of ``table.md``."""
-    t = summary["time_per_seed_s"]
+    t, c = summary["time_per_seed_s"], summary["cpu_per_seed_s"]
     lines = [f"#### oracle bound, suite {suite}", "",
              f"oracle: success {_pct(summary['success'])} (achievable limit, "
              f"{summary['solved']}/{summary['seeds']} seeds solved and replayed), upper "
              f"bound {_pct(summary['upper_bound'])} ({len(summary['infeasible'])} infeasible, "
-             f"{len(summary['undecided'])} undecided); search time per seed median "
-             f"{t['median']:.2f} s, mean {t['mean']:.2f} s, max {t['max']:.1f} s.", "",
+             f"{len(summary['undecided'])} undecided); search wall time per seed median "
+             f"{t['median']:.2f} s, mean {t['mean']:.2f} s, max {t['max']:.1f} s (CPU: "
+             f"median {c['median']:.2f} s, mean {c['mean']:.2f} s).", "",
              "| planner | success | relative to oracle | gap | oracle solves, planner not | "
              "solved where oracle says infeasible | mean time over oracle's (s) |",
              "|---|---|---|---|---|---|---|"]

@@ -100,6 +100,9 @@ class Verdict:
     A* ran out of budget, then the relaxed search when the lattice was exhausted)."""
     seconds: float
     """Wall time of the searches [s]."""
+    cpu_s: float = math.nan
+    """CPU time of this process during the searches [s] (load-independent, unlike
+    ``seconds`` on a shared machine)."""
 
 
 OUTCOME = {kernel.FOUND: "found", kernel.EXHAUSTED: "exhausted", kernel.BUDGET: "budget"}
@@ -204,7 +207,7 @@ def solve(scene: Scene, future: Future | None = None,
     same lattice looks for any solution (solved, not proven fastest). When A* exhausts
     the lattice, the relaxed search (``specs[2]``) decides infeasible or undecided.
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     future = future or people_future(scene)
     if max_nodes is not None:
         specs = tuple(replace(s, max_nodes=int(max_nodes)) for s in specs)  # type: ignore
@@ -228,4 +231,5 @@ def solve(scene: Scene, future: Future | None = None,
     arrival = len(cmd) * future.tau if status == "solved" else math.nan
     return Verdict(status=status, commands=cmd, poses=poses, arrival_s=arrival,
                    optimal=optimal, lower_bound_s=f_top, nodes=tuple(nodes),
-                   outcomes=tuple(outcomes), seconds=time.perf_counter() - t0)
+                   outcomes=tuple(outcomes), seconds=time.perf_counter() - t0,
+                   cpu_s=time.process_time() - c0)
