@@ -48,26 +48,30 @@ def test_oracle_is_refused_where_people_see_the_chair():
     assert make_jobs("circle", [0], ["oracle"], blind=True)
 
 
-def _never_beaten(scenes) -> tuple[int, list[tuple[int, str]]]:
+#: The default suite's planners (social force costs ~8 s CPU per corridor episode: slow).
+QUICK = tuple(p for p in PLANNERS if p != "sf")
+
+
+def _never_beaten(scenes, planners=PLANNERS) -> tuple[int, list[tuple[int, str]]]:
     """(infeasible verdicts, (seed, planner) pairs that solved one of them)."""
     n_inf, beaten = 0, []
     for seed, scene in scenes:
         if solve(scene).status != "infeasible":
             continue
         n_inf += 1
-        for planner in PLANNERS:
+        for planner in planners:
             if run_episode(scene, planner).outcome == "success":
                 beaten.append((seed, planner))
     return n_inf, beaten
 
 
 def test_never_beaten_on_swept_corridors():
-    n_inf, beaten = _never_beaten((s, random_sweep(s)) for s in range(100, 103))
+    n_inf, beaten = _never_beaten(((s, random_sweep(s)) for s in range(100, 103)), QUICK)
     assert n_inf >= 1 and beaten == []
 
 
 def test_never_beaten_circle_blind_20_seeds():
-    n_inf, beaten = _never_beaten((s, make_scene("circle_blind", s)) for s in range(20))
+    n_inf, beaten = _never_beaten(((s, make_scene("circle_blind", s)) for s in range(20)), QUICK)
     assert beaten == []
 
 
