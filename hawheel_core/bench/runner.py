@@ -155,6 +155,14 @@ def save_scene(scene: Any, planner: str, folder: Path, perception: bool = False)
     return str(path)
 
 
+def oracle_refusal(suite: str) -> str:
+    """Why the oracle cannot run on ``suite`` (its people see the chair), else ''."""
+    if SUITES[suite] == "replay" or not make_scene(suite, 0).see_robot:
+        return ""
+    return (f"oracle needs people who ignore the chair, and suite {suite!r} has people who "
+            "see it (use circle_blind, ethucy or --blind)")
+
+
 def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
               humans: str | None = None, time_limit: float | None = None,
               realtime: bool = False, blind: bool = False,
@@ -168,10 +176,8 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
     if bad or not planners:
         raise ValueError(f"unknown planner(s) {bad}; expected some of "
                          f"{', '.join(BENCH_PLANNERS)}")
-    if ("oracle" in planners and not blind and SUITES[suite] != "replay"
-            and make_scene(suite, 0).see_robot):
-        raise ValueError(f"planner oracle needs people who ignore the chair; suite {suite!r}'s "
-                         "see it (use circle_blind, ethucy or --blind)")
+    if "oracle" in planners and not blind and oracle_refusal(suite):
+        raise ValueError(oracle_refusal(suite))
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
     save = None if save_scenes is None else str(save_scenes)

@@ -57,6 +57,12 @@ def _run(args: argparse.Namespace) -> int:
     if bad or not planners:
         problems.append(f"--planners: unknown {', '.join(bad) or '(none)'}; "
                         f"expected some of {', '.join(PLANNERS)}")
+    if "oracle" in planners and args.suite in SUITES and not args.blind:
+        from hawheel_core.bench.runner import oracle_refusal
+
+        why = oracle_refusal(args.suite)
+        if why:
+            problems.append(f"--planners: {why}")
     if args.seeds < 1:
         problems.append("--seeds: must be at least 1")
     if args.time_limit is not None and not args.time_limit > 0:

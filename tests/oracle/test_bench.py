@@ -86,3 +86,14 @@ def test_never_beaten_circle_blind_200_seeds():
 def test_never_beaten_on_40_swept_corridors():
     n_inf, beaten = _never_beaten((s, random_sweep(s)) for s in range(200, 240))
     assert n_inf >= 5 and beaten == []
+
+
+def test_cli_names_the_option_when_people_see_the_chair(tmp_path, capsys):
+    from hawheel_core.cli import main
+
+    out = tmp_path / "res"
+    assert main(["bench", "circle", "--planners", "oracle", "--seeds", "1", "--quiet",
+                 "--out", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "--planners: oracle needs people who ignore the chair" in err
+    assert "Traceback" not in err and not out.exists()
