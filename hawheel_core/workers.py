@@ -17,6 +17,12 @@ from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from typing import Any
 
+#: Set once a pool was stopped by an exception: its manager thread may hold a lock the
+#: interrupt broke, and the interpreter's exit would wait on it for ever (seen with
+#: SIGTERM arriving inside ``submit``); the CLI then ends with ``os._exit`` after its
+#: clean-up (see ``cli.main``).
+STOPPED: list[bool] = []
+
 
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
@@ -46,9 +52,10 @@ def process_pool(max_workers: int | None = None, mp_context: Any = None
     try:
         yield ex
     except BaseException:
+        STOPPED.append(True)
         stop_pool(ex)
         raise
     ex.shutdown(wait=True)
 
 
-__all__ = ["process_pool", "stop_pool"]
+__all__ = ["STOPPED", "process_pool", "stop_pool"]

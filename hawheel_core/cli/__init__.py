@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import signal
 import sys
 import threading
@@ -68,6 +69,12 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt as exc:
         code, word = _EXIT[signal.SIGTERM if isinstance(exc, Terminated) else signal.SIGINT]
         print(f"\nhawheel {args.command}: {word}", file=sys.stderr)
+        from hawheel_core.workers import STOPPED
+
+        if STOPPED:  # an interrupted pool's threads may never join: end here (clean-up done)
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(code)
         return code
     finally:
         for s, h in previous.items():
