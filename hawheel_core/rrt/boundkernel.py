@@ -49,11 +49,74 @@ which round crowd costs, still never cost less than the bound.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
 from hawheel_core.jit import njit
 from hawheel_core.rrt.edgekernel import _one
+
+
+class Moves(NamedTuple):
+    """The move classes and their members (lifetime: the table and lattice;
+    ``bounds.move_classes``)."""
+
+    S: int
+    """Speeds per position (node = p S + v)."""
+    n_pos: int
+    cls_vs: np.ndarray
+    """(M,) start speed of each class."""
+    cls_ve: np.ndarray
+    """(M,) end speed of each class."""
+    cls_dpos: np.ndarray
+    """(M,) position offset of each class."""
+    cls_cmin: np.ndarray
+    """(M,) least member cost of each class."""
+    cls_gptr: np.ndarray
+    """(M + 1,) first heading group of each class."""
+    g_ptr: np.ndarray
+    """First member of each group (members cost-sorted)."""
+    mem_prim: np.ndarray
+    mem_cost: np.ndarray
+    ubox: np.ndarray
+    """(M, 4) SAT offsets of each class's union bounding box."""
+
+
+class Tiles(NamedTuple):
+    """The map's tile layers and floors (lifetime: the map; ``bounds.tile_layers``)."""
+
+    tpos: np.ndarray
+    tw: int
+    q: np.ndarray
+    """Least probability per tile."""
+    tocc: np.ndarray
+    """Occupied tiles."""
+    g_off: np.ndarray
+    g_dw: np.ndarray
+    """Tile offsets and dwell floors of each group."""
+    t_ab: np.ndarray
+    t_dw: np.ndarray
+    """Tiles and dwell of each representative."""
+
+
+class Query(NamedTuple):
+    """One crowd-aware search (lifetime: one call of ``crowd_dijkstra``)."""
+
+    sources: np.ndarray
+    reverse: bool
+    kept: np.ndarray
+    by_ptr: np.ndarray
+    by_cls: np.ndarray
+    """The classes leaving (or, reversed, entering) each speed, CSR."""
+    other: np.ndarray
+    """The other direction's distances (horizon)."""
+    track: int
+    kappa: float
+    n_exact: int
+    n_visit: int
+    wval: np.ndarray
+    """(n_pos M,) float32 known weights (shared by the searches of a map)."""
+    w_p: float
 
 
 @njit(cache=True, inline="always")
@@ -212,10 +275,12 @@ def _member_floor(tp, lim, cost, w_p, ab, dw, s, tw, q, tocc):
 
 
 @njit(cache=True, _nrt=False)   # no reference counting (see _crowd_loop)
-def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc,
-            cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox, t_ab, t_dw,
-            w_p, ek):
+def _weight(p, m, thr, M, gkey, order, qy, mv, tl, ek):
     """(w(p, m) if below thr else a lower bound >= thr, edges evaluated exactly)."""
+    n_exact, n_visit, wval, w_p = qy.n_exact, qy.n_visit, qy.wval, qy.w_p
+    tpos, tw, q, tocc, g_off, g_dw, t_ab, t_dw = tl
+    cls_cmin, cls_gptr, g_ptr = mv.cls_cmin, mv.cls_gptr, mv.g_ptr
+    mem_prim, mem_cost, ubox = mv.mem_prim, mv.mem_cost, mv.ubox
     i = p * M + m
     known = np.float64(wval[i])
     if known > 0.0:     # (never below the least cost: undo the rounding there)
@@ -303,17 +368,16 @@ def _weight(p, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q, tocc
 
 
 @njit(cache=True)
-def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, by_ptr,
-                   by_cls, other, horizon, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
-                   tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
-                   t_ab, t_dw, w_p, ek):
+def crowd_dijkstra(qy, horizon, mv, tl, ek):
     """``fixed_dijkstra`` with the per-(position, class) weights ``w(p, m)`` (module
-    docstring; the trailing arguments are ``EdgeModel.kern``), except that a move to t
+    docstring; ``qy`` Query, ``mv`` Moves, ``tl`` Tiles, ``ek`` the edge model's
+    ``EdgeKern``), except that a move to t
     relaxed at distance d with ``d + cls_cmin[m] + other[t] >= horizon`` keeps
     ``cls_cmin[m]`` (``bounds``' horizon); once node ``track`` is settled at distance
     D, horizon = min(horizon, kappa D). Returns (distances, edges evaluated exactly)."""
+    S, n_pos, cls_vs, cls_gptr, by_ptr = mv.S, mv.n_pos, mv.cls_vs, mv.cls_gptr, qy.by_ptr
     M = cls_vs.shape[0]
-    dist, done, hk, hv, size = _seed(sources, n_pos * S)
+    dist, done, hk, hv, size = _seed(qy.sources, n_pos * S)
     ngmax = 1
     for m in range(M):
         ngmax = max(ngmax, cls_gptr[m + 1] - cls_gptr[m])
@@ -336,21 +400,13 @@ def crowd_dijkstra(sources, reverse, kept, S, n_pos, cls_vs, cls_ve, cls_dpos, b
             hv2 = np.empty(2 * hk.shape[0] + deg, np.int64)
             hv2[:st[0]] = hv[:st[0]]
             hk, hv = hk2, hv2
-        if not _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_pos,
-                           cls_vs, cls_ve, cls_dpos, by_ptr,
-                           by_cls, other, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
-                           tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
-                           ubox, t_ab, t_dw, w_p, gkey, order, ek):
+        if not _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek):
             break
     return dist, st[1]
 
 
 @njit(cache=True, _nrt=False)
-def _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_pos, cls_vs,
-                cls_ve, cls_dpos, by_ptr,
-                by_cls, other, track, kappa, n_exact, n_visit, wval, tpos, tw, q,
-                tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost, ubox,
-                t_ab, t_dw, w_p, gkey, order, ek):
+def _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek):
     """``crowd_dijkstra``'s search loop, compiled without reference counting (numba's
     ``_nrt=False``: it allocates nothing; the heap comes from the caller, with room for
     ``deg`` more entries checked before each settled node). Called with ~50 arrays, an
@@ -359,6 +415,10 @@ def _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_po
     identical bounds). Returns False when the heap is empty (the search is over), True
     when it needs a larger heap (``st``: heap size and edges evaluated, ``hz``: the
     horizon, carried across calls)."""
+    reverse, kept, by_ptr, by_cls = qy.reverse, qy.kept, qy.by_ptr, qy.by_cls
+    other, track, kappa = qy.other, qy.track, qy.kappa
+    S, n_pos, cls_vs, cls_ve, cls_dpos = mv.S, mv.n_pos, mv.cls_vs, mv.cls_ve, mv.cls_dpos
+    cls_cmin = mv.cls_cmin
     M = cls_vs.shape[0]
     size = st[0]
     horizon = hz[0]
@@ -389,9 +449,7 @@ def _crowd_loop(st, hz, hk, hv, deg, dist, done, sources, reverse, kept, S, n_po
                 dist[t] = d + cls_cmin[m]
                 size = _push_fixed(hk, hv, size, dist[t], t)
                 continue
-            w, e = _weight(ps, m, thr, M, n_exact, n_visit, wval, gkey, order, tpos, tw, q,
-                           tocc, cls_cmin, cls_gptr, g_ptr, g_off, g_dw, mem_prim, mem_cost,
-                           ubox, t_ab, t_dw, w_p, ek)
+            w, e = _weight(ps, m, thr, M, gkey, order, qy, mv, tl, ek)
             evals += e
             nd = d + w
             if nd < dist[t]:

@@ -77,6 +77,9 @@ import numpy as np
 
 from hawheel_core.primitives.types import PrimitiveTable
 from hawheel_core.rrt.boundkernel import (
+    Moves,
+    Query,
+    Tiles,
     crowd_dijkstra,
     fixed_dijkstra,
     group_tiles,
@@ -380,13 +383,14 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
         other = fixed_dijkstra(np.array([s0], dtype=np.int64), False, kept, S, lat.n_pos,
                                mc.vs, mc.ve, mc.dpos, mc.fw[0], mc.fw[1], mc.cmin)
     horizon = np.inf
+    moves = Moves(S, lat.n_pos, mc.vs, mc.ve, mc.dpos, mc.cmin, mc.gptr, mc.g_ptr, mc.prim,
+                  mc.cost, ubox)
+    tiles = Tiles(tpos, tw, q, tocc, g_off, g_dw, t_ab, t_dw)
     for src, rev, out in sources:
         ptr, cls = mc.rv if rev else mc.fw
-        d, _ = crowd_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr, cls,
-                              other, horizon, s0 if rev else -1, HORIZON,
-                              EXACT_PER_MOVE, VISITS_PER_MOVE, wval, tpos, tw, q, tocc, mc.cmin,
-                              mc.gptr, mc.g_ptr, g_off, g_dw, mc.prim, mc.cost, ubox, t_ab,
-                              t_dw, float(edges.w_p), edges.kern)
+        qy = Query(src, rev, kept, ptr, cls, other, s0 if rev else -1, HORIZON,
+                   EXACT_PER_MOVE, VISITS_PER_MOVE, wval, float(edges.w_p))
+        d, _ = crowd_dijkstra(qy, horizon, moves, tiles, edges.kern)
         out.ravel()[:] = d * (1.0 - 1e-6)
         if rev:
             other = d

@@ -39,10 +39,11 @@ crowd map's informed set is 2.3x the binary map's on 6.2a). Scalars live in
 ``Tree.ist`` (n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and
 ``Tree.fst`` (best, d). ``run_chunk`` takes its arrays grouped by lifetime in named
 tuples (``Tree``, ``Pool``, ``Lists``, ``Space``, ``EdgeCache``, ``Scratch`` and the edge
-model's ``EdgeKern``), unpacked at its top. Edge costs come from ``edgekernel._one`` through the same float32 caches as
-``edges.EdgeModel.extra`` (``cache_kind`` 0 dense, 1 hash, 2 none), so the values are
-identical. An improvement of the best goal cost records its iteration and cost; the caller
-dates it by the clock read around the chunk, interpolated by iteration (no clock in the
+model's ``EdgeKern``), unpacked at its top. Edge costs come from ``edgekernel._one``
+through the same float32 caches as ``edges.EdgeModel.extra`` (``EdgeCache.kind`` 0
+dense, 1 hash, 2 none), so the values are identical. An improvement of the best goal
+cost records its iteration and cost; the caller dates it by the clock read around the
+chunk, interpolated by iteration (no clock in the
 kernel: a function with an ``objmode`` block cannot be cached, so it compiled again in
 every process).
 """
