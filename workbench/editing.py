@@ -11,6 +11,7 @@ z = 0: ``t = -o_z / d_z`` (rejected when the ray points away, t < 0).
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable, Sequence
 from typing import Any
 
@@ -246,6 +247,7 @@ class Editor:
             guard_choice(self.drag_sel, notify)
             self.drag_sel.on_update(lambda _e: self._show_vertex_handles())
             self._vertex_handles: list[Any] = []
+            self._handles_lock = threading.RLock()
             self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
             guard_choice(self.crowd_sel, notify)
             self.crowd_sel.on_update(self._crowd_selected)
@@ -321,23 +323,25 @@ class Editor:
     # --- vertex dragging (this tab's handles) --------------------------------------------
     def _show_vertex_handles(self) -> None:
         """A 2-D drag handle on each vertex of the chosen polygon (none for "-")."""
-        for h in self._vertex_handles:
-            h.remove()
-        self._vertex_handles = []
-        target = choice_value(self.drag_sel, "-")
-        if target in (None, "-"):
-            return
-        try:
-            pts = polygon_of(self.store.snapshot.data, target)
-        except (KeyError, IndexError, ValueError):
-            return
-        scene = self.renderer.scene
-        for k, (x, y) in enumerate(pts):
-            h = scene.add_transform_controls(
-                f"/edit/vertices/{k}", scale=0.6, active_axes=(True, True, False),
-                disable_rotations=True, depth_test=False, position=(float(x), float(y), 0.05))
-            h.on_update(lambda e, k=k, target=target: self._vertex_moved(e, target, k))
-            self._vertex_handles.append(h)
+        with self._handles_lock:  # option changes and scenario changes both rebuild
+            for h in self._vertex_handles:
+                h.remove()
+            self._vertex_handles = []
+            target = choice_value(self.drag_sel, "-")
+            if target in (None, "-"):
+                return
+            try:
+                pts = polygon_of(self.store.snapshot.data, target)
+            except (KeyError, IndexError, ValueError):
+                return
+            scene = self.renderer.scene
+            for k, (x, y) in enumerate(pts):
+                h = scene.add_transform_controls(
+                    f"/edit/vertices/{k}", scale=0.6, active_axes=(True, True, False),
+                    disable_rotations=True, depth_test=False,
+                    position=(float(x), float(y), 0.05))
+                h.on_update(lambda e, k=k, target=target: self._vertex_moved(e, target, k))
+                self._vertex_handles.append(h)
 
     def _vertex_moved(self, event: Any, target: str, k: int) -> None:
         if getattr(event, "phase", "end") != "end":
