@@ -78,6 +78,17 @@ def legend_markdown() -> str:
     return "  \n".join(rows)
 
 
+def grid_segments(bounds: np.ndarray, step: float) -> np.ndarray:
+    """Grid lines (N, 2, 3) every ``step`` metres over ``bounds``, on whole multiples."""
+    b = np.asarray(bounds, float)
+    xs = np.arange(np.ceil(b[0, 0] / step), np.floor(b[1, 0] / step) + 1) * step
+    ys = np.arange(np.ceil(b[0, 1] / step), np.floor(b[1, 1] / step) + 1) * step
+    z = 0.004
+    vert = [[[x, b[0, 1], z], [x, b[1, 1], z]] for x in xs]
+    horiz = [[[b[0, 0], y, z], [b[1, 0], y, z]] for y in ys]
+    return np.asarray(vert + horiz, np.float32).reshape(-1, 2, 3)
+
+
 def scale_bar_length(width_m: float) -> float:
     """A round length (1, 2 or 5 x 10^k m) near a fifth of ``width_m``."""
     target = max(width_m / 5.0, 1e-3)
@@ -309,11 +320,11 @@ class SceneRenderer:
     def _show_grid(self, world: World) -> None:
         """A 1 m grid (5 m sections) over the map bounds and a scale bar below them."""
         b = np.asarray(world.map.bounds, float)
-        size, c = b[1] - b[0], (b[0] + b[1]) / 2
-        self._replace("/grid/lines", lambda: self.scene.add_grid(
-            "/grid/lines", width=float(size[0]), height=float(size[1]), plane="xy", cell_size=1.0,
-            section_size=5.0, cell_color=(185, 185, 185), section_color=(120, 120, 120),
-            position=(float(c[0]), float(c[1]), 0.004), visible=not self.is_hidden("/grid")))
+        size = b[1] - b[0]
+        # Plain line segments (one node per weight): viser's shader grid costs a
+        # full-screen pass per frame in software WebGL.
+        self._segments("/grid/lines", grid_segments(b, 1.0), (200, 200, 200), 1.0)
+        self._segments("/grid/sections", grid_segments(b, 5.0), (130, 130, 130), 1.5)
         length = scale_bar_length(float(size[0]))
         x0, y0 = float(b[0, 0]), float(b[0, 1]) - 0.6
         bar = np.array([[[x0, y0, 0.02], [x0 + length, y0, 0.02]],

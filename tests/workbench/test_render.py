@@ -193,8 +193,10 @@ def test_grid_scale_bar_and_legend(rendered: tuple[RecordingScene, SceneRenderer
     from workbench.render import LEGEND, legend_markdown, scale_bar_length
 
     scene, _ = rendered
-    grid = scene.live["/grid/lines"]
-    assert grid.kwargs["width"] == 10.0 and grid.kwargs["cell_size"] == 1.0
+    lines = np.asarray(scene.live["/grid/lines"].points)
+    assert len(lines) == 2 * 11  # x and y = 0, 1, ..., 10 m across the 10 x 10 m map
+    assert np.allclose(sorted(set(lines[:11, 0, 0])), np.arange(11.0))
+    assert len(scene.live["/grid/sections"].points) == 2 * 3  # 0, 5, 10 m
     bar = scene.live["/grid/scale"].points
     assert np.isclose(bar[0, 1, 0] - bar[0, 0, 0], 2.0)  # 10 m map: a 2 m bar
     assert scene.live["/grid/scale_label"].args[0] == "2 m"
