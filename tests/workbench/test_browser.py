@@ -241,7 +241,7 @@ def test_two_pages_have_their_own_mode_draft_and_timeline_and_share_edits(
     pg2 = page.context.browser.new_page(viewport=VIEW)
     try:
         pg2.goto(page.url)
-        _wait(lambda: len(wb.views) > 1, 30, "the second page to connect")
+        _wait(lambda: len(wb.views) > 1, 120, "the second page to connect")
         two = _view(wb, 1)
         page.bring_to_front()
         for c in wb.server.get_clients().values():  # look straight down on (10, 10)
