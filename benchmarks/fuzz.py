@@ -124,7 +124,7 @@ def gen_sizes(r: random.Random) -> tuple:
         items = "".join(f"  - [{1 + i % 18}, 15]\n" for i in range(n))
         return "n.yaml", BASE.replace("goals:\n", "goals:\n" + items), {}
     if kind == "walls":
-        polys = [_circle(1000, 0.4, 1 + (i % 19), 1 + (i // 19) % 19) for i in range(31)]
+        polys = [_circle(1000, 0.4, 1 + (i % 19), 1 + (i // 19) % 19) for i in range(21)]
         items = "".join(f"    - {_yaml_list(p)}\n" for p in polys)
         return "n.yaml", BASE.replace("  walls:\n", "  walls:\n" + items), {}
     if kind == "grid":

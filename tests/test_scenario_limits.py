@@ -101,12 +101,12 @@ def test_vertices_per_polygon_and_in_total_bounded() -> None:
         validate_data(data)
     assert any(p.path == "map.walls[0]" and "at most 10000 items" in p.message
                for p in info.value.problems)
-    data["map"]["walls"] = [_circle(1000, 1.0, cx) for cx in np.linspace(-90, 40, 31)]
+    data["map"]["walls"] = [_circle(1000, 1.0, cx) for cx in np.linspace(-90, 40, 21)]
     with pytest.raises(ScenarioError) as info:
         validate_data(data)
     assert [str(p) for p in info.value.problems] == [
-        "<data>: map.walls: 31000 polygon vertices in walls and crowds; at most 30000"]
-    data["map"]["walls"] = data["map"]["walls"][:30]
+        "<data>: map.walls: 21000 polygon vertices in walls and crowds; at most 20000"]
+    data["map"]["walls"] = data["map"]["walls"][:20]
     validate_data(data)
 
 

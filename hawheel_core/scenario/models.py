@@ -75,7 +75,7 @@ MAX_POLYGON_SIDES = 64
 """mpc.speed_polygon_sides, mpc.ped_sides, map.obstacles[].n_sides [vertices]."""
 MAX_POLYGON_VERTICES = 10_000
 """Vertices of one wall or crowd polygon."""
-MAX_TOTAL_VERTICES = 30_000
+MAX_TOTAL_VERTICES = 20_000
 """Vertices of all walls and crowd polygons together."""
 MAX_POLYGONS = 10_000
 """map.walls, crowds [polygons]."""

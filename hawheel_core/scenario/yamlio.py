@@ -41,8 +41,8 @@ class Parsed:
 #: Deepest nesting of collections accepted (a scenario needs about 5).
 MAX_DEPTH = 100
 #: Most values (YAML nodes: numbers, strings, lists, mappings) in one file, counted while
-#: composing so a huge file stops early (30,000 wall vertices need 90,000).
-MAX_FILE_NODES = 100_000
+#: composing so a huge file stops early (20,000 wall vertices need 60,000).
+MAX_FILE_NODES = 75_000
 
 
 class _DepthLimit:
