@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 import msgspec
+import numpy as np
 import pytest
 import viser
 from websockets.exceptions import InvalidStatus
@@ -275,3 +276,28 @@ def test_cli_off_loopback_warns_and_prints_a_token_url(monkeypatch: pytest.Monke
     out, err = capsys.readouterr()
     assert "WARNING" in err and seen["host"] == "0.0.0.0" and seen["token"]
     assert f"?token={seen['token']}" in out
+
+
+def test_each_tab_has_its_own_playback_position_and_mode(served_tabs: Workbench) -> None:
+    """Per-tab view state with two raw clients: a seek or a click mode in one tab leaves
+    the other's alone; the run they play is the same (shared)."""
+    from tests.workbench.fakes import fake_trace
+
+    app = served_tabs
+    port = app.server.get_port()
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL]) as ws1, \
+            connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL]) as ws2:
+        _hello(ws1)
+        _hello(ws2)
+        _wait(lambda: len(app.views) == 2, 10, "two views")
+        one, two = app.all_views()
+        app.jobs.publish_trace(fake_trace(K=50), {}, app.store.snapshot.version)
+        assert one.playback.trace is two.playback.trace is app.jobs.trace
+        one.playback.seek(4.0)
+        assert one.playback.t == 4.0 and two.playback.t == 0.0
+        p1 = np.asarray(one.renderer.nodes["/chair"].position[:2])
+        p2 = np.asarray(two.renderer.nodes["/chair"].position[:2])
+        assert np.hypot(*(p1 - p2)) > 0.5  # each tab's chair where its own time puts it
+        _send(ws1, one.editor.mode._impl.uuid, "add goal")  # a mode picked in tab 1
+        _wait(lambda: one.editor.mode.value == "add goal", 5, "tab 1's mode")
+        assert two.editor.mode.value == "view"
