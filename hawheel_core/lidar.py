@@ -17,6 +17,12 @@ Ray casting, all beams at once. A beam ``o + t d`` (|d| = 1, t > 0) meets
 The range is the smallest t over all segments and discs; beams that hit nothing
 within ``range_max`` get range ``inf`` and hit point NaN.
 
+Candidates (:func:`scan`): the edges a unit's beams can reach come from a spatial index
+(``wall_index``: edges whose box meets the unit's range box, then those within
+``range_max``), and each edge is tested only against the beams within the angle it
+subtends at the unit (as discs are), so a map of thousands of edges costs about the
+beams' depth in edges, not beams x edges.
+
 Fixed obstacles are solid discs of the inscribed radius of their polygon
 (``radius cos(pi / n_sides)``), so every orientation of their virtual box covers them;
 the same body is used for collisions (``collision.py``).
@@ -30,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hawheel_core import wall_index
 from hawheel_core.geometry import distance_point_segment
 from hawheel_core.params import LidarParams, VehicleParams
 from hawheel_core.vehicle import footprint_corners
@@ -72,8 +79,18 @@ def mount_poses(pose: np.ndarray, vp: VehicleParams) -> tuple[np.ndarray, np.nda
     return origin, yaw
 
 
+def _ccw(p: np.ndarray) -> np.ndarray:
+    a = float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
+    return p[::-1] if a < 0.0 else p
+
+
 def walls_to_segments(polygons: tuple[np.ndarray, ...] | list[np.ndarray]) -> np.ndarray:
-    """Closed polygons -> their edges (S, 2, 2) [m] (start, end)."""
+    """Closed polygons -> their edges (S, 2, 2) [m] (start, end).
+
+    An edge that two polygons share with their interiors on either side (it appears
+    reversed once both are counter-clockwise, e.g. between two triangles of a traced
+    map) lies inside the walls' union: nothing outside can reach it, and it is dropped.
+    """
     segs = []
     for poly in polygons:
         p = np.asarray(poly, dtype=float).reshape(-1, 2)
@@ -82,10 +99,19 @@ def walls_to_segments(polygons: tuple[np.ndarray, ...] | list[np.ndarray]) -> np
         if len(p) == 2:  # an open wall: one segment
             segs.append(p[None])
             continue
+        p = _ccw(p)
         segs.append(np.stack([p, np.roll(p, -1, axis=0)], axis=1))
     if not segs:
         return np.zeros((0, 2, 2))
-    return np.concatenate(segs, axis=0)
+    out = np.concatenate(segs, axis=0)
+    if len(segs) > 1:
+        closed = np.ones(len(out), dtype=bool)
+        closed[np.cumsum([0] + [len(s) for s in segs[:-1]])[[len(s) == 1 for s in segs]]] = False
+        fwd = {tuple(e) for e in out[closed].reshape(-1, 4).tolist()}
+        rev = out[:, ::-1].reshape(-1, 4).tolist()
+        inner = np.array([c and tuple(r) in fwd for c, r in zip(closed, rev, strict=True)])
+        out = out[~inner]
+    return out
 
 
 def _cast_segments_one_origin(o: np.ndarray, dirs: np.ndarray, segments: np.ndarray
@@ -198,6 +224,53 @@ def _cast_discs_sorted(o: np.ndarray, yaw: float, off: np.ndarray, dirs: np.ndar
             np.minimum(best[lo:hi], t, out=best[lo:hi])
 
 
+def _fan_pairs(o: np.ndarray, yaw: float, off: np.ndarray, segs: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(segment, beam) index pairs: the beams (angles ``yaw + off``, off increasing) whose
+    direction lies within the angle each segment subtends at ``o`` (padded by 1e-9 rad),
+    the only beams that can meet it."""
+    rel = segs - o
+    ang = np.arctan2(rel[..., 1], rel[..., 0]) - yaw
+    ang = np.mod(ang + np.pi, 2.0 * np.pi) - np.pi  # (S, 2) in [-pi, pi)
+    lo, hi = ang.min(axis=1), ang.max(axis=1)
+    wrap = hi - lo > np.pi  # the short arc crosses +-pi: [hi, pi) and [-pi, lo]
+    pad = 1e-9
+    a0 = np.where(wrap, hi, lo) - pad
+    a1 = np.where(wrap, np.pi, hi) + pad
+    b1 = np.where(wrap, lo + pad, -np.inf)
+    i0 = np.searchsorted(off, a0, side="left")
+    i1 = np.searchsorted(off, a1, side="right")
+    j1 = np.searchsorted(off, b1, side="right")  # second range [0, j1) when wrapped
+    sid = np.concatenate([np.arange(len(segs)), np.arange(len(segs))])
+    first = np.concatenate([i0, np.zeros_like(j1)])
+    count = np.maximum(np.concatenate([i1 - i0, j1]), 0)
+    seg = np.repeat(sid, count)
+    beam = np.repeat(first - (np.cumsum(count) - count), count) + np.arange(int(count.sum()))
+    return seg, beam
+
+
+def _cast_segments_fan(o: np.ndarray, yaw: float, off: np.ndarray, dirs: np.ndarray,
+                       segs: np.ndarray, best: np.ndarray) -> None:
+    """Segments against one unit's fan of beams, each only against the beams of
+    :func:`_fan_pairs` (same t and s as :func:`_cast_segments_one_origin`)."""
+    if not len(segs):
+        return
+    seg, beam = _fan_pairs(o, yaw, off, segs)
+    ax = segs[seg, 0, 0] - o[0]
+    ay = segs[seg, 0, 1] - o[1]
+    ex = segs[seg, 1, 0] - segs[seg, 0, 0]
+    ey = segs[seg, 1, 1] - segs[seg, 0, 1]
+    tn = ax * ey - ay * ex
+    dx, dy = dirs[beam, 0], dirs[beam, 1]
+    den = dx * ey - dy * ex
+    sn = ax * dy - ay * dx
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = tn / den
+        s = sn / den
+    ok = (t > 0.0) & (s >= 0.0) & (s <= 1.0)
+    np.minimum.at(best, beam[ok], t[ok])
+
+
 def scan(pose: np.ndarray, vp: VehicleParams, lp: LidarParams, segments: np.ndarray,
          discs_c: np.ndarray, discs_r: np.ndarray) -> Scan:
     """Scan of both units at a chair pose against segments and discs (see module doc)."""
@@ -213,10 +286,11 @@ def scan(pose: np.ndarray, vp: VehicleParams, lp: LidarParams, segments: np.ndar
         cy, sy = np.cos(yaw[u]), np.sin(yaw[u])
         dirs = np.stack([cy * cs - sy * sn, sy * cs + cy * sn], axis=1)
         o = origin[u]
-        segs = segments
-        if len(segs):  # edges out of range cannot be hit
+        best = np.full(b, np.inf)
+        if len(segments):  # edges out of range cannot be hit (index, then exact)
+            segs = segments[wall_index.near(segments, o, lp.range_max)]
             segs = segs[distance_point_segment(o, segs[:, 0], segs[:, 1]) <= lp.range_max]
-        best = cast_rays(o[None, :], dirs, segs, np.zeros((0, 2)), np.zeros(0), np.inf)
+            _cast_segments_fan(o, float(yaw[u]), off, dirs, segs, best)
         _cast_discs_sorted(o, float(yaw[u]), off, dirs, dc, dr, best)
         best[best > lp.range_max] = np.inf
         ranges[u] = best

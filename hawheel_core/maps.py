@@ -9,11 +9,12 @@ Lookups outside the grid count as occupied (the map is a closed room).
 
 Layers built from a World (:func:`build_layered_map`):
 
-* occupancy: walls rasterised with :func:`geometry.rasterise_polygon` (a cell is
-  marked when its centre is inside or the wall boundary passes through it, so thin
-  walls survive); fixed obstacles as their virtual-box polygon (phi0 = 0); an
-  imported ROS layer OR-ed in, every occupied ROS cell marking each map cell its
-  area overlaps (conservative; identical grids copy one to one).
+* occupancy: walls (but those traced from the ROS layer: the layer itself is used)
+  rasterised with :func:`geometry.rasterise_polygon` (a cell is marked when its centre
+  is inside or the wall boundary passes through it, so thin walls survive); fixed
+  obstacles as their virtual-box polygon (phi0 = 0); an imported ROS layer OR-ed in,
+  every occupied ROS cell marking each map cell its area overlaps (conservative;
+  identical grids copy one to one).
 * probability: each crowd cluster marks the cells whose centre is inside its
   polygon (boundary inclusive) with its probability p_i; overlaps combine as
   ``1 - prod_i (1 - p_i)``.
@@ -243,7 +244,8 @@ def build_layered_map(world: World) -> LayeredMap:
     res = float(spec.resolution)
     origin, shape = grid_for_bounds(spec.bounds, res)
     occ = np.zeros(shape, dtype=bool)
-    for wall in spec.walls:
+    drawn = spec.walls[:len(spec.walls) - spec.traced_walls]  # traced ones: the ROS layer
+    for wall in drawn:
         occ |= rasterise_polygon(np.asarray(wall, float), origin, res, shape)
     for ob in spec.obstacles:
         box = virtual_box(np.asarray(ob.position, float), float(ob.radius), int(ob.n_sides), 0.0)

@@ -21,18 +21,63 @@ Decoding of a pixel value ``v`` with maximum ``M`` (255 for 8-bit images):
 Image row 0 is the top of the map (maximum y); the layer returned is flipped so
 that row 0 (iy = 0) is at the bottom, as in :class:`hawheel_core.maps.LayeredMap`.
 Images: PGM binary (P5, 8 or 16 bit) and ASCII (P2), read with numpy.
+
+Bad input: both files must be regular files (not a FIFO or a device: reading one could
+block or never end) of bounded size (``MAX_YAML_BYTES``; an image of at most
+``MAX_CELLS`` pixels, ``MAX_ASCII_CELLS`` for ASCII), checked before anything is read
+beyond the image header. Every error is a ValueError naming the file and the key or
+part at fault; messages never quote the files' content.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import stat
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import yaml
 
+from hawheel_core.fileio import FileError, read_regular_file
+
 MODES = ("trinary", "scale", "raw")
+#: Largest map YAML file read [bytes].
+MAX_YAML_BYTES = 1 << 16
+#: Largest image read [pixels] (4096 x 4096: a 205 x 205 m floor at 5 cm).
+MAX_CELLS = 1 << 24
+#: Largest ASCII (P2) image read [pixels] (its text is parsed token by token).
+MAX_ASCII_CELLS = 1 << 21
+#: Bytes read for a PGM header (magic, width, height, maxval and comments).
+_HEADER_BYTES = 4096
+
+
+def read_regular(path: Path, cap: int, what: str) -> bytes:
+    """At most ``cap`` bytes of a regular file (``fileio.read_regular_file``); ValueError
+    naming ``what`` and the file when it is missing, not a regular file (FIFO, device,
+    directory) or larger."""
+    try:
+        return read_regular_file(path, cap)
+    except FileError as exc:
+        raise ValueError(f"{path}: cannot read {what}: {exc.reason}") from None
+
+
+def _read_head(p: Path, n: int) -> bytes:
+    """The first ``n`` bytes of the regular file ``p`` (opened non-blocking: a FIFO or a
+    device is refused, never waited on)."""
+    try:
+        fd = os.open(p, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_NOCTTY", 0))
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot read map image: {exc.strerror or exc}") from None
+    try:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(f"{p}: cannot read map image: not a regular file")
+        return os.read(fd, n)
+    except OSError as exc:
+        raise ValueError(f"{p}: cannot read map image: {exc.strerror or exc}") from None
+    finally:
+        os.close(fd)
 
 
 def _tokens(data: bytes, count: int, start: int, where: Path) -> tuple[list[bytes], int]:
@@ -56,16 +101,11 @@ def _tokens(data: bytes, count: int, start: int, where: Path) -> tuple[list[byte
     return out, i
 
 
-def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
-    """Pixels (h, w) int (row 0 = top) and the maximum value of a P5 or P2 PGM file."""
-    p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise ValueError(f"{p}: cannot read map image ({exc.strerror or exc})") from None
+def _header(data: bytes, p: Path) -> tuple[bytes, int, int, int, int]:
+    """Magic, width, height, maxval and the offset after maxval of a PGM header."""
     magic = data[:2]
     if magic not in (b"P5", b"P2"):
-        raise ValueError(f"{p}: not a PGM image (magic {magic!r}; expected P5 or P2)")
+        raise ValueError(f"{p}: image is not a PGM file (expected magic P5 or P2)")
     (w_s, h_s, m_s), i = _tokens(data, 3, 2, p)
     try:
         w, h, maxval = int(w_s), int(h_s), int(m_s)
@@ -73,6 +113,21 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
         raise ValueError(f"{p}: bad PGM header (width, height, maxval)") from None
     if w <= 0 or h <= 0 or not 0 < maxval < 65536:
         raise ValueError(f"{p}: bad PGM size {w} x {h} or maxval {maxval}")
+    cap = MAX_CELLS if magic == b"P5" else MAX_ASCII_CELLS
+    if w * h > cap:
+        raise ValueError(f"{p}: image of {w} x {h} pixels is too large (at most {cap} pixels"
+                         f"{'' if magic == b'P5' else ' in an ASCII PGM'})")
+    return magic, w, h, maxval, i
+
+
+def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
+    """Pixels (h, w) int (row 0 = top) and the maximum value of a P5 or P2 PGM file."""
+    p = Path(path)
+    head = _read_head(p, _HEADER_BYTES)
+    magic, w, h, maxval, _ = _header(head, p)
+    per = (2 if maxval > 255 else 1) if magic == b"P5" else 6
+    data = read_regular(p, _HEADER_BYTES + per * w * h + 1024, "map image")
+    _, _, _, _, i = _header(data, p)
     if magic == b"P5":
         i += 1  # exactly one whitespace byte after maxval
         dtype = np.dtype(">u2") if maxval > 255 else np.dtype("u1")
@@ -80,7 +135,7 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
         raw = data[i : i + need]
         if len(raw) < need:
             raise ValueError(f"{p}: truncated PGM data ({len(raw)} of {need} bytes)")
-        img = np.frombuffer(raw, dtype=dtype).astype(np.int64).reshape(h, w)
+        img = np.frombuffer(raw, dtype=dtype).reshape(h, w)
     else:
         try:
             vals = np.array(data[i:].split(), dtype=np.int64)
@@ -89,8 +144,8 @@ def read_pgm(path: str | Path) -> tuple[np.ndarray, int]:
         if vals.size < w * h:
             raise ValueError(f"{p}: truncated PGM data ({vals.size} of {w * h} pixels)")
         img = vals[: w * h].reshape(h, w)
-    if img.size and img.max() > maxval:
-        raise ValueError(f"{p}: pixel value {int(img.max())} above maxval {maxval}")
+    if img.size and int(img.max()) > maxval:
+        raise ValueError(f"{p}: a pixel value is above maxval {maxval}")
     return img, maxval
 
 
@@ -118,8 +173,23 @@ def _number(meta: dict[str, Any], key: str, where: Path, default: float | None =
         return default
     val = meta[key]
     if isinstance(val, bool) or not isinstance(val, int | float) or not math.isfinite(val):
-        raise ValueError(f"{where}: {key} must be a number, got {val!r}")
+        raise ValueError(f"{where}: {key} must be a finite number")
     return float(val)
+
+
+def _meta(yp: Path) -> dict[str, Any]:
+    data = read_regular(yp, MAX_YAML_BYTES, "ROS map file")
+    try:
+        meta = yaml.safe_load(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise ValueError(f"{yp}: not a text (UTF-8) YAML file") from None
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1}" if mark is not None else ""
+        raise ValueError(f"{yp}: not valid YAML{at}") from None
+    if not isinstance(meta, dict):
+        raise ValueError(f"{yp}: a ROS map YAML must be a mapping of keys")
+    return meta
 
 
 def load_ros_map(yaml_path: str | Path,
@@ -128,40 +198,31 @@ def load_ros_map(yaml_path: str | Path,
     resolution [m]) of a ROS map_server YAML file and its image.
     """
     yp = Path(yaml_path)
-    try:
-        text = yp.read_text()
-    except OSError as exc:
-        raise ValueError(f"{yp}: cannot read ROS map file ({exc.strerror or exc})") from None
-    try:
-        meta = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"{yp}: not valid YAML ({exc})") from None
-    if not isinstance(meta, dict):
-        raise ValueError(f"{yp}: a ROS map YAML must be a mapping of keys")
+    meta = _meta(yp)
     image = meta.get("image")
     if not isinstance(image, str) or not image:
-        raise ValueError(f"{yp}: missing or bad key 'image'")
+        raise ValueError(f"{yp}: missing key 'image' (the map image's path)"
+                         if image is None else f"{yp}: image must be a file path")
     res = _number(meta, "resolution", yp)
     if res <= 0.0:
-        raise ValueError(f"{yp}: resolution must be positive, got {res}")
+        raise ValueError(f"{yp}: resolution must be positive [m/cell]")
     origin = meta.get("origin")
     if (not isinstance(origin, list | tuple) or len(origin) not in (2, 3)
             or not all(isinstance(o, int | float) and not isinstance(o, bool)
                        and math.isfinite(o) for o in origin)):
-        raise ValueError(f"{yp}: origin must be [x, y, yaw] numbers, got {origin!r}")
+        raise ValueError(f"{yp}: origin must be [x, y, yaw] (finite numbers)")
     if len(origin) == 3 and abs(float(origin[2])) > 1e-12:
-        raise ValueError(f"{yp}: rotated maps (origin yaw {origin[2]}) are not supported")
+        raise ValueError(f"{yp}: rotated maps (origin yaw != 0) are not supported")
     negate = meta.get("negate", 0)
     if negate not in (0, 1, True, False):
-        raise ValueError(f"{yp}: negate must be 0 or 1, got {negate!r}")
+        raise ValueError(f"{yp}: negate must be 0 or 1")
     occ_t = _number(meta, "occupied_thresh", yp, 0.65)
     free_t = _number(meta, "free_thresh", yp, 0.196)
     if not 0.0 <= free_t <= occ_t <= 1.0:
-        raise ValueError(f"{yp}: need 0 <= free_thresh <= occupied_thresh <= 1, "
-                         f"got {free_t} and {occ_t}")
+        raise ValueError(f"{yp}: need 0 <= free_thresh <= occupied_thresh <= 1")
     mode = meta.get("mode", "trinary")
     if mode not in MODES:
-        raise ValueError(f"{yp}: mode must be one of {', '.join(MODES)}, got {mode!r}")
+        raise ValueError(f"{yp}: mode must be one of {', '.join(MODES)}")
     ip = Path(image).expanduser()
     ip = ip if ip.is_absolute() else yp.parent / ip
     if ip.suffix.lower() not in (".pgm", ".pnm", ""):

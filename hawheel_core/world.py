@@ -105,6 +105,9 @@ class MapSpec:
     """World position (2,) [m] of cell (0, 0)'s corner of the imported layer."""
     ros_resolution: float | None = None
     """Cell size [m] of the imported layer."""
+    traced_walls: int = 0
+    """How many of ``walls`` (the last ones) were traced from ``ros_occupancy``
+    (``wall_trace``): the layered map takes the layer itself for them."""
 
 
 @dataclass(frozen=True)

@@ -61,7 +61,7 @@ def test_file_loads_converts_and_round_trips(path: Path, tmp_path: Path) -> None
     assert isinstance(world, World)
     assert world.name == s.name
     assert len(world.pedestrians) == len(s.pedestrians)
-    assert len(world.map.walls) == len(s.map.walls)
+    assert len(world.map.walls) - world.map.traced_walls == len(s.map.walls)
     # dump -> parse gives an equal model, and dumping again gives the same text
     text = dump_scenario(s)
     again = parse_scenario(text)

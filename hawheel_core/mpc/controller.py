@@ -72,7 +72,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hawheel_core import collision, geometry
+from hawheel_core import collision, geometry, wall_index
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import passing as mpass
@@ -475,10 +475,16 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     walls = ws._walls
     assert walls is not None
     fast = p.footprint == "rectangle" and ws.compiled_rows
-    if fast and len(walls.vertices):
-        widx = rk.select_walls(walls.vertices, xi0, float(p.wall_range), int(p.max_walls))
+    # Candidates within wall_range's box from the spatial index, in index order: the
+    # same choice as over all pieces.
+    near = wall_index.near(walls.vertices, xi0, p.wall_range) if len(walls.vertices) else []
+    if fast and len(near):
+        widx = near[rk.select_walls(walls.vertices[near], xi0, float(p.wall_range),
+                                    int(p.max_walls))]
     else:
-        widx = cons.select_walls(walls, xi0, p.wall_range, p.max_walls)
+        sub = cons.PreparedWalls(walls.vertices[near], walls.centre[near], walls.source[near])
+        widx = np.asarray(near, np.int64)[cons.select_walls(sub, xi0, p.wall_range,
+                                                            p.max_walls)]
     grow = False
     if len(keep) > ws.max_obstacles and ws.max_obstacles < _MAX_SLOTS:
         ws.max_obstacles = min(_MAX_SLOTS, max(2 * ws.max_obstacles, len(keep)))

@@ -1,7 +1,9 @@
 """The one conversion from the validated pydantic models to the frozen core World.
 
 Also resolves the files a scenario refers to: recorded pedestrian tracks
-(``replay``) and an imported ROS map. A replay ``file`` without a path
+(``replay``) and an imported ROS map, whose non-free cells are traced into wall
+polygons (``wall_trace``, cached) appended to ``walls`` so that every part of the loop
+sees them. A replay ``file`` without a path
 separator names a CSV in the pedestrian data directory (``$HAWHEEL_PEDESTRIAN_DATA``,
 else ``<repo>/assets/pedestrians``); otherwise it is a path relative to
 the scenario's directory. Replay transform: ``xy' = R(rotation) xy + offset``,
@@ -16,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hawheel_core import crowd, geometry, maps
+from hawheel_core import crowd, geometry, maps, wall_trace
 from hawheel_core.fileio import FileError, read_regular_file
 from hawheel_core.params import (
     GlobalPlannerParams,
@@ -125,6 +127,18 @@ def _ros_layer(path: Path) -> tuple[np.ndarray, np.ndarray, float]:
     return np.asarray(occ, bool), np.asarray(origin, float), float(res)
 
 
+def _check_ros_extent(occ: np.ndarray, origin: np.ndarray, res: float, bounds: np.ndarray,
+                      path: Path) -> None:
+    """ValueError when the map (origin, size) does not overlap the scenario's bounds."""
+    lo = origin
+    hi = origin + res * np.array([occ.shape[1], occ.shape[0]], float)
+    if np.any(hi <= bounds[0]) or np.any(lo >= bounds[1]):
+        raise ValueError(
+            f"{path}: origin puts the map at [{lo[0]:g}, {hi[0]:g}] x [{lo[1]:g}, {hi[1]:g}] m, "
+            f"outside the scenario's map.bounds [{bounds[0, 0]:g}, {bounds[1, 0]:g}] x "
+            f"[{bounds[0, 1]:g}, {bounds[1, 1]:g}] m")
+
+
 def _crowd_probability(polygon: np.ndarray, counts: list[int]) -> float:
     area = abs(geometry.polygon_area(polygon))
     return float(crowd.cluster_probability(np.asarray(counts, float), area))
@@ -141,14 +155,21 @@ def convert(s: Scenario, base_dir: Path) -> World:
         try:
             read_regular_file(p, MAX_ROS_YAML_BYTES)  # no FIFO, device or huge file
             ros = _ros_layer(p)
+            _check_ros_extent(*ros, np.asarray(s.map.bounds, float), p)
         except FileError as exc:
+            ros = (None, None, None)
             findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
         except (OSError, ValueError, KeyError, TypeError) as exc:
+            ros = (None, None, None)
             findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
+    walls = tuple(np.asarray(w, float) for w in s.map.walls)
+    traced: tuple[np.ndarray, ...] = ()
+    if ros[0] is not None:
+        traced = wall_trace.traced_walls(ros[0], ros[1], ros[2]).pieces
     mapspec = MapSpec(
         bounds=np.asarray(s.map.bounds, float),
         resolution=s.map.resolution,
-        walls=tuple(np.asarray(w, float) for w in s.map.walls),
+        walls=walls + traced, traced_walls=len(traced),
         obstacles=tuple(
             FixedObstacle(position=np.asarray(o.position, float), radius=o.radius,
                           n_sides=o.n_sides)

@@ -1,0 +1,144 @@
+"""Real ROS map benchmark (issue 16) on Nav2's depot map (``scenarios/maps/depot.yaml``).
+
+Prints: the import time (ROS map read + tracing into wall polygons without the cache,
+i.e. a first import, and a whole scenario load with the cache), the traced polygon,
+ring-edge, convex-piece and boundary-edge counts, the lattice optimum (exact search) and
+its time, RRT* time to within 1 % of that optimum over ``--seeds`` seeds from
+``--first-seed`` (each a ``--budget`` s run), and the MPC step time (median / p99 of
+``Trace.solve_ms`` past the first 5 steps) of the planned and tracked run on depot
+against the default 20 x 20 m building's. Targets: import <= 2 s, within 1 % in <= 5 s,
+MPC p99 <= 1.5 x the building's. Load average before and after (shared machine). The
+last line is one JSON object.
+
+    python benchmarks/realmap.py [--seeds 3] [--first-seed 0] [--budget 10] [--no-mpc]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from hawheel_core import api, lidar, wall_trace  # noqa: E402
+from hawheel_core.maps import build_layered_map  # noqa: E402
+from hawheel_core.primitives.database import load_database  # noqa: E402
+from hawheel_core.primitives.footprint import swept_cells  # noqa: E402
+from hawheel_core.ros_map import load_ros_map  # noqa: E402
+from hawheel_core.rrt.exact import exact_search  # noqa: E402
+from hawheel_core.rrt.problem import build_problem  # noqa: E402
+from hawheel_core.rrt.rrt_star import rrt_star  # noqa: E402
+from hawheel_core.scenario import load_world  # noqa: E402
+
+DEPOT = ROOT / "scenarios" / "maps" / "depot.yaml"
+BUILDING = ROOT / "scenarios" / "default.yaml"
+
+
+def _load() -> str:
+    a = os.getloadavg()
+    return f"{a[0]:.2f} {a[1]:.2f} {a[2]:.2f}"
+
+
+def _step_ms(trace) -> tuple[float, float, int]:
+    ms = np.asarray(trace.solve_ms, float)[5:]
+    ms = ms[np.isfinite(ms)]
+    return float(np.median(ms)), float(np.percentile(ms, 99)), int(len(ms))
+
+
+def _import(world) -> dict:
+    yaml_path = DEPOT.parent / "../../assets/maps/depot.yaml"
+    t0 = time.perf_counter()
+    occ, origin, res = load_ros_map(yaml_path)
+    t1 = time.perf_counter()
+    tw = wall_trace.traced_walls(occ, origin, res, cache=False)
+    t2 = time.perf_counter()
+    load_world(DEPOT)
+    t3 = time.perf_counter()
+    segs = lidar.walls_to_segments(world.map.walls)
+    return {"grid": list(occ.shape), "read_s": t1 - t0, "trace_s": t2 - t1,
+            "import_s": t2 - t0, "scenario_load_cached_s": t3 - t2,
+            "polygons": tw.n_polygons, "ring_edges": tw.n_edges, "pieces": len(tw.pieces),
+            "boundary_edges": int(len(segs))}
+
+
+def _planner(world, seeds: list[int], budget: float) -> dict:
+    gp = world.global_planner
+    db = load_database(gp.database)
+    layers = build_layered_map(world)
+    swept = swept_cells(db, float(layers.resolution), world.robot.vehicle)
+    t0 = time.perf_counter()
+    pb = build_problem(world.map.bounds, layers, db, swept, world.robot.vehicle,
+                       world.robot.pose, gp.start_speed, gp.goal_region, w_p=gp.w_p,
+                       crowd_cost=gp.crowd_cost, n_sigma=gp.n_sigma)
+    t_build = time.perf_counter() - t0
+    ex = exact_search(pb, v_max=float(db.grid.v_max))
+    print(f"lattice {pb.lat.nx} x {pb.lat.ny}, problem build {t_build:.1f} s; exact optimum "
+          f"{ex.cost:.3f} in {ex.seconds:.2f} s", flush=True)
+    rows = []
+    for seed in seeds:
+        pb.edges.clear_cache()
+        r = rrt_star(pb, 10**12, np.random.default_rng(seed), time_limit=budget)
+        hit = r.anytime[r.anytime[:, 2] <= 1.01 * ex.cost + 1e-9] if r.anytime.size else []
+        row = {"seed": seed, "cost": r.cost, "iterations": r.iterations,
+               "first_solution_s": float(r.anytime[0, 1]) if len(r.anytime) else None,
+               "within_1pct_s": float(hit[0, 1]) if len(hit) else None}
+        rows.append(row)
+        print(json.dumps(row), flush=True)
+    w1 = [r["within_1pct_s"] for r in rows]
+    return {"problem_build_s": t_build, "exact_cost": ex.cost, "exact_s": ex.seconds,
+            "rrt_within_1pct_s": w1,
+            "rrt_within_1pct_s_median": (statistics.median(w1) if all(x is not None for x in w1)
+                                         else None),
+            "rrt_runs": rows}
+
+
+def _mpc(world, name: str) -> dict:
+    t0 = time.perf_counter()
+    trace = api.run_pipeline(world)
+    m = api.run_metrics(trace, world)
+    med, p99, n = _step_ms(trace)
+    out = {"steps": n, "step_ms_median": med, "step_ms_p99": p99, "reached": bool(trace.reached),
+           "collisions": m["collisions"], "min_wall_distance_m": m["min_wall_distance_m"],
+           "run_s": time.perf_counter() - t0}
+    print(f"{name}: {json.dumps(out)}", flush=True)
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--budget", type=float, default=10.0, help="seconds per RRT* run")
+    ap.add_argument("--no-mpc", action="store_true", help="skip the closed-loop runs")
+    args = ap.parse_args()
+    print(f"load average before: {_load()} on {os.cpu_count()} cores", flush=True)
+    world = load_world(DEPOT)
+    out: dict = {"scenario": str(DEPOT.relative_to(ROOT)), "load_before": _load()}
+    out["import"] = _import(world)
+    print(json.dumps(out["import"]), flush=True)
+    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    out["planner"] = _planner(world, seeds, args.budget)
+    if not args.no_mpc:
+        out["mpc_depot"] = _mpc(world, "depot")
+        out["mpc_building"] = _mpc(load_world(BUILDING), "building")
+        out["mpc_p99_ratio"] = out["mpc_depot"]["step_ms_p99"] / out["mpc_building"]["step_ms_p99"]
+    w1 = out["planner"]["rrt_within_1pct_s_median"]
+    out["targets"] = {"import_le_2s": out["import"]["import_s"] <= 2.0,
+                      "within_1pct_le_5s": w1 is not None and w1 <= 5.0,
+                      "mpc_p99_le_1_5x": (None if args.no_mpc else out["mpc_p99_ratio"] <= 1.5)}
+    out["load_after"] = _load()
+    print(f"load average after: {out['load_after']}", flush=True)
+    print(json.dumps(out))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
