@@ -79,37 +79,41 @@ def mount_poses(pose: np.ndarray, vp: VehicleParams) -> tuple[np.ndarray, np.nda
     return origin, yaw
 
 
-def _ccw(p: np.ndarray) -> np.ndarray:
-    a = float(np.sum(p[:, 0] * np.roll(p[:, 1], -1) - np.roll(p[:, 0], -1) * p[:, 1]))
-    return p[::-1] if a < 0.0 else p
-
-
 def walls_to_segments(polygons: tuple[np.ndarray, ...] | list[np.ndarray]) -> np.ndarray:
-    """Closed polygons -> their edges (S, 2, 2) [m] (start, end).
+    """Closed polygons -> their edges (S, 2, 2) [m] (start, end), in polygon order.
 
     An edge that two polygons share with their interiors on either side (it appears
     reversed once both are counter-clockwise, e.g. between two triangles of a traced
     map) lies inside the walls' union: nothing outside can reach it, and it is dropped.
+    Polygons of equal vertex count are handled together (a traced map has thousands).
     """
-    segs = []
-    for poly in polygons:
-        p = np.asarray(poly, dtype=float).reshape(-1, 2)
-        if len(p) < 2:
-            continue
-        if len(p) == 2:  # an open wall: one segment
-            segs.append(p[None])
-            continue
-        p = _ccw(p)
-        segs.append(np.stack([p, np.roll(p, -1, axis=0)], axis=1))
+    polys = [np.asarray(p, dtype=float).reshape(-1, 2) for p in polygons]
+    counts = np.array([len(p) for p in polys], dtype=np.int64)
+    parts: list[np.ndarray | None] = [None] * len(polys)
+    for n in np.unique(counts[counts >= 2]).tolist():
+        idx = np.flatnonzero(counts == n)
+        p = np.stack([polys[i] for i in idx])  # (k, n, 2)
+        if n == 2:  # open walls: one segment each
+            e = p[:, None]
+        else:
+            area = np.sum(p[..., 0] * np.roll(p[..., 1], -1, axis=1)
+                          - np.roll(p[..., 0], -1, axis=1) * p[..., 1], axis=1)
+            p = np.where((area < 0.0)[:, None, None], p[:, ::-1], p)
+            e = np.stack([p, np.roll(p, -1, axis=1)], axis=2)  # (k, n, 2, 2)
+        for j, i in enumerate(idx.tolist()):
+            parts[i] = e[j]
+    segs = [e for e in parts if e is not None]
     if not segs:
         return np.zeros((0, 2, 2))
     out = np.concatenate(segs, axis=0)
-    if len(segs) > 1:
-        closed = np.ones(len(out), dtype=bool)
-        closed[np.cumsum([0] + [len(s) for s in segs[:-1]])[[len(s) == 1 for s in segs]]] = False
-        fwd = {tuple(e) for e in out[closed].reshape(-1, 4).tolist()}
-        rev = out[:, ::-1].reshape(-1, 4).tolist()
-        inner = np.array([c and tuple(r) in fwd for c, r in zip(closed, rev, strict=True)])
+    closed = np.repeat([len(e) > 1 or counts[i] > 2 for i, e in
+                        ((i, e) for i, e in enumerate(parts) if e is not None)],
+                       [len(e) for e in segs])
+    if len(segs) > 1 and closed.any():
+        flat = np.ascontiguousarray(out.reshape(-1, 4))
+        rev = np.ascontiguousarray(out[:, ::-1].reshape(-1, 4))
+        key = np.dtype((np.void, 32))
+        inner = np.isin(rev.view(key).ravel(), flat[closed].view(key).ravel()) & closed
         out = out[~inner]
     return out
 

@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from hawheel_core import lidar
 from hawheel_core.pedestrian import box_phi0, virtual_boxes
 from hawheel_core.trace import Plan, Trace
 from hawheel_core.world import World
@@ -118,6 +119,40 @@ def velocity_arrows(xy: np.ndarray, vel: np.ndarray, ok: np.ndarray,
         back = np.column_stack([c * d[:, 0] - s_ * d[:, 1], s_ * d[:, 0] + c * d[:, 1]])
         out[show, i, 0, :2], out[show, i, 1, :2] = tip, tip + head * back
     return out.reshape(-1, 2, 3)
+
+
+def traced_wall_mesh(pieces: tuple[np.ndarray, ...] | list[np.ndarray],
+                     height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Extruded walls traced from a ROS map (triangles, ``wall_trace``): each triangle's
+    top cap and a side quad on every edge of the walls' outline (edges two triangles
+    share are inside and get none); vertices (V, 3) float32, faces (F, 3) uint32."""
+    if len(pieces) == 0:
+        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32)
+    tri = np.asarray(pieces, float).reshape(-1, 3, 2)
+    top = np.concatenate([tri.reshape(-1, 2), np.full((tri.size // 2, 1), height)], axis=1)
+    caps = np.arange(len(top), dtype=np.int64).reshape(-1, 3)
+    segs = lidar.walls_to_segments(list(tri))
+    a, b = segs[:, 0], segs[:, 1]
+    z0, z1 = np.zeros((len(segs), 1)), np.full((len(segs), 1), height)
+    side = np.concatenate([np.hstack([a, z0]), np.hstack([b, z0]), np.hstack([b, z1]),
+                           np.hstack([a, z1])])
+    k = np.arange(len(segs))
+    base = len(top)
+    s = len(segs)
+    quads = np.concatenate([np.column_stack([k, k + s, k + 2 * s]),
+                            np.column_stack([k, k + 2 * s, k + 3 * s])]) + base
+    return (np.concatenate([top, side]).astype(np.float32),
+            np.concatenate([caps, quads]).astype(np.uint32))
+
+
+def _merge_meshes(*meshes: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    verts, faces, base = [], [], 0
+    for v, f in meshes:
+        verts.append(v)
+        faces.append(f.astype(np.int64) + base)
+        base += len(v)
+    return (np.concatenate(verts).astype(np.float32),
+            np.concatenate(faces).astype(np.uint32))
 
 
 def setup_scene(scene: Any) -> None:
@@ -237,8 +272,10 @@ class SceneRenderer:
                 return
             self._show_floor(world, layered_map)
             self._show_grid(world)
-            walls = [np.asarray(w, float) for w in world.map.walls]
-            v, f = g3.extrude_polygons(walls, WALL_HEIGHT_M)
+            n_drawn = len(world.map.walls) - world.map.traced_walls
+            walls = [np.asarray(w, float) for w in world.map.walls[:n_drawn]]
+            v, f = _merge_meshes(g3.extrude_polygons(walls, WALL_HEIGHT_M),
+                                 traced_wall_mesh(world.map.walls[n_drawn:], WALL_HEIGHT_M))
             self._replace("/walls", lambda: self.scene.add_mesh_simple(
                 "/walls", v if len(v) else np.zeros((3, 3), np.float32),
                 f if len(f) else np.array([[0, 1, 2]], np.uint32), color=WALL_RGB,
@@ -276,7 +313,20 @@ class SceneRenderer:
 
     def _show_floor(self, world: World, lm: Any | None) -> None:
         b = np.asarray(world.map.bounds, float)
-        if lm is not None:
+        ros = world.map.ros_occupancy
+        if ros is not None and world.map.ros_origin is not None and world.map.ros_resolution:
+            # the imported map image at its own resolution (non-free cells dark) with the
+            # crowd layer read at its cells' centres
+            res, o = float(world.map.ros_resolution), np.asarray(world.map.ros_origin, float)
+            ny, nx = ros.shape
+            prob = np.zeros(ros.shape)
+            if lm is not None:
+                iy, ix = np.mgrid[0:ny, 0:nx]
+                prob = lm.probability_at(o + (np.stack([ix, iy], axis=-1) + 0.5) * res)
+            img = g3.probability_image(prob, ros)
+            w, h = nx * res, ny * res
+            cx, cy = o[0] + w / 2, o[1] + h / 2
+        elif lm is not None:
             img = g3.probability_image(lm.probability, getattr(lm, "occupancy", None))
             ny, nx = lm.probability.shape
             w, h = nx * lm.resolution, ny * lm.resolution
