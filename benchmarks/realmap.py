@@ -30,10 +30,11 @@ sys.path.insert(0, str(ROOT))
 
 from hawheel_core import api, lidar, wall_trace  # noqa: E402
 from hawheel_core.maps import build_layered_map  # noqa: E402
-from hawheel_core.primitives.database import load_database  # noqa: E402
+from hawheel_core.primitives.build import load_database  # noqa: E402
 from hawheel_core.primitives.footprint import swept_cells  # noqa: E402
 from hawheel_core.ros_map import load_ros_map  # noqa: E402
 from hawheel_core.rrt.exact import exact_search  # noqa: E402
+from hawheel_core.rrt.planner import warm_up  # noqa: E402
 from hawheel_core.rrt.problem import build_problem  # noqa: E402
 from hawheel_core.rrt.rrt_star import rrt_star  # noqa: E402
 from hawheel_core.scenario import load_world  # noqa: E402
@@ -78,6 +79,7 @@ def _planner(world, seeds: list[int], budget: float) -> dict:
     pb = build_problem(world.map.bounds, layers, db, swept, world.robot.vehicle,
                        world.robot.pose, gp.start_speed, gp.goal_region, w_p=gp.w_p,
                        crowd_cost=gp.crowd_cost, n_sigma=gp.n_sigma)
+    warm_up(pb)
     t_build = time.perf_counter() - t0
     ex = exact_search(pb, v_max=float(db.grid.v_max))
     print(f"lattice {pb.lat.nx} x {pb.lat.ny}, problem build {t_build:.1f} s; exact optimum "

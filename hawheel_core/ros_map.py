@@ -33,7 +33,9 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import stat
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -230,3 +232,47 @@ def load_ros_map(yaml_path: str | Path,
     img, maxval = read_pgm(ip)
     occ = occupancy_from_image(img, maxval, bool(negate), occ_t, free_t, mode, unknown_occupied)
     return np.ascontiguousarray(occ[::-1]), np.array(origin[:2], dtype=float), res
+
+
+def _safe_stem(name: str) -> str:
+    stem = re.sub(r"[^A-Za-z0-9_.\-]", "_", Path(str(name)).stem).lstrip(".") or "map"
+    return stem[:64]
+
+
+def store_map_files(dest_dir: str | Path, yaml_name: str, yaml_bytes: bytes,
+                    image_bytes: bytes) -> tuple[Path, np.ndarray]:
+    """Write an uploaded ROS map (YAML + its image) into ``dest_dir`` as
+    ``<stem>.yaml`` and ``<stem>.pgm`` (the YAML's ``image`` pointing at the latter) and
+    check that it imports; (YAML path, extent [[x0, y0], [x1, y1]] (2, 2) [m]).
+
+    ValueError (naming the upload and the key) leaves nothing behind: files are only
+    written, atomically, once both have been checked from memory."""
+    from hawheel_core.fileio import atomic_write
+
+    if len(yaml_bytes) > MAX_YAML_BYTES:
+        raise ValueError(f"{yaml_name}: ROS map file is too large "
+                         f"(at most {MAX_YAML_BYTES} bytes)")
+    where = Path(str(yaml_name)).name or "<upload>"
+    try:
+        meta = yaml.safe_load(bytes(yaml_bytes).decode("utf-8"))
+    except (UnicodeDecodeError, yaml.YAMLError):
+        raise ValueError(f"{where}: not a valid YAML text file") from None
+    if not isinstance(meta, dict) or not isinstance(meta.get("image"), str):
+        raise ValueError(f"{where}: missing key 'image' (the map image's path)")
+    stem = _safe_stem(where)
+    dest = Path(dest_dir)
+    with tempfile.TemporaryDirectory() as tmp:  # check the pair before writing anything
+        t = Path(tmp)
+        (t / f"{stem}.pgm").write_bytes(bytes(image_bytes))
+        meta["image"] = f"{stem}.pgm"
+        text = yaml.safe_dump(meta, sort_keys=False)
+        (t / f"{stem}.yaml").write_text(text)
+        try:
+            occ, origin, res = load_ros_map(t / f"{stem}.yaml")
+        except ValueError as exc:
+            raise ValueError(str(exc).replace(str(t) + os.sep, "")) from None
+    dest.mkdir(parents=True, exist_ok=True)
+    atomic_write(dest / f"{stem}.pgm", bytes(image_bytes))
+    atomic_write(dest / f"{stem}.yaml", text)
+    size = res * np.array([occ.shape[1], occ.shape[0]], float)
+    return dest / f"{stem}.yaml", np.stack([origin, origin + size])

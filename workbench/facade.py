@@ -72,6 +72,17 @@ def read_text(path: str | Path) -> str | None:
         return None
 
 
+def store_ros_map(dest_dir: Path, name: str, yaml_bytes: bytes,
+                  image_bytes: bytes) -> tuple[Path, np.ndarray]:
+    """Write an uploaded ROS map pair into ``dest_dir`` (checked first): (YAML, extent)."""
+    return _core("ros_map", "store_map_files")(dest_dir, name, yaml_bytes, image_bytes)
+
+
+def with_ros_map(scenario: Scenario, yaml_path: str, extent: np.ndarray) -> Scenario:
+    """The scenario importing that ROS map, bounds = the map's extent."""
+    return _core("scenario.convert", "with_ros_map")(scenario, yaml_path, extent)
+
+
 def parse(text: str | bytes, source: str = "<upload>") -> Scenario:
     """Parse an upload (``yaml.safe_load`` semantics in the edge), size-capped."""
     if len(text) > MAX_UPLOAD_BYTES:

@@ -12,6 +12,7 @@ size-capped and parsed by the scenario edge; a refused upload changes nothing.
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from pathlib import Path
@@ -81,6 +82,15 @@ class FilesPanel:
         self.upload = gui.add_upload_button("Upload YAML", icon="upload",
                                             mime_type=".yaml,.yml")
         self.upload.on_upload(self._on_upload)
+        self._ros_image: tuple[str, bytes] | None = None
+        self.ros_image_btn = gui.add_upload_button("ROS map: 1. image (PGM)", icon="photo",
+                                                   mime_type=".pgm,.pnm")
+        self.ros_image_btn.on_upload(
+            lambda e: self.take_ros_image(e.target.value.name, e.target.value.content))
+        self.ros_yaml_btn = gui.add_upload_button("ROS map: 2. YAML, import", icon="map",
+                                                  mime_type=".yaml,.yml")
+        self.ros_yaml_btn.on_upload(lambda e: self.import_ros_map(
+            e.target.value.name, e.target.value.content, e.client))
         self.download_btn = gui.add_button("Download YAML", icon="download")
         self.download_btn.on_click(self._download)
         self.save_name = gui.add_text("Save as", self._default_target())
@@ -163,6 +173,35 @@ class FilesPanel:
     def _on_upload(self, event: Any) -> None:
         f = event.target.value
         self.upload_bytes(f.name, f.content, event.client)
+
+    def take_ros_image(self, name: str, content: bytes) -> None:
+        """Keep an uploaded ROS map image for the YAML that follows it."""
+        self._ros_image = (str(name), bytes(content))
+        self.message.content = (f"ROS map image `{Path(str(name)).name}` received: now upload "
+                                "its YAML.")
+
+    def import_ros_map(self, name: str, content: bytes, client: Any = None) -> bool:
+        """Import a ROS map (the image uploaded before, then its YAML) into the current
+        scenario: both are written to ``maps/`` in the workspace, ``map.ros_map`` points at
+        them and ``map.bounds`` becomes the map's extent. Refused: nothing changes."""
+        if self._ros_image is None:
+            self.notify(client, "ROS map import", "Upload the map's image (PGM) first.")
+            return False
+        snap = self.store.snapshot
+        base = Path(snap.base) if snap.base is not None else self.ws.root
+        try:
+            path, extent = facade.store_ros_map(self.ws.root / "maps", name, content,
+                                                self._ros_image[1])
+            sc = facade.with_ros_map(snap.scenario, os.path.relpath(path, base), extent)
+            self.store.replace(sc, snap.path, f"import ROS map {Path(str(name)).name}",
+                               base=base)
+        except Exception as exc:
+            self._error(client, f"ROS map rejected: {name}", exc)
+            return False
+        self._ros_image = None
+        self.message.content = (f"Imported ROS map `maps/{path.name}`: its walls are in the "
+                                "scenario (not saved yet).")
+        return True
 
     def download_text(self) -> str:
         snap = self.store.snapshot

@@ -238,3 +238,15 @@ def convert(s: Scenario, base_dir: Path) -> World:
         sim=SimParams(**s.sim.model_dump()),
         lidar=LidarParams(**s.lidar.model_dump()),
     )
+
+
+def with_ros_map(s: Scenario, yaml_path: str, extent: np.ndarray) -> Scenario:
+    """``s`` importing the ROS map ``yaml_path`` (relative to the scenario's directory),
+    its ``map.bounds`` the map's extent [[x0, y0], [x1, y1]] [m]."""
+    from hawheel_core.scenario.models import RosMapModel
+
+    e = np.asarray(extent, float)
+    m = s.map.model_copy(update={"ros_map": RosMapModel(yaml=str(yaml_path)),
+                                 "bounds": ((float(e[0, 0]), float(e[0, 1])),
+                                            (float(e[1, 0]), float(e[1, 1])))})
+    return s.model_copy(update={"map": m})
