@@ -81,21 +81,27 @@ def _planner(world, seeds: list[int], budget: float) -> dict:
                        crowd_cost=gp.crowd_cost, n_sigma=gp.n_sigma)
     warm_up(pb)
     t_build = time.perf_counter() - t0
+    c0 = time.process_time()
     ex = exact_search(pb, v_max=float(db.grid.v_max))
+    ex_cpu = time.process_time() - c0
     print(f"lattice {pb.lat.nx} x {pb.lat.ny}, problem build {t_build:.1f} s; exact optimum "
-          f"{ex.cost:.3f} in {ex.seconds:.2f} s", flush=True)
+          f"{ex.cost:.3f} in {ex.seconds:.2f} s (CPU {ex_cpu:.2f} s)", flush=True)
     rows = []
     for seed in seeds:
         pb.edges.clear_cache()
+        c0 = time.process_time()
         r = rrt_star(pb, 10**12, np.random.default_rng(seed), time_limit=budget)
+        cpu = time.process_time() - c0
         hit = r.anytime[r.anytime[:, 2] <= 1.01 * ex.cost + 1e-9] if r.anytime.size else []
         row = {"seed": seed, "cost": r.cost, "iterations": r.iterations,
                "first_solution_s": float(r.anytime[0, 1]) if len(r.anytime) else None,
-               "within_1pct_s": float(hit[0, 1]) if len(hit) else None}
+               "within_1pct_s": float(hit[0, 1]) if len(hit) else None,
+               "cpu_s": cpu, "wall_s": float(r.seconds)}
         rows.append(row)
         print(json.dumps(row), flush=True)
     w1 = [r["within_1pct_s"] for r in rows]
     return {"problem_build_s": t_build, "exact_cost": ex.cost, "exact_s": ex.seconds,
+            "exact_cpu_s": ex_cpu,
             "rrt_within_1pct_s": w1,
             "rrt_within_1pct_s_median": (statistics.median(w1) if all(x is not None for x in w1)
                                          else None),

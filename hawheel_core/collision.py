@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hawheel_core import wall_index
 from hawheel_core.geometry import (
     distance_point_segment,
     point_in_polygon,
@@ -96,8 +97,11 @@ def footprint_wall_clearance(pose: np.ndarray, vp: VehicleParams, segments: np.n
     """Clearance [m] to walls: 0 when the footprint overlaps any wall polygon (also from
     inside), else the smallest edge clearance; inf without walls."""
     cl = wall_clearance(pose, vp, segments)
-    if cl > 0.0 and any(footprint_hits_polygon(pose, vp, w) for w in walls if len(w) >= 3):
-        return 0.0
+    if cl > 0.0:  # no edge crossing: only a polygon holding the whole footprint is hit
+        corner = footprint_corners(pose, vp)[0]
+        cand = wall_index.polygons_containing_box(tuple(walls), corner).tolist()
+        if any(footprint_hits_polygon(pose, vp, walls[i]) for i in cand):
+            return 0.0
     return cl
 
 
@@ -229,8 +233,9 @@ class Geometry:
             d = distance_point_segment(np.array([cx, cy]), self.segments[:, 0],
                                        self.segments[:, 1])
             wi = np.unique(self.owner[d < reach])
-            for i, w in enumerate(self.walls):  # C inside a wall polygon far from its edges
-                if len(w) >= 3 and i not in wi and point_in_polygon(np.array([[cx, cy]]), w)[0]:
+            # C inside a wall polygon far from its edges (only those whose box holds C)
+            for i in wall_index.polygons_containing_box(self.walls, c).tolist():
+                if i not in wi and point_in_polygon(np.array([[cx, cy]]), self.walls[i])[0]:
                     wi = np.append(wi, i)
         if len(pi) == 0 and len(oi) == 0 and len(wi) == 0:
             return None

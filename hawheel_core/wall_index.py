@@ -115,3 +115,28 @@ def near(points: np.ndarray, point: np.ndarray, radius: float) -> np.ndarray:
 
 
 __all__ = ["CELL", "BoxIndex", "build_index", "index_for", "near"]
+
+
+_POLY_CACHE: dict[int, tuple[object, np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def polygons_containing_box(walls: tuple[np.ndarray, ...], point: np.ndarray) -> np.ndarray:
+    """Indices (ascending) of the polygons (3 or more vertices) of ``walls`` whose bounding
+    box holds ``point`` (2,) [m]: the only ones that can contain it. The boxes are worked
+    out once per ``walls`` tuple object (the last few are kept)."""
+    hit = _POLY_CACHE.get(id(walls))
+    if hit is None or hit[0] is not walls:
+        lo = np.full((len(walls), 2), np.inf)
+        hi = np.full((len(walls), 2), -np.inf)
+        ok = np.zeros(len(walls), dtype=bool)
+        for i, w in enumerate(walls):
+            p = np.asarray(w, float).reshape(-1, 2)
+            if len(p) >= 3:
+                lo[i], hi[i], ok[i] = p.min(axis=0), p.max(axis=0), True
+        if len(_POLY_CACHE) >= 8:
+            _POLY_CACHE.pop(next(iter(_POLY_CACHE)))
+        hit = _POLY_CACHE[id(walls)] = (walls, lo, hi, ok)
+    _, lo, hi, ok = hit
+    x, y = float(point[0]), float(point[1])
+    return np.flatnonzero(ok & (lo[:, 0] <= x) & (hi[:, 0] >= x) & (lo[:, 1] <= y)
+                          & (hi[:, 1] >= y))
