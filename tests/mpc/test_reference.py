@@ -113,3 +113,25 @@ def test_goals_only_scenarios_keep_the_waypoint_regulation():
     w = _open_world(mpc=MpcParams(reference="trajectory"))
     tr = sim.simulate(w, np.random.default_rng(0))  # no plan: goals only
     assert tr.reached and not tr.contacts
+
+
+@pytest.mark.slow
+def test_default_building_has_no_speed_dip_at_waypoints():
+    """scenarios/default.yaml planned and tracked: at most one dip while cruising (the
+    avoidance of a person), where the waypoint regulation stopped at ~20 waypoints."""
+    from pathlib import Path
+
+    from hawheel_core import api
+    from hawheel_core.scenario import load_world
+
+    world = load_world(Path(__file__).resolve().parents[2] / "scenarios" / "default.yaml")
+    world = replace(world, sim=replace(world.sim, lidar=False))
+    plan = api.plan(world, rng=np.random.default_rng(world.seed))
+    assert plan.found
+    tr = sim.simulate(world, np.random.default_rng(world.seed), plan=plan)
+    m = compute_metrics(tr, world)
+    assert tr.reached and not tr.contacts
+    assert m["speed_dips"] <= 1
+    wp = replace(world, mpc=replace(world.mpc, reference="waypoints"))
+    tr_wp = sim.simulate(wp, np.random.default_rng(world.seed), plan=plan)
+    assert speed_dips(tr_wp.speed, world.mpc.tau) >= 10
