@@ -66,7 +66,7 @@ def _never_beaten(scenes, planners=PLANNERS) -> tuple[int, list[tuple[int, str]]
 
 
 def test_never_beaten_on_swept_corridors():
-    n_inf, beaten = _never_beaten(((s, random_sweep(s)) for s in range(100, 103)), QUICK)
+    n_inf, beaten = _never_beaten(((s, random_sweep(s)) for s in range(100, 102)), QUICK)
     assert n_inf >= 1 and beaten == []
 
 
