@@ -59,6 +59,17 @@ functions' arithmetic: the QP inputs are the same to the bit (tested in lockstep
 the benchmark loops and thesis scenarios). ``ws.compiled_rows = False`` runs the numpy
 functions instead (the reference; ``footprint: point`` always does).
 
+**Among people** (issue 15, beyond the thesis). Only people whose box can reach the
+chair's reachable footprint within the horizon enter the QP, at most ``max_people``
+(``people_filter: reach``, ``mpc.reach``). The passing side of the most threatening
+ones is a decision (``passing_people``, ``mpc.passing``): one QP per side combination,
+the committed one kept with hysteresis, fallbacks the rows above and then braking
+(*wait*); the step's command is the chosen candidate's ``u(0)``. P's speed limit drops
+with the local density (``density_speed``). Wall slots carry ``WALL_L1_FACTOR`` times
+the exact-penalty weight, so with no plan clear of everything a person's predicted box
+gives way before a wall. The thesis's formulation: ``passing_people: 0``,
+``people_filter: range``, ``density_speed: 0``.
+
 The workspace is the only state: the warm solver, the previous solution, the last
 applied command (``notify_applied``), the waypoint index and phase.
 """
