@@ -105,3 +105,32 @@ def test_no_hysteresis_flips_more_often():
         sides = [s for s in _side_log(p, 60, 0.03, seed) if s is not None]
         flips.append(int(np.count_nonzero(np.diff(sides))))
     assert max(flips) >= 1
+
+
+def _escorted_speeds(n_escorts: int, steps: int = 45) -> np.ndarray:
+    """|u| [m/s] of the chair driving along x with ``n_escorts`` people walking beside and
+    behind it at its own velocity, all within 2 m of C (``mpc.density_speed``)."""
+    vp = VehicleParams()
+    ws = make_controller(DETERMINISTIC, vp, np.array([[40.0, 0.0, np.nan]]))
+    offsets = np.array([[0.0, 1.6], [0.0, -1.6], [-1.7, 0.0], [-1.2, 1.2], [-1.2, -1.2]])
+    pose, vel, speeds = np.zeros(3), np.zeros(2), []
+    for _ in range(steps):
+        obs = Obstacles(ped_pos=pose[:2] + offsets[:n_escorts],
+                        ped_vel=np.repeat(vel[None], n_escorts, axis=0))
+        out = controller_step(ws, pose, 0.0, obs)
+        speeds.append(float(np.hypot(*out.u)))
+        v, w = saturate_command(out.v, out.w, vp)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, DETERMINISTIC.tau)
+        vel = np.array([v * np.cos(pose[2]), v * np.sin(pose[2])])
+    return np.array(speeds)
+
+
+def test_speed_limit_drops_with_the_local_density():
+    p = DETERMINISTIC
+    alone = _escorted_speeds(0)
+    crowd = _escorted_speeds(5)  # 5 people within 2 m: v_max - 4 x density_speed
+    cap = max(p.density_v_min, p.v_max - 4 * p.density_speed)
+    assert alone[-10:].max() >= p.v_max - 0.02  # cruises at v_max alone
+    assert crowd[-10:].max() <= cap + 1e-6
+    assert crowd[-10:].min() >= cap - 0.05  # and still drives at the capped speed
