@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from workbench import facade
+from workbench.benchview import BenchPanel
 from workbench.editing import Editor, floor_point
 from workbench.files import FilesPanel, UploadToasts
 from workbench.guard import is_loopback, new_token, start_server
@@ -62,6 +63,9 @@ class View:
         with tabs.add_tab("Files", icon="file"):
             self.files = FilesPanel(app.server, app.store, app.notify, app.workspace, gui=gui,
                                     toasts=app.toasts)
+        with tabs.add_tab("Bench", icon="chart-bar"):
+            self.bench = BenchPanel(gui, app.store, app.jobs, app.notify, app.workspace,
+                                    app.bench_dirs)
         app.jobs.add_view(self.playback)
 
     def on_change(self, snap: Snapshot, label: str) -> None:
@@ -83,8 +87,10 @@ class Workbench:
 
     def __init__(self, server: Any, scenario: facade.Scenario, path: Path | None = None, *,
                  iterations: int | None = None, autorun: bool = True,
-                 workspace: Workspace | None = None, headless: bool = True) -> None:
+                 workspace: Workspace | None = None, headless: bool = True,
+                 bench: tuple[Path, ...] = ()) -> None:
         self.server = server
+        self.bench_dirs = tuple(Path(b) for b in bench)
         self.recent_notes: collections.deque[tuple[str, str]] = collections.deque(maxlen=50)
         self.workspace = workspace if workspace is not None else Workspace(facade.SCENARIO_DIR)
         server.gui.configure_theme(control_width="large", dark_mode=False)
@@ -148,6 +154,11 @@ class Workbench:
         assert self.headless is not None, "per-tab views: use view_of(client)"
         return self.headless.files
 
+    @property
+    def bench(self) -> BenchPanel:
+        assert self.headless is not None, "per-tab views: use view_of(client)"
+        return self.headless.bench
+
     # --- scenario changes ---------------------------------------------------------
     def _show(self, snap: Snapshot, frame: bool = False) -> None:
         world = snap.world
@@ -202,6 +213,9 @@ def _parser() -> argparse.ArgumentParser:
     ap.add_argument("--workspace", default=None, metavar="DIR",
                     help="the folder the browser opens and saves scenarios in, by name "
                          "(default: the bundled scenarios folder)")
+    ap.add_argument("--bench", action="append", default=[], metavar="DIR",
+                    help="a `hawheel bench --out` folder to watch in the Bench tab "
+                         "(repeatable; folders inside the workspace are listed anyway)")
     return ap
 
 
@@ -224,6 +238,11 @@ def main(argv: list[str] | None = None) -> int:
     except WorkspaceError as exc:
         print(f"hawheel-workbench: {exc}", file=sys.stderr)
         return 2
+    bench = tuple(Path(b).expanduser() for b in args.bench)
+    for b in bench:
+        if not (b / "episodes.jsonl").is_file():
+            print(f"hawheel-workbench: --bench {b}: no episodes.jsonl there", file=sys.stderr)
+            return 2
     token = None
     if not is_loopback(args.host):
         token = new_token()
@@ -232,7 +251,8 @@ def main(argv: list[str] | None = None) -> int:
               f"save them in {workspace.root}", file=sys.stderr, flush=True)
     server, _guard = start_server(args.host, args.port, token)
     app = Workbench(server, scenario, Path(path), iterations=args.iterations,
-                    autorun=not args.no_run, workspace=workspace, headless=False)
+                    autorun=not args.no_run, workspace=workspace, headless=False,
+                    bench=bench)
     host = "127.0.0.1" if args.host in ("0.0.0.0", "::", "") else args.host
     if ":" in host:
         host = f"[{host}]"

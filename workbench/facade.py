@@ -232,3 +232,90 @@ def metrics(trace: Trace, world: World) -> dict:
     except CoreUnavailableError:
         fn = _core("metrics", "compute_metrics")
     return fn(trace, world)
+
+
+# --- benchmark folders (``hawheel bench --out``) -------------------------------------
+#: Largest ``episodes.jsonl`` read [bytes].
+MAX_EPISODES_BYTES = 64 * 1024 * 1024
+OUTCOMES = ("success", "collision", "timeout", "error")
+
+
+def load_episodes(folder: str | Path) -> list[dict]:
+    """The episode records of a bench output folder (``episodes.jsonl``, one JSON object
+    a line); ValueError naming the line for a broken one."""
+    import json
+
+    path = Path(folder) / "episodes.jsonl"
+    if path.stat().st_size > MAX_EPISODES_BYTES:
+        raise ValueError(f"{path}: larger than {MAX_EPISODES_BYTES} bytes")
+    out = []
+    for i, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            rec = json.loads(line)
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{path}: line {i}: {exc.msg}") from None
+        if not isinstance(rec, dict) or not {"suite", "seed", "planner"} <= rec.keys():
+            raise ValueError(f"{path}: line {i}: not an episode (suite, seed, planner)")
+        out.append(rec)
+    return out
+
+
+def _clearance(rec: dict) -> float:
+    v = rec.get("min_dist_m")
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        return float("inf")
+    return x if np.isfinite(x) else float("inf")
+
+
+def list_episodes(records: list[dict], outcome: str | None = None,
+                  planner: str | None = None, sort: str = "clearance") -> list[dict]:
+    """Records with ``outcome`` / ``planner`` (None: all), sorted by smallest clearance
+    (``min_dist_m``, surface to surface, episodes without people last), ``"worst"``
+    (``bench.plots.worst_first``: collisions, timeouts, then clearance) or ``"seed"``."""
+    rows = [r for r in records if (outcome is None or r.get("outcome") == outcome)
+            and (planner is None or r.get("planner") == planner)]
+    if sort == "worst":
+        from hawheel_core.bench.plots import worst_first
+
+        return worst_first(rows)
+    if sort == "seed":
+        return sorted(rows, key=lambda r: (str(r["planner"]), int(r["seed"])))
+    if sort != "clearance":
+        raise ValueError(f"unknown sort {sort!r}; expected clearance, worst or seed")
+    return sorted(rows, key=lambda r: (_clearance(r), str(r["planner"]), int(r["seed"])))
+
+
+def worst_episode(records: list[dict], planner: str) -> dict | None:
+    """The first episode of ``worst_<planner>.png`` (``bench.plots.worst_first``)."""
+    rows = list_episodes(records, planner=planner, sort="worst")
+    return rows[0] if rows else None
+
+
+def episode_run(rec: dict) -> tuple[World, Trace, dict]:
+    """Rebuild an episode from its record (suite, seed, planner and the runner's
+    overrides: ``bench.runner.job_scene``) and run it through ``sim.simulate``
+    (``bench.episode.run_episode``): its world, trace and metrics."""
+    from hawheel_core.bench.episode import episode_world, run_episode
+    from hawheel_core.bench.metrics import episode_metrics
+    from hawheel_core.bench.runner import Job, job_scene
+
+    if rec.get("planner") == "oracle":
+        raise ValueError("oracle episodes are replayed by hawheel_core.oracle, not here")
+    humans = rec.get("humans") if rec.get("humans") in ("orca", "sf") else None
+    job = Job(str(rec["suite"]), int(rec["seed"]), str(rec["planner"]), humans,
+              rec.get("time_limit"), realtime=bool(rec.get("realtime", False)),
+              blind=rec.get("see_robot") is False, perception=bool(rec.get("perception")))
+    scene = job_scene(job)
+    ep = run_episode(scene, job.planner, job.perception)
+    return episode_world(scene, job.planner, job.perception), ep.trace, episode_metrics(ep)
+
+
+def world_scenario(world: World, description: str = "") -> Scenario:
+    """The scenario of a world (what ``hawheel bench --save-scenes`` writes)."""
+    from hawheel_core.scenario.fromworld import world_to_scenario
+
+    return world_to_scenario(world, description)

@@ -81,21 +81,29 @@ class Job:
 DETERMINISTIC_QP_TIME_S = 10.0
 
 
+def job_scene(job: Job) -> Any:
+    """The scene of ``job`` with its overrides (time cap, blind people, QP time cap):
+    what ``run_job`` runs, and what the workbench rebuilds an episode from."""
+    scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
+    if job.time_limit is not None:
+        scene = replace(scene, time_limit=float(job.time_limit))
+    if job.blind and scene.humans != "replay":
+        scene = replace(scene, see_robot=False)
+    if not job.realtime:
+        mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
+        return replace(scene, world=replace(scene.world, mpc=mpc))
+    return replace(scene, world=replace(
+        scene.world, sim=replace(scene.world.sim, wall_clock_limits=True)))
+
+
 def run_job(job: Job) -> dict[str, Any]:
     """Run one episode; never raises (an exception becomes ``outcome: error``)."""
     rec: dict[str, Any] = {"suite": job.suite, "seed": job.seed, "planner": job.planner}
     try:
-        scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
-        if job.time_limit is not None:
-            scene = replace(scene, time_limit=float(job.time_limit))
-        if job.blind and scene.humans != "replay":
-            scene = replace(scene, see_robot=False)
-        if not job.realtime:
-            mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
-            scene = replace(scene, world=replace(scene.world, mpc=mpc))
-        else:
-            scene = replace(scene, world=replace(
-                scene.world, sim=replace(scene.world.sim, wall_clock_limits=True)))
+        scene = job_scene(job)
+        rec["time_limit"] = float(scene.time_limit)
+        rec["realtime"] = job.realtime
+        rec["perception"] = job.perception
         if job.save_scene is not None and job.planner != "oracle":
             rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene),
                                            job.perception)
