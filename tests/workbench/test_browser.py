@@ -155,6 +155,9 @@ def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
     _wait(lambda: pb.plan is not None or "failed" in pb.job_text.content,
           240, "the plan", lambda: pb.job_text.content)
     assert _view(wb).playback.plan is not None, _view(wb).playback.job_text.content
+    # The plan is drawn right after it is published (its nodes appear a moment later).
+    _wait(lambda: {"/plan/tree", "/plan/path"} <= set(wb.renderer.nodes), 30,
+          "the plan to be drawn")
     tree = wb.renderer.nodes["/plan/tree"]
     path = wb.renderer.nodes["/plan/path"]
     assert tree.visible and len(tree.points) > 100

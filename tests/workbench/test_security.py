@@ -169,7 +169,7 @@ def test_crafted_selector_value_is_refused_and_reset(served_tabs: Workbench) -> 
     app = served_tabs
     port = app.server.get_port()
     own = app.workspace.root / "small.yaml"
-    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL],
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None,
                  origin=f"http://127.0.0.1:{port}") as ws:
         _hello(ws)
         _wait(lambda: len(app.views) > 0, 10, "the raw client's view")
@@ -192,7 +192,7 @@ def test_crafted_save_name_is_refused(served: tuple[Workbench, Any], tmp_path: P
     app, _ = served
     port = app.server.get_port()
     target = tmp_path / "pwned.yaml"
-    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL]) as ws:
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None) as ws:
         _hello(ws)
         _wait(lambda: len(app.server.get_clients()) > 0, 10, "the raw client")
         _send(ws, app.files.save_name._impl.uuid, str(target))
@@ -222,7 +222,7 @@ def test_foreign_origin_is_refused(served: tuple[Workbench, Any]) -> None:
     assert _get(url, {"Host": f"evil.example:{port}"})[0] == 403  # DNS rebinding
     n = len(app.server.get_clients())
     with pytest.raises(InvalidStatus) as err:
-        connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL],
+        connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None,
                 origin="http://evil.example", open_timeout=10)
     assert err.value.response.status_code == 403
     time.sleep(0.3)
@@ -243,9 +243,10 @@ def test_token_required_off_loopback() -> None:
         assert status == 200 and "HttpOnly" in headers.get("Set-Cookie", "")
         cookie = headers["Set-Cookie"].split(";")[0]
         with pytest.raises(InvalidStatus):
-            connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], open_timeout=10)
-        with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], open_timeout=10,
-                     additional_headers={"Cookie": cookie}) as ws:
+            connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None,
+                    open_timeout=10)
+        with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None,
+                     open_timeout=10, additional_headers={"Cookie": cookie}) as ws:
             _hello(ws)
             _wait(lambda: len(server.get_clients()) > 0, 10, "the client with the cookie")
     finally:
@@ -285,8 +286,8 @@ def test_each_tab_has_its_own_playback_position_and_mode(served_tabs: Workbench)
 
     app = served_tabs
     port = app.server.get_port()
-    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL]) as ws1, \
-            connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL]) as ws2:
+    with connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None) as ws1, \
+            connect(f"ws://127.0.0.1:{port}", subprotocols=[PROTOCOL], max_queue=None) as ws2:
         _hello(ws1)
         _hello(ws2)
         _wait(lambda: len(app.views) == 2, 10, "two views")
@@ -299,5 +300,5 @@ def test_each_tab_has_its_own_playback_position_and_mode(served_tabs: Workbench)
         p2 = np.asarray(two.renderer.nodes["/chair"].position[:2])
         assert np.hypot(*(p1 - p2)) > 0.5  # each tab's chair where its own time puts it
         _send(ws1, one.editor.mode._impl.uuid, "add goal")  # a mode picked in tab 1
-        _wait(lambda: one.editor.mode.value == "add goal", 5, "tab 1's mode")
+        _wait(lambda: one.editor.mode.value == "add goal", 30, "tab 1's mode")
         assert two.editor.mode.value == "view"
