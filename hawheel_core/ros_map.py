@@ -180,15 +180,22 @@ def _number(meta: dict[str, Any], key: str, where: Path, default: float | None =
 
 
 def _meta(yp: Path) -> dict[str, Any]:
+    """The map YAML's keys, read with the scenarios' bounded loader (depth, node count,
+    duplicate keys); errors name the file and line, never the content."""
+    from hawheel_core.scenario.yamlio import YamlSyntaxError, parse_yaml  # the file edge
+
     data = read_regular(yp, MAX_YAML_BYTES, "ROS map file")
     try:
-        meta = yaml.safe_load(data.decode("utf-8"))
+        parsed = parse_yaml(data.decode("utf-8"))
     except UnicodeDecodeError:
         raise ValueError(f"{yp}: not a text (UTF-8) YAML file") from None
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1}" if mark is not None else ""
+    except YamlSyntaxError as exc:
+        at = f" at line {exc.line}" if exc.line is not None else ""
         raise ValueError(f"{yp}: not valid YAML{at}") from None
+    if parsed.duplicates:
+        (loc, line), = parsed.duplicates[:1]
+        raise ValueError(f"{yp}: key {'.'.join(map(str, loc))} given twice (line {line})")
+    meta = parsed.data
     if not isinstance(meta, dict):
         raise ValueError(f"{yp}: a ROS map YAML must be a mapping of keys")
     return meta
@@ -253,9 +260,11 @@ def store_map_files(dest_dir: str | Path, yaml_name: str, yaml_bytes: bytes,
         raise ValueError(f"{yaml_name}: ROS map file is too large "
                          f"(at most {MAX_YAML_BYTES} bytes)")
     where = Path(str(yaml_name)).name or "<upload>"
+    from hawheel_core.scenario.yamlio import YamlSyntaxError, parse_yaml  # the file edge
+
     try:
-        meta = yaml.safe_load(bytes(yaml_bytes).decode("utf-8"))
-    except (UnicodeDecodeError, yaml.YAMLError):
+        meta = parse_yaml(bytes(yaml_bytes).decode("utf-8")).data
+    except (UnicodeDecodeError, YamlSyntaxError):
         raise ValueError(f"{where}: not a valid YAML text file") from None
     if not isinstance(meta, dict) or not isinstance(meta.get("image"), str):
         raise ValueError(f"{where}: missing key 'image' (the map image's path)")

@@ -50,6 +50,22 @@ def test_bad_yaml_names_file_and_key_without_echo(tmp_path: Path, text: str,
     assert SECRET not in msg
 
 
+@pytest.mark.parametrize(("extra", "words"), [
+    ("notes: " + "[" * 150 + "]" * 150 + "\n", ["not valid YAML", "at line 4"]),
+    ("resolution: 5\n", ["resolution", "given twice", "line 4"]),
+])
+def test_map_yaml_read_with_the_scenarios_bounded_loader(tmp_path: Path, extra: str,
+                                                          words: list[str]) -> None:
+    """Nesting past the scenarios' depth cap and a key given twice are refused (plain
+    yaml.safe_load took both, the later resolution silently winning)."""
+    _pgm(tmp_path / "m.pgm")
+    (tmp_path / "map.yaml").write_text(GOOD + extra)
+    msg = _err(tmp_path / "map.yaml")
+    assert "map.yaml" in msg
+    for w in words:
+        assert w in msg, msg
+
+
 @pytest.mark.parametrize("data", [b"", b"\x89PNG\r\n\x1a\n" + SECRET.encode(),
                                   b"P5\n4 3\n255\n" + bytes(5), b"P5 4 " + SECRET.encode()])
 def test_corrupt_image_names_the_image(tmp_path: Path, data: bytes) -> None:
