@@ -188,7 +188,7 @@ def test_play_advances_the_timeline(wb: Workbench, page: Any) -> None:
 def test_uploaded_broken_yaml_shows_error_and_keeps_scenario(wb: Workbench, page: Any) -> None:
     page.get_by_role("tab", name="Files").click()
     before = wb.store.snapshot
-    page.locator("input[type=file]").set_input_files(
+    page.locator("input[type=file]").first.set_input_files(  # the scenario upload
         files=[{"name": "broken.yaml", "mimeType": "application/x-yaml",
                 "buffer": b"version: 1\nmap:\n  bounds: [[0, 0], [10\n"}])
     page.get_by_text("Upload rejected").first.wait_for(timeout=15_000)

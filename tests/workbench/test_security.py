@@ -299,6 +299,10 @@ def test_each_tab_has_its_own_playback_position_and_mode(served_tabs: Workbench)
         p1 = np.asarray(one.renderer.nodes["/chair"].position[:2])
         p2 = np.asarray(two.renderer.nodes["/chair"].position[:2])
         assert np.hypot(*(p1 - p2)) > 0.5  # each tab's chair where its own time puts it
-        _send(ws1, one.editor.mode._impl.uuid, "add goal")  # a mode picked in tab 1
+        # A mode picked in tab 1. Which socket owns which view depends on the order the
+        # server handled the two connections: the message goes out on both, and only the
+        # owner's copy can reach tab 1's handle.
+        for ws in (ws1, ws2):
+            _send(ws, one.editor.mode._impl.uuid, "add goal")
         _wait(lambda: one.editor.mode.value == "add goal", 30, "tab 1's mode")
         assert two.editor.mode.value == "view"
