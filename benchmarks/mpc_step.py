@@ -53,6 +53,17 @@ from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command  # noqa: E402
 
 
+def _timed_step(ws, pose: np.ndarray, ped: np.ndarray, vel: np.ndarray, k: int,
+                rec: tuple[np.ndarray, ...]):
+    """One controller step; its solve, QP and CPU times [ms] and QP iterations go to
+    ``rec`` = (step_ms, qp_ms, cpu_ms, iters) at index k."""
+    c0 = time.process_time()
+    out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
+    rec[2][k] = (time.process_time() - c0) * 1e3
+    rec[0][k], rec[1][k], rec[3][k] = out.solve_ms, out.qp_ms, out.qp_iters
+    return out
+
+
 def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
         settings: dict | None = None) -> dict:
     """One closed loop; per-step timings and event counts."""
@@ -68,10 +79,7 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
     failed = violation = 0
     tau = params.tau
     for k in range(steps):
-        c0 = time.process_time()
-        out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
-        cpu_ms[k] = (time.process_time() - c0) * 1e3
-        step_ms[k], qp_ms[k], iters[k] = out.solve_ms, out.qp_ms, out.qp_iters
+        out = _timed_step(ws, pose, ped, vel, k, (step_ms, qp_ms, cpu_ms, iters))
         failed += out.status == STATUS_FAILED
         violation += out.status == STATUS_VIOLATION
         if model == "particle":
@@ -132,10 +140,7 @@ def run_univ(steps: int, params: MpcParams, settings: dict | None = None) -> dic
     for k in range(steps):
         ped, vel = frames[k]
         people[k] = len(ped)
-        c0 = time.process_time()
-        out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
-        cpu_ms[k] = (time.process_time() - c0) * 1e3
-        step_ms[k], qp_ms[k], iters[k] = out.solve_ms, out.qp_ms, out.qp_iters
+        out = _timed_step(ws, pose, ped, vel, k, (step_ms, qp_ms, cpu_ms, iters))
         failed += out.status == STATUS_FAILED
         violation += out.status == STATUS_VIOLATION
         v, w = saturate_command(out.v, out.w, vp)
