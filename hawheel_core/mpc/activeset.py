@@ -1,6 +1,6 @@
 """Dense dual active-set QP backend (Goldfarb-Idnani), warm-started from an active set.
 
-Behind the :class:`hawheel_core.mpc.solver.QpWorkspace` interface; chosen with
+Behind the :class:`hawheel_core.mpc.qp.QpWorkspace` interface; chosen with
 ``MpcParams.backend = "activeset"`` (the default, by ``benchmarks/mpc_step.py``). The
 loops are compiled (``mpc.askernel``, numba); this class holds the preallocated
 buffers, the wall-clock cap and the interface.
@@ -48,7 +48,7 @@ import scipy.linalg as sla
 import scipy.sparse as sp
 
 from hawheel_core.mpc import askernel as kern
-from hawheel_core.mpc.solver import (
+from hawheel_core.mpc.qp import (
     ERROR,
     INFEASIBLE,
     MAX_ITER,

@@ -255,14 +255,11 @@ class ControllerWorkspace:
     _shift_y: np.ndarray | None = None
     _segs_src: tuple | None = None
     _segs: np.ndarray | None = None
-    _corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    """Footprint corners (4, 2) [m] about P (``footprint.corners_about_p``)."""
     compiled_rows: bool = True
     """``footprint: rectangle``: build the position rows with the compiled kernel
     (``mpc.rows_kernel``, bit-identical QP inputs); False: the numpy functions."""
-    _fpar: np.ndarray = field(default_factory=lambda: np.zeros(8))
-    _act_key: bytes | None = None
-    _act: tuple = ()
+    rows_cache: mrows.RowsCache = field(init=False)
+    """The position rows' shared constants and active-row cache (``mpc.rows``)."""
     heading: float = 0.0
     """Heading [rad] of the pose of the current step."""
     passing: mpass.PassingState = field(default_factory=mpass.PassingState)
@@ -333,11 +330,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                              backend or params.backend, dict(solver_settings or {}),
                              bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
-    ws._corners = fp.corners_about_p(vehicle, params.eps)
-    ws._fpar = np.array([vehicle.length / 2.0, vehicle.width / 2.0, params.eps, params.tau,
-                         vehicle.w_max, params.wall_margin,
-                         params.dl_sl if params.soft_position else 0.0,
-                         params.ped_margin * math.cos(math.pi / params.ped_sides)])
+    ws.rows_cache = mrows.make_cache(params, vehicle)
     if trajectory is not None and params.reference == "trajectory":
         cap = params.v_max * (math.cos(math.pi / params.speed_polygon_sides)
                               if params.speed_mode == "polygon" else 1.0)
@@ -719,7 +712,7 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     growth = p.ped_growth * mrows.step_times(N, tau)
     soft_gap = p.personal_gap if p.soft_position else 0.0
     clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
-    corners = ws._corners if p.footprint == "rectangle" else np.zeros((1, 2))  # point: P
+    corners = ws.rows_cache.corners if p.footprint == "rectangle" else np.zeros((1, 2))  # point: P
     ids = tuple(int(sindex[s]) for s in top)
     warm_prev, warm_now = state.warm, {}
     rows: dict = {}

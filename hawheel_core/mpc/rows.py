@@ -16,22 +16,58 @@ from __future__ import annotations
 
 import functools
 import math
-from typing import TYPE_CHECKING
+from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import rows_kernel as rk
-
-if TYPE_CHECKING:
-    from hawheel_core.mpc.controller import ControllerWorkspace
+from hawheel_core.mpc.problem import QpStructure
+from hawheel_core.params import MpcParams, VehicleParams
 
 #: Slot kinds (``ControlOutput.slot_kind``).
 KIND_UNUSED, KIND_PED, KIND_FIXED, KIND_WALL = -1, 0, 1, 2
 _UNUSED_SQUARE = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
 #: No wall slots: slot indices, vertices, centres and sources of zero pieces.
 NO_WALLS = (np.zeros(0, np.int64), np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0, np.int64))
+
+
+
+@dataclass
+class RowsCache:
+    """What the position rows of every step share (owned by this module)."""
+
+    corners: np.ndarray
+    """Footprint corners (4, 2) [m] about P (``footprint.corners_about_p``)."""
+    fpar: np.ndarray
+    """``rows_kernel.position_rows``'s footprint parameters (8,): half length, half
+    width [m], eps [m], tau [s], w_max [rad/s], wall margin [m], soft dl [m], the
+    pedestrian box's apothem growth [m]."""
+    act_key: bytes | None = None
+    """The active-slot mask the rows in ``act`` belong to."""
+    act: tuple = ()
+    """:func:`active_rows`' last answer."""
+
+
+def make_cache(params: MpcParams, vehicle: VehicleParams) -> RowsCache:
+    """The rows cache of a controller with ``params`` and ``vehicle``."""
+    fpar = np.array([vehicle.length / 2.0, vehicle.width / 2.0, params.eps, params.tau,
+                     vehicle.w_max, params.wall_margin,
+                     params.dl_sl if params.soft_position else 0.0,
+                     params.ped_margin * math.cos(math.pi / params.ped_sides)])
+    return RowsCache(fp.corners_about_p(vehicle, params.eps), fpar)
+
+
+class RowsWorkspace(Protocol):
+    """What this module reads of the controller's workspace (``mpc.controller``)."""
+
+    params: MpcParams
+    vehicle: VehicleParams
+    struct: QpStructure
+    u_prev: np.ndarray
+    rows_cache: RowsCache
 
 
 def fill_slots_numpy(shape: tuple, xi0: np.ndarray, steps: np.ndarray, sl: np.ndarray,
@@ -107,7 +143,7 @@ def escape(n1: int, tau: float, a_max: float) -> np.ndarray:
     return 0.5 * a_max * (tau * np.arange(n1)) ** 2
 
 
-def footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndarray,
+def footprint_rows(ws: RowsWorkspace, hp: cons.HalfPlanes, skind: np.ndarray,
                    active: np.ndarray, xi0: np.ndarray, theta0: float, u_sh: np.ndarray,
                    dl: float) -> tuple[cons.HalfPlanes, np.ndarray]:
     """Rows moved in by the footprint's swept support (``mpc.footprint``; walls by at
@@ -117,7 +153,7 @@ def footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndarr
     p, vp = ws.params, ws.vehicle
     theta = fp.predicted_headings(theta0, u_sh, p.eps, p.tau, vp.w_max)
     lo, hi = fp.heading_intervals(theta, vp.w_max * p.tau)
-    sigma = fp.support(hp.h, lo, hi, ws._corners)
+    sigma = fp.support(hp.h, lo, hi, ws.rows_cache.corners)
     wall = skind == KIND_WALL
     if p.wall_margin > 0.0:
         sigma = np.where(wall[:, None], np.maximum(sigma, p.wall_margin), sigma)
@@ -139,7 +175,7 @@ def footprint_rows(ws: ControllerWorkspace, hp: cons.HalfPlanes, skind: np.ndarr
     return hp, soft
 
 
-def compiled_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
+def compiled_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
                   robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
                   u_sh: np.ndarray, values: np.ndarray, ubound: np.ndarray
                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -155,18 +191,18 @@ def compiled_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.nd
     st, p = ws.struct, ws.params
     n_inside = rk.position_rows(
         geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
-        skind, robot, rvel, xi0, theta0, u_sh, ws._corners,
-        escape(n1, p.tau, p.a_max), ws._fpar, True, h, lim, inside, values, ubound,
+        skind, robot, rvel, xi0, theta0, u_sh, ws.rows_cache.corners,
+        escape(n1, p.tau, p.a_max), ws.rows_cache.fpar, True, h, lim, inside, values, ubound,
         st.o_spos, st.o_e)
     return h, lim, inside, int(n_inside)
 
 
-def active_rows(ws: ControllerWorkspace, active: np.ndarray) -> tuple[np.ndarray, ...]:
+def active_rows(ws: RowsWorkspace, active: np.ndarray) -> tuple[np.ndarray, ...]:
     """``act`` (S, N) bool (the slot's rows are used), their flat row indices (K,), each
     row's slot and horizon step i in 1..N (K,), and its index into (S, N+1) arrays (K,)
     (read-only, kept while the active slots stay the same)."""
-    key = active.tobytes()
-    if ws._act_key != key:
+    key, cache = active.tobytes(), ws.rows_cache
+    if cache.act_key != key:
         N = ws.params.horizon
         act = np.repeat(active[:, None], N, axis=1)
         rows = np.flatnonzero(act.reshape(-1))
@@ -174,11 +210,11 @@ def active_rows(ws: ControllerWorkspace, active: np.ndarray) -> tuple[np.ndarray
         out = (act, rows, slot, step, slot * (N + 1) + step)
         for a in out:
             a.setflags(write=False)
-        ws._act_key, ws._act = key, out
-    return ws._act
+        cache.act_key, cache.act = key, out
+    return cache.act
 
 
-def numpy_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
+def numpy_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
                robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
                u_sh: np.ndarray, act: np.ndarray) -> cons.HalfPlanes:
     """Position rows with the numpy functions (the reference of :func:`compiled_rows`;
@@ -206,7 +242,7 @@ def numpy_rows(ws: ControllerWorkspace, geom: cons.SlotGeometry, skind: np.ndarr
     return hp
 
 
-def warm_kernels(ws: ControllerWorkspace) -> None:
+def warm_kernels(ws: RowsWorkspace) -> None:
     """Compile (or load from numba's cache) the ``rows_kernel`` functions outside any
     timed step (each footprint mode uses ``positions`` and ``solution_parts``)."""
     st, N = ws.struct, ws.params.horizon

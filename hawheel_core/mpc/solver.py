@@ -1,4 +1,4 @@
-"""QP backends behind one workspace interface (the only module importing osqp).
+"""QP backends behind one workspace interface (``mpc.qp``; the only module importing osqp).
 
 A :class:`QpWorkspace` is set up once with ``P`` (upper triangle, CSC, sorted
 indices), ``q``, ``A`` (CSC, sorted indices, explicit zeros kept), ``l``, ``u``;
@@ -45,42 +45,21 @@ steps, on a shared 2-core machine at load 15-20, so absolute times are inflated)
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
 
 import numpy as np
 import osqp
 import scipy.sparse as sp
 
-#: Result status strings shared by all backends.
-SOLVED = "solved"
-INACCURATE = "solved_inaccurate"
-INFEASIBLE = "infeasible"
-MAX_ITER = "max_iter"
-TIME_LIMIT = "time_limit"
-ERROR = "error"
-
-
-@dataclass(frozen=True)
-class QpResult:
-    """Outcome of one solve."""
-
-    x: np.ndarray
-    """Primal solution (n,) (NaN when unavailable)."""
-    y: np.ndarray
-    """Dual solution (m,) (NaN when unavailable)."""
-    status: str
-    """One of ``solved``, ``solved_inaccurate``, ``infeasible``, ``max_iter``,
-    ``time_limit``, ``error``."""
-    iters: int
-    """Iterations used."""
-    solve_ms: float
-    """Wall time of the solve call [ms]."""
-
-    @property
-    def usable(self) -> bool:
-        """True if ``x`` can be applied."""
-        return self.status in (SOLVED, INACCURATE) and bool(np.all(np.isfinite(self.x)))
-
+from hawheel_core.mpc.qp import (  # noqa: F401 - the interface, re-exported
+    ERROR,
+    INACCURATE,
+    INFEASIBLE,
+    MAX_ITER,
+    SOLVED,
+    TIME_LIMIT,
+    QpResult,
+    QpWorkspace,
+)
 
 #: OSQP settings used by default (measured on the benchmark; see the module docstring).
 OSQP_DEFAULTS: dict = {
@@ -98,26 +77,6 @@ OSQP_DEFAULTS: dict = {
     "rho": 0.1,
     "warm_starting": True,
 }
-
-
-class QpWorkspace:
-    """Interface of a warm QP backend."""
-
-    n_setups: int = 0
-
-    def setup(self, P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray,
-              u: np.ndarray) -> None:
-        raise NotImplementedError
-
-    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
-               u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:
-        raise NotImplementedError
-
-    def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
-        raise NotImplementedError
-
-    def solve(self) -> QpResult:
-        raise NotImplementedError
 
 
 _STATUS = {

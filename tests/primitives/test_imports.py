@@ -1,4 +1,4 @@
-"""No import circle inside the primitives and rrt rooms (issue 19 item 3)."""
+"""No import circle inside the primitives, rrt and mpc rooms (issue 19 item 3)."""
 
 from __future__ import annotations
 
@@ -49,7 +49,7 @@ def _cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
-@pytest.mark.parametrize("room", ["primitives", "rrt"])
+@pytest.mark.parametrize("room", ["primitives", "rrt", "mpc"])
 def test_no_import_circle(room: str) -> None:
     graph = _imports(room)
     assert len(graph) > 3

@@ -1,0 +1,63 @@
+"""The QP interface every backend implements: status strings, :class:`QpResult` and
+:class:`QpWorkspace` (set up once, then only values change; see ``mpc.solver``).
+
+Both backends (``mpc.solver.OsqpWorkspace``, ``mpc.activeset.ActiveSetWorkspace``)
+import it, so neither imports the other's module.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+#: Result status strings shared by all backends.
+SOLVED = "solved"
+INACCURATE = "solved_inaccurate"
+INFEASIBLE = "infeasible"
+MAX_ITER = "max_iter"
+TIME_LIMIT = "time_limit"
+ERROR = "error"
+
+
+@dataclass(frozen=True)
+class QpResult:
+    """Outcome of one solve."""
+
+    x: np.ndarray
+    """Primal solution (n,) (NaN when unavailable)."""
+    y: np.ndarray
+    """Dual solution (m,) (NaN when unavailable)."""
+    status: str
+    """One of ``solved``, ``solved_inaccurate``, ``infeasible``, ``max_iter``,
+    ``time_limit``, ``error``."""
+    iters: int
+    """Iterations used."""
+    solve_ms: float
+    """Wall time of the solve call [ms]."""
+
+    @property
+    def usable(self) -> bool:
+        """True if ``x`` can be applied."""
+        return self.status in (SOLVED, INACCURATE) and bool(np.all(np.isfinite(self.x)))
+
+
+class QpWorkspace:
+    """Interface of a warm QP backend."""
+
+    n_setups: int = 0
+
+    def setup(self, P: sp.csc_matrix, q: np.ndarray, A: sp.csc_matrix, l: np.ndarray,
+              u: np.ndarray) -> None:
+        raise NotImplementedError
+
+    def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
+               u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:
+        raise NotImplementedError
+
+    def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
+        raise NotImplementedError
+
+    def solve(self) -> QpResult:
+        raise NotImplementedError
