@@ -5,20 +5,16 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-import pytest
-
 from hawheel_core.cli import main
 
 REPO = Path(__file__).resolve().parent.parent
 SCEN = REPO / "scenarios" / "thesis" / "6_1_3.yaml"
-needs_scenario = pytest.mark.skipif(not SCEN.is_file(), reason="thesis scenario missing")
 
 KEYS = ("success", "collisions", "min_pedestrian_distance_m", "intimate_space_time_s",
         "time_to_goal_s", "path_length_m", "max_speed_mps", "max_accel_mps2", "rms_jerk",
         "infeasible_steps", "violation_steps", "mpc_step_ms_median", "mpc_step_ms_p99")
 
 
-@needs_scenario
 def test_run_to_file_and_stdout(tmp_path, capsys):
     out = tmp_path / "r.json"
     assert main(["run", str(SCEN), "--seed", "4", "--out", str(out)]) == 0
@@ -47,7 +43,6 @@ def test_bad_input_exit_codes(tmp_path, capsys):
         assert "--seed" in capsys.readouterr().err
 
 
-@needs_scenario
 def test_global_planner_branch(tmp_path, monkeypatch, capsys):
     """With a global_planner section the CLI plans first (``api.plan``): no path is a
     failed outcome with exit 0; a found plan's waypoints drive the closed loop."""

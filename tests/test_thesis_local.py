@@ -51,10 +51,7 @@ def _param(kind: str, names: tuple[str, ...]) -> list:
 def _run(name: str):
     from hawheel_core.scenario import load_world
 
-    path = THESIS / f"{name}.yaml"
-    if not path.is_file():
-        pytest.skip(f"{path} missing")
-    world = load_world(path)
+    world = load_world(THESIS / f"{name}.yaml")
     world = dataclasses.replace(world, sim=dataclasses.replace(world.sim, lidar=False))
     trace = sim.simulate(world, np.random.default_rng(world.seed))
     return world, trace, metrics.compute_metrics(trace, world)

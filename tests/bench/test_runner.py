@@ -12,14 +12,6 @@ from hawheel_core.bench.scenes import SUITES
 from hawheel_core.cli import main
 
 
-def _has_mpc() -> bool:
-    try:
-        from hawheel_core.mpc import controller  # noqa: F401
-    except ImportError:
-        return False
-    return True
-
-
 @pytest.mark.parametrize("suite", list(SUITES))
 def test_ten_episode_smoke_run_of_each_suite(suite: str, tmp_path) -> None:
     planners = ["straight", "orca"] if suite != "corridor" else ["straight", "sf"]
@@ -40,7 +32,6 @@ def test_ten_episode_smoke_run_of_each_suite(suite: str, tmp_path) -> None:
     assert "| success (%) |" in (tmp_path / "table.md").read_text()
 
 
-@pytest.mark.skipif(not _has_mpc(), reason="the MPC controller is not there yet")
 def test_mpc_smoke_run_with_plots(tmp_path) -> None:
     res = run_suite("circle", 2, ["mpc", "straight"], out=tmp_path, progress=False,
                     time_limit=2.0)

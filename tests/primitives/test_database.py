@@ -106,8 +106,7 @@ def test_shipped_wheelchair_database_loads_and_verifies(rng):
     from hawheel_core.primitives.database import resolve
     from hawheel_core.primitives.verify import check_batch
 
-    if not resolve("wheelchair").exists():
-        pytest.skip("wheelchair database not shipped")
+    assert resolve("wheelchair").is_file()  # shipped in assets/primitives/
     db = open_database("wheelchair")
     g = db.grid
     assert g.profile == "wheelchair" and len(g.headings) == 16

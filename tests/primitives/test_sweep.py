@@ -9,7 +9,7 @@ import pytest
 
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import sweep
-from hawheel_core.primitives.database import ASSETS, open_database
+from hawheel_core.primitives.database import open_database
 from hawheel_core.primitives.footprint import (
     compute_rep_cells,
     rasterise_rects,
@@ -88,8 +88,6 @@ def test_segment_integrals_match_quadrature():
 
 
 def _wheelchair():
-    if not (ASSETS / "wheelchair.npz").exists():
-        pytest.skip("the wheelchair database is not shipped")
     return open_database("wheelchair")
 
 

@@ -35,7 +35,7 @@ def world_with_db(name: str, shipped: bool = False, **gp):
         if resolve(db).exists():
             return dataclasses.replace(w, global_planner=dataclasses.replace(
                 w.global_planner, database=db, **gp))
-    pytest.skip("no primitive database file available")
+    raise FileNotFoundError(f"none of {own}, wheelchair, {TINY} exists")
 
 
 def time_inside(samples: np.ndarray, poly: np.ndarray) -> float:

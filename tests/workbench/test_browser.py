@@ -143,9 +143,7 @@ def test_click_on_floor_in_goal_mode_adds_goal(wb: Workbench, page: Any) -> None
 
 
 def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
-    if not facade.planner_ready(wb.store.snapshot.world):
-        pytest.skip("the primitive database is neither shipped nor cached "
-                    "(the first plan would build it for minutes)")
+    assert facade.planner_ready(wb.store.snapshot.world)  # the database is shipped
     page.get_by_role("tab", name="Play").click()
     page.get_by_role("button", name="Plan", exact=True).click()
     # The page follows the job while it runs (compiling, preparing, planning: N %).
