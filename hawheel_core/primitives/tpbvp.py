@@ -57,7 +57,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hawheel_core.primitives._blas import single_thread_blas
+from hawheel_core.blas import pin_single_thread
 
 
 @functools.cache
@@ -421,7 +421,7 @@ def solve_pair(th0: float, v0: float, xf: float, yf: float, thf: float, vf: floa
     ``warm``: solutions of neighbouring pairs used as first initial guesses
     (continuation); their heading profile and speeds are rescaled to this pair.
     """
-    single_thread_blas()
+    pin_single_thread()
     c, s = math.cos(th0), math.sin(th0)
     X, Y = c * xf + s * yf, -s * xf + c * yf  # end position in the start frame
     dist = math.hypot(X, Y)
