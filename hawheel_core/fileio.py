@@ -9,6 +9,8 @@
   with ``follow_symlinks=False``, refuses to replace anything but a regular file,
   and removes stale temporary files of its own naming (``.NAME.PID.RANDOM.hawheel-tmp``)
   left by a killed writer.
+  :func:`atomic_writer` is the same as a ``with`` block giving a file object (streamed
+  writes: numpy arrays, zip archives, MCAP).
 * :func:`check_writable` does the same checks before any work starts (the CLI's
   ``--out``), by creating and removing a temporary file where the write will go.
 
@@ -24,7 +26,9 @@ import os
 import secrets
 import stat
 import time
+from collections.abc import Iterator
 from pathlib import Path
+from typing import BinaryIO
 
 #: Suffix of this module's temporary files (stale ones are removed by the next write).
 TMP_SUFFIX = ".hawheel-tmp"
@@ -219,17 +223,18 @@ def check_writable(path: str | os.PathLike, what: str = "",
     return target
 
 
-def atomic_write(path: str | os.PathLike, data: bytes | str, what: str = "",
-                 follow_symlinks: bool = True, mode: int | None = None) -> Path:
-    """Replace ``path`` with ``data`` atomically (temp file, fsync, rename); the path written.
+@contextlib.contextmanager
+def atomic_writer(path: str | os.PathLike, what: str = "", follow_symlinks: bool = True,
+                  mode: int | None = None, durable: bool = True) -> Iterator[BinaryIO]:
+    """A binary file whose content replaces ``path`` in one rename when the block ends.
 
-    ``str`` data is written as UTF-8. The new file gets the old one's mode (and owner,
-    where permitted), else ``mode`` or 0666 minus the umask. A symlink is written
-    through (the file it names is replaced, the link kept) unless ``follow_symlinks``
-    is False, which refuses it. A directory, FIFO, device or socket is never replaced.
-    On any failure (or interrupt) the target is untouched and the temp file removed.
+    The safety rules of :func:`atomic_write` (which writes through this) hold: mode and
+    owner kept, symlinks written through or refused, only a regular file replaced. On an
+    error or interrupt in the block the target is untouched and the temporary file
+    removed; an ``OSError`` becomes a :class:`FileError` naming ``path``. Streamed
+    writers (``numpy.lib.format.write_array``, ``zipfile``) write into the file object.
+    ``durable=False`` skips the fsyncs (for caches that are rebuilt when damaged).
     """
-    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
     target = _target(path, what, follow_symlinks)
     clean_stale_temps(target)
     owner = None
@@ -245,29 +250,45 @@ def atomic_write(path: str | os.PathLike, data: bytes | str, what: str = "",
     try:
         fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_NOFOLLOW", 0),
                      0o600)
-        try:
-            view = memoryview(raw)
-            while view:
-                n = os.write(fd, view)
-                view = view[n:]
+        with os.fdopen(fd, "wb") as f:
+            yield f
+            f.flush()
             os.fchmod(fd, new_mode)
             if owner is not None and (os.geteuid() == 0 or owner[0] == os.geteuid()):
                 with contextlib.suppress(OSError):
                     os.fchown(fd, *owner)
                     os.fchmod(fd, new_mode)  # chown may clear set-id bits
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+            if durable:
+                os.fsync(fd)
         os.replace(tmp, target)
         done = True
+    except FileError:
+        raise
     except OSError as exc:
         raise FileError(path, f"cannot write: {_reason(exc)}", what, exc.errno or 0) from None
     finally:
         if not done:
             with contextlib.suppress(OSError):
                 os.unlink(tmp)
-    _fsync_dir(target.parent)
-    return target
+    if durable:
+        _fsync_dir(target.parent)
+
+
+def atomic_write(path: str | os.PathLike, data: bytes | str, what: str = "",
+                 follow_symlinks: bool = True, mode: int | None = None,
+                 durable: bool = True) -> Path:
+    """Replace ``path`` with ``data`` atomically (temp file, fsync, rename); the path written.
+
+    ``str`` data is written as UTF-8. The new file gets the old one's mode (and owner,
+    where permitted), else ``mode`` or 0666 minus the umask. A symlink is written
+    through (the file it names is replaced, the link kept) unless ``follow_symlinks``
+    is False, which refuses it. A directory, FIFO, device or socket is never replaced.
+    On any failure (or interrupt) the target is untouched and the temp file removed.
+    """
+    raw = data.encode("utf-8") if isinstance(data, str) else bytes(data)
+    with atomic_writer(path, what, follow_symlinks, mode, durable) as f:
+        f.write(raw)
+    return _target(path, what, follow_symlinks)
 
 
 __all__ = [
@@ -275,6 +296,7 @@ __all__ = [
     "TMP_SUFFIX",
     "FileError",
     "atomic_write",
+    "atomic_writer",
     "check_writable",
     "clean_stale_temps",
     "read_regular_file",

@@ -22,14 +22,13 @@ A step's markers carry a lifetime of one step, so each array replaces the last.
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from hawheel_core import rosmsg
+from hawheel_core.fileio import atomic_writer
 from hawheel_core.params import BODY_RADIUS_M
 from hawheel_core.pedestrian import box_phi0, virtual_box
 from hawheel_core.trace import Trace
@@ -110,41 +109,32 @@ def _people(b: rosmsg.Builder, t: float, life: float, ids: list[str], pos: np.nd
 
 
 def write_run(path: str | Path, trace: Trace, world: World) -> None:
-    """Write a run as MCAP (module docstring), atomically (temporary file, rename)."""
+    """Write a run as MCAP (module docstring), atomically (``fileio.atomic_writer``)."""
     from hawheel_core.replay import live_frames
     path = Path(path)
     b = rosmsg.Builder(2)
     tau = float(world.mpc.tau)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            out = _Out(f, b)
-            vp, lp = world.robot.vehicle, world.lidar
-            out.write("/tf_static", rosmsg.TF_TYPE, 0.0, b.static_tf(0.0, vp))
-            walls = [b.marker(0.0, "walls", i, LINE_LIST,
-                              points=np.concatenate([w, np.roll(w, -1, axis=0)], axis=1)
-                              .reshape(-1, 2), scale=(0.05, 0.05, 0.05),
-                              rgba=(0.6, 0.6, 0.6, 1.0))
-                     for i, w in enumerate(np.asarray(x, float) for x in world.map.walls)]
-            out.write("/walls", rosmsg.MARKERS_TYPE, 0.0, b.markers(walls))
-            plan = trace.plan
-            if plan is not None and len(plan.samples):
-                pts = np.asarray(plan.samples)[:, [1, 2, 3]]
-            else:
-                wp = np.asarray(trace.waypoints, float).reshape(-1, 3)
-                pts = np.vstack([trace.pose[:1], np.nan_to_num(wp)])
-            out.write("/plan", rosmsg.PATH_TYPE, 0.0, b.path(0.0, pts))
-            frames = live_frames(trace, world, preroll=False)
-            for k, (t, pose, v, w, scan) in enumerate(frames):
-                _step(out, b, trace, world, k, t, pose, v, w, scan, tau, lp)
-            out.w.finish()
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.remove(tmp)
-        raise
+    with atomic_writer(path, what="--mcap") as f:
+        out = _Out(f, b)
+        vp, lp = world.robot.vehicle, world.lidar
+        out.write("/tf_static", rosmsg.TF_TYPE, 0.0, b.static_tf(0.0, vp))
+        walls = [b.marker(0.0, "walls", i, LINE_LIST,
+                          points=np.concatenate([w, np.roll(w, -1, axis=0)], axis=1)
+                          .reshape(-1, 2), scale=(0.05, 0.05, 0.05),
+                          rgba=(0.6, 0.6, 0.6, 1.0))
+                 for i, w in enumerate(np.asarray(x, float) for x in world.map.walls)]
+        out.write("/walls", rosmsg.MARKERS_TYPE, 0.0, b.markers(walls))
+        plan = trace.plan
+        if plan is not None and len(plan.samples):
+            pts = np.asarray(plan.samples)[:, [1, 2, 3]]
+        else:
+            wp = np.asarray(trace.waypoints, float).reshape(-1, 3)
+            pts = np.vstack([trace.pose[:1], np.nan_to_num(wp)])
+        out.write("/plan", rosmsg.PATH_TYPE, 0.0, b.path(0.0, pts))
+        frames = live_frames(trace, world, preroll=False)
+        for k, (t, pose, v, w, scan) in enumerate(frames):
+            _step(out, b, trace, world, k, t, pose, v, w, scan, tau, lp)
+        out.w.finish()
 
 
 def _step(out: _Out, b: rosmsg.Builder, trace: Trace, world: World, k: int, t: float,

@@ -142,3 +142,24 @@ def test_check_writable_before_work(tmp_path):
         check_writable("/proc/self/hawheel-out.json", what="--out")
     with pytest.raises(FileError, match="does not exist"):
         check_writable(tmp_path / "missing" / "x.json")
+
+
+def test_atomic_writer_streams_and_loses_nothing_on_error(tmp_path):
+    import numpy as np
+
+    f = tmp_path / "a.npy"
+    f.write_bytes(b"old")
+    os.chmod(f, 0o640)
+    with fileio.atomic_writer(f) as out:
+        np.lib.format.write_array(out, np.arange(5), allow_pickle=False)
+        assert f.read_bytes() == b"old"  # replaced only when the block ends
+    assert np.load(f).tolist() == [0, 1, 2, 3, 4]
+    assert stat.S_IMODE(os.stat(f).st_mode) == 0o640
+    with pytest.raises(ValueError, match="boom"), fileio.atomic_writer(f, durable=False) as out:
+        out.write(b"half")
+        raise ValueError("boom")
+    assert np.load(f).tolist() == [0, 1, 2, 3, 4]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.npy"]  # no temporary left
+    with pytest.raises(FileError, match="does not exist"), \
+            fileio.atomic_writer(tmp_path / "no" / "b.npy"):
+        pass

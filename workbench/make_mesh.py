@@ -14,13 +14,12 @@ Run ``python -m workbench.make_mesh`` to regenerate ``assets/wheelchair.glb``.
 from __future__ import annotations
 
 import argparse
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+from hawheel_core.fileio import atomic_write
 from hawheel_core.params import VehicleParams
 
 #: Upholstery (seat, back, armrests): the chair's signature colour (RGB).
@@ -102,15 +101,7 @@ def write_asset(path: Path = ASSET_PATH, vp: VehicleParams | None = None) -> Pat
     """Write the GLB atomically (temporary file + rename)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     data = glb_bytes(vp)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    atomic_write(path, data)
     return path
 
 

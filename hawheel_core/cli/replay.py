@@ -22,11 +22,14 @@ name and renamed at the end: a failed replay leaves nothing half-written. Exit c
 from __future__ import annotations
 
 import argparse
+import contextlib
+import io
 import json
-import os
 import sys
 from pathlib import Path
 from typing import Any
+
+from hawheel_core.fileio import atomic_writer
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -49,18 +52,18 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 class _Writer:
-    """Rows of the two CSVs, streamed into temporary files in the output folder."""
+    """Rows of the two CSVs, streamed into temporary files in the output folder
+    (``fileio.atomic_writer``); :meth:`finish` renames every output, :meth:`abort`
+    removes them all."""
 
     def __init__(self, out: Path) -> None:
         self.out = out
-        self.tmp: dict[str, Path] = {}
+        self.stack = contextlib.ExitStack()
         self.files: dict[str, Any] = {}
         for name, head in (("tracks.csv", "t,ped_id,x,y"),
                            ("tracks_state.csv",
                             "t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y,var_vx,cov_vxy,var_vy")):
-            tmp = out / f".{name}.{os.getpid()}.tmp"
-            self.tmp[name] = tmp
-            self.files[name] = open(tmp, "w")  # noqa: SIM115 - closed in finish/abort
+            self.files[name] = self._open(name)
             self.files[name].write(head + "\n")
         self.t0: float | None = None
         self.first_pose: Any = None
@@ -93,19 +96,22 @@ class _Writer:
             self.lo[k] = min(self.lo[k], float(p[k]))
             self.hi[k] = max(self.hi[k], float(p[k]))
 
-    def abort(self) -> None:
-        for f in self.files.values():
-            f.close()
-        for p in self.tmp.values():
-            p.unlink(missing_ok=True)
+    def _open(self, name: str) -> io.TextIOWrapper:
+        return io.TextIOWrapper(self.stack.enter_context(atomic_writer(self.out / name)),
+                                encoding="utf-8")
 
-    def finish(self, extra: dict[str, Path]) -> None:
+    def abort(self) -> None:
+        """Remove every temporary file; no output is written."""
+        self.stack.__exit__(RuntimeError, RuntimeError("aborted"), None)
+
+    def finish(self, extra: dict[str, str]) -> None:
+        """Write ``extra`` (name: text) beside the CSVs, then rename every output."""
+        for name, text in extra.items():
+            self.files[name] = self._open(name)
+            self.files[name].write(text)
         for f in self.files.values():
             f.flush()
-            os.fsync(f.fileno())
-            f.close()
-        for name, tmp in {**self.tmp, **extra}.items():
-            os.replace(tmp, self.out / name)
+        self.stack.close()
 
 
 def _scenario_yaml(w: _Writer, bag: str, world: Any) -> str:
@@ -189,31 +195,27 @@ def _run(args: argparse.Namespace) -> int:
 
     try:
         n = replay.track_frames(chain(), w, prior)
-        yml = out / f".replay.yaml.{os.getpid()}.tmp"
-        yml.write_text(_scenario_yaml(w, str(bag), world))
-        summ = out / f".summary.json.{os.getpid()}.tmp"
         summary = {"bag": str(bag), "frames": n, "scans": stats.scans,
                    "duration_s": w.t_last, "tracks": len(w.samples),
                    "tracks_replayed": sum(1 for v in w.samples.values() if v >= 2),
                    "notes": stats.notes()}
-        summ.write_text(json.dumps(summary, indent=2) + "\n")
-        w.finish({"replay.yaml": yml, "summary.json": summ})
+        w.finish({"replay.yaml": _scenario_yaml(w, str(bag), world),
+                  "summary.json": json.dumps(summary, indent=2) + "\n"})
     except rosbag_io.BagError as exc:
         w.abort()
-        for p in out.glob(".*.tmp"):
-            p.unlink(missing_ok=True)
         if created:
             out.rmdir()
         print(str(exc), file=sys.stderr)
         return 1
     except Exception as exc:  # an unexpected failure: one line, nothing half-written
         w.abort()
-        for p in out.glob(".*.tmp"):
-            p.unlink(missing_ok=True)
         if created and not any(out.iterdir()):
             out.rmdir()
         print(f"hawheel replay: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 2
+    except BaseException:  # an interrupt: nothing half-written either
+        w.abort()
+        raise
     for note in stats.notes():
         print(f"replay: {note}", file=sys.stderr)
     if not args.quiet:

@@ -24,7 +24,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import threading
 import zipfile
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -32,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from hawheel_core.fileio import atomic_writer
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.types import GridSpec, PrimitiveTable
@@ -108,24 +108,21 @@ def checksum(arrays: dict[str, np.ndarray]) -> str:
 def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
     """Deterministic, atomic .npz (fixed zip timestamps, sorted members, deflate).
 
-    Written to a temporary name unique to the process and thread, then renamed: two
-    writers of the same file never mix their bytes (the last rename wins)."""
+    Written through ``fileio.atomic_writer`` (a temporary name unique to the writer,
+    then renamed): two writers of the same file never mix their bytes (the last rename
+    wins)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    try:
-        with zipfile.ZipFile(tmp, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-            for name in sorted(arrays):
-                a = np.ascontiguousarray(arrays[name])
-                info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-                info.compress_type = zipfile.ZIP_DEFLATED
-                info.external_attr = 0o644 << 16
-                # streamed (no in-memory copy of the array); same bytes as writestr
-                with zf.open(info, "w", force_zip64=a.nbytes > 2**31 - 2**24) as f:
-                    np.lib.format.write_array(f, a, allow_pickle=False)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    with atomic_writer(path) as out, \
+            zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(arrays):
+            a = np.ascontiguousarray(arrays[name])
+            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            # streamed (no in-memory copy of the array); same bytes as writestr
+            with zf.open(info, "w", force_zip64=a.nbytes > 2**31 - 2**24) as f:
+                np.lib.format.write_array(f, a, allow_pickle=False)
 
 
 def save_database(path: str | Path, grid: GridSpec, reps: RepData,
@@ -299,17 +296,13 @@ def _mapped_controls(reps: RepData, key: str) -> RepData:
 
     m = mapped()
     if m is None:
-        tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
         try:
             path.parent.mkdir(parents=True, exist_ok=True)
-            with open(tmp, "wb") as f:
+            with atomic_writer(path, durable=False) as f:
                 np.lib.format.write_array(f, np.stack([reps.a, reps.w]).astype(np.float64),
                                           allow_pickle=False)
-            os.replace(tmp, path)
         except OSError:
             return reps
-        finally:
-            tmp.unlink(missing_ok=True)
         m = mapped()
         if m is None:
             return reps

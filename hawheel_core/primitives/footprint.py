@@ -38,14 +38,13 @@ import functools
 import hashlib
 import math
 import mmap
-import os
-import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
+from hawheel_core.fileio import atomic_writer
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives._malloc import trim
@@ -309,14 +308,9 @@ def _cache_files(key: str) -> dict[str, Path]:
 
 
 def _save_npy(path: Path, a: np.ndarray) -> None:
-    """One ``.npy`` file, atomically (temporary name, then rename)."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    try:
-        with open(tmp, "wb") as f:
-            np.lib.format.write_array(f, np.ascontiguousarray(a), allow_pickle=False)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """One ``.npy`` file, atomically (``fileio.atomic_writer``; a cache: no fsync)."""
+    with atomic_writer(path, durable=False) as f:
+        np.lib.format.write_array(f, np.ascontiguousarray(a), allow_pickle=False)
 
 
 def _build_cache(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,

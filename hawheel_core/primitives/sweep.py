@@ -49,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from hawheel_core.fileio import atomic_writer
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.database import SOLVED, PrimitiveDatabase
@@ -418,17 +419,13 @@ def write_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
 
 
 def _raw_to_npy(raw: Path, path: Path, dtype: np.dtype, shape: tuple[int, ...]) -> None:
-    """The ``.npy`` file of a raw C-order array file (atomic: temporary name, rename)."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    try:
-        with open(tmp, "wb") as f, open(raw, "rb") as r:
-            np.lib.format.write_array_header_1_0(
-                f, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
-                    "shape": shape})
-            shutil.copyfileobj(r, f, 1 << 20)
-        os.replace(tmp, path)
-    finally:
-        tmp.unlink(missing_ok=True)
+    """The ``.npy`` file of a raw C-order array file (``fileio.atomic_writer``; a cache:
+    no fsync)."""
+    with open(raw, "rb") as r, atomic_writer(path, durable=False) as f:
+        np.lib.format.write_array_header_1_0(
+            f, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False,
+                "shape": shape})
+        shutil.copyfileobj(r, f, 1 << 20)
 
 
 __all__ = ["batched_rep_cells", "batch_states", "iter_rep_cell_batches", "rect_column_spans",

@@ -68,13 +68,12 @@ already within 5 %. The exact search (no start node given) uses no horizon.
 from __future__ import annotations
 
 import contextlib
-import os
-import threading
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
+from hawheel_core.fileio import atomic_writer
 from hawheel_core.primitives.types import PrimitiveTable
 from hawheel_core.rrt.boundkernel import (
     Moves,
@@ -229,14 +228,8 @@ def _tiles(edges, ratio: int) -> tuple[np.ndarray, np.ndarray, int]:
 
 def _save_tiles(path: Path, t_ab: np.ndarray, t_dw: np.ndarray) -> None:
     """Atomically (a temporary name, then renamed); no error if the folder is read-only."""
-    tmp = path.with_name(f"{path.name}.{os.getpid()}-{threading.get_ident()}.tmp")
-    with contextlib.suppress(OSError):
-        try:
-            with open(tmp, "wb") as f:
-                np.savez(f, t_ab=t_ab, t_dw=t_dw)
-            os.replace(tmp, path)
-        finally:
-            tmp.unlink(missing_ok=True)
+    with contextlib.suppress(OSError), atomic_writer(path, durable=False) as f:
+        np.savez(f, t_ab=t_ab, t_dw=t_dw)
 
 
 def _load_tiles(path: Path, R: int) -> tuple[np.ndarray, np.ndarray] | None:
