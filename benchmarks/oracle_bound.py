@@ -1,9 +1,11 @@
 """The oracle bound (issue 22): the achievable limit on a blind suite and each planner's gap.
 
 Runs ``hawheel bench SUITE --planners oracle,...`` (``run_suite``), prints the oracle's
-verdict counts, success (achievable limit) and upper bound, its search time per seed,
-each planner's success relative to it, the seeds the oracle solves and the MPC does not,
-and seeds a planner solved where the oracle says infeasible (must be none); then the
+verdict counts (solved with a witness, certified infeasible, unknown), success
+(achievable limit) and upper bound (proven), its search time per seed, each planner's
+success relative to it, the seeds the oracle solves and the MPC does not, and seeds
+where a planner contradicts the certificate (solved a certified infeasible seed or
+arrived before the certified lower bound: must be none); then the
 wall time of the run and the oracle's projected time for 500 seeds on ``workers``
 unshared cores (mean search CPU time x 500 / workers). Last line: one JSON object.
 
@@ -49,12 +51,15 @@ def main() -> None:
           f"500 seeds ~{proj / 60:.1f} min on {a.workers} unshared cores")
     out = {"suite": a.suite, "seeds": a.seeds, "first_seed": a.first_seed,
            "oracle_success": o["success"], "upper_bound": o["upper_bound"],
-           "infeasible": len(o["infeasible"]), "undecided": len(o["undecided"]),
+           "certified_infeasible": len(o["infeasible"]), "unknown": len(o["unknown"]),
+           "arrival_over_certified_s_mean": o["arrival_over_certified_s_mean"],
            "oracle_s_median": t["median"], "oracle_s_mean": t["mean"], "oracle_s_max": t["max"],
            "oracle_cpu_s_mean": c["mean"],
            "projected_500_seeds_min": proj / 60, "wall_s": wall, "load": load,
            "planners": {p: {k: d[k] for k in ("success", "relative", "gap")}
-                        | {"beaten": len(d["beaten"]), "oracle_only": len(d["oracle_only"])}
+                        | {"beaten": len(d["beaten"]), "oracle_only": len(d["oracle_only"]),
+                           "faster_than_bound": len(d["faster_than_bound"]),
+                           "solved_unknown": len(d["beyond_solved"])}
                         for p, d in o["planners"].items()}}
     print(json.dumps(out))
 

@@ -18,7 +18,9 @@ Every generator is a pure function of its seed (``numpy.random.default_rng(seed)
 - **ETH/UCY**: replayed pedestrians (they ignore the chair) of a scene's densest minute
   (``ethucy.py``); the chair goes ``crossing_m`` metres through the window's centre along
   the main flow or across it, in either sense (seed -> scene, direction, start time;
-  the start time is moved on until nobody comes within 1.5 m of the start in 1 s).
+  the start time is moved on until nobody comes within 1.5 m of the start in 1 s; when
+  no time of the window is free, the whole crossing is shifted along its axis, 0.5 m at
+  a time, alternately back and forth, and the times tried again).
 
 Humans are ORCA (``orca``) or social-force (``sf``) agents that see the chair or not;
 the scene carries its :class:`~hawheel_core.world.World` (walls, chair, pedestrians
@@ -232,31 +234,40 @@ def doorway(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
 #: first ``START_FREE_S`` seconds (else the next start time on the 0.4 s grid is tried).
 START_FREE_M = 1.5
 START_FREE_S = 1.0
+#: When no start time of the window is free, the crossing is shifted along its axis by
+#: these distances [m], in this order, and the start times are tried again.
+START_SHIFTS_M = (0.0, -0.5, 0.5, -1.0, 1.0, -1.5, 1.5, -2.0, 2.0, -2.5, 2.5, -3.0, 3.0)
 
 
 def _free_start(tr: ethucy.Tracks, w0: float, span: float, offset: float,
-                start: np.ndarray) -> float:
-    """First start time from ``w0 + offset`` (cyclic over the span, 0.4 s grid) at which no
-    one comes within ``START_FREE_M`` of ``start`` for ``START_FREE_S``; else the start
-    time with the largest such distance."""
+                start: np.ndarray, axis: np.ndarray | None = None) -> tuple[float, float]:
+    """(start time, shift [m] along ``axis``): the first shift of ``START_SHIFTS_M`` (only
+    0 without ``axis``) with a start time from ``w0 + offset`` (cyclic over the span, 0.4 s
+    grid) at which no one comes within ``START_FREE_M`` of the shifted start for
+    ``START_FREE_S``, the first such time; when there is none, the (time, shift) with the
+    largest such distance (the earliest time, then the first shift, on ties)."""
     cand = w0 + (offset + np.arange(0.0, max(span, 0.4), ethucy.GRID_S)) % max(span, 0.4)
     probe = np.arange(0.0, START_FREE_S + 1e-9, 0.2)
-    best_t, best_d = float(cand[0]), -1.0
+    times = cand[:, None] + probe[None, :]
     tracks = ethucy.tracks_between(tr, w0, w0 + span + START_FREE_S)
-    for t0 in cand:
-        times = t0 + probe
-        d = np.inf
-        for _, ts, xy in tracks:
-            inside = (times >= ts[0]) & (times <= ts[-1])
-            if inside.any():
-                x = np.interp(times[inside], ts, xy[:, 0]) - start[0]
-                y = np.interp(times[inside], ts, xy[:, 1]) - start[1]
-                d = min(d, float(np.min(np.hypot(x, y))))
-        if d >= START_FREE_M:
-            return float(t0)
-        if d > best_d:
-            best_t, best_d = float(t0), d
-    return best_t
+    xy = np.full((len(tracks), *times.shape, 2), np.nan)
+    for q, (_, ts, pxy) in enumerate(tracks):
+        inside = (times >= ts[0]) & (times <= ts[-1])
+        xy[q, inside, 0] = np.interp(times[inside], ts, pxy[:, 0])
+        xy[q, inside, 1] = np.interp(times[inside], ts, pxy[:, 1])
+    shifts = START_SHIFTS_M if axis is not None else (0.0,)
+    best, best_d = (float(cand[0]), 0.0), -1.0
+    for shift in shifts:
+        p = start + (shift * axis if axis is not None else 0.0)
+        d = np.hypot(xy[..., 0] - p[0], xy[..., 1] - p[1])
+        d = np.where(np.isnan(d), np.inf, d).min(axis=(0, 2)) if len(tracks) else (
+            np.full(len(cand), np.inf))
+        free = np.flatnonzero(d >= START_FREE_M)
+        if len(free):
+            return float(cand[free[0]]), float(shift)
+        if d.max() > best_d:
+            best, best_d = (float(cand[int(np.argmax(d))]), float(shift)), float(d.max())
+    return best
 
 
 def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0,
@@ -268,7 +279,8 @@ def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0
     seed -> scene ``seed % len(scenes)``, direction ``(seed // len(scenes)) % 4``
     (along +, along -, across +, across -), start time uniform in the window, moved on
     along the 0.4 s grid until nobody comes within 1.5 m of the chair's start in the
-    first second (``_free_start``).
+    first second; when no time is free the crossing is shifted along its axis
+    (``_free_start``).
     """
     vp, mp = vehicle or VehicleParams(), mpc or MpcParams()
     rng = np.random.default_rng(seed)
@@ -280,9 +292,10 @@ def ethucy_crossing(seed: int, crossing_m: float = 6.0, time_limit: float = 25.0
     if direction % 2:
         axis = -axis
     half = crossing_m / 2.0
-    start_w, goal_w = win.centre - half * axis, win.centre + half * axis
+    start_w = win.centre - half * axis
     span = max(0.0, (win.t1 - win.t0) - time_limit)
-    t0 = _free_start(tr, win.t0, span, float(rng.uniform(0.0, span)), start_w)
+    t0, shift = _free_start(tr, win.t0, span, float(rng.uniform(0.0, span)), start_w, axis)
+    start_w, goal_w = start_w + shift * axis, win.centre + (half + shift) * axis
     peds = []
     for pid, ts, xy in ethucy.tracks_between(tr, t0, t0 + time_limit):
         track = ReplayTrack(t=ts - t0, xy=xy - win.centre)

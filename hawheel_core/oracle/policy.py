@@ -81,7 +81,18 @@ def verdict_fields(v: Verdict) -> dict[str, Any]:
             "oracle_lower_bound_s": round(v.lower_bound_s, 6)
             if math.isfinite(v.lower_bound_s) else None,
             "oracle_states": list(v.nodes), "oracle_searches": list(v.outcomes),
-            "oracle_s": round(v.seconds, 3), "oracle_cpu_s": round(v.cpu_s, 3)}
+            "oracle_s": round(v.seconds, 3), "oracle_cpu_s": round(v.cpu_s, 3),
+            **_certificate_fields(v)}
+
+
+def _certificate_fields(v: Verdict) -> dict[str, Any]:
+    c = v.certificate
+    if c is None:
+        return {}
+    return {"oracle_certified": bool(c.infeasible),
+            "oracle_certified_lower_bound_s": round(c.lower_bound_s, 6)
+            if math.isfinite(c.lower_bound_s) else None,
+            "oracle_certificate_cpu_s": round(c.seconds, 3)}
 
 
 #: Record fields of an unsolved seed (no episode is run: nothing the chair does counts).

@@ -1,21 +1,23 @@
-"""The oracle's two searches and their verdict (issue 22; docs/benchmark.md *Oracle*).
+"""The oracle's searches and their verdict (issue 22; docs/benchmark.md *Oracle*).
 
-1. **Conservative** (:data:`CONSERVATIVE`): the chair's own limits -- P's speed
+1. **Witness** (:data:`CONSERVATIVE`): A* over the chair's own limits -- P's speed
    ``sqrt(v^2 + eps^2 w^2) <= v_max``, forward speed changing by at most ``a_max tau``
    per step (``a_max``), ``|w| <= w_max`` -- with the loop's own integration and contact
    instants and a 1 um contact margin. A trajectory it finds is a command sequence the
    closed loop replays without contact: the seed is **solved**, in the lattice's fastest
-   time.
-2. **Relaxed** (:data:`RELAXED`, only when 1. finds nothing): a more capable chair --
-   footprint smaller by ``RELAX_MARGIN`` on every side, speed ``v_max + dv``,
-   acceleration ``RELAX_ACCEL`` x ``a_max``, reverse allowed, no speed-turn coupling,
-   finer turn rates and a finer pruning grid. When even it exhausts every state without
-   reaching the goal in time, the seed is **infeasible**; otherwise (it reaches the goal,
-   or its node budget runs out) **undecided**: the gap between the two searches.
+   time. When A* spends its node budget first (dense crowds), weighted A* (f = g + 3 h)
+   on the same lattice looks for any solution: found, the seed is solved (not proven
+   fastest: ``Verdict.optimal`` False, ``lower_bound_s`` the least time A* had not ruled
+   out).
+2. **Certificate** (:mod:`~hawheel_core.oracle.certificate`, on every seed): a reachable
+   set over-approximating every chair with our footprint and limits. When it never meets
+   the goal in time the seed is **infeasible**, a proof; otherwise its first goal step
+   is a certified lower bound on any chair's arrival.
+3. Neither (no witness, no proof): **unknown**, the gap the bound leaves open.
 
-When A* spends its node budget first (dense crowds), weighted A* (f = g + 3 h) on the
-same lattice looks for any solution: found, the seed is solved (not proven fastest:
-``Verdict.optimal`` False, ``lower_bound_s`` the least time A* had not ruled out).
+The certificate runs first (a proof makes the searches pointless); a witness arriving
+before the certified lower bound is a contradiction (one of the two is wrong):
+:func:`solve` raises instead of reporting either.
 """
 
 from __future__ import annotations
@@ -28,15 +30,12 @@ import numpy as np
 
 from hawheel_core.bench.scenes import Scene
 from hawheel_core.oracle import kernel
+from hawheel_core.oracle.certificate import DEFAULT_GRID, Certificate, ReachGrid, certify
 from hawheel_core.oracle.future import Future, people_future
 from hawheel_core.params import BODY_RADIUS_M
 
 #: Contact margin [m] of the conservative search (float rounding of the replay).
 SAFE_MARGIN = 1e-6
-#: The relaxed chair's footprint is smaller by this on every side [m].
-RELAX_MARGIN = 0.02
-#: The relaxed chair's acceleration as a multiple of a_max.
-RELAX_ACCEL = 1.5
 
 
 @dataclass(frozen=True)
@@ -71,8 +70,6 @@ class SearchSpec:
 
 CONSERVATIVE = SearchSpec("conservative", 1, 1.0, 5, 0.1, 36, SAFE_MARGIN, 2, True,
                           False, True)
-RELAXED = SearchSpec("relaxed", 2, RELAX_ACCEL, 9, 0.07, 48, -RELAX_MARGIN, 1, False,
-                     True, False)
 #: When A* spends its budget: weighted A* on the same lattice for *a* solution.
 GREEDY = replace(CONSERVATIVE, name="greedy", h_weight=3.0, max_nodes=600_000)
 
@@ -82,7 +79,7 @@ class Verdict:
     """The oracle's answer on one scene."""
 
     status: str
-    """``solved``, ``infeasible`` or ``undecided``."""
+    """``solved`` (a witness), ``infeasible`` (certified) or ``unknown``."""
     commands: np.ndarray
     """(n, 2) (v [m/s], w [rad/s]) per step of the solution ((0, 2) when unsolved)."""
     poses: np.ndarray
@@ -97,12 +94,15 @@ class Verdict:
     """States made by each search run."""
     outcomes: tuple[str, ...]
     """``found`` / ``exhausted`` / ``budget`` per search run (A*, then weighted A* when
-    A* ran out of budget, then the relaxed search when the lattice was exhausted)."""
+    A* ran out of budget; none when the certificate proved the seed infeasible)."""
     seconds: float
     """Wall time of the searches [s]."""
     cpu_s: float = math.nan
     """CPU time of this process during the searches [s] (load-independent, unlike
     ``seconds`` on a shared machine)."""
+    certificate: Certificate | None = None
+    """The reachable-set certificate (``certified_lower_bound_s``: no chair within its
+    premise arrives sooner)."""
 
 
 OUTCOME = {kernel.FOUND: "found", kernel.EXHAUSTED: "exhausted", kernel.BUDGET: "budget"}
@@ -199,37 +199,40 @@ def replay_poses(start: tuple[float, float, float], cmd: np.ndarray, chair: kern
 
 
 def solve(scene: Scene, future: Future | None = None,
-          specs: tuple[SearchSpec, SearchSpec, SearchSpec] = (CONSERVATIVE, GREEDY, RELAXED),
-          max_nodes: int | None = None) -> Verdict:
+          specs: tuple[SearchSpec, SearchSpec] = (CONSERVATIVE, GREEDY),
+          max_nodes: int | None = None, grid: ReachGrid = DEFAULT_GRID) -> Verdict:
     """The oracle's verdict on ``scene`` (module docstring).
 
-    A* (``specs[0]``) first. When it spends its budget, weighted A* (``specs[1]``) on the
-    same lattice looks for any solution (solved, not proven fastest). When A* exhausts
-    the lattice, the relaxed search (``specs[2]``) decides infeasible or undecided.
+    The certificate (``grid``) first: when it proves the seed infeasible no search runs.
+    Else A* (``specs[0]``); when it spends its budget, weighted A* (``specs[1]``) on the
+    same lattice looks for any solution (solved, not proven fastest). RuntimeError when
+    the witness arrives before the certified lower bound (one of them is wrong).
     """
     t0, c0 = time.perf_counter(), time.process_time()
     future = future or people_future(scene)
     if max_nodes is not None:
         specs = tuple(replace(s, max_nodes=int(max_nodes)) for s in specs)  # type: ignore
-    exact, greedy, relaxed = specs
-    out, cmd, poses, n, f_top = run_search(scene, future, exact)
-    nodes, outcomes = [n], [out]
-    optimal = out == "found"
-    status = "solved" if optimal else "undecided"
-    if out == "budget":
-        out2, cmd, poses, n2, _ = run_search(scene, future, greedy)
-        nodes.append(n2)
-        outcomes.append(out2)
-        status = "solved" if out2 == "found" else "undecided"
-        if out2 == "exhausted":
-            out = "exhausted"
-    if out == "exhausted":
-        out3, _, _, n3, _ = run_search(scene, future, relaxed)
-        nodes.append(n3)
-        outcomes.append(out3)
-        status = "infeasible" if out3 == "exhausted" else "undecided"
-    arrival = len(cmd) * future.tau if status == "solved" else math.nan
+    exact, greedy = specs
+    cert = certify(scene, future, grid)
+    cmd, poses, f_top = np.zeros((0, 2)), np.zeros((0, 3)), math.inf
+    nodes: list[int] = []
+    outcomes: list[str] = []
+    if not cert.infeasible:  # a proof stands: no witness to look for
+        out, cmd, poses, n, f_top = run_search(scene, future, exact)
+        nodes, outcomes = [n], [out]
+        if out == "budget":
+            out2, cmd, poses, n2, _ = run_search(scene, future, greedy)
+            nodes.append(n2)
+            outcomes.append(out2)
+    found = bool(outcomes) and outcomes[-1] == "found"
+    optimal = outcomes[:1] == ["found"]
+    arrival = len(cmd) * future.tau if found else math.nan
+    if found and arrival < cert.lower_bound_s - 1e-9:
+        raise RuntimeError(f"{scene.label} seed {scene.seed}: the oracle's witness arrives at "
+                           f"{arrival:.2f} s, before the certified lower bound "
+                           f"{cert.lower_bound_s:.2f} s")
+    status = "solved" if found else "infeasible" if cert.infeasible else "unknown"
     return Verdict(status=status, commands=cmd, poses=poses, arrival_s=arrival,
                    optimal=optimal, lower_bound_s=f_top, nodes=tuple(nodes),
                    outcomes=tuple(outcomes), seconds=time.perf_counter() - t0,
-                   cpu_s=time.process_time() - c0)
+                   cpu_s=time.process_time() - c0, certificate=cert)

@@ -119,3 +119,31 @@ def test_shared_loader_and_private_reader_agree(tmp_path) -> None:
     bad.write_text("t,ped_id,x,y\n0.0,1,2.0,3.0\n0.4,1,oops,3.0\n")
     with pytest.raises(ValueError, match="bad.csv:3"):
         ethucy.read_csv(bad)
+
+
+def _track_at(track, t: float) -> np.ndarray | None:
+    if track.t[0] > t or track.t[-1] < t:
+        return None
+    return np.array([np.interp(t, track.t, track.xy[:, 0]), np.interp(t, track.t, track.xy[:, 1])])
+
+
+def test_no_ethucy_seed_starts_with_a_person_at_the_chair() -> None:
+    """All 96 seeds: every person present in the first second keeps 0.1 m from the
+    standing chair's footprint (``_free_start``; the univ_students001 along- seeds 9, 33,
+    57 and 81 started inside someone before the crossing could shift along its axis)."""
+    from hawheel_core.collision import point_footprint_distance
+
+    shifted = []
+    for seed in range(96):
+        s = make_scene("ethucy", seed)
+        pose, vp = s.world.robot.pose, s.world.robot.vehicle
+        for t in (0.0, 0.4, 1.0):
+            pts = [p for p in (_track_at(q.track, t) for q in s.world.pedestrians) if p is not None]
+            if pts:
+                gap = point_footprint_distance(pose, vp, np.array(pts)) - BODY_RADIUS_M
+                assert gap.min() >= 0.1, (seed, s.label, t, gap.min())
+        assert np.linalg.norm(s.goal - pose[:2]) == pytest.approx(6.0)
+        # the frame's origin is the window's centre: unshifted, the goal is 3 m past it
+        if abs(np.linalg.norm(s.goal) - 3.0) > 1e-6:
+            shifted.append(seed)
+    assert shifted == [9, 33, 57, 81]  # only where no start time of the window was free

@@ -11,7 +11,7 @@ import pytest
 from hawheel_core import collision
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.future import people_future
-from hawheel_core.oracle.search import CONSERVATIVE, RELAXED, build, run_search
+from hawheel_core.oracle.search import CONSERVATIVE, SearchSpec, build, run_search
 from hawheel_core.params import BODY_RADIUS_M, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle
 from tests.oracle.handmade import sweep
@@ -80,7 +80,12 @@ def test_step_decides_people_contacts_as_collision_py():
         assert ok == want == (clear >= BODY_RADIUS_M)
 
 
-@pytest.mark.parametrize("spec,drop,nodes", [(CONSERVATIVE, 1, 4000), (RELAXED, None, 1200)])
+#: The kernel's other branches: reverse driving, no speed-turn coupling, a negative
+#: margin, contacts only at the loop's instants, finer controls.
+AGILE = SearchSpec("agile", 2, 1.5, 9, 0.07, 48, -0.02, 1, False, True, False)
+
+
+@pytest.mark.parametrize("spec,drop,nodes", [(CONSERVATIVE, 1, 4000), (AGILE, None, 1200)])
 def test_compiled_search_equals_python_reference(spec, drop, nodes):
     from dataclasses import replace
 

@@ -82,7 +82,12 @@ def test_crossing_collision_free_and_not_slower_than_brute_force():
 
 def test_row_sweeping_the_corridor_is_infeasible_and_a_gap_makes_it_feasible():
     blocked = solve(sweep())
-    assert blocked.status == "infeasible"
-    assert blocked.outcomes == ("exhausted", "exhausted")
+    assert blocked.status == "infeasible" and blocked.certificate.infeasible
+    # the witness search, run anyway, exhausts the lattice (the proof made it pointless)
+    from hawheel_core.oracle.future import people_future
+    from hawheel_core.oracle.search import run_search
+
+    assert run_search(sweep(), people_future(sweep()), CONSERVATIVE)[0] == "exhausted"
     gap = solve(sweep(drop=1))
-    assert gap.status == "solved"
+    assert gap.status == "solved" and not gap.certificate.infeasible
+    assert gap.certificate.lower_bound_s <= gap.arrival_s
