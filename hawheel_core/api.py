@@ -21,6 +21,7 @@ from hawheel_core.scenario import (  # noqa: E402, F401  (re-exported)
     to_world,
     validate_data,
 )
+from hawheel_core.scenario.overrides import with_params  # noqa: F401  (re-exported)
 
 # --- closed loop (sim, metrics) --------------------------------------------
 CLOSED_LOOP = ("run_closed_loop", "run_metrics")

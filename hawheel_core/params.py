@@ -1,7 +1,10 @@
 """Frozen parameter sets of the core, with the defaults of SPEC.md.
 
-Every field is a named parameter of the scenario file (``scenario.py`` maps the
-YAML keys one to one onto these fields). Units are SI; angles in radians.
+Each parameter is declared once, here: ``param(default, unit=..., ge=..., gt=...)`` gives
+its default, unit and bounds, the docstring under it its meaning. Constructing a set
+outside the bounds raises ValueError (``paramspec.ParamSet``); the scenario file's
+pydantic models and JSON Schema are generated from these fields (``scenario.models``),
+the YAML keys one to one. Units are SI; angles in radians.
 
 Derived quantities (e.g. the terminal weight ``s`` of the MPC, the virtual box
 radius ``R``) are properties, so a parameter set can never be inconsistent.
@@ -12,6 +15,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from typing import Literal
+
+from hawheel_core.paramspec import ParamSet, param
 
 SpeedMode = Literal["polygon", "thesis"]
 CrowdCostMode = Literal["exposure", "thesis"]
@@ -29,23 +34,45 @@ SOCIAL_M = 3.6
 BODY_RADIUS_M = 0.25
 
 
+# --- limits: sizes that bound a scenario's time and memory (issue 21) -----------------------
+# Far above any real use (the thesis scenarios use horizon 20, 16 sides); the bounds of the
+# parameters below use them, ``scenario.models`` the rest (see scenarios/README.md "Limits").
+
+MAX_HORIZON = 100
+"""mpc.horizon [steps]: QP size grows linearly, the dense active-set solve cubically."""
+MAX_POLYGON_SIDES = 64
+"""mpc.speed_polygon_sides, mpc.ped_sides, map.obstacles[].n_sides [vertices]."""
+MAX_POLYGONS = 10_000
+"""map.walls, crowds [polygons] (and mpc.max_walls)."""
+MAX_SUBSTEPS = 100
+"""sim.substeps per controller step."""
+MIN_TAU = 0.01
+"""Lower bound of mpc.tau [s]."""
+MAX_DURATION = 3_600.0
+"""sim.duration [s] of simulated time."""
+MAX_ITERATIONS = 100_000_000
+"""global_planner.iterations (RRT* n_iter; the tree holds up to 2 n_iter nodes)."""
+MAX_QP_ITERATIONS = 1_000_000
+"""mpc.max_iter (QP solver iteration cap)."""
+
+
 @dataclass(frozen=True)
-class VehicleParams:
+class VehicleParams(ParamSet):
     """Differential-drive wheelchair (Degonda Twist T4 2x2 class)."""
 
-    wheel_radius: float = 0.16
+    wheel_radius: float = param(0.16, unit="m", gt=0)
     """Drive wheel radius r [m]."""
-    track: float = 0.56
+    track: float = param(0.56, unit="m", gt=0)
     """Distance d between the drive wheels [m]."""
-    length: float = 1.05
+    length: float = param(1.05, unit="m", gt=0)
     """Footprint length along the heading [m]."""
-    width: float = 0.66
+    width: float = param(0.66, unit="m", gt=0)
     """Footprint width [m]."""
-    footprint_offset: float = 0.0
+    footprint_offset: float = param(0.0, unit="m")
     """Footprint centre ahead of the odometric centre C along the heading [m]."""
-    w_max: float = 1.0
+    w_max: float = param(1.0, unit="rad/s", gt=0)
     """Angular speed limit [rad/s]."""
-    wheel_speed_max: float = 6.5
+    wheel_speed_max: float = param(6.5, unit="rad/s", gt=0)
     """Drive wheel angular speed limit [rad/s] (|wR|, |wL|)."""
 
     @property
@@ -57,57 +84,57 @@ class VehicleParams:
 
 
 @dataclass(frozen=True)
-class MpcParams:
+class MpcParams(ParamSet):
     """The linear MPC of thesis chapter 4 (SPEC section 3)."""
 
-    tau: float = 0.2
+    tau: float = param(0.2, unit="s", ge=MIN_TAU, le=10.0)
     """Controller sampling time [s]."""
-    horizon: int = 20
+    horizon: int = param(20, unit="steps", ge=2, le=MAX_HORIZON)
     """Prediction horizon N [steps]."""
-    eps: float = 0.2
+    eps: float = param(0.2, unit="m", nonzero="T(theta, eps) is singular")
     """Feedback-linearisation offset of point P ahead of C [m]."""
-    q: float = 1.0
+    q: float = param(1.0, ge=0)
     """State weight (Q = q I)."""
-    r: float = 1.0
+    r: float = param(1.0, gt=0)
     """Input weight (R = r I)."""
-    n_aux: float = 2.0
+    n_aux: float = param(2.0, gt=0.5)
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
-    v_max: float = 0.7
+    v_max: float = param(0.7, unit="m/s", gt=0, le=3.0)
     """Speed limit of P [m/s]; in (0, 3]."""
-    a_max: float = 0.35
+    a_max: float = param(0.35, unit="m/s^2", gt=0, le=3.0)
     """Acceleration limit [m/s^2], in (0, 3]; dv_max = a_max tau per step and axis."""
     speed_mode: SpeedMode = "polygon"
     """``polygon``: inscribed regular polygon of the speed disc; ``thesis``: ch. 4.4.2."""
-    speed_polygon_sides: int = 16
+    speed_polygon_sides: int = param(16, ge=3, le=MAX_POLYGON_SIDES)
     """Sides of the inscribed speed polygon (``polygon`` mode)."""
     soft_position: bool = True
     """Use the position slack s_pos with the tightening dl (thesis 4.5.2)."""
-    dl_sl: float = 0.5
+    dl_sl: float = param(0.5, unit="m", ge=0)
     """Tightening of the position constraints [m] (dl = dl_sl |h|)."""
-    s_p: float = 1e4
+    s_p: float = param(1e4, gt=0)
     """Weight of the position slack."""
-    s_a: float = 1e4
+    s_a: float = param(1e4, gt=0)
     """Weight of the acceleration slack."""
-    dv_sl_max: float = 0.07
+    dv_sl_max: float = param(0.07, unit="m/s", ge=0)
     """Upper bound of the acceleration slack [m/s per step]."""
-    l1_weight: float = 1e5
+    l1_weight: float = param(1e5, unit="1/m", gt=0)
     """Weight [1/m] of the last-resort exact-penalty slack on the position rows."""
-    ped_side: float = 0.5
+    ped_side: float = param(0.5, unit="m", gt=0)
     """Side of a pedestrian's virtual box [m] (R = side / (2 sin(pi/n)))."""
-    ped_sides: int = 4
+    ped_sides: int = param(4, ge=3, le=MAX_POLYGON_SIDES)
     """Vertices of a pedestrian's virtual box."""
-    v_still: float = 0.05
+    v_still: float = param(0.05, unit="m/s", ge=0)
     """Below this speed [m/s] a virtual box faces the robot."""
-    wall_range: float = 4.0
+    wall_range: float = param(4.0, unit="m", gt=0)
     """Walls farther than this from the robot [m] are left out of the QP."""
-    max_walls: int = 8
+    max_walls: int = param(8, ge=0, le=MAX_POLYGONS)
     """At most this many wall polygons enter the QP (the nearest)."""
-    wall_margin: float = 0.4
+    wall_margin: float = param(0.4, unit="m", ge=0)
     """Hard tightening of wall half-planes [m] (margin |h|): P keeps this far from walls,
     so the chair's side (half width 0.33 m) stays off them (capped at P's current
     clearance, so a start closer than this is not infeasible). With ``footprint:
     rectangle`` a wall row moves in by the larger of this and the footprint's support."""
-    ped_margin: float = 0.0
+    ped_margin: float = param(0.0, unit="m", ge=0)
     """Added to a pedestrian virtual box's circumradius in the MPC's hard constraint [m]
     (the soft tightening shrinks by the apothem growth, so the preferred distance stays
     dl). Off by default: measured 0.2 m raises the body clearance of 6.1.3 from 0.18 to
@@ -119,23 +146,23 @@ class MpcParams:
     the step, ``mpc.footprint``; the collision-cone test and edge choice see the chair's
     length and width, ``mpc.constraints``); ``point`` only P (the thesis; the footprint
     then relies on ``wall_margin`` and ``ped_margin``). Same number of QP rows."""
-    reverse_speed: float = 0.1
+    reverse_speed: float = param(0.1, unit="m/s", ge=0)
     """P's velocity along the current heading is at least -reverse_speed [m/s] (inf: no
     bound, the thesis). Reversing P with a sideways part spins the chair round."""
-    turn_clearance: float = 0.05
+    turn_clearance: float = param(0.05, unit="m", ge=0)
     """Turning on the spot (final pose) only when the disc of the footprint's circumradius
     about C keeps this far [m] from walls and pedestrians' body discs; else wait."""
-    switch_radius: float = 0.3
+    switch_radius: float = param(0.3, unit="m", gt=0)
     """Intermediate waypoints count as reached within this distance of C [m]."""
-    goal_tolerance: float = 0.05
+    goal_tolerance: float = param(0.05, unit="m", gt=0)
     """The final goal counts as reached within this distance of C [m]."""
-    heading_tolerance: float = 0.05
+    heading_tolerance: float = param(0.05, unit="rad", gt=0)
     """Final heading tolerance [rad]."""
-    k_theta: float = 1.5
+    k_theta: float = param(1.5, unit="1/s", gt=0)
     """Gain [1/s] of the saturated proportional heading law (thesis 4.6)."""
-    max_iter: int = 4000
+    max_iter: int = param(4000, ge=1, le=MAX_QP_ITERATIONS)
     """Hard iteration cap of the QP solver."""
-    time_limit: float = 0.016
+    time_limit: float = param(0.016, unit="s", gt=0)
     """Hard wall-time cap of one QP solve [s]: 16 ms, so that a capped solve plus the
     rest of the step (constraint building, update, output: median 0.5-0.65 ms, at most
     3.3 ms measured by ``benchmarks/mpc_step.py`` at load 2 on 2 cores) stays within
@@ -145,32 +172,32 @@ class MpcParams:
     samples over the horizon, re-synchronised to the chair's progress, final-pose
     control at the end (``mpc/reference.py``); ``waypoints``, the thesis's regulation to
     one waypoint at a time. Without a plan (goals only) always ``waypoints``."""
-    backend: str = "activeset"
+    backend: str = param("activeset", min_length=1)
     """QP backend name: ``activeset`` (dense dual active set, the default by the
     benchmark) or ``osqp`` (see ``mpc.solver``)."""
-    passing_people: int = 2
+    passing_people: int = param(2, ge=0, le=3)
     """People whose passing side is decided per step (``mpc.passing``: one QP per side
     combination of the most threatening ones, plus wait; the best feasible one is
     executed) [-], 0..3; 0: one side per person from the previous plan (the thesis)."""
-    passing_range: float = 1.5
+    passing_range: float = param(1.5, unit="m", ge=0)
     """A person is a threat (gets a passing-side decision) when the previous plan comes
     within this gap [m] of their predicted box over the horizon."""
-    passing_hysteresis: float = 0.05
+    passing_hysteresis: float = param(0.05, ge=0, le=1)
     """A committed passing side is only left for a candidate whose cost is lower by this
     fraction [-] of the committed one's (plus ``passing_hysteresis_abs``); an infeasible
     committed side is always left."""
-    passing_hysteresis_abs: float = 1.0
+    passing_hysteresis_abs: float = param(1.0, ge=0)
     """Absolute part [cost units] of the switching margin (``passing_hysteresis``)."""
-    ped_growth: float = 0.1
+    ped_growth: float = param(0.1, unit="m/s", ge=0)
     """Growth [m/s] of a predicted person's box over the horizon in the passing-side rows
     (``mpc.passing``; prediction uncertainty: the hard row of step k keeps the footprint
     ``ped_growth k tau`` farther, capped as the footprint move is, ``mpc.footprint``);
     0: a fixed box. People without a passing decision keep the thesis's fixed box."""
-    personal_gap: float = 0.45
+    personal_gap: float = param(0.45, unit="m", ge=0)
     """Gap [m] the footprint prefers to keep from a person's box in the passing-side rows
     (soft, the position slack s_pos gives it back at cost s_p; Hall's intimate zone
     0.45 m); the hard row keeps the box (``mpc.passing``)."""
-    proxemic_weight: float = 20.0
+    proxemic_weight: float = param(20.0, unit="1/m^2", ge=0)
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""
     people_filter: PeopleFilter = "reach"
@@ -178,14 +205,14 @@ class MpcParams:
     ``ped_growth``) can reach the chair's reachable footprint (C within ``v_max t``)
     within the horizon, at most ``max_people`` (earliest first; ``mpc.reach``);
     ``range`` all within ``obstacle_range`` (the thesis)."""
-    max_people: int = 12
+    max_people: int = param(12, ge=1)
     """At most this many people enter the QP with ``people_filter: reach`` [-]."""
-    density_radius: float = 2.0
+    density_radius: float = param(2.0, unit="m", ge=0)
     """Radius [m] about C in which people count towards the local density."""
-    density_speed: float = 0.05
+    density_speed: float = param(0.05, unit="m/s", ge=0)
     """Speed limit reduction [(m/s) per person] within ``density_radius`` beyond the
     first (0: no density adaptation); the limit never drops below ``density_v_min``."""
-    density_v_min: float = 0.4
+    density_v_min: float = param(0.4, unit="m/s", gt=0)
     """Lowest density-adapted speed limit of P [m/s]."""
 
     @property
@@ -211,59 +238,63 @@ class MpcParams:
 
 
 @dataclass(frozen=True)
-class GoalRegion:
+class GoalRegion(ParamSet):
     """Goal region of the global planner."""
 
-    center: tuple[float, float]
+    center: tuple[float, float] = param(unit="m")
     """Centre of the rectangle [m]."""
-    size: tuple[float, float] = (1.0, 1.0)
+    size: tuple[float, float] = param((1.0, 1.0), unit="m", gt=0)
     """Width and height of the rectangle [m]."""
-    heading: float | None = None
+    heading: float | None = param(None, unit="rad")
     """Required final heading [rad], or None for any."""
-    heading_tolerance: float = 0.3
+    heading_tolerance: float = param(0.3, unit="rad", gt=0)
     """Accepted heading error [rad] when a heading is given."""
-    speed: float = 0.0
+    speed: float = param(0.0, unit="m/s", ge=0)
     """Final speed on the lattice [m/s]."""
 
 
 @dataclass(frozen=True)
-class GlobalPlannerParams:
+class GlobalPlannerParams(ParamSet):
     """RRT* Motion Primitives and the exact lattice search (SPEC section 6)."""
 
     goal_region: GoalRegion
+    """Where the plan must end."""
     planner: PlannerName = "rrt"
-    database: str = "wheelchair"
+    """``rrt`` (RRT* Motion Primitives, anytime) or ``lattice`` (the exact lattice search)."""
+    database: str = param("wheelchair", min_length=1)
     """``wheelchair``, ``thesis`` or a path to a database file."""
-    iterations: int = 200_000
+    iterations: int = param(200_000, ge=1, le=MAX_ITERATIONS)
     """n_iter; the tree holds at most 2 n_iter nodes."""
-    w_p: float = 10.0
+    w_p: float = param(10.0, ge=0)
     """Weight of the crowd cost."""
     crowd_cost: CrowdCostMode = "exposure"
-    n_sigma: int = 10
+    """``exposure``: the exposure time [s] to the crowd layer along an edge; ``thesis``: the
+    probability summed at ``n_sigma`` samples per primitive (thesis 5.5; ``rrt.edges``)."""
+    n_sigma: int = param(10, ge=1, le=1000)
     """Samples per primitive in ``thesis`` crowd-cost mode."""
-    goal_bias: float = 0.0
+    goal_bias: float = param(0.0, ge=0, le=1)
     """Probability of sampling inside the goal region."""
-    gamma: float | None = None
+    gamma: float | None = param(None, gt=0)
     """Cost-radius constant of d(n); None picks one from the map size."""
-    start_speed: float = 0.0
+    start_speed: float = param(0.0, unit="m/s", ge=0)
     """Speed of the start state on the lattice [m/s]."""
-    time_limit: float | None = None
+    time_limit: float | None = param(None, unit="s", gt=0)
     """Wall-time cap of one plan [s], or None."""
-    segment_spacing: float = 1.0
+    segment_spacing: float = param(1.0, unit="m", gt=0)
     """Waypoint spacing along the plan [m] (segmentation)."""
 
 
 @dataclass(frozen=True)
-class SimParams:
+class SimParams(ParamSet):
     """Closed-loop simulation (SPEC section 7)."""
 
-    duration: float = 60.0
+    duration: float = param(60.0, unit="s", gt=0, le=MAX_DURATION)
     """Simulated time cap [s]."""
-    substeps: int = 4
+    substeps: int = param(4, ge=1, le=MAX_SUBSTEPS)
     """Exact unicycle integration sub-steps per controller step."""
     perception: bool = False
     """MPC sees lidar-perceived obstacles (True) or the simulated detector (False)."""
-    detector_noise: float = 0.0
+    detector_noise: float = param(0.0, unit="m", ge=0)
     """Std of the detector's position noise [m]."""
     detector_velocity: Literal["difference", "true"] = "difference"
     """Pedestrian velocities the detector reports: ``difference`` of its last two
@@ -278,23 +309,35 @@ class SimParams:
     chair: ChairName = "mpc"
     """Chair policy: ``mpc`` (the thesis's MPC), or a benchmark baseline: ``orca``,
     ``sf`` (social force), ``straight`` (straight line, blind)."""
-    goal_radius: float | None = None
+    goal_radius: float | None = param(None, unit="m", gt=0)
     """End the run as reached when C comes within this distance [m] of the last goal
     (the benchmark's 0.3 m, CrowdNav); None: when the chair policy reports done."""
 
 
 @dataclass(frozen=True)
-class LidarParams:
+class LidarParams(ParamSet):
     """Two SICK TiM561 units at opposite corners of the footprint (SPEC section 4)."""
 
-    fov: float = math.radians(270.0)
-    resolution: float = math.radians(0.33)
-    range_max: float = 10.0
-    rate_hz: float = 15.0
+    fov: float = param(math.radians(270.0), unit="rad", gt=0, le=2 * math.pi)
+    """Field of view of one unit [rad]."""
+    resolution: float = param(math.radians(0.33), unit="rad", gt=0)
+    """Angle between two beams [rad]."""
+    range_max: float = param(10.0, unit="m", gt=0, le=1000.0)
+    """Longest range measured [m]."""
+    rate_hz: float = param(15.0, unit="Hz", gt=0, le=1000.0)
+    """Scans per second of each unit [Hz]."""
 
 
 __all__ = [
     "BODY_RADIUS_M",
+    "MAX_DURATION",
+    "MAX_HORIZON",
+    "MAX_ITERATIONS",
+    "MAX_POLYGONS",
+    "MAX_POLYGON_SIDES",
+    "MAX_QP_ITERATIONS",
+    "MAX_SUBSTEPS",
+    "MIN_TAU",
     "INTIMATE_M",
     "PERSONAL_M",
     "SOCIAL_M",

@@ -1,9 +1,10 @@
 """The scenario as the core sees it: frozen dataclasses over numpy arrays.
 
-``scenario.py`` is the only producer: it validates a YAML file with pydantic and
+``scenario`` is the only producer: it validates a YAML file with pydantic and
 converts it once into a :class:`World`. Nothing in the core reads files or knows
 pydantic; everything downstream (maps, MPC, planners, simulator) takes a World or
-parts of it.
+parts of it. Scalar parameters are declared with ``param`` (unit, default, bounds;
+``paramspec``) and checked on construction.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from hawheel_core.params import (
+    MAX_POLYGON_SIDES,
     Behaviour,
     GlobalPlannerParams,
     LidarParams,
@@ -20,17 +22,18 @@ from hawheel_core.params import (
     SimParams,
     VehicleParams,
 )
+from hawheel_core.paramspec import ParamSet, param
 
 
 @dataclass(frozen=True)
-class FixedObstacle:
+class FixedObstacle(ParamSet):
     """A fixed obstacle of limited size, modelled as a virtual box (thesis 3.3)."""
 
     position: np.ndarray
     """Centre (2,) [m]."""
-    radius: float
+    radius: float = param(unit="m", gt=0)
     """Circumradius of its polygon [m]."""
-    n_sides: int = 4
+    n_sides: int = param(4, ge=3, le=MAX_POLYGON_SIDES)
     """Vertices of its polygon."""
 
 
@@ -57,7 +60,7 @@ class ReplayTrack:
 
 
 @dataclass(frozen=True)
-class PedestrianSpec:
+class PedestrianSpec(ParamSet):
     """A pedestrian of the scenario at t = 0."""
 
     id: str
@@ -69,36 +72,37 @@ class PedestrianSpec:
     goal: np.ndarray | None = None
     """Goal (2,) [m] for ``social_force`` and ``orca``; None keeps walking along the start
     velocity."""
-    sees_chair: bool = True
+    sees_chair: bool = param(True)
     """A reactive (social-force, ORCA) person avoids the chair; False ignores it."""
-    v_pref: float | None = None
+    v_pref: float | None = param(None, unit="m/s", gt=0)
     """Desired walking speed [m/s] of a reactive person (None: the model's default)."""
     track: ReplayTrack | None = None
     """The recorded track for ``replay``."""
 
 
 @dataclass(frozen=True)
-class RobotSpec:
+class RobotSpec(ParamSet):
     """The wheelchair at t = 0."""
 
     pose: np.ndarray
     """(x, y, theta) of the odometric centre C [m, m, rad]."""
-    speed: float = 0.0
+    speed: float = param(0.0, unit="m/s", ge=0)
     """Start speed [m/s]."""
     vehicle: VehicleParams = field(default_factory=VehicleParams)
 
 
 @dataclass(frozen=True)
-class MapSpec:
+class MapSpec(ParamSet):
     """The floor plan: bounds, walls and fixed obstacles as polygons."""
 
     bounds: np.ndarray
     """[[xmin, ymin], [xmax, ymax]] (2, 2) [m]."""
-    resolution: float = 0.1
+    resolution: float = param(0.1, unit="m", gt=0)
     """Cell size of the layered map [m]."""
     walls: tuple[np.ndarray, ...] = ()
     """Wall polygons, each (n, 2) [m]."""
     obstacles: tuple[FixedObstacle, ...] = ()
+    """Fixed obstacles of limited size (virtual boxes)."""
     ros_occupancy: np.ndarray | None = None
     """Binary layer imported from a ROS map (rows = y cells, cols = x cells), or None."""
     ros_origin: np.ndarray | None = None

@@ -2,8 +2,11 @@
 
 Every model forbids unknown keys and non-finite numbers. Numbers are strict
 (``true`` or ``"3"`` is not a number; an integer is accepted where a float is
-expected). Defaults are read from the frozen core dataclasses of
-``hawheel_core.params`` / ``hawheel_core.world`` so they are never duplicated.
+expected). The parameter sections (``mpc``, ``sim``, ``lidar``, ``robot.vehicle``,
+``global_planner``) are generated from the core dataclasses (``section_model``), every
+other declared field takes its default, bounds and description from there
+(``declared``): each parameter is declared once, in ``hawheel_core.params`` /
+``hawheel_core.world``.
 
 Field-level checks (ranges, point arity, polygon shape) live here and are
 collected together by pydantic; cross-field checks (inside a wall, outside the
@@ -12,11 +15,18 @@ bounds, duplicate ids) are in ``checks.py``.
 
 from __future__ import annotations
 
+import ast
 import dataclasses
-import math
+import functools
+import inspect
+import itertools
+import sys
+import types
+import typing
 from typing import Annotated, Any, Literal
 
 import numpy as np
+import pydantic
 import shapely
 from pydantic import (
     AfterValidator,
@@ -32,7 +42,15 @@ from pydantic import (
 from pydantic_core import PydanticCustomError
 
 from hawheel_core import geometry
-from hawheel_core.params import (
+from hawheel_core.params import (  # noqa: F401  (the limits are re-exported)
+    MAX_DURATION,
+    MAX_HORIZON,
+    MAX_ITERATIONS,
+    MAX_POLYGON_SIDES,
+    MAX_POLYGONS,
+    MAX_QP_ITERATIONS,
+    MAX_SUBSTEPS,
+    MIN_TAU,
     GlobalPlannerParams,
     GoalRegion,
     LidarParams,
@@ -40,45 +58,19 @@ from hawheel_core.params import (
     SimParams,
     VehicleParams,
 )
-from hawheel_core.world import FixedObstacle, MapSpec
-
-# --- defaults from the core dataclasses -----------------------------------------------
-
-
-def _defaults(cls: type) -> dict[str, Any]:
-    """Field name -> default of a dataclass (fields without a default are left out)."""
-    out: dict[str, Any] = {}
-    for f in dataclasses.fields(cls):
-        if f.default is not dataclasses.MISSING:
-            out[f.name] = f.default
-        elif f.default_factory is not dataclasses.MISSING:
-            out[f.name] = f.default_factory()
-    return out
-
-
-_VEH = _defaults(VehicleParams)
-_MPC = _defaults(MpcParams)
-_GOAL = _defaults(GoalRegion)
-_GP = _defaults(GlobalPlannerParams)
-_SIM = _defaults(SimParams)
-_LIDAR = _defaults(LidarParams)
-_MAP = _defaults(MapSpec)
-_OBST = _defaults(FixedObstacle)
+from hawheel_core.paramspec import Spec, spec_of
+from hawheel_core.world import FixedObstacle, MapSpec, PedestrianSpec, RobotSpec
 
 # --- limits: sizes that bound a file's time and memory (issue 21) ------------------------
 # Far above any real use (the thesis scenarios use horizon 20, 16 sides, < 40 vertices, < 30
 # pedestrians); each bounds one dimension of the work, see scenarios/README.md "Limits".
+# The limits of single parameters (MAX_HORIZON, MIN_TAU, ...) are their declared bounds in
+# ``hawheel_core.params``, imported above.
 
-MAX_HORIZON = 100
-"""mpc.horizon [steps]: QP size grows linearly, the dense active-set solve cubically."""
-MAX_POLYGON_SIDES = 64
-"""mpc.speed_polygon_sides, mpc.ped_sides, map.obstacles[].n_sides [vertices]."""
 MAX_POLYGON_VERTICES = 10_000
 """Vertices of one wall or crowd polygon."""
 MAX_TOTAL_VERTICES = 20_000
 """Vertices of all walls and crowd polygons together."""
-MAX_POLYGONS = 10_000
-"""map.walls, crowds [polygons]."""
 MAX_OBSTACLES = 1_000
 """map.obstacles."""
 MAX_PEDESTRIANS = 200
@@ -92,18 +84,8 @@ MAX_GRID_CELLS = 10_000_000
 80 MB each)."""
 MAX_LIDAR_BEAMS = 3_600
 """lidar.fov / lidar.resolution beams per unit and scan."""
-MAX_SUBSTEPS = 100
-"""sim.substeps per controller step."""
-MIN_TAU = 0.01
-"""Lower bound of mpc.tau [s]."""
-MAX_DURATION = 3_600.0
-"""sim.duration [s] of simulated time."""
 MAX_STEPS = 20_000
 """sim.duration / mpc.tau controller steps of one run."""
-MAX_ITERATIONS = 100_000_000
-"""global_planner.iterations (RRT* n_iter; the tree holds up to 2 n_iter nodes)."""
-MAX_QP_ITERATIONS = 1_000_000
-"""mpc.max_iter (QP solver iteration cap)."""
 MAX_INT = 2**63 - 1
 """Largest id or count: a machine integer."""
 MAX_TRACK_SAMPLES = 100_000
@@ -205,6 +187,125 @@ class _Model(BaseModel):
     model_config = _STRICT
 
 
+# --- models generated from the declarations (``hawheel_core.paramspec.param``) ---------------
+
+
+@functools.cache
+def _module_docs(module: str) -> dict[str, dict[str, str]]:
+    """Class name -> field name -> docstring of every class in ``module`` (parsed once)."""
+    try:
+        tree = ast.parse(inspect.getsource(sys.modules[module]))
+    except (OSError, TypeError, KeyError):
+        return {}
+    out: dict[str, dict[str, str]] = {}
+    for cls in (n for n in ast.walk(tree) if isinstance(n, ast.ClassDef)):
+        docs = out.setdefault(cls.name, {})
+        for a, b in itertools.pairwise(cls.body):
+            if (isinstance(a, ast.AnnAssign) and isinstance(a.target, ast.Name)
+                    and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant)
+                    and isinstance(b.value.value, str)):
+                docs[a.target.id] = " ".join(inspect.cleandoc(b.value.value).split())
+    return out
+
+
+def field_docs(cls: type) -> dict[str, str]:
+    """Field name -> its docstring (the string under it in the class body), one line."""
+    return _module_docs(cls.__module__).get(cls.__name__, {})
+
+
+@functools.cache
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _description(cls: type, name: str, spec: Spec, note: str | None) -> str | None:
+    doc = field_docs(cls).get(name)
+    parts = [f"[{spec.unit}]"] if spec.unit and f"[{spec.unit}]" not in (doc or "") else []
+    parts += [p for p in (doc, note) if p]
+    return " ".join(parts) or None
+
+
+def _each(name: str, spec: Spec):
+    """After-validator: every element of a tuple within ``spec``'s bounds."""
+    def check(v: tuple) -> tuple:
+        for x in v:
+            why = spec.violation(x)
+            if why is not None:
+                if why == "must be > 0":
+                    why = "must be positive"
+                raise PydanticCustomError("bounds", f"{name} {why}")
+        return v
+    return check
+
+
+def _nonzero(name: str, reason: str):
+    def check(v: float) -> float:
+        if v == 0:
+            raise PydanticCustomError("nonzero", f"{name} must not be 0 ({reason})")
+        return v
+    return check
+
+
+_SCALARS: dict[Any, Any] = {float: Num, int: Int, bool: Bool, str: str}
+
+
+def _file_type(tp: Any, name: str, spec: Spec, nested: dict[type, type[BaseModel]]) -> Any:
+    """The file's type of a core annotation: strict numbers, [x, y] lists for pairs,
+    nested sections as their models; bounds of pairs and non-zero as validators."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        inner = [a for a in typing.get_args(tp) if a is not type(None)]
+        if len(inner) != 1:
+            raise TypeError(f"{name}: only X | None unions are supported, got {tp}")
+        return _file_type(inner[0], name, spec, nested) | None
+    if tp in nested:
+        return nested[tp]
+    if typing.get_origin(tp) is Literal:
+        return tp
+    if typing.get_origin(tp) is tuple and typing.get_args(tp) == (float, float):
+        return (Annotated[Point, AfterValidator(_each(name, spec))] if spec.bounds()
+                else Point)
+    if tp not in _SCALARS:
+        raise TypeError(f"{name}: no file type for {tp}")
+    if spec.nonzero is not None:
+        return Annotated[_SCALARS[tp], AfterValidator(_nonzero(name, spec.nonzero))]
+    return _SCALARS[tp]
+
+
+def declared(cls: type, name: str, note: str | None = None) -> Any:
+    """The pydantic ``Field`` of ``cls.name``: its declared default, bounds (scalars) and
+    description (unit, docstring, ``note``)."""
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    spec = spec_of(f)
+    hint = _hints(cls)[name]
+    kw: dict[str, Any] = {} if typing.get_origin(hint) is tuple else dict(spec.bounds())
+    if spec.min_length is not None:
+        kw["min_length"] = spec.min_length
+    desc = _description(cls, name, spec, note)
+    if desc is not None:
+        kw["description"] = desc
+    if f.default_factory is not dataclasses.MISSING:
+        return Field(default_factory=f.default_factory, **kw)
+    if f.default is dataclasses.MISSING:
+        return Field(..., **kw)
+    return Field(f.default, **kw)
+
+
+def section_model(cls: type, name: str, doc: str | None = None,
+                  nested: dict[type, type[BaseModel]] | None = None,
+                  notes: dict[str, str] | None = None) -> type[BaseModel]:
+    """The pydantic model of the core parameter set ``cls``: one field per dataclass field,
+    its type, default, bounds and description from the declaration (``declared``)."""
+    nested = nested or {}
+    hints = _hints(cls)
+    fields: dict[str, Any] = {}
+    for f in dataclasses.fields(cls):
+        tp = _file_type(hints[f.name], f.name, spec_of(f), nested)
+        fields[f.name] = (tp, declared(cls, f.name, (notes or {}).get(f.name)))
+    model = pydantic.create_model(name, __base__=_Model, __module__=__name__, **fields)
+    model.__doc__ = doc
+    return model
+
+
 # --- map ----------------------------------------------------------------------------
 
 
@@ -212,8 +313,8 @@ class ObstacleModel(_Model):
     """A fixed obstacle of limited size (a virtual box, thesis 3.3)."""
 
     position: Point
-    radius: Num = Field(gt=0)
-    n_sides: Int = Field(_OBST["n_sides"], ge=3, le=MAX_POLYGON_SIDES)
+    radius: Num = declared(FixedObstacle, "radius")
+    n_sides: Int = declared(FixedObstacle, "n_sides")
 
 
 class RosMapModel(_Model):
@@ -224,9 +325,8 @@ class RosMapModel(_Model):
 
 class MapModel(_Model):
     bounds: tuple[Point, Point] = Field(description="[[xmin, ymin], [xmax, ymax]] [m]")
-    resolution: Num = Field(_MAP["resolution"], gt=0, description=(
-        f"Cell size [m]; the grid (bounds extent / resolution) has at most {MAX_GRID_CELLS} "
-        "cells"))
+    resolution: Num = declared(MapSpec, "resolution", note=(
+        f"The grid (bounds extent / resolution) has at most {MAX_GRID_CELLS} cells."))
     walls: list[Polygon] = Field(default_factory=list, max_length=MAX_POLYGONS, description=(
         f"Wall polygons; with the crowd polygons at most {MAX_TOTAL_VERTICES} vertices"))
     obstacles: list[ObstacleModel] = Field(default_factory=list, max_length=MAX_OBSTACLES)
@@ -295,9 +395,8 @@ class PedestrianModel(_Model):
     velocity: Point | None = Field(None, description="Start velocity [m/s]; from the track")
     behaviour: Behaviour = "constant"
     goal: Point | None = None
-    sees_chair: Bool = Field(True, description="social_force/orca: avoid the chair (False: "
-                                               "ignore it)")
-    v_pref: Num | None = Field(None, gt=0, description="social_force/orca: desired speed [m/s]")
+    sees_chair: Bool = declared(PedestrianSpec, "sees_chair")
+    v_pref: Num | None = declared(PedestrianSpec, "v_pref")
     replay: ReplayModel | None = None
 
     @model_validator(mode="after")
@@ -323,135 +422,28 @@ class PedestrianModel(_Model):
 # --- robot --------------------------------------------------------------------------------
 
 
-class VehicleModel(_Model):
-    """VehicleParams, every field optional."""
-
-    wheel_radius: Num = Field(_VEH["wheel_radius"], gt=0)
-    track: Num = Field(_VEH["track"], gt=0)
-    length: Num = Field(_VEH["length"], gt=0)
-    width: Num = Field(_VEH["width"], gt=0)
-    footprint_offset: Num = _VEH["footprint_offset"]
-    w_max: Num = Field(_VEH["w_max"], gt=0)
-    wheel_speed_max: Num = Field(_VEH["wheel_speed_max"], gt=0)
+VehicleModel = section_model(VehicleParams, "VehicleModel",
+                             "VehicleParams, every field optional.")
 
 
 class RobotModel(_Model):
     pose: Pose
-    speed: Num = Field(0.0, ge=0)
-    vehicle: VehicleModel = Field(default_factory=VehicleModel)
+    speed: Num = declared(RobotSpec, "speed")
+    vehicle: VehicleModel = Field(default_factory=VehicleModel)  # type: ignore[valid-type]
 
 
 # --- planners and simulation ----------------------------------------------------------------
 
-
-class GoalRegionModel(_Model):
-    center: Point
-    size: Annotated[Point, AfterValidator(lambda v: _positive_pair(v, "size"))] = _GOAL["size"]
-    heading: Num | None = _GOAL["heading"]
-    heading_tolerance: Num = Field(_GOAL["heading_tolerance"], gt=0)
-    speed: Num = Field(_GOAL["speed"], ge=0)
-
-
-def _positive_pair(v: tuple[float, float], what: str) -> tuple[float, float]:
-    if v[0] <= 0 or v[1] <= 0:
-        raise PydanticCustomError("positive", f"{what} must be positive")
-    return v
-
-
-class GlobalPlannerModel(_Model):
-    """GlobalPlannerParams; only ``goal_region`` is required."""
-
-    goal_region: GoalRegionModel
-    planner: Literal["rrt", "lattice"] = _GP["planner"]
-    database: str = Field(_GP["database"], min_length=1)
-    iterations: Int = Field(_GP["iterations"], ge=1, le=MAX_ITERATIONS)
-    w_p: Num = Field(_GP["w_p"], ge=0)
-    crowd_cost: Literal["exposure", "thesis"] = _GP["crowd_cost"]
-    n_sigma: Int = Field(_GP["n_sigma"], ge=1, le=1000)
-    goal_bias: Num = Field(_GP["goal_bias"], ge=0, le=1)
-    gamma: Num | None = Field(_GP["gamma"], gt=0)
-    start_speed: Num = Field(_GP["start_speed"], ge=0)
-    time_limit: Num | None = Field(_GP["time_limit"], gt=0)
-    segment_spacing: Num = Field(_GP["segment_spacing"], gt=0)
-
-
-def _nonzero_eps(v: float) -> float:
-    if v == 0:
-        raise PydanticCustomError("eps_zero", "eps must not be 0 (T(theta, eps) is singular)")
-    return v
-
-
-class MpcModel(_Model):
-    """MpcParams (SPEC section 3), every field optional."""
-
-    tau: Num = Field(_MPC["tau"], ge=MIN_TAU, le=10.0, description="[s]")
-    horizon: Int = Field(_MPC["horizon"], ge=2, le=MAX_HORIZON, description="[steps]")
-    eps: Annotated[Num, AfterValidator(_nonzero_eps)] = _MPC["eps"]
-    q: Num = Field(_MPC["q"], ge=0)
-    r: Num = Field(_MPC["r"], gt=0)
-    n_aux: Num = Field(_MPC["n_aux"], gt=0.5, description="> 0.5 so the terminal weight exists")
-    v_max: Num = Field(_MPC["v_max"], gt=0, le=3.0, description="[m/s] a wheelchair's range")
-    a_max: Num = Field(_MPC["a_max"], gt=0, le=3.0, description="[m/s^2] a wheelchair's range")
-    speed_mode: Literal["polygon", "thesis"] = _MPC["speed_mode"]
-    speed_polygon_sides: Int = Field(_MPC["speed_polygon_sides"], ge=3, le=MAX_POLYGON_SIDES)
-    soft_position: Bool = _MPC["soft_position"]
-    dl_sl: Num = Field(_MPC["dl_sl"], ge=0)
-    s_p: Num = Field(_MPC["s_p"], gt=0)
-    s_a: Num = Field(_MPC["s_a"], gt=0)
-    dv_sl_max: Num = Field(_MPC["dv_sl_max"], ge=0)
-    l1_weight: Num = Field(_MPC["l1_weight"], gt=0)
-    ped_side: Num = Field(_MPC["ped_side"], gt=0)
-    ped_sides: Int = Field(_MPC["ped_sides"], ge=3, le=MAX_POLYGON_SIDES)
-    v_still: Num = Field(_MPC["v_still"], ge=0)
-    wall_range: Num = Field(_MPC["wall_range"], gt=0)
-    max_walls: Int = Field(_MPC["max_walls"], ge=0, le=MAX_POLYGONS)
-    wall_margin: Num = Field(_MPC["wall_margin"], ge=0)
-    ped_margin: Num = Field(_MPC["ped_margin"], ge=0)
-    turn_clearance: Num = Field(_MPC["turn_clearance"], ge=0)
-    footprint: Literal["point", "rectangle"] = _MPC["footprint"]
-    reverse_speed: Num = Field(_MPC["reverse_speed"], ge=0)
-    switch_radius: Num = Field(_MPC["switch_radius"], gt=0)
-    goal_tolerance: Num = Field(_MPC["goal_tolerance"], gt=0)
-    heading_tolerance: Num = Field(_MPC["heading_tolerance"], gt=0)
-    k_theta: Num = Field(_MPC["k_theta"], gt=0)
-    max_iter: Int = Field(_MPC["max_iter"], ge=1, le=MAX_QP_ITERATIONS)
-    time_limit: Num = Field(_MPC["time_limit"], gt=0)
-    reference: Literal["trajectory", "waypoints"] = _MPC["reference"]
-    backend: str = Field(_MPC["backend"], min_length=1)
-    passing_people: Int = Field(_MPC["passing_people"], ge=0, le=3)
-    passing_range: Num = Field(_MPC["passing_range"], ge=0)
-    passing_hysteresis: Num = Field(_MPC["passing_hysteresis"], ge=0, le=1)
-    passing_hysteresis_abs: Num = Field(_MPC["passing_hysteresis_abs"], ge=0)
-    ped_growth: Num = Field(_MPC["ped_growth"], ge=0)
-    personal_gap: Num = Field(_MPC["personal_gap"], ge=0)
-    proxemic_weight: Num = Field(_MPC["proxemic_weight"], ge=0)
-    people_filter: Literal["reach", "range"] = _MPC["people_filter"]
-    max_people: Int = Field(_MPC["max_people"], ge=1)
-    density_radius: Num = Field(_MPC["density_radius"], ge=0)
-    density_speed: Num = Field(_MPC["density_speed"], ge=0)
-    density_v_min: Num = Field(_MPC["density_v_min"], gt=0)
-
-
-class SimModel(_Model):
-    duration: Num = Field(_SIM["duration"], gt=0, le=MAX_DURATION, description=(
-        f"[s]; at most {MAX_STEPS} controller steps (duration / mpc.tau)"))
-    substeps: Int = Field(_SIM["substeps"], ge=1, le=MAX_SUBSTEPS)
-    perception: Bool = _SIM["perception"]
-    detector_noise: Num = Field(_SIM["detector_noise"], ge=0)
-    detector_velocity: Literal["difference", "true"] = _SIM["detector_velocity"]
-    lidar: Bool = _SIM["lidar"]
-    stop_on_collision: Bool = _SIM["stop_on_collision"]
-    wall_clock_limits: Bool = _SIM["wall_clock_limits"]
-    chair: Literal["mpc", "orca", "sf", "straight"] = _SIM["chair"]
-    goal_radius: Num | None = Field(_SIM["goal_radius"], gt=0)
-
-
-class LidarModel(_Model):
-    fov: Num = Field(_LIDAR["fov"], gt=0, le=2 * math.pi, description="[rad]")
-    resolution: Num = Field(_LIDAR["resolution"], gt=0, description=(
-        f"[rad]; at most {MAX_LIDAR_BEAMS} beams (fov / resolution)"))
-    range_max: Num = Field(_LIDAR["range_max"], gt=0, le=1000.0, description="[m]")
-    rate_hz: Num = Field(_LIDAR["rate_hz"], gt=0, le=1000.0, description="[Hz]")
+GoalRegionModel = section_model(GoalRegion, "GoalRegionModel")
+GlobalPlannerModel = section_model(
+    GlobalPlannerParams, "GlobalPlannerModel",
+    "GlobalPlannerParams; only ``goal_region`` is required.",
+    nested={GoalRegion: GoalRegionModel})
+MpcModel = section_model(MpcParams, "MpcModel", "MpcParams (SPEC section 3), every field optional.")
+SimModel = section_model(SimParams, "SimModel", notes={
+    "duration": f"At most {MAX_STEPS} controller steps (duration / mpc.tau)."})
+LidarModel = section_model(LidarParams, "LidarModel", notes={
+    "resolution": f"At most {MAX_LIDAR_BEAMS} beams (fov / resolution)."})
 
 
 # --- the whole file -------------------------------------------------------------------------
