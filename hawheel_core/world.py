@@ -38,12 +38,12 @@ class FixedObstacle(ParamSet):
 
 
 @dataclass(frozen=True)
-class CrowdCluster:
+class CrowdCluster(ParamSet):
     """A crowd polygon with a uniform occupancy probability (thesis 3.4)."""
 
     polygon: np.ndarray
     """Vertices (n, 2) [m], counter-clockwise or clockwise."""
-    probability: float
+    probability: float = param(ge=0, le=1)
     """Occupancy probability in [0, 1] (from ``counts`` via ``crowd.py`` if given so)."""
     counts: tuple[int, ...] | None = None
     """People-count series n_k the probability came from, if any."""
@@ -64,11 +64,13 @@ class PedestrianSpec(ParamSet):
     """A pedestrian of the scenario at t = 0."""
 
     id: str
+    """Name, unique in the scenario."""
     position: np.ndarray
     """Start position (2,) [m]."""
     velocity: np.ndarray
     """Start velocity (2,) [m/s]."""
     behaviour: Behaviour = "constant"
+    """``constant`` velocity, ``social_force``, ``orca`` or ``replay`` (``agents``)."""
     goal: np.ndarray | None = None
     """Goal (2,) [m] for ``social_force`` and ``orca``; None keeps walking along the start
     velocity."""

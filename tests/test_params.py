@@ -180,6 +180,17 @@ def test_every_parameter_has_a_docstring() -> None:
         assert not missing, f"{type(obj).__name__}: {missing}"
 
 
+def test_every_number_and_text_parameter_is_declared_with_param() -> None:
+    # A bare ``x: float = 1.0`` would reach the file without bounds or unit: use ``param``.
+    for _, cls in SECTIONS:
+        hints = typing.get_type_hints(cls)
+        for f in dataclasses.fields(cls):
+            tp = hints[f.name]
+            inner = [a for a in typing.get_args(tp) if a is not type(None)] or [tp]
+            if inner[0] in (int, float, str) or typing.get_origin(inner[0]) is tuple:
+                assert SPEC in f.metadata, f"{cls.__name__}.{f.name}: declare it with param()"
+
+
 # --- api.with_params ---------------------------------------------------------------------
 
 BASE = """\

@@ -51,6 +51,7 @@ from hawheel_core.params import (  # noqa: F401  (the limits are re-exported)
     MAX_QP_ITERATIONS,
     MAX_SUBSTEPS,
     MIN_TAU,
+    Behaviour,
     GlobalPlannerParams,
     GoalRegion,
     LidarParams,
@@ -59,7 +60,7 @@ from hawheel_core.params import (  # noqa: F401  (the limits are re-exported)
     VehicleParams,
 )
 from hawheel_core.paramspec import Spec, spec_of
-from hawheel_core.world import FixedObstacle, MapSpec, PedestrianSpec, RobotSpec
+from hawheel_core.world import CrowdCluster, FixedObstacle, MapSpec, PedestrianSpec, RobotSpec
 
 # --- limits: sizes that bound a file's time and memory (issue 21) ------------------------
 # Far above any real use (the thesis scenarios use horizon 20, 16 sides, < 40 vertices, < 30
@@ -271,9 +272,10 @@ def _file_type(tp: Any, name: str, spec: Spec, nested: dict[type, type[BaseModel
     return _SCALARS[tp]
 
 
-def declared(cls: type, name: str, note: str | None = None) -> Any:
-    """The pydantic ``Field`` of ``cls.name``: its declared default, bounds (scalars) and
-    description (unit, docstring, ``note``)."""
+def declared(cls: type, name: str, note: str | None = None,
+             default: Any = dataclasses.MISSING) -> Any:
+    """The pydantic ``Field`` of ``cls.name``: its declared default (or ``default``), bounds
+    (scalars) and description (unit, docstring, ``note``)."""
     f = next(f for f in dataclasses.fields(cls) if f.name == name)
     spec = spec_of(f)
     hint = _hints(cls)[name]
@@ -283,6 +285,8 @@ def declared(cls: type, name: str, note: str | None = None) -> Any:
     desc = _description(cls, name, spec, note)
     if desc is not None:
         kw["description"] = desc
+    if default is not dataclasses.MISSING:
+        return Field(default, **kw)
     if f.default_factory is not dataclasses.MISSING:
         return Field(default_factory=f.default_factory, **kw)
     if f.default is dataclasses.MISSING:
@@ -340,7 +344,7 @@ class CrowdModel(_Model):
     """A crowd cluster: a polygon with a probability or a people-count series."""
 
     polygon: Polygon
-    probability: Num | None = Field(None, ge=0, le=1)
+    probability: Num | None = declared(CrowdCluster, "probability", default=None)
     counts: list[Annotated[Int, Field(ge=0, le=MAX_INT)]] | None = Field(
         None, min_length=1, max_length=MAX_COUNTS)
 
@@ -386,14 +390,11 @@ class ReplayModel(_Model):
         return self
 
 
-Behaviour = Literal["constant", "social_force", "orca", "replay"]
-
-
 class PedestrianModel(_Model):
     id: PedId
     position: Point | None = Field(None, description="Start [m]; from the track for replay")
     velocity: Point | None = Field(None, description="Start velocity [m/s]; from the track")
-    behaviour: Behaviour = "constant"
+    behaviour: Behaviour = declared(PedestrianSpec, "behaviour")
     goal: Point | None = None
     sees_chair: Bool = declared(PedestrianSpec, "sees_chair")
     v_pref: Num | None = declared(PedestrianSpec, "v_pref")
