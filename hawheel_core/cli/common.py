@@ -9,6 +9,37 @@ from pathlib import Path
 from hawheel_core.world import World
 
 
+class Progress:
+    """A tqdm percent bar on stderr (rate, elapsed, remaining) fed fractions in [0, 1]."""
+
+    def __init__(self, label: str, quiet: bool) -> None:
+        self.label, self.quiet = label, quiet
+        self.bar = None
+
+    def __call__(self, frac: float) -> None:
+        if self.quiet:
+            return
+        if self.bar is None:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=100, desc=self.label, file=sys.stderr, dynamic_ncols=True,
+                            bar_format="{desc}: {percentage:3.0f}%|{bar}| "
+                                       "[{elapsed}<{remaining}]")
+        pct = int(100 * max(0.0, min(1.0, float(frac))))
+        if pct > self.bar.n:
+            self.bar.update(pct - self.bar.n)
+
+    def status(self, text: str) -> None:
+        """One line of what is happening before the percentages start."""
+        if not self.quiet:
+            print(f"{self.label}: {text}", file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
+
+
 def load_world_or_report(path: str, seed: int | None = None) -> World | None:
     """The scenario at ``path`` (with ``seed`` if given), or None after printing one line
     per problem on stderr; a bad file never gives a traceback."""

@@ -68,8 +68,8 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hawheel_core import api
-    from hawheel_core.cli.common import bad_out_or_seed, load_world_or_report
-    from hawheel_core.cli.run import _Progress, write_json_atomic
+    from hawheel_core.cli.common import Progress, bad_out_or_seed, load_world_or_report
+    from hawheel_core.cli.run import write_json_atomic
 
     if bad_out_or_seed("plan", args.out, args.seed):
         return 1
@@ -86,7 +86,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.database is not None:
         world = dataclasses.replace(world, global_planner=dataclasses.replace(
             world.global_planner, database=args.database))
-    progress = _Progress(f"plan {world.name}", args.quiet)
+    progress = Progress(f"plan {world.name}", args.quiet)
     try:
         plan = api.plan(world, planner=args.planner, iterations=args.iterations,
                         rng=np.random.default_rng(world.seed), progress=progress,

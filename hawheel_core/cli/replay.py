@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import io
+import itertools
 import json
 import sys
 from pathlib import Path
@@ -185,16 +186,18 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     w = _Writer(out)
 
-    def chain() -> Any:
-        yield first
-        for i, f in enumerate(frames):
-            if not args.quiet and (i + 1) % 200 == 0:
-                print(f"replay: {i + 2} frames, t = {f.t - first.t:.1f} s", file=sys.stderr,
-                      flush=True)
+    from tqdm import tqdm
+
+    def chain(bar: tqdm) -> Any:
+        for f in itertools.chain([first], frames):
+            bar.update()
+            bar.set_postfix_str(f"t = {f.t - first.t:.1f} s", refresh=False)
             yield f
 
     try:
-        n = replay.track_frames(chain(), w, prior)
+        with tqdm(desc="replay", unit="frame", file=sys.stderr, disable=args.quiet,
+                  dynamic_ncols=True) as bar:
+            n = replay.track_frames(chain(bar), w, prior)
         summary = {"bag": str(bag), "frames": n, "scans": stats.scans,
                    "duration_s": w.t_last, "tracks": len(w.samples),
                    "tracks_replayed": sum(1 for v in w.samples.values() if v >= 2),

@@ -40,37 +40,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_run)
 
 
-class _Progress:
-    """Percent progress on stderr: in place on a terminal, every 10 % otherwise."""
-
-    def __init__(self, label: str, quiet: bool) -> None:
-        self.label, self.quiet = label, quiet
-        self.tty = sys.stderr.isatty()
-        self.last = -1
-
-    def __call__(self, frac: float) -> None:
-        if self.quiet:
-            return
-        pct = int(100 * max(0.0, min(1.0, float(frac))))
-        step = pct if self.tty else pct // 10 * 10
-        if step == self.last:
-            return
-        self.last = step
-        if self.tty:
-            print(f"\r{self.label}: {pct:3d}%", end="", file=sys.stderr, flush=True)
-        else:
-            print(f"{self.label}: {step}%", file=sys.stderr, flush=True)
-
-    def status(self, text: str) -> None:
-        """One line of what is happening before the percentages start."""
-        if not self.quiet:
-            print(f"{self.label}: {text}", file=sys.stderr, flush=True)
-
-    def close(self) -> None:
-        if self.tty and not self.quiet and self.last >= 0:
-            print(file=sys.stderr)
-
-
 def write_json_atomic(obj: Any, path: str | os.PathLike) -> None:
     """Write ``obj`` as JSON to ``path`` atomically (``fileio.atomic_write``: the target's
     mode kept, a symlink written through, a non-regular file refused)."""
@@ -83,7 +52,7 @@ def _run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from hawheel_core import api
-    from hawheel_core.cli.common import bad_out_or_seed, load_world_or_report
+    from hawheel_core.cli.common import Progress, bad_out_or_seed, load_world_or_report
 
     if bad_out_or_seed("run", args.out, args.seed):
         return 1
@@ -94,7 +63,7 @@ def _run(args: argparse.Namespace) -> int:
     if world is None:
         return 1
     rng = np.random.default_rng(world.seed)
-    progress = _Progress(f"run {world.name}", args.quiet)
+    progress = Progress(f"run {world.name}", args.quiet)
     planner = getattr(api, "plan", None)
     plan = None
     try:
