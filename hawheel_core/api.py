@@ -1,13 +1,18 @@
-"""The one facade the workbench and the CLI call.
+"""The one facade the workbench and the CLI call (:data:`__all__`).
 
-Each section below belongs to one part of the core; functions here only wire
-(load, plan, run, measure) and hold no algorithm code.
+Functions here only wire (load, plan, run, measure) and hold no algorithm code:
+scenarios (``scenario/``), the closed loop (``sim``, ``metrics``) and global planning
+(``rrt``, primitive databases).
 """
 
 from __future__ import annotations
 
-# --- scenarios -------------------------------------------------------------
-from hawheel_core.scenario import (  # noqa: E402, F401  (re-exported)
+from collections.abc import Callable as _Callable
+
+import numpy as _np
+
+from hawheel_core import rrt as _rrt
+from hawheel_core.scenario import (
     Problem,
     Scenario,
     ScenarioError,
@@ -21,19 +26,23 @@ from hawheel_core.scenario import (  # noqa: E402, F401  (re-exported)
     to_world,
     validate_data,
 )
-from hawheel_core.scenario.overrides import with_params  # noqa: F401  (re-exported)
+from hawheel_core.scenario.overrides import with_params
+from hawheel_core.trace import Plan as _Plan
+from hawheel_core.trace import Trace as _Trace
+from hawheel_core.world import World as _World
+
+__all__ = [
+    # scenarios
+    "Problem", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "load_world",
+    "parse_scenario", "save_scenario", "scenario_json_schema", "scenario_to_data",
+    "to_world", "validate_data", "with_params",
+    # closed loop
+    "run_closed_loop", "run_metrics",
+    # global planning
+    "PREPARING", "plan", "planner_database", "run_pipeline",
+]
 
 # --- closed loop (sim, metrics) --------------------------------------------
-CLOSED_LOOP = ("run_closed_loop", "run_metrics")
-"""This section's functions (also a statement that keeps its imports a block of their own)."""
-
-from collections.abc import Callable as _Callable  # noqa: E402
-
-import numpy as _np  # noqa: E402
-
-from hawheel_core.trace import Plan as _Plan  # noqa: E402
-from hawheel_core.trace import Trace as _Trace  # noqa: E402
-from hawheel_core.world import World as _World  # noqa: E402
 
 
 def run_closed_loop(world: _World, plan: _Plan | None = None,
@@ -56,10 +65,6 @@ def run_metrics(trace: _Trace, world: _World) -> dict:
 
 
 # --- global planning (rrt, lattice, segmentation) --------------------------
-GLOBAL_PLANNING = ("plan", "run_pipeline", "planner_database")
-"""This section's functions."""
-
-from hawheel_core import rrt as _rrt  # noqa: E402
 
 #: Loaded primitive databases by name or path, and swept cells by (db, resolution, vehicle).
 _DATABASES: dict[str, object] = {}
@@ -133,6 +138,3 @@ def run_pipeline(world: _World, rng: _np.random.Generator | None = None,
                          f"({p.iterations} iterations, {p.tree_nodes} tree nodes)")
     rest = None if progress is None else (lambda f: progress(0.5 + 0.5 * f))
     return run_closed_loop(world, plan=p, rng=rng, progress=rest)
-
-
-# --- primitives ------------------------------------------------------------

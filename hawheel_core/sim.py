@@ -67,7 +67,6 @@ NO_TIME_LIMIT_S = 1e10
 CHAIRS = ("mpc", "orca", "sf", "straight")
 #: Status names indexed by code (``trace.StepStatus``).
 STATUS_NAMES: tuple[str, ...] = tuple(s.name.lower() for s in StepStatus)
-DEFAULT_STATUS_NAMES = STATUS_NAMES
 
 
 def status_names(backend: Any | None = None) -> tuple[str, ...]:

@@ -146,13 +146,9 @@ def describe_error(exc: BaseException) -> str:
 
 
 # --- maps, planning, closed loop ----------------------------------------------
-def layered_map(world: World) -> Any | None:
-    """The layered map (probability layer for the floor), or None if maps is missing."""
-    try:
-        build = _core("maps", "build_layered_map")
-    except CoreUnavailableError:
-        return None
-    return build(world)
+def layered_map(world: World) -> Any:
+    """The layered map (probability layer for the floor)."""
+    return _core("maps", "build_layered_map")(world)
 
 
 def _progress_adapter(progress: Progress | None, label: str) -> Callable[..., None] | None:
@@ -193,11 +189,7 @@ def planner_ready(world: World) -> bool:
     gp = world.global_planner
     if gp is None:
         return False
-    try:
-        resolve = _core("primitives.database", "resolve")
-        return Path(resolve(gp.database)).exists()
-    except CoreUnavailableError:
-        return False
+    return Path(_core("primitives.database", "resolve")(gp.database)).exists()
 
 
 def plan(world: World, planner: str | None = None, iterations: int | None = None,
@@ -226,12 +218,8 @@ def run(world: World, plan_: Plan | None = None, seed: int | None = None,
 
 
 def metrics(trace: Trace, world: World) -> dict:
-    """Metrics of a run through ``api.run_metrics`` (``metrics.compute_metrics`` until then)."""
-    try:
-        fn = _core("api", "run_metrics")
-    except CoreUnavailableError:
-        fn = _core("metrics", "compute_metrics")
-    return fn(trace, world)
+    """Metrics of a run through ``api.run_metrics``."""
+    return _core("api", "run_metrics")(trace, world)
 
 
 # --- benchmark folders (``hawheel bench --out``) -------------------------------------

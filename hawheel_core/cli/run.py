@@ -8,10 +8,9 @@ scenario file, the seed, the output path), one line per problem; 2 when the run
 itself failed unexpectedly.
 
 A scenario with a ``global_planner`` runs the full pipeline (the steps of
-``api.run_pipeline``: ``api.plan``, then the closed loop on the plan's waypoints) when
-that part is installed; a plan that finds no path is a failed outcome (``success``
-false, ``plan_found`` false, exit 0). Without the planner it runs on the scenario's
-``goals`` (a note on stderr says so).
+``api.run_pipeline``: ``api.plan``, then the closed loop on the plan's waypoints); a
+plan that finds no path is a failed outcome (``success`` false, ``plan_found`` false,
+exit 0). Without one it runs on the scenario's ``goals``.
 """
 
 from __future__ import annotations
@@ -64,24 +63,20 @@ def _run(args: argparse.Namespace) -> int:
         return 1
     rng = np.random.default_rng(world.seed)
     progress = Progress(f"run {world.name}", args.quiet)
-    planner = getattr(api, "plan", None)
     plan = None
     try:
-        if world.global_planner is not None and planner is not None:
+        if world.global_planner is not None:
             # api.run_pipeline's steps, so that "no path found" is an outcome (exit 0)
-            plan = planner(world, rng=rng, progress=lambda f: progress(0.5 * f))
+            plan = api.plan(world, rng=rng, progress=lambda f: progress(0.5 * f))
             if not plan.found:
                 progress.close()
                 return _emit(_no_plan_result(world, plan, args), args)
             trace = api.run_closed_loop(world, plan=plan, rng=rng,
                                         progress=lambda f: progress(0.5 + 0.5 * f))
         else:
-            if world.global_planner is not None:
-                print("hawheel run: the global-planning pipeline is not available; "
-                      "running on the scenario's goals", file=sys.stderr)
             if not world.goals:
-                print(f"{args.scenario}: nothing to run: no goals (and no global planner "
-                      "available)", file=sys.stderr)
+                print(f"{args.scenario}: nothing to run: no goals and no global planner",
+                      file=sys.stderr)
                 return 1
             trace = api.run_closed_loop(world, rng=rng, progress=progress)
         result = api.run_metrics(trace, world)
