@@ -255,3 +255,12 @@ def test_with_params_reports_every_problem_and_needs_the_section() -> None:
     assert "mpc.v_max: Input should be greater than 0" in text
     assert "mpc.q: Input should be greater than or equal to 0" in text
     assert "global_planner: the world has no global_planner section" in text
+
+
+def test_a_bound_the_file_model_missed_is_a_finding_not_a_traceback() -> None:
+    s = parse_scenario(BASE)
+    s.mpc.__dict__["tau"] = -1.0  # past pydantic, as a model without the bound would let it
+    with pytest.raises(ScenarioError) as info:
+        to_world(s)
+    assert [(p.path, p.message) for p in info.value.problems] == [
+        ("mpc", "MpcParams.tau = -1.0: must be >= 0.01 [s]")]

@@ -215,29 +215,38 @@ def convert(s: Scenario, base_dir: Path) -> World:
     if findings:
         raise ConversionError(findings)
 
-    v = s.robot.vehicle
-    robot = RobotSpec(pose=np.asarray(s.robot.pose, float), speed=s.robot.speed,
-                      vehicle=VehicleParams(**v.model_dump()))
     gp = None
     if s.global_planner is not None:
         d = s.global_planner.model_dump()
         gr = d.pop("goal_region")
         gr["center"] = tuple(gr["center"])
         gr["size"] = tuple(gr["size"])
-        gp = GlobalPlannerParams(goal_region=GoalRegion(**gr), **d)
+        goal = _params(("global_planner", "goal_region"), GoalRegion, gr)
+        gp = _params(("global_planner",), GlobalPlannerParams, d | {"goal_region": goal})
+    vehicle = _params(("robot", "vehicle"), VehicleParams, s.robot.vehicle.model_dump())
     return World(
         name=s.name,
         seed=s.seed,
         map=mapspec,
-        robot=robot,
+        robot=RobotSpec(pose=np.asarray(s.robot.pose, float), speed=s.robot.speed,
+                        vehicle=vehicle),
         crowds=tuple(crowds),
         pedestrians=tuple(peds),
         goals=tuple(np.asarray(g, float) for g in s.goals),
-        mpc=MpcParams(**s.mpc.model_dump()),
+        mpc=_params(("mpc",), MpcParams, s.mpc.model_dump()),
         global_planner=gp,
-        sim=SimParams(**s.sim.model_dump()),
-        lidar=LidarParams(**s.lidar.model_dump()),
+        sim=_params(("sim",), SimParams, s.sim.model_dump()),
+        lidar=_params(("lidar",), LidarParams, s.lidar.model_dump()),
     )
+
+
+def _params(loc: tuple[str, ...], cls: type, values: dict):
+    """``cls(**values)``; a declared bound the file's model did not hold (it holds them
+    all, ``models.section_model``) becomes a finding at ``loc``, not a traceback."""
+    try:
+        return cls(**values)
+    except ValueError as exc:
+        raise ConversionError([(loc, str(exc))]) from None
 
 
 def with_ros_map(s: Scenario, yaml_path: str, extent: np.ndarray) -> Scenario:
