@@ -25,6 +25,7 @@ Behaviour = Literal["constant", "social_force", "orca", "replay"]
 ChairName = Literal["mpc", "orca", "sf", "straight"]
 FootprintMode = Literal["point", "rectangle"]
 PeopleFilter = Literal["reach", "range"]
+EvadeMode = Literal["off", "violation", "always"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -214,6 +215,19 @@ class MpcParams(ParamSet):
     first (0: no density adaptation); the limit never drops below ``density_v_min``."""
     density_v_min: float = param(0.4, unit="m/s", gt=0)
     """Lowest density-adapted speed limit of P [m/s]."""
+    evade: EvadeMode = "violation"
+    """``violation``: when no QP candidate keeps clear (violation) or the solve fails,
+    execute the sampled motion (or the QP's plan) that keeps the footprint clear of the
+    people's predicted bodies longest (``mpc.evade``); ``always``: check the QP's plan so
+    at every step; ``off``: the least-violating QP plan (the thesis)."""
+    evade_directions: int = param(16, ge=4, le=64)
+    """Directions of P's target velocity sampled by the evasion (two speeds each) [-]."""
+    evade_near: float = param(2.0, unit="s", ge=0)
+    """The QP's plan is only replaced by an evasion sample when it touches a predicted
+    body within this time [s] (farther contacts are left to the next QPs)."""
+    evade_margin: float = param(0.05, unit="m", ge=0, le=1)
+    """Clearance [m] between the footprint and a predicted body below which an evasion
+    sample counts as a contact (``mpc.evade``)."""
 
     @property
     def k_aux(self) -> float:

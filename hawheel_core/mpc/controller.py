@@ -85,6 +85,7 @@ import numpy as np
 
 from hawheel_core import collision, geometry, wall_index
 from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import evade as mevade
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
@@ -835,6 +836,18 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     return results[pick]
 
 
+def _evade(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles, u_plan: np.ndarray,
+           ref: np.ndarray) -> np.ndarray:
+    """P's inputs (N, 2) to execute when the QP kept nothing clear (``mpc.evade``)."""
+    state = ws.passing
+    ev = mevade.evade(ws.params, ws.vehicle, pose, ws.u_last, u_plan,
+                      ref if ref.ndim == 1 else ref[-1], obs.ped_pos, obs.ped_vel,
+                      _wall_segments(ws, obs.walls), state.evade_hold)
+    state.evade = ev
+    state.evade_hold = ev.choice if ev.choice > 0 else None
+    return ev.u
+
+
 def _wall_segments(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...]) -> np.ndarray:
     """Edges (S, 2, 2) [m] of the wall polygons (closed; a 2-vertex wall is one segment)."""
     if ws._segs_src is None or len(ws._segs_src) != len(walls) or any(
@@ -1017,6 +1030,11 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         ws.x_prev, ws.y_prev = (res.x, res.y) if good else (None, None)
         status = STATUS_FAILED
         ws.failed_steps += 1
+    if p.evade == "always" or (p.evade == "violation"
+                               and status in (STATUS_VIOLATION, STATUS_FAILED)):
+        U = _evade(ws, pose, obstacles, U, ref)
+    else:
+        ws.passing.evade = ws.passing.evade_hold = None
     u0 = U[0].copy()
     vw = command_from_u(u0, float(pose[2]), p.eps, tau, ws.vehicle.w_max, ws.midpoint)
     ws.u_prev = U

@@ -74,6 +74,10 @@ class PassingState:
     """The last executed candidate was *wait*."""
     warm: dict = field(default_factory=dict)
     """(people, sides) -> (x, y) of that candidate's last solution (its warm start)."""
+    evade: object = None
+    """The last step's ``mpc.evade.Evasion`` (None: the QP's plan was executed)."""
+    evade_hold: int | None = None
+    """The evasion sample chosen at the last evasion (kept within ``evade.HOLD``)."""
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,237 @@
+"""Evasion when no QP candidate keeps clear: sampled motions checked with the whole
+footprint against the people's predicted bodies (issue 15, beyond the thesis).
+
+The QP's rows are a convex inner approximation linearised about the previous plan; in a
+dense crowd of walkers who ignore the chair they can leave no feasible plan although a
+way out exists (a sidestep out of a walker's path, a stop, a turn away). Then the
+executed plan is chosen here, on the true non-convex free space of the prediction.
+
+**Samples.** Target velocities of P: ``n_dir`` directions at two speeds (the speed
+polygon's inscribed radius and half of it), stand still, and the QP's own plan (its
+inputs as per-step targets). Each is reached as the QP allows, every axis of P's
+velocity moving by at most ``dv_max`` per step, ``|u| <= v_max``, and executed as the
+loop does: ``(v, w) = T(theta)^-1 u``, ``v >= -reverse_speed``, scaled by one factor to
+``|w| <= w_max`` and the wheel limits (``vehicle.saturate_command``), the chair moving
+on the exact arc (``vehicle.integrate_unicycle``).
+
+**Check.** At every step k the clearance between the footprint and each person's body
+disc (``BODY_RADIUS_M`` grown by ``growth k tau``, the person at constant velocity) and
+the wall edges' points (sampled every ``WALL_STEP_M``). A sample's *time to contact*
+``k_c`` is the first step whose clearance is below ``margin`` (N + 1 if none). Walls are
+certain, a person's path a prediction: samples that touch a wall are only taken when
+all do.
+
+**Choice** (:func:`rank`): the longest time to contact; among the samples that keep
+clear over the whole horizon (the QP's plan if it does), the least ``|P(N) - ref|^2``
+plus the personal-space cost ``proxemic_weight sum max(0, INTIMATE_M - gap)^2``; among
+samples that all touch, at the same time to contact the slowest chair at contact (to
+the cm/s: struck, not at fault), then the least overlap ``sum_k max(margin -
+clearance_k, 0)``; the QP's plan unless a sample keeps clear longer or is slower at
+contact by ``FAULT_DV``. The previous step's choice wins within ``HOLD``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, MpcParams, VehicleParams
+
+#: Spacing [m] of the points that stand for a wall edge in the check.
+WALL_STEP_M = 0.1
+#: A safe sample replaces the previous choice only when its cost is lower by this [m^2].
+HOLD = 0.05
+#: With every sample touching at the same step, a sample replaces the QP's plan only
+#: when the chair is slower at contact by more than this [m/s].
+FAULT_DV = 0.02
+
+
+@dataclass(frozen=True)
+class Rollouts:
+    """Sampled motions over the horizon (M samples, N steps)."""
+
+    u: np.ndarray
+    """P's applied velocities (M, N, 2) [m/s] (after saturation)."""
+    pose: np.ndarray
+    """Poses of C (M, N+1, 3): x, y [m], heading [rad] (unwrapped)."""
+    speed: np.ndarray
+    """Forward speeds v (M, N) [m/s]."""
+
+
+def targets(v_max: float, n_dir: int, polygon_sides: int) -> np.ndarray:
+    """Constant target velocities (2 n_dir + 1, 2) [m/s]: ``n_dir`` directions at the
+    speed polygon's inscribed radius and half of it, then zero."""
+    ang = 2.0 * math.pi * np.arange(n_dir) / n_dir
+    e = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    top = v_max * math.cos(math.pi / polygon_sides)
+    return np.vstack([top * e, 0.5 * top * e, np.zeros((1, 2))])
+
+
+def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcParams,
+            vp: VehicleParams) -> Rollouts:
+    """Roll the chair out from ``pose0`` (3,) with P's last velocity ``u_last`` (2,) [m/s]
+    towards the per-step targets ``target`` (M, N, 2) [m/s] (module docstring)."""
+    M, N = target.shape[0], target.shape[1]
+    tau, eps, dv = p.tau, p.eps, p.dv_max
+    x = np.full(M, float(pose0[0]))
+    y = np.full(M, float(pose0[1]))
+    th = np.full(M, float(pose0[2]))
+    u = np.broadcast_to(np.asarray(u_last, float), (M, 2)).copy()
+    U, V = np.empty((M, N, 2)), np.empty((M, N))
+    pose = np.empty((M, N + 1, 3))
+    pose[:, 0] = pose0
+    half_track = vp.track / 2.0
+    for k in range(N):
+        u = u + np.clip(target[:, k] - u, -dv, dv)
+        sp = np.hypot(u[:, 0], u[:, 1])
+        u *= np.minimum(1.0, p.v_max / np.maximum(sp, 1e-12))[:, None]
+        c, s = np.cos(th), np.sin(th)
+        v = np.maximum(c * u[:, 0] + s * u[:, 1], -p.reverse_speed)
+        w = (-s * u[:, 0] + c * u[:, 1]) / eps
+        # one factor for |w| <= w_max and both wheels (vehicle.saturate_command)
+        k_sat = np.minimum(1.0, vp.w_max / np.maximum(np.abs(w), 1e-12))
+        wheel = (np.abs(v) + np.abs(w) * half_track) / vp.wheel_radius
+        k_sat = np.minimum(k_sat, vp.wheel_speed_max / np.maximum(wheel, 1e-12))
+        v, w = v * k_sat, w * k_sat
+        u = np.stack([c * v - eps * s * w, s * v + eps * c * w], axis=1)
+        U[:, k], V[:, k] = u, v
+        dth = w * tau
+        chord = v * tau * np.sinc(dth / (2.0 * math.pi))
+        mid = th + 0.5 * dth
+        x, y, th = x + chord * np.cos(mid), y + chord * np.sin(mid), th + dth
+        pose[:, k + 1, 0], pose[:, k + 1, 1], pose[:, k + 1, 2] = x, y, th
+    return Rollouts(U, pose, V)
+
+
+def wall_points(segs: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarray:
+    """Points (W, 2) [m] every ``WALL_STEP_M`` along the wall edges ``segs`` (S, 2, 2)
+    that pass within ``radius`` [m] of ``centre`` (2,)."""
+    if not len(segs):
+        return np.zeros((0, 2))
+    out = []
+    for a, b in segs:
+        ab = b - a
+        L = math.hypot(ab[0], ab[1])
+        t = np.clip(((centre - a) @ ab) / max(L * L, 1e-12), 0.0, 1.0)
+        if math.hypot(*(a + t * ab - centre)) > radius:
+            continue
+        n = max(1, int(math.ceil(L / WALL_STEP_M)))
+        out.append(a[None] + np.linspace(0.0, 1.0, n + 1)[:, None] * ab[None])
+    return np.concatenate(out) if out else np.zeros((0, 2))
+
+
+def clearance(pose: np.ndarray, vp: VehicleParams, ped_pos: np.ndarray, ped_vel: np.ndarray,
+              tau: float, growth: float, wall_pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Footprint clearances (M, N+1) [m] at the poses ``pose`` (M, N+1, 3): to the
+    nearest predicted body (people at constant velocity, radius ``BODY_RADIUS_M +
+    growth t``) and to the nearest wall point (inf when there are none)."""
+    M, K = pose.shape[0], pose.shape[1]
+    t = tau * np.arange(K)
+    hl, hw = vp.length / 2.0, vp.width / 2.0
+    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
+
+    def rect_dist(px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Distance (M, K, Q) from points (..., Q) to the footprint at every pose."""
+        dx, dy = px - pose[..., 0, None], py - pose[..., 1, None]
+        lx = c[..., None] * dx + s[..., None] * dy - vp.footprint_offset
+        ly = -s[..., None] * dx + c[..., None] * dy
+        return np.hypot(np.maximum(np.abs(lx) - hl, 0.0), np.maximum(np.abs(ly) - hw, 0.0))
+
+    people = np.full((M, K), np.inf)
+    walls = np.full((M, K), np.inf)
+    if len(ped_pos):
+        px = ped_pos[None, :, 0] + t[:, None] * ped_vel[None, :, 0]  # (K, P)
+        py = ped_pos[None, :, 1] + t[:, None] * ped_vel[None, :, 1]
+        d = rect_dist(px[None], py[None]) - (BODY_RADIUS_M + growth * t)[None, :, None]
+        people = d.min(axis=2)
+    if len(wall_pts):
+        walls = rect_dist(wall_pts[None, None, :, 0], wall_pts[None, None, :, 1]).min(axis=2)
+    return people, walls
+
+
+def rank(clear: np.ndarray, speed: np.ndarray, p_end: np.ndarray, ref: np.ndarray,
+         margin: float, proxemic_weight: float, prefer: int | None, hold: int | None,
+         wall_free: np.ndarray | None = None, near: int | None = None) -> tuple[int, int]:
+    """Index of the sample to execute and its time to contact (steps, N + 1 if none):
+    clearances ``clear`` (M, N+1), forward speeds ``speed`` (M, N), end points of P
+    ``p_end`` (M, 2) and P's reference there ``ref`` (2,) (module docstring); ``prefer``
+    (the QP's plan) stands when it keeps clear for more than ``near`` steps (default: the
+    horizon), ``hold`` (the previous choice) wins
+    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is."""
+    M, K = clear.shape
+    near = K - 1 if near is None else near
+    bad = clear[:, 1:] < margin
+    k_c = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, K)
+    if prefer is not None and k_c[prefer] > near:
+        return prefer, int(k_c[prefer])  # no contact soon: the QP re-plans, it stands
+    ok = np.ones(M, dtype=bool) if wall_free is None or not wall_free.any() else wall_free
+    top = int(k_c[ok].max())
+    cand = np.flatnonzero(ok & (k_c == top))
+    if top == K:  # clear over the horizon: progress and personal space
+        cost = np.sum((p_end[cand] - ref) ** 2, axis=1) + proxemic_weight * np.sum(
+            np.maximum(INTIMATE_M - clear[cand, 1:], 0.0) ** 2, axis=1)
+        i = int(cand[np.argmin(cost)])
+        if hold is not None and hold in cand.tolist():
+            j = cand.tolist().index(hold)
+            if cost[j] <= cost.min() + HOLD:
+                i = hold
+        return i, top
+    # every sample touches by step `top`: the slowest chair at contact (struck rather
+    # than at fault), then the least overlap over the horizon; the QP's plan stands at
+    # the same time to contact unless it is faster at contact by more than FAULT_DV
+    v_c = np.round(np.abs(speed[cand, top - 1]), 2)
+    over = np.sum(np.maximum(margin - clear[cand, 1:], 0.0), axis=1)
+    key = np.lexsort((over, v_c))
+    i = int(cand[key[0]])
+    if prefer is not None and prefer in cand.tolist():
+        j = cand.tolist().index(prefer)
+        if v_c[j] <= v_c[key[0]] + FAULT_DV:
+            i = prefer
+    return i, top
+
+
+@dataclass(frozen=True)
+class Evasion:
+    """The plan executed instead of an infeasible QP's."""
+
+    u: np.ndarray
+    """P's velocities (N, 2) [m/s] of the chosen sample."""
+    choice: int
+    """Its index: 0 the QP's plan, then :func:`targets`' order."""
+    steps_to_contact: int
+    """Its time to contact [steps] (N + 1: clear over the horizon)."""
+
+
+def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
+          u_plan: np.ndarray, ref_end: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray,
+          segs: np.ndarray, hold: int | None) -> Evasion:
+    """Choose among the QP's plan ``u_plan`` (N, 2) [m/s] and the sampled targets (module
+    docstring) from ``pose`` (3,) with P's last velocity ``u_last`` (2,); people
+    ``ped_pos``, ``ped_vel`` (m, 2), wall edges ``segs`` (S, 2, 2), P's reference at the
+    horizon's end ``ref_end`` (2,) [m], ``hold`` the previous step's choice (or None)."""
+    N = p.horizon
+    tg = targets(p.v_max, p.evade_directions, p.speed_polygon_sides)
+    target = np.concatenate([u_plan[None], np.repeat(tg[:, None, :], N, axis=1)])
+    ro = rollout(pose, u_last, target, p, vp)
+    reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
+    pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),
+                      reach)
+    pp = np.asarray(ped_pos, float).reshape(-1, 2)
+    pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
+    pp, pv = pp[ok], pv[ok]
+    if len(pp):  # who can come within reach of the chair over the horizon
+        d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * N * p.tau
+        near = d <= reach + BODY_RADIUS_M + p.ped_growth * N * p.tau
+        pp, pv = pp[near], pv[near]
+    people, walls = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, pts)
+    clear = np.minimum(people, walls)
+    wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
+    cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
+    p_end = ro.pose[:, -1, :2] + p.eps * np.stack([cth, sth], axis=1)
+    i, k_c = rank(clear, ro.speed, p_end, np.asarray(ref_end, float), p.evade_margin,
+                  p.proxemic_weight, 0, hold, wall_free,
+                  int(math.ceil(p.evade_near / p.tau)))
+    return Evasion(ro.u[i], i, k_c)
