@@ -15,19 +15,21 @@ loop does: ``(v, w) = T(theta)^-1 u``, ``v >= -reverse_speed``, scaled by one fa
 on the exact arc (``vehicle.integrate_unicycle``).
 
 **Check.** At every step k the clearance between the footprint and each person's body
-disc (``BODY_RADIUS_M`` grown by ``growth k tau``, the person at constant velocity) and
-the wall edges' points (sampled every ``WALL_STEP_M``). A sample's *time to contact*
-``k_c`` is the first step whose clearance is below ``margin`` (N + 1 if none). Walls are
-certain, a person's path a prediction: samples that touch a wall are only taken when
-all do.
+disc (``BODY_RADIUS_M``, the person at constant velocity; :func:`clearance` can grow it
+by ``growth k tau``, the evasion does not: a grown body made 6.1.5b's corridor look
+blocked and the chair turned into the walker) and the wall edges' points (sampled every
+``WALL_STEP_M``). A sample's *time to contact* ``k_c`` is the first step whose
+clearance is below ``margin`` (N + 1 if none). Walls are certain, a person's path a
+prediction: samples that touch a wall are only taken when all do.
 
-**Choice** (:func:`rank`): the longest time to contact; among the samples that keep
-clear over the whole horizon (the QP's plan if it does), the least ``|P(N) - ref|^2``
-plus the personal-space cost ``proxemic_weight sum max(0, INTIMATE_M - gap)^2``; among
+**Choice** (:func:`rank`): the QP's plan while it keeps clear for ``mpc.evade_near``
+(farther contacts are the next QPs' to solve); else the longest time to contact; among
+the samples that keep clear over the whole horizon the least ``|P(N) - ref|^2`` plus
+the personal-space cost ``proxemic_weight sum max(0, INTIMATE_M - gap)^2``; among
 samples that all touch, at the same time to contact the slowest chair at contact (to
 the cm/s: struck, not at fault), then the least overlap ``sum_k max(margin -
-clearance_k, 0)``; the QP's plan unless a sample keeps clear longer or is slower at
-contact by ``FAULT_DV``. The previous step's choice wins within ``HOLD``.
+clearance_k, 0)``, the QP's plan unless a sample is slower at contact by ``FAULT_DV``.
+The previous step's choice wins within ``HOLD``.
 """
 
 from __future__ import annotations
