@@ -1,54 +1,18 @@
-"""Per-run metrics of a closed-loop trace (SPEC section 9, issue 3 item 6).
+"""Per-run metrics of a closed-loop trace (SPEC section 9; thesis 6.1's measures and more).
 
-Distances (``collision.py``): the *clearance* to a pedestrian is the distance between
-the footprint rectangle and the edge of the pedestrian's body disc (radius
-BODY_RADIUS_M), negative when they overlap (down to -BODY_RADIUS_M when the centre is
-inside the footprint; it is not a penetration depth); the centre distance is |C - p|.
-The MPC itself keeps the point P (``eps`` ahead of C) out of each pedestrian's
-virtual box (thesis 6.1.3: "a safety distance of around 0.5 m, which coincides with the
-dimension of the virtual box"): ``min_p_box_distance_m`` is the smallest signed
-distance from P to a virtual box (``pedestrian.virtual_box`` from the true position and
-velocity, oriented as the MPC does), negative when P is inside.
-Proxemic times count controller steps (tau each) whose smallest pedestrian
-clearance is below Hall's intimate (0.45 m) or personal (1.2 m) distance.
+- Distances (``collision.py``): footprint-to-body clearance per pedestrian (negative
+  on overlap), centre distance, P's signed distance to the virtual boxes (thesis
+  3.2.2, ``min_p_box_distance_m``), time within Hall's intimate (0.45 m) and personal
+  (1.2 m) distance.
+- Kinematics of the applied commands: speed, acceleration and jerk of C; P's speed and
+  per-axis acceleration (what the MPC bounds, thesis 4.4.2-4.4.3) and the speed and
+  acceleration violations against ``v_max`` / ``a_max`` plus the reported slack.
+- Comfort of C (planar acceleration and jerk, speed dips, cruise speed spread).
+- Solver outcomes by status (``trace.StepStatus``), contacts (counted, labelled at
+  fault / struck) and, with ``sim.perception``, the tracking quality (``mot.py``).
 
-Kinematics, from the logged, applied commands (tau = ``world.mpc.tau``):
-- longitudinal: ``accel`` of the trace (``(v_k - v_{k-1}) / tau``, v_{-1} the start
-  speed), jerk ``(a_k - a_{k-1}) / tau`` for k >= 1;
-- point P (what the MPC bounds): speed ``|u_applied_k|``; per-axis acceleration
-  ``|u_applied_k - u_applied_{k-1}| / tau`` for k >= 1 (the MPC's constraint is per axis).
-The MPC's own acceleration constraint is on its command against the last applied one,
-``|u_k - u_applied_{k-1}| / tau`` per axis (``max_accel_cmd_axis_mps2``); saturation
-(w_max, wheel speeds) may then change the applied value.
-A speed violation is a step with ``|u_applied| > v_max (1 + 1e-6)``; an acceleration
-violation a step whose per-axis command acceleration exceeds what the MPC allows that step,
-``a_max + min(|s_acc|, dv_sl_max) / tau`` (``|s_acc|`` the slack it reported, 0 when
-unknown), by more than ``ACC_TOL`` (the QP solver's accuracy). A step "used the
-acceleration slack" when ``|s_acc| > SLACK_EPS``.
-
-Comfort (issue 14), of the odometric centre C, which carries the passenger: planar
-velocity ``V_k = v_k (cos theta_k, sin theta_k)``, planar acceleration
-``A_k = (V_k - V_{k-1}) / tau`` (``planar_accel_*``: what the passenger feels, tangential
-and centripetal; the MPC's ``a_max`` bounds P's per-axis acceleration instead) and jerk
-``J_k = (A_k - A_{k-1}) / tau`` (``jerk_c_rms_mps3``, ``jerk_c_peak_mps3``). Speed dips
-(``speed_dips``): while cruising (from the first step at 90 % of the run's top speed to
-the last one), a fall of at least ``DIP_FALL`` = 0.15 m/s below the largest speed of
-the last ``DIP_WINDOW_S`` = 3 s that recovers to within 0.05 m/s of that maximum;
-``speed_std_cruise_mps`` is the speed's standard deviation over the same span.
-
-Solver outcome counts use the MPC's status names: ``slack_steps`` (slack used),
-``violation_steps`` (the last-resort L1 slack was needed: a position constraint was
-violated), ``failed_steps`` (solver failure, braking), ``infeasible_steps`` =
-violation + failed (the thesis's problem had no solution) (``trace.StepStatus``).
-``collisions`` is the number of contact starts: the simulator's sub-step contacts
-(``trace.contacts``), or, for traces without them, the rising edges found at the
-logged steps by ``collision.Geometry``, whichever is larger; ``collision`` is whether
-there was any, ``collisions_at_fault`` / ``collisions_struck`` count the labelled
-contacts (``collision.fault_of``) and ``collision_at_fault`` / ``collision_struck``
-say whether there was one of each kind.
-Undefined values (no pedestrian, goal not reached) are None, so the dict is JSON.
-With ``sim.perception`` the ``perception`` object holds the tracking quality (``mot.py``:
-``mota``, ``motp_m``, ``id_switches``, ``pos_rmse_m``, ``vel_rmse_mps`` and the counts).
+Undefined values are None, so the dict is JSON. Definitions: ``docs/internals.md``
+(Run metrics).
 """
 
 from __future__ import annotations

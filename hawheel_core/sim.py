@@ -1,45 +1,17 @@
 """The closed loop: a chair policy on the real unicycle among pedestrians (SPEC 1, 3, 4).
 
-This is the only closed loop: ``hawheel run``, the workbench and every benchmark
-episode (``bench/episode.py``) run here. The chair policy (``sim.chair``: the MPC or a
-baseline, ``agents/chairs.py``) and the people (constant velocity, social force, ORCA,
-replay, seeing or ignoring the chair, ``agents/people.py``) are plug-ins; contacts are
-decided by ``collision.py`` only.
-
-One fixed step order per controller step k (time ``t_k = k tau``):
-
-1. **sense**: the detector sees the true pedestrian positions plus Gaussian noise
-   (std ``sim.detector_noise``) and estimates velocities by finite difference over the
-   last step, ``(d_k - d_{k-1}) / tau``. Before t = 0 the detector is assumed to have
-   seen the pedestrian one step earlier on its start velocity, so d_{-1} = p_0 - tau v_0
-   (+ noise); a pedestrian that has just appeared gets velocity 0. With
-   ``sim.detector_velocity: true`` it reports the true velocities (the benchmark's
-   observation, as CrowdNav's). With ``sim.lidar`` (or ``sim.perception``) both
-   TiM561 units scan (``lidar.py``); with ``sim.perception`` the MPC sees the confirmed
-   tracks (``perception.py`` detections, ``tracker.py``: Kalman velocities, position
-   covariance) instead of the detector, and the map's walls plus the wall segments of
-   what the map does not know. The tracker first sees ``PREROLL_SCANS`` scans before
-   t = 0.
-2. **predict**: constant-velocity prediction of the pedestrians happens inside the MPC.
-3. **plan**: the chair policy's ``step`` -> the requested (v, w).
-4. **control**: ``vehicle.saturate_command`` (w_max, then both wheels scaled to the
-   wheel-speed limit); the applied command goes back to the policy (``applied``).
-5. **integrate**: exact unicycle over ``sim.substeps`` sub-steps; the people advance
-   one step (reactive ones see the chair at C moving at the applied speed).
-   Contacts (footprint against body discs, fixed-obstacle discs and wall polygons,
-   ``collision.Geometry``) are checked at every sub-step, pedestrians linearly
-   interpolated between steps; each contact start is one labelled
-   :class:`~hawheel_core.trace.Contact` (at fault or struck) and one event.
-6. **log**: the state at t_k and the command applied over [t_k, t_k + tau].
-
-The run stops when the policy reports ``done`` or C is within ``sim.goal_radius`` of
-the last goal (the step is logged, not integrated), at ``sim.duration`` (steps
-k < round(duration / tau)), or at the first contact with ``sim.stop_on_collision``:
-then the sub-steps stop at the contact and one more row logs the contact state (its
-time off the tau grid). Lidar hit points are recorded at every
-controller step (5 Hz for tau = 0.2 s, not the units' 15 Hz). Same world, plan and
-generator state -> bitwise identical trace: for that the MPC's wall-clock ``time_limit``
-is lifted (only its iteration cap stays) unless ``sim.wall_clock_limits`` is set.
+The only closed loop (``hawheel run``, the workbench, every benchmark episode). The
+chair policy (``sim.chair``: the MPC or a baseline, ``agents/chairs.py``) and the people
+(``agents/people.py``) plug in; contacts are decided by ``collision.py`` alone. One
+fixed step order per controller step k (``t_k = k tau``): 1. sense (detector with
+noise and finite-difference velocities; or lidar, ``perception.py`` and ``tracker.py``),
+2. predict (inside the MPC, constant velocity, thesis 3.2.1), 3. plan (the policy's
+``step``), 4. control (``vehicle.saturate_command``), 5. integrate (exact unicycle,
+thesis 3.1.1, over ``sim.substeps``; contacts checked at every sub-step, each contact
+start a labelled :class:`~hawheel_core.trace.Contact`), 6. log. It stops at the goal,
+at ``sim.duration`` or at the first contact with ``sim.stop_on_collision``. Same world,
+plan and generator state give a bitwise equal trace (the wall-clock cap is lifted
+unless ``sim.wall_clock_limits``). Details: ``docs/internals.md`` (The closed loop).
 """
 
 from __future__ import annotations

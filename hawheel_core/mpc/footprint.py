@@ -1,56 +1,18 @@
-"""Footprint tightening of the MPC's position rows (beyond the thesis; issue 3).
+"""Footprint tightening of the MPC's position rows (beyond thesis 4.4.1, which keeps only P).
 
-The thesis keeps only point P (``eps`` ahead of the axle centre C) out of the
-obstacles. Here each position row ``h' xi(k) <= l`` (unit ``h``, the obstacle on the
-side ``h' x > l``; ``mpc.constraints``) keeps the chair's whole footprint on its side,
-with the same number of rows: only the limit moves.
+Each position row ``h' xi(k) <= l`` (``mpc.constraints``) keeps the chair's whole
+footprint rectangle on its side with the same number of rows: the limit moves in by the
+support ``sigma(h, theta) = max_{f in F} h' R(theta) f`` of the footprint F about P
+(:func:`support`, exact, at the corners). theta is not a decision variable: it is
+predicted from the previous solution through the inverse feedback linearisation of
+thesis 3.1.2, ``w = (-sin theta u_x + cos theta u_y) / eps`` clipped to ``w_max``
+(:func:`predicted_headings`), and the row of step k takes the largest support over the
+heading interval of steps k-1..k+1 (step 1 also over ``theta_0 +- w_max tau``), so the
+swept footprint keeps each line. Wall rows move by at most P's clearance at step 0;
+pedestrian rows by that clearance plus ``a_max (k tau)^2 / 2``.
 
-**Support.** In the chair frame with origin P (x along the heading) the footprint is
-the rectangle ``F = [x_r, x_f] x [-W/2, W/2]`` with ``x_f = L/2 + off - eps``,
-``x_r = -L/2 + off - eps`` (``VehicleParams`` length L, width W, footprint_offset
-off; 0.325, -0.725, +-0.33 m for the defaults). At step k the chair covers
-``xi(k) + R(theta_k) F``, which lies in the half-plane iff
-
-    h' xi(k) + sigma(h, theta_k) <= l,   sigma(h, theta) = max_{f in F} h' R(theta) f,
-
-the support function of F along ``R(theta)' h``; the maximum of a linear function on a
-rectangle is at a corner, and ``sigma >= 0`` because P lies in F. The row keeps its
-normal and its limit moves in by sigma (examples at heading 0: an obstacle straight
-ahead, ``h = (1, 0)``: 0.325 m; to the side, ``h = (0, 1)``: 0.33 m; behind: 0.725 m;
-ahead at 45 deg: (0.325 + 0.33)/sqrt 2 = 0.463 m).
-
-**Heading.** theta is not a decision variable (the QP stays linear in u). It is
-predicted from the previous solution through the inverse feedback linearisation
-``w = (-sin theta u_x + cos theta u_y) / eps``, clipped to ``w_max`` (the curvature-
-keeping saturation), ``theta_{k+1} = theta_k + tau w_k``, from the measured heading
-and the shifted previous inputs, the same ones that give the robot positions of the
-edge choice (:func:`predicted_headings`).
-
-**Sweep.** Between two samples the chair turns; the row of step k uses the largest
-support over the heading interval ``I_k = hull(theta_{k-1}, theta_k, theta_{k+1})``
-(ends repeated at k = 0, N). For a corner at polar ``(rho_c, alpha_c)`` in the chair
-frame, ``h' R(phi) f_c = rho_c cos(phi + alpha_c - beta)`` (beta the angle of h): its
-maximum over an interval is ``rho_c`` if ``phi* = beta - alpha_c`` (mod 2 pi) lies in
-it, else the larger end value (:func:`support`, exact). P moves straight between
-samples in the MPC's model (its real arc bulges by ``eps (1 - cos(w tau / 2))``, under
-1 mm), so ``h' P(t) <= max(h' xi(k-1), h' xi(k))`` on the segment, and rows k-1 and k
-both cover the segment's headings: the swept footprint keeps each line (as for P,
-a moving pedestrian's line is only checked at the samples).
-
-**The applied step.** Step 1 is where the command being computed takes the chair; its
-interval also holds ``theta_0 +- w_max tau``, every heading one step can reach, so its
-row holds whatever turn the new solution asks (the predicted headings lag a new plan
-by up to one step's turn). Every executed sample therefore keeps the footprint on the
-row's side when the QP is solved without the exact-penalty slack and the row is not
-capped (below).
-
-**Cap.** Wall rows, as ``constraints.tighten``: the move is at most P's current
-clearance to the step-0 line (``l_0 - h_0' xi(0)``, at least 0), so a start closer to
-a wall than the support is not infeasible. Pedestrian and fixed-obstacle rows of step
-k move by at most that clearance plus ``a_max (k tau)^2 / 2``, what P gains from rest
-at the acceleration limit: a footprint over such a line (which moves with the
-pedestrian) is pushed out as fast as the chair can, not allowed to stay over it and
-not asked to jump out.
+Derivation, the sweep argument and the caps: ``docs/internals.md`` (Footprint
+tightening).
 """
 
 from __future__ import annotations

@@ -2,44 +2,14 @@
 
 A :class:`QpWorkspace` is set up once with ``P`` (upper triangle, CSC, sorted
 indices), ``q``, ``A`` (CSC, sorted indices, explicit zeros kept), ``l``, ``u``;
-afterwards only values change: ``update(q=, l=, u=, Ax=)`` with ``Ax`` in the CSC
-data order of the ``A`` given at setup, so the sparsity (and OSQP's symbolic KKT
-factorisation) never changes. ``warm_start(x, y)`` seeds the next solve;
-``solve()`` returns a :class:`QpResult` and never raises.
+afterwards only values change (``update(q=, l=, u=, Ax=)``, ``Ax`` in the CSC data
+order of the setup's ``A``), so the sparsity never changes. ``warm_start(x, y)`` seeds
+the next solve; ``solve()`` returns a :class:`QpResult` and never raises.
 
-Backends (:data:`BACKENDS`, chosen by ``MpcParams.backend``):
-
-* ``activeset`` (default): ``mpc.activeset.ActiveSetWorkspace``, a dense dual active-set
-  method (Goldfarb-Idnani) warm-started from the previous active set. Exact
-  (finite) answers, an infeasibility certificate, and an A update is a plain copy.
-* ``osqp``: :class:`OsqpWorkspace` (OSQP 1.x, ADMM), kept warm; settings in
-  :data:`OSQP_DEFAULTS`.
-
-Tuning notes, measured with ``benchmarks/mpc_step.py`` (4 pedestrians, 300-1000
-steps, on a shared 2-core machine at load 15-20, so absolute times are inflated):
-
-* OSQP: every ``Ax`` update re-runs the Ruiz scaling and the numeric KKT
-  factorisation: 0.31 ms with ``scaling=10`` vs 0.10 ms with ``scaling=0`` per
-  update (4 slots), but without scaling the iterations double (median 10 vs 5)
-  and p99 stays ~240-360 iterations whatever rho / adaptive-rho interval / sigma;
-  ``eps=1e-3`` halves the tail but the position rows then leak ~1e-3 m and the
-  exact-penalty slack fires falsely (47 of 300 steps). The e >= 0 bounds carry
-  multipliers ~w1 = 1e5, which ADMM builds up slowly: seeding them at a cold start
-  is essential. Kept: scaling 10, eps 1e-4, adaptive rho, no polishing.
-* Active set: median 0 iterations (the shifted active set is already optimal: one
-  Cholesky of the k x k seed system, ~0.05-0.1 ms), cold start ~30-40 with the
-  controller's forward-pass seed; on the loop it is several times faster than OSQP at
-  the median and has no accuracy or false-violation issue, hence the default. Its
-  tail is the number of add/drop iterations (~35-40 us each in numpy): p99 ~30 (4
-  pedestrians) before the footprint rows, ~110-130 with them (session 2, load 3:
-  solver p99 ~6 ms), almost all in the speed-polygon and acceleration rows of the
-  horizon when the plan changes between steps. Session 3: the loops are compiled
-  (``mpc.askernel``, numba): ~7-10 us per iteration instead of ~35-40 us, so on the
-  same recorded QPs the solver p99 fell from ~6.9 / 10.2 ms to ~1.1-1.3 / 2-3 ms
-  (4 / 10 pedestrians, shared machine), with the same answers.
-* BLAS threads: these matrices are tiny; OpenBLAS's threads then only wait for busy
-  cores (``blas.single_threaded``, used by ``sim.simulate``; the benchmark sets
-  ``OPENBLAS_NUM_THREADS=1``).
+Backends (:data:`BACKENDS`, chosen by ``MpcParams.backend``): ``activeset`` (default,
+``mpc.activeset``: dense dual active set, exact answers, an infeasibility certificate)
+and ``osqp`` (:class:`OsqpWorkspace`, OSQP 1.x ADMM kept warm, :data:`OSQP_DEFAULTS`).
+Why these settings and that default: ``docs/performance.md`` (QP backends).
 """
 
 from __future__ import annotations

@@ -1,50 +1,17 @@
 """Optimal motion primitive between two lattice states (SPEC 5, thesis 5.4.1).
 
-Problem (free final time T)::
+Free final time T: ``min integral_0^T (1 + r_a a^2 + r_w w^2) dt`` for the unicycle with
+speed as a state (``x' = v cos th, y' = v sin th, th' = w, v' = a``), ``|a| <= a_max``,
+``|w| <= w_max``, ``0 <= v <= v_max``, ``T <= t_max``, between the start and end states.
+Direct shooting with N piecewise-constant controls: with speed and heading increments
+as variables only the two position end conditions are nonlinear, and the displacement
+of a segment is exact (Gauss-Legendre on ``E_n(phi) = integral_0^1 s^n e^{i phi s}
+ds``), so a converged solution is a feasible trajectory. SLSQP (scipy's kernel, driven
+directly) solves it from several initial guesses; the other heading windings are tried
+only while their Jensen lower bound can beat the best cost, and a pair whose minimum
+time (``lower_bound_time``) exceeds ``t_max`` is pruned without a solve.
 
-    min  integral_0^T (1 + r_a a^2 + r_w w^2) dt
-    s.t. x' = v cos th, y' = v sin th, th' = w, v' = a,
-         |a| <= a_max, |w| <= w_max, 0 <= v <= v_max, T <= t_max,
-         (x, y, th, v)(0) = (0, 0, th0, v0),  (x, y, th, v)(T) = (xf, yf, thf + 2 pi k, vf).
-
-Transcription: direct shooting with N piecewise-constant controls on a uniform
-mesh h = T / N. The decision vector is ``z = (dv_0..dv_{N-1}, phi_0..phi_{N-1}, T)``
-with ``dv_k = a_k h`` (speed increment) and ``phi_k = w_k h`` (heading increment), so
-
-* the speed and heading end conditions and the speed bounds are *linear*:
-  ``sum dv = vf - v0``, ``sum phi = dth``, ``0 <= v0 + cumsum(dv) <= v_max``;
-* the control bounds are linear in (dv, phi, T): ``|dv_k| <= a_max T / N`` etc.;
-* the cost is ``T + (N / T) sum(r_a dv^2 + r_w phi^2)`` (quadratic over linear, convex);
-* only the two position end conditions are nonlinear. Over a segment the speed is
-  linear and the heading linear in time, and the displacement is exact::
-
-      p_{k+1} - p_k = h e^{i th_k} (v_k E0(phi_k) + dv_k E1(phi_k)),
-      E_n(phi) = integral_0^1 s^n e^{i phi s} ds,
-
-  evaluated by 10-point Gauss-Legendre quadrature (|phi| <= w_max h is small, so the
-  rule is exact to rounding). dE_n/dphi = i E_{n+1} gives the analytic Jacobian.
-
-Because the controls are piecewise constant and the integration exact, a converged
-solution *is* a feasible trajectory (verification by RK4 re-integration in
-``verify.py`` only guards against bugs). SLSQP (scipy's C kernel driven directly, no
-per-iteration wrapper overhead) solves the NLP from several initial guesses.
-
-Heading winding: the total heading change dth is ``wrap(thf - th0) + 2 pi k``; the
-short way is solved first and the other windings only while their cost lower bound
-``min_T T + (r_w dth^2 + r_a dv^2) / T`` (Jensen) can beat the best cost found.
-
-Feasibility: with free final time and v = 0 allowed, *every* pair is feasible (brake
-to rest, turn in place, drive anywhere, turn, accelerate into the end state), so
-without a cap nothing could be pruned and the optimum of a hard pair may be a long
-multi-stop manoeuvre. A primitive is therefore at most ``t_max`` long (a grid
-parameter; longer motions are compositions of primitives for the planner).
-
-Necessary conditions (``lower_bound_time``): any feasible trajectory satisfies
-``T >= T_lb`` where T_lb is the largest of ``|dth| / w_max`` (heading) and the 1D
-minimum time to cover a path length of at least ``|pf - p0|`` (the path length is
-never shorter than the chord) with the speed going from v0 to vf under |a| <= a_max,
-0 <= v <= v_max (the along-path speed obeys exactly these 1D dynamics). A pair with
-``T_lb > t_max`` for every winding is infeasible and pruned without a solve.
+Derivation: ``docs/internals.md`` (Optimal motion primitives).
 """
 
 from __future__ import annotations

@@ -1,49 +1,18 @@
 """Compiled (numba) Dijkstra searches over the heading-free move relaxation of ``bounds``.
 
-Nodes are (lattice position p, speed v), flat ``p S + v``; ``kept[node]`` = some state
-there (any heading) is free. A move class m = (start speed vs, position offset dpos, end
-speed ve) joins ``(p, vs) -> (p + dpos, ve)``; its members are the table primitives
-making that move (all heading pairs), grouped by start heading, each group sorted by
-primitive cost. Dijkstra from the source nodes over the moves (``reverse``: over the
-reversed moves, i.e. the distance *to* the sources) with a binary heap (lazy deletion),
-the moves generated from the class offsets per settled node; no graph is stored.
+Nodes are (lattice position, speed); a move class (start speed, offset, end speed)
+holds the table primitives making that move, grouped by start heading and sorted by
+cost. Dijkstra with a binary heap, the moves generated per settled node (no stored
+graph), forward or over the reversed moves. ``fixed_dijkstra`` weighs a move by its
+class's least primitive cost; ``crowd_dijkstra`` by ``w(p, m)``, a lower bound of
+``cost_k + w_p crowd_k(p)`` over the class's members at p, worked out on demand (a
+clear bounding box: the least cost; else tile floors of the crowd probability and
+branch and bound over heading groups, the cheapest members evaluated exactly) and
+rounded down so that the float32 edge caches never cost less than the bound. Every
+true edge maps to a move of no greater weight, so the distances are admissible and
+consistent bounds.
 
-``fixed_dijkstra``: every move of class m weighs ``cls_w[m]`` (the least primitive cost
-of the class: the relaxation without the map).
-
-``crowd_dijkstra``: the move of class m from p weighs ``w(p, m)``, a lower bound of the
-true cost ``cost_k + w_p crowd_k(p)`` (inf on collision) of every member k at p,
-computed on demand and kept per (p, m) in the float32 ``wval`` (shared by the forward
-and the reverse search; 0 = not known, > 0 the weight, < 0 minus a lower bound, both
-rounded down: ``x (1 - 2e-7)``):
-
-* shortcut: when the class's union bounding box holds no occupied and no crowded cell
-  at p (summed-area tables), every member is free with crowd 0: ``w`` = the least cost;
-* tile floor: the map cells are cut into tiles of ``ratio x ratio`` cells aligned with
-  the lattice (tile (a, b) of position p = the cells ``[a r, a r + r) x [b r, b r + r)``
-  from p's cell; the symmetries of the table, x -> -x - 1, map tiles onto tiles). With
-  ``q(T)`` the least probability in tile T, ``crowd_k(p) = sum_c dwell_c p_c >=
-  sum_T D_kT q(p + T)`` over any of k's tiles (D_kT its normalised dwell in T, p >= 0);
-  a tile that k sweeps entirely (D stored negative) and that holds an occupied cell
-  means a collision. ``F_k(p)`` uses k's ``T`` tiles of largest dwell (its
-  representative's, mapped by its symmetry element); a group's floor ``F_g(p)`` uses
-  the dwell its members all have in a tile (the least), so ``F_g <= F_k`` for its
-  members;
-* branch and bound: groups in increasing ``least cost + w_p F_g``, members in cost
-  order, stop where ``cost + w_p F >= min(best, thr)``; a member whose own bounding box
-  holds an occupied cell is evaluated exactly (``edgekernel._one``: inf on collision,
-  else its crowd), at most ``n_exact`` per (p, m); the others count as
-  ``cost_k + w_p F_k(p)``; after ``n_visit`` members a group's unvisited members count
-  as its least unvisited cost + ``w_p F_g`` (members are cost-sorted). So ``w(p, m) <=
-  cost_k + w_p crowd_k(p)`` for every member k: every true edge maps to a move of no
-  greater weight.
-
-``thr`` is what the relaxation needs: with ``d`` the settled node's distance and
-``dist[t]`` its neighbour's, a weight ``>= thr = dist[t] - d`` changes nothing, so the
-search stops there and stores ``thr`` as a lower bound (negative; a later call with a
-larger ``thr`` recomputes). Floors are deflated (``(1 - 1e-5) F - 1e-6``) and
-exact crowd costs by ``1e-6 (1 + c)`` so that the float32 edge caches of the searches,
-which round crowd costs, still never cost less than the bound.
+Details: ``docs/internals.md`` (Compiled bound searches).
 """
 
 from __future__ import annotations

@@ -1,68 +1,17 @@
 """Admissible, consistent lower bounds of cost-to-go and cost-to-come on the lattice.
 
-Every primitive k moves the chair by the lattice displacement ``d_k`` (metres) and
-costs ``cost_k + w_p crowd >= cost_k`` (crowd >= 0, w_p >= 0). Let
+Straight-line bounds: with ``rate = max_k |d_k| / cost_k`` (ground per unit cost),
+``h(x) = dist(x, goal region) / rate`` and ``g_lb(x) = |x - start| / rate``.
+Wall- and crowd-aware bounds (``move_bounds``): Dijkstra over a relaxed graph of
+(position, speed) nodes whose moves weigh at most the cost of every primitive of their
+class (``boundkernel``), from the goal nodes (cost-to-go ``h_w``) and from the start
+(cost-to-come ``g_w``); ``max`` of the two kinds stays admissible and consistent.
+Crowd-aware weights are only worked out for moves that can lie on a chain cheaper than
+a horizon (``HORIZON`` x the start's cost-to-go).
 
-    rate = max_k |d_k| / cost_k            [m per cost unit]
-
-(the most ground a primitive covers per unit of cost; ``rate <= v_max`` because the
-cost integrand ``1 + r_a a^2 + r_w w^2 >= 1`` makes ``cost_k >= duration_k``). A chain
-of edges from x to a goal state y costs at least ``sum |d_k| / rate >= |y - x| / rate``
-(triangle inequality), so
-
-    h(x) = dist(x, goal rectangle) / rate,     g_lb(x) = |x - start| / rate
-
-never overestimate the cost-to-go and the cost-to-come. Both are consistent: for an
-edge x -> x' by k, ``h(x) <= cost_k + h(x')`` since a distance to a set is 1-Lipschitz.
-
-Uses: the exact search's A* heuristic, and RRT*'s branch-and-bound pruning (a state
-with ``g_lb(x) + h(x) >= c_best`` or a candidate with ``cost-to-come + edge + h >= c_best``
-cannot improve the best goal cost ``c_best``, so it is not evaluated).
-
-Wall-aware bounds (``move_bounds``: cost-to-go ``h_w`` for the exact search and RRT*,
-cost-to-come ``g_w`` for RRT*): relax the state graph to (position, speed) nodes,
-dropping the heading. A node is kept when at least one of its states (any heading) is
-free; every (displacement d, start speed v, end speed v') of the table is a move class
-``(p, v) -> (p + d, v')`` between kept nodes of weight ``w(p, m) <= cost_k + w_p
-crowd_k(p)`` for every primitive k of the class (without the edge model: ``c_min(m) =
-min {cost_k : primitive k makes that move}``; the swept cells are not checked, only the
-end node). Every edge of the state graph maps to such a move of no greater weight, so
-the shortest path to a goal node (Dijkstra from the goal nodes over the reversed
-moves), ``h_w(p, v)``, never exceeds the true cost-to-go, and it is consistent (a
-shortest path distance: ``h_w(p, v) <= w(p, m) + h_w(p', v') <= cost_k + w_p crowd_k
-+ h_w(p', v')``). Nodes with no path get ``inf`` (no state there reaches the goal). It
-runs around walls where the straight-line bound goes through them, and counts speeding
-up and slowing down; ``max(h, h_w)`` is admissible and consistent too. The same moves
-searched forward from the start state's node (Dijkstra over the moves, not reversed)
-give ``g_w(p, v)``, by the same argument a lower bound of the cost-to-come of every
-state at (p, v) (``inf``: not reachable), and ``max(g_lb, g_w)`` likewise.
-
-With the edge model (``exposure`` mode, compiled path), the move of class m (the
-table's primitives of one (start speed, displacement, end speed): all heading pairs)
-from position p weighs ``w(p, m)``, a lower bound of ``cost_k + w_p crowd_k(p)`` (inf
-on collision) over the class's primitives k at p (``boundkernel``: the exact edge cost
-for the cheapest few whose bounding box holds an occupied cell, a floor from the least
-probability in lattice-aligned tiles times k's dwell there for the others, the least
-cost where the class's bounding box is clear; branch and bound over heading groups).
-Every edge still maps to a move of no greater weight, so both bounds stay admissible
-and consistent; they now see the crowd along the whole swept area and the walls along
-the swept cells, not only at the end node. Without it (no edge model, ``thesis``
-mode) a move weighs the least primitive cost of its class. Both searches run compiled
-over the implicit move graph (no sparse matrix: the moves are generated per settled
-node from the class offsets).
-
-Horizon: a move's weight only has to be a lower bound of its primitives' costs, so a
-search may use any such weight per move and stay admissible and consistent (a shortest
-path over fixed valid weights). The crowd-aware weights are worked out only for moves
-that can lie on a chain from the start to the goal cheaper than a horizon U: a move
-x -> t relaxed at distance d with ``d + c_min + other(t) >= U``, ``other`` the other
-search's distances (cost-to-go: the map-free forward distances; cost-to-come: the
-crowd-aware cost-to-go), keeps ``c_min``. U = inf for the cost-to-go search until it
-settles the start node, then (and for the cost-to-come search) ``HORIZON`` x the
-start's crowd-aware cost-to-go. States whose bound is below ~U get the same bounds as
-without a horizon (6.2a: identical informed sets up to 1.1 x the optimum, state_bounds
-1.08 -> 0.69 s CPU): RRT*'s c_best only falls, and its first solution on 6.2a is
-already within 5 %. The exact search (no start node given) uses no horizon.
+Used by the exact search (A* heuristic) and by RRT* MP (informed sampling and branch
+and bound: a state or candidate that cannot beat the best goal cost is skipped).
+Proofs and details: ``docs/internals.md`` (Cost bounds).
 """
 
 from __future__ import annotations

@@ -1,83 +1,17 @@
-"""RRT* Motion Primitives (thesis Algorithms 4-11) over the lattice, with the tree as arrays.
+"""RRT* Motion Primitives (thesis 5.4, Algorithms 4-11) over the lattice, the tree as arrays.
 
-Per iteration: Sample a free lattice state s (uniformly over the informed set, see
-below; with probability ``goal_bias`` a goal state). NearNodesToCome(s): the
-primitives ending at s's (heading, speed), shifted back from s's position, whose
-cost is within the cost radius d(n) (the bounding box is the primitive set itself);
-their start states are looked up in the dense state -> node map at once. FindBestParent(Prob): the
-candidate minimising cost-to-come + primitive cost + w_p crowd cost among the
-collision-free ones (vectorised). UpdateNew adds s; UpdateExisting re-parents s
-when the best parent is cheaper than its current one, and the whole subtree's
-costs drop by the same amount (children are linked lists in arrays). Rewire: for
-NearNodesToGo(s) (primitives starting at s's heading and speed), every node
-reached more cheaply through s is re-parented, its subtree following. A node is
-also rewired from when it is re-sampled after its cost fell since its last rewire.
-BestTraj: the cheapest node in the goal region.
+Per iteration: Sample a free lattice state (informed: only states whose cost bounds
+``g_lb + h`` are below the best goal cost, ``rrt.bounds``); NearNodesToCome and
+FindBestParent (cheapest cost-to-come + primitive cost + w_p crowd cost among the
+collision-free candidates within the cost radius ``d(n) = gamma (log n / n)^(1/4)``);
+UpdateNew / UpdateExisting (a re-parented subtree's costs drop together); Rewire over
+NearNodesToGo; BestTraj, the cheapest node in the goal region. Costs only fall, so the
+anytime curve is non-increasing. The default gamma keeps every primitive a candidate up
+to the largest tree, so RRT* MP converges to the lattice optimum.
 
-Cost radius: ``d(n) = gamma (log n / n)^(1/dim)``, dim = 4 (x, y, heading, speed),
-n the tree size (clamped to n >= 3). The bounding box already limits the near sets
-to the primitive set, so the radius only prunes; but a primitive costlier than d(n)
-can never join the tree again, and the lattice optimum may need it (measured: with
-d shrinking to half the largest primitive cost RRT* stalls ~7% above the optimum).
-The default gamma therefore makes ``d(n_max) = c_max`` (the costliest primitive) at
-the largest tree the lattice admits, n_max = the number of free states: d(n) still
-shrinks with n but keeps every primitive a candidate, so RRT* MP converges to the
-lattice optimum. An explicit ``gamma`` (GlobalPlannerParams.gamma) smaller than that
-trades optimality for speed.
-
-Lazy FindBestParent (``lazy_min``): cost-to-come + primitive cost is a lower bound of
-a candidate's full cost (crowd >= 0), so candidates are evaluated cheapest bound first
-and only while the bound is below the best full cost found; of equal full costs the
-first candidate (in the cost-sorted primitive order) wins, whatever the order of
-evaluation.
-
-Compiled loop: by default the iterations run in ``treekernel.run_chunk`` (numba), the
-same steps with the same edge costs (and exact skips of the work that finds nothing:
-see its docstring); Python draws the samples per block of 1024 exactly as its own loop
-does (as pool indices, ``sample_indices``), checks the time limit per block and calls
-the kernel per chunk of ``CHUNK`` samples. The Python loop below is the
-reference (``compiled=False``; also used with ``on_iteration`` and for the thesis
-crowd cost, which has no compiled edge path). Both give identical trees and plans.
-
-Work that cannot lower the best goal cost is skipped (c_best = best goal cost so far,
-h / g_lb the admissible cost-to-go / cost-to-come bounds of ``bounds`` per state: the
-larger of the straight-line bound and the wall-, speed- and crowd-aware move
-relaxation, ``state_bounds``; ``prune=False`` keeps the first rule off, i.e. the
-thesis's tree over the whole map):
-
-* informed sampling (Informed RRT*, Gammell et al. 2014, on the lattice): a state with
-  ``g_lb(s) + h(s) >= c_best`` is outside the informed set (no chain through it beats
-  c_best), so it is never drawn. The free states are sorted once by ``g_lb + h``
-  (``informed_pool``); each block of samples is drawn uniformly from the prefix whose
-  bound is below c_best at the block's start (``informed_size``). Before the first
-  solution (c_best = inf) the threshold starts 5 % above the least bound, h(start), a
-  lower bound of the optimum, and its margin doubles every two blocks
-  (``sampling_limit``) until it holds every state that can reach the goal and be
-  reached: the first samples gather where the optimum can lie (6.2a, thesis
-  database: first solution 2.0 s instead of 4.1 s, within 1 % 3.7 s instead of 6.2 s),
-  and no state is left out for long. From the first solution on this is the
-  uniform sampling of the thesis conditioned on the informed set: the same
-  samples survive as with rejection, without paying for the rejected ones, so an
-  iteration is a sample that does work on any map. A sample whose bound reached
-  c_best within its block (c_best fell) is still skipped by the same test, and
-  counted in ``pruned``. An empty informed set ends the search (no state can lower
-  c_best: it is the lattice optimum, or no path exists);
-  FindBestParent only looks for parents below ``c_best - h(s)``, Rewire only re-parents
-  targets v with ``cost(u) + c(u, v) + h(v) < c_best``; a parent q costs at least
-  g_lb(q) and a target v has at least h(v), so the primitive lists (sorted by cost)
-  are cut at ``bound - min g_lb`` and ``c_best - cost(u) - min h`` over the positions
-  within a primitive's reach (``bounds.near_floor``): the same candidates, ~3 % of
-  the entries read on 6.2a. States on a chain cheaper than
-  c_best always pass these tests, so the convergence to the lattice optimum is kept;
-* re-sampled nodes: after FindBestParent(s) every candidate q had
-  ``cost(q) + c(q, s) >= cost(s)`` (or was pruned); costs only fall, so a later
-  FindBestParent(s) need only look at candidates whose cost fell (or that joined)
-  since -- a change stamp per node (set for a whole subtree when its cost drops)
-  against the stamp of s's last look;
-* Rewire from a node whose cost did not fall since its last Rewire changes nothing.
-
-Costs are monotone: a node's cost-to-come only decreases and goal nodes are never
-removed, so the best goal cost never rises (the anytime curve is non-increasing).
+The iterations run compiled (``treekernel.run_chunk``); the Python loop here is the
+reference (``compiled=False``), and both give identical trees. Pruning rules, informed
+sampling and the skipped work: ``docs/internals.md`` (RRT* MP).
 """
 
 from __future__ import annotations

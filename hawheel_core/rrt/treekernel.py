@@ -1,51 +1,17 @@
 """Compiled (numba) RRT* MP iterations: ``rrt_star``'s loop body over a chunk of samples.
 
-The same algorithm, step for step, as the Python loop of ``rrt_star`` (see its module
-docstring): for each sample s, the informed-set test ``g_lb(s) + h(s) >= c_best``;
-FindBestParent over the primitives ending at s's (heading, speed) within the cost
-radius d(n) (``dtab[n]``, computed by ``rrt_star.cost_radius``), whose start states are
-tree nodes (for a re-sampled node only those whose change stamp is newer than its last
-look); the lazy minimum of ``lb = cost-to-come + primitive cost`` plus ``w_p crowd``
-(the candidate of least (full cost, candidate index) below the bound, which
-does not depend on the order the edges are evaluated in, so it equals the Python
-``lazy_min``); UpdateNew / UpdateExisting with the whole subtree's costs lowered by the
-same amount; Rewire over the primitives starting at s; BestTraj when something changed.
-The cuts of the sorted primitive lists skip only candidates that fail the tests anyway
-(``_cut``: plus a 1e-9 margin for rounding): FindBestParent needs ``cost(q) + c_k <
-bound`` for a tree node q, whose cost-to-come is at least g_lb(q) >= ``gnear[p]`` (the
-least g_lb within a primitive's reach of s's position p, ``bounds.near_floor``), so
-``c_k < bound - gnear[p]``; Rewire needs ``cost(u) + c_k < limit - h(v)`` with h(v) >=
-``hnear[p]``, so ``c_k < limit - cost(u) - hnear[p]``. The lists are sorted by c_k, so
-each cut is a binary search; on 6.2a (thesis database) it leaves ~220 of the ~7,300
-entries a sample used to read. The Python loop makes the same cuts.
+The same steps as the Python reference in ``rrt_star`` (thesis 5.4: Sample,
+FindBestParent with the lazy minimum, UpdateNew / UpdateExisting, Rewire, BestTraj),
+with the same cuts of the cost-sorted primitive lists and the same float32 edge caches
+(``edgekernel._one``), so trees and plans are identical. ``run_chunk`` takes its arrays
+grouped by lifetime in named tuples (``Tree``, ``Pool``, ``Lists``, ``Space``,
+``EdgeCache``, ``Scratch``, the edge model's ``EdgeKern``); the tree is arrays (parent,
+first child, siblings, cost, change stamps). Change stamps are tested coarse to fine
+(per position, per candidate, one bit per state) before any tree array is read. The
+kernel reads no clock (an ``objmode`` block defeats numba's cache): the caller dates
+improvements by the clock around each chunk.
 
-A look only needs candidates whose stamp is newer than the last look, so it is tested
-from the coarse to the fine before any tree array is read, each test exact:
-``nstamp[p]``, the newest stamp of a node within a primitive's reach of s's position p
-(kept by ``_stamp_at`` whenever a stamp is set: (2 reach + 1)^2 writes, rare once the
-tree has grown): no newer one, no scan at all (the usual case for a re-sampled state:
-~40 ns an iteration then, against ~200 ns with the scan); then per candidate
-``pstamp`` of its start position; then one bit per lattice state (``inbits``: is it a
-tree node; 25 KB on 6.2a with the thesis database, in L1) before the dense state ->
-node look-up and the node's own stamp.
-
-The tree is arrays (parent, first child, next / previous sibling, cost, change stamp,
-last look, cost at the last rewire). A sample is an index into the pool (the informed
-order of the free states, ``rrt_star.informed_pool``; the free states when not
-pruning): its state, bound g_lb + h, h, node and last failed look are read from
-pool-ordered arrays (``pool``, ``pkey``, ``phgo``, ``pnode``, ``psseen``), so the
-samples of the informed set touch a contiguous prefix, not lattice-wide arrays (the
-crowd map's informed set is 2.3x the binary map's on 6.2a). Scalars live in
-``Tree.ist`` (n_nodes, tick, n_goal, n_pruned, d_n, evaluated edges, n_anytime) and
-``Tree.fst`` (best, d). ``run_chunk`` takes its arrays grouped by lifetime in named
-tuples (``Tree``, ``Pool``, ``Lists``, ``Space``, ``EdgeCache``, ``Scratch`` and the edge
-model's ``EdgeKern``), unpacked at its top. Edge costs come from ``edgekernel._one``
-through the same float32 caches as ``edges.EdgeModel.extra`` (``EdgeCache.kind`` 0
-dense, 1 hash, 2 none), so the values are identical. An improvement of the best goal
-cost records its iteration and cost; the caller dates it by the clock read around the
-chunk, interpolated by iteration (no clock in the
-kernel: a function with an ``objmode`` block cannot be cached, so it compiled again in
-every process).
+Details: ``docs/internals.md`` (Compiled RRT* iterations).
 """
 
 from __future__ import annotations
