@@ -57,7 +57,7 @@ class View:
         tabs = gui.add_tab_group()
         with tabs.add_tab("Play", icon="player-play"):
             self.playback = Playback(gui, app.store, self.renderer, app.notify, app.jobs,
-                                     atomic, shared=app.renderer)
+                                     atomic)
         with tabs.add_tab("Edit", icon="pencil"):
             self.editor = Editor(gui, app.store, self.renderer, app.notify)
         with tabs.add_tab("Files", icon="file"):
@@ -97,9 +97,10 @@ class Workbench:
         setup_scene(server.scene)
         self.store = ScenarioStore(scenario, path, base=self.workspace.root)
         self.renderer = SceneRenderer(server.scene, server.atomic, parts="static")
+        self.renderer.floor_drag = self._on_floor_drag
         self._render_lock = threading.Lock()
         self._show(self.store.snapshot, frame=True)
-        self.jobs = Jobs(self.store, self.notify, iterations, static=self.renderer)
+        self.jobs = Jobs(self.store, self.notify, iterations)
         self.toasts = UploadToasts(server)
         self.views: dict[Any, View] = {}
         self._views_lock = threading.Lock()
@@ -183,6 +184,19 @@ class Workbench:
         view = self.view_of(event.client)
         if xy is not None and view is not None:
             view.editor.on_floor_click(event.client, xy)
+
+    def _on_floor_drag(self, event: Any) -> None:
+        """Shift + drag on the floor: the floor point under the pointer, live (the drag
+        reports the pointer on a camera-facing plane; the ray from the client's camera
+        through it meets the floor there)."""
+        client = event.client
+        view = self.view_of(client)
+        if view is None or client is None:
+            return
+        cam = np.asarray(client.camera.position, float)
+        xy = floor_point(cam, np.asarray(event.end_position, float) - cam)
+        if xy is not None:
+            view.editor.show_cursor(xy, live=True)
 
     def notify(self, client: Any, title: str, body: str) -> None:
         """A notification for the tab that caused it (stderr when there is none)."""

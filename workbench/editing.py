@@ -211,6 +211,13 @@ def parse_counts(text: str) -> list[int] | None:
 
 
 # --- GUI -------------------------------------------------------------------------
+#: viser (1.1) sends a click, a rectangle selection and node drags, no pointer-move
+#: ("hover") events; a drag on a node reports the pointer live, so a shift-drag on
+#: the floor follows the cursor.
+CURSOR_HINT = ("Cursor: click the floor for its world coordinates, or hold Shift and "
+               "drag on the floor to follow the pointer.")
+
+
 class Editor:
     """Edit controls (in the current GUI container) and floor-click handling."""
 
@@ -230,13 +237,13 @@ class Editor:
         self.undo_btn.on_click(self._undo)
         self.redo_btn = gui.add_button("Redo", icon="arrow-forward-up")
         self.redo_btn.on_click(self._redo)
-        self.cursor = gui.add_markdown("Cursor: click the floor for its world coordinates.")
+        self.cursor = gui.add_markdown(CURSOR_HINT)
         self.status = gui.add_markdown("")
         with gui.add_folder("Walls & crowds"):
-            self.thickness = gui.add_number("Wall thickness [m]", 0.2, min=0.02, step=0.05)
-            self.crowd_p = gui.add_number("New crowd probability", 0.5, min=0.0, max=1.0,
+            self.thickness = gui.add_number("Thickness [m]", 0.2, min=0.02, step=0.05)
+            self.crowd_p = gui.add_number("New crowd p", 0.5, min=0.0, max=1.0,
                                           step=0.05)
-            self.crowd_counts = gui.add_text("New crowd counts", "")
+            self.crowd_counts = gui.add_text("New counts", "")
             self.close_btn = gui.add_button("Close polygon")
             self.close_btn.on_click(self._close_polygon)
             self.finish_btn = gui.add_button("Finish wall polyline")
@@ -260,7 +267,7 @@ class Editor:
             b.on_click(self._delete_crowd)
         with gui.add_folder("Pedestrians"):
             # What a click in "add pedestrian" mode creates ...
-            self.new_vel = gui.add_vector2("New: velocity [m/s]", (0.5, 0.0), step=0.1)
+            self.new_vel = gui.add_vector2("New v [m/s]", (0.5, 0.0), step=0.1)
             self.new_beh = gui.add_dropdown("New: behaviour", BEHAVIOURS)
             guard_choice(self.new_beh, notify)
             # ... and the selected pedestrian's own fields (separate).
@@ -366,8 +373,16 @@ class Editor:
             self.notify(event.client, "Nothing to redo", "")
 
     # --- clicks --------------------------------------------------------------------
+    def show_cursor(self, xy: tuple[float, float], live: bool = False) -> None:
+        """The floor point under the pointer (``live``: while shift-dragging) or of the
+        last click: in the panel and as a crosshair with its coordinates in the scene."""
+        how = "under the pointer" if live else "last click"
+        self.cursor.content = (f"Cursor ({how}): x = {xy[0]:.2f} m, y = {xy[1]:.2f} m "
+                               "(world frame)")
+        self.renderer.show_cursor(xy)
+
     def on_floor_click(self, client: Any, xy: tuple[float, float]) -> None:
-        self.cursor.content = f"Cursor: x = {xy[0]:.2f} m, y = {xy[1]:.2f} m (world frame)"
+        self.show_cursor(xy)
         mode = choice_value(self.mode, "view")
         if mode == "add goal":
             self.commit(client, "add goal", lambda d: add_goal(d, xy))

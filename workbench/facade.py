@@ -205,9 +205,23 @@ def plan(world: World, planner: str | None = None, iterations: int | None = None
                  progress=_progress_adapter(progress, "planning"), status=status)
 
 
+#: The chair policies of ``sim.chair`` (``sim.CHAIRS``) as the GUI names them.
+CHAIR_LABELS = {"mpc": "MPC", "orca": "ORCA", "sf": "social force", "straight": "straight line"}
+BASELINES = ("orca", "sf", "straight")
+
+
+def chair_label(name: str) -> str:
+    return CHAIR_LABELS.get(name, name)
+
+
 def run(world: World, plan_: Plan | None = None, seed: int | None = None,
-        progress: Progress | None = None) -> Trace:
-    """Closed loop through ``api.run_closed_loop`` (``sim.simulate`` until the api has it)."""
+        progress: Progress | None = None, chair: str | None = None) -> Trace:
+    """Closed loop through ``api.run_closed_loop`` (``sim.simulate`` until the api has
+    it); ``chair``: drive with that ``sim.chair`` policy instead of the scenario's."""
+    if chair is not None and chair != world.sim.chair:
+        import dataclasses
+
+        world = dataclasses.replace(world, sim=dataclasses.replace(world.sim, chair=chair))
     try:
         fn = _core("api", "run_closed_loop")
     except CoreUnavailableError:

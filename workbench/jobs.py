@@ -3,7 +3,10 @@
 A job runs in a worker thread and reports through every view's progress bar and job
 text (:class:`workbench.playback.Playback` of each browser tab). Its results (plan,
 trace, metrics) replace the shown ones only if the scenario has not changed meanwhile
-(version check); a new plan drops the old run, a scenario change drops both. Phases
+(version check); a new plan drops the old run, a scenario change drops both. A
+"compare" job runs the MPC (unless its run is there) and a baseline chair
+(``sim.chair``: ORCA, social force, straight line) through the same closed loop, on
+the same plan, and publishes both. Phases
 without a fraction (the planner's set-up, numba compiling) show a striped bar and
 their seconds; a thread refreshes the text every ``REFRESH_S`` while a job runs.
 """
@@ -26,15 +29,16 @@ Notify = Callable[[Any, str, str], None]
 
 
 class Jobs:
-    def __init__(self, store: ScenarioStore, notify: Notify, iterations: int | None = None,
-                 static: Any = None) -> None:
-        """``static``: the shared renderer that draws the plan (once for every tab)."""
+    def __init__(self, store: ScenarioStore, notify: Notify,
+                 iterations: int | None = None) -> None:
         self.store, self.notify, self.iterations = store, notify, iterations
-        self.static = static
         self.plan: Plan | None = None
         self.trace: Trace | None = None
         self.metrics: dict | None = None
-        self.views: list[Any] = []  # each has show_plan / show_trace / forget_run / show_job
+        self.baseline: Trace | None = None  # a compared baseline chair's run
+        self.baseline_metrics: dict | None = None
+        # each view has show_plan / show_trace / show_baseline / forget_run / show_job
+        self.views: list[Any] = []
         self._views_lock = threading.Lock()
         self._job: threading.Thread | None = None
         self._job_lock = threading.Lock()
@@ -62,6 +66,8 @@ class Jobs:
             view.show_plan(self.plan)
         if self.trace is not None:
             view.show_trace(self.trace, self.metrics)
+        if self.baseline is not None:
+            view.show_baseline(self.baseline, self.baseline_metrics)
 
     def remove_view(self, view: Any) -> None:
         with self._views_lock:
@@ -85,8 +91,7 @@ class Jobs:
     def clear(self) -> None:
         """The scenario changed: no plan, no run."""
         self.plan, self.trace, self.metrics = None, None, None
-        if self.static is not None:
-            self.static.show_plan(None)
+        self.baseline, self.baseline_metrics = None, None
         for view in self._each():
             view.forget_run()
             view.show_plan(None)
@@ -94,10 +99,9 @@ class Jobs:
     def publish_plan(self, plan: Plan, version: int) -> None:
         if self.store.snapshot.version != version:
             return  # the scenario changed meanwhile: the plan is stale
-        self.trace, self.metrics = None, None  # the old run followed the old plan
+        self.trace, self.metrics = None, None  # the old runs followed the old plan
+        self.baseline, self.baseline_metrics = None, None
         self.plan = plan
-        if self.static is not None:
-            self.static.show_plan(plan)
         for view in self._each():
             view.forget_run()
             view.show_plan(plan)
@@ -109,17 +113,28 @@ class Jobs:
         for view in self._each():
             view.show_trace(trace, m)
 
+    def publish_baseline(self, trace: Trace, m: dict | None, version: int) -> None:
+        """A baseline chair's run on the shown plan, played next to the MPC's."""
+        if self.store.snapshot.version != version:
+            return
+        self.baseline, self.baseline_metrics = trace, m
+        for view in self._each():
+            view.show_baseline(trace, m)
+
     # --- jobs -------------------------------------------------------------------------
     def busy(self) -> bool:
         return self._job is not None and self._job.is_alive()
 
-    def start(self, kind: str, client: Any = None, planner: str | None = None) -> bool:
-        """Start 'plan', 'run' or 'both' in the background; False if one is running."""
+    def start(self, kind: str, client: Any = None, planner: str | None = None,
+              chair: str = "orca") -> bool:
+        """Start 'plan', 'run', 'both' or 'compare' (the MPC and the baseline ``chair``)
+        in the background; False if one is running."""
         with self._job_lock:
             if self.busy():
                 self.notify(client, "Busy", "A plan or run is in progress.")
                 return False
-            self._job = threading.Thread(target=self._job_main, args=(kind, client, planner),
+            self._job = threading.Thread(target=self._job_main,
+                                         args=(kind, client, planner, chair),
                                          name=f"job-{kind}", daemon=True)
             self._job.start()
             return True
@@ -129,7 +144,8 @@ class Jobs:
         if j is not None:
             j.join(timeout)
 
-    def _job_main(self, kind: str, client: Any, planner: str | None) -> None:
+    def _job_main(self, kind: str, client: Any, planner: str | None,
+                  chair: str = "orca") -> None:
         self._job_t0, self._progress = time.perf_counter(), None
         self.progress_log = [(self._job_t0, 0.0)]
         snap = self.store.snapshot
@@ -150,6 +166,8 @@ class Jobs:
                     plan = None
             if kind in ("run", "both"):
                 self._do_run(world, plan, snap.version)
+            if kind == "compare":
+                self._do_compare(world, plan, snap.version, chair)
             self._end_status()
             self._show(value=100.0)
         except Exception as exc:
@@ -172,18 +190,34 @@ class Jobs:
         self.say(f"Planned in {time.perf_counter() - t0:.1f} s (found: {plan.found}).")
         return plan
 
-    def _do_run(self, world: Any, plan: Plan | None, version: int) -> Trace:
-        self.set_progress(0.0, "closed loop")
+    def _closed_loop(self, world: Any, plan: Plan | None, chair: str | None,
+                     label: str) -> tuple[Trace, dict]:
+        self.set_progress(0.0, label)
         trace = facade.run(world, plan if plan is not None and plan.found else None,
-                           progress=self.set_progress)
+                           progress=lambda f, _t: self.set_progress(f, label), chair=chair)
         try:
             m = facade.metrics(trace, world)
         except Exception as exc:  # metrics are optional for playback
             m = {"metrics error": str(exc)}
         self._end_status()
+        return trace, m
+
+    def _do_run(self, world: Any, plan: Plan | None, version: int,
+                chair: str | None = None) -> Trace:
+        trace, m = self._closed_loop(world, plan, chair, "closed loop")
         self.publish_trace(trace, m, version)
         self.say(f"Run done: {len(trace.t)} steps, reached {trace.reached}.")
         return trace
+
+    def _do_compare(self, world: Any, plan: Plan | None, version: int, chair: str) -> None:
+        """The MPC's run (kept if shown) and the baseline ``chair``'s on the same plan."""
+        if self.trace is None or self.trace.chair != "mpc":
+            self._do_run(world, plan, version, chair="mpc")
+        trace, m = self._closed_loop(world, plan, chair, f"{facade.chair_label(chair)} run")
+        self.publish_baseline(trace, m, version)
+        self.say(f"Compared: MPC {len(self.trace.t) if self.trace else 0} steps, "
+                 f"{facade.chair_label(chair)} {len(trace.t)} steps "
+                 f"(reached: {trace.reached}).")
 
     # --- progress text ----------------------------------------------------------------------
     def set_progress(self, frac: float, text: str) -> None:

@@ -50,8 +50,10 @@ def _wheel(radius: float, width: float, centre: tuple[float, float, float],
     return _coloured(m, rgb)
 
 
-def build_wheelchair(vp: VehicleParams | None = None) -> trimesh.Trimesh:
-    """The wheelchair mesh for ``vp`` (vertex colours, no texture)."""
+def build_wheelchair(vp: VehicleParams | None = None,
+                     seat_rgb: tuple[int, int, int] = CHAIR_RGB) -> trimesh.Trimesh:
+    """The wheelchair mesh for ``vp`` (vertex colours, no texture; ``seat_rgb``: the
+    upholstery, e.g. another colour for a baseline chair)."""
     vp = vp or VehicleParams()
     L, W, off, r = vp.length, vp.width, vp.footprint_offset, vp.wheel_radius
     x_front, x_rear = off + L / 2, off - L / 2
@@ -75,12 +77,12 @@ def build_wheelchair(vp: VehicleParams | None = None) -> trimesh.Trimesh:
     seat_len = min(0.48, 0.5 * L)
     seat_x = off - 0.05
     seat_top = 0.52
-    parts.append(_box((seat_len, inner + 0.04, 0.1), (seat_x, 0.0, seat_top - 0.05), CHAIR_RGB))
+    parts.append(_box((seat_len, inner + 0.04, 0.1), (seat_x, 0.0, seat_top - 0.05), seat_rgb))
     back_x = seat_x - seat_len / 2 + 0.04
-    parts.append(_box((0.08, inner + 0.04, 0.5), (back_x, 0.0, seat_top + 0.25), CHAIR_RGB))
+    parts.append(_box((0.08, inner + 0.04, 0.5), (back_x, 0.0, seat_top + 0.25), seat_rgb))
     for s in (-1.0, 1.0):
         parts.append(_box((seat_len * 0.8, 0.06, 0.05),
-                          (seat_x, s * (inner / 2 + 0.02), seat_top + 0.22), CHAIR_RGB))
+                          (seat_x, s * (inner / 2 + 0.02), seat_top + 0.22), seat_rgb))
         parts.append(_box((0.04, 0.04, 0.22),
                           (seat_x + seat_len * 0.3, s * (inner / 2 + 0.02), seat_top + 0.1),
                           FRAME_RGB))
@@ -92,9 +94,10 @@ def build_wheelchair(vp: VehicleParams | None = None) -> trimesh.Trimesh:
     return mesh
 
 
-def glb_bytes(vp: VehicleParams | None = None) -> bytes:
+def glb_bytes(vp: VehicleParams | None = None,
+              seat_rgb: tuple[int, int, int] = CHAIR_RGB) -> bytes:
     """GLB of :func:`build_wheelchair`."""
-    return build_wheelchair(vp).export(file_type="glb")
+    return build_wheelchair(vp, seat_rgb).export(file_type="glb")
 
 
 def write_asset(path: Path = ASSET_PATH, vp: VehicleParams | None = None) -> Path:
@@ -105,10 +108,13 @@ def write_asset(path: Path = ASSET_PATH, vp: VehicleParams | None = None) -> Pat
     return path
 
 
-def wheelchair_glb(vp: VehicleParams | None = None) -> bytes:
-    """The chair GLB: the stored asset for the default vehicle (rebuilt if missing),
-    a fresh build for any other vehicle."""
+def wheelchair_glb(vp: VehicleParams | None = None,
+                   seat_rgb: tuple[int, int, int] = CHAIR_RGB) -> bytes:
+    """The chair GLB: the stored asset for the default vehicle and colour (rebuilt if
+    missing), a fresh build for any other vehicle or colour."""
     vp = vp or VehicleParams()
+    if seat_rgb != CHAIR_RGB:
+        return glb_bytes(vp, seat_rgb)
     if vp == VehicleParams():
         if not ASSET_PATH.exists():
             try:
@@ -123,16 +129,23 @@ def _hue_deg(r: np.ndarray, g: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arctan2(np.sqrt(3.0) * (g - b), 2.0 * r - g - b)) % 360.0
 
 
-def chair_pixel_count(img: np.ndarray, hue_tol_deg: float = 12.0) -> int:
-    """Pixels of an RGB screenshot (h, w, 3) showing the chair's colour under any
-    shading: hue within ``hue_tol_deg`` of :data:`CHAIR_RGB`, saturated and not dark."""
+def chair_mask(img: np.ndarray, hue_tol_deg: float = 12.0,
+               rgb: tuple[int, int, int] = CHAIR_RGB) -> np.ndarray:
+    """Pixels (h, w) of an RGB screenshot (h, w, 3) showing the upholstery colour ``rgb``
+    under any shading: hue within ``hue_tol_deg`` of it, saturated and not dark."""
     x = np.asarray(img, dtype=float)[..., :3]
     mx, mn = x.max(axis=-1), x.min(axis=-1)
     sat = (mx - mn) / np.maximum(mx, 1.0)
     hue = _hue_deg(x[..., 0], x[..., 1], x[..., 2])
-    ref = _hue_deg(*(np.array(c, float) for c in CHAIR_RGB))
+    ref = _hue_deg(*(np.array(c, float) for c in rgb))
     dh = np.abs((hue - ref + 180.0) % 360.0 - 180.0)
-    return int(np.sum((dh < hue_tol_deg) & (sat > 0.6) & (mx > 80)))
+    return (dh < hue_tol_deg) & (sat > 0.6) & (mx > 80)
+
+
+def chair_pixel_count(img: np.ndarray, hue_tol_deg: float = 12.0,
+                      rgb: tuple[int, int, int] = CHAIR_RGB) -> int:
+    """How many pixels :func:`chair_mask` finds."""
+    return int(np.sum(chair_mask(img, hue_tol_deg, rgb)))
 
 
 def main(argv: list[str] | None = None) -> int:

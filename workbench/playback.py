@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from hawheel_core.trace import Plan, Trace
+from workbench import facade
 from workbench.inputs import choice_value, guard_choice
 from workbench.jobs import Jobs
 from workbench.render import SceneRenderer, legend_markdown
@@ -61,24 +62,37 @@ def metric_label(key: str) -> str:
     return f"{text} [{unit}]" if unit else text
 
 
+def _cell(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool | np.bool_):
+        return str(bool(v))
+    if isinstance(v, int | float | np.integer | np.floating):
+        return f"{float(v):.4g}"
+    return str(v)
+
+
 def metrics_markdown(m: dict | None, plan: Plan | None = None,
-                     events: tuple[tuple[float, str], ...] = ()) -> str:
+                     events: tuple[tuple[float, str], ...] = (),
+                     compare: tuple[str, str, dict | None] | None = None) -> str:
     """A markdown table of metrics (numbers rounded), the plan's figures and the run's
-    first events."""
-    lines = ["| metric | value |", "|---|---|"]
+    first events; ``compare`` = (this run's chair, the baseline's, its metrics): one
+    column per chair, side by side."""
+    cols = 1 if compare is None else 2
+    head = "| metric | value |" if compare is None else \
+        f"| metric | {compare[0]} | {compare[1]} |"
+    lines = [head, "|---" * (cols + 1) + "|"]
     if plan is not None:
-        lines += [f"| plan found | {plan.found} |", f"| plan cost | {plan.cost:.3g} |",
-                  f"| plan crowd cost | {plan.crowd_cost:.3g} |",
-                  f"| plan time | {plan.seconds:.2f} s |",
-                  f"| tree nodes | {plan.tree_nodes} |"]
-    for k, v in (m or {}).items():
-        if isinstance(v, bool | np.bool_):
-            s = str(bool(v))
-        elif isinstance(v, int | float | np.integer | np.floating):
-            s = f"{float(v):.4g}"
-        else:
-            s = str(v)
-        lines.append(f"| {metric_label(k)} | {s} |")
+        pad = " |" * (cols - 1)
+        lines += [f"| plan found | {plan.found} |{pad}", f"| plan cost | {plan.cost:.3g} |{pad}",
+                  f"| plan crowd cost | {plan.crowd_cost:.3g} |{pad}",
+                  f"| plan time | {plan.seconds:.2f} s |{pad}",
+                  f"| tree nodes | {plan.tree_nodes} |{pad}"]
+    other = (compare[2] or {}) if compare is not None else {}
+    keys = list(m or {}) + [k for k in other if k not in (m or {})]
+    for k in keys:
+        row = f"| {metric_label(k)} | {_cell((m or {}).get(k))} |"
+        lines.append(row + (f" {_cell(other.get(k))} |" if compare is not None else ""))
     if len(lines) == 2:
         return "No run yet."
     if events:
@@ -95,12 +109,13 @@ class Playback:
     jobs and their results are shared (:class:`workbench.jobs.Jobs`)."""
 
     def __init__(self, gui: Any, store: ScenarioStore, renderer: SceneRenderer,
-                 notify: Notify, jobs: Jobs, atomic: Callable[[], Any],
-                 shared: SceneRenderer | None = None) -> None:
+                 notify: Notify, jobs: Jobs, atomic: Callable[[], Any]) -> None:
         self.gui, self.store, self.renderer, self.notify = gui, store, renderer, notify
-        self.jobs, self._atomic, self.shared = jobs, atomic, shared
+        self.jobs, self._atomic = jobs, atomic
         self.trace: Trace | None = None
         self.metrics: dict | None = None
+        self.baseline: Trace | None = None  # a compared baseline chair's run
+        self.baseline_metrics: dict | None = None
         self.t = 0.0
         self.playing = False
         self.frame_ms: list[float] = []
@@ -121,6 +136,12 @@ class Playback:
             self.both_btn.on_click(lambda e: self.start_job("both", e.client))
             self.progress = gui.add_progress_bar(0.0, animated=False)
             self.job_text = gui.add_markdown("Idle.")
+        with gui.add_folder("Compare"):
+            self.baseline_sel = gui.add_dropdown(
+                "Baseline", tuple(facade.CHAIR_LABELS[c] for c in facade.BASELINES))
+            guard_choice(self.baseline_sel, notify)
+            self.compare_btn = gui.add_button("Run MPC and baseline", icon="users")
+            self.compare_btn.on_click(lambda e: self.start_job("compare", e.client))
         with gui.add_folder("Timeline"):
             self.play_btn = gui.add_button("Play", icon="player-play")
             self.play_btn.on_click(lambda _e: self.play())
@@ -138,9 +159,11 @@ class Playback:
             b.on_click(lambda e: self.set_view(e.client, top_down=False))
             gui.add_markdown(legend_markdown())
         with gui.add_folder("Layers", expand_by_default=False):
+            self.layer_boxes = {}
             for label, prefix in SceneRenderer.LAYERS.items():
                 cb = gui.add_checkbox(label, True)
                 cb.on_update(lambda e, p=prefix: self.set_layer(p, bool(e.target.value)))
+                self.layer_boxes[label] = cb
         self._plots_folder = gui.add_folder("Plots")
         with self._plots_folder:
             self._plot_box = gui.add_markdown("No run yet.")
@@ -180,10 +203,8 @@ class Playback:
         cam.up = (0.0, 0.0, 1.0)
 
     def set_layer(self, prefix: str, visible: bool) -> None:
-        """This tab's moving layers; the shared ones (tree, labels) for every tab."""
+        """Show or hide a layer in this tab only (each tab draws its layers itself)."""
         self.renderer.set_layer(prefix, visible)
-        if self.shared is not None:
-            self.shared.set_layer(prefix, visible)
 
     # --- jobs (shared) ----------------------------------------------------------------
     @property
@@ -198,8 +219,11 @@ class Playback:
         return self.jobs.busy()
 
     def start_job(self, kind: str, client: Any = None) -> bool:
-        """Start 'plan', 'run' or 'both' for every tab; False if one is running."""
-        return self.jobs.start(kind, client, planner=choice_value(self.planner, "rrt"))
+        """Start 'plan', 'run', 'both' or 'compare' for every tab; False if one is running."""
+        label = choice_value(self.baseline_sel, facade.CHAIR_LABELS["orca"])
+        chair = next(c for c in facade.BASELINES if facade.CHAIR_LABELS[c] == label)
+        return self.jobs.start(kind, client, planner=choice_value(self.planner, "rrt"),
+                               chair=chair)
 
     def wait(self, timeout: float | None = None) -> None:
         self.jobs.wait(timeout)
@@ -216,28 +240,59 @@ class Playback:
         self.progress.value, self.progress.animated = value, animated
 
     def show_plan(self, plan: Plan | None) -> None:
+        self.renderer.show_plan(plan)
         self.metrics_md.content = metrics_markdown(None, plan)
 
     def show_trace(self, trace: Trace, m: dict | None) -> None:
         self.pause()
         self.trace, self.metrics = trace, m
         self.renderer.set_trace(trace)
-        t_end = float(trace.t[-1]) if len(trace.t) else 0.0
+        if self.baseline is not None:
+            self.renderer.set_baseline(self.baseline, trace)
+        self._reset_timeline()
+        self._build_plots(trace)
+        self._show_metrics()
+
+    def show_baseline(self, trace: Trace, m: dict | None) -> None:
+        """A baseline chair's run: its chair and path beside the MPC's, both metric
+        columns, one timeline for both."""
+        self.pause()
+        self.renderer.set_baseline(trace, self.trace)
+        self.baseline, self.baseline_metrics = trace, m  # after: drawn once it is set
+        self._reset_timeline()
+        self._show_metrics()
+
+    def _t_end(self) -> float:
+        ends = [float(tr.t[-1]) for tr in (self.trace, self.baseline)
+                if tr is not None and len(tr.t)]
+        return max(ends, default=0.0)
+
+    def _reset_timeline(self) -> None:
         self._own_update = True
         try:
-            self.slider.max = max(t_end, 0.05)
+            self.slider.max = max(self._t_end(), 0.05)
             self.slider.value = 0.0
         finally:
             self._own_update = False
         self.t = 0.0
-        self._build_plots(trace)
-        self.metrics_md.content = metrics_markdown(m, self.plan, tuple(trace.events))
+        with self._atomic():
+            self.renderer.show_time(0.0)
+
+    def _show_metrics(self) -> None:
+        events = tuple(self.trace.events) if self.trace is not None else ()
+        compare = None
+        if self.baseline is not None:
+            compare = (facade.chair_label(self.trace.chair if self.trace else "mpc"),
+                       facade.chair_label(self.baseline.chair), self.baseline_metrics)
+        self.metrics_md.content = metrics_markdown(self.metrics, self.plan, events, compare)
 
     def forget_run(self) -> None:
         """Drop the run: no trace, an empty timeline, no plots, no run metrics."""
         self.pause()
         self.trace, self.metrics = None, None
+        self.baseline, self.baseline_metrics = None, None
         self.renderer.set_trace(None)
+        self.renderer.set_baseline(None)
         self.t = 0.0
         self._own_update = True
         try:
@@ -304,9 +359,9 @@ class Playback:
 
     # --- timeline ------------------------------------------------------------------
     def play(self) -> None:
-        if self.trace is None:
+        if self.trace is None and self.baseline is None:
             return
-        if self.t >= float(self.trace.t[-1]):
+        if self.t >= self._t_end():
             self.t = 0.0
         self.playing = True
 
@@ -328,7 +383,7 @@ class Playback:
         with self._atomic():
             k = self.renderer.show_time(t)
             self._update_plot_cursor(k)
-            if self.trace is not None and abs(float(self.slider.value) - t) > 1e-6:
+            if self._t_end() > 0 and abs(float(self.slider.value) - t) > 1e-6:
                 self._own_update = True
                 try:
                     self.slider.value = min(round(t, 2), float(self.slider.max))
@@ -338,12 +393,11 @@ class Playback:
 
     def tick(self) -> None:
         """One playback frame: advance, show, move the slider."""
-        tr = self.trace
-        if tr is None or not len(tr.t):
+        t_end = self._t_end()
+        if t_end <= 0.0:
             self.playing = False
             return
         t0 = time.perf_counter()
-        t_end = float(tr.t[-1])
         self.t = min(self.t + self._speed() / FPS, t_end)
         with self._atomic():  # one flush per frame: scene, slider and plots
             k = self.renderer.show_time(self.t)

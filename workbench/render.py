@@ -27,7 +27,7 @@ from hawheel_core.pedestrian import box_phi0, virtual_boxes
 from hawheel_core.trace import Plan, Trace
 from hawheel_core.world import World
 from workbench import geometry3d as g3
-from workbench.make_mesh import wheelchair_glb
+from workbench.make_mesh import CHAIR_RGB, wheelchair_glb
 
 WALL_HEIGHT_M = 0.8
 WALL_RGB = (150, 140, 128)
@@ -44,6 +44,8 @@ LIDAR_RAY_RGB = (255, 170, 170)
 LIDAR_HIT_RGB = (200, 0, 0)
 DRAFT_RGB = (255, 0, 200)
 VELOCITY_RGB = (240, 120, 0)
+BASELINE_RGB = (90, 30, 210)  # the compared baseline chair's upholstery and path
+CURSOR_RGB = (0, 0, 0)
 LIDAR_Z = 0.3
 HIDDEN = np.array([0.0, 0.0, -1000.0], np.float32)
 RAY_STRIDE = 8  # show every eighth beam as a ray; every hit as a point
@@ -70,7 +72,9 @@ LEGEND = (("chair path (plan)", PATH_RGB), ("RRT* tree", TREE_RGB),
           ("pedestrians", PED_RGB), ("virtual boxes", BOX_RGB),
           ("velocity arrows (1 s ahead)", VELOCITY_RGB), ("crowd area", CROWD_RGB),
           ("walls", WALL_RGB), ("obstacles", OBSTACLE_RGB), ("lidar rays", LIDAR_RAY_RGB),
-          ("lidar returns", LIDAR_HIT_RGB), ("polygon being drawn", DRAFT_RGB))
+          ("lidar returns", LIDAR_HIT_RGB), ("polygon being drawn", DRAFT_RGB),
+          ("MPC chair and its driven path (compare)", CHAIR_RGB),
+          ("baseline chair and its driven path (compare)", BASELINE_RGB))
 
 
 def legend_markdown() -> str:
@@ -170,9 +174,10 @@ class SceneRenderer:
 
     def __init__(self, scene: Any, atomic: Callable[[], Any] | None = None,
                  parts: str = "all") -> None:
-        """``parts``: "static" (floor, walls, crowds, goals, start, plan: the shared
-        scene), "moving" (chair, people, lidar, horizon, draft: one tab's scene) or
-        "all"."""
+        """``parts``: "static" (floor, walls, obstacles, crowd outlines, goals, start:
+        the shared scene), "moving" (one tab's scene: what its layer toggles hide, the
+        plan, grid and crowd labels, and the chair, people, lidar, horizon, draft,
+        cursor and a compared baseline) or "all"."""
         self.scene = scene
         self.static, self.moving = parts in ("all", "static"), parts in ("all", "moving")
         self._atomic = atomic or contextlib.nullcontext
@@ -187,12 +192,19 @@ class SceneRenderer:
         self._shown_step = -1
         self.hidden: set[str] = set()
         self.crowd_labels: list[Any] = []
+        self.baseline: Trace | None = None
+        self._base_frames: tuple[np.ndarray, np.ndarray] | None = None  # (t, pose)
+        self._base_key: Any = None
+        self._base_t = 0.0
+        self.floor_drag: Callable[[Any], None] | None = None  # set on each new floor
 
     # --- layers ------------------------------------------------------------------
     #: Toggleable layers: label -> node-name prefix.
     LAYERS = {"RRT* tree": "/plan/tree", "lidar": "/lidar", "MPC horizon": "/mpc",
               "virtual boxes": "/peds/boxes", "velocity arrows": "/peds/velocity",
-              "crowd labels": "/crowds/labels", "grid and scale": "/grid"}
+              "crowd labels": "/crowds/labels", "grid and scale": "/grid",
+              "baseline chair": "/compare", "driven paths": "/compare/paths",
+              "cursor": "/cursor"}
 
     def is_hidden(self, name: str) -> bool:
         return any(name.startswith(p) for p in self.hidden)
@@ -268,10 +280,11 @@ class SceneRenderer:
             if self.moving:
                 self._show_chair(world)  # first: its GLB takes the longest on the client
                 self._show_initial(world)
+                self._show_grid(world)
+                self._show_crowd_labels(world)
             if not self.static:
                 return
             self._show_floor(world, layered_map)
-            self._show_grid(world)
             n_drawn = len(world.map.walls) - world.map.traced_walls
             walls = [np.asarray(w, float) for w in world.map.walls[:n_drawn]]
             v, f = _merge_meshes(g3.extrude_polygons(walls, WALL_HEIGHT_M),
@@ -286,7 +299,7 @@ class SceneRenderer:
                 "/obstacles", v if len(v) else np.zeros((3, 3), np.float32),
                 f if len(f) else np.array([[0, 1, 2]], np.uint32), color=OBSTACLE_RGB,
                 flat_shading=True, visible=len(v) > 0))
-            self._show_crowds(world)
+            self._show_crowd_outlines(world)
             self._show_goals(world)
             self._show_start(world)
 
@@ -335,13 +348,17 @@ class SceneRenderer:
             img = np.full((2, 2, 3), 235, np.uint8)
             w, h = b[1] - b[0]
             cx, cy = (b[0] + b[1]) / 2
-        self._replace("/floor", lambda: self.scene.add_image(
+        floor = self._replace("/floor", lambda: self.scene.add_image(
             "/floor", img, float(w), float(h), format="png", position=(cx, cy, -0.002),
             cast_shadow=False, receive_shadow=False))
+        if self.floor_drag is not None:  # shift + drag on the floor: the cursor's position
+            floor.on_drag("left", modifier="shift")(self.floor_drag)
 
-    def _show_crowds(self, world: World) -> None:
+    def _show_crowd_outlines(self, world: World) -> None:
         polys = [np.asarray(c.polygon, float) for c in world.crowds]
         self._segments("/crowds/outline", g3.polygon_outline_segments(polys, 0.01), CROWD_RGB, 2.5)
+
+    def _show_crowd_labels(self, world: World) -> None:
         self.scene.remove_by_name("/crowds/labels")
         self.crowd_labels = []
         for i, c in enumerate(world.crowds):
@@ -489,6 +506,77 @@ class SceneRenderer:
             self._points("/edit/draft_pts", np.column_stack([xy, np.full(len(xy), 0.06)]),
                          DRAFT_RGB, 0.15)
 
+    def show_cursor(self, xy: tuple[float, float] | None) -> None:
+        """A crosshair and its world coordinates at ``xy`` [m] (None: none)."""
+        if xy is None:
+            pts = np.zeros((0, 2, 3))
+        else:
+            x, y, a = float(xy[0]), float(xy[1]), 0.3
+            pts = np.array([[[x - a, y, 0.03], [x + a, y, 0.03]],
+                            [[x, y - a, 0.03], [x, y + a, 0.03]]])
+        with self._atomic():
+            self._segments("/cursor/cross", pts, CURSOR_RGB, 2.0)
+            h = self.nodes.get("/cursor/label")
+            if xy is None:
+                if h is not None:
+                    h.visible = False
+                return
+            text = f"x {float(xy[0]):.2f} m, y {float(xy[1]):.2f} m"
+            pos = (float(xy[0]), float(xy[1]) - 0.45, 0.05)
+            if h is None:
+                h = self.scene.add_label("/cursor/label", text, position=pos)
+                self.nodes["/cursor/label"] = h
+            else:
+                h.text, h.position = text, pos
+            h.visible = not self.is_hidden("/cursor")
+
+    # --- compared baseline -------------------------------------------------------
+    def set_baseline(self, trace: Trace | None, mpc: Trace | None = None) -> None:
+        """A baseline chair's run next to the MPC's (``mpc``): a second chair in
+        :data:`BASELINE_RGB` that playback moves, and both driven paths; None: none."""
+        self.baseline = trace
+        with self._atomic():
+            if trace is None or not len(trace.t):
+                self._base_frames = None
+                old = self.nodes.pop("/compare/chair", None)
+                if old is not None:
+                    with contextlib.suppress(Exception):
+                        old.remove()
+                for name in ("/compare/paths/baseline", "/compare/paths/mpc"):
+                    if name in self.nodes:
+                        self._segments(name, np.zeros((0, 2, 3)), BASELINE_RGB, 3.0)
+                return
+            self._base_frames = (np.asarray(trace.t, float), np.asarray(trace.pose, float))
+            vp = self.world.robot.vehicle if self.world is not None else None
+            if "/compare/chair" not in self.nodes or self._base_key != vp:
+                data = wheelchair_glb(vp, seat_rgb=BASELINE_RGB)
+                self._replace("/compare/chair", lambda: self.scene.add_glb("/compare/chair",
+                                                                           data))
+                self._base_key = vp
+            self.nodes["/compare/chair"].visible = not self.is_hidden("/compare")
+            self._segments("/compare/paths/baseline", g3.polyline_segments(trace.pose[:, :2], 0.05),
+                           BASELINE_RGB, 3.0)
+            mpc_xy = np.zeros((0, 2)) if mpc is None else mpc.pose[:, :2]
+            self._segments("/compare/paths/mpc", g3.polyline_segments(mpc_xy, 0.05), CHAIR_RGB,
+                           3.0)
+            self._show_baseline_at(self._base_t)
+
+    def _show_baseline_at(self, t: float) -> None:
+        self._base_t = t
+        f = self._base_frames
+        h = self.nodes.get("/compare/chair")
+        if f is None or h is None:
+            return
+        tt, pose = f
+        k = int(np.clip(np.searchsorted(tt, t, side="right") - 1, 0, len(tt) - 1))
+        k1 = min(k + 1, len(tt) - 1)
+        a = float(np.clip((t - tt[k]) / (tt[k1] - tt[k]), 0, 1)) if tt[k1] > tt[k] else 0.0
+        p = pose[k].copy()
+        p[:2] += a * (pose[k1, :2] - pose[k, :2])
+        p[2] += a * float(np.angle(np.exp(1j * (pose[k1, 2] - pose[k, 2]))))
+        h.position = (float(p[0]), float(p[1]), 0.0)
+        h.wxyz = g3.yaw_wxyz(float(p[2]))
+
     # --- trace ---------------------------------------------------------------
     def set_trace(self, trace: Trace | None) -> None:
         """Precompute the per-step arrays of a trace for playback and show step 0."""
@@ -556,6 +644,9 @@ class SceneRenderer:
 
     def show_time(self, t: float) -> int:
         """Set every moving node to playback time t [s]; returns the step shown."""
+        if self._base_frames is not None:
+            with self._atomic():
+                self._show_baseline_at(t)
         f = self._frames
         if f is None or len(f.t) == 0:
             return 0

@@ -154,10 +154,10 @@ def test_plan_button_produces_tree_and_path(wb: Workbench, page: Any) -> None:
           240, "the plan", lambda: pb.job_text.content)
     assert _view(wb).playback.plan is not None, _view(wb).playback.job_text.content
     # The plan is drawn right after it is published (its nodes appear a moment later).
-    _wait(lambda: {"/plan/tree", "/plan/path"} <= set(wb.renderer.nodes), 30,
-          "the plan to be drawn")
-    tree = wb.renderer.nodes["/plan/tree"]
-    path = wb.renderer.nodes["/plan/path"]
+    r = _view(wb).renderer  # the page's own scene draws the plan (its layer toggles)
+    _wait(lambda: {"/plan/tree", "/plan/path"} <= set(r.nodes), 30, "the plan to be drawn")
+    tree = r.nodes["/plan/tree"]
+    path = r.nodes["/plan/path"]
     assert tree.visible and len(tree.points) > 100
     assert path.visible and len(path.points) > 2
 
