@@ -1,32 +1,16 @@
 """Lidar perception: a scan -> pedestrian detections and wall segments (SPEC section 4).
 
-1. **Known walls.** With the map's wall edges given, a hit within ``wall_tol`` of one
-   is a wall point and left out, so a person standing against a wall is a cluster of
-   their own (the map is what tells them apart); the segments found are then what the
-   map does not know (the caller keeps the map's walls).
-2. **Clustering.** Per unit, the hit points in beam order break into clusters where a
-   beam hits nothing (or a point of the other kind) or two consecutive hits are more than
-   ``jump`` apart (``jump = jump_min + 2 range sin(resolution)`` grows with the range).
-3. **Pedestrian blobs.** A cluster of at least ``min_points`` whose end-to-end extent
-   is at most ``2 BODY_RADIUS_M + extent_margin`` and whose points bulge from their
-   chord by at least ``min_sagitta`` (a body disc is curved, a cut piece of wall is
-   not) is a blob. A longer off-wall cluster (up to ``group_extent``) is split at its
-   interior range maxima (where two bodies side by side meet, seen from the unit) and
-   kept as blobs when every piece is one. A blob's centre is the least-squares circle of
-   known radius BODY_RADIUS_M (Gauss-Newton on ``sum (|p - c| - r)^2`` from the centroid
-   pushed ``r/2`` away from the unit). Blobs of the two units closer than ``merge_dist``
-   are averaged. Blobs on a known fixed obstacle (the map knows those) are dropped.
-4. **Wall segments.** Every other cluster is split recursively at the point farthest
-   from the chord while that distance exceeds ``split_tol`` (split-and-merge), then
-   consecutive collinear pieces are merged back. A segment with both ends within
-   ``BODY_RADIUS_M + body_tol`` of a blob centre is that body's edge (seen by one unit
-   only, too little of it to be a blob) and dropped.
-Tracking (Kalman filters, global assignment, M-of-N, coasting) is ``tracker.py``.
-For the MPC a wall segment becomes a thin quadrilateral extruded away from the robot.
+1. Known walls: hits within ``wall_tol`` of the map's walls are left out.
+2. Clustering: per unit, in beam order, broken at misses and at range jumps
+   (``jump_min + 2 range sin(resolution)``).
+3. Pedestrian blobs: short, curved clusters (extent, ``min_sagitta``); longer off-wall
+   groups split at interior range maxima; centre by a least-squares circle of radius
+   ``BODY_RADIUS_M``; the two units' blobs merged; blobs on known obstacles dropped.
+4. Wall segments: split-and-merge of the other clusters; a segment that is a body's
+   edge is dropped. For the MPC a segment becomes a thin quadrilateral (thesis 3.3).
 
-Limitations: without the map's walls (a bag replayed with no map) a person touching a
-wall falls into the wall's cluster and is seen as wall segments (still an obstacle,
-but static).
+Tracking is ``tracker.py``. Limitation: without the map's walls a person touching a
+wall is seen as wall. Details: ``docs/internals.md`` (Lidar perception).
 """
 
 from __future__ import annotations

@@ -1,32 +1,17 @@
 """Import of a ROS ``map_server`` map (YAML + PGM) as a binary occupancy layer.
 
-This is a file edge (like ``scenario``): it reads files and YAML; the decoding
-itself (:func:`occupancy_from_image`) is pure numpy.
+A file edge (like ``scenario``); the decoding (:func:`occupancy_from_image`) is pure
+numpy. YAML keys as map_server's (``image``, ``resolution``, ``origin`` with yaw 0,
+``negate``, ``occupied_thresh``, ``free_thresh``, ``mode``: trinary, scale or raw);
+pixel value v of maximum M reads as ``p = (M - v) / M`` (``v / M`` when negated).
+Unknown and graded cells count as occupied (a collision layer must be conservative;
+``unknown_occupied=False`` frees them). Image row 0 is the top of the map; the layer is
+flipped so that row 0 is at the bottom (:class:`hawheel_core.maps.LayeredMap`). PGM P5
+(8/16 bit) and P2. Both files must be regular files of bounded size (``MAX_YAML_BYTES``,
+``MAX_CELLS``, ``MAX_ASCII_CELLS``), checked before the image is read; every error is a
+ValueError naming the file and the key, never quoting the content.
 
-YAML keys (map_server): ``image`` (path, relative to the YAML file), ``resolution``
-[m/cell], ``origin`` [x, y, yaw] (world pose of the lower-left pixel's corner; yaw
-must be 0), ``negate`` (0/1), ``occupied_thresh``, ``free_thresh``, ``mode``
-(``trinary`` default, ``scale`` or ``raw``).
-
-Decoding of a pixel value ``v`` with maximum ``M`` (255 for 8-bit images):
-``p = (M - v) / M`` (``p = v / M`` when negate = 1).
-
-* trinary / scale: occupied when ``p > occupied_thresh``, free when
-  ``p < free_thresh``; anything in between is *unknown* (trinary) or a graded cost
-  (scale), and both are treated as **occupied** here (a collision layer must be
-  conservative; pass ``unknown_occupied=False`` to treat them as free).
-* raw: ``v`` is the occupancy in percent; ``v > 100 occupied_thresh`` is occupied,
-  values above 100 (255 = unknown) follow ``unknown_occupied``.
-
-Image row 0 is the top of the map (maximum y); the layer returned is flipped so
-that row 0 (iy = 0) is at the bottom, as in :class:`hawheel_core.maps.LayeredMap`.
-Images: PGM binary (P5, 8 or 16 bit) and ASCII (P2), read with numpy.
-
-Bad input: both files must be regular files (not a FIFO or a device: reading one could
-block or never end) of bounded size (``MAX_YAML_BYTES``; an image of at most
-``MAX_CELLS`` pixels, ``MAX_ASCII_CELLS`` for ASCII), checked before anything is read
-beyond the image header. Every error is a ValueError naming the file and the key or
-part at fault; messages never quote the files' content.
+Decoding rules in full: ``docs/internals.md`` (ROS map import).
 """
 
 from __future__ import annotations

@@ -1,34 +1,17 @@
 """Per-episode benchmark metrics and their aggregation (docs/benchmark.md has the sources).
 
-With the chair's trace (steps k = 0..K-1 at times t_k, pose (x, y, theta) of C, applied
-speed v_k and turn rate w_k) and the humans' centres c_kj (NaN when absent):
+- outcome: ``success``, ``collision`` (footprint against a body disc or a wall; labelled
+  at fault or struck, ``collision.fault_of``), ``timeout`` (CrowdNav, Chen et al. 2019);
+  ``time_to_goal_s``, ``collision_speed``, ``path_length_m``;
+- surface-to-surface clearance: ``min_dist_m`` and the shares of steps within Hall's
+  intimate (0.45 m) and personal (1.2 m) zones and CrowdNav's 0.2 m discomfort distance;
+- C's planar acceleration and jerk, peak and RMS (Francis et al. 2023);
+- P's speed violations beyond ``v_max`` + ``SPEED_TOL`` (thesis 4.4.2), infeasible MPC
+  steps, MPC step time median and p99.
 
-- outcome: ``success`` (C within the goal radius before the time limit, no collision),
-  ``collision`` (footprint rectangle against a body disc of radius b = 0.25 m, or a
-  wall; the episode ends there), ``timeout`` (CrowdNav, Chen et al. 2019);
-- ``collision_at_fault`` / ``collision_struck``: the episode's contact was the chair's
-  fault (it moved towards the other one) or not (``collision.fault_of``); both count
-  in ``collision``;
-- ``time_to_goal_s``: the time of success (NaN otherwise; CrowdNav "navigation time");
-  ``collision_speed``: the chair's speed |v| at the contact (NaN without one: a chair
-  hit at rest by someone who ignores it is told apart from one that drives into them);
-- ``path_length_m``: ``sum_k |C_k - C_{k-1}|``;
-- clearance ``g_kj = dist(c_kj, footprint_k) - b`` (surface to surface);
-  ``min_dist_m = min g``; the shares of steps with ``min_j g_kj`` below 0.45 m
-  (``intimate_space_frac``), 1.2 m (``personal_space_frac``, Hall's zones as in
-  SocNavBench, Biswas et al. 2022) and 0.2 m (``discomfort_frac``, CrowdNav's
-  discomfort distance);
-- C's planar velocity ``V_k = v_k (cos theta_k, sin theta_k)``, acceleration
-  ``A_k = (V_k - V_{k-1}) / dt_k`` (``V_{-1}`` the start velocity), jerk
-  ``J_k = (A_k - A_{k-1}) / dt_k``; peak and RMS of ``|A|`` and ``|J|``
-  (path irregularity and smoothness, Francis et al. 2023);
-- ``speed_violation_frac``: share of steps where P's speed ``sqrt(v^2 + eps^2 w^2)``
-  exceeds ``v_max`` by more than ``SPEED_TOL`` = 1e-3 m/s (the QP's tolerance);
-  ``infeasible_steps``: MPC steps whose status is ``violation`` or ``failed``; MPC step
-  time median and p99 [ms].
-
-Aggregation: the mean and a 95 % percentile-bootstrap interval (2000 resamples,
-fixed generator) over the episodes where the metric is defined (not NaN).
+Aggregation: the mean and a 95 % percentile-bootstrap interval (2000 resamples, fixed
+generator) over the episodes where the metric is defined. Formulas:
+``docs/internals.md`` (Benchmark metrics).
 """
 
 from __future__ import annotations

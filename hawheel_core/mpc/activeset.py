@@ -1,42 +1,18 @@
 """Dense dual active-set QP backend (Goldfarb-Idnani), warm-started from an active set.
 
-Behind the :class:`hawheel_core.mpc.qp.QpWorkspace` interface; chosen with
-``MpcParams.backend = "activeset"`` (the default, by ``benchmarks/mpc_step.py``). The
-loops are compiled (``mpc.askernel``, numba); this class holds the preallocated
-buffers, the wall-clock cap and the interface.
+Behind :class:`hawheel_core.mpc.qp.QpWorkspace` (``MpcParams.backend = "activeset"``,
+the default); the loops are compiled (``mpc.askernel``), this class holds the buffers,
+the wall-clock cap and the interface. The QP ``min 1/2 x'Px + q'x``, ``l <= Ax <= u``
+(thesis 4.5's problem) is read as one-sided rows and, with ``P = L L'``, as a
+least-distance problem in ``y = L'x``; violated rows enter (the farthest in y-space),
+blocking rows leave, the working set's QR is updated, never refactorised. Optimal when
+no row is violated beyond ``tol (1 + |x|_inf)``; infeasible when a violated row has no
+blocking row and depends on the working set. Warm start: the rows with non-zero
+multipliers in ``y`` (OSQP's sign convention), so the usual receding-horizon step needs
+no iteration. ``max_iter`` and ``time_limit`` cap a solve (the clock is read between
+chunks of :data:`CHUNK` iterations; chunking never changes the answer).
 
-**Method.** The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (P positive definite)
-is read as one-sided rows ``c' x >= b`` (``a' x >= l`` and ``-a' x >= -u``; rows with
-``l == u`` are equalities, always in the working set). With ``P = L L'`` and
-``y = L' x`` it is the least-distance problem ``min 1/2 |y - y0|^2`` with normals
-``g = L^-1 c``. For a working set W (normals ``G_W = L^-1 N_W = Q R``, economic QR
-kept up to date), adding a violated row p (``d = L^-1 c_p``, ``d_perp = d - Q Q'd``,
-``r = R^-1 Q'd``) takes the primal-dual step ``x += t L^-T d_perp``,
-``lambda_W -= t r``, ``lambda_p += t`` with ``t = min(t1, t2)``,
-``t1 = -s_p / |d_perp|^2`` (s_p < 0 the row's slack) and
-``t2 = min_{r_j > 0} lambda_j / r_j``; a partial step (t2) drops the blocking row
-(Givens sweep on Q, R, no refactorisation), a full step appends p
-(``Q <- [Q, d_perp/|d_perp|]``, ``R <- [[R, Q'd], [0, |d_perp|]]``). The entering
-row is the violated one farthest from feasibility in y-space (distance
-``V_i / |g_i|``, not residual: fewer iterations on the MPC loop). No violated row
-left (beyond ``tol (1 + |x|_inf)``) = optimal; no blocking row and a dependent
-``d`` = infeasible.
-
-**Warm start.** The working set is seeded with the rows whose multipliers in ``y``
-are non-zero (OSQP convention: ``y < 0`` lower bound, ``y > 0`` upper bound), the
-largest first, after the equalities; a seed row depending on earlier ones (tiny
-``|d_perp|``) is left out. The seed's multipliers solve
-``R'R lambda = b_W - N_W' x_unc``; while one of them is negative, one row leaves
-(``askernel._drop_choice``: the row whose removal leaves the others non-negative, so
-that a single wrong face of the speed polygon does not drag its neighbours out), and
-the dual method starts from the dual-feasible pair. The usual receding-horizon step
-needs no iteration: the shifted active set is optimal.
-
-**Bounded work.** ``max_iter`` adds/drops and ``time_limit`` [s] of wall time cap a
-solve (status ``max_iter`` / ``time_limit``; the controller then brakes). The clock is
-read between chunks of :data:`CHUNK` iterations (a few µs each), so a capped solve
-overruns ``time_limit`` by at most one chunk; chunking does not change the
-arithmetic, so without a cap (the simulator's default) the answer is bitwise the same.
+Method in full: ``docs/internals.md`` (Active-set QP backend).
 """
 
 from __future__ import annotations

@@ -1,42 +1,16 @@
 """Compiled (numba) kernels of the dual active-set QP backend (``mpc.activeset``).
 
-The QP ``min 1/2 x'Px + q'x`` s.t. ``l <= A x <= u`` (``P = L L'``) is solved as in
-``mpc.activeset``'s docstring; this module holds the loops, on preallocated arrays:
-
-* ``A`` is kept in CSR (``indptr``, ``indices``, ``data``): ``A x`` costs nnz(A), and
-  a row's y-space normal is ``g_i = L^-1 a_i = sum_j a_ij (L^-T)[j, :]`` (``LinvT`` is
-  ``L^-T``, upper triangular, C order).
-* The working set W (k rows; equalities first) is factorised (``mpc.qrupdate``) as
-  ``G_W = [g_w1 ... g_wk] = Q R``: ``QT`` (rows 0..k-1) holds Q' (orthonormal rows),
-  ``R`` (leading k x k) is upper triangular. Appending g: ``w = Q'g``,
-  ``g_perp = g - Q w`` (one re-orthogonalisation pass when ``|g_perp|^2 < |g|^2 / 2``),
-  ``R <- [[R, w], [0, |g_perp|]]``, ``Q <- [Q, g_perp / |g_perp|]``. Deleting column j:
-  shift R's columns j+1.. left and zero the sub-diagonal by Givens rotations
-  ``[c s; -s c]`` (``c = a / hypot(a, b)``, ``s = b / hypot(a, b)``) on rows
-  (i, i+1) of R and the same rotation on Q's columns (i, i+1), i = j..k-2.
-* **Seed** (:func:`seed`): equalities, then the warm rows (largest |y| first, sign from
-  y's sign), each appended in turn; a row with ``|g_perp| <= 1e-8 max(1, max_i R_ii)``
-  depends on earlier ones and is left out (a dependent equality is an error). The
-  multipliers solve ``R'R lambda = b_W - N_W x_unc`` (``x_unc = -P^-1 q``); while an
-  inequality multiplier is < -tol one row leaves (:func:`_drop_choice`, the rule of
-  ``mpc.activeset``), then ``x = x_unc + L^-T Q R lambda``.
-* **Iterations** (:func:`iterate`): the entering row is the violated one farthest in
-  y-space (``V_i / |g_i|``, norms computed on first use), then the primal-dual step of
-  Goldfarb-Idnani (``t1 = -s_p / |g_perp|^2``, ``t2 = min_{r_j > 0} lambda_j / r_j``
-  with ``R r = w``): full step appends p, partial step deletes the blocking row.
-  After a delete the same row p goes on: ``w`` is rotated with Q's columns and
-  ``d_perp += w_last q_last`` (d's component along the direction that left), so the
-  next step needs no new orthogonalisation (O(n) instead of O(kn)).
-  ``iterate`` stops after ``stop_at`` add/drop steps in total and can be resumed (the
-  entering row in progress is kept in ``istate``/``fstate``), so the caller checks the
-  wall clock between chunks; chunking never changes the arithmetic.
-
-No BLAS, no ``fastmath``, no ``parallel``: the same inputs give bitwise the same
-answer. ``error_model="numpy"``: a division never raises (none divides by zero: every
-divisor is checked or a positive diagonal). Explicit signatures (C-contiguous float64 /
-int64 arrays, int64 and float64 scalars) compile each kernel once, at import, into
-numba's on-disk cache. Status codes: :data:`K_SOLVED`, :data:`K_INFEASIBLE`, :data:`K_MAX_ITER`,
-:data:`K_PAUSED` (``stop_at`` reached), :data:`K_ERROR` (dependent equality rows).
+The loops of the method in ``mpc.activeset`` on preallocated arrays: ``A`` in CSR,
+y-space normals ``g_i = L^-1 a_i``; the working set factorised as ``G_W = Q R``
+(``mpc.qrupdate``: append by one Gram-Schmidt pass, delete by Givens rotations);
+:func:`seed` (equalities, then the warm rows, dependent ones left out, negative
+multipliers dropped by :func:`_drop_choice`); :func:`iterate` (Goldfarb-Idnani steps,
+the entering row the violated one farthest in y-space), resumable after ``stop_at``
+steps so that the caller reads the clock between chunks without changing the
+arithmetic. No BLAS, ``fastmath`` or ``parallel``: the same inputs give bitwise the
+same answer. Explicit signatures compile each kernel once into numba's disk cache.
+Status codes: :data:`K_SOLVED`, :data:`K_INFEASIBLE`, :data:`K_MAX_ITER`,
+:data:`K_PAUSED`, :data:`K_ERROR`. Details: ``docs/internals.md`` (Active-set kernels).
 """
 
 from __future__ import annotations

@@ -1,35 +1,16 @@
-"""Map cells swept by the oriented footprint along each primitive (SPEC 5).
+"""Map cells swept by the oriented footprint along each primitive (SPEC 5, thesis 5.4.2).
 
-For a map resolution ``res`` dividing the lattice cell and the chair's rectangle
-(``VehicleParams.length``, ``width``, ``footprint_offset``), the cells of every
-representative primitive are computed once, conservatively:
+For a map resolution dividing the lattice cell, the cells of every representative
+primitive are computed once, conservatively: the primitive is sampled exactly at a step
+where no point of the footprint moves more than ``res / 4``, and each footprint grown
+by half that is rasterised exactly, so no touched cell is missed (``sweep.py`` does it
+in batches; ``reference_rep_cells`` is its oracle). Cells are offsets from the start
+lattice point's cell, with their ``dwell`` [s] under the footprint; the table's other
+primitives map their representative's cells by quarter turns and the mirror, exactly.
+Cached per (database, resolution, footprint) under ``~/.cache/hawheel/`` as ``.npy``
+files mapped read-only; entries are only replaced by renaming a new file onto the name.
 
-* the primitive is sampled exactly (``verify.sample_states``) at a step ``dt`` such
-  that no point of the footprint moves more than ``delta = res / 4`` between two
-  samples: ``(max v + max |w| R) dt <= delta`` with R the footprint's circumradius
-  about C. The footprint at any time is then inside the footprint at the nearest
-  sample grown by ``delta / 2`` on every side;
-* each grown rectangle is rasterised *exactly* (every cell the closed convex polygon
-  touches, column strip by column strip: the polygon's y-range over the strip
-  ``[ix, ix + 1]`` is spanned by its edges clipped to the strip).
-
-So no touched cell is missed. ``sweep.py`` computes this for many representatives
-at once (``reference_rep_cells``, one at a time, is its test oracle). Cells are
-offsets (ix, iy) from the map cell whose lower-left corner is the start lattice
-point; ``dwell`` is the time [s] the cell spends under the (grown) footprint
-(samples touching it times dt).
-
-Symmetry: a quarter turn about that corner maps cell (i, j) to (-j - 1, i) and the
-mirror about the x axis maps it to (i, -j - 1), exactly; the full table's cells are
-the representatives' cells mapped through each primitive's ``sym``. Cached on disk
-per (database checksum, resolution, footprint) under ``~/.cache/hawheel/`` as
-uncompressed ``.npy`` files (written batch by batch while they are computed, so the
-build holds one batch at a time) that every process then maps read-only
-(``np.load(mmap_mode="r")``): only the pages a search reads become resident (a warm
-planner never reads the cells, only the dwell; the edge model works on runs,
-``rrt/edges.py``). Entries are only ever replaced by renaming a new file onto the name,
-never written in place (a process mapping the old file keeps reading it); editing a
-mapped file in place would crash its readers (SIGBUS).
+Details: ``docs/internals.md`` (Swept cells).
 """
 
 from __future__ import annotations

@@ -1,39 +1,16 @@
 """Batched swept cells of many representative primitives at once (SPEC 5).
 
-The same cells and dwell as sampling each representative with ``verify.sample_states``
-and rasterising its grown footprints with ``footprint.rasterise_rects`` one at a time
-(``footprint.reference_rep_cells``, the test oracle), computed for a batch of
-representatives in a handful of array operations:
+The same cells and dwell as ``footprint.reference_rep_cells`` (the test oracle: sample
+each representative with ``verify.sample_states``, rasterise its grown footprints one
+at a time), for a batch of representatives in a few array operations: the samples of
+all representatives laid end to end with the exact segment displacement in closed form
+(``e01``); the exact column y-span of each footprint rectangle from its lowest and
+highest vertices; dwell accumulated by weighted ``bincount`` and a cumulative sum per
+column, cut at half the smallest sample weight (equal to float32 rounding). Batches of
+about ``SAMPLES_PER_BATCH`` samples run on up to two threads; ``write_rep_cells``
+streams them to the ``.npy`` files of the swept-cells cache.
 
-* **states**: every representative's sample times ``t = 0, dt, ..., T`` (exactly the
-  ``np.arange`` of ``sample_states``) laid end to end; the position inside control
-  segment k at fraction sigma is ``p_k + h e^{i th_k} (v_k sigma E_0(phi_k sigma)
-  + dv_k sigma^2 E_1(phi_k sigma))`` as in ``sample_states``, with
-  ``E_n(x) = int_0^1 s^n e^{i x s} ds`` in closed form / series (``e01``: one sine and
-  cosine per sample instead of a 10-node quadrature; equal to ~1e-15);
-* **column spans of a rectangle**: the footprint is a rectangle, so its lower boundary
-  is the two edges at the lowest vertex B (convex in x) and the upper boundary the two
-  edges at the highest vertex T. Over the column strip ``[c - eps, c + 1 + eps]`` the
-  lowest y is therefore y_B when x_B is in the strip, else the lower boundary at the
-  strip's side nearer to x_B (``hi`` when x_B > hi, ``lo`` when x_B < lo), and the
-  highest y likewise with T: ``y_v + max(dx s_l, dx s_r)`` (min for T) with
-  ``dx = clip(x_v, lo, hi) - x_v`` and s_l, s_r the slopes of the edges left and right
-  of the vertex, taken from the corner coordinates themselves (a near-vertical edge
-  stays consistent). The exact strip y-range of ``rasterise_rects`` in a few
-  operations per (pose, column) instead of clipping all four edges; poses are grouped
-  by their number of columns (no padding);
-* **accumulation**: on a dense per-representative grid, each (pose, column, rows
-  r0..r1) adds +wt at row r0 and -wt at row r1 + 1 of its column (two weighted
-  ``bincount`` s); a cumulative sum along each column gives every cell's dwell, the
-  sum of the time weights of the samples over it (the reference's terms in another
-  order: equal to float32 rounding). A touched cell has dwell >= the smallest weight
-  w_min (> 5e-10 s: the last gap of ``sample_states`` exceeds 1e-9 s) while an
-  untouched one is a rounding residue (~1e-12 s), so cells are cut at w_min / 2; if
-  any value falls near the cut, the batch counts poses per cell in integers instead.
-
-Temporaries are bounded by batching about ``SAMPLES_PER_BATCH`` samples; batches run
-on up to two threads, a few ahead of the consumer. ``write_rep_cells`` streams the
-batches to ``.npy`` files (the swept-cells cache), holding one batch at a time.
+Details: ``docs/internals.md`` (Batched swept cells).
 """
 
 from __future__ import annotations

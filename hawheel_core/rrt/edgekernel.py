@@ -1,40 +1,17 @@
 """Compiled (numba) edge evaluation, ``exposure`` mode: collision and crowd cost per edge.
 
-The same look-ups as ``edges.EdgeModel.evaluate`` (see ``edges`` for the layout), one
-edge at a time in a loop instead of vectorised over a batch, so a small batch costs no
-per-call array work. For an edge (lattice position p, primitive k) with representative
-r, symmetry element s and start cell b = ``pos_sat[p]``:
+The look-ups of ``edges.EdgeModel.evaluate`` (layout in ``rrt.edges``), one edge at a
+time: summed-area box tests for occupied and crowded cells, then per column run of the
+primitive's representative (mapped by its symmetry element) an occupied-cell count
+(collision: inf) and the crowd sum (``p W_q`` for a run of constant probability, else
+cell by cell; equal to the numpy path to rounding, ~1e-15 relative).
+``crowd_dense`` / ``crowd_hashed`` look an edge up in the dense float32 cache
+(``crowd + 1``; 0 unknown, inf collision) or the 4-way set-associative hash cache and
+evaluate it on a miss; ``extra_cached`` / ``extra_hashed`` return ``w_p crowd`` for a
+batch as ``EdgeModel.extra`` does. A hit returns exactly what evaluating again would,
+so the cache's size and policy change the number of evaluations, never a result.
 
-* box tests: ``B = SAT[b + c3] - SAT[b + c1] - SAT[b + c2] + SAT[b + c0]`` over the
-  bounding box corners c of k, for the occupied cells and for the crowded cells (p > 0);
-  both 0 -> crowd 0;
-* collision (only when the occupied box count is > 0): base run q = (x, y0, y1) of r
-  (``run_base``, int16) spans the flat cells ``[a, e)``, ``a = base + stride_s x +
-  (y0 if ascending else -y1)`` (``symtab[s] = (stride_s, ascending)``: the line stride
-  of s's line space, negative when s & 2, ``edges.EdgeModel.symtab``; base =
-  ``pos_base[p, s]``, the position in row or column space by the parity of s plus the
-  element's constant part) and ``e = a + y1 - y0 + 1`` (its number of cells); it holds
-  an occupied cell iff ``occ[e] - occ[a] > 0`` -> crowd inf;
-* crowd: ``sum over runs holding a crowded cell of`` ``p(a) W_q`` when the run holds no
-  change of probability (``change[e - 1] - change[a] = 0``), else
-  ``scale * sum_i dwell_i p(cell i)`` over its cells (cell i at flat ``a + i`` for the
-  ascending symmetry elements, ``e - 1 - i`` for the others; dwell_i from the
-  representative's raw cell dwell from ``run_cstart[q]``, its first cell). The numpy
-  path sums a mixed run as ``p(a) W + sum over changes c of (p(c) - p(c - 1)) (W - D(c))``, the same
-  sum in another order: results agree to rounding (~1e-15 relative).
-
-``crowd_dense`` / ``crowd_hashed`` look one edge up (and evaluate it on a miss) in the
-caches below; ``treekernel`` uses them too. ``extra_cached`` adds the dense float32 cache
-of ``edges`` (``crowd + 1``, 0 = unknown, inf = collision): it evaluates the misses,
-stores them and returns ``w_p crowd`` (inf on collision) as the numpy
-``EdgeModel.extra`` does, with the number of misses;
-``extra_hashed`` the same through the hash cache: 4-way set associative, edge c in the
-bucket of the 4 slots from ``h & ~3``, ``h = (c * MULT mod 2^64) >> (64 - bits)`` (key
-c, float32 crowd; a miss takes the bucket's first empty slot, or slot ``h`` when it is
-full, so a bucket's empty slots (-1) are always its last ones and a look-up stops at
-the first). A hit returns exactly what evaluating the edge again would (the same float32
-rounding), so the cache's size and policy change the number of evaluations, never a
-result.
+Details: ``docs/internals.md`` (Compiled edge evaluation).
 """
 
 from __future__ import annotations
