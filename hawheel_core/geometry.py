@@ -1,26 +1,15 @@
 """Vectorised polygon and segment utilities (numpy only).
 
-Conventions: a polygon is an (n, 2) array of vertices [m], open ring (the closing
-edge from the last vertex back to the first is implied). An explicitly closed
-ring (last vertex equal to the first) is accepted everywhere and the duplicate is
-dropped. Either orientation is accepted; ``polygon_area`` is signed
-(positive = counter-clockwise).
+A polygon is an (n, 2) array of vertices [m], an open ring (an explicitly closed ring
+is accepted, its duplicate dropped), either orientation (``polygon_area`` is signed,
+positive counter-clockwise). Shoelace area; even-odd point in polygon with the boundary
+(within ``tol``) inside; segment intersection by orientation tests (touching counts);
+point-segment distance by clipped projection. Rasterisation marks a cell when its
+centre is inside the polygon or an edge passes through the cell's open interior
+(Liang-Barsky), so walls thinner than a cell are never lost and a grid-aligned square
+marks exactly its cells.
 
-Maths:
-
-* Signed area (shoelace): ``A = 1/2 sum_i (x_i y_{i+1} - x_{i+1} y_i)``.
-* Point in polygon: even-odd rule (crossing number of a ray towards +x); points
-  within ``tol`` of the boundary count as inside.
-* Segment intersection: orientation tests ``o(p, q, r) = (q - p) x (r - p)``;
-  two closed segments meet when each straddles the other's line, or when an end
-  point is collinear with and within the box of the other (touching counts).
-* Distance point-segment: project onto the segment, ``t = clip((p-a).(b-a)/|b-a|^2, 0, 1)``.
-* Rasterisation: a grid cell is marked when its centre is inside the polygon
-  (even-odd, boundary inclusive) OR a polygon edge passes through the cell's open
-  interior (Liang-Barsky clip). The second rule means walls thinner than a cell are
-  never lost; an edge lying exactly on a grid line marks neither neighbour by that
-  rule (the centre rule decides), so a 1 x 1 m square aligned with a 0.1 m grid
-  marks exactly its 10 x 10 cells.
+Details: ``docs/internals.md`` (Geometry).
 """
 
 from __future__ import annotations

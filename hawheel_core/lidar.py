@@ -1,31 +1,16 @@
 """Simulated SICK TiM561 pair: vectorised 2-D ray casting (SPEC section 4).
 
-Mounting (our choice, the spec only says "opposite corners"): unit 0 sits on the
-front-left corner of the footprint facing +45 deg from the heading, unit 1 on the
-rear-right corner facing -135 deg. Each sees 270 deg, so unit 0 covers headings
--90..+180 deg and unit 1 covers +90..+360 deg: together 360 deg, and neither sees
-the chair's own body (the 90 deg sector each leaves out is the footprint's quadrant).
-Beams: ``n = round(fov / resolution) + 1`` (819 for 270 deg at 0.33 deg), evenly
-from ``-fov/2`` to ``+fov/2`` about the unit's axis.
+Unit 0 sits on the footprint's front-left corner facing +45 deg from the heading, unit
+1 on the rear-right corner facing -135 deg; 270 deg each, together 360 deg, neither
+seeing the chair's body. Beams: ``round(fov / resolution) + 1``, evenly across the
+field of view. All beams at once, exact intersections with wall segments and with
+discs; no hit within ``range_max`` gives range ``inf`` and a NaN point. :func:`scan`
+takes the candidate edges from the spatial index (``wall_index``) and tests each only
+against the beams within the angle it subtends, so a map of thousands of edges costs
+about the beams' depth in edges. Fixed obstacles are solid discs of their polygon's
+inscribed radius (thesis 3.3), the same bodies ``collision.py`` uses.
 
-Ray casting, all beams at once. A beam ``o + t d`` (|d| = 1, t > 0) meets
-- a segment ``a + s e`` (0 <= s <= 1) where ``t = (a - o) x e / (d x e)`` and
-  ``s = (a - o) x d / (d x e)`` (``x`` the 2-D cross product), skipped when
-  ``d x e = 0`` (parallel);
-- a disc (c, r) at ``t = d.(c - o) - sqrt(r^2 - |c - o|^2 + (d.(c - o))^2)`` when the
-  root is real (t = 0 when o is inside the disc).
-The range is the smallest t over all segments and discs; beams that hit nothing
-within ``range_max`` get range ``inf`` and hit point NaN.
-
-Candidates (:func:`scan`): the edges a unit's beams can reach come from a spatial index
-(``wall_index``: edges whose box meets the unit's range box, then those within
-``range_max``), and each edge is tested only against the beams within the angle it
-subtends at the unit (as discs are), so a map of thousands of edges costs about the
-beams' depth in edges, not beams x edges.
-
-Fixed obstacles are solid discs of the inscribed radius of their polygon
-(``radius cos(pi / n_sides)``), so every orientation of their virtual box covers them;
-the same body is used for collisions (``collision.py``).
+Details: ``docs/internals.md`` (Simulated lidar).
 """
 
 from __future__ import annotations

@@ -1,28 +1,15 @@
-"""The layered map: binary occupancy + crowd probability on one grid (SPEC 2).
+"""The layered map: binary occupancy + crowd probability on one grid (SPEC 2, thesis 3.4).
 
-Grid convention: cell (ix, iy) spans ``origin + resolution * [ix, ix+1] x [iy, iy+1]``
-[m]; ``origin`` is the world position of cell (0, 0)'s lower-left corner; arrays are
-indexed ``[iy, ix]`` (row 0 at the bottom, minimum y). A world point maps to the
-cell ``floor((xy - origin) / resolution)`` (half-open cells; coordinates within
-1e-9 cells of a grid line snap onto it, so 0.3 / 0.1 lands in cell 3, not 2).
-Lookups outside the grid count as occupied (the map is a closed room).
+Cell (ix, iy) spans ``origin + resolution * [ix, ix+1] x [iy, iy+1]`` [m], arrays are
+indexed ``[iy, ix]`` with row 0 at the bottom; points map to half-open cells (within
+1e-9 cells of a grid line they snap onto it); outside the grid counts as occupied.
+:func:`build_layered_map`: occupancy from the walls (``geometry.rasterise_polygon``:
+centre inside or boundary through the cell), the fixed obstacles' virtual boxes and an
+imported ROS layer OR-ed in conservatively; probability from the crowd clusters,
+overlaps combined as ``1 - prod_i (1 - p_i)``. Inflation by r marks every cell whose
+centre lies within r of an occupied cell's area (an exact binary dilation).
 
-Layers built from a World (:func:`build_layered_map`):
-
-* occupancy: walls (but those traced from the ROS layer: the layer itself is used)
-  rasterised with :func:`geometry.rasterise_polygon` (a cell is marked when its centre
-  is inside or the wall boundary passes through it, so thin walls survive); fixed
-  obstacles as their virtual-box polygon (phi0 = 0); an imported ROS layer OR-ed in,
-  every occupied ROS cell marking each map cell its area overlaps (conservative;
-  identical grids copy one to one).
-* probability: each crowd cluster marks the cells whose centre is inside its
-  polygon (boundary inclusive) with its probability p_i; overlaps combine as
-  ``1 - prod_i (1 - p_i)``.
-
-Inflation by a radius r marks every cell whose centre lies within r of the area of
-an occupied cell: for centre offsets (dx, dy) [cells] the centre-to-square distance
-is ``res * hypot(max(|dx| - 1/2, 0), max(|dy| - 1/2, 0))``; a binary dilation with
-that disc-like structuring element is exact (the outside counts as occupied).
+Details: ``docs/internals.md`` (Layered map).
 """
 
 from __future__ import annotations

@@ -1,23 +1,14 @@
 """A closed-loop run as MCAP with ROS 2 schemas, for Foxglove / RViz (``hawheel run --mcap``).
 
 Container: the ``mcap`` package (chunked, indexed, profile ``ros2``); messages: CDR from
-``rosbags``' ROS 2 Humble type store, schemas ``ros2msg`` (the definition with its
-dependencies, as rosbag2's MCAP storage writes them). Log time = the run's time t [s]
-(+ 1 s, so it starts after the epoch). Topics (frames as in ``rosmsg``):
+``rosbags``' ROS 2 Humble type store, schemas ``ros2msg`` as rosbag2 writes them. Log
+time = run time + 1 s. Topics (frames as in ``rosmsg``): ``/tf_static``, ``/tf``,
+``/scan_0``, ``/scan_1``, ``/odom``, ``/plan``, ``/mpc/predicted`` and the marker arrays
+``/people`` (true pedestrians), ``/tracks`` (perceived, with ``sim.perception``),
+``/boxes`` (the virtual boxes the MPC kept P out of, thesis 3.2.2) and ``/walls``. A
+step's markers live one step, so each array replaces the last.
 
-- ``/tf_static`` tf2_msgs/TFMessage: base_link -> laser_0, laser_1 (once);
-- ``/tf`` tf2_msgs/TFMessage: odom -> base_link per step;
-- ``/scan_0``, ``/scan_1`` sensor_msgs/LaserScan per step (the scans the run saw);
-- ``/odom`` nav_msgs/Odometry per step (pose, applied v and w);
-- ``/plan`` nav_msgs/Path of the waypoints (the plan's dense samples when planned), once;
-- ``/mpc/predicted`` nav_msgs/Path of P over the MPC horizon per step;
-- ``/people`` visualization_msgs/MarkerArray: the true pedestrians (cylinders, ids);
-- ``/tracks`` MarkerArray: the perceived tracks (cylinders, velocity arrows; with
-  ``sim.perception``);
-- ``/boxes`` MarkerArray: the virtual boxes the MPC kept P out of (line strips; grown by
-  the track position uncertainty with perception);
-- ``/walls`` MarkerArray: the map's walls (line list), once.
-A step's markers carry a lifetime of one step, so each array replaces the last.
+Topic list with types: ``docs/internals.md`` (MCAP output).
 """
 
 from __future__ import annotations

@@ -1,26 +1,16 @@
 """Multi-person tracker: constant-velocity Kalman filters, global assignment, M-of-N.
 
-State per track ``x = [px, py, vx, vy]`` with covariance P (4, 4). Between scans dt apart:
+Per track ``x = [px, py, vx, vy]`` and covariance P: predict with the discrete
+constant-velocity model (white acceleration, q = ``accel_std``); gate each detection by
+the squared Mahalanobis distance (``gate_chi2``, ``gate_max``); assign globally
+(``scipy.optimize.linear_sum_assignment`` on ``d2 + ln det S``); update in Joseph form.
+Management: an unmatched detection starts a tentative track at rest; confirmation after
+``confirm_m`` hits in the last ``confirm_n`` scans; a confirmed track coasts up to
+``coast_s`` without a hit (``hidden_coast_s`` while someone nearer hides it) and is
+dropped after ``visible_misses`` scans that saw through its predicted centre. The MPC
+grows each box by the position uncertainty (thesis 3.2.2's box, SPEC section 4).
 
-- **predict** ``x <- F x``, ``P <- F P F^T + Q`` with ``F = [[I, dt I], [0, I]]`` and the
-  white-acceleration noise ``Q = q^2 [[dt^4/4 I, dt^3/2 I], [dt^3/2 I, dt^2 I]]``
-  (q = ``accel_std``), the discrete constant-velocity model;
-- **gate** detection z against track i by the squared Mahalanobis distance
-  ``d2 = y^T S^-1 y``, ``y = z - H x``, ``S = H P H^T + R`` (H = [I 0], R = r^2 I),
-  kept when ``d2 <= gate_chi2`` and ``|y| <= gate_max``;
-- **assign** globally: ``scipy.optimize.linear_sum_assignment`` on the cost
-  ``d2 + ln det S`` (the negative log-likelihood up to a constant), gated pairs only;
-- **update** ``K = P H^T S^-1``, ``x <- x + K y``, ``P <- (I - K H) P (I - K H)^T + K R K^T``
-  (Joseph form);
-- **manage**: an unmatched detection starts a tentative track at rest with velocity
-  std ``birth_vel_std``; a track is confirmed after ``confirm_m`` hits in its last
-  ``confirm_n`` scans; a confirmed track coasts (predicted, its covariance growing)
-  for up to ``coast_s`` without a hit (``hidden_coast_s`` while a unit's beam towards its
-  predicted centre stops ``see_through_m`` short of it: someone nearer hides it), a
-  tentative one is dropped at its first miss that makes M of N impossible. A coasting
-  track whose predicted centre the scan saw through (the beam at its bearing reaches
-  ``see_through_m`` beyond it, so it is not hidden) is dropped after ``visible_misses``
-  such scans.
+Equations: ``docs/internals.md`` (Tracker).
 """
 
 from __future__ import annotations

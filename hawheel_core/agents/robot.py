@@ -1,27 +1,15 @@
 """Baseline robot policies for the benchmark: ORCA, social force, straight line.
 
-Every policy returns the velocity command ``u`` (2,) [m/s] of the chair's point P
-(``eps`` ahead of the odometric centre C), the same quantity the MPC outputs, so the
-chair's feedback linearisation, wheel saturation and exact integration are shared by
-all planners. Each one applies the chair's limits through :func:`limit_command`:
-``|u| <= v_max`` and ``|u - u_prev| <= a_max dt`` (the norm, so no stronger than the
-MPC's per-axis bound). The chair's body, for the policies, is its footprint's
-circumscribed disc about C (``VehicleParams.circumradius``).
-
-- :class:`StraightLinePolicy`: towards the goal at ``min(v_max, sqrt(2 a_max d))``
-  (constant speed, braking to stop at the goal), blind to everyone: a lower bound.
-- :class:`OrcaPolicy`: the chair as an RVO2 agent (CrowdNav's ORCA robot, Chen et al.
-  2019): humans are agents with their observed velocities as preferences, walls are
-  obstacles; one ORCA step from the chair's current velocity gives ``u``.
-- :class:`SocialForcePolicy`: the chair as a pysocialforce agent heading for its goal
-  at ``v_max``, the humans as agents walking on at their observed velocities and as
-  body rings, walls as obstacle segments; one social-force step gives ``u``. The
-  obstacle (body) force acts within ``obstacle_range`` = 0.5 m of the chair's disc
-  (the library compares ``|x - o| - r`` with ``threshold + r``, hence ``threshold =
-  obstacle_range - r``)
-  (pysocialforce's default, 3 m, is meant for walls: against humans standing near
-  the goal it balances the goal force and the chair stops short); anticipation of
-  moving humans is the social term's job.
+Every policy returns the command ``u`` (2,) [m/s] of the chair's point P, the MPC's
+output quantity, so feedback linearisation (thesis 3.1.2), wheel saturation and exact
+integration are shared by all planners; :func:`limit_command` applies ``|u| <= v_max``
+and ``|u - u_prev| <= a_max dt``. For the policies the chair is its footprint's
+circumscribed disc about C. :class:`StraightLinePolicy`: to the goal, braking to stop
+there, blind to everyone (a lower bound). :class:`OrcaPolicy`: the chair as an RVO2
+agent (CrowdNav's ORCA robot, Chen et al. 2019), walls as obstacles.
+:class:`SocialForcePolicy`: the chair as a pysocialforce agent, the humans as agents
+and body rings, the obstacle force within ``obstacle_range`` = 0.5 m of the chair's
+disc. Details: ``docs/internals.md`` (Baseline robot policies).
 """
 
 from __future__ import annotations

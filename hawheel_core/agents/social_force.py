@@ -1,25 +1,16 @@
 """Social-force pedestrians (Helbing and Molnar 1995, Moussaid et al. 2009) via pysocialforce.
 
-pysocialforce 1.1.2 integrates ``v <- cap(v + h F)``, ``x <- x + h v`` with
-``F = (v0 e_goal - v) / tau_relax + sum_j f_social(i, j) + sum_walls f_obstacle``,
-``v0 = cap = 1.3 x`` the start speed (its ``max_speed_multiplier``), and stops an agent
-within 0.5 m of its goal. This wrapper:
+The library integrates ``v <- cap(v + h F)``, ``x <- x + h v`` with the goal, social and
+obstacle forces. This wrapper sets the step ``h = dt / ceil(dt / 0.1)`` through the
+top-level ``step_width`` key (the ``[scene]`` key is ignored by the library), a desired
+speed ``v_pref`` per pedestrian (else 1.3 x the start speed, 1.0 m/s from rest), turns
+walls into the library's obstacle segments, adds the chair as an agent plus a ring of
+obstacle segments of its body when ``see_robot``, and imports the library from a
+temporary directory with the root logger restored (its import sets DEBUG and opens
+``file.log`` in the cwd). The first step compiles the library's numba kernels, once per
+process.
 
-- sets the step ``h = dt / n`` with ``n = ceil(dt / 0.1)`` sub-steps (the library's
-  explicit Euler step is only reliable for small h) through the *top-level*
-  ``step_width`` key (the ``[scene]`` key is silently ignored: 0.4 s);
-- takes a desired speed ``v_pref`` (per pedestrian), or 1.3 x the start speed as the
-  library does, and 1.0 m/s where the start speed is zero (a zero start speed would
-  otherwise pin the agent);
-- turns wall polygons into the library's obstacle segments ``(x1, x2, y1, y2)``;
-- when ``see_robot``, adds the chair as one more agent (its state overwritten with the
-  chair's every sub-step, so the humans' social force anticipates its motion) and its
-  body as a ring of obstacle segments of radius ``robot_radius`` about it (the social
-  force has no body size, the ring keeps the humans off the footprint);
-- imports the library with the root logger's level and handlers restored and from a
-  temporary working directory (its import sets DEBUG and opens ``file.log`` in the cwd).
-
-The first step compiles the library's numba kernels (about 5 s, once per process).
+Details: ``docs/internals.md`` (Social-force pedestrians).
 """
 
 from __future__ import annotations

@@ -1,31 +1,15 @@
 """Seeded benchmark scenes: CrowdNav crossings, corridor, doorway, ETH/UCY windows.
 
-Every generator is a pure function of its seed (``numpy.random.default_rng(seed)``).
+Every generator is a pure function of its seed (``numpy.random.default_rng(seed)``):
+circle crossing and square crossing (CrowdNav, Chen et al. 2019; starts redrawn when
+too close to another's start or goal or to the chair's), a 3.5 m corridor with
+counter-flow, a doorway of 1.5 m that four humans cross the other way, and ETH/UCY
+replays (they ignore the chair) of a scene's densest minute, the chair crossing the
+window along or across the main flow from a start nobody comes near in 1 s. Humans are
+ORCA or social-force agents that see the chair or not; the scene carries its
+:class:`~hawheel_core.world.World` and the human model the episode runs.
 
-- **circle crossing** (CrowdNav, Chen et al. 2019): ``n`` humans at random angles on a
-  circle of radius ``r`` with uniform position noise of +-0.5 m, each walking to the
-  antipode of its start; a start is redrawn when it is closer than
-  ``2 body + 0.2 m`` to another human's start or goal, or than ``circumradius + body +
-  0.2 m`` to the chair's start or goal. The chair crosses the diameter ``(0, -r)`` to
-  ``(0, r)``.
-- **square crossing** (CrowdNav): humans start in one half of a 10 m square and walk to a
-  random point of the other half (left/right); the same rejection; the chair as above.
-- **corridor**: a 3.5 m wide, 16 m long corridor; the chair walks its length, four humans
-  come the other way (counter-flow) and two walk ahead of it, at 0.8-1.2 m/s.
-- **doorway**: a wall across the room with a 1.5 m door; the chair goes through it while
-  four humans come through it the other way (their start-goal lines cross the door, so
-  agents without a global planner still get through).
-- **ETH/UCY**: replayed pedestrians (they ignore the chair) of a scene's densest minute
-  (``ethucy.py``); the chair goes ``crossing_m`` metres through the window's centre along
-  the main flow or across it, in either sense (seed -> scene, direction, start time;
-  the start time is moved on until nobody comes within 1.5 m of the start in 1 s; when
-  no time of the window is free, the whole crossing is shifted along its axis, 0.5 m at
-  a time, alternately back and forth, and the times tried again).
-
-Humans are ORCA (``orca``) or social-force (``sf``) agents that see the chair or not;
-the scene carries its :class:`~hawheel_core.world.World` (walls, chair, pedestrians
-with ``behaviour: social_force`` and their goals, or ``replay`` tracks) and the human
-model the benchmark's episode loop steps.
+Generation rules in full: ``docs/internals.md`` (Benchmark scenes).
 """
 
 from __future__ import annotations

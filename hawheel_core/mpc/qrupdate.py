@@ -1,29 +1,14 @@
 """Compiled dense QR updating for the active-set kernels (``mpc.askernel``).
 
-A k-column factorisation ``G = Q R`` (``G`` n x k, k <= n) is kept in preallocated
-arrays: ``QT`` (n x n, rows 0..k-1 hold Q', orthonormal rows) and ``R`` (n x n, the
-leading k x k upper triangular, positive diagonal).
-
-* :func:`orth`: ``w = Q'd`` and ``d_perp = d - Q w`` with one re-orthogonalisation
-  pass (``w += Q'd_perp``, ``d_perp -= Q Q'd_perp``) when ``|d_perp|^2 < |d|^2 / 2``
-  (cancellation); the dot products run four rows per pass (:func:`dots`: independent
-  sums, each in index order).
-* :func:`append`: ``R <- [[R, w], [0, |d_perp|]]``, ``Q <- [Q, d_perp / |d_perp|]``.
-* :func:`qr_delete`: drop column j: R's columns j+1.. shift left, and Givens rotations
-  ``[c s; -s c]`` (``c = a / hypot(a, b)``, ``s = b / hypot(a, b)``, a = R[i, i],
-  b = R[i+1, i]) on rows (i, i+1) of R and columns (i, i+1) of Q, i = j..k-2, restore
-  the triangle; optionally ``w = Q'd`` is rotated along (then ``w[k-1]`` is d's
-  component along the column that left, ``QT[k-1]``).
-* :func:`solve_upper` / :func:`solve_upper_t`: ``R^-1 b`` (by columns: independent
-  updates of the right-hand side) and ``R^-T b``.
-* :func:`inv_gram`: ``M = (R'R)^-1 = R^-1 R^-T`` (= ``(G'G)^-1``), and
-  :func:`downdate`: dropping column j of G turns M into the Schur complement
-  ``M - M[:, j] M[j, :] / M[j, j]`` (row and column j removed) and a multiplier vector
-  ``lam`` of ``G'G lam = b`` into ``lam - M[:, j] lam_j / M[j, j]``.
-
-No BLAS, no ``fastmath``: bitwise reproducible. Explicit signatures (C-contiguous
-float64 arrays, int64/float64 scalars), cached; no Python entry points (only the
-kernels call these).
+A k-column factorisation ``G = Q R`` is kept in preallocated arrays (``QT``: rows
+0..k-1 hold Q'; ``R``: leading k x k upper triangular, positive diagonal).
+:func:`orth` (``w = Q'd``, ``d_perp = d - Q w``, one re-orthogonalisation pass on
+cancellation), :func:`append`, :func:`qr_delete` (Givens rotations restore the
+triangle after a column leaves; ``w`` optionally rotated along), :func:`solve_upper` /
+:func:`solve_upper_t`, :func:`inv_gram` (``(R'R)^-1``) and :func:`downdate` (the Schur
+complement when a column of G leaves, and the multipliers with it). No BLAS, no
+``fastmath``: bitwise reproducible; explicit signatures, cached; only the kernels call
+these. Formulas: ``docs/internals.md`` (QR updating).
 """
 
 from __future__ import annotations

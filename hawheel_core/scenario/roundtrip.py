@@ -1,25 +1,15 @@
 """Writing a scenario over the text a person wrote: keep comments, key order and layout.
 
-Scenario files live in git and carry comments (why a wall is where it is, what a
-crowd stands for). ``dump_yaml`` writes a clean file from data alone; saving an
-edited scenario that way would drop every comment and reflow the whole file.
-``dump_over(data, template)`` instead loads the template with ruamel.yaml's
-round-trip loader (comments and flow/block style attached to the nodes), changes
-that document *in place* until it equals ``data`` and dumps it:
+``dump_yaml`` writes a clean file from data alone; ``dump_over(data, template)``
+instead loads the template with ruamel.yaml's round-trip loader and changes that
+document in place until it equals ``data``: deleted keys removed, changed values merged
+recursively, new keys inserted after their predecessor in model order; sequences merged
+by position; a scalar equal to the old one keeps its node (``1`` stays ``1``, quoting
+as written); new values in ``dump_yaml``'s style. Unchanged parts come out
+byte-identical, so a git diff of a save shows only the edit. The caller re-parses the
+result and falls back to ``dump_yaml`` when it does not validate to the same scenario.
 
-* mappings: keys missing from ``data`` are deleted, changed values are merged
-  recursively, new keys are inserted after the key that precedes them in ``data``
-  (model order), so an added section lands where a fresh dump would put it;
-* sequences: items are merged position by position, extra items are deleted and
-  new ones appended;
-* scalars: a value equal to the old one (``1 == 1.0``, bools kept apart) keeps the
-  old node, so ``1`` stays ``1`` and quoting stays as written;
-* new values are written in ``dump_yaml``'s style (flat lists in flow style), by
-  dumping them with it and loading that text back as round-trip nodes.
-
-Unchanged parts of the file therefore come out byte-identical, and a git diff of a
-save shows only what was edited. The caller re-parses the result and falls back
-to ``dump_yaml`` when it does not validate to the same scenario.
+Details: ``docs/internals.md`` (Round-trip saving).
 """
 
 from __future__ import annotations
