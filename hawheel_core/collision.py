@@ -1,22 +1,16 @@
-"""Footprint clearance to pedestrians, fixed obstacles and walls (SPEC 9).
+"""Footprint clearance to pedestrians, fixed obstacles and walls (SPEC 9): the one place
+that decides a contact (``Geometry.contacts``; ``sim.py`` at every sub-step, the
+metrics at the logged steps).
 
-The footprint is the oriented rectangle of ``vehicle.footprint_corners``. In the
-chair frame (origin at the footprint centre, x along the heading) a point q is at
-distance ``hypot(max(|qx| - L/2, 0), max(|qy| - W/2, 0))`` from it (0 inside).
-A body disc (centre c, radius r) is hit when that distance is below r; the
-*clearance* is ``distance - r`` (negative when overlapping).
+The footprint is the oriented rectangle of ``vehicle.footprint_corners``; a point's
+distance to it is ``hypot(max(|qx| - L/2, 0), max(|qy| - W/2, 0))`` in the chair frame.
+A body disc is hit when that distance is below its radius (clearance = distance - r).
+A wall polygon (convex or not; two vertices = a segment) is hit when an edge crosses
+the rectangle or one contains the other; its clearance is the least end-point distance
+otherwise. A contact is ``at_fault`` when the chair's velocity at its nearest footprint
+point towards the other one exceeds ``FAULT_SPEED``, else ``struck``.
 
-A wall polygon (convex or not; two vertices = one open segment) is hit when one of
-its edges crosses the rectangle or one contains the other. Clearance to a wall edge:
-0 when they cross, else the smallest of the four end-point-to-other-shape distances
-(exact for two convex/segment shapes that do not intersect); ``footprint_wall_clearance``
-is 0 whenever the footprint overlaps a wall polygon, also when it lies inside one.
-
-This module is the one place that decides a contact (``Geometry.contacts``): the
-closed loop (``sim.py``) asks it at every sub-step, the metrics at the logged steps.
-A contact is labelled ``at_fault`` when the chair's velocity at its footprint point
-nearest the other one, along the line to the other one's nearest point, exceeds
-``FAULT_SPEED``, else ``struck`` (issue 14).
+Details: ``docs/internals.md`` (Contacts and clearance).
 """
 
 from __future__ import annotations

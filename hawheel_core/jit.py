@@ -1,21 +1,15 @@
 """numba for the core's kernels, with an on-disk cache that cannot go stale.
 
 Every compiled kernel is declared with this module's :func:`njit` (``numba.njit`` with
-``cache=True``), so the first process on a machine compiles it and later ones load it.
+``cache=True``). numba keys a cached function by its own file's time stamp, so a kernel
+calling another module's kernel would keep a stale callee after an edit; the cache
+therefore lives in ``<root>/<digest>``, the digest over the sources of every
+``hawheel_core`` module that uses numba and numba's version (``root`` =
+``$NUMBA_CACHE_DIR``, else ``$HAWHEEL_CACHE/numba``, default ``~/.cache/hawheel/numba``);
+only the newest :data:`KEEP` directories stay. Import this module before a kernel is
+decorated (the kernel modules import :func:`njit` from here).
 
-**Why a cache directory of our own.** numba keys a cached function by its own source
-file's time stamp. A kernel that calls a kernel of another module (``treekernel`` calls
-``edgekernel``, ``askernel`` calls ``qrupdate``) keeps the callee it was compiled with
-after only the callee's module changed: with the same argument types it silently runs the
-old code (seen here as a crash after an edit). So the cache lives in a directory named
-after a digest of the sources of every ``hawheel_core`` module that uses numba (and of
-numba's version): ``<root>/<digest>``, with ``root`` = ``$NUMBA_CACHE_DIR`` if set, else
-``$HAWHEEL_CACHE/numba`` (default ``~/.cache/hawheel/numba``). Any change to a kernel
-source starts a fresh directory; when one is made, only the newest :data:`KEEP` stay, so
-updates do not pile up (a few, because several checkouts may share the root).
-
-This module must be imported before a kernel is decorated (the kernel modules import
-:func:`njit` from here, which guarantees it).
+Details: ``docs/internals.md`` (numba cache).
 """
 
 from __future__ import annotations

@@ -1,21 +1,14 @@
 """Lidar scans and odometry in and out of rosbag1 / rosbag2 files (``rosbags``).
 
-**Reading** (``read_frames``) streams the bag in time order, one message at a time, so
-its size does not matter. ``/tf_static``-style transforms (TFMessage on ``tf_topic``,
-read first) give each scan frame's pose in the odometry's child frame (chains of
-static transforms are composed). Each sensor_msgs/LaserScan becomes one unit's beams
-``angle_min + i angle_increment``; a range that is NaN, +-inf or outside
-``[range_min, range_max]`` is no return (REP 117), counted unless +inf (the usual one).
-Scans of the scan topics whose header stamps lie within ``pair_s`` form one frame (the
-two units of a scan pair); its chair pose is the nav_msgs/Odometry pose interpolated at the frame's
-time (the nearest one at either end). A message whose header stamp goes back in time
-on its topic is skipped and counted.
+``read_frames`` streams the bag in time order: static transforms (``tf_topic``, read
+first, chains composed) give each scan frame's pose; each LaserScan becomes one unit's
+beams (NaN, +-inf or out-of-range returns are no return, REP 117); scans within
+``pair_s`` form one frame whose chair pose is the odometry interpolated at its time;
+messages whose stamps go back in time are skipped and counted. ``write_bag`` writes
+frames as ``/scan_u``, ``/odom`` and ``/tf_static`` (rosbag1, or rosbag2 with sqlite3
+or mcap storage). Errors are ``BagError`` naming the topic or field.
 
-**Writing** (``write_bag``): frames of (t, chair pose, speed, turn rate, Scan) as one
-LaserScan per unit (``/scan_u``), Odometry (``/odom``) and ``/tf_static``; rosbag1
-(``.bag``) or rosbag2 (a directory, sqlite3 or mcap storage).
-
-Errors are ``BagError`` with the topic or field named.
+Details: ``docs/internals.md`` (Bag reading and writing).
 """
 
 from __future__ import annotations

@@ -1,22 +1,15 @@
 """``hawheel bench``: run a suite's episodes per planner, in parallel, and report.
 
-A job is (suite, seed, planner, human model); its scene is a pure function of
-(suite, seed), so results do not depend on the number of workers or their order.
-The MPC's QP wall-time cap would make them depend on the machine's load (a solve
-cut short under load gives another command), so it is lifted unless ``realtime``
-is asked; the MPC step times are measured either way (``solve_ms_p99``). Jobs run
-in-process (``workers <= 1``), over a ``ProcessPoolExecutor`` (spawned workers),
-or on a ``dask.distributed`` scheduler when its address is given.
+A job is (suite, seed, planner, human model); its scene is a pure function of (suite,
+seed), and the MPC's wall-time cap is lifted unless ``realtime`` (its step times are
+measured either way), so results depend neither on the workers nor on the machine's
+load. Jobs run in-process, over a ``ProcessPoolExecutor`` or on a ``dask.distributed``
+scheduler. Outputs in ``out``: ``episodes.jsonl``, ``summary.json``,
+``summary_ci.json`` (mean, 95 % bootstrap interval, n), ``table.md``, ``metrics.png``
+and ``worst_<planner>.png``; with ``save_scenes`` every episode's world as a scenario
+file that ``hawheel run`` replays to the same trace.
 
-Outputs in ``out``: ``episodes.jsonl`` (one JSON object per episode),
-``summary.json`` (``{planner: {metric: mean}}``), ``summary_ci.json``
-(``{planner: {metric: [mean, low, high, n]}}``), ``table.md`` (mean and 95 %
-bootstrap interval per metric and planner; for ``ethucy`` one table per scene too),
-``metrics.png`` (bars per planner) and ``worst_<planner>.png`` (the worst episodes'
-trajectories: collisions first, then timeouts, then the smallest clearance). Each
-episode record lists its contacts (time, with whom, ``at_fault`` / ``struck``).
-With ``save_scenes`` every episode's world is also written there as a scenario file
-(``SUITE_SEED_PLANNER.yaml``) that ``hawheel run`` replays to the same trace.
+Output formats: ``docs/internals.md`` (hawheel bench).
 """
 
 from __future__ import annotations

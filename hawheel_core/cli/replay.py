@@ -1,22 +1,14 @@
 """`hawheel replay BAG --scan-topic T [--scan-topic T2] --odom-topic T [--out DIR]`.
 
-Reads sensor_msgs/LaserScan and nav_msgs/Odometry from a rosbag1 (``.bag``) or rosbag2
-(directory) file, streamed (``rosbag_io``), runs the live loop's perception and
-tracker on every scan pair (``replay.py``) and writes into DIR (default
-``BAG.replay`` next to the bag; created if its folder exists):
-
-- ``tracks.csv``: ``t,ped_id,x,y`` of the confirmed tracks (t [s] from the first
-  frame; the pedestrian CSV format, so a scenario can replay them);
-- ``tracks_state.csv``: ``t,ped_id,x,y,vx,vy,var_x,cov_xy,var_y,var_vx,cov_vxy,var_vy``
-  (Kalman estimates: position and velocity covariances [m^2, m^2/s^2]);
-- ``replay.yaml``: a scenario the workbench opens: the chair from its first recorded
-  pose to its last, the perceived people as replayed pedestrians, the map of
-  ``--scenario`` if given;
-- ``summary.json``: frames, tracks, and what was skipped.
-With ``--scenario FILE`` the map's walls and fixed obstacles are known to perception
-(a person against a wall is told apart from it). Every file is written to a temporary
-name and renamed at the end: a failed replay leaves nothing half-written. Exit codes:
-0 done, 1 bad input (the topic or field named on stderr), 2 unexpected failure.
+Streams sensor_msgs/LaserScan and nav_msgs/Odometry from a rosbag1 or rosbag2 file
+(``rosbag_io``), runs the live loop's perception and tracker on every scan pair
+(``replay.py``) and writes into DIR (default ``BAG.replay``): ``tracks.csv`` (the
+pedestrian CSV format), ``tracks_state.csv`` (Kalman estimates and covariances),
+``replay.yaml`` (a scenario replaying the perceived people around the recorded chair)
+and ``summary.json``. ``--scenario FILE`` gives perception the map. Every output is
+written through ``fileio.atomic_writer`` and renamed at the end, so a failed replay
+leaves nothing half-written. Exit codes: 0 done, 1 bad input (topic or field named),
+2 unexpected failure.
 """
 
 from __future__ import annotations

@@ -1,22 +1,14 @@
-"""The motion-primitive database: file format, loading, the full table (SPEC 5).
+"""The motion-primitive database: file format, loading, the full table (SPEC 5, thesis 5.4.1).
 
-File: one ``.npz`` (a zip written with fixed timestamps, so equal content gives equal
-bytes) holding
-
-* ``meta``: JSON (format and its ``format_version``, ``builder_version``, grid, bounds,
-  weights, vehicle, n_seg, dt);
-* per representative pair r (ascending key): ``rep_key`` int64, ``rep_status`` int8
-  (0 solved, 1 pruned, 2 failed), ``rep_duration``, ``rep_cost`` float64 (NaN unless
-  solved), ``rep_a``, ``rep_w`` (R, n_seg) piecewise-constant controls: float32 in
-  format 2, except the rows ``rep_exact`` whose float32 rounding would fail the
-  re-integration check (``verify``), stored float64 in ``rep_a_exact``, ``rep_w_exact``;
-  format 1 (still read) stores every row float64;
-* ``checksum``: sha256 over the names, dtypes, shapes and bytes of all other arrays.
-
-On load the checksum, format, builder version and the re-integration of a sample of
-solved primitives (``verify.check_reps``, RK4, ``LOAD_CHECKS`` of them) are checked
-(ValueError naming the file). The full table (every solved primitive of the full grid)
-is rebuilt from the representatives through the symmetry group (``grid.py``).
+File: one deterministic ``.npz`` (fixed zip timestamps) with ``meta`` (JSON: format,
+builder version, grid, bounds, weights, vehicle, n_seg, dt), per representative pair
+``rep_key``, ``rep_status`` (0 solved, 1 pruned, 2 failed), ``rep_duration``,
+``rep_cost`` and the piecewise-constant controls ``rep_a``, ``rep_w`` (float32 in format
+2, the rows whose rounding would fail re-integration kept float64 in ``rep_*_exact``;
+format 1, all float64, is still read), and a sha256 ``checksum`` over everything else.
+Loading checks the checksum, the format and builder versions and re-integrates a sample
+of solved primitives (``verify.check_reps``), raising ValueError naming the file. The
+full table is rebuilt from the representatives through the symmetry group (``grid``).
 """
 
 from __future__ import annotations
