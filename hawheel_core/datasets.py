@@ -1,21 +1,16 @@
-"""ETH/UCY pedestrian trajectories as replay tracks (issue 3 item 5).
+"""ETH/UCY pedestrian trajectories as replay tracks (thesis 3.2's pedestrians, recorded).
 
-The CSVs (``t,ped_id,x,y``; t [s] from the file's first frame, x, y [m] in the
-scene's own frame; see ``SOURCE.md`` next to them, with their origin and research-use
-terms) ship in ``<repo>/assets/pedestrians``; the environment variable
-``HAWHEEL_PEDESTRIAN_DATA`` names another directory instead. Scenes: ``eth``,
-``hotel``, ``univ``, ``univ_students001``, ``zara1``, ``zara2``.
+The CSVs (``t,ped_id,x,y``; t [s] from the file's first frame, x, y [m] in the scene's
+own frame; origin and research-use terms in ``SOURCE.md`` beside them) ship in
+``<repo>/assets/pedestrians``; ``HAWHEEL_PEDESTRIAN_DATA`` names another directory.
+Scenes: ``eth``, ``hotel``, ``univ``, ``univ_students001``, ``zara1``, ``zara2``. Times
+are used exactly as given (``eth.csv`` has rows off the 0.4 s grid); tracks are
+linearly interpolated in t.
 
-Times are used exactly as given: ``eth.csv`` has rows off the 0.4 s grid (two
-annotation gaps that are not multiples of the frame step), so nothing is snapped;
-tracks are linearly interpolated in t.
-
-Dropping the chair into a scene: ``tracks_in_window`` keeps the samples with
-``t_start <= t <= t_start + duration``, adds the interpolated positions at the two
-window ends for a track that spans them, shifts time so the window starts at 0, and
-maps positions with ``p' = R(rotation) p + offset`` (rotation [rad] about the scene
-origin, then the offset [m]). Tracks with fewer than two samples in the window are
-left out.
+``tracks_in_window`` keeps the samples in ``[t_start, t_start + duration]`` (adding the
+interpolated positions at the window ends), shifts time to start at 0 and maps
+positions by ``p' = R(rotation) p + offset``; tracks with fewer than two samples in the
+window are left out.
 """
 
 from __future__ import annotations

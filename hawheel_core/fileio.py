@@ -3,14 +3,11 @@
 * :func:`read_regular_file` reads a regular file only (a FIFO, a device such as
   ``/dev/zero``, a directory or a socket is refused without blocking), at most
   ``max_bytes``, and never puts the file's content in an error.
-* :func:`atomic_write` replaces a file in one rename: the target is always the old
-  or the new content. It keeps the target's mode (and owner where allowed), writes
-  through a symlink to the file it names (the link stays a link) or refuses a link
-  with ``follow_symlinks=False``, refuses to replace anything but a regular file,
-  and removes stale temporary files of its own naming (``.NAME.PID.RANDOM.hawheel-tmp``)
-  left by a killed writer.
-  :func:`atomic_writer` is the same as a ``with`` block giving a file object (streamed
-  writes: numpy arrays, zip archives, MCAP).
+* :func:`atomic_write` / :func:`atomic_writer` (a ``with`` block giving a file object,
+  for streamed writes) replace a file in one rename: the target is always the old or
+  the new content. They keep its mode (and owner where allowed), write through a
+  symlink (or refuse it with ``follow_symlinks=False``), replace only a regular file and
+  remove stale temporary files of their own naming (``.NAME.PID.RANDOM.hawheel-tmp``).
 * :func:`check_writable` does the same checks before any work starts (the CLI's
   ``--out``), by creating and removing a temporary file where the write will go.
 

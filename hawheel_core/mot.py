@@ -1,20 +1,14 @@
 """Tracking quality against ground truth: CLEAR-MOT and estimation errors per run.
 
-CLEAR-MOT (Bernardin and Stiefelhagen 2008), frame by frame with the match threshold
-``max_dist`` [m]:
-1. a ground-truth person o kept matched to the hypothesis h of the previous frame
-   while both are present and ``|o - h| <= max_dist``;
-2. the remaining people and hypotheses are matched by least total distance
-   (``linear_sum_assignment``) among pairs within ``max_dist``;
-3. a match (o, h) whose h differs from the last hypothesis o was ever matched to is an
-   identity switch; unmatched people are misses (FN), unmatched hypotheses false
-   positives (FP).
-``MOTA = 1 - (FN + FP + IDSW) / GT`` (GT: people present over all frames; None when no
-person was ever present), ``MOTP`` the mean distance of the matches [m]. Position and
-velocity RMSE are over the matches: ``sqrt(mean |p_h - p_o|^2)``, likewise for velocity.
-The ground truth of a run is the people in view at each step: within a unit's range and
-not behind a wall or fixed obstacle (``in_view``); people hidden by other people count
-(the tracker is to coast through that).
+CLEAR-MOT (Bernardin and Stiefelhagen 2008) frame by frame with threshold ``max_dist``
+[m]: a person keeps last frame's hypothesis while both are present and within
+``max_dist``; the rest are matched by least total distance (``linear_sum_assignment``);
+a match to another hypothesis than the person's last is an identity switch; unmatched
+people are misses, unmatched hypotheses false positives. ``MOTA = 1 - (FN + FP + IDSW)
+/ GT`` (None without people), ``MOTP`` the mean match distance; position and velocity
+RMSE over the matches. The ground truth is the people in view at each step (within a
+unit's range, not behind a wall or fixed obstacle: ``in_view``); people hidden by other
+people count (the tracker is to coast through that).
 """
 
 from __future__ import annotations

@@ -1,19 +1,15 @@
 """Unicycle, differential drive and feedback linearisation (thesis 3.1, SPEC 1).
 
-Unicycle: ``x' = v cos(theta)``, ``y' = v sin(theta)``, ``theta' = w``.
-Differential drive: ``v = r (wR + wL) / 2``, ``w = r (wR - wL) / d``.
-Feedback linearisation: ``P = C + eps (cos theta, sin theta)`` moves as
-``P' = T(theta, eps) [v, w]`` with ``T = [[cos, -eps sin], [sin, eps cos]]``,
-``det T = eps``, so ``T^-1 = [[cos, sin], [-sin/eps, cos/eps]]``.
+Unicycle (3.1.1): ``x' = v cos(theta)``, ``y' = v sin(theta)``, ``theta' = w``;
+differential drive: ``v = r (wR + wL) / 2``, ``w = r (wR - wL) / d``.
+Feedback linearisation (3.1.2): ``P = C + eps (cos theta, sin theta)`` moves as
+``P' = T(theta, eps) [v, w]``, ``T = [[cos, -eps sin], [sin, eps cos]]``, ``det T =
+eps``, ``T^-1 = [[cos, sin], [-sin/eps, cos/eps]]``.
 
-Exact integration over a step h with constant (v, w):
-``theta1 = theta0 + w h``; for ``w != 0``
-``x1 = x0 + v/w (sin theta1 - sin theta0)``, ``y1 = y0 - v/w (cos theta1 - cos theta0)``;
-equivalently (and numerically stable through ``w = 0``) the chord form
-``C1 = C0 + v h sinc(w h / 2) (cos, sin)(theta0 + w h / 2)``.
-
-Saturation scales (v, w) by one factor so the curvature is kept (see
-:func:`saturate_command`).
+Exact integration over a step h with constant (v, w), in the chord form that is stable
+through ``w = 0``: ``theta1 = theta0 + w h``, ``C1 = C0 + v h sinc(w h / 2) (cos,
+sin)(theta0 + w h / 2)``. Saturation scales (v, w) by one factor so the curvature is
+kept (:func:`saturate_command`).
 """
 
 from __future__ import annotations

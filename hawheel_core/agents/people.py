@@ -1,19 +1,13 @@
 """The people of the closed loop as plug-ins: each behaviour is a group behind one API.
 
 A :class:`PeopleModel` moves its members one controller step: ``advance(t1, dt,
-chair_xy, chair_vel) -> (pos, vel)`` of its members at ``t1``. :class:`Crowd` holds
-every pedestrian's true state and one group per (behaviour, sees the chair):
-
-- ``constant``: straight line at the start velocity; a wall stops the centre one body
-  radius before it and the rest of the step slides along the wall (the velocity is
-  the displacement over the step, so the person walks on along the wall);
-- ``social_force``: ``SocialForceCrowd`` (pysocialforce) at dt = tau;
-- ``orca``: ``OrcaCrowd`` (RVO2) at dt = tau;
-- ``replay``: linear interpolation of the recorded track, NaN outside it.
-
-Reactive people see the chair (it is one more agent in their model) unless their
-``sees_chair`` is false. A reactive person without a goal keeps walking along their
-start velocity (goal 100 s ahead); ``v_pref`` None takes the model's default.
+chair_xy, chair_vel) -> (pos, vel)``. :class:`Crowd` holds every pedestrian's true
+state and one group per (behaviour, sees the chair): ``constant`` (thesis 3.2.1's
+constant velocity; at a wall the centre stops one body radius before it and slides
+along it), ``social_force`` (pysocialforce), ``orca`` (RVO2), ``replay`` (the recorded
+track interpolated, NaN outside it). Reactive people see the chair (one more agent in
+their model) unless ``sees_chair`` is false; one without a goal keeps walking along its
+start velocity; ``v_pref`` None takes the model's default.
 """
 
 from __future__ import annotations

@@ -1,20 +1,15 @@
 """Final pose control and waypoints (thesis 4.6, SPEC 3).
 
-The MPC regulates point P; the goals are given for the odometric centre C. So that
-C (not P) reaches a goal g, the P reference is moved ahead of it along the approach
-direction: ``P_ref = g + eps (cos phi, sin phi)`` with ``phi = atan2(g - C)`` (the
-direction that keeps the heading unchanged on the way in) farther than ``2 eps``
-from the goal; within ``eps`` the current heading (``phi = theta``), where ``atan2``
-turns erratic and where ``P - P_ref = C - g`` exactly; in between the angle is
-blended linearly in the distance, so the reference never jumps (a jump of up to
-``eps |e^(i phi) - e^(i theta)|`` would make the acceleration-limited plan overshoot).
+The MPC regulates P, the goals are for C: the P reference is ``g + eps (cos phi, sin
+phi)`` with phi the approach direction ``atan2(g - C)`` farther than ``2 eps`` from the
+goal, the current heading within ``eps`` (where ``P - P_ref = C - g`` exactly), blended
+linearly in between so that the reference never jumps.
 
-Waypoints ``(x, y, heading)`` (heading NaN = free): an intermediate waypoint is
-reached within ``switch_radius`` of C, the last within ``goal_tolerance`` (and at a
-speed of at most ``dv_max``, so stopping is within ``a_max``). Then, if the last
-waypoint has a heading, the chair turns on the spot with the saturated
-proportional law ``w = sat(k_theta wrap(theta_ref - theta), w_max)`` until
-``|wrap(theta_ref - theta)| <= heading_tolerance``.
+Waypoints ``(x, y, heading)`` (NaN = free): an intermediate one is reached within
+``switch_radius`` of C, the last within ``goal_tolerance`` at a speed of at most
+``dv_max``. Then, if it has a heading, the chair turns on the spot with
+``w = sat(k_theta wrap(theta_ref - theta), w_max)`` until within
+``heading_tolerance``.
 """
 
 from __future__ import annotations

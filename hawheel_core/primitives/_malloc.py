@@ -1,20 +1,14 @@
 """Return freed big arrays to the system at once (glibc ``mallopt``), for planning.
 
-glibc serves an allocation of at least ``M_MMAP_THRESHOLD`` bytes (128 KiB at start)
-with its own ``mmap`` and unmaps it when freed. But when such a block is freed, glibc
-raises the threshold to that block's size (up to 32 MiB): later arrays of a few MiB then
-come from the heap, which only shrinks from its top, so the temporaries of building the
-database, the edge model and the bounds stay in the process's RSS after they are freed
-(~10 MB of a plan on 6.2a). Setting the threshold (and the heap trim threshold) once
-turns that adjustment off: every array of 128 KiB or more is mapped and unmapped on its
-own. The planner's hot loops allocate no such arrays, so speed is unchanged.
-
-Threads (the swept-cell build's two workers) also get malloc arenas of their own, whose
-freed small blocks stay resident after the threads are done (~15 MB after a fresh
-build): ``trim()`` (``malloc_trim``) hands the free pages of every arena back once the
-build is over.
-
-Process-wide and idempotent; a no-op where ``mallopt`` is missing (not glibc).
+glibc raises its mmap threshold to the size of each big block freed (up to 32 MiB), so
+later arrays of a few MiB come from the heap, which only shrinks from its top: the
+temporaries of building the database, the edge model and the bounds would stay in the
+process's RSS. Setting the threshold (and the heap trim threshold) once turns that
+off: every array of 128 KiB or more is mapped and unmapped on its own (the planner's
+hot loops allocate none, so speed is unchanged). ``trim()`` (``malloc_trim``) hands the
+free pages of the build threads' arenas back once the build is over. Process-wide and
+idempotent; a no-op where ``mallopt`` is missing (not glibc). Figures:
+``docs/performance.md``.
 """
 
 from __future__ import annotations

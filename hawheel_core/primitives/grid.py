@@ -1,20 +1,15 @@
-"""Grid profiles, pair keys and the lattice symmetry group (SPEC 5).
+"""Grid profiles, pair keys and the lattice symmetry group (SPEC 5, thesis 5.4.1).
 
-A *pair* is (hs, vs, dx, dy, he, ve): start heading / speed index, end offset in
-lattice cells, end heading / speed index. Its integer key is the mixed-radix number
-``((((hs S + vs) W + dx + E) W + dy + E) H + he) S + ve`` with W = 2E + 1, so sorting
-by key groups pairs by start state (what the planner queries) and makes neighbouring
-end states adjacent (what continuation warm starts use).
+A pair is (hs, vs, dx, dy, he, ve): start heading / speed index, end offset in lattice
+cells, end heading / speed index. Its key is the mixed-radix number
+``((((hs S + vs) W + dx + E) W + dy + E) H + he) S + ve`` with W = 2E + 1, so sorting by
+key groups pairs by start state and makes neighbouring end states adjacent.
 
-Symmetry element ``sym`` in 0..7 (as in ``types.PrimitiveTable``): mirror about the
-x axis when sym >= 4 (``(x, y, th) -> (x, -y, -th)``), then rotation by
-``r = sym % 4`` quarter turns. A quarter turn maps heading index h to h + H/4 and
-(dx, dy) to (-dy, dx); it is a symmetry of the grid only when 4 divides H (a half
-turn needs 2 | H). The mirror maps h to -h mod H. Positions stay on the integer
-lattice, headings map by index: the transformed primitive is exact.
-
-The *representative* of a pair is the image with the smallest key over the group;
-only representatives are solved.
+Symmetry element ``sym`` in 0..7: mirror about the x axis when sym >= 4 (``(x, y, th)
+-> (x, -y, -th)``, h -> -h mod H), then ``sym % 4`` quarter turns (h -> h + H/4,
+(dx, dy) -> (-dy, dx); a symmetry only when 4 divides H). Positions stay on the integer
+lattice, so the transformed primitive is exact. The representative of a pair is the
+image with the smallest key; only representatives are solved.
 """
 
 from __future__ import annotations

@@ -1,19 +1,13 @@
 """The planner's state lattice: positions x speeds x headings as one flat int index.
 
-Lattice positions are the multiples of ``grid.cell`` inside the map bounds:
-``X_i = x0 + i cell`` (i = 0..nx-1), ``Y_j = y0 + j cell`` (j = 0..ny-1). The
-position grid is padded by ``pad`` (= the database extent) on every side so that
-a primitive's start or end position, shifted from any in-bounds position, is
-still a valid index (padded positions are never free and never in a tree).
-
-Flat indices:
-``pos = (j + pad) * px + (i + pad)``, ``state = pos * (H S) + h S + v``,
-so a primitive from (hs, vs) by (dx, dy) to (he, ve) moves a state index by the
-constant ``(dy px + dx) H S + (he S + ve) - (hs S + vs)``.
-
-Free states: the oriented footprint at rest at the state's pose touches no
-occupied cell of the binary layer (cells whose square meets the footprint,
-conservatively: centres within the footprint grown by half a cell diagonal).
+Positions are the multiples of ``grid.cell`` inside the map bounds (``X_i = x0 + i
+cell``, ``Y_j = y0 + j cell``), padded by ``pad`` (the database extent) so that a
+primitive shifted from any in-bounds position still has a valid index (padded positions
+are never free). Flat indices: ``pos = (j + pad) px + (i + pad)``, ``state = pos (H S)
++ h S + v``, so a primitive from (hs, vs) by (dx, dy) to (he, ve) moves a state index by
+the constant ``(dy px + dx) H S + (he S + ve) - (hs S + vs)`` (thesis 5.4.1's lattice).
+A state is free when the oriented footprint at rest at its pose touches no occupied
+cell (conservatively: centres within the footprint grown by half a cell diagonal).
 """
 
 from __future__ import annotations
