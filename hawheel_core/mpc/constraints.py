@@ -1,77 +1,17 @@
 """Half-plane position constraints and speed rows of the MPC (thesis 4.4, SPEC 3).
 
-All obstacles (pedestrians, fixed obstacles, walls) are convex polygons held in S
-slots; everything below is vectorised over (slot, step, vertex) with numpy.
-
-**Polygons.** A slot is a centre ``c(i)`` (S, N+1, 2) per predicted step (pedestrians
-at constant velocity, fixed obstacles and walls still) and vertex offsets ``o``
-(S, V, 2) counter-clockwise; shorter polygons are padded by repeating their last
-vertex (the padding edges have zero length and are ignored). Edge e runs from
-``o_e`` to ``o_{e+1}``, outward unit normal ``n_e``, line ``n_e' x = n_e' (c + o_e)``.
-Pedestrian boxes use ``pedestrian.box_phi0`` (velocity-aligned, robot-facing when
-slower than ``v_still``); a fixed obstacle faces the robot.
-
-**Walls.** A convex wall polygon (a thin rectangle or a segment in practice) is used
-as it is; a non-convex one is split into triangles (ear clipping), since its hull
-would fill its concave corners. A piece's "centre" is its vertex mean. The edge
-choice below then yields the face towards the robot for a long thin wall (the two
-long faces are the only lines that separate a robot beside the wall from its
-centre line; the end faces join in only beyond the wall's ends). Walls always keep
-their edge (no activation test): a wall is not an agent, and the "safe approach"
-end-point line would let a plan slide into the middle of a long wall. Only walls
-within ``wall_range`` of P, at most ``max_walls`` (nearest first), enter the QP.
-
-**Edge choice** (maximum violated constraint with the disambiguation of thesis fig.
-4.6). The robot position at step i is P predicted by the previous solution,
-shifted one step and re-anchored at the measured P: ``r(i) = xi(0) + tau
-sum_{t<i} u_prev(t+1)``. Signed distance of r to edge line e: ``d_e = n_e' r -
-n_e' (c + o_e)``. The separating edges are those with ``d_e > 0``; the farthest of
-them is ``argmax_e d_e`` (this is also the most violated constraint). If no edge
-separates (``max d_e <= 0``, the robot is inside the polygon) the nearest face is
-chosen and the row demands leaving through it (flagged ``inside``).
-
-**Activation** (thesis eq. 4.7). With ``v1 = P1 - r``, ``v2 = P2 - r`` to the edge's
-end points and ``vR = v_robot - v_obs`` solve ``vR = a1 v1 + a2 v2`` by Cramer:
-``det = v1 x v2``, ``a1 = (vR x v2) / det``, ``a2 = (v1 x vR) / det``. ``a1 > 0 and
-a2 > 0`` (vR inside the collision cone) or a singular ``det`` is a dangerous
-approach and keeps the edge; otherwise the row is the line through the nearest end
-point ``Pm`` normal to ``Pm - r``: ``h = (Pm - r) / |Pm - r|``, ``l = h' Pm``.
-
-**Footprint mode** (``mpc.footprint: rectangle``, beyond the thesis; the controller
-passes the chair's extent). The cone test uses the end points moved out from the
-polygon's centre by ``cone_inflation`` (half the chair's length, 0.525 m): a chair
-heading straight for an oncoming box's vertex has vR on the boundary of P's cone, and
-the "safe" end-point line normal to ``Pm - r`` is then a front wall that moves at the
-pedestrian's speed (measured in 6.1.5b: the chair backed off instead of stepping
-aside); the chair's cone keeps the face, along which P can step aside. The edge choice
-of activated slots sees r moved by ``pass_bias`` (half the chair's width, 0.33 m) to
-the right of its line of sight to the obstacle: near a tie between two faces (head-on
-at a vertex) the right-hand face wins at every step and solve, instead of the side
-flipping with centimetres of noise; a robot clearly on one side keeps its side. The
-end-point line of a safe approach keeps its normal ``h`` but passes through the
-polygon's nearest point along it, ``l = h' c + min_v h' o_v`` (the thesis's line
-through Pm separates P from Pm only; a footprint on its side could still reach the
-polygon). A wall's row is the line through the polygon's point q nearest to r, normal
-to ``q - r`` (``nearest_walls``): the face line beside a face, and at a corner a line
-that turns with r, so P slides round the end of a wall; the farthest face of the
-thesis's rule holds P at a corner when the goal lies round it (measured: 6.2d stuck
-0.33 m from a waypoint below a door jamb, 6.1.1 with 11 violation steps at the end of
-wall B; with the nearest point, goal reached and 0 violations). The rows then move in
-by the footprint's support (``mpc.footprint``).
-
-**Orientation.** Every half-plane ``h' x <= l`` is flipped if needed so that the
-robot position of its step satisfies it (the robot position the MPC knows for that
-step; at i = 0 the current position). Edges are built as ``h = -n_e`` which already
-satisfies this; the flip is kept as the general rule. Rows are unit-normalised, so
-``l - h' x`` is a distance [m] and ``dl = dl_sl |h| = dl_sl``.
-
-**Speed** (thesis 4.4.2). ``polygon`` mode: the regular n-gon inscribed in the disc
-``|u| <= v_max`` (face normals at ``2 pi k / n``, apothem ``v_max cos(pi/n)``), one
-two-sided row per pair of parallel faces (n even). ``thesis`` mode: if the previous
-velocity ``ub`` at that step is fast (``|ub| > dv_max``) the linearised bound
-``0 <= ub' u / |ub| <= v_max``, else the per-axis box ``|u_x|, |u_y| <= v_max``.
-The last step is bounded by ``dv_max`` instead of ``v_max`` when the terminal bound
-is active (the plan ends at rest).
+Obstacles (pedestrians, fixed obstacles, walls; non-convex walls split into
+triangles) are convex polygons in S slots, vectorised over (slot, step, vertex).
+Edge choice (4.4.1, maximum constraint violation with the disambiguation of fig. 4.6):
+for P's position ``r(i)`` predicted from the shifted previous solution, the farthest
+separating edge, or the nearest face (``inside``) when r is in the polygon.
+Activation (eq. 4.7): the relative velocity inside the collision cone of the edge's end
+points keeps the edge, else the line through the nearest end point. Footprint mode
+(``mpc.footprint: rectangle``) inflates the cone, biases ties to the right-hand face
+and gives walls the line through their point nearest to r; rows then move in by the
+footprint support (``mpc.footprint``). Rows ``h' x <= l`` are unit-normalised and hold
+r. Speed rows (4.4.2): the inscribed regular polygon of ``|u| <= v_max`` or the thesis's
+linearised / per-axis bounds. Details: ``docs/internals.md`` (Position and speed rows).
 """
 
 from __future__ import annotations

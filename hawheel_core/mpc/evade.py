@@ -1,35 +1,18 @@
 """Evasion when no QP candidate keeps clear: sampled motions checked with the whole
 footprint against the people's predicted bodies (issue 15, beyond the thesis).
 
-The QP's rows are a convex inner approximation linearised about the previous plan; in a
-dense crowd of walkers who ignore the chair they can leave no feasible plan although a
-way out exists (a sidestep out of a walker's path, a stop, a turn away). Then the
-executed plan is chosen here, on the true non-convex free space of the prediction.
-
-**Samples.** Target velocities of P: ``n_dir`` directions at two speeds (the speed
-polygon's inscribed radius and half of it), stand still, and the QP's own plan (its
-inputs as per-step targets). Each is reached as the QP allows, every axis of P's
-velocity moving by at most ``dv_max`` per step, ``|u| <= v_max``, and executed as the
-loop does: ``(v, w) = T(theta)^-1 u``, ``v >= -reverse_speed``, scaled by one factor to
-``|w| <= w_max`` and the wheel limits (``vehicle.saturate_command``), the chair moving
-on the exact arc (``vehicle.integrate_unicycle``).
-
-**Check.** At every step k the clearance between the footprint and each person's body
-disc (``BODY_RADIUS_M``, the person at constant velocity; :func:`clearance` can grow it
-by ``growth k tau``, the evasion does not: a grown body made 6.1.5b's corridor look
-blocked and the chair turned into the walker) and the wall edges' points (sampled every
-``WALL_STEP_M``). A sample's *time to contact* ``k_c`` is the first step whose
-clearance is below ``margin`` (N + 1 if none). Walls are certain, a person's path a
-prediction: samples that touch a wall are only taken when all do.
-
-**Choice** (:func:`rank`): the QP's plan while it keeps clear for ``mpc.evade_near``
-(farther contacts are the next QPs' to solve); else the longest time to contact; among
-the samples that keep clear over the whole horizon the least ``|P(N) - ref|^2`` plus
-the personal-space cost ``proxemic_weight sum max(0, INTIMATE_M - gap)^2``; among
-samples that all touch, at the same time to contact the slowest chair at contact (to
-the cm/s: struck, not at fault), then the least overlap ``sum_k max(margin -
-clearance_k, 0)``, the QP's plan unless a sample is slower at contact by ``FAULT_DV``.
-The previous step's choice wins within ``HOLD``.
+The QP's rows (thesis 4.4) are a convex inner approximation about the previous plan;
+in a dense crowd they can leave no feasible plan although a way out exists. Then the
+executed plan is chosen among sampled P-velocity targets (``n_dir`` directions at two
+speeds, standing still, the QP's own plan), each reached within ``dv_max`` per axis and
+step and executed as the loop does (``T(theta)^-1``, ``vehicle.saturate_command``,
+exact arcs). Check: the clearance of the footprint to each person's body disc at
+constant velocity and to the walls' sampled points; a sample's time to contact is its
+first step below ``margin``; wall-touching samples only when all touch. Choice
+(:func:`rank`): the QP's plan while it keeps clear for ``mpc.evade_near``; else the
+longest time to contact, then reference and personal-space cost, or the slowest chair
+at contact and the least overlap; the previous choice wins within ``HOLD``. Rules in
+full: ``docs/internals.md`` (Evasion).
 """
 
 from __future__ import annotations

@@ -1,21 +1,14 @@
 """Which people enter the MPC's QP: reach sets over the horizon (issue 15).
 
-Over the horizon ``T = N tau`` the chair's centre C moves at most ``v_max t`` (P's
-speed bound holds C's speed too: ``|u|^2 = v^2 + (eps w)^2``), so its swept footprint
-lies in the disc ``|x - C0| <= rho + v_max t`` (``rho`` the footprint's circumradius
-about C). A person predicted at constant velocity ``p + v t`` with a body of radius
-``r`` growing by ``g t`` (``mpc.ped_growth``) can reach that footprint at time t only if
-
-    |d + v t| <= a + b t,   d = p - C0,  a = rho + r,  b = v_max + g.
-
-Both sides are non-negative, so this is ``f(t) = |d + v t|^2 - (a + b t)^2 <= 0`` with
-the quadratic ``f(t) = A t^2 + 2 B t + C``, ``A = |v|^2 - b^2``, ``B = d'v - a b``,
-``C = |d|^2 - a^2``. Its least value on [0, T] is at an end or, for ``A > 0``, at the
-vertex ``-B / A``; the earliest reach time is 0 if ``C <= 0``, else the smallest root in
-[0, T] (:func:`reach_times`, exact; infinity when f stays positive). A person who
-cannot reach the disc cannot reach the swept footprint either, so the filter never
-drops anyone whose predicted body meets the footprint of any motion the chair can make
-within the horizon. The QP keeps at most ``max_people`` of them, earliest reach first.
+Over ``T = N tau`` the chair's swept footprint stays in ``|x - C0| <= rho + v_max t``
+(P's speed bound holds C's: ``|u|^2 = v^2 + (eps w)^2``; ``rho`` the footprint's
+circumradius). A person at constant velocity ``p + v t`` (thesis 3.2.1) with a body of
+radius ``r`` growing by ``g t`` can reach it at t only if ``|d + v t| <= a + b t``
+(``d = p - C0``, ``a = rho + r``, ``b = v_max + g``), i.e. ``A t^2 + 2 B t + C <= 0``
+with ``A = |v|^2 - b^2``, ``B = d'v - a b``, ``C = |d|^2 - a^2``. :func:`reach_times`
+gives the earliest such t exactly (0 if ``C <= 0``, infinity if never). Nobody whose
+predicted body meets the footprint of any motion the chair can make within the horizon
+is dropped; the QP keeps at most ``max_people``, earliest reach first.
 """
 
 from __future__ import annotations

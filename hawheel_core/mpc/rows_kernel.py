@@ -1,33 +1,16 @@
 """Compiled position rows of one MPC step (numba; the fast path of ``footprint: rectangle``).
 
-One call does, per active slot s and horizon step i, what ``constraints.halfplanes``,
-``rows.footprint_rows`` (``footprint.predicted_headings``, ``heading_intervals``,
-``support``, ``constraints.tighten``) and ``problem.QpStructure.set_position_rows`` do
-with ~150 small numpy calls; the maths is in those functions' docstrings and is not
-repeated here. In short, for step i with robot position r(i) and velocity vR(i):
+One call does, per active slot and horizon step, what ``constraints.halfplanes``,
+``rows.footprint_rows`` and ``problem.QpStructure.set_position_rows`` do with ~150 small
+numpy calls (thesis 4.4.1's edge choice and activation, the footprint support, the
+tightening, the QP values ``tau h`` on u, ``-dl_soft`` on s_pos, ``-1`` on e and the
+bound); the maths is in those functions' docstrings. The loops repeat numpy's own
+arithmetic element by element (its complex product and modulus, OpenBLAS's gemv dot
+products, the C library's ``cos``/``sin``), so the QP inputs equal the numpy path's
+to the bit on this machine (``tests/mpc/test_rows_kernel.py``); without FMA the two
+differ by rounding only.
 
-* edge e = argmax_e (n_e' dc - n_e' o_e) over the polygon's edges (dc = r - c moved by
-  the pass bias to the right of the line of sight), ``inside`` if that maximum <= 0;
-  row ``-n_e' x <= -n_e' (c + o_e)``;
-* collision-cone test on the (inflated) end points by Cramer's rule; a safe approach
-  gets the line normal to the nearest end point, moved to the polygon's support;
-  a wall gets the line through its point nearest to r; each row is oriented to hold r;
-* footprint support sigma (the largest of ``Re(conj(h) e^{i phi} f_c)`` over the
-  predicted heading interval, or the corner radius when the interval passes its peak),
-  walls at least ``wall_margin``; walls move in by sigma capped at P's step-0
-  clearance, pedestrians by ``min(sigma, clearance + a_max (k tau)^2 / 2)``;
-* QP values: ``tau h`` on u(t < i), ``-dl_soft`` on s_pos, ``-1`` on e and the bound
-  ``l - dl_soft - h' xi(0)``, unused slots zero with an infinite bound.
-
-**Bit-identical to numpy.** The loops repeat numpy's own arithmetic element by element,
-so the QP inputs equal the numpy path's to the bit on this machine (tested on recorded
-loop steps, ``tests/mpc/test_rows_kernel.py``): a complex product is numpy's SIMD form
-``(fma(a_r, b_r, -a_i b_i), fma(a_r, b_i, a_i b_r))`` (first operand's real part
-fused), a complex modulus ``max(|re|, |im|) sqrt(fma(t, t, 1))`` with ``t = min / max``,
-a complex divided by a real Smith's ``(a_r + a_i 0) (1 / b)``, the 2-vector dot
-products of OpenBLAS's gemv ``fma(h_x, x_0, h_y x_1)``, ``e^{i phi} = (cos phi,
-sin phi)`` from the C library as numpy's ``exp``. Where numpy evaluates without FMA
-(a CPU without it), the two paths differ by rounding only (<= 1e-15 m on the rows).
+The arithmetic matched: ``docs/internals.md`` (Compiled position rows).
 """
 
 from __future__ import annotations

@@ -1,39 +1,18 @@
 """A certified bound behind the oracle's "infeasible" (issue 22): a reachable set on a grid
 that over-approximates every chair with our footprint and limits.
 
-Premise (what "any chair" means): the benchmark's loop judges the chair at the step
-instants t_k = k tau (goal: C within ``goal_radius`` at a step k <= n - 1, n =
-round(T / tau)) and its contacts at the sub-step instants; the chair's footprint is the
-L x W rectangle centred ``offset`` ahead of C, its speed |v| <= ``v_max`` (P's speed
-sqrt(v^2 + eps^2 w^2) <= v_max implies it) and |w| <= ``w_max``.
+Premise: the loop judges the goal at the step instants and contacts at the sub-step
+instants; the footprint is the L x W rectangle ``offset`` ahead of C, ``|v| <= v_max``,
+``|w| <= w_max``. Relaxation (each step only enlarges the set): only the footprint's
+inscribed disc must stay clear, moving holonomically at ``v_max + |offset| w_max``;
+people as the loop places them at the sub-steps, walls, no static discs; R_k, the cells
+the disc centre may occupy at t_k, from sub-step dilations rounded outward intersected
+with the free cells rounded inward (and coarser dilations from earlier steps, so the
+rounding does not compound); outside the grid nothing is an obstacle. If no R_k with
+k <= n - 1 meets the goal cells, no chair within the premise reaches the goal in time:
+certified infeasible; else the first such k is a lower bound ``k tau`` on any arrival.
 
-Relaxation (each item makes the set larger, never smaller):
-
-1. Only the footprint's inscribed disc (radius min(L, W) / 2, centred at F = C +
-   offset e(theta)) must stay clear: every contact-free footprint pose contains it. F
-   moves at |dF/dt| <= ``v_max + |offset| w_max``; heading, acceleration and turn limits
-   are dropped (a holonomic disc).
-2. Contacts at the loop's sub-step instants t = (k - 1 + s / S) tau, people as the
-   loop places them there (interpolated, present at steps k - 1 and k), and walls;
-   static obstacle discs are ignored.
-3. R_k, the cells F may occupy at t_k, is R_0 = {cell of F_0} and, through the
-   sub-step sets Q_s (Q_0 = R_{k-1}, ``Q_s = Free_s n D(Q_{s-1}, v h)``),
-   ``R_k = Q_S  n  D(R_{k-m}, m v tau) (m = 1 and the scales)  n  D(R_0, k v tau)``,
-   with D the dilation rounded outward (a cell is in D(A, r) when some
-   point of it lies within r of some point of a cell of A: the 3 x 3 dilation, then
-   centre distances <= r) and Free_s rounded inward (a cell leaves only when it lies
-   wholly inside one person's disc of radius r_in + body_r, all four corners, or wholly
-   within r_in of a wall polygon, its centre at least r_in + g / sqrt 2 deep). Each term
-   contains every F the premise allows, so the intersection does; the coarse terms keep
-   the outward rounding from compounding step after step.
-4. Outside the grid (the bounding box of start and goal widened by ``margin``) nothing
-   is an obstacle: the grid's outer ring (at least v tau wide, so no trajectory jumps
-   it) is never removed, and once R reaches it the whole ring stays in R from then on.
-   The goal counts at the step instants only, as in the loop.
-
-If no R_k with k <= n - 1 meets the goal cells (within goal_radius + |offset| of the
-goal), no chair within the premise reaches the goal in time: **certified infeasible**.
-Otherwise the first such k gives a certified lower bound k tau on any chair's arrival.
+The construction in full: ``docs/internals.md`` (Oracle certificate).
 """
 
 from __future__ import annotations

@@ -1,27 +1,15 @@
 """Compiled space-time A* of the oracle (issue 22) and its contact test.
 
-The chair moves as the benchmark's loop moves it: per control step k (period tau) a
-constant command (v_k, w_k), integrated exactly in ``substeps`` sub-steps
-(``vehicle.integrate_unicycle``'s chord form); contacts are decided at every sub-step
-against the people interpolated linearly over the step and the walls, as
-``bench/episode.py`` decides them (footprint rectangle against body discs, separating
-axes against convex wall polygons), with a signed ``margin`` [m] added to the body
-radius and to the footprint's half-sizes (> 0 conservative, < 0 relaxed). The
-conservative check (``sweep``) also covers the time between its instants
-(:func:`step_free`), so its trajectories touch no one at any instant.
-
-Search state: exact (x, y, theta) of C, speed index i (v = i dv) and depth k (t = k tau).
-A successor changes i by one of ``dvi`` and takes a turn rate from ``omegas``; P's speed
-``sqrt(v^2 + eps^2 w^2)`` is kept <= ``vp_max``. States are pruned to the first one
-reaching a cell (x, y, theta, i, k) of size ``cell`` x ``cell`` x 2 pi / ``n_theta`` (the
-hybrid-A* resolution). Cost = arrival time; the heuristic is the time to cover the
-distance to the goal disc from speed |v| at acceleration ``a_h`` up to ``v_h``
-(admissible: it ignores heading and people). Expansion is in f order, so the first goal
-state popped is the fastest of the lattice.
-
-Kernels take three named tuples: :class:`Bodies` (the scene, per episode),
-:class:`Chair` (footprint and loop timing) and :class:`Lattice` (the search's
-resolution and limits).
+The chair moves as the benchmark's loop moves it (a constant (v, w) per step, exact
+chord integration in ``substeps`` sub-steps, thesis 3.1.1) and contacts are decided at
+every sub-step as ``bench/episode.py`` decides them, with a signed ``margin`` on the
+bodies and the footprint; the conservative check (``sweep``) also covers the time in
+between (:func:`step_free`). State: exact (x, y, theta) of C, speed index and depth;
+successors change the speed by one of ``dvi`` and turn at one of ``omegas`` with P's
+speed <= ``vp_max``; pruned to the first state per hybrid-A* cell. Cost = arrival time,
+heuristic = the time to the goal disc at acceleration ``a_h`` up to ``v_h``
+(admissible), so the first goal state popped is the lattice's fastest. Kernels take
+three named tuples: :class:`Bodies`, :class:`Chair` and :class:`Lattice`.
 """
 
 from __future__ import annotations

@@ -1,23 +1,15 @@
 """The oracle's searches and their verdict (issue 22; docs/benchmark.md *Oracle*).
 
-1. **Witness** (:data:`CONSERVATIVE`): A* over the chair's own limits -- P's speed
-   ``sqrt(v^2 + eps^2 w^2) <= v_max``, forward speed changing by at most ``a_max tau``
-   per step (``a_max``), ``|w| <= w_max`` -- with the loop's own integration and contact
-   instants and a 1 um contact margin. A trajectory it finds is a command sequence the
-   closed loop replays without contact: the seed is **solved**, in the lattice's fastest
-   time. When A* spends its node budget first (dense crowds), weighted A* (f = g + 3 h)
-   on the same lattice looks for any solution: found, the seed is solved (not proven
-   fastest: ``Verdict.optimal`` False, ``lower_bound_s`` the least time A* had not ruled
-   out).
-2. **Certificate** (:mod:`~hawheel_core.oracle.certificate`, on every seed): a reachable
-   set over-approximating every chair with our footprint and limits. When it never meets
-   the goal in time the seed is **infeasible**, a proof; otherwise its first goal step
-   is a certified lower bound on any chair's arrival.
-3. Neither (no witness, no proof): **unknown**, the gap the bound leaves open.
-
-The certificate runs first (a proof makes the searches pointless); a witness arriving
-before the certified lower bound is a contradiction (one of the two is wrong):
-:func:`solve` raises instead of reporting either.
+1. Witness (:data:`CONSERVATIVE`): A* over the chair's own limits (P's speed <=
+   ``v_max``, ``a_max tau`` per step, ``|w| <= w_max``) with the loop's integration and
+   contact instants and a 1 um margin: a trajectory found replays without contact, the
+   seed is solved in the lattice's fastest time; when A* spends its node budget,
+   weighted A* (f = g + 3 h) looks for any solution (``Verdict.optimal`` False).
+2. Certificate (:mod:`~hawheel_core.oracle.certificate`, every seed): when the
+   over-approximating reachable set never meets the goal in time, the seed is
+   infeasible (a proof); otherwise it gives a lower bound on any chair's arrival.
+3. Neither: unknown. The certificate runs first; a witness arriving before the
+   certified bound is a contradiction and :func:`solve` raises.
 """
 
 from __future__ import annotations
