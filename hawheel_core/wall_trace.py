@@ -1,30 +1,16 @@
-"""Occupancy grid -> wall polygons, once, at the scenario edge (issue 16).
+"""Occupancy grid -> wall polygons, once, at the scenario edge (issue 16; thesis 3.3's walls).
 
-Steps (:func:`trace_grid`):
+:func:`trace_grid`: 1. contour: marching squares (``contourpy``) on the cell centres at
+``LEVEL = 0.49``, filled with holes, so a one-cell wall stays one cell thick and a free
+pocket a hole (saddles join, conservatively); 2. simplify: topology-preserving
+Douglas-Peucker (``shapely.simplify``) at ``SIMPLIFY_CELLS``; 3. convex pieces: GEOS's
+constrained Delaunay triangulation, triangles the loop (MPC rows, lidar, collision,
+rendering) takes as ordinary walls. Error bound: every traced point lies within
+``TOLERANCE_CELLS`` (0.5) cell of a non-free cell, every non-free centre is inside,
+every free one outside. :func:`traced_walls` caches the result by content under
+``$HAWHEEL_CACHE/walls``.
 
-1. **Contour**: marching squares (``contourpy``, matplotlib's contouring engine) on the
-   cell-centre values ``1`` (non-free) / ``0`` (free) at the level ``LEVEL = 0.49``,
-   filled, with holes (``FillType.OuterOffset``). Between a non-free and a free centre the
-   contour lies on the cell edge (0.51 cells from the non-free centre), so a one-cell
-   wall stays one cell thick and a free pocket stays a hole; at a corner it cuts the
-   cell corner, at most ``sqrt(2)/4`` cell off the cell's boundary. A saddle (two
-   diagonal non-free cells) joins them (centre value 0.5 > LEVEL): conservative. The
-   grid is padded with one free cell, so every contour closes.
-2. **Simplify**: Douglas-Peucker that keeps the topology (``shapely.simplify`` with
-   ``preserve_topology``, GEOS) at ``SIMPLIFY_CELLS`` cell: drops the collinear vertices
-   marching squares puts on every cell edge.
-3. **Convex pieces**: GEOS's constrained Delaunay triangulation of every polygon with
-   its holes (``shapely.constrained_delaunay_triangles``): triangles, the walls the rest
-   of the loop (MPC rows, lidar, collision, rendering) takes as ordinary wall polygons
-   (convex, so the MPC uses each as it is; edges two triangles share are inside the walls
-   and :func:`hawheel_core.lidar.walls_to_segments` drops them).
-
-Error bound: every point of the traced walls lies within ``TOLERANCE_CELLS`` (0.5) cell
-of a non-free cell and every point of a non-free cell farther than that from a free
-cell is inside them; every non-free cell centre is inside, every free one outside.
-
-:func:`traced_walls` caches the result by content (grid bytes, origin, resolution and
-the constants above) under ``$HAWHEEL_CACHE/walls`` (default ``~/.cache/hawheel``).
+Details: ``docs/internals.md`` (Wall tracing).
 """
 
 from __future__ import annotations

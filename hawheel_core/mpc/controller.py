@@ -1,77 +1,18 @@
 """The MPC local planner as the simulator calls it (thesis ch. 4, SPEC 3).
 
-One step (:func:`controller_step`): waypoint logic and final pose control
-(``mpc.pose``), P and its moved reference, the robot's predicted positions from the
-previous solution (shifted, re-anchored at the measured P), obstacle slots
-(pedestrians at constant velocity, fixed obstacles, the nearest walls), half-planes
-(``mpc.constraints``), the QP values (``mpc.problem``), a warm solve
-(``mpc.solver``), then ``(v, w) = T(theta, eps)^-1 u(0)`` (or, with
-``midpoint=True``, T at the mid-step heading: :func:`command_from_u`).
-
-**Always a command.** The position rows carry the thesis's soft tightening slack and
-a last-resort exact-penalty slack ``e_j >= 0`` per obstacle, weighted linearly by
-``w1 = l1_weight`` in the cost. Exactness: the penalised problem is
-``min J(U) + w1 sum_j e_j`` s.t. ``g_ij(U) <= e_j``; its KKT conditions for ``e_j``
-read ``w1 = sum_i lambda_ij + mu_j`` with ``mu_j >= 0`` the multiplier of
-``e_j >= 0``. If the thesis problem (``e = 0``) is feasible with multipliers
-``lambda*`` and ``w1 > max_j sum_i lambda*_ij``, its solution with ``e = 0`` (and
-``mu_j = w1 - sum_i lambda*_ij > 0``) satisfies these KKT conditions, and by
-convexity it is the optimum, so ``e = 0``. A bound on the multipliers: for any
-strictly feasible point ``U0`` with margin ``delta`` [m] on the rows of obstacle j,
-``sum_i lambda*_ij <= (J(U0) - J*) / delta``. The rows are unit-normalised (so
-``lambda`` is in cost units per metre); the tightening slack alone caps
-``sum_i lambda_ij = 2 s_p s_pos_j / dl <= 4e4`` while ``s_pos_j < 1``; and a
-horizon's cost difference is O(1e3) for a room-sized error, so ``w1 = 1e5`` leaves
-one to two orders of magnitude (tested: ``e = 0`` whenever the problem without
-``e`` is feasible). A positive ``e`` is reported as status ``violation``. A solver
-failure or time-out never raises: the command brakes, ``|u|`` shrinking by at most
-``dv_max`` per step (within ``a_max``), status ``failed``.
-
-**Footprint** (``footprint: rectangle``, the default; beyond the thesis): every
-position row keeps the chair's rectangle, not only P, on its side: its limit moves in
-by the footprint's support at the heading predicted for that step, swept over the
-neighbouring steps, step 1 over every reachable turn (``mpc.footprint``; walls by at
-least ``wall_margin``); the soft tightening keeps what is left of dl; the cone test and
-the edge choice see the chair's extent, a safe approach's end-point line is moved to
-the polygon so that it holds all of it, and a wall's row is the line through its point
-nearest to P (``constraints`` module docstring). Same
-rows and variables as the thesis's formulation. The headings are the previous plan's,
-so a footprint may not fit far ahead (e.g. still turned when it passes a pedestrian in
-a corridor): the exact-penalty slack then reports ``violation`` although the step it
-applies keeps clear (6.1.5b: 15 such steps, body clearance 0.14 m).
-
-**Footprint margins** of ``footprint: point`` (the thesis keeps only P out of obstacles; the
-chair's 1.05 x 0.66 m footprint reaches 0.325 m ahead of P, 0.33 m to its sides and
-0.725 m behind it). ``wall_margin``: wall rows are moved in by ``margin |h|``
-(``constraints.tighten``, capped at P's current clearance), hard, and the soft
-tightening of wall rows keeps ``max(dl - wall_margin, 0)``; ``ped_margin`` (off by
-default, measured) grows the pedestrians' boxes, the soft tightening shrinking by the
-apothem growth. ``reverse_speed``: P's velocity along the heading is bounded below
-(``constraints.speed_rows``); reversing P with a sideways part spins the chair round
-(measured in 6.1.5b: the rear corner then hit the corridor wall). The final turn on
-the spot waits (``w = 0``) while the footprint swept over the next step would come
-within ``turn_clearance`` of a wall or a pedestrian's body disc (:func:`_turn_is_free`).
-
-**Compiled rows.** With ``footprint: rectangle`` the step builds its slots, position
-rows, robot prediction and solution slacks with the numba kernels of
-``mpc.rows_kernel`` (``mpc.rows``; warmed in :func:`make_controller`), which repeat the numpy
-functions' arithmetic: the QP inputs are the same to the bit (tested in lockstep on
-the benchmark loops and thesis scenarios). ``ws.compiled_rows = False`` runs the numpy
-functions instead (the reference; ``footprint: point`` always does).
-
-**Among people** (issue 15, beyond the thesis). Only people whose box can reach the
-chair's reachable footprint within the horizon enter the QP, at most ``max_people``
-(``people_filter: reach``, ``mpc.reach``). The passing side of the most threatening
-ones is a decision (``passing_people``, ``mpc.passing``): one QP per side combination,
-the committed one kept with hysteresis, fallbacks the rows above and then braking
-(*wait*); the step's command is the chosen candidate's ``u(0)``. P's speed limit drops
-with the local density (``density_speed``). Wall slots carry ``WALL_L1_FACTOR`` times
-the exact-penalty weight, so with no plan clear of everything a person's predicted box
-gives way before a wall. The thesis's formulation: ``passing_people: 0``,
-``people_filter: range``, ``density_speed: 0``.
-
-The workspace is the only state: the warm solver, the previous solution, the last
-applied command (``notify_applied``), the waypoint index and phase.
+One step (:func:`controller_step`): waypoints and final pose control (4.6, ``mpc.pose``),
+P's predicted positions from the shifted previous solution, obstacle slots (people at
+constant velocity, fixed obstacles, the nearest walls), half-planes (4.4,
+``mpc.constraints``, built by ``mpc.rows``), the QP (4.5, ``mpc.problem``), a warm
+solve (``mpc.solver``), then ``(v, w) = T(theta, eps)^-1 u(0)`` (3.1.2). Always a
+command: besides the soft tightening slack (4.5.2) every obstacle's rows carry an exact
+penalty slack ``e_j >= 0`` weighted ``w1 = l1_weight`` (zero whenever the thesis
+problem is feasible; positive = status ``violation``); a failed solve brakes within
+``a_max`` (status ``failed``). Beyond the thesis: the footprint rows (``mpc.footprint``),
+the reach filter (``mpc.reach``), passing sides (``mpc.passing``), evasion
+(``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
+``density_speed: 0`` give the thesis's formulation. The workspace is the only state.
+Exactness argument and the modes: ``docs/internals.md`` (The MPC controller).
 """
 
 from __future__ import annotations

@@ -1,42 +1,18 @@
-"""Passing side as a decision: one QP per side combination (issue 15).
+"""Passing side as a decision: one QP per side combination (issue 15, beyond the thesis).
 
-Anchor: topology-driven parallel MPC (T-MPC, de Groot et al., IEEE T-RO 2024): a few
-homotopy-distinct guidance trajectories each fix the linearisation of the collision
-constraints; the local planners are solved side by side and the best feasible one is
-executed, with a preference for the one executed before.
+After T-MPC (de Groot et al., IEEE T-RO 2024): homotopy-distinct guidance fixes the
+linearisation of the collision rows; the candidates are solved side by side and the
+best feasible one runs, preferring the one run before. Threats: the ``passing_people``
+nearest people whose predicted box the previous plan comes within ``passing_range``
+of. Side rows: in the frame of the relative motion the previous plan is moved to the
+chosen side (a guide) and every step's row is the box's tangent facing the guide, moved
+in by the footprint's swept support and the prediction's growth, with ``personal_gap``
+as soft tightening; only where the chair fits beside the person (:func:`open_sides`).
+Candidates: every side combination (2^K QPs) and *wait*; score = the QP's cost with the
+true reference plus the personal-space cost; the committed combination is kept unless
+infeasible or beaten by the hysteresis margin.
 
-**Threats.** A person's slot is a threat when the previous plan (shifted, re-anchored:
-the controller's robot prediction ``r(i)``) comes within ``passing_range`` of the
-person's predicted box; the ``passing_people`` nearest threats get a decision.
-
-**Side rows.** In the frame of the relative motion (``e_l`` the direction of the
-chair's mean predicted velocity minus the person's, or the line of sight when they
-nearly match; ``e_n = side * perp(e_l)``, side +1 left, -1 right) the previous plan's
-point ``r(i) - c(i) = s_i e_l + d_i e_n`` is moved to the chosen side, the guide
-``g(i) = c(i) + s_i e_l + max(d_i, D) e_n`` (``D`` the box's circumradius plus the
-chair's half width). Every step's row is the tangent of the box facing the guide:
-``h = (c - g) / |c - g|``, ``l = h' c + min_v h' o_v`` (the box on ``h' x > l``); far
-ahead of the person it is nearly a front line, alongside them the side line, so the
-chair can only meet the person on the chosen side. The row then moves in by the
-footprint's swept support plus the prediction's growth ``ped_growth t`` (the person's
-box grows with the horizon; capped as ``mpc.footprint`` caps the footprint move); the
-soft tightening beyond it is ``personal_gap`` (the footprint's preferred gap from the
-box, Hall's intimate zone: proxemics as cost, the box as constraint). Side rows are only
-used where the chair fits beside
-the person (:func:`open_sides`); in a narrow passage the person keeps the controller's
-rows (one face per step, the box not grown). The
-other people keep the controller's rows.
-
-**Candidates and choice.** Every combination of sides of the K threats (2^K QPs) and
-*wait* (the committed sides with P's reference at its current position: brake and let
-them pass). A candidate's score is the QP's cost with the true reference (progress,
-effort, slacks, exact penalty) plus the personal-space cost ``proxemic_weight sum
-max(0, PERSONAL_M - gap)^2`` of its predicted P positions (gap: distance to the
-person's centre minus the box's circumradius and the chair's half width). Feasible:
-usable solution without exact-penalty slack. The committed combination is kept unless
-it became infeasible or another feasible one scores lower by ``passing_hysteresis``
-times its score plus ``passing_hysteresis_abs`` (no flip-flop); a person's side is
-forgotten when they leave the QP.
+Rows and scores in full: ``docs/internals.md`` (Passing sides).
 """
 
 from __future__ import annotations
