@@ -45,9 +45,9 @@ def warm_up() -> float:
     """Run the kernels once on a tiny QP (first calls; called by ``setup``); seconds.
 
     The kernels themselves are compiled, or loaded from numba's on-disk cache, when
-    ``mpc.askernel`` is imported (explicit signatures): ~8-10 s CPU the first time on a
-    machine, ~0.3 s afterwards. This module is imported by ``make_workspace``, i.e. at
-    controller setup, never inside a step."""
+    ``mpc.askernel`` is imported (explicit signatures; cost in ``docs/performance.md``).
+    This module is imported by ``make_workspace``, i.e. at controller setup, never
+    inside a step."""
     global _warmed
     if _warmed:
         return 0.0

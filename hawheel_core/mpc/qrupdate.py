@@ -35,7 +35,7 @@ _sig = {
 @njit(_sig["dots"], **_INNER)
 def dots(QT, k, v, out):
     """out[c] = QT[c] . v for c < k, four rows per pass over v (independent sums, each
-    in index order: the same bits as one row at a time, ~4x the throughput)."""
+    in index order: the same bits as one row at a time, more throughput)."""
     n = v.shape[0]
     c = 0
     while c + 4 <= k:

@@ -32,7 +32,7 @@ from hawheel_core.primitives._malloc import trim
 from hawheel_core.primitives.database import CACHE, SOLVED, PrimitiveDatabase
 
 #: 2: strips clipped to the edges that meet them (version 1 rasterised every pose's
-#: axis-aligned bounding box, ~1.5x the cells); batched computation.
+#: axis-aligned bounding box, more cells); batched computation.
 FOOTPRINT_VERSION = 2
 #: On-disk layout of the swept-cells cache: 2 = one uncompressed ``.npy`` per array
 #: (indptr, cells, dwell, total), memory-mapped on load (1 was one compressed ``.npz``).
@@ -237,7 +237,7 @@ def reference_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParam
                         reps: np.ndarray | None = None
                         ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``compute_rep_cells`` one representative at a time (``sample_states`` and
-    ``rasterise_rects``): the oracle of the batched computation (~3 ms each)."""
+    ``rasterise_rects``): the oracle of the batched computation (slow: tests only)."""
     delta = res / 4
     reps = np.arange(len(db.reps.key)) if reps is None else np.asarray(reps)
     counts = np.zeros(len(reps), dtype=np.int64)

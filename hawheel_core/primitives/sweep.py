@@ -353,8 +353,7 @@ def batched_rep_cells(db: PrimitiveDatabase, res: float, vehicle: VehicleParams,
         if progress is not None:
             progress(done, n_solved)
     indptr = np.concatenate(([0], np.cumsum(counts)))
-    # one array at a time, parts freed: peak ~1.5x the output (thesis DB at 0.1 m:
-    # 72 M cells, 0.58 GB; ``write_rep_cells`` keeps one batch at a time)
+    # one array at a time, parts freed (``write_rep_cells`` keeps one batch at a time)
     cells = np.concatenate(all_c) if all_c else np.zeros((0, 2), np.int16)
     all_c.clear()
     dwell = np.concatenate(all_d) if all_d else np.zeros(0, np.float32)

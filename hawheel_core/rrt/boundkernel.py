@@ -379,9 +379,8 @@ def _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek):
     """``crowd_dijkstra``'s search loop, compiled without reference counting (numba's
     ``_nrt=False``: it allocates nothing; the heap comes from the caller, with room for
     ``deg`` more entries checked before each settled node). Called with ~50 arrays, an
-    NRT function would count a reference of every array at each call of ``_weight``:
-    that was half of the bounds' time (6.2a thesis database, crowd map: 1.1 -> 0.62 s,
-    identical bounds). Returns False when the heap is empty (the search is over), True
+    NRT function would count a reference of every array at each call of ``_weight``
+    (``docs/performance.md``). Returns False when the heap is empty (the search is over), True
     when it needs a larger heap (``st``: heap size and edges evaluated, ``hz``: the
     horizon, carried across calls)."""
     reverse, kept, by_ptr, by_cls = qy.reverse, qy.kept, qy.by_ptr, qy.by_cls

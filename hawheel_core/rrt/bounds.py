@@ -46,9 +46,8 @@ EXACT_PER_MOVE = 8
 #: cost of their class (the crowd-aware weights are only worked out below it).
 HORIZON = 1.2
 #: Members whose floor is worked out per (position, move class) at most; the rest count
-#: with their group's floor (6.2a: never reached with the wheelchair database's 256
-#: heading pairs a class; with the thesis database's 576, 2.97 -> 1.24 s CPU for the
-#: crowd map's bounds, same informed set at the optimum, 11.2 %).
+#: with their group's floor (never reached with the wheelchair database's 256 heading
+#: pairs a class; figures for the thesis database in ``docs/performance.md``).
 VISITS_PER_MOVE = 256
 _MEMO: dict[str, tuple] = {}
 

@@ -86,7 +86,7 @@ try:
     from yaml._yaml import CParser
 
     class _CLoader(_DepthLimit, Composer, CParser, SafeConstructor, Resolver):
-        """libyaml's scanner and parser (C, ~3x faster on big files) with PyYAML's own
+        """libyaml's scanner and parser (C, faster on big files) with PyYAML's own
         composer (so the depth limit applies: libyaml's composer recurses in C) and the
         safe constructor: ``safe_load`` semantics."""
 
@@ -155,9 +155,9 @@ def parse_yaml(text: str) -> Parsed:
 def _count_nodes_first(text: str) -> None:
     """Refuse a file of more than MAX_FILE_NODES values before composing it.
 
-    libyaml counts the parse events in C (~1 us each); only a file with more events
-    than the cap is walked again event by event (stopping at the cap) to name the
-    top-level key and the line where the cap is passed. Composing costs ~20 us a node.
+    libyaml counts the parse events in C (cheap next to composing a node); only a file
+    with more events than the cap is walked again event by event (stopping at the cap)
+    to name the top-level key and the line where the cap is passed.
     """
     if CParser is None or len(text) < MAX_FILE_NODES:  # fewer characters than the cap
         return

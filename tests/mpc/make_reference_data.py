@@ -11,8 +11,8 @@
   solver's statuses, iterations and x (``test_activeset_reference.py``).
 
 The stored outputs were checked equal to the numpy implementations they replaced
-(``constraints``/``footprint`` as of fbc87ab, to the bit; ``mpc/activeset.py`` as of
-6e4a733, to 1e-8) when this script was first run. Rerun it only for a deliberate change
+(the vectorisation's predecessors to the bit, the numpy active set to 1e-8; commits
+named in the commit message that added this script) when it was first run. Rerun it only for a deliberate change
 of those results, and say why in the commit.
 """
 

@@ -5,7 +5,7 @@ expected statuses and x: 24 random QPs (equalities, one-sided and duplicated row
 rows) with cold and random warm starts, and the QPs of a real closed loop (4 and 10
 crossing pedestrians, as ``benchmarks/mpc_step.py``), including ones that need 100+
 iterations. The answers were equal to the numpy implementation the kernels replaced
-(``mpc/activeset.py`` as of 6e4a733) when stored. The QPs are strictly convex, so x is
+when stored. The QPs are strictly convex, so x is
 unique: rounding may differ (up to 1e-8) and a KKT check backs each answer. Also:
 infeasible and dependent QPs, bitwise determinism, chunked = unchunked iterations, the
 caps and statuses.

@@ -4,10 +4,10 @@ The thesis scenarios are fragile (6.1.5b passes only with the exact row construc
 so speed work on ``constraints.halfplanes``, ``constraints.point_offsets`` and
 ``footprint.support``/``predicted_headings`` must not change a single row. The expected
 rows are stored in ``data/equivalence.npz`` with their inputs (written by
-``make_reference_data.py``; equal to those functions as of commit fbc87ab, before the
-speed-ups): random and hand-built geometry with pedestrians (moving 4-gons), fixed
-6-gons, thin walls, an unused slot, the robot outside, on a vertex diagonal and inside.
-Rows of unused slots are unspecified (the QP zeroes them) and not compared.
+``make_reference_data.py``; equal to those functions before the speed-ups): random and
+hand-built geometry with pedestrians (moving 4-gons), fixed 6-gons, thin walls, an
+unused slot, the robot outside, on a vertex diagonal and inside. Rows of unused slots
+are unspecified (the QP zeroes them) and not compared.
 """
 
 from __future__ import annotations

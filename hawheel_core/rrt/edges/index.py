@@ -65,7 +65,7 @@ def build_index(lat: Lattice, table: PrimitiveTable) -> PrimitiveIndex:
         return (order - dpos[order] * n).astype(c_type, copy=False)
 
     # the out lists stay int64: the exact search indexes numpy arrays with them (an int32
-    # index array is cast on every use: +35% CPU in exact.expand as of 7ab6124)
+    # index array is cast on every use)
     flat = (in_ptr, cost[in_order], sdelta(in_order), cdelta(in_order),
             in_order.astype(k_type), out_ptr, cost[out_order],
             sdelta(out_order).astype(np.int64), out_order.astype(np.int64))
