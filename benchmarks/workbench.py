@@ -338,7 +338,7 @@ def job_timings(page, app, bounds: np.ndarray) -> dict:
         return time.perf_counter() - ts, gap, texts
 
     page.get_by_role("tab", name="Play").click()
-    app.playback.renderer.show_plan(None)
+    app.renderer.show_plan(None)
     time.sleep(1.0)
     base = tree_pixels(page)
     page.get_by_role("button", name="Plan", exact=True).click()
@@ -446,11 +446,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"one screenshot (detection latency): {np.median(shots):.2f} s", flush=True)
             trees, lower = [], []
             for i in range(args.repeats):
-                app.playback.renderer.show_plan(None)
+                app.renderer.show_plan(None)
                 time.sleep(1.0)
                 base = tree_pixels(page)
                 ts = time.perf_counter()
-                app.playback.renderer.show_plan(synthetic_tree(20_000, bounds, seed=i))
+                app.renderer.show_plan(synthetic_tree(20_000, bounds, seed=i))
                 last_negative = 0.0
                 while tree_pixels(page) < base + 20_000:
                     last_negative = time.perf_counter() - ts

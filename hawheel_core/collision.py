@@ -224,9 +224,10 @@ class Geometry:
             d = np.hypot(self.fixed_pos[:, 0] - cx, self.fixed_pos[:, 1] - cy)
             oi = np.flatnonzero(d < reach + self.fixed_body)
         if len(self.segments):
-            d = distance_point_segment(np.array([cx, cy]), self.segments[:, 0],
-                                       self.segments[:, 1])
-            wi = np.unique(self.owner[d < reach])
+            cand = wall_index.near(self.segments, c, reach)  # boxes: a superset
+            d = distance_point_segment(np.array([cx, cy]), self.segments[cand, 0],
+                                       self.segments[cand, 1])
+            wi = np.unique(self.owner[cand[d < reach]])
             # C inside a wall polygon far from its edges (only those whose box holds C)
             for i in wall_index.polygons_containing_box(self.walls, c).tolist():
                 if i not in wi and point_in_polygon(np.array([[cx, cy]]), self.walls[i])[0]:
@@ -258,10 +259,11 @@ class Geometry:
         return hits
 
     def contacts_at(self, pose: np.ndarray, vp: VehicleParams, ped: np.ndarray) -> list[Hit]:
-        """``contacts`` against everything (no pre-selection)."""
+        """``contacts`` against everything (walls: those whose box meets the footprint's)."""
         ped = np.asarray(ped, dtype=float).reshape(-1, 2)
+        fp = footprint_corners(pose, vp)
         near = (np.arange(len(ped)), np.arange(len(self.fixed_pos)),
-                np.arange(len(self.walls)))
+                wall_index.walls_meeting_box(self.walls, fp.min(axis=0), fp.max(axis=0)))
         return self.contacts(pose, vp, ped, near)
 
 

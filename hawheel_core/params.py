@@ -128,8 +128,10 @@ class MpcParams(ParamSet):
     """Below this speed [m/s] a virtual box faces the robot."""
     wall_range: float = param(4.0, unit="m", gt=0)
     """Walls farther than this from the robot [m] are left out of the QP."""
-    max_walls: int = param(8, ge=0, le=MAX_POLYGONS)
-    """At most this many wall polygons enter the QP (the nearest)."""
+    max_walls: int = param(16, ge=0, le=MAX_POLYGONS)
+    """At most this many convex wall pieces enter the QP: all within ``wall_range`` while
+    they fit, else those P sees first (``wall_select``). Drawn maps have at most 5 in
+    range; a traced ROS map has hundreds (box outlines, speckles)."""
     wall_margin: float = param(0.4, unit="m", ge=0)
     """Hard tightening of wall half-planes [m] (margin |h|): P keeps this far from walls,
     so the chair's side (half width 0.33 m) stays off them (capped at P's current

@@ -114,16 +114,16 @@ def near(points: np.ndarray, point: np.ndarray, radius: float) -> np.ndarray:
     return index_for(points).query(p - radius, p + radius)
 
 
-__all__ = ["CELL", "BoxIndex", "build_index", "index_for", "near"]
+__all__ = ["CELL", "BoxIndex", "build_index", "index_for", "near", "polygons_containing_box",
+           "walls_meeting_box"]
 
 
 _POLY_CACHE: dict[int, tuple[object, np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def polygons_containing_box(walls: tuple[np.ndarray, ...], point: np.ndarray) -> np.ndarray:
-    """Indices (ascending) of the polygons (3 or more vertices) of ``walls`` whose bounding
-    box holds ``point`` (2,) [m]: the only ones that can contain it. The boxes are worked
-    out once per ``walls`` tuple object (the last few are kept)."""
+def _polygon_boxes(walls: tuple[np.ndarray, ...]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Bounding boxes lo, hi (n, 2) [m] of the polygons of ``walls`` and which have 3 or
+    more vertices (n,), worked out once per ``walls`` tuple object (the last few kept)."""
     hit = _POLY_CACHE.get(id(walls))
     if hit is None or hit[0] is not walls:
         lo = np.full((len(walls), 2), np.inf)
@@ -131,12 +131,27 @@ def polygons_containing_box(walls: tuple[np.ndarray, ...], point: np.ndarray) ->
         ok = np.zeros(len(walls), dtype=bool)
         for i, w in enumerate(walls):
             p = np.asarray(w, float).reshape(-1, 2)
-            if len(p) >= 3:
-                lo[i], hi[i], ok[i] = p.min(axis=0), p.max(axis=0), True
+            if len(p):
+                lo[i], hi[i], ok[i] = p.min(axis=0), p.max(axis=0), len(p) >= 3
         if len(_POLY_CACHE) >= 8:
             _POLY_CACHE.pop(next(iter(_POLY_CACHE)))
         hit = _POLY_CACHE[id(walls)] = (walls, lo, hi, ok)
-    _, lo, hi, ok = hit
+    return hit[1], hit[2], hit[3]
+
+
+def polygons_containing_box(walls: tuple[np.ndarray, ...], point: np.ndarray) -> np.ndarray:
+    """Indices (ascending) of the polygons (3 or more vertices) of ``walls`` whose bounding
+    box holds ``point`` (2,) [m]: the only ones that can contain it."""
+    lo, hi, ok = _polygon_boxes(walls)
     x, y = float(point[0]), float(point[1])
     return np.flatnonzero(ok & (lo[:, 0] <= x) & (hi[:, 0] >= x) & (lo[:, 1] <= y)
                           & (hi[:, 1] >= y))
+
+
+def walls_meeting_box(walls: tuple[np.ndarray, ...], lo: np.ndarray, hi: np.ndarray
+                      ) -> np.ndarray:
+    """Indices (ascending) of the walls (polygons or segments) whose bounding box meets
+    the box [lo, hi] (2,) [m]: the only ones that can touch a shape inside it."""
+    blo, bhi, _ = _polygon_boxes(walls)
+    return np.flatnonzero((blo[:, 0] <= hi[0]) & (bhi[:, 0] >= lo[0]) & (blo[:, 1] <= hi[1])
+                          & (bhi[:, 1] >= lo[1]))

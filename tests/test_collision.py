@@ -52,3 +52,32 @@ def test_wall_clearance_corner_to_corner():
     segs = np.stack([sq, np.roll(sq, -1, axis=0)], axis=1)
     expected = math.hypot(1.0 - 0.525, 1.0 - 0.33)
     assert collision.wall_clearance(np.zeros(3), VP, segs) == pytest.approx(expected)
+
+
+def test_contacts_at_equals_all_walls_on_a_traced_map():
+    # contacts_at tests only the walls whose box meets the footprint's: the same hits as
+    # every wall (shapely), on depot's traced pieces at poses touching them and not
+    from pathlib import Path
+
+    import shapely
+
+    from hawheel_core import api
+    from hawheel_core.vehicle import footprint_corners
+
+    w = api.load_world(Path(__file__).resolve().parents[1] / "scenarios/maps/depot.yaml")
+    g = collision.Geometry.of(w.map.walls)
+    polys = np.array([shapely.Polygon(p) for p in w.map.walls], dtype=object)
+    vp = w.robot.vehicle
+    rng = np.random.default_rng(3)
+    centres = np.array([np.asarray(p, float).mean(axis=0) for p in w.map.walls])
+    touched = 0
+    for c in centres[rng.choice(len(centres), 60, replace=False)]:
+        pose = np.array([*(c + rng.normal(0, 0.4, 2)), rng.uniform(-np.pi, np.pi)])
+        got = sorted(h.index for h in g.contacts_at(pose, vp, np.zeros((0, 2))))
+        fp = shapely.Polygon(footprint_corners(pose, vp))
+        want = np.flatnonzero(shapely.intersects(fp, polys)
+                              & (shapely.area(shapely.intersection(fp, polys)) > 1e-12)).tolist()
+        assert set(want) <= set(got)  # every overlap found (got may add touching ones)
+        assert all(shapely.distance(fp, polys[i]) < 1e-9 for i in got)
+        touched += bool(want)
+    assert 10 <= touched <= 55

@@ -59,6 +59,25 @@ def test_depot_walls_are_the_traced_map(depot) -> None:
     assert gp is not None and len(depot.pedestrians) >= 3 and depot.crowds
 
 
+def _mpc_only(depot, start, goal, duration: float, lidar: bool):
+    w = dataclasses.replace(
+        depot, global_planner=None, goals=(np.asarray(goal, float),), pedestrians=(),
+        robot=dataclasses.replace(depot.robot, pose=np.asarray(start, float)),
+        sim=dataclasses.replace(depot.sim, duration=duration, lidar=lidar))
+    return w, api.run_closed_loop(w)
+
+
+def _cells_under_footprint(w, trace, boxes) -> int:
+    """Non-free cells the footprint covers at the logged poses and half-way between."""
+    poses = trace.pose
+    mid = 0.5 * (poses[1:] + poses[:-1])
+    mid[:, 2] = poses[:-1, 2] + 0.5 * (np.remainder(np.diff(poses[:, 2]) + np.pi, 2 * np.pi)
+                                       - np.pi)
+    allp = np.vstack([poses, mid])
+    fps = shapely.polygons([footprint_corners(p, w.robot.vehicle) for p in allp])
+    return int(boxes.query(fps, predicate="intersects").shape[1])
+
+
 def test_mpc_only_run_behind_a_box_stays_off_the_grid(depot) -> None:
     # In the open hall west of the first column of boxes, facing it; the goal lies
     # behind the box (between the first and second columns): the straight line crosses it.
@@ -67,20 +86,10 @@ def test_mpc_only_run_behind_a_box_stays_off_the_grid(depot) -> None:
     boxes = _grid_boxes(depot)
     line = shapely.LineString([start[:2], goal])
     assert len(boxes.query(line, predicate="intersects")) > 0
-    w = dataclasses.replace(
-        depot, global_planner=None, goals=(goal,), pedestrians=(),
-        robot=dataclasses.replace(depot.robot, pose=start),
-        sim=dataclasses.replace(depot.sim, duration=16.0, lidar=True))
-    trace = api.run_closed_loop(w)
-    poses = trace.pose
-    mid = 0.5 * (poses[1:] + poses[:-1])
-    mid[:, 2] = poses[:-1, 2] + 0.5 * (np.remainder(np.diff(poses[:, 2]) + np.pi, 2 * np.pi)
-                                       - np.pi)
-    allp = np.vstack([poses, mid])
-    fps = shapely.polygons([footprint_corners(p, w.robot.vehicle) for p in allp])
-    hits = boxes.query(fps, predicate="intersects")
-    assert hits.shape[1] == 0, f"footprint over {hits.shape[1]} non-free cells"
-    assert np.hypot(*(poses[-1, :2] - goal)) < 0.5  # it went round the box
+    w, trace = _mpc_only(depot, start, goal, 16.0, lidar=True)
+    hits = _cells_under_footprint(w, trace, boxes)
+    assert hits == 0, f"footprint over {hits} non-free cells"
+    assert np.hypot(*(trace.pose[-1, :2] - goal)) < 0.5  # it went round the box
     m = api.run_metrics(trace, w)
     assert m["collisions"] == 0 and m["min_wall_distance_m"] is not None
     # lidar: the returns that hit something lie on the grid's non-free cells
@@ -89,6 +98,21 @@ def test_mpc_only_run_behind_a_box_stays_off_the_grid(depot) -> None:
     assert len(pts) > 10_000
     near = _near_nonfree(w, pts, 0.1)
     assert near.mean() >= 0.95, f"only {near.mean():.3f} of lidar returns on the map"
+
+
+@pytest.mark.parametrize("start", [(12.5, 4.3, 0.0), (28.0, 4.3, math.pi)],
+                         ids=["from-west", "from-east-past-the-pillar"])
+def test_mpc_only_run_into_the_gap_between_box_rows(depot, start) -> None:
+    # The goal lies in the 1 m gap between the two rows of boxes (and, from the east,
+    # behind the pillar that narrows the gap to 0.6 m): hundreds of wall pieces in
+    # range. With the 8 nearest triangles the footprint went over the boxes' cells;
+    # the chair must stay off every non-free cell (it may stop where it cannot pass).
+    goal = np.array([18.4, 4.3])
+    w, trace = _mpc_only(depot, start, goal, 20.0, lidar=False)
+    hits = _cells_under_footprint(w, trace, _grid_boxes(depot))
+    assert hits == 0, f"footprint over {hits} non-free cells"
+    assert not trace.contacts
+    assert np.hypot(*(trace.pose[-1, :2] - goal)) <= np.hypot(*(start[:2] - goal)) - 1.0
 
 
 @pytest.mark.slow

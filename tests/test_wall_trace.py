@@ -44,14 +44,16 @@ def _check(occ: np.ndarray, origin=(0.0, 0.0), res: float = 0.05) -> wall_trace.
     inside = shapely.contains(traced, centres)
     np.testing.assert_array_equal(inside, occ)
     # the convex pieces are the polygons: same area, nothing outside them
-    pieces = shapely.polygons(np.asarray(tw.pieces)) if tw.pieces else []
+    pieces = [shapely.Polygon(p) for p in tw.pieces]
     union = shapely.union_all(pieces)
     assert sum(shapely.area(pieces)) == pytest.approx(traced.area, rel=1e-9, abs=eps)
     assert shapely.symmetric_difference(union, traced).area <= 1e-6 * max(traced.area, res**2)
-    for p in tw.pieces:
+    for p in tw.pieces:  # convex, counter-clockwise, 3..MAX_CORNERS corners, none straight
         q = np.asarray(p)
-        a = (q[1, 0] - q[0, 0]) * (q[2, 1] - q[0, 1]) - (q[1, 1] - q[0, 1]) * (q[2, 0] - q[0, 0])
-        assert a > 0  # counter-clockwise
+        assert 3 <= len(q) <= wall_trace.MAX_CORNERS
+        e = np.roll(q, -1, axis=0) - q
+        crs = e[:, 0] * np.roll(e[:, 1], -1) - e[:, 1] * np.roll(e[:, 0], -1)
+        assert np.all(crs > 0)
     return tw
 
 
@@ -78,9 +80,22 @@ def test_thin_wall_stays_thin() -> None:
     res = 0.1
     tw = _check(occ, res=res)
     line = shapely.LineString([(0.0, 1.0), (2.1, 1.0)])
-    polys = shapely.polygons(np.asarray(tw.pieces))
+    polys = [shapely.Polygon(p) for p in tw.pieces]
     width = shapely.intersection(shapely.union_all(polys), line).length
     assert res * 0.99 <= width <= res + 2 * tw.tolerance
+
+
+def test_ring_merges_into_few_long_pieces() -> None:
+    # a one-cell box outline (a depot box): its triangulation's slivers merge back into
+    # a few long convex strips (4 is the fewest; Hertel-Mehlhorn is within 4x of it)
+    occ = np.zeros((30, 30), bool)
+    occ[5, 5:25] = occ[24, 5:25] = occ[5:25, 5] = occ[5:25, 24] = True
+    tw = _check(occ, res=0.05)
+    assert len(wall_trace._triangles(
+        np.asarray([shapely.Polygon(tw.rings[0], tw.rings[1:])]))) >= 16
+    assert 4 <= len(tw.pieces) <= 8
+    extent = sorted(np.ptp(np.asarray(p), axis=0).max() for p in tw.pieces)
+    assert min(extent[-4:]) >= 0.5  # the four sides (plus small corner pieces)
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
@@ -100,6 +115,12 @@ def test_depot_within_tolerance() -> None:
     occ, origin, res = load_ros_map(DEPOT)
     tw = _check(occ, origin, res)
     assert 50 <= tw.n_polygons <= 500 and 1000 <= tw.n_edges <= 10_000
+    # merged: far fewer pieces than the triangulation's triangles
+    n_tri = len(wall_trace._triangles(np.asarray(
+        [shapely.Polygon(tw.rings[i], [r for r, p in zip(tw.rings, tw.ring_polygon, strict=True)
+                                       if p == tw.ring_polygon[i]][1:])
+         for i in np.flatnonzero(np.r_[True, np.diff(tw.ring_polygon) != 0])])))
+    assert len(tw.pieces) <= 0.5 * n_tri
 
 
 def test_cached_by_content(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:

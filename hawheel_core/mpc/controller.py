@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hawheel_core import collision, geometry, wall_index
+from hawheel_core import collision, geometry, wall_index, wall_select
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import evade as mevade
 from hawheel_core.mpc import footprint as fp
@@ -431,6 +431,8 @@ def _slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
         sub = cons.PreparedWalls(walls.vertices[near], walls.centre[near], walls.source[near])
         widx = np.asarray(near, np.int64)[cons.select_walls(sub, xi0, p.wall_range,
                                                             p.max_walls)]
+    widx = wall_select.prefer_visible(walls.vertices, near, widx, xi0, p.wall_range,
+                                      p.max_walls, fast)
     grow = False
     if len(keep) > ws.max_obstacles and ws.max_obstacles < _MAX_SLOTS:
         ws.max_obstacles = min(_MAX_SLOTS, max(2 * ws.max_obstacles, len(keep)))
