@@ -11,7 +11,9 @@ reason.
 
     python benchmarks/mpc_contacts.py bench_results/circle_blind [--max 40]
 
-Reasons (first that applies): ``wall`` (a wall contact); ``unavoidable-struck`` (chair
+Reasons (first that applies): ``wall`` (a wall contact); ``appeared`` (the person was
+first seen less than ``APPEARED_S`` before the contact: a replayed track that begins
+beside the chair); ``unavoidable-struck`` (chair
 at rest or moving away, the person walked into it, after a violation in the last 1 s:
 no plan kept clear) or ``struck``; ``infeasible`` (at fault, after a violation in the
 last 1 s); ``from-behind`` (the person came from behind the chair's heading, faster
@@ -34,6 +36,9 @@ from hawheel_core.bench.episode import run_episode
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.params import VehicleParams
+
+#: A person first seen less than this before the contact [s] appeared there.
+APPEARED_S = 1.0
 
 
 def contact_part(pose: np.ndarray, person: np.ndarray, vp: VehicleParams) -> str:
@@ -72,10 +77,14 @@ def analyse(suite: str, seed: int) -> list[dict]:
             rel = p - pose[:2]
             rec["person_speed"] = round(float(np.hypot(*v)), 2)
             rec["from_behind"] = bool(rel @ head < 0 and v @ head > abs(tr.speed[k]))
+            seen = np.flatnonzero(np.isfinite(tr.ped_pos[: k + 1, c.index, 0]))
+            rec["seen_s"] = round(float(c.t - tr.t[seen[0]]), 2) if len(seen) else 0.0
         else:
             rec["part"] = "wall"
         if rec["kind"] != "pedestrian":
             reason = "wall"
+        elif rec["seen_s"] < APPEARED_S:
+            reason = "appeared"
         elif rec["fault"] == "struck":
             reason = "unavoidable-struck" if rec["violation_recent"] else "struck"
         elif rec["violation_recent"]:

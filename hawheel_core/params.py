@@ -230,6 +230,10 @@ class MpcParams(ParamSet):
     evade_margin: float = param(0.05, unit="m", ge=0, le=1)
     """Clearance [m] between the footprint and a predicted body below which an evasion
     sample counts as a contact (``mpc.evade``)."""
+    guard_decel: float = param(1.5, unit="m/s^2", ge=0, le=5)
+    """Emergency deceleration [m/s^2] of the guard (``mpc.evade.guard``): when the plan
+    would drive the footprint into a person within 0.6 s, P brakes at this rate instead
+    of ``a_max`` (a powered wheelchair's emergency stop); 0: no guard."""
 
     @property
     def k_aux(self) -> float:

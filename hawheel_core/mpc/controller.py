@@ -978,6 +978,10 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         U = _evade(ws, pose, obstacles, U, ref)
     else:
         ws.passing.evade = ws.passing.evade_hold = None
+    if p.guard_decel > 0.0 and status != STATUS_FAILED:
+        stop = mevade.guard(p, ws.vehicle, pose, ws.u_last, U, obstacles.ped_pos,
+                            obstacles.ped_vel)
+        U = U if stop is None else stop
     u0 = U[0].copy()
     vw = command_from_u(u0, float(pose[2]), p.eps, tau, ws.vehicle.w_max, ws.midpoint)
     ws.u_prev = U

@@ -10,27 +10,33 @@ exact arcs). Check: the clearance of the footprint to each person's body disc at
 constant velocity and to the walls' sampled points; a sample's time to contact is its
 first step below ``margin``; wall-touching samples only when all touch. Choice
 (:func:`rank`): the QP's plan while it keeps clear for ``mpc.evade_near``; else the
-longest time to contact, then reference and personal-space cost, or the slowest chair
-at contact and the least overlap; the previous choice wins within ``HOLD``. Rules in
-full: ``docs/internals.md`` (Evasion).
+longest time to contact, then reference and personal-space cost, or one the chair does
+not drive into and the least overlap. :func:`guard` brakes at ``mpc.guard_decel`` when
+the executed plan would drive into a person within 0.6 s. Rules in full:
+``docs/internals.md`` (Evasion).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
+from hawheel_core import collision
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, MpcParams, VehicleParams
 
 #: Spacing [m] of the points that stand for a wall edge in the check.
 WALL_STEP_M = 0.1
 #: A safe sample replaces the previous choice only when its cost is lower by this [m^2].
 HOLD = 0.05
-#: With every sample touching at the same step, a sample replaces the QP's plan only
-#: when the chair is slower at contact by more than this [m/s].
-FAULT_DV = 0.02
+#: The guard looks this many steps ahead [-] and brakes for a clearance under
+#: ``GUARD_GAP_M`` [m].
+GUARD_STEPS = 3
+GUARD_GAP_M = 0.05
+#: Closing speed [m/s] of the chair on a person above which a contact is its fault
+#: (``collision.FAULT_SPEED``).
+FAULT_SPEED = collision.FAULT_SPEED
 
 
 @dataclass(frozen=True)
@@ -108,39 +114,50 @@ def wall_points(segs: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarr
 
 
 def clearance(pose: np.ndarray, vp: VehicleParams, ped_pos: np.ndarray, ped_vel: np.ndarray,
-              tau: float, growth: float, wall_pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              tau: float, growth: float, wall_pts: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Footprint clearances (M, N+1) [m] at the poses ``pose`` (M, N+1, 3): to the
     nearest predicted body (people at constant velocity, radius ``BODY_RADIUS_M +
-    growth t``) and to the nearest wall point (inf when there are none)."""
+    growth t``) and to the nearest wall point (inf when there are none); and the chair's
+    own closing speed (M, N+1) [m/s] on that person over the step before (the gap from
+    the pose of step k-1 minus the gap from step k's, both to the person at step k, over
+    tau; 0 at step 0): positive when the chair moves towards them."""
     M, K = pose.shape[0], pose.shape[1]
     t = tau * np.arange(K)
     hl, hw = vp.length / 2.0, vp.width / 2.0
-    c, s = np.cos(pose[..., 2]), np.sin(pose[..., 2])
 
-    def rect_dist(px: np.ndarray, py: np.ndarray) -> np.ndarray:
-        """Distance (M, K, Q) from points (..., Q) to the footprint at every pose."""
-        dx, dy = px - pose[..., 0, None], py - pose[..., 1, None]
-        lx = c[..., None] * dx + s[..., None] * dy - vp.footprint_offset
-        ly = -s[..., None] * dx + c[..., None] * dy
+    def rect_dist(q: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
+        """Distance (M, K, Q) from points (..., Q) to the footprint at poses q (M, K, 3)."""
+        c, s = np.cos(q[..., 2])[..., None], np.sin(q[..., 2])[..., None]
+        dx, dy = px - q[..., 0, None], py - q[..., 1, None]
+        lx = c * dx + s * dy - vp.footprint_offset
+        ly = -s * dx + c * dy
         return np.hypot(np.maximum(np.abs(lx) - hl, 0.0), np.maximum(np.abs(ly) - hw, 0.0))
 
     people = np.full((M, K), np.inf)
     walls = np.full((M, K), np.inf)
+    closing = np.zeros((M, K))
     if len(ped_pos):
         px = ped_pos[None, :, 0] + t[:, None] * ped_vel[None, :, 0]  # (K, P)
         py = ped_pos[None, :, 1] + t[:, None] * ped_vel[None, :, 1]
-        d = rect_dist(px[None], py[None]) - (BODY_RADIUS_M + growth * t)[None, :, None]
-        people = d.min(axis=2)
+        body = (BODY_RADIUS_M + growth * t)[None, :, None]
+        d = rect_dist(pose, px[None], py[None]) - body
+        j = np.argmin(d, axis=2)[..., None]
+        people = np.take_along_axis(d, j, axis=2)[..., 0]
+        prev = np.concatenate([pose[:, :1], pose[:, :-1]], axis=1)
+        dp = np.take_along_axis(rect_dist(prev, px[None], py[None]) - body, j, axis=2)[..., 0]
+        closing = (dp - people) / tau
     if len(wall_pts):
-        walls = rect_dist(wall_pts[None, None, :, 0], wall_pts[None, None, :, 1]).min(axis=2)
-    return people, walls
+        walls = rect_dist(pose, wall_pts[None, None, :, 0], wall_pts[None, None, :, 1]).min(axis=2)
+    return people, walls, closing
 
 
-def rank(clear: np.ndarray, speed: np.ndarray, p_end: np.ndarray, ref: np.ndarray,
+def rank(clear: np.ndarray, closing: np.ndarray, p_end: np.ndarray, ref: np.ndarray,
          margin: float, proxemic_weight: float, prefer: int | None, hold: int | None,
          wall_free: np.ndarray | None = None, near: int | None = None) -> tuple[int, int]:
     """Index of the sample to execute and its time to contact (steps, N + 1 if none):
-    clearances ``clear`` (M, N+1), forward speeds ``speed`` (M, N), end points of P
+    clearances ``clear`` (M, N+1), the chair's closing speeds ``closing`` (M, N+1) [m/s]
+    (:func:`clearance`), end points of P
     ``p_end`` (M, 2) and P's reference there ``ref`` (2,) (module docstring); ``prefer``
     (the QP's plan) stands when it keeps clear for more than ``near`` steps (default: the
     horizon), ``hold`` (the previous choice) wins
@@ -163,16 +180,16 @@ def rank(clear: np.ndarray, speed: np.ndarray, p_end: np.ndarray, ref: np.ndarra
             if cost[j] <= cost.min() + HOLD:
                 i = hold
         return i, top
-    # every sample touches by step `top`: the slowest chair at contact (struck rather
-    # than at fault), then the least overlap over the horizon; the QP's plan stands at
-    # the same time to contact unless it is faster at contact by more than FAULT_DV
-    v_c = np.round(np.abs(speed[cand, top - 1]), 2)
+    # every sample touches by step `top`: one the chair does not drive into (closing
+    # speed at contact at most FAULT_SPEED: struck, not at fault), then the least overlap
+    # over the horizon; the QP's plan stands unless it would be at fault and one is not
+    fault = (closing[cand, top] > FAULT_SPEED).astype(int)
     over = np.sum(np.maximum(margin - clear[cand, 1:], 0.0), axis=1)
-    key = np.lexsort((over, v_c))
+    key = np.lexsort((over, fault))
     i = int(cand[key[0]])
     if prefer is not None and prefer in cand.tolist():
         j = cand.tolist().index(prefer)
-        if v_c[j] <= v_c[key[0]] + FAULT_DV:
+        if fault[j] <= fault[key[0]]:
             i = prefer
     return i, top
 
@@ -211,12 +228,47 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
         d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * N * p.tau
         near = d <= reach + BODY_RADIUS_M + p.ped_growth * N * p.tau
         pp, pv = pp[near], pv[near]
-    people, walls = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, pts)
+    people, walls, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, pts)
     clear = np.minimum(people, walls)
     wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
     cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
     p_end = ro.pose[:, -1, :2] + p.eps * np.stack([cth, sth], axis=1)
-    i, k_c = rank(clear, ro.speed, p_end, np.asarray(ref_end, float), p.evade_margin,
+    i, k_c = rank(clear, closing, p_end, np.asarray(ref_end, float), p.evade_margin,
                   p.proxemic_weight, 0, hold, wall_free,
                   int(math.ceil(p.evade_near / p.tau)))
     return Evasion(ro.u[i], i, k_c)
+
+
+def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
+          u_plan: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray) -> np.ndarray | None:
+    """Emergency braking (``mpc.guard_decel``): P's inputs (N, 2) [m/s] that brake along
+    the plan's direction at ``guard_decel`` when the plan ``u_plan`` (N, 2) would drive
+    the footprint into a person's body (constant velocity) within ``GUARD_STEPS`` steps
+    (clearance under ``GUARD_GAP_M`` while the chair closes on them faster than
+    ``FAULT_SPEED``) and braking closes on them less; else None (the plan stands)."""
+    pp = np.asarray(ped_pos, float).reshape(-1, 2)
+    pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
+    pp, pv = pp[ok], pv[ok]
+    if not len(pp) or p.guard_decel <= 0.0:
+        return None
+    near = np.hypot(*(pp - pose[:2]).T) <= vp.circumradius + BODY_RADIUS_M + 2.0
+    pp, pv = pp[near], pv[near]
+    if not len(pp):
+        return None
+    n = GUARD_STEPS
+    sp = float(np.hypot(*u_last))
+    mag = np.maximum(sp - p.guard_decel * p.tau * np.arange(1, p.horizon + 1), 0.0)
+    brake = (mag / max(sp, 1e-12))[:, None] * np.asarray(u_last, float)[None, :]
+    quick = replace(p, a_max=max(p.a_max, p.guard_decel))
+    ro = rollout(pose, u_last, np.stack([u_plan, brake]), quick, vp)
+    ro_plan = rollout(pose, u_last, u_plan[None], p, vp)
+    poses = np.concatenate([ro_plan.pose, ro.pose[1:]])[:, :n + 1]
+    people, _, closing = clearance(poses, vp, pp, pv, p.tau, 0.0, np.zeros((0, 2)))
+    hit = (people[0, 1:] < GUARD_GAP_M) & (closing[0, 1:] > FAULT_SPEED)
+    if not hit.any():
+        return None
+    k = int(np.argmax(hit)) + 1
+    if closing[1, 1:k + 1].max() >= closing[0, 1:k + 1].max():
+        return None
+    return ro.u[1]

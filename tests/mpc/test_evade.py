@@ -60,13 +60,18 @@ def test_clearance_is_the_collision_modules():
     segs = np.array([[[-3.0, 1.5], [3.0, 1.5]], [[2.0, -3.0], [2.0, 3.0]]])
     pts = evade.wall_points(segs, np.zeros(2), 10.0)
     growth = 0.1
-    people, walls = evade.clearance(pose, VP, pp, pv, P.tau, growth, pts)
+    people, walls, closing = evade.clearance(pose, VP, pp, pv, P.tau, growth, pts)
     for m in range(3):
         for k in range(4):
             t = k * P.tau
             d = collision.disc_clearance(pose[m, k], VP, pp + t * pv, BODY_RADIUS_M + growth * t)
             dw = collision.point_footprint_distance(pose[m, k], VP, pts).min()
             assert people[m, k] == pytest.approx(d.min(), abs=1e-12)
+            # the chair's own part of the gap's change on that person over the step
+            j = int(np.argmin(d))
+            before = collision.disc_clearance(pose[m, max(k - 1, 0)], VP, pp[j] + t * pv[j],
+                                              BODY_RADIUS_M + growth * t)
+            assert closing[m, k] == pytest.approx((before - d[j]) / P.tau, abs=1e-9)
             assert walls[m, k] == pytest.approx(dw, abs=1e-12)
             # the sampled points stand for the edges to within half their spacing
             true_w = collision.wall_clearance(pose[m, k], VP, segs)
@@ -79,48 +84,70 @@ def test_rank_keeps_clear_longest_and_the_qp_plan_when_it_is_clear():
                       [1.0, 1.0, 1.0, 0.0, -0.1],    # contact at step 3
                       [1.0, 1.0, 1.0, 1.0, 1.0],     # clear, far from the reference
                       [1.0, 0.3, 0.3, 0.3, 0.3]])    # clear, nearer the reference
-    speed = np.full((4, K - 1), 0.5)
+    closing = np.zeros((4, K))
     p_end = np.array([[0.0, 0.0], [0.0, 0.0], [5.0, 0.0], [1.0, 0.0]])
     ref = np.zeros(2)
-    assert evade.rank(clear, speed, p_end, ref, 0.05, 0.0, 0, None) == (3, K)
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None) == (3, K)
     # the personal-space cost can outweigh progress
-    assert evade.rank(clear, speed, p_end, ref, 0.05, 1e3, 0, None)[0] == 2
-    # a clear QP plan stands, whatever the samples' cost
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 1e3, 0, None)[0] == 2
+    # a clear QP plan stands, whatever the samples' cost; also one clear for `near` steps
     clear0 = clear.copy()
     clear0[0] = 1.0
-    assert evade.rank(clear0, speed, p_end, ref, 0.05, 0.0, 0, None) == (0, K)
-    # none clear: the latest contact; at the same time the slower chair at contact
+    assert evade.rank(clear0, closing, p_end, ref, 0.05, 0.0, 0, None) == (0, K)
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, near=1) == (0, 2)
+    # none clear: the latest contact
     late = clear[:2].copy()
-    assert evade.rank(late, speed[:2], p_end[:2], ref, 0.05, 0.0, 0, None) == (1, 3)
+    assert evade.rank(late, closing[:2], p_end[:2], ref, 0.05, 0.0, 0, None) == (1, 3)
+    # at the same time: not driving into the person, then the least overlap
     same = np.array([[1.0, 0.0, 0.0, 0.0, 0.0], [1.0, -0.5, -0.5, -0.5, -0.5]])
-    sp = np.array([[0.6] * 4, [0.1] * 4])
-    assert evade.rank(same, sp, p_end[:2], ref, 0.05, 0.0, 0, None) == (1, 1)
-    sp[1] = 0.59  # hardly slower: the QP's plan stands
-    assert evade.rank(same, sp, p_end[:2], ref, 0.05, 0.0, 0, None) == (0, 1)
-    sp[0], sp[1] = 0.1, 0.1  # same speed: the least overlap
-    assert evade.rank(same[::-1], sp, p_end[:2], ref, 0.05, 0.0, 1, None) == (1, 1)
+    cl = np.array([[0.0, 0.6, 0.6, 0.6, 0.6], [0.0, 0.0, 0.0, 0.0, 0.0]])
+    assert evade.rank(same, cl, p_end[:2], ref, 0.05, 0.0, 0, None) == (1, 1)
+    cl[1] = 0.3  # both at fault: the QP's plan stands
+    assert evade.rank(same, cl, p_end[:2], ref, 0.05, 0.0, 0, None) == (0, 1)
+    cl[:] = 0.0  # neither: the least overlap
+    assert evade.rank(same[::-1], cl, p_end[:2], ref, 0.05, 0.0, None, None) == (1, 1)
     # a sample touching a wall is only taken when every sample does
     free = np.array([True, True, False, True])
-    assert evade.rank(clear, speed, p_end, ref, 0.05, 0.0, 0, None, free)[0] == 3
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, free)[0] == 3
     free[3] = False
-    assert evade.rank(clear, speed, p_end, ref, 0.05, 0.0, 0, None, free) == (1, 3)
-    assert evade.rank(clear, speed, p_end, ref, 0.05, 0.0, 0, None, free & False) == (3, K)
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, free) == (1, 3)
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, free & False) == (3, K)
+
+
+def test_guard_brakes_before_driving_into_a_person_and_only_then():
+    pose, u = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.0])
+    plan = np.tile(u, (P.horizon, 1))
+    # a person standing 0.3 m beyond the front edge (x = 0.525 + 0.25 + 0.3): the plan
+    # at 0.6 m/s closes that within 0.6 s, braking at guard_decel does not reach them
+    person = np.array([[1.075, 0.0]])
+    still = np.zeros((1, 2))
+    u_brake = evade.guard(P, VP, pose, u, plan, person, still)
+    assert u_brake is not None
+    speed = np.hypot(u_brake[:, 0], u_brake[:, 1])
+    assert speed[0] == pytest.approx(0.6 - P.guard_decel * P.tau, abs=1e-9)
+    assert np.all(np.diff(speed) <= 1e-12) and speed[-1] == 0.0
+    poses = evade.rollout(pose, u, u_brake[None], replace(P, a_max=P.guard_decel), VP).pose[0]
+    gaps = [collision.disc_clearance(q, VP, person, BODY_RADIUS_M)[0] for q in poses]
+    assert min(gaps) > 0.0
+    # nobody ahead (beside the path, or far), or the guard off: the plan stands
+    assert evade.guard(P, VP, pose, u, plan, np.array([[1.0, 1.5]]), still) is None
+    assert evade.guard(P, VP, pose, u, plan, np.array([[4.0, 0.0]]), still) is None
+    assert evade.guard(replace(P, guard_decel=0.0), VP, pose, u, plan, person, still) is None
 
 
 def test_boxed_in_chair_does_not_drive_into_a_standing_person():
     """ethucy seed 27 (univ_students001): boxed in, no QP candidate is feasible and the
     least-violating plan drove into a standing person at 0.21 m/s (at fault) before the
-    evasion; with it the chair is never at fault there."""
+    evasion and the guard; with them (the defaults) the chair is never at fault there."""
     from hawheel_core.bench.episode import run_episode
     from hawheel_core.bench.scenes import make_scene
 
     scene = make_scene("ethucy", 27)
 
-    def run(mode: str):
-        mpc = replace(scene.world.mpc, time_limit=10.0, evade=mode)
-        return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
+    def at_fault(mode: str, decel: float) -> bool:
+        mpc = replace(scene.world.mpc, time_limit=10.0, evade=mode, guard_decel=decel)
+        ep = run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
+        return any(str(c.fault) == "at_fault" for c in ep.trace.contacts)
 
-    off = run("off")
-    assert any(str(c.fault) == "at_fault" for c in off.trace.contacts)  # the situation
-    on = run("violation")
-    assert not any(str(c.fault) == "at_fault" for c in on.trace.contacts)
+    assert at_fault("off", 0.0)  # the situation
+    assert not at_fault("violation", P.guard_decel)  # the default
