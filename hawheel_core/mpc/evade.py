@@ -11,9 +11,8 @@ constant velocity and to the walls' sampled points; a sample's time to contact i
 first step below ``margin``; wall-touching samples only when all touch. Choice
 (:func:`rank`): the QP's plan while it keeps clear for ``mpc.evade_near``; else the
 longest time to contact, then reference and personal-space cost, or one the chair does
-not drive into and the least overlap. :func:`guard` brakes at ``mpc.guard_decel`` when
-the executed plan would drive into a person within 0.6 s. Rules in full:
-``docs/internals.md`` (Evasion).
+not drive into; :func:`guard` brakes at ``mpc.guard_decel`` when the plan would drive
+into a person within 0.6 s. Rules in full: ``docs/internals.md`` (Evasion).
 """
 
 from __future__ import annotations
