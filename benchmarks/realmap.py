@@ -1,7 +1,8 @@
 """Real ROS map benchmark (issue 16) on Nav2's depot map (``scenarios/maps/depot.yaml``).
 
 Prints: the import time (ROS map read + tracing into wall polygons without the cache,
-i.e. a first import, and a whole scenario load with the cache), the traced polygon,
+i.e. a first import, and a whole scenario load with the cache), the trace time of a
+1,000 x 1,700-cell map (depot tiled; clean and with 1 % speckle), the traced polygon,
 ring-edge, convex-piece and boundary-edge counts, the lattice optimum (exact search) and
 its time, RRT* time to within 1 % of that optimum over ``--seeds`` seeds from
 ``--first-seed`` (each a ``--budget`` s run), and the MPC step time (median / p99 of
@@ -67,7 +68,21 @@ def _import(world) -> dict:
     return {"grid": list(occ.shape), "read_s": t1 - t0, "trace_s": t2 - t1,
             "import_s": t2 - t0, "scenario_load_cached_s": t3 - t2,
             "polygons": tw.n_polygons, "ring_edges": tw.n_edges, "pieces": len(tw.pieces),
-            "boundary_edges": int(len(segs))}
+            "boundary_edges": int(len(segs)), "trace_1000x1700": _big_trace(occ, res)}
+
+
+def _big_trace(occ: np.ndarray, res: float) -> dict:
+    """Trace time (no cache) of a 1,000 x 1,700-cell map (depot tiled), clean and with
+    1 % random speckle (seed 0): wall and CPU seconds, pieces."""
+    big = np.tile(occ, (4, 3))[:1000, :1700].copy()
+    speck = big | (np.random.default_rng(0).random(big.shape) < 0.01)
+    out = {}
+    for name, grid in (("clean", big), ("speckle_1pct", speck)):
+        t0, c0 = time.perf_counter(), time.process_time()
+        tw = wall_trace.trace_grid(grid, np.zeros(2), res)
+        out[name] = {"wall_s": time.perf_counter() - t0, "cpu_s": time.process_time() - c0,
+                     "polygons": tw.n_polygons, "pieces": len(tw.pieces)}
+    return out
 
 
 def _planner(world, seeds: list[int], budget: float) -> dict:
@@ -90,21 +105,29 @@ def _planner(world, seeds: list[int], budget: float) -> dict:
     for seed in seeds:
         pb.edges.clear_cache()
         c0 = time.process_time()
-        r = rrt_star(pb, 10**12, np.random.default_rng(seed), time_limit=budget)
+        r = rrt_star(pb, 10**12, np.random.default_rng(seed), goal_bias=gp.goal_bias,
+                     gamma=gp.gamma, time_limit=budget)
         cpu = time.process_time() - c0
         hit = r.anytime[r.anytime[:, 2] <= 1.01 * ex.cost + 1e-9] if r.anytime.size else []
+        w1 = float(hit[0, 1]) if len(hit) else None
         row = {"seed": seed, "cost": r.cost, "iterations": r.iterations,
                "first_solution_s": float(r.anytime[0, 1]) if len(r.anytime) else None,
-               "within_1pct_s": float(hit[0, 1]) if len(hit) else None,
+               "within_1pct_s": w1,
+               "iterations_to_1pct": int(hit[0, 0]) if len(hit) else None,
+               # the run's CPU share times the wall time to 1 % (a shared machine)
+               "within_1pct_cpu_s": (w1 * cpu / float(r.seconds)) if w1 is not None else None,
                "cpu_s": cpu, "wall_s": float(r.seconds)}
         rows.append(row)
         print(json.dumps(row), flush=True)
     w1 = [r["within_1pct_s"] for r in rows]
+    c1 = [r["within_1pct_cpu_s"] for r in rows]
+    ok = all(x is not None for x in w1)
     return {"problem_build_s": t_build, "exact_cost": ex.cost, "exact_s": ex.seconds,
             "exact_cpu_s": ex_cpu,
             "rrt_within_1pct_s": w1,
-            "rrt_within_1pct_s_median": (statistics.median(w1) if all(x is not None for x in w1)
-                                         else None),
+            "rrt_within_1pct_s_median": statistics.median(w1) if ok else None,
+            "rrt_within_1pct_cpu_s": c1,
+            "rrt_within_1pct_cpu_s_max": max(c1) if ok else None,
             "rrt_runs": rows}
 
 
@@ -139,7 +162,9 @@ def main() -> int:
         out["mpc_building"] = _mpc(load_world(BUILDING), "building")
         out["mpc_p99_ratio"] = out["mpc_depot"]["step_ms_p99"] / out["mpc_building"]["step_ms_p99"]
     w1 = out["planner"]["rrt_within_1pct_s_median"]
+    big = out["import"]["trace_1000x1700"]
     out["targets"] = {"import_le_2s": out["import"]["import_s"] <= 2.0,
+                      "trace_1000x1700_le_2s_cpu": max(v["cpu_s"] for v in big.values()) <= 2.0,
                       "within_1pct_le_5s": w1 is not None and w1 <= 5.0,
                       "mpc_p99_le_1_5x": (None if args.no_mpc else out["mpc_p99_ratio"] <= 1.5)}
     out["load_after"] = _load()
