@@ -7,8 +7,9 @@ ring-edge, convex-piece and boundary-edge counts, the lattice optimum (exact sea
 its time, RRT* time to within 1 % of that optimum over ``--seeds`` seeds from
 ``--first-seed`` (each a ``--budget`` s run), and the MPC step time (median / p99 of
 ``Trace.solve_ms`` past the first 5 steps) of the planned and tracked run on depot
-against the default 20 x 20 m building's. Targets: import <= 2 s, within 1 % in <= 5 s,
-MPC p99 <= 1.5 x the building's. Load average before and after (shared machine). The
+against the default 20 x 20 m building's. Targets: import <= 2 s, within 1 % in <= 5 s
+(median wall; on a shared machine also the worst seed's CPU-share estimate), MPC p99 <=
+1.5 x the building's. Load average before and after (shared machine). The
 last line is one JSON object.
 
     python benchmarks/realmap.py [--seeds 3] [--first-seed 0] [--budget 10] [--no-mpc]
@@ -166,6 +167,8 @@ def main() -> int:
     out["targets"] = {"import_le_2s": out["import"]["import_s"] <= 2.0,
                       "trace_1000x1700_le_2s_cpu": max(v["cpu_s"] for v in big.values()) <= 2.0,
                       "within_1pct_le_5s": w1 is not None and w1 <= 5.0,
+                      "within_1pct_le_5s_cpu": (out["planner"]["rrt_within_1pct_cpu_s_max"]
+                                                or float("inf")) <= 5.0,
                       "mpc_p99_le_1_5x": (None if args.no_mpc else out["mpc_p99_ratio"] <= 1.5)}
     out["load_after"] = _load()
     print(f"load average after: {out['load_after']}", flush=True)

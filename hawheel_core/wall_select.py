@@ -199,4 +199,9 @@ def _not_behind(vertices: np.ndarray, point: np.ndarray, max_walls: int) -> np.n
     return keep
 
 
-__all__ = ["BEHIND_TOL", "BINS", "prefer_visible", "visible_kernel", "visible_reference"]
+def warm() -> None:
+    """Compile (or load) :func:`visible_kernel` before the first step."""
+    visible_kernel(np.zeros((1, 3, 2)), np.zeros(2), 8)
+
+
+__all__ = ["BEHIND_TOL", "BINS", "prefer_visible", "warm", "visible_kernel", "visible_reference"]

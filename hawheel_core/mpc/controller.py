@@ -283,6 +283,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
             ws.wp_times = ws.traj.t[np.argmin(d, axis=1)]
     _setup(ws)
     mrows.warm_kernels(ws)
+    wall_select.warm()
     return ws
 
 
