@@ -29,6 +29,8 @@ from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, MpcParams, VehiclePar
 WALL_STEP_M = 0.1
 #: A safe sample replaces the previous choice only when its cost is lower by this [m^2].
 HOLD = 0.05
+#: Clearance [m] beyond which the footprint's circumdisc bound stands for the rectangle.
+FAR_M = 0.6
 #: The guard looks this many steps ahead [-] and brakes for a clearance under
 #: ``GUARD_GAP_M`` [m].
 GUARD_STEPS = 3
@@ -85,7 +87,8 @@ def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcPar
         wheel = (np.abs(v) + np.abs(w) * half_track) / vp.wheel_radius
         k_sat = np.minimum(k_sat, vp.wheel_speed_max / np.maximum(wheel, 1e-12))
         v, w = v * k_sat, w * k_sat
-        u = np.stack([c * v - eps * s * w, s * v + eps * c * w], axis=1)
+        u = np.empty((M, 2))
+        u[:, 0], u[:, 1] = c * v - eps * s * w, s * v + eps * c * w
         U[:, k], V[:, k] = u, v
         dth = w * tau
         chord = v * tau * np.sinc(dth / (2.0 * math.pi))
@@ -139,12 +142,20 @@ def clearance(pose: np.ndarray, vp: VehicleParams, ped_pos: np.ndarray, ped_vel:
     if len(ped_pos):
         px = ped_pos[None, :, 0] + t[:, None] * ped_vel[None, :, 0]  # (K, P)
         py = ped_pos[None, :, 1] + t[:, None] * ped_vel[None, :, 1]
-        body = (BODY_RADIUS_M + growth * t)[None, :, None]
-        d = rect_dist(pose, px[None], py[None]) - body
-        j = np.argmin(d, axis=2)[..., None]
-        people = np.take_along_axis(d, j, axis=2)[..., 0]
+        body = BODY_RADIUS_M + growth * t  # (K,)
+        # the footprint's circumdisc gives a lower bound; the rectangle only where it
+        # is under FAR_M (beyond, the bound stands: nothing in the ranking changes)
+        d = np.hypot(px[None] - pose[..., 0, None], py[None] - pose[..., 1, None])
+        d -= (vp.circumradius + body)[None, :, None]
+        m, k, q = np.nonzero(d < FAR_M)
+        if len(m):
+            d[m, k, q] = rect_dist(pose[m, k][None], px[k, q][None, :, None],
+                                   py[k, q][None, :, None])[0, :, 0] - body[k]
+        j = np.argmin(d, axis=2)  # (M, K) nearest person
+        people = np.take_along_axis(d, j[..., None], axis=2)[..., 0]
+        kk = np.broadcast_to(np.arange(K), (M, K))
         prev = np.concatenate([pose[:, :1], pose[:, :-1]], axis=1)
-        dp = np.take_along_axis(rect_dist(prev, px[None], py[None]) - body, j, axis=2)[..., 0]
+        dp = rect_dist(prev, px[kk, j][..., None], py[kk, j][..., None])[..., 0] - body
         closing = (dp - people) / tau
     if len(wall_pts):
         walls = rect_dist(pose, wall_pts[None, None, :, 0], wall_pts[None, None, :, 1]).min(axis=2)
@@ -251,23 +262,22 @@ def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     pp, pv = pp[ok], pv[ok]
     if not len(pp) or p.guard_decel <= 0.0:
         return None
-    near = np.hypot(*(pp - pose[:2]).T) <= vp.circumradius + BODY_RADIUS_M + 2.0
-    pp, pv = pp[near], pv[near]
-    if not len(pp):
-        return None
     n = GUARD_STEPS
+    reach = vp.circumradius + BODY_RADIUS_M + GUARD_GAP_M + p.v_max * n * p.tau
+    near = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * n * p.tau <= reach
+    if not near.any():
+        return None
+    pp, pv = pp[near], pv[near]
     sp = float(np.hypot(*u_last))
     mag = np.maximum(sp - p.guard_decel * p.tau * np.arange(1, p.horizon + 1), 0.0)
     brake = (mag / max(sp, 1e-12))[:, None] * np.asarray(u_last, float)[None, :]
     quick = replace(p, a_max=max(p.a_max, p.guard_decel))
-    ro = rollout(pose, u_last, np.stack([u_plan, brake]), quick, vp)
-    ro_plan = rollout(pose, u_last, u_plan[None], p, vp)
-    poses = np.concatenate([ro_plan.pose, ro.pose[1:]])[:, :n + 1]
-    people, _, closing = clearance(poses, vp, pp, pv, p.tau, 0.0, np.zeros((0, 2)))
+    ro = rollout(pose, u_last, np.stack([u_plan[:n], brake[:n]]), quick, vp)
+    people, _, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, np.zeros((0, 2)))
     hit = (people[0, 1:] < GUARD_GAP_M) & (closing[0, 1:] > FAULT_SPEED)
     if not hit.any():
         return None
     k = int(np.argmax(hit)) + 1
     if closing[1, 1:k + 1].max() >= closing[0, 1:k + 1].max():
         return None
-    return ro.u[1]
+    return np.concatenate([ro.u[1], brake[n:]])

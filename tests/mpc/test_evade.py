@@ -61,21 +61,25 @@ def test_clearance_is_the_collision_modules():
     pts = evade.wall_points(segs, np.zeros(2), 10.0)
     growth = 0.1
     people, walls, closing = evade.clearance(pose, VP, pp, pv, P.tau, growth, pts)
+    assert np.count_nonzero(people < evade.FAR_M) >= 6  # exact cases are checked
     for m in range(3):
         for k in range(4):
             t = k * P.tau
             d = collision.disc_clearance(pose[m, k], VP, pp + t * pv, BODY_RADIUS_M + growth * t)
             dw = collision.point_footprint_distance(pose[m, k], VP, pts).min()
+            assert walls[m, k] == pytest.approx(dw, abs=1e-12)
+            # the sampled points stand for the edges to within half their spacing
+            true_w = collision.wall_clearance(pose[m, k], VP, segs)
+            assert true_w - 1e-9 <= dw <= math.hypot(true_w, evade.WALL_STEP_M / 2) + 1e-9
+            if d.min() >= evade.FAR_M:  # far: the circumdisc's lower bound
+                assert evade.FAR_M - 1e-12 <= people[m, k] <= d.min() + 1e-12
+                continue
             assert people[m, k] == pytest.approx(d.min(), abs=1e-12)
             # the chair's own part of the gap's change on that person over the step
             j = int(np.argmin(d))
             before = collision.disc_clearance(pose[m, max(k - 1, 0)], VP, pp[j] + t * pv[j],
                                               BODY_RADIUS_M + growth * t)
             assert closing[m, k] == pytest.approx((before - d[j]) / P.tau, abs=1e-9)
-            assert walls[m, k] == pytest.approx(dw, abs=1e-12)
-            # the sampled points stand for the edges to within half their spacing
-            true_w = collision.wall_clearance(pose[m, k], VP, segs)
-            assert true_w - 1e-9 <= dw <= math.hypot(true_w, evade.WALL_STEP_M / 2) + 1e-9
 
 
 def test_rank_keeps_clear_longest_and_the_qp_plan_when_it_is_clear():
