@@ -12,8 +12,8 @@
 
 The stored outputs were checked equal to the numpy implementations they replaced
 (the vectorisation's predecessors to the bit, the numpy active set to 1e-8; commits
-named in the commit message that added this script) when it was first run. Rerun it only for a deliberate change
-of those results, and say why in the commit.
+named in the commit message that added this script) when it was first run. Rerun it
+only for a deliberate change of those results, and say why in the commit.
 """
 
 from __future__ import annotations
