@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from hawheel_core.fileio import atomic_write
 from hawheel_core.params import VehicleParams
 from hawheel_core.primitives import grid as pg
 from hawheel_core.primitives.database import (
@@ -165,7 +166,7 @@ def build_database(grid: GridSpec, out: str | Path, workers: int | None = None,
     elif ck.exists():
         shutil.rmtree(ck)
     ck.mkdir(parents=True, exist_ok=True)
-    (ck / "build.json").write_text(json.dumps(stamp, sort_keys=True))
+    atomic_write(ck / "build.json", json.dumps(stamp, sort_keys=True))
     results: dict[int, dict[str, np.ndarray]] = {}
     for c, (a, b) in enumerate(bounds):
         d = _load_ckpt(ck / f"chunk_{c:06d}.npz", all_k[a:b]) if resume else None
