@@ -262,13 +262,30 @@ def test_save_failing_midway_leaves_target_and_no_temp(existing: Path, fail_at: 
     elif fail_at == "fsync":
         monkeypatch.setattr(sc.os, "fsync", boom)
     else:
-        real_write = os.write
+        real_fdopen = os.fdopen
 
-        def half(fd: int, data: bytes) -> int:
-            real_write(fd, bytes(data[: len(data) // 2]))
-            raise OSError(28, "No space left on device")
+        class HalfFull:
+            """The temp file's object: the disk fills half-way through the first write."""
 
-        monkeypatch.setattr(fileio.os, "write", half)
+            def __init__(self, f) -> None:
+                self.f = f
+
+            def write(self, data: bytes) -> int:
+                self.f.write(bytes(data[: len(data) // 2]))
+                self.f.flush()
+                raise OSError(28, "No space left on device")
+
+            def __getattr__(self, name: str):
+                return getattr(self.f, name)
+
+            def __enter__(self):
+                return self
+
+            def __exit__(self, *exc: object) -> None:
+                self.f.close()
+
+        monkeypatch.setattr(fileio.os, "fdopen",
+                            lambda fd, *a, **k: HalfFull(real_fdopen(fd, *a, **k)))
     with pytest.raises(ScenarioError) as info:
         save_scenario(parse_scenario(GOOD), existing)
     assert str(existing) in str(info.value)
