@@ -38,8 +38,11 @@ numba compiles under one global lock and mostly holds the GIL).
   colour in the page's screenshot (``plan_seconds``: the planner's own time);
   ``run_to_playing_s``: Run clicked to the first playback tick after Play is clicked
   once the trace is there; ``progress_gap_*_s``: the longest time the page's job text
-  went unchanged while the job ran (polled from the DOM every ~30 ms);
-  ``core_report_gap_*_s``: the longest interval between the core's progress reports.
+  went unchanged from the click to the job's end, timed in the page (a
+  MutationObserver; ``progress_poll_gap_*_s`` the same seen by Playwright's polls of
+  the DOM every ~30 ms, ``progress_sent_gap_*_s`` between the server's updates of
+  that page's text and bar); ``core_report_gap_*_s``: the longest interval between
+  the core's fraction reports (phases without a fraction report none).
 
 Targets: first render <= 5 s, tree visible <= 4 s, frame <= 2 ms, progress gap <= 0.5 s.
 Last line: one JSON object.  Usage: ``python benchmarks/workbench.py [--repeats 3]
@@ -318,6 +321,33 @@ JOB_TEXT_JS = r"""() => {
 }"""
 
 
+# In the page: a MutationObserver notes (performance.now(), text) at each change of
+# the job text, so the page's own update times are measured, not Playwright's polls.
+WATCH_JS = r"""() => {
+  const text = () => { const t = document.body.innerText.split("\n").map(s => s.trim());
+    return t.find(s => /^(planning|compiling|preparing|closed loop|Planned|Run done|Building|\*\*)/
+                  .test(s)) || ""; };
+  window.__jobLog = [[performance.now(), text()]];
+  if (window.__jobObs) window.__jobObs.disconnect();
+  window.__jobObs = new MutationObserver(() => {
+    const s = text(), log = window.__jobLog;
+    if (s !== log[log.length - 1][1]) log.push([performance.now(), s]);
+  });
+  window.__jobObs.observe(document.body, {subtree: true, childList: true,
+                                          characterData: true});
+  return performance.now();
+}"""
+END_JS = "() => [performance.now(), window.__jobLog]"
+
+
+def _page_gap(page, t_start: float) -> float:
+    """Longest time [s] the page's job text stayed unchanged from ``t_start`` (page
+    clock, ms) to now."""
+    now, log = page.evaluate(END_JS)
+    ts = [t_start] + [t for t, _ in log if t >= t_start] + [now]
+    return float(np.max(np.diff(ts))) / 1e3
+
+
 def job_timings(page, app, bounds: np.ndarray) -> dict:
     """Plan and Run clicked in the page: Plan to the tree drawn in the page, Run to
     playing, and the longest time the page's job text went unchanged while a job ran."""
@@ -337,19 +367,38 @@ def job_timings(page, app, bounds: np.ndarray) -> dict:
             time.sleep(0.03)
         return time.perf_counter() - ts, gap, texts
 
+    sent: list[float] = []  # when the server sent this view a job text / bar update
+    show_job = pb.show_job
+
+    def logged_show_job(*a):
+        sent.append(time.perf_counter())
+        show_job(*a)
+
+    pb.show_job = logged_show_job  # Jobs calls it on the view instance
     page.get_by_role("tab", name="Play").click()
     app.renderer.show_plan(None)
     time.sleep(1.0)
     base = tree_pixels(page)
+    t_page = page.evaluate(WATCH_JS)
+    sent.clear()
+    t_click = time.perf_counter()
     page.get_by_role("button", name="Plan", exact=True).click()
     t_job, gap_plan, texts = follow(lambda: not pb.busy() and pb.plan is not None, 600)
+    page_gap_plan = _page_gap(page, t_page)
+    sent_gap_plan = float(np.max(np.diff([t_click, *sent, time.perf_counter()])))
     ts = time.perf_counter()
     while tree_pixels(page) < base + 2_000 and time.perf_counter() - ts < 60:
         pass
     plan_drawn = t_job + (time.perf_counter() - ts)
     core_plan_gap = float(np.max(np.diff([t for t, _ in pb.jobs.progress_log]), initial=0.0))
+    t_page = page.evaluate(WATCH_JS)
+    sent.clear()
+    t_click = time.perf_counter()
     page.get_by_role("button", name="Run closed loop").click()
     t_run, gap_run, texts_run = follow(lambda: not pb.busy() and pb.trace is not None, 600)
+    page_gap_run = _page_gap(page, t_page)
+    sent_gap_run = float(np.max(np.diff([t_click, *sent, time.perf_counter()])))
+    pb.show_job = show_job
     ts = time.perf_counter()
     page.get_by_role("button", name="Play", exact=True).click()
     while pb.t <= 0.0 and time.perf_counter() - ts < 30:
@@ -357,14 +406,21 @@ def job_timings(page, app, bounds: np.ndarray) -> dict:
     playing = t_run + (time.perf_counter() - ts)
     pb.pause()
     core_run_gap = float(np.max(np.diff([t for t, _ in pb.jobs.progress_log]), initial=0.0))
-    print(f"Plan to drawn: {plan_drawn:.2f} s (planner {pb.plan.seconds:.2f} s), longest "
-          f"job-text gap in the page {gap_plan:.2f} s, between core reports "
-          f"{core_plan_gap:.2f} s", flush=True)
-    print(f"Run to playing: {playing:.2f} s, longest job-text gap {gap_run:.2f} s, between "
+    print(f"Plan to drawn: {plan_drawn:.2f} s (planner {pb.plan.seconds:.2f} s); longest "
+          f"time without a progress update: sent by the server {sent_gap_plan:.2f} s, "
+          f"in the page {page_gap_plan:.2f} s (Playwright's polls {gap_plan:.2f} s), "
+          f"between the core's fraction reports {core_plan_gap:.2f} s", flush=True)
+    print(f"Run to playing: {playing:.2f} s; longest time without a progress update: sent "
+          f"{sent_gap_run:.2f} s, in the page {page_gap_run:.2f} s (polls {gap_run:.2f} s), "
           f"core reports {core_run_gap:.2f} s", flush=True)
     return {"plan_to_drawn_s": round(plan_drawn, 3), "plan_seconds": round(pb.plan.seconds, 3),
             "run_to_playing_s": round(playing, 3),
-            "progress_gap_plan_s": round(gap_plan, 3), "progress_gap_run_s": round(gap_run, 3),
+            "progress_gap_plan_s": round(page_gap_plan, 3),
+            "progress_gap_run_s": round(page_gap_run, 3),
+            "progress_sent_gap_plan_s": round(sent_gap_plan, 3),
+            "progress_sent_gap_run_s": round(sent_gap_run, 3),
+            "progress_poll_gap_plan_s": round(gap_plan, 3),
+            "progress_poll_gap_run_s": round(gap_run, 3),
             "core_report_gap_plan_s": round(core_plan_gap, 3),
             "core_report_gap_run_s": round(core_run_gap, 3),
             "plan_texts": texts[:8], "run_texts": texts_run[:8]}
@@ -398,6 +454,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from workbench.app import Workbench
 
+    load0 = round(os.getloadavg()[0], 2)
     t0 = time.perf_counter()
     sc = facade.load(facade.DEFAULT_SCENARIO)
     server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
@@ -495,6 +552,14 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         app.stop()
         server.stop()
+    out["load_avg_1min"] = [load0, round(os.getloadavg()[0], 2)]  # at start, at end
+    if "first_render_s" in out and "plan_to_drawn_s" in out:
+        print(f"summary (load {load0} -> {out['load_avg_1min'][1]}): first render "
+              f"{out['first_render_s']} s (target <= 5), 20,000-segment tree "
+              f"{out['tree_visible_s']} s (<= 4), frame {out['frame_ms']} ms (<= 2), Plan to "
+              f"plan drawn {out['plan_to_drawn_s']} s, Run to playing "
+              f"{out['run_to_playing_s']} s, longest wait for a progress update while "
+              f"planning {out['progress_gap_plan_s']} s (<= 0.5)", flush=True)
     print(json.dumps(out))
     return 0
 
