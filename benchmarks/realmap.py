@@ -9,8 +9,9 @@ its time, RRT* time to within 1 % of that optimum over ``--seeds`` seeds from
 ``Trace.solve_ms`` past the first 5 steps) of the planned and tracked run on depot
 against the default 20 x 20 m building's. Targets: import <= 2 s, within 1 % in <= 5 s
 (median wall; on a shared machine also the worst seed's CPU-share estimate), MPC p99 <=
-1.5 x the building's. Load average before and after (shared machine). The
-last line is one JSON object.
+1.5 x the building's; and ``--mpc-only-runs`` MPC-only runs among the boxes, the
+footprint checked against the grid (never over a non-free cell). Load average before and
+after (shared machine). The last line is one JSON object.
 
     python benchmarks/realmap.py [--seeds 3] [--first-seed 0] [--budget 10] [--no-mpc]
 """
@@ -144,12 +145,55 @@ def _mpc(world, name: str) -> dict:
     return out
 
 
+def _mpc_only_sweep(world, n: int, seed: int) -> dict:
+    """MPC-only runs (no global planner, no people, 20 s) between random free points among
+    depot's boxes (start clearance >= 0.8 m, goal >= 0.5 m, seeded): the footprint at
+    every logged pose checked against the grid's non-free cells themselves."""
+    import dataclasses
+
+    import shapely
+
+    from hawheel_core.vehicle import footprint_corners
+
+    occ, o, r = world.map.ros_occupancy, world.map.ros_origin, world.map.ros_resolution
+    iy, ix = np.nonzero(occ)
+    x0, y0 = o[0] + ix * r, o[1] + iy * r
+    cells = shapely.box(x0, y0, x0 + r, y0 + r)
+    tree, union = shapely.STRtree(cells), shapely.union_all(cells)
+    rng = np.random.default_rng(seed)
+
+    def free(clear: float) -> np.ndarray:
+        while True:
+            p = rng.uniform([13.0, 1.2], [28.5, 7.8])
+            if union.distance(shapely.Point(p)) >= clear:
+                return p
+
+    over = reached = 0
+    c0 = time.process_time()
+    for _ in range(n):
+        s, g = free(0.8), free(0.5)
+        pose = np.array([s[0], s[1], np.arctan2(g[1] - s[1], g[0] - s[0])])
+        w = dataclasses.replace(world, global_planner=None, goals=(g,), pedestrians=(),
+                                robot=dataclasses.replace(world.robot, pose=pose),
+                                sim=dataclasses.replace(world.sim, duration=20.0, lidar=False))
+        tr = api.run_closed_loop(w)
+        fps = shapely.polygons([footprint_corners(q, w.robot.vehicle) for q in tr.pose])
+        over += bool(tree.query(fps, predicate="intersects").size)
+        reached += bool(np.hypot(*(tr.pose[-1, :2] - g)) <= 0.1)
+    out = {"runs": n, "seed": seed, "runs_over_grid": over, "reached": reached,
+           "cpu_s": time.process_time() - c0}
+    print(f"mpc-only sweep: {json.dumps(out)}", flush=True)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seeds", type=int, default=3)
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--budget", type=float, default=10.0, help="seconds per RRT* run")
     ap.add_argument("--no-mpc", action="store_true", help="skip the closed-loop runs")
+    ap.add_argument("--mpc-only-runs", type=int, default=12,
+                    help="MPC-only runs among the boxes checked against the grid")
     args = ap.parse_args()
     print(f"load average before: {_load()} on {os.cpu_count()} cores", flush=True)
     world = load_world(DEPOT)
@@ -162,6 +206,8 @@ def main() -> int:
         out["mpc_depot"] = _mpc(world, "depot")
         out["mpc_building"] = _mpc(load_world(BUILDING), "building")
         out["mpc_p99_ratio"] = out["mpc_depot"]["step_ms_p99"] / out["mpc_building"]["step_ms_p99"]
+        if args.mpc_only_runs:
+            out["mpc_only"] = _mpc_only_sweep(world, args.mpc_only_runs, args.first_seed)
     w1 = out["planner"]["rrt_within_1pct_s_median"]
     big = out["import"]["trace_1000x1700"]
     out["targets"] = {"import_le_2s": out["import"]["import_s"] <= 2.0,
@@ -169,7 +215,9 @@ def main() -> int:
                       "within_1pct_le_5s": w1 is not None and w1 <= 5.0,
                       "within_1pct_le_5s_cpu": (out["planner"]["rrt_within_1pct_cpu_s_max"]
                                                 or float("inf")) <= 5.0,
-                      "mpc_p99_le_1_5x": (None if args.no_mpc else out["mpc_p99_ratio"] <= 1.5)}
+                      "mpc_p99_le_1_5x": (None if args.no_mpc else out["mpc_p99_ratio"] <= 1.5),
+                      "mpc_only_never_over_grid": (out["mpc_only"]["runs_over_grid"] == 0
+                                                   if "mpc_only" in out else None)}
     out["load_after"] = _load()
     print(f"load average after: {out['load_after']}", flush=True)
     print(json.dumps(out))
