@@ -8,11 +8,11 @@ solve (``mpc.solver``), then ``(v, w) = T(theta, eps)^-1 u(0)`` (3.1.2). Always 
 command: besides the soft tightening slack (4.5.2) every obstacle's rows carry an exact
 penalty slack ``e_j >= 0`` weighted ``w1 = l1_weight`` (zero whenever the thesis
 problem is feasible; positive = status ``violation``); a failed solve brakes within
-``a_max`` (status ``failed``). Beyond the thesis: the footprint rows (``mpc.footprint``),
-the reach filter (``mpc.reach``), passing sides (``mpc.passing``), evasion
+``a_max`` (status ``failed``). Beyond the thesis: footprint rows (``mpc.footprint``), the
+reach filter (``mpc.reach``), passing sides (``mpc.passing``), evasion and guard
 (``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
-``density_speed: 0`` give the thesis's formulation. The workspace is the only state.
-Exactness argument and the modes: ``docs/internals.md`` (The MPC controller).
+``density_speed: 0``, ``evade: off``, ``guard_decel: 0`` give the thesis's formulation.
+The workspace is the only state. Exactness and modes: ``docs/internals.md``.
 """
 
 from __future__ import annotations
