@@ -10,7 +10,8 @@ reached, contacts, speed dips while cruising (a fall of >= 0.15 m/s below the la
 and peak jerk of C (planar), peak planar acceleration of C, time to goal.
 
 Then ``hawheel bench circle`` (``--bench-seeds`` episodes from ``--first-seed``) for the
-MPC and the ORCA chair: their mean RMS jerk of C (``bench.metrics`` ``jerk_rms``).
+MPC and the ORCA chair: their mean RMS jerk of C (``bench.metrics`` ``jerk_rms``); the
+benchmark's MPC has no plan (``bench.episode.BENCH_REFERENCE``; ``--bench-reference``).
 
 Targets: every run reaches its goal without contact, <= 1 speed dip while cruising,
 RMS jerk of C <= 0.6 m/s^3; in the circle suite the MPC's RMS jerk <= 1.5 x the ORCA
@@ -69,8 +70,12 @@ def _ride(world, plan, reference: str) -> dict:
             "time_s": m["time_to_goal_s"], "infeasible": m["infeasible_steps"]}
 
 
-def _bench(seeds: list[int]) -> dict:
+def _bench(seeds: list[int], reference: str | None = None) -> dict:
+    from hawheel_core.bench import episode
     from hawheel_core.bench.runner import run_suite
+
+    if reference:
+        episode.BENCH_REFERENCE = reference
 
     res = run_suite("circle", seeds, ("mpc", "orca"), progress=True, plots=False)
     s = res["summary"]
@@ -86,6 +91,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bench-seeds", type=int, default=10)
     ap.add_argument("--first-seed", type=int, default=100)
     ap.add_argument("--routes", default="", help="comma-separated subset of the routes")
+    ap.add_argument("--bench-reference", choices=("waypoints", "line"), default=None,
+                    help="the benchmark MPC's mpc.reference (default: bench.episode's)")
     args = ap.parse_args(argv)
     worlds = _worlds()
     if args.routes:
@@ -108,7 +115,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['jerk_peak']:.2f} accel peak {r['accel_peak']:.2f} time {r['time_s']}",
                   flush=True)
     seeds = list(range(args.first_seed, args.first_seed + args.bench_seeds))
-    bench = _bench(seeds) if args.bench_seeds > 0 else {}
+    bench = _bench(seeds, args.bench_reference) if args.bench_seeds > 0 else {}
     if bench:
         print(f"circle seeds {seeds[0]}-{seeds[-1]}: MPC jerk rms {bench['mpc_jerk_rms']:.2f}, "
               f"ORCA {bench['orca_jerk_rms']:.2f}, ratio {bench['ratio']:.2f}", flush=True)

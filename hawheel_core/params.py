@@ -98,6 +98,14 @@ class MpcParams(ParamSet):
     """State weight (Q = q I)."""
     r: float = param(1.0, gt=0)
     """Input weight (R = r I)."""
+    accel_weight: float = param(0.0, unit="1/(m/s^2)^2", ge=0, le=1e3)
+    """Weight per step of P's commanded acceleration ``(u(i) - u(i-1)) / tau`` in the
+    cost, ``u(-1)`` the last applied command (``mpc.problem``; beyond the thesis: a
+    smoother ride); 0: the thesis's cost."""
+    jerk_weight: float = param(0.3, unit="1/(m/s^3)^2", ge=0, le=1e3)
+    """Weight per step of P's commanded jerk ``(u(i) - 2 u(i-1) + u(i-2)) / tau^2`` in
+    the cost, ``u(-1)``, ``u(-2)`` the last two applied commands (``mpc.problem``;
+    beyond the thesis: a smoother ride); 0: the thesis's cost."""
     n_aux: float = param(2.0, gt=0.5)
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
     v_max: float = param(0.7, unit="m/s", gt=0, le=3.0)
@@ -170,11 +178,14 @@ class MpcParams(ParamSet):
     rest of the step (constraint building, update, output: median 0.5-0.65 ms, at most
     3.3 ms measured by ``benchmarks/mpc_step.py`` at load 2 on 2 cores) stays within
     the 20 ms worst-step target of issue 3."""
-    reference: Literal["trajectory", "waypoints"] = "trajectory"
+    reference: Literal["trajectory", "waypoints", "line"] = "trajectory"
     """What P tracks with a global plan: ``trajectory``, the plan's time-parameterised
     samples over the horizon, re-synchronised to the chair's progress, final-pose
     control at the end (``mpc/reference.py``); ``waypoints``, the thesis's regulation to
-    one waypoint at a time. Without a plan (goals only) always ``waypoints``."""
+    one waypoint at a time. Without a plan (goals only) ``waypoints``, except ``line``:
+    the straight line from P to the current goal, re-anchored every step, its speed
+    ramped from and to rest (``reference.pursuit``; the benchmark's chair); with a plan
+    ``line`` is ``trajectory``."""
     backend: str = param("activeset", min_length=1)
     """QP backend name: ``activeset`` (dense dual active set, the default by the
     benchmark) or ``osqp`` (see ``mpc.solver``)."""

@@ -20,8 +20,6 @@ CORE = Path(__file__).resolve().parent.parent / "hawheel_core"
 MODULES = sorted(CORE.rglob("*.py"))
 #: Module docstrings still over the limit, with why (to be emptied).
 PENDING: dict[str, str] = {
-    "mpc/problem.py": "the jerk branch is rewriting its docstring (issue 14)",
-    "mpc/reference.py": "the jerk branch is rewriting its docstring (issue 14)",
 }
 MAX_LINES = 15
 FIGURE = re.compile(

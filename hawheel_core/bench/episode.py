@@ -4,7 +4,8 @@
 policy (``sim.chair``), the goal (``goals``), the CrowdNav ending (``sim.goal_radius``,
 ``sim.stop_on_collision``, ``sim.duration`` = the time limit), the human model of
 the reactive people (``orca`` / ``social_force``, seeing the chair or not, their goals
-and desired speeds), no lidar and a noise-free detector of the true velocities.
+and desired speeds), no lidar, a noise-free detector of the true velocities, and the
+MPC's ``BENCH_REFERENCE`` (the thesis's regulation to the goal; ``line`` is smoother).
 That world is exactly what ``hawheel bench --save-scenes`` writes as a scenario
 file, so ``hawheel run`` of the file gives the episode's trace.
 
@@ -27,6 +28,10 @@ from hawheel_core.world import World
 
 PLANNERS = sim.CHAIRS
 _BEHAVIOUR = {"orca": "orca", "sf": "social_force"}
+#: The MPC's reference in an episode (no global plan): ``waypoints``, the thesis's
+#: regulation to the goal. ``line`` (the straight line to it at a ramped speed) rides far
+#: smoother but can stall behind people standing across the way (docs/benchmark.md).
+BENCH_REFERENCE = "waypoints"
 
 
 class Outcome(StrEnum):
@@ -68,8 +73,9 @@ def episode_world(scene: Scene, planner: str, perception: bool = False) -> World
     simp = replace(w.sim, duration=float(scene.time_limit), lidar=False, perception=perception,
                    detector_noise=0.0, detector_velocity="true", stop_on_collision=True,
                    goal_radius=float(scene.goal_radius), chair=planner)
+    mpc = replace(w.mpc, reference=BENCH_REFERENCE)
     return replace(w, pedestrians=tuple(peds), goals=(np.asarray(scene.goal, float),),
-                   global_planner=None, sim=simp)
+                   global_planner=None, sim=simp, mpc=mpc)
 
 
 def outcome_of(trace: Trace, time_limit: float) -> tuple[Outcome, float]:

@@ -11,8 +11,8 @@ problem is feasible; positive = status ``violation``); a failed solve brakes wit
 ``a_max`` (status ``failed``). Beyond the thesis: footprint rows (``mpc.footprint``), the
 reach filter (``mpc.reach``), passing sides (``mpc.passing``), evasion and guard
 (``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
-``density_speed: 0``, ``evade: off``, ``guard_decel: 0`` give the thesis's formulation.
-The workspace is the only state. Exactness and modes: ``docs/internals.md``.
+``density_speed: 0``, ``evade: off``, ``guard_decel: 0``, ``jerk_weight: 0`` give the
+thesis's formulation. The workspace is the only state. Exactness, modes: docs/internals.md.
 """
 
 from __future__ import annotations
@@ -214,12 +214,17 @@ class ControllerWorkspace:
     """The chair's progress along ``traj`` [s of plan time] (``reference.synchronise``)."""
     wp_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Plan time [s] at which ``traj`` passes each waypoint."""
+    line_speed: float = 0.0
+    """Speed [m/s] of the line reference's first step (``mpc.reference: line``, no plan)."""
 
 
 def _setup(ws: ControllerWorkspace) -> None:
     p = ws.params
     layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p))
+    old = getattr(ws, "struct", None)
     ws.struct = QpStructure(p, layout)
+    if old is not None:
+        ws.struct.keep_history(old)
     # Walls are rigid, a person's box is a prediction: when no plan keeps clear of both,
     # the exact penalty gives up a person's row before a wall's.
     ws.struct.q[layout.i_e + ws.max_obstacles:] = WALL_L1_FACTOR * p.l1_weight
@@ -273,18 +278,27 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                              bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
     ws.rows_cache = mrows.make_cache(params, vehicle)
-    if trajectory is not None and params.reference == "trajectory":
-        cap = params.v_max * (math.cos(math.pi / params.speed_polygon_sides)
-                              if params.speed_mode == "polygon" else 1.0)
-        ws.traj = mref.trajectory_of(trajectory, params.eps, cap)
-        if ws.traj is not None:
-            d = np.hypot(ws.traj.c[None, :, 0] - ws.waypoints[:, None, 0],
-                         ws.traj.c[None, :, 1] - ws.waypoints[:, None, 1])
-            ws.wp_times = ws.traj.t[np.argmin(d, axis=1)]
+    if trajectory is not None and params.reference in ("trajectory", "line"):
+        _attach(ws, mref.trajectory_of(trajectory, params.eps, _speed_cap(params)))
     _setup(ws)
     mrows.warm_kernels(ws)
     wall_select.warm()
     return ws
+
+
+def _speed_cap(p: MpcParams) -> float:
+    """P's speed cap [m/s]: ``v_max``, or the speed polygon's apothem."""
+    return p.v_max * (math.cos(math.pi / p.speed_polygon_sides)
+                      if p.speed_mode == "polygon" else 1.0)
+
+
+def _attach(ws: ControllerWorkspace, traj: mref.Trajectory | None) -> None:
+    """Track ``traj``: it and the plan time at which it passes each waypoint."""
+    ws.traj = traj
+    if traj is not None:
+        d = np.hypot(traj.c[None, :, 0] - ws.waypoints[:, None, 0],
+                     traj.c[None, :, 1] - ws.waypoints[:, None, 1])
+        ws.wp_times = traj.t[np.argmin(d, axis=1)]
 
 
 def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: int
@@ -295,6 +309,11 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     regulate to the final pose (``pose.p_reference``)."""
     p = ws.params
     goal_ref = posectl.p_reference(ws.waypoints[idx, :2], pose, p.eps)
+    if ws.traj is None and p.reference == "line":  # no plan: the line to the goal
+        ref, u_ref = mref.pursuit(xi0, ws.line_speed, goal_ref, p.horizon, p.tau,
+                                  mref.V_SHARE * _speed_cap(p), mref.LINE_ACCEL_SHARE * p.a_max)
+        ws.line_speed = float(np.hypot(*u_ref[0]))
+        return ref, u_ref
     if ws.traj is None:
         return goal_ref, None
     ws.progress = mref.synchronise(ws.traj, xi0, ws.progress, p.tau)
@@ -635,6 +654,7 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     for k in [k for k in state.side if k not in present]:
         del state.side[k]
         state.since.pop(k, None)
+    state.frame = {k: e for k, e in state.frame.items() if k in present}
     top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
                             vp.width / 2.0, p.passing_range, p.passing_people)]
     segs = _wall_segments(ws, walls)
@@ -643,10 +663,11 @@ def _decide_passing(ws: ControllerWorkspace, speed: tuple | None,
         segs = segs[near <= p.wall_range]
     frames, sides_ok = {}, {}
     for s in top.tolist():
-        frames[s] = mpass.relative_frame(geom.centre[s], geom.velocity[s], rvel, xi0)
+        frames[s] = mpass.smooth_frame(state, int(sindex[s]), mpass.relative_frame(
+            geom.centre[s], geom.velocity[s], rvel, xi0))
         sides_ok[s] = mpass.open_sides(
             geom.centre[s], frames[s], segs, p.ped_radius + vp.width + 0.1,
-            vp.width / 2.0 + p.wall_margin)
+            vp.width / 2.0 + p.wall_margin, state.side.get(int(sindex[s])))
     top = np.array([s for s in top.tolist() if sides_ok[s]], dtype=int)
     if not len(top):
         state.waiting = False

@@ -36,6 +36,13 @@ WALKING_MPS = 0.3
 STANDING_GAP_M = 0.2
 #: Label of the wait candidate in :attr:`Decision.sides`.
 WAIT = 0
+#: Share of the new relative-motion frame taken per step (``smooth_frame``), (0, 1]; 1: the
+#: raw frame.
+FRAME_BLEND = 0.3
+#: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.5.
+OPEN_HYSTERESIS_M = 0.3
+#: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.3.
+OPEN_HYSTERESIS_M = 0.3
 
 
 @dataclass
@@ -46,6 +53,8 @@ class PassingState:
     """Person index -> side (+1 left, -1 right, in the relative-motion frame)."""
     since: dict = field(default_factory=dict)
     """Person index -> controller step at which the side was last changed."""
+    frame: dict = field(default_factory=dict)
+    """Person index -> their low-passed relative-motion frame ``e_l`` (2,) (``smooth_frame``)."""
     waiting: bool = False
     """The last executed candidate was *wait*."""
     warm: dict = field(default_factory=dict)
@@ -113,6 +122,25 @@ def relative_frame(centre: np.ndarray, vel: np.ndarray, rvel: np.ndarray,
     return rel / n
 
 
+def smooth_frame(state: PassingState, key: int, e_l: np.ndarray) -> np.ndarray:
+    """Person ``key``'s frame for this step from the raw ``e_l`` (2,) of
+    :func:`relative_frame`: low-passed, ``FRAME_BLEND`` of the new one per step (a turn
+    of more than 90 degrees is taken as it is).
+
+    The raw frame follows the previous plan's mean velocity, so with a walker keeping
+    pace with the chair (a small relative velocity) it swings with the candidate
+    executed last; the open sides and the executed candidate then alternate step by
+    step, and the chair's speed with them."""
+    e_l = np.asarray(e_l, float)
+    prev = state.frame.get(key)
+    if prev is not None and float(prev @ e_l) >= 0.0:
+        m = prev + FRAME_BLEND * (e_l - prev)
+        n = math.hypot(m[0], m[1])
+        e_l = m / n if n > 1e-9 else e_l
+    state.frame[key] = e_l.copy()
+    return e_l
+
+
 def natural_side(centre: np.ndarray, robot: np.ndarray, e_l: np.ndarray) -> int:
     """The side the previous plan passes on (at its closest approach); right on a tie."""
     r = robot - centre
@@ -150,11 +178,14 @@ def hard_moves(h: np.ndarray, lim: np.ndarray, xi0: np.ndarray, lo: np.ndarray,
 
 
 def open_sides(centre: np.ndarray, e_l: np.ndarray, segs: np.ndarray, need: float,
-               room: float) -> list[int]:
+               room: float, keep: int | None = None) -> list[int]:
     """The sides (+1 / -1) on which the chair fits beside the person: the point ``need``
     [m] to that side of the person's predicted centre (N+1, 2), at the first and last
     step, is at least ``room`` [m] from every wall segment ``segs`` (W, 2, 2). A side
-    that does not fit is left to the controller's own rows (a narrow passage)."""
+    that does not fit is left to the controller's own rows (a narrow passage). The
+    committed side ``keep`` stays open down to ``room - OPEN_HYSTERESIS_M``: the test is
+    sensitive to the frame, and a person beside a wall at the limit would open and close
+    it step by step (the executed candidate, and the chair's speed, alternating)."""
     if not len(segs):
         return [LEFT, RIGHT]
     out = []
@@ -163,7 +194,7 @@ def open_sides(centre: np.ndarray, e_l: np.ndarray, segs: np.ndarray, need: floa
         e_n = side * np.array([-e_l[1], e_l[0]])
         q = ends + need * e_n[None, :]
         d = geometry.distance_point_segment(q[:, None, :], segs[None, :, 0], segs[None, :, 1])
-        if d.min() >= room:
+        if d.min() >= room - (OPEN_HYSTERESIS_M if side == keep else 0.0):
             out.append(side)
     return out
 

@@ -1,40 +1,16 @@
 """Condensed MPC problem of thesis ch. 4 in OSQP standard form (SPEC section 3).
 
-Model (thesis eq. 4.4): ``xi(k+1) = A xi(k) + B u(k)`` with ``A = I``, ``B = tau I``
-(point P as a double integrator, positions [m], velocities [m/s]). Over the horizon
-``Xi = [xi(0); ...; xi(N)] = Abar xi(0) + Bbar U`` with ``Abar = [I; ...; I]`` and
-``Bbar[i, j] = tau I`` for ``j < i`` (block lower triangular, first block row zero).
-
-Cost ``J = sum_{i<N} |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2
-+ s_p |s_pos|^2 + s_a |s_acc|^2 + sum(w1 e + e^2)`` with ``Qbar = blockdiag(Q, ..., Q, S)``
-(thesis: one waypoint reference ``ref``). Tracking a trajectory (``mpc.reference:
-trajectory``, ``mpc/reference.py``) the reference is per step, ``ref(i)``, and the input
-cost ``|u(i) - u_ref(i)|_R^2`` with the plan's velocity ``u_ref(i)`` as feed-forward:
-``q_u = G (Abar xi(0) - Xi_ref) - 2 Rbar U_ref`` (same Hessian).
-Condensed: ``J = 1/2 U' P U + q' U + const`` with
-``P_uu = 2 (Bbar' Qbar Bbar + Rbar)``, ``q_u = 2 Bbar' Qbar (Abar xi(0) - Xi_ref)``,
-``P`` of the slacks ``2 s_p`` and ``2 s_a`` on the diagonal, ``q_e = w1`` (the
-exact-penalty slack is linear, plus a unit curvature ``e^2`` that keeps ``P``
-positive definite for the active-set backend; it does not change exactness, the
-penalty's slope at ``e = 0`` is still ``w1``). The thesis's factor-2 slips do not
-carry over.
-
-Decision vector ``Ubar = [u(0..N-1) (2N), s_pos (S), s_acc (2), e (S)]`` with S a
-fixed number of obstacle slots. Constraint rows ``l <= A Ubar <= u``, in this order:
-
-1. position, slot j, step i = 1..N (row ``j N + i - 1``):
-   ``tau h' sum_{t<i} u(t) - dl s_pos_j - e_j <= l_ij - dl - h' xi(0)``
-   (``h' xi(i) <= l - dl (1 - s_pos) + e``; the i = 0 row has no decision variable
-   and is left out). Unused slots keep their entries as explicit zeros, bounds inf.
-2. speed, ``n_speed`` rows per step i = 0..N-1, two coefficients on u(i) each.
-3. acceleration, per step i and axis a:
-   ``u_a(i) - u_a(i-1) - s_acc_a <= dv_max`` and ``u_a(i) - u_a(i-1) + s_acc_a >= -dv_max``
-   (``u(-1)`` is the last applied command, moved into the bounds at i = 0).
-4. slack boxes: ``0 <= s_pos <= 1``, ``0 <= s_acc <= dv_sl_max``, ``e >= 0``.
-
-The sparsity pattern is fixed for a layout; :class:`QpStructure` maps the blocked
-values of each step onto the CSC data order (sorted row indices per column), which is
-the order OSQP keeps after setup.
+Model (thesis eq. 4.4): P as a double integrator, ``Xi = Abar xi(0) + Bbar U``. Cost:
+the thesis's ``sum |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2`` plus the slack
+weights (``ref(i)`` and the feed-forward ``|u(i) - u_ref(i)|_R^2`` when tracking a
+trajectory), and beyond the thesis the smoothing terms ``w_a |(u(i) - u(i-1)) / tau|^2 +
+w_j |(u(i) - 2 u(i-1) + u(i-2)) / tau^2|^2`` (P's commanded acceleration and jerk,
+``u(-1)``, ``u(-2)`` the last two applied commands; ``accel_weight``, ``jerk_weight``).
+Condensed: ``J = 1/2 U' P U + q' U + const``. Decision vector ``[u (2N), s_pos (S),
+s_acc (2), e (S)]``; rows: position (slot j, step i), speed, acceleration against the
+last command, slack boxes. :class:`QpStructure` keeps the fixed sparsity and maps each
+step's values onto the CSC data order. Details: docs/internals.md "Condensed MPC
+problem".
 """
 
 from __future__ import annotations
@@ -78,6 +54,40 @@ def condensed_cost(params: MpcParams) -> tuple[np.ndarray, np.ndarray]:
     p_uu = 2.0 * (bbar.T @ qbar @ bbar + rbar)
     g = 2.0 * bbar.T @ qbar
     return p_uu, g
+
+
+def difference_matrices(horizon: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
+    """``D1`` and ``D2`` (2N, 2N): rows i of ``D1 U`` are ``(u(i) - u(i-1)) / tau``, of
+    ``D2 U`` ``(u(i) - 2 u(i-1) + u(i-2)) / tau^2``, with ``u(-1) = u(-2) = 0`` (the
+    last applied commands enter through :func:`difference_offsets`)."""
+    n = horizon
+    e = np.eye(n)
+    sh = np.eye(n, k=-1)
+    d1 = np.kron(e - sh, np.eye(2)) / tau
+    d2 = np.kron(e - 2.0 * sh + sh @ sh, np.eye(2)) / tau**2
+    return d1, d2
+
+
+def difference_offsets(horizon: int, tau: float, u_last: np.ndarray, u_last2: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """``c1``, ``c2`` (2N,) so that ``D1 U + c1`` and ``D2 U + c2`` are the commanded
+    accelerations [m/s^2] and jerks [m/s^3] with ``u(-1) = u_last``, ``u(-2) = u_last2``
+    (2,) [m/s]."""
+    c1 = np.zeros(2 * horizon)
+    c2 = np.zeros(2 * horizon)
+    c1[:2] = -np.asarray(u_last, float) / tau
+    c2[:2] = (-2.0 * np.asarray(u_last, float) + np.asarray(u_last2, float)) / tau**2
+    if horizon > 1:
+        c2[2:4] = np.asarray(u_last, float) / tau**2
+    return c1, c2
+
+
+def smoothing_cost(params: MpcParams) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hessian part ``2 (w_a D1'D1 + w_j D2'D2)`` (2N, 2N) and the maps ``2 w_a D1'``,
+    ``2 w_j D2'`` (2N, 2N) that turn the offsets ``c1``, ``c2`` into gradient terms."""
+    d1, d2 = difference_matrices(params.horizon, params.tau)
+    wa, wj = float(params.accel_weight), float(params.jerk_weight)
+    return (2.0 * (wa * d1.T @ d1 + wj * d2.T @ d2), 2.0 * wa * d1.T, 2.0 * wj * d2.T)
 
 
 @dataclass(frozen=True)
@@ -231,6 +241,14 @@ class QpStructure:
         self.acc0_minus = layout.r_acc + np.array([1, 3])
         # Cost.
         p_uu, self.G = condensed_cost(params)
+        p_sm, self._g_acc, self._g_jerk = smoothing_cost(params)
+        self.smoothing = bool(params.accel_weight > 0.0 or params.jerk_weight > 0.0)
+        p_uu = p_uu + p_sm
+        self.u_last = np.zeros(2)
+        """Last applied command u(-1) (2,) [m/s] (:meth:`set_last_command`)."""
+        self.u_last2 = np.zeros(2)
+        """The one before, u(-2) (2,) [m/s]."""
+        self._have_last = False
         self.G_sum = self.G.reshape(2 * layout.horizon, layout.horizon + 1, 2).sum(axis=1)
         self.P_uu = p_uu
         self.P_uu_inv = np.linalg.inv(p_uu)
@@ -248,6 +266,11 @@ class QpStructure:
         self.q = np.zeros(n)
         self.q[layout.i_e:] = params.l1_weight
         self.tau = tau
+
+    def keep_history(self, old: QpStructure) -> None:
+        """Take the applied-command history (``u(-1)``, ``u(-2)``) of ``old`` (a re-setup)."""
+        self.u_last, self.u_last2 = old.u_last.copy(), old.u_last2.copy()
+        self._have_last = old._have_last
 
     def a_matrix(self) -> sp.csc_matrix:
         """``A`` (m, n) with the current values, explicit zeros kept, indices sorted."""
@@ -269,12 +292,15 @@ class QpStructure:
         ref = np.asarray(ref, float)
         if ref.ndim == 1:
             d = np.asarray(xi0, float) - ref
-            self.q[: 2 * N] = self.G_sum @ d  # = G (1_{N+1} kron d)
-            return
-        d = (np.asarray(xi0, float)[None, :] - ref.reshape(N + 1, 2)).reshape(-1)
-        q = self.G @ d
-        if u_ref is not None:
-            q -= 2.0 * self.params.r * np.asarray(u_ref, float).reshape(-1)
+            q = self.G_sum @ d  # = G (1_{N+1} kron d)
+        else:
+            d = (np.asarray(xi0, float)[None, :] - ref.reshape(N + 1, 2)).reshape(-1)
+            q = self.G @ d
+            if u_ref is not None:
+                q -= 2.0 * self.params.r * np.asarray(u_ref, float).reshape(-1)
+        if self.smoothing:
+            c1, c2 = difference_offsets(N, self.tau, self.u_last, self.u_last2)
+            q = q + self._g_acc @ c1 + self._g_jerk @ c2
         self.q[: 2 * N] = q
 
     def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
@@ -316,7 +342,13 @@ class QpStructure:
         self.l[r:r + N * K:K] = low
 
     def set_last_command(self, u_last: np.ndarray) -> None:
-        """Acceleration rows of u(0) against the last applied command ``u_last`` (2,) [m/s]."""
+        """Acceleration rows of u(0) against the last applied command ``u_last`` (2,) [m/s];
+        it becomes ``u(-1)`` of the smoothing cost, the previous call's ``u(-2)`` (call
+        once per step, before :meth:`set_cost`)."""
+        u_last = np.asarray(u_last, float).reshape(2)
+        self.u_last2 = self.u_last.copy() if self._have_last else u_last.copy()
+        self.u_last = u_last.copy()
+        self._have_last = True
         dv = self.params.dv_max
         r = self.layout.r_acc  # rows r + 2a (+) and r + 2a + 1 (-), axis a
         self.u[r:r + 3:2] = dv + u_last

@@ -1,30 +1,18 @@
 """The MPC's horizon reference from the time-parameterised plan (issue 14, step 2).
 
-The global plan's dense samples (``Plan.samples``: t, x, y, heading, speed of C) become
-a trajectory of the point P the MPC regulates, ``P(t) = C(t) + eps (cos h, sin h)``,
-re-timed so that P's speed stays within ``V_SHARE`` of its cap (``v_max``, or the
-apothem ``v_max cos(pi / n)`` of the speed polygon; ``P``'s speed
-``sqrt(v^2 + eps^2 w^2)`` exceeds the plan's C speed in turns): a sample interval is
-stretched to ``|dP| / (V_SHARE v_cap)`` where it is shorter.
-
-Each step, the chair's progress ``t*`` is re-synchronised to where it actually is:
-the plan time whose P point is nearest to the chair's P, searched forward from the
-last progress over ``SYNC_WINDOW_S`` (never backwards by more than one step, so a
-loop or a crossing of the path cannot make it jump). A chair held up by a pedestrian
-keeps its ``t*``: the reference does not run away, nor does the chair cut corners to
-catch up. Within the horizon the same holds: step i's reference time is
-``t_i = min(t* + i tau, s_i + LEAD_STEPS tau)`` with ``s_i`` the progress of the
-previous solution's prediction at step i (shifted one step), so the reference leads
-what the MPC last found feasible by at most ``LEAD_STEPS`` steps (a pedestrian that
-holds the chair up holds its reference up too, instead of making braking expensive).
-The references are the plan's P at ``t_i`` (i = 0..N) and the velocities
-``(P(t_{i+1}) - P(t_i)) / tau`` (the feed-forward of the input cost); past the end
-of the plan they stay at the final point with zero velocity, where the final-pose
-control (``pose.py``) takes over.
+The plan's samples become a trajectory of P (re-timed so that P's speed stays within
+``V_SHARE`` of its cap); each step the chair's progress is re-synchronised to where it
+is (:func:`synchronise`, never running away from a chair held up), each horizon step's
+reference leads the previous prediction by at most ``LEAD_STEPS`` (:func:`horizon`),
+and past the plan's end the final-pose control takes over. Without a plan,
+``mpc.reference: line`` gives the straight line from P to the goal, re-anchored every
+step, at a speed ramped from and to rest (:func:`pursuit`), instead of the thesis's
+regulation to a goal metres away. Details: docs/internals.md "Trajectory reference".
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +23,8 @@ V_SHARE = 0.98
 SYNC_WINDOW_S = 3.0
 #: Steps [tau] by which a horizon step's reference may lead the previous prediction.
 LEAD_STEPS = 3
+#: Acceleration of the line reference's speed ramps, as a share of ``a_max`` (0 .. 1].
+LINE_ACCEL_SHARE = 0.8
 
 
 @dataclass(frozen=True)
@@ -69,6 +59,34 @@ def trajectory_of(samples: np.ndarray, eps: float, v_cap: float) -> Trajectory |
     keep = np.concatenate([[True], dt > 1e-9])  # drop repeated samples
     t = np.concatenate([[0.0], np.cumsum(dt)])[keep]
     return Trajectory(t=t, p=p[keep].copy(), c=c[keep].copy())
+
+
+def pursuit(xi0: np.ndarray, speed0: float, goal: np.ndarray, n: int, tau: float,
+            v: float, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """References of P (n + 1, 2) [m] and their velocities (n, 2) [m/s] on the straight
+    line from P's position ``xi0`` (2,) to ``goal`` (2,) [m], re-anchored at every step
+    (``mpc.reference: line`` without a plan): the speed starts at ``speed0`` [m/s] (the
+    reference's own, the first step's speed of the last call: it ramps up at ``a``
+    [m/s^2] whatever the chair does, so a chair held up by people keeps the pull of the
+    cruise speed ``v`` [m/s]) and brakes at ``a`` to rest at the goal."""
+    d = np.asarray(goal, float) - np.asarray(xi0, float)
+    dist = math.hypot(d[0], d[1])
+    ref = np.repeat(np.asarray(xi0, float).reshape(1, 2), n + 1, axis=0)
+    if dist <= 1e-9:
+        return ref, np.zeros((n, 2))
+    e = d / dist
+    speed = min(max(float(speed0), 0.0), v)
+    s = 0.0
+    out = np.zeros(n)
+    dv = a * tau
+    for i in range(n):
+        # the fastest speed from which steps slowing by dv stop within the rest
+        brake = math.sqrt(0.25 * dv * dv + 2.0 * a * max(dist - s, 0.0)) - 0.5 * dv
+        speed = max(min(speed + dv, v, brake, (dist - s) / tau), 0.0)
+        out[i] = speed
+        s += speed * tau
+    ref[1:] += np.cumsum(out)[:, None] * tau * e[None, :]
+    return ref, out[:, None] * e[None, :]
 
 
 def _at(tr: Trajectory, times: np.ndarray) -> np.ndarray:
@@ -111,5 +129,5 @@ def horizon(tr: Trajectory, t_now: float, n: int, tau: float,
     return ref, vel
 
 
-__all__ = ["LEAD_STEPS", "SYNC_WINDOW_S", "V_SHARE", "Trajectory", "horizon", "synchronise",
-           "trajectory_of"]
+__all__ = ["LEAD_STEPS", "LINE_ACCEL_SHARE", "SYNC_WINDOW_S", "V_SHARE", "Trajectory", "horizon",
+           "pursuit", "synchronise", "trajectory_of"]

@@ -218,8 +218,9 @@ def closed_loop_qps(n_peds: int, steps: int) -> dict[str, np.ndarray]:
         rng = np.random.default_rng(0)
         # The wall-clock cap lifted (a loaded machine must not change the QPs); no
         # passing-side candidates (their extra solves change the sequence; same structure),
-        # no evasion (mpc.evade, added after the data: it steers the loop out of hard QPs).
-        params = MpcParams(time_limit=100.0, passing_people=0, evade="off")
+        # no evasion (mpc.evade, added after the data: it steers the loop out of hard QPs),
+        # the thesis's cost (mpc.jerk_weight, added after the data: its QPs are easier).
+        params = MpcParams(time_limit=100.0, passing_people=0, evade="off", jerk_weight=0.0)
         vp = VehicleParams()
         loop = crossing_loop(n_peds, rng)
         ws = ctl.make_controller(params, vp, loop.waypoints)

@@ -64,7 +64,7 @@ def _unconstrained_structure(p: MpcParams) -> QpStructure:
 
 
 def test_unconstrained_qp_matches_normal_equations_and_riccati() -> None:
-    p = MpcParams()
+    p = MpcParams(jerk_weight=0.0, accel_weight=0.0)  # the thesis's cost
     st = _unconstrained_structure(p)
     xi0, ref = np.array([0.3, -1.2]), np.array([2.0, 1.5])
     st.set_cost(xi0, ref)
@@ -81,6 +81,46 @@ def test_unconstrained_qp_matches_normal_equations_and_riccati() -> None:
     np.testing.assert_allclose(u_cf[:2], -k0 * (xi0 - ref), atol=1e-9)
     # The slacks stay at zero when nothing is active.
     assert np.all(np.abs(res.x[2 * p.horizon:]) < 1e-6)
+
+
+def test_smoothing_cost_equals_direct_cost_and_its_optimum() -> None:
+    """The QP's cost with the acceleration and jerk terms (u(-1), u(-2) the last two
+    applied commands) equals the cost summed step by step, and OSQP's unconstrained
+    optimum solves its normal equations."""
+    p = replace(MpcParams(), horizon=6, accel_weight=0.7, jerk_weight=0.3)
+    st = _unconstrained_structure(p)
+    rng = np.random.default_rng(5)
+    xi0, u1, u2 = rng.normal(size=2), rng.normal(size=2), rng.normal(size=2)
+    ref = rng.normal(size=(p.horizon + 1, 2))
+    u_ref = rng.normal(size=(p.horizon, 2)) * 0.3
+    st.set_last_command(u2)  # u(-2)
+    st.set_last_command(u1)  # u(-1)
+    r = st.layout.r_acc
+    st.l[r:r + 4 * p.horizon], st.u[r:r + 4 * p.horizon] = -INF, INF  # unconstrained again
+    st.set_cost(xi0, ref, u_ref)
+    tau, n = p.tau, p.horizon
+
+    def direct(u: np.ndarray) -> float:
+        xi = np.vstack([xi0, xi0 + tau * np.cumsum(u, axis=0)])
+        j = p.q * np.sum((xi[:-1] - ref[:-1]) ** 2) + p.s * np.sum((xi[-1] - ref[-1]) ** 2)
+        j += p.r * np.sum((u - u_ref) ** 2)
+        hist = np.vstack([u2, u1, u])
+        acc = (hist[2:] - hist[1:-1]) / tau
+        jerk = (hist[2:] - 2.0 * hist[1:-1] + hist[:-2]) / tau**2
+        return j + p.accel_weight * np.sum(acc**2) + p.jerk_weight * np.sum(jerk**2)
+
+    pu = st.P.toarray()
+    pu = (np.triu(pu) + np.triu(pu, 1).T)[: 2 * n, : 2 * n]
+    qu = st.q[: 2 * n]
+    u_a, u_b = rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
+    quad = [0.5 * x.reshape(-1) @ pu @ x.reshape(-1) + qu @ x.reshape(-1) for x in (u_a, u_b)]
+    assert direct(u_a) - quad[0] == pytest.approx(direct(u_b) - quad[1], rel=1e-9, abs=1e-9)
+    ws = OsqpWorkspace(eps_abs=1e-10, eps_rel=1e-10, max_iter=200000, polishing=True,
+                       time_limit=100.0)
+    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
+    res = ws.solve()
+    assert res.usable
+    np.testing.assert_allclose(res.x[: 2 * n], np.linalg.solve(pu, -qu), atol=1e-6)
 
 
 def test_condensed_cost_equals_direct_cost() -> None:

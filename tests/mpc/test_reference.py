@@ -94,7 +94,7 @@ def test_straight_open_plan_is_tracked_at_the_plan_speed():
     assert np.all(np.abs(tr.accel_p_cmd) <= allowed)
     assert np.max(np.abs(tr.accel_p_cmd)) > 0.9 * w.mpc.a_max  # it does accelerate
     # the thesis's waypoint regulation on the same plan stops and goes at the waypoints
-    wp = replace(w, mpc=replace(w.mpc, reference="waypoints"))
+    wp = replace(w, mpc=replace(w.mpc, reference="waypoints", jerk_weight=0.0))  # the thesis
     tr_wp = sim.simulate(wp, np.random.default_rng(0), plan=_plan(s))
     assert tr_wp.reached
     assert speed_dips(tr_wp.speed, 0.2) > speed_dips(tr.speed, 0.2)
@@ -135,3 +135,39 @@ def test_default_building_has_no_speed_dip_at_waypoints():
     wp = replace(world, mpc=replace(world.mpc, reference="waypoints"))
     tr_wp = sim.simulate(wp, np.random.default_rng(world.seed), plan=plan)
     assert speed_dips(tr_wp.speed, world.mpc.tau) >= 10
+
+
+@pytest.mark.parametrize(("dist", "speed0"), [(8.0, 0.0), (8.0, 0.5), (1.0, 0.5)])
+def test_pursuit_ramps_within_its_acceleration_and_stops_at_the_goal(dist: float, speed0: float):
+    v, a, tau, n = 0.67, 0.28, 0.2, 20
+    xi0, goal = np.array([1.0, 2.0]), np.array([1.0, 2.0]) + dist * np.array([0.6, 0.8])
+    ref, vel = mref.pursuit(xi0, speed0, goal, n, tau, v, a)
+    np.testing.assert_allclose(ref[0], xi0)
+    np.testing.assert_allclose(np.diff(ref, axis=0), vel * tau, atol=1e-12)  # consistent
+    speed = np.hypot(*vel.T)
+    along = (ref - xi0) @ np.array([0.6, 0.8])
+    assert np.all(np.diff(along) >= -1e-12) and along[-1] <= dist + 1e-9  # never past it
+    assert speed.max() <= v + 1e-12
+    # within a (10 % more at the last step, which lands on the goal exactly)
+    assert np.all(np.abs(np.diff(np.r_[speed0, speed])) <= 1.1 * a * tau)
+    if dist > 5.0:
+        assert speed[-1] == pytest.approx(v)  # cruising by the horizon's end
+    else:
+        assert speed[-1] == pytest.approx(0.0, abs=a * tau)  # braked to rest at the goal
+        assert along[-1] == pytest.approx(dist, abs=0.02)
+
+
+def test_line_reference_without_a_plan_rides_smoothly():
+    """mpc.reference: line (the benchmark's chair, no plan): it does not start on its
+    acceleration slack as the thesis's regulation to a goal 8 m away does, and the RMS
+    jerk of C is less than half the regulation's."""
+    w = _open_world()
+    line = replace(w, mpc=replace(w.mpc, reference="line"))
+    tr = sim.simulate(line, np.random.default_rng(0))
+    reg = sim.simulate(replace(w, mpc=replace(w.mpc, jerk_weight=0.0)), np.random.default_rng(0))
+    assert tr.reached and reg.reached and not tr.contacts
+    assert np.nanmax(reg.acc_slack[:5]) > 0.03  # the regulation's start (dv_sl_max 0.07)
+    assert np.nanmax(tr.acc_slack) < 0.01
+    m_line, m_reg = compute_metrics(tr, line), compute_metrics(reg, w)
+    assert m_line["jerk_c_rms_mps3"] < 0.5 * m_reg["jerk_c_rms_mps3"]
+    assert m_line["accel_violation_steps"] == 0
