@@ -336,14 +336,45 @@ def _weight(p, m, thr, M, gkey, order, qy, mv, tl, ek):
     return thr, ev
 
 
-@njit(cache=True)
-def crowd_dijkstra(qy, horizon, mv, tl, ek):
+#: Heap pops per call of ``_crowd_loop`` (a chunk): ``crowd_dijkstra`` calls its
+#: ``beat`` between chunks.
+CHUNK_POPS = 1 << 10
+
+
+def crowd_dijkstra(qy, horizon, mv, tl, ek, beat=None, chunk=None):
     """``fixed_dijkstra`` with the per-(position, class) weights ``w(p, m)`` (module
     docstring; ``qy`` Query, ``mv`` Moves, ``tl`` Tiles, ``ek`` the edge model's
     ``EdgeKern``), except that a move to t
     relaxed at distance d with ``d + cls_cmin[m] + other[t] >= horizon`` keeps
     ``cls_cmin[m]`` (``bounds``' horizon); once node ``track`` is settled at distance
-    D, horizon = min(horizon, kappa D). Returns (distances, edges evaluated exactly)."""
+    D, horizon = min(horizon, kappa D). Runs ``_crowd_loop`` ``chunk`` (default
+    ``CHUNK_POPS``) heap pops at a time (the same search), calling ``beat()`` after each
+    chunk when given. Returns
+    (distances, edges evaluated exactly)."""
+    chunk = CHUNK_POPS if chunk is None else int(chunk)
+    dist, done, hk, hv, gkey, order, deg, st, hz = _crowd_start(qy, horizon, mv)
+    while True:
+        if hk.shape[0] < st[0] + deg:    # room for one settled node's moves
+            n = int(st[0])
+            hk2 = np.empty(2 * hk.shape[0] + deg, np.float64)
+            hk2[:n] = hk[:n]
+            hv2 = np.empty(2 * hk.shape[0] + deg, np.int64)
+            hv2[:n] = hv[:n]
+            hk, hv = hk2, hv2
+        more = _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek,
+                           chunk)
+        if beat is not None:
+            beat()
+        if not more:
+            break
+    return dist, int(st[1])
+
+
+@njit(cache=True)
+def _crowd_start(qy, horizon, mv):
+    """``crowd_dijkstra``'s start: (dist, done, heap keys, heap values, scratch gkey and
+    order, deg = the most moves of a node, st = (heap size, edges evaluated), hz =
+    (horizon,))."""
     S, n_pos, cls_vs, cls_gptr, by_ptr = mv.S, mv.n_pos, mv.cls_vs, mv.cls_gptr, qy.by_ptr
     M = cls_vs.shape[0]
     dist, done, hk, hv, size = _seed(qy.sources, n_pos * S)
@@ -362,27 +393,19 @@ def crowd_dijkstra(qy, horizon, mv, tl, ek):
     hk, hv = hk[:size + deg].copy(), hv[:size + deg].copy()
     hz = np.zeros(1)
     hz[0] = horizon
-    while True:
-        if hk.shape[0] < st[0] + deg:    # room for one settled node's moves
-            hk2 = np.empty(2 * hk.shape[0] + deg, np.float64)
-            hk2[:st[0]] = hk[:st[0]]
-            hv2 = np.empty(2 * hk.shape[0] + deg, np.int64)
-            hv2[:st[0]] = hv[:st[0]]
-            hk, hv = hk2, hv2
-        if not _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek):
-            break
-    return dist, st[1]
+    return dist, done, hk, hv, gkey, order, deg, st, hz
 
 
-@njit(cache=True, _nrt=False)
-def _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek):
+@njit(cache=True, _nrt=False, nogil=True)
+def _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek, budget):
     """``crowd_dijkstra``'s search loop, compiled without reference counting (numba's
     ``_nrt=False``: it allocates nothing; the heap comes from the caller, with room for
     ``deg`` more entries checked before each settled node). Called with ~50 arrays, an
     NRT function would count a reference of every array at each call of ``_weight``
     (``docs/performance.md``). Returns False when the heap is empty (the search is over), True
-    when it needs a larger heap (``st``: heap size and edges evaluated, ``hz``: the
-    horizon, carried across calls)."""
+    when it needs a larger heap or has popped ``budget`` entries (``st``: heap size and
+    edges evaluated, ``hz``: the horizon, carried across calls). Holds no Python object,
+    so it runs without the GIL (``nogil``): other threads run meanwhile."""
     reverse, kept, by_ptr, by_cls = qy.reverse, qy.kept, qy.by_ptr, qy.by_cls
     other, track, kappa = qy.other, qy.track, qy.kappa
     S, n_pos, cls_vs, cls_ve, cls_dpos = mv.S, mv.n_pos, mv.cls_vs, mv.cls_ve, mv.cls_dpos
@@ -392,11 +415,12 @@ def _crowd_loop(st, hz, hk, hv, deg, dist, done, gkey, order, qy, mv, tl, ek):
     horizon = hz[0]
     evals = st[1]
     while size > 0:
-        if size + deg > hk.shape[0]:
+        if size + deg > hk.shape[0] or budget <= 0:
             st[0] = size
             st[1] = evals
             hz[0] = horizon
             return True
+        budget -= 1
         d, u, size = _settle(hk, hv, size, dist, done)
         if u < 0:
             continue

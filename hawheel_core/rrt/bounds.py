@@ -266,31 +266,41 @@ def _crowd_aware(edges) -> bool:
             and edges.cell_dwell is not None)
 
 
-def prepare(lat: Lattice, table: PrimitiveTable, edges=None) -> None:
+def _tick(beat) -> None:
+    if beat is not None:
+        beat()
+
+
+def prepare(lat: Lattice, table: PrimitiveTable, edges=None, beat=None) -> None:
     """Work out now the map-independent tables ``move_bounds`` uses (move classes, the
     representatives' tiles, the heading groups' floors, the class boxes; kept per
     process for the last table and edge model), so that a timed search does not pay
-    for them (``planner.warm_up`` calls it)."""
+    for them (``planner.warm_up`` calls it); ``beat()`` after each."""
     mc = move_classes(lat, table)
+    _tick(beat)
     if not _crowd_aware(edges):
         return
     ratio = int(edges.pos_base[1, 0] - edges.pos_base[0, 0])
     t_ab, t_dw, A = _tiles(edges, ratio)
+    _tick(beat)
     E = max(A + 2 - lat.pad, 1)
     _group_floors(edges, mc, t_ab, t_dw, A, lat.px + 2 * E)
+    _tick(beat)
     _class_boxes(edges, mc)
+    _tick(beat)
 
 
 def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.ndarray,
-                start: int | None = None,
-                edges=None) -> tuple[np.ndarray, np.ndarray | None]:
+                start: int | None = None, edges=None,
+                beat=None) -> tuple[np.ndarray, np.ndarray | None]:
     """(h_w, g_w), each (n_pos, S) [cost units] of (position, speed index): the cheapest
     chain of table moves to a goal (position, speed), and from the ``start`` state's
     node (None: g_w is None), through positions with a free state, each move weighing
     the least cost of a primitive making it, or with ``edges`` (compiled ``exposure``
     model) the crowd- and collision-aware ``w(p, m)`` of ``boundkernel``; ``inf``
     where none exists; deflated by 1e-6 relative like ``goal_bound``. ``free`` and
-    ``goal`` are (n_states,) bool."""
+    ``goal`` are (n_states,) bool. ``beat()`` is called after each step and each chunk
+    of the crowd-aware searches (``boundkernel.crowd_dijkstra``)."""
     H, S = lat.n_heading, lat.n_speed
     kept = np.asarray(free, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1).ravel()
     pgoal = np.asarray(goal, dtype=bool).reshape(lat.n_pos, H, S).any(axis=1).ravel() & kept
@@ -303,19 +313,23 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
     if not sources:
         return h, g
     mc = move_classes(lat, table)
+    _tick(beat)
     if not _crowd_aware(edges):
         for src, rev, out in sources:
             ptr, cls = mc.rv if rev else mc.fw
             d = fixed_dijkstra(src, rev, kept, S, lat.n_pos, mc.vs, mc.ve, mc.dpos, ptr,
                                cls, mc.cmin)
             out.ravel()[:] = d * (1.0 - 1e-6)
+            _tick(beat)
         return h, g
     ratio = int(edges.pos_base[1, 0] - edges.pos_base[0, 0])
     t_ab, t_dw, A = _tiles(edges, ratio)
     E = max(A + 2 - lat.pad, 1)
     tpos, tw, q, tocc = tile_layers(edges, lat, ratio, E)
+    _tick(beat)
     g_off, g_dw = _group_floors(edges, mc, t_ab, t_dw, A, tw)
     ubox = _class_boxes(edges, mc)
+    _tick(beat)
     M = mc.vs.size
     wval = np.zeros(lat.n_pos * M, dtype=np.float32)
     # horizon (module docstring): the map-free forward distances first
@@ -323,6 +337,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
     if g is not None and kept[s0]:
         other = fixed_dijkstra(np.array([s0], dtype=np.int64), False, kept, S, lat.n_pos,
                                mc.vs, mc.ve, mc.dpos, mc.fw[0], mc.fw[1], mc.cmin)
+        _tick(beat)
     horizon = np.inf
     moves = Moves(S, lat.n_pos, mc.vs, mc.ve, mc.dpos, mc.cmin, mc.gptr, mc.g_ptr, mc.prim,
                   mc.cost, ubox)
@@ -331,7 +346,7 @@ def move_bounds(lat: Lattice, table: PrimitiveTable, free: np.ndarray, goal: np.
         ptr, cls = mc.rv if rev else mc.fw
         qy = Query(src, rev, kept, ptr, cls, other, s0 if rev else -1, HORIZON,
                    EXACT_PER_MOVE, VISITS_PER_MOVE, wval, float(edges.w_p))
-        d, _ = crowd_dijkstra(qy, horizon, moves, tiles, edges.kern)
+        d, _ = crowd_dijkstra(qy, horizon, moves, tiles, edges.kern, beat)
         out.ravel()[:] = d * (1.0 - 1e-6)
         if rev:
             other = d

@@ -175,8 +175,9 @@ def footprint_offsets(heading: float, vehicle: VehicleParams, resolution: float)
 
 
 def free_state_mask(lat: Lattice, occupancy: np.ndarray, origin: np.ndarray,
-                    resolution: float, vehicle: VehicleParams) -> np.ndarray:
-    """(n_states,) bool: in-bounds states whose footprint at rest is free (off-map = occupied)."""
+                    resolution: float, vehicle: VehicleParams, beat=None) -> np.ndarray:
+    """(n_states,) bool: in-bounds states whose footprint at rest is free (off-map =
+    occupied); ``beat()`` after every fourth heading."""
     ratio, mx0, my0 = map_ratio(lat, origin, resolution)
     occ = np.asarray(occupancy, dtype=bool)
     ny, nx = occ.shape
@@ -192,6 +193,8 @@ def free_state_mask(lat: Lattice, occupancy: np.ndarray, origin: np.ndarray,
         inside = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
         hit = np.where(inside, occ[np.clip(cy, 0, ny - 1), np.clip(cx, 0, nx - 1)], True)
         free[pos, h] = ~hit.any(axis=1)
+        if beat is not None and h % 4 == 3:
+            beat()
     return np.repeat(free[:, :, None], lat.n_speed, axis=2).ravel()
 
 

@@ -3,7 +3,8 @@
 ``planner: rrt`` runs RRT* MP (``rrt_star``), ``planner: lattice`` the exact A*
 (``exact``); both return a ``trace.Plan`` with the lattice path, the dense
 samples from the database, the MPC waypoints (``segment``), and for RRT* the tree
-(chords parent -> child) and the anytime curve.
+(chords parent -> child) and the anytime curve. ``progress(fraction)`` hears of
+every preparation step and chunk (``Ticker``), then of the search's iterations.
 """
 
 from __future__ import annotations
@@ -29,10 +30,34 @@ from hawheel_core.segment import segment
 from hawheel_core.trace import Plan
 from hawheel_core.world import World
 
+#: Share of ``plan``'s progress given to preparing the problem and the bounds (the
+#: rest follows the search's iterations).
+PREPARE_SHARE = 0.5
+#: The preparation's k-th step reports ``PREPARE_SHARE k / (k + TICK_SCALE)``.
+TICK_SCALE = 60
+
+
+class Ticker:
+    """Progress of a plan: ``tick()`` after each preparation step or chunk reports a
+    growing fraction below ``PREPARE_SHARE`` (the number of steps is not known ahead);
+    ``search(f)`` maps the search's fraction f onto the rest of the bar."""
+
+    def __init__(self, progress: Callable[[float], None]) -> None:
+        self.progress, self.ticks = progress, 0
+
+    def tick(self) -> None:
+        self.ticks += 1
+        self.progress(PREPARE_SHARE * self.ticks / (self.ticks + TICK_SCALE))
+
+    def search(self, frac: float) -> None:
+        self.progress(PREPARE_SHARE + (1.0 - PREPARE_SHARE) * float(frac))
+
 
 def problem_for_world(world: World, params: GlobalPlannerParams, db: DatabaseLike, *,
-                      swept=None, layers: LayersLike | None = None) -> Problem:
-    """The lattice problem of ``world`` (layers from ``maps``, swept cells from the DB)."""
+                      swept=None, layers: LayersLike | None = None,
+                      beat: Callable[[], None] | None = None) -> Problem:
+    """The lattice problem of ``world`` (layers from ``maps``, swept cells from the DB);
+    ``beat()`` after each step."""
     if layers is None:
         from hawheel_core.maps import build_layered_map
 
@@ -44,30 +69,34 @@ def problem_for_world(world: World, params: GlobalPlannerParams, db: DatabaseLik
         swept = swept_cells(db, float(layers.resolution), vehicle)
     pb = build_problem(world.map.bounds, layers, db, swept, vehicle, world.robot.pose,
                        params.start_speed, params.goal_region, w_p=params.w_p,
-                       crowd_cost=params.crowd_cost, n_sigma=params.n_sigma)
-    warm_up(pb)
+                       crowd_cost=params.crowd_cost, n_sigma=params.n_sigma, beat=beat)
+    warm_up(pb, beat)
     return pb
 
 
-def warm_up(pb: Problem) -> None:
+def warm_up(pb: Problem, beat: Callable[[], None] | None = None) -> None:
     """Set-up that depends on the database and lattice, not on the search, done before
     any timed search: the bounds' tables (``bounds.prepare``) and the compiled RRT* loop
     for this problem's array types (the edge model's warm-up cannot know the index's
-    dtypes)."""
+    dtypes); ``beat()`` after each step."""
     em = pb.edges
-    prepare_bounds(pb.lat, pb.table, em)
+    prepare_bounds(pb.lat, pb.table, em, beat)
     if em.kern is None or not em.compiled:
         return
     from hawheel_core.rrt import treekernel as tk
 
     tk.warm(em.kern, np.int32 if em.hkeys is None else em.hkeys.dtype, flat_index(pb),
             em.prim_cost)
+    if beat is not None:
+        beat()
 
 
 def search(pb: Problem, params: GlobalPlannerParams, v_max: float, rng: np.random.Generator,
            *, iterations: int | None = None, planner: str | None = None,
-           progress: Callable[[float], None] | None = None) -> SearchResult:
-    """Run the planner named by ``planner`` (default ``params.planner``)."""
+           progress: Callable[[float], None] | None = None,
+           beat: Callable[[], None] | None = None) -> SearchResult:
+    """Run the planner named by ``planner`` (default ``params.planner``); RRT* calls
+    ``beat()`` while working out its bounds, then ``progress`` per chunk."""
     name = planner or params.planner
     if name == "lattice":
         return exact_search(pb, v_max=v_max, time_limit=params.time_limit)
@@ -77,7 +106,7 @@ def search(pb: Problem, params: GlobalPlannerParams, v_max: float, rng: np.rando
     if n_iter < 1:
         raise ValueError("iterations must be >= 1")
     return rrt_star(pb, n_iter, rng, goal_bias=params.goal_bias, gamma=params.gamma,
-                    time_limit=params.time_limit, progress=progress)
+                    time_limit=params.time_limit, progress=progress, beat=beat)
 
 
 def to_plan(pb: Problem, res: SearchResult, db: DatabaseLike, params: GlobalPlannerParams,
@@ -112,9 +141,12 @@ def plan(world: World, params: GlobalPlannerParams, db: DatabaseLike,
          rng: np.random.Generator, progress: Callable[[float], None] | None = None, *,
          swept=None, layers: LayersLike | None = None, planner: str | None = None,
          iterations: int | None = None) -> Plan:
-    """Plan from the world's robot pose to ``params.goal_region`` on the layered map."""
-    pb = problem_for_world(world, params, db, swept=swept, layers=layers)
+    """Plan from the world's robot pose to ``params.goal_region`` on the layered map;
+    ``progress`` as ``Ticker`` reports it."""
+    ticker = None if progress is None else Ticker(progress)
+    beat = None if ticker is None else ticker.tick
+    pb = problem_for_world(world, params, db, swept=swept, layers=layers, beat=beat)
     name = planner or params.planner
     res = search(pb, params, float(db.grid.v_max), rng, iterations=iterations, planner=name,
-                 progress=progress)
+                 progress=None if ticker is None else ticker.search, beat=beat)
     return to_plan(pb, res, db, params, name)

@@ -8,6 +8,7 @@ cost), the free and goal states and the start state, and turns a found chain of
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -86,15 +87,20 @@ class SearchResult:
 def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swept: SweptLike,
                   vehicle: VehicleParams, start_pose: np.ndarray, start_speed: float,
                   goal_region: GoalRegion, *, w_p: float, crowd_cost: str = "exposure",
-                  n_sigma: int = 10, cache_limit: int = CACHE_LIMIT_BYTES) -> Problem:
+                  n_sigma: int = 10, cache_limit: int = CACHE_LIMIT_BYTES,
+                  beat: Callable[[], None] | None = None) -> Problem:
     """Prepare the lattice search of one map; ValueError on a blocked start or an empty goal.
     Freed temporaries go back to the system from here on (``primitives._malloc``). The
-    planner warms its searches for the problem (``planner.warm_up``)."""
+    planner warms its searches for the problem (``planner.warm_up``). ``beat()`` is
+    called after each step (progress without a fraction)."""
+    tick = beat if beat is not None else _no_beat
     release_freed_memory()
     lat = build_lattice(bounds, db.grid)
     origin = np.asarray(layers.origin, dtype=float)
     res = float(layers.resolution)
-    free = free_state_mask(lat, layers.occupancy, origin, res, vehicle)
+    tick()
+    free = free_state_mask(lat, layers.occupancy, origin, res, vehicle, tick)
+    tick()
     goal = goal_state_mask(lat, goal_region, free)
     if not goal.any():
         raise ValueError("the goal region holds no free lattice state")
@@ -105,12 +111,16 @@ def build_problem(bounds: np.ndarray, layers: LayersLike, db: DatabaseLike, swep
         raise ValueError(f"the start lattice state ({x:.2f}, {y:.2f}, {th:.2f} rad) is "
                          "not free: the footprint touches an obstacle")
     edges, index = _edges_for(lat, layers, origin, res, db, swept, w_p=w_p, mode=crowd_cost,
-                              n_sigma=n_sigma, cache_limit=cache_limit)
+                              n_sigma=n_sigma, cache_limit=cache_limit, tick=tick)
     pb = Problem(lat=lat, table=db.table, index=index, edges=edges,
                  free=free, free_states=np.flatnonzero(free).astype(np.int64), goal=goal,
                  goal_states=np.flatnonzero(goal).astype(np.int64), start=start,
                  goal_region=goal_region)
     return pb
+
+
+def _no_beat() -> None:
+    pass
 
 
 #: The last (key, held objects, edge model, index): the workbench plans the same map
@@ -120,7 +130,8 @@ _EDGES: list[tuple] = []
 
 def _edges_for(lat: Lattice, layers: LayersLike, origin: np.ndarray, res: float,
                db: DatabaseLike, swept: SweptLike, *, w_p: float, mode: str, n_sigma: int,
-               cache_limit: int) -> tuple[EdgeModel, PrimitiveIndex]:
+               cache_limit: int,
+               tick: Callable[[], None] = _no_beat) -> tuple[EdgeModel, PrimitiveIndex]:
     """Edge model and primitive index of a map, reused when the map arrays, lattice,
     database, swept cells and cost parameters equal those of the previous call."""
     h = hashlib.blake2b(digest_size=16)
@@ -136,10 +147,13 @@ def _edges_for(lat: Lattice, layers: LayersLike, origin: np.ndarray, res: float,
             and _EDGES[0][1][1] is swept:
         return _EDGES[0][2], _EDGES[0][3]
     _EDGES.clear()
+    tick()
     edges = build_edge_model(lat, layers.occupancy, layers.probability, origin, res,
                              db.table, swept, w_p=w_p, mode=mode, n_sigma=n_sigma,
-                             states=db.states, cache_limit=cache_limit)
+                             states=db.states, cache_limit=cache_limit, beat=tick)
+    tick()
     index = build_index(lat, db.table)
+    tick()
     _EDGES.append((key, (db.table, swept), edges, index))
     release = getattr(swept, "release_pages", None)
     if release is not None:   # the cells were read for the run geometry: drop them

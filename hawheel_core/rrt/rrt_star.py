@@ -190,16 +190,17 @@ def informed_size(keys: np.ndarray, best: float) -> int:
     return int(keys.searchsorted(best, "left"))
 
 
-def state_bounds(pb: Problem) -> tuple[np.ndarray, np.ndarray]:
+def state_bounds(pb: Problem, beat: Callable[[], None] | None = None,
+                 ) -> tuple[np.ndarray, np.ndarray]:
     """(n_states,) cost-to-go and cost-to-come lower bounds of every lattice state: the
     larger of the straight-line bounds and the move relaxation's (``bounds.move_bounds``:
     around walls, counting speed changes, the crowd along and the walls across each
-    move's swept area)."""
+    move's swept area; ``beat()`` after each of its steps and chunks)."""
     lat = pb.lat
     rate = cost_rate(lat, pb.table)
     h = goal_bound(lat, pb.goal_region.center, pb.goal_region.size, rate)
     g = start_bound(lat, pb.start, rate)
-    hw, gw = move_bounds(lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    hw, gw = move_bounds(lat, pb.table, pb.free, pb.goal, pb.start, pb.edges, beat)
     hs = np.maximum(h[:, None, None], hw[:, None, :])
     gs = np.maximum(g[:, None, None], gw[:, None, :])
     shape = (lat.n_pos, lat.n_heading, lat.n_speed)
@@ -211,19 +212,21 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
              gamma: float | None = None, time_limit: float | None = None,
              progress: Callable[[float], None] | None = None,
              on_iteration: Callable[[dict], None] | None = None,
-             prune: bool = True, compiled: bool = True) -> SearchResult:
+             prune: bool = True, compiled: bool = True,
+             beat: Callable[[], None] | None = None) -> SearchResult:
     """Run ``n_iter`` iterations of RRT* MP from ``pb.start``; the tree holds at most
     ``2 n_iter`` nodes (and never more than the free lattice states). ``prune=False``
     turns off the branch-and-bound pruning (see the module docstring). The iterations
     run compiled (``treekernel``, the same steps and results) unless ``compiled`` is
     False, ``on_iteration`` is given or the edge model has no compiled path (thesis
-    crowd cost); else in ``_PyTree.run``, the Python reference."""
+    crowd cost); else in ``_PyTree.run``, the Python reference. ``beat()`` is called
+    while the bounds are worked out (before the first ``progress``)."""
     t_start = time.perf_counter()
     ev0 = pb.edges.n_evaluated
     lat = pb.lat
     gam = default_gamma(pb) if gamma is None else float(gamma)
     nodes_max = int(min(2 * n_iter, pb.free_states.size) + 1)
-    hgo, hcome = state_bounds(pb) if prune else (None, None)
+    hgo, hcome = state_bounds(pb, beat) if prune else (None, None)
     pool, keys = informed_pool(pb, hgo, hcome) if prune else (None, None)
     gnear, hnear = (near_floor(lat, pb.table, hcome), near_floor(lat, pb.table, hgo)) \
         if prune else (np.zeros(lat.n_pos), np.zeros(lat.n_pos))

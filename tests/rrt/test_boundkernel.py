@@ -217,3 +217,29 @@ def test_crowd_search_grows_its_heap_and_equals_the_map_free_search_on_an_open_r
         # the border's walls only remove nodes (swept area checked), never add any
         assert not np.any(np.isfinite(crowd) & ~np.isfinite(free_only))
         np.testing.assert_array_equal(crowd[both], free_only[both])
+
+
+def test_crowd_search_runs_in_chunks_with_a_beat_after_each(db, swept, monkeypatch):
+    """The crowd-aware searches pause every ``CHUNK_POPS`` heap pops to call ``beat``
+    (progress while planning): with 2 pops a chunk, the same distances as in one go,
+    and a beat after every chunk."""
+    from hawheel_core.rrt import boundkernel
+
+    w = room_world((6.0, 4.0), [rect(2.9, 0.0, 3.1, 2.4)],
+                   crowds=[(rect(1.5, 1.5, 5.0, 4.0), 0.6), (rect(3.2, 0.2, 4.0, 1.6), 0.2)],
+                   start=(1.0, 1.0, 0.0), goal=(5.0, 3.0))
+    pb = problem_for_world(w, w.global_planner, db, swept=swept)
+    monkeypatch.setattr(boundkernel, "CHUNK_POPS", 1 << 40)
+    whole = bounds.move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges)
+    seen: list[str] = []
+    loop = boundkernel._crowd_loop
+    monkeypatch.setattr(boundkernel, "_crowd_loop",
+                        lambda *a: (seen.append("chunk"), loop(*a))[1])
+    monkeypatch.setattr(boundkernel, "CHUNK_POPS", 2)
+    chunked = bounds.move_bounds(pb.lat, pb.table, pb.free, pb.goal, pb.start, pb.edges,
+                                 beat=lambda: seen.append("beat"))
+    for a, b in zip(whole, chunked, strict=True):
+        np.testing.assert_array_equal(a, b)
+    # a pop per settled node at least: the cost-to-go search alone takes that many chunks
+    assert seen.count("chunk") >= int(np.isfinite(whole[0]).sum()) // 2 > 10
+    assert all(seen[i + 1] == "beat" for i, s in enumerate(seen) if s == "chunk")

@@ -374,12 +374,14 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
                      origin: np.ndarray, resolution: float, table: PrimitiveTable,
                      swept: SweptLike, *, w_p: float, mode: str = "exposure",
                      n_sigma: int = 10, states=None,
-                     cache_limit: int = CACHE_LIMIT_BYTES) -> EdgeModel:
+                     cache_limit: int = CACHE_LIMIT_BYTES, beat=None) -> EdgeModel:
     """Pad the layers, encode the representatives' swept cells as runs, prepare look-ups.
 
     ``states(k) -> (m, 5)`` (the database's sampled states) is needed in ``thesis`` mode.
     The map-independent runs (``run_geometry``) are computed once per (table, swept).
+    ``beat()`` is called after each step (progress without a fraction).
     """
+    tick = beat if beat is not None else _no_beat
     if mode not in ("exposure", "thesis"):
         raise ValueError(f"unknown crowd cost mode {mode!r} (exposure or thesis)")
     ratio, mx0, my0 = map_ratio(lat, origin, resolution)
@@ -390,6 +392,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     n = table.n
     geo = run_geometry(table, swept, mode=mode, n_sigma=n_sigma, states=states,
                        resolution=resolution)
+    tick()
     bx0, by0, bx1, by1 = (geo.bbox[:, i].astype(np.int64) for i in range(4))
     reach = geo.reach
     span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
@@ -405,6 +408,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     sat_crowd = np.zeros((h1, w1), dtype=np.int32)
     sat_crowd[1:, 1:] = (prob > 0).cumsum(axis=0, dtype=np.int32).cumsum(axis=1,
                                                                         dtype=np.int32)
+    tick()
 
     def spaces(layer: np.ndarray, dtype) -> np.ndarray:
         """Row-space (mh, w1) then column-space (mw, h1) prefix sums, flat."""
@@ -422,6 +426,7 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
     change = np.concatenate([_shifted(chg_row, w1), _shifted(chg_col.T, h1)])
     prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
                               np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
+    tick()
     # run offsets per symmetry element: row space for odd quarter turns, column space even,
     # from the base runs (x, y0, y1) in the look-ups (6 bytes a run, no per-element table)
     symtab = np.array([[(-1 if sy & 2 else 1) * (w1 if sy % 2 == 1 else h1),
@@ -448,17 +453,21 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
         key_type = np.int32 if size < (1 << 31) else np.int64
         hkeys = np.full(1 << HASH_BITS, -1, dtype=key_type)
         hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
+    occ_sp = spaces(occ, np.int32)
+    tick()
+    crowded_sp = spaces(prob > 0, np.int32)
+    tick()
     model = EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
         sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
         corners=corners,
         rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, symtab=symtab, sym_base=sym_base,
         run_dwell=geo.run_dwell, run_cstart=cstart[:-1],
-        occ=spaces(occ, np.int32),
-        crowded=spaces(prob > 0, np.int32), change=change, prob=prob_sp, w1=w1,
+        occ=occ_sp, crowded=crowded_sp, change=change, prob=prob_sp, w1=w1,
         sigma=geo.sigma, cache=cache, hkeys=hkeys, hvals=hvals, cell_dwell=geo.cell_dwell,
         dwell_scale=geo.dwell_scale, run_base=geo.run_base, geometry=geo,
         change_pos=np.flatnonzero(prob_sp[1:] != prob_sp[:-1]).astype(np.int64) + 1)
+    tick()
     if mode == "exposure" and geo.cell_dwell is not None:
         model.kern = EdgeKern(
             model.pos_sat, model.corners, model.sat, model.sat_crowd, model.rep, model.sym,
@@ -466,23 +475,33 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
             (model.pos_base[:, 1 - (np.arange(8) & 1)] + sym_base).astype(np.int32),
             model.occ, model.crowded, model.change, model.prob, model.run_dwell, cstart,
             np.ascontiguousarray(geo.cell_dwell), float(geo.dwell_scale), symtab)
-        warm_kernels(model)
+        tick()
+        warm_kernels(model, tick)
     return model
 
 
-def warm_kernels(model: EdgeModel) -> None:
+def _no_beat() -> None:
+    pass
+
+
+def warm_kernels(model: EdgeModel, beat=_no_beat) -> None:
     """Compile (or load from numba's cache) the edge kernels for this model's array
-    types, outside any timed search: empty calls, no edge is evaluated."""
+    types, outside any timed search: empty calls, no edge is evaluated; ``beat()``
+    after each kernel."""
     if model.kern is None:
         return
     z = np.zeros(0, dtype=np.int64)
     evaluate_edges(z, z, np.zeros(0), model.kern)
+    beat()
     extra_cached(z, model.n, model.w_p, np.zeros(1, dtype=np.float32), np.zeros(0),
                  model.kern)
+    beat()
     if model.hkeys is not None and model.hvals is not None:
         extra_hashed(z, model.n, model.w_p, model.hkeys, model.hvals, 64 - HASH_BITS,
                      np.zeros(0), model.kern)
+        beat()
     edge_one(0, 0, model.kern)   # pure read of position 0's padding: a valid look-up
+    beat()
     from hawheel_core.rrt.treekernel import warm
 
     warm(model.kern, np.int32 if model.hkeys is None else model.hkeys.dtype)
