@@ -185,8 +185,9 @@ class Jobs:
         t0 = time.perf_counter()
         plan = facade.plan(world, planner=planner, iterations=self.iterations,
                            progress=self.set_progress, status=self.set_status)
-        self._end_status()
+        self.set_status("planning", "drawing the plan, ")   # the refresher keeps ticking
         self.publish_plan(plan, version)
+        self._end_status()
         self.say(f"Planned in {time.perf_counter() - t0:.1f} s (found: {plan.found}).")
         return plan
 

@@ -332,6 +332,26 @@ def test_plan_progress_never_goes_quiet(app: Workbench, monkeypatch: pytest.Monk
     assert texts[-1].startswith("Planned")
 
 
+def test_drawing_a_plan_shows_a_status_the_refresher_keeps_moving(
+        app: Workbench, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Issue 18 progress gap: drawing a large tree takes seconds after the search's
+    100 %; while the views draw it the job shows a status (refreshed with its seconds),
+    cleared once drawn."""
+    from tests.workbench.fakes import fake_plan
+
+    monkeypatch.setattr(facade, "plan", lambda world, **kw: fake_plan())
+    monkeypatch.setattr(facade, "planner_ready", lambda _w: True)
+    pb = app.playback
+    during: list[str | None] = []
+    show = type(pb).show_plan
+    monkeypatch.setattr(type(pb), "show_plan",
+                        lambda self, plan: (during.append(app.jobs._status), show(self, plan)))
+    assert pb.start_job("plan")
+    pb.wait(20)
+    assert during and during[0] == "planning", during
+    assert app.jobs._status is None and pb.job_text.content.startswith("Planned")
+
+
 def test_dragging_a_wall_vertex_moves_it_and_a_bad_drag_is_refused(app: Workbench) -> None:
     ed = app.editor
     assert "wall 2" in ed.drag_sel.options and "crowd 0" in ed.drag_sel.options
