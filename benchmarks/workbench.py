@@ -376,7 +376,7 @@ def job_timings(page, app, bounds: np.ndarray) -> dict:
 
     pb.show_job = logged_show_job  # Jobs calls it on the view instance
     page.get_by_role("tab", name="Play").click()
-    app.renderer.show_plan(None)
+    app.playback.renderer.show_plan(None)
     time.sleep(1.0)
     base = tree_pixels(page)
     t_page = page.evaluate(WATCH_JS)
@@ -503,11 +503,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"one screenshot (detection latency): {np.median(shots):.2f} s", flush=True)
             trees, lower = [], []
             for i in range(args.repeats):
-                app.renderer.show_plan(None)
+                app.playback.renderer.show_plan(None)
                 time.sleep(1.0)
                 base = tree_pixels(page)
                 ts = time.perf_counter()
-                app.renderer.show_plan(synthetic_tree(20_000, bounds, seed=i))
+                app.playback.renderer.show_plan(synthetic_tree(20_000, bounds, seed=i))
                 last_negative = 0.0
                 while tree_pixels(page) < base + 20_000:
                     last_negative = time.perf_counter() - ts

@@ -148,25 +148,61 @@ def _geometric_contacts(trace: Trace, world: World) -> int:
     return starts
 
 
-def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
-    """The metrics dict of one run (module docstring for the definitions)."""
-    mp = world.mpc
-    tau = float(mp.tau)
-    k = len(trace.t)
-    status = np.asarray(trace.status)
+def _mx(a: np.ndarray) -> float | None:
+    return _f(np.max(a)) if len(a) else 0.0
 
+
+def _rms(a: np.ndarray) -> float | None:
+    return _f(np.sqrt(np.mean(a * a))) if len(a) else 0.0
+
+
+def contact_metrics(trace: Trace, world: World) -> dict[str, Any]:
+    """Contact counts (sub-step contacts, else the logged steps' rising edges), their
+    at-fault / struck labels and the contacts themselves."""
+    collisions = max(len(trace.contacts), _geometric_contacts(trace, world))
+    at_fault = sum(1 for c in trace.contacts if c.fault is Fault.AT_FAULT)
+    struck = sum(1 for c in trace.contacts if c.fault is Fault.STRUCK)
+    return {
+        "collisions": int(collisions),
+        "collision": bool(collisions > 0),
+        "collisions_at_fault": int(at_fault),
+        "collisions_struck": int(struck),
+        "collision_at_fault": bool(at_fault > 0),
+        "collision_struck": bool(struck > 0),
+        "contacts": [{"t": round(c.t, 6), "kind": c.kind.value, "with": c.name,
+                      "label": c.fault.value, "chair_speed": round(c.chair_speed, 4),
+                      "other_speed": round(c.other_speed, 4)} for c in trace.contacts],
+    }
+
+
+def clearance_metrics(trace: Trace, world: World) -> dict[str, Any]:
+    """Least clearances to people (footprint, centre, P to the virtual boxes) and walls,
+    and the time within Hall's intimate and personal distances."""
+    tau = float(world.mpc.tau)
     clear, centre = pedestrian_clearance(trace, world)
     pbox = p_box_distance(trace, world)
     walls = tuple(np.asarray(w, float) for w in world.map.walls)
     segs = lidar.walls_to_segments(walls)
     wall_cl = min((collision.footprint_wall_clearance(trace.pose[i], world.robot.vehicle,
                                                        segs, walls)
-                   for i in range(k)), default=float("inf"))
+                   for i in range(len(trace.t))), default=float("inf"))
+    has_peds = bool(np.any(np.isfinite(clear)))
+    return {
+        "min_pedestrian_distance_m": _f(clear.min()) if has_peds else None,
+        "min_pedestrian_center_distance_m": _f(centre.min()) if has_peds else None,
+        "min_p_box_distance_m": _f(pbox.min()) if has_peds else None,
+        "min_wall_distance_m": _f(wall_cl),
+        "intimate_space_time_s": _f(tau * np.sum(clear < INTIMATE_M)),
+        "personal_space_time_s": _f(tau * np.sum(clear < PERSONAL_M)),
+    }
 
-    collisions = max(len(trace.contacts), _geometric_contacts(trace, world))
-    at_fault = sum(1 for c in trace.contacts if c.fault is Fault.AT_FAULT)
-    struck = sum(1 for c in trace.contacts if c.fault is Fault.STRUCK)
 
+def motion_metrics(trace: Trace, world: World) -> dict[str, Any]:
+    """Time to goal, path length, speed, acceleration and jerk of C and of P, comfort,
+    and the speed / acceleration violations against the MPC's limits."""
+    mp = world.mpc
+    tau = float(mp.tau)
+    k = len(trace.t)
     speed = np.abs(np.asarray(trace.speed, dtype=float))
     accel = np.asarray(trace.accel, dtype=float)
     jerk = np.diff(accel) / tau
@@ -185,65 +221,42 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         sl = np.clip(np.nan_to_num(np.abs(acc_slack[1:]), nan=0.0), 0.0, mp.dv_sl_max)
     slack_used = sl > SLACK_EPS
     allowed = mp.a_max + sl / tau + ACC_TOL
-
     # issue 14 comfort: C's planar acceleration and jerk, speed dips while cruising
     acc_c, jerk_c = planar_kinematics(trace.pose, trace.speed, tau, float(world.robot.speed))
     c0, c1 = cruise_span(speed)
     pos = np.asarray(trace.pose, dtype=float)[:, :2]
     path = float(np.linalg.norm(np.diff(pos, axis=0), axis=1).sum()) if k >= 2 else 0.0
-    ms = np.asarray(trace.solve_ms, dtype=float)
-    has_peds = bool(np.any(np.isfinite(clear)))
-    violation = _count(status, StepStatus.VIOLATION)
-    failed = _count(status, StepStatus.FAILED)
-
-    def mx(a: np.ndarray) -> float | None:
-        return _f(np.max(a)) if len(a) else 0.0
-
-    def rms(a: np.ndarray) -> float | None:
-        return _f(np.sqrt(np.mean(a * a))) if len(a) else 0.0
-
-    out = {
-        "scenario": world.name,
-        "seed": int(trace.seed),
-        "steps": k,
-        "duration_s": _f(k * tau),
-        "success": bool(trace.reached and collisions == 0),
-        "reached": bool(trace.reached),
-        "collisions": int(collisions),
-        "collision": bool(collisions > 0),
-        "collisions_at_fault": int(at_fault),
-        "collisions_struck": int(struck),
-        "collision_at_fault": bool(at_fault > 0),
-        "collision_struck": bool(struck > 0),
-        "contacts": [{"t": round(c.t, 6), "kind": c.kind.value, "with": c.name,
-                      "label": c.fault.value, "chair_speed": round(c.chair_speed, 4),
-                      "other_speed": round(c.other_speed, 4)} for c in trace.contacts],
-        "min_pedestrian_distance_m": _f(clear.min()) if has_peds else None,
-        "min_pedestrian_center_distance_m": _f(centre.min()) if has_peds else None,
-        "min_p_box_distance_m": _f(pbox.min()) if has_peds else None,
-        "min_wall_distance_m": _f(wall_cl),
-        "intimate_space_time_s": _f(tau * np.sum(clear < INTIMATE_M)),
-        "personal_space_time_s": _f(tau * np.sum(clear < PERSONAL_M)),
+    return {
         "time_to_goal_s": _f(trace.t[-1]) if trace.reached and k else None,
         "path_length_m": _f(path),
-        "max_speed_mps": mx(speed),
-        "max_speed_p_mps": mx(p_speed),
-        "max_accel_mps2": mx(np.abs(accel)),
-        "rms_accel": rms(accel),
-        "max_accel_p_axis_mps2": mx(p_acc_axis),
-        "max_accel_p_mps2": mx(p_acc_norm),
-        "max_accel_cmd_axis_mps2": mx(cmd_acc_axis),
-        "max_jerk": mx(np.abs(jerk)),
-        "rms_jerk": rms(jerk),
-        "planar_accel_peak_mps2": mx(np.hypot(*acc_c.T)) if len(acc_c) else 0.0,
-        "planar_accel_rms_mps2": rms(np.hypot(*acc_c.T)) if len(acc_c) else 0.0,
-        "jerk_c_peak_mps3": mx(np.hypot(*jerk_c.T)) if len(jerk_c) else 0.0,
-        "jerk_c_rms_mps3": rms(np.hypot(*jerk_c.T)) if len(jerk_c) else 0.0,
+        "max_speed_mps": _mx(speed),
+        "max_speed_p_mps": _mx(p_speed),
+        "max_accel_mps2": _mx(np.abs(accel)),
+        "rms_accel": _rms(accel),
+        "max_accel_p_axis_mps2": _mx(p_acc_axis),
+        "max_accel_p_mps2": _mx(p_acc_norm),
+        "max_accel_cmd_axis_mps2": _mx(cmd_acc_axis),
+        "max_jerk": _mx(np.abs(jerk)),
+        "rms_jerk": _rms(jerk),
+        "planar_accel_peak_mps2": _mx(np.hypot(*acc_c.T)) if len(acc_c) else 0.0,
+        "planar_accel_rms_mps2": _rms(np.hypot(*acc_c.T)) if len(acc_c) else 0.0,
+        "jerk_c_peak_mps3": _mx(np.hypot(*jerk_c.T)) if len(jerk_c) else 0.0,
+        "jerk_c_rms_mps3": _rms(np.hypot(*jerk_c.T)) if len(jerk_c) else 0.0,
         "speed_dips": speed_dips(speed, tau),
         "speed_std_cruise_mps": _f(np.std(speed[c0:c1 + 1])) if c1 >= c0 else None,
         "speed_violation_steps": int(np.sum(p_speed > mp.v_max * (1.0 + LIMIT_TOL))),
         "accel_violation_steps": int(np.sum(cmd_acc_axis > allowed)),
         "accel_slack_steps": int(np.sum(slack_used)),
+    }
+
+
+def solver_metrics(trace: Trace) -> dict[str, Any]:
+    """Steps by MPC status (``trace.StepStatus``) and the MPC step times [ms]."""
+    status = np.asarray(trace.status)
+    ms = np.asarray(trace.solve_ms, dtype=float)
+    violation = _count(status, StepStatus.VIOLATION)
+    failed = _count(status, StepStatus.FAILED)
+    return {
         "slack_steps": _count(status, StepStatus.SLACK),
         "violation_steps": violation,
         "failed_steps": failed,
@@ -251,6 +264,26 @@ def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
         "mpc_step_ms_median": _f(np.median(ms)) if len(ms) else None,
         "mpc_step_ms_p99": _f(np.percentile(ms, 99)) if len(ms) else None,
         "mpc_step_ms_max": _f(np.max(ms)) if len(ms) else None,
+    }
+
+
+def compute_metrics(trace: Trace, world: World) -> dict[str, Any]:
+    """The metrics dict of one run (module docstring for the definitions): the run, then
+    :func:`contact_metrics`, :func:`clearance_metrics`, :func:`motion_metrics`,
+    :func:`solver_metrics` and, with ``sim.perception``, the tracking quality."""
+    k = len(trace.t)
+    contacts = contact_metrics(trace, world)
+    out = {
+        "scenario": world.name,
+        "seed": int(trace.seed),
+        "steps": k,
+        "duration_s": _f(k * float(world.mpc.tau)),
+        "success": bool(trace.reached and contacts["collisions"] == 0),
+        "reached": bool(trace.reached),
+        **contacts,
+        **clearance_metrics(trace, world),
+        **motion_metrics(trace, world),
+        **solver_metrics(trace),
     }
     if world.sim.perception:  # tracking quality against the ground truth (mot.py)
         from hawheel_core import mot

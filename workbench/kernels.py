@@ -1,20 +1,14 @@
 """Watch numba compile the core's kernels, so the GUI can say so.
 
 The core's hot loops are ``numba.njit(cache=True)`` kernels: on a machine whose numba
-cache is empty (a fresh install or checkout) their first use compiles them, tens of
-seconds of CPU in all (planner edge + tree kernels, MPC active-set + rows), then they
-load from the cache in well under a second. numba announces every real compilation as
-a ``"numba:compile"`` event (cache loads are not announced); :class:`CompileWatch`
-listens to them in every thread and keeps the count, the compile time (outermost
-compilations only: a kernel compiles the kernels it calls inside its own event) and
-the function being compiled, and tells a callback when a compilation starts.
-
-The workbench does not compile the MPC kernels in a background thread while the first
-plan runs: numba compiles under one global lock and holds the GIL for most of it (a
-compile thread next to a busy Python thread took 83 s for 16 s of CPU), and the A/B
-(``benchmarks/workbench.py --warm-ab``, empty numba cache, load 3-3.6) gave no steady
-gain: plan + MPC ready 32.2 / 36.6 s after each other, 28.1 / 37.9 s in the background,
-while the first plan was 15.9 / 17.2 s against 15.4 / 22.9 s (47 s in an earlier run).
+cache is empty their first use compiles them (tens of seconds of CPU), then they load
+from the cache. numba announces every real compilation as a ``"numba:compile"`` event
+(cache loads are not announced); :class:`CompileWatch` listens to them in every thread
+and keeps the count, the compile time (outermost compilations only) and the function
+being compiled, and tells a callback when a compilation starts. The workbench does not
+compile the MPC kernels in a background thread while the first plan runs: numba
+compiles under one global lock holding the GIL, and the measured A/B showed no steady
+gain (``docs/performance.md``, workbench).
 """
 
 from __future__ import annotations

@@ -22,11 +22,18 @@ from typing import Any
 
 import numpy as np
 
-from hawheel_core import lidar
 from hawheel_core.pedestrian import box_phi0, virtual_boxes
 from hawheel_core.trace import Plan, Trace
 from hawheel_core.world import World
 from workbench import geometry3d as g3
+from workbench.geometry3d import (
+    HIDDEN,
+    grid_segments,
+    merge_meshes,
+    scale_bar_length,
+    traced_wall_mesh,
+    velocity_arrows,
+)
 from workbench.make_mesh import CHAIR_RGB, wheelchair_glb
 
 WALL_HEIGHT_M = 0.8
@@ -47,7 +54,6 @@ VELOCITY_RGB = (240, 120, 0)
 BASELINE_RGB = (90, 30, 210)  # the compared baseline chair's upholstery and path
 CURSOR_RGB = (0, 0, 0)
 LIDAR_Z = 0.3
-HIDDEN = np.array([0.0, 0.0, -1000.0], np.float32)
 RAY_STRIDE = 8  # show every eighth beam as a ray; every hit as a point
 
 
@@ -81,91 +87,6 @@ def legend_markdown() -> str:
     """The legend as markdown: a coloured square (HTML) and the name per entry."""
     rows = [f'<span style="color:rgb{rgb}">&#9632;</span> {name}' for name, rgb in LEGEND]
     return "  \n".join(rows)
-
-
-def grid_segments(bounds: np.ndarray, step: float) -> np.ndarray:
-    """Grid lines (N, 2, 3) every ``step`` metres over ``bounds``, on whole multiples."""
-    b = np.asarray(bounds, float)
-    xs = np.arange(np.ceil(b[0, 0] / step), np.floor(b[1, 0] / step) + 1) * step
-    ys = np.arange(np.ceil(b[0, 1] / step), np.floor(b[1, 1] / step) + 1) * step
-    z = 0.004
-    vert = [[[x, b[0, 1], z], [x, b[1, 1], z]] for x in xs]
-    horiz = [[[b[0, 0], y, z], [b[1, 0], y, z]] for y in ys]
-    return np.asarray(vert + horiz, np.float32).reshape(-1, 2, 3)
-
-
-def scale_bar_length(width_m: float) -> float:
-    """A round length (1, 2 or 5 x 10^k m) near a fifth of ``width_m``."""
-    target = max(width_m / 5.0, 1e-3)
-    k = 10.0 ** np.floor(np.log10(target))
-    return float(max(m * k for m in (1.0, 2.0, 5.0) if m * k <= target * 1.0001))
-
-
-def velocity_arrows(xy: np.ndarray, vel: np.ndarray, ok: np.ndarray,
-                    horizon_s: float = 1.0) -> np.ndarray:
-    """Arrows (J*3, 2, 3): a shaft from each pedestrian to where it is ``horizon_s``
-    later at its velocity, and a two-stroke head; hidden for absent or standing ones."""
-    v = np.nan_to_num(np.asarray(vel, float).reshape(-1, 2))
-    J = len(v)
-    out = np.tile(HIDDEN, (J, 3, 2, 1)).astype(np.float32)
-    speed = np.hypot(v[:, 0], v[:, 1])
-    show = np.asarray(ok, bool) & (speed > 0.05)
-    if not show.any():
-        return out.reshape(-1, 2, 3)
-    p = np.asarray(xy, float)[show]
-    tip = p + horizon_s * v[show]
-    d = v[show] / speed[show, None]
-    head = min(0.25, 0.4 * float(horizon_s * speed[show].min()))
-    out[show, :, :, 2] = 0.1
-    out[show, 0, 0, :2], out[show, 0, 1, :2] = p, tip
-    for i, a in enumerate((2.6, -2.6), start=1):  # +-150 degrees from the direction
-        c, s_ = np.cos(a), np.sin(a)
-        back = np.column_stack([c * d[:, 0] - s_ * d[:, 1], s_ * d[:, 0] + c * d[:, 1]])
-        out[show, i, 0, :2], out[show, i, 1, :2] = tip, tip + head * back
-    return out.reshape(-1, 2, 3)
-
-
-def traced_wall_mesh(pieces: tuple[np.ndarray, ...] | list[np.ndarray],
-                     height: float) -> tuple[np.ndarray, np.ndarray]:
-    """Extruded walls traced from a ROS map (convex pieces, ``wall_trace``): each piece's
-    top cap (a fan) and a side quad on every edge of the walls' outline (edges two pieces
-    share are inside and get none); vertices (V, 3) float32, faces (F, 3) uint32."""
-    if len(pieces) == 0:
-        return np.zeros((0, 3), np.float32), np.zeros((0, 3), np.uint32)
-    polys = [np.asarray(p, float).reshape(-1, 2) for p in pieces]
-    tops, caps, base = [], [], 0
-    counts = np.array([len(p) for p in polys])
-    for n in np.unique(counts[counts >= 3]).tolist():
-        q = np.stack([polys[i] for i in np.flatnonzero(counts == n)])  # (k, n, 2)
-        tops.append(q.reshape(-1, 2))
-        j = np.arange(1, n - 1)
-        fan = np.stack([np.zeros_like(j), j, j + 1], axis=1)  # (n - 2, 3)
-        caps.append((base + n * np.arange(len(q))[:, None, None] + fan[None]).reshape(-1, 3))
-        base += q.shape[0] * n
-    top2 = np.concatenate(tops) if tops else np.zeros((0, 2))
-    top = np.concatenate([top2, np.full((len(top2), 1), height)], axis=1)
-    segs = lidar.walls_to_segments(polys)
-    a, b = segs[:, 0], segs[:, 1]
-    z0, z1 = np.zeros((len(segs), 1)), np.full((len(segs), 1), height)
-    side = np.concatenate([np.hstack([a, z0]), np.hstack([b, z0]), np.hstack([b, z1]),
-                           np.hstack([a, z1])])
-    k = np.arange(len(segs))
-    s = len(segs)
-    quads = np.concatenate([np.column_stack([k, k + s, k + 2 * s]),
-                            np.column_stack([k, k + 2 * s, k + 3 * s])]) + len(top)
-    cap = np.concatenate(caps) if caps else np.zeros((0, 3), np.int64)
-    return (np.concatenate([top, side]).astype(np.float32),
-            np.concatenate([cap, quads]).astype(np.uint32))
-
-
-def _merge_meshes(*meshes: tuple[np.ndarray, np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-    verts, faces, base = [], [], 0
-    for v, f in meshes:
-        verts.append(v)
-        faces.append(f.astype(np.int64) + base)
-        base += len(v)
-    return (np.concatenate(verts).astype(np.float32),
-            np.concatenate(faces).astype(np.uint32))
 
 
 def setup_scene(scene: Any) -> None:
@@ -296,7 +217,7 @@ class SceneRenderer:
             self._show_floor(world, layered_map)
             n_drawn = len(world.map.walls) - world.map.traced_walls
             walls = [np.asarray(w, float) for w in world.map.walls[:n_drawn]]
-            v, f = _merge_meshes(g3.extrude_polygons(walls, WALL_HEIGHT_M),
+            v, f = merge_meshes(g3.extrude_polygons(walls, WALL_HEIGHT_M),
                                  traced_wall_mesh(world.map.walls[n_drawn:], WALL_HEIGHT_M))
             self._replace("/walls", lambda: self.scene.add_mesh_simple(
                 "/walls", v if len(v) else np.zeros((3, 3), np.float32),

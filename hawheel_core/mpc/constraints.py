@@ -249,6 +249,59 @@ def dangerous_approach(v1: np.ndarray, v2: np.ndarray, vr: np.ndarray,
     return singular | ((a1 > 0.0) & (a2 > 0.0))
 
 
+def _edge_normals(geom: SlotGeometry) -> tuple[np.ndarray, ...]:
+    """Vertices o, next vertices o2 (S, V) as complex numbers, unit outward normals n
+    of the ccw edges and ``k = n' o_e`` (INF for the zero-length padding edges)."""
+    o = _cview(geom.offsets)  # (S, V)
+    o2 = np.concatenate([o[:, 1:], o[:, :1]], axis=1)
+    n = -1j * (o2 - o)  # outward normal of a ccw edge: (dy, -dx)
+    nrm = np.abs(n)
+    valid = nrm > 1e-12
+    n = n / np.where(valid, nrm, 1.0)
+    k = np.where(valid, (n * o.conj()).real, INF)  # n' o_e, (S, V)
+    return o, o2, n, k
+
+
+def _farthest_edge(geom: SlotGeometry, n: np.ndarray, k: np.ndarray, d: np.ndarray,
+                   pass_bias: float) -> tuple[np.ndarray, ...]:
+    """Maximum violated constraint (thesis 4.4.1): per slot and step the edge e whose
+    line is farthest from the robot (``d = r - c``, moved by the pass bias for activated
+    slots), its flat index into (S, V), ``inside`` (no edge separates), and the flat cell
+    offsets of (S, N+1) into (S, N+1, V)."""
+    S, V = n.shape
+    if pass_bias > 0.0:
+        los = -d / np.maximum(np.abs(d), 1e-12)  # line of sight robot -> centre
+        dc = d + np.where(geom.activation[:, None], pass_bias * (-1j) * los, 0.0)
+    else:
+        dc = d
+    sd = (n[:, None, :] * dc.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
+    e = np.argmax(sd, axis=2)
+    row0, cell0 = _grid(S, sd.shape[1], V)
+    inside = sd.reshape(-1)[cell0 + e] <= 0.0  # max_e d_e <= 0
+    return e, e + row0, inside, cell0
+
+
+def _nearest_wall_rows(o: np.ndarray, o2: np.ndarray, d: np.ndarray, r: np.ndarray,
+                       cell0: np.ndarray, use_slot: np.ndarray, inside: np.ndarray,
+                       h: np.ndarray, lim: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Slots without activation (walls): the line through the polygon's point nearest
+    to r, normal to it (the face line when that point is inside a face; at a corner it
+    turns with r, so P can slide round the corner)."""
+    a = o[:, None, :] - d[..., None]  # vertices - r, (S, N+1, V)
+    b = o2[:, None, :] - d[..., None]
+    ab = b - a
+    den = np.maximum((ab * ab.conj()).real, 1e-18)
+    t = np.clip(-(a * ab.conj()).real / den, 0.0, 1.0)
+    q = a + t * ab  # nearest point of each edge, relative to r
+    qd = np.abs(q)
+    j = np.argmin(np.where((ab * ab.conj()).real > 1e-18, qd, INF), axis=-1)
+    qn = q.reshape(-1)[cell0 + j]  # q[s, i, j[s, i]]
+    qa = np.abs(qn)
+    use = use_slot[:, None] & ~inside & (qa > 1e-9)
+    hq = qn / np.where(use, qa, 1.0)
+    return np.where(use, hq, h), np.where(use, (hq * (qn + r[None, :]).conj()).real, lim)
+
+
 def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
                cone_inflation: float = 0.0, pass_bias: float = 0.0,
                nearest_walls: bool = False) -> HalfPlanes:
@@ -264,33 +317,16 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
     Plane vectors are complex numbers here (``a.b = Re(a conj b)``,
     ``a x b = Im(conj(a) b)``), which halves the number of numpy calls.
     """
-    S, V = geom.offsets.shape[:2]
-    o = _cview(geom.offsets)  # (S, V)
-    o2 = np.concatenate([o[:, 1:], o[:, :1]], axis=1)
-    n = -1j * (o2 - o)  # outward normal of a ccw edge: (dy, -dx)
-    nrm = np.abs(n)
-    valid = nrm > 1e-12
-    n = n / np.where(valid, nrm, 1.0)
-    k = np.where(valid, (n * o.conj()).real, INF)  # n' o_e, (S, V)
+    o, o2, n, k = _edge_normals(geom)
     c = _cview(geom.centre)  # (S, N+1)
     r = _cview(robot)  # (N+1,)
     d = r[None, :] - c  # r - c
-    # Signed distance of the robot to every edge line; the farthest separating edge.
-    if pass_bias > 0.0:
-        los = -d / np.maximum(np.abs(d), 1e-12)  # line of sight robot -> centre
-        dc = d + np.where(geom.activation[:, None], pass_bias * (-1j) * los, 0.0)
-    else:
-        dc = d
-    sd = (n[:, None, :] * dc.conj()[..., None]).real - k[:, None, :]  # (S, N+1, V)
-    e = np.argmax(sd, axis=2)
-    row0, cell0 = _grid(S, sd.shape[1], V)
-    flat = e + row0  # index into (S, V) arrays
-    inside = sd.reshape(-1)[cell0 + e] <= 0.0  # max_e d_e <= 0
+    e, flat, inside, cell0 = _farthest_edge(geom, n, k, d, pass_bias)
     ne = n.ravel()[flat]
     # Edge half-plane on the robot's side: -n' x <= -n' (c + o_e).
     h = -ne
     lim = -((ne * c.conj()).real + k.ravel()[flat])
-    # Collision-cone activation: vR = a1 v1 + a2 v2 (Cramer).
+    # Collision-cone activation (thesis eq. 4.7): vR = a1 v1 + a2 v2 (Cramer).
     v1 = o.ravel()[flat] - d
     v2 = o2.ravel()[flat] - d
     vr = _cview(robot_vel)[None, :] - _cview(geom.velocity)[:, None]
@@ -319,23 +355,7 @@ def halfplanes(geom: SlotGeometry, robot: np.ndarray, robot_vel: np.ndarray,
         lim = np.where(alt, (hu * (pm + r[None, :]).conj()).real, lim)
     walls = geom.active & ~geom.activation
     if nearest_walls and walls.any():
-        # Slots without activation (walls): the line through the polygon's point nearest
-        # to r, normal to it (the face line when that point is inside a face; at a
-        # corner it turns with r, so P can slide round the corner).
-        a = o[:, None, :] - d[..., None]  # vertices - r, (S, N+1, V)
-        b = o2[:, None, :] - d[..., None]
-        ab = b - a
-        den = np.maximum((ab * ab.conj()).real, 1e-18)
-        t = np.clip(-(a * ab.conj()).real / den, 0.0, 1.0)
-        q = a + t * ab  # nearest point of each edge, relative to r
-        qd = np.abs(q)
-        j = np.argmin(np.where((ab * ab.conj()).real > 1e-18, qd, INF), axis=-1)
-        qn = q.reshape(-1)[cell0 + j]  # q[s, i, j[s, i]]
-        qa = np.abs(qn)
-        use = walls[:, None] & ~inside & (qa > 1e-9)
-        hq = qn / np.where(use, qa, 1.0)
-        h = np.where(use, hq, h)
-        lim = np.where(use, (hq * (qn + r[None, :]).conj()).real, lim)
+        h, lim = _nearest_wall_rows(o, o2, d, r, cell0, walls, inside, h, lim)
     # Orientation: the robot position of that step satisfies the row.
     sgn = np.where(((h * r[None, :].conj()).real > lim) & ~inside, -1.0, 1.0)
     h = sgn * h

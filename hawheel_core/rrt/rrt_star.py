@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -30,6 +31,10 @@ from hawheel_core.rrt.bounds import (
     start_bound,
 )
 from hawheel_core.rrt.problem import Problem, SearchResult
+
+if TYPE_CHECKING:  # the kernels compile on import: only the planner's first run loads them
+    from hawheel_core.rrt import treekernel as tkt
+    from hawheel_core.rrt.edges import EdgeModel
 
 #: Improvements smaller than this are ignored (cost units).
 EPS = 1e-9
@@ -583,6 +588,78 @@ def flat_index(pb: Problem) -> tuple[np.ndarray, ...]:
     return flat
 
 
+def _compiled_tree(pb: Problem, nodes_max: int, n_goal: int, best: float, arrays: tuple
+                   ) -> tkt.Tree:
+    """``treekernel.Tree``: the node arrays given (``arrays``: node_of, state, cost,
+    hnode, stamp, seen, goal_nodes), the links, the stamps per position and the scalars."""
+    from hawheel_core.rrt import treekernel as tk
+
+    node_of, state, cost, hnode, stamp, seen, goal_nodes = arrays
+    links = [np.full(nodes_max, -1, dtype=np.int64) for _ in range(5)]
+    parent, eprim, first_child, next_sib, prev_sib = links
+    rewired_at = np.full(nodes_max, np.inf)
+    ist = np.zeros(8, dtype=np.int64)
+    ist[tk.N_NODES], ist[tk.TICK], ist[tk.N_GOAL] = 1, 1, n_goal
+    ist[tk.D_N] = -1   # no radius yet
+    fst = np.zeros(2)
+    fst[tk.BEST] = best
+    # one bit per lattice state: is it a tree node (small enough to stay in L1, so a
+    # candidate edge is tested before the state -> node look-up)
+    inbits = np.zeros((pb.lat.n_states + 63) // 64, dtype=np.int64)
+    inbits[pb.start >> 6] |= np.int64(1) << np.int64(pb.start & 63)
+    # per position: the newest change stamp of a node there (a look after it can skip
+    # the position, and a sample with nothing newer within reach its whole scan)
+    pstamp = np.zeros(pb.lat.n_pos, dtype=np.int64)
+    nstamp = np.zeros(pb.lat.n_pos, dtype=np.int64)
+    return tk.Tree(node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
+                   next_sib, prev_sib, rewired_at, goal_nodes, inbits, pstamp, nstamp, ist, fst)
+
+
+def _compiled_pool(pb: Problem, prune: bool, pool: np.ndarray | None,
+                   keys: np.ndarray | None, hgo: np.ndarray) -> tkt.Pool:
+    """``treekernel.Pool``: per pool state (the informed set's order, or the free states
+    when not pruning) the state, its bound g_lb + h, its h, its node (-1: none) and its
+    last failed look, so that a sample reads a few contiguous arrays."""
+    from hawheel_core.rrt import treekernel as tk
+
+    if prune:
+        pstate, pkey, phgo = pool, keys, hgo[pool]
+    else:
+        pstate = pb.free_states
+        pkey = phgo = np.zeros(pstate.size)
+    pnode = np.full(pstate.size, -1, dtype=np.int64)
+    psseen = np.full(pstate.size, -1, dtype=np.int64)
+    pnode[pool_index(pstate, np.array([pb.start]))] = 0
+    return tk.Pool(pstate, pkey, phgo, pnode, psseen)
+
+
+def _compiled_edge_cache(em: EdgeModel) -> tkt.EdgeCache:
+    """``treekernel.EdgeCache`` of the edge model: dense (0), hashed (1) or none (2)."""
+    from hawheel_core.rrt import treekernel as tk
+    from hawheel_core.rrt.edges import HASH_BITS
+
+    if em.cache is not None:
+        kind, cache, hkeys, hvals = 0, em.cache, np.zeros(1, np.int32), np.zeros(1, np.float32)
+    elif em.hkeys is not None and em.hvals is not None:
+        kind, cache, hkeys, hvals = 1, np.zeros(1, np.float32), em.hkeys, em.hvals
+    else:
+        kind, cache, hkeys, hvals = 2, np.zeros(1, np.float32), np.zeros(1, np.int32), \
+            np.zeros(1, np.float32)
+    return tk.EdgeCache(kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS)
+
+
+def _compiled_scratch(gmax: int, nodes_max: int) -> tkt.Scratch:
+    """``treekernel.Scratch``: candidate and rewire buffers of ``gmax``, the subtree
+    stack, the anytime records of one chunk."""
+    from hawheel_core.rrt import treekernel as tk
+
+    i64 = [np.zeros(gmax, dtype=np.int64) for _ in range(4)]
+    cand, cnode, rt, rk = i64
+    return tk.Scratch(cand, cnode, np.zeros(gmax), rt, rk, np.zeros(gmax),
+                      np.zeros(gmax, dtype=np.bool_), np.zeros(nodes_max, dtype=np.int64),
+                      np.zeros(CHUNK, dtype=np.int64), np.zeros(CHUNK))
+
+
 def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
                   time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
                   gam: float, nodes_max: int, hgo, node_of, state, cost, hnode, stamp,
@@ -592,70 +669,49 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
     """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
     Python, exactly as the Python loop draws them)."""
     from hawheel_core.rrt import treekernel as tk
-    from hawheel_core.rrt.edges import HASH_BITS
 
     em = pb.edges
-    HS = pb.lat.hs
     flat = flat_index(pb)
     gmax = int(max(np.diff(flat[0]).max(initial=0), np.diff(flat[5]).max(initial=0), 1))
-    parent = np.full(nodes_max, -1, dtype=np.int64)
-    eprim = np.full(nodes_max, -1, dtype=np.int64)
-    first_child = np.full(nodes_max, -1, dtype=np.int64)
-    next_sib = np.full(nodes_max, -1, dtype=np.int64)
-    prev_sib = np.full(nodes_max, -1, dtype=np.int64)
-    rewired_at = np.full(nodes_max, np.inf)
-    stack = np.zeros(nodes_max, dtype=np.int64)
-    ist = np.zeros(8, dtype=np.int64)
-    ist[tk.N_NODES], ist[tk.TICK], ist[tk.N_GOAL] = 1, 1, n_goal
-    ist[tk.D_N] = -1   # no radius yet
-    fst = np.zeros(2)
-    fst[tk.BEST] = best
-    dtab = np.array([cost_radius(k, gam) for k in range(nodes_max + 1)])
-    cand, cnode = np.zeros(gmax, dtype=np.int64), np.zeros(gmax, dtype=np.int64)
-    rt, rk = np.zeros(gmax, dtype=np.int64), np.zeros(gmax, dtype=np.int64)
-    clb, rlb = np.zeros(gmax), np.zeros(gmax)
-    rec = np.zeros(gmax, dtype=np.bool_)
-    any_it = np.zeros(CHUNK, dtype=np.int64)
-    any_c = np.zeros(CHUNK)
-    # per pool state (the informed set's order, or the free states when not pruning):
-    # the state, its bound g_lb + h, its h, its node (-1: none) and its last failed look,
-    # so that a sample reads a few contiguous arrays, not the lattice-wide ones
-    if prune:
-        pstate, pkey, phgo = pool, keys, hgo[pool]
-    else:
-        pstate = pb.free_states
-        pkey = phgo = np.zeros(pstate.size)
-    pnode = np.full(pstate.size, -1, dtype=np.int64)
-    psseen = np.full(pstate.size, -1, dtype=np.int64)
-    pnode[pool_index(pstate, np.array([pb.start]))] = 0
-    goal_at = pool_index(pstate, pb.goal_states) if goal_bias > 0.0 else None
-    if em.cache is not None:
-        kind, cache, hkeys, hvals = 0, em.cache, np.zeros(1, np.int32), np.zeros(1, np.float32)
-    elif em.hkeys is not None and em.hvals is not None:
-        kind, cache, hkeys, hvals = 1, np.zeros(1, np.float32), em.hkeys, em.hvals
-    else:
-        kind, cache, hkeys, hvals = 2, np.zeros(1, np.float32), np.zeros(1, np.int32), \
-            np.zeros(1, np.float32)
-    goal_mask = np.ascontiguousarray(pb.goal, dtype=np.bool_)
-    # one bit per lattice state: is it a tree node (25 KB on 6.2a with the thesis
-    # database, so a candidate edge is tested in L1 before the state -> node look-up)
-    inbits = np.zeros((pb.lat.n_states + 63) // 64, dtype=np.int64)
-    inbits[pb.start >> 6] |= np.int64(1) << np.int64(pb.start & 63)
-    # per position: the newest change stamp of a node there (a look after it can skip
-    # the position, and a sample with nothing newer within reach its whole scan)
-    pstamp = np.zeros(pb.lat.n_pos, dtype=np.int64)
-    nstamp = np.zeros(pb.lat.n_pos, dtype=np.int64)
+    tree = _compiled_tree(pb, nodes_max, n_goal, best,
+                          (node_of, state, cost, hnode, stamp, seen, goal_nodes))
+    pool_t = _compiled_pool(pb, prune, pool, keys, hgo)
     t = pb.table
     reach = int(max(np.abs(t.dx).max(initial=0), np.abs(t.dy).max(initial=0)))
     in_dpos = (t.dy.astype(np.int64) * pb.lat.px + t.dx.astype(np.int64)).astype(np.int32)[
         flat[4]]
-    tree = tk.Tree(node_of, state, cost, hnode, stamp, seen, parent, eprim, first_child,
-                   next_sib, prev_sib, rewired_at, goal_nodes, inbits, pstamp, nstamp, ist, fst)
-    pool_t = tk.Pool(pstate, pkey, phgo, pnode, psseen)
     lists = tk.Lists(*flat, in_dpos, em.prim_cost)
-    space = tk.Space(HS, pb.lat.px, reach, prune, nodes_max, gnear, hnear, goal_mask, dtab)
-    ecache = tk.EdgeCache(kind, em.n, em.w_p, cache, hkeys, hvals, 64 - HASH_BITS)
-    scratch = tk.Scratch(cand, cnode, clb, rt, rk, rlb, rec, stack, any_it, any_c)
+    dtab = np.array([cost_radius(k, gam) for k in range(nodes_max + 1)])
+    space = tk.Space(pb.lat.hs, pb.lat.px, reach, prune, nodes_max, gnear, hnear,
+                     np.ascontiguousarray(pb.goal, dtype=np.bool_), dtab)
+    kernel = (tree, pool_t, lists, space, _compiled_edge_cache(em),
+              _compiled_scratch(gmax, nodes_max), em.kern)
+    goal_at = pool_index(pool_t.state, pb.goal_states) if goal_bias > 0.0 else None
+    it = _run_blocks(pb, n_iter, rng, goal_bias, time_limit, progress, t_start, keys,
+                     goal_at, kernel, anytime)
+    ist, fst = tree.ist, tree.fst
+    em.n_evaluated += int(ist[tk.EVALS])
+    iterations = min(it, n_iter)
+    if progress is not None:
+        progress(1.0)
+    seconds = time.perf_counter() - t_start
+    n_nodes, n_goal, n_pruned = int(ist[tk.N_NODES]), int(ist[tk.N_GOAL]), int(ist[tk.N_PRUNED])
+    return _result(state, tree.parent, tree.eprim, cost, goal_nodes, n_nodes, n_goal,
+                   float(fst[tk.BEST]), anytime, iterations, seconds, n_pruned,
+                   em.n_evaluated - ev0)
+
+
+def _run_blocks(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
+                time_limit: float | None, progress, t_start: float,
+                keys: np.ndarray | None, goal_at: np.ndarray | None, kernel: tuple,
+                anytime: list) -> int:
+    """Sample blocks of 1024 from the informed prefix (as the Python loop draws them),
+    run them through ``treekernel.run_chunk`` per ``CHUNK`` and date the improvements
+    by the clock around each chunk; the iterations done."""
+    from hawheel_core.rrt import treekernel as tk
+
+    tree, pool_t, _, _, _, scratch, _ = kernel
+    ist, fst, pstate = tree.ist, tree.fst, pool_t.state
     block = 1024
     it = 0
     while it < n_iter:
@@ -674,20 +730,11 @@ def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias:
             ist[tk.N_ANY] = 0
             b1 = min(b0 + CHUNK, end)
             c0 = time.perf_counter()
-            tk.run_chunk(it, b0, b1, samples, tree, pool_t, lists, space, ecache, scratch,
-                         em.kern)
+            tk.run_chunk(it, b0, b1, samples, *kernel)
             c1 = time.perf_counter()
             for a in range(int(ist[tk.N_ANY])):  # dated within the chunk by iteration
-                frac = (int(any_it[a]) - it - b0) / (b1 - b0)
-                anytime.append((int(any_it[a]), c0 - t_start + frac * (c1 - c0),
-                                float(any_c[a])))
+                frac = (int(scratch.any_it[a]) - it - b0) / (b1 - b0)
+                anytime.append((int(scratch.any_it[a]), c0 - t_start + frac * (c1 - c0),
+                                float(scratch.any_c[a])))
         it += end
-    em.n_evaluated += int(ist[tk.EVALS])
-    iterations = min(it, n_iter)
-    if progress is not None:
-        progress(1.0)
-    seconds = time.perf_counter() - t_start
-    n_nodes, n_goal, n_pruned = int(ist[tk.N_NODES]), int(ist[tk.N_GOAL]), int(ist[tk.N_PRUNED])
-    best = float(fst[tk.BEST])
-    return _result(state, parent, eprim, cost, goal_nodes, n_nodes, n_goal, best, anytime,
-                   iterations, seconds, n_pruned, em.n_evaluated - ev0)
+    return it

@@ -28,7 +28,7 @@ from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.params import MpcParams, VehicleParams
-from tests.mpc.test_equivalence import N, _geometry, _robot, probe_cases
+from tests.mpc.make_reference_data import N, _geometry, _probes, _robot
 
 THESIS = Path(__file__).resolve().parents[2] / "scenarios" / "thesis"
 
@@ -103,15 +103,15 @@ def test_kernel_rows_equal_numpy_on_random_geometry() -> None:
     rng = np.random.default_rng(17)
     for _ in range(80):
         robot0 = rng.uniform(-5.0, 5.0, 2)
-        geom = _geometry(rng, robot0)
+        geom = _geometry(rng, robot0)[0]
         robot, vel = _robot(rng, robot0)
         _compare(ws, geom, SKIND, robot, vel, rng.uniform(-4.0, 4.0))
 
 
 def test_kernel_rows_equal_numpy_inside_and_on_diagonals() -> None:
     ws = _workspace(4, 3)
-    geom = _geometry(np.random.default_rng(3), np.zeros(2))
-    for robot, vel in probe_cases(geom):
+    geom = _geometry(np.random.default_rng(3), np.zeros(2))[0]
+    for robot, vel in zip(*_probes(geom), strict=True):
         for theta0 in (0.0, 2.5):
             _compare(ws, geom, SKIND, robot, vel, theta0)
 

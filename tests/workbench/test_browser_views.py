@@ -53,7 +53,10 @@ def browser() -> Iterator[Any]:
     from playwright.sync_api import sync_playwright
 
     with sync_playwright() as p:
-        b = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        # Two pages draw at once: no throttling of the one in the background.
+        b = p.chromium.launch(executable_path=str(CHROMIUM), args=[
+            *ARGS, "--disable-renderer-backgrounding", "--disable-background-timer-throttling",
+            "--disable-backgrounding-occluded-windows"])
         try:
             yield b
         finally:
@@ -73,12 +76,18 @@ def page(wb: Workbench, browser: Any) -> Any:
     return _open(wb, browser, 1)
 
 
-def _pixels(pg: Any) -> np.ndarray:
+def _pixels(pg: Any, half: int | None = None) -> np.ndarray:
+    """The page as an (800, 1280, 3) image (toast and GUI panel blanked); ``half``: only
+    the 2 half x 2 half pixels around the centre are taken (the rest is white)."""
     from PIL import Image
 
-    png = pg.screenshot(clip={"x": 0, "y": 0, "width": VIEW["width"], "height": VIEW["height"]},
-                        animations="disabled")
-    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"), dtype=np.int32).copy()
+    w, h = VIEW["width"], VIEW["height"]
+    x0, y0 = (0, 0) if half is None else (w // 2 - half, h // 2 - half)
+    cw, ch = (w, h) if half is None else (2 * half, 2 * half)
+    png = pg.screenshot(clip={"x": x0, "y": y0, "width": cw, "height": ch},
+                        animations="disabled", timeout=90_000)
+    img = np.full((h, w, 3), 255, np.int32)
+    img[y0:y0 + ch, x0:x0 + cw] = np.asarray(Image.open(io.BytesIO(png)).convert("RGB"))
     img[:170, :330] = 255  # the "software WebGL" toast
     img[:, 860:] = 255  # the GUI panel
     return img
@@ -93,12 +102,13 @@ def _look_down(client: Any, xy: Any, h: float, fov: float = 0.6) -> float:
     return VIEW["height"] / (2 * h * np.tan(fov / 2))
 
 
-def _shot_until(pgs: list[Any], ok: Any, timeout: float = 20.0) -> list[np.ndarray]:
+def _shot_until(pgs: list[Any], ok: Any, timeout: float = 20.0,
+                half: int | None = None) -> list[np.ndarray]:
     """Screenshots of ``pgs`` until ``ok(images)`` (the browser has drawn the change), or
     the last ones after ``timeout`` s (a deadlock guard; the caller asserts on them)."""
     t_end = time.monotonic() + timeout
     while True:
-        imgs = [_pixels(p) for p in pgs]
+        imgs = [_pixels(p, half) for p in pgs]
         if ok(imgs) or time.monotonic() > t_end:
             return imgs
         time.sleep(0.2)
@@ -223,7 +233,7 @@ def test_compare_plays_the_baseline_chair_where_its_trace_puts_it(
         xy = _mask_xy(chair_mask(img, rgb=BASELINE_RGB))
         return len(xy) > 150 and np.hypot(*(xy.mean(0) - _centre())) / scale < 0.4
 
-    img = _shot_until([page], lambda im: centred(im[0]))[0]
+    img = _shot_until([page], lambda im: centred(im[0]), half=250)[0]
     base = _mask_xy(chair_mask(img, rgb=BASELINE_RGB))
     assert len(base) > 150, len(base)
     # The baseline chair's pixels lie within its footprint around the view's centre.
@@ -266,7 +276,7 @@ def test_layer_toggles_are_per_tab(wb: Workbench, browser: Any, page: Any) -> No
         def counts(imgs: list[np.ndarray]) -> list[int]:
             return [int(chair_mask(im, rgb=BASELINE_RGB).sum()) for im in imgs]
 
-        before = counts(_shot_until([page, pg2], lambda im: min(counts(im)) > 150))
+        before = counts(_shot_until([page, pg2], lambda im: min(counts(im)) > 150, half=200))
         assert min(before) > 150, before
         page.bring_to_front()
         page.get_by_text("Layers", exact=True).first.click()
@@ -274,7 +284,8 @@ def test_layer_toggles_are_per_tab(wb: Workbench, browser: Any, page: Any) -> No
             page.get_by_text(name, exact=True).first.click()
         _wait(lambda: {"/compare", "/grid"} <= one.renderer.hidden, 10,
               "page 1's layers to be hidden")
-        after = counts(_shot_until([page, pg2], lambda im: counts(im)[0] < before[0] / 10))
+        after = counts(_shot_until([page, pg2], lambda im: counts(im)[0] < before[0] / 10,
+                                   half=200))
         assert after[0] < before[0] / 10 and after[1] > 0.8 * before[1], (before, after)
         assert not two.renderer.hidden
         assert two.playback.layer_boxes["baseline chair"].value is True

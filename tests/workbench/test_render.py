@@ -203,3 +203,46 @@ def test_grid_scale_bar_and_legend(rendered: tuple[RecordingScene, SceneRenderer
     assert [scale_bar_length(w) for w in (10, 20, 37, 100, 3)] == [2, 2, 5, 20, 0.5]
     md = legend_markdown()
     assert all(name in md for name, _ in LEGEND) and md.count("rgb(") == len(LEGEND)
+
+
+def test_baseline_chair_follows_its_own_trace(
+        rendered: tuple[RecordingScene, SceneRenderer]) -> None:
+    """Compare: the baseline chair is placed from the baseline's trace (interpolated
+    between its steps), not the MPC's; both driven paths are drawn; None removes it."""
+    scene, r = rendered
+    mpc = fake_trace(K=40)
+    t = np.asarray(mpc.t)
+    pose = np.column_stack([1.0 + 0.1 * np.arange(40), np.full(40, 7.0), np.zeros(40)])
+    base = dataclasses.replace(mpc, pose=pose, chair="orca")
+    r.set_trace(mpc)
+    r.set_baseline(base, mpc)
+    t_mid = 0.5 * (t[10] + t[11])
+    r.show_time(float(t_mid))
+    chair = scene.live["/compare/chair"]
+    assert np.allclose(chair.position[:2], 0.5 * (pose[10, :2] + pose[11, :2]), atol=1e-9)
+    mpc_k = r.step_at(float(t_mid))[0]
+    assert not np.allclose(scene.live["/chair"].position[:2], chair.position[:2])
+    assert np.allclose(scene.live["/chair"].position[:2], mpc.pose[mpc_k, :2], atol=0.5)
+    path = np.asarray(scene.live["/compare/paths/baseline"].points)
+    assert np.allclose(path[:, 0, :2], pose[:-1, :2])  # the baseline's driven path
+    assert np.allclose(np.asarray(scene.live["/compare/paths/mpc"].points)[:, 0, :2],
+                       mpc.pose[:-1, :2])
+    r.set_layer("/compare", False)
+    assert not chair.visible and not scene.live["/compare/paths/baseline"].visible
+    r.set_layer("/compare", True)
+    r.set_baseline(None)
+    assert "/compare/chair" not in scene.live and "/compare/chair" not in r.nodes
+    assert not scene.live["/compare/paths/baseline"].visible
+
+
+def test_metrics_table_has_one_column_per_chair() -> None:
+    from workbench.playback import metrics_markdown
+
+    md = metrics_markdown({"min_pedestrian_distance_m": 0.8, "success": True},
+                          compare=("MPC", "ORCA", {"min_pedestrian_distance_m": 0.3,
+                                                   "success": False, "steps": 90}))
+    lines = md.splitlines()
+    assert lines[0] == "| metric | MPC | ORCA |" and lines[1] == "|---|---|---|"
+    assert "| Min. pedestrian distance [m] | 0.8 | 0.3 |" in lines
+    assert "| Success (reached, no contact) | True | False |" in lines
+    assert "| Controller steps | - | 90 |" in lines  # a figure only the baseline has

@@ -370,6 +370,86 @@ class EdgeModel:
         return self.prim_cost[cidx % self.n] + self.extra(cidx)
 
 
+def _padded_layers(lat: Lattice, occ0: np.ndarray, prob0: np.ndarray, reach: int,
+                   ratio: int, mx0: int, my0: int) -> tuple[np.ndarray, np.ndarray, int]:
+    """The layers padded (occupied outside, probability clipped to [0, 1]) so that every
+    primitive from every lattice position stays on the grid; and the pad [cells]."""
+    span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
+    span_y = max(my0 + (lat.ny - 1) * ratio - occ0.shape[0], 0)
+    pad = reach + lat.pad * ratio + max(abs(min(mx0, 0)), abs(min(my0, 0)), span_x, span_y) + 2
+    occ = np.pad(occ0, pad, constant_values=True)
+    prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
+    return occ, prob, pad
+
+
+def _summed_area(layer: np.ndarray) -> np.ndarray:
+    """Summed-area table (h + 1, w + 1) of a boolean layer, int32 counts."""
+    mh, mw = layer.shape
+    sat = np.zeros((mh + 1, mw + 1), dtype=np.int32)
+    sat[1:, 1:] = layer.cumsum(axis=0, dtype=np.int32).cumsum(axis=1, dtype=np.int32)
+    return sat
+
+
+def _spaces(layer: np.ndarray, dtype) -> np.ndarray:
+    """Row-space (mh, w1) then column-space (mw, h1) prefix sums of ``layer``, flat."""
+    mh, mw = layer.shape
+    row = np.zeros((mh, mw + 1), dtype=dtype)
+    row[:, 1:] = layer.cumsum(axis=1)
+    col = np.zeros((mw, mh + 1), dtype=dtype)
+    col[:, 1:] = layer.T.cumsum(axis=1)
+    return np.concatenate([row.ravel(), col.ravel()])
+
+
+def _probability_spaces(prob: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Changes of probability along rows and columns (prefix-summed, row then column
+    space) and the probability itself in both spaces, flat."""
+    mh, mw = prob.shape
+    chg_row = np.zeros((mh, mw), dtype=bool)
+    chg_row[:, 1:] = prob[:, 1:] != prob[:, :-1]
+    chg_col = np.zeros((mh, mw), dtype=bool)
+    chg_col[1:, :] = prob[1:, :] != prob[:-1, :]
+    change = np.concatenate([_shifted(chg_row, mw + 1), _shifted(chg_col.T, mh + 1)])
+    prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
+                              np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
+    return change, prob_sp
+
+
+def _symmetry_offsets(w1: int, h1: int, n_row: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per symmetry element the signed line stride and ascending flag (``symtab``) and
+    the constant part of a run's start (``sym_base``): row space for odd quarter turns,
+    column space for even ones, from the base runs (x, y0, y1)."""
+    symtab = np.array([[(-1 if sy & 2 else 1) * (w1 if sy % 2 == 1 else h1),
+                        int(_SYM_ASC[sy])] for sy in range(8)], dtype=np.int64)
+    sym_base = np.array([(0 if sy % 2 == 1 else n_row) - (0 if sy & 2 == 0 else
+                         (w1 if sy % 2 == 1 else h1)) - (0 if _SYM_ASC[sy] else 1)
+                         for sy in range(8)], dtype=np.int64)
+    return symtab, sym_base
+
+
+def _position_cells(lat: Lattice, pad: int, mx0: int, my0: int, ratio: int, w1: int,
+                    h1: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per lattice position its start cell in the summed-area table and its base in row
+    and column space."""
+    pos = np.arange(lat.n_pos)
+    pi = pos % lat.px - lat.pad
+    pj = pos // lat.px - lat.pad
+    cx = (pad + mx0 + pi * ratio).astype(np.int64)
+    cy = (pad + my0 + pj * ratio).astype(np.int64)
+    return cy * w1 + cx, np.stack([cy * w1 + cx, cx * h1 + cy], axis=1)
+
+
+def _edge_caches(size: int, cache_limit: int) -> tuple:
+    """The dense float32 edge cache when it fits in ``cache_limit`` bytes, else the hash
+    cache's keys and values (none with a limit of 0)."""
+    cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
+    hkeys = hvals = None
+    if cache is None and cache_limit > 0:
+        key_type = np.int32 if size < (1 << 31) else np.int64
+        hkeys = np.full(1 << HASH_BITS, -1, dtype=key_type)
+        hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
+    return cache, hkeys, hvals
+
+
 def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarray,
                      origin: np.ndarray, resolution: float, table: PrimitiveTable,
                      swept: SweptLike, *, w_p: float, mode: str = "exposure",
@@ -394,73 +474,28 @@ def build_edge_model(lat: Lattice, occupancy: np.ndarray, probability: np.ndarra
                        resolution=resolution)
     tick()
     bx0, by0, bx1, by1 = (geo.bbox[:, i].astype(np.int64) for i in range(4))
-    reach = geo.reach
-    span_x = max(mx0 + (lat.nx - 1) * ratio - occ0.shape[1], 0)
-    span_y = max(my0 + (lat.ny - 1) * ratio - occ0.shape[0], 0)
-    pad = reach + lat.pad * ratio + max(abs(min(mx0, 0)), abs(min(my0, 0)), span_x, span_y) + 2
-    occ = np.pad(occ0, pad, constant_values=True)
-    prob = np.pad(np.clip(prob0, 0.0, 1.0), pad, constant_values=0.0)
+    occ, prob, pad = _padded_layers(lat, occ0, prob0, geo.reach, ratio, mx0, my0)
     mh, mw = occ.shape
     w1, h1 = mw + 1, mh + 1
-    # int32 counts (at most the number of map cells)
-    sat = np.zeros((h1, w1), dtype=np.int32)
-    sat[1:, 1:] = occ.cumsum(axis=0, dtype=np.int32).cumsum(axis=1, dtype=np.int32)
-    sat_crowd = np.zeros((h1, w1), dtype=np.int32)
-    sat_crowd[1:, 1:] = (prob > 0).cumsum(axis=0, dtype=np.int32).cumsum(axis=1,
-                                                                        dtype=np.int32)
     tick()
-
-    def spaces(layer: np.ndarray, dtype) -> np.ndarray:
-        """Row-space (mh, w1) then column-space (mw, h1) prefix sums, flat."""
-        row = np.zeros((mh, w1), dtype=dtype)
-        row[:, 1:] = layer.cumsum(axis=1)
-        col = np.zeros((mw, h1), dtype=dtype)
-        col[:, 1:] = layer.T.cumsum(axis=1)
-        return np.concatenate([row.ravel(), col.ravel()])
-
-    n_row = mh * w1
-    chg_row = np.zeros((mh, mw), dtype=bool)
-    chg_row[:, 1:] = prob[:, 1:] != prob[:, :-1]
-    chg_col = np.zeros((mh, mw), dtype=bool)
-    chg_col[1:, :] = prob[1:, :] != prob[:-1, :]
-    change = np.concatenate([_shifted(chg_row, w1), _shifted(chg_col.T, h1)])
-    prob_sp = np.concatenate([np.pad(prob, ((0, 0), (0, 1))).ravel(),
-                              np.pad(prob.T, ((0, 0), (0, 1))).ravel()])
+    change, prob_sp = _probability_spaces(prob)
     tick()
-    # run offsets per symmetry element: row space for odd quarter turns, column space even,
-    # from the base runs (x, y0, y1) in the look-ups (6 bytes a run, no per-element table)
-    symtab = np.array([[(-1 if sy & 2 else 1) * (w1 if sy % 2 == 1 else h1),
-                        int(_SYM_ASC[sy])] for sy in range(8)], dtype=np.int64)
-    sym_base = np.array([(0 if sy % 2 == 1 else n_row) - (0 if sy & 2 == 0 else
-                         (w1 if sy % 2 == 1 else h1)) - (0 if _SYM_ASC[sy] else 1)
-                         for sy in range(8)], dtype=np.int64)
+    symtab, sym_base = _symmetry_offsets(w1, h1, mh * w1)
     # the geometry's run_cstart has a sentinel (the cell count); the model keeps a view
     # without it
     cstart = geo.run_cstart
-    pos = np.arange(lat.n_pos)
-    pi = pos % lat.px - lat.pad
-    pj = pos // lat.px - lat.pad
-    cx = (pad + mx0 + pi * ratio).astype(np.int64)
-    cy = (pad + my0 + pj * ratio).astype(np.int64)
-    pos_sat = cy * w1 + cx
-    pos_base = np.stack([cy * w1 + cx, cx * h1 + cy], axis=1)
+    pos_sat, pos_base = _position_cells(lat, pad, mx0, my0, ratio, w1, h1)
     corners = _small(np.stack([by0 * w1 + bx0, by0 * w1 + bx1 + 1, (by1 + 1) * w1 + bx0,
                                (by1 + 1) * w1 + bx1 + 1], axis=1))
-    size = lat.n_pos * n
-    cache = np.zeros(size, dtype=np.float32) if size * 4 <= cache_limit else None
-    hkeys = hvals = None
-    if cache is None and cache_limit > 0:
-        key_type = np.int32 if size < (1 << 31) else np.int64
-        hkeys = np.full(1 << HASH_BITS, -1, dtype=key_type)
-        hvals = np.zeros(1 << HASH_BITS, dtype=np.float32)
-    occ_sp = spaces(occ, np.int32)
+    cache, hkeys, hvals = _edge_caches(lat.n_pos * n, cache_limit)
+    occ_sp = _spaces(occ, np.int32)
     tick()
-    crowded_sp = spaces(prob > 0, np.int32)
+    crowded_sp = _spaces(prob > 0, np.int32)
     tick()
     model = EdgeModel(
         n=n, prim_cost=np.asarray(table.cost, dtype=float), w_p=float(w_p), mode=mode,
-        sat=sat.ravel(), sat_crowd=sat_crowd.ravel(), pos_sat=pos_sat, pos_base=pos_base,
-        corners=corners,
+        sat=_summed_area(occ).ravel(), sat_crowd=_summed_area(prob > 0).ravel(),
+        pos_sat=pos_sat, pos_base=pos_base, corners=corners,
         rep=geo.trep, sym=geo.tsym, run_ptr=geo.run_ptr, symtab=symtab, sym_base=sym_base,
         run_dwell=geo.run_dwell, run_cstart=cstart[:-1],
         occ=occ_sp, crowded=crowded_sp, change=change, prob=prob_sp, w1=w1,
