@@ -6,7 +6,7 @@ crossing constant-velocity pedestrians) in lockstep: ``compiled`` (the default,
 the kernels must equal). Both see the same poses and obstacles, the order alternates
 every step, and their QP inputs (A values, l, u, q) are compared to the bit at every
 step (``qp_input_mismatch`` must be 0). Phases (median wall time per step [ms]): slots
-(``controller._slots``), rows (position rows into the QP: ``rows.compiled_rows`` or
+(``slots.select_slots``), rows (position rows into the QP: ``rows.compiled_rows`` or
 ``rows.numpy_rows``), speed_cost (speed rows, last command, gradient), qp_update (values
 and warm start into the solver), solve, rest (waypoints, prediction, slacks, output).
 
@@ -34,6 +34,7 @@ from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop  # no
 from hawheel_core.mpc import controller as ctl  # noqa: E402
 from hawheel_core.mpc import problem, solver  # noqa: E402
 from hawheel_core.mpc import rows as mrows  # noqa: E402
+from hawheel_core.mpc import slots as mslots  # noqa: E402
 from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, saturate_command  # noqa: E402
 
@@ -56,7 +57,7 @@ def _timed(obj: object, name: str, phase: str) -> None:
 
 
 def _instrument() -> None:
-    _timed(ctl, "_slots", "slots")
+    _timed(mslots, "select_slots", "slots")
     _timed(mrows, "compiled_rows", "rows")
     _timed(mrows, "numpy_rows", "rows")
     for m in ("set_speed_rows", "set_reverse_row", "set_last_command", "set_cost"):

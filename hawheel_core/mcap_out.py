@@ -65,10 +65,10 @@ def _boxes(trace: Trace, world: World, k: int) -> list[np.ndarray]:
     p = point_p(trace.pose[k], mp.eps)
     out = []
     if world.sim.perception and trace.track_ids.size:
-        from hawheel_core.mpc.controller import _cov_growth
+        from hawheel_core.mpc.obstacles import cov_growth
         ok = trace.track_ids[k] >= 0
         pos, vel = trace.track_pos[k][ok], trace.track_vel[k][ok]
-        grow = _cov_growth(trace.track_pos_cov[k][ok])
+        grow = cov_growth(trace.track_pos_cov[k][ok])
     else:
         ok = np.all(np.isfinite(trace.ped_pos[k]), axis=1)
         pos, vel = trace.ped_pos[k][ok], np.nan_to_num(trace.ped_vel[k][ok])

@@ -139,7 +139,7 @@ def robot_prediction(u_prev, xi0, tau, robot, rvel, u_sh):
 @njit(cache=True, error_model="numpy")
 def fill_slots(xi0, steps, sl, kp, kv, offs_pt, kind_k, index_k, wsl, wv, wc, wsrc,
                unused, offsets, centre, velocity, activation, active, skind, sindex):
-    """Slot geometry of one step (``controller._slots`` after the obstacle selection;
+    """Slot geometry of one step (``slots.select_slots`` after the obstacle selection;
     ``rows.fill_slots_numpy`` in numpy),
     written into ``offsets`` (S, V, 2), ``centre`` (S, N+1, 2), ``velocity`` (S, 2),
     ``activation``, ``active``, ``skind``, ``sindex`` (S,). Unused slots: the square

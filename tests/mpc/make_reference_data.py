@@ -32,6 +32,7 @@ from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop  # no
 from hawheel_core.mpc import constraints as cons  # noqa: E402
 from hawheel_core.mpc import controller as ctl  # noqa: E402
 from hawheel_core.mpc import footprint as fp  # noqa: E402
+from hawheel_core.mpc import workspace as mws  # noqa: E402
 from hawheel_core.mpc.activeset import ActiveSetWorkspace  # noqa: E402
 from hawheel_core.mpc.qp import QpResult, QpWorkspace  # noqa: E402
 from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
@@ -212,8 +213,8 @@ def closed_loop_qps(n_peds: int, steps: int) -> dict[str, np.ndarray]:
     8 m square): the one setup (P, A in CSC, q, l, u) and every solve's q, l, u, Ax and
     warm-start y, stacked."""
     log: list = []
-    make = ctl.make_workspace
-    ctl.make_workspace = lambda *a, **k: _Recorder(make(*a, **k), log)
+    make = mws.make_workspace
+    mws.make_workspace = lambda *a, **k: _Recorder(make(*a, **k), log)
     try:
         rng = np.random.default_rng(0)
         # The wall-clock cap lifted (a loaded machine must not change the QPs); no
@@ -232,7 +233,7 @@ def closed_loop_qps(n_peds: int, steps: int) -> dict[str, np.ndarray]:
             pose = integrate_unicycle(pose, v, w, params.tau)
             ped = advance_pedestrians(ped, vel, params.tau)
     finally:
-        ctl.make_workspace = make
+        mws.make_workspace = make
     setups = [e[1] for e in log if e[0] == "setup"]
     assert len(setups) == 1, "the loop grew its slots: one setup expected"
     P, q, A, l, u = setups[0]

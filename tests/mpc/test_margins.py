@@ -14,11 +14,11 @@ from hawheel_core.mpc.controller import (
     KIND_WALL,
     STATUS_TURNING,
     Obstacles,
-    _turn_is_free,
     controller_step,
     make_controller,
     notify_applied,
 )
+from hawheel_core.mpc.sweep import turn_is_free
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, saturate_command
 
@@ -102,9 +102,9 @@ def test_turn_on_the_spot_waits_when_the_swept_footprint_hits_a_wall():
     # swings the rear corner (0.525 m behind C) into the wall.
     pose = np.array([5.0, 4.2, 0.0])
     assert collision.wall_clearance(pose, vp, np.array([SOUTH[[0, 1]], SOUTH[[2, 3]]])) > 0
-    assert not _turn_is_free(ws, pose, 1.0, obs)
+    assert not turn_is_free(ws, pose, 1.0, obs)
     # In the middle of the corridor the disc of the circumradius (0.62 m) is free.
-    assert _turn_is_free(ws, np.array([5.0, 5.0, 0.0]), 1.0, obs)
+    assert turn_is_free(ws, np.array([5.0, 5.0, 0.0]), 1.0, obs)
     # Reaching the goal at the wall: the controller turns with w = 0 (waits).
     ws.phase = 1  # posectl.PHASE_TURNING
     out = controller_step(ws, pose, 0.0, obs)

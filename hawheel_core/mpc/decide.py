@@ -1,0 +1,260 @@
+"""The passing-side decision: one QP per side combination of the threats, plus wait
+(beyond the thesis; ``mpc.passing`` builds the rows, de Groot et al. T-RO 2024).
+
+The committed sides and one alternative are solved each step (round robin), each
+warm-started from its own last solution and scored by the QP cost with the true
+reference plus the personal-space cost; the choice has hysteresis. When no side is
+feasible: the controller's own rows, then wait (P's reference at P), else the least
+violating candidate.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from hawheel_core import geometry
+from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import footprint as fp
+from hawheel_core.mpc import passing as mpass
+from hawheel_core.mpc import rows as mrows
+from hawheel_core.mpc import rows_kernel as rk
+from hawheel_core.mpc.qpsolve import solve_qp
+from hawheel_core.mpc.solver import QpResult
+from hawheel_core.mpc.workspace import L1_TOL, ControllerWorkspace, shift_index, wall_segments
+
+KIND_PED = mrows.KIND_PED
+
+
+def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.ndarray,
+          centres: np.ndarray) -> tuple[float, bool]:
+    """A candidate's score (the QP cost with the true reference plus the personal-space
+    cost, ``mpc.passing``) and whether it is feasible (usable, no exact-penalty slack)."""
+    if not res.usable:
+        return math.inf, False
+    p, lay, st = ws.params, ws.struct.layout, ws.struct
+    x = res.x
+    N, S = lay.horizon, lay.slots
+    u = x[: 2 * N]
+    sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_sacc + 2], x[lay.i_e:]
+    cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + p.s_p * sp @ sp + p.s_a * sa @ sa
+            + q_true[lay.i_e:] @ e + e @ e)
+    pred = np.empty((N + 1, 2))
+    rk.positions(np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, pred)
+    cost += p.proxemic_weight * mpass.proxemic_cost(
+        pred, centres, p.ped_radius + ws.vehicle.width / 2.0)
+    return float(cost), bool(e.max(initial=0.0) <= L1_TOL)
+
+
+def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
+             skind: np.ndarray, sindex: np.ndarray, robot: np.ndarray, rvel: np.ndarray,
+             xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict]:
+    """The people slots in the QP, the threats among them with an open side, their
+    (low-passed) relative frames and open sides; forgets people who left."""
+    p, vp, state = ws.params, ws.vehicle, ws.passing
+    ped = np.flatnonzero(geom.active & (skind == KIND_PED))
+    present = set(sindex[ped].tolist())
+    for k in [k for k in state.side if k not in present]:
+        del state.side[k]
+        state.since.pop(k, None)
+    state.frame = {k: e for k, e in state.frame.items() if k in present}
+    top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
+                            vp.width / 2.0, p.passing_range, p.passing_people)]
+    segs = wall_segments(ws, walls)
+    if len(top) and len(segs):
+        near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
+        segs = segs[near <= p.wall_range]
+    frames, sides_ok = {}, {}
+    for s in top.tolist():
+        frames[s] = mpass.smooth_frame(state, int(sindex[s]), mpass.relative_frame(
+            geom.centre[s], geom.velocity[s], rvel, xi0))
+        sides_ok[s] = mpass.open_sides(
+            geom.centre[s], frames[s], segs, p.ped_radius + vp.width + 0.1,
+            vp.width / 2.0 + p.wall_margin, state.side.get(int(sindex[s])))
+    top = np.array([s for s in top.tolist() if sides_ok[s]], dtype=int)
+    return ped, top, frames, sides_ok
+
+
+class _Candidates:
+    """The candidates of one step: their side rows, solves, scores and warm starts."""
+
+    def __init__(self, ws: ControllerWorkspace, speed: tuple | None, geom: cons.SlotGeometry,
+                 sindex: np.ndarray, top: np.ndarray, frames: dict, robot: np.ndarray,
+                 xi0: np.ndarray, theta0: float, u_sh: np.ndarray, centres: np.ndarray) -> None:
+        p, vp, st = ws.params, ws.vehicle, ws.struct
+        N, tau = p.horizon, p.tau
+        self.ws, self.speed, self.geom, self.top, self.frames = ws, speed, geom, top, frames
+        self.robot, self.xi0, self.theta0, self.centres = robot, xi0, theta0, centres
+        theta = fp.predicted_headings(theta0, u_sh, p.eps, tau, vp.w_max)
+        self.lo, self.hi = fp.heading_intervals(theta, vp.w_max * tau)
+        self.reach = mrows.escape(N + 1, tau, p.a_max)
+        self.growth = p.ped_growth * mrows.step_times(N, tau)
+        self.soft_gap = p.personal_gap if p.soft_position else 0.0
+        self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
+        self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
+                        else np.zeros((1, 2)))  # point: P
+        self.ids = tuple(int(sindex[s]) for s in top)
+        self.warm_prev, self.warm_now = ws.passing.warm, {}
+        self.rows: dict = {}
+        self.q_true = st.q.copy()
+        self.results: list[QpResult] = []
+        self.scores: list[float] = []
+        self.feas: list[bool] = []
+        self.cands: list[tuple[int, ...] | None] = []
+        self.own = {s: ((st.values[s * N * (N + 1):(s + 1) * N * (N + 1)].copy(),
+                         st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N].copy(),
+                         st.values[st.o_e + s * N:st.o_e + (s + 1) * N].copy()),
+                        st.u[s * N:(s + 1) * N].copy()) for s in top.tolist()}
+
+    def rows_of(self, combo: tuple[int, ...]) -> list:
+        """The side rows of ``combo``, linearised about that candidate's own previous
+        solution (shifted, re-anchored; the controller's prediction if it has none)."""
+        if combo in self.rows:
+            return self.rows[combo]
+        ws, geom, xi0 = self.ws, self.geom, self.xi0
+        p, vp = ws.params, ws.vehicle
+        N, tau = p.horizon, p.tau
+        warm = self.warm_prev.get((self.ids, combo))
+        g, glo, ghi = self.robot, self.lo, self.hi
+        if warm is not None and len(warm[0]) == ws.struct.layout.n:
+            u_c = warm[0][: 2 * N].reshape(N, 2)[shift_index(N)[:N]]
+            g = np.empty((N + 1, 2))
+            g[0] = xi0
+            g[1:] = xi0 + tau * np.cumsum(u_c, axis=0)
+            glo, ghi = fp.heading_intervals(
+                fp.predicted_headings(self.theta0, u_c, p.eps, tau, vp.w_max), vp.w_max * tau)
+        out = []
+        for s, side in zip(self.top.tolist(), combo, strict=True):
+            h, lim = mpass.side_rows(geom.centre[s], geom.offsets[s], g, self.frames[s], side,
+                                     self.clearance)
+            # A standing person's position is certain and they are often where someone
+            # must pass close (a goal beside them): no growth, the smaller gap.
+            walking = math.hypot(*geom.velocity[s]) >= mpass.WALKING_MPS
+            out.append((h, *mpass.hard_moves(
+                h, lim, xi0, glo, ghi, self.corners, self.reach,
+                self.growth if walking else 0.0 * self.growth,
+                self.soft_gap if walking else min(self.soft_gap, mpass.STANDING_GAP_M))))
+        self.rows[combo] = out
+        return out
+
+    def apply(self, combo: tuple[int, ...] | None) -> None:
+        """Write ``combo``'s side rows into the QP (None: the controller's own rows)."""
+        st = self.ws.struct
+        N, tau = self.ws.params.horizon, self.ws.params.tau
+        if combo is None:
+            for s, (vals, ub) in self.own.items():
+                st.values[s * N * (N + 1):(s + 1) * N * (N + 1)] = vals[0]
+                st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] = vals[1]
+                st.values[st.o_e + s * N:st.o_e + (s + 1) * N] = vals[2]
+                st.u[s * N:(s + 1) * N] = ub
+            return
+        for s, (h, lim, soft) in zip(self.top.tolist(), self.rows_of(combo), strict=True):
+            mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,
+                                  h[1:], lim[1:], soft)
+
+    def _keep(self, combo: tuple[int, ...] | None, r: QpResult) -> bool:
+        sc, ok = score(self.ws, r, self.q_true, self.xi0, self.centres)
+        self.results.append(r)
+        self.scores.append(sc)
+        self.feas.append(ok)
+        self.cands.append(combo)
+        return ok
+
+    def solve(self, combo: tuple[int, ...], stop: bool = False) -> bool:
+        """Solve ``combo`` (``stop``: P's reference at P), keep its result; feasible?"""
+        st = self.ws.struct
+        self.apply(combo)
+        key = (self.ids, combo)
+        if stop:
+            st.set_cost(self.xi0, self.xi0)
+        r = solve_qp(self.ws, self.speed, None if stop else self.warm_prev.get(key))
+        st.q[:] = self.q_true
+        ok = self._keep(combo, r)
+        if r.usable and not stop:
+            self.warm_now[key] = (r.x, r.y)
+        return ok
+
+    def solve_own(self) -> bool:
+        """Solve the controller's own rows (one face per step from the previous plan)."""
+        self.apply(None)
+        return self._keep(None, solve_qp(self.ws, self.speed))
+
+    def keep_warm_starts(self) -> None:
+        """Candidates not solved this step keep their last warm start."""
+        for key, val in self.warm_prev.items():
+            if key[0] == self.ids and key not in self.warm_now:
+                self.warm_now[key] = val
+        self.ws.passing.warm = self.warm_now
+
+
+def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: np.ndarray,
+                          top: np.ndarray, frames: dict, sides_ok: dict, robot: np.ndarray
+                          ) -> tuple[tuple[int, ...], list[tuple[int, ...]]]:
+    """The committed sides (the natural side for a new threat) and all open combinations."""
+    state = ws.passing
+    committed = tuple(state.side.get(int(sindex[s])) or
+                      mpass.natural_side(geom.centre[s], robot, frames[s]) for s in top)
+    committed = tuple(c if c in sides_ok[s] else sides_ok[s][0]
+                      for s, c in zip(top.tolist(), committed, strict=True))
+    combos = [c for c in mpass.combinations(len(top))
+              if all(x in sides_ok[s] for s, x in zip(top.tolist(), c, strict=True))]
+    return committed, combos
+
+
+def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...],
+          combos: list[tuple[int, ...]]) -> tuple[int, int]:
+    """Solve the committed sides and one alternative (round robin: with K people each
+    alternative is visited every 2^K - 1 steps), then the fallbacks; (pick, n_side)."""
+    p = ws.params
+    ci = combos.index(committed)
+    alts = [i for i in range(len(combos)) if i != ci]
+    order = [ci] + alts[ws.steps % len(alts):][:1] if alts else [ci]
+    for i in order:
+        cand.solve(combos[i])
+    pick = mpass.choose(cand.scores, cand.feas, 0, p.passing_hysteresis,
+                        p.passing_hysteresis_abs)
+    n_side = len(cand.cands)
+    if not cand.feas[pick]:
+        if cand.solve_own():
+            pick = n_side
+        else:
+            ok = cand.solve(committed, stop=True)
+            pick = n_side + 1 if ok else int(np.argmin(cand.scores))
+    return pick, n_side
+
+
+def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
+                   walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
+                   skind: np.ndarray, sindex: np.ndarray,
+                   robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray,
+                   theta0: float, u_sh: np.ndarray, hp_h: np.ndarray, hp_l: np.ndarray
+                   ) -> QpResult | None:
+    """Passing-side candidates: solve one QP per side combination of the threats plus
+    *wait* and return the chosen one's result (its rows stay in the QP and in ``hp_h``,
+    ``hp_l``); None without a threat (the controller's rows stand)."""
+    state = ws.passing
+    ped, top, frames, sides_ok = _threats(ws, walls, geom, skind, sindex, robot, rvel, xi0)
+    if not len(top):
+        state.waiting = False
+        return None
+    cand = _Candidates(ws, speed, geom, sindex, top, frames, robot, xi0, theta0, u_sh,
+                       geom.centre[ped])
+    committed, combos = _committed_and_combos(ws, geom, sindex, top, frames, sides_ok, robot)
+    pick, n_side = _pick(ws, cand, committed, combos)
+    cand.keep_warm_starts()
+    chosen = cand.cands[pick]
+    cand.apply(chosen)
+    if chosen is None:  # the controller's own rows: the sides stay as committed
+        chosen = committed
+    else:
+        for s, side, (h, lim, _) in zip(top.tolist(), chosen, cand.rows_of(chosen), strict=True):
+            key = int(sindex[s])
+            if state.side.get(key) != side:
+                state.since[key] = ws.steps
+            state.side[key] = side
+            hp_h[s], hp_l[s] = h, lim
+    state.waiting = pick == n_side + 1
+    ws.decision = mpass.Decision(cand.ids, tuple(chosen), state.waiting, tuple(cand.scores),
+                                 len(cand.cands))
+    return cand.results[pick]

@@ -1,0 +1,72 @@
+"""One QP solve of the controller, warm or cold (thesis 4.5, SPEC 3).
+
+Warm: the previous solution (or a candidate's own), shifted one step. Cold: a dual
+guess from a forward pass through the acceleration and speed rows, so the dual
+active-set method starts near its optimum. A failing backend never raises.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hawheel_core.mpc.solver import QpResult
+from hawheel_core.mpc.workspace import ControllerWorkspace
+
+
+def cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np.ndarray
+               ) -> np.ndarray:
+    """Dual guess (m,) for a cold start (OSQP sign convention: < 0 lower, > 0 upper).
+
+    The bounds ``e_j >= 0`` carry the multiplier ``w1 - sum_i lambda_ij ~ w1`` (seeded at
+    ``w1``: OSQP would need hundreds of iterations to build it up). The acceleration
+    and speed rows that a forward pass finds saturated get a unit multiplier: the
+    unconstrained plan ``-P_uu^-1 q_u`` is followed step by step, each ``u(i)`` clipped
+    to ``u(i-1) +- dv_max`` per axis and then scaled into the speed rows. The dual
+    active-set method only needs the signs; a wrong guess is dropped in its phase 0.
+    """
+    st, p = ws.struct, ws.params
+    lay = st.layout
+    N, K = lay.horizon, lay.n_speed
+    y = np.zeros(lay.m)
+    y[lay.r_slack + lay.slots + 2:] = -st.q[lay.i_e:]
+    want = -(st.P_uu_inv @ st.q[: 2 * N]).reshape(N, 2)
+    prev = ws.u_last.astype(float)
+    dv = p.dv_max
+    for i in range(N):
+        du = want[i] - prev
+        ui = prev + np.clip(du, -dv, dv)
+        for a in range(2):
+            if du[a] > dv:
+                y[lay.r_acc + 4 * i + 2 * a] = 1.0
+            elif du[a] < -dv:
+                y[lay.r_acc + 4 * i + 2 * a + 1] = -1.0
+        val = coef[i] @ ui
+        with np.errstate(divide="ignore", invalid="ignore"):
+            scale = np.min(np.concatenate([
+                np.where(val > hi[i], hi[i] / val, 1.0), np.where(val < lo[i], lo[i] / val, 1.0)]))
+        if scale < 1.0:
+            k = int(np.argmax(np.maximum(val - hi[i], lo[i] - val)))
+            y[lay.r_speed + i * K + k] = 1.0 if val[k] > hi[i, k] else -1.0
+            ui = ui * max(scale, 0.0)
+        prev = ui
+    return y
+
+
+def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
+              warm: tuple[np.ndarray, np.ndarray] | None = None) -> QpResult:
+    """Update, warm start (``warm`` (x, y) of the last step if given, else the previous
+    solution, shifted; or the cold seed from the speed rows ``speed``) and solve the QP
+    as it stands in ``ws.struct``; never raises."""
+    st, qp = ws.struct, ws.qp
+    try:
+        qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
+        if warm is not None and len(warm[0]) == st.layout.n and len(warm[1]) == st.layout.m:
+            qp.warm_start(warm[0][ws._shift_x], warm[1][ws._shift_y])
+        elif ws.x_prev is not None and ws.y_prev is not None:
+            qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
+        else:
+            qp.warm_start(np.zeros(st.layout.n), cold_seed(ws, *speed))
+        return qp.solve()
+    except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
+        lay = st.layout
+        return QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)

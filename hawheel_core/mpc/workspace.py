@@ -1,0 +1,156 @@
+"""The controller's mutable state and its QP structure (thesis 4.5).
+
+:class:`ControllerWorkspace` is the only state of the MPC: the warm solver, the QP
+structure with its slot capacities, the previous solution and the last command, the
+passing-side state and the reference's progress. :func:`setup` (re)builds the QP when
+a capacity grows; the warm-start shift maps every per-step block one step ahead.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import passing as mpass
+from hawheel_core.mpc import pose as posectl
+from hawheel_core.mpc import reference as mref
+from hawheel_core.mpc import rows as mrows
+from hawheel_core.mpc.problem import QpLayout, QpStructure
+from hawheel_core.mpc.solver import QpWorkspace, make_workspace
+from hawheel_core.params import MpcParams, VehicleParams
+
+SLACK_TOL = 1e-3  # s_pos, s_acc [-, m/s] above this count as slack use
+L1_TOL = 2e-3  # e [m] above this counts as a violation (above OSQP's tolerance)
+MAX_SLOTS = 64  # hard cap of pedestrian + fixed-obstacle slots
+#: Exact-penalty weight of wall slots in units of ``l1_weight`` (``setup``).
+WALL_L1_FACTOR = 10.0
+
+
+@dataclass
+class ControllerWorkspace:
+    """Mutable controller state (the warm solver, previous solution, last command)."""
+
+    params: MpcParams
+    vehicle: VehicleParams
+    waypoints: np.ndarray
+    """(w, 3) x, y [m], heading [rad] or NaN."""
+    max_obstacles: int
+    """Pedestrian + fixed obstacle slots (grows on demand, each growth is a new setup)."""
+    wall_slots: int
+    """Wall slots (grows on demand up to ``params.max_walls``)."""
+    obstacle_range: float
+    """Point obstacles farther than this from P [m] are left out."""
+    backend: str
+    solver_settings: dict = field(default_factory=dict)
+    """Backend setting overrides (e.g. OSQP ``eps_abs``)."""
+    midpoint: bool = False
+    """Map u to (v, w) with T^-1 at the mid-step heading (see :func:`command_from_u`);
+    off by default (the thesis's T(theta)^-1, and the applied P velocity the metrics
+    use is T(theta) [v, w] at the start of the step)."""
+    qp: QpWorkspace = field(init=False)
+    struct: QpStructure = field(init=False)
+    u_prev: np.ndarray = field(init=False)
+    """Previous solution's inputs (N, 2) [m/s]."""
+    x_prev: np.ndarray | None = None
+    y_prev: np.ndarray | None = None
+    u_last: np.ndarray = field(default_factory=lambda: np.zeros(2))
+    """Last applied P velocity (2,) [m/s]."""
+    waypoint_index: int = 0
+    phase: int = posectl.PHASE_MPC
+    setups: int = 0
+    steps: int = 0
+    failed_steps: int = 0
+    violation_steps: int = 0
+    slack_steps: int = 0
+    _walls_src: tuple | None = None
+    _walls: cons.PreparedWalls | None = None
+    _shift_x: np.ndarray | None = None
+    _slot_of: dict = field(default_factory=dict)
+    _speed_key: tuple | None = None
+    _wall_slot_of: dict = field(default_factory=dict)
+    _shift_y: np.ndarray | None = None
+    _segs_src: tuple | None = None
+    _segs: np.ndarray | None = None
+    compiled_rows: bool = True
+    """``footprint: rectangle``: build the position rows with the compiled kernel
+    (``mpc.rows_kernel``, bit-identical QP inputs); False: the numpy functions."""
+    rows_cache: mrows.RowsCache = field(init=False)
+    """The position rows' shared constants and active-row cache (``mpc.rows``)."""
+    heading: float = 0.0
+    """Heading [rad] of the pose of the current step."""
+    passing: mpass.PassingState = field(default_factory=mpass.PassingState)
+    """Committed passing sides (``mpc.passing``)."""
+    decision: mpass.Decision | None = None
+    """The passing decision of the last step (None: no threat)."""
+    traj: mref.Trajectory | None = None
+    """P's reference trajectory (``mpc.reference: trajectory`` with a plan), else None."""
+    progress: float = 0.0
+    """The chair's progress along ``traj`` [s of plan time] (``reference.synchronise``)."""
+    wp_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    """Plan time [s] at which ``traj`` passes each waypoint."""
+    line_speed: float = 0.0
+    """Speed [m/s] of the line reference's first step (``mpc.reference: line``, no plan)."""
+
+
+def setup(ws: ControllerWorkspace) -> None:
+    p = ws.params
+    layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p))
+    old = getattr(ws, "struct", None)
+    ws.struct = QpStructure(p, layout)
+    if old is not None:
+        ws.struct.keep_history(old)
+    # Walls are rigid, a person's box is a prediction: when no plan keeps clear of both,
+    # the exact penalty gives up a person's row before a wall's.
+    ws.struct.q[layout.i_e + ws.max_obstacles:] = WALL_L1_FACTOR * p.l1_weight
+    coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
+    ws.struct.set_speed_rows(coef, lo, hi)
+    ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit, **ws.solver_settings)
+    ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
+    ws.setups += 1
+    ws.x_prev = ws.y_prev = None
+    ws.passing.warm = {}
+    ws._speed_key = None  # the new structure holds the terminal-step speed rows
+    N, S, K = layout.horizon, layout.slots, layout.n_speed
+    # Warm-start maps: every per-step block moves one step ahead (last step repeated).
+    step = np.minimum(np.arange(N) + 1, N - 1)
+    sx = np.arange(layout.n)
+    sx[: 2 * N] = (2 * step[:, None] + np.arange(2)[None, :]).reshape(-1)
+    sy = np.arange(layout.m)
+    sy[: S * N] = (np.arange(S)[:, None] * N + step[None, :]).reshape(-1)
+    r = layout.r_speed
+    sy[r:r + N * K] = r + (step[:, None] * K + np.arange(K)[None, :]).reshape(-1)
+    r = layout.r_acc
+    sy[r:r + 4 * N] = r + (4 * step[:, None] + np.arange(4)[None, :]).reshape(-1)
+    ws._shift_x, ws._shift_y = sx, sy
+
+
+def speed_cap(p: MpcParams) -> float:
+    """P's speed cap [m/s]: ``v_max``, or the speed polygon's apothem."""
+    return p.v_max * (math.cos(math.pi / p.speed_polygon_sides)
+                      if p.speed_mode == "polygon" else 1.0)
+
+
+@functools.lru_cache(maxsize=8)
+def shift_index(horizon: int) -> np.ndarray:
+    """Indices (N+1,) 1, 2, ..., N-1, N-1, N-1: the previous inputs shifted one step."""
+    return np.minimum(np.arange(horizon + 1) + 1, horizon - 1)
+
+
+def wall_segments(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...]) -> np.ndarray:
+    """Edges (S, 2, 2) [m] of the wall polygons (closed; a 2-vertex wall is one segment)."""
+    if ws._segs_src is None or len(ws._segs_src) != len(walls) or any(
+            a is not b for a, b in zip(ws._segs_src, walls, strict=True)):
+        segs = []
+        for w in walls:
+            q = np.asarray(w, float).reshape(-1, 2)
+            if len(q) == 2:
+                segs.append(q[None])
+            elif len(q) > 2:
+                segs.append(np.stack([q, np.roll(q, -1, axis=0)], axis=1))
+        ws._segs = np.concatenate(segs) if segs else np.zeros((0, 2, 2))
+        ws._segs_src = tuple(walls)
+    return ws._segs
