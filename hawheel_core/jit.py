@@ -89,3 +89,12 @@ def njit(*args, **kwargs):
     """``numba.njit`` with ``cache=True`` (in :data:`CACHE_DIR`)."""
     kwargs.setdefault("cache", True)
     return numba.njit(*args, **kwargs)
+
+
+def entry_point(kernel):
+    """The compiled entry of a kernel with one explicit signature: calling it skips
+    numba's argument typing (a named tuple of arrays is typed in Python, field by field:
+    several µs a call). The caller must pass exactly the signature's types and layouts
+    (the arrays it allocates itself)."""
+    (sig,) = kernel.signatures
+    return kernel.overloads[sig].entry_point

@@ -118,6 +118,10 @@ class ActiveSetWorkspace(QpWorkspace):
         self._fstate = np.zeros(8)
         self._wy = np.zeros(m)
         self._use_warm = False
+        self._fac = kern.Factor(self.Linv, self.LinvT, self.x0_map)
+        self._rows_t = kern.Rows(self._indptr, self._indices, self._data, self.q, self.l, self.u)
+        self._work_t = kern.Work(self._QT, self._R, self._lam, self._rows, self._sign, self._x,
+                                 self._rowbuf, self._work, self._istate, self._fstate)
         self.n_setups += 1
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
@@ -143,19 +147,16 @@ class ActiveSetWorkspace(QpWorkspace):
     def solve(self) -> QpResult:
         t0 = time.perf_counter()
         m = self.m
-        ist, fst = self._istate, self._fstate
-        args = (self._QT, self._R, self._lam, self._rows, self._sign, self._x, self._rowbuf,
-                self._work, ist, fst)
-        st = kern.seed(self._indptr, self._indices, self._data, self.LinvT, self.x0_map,
-                       self.q, self.l, self.u, self._wy, self._use_warm, self.tol, *args)
+        ist = self._istate
+        qp, fac, work = self._rows_t, self._fac, self._work_t
+        st = kern.seed_entry(qp, fac, self._wy, self._use_warm, self.tol, work)
         if st == kern.K_ERROR:  # dependent equality rows
             return QpResult(np.full(self.n, np.nan), np.full(m, np.nan), ERROR, 0,
                             (time.perf_counter() - t0) * 1e3)
         limit, max_iter = self.time_limit, self.max_iter
         while True:
-            st = kern.iterate(self._indptr, self._indices, self._data, self.LinvT, self.Linv,
-                              self.l, self.u, self.tol, max_iter, int(ist[kern.I_ITERS]) + CHUNK,
-                              *args)
+            st = kern.iterate_entry(qp, fac, self.tol, max_iter, int(ist[kern.I_ITERS]) + CHUNK,
+                                    work)
             if st != kern.K_PAUSED:
                 status = _STATUS[st]
                 break

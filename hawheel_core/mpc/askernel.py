@@ -1,25 +1,28 @@
 """Compiled (numba) kernels of the dual active-set QP backend (``mpc.activeset``).
 
-The loops of the method in ``mpc.activeset`` on preallocated arrays: ``A`` in CSR,
-y-space normals ``g_i = L^-1 a_i``; the working set factorised as ``G_W = Q R``
-(``mpc.qrupdate``: append by one Gram-Schmidt pass, delete by Givens rotations);
-:func:`seed` (equalities, then the warm rows, dependent ones left out, negative
-multipliers dropped by :func:`_drop_choice`); :func:`iterate` (Goldfarb-Idnani steps,
-the entering row the violated one farthest in y-space), resumable after ``stop_at``
-steps so that the caller reads the clock between chunks without changing the
-arithmetic. No BLAS, ``fastmath`` or ``parallel``: the same inputs give bitwise the
-same answer. Explicit signatures compile each kernel once into numba's disk cache.
-Status codes: :data:`K_SOLVED`, :data:`K_INFEASIBLE`, :data:`K_MAX_ITER`,
-:data:`K_PAUSED`, :data:`K_ERROR`. Details: ``docs/internals.md`` (Active-set kernels).
+The loops of the method in ``mpc.activeset`` on preallocated arrays, passed as three
+named tuples grouped by lifetime: :class:`Factor` (``P = L L'``, per setup),
+:class:`Rows` (``A`` in CSR, ``q``, ``l``, ``u``: per update) and :class:`Work` (the
+working set ``G_W = Q R``, per solve; ``mpc.qrupdate``). :func:`seed` (equalities, then
+the warm rows, dependent ones left out, negative multipliers dropped by
+:func:`_drop_choice`); :func:`iterate` (Goldfarb-Idnani steps, the entering row the
+violated one farthest in y-space), resumable after ``stop_at`` steps so that the caller
+reads the clock between chunks without changing the arithmetic. No BLAS, ``fastmath``
+or ``parallel``: the same inputs give bitwise the same answer. Explicit signatures
+compile each kernel once into numba's disk cache. Status codes: :data:`K_SOLVED`,
+:data:`K_INFEASIBLE`, :data:`K_MAX_ITER`, :data:`K_PAUSED`, :data:`K_ERROR`. Details:
+``docs/internals.md`` (Active-set kernels).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
+from numba import types
 
-from hawheel_core.jit import F1, F2, I1, INNER, njit
+from hawheel_core.jit import F1, F2, I1, INNER, entry_point, njit
 from hawheel_core.mpc.qrupdate import (
     append,
     downdate,
@@ -48,21 +51,90 @@ W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
 B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
 
 
+
+
+class Factor(NamedTuple):
+    """The Cholesky factor of ``P = L L'`` (n, n), set once per setup."""
+
+    Linv: np.ndarray
+    """``L^-1`` (lower triangular)."""
+    LinvT: np.ndarray
+    """``L^-T`` (upper triangular)."""
+    x0_map: np.ndarray
+    """``-P^-1``: the unconstrained minimiser is ``x0_map @ q``."""
+
+
+class Rows(NamedTuple):
+    """The QP's rows and cost: CSR pattern per setup, values per update."""
+
+    indptr: np.ndarray
+    """(m + 1,) int64 CSR row pointers of ``A``."""
+    indices: np.ndarray
+    """(nnz,) int64 column indices."""
+    data: np.ndarray
+    """(nnz,) values of ``A``."""
+    q: np.ndarray
+    """(n,) linear cost."""
+    l: np.ndarray  # noqa: E741 - the QP's name
+    """(m,) lower bounds (-inf: none)."""
+    u: np.ndarray
+    """(m,) upper bounds (inf: none)."""
+
+
+class Work(NamedTuple):
+    """A solve's state, preallocated per setup and rewritten by every solve."""
+
+    QT: np.ndarray
+    """(n, n): rows 0..k-1 hold Q' of the working set's ``G_W = Q R``."""
+    R: np.ndarray
+    """(n, n): leading k x k upper triangular."""
+    lam: np.ndarray
+    """(n + 1,) multipliers of the working rows."""
+    rows: np.ndarray
+    """(n + 1,) int64 row index of each working row."""
+    sign: np.ndarray
+    """(n + 1,) +1: lower bound, -1: upper bound."""
+    x: np.ndarray
+    """(n,) the primal iterate."""
+    rowbuf: np.ndarray
+    """(4, m): masked lower / upper bounds, 1/|g_i| (< 0: unknown), A x (``B_*``)."""
+    work: np.ndarray
+    """(5, n): d, d_perp, w, r, scratch (``W_*``)."""
+    istate: np.ndarray
+    """(8,) int64 (``I_*``): k, equalities, iterations, entering row, status, ..."""
+    fstate: np.ndarray
+    """(8,) float (``F_*``): entering row's slack, multiplier, |d|^2, threshold, ..."""
+
+
 # Explicit signatures (C-contiguous float64 / int64 arrays): compiled once, at import,
 # and no extra specialisations (e.g. for a literal 0 argument).
 # helpers are only called from the kernels (jit.INNER: no Python/C entry points)
 _F1, _F2, _I1, _INNER = F1, F2, I1, INNER
+_f1, _f2, _i1 = types.float64[::1], types.float64[:, ::1], types.int64[::1]
+FACTOR_T = types.NamedUniTuple(_f2, 3, Factor)
+ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1), Rows)
+WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1), Work)
+_i8, _f8, _b1 = types.int64, types.float64, types.boolean
 _sig = {
     "_normal": f"void({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, f8)",
     "_drop_choice": f"i8({_F2}, i8, {_F1}, i8, i8, f8, {_F1})",
     "_argmin_from": f"Tuple((i8, f8))({_F1}, i8, i8)",
-    "seed": f"i8({_I1}, {_I1}, {_F1}, {_F2}, {_F2}, {_F1}, {_F1}, {_F1}, {_F1}, b1, f8, "
-            f"{_F2}, {_F2}, {_F1}, {_I1}, {_F1}, {_F1}, {_F2}, {_F2}, {_I1}, {_F1})",
+    "_seed_candidates": types.Tuple((_i8, _i8))(ROWS_T, _f1, _b1, _i1, _f1),
+    "_seed_append": types.Tuple((_i8, _i8))(ROWS_T, FACTOR_T, WORK_T, _i1, _f1, _i8, _i8,
+                                            _f1, _f1),
+    "_seed_drop": _i8(WORK_T, _i8, _i8, _f1, _f8),
+    "_seed_x": _f8(ROWS_T, FACTOR_T, WORK_T, _i8, _f1),
+    "seed": _i8(ROWS_T, FACTOR_T, _f1, _b1, _f8, WORK_T),
     "_step_x": f"void({_F1}, {_F2}, {_F1}, f8, {_F1})",
     "_csr_matvec": f"void({_I1}, {_I1}, {_F1}, {_F1}, {_F1})",
     "_row_ninv": f"f8({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, {_F1})",
-    "iterate": f"i8({_I1}, {_I1}, {_F1}, {_F2}, {_F2}, {_F1}, {_F1}, f8, i8, i8, "
-               f"{_F2}, {_F2}, {_F1}, {_I1}, {_F1}, {_F1}, {_F2}, {_F2}, {_I1}, {_F1})",
+    "_farthest": types.Tuple((_i8, _f8, _i8, _f8))(ROWS_T, FACTOR_T, WORK_T),
+    "_entering": _i8(ROWS_T, FACTOR_T, WORK_T, _f8),
+    "_ratio_test": types.Tuple((_i8, _f8))(_f1, _f1, _i8, _i8),
+    "_full_step": _i8(FACTOR_T, WORK_T, _i8, _f8, _f8),
+    "_partial_step": _i8(ROWS_T, FACTOR_T, WORK_T, _i8, _i8, _f8, _f8, _f8),
+    "_step": _i8(ROWS_T, FACTOR_T, WORK_T, _i8, _i8),
+    "iterate": _i8(ROWS_T, FACTOR_T, _f8, _i8, _i8, WORK_T),
     "duals": f"{_F1}({_I1}, {_F1}, {_F1}, i8, i8)",
 }
 
@@ -129,35 +201,13 @@ def _argmin_from(v, a, b):
     return j, v[j]
 
 
-@njit(_sig["seed"], cache=True, error_model="numpy")
-def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
-         QT, R, lam, rows, sign, x, rowbuf, work, istate, fstate):
-    """Phase 0: factorised, dual-feasible working set and its x (see the docstring).
-
-    Sets ``istate`` (k, n_eq, iters = 0, no entering row, status) and ``fstate[F_THR]``;
-    returns the status (:data:`K_PAUSED`: go on with :func:`iterate`, or :data:`K_ERROR`).
-    """
-    n = LinvT.shape[0]
+@njit(_sig["_seed_candidates"], **_INNER)
+def _seed_candidates(qp, warm_y, use_warm, cand, csgn):
+    """The seed's candidate rows ``cand`` and signs ``csgn``: equalities, then (with
+    ``use_warm``) the warm rows by decreasing |y| (stable), at most n; returns (count,
+    equalities)."""
+    l, u = qp.l, qp.u
     m = l.shape[0]
-    lbm = rowbuf[B_LB]
-    ubm = rowbuf[B_UB]
-    ninv = rowbuf[B_NINV]
-    d = work[W_D]
-    dperp = work[W_DPERP]
-    w = work[W_W]
-    tmp = work[W_T]
-    # x_unc = x0_map @ q
-    xu = np.empty(n)
-    for i in range(n):
-        s = 0.0
-        for c in range(n):
-            s += x0_map[i, c] * q[c]
-        xu[i] = s
-    for i in range(m):
-        ninv[i] = -1.0  # not computed yet
-    # candidate rows: equalities, then warm rows by decreasing |y| (stable)
-    cand = np.empty(m, dtype=np.int64)
-    csgn = np.empty(m)
     nc = 0
     for i in range(m):
         if l[i] == u[i]:
@@ -193,17 +243,28 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
                 cand[nc] = i
                 csgn[nc] = s
                 nc += 1
-    if nc > n:  # more rows than variables: the equalities and the first ones
-        nc = n
-    # append the candidates, leaving out dependent ones
-    rhs = np.empty(n)
+    return nc, n_eq_c
+
+
+@njit(_sig["_seed_append"], **_INNER)
+def _seed_append(qp, fac, ws, cand, csgn, nc, n_eq_c, xu, rhs):
+    """Append the candidates to the factorisation, leaving out dependent ones, with each
+    row's right-hand side ``rhs`` (``b_i - a_i' x_unc``); returns (k, equalities), k < 0
+    for a dependent equality."""
+    indptr, indices, data = qp.indptr, qp.indices, qp.data
+    QT, R = ws.QT, ws.R
+    d = ws.work[W_D]
+    dperp = ws.work[W_DPERP]
+    w = ws.work[W_W]
+    tmp = ws.work[W_T]
+    n = fac.LinvT.shape[0]
     k = 0
     n_eq = 0
     rmax = 1.0
     for t in range(nc):
         i = cand[t]
         s = csgn[t]
-        _normal(d, indptr, indices, data, LinvT, i, s)
+        _normal(d, indptr, indices, data, fac.LinvT, i, s)
         dd = 0.0
         for c in range(n):
             dd += d[c] * d[c]
@@ -211,23 +272,32 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
         rho = math.sqrt(nz)
         if not rho > PIVOT * max(rmax, rho):
             if t < n_eq_c:
-                istate[I_STATUS] = K_ERROR
-                return K_ERROR
+                return -1, n_eq
             continue
         if rho > rmax:
             rmax = rho
         append(QT, R, k, w, dperp, nz)
-        rows[k] = i
-        sign[k] = s
+        ws.rows[k] = i
+        ws.sign[k] = s
         ai = 0.0
         for tt in range(indptr[i], indptr[i + 1]):
             ai += data[tt] * xu[indices[tt]]
-        rhs[k] = (l[i] - ai) if s > 0.0 else (-u[i] + ai)
+        rhs[k] = (qp.l[i] - ai) if s > 0.0 else (-qp.u[i] + ai)
         k += 1
         if t < n_eq_c:
             n_eq += 1
-    # multipliers R'R lam = rhs; drop rows until the inequality ones are >= -tol
-    # (choice and multipliers from M = (G'G)^-1, downdated per drop; then solved again)
+    return k, n_eq
+
+
+@njit(_sig["_seed_drop"], **_INNER)
+def _seed_drop(ws, k, n_eq, rhs, tol):
+    """Multipliers ``R'R lam = rhs``; rows leave until the inequality ones are >= -tol
+    (choice and multipliers from ``M = (G'G)^-1``, downdated per drop; then solved
+    again); returns the rows left."""
+    R, lam, rows, sign = ws.R, ws.lam, ws.rows, ws.sign
+    w = ws.work[W_W]
+    tmp = ws.work[W_T]
+    n = R.shape[0]
     M = np.empty((n, n))
     worst = np.empty(n)
     while k > 0:
@@ -242,13 +312,26 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
                 break
             j = _drop_choice(M, k, lam, n_eq, j, tol, worst)
             downdate(M, k, lam, j)
-            qr_delete(QT, R, k, j, w, False)
+            qr_delete(ws.QT, R, k, j, w, False)
             for c in range(j, k - 1):
                 rows[c] = rows[c + 1]
                 sign[c] = sign[c + 1]
                 rhs[c] = rhs[c + 1]
             k -= 1
-    # x = x_unc + L^-T Q R lam
+    return k
+
+
+@njit(_sig["_seed_x"], **_INNER)
+def _seed_x(qp, fac, ws, k, xu):
+    """``x = x_unc + L^-T Q R lam`` and the bounds masked by the working set; returns
+    ``|x|_inf``."""
+    QT, R, lam, x = ws.QT, ws.R, ws.lam, ws.x
+    tmp = ws.work[W_T]
+    lbm = ws.rowbuf[B_LB]
+    ubm = ws.rowbuf[B_UB]
+    LinvT = fac.LinvT
+    n = LinvT.shape[0]
+    m = qp.l.shape[0]
     for i in range(n):
         tmp[i] = 0.0
     for c in range(k):
@@ -266,20 +349,56 @@ def seed(indptr, indices, data, LinvT, x0_map, q, l, u, warm_y, use_warm, tol,
         if abs(s) > xmax:
             xmax = abs(s)
     for i in range(m):
-        lbm[i] = l[i]
-        ubm[i] = u[i]
+        lbm[i] = qp.l[i]
+        ubm[i] = qp.u[i]
     for c in range(k):
-        if sign[c] > 0.0:
-            lbm[rows[c]] = -np.inf
+        if ws.sign[c] > 0.0:
+            lbm[ws.rows[c]] = -np.inf
         else:
-            ubm[rows[c]] = np.inf
-    istate[I_K] = k
-    istate[I_NEQ] = n_eq
-    istate[I_ITERS] = 0
-    istate[I_HAVE_P] = 0
-    istate[I_STATUS] = K_PAUSED
-    istate[I_ORTH] = 0
-    fstate[F_THR] = tol * (1.0 + xmax)
+            ubm[ws.rows[c]] = np.inf
+    return xmax
+
+
+@njit(_sig["seed"], cache=True, error_model="numpy")
+def seed(qp, fac, warm_y, use_warm, tol, ws):
+    """Phase 0: factorised, dual-feasible working set and its x (see the docstring).
+
+    Sets ``ws.istate`` (k, n_eq, iters = 0, no entering row, status) and
+    ``ws.fstate[F_THR]``; returns the status (:data:`K_PAUSED`: go on with
+    :func:`iterate`, or :data:`K_ERROR`).
+    """
+    n = fac.LinvT.shape[0]
+    m = qp.l.shape[0]
+    ist = ws.istate
+    ninv = ws.rowbuf[B_NINV]
+    # x_unc = x0_map @ q
+    xu = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for c in range(n):
+            s += fac.x0_map[i, c] * qp.q[c]
+        xu[i] = s
+    for i in range(m):
+        ninv[i] = -1.0  # not computed yet
+    cand = np.empty(m, dtype=np.int64)
+    csgn = np.empty(m)
+    nc, n_eq_c = _seed_candidates(qp, warm_y, use_warm, cand, csgn)
+    if nc > n:  # more rows than variables: the equalities and the first ones
+        nc = n
+    rhs = np.empty(n)
+    k, n_eq = _seed_append(qp, fac, ws, cand, csgn, nc, n_eq_c, xu, rhs)
+    if k < 0:
+        ist[I_STATUS] = K_ERROR
+        return K_ERROR
+    k = _seed_drop(ws, k, n_eq, rhs, tol)
+    xmax = _seed_x(qp, fac, ws, k, xu)
+    ist[I_K] = k
+    ist[I_NEQ] = n_eq
+    ist[I_ITERS] = 0
+    ist[I_HAVE_P] = 0
+    ist[I_STATUS] = K_PAUSED
+    ist[I_ORTH] = 0
+    ws.fstate[F_THR] = tol * (1.0 + xmax)
     return K_PAUSED
 
 
@@ -332,100 +451,207 @@ def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
     return v
 
 
+@njit(_sig["_farthest"], **_INNER)
+def _farthest(qp, fac, ws):
+    """(the violated row farthest in y-space, its violation, the most violated row, its
+    violation): flat indices over [lower sides, upper sides], first index on ties
+    (numpy's argmax); -1 and -inf when no row is violated (resp. no rows)."""
+    indptr, indices, data = qp.indptr, qp.indices, qp.data
+    lbm = ws.rowbuf[B_LB]
+    ubm = ws.rowbuf[B_UB]
+    ninv = ws.rowbuf[B_NINV]
+    ax = ws.rowbuf[B_AX]
+    buf = ws.work[W_T]
+    m = lbm.shape[0]
+    bw0 = bw1 = bv0 = bv1 = -np.inf
+    vw0 = vw1 = -np.inf
+    pw0 = pw1 = pv0 = pv1 = -1
+    _csr_matvec(indptr, indices, data, ws.x, ax)
+    for i in range(m):
+        v0 = lbm[i] - ax[i]
+        v1 = ax[i] - ubm[i]
+        if v0 > bv0:
+            bv0 = v0
+            pv0 = i
+        if v1 > bv1:
+            bv1 = v1
+            pv1 = i
+        if v0 > 0.0 or v1 > 0.0:
+            g = _row_ninv(ninv, indptr, indices, data, fac.LinvT, i, buf)
+            if v0 > 0.0 and v0 * g > bw0:
+                bw0 = v0 * g
+                vw0 = v0
+                pw0 = i
+            if v1 > 0.0 and v1 * g > bw1:
+                bw1 = v1 * g
+                vw1 = v1
+                pw1 = i
+    if pw0 >= 0 and (pw1 < 0 or bw0 >= bw1):
+        pf, vpf = pw0, vw0
+    elif pw1 >= 0:
+        pf, vpf = pw1 + m, vw1
+    else:
+        pf, vpf = -1, -np.inf
+    if bv0 >= bv1:
+        return pf, vpf, pv0, bv0
+    return pf, vpf, pv1 + m, bv1
+
+
+@njit(_sig["_entering"], **_INNER)
+def _entering(qp, fac, ws, tol):
+    """Choose the entering row: ``ws.istate[I_P]``, its sign, slack, multiplier and
+    ``|d|^2`` in ``ws.fstate``, ``d`` its y-space normal. The farthest violated row; the
+    most violated one when that is within the threshold, which is then renewed for the
+    current ``|x|_inf``. Returns :data:`K_SOLVED` when no row is violated beyond it,
+    else :data:`K_PAUSED`."""
+    fst = ws.fstate
+    m = qp.l.shape[0]
+    pf, vpf, pm, vpm = _farthest(qp, fac, ws)
+    if pf < 0 or vpf <= fst[F_THR]:
+        pf, vpf = pm, vpm
+        x = ws.x
+        xmax = 0.0
+        for i in range(x.shape[0]):
+            if abs(x[i]) > xmax:
+                xmax = abs(x[i])
+        fst[F_THR] = tol * (1.0 + xmax)
+        if vpf <= fst[F_THR]:
+            return K_SOLVED
+    if pf < m:
+        p = pf
+        sp_ = 1.0
+    else:
+        p = pf - m
+        sp_ = -1.0
+    d = ws.work[W_D]
+    _normal(d, qp.indptr, qp.indices, qp.data, fac.LinvT, p, sp_)
+    dd = 0.0
+    for i in range(d.shape[0]):
+        dd += d[i] * d[i]
+    ws.istate[I_P] = p
+    ws.istate[I_HAVE_P] = 1
+    fst[F_SP] = -vpf
+    fst[F_UP] = 0.0
+    fst[F_DD] = dd
+    fst[F_SIGN] = sp_
+    return K_PAUSED
+
+
+@njit(_sig["_ratio_test"], **_INNER)
+def _ratio_test(lam, r, n_eq, k):
+    """(the blocking row, its step ``t2 = min_{r_j > 0} lam_j / r_j``) over the
+    inequality rows; (-1, inf) when none blocks."""
+    jd = -1
+    t2 = np.inf
+    for j in range(n_eq, k):
+        rj = r[j]
+        ratio = lam[j] / rj if rj > 1e-12 else np.inf
+        if ratio < t2:
+            t2 = ratio
+            jd = j
+    return jd, t2
+
+
+@njit(_sig["_full_step"], **_INNER)
+def _full_step(fac, ws, k, t1, nz):
+    """Full step ``t1``: the entering row joins the working set; returns the new k."""
+    p = ws.istate[I_P]
+    sp_ = ws.fstate[F_SIGN]
+    lam, r = ws.lam, ws.work[W_R]
+    dperp = ws.work[W_DPERP]
+    _step_x(ws.x, fac.Linv, dperp, t1, ws.work[W_T])
+    for c in range(k):
+        lam[c] -= t1 * r[c]
+    lam[k] = ws.fstate[F_UP] + t1
+    append(ws.QT, ws.R, k, ws.work[W_W], dperp, nz)
+    ws.rows[k] = p
+    ws.sign[k] = sp_
+    if sp_ > 0.0:
+        ws.rowbuf[B_LB, p] = -np.inf
+    else:
+        ws.rowbuf[B_UB, p] = np.inf
+    ws.istate[I_HAVE_P] = 0
+    return k + 1
+
+
+@njit(_sig["_partial_step"], **_INNER)
+def _partial_step(qp, fac, ws, k, jd, t1, t2, nz):
+    """Partial step ``t2``: the blocking row ``jd`` leaves and the same row goes on
+    entering (``w`` rotated along, ``d_perp`` gains d's component along the direction
+    that left: no new orthogonalisation); returns the new k."""
+    lam, rows, sign, QT = ws.lam, ws.rows, ws.sign, ws.QT
+    r, w, dperp = ws.work[W_R], ws.work[W_W], ws.work[W_DPERP]
+    ist, fst = ws.istate, ws.fstate
+    n = dperp.shape[0]
+    s_p = fst[F_SP]
+    up = fst[F_UP]
+    if t1 < np.inf:
+        _step_x(ws.x, fac.Linv, dperp, t2, ws.work[W_T])
+        s_p += t2 * nz
+    for c in range(k):
+        lam[c] -= t2 * r[c]
+    up += t2
+    rj = rows[jd]
+    if sign[jd] > 0.0:
+        ws.rowbuf[B_LB, rj] = qp.l[rj]
+    else:
+        ws.rowbuf[B_UB, rj] = qp.u[rj]
+    for c in range(jd, k - 1):
+        rows[c] = rows[c + 1]
+        sign[c] = sign[c + 1]
+        lam[c] = lam[c + 1]
+    qr_delete(QT, ws.R, k, jd, w, True)
+    k -= 1
+    wl = w[k]
+    nz = 0.0
+    for i in range(n):
+        dperp[i] += wl * QT[k, i]
+        nz += dperp[i] * dperp[i]
+    fst[F_NZ] = nz
+    ist[I_ORTH] = 1
+    fst[F_SP] = s_p
+    fst[F_UP] = up
+    return k
+
+
+@njit(_sig["_step"], **_INNER)
+def _step(qp, fac, ws, k, n_eq):
+    """One Goldfarb-Idnani step for the entering row: ``t1 = -s_p / |d_perp|^2``,
+    ``t2`` from the ratio test, the smaller one taken; returns the new k, or -1 when
+    no step exists (infeasible)."""
+    ist, fst = ws.istate, ws.fstate
+    d, dperp, w, r = ws.work[W_D], ws.work[W_DPERP], ws.work[W_W], ws.work[W_R]
+    n = d.shape[0]
+    dd = fst[F_DD]
+    if ist[I_ORTH]:  # w, dperp kept up to date through the last delete
+        nz = fst[F_NZ]
+        ist[I_ORTH] = 0
+    else:
+        nz = orth(ws.QT, k, d, dd, dperp, w, ws.work[W_T])
+    if k:
+        solve_upper(ws.R, k, w, r)
+    t1 = -fst[F_SP] / nz if (nz > 1e-20 * max(1.0, dd) and k < n) else np.inf
+    jd, t2 = _ratio_test(ws.lam, r, n_eq, k)
+    if t1 == np.inf and t2 == np.inf:
+        return -1
+    if t1 <= t2:
+        return _full_step(fac, ws, k, t1, nz)
+    return _partial_step(qp, fac, ws, k, jd, t1, t2, nz)
+
+
 @njit(_sig["iterate"], cache=True, error_model="numpy")
-def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
-            QT, R, lam, rows, sign, x, rowbuf, work, istate, fstate):
+def iterate(qp, fac, tol, max_iter, stop_at, ws):
     """Dual active-set iterations from :func:`seed`'s state, at most up to ``stop_at``
     add/drop steps in total; returns the status (:data:`K_PAUSED` when stopped)."""
-    n = LinvT.shape[0]
-    m = l.shape[0]
-    lbm = rowbuf[B_LB]
-    ubm = rowbuf[B_UB]
-    ninv = rowbuf[B_NINV]
-    ax = rowbuf[B_AX]
-    d = work[W_D]
-    dperp = work[W_DPERP]
-    w = work[W_W]
-    r = work[W_R]
-    buf = work[W_T]
-    k = istate[I_K]
-    n_eq = istate[I_NEQ]
-    iters = istate[I_ITERS]
-    thr = fstate[F_THR]
+    ist = ws.istate
+    k = ist[I_K]
+    n_eq = ist[I_NEQ]
+    iters = ist[I_ITERS]
     status = K_PAUSED
     while True:
-        if istate[I_HAVE_P] == 0:
-            # search: farthest violated row in y-space; flat order [lower sides, upper
-            # sides], first index on ties (numpy's argmax)
-            bw0 = bw1 = bv0 = bv1 = -np.inf
-            vw0 = vw1 = -np.inf
-            pw0 = pw1 = pv0 = pv1 = -1
-            _csr_matvec(indptr, indices, data, x, ax)
-            for i in range(m):
-                v0 = lbm[i] - ax[i]
-                v1 = ax[i] - ubm[i]
-                if v0 > bv0:
-                    bv0 = v0
-                    pv0 = i
-                if v1 > bv1:
-                    bv1 = v1
-                    pv1 = i
-                if v0 > 0.0 or v1 > 0.0:
-                    g = _row_ninv(ninv, indptr, indices, data, LinvT, i, buf)
-                    if v0 > 0.0 and v0 * g > bw0:
-                        bw0 = v0 * g
-                        vw0 = v0
-                        pw0 = i
-                    if v1 > 0.0 and v1 * g > bw1:
-                        bw1 = v1 * g
-                        vw1 = v1
-                        pw1 = i
-            if pw0 >= 0 and (pw1 < 0 or bw0 >= bw1):
-                pf = pw0
-                vpf = vw0
-            elif pw1 >= 0:
-                pf = pw1 + m
-                vpf = vw1
-            else:
-                pf = -1
-                vpf = -np.inf
-            if pf < 0 or vpf <= thr:
-                if bv0 >= bv1:
-                    pf = pv0
-                    vpf = bv0
-                else:
-                    pf = pv1 + m
-                    vpf = bv1
-                xmax = 0.0
-                for i in range(n):
-                    if abs(x[i]) > xmax:
-                        xmax = abs(x[i])
-                thr = tol * (1.0 + xmax)
-                fstate[F_THR] = thr
-                if vpf <= thr:
-                    status = K_SOLVED
-                    break
-            if pf < m:
-                p = pf
-                sp_ = 1.0
-            else:
-                p = pf - m
-                sp_ = -1.0
-            _normal(d, indptr, indices, data, LinvT, p, sp_)
-            dd = 0.0
-            for i in range(n):
-                dd += d[i] * d[i]
-            istate[I_P] = p
-            istate[I_HAVE_P] = 1
-            fstate[F_SP] = -vpf
-            fstate[F_UP] = 0.0
-            fstate[F_DD] = dd
-            fstate[F_SIGN] = sp_
-        p = istate[I_P]
-        sp_ = fstate[F_SIGN]
-        s_p = fstate[F_SP]
-        up = fstate[F_UP]
-        dd = fstate[F_DD]
+        if ist[I_HAVE_P] == 0 and _entering(qp, fac, ws, tol) == K_SOLVED:
+            status = K_SOLVED
+            break
         if iters >= stop_at:
             status = K_PAUSED
             break
@@ -434,71 +660,14 @@ def iterate(indptr, indices, data, LinvT, Linv, l, u, tol, max_iter, stop_at,
             iters = max_iter
             status = K_MAX_ITER
             break
-        if istate[I_ORTH]:  # w, dperp kept up to date through the last delete
-            nz = fstate[F_NZ]
-            istate[I_ORTH] = 0
-        else:
-            nz = orth(QT, k, d, dd, dperp, w, buf)
-        if k:
-            solve_upper(R, k, w, r)
-        t1 = -s_p / nz if (nz > 1e-20 * max(1.0, dd) and k < n) else np.inf
-        jd = -1
-        t2 = np.inf
-        for j in range(n_eq, k):  # ratio test over the inequalities with r_j > 0
-            rj = r[j]
-            ratio = lam[j] / rj if rj > 1e-12 else np.inf
-            if ratio < t2:
-                t2 = ratio
-                jd = j
-        if t1 == np.inf and t2 == np.inf:
+        k_next = _step(qp, fac, ws, k, n_eq)
+        if k_next < 0:
             status = K_INFEASIBLE
             break
-        if t1 <= t2:  # full step: p joins the working set
-            _step_x(x, Linv, dperp, t1, buf)
-            for c in range(k):
-                lam[c] -= t1 * r[c]
-            lam[k] = up + t1
-            append(QT, R, k, w, dperp, nz)
-            rows[k] = p
-            sign[k] = sp_
-            if sp_ > 0.0:
-                lbm[p] = -np.inf
-            else:
-                ubm[p] = np.inf
-            k += 1
-            istate[I_HAVE_P] = 0
-            continue
-        # partial step: the blocking row leaves
-        if t1 < np.inf:
-            _step_x(x, Linv, dperp, t2, buf)
-            s_p += t2 * nz
-        for c in range(k):
-            lam[c] -= t2 * r[c]
-        up += t2
-        rj = rows[jd]
-        if sign[jd] > 0.0:
-            lbm[rj] = l[rj]
-        else:
-            ubm[rj] = u[rj]
-        for c in range(jd, k - 1):
-            rows[c] = rows[c + 1]
-            sign[c] = sign[c + 1]
-            lam[c] = lam[c + 1]
-        qr_delete(QT, R, k, jd, w, True)
-        k -= 1
-        # same entering row: dperp gains d's component along the direction that left
-        wl = w[k]
-        nz = 0.0
-        for i in range(n):
-            dperp[i] += wl * QT[k, i]
-            nz += dperp[i] * dperp[i]
-        fstate[F_NZ] = nz
-        istate[I_ORTH] = 1
-        fstate[F_SP] = s_p
-        fstate[F_UP] = up
-    istate[I_K] = k
-    istate[I_ITERS] = iters
-    istate[I_STATUS] = status
+        k = k_next
+    ist[I_K] = k
+    ist[I_ITERS] = iters
+    ist[I_STATUS] = status
     return status
 
 
@@ -509,3 +678,9 @@ def duals(rows, sign, lam, k, m):
     for c in range(k):
         y[rows[c]] = -sign[c] * lam[c]
     return y
+
+
+#: Compiled entries of :func:`seed` and :func:`iterate` (``jit.entry_point``; the
+#: backend's arrays have exactly their signatures' types).
+seed_entry = entry_point(seed)
+iterate_entry = entry_point(iterate)

@@ -137,6 +137,27 @@ class QpLayout:
         return self.r_slack + 2 * self.slots + 2
 
 
+def _acceleration_pattern(layout: QpLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rows, columns and values of the acceleration block: (step i, axis a, sign +/-) ->
+    row ``r_acc + 4 i + 2 a + sign``, ``u(i) - u(i-1) -/+ s_acc``."""
+    acc_rows, acc_cols, acc_vals = [], [], []
+    for i in range(layout.horizon):
+        for a in range(2):
+            for sgn in range(2):
+                r = layout.r_acc + 4 * i + 2 * a + sgn
+                acc_rows.append(r)
+                acc_cols.append(2 * i + a)
+                acc_vals.append(1.0)
+                if i > 0:
+                    acc_rows.append(r)
+                    acc_cols.append(2 * (i - 1) + a)
+                    acc_vals.append(-1.0)
+                acc_rows.append(r)
+                acc_cols.append(layout.i_sacc + a)
+                acc_vals.append(-1.0 if sgn == 0 else 1.0)
+    return np.array(acc_rows), np.array(acc_cols), np.array(acc_vals)
+
+
 class QpStructure:
     """Fixed sparsity of ``P`` and ``A`` for a layout, and the per-step assembly.
 
@@ -147,99 +168,93 @@ class QpStructure:
     def __init__(self, params: MpcParams, layout: QpLayout) -> None:
         self.params = params
         self.layout = layout
-        N, S, K = layout.horizon, layout.slots, layout.n_speed
-        tau = params.tau
-        rows: list[np.ndarray] = []
-        cols: list[np.ndarray] = []
-        # 1. position rows: (slot j, step i, t < i, axis); then s_pos, e.
-        ii, tt, aa = [], [], []
-        for i in range(1, N + 1):
-            t = np.repeat(np.arange(i), 2)
-            a = np.tile(np.arange(2), i)
-            ii.append(np.full(2 * i, i))
-            tt.append(t)
-            aa.append(a)
-        i_one = np.concatenate(ii)
-        t_one = np.concatenate(tt)
-        a_one = np.concatenate(aa)
+        self.tau = params.tau
+        pos_r, pos_c = self._position_pattern()
+        sp_r, sp_c = self._speed_pattern()
+        acc_r, acc_c, acc_v = _acceleration_pattern(layout)
+        n_sl = 2 * layout.slots + 2
+        r_all = np.concatenate([*pos_r, *sp_r, acc_r, layout.r_slack + np.arange(n_sl)])
+        c_all = np.concatenate([*pos_c, *sp_c, acc_c, layout.i_spos + np.arange(n_sl)])
+        self._csc_order(r_all, c_all)
+        self._block_offsets(len(acc_r))
+        self.values = np.zeros(self.nnz_A)
+        self.values[self.o_acc:self.o_slack] = acc_v
+        self.values[self.o_slack:] = 1.0
+        self._static_bounds()
+        self._cost()
+
+    def _position_pattern(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Rows and columns of the position block: (slot j, step i, t < i, axis) on u,
+        then s_pos, e (row ``j N + i - 1``); sets the maps of the block's entries."""
+        lay = self.layout
+        N, S = lay.horizon, lay.slots
+        i_one = np.concatenate([np.full(2 * i, i) for i in range(1, N + 1)])
+        t_one = np.concatenate([np.repeat(np.arange(i), 2) for i in range(1, N + 1)])
+        a_one = np.concatenate([np.tile(np.arange(2), i) for i in range(1, N + 1)])
         per = len(i_one)  # N (N + 1) entries per slot
         self.pos_slot = np.repeat(np.arange(S), per)
         self.pos_step = np.tile(i_one - 1, S)  # 0-based step index (i - 1)
         self.pos_axis = np.tile(a_one, S)
-        rows.append(self.pos_slot * N + self.pos_step)
-        cols.append(np.tile(2 * t_one + a_one, S))
         self.n_pos_u = S * per
         self.pos_flat = (self.pos_slot * N + self.pos_step) * 2 + self.pos_axis
         r_pos = np.arange(S * N)
-        rows += [r_pos, r_pos]
-        cols += [layout.i_spos + r_pos // N, layout.i_e + r_pos // N]
-        # 2. speed rows: K per step, coefficients on (u_x(i), u_y(i)).
-        r_sp = layout.r_speed + np.arange(N * K)
-        step_sp = np.arange(N * K) // K
-        rows += [r_sp, r_sp]
-        cols += [2 * step_sp, 2 * step_sp + 1]
-        # 3. acceleration rows: (step i, axis a, sign +/-) -> row r_acc + 4 i + 2 a + sign.
-        acc_rows, acc_cols, acc_vals = [], [], []
-        for i in range(N):
-            for a in range(2):
-                for sgn in range(2):
-                    r = layout.r_acc + 4 * i + 2 * a + sgn
-                    acc_rows.append(r)
-                    acc_cols.append(2 * i + a)
-                    acc_vals.append(1.0)
-                    if i > 0:
-                        acc_rows.append(r)
-                        acc_cols.append(2 * (i - 1) + a)
-                        acc_vals.append(-1.0)
-                    acc_rows.append(r)
-                    acc_cols.append(layout.i_sacc + a)
-                    acc_vals.append(-1.0 if sgn == 0 else 1.0)
-        rows.append(np.array(acc_rows))
-        cols.append(np.array(acc_cols))
-        # 4. slack boxes.
-        n_sl = 2 * S + 2
-        rows.append(layout.r_slack + np.arange(n_sl))
-        cols.append(layout.i_spos + np.arange(n_sl))
-        r_all = np.concatenate(rows)
-        c_all = np.concatenate(cols)
-        n_ent = len(r_all)
-        # CSC data order: by column, then row.
+        rows = [self.pos_slot * N + self.pos_step, r_pos, r_pos]
+        cols = [np.tile(2 * t_one + a_one, S), lay.i_spos + r_pos // N, lay.i_e + r_pos // N]
+        return rows, cols
+
+    def _speed_pattern(self) -> tuple[list[np.ndarray], list[np.ndarray]]:
+        """Rows and columns of the speed block: K rows per step on (u_x(i), u_y(i))."""
+        lay = self.layout
+        r_sp = lay.r_speed + np.arange(lay.horizon * lay.n_speed)
+        step_sp = np.arange(lay.horizon * lay.n_speed) // lay.n_speed
+        return [r_sp, r_sp], [2 * step_sp, 2 * step_sp + 1]
+
+    def _csc_order(self, r_all: np.ndarray, c_all: np.ndarray) -> None:
+        """``perm`` (my order -> CSC data order: by column, then row) and A's pattern."""
         order = np.lexsort((r_all, c_all))
         self.perm = order  # data = my_values[perm]
-        indptr = np.zeros(layout.n + 1, dtype=np.int64)
+        indptr = np.zeros(self.layout.n + 1, dtype=np.int64)
         np.add.at(indptr, c_all + 1, 1)
         self.A_indptr = np.cumsum(indptr)
         self.A_indices = r_all[order]
-        self.nnz_A = n_ent
-        # Offsets of the blocks in my order.
+        self.nnz_A = len(r_all)
+
+    def _block_offsets(self, n_acc: int) -> None:
+        """Offsets of the blocks in my order (``n_acc`` acceleration entries)."""
+        lay = self.layout
+        N, S, K = lay.horizon, lay.slots, lay.n_speed
         self.o_pos_u = 0
         self.o_spos = self.n_pos_u
         self.o_e = self.o_spos + S * N
         self.o_speed = self.o_e + S * N
         self.o_acc = self.o_speed + 2 * N * K
-        self.o_slack = self.o_acc + len(acc_rows)
-        self.values = np.zeros(n_ent)
-        self.values[self.o_acc:self.o_slack] = acc_vals
-        self.values[self.o_slack:] = 1.0
-        # Static bounds (acceleration, slack boxes); the rest is written per step.
-        m = layout.m
-        self.l = np.full(m, -INF)
-        self.u = np.full(m, INF)
+        self.o_slack = self.o_acc + n_acc
+
+    def _static_bounds(self) -> None:
+        """Bounds that do not change per step (acceleration, slack boxes); the rest is
+        written per step."""
+        lay, params = self.layout, self.params
+        N, S = lay.horizon, lay.slots
+        self.l = np.full(lay.m, -INF)
+        self.u = np.full(lay.m, INF)
         dv = params.dv_max
-        acc = layout.r_acc + np.arange(4 * N)
-        plus = acc[0::2]
-        minus = acc[1::2]
-        self.u[plus] = dv
-        self.l[minus] = -dv
-        rs = layout.r_slack
+        acc = lay.r_acc + np.arange(4 * N)
+        self.u[acc[0::2]] = dv
+        self.l[acc[1::2]] = -dv
+        rs = lay.r_slack
         self.l[rs:rs + 2 * S + 2] = 0.0
         self.u[rs:rs + S] = 1.0 if params.soft_position else 0.0
         self.u[rs + S:rs + S + 2] = params.dv_sl_max
         self.u[rs + S + 2:rs + 2 * S + 2] = INF
         # Rows of u(0) acceleration: bounds shift with the last command.
-        self.acc0_plus = layout.r_acc + np.array([0, 2])
-        self.acc0_minus = layout.r_acc + np.array([1, 3])
-        # Cost.
+        self.acc0_plus = lay.r_acc + np.array([0, 2])
+        self.acc0_minus = lay.r_acc + np.array([1, 3])
+
+    def _cost(self) -> None:
+        """``P`` (upper triangle, CSC), ``q`` and the maps of the gradient (thesis 4.5
+        plus the smoothing terms and the slack weights)."""
+        lay, params = self.layout, self.params
+        N, S = lay.horizon, lay.slots
         p_uu, self.G = condensed_cost(params)
         p_sm, self._g_acc, self._g_jerk = smoothing_cost(params)
         self.smoothing = bool(params.accel_weight > 0.0 or params.jerk_weight > 0.0)
@@ -249,23 +264,22 @@ class QpStructure:
         self.u_last2 = np.zeros(2)
         """The one before, u(-2) (2,) [m/s]."""
         self._have_last = False
-        self.G_sum = self.G.reshape(2 * layout.horizon, layout.horizon + 1, 2).sum(axis=1)
+        self.G_sum = self.G.reshape(2 * N, N + 1, 2).sum(axis=1)
         self.P_uu = p_uu
         self.P_uu_inv = np.linalg.inv(p_uu)
-        n = layout.n
+        n = lay.n
         p_full = np.zeros((n, n))
         p_full[: 2 * N, : 2 * N] = p_uu
-        d = np.arange(layout.i_spos, layout.i_spos + S)
+        d = np.arange(lay.i_spos, lay.i_spos + S)
         p_full[d, d] = 2.0 * params.s_p
-        d = np.arange(layout.i_sacc, layout.i_sacc + 2)
+        d = np.arange(lay.i_sacc, lay.i_sacc + 2)
         p_full[d, d] = 2.0 * params.s_a
-        d = np.arange(layout.i_e, layout.i_e + S)
+        d = np.arange(lay.i_e, lay.i_e + S)
         p_full[d, d] = 2.0 * L1_CURVATURE
         self.P = sp.csc_matrix(np.triu(p_full))
         self.P.sort_indices()
         self.q = np.zeros(n)
-        self.q[layout.i_e:] = params.l1_weight
-        self.tau = tau
+        self.q[lay.i_e:] = params.l1_weight
 
     def keep_history(self, old: QpStructure) -> None:
         """Take the applied-command history (``u(-1)``, ``u(-2)``) of ``old`` (a re-setup)."""

@@ -31,7 +31,8 @@ from hawheel_core.params import MpcParams, VehicleParams
 KIND_UNUSED, KIND_PED, KIND_FIXED, KIND_WALL = -1, 0, 1, 2
 _UNUSED_SQUARE = np.array([[1.0, 0.0], [0.0, 1.0], [-1.0, 0.0], [0.0, -1.0]])
 #: No wall slots: slot indices, vertices, centres and sources of zero pieces.
-NO_WALLS = (np.zeros(0, np.int64), np.zeros((0, 2, 2)), np.zeros((0, 2)), np.zeros(0, np.int64))
+NO_WALLS = rk.Walls(np.zeros(0, np.int64), np.zeros((0, 2, 2)), np.zeros((0, 2)),
+                    np.zeros(0, np.int64))
 
 
 
@@ -49,6 +50,26 @@ class RowsCache:
     """The active-slot mask the rows in ``act`` belong to."""
     act: tuple = ()
     """:func:`active_rows`' last answer."""
+    _chair: rk.Chair | None = None
+
+    def chair(self, n1: int, tau: float, a_max: float) -> rk.Chair:
+        """``rows_kernel.Chair`` for n1 = N+1 steps (built once)."""
+        if self._chair is None or len(self._chair.reach) != n1:
+            self._chair = rk.Chair(np.array(self.corners, float), np.array(escape(n1, tau, a_max)),
+                                   np.array(self.fpar, float))
+        return self._chair
+
+
+_FLOAT, _INT, _BOOL = np.dtype(float), np.dtype(np.int64), np.dtype(bool)
+
+
+def _exact(slots: rk.Slots, motion: rk.Motion) -> bool:
+    """Whether every array is C-contiguous with ``rows_kernel.position_rows``'s dtypes."""
+    return (all(a.flags.c_contiguous and a.dtype == _FLOAT for a in motion)
+            and all(a.flags.c_contiguous for a in slots)
+            and slots.offsets.dtype == slots.centre.dtype == slots.velocity.dtype == _FLOAT
+            and slots.activation.dtype == slots.active.dtype == _BOOL
+            and slots.kind.dtype == _INT)
 
 
 def make_cache(params: MpcParams, vehicle: VehicleParams) -> RowsCache:
@@ -70,12 +91,11 @@ class RowsWorkspace(Protocol):
     rows_cache: RowsCache
 
 
-def fill_slots_numpy(shape: tuple, xi0: np.ndarray, steps: np.ndarray, sl: np.ndarray,
-                     kp: np.ndarray, kv: np.ndarray, offs_pt: np.ndarray, kind_k: np.ndarray,
-                     index_k: np.ndarray, wsl: np.ndarray, wv: np.ndarray, wc: np.ndarray,
-                     wsrc: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``rows_kernel.fill_slots`` in numpy (the reference): offsets, centre, velocity,
-    activation, active, skind, sindex of the slots."""
+def fill_slots_numpy(shape: tuple, xi0: np.ndarray, steps: np.ndarray, pts: rk.Points,
+                     walls: rk.Walls) -> tuple[rk.Slots, np.ndarray]:
+    """``rows_kernel.fill_slots`` in numpy (the reference): the slots' geometry and kinds
+    (``rows_kernel.Slots``) and their sindex (S,), for ``shape`` = the shapes of the
+    offsets (S, V, 2), centres (S, N+1, 2) and velocities (S, 2)."""
     S, nv = shape[0][:2]
     offsets = unused_offsets(nv)[None].repeat(S, axis=0)
     velocity = np.zeros(shape[2])
@@ -86,14 +106,16 @@ def fill_slots_numpy(shape: tuple, xi0: np.ndarray, steps: np.ndarray, sl: np.nd
     # Unused slots: a small square far away (keeps every number finite).
     centre = np.empty(shape[1])
     centre[:] = xi0 + 1e4
+    sl = pts.slot
     if len(sl):
-        offsets[sl] = offs_pt
-        centre[sl] = kp[:, None, :] + steps[None, :, None] * kv[:, None, :]
-        velocity[sl] = kv
+        offsets[sl] = pts.offsets
+        centre[sl] = pts.pos[:, None, :] + steps[None, :, None] * pts.vel[:, None, :]
+        velocity[sl] = pts.vel
         activation[sl] = True
         active[sl] = True
-        skind[sl] = kind_k
-        sindex[sl] = index_k
+        skind[sl] = pts.kind
+        sindex[sl] = pts.index
+    wsl, wv, wc = walls.slot, walls.vertices, walls.centre
     if len(wsl):
         if wv.shape[1] < nv:
             wv = np.concatenate([wv, np.repeat(wv[:, -1:], nv - wv.shape[1], axis=1)], axis=1)
@@ -101,8 +123,15 @@ def fill_slots_numpy(shape: tuple, xi0: np.ndarray, steps: np.ndarray, sl: np.nd
         centre[wsl] = wc[:, None, :]
         active[wsl] = True
         skind[wsl] = KIND_WALL
-        sindex[wsl] = wsrc
-    return offsets, centre, velocity, activation, active, skind, sindex
+        sindex[wsl] = walls.source
+    return rk.Slots(offsets, centre, velocity, activation, active, skind), sindex
+
+
+def empty_slots(S: int, nv: int, n1: int) -> rk.Slots:
+    """Uninitialised slot arrays for ``rows_kernel.fill_slots``: S slots, nv vertices,
+    n1 = N+1 steps."""
+    return rk.Slots(np.empty((S, nv, 2)), np.empty((S, n1, 2)), np.empty((S, 2)),
+                    np.empty(S, dtype=bool), np.empty(S, dtype=bool), np.empty(S, dtype=np.int64))
 
 
 @functools.lru_cache(maxsize=8)
@@ -189,11 +218,13 @@ def compiled_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
     lim = np.empty((S, n1))
     inside = np.empty((S, n1), dtype=bool)
     st, p = ws.struct, ws.params
-    n_inside = rk.position_rows(
-        geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
-        skind, robot, rvel, xi0, theta0, u_sh, ws.rows_cache.corners,
-        escape(n1, p.tau, p.a_max), ws.rows_cache.fpar, True, h, lim, inside, values, ubound,
-        st.o_spos, st.o_e)
+    slots = rk.Slots(geom.offsets, geom.centre, geom.velocity, geom.activation, geom.active,
+                     skind)
+    motion = rk.Motion(robot, rvel, xi0, u_sh)
+    # the entry skips numba's typing: only for arrays of exactly the signature's types
+    kernel = rk.position_rows_entry if _exact(slots, motion) else rk.position_rows
+    n_inside = kernel(slots, motion, theta0, ws.rows_cache.chair(n1, p.tau, p.a_max), True,
+                      rk.RowsOut(h, lim, inside), rk.QpBlock(values, ubound), st.o_spos, st.o_e)
     return h, lim, inside, int(n_inside)
 
 
@@ -256,10 +287,9 @@ def warm_kernels(ws: RowsWorkspace) -> None:
     rk.positions(ws.u_prev, np.zeros(2), ws.params.tau, robot)
     rk.select_walls(np.zeros((1, 2, 2)), np.zeros(2), 1.0, 1)
     one, nv = np.zeros(1, np.int64), 4
-    rk.fill_slots(np.zeros(2), step_times(N, ws.params.tau), one, np.zeros((1, 2)),
-                  np.zeros((1, 2)), np.zeros((1, nv, 2)), one, one, *NO_WALLS, unused_offsets(nv),
-                  np.empty((S, nv, 2)), np.empty((S, N + 1, 2)), np.empty((S, 2)),
-                  np.empty(S, bool), np.empty(S, bool), np.empty(S, np.int64),
+    rk.fill_slots(np.zeros(2), step_times(N, ws.params.tau),
+                  rk.Points(one, np.zeros((1, 2)), np.zeros((1, 2)), np.zeros((1, nv, 2)), one,
+                            one), NO_WALLS, unused_offsets(nv), empty_slots(S, nv, N + 1),
                   np.empty(S, np.int64))
     lay = st.layout
     rk.solution_parts(np.zeros(lay.n), np.ones(S, bool), lay.i_spos, lay.i_sacc, lay.i_e,

@@ -198,23 +198,21 @@ def _fill_slots(ws: ControllerWorkspace, xi0: np.ndarray, pts: _Points, keep: np
     nw = len(widx)
     if nw:
         wsl = ws.max_obstacles + np.fromiter(wslot.values(), np.int64, nw)
-        wv, wc, wsrc = walls.vertices[widx], walls.centre[widx], walls.source[widx]
+        wall_slots = rk.Walls(wsl, walls.vertices[widx], walls.centre[widx], walls.source[widx])
     else:
-        wsl, wv, wc, wsrc = mrows.NO_WALLS
-    shape = (S, nv, 2), (S, N + 1, 2), (S, 2)
+        wall_slots = mrows.NO_WALLS
+    points = rk.Points(sl, kp, kv, offs_pt, kind_k, index_k)
+    steps = mrows.step_times(N, tau)
     if fast:
-        offsets, centre, velocity = np.empty(shape[0]), np.empty(shape[1]), np.empty(shape[2])
-        activation, active = np.empty(S, dtype=bool), np.empty(S, dtype=bool)
-        skind, sindex = np.empty(S, dtype=np.int64), np.empty(S, dtype=np.int64)
-        rk.fill_slots(xi0, mrows.step_times(N, tau), sl, kp, kv, offs_pt, kind_k, index_k, wsl,
-                      wv, wc, wsrc, mrows.unused_offsets(nv), offsets, centre, velocity,
-                      activation, active, skind, sindex)
+        out, sindex = mrows.empty_slots(S, nv, N + 1), np.empty(S, dtype=np.int64)
+        # the arrays are built above with the kernel's types: its entry skips the typing
+        rk.fill_slots_entry(np.ascontiguousarray(xi0, float), steps, points, wall_slots,
+                            mrows.unused_offsets(nv), out, sindex)
     else:
-        offsets, centre, velocity, activation, active, skind, sindex = mrows.fill_slots_numpy(
-            shape, xi0, mrows.step_times(N, tau), sl, kp, kv, offs_pt, kind_k, index_k, wsl, wv,
-            wc, wsrc)
-    geom = cons.SlotGeometry(centre, offsets, velocity, activation, active)
-    return geom, skind, sindex
+        out, sindex = mrows.fill_slots_numpy(((S, nv, 2), (S, N + 1, 2), (S, 2)), xi0, steps,
+                                             points, wall_slots)
+    geom = cons.SlotGeometry(out.centre, out.offsets, out.velocity, out.activation, out.active)
+    return geom, out.kind, sindex
 
 
 def reach_filter(ws: ControllerWorkspace, xi0: np.ndarray, pp: np.ndarray, pv: np.ndarray,

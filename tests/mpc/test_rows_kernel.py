@@ -159,13 +159,13 @@ def test_fill_slots_equals_numpy() -> None:
         wv, wc = rng.uniform(-5, 5, (nw, min(nv, 3), 2)), rng.uniform(-5, 5, (nw, 2))
         wsrc = rng.integers(0, 4, nw).astype(np.int64)
         xi0 = rng.uniform(-5, 5, 2)
-        ref = mrows.fill_slots_numpy(((S, nv, 2), (S, N + 1, 2), (S, 2)), xi0, steps, sl, kp,
-                                    kv, offs, kind_k, index_k, wsl, wv, wc, wsrc)
-        out = (np.empty((S, nv, 2)), np.empty((S, N + 1, 2)), np.empty((S, 2)),
-               np.empty(S, bool), np.empty(S, bool), np.empty(S, np.int64), np.empty(S, np.int64))
-        rk.fill_slots(xi0, steps, sl, kp, kv, offs, kind_k, index_k, wsl, wv, wc, wsrc,
-                      mrows.unused_offsets(nv), *out)
-        for a, b in zip(out, ref, strict=True):
+        pts = rk.Points(sl, kp, kv, offs, kind_k, index_k)
+        walls = rk.Walls(wsl, wv, wc, wsrc)
+        ref, ref_index = mrows.fill_slots_numpy(((S, nv, 2), (S, N + 1, 2), (S, 2)), xi0, steps,
+                                                pts, walls)
+        out, index = mrows.empty_slots(S, nv, N + 1), np.empty(S, np.int64)
+        rk.fill_slots(xi0, steps, pts, walls, mrows.unused_offsets(nv), out, index)
+        for a, b in zip((*out, index), (*ref, ref_index), strict=True):
             if a.dtype == float:
                 _assert_equal(a, b, "slots")
             else:
