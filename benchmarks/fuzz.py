@@ -252,10 +252,10 @@ def _mutate_value(r: random.Random) -> object:
 
 def gen_mutation(r: random.Random) -> tuple:
     """A shipped scenario with a few random changes (wrong types, keys, values)."""
-    import yaml
+    from hawheel_core.scenario.yamlio import dump_yaml, parse_yaml
 
     files = sorted((REPO / "scenarios").rglob("*.yaml"))
-    data = yaml.safe_load(r.choice(files).read_text()) if files else yaml.safe_load(BASE)
+    data = parse_yaml(r.choice(files).read_text() if files else BASE).data
     data = data if isinstance(data, dict) else {}
     for _ in range(r.randint(1, 4)):
         node, path = data, []
@@ -280,7 +280,7 @@ def gen_mutation(r: random.Random) -> tuple:
             parent[k + "_typo" if isinstance(k, str) else "typo"] = _mutate_value(r)
         else:
             parent[k] = _mutate_value(r)
-    text = yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
+    text = dump_yaml(data)
     if r.random() < 0.2:  # a key given twice
         first = text.splitlines()[0] if text else "version: 1"
         text = text + first + "\n"

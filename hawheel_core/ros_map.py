@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from hawheel_core.fileio import FileError, read_regular_file
 
@@ -245,7 +244,7 @@ def store_map_files(dest_dir: str | Path, yaml_name: str, yaml_bytes: bytes,
         raise ValueError(f"{yaml_name}: ROS map file is too large "
                          f"(at most {MAX_YAML_BYTES} bytes)")
     where = Path(str(yaml_name)).name or "<upload>"
-    from hawheel_core.scenario.yamlio import YamlSyntaxError, parse_yaml  # the file edge
+    from hawheel_core.scenario.yamlio import YamlSyntaxError, dump_yaml, parse_yaml  # file edge
 
     try:
         meta = parse_yaml(bytes(yaml_bytes).decode("utf-8")).data
@@ -259,7 +258,7 @@ def store_map_files(dest_dir: str | Path, yaml_name: str, yaml_bytes: bytes,
         t = Path(tmp)
         (t / f"{stem}.pgm").write_bytes(bytes(image_bytes))
         meta["image"] = f"{stem}.pgm"
-        text = yaml.safe_dump(meta, sort_keys=False)
+        text = dump_yaml(meta)
         (t / f"{stem}.yaml").write_text(text)
         try:
             occ, origin, res = load_ros_map(t / f"{stem}.yaml")

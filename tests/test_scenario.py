@@ -10,7 +10,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import yaml
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -30,7 +29,13 @@ from hawheel_core.scenario import (
     validate_data,
 )
 from hawheel_core.scenario.models import SECTIONS
+from hawheel_core.scenario.yamlio import parse_yaml
 from hawheel_core.world import World
+
+
+def _load(text: str) -> object:
+    return parse_yaml(text).data
+
 
 REPO = Path(__file__).resolve().parents[1]
 FILES = sorted((REPO / "scenarios").rglob("*.yaml"))
@@ -77,7 +82,7 @@ def test_file_loads_converts_and_round_trips(path: Path, tmp_path: Path) -> None
 @pytest.mark.parametrize("path", FILES, ids=IDS)
 def test_file_data_matches_the_json_schema(path: Path) -> None:
     jsonschema = pytest.importorskip("jsonschema")
-    data = yaml.safe_load(path.read_text())
+    data = _load(path.read_text())
     jsonschema.validate(data, scenario_json_schema())
 
 
@@ -90,7 +95,7 @@ def test_schema_is_json_with_the_spec_keys() -> None:
     assert set(schema["required"]) == {"version", "map", "robot"}
     jsonschema = pytest.importorskip("jsonschema")
     jsonschema.Draft202012Validator.check_schema(schema)
-    bad = yaml.safe_load(MINIMAL) | {"colour": "red"}
+    bad = _load(MINIMAL) | {"colour": "red"}
     with pytest.raises(jsonschema.ValidationError):
         jsonschema.validate(bad, schema)
 
@@ -290,7 +295,7 @@ def test_edits_inside_an_absent_section_are_dumped() -> None:
 
 
 def test_validate_data_accepts_a_dict_and_names_fields_without_lines() -> None:
-    data = yaml.safe_load(MINIMAL)
+    data = _load(MINIMAL)
     assert isinstance(validate_data(data), Scenario)
     data["robot"]["pose"] = [1, 2]
     with pytest.raises(ScenarioError) as info:
@@ -367,14 +372,24 @@ def test_any_valid_scenario_round_trips(data: dict) -> None:
 
 @pytest.mark.parametrize("tricky", ["yes", "null", "~", "0x10", "1e3", "007", "- a", "a: b",
                                     "#c", " lead", "trail ", "multi\nline\n", "'q'", '"d"',
-                                    "{x: 1}", "[1]", "é ü 中", "", "true", ".nan"])
+                                    "{x: 1}", "[1]", "é ü 中", "", "true", ".nan", "0?", "a:#",
+                                    "x?y", "\t?\n.a", "off", "0o17"])
 def test_tricky_strings_round_trip(tricky: str) -> None:
-    data = yaml.safe_load(MINIMAL)
+    data = _load(MINIMAL)
     data["name"] = data["description"] = tricky
     data["pedestrians"] = [{"id": tricky or "x", "position": [2, 2], "velocity": [0, 0]}]
     s = validate_data(data)
     again = parse_scenario(dump_scenario(s))
     assert again == s and again.name == tricky and again.pedestrians[0].id == (tricky or "x")
+
+
+def test_yaml_1_2_words_are_strings_and_octal_needs_0o() -> None:
+    """YAML 1.2 (ruamel.yaml): ``off`` is the evade mode's name, not false; ``017`` is 17."""
+    text = MINIMAL + "mpc: {evade: off}\nseed: 017\n"
+    s = parse_scenario(text)
+    assert s.mpc.evade == "off" and s.seed == 17
+    assert _load("a: [yes, no, on, true, 0o17, 0x1f, 1e3, .inf]\n")["a"] == [
+        "yes", "no", "on", True, 15, 31, 1000.0, math.inf]
 
 
 def test_the_format_example_in_scenarios_readme_is_valid(

@@ -84,7 +84,7 @@ def with_ros_map(scenario: Scenario, yaml_path: str, extent: np.ndarray) -> Scen
 
 
 def parse(text: str | bytes, source: str = "<upload>") -> Scenario:
-    """Parse an upload (``yaml.safe_load`` semantics in the edge), size-capped."""
+    """Parse an upload (safe YAML loading in the edge), size-capped."""
     if len(text) > MAX_UPLOAD_BYTES:
         raise ScenarioError([_sc.Problem("", None, f"file larger than {MAX_UPLOAD_BYTES} bytes",
                                          source)], source)

@@ -111,7 +111,8 @@ def _scenario_yaml(w: _Writer, bag: str, world: Any) -> str:
     """A scenario (YAML text) replaying the perceived people around the recorded chair."""
     import math
 
-    import yaml
+    from hawheel_core.scenario.yamlio import dump_yaml
+
     m = 2.0
     bounds = [[math.floor(w.lo[0] - m), math.floor(w.lo[1] - m)],
               [math.ceil(w.hi[0] + m), math.ceil(w.hi[1] + m)]]
@@ -136,7 +137,7 @@ def _scenario_yaml(w: _Writer, bag: str, world: Any) -> str:
            "robot": {"pose": [float(p0[0]), float(p0[1]), float(p0[2])]},
            "goals": [[float(p1[0]), float(p1[1])]],
            "sim": {"duration": max(1.0, round(w.t_last + 10.0, 1))}}
-    return yaml.safe_dump(doc, sort_keys=False)
+    return dump_yaml(doc)
 
 
 def _run(args: argparse.Namespace) -> int:

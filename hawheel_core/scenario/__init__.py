@@ -1,7 +1,7 @@
 """The scenario edge: YAML files <-> pydantic models -> the frozen core World.
 
 This package is the only part of the core that reads scenario files or imports
-pydantic / yaml. Flow: text --(``yamlio``: safe_load semantics, line marks)-->
+pydantic / yaml. Flow: text --(``yamlio``: safe YAML 1.2 load, line marks)-->
 data --(``models``: pydantic, unknown keys rejected, every error collected)-->
 ``Scenario`` --(``checks``: cross-field checks)--> valid ``Scenario``
 --(``convert``, once)--> ``world.World``.

@@ -1,20 +1,38 @@
-"""YAML with line marks: parse (``safe_load`` semantics) and a stable, readable dump.
+"""YAML with line marks: parse (safe, YAML 1.2 semantics) and a stable, readable dump.
 
-Parsing composes the node tree with ``SafeLoader`` and constructs the data from
-it, keeping the tree so that a field path (a pydantic error location such as
-``("pedestrians", 1, "velocity")``) can be mapped back to its 1-based line.
+Parsing runs ruamel.yaml.clib's C event parser under a small composer of our own
+(iterative, so the depth and size caps act before any recursion), resolves and
+constructs with ruamel.yaml's safe resolver and constructor, and keeps the node tree
+so that a field path (a pydantic error location such as ``("pedestrians", 1,
+"velocity")``) can be mapped back to its 1-based line. Dumping is ruamel.yaml's
+pure-Python safe emitter.
 """
 
 from __future__ import annotations
 
+import io
 from dataclasses import dataclass
 from typing import Any
 
-import yaml
-from yaml.composer import Composer
-from yaml.constructor import SafeConstructor
-from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
-from yaml.resolver import Resolver
+from _ruamel_yaml import CParser  # ruamel.yaml.clib's libyaml parser (C)
+from ruamel.yaml import YAML
+from ruamel.yaml.composer import ComposerError
+from ruamel.yaml.constructor import SafeConstructor
+from ruamel.yaml.emitter import Emitter
+from ruamel.yaml.error import MarkedYAMLError, YAMLError
+from ruamel.yaml.events import (
+    AliasEvent,
+    MappingEndEvent,
+    MappingStartEvent,
+    ScalarEvent,
+    SequenceEndEvent,
+    SequenceStartEvent,
+    StreamEndEvent,
+)
+from ruamel.yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
+from ruamel.yaml.representer import SafeRepresenter
+from ruamel.yaml.resolver import Resolver, VersionedResolver
+from ruamel.yaml.tag import Tag
 
 Loc = tuple[str | int, ...]
 
@@ -45,74 +63,157 @@ MAX_DEPTH = 100
 MAX_FILE_NODES = 75_000
 
 
-class _DepthLimit:
-    """Refuses absurd nesting while composing, before Python's recursion limit does."""
 
-    _depth = 0
-    _count = 0
-    _path: list | None = None
+#: One Tag object per tag: ruamel.yaml makes a new one per scalar and decodes its URI again
+#: at each comparison.
+_TAGS: dict[str, Tag] = {}
 
-    def compose_node(self, parent: Node | None, index: Any) -> Node:
-        if self._path is None:
-            self._path = []
-        self._depth += 1
-        self._count += 1
-        if isinstance(index, ScalarNode):
-            self._path.append(index.value)
-        elif isinstance(index, int) and not isinstance(index, bool):
-            self._path.append(index)
+
+def _shared(tag: Tag) -> Tag:
+    return _TAGS.setdefault(tag.suffix, tag) if tag.handle is None else tag
+
+
+class _Resolver(Resolver):
+    """ruamel.yaml's YAML 1.2 implicit tags (the parse side)."""
+
+    processing_version = (1, 2)
+
+    def resolve(self, kind: Any, value: Any, implicit: Any) -> Tag:
+        return _shared(Resolver.resolve(self, kind, value, implicit))
+
+
+class _DumpResolver(VersionedResolver):
+    """The same tags on the dump side (ruamel's dumper builds its own resolver)."""
+
+    processing_version = (1, 2)
+
+    def resolve(self, kind: Any, value: Any, implicit: Any) -> Tag:
+        return _shared(VersionedResolver.resolve(self, kind, value, implicit))
+
+
+class _Constructor(SafeConstructor):
+    """ruamel.yaml's safe constructor (``safe_load`` semantics). A key given twice keeps
+    its last value; ``_find_duplicates`` reports it with its line."""
+
+    def __init__(self) -> None:
+        SafeConstructor.__init__(self, loader=self)
+        self._resolver = _Resolver()
+
+    def check_mapping_key(self, node: Any, key_node: Any, mapping: Any, key: Any,
+                          value: Any) -> bool:
+        return True
+
+
+class _Frame:
+    """An open collection while composing: its node and, in a mapping, the key read."""
+
+    __slots__ = ("node", "key")
+
+    def __init__(self, node: Node) -> None:
+        self.node = node
+        self.key: Node | None = None
+
+    def add(self, child: Node) -> None:
+        if isinstance(self.node, SequenceNode):
+            self.node.value.append(child)
+        elif self.key is None:
+            self.key = child
         else:
-            self._path.append(None)  # a mapping key, or the root
-        try:
-            if self._depth > MAX_DEPTH:
-                mark = self.peek_event().start_mark
-                raise YamlSyntaxError(mark.line + 1, f"nested more than {MAX_DEPTH} levels deep")
-            if self._count > MAX_FILE_NODES:
-                mark = self.peek_event().start_mark
-                loc = tuple(p for p in self._path if p is not None)
-                raise YamlSyntaxError(mark.line + 1, f"more than {MAX_FILE_NODES} values in the "
-                                      "file", loc)
-            return Composer.compose_node(self, parent, index)
-        finally:
-            self._depth -= 1
-            self._path.pop()
+            self.node.value.append((self.key, child))
+            self.key = None
 
 
-class _PyLoader(_DepthLimit, yaml.SafeLoader):
-    """Pure-Python SafeLoader with the depth limit (used when libyaml is missing)."""
+def _top_key(stack: list[_Frame], ev: Any) -> Loc:
+    """The top-level key under which ``ev`` lies (``()`` when there is none)."""
+    if not stack or not isinstance(stack[0].node, MappingNode):
+        return ()
+    key = stack[0].key
+    if len(stack) == 1 and key is None:  # ev is a top-level key
+        return (ev.value,) if isinstance(ev, ScalarEvent) else ()
+    return (key.value,) if isinstance(key, ScalarNode) else ()
 
 
-try:
-    from yaml._yaml import CParser
+class _Composer:
+    """The node tree of one document from the parser's events, built without recursion:
+    nesting over MAX_DEPTH levels and more than MAX_FILE_NODES values are refused at the
+    line where they start."""
 
-    class _CLoader(_DepthLimit, Composer, CParser, SafeConstructor, Resolver):
-        """libyaml's scanner and parser (C, faster on big files) with PyYAML's own
-        composer (so the depth limit applies: libyaml's composer recurses in C) and the
-        safe constructor: ``safe_load`` semantics."""
+    def __init__(self, parser: Any, resolver: _Resolver) -> None:
+        self.parser = parser
+        self.resolve = resolver.resolve
+        self.anchors: dict[Any, Node] = {}
 
-        def __init__(self, stream: str) -> None:
-            CParser.__init__(self, stream)
-            Composer.__init__(self)
-            SafeConstructor.__init__(self)
-            Resolver.__init__(self)
+    def compose(self) -> Node | None:
+        """The single document's root node (None for an empty stream)."""
+        p = self.parser
+        p.get_event()  # stream start
+        if p.check_event(StreamEndEvent):
+            return None
+        p.get_event()  # document start
+        root = self._document()
+        p.get_event()  # document end
+        if not p.check_event(StreamEndEvent):
+            raise ComposerError("expected a single document in the stream", root.start_mark,
+                                "but found another document", p.get_event().start_mark)
+        return root
 
-        # CParser defines these in C; take the Python composer's.
-        get_single_node = Composer.get_single_node
-        compose_document = Composer.compose_document
-        compose_scalar_node = Composer.compose_scalar_node
-        compose_sequence_node = Composer.compose_sequence_node
-        compose_mapping_node = Composer.compose_mapping_node
-        check_node = Composer.check_node
-        get_node = Composer.get_node
+    def _document(self) -> Node:
+        stack: list[_Frame] = []
+        count = 0
+        while True:
+            ev = self.parser.get_event()
+            kind = type(ev)
+            if kind is SequenceEndEvent or kind is MappingEndEvent:
+                node = stack.pop().node
+                node.end_mark = ev.end_mark
+            else:
+                count += 1
+                if count > MAX_FILE_NODES:
+                    raise YamlSyntaxError(ev.start_mark.line + 1, f"more than {MAX_FILE_NODES} "
+                                          "values in the file", _top_key(stack, ev))
+                if kind is AliasEvent:
+                    node = self._alias(ev)
+                else:
+                    if len(stack) >= MAX_DEPTH:
+                        raise YamlSyntaxError(ev.start_mark.line + 1,
+                                              f"nested more than {MAX_DEPTH} levels deep")
+                    node = self._node(ev)
+                    if kind is not ScalarEvent:
+                        stack.append(_Frame(node))
+                        continue
+            if not stack:
+                return node
+            stack[-1].add(node)
 
-    _Loader: type = _CLoader
-except ImportError:  # pragma: no cover - pyyaml without libyaml
-    CParser = None
-    _Loader = _PyLoader
+    def _alias(self, ev: AliasEvent) -> Node:
+        if ev.anchor not in self.anchors:
+            raise ComposerError(None, None, f"found undefined alias {ev.anchor!r}",
+                                ev.start_mark)
+        return self.anchors[ev.anchor]
+
+    def _node(self, ev: Any) -> Node:
+        """A scalar, or a collection still to be filled, with its resolved tag."""
+        kind = {ScalarEvent: ScalarNode, SequenceStartEvent: SequenceNode,
+                MappingStartEvent: MappingNode}[type(ev)]
+        anchor = ev.anchor
+        if anchor is not None and anchor in self.anchors:
+            raise ComposerError(f"found duplicate anchor {anchor!r}; first occurrence",
+                                self.anchors[anchor].start_mark, "second occurrence",
+                                ev.start_mark)
+        tag = ev.ctag
+        if tag is None or str(tag) == "!":
+            tag = self.resolve(kind, ev.value if kind is ScalarNode else None, ev.implicit)
+        if kind is ScalarNode:
+            node: Node = ScalarNode(tag, ev.value, ev.start_mark, ev.end_mark, style=ev.style)
+        else:
+            node = kind(tag, [], ev.start_mark, None, flow_style=ev.flow_style)
+        if anchor is not None:
+            self.anchors[anchor] = node
+        return node
 
 
 def _flow_depth_check(text: str) -> None:
-    """Refuse deep ``[`` / ``{`` nesting up front: PyYAML's scanner is quadratic in it.
+    """Refuse deep ``[`` / ``{`` nesting up front: libyaml's scanner is quadratic in it.
 
     Linear and approximate (quotes and comments are skipped, escapes are not parsed),
     which only matters for files with over MAX_DEPTH brackets open at once.
@@ -152,65 +253,34 @@ def parse_yaml(text: str) -> Parsed:
         raise YamlSyntaxError(None, "nested too deeply") from None
 
 
-def _count_nodes_first(text: str) -> None:
-    """Refuse a file of more than MAX_FILE_NODES values before composing it.
-
-    libyaml counts the parse events in C (cheap next to composing a node); only a file
-    with more events than the cap is walked again event by event (stopping at the cap)
-    to name the top-level key and the line where the cap is passed.
-    """
-    if CParser is None or len(text) < MAX_FILE_NODES:  # fewer characters than the cap
-        return
-    if CParser(text).raw_parse() <= MAX_FILE_NODES:
-        return
-    parser = CParser(text)
-    count, depth, key, expect_key, top_is_map = 0, 0, None, False, False
-    starts = (yaml.SequenceStartEvent, yaml.MappingStartEvent)
-    while parser.check_event():
-        ev = parser.get_event()
-        if isinstance(ev, (yaml.ScalarEvent, yaml.AliasEvent, *starts)):
-            count += 1
-            if depth == 1 and top_is_map:
-                if expect_key:
-                    key = ev.value if isinstance(ev, yaml.ScalarEvent) else None
-                expect_key = not expect_key
-            if count > MAX_FILE_NODES:
-                raise YamlSyntaxError(ev.start_mark.line + 1, f"more than {MAX_FILE_NODES} "
-                                      "values in the file", () if key is None else (key,))
-        if isinstance(ev, starts):
-            depth += 1
-            if depth == 1:
-                top_is_map = expect_key = isinstance(ev, yaml.MappingStartEvent)
-        elif isinstance(ev, (yaml.SequenceEndEvent, yaml.MappingEndEvent)):
-            depth -= 1
-
-
 def _parse_yaml(text: str) -> Parsed:
-    loader = None
+    parser = None
     try:
-        _count_nodes_first(text)
-        loader = _Loader(text)  # the reader checks the characters here
-        root = loader.get_single_node()
+        parser = CParser(text)  # the reader checks the characters here
+        constructor = _Constructor()
+        composer = _Composer(parser, constructor._resolver)
+        root = composer.compose()
         dups: list[tuple[Loc, int]] = []
         if root is not None:
-            _check_size(root)
+            if composer.anchors:  # without anchors no node is shared: the count is the size
+                _check_size(root)
             _find_duplicates(root, (), dups, set())
-        data = None if root is None else loader.construct_document(root)
-    except yaml.MarkedYAMLError as exc:
+        data = None if root is None else constructor.construct_document(root)
+    except MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         line = None if mark is None else mark.line + 1
         msg = ", ".join(s for s in (exc.context, exc.problem) if s) or str(exc)
         msg = f"YAML syntax error: {msg}"
         raise YamlSyntaxError(line, msg) from None
-    except yaml.YAMLError as exc:  # ReaderError (binary garbage) and friends
+    except YAMLError as exc:  # ReaderError (binary garbage) and friends
         line = None
         if getattr(exc, "position", None) is not None:
             line = text.count("\n", 0, exc.position) + 1
         reason = getattr(exc, "reason", None) or str(exc).splitlines()[0]
         raise YamlSyntaxError(line, f"not readable YAML: {reason}") from None
     finally:
-        if loader is not None:
-            loader.dispose()
+        if parser is not None:
+            parser.dispose()
     return Parsed(data, root, tuple(dups))
 
 
@@ -334,29 +404,77 @@ class _FlowDict(dict):
     """A small mapping dumped in flow style ({id: p1, position: [1, 2]})."""
 
 
-class _Dumper(yaml.SafeDumper):
-    def increase_indent(self, flow: bool = False, indentless: bool = False) -> None:
-        # Indent block sequences under their key (the pyyaml default does not).
-        super().increase_indent(flow, False)
+class _Emitter(Emitter):
+    def increase_indent(self, flow: bool = False, sequence: bool | None = None,
+                        indentless: bool = False) -> None:
+        # Indent block sequences under their key (``- - [x, y]`` for lists of lists).
+        super().increase_indent(flow, sequence, False)
+
+    def analyze_scalar(self, scalar: str) -> Any:
+        # libyaml (the parser) ends a plain scalar at '?' or ':' in flow context (YAML 1.1)
+        analysis = super().analyze_scalar(scalar)
+        if "?" in scalar or ":" in scalar:
+            analysis.allow_flow_plain = False
+        return analysis
+
+    def choose_scalar_style(self) -> Any:
+        # ruamel writes any requested ``|`` block; libyaml refuses some (a tab leading a
+        # line): those go double-quoted, as the analysis says
+        if self.analysis is None:
+            self.analysis = self.analyze_scalar(self.event.value)
+        block_ok = self.analysis.allow_block
+        style = super().choose_scalar_style()
+        if style in ("|", ">") and not block_ok:
+            self.analysis.allow_block = False
+            return '"'
+        return style
 
 
-def _repr_flow(dumper: yaml.SafeDumper, data: _FlowList) -> yaml.Node:
-    return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+class _Representer(SafeRepresenter):
+    """The safe representer: flow lists and mappings where marked, ``|`` blocks for
+    multi-line strings, shared Tag objects."""
+
+    def represent_scalar(self, tag: Any, value: Any, style: Any = None,
+                         anchor: Any = None) -> ScalarNode:
+        if isinstance(tag, str):
+            tag = _TAGS.get(tag) or _shared(Tag(suffix=tag))
+        return super().represent_scalar(tag, value, style, anchor)
+
+    def represent_str(self, data: str) -> ScalarNode:
+        return self.represent_scalar("tag:yaml.org,2002:str", data,
+                                     style="|" if "\n" in data else None)
+
+    def represent_flow_list(self, data: _FlowList) -> SequenceNode:
+        return self.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=True)
+
+    def represent_flow_dict(self, data: _FlowDict) -> MappingNode:
+        return self.represent_mapping("tag:yaml.org,2002:map", data, flow_style=True)
 
 
-def _repr_str(dumper: yaml.SafeDumper, data: str) -> yaml.Node:
-    if "\n" in data:
-        return dumper.represent_scalar("tag:yaml.org,2002:str", data, style="|")
-    return dumper.represent_scalar("tag:yaml.org,2002:str", data)
+_Representer.add_representer(_FlowList, _Representer.represent_flow_list)
+_Representer.add_representer(_FlowDict, _Representer.represent_flow_dict)
+_Representer.add_representer(str, _Representer.represent_str)
 
 
-def _repr_flow_dict(dumper: yaml.SafeDumper, data: _FlowDict) -> yaml.Node:
-    return dumper.represent_mapping("tag:yaml.org,2002:map", data, flow_style=True)
+def _dumper(flow: bool, width: int) -> YAML:
+    """ruamel.yaml's pure-Python safe dumper: keys in the given order, 2-space indent."""
+    y = YAML(typ="safe", pure=True)
+    y.Representer = _Representer
+    y.Resolver = _DumpResolver
+    y.Emitter = _Emitter
+    y.default_flow_style = flow
+    y.allow_unicode = True
+    y.width = width
+    y.indent(mapping=2, sequence=2, offset=0)
+    y.sort_base_mapping_type_on_output = False
+    return y
 
 
-_Dumper.add_representer(_FlowList, _repr_flow)
-_Dumper.add_representer(_FlowDict, _repr_flow_dict)
-_Dumper.add_representer(str, _repr_str)
+def _dump(data: Any, flow: bool = False, width: int = 100) -> str:
+    out = io.StringIO()
+    _dumper(flow, width).dump(data, out)
+    return out.getvalue()
+
 
 #: Lists of points with at most this many vertices go on one line.
 _FLOW_POINTS = 6
@@ -387,8 +505,7 @@ def _flowify(x: Any, in_list: bool = False) -> Any:
         out = {k: _flowify(v) for k, v in x.items()}
         flat = in_list and all(_flat(v) for v in x.values()) and not any(
             isinstance(v, str) and "\n" in v for v in x.values())
-        if flat and len(yaml.dump(out, Dumper=_Dumper, default_flow_style=True, width=10**6,
-                                  sort_keys=False)) <= _FLOW_DICT_CHARS:
+        if flat and len(_dump(out, flow=True, width=10**6)) <= _FLOW_DICT_CHARS:
             return _FlowDict(out)
         return out
     if isinstance(x, list):
@@ -403,8 +520,4 @@ def _flowify(x: Any, in_list: bool = False) -> Any:
 
 def dump_yaml(data: Any) -> str:
     """Stable YAML: keys in the given order, short coordinate lists in flow style."""
-    text = yaml.dump(
-        _flowify(data), Dumper=_Dumper, sort_keys=False, default_flow_style=False,
-        allow_unicode=True, width=100, indent=2,
-    )
-    return text
+    return _dump(_flowify(data))
