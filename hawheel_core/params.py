@@ -245,6 +245,13 @@ class MpcParams(ParamSet):
     """Emergency deceleration [m/s^2] of the guard (``mpc.evade.guard``): when the plan
     would drive the footprint into a person within 0.6 s, P brakes at this rate instead
     of ``a_max`` (a powered wheelchair's emergency stop); 0: no guard."""
+    sweep_guard: bool = True
+    """Check every executed command's footprint swept over the step against walls and
+    body discs and replace it by the nearest safe one (``mpc.sweep``: turn rate
+    scaled, then speed, then stop); False: execute the QP's command (the thesis)."""
+    sweep_clearance: float = param(0.03, unit="m", ge=0, le=0.5)
+    """Clearance [m] the swept footprint must keep from anything it was not already
+    closer to (``mpc.sweep``)."""
 
     @property
     def k_aux(self) -> float:

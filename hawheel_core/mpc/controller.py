@@ -10,8 +10,9 @@ carry an exact penalty slack (positive = status ``violation``); a failed solve b
 within ``a_max`` (status ``failed``). Beyond the thesis: footprint rows, the reach
 filter, passing sides (``mpc.decide``), evasion and guard (``mpc.evade``), density
 speed limits; ``passing_people: 0``, ``people_filter: range``, ``density_speed: 0``,
-``evade: off``, ``guard_decel: 0``, ``jerk_weight: 0`` give the thesis's formulation.
-The workspace (``mpc.workspace``) is the only state. Exactness, modes: docs/internals.md.
+``evade: off``, ``guard_decel: 0``, ``jerk_weight: 0``, ``sweep_guard: false`` (the
+footprint-sweep guard, ``mpc.sweep``) give the thesis's formulation. The workspace
+(``mpc.workspace``) is the only state. Exactness, modes: docs/internals.md.
 """
 
 from __future__ import annotations
@@ -106,6 +107,8 @@ class ControlOutput:
     """Exact-penalty slack (S,) [m] (positive = the thesis problem was infeasible)."""
     inside_now: bool = False
     """P is inside an obstacle's polygon at step 0 (a violation without a QP row)."""
+    guard: int = 0
+    """What the sweep guard changed in (v, w) (``mpc.sweep.GUARD_NAMES``; 0 nothing)."""
 
 
 def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.ndarray,
@@ -401,6 +404,18 @@ def _safeguard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
     return U
 
 
+def _sweep_guard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
+                 u0: np.ndarray, vw: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """(u0, (v, w), guard code) after the footprint-sweep guard (``mpc.sweep``)."""
+    g = msweep.guard_step(ws, pose, float(vw[0]), float(vw[1]), obstacles)
+    if g.code == msweep.GUARD_NONE:
+        return u0, vw, g.code
+    ws.guard_steps += 1
+    th = float(pose[2]) + (0.5 * ws.params.tau * g.w if ws.midpoint else 0.0)
+    vw = np.array([g.v, g.w])
+    return fl_matrix(th, ws.params.eps) @ vw, vw, g.code
+
+
 def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                     obstacles: Obstacles) -> ControlOutput:
     """One MPC step at ``pose`` (3,) (x, y [m] of C, theta [rad]); ``speed`` [m/s] is
@@ -447,6 +462,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     U = _safeguard(ws, pose, obstacles, U, ref, status)
     u0 = U[0].copy()
     vw = command_from_u(u0, float(pose[2]), p.eps, tau, ws.vehicle.w_max, ws.midpoint)
+    guard = msweep.GUARD_NONE
+    if p.sweep_guard:
+        u0, vw, guard = _sweep_guard(ws, pose, obstacles, u0, vw)
     ws.u_prev = U
     ws.u_last = u0
     pred = np.empty((N + 1, 2))
@@ -456,4 +474,4 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     return ControlOutput(
         float(vw[0]), float(vw[1]), u0, pred, status, (time.perf_counter() - t0) * 1e3,
         idx, False, res.solve_ms, res.iters, res.status, ref, hh, ll, row_slot.copy(),
-        row_step.copy(), skind, sindex, s_pos, s_acc, l1, inside_now)
+        row_step.copy(), skind, sindex, s_pos, s_acc, l1, inside_now, guard)

@@ -1,20 +1,226 @@
 """The footprint swept over one step, against walls and people's body discs.
 
-The MPC's rows hold P's positions at the sample times; a turn on the spot sweeps the
-rectangle's corners around C, which those rows do not see. :func:`turn_is_free`
-samples the headings of one step's turn and checks the footprint's clearance.
+The MPC's rows hold P's positions at sample times and predicted headings; a spin or a
+sharp turn sweeps the corners between them. :func:`turn_is_free` checks the final turn
+on the spot; :func:`guard_step` every executed command (``mpc.sweep_guard``, beyond the
+thesis): swept on its exact arc after saturation (no footprint point moving more than
+``SAMPLE_M`` between samples) against wall edges and body discs (people where they are
+now), it is unsafe when the footprint comes closer than ``sweep_clearance`` to
+something it was not already closer to. Then the nearest safe command replaces it: the
+turn rate scaled down, then the speed (down to what the emergency deceleration allows),
+then a stop (always safe); if none is, the least-violating one. Cheap: what C cannot
+reach and what is farther now than the step's largest move plus the clearance
+(clearance is 1-Lipschitz in the motion) are dropped before the sweep.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
-from hawheel_core import collision, geometry
+from hawheel_core import collision, geometry, wall_index
+from hawheel_core.geometry import distance_point_segment
 from hawheel_core.mpc.obstacles import Obstacles
 from hawheel_core.mpc.workspace import ControllerWorkspace, wall_segments
-from hawheel_core.params import BODY_RADIUS_M
+from hawheel_core.params import BODY_RADIUS_M, VehicleParams
+from hawheel_core.vehicle import saturate_command
+
+#: Largest move [m] of any footprint point between two sampled poses.
+SAMPLE_M = 0.02
+#: Clearance decrease [m] below which a sample counts as "not closer" (numerical noise).
+TOL_M = 1e-4
+#: Turn-rate scalings tried first (the speed kept), then speed scalings (each with the
+#: turn rate scaled by these too), then a stop.
+W_SCALES = (0.75, 0.5, 0.25, 0.0)
+V_SCALES = (0.75, 0.5, 0.25, 0.0)
+
+#: Codes of :attr:`Guarded.code`.
+GUARD_NONE, GUARD_TURN, GUARD_SLOW, GUARD_STOP, GUARD_LEAST = 0, 1, 2, 3, 4
+GUARD_NAMES = ("none", "turn", "slow", "stop", "least")
+
+
+@dataclass(frozen=True)
+class Guarded:
+    """The guard's answer for one step."""
+
+    v: float
+    """Forward speed [m/s] to execute (the request itself when ``code == 0``)."""
+    w: float
+    """Turn rate [rad/s] to execute."""
+    code: int
+    """What changed (:data:`GUARD_NAMES`): 0 nothing, 1 the turn rate was scaled, 2 the
+    speed, 3 stop, 4 nothing was safe (the least-violating command)."""
+
+
+@dataclass(frozen=True)
+class Near:
+    """The obstacles the step can reach."""
+
+    segs: np.ndarray
+    """Wall edges (S, 2, 2) [m]."""
+    centres: np.ndarray
+    """Disc centres (D, 2) [m] (people, fixed obstacles)."""
+    radii: np.ndarray
+    """Their body radii (D,) [m]."""
+
+    @property
+    def empty(self) -> bool:
+        return not len(self.segs) and not len(self.centres)
+
+
+def arc_poses(pose: np.ndarray, v: float, w: float, tau: float, n: int) -> np.ndarray:
+    """Poses (n+1, 3) at ``k tau / n`` on the exact unicycle arc from ``pose`` (3,)."""
+    t = np.arange(n + 1) * (tau / n)
+    dth = w * t
+    chord = v * t * np.sinc(dth / (2.0 * np.pi))
+    mid = pose[2] + 0.5 * dth
+    return np.stack([pose[0] + chord * np.cos(mid), pose[1] + chord * np.sin(mid),
+                     pose[2] + dth], axis=1)
+
+
+def step_move(v: float, w: float, tau: float, vp: VehicleParams) -> float:
+    """Upper bound [m] on any footprint point's path length over one step."""
+    return (abs(v) + abs(w) * vp.circumradius) * tau
+
+
+def footprint_clearances(poses: np.ndarray, vp: VehicleParams, near: Near) -> np.ndarray:
+    """Clearance (K, S + D) [m] of the footprint at ``poses`` (K, 3) to each wall edge
+    (0 when an edge meets the rectangle) and each disc (distance minus radius, negative
+    inside), as ``collision`` measures them; computed in the chair's frame, where the
+    footprint is the box ``[-L/2, L/2] x [-W/2, W/2]`` about its centre."""
+    c, s = np.cos(poses[:, 2])[:, None], np.sin(poses[:, 2])[:, None]
+    hl, hw, off = vp.length / 2.0, vp.width / 2.0, vp.footprint_offset
+    ox, oy = poses[:, None, 0] + off * c, poses[:, None, 1] + off * s  # footprint centre
+
+    def local(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:  # (M, 2) -> 2 x (K, M)
+        dx, dy = pts[None, :, 0] - ox, pts[None, :, 1] - oy
+        return c * dx + s * dy, -s * dx + c * dy
+
+    def to_box(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        return np.hypot(np.maximum(np.abs(x) - hl, 0.0), np.maximum(np.abs(y) - hw, 0.0))
+
+    parts = []
+    if len(near.segs):
+        x0, y0 = local(near.segs[:, 0])
+        x1, y1 = local(near.segs[:, 1])
+        dx, dy = x1 - x0, y1 - y0
+        d = np.minimum(to_box(x0, y0), to_box(x1, y1))
+        ll = np.maximum(dx * dx + dy * dy, 1e-18)
+        for cx, cy in ((hl, hw), (-hl, hw), (-hl, -hw), (hl, -hw)):
+            t = np.clip(((cx - x0) * dx + (cy - y0) * dy) / ll, 0.0, 1.0)
+            d = np.minimum(d, np.hypot(x0 + t * dx - cx, y0 + t * dy - cy))
+        # Liang-Barsky: does the segment meet the box?
+        lo, hi = np.zeros_like(d), np.ones_like(d)
+        for p0, dp, h in ((x0, dx, hl), (y0, dy, hw)):
+            with np.errstate(divide="ignore", invalid="ignore"):
+                ta, tb = (-h - p0) / dp, (h - p0) / dp
+            flat = np.abs(dp) < 1e-12
+            inside = np.abs(p0) <= h
+            lo = np.where(flat, np.where(inside, lo, 2.0), np.maximum(lo, np.minimum(ta, tb)))
+            hi = np.where(flat, np.where(inside, hi, -1.0), np.minimum(hi, np.maximum(ta, tb)))
+        parts.append(np.where(lo <= hi, 0.0, d))
+    if len(near.centres):
+        parts.append(to_box(*local(near.centres)) - near.radii[None, :])
+    return np.concatenate(parts, axis=1) if parts else np.zeros((len(poses), 0))
+
+
+def near_obstacles(pose: np.ndarray, vp: VehicleParams, reach: float, segs: np.ndarray,
+                   centres: np.ndarray, radii: np.ndarray) -> Near:
+    """The wall edges and discs within ``reach`` [m] of C (disc: of its rim)."""
+    c = np.asarray(pose[:2], float)
+    if len(segs):
+        cand = wall_index.near(segs, c, reach)
+        if len(cand):
+            d = distance_point_segment(c, segs[cand, 0], segs[cand, 1])
+            segs = segs[cand[d <= reach]]
+        else:
+            segs = segs[:0]
+    if len(centres):
+        keep = np.hypot(centres[:, 0] - c[0], centres[:, 1] - c[1]) - radii <= reach
+        centres, radii = centres[keep], radii[keep]
+    return Near(segs, centres, radii)
+
+
+def _subset(near: Near, keep: np.ndarray) -> Near:
+    ns = len(near.segs)
+    ks, kd = keep[:ns], keep[ns:]
+    return Near(near.segs[ks], near.centres[kd], near.radii[kd])
+
+
+def _violation(clr: np.ndarray, now: np.ndarray, clearance: float) -> float:
+    """How far [m] the samples ``clr`` (K, J) come below ``min(clearance, now)`` (J,)."""
+    if not clr.size:
+        return 0.0
+    bound = np.minimum(clearance, now - TOL_M)
+    return float(np.max(bound[None, :] - clr, initial=0.0))
+
+
+def _candidates(v: float, w: float, v_floor: float) -> list[tuple[float, float, int]]:
+    """Replacement commands (v, w, code) nearest first (module docstring): the turn rate
+    scaled, then the speed (down to ``v_floor`` [m/s]) with the turn rate scaled too, then
+    a stop (when ``v_floor`` is 0)."""
+    out = [(v, w * f, GUARD_TURN) for f in W_SCALES]
+    speeds = [g for g in V_SCALES if abs(v) * g >= v_floor - 1e-12]
+    if v_floor > 0.0 and abs(v) > v_floor:
+        speeds.append(v_floor / abs(v))
+    for g in speeds:
+        for f in (1.0, *W_SCALES):
+            if g == 0.0 and f == 0.0:
+                continue
+            out.append((v * g, w * f, GUARD_SLOW))
+    if v_floor <= 0.0:
+        out.append((0.0, 0.0, GUARD_STOP))
+    seen: set[tuple[float, float]] = set()
+    return [c for c in out if c[:2] not in seen and not seen.add(c[:2])]
+
+
+def guard_command(pose: np.ndarray, v: float, w: float, vp: VehicleParams, tau: float,
+                  clearance: float, segs: np.ndarray, centres: np.ndarray,
+                  radii: np.ndarray, v_floor: float = 0.0) -> Guarded:
+    """The command to execute instead of (v, w) [m/s, rad/s] at ``pose`` (3,) (module
+    docstring): ``segs`` wall edges (S, 2, 2), ``centres`` (D, 2) and ``radii`` (D,) the
+    body discs [m]; ``v_floor`` [m/s] the least |v| reachable this step (emergency
+    deceleration from the current speed)."""
+    pose = np.asarray(pose, float)
+    vs, ws_ = saturate_command(v, w, vp)
+    move = step_move(vs, ws_, tau, vp)
+    reach = vp.circumradius + move + clearance
+    near = near_obstacles(pose, vp, reach, segs, centres, radii)
+    if near.empty or move <= 0.0:
+        return Guarded(v, w, GUARD_NONE)
+    now = footprint_clearances(pose[None], vp, near)[0]
+    close = now < clearance + move
+    if not close.any():
+        return Guarded(v, w, GUARD_NONE)
+    near, now = _subset(near, close), now[close]
+    n = max(1, math.ceil(move / SAMPLE_M))
+    if _violation(footprint_clearances(arc_poses(pose, vs, ws_, tau, n)[1:], vp, near),
+                  now, clearance) <= 0.0:
+        return Guarded(v, w, GUARD_NONE)
+    # All replacements swept at once; the first safe one in order wins.
+    cands = [(*saturate_command(a, b, vp), code)
+             for a, b, code in _candidates(vs, ws_, max(v_floor, 0.0))]
+    arcs, owner = [], []
+    for i, (a, b, _) in enumerate(cands):
+        m = step_move(a, b, tau, vp)
+        if m <= 0.0:
+            continue
+        k = max(1, math.ceil(m / SAMPLE_M))
+        arcs.append(arc_poses(pose, a, b, tau, k)[1:])
+        owner.append(np.full(k, i))
+    bad = np.zeros(len(cands))
+    if arcs:
+        clr = footprint_clearances(np.concatenate(arcs), vp, near)
+        below = np.minimum(clearance, now - TOL_M)[None, :] - clr
+        np.maximum.at(bad, np.concatenate(owner), below.max(axis=1, initial=0.0))
+    ok = np.flatnonzero(bad <= 0.0)
+    if len(ok):
+        a, b, code = cands[int(ok[0])]
+        return Guarded(a, b, GUARD_STOP if step_move(a, b, tau, vp) <= 0.0 else code)
+    a, b, _ = cands[int(np.argmin(bad))]
+    return Guarded(a, b, GUARD_LEAST)
 
 
 def turn_is_free(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obstacles) -> bool:
@@ -50,3 +256,24 @@ def turn_is_free(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obsta
         if c < clr and c < now - 1e-9:
             return False
     return True
+
+
+def guard_step(ws: ControllerWorkspace, pose: np.ndarray, v: float, w: float,
+               obs: Obstacles) -> Guarded:
+    """The sweep guard's command for (v, w) at ``pose`` (module docstring): walls, the
+    fixed obstacles' and people's body discs; the speed not below what
+    ``max(guard_decel, a_max)`` allows from the last applied command."""
+    p = ws.params
+    peds = np.asarray(obs.ped_pos, float).reshape(-1, 2)
+    peds = peds[np.isfinite(peds).all(axis=1)]
+    centres, radii = peds, np.full(len(peds), BODY_RADIUS_M)
+    if len(obs.fixed_pos):
+        sides = np.maximum(np.asarray(obs.fixed_sides, int).reshape(-1), 3)
+        centres = np.vstack([peds, np.asarray(obs.fixed_pos, float).reshape(-1, 2)])
+        radii = np.concatenate([radii, np.asarray(obs.fixed_radius, float).reshape(-1)
+                                * np.cos(np.pi / sides)])
+    th = float(pose[2])
+    v_now = abs(math.cos(th) * ws.u_last[0] + math.sin(th) * ws.u_last[1])
+    v_floor = max(0.0, v_now - max(p.guard_decel, p.a_max) * p.tau)
+    return guard_command(pose, v, w, ws.vehicle, p.tau, p.sweep_clearance,
+                         wall_segments(ws, obs.walls), centres, radii, v_floor)

@@ -66,6 +66,8 @@ class ControllerWorkspace:
     failed_steps: int = 0
     violation_steps: int = 0
     slack_steps: int = 0
+    guard_steps: int = 0
+    """Steps whose command the sweep guard changed (``mpc.sweep.guard_step``)."""
     _walls_src: tuple | None = None
     _walls: cons.PreparedWalls | None = None
     _shift_x: np.ndarray | None = None

@@ -148,14 +148,16 @@ def test_boxed_in_chair_does_not_drive_into_a_standing_person():
 
     scene = make_scene("ethucy", 27)
 
-    def at_fault(mode: str, decel: float, jerk: float = 0.0) -> bool:
+    def at_fault(mode: str, decel: float, jerk: float = 0.0, sweep: bool = False) -> bool:
         # jerk_weight 0: the cost the situation was recorded with (with the jerk term the
-        # chair does not get boxed in here)
+        # chair does not get boxed in here); the sweep guard (``mpc.sweep``) off unless
+        # ``sweep`` (it alone also stops the chair short of the person)
         mpc = replace(scene.world.mpc, time_limit=10.0, evade=mode, guard_decel=decel,
-                      jerk_weight=jerk)
+                      jerk_weight=jerk, sweep_guard=sweep)
         ep = run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
         return any(str(c.fault) == "at_fault" for c in ep.trace.contacts)
 
     assert at_fault("off", 0.0)  # the situation
     assert not at_fault("violation", P.guard_decel)  # the evasion and the guard
-    assert not at_fault("violation", P.guard_decel, P.jerk_weight)  # the defaults
+    assert not at_fault("off", 0.0, sweep=True)  # the sweep guard alone
+    assert not at_fault("violation", P.guard_decel, P.jerk_weight, True)  # the defaults

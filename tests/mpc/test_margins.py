@@ -61,11 +61,14 @@ def test_wall_rows_reported_tightened_by_the_margin():
     np.testing.assert_allclose(a.halfplane_l[wall_a] - b.halfplane_l[wall_b], 0.4, atol=1e-12)
 
 
-def _corridor_run(margin: float, steps: int = 90, footprint: str = "point") -> float:
+def _corridor_run(margin: float, steps: int = 90, footprint: str = "point",
+                  guard: bool = False) -> float:
     """Closed loop towards a goal 0.25 m from the south wall face; min wall clearance.
-    Without the soft tightening (which alone keeps P dl from a wall when it is cheap)."""
+    Without the soft tightening (which alone keeps P dl from a wall when it is cheap)
+    and, unless ``guard``, without the sweep guard (``mpc.sweep``): the rows alone."""
     p = replace(MpcParams(), wall_margin=margin, soft_position=False, footprint=footprint,
-                time_limit=1e3)  # no wall-clock cap: the answer must not depend on load
+                time_limit=1e3,  # no wall-clock cap: the answer must not depend on load
+                sweep_guard=guard)
     vp = VehicleParams()
     ws = make_controller(p, vp, np.array([[6.5, 4.0, np.nan]]), wall_slots=2)
     pose = np.array([1.5, 5.0, 0.0])
@@ -86,6 +89,8 @@ def test_corridor_run_keeps_the_footprint_off_the_wall():
     in the wall; with the default margin the footprint stays clear."""
     assert _corridor_run(0.0) <= 0.0
     assert _corridor_run(MpcParams().wall_margin) > 0.0
+    # the sweep guard stops the chair short of the wall whatever the rows allow
+    assert _corridor_run(0.0, guard=True) >= MpcParams().sweep_clearance - 0.01
 
 
 def test_corridor_run_footprint_mode_needs_no_wall_margin():
