@@ -70,14 +70,19 @@ class Near:
         return not len(self.segs) and not len(self.centres)
 
 
-def arc_poses(pose: np.ndarray, v: float, w: float, tau: float, n: int) -> np.ndarray:
-    """Poses (n+1, 3) at ``k tau / n`` on the exact unicycle arc from ``pose`` (3,)."""
-    t = np.arange(n + 1) * (tau / n)
+def _arc_points(pose: np.ndarray, v: np.ndarray, w: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Poses (K, 3) after ``t`` (K,) [s] at (v, w) (K,) from ``pose`` (exact arcs)."""
     dth = w * t
     chord = v * t * np.sinc(dth / (2.0 * np.pi))
     mid = pose[2] + 0.5 * dth
     return np.stack([pose[0] + chord * np.cos(mid), pose[1] + chord * np.sin(mid),
                      pose[2] + dth], axis=1)
+
+
+def arc_poses(pose: np.ndarray, v: float, w: float, tau: float, n: int) -> np.ndarray:
+    """Poses (n+1, 3) at ``k tau / n`` on the exact unicycle arc from ``pose`` (3,)."""
+    t = np.arange(n + 1) * (tau / n)
+    return _arc_points(pose, np.full(n + 1, v), np.full(n + 1, w), t)
 
 
 def step_move(v: float, w: float, tau: float, vp: VehicleParams) -> float:
@@ -202,25 +207,24 @@ def guard_command(pose: np.ndarray, v: float, w: float, vp: VehicleParams, tau: 
     # All replacements swept at once; the first safe one in order wins.
     cands = [(*saturate_command(a, b, vp), code)
              for a, b, code in _candidates(vs, ws_, max(v_floor, 0.0))]
-    arcs, owner = [], []
-    for i, (a, b, _) in enumerate(cands):
-        m = step_move(a, b, tau, vp)
-        if m <= 0.0:
-            continue
-        k = max(1, math.ceil(m / SAMPLE_M))
-        arcs.append(arc_poses(pose, a, b, tau, k)[1:])
-        owner.append(np.full(k, i))
+    va, wa = np.array([c[0] for c in cands]), np.array([c[1] for c in cands])
+    moves = (np.abs(va) + np.abs(wa) * vp.circumradius) * tau
+    k = np.where(moves > 0.0, np.maximum(np.ceil(moves / SAMPLE_M), 1), 0).astype(np.int64)
     bad = np.zeros(len(cands))
-    if arcs:
-        clr = footprint_clearances(np.concatenate(arcs), vp, near)
+    if k.sum():
+        owner = np.repeat(np.arange(len(cands)), k)
+        start = np.repeat(np.cumsum(k) - k, k)
+        frac = (np.arange(len(owner)) - start + 1) / k[owner]  # 1/k .. 1 per candidate
+        clr = footprint_clearances(_arc_points(pose, va[owner], wa[owner], frac * tau),
+                                   vp, near)
         below = np.minimum(clearance, now - TOL_M)[None, :] - clr
-        np.maximum.at(bad, np.concatenate(owner), below.max(axis=1, initial=0.0))
+        np.maximum.at(bad, owner, below.max(axis=1, initial=0.0))
     ok = np.flatnonzero(bad <= 0.0)
     if len(ok):
-        a, b, code = cands[int(ok[0])]
-        return Guarded(a, b, GUARD_STOP if step_move(a, b, tau, vp) <= 0.0 else code)
-    a, b, _ = cands[int(np.argmin(bad))]
-    return Guarded(a, b, GUARD_LEAST)
+        i = int(ok[0])
+        return Guarded(cands[i][0], cands[i][1], GUARD_STOP if moves[i] <= 0.0 else cands[i][2])
+    i = int(np.argmin(bad))
+    return Guarded(cands[i][0], cands[i][1], GUARD_LEAST)
 
 
 def turn_is_free(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obstacles) -> bool:
