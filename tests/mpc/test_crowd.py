@@ -50,9 +50,29 @@ def test_walker_overtaking_from_behind_is_let_past_without_contact():
     assert np.any(ped_x > trace.pose[:, 0] + 1.0)
 
 
-@pytest.mark.xfail(strict=False, reason="measured: no contact, but 15 violation steps (the "
-                   "exact-penalty slack at far horizon steps where the footprint at the "
-                   "previous plan's headings does not fit beside the person)")
+def test_overtaking_walker_hits_a_chair_that_only_keeps_p_clear():
+    """The overtaking scene is a real collision course: the straight-line chair and the
+    thesis's MPC (only P out of the box: ``footprint: point``, no passing sides, evasion
+    or guards) are hit from behind."""
+    thesis = replace(DETERMINISTIC, footprint="point", passing_people=0, people_filter="range",
+                     density_speed=0.0, evade="off", guard_decel=0.0, jerk_weight=0.0,
+                     sweep_guard=False)
+    _, m = _overtaking(thesis)
+    assert m["collisions"] >= 1
+    walker = PedestrianSpec(id="w", position=np.array([-3.0, 0.0]),
+                            velocity=np.array([1.0, 0.0]))
+    world = _open_world((walker,), (0.0, 0.0, 0.0), (12.0, 0.0), DETERMINISTIC)
+    world = replace(world, sim=replace(world.sim, chair="straight"))
+    trace = sim.simulate(world, np.random.default_rng(0))
+    assert metrics.compute_metrics(trace, world)["collisions"] >= 1
+
+
+@pytest.mark.xfail(strict=False, reason="measured (session 8): no contact, 16 violation steps "
+                   "(steps 1-16, the person's slot): past the passing instant the rows take "
+                   "the box face beyond its lateral vertex (thesis phi0: a vertex ahead); "
+                   "that line, extended, cuts the chair's rear (0.725 m behind P): footprint "
+                   "support ~0.75 m against ~0.25 m of room, exact penalty ~0.5 m at the far "
+                   "steps; the executed steps keep clear")
 def test_6_1_5b_head_on_in_the_corridor_no_contact_no_violation():
     from hawheel_core.scenario import load_world
 
