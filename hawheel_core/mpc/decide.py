@@ -168,7 +168,8 @@ class _Candidates:
         key = (self.ids, combo)
         if stop:
             st.set_cost(self.xi0, self.xi0)
-        r = solve_qp(self.ws, self.speed, None if stop else self.warm_prev.get(key))
+        r = solve_qp(self.ws, self.speed, None if stop else self.warm_prev.get(key),
+                     self.fresh(stop))
         st.q[:] = self.q_true
         ok = self._keep(combo, r)
         if r.usable and not stop:
@@ -178,7 +179,16 @@ class _Candidates:
     def solve_own(self) -> bool:
         """Solve the controller's own rows (one face per step from the previous plan)."""
         self.apply(None)
-        return self._keep(None, solve_qp(self.ws, self.speed))
+        return self._keep(None, solve_qp(self.ws, self.speed, None, self.fresh(True)))
+
+    def fresh(self, fallback: bool) -> QpResult | None:
+        """The warm start from this step (the first usable candidate's solution, its
+        active set) for a fallback, or for any candidate once the first one needed the
+        exact penalty; else None (its own last solution, shifted). The answers are the
+        same; the iterations fewer in a dense crowd and the same among a few people."""
+        if not (fallback or (self.feas and not self.feas[0])):
+            return None
+        return next((r for r in self.results if r.usable), None)
 
     def keep_warm_starts(self) -> None:
         """Candidates not solved this step keep their last warm start."""

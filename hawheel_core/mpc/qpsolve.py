@@ -1,8 +1,9 @@
 """One QP solve of the controller, warm or cold (thesis 4.5, SPEC 3).
 
-Warm: the previous solution (or a candidate's own), shifted one step. Cold: a dual
-guess from a forward pass through the acceleration and speed rows, so the dual
-active-set method starts near its optimum. A failing backend never raises.
+Warm: the previous solution (or a candidate's own), shifted one step, or another
+candidate's solution of this step. Cold: a dual guess from a forward pass through the
+acceleration and speed rows, so the dual active-set method starts near its optimum. A
+failing backend never raises.
 """
 
 from __future__ import annotations
@@ -53,20 +54,26 @@ def cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np.
 
 
 def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
-              warm: tuple[np.ndarray, np.ndarray] | None = None) -> QpResult:
-    """Update, warm start (``warm`` (x, y) of the last step if given, else the previous
-    solution, shifted; or the cold seed from the speed rows ``speed``) and solve the QP
-    as it stands in ``ws.struct``; never raises."""
+             warm: tuple[np.ndarray, np.ndarray] | None = None,
+             fresh: QpResult | None = None) -> QpResult:
+    """Update, warm start and solve the QP as it stands in ``ws.struct``; never raises.
+
+    The warm start, first that applies: ``fresh``, a solution of this step's QP with
+    other rows or cost (another passing candidate: its active set, unshifted); ``warm``
+    (x, y) of the last step (shifted); the previous solution (shifted); the cold seed
+    from the speed rows ``speed``."""
     st, qp = ws.struct, ws.qp
+    lay = st.layout
     try:
         qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
-        if warm is not None and len(warm[0]) == st.layout.n and len(warm[1]) == st.layout.m:
+        if fresh is not None and fresh.usable and len(fresh.y) == lay.m:
+            qp.warm_start(fresh.x, fresh.y)
+        elif warm is not None and len(warm[0]) == lay.n and len(warm[1]) == lay.m:
             qp.warm_start(warm[0][ws._shift_x], warm[1][ws._shift_y])
         elif ws.x_prev is not None and ws.y_prev is not None:
             qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
         else:
-            qp.warm_start(np.zeros(st.layout.n), cold_seed(ws, *speed))
+            qp.warm_start(np.zeros(lay.n), cold_seed(ws, *speed))
         return qp.solve()
     except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
-        lay = st.layout
         return QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)
