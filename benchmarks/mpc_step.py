@@ -10,14 +10,16 @@ median reported as ``peds50_people_median``; they ignore the chair). Model
 ``unicycle`` (default: ``T^-1``, saturation, exact integration) or ``particle``
 (P moves by u; the 4 and 10 cases only).
 
-Prints median and p99 of the full step and of the solver alone [ms]; the last line
+Prints median and p99 of the full step and of the solver alone [ms] (the solver: every
+QP solve of the step summed, the passing candidates and fallbacks included); the last line
 is one JSON object with keys peds4_median_ms, peds4_p99_ms, peds10_median_ms,
 peds10_p99_ms, peds50_median_ms, peds50_p99_ms (each case also the keys below), worst_ms,
 realtime_factor (0.2 s / median step, 10 pedestrians),
 infeasible_frac (failed solves), violation_frac (L1 slack used), solver_share, the
 process CPU time of a step (``*_cpu_*``: closer to an idle machine's wall time when
-the machine is shared), the solver's p99 and its iterations (``*_iters_p99``,
-``*_iters_max``: the load-independent cause of a slow step), the solver's share of
+the machine is shared), the solver's p99 and its iterations per step (``*_iters_p99``,
+``*_iters_max``: the load-independent cause of a slow step), the QP solves per step
+(``*_solves_p99``), the solver's share of
 the slowest 1% of steps (``*_solver_share_p99``), the controller setup time
 (``*_setup_s``; the first includes loading or compiling the numba kernels) and the
 load average.
@@ -41,6 +43,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from hawheel_core.bench.crossing import advance_pedestrians, crossing_loop  # noqa: E402
+from hawheel_core.mpc.activeset import ActiveSetWorkspace  # noqa: E402
 from hawheel_core.mpc.controller import (  # noqa: E402
     STATUS_FAILED,
     STATUS_VIOLATION,
@@ -49,18 +52,52 @@ from hawheel_core.mpc.controller import (  # noqa: E402
     make_controller,
     notify_applied,
 )
+from hawheel_core.mpc.solver import OsqpWorkspace  # noqa: E402
 from hawheel_core.params import MpcParams, VehicleParams  # noqa: E402
 from hawheel_core.vehicle import integrate_unicycle, point_p, saturate_command  # noqa: E402
 
 
+class _QpMeter:
+    """Every QP solve of a step (all passing candidates, not only the executed one):
+    wall time [ms], iterations and count, summed since the last :meth:`reset`."""
+
+    def __init__(self) -> None:
+        self.reset()
+        for cls in (OsqpWorkspace, ActiveSetWorkspace):
+            self._wrap(cls)
+
+    def reset(self) -> None:
+        self.ms, self.iters, self.n = 0.0, 0, 0
+
+    def _wrap(self, cls: type) -> None:
+        solve, meter = cls.solve, self
+        if getattr(solve, "_metered", False):
+            return
+
+        def metered(ws):
+            res = solve(ws)
+            meter.ms += res.solve_ms
+            meter.iters += res.iters
+            meter.n += 1
+            return res
+
+        metered._metered = True  # type: ignore[attr-defined]
+        cls.solve = metered
+
+
+_METER = _QpMeter()
+
+
 def _timed_step(ws, pose: np.ndarray, ped: np.ndarray, vel: np.ndarray, k: int,
                 rec: tuple[np.ndarray, ...]):
-    """One controller step; its solve, QP and CPU times [ms] and QP iterations go to
-    ``rec`` = (step_ms, qp_ms, cpu_ms, iters) at index k."""
+    """One controller step; its step, QP (all candidates) and CPU times [ms], QP
+    iterations (all candidates) and QP count go to ``rec`` = (step_ms, qp_ms, cpu_ms,
+    iters, solves) at index k."""
+    _METER.reset()
     c0 = time.process_time()
     out = controller_step(ws, pose, 0.0, Obstacles(ped_pos=ped, ped_vel=vel))
     rec[2][k] = (time.process_time() - c0) * 1e3
-    rec[0][k], rec[1][k], rec[3][k] = out.solve_ms, out.qp_ms, out.qp_iters
+    rec[0][k], rec[1][k], rec[3][k], rec[4][k] = out.solve_ms, _METER.ms, _METER.iters, _METER.n
     return out
 
 
@@ -75,11 +112,11 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
     setup_s = time.perf_counter() - t_setup  # the first one includes the JIT warm-up
     pose, ped, vel = loop.pose, loop.ped_pos, loop.ped_vel
     step_ms, qp_ms, cpu_ms = np.zeros(steps), np.zeros(steps), np.zeros(steps)
-    iters = np.zeros(steps, dtype=int)
+    iters, solves = np.zeros(steps, dtype=int), np.zeros(steps, dtype=int)
     failed = violation = 0
     tau = params.tau
     for k in range(steps):
-        out = _timed_step(ws, pose, ped, vel, k, (step_ms, qp_ms, cpu_ms, iters))
+        out = _timed_step(ws, pose, ped, vel, k, (step_ms, qp_ms, cpu_ms, iters, solves))
         failed += out.status == STATUS_FAILED
         violation += out.status == STATUS_VIOLATION
         if model == "particle":
@@ -92,7 +129,7 @@ def run(n_peds: int, steps: int, model: str, params: MpcParams, seed: int = 0,
             pose = integrate_unicycle(pose, v, w, tau)
         ped = advance_pedestrians(ped, vel, tau)
     return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "iters": iters,
-            "failed": failed,
+            "solves": solves, "failed": failed,
             "violation": violation,
             "setups": ws.setups, "waypoint": ws.waypoint_index, "setup_s": setup_s}
 
@@ -136,18 +173,19 @@ def run_univ(steps: int, params: MpcParams, settings: dict | None = None) -> dic
     pose = np.array([corners[-1, 0], corners[-1, 1], 0.0])
     step_ms, qp_ms, cpu_ms = np.zeros(steps), np.zeros(steps), np.zeros(steps)
     iters, people = np.zeros(steps, dtype=int), np.zeros(steps, dtype=int)
+    solves = np.zeros(steps, dtype=int)
     failed = violation = 0
     for k in range(steps):
         ped, vel = frames[k]
         people[k] = len(ped)
-        out = _timed_step(ws, pose, ped, vel, k, (step_ms, qp_ms, cpu_ms, iters))
+        out = _timed_step(ws, pose, ped, vel, k, (step_ms, qp_ms, cpu_ms, iters, solves))
         failed += out.status == STATUS_FAILED
         violation += out.status == STATUS_VIOLATION
         v, w = saturate_command(out.v, out.w, vp)
         notify_applied(ws, v, w, pose)
         pose = integrate_unicycle(pose, v, w, params.tau)
     return {"step_ms": step_ms, "qp_ms": qp_ms, "cpu_ms": cpu_ms, "iters": iters,
-            "failed": failed, "violation": violation, "setups": ws.setups,
+            "solves": solves, "failed": failed, "violation": violation, "setups": ws.setups,
             "waypoint": ws.waypoint_index, "setup_s": setup_s, "people": people}
 
 
@@ -197,6 +235,7 @@ def main(argv: list[str] | None = None) -> int:
         it = r["iters"][1:]
         result[f"peds{n}_iters_p99"] = float(np.percentile(it, 99))
         result[f"peds{n}_iters_max"] = int(it.max())
+        result[f"peds{n}_solves_p99"] = float(np.percentile(r["solves"][1:], 99))
         slow = st >= np.percentile(st, 99)  # the steps that make the p99
         result[f"peds{n}_solver_share_p99"] = round(float(qp[slow].sum() / st[slow].sum()), 3)
         print(f"        cpu median {np.median(cpu):.3f} ms  p99 {np.percentile(cpu, 99):.3f} ms | "
