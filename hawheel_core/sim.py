@@ -102,8 +102,8 @@ def simulate(world: World, rng: np.random.Generator, plan: Plan | None = None,
 
 
 _LOG_KEYS = ("t", "pose", "speed", "omega", "u", "u_applied", "predicted", "ped_pos",
-             "ped_vel", "wp", "status", "solve_ms", "acc_slack", "lidar_origin", "lidar_hits",
-             "tracks")
+             "ped_vel", "wp", "status", "solve_ms", "acc_slack", "guard", "lidar_origin",
+             "lidar_hits", "tracks")
 
 
 def _track_arrays(tracks: list[tracker.Tracks]) -> dict[str, np.ndarray]:
@@ -264,7 +264,8 @@ class _Loop:
             row = dict(t=t, pose=pose.copy(), speed=v, omega=w, u=out.u,
                        u_applied=u_applied, predicted=out.predicted, ped_pos=crowd.pos.copy(),
                        ped_vel=crowd.vel.copy(), wp=out.waypoint_index,
-                       status=int(out.status), solve_ms=out.solve_ms, acc_slack=out.acc_slack)
+                       status=int(out.status), solve_ms=out.solve_ms, acc_slack=out.acc_slack,
+                       guard=int(getattr(out, "guard", 0)))
             # 5. integrate
             stop_at = None
             if not done:
@@ -336,6 +337,7 @@ class _Loop:
             lidar_origin=lidar_origin, lidar_hits=lidar_hits,
             u_applied=np.asarray(log["u_applied"], dtype=float).reshape(k, 2),
             acc_slack=np.asarray(log["acc_slack"], dtype=float),
+            guard=np.asarray(log["guard"], dtype=np.int8),
             **_track_arrays(log["tracks"]),
         )
         arrays = {name: _freeze(a) for name, a in arrays.items()}

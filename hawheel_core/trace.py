@@ -182,6 +182,9 @@ class Trace:
     (its workspace's ``u_last``), else T(theta_k) [v, w]."""
     acc_slack: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Largest acceleration slack |s_acc| the MPC used per step (K,) [m/s]; NaN if unknown."""
+    guard: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int8))
+    """What the MPC's footprint-sweep guard changed per step (K,) (``mpc.sweep.GUARD_NAMES``:
+    0 nothing; baselines 0)."""
     track_ids: np.ndarray = field(default_factory=lambda: np.zeros((0, 0), dtype=np.int64))
     """Perceived (confirmed) track ids per step (K, M), -1 in unused columns (``sim.perception``;
     empty otherwise)."""

@@ -67,6 +67,8 @@ class ChairCommand:
     """Time the policy took [ms]."""
     acc_slack: float = math.nan
     """Largest acceleration slack |s_acc| used [m/s] (NaN: not an MPC)."""
+    guard: int = 0
+    """What the MPC's footprint-sweep guard changed (``mpc.sweep.GUARD_NAMES``; 0 nothing)."""
 
 
 class ChairPolicy(Protocol):
@@ -119,7 +121,8 @@ class MpcChair:
             status=StepStatus(int(out.status)),
             waypoint_index=int(getattr(out, "waypoint_index", 0)), done=bool(out.done),
             solve_ms=float(out.solve_ms),
-            acc_slack=float(np.max(np.abs(sacc))) if sacc is not None else math.nan)
+            acc_slack=float(np.max(np.abs(sacc))) if sacc is not None else math.nan,
+            guard=int(getattr(out, "guard", 0)))
 
     def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
         self.backend.notify_applied(self.ws, v, w, pose.copy())

@@ -149,6 +149,8 @@ def episode_metrics(ep: Any) -> dict[str, float]:
     faults = {c.fault for c in tr.contacts}
     m["collision_at_fault"] = float(Fault.AT_FAULT in faults)
     m["collision_struck"] = float(Fault.STRUCK in faults and Fault.AT_FAULT not in faults)
+    if is_mpc and len(tr.guard) == len(tr.t):  # steps the footprint-sweep guard changed
+        m["guard_steps"] = float(np.count_nonzero(tr.guard))
     return m
 
 

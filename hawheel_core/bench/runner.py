@@ -223,8 +223,8 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
                                                       dict[str, dict[str, list[float]]]]:
     """``({planner: {metric: mean}}, {planner: {metric: [mean, lo, hi, n]}})``."""
     keys = [k for k, *_ in TABLE_METRICS] + ["error", "speed_violation_frac",
-                                             "infeasible_steps", "solve_ms_median",
-                                             "collision_speed"]
+                                             "infeasible_steps", "guard_steps",
+                                             "solve_ms_median", "collision_speed"]
     keys += [k for k in PERCEPTION_METRICS if any(k in r for r in records)]
     means: dict[str, dict[str, float]] = {}
     cis: dict[str, dict[str, list[float]]] = {}

@@ -125,3 +125,25 @@ def test_guard_never_changes_a_command_with_nothing_near():
     assert ws.guard_steps == 0 and ws.steps > 50
     np.testing.assert_array_equal(on.pose, off.pose)
     np.testing.assert_array_equal(on.u, off.u)
+
+
+def test_closed_loop_spin_beside_a_box_touches_without_the_guard_not_with_it():
+    """The MPC itself: the goal lies behind the chair (P reverses at most 0.1 m/s, so it
+    spins round) with a box at its rear-left corner. Without the guard the rear sweeps
+    into the box; with it there is no contact (the chair then waits: it does not turn
+    the other way round), and the guarded steps are in the trace (``Trace.guard``)."""
+    from hawheel_core.params import MpcParams, SimParams
+    from hawheel_core.world import MapSpec, RobotSpec, World
+
+    world = World(name="spin", seed=0,
+                  map=MapSpec(bounds=np.array([[-5.0, -5.0], [5.0, 5.0]]),
+                              walls=(BOX + np.array([0.05, 0.05]),)),
+                  robot=RobotSpec(pose=np.zeros(3), speed=0.0), pedestrians=(),
+                  goals=(np.array([-2.5, -1.0]),), mpc=MpcParams(time_limit=10.0),
+                  sim=SimParams(duration=8.0, lidar=False))
+    on = sim.simulate(world, np.random.default_rng(0))
+    off = sim.simulate(dataclasses.replace(world, mpc=dataclasses.replace(
+        world.mpc, sweep_guard=False)), np.random.default_rng(0))
+    assert off.contacts and not np.count_nonzero(off.guard)
+    assert not on.contacts
+    assert len(on.guard) == len(on.t) and np.count_nonzero(on.guard) > 0
