@@ -26,14 +26,15 @@ MODES = ("view", "add goal", "set start", "goal region", "draw wall", "draw crow
          "add pedestrian", "move pedestrian")
 BEHAVIOURS = ("constant", "social_force", "orca")
 PICK_RADIUS_M = 0.6
-#: Parameter fields: (section.field, label, hint).
+#: Parameter fields: (section.field, name); the unit in the label, the bounds, default
+#: and docstring in the hint come from the parameter's declaration (``facade.param_decl``).
 PARAMETERS = (
-    ("global_planner.iterations", "RRT* iterations", "global_planner.iterations"),
-    ("global_planner.w_p", "Crowd weight", "global_planner.w_p: crowd cost weight"),
-    ("mpc.v_max", "Max speed [m/s]", "mpc.v_max"),
-    ("mpc.a_max", "Max accel [m/s²]", "mpc.a_max"),
-    ("mpc.horizon", "Horizon [steps]", "mpc.horizon: prediction horizon N"),
-    ("sim.duration", "Duration [s]", "sim.duration: simulated time"),
+    ("global_planner.iterations", "RRT* iterations"),
+    ("global_planner.w_p", "Crowd weight"),
+    ("mpc.v_max", "Max speed"),
+    ("mpc.a_max", "Max accel"),
+    ("mpc.horizon", "Horizon"),
+    ("sim.duration", "Duration"),
 )
 Notify = Callable[[Any, str, str], None]
 
@@ -204,6 +205,51 @@ def param_text(world: Any, key: str) -> str:
     return str(v) if isinstance(v, int | str) else f"{float(v):g}"
 
 
+def unit_text(unit: str) -> str:
+    """A declared unit as shown: powers as superscripts (``m/s^2`` -> ``m/s²``)."""
+    return unit.replace("^2", "²").replace("^3", "³")
+
+
+def param_label(name: str, decl: facade.ParamDecl) -> str:
+    """``name [unit]`` with the declared unit (``name`` alone for a pure number)."""
+    return f"{name} [{unit_text(decl.unit)}]" if decl.unit else name
+
+
+def bounds_text(decl: facade.ParamDecl) -> str:
+    """The declared bounds as an interval: ``(0, 3]``, ``>= 0``; "" when unbounded."""
+    b = decl.bounds
+    lo = ("[", b["ge"]) if "ge" in b else ("(", b["gt"]) if "gt" in b else None
+    hi = ("]", b["le"]) if "le" in b else (")", b["lt"]) if "lt" in b else None
+    if lo and hi:
+        return f"{lo[0]}{lo[1]:g}, {hi[1]:g}{hi[0]}"
+    if lo:
+        return f"{'>=' if lo[0] == '[' else '>'} {lo[1]:g}"
+    if hi:
+        return f"{'<=' if hi[0] == ']' else '<'} {hi[1]:g}"
+    return ""
+
+
+def param_hint(decl: facade.ParamDecl) -> str:
+    """``key: docstring (bounds, default)`` from the declaration."""
+    d = decl.default
+    shown = "" if d is None else f"default {d:g}" if isinstance(d, int | float) else f"default {d}"
+    extra = [t for t in (bounds_text(decl), shown) if t]
+    tail = f" ({'; '.join(extra)})" if extra else ""
+    return f"{decl.key}: {decl.doc}{tail}"
+
+
+def number_limits(decl: facade.ParamDecl) -> dict[str, float]:
+    """``min``, ``max`` and ``step`` of a number input from the declared closed bounds
+    (step: a 1-2-5 value near a twentieth of the range)."""
+    b = decl.bounds
+    out = {k: float(b[n]) for k, n in (("min", "ge"), ("max", "le")) if n in b}
+    if "min" in out and "max" in out and out["max"] > out["min"]:
+        raw = (out["max"] - out["min"]) / 20
+        e = 10.0 ** math.floor(math.log10(raw))
+        out["step"] = min((m * e for m in (1, 2, 5, 10)), key=lambda x: abs(x - raw))
+    return out
+
+
 def parse_counts(text: str) -> list[int] | None:
     """``"3, 4, 5"`` -> [3, 4, 5]; empty -> None."""
     parts = [p for p in text.replace(";", ",").replace(" ", ",").split(",") if p.strip()]
@@ -239,62 +285,82 @@ class Editor:
         self.redo_btn.on_click(self._redo)
         self.cursor = gui.add_markdown(CURSOR_HINT)
         self.status = gui.add_markdown("")
+        self._vertex_handles: list[Any] = []
+        self._handles_lock = threading.RLock()
         with gui.add_folder("Walls & crowds"):
-            self.thickness = gui.add_number("Thickness [m]", 0.2, min=0.02, step=0.05)
-            self.crowd_p = gui.add_number("New crowd p", 0.5, min=0.0, max=1.0,
-                                          step=0.05)
-            self.crowd_counts = gui.add_text("New counts", "")
-            self.close_btn = gui.add_button("Close polygon")
-            self.close_btn.on_click(self._close_polygon)
-            self.finish_btn = gui.add_button("Finish wall polyline")
-            self.finish_btn.on_click(self._finish_polyline)
-            self.cancel_btn = gui.add_button("Cancel drawing")
-            self.cancel_btn.on_click(lambda _e: self._clear_draft())
-            self.drag_sel = gui.add_dropdown("Drag vertices of", ("-",))
-            guard_choice(self.drag_sel, notify)
-            self.drag_sel.on_update(lambda _e: self._show_vertex_handles())
-            self._vertex_handles: list[Any] = []
-            self._handles_lock = threading.RLock()
-            self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
-            guard_choice(self.crowd_sel, notify)
-            self.crowd_sel.on_update(self._crowd_selected)
-            self.crowd_edit_p = gui.add_number("Crowd probability", 0.5, min=0.0, max=1.0,
-                                               step=0.05)
-            self.crowd_edit_counts = gui.add_text("Crowd counts", "")
-            b = gui.add_button("Apply to crowd")
-            b.on_click(self._apply_crowd)
-            b = gui.add_button("Delete crowd", color="red")
-            b.on_click(self._delete_crowd)
+            self._add_wall_controls()
+            self._add_crowd_controls()
         with gui.add_folder("Pedestrians"):
-            # What a click in "add pedestrian" mode creates ...
-            self.new_vel = gui.add_vector2("New v [m/s]", (0.5, 0.0), step=0.1)
-            self.new_beh = gui.add_dropdown("New: behaviour", BEHAVIOURS)
-            guard_choice(self.new_beh, notify)
-            # ... and the selected pedestrian's own fields (separate).
-            self.ped_sel = gui.add_dropdown("Pedestrian", ("-",))
-            guard_choice(self.ped_sel, notify)
-            self.ped_sel.on_update(self._ped_selected)
-            self.ped_vel = gui.add_vector2("Its velocity [m/s]", (0.0, 0.0), step=0.1)
-            self.ped_beh = gui.add_dropdown("Its behaviour", BEHAVIOURS)
-            guard_choice(self.ped_beh, notify)
-            b = gui.add_button("Apply to pedestrian")
-            b.on_click(self._apply_ped)
-            b = gui.add_button("Delete pedestrian", color="red")
-            b.on_click(self._delete_ped)
+            self._add_pedestrian_controls()
         with gui.add_folder("Goals"):
             b = gui.add_button("Clear goals")
             b.on_click(lambda e: self.commit(e.client, "clear goals",
                                              lambda d: d.__setitem__("goals", [])))
         with gui.add_folder("Parameters", expand_by_default=False):
-            self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
-            guard_choice(self.planner, notify)
-            # Text fields: the browser clamps or blanks nothing; the scenario edge reads
-            # each value as YAML would and the models refuse it with field and limit.
-            self.params = {key: gui.add_text(label, "", hint=hint)
-                           for key, label, hint in PARAMETERS}
-            b = gui.add_button("Apply parameters")
-            b.on_click(self._apply_params)
+            self._add_parameter_controls()
         self.refresh()
+
+    def _add_wall_controls(self) -> None:
+        gui = self.gui
+        self.thickness = gui.add_number("Thickness [m]", 0.2, min=0.02, step=0.05)
+        p_decl = facade.param_decl("crowds.probability")
+        self.crowd_p = gui.add_number(param_label("New crowd p", p_decl), 0.5,
+                                      **number_limits(p_decl))
+        self.crowd_counts = gui.add_text("New counts", "")
+        self.close_btn = gui.add_button("Close polygon")
+        self.close_btn.on_click(self._close_polygon)
+        self.finish_btn = gui.add_button("Finish wall polyline")
+        self.finish_btn.on_click(self._finish_polyline)
+        self.cancel_btn = gui.add_button("Cancel drawing")
+        self.cancel_btn.on_click(lambda _e: self._clear_draft())
+        self.drag_sel = gui.add_dropdown("Drag vertices of", ("-",))
+        guard_choice(self.drag_sel, self.notify)
+        self.drag_sel.on_update(lambda _e: self._show_vertex_handles())
+
+    def _add_crowd_controls(self) -> None:
+        gui = self.gui
+        self.crowd_sel = gui.add_dropdown("Crowd", ("-",))
+        guard_choice(self.crowd_sel, self.notify)
+        self.crowd_sel.on_update(self._crowd_selected)
+        p_decl = facade.param_decl("crowds.probability")
+        self.crowd_edit_p = gui.add_number(param_label("Crowd probability", p_decl), 0.5,
+                                           **number_limits(p_decl))
+        self.crowd_edit_counts = gui.add_text("Crowd counts", "")
+        b = gui.add_button("Apply to crowd")
+        b.on_click(self._apply_crowd)
+        b = gui.add_button("Delete crowd", color="red")
+        b.on_click(self._delete_crowd)
+
+    def _add_pedestrian_controls(self) -> None:
+        gui = self.gui
+        # What a click in "add pedestrian" mode creates ...
+        self.new_vel = gui.add_vector2("New v [m/s]", (0.5, 0.0), step=0.1)
+        self.new_beh = gui.add_dropdown("New: behaviour", BEHAVIOURS)
+        guard_choice(self.new_beh, self.notify)
+        # ... and the selected pedestrian's own fields (separate).
+        self.ped_sel = gui.add_dropdown("Pedestrian", ("-",))
+        guard_choice(self.ped_sel, self.notify)
+        self.ped_sel.on_update(self._ped_selected)
+        self.ped_vel = gui.add_vector2("Its velocity [m/s]", (0.0, 0.0), step=0.1)
+        self.ped_beh = gui.add_dropdown("Its behaviour", BEHAVIOURS)
+        guard_choice(self.ped_beh, self.notify)
+        b = gui.add_button("Apply to pedestrian")
+        b.on_click(self._apply_ped)
+        b = gui.add_button("Delete pedestrian", color="red")
+        b.on_click(self._delete_ped)
+
+    def _add_parameter_controls(self) -> None:
+        gui = self.gui
+        self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
+        guard_choice(self.planner, self.notify)
+        # Text fields: the browser clamps or blanks nothing; the scenario edge reads
+        # each value as YAML would and the models refuse it with field and limit.
+        decls = {key: facade.param_decl(key) for key, _name in PARAMETERS}
+        self.params = {key: gui.add_text(param_label(name, decls[key]), "",
+                                         hint=param_hint(decls[key]))
+                       for key, name in PARAMETERS}
+        b = gui.add_button("Apply parameters")
+        b.on_click(self._apply_params)
 
     # --- plumbing ----------------------------------------------------------------
     def commit(self, client: Any, label: str, change: Callable[[dict], None]) -> bool:

@@ -8,9 +8,12 @@ the GUI can say so instead of crashing.
 
 from __future__ import annotations
 
+import dataclasses
 import importlib
 import inspect
+import typing
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -106,6 +109,44 @@ def parse_value(text: str, field: str) -> Any:
     except YamlSyntaxError as exc:
         raise ScenarioError([_sc.Problem(field, None, f"cannot read {s!r}: {exc}", "<edit>")],
                             "<edit>") from None
+
+
+@dataclass(frozen=True)
+class ParamDecl:
+    """One parameter as declared once (``paramspec.param`` in the core's dataclasses)."""
+
+    key: str
+    """``section.field`` as in the scenario file."""
+    unit: str
+    """SI unit, "" for a count or a pure number."""
+    bounds: dict[str, float]
+    """The declared bounds by pydantic's names (``ge``, ``gt``, ``le``, ``lt``)."""
+    default: Any
+    """The default (None when the field has none)."""
+    doc: str
+    """The field's docstring, one line."""
+
+
+def _section_class(section: str) -> type:
+    """The dataclass of a World section (``mpc`` -> MpcParams, ``crowds`` -> CrowdCluster)."""
+    tp = typing.get_type_hints(World)[section]
+    for arg in (tp, *typing.get_args(tp)):
+        if dataclasses.is_dataclass(arg):
+            return arg
+    raise KeyError(f"no parameter section {section!r}")
+
+
+def param_decl(key: str) -> ParamDecl:
+    """The declaration of parameter ``section.field`` (unit, bounds, default, docstring)."""
+    from hawheel_core.paramspec import spec_of
+    from hawheel_core.scenario.models import field_docs
+
+    section, name = key.split(".")
+    cls = _section_class(section)
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    spec = spec_of(f)
+    default = None if f.default is dataclasses.MISSING else f.default
+    return ParamDecl(key, spec.unit, spec.bounds(), default, field_docs(cls).get(name, ""))
 
 
 def dump(scenario: Scenario, template: str | None = None) -> str:

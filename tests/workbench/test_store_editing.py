@@ -121,3 +121,85 @@ def test_redo_applies_an_undone_edit_again_until_a_new_edit(store: ScenarioStore
     store.edit("goal c", lambda d: ed.add_goal(d, (6.0, 4.0)))  # a new edit ends redo
     assert store.redo_depth == 0 and store.redo() is None
     assert store.snapshot.data["goals"][-1] == [6.0, 4.0]
+
+
+class _Handle:
+    """A GUI handle that records how it was made (label, initial value, keywords)."""
+
+    def __init__(self, kind: str, label: str, args: tuple, kwargs: dict) -> None:
+        self.kind, self.label, self.kwargs = kind, label, kwargs
+        opts = args[0] if kind == "add_dropdown" and args else ()
+        self.options = tuple(opts)
+        self.value = kwargs.get("initial_value", opts[0] if opts else (args or [""])[-1])
+
+    def on_update(self, _f: object) -> None: ...
+    def on_click(self, _f: object) -> None: ...
+    def remove(self) -> None: ...
+    def __enter__(self) -> _Handle: return self
+    def __exit__(self, *_a: object) -> None: ...
+
+
+class _Gui:
+    def __init__(self) -> None:
+        self.handles: list[_Handle] = []
+
+    def __getattr__(self, name: str):
+        if not name.startswith("add_"):
+            raise AttributeError(name)
+
+        def add(label: str, *args: object, **kwargs: object) -> _Handle:
+            self.handles.append(_Handle(name, label, args, kwargs))
+            return self.handles[-1]
+        return add
+
+
+def _declared(key: str):
+    """(unit, bounds, default) straight from the dataclass field's ``param()``."""
+    import dataclasses
+    import typing
+
+    from hawheel_core.paramspec import spec_of
+    from hawheel_core.world import World
+
+    section, name = key.split(".")
+    tp = typing.get_type_hints(World)[section]
+    cls = next(a for a in (tp, *typing.get_args(tp)) if dataclasses.is_dataclass(a))
+    f = next(f for f in dataclasses.fields(cls) if f.name == name)
+    return spec_of(f).unit, spec_of(f).bounds(), f.default
+
+
+def test_parameter_widgets_take_unit_and_bounds_from_the_declaration(
+        store: ScenarioStore) -> None:
+    """Every parameter field's label shows the declared unit and its hint the declared
+    bounds and default; the crowd-probability inputs' min / max are the declared ones."""
+    gui = _Gui()
+    editor = ed.Editor(gui, store, renderer=None, notify=lambda *_a: None)
+    by_label = {h.label: h for h in gui.handles}
+    for key, name in ed.PARAMETERS:
+        unit, bounds, default = _declared(key)
+        h = editor.params[key]
+        assert h.label == (f"{name} [{ed.unit_text(unit)}]" if unit else name)
+        assert by_label[h.label] is h and h.kind == "add_text"
+        assert h.kwargs["hint"].startswith(f"{key}: ")
+        assert f"default {default:g}" in h.kwargs["hint"]
+        for v in bounds.values():
+            assert f"{v:g}" in h.kwargs["hint"], (key, h.kwargs["hint"])
+    assert editor.params["mpc.v_max"].label == "Max speed [m/s]"
+    assert editor.params["mpc.a_max"].label == "Max accel [m/s²]"
+    assert "(0, 3]" in editor.params["mpc.v_max"].kwargs["hint"]
+    unit, bounds, _ = _declared("crowds.probability")
+    for h in (editor.crowd_p, editor.crowd_edit_p):
+        assert h.kind == "add_number" and unit == "" and "[" not in h.label
+        assert (h.kwargs["min"], h.kwargs["max"]) == (bounds["ge"], bounds["le"]) == (0, 1)
+        assert h.kwargs["step"] == 0.05
+
+
+def test_bounds_text_and_number_limits_follow_the_spec() -> None:
+    decl = facade.ParamDecl("x.y", "m", {"gt": 0, "le": 3.0}, 0.7, "doc")
+    assert ed.bounds_text(decl) == "(0, 3]" and ed.param_label("Y", decl) == "Y [m]"
+    assert ed.number_limits(decl) == {"max": 3.0}          # an open bound gives no min
+    decl = facade.ParamDecl("x.y", "", {"ge": 2, "le": 100}, 20, "doc")
+    assert ed.bounds_text(decl) == "[2, 100]" and ed.param_label("Y", decl) == "Y"
+    assert ed.number_limits(decl) == {"min": 2.0, "max": 100.0, "step": 5.0}
+    assert ed.bounds_text(facade.ParamDecl("x.y", "", {"ge": 0}, 1, "")) == ">= 0"
+    assert ed.param_hint(facade.ParamDecl("x.y", "", {}, None, "d")) == "x.y: d"
