@@ -26,6 +26,7 @@ ChairName = Literal["mpc", "orca", "sf", "straight"]
 FootprintMode = Literal["point", "rectangle"]
 PeopleFilter = Literal["reach", "range"]
 EvadeMode = Literal["off", "violation", "always"]
+GuideMode = Literal["off", "near"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -252,6 +253,23 @@ class MpcParams(ParamSet):
     sweep_clearance: float = param(0.03, unit="m", ge=0, le=0.5)
     """Clearance [m] the swept footprint must keep from anything it was not already
     closer to (``mpc.sweep``)."""
+    guide: GuideMode = "off"
+    """``near``: while the previous plan comes near a person's predicted body, a search
+    over the horizon through the people's constant-velocity futures (``mpc.guide``)
+    finds a clear motion; if one is clear over the whole horizon it is P's reference and
+    fixes the passing sides; ``off`` (default: on held-out ETH/UCY seeds ``near`` did not
+    do better, docs/benchmark.md): the controller's own reference and sides (the
+    thesis)."""
+    guide_growth: float = param(0.1, unit="m/s", ge=0, le=2)
+    """Growth [m/s] of a predicted body's radius over the guide's horizon (uncertainty)."""
+    guide_margin: float = param(0.05, unit="m", ge=0, le=1)
+    """Clearance [m] the guide keeps from a predicted body at t = 0 (beyond its
+    ``BODY_RADIUS_M`` disc)."""
+    guide_gap: float = param(0.3, unit="m", ge=0, le=2)
+    """Clearance [m] beyond the grown body below which a guide step pays the
+    personal-space cost, and the plan counts as threatened (``mpc.guide``)."""
+    guide_nodes: int = param(1000, ge=10, le=1_000_000)
+    """State budget of the guide's search per step [-] (bounds its time)."""
 
     @property
     def k_aux(self) -> float:

@@ -8,11 +8,11 @@ QP (4.5, ``mpc.problem``), a warm solve (``mpc.qpsolve``), then
 ``(v, w) = T(theta, eps)^-1 u(0)`` (3.1.2). Always a command: every obstacle's rows
 carry an exact penalty slack (positive = status ``violation``); a failed solve brakes
 within ``a_max`` (status ``failed``). Beyond the thesis: footprint rows, the reach
-filter, passing sides (``mpc.decide``), evasion and guard (``mpc.evade``), density
-speed limits; ``passing_people: 0``, ``people_filter: range``, ``density_speed: 0``,
-``evade: off``, ``guard_decel: 0``, ``jerk_weight: 0``, ``sweep_guard: false`` (the
-footprint-sweep guard, ``mpc.sweep``) give the thesis's formulation. The workspace
-(``mpc.workspace``) is the only state. Exactness, modes: docs/internals.md.
+filter, the guide (``mpc.guide``), passing sides (``mpc.decide``), evasion and guard
+(``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
+``density_speed: 0``, ``guide: off``, ``evade: off``, ``guard_decel: 0``, ``jerk_weight:
+0``, ``sweep_guard: false`` (the footprint-sweep guard, ``mpc.sweep``) give the thesis's
+formulation. The workspace is the only state. Exactness, modes: docs/internals.md.
 """
 
 from __future__ import annotations
@@ -27,6 +27,7 @@ from hawheel_core import wall_select
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import decide as mdecide
 from hawheel_core.mpc import evade as mevade
+from hawheel_core.mpc import guide as mguide
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import qpsolve as mqp
 from hawheel_core.mpc import reference as mref
@@ -432,6 +433,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     xi0 = point_p(pose, p.eps)
     ws.heading = float(pose[2])
     ref, u_ref = _reference(ws, pose, xi0, idx)
+    ref, u_ref = mguide.steer(ws, pose, obstacles, ref, u_ref)
     terminal = idx == len(ws.waypoints) - 1
     fast = p.footprint == "rectangle" and ws.compiled_rows
     robot, rvel, u_sh = _robot_prediction(ws, xi0, fast)

@@ -17,6 +17,7 @@ import numpy as np
 from hawheel_core import geometry
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
+from hawheel_core.mpc import guide as mguide
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
@@ -200,22 +201,27 @@ class _Candidates:
 
 def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: np.ndarray,
                           top: np.ndarray, frames: dict, sides_ok: dict, robot: np.ndarray
-                          ) -> tuple[tuple[int, ...], list[tuple[int, ...]]]:
-    """The committed sides (the natural side for a new threat) and all open combinations."""
+                          ) -> tuple[tuple[int, ...], list[tuple[int, ...]], bool]:
+    """The committed sides (the guide's, ``mpc.guide``; else the last ones, the natural
+    side for a new threat), all open combinations, and whether the guide gave a side."""
     state = ws.passing
-    committed = tuple(state.side.get(int(sindex[s])) or
-                      mpass.natural_side(geom.centre[s], robot, frames[s]) for s in top)
+    guided = [0] * len(top) if state.guide is None else [  # the guide's homotopy
+        mguide.side(state.guide, geom.centre[s], frames[s]) for s in top]
+    committed = tuple(g or state.side.get(int(sindex[s])) or
+                      mpass.natural_side(geom.centre[s], robot, frames[s])
+                      for g, s in zip(guided, top.tolist(), strict=True))
     committed = tuple(c if c in sides_ok[s] else sides_ok[s][0]
                       for s, c in zip(top.tolist(), committed, strict=True))
     combos = [c for c in mpass.combinations(len(top))
               if all(x in sides_ok[s] for s, x in zip(top.tolist(), c, strict=True))]
-    return committed, combos
+    return committed, combos, any(guided)
 
 
 def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...],
-          combos: list[tuple[int, ...]]) -> tuple[int, int]:
+          combos: list[tuple[int, ...]], guided: bool = False) -> tuple[int, int]:
     """Solve the committed sides and one alternative (round robin: with K people each
-    alternative is visited every 2^K - 1 steps), then the fallbacks; (pick, n_side)."""
+    alternative is visited every 2^K - 1 steps), then the fallbacks; (pick, n_side).
+    ``guided``: the guide's sides are left only when infeasible."""
     p = ws.params
     ci = combos.index(committed)
     alts = [i for i in range(len(combos)) if i != ci]
@@ -223,7 +229,7 @@ def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...]
     for i in order:
         cand.solve(combos[i])
     pick = mpass.choose(cand.scores, cand.feas, 0, p.passing_hysteresis,
-                        p.passing_hysteresis_abs)
+                        math.inf if guided else p.passing_hysteresis_abs)
     n_side = len(cand.cands)
     if not cand.feas[pick]:
         if cand.solve_own():
@@ -250,8 +256,9 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
         return None
     cand = _Candidates(ws, speed, geom, sindex, top, frames, robot, xi0, theta0, u_sh,
                        geom.centre[ped])
-    committed, combos = _committed_and_combos(ws, geom, sindex, top, frames, sides_ok, robot)
-    pick, n_side = _pick(ws, cand, committed, combos)
+    committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
+                                                      sides_ok, robot)
+    pick, n_side = _pick(ws, cand, committed, combos, guided)
     cand.keep_warm_starts()
     chosen = cand.cands[pick]
     cand.apply(chosen)

@@ -41,8 +41,6 @@ WAIT = 0
 FRAME_BLEND = 0.3
 #: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.5.
 OPEN_HYSTERESIS_M = 0.3
-#: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.3.
-OPEN_HYSTERESIS_M = 0.3
 
 
 @dataclass
@@ -63,6 +61,10 @@ class PassingState:
     """The last step's ``mpc.evade.Evasion`` (None: the QP's plan was executed)."""
     evade_hold: int | None = None
     """The evasion sample chosen at the last evasion (kept within ``evade.HOLD``)."""
+    guide: object = None
+    """The last step's ``mpc.guide.Guide`` (None: not consulted)."""
+    guide_until: int = -1
+    """Controller step up to which the guide stays on after the last threat."""
 
 
 @dataclass(frozen=True)

@@ -130,7 +130,10 @@ def _two_peds(k: int) -> Obstacles:
 
 @pytest.mark.parametrize("backend", ["activeset", "osqp"])
 def test_exact_penalty_zero_when_thesis_problem_feasible(backend: str) -> None:
-    ws = make_controller(replace(P, backend=backend), VP, np.array([[6.0, 2.0, np.nan]]))
+    # the goal regulation's QPs (the guide's reference, ``mpc.guide``, is not what is
+    # checked here, and OSQP stalls at 1e-7 on some of its QPs)
+    ws = make_controller(replace(P, backend=backend, guide="off"), VP,
+                         np.array([[6.0, 2.0, np.nan]]))
     pose = np.array([0.0, 1.0, 0.0])
     checked = 0
     for k in range(40):

@@ -113,10 +113,11 @@ def test_controller_rows_move_in_by_the_support():
 
 def _pass_run(footprint: str, steps: int = 80) -> float:
     """A still box on the path with P aimed 0.5 m beside it (hard rows only): the
-    smallest footprint clearance to the body disc (the QP's rows alone: no evasion, no
-    guard, which would brake the point formulation before its side touches)."""
+    smallest footprint clearance to the body disc (the QP's rows alone: no guide, no
+    evasion, no guard, which would steer or brake the point formulation before its side
+    touches)."""
     p = replace(MpcParams(), footprint=footprint, soft_position=False, time_limit=1e3,
-                evade="off", guard_decel=0.0)
+                evade="off", guard_decel=0.0, guide="off")
     ped = np.array([3.0, 0.5])
     ws = make_controller(p, VP, np.array([[6.0, 0.0, np.nan]]))
     pose = np.array([0.0, 0.0, 0.0])

@@ -1,0 +1,142 @@
+"""``mpc.guide``: the compiled search equals its pure-Python reference, its motion keeps
+the footprint clear of every grown predicted body (checked independently with the
+collision module), it steps aside for a fast walker where the straight line would be
+run over, its homotopy holds while the scene does not change, and in a replayed ETH/UCY
+scene it turns a contact into an arrival (issue 15)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from hawheel_core import collision
+from hawheel_core.mpc import guide as mg
+from hawheel_core.mpc import passing as mpass
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
+
+P, VP = MpcParams(guide_nodes=600), VehicleParams()
+NO_WALLS = np.zeros((0, 2, 2))
+
+
+def _clearances(g: mg.Guide, pp: np.ndarray, pv: np.ndarray, p: MpcParams) -> np.ndarray:
+    """Footprint gap (n,) [m] at each guide step k >= 1 to the nearest body grown to its
+    radius at t_k (``collision.disc_clearance``, not the kernel's own test)."""
+    out = []
+    for k in range(1, len(g.poses)):
+        t = k * p.tau
+        r = BODY_RADIUS_M + p.guide_margin + p.guide_growth * t
+        out.append(float(collision.disc_clearance(g.poses[k], VP, pp + t * pv, r).min()))
+    return np.array(out)
+
+
+def _scene(rng: np.random.Generator, n: int) -> tuple[np.ndarray, np.ndarray]:
+    pp = rng.uniform(-4.0, 4.0, (n, 2))
+    pp = pp[np.hypot(*pp.T) > 1.2]
+    ang = rng.uniform(-math.pi, math.pi, len(pp))
+    sp = rng.uniform(0.0, 1.5, len(pp))
+    return pp, sp[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+
+
+def test_compiled_search_equals_its_python_reference():
+    rng = np.random.default_rng(5)
+    chair, lat = mg.lattice(P, VP)
+    walls = np.array([[[-3.0, 1.6], [3.0, 1.6]], [[-3.0, -1.8], [3.0, -1.8]]])
+    for trial in range(4):
+        pp, pv = _scene(rng, 8)
+        prev = None
+        if trial % 2:
+            prev = mg.plan(P, VP, np.zeros(3), np.array([0.3, 0.0]), pp, pv, NO_WALLS,
+                           np.array([5.0, 0.5]), 0.3, None)
+        cr = mg.crowd(P, VP, np.zeros(3), pp, pv, walls if trial >= 2 else NO_WALLS,
+                      np.array([5.0, 0.5]), 0.3, prev)
+        a = mg.run_search(0.0, 0.0, 0.0, 4, 4, chair, lat, cr)
+        b = mg.run_search(0.0, 0.0, 0.0, 4, 4, chair, lat, cr, python=True)
+        assert a[0] == b[0] and a[1] == b[1] and a[2] == b[2]
+        for x, y in zip(a[3:], b[3:], strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-9)
+
+
+def test_guide_keeps_clear_of_every_grown_body():
+    rng = np.random.default_rng(11)
+    reached = 0
+    for _ in range(6):
+        pp, pv = _scene(rng, 10)
+        g = mg.plan(P, VP, np.array([0.0, 0.0, 0.3]), np.array([0.4, 0.1]), pp, pv,
+                    NO_WALLS, np.array([6.0, 1.0]), 0.3, None)
+        assert g is not None
+        assert (_clearances(g, pp, pv, P) > -1e-6).all()
+        # within the chair's limits: speed, acceleration, P's speed
+        d = np.diff(g.poses[:, :2], axis=0)
+        assert (np.hypot(*d.T) <= P.v_max * P.tau + 1e-9).all()
+        assert (np.hypot(*g.u_ref.T) <= P.v_max + 1e-6).all()
+        reached += g.reached
+    assert reached >= 1  # the check above is not vacuous: some guides span the horizon
+
+
+def test_fast_walker_head_on_is_met_by_stepping_aside():
+    """A walker at 1.5 m/s straight at the chair driving at 0.6 m/s: the straight line
+    meets them within 3 s; the guide steps aside and stays clear over the horizon."""
+    p = replace(P, guide_nodes=4000)
+    pp, pv = np.array([[6.0, 0.05]]), np.array([[-1.5, 0.0]])
+    pose, u = np.array([0.0, 0.0, 0.0]), np.array([0.6, 0.0])
+    straight = mg.Guide(np.array([[0.6 * k * p.tau, 0.0, 0.0] for k in range(p.horizon + 1)]),
+                        np.zeros((p.horizon + 1, 2)), np.zeros((p.horizon, 2)), True, 0)
+    assert (_clearances(straight, pp, pv, replace(p, guide_growth=0.0,
+                                                  guide_margin=0.0)) < 0).any()
+    g = mg.plan(p, VP, pose, u, pp, pv, NO_WALLS, np.array([8.0, 0.0]), 0.3, None)
+    assert g is not None and g.reached
+    assert (_clearances(g, pp, pv, p) > -1e-6).all()
+    assert abs(g.poses[:, 1]).max() > 0.5  # it moved out of the walker's line
+
+
+def test_walls_are_respected():
+    """A wall across the straight way: the guide goes round its end, never through."""
+    walls = np.array([[[2.0, -3.0], [2.0, 0.8]]])
+    pp, pv = np.array([[-3.0, 3.0]]), np.array([[0.3, 0.0]])
+    g = mg.plan(replace(P, guide_nodes=3000), VP, np.array([0.0, 0.0, 0.0]),
+                np.array([0.5, 0.0]), pp, pv, walls, np.array([4.0, 0.0]), 0.3, None)
+    assert g is not None
+    gap = [float(collision.wall_clearance(q, VP, walls)) for q in g.poses]
+    assert min(gap) > 0.0
+
+
+def test_passing_side_holds_with_a_person_straight_ahead():
+    """A standing person straight ahead (both sides equally good): the guide's side holds
+    for 10 steps as the chair drives the guide (hysteresis)."""
+    p = replace(P, guide_nodes=4000)
+    pp, pv = np.array([[3.0, 0.0]]), np.zeros((1, 2))
+    pose, u = np.array([0.0, 0.0, 0.0]), np.array([0.5, 0.0])
+    prev, sides = None, []
+    e_l = np.array([1.0, 0.0])
+    for _ in range(12):
+        g = mg.plan(p, VP, pose, u, pp, pv, NO_WALLS, np.array([7.0, 0.0]), 0.3, prev)
+        assert g is not None
+        centre = np.repeat(pp, p.horizon + 1, axis=0)
+        sides.append(mg.side(g, centre, e_l))
+        pose = g.poses[1].copy()
+        u = g.u_ref[0]
+        prev = g
+    assert sides[0] in (mpass.LEFT, mpass.RIGHT)
+    assert len(set(sides[:10])) == 1
+
+
+def test_replayed_walkers_are_met_with_the_guide_and_not_without():
+    """ethucy seed 37 (univ_students001, crossing the flow): the controller alone drives
+    into a walker (at fault); with the guide it reaches the goal without any contact."""
+    from hawheel_core.bench.episode import Outcome, run_episode
+    from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
+    from hawheel_core.bench.scenes import make_scene
+
+    scene = make_scene("ethucy", 37)
+
+    def run(guide: str):
+        mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, guide=guide)
+        return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
+
+    off = run("off")
+    assert off.outcome == Outcome.COLLISION
+    assert any(str(c.fault) == "at_fault" for c in off.trace.contacts)
+    on = run("near")
+    assert on.outcome == Outcome.SUCCESS and not on.trace.contacts
