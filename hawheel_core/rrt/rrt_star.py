@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
 
@@ -213,6 +213,29 @@ def state_bounds(pb: Problem, beat: Callable[[], None] | None = None,
             np.ascontiguousarray(np.broadcast_to(gs, shape)).ravel())
 
 
+class RunOptions(NamedTuple):
+    """How one search runs (``rrt_star``'s keywords; lifetime: one search)."""
+
+    goal_bias: float
+    time_limit: float | None
+    """Wall-clock cap [s] (None: none)."""
+    progress: Callable[[float], None] | None
+    prune: bool
+
+
+class Informed(NamedTuple):
+    """The sample pool of one search and the clock it started on."""
+
+    pool: np.ndarray | None
+    """Free states in informed order (None: not pruning, the free states)."""
+    keys: np.ndarray | None
+    """Their bounds g_lb + h, ascending (None: not pruning)."""
+    t_start: float
+    """``time.perf_counter()`` when the search began [s]."""
+    ev0: int
+    """Edges the model had evaluated before the search."""
+
+
 def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: float = 0.0,
              gamma: float | None = None, time_limit: float | None = None,
              progress: Callable[[float], None] | None = None,
@@ -236,14 +259,12 @@ def rrt_star(pb: Problem, n_iter: int, rng: np.random.Generator, *, goal_bias: f
     gnear, hnear = (near_floor(lat, pb.table, hcome), near_floor(lat, pb.table, hgo)) \
         if prune else (np.zeros(lat.n_pos), np.zeros(lat.n_pos))
     t = _PyTree(pb, nodes_max, gam, hgo, hcome, gnear, hnear)
+    opts = RunOptions(goal_bias, time_limit, progress, prune)
+    informed = Informed(pool, keys, t_start, ev0)
     if compiled and on_iteration is None and pb.edges.kern is not None \
             and pb.edges.compiled:
-        return _rrt_compiled(pb, n_iter, rng, goal_bias, time_limit, progress, prune,
-                             t_start, ev0, gam, nodes_max, hgo, t.node_of, t.state, t.cost,
-                             t.hnode, t.stamp, t.seen, t.goal_nodes, t.n_goal, t.best,
-                             t.anytime, pool, keys, gnear, hnear)
-    return t.run(n_iter, rng, goal_bias, time_limit, progress, on_iteration, prune, pool,
-                 keys, t_start, ev0)
+        return _rrt_compiled(pb, t, n_iter, rng, opts, informed)
+    return t.run(n_iter, rng, opts, informed, on_iteration)
 
 
 class _PyTree:
@@ -471,13 +492,13 @@ class _PyTree:
         return {"cost": self.cost[:n], "parent": np.array(self.parent[:n]),
                 "eprim": np.array(self.eprim[:n]), "state": self.state[:n], "best": self.best}
 
-    def run(self, n_iter: int, rng: np.random.Generator, goal_bias: float,
-            time_limit: float | None, progress, on_iteration, prune: bool,
-            pool: np.ndarray | None, keys: np.ndarray | None, t_start: float,
-            ev0: int) -> SearchResult:
+    def run(self, n_iter: int, rng: np.random.Generator, opts: RunOptions, informed: Informed,
+            on_iteration: Callable[[dict], None] | None) -> SearchResult:
         """The iterations: Sample per block of 1024 (informed pool, see the module
         docstring), the informed-set test, ``extend``, BestTraj."""
         pb, hgo, hcome = self.pb, self.hgo, self.hcome
+        goal_bias, time_limit, progress, prune = opts
+        pool, keys, t_start, ev0 = informed
         self.sseen = np.full(pb.lat.n_states, -1, dtype=np.int64)  # a state's last failed look
         block = 1024
         samples = np.zeros(0, dtype=np.int64)
@@ -660,56 +681,52 @@ def _compiled_scratch(gmax: int, nodes_max: int) -> tkt.Scratch:
                       np.zeros(CHUNK, dtype=np.int64), np.zeros(CHUNK))
 
 
-def _rrt_compiled(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
-                  time_limit: float | None, progress, prune: bool, t_start: float, ev0: int,
-                  gam: float, nodes_max: int, hgo, node_of, state, cost, hnode, stamp,
-                  seen, goal_nodes, n_goal: int, best: float, anytime: list,
-                  pool: np.ndarray | None, keys: np.ndarray | None, gnear: np.ndarray,
-                  hnear: np.ndarray) -> SearchResult:
+def _rrt_compiled(pb: Problem, t: _PyTree, n_iter: int, rng: np.random.Generator,
+                  opts: RunOptions, informed: Informed) -> SearchResult:
     """``rrt_star``'s loop in ``treekernel.run_chunk`` (block sampling and the clock in
     Python, exactly as the Python loop draws them)."""
     from hawheel_core.rrt import treekernel as tk
 
-    em = pb.edges
+    em, nodes_max, anytime = pb.edges, t.nodes_max, t.anytime
     flat = flat_index(pb)
     gmax = int(max(np.diff(flat[0]).max(initial=0), np.diff(flat[5]).max(initial=0), 1))
-    tree = _compiled_tree(pb, nodes_max, n_goal, best,
-                          (node_of, state, cost, hnode, stamp, seen, goal_nodes))
-    pool_t = _compiled_pool(pb, prune, pool, keys, hgo)
-    t = pb.table
-    reach = int(max(np.abs(t.dx).max(initial=0), np.abs(t.dy).max(initial=0)))
-    in_dpos = (t.dy.astype(np.int64) * pb.lat.px + t.dx.astype(np.int64)).astype(np.int32)[
+    tree = _compiled_tree(pb, nodes_max, t.n_goal, t.best,
+                          (t.node_of, t.state, t.cost, t.hnode, t.stamp, t.seen, t.goal_nodes))
+    pool_t = _compiled_pool(pb, opts.prune, informed.pool, informed.keys, t.hgo)
+    tb = pb.table
+    reach = int(max(np.abs(tb.dx).max(initial=0), np.abs(tb.dy).max(initial=0)))
+    in_dpos = (tb.dy.astype(np.int64) * pb.lat.px + tb.dx.astype(np.int64)).astype(np.int32)[
         flat[4]]
     lists = tk.Lists(*flat, in_dpos, em.prim_cost)
-    dtab = np.array([cost_radius(k, gam) for k in range(nodes_max + 1)])
-    space = tk.Space(pb.lat.hs, pb.lat.px, reach, prune, nodes_max, gnear, hnear,
+    dtab = np.array([cost_radius(k, t.gam) for k in range(nodes_max + 1)])
+    space = tk.Space(pb.lat.hs, pb.lat.px, reach, opts.prune, nodes_max, t.gnear, t.hnear,
                      np.ascontiguousarray(pb.goal, dtype=np.bool_), dtab)
     kernel = (tree, pool_t, lists, space, _compiled_edge_cache(em),
               _compiled_scratch(gmax, nodes_max), em.kern)
-    goal_at = pool_index(pool_t.state, pb.goal_states) if goal_bias > 0.0 else None
-    it = _run_blocks(pb, n_iter, rng, goal_bias, time_limit, progress, t_start, keys,
-                     goal_at, kernel, anytime)
+    goal_at = pool_index(pool_t.state, pb.goal_states) if opts.goal_bias > 0.0 else None
+    it = _run_blocks(pb, n_iter, rng, opts, informed, goal_at, kernel, anytime)
     ist, fst = tree.ist, tree.fst
     em.n_evaluated += int(ist[tk.EVALS])
     iterations = min(it, n_iter)
-    if progress is not None:
-        progress(1.0)
-    seconds = time.perf_counter() - t_start
+    if opts.progress is not None:
+        opts.progress(1.0)
+    seconds = time.perf_counter() - informed.t_start
     n_nodes, n_goal, n_pruned = int(ist[tk.N_NODES]), int(ist[tk.N_GOAL]), int(ist[tk.N_PRUNED])
-    return _result(state, tree.parent, tree.eprim, cost, goal_nodes, n_nodes, n_goal,
+    return _result(t.state, tree.parent, tree.eprim, t.cost, t.goal_nodes, n_nodes, n_goal,
                    float(fst[tk.BEST]), anytime, iterations, seconds, n_pruned,
-                   em.n_evaluated - ev0)
+                   em.n_evaluated - informed.ev0)
 
 
-def _run_blocks(pb: Problem, n_iter: int, rng: np.random.Generator, goal_bias: float,
-                time_limit: float | None, progress, t_start: float,
-                keys: np.ndarray | None, goal_at: np.ndarray | None, kernel: tuple,
+def _run_blocks(pb: Problem, n_iter: int, rng: np.random.Generator, opts: RunOptions,
+                informed: Informed, goal_at: np.ndarray | None, kernel: tuple,
                 anytime: list) -> int:
     """Sample blocks of 1024 from the informed prefix (as the Python loop draws them),
     run them through ``treekernel.run_chunk`` per ``CHUNK`` and date the improvements
     by the clock around each chunk; the iterations done."""
     from hawheel_core.rrt import treekernel as tk
 
+    goal_bias, time_limit, progress, _ = opts
+    keys, t_start = informed.keys, informed.t_start
     tree, pool_t, _, _, _, scratch, _ = kernel
     ist, fst, pstate = tree.ist, tree.fst, pool_t.state
     block = 1024
