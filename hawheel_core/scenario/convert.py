@@ -29,7 +29,7 @@ from hawheel_core.params import (
     VehicleParams,
 )
 from hawheel_core.scenario.checks import Finding
-from hawheel_core.scenario.models import ReplayModel, Scenario
+from hawheel_core.scenario.models import CrowdModel, ReplayModel, Scenario
 from hawheel_core.world import (
     CrowdCluster,
     FixedObstacle,
@@ -147,26 +147,53 @@ def _crowd_probability(polygon: np.ndarray, counts: list[int]) -> float:
 def convert(s: Scenario, base_dir: Path) -> World:
     """World of a validated scenario; raises ConversionError with every finding."""
     findings: list[Finding] = []
+    mapspec = _map_spec(s, base_dir, findings)
+    crowds = tuple(_crowd(c) for c in s.crowds)
+    peds = _pedestrians(s, base_dir, findings)
+    if findings:
+        raise ConversionError(findings)
+    vehicle = _params(("robot", "vehicle"), VehicleParams, s.robot.vehicle.model_dump())
+    return World(
+        name=s.name,
+        seed=s.seed,
+        map=mapspec,
+        robot=RobotSpec(pose=np.asarray(s.robot.pose, float), speed=s.robot.speed,
+                        vehicle=vehicle),
+        crowds=crowds,
+        pedestrians=peds,
+        goals=tuple(np.asarray(g, float) for g in s.goals),
+        mpc=_params(("mpc",), MpcParams, s.mpc.model_dump()),
+        global_planner=_global_planner(s),
+        sim=_params(("sim",), SimParams, s.sim.model_dump()),
+        lidar=_params(("lidar",), LidarParams, s.lidar.model_dump()),
+    )
 
-    ros = (None, None, None)
-    if s.map.ros_map is not None:
-        p = Path(s.map.ros_map.yaml).expanduser()
-        p = p if p.is_absolute() else base_dir / p
-        try:
-            read_regular_file(p, MAX_ROS_YAML_BYTES)  # no FIFO, device or huge file
-            ros = _ros_layer(p)
-            _check_ros_extent(*ros, np.asarray(s.map.bounds, float), p)
-        except FileError as exc:
-            ros = (None, None, None)
-            findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
-        except (OSError, ValueError, KeyError, TypeError) as exc:
-            ros = (None, None, None)
-            findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
+
+def _ros_map(s: Scenario, base_dir: Path, findings: list[Finding]) -> tuple:
+    """(occupancy, origin, resolution) of the scenario's ROS map (all None without one
+    or when it cannot be read: a finding then)."""
+    if s.map.ros_map is None:
+        return (None, None, None)
+    p = Path(s.map.ros_map.yaml).expanduser()
+    p = p if p.is_absolute() else base_dir / p
+    try:
+        read_regular_file(p, MAX_ROS_YAML_BYTES)  # no FIFO, device or huge file
+        ros = _ros_layer(p)
+        _check_ros_extent(*ros, np.asarray(s.map.bounds, float), p)
+    except (FileError, OSError, ValueError, KeyError, TypeError) as exc:
+        findings.append((("map", "ros_map", "yaml"), f"cannot import the ROS map: {exc}"))
+        return (None, None, None)
+    return ros
+
+
+def _map_spec(s: Scenario, base_dir: Path, findings: list[Finding]) -> MapSpec:
+    """The map: drawn walls, then the ROS map's traced wall pieces, and the obstacles."""
+    ros = _ros_map(s, base_dir, findings)
     walls = tuple(np.asarray(w, float) for w in s.map.walls)
     traced: tuple[np.ndarray, ...] = ()
     if ros[0] is not None:
         traced = wall_trace.traced_walls(ros[0], ros[1], ros[2]).pieces
-    mapspec = MapSpec(
+    return MapSpec(
         bounds=np.asarray(s.map.bounds, float),
         resolution=s.map.resolution,
         walls=walls + traced, traced_walls=len(traced),
@@ -178,15 +205,19 @@ def convert(s: Scenario, base_dir: Path) -> World:
         ros_occupancy=ros[0], ros_origin=ros[1], ros_resolution=ros[2],
     )
 
-    crowds = []
-    for c in s.crowds:
-        poly = np.asarray(c.polygon, float)
-        if c.counts is not None:
-            prob = _crowd_probability(poly, c.counts)
-            crowds.append(CrowdCluster(poly, prob, tuple(c.counts)))
-        else:
-            crowds.append(CrowdCluster(poly, float(c.probability)))
 
+def _crowd(c: CrowdModel) -> CrowdCluster:
+    """A crowd cluster, its probability from the count series when given so (thesis 3.4)."""
+    poly = np.asarray(c.polygon, float)
+    if c.counts is not None:
+        return CrowdCluster(poly, _crowd_probability(poly, c.counts), tuple(c.counts))
+    return CrowdCluster(poly, float(c.probability))
+
+
+def _pedestrians(s: Scenario, base_dir: Path,
+                 findings: list[Finding]) -> tuple[PedestrianSpec, ...]:
+    """The pedestrians; a replayed one without a start or velocity takes its track's
+    first position and first velocity. A track that cannot be read is a finding."""
     peds = []
     for i, ped in enumerate(s.pedestrians):
         track = None
@@ -212,32 +243,18 @@ def convert(s: Scenario, base_dir: Path) -> World:
             v_pref=None if ped.v_pref is None else float(ped.v_pref),
             track=track,
         ))
-    if findings:
-        raise ConversionError(findings)
+    return tuple(peds)
 
-    gp = None
-    if s.global_planner is not None:
-        d = s.global_planner.model_dump()
-        gr = d.pop("goal_region")
-        gr["center"] = tuple(gr["center"])
-        gr["size"] = tuple(gr["size"])
-        goal = _params(("global_planner", "goal_region"), GoalRegion, gr)
-        gp = _params(("global_planner",), GlobalPlannerParams, d | {"goal_region": goal})
-    vehicle = _params(("robot", "vehicle"), VehicleParams, s.robot.vehicle.model_dump())
-    return World(
-        name=s.name,
-        seed=s.seed,
-        map=mapspec,
-        robot=RobotSpec(pose=np.asarray(s.robot.pose, float), speed=s.robot.speed,
-                        vehicle=vehicle),
-        crowds=tuple(crowds),
-        pedestrians=tuple(peds),
-        goals=tuple(np.asarray(g, float) for g in s.goals),
-        mpc=_params(("mpc",), MpcParams, s.mpc.model_dump()),
-        global_planner=gp,
-        sim=_params(("sim",), SimParams, s.sim.model_dump()),
-        lidar=_params(("lidar",), LidarParams, s.lidar.model_dump()),
-    )
+
+def _global_planner(s: Scenario) -> GlobalPlannerParams | None:
+    if s.global_planner is None:
+        return None
+    d = s.global_planner.model_dump()
+    gr = d.pop("goal_region")
+    gr["center"] = tuple(gr["center"])
+    gr["size"] = tuple(gr["size"])
+    goal = _params(("global_planner", "goal_region"), GoalRegion, gr)
+    return _params(("global_planner",), GlobalPlannerParams, d | {"goal_region": goal})
 
 
 def _params(loc: tuple[str, ...], cls: type, values: dict):
