@@ -9,12 +9,13 @@ reached, contacts, speed dips while cruising (a fall of >= 0.15 m/s below the la
 3 s's maximum that recovers, ``metrics.speed_dips``), speed std while cruising, RMS
 and peak jerk of C (planar), peak planar acceleration of C, time to goal.
 
-Then ``hawheel bench circle`` (``--bench-seeds`` episodes from ``--first-seed``) for the
-MPC and the ORCA chair: their mean RMS jerk of C (``bench.metrics`` ``jerk_rms``); the
-benchmark's MPC has no plan (``bench.episode.BENCH_REFERENCE``; ``--bench-reference``).
+Then ``hawheel bench SUITE`` for each of ``--suites`` (default circle; ``--bench-seeds``
+episodes from ``--first-seed``) for the MPC and the ORCA chair: their mean RMS jerk of
+C (``bench.metrics`` ``jerk_rms``) and the MPC's success; the benchmark's MPC has no
+plan (``bench.episode.BENCH_REFERENCE``, the line reference; ``--bench-reference``).
 
 Targets: every run reaches its goal without contact, <= 1 speed dip while cruising,
-RMS jerk of C <= 0.6 m/s^3; in the circle suite the MPC's RMS jerk <= 1.5 x the ORCA
+RMS jerk of C <= 0.6 m/s^3; in every suite run the MPC's RMS jerk <= 1.5 x the ORCA
 chair's on the same seeds. Prints a table, then one JSON object (last line).
 """
 
@@ -70,17 +71,18 @@ def _ride(world, plan, reference: str) -> dict:
             "time_s": m["time_to_goal_s"], "infeasible": m["infeasible_steps"]}
 
 
-def _bench(seeds: list[int], reference: str | None = None) -> dict:
+def _bench(suite: str, seeds: list[int], reference: str | None = None) -> dict:
     from hawheel_core.bench import episode
     from hawheel_core.bench.runner import run_suite
 
     if reference:
         episode.BENCH_REFERENCE = reference
 
-    res = run_suite("circle", seeds, ("mpc", "orca"), progress=True, plots=False)
+    res = run_suite(suite, seeds, ("mpc", "orca"), progress=True, plots=False)
     s = res["summary"]
     return {"seeds": [seeds[0], seeds[-1]], "mpc_jerk_rms": s["mpc"]["jerk_rms"],
             "orca_jerk_rms": s["orca"]["jerk_rms"], "mpc_success": s["mpc"]["success"],
+            "mpc_collision": s["mpc"]["collision"],
             "ratio": s["mpc"]["jerk_rms"] / s["orca"]["jerk_rms"]}
 
 
@@ -91,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--bench-seeds", type=int, default=10)
     ap.add_argument("--first-seed", type=int, default=100)
     ap.add_argument("--routes", default="", help="comma-separated subset of the routes")
+    ap.add_argument("--suites", default="circle",
+                    help="comma-separated benchmark suites for the jerk ratio")
     ap.add_argument("--bench-reference", choices=("waypoints", "line"), default=None,
                     help="the benchmark MPC's mpc.reference (default: bench.episode's)")
     args = ap.parse_args(argv)
@@ -115,19 +119,22 @@ def main(argv: list[str] | None = None) -> int:
                   f"{r['jerk_peak']:.2f} accel peak {r['accel_peak']:.2f} time {r['time_s']}",
                   flush=True)
     seeds = list(range(args.first_seed, args.first_seed + args.bench_seeds))
-    bench = _bench(seeds, args.bench_reference) if args.bench_seeds > 0 else {}
-    if bench:
-        print(f"circle seeds {seeds[0]}-{seeds[-1]}: MPC jerk rms {bench['mpc_jerk_rms']:.2f}, "
-              f"ORCA {bench['orca_jerk_rms']:.2f}, ratio {bench['ratio']:.2f}", flush=True)
+    bench = {}
+    for suite in (args.suites.split(",") if args.bench_seeds > 0 else []):
+        b = bench[suite] = _bench(suite, seeds, args.bench_reference)
+        print(f"{suite} seeds {seeds[0]}-{seeds[-1]}: MPC success {b['mpc_success']:.2f}, "
+              f"jerk rms {b['mpc_jerk_rms']:.2f}, ORCA {b['orca_jerk_rms']:.2f}, "
+              f"ratio {b['ratio']:.2f}", flush=True)
     tr = [r["trajectory"] for r in rows.values()]
     ok = {
         "all_reached_without_contact": all(r["reached"] and r.get("contacts", 1) == 0
                                            for r in tr),
         "dips_ok": all(r.get("dips", 99) <= DIP_TARGET for r in tr),
         "jerk_ok": all((r.get("jerk_rms") or 99) <= JERK_TARGET for r in tr),
-        "bench_ratio_ok": bool(bench) and bench["ratio"] <= RATIO_TARGET,
+        "bench_ratio_ok": bool(bench) and all(b["ratio"] <= RATIO_TARGET
+                                              for b in bench.values()),
     }
-    print(json.dumps({"routes": rows, "circle": bench, "targets": ok}))
+    print(json.dumps({"routes": rows, "bench": bench, "targets": ok}))
     return 0
 
 

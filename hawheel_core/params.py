@@ -185,8 +185,9 @@ class MpcParams(ParamSet):
     control at the end (``mpc/reference.py``); ``waypoints``, the thesis's regulation to
     one waypoint at a time. Without a plan (goals only) ``waypoints``, except ``line``:
     the straight line from P to the current goal, re-anchored every step, its speed
-    ramped from and to rest (``reference.pursuit``; the benchmark's chair); with a plan
-    ``line`` is ``trajectory``."""
+    ramped from and to rest, led towards the goal while people across the way stall it
+    (``reference.line_reference``; the benchmark's chair); with a plan ``line`` is
+    ``trajectory``."""
     backend: str = param("activeset", min_length=1)
     """QP backend name: ``activeset`` (dense dual active set, the default by the
     benchmark) or ``osqp`` (see ``mpc.solver``)."""

@@ -5,7 +5,8 @@ policy (``sim.chair``), the goal (``goals``), the CrowdNav ending (``sim.goal_ra
 ``sim.stop_on_collision``, ``sim.duration`` = the time limit), the human model of
 the reactive people (``orca`` / ``social_force``, seeing the chair or not, their goals
 and desired speeds), no lidar, a noise-free detector of the true velocities, and the
-MPC's ``BENCH_REFERENCE`` (the thesis's regulation to the goal; ``line`` is smoother).
+MPC's ``BENCH_REFERENCE`` (the line to the goal with a stall escape; ``waypoints``: the
+thesis's regulation to the goal).
 That world is exactly what ``hawheel bench --save-scenes`` writes as a scenario
 file, so ``hawheel run`` of the file gives the episode's trace.
 
@@ -28,10 +29,11 @@ from hawheel_core.world import World
 
 PLANNERS = sim.CHAIRS
 _BEHAVIOUR = {"orca": "orca", "sf": "social_force"}
-#: The MPC's reference in an episode (no global plan): ``waypoints``, the thesis's
-#: regulation to the goal. ``line`` (the straight line to it at a ramped speed) rides far
-#: smoother but can stall behind people standing across the way (docs/benchmark.md).
-BENCH_REFERENCE = "waypoints"
+#: The MPC's reference in an episode (no global plan): ``line``, the straight line to the
+#: goal at a ramped speed, regulating to the goal itself when people standing across the
+#: way stall it (``reference.line_reference``); ``waypoints``, the thesis's regulation to
+#: the goal throughout (a jerkier ride, docs/benchmark.md).
+BENCH_REFERENCE = "line"
 
 
 class Outcome(StrEnum):

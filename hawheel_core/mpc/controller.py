@@ -159,17 +159,17 @@ def _attach(ws: ControllerWorkspace, traj: mref.Trajectory | None) -> None:
 
 def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: int
                ) -> tuple[np.ndarray, np.ndarray | None]:
-    """P's reference: the waypoint's (2,) (thesis), or per horizon step (N+1, 2) with the
+    """P's reference: the waypoint's (2,) (thesis), the line to it without a plan
+    (``reference.line_reference``), or per horizon step (N+1, 2) with the
     velocity feed-forward (N, 2) from the plan, re-synchronised to the chair's progress
     and led by the previous prediction (``mpc/reference.py``); steps past the plan's end
     regulate to the final pose (``pose.p_reference``)."""
     p = ws.params
     goal_ref = posectl.p_reference(ws.waypoints[idx, :2], pose, p.eps)
     if ws.traj is None and p.reference == "line":  # no plan: the line to the goal
-        ref, u_ref = mref.pursuit(xi0, ws.line_speed, goal_ref, p.horizon, p.tau,
-                                  mref.V_SHARE * mws.speed_cap(p), mref.LINE_ACCEL_SHARE * p.a_max)
-        ws.line_speed = float(np.hypot(*u_ref[0]))
-        return ref, u_ref
+        return mref.line_reference(ws.line, xi0, goal_ref, p.horizon, p.tau,
+                                   mref.V_SHARE * mws.speed_cap(p),
+                                   mref.LINE_ACCEL_SHARE * p.a_max, idx)
     if ws.traj is None:
         return goal_ref, None
     ws.progress = mref.synchronise(ws.traj, xi0, ws.progress, p.tau)

@@ -25,6 +25,14 @@ SYNC_WINDOW_S = 3.0
 LEAD_STEPS = 3
 #: Acceleration of the line reference's speed ramps, as a share of ``a_max`` (0 .. 1].
 LINE_ACCEL_SHARE = 0.8
+#: The line reference counts as stalled when P's distance to the goal has not shrunk by
+#: ``STALL_PROGRESS_M`` [m] (0.05 .. 1) for ``STALL_S`` [s] (1 .. 10), farther than
+#: ``STALL_GOAL_M`` [m] (0 .. 3) from the goal; while stalled its references run ahead
+#: of the ramp at its cruise speed (a lead, towards the thesis's regulation to the goal),
+#: and the lead shrinks at that speed again once P makes progress.
+STALL_PROGRESS_M = 0.3
+STALL_S = 1.5
+STALL_GOAL_M = 1.0
 
 
 @dataclass(frozen=True)
@@ -89,6 +97,51 @@ def pursuit(xi0: np.ndarray, speed0: float, goal: np.ndarray, n: int, tau: float
     return ref, out[:, None] * e[None, :]
 
 
+@dataclass
+class LineState:
+    """The line reference's state (``mpc.reference: line`` without a plan)."""
+
+    speed: float = 0.0
+    """Speed [m/s] of the reference's first step at the last call."""
+    best: float = math.inf
+    """P's distance [m] to the goal when it last made ``STALL_PROGRESS_M`` of progress."""
+    stalled_s: float = 0.0
+    """Time [s] since then."""
+    lead: float = 0.0
+    """How far [m] the references run ahead of the ramp (a stall's escape)."""
+    leg: int = 0
+    """The goal (waypoint index) these figures are for."""
+
+
+def line_reference(state: LineState, xi0: np.ndarray, goal: np.ndarray, n: int, tau: float,
+                   v: float, a: float, leg: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """P's reference for one step without a plan: :func:`pursuit` of the line from P
+    (``xi0`` (2,) [m]) to ``goal`` (2,) [m], every step's reference ``state.lead`` farther
+    along it (at most to the goal). The lead grows at the cruise speed ``v`` [m/s] while
+    P is stalled (module constants: people standing across the way, where the line
+    re-anchored at P gives no pull past them; a lead of the whole distance is the thesis's
+    regulation, whose pull grows with it) and shrinks at ``v`` once P makes progress
+    again; a new ``leg`` (the next goal) starts afresh. Returns ``pursuit``'s pair."""
+    dist = math.dist(xi0, goal)
+    if leg != state.leg:
+        state.leg, state.best, state.stalled_s, state.lead = leg, math.inf, 0.0, 0.0
+    if dist < state.best - STALL_PROGRESS_M or dist <= STALL_GOAL_M:
+        state.best, state.stalled_s = dist, 0.0
+    else:
+        state.stalled_s += tau
+    if state.stalled_s >= STALL_S - 1e-9:
+        state.lead = min(state.lead + v * tau, dist)
+    else:
+        state.lead = max(state.lead - v * tau, 0.0)
+    ref, u_ref = pursuit(xi0, state.speed, goal, n, tau, v, a)
+    state.speed = float(np.hypot(*u_ref[0]))
+    if state.lead > 0.0 and dist > 1e-9:
+        e = (np.asarray(goal, float) - xi0) / dist
+        s_i = np.minimum((ref[1:] - xi0) @ e + state.lead, dist)
+        ref[1:] = xi0 + s_i[:, None] * e[None, :]
+    return ref, u_ref
+
+
 def _at(tr: Trajectory, times: np.ndarray) -> np.ndarray:
     tt = np.clip(times, tr.t[0], tr.t[-1])
     return np.stack([np.interp(tt, tr.t, tr.p[:, 0]), np.interp(tt, tr.t, tr.p[:, 1])], axis=1)
@@ -129,5 +182,6 @@ def horizon(tr: Trajectory, t_now: float, n: int, tau: float,
     return ref, vel
 
 
-__all__ = ["LEAD_STEPS", "LINE_ACCEL_SHARE", "SYNC_WINDOW_S", "V_SHARE", "Trajectory", "horizon",
+__all__ = ["LEAD_STEPS", "LINE_ACCEL_SHARE", "STALL_GOAL_M", "STALL_PROGRESS_M", "STALL_S",
+           "SYNC_WINDOW_S", "V_SHARE", "LineState", "Trajectory", "horizon", "line_reference",
            "pursuit", "synchronise", "trajectory_of"]

@@ -94,8 +94,8 @@ class ControllerWorkspace:
     """The chair's progress along ``traj`` [s of plan time] (``reference.synchronise``)."""
     wp_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Plan time [s] at which ``traj`` passes each waypoint."""
-    line_speed: float = 0.0
-    """Speed [m/s] of the line reference's first step (``mpc.reference: line``, no plan)."""
+    line: mref.LineState = field(default_factory=mref.LineState)
+    """The line reference's speed and stall state (``mpc.reference: line``, no plan)."""
 
 
 def setup(ws: ControllerWorkspace) -> None:

@@ -139,14 +139,19 @@ def test_guard_brakes_before_driving_into_a_person_and_only_then():
     assert evade.guard(replace(P, guard_decel=0.0), VP, pose, u, plan, person, still) is None
 
 
-def test_boxed_in_chair_does_not_drive_into_a_standing_person():
+def test_boxed_in_chair_does_not_drive_into_a_standing_person(monkeypatch):
     """ethucy seed 27 (univ_students001): boxed in, no QP candidate is feasible and the
     least-violating plan drove into a standing person at 0.21 m/s (at fault) before the
-    evasion and the guard; with them (the defaults) the chair is never at fault there."""
+    evasion and the guard; with them (the defaults) the chair is never at fault there.
+    The situation was recorded with the thesis's regulation to the goal (the benchmark's
+    reference then); the benchmark's line reference is checked last."""
+    from hawheel_core.bench import episode
     from hawheel_core.bench.episode import run_episode
     from hawheel_core.bench.scenes import make_scene
 
     scene = make_scene("ethucy", 27)
+    bench_reference = episode.BENCH_REFERENCE
+    monkeypatch.setattr(episode, "BENCH_REFERENCE", "waypoints")
 
     def at_fault(mode: str, decel: float, jerk: float = 0.0, sweep: bool = False) -> bool:
         # jerk_weight 0: the cost the situation was recorded with (with the jerk term the
@@ -161,3 +166,5 @@ def test_boxed_in_chair_does_not_drive_into_a_standing_person():
     assert not at_fault("violation", P.guard_decel)  # the evasion and the guard
     assert not at_fault("off", 0.0, sweep=True)  # the sweep guard alone
     assert not at_fault("violation", P.guard_decel, P.jerk_weight, True)  # the defaults
+    monkeypatch.setattr(episode, "BENCH_REFERENCE", bench_reference)
+    assert not at_fault("violation", P.guard_decel, P.jerk_weight, True)

@@ -171,3 +171,56 @@ def test_line_reference_without_a_plan_rides_smoothly():
     m_line, m_reg = compute_metrics(tr, line), compute_metrics(reg, w)
     assert m_line["jerk_c_rms_mps3"] < 0.5 * m_reg["jerk_c_rms_mps3"]
     assert m_line["accel_violation_steps"] == 0
+
+
+def test_line_reference_leads_a_stalled_p_towards_the_goal():
+    """A P held still far from the goal: the plain line for ``STALL_S``, then every
+    step's reference runs ahead at the cruise speed until all sit on the goal (the
+    thesis's regulation); once P makes progress the lead shrinks at that speed to the
+    plain line again. A P that keeps progressing never gets a lead."""
+    tau, n, v, a = 0.2, 20, 0.68, 0.28
+    goal = np.array([8.0, 0.0])
+    st = mref.LineState()
+    xi0 = np.zeros(2)
+    plain, _ = mref.pursuit(xi0, 0.0, goal, n, tau, v, a)
+    for _ in range(int(round(mref.STALL_S / tau))):  # the first call takes P's distance
+        ref, _ = mref.line_reference(st, xi0, goal, n, tau, v, a)
+        assert st.lead == 0.0
+    leads = []
+    for _ in range(80):
+        ref, _ = mref.line_reference(st, xi0, goal, n, tau, v, a)
+        leads.append(st.lead)
+        assert np.all(ref[1:, 0] >= plain[1:, 0] - 1e-12) and np.all(ref[:, 0] <= 8.0)
+        assert np.allclose(ref[:, 1], 0.0) and np.array_equal(ref[0], xi0)
+    assert np.allclose(np.diff(leads[:10]), v * tau)
+    assert np.allclose(ref[1:], goal)  # the whole distance: regulation to the goal
+    # progress again: the lead shrinks by v tau per step (towards the plain line)
+    x, lead = 0.0, st.lead
+    for _ in range(15):
+        x += 0.35
+        mref.line_reference(st, np.array([x, 0.0]), goal, n, tau, v, a)
+        assert st.lead == pytest.approx(max(lead - v * tau, 0.0))
+        lead = st.lead
+    # a P that keeps progressing never gets a lead
+    st = mref.LineState()
+    x = 0.0
+    while x < 8.0 - mref.STALL_GOAL_M:
+        mref.line_reference(st, np.array([x, 0.0]), goal, n, tau, v, a)
+        assert st.lead == 0.0
+        x += 0.2 * tau
+
+
+def test_line_reference_gets_past_people_standing_across_the_way(monkeypatch):
+    """Two people stand across the chair's way (a 1.6 m gap between their centres, 3 m
+    ahead; ``mpc.reference: line``, no plan). The bare line (re-anchored at P, pulling
+    at most a horizon ahead) stalls in front of them until the time limit; with the
+    stall's lead the chair squeezes through to its goal without contact."""
+    peds = tuple(PedestrianSpec(id=f"p{i}", position=np.array([3.0, y]), velocity=np.zeros(2))
+                 for i, y in enumerate((-0.8, 0.8)))
+    w = _open_world(pedestrians=peds, mpc=MpcParams(reference="line"),
+                    sim=SimParams(duration=30.0, lidar=False))
+    tr = sim.simulate(w, np.random.default_rng(0))
+    assert tr.reached and not tr.contacts
+    monkeypatch.setattr(mref, "STALL_S", 1e9)  # no lead: the deadlock
+    tr = sim.simulate(w, np.random.default_rng(0))
+    assert not tr.reached and not tr.contacts
