@@ -19,6 +19,7 @@ import io
 import itertools
 import json
 import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -146,30 +147,18 @@ def _run(args: argparse.Namespace) -> int:
 
     bag = Path(args.bag)
     out = Path(args.out) if args.out else bag.parent / f"{bag.name}.replay"
-    if not out.resolve().parent.is_dir():
-        print(f"hawheel replay: --out {out}: folder {out.resolve().parent} does not exist",
-              file=sys.stderr)
-        return 1
-    if len(set(args.scan_topic)) != len(args.scan_topic):
-        print("hawheel replay: --scan-topic given twice with the same topic", file=sys.stderr)
+    problem = _bad_arguments(args, out)
+    if problem is not None:
+        print(problem, file=sys.stderr)
         return 1
     world = None
     if args.scenario is not None:
         world = load_world_or_report(args.scenario)
         if world is None:
             return 1
-    prior = replay.map_prior(world) if world is not None else replay.NO_MAP
     stats = rosbag_io.ReadStats()
-    frames = rosbag_io.read_frames(bag, args.scan_topic, args.odom_topic, stats,
-                                   tf_topic=args.tf_topic)
-    try:
-        first = next(frames)
-    except StopIteration:
-        print(f"{bag}: no scan frames on {', '.join(args.scan_topic)} with odometry on "
-              f"{args.odom_topic}", file=sys.stderr)
-        return 1
-    except rosbag_io.BagError as exc:
-        print(str(exc), file=sys.stderr)
+    frames = _frames(args, bag, stats)
+    if frames is None:
         return 1
     created = not out.exists()
     try:
@@ -178,19 +167,67 @@ def _run(args: argparse.Namespace) -> int:
         print(f"hawheel replay: --out {out}: {exc.strerror}", file=sys.stderr)
         return 1
     w = _Writer(out)
+    prior = replay.map_prior(world) if world is not None else replay.NO_MAP
+    code, n = _track(args, w, frames, prior, world, stats, created)
+    if code:
+        return code
+    for note in stats.notes():
+        print(f"replay: {note}", file=sys.stderr)
+    if not args.quiet:
+        print(f"replay: {n} frames, {len(w.samples)} tracks -> {out}", file=sys.stderr)
+    return 0
 
+
+def _bad_arguments(args: argparse.Namespace, out: Path) -> str | None:
+    """Why the arguments cannot run (a missing --out folder, a topic twice), or None."""
+    if not out.resolve().parent.is_dir():
+        return f"hawheel replay: --out {out}: folder {out.resolve().parent} does not exist"
+    if len(set(args.scan_topic)) != len(args.scan_topic):
+        return "hawheel replay: --scan-topic given twice with the same topic"
+    return None
+
+
+def _frames(args: argparse.Namespace, bag: Path, stats: Any) -> Iterator | None:
+    """The bag's scan frames (first one read already: a bag without any, or unreadable,
+    is reported here and gives None)."""
+    from hawheel_core import rosbag_io
+
+    frames = rosbag_io.read_frames(bag, args.scan_topic, args.odom_topic, stats,
+                                   tf_topic=args.tf_topic)
+    try:
+        first = next(frames)
+    except StopIteration:
+        print(f"{bag}: no scan frames on {', '.join(args.scan_topic)} with odometry on "
+              f"{args.odom_topic}", file=sys.stderr)
+        return None
+    except rosbag_io.BagError as exc:
+        print(str(exc), file=sys.stderr)
+        return None
+    return itertools.chain([first], frames)
+
+
+def _track(args: argparse.Namespace, w: _Writer, frames: Iterator, prior: Any, world: Any,
+           stats: Any, created: bool) -> tuple[int, int]:
+    """Track the frames (progress bar) and write the outputs: (0, frames), or the exit
+    code after removing what was written (1: a bag error, 2: an unexpected failure)."""
     from tqdm import tqdm
 
-    def chain(bar: tqdm) -> Any:
-        for f in itertools.chain([first], frames):
+    from hawheel_core import replay, rosbag_io
+
+    out, bag = w.out, Path(args.bag)
+
+    def counted(bar: tqdm) -> Iterator:
+        t0 = None
+        for f in frames:
+            t0 = f.t if t0 is None else t0
             bar.update()
-            bar.set_postfix_str(f"t = {f.t - first.t:.1f} s", refresh=False)
+            bar.set_postfix_str(f"t = {f.t - t0:.1f} s", refresh=False)
             yield f
 
     try:
         with tqdm(desc="replay", unit="frame", file=sys.stderr, disable=args.quiet,
                   dynamic_ncols=True) as bar:
-            n = replay.track_frames(chain(bar), w, prior)
+            n = replay.track_frames(counted(bar), w, prior)
         summary = {"bag": str(bag), "frames": n, "scans": stats.scans,
                    "duration_s": w.t_last, "tracks": len(w.samples),
                    "tracks_replayed": sum(1 for v in w.samples.values() if v >= 2),
@@ -202,18 +239,14 @@ def _run(args: argparse.Namespace) -> int:
         if created:
             out.rmdir()
         print(str(exc), file=sys.stderr)
-        return 1
+        return 1, 0
     except Exception as exc:  # an unexpected failure: one line, nothing half-written
         w.abort()
         if created and not any(out.iterdir()):
             out.rmdir()
         print(f"hawheel replay: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
-        return 2
+        return 2, 0
     except BaseException:  # an interrupt: nothing half-written either
         w.abort()
         raise
-    for note in stats.notes():
-        print(f"replay: {note}", file=sys.stderr)
-    if not args.quiet:
-        print(f"replay: {n} frames, {len(w.samples)} tracks -> {out}", file=sys.stderr)
-    return 0
+    return 0, n
