@@ -155,18 +155,7 @@ def build_database(grid: GridSpec, out: str | Path, workers: int | None = None,
     ck = _ckpt_dir(out)
     stamp = {"grid": gd, "builder_version": BUILDER_VERSION, "chunk_size": chunk_size,
              "n_seg": n_seg, "n_pairs": len(all_k)}
-    if ck.exists() and resume:
-        try:
-            old = json.loads((ck / "build.json").read_text())
-        except (OSError, ValueError):
-            old = None
-        if old != stamp:
-            raise ValueError(f"{ck}: checkpoints of a different build; remove the directory "
-                             "or build without --resume")
-    elif ck.exists():
-        shutil.rmtree(ck)
-    ck.mkdir(parents=True, exist_ok=True)
-    atomic_write(ck / "build.json", json.dumps(stamp, sort_keys=True))
+    _prepare_checkpoints(ck, stamp, resume)
     results: dict[int, dict[str, np.ndarray]] = {}
     for c, (a, b) in enumerate(bounds):
         d = _load_ckpt(ck / f"chunk_{c:06d}.npz", all_k[a:b]) if resume else None
@@ -189,29 +178,57 @@ def build_database(grid: GridSpec, out: str | Path, workers: int | None = None,
     if scheduler:
         _run_dask(scheduler, gd, all_k, bounds, todo, n_seg, finish)
     else:
-        nw = workers or _cpu_count()
-        if nw <= 1 or len(todo) <= 1:
-            for c in todo:
-                a, b = bounds[c]
-                finish(c, solve_chunk(gd, all_k[a:b], n_seg))
-        else:
-            with process_pool(nw) as ex:  # workers stopped on Ctrl-C / SIGTERM
-                futs = {ex.submit(solve_chunk, gd, all_k[bounds[c][0]:bounds[c][1]], n_seg): c
-                        for c in todo}
-                for f in as_completed(futs):
-                    finish(futs[f], f.result())
-    parts = [results[c] for c in range(len(bounds))]
+        _solve_chunks(gd, all_k, bounds, todo, n_seg, workers, finish)
+    reps = _concat([results[c] for c in range(len(bounds))], n_seg)
+    save_database(out, grid, reps, vehicle=vehicle, n_seg=n_seg)
+    shutil.rmtree(ck, ignore_errors=True)
+    return out
+
+
+def _prepare_checkpoints(ck: Path, stamp: dict, resume: bool) -> None:
+    """The checkpoint folder for the build ``stamp``: kept when resuming the same build
+    (a different one is refused), else emptied."""
+    if ck.exists() and resume:
+        try:
+            old = json.loads((ck / "build.json").read_text())
+        except (OSError, ValueError):
+            old = None
+        if old != stamp:
+            raise ValueError(f"{ck}: checkpoints of a different build; remove the directory "
+                             "or build without --resume")
+    elif ck.exists():
+        shutil.rmtree(ck)
+    ck.mkdir(parents=True, exist_ok=True)
+    atomic_write(ck / "build.json", json.dumps(stamp, sort_keys=True))
+
+
+def _solve_chunks(gd: dict, all_k: np.ndarray, bounds: list[tuple[int, int]], todo: list[int],
+                  n_seg: int, workers: int | None,
+                  finish: Callable[[int, dict[str, np.ndarray]], None]) -> None:
+    """Solve the chunks ``todo`` here (one worker) or in local worker processes."""
+    nw = workers or _cpu_count()
+    if nw <= 1 or len(todo) <= 1:
+        for c in todo:
+            a, b = bounds[c]
+            finish(c, solve_chunk(gd, all_k[a:b], n_seg))
+        return
+    with process_pool(nw) as ex:  # workers stopped on Ctrl-C / SIGTERM
+        futs = {ex.submit(solve_chunk, gd, all_k[bounds[c][0]:bounds[c][1]], n_seg): c
+                for c in todo}
+        for f in as_completed(futs):
+            finish(futs[f], f.result())
+
+
+def _concat(parts: list[dict[str, np.ndarray]], n_seg: int) -> RepData:
+    """The solved representative pairs of all chunks, in chunk order."""
     if parts:
         cat = {k: np.concatenate([p[k] for p in parts]) for k in parts[0]}
     else:
         cat = {"key": np.zeros(0, np.int64), "status": np.zeros(0, np.int8),
                "duration": np.zeros(0), "cost": np.zeros(0), "a": np.zeros((0, n_seg)),
                "w": np.zeros((0, n_seg))}
-    reps = RepData(key=cat["key"], status=cat["status"], duration=cat["duration"],
+    return RepData(key=cat["key"], status=cat["status"], duration=cat["duration"],
                    cost=cat["cost"], a=cat["a"], w=cat["w"])
-    save_database(out, grid, reps, vehicle=vehicle, n_seg=n_seg)
-    shutil.rmtree(ck, ignore_errors=True)
-    return out
 
 
 def load_database(name_or_path: str | Path, progress: Progress | None = None,
