@@ -196,31 +196,17 @@ def read_frames(path: str | Path, scan_topics: list[str], odom_topic: str,
             topic = conn.topic
             t = rosmsg.stamp_s(msg.header.stamp)
             count[topic] = count.get(topic, 0) + 1
-            if topic in last_t and t < last_t[topic]:
-                stats.backwards[topic] = stats.backwards.get(topic, 0) + 1
-                stats.first_backwards.setdefault(
-                    topic, f"message {count[topic] - 1} at {t:.6f} s after {last_t[topic]:.6f} s")
+            if not _in_order(topic, t, count[topic] - 1, last_t, stats):
                 continue
-            last_t[topic] = t
             if conn.id in odom_ids:
-                p = msg.pose.pose
-                pose = np.array([p.position.x, p.position.y, rosmsg.yaw_of(p.orientation)])
-                if not np.all(np.isfinite(pose)):
-                    raise BagError(f"topic {topic} message {count[topic] - 1}: field "
-                                   "pose.pose is not finite")
                 base = base or (msg.child_frame_id.lstrip("/") or rosmsg.BASE_FRAME)
-                odoms.append((t, pose))
+                odoms.append((t, _odom_pose(msg, topic, count[topic] - 1)))
                 if len(odoms) > 64:
                     del odoms[:-64]
                 continue
             u, _ = unit_of[conn.id]
             _check_scan(msg, topic, count[topic] - 1)
-            r = np.asarray(msg.ranges, dtype=float)
-            lo, hi = float(msg.range_min), float(msg.range_max)
-            with np.errstate(invalid="ignore"):  # +inf is the ordinary "no return"
-                bad = int(np.sum(np.isnan(r) | (r == -np.inf) | (np.isfinite(r) & ((r < lo)
-                                                                                  | (r > hi)))))
-            stats.bad_ranges[topic] = stats.bad_ranges.get(topic, 0) + bad
+            stats.bad_ranges[topic] = stats.bad_ranges.get(topic, 0) + _bad_ranges(msg)
             stats.scans += 1
             if pending and (t - pending_t > pair_s or any(q[0] == u for q in pending)):
                 yield from _flush(pending_t, pending, odoms, stats)
@@ -235,6 +221,38 @@ def read_frames(path: str | Path, scan_topics: list[str], odom_topic: str,
             yield from _flush(pending_t, pending, odoms, stats)
     finally:
         reader.close()
+
+
+def _in_order(topic: str, t: float, index: int, last_t: dict[str, float],
+              stats: ReadStats) -> bool:
+    """Whether message ``index`` of ``topic`` (stamp ``t``) is not older than the last
+    one kept; an older one is counted in ``stats`` and skipped."""
+    if topic in last_t and t < last_t[topic]:
+        stats.backwards[topic] = stats.backwards.get(topic, 0) + 1
+        stats.first_backwards.setdefault(
+            topic, f"message {index} at {t:.6f} s after {last_t[topic]:.6f} s")
+        return False
+    last_t[topic] = t
+    return True
+
+
+def _odom_pose(msg: Any, topic: str, index: int) -> np.ndarray:
+    """(x, y, yaw) of an odometry message; a non-finite pose is a BagError."""
+    p = msg.pose.pose
+    pose = np.array([p.position.x, p.position.y, rosmsg.yaw_of(p.orientation)])
+    if not np.all(np.isfinite(pose)):
+        raise BagError(f"topic {topic} message {index}: field pose.pose is not finite")
+    return pose
+
+
+def _bad_ranges(msg: Any) -> int:
+    """Ranges of a scan that are NaN, -inf or outside [range_min, range_max] (+inf is the
+    ordinary "no return")."""
+    r = np.asarray(msg.ranges, dtype=float)
+    lo, hi = float(msg.range_min), float(msg.range_max)
+    with np.errstate(invalid="ignore"):
+        return int(np.sum(np.isnan(r) | (r == -np.inf)
+                          | (np.isfinite(r) & ((r < lo) | (r > hi)))))
 
 
 def _flush(t: float, parts: list, odoms: list, stats: ReadStats) -> Iterator[Frame]:

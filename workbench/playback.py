@@ -126,16 +126,7 @@ class Playback:
         self._plot_specs: list[Any] = []
         self._plot_step = -1
         with gui.add_folder("Plan & run"):
-            self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
-            guard_choice(self.planner, notify)
-            self.plan_btn = gui.add_button("Plan", icon="route")
-            self.plan_btn.on_click(lambda e: self.start_job("plan", e.client))
-            self.run_btn = gui.add_button("Run closed loop", icon="player-play")
-            self.run_btn.on_click(lambda e: self.start_job("run", e.client))
-            self.both_btn = gui.add_button("Plan + run")
-            self.both_btn.on_click(lambda e: self.start_job("both", e.client))
-            self.progress = gui.add_progress_bar(0.0, animated=False)
-            self.job_text = gui.add_markdown("Idle.")
+            self._add_job_controls()
         with gui.add_folder("Compare"):
             self.baseline_sel = gui.add_dropdown(
                 "Baseline", tuple(facade.CHAIR_LABELS[c] for c in facade.BASELINES))
@@ -143,15 +134,7 @@ class Playback:
             self.compare_btn = gui.add_button("Run MPC and baseline", icon="users")
             self.compare_btn.on_click(lambda e: self.start_job("compare", e.client))
         with gui.add_folder("Timeline"):
-            self.play_btn = gui.add_button("Play", icon="player-play")
-            self.play_btn.on_click(lambda _e: self.play())
-            self.pause_btn = gui.add_button("Pause", icon="player-pause")
-            self.pause_btn.on_click(lambda _e: self.pause())
-            self.slider = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05,
-                                         initial_value=0.0)
-            self.slider.on_update(self._on_slider)
-            self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
-            guard_choice(self.speed, notify)
+            self._add_timeline_controls()
         with gui.add_folder("View", expand_by_default=False):
             b = gui.add_button("Top-down 2-D", icon="map")
             b.on_click(lambda e: self.set_view(e.client, top_down=True))
@@ -172,6 +155,31 @@ class Playback:
         self.refresh()
         self._thread = threading.Thread(target=self._loop, name="playback", daemon=True)
         self._thread.start()
+
+    def _add_job_controls(self) -> None:
+        gui = self.gui
+        self.planner = gui.add_dropdown("Planner", ("rrt", "lattice"))
+        guard_choice(self.planner, self.notify)
+        self.plan_btn = gui.add_button("Plan", icon="route")
+        self.plan_btn.on_click(lambda e: self.start_job("plan", e.client))
+        self.run_btn = gui.add_button("Run closed loop", icon="player-play")
+        self.run_btn.on_click(lambda e: self.start_job("run", e.client))
+        self.both_btn = gui.add_button("Plan + run")
+        self.both_btn.on_click(lambda e: self.start_job("both", e.client))
+        self.progress = gui.add_progress_bar(0.0, animated=False)
+        self.job_text = gui.add_markdown("Idle.")
+
+    def _add_timeline_controls(self) -> None:
+        gui = self.gui
+        self.play_btn = gui.add_button("Play", icon="player-play")
+        self.play_btn.on_click(lambda _e: self.play())
+        self.pause_btn = gui.add_button("Pause", icon="player-pause")
+        self.pause_btn.on_click(lambda _e: self.pause())
+        self.slider = gui.add_slider("Time [s]", min=0.0, max=1.0, step=0.05,
+                                     initial_value=0.0)
+        self.slider.on_update(self._on_slider)
+        self.speed = gui.add_dropdown("Speed", SPEEDS, initial_value="1x")
+        guard_choice(self.speed, self.notify)
 
     def refresh(self) -> None:
         """Follow the scenario: its planner is the default choice."""
