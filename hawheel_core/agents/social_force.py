@@ -21,6 +21,7 @@ import os
 import tempfile
 import threading
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -120,10 +121,23 @@ class SocialForceCrowd(CrowdState):
             self._sim = None
             return
         speed = np.linalg.norm(vel, axis=1)
+        state, speeds = self._library_state(pos, vel, goal, speed, v_pref)
+        self._sim = self._simulator(state, float(agent_radius))
+        peds = self._sim.peds
+        peds.initial_speeds = speeds
+        peds.max_speeds = peds.max_speed_multiplier * peds.initial_speeds
+        self._pos = self._sim.peds.pos()[:m].copy()
+        self._vel = vel.copy()
+
+    def _library_state(self, pos: np.ndarray, vel: np.ndarray, goal: np.ndarray,
+                       speed: np.ndarray, v_pref: np.ndarray | float | None
+                       ) -> tuple[np.ndarray, np.ndarray]:
+        """pysocialforce's state rows (x, y, vx, vy, goal) and initial speeds: the
+        pedestrians, then the chair's placeholder when they see it."""
         if v_pref is None:
             desired = np.where(speed > 1e-6, 1.3 * speed, DEFAULT_V_PREF)
         else:
-            desired = np.broadcast_to(np.asarray(v_pref, dtype=float), (m,)).copy()
+            desired = np.broadcast_to(np.asarray(v_pref, dtype=float), (self.m,)).copy()
             if np.any(desired <= 0.0):
                 raise ValueError("v_pref must be positive")
         # The library needs a non-zero start speed: give resting agents a tiny step
@@ -137,26 +151,24 @@ class SocialForceCrowd(CrowdState):
         if self.see_robot:
             rows.append(np.array([[0.0, 0.0, 1e-3, 0.0, 1e3, 0.0]]))
             speeds.append(np.array([1.0]))
-        state = np.vstack(rows)
+        return np.vstack(rows), np.concatenate(speeds)
+
+    def _simulator(self, state: np.ndarray, agent_radius: float) -> Any:
+        """A pysocialforce Simulator of ``state`` with our step and body radius."""
         psf = import_pysocialforce()
         with tempfile.TemporaryDirectory(prefix="hawheel-psf-") as tmp:
             cfg = os.path.join(tmp, "sf.toml")
             with open(cfg, "w", encoding="utf-8") as f:
                 f.write(
                     f"step_width = {self.h!r}\n"
-                    f"agent_radius = {float(agent_radius)!r}\n"
+                    f"agent_radius = {agent_radius!r}\n"
                     "max_speed_multiplier = 1.3\n"
                     "tau = 0.5\n"
                     "resolution = 10.0\n"
                     "[scene]\nenable_group = false\n"
                 )
-            self._sim = psf.Simulator(state, groups=None, obstacles=self._walls or None,
-                                      config_file=cfg)
-        peds = self._sim.peds
-        peds.initial_speeds = np.concatenate(speeds)
-        peds.max_speeds = peds.max_speed_multiplier * peds.initial_speeds
-        self._pos = self._sim.peds.pos()[:m].copy()
-        self._vel = vel.copy()
+            return psf.Simulator(state, groups=None, obstacles=self._walls or None,
+                                 config_file=cfg)
 
     def step(self, robot_xy: np.ndarray, robot_vel: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Advance dt with the chair at ``robot_xy`` (2,) [m] moving at ``robot_vel`` (2,) [m/s].
