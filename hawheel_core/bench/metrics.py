@@ -93,46 +93,66 @@ def trace_metrics(t: np.ndarray, pose: np.ndarray, speed: np.ndarray, omega: np.
         "collision_speed": float(abs(speed[-1])) if outcome == "collision" and k else math.nan,
     }
     m["path_length_m"] = float(np.sum(np.hypot(*np.diff(pose[:, :2], axis=0).T))) if k else 0.0
-    if k and np.asarray(ped_pos).size:
-        g = clearances(pose, ped_pos, length, width, offset)
-        gmin = _nanmin_rows(g)
-        finite = np.isfinite(gmin)
-        m["min_dist_m"] = float(gmin[finite].min()) if finite.any() else math.nan
-        m["intimate_space_frac"] = float(np.mean(gmin < INTIMATE_M))
-        m["personal_space_frac"] = float(np.mean(gmin < PERSONAL_M))
-        m["discomfort_frac"] = float(np.mean(gmin < DISCOMFORT_M))
+    m |= _proxemics(pose, ped_pos, length, width, offset)
+    m |= _comfort(t, pose, speed, omega, start_speed, v_max, eps)
+    m |= _solver(solve_ms, status, status_names)
+    return m
+
+
+def _proxemics(pose: np.ndarray, ped_pos: np.ndarray, length: float, width: float,
+               offset: float) -> dict[str, float]:
+    """The least clearance to a pedestrian and the share of steps inside each of Hall's
+    zones (``clearances``)."""
+    if not (len(pose) and np.asarray(ped_pos).size):
+        return {"min_dist_m": math.nan, "intimate_space_frac": 0.0,
+                "personal_space_frac": 0.0, "discomfort_frac": 0.0}
+    gmin = _nanmin_rows(clearances(pose, ped_pos, length, width, offset))
+    finite = np.isfinite(gmin)
+    return {"min_dist_m": float(gmin[finite].min()) if finite.any() else math.nan,
+            "intimate_space_frac": float(np.mean(gmin < INTIMATE_M)),
+            "personal_space_frac": float(np.mean(gmin < PERSONAL_M)),
+            "discomfort_frac": float(np.mean(gmin < DISCOMFORT_M))}
+
+
+def _comfort(t: np.ndarray, pose: np.ndarray, speed: np.ndarray, omega: np.ndarray,
+             start_speed: float, v_max: float, eps: float) -> dict[str, float]:
+    """Peak and RMS acceleration and jerk of the chair's velocity (from ``start_speed``)
+    and the share of steps where P's speed exceeds ``v_max``."""
+    k = len(t)
+    keys = ("accel_peak", "accel_rms", "jerk_peak", "jerk_rms", "speed_violation_frac")
+    if not k:
+        return dict.fromkeys(keys, 0.0)
+    m: dict[str, float] = {}
+    vel = speed[:, None] * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
+    v_start = start_speed * np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
+    dt = np.diff(np.r_[t[0] - (t[1] - t[0] if k > 1 else 0.2), t])
+    dt = np.maximum(dt, 1e-9)
+    acc = np.diff(np.vstack([v_start, vel]), axis=0) / dt[:, None]
+    an = np.hypot(acc[:, 0], acc[:, 1])
+    m["accel_peak"] = float(an.max())
+    m["accel_rms"] = float(np.sqrt(np.mean(an**2)))
+    if k > 1:
+        jerk = np.diff(acc, axis=0) / dt[1:, None]
+        jn = np.hypot(jerk[:, 0], jerk[:, 1])
+        m["jerk_peak"] = float(jn.max())
+        m["jerk_rms"] = float(np.sqrt(np.mean(jn**2)))
     else:
-        m["min_dist_m"] = math.nan
-        m["intimate_space_frac"] = m["personal_space_frac"] = m["discomfort_frac"] = 0.0
-    if k:
-        vel = speed[:, None] * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
-        v_start = start_speed * np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
-        dt = np.diff(np.r_[t[0] - (t[1] - t[0] if k > 1 else 0.2), t])
-        dt = np.maximum(dt, 1e-9)
-        acc = np.diff(np.vstack([v_start, vel]), axis=0) / dt[:, None]
-        an = np.hypot(acc[:, 0], acc[:, 1])
-        m["accel_peak"] = float(an.max())
-        m["accel_rms"] = float(np.sqrt(np.mean(an**2)))
-        if k > 1:
-            jerk = np.diff(acc, axis=0) / dt[1:, None]
-            jn = np.hypot(jerk[:, 0], jerk[:, 1])
-            m["jerk_peak"] = float(jn.max())
-            m["jerk_rms"] = float(np.sqrt(np.mean(jn**2)))
-        else:
-            m["jerk_peak"] = m["jerk_rms"] = 0.0
-        p_speed = np.sqrt(speed**2 + (eps * omega) ** 2)
-        m["speed_violation_frac"] = float(np.mean(p_speed > v_max + SPEED_TOL))
-    else:
-        for key in ("accel_peak", "accel_rms", "jerk_peak", "jerk_rms", "speed_violation_frac"):
-            m[key] = 0.0
+        m["jerk_peak"] = m["jerk_rms"] = 0.0
+    p_speed = np.sqrt(speed**2 + (eps * omega) ** 2)
+    m["speed_violation_frac"] = float(np.mean(p_speed > v_max + SPEED_TOL))
+    return m
+
+
+def _solver(solve_ms: np.ndarray | None, status: np.ndarray | None,
+            status_names: tuple[str, ...]) -> dict[str, float]:
+    """Median and p99 step time and the count of infeasible steps."""
     ms = np.asarray(solve_ms if solve_ms is not None else [], dtype=float)
     ms = ms[np.isfinite(ms)]
-    m["solve_ms_median"] = float(np.median(ms)) if ms.size else math.nan
-    m["solve_ms_p99"] = float(np.percentile(ms, 99)) if ms.size else math.nan
     bad = [i for i, n in enumerate(status_names) if n in INFEASIBLE]
     st = np.asarray(status if status is not None else [], dtype=int)
-    m["infeasible_steps"] = float(np.isin(st, bad).sum()) if bad else 0.0
-    return m
+    return {"solve_ms_median": float(np.median(ms)) if ms.size else math.nan,
+            "solve_ms_p99": float(np.percentile(ms, 99)) if ms.size else math.nan,
+            "infeasible_steps": float(np.isin(st, bad).sum()) if bad else 0.0}
 
 
 def episode_metrics(ep: Any) -> dict[str, float]:

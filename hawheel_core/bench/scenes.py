@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, NamedTuple
 
 import numpy as np
 
@@ -76,21 +76,45 @@ def _world(name: str, seed: int, bounds: np.ndarray, walls: tuple[np.ndarray, ..
     )
 
 
-def _reactive_scene(suite: str, seed: int, label: str, kind: HumanKind, see: bool,
-                    bounds: np.ndarray, walls: tuple[np.ndarray, ...], start: np.ndarray,
-                    goal: np.ndarray, h_start: np.ndarray, h_goal: np.ndarray,
-                    v_pref: np.ndarray, time_limit: float, vehicle: VehicleParams,
-                    mpc: MpcParams) -> Scene:
+class _Room(NamedTuple):
+    """A synthetic scene's floor and the chair's trip."""
+
+    bounds: np.ndarray
+    """(2, 2) [m]."""
+    walls: tuple[np.ndarray, ...]
+    start: np.ndarray
+    """Chair start (2,) [m]."""
+    goal: np.ndarray
+    """Chair goal (2,) [m]."""
+
+
+class _Humans(NamedTuple):
+    """The reactive humans of a synthetic scene."""
+
+    kind: HumanKind
+    see: bool
+    """They avoid the chair."""
+    start: np.ndarray
+    """(n, 2) [m]."""
+    goal: np.ndarray
+    """(n, 2) [m]."""
+    v_pref: np.ndarray
+    """(n,) [m/s]."""
+
+
+def _reactive_scene(suite: str, seed: int, label: str, room: _Room, humans: _Humans,
+                    time_limit: float, vehicle: VehicleParams, mpc: MpcParams) -> Scene:
     peds = tuple(
-        PedestrianSpec(id=f"h{i}", position=h_start[i].copy(), velocity=np.zeros(2),
-                       behaviour="social_force", goal=h_goal[i].copy())
-        for i in range(len(h_start)))
-    world = _world(f"{suite} seed {seed}", seed, bounds, walls, start, goal, peds, time_limit,
-                   vehicle, mpc)
-    return Scene(suite=suite, seed=seed, label=label, world=world, humans=kind, see_robot=see,
-                 goal=np.asarray(goal, float), time_limit=time_limit,
-                 human_goals=np.asarray(h_goal, float).reshape(-1, 2),
-                 human_v_pref=np.asarray(v_pref, float))
+        PedestrianSpec(id=f"h{i}", position=humans.start[i].copy(), velocity=np.zeros(2),
+                       behaviour="social_force", goal=humans.goal[i].copy())
+        for i in range(len(humans.start)))
+    world = _world(f"{suite} seed {seed}", seed, room.bounds, room.walls, room.start,
+                   room.goal, peds, time_limit, vehicle, mpc)
+    return Scene(suite=suite, seed=seed, label=label, world=world, humans=humans.kind,
+                 see_robot=humans.see, goal=np.asarray(room.goal, float),
+                 time_limit=time_limit,
+                 human_goals=np.asarray(humans.goal, float).reshape(-1, 2),
+                 human_v_pref=np.asarray(humans.v_pref, float))
 
 
 def _far_enough(p: np.ndarray, g: np.ndarray, others: list[np.ndarray],
@@ -123,9 +147,10 @@ def circle_crossing(seed: int, n: int = 5, radius: float = 4.0, see_robot: bool 
             goals.append(g)
             placed += [p, g]
     b = radius + 2.0
-    return _reactive_scene(suite, seed, f"{n} humans", humans, see_robot,
-                           np.array([[-b, -b], [b, b]]), (), start, goal, np.array(starts),
-                           np.array(goals), np.full(n, HUMAN_V_PREF), time_limit, vp, mp)
+    return _reactive_scene(suite, seed, f"{n} humans",
+                           _Room(np.array([[-b, -b], [b, b]]), (), start, goal),
+                           _Humans(humans, see_robot, np.array(starts), np.array(goals),
+                                   np.full(n, HUMAN_V_PREF)), time_limit, vp, mp)
 
 
 def square_crossing(seed: int, n: int = 5, width: float = 10.0, see_robot: bool = True,
@@ -147,9 +172,10 @@ def square_crossing(seed: int, n: int = 5, width: float = 10.0, see_robot: bool 
             goals.append(g)
             placed += [p, g]
     b = width / 2 + 1.5
-    return _reactive_scene(suite, seed, f"{n} humans", humans, see_robot,
-                           np.array([[-b, -b], [b, b]]), (), start, goal, np.array(starts),
-                           np.array(goals), np.full(n, HUMAN_V_PREF), time_limit, vp, mp)
+    return _reactive_scene(suite, seed, f"{n} humans",
+                           _Room(np.array([[-b, -b], [b, b]]), (), start, goal),
+                           _Humans(humans, see_robot, np.array(starts), np.array(goals),
+                                   np.full(n, HUMAN_V_PREF)), time_limit, vp, mp)
 
 
 def _box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
@@ -182,9 +208,10 @@ def corridor(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
         hs.append(p)
         hg.append(g)
     v = rng.uniform(0.8, 1.2, 6)
-    return _reactive_scene(suite, seed, "corridor counter-flow", humans, see_robot,
-                           np.array([[-1.0, -3.0], [17.0, 3.0]]), walls, start, goal,
-                           np.array(hs), np.array(hg), v, time_limit, vp, mp)
+    return _reactive_scene(suite, seed, "corridor counter-flow",
+                           _Room(np.array([[-1.0, -3.0], [17.0, 3.0]]), walls, start, goal),
+                           _Humans(humans, see_robot, np.array(hs), np.array(hg), v),
+                           time_limit, vp, mp)
 
 
 def doorway(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
@@ -209,9 +236,10 @@ def doorway(seed: int, see_robot: bool = True, humans: HumanKind = "sf",
         hs.append(p)
         hg.append(g)
     v = rng.uniform(0.8, 1.2, 4)
-    return _reactive_scene(suite, seed, "doorway counter-flow", humans, see_robot,
-                           np.array([[0.0, -5.0], [10.0, 5.0]]), walls, start, goal,
-                           np.array(hs), np.array(hg), v, time_limit, vp, mp)
+    return _reactive_scene(suite, seed, "doorway counter-flow",
+                           _Room(np.array([[0.0, -5.0], [10.0, 5.0]]), walls, start, goal),
+                           _Humans(humans, see_robot, np.array(hs), np.array(hg), v),
+                           time_limit, vp, mp)
 
 
 #: The chair's start must stay this far [m] from every pedestrian's centre during the
