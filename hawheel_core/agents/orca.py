@@ -16,6 +16,8 @@ Walls are RVO2 obstacles (polygons counter-clockwise, then ``process_obstacles``
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from hawheel_core.agents.common import CrowdState, as_points, as_vec2, wall_polygons_ccw
@@ -42,12 +44,29 @@ def pref_velocity(pos: np.ndarray, goal: np.ndarray, v_pref: np.ndarray, dt: flo
     return v
 
 
+class RvoSettings(NamedTuple):
+    """RVO2's neighbour search and time horizons (the library's usual values)."""
+
+    neighbor_dist: float = 10.0
+    """Neighbours considered within this distance [m]."""
+    max_neighbors: int = 10
+    time_horizon: float = 5.0
+    """Horizon of the velocity obstacles of other agents [s]."""
+    time_horizon_obst: float = 5.0
+    """Horizon of the velocity obstacles of walls [s]."""
+
+
+#: The settings used unless one is given.
+RVO_DEFAULT = RvoSettings()
+
+
 class OrcaCrowd(CrowdState):
     """A crowd of ORCA humans walking to their goals (same API as SocialForceCrowd).
 
     ``positions``, ``velocities``, ``goals``: (m, 2) [m, m/s, m]; ``dt`` [s];
     ``walls``: polygons (n, 2) [m]; ``see_robot``: humans avoid the chair;
-    ``robot_radius`` [m]; ``v_pref``: desired speeds (m,) or one value [m/s].
+    ``robot_radius`` [m]; ``v_pref``: desired speeds (m,) or one value [m/s];
+    ``rvo``: RVO2's neighbour search and horizons.
     """
 
     def __init__(
@@ -61,10 +80,7 @@ class OrcaCrowd(CrowdState):
         robot_radius: float = 0.5,
         v_pref: np.ndarray | float = 1.0,
         agent_radius: float = 0.3,
-        neighbor_dist: float = 10.0,
-        max_neighbors: int = 10,
-        time_horizon: float = 5.0,
-        time_horizon_obst: float = 5.0,
+        rvo: RvoSettings = RVO_DEFAULT,
         goal_tolerance: float = 0.05,
     ) -> None:
         pos = as_points(positions, "positions")
@@ -82,11 +98,10 @@ class OrcaCrowd(CrowdState):
         self.dt = float(dt)
         self.see_robot = bool(see_robot)
         self.goal_tolerance = float(goal_tolerance)
-        rvo = import_pyrvo()
         vmax = float(self.v_pref.max()) if m else 1.0
-        sim = rvo.RVOSimulator(self.dt, float(neighbor_dist), int(max_neighbors),
-                               float(time_horizon), float(time_horizon_obst),
-                               float(agent_radius), vmax)
+        sim = import_pyrvo().RVOSimulator(
+            self.dt, float(rvo.neighbor_dist), int(rvo.max_neighbors),
+            float(rvo.time_horizon), float(rvo.time_horizon_obst), float(agent_radius), vmax)
         for i in range(m):
             sim.add_agent((float(pos[i, 0]), float(pos[i, 1])))
             sim.set_agent_max_speed(i, float(self.v_pref[i]))

@@ -21,7 +21,7 @@ import tempfile
 import numpy as np
 
 from hawheel_core.agents.common import as_vec2, polygon_segments, wall_polygons_ccw
-from hawheel_core.agents.orca import import_pyrvo
+from hawheel_core.agents.orca import RVO_DEFAULT, RvoSettings, import_pyrvo
 from hawheel_core.agents.social_force import _as_obstacles, _ring, import_pysocialforce
 from hawheel_core.params import BODY_RADIUS_M
 
@@ -70,16 +70,14 @@ class OrcaPolicy:
 
     def __init__(self, goal: np.ndarray, v_max: float, a_max: float, dt: float, radius: float,
                  walls: tuple[np.ndarray, ...] = (), human_radius: float = 0.3,
-                 neighbor_dist: float = 10.0, max_neighbors: int = 10,
-                 time_horizon: float = 5.0, time_horizon_obst: float = 5.0,
-                 safety: float = 0.05) -> None:
+                 rvo: RvoSettings = RVO_DEFAULT, safety: float = 0.05) -> None:
         self.goal = as_vec2(goal, "goal")
         self.v_max, self.a_max, self.dt = float(v_max), float(a_max), float(dt)
         self.radius = float(radius) + float(safety)
         self.walls = wall_polygons_ccw(walls)
         self.human_radius = float(human_radius)
-        self._args = (float(neighbor_dist), int(max_neighbors), float(time_horizon),
-                      float(time_horizon_obst))
+        self._args = (float(rvo.neighbor_dist), int(rvo.max_neighbors),
+                      float(rvo.time_horizon), float(rvo.time_horizon_obst))
         self._sim = None
         self._m = -1
 
