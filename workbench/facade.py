@@ -223,9 +223,8 @@ def _call(fn: Callable[..., Any], **kwargs: Any) -> Any:
 def planner_ready(world: World) -> bool:
     """True when the primitive database of the world's planner is on disk (shipped,
     like ``wheelchair``, or cached), else the first plan builds it, which takes minutes
-    (``thesis``: 144,400 TPBVP solves, ~10 min on 2 idle cores). The rest of a first
-    plan's setup takes seconds and is not checked here: the swept cells (~5 s CPU for
-    the wheelchair database at 0.1 m, ~1 min for the thesis one) and the planner's run
+    (``thesis``: 144,400 TPBVP solves; docs/performance.md). The rest of a first plan's
+    setup takes seconds and is not checked here: the swept cells and the planner's run
     geometry are computed by the first plan and cached under ``HAWHEEL_CACHE``."""
     gp = world.global_planner
     if gp is None:

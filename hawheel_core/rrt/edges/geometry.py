@@ -124,8 +124,7 @@ def run_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str = "exposu
     """``RunGeometry`` of (table, swept): computed once per process for the same objects
     and persisted on disk (``cache_dir``, default ``HAWHEEL_CACHE`` or ~/.cache/hawheel;
     ``False`` = memory only), keyed by a digest of the swept cells, the table and the
-    mode, so a new process loads it instead of rebuilding it (~3 s for the wheelchair
-    database)."""
+    mode, so a new process loads it instead of rebuilding it."""
     key = (id(table), id(swept), mode, int(n_sigma) if mode == "thesis" else 0,
            float(resolution) if mode == "thesis" else 0.0)
     hit = _GEOMETRY.get(key)
@@ -241,29 +240,11 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
     run_dwell = np.add.reduceat(cell_dwell, run_cstart, dtype=np.float64) * scale \
         if run_cstart.size else np.zeros(0)
     release()
-    # bounding boxes of the representatives, then of each table primitive via its sym
-    rb = np.zeros((R, 4), dtype=np.int64)
-    nonempty = np.diff(rip) > 0
-    if rcells.shape[0]:
-        st = rip[:-1][nonempty]
-        for col, (fn, c) in enumerate(((np.minimum, 0), (np.minimum, 1), (np.maximum, 0),
-                                       (np.maximum, 1))):
-            rb[nonempty, col] = fn.reduceat(rcells[:, c], st)
+    rb = _rep_boxes(rip, rcells)
     release()
     sig = None
     if mode == "thesis":
-        if states is None:
-            raise ValueError("thesis crowd cost needs the database's sampled states")
-        first = np.full(R, -1, dtype=np.int64)
-        own = np.flatnonzero(tsym == 0)
-        first[trep[own[::-1]]] = own[::-1]
-        sig = np.zeros((R, n_sigma, 2), dtype=np.int32)
-        for r in np.flatnonzero(first >= 0):
-            st = np.asarray(states(int(first[r])))
-            t = st[:, 0]
-            tj = t[-1] * np.arange(1, n_sigma + 1) / n_sigma
-            sig[r, :, 0] = np.floor(np.interp(tj, t, st[:, 1]) / resolution + 1e-9)
-            sig[r, :, 1] = np.floor(np.interp(tj, t, st[:, 2]) / resolution + 1e-9)
+        sig = _sigma_cells(R, trep, tsym, n_sigma, states, resolution)
         rb[:, 0] = np.minimum(rb[:, 0], sig[:, :, 0].min(axis=1))
         rb[:, 1] = np.minimum(rb[:, 1], sig[:, :, 1].min(axis=1))
         rb[:, 2] = np.maximum(rb[:, 2], sig[:, :, 0].max(axis=1))
@@ -283,6 +264,39 @@ def _build_geometry(table: PrimitiveTable, swept: SweptLike, *, mode: str, n_sig
                       run_cstart=np.append(run_cstart, rcells.shape[0]).astype(np.int32),
                       run_base=run_base, bbox=bbox, reach=reach, sigma=sig)
     return geo, None if identity else order
+
+
+def _rep_boxes(rip: np.ndarray, rcells: np.ndarray) -> np.ndarray:
+    """(R, 4) int64 cell bounding box (x0, y0, x1, y1) of each representative's swept
+    cells (zeros for one without cells)."""
+    rb = np.zeros((rip.shape[0] - 1, 4), dtype=np.int64)
+    nonempty = np.diff(rip) > 0
+    if rcells.shape[0]:
+        st = rip[:-1][nonempty]
+        for col, (fn, c) in enumerate(((np.minimum, 0), (np.minimum, 1), (np.maximum, 0),
+                                       (np.maximum, 1))):
+            rb[nonempty, col] = fn.reduceat(rcells[:, c], st)
+    return rb
+
+
+def _sigma_cells(R: int, trep: np.ndarray, tsym: np.ndarray, n_sigma: int, states,
+                 resolution: float) -> np.ndarray:
+    """(R, n_sigma, 2) int32 cells of the thesis crowd cost's sample points: ``n_sigma``
+    equal time steps along each representative's sampled states (from a table primitive
+    that is its own representative)."""
+    if states is None:
+        raise ValueError("thesis crowd cost needs the database's sampled states")
+    first = np.full(R, -1, dtype=np.int64)
+    own = np.flatnonzero(tsym == 0)
+    first[trep[own[::-1]]] = own[::-1]
+    sig = np.zeros((R, n_sigma, 2), dtype=np.int32)
+    for r in np.flatnonzero(first >= 0):
+        st = np.asarray(states(int(first[r])))
+        t = st[:, 0]
+        tj = t[-1] * np.arange(1, n_sigma + 1) / n_sigma
+        sig[r, :, 0] = np.floor(np.interp(tj, t, st[:, 1]) / resolution + 1e-9)
+        sig[r, :, 1] = np.floor(np.interp(tj, t, st[:, 2]) / resolution + 1e-9)
+    return sig
 
 
 def _small(a: np.ndarray) -> np.ndarray:
