@@ -216,20 +216,20 @@ def rect_column_spans(corners: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.n
     return x0.astype(np.int64), valid, r0, r1
 
 
-def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: float,
-                 vehicle: VehicleParams, delta: float
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(counts (B,), cells (K, 2) int64, dwell (K,) float64) of one batch."""
-    B = len(reps)
-    ptr, t, pos, _, rot = batch_states(db, reps, dt)
-    owner = np.repeat(np.arange(B), np.diff(ptr))
-    first = ptr[:-1]
-    # time weight of each sample: half the gaps either side (the last gap is 0)
+def _sample_weights(t: np.ndarray, ptr: np.ndarray) -> np.ndarray:
+    """Time weight [s] of each sample: half the gaps either side (0 past a primitive's
+    ends)."""
     d = np.diff(t, append=0.0)
     d[ptr[1:] - 1] = 0.0
     prev = np.concatenate(([0.0], d[:-1]))
-    prev[first] = 0.0
-    wt = 0.5 * (d + prev)
+    prev[ptr[:-1]] = 0.0
+    return 0.5 * (d + prev)
+
+
+def _corners(pos: np.ndarray, rot: np.ndarray, vehicle: VehicleParams, delta: float,
+             res: float) -> tuple[tuple[np.ndarray, ...], tuple[np.ndarray, ...]]:
+    """x and y [cells] of the four corners of the footprint grown by ``delta`` at each
+    pose, from the lowest corner on (counter-clockwise)."""
     grow = delta / 2
     hl, hw = vehicle.length / 2 + grow, vehicle.width / 2 + grow
     f = vehicle.footprint_offset
@@ -244,6 +244,32 @@ def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: f
     loc = ((lxB, lyB), (lxT, lyB), (lxT, lyT), (lxB, lyT))
     xs = tuple((x + c * lx - s * ly) / res for lx, ly in loc)
     ys = tuple((y + s * lx + c * ly) / res for lx, ly in loc)
+    return xs, ys
+
+
+def _touched(dw: np.ndarray, w_min: float, start: np.ndarray, stop: np.ndarray, cols: int,
+             SY: int) -> np.ndarray:
+    """Which cells a pose touched. A touched cell's dwell is at least the smallest
+    sample weight w_min; an untouched one is a rounding residue (< 1e-10 s): cut at
+    w_min / 2, or count poses exactly when some value lies near the cut."""
+    thr = 0.5 * w_min
+    if np.any((dw > CUT_BAND[0] * thr) & (dw < CUT_BAND[1] * thr)):
+        size = cols * SY
+        hits = np.bincount(start, minlength=size) - np.bincount(stop, minlength=size)
+        return np.cumsum(hits.reshape(cols, SY), axis=1)[:, :-1].ravel() > 0
+    return dw > thr
+
+
+def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: float,
+                 vehicle: VehicleParams, delta: float
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(counts (B,), cells (K, 2) int64, dwell (K,) float64) of one batch."""
+    B = len(reps)
+    ptr, t, pos, _, rot = batch_states(db, reps, dt)
+    owner = np.repeat(np.arange(B), np.diff(ptr))
+    first = ptr[:-1]
+    wt = _sample_weights(t, ptr)
+    xs, ys = _corners(pos, rot, vehicle, delta, res)
     x0, ncol, (xb, yb, slb, srb), (xt, yt, slt, srt) = _rect_params(xs, ys)
     # per-representative grid: columns cx0.., rows cy0.. (one spare row for the ends)
     cx0 = np.minimum.reduceat(x0, first)
@@ -274,16 +300,7 @@ def _batch_cells(db: PrimitiveDatabase, reps: np.ndarray, dt: np.ndarray, res: f
     dw = (np.bincount(start, weights=w, minlength=size)
           - np.bincount(stop, weights=w, minlength=size))
     dw = np.cumsum(dw.reshape(B * SX, SY), axis=1)[:, :-1].ravel()
-    # A touched cell's dwell is at least the smallest sample weight w_min; an untouched
-    # one is a rounding residue (< 1e-10 s): cut at w_min / 2, or count poses exactly
-    # when some value lies near the cut.
-    thr = 0.5 * float(wt.min())
-    if np.any((dw > CUT_BAND[0] * thr) & (dw < CUT_BAND[1] * thr)):
-        hits = np.bincount(start, minlength=size) - np.bincount(stop, minlength=size)
-        touched = np.cumsum(hits.reshape(B * SX, SY), axis=1)[:, :-1].ravel() > 0
-    else:
-        touched = dw > thr
-    flat = np.flatnonzero(touched)
+    flat = np.flatnonzero(_touched(dw, float(wt.min()), start, stop, B * SX, SY))
     b, rem = np.divmod(flat, SX * (SY - 1))
     ix, iy = np.divmod(rem, SY - 1)
     cells = np.stack((ix + cx0[b], iy + cy0[b]), axis=1).astype(np.int64)
