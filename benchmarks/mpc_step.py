@@ -74,8 +74,8 @@ class _QpMeter:
         if getattr(solve, "_metered", False):
             return
 
-        def metered(ws):
-            res = solve(ws)
+        def metered(ws, *args):
+            res = solve(ws, *args)
             meter.ms += res.solve_ms
             meter.iters += res.iters
             meter.n += 1

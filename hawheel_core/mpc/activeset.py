@@ -144,7 +144,7 @@ class ActiveSetWorkspace(QpWorkspace):
         self._wy[:] = y
         self._use_warm = True
 
-    def solve(self) -> QpResult:
+    def solve(self, max_iter: int | None = None) -> QpResult:
         t0 = time.perf_counter()
         m = self.m
         ist = self._istate
@@ -153,7 +153,8 @@ class ActiveSetWorkspace(QpWorkspace):
         if st == kern.K_ERROR:  # dependent equality rows
             return QpResult(np.full(self.n, np.nan), np.full(m, np.nan), ERROR, 0,
                             (time.perf_counter() - t0) * 1e3)
-        limit, max_iter = self.time_limit, self.max_iter
+        limit = self.time_limit
+        max_iter = self.max_iter if max_iter is None else max(0, min(self.max_iter, max_iter))
         while True:
             st = kern.iterate_entry(qp, fac, self.tol, max_iter, int(ist[kern.I_ITERS]) + CHUNK,
                                     work)

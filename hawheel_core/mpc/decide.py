@@ -3,9 +3,11 @@
 
 The committed sides and one alternative are solved each step (round robin), each
 warm-started from its own last solution and scored by the QP cost with the true
-reference plus the personal-space cost; the choice has hysteresis. When no side is
-feasible: the controller's own rows, then wait (P's reference at P), else the least
-violating candidate.
+reference plus the personal-space cost; the choice has hysteresis. When the committed
+sides are infeasible, the fallbacks in the order they win: the controller's own rows,
+the alternative, wait (P's reference at P); else the least violating candidate. The
+candidates of a step share ``mpc.step_iter_budget`` QP iterations; once it is spent
+the rest are skipped.
 """
 
 from __future__ import annotations
@@ -103,6 +105,9 @@ class _Candidates:
         self.scores: list[float] = []
         self.feas: list[bool] = []
         self.cands: list[tuple[int, ...] | None] = []
+        self.left = (p.step_iter_budget if p.step_iter_budget > 0 and p.backend == "activeset"
+                     else None)
+        """QP iterations left of the step's budget (None: no budget)."""
         self.own = {s: ((st.values[s * N * (N + 1):(s + 1) * N * (N + 1)].copy(),
                          st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N].copy(),
                          st.values[st.o_e + s * N:st.o_e + (s + 1) * N].copy()),
@@ -162,15 +167,30 @@ class _Candidates:
         self.cands.append(combo)
         return ok
 
+    def spent(self) -> bool:
+        """Is the step's budget spent (the first candidate is always solved)?"""
+        return self.left is not None and bool(self.results) and self.left <= 0
+
+    def _solve(self, warm: tuple | None, fresh: QpResult | None) -> QpResult:
+        """One solve within the budget: the first up to ``max_iter``, later ones what is
+        left of it."""
+        cap = None if self.left is None or not self.results else self.left
+        r = solve_qp(self.ws, self.speed, warm, fresh, cap)
+        if self.left is not None:
+            self.left -= r.iters
+        return r
+
     def solve(self, combo: tuple[int, ...], stop: bool = False) -> bool:
-        """Solve ``combo`` (``stop``: P's reference at P), keep its result; feasible?"""
+        """Solve ``combo`` (``stop``: P's reference at P), keep its result; feasible?
+        False without a solve once the budget is spent."""
+        if self.spent():
+            return False
         st = self.ws.struct
         self.apply(combo)
         key = (self.ids, combo)
         if stop:
             st.set_cost(self.xi0, self.xi0)
-        r = solve_qp(self.ws, self.speed, None if stop else self.warm_prev.get(key),
-                     self.fresh(stop))
+        r = self._solve(None if stop else self.warm_prev.get(key), self.fresh(stop))
         st.q[:] = self.q_true
         ok = self._keep(combo, r)
         if r.usable and not stop:
@@ -178,9 +198,12 @@ class _Candidates:
         return ok
 
     def solve_own(self) -> bool:
-        """Solve the controller's own rows (one face per step from the previous plan)."""
+        """Solve the controller's own rows (one face per step from the previous plan);
+        False without a solve once the budget is spent."""
+        if self.spent():
+            return False
         self.apply(None)
-        return self._keep(None, solve_qp(self.ws, self.speed, None, self.fresh(True)))
+        return self._keep(None, self._solve(None, self.fresh(True)))
 
     def fresh(self, fallback: bool) -> QpResult | None:
         """The warm start from this step (the first usable candidate's solution, its
@@ -218,26 +241,26 @@ def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sind
 
 
 def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...],
-          combos: list[tuple[int, ...]], guided: bool = False) -> tuple[int, int]:
-    """Solve the committed sides and one alternative (round robin: with K people each
-    alternative is visited every 2^K - 1 steps), then the fallbacks; (pick, n_side).
-    ``guided``: the guide's sides are left only when infeasible."""
+          combos: list[tuple[int, ...]], guided: bool = False) -> tuple[int, bool]:
+    """Solve the committed sides; feasible: also one alternative (round robin: with K
+    people each is visited every 2^K - 1 steps), chosen with hysteresis (``guided``: the
+    guide's sides are left only when infeasible); else the fallbacks until one is
+    feasible: own rows, the alternative, wait (the order they win,
+    ``docs/performance.md``), else the least violating; (pick, waiting)."""
     p = ws.params
     ci = combos.index(committed)
     alts = [i for i in range(len(combos)) if i != ci]
-    order = [ci] + alts[ws.steps % len(alts):][:1] if alts else [ci]
-    for i in order:
-        cand.solve(combos[i])
-    pick = mpass.choose(cand.scores, cand.feas, 0, p.passing_hysteresis,
-                        math.inf if guided else p.passing_hysteresis_abs)
-    n_side = len(cand.cands)
-    if not cand.feas[pick]:
-        if cand.solve_own():
-            pick = n_side
-        else:
-            ok = cand.solve(committed, stop=True)
-            pick = n_side + 1 if ok else int(np.argmin(cand.scores))
-    return pick, n_side
+    alt = combos[alts[ws.steps % len(alts)]] if alts else None
+    if cand.solve(committed):
+        if alt is not None:
+            cand.solve(alt)
+        return mpass.choose(cand.scores, cand.feas, 0, p.passing_hysteresis,
+                            math.inf if guided else p.passing_hysteresis_abs), False
+    if cand.solve_own() or (alt is not None and cand.solve(alt)):
+        return len(cand.cands) - 1, False
+    if cand.solve(committed, stop=True):
+        return len(cand.cands) - 1, True
+    return int(np.argmin(cand.scores)), False
 
 
 def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
@@ -258,7 +281,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
                        geom.centre[ped])
     committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
                                                       sides_ok, robot)
-    pick, n_side = _pick(ws, cand, committed, combos, guided)
+    pick, waiting = _pick(ws, cand, committed, combos, guided)
     cand.keep_warm_starts()
     chosen = cand.cands[pick]
     cand.apply(chosen)
@@ -271,7 +294,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
                 state.since[key] = ws.steps
             state.side[key] = side
             hp_h[s], hp_l[s] = h, lim
-    state.waiting = pick == n_side + 1
+    state.waiting = waiting
     ws.decision = mpass.Decision(cand.ids, tuple(chosen), state.waiting, tuple(cand.scores),
                                  len(cand.cands))
     return cand.results[pick]

@@ -59,5 +59,7 @@ class QpWorkspace:
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         raise NotImplementedError
 
-    def solve(self) -> QpResult:
+    def solve(self, max_iter: int | None = None) -> QpResult:
+        """Solve; ``max_iter`` caps this solve's iterations below the workspace's cap
+        (a step's budget; the backends that support it)."""
         raise NotImplementedError

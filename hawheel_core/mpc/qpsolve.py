@@ -55,13 +55,14 @@ def cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np.
 
 def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
              warm: tuple[np.ndarray, np.ndarray] | None = None,
-             fresh: QpResult | None = None) -> QpResult:
+             fresh: QpResult | None = None, max_iter: int | None = None) -> QpResult:
     """Update, warm start and solve the QP as it stands in ``ws.struct``; never raises.
 
     The warm start, first that applies: ``fresh``, a solution of this step's QP with
     other rows or cost (another passing candidate: its active set, unshifted); ``warm``
     (x, y) of the last step (shifted); the previous solution (shifted); the cold seed
-    from the speed rows ``speed``."""
+    from the speed rows ``speed``. ``max_iter`` caps this solve (a step's budget,
+    ``mpc.step_iter_budget``)."""
     st, qp = ws.struct, ws.qp
     lay = st.layout
     try:
@@ -74,6 +75,6 @@ def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
             qp.warm_start(ws.x_prev[ws._shift_x], ws.y_prev[ws._shift_y])
         else:
             qp.warm_start(np.zeros(lay.n), cold_seed(ws, *speed))
-        return qp.solve()
+        return qp.solve() if max_iter is None else qp.solve(max_iter)
     except Exception:  # noqa: BLE001 - whatever the backend says, the loop must go on
         return QpResult(np.full(lay.n, np.nan), np.full(lay.m, np.nan), "error", 0, 0.0)

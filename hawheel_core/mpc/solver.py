@@ -105,7 +105,9 @@ class OsqpWorkspace(QpWorkspace):
         assert self._solver is not None, "setup first"
         self._solver.warm_start(x=x, y=y)
 
-    def solve(self) -> QpResult:
+    def solve(self, max_iter: int | None = None) -> QpResult:
+        """``max_iter`` is ignored: OSQP 1.1 reports an iterate capped by
+        ``update_settings(max_iter=)`` as solved (no step budget with this backend)."""
         t0 = time.perf_counter()
         try:
             assert self._solver is not None, "setup first"

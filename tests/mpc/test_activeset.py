@@ -98,3 +98,22 @@ def test_tolerance_follows_the_answer_not_the_cold_start() -> None:
     assert res.status == SOLVED and abs(res.x[-1]) < 1e-12
     ax = A @ res.x
     assert np.all(ax >= l - 1e-9) and np.all(ax <= u + 1e-9)
+
+
+
+def test_a_solve_cap_stops_it_and_leaves_the_next_solve_uncapped() -> None:
+    """``solve(max_iter=k)`` (a step's budget, ``mpc.step_iter_budget``) stops at k
+    iterations, unusable; the workspace's own cap holds again for the next solve."""
+    rng = np.random.default_rng(7)
+    Pd, q, A, l, u = random_qp(rng, 60, 400)
+    q *= 10.0
+    ws = _ws(Pd, q, A, l, u)
+    full = ws.solve()
+    assert full.usable and full.iters > 10
+    ws.warm_start(None, np.zeros(400))
+    capped = ws.solve(max_iter=5)
+    assert capped.status == MAX_ITER and not capped.usable and capped.iters == 5
+    ws.warm_start(None, np.zeros(400))
+    again = ws.solve(max_iter=full.iters)
+    assert again.usable and again.iters == full.iters
+    np.testing.assert_allclose(again.x, full.x, atol=1e-12)

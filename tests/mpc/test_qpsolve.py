@@ -38,13 +38,13 @@ def _loop(monkeypatch: pytest.MonkeyPatch, fresh: bool, frames: list
     iters = [0]
     orig = activeset.ActiveSetWorkspace.solve
 
-    def solve(self):
-        r = orig(self)
+    def solve(self, *args):
+        r = orig(self, *args)
         iters[0] += r.iters
         return r
 
     monkeypatch.setattr(activeset.ActiveSetWorkspace, "solve", solve)
-    p, vp = MpcParams(time_limit=10.0), VehicleParams()
+    p, vp = MpcParams(time_limit=10.0, step_iter_budget=0), VehicleParams()
     c = np.array([7.5, 7.0]) + 3.0 * np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float)
     ws = ctl.make_controller(p, vp, np.column_stack([np.tile(c, (3, 1)), np.full(12, np.nan)]))
     pose = np.array([c[-1, 0], c[-1, 1], 0.0])
