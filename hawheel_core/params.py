@@ -195,14 +195,15 @@ class MpcParams(ParamSet):
     """People whose passing side is decided per step (``mpc.passing``: one QP per side
     combination of the most threatening ones, plus wait; the best feasible one is
     executed) [-], 0..3; 0: one side per person from the previous plan (the thesis)."""
-    step_iter_budget: int = param(600, ge=0, le=MAX_QP_ITERATIONS)
+    step_iter_budget: int = param(0, ge=0, le=MAX_QP_ITERATIONS)
     """QP iterations [-] the passing-side candidates of one step share (``mpc.decide``):
     the first gets what it needs up to ``max_iter``, each later one what is left; once
     it is spent the rest are skipped and the best so far stands (an infeasible one goes
     to ``evade``). A deterministic proxy of the step's wall time (an active-set
-    iteration costs ~10-20 us among 50 people). 0: no budget; active-set iterations, so
-    none with ``backend: osqp``. The thesis solves one QP per step (``passing_people:
-    0``), so it has none."""
+    iteration costs ~10-20 us among 50 people). 0 (default): no budget; 600 halves the
+    dense p99 but changed the ethucy outcomes (``docs/performance.md``). Active-set
+    iterations: none with ``backend: osqp``. The thesis solves one QP per step
+    (``passing_people: 0``), so it has none."""
     passing_range: float = param(1.5, unit="m", ge=0)
     """A person is a threat (gets a passing-side decision) when the previous plan comes
     within this gap [m] of their predicted box over the horizon."""

@@ -4,8 +4,8 @@
 The committed sides and one alternative are solved each step (round robin), each
 warm-started from its own last solution and scored by the QP cost with the true
 reference plus the personal-space cost; the choice has hysteresis. When the committed
-sides are infeasible, the fallbacks in the order they win: the controller's own rows,
-the alternative, wait (P's reference at P); else the least violating candidate. The
+sides are infeasible, the fallbacks until one is feasible: the alternative, the
+controller's own rows, wait (P's reference at P); else the least violating one. The
 candidates of a step share ``mpc.step_iter_budget`` QP iterations; once it is spent
 the rest are skipped.
 """
@@ -245,8 +245,8 @@ def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...]
     """Solve the committed sides; feasible: also one alternative (round robin: with K
     people each is visited every 2^K - 1 steps), chosen with hysteresis (``guided``: the
     guide's sides are left only when infeasible); else the fallbacks until one is
-    feasible: own rows, the alternative, wait (the order they win,
-    ``docs/performance.md``), else the least violating; (pick, waiting)."""
+    feasible: the alternative (a side switch), own rows, wait (``docs/performance.md``),
+    else the least violating; (pick, waiting)."""
     p = ws.params
     ci = combos.index(committed)
     alts = [i for i in range(len(combos)) if i != ci]
@@ -256,7 +256,7 @@ def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...]
             cand.solve(alt)
         return mpass.choose(cand.scores, cand.feas, 0, p.passing_hysteresis,
                             math.inf if guided else p.passing_hysteresis_abs), False
-    if cand.solve_own() or (alt is not None and cand.solve(alt)):
+    if (alt is not None and cand.solve(alt)) or cand.solve_own():
         return len(cand.cands) - 1, False
     if cand.solve(committed, stop=True):
         return len(cand.cands) - 1, True
