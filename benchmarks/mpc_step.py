@@ -25,6 +25,7 @@ the slowest 1% of steps (``*_solver_share_p99``), the controller setup time
 load average.
 
     python benchmarks/mpc_step.py [--steps 1000] [--model unicycle] [--backend osqp]
+        [--budget 600]
 """
 
 from __future__ import annotations
@@ -195,6 +196,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--model", choices=("unicycle", "particle"), default="unicycle")
     ap.add_argument("--backend", default=None)
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--budget", type=int, default=None,
+                    help="mpc.step_iter_budget (QP iterations the passing candidates of a "
+                         "step share; default: the parameter's)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="solver setting override (repeatable), e.g. --set eps_abs=1e-3")
     args = ap.parse_args(argv)
@@ -206,8 +210,10 @@ def main(argv: list[str] | None = None) -> int:
     params = MpcParams()
     if args.backend:
         params = replace(params, backend=args.backend)
+    if args.budget is not None:
+        params = replace(params, step_iter_budget=args.budget)
     result: dict = {"model": args.model, "backend": params.backend, "steps": args.steps,
-                    "settings": settings}
+                    "settings": settings, "step_iter_budget": params.step_iter_budget}
     worst = 0.0
     fails = viols = total = 0
     for n in (4, 10, 50):
