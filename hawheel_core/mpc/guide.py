@@ -26,6 +26,7 @@ from hawheel_core.mpc import guide_kernel as gk
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import reach as mreach
 from hawheel_core.mpc import workspace as mws
+from hawheel_core.oracle.kernel import commands
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 
 #: Pruning cell [m] and heading bins of the search.
@@ -184,12 +185,7 @@ def plan(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     i0, j0 = start_indices(pose, u_last, p.eps, lat)
     out, node, n, parent, vidx, widx, depth, _ = run_search(
         float(pose[0]), float(pose[1]), float(pose[2]), i0, j0, chair, lat, cr, python)
-    chain = []
-    while node > 0:
-        chain.append(node)
-        node = int(parent[node])
-    chain.reverse()
-    cmd = np.array([[vidx[c] * lat.dv, lat.omegas[widx[c]]] for c in chain]).reshape(-1, 2)
+    cmd = commands(node, parent, vidx, widx, lat.dv, lat.omegas)
     return _guide(p, pose, cmd, chair, out == gk.REACHED, int(n), 0)
 
 

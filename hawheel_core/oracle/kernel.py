@@ -413,3 +413,16 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
                 nh = _push(hf, hn, nh, f, n)
                 n += 1
     return EXHAUSTED, -1, n, f_top, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+
+
+def commands(node: int, parent: np.ndarray, vidx: np.ndarray, widx: np.ndarray, dv: float,
+             omegas: np.ndarray) -> np.ndarray:
+    """The (v, w) commands (n, 2) [m/s, rad/s] from the start (node 0) to ``node``: the
+    parent chain of a search's node arrays, each node's speed index times ``dv`` and its
+    turn rate ``omegas[widx]``."""
+    chain = []
+    while node > 0:
+        chain.append(node)
+        node = int(parent[node])
+    chain.reverse()
+    return np.array([[vidx[c] * dv, omegas[widx[c]]] for c in chain]).reshape(-1, 2)

@@ -153,12 +153,7 @@ def run_search(scene: Scene, future: Future, spec: SearchSpec, python: bool = Fa
             _as_python(False)
     if out != kernel.FOUND:
         return OUTCOME[out], np.zeros((0, 2)), np.zeros((0, 3)), int(n), float(f_top)
-    chain = []
-    while node > 0:
-        chain.append(node)
-        node = int(parent[node])
-    chain.reverse()
-    cmd = np.array([[vidx[c] * lat.dv, lat.omegas[widx[c]]] for c in chain]).reshape(-1, 2)
+    cmd = kernel.commands(node, parent, vidx, widx, lat.dv, lat.omegas)
     return "found", cmd, replay_poses((x0, y0, th0), cmd, chair), int(n), float(f_top)
 
 
