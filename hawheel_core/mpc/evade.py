@@ -18,11 +18,12 @@ into a person within 0.6 s. Rules in full: ``docs/internals.md`` (Evasion).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
 from hawheel_core import collision
+from hawheel_core.mpc import evade_kernel as ek
 from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, MpcParams, VehicleParams
 
 #: Spacing [m] of the points that stand for a wall edge in the check.
@@ -62,11 +63,19 @@ def targets(v_max: float, n_dir: int, polygon_sides: int) -> np.ndarray:
 
 
 def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcParams,
-            vp: VehicleParams) -> Rollouts:
+            vp: VehicleParams, dv: float | None = None, python: bool = True) -> Rollouts:
     """Roll the chair out from ``pose0`` (3,) with P's last velocity ``u_last`` (2,) [m/s]
-    towards the per-step targets ``target`` (M, N, 2) [m/s] (module docstring)."""
+    towards the per-step targets ``target`` (M, N, 2) [m/s] (module docstring), P's
+    velocity changing by at most ``dv`` [m/s] per axis and step (default ``dv_max``);
+    ``python``: this numpy reference, else ``evade_kernel.rollout``."""
     M, N = target.shape[0], target.shape[1]
-    tau, eps, dv = p.tau, p.eps, p.dv_max
+    tau, eps, dv = p.tau, p.eps, p.dv_max if dv is None else dv
+    if not python:
+        out = ek.RolloutBuf(np.empty((M, N, 2)), np.empty((M, N + 1, 3)), np.empty((M, N)))
+        ek.rollout(np.ascontiguousarray(pose0, dtype=float),
+                   np.ascontiguousarray(u_last, dtype=float),
+                   np.ascontiguousarray(target, dtype=float), _motion(p, vp, dv), out)
+        return Rollouts(out.u, out.pose, out.speed)
     x = np.full(M, float(pose0[0]))
     y = np.full(M, float(pose0[1]))
     th = np.full(M, float(pose0[2]))
@@ -115,18 +124,56 @@ def wall_points(segs: np.ndarray, centre: np.ndarray, radius: float) -> np.ndarr
     return np.concatenate(out) if out else np.zeros((0, 2))
 
 
+def _motion(p: MpcParams, vp: VehicleParams, dv: float) -> ek.Motion:
+    return ek.Motion(float(p.tau), float(p.eps), float(dv), float(p.v_max),
+                     float(p.reverse_speed), float(vp.w_max), vp.track / 2.0,
+                     float(vp.wheel_radius), float(vp.wheel_speed_max))
+
+
+def predicted_centres(ped_pos: np.ndarray, ped_vel: np.ndarray, tau: float, steps: int
+                      ) -> np.ndarray:
+    """People's centres (P, steps, 2) [m] at ``tau k``, k = 0..steps-1, at constant
+    velocity (thesis 3.2.1) from ``ped_pos``, ``ped_vel`` (P, 2)."""
+    t = tau * np.arange(steps)
+    pp = np.asarray(ped_pos, float).reshape(-1, 2)
+    pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    return np.ascontiguousarray(pp[:, None, :] + t[None, :, None] * pv[:, None, :])
+
+
 def clearance(pose: np.ndarray, vp: VehicleParams, ped_pos: np.ndarray, ped_vel: np.ndarray,
-              tau: float, growth: float, wall_pts: np.ndarray
+              tau: float, growth: float, wall_pts: np.ndarray, python: bool = True
               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Footprint clearances (M, N+1) [m] at the poses ``pose`` (M, N+1, 3): to the
     nearest predicted body (people at constant velocity, radius ``BODY_RADIUS_M +
     growth t``) and to the nearest wall point (inf when there are none); and the chair's
     own closing speed (M, N+1) [m/s] on that person over the step before (the gap from
     the pose of step k-1 minus the gap from step k's, both to the person at step k, over
-    tau; 0 at step 0): positive when the chair moves towards them."""
+    tau; 0 at step 0): positive when the chair moves towards them.
+    (:func:`clearance_of` with the constant-velocity centres.)"""
+    K = pose.shape[1]
+    body = BODY_RADIUS_M + growth * (tau * np.arange(K))
+    return clearance_of(pose, vp, predicted_centres(ped_pos, ped_vel, tau, K), body, tau,
+                        wall_pts, python)
+
+
+def clearance_of(pose: np.ndarray, vp: VehicleParams, centres: np.ndarray, body: np.ndarray,
+                 tau: float, wall_pts: np.ndarray, python: bool = True
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`clearance` against people's predicted centres ``centres`` (P, N+1, 2) [m]
+    with body radii ``body`` (N+1,) [m]; ``python``: this numpy reference, else
+    ``evade_kernel.clearance``."""
     M, K = pose.shape[0], pose.shape[1]
-    t = tau * np.arange(K)
+    centres = np.asarray(centres, float).reshape(-1, K, 2)
     hl, hw = vp.length / 2.0, vp.width / 2.0
+    if not python:
+        out = ek.ClearBuf(np.empty((M, K)), np.empty((M, K)), np.empty((M, K)))
+        ek.clearance(np.ascontiguousarray(pose, dtype=float), float(tau),
+                     ek.Footprint(hl, hw, float(vp.footprint_offset), vp.circumradius, FAR_M),
+                     ek.Bodies(np.ascontiguousarray(centres),
+                               np.ascontiguousarray(body, dtype=float),
+                               np.ascontiguousarray(np.asarray(wall_pts, float).reshape(-1, 2))),
+                     out)
+        return out.people, out.walls, out.closing
 
     def rect_dist(q: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
         """Distance (M, K, Q) from points (..., Q) to the footprint at poses q (M, K, 3)."""
@@ -139,10 +186,8 @@ def clearance(pose: np.ndarray, vp: VehicleParams, ped_pos: np.ndarray, ped_vel:
     people = np.full((M, K), np.inf)
     walls = np.full((M, K), np.inf)
     closing = np.zeros((M, K))
-    if len(ped_pos):
-        px = ped_pos[None, :, 0] + t[:, None] * ped_vel[None, :, 0]  # (K, P)
-        py = ped_pos[None, :, 1] + t[:, None] * ped_vel[None, :, 1]
-        body = BODY_RADIUS_M + growth * t  # (K,)
+    if len(centres):
+        px, py = centres[:, :, 0].T, centres[:, :, 1].T  # (K, P)
         # the footprint's circumdisc gives a lower bound; the rectangle only where it
         # is under FAR_M (beyond, the bound stands: nothing in the ranking changes)
         d = np.hypot(px[None] - pose[..., 0, None], py[None] - pose[..., 1, None])
@@ -157,6 +202,7 @@ def clearance(pose: np.ndarray, vp: VehicleParams, ped_pos: np.ndarray, ped_vel:
         prev = np.concatenate([pose[:, :1], pose[:, :-1]], axis=1)
         dp = rect_dist(prev, px[kk, j][..., None], py[kk, j][..., None])[..., 0] - body
         closing = (dp - people) / tau
+    wall_pts = np.asarray(wall_pts, float).reshape(-1, 2)
     if len(wall_pts):
         walls = rect_dist(pose, wall_pts[None, None, :, 0], wall_pts[None, None, :, 1]).min(axis=2)
     return people, walls, closing
@@ -218,15 +264,16 @@ class Evasion:
 
 def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
           u_plan: np.ndarray, ref_end: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray,
-          segs: np.ndarray, hold: int | None) -> Evasion:
+          segs: np.ndarray, hold: int | None, python: bool = False) -> Evasion:
     """Choose among the QP's plan ``u_plan`` (N, 2) [m/s] and the sampled targets (module
     docstring) from ``pose`` (3,) with P's last velocity ``u_last`` (2,); people
     ``ped_pos``, ``ped_vel`` (m, 2), wall edges ``segs`` (S, 2, 2), P's reference at the
-    horizon's end ``ref_end`` (2,) [m], ``hold`` the previous step's choice (or None)."""
+    horizon's end ``ref_end`` (2,) [m], ``hold`` the previous step's choice (or None);
+    ``python``: the numpy references instead of ``evade_kernel``."""
     N = p.horizon
     tg = targets(p.v_max, p.evade_directions, p.speed_polygon_sides)
     target = np.concatenate([u_plan[None], np.repeat(tg[:, None, :], N, axis=1)])
-    ro = rollout(pose, u_last, target, p, vp)
+    ro = rollout(pose, u_last, target, p, vp, python=python)
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),
                       reach)
@@ -238,7 +285,7 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
         d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * N * p.tau
         near = d <= reach + BODY_RADIUS_M + p.ped_growth * N * p.tau
         pp, pv = pp[near], pv[near]
-    people, walls, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, pts)
+    people, walls, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, pts, python)
     clear = np.minimum(people, walls)
     wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
     cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
@@ -250,12 +297,14 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
 
 
 def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
-          u_plan: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray) -> np.ndarray | None:
+          u_plan: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray, python: bool = False
+          ) -> np.ndarray | None:
     """Emergency braking (``mpc.guard_decel``): P's inputs (N, 2) [m/s] that brake along
     the plan's direction at ``guard_decel`` when the plan ``u_plan`` (N, 2) would drive
     the footprint into a person's body (constant velocity) within ``GUARD_STEPS`` steps
     (clearance under ``GUARD_GAP_M`` while the chair closes on them faster than
-    ``FAULT_SPEED``) and braking closes on them less; else None (the plan stands)."""
+    ``FAULT_SPEED``) and braking closes on them less; else None (the plan stands);
+    ``python``: the numpy references instead of ``evade_kernel``."""
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
@@ -271,9 +320,9 @@ def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     sp = float(np.hypot(*u_last))
     mag = np.maximum(sp - p.guard_decel * p.tau * np.arange(1, p.horizon + 1), 0.0)
     brake = (mag / max(sp, 1e-12))[:, None] * np.asarray(u_last, float)[None, :]
-    quick = replace(p, a_max=max(p.a_max, p.guard_decel))
-    ro = rollout(pose, u_last, np.stack([u_plan[:n], brake[:n]]), quick, vp)
-    people, _, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, np.zeros((0, 2)))
+    ro = rollout(pose, u_last, np.stack([u_plan[:n], brake[:n]]), p, vp,
+                 max(p.a_max, p.guard_decel) * p.tau, python)
+    people, _, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, np.zeros((0, 2)), python)
     hit = (people[0, 1:] < GUARD_GAP_M) & (closing[0, 1:] > FAULT_SPEED)
     if not hit.any():
         return None

@@ -1,0 +1,185 @@
+"""Compiled rollouts and footprint clearances of the evasion (``mpc.evade``, issue 15).
+
+The same arithmetic, operation for operation, as ``evade.rollout`` and
+``evade.clearance`` (their numpy references; tested equal bit for bit): P's velocity
+moves towards the target by at most ``dv`` per axis and step, is capped at ``v_max``,
+turned into (v, w) by ``T(theta)^-1`` and saturated as ``vehicle.saturate_command``
+does, then C moves on the exact arc. The clearance is the footprint rectangle's
+distance to each person's predicted body (its circumdisc bound beyond ``far``) and
+to the wall points. People are given as predicted centres over the horizon, so any
+prediction (not only constant velocity) can be checked. Named tuples:
+:class:`Motion`, :class:`Footprint` (per controller), :class:`Bodies` (per step),
+:class:`RolloutBuf`, :class:`ClearBuf` (outputs).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+
+from hawheel_core.jit import njit
+
+
+class Motion(NamedTuple):
+    """The loop's motion and the chair's limits (constant per controller)."""
+
+    tau: float
+    """Control period [s]."""
+    eps: float
+    """Distance of P ahead of C [m]."""
+    dv: float
+    """Largest change of P's velocity per step and axis [m/s]."""
+    v_max: float
+    """Cap on P's speed [m/s]."""
+    reverse_speed: float
+    """Largest backward speed [m/s]."""
+    w_max: float
+    """Largest turn rate [rad/s]."""
+    half_track: float
+    """Half the wheel track [m]."""
+    wheel_radius: float
+    """[m]."""
+    wheel_speed_max: float
+    """Largest wheel speed [rad/s]."""
+
+
+class Footprint(NamedTuple):
+    """The footprint rectangle about C (constant per controller)."""
+
+    half_l: float
+    """Half-length [m]."""
+    half_w: float
+    """Half-width [m]."""
+    offset: float
+    """Centre ahead of C [m]."""
+    circumradius: float
+    """Radius [m] of the smallest disc about C containing it."""
+    far: float
+    """Clearance [m] of the circumdisc bound beyond which it stands for the rectangle."""
+
+
+class Bodies(NamedTuple):
+    """What the check sees at one step."""
+
+    centre: np.ndarray
+    """(P, K, 2) [m] people's predicted centres at horizon steps 0..K-1."""
+    radius: np.ndarray
+    """(K,) [m] their body radius at each step (uncertainty growth included)."""
+    wall: np.ndarray
+    """(W, 2) [m] wall points."""
+
+
+class RolloutBuf(NamedTuple):
+    """Rollout outputs (M samples, N steps)."""
+
+    u: np.ndarray
+    """(M, N, 2) P's applied velocities [m/s]."""
+    pose: np.ndarray
+    """(M, N+1, 3) poses of C: x, y [m], heading [rad] (unwrapped)."""
+    speed: np.ndarray
+    """(M, N) forward speeds [m/s]."""
+
+
+class ClearBuf(NamedTuple):
+    """Clearance outputs (M samples, K instants)."""
+
+    people: np.ndarray
+    """(M, K) [m] to the nearest predicted body (inf without people)."""
+    walls: np.ndarray
+    """(M, K) [m] to the nearest wall point (inf without any)."""
+    closing: np.ndarray
+    """(M, K) [m/s] the chair's closing speed on that person over the step before."""
+
+
+@njit
+def _sinc(x: float) -> float:
+    """numpy's ``sinc``: sin(pi x) / (pi x), with numpy's guard at 0."""
+    y = math.pi * x
+    if y == 0.0:
+        y = 2.220446049250313e-16
+    return math.sin(y) / y
+
+
+@njit
+def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, mo: Motion,
+            out: RolloutBuf) -> None:
+    """Roll the chair out from ``pose0`` (3,) with P's last velocity ``u_last`` (2,)
+    towards the per-step targets ``target`` (M, N, 2) [m/s] into ``out``."""
+    M, N = target.shape[0], target.shape[1]
+    for m in range(M):
+        x, y, th = pose0[0], pose0[1], pose0[2]
+        u0, u1 = u_last[0], u_last[1]
+        out.pose[m, 0, 0], out.pose[m, 0, 1], out.pose[m, 0, 2] = x, y, th
+        for k in range(N):
+            u0 = u0 + min(max(target[m, k, 0] - u0, -mo.dv), mo.dv)
+            u1 = u1 + min(max(target[m, k, 1] - u1, -mo.dv), mo.dv)
+            sp = math.hypot(u0, u1)
+            f = min(1.0, mo.v_max / max(sp, 1e-12))
+            u0 *= f
+            u1 *= f
+            c, s = math.cos(th), math.sin(th)
+            v = max(c * u0 + s * u1, -mo.reverse_speed)
+            w = (-s * u0 + c * u1) / mo.eps
+            k_sat = min(1.0, mo.w_max / max(abs(w), 1e-12))
+            wheel = (abs(v) + abs(w) * mo.half_track) / mo.wheel_radius
+            k_sat = min(k_sat, mo.wheel_speed_max / max(wheel, 1e-12))
+            v, w = v * k_sat, w * k_sat
+            u0 = c * v - mo.eps * s * w
+            u1 = s * v + mo.eps * c * w
+            out.u[m, k, 0], out.u[m, k, 1], out.speed[m, k] = u0, u1, v
+            dth = w * mo.tau
+            chord = v * mo.tau * _sinc(dth / (2.0 * math.pi))
+            mid = th + 0.5 * dth
+            x, y, th = x + chord * math.cos(mid), y + chord * math.sin(mid), th + dth
+            out.pose[m, k + 1, 0], out.pose[m, k + 1, 1], out.pose[m, k + 1, 2] = x, y, th
+
+
+@njit
+def rect_distance(x: float, y: float, th: float, px: float, py: float, fp: Footprint
+                  ) -> float:
+    """Distance [m] from the point (px, py) to the footprint at the pose (x, y, th)."""
+    c, s = math.cos(th), math.sin(th)
+    dx, dy = px - x, py - y
+    lx = c * dx + s * dy - fp.offset
+    ly = -s * dx + c * dy
+    return math.hypot(max(abs(lx) - fp.half_l, 0.0), max(abs(ly) - fp.half_w, 0.0))
+
+
+@njit
+def clearance(pose: np.ndarray, tau: float, fp: Footprint, bo: Bodies, out: ClearBuf
+              ) -> None:
+    """Footprint clearances at the poses ``pose`` (M, K, 3) into ``out``
+    (``evade.clearance``): the nearest body (first on ties), the chair's closing speed
+    on it from the pose of step k-1 (0 at step 0), the nearest wall point."""
+    M, K = pose.shape[0], pose.shape[1]
+    P, W = bo.centre.shape[0], bo.wall.shape[0]
+    for m in range(M):
+        for k in range(K):
+            x, y, th = pose[m, k, 0], pose[m, k, 1], pose[m, k, 2]
+            out.people[m, k] = np.inf
+            out.closing[m, k] = 0.0
+            if P:
+                body = bo.radius[k]
+                best, j = np.inf, 0
+                for q in range(P):
+                    cx, cy = bo.centre[q, k, 0], bo.centre[q, k, 1]
+                    d = math.hypot(cx - x, cy - y) - (fp.circumradius + body)
+                    if d < fp.far:
+                        d = rect_distance(x, y, th, cx, cy, fp) - body
+                    if d < best or q == 0:
+                        best, j = d, q
+                kp = k - 1 if k > 0 else 0
+                dp = rect_distance(pose[m, kp, 0], pose[m, kp, 1], pose[m, kp, 2],
+                                   bo.centre[j, k, 0], bo.centre[j, k, 1], fp) - body
+                out.people[m, k] = best
+                out.closing[m, k] = (dp - best) / tau
+            wbest = np.inf
+            for q in range(W):
+                wbest = min(wbest, rect_distance(x, y, th, bo.wall[q, 0], bo.wall[q, 1], fp))
+            out.walls[m, k] = wbest
+
+
+#: The kernels (``evade.rollout_and_clearance(..., python=True)`` runs their ``py_func``).
+KERNELS = ("_sinc", "rect_distance", "rollout", "clearance")

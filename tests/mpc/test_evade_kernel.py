@@ -1,0 +1,101 @@
+"""``mpc.evade_kernel``: the compiled rollouts and clearances are the numpy references'
+(``evade.rollout``, ``evade.clearance_of``) bit for bit, and the evasion and the guard
+choose the same with either (issue 15)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hawheel_core.mpc import evade
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
+
+P, VP = MpcParams(), VehicleParams()
+
+
+def _targets(rng: np.random.Generator, n: int) -> np.ndarray:
+    tg = evade.targets(P.v_max, P.evade_directions, P.speed_polygon_sides)
+    return np.concatenate([rng.uniform(-1.2, 1.2, (n, P.horizon, 2)),
+                           np.repeat(tg[:, None], P.horizon, axis=1)])
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_rollout_is_the_reference_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    pose0 = np.array([*rng.uniform(-3, 3, 2), rng.uniform(-4, 4)])
+    u_last = rng.uniform(-0.8, 0.8, 2)
+    target = _targets(rng, 5)
+    dv = None if seed % 2 else 0.37
+    ref = evade.rollout(pose0, u_last, target, P, VP, dv)
+    fast = evade.rollout(pose0, u_last, target, P, VP, dv, python=False)
+    for a, b in ((ref.u, fast.u), (ref.pose, fast.pose), (ref.speed, fast.speed)):
+        assert a.shape == b.shape
+        assert np.array_equal(a, b)
+    # the limits bind somewhere, so the saturation branches are exercised
+    turn = np.abs(np.diff(ref.pose[..., 2], axis=1)).max()
+    assert turn == pytest.approx(VP.w_max * P.tau) or np.hypot(
+        ref.u[..., 0], ref.u[..., 1]).max() == pytest.approx(P.v_max)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_clearance_is_the_reference_bit_for_bit(seed: int) -> None:
+    rng = np.random.default_rng(10 + seed)
+    ro = evade.rollout(np.array([0.0, 0.0, rng.uniform(-3, 3)]), rng.uniform(-0.5, 0.5, 2),
+                       _targets(rng, 3), P, VP)
+    K = P.horizon + 1
+    # people close (rectangle distances) and far (circumdisc bound), walking curved
+    # paths (any prediction, not only constant velocity), with a growing body
+    n = 7 + seed
+    start = rng.uniform(-3, 3, (n, 2))
+    turn = rng.uniform(-1, 1, (n, 1))
+    t = P.tau * np.arange(K)
+    centres = np.stack([start[:, :1] + np.cos(turn * t), start[:, 1:] + np.sin(turn * t)],
+                       axis=2)
+    body = BODY_RADIUS_M + 0.1 * seed * t
+    walls = rng.uniform(-2, 2, (seed * 5, 2))
+    ref = evade.clearance_of(ro.pose, VP, centres, body, P.tau, walls)
+    fast = evade.clearance_of(ro.pose, VP, centres, body, P.tau, walls, python=False)
+    for a, b in zip(ref, fast, strict=True):
+        assert np.array_equal(a, b)
+    assert (ref[0] < evade.FAR_M).any()
+    # one person far off: the circumdisc bound stands
+    far = centres[:1] + 6.0
+    ref = evade.clearance_of(ro.pose, VP, far, body, P.tau, walls)
+    fast = evade.clearance_of(ro.pose, VP, far, body, P.tau, walls, python=False)
+    for a, b in zip(ref, fast, strict=True):
+        assert np.array_equal(a, b)
+    assert (ref[0] > evade.FAR_M).all()
+    # nobody, no walls
+    empty = evade.clearance_of(ro.pose, VP, np.zeros((0, K, 2)), body, P.tau, np.zeros((0, 2)),
+                               python=False)
+    assert np.isinf(empty[0]).all() and np.isinf(empty[1]).all() and not empty[2].any()
+
+
+def test_constant_velocity_centres_are_the_references_prediction() -> None:
+    rng = np.random.default_rng(5)
+    pp, pv = rng.uniform(-2, 2, (6, 2)), rng.uniform(-1, 1, (6, 2))
+    c = evade.predicted_centres(pp, pv, P.tau, P.horizon + 1)
+    assert c.shape == (6, P.horizon + 1, 2)
+    assert np.allclose(c[:, 7], pp + 7 * P.tau * pv, atol=1e-15)
+
+
+def test_evasion_and_guard_choose_the_same_compiled_or_not() -> None:
+    rng = np.random.default_rng(2)
+    segs = np.array([[[-3.0, 1.2], [3.0, 1.2]]])
+    chosen = set()
+    for _ in range(25):
+        pose = np.array([0.0, 0.0, rng.uniform(-1, 1)])
+        u_last = rng.uniform(-0.6, 0.6, 2)
+        u_plan = np.repeat(rng.uniform(-0.8, 0.8, (1, 2)), P.horizon, axis=0)
+        pp, pv = rng.uniform(-2, 2, (8, 2)), rng.uniform(-1, 1, (8, 2))
+        a = evade.evade(P, VP, pose, u_last, u_plan, np.array([3.0, 0.0]), pp, pv, segs, None,
+                        python=True)
+        b = evade.evade(P, VP, pose, u_last, u_plan, np.array([3.0, 0.0]), pp, pv, segs, None)
+        assert (a.choice, a.steps_to_contact) == (b.choice, b.steps_to_contact)
+        assert np.array_equal(a.u, b.u)
+        chosen.add(a.choice)
+        ga = evade.guard(P, VP, pose, u_last, u_plan, pp, pv, python=True)
+        gb = evade.guard(P, VP, pose, u_last, u_plan, pp, pv)
+        assert (ga is None) == (gb is None)
+        assert ga is None or np.array_equal(ga, gb)
+    assert len(chosen) > 2  # the cases differ: the QP's plan and several samples
