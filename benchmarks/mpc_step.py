@@ -22,10 +22,12 @@ the machine is shared), the solver's p99 and its iterations per step (``*_iters_
 (``*_solves_p99``), the solver's share of
 the slowest 1% of steps (``*_solver_share_p99``), the controller setup time
 (``*_setup_s``; the first includes loading or compiling the numba kernels) and the
-load average.
+load average. ``--deterministic`` lifts the QP wall-clock cap (``mpc.time_limit``, as
+the bench does): the loops, iteration and solve counts are then the same under any
+load (with the cap, a loaded machine hits it and the loop drives differently).
 
     python benchmarks/mpc_step.py [--steps 1000] [--model unicycle] [--backend osqp]
-        [--budget 600]
+        [--budget 600] [--deterministic]
 """
 
 from __future__ import annotations
@@ -199,6 +201,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budget", type=int, default=None,
                     help="mpc.step_iter_budget (QP iterations the passing candidates of a "
                          "step share; default: the parameter's)")
+    ap.add_argument("--deterministic", action="store_true",
+                    help="no QP wall-clock cap: the same loops under any load")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="solver setting override (repeatable), e.g. --set eps_abs=1e-3")
     args = ap.parse_args(argv)
@@ -212,8 +216,12 @@ def main(argv: list[str] | None = None) -> int:
         params = replace(params, backend=args.backend)
     if args.budget is not None:
         params = replace(params, step_iter_budget=args.budget)
+    if args.deterministic:
+        from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
+        params = replace(params, time_limit=DETERMINISTIC_QP_TIME_S)
     result: dict = {"model": args.model, "backend": params.backend, "steps": args.steps,
-                    "settings": settings, "step_iter_budget": params.step_iter_budget}
+                    "settings": settings, "step_iter_budget": params.step_iter_budget,
+                    "qp_time_limit_s": params.time_limit}
     worst = 0.0
     fails = viols = total = 0
     for n in (4, 10, 50):

@@ -24,7 +24,13 @@ import numpy as np
 
 from hawheel_core import collision
 from hawheel_core.mpc import evade_kernel as ek
-from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, MpcParams, VehicleParams
+from hawheel_core.params import (
+    BODY_RADIUS_M,
+    INTIMATE_M,
+    PERSONAL_M,
+    MpcParams,
+    VehicleParams,
+)
 
 #: Spacing [m] of the points that stand for a wall edge in the check.
 WALL_STEP_M = 0.1
@@ -32,6 +38,10 @@ WALL_STEP_M = 0.1
 HOLD = 0.05
 #: Clearance [m] beyond which the footprint's circumdisc bound stands for the rectangle.
 FAR_M = 0.6
+#: Clearance [m] beyond which :func:`rank` treats all samples alike (its costs use
+#: clearances under ``INTIMATE_M`` and the margin); wall points that cannot come this
+#: close to any rollout's footprint are left out of the check.
+RANKED_M = PERSONAL_M
 #: The guard looks this many steps ahead [-] and brakes for a clearance under
 #: ``GUARD_GAP_M`` [m].
 GUARD_STEPS = 3
@@ -217,7 +227,8 @@ def rank(clear: np.ndarray, closing: np.ndarray, p_end: np.ndarray, ref: np.ndar
     ``p_end`` (M, 2) and P's reference there ``ref`` (2,) (module docstring); ``prefer``
     (the QP's plan) stands when it keeps clear for more than ``near`` steps (default: the
     horizon), ``hold`` (the previous choice) wins
-    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is."""
+    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is.
+    Clearances above ``RANKED_M`` (and ``margin``) all rank alike."""
     M, K = clear.shape
     near = K - 1 if near is None else near
     bad = clear[:, 1:] < margin
@@ -277,6 +288,9 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),
                       reach)
+    d0 = np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1])
+    near = np.flatnonzero(d0 <= reach + max(RANKED_M, p.evade_margin))
+    pts = pts[near[np.argsort(d0[near], kind="stable")]]  # nearest first (the kernel stops early)
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)

@@ -137,10 +137,10 @@ def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, mo: Motio
 
 
 @njit
-def rect_distance(x: float, y: float, th: float, px: float, py: float, fp: Footprint
-                  ) -> float:
-    """Distance [m] from the point (px, py) to the footprint at the pose (x, y, th)."""
-    c, s = math.cos(th), math.sin(th)
+def rect_distance(x: float, y: float, c: float, s: float, px: float, py: float,
+                  fp: Footprint) -> float:
+    """Distance [m] from the point (px, py) to the footprint at the pose (x, y) with
+    heading cosine and sine ``c``, ``s``."""
     dx, dy = px - x, py - y
     lx = c * dx + s * dy - fp.offset
     ly = -s * dx + c * dy
@@ -155,9 +155,17 @@ def clearance(pose: np.ndarray, tau: float, fp: Footprint, bo: Bodies, out: Clea
     on it from the pose of step k-1 (0 at step 0), the nearest wall point."""
     M, K = pose.shape[0], pose.shape[1]
     P, W = bo.centre.shape[0], bo.wall.shape[0]
+    d0 = np.empty(W)
     for m in range(M):
+        xo, yo = pose[m, 0, 0], pose[m, 0, 1]
+        ordered = True  # wall points by distance from the first pose: stop early
+        for q in range(W):
+            d0[q] = math.hypot(bo.wall[q, 0] - xo, bo.wall[q, 1] - yo)
+            if q and d0[q] < d0[q - 1]:
+                ordered = False
         for k in range(K):
             x, y, th = pose[m, k, 0], pose[m, k, 1], pose[m, k, 2]
+            c, s = math.cos(th), math.sin(th)
             out.people[m, k] = np.inf
             out.closing[m, k] = 0.0
             if P:
@@ -167,17 +175,28 @@ def clearance(pose: np.ndarray, tau: float, fp: Footprint, bo: Bodies, out: Clea
                     cx, cy = bo.centre[q, k, 0], bo.centre[q, k, 1]
                     d = math.hypot(cx - x, cy - y) - (fp.circumradius + body)
                     if d < fp.far:
-                        d = rect_distance(x, y, th, cx, cy, fp) - body
+                        d = rect_distance(x, y, c, s, cx, cy, fp) - body
                     if d < best or q == 0:
                         best, j = d, q
                 kp = k - 1 if k > 0 else 0
-                dp = rect_distance(pose[m, kp, 0], pose[m, kp, 1], pose[m, kp, 2],
+                tp = pose[m, kp, 2]
+                dp = rect_distance(pose[m, kp, 0], pose[m, kp, 1], math.cos(tp), math.sin(tp),
                                    bo.centre[j, k, 0], bo.centre[j, k, 1], fp) - body
                 out.people[m, k] = best
                 out.closing[m, k] = (dp - best) / tau
             wbest = np.inf
+            r = math.hypot(x - xo, y - yo)
             for q in range(W):
-                wbest = min(wbest, rect_distance(x, y, th, bo.wall[q, 0], bo.wall[q, 1], fp))
+                # |q - C| - circumradius bounds the distance from below (a 1 nm cushion
+                # against rounding), and |q - C| >= d0 - r: skip the points that cannot
+                # be nearer, and once ordered ones cannot, all later ones
+                lb = wbest + fp.circumradius + 1e-9
+                if ordered and d0[q] - r > lb:
+                    break
+                dx, dy = bo.wall[q, 0] - x, bo.wall[q, 1] - y
+                if dx * dx + dy * dy > lb * lb:
+                    continue
+                wbest = min(wbest, rect_distance(x, y, c, s, bo.wall[q, 0], bo.wall[q, 1], fp))
             out.walls[m, k] = wbest
 
 

@@ -99,3 +99,26 @@ def test_evasion_and_guard_choose_the_same_compiled_or_not() -> None:
         assert (ga is None) == (gb is None)
         assert ga is None or np.array_equal(ga, gb)
     assert len(chosen) > 2  # the cases differ: the QP's plan and several samples
+
+
+def test_far_wall_points_left_out_change_no_choice(monkeypatch) -> None:
+    """A long corridor: the wall points beyond ``RANKED_M`` of every rollout are left out,
+    and the evasion chooses exactly as with all of them."""
+    rng = np.random.default_rng(7)
+    segs = np.array([[[-20.0, 1.1], [20.0, 1.1]], [[-20.0, -1.1], [20.0, -1.1]],
+                     [[3.0, -1.1], [3.0, -0.4]]])
+    for _ in range(12):
+        pose = np.array([rng.uniform(-1, 1), rng.uniform(-0.4, 0.4), rng.uniform(-3, 3)])
+        u_last = rng.uniform(-0.5, 0.5, 2)
+        u_plan = np.repeat(rng.uniform(-0.8, 0.8, (1, 2)), P.horizon, axis=0)
+        pp, pv = rng.uniform(-2, 2, (4, 2)), rng.uniform(-1, 1, (4, 2))
+        got = evade.evade(P, VP, pose, u_last, u_plan, np.array([5.0, 0.0]), pp, pv, segs, 3)
+        with monkeypatch.context() as m:
+            m.setattr(evade, "RANKED_M", np.inf)
+            want = evade.evade(P, VP, pose, u_last, u_plan, np.array([5.0, 0.0]), pp, pv, segs,
+                               3)
+        assert (got.choice, got.steps_to_contact) == (want.choice, want.steps_to_contact)
+        assert np.array_equal(got.u, want.u)
+    pts = evade.wall_points(segs, np.zeros(2), 4.0)
+    reach = VP.circumradius + P.v_max * P.horizon * P.tau + evade.WALL_STEP_M
+    assert (np.hypot(*pts.T) > reach + evade.RANKED_M).sum() > 100  # most are left out
