@@ -169,7 +169,8 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     if ws.traj is None and p.reference == "line":  # no plan: the line to the goal
         return mref.line_reference(ws.line, xi0, goal_ref, p.horizon, p.tau,
                                    mref.V_SHARE * mws.speed_cap(p),
-                                   mref.LINE_ACCEL_SHARE * p.a_max, idx)
+                                   mref.LINE_ACCEL_SHARE * p.a_max, idx,
+                                   mref.LINE_BRAKE_SHARE * p.a_max)
     if ws.traj is None:
         return goal_ref, None
     ws.progress = mref.synchronise(ws.traj, xi0, ws.progress, p.tau)

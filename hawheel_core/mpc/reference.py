@@ -23,8 +23,13 @@ V_SHARE = 0.98
 SYNC_WINDOW_S = 3.0
 #: Steps [tau] by which a horizon step's reference may lead the previous prediction.
 LEAD_STEPS = 3
-#: Acceleration of the line reference's speed ramps, as a share of ``a_max`` (0 .. 1].
+#: Acceleration of the line reference's speed ramp up, as a share of ``a_max`` (0 .. 1]:
+#: room for the MPC's corrections among the people near the start.
 LINE_ACCEL_SHARE = 0.8
+#: Deceleration of the line reference's stop at the goal, as a share of ``a_max`` (0 .. 1]
+#: (the whole limit is faster in ``circle`` but arrives among walkers at speed: measured
+#: in docs/benchmark.md, issue 15 session 9).
+LINE_BRAKE_SHARE = 0.8
 #: The line reference counts as stalled when P's distance to the goal has not shrunk by
 #: ``STALL_PROGRESS_M`` [m] (0.05 .. 1) for ``STALL_S`` [s] (1 .. 10), farther than
 #: ``STALL_GOAL_M`` [m] (0 .. 3) from the goal; while stalled its references run ahead
@@ -70,13 +75,14 @@ def trajectory_of(samples: np.ndarray, eps: float, v_cap: float) -> Trajectory |
 
 
 def pursuit(xi0: np.ndarray, speed0: float, goal: np.ndarray, n: int, tau: float,
-            v: float, a: float) -> tuple[np.ndarray, np.ndarray]:
+            v: float, a: float, a_brake: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """References of P (n + 1, 2) [m] and their velocities (n, 2) [m/s] on the straight
     line from P's position ``xi0`` (2,) to ``goal`` (2,) [m], re-anchored at every step
     (``mpc.reference: line`` without a plan): the speed starts at ``speed0`` [m/s] (the
     reference's own, the first step's speed of the last call: it ramps up at ``a``
     [m/s^2] whatever the chair does, so a chair held up by people keeps the pull of the
-    cruise speed ``v`` [m/s]) and brakes at ``a`` to rest at the goal."""
+    cruise speed ``v`` [m/s]) and brakes at ``a_brake`` [m/s^2] (default ``a``) to rest at
+    the goal."""
     d = np.asarray(goal, float) - np.asarray(xi0, float)
     dist = math.hypot(d[0], d[1])
     ref = np.repeat(np.asarray(xi0, float).reshape(1, 2), n + 1, axis=0)
@@ -87,9 +93,11 @@ def pursuit(xi0: np.ndarray, speed0: float, goal: np.ndarray, n: int, tau: float
     s = 0.0
     out = np.zeros(n)
     dv = a * tau
+    ab = a if a_brake is None else float(a_brake)
+    db = ab * tau
     for i in range(n):
-        # the fastest speed from which steps slowing by dv stop within the rest
-        brake = math.sqrt(0.25 * dv * dv + 2.0 * a * max(dist - s, 0.0)) - 0.5 * dv
+        # the fastest speed from which steps slowing by db stop within the rest
+        brake = math.sqrt(0.25 * db * db + 2.0 * ab * max(dist - s, 0.0)) - 0.5 * db
         speed = max(min(speed + dv, v, brake, (dist - s) / tau), 0.0)
         out[i] = speed
         s += speed * tau
@@ -114,14 +122,16 @@ class LineState:
 
 
 def line_reference(state: LineState, xi0: np.ndarray, goal: np.ndarray, n: int, tau: float,
-                   v: float, a: float, leg: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                   v: float, a: float, leg: int = 0, a_brake: float | None = None
+                   ) -> tuple[np.ndarray, np.ndarray]:
     """P's reference for one step without a plan: :func:`pursuit` of the line from P
     (``xi0`` (2,) [m]) to ``goal`` (2,) [m], every step's reference ``state.lead`` farther
     along it (at most to the goal). The lead grows at the cruise speed ``v`` [m/s] while
     P is stalled (module constants: people standing across the way, where the line
     re-anchored at P gives no pull past them; a lead of the whole distance is the thesis's
     regulation, whose pull grows with it) and shrinks at ``v`` once P makes progress
-    again; a new ``leg`` (the next goal) starts afresh. Returns ``pursuit``'s pair."""
+    again; a new ``leg`` (the next goal) starts afresh; ``a_brake``: the stop's
+    deceleration (``pursuit``). Returns ``pursuit``'s pair."""
     dist = math.dist(xi0, goal)
     if leg != state.leg:
         state.leg, state.best, state.stalled_s, state.lead = leg, math.inf, 0.0, 0.0
@@ -133,7 +143,7 @@ def line_reference(state: LineState, xi0: np.ndarray, goal: np.ndarray, n: int, 
         state.lead = min(state.lead + v * tau, dist)
     else:
         state.lead = max(state.lead - v * tau, 0.0)
-    ref, u_ref = pursuit(xi0, state.speed, goal, n, tau, v, a)
+    ref, u_ref = pursuit(xi0, state.speed, goal, n, tau, v, a, a_brake)
     state.speed = float(np.hypot(*u_ref[0]))
     if state.lead > 0.0 and dist > 1e-9:
         e = (np.asarray(goal, float) - xi0) / dist
@@ -182,6 +192,6 @@ def horizon(tr: Trajectory, t_now: float, n: int, tau: float,
     return ref, vel
 
 
-__all__ = ["LEAD_STEPS", "LINE_ACCEL_SHARE", "STALL_GOAL_M", "STALL_PROGRESS_M", "STALL_S",
-           "SYNC_WINDOW_S", "V_SHARE", "LineState", "Trajectory", "horizon", "line_reference",
-           "pursuit", "synchronise", "trajectory_of"]
+__all__ = ["LEAD_STEPS", "LINE_ACCEL_SHARE", "LINE_BRAKE_SHARE", "STALL_GOAL_M",
+           "STALL_PROGRESS_M", "STALL_S", "SYNC_WINDOW_S", "V_SHARE", "LineState", "Trajectory",
+           "horizon", "line_reference", "pursuit", "synchronise", "trajectory_of"]

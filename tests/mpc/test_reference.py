@@ -157,6 +157,44 @@ def test_pursuit_ramps_within_its_acceleration_and_stops_at_the_goal(dist: float
         assert along[-1] == pytest.approx(dist, abs=0.02)
 
 
+@pytest.mark.parametrize("a_brake", [0.35, 0.28])
+def test_pursuit_brakes_at_a_brake_and_arrives_when_the_hand_profile_does(a_brake: float):
+    """Cruising at 0.7 m/s 1.5 m before the goal, ramp rate 0.28 m/s^2: the reference
+    holds the cruise speed until the stopping distance ``v^2 / (2 a_brake)``, slows by
+    at most ``a_brake tau`` a step (up to the last, which lands exactly) and reaches the goal at
+    the trapezoid's time ``(d - v^2 / 2 a_brake) / v + v / a_brake``: 3.14 s braking at
+    a_max = 0.35, 3.39 s at the ramp's 0.28, within a step."""
+    v, tau, n, d = 0.7, 0.2, 30, 1.5
+    ref, vel = mref.pursuit(np.zeros(2), v, np.array([d, 0.0]), n, tau, v, 0.28, a_brake)
+    speed = np.hypot(*vel.T)
+    last = np.flatnonzero(speed > 0.0)[-1]
+    assert np.all(np.diff(np.r_[v, speed[:last]]) >= -a_brake * tau - 1e-9)
+    cruise = np.flatnonzero(speed < v - 1e-9)[0]  # the first braking step
+    assert ref[cruise, 0] == pytest.approx(d - v * v / (2 * a_brake), abs=v * tau)
+    arrival = tau * np.flatnonzero(ref[:, 0] >= d - 1e-9)[0]
+    assert arrival == pytest.approx((d - v * v / (2 * a_brake)) / v + v / a_brake, abs=tau)
+    assert np.allclose(ref[ref[:, 0] >= d - 1e-9, 0], d)  # and stays there
+
+
+def test_line_reference_brakes_for_the_goal_at_a_brake():
+    """``line_reference`` hands its ``a_brake`` to ``pursuit``: from cruise 1.5 m before
+    the goal its first horizon equals ``pursuit``'s with that deceleration, and braking
+    at a_max reaches the goal a step sooner than at the ramp's 0.8 a_max (never behind)."""
+    p = MpcParams()
+    a, goal = mref.LINE_ACCEL_SHARE * p.a_max, np.array([1.5, 0.0])
+    out = {}
+    for ab in (p.a_max, mref.LINE_BRAKE_SHARE * p.a_max):
+        st = mref.LineState(speed=0.68)
+        ref, _ = mref.line_reference(st, np.zeros(2), goal, p.horizon, p.tau, 0.68, a, 0, ab)
+        want, _ = mref.pursuit(np.zeros(2), 0.68, goal, p.horizon, p.tau, 0.68, a, ab)
+        np.testing.assert_allclose(ref, want)
+        out[ab] = ref
+    fast, slow = out[p.a_max], out[mref.LINE_BRAKE_SHARE * p.a_max]
+    assert np.all(fast[:, 0] >= slow[:, 0] - 1e-12)
+    at_goal = [np.flatnonzero(r[:, 0] >= 1.5 - 1e-9)[0] for r in (fast, slow)]
+    assert at_goal[0] < at_goal[1] and (fast[:, 0] - slow[:, 0]).max() > 0.03
+
+
 def test_line_reference_without_a_plan_rides_smoothly():
     """mpc.reference: line (the benchmark's chair, no plan): it does not start on its
     acceleration slack as the thesis's regulation to a goal 8 m away does, and the RMS
