@@ -116,7 +116,10 @@ def main(argv: list[str] | None = None) -> int:
                       "collisions": len(hits), "analysed": len(rows),
                       "fault": count(r["fault"] for r in rows),
                       "part": count(r["part"] for r in rows),
-                      "reason": count(r["reason"] for r in rows)}))
+                      "reason": count(r["reason"] for r in rows),
+                      "fault_reason": count(f"{r['fault']}/{r['reason']}" for r in rows),
+                      "at_fault_seeds": sorted(r["seed"] for r in rows
+                                               if r["fault"] == "at_fault")}))
     return 0
 
 

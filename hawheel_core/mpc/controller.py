@@ -11,7 +11,8 @@ within ``a_max`` (status ``failed``). Beyond the thesis: footprint rows, the rea
 filter, the guide (``mpc.guide``), passing sides (``mpc.decide``), evasion and guard
 (``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
 ``density_speed: 0``, ``guide: off``, ``evade: off``, ``guard_decel: 0``, ``jerk_weight:
-0``, ``sweep_guard: false`` (the footprint-sweep guard, ``mpc.sweep``) give the thesis's
+0``, ``sweep_guard: false`` (the footprint-sweep guard, ``mpc.sweep``), ``fault_guard:
+false`` (``mpc.evade.fault_guard``) give the thesis's
 formulation. The workspace is the only state. Exactness, modes: docs/internals.md.
 """
 
@@ -29,6 +30,7 @@ from hawheel_core.mpc import decide as mdecide
 from hawheel_core.mpc import evade as mevade
 from hawheel_core.mpc import guide as mguide
 from hawheel_core.mpc import pose as posectl
+from hawheel_core.mpc import predict as mpredict
 from hawheel_core.mpc import qpsolve as mqp
 from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
@@ -40,7 +42,7 @@ from hawheel_core.mpc.obstacles import Obstacles, _empty2, cov_growth
 from hawheel_core.mpc.solver import QpResult
 from hawheel_core.mpc.workspace import ControllerWorkspace
 from hawheel_core.params import MpcParams, VehicleParams
-from hawheel_core.vehicle import fl_matrix, fl_matrix_inv, point_p
+from hawheel_core.vehicle import fl_matrix, fl_matrix_inv, point_p, saturate_command
 
 __all__ = ["STATUS_NAMES", "ControlOutput", "ControllerWorkspace", "Obstacles",
            "command_from_u", "controller_step", "cov_growth", "make_controller",
@@ -139,6 +141,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                              backend or params.backend, dict(solver_settings or {}),
                              bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
+    ws.people_history = mpredict.History(params.predict_history)
     ws.rows_cache = mrows.make_cache(params, vehicle)
     if trajectory is not None and params.reference in ("trajectory", "line"):
         _attach(ws, mref.trajectory_of(trajectory, params.eps, mws.speed_cap(params)))
@@ -263,7 +266,8 @@ def _evade(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles, u_plan: np
     state = ws.passing
     ev = mevade.evade(ws.params, ws.vehicle, pose, ws.u_last, u_plan,
                       ref if ref.ndim == 1 else ref[-1], obs.ped_pos, obs.ped_vel,
-                      mws.wall_segments(ws, obs.walls), state.evade_hold)
+                      mws.wall_segments(ws, obs.walls), state.evade_hold,
+                      history=ws.people_history)
     state.evade = ev
     state.evade_hold = ev.choice if ev.choice > 0 else None
     return ev.u
@@ -418,6 +422,24 @@ def _sweep_guard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles
     return fl_matrix(th, ws.params.eps) @ vw, vw, g.code
 
 
+def _fault_guard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
+                 u0: np.ndarray, vw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u0, (v, w)) after the fault guard (``mpc.evade.fault_guard``)."""
+    p = ws.params
+    v, w = saturate_command(float(vw[0]), float(vw[1]), ws.vehicle)
+    th = float(pose[2])
+    v_now = abs(math.cos(th) * ws.u_last[0] + math.sin(th) * ws.u_last[1])
+    v_floor = max(0.0, v_now - max(p.guard_decel, p.a_max) * p.tau)
+    g = mevade.fault_guard(p, ws.vehicle, pose, v, w, v_floor, obstacles.ped_pos,
+                           obstacles.ped_vel)
+    if g is None:
+        return u0, vw
+    ws.fault_steps += 1
+    th += 0.5 * p.tau * g[1] if ws.midpoint else 0.0
+    vw = np.array(g)
+    return fl_matrix(th, p.eps) @ vw, vw
+
+
 def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                     obstacles: Obstacles) -> ControlOutput:
     """One MPC step at ``pose`` (3,) (x, y [m] of C, theta [rad]); ``speed`` [m/s] is
@@ -427,6 +449,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     N, tau = p.horizon, p.tau
     pose = np.asarray(pose, dtype=float)
     ws.steps += 1
+    if p.predict_blend > 0.0:  # observed positions for the people's prediction
+        ws.people_history.observe(ws.steps * tau, obstacles.ped_pos)
     idle = _advance_phase(ws, pose, obstacles, t0)
     if idle is not None:
         return idle
@@ -468,6 +492,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     guard = msweep.GUARD_NONE
     if p.sweep_guard:
         u0, vw, guard = _sweep_guard(ws, pose, obstacles, u0, vw)
+    if p.fault_guard:
+        u0, vw = _fault_guard(ws, pose, obstacles, u0, vw)
     ws.u_prev = U
     ws.u_last = u0
     pred = np.empty((N + 1, 2))

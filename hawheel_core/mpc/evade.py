@@ -24,6 +24,7 @@ import numpy as np
 
 from hawheel_core import collision
 from hawheel_core.mpc import evade_kernel as ek
+from hawheel_core.mpc import predict as mpredict
 from hawheel_core.params import (
     BODY_RADIUS_M,
     INTIMATE_M,
@@ -70,6 +71,27 @@ def targets(v_max: float, n_dir: int, polygon_sides: int) -> np.ndarray:
     e = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     top = v_max * math.cos(math.pi / polygon_sides)
     return np.vstack([top * e, 0.5 * top * e, np.zeros((1, 2))])
+
+
+def arc_targets(theta0: float, p: MpcParams, vp: VehicleParams, n_arcs: int) -> np.ndarray:
+    """Per-step P-velocity targets (2 n_arcs, N, 2) [m/s] of the chair driving constant
+    arcs from heading ``theta0`` [rad]: turn rates ``w_max`` x ``n_arcs`` values evenly
+    in [-1, 1] at the speed polygon's inscribed speed and half of it, P's velocity
+    ``T(theta_k) (v, w)`` at the arc's mid-step headings, scaled into ``v_max``."""
+    N = p.horizon
+    top = p.v_max * math.cos(math.pi / p.speed_polygon_sides)
+    rates = vp.w_max * np.linspace(-1.0, 1.0, n_arcs) if n_arcs > 1 else np.zeros(1)
+    out = np.empty((2 * len(rates), N, 2))
+    k = 0
+    for v in (top, 0.5 * top):
+        for w in rates:
+            th = theta0 + w * p.tau * (np.arange(N) + 0.5)
+            u = np.stack([v * np.cos(th) - p.eps * w * np.sin(th),
+                          v * np.sin(th) + p.eps * w * np.cos(th)], axis=1)
+            sp = math.hypot(v, p.eps * w)
+            out[k] = u * min(1.0, top / max(sp, 1e-12))
+            k += 1
+    return out
 
 
 def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcParams,
@@ -220,22 +242,26 @@ def clearance_of(pose: np.ndarray, vp: VehicleParams, centres: np.ndarray, body:
 
 def rank(clear: np.ndarray, closing: np.ndarray, p_end: np.ndarray, ref: np.ndarray,
          margin: float, proxemic_weight: float, prefer: int | None, hold: int | None,
-         wall_free: np.ndarray | None = None, near: int | None = None) -> tuple[int, int]:
+         wall_free: np.ndarray | None = None, near: int | None = None,
+         clear_first: bool = False) -> tuple[int, int]:
     """Index of the sample to execute and its time to contact (steps, N + 1 if none):
     clearances ``clear`` (M, N+1), the chair's closing speeds ``closing`` (M, N+1) [m/s]
     (:func:`clearance`), end points of P
     ``p_end`` (M, 2) and P's reference there ``ref`` (2,) (module docstring); ``prefer``
     (the QP's plan) stands when it keeps clear for more than ``near`` steps (default: the
     horizon), ``hold`` (the previous choice) wins
-    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is.
-    Clearances above ``RANKED_M`` (and ``margin``) all rank alike."""
+    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is;
+    ``clear_first``: a plan touching within the horizon only stands while no sample keeps
+    clear over all of it (``mpc.evade_clear_first``). Clearances above ``RANKED_M`` (and
+    ``margin``) all rank alike."""
     M, K = clear.shape
     near = K - 1 if near is None else near
     bad = clear[:, 1:] < margin
     k_c = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, K)
-    if prefer is not None and k_c[prefer] > near:
-        return prefer, int(k_c[prefer])  # no contact soon: the QP re-plans, it stands
     ok = np.ones(M, dtype=bool) if wall_free is None or not wall_free.any() else wall_free
+    if prefer is not None and k_c[prefer] > near and not (
+            clear_first and k_c[prefer] < K and (k_c[ok] == K).any()):
+        return prefer, int(k_c[prefer])  # no contact soon: the QP re-plans, it stands
     top = int(k_c[ok].max())
     cand = np.flatnonzero(ok & (k_c == top))
     if top == K:  # clear over the horizon: progress and personal space
@@ -275,16 +301,20 @@ class Evasion:
 
 def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
           u_plan: np.ndarray, ref_end: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray,
-          segs: np.ndarray, hold: int | None, python: bool = False) -> Evasion:
+          segs: np.ndarray, hold: int | None, python: bool = False,
+          history: mpredict.History | None = None) -> Evasion:
     """Choose among the QP's plan ``u_plan`` (N, 2) [m/s] and the sampled targets (module
     docstring) from ``pose`` (3,) with P's last velocity ``u_last`` (2,); people
-    ``ped_pos``, ``ped_vel`` (m, 2), wall edges ``segs`` (S, 2, 2), P's reference at the
+    ``ped_pos``, ``ped_vel`` (m, 2) (their bodies predicted by ``mpc.predict`` from them
+    and the observed ``history``), wall edges ``segs`` (S, 2, 2), P's reference at the
     horizon's end ``ref_end`` (2,) [m], ``hold`` the previous step's choice (or None);
     ``python``: the numpy references instead of ``evade_kernel``."""
     N = p.horizon
     tg = targets(p.v_max, p.evade_directions, p.speed_polygon_sides)
     target = np.concatenate([u_plan[None], np.repeat(tg[:, None, :], N, axis=1)])
-    ro = rollout(pose, u_last, target, p, vp, python=python)
+    if p.evade_arcs > 0:
+        target = np.concatenate([target, arc_targets(float(pose[2]), p, vp, p.evade_arcs)])
+    ro = rollout(pose, u_last, np.ascontiguousarray(target), p, vp, python=python)
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),
                       reach)
@@ -294,19 +324,20 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
-    pp, pv = pp[ok], pv[ok]
-    if len(pp):  # who can come within reach of the chair over the horizon
-        d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * N * p.tau
-        near = d <= reach + BODY_RADIUS_M + p.ped_growth * N * p.tau
-        pp, pv = pp[near], pv[near]
-    people, walls, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, pts, python)
+    pred = mpredict.predict_people(p, pp, pv, history)
+    # who can come within reach of the chair over the horizon
+    d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pred.velocity.T) * N * p.tau
+    grow = max(p.ped_growth, p.predict_growth) * N * p.tau
+    keep = np.flatnonzero(ok & (d <= reach + BODY_RADIUS_M + grow)) if len(pp) else []
+    people, walls, closing = clearance_of(ro.pose, vp, pred.centres[keep], pred.radius,
+                                          p.tau, pts, python)
     clear = np.minimum(people, walls)
     wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
     cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
     p_end = ro.pose[:, -1, :2] + p.eps * np.stack([cth, sth], axis=1)
     i, k_c = rank(clear, closing, p_end, np.asarray(ref_end, float), p.evade_margin,
                   p.proxemic_weight, 0, hold, wall_free,
-                  int(math.ceil(p.evade_near / p.tau)))
+                  int(math.ceil(p.evade_near / p.tau)), p.evade_clear_first)
     return Evasion(ro.u[i], i, k_c)
 
 
@@ -344,3 +375,108 @@ def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     if closing[1, 1:k + 1].max() >= closing[0, 1:k + 1].max():
         return None
     return np.concatenate([ro.u[1], brake[n:]])
+
+
+#: The fault guard looks this many steps ahead [-], sampled this many times a step [-].
+FAULT_STEPS = 2
+FAULT_SAMPLES = 8
+#: Margin [m] below FAULT_SPEED that a command's closing speed must keep to count as
+#: not driving into a person (the prediction's error over the look-ahead).
+FAULT_MARGIN = 0.02
+#: Body growth [m] for the look-ahead's prediction error (constant velocity over 0.4 s).
+FAULT_GROW_M = 0.02
+#: Speed and turn-rate scalings of the fault guard's replacement commands.
+FAULT_V_SCALES = (1.0, 0.75, 0.5, 0.25, 0.0)
+FAULT_W_SCALES = (1.0, 0.5, 0.0)
+#: Turn rates [w_max] the fault guard also tries (turning the footprint away).
+FAULT_TURNS = (-1.0, -0.5, 0.5, 1.0)
+
+
+def _first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, vp: VehicleParams,
+                    tau: float, pp: np.ndarray, pv: np.ndarray, radius: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Per command (C,): the chair's closing speed [m/s] at its first contact with a
+    person (constant velocity, body ``radius``) over ``FAULT_STEPS`` steps of holding
+    (v, w), as ``collision.approach_speeds`` measures it (-inf: no contact), and the
+    sample index of that contact (a large number when none)."""
+    n = FAULT_STEPS * FAULT_SAMPLES
+    t = tau * np.arange(1, n + 1) / FAULT_SAMPLES  # (T,)
+    dth = w[:, None] * t[None]
+    chord = v[:, None] * t[None] * np.sinc(dth / (2.0 * math.pi))
+    mid = pose[2] + 0.5 * dth
+    x = pose[0] + chord * np.cos(mid)
+    y = pose[1] + chord * np.sin(mid)
+    th = pose[2] + dth  # (C, T)
+    px = pp[None, None, :, 0] + t[None, :, None] * pv[None, None, :, 0]  # (1, T, P)
+    py = pp[None, None, :, 1] + t[None, :, None] * pv[None, None, :, 1]
+    c, s = np.cos(th)[..., None], np.sin(th)[..., None]
+    dx, dy = px - x[..., None], py - y[..., None]
+    lx = c * dx + s * dy - vp.footprint_offset
+    ly = -s * dx + c * dy
+    qx = np.clip(lx, -vp.length / 2.0, vp.length / 2.0)
+    qy = np.clip(ly, -vp.width / 2.0, vp.width / 2.0)
+    gap = np.hypot(lx - qx, ly - qy) - radius  # (C, T, P)
+    touch = gap < 0.0
+    flat = touch.reshape(len(v), -1)
+    hit = flat.any(axis=1)
+    first = np.where(hit, np.argmax(flat, axis=1), n * len(pp) + 1)
+    k = np.minimum(first // max(len(pp), 1), n - 1)
+    j = np.where(hit, first % max(len(pp), 1), 0)
+    ci = np.arange(len(v))
+    ex, ey = lx[ci, k, j] - qx[ci, k, j], ly[ci, k, j] - qy[ci, k, j]
+    norm = np.hypot(ex, ey)
+    inside = norm < 1e-9  # the centre inside the footprint: the line from C
+    ex = np.where(inside, lx[ci, k, j] + vp.footprint_offset, ex)
+    ey = np.where(inside, ly[ci, k, j], ey)
+    norm = np.maximum(np.hypot(ex, ey), 1e-12)
+    rx, ry = qx[ci, k, j] + vp.footprint_offset, qy[ci, k, j]  # lever arm, chair frame
+    closing = (v * ex + w * (-ry * ex + rx * ey)) / norm  # (v, 0) + w x r, along e
+    return np.where(hit, closing, -np.inf), np.where(hit, k, n + 1)
+
+
+def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: float,
+                v_floor: float, ped_pos: np.ndarray, ped_vel: np.ndarray
+                ) -> tuple[float, float] | None:
+    """The command (v, w) to execute instead of (v, w) [m/s, rad/s] when holding it would
+    drive the footprint into a person (closing faster than ``FAULT_SPEED`` less
+    ``FAULT_MARGIN`` at the first contact, people at constant velocity, within
+    ``FAULT_STEPS`` steps): the nearest command with the speed scaled towards
+    ``v_floor`` [m/s] (the least reachable this step) and the turn rate towards 0 that
+    does not, else one turning the footprint away (``FAULT_TURNS``), else the one
+    closing slowest; None when (v, w) stands."""
+    pp = np.asarray(ped_pos, float).reshape(-1, 2)
+    pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    ok = np.isfinite(pp).all(axis=1)
+    pp, pv = pp[ok], np.nan_to_num(pv[ok])
+    if not len(pp):
+        return None
+    horizon = FAULT_STEPS * p.tau
+    reach = (vp.circumradius + BODY_RADIUS_M + FAULT_GROW_M
+             + (abs(v) + abs(w) * vp.circumradius) * horizon)
+    d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * horizon
+    near = d <= reach
+    if not near.any():
+        return None
+    pp, pv = pp[near], pv[near]
+    r = BODY_RADIUS_M + FAULT_GROW_M
+    limit = FAULT_SPEED - FAULT_MARGIN
+    closing, _ = _first_contacts(np.asarray(pose, float), np.array([v]), np.array([w]), vp,
+                                 p.tau, pp, pv, r)
+    if closing[0] <= limit:
+        return None
+    lo = min(max(v_floor, 0.0), abs(v)) * (1.0 if v >= 0 else -1.0)
+    vs = np.array([lo + g * (v - lo) for g in FAULT_V_SCALES])
+    # less motion first (speed and turn rate scaled down), then turning away
+    less = [(a, w * f) for a in vs for f in FAULT_W_SCALES]
+    away = [(a, vp.w_max * f) for a in vs for f in FAULT_TURNS]
+    cand = np.array(less + away)
+    closing, _ = _first_contacts(np.asarray(pose, float), cand[:, 0], cand[:, 1], vp, p.tau,
+                                 pp, pv, r)
+    for group in (np.arange(len(less)), len(less) + np.arange(len(away))):
+        good = group[closing[group] <= limit]
+        if len(good):  # nearest to the request: speed first, then turn rate
+            cost = np.abs(cand[good, 0] - v) + p.eps * np.abs(cand[good, 1] - w)
+            i = int(good[np.argmin(cost)])
+            return float(cand[i, 0]), float(cand[i, 1])
+    i = int(np.argmin(closing))
+    return float(cand[i, 0]), float(cand[i, 1])

@@ -17,6 +17,7 @@ import numpy as np
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
+from hawheel_core.mpc import predict as mpredict
 from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc.problem import QpLayout, QpStructure
@@ -68,6 +69,10 @@ class ControllerWorkspace:
     slack_steps: int = 0
     guard_steps: int = 0
     """Steps whose command the sweep guard changed (``mpc.sweep.guard_step``)."""
+    fault_steps: int = 0
+    """Steps whose command the fault guard changed (``mpc.evade.fault_guard``)."""
+    people_history: mpredict.History = field(default_factory=lambda: mpredict.History(0.0))
+    """People's observed positions (``mpc.predict``; kept with ``predict_blend`` > 0)."""
     _walls_src: tuple | None = None
     _walls: cons.PreparedWalls | None = None
     _shift_x: np.ndarray | None = None

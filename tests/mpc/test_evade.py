@@ -156,9 +156,10 @@ def test_boxed_in_chair_does_not_drive_into_a_standing_person(monkeypatch):
     def at_fault(mode: str, decel: float, jerk: float = 0.0, sweep: bool = False) -> bool:
         # jerk_weight 0: the cost the situation was recorded with (with the jerk term the
         # chair does not get boxed in here); the sweep guard (``mpc.sweep``) off unless
-        # ``sweep`` (it alone also stops the chair short of the person)
+        # ``sweep`` (it alone also stops the chair short of the person), and the fault
+        # guard (``evade.fault_guard``) with it
         mpc = replace(scene.world.mpc, time_limit=10.0, evade=mode, guard_decel=decel,
-                      jerk_weight=jerk, sweep_guard=sweep)
+                      jerk_weight=jerk, sweep_guard=sweep, fault_guard=sweep)
         ep = run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
         return any(str(c.fault) == "at_fault" for c in ep.trace.contacts)
 
@@ -168,3 +169,38 @@ def test_boxed_in_chair_does_not_drive_into_a_standing_person(monkeypatch):
     assert not at_fault("violation", P.guard_decel, P.jerk_weight, True)  # the defaults
     monkeypatch.setattr(episode, "BENCH_REFERENCE", bench_reference)
     assert not at_fault("violation", P.guard_decel, P.jerk_weight, True)
+
+
+def test_clear_first_gives_way_to_a_sample_clear_over_the_horizon():
+    K = 5
+    clear = np.array([[1.0, 1.0, 1.0, 0.0, -0.1],   # QP plan: contact at step 3
+                      [1.0, 1.0, 1.0, 1.0, 1.0]])   # clear over the horizon
+    closing, p_end, ref = np.zeros((2, K)), np.zeros((2, 2)), np.zeros(2)
+    # contact beyond `near`: the plan stands, unless a clear sample exists (clear_first)
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, near=2) == (0, 3)
+    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, near=2,
+                      clear_first=True) == (1, K)
+    # no sample clear over the horizon: the plan stands as before
+    assert evade.rank(clear[[0, 0]], closing, p_end, ref, 0.05, 0.0, 0, None, near=2,
+                      clear_first=True) == (0, 3)
+
+
+def test_arc_targets_drive_the_arcs():
+    """A constant-arc sample (``evade_arcs``), rolled out from moving at its speed and
+    heading, follows the exact unicycle arc within the rollout's per-step limits."""
+    p = replace(P, evade_arcs=3)
+    tg = evade.arc_targets(0.4, p, VP, 3)
+    assert tg.shape == (6, p.horizon, 2)
+    assert np.all(np.hypot(tg[..., 0], tg[..., 1]) <= p.v_max + 1e-9)
+    v = 0.5 * p.v_max * math.cos(math.pi / p.speed_polygon_sides)
+    straight = tg[4]  # half speed, w = 0: a straight line along the heading
+    np.testing.assert_allclose(straight, np.tile([v * math.cos(0.4), v * math.sin(0.4)],
+                                                 (p.horizon, 1)))
+    i = 5  # half speed, w = +w_max
+    u0 = tg[i, 0]
+    ro = evade.rollout(np.array([0.0, 0.0, 0.4]), u0, tg[i:i + 1], p, VP)
+    pose = np.array([0.0, 0.0, 0.4])
+    vw = fl_matrix_inv(0.4, p.eps) @ u0
+    for _ in range(p.horizon):
+        pose = integrate_unicycle(pose, *saturate_command(*vw, VP), p.tau)
+    assert np.hypot(*(ro.pose[0, -1, :2] - pose[:2])) < 0.1

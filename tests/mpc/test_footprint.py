@@ -117,7 +117,7 @@ def _pass_run(footprint: str, steps: int = 80) -> float:
     evasion, no guard, which would steer or brake the point formulation before its side
     touches)."""
     p = replace(MpcParams(), footprint=footprint, soft_position=False, time_limit=1e3,
-                evade="off", guard_decel=0.0, guide="off")
+                evade="off", guard_decel=0.0, guide="off", fault_guard=False)
     ped = np.array([3.0, 0.5])
     ws = make_controller(p, VP, np.array([[6.0, 0.0, np.nan]]))
     pose = np.array([0.0, 0.0, 0.0])
