@@ -13,7 +13,7 @@ import pytest
 
 from hawheel_core import metrics, sim
 from hawheel_core.mpc.controller import Obstacles, controller_step, make_controller, notify_applied
-from hawheel_core.params import MpcParams, SimParams, VehicleParams
+from hawheel_core.params import INTIMATE_M, MpcParams, SimParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, saturate_command
 from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
 
@@ -65,6 +65,33 @@ def test_overtaking_walker_hits_a_chair_that_only_keeps_p_clear():
     world = replace(world, sim=replace(world.sim, chair="straight"))
     trace = sim.simulate(world, np.random.default_rng(0))
     assert metrics.compute_metrics(trace, world)["collisions"] >= 1
+
+
+def _head_on(mpc: MpcParams):
+    # A walker 8 m ahead, 0.1 m off the chair's line, walks at it at 1 m/s (constant
+    # velocity: it ignores the chair); the chair rides the line reference to its goal.
+    walker = PedestrianSpec(id="w", position=np.array([8.0, 0.1]),
+                            velocity=np.array([-1.0, 0.0]))
+    world = _open_world((walker,), (0.0, 0.0, 0.0), (8.0, 0.0), mpc)
+    trace = sim.simulate(world, np.random.default_rng(0))
+    return trace, metrics.compute_metrics(trace, world)
+
+
+def test_head_on_walker_is_passed_outside_intimate_space_with_a_bounded_detour():
+    """The passing-side rows keep the footprint out of the walker's intimate space
+    (gap >= 0.45 m; measured 0.81 m) with a lateral detour below 1.6 m (measured 1.36 m;
+    ``ped_growth: 0`` swings out 1.70 m, 0.57 m from the body). The thesis's rows
+    (``passing_people: 0``) pass 0.88 m off the line but 0.33 m from the body."""
+    det = replace(DETERMINISTIC, reference="line")
+    for mpc, social in ((det, True), (replace(det, passing_people=0), False)):
+        trace, m = _head_on(mpc)
+        assert m["reached"] and m["collisions"] == 0
+        detour = float(np.abs(trace.pose[:, 1]).max())
+        assert detour > 0.6  # it did step aside
+        if social:
+            assert m["min_pedestrian_distance_m"] >= INTIMATE_M and detour < 1.6
+        else:
+            assert m["min_pedestrian_distance_m"] < INTIMATE_M
 
 
 @pytest.mark.xfail(strict=False, reason="measured (session 8): no contact, 16 violation steps "
