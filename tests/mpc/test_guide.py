@@ -123,8 +123,9 @@ def test_passing_side_holds_with_a_person_straight_ahead():
 
 
 def test_replayed_walkers_are_met_with_the_guide_and_not_without(monkeypatch):
-    """ethucy seed 37 (univ_students001, crossing the flow): the controller alone drives
-    into a walker (at fault); with the guide it reaches the goal without any contact.
+    """ethucy seed 37 (univ_students001, crossing the flow): the controller alone, without
+    the fault guard, drives into a walker (at fault); with the fault guard that contact is
+    struck, not at fault; with the guide it reaches the goal without any contact, either way.
     Recorded with the thesis's regulation to the goal (the benchmark's reference then;
     with the line reference the controller alone gets through and the guide is struck)."""
     from hawheel_core.bench import episode
@@ -135,12 +136,16 @@ def test_replayed_walkers_are_met_with_the_guide_and_not_without(monkeypatch):
     monkeypatch.setattr(episode, "BENCH_REFERENCE", "waypoints")
     scene = make_scene("ethucy", 37)
 
-    def run(guide: str):
-        mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, guide=guide)
+    def run(guide: str, fault_guard: bool):
+        mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, guide=guide,
+                      fault_guard=fault_guard)
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
 
-    off = run("off")
+    off = run("off", fault_guard=False)
     assert off.outcome == Outcome.COLLISION
     assert any(str(c.fault) == "at_fault" for c in off.trace.contacts)
-    on = run("near")
+    guarded = run("off", fault_guard=True)
+    assert guarded.trace.contacts
+    assert all(str(c.fault) == "struck" for c in guarded.trace.contacts)
+    on = run("near", fault_guard=True)
     assert on.outcome == Outcome.SUCCESS and not on.trace.contacts
