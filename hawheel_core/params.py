@@ -158,6 +158,13 @@ class MpcParams(ParamSet):
     the step, ``mpc.footprint``; the collision-cone test and edge choice see the chair's
     length and width, ``mpc.constraints``); ``point`` only P (the thesis; the footprint
     then relies on ``wall_margin`` and ``ped_margin``). Same number of QP rows."""
+    side_rows: bool = True
+    """With ``footprint: rectangle``: when the controller's own rows need the exact
+    penalty (status ``violation``), the same QP once more with *lane lines* (a point
+    obstacle's row becomes the line parallel to the relative motion through its extreme
+    point where the predicted footprint crosses that one less; beside a box, past its
+    lateral vertex, the face's line cuts the chair's rear: ``footprint.lane_rows``), and
+    the one with the smaller penalty is kept. False: the thesis's rows only."""
     reverse_speed: float = param(0.1, unit="m/s", ge=0)
     """P's velocity along the current heading is at least -reverse_speed [m/s] (inf: no
     bound, the thesis). Reversing P with a sideways part spins the chair round."""

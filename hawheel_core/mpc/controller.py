@@ -11,9 +11,8 @@ within ``a_max`` (status ``failed``). Beyond the thesis: footprint rows, the rea
 filter, the guide (``mpc.guide``), passing sides (``mpc.decide``), evasion and guard
 (``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
 ``density_speed: 0``, ``guide: off``, ``evade: off``, ``guard_decel: 0``, ``jerk_weight:
-0``, ``sweep_guard: false`` (the footprint-sweep guard, ``mpc.sweep``), ``fault_guard:
-false`` (``mpc.evade.fault_guard``) give the thesis's
-formulation. The workspace is the only state. Exactness, modes: docs/internals.md.
+0``, ``sweep_guard``/``fault_guard``/``side_rows: false`` give the thesis's formulation.
+The workspace is the only state. Exactness, modes: docs/internals.md.
 """
 
 from __future__ import annotations
@@ -394,6 +393,36 @@ def _read_solution(ws: ControllerWorkspace, res: QpResult, active: np.ndarray,
     return x[: 2 * N].reshape(N, 2), status, (s_pos, s_acc, l1)
 
 
+def _lane_retry(ws: ControllerWorkspace, speed_rows: tuple | None, res: QpResult,
+                rows_in: tuple, fast: bool, hp_h: np.ndarray, hp_l: np.ndarray
+                ) -> tuple[QpResult, np.ndarray, np.ndarray]:
+    """When the controller's own rows needed the exact penalty, the same QP with lane
+    lines (``mpc.side_rows``, ``footprint.lane_rows``), warm from this solution: the
+    result (and rows h, l) of the one with the smaller penalty."""
+    st, lay = ws.struct, ws.struct.layout
+    geom, skind, robot, rvel, xi0, theta0, u_sh, act = rows_in
+    e = slice(lay.i_e, lay.i_e + lay.slots)
+
+    def worst(r: QpResult) -> float:
+        return float(np.max(r.x[e] * geom.active)) if r.usable else math.inf
+
+    w0 = worst(res)
+    if w0 <= mws.L1_TOL:
+        return res, hp_h, hp_l
+    saved = st.values.copy(), st.u.copy()
+    if fast:
+        h, lim, _, _ = mrows.compiled_rows(ws, geom, skind, robot, rvel, xi0, theta0, u_sh,
+                                           st.values, st.u, lanes=True)
+    else:
+        hp = mrows.numpy_rows(ws, geom, skind, robot, rvel, xi0, theta0, u_sh, act, lanes=True)
+        h, lim = hp.h, hp.l
+    lane = mqp.solve_qp(ws, speed_rows, fresh=res)
+    if worst(lane) < w0:
+        return lane, h, lim
+    st.values[:], st.u[:] = saved
+    return res, hp_h, hp_l
+
+
 def _safeguard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
                U: np.ndarray, ref: np.ndarray, status: int) -> np.ndarray:
     """Evasion when the QP kept nothing clear, then the braking guard (``mpc.evade``)."""
@@ -485,6 +514,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                                      robot, rvel, xi0, float(pose[2]), u_sh, hp_h, hp_l)
     if res is None:
         res = mqp.solve_qp(ws, speed_rows)
+        if p.side_rows and p.footprint == "rectangle" and not inside_now:
+            res, hp_h, hp_l = _lane_retry(ws, speed_rows, res, (geom, skind, robot, rvel, xi0,
+                                          float(pose[2]), u_sh, act), fast, hp_h, hp_l)
     U, status, (s_pos, s_acc, l1) = _read_solution(ws, res, geom.active, inside_now)
     U = _safeguard(ws, pose, obstacles, U, ref, status)
     u0 = U[0].copy()

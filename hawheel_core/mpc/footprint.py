@@ -9,7 +9,7 @@ thesis 3.1.2, ``w = (-sin theta u_x + cos theta u_y) / eps`` clipped to ``w_max`
 (:func:`predicted_headings`), and the row of step k takes the largest support over the
 heading interval of steps k-1..k+1 (step 1 also over ``theta_0 +- w_max tau``), so the
 swept footprint keeps each line. Wall rows move by at most P's clearance at step 0;
-pedestrian rows by that clearance plus ``a_max (k tau)^2 / 2``.
+pedestrian rows by that clearance plus ``a_max (k tau)^2 / 2``. Lane lines: :func:`lane_rows`.
 
 Derivation, the sweep argument and the caps: ``docs/internals.md`` (Footprint
 tightening).
@@ -78,3 +78,46 @@ def support(h: np.ndarray, lo: np.ndarray, hi: np.ndarray, corners: np.ndarray) 
     peak |= (hi - lo >= np.pi)[None, :, None]
     val = np.where(peak, rho, np.maximum(z_lo.real, z_hi.real))
     return np.maximum(val.max(axis=-1), 0.0)
+
+
+def lane_rows(h: np.ndarray, lim: np.ndarray, sigma: np.ndarray, robot: np.ndarray,
+              rvel: np.ndarray, centre: np.ndarray, offsets: np.ndarray, velocity: np.ndarray,
+              lo: np.ndarray, hi: np.ndarray, corners: np.ndarray, eligible: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Lane lines where they keep the predicted footprint clearer: (h, lim, sigma,
+    swapped) (S, N+1, 2), (S, N+1), (S, N+1), (S, N+1) bool, for rows ``h' xi <= lim``
+    (before the tightening) with supports ``sigma`` (:func:`support`).
+
+    Beside a box past its lateral vertex the face P's edge choice takes (thesis 4.4.1)
+    cuts the chair's rear (before it, its front). The *lane line* of step k is parallel
+    to the relative velocity ``v_r = rvel(k) - v_obs`` through the polygon's extreme
+    point on P's side (normal perpendicular to v_r, towards the obstacle): it holds all
+    the while the chair slides past. It replaces the row where the footprint at step k
+    clears it more, ``lim' - h'' xi(k) - sigma' > lim - h' xi(k) - sigma`` (the larger
+    separation, as in the separating-axis test). Its support is the heading interval's
+    (``lo, hi``) at steps 0 and 1, the ones the command executes, and the footprint's
+    half width beyond: the chair runs along the lane (the plan's fixed point; the
+    headings of a plan still swerving would make the lane infeasible). Only
+    ``eligible`` (S, N+1) rows (point obstacles, P outside) with ``|v_r| > 1e-6``.
+    Real arithmetic, which ``rows_kernel`` repeats.
+    """
+    px, py = robot[None, :, 0], robot[None, :, 1]
+    cx, cy = centre[..., 0], centre[..., 1]
+    vx = rvel[None, :, 0] - velocity[:, None, 0]
+    vy = rvel[None, :, 1] - velocity[:, None, 1]
+    nr = np.sqrt(vx * vx + vy * vy)
+    moving = nr > 1e-6
+    den = np.where(moving, nr, 1.0)
+    sg = np.where(vx * (py - cy) - vy * (px - cx) >= 0.0, 1.0, -1.0)  # P left of v_r
+    hx = (sg * vy) / den
+    hy = -(sg * vx) / den
+    near = (hx[..., None] * offsets[:, None, :, 0]
+            + hy[..., None] * offsets[:, None, :, 1]).min(axis=-1)
+    ll = (hx * cx + hy * cy) + near
+    hl = np.stack([hx, hy], axis=-1)
+    sl = support(hl, lo, hi, corners)
+    sl[:, 2:] = np.abs(corners[:, 1]).max()
+    crossed = lim - (h[..., 0] * px + h[..., 1] * py) - sigma
+    swap = eligible & moving & (ll - (hx * px + hy * py) - sl > crossed)
+    return (np.where(swap[..., None], hl, h), np.where(swap, ll, lim),
+            np.where(swap, sl, sigma), swap)

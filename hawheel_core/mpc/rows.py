@@ -172,18 +172,27 @@ def escape(n1: int, tau: float, a_max: float) -> np.ndarray:
     return 0.5 * a_max * (tau * np.arange(n1)) ** 2
 
 
-def footprint_rows(ws: RowsWorkspace, hp: cons.HalfPlanes, skind: np.ndarray,
-                   active: np.ndarray, xi0: np.ndarray, theta0: float, u_sh: np.ndarray,
-                   dl: float) -> tuple[cons.HalfPlanes, np.ndarray]:
+def footprint_rows(ws: RowsWorkspace, hp: cons.HalfPlanes, geom: cons.SlotGeometry,
+                   skind: np.ndarray, robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray,
+                   theta0: float, u_sh: np.ndarray, dl: float, lanes: bool = False
+                   ) -> tuple[cons.HalfPlanes, np.ndarray]:
     """Rows moved in by the footprint's swept support (``mpc.footprint``; walls by at
     least ``wall_margin``; capped as in the comment below) and
     the soft tightening per row (S, N): what is left of dl beyond the hard move (and
-    the box growth of ``ped_margin``), so dl stays P's total preferred distance."""
-    p, vp = ws.params, ws.vehicle
+    the box growth of ``ped_margin``), so dl stays P's total preferred distance.
+    ``lanes``: point obstacles' rows the predicted footprint crosses become lane lines
+    (``footprint.lane_rows``), each capped at P's clearance to its own line."""
+    p, vp, active = ws.params, ws.vehicle, geom.active
     theta = fp.predicted_headings(theta0, u_sh, p.eps, p.tau, vp.w_max)
     lo, hi = fp.heading_intervals(theta, vp.w_max * p.tau)
     sigma = fp.support(hp.h, lo, hi, ws.rows_cache.corners)
     wall = skind == KIND_WALL
+    if lanes:
+        h, lim, sigma, lane = fp.lane_rows(hp.h, hp.l, sigma, robot, rvel, geom.centre,
+                                           geom.offsets, geom.velocity, lo, hi,
+                                           ws.rows_cache.corners,
+                                           (active & ~wall)[:, None] & ~hp.inside)
+        hp = cons.HalfPlanes(h, lim, hp.edge, hp.dangerous, hp.inside)
     if p.wall_margin > 0.0:
         sigma = np.where(wall[:, None], np.maximum(sigma, p.wall_margin), sigma)
     # Walls: capped at P's clearance (a start near a wall stays feasible). Pedestrians
@@ -192,10 +201,17 @@ def footprint_rows(ws: RowsWorkspace, hp: cons.HalfPlanes, skind: np.ndarray,
     # fast as the chair can, not allowed to stay over it (a constant cap was: measured
     # contact in 6.1.5b) nor asked to jump out (no cap: acceleration slack at its
     # bound, and the applied velocity over it after the w_max saturation, in 6.1.5c).
+    # A lane line's clearance is P's to that line moved back to the obstacle's place now.
     hp = cons.tighten(hp, active & wall, sigma, xi0)
     clear0 = np.maximum(hp.l[:, 0] - hp.h[:, 0] @ xi0, 0.0)
     reach = escape(hp.l.shape[1], p.tau, p.a_max)
-    m = np.minimum(sigma, clear0[:, None] + reach[None, :])
+    base = clear0[:, None]
+    if lanes:
+        hx, hy, c = hp.h[..., 0], hp.h[..., 1], geom.centre
+        own = (hp.l - (hx * (c[..., 0] - c[:, :1, 0]) + hy * (c[..., 1] - c[:, :1, 1]))
+               - (hx * xi0[0] + hy * xi0[1]))
+        base = np.where(lane, np.maximum(own, 0.0), base)
+    m = np.minimum(sigma, base + reach[None, :])
     hp = cons.HalfPlanes(hp.h, hp.l - np.where((active & ~wall)[:, None], m, 0.0),
                          hp.edge, hp.dangerous, hp.inside)
     grow = p.ped_margin * math.cos(math.pi / p.ped_sides)  # apothem growth [m]
@@ -206,13 +222,13 @@ def footprint_rows(ws: RowsWorkspace, hp: cons.HalfPlanes, skind: np.ndarray,
 
 def compiled_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
                   robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
-                  u_sh: np.ndarray, values: np.ndarray, ubound: np.ndarray
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
+                  u_sh: np.ndarray, values: np.ndarray, ubound: np.ndarray,
+                  lanes: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
     """``footprint: rectangle`` rows by ``rows_kernel.position_rows``: the same rows as
-    ``halfplanes`` + :func:`footprint_rows` + ``set_position_rows``, written into the
-    QP's ``values`` / ``ubound``; returns the rows' h (S, N+1, 2), l (S, N+1), the
-    inside flags (S, N+1) (unused slots' h and l unspecified) and the number of active
-    slots with P inside at step 0."""
+    ``halfplanes`` + :func:`footprint_rows` (with ``lanes``) + ``set_position_rows``,
+    written into the QP's ``values`` / ``ubound``; returns the rows' h (S, N+1, 2),
+    l (S, N+1), the inside flags (S, N+1) (unused slots' h and l unspecified) and the
+    number of active slots with P inside at step 0."""
     S, n1 = geom.centre.shape[:2]
     h = np.empty((S, n1, 2))
     lim = np.empty((S, n1))
@@ -224,7 +240,8 @@ def compiled_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
     # the entry skips numba's typing: only for arrays of exactly the signature's types
     kernel = rk.position_rows_entry if _exact(slots, motion) else rk.position_rows
     n_inside = kernel(slots, motion, theta0, ws.rows_cache.chair(n1, p.tau, p.a_max), True,
-                      rk.RowsOut(h, lim, inside), rk.QpBlock(values, ubound), st.o_spos, st.o_e)
+                      bool(lanes), rk.RowsOut(h, lim, inside), rk.QpBlock(values, ubound),
+                      st.o_spos, st.o_e)
     return h, lim, inside, int(n_inside)
 
 
@@ -247,9 +264,10 @@ def active_rows(ws: RowsWorkspace, active: np.ndarray) -> tuple[np.ndarray, ...]
 
 def numpy_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
                robot: np.ndarray, rvel: np.ndarray, xi0: np.ndarray, theta0: float,
-               u_sh: np.ndarray, act: np.ndarray) -> cons.HalfPlanes:
+               u_sh: np.ndarray, act: np.ndarray, lanes: bool = False) -> cons.HalfPlanes:
     """Position rows with the numpy functions (the reference of :func:`compiled_rows`;
-    ``footprint: point`` always), written into the QP by ``set_position_rows``."""
+    ``footprint: point`` always), written into the QP by ``set_position_rows``;
+    ``lanes``: see :func:`footprint_rows`."""
     p, st, N = ws.params, ws.struct, ws.params.horizon
     if p.footprint == "rectangle":  # chair-sized cone and edge choice, nearest-point walls
         vp = ws.vehicle
@@ -258,7 +276,7 @@ def numpy_rows(ws: RowsWorkspace, geom: cons.SlotGeometry, skind: np.ndarray,
         hp = cons.halfplanes(geom, robot, rvel)
     dl: float | np.ndarray = p.dl_sl if p.soft_position else 0.0
     if p.footprint == "rectangle":
-        hp, dl = footprint_rows(ws, hp, skind, geom.active, xi0, theta0, u_sh, dl)
+        hp, dl = footprint_rows(ws, hp, geom, skind, robot, rvel, xi0, theta0, u_sh, dl, lanes)
     elif p.wall_margin > 0.0 or p.ped_margin > 0.0:
         # The margins are hard; the soft tightening keeps the rest of dl (SPEC's dl is
         # the total preferred distance, the margins move part of it into the hard row).

@@ -137,7 +137,7 @@ QPBLOCK_T = types.NamedUniTuple(_f1, 2, QpBlock)
 _ro2 = types.Array(types.float64, 2, "C", readonly=True)  # rows.unused_offsets (cached)
 FILL_SLOTS_SIG = types.void(_f1, _f1, POINTS_T, WALLS_T, _ro2, SLOTS_T, _i1)
 POSITION_ROWS_SIG = types.int64(SLOTS_T, MOTION_T, types.float64, CHAIR_T, types.boolean,
-                                ROWSOUT_T, QPBLOCK_T, types.int64, types.int64)
+                                types.boolean, ROWSOUT_T, QPBLOCK_T, types.int64, types.int64)
 
 
 @intrinsic
@@ -588,6 +588,47 @@ def _support(h, lo, hi, elo, ehi, corners, rho):
 
 
 @njit(cache=True, error_model="numpy")
+def _lane_rows(sl, s, mo, out, sigma, lo, hi, elo, ehi, corners, rho, lane):
+    """Slot s's lane lines (``footprint.lane_rows`` for one slot): rows (and their
+    supports ``sigma``) the footprint crosses more than the line parallel to the
+    relative velocity through the polygon's extreme point on P's side; ``lane`` (N+1,)
+    marks them."""
+    half = 0.0
+    for c in range(corners.shape[0]):
+        half = _maxf(half, abs(corners[c, 1])) if c > 0 else abs(corners[c, 1])
+    hv = np.empty(2)
+    for i in range(out.lim.shape[1]):
+        lane[i] = False
+        if out.inside[s, i]:
+            continue
+        px, py = mo.robot[i, 0], mo.robot[i, 1]
+        cx, cy = sl.centre[s, i, 0], sl.centre[s, i, 1]
+        vx = mo.rvel[i, 0] - sl.velocity[s, 0]
+        vy = mo.rvel[i, 1] - sl.velocity[s, 1]
+        nr = math.sqrt(vx * vx + vy * vy)
+        if not nr > 1e-6:
+            continue
+        sg = 1.0 if vx * (py - cy) - vy * (px - cx) >= 0.0 else -1.0
+        hx = (sg * vy) / nr
+        hy = -(sg * vx) / nr
+        near = _INF
+        for v in range(sl.offsets.shape[1]):
+            near = _minf(near, hx * sl.offsets[s, v, 0] + hy * sl.offsets[s, v, 1])
+        ll = (hx * cx + hy * cy) + near
+        if i < 2:
+            hv[0], hv[1] = hx, hy
+            sup = _maxf(_support(hv, lo[i], hi[i], elo[i], ehi[i], corners, rho), 0.0)
+        else:
+            sup = half
+        crossed = out.lim[s, i] - (out.h[s, i, 0] * px + out.h[s, i, 1] * py) - sigma[i]
+        if ll - (hx * px + hy * py) - sup > crossed:
+            out.h[s, i, 0], out.h[s, i, 1] = hx, hy
+            out.lim[s, i] = ll
+            sigma[i] = sup
+            lane[i] = True
+
+
+@njit(cache=True, error_model="numpy")
 def _qp_entries(s, out, sigma, xi0, dlb, tau, qp, o_spos, o_e):
     """Slot s's QP entries of rows i = 1..N: ``tau h`` on u(t < i), ``-soft`` on s_pos,
     ``-1`` on e, the bound ``lim - soft - h' xi0``."""
@@ -621,15 +662,17 @@ def _unused_entries(s, N, qp, o_spos, o_e):
 
 
 @njit(POSITION_ROWS_SIG, cache=True, error_model="numpy")
-def position_rows(sl, mo, theta0, chair, nearest_walls, out, qp, o_spos, o_e):
+def position_rows(sl, mo, theta0, chair, nearest_walls, lanes, out, qp, o_spos, o_e):
     """Rows of every active slot (``sl``, :class:`Slots`) and step for P's prediction
     ``mo`` (:class:`Motion`) at heading ``theta0``, written into ``out``
     (:class:`RowsOut`) and the QP's ``qp`` (:class:`QpBlock`: entries of
     ``QpStructure``'s position block; s_pos at ``o_spos``, e at ``o_e``).
 
-    ``chair``: the footprint (:class:`Chair`). Inactive slots' ``out`` rows are left as
-    they are (unspecified), their QP entries zero with an infinite bound. Returns the
-    number of active slots with P inside their polygon at step 0."""
+    ``chair``: the footprint (:class:`Chair`); ``lanes``: point obstacles' rows the
+    footprint crosses become lane lines (``footprint.lane_rows``), each capped at P's
+    clearance to its own line. Inactive slots' ``out`` rows are left as they are
+    (unspecified), their QP entries zero with an infinite bound. Returns the number of
+    active slots with P inside their polygon at step 0."""
     S, V = sl.offsets.shape[0], sl.offsets.shape[1]
     n1 = sl.centre.shape[1]
     N = n1 - 1
@@ -645,6 +688,7 @@ def position_rows(sl, mo, theta0, chair, nearest_walls, out, qp, o_spos, o_e):
     o2 = np.empty((V, 2))
     kk = np.empty(V)
     sigma = np.empty(n1)
+    lane = np.zeros(n1, dtype=np.bool_)
     xi0 = mo.xi0
     n_inside = 0
     for s in range(S):
@@ -660,12 +704,21 @@ def position_rows(sl, mo, theta0, chair, nearest_walls, out, qp, o_spos, o_e):
             if wall and wall_margin > 0.0:
                 sig = _maxf(sig, wall_margin)
             sigma[i] = sig
+        if lanes and not wall:
+            _lane_rows(sl, s, mo, out, sigma, lo, hi, elo, ehi, corners, rho, lane)
         # Hard move: walls capped at P's step-0 clearance; pedestrians and fixed
-        # obstacles at that clearance plus a_max (k tau)^2 / 2.
+        # obstacles at that clearance plus a_max (k tau)^2 / 2 (a lane line: P's
+        # clearance to it moved back to the obstacle's place now).
         cap = _maxf(out.lim[s, 0] - _dot2(out.h[s, 0, 0], out.h[s, 0, 1], xi0[0], xi0[1]), 0.0)
         for i in range(n1):
             if wall:
                 out.lim[s, i] = out.lim[s, i] - _minf(_maxf(sigma[i], 0.0), cap)
+            elif lanes and lane[i]:
+                hx, hy = out.h[s, i, 0], out.h[s, i, 1]
+                own = (out.lim[s, i] - (hx * (sl.centre[s, i, 0] - sl.centre[s, 0, 0])
+                                        + hy * (sl.centre[s, i, 1] - sl.centre[s, 0, 1]))
+                       - (hx * xi0[0] + hy * xi0[1]))
+                out.lim[s, i] = out.lim[s, i] - _minf(sigma[i], _maxf(own, 0.0) + chair.reach[i])
             else:
                 out.lim[s, i] = out.lim[s, i] - _minf(sigma[i], cap + chair.reach[i])
         dlb = dl - grow if sl.kind[s] == _KIND_PED else dl

@@ -94,12 +94,6 @@ def test_head_on_walker_is_passed_outside_intimate_space_with_a_bounded_detour()
             assert m["min_pedestrian_distance_m"] < INTIMATE_M
 
 
-@pytest.mark.xfail(strict=False, reason="measured (session 8): no contact, 16 violation steps "
-                   "(steps 1-16, the person's slot): past the passing instant the rows take "
-                   "the box face beyond its lateral vertex (thesis phi0: a vertex ahead); "
-                   "that line, extended, cuts the chair's rear (0.725 m behind P): footprint "
-                   "support ~0.75 m against ~0.25 m of room, exact penalty ~0.5 m at the far "
-                   "steps; the executed steps keep clear")
 def test_6_1_5b_head_on_in_the_corridor_no_contact_no_violation():
     from hawheel_core.scenario import load_world
 
@@ -110,6 +104,23 @@ def test_6_1_5b_head_on_in_the_corridor_no_contact_no_violation():
     assert m["reached"]
     assert m["collisions"] == 0
     assert m["violation_steps"] == 0
+    # The chair really met the walker in the corridor: it passed beside them.
+    ped_x = trace.ped_pos[:, 0, 0]
+    assert np.any(ped_x < trace.pose[:, 0])
+
+
+def test_6_1_5b_needs_the_lane_lines():
+    """Without the lane-line retry (``mpc.side_rows: false``, the thesis's rows) the same
+    run needs the exact penalty: the rows past the passing instant cut the chair's rear."""
+    from hawheel_core.scenario import load_world
+
+    world = load_world(THESIS / "6_1_5b.yaml")
+    world = dataclasses.replace(world, sim=dataclasses.replace(world.sim, lidar=False),
+                                mpc=dataclasses.replace(world.mpc, side_rows=False))
+    trace = sim.simulate(world, np.random.default_rng(world.seed))
+    m = metrics.compute_metrics(trace, world)
+    assert m["collisions"] == 0
+    assert m["violation_steps"] >= 10
 
 
 def _side_log(params: MpcParams, steps: int, noise: float, seed: int = 0) -> list:

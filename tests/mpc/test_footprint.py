@@ -210,3 +210,73 @@ def test_nearest_point_wall_rows():
     assert hp.l[0, 1] == pytest.approx(-0.8 * 2.0)
     thesis = cons.halfplanes(g, r, v)
     np.testing.assert_allclose(thesis.h[0, 1], [-1.0, 0.0], atol=1e-12)  # end face x >= 2
+
+
+def _beside_box(p_xy, n1=4):
+    """A walker's box (the thesis's 4-gon, a vertex along its velocity (-0.7, 0), side
+    0.5 m) at the origin and P at ``p_xy`` driving +x at 0.6 m/s, heading 0: the
+    footprint-mode rows, their supports and ``lane_rows``' answer."""
+    a = 0.25 * math.sqrt(2.0)
+    vel = np.array([[-0.7, 0.0]])
+    off = cons.point_offsets(np.array([a]), np.array([4]), np.array([math.pi]), 4)
+    geom = cons.SlotGeometry(np.zeros((1, n1, 2)), off, vel, np.ones(1, bool), np.ones(1, bool))
+    robot = np.repeat(np.array(p_xy, float)[None], n1, axis=0)
+    rvel = np.repeat(np.array([[0.6, 0.0]]), n1, axis=0)
+    hp = cons.halfplanes(geom, robot, rvel, VP.length / 2.0, VP.width / 2.0, True)
+    lo = hi = np.zeros(n1)
+    sigma = fp.support(hp.h, lo, hi, CORNERS)
+    out = fp.lane_rows(hp.h, hp.l, sigma, robot, rvel, geom.centre, off, vel, lo, hi, CORNERS,
+                       ~hp.inside)
+    return a, hp, sigma, out
+
+
+def test_lane_line_replaces_the_face_that_cuts_the_rear_beside_a_box():
+    """P 0.1 m past the box's south vertex, the chair's side 0.016 m below it: the face
+    P's edge choice takes cuts the chair's rear (clearance < 0); the lane line y = -a
+    keeps the whole footprint clear, and a brute-force check agrees."""
+    a, hp, sigma, (h, lim, sig, swap) = _beside_box((0.1, -0.7))
+    p = np.array([0.1, -0.7])
+    assert np.all(hp.l[0] - hp.h[0] @ p - sigma[0] < 0.0)  # the thesis's row: crossed
+    assert swap.all()
+    np.testing.assert_allclose(h[0], np.tile([0.0, 1.0], (4, 1)), atol=1e-12)
+    np.testing.assert_allclose(lim[0], -a, atol=1e-12)
+    np.testing.assert_allclose(sig[0], 0.33, atol=1e-12)
+    clear = lim[0] - h[0] @ p - sig[0]
+    np.testing.assert_allclose(clear, 0.7 - a - 0.33, atol=1e-12)
+    # brute force: every footprint corner on the chair's side of the line, every box
+    # vertex on the other
+    feet = p + CORNERS
+    box = cons.point_offsets(np.array([a]), np.array([4]), np.array([math.pi]), 4)[0]
+    assert np.all(feet @ h[0, 0] <= lim[0, 0] + 1e-12)
+    assert np.all(box @ h[0, 0] >= lim[0, 0] - 1e-12)
+
+
+def test_lane_line_leaves_the_face_of_an_approach():
+    """The chair straight ahead of the box, 2 m off: the face stands (the lane line
+    would cut through the footprint)."""
+    _, hp, _, (h, lim, _, swap) = _beside_box((-2.0, 0.0))
+    assert not swap.any()
+    np.testing.assert_array_equal(h, hp.h)
+    np.testing.assert_array_equal(lim, hp.l)
+
+
+def test_lane_support_is_the_half_width_beyond_the_executed_steps():
+    """Steps 0 and 1 keep the heading interval's support (the executed command); from
+    step 2 the chair is taken along the lane: the half width."""
+    n1 = 5
+    a = 0.25 * math.sqrt(2.0)
+    vel = np.array([[-0.7, 0.0]])
+    off = cons.point_offsets(np.array([a]), np.array([4]), np.array([math.pi]), 4)
+    geom = cons.SlotGeometry(np.zeros((1, n1, 2)), off, vel, np.ones(1, bool), np.ones(1, bool))
+    robot = np.repeat(np.array([[0.1, -0.9]]), n1, axis=0)
+    rvel = np.repeat(np.array([[0.6, 0.0]]), n1, axis=0)
+    hp = cons.halfplanes(geom, robot, rvel, VP.length / 2.0, VP.width / 2.0, True)
+    lo, hi = np.full(n1, -0.3), np.full(n1, -0.1)  # a chair nosing down to the right
+    sigma = fp.support(hp.h, lo, hi, CORNERS)
+    _, _, sig, swap = fp.lane_rows(hp.h, hp.l, sigma, robot, rvel, geom.centre, off, vel,
+                                   lo, hi, CORNERS, ~hp.inside)
+    assert swap.all()
+    want01 = _sigma([0.0, 1.0], -0.3, -0.1)  # the rear corner raised by the tilt
+    assert want01 > 0.5
+    np.testing.assert_allclose(sig[0, :2], want01, atol=1e-12)
+    np.testing.assert_allclose(sig[0, 2:], 0.33, atol=1e-12)

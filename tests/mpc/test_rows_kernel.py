@@ -60,15 +60,16 @@ def _workspace(S_pt: int, S_wall: int) -> ctl.ControllerWorkspace:
                                max_obstacles=S_pt, wall_slots=S_wall)
 
 
-def _compare(ws: ctl.ControllerWorkspace, geom, skind, robot, vel, theta0) -> None:
+def _compare(ws: ctl.ControllerWorkspace, geom, skind, robot, vel, theta0,
+             lanes: bool = False) -> None:
     st = ws.struct
     u_sh = np.ascontiguousarray(vel[1:])
     xi0 = robot[0].copy()
     act = np.repeat(geom.active[:, None], N, axis=1)
     values, ub = st.values.copy(), st.u.copy()
     h, lim, inside, n_inside = mrows.compiled_rows(ws, geom, skind, robot, vel, xi0, theta0,
-                                                  u_sh, values, ub)
-    hp = mrows.numpy_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh, act)
+                                                  u_sh, values, ub, lanes=lanes)
+    hp = mrows.numpy_rows(ws, geom, skind, robot, vel, xi0, theta0, u_sh, act, lanes=lanes)
     _assert_equal(values, st.values, "A values")
     _assert_equal(ub, st.u, "u")
     a = geom.active
@@ -98,22 +99,41 @@ def test_robot_prediction_equals_numpy() -> None:
 SKIND = np.array([ctl.KIND_PED] * 3 + [ctl.KIND_FIXED] + [ctl.KIND_WALL] * 2 + [ctl.KIND_UNUSED])
 
 
-def test_kernel_rows_equal_numpy_on_random_geometry() -> None:
+@pytest.mark.parametrize("lanes", [False, True])
+def test_kernel_rows_equal_numpy_on_random_geometry(lanes: bool) -> None:
     ws = _workspace(4, 3)
     rng = np.random.default_rng(17)
     for _ in range(80):
         robot0 = rng.uniform(-5.0, 5.0, 2)
         geom = _geometry(rng, robot0)[0]
         robot, vel = _robot(rng, robot0)
-        _compare(ws, geom, SKIND, robot, vel, rng.uniform(-4.0, 4.0))
+        _compare(ws, geom, SKIND, robot, vel, rng.uniform(-4.0, 4.0), lanes)
 
 
-def test_kernel_rows_equal_numpy_inside_and_on_diagonals() -> None:
+@pytest.mark.parametrize("lanes", [False, True])
+def test_kernel_rows_equal_numpy_inside_and_on_diagonals(lanes: bool) -> None:
     ws = _workspace(4, 3)
     geom = _geometry(np.random.default_rng(3), np.zeros(2))[0]
     for robot, vel in zip(*_probes(geom), strict=True):
         for theta0 in (0.0, 2.5):
-            _compare(ws, geom, SKIND, robot, vel, theta0)
+            _compare(ws, geom, SKIND, robot, vel, theta0, lanes)
+
+
+def test_lane_rows_are_exercised_by_the_random_geometry() -> None:
+    """The lanes comparison above is not vacuous: many rows become lane lines."""
+    ws = _workspace(4, 3)
+    rng = np.random.default_rng(17)
+    swapped = 0
+    for _ in range(80):
+        robot0 = rng.uniform(-5.0, 5.0, 2)
+        geom = _geometry(rng, robot0)[0]
+        robot, vel = _robot(rng, robot0)
+        th = rng.uniform(-4.0, 4.0)
+        args = (ws, geom, SKIND, robot, vel, robot[0].copy(), th, np.ascontiguousarray(vel[1:]),
+                np.repeat(geom.active[:, None], N, axis=1))
+        swapped += int(np.sum(np.any(mrows.numpy_rows(*args, lanes=True).h
+                                     != mrows.numpy_rows(*args).h, axis=-1)))
+    assert swapped > 100
 
 
 def test_solution_parts_and_positions_equal_numpy() -> None:
@@ -254,7 +274,8 @@ def test_lockstep_crossing_pedestrians(n_peds: int) -> None:
 
 @pytest.mark.parametrize("name", ["6_1_1", "6_1_5b", "6_1_5c"])
 def test_lockstep_thesis_scenarios(name: str) -> None:
-    """Walls (6.1.1), the fragile corridor (6.1.5b), a long overtaking run (6.1.5c)."""
+    """Walls (6.1.1), the fragile corridor (6.1.5b, with its lane-line retries), a long
+    overtaking run (6.1.5c)."""
     from hawheel_core.scenario import load_world
 
     world = load_world(THESIS / f"{name}.yaml")
