@@ -164,8 +164,11 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     """P's reference: the waypoint's (2,) (thesis), the line to it without a plan
     (``reference.line_reference``), or per horizon step (N+1, 2) with the
     velocity feed-forward (N, 2) from the plan, re-synchronised to the chair's progress
-    and led by the previous prediction (``mpc/reference.py``); steps past the plan's end
-    regulate to the final pose (``pose.p_reference``)."""
+    and led by the previous prediction (``mpc/reference.py``); steps past the plan's end,
+    and every step once C is within ``switch_radius`` of the goal, regulate to the final
+    pose (``pose.p_reference``): near the end the plan's P (C ahead along the plan's
+    heading) and the final pose's P (along the chair's) are up to 2 eps apart, and a
+    chair that arrives across the plan's heading would settle between them."""
     p = ws.params
     goal_ref = posectl.p_reference(ws.waypoints[idx, :2], pose, p.eps)
     if ws.traj is None and p.reference == "line":  # no plan: the line to the goal
@@ -181,6 +184,9 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     pred = xi0 + p.tau * np.vstack([np.zeros((1, 2)), np.cumsum(u_sh, axis=0)])
     ref, u_ref = mref.horizon(ws.traj, ws.progress, p.horizon, p.tau, pred)
     past = ws.progress + p.tau * np.arange(p.horizon + 1) >= ws.traj.duration - 1e-9
+    if idx == len(ws.waypoints) - 1 and math.hypot(
+            *(pose[:2] - ws.waypoints[-1, :2])) <= p.switch_radius:
+        past[:] = True  # at the goal: the final-pose control alone (4.6)
     if past.any():
         ref[past] = posectl.p_reference(ws.waypoints[-1, :2], pose, p.eps)
         u_ref[past[:-1] | past[1:]] = 0.0

@@ -1,0 +1,99 @@
+"""A walker crossing just beyond a door the chair drives through (issue 14, the
+``benchmarks/comfort.py`` route ``sw_to_ne``, reduced to one person and a straight plan).
+
+The chair tracks a straight plan north through a 1.6 m door in a wall; one walker
+crosses westwards 1.5-2.5 m beyond the door, along the wall. A good ride passes in front
+or waits at the door and goes on: it never turns round (more than 90 degrees from the
+plan's heading) on the way and reaches the goal.
+
+Two mechanisms found on sw_to_ne's two dips (docs/benchmark.md, "Comfort"):
+- turning round (xfail): the rows of the side in front face the previous, held-up plan
+  (the reference leads a held-up P by ``reference.LEAD_STEPS`` only) and keep the full
+  personal gap along the walker's path too, so the slowed plan sustains itself; the
+  chair creeps westwards ahead of the walker, the relative frame turns, the side flips,
+  and it turns round on the spot;
+- stopping short of the goal (fixed): a chair arriving across the plan's final heading
+  settled between the plan's P and the final pose's P, 0.1 m from the goal.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hawheel_core import sim
+from hawheel_core.params import SimParams
+from hawheel_core.trace import Plan
+from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
+from tests.mpc.test_reference import _straight_samples
+
+#: Where the walker is when the chair, on its plan, is 0.2 m short of the door [m].
+MEET = np.array([7.4, 9.7])
+#: Crossings (``t_meet`` [s], walker velocity [m/s]) that turn the chair round (measured:
+#: by 178 and 92 degrees).
+TURNING = [(7.9, (-0.45, -0.1)), (7.0, (-0.45, -0.1))]
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
+    return np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]], float)
+
+
+def _door_scene(t_meet: float, vel: tuple[float, float]) -> tuple[World, Plan]:
+    """The chair's C from (5, 2) north to (5, 12) through the door x 4.2..5.8 in the wall
+    y 6.9..7.1; the walker at ``MEET`` at ``t_meet`` [s] with velocity ``vel`` [m/s]."""
+    s = _straight_samples(length=10.0)
+    s = np.stack([s[:, 0], np.full(len(s), 5.0), 2.0 + s[:, 1], np.full(len(s), math.pi / 2),
+                  s[:, 4]], axis=1)
+    walls = (_box(0.0, 0.2, 0.2, 19.8), _box(0.2, 6.9, 4.2, 7.1), _box(5.8, 6.9, 14.2, 7.1))
+    v = np.array(vel, float)
+    ped = PedestrianSpec(id="walker", position=MEET - v * t_meet, velocity=v)
+    world = World(name="door crossing", seed=0,
+                  map=MapSpec(bounds=np.array([[0.0, 0.0], [20.0, 20.0]]), walls=walls),
+                  robot=RobotSpec(pose=np.array([5.0, 2.0, math.pi / 2])),
+                  goals=(np.array([5.0, 12.0]),), pedestrians=(ped,),
+                  sim=SimParams(duration=40.0, lidar=False))
+    plan = Plan(found=True, path=s[::20, 1:5], samples=s,
+                waypoints=np.array([[5.0, 2.0 + k, np.nan] for k in range(1, 11)], float),
+                cost=10.0, crowd_cost=0.0, duration_s=float(s[-1, 0]))
+    return world, plan
+
+
+def _ride(t_meet: float, vel: tuple[float, float]) -> tuple[bool, float, float]:
+    """(reached without contact, largest turn away from the plan's heading farther than
+    0.5 m from the goal [deg], time beyond the plan's duration [s])."""
+    world, plan = _door_scene(t_meet, vel)
+    tr = sim.simulate(world, np.random.default_rng(0), plan=plan)
+    turn = np.degrees(np.abs(np.angle(np.exp(1j * (tr.pose[:, 2] - math.pi / 2)))))
+    far = np.hypot(*(tr.pose[:, :2] - world.goals[-1]).T) > 0.5
+    return (tr.reached and not tr.contacts, float(turn[far].max()),
+            float(tr.t[-1] - plan.duration_s))
+
+
+def test_a_walker_crossing_early_is_passed_in_front_at_speed():
+    ok, turn, late = _ride(9.0, (-0.4, -0.2))
+    assert ok
+    assert turn < 30.0
+    assert late < 2.0
+
+
+def test_a_chair_arriving_across_the_plans_final_heading_reaches_the_goal():
+    """After passing a walker crossing straight west the chair comes to the plan's end
+    heading ~17 degrees where the plan ends heading 90: the horizon's first steps
+    tracked the plan's P (C + eps along the plan's heading), the steps past its end the
+    final pose's P (goal + eps along the chair's), 0.34 m apart, and the QP settled
+    between them with C 0.095 m from the goal (``goal_tolerance`` 0.05 m)."""
+    ok, turn, _ = _ride(9.0, (-0.5, 0.0))
+    assert ok
+    assert turn < 90.0
+
+
+@pytest.mark.xfail(strict=True, reason="the held-up in-front plan sustains itself (module "
+                   "docstring); a lateral-only personal gap fixes it but costs circle_blind "
+                   "3 struck contacts in 100 (docs/benchmark.md)")
+@pytest.mark.parametrize(("t_meet", "vel"), TURNING)
+def test_a_walker_crossing_along_the_wall_does_not_turn_the_chair_round(t_meet, vel):
+    ok, turn, _ = _ride(t_meet, vel)
+    assert ok
+    assert turn < 90.0
