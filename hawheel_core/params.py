@@ -253,16 +253,9 @@ class MpcParams(ParamSet):
     at every step; ``off``: the least-violating QP plan (the thesis)."""
     evade_directions: int = param(16, ge=4, le=64)
     """Directions of P's target velocity sampled by the evasion (two speeds each) [-]."""
-    evade_arcs: int = param(0, ge=0, le=16)
-    """Constant arcs (turn rates evenly in [-w_max, w_max], at two speeds) the evasion
-    samples besides its P-velocity targets [-] (``mpc.evade.arc_targets``); 0: none."""
     evade_near: float = param(2.0, unit="s", ge=0)
     """The QP's plan is only replaced by an evasion sample when it touches a predicted
     body within this time [s] (farther contacts are left to the next QPs)."""
-    evade_clear_first: bool = False
-    """The QP's plan that touches a predicted body within the horizon (though not within
-    ``evade_near``) gives way to a sample that keeps clear over all of it (``mpc.evade``:
-    out of a walker's way while it is still far); False: it stands."""
     evade_margin: float = param(0.05, unit="m", ge=0, le=1)
     """Clearance [m] between the footprint and a predicted body below which an evasion
     sample counts as a contact (``mpc.evade``)."""
@@ -286,7 +279,10 @@ class MpcParams(ParamSet):
     """How far back [s] the observed mean velocity of ``predict_blend`` reaches."""
     predict_growth: float = param(0.0, unit="m/s", ge=0, le=2)
     """Growth [m/s] of a predicted body's radius over the evasion's look-ahead
-    (``mpc.predict``, ``mpc.evade``): the prediction's error spread."""
+    (``mpc.predict``; the prediction's error spread): the evasion ranks its samples
+    against the grown bodies, while the QP's plan stands as long as it keeps clear of
+    the bodies' own size for ``evade_near`` (grown bodies deciding that put 6.1.5b's
+    chair into the walker)."""
     fault_guard: bool = True
     """Last check of the executed command (``mpc.evade.fault_guard``): when holding it
     for two steps would bring the footprint into a person (constant velocity) while

@@ -73,27 +73,6 @@ def targets(v_max: float, n_dir: int, polygon_sides: int) -> np.ndarray:
     return np.vstack([top * e, 0.5 * top * e, np.zeros((1, 2))])
 
 
-def arc_targets(theta0: float, p: MpcParams, vp: VehicleParams, n_arcs: int) -> np.ndarray:
-    """Per-step P-velocity targets (2 n_arcs, N, 2) [m/s] of the chair driving constant
-    arcs from heading ``theta0`` [rad]: turn rates ``w_max`` x ``n_arcs`` values evenly
-    in [-1, 1] at the speed polygon's inscribed speed and half of it, P's velocity
-    ``T(theta_k) (v, w)`` at the arc's mid-step headings, scaled into ``v_max``."""
-    N = p.horizon
-    top = p.v_max * math.cos(math.pi / p.speed_polygon_sides)
-    rates = vp.w_max * np.linspace(-1.0, 1.0, n_arcs) if n_arcs > 1 else np.zeros(1)
-    out = np.empty((2 * len(rates), N, 2))
-    k = 0
-    for v in (top, 0.5 * top):
-        for w in rates:
-            th = theta0 + w * p.tau * (np.arange(N) + 0.5)
-            u = np.stack([v * np.cos(th) - p.eps * w * np.sin(th),
-                          v * np.sin(th) + p.eps * w * np.cos(th)], axis=1)
-            sp = math.hypot(v, p.eps * w)
-            out[k] = u * min(1.0, top / max(sp, 1e-12))
-            k += 1
-    return out
-
-
 def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcParams,
             vp: VehicleParams, dv: float | None = None, python: bool = True) -> Rollouts:
     """Roll the chair out from ``pose0`` (3,) with P's last velocity ``u_last`` (2,) [m/s]
@@ -242,26 +221,22 @@ def clearance_of(pose: np.ndarray, vp: VehicleParams, centres: np.ndarray, body:
 
 def rank(clear: np.ndarray, closing: np.ndarray, p_end: np.ndarray, ref: np.ndarray,
          margin: float, proxemic_weight: float, prefer: int | None, hold: int | None,
-         wall_free: np.ndarray | None = None, near: int | None = None,
-         clear_first: bool = False) -> tuple[int, int]:
+         wall_free: np.ndarray | None = None, near: int | None = None) -> tuple[int, int]:
     """Index of the sample to execute and its time to contact (steps, N + 1 if none):
     clearances ``clear`` (M, N+1), the chair's closing speeds ``closing`` (M, N+1) [m/s]
     (:func:`clearance`), end points of P
     ``p_end`` (M, 2) and P's reference there ``ref`` (2,) (module docstring); ``prefer``
     (the QP's plan) stands when it keeps clear for more than ``near`` steps (default: the
     horizon), ``hold`` (the previous choice) wins
-    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is;
-    ``clear_first``: a plan touching within the horizon only stands while no sample keeps
-    clear over all of it (``mpc.evade_clear_first``). Clearances above ``RANKED_M`` (and
-    ``margin``) all rank alike."""
+    within ``HOLD``; only samples with ``wall_free`` (M,) True are taken if any is.
+    Clearances above ``RANKED_M`` (and ``margin``) all rank alike."""
     M, K = clear.shape
     near = K - 1 if near is None else near
     bad = clear[:, 1:] < margin
     k_c = np.where(bad.any(axis=1), np.argmax(bad, axis=1) + 1, K)
-    ok = np.ones(M, dtype=bool) if wall_free is None or not wall_free.any() else wall_free
-    if prefer is not None and k_c[prefer] > near and not (
-            clear_first and k_c[prefer] < K and (k_c[ok] == K).any()):
+    if prefer is not None and k_c[prefer] > near:
         return prefer, int(k_c[prefer])  # no contact soon: the QP re-plans, it stands
+    ok = np.ones(M, dtype=bool) if wall_free is None or not wall_free.any() else wall_free
     top = int(k_c[ok].max())
     cand = np.flatnonzero(ok & (k_c == top))
     if top == K:  # clear over the horizon: progress and personal space
@@ -312,9 +287,7 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     N = p.horizon
     tg = targets(p.v_max, p.evade_directions, p.speed_polygon_sides)
     target = np.concatenate([u_plan[None], np.repeat(tg[:, None, :], N, axis=1)])
-    if p.evade_arcs > 0:
-        target = np.concatenate([target, arc_targets(float(pose[2]), p, vp, p.evade_arcs)])
-    ro = rollout(pose, u_last, np.ascontiguousarray(target), p, vp, python=python)
+    ro = rollout(pose, u_last, target, p, vp, python=python)
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),
                       reach)
@@ -331,13 +304,20 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     keep = np.flatnonzero(ok & (d <= reach + BODY_RADIUS_M + grow)) if len(pp) else []
     people, walls, closing = clearance_of(ro.pose, vp, pred.centres[keep], pred.radius,
                                           p.tau, pts, python)
+    near_steps = int(math.ceil(p.evade_near / p.tau))
+    if p.predict_growth > 0.0:  # the QP's plan stands by the bodies' own size
+        own, _, _ = clearance_of(ro.pose[:1], vp, pred.centres[keep],
+                                 np.full(N + 1, BODY_RADIUS_M), p.tau, pts[:0], python)
+        bad = np.minimum(own[0, 1:], walls[0, 1:]) < p.evade_margin
+        if not bad[:near_steps].any():
+            return Evasion(ro.u[0], 0, int(np.argmax(bad)) + 1 if bad.any() else N + 1)
     clear = np.minimum(people, walls)
     wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
     cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
     p_end = ro.pose[:, -1, :2] + p.eps * np.stack([cth, sth], axis=1)
     i, k_c = rank(clear, closing, p_end, np.asarray(ref_end, float), p.evade_margin,
                   p.proxemic_weight, 0, hold, wall_free,
-                  int(math.ceil(p.evade_near / p.tau)), p.evade_clear_first)
+                  near_steps)
     return Evasion(ro.u[i], i, k_c)
 
 

@@ -171,36 +171,28 @@ def test_boxed_in_chair_does_not_drive_into_a_standing_person(monkeypatch):
     assert not at_fault("violation", P.guard_decel, P.jerk_weight, True)
 
 
-def test_clear_first_gives_way_to_a_sample_clear_over_the_horizon():
-    K = 5
-    clear = np.array([[1.0, 1.0, 1.0, 0.0, -0.1],   # QP plan: contact at step 3
-                      [1.0, 1.0, 1.0, 1.0, 1.0]])   # clear over the horizon
-    closing, p_end, ref = np.zeros((2, K)), np.zeros((2, 2)), np.zeros(2)
-    # contact beyond `near`: the plan stands, unless a clear sample exists (clear_first)
-    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, near=2) == (0, 3)
-    assert evade.rank(clear, closing, p_end, ref, 0.05, 0.0, 0, None, near=2,
-                      clear_first=True) == (1, K)
-    # no sample clear over the horizon: the plan stands as before
-    assert evade.rank(clear[[0, 0]], closing, p_end, ref, 0.05, 0.0, 0, None, near=2,
-                      clear_first=True) == (0, 3)
-
-
-def test_arc_targets_drive_the_arcs():
-    """A constant-arc sample (``evade_arcs``), rolled out from moving at its speed and
-    heading, follows the exact unicycle arc within the rollout's per-step limits."""
-    p = replace(P, evade_arcs=3)
-    tg = evade.arc_targets(0.4, p, VP, 3)
-    assert tg.shape == (6, p.horizon, 2)
-    assert np.all(np.hypot(tg[..., 0], tg[..., 1]) <= p.v_max + 1e-9)
-    v = 0.5 * p.v_max * math.cos(math.pi / p.speed_polygon_sides)
-    straight = tg[4]  # half speed, w = 0: a straight line along the heading
-    np.testing.assert_allclose(straight, np.tile([v * math.cos(0.4), v * math.sin(0.4)],
-                                                 (p.horizon, 1)))
-    i = 5  # half speed, w = +w_max
-    u0 = tg[i, 0]
-    ro = evade.rollout(np.array([0.0, 0.0, 0.4]), u0, tg[i:i + 1], p, VP)
-    pose = np.array([0.0, 0.0, 0.4])
-    vw = fl_matrix_inv(0.4, p.eps) @ u0
-    for _ in range(p.horizon):
-        pose = integrate_unicycle(pose, *saturate_command(*vw, VP), p.tau)
-    assert np.hypot(*(ro.pose[0, -1, :2] - pose[:2])) < 0.1
+def test_growth_ranks_the_samples_but_the_plan_stands_by_the_bodies_own_size():
+    """``predict_growth``: a plan that passes a standing person 0.3 m off, clear of
+    their body, stands although the grown body covers it; a plan into the person is
+    replaced by a sample that keeps clear of the grown body as long as any does."""
+    pose, u_last = np.array([0.0, 0.0, 0.0]), np.array([0.5, 0.0])
+    ped, still = np.array([[2.4, 0.9]]), np.zeros((1, 2))
+    plan = np.tile([0.5, 0.0], (P.horizon, 1))  # straight on: the footprint 0.3 m off them
+    grown = replace(P, predict_growth=0.3)
+    for p in (P, grown):
+        ev = evade.evade(p, VP, pose, u_last, plan, np.array([6.0, 0.0]), ped, still,
+                         np.zeros((0, 2, 2)), None)
+        assert ev.choice == 0
+    into = np.array([[1.5, 0.0]])  # the plan drives into this one within 2 s
+    ev0 = evade.evade(P, VP, pose, u_last, plan, np.array([6.0, 0.0]), into, still,
+                      np.zeros((0, 2, 2)), None)
+    ev1 = evade.evade(grown, VP, pose, u_last, plan, np.array([6.0, 0.0]), into, still,
+                      np.zeros((0, 2, 2)), None)
+    assert ev0.choice != 0 and ev1.choice != 0
+    # the grown choice keeps clear of the grown body at least as long as the plain one's
+    tg = evade.targets(P.v_max, P.evade_directions, P.speed_polygon_sides)
+    target = np.concatenate([plan[None], np.repeat(tg[:, None, :], P.horizon, axis=1)])
+    ro = evade.rollout(pose, u_last, target, P, VP)
+    people, _, _ = evade.clearance(ro.pose, VP, into, still, P.tau, 0.3, np.zeros((0, 2)))
+    k_c = [int(np.argmax(np.r_[people[i, 1:] < P.evade_margin, True])) for i in range(len(ro.u))]
+    assert k_c[ev1.choice] >= k_c[ev0.choice]
