@@ -4,7 +4,7 @@ Behind :class:`hawheel_core.mpc.qp.QpWorkspace` (``MpcParams.backend = "activese
 the default); the loops are compiled (``mpc.askernel``), this class holds the buffers,
 the wall-clock cap and the interface. The QP ``min 1/2 x'Px + q'x``, ``l <= Ax <= u``
 (thesis 4.5's problem) is read as one-sided rows and, with ``P = L L'``, as a
-least-distance problem in ``y = L'x``; violated rows enter (the farthest in y-space),
+least-distance problem in ``y = L'x``; violated rows enter (the farthest from x in x-space),
 blocking rows leave, the working set's QR is updated, never refactorised. Optimal when
 no row is violated beyond ``tol (1 + |x|_inf)``; infeasible when a violated row has no
 blocking row and depends on the working set. Warm start: the rows with non-zero

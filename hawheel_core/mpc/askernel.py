@@ -6,7 +6,7 @@ named tuples grouped by lifetime: :class:`Factor` (``P = L L'``, per setup),
 working set ``G_W = Q R``, per solve; ``mpc.qrupdate``). :func:`seed` (equalities, then
 the warm rows, dependent ones left out, negative multipliers dropped by
 :func:`_drop_choice`); :func:`iterate` (Goldfarb-Idnani steps, the entering row the
-violated one farthest in y-space), resumable after ``stop_at`` steps so that the caller
+violated one farthest from x in x-space), resumable after ``stop_at`` steps so that the caller
 reads the clock between chunks without changing the arithmetic. No BLAS, ``fastmath``
 or ``parallel``: the same inputs give bitwise the same answer. Explicit signatures
 compile each kernel once into numba's disk cache. Status codes: :data:`K_SOLVED`,
@@ -47,7 +47,7 @@ I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS, I_ORTH = 0, 1, 2, 3, 4, 5, 6
 F_SP, F_UP, F_DD, F_THR, F_SIGN, F_NZ = 0, 1, 2, 3, 4, 5
 # rows of the work array (5, n)
 W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
-# rows of the row buffer (4, m): masked lower/upper bounds, 1/|g_i| (< 0: unknown), A x
+# rows of the row buffer (4, m): masked lower/upper bounds, 1/|a_i| (< 0: unknown), A x
 B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
 
 
@@ -127,7 +127,7 @@ _sig = {
     "seed": _i8(ROWS_T, FACTOR_T, _f1, _b1, _f8, WORK_T),
     "_step_x": f"void({_F1}, {_F2}, {_F1}, f8, {_F1})",
     "_csr_matvec": f"void({_I1}, {_I1}, {_F1}, {_F1}, {_F1})",
-    "_row_ninv": f"f8({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, {_F1})",
+    "_row_ninv": f"f8({_F1}, {_I1}, {_F1}, i8)",
     "_farthest": types.Tuple((_i8, _f8, _i8, _f8))(ROWS_T, FACTOR_T, WORK_T),
     "_entering": _i8(ROWS_T, FACTOR_T, WORK_T, _f8),
     "_ratio_test": types.Tuple((_i8, _f8))(_f1, _f1, _i8, _i8),
@@ -437,15 +437,15 @@ def _csr_matvec(indptr, indices, data, x, out):
 
 
 @njit(_sig["_row_ninv"], **_INNER)
-def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
-    """1 / max(|L^-1 a_i|, 1e-12), cached in ninv (negative: not computed)."""
+def _row_ninv(ninv, indptr, data, i):
+    """1 / max(|a_i|, 1e-12) (x-space norm of row i), cached in ninv (negative: not
+    computed)."""
     v = ninv[i]
     if v >= 0.0:
         return v
-    _normal(buf, indptr, indices, data, LinvT, i, 1.0)
     s = 0.0
-    for c in range(buf.shape[0]):
-        s += buf[c] * buf[c]
+    for t in range(indptr[i], indptr[i + 1]):
+        s += data[t] * data[t]
     v = 1.0 / max(math.sqrt(s), 1e-12)
     ninv[i] = v
     return v
@@ -453,15 +453,15 @@ def _row_ninv(ninv, indptr, indices, data, LinvT, i, buf):
 
 @njit(_sig["_farthest"], **_INNER)
 def _farthest(qp, fac, ws):
-    """(the violated row farthest in y-space, its violation, the most violated row, its
-    violation): flat indices over [lower sides, upper sides], first index on ties
-    (numpy's argmax); -1 and -inf when no row is violated (resp. no rows)."""
+    """(the violated row farthest from x in x-space, i.e. the largest violation over
+    ``|a_i|``, its violation, the most violated row, its violation): flat indices over
+    [lower sides, upper sides], first index on ties (numpy's argmax); -1 and -inf when
+    no row is violated (resp. no rows)."""
     indptr, indices, data = qp.indptr, qp.indices, qp.data
     lbm = ws.rowbuf[B_LB]
     ubm = ws.rowbuf[B_UB]
     ninv = ws.rowbuf[B_NINV]
     ax = ws.rowbuf[B_AX]
-    buf = ws.work[W_T]
     m = lbm.shape[0]
     bw0 = bw1 = bv0 = bv1 = -np.inf
     vw0 = vw1 = -np.inf
@@ -477,7 +477,7 @@ def _farthest(qp, fac, ws):
             bv1 = v1
             pv1 = i
         if v0 > 0.0 or v1 > 0.0:
-            g = _row_ninv(ninv, indptr, indices, data, fac.LinvT, i, buf)
+            g = _row_ninv(ninv, indptr, data, i)
             if v0 > 0.0 and v0 * g > bw0:
                 bw0 = v0 * g
                 vw0 = v0
@@ -500,7 +500,9 @@ def _farthest(qp, fac, ws):
 @njit(_sig["_entering"], **_INNER)
 def _entering(qp, fac, ws, tol):
     """Choose the entering row: ``ws.istate[I_P]``, its sign, slack, multiplier and
-    ``|d|^2`` in ``ws.fstate``, ``d`` its y-space normal. The farthest violated row; the
+    ``|d|^2`` in ``ws.fstate``, ``d`` its y-space normal. The farthest violated row (in
+    x-space: nearly parallel rows of a person's neighbouring steps then enter and leave
+    far less often than by the y-space distance ``|L^-1 a_i|``); the
     most violated one when that is within the threshold, which is then renewed for the
     current ``|x|_inf``. Returns :data:`K_SOLVED` when no row is violated beyond it,
     else :data:`K_PAUSED`."""

@@ -117,3 +117,50 @@ def test_a_solve_cap_stops_it_and_leaves_the_next_solve_uncapped() -> None:
     again = ws.solve(max_iter=full.iters)
     assert again.usable and again.iters == full.iters
     np.testing.assert_allclose(again.x, full.x, atol=1e-12)
+
+
+def _near_parallel_qp(rng: np.random.Generator, n: int = 16, groups: int = 8, size: int = 8):
+    """Strictly convex QP whose rows come in groups of nearly parallel normals (a
+    person's rows at neighbouring horizon steps: ``a + 0.02 k b``), the unconstrained
+    minimiser beyond most of them: many near-degenerate rows active at the optimum."""
+    M = rng.normal(size=(n, n))
+    Pd = M @ M.T + 0.3 * np.eye(n)
+    q = rng.normal(size=n) * 4.0
+    xu = -np.linalg.solve(Pd, q)
+    rows, lo = [], []
+    for _ in range(groups):
+        a, b = rng.normal(size=n), rng.normal(size=n)
+        for k in range(size):
+            ak = a + 0.02 * k * b
+            rows.append(ak)
+            lo.append(ak @ xu + rng.uniform(0.1, 1.0) * np.linalg.norm(ak))
+    A = np.array(rows)
+    l = np.array(lo)
+    u = np.full(len(l), np.inf)
+    return Pd, q, A, l, u
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_near_parallel_rows_reach_osqps_optimum(seed: int) -> None:
+    """Groups of nearly parallel rows, cold and warm from a wrong working set: the KKT
+    point, OSQP's x (tight tolerances, polished), and no add/drop cycling (the
+    iterations stay within a few times the rows that end up active)."""
+    rng = np.random.default_rng(100 + seed)
+    Pd, q, A, l, u = _near_parallel_qp(rng)
+    ws = _ws(Pd, q, A, l, u, max_iter=1000)
+    cold = ws.solve()
+    assert cold.status == SOLVED
+    check_kkt(Pd, q, A, l, u, cold.x, cold.y, tol=1e-6)
+    active = int(np.count_nonzero(np.abs(cold.y) > 1e-9))
+    assert active >= 4  # the degenerate kind of problem
+    assert cold.iters <= 3 * active
+    ref = OsqpWorkspace(max_iter=200000, time_limit=100.0, eps_abs=1e-10, eps_rel=1e-10,
+                        polishing=True)
+    ref.setup(sp.csc_matrix(np.triu(Pd)), q, sp.csc_matrix(A), l, u)
+    rr = ref.solve()
+    np.testing.assert_allclose(cold.x, rr.x, atol=1e-5)
+    y = np.where(rng.random(len(l)) < 0.3, -rng.random(len(l)), 0.0)
+    ws.warm_start(None, y)
+    warm = ws.solve()
+    assert warm.status == SOLVED
+    np.testing.assert_allclose(warm.x, cold.x, atol=1e-8)

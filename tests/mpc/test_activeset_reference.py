@@ -126,10 +126,12 @@ def test_closed_loop_qps_give_the_stored_answers(monkeypatch, n_peds: int) -> No
         assert r.status == status[i], i
         if r.status == SOLVED:
             np.testing.assert_allclose(r.x, xs[i], atol=1e-7, rtol=0.0, err_msg=str(i))
-    # iteration counts: the same method, rounding may flip a rare tie
+    # iteration counts: stored with the y-space entering rule (|L^-1 a_i|); the x-space
+    # rule (|a_i|) takes about as many on these sparse loops (its gain is in dense
+    # crowds, ``docs/performance.md``), never many more
     inew = np.array([r.iters for r in new])
-    assert np.mean(iters == inew) > 0.9
-    assert abs(int(inew.sum()) - int(iters.sum())) < 0.05 * iters.sum()
+    assert inew.sum() <= 1.02 * iters.sum()
+    assert np.percentile(inew, 99) <= 1.1 * np.percentile(iters, 99)
     # bitwise determinism and chunking: fresh workspaces, the clock read after every
     # iteration or never, give the same bits
     hard = np.argsort(-inew)[:5]
