@@ -27,8 +27,8 @@ LEAD_STEPS = 3
 #: room for the MPC's corrections among the people near the start.
 LINE_ACCEL_SHARE = 0.8
 #: Deceleration of the line reference's stop at the goal, as a share of ``a_max`` (0 .. 1]
-#: (the whole limit is faster in ``circle`` but arrives among walkers at speed: measured
-#: in docs/benchmark.md, issue 15 session 9).
+#: (the whole limit is faster in ``circle`` but arrives among walkers at speed; see
+#: docs/benchmark.md, "where circle's 16 s go").
 LINE_BRAKE_SHARE = 0.8
 #: The line reference counts as stalled when P's distance to the goal has not shrunk by
 #: ``STALL_PROGRESS_M`` [m] (0.05 .. 1) for ``STALL_S`` [s] (1 .. 10), farther than
