@@ -7,12 +7,10 @@ the nearest walls), half-planes (4.4, ``mpc.constraints``, built by ``mpc.rows``
 QP (4.5, ``mpc.problem``), a warm solve (``mpc.qpsolve``), then
 ``(v, w) = T(theta, eps)^-1 u(0)`` (3.1.2). Always a command: every obstacle's rows
 carry an exact penalty slack (positive = status ``violation``); a failed solve brakes
-within ``a_max`` (status ``failed``). Beyond the thesis: footprint rows, the reach
-filter, the guide (``mpc.guide``), passing sides (``mpc.decide``), evasion and guard
-(``mpc.evade``), density speed limits; ``passing_people: 0``, ``people_filter: range``,
-``density_speed: 0``, ``guide: off``, ``evade: off``, ``guard_decel: 0``, ``jerk_weight:
-0``, ``sweep_guard``/``fault_guard``/``side_rows: false`` give the thesis's formulation.
-The workspace is the only state. Exactness, modes: docs/internals.md.
+within ``a_max`` (status ``failed``). Beyond the thesis (footprint rows, reach filter,
+guide, passing sides ``mpc.decide``, evasion and guards ``mpc.evade``, density speed):
+the switches that give the thesis's formulation, exactness and the workspace (the only
+state) are in docs/internals.md.
 """
 
 from __future__ import annotations
