@@ -263,6 +263,16 @@ class MpcParams(ParamSet):
     """Emergency deceleration [m/s^2] of the guard (``mpc.evade.guard``): when the plan
     would drive the footprint into a person within 0.6 s, P brakes at this rate instead
     of ``a_max`` (a powered wheelchair's emergency stop); 0: no guard."""
+    speed_ramp: float = param(0.0, unit="m/s^2", ge=0, le=5)
+    """Largest rise per second [m/s^2] of C's forward speed magnitude in the executed
+    command, before the sweep and fault guards (``mpc.controller``; beyond the thesis):
+    P's acceleration rows bound P, not C, so a spin turning into a run jumps C's speed;
+    braking is never limited; 0: off."""
+    turn_jerk: float = param(0.0, unit="m/s^3", ge=0, le=50)
+    """Largest change per second [m/s^3] of C's lateral acceleration ``v w`` by a turn
+    rate change in the executed command, ``|v| |w - w_last| <= turn_jerk tau``, with
+    ``speed_ramp`` (``mpc.controller``; beyond the thesis: a slow chair still turns
+    freely); 0: off."""
     sweep_guard: bool = True
     """Check every executed command's footprint swept over the step against walls and
     body discs and replace it by the nearest safe one (``mpc.sweep``: turn rate

@@ -8,7 +8,8 @@ QP (4.5, ``mpc.problem``), a warm solve (``mpc.qpsolve``), then
 ``(v, w) = T(theta, eps)^-1 u(0)`` (3.1.2). Always a command: every obstacle's rows
 carry an exact penalty slack (positive = status ``violation``); a failed solve brakes
 within ``a_max`` (status ``failed``). Beyond the thesis (footprint rows, reach filter,
-guide, passing sides ``mpc.decide``, evasion and guards ``mpc.evade``, density speed):
+guide, passing sides ``mpc.decide``, evasion and guards ``mpc.evade``, density speed,
+the executed command's ramps):
 the switches that give the thesis's formulation, exactness and the workspace (the only
 state) are in docs/internals.md.
 """
@@ -217,6 +218,7 @@ def notify_applied(ws: ControllerWorkspace, v: float, w: float, pose: np.ndarray
     """
     th = float(pose[2]) + (0.5 * ws.params.tau * float(w) if ws.midpoint else 0.0)
     ws.u_last = fl_matrix(th, ws.params.eps) @ np.array([v, w], dtype=float)
+    ws.v_last, ws.w_last = float(v), float(w)
 
 
 def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
@@ -280,7 +282,7 @@ def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: in
                  t0: float, done: bool) -> ControlOutput:
     p = ws.params
     u = fl_matrix(float(pose[2]), p.eps) @ np.array([0.0, w])
-    ws.u_last = u
+    ws.u_last, ws.v_last, ws.w_last = u, 0.0, float(w)
     ws.u_prev = np.zeros((p.horizon, 2))
     xi0 = point_p(pose, p.eps)
     pred = np.repeat(xi0[None, :], p.horizon + 1, axis=0)
@@ -443,6 +445,33 @@ def _safeguard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
     return U
 
 
+#: Speed [m/s] below which ``turn_jerk`` bounds the turn rate's change as at this speed.
+TURN_JERK_V_MIN = 0.05
+
+
+def _speed_ramp(ws: ControllerWorkspace, pose: np.ndarray, u0: np.ndarray,
+                vw: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(u0, (v, w)) with C's forward speed magnitude rising by at most ``speed_ramp``
+    tau from the last applied command's and the turn rate changing by at most
+    ``turn_jerk tau / |v|`` (``mpc.speed_ramp``, ``mpc.turn_jerk``; not while evading:
+    the evasion's command stands)."""
+    p = ws.params
+    th = float(pose[2])
+    v_now, v = ws.v_last, float(vw[0])
+    cap = p.speed_ramp * p.tau + (abs(v_now) if (v >= 0.0) == (v_now >= 0.0) else 0.0)
+    if p.speed_ramp > 0.0 and abs(v) > cap:
+        v = math.copysign(cap, v)
+    w = float(vw[1])
+    if p.turn_jerk > 0.0:
+        dw = p.turn_jerk * p.tau / max(abs(v), TURN_JERK_V_MIN)
+        w = min(max(w, ws.w_last - dw), ws.w_last + dw)
+    if v == float(vw[0]) and w == float(vw[1]):
+        return u0, vw
+    vw = np.array([v, w])
+    th += 0.5 * p.tau * float(vw[1]) if ws.midpoint else 0.0
+    return fl_matrix(th, p.eps) @ vw, vw
+
+
 def _sweep_guard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
                  u0: np.ndarray, vw: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """(u0, (v, w), guard code) after the footprint-sweep guard (``mpc.sweep``)."""
@@ -525,6 +554,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     U = _safeguard(ws, pose, obstacles, U, ref, status)
     u0 = U[0].copy()
     vw = command_from_u(u0, float(pose[2]), p.eps, tau, ws.vehicle.w_max, ws.midpoint)
+    if (p.speed_ramp > 0.0 or p.turn_jerk > 0.0) and ws.passing.evade is None:
+        u0, vw = _speed_ramp(ws, pose, u0, vw)
     guard = msweep.GUARD_NONE
     if p.sweep_guard:
         u0, vw, guard = _sweep_guard(ws, pose, obstacles, u0, vw)
@@ -532,6 +563,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         u0, vw = _fault_guard(ws, pose, obstacles, u0, vw)
     ws.u_prev = U
     ws.u_last = u0
+    ws.v_last, ws.w_last = float(vw[0]), float(vw[1])
     pred = np.empty((N + 1, 2))
     rk.positions(np.ascontiguousarray(U), xi0, tau, pred)
     hh = hp_h.reshape(-1, 2)[row_cell]  # hp_h[:, 1:] and hp_l[:, 1:] of the active rows

@@ -71,6 +71,10 @@ class ControllerWorkspace:
     """Steps whose command the sweep guard changed (``mpc.sweep.guard_step``)."""
     fault_steps: int = 0
     """Steps whose command the fault guard changed (``mpc.evade.fault_guard``)."""
+    v_last: float = 0.0
+    """C's forward speed [m/s] of the last applied command (``mpc.speed_ramp``)."""
+    w_last: float = 0.0
+    """C's turn rate [rad/s] of the last applied command (``mpc.turn_jerk``)."""
     people_history: mpredict.History = field(default_factory=lambda: mpredict.History(0.0))
     """People's observed positions (``mpc.predict``; kept with ``predict_blend`` > 0)."""
     _walls_src: tuple | None = None

@@ -12,6 +12,7 @@ from hawheel_core.mpc.controller import (
     STATUS_FAILED,
     STATUS_NAMES,
     STATUS_VIOLATION,
+    TURN_JERK_V_MIN,
     ControllerWorkspace,
     Obstacles,
     controller_step,
@@ -268,8 +269,10 @@ def test_nan_detection_is_ignored_and_bad_input_is_a_clear_error() -> None:
 
 
 def test_acceleration_rows_use_the_applied_command() -> None:
-    """After notify_applied, u(0) stays within dv_max (+ slack) of the applied P velocity."""
-    ws = make_controller(P, VP, np.array([[-3.0, 2.0, np.nan]]))
+    """After notify_applied, u(0) stays within dv_max (+ slack) of the applied P velocity
+    (the QP's command: the executed command's ramps off)."""
+    ws = make_controller(replace(P, speed_ramp=0.0, turn_jerk=0.0), VP,
+                         np.array([[-3.0, 2.0, np.nan]]))
     pose = np.array([0.0, 0.0, 0.5])
     notify_applied(ws, 0.4, 0.3, pose)
     th = 0.5  # P's velocity at the start of the step (midpoint=False, the default)
@@ -297,3 +300,39 @@ def test_midpoint_inverse_matches_p_displacement() -> None:
             errs.append(np.linalg.norm(point_p(end, P.eps) - point_p(pose, P.eps) - P.tau * u))
     assert max(err_mid) < 0.2 * max(err_thesis)
     assert max(err_mid) < 2e-3 < max(err_thesis)
+
+
+def _ramped_run(speed_ramp: float, turn_jerk: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """A chair at rest facing +x sent to a goal 3 m to its left (it spins, then drives):
+    the applied forward speed's rises per step [m/s], the lateral acceleration changes
+    ``max(|v|, TURN_JERK_V_MIN) |w - w_last|`` per step [m/s^2] by the turn rate, and
+    whether it got there."""
+    p = replace(P, speed_ramp=speed_ramp, turn_jerk=turn_jerk)
+    ws = make_controller(p, VP, np.array([[0.0, 3.0, np.nan]]))
+    pose, applied = np.zeros(3), [(0.0, 0.0)]
+    for _ in range(150):
+        out = controller_step(ws, pose, 0.0, Obstacles())
+        v, w = saturate_command(out.v, out.w, VP)
+        notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, P.tau)
+        applied.append((v, w))
+        if out.done:
+            break
+    vw = np.array(applied)
+    reached = bool(np.hypot(pose[0], pose[1] - 3.0) < 0.1)
+    lateral = np.maximum(np.abs(vw[1:, 0]), TURN_JERK_V_MIN) * np.abs(np.diff(vw[:, 1]))
+    return np.diff(np.abs(vw[:, 0])), lateral, reached
+
+
+def test_speed_and_turn_ramps_bound_the_executed_command() -> None:
+    """P's acceleration rows bound P, not C: turning out of a spin C's forward speed
+    jumps by more than a_max tau in a step and its turn rate swings while it drives;
+    ``speed_ramp`` bounds every rise of the speed (braking free), ``turn_jerk`` every
+    change of the turn rate times the speed, and the chair still reaches the goal."""
+    rises, lateral, reached = _ramped_run(0.0, 0.0)
+    assert reached and rises.max() > 0.35 * P.tau + 0.02 and lateral.max() > 0.3 * P.tau
+    rises, lateral, reached = _ramped_run(0.35, 0.0)
+    assert reached and rises.max() <= 0.35 * P.tau + 1e-9 and lateral.max() > 0.3 * P.tau
+    rises, lateral, reached = _ramped_run(0.35, 0.3)
+    assert reached and rises.max() <= 0.35 * P.tau + 1e-9
+    assert lateral.max() <= 0.3 * P.tau + 1e-9

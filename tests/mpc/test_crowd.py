@@ -56,7 +56,7 @@ def test_overtaking_walker_hits_a_chair_that_only_keeps_p_clear():
     or guards) are hit from behind."""
     thesis = replace(DETERMINISTIC, footprint="point", passing_people=0, people_filter="range",
                      density_speed=0.0, evade="off", guard_decel=0.0, jerk_weight=0.0,
-                     sweep_guard=False, fault_guard=False)
+                     speed_ramp=0.0, turn_jerk=0.0, sweep_guard=False, fault_guard=False)
     _, m = _overtaking(thesis)
     assert m["collisions"] >= 1
     walker = PedestrianSpec(id="w", position=np.array([-3.0, 0.0]),
