@@ -54,7 +54,8 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
              skind: np.ndarray, sindex: np.ndarray, robot: np.ndarray, rvel: np.ndarray,
              xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict]:
     """The people slots in the QP, the threats among them with an open side, their
-    (low-passed) relative frames and open sides; forgets people who left."""
+    (low-passed) relative frames and open sides; forgets people who left. On the last leg
+    a standing person farther from P than the goal is no threat (docs/internals.md)."""
     p, vp, state = ws.params, ws.vehicle, ws.passing
     ped = np.flatnonzero(geom.active & (skind == KIND_PED))
     present = set(sindex[ped].tolist())
@@ -64,6 +65,13 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     state.frame = {k: e for k, e in state.frame.items() if k in present}
     top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
                             vp.width / 2.0, p.passing_range, p.passing_people)]
+    if ws.waypoint_index == len(ws.waypoints) - 1:
+        # on the last leg, a standing person beyond the goal is not passed: no side
+        to_goal = math.dist(xi0, ws.waypoints[-1, :2])
+        top = np.array([s for s in top.tolist()
+                        if math.hypot(*geom.velocity[s]) >= mpass.WALKING_MPS
+                        or math.dist(xi0, geom.centre[s, 0]) - p.ped_radius
+                        - vp.width / 2.0 < to_goal], dtype=int)
     segs = wall_segments(ws, walls)
     if len(top) and len(segs):
         near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
