@@ -167,8 +167,10 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     and every step once C is within ``switch_radius`` of the goal, regulate to the final
     pose (``pose.p_reference``): near the end the plan's P (C ahead along the plan's
     heading) and the final pose's P (along the chair's) are up to 2 eps apart, and a
-    chair that arrives across the plan's heading would settle between them."""
+    chair that arrives across the plan's heading would settle between them. With a
+    plan, ``ws.ref_front`` gets the same reference led ``FRONT_LEAD_STEPS`` ahead."""
     p = ws.params
+    ws.ref_front = None
     goal_ref = posectl.p_reference(ws.waypoints[idx, :2], pose, p.eps)
     if ws.traj is None and p.reference == "line":  # no plan: the line to the goal
         return mref.line_reference(ws.line, xi0, goal_ref, p.horizon, p.tau,
@@ -182,13 +184,16 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     u_sh = ws.u_prev[mws.shift_index(p.horizon)[: p.horizon]]
     pred = xi0 + p.tau * np.vstack([np.zeros((1, 2)), np.cumsum(u_sh, axis=0)])
     ref, u_ref = mref.horizon(ws.traj, ws.progress, p.horizon, p.tau, pred)
+    front = mref.horizon(ws.traj, ws.progress, p.horizon, p.tau, pred, mref.FRONT_LEAD_STEPS)
     past = ws.progress + p.tau * np.arange(p.horizon + 1) >= ws.traj.duration - 1e-9
     if idx == len(ws.waypoints) - 1 and math.hypot(
             *(pose[:2] - ws.waypoints[-1, :2])) <= p.switch_radius:
         past[:] = True  # at the goal: the final-pose control alone (4.6)
     if past.any():
-        ref[past] = posectl.p_reference(ws.waypoints[-1, :2], pose, p.eps)
-        u_ref[past[:-1] | past[1:]] = 0.0
+        for r, u in (ref, u_ref), front:
+            r[past] = posectl.p_reference(ws.waypoints[-1, :2], pose, p.eps)
+            u[past[:-1] | past[1:]] = 0.0
+    ws.ref_front = front
     return ref, u_ref
 
 
@@ -521,6 +526,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.heading = float(pose[2])
     ref, u_ref = _reference(ws, pose, xi0, idx)
     ref, u_ref = mguide.steer(ws, pose, obstacles, ref, u_ref)
+    if ws.passing.guide is not None:
+        ws.ref_front = None
     terminal = idx == len(ws.waypoints) - 1
     fast = p.footprint == "rectangle" and ws.compiled_rows
     robot, rvel, u_sh = _robot_prediction(ws, xi0, fast)

@@ -3,8 +3,10 @@
 
 The committed sides and one alternative are solved each step (round robin), each
 warm-started from its own last solution and scored by the QP cost with the true
-reference plus the personal-space cost; the choice has hysteresis. When the committed
-sides are infeasible, the fallbacks until one is feasible: the alternative, the
+reference plus the personal-space cost; the choice has hysteresis. With a plan, a
+candidate passing in front of a walker tracks a reference led farther
+(``reference.FRONT_LEAD_STEPS``), so it keeps its pace. When the committed sides are
+infeasible, the fallbacks until one is feasible: the alternative, the
 controller's own rows, wait (P's reference at P); else the least violating one. The
 candidates of a step share ``mpc.step_iter_budget`` QP iterations; once it is spent
 the rest are skipped.
@@ -28,6 +30,9 @@ from hawheel_core.mpc.solver import QpResult
 from hawheel_core.mpc.workspace import L1_TOL, ControllerWorkspace, shift_index, wall_segments
 
 KIND_PED = mrows.KIND_PED
+#: A side passes in front of a walker when its normal is within acos(FRONT_COS) of the
+#: walker's velocity (``in_front``), 0 .. 1.
+FRONT_COS = 0.5
 
 
 def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.ndarray,
@@ -48,6 +53,23 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
     cost += p.proxemic_weight * mpass.proxemic_cost(
         pred, centres, p.ped_radius + ws.vehicle.width / 2.0)
     return float(cost), bool(e.max(initial=0.0) <= L1_TOL)
+
+
+def in_front(sides: tuple[int, ...], frames: list, velocities: np.ndarray) -> bool:
+    """Do ``sides`` (+1 / -1 in each threat's relative-motion frame ``frames`` (2,))
+    pass in front of a walker (the side's normal within acos(``FRONT_COS``) of their
+    velocity, ``velocities`` (K, 2) [m/s]) and behind none? Standing people (slower
+    than ``passing.WALKING_MPS``) do not count."""
+    front = False
+    for side, e_l, v in zip(sides, frames, velocities, strict=True):
+        sp = math.hypot(v[0], v[1])
+        if sp < mpass.WALKING_MPS:
+            continue
+        if side * (e_l[0] * v[1] - e_l[1] * v[0]) / sp > FRONT_COS:
+            front = True
+        else:
+            return False
+    return front
 
 
 def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
@@ -97,6 +119,7 @@ class _Candidates:
         N, tau = p.horizon, p.tau
         self.ws, self.speed, self.geom, self.top, self.frames = ws, speed, geom, top, frames
         self.robot, self.xi0, self.theta0, self.centres = robot, xi0, theta0, centres
+        self.front = ws.ref_front
         theta = fp.predicted_headings(theta0, u_sh, p.eps, tau, vp.w_max)
         self.lo, self.hi = fp.heading_intervals(theta, vp.w_max * tau)
         self.reach = mrows.escape(N + 1, tau, p.a_max)
@@ -167,6 +190,11 @@ class _Candidates:
             mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,
                                   h[1:], lim[1:], soft)
 
+    def in_front(self, combo: tuple[int, ...]) -> bool:
+        """Does ``combo`` pass in front of a walker and behind none (:func:`in_front`)?"""
+        return in_front(combo, [self.frames[s] for s in self.top.tolist()],
+                        self.geom.velocity[self.top])
+
     def _keep(self, combo: tuple[int, ...] | None, r: QpResult) -> bool:
         sc, ok = score(self.ws, r, self.q_true, self.xi0, self.centres)
         self.results.append(r)
@@ -198,6 +226,8 @@ class _Candidates:
         key = (self.ids, combo)
         if stop:
             st.set_cost(self.xi0, self.xi0)
+        elif self.front is not None and self.in_front(combo):
+            st.set_cost(self.xi0, *self.front)
         r = self._solve(None if stop else self.warm_prev.get(key), self.fresh(stop))
         st.q[:] = self.q_true
         ok = self._keep(combo, r)

@@ -3,11 +3,12 @@
 The plan's samples become a trajectory of P (re-timed so that P's speed stays within
 ``V_SHARE`` of its cap); each step the chair's progress is re-synchronised to where it
 is (:func:`synchronise`, never running away from a chair held up), each horizon step's
-reference leads the previous prediction by at most ``LEAD_STEPS`` (:func:`horizon`),
-and past the plan's end the final-pose control takes over. Without a plan,
-``mpc.reference: line`` gives the straight line from P to the goal, re-anchored every
-step, at a speed ramped from and to rest (:func:`pursuit`), instead of the thesis's
-regulation to a goal metres away. Details: docs/internals.md "Trajectory reference".
+reference leads the previous prediction by at most ``LEAD_STEPS`` (:func:`horizon`;
+``FRONT_LEAD_STEPS`` for a candidate passing in front of a walker), and past the
+plan's end the final-pose control takes over. Without a plan, ``mpc.reference: line``
+gives the straight line from P to the goal, re-anchored every step, at a speed ramped
+from and to rest (:func:`pursuit`), instead of the thesis's regulation to a goal
+metres away. Details: docs/internals.md "Trajectory reference".
 """
 
 from __future__ import annotations
@@ -23,6 +24,10 @@ V_SHARE = 0.98
 SYNC_WINDOW_S = 3.0
 #: Steps [tau] by which a horizon step's reference may lead the previous prediction.
 LEAD_STEPS = 3
+#: Steps [tau] (``LEAD_STEPS`` .. 20) by which the reference of a passing candidate in
+#: front of a walker leads the previous prediction (``mpc.decide``): with ``LEAD_STEPS``
+#: its plan slows step by step, each step's rows facing the last, slower plan.
+FRONT_LEAD_STEPS = 4
 #: Acceleration of the line reference's speed ramp up, as a share of ``a_max`` (0 .. 1]:
 #: room for the MPC's corrections among the people near the start.
 LINE_ACCEL_SHARE = 0.8
@@ -177,21 +182,22 @@ def synchronise(tr: Trajectory, p_now: np.ndarray, t_last: float, tau: float) ->
 
 
 def horizon(tr: Trajectory, t_now: float, n: int, tau: float,
-            predicted: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+            predicted: np.ndarray | None = None, lead: int = LEAD_STEPS
+            ) -> tuple[np.ndarray, np.ndarray]:
     """References of P (n + 1, 2) [m] at ``t_i`` (module docstring; ``t_now + i tau``
-    without a previous prediction ``predicted`` (n + 1, 2) [m]) and their velocities
-    (n, 2) [m/s] (zero past the plan's end)."""
+    without a previous prediction ``predicted`` (n + 1, 2) [m], else at most ``lead``
+    steps ahead of it) and their velocities (n, 2) [m/s] (zero past the plan's end)."""
     times = t_now + tau * np.arange(n + 1)
     if predicted is not None:
         s_i = t_now
         for i in range(1, n + 1):
             s_i = synchronise(tr, predicted[i], s_i, tau)
-            times[i] = max(min(times[i], s_i + LEAD_STEPS * tau), times[i - 1])
+            times[i] = max(min(times[i], s_i + lead * tau), times[i - 1])
     ref = _at(tr, times)
     vel = np.diff(ref, axis=0) / tau
     return ref, vel
 
 
-__all__ = ["LEAD_STEPS", "LINE_ACCEL_SHARE", "LINE_BRAKE_SHARE", "STALL_GOAL_M",
+__all__ = ["FRONT_LEAD_STEPS", "LEAD_STEPS", "LINE_ACCEL_SHARE", "LINE_BRAKE_SHARE", "STALL_GOAL_M",
            "STALL_PROGRESS_M", "STALL_S", "SYNC_WINDOW_S", "V_SHARE", "LineState", "Trajectory",
            "horizon", "line_reference", "pursuit", "synchronise", "trajectory_of"]

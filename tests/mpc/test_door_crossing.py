@@ -6,14 +6,15 @@ crosses westwards 1.5-2.5 m beyond the door, along the wall. A good ride passes 
 or waits at the door and goes on: it never turns round (more than 90 degrees from the
 plan's heading) on the way and reaches the goal.
 
-Two mechanisms found on sw_to_ne's two dips (docs/benchmark.md, "Comfort"):
-- turning round (xfail): the rows of the side in front face the previous, held-up plan
-  (the reference leads a held-up P by ``reference.LEAD_STEPS`` only) and keep the full
-  personal gap along the walker's path too, so the slowed plan sustains itself; the
-  chair creeps westwards ahead of the walker, the relative frame turns, the side flips,
-  and it turns round on the spot;
-- stopping short of the goal (fixed): a chair arriving across the plan's final heading
-  settled between the plan's P and the final pose's P, 0.1 m from the goal.
+Two mechanisms found on sw_to_ne's two dips (docs/benchmark.md, "Comfort"), both fixed:
+- turning round: the rows of the side in front face the previous, held-up plan (the
+  reference led a held-up P by ``reference.LEAD_STEPS`` only) and keep the full personal
+  gap along the walker's path too, so the slowed plan sustained itself; the chair crept
+  westwards ahead of the walker, the relative frame turned, the side flipped, and it
+  turned round on the spot. The candidate in front now tracks a reference led
+  ``reference.FRONT_LEAD_STEPS`` ahead (``mpc.decide.in_front``);
+- stopping short of the goal: a chair arriving across the plan's final heading settled
+  between the plan's P and the final pose's P, 0.1 m from the goal.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 import pytest
 
 from hawheel_core import sim
+from hawheel_core.mpc import decide as mdecide
 from hawheel_core.params import SimParams
 from hawheel_core.trace import Plan
 from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
@@ -31,9 +33,10 @@ from tests.mpc.test_reference import _straight_samples
 
 #: Where the walker is when the chair, on its plan, is 0.2 m short of the door [m].
 MEET = np.array([7.4, 9.7])
-#: Crossings (``t_meet`` [s], walker velocity [m/s]) that turn the chair round (measured:
-#: by 178 and 92 degrees).
-TURNING = [(7.9, (-0.45, -0.1)), (7.0, (-0.45, -0.1))]
+#: Crossings (``t_meet`` [s], walker velocity [m/s]) that turned the chair round with the
+#: candidate in front led ``LEAD_STEPS`` only (measured: by 178, 92, 96 and 178 degrees).
+TURNING = [(7.9, (-0.45, -0.1)), (7.0, (-0.45, -0.1)), (6.5, (-0.4, -0.2)),
+           (9.5, (-0.6, 0.0))]
 
 
 def _box(x0: float, y0: float, x1: float, y1: float) -> np.ndarray:
@@ -89,11 +92,24 @@ def test_a_chair_arriving_across_the_plans_final_heading_reaches_the_goal():
     assert turn < 90.0
 
 
-@pytest.mark.xfail(strict=True, reason="the held-up in-front plan sustains itself (module "
-                   "docstring); a lateral-only personal gap fixes it but costs circle_blind "
-                   "3 struck contacts in 100 (docs/benchmark.md)")
 @pytest.mark.parametrize(("t_meet", "vel"), TURNING)
 def test_a_walker_crossing_along_the_wall_does_not_turn_the_chair_round(t_meet, vel):
     ok, turn, _ = _ride(t_meet, vel)
     assert ok
     assert turn < 90.0
+
+
+def test_in_front_is_the_side_towards_which_the_walker_heads():
+    """A walker heading west crossing the path of a chair heading north: in the relative
+    frame (chair minus walker, north-east) the left side lies west (in front of them)."""
+    e_l = np.array([0.45, 0.8]) / math.hypot(0.45, 0.8)
+    west, east, stand = np.array([[-0.45, 0.0]]), np.array([[0.45, 0.0]]), np.zeros((1, 2))
+    assert mdecide.in_front((1,), [e_l], west)
+    assert not mdecide.in_front((-1,), [e_l], west)
+    assert mdecide.in_front((-1,), [e_l], east)
+    assert not mdecide.in_front((1,), [e_l], stand)  # standing: no front
+    # walking along the relative motion (met head-on): beside, not in front
+    assert not mdecide.in_front((1,), [e_l], -0.5 * e_l[None, :])
+    # in front of one walker and behind another: not in front
+    assert not mdecide.in_front((1, 1), [e_l, e_l], np.vstack([west, east]))
+    assert mdecide.in_front((1, 1), [e_l, e_l], np.vstack([west, stand]))

@@ -61,6 +61,11 @@ def test_horizon_leads_a_stalled_prediction_by_lead_steps_only():
     lead = np.interp(t0 + steps * 0.2, tr.t, tr.p[:, 0])
     np.testing.assert_allclose(held[:, 0], lead, atol=1e-9)
     np.testing.assert_allclose(vel[mref.LEAD_STEPS:], 0.0, atol=1e-9)
+    # the candidate in front of a walker (mpc.decide): its own, longer lead
+    front, _ = mref.horizon(tr, t0, 20, 0.2, stalled, mref.FRONT_LEAD_STEPS)
+    steps = np.minimum(np.arange(21), mref.FRONT_LEAD_STEPS)
+    np.testing.assert_allclose(front[:, 0], np.interp(t0 + steps * 0.2, tr.t, tr.p[:, 0]),
+                               atol=1e-9)
 
 
 def _open_world(**kw) -> World:
