@@ -392,6 +392,10 @@ def _read_solution(ws: ControllerWorkspace, res: QpResult, active: np.ndarray,
     s_pos, s_acc, l1 = np.empty(S), np.empty(2), np.empty(S)
     l1_max, sp_max, sa_max = rk.solution_parts(x, active, lay.i_spos, lay.i_sacc,
                                                lay.i_e, s_pos, s_acc, l1)
+    if lay.first_slack:  # the executed step's own acceleration slack
+        s_acc0 = np.maximum(x[lay.i_sacc0:lay.i_sacc0 + 2], 0.0)
+        np.maximum(s_acc, s_acc0, out=s_acc)
+        sa_max = max(sa_max, float(s_acc0.max()))
     ws.x_prev, ws.y_prev = x, res.y
     if inside_now or l1_max > mws.L1_TOL:
         status = STATUS_VIOLATION

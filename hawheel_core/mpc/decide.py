@@ -45,9 +45,11 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
     x = res.x
     N, S = lay.horizon, lay.slots
     u = x[: 2 * N]
-    sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_sacc + 2], x[lay.i_e:]
+    sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_e], x[lay.i_e:]
     cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + p.s_p * sp @ sp + p.s_a * sa @ sa
             + q_true[lay.i_e:] @ e + e @ e)
+    if lay.first_slack:  # the executed step's own acceleration slack, priced linearly
+        cost += q_true[lay.i_sacc0:lay.i_sacc0 + 2] @ x[lay.i_sacc0:lay.i_sacc0 + 2]
     pred = np.empty((N + 1, 2))
     rk.positions(np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, pred)
     cost += p.proxemic_weight * mpass.proxemic_cost(

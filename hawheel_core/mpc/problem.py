@@ -7,8 +7,9 @@ trajectory), and beyond the thesis the smoothing terms ``w_a |(u(i) - u(i-1)) / 
 w_j |(u(i) - 2 u(i-1) + u(i-2)) / tau^2|^2`` (P's commanded acceleration and jerk,
 ``u(-1)``, ``u(-2)`` the last two applied commands; ``accel_weight``, ``jerk_weight``).
 Condensed: ``J = 1/2 U' P U + q' U + const``. Decision vector ``[u (2N), s_pos (S),
-s_acc (2), e (S)]``; rows: position (slot j, step i), speed, acceleration against the
-last command, slack boxes. :class:`QpStructure` keeps the fixed sparsity and maps each
+s_acc (2), (s_acc0 (2),) e (S)]``; rows: position (slot j, step i), speed, acceleration
+against the last command, slack boxes (``s_acc0``: the executed step's own acceleration
+slack, ``mpc.first_slack_weight``). :class:`QpStructure` keeps the fixed sparsity and maps each
 step's values onto the CSC data order. Details: docs/internals.md "Condensed MPC
 problem".
 """
@@ -100,11 +101,14 @@ class QpLayout:
     """S: obstacle slots (pedestrians, fixed obstacles and walls)."""
     n_speed: int
     """Speed rows per horizon step."""
+    first_slack: bool = False
+    """The rows of u(0) take their own acceleration slack ``s_acc0`` (2 more variables
+    and box rows; ``mpc.first_slack_weight``)."""
 
     @property
     def n(self) -> int:
         """Number of decision variables."""
-        return 2 * self.horizon + 2 * self.slots + 2
+        return 2 * self.horizon + 2 * self.slots + 2 + self._f
 
     @property
     def i_spos(self) -> int:
@@ -115,8 +119,17 @@ class QpLayout:
         return 2 * self.horizon + self.slots
 
     @property
-    def i_e(self) -> int:
+    def _f(self) -> int:
+        return 2 if self.first_slack else 0
+
+    @property
+    def i_sacc0(self) -> int:
+        """The executed step's own acceleration slack (2; only with ``first_slack``)."""
         return 2 * self.horizon + self.slots + 2
+
+    @property
+    def i_e(self) -> int:
+        return 2 * self.horizon + self.slots + 2 + self._f
 
     @property
     def r_speed(self) -> int:
@@ -132,14 +145,20 @@ class QpLayout:
         return self.r_acc + 4 * self.horizon
 
     @property
+    def r_e(self) -> int:
+        """First box row of the exact-penalty slack e."""
+        return self.r_slack + self.slots + 2 + self._f
+
+    @property
     def m(self) -> int:
         """Number of constraint rows."""
-        return self.r_slack + 2 * self.slots + 2
+        return self.r_slack + 2 * self.slots + 2 + self._f
 
 
 def _acceleration_pattern(layout: QpLayout) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rows, columns and values of the acceleration block: (step i, axis a, sign +/-) ->
-    row ``r_acc + 4 i + 2 a + sign``, ``u(i) - u(i-1) -/+ s_acc``."""
+    row ``r_acc + 4 i + 2 a + sign``, ``u(i) - u(i-1) -/+ s_acc``; with
+    ``layout.first_slack`` the rows of u(0) take ``s_acc0`` instead."""
     acc_rows, acc_cols, acc_vals = [], [], []
     for i in range(layout.horizon):
         for a in range(2):
@@ -152,8 +171,9 @@ def _acceleration_pattern(layout: QpLayout) -> tuple[np.ndarray, np.ndarray, np.
                     acc_rows.append(r)
                     acc_cols.append(2 * (i - 1) + a)
                     acc_vals.append(-1.0)
+                own = i == 0 and layout.first_slack
                 acc_rows.append(r)
-                acc_cols.append(layout.i_sacc + a)
+                acc_cols.append((layout.i_sacc0 if own else layout.i_sacc) + a)
                 acc_vals.append(-1.0 if sgn == 0 else 1.0)
     return np.array(acc_rows), np.array(acc_cols), np.array(acc_vals)
 
@@ -172,7 +192,7 @@ class QpStructure:
         pos_r, pos_c = self._position_pattern()
         sp_r, sp_c = self._speed_pattern()
         acc_r, acc_c, acc_v = _acceleration_pattern(layout)
-        n_sl = 2 * layout.slots + 2
+        n_sl = layout.m - layout.r_slack
         r_all = np.concatenate([*pos_r, *sp_r, acc_r, layout.r_slack + np.arange(n_sl)])
         c_all = np.concatenate([*pos_c, *sp_c, acc_c, layout.i_spos + np.arange(n_sl)])
         self._csc_order(r_all, c_all)
@@ -242,10 +262,10 @@ class QpStructure:
         self.u[acc[0::2]] = dv
         self.l[acc[1::2]] = -dv
         rs = lay.r_slack
-        self.l[rs:rs + 2 * S + 2] = 0.0
+        self.l[rs:lay.m] = 0.0
         self.u[rs:rs + S] = 1.0 if params.soft_position else 0.0
-        self.u[rs + S:rs + S + 2] = params.dv_sl_max
-        self.u[rs + S + 2:rs + 2 * S + 2] = INF
+        self.u[rs + S:lay.r_e] = params.dv_sl_max  # s_acc (and s_acc0)
+        self.u[lay.r_e:lay.m] = INF
         # Rows of u(0) acceleration: bounds shift with the last command.
         self.acc0_plus = lay.r_acc + np.array([0, 2])
         self.acc0_minus = lay.r_acc + np.array([1, 3])
@@ -272,13 +292,14 @@ class QpStructure:
         p_full[: 2 * N, : 2 * N] = p_uu
         d = np.arange(lay.i_spos, lay.i_spos + S)
         p_full[d, d] = 2.0 * params.s_p
-        d = np.arange(lay.i_sacc, lay.i_sacc + 2)
+        d = np.arange(lay.i_sacc, lay.i_e)  # s_acc (and s_acc0)
         p_full[d, d] = 2.0 * params.s_a
         d = np.arange(lay.i_e, lay.i_e + S)
         p_full[d, d] = 2.0 * L1_CURVATURE
         self.P = sp.csc_matrix(np.triu(p_full))
         self.P.sort_indices()
         self.q = np.zeros(n)
+        self.q[lay.i_sacc + 2:lay.i_e] = params.first_slack_weight  # s_acc0, if any
         self.q[lay.i_e:] = params.l1_weight
 
     def keep_history(self, old: QpStructure) -> None:

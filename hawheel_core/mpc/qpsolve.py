@@ -29,7 +29,7 @@ def cold_seed(ws: ControllerWorkspace, coef: np.ndarray, lo: np.ndarray, hi: np.
     lay = st.layout
     N, K = lay.horizon, lay.n_speed
     y = np.zeros(lay.m)
-    y[lay.r_slack + lay.slots + 2:] = -st.q[lay.i_e:]
+    y[lay.r_e:] = -st.q[lay.i_e:]
     want = -(st.P_uu_inv @ st.q[: 2 * N]).reshape(N, 2)
     prev = ws.u_last.astype(float)
     dv = p.dv_max

@@ -113,7 +113,8 @@ class ControllerWorkspace:
 
 def setup(ws: ControllerWorkspace) -> None:
     p = ws.params
-    layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p))
+    layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p),
+                      first_slack=p.first_slack_weight > 0.0)
     old = getattr(ws, "struct", None)
     ws.struct = QpStructure(p, layout)
     if old is not None:

@@ -202,3 +202,55 @@ def test_position_values_keep_the_pattern_when_inactive() -> None:
     st.set_position_rows(np.zeros(2), np.zeros((2, N, 2)), np.zeros((2, N)),
                          np.zeros((2, N), bool), 0.5)
     assert len(st.a_data()) == nnz == st.nnz_A
+
+
+def _accelerating_qp(weight: float, push: float | None = None
+                     ) -> tuple[MpcParams, QpLayout, np.ndarray]:
+    """The exact optimum (dual active set) from rest towards a far reference, no speed
+    limit; ``push``: one position row makes P gain ``push`` [m/s] beyond ``dv_max`` in
+    x in the executed step (``xi_x(1) >= tau (dv_max + push)``)."""
+    from hawheel_core.mpc.activeset import ActiveSetWorkspace
+
+    p = replace(MpcParams(), horizon=6, first_slack_weight=weight)
+    N = p.horizon
+    lay = QpLayout(N, 1, cons.n_speed_rows(p), first_slack=weight > 0.0)
+    st = QpStructure(p, lay)
+    coef, _, _ = cons.speed_rows(p, np.zeros((N, 2)), True)
+    st.set_speed_rows(coef, np.full((N, lay.n_speed), -INF), np.full((N, lay.n_speed), INF))
+    h, lim, active = np.zeros((1, N, 2)), np.zeros((1, N)), np.zeros((1, N), bool)
+    if push is not None:
+        h[0, 0], lim[0, 0], active[0, 0] = (-1.0, 0.0), -p.tau * (p.dv_max + push), True
+    st.set_position_rows(np.zeros(2), h, lim, active, p.dl_sl)
+    st.set_last_command(np.zeros(2))
+    st.set_cost(np.zeros(2), np.array([5.0, 2.0]))
+    ws = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
+    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
+    res = ws.solve()
+    assert res.usable
+    return p, lay, res.x
+
+
+def test_executed_step_keeps_dv_max_with_its_own_priced_slack() -> None:
+    """``first_slack_weight``: the rows of u(0) take their own slack at a linear price,
+    so the executed command keeps ``dv_max`` while the later steps still use the shared
+    slack; the thesis (0) hands the shared slack to u(0) too."""
+    for weight in (0.0, 1e4):
+        p, lay, x = _accelerating_qp(weight)
+        U = x[: 2 * p.horizon].reshape(p.horizon, 2)
+        du = np.abs(np.diff(np.vstack([np.zeros(2), U]), axis=0))
+        assert du[1:].max() > p.dv_max + 0.01  # the plan accelerates with the slack
+        if weight == 0.0:
+            assert du[0].max() > p.dv_max + 0.01
+        else:
+            assert du[0].max() <= p.dv_max + 1e-7
+            assert np.all(x[lay.i_sacc0:lay.i_sacc0 + 2] <= 1e-7)
+
+
+def test_executed_step_slack_still_keeps_a_position_row() -> None:
+    """With the priced slack the executed step still exceeds ``dv_max`` where a position
+    row needs it (the emergency path): the row holds without the exact penalty."""
+    push = 0.03
+    p, lay, x = _accelerating_qp(1e4, push)
+    assert x[0] >= p.dv_max + push - 1e-6
+    assert x[lay.i_sacc0] == pytest.approx(push, abs=1e-6)
+    assert np.all(x[lay.i_e:] <= 1e-7)
