@@ -46,7 +46,8 @@ def record(path: str, steps: int) -> dict:
         if key not in setups:
             s = setups[key] = len(setups)
             out.update({f"S{s}_Linv": ws.Linv.copy(), f"S{s}_x0": ws.x0_map.copy(),
-                        f"S{s}_ip": ws._indptr.copy(), f"S{s}_ix": ws._indices.copy()})
+                        f"S{s}_ip": ws._indptr.copy(), f"S{s}_ix": ws._indices.copy(),
+                        f"S{s}_prev": ws._prev.copy()})
         res = orig(ws, max_iter)
         cap = ws.max_iter if max_iter is None else max(0, min(ws.max_iter, max_iter))
         pre = f"q{n_qp}_"
@@ -77,18 +78,26 @@ def replay(path: str) -> dict:
         s = int(d[f"q{i}_s"])
         linv = d[f"S{s}_Linv"]
         n = linv.shape[0]
+        prev = (d[f"S{s}_prev"].astype(np.int64) if f"S{s}_prev" in d
+                else np.full(n, -1, dtype=np.int64))  # recorded before the chains
+        T = np.eye(n)
+        for c in range(n):
+            if prev[c] >= 0:
+                T[c] += T[prev[c]]
         fac = kern.Factor(np.ascontiguousarray(linv), np.ascontiguousarray(linv.T),
-                          np.ascontiguousarray(d[f"S{s}_x0"]))
+                          np.ascontiguousarray(d[f"S{s}_x0"]), np.ascontiguousarray(T @ linv.T))
         l = np.array(d[f"q{i}_l"], dtype=float)  # noqa: E741 - the QP's name
         m = len(l)
-        rows = kern.Rows(d[f"S{s}_ip"].astype(np.int64), d[f"S{s}_ix"].astype(np.int64),
-                         np.array(d[f"q{i}_data"], dtype=float),
+        ip, ix = d[f"S{s}_ip"].astype(np.int64), d[f"S{s}_ix"].astype(np.int64)
+        rows = kern.Rows(ip, ix, np.array(d[f"q{i}_data"], dtype=float),
                          np.array(d[f"q{i}_q"], dtype=float), l,
-                         np.array(d[f"q{i}_u"], dtype=float))
+                         np.array(d[f"q{i}_u"], dtype=float), prev, np.zeros(m + 1, np.int64),
+                         np.zeros(len(ix), np.int64), np.zeros(len(ix)))
+        kern.product_form_entry(rows)
         work = kern.Work(np.zeros((n, n)), np.zeros((n, n)), np.zeros(n + 1),
                          np.zeros(n + 1, dtype=np.int64), np.zeros(n + 1), np.zeros(n),
                          np.zeros((4, m)), np.zeros((5, n)), np.zeros(8, dtype=np.int64),
-                         np.zeros(8))
+                         np.zeros(8), np.zeros(2 * n))
         tol = float(d[f"q{i}_tol"])
         kern.seed_entry(rows, fac, np.array(d[f"q{i}_wy"], dtype=float),
                         bool(d[f"q{i}_uw"]), tol, work)

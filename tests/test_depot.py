@@ -115,23 +115,28 @@ def test_mpc_only_run_into_the_gap_between_box_rows(depot, start) -> None:
     assert np.hypot(*(trace.pose[-1, :2] - goal)) <= np.hypot(*(start[:2] - goal)) - 1.0
 
 
-@pytest.mark.parametrize(("heading", "guard"), [(-0.5, False), (-0.5, True), (-0.61, True)],
+@pytest.mark.parametrize(("headings", "guard"), [((-0.4, -0.5, -0.61), False), ((-0.5,), True),
+                                                 ((-0.61,), True)],
                          ids=["no-guard", "sweep-guard", "sweep-guard-recorded-start"])
-def test_mpc_only_spin_between_box_columns_needs_the_sweep_guard(depot, heading, guard) -> None:
+def test_mpc_only_spin_between_box_columns_needs_the_sweep_guard(depot, headings, guard) -> None:
     # The realmap sweep's run 6 of seed 0 (22.6, 7.8) -> (27.7, 4.2): without the jerk
     # term the chair turns hard between two box columns and the rear swings over a box;
-    # the sweep guard (``mpc.sweep``) keeps every executed step off it. Since a0f17d5's
-    # entering rule re-routed the closed loop, the recorded heading -0.61 no longer
-    # touches without the guard; starting at -0.5 it does (165 cells, 6 contacts).
-    start, goal = np.array([22.61, 7.77, heading]), np.array([27.71, 4.24])
-    d = dataclasses.replace(depot, mpc=dataclasses.replace(depot.mpc, jerk_weight=0.0,
-                                                           sweep_guard=guard))
-    w, trace = _mpc_only(d, start, goal, 20.0, lidar=False)
-    hits = _cells_under_footprint(w, trace, _grid_boxes(depot))
-    if guard:
-        assert hits == 0 and not trace.contacts, f"footprint over {hits} non-free cells"
-    else:  # the case is real: it touches without the guard
-        assert hits > 0 and trace.contacts
+    # the sweep guard (``mpc.sweep``) keeps every executed step off it. Whether one
+    # start heading touches without the guard follows 1e-10 changes of the QP answers
+    # (a0f17d5's entering rule, the running-sum rows), so the unguarded case is three
+    # headings, most of which touch (~165 cells, 6 contacts each).
+    goal = np.array([27.71, 4.24])
+    touched = 0
+    for heading in headings:
+        d = dataclasses.replace(depot, mpc=dataclasses.replace(depot.mpc, jerk_weight=0.0,
+                                                               sweep_guard=guard))
+        w, trace = _mpc_only(d, np.array([22.61, 7.77, heading]), goal, 20.0, lidar=False)
+        hits = _cells_under_footprint(w, trace, _grid_boxes(depot))
+        if guard:
+            assert hits == 0 and not trace.contacts, f"footprint over {hits} non-free cells"
+        touched += hits > 0 and bool(trace.contacts)
+    if not guard:  # the case is real: it touches without the guard
+        assert touched >= 2, f"{touched} of {len(headings)} unguarded starts touched"
 
 
 @pytest.mark.slow

@@ -118,11 +118,33 @@ class ActiveSetWorkspace(QpWorkspace):
         self._fstate = np.zeros(8)
         self._wy = np.zeros(m)
         self._use_warm = False
-        self._fac = kern.Factor(self.Linv, self.LinvT, self.x0_map)
-        self._rows_t = kern.Rows(self._indptr, self._indices, self._data, self.q, self.l, self.u)
+        self._prev = np.full(n, -1, dtype=np.int64)
+        self._mv = (np.zeros(m + 1, dtype=np.int64), np.zeros(self.nnz_A, dtype=np.int64),
+                    np.zeros(self.nnz_A))
+        self._fac = kern.Factor(self.Linv, self.LinvT, self.x0_map, self.LinvT)
+        self._rows_t = kern.Rows(self._indptr, self._indices, self._data, self.q, self.l, self.u,
+                                 self._prev, *self._mv)
         self._work_t = kern.Work(self._QT, self._R, self._lam, self._rows, self._sign, self._x,
-                                 self._rowbuf, self._work, self._istate, self._fstate)
+                                 self._rowbuf, self._work, self._istate, self._fstate,
+                                 np.zeros(2 * n))
+        kern.product_form_entry(self._rows_t)
         self.n_setups += 1
+
+    def prefix_chains(self, prev: np.ndarray) -> None:
+        """Columns that are increments of running sums, ``t_c = x_c + t_prev[c]``
+        (``prev[c] < c``, -1: none; e.g. P's velocities, whose sums are its positions):
+        rows that are shorter over the sums are evaluated through them (same answers,
+        fewer entries; ``askernel.product_form``). After ``setup``."""
+        prev = np.asarray(prev, dtype=np.int64)
+        if prev.shape != (self.n,) or np.any(prev >= np.arange(self.n)) or np.any(prev < -1):
+            raise ValueError("prefix chains: prev (n,) with -1 <= prev[c] < c")
+        self._prev[:] = prev
+        T = np.eye(self.n)
+        for c in range(self.n):
+            if prev[c] >= 0:
+                T[c] += T[prev[c]]
+        self._fac = self._fac._replace(TLinvT=np.ascontiguousarray(T @ self.LinvT))
+        kern.product_form_entry(self._rows_t)
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:
@@ -136,6 +158,7 @@ class ActiveSetWorkspace(QpWorkspace):
             if len(Ax) != self.nnz_A:
                 raise ValueError("Ax must keep the sparsity given at setup")
             np.take(np.asarray(Ax, dtype=float), self._perm, out=self._data)
+            kern.product_form_entry(self._rows_t)
 
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         if y is None:

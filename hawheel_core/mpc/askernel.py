@@ -62,6 +62,9 @@ class Factor(NamedTuple):
     """``L^-T`` (upper triangular)."""
     x0_map: np.ndarray
     """``-P^-1``: the unconstrained minimiser is ``x0_map @ q``."""
+    TLinvT: np.ndarray
+    """Row g: ``(L^-1 T[g, :]')'``, the y-space normal of the running sum ``t_g`` of
+    :class:`Rows`'s chains (``t = T x``; ``LinvT``'s row g where g is in no chain)."""
 
 
 class Rows(NamedTuple):
@@ -79,6 +82,16 @@ class Rows(NamedTuple):
     """(m,) lower bounds (-inf: none)."""
     u: np.ndarray
     """(m,) upper bounds (inf: none)."""
+    prev: np.ndarray
+    """(n,) int64 column chains, per setup: ``t_c = x_c + t_prev[c]`` (``prev[c] < c``;
+    -1: ``t_c = x_c``), the running sums a row may be evaluated through."""
+    mv_indptr: np.ndarray
+    """(m + 1,) int64 CSR row pointers of ``A`` over ``[x; t]`` (:func:`product_form`)."""
+    mv_indices: np.ndarray
+    """(nnz,) int64 columns over ``[x; t]``: c < n is ``x_c``, n + c is ``t_c``."""
+    mv_data: np.ndarray
+    """(nnz,) its values: a row as it stands, or through the sums where that is shorter
+    (``a_c - a_next(c)`` on ``t_c``: a row of running sums has a few entries)."""
 
 
 class Work(NamedTuple):
@@ -104,6 +117,8 @@ class Work(NamedTuple):
     """(8,) int64 (``I_*``): k, equalities, iterations, entering row, status, ..."""
     fstate: np.ndarray
     """(8,) float (``F_*``): entering row's slack, multiplier, |d|^2, threshold, ..."""
+    xt: np.ndarray
+    """(2n,): ``[x; t]``, the iterate and its running sums (``Rows.prev``)."""
 
 
 # Explicit signatures (C-contiguous float64 / int64 arrays): compiled once, at import,
@@ -111,12 +126,13 @@ class Work(NamedTuple):
 # helpers are only called from the kernels (jit.INNER: no Python/C entry points)
 _F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _f1, _f2, _i1 = types.float64[::1], types.float64[:, ::1], types.int64[::1]
-FACTOR_T = types.NamedUniTuple(_f2, 3, Factor)
-ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1), Rows)
-WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1), Work)
+FACTOR_T = types.NamedUniTuple(_f2, 4, Factor)
+ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1, _i1, _i1, _i1, _f1), Rows)
+WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1, _f1), Work)
 _i8, _f8, _b1 = types.int64, types.float64, types.boolean
 _sig = {
-    "_normal": f"void({_F1}, {_I1}, {_I1}, {_F1}, {_F2}, i8, f8)",
+    "_normal": types.void(_f1, ROWS_T, FACTOR_T, _i8, _f8),
+    "product_form": _i8(ROWS_T),
     "_drop_choice": f"i8({_F2}, i8, {_F1}, i8, i8, f8, {_F1})",
     "_argmin_from": f"Tuple((i8, f8))({_F1}, i8, i8)",
     "_seed_candidates": types.Tuple((_i8, _i8))(ROWS_T, _f1, _b1, _i1, _f1),
@@ -127,6 +143,7 @@ _sig = {
     "seed": _i8(ROWS_T, FACTOR_T, _f1, _b1, _f8, WORK_T),
     "_step_x": f"void({_F1}, {_F2}, {_F1}, f8, {_F1})",
     "_csr_matvec": f"void({_I1}, {_I1}, {_F1}, {_F1}, {_F1})",
+    "_matvec": types.void(ROWS_T, WORK_T),
     "_row_ninv": f"f8({_F1}, {_I1}, {_F1}, i8)",
     "_farthest": types.Tuple((_i8, _f8, _i8, _f8))(ROWS_T, FACTOR_T, WORK_T),
     "_entering": _i8(ROWS_T, FACTOR_T, WORK_T, _f8),
@@ -140,17 +157,92 @@ _sig = {
 
 
 @njit(_sig["_normal"], **_INNER)
-def _normal(out, indptr, indices, data, LinvT, row, sgn):
-    """out = sgn L^-1 a_row (y-space normal of a signed row)."""
+def _normal(out, qp, fac, row, sgn):
+    """out = sgn L^-1 a_row (y-space normal of a signed row), from the row's form over
+    ``[x; t]`` (:func:`product_form`)."""
+    LinvT, TLinvT = fac.LinvT, fac.TLinvT
     n = LinvT.shape[0]
     for i in range(n):
         out[i] = 0.0
-    for t in range(indptr[row], indptr[row + 1]):
-        a = sgn * data[t]
+    for t in range(qp.mv_indptr[row], qp.mv_indptr[row + 1]):
+        a = sgn * qp.mv_data[t]
         if a != 0.0:
-            j = indices[t]
-            for i in range(j, n):  # (L^-T)[j, :] = (L^-1)[:, j], zero left of j
-                out[i] += a * LinvT[j, i]
+            j = qp.mv_indices[t]
+            if j < n:
+                for i in range(j, n):  # (L^-T)[j, :] = (L^-1)[:, j], zero left of j
+                    out[i] += a * LinvT[j, i]
+            else:
+                for i in range(n):
+                    out[i] += a * TLinvT[j - n, i]
+
+
+@njit(_sig["product_form"], cache=True, error_model="numpy")
+def product_form(qp):
+    """Write ``A``'s rows over ``[x; t]`` into ``qp.mv_*`` (``t`` the running sums of
+    ``qp.prev``): a row as it stands, or, where that has fewer entries, with
+    ``x_c = t_c - t_prev[c]``, i.e. ``a_c - a_next(c)`` on ``t_c`` (exact zeros left out:
+    a row over the sums of a chain has one entry per chain). Returns the entries."""
+    indptr, indices, data, prev = qp.indptr, qp.indices, qp.data, qp.prev
+    optr, oind, odat = qp.mv_indptr, qp.mv_indices, qp.mv_data
+    n = prev.shape[0]
+    m = indptr.shape[0] - 1
+    nxt = np.full(n, -1, dtype=np.int64)
+    for c in range(n):
+        if prev[c] >= 0:
+            nxt[prev[c]] = c
+    dense = np.zeros(n)
+    mark = np.full(n, -1, dtype=np.int64)  # mark[c] == i: column c is in row i
+    out = 0
+    optr[0] = 0
+    for i in range(m):
+        a, b = indptr[i], indptr[i + 1]
+        chained = False
+        for t in range(a, b):
+            c = indices[t]
+            dense[c] = data[t]
+            mark[c] = i
+            if prev[c] >= 0 or nxt[c] >= 0:
+                chained = True
+        cnt = 0
+        if chained:  # entries over the sums: a_c - a_next(c), and -a_c on t_prev(c)
+            for t in range(a, b):
+                c = indices[t]
+                nc = nxt[c]
+                if prev[c] < 0 and nc < 0:
+                    cnt += dense[c] != 0.0
+                    continue
+                if dense[c] != (dense[nc] if nc >= 0 and mark[nc] == i else 0.0):
+                    cnt += 1
+                pc = prev[c]
+                if pc >= 0 and mark[pc] != i:
+                    cnt += 1
+        if chained and cnt < b - a:
+            for t in range(a, b):
+                c = indices[t]
+                nc = nxt[c]
+                pc = prev[c]
+                if pc >= 0 and mark[pc] != i:  # t_prev(c) enters with -a_c
+                    oind[out] = n + pc
+                    odat[out] = -dense[c]
+                    out += 1
+                if pc < 0 and nc < 0:
+                    if dense[c] != 0.0:
+                        oind[out] = c
+                        odat[out] = dense[c]
+                        out += 1
+                    continue
+                v = dense[c] - (dense[nc] if nc >= 0 and mark[nc] == i else 0.0)
+                if v != 0.0:
+                    oind[out] = n + c
+                    odat[out] = v
+                    out += 1
+        else:
+            for t in range(a, b):
+                oind[out] = indices[t]
+                odat[out] = data[t]
+                out += 1
+        optr[i + 1] = out
+    return out
 
 
 @njit(_sig["_drop_choice"], **_INNER)
@@ -264,7 +356,7 @@ def _seed_append(qp, fac, ws, cand, csgn, nc, n_eq_c, xu, rhs):
     for t in range(nc):
         i = cand[t]
         s = csgn[t]
-        _normal(d, indptr, indices, data, fac.LinvT, i, s)
+        _normal(d, qp, fac, i, s)
         dd = 0.0
         for c in range(n):
             dd += d[c] * d[c]
@@ -436,6 +528,19 @@ def _csr_matvec(indptr, indices, data, x, out):
         out[i] = (s0 + s1) + (s2 + s3)
 
 
+@njit(_sig["_matvec"], **_INNER)
+def _matvec(qp, ws):
+    """``rowbuf[B_AX] = A x`` through the rows over ``[x; t]`` (``ws.xt`` filled)."""
+    x, xt, prev = ws.x, ws.xt, qp.prev
+    n = x.shape[0]
+    for c in range(n):
+        xc = x[c]
+        xt[c] = xc
+        pc = prev[c]
+        xt[n + c] = xc + xt[n + pc] if pc >= 0 else xc
+    _csr_matvec(qp.mv_indptr, qp.mv_indices, qp.mv_data, xt, ws.rowbuf[B_AX])
+
+
 @njit(_sig["_row_ninv"], **_INNER)
 def _row_ninv(ninv, indptr, data, i):
     """1 / max(|a_i|, 1e-12) (x-space norm of row i), cached in ninv (negative: not
@@ -457,7 +562,7 @@ def _farthest(qp, fac, ws):
     ``|a_i|``, its violation, the most violated row, its violation): flat indices over
     [lower sides, upper sides], first index on ties (numpy's argmax); -1 and -inf when
     no row is violated (resp. no rows)."""
-    indptr, indices, data = qp.indptr, qp.indices, qp.data
+    indptr, data = qp.indptr, qp.data
     lbm = ws.rowbuf[B_LB]
     ubm = ws.rowbuf[B_UB]
     ninv = ws.rowbuf[B_NINV]
@@ -466,7 +571,7 @@ def _farthest(qp, fac, ws):
     bw0 = bw1 = bv0 = bv1 = -np.inf
     vw0 = vw1 = -np.inf
     pw0 = pw1 = pv0 = pv1 = -1
-    _csr_matvec(indptr, indices, data, ws.x, ax)
+    _matvec(qp, ws)
     for i in range(m):
         v0 = lbm[i] - ax[i]
         v1 = ax[i] - ubm[i]
@@ -526,7 +631,7 @@ def _entering(qp, fac, ws, tol):
         p = pf - m
         sp_ = -1.0
     d = ws.work[W_D]
-    _normal(d, qp.indptr, qp.indices, qp.data, fac.LinvT, p, sp_)
+    _normal(d, qp, fac, p, sp_)
     dd = 0.0
     for i in range(d.shape[0]):
         dd += d[i] * d[i]
@@ -685,4 +790,5 @@ def duals(rows, sign, lam, k, m):
 #: Compiled entries of :func:`seed` and :func:`iterate` (``jit.entry_point``; the
 #: backend's arrays have exactly their signatures' types).
 seed_entry = entry_point(seed)
+product_form_entry = entry_point(product_form)
 iterate_entry = entry_point(iterate)

@@ -59,6 +59,10 @@ class QpWorkspace:
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         raise NotImplementedError
 
+    def prefix_chains(self, prev: np.ndarray) -> None:
+        """Declare columns that are increments of running sums (``t_c = x_c + t_prev[c]``,
+        -1: none), a structure a backend may exploit; the default ignores it."""
+
     def solve(self, max_iter: int | None = None) -> QpResult:
         """Solve; ``max_iter`` caps this solve's iterations below the workspace's cap
         (a step's budget; the backends that support it)."""

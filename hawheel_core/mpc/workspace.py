@@ -126,6 +126,10 @@ def setup(ws: ControllerWorkspace) -> None:
     ws.struct.set_speed_rows(coef, lo, hi)
     ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit, **ws.solver_settings)
     ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
+    # P's velocities u(i) sum to its positions: the position rows are short over the sums
+    prev = np.full(layout.n, -1, dtype=np.int64)
+    prev[2:2 * layout.horizon] = np.arange(2 * layout.horizon - 2)
+    ws.qp.prefix_chains(prev)
     ws.setups += 1
     ws.x_prev = ws.y_prev = None
     ws.passing.warm = {}

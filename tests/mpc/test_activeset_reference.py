@@ -30,6 +30,7 @@ from hawheel_core.mpc.solver import (
     TIME_LIMIT,
     OsqpWorkspace,
 )
+from hawheel_core.params import MpcParams
 from tests.mpc.make_reference_data import LOOPS, RANDOM_QPS, replay
 from tests.mpc.qps import check_kkt, random_qp
 
@@ -145,6 +146,36 @@ def test_closed_loop_qps_give_the_stored_answers(monkeypatch, n_peds: int) -> No
             assert other[i].status == new[i].status and other[i].iters == new[i].iters
             assert np.array_equal(other[i].x, new[i].x) and np.array_equal(other[i].y, new[i].y)
     assert all(new[i].iters > 50 for i in hard)
+
+
+class _Chained(ActiveSetWorkspace):
+    """The backend as the controller sets it up: P's velocities chained into positions
+    (``workspace.setup``)."""
+
+    def setup(self, P, q, A, l, u) -> None:  # noqa: E741
+        super().setup(P, q, A, l, u)
+        horizon = MpcParams().horizon
+        assert sp.csr_matrix(A)[horizon - 1].indices[:2 * horizon].tolist() == list(
+            range(2 * horizon))  # the stored loops' last position row sums every input
+        prev = np.full(self.n, -1)
+        prev[2:2 * horizon] = np.arange(2 * horizon - 2)
+        self.prefix_chains(prev)
+
+
+@pytest.mark.parametrize("n_peds", [n for n, _ in LOOPS])
+def test_closed_loop_qps_over_running_sums_give_the_stored_answers(n_peds: int) -> None:
+    """The position rows evaluated through P's positions (``prefix_chains``): the stored
+    statuses and x, about the same iterations."""
+    pre = f"loop{n_peds}_"
+    status, xs = DATA[pre + "status"], DATA[pre + "x"]
+    plain, chained = replay(DATA, pre), replay(DATA, pre, _Chained)
+    for i, r in enumerate(chained):
+        assert r.status == status[i], i
+        if r.status == SOLVED:
+            np.testing.assert_allclose(r.x, xs[i], atol=1e-7, rtol=0.0, err_msg=str(i))
+    it_plain = np.array([r.iters for r in plain])
+    it_chained = np.array([r.iters for r in chained])
+    assert abs(int(it_chained.sum()) - int(it_plain.sum())) <= 0.02 * it_plain.sum()
 
 
 def test_caps_statuses_and_warm_up() -> None:
