@@ -92,12 +92,12 @@ def replay(path: str) -> dict:
         rows = kern.Rows(ip, ix, np.array(d[f"q{i}_data"], dtype=float),
                          np.array(d[f"q{i}_q"], dtype=float), l,
                          np.array(d[f"q{i}_u"], dtype=float), prev, np.zeros(m + 1, np.int64),
-                         np.zeros(len(ix), np.int64), np.zeros(len(ix)))
+                         np.zeros(2 * len(ix) + 1, np.int64), np.zeros(2 * len(ix) + 1))
         kern.product_form_entry(rows)
         work = kern.Work(np.zeros((n, n)), np.zeros((n, n)), np.zeros(n + 1),
                          np.zeros(n + 1, dtype=np.int64), np.zeros(n + 1), np.zeros(n),
-                         np.zeros((4, m)), np.zeros((5, n)), np.zeros(8, dtype=np.int64),
-                         np.zeros(8), np.zeros(2 * n))
+                         np.zeros((3, m)), np.zeros((5, n)), np.zeros(8, dtype=np.int64),
+                         np.zeros(8), np.zeros(2 * n), np.zeros(m, dtype=np.int64))
         tol = float(d[f"q{i}_tol"])
         kern.seed_entry(rows, fac, np.array(d[f"q{i}_wy"], dtype=float),
                         bool(d[f"q{i}_uw"]), tol, work)

@@ -112,21 +112,22 @@ class ActiveSetWorkspace(QpWorkspace):
         self._rows = np.zeros(n + 1, dtype=np.int64)
         self._sign = np.zeros(n + 1)
         self._x = np.zeros(n)
-        self._rowbuf = np.zeros((4, m))  # masked l, masked u, 1/|g_i|, A x
+        self._rowbuf = np.zeros((3, m))  # masked l, masked u, 1/|a_i|
         self._work = np.zeros((5, n))
         self._istate = np.zeros(8, dtype=np.int64)
         self._fstate = np.zeros(8)
         self._wy = np.zeros(m)
         self._use_warm = False
         self._prev = np.full(n, -1, dtype=np.int64)
-        self._mv = (np.zeros(m + 1, dtype=np.int64), np.zeros(self.nnz_A, dtype=np.int64),
-                    np.zeros(self.nnz_A))
+        cap = 2 * self.nnz_A + 1  # a row over the sums is written before it is judged
+        self._mv = (np.zeros(m + 1, dtype=np.int64), np.zeros(cap, dtype=np.int64),
+                    np.zeros(cap))
         self._fac = kern.Factor(self.Linv, self.LinvT, self.x0_map, self.LinvT)
         self._rows_t = kern.Rows(self._indptr, self._indices, self._data, self.q, self.l, self.u,
                                  self._prev, *self._mv)
         self._work_t = kern.Work(self._QT, self._R, self._lam, self._rows, self._sign, self._x,
                                  self._rowbuf, self._work, self._istate, self._fstate,
-                                 np.zeros(2 * n))
+                                 np.zeros(2 * n), np.zeros(m, dtype=np.int64))
         kern.product_form_entry(self._rows_t)
         self.n_setups += 1
 

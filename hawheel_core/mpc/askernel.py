@@ -42,13 +42,13 @@ K_ERROR = 4
 PIVOT = 1e-8  # relative |g_perp| below which a seed row counts as dependent
 
 # istate slots
-I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS, I_ORTH = 0, 1, 2, 3, 4, 5, 6
+I_K, I_NEQ, I_ITERS, I_P, I_HAVE_P, I_STATUS, I_ORTH, I_LIVE = 0, 1, 2, 3, 4, 5, 6, 7
 # fstate slots
 F_SP, F_UP, F_DD, F_THR, F_SIGN, F_NZ = 0, 1, 2, 3, 4, 5
 # rows of the work array (5, n)
 W_D, W_DPERP, W_W, W_R, W_T = 0, 1, 2, 3, 4
-# rows of the row buffer (4, m): masked lower/upper bounds, 1/|a_i| (< 0: unknown), A x
-B_LB, B_UB, B_NINV, B_AX = 0, 1, 2, 3
+# rows of the row buffer (3, m): masked lower/upper bounds, 1/|a_i| (< 0: unknown)
+B_LB, B_UB, B_NINV = 0, 1, 2
 
 
 
@@ -110,7 +110,7 @@ class Work(NamedTuple):
     x: np.ndarray
     """(n,) the primal iterate."""
     rowbuf: np.ndarray
-    """(4, m): masked lower / upper bounds, 1/|g_i| (< 0: unknown), A x (``B_*``)."""
+    """(3, m): masked lower / upper bounds, 1/|a_i| (< 0: unknown) (``B_*``)."""
     work: np.ndarray
     """(5, n): d, d_perp, w, r, scratch (``W_*``)."""
     istate: np.ndarray
@@ -119,6 +119,9 @@ class Work(NamedTuple):
     """(8,) float (``F_*``): entering row's slack, multiplier, |d|^2, threshold, ..."""
     xt: np.ndarray
     """(2n,): ``[x; t]``, the iterate and its running sums (``Rows.prev``)."""
+    live: np.ndarray
+    """(m,) int64: the rows with a finite bound, in order (``istate[I_LIVE]`` of them):
+    the only ones that can be violated."""
 
 
 # Explicit signatures (C-contiguous float64 / int64 arrays): compiled once, at import,
@@ -128,7 +131,8 @@ _F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _f1, _f2, _i1 = types.float64[::1], types.float64[:, ::1], types.int64[::1]
 FACTOR_T = types.NamedUniTuple(_f2, 4, Factor)
 ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1, _i1, _i1, _i1, _f1), Rows)
-WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1, _f1), Work)
+WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1, _f1, _i1),
+                         Work)
 _i8, _f8, _b1 = types.int64, types.float64, types.boolean
 _sig = {
     "_normal": types.void(_f1, ROWS_T, FACTOR_T, _i8, _f8),
@@ -142,8 +146,7 @@ _sig = {
     "_seed_x": _f8(ROWS_T, FACTOR_T, WORK_T, _i8, _f1),
     "seed": _i8(ROWS_T, FACTOR_T, _f1, _b1, _f8, WORK_T),
     "_step_x": f"void({_F1}, {_F2}, {_F1}, f8, {_F1})",
-    "_csr_matvec": f"void({_I1}, {_I1}, {_F1}, {_F1}, {_F1})",
-    "_matvec": types.void(ROWS_T, WORK_T),
+    "_sums": types.void(ROWS_T, WORK_T),
     "_row_ninv": f"f8({_F1}, {_I1}, {_F1}, i8)",
     "_farthest": types.Tuple((_i8, _f8, _i8, _f8))(ROWS_T, FACTOR_T, WORK_T),
     "_entering": _i8(ROWS_T, FACTOR_T, WORK_T, _f8),
@@ -181,11 +184,14 @@ def product_form(qp):
     """Write ``A``'s rows over ``[x; t]`` into ``qp.mv_*`` (``t`` the running sums of
     ``qp.prev``): a row as it stands, or, where that has fewer entries, with
     ``x_c = t_c - t_prev[c]``, i.e. ``a_c - a_next(c)`` on ``t_c`` (exact zeros left out:
-    a row over the sums of a chain has one entry per chain). Returns the entries."""
+    a row over the sums of a chain has one entry per chain; a row is written over the
+    sums before it is judged, hence 2 nnz(A) + 1 slots). Returns the entries."""
     indptr, indices, data, prev = qp.indptr, qp.indices, qp.data, qp.prev
     optr, oind, odat = qp.mv_indptr, qp.mv_indices, qp.mv_data
     n = prev.shape[0]
     m = indptr.shape[0] - 1
+    if oind.shape[0] < 2 * indptr[m] + 1 or odat.shape[0] < 2 * indptr[m] + 1:
+        raise ValueError("product_form: mv_indices / mv_data need 2 nnz(A) + 1 entries")
     nxt = np.full(n, -1, dtype=np.int64)
     for c in range(n):
         if prev[c] >= 0:
@@ -201,46 +207,32 @@ def product_form(qp):
             c = indices[t]
             dense[c] = data[t]
             mark[c] = i
-            if prev[c] >= 0 or nxt[c] >= 0:
-                chained = True
-        cnt = 0
-        if chained:  # entries over the sums: a_c - a_next(c), and -a_c on t_prev(c)
+            chained |= prev[c] >= 0 or nxt[c] >= 0
+        o = out
+        if chained:  # over the sums: a_c - a_next(c) on t_c, -a_c on t_prev(c) if absent
             for t in range(a, b):
                 c = indices[t]
-                nc = nxt[c]
-                if prev[c] < 0 and nc < 0:
-                    cnt += dense[c] != 0.0
-                    continue
-                if dense[c] != (dense[nc] if nc >= 0 and mark[nc] == i else 0.0):
-                    cnt += 1
-                pc = prev[c]
-                if pc >= 0 and mark[pc] != i:
-                    cnt += 1
-        if chained and cnt < b - a:
-            for t in range(a, b):
-                c = indices[t]
-                nc = nxt[c]
-                pc = prev[c]
-                if pc >= 0 and mark[pc] != i:  # t_prev(c) enters with -a_c
-                    oind[out] = n + pc
-                    odat[out] = -dense[c]
-                    out += 1
+                nc, pc = nxt[c], prev[c]
+                v = dense[c]
                 if pc < 0 and nc < 0:
-                    if dense[c] != 0.0:
-                        oind[out] = c
-                        odat[out] = dense[c]
-                        out += 1
-                    continue
-                v = dense[c] - (dense[nc] if nc >= 0 and mark[nc] == i else 0.0)
-                if v != 0.0:
-                    oind[out] = n + c
-                    odat[out] = v
-                    out += 1
-        else:
+                    oind[o] = c
+                else:
+                    if pc >= 0 and mark[pc] != i:
+                        oind[o] = n + pc
+                        odat[o] = -v
+                        o += 1
+                    if nc >= 0 and mark[nc] == i:
+                        v -= dense[nc]
+                    oind[o] = n + c
+                odat[o] = v
+                o += v != 0.0
+        if not chained or o - out >= b - a:  # as it stands
+            o = out
             for t in range(a, b):
-                oind[out] = indices[t]
-                odat[out] = data[t]
-                out += 1
+                oind[o] = indices[t]
+                odat[o] = data[t]
+                o += 1
+        out = o
         optr[i + 1] = out
     return out
 
@@ -470,8 +462,13 @@ def seed(qp, fac, warm_y, use_warm, tol, ws):
         for c in range(n):
             s += fac.x0_map[i, c] * qp.q[c]
         xu[i] = s
+    n_live = 0
     for i in range(m):
         ninv[i] = -1.0  # not computed yet
+        if qp.l[i] > -np.inf or qp.u[i] < np.inf:
+            ws.live[n_live] = i
+            n_live += 1
+    ist[I_LIVE] = n_live
     cand = np.empty(m, dtype=np.int64)
     csgn = np.empty(m)
     nc, n_eq_c = _seed_candidates(qp, warm_y, use_warm, cand, csgn)
@@ -508,29 +505,9 @@ def _step_x(x, Linv, v, t, z):
         x[i] += t * z[i]
 
 
-@njit(_sig["_csr_matvec"], **_INNER)
-def _csr_matvec(indptr, indices, data, x, out):
-    """out = A x; four partial sums per row (long rows: no single chain of additions)."""
-    for i in range(out.shape[0]):
-        t0 = indptr[i]
-        t1 = indptr[i + 1]
-        s0 = s1 = s2 = s3 = 0.0
-        t = t0
-        while t + 4 <= t1:
-            s0 += data[t] * x[indices[t]]
-            s1 += data[t + 1] * x[indices[t + 1]]
-            s2 += data[t + 2] * x[indices[t + 2]]
-            s3 += data[t + 3] * x[indices[t + 3]]
-            t += 4
-        while t < t1:
-            s0 += data[t] * x[indices[t]]
-            t += 1
-        out[i] = (s0 + s1) + (s2 + s3)
-
-
-@njit(_sig["_matvec"], **_INNER)
-def _matvec(qp, ws):
-    """``rowbuf[B_AX] = A x`` through the rows over ``[x; t]`` (``ws.xt`` filled)."""
+@njit(_sig["_sums"], **_INNER)
+def _sums(qp, ws):
+    """``ws.xt = [x; t]``: the iterate and its running sums (``qp.prev``)."""
     x, xt, prev = ws.x, ws.xt, qp.prev
     n = x.shape[0]
     for c in range(n):
@@ -538,7 +515,6 @@ def _matvec(qp, ws):
         xt[c] = xc
         pc = prev[c]
         xt[n + c] = xc + xt[n + pc] if pc >= 0 else xc
-    _csr_matvec(qp.mv_indptr, qp.mv_indices, qp.mv_data, xt, ws.rowbuf[B_AX])
 
 
 @njit(_sig["_row_ninv"], **_INNER)
@@ -563,18 +539,34 @@ def _farthest(qp, fac, ws):
     [lower sides, upper sides], first index on ties (numpy's argmax); -1 and -inf when
     no row is violated (resp. no rows)."""
     indptr, data = qp.indptr, qp.data
+    optr, oind, odat = qp.mv_indptr, qp.mv_indices, qp.mv_data
     lbm = ws.rowbuf[B_LB]
     ubm = ws.rowbuf[B_UB]
     ninv = ws.rowbuf[B_NINV]
-    ax = ws.rowbuf[B_AX]
+    xt, live = ws.xt, ws.live
     m = lbm.shape[0]
     bw0 = bw1 = bv0 = bv1 = -np.inf
     vw0 = vw1 = -np.inf
     pw0 = pw1 = pv0 = pv1 = -1
-    _matvec(qp, ws)
-    for i in range(m):
-        v0 = lbm[i] - ax[i]
-        v1 = ax[i] - ubm[i]
+    _sums(qp, ws)
+    for e in range(ws.istate[I_LIVE]):  # a row without a finite bound is never violated
+        i = live[e]
+        # (A x)_i over [x; t], four partial sums (long rows: no single chain)
+        t = optr[i]
+        t1 = optr[i + 1]
+        s0 = s1 = s2 = s3 = 0.0
+        while t + 4 <= t1:
+            s0 += odat[t] * xt[oind[t]]
+            s1 += odat[t + 1] * xt[oind[t + 1]]
+            s2 += odat[t + 2] * xt[oind[t + 2]]
+            s3 += odat[t + 3] * xt[oind[t + 3]]
+            t += 4
+        while t < t1:
+            s0 += odat[t] * xt[oind[t]]
+            t += 1
+        axi = (s0 + s1) + (s2 + s3)
+        v0 = lbm[i] - axi
+        v1 = axi - ubm[i]
         if v0 > bv0:
             bv0 = v0
             pv0 = i

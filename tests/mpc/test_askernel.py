@@ -20,7 +20,7 @@ def _rows(A: np.ndarray, prev: np.ndarray) -> kern.Rows:
     csr = sp.csr_matrix(A)
     csr.sort_indices()
     m, n = A.shape
-    nnz = csr.nnz
+    nnz = 2 * csr.nnz + 1  # product_form's room
     rows = kern.Rows(csr.indptr.astype(np.int64), csr.indices.astype(np.int64),
                      csr.data.astype(float), np.zeros(n), np.zeros(m), np.zeros(m),
                      prev.astype(np.int64), np.zeros(m + 1, np.int64),
@@ -95,9 +95,10 @@ def test_without_chains_the_rows_stay_as_they_are() -> None:
     rng = np.random.default_rng(3)
     A = _prefix_qp_rows(rng, 8, 3, 40)
     rows = _rows(A, np.full(A.shape[1], -1))
+    nnz = len(rows.indices)
     assert np.array_equal(rows.mv_indptr, rows.indptr)
-    assert np.array_equal(rows.mv_indices, rows.indices)
-    assert np.array_equal(rows.mv_data, rows.data)
+    assert np.array_equal(rows.mv_indices[:nnz], rows.indices)
+    assert np.array_equal(rows.mv_data[:nnz], rows.data)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -128,6 +129,15 @@ def test_chained_and_plain_solves_agree(seed: int) -> None:
     assert plain.iters > 5
     np.testing.assert_allclose(chained.x, plain.x, atol=1e-9, rtol=0.0)
     assert abs(chained.iters - plain.iters) <= 2
+
+
+def test_product_form_refuses_too_small_buffers() -> None:
+    csr = sp.csr_matrix(np.ones((2, 3)))
+    rows = kern.Rows(csr.indptr.astype(np.int64), csr.indices.astype(np.int64), csr.data,
+                     np.zeros(3), np.zeros(2), np.zeros(2), np.array([-1, 0, 1]),
+                     np.zeros(3, np.int64), np.zeros(csr.nnz, np.int64), np.zeros(csr.nnz))
+    with pytest.raises(ValueError, match="2 nnz"):
+        kern.product_form(rows)
 
 
 def test_bad_chains_are_refused() -> None:
