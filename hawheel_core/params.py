@@ -128,11 +128,12 @@ class MpcParams(ParamSet):
     dv_sl_max: float = param(0.07, unit="m/s", ge=0)
     """Upper bound of the acceleration slack [m/s per step]."""
     first_slack_weight: float = param(0.0, unit="1/(m/s)", ge=0)
-    """Linear weight [1/(m/s)] of the executed step's own acceleration slack (beyond the
-    thesis: a smoother ride). The rows of u(0) take a slack of their own, bounded by
-    ``dv_sl_max`` and priced ``first_slack_weight s + s_a s^2``, so the executed command
-    exceeds ``dv_max`` only where the position rows are worth it; the later steps keep
-    the shared slack (``mpc.problem``). 0: one slack for the whole horizon (the thesis)."""
+    """Linear weight [1/(m/s)] of the executed step's own acceleration slack at full
+    speed (beyond the thesis: a smoother ride). The rows of u(0) take a slack of their
+    own, bounded by ``dv_sl_max`` and priced ``first_slack_weight min(1, |v| / v_max)^2 s
+    + s_a s^2`` (v: C's last forward speed), so the executed command exceeds ``dv_max``
+    only where the position rows are worth it; the later steps keep the shared slack
+    (``mpc.problem``). 0: one slack for the whole horizon (the thesis)."""
     l1_weight: float = param(1e5, unit="1/m", gt=0)
     """Weight [1/m] of the last-resort exact-penalty slack on the position rows."""
     ped_side: float = param(0.5, unit="m", gt=0)

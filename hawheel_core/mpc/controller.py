@@ -548,6 +548,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         inside_now = bool((hp.inside[:, 0] & geom.active).any())
     speed_rows = _set_speed_rows(ws, pose, obstacles, u_sh, terminal)
     st.set_last_command(ws.u_last)
+    if st.layout.first_slack:
+        st.set_first_slack_price(ws.v_last)
     st.set_cost(xi0, ref, u_ref)
     if speed_rows is None and (ws.x_prev is None or ws.y_prev is None):
         speed_rows = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)

@@ -376,6 +376,14 @@ class QpStructure:
         r = self.layout.r_speed + K - 1
         self.l[r:r + N * K:K] = low
 
+    def set_first_slack_price(self, v_last: float) -> None:
+        """Price of the executed step's own acceleration slack (``layout.first_slack``):
+        ``first_slack_weight min(1, |v_last| / v_max)^2`` at C's last forward speed
+        ``v_last`` [m/s] (C's jerk from P's acceleration grows with its speed, so a chair
+        at rest starts and brakes freely)."""
+        p, i0 = self.params, self.layout.i_sacc0
+        self.q[i0:i0 + 2] = p.first_slack_weight * min(1.0, abs(v_last) / p.v_max) ** 2
+
     def set_last_command(self, u_last: np.ndarray) -> None:
         """Acceleration rows of u(0) against the last applied command ``u_last`` (2,) [m/s];
         it becomes ``u(-1)`` of the smoothing cost, the previous call's ``u(-2)`` (call

@@ -89,8 +89,7 @@ def _snapshot_qp(ws: ControllerWorkspace, hard: bool) -> np.ndarray | None:
     st = ws.struct
     u = st.u.copy()
     if hard:
-        rs, S = st.layout.r_slack, st.layout.slots
-        u[rs + S + 2:rs + 2 * S + 2] = 0.0
+        u[st.layout.r_e:st.layout.m] = 0.0
     # Exact reference: the dual active-set method (finite, with an infeasibility
     # certificate); OSQP must agree with it when the problem is feasible.
     exact = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)

@@ -204,11 +204,12 @@ def test_position_values_keep_the_pattern_when_inactive() -> None:
     assert len(st.a_data()) == nnz == st.nnz_A
 
 
-def _accelerating_qp(weight: float, push: float | None = None
+def _accelerating_qp(weight: float, push: float | None = None, v_last: float | None = None
                      ) -> tuple[MpcParams, QpLayout, np.ndarray]:
     """The exact optimum (dual active set) from rest towards a far reference, no speed
     limit; ``push``: one position row makes P gain ``push`` [m/s] beyond ``dv_max`` in
-    x in the executed step (``xi_x(1) >= tau (dv_max + push)``)."""
+    x in the executed step (``xi_x(1) >= tau (dv_max + push)``); ``v_last``: the
+    executed slack priced at that speed of C (``set_first_slack_price``)."""
     from hawheel_core.mpc.activeset import ActiveSetWorkspace
 
     p = replace(MpcParams(), horizon=6, first_slack_weight=weight)
@@ -222,6 +223,8 @@ def _accelerating_qp(weight: float, push: float | None = None
         h[0, 0], lim[0, 0], active[0, 0] = (-1.0, 0.0), -p.tau * (p.dv_max + push), True
     st.set_position_rows(np.zeros(2), h, lim, active, p.dl_sl)
     st.set_last_command(np.zeros(2))
+    if v_last is not None:
+        st.set_first_slack_price(v_last)
     st.set_cost(np.zeros(2), np.array([5.0, 2.0]))
     ws = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
     ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
@@ -254,3 +257,15 @@ def test_executed_step_slack_still_keeps_a_position_row() -> None:
     assert x[0] >= p.dv_max + push - 1e-6
     assert x[lay.i_sacc0] == pytest.approx(push, abs=1e-6)
     assert np.all(x[lay.i_e:] <= 1e-7)
+
+
+def test_executed_step_slack_is_free_at_rest_and_full_price_at_speed() -> None:
+    """The executed step's slack costs ``first_slack_weight (|v_last| / v_max)^2``: at
+    rest the chair starts as the thesis's does, at full speed it keeps ``dv_max``."""
+    for v_last, free in ((0.0, True), (0.7, False)):
+        p, lay, x = _accelerating_qp(1e4, v_last=v_last)
+        du0 = np.abs(x[:2]).max()
+        if free:
+            assert du0 > p.dv_max + 0.004  # (its own slack: it serves u(0) alone)
+        else:
+            assert du0 <= p.dv_max + 1e-7
