@@ -497,10 +497,21 @@ def _step_x(x, Linv, v, t, z):
     n = x.shape[0]
     for i in range(n):
         z[i] = 0.0
-    for c in range(n):
+    c = 0
+    while c + 4 <= n:  # four rows per pass; each z[i] adds rows c >= i in order
+        v0, v1, v2, v3 = v[c], v[c + 1], v[c + 2], v[c + 3]
+        for i in range(c + 1):
+            z[i] = (((z[i] + v0 * Linv[c, i]) + v1 * Linv[c + 1, i]) + v2 * Linv[c + 2, i]) \
+                + v3 * Linv[c + 3, i]
+        for r in range(1, 4):
+            for i in range(c + 1, c + r + 1):
+                z[i] += v[c + r] * Linv[c + r, i]
+        c += 4
+    while c < n:
         vc = v[c]
         for i in range(c + 1):
             z[i] += vc * Linv[c, i]
+        c += 1
     for i in range(n):
         x[i] += t * z[i]
 

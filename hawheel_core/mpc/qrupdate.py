@@ -22,6 +22,7 @@ from hawheel_core.jit import F1, F2, INNER, njit
 _F1, _F2, _INNER = F1, F2, INNER
 _sig = {
     "dots": f"void({_F2}, i8, {_F1}, {_F1})",
+    "axpys": f"void({_F2}, i8, {_F1}, {_F1})",
     "orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
     "append": f"void({_F2}, {_F2}, i8, {_F1}, {_F1}, f8)",
     "qr_delete": f"void({_F2}, {_F2}, i8, i8, {_F1}, b1)",
@@ -59,6 +60,25 @@ def dots(QT, k, v, out):
         c += 1
 
 
+@njit(_sig["axpys"], **_INNER)
+def axpys(QT, k, s, v):
+    """v -= s[c] QT[c] for c < k in that order, four rows per pass over v (each entry
+    sees the same subtractions in the same order: the same bits as row by row)."""
+    n = v.shape[0]
+    c = 0
+    while c + 4 <= k:
+        s0, s1, s2, s3 = s[c], s[c + 1], s[c + 2], s[c + 3]
+        for i in range(n):
+            v[i] = (((v[i] - s0 * QT[c, i]) - s1 * QT[c + 1, i]) - s2 * QT[c + 2, i]) \
+                - s3 * QT[c + 3, i]
+        c += 4
+    while c < k:
+        s0 = s[c]
+        for i in range(n):
+            v[i] -= s0 * QT[c, i]
+        c += 1
+
+
 @njit(_sig["orth"], **_INNER)
 def orth(QT, k, d, dd, dperp, w, tmp):
     """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
@@ -68,20 +88,15 @@ def orth(QT, k, d, dd, dperp, w, tmp):
     if k == 0:
         return dd
     dots(QT, k, d, w)
-    for c in range(k):
-        s = w[c]
-        for i in range(n):
-            dperp[i] -= s * QT[c, i]
+    axpys(QT, k, w, dperp)
     nz = 0.0
     for i in range(n):
         nz += dperp[i] * dperp[i]
     if nz < 0.5 * dd:  # cancellation: one re-orthogonalisation pass
         dots(QT, k, dperp, tmp)
         for c in range(k):
-            s = tmp[c]
-            w[c] += s
-            for i in range(n):
-                dperp[i] -= s * QT[c, i]
+            w[c] += tmp[c]
+        axpys(QT, k, tmp, dperp)
         nz = 0.0
         for i in range(n):
             nz += dperp[i] * dperp[i]
