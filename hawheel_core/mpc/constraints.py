@@ -392,6 +392,18 @@ def speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool,
     from ``u_last`` (2,) [m/s] reaches, ``e' u_last + (i+1) dv_max``, so it is never
     infeasible against the acceleration rows.
     """
+    if params.turn_row:
+        coef, lo, hi = _speed_rows_reverse(params, u_prev, terminal, heading, u_last)
+        k = turn_column(params)  # a free row before the reverse one; set per step
+        return (np.insert(coef, k, 0.0, axis=1), np.insert(lo, k, -INF, axis=1),
+                np.insert(hi, k, INF, axis=1))
+    return _speed_rows_reverse(params, u_prev, terminal, heading, u_last)
+
+
+def _speed_rows_reverse(params: MpcParams, u_prev: np.ndarray, terminal: bool,
+                        heading: float, u_last: np.ndarray | None
+                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`speed_rows` without the turn row."""
     if not np.isfinite(params.reverse_speed):
         return _speed_rows(params, u_prev, terminal)
     N = params.horizon
@@ -479,9 +491,28 @@ def _speed_rows(params: MpcParams, u_prev: np.ndarray, terminal: bool
     return coef, lo, hi
 
 
+def turn_column(params: MpcParams) -> int:
+    """Index of the turn row among a step's speed rows (``mpc.turn_row``): the last but
+    the reverse row."""
+    return n_speed_rows(params) - 1 - (1 if np.isfinite(params.reverse_speed) else 0)
+
+
+def turn_row(params: MpcParams, heading: float, u_last: np.ndarray, w_max: float
+             ) -> tuple[np.ndarray, float, float]:
+    """The executed step's turn row (``mpc.turn_row``): coefficients ``n`` (2,) (the
+    heading's normal, signed by eps) and bounds [m/s] of ``n' u(0) = |eps| w``:
+    ``|eps| w_max``, relaxed to what u(0) reaches from ``u_last`` (2,) [m/s] within
+    ``dv_max`` (never infeasible against the acceleration rows)."""
+    sgn = 1.0 if params.eps >= 0 else -1.0
+    n = sgn * np.array([-np.sin(heading), np.cos(heading)])
+    c, b, dv = float(n @ u_last), abs(params.eps) * w_max, float(params.dv_max)
+    return n, min(-b, c + dv), max(b, c - dv)
+
+
 def n_speed_rows(params: MpcParams) -> int:
-    """Speed rows per horizon step of the configured mode (+1 for the reverse bound)."""
-    extra = 1 if np.isfinite(params.reverse_speed) else 0
+    """Speed rows per horizon step of the configured mode (+1 for the reverse bound,
+    +1 for the turn row)."""
+    extra = (1 if np.isfinite(params.reverse_speed) else 0) + (1 if params.turn_row else 0)
     if params.speed_mode == "thesis":
         return 2 + extra
     n = params.speed_polygon_sides

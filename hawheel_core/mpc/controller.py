@@ -547,6 +547,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         hp_h, hp_l = hp.h, hp.l
         inside_now = bool((hp.inside[:, 0] & geom.active).any())
     speed_rows = _set_speed_rows(ws, pose, obstacles, u_sh, terminal)
+    if p.turn_row:
+        st.set_turn_row(cons.turn_column(p), *cons.turn_row(p, float(pose[2]), ws.u_last,
+                                                             ws.vehicle.w_max))
     st.set_last_command(ws.u_last)
     if st.layout.first_slack:
         st.set_first_slack_price(ws.v_last)

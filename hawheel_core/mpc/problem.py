@@ -376,6 +376,15 @@ class QpStructure:
         r = self.layout.r_speed + K - 1
         self.l[r:r + N * K:K] = low
 
+    def set_turn_row(self, k: int, n: np.ndarray, lo: float, hi: float) -> None:
+        """Speed row ``k`` of step 0 only (``constraints.turn_row``): ``lo <= n' u(0) <=
+        hi``; the other steps keep what :meth:`set_speed_rows` wrote."""
+        N, K = self.layout.horizon, self.layout.n_speed
+        self.values[self.o_speed + k] = n[0]
+        self.values[self.o_speed + N * K + k] = n[1]
+        r = self.layout.r_speed + k
+        self.l[r], self.u[r] = lo, hi
+
     def set_first_slack_price(self, v_last: float) -> None:
         """Price of the executed step's own acceleration slack (``layout.first_slack``):
         ``first_slack_weight min(1, |v_last| / v_max)^2`` at C's last forward speed

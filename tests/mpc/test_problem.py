@@ -269,3 +269,51 @@ def test_executed_step_slack_is_free_at_rest_and_full_price_at_speed() -> None:
             assert du0 > p.dv_max + 0.004  # (its own slack: it serves u(0) alone)
         else:
             assert du0 <= p.dv_max + 1e-7
+
+
+def _turning_qp(turn: bool, u_last: np.ndarray) -> tuple[MpcParams, np.ndarray]:
+    """The exact optimum (dual active set) at heading 0 with a reference far to the left,
+    speed rows as configured; ``turn``: the executed step's turn row (``mpc.turn_row``)."""
+    from hawheel_core.mpc.activeset import ActiveSetWorkspace
+
+    p = replace(MpcParams(), horizon=6, turn_row=turn)
+    N = p.horizon
+    lay = QpLayout(N, 1, cons.n_speed_rows(p))
+    st = QpStructure(p, lay)
+    st.set_speed_rows(*cons.speed_rows(p, np.zeros((N, 2)), False, 0.0, u_last))
+    if turn:
+        st.set_turn_row(cons.turn_column(p), *cons.turn_row(p, 0.0, u_last, 1.0))
+    st.set_position_rows(np.zeros(2), np.zeros((1, N, 2)), np.zeros((1, N)),
+                         np.zeros((1, N), bool), p.dl_sl)
+    st.set_last_command(u_last)
+    st.set_cost(np.zeros(2), np.array([0.5, 6.0]))
+    ws = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
+    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
+    res = ws.solve()
+    assert res.usable
+    return p, res.x[: 2 * N].reshape(N, 2)
+
+
+def test_turn_row_keeps_the_executed_turn_rate_within_w_max() -> None:
+    """Heading 0, so P's sideways velocity is eps w: pulled to the left from w = 0.9
+    rad/s, the thesis's rows let u(0) ask for more than w_max = 1 rad/s (the loop then
+    scales v down with w); the turn row keeps |u_y(0)| <= eps w_max, the later steps
+    are free."""
+    u_last = np.array([0.3, 0.18])
+    p, U = _turning_qp(False, u_last)
+    assert U[0, 1] > p.eps * 1.0 + 0.02
+    p, U = _turning_qp(True, u_last)
+    assert abs(U[0, 1]) <= p.eps * 1.0 + 1e-7
+    assert U[1:, 1].max() > p.eps * 1.0 + 0.02
+
+
+def test_turn_row_is_relaxed_to_what_the_executed_step_reaches() -> None:
+    """From a last command already beyond the limit (``n' u_last`` 0.35 m/s, eps w_max 0.2)
+    the bound is what braking within dv_max reaches, 0.35 - dv_max: never infeasible."""
+    p = replace(MpcParams(), turn_row=True)
+    n, lo, hi = cons.turn_row(p, 0.0, np.array([0.2, 0.35]), 1.0)
+    np.testing.assert_allclose(n, [0.0, 1.0], atol=1e-12)
+    assert lo == pytest.approx(-p.eps * 1.0)
+    assert hi == pytest.approx(0.35 - p.dv_max)
+    _, U = _turning_qp(True, np.array([0.2, 0.35]))
+    assert U[0, 1] <= 0.35 - p.dv_max + 1e-7
