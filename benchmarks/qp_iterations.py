@@ -24,7 +24,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 from hawheel_core.mpc import askernel as kern  # noqa: E402
-from hawheel_core.mpc.activeset import ActiveSetWorkspace  # noqa: E402
+from hawheel_core.mpc.activeset import ActiveSetWorkspace, mv_buffers  # noqa: E402
 from hawheel_core.params import MpcParams  # noqa: E402
 
 
@@ -91,8 +91,7 @@ def replay(path: str) -> dict:
         ip, ix = d[f"S{s}_ip"].astype(np.int64), d[f"S{s}_ix"].astype(np.int64)
         rows = kern.Rows(ip, ix, np.array(d[f"q{i}_data"], dtype=float),
                          np.array(d[f"q{i}_q"], dtype=float), l,
-                         np.array(d[f"q{i}_u"], dtype=float), prev, np.zeros(m + 1, np.int64),
-                         np.zeros(2 * len(ix) + 1, np.int64), np.zeros(2 * len(ix) + 1))
+                         np.array(d[f"q{i}_u"], dtype=float), prev, *mv_buffers(ip))
         kern.product_form_entry(rows)
         work = kern.Work(np.zeros((n, n)), np.zeros((n, n)), np.zeros(n + 1),
                          np.zeros(n + 1, dtype=np.int64), np.zeros(n + 1), np.zeros(n),

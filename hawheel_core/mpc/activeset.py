@@ -64,6 +64,16 @@ def warm_up() -> float:
     return time.perf_counter() - t0
 
 
+def mv_buffers(indptr: np.ndarray) -> tuple[np.ndarray, ...]:
+    """``askernel.Rows``'s ``mv_indptr, mv_end, mv_indices, mv_data, mv_seen`` for the
+    CSR row pointers ``indptr`` (room 2 nnz_i + 1 a row; nothing seen yet)."""
+    m, nnz = len(indptr) - 1, int(indptr[-1])
+    start = (2 * np.asarray(indptr) + np.arange(m + 1)).astype(np.int64)
+    cap = 2 * nnz + m
+    return (start, np.zeros(m, dtype=np.int64), np.zeros(cap, dtype=np.int64),
+            np.zeros(cap), np.full(nnz, np.nan))
+
+
 class ActiveSetWorkspace(QpWorkspace):
     """Dense dual active-set method (Goldfarb-Idnani) for strictly convex QPs.
 
@@ -119,9 +129,8 @@ class ActiveSetWorkspace(QpWorkspace):
         self._wy = np.zeros(m)
         self._use_warm = False
         self._prev = np.full(n, -1, dtype=np.int64)
-        cap = 2 * self.nnz_A + 1  # a row over the sums is written before it is judged
-        self._mv = (np.zeros(m + 1, dtype=np.int64), np.zeros(cap, dtype=np.int64),
-                    np.zeros(cap))
+        # row i over the sums at 2 indptr[i] + i (askernel.product_form)
+        self._mv = mv_buffers(self._indptr)
         self._fac = kern.Factor(self.Linv, self.LinvT, self.x0_map, self.LinvT)
         self._rows_t = kern.Rows(self._indptr, self._indices, self._data, self.q, self.l, self.u,
                                  self._prev, *self._mv)
@@ -140,6 +149,7 @@ class ActiveSetWorkspace(QpWorkspace):
         if prev.shape != (self.n,) or np.any(prev >= np.arange(self.n)) or np.any(prev < -1):
             raise ValueError("prefix chains: prev (n,) with -1 <= prev[c] < c")
         self._prev[:] = prev
+        self._mv[-1][:] = np.nan  # every row anew
         T = np.eye(self.n)
         for c in range(self.n):
             if prev[c] >= 0:

@@ -86,12 +86,18 @@ class Rows(NamedTuple):
     """(n,) int64 column chains, per setup: ``t_c = x_c + t_prev[c]`` (``prev[c] < c``;
     -1: ``t_c = x_c``), the running sums a row may be evaluated through."""
     mv_indptr: np.ndarray
-    """(m + 1,) int64 CSR row pointers of ``A`` over ``[x; t]`` (:func:`product_form`)."""
+    """(m + 1,) int64 where row i of ``A`` over ``[x; t]`` starts: ``2 indptr[i] + i``
+    (:func:`product_form`)."""
+    mv_end: np.ndarray
+    """(m,) int64 where it ends."""
     mv_indices: np.ndarray
     """(nnz,) int64 columns over ``[x; t]``: c < n is ``x_c``, n + c is ``t_c``."""
     mv_data: np.ndarray
     """(nnz,) its values: a row as it stands, or through the sums where that is shorter
     (``a_c - a_next(c)`` on ``t_c``: a row of running sums has a few entries)."""
+    mv_seen: np.ndarray
+    """(nnz,) ``data`` as the form was last written (NaN: never; per row, rows whose
+    values did not change are not rewritten)."""
 
 
 class Work(NamedTuple):
@@ -130,7 +136,8 @@ class Work(NamedTuple):
 _F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _f1, _f2, _i1 = types.float64[::1], types.float64[:, ::1], types.int64[::1]
 FACTOR_T = types.NamedUniTuple(_f2, 4, Factor)
-ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1, _i1, _i1, _i1, _f1), Rows)
+ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1, _i1, _i1, _i1, _i1, _f1, _f1),
+                         Rows)
 WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1, _f1, _i1),
                          Work)
 _i8, _f8, _b1 = types.int64, types.float64, types.boolean
@@ -167,7 +174,7 @@ def _normal(out, qp, fac, row, sgn):
     n = LinvT.shape[0]
     for i in range(n):
         out[i] = 0.0
-    for t in range(qp.mv_indptr[row], qp.mv_indptr[row + 1]):
+    for t in range(qp.mv_indptr[row], qp.mv_end[row]):
         a = sgn * qp.mv_data[t]
         if a != 0.0:
             j = qp.mv_indices[t]
@@ -184,30 +191,45 @@ def product_form(qp):
     """Write ``A``'s rows over ``[x; t]`` into ``qp.mv_*`` (``t`` the running sums of
     ``qp.prev``): a row as it stands, or, where that has fewer entries, with
     ``x_c = t_c - t_prev[c]``, i.e. ``a_c - a_next(c)`` on ``t_c`` (exact zeros left out:
-    a row over the sums of a chain has one entry per chain; a row is written over the
-    sums before it is judged, hence 2 nnz(A) + 1 slots). Returns the entries."""
+    a row over the sums of a chain has one entry per chain). Row i lives in
+    ``[mv_indptr[i], mv_end[i])`` (room for 2 nnz_i + 1: it is written over the sums
+    before it is judged); a row whose values equal ``mv_seen`` (the last call's) is
+    left as it is. Returns the entries."""
     indptr, indices, data, prev = qp.indptr, qp.indices, qp.data, qp.prev
-    optr, oind, odat = qp.mv_indptr, qp.mv_indices, qp.mv_data
+    optr, oend, oind, odat, seen = qp.mv_indptr, qp.mv_end, qp.mv_indices, qp.mv_data, qp.mv_seen
     n = prev.shape[0]
     m = indptr.shape[0] - 1
-    if oind.shape[0] < 2 * indptr[m] + 1 or odat.shape[0] < 2 * indptr[m] + 1:
-        raise ValueError("product_form: mv_indices / mv_data need 2 nnz(A) + 1 entries")
+    for i in range(m + 1):
+        if optr[i] != 2 * indptr[i] + i:
+            raise ValueError("product_form: mv_indptr must be 2 indptr[i] + i")
+    if oind.shape[0] < optr[m] or odat.shape[0] < optr[m] or seen.shape[0] < indptr[m]:
+        raise ValueError("product_form: mv_indices / mv_data need 2 nnz(A) + m entries")
     nxt = np.full(n, -1, dtype=np.int64)
     for c in range(n):
         if prev[c] >= 0:
             nxt[prev[c]] = c
     dense = np.zeros(n)
     mark = np.full(n, -1, dtype=np.int64)  # mark[c] == i: column c is in row i
-    out = 0
-    optr[0] = 0
+    total = 0
     for i in range(m):
         a, b = indptr[i], indptr[i + 1]
+        same = True
+        for t in range(a, b):
+            if data[t] != seen[t]:  # NaN (the initial mv_seen) never equals
+                same = False
+                break
+        if same:
+            total += oend[i] - optr[i]
+            continue
         chained = False
         for t in range(a, b):
             c = indices[t]
-            dense[c] = data[t]
+            v = data[t]
+            seen[t] = v
+            dense[c] = v
             mark[c] = i
             chained |= prev[c] >= 0 or nxt[c] >= 0
+        out = optr[i]
         o = out
         if chained:  # over the sums: a_c - a_next(c) on t_c, -a_c on t_prev(c) if absent
             for t in range(a, b):
@@ -232,9 +254,9 @@ def product_form(qp):
                 oind[o] = indices[t]
                 odat[o] = data[t]
                 o += 1
-        out = o
-        optr[i + 1] = out
-    return out
+        oend[i] = o
+        total += o - out
+    return total
 
 
 @njit(_sig["_drop_choice"], **_INNER)
@@ -550,7 +572,7 @@ def _farthest(qp, fac, ws):
     [lower sides, upper sides], first index on ties (numpy's argmax); -1 and -inf when
     no row is violated (resp. no rows)."""
     indptr, data = qp.indptr, qp.data
-    optr, oind, odat = qp.mv_indptr, qp.mv_indices, qp.mv_data
+    optr, oend, oind, odat = qp.mv_indptr, qp.mv_end, qp.mv_indices, qp.mv_data
     lbm = ws.rowbuf[B_LB]
     ubm = ws.rowbuf[B_UB]
     ninv = ws.rowbuf[B_NINV]
@@ -564,7 +586,7 @@ def _farthest(qp, fac, ws):
         i = live[e]
         # (A x)_i over [x; t], four partial sums (long rows: no single chain)
         t = optr[i]
-        t1 = optr[i + 1]
+        t1 = oend[i]
         s0 = s1 = s2 = s3 = 0.0
         while t + 4 <= t1:
             s0 += odat[t] * xt[oind[t]]

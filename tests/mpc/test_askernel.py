@@ -13,18 +13,16 @@ import pytest
 import scipy.sparse as sp
 
 from hawheel_core.mpc import askernel as kern
-from hawheel_core.mpc.activeset import ActiveSetWorkspace
+from hawheel_core.mpc.activeset import ActiveSetWorkspace, mv_buffers
 
 
 def _rows(A: np.ndarray, prev: np.ndarray) -> kern.Rows:
     csr = sp.csr_matrix(A)
     csr.sort_indices()
     m, n = A.shape
-    nnz = 2 * csr.nnz + 1  # product_form's room
-    rows = kern.Rows(csr.indptr.astype(np.int64), csr.indices.astype(np.int64),
-                     csr.data.astype(float), np.zeros(n), np.zeros(m), np.zeros(m),
-                     prev.astype(np.int64), np.zeros(m + 1, np.int64),
-                     np.zeros(nnz, np.int64), np.zeros(nnz))
+    ip = csr.indptr.astype(np.int64)
+    rows = kern.Rows(ip, csr.indices.astype(np.int64), csr.data.astype(float), np.zeros(n),
+                     np.zeros(m), np.zeros(m), prev.astype(np.int64), *mv_buffers(ip))
     kern.product_form_entry(rows)
     return rows
 
@@ -36,9 +34,9 @@ def _through_sums(rows: kern.Rows, x: np.ndarray) -> np.ndarray:
     for c in range(n):
         t[c] = x[c] + (t[rows.prev[c]] if rows.prev[c] >= 0 else 0.0)
     xt = np.concatenate([x, t])
-    out = np.empty(len(rows.mv_indptr) - 1)
+    out = np.empty(len(rows.mv_end))
     for i in range(len(out)):
-        a, b = rows.mv_indptr[i], rows.mv_indptr[i + 1]
+        a, b = rows.mv_indptr[i], rows.mv_end[i]
         out[i] = rows.mv_data[a:b] @ xt[rows.mv_indices[a:b]]
     return out
 
@@ -80,7 +78,7 @@ def test_rows_over_running_sums_give_a_x(seed: int) -> None:
         x = rng.normal(size=n)
         np.testing.assert_allclose(_through_sums(rows, x), A @ x, rtol=0.0, atol=1e-12)
     nnz_rows = np.diff(sp.csr_matrix(A).indptr)
-    short = np.diff(rows.mv_indptr)
+    short = rows.mv_end - rows.mv_indptr[:-1]
     assert np.all(short <= nnz_rows)
     # a position row is two sums and its slack: 3 entries, whatever its length
     longer = [i for i in range(0, m, 5) if nnz_rows[i] > 3]
@@ -95,10 +93,33 @@ def test_without_chains_the_rows_stay_as_they_are() -> None:
     rng = np.random.default_rng(3)
     A = _prefix_qp_rows(rng, 8, 3, 40)
     rows = _rows(A, np.full(A.shape[1], -1))
-    nnz = len(rows.indices)
-    assert np.array_equal(rows.mv_indptr, rows.indptr)
-    assert np.array_equal(rows.mv_indices[:nnz], rows.indices)
-    assert np.array_equal(rows.mv_data[:nnz], rows.data)
+    for i in range(len(rows.mv_end)):
+        a, b = rows.mv_indptr[i], rows.mv_end[i]
+        assert np.array_equal(rows.mv_indices[a:b], rows.indices[rows.indptr[i]:rows.indptr[i + 1]])
+        assert np.array_equal(rows.mv_data[a:b], rows.data[rows.indptr[i]:rows.indptr[i + 1]])
+
+
+def test_rows_whose_values_changed_are_written_again() -> None:
+    """Between updates only the rows whose values changed are rewritten; the form still
+    gives A x for the new values (a stale row would give the old ones)."""
+    rng = np.random.default_rng(8)
+    n_u, n_extra, m = 10, 4, 50
+    n = 2 * n_u + n_extra
+    prev = np.full(n, -1)
+    prev[2:2 * n_u] = np.arange(2 * n_u - 2)
+    A = _prefix_qp_rows(rng, n_u, n_extra, m)
+    rows = _rows(A, prev)
+    csr = sp.csr_matrix(A)
+    csr.sort_indices()
+    x = rng.normal(size=n)
+    for _ in range(4):
+        row = int(rng.integers(0, m))
+        a, b = csr.indptr[row], csr.indptr[row + 1]
+        if b > a:  # a new value for one row (a position row stays one: scaled)
+            rows.data[a:b] *= 1.5
+            csr.data[a:b] *= 1.5
+        kern.product_form_entry(rows)
+        np.testing.assert_allclose(_through_sums(rows, x), csr @ x, rtol=0.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -133,9 +154,11 @@ def test_chained_and_plain_solves_agree(seed: int) -> None:
 
 def test_product_form_refuses_too_small_buffers() -> None:
     csr = sp.csr_matrix(np.ones((2, 3)))
-    rows = kern.Rows(csr.indptr.astype(np.int64), csr.indices.astype(np.int64), csr.data,
-                     np.zeros(3), np.zeros(2), np.zeros(2), np.array([-1, 0, 1]),
-                     np.zeros(3, np.int64), np.zeros(csr.nnz, np.int64), np.zeros(csr.nnz))
+    ip = csr.indptr.astype(np.int64)
+    start, end, ind, dat, seen = mv_buffers(ip)
+    rows = kern.Rows(ip, csr.indices.astype(np.int64), csr.data, np.zeros(3), np.zeros(2),
+                     np.zeros(2), np.array([-1, 0, 1]), start, end, ind[:csr.nnz],
+                     dat[:csr.nnz], seen)
     with pytest.raises(ValueError, match="2 nnz"):
         kern.product_form(rows)
 
