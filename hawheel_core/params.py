@@ -241,6 +241,13 @@ class MpcParams(ParamSet):
     """Gap [m] the footprint prefers to keep from a person's box in the passing-side rows
     (soft, the position slack s_pos gives it back at cost s_p; Hall's intimate zone
     0.45 m); the hard row keeps the box (``mpc.passing``)."""
+    personal_gap_ramp: float = param(0.0, unit="s", ge=0, le=60.0)
+    """Time [s] over which ``personal_gap`` to a walker ramps in along the horizon: the
+    soft gap of step k is ``personal_gap min(1, k tau / personal_gap_ramp)``
+    (``mpc.passing``), so the plan opens the gap ahead instead of demanding it at once
+    (among walkers who ignore the chair that braking or swerving is what gets it caught;
+    4 s: ethucy success up, one square time-out, docs/benchmark.md); standing people
+    keep their fixed gap; 0 (default): the full gap at every step."""
     proxemic_weight: float = param(20.0, unit="1/m^2", ge=0)
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""

@@ -127,6 +127,7 @@ class _Candidates:
         self.reach = mrows.escape(N + 1, tau, p.a_max)
         self.growth = p.ped_growth * mrows.step_times(N, tau)
         self.soft_gap = p.personal_gap if p.soft_position else 0.0
+        self.walker_gap = mpass.soft_gaps(self.soft_gap, p.personal_gap_ramp, N, tau)
         self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
@@ -173,7 +174,7 @@ class _Candidates:
             out.append((h, *mpass.hard_moves(
                 h, lim, xi0, glo, ghi, self.corners, self.reach,
                 self.growth if walking else 0.0 * self.growth,
-                self.soft_gap if walking else min(self.soft_gap, mpass.STANDING_GAP_M))))
+                self.walker_gap if walking else min(self.soft_gap, mpass.STANDING_GAP_M))))
         self.rows[combo] = out
         return out
 

@@ -7,10 +7,10 @@ nearest people whose predicted box the previous plan comes within ``passing_rang
 of. Side rows: in the frame of the relative motion the previous plan is moved to the
 chosen side (a guide) and every step's row is the box's tangent facing the guide, moved
 in by the footprint's swept support and the prediction's growth, with ``personal_gap``
-as soft tightening; only where the chair fits beside the person (:func:`open_sides`).
-Candidates: every side combination (2^K QPs) and *wait*; score = the QP's cost with the
-true reference plus the personal-space cost; the committed combination is kept unless
-infeasible or beaten by the hysteresis margin.
+ramped in as soft tightening (:func:`soft_gaps`); only where the chair fits beside the
+person (:func:`open_sides`). Candidates: every side combination (2^K QPs) and *wait*;
+score = the QP's cost with the true reference plus the personal-space cost; the
+committed combination is kept unless infeasible or beaten by the hysteresis margin.
 
 Rows and scores in full: ``docs/internals.md`` (Passing sides).
 """
@@ -166,17 +166,26 @@ def side_rows(centre: np.ndarray, offsets: np.ndarray, robot: np.ndarray, e_l: n
     return h, lim
 
 
+def soft_gaps(gap: float, ramp: float, horizon: int, tau: float) -> np.ndarray:
+    """The soft gaps (N,) [m] of rows 1..N: ``gap`` ramped in linearly over ``ramp`` [s]
+    (``gap min(1, k tau / ramp)``; ``ramp`` 0: ``gap`` at every step)."""
+    if ramp <= 0.0:
+        return np.full(horizon, float(gap))
+    return gap * np.minimum(1.0, tau * np.arange(1, horizon + 1) / ramp)
+
+
 def hard_moves(h: np.ndarray, lim: np.ndarray, xi0: np.ndarray, lo: np.ndarray,
                hi: np.ndarray, corners: np.ndarray, reach: np.ndarray, growth: np.ndarray,
-               soft_gap: float) -> tuple[np.ndarray, np.ndarray]:
+               soft_gap: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Limits (N+1,) moved in by the footprint's swept support plus the prediction's
     ``growth`` (N+1,) [m], capped at P's step-0 clearance plus ``reach``
     (``mpc.footprint``), and the soft tightening (N,) of rows 1..N: ``soft_gap`` [m]
-    beyond the hard row, the gap the footprint prefers to keep from the box."""
+    (a number or per row, :func:`soft_gaps`) beyond the hard row, the gap the footprint
+    prefers to keep from the box."""
     sigma = fp.support(h[None], lo, hi, corners)[0]
     clear0 = max(float(lim[0] - h[0] @ xi0), 0.0)
     lim = lim - np.minimum(sigma + growth, clear0 + reach)
-    return lim, np.full(len(lim) - 1, soft_gap)
+    return lim, np.broadcast_to(np.asarray(soft_gap, float), (len(lim) - 1,)).copy()
 
 
 def open_sides(centre: np.ndarray, e_l: np.ndarray, segs: np.ndarray, need: float,
