@@ -41,6 +41,14 @@ def _through_sums(rows: kern.Rows, x: np.ndarray) -> np.ndarray:
     return out
 
 
+def _chains(n_u: int, n_extra: int) -> np.ndarray:
+    """Each velocity column's predecessor in P's running sums (-1: none), as
+    ``workspace.setup`` declares them: u_k's x and y follow u_(k-1)'s."""
+    prev = np.full(2 * n_u + n_extra, -1)
+    prev[2:2 * n_u] = np.arange(2 * n_u - 2)
+    return prev
+
+
 def _prefix_qp_rows(rng: np.random.Generator, n_u: int, n_extra: int, m: int) -> np.ndarray:
     """Rows like the MPC's: running sums of two interleaved inputs (position rows),
     single inputs (speed rows), differences (acceleration rows), random ones and zero
@@ -70,8 +78,7 @@ def test_rows_over_running_sums_give_a_x(seed: int) -> None:
     rng = np.random.default_rng(seed)
     n_u, n_extra, m = 12, 5, 60
     n = 2 * n_u + n_extra
-    prev = np.full(n, -1)
-    prev[2:2 * n_u] = np.arange(2 * n_u - 2)
+    prev = _chains(n_u, n_extra)
     A = _prefix_qp_rows(rng, n_u, n_extra, m)
     rows = _rows(A, prev)
     for _ in range(3):
@@ -105,8 +112,7 @@ def test_rows_whose_values_changed_are_written_again() -> None:
     rng = np.random.default_rng(8)
     n_u, n_extra, m = 10, 4, 50
     n = 2 * n_u + n_extra
-    prev = np.full(n, -1)
-    prev[2:2 * n_u] = np.arange(2 * n_u - 2)
+    prev = _chains(n_u, n_extra)
     A = _prefix_qp_rows(rng, n_u, n_extra, m)
     rows = _rows(A, prev)
     csr = sp.csr_matrix(A)
@@ -136,8 +142,7 @@ def test_chained_and_plain_solves_agree(seed: int) -> None:
     x0 = rng.normal(size=n) * 0.1
     l, u = A @ x0 - rng.uniform(0.02, 0.3, m), A @ x0 + rng.uniform(0.02, 0.3, m)
     l[1::4] = -np.inf
-    prev = np.full(n, -1)
-    prev[2:2 * n_u] = np.arange(2 * n_u - 2)
+    prev = _chains(n_u, n_extra)
     out = []
     for chains in (False, True):
         ws = ActiveSetWorkspace(time_limit=100.0)

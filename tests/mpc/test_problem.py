@@ -204,14 +204,23 @@ def test_position_values_keep_the_pattern_when_inactive() -> None:
     assert len(st.a_data()) == nnz == st.nnz_A
 
 
+def _solve_exactly(st: QpStructure):
+    """The structure's QP solved by the active-set solver to its exact optimum."""
+    from hawheel_core.mpc.activeset import ActiveSetWorkspace
+
+    ws = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
+    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
+    res = ws.solve()
+    assert res.usable
+    return res
+
+
 def _accelerating_qp(weight: float, push: float | None = None, v_last: float | None = None
                      ) -> tuple[MpcParams, QpLayout, np.ndarray]:
     """The exact optimum (dual active set) from rest towards a far reference, no speed
     limit; ``push``: one position row makes P gain ``push`` [m/s] beyond ``dv_max`` in
     x in the executed step (``xi_x(1) >= tau (dv_max + push)``); ``v_last``: the
     executed slack priced at that speed of C (``set_first_slack_price``)."""
-    from hawheel_core.mpc.activeset import ActiveSetWorkspace
-
     p = replace(MpcParams(), horizon=6, first_slack_weight=weight)
     N = p.horizon
     lay = QpLayout(N, 1, cons.n_speed_rows(p), first_slack=weight > 0.0)
@@ -226,10 +235,7 @@ def _accelerating_qp(weight: float, push: float | None = None, v_last: float | N
     if v_last is not None:
         st.set_first_slack_price(v_last)
     st.set_cost(np.zeros(2), np.array([5.0, 2.0]))
-    ws = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
-    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
-    res = ws.solve()
-    assert res.usable
+    res = _solve_exactly(st)
     return p, lay, res.x
 
 
@@ -274,8 +280,6 @@ def test_executed_step_slack_is_free_at_rest_and_full_price_at_speed() -> None:
 def _turning_qp(turn: bool, u_last: np.ndarray) -> tuple[MpcParams, np.ndarray]:
     """The exact optimum (dual active set) at heading 0 with a reference far to the left,
     speed rows as configured; ``turn``: the executed step's turn row (``mpc.turn_row``)."""
-    from hawheel_core.mpc.activeset import ActiveSetWorkspace
-
     p = replace(MpcParams(), horizon=6, turn_row=turn)
     N = p.horizon
     lay = QpLayout(N, 1, cons.n_speed_rows(p))
@@ -287,10 +291,7 @@ def _turning_qp(turn: bool, u_last: np.ndarray) -> tuple[MpcParams, np.ndarray]:
                          np.zeros((1, N), bool), p.dl_sl)
     st.set_last_command(u_last)
     st.set_cost(np.zeros(2), np.array([0.5, 6.0]))
-    ws = ActiveSetWorkspace(max_iter=100000, time_limit=100.0)
-    ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
-    res = ws.solve()
-    assert res.usable
+    res = _solve_exactly(st)
     return p, res.x[: 2 * N].reshape(N, 2)
 
 
