@@ -16,6 +16,7 @@ state) are in docs/internals.md.
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, field
@@ -168,7 +169,8 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     pose (``pose.p_reference``): near the end the plan's P (C ahead along the plan's
     heading) and the final pose's P (along the chair's) are up to 2 eps apart, and a
     chair that arrives across the plan's heading would settle between them. With a
-    plan, ``ws.ref_front`` gets the same reference led ``FRONT_LEAD_STEPS`` ahead."""
+    plan, ``ws.ref_front`` builds, on first call, the same reference led
+    ``FRONT_LEAD_STEPS`` ahead."""
     p = ws.params
     ws.ref_front = None
     goal_ref = posectl.p_reference(ws.waypoints[idx, :2], pose, p.eps)
@@ -183,17 +185,29 @@ def _reference(ws: ControllerWorkspace, pose: np.ndarray, xi0: np.ndarray, idx: 
     # the previous solution's prediction from here (u_prev shifted one step)
     u_sh = ws.u_prev[mws.shift_index(p.horizon)[: p.horizon]]
     pred = xi0 + p.tau * np.vstack([np.zeros((1, 2)), np.cumsum(u_sh, axis=0)])
-    ref, u_ref = mref.horizon(ws.traj, ws.progress, p.horizon, p.tau, pred)
-    front = mref.horizon(ws.traj, ws.progress, p.horizon, p.tau, pred, mref.FRONT_LEAD_STEPS)
     past = ws.progress + p.tau * np.arange(p.horizon + 1) >= ws.traj.duration - 1e-9
     if idx == len(ws.waypoints) - 1 and math.hypot(
             *(pose[:2] - ws.waypoints[-1, :2])) <= p.switch_radius:
         past[:] = True  # at the goal: the final-pose control alone (4.6)
+    final = posectl.p_reference(ws.waypoints[-1, :2], pose, p.eps)
+    args = (ws.traj, ws.progress, p.horizon, p.tau, pred, past, final)
+    # built only when a candidate passes in front of a walker (mpc.decide)
+    ws.ref_front = functools.cache(functools.partial(_plan_reference, *args,
+                                                     mref.FRONT_LEAD_STEPS))
+    return _plan_reference(*args, mref.LEAD_STEPS)
+
+
+def _plan_reference(traj: mref.Trajectory, progress: float, n: int, tau: float,
+                    pred: np.ndarray, past: np.ndarray, final: np.ndarray, lead: int
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """The plan's references of P (n+1, 2) [m] and velocities (n, 2) [m/s] led at most
+    ``lead`` steps ahead of the prediction ``pred`` (``reference.horizon``); the steps
+    ``past`` (n+1,) the plan's end (or at the goal) take the final pose's P ``final``
+    (2,) and zero velocity."""
+    ref, u_ref = mref.horizon(traj, progress, n, tau, pred, lead)
     if past.any():
-        for r, u in (ref, u_ref), front:
-            r[past] = posectl.p_reference(ws.waypoints[-1, :2], pose, p.eps)
-            u[past[:-1] | past[1:]] = 0.0
-    ws.ref_front = front
+        ref[past] = final
+        u_ref[past[:-1] | past[1:]] = 0.0
     return ref, u_ref
 
 

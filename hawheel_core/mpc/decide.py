@@ -230,7 +230,7 @@ class _Candidates:
         if stop:
             st.set_cost(self.xi0, self.xi0)
         elif self.front is not None and self.in_front(combo):
-            st.set_cost(self.xi0, *self.front)
+            st.set_cost(self.xi0, *self.front())
         r = self._solve(None if stop else self.warm_prev.get(key), self.fresh(stop))
         st.q[:] = self.q_true
         ok = self._keep(combo, r)

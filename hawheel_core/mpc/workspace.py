@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -103,10 +104,10 @@ class ControllerWorkspace:
     """The chair's progress along ``traj`` [s of plan time] (``reference.synchronise``)."""
     wp_times: np.ndarray = field(default_factory=lambda: np.zeros(0))
     """Plan time [s] at which ``traj`` passes each waypoint."""
-    ref_front: tuple | None = None
-    """P's reference (N+1, 2) [m] and velocities (N, 2) [m/s] for a candidate passing in
-    front of a walker (``mpc.decide``; led by ``reference.FRONT_LEAD_STEPS``); None
-    without a plan or with the guide's reference."""
+    ref_front: Callable[[], tuple[np.ndarray, np.ndarray]] | None = None
+    """Builds (once) P's reference (N+1, 2) [m] and velocities (N, 2) [m/s] for a
+    candidate passing in front of a walker (``mpc.decide``; led by
+    ``reference.FRONT_LEAD_STEPS``); None without a plan or with the guide's reference."""
     line: mref.LineState = field(default_factory=mref.LineState)
     """The line reference's speed and stall state (``mpc.reference: line``, no plan)."""
 
