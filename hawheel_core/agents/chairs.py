@@ -106,14 +106,19 @@ class MpcChair:
         extra = {} if backend is not None or samples is None else {"trajectory": samples}
         self.ws = self.backend.make_controller(mp, vp, waypoints, **extra)
 
-    def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
-        extra = {} if seen.ped_pos_cov is None else {"ped_pos_cov": seen.ped_pos_cov}
-        obs = self.backend.Obstacles(
+    def obstacles(self, seen: Seen, **extra: Any) -> Any:
+        """The backend's ``Obstacles`` for ``seen`` (``extra``: more of its fields, e.g. a
+        predictor plug-in's ``ped_future``)."""
+        if seen.ped_pos_cov is not None:
+            extra["ped_pos_cov"] = seen.ped_pos_cov
+        return self.backend.Obstacles(
             ped_pos=np.asarray(seen.ped_pos, float).reshape(-1, 2),
             ped_vel=np.asarray(seen.ped_vel, float).reshape(-1, 2),
             fixed_pos=seen.fixed_pos, fixed_radius=seen.fixed_radius,
             fixed_sides=seen.fixed_sides, walls=tuple(seen.walls), **extra)
-        out = self.backend.controller_step(self.ws, pose.copy(), speed, obs)
+
+    def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
+        out = self.backend.controller_step(self.ws, pose.copy(), speed, self.obstacles(seen))
         sacc = getattr(out, "s_acc", None)
         return ChairCommand(
             v=float(out.v), w=float(out.w), u=np.asarray(out.u, dtype=float).reshape(2),

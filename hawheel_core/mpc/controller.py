@@ -16,6 +16,7 @@ state) are in docs/internals.md.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 import time
@@ -291,10 +292,20 @@ def _evade(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles, u_plan: np
     ev = mevade.evade(ws.params, ws.vehicle, pose, ws.u_last, u_plan,
                       ref if ref.ndim == 1 else ref[-1], obs.ped_pos, obs.ped_vel,
                       mws.wall_segments(ws, obs.walls), state.evade_hold,
-                      history=ws.people_history)
+                      history=ws.people_history, future=obs.ped_future)
     state.evade = ev
     state.evade_hold = ev.choice if ev.choice > 0 else None
     return ev.u
+
+
+def _blended_future(ws: ControllerWorkspace, obs: Obstacles) -> Obstacles:
+    """``obs`` with the people's future at their blended velocity (``mpc.predict_blend``,
+    ``predict.predict_people``) for the QP's boxes and the evasion, unless a predictor
+    plug-in gave one; the guards keep the detector's velocity."""
+    if obs.ped_future is not None or not len(obs.ped_pos):
+        return obs
+    pred = mpredict.predict_people(ws.params, obs.ped_pos, obs.ped_vel, ws.people_history)
+    return dataclasses.replace(obs, ped_future=pred.centres)
 
 
 def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: int,
@@ -536,6 +547,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.steps += 1
     if p.predict_blend > 0.0:  # observed positions for the people's prediction
         ws.people_history.observe(ws.steps * tau, obstacles.ped_pos)
+        obstacles = _blended_future(ws, obstacles)
     idle = _advance_phase(ws, pose, obstacles, t0)
     if idle is not None:
         return idle

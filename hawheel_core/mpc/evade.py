@@ -277,13 +277,15 @@ class Evasion:
 def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
           u_plan: np.ndarray, ref_end: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray,
           segs: np.ndarray, hold: int | None, python: bool = False,
-          history: mpredict.History | None = None) -> Evasion:
+          history: mpredict.History | None = None,
+          future: np.ndarray | None = None) -> Evasion:
     """Choose among the QP's plan ``u_plan`` (N, 2) [m/s] and the sampled targets (module
     docstring) from ``pose`` (3,) with P's last velocity ``u_last`` (2,); people
     ``ped_pos``, ``ped_vel`` (m, 2) (their bodies predicted by ``mpc.predict`` from them
     and the observed ``history``), wall edges ``segs`` (S, 2, 2), P's reference at the
     horizon's end ``ref_end`` (2,) [m], ``hold`` the previous step's choice (or None);
-    ``python``: the numpy references instead of ``evade_kernel``."""
+    ``python``: the numpy references instead of ``evade_kernel``; ``future`` (m, N+1, 2):
+    a predictor's centres instead (``Obstacles.ped_future``)."""
     N = p.horizon
     tg = targets(p.v_max, p.evade_directions, p.speed_polygon_sides)
     target = np.concatenate([u_plan[None], np.repeat(tg[:, None, :], N, axis=1)])
@@ -298,6 +300,8 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
     pred = mpredict.predict_people(p, pp, pv, history)
+    if future is not None:
+        pred = mpredict.with_centres(pred, future)
     # who can come within reach of the chair over the horizon
     d = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pred.velocity.T) * N * p.tau
     grow = max(p.ped_growth, p.predict_growth) * N * p.tau

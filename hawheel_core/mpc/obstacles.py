@@ -36,6 +36,10 @@ class Obstacles:
     """Position covariances (m, 2, 2) [m^2] of perceived pedestrians, or None (exact): each
     box grows by ``PED_COV_SIGMAS`` standard deviations beyond ``PED_COV_FLOOR_M`` (larger
     axis), at most ``PED_COV_MAX_M``."""
+    ped_future: np.ndarray | None = None
+    """People's centres (m, N+1, 2) [m] at ``k tau``, k = 0..N, from a predictor plug-in
+    (row k = 0 at ``ped_pos``), or None: constant velocity (4.3.1). The QP's boxes, the
+    passing decision and the evasion take them; the short guards keep constant velocity."""
 
 
 #: Standard deviations of position uncertainty added to a pedestrian box (0 .. 4).

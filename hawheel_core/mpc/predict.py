@@ -35,10 +35,38 @@ class Prediction:
     """Radius growth [m] per horizon step (``predict_growth tau``)."""
 
 
+#: Fastest walker [m/s] the history's frame-to-frame association allows (its gate is
+#: this times the time between frames, plus ``ASSOC_SLACK_M``).
+ASSOC_SPEED = 2.5
+ASSOC_SLACK_M = 0.1
+
+
+def associate(new: np.ndarray, old: np.ndarray, gate: float) -> np.ndarray:
+    """For each of the ``new`` positions (m, 2) the row of ``old`` (n, 2) that is the same
+    person (-1: none): nearest pairs first, each within ``gate`` [m] and used once (NaN
+    rows match nothing)."""
+    out = np.full(len(new), -1, dtype=np.int64)
+    if not len(new) or not len(old):
+        return out
+    d = np.hypot(new[:, None, 0] - old[None, :, 0], new[:, None, 1] - old[None, :, 1])
+    d = np.where(np.isfinite(d), d, np.inf)
+    order = np.argsort(d, axis=None, kind="stable")
+    used_new, used_old = np.zeros(len(new), bool), np.zeros(len(old), bool)
+    for flat in order:
+        i, j = divmod(int(flat), len(old))
+        if d[i, j] > gate:
+            break
+        if not used_new[i] and not used_old[j]:
+            out[i], used_new[i], used_old[j] = j, True, True
+    return out
+
+
 @dataclass
 class History:
-    """Observed positions per person (index into the detector's arrays), the last
-    ``span`` seconds of them."""
+    """Observed positions per person, the last ``span`` seconds of them, kept in the
+    newest frame's order: each new frame is associated with the previous one
+    (:func:`associate`: the detector's arrays hold whoever is seen, so a person's index
+    changes as others come and go)."""
 
     span: float
     """How far back positions are kept [s]."""
@@ -48,9 +76,23 @@ class History:
     """Positions (m, 2) [m] seen at each time (NaN: not seen)."""
 
     def observe(self, t: float, ped_pos: np.ndarray) -> None:
-        """Record the positions ``ped_pos`` (m, 2) seen at ``t`` [s]."""
+        """Record the positions ``ped_pos`` (m, 2) seen at ``t`` [s]; the kept ones are
+        re-ordered to match them (class docstring)."""
+        new = np.array(ped_pos, dtype=float).reshape(-1, 2)
+        if self.pos:
+            last = self.pos[-1]
+            same = len(last) == len(new) and bool(np.all(
+                np.hypot(*(new - last).T) <= ASSOC_SLACK_M))
+            if not same:  # someone came or went: follow each person
+                gate = ASSOC_SPEED * max(float(t) - self.t[-1], 0.0) + ASSOC_SLACK_M
+                j = associate(new, last, gate)
+                ok = j >= 0
+                for k, p in enumerate(self.pos):
+                    q = np.full_like(new, np.nan)
+                    q[ok] = p[j[ok]]
+                    self.pos[k] = q
         self.t.append(float(t))
-        self.pos.append(np.array(ped_pos, dtype=float).reshape(-1, 2))
+        self.pos.append(new)
         while len(self.t) > 1 and self.t[-1] - self.t[1] >= self.span - 1e-9:
             del self.t[0], self.pos[0]
 
@@ -107,4 +149,15 @@ def predict_people(p: MpcParams, ped_pos: np.ndarray, ped_vel: np.ndarray,
     return predict(ped_pos, vel, p.horizon, p.tau, p.predict_growth)
 
 
-__all__ = ["History", "Prediction", "blend_velocity", "predict", "predict_people"]
+def with_centres(pred: Prediction, centres: np.ndarray) -> Prediction:
+    """``pred`` with its centres replaced by ``centres`` (M, N+1, 2) [m] where finite
+    (a predictor plug-in's, ``Obstacles.ped_future``)."""
+    c = np.asarray(centres, float)
+    if c.shape != pred.centres.shape:
+        raise ValueError(f"predicted centres have shape {c.shape}; expected {pred.centres.shape}")
+    out = np.ascontiguousarray(np.where(np.isfinite(c), c, pred.centres))
+    return Prediction(out, pred.radius, pred.velocity, pred.growth_per_step)
+
+
+__all__ = ["History", "Prediction", "associate", "blend_velocity", "predict",
+           "predict_people", "with_centres"]

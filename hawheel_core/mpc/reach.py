@@ -47,11 +47,26 @@ def reach_times(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: flo
     return out
 
 
+def path_reach_times(centres: np.ndarray, c0: np.ndarray, tau: float, a: float, b: float
+                     ) -> np.ndarray:
+    """:func:`reach_times` for predicted paths ``centres`` (m, N+1, 2) [m] at ``k tau``
+    (a predictor plug-in's): the first sample time (m,) [s] with ``|c_k - c0| <= a + b k
+    tau`` (inf if none)."""
+    c = np.asarray(centres, float).reshape(len(centres), -1, 2)
+    t = tau * np.arange(c.shape[1])
+    d = np.hypot(c[..., 0] - c0[0], c[..., 1] - c0[1]) - (a + b * t)[None, :]
+    hit = d <= 0.0
+    return np.where(hit.any(axis=1), t[np.argmax(hit, axis=1)], np.inf)
+
+
 def select_people(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: float,
-                  a: float, b: float, max_people: int) -> np.ndarray:
+                  a: float, b: float, max_people: int,
+                  paths: tuple[np.ndarray, float] | None = None) -> np.ndarray:
     """Indices (sorted) of the people (m,) who can reach the chair's reachable footprint
-    within ``horizon_s`` (:func:`reach_times`), at most ``max_people``, earliest first."""
-    t = reach_times(pos, vel, c0, horizon_s, a, b)
+    within ``horizon_s`` (:func:`reach_times`; ``paths``: (centres, tau) of
+    :func:`path_reach_times` instead), at most ``max_people``, earliest first."""
+    t = (reach_times(pos, vel, c0, horizon_s, a, b) if paths is None
+         else path_reach_times(paths[0], c0, paths[1], a, b))
     idx = np.flatnonzero(np.isfinite(t))
     if len(idx) > max_people:
         idx = idx[np.argsort(t[idx], kind="stable")[:max_people]]

@@ -159,7 +159,9 @@ def select_slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     if p.people_filter == "reach" and pts.n_ped:
         keep = np.concatenate([
             reach_filter(ws, xi0, pts.pos[:pts.n_ped], pts.vel[:pts.n_ped],
-                         keep[keep < pts.n_ped]),
+                         keep[keep < pts.n_ped],
+                         None if obs.ped_future is None
+                         else _future_paths(obs.ped_future, pts.index[:pts.n_ped], pts.pos)),
             keep[keep >= pts.n_ped]])
     fast = p.footprint == "rectangle" and ws.compiled_rows
     walls, widx = _near_walls(ws, xi0, obs.walls, fast)
@@ -173,7 +175,24 @@ def select_slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     wslot = assign_slots(ws._wall_slot_of, [(KIND_WALL, i) for i in widx.tolist()],
                          ws.wall_slots)
     ws._slot_of, ws._wall_slot_of = pslot, wslot
-    return _fill_slots(ws, xi0, pts, keep, walls, widx, pslot, wslot, fast)
+    geom, kind, sindex = _fill_slots(ws, xi0, pts, keep, walls, widx, pslot, wslot, fast)
+    if obs.ped_future is not None:
+        future_centres(geom.centre, kind, sindex, obs.ped_future)
+    return geom, kind, sindex
+
+
+def future_centres(centre: np.ndarray, kind: np.ndarray, sindex: np.ndarray,
+                   future: np.ndarray) -> None:
+    """Replace the people's constant-velocity centres in ``centre`` (S, N+1, 2) by a
+    predictor's ``future`` (m, N+1, 2) (``Obstacles.ped_future``), where finite."""
+    fut = np.asarray(future, float)
+    if fut.ndim != 3 or fut.shape[1:] != centre.shape[1:]:
+        raise ValueError(f"Obstacles.ped_future has shape {fut.shape}; expected "
+                         f"(people, {centre.shape[1]}, 2)")
+    for s in np.flatnonzero(kind == KIND_PED):
+        f = fut[sindex[s]]
+        ok = np.isfinite(f).all(axis=1)
+        centre[s, ok] = f[ok]
 
 
 def _fill_slots(ws: ControllerWorkspace, xi0: np.ndarray, pts: _Points, keep: np.ndarray,
@@ -215,13 +234,22 @@ def _fill_slots(ws: ControllerWorkspace, xi0: np.ndarray, pts: _Points, keep: np
     return geom, out.kind, sindex
 
 
+def _future_paths(future: np.ndarray, index: np.ndarray, pos: np.ndarray) -> np.ndarray:
+    """The seen people's predicted paths (n, N+1, 2) from ``Obstacles.ped_future`` (rows
+    ``index``), their present position ``pos`` where the prediction is missing."""
+    f = np.asarray(future, float)[index]
+    return np.where(np.isfinite(f), f, pos[: len(index), None, :])
+
+
 def reach_filter(ws: ControllerWorkspace, xi0: np.ndarray, pp: np.ndarray, pv: np.ndarray,
-                 cand: np.ndarray) -> np.ndarray:
+                 cand: np.ndarray, paths: np.ndarray | None = None) -> np.ndarray:
     """The people among ``cand`` whose grown box can reach the chair's reachable
-    footprint within the horizon, at most ``max_people`` (``mpc.reach``)."""
+    footprint within the horizon, at most ``max_people`` (``mpc.reach``); ``paths``
+    (n, N+1, 2): a predictor's centres instead of constant velocity."""
     p, vp = ws.params, ws.vehicle
     c0 = xi0 - p.eps * np.array([math.cos(ws.heading), math.sin(ws.heading)])
     a = vp.circumradius + p.ped_radius + p.ped_margin
     sel = mreach.select_people(pp[cand], pv[cand], c0, p.horizon * p.tau, a,
-                               p.v_max + p.ped_growth, p.max_people)
+                               p.v_max + p.ped_growth, p.max_people,
+                               None if paths is None else (paths[cand], p.tau))
     return cand[sel]

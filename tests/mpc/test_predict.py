@@ -58,3 +58,24 @@ def test_curving_walker_and_the_blend():
                                .velocity, det)
     # a person without history keeps the detector's velocity
     np.testing.assert_allclose(mp.blend_velocity(det, np.full((1, 2), np.nan), 0.7), det)
+
+
+def test_history_follows_each_person_as_others_come_and_go():
+    # the detector's arrays hold whoever is seen: A walks +x at 1 m/s, B -y at 0.5 m/s;
+    # A leaves after 0.4 s (B moves to row 0), C appears in row 1 at 0.6 s
+    h = mp.History(0.8)
+    for k in range(5):
+        t = 0.2 * k
+        a, b, c = [t, 0.0], [3.0, -0.5 * t], [-2.0, 1.0 + 0.3 * (t - 0.6)]
+        rows = [a, b] if t < 0.5 else [b, c] if t > 0.5 else [b]
+        h.observe(t, np.array(rows))
+    v = h.mean_velocity(2)
+    np.testing.assert_allclose(v[0], [0.0, -0.5], atol=1e-12)  # B, over its whole history
+    np.testing.assert_allclose(v[1], [0.0, 0.3], atol=1e-12)  # C, since it appeared
+
+
+def test_association_gate_and_nearest_pairs():
+    new = np.array([[0.0, 0.0], [1.0, 0.0], [5.0, 5.0]])
+    old = np.array([[1.1, 0.0], [0.1, 0.0], [np.nan, np.nan]])
+    np.testing.assert_array_equal(mp.associate(new, old, 0.3), [1, 0, -1])
+    np.testing.assert_array_equal(mp.associate(new, old, 0.05), [-1, -1, -1])

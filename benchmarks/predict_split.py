@@ -1,0 +1,193 @@
+"""Prediction or decision? The MPC on ETH/UCY with the replay's true future as its prediction.
+
+Runs the benchmark's MPC episodes of ``ethucy`` (or any blind suite: the people's future
+is fixed by the seed, ``oracle.future``) with a chosen people predictor handed to the
+controller as ``Obstacles.ped_future`` (the QP's boxes, the passing decision, the
+evasion and the reach filter take it; the short guards keep constant velocity):
+
+- ``cv``: none, the MPC as the benchmark runs it (constant velocity);
+- ``truth``: the recorded future over the whole horizon (a clairvoyant prediction);
+- ``truthT`` (e.g. ``truth1``, ``truth2.4``): the recorded future for the first T s,
+  then constant velocity at the recorded velocity of that moment;
+- any model of ``mpc.predict_models`` (``predict_model`` names), from the observed
+  history only.
+
+If the clairvoyant MPC succeeds much more often, the work is the prediction; if not,
+it is the MPC's decision. Per predictor: success / collision / at fault / time-out
+overall and per scene. The future is read from the recording only here (never in the
+default path). The last line is one JSON object.
+
+    PYTHONPATH=. python benchmarks/predict_split.py --seeds 96 --first-seed 20000 \\
+        --predictors cv,truth [--workers 1] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import dataclasses
+import json
+import math
+import multiprocessing
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from hawheel_core import sim
+from hawheel_core.agents.chairs import ChairCommand, MpcChair, Seen
+from hawheel_core.bench.episode import episode_world, outcome_of
+from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
+from hawheel_core.bench.scenes import make_scene
+from hawheel_core.oracle.future import Future, people_future
+
+
+def truth_paths(fut: Future, k: int, n: int, ok: np.ndarray, truth_steps: int) -> np.ndarray:
+    """The seen people's (``ok`` (J,)) recorded centres (m, n+1, 2) at steps k..k+n, the
+    recorded future for ``truth_steps`` steps, then constant velocity at the recorded
+    velocity of that step (NaN where a track has ended: the controller keeps its own)."""
+    K = fut.pos.shape[0]
+    idx = np.minimum(np.arange(k, k + n + 1), K - 1)
+    path = fut.pos[idx][:, ok].transpose(1, 0, 2).copy()  # (m, n+1, 2)
+    if truth_steps < n:
+        j = max(truth_steps, 1)
+        v = (path[:, j] - path[:, j - 1]) / fut.tau
+        steps = np.arange(n + 1 - j)[None, :, None]
+        path[:, j:] = path[:, j:j + 1] + steps * fut.tau * v[:, None, :]
+    return path
+
+
+class FutureMpcChair(MpcChair):
+    """The MPC with a predictor's future (module docstring)."""
+
+    name = "mpc"
+
+    def __init__(self, world: Any, fut: Future, predictor: str) -> None:
+        mp = world.mpc
+        if not world.sim.wall_clock_limits:
+            mp = dataclasses.replace(mp, time_limit=sim.NO_TIME_LIMIT_S)
+        super().__init__(mp, world.robot.vehicle, sim.waypoints_of(world, None))
+        self.fut, self.k = fut, 0
+        self.truth_steps = (mp.horizon if predictor == "truth" else
+                            int(round(float(predictor[5:]) / mp.tau)))
+        self.mismatch = 0
+
+    def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
+        k, self.k = self.k, self.k + 1
+        now = self.fut.pos[min(k, len(self.fut.pos) - 1)]
+        ok = np.isfinite(now).all(axis=1)
+        extra = {}
+        if ok.sum() == len(seen.ped_pos) and np.allclose(now[ok], seen.ped_pos, atol=1e-6):
+            extra["ped_future"] = truth_paths(self.fut, k, self.mp.horizon, ok,
+                                              self.truth_steps)
+        else:
+            self.mismatch += 1
+        out = self.backend.controller_step(self.ws, pose.copy(), speed,
+                                           self.obstacles(seen, **extra))
+        return ChairCommand(v=float(out.v), w=float(out.w), u=np.asarray(out.u, float),
+                            predicted=np.asarray(out.predicted, float), status=sim.StepStatus(
+                                int(out.status)), waypoint_index=int(out.waypoint_index),
+                            done=bool(out.done), solve_ms=float(out.solve_ms),
+                            guard=int(out.guard))
+
+
+def parse_sets(items: list[str]) -> dict[str, Any]:
+    """``mpc.KEY=VALUE`` overrides (``--set``), values as JSON where they parse."""
+    out: dict[str, Any] = {}
+    for it in items:
+        key, _, val = it.partition("=")
+        try:
+            out[key.removeprefix("mpc.")] = json.loads(val)
+        except json.JSONDecodeError:
+            out[key.removeprefix("mpc.")] = val
+    return out
+
+
+def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
+    """One episode: (suite, seed, predictor, MPC overrides) -> its record."""
+    suite, seed, predictor, sets = arg
+    scene = make_scene(suite, seed)
+    mpc = dataclasses.replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, **sets)
+    if not predictor.startswith("truth") and predictor != "cv":
+        mpc = dataclasses.replace(mpc, predict_model=predictor)
+    scene = dataclasses.replace(scene, world=dataclasses.replace(scene.world, mpc=mpc))
+    world = episode_world(scene, "mpc")
+    chair = None
+    if predictor.startswith("truth"):
+        chair = FutureMpcChair(world, people_future(scene), predictor)
+    t0 = time.process_time()
+    tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
+    outcome, end_t = outcome_of(tr, scene.time_limit)
+    fault = str(tr.contacts[0].fault) if tr.contacts else ""
+    ms = np.asarray(tr.solve_ms, float)
+    ms = ms[np.isfinite(ms)]
+    v = np.abs(np.asarray(tr.speed, float))
+    names = list(sim.STATUS_NAMES)
+    left = float(np.hypot(*(tr.pose[-1, :2] - np.asarray(scene.goal, float)[:2])))
+    return {"suite": suite, "seed": seed, "label": scene.label, "predictor": predictor,
+            "outcome": outcome.value, "fault": fault, "end_t": round(end_t, 2),
+            "cpu_s": round(time.process_time() - t0, 2),
+            "mismatch": getattr(chair, "mismatch", 0), "mean_speed": round(float(v.mean()), 3),
+            "slow_share": round(float(np.mean(v < 0.1)), 3), "goal_left_m": round(left, 2),
+            "violation_share": round(float(np.mean(np.asarray(tr.status) == names.index(
+                "violation"))), 3),
+            "step_p99_ms": round(float(np.percentile(ms, 99)), 2) if len(ms) else math.nan}
+
+
+def summary(recs: list[dict[str, Any]]) -> dict[str, Any]:
+    """success / collision / at fault / time-out shares and per scene successes."""
+    n = len(recs)
+    c = collections.Counter(r["outcome"] for r in recs)
+    scenes: dict[str, list[int]] = collections.defaultdict(lambda: [0, 0])
+    for r in recs:
+        s = scenes[r["label"].split()[0]]
+        s[0] += r["outcome"] == "success"
+        s[1] += 1
+    return {"n": n, "success": round(c["success"] / n, 3),
+            "collision": round(c["collision"] / n, 3),
+            "at_fault": round(sum(r["fault"] == "at_fault" for r in recs) / n, 3),
+            "timeout": round(c["timeout"] / n, 3),
+            "scenes": {k: f"{v[0]}/{v[1]}" for k, v in sorted(scenes.items())},
+            "success_seeds": sorted(r["seed"] for r in recs if r["outcome"] == "success")}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--suite", default="ethucy")
+    ap.add_argument("--seeds", type=int, default=24)
+    ap.add_argument("--first-seed", type=int, default=20000)
+    ap.add_argument("--predictors", default="cv,truth")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--out", type=Path, default=None, help="write episodes.jsonl here")
+    ap.add_argument("--set", action="append", default=[], metavar="mpc.KEY=VALUE",
+                    help="an MPC parameter for every predictor (repeatable)")
+    a = ap.parse_args(argv)
+    preds = [s.strip() for s in a.predictors.split(",") if s.strip()]
+    sets = parse_sets(a.set)
+    jobs = [(a.suite, s, pr, sets) for pr in preds
+            for s in range(a.first_seed, a.first_seed + a.seeds)]
+    if a.workers > 1:
+        with multiprocessing.get_context("spawn").Pool(a.workers) as pool:
+            recs = list(pool.imap(run_one, jobs))
+    else:
+        recs = []
+        for i, j in enumerate(jobs):
+            recs.append(run_one(j))
+            print(f"[{i + 1}/{len(jobs)}] {json.dumps(recs[-1])}", file=sys.stderr)
+    if a.out is not None:
+        a.out.mkdir(parents=True, exist_ok=True)
+        (a.out / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+    res = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds, "set": sets,
+           "predictors": {pr: summary([r for r in recs if r["predictor"] == pr])
+                          for pr in preds}}
+    for pr, s in res["predictors"].items():
+        print(f"{pr:>10}: success {s['success']:.3f} collision {s['collision']:.3f} "
+              f"at fault {s['at_fault']:.3f} time-out {s['timeout']:.3f}  {s['scenes']}")
+    print(json.dumps(res))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
