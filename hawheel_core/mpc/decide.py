@@ -23,6 +23,7 @@ from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import guide as mguide
 from hawheel_core.mpc import passing as mpass
+from hawheel_core.mpc import passing_kernel as pk
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.mpc.qpsolve import solve_qp
@@ -142,16 +143,69 @@ class _Candidates:
         self.left = (p.step_iter_budget if p.step_iter_budget > 0 and p.backend == "activeset"
                      else None)
         """QP iterations left of the step's budget (None: no budget)."""
+        self.kernel = ws.compiled_rows
+        """Side rows by ``mpc.passing_kernel`` (else the numpy functions, its reference)."""
+        if self.kernel:
+            self._kernel_inputs(top, geom, robot, xi0, theta0)
         self.own = {s: ((st.values[s * N * (N + 1):(s + 1) * N * (N + 1)].copy(),
                          st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N].copy(),
                          st.values[st.o_e + s * N:st.o_e + (s + 1) * N].copy()),
                         st.u[s * N:(s + 1) * N].copy()) for s in top.tolist()}
+
+    def _kernel_inputs(self, top: np.ndarray, geom: cons.SlotGeometry, robot: np.ndarray,
+                       xi0: np.ndarray, theta0: float) -> None:
+        """The step's :class:`passing_kernel.Threats` and ``Chair`` and the default guide."""
+        p, vp = self.ws.params, self.ws.vehicle
+        K, N = len(top), p.horizon
+        walking = np.hypot(geom.velocity[top, 0], geom.velocity[top, 1]) >= mpass.WALKING_MPS
+        growth = np.zeros((K, N + 1))
+        soft = np.empty((K, N))
+        for k in range(K):
+            if walking[k]:
+                growth[k] = self.growth
+                soft[k] = self.walker_gap
+            else:
+                soft[k] = min(self.soft_gap, mpass.STANDING_GAP_M)
+        self.kthreats = pk.Threats(
+            np.ascontiguousarray(geom.centre[top], dtype=float),
+            np.ascontiguousarray(geom.offsets[top], dtype=float),
+            np.array([self.frames[s] for s in top.tolist()], dtype=float).reshape(K, 2),
+            growth, soft, np.ascontiguousarray(top, dtype=np.int64))
+        self.kchair = pk.Chair(
+            np.ascontiguousarray(self.corners, dtype=float),
+            np.ascontiguousarray(self.reach, dtype=float), np.ascontiguousarray(xi0, dtype=float),
+            np.array([self.clearance, p.tau, p.eps, vp.w_max, theta0], dtype=float))
+        self.kguide = pk.Guide(np.ascontiguousarray(robot, dtype=float),
+                               np.ascontiguousarray(self.lo, dtype=float),
+                               np.ascontiguousarray(self.hi, dtype=float))
+        self.krows: dict = {}
+
+    def _kernel_rows_of(self, combo: tuple[int, ...]) -> list:
+        """:meth:`rows_of` by ``passing_kernel`` (the same rows, to the bit)."""
+        ws = self.ws
+        N = ws.params.horizon
+        K = len(combo)
+        gd = self.kguide
+        warm = self.warm_prev.get((self.ids, combo))
+        if warm is not None and len(warm[0]) == ws.struct.layout.n:
+            gd = pk.Guide(np.empty((N + 1, 2)), np.empty(N + 1), np.empty(N + 1))
+            x = warm[0]
+            pk.guide_entry(x if x.flags.c_contiguous and x.dtype == np.float64
+                           else np.ascontiguousarray(x, dtype=float), self.kchair, gd)
+        out = pk.SideRows(np.empty((K, N + 1, 2)), np.empty((K, N + 1)), np.empty((K, N)))
+        pk.side_rows_entry(self.kthreats, np.array(combo, dtype=np.int64), gd, self.kchair, out)
+        self.krows[combo] = out
+        rows = list(zip(out.h, out.lim, out.soft, strict=True))
+        self.rows[combo] = rows
+        return rows
 
     def rows_of(self, combo: tuple[int, ...]) -> list:
         """The side rows of ``combo``, linearised about that candidate's own previous
         solution (shifted, re-anchored; the controller's prediction if it has none)."""
         if combo in self.rows:
             return self.rows[combo]
+        if self.kernel:
+            return self._kernel_rows_of(combo)
         ws, geom, xi0 = self.ws, self.geom, self.xi0
         p, vp = ws.params, ws.vehicle
         N, tau = p.horizon, p.tau
@@ -188,6 +242,11 @@ class _Candidates:
                 st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] = vals[1]
                 st.values[st.o_e + s * N:st.o_e + (s + 1) * N] = vals[2]
                 st.u[s * N:(s + 1) * N] = ub
+            return
+        if self.kernel:
+            self.rows_of(combo)
+            pk.write_rows_entry(self.kthreats.slot, self.krows[combo], self.kchair, st.values,
+                                st.u, st.o_spos, st.o_e)
             return
         for s, (h, lim, soft) in zip(self.top.tolist(), self.rows_of(combo), strict=True):
             mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,

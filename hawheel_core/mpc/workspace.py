@@ -89,7 +89,8 @@ class ControllerWorkspace:
     _segs: np.ndarray | None = None
     compiled_rows: bool = True
     """``footprint: rectangle``: build the position rows with the compiled kernel
-    (``mpc.rows_kernel``, bit-identical QP inputs); False: the numpy functions."""
+    (``mpc.rows_kernel``, bit-identical QP inputs), and the passing candidates' side rows
+    with ``mpc.passing_kernel`` (any footprint); False: the numpy functions."""
     rows_cache: mrows.RowsCache = field(init=False)
     """The position rows' shared constants and active-row cache (``mpc.rows``)."""
     heading: float = 0.0

@@ -13,9 +13,9 @@ import inspect
 import pytest
 from numba.core.registry import CPUDispatcher
 
-from hawheel_core.mpc import askernel, qrupdate, rows_kernel
+from hawheel_core.mpc import askernel, passing_kernel, qrupdate, rows_kernel
 
-MODULES = (askernel, rows_kernel, qrupdate)
+MODULES = (askernel, rows_kernel, qrupdate, passing_kernel)
 
 
 def _kernels():

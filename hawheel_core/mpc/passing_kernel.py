@@ -1,0 +1,203 @@
+"""Compiled side rows of the passing candidates (numba; the fast path of ``mpc.decide``).
+
+One call builds a candidate's rows for all its threats, what ``passing.side_rows`` and
+``passing.hard_moves`` do with ~40 small numpy calls per threat (the box's tangent
+facing the guide, the footprint's swept support, the caps, the soft gaps), another
+writes them into the QP (``passing.write_slot_rows``), and :func:`guide` re-anchors a
+candidate's previous solution (``decide._Candidates.rows_of``). The loops repeat
+numpy's own arithmetic element by element (OpenBLAS's fused gemv and gemm products,
+einsum's and dot's plain sums, the C library's ``hypot``), so the rows equal the numpy
+path's to the bit on this machine (``tests/mpc/test_passing_kernel.py``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import types
+
+from hawheel_core.jit import entry_point, njit
+from hawheel_core.mpc.rows_kernel import (
+    _cabs,
+    _dot2,
+    _fma,
+    _maxf,
+    _minf,
+    _support,
+    headings,
+)
+
+
+class Threats(NamedTuple):
+    """The threats of a step (K people in QP slots, V box vertices, N+1 steps)."""
+
+    centre: np.ndarray
+    """(K, N+1, 2) [m] predicted box centres."""
+    offsets: np.ndarray
+    """(K, V, 2) [m] box vertex offsets about the centre."""
+    frame: np.ndarray
+    """(K, 2) unit relative-motion frames ``e_l``."""
+    growth: np.ndarray
+    """(K, N+1) [m] the prediction's growth (zeros for a standing person)."""
+    soft: np.ndarray
+    """(K, N) [m] soft gaps of rows 1..N."""
+    slot: np.ndarray
+    """(K,) int64 their QP slots."""
+
+
+class Guide(NamedTuple):
+    """A candidate's linearisation point: P's plan and its heading intervals."""
+
+    robot: np.ndarray
+    """(N+1, 2) [m] P positions."""
+    lo: np.ndarray
+    """(N+1,) [rad] heading intervals' lower ends."""
+    hi: np.ndarray
+    """(N+1,) [rad] upper ends."""
+
+
+class Chair(NamedTuple):
+    """What the candidates of a step share."""
+
+    corners: np.ndarray
+    """(C, 2) [m] footprint corners about P."""
+    reach: np.ndarray
+    """(N+1,) [m] ``a_max (k tau)^2 / 2``."""
+    xi0: np.ndarray
+    """(2,) [m] P now."""
+    fpar: np.ndarray
+    """(5,): clearance [m], tau [s], eps [m], w_max [rad/s], theta0 [rad]."""
+
+
+class SideRows(NamedTuple):
+    """A candidate's rows (after the hard moves) of every threat."""
+
+    h: np.ndarray
+    """(K, N+1, 2) unit normals."""
+    lim: np.ndarray
+    """(K, N+1) [m] limits ``h' xi <= lim``."""
+    soft: np.ndarray
+    """(K, N) [m] soft tightening of rows 1..N."""
+
+
+_f1, _f2, _f3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+_i1 = types.int64[::1]
+THREATS_T = types.NamedTuple((_f3, _f3, _f2, _f2, _f2, _i1), Threats)
+GUIDE_T = types.NamedTuple((_f2, _f1, _f1), Guide)
+CHAIR_T = types.NamedTuple((_f2, _f1, _f1, _f1), Chair)
+SIDEROWS_T = types.NamedTuple((_f3, _f2, _f2), SideRows)
+SIDE_ROWS_SIG = types.void(THREATS_T, _i1, GUIDE_T, CHAIR_T, SIDEROWS_T)
+WRITE_ROWS_SIG = types.void(_i1, SIDEROWS_T, CHAIR_T, _f1, _f1, types.int64, types.int64)
+GUIDE_SIG = types.void(_f1, CHAIR_T, GUIDE_T)
+
+
+@njit(GUIDE_SIG, cache=True, error_model="numpy")
+def guide(x, chair, out):
+    """``out`` (:class:`Guide`) from a candidate's last solution ``x`` (its first 2N
+    entries P's inputs), shifted one step (``workspace.shift_index``) and re-anchored at
+    P now: ``xi0 + tau cumsum(u)`` and the headings' intervals
+    (``footprint.predicted_headings``, ``heading_intervals``)."""
+    n1 = out.robot.shape[0]
+    N = n1 - 1
+    tau, eps, w_max, theta0 = chair.fpar[1], chair.fpar[2], chair.fpar[3], chair.fpar[4]
+    u = np.empty((N, 2))
+    for i in range(N):
+        j = min(i + 1, N - 1)
+        u[i, 0], u[i, 1] = x[2 * j], x[2 * j + 1]
+    out.robot[0, 0], out.robot[0, 1] = chair.xi0[0], chair.xi0[1]
+    c0 = c1 = 0.0
+    for i in range(N):
+        c0 = c0 + u[i, 0] if i > 0 else u[i, 0]
+        c1 = c1 + u[i, 1] if i > 0 else u[i, 1]
+        out.robot[i + 1, 0] = chair.xi0[0] + tau * c0
+        out.robot[i + 1, 1] = chair.xi0[1] + tau * c1
+    headings(theta0, u, eps, tau, w_max, w_max * tau, out.lo, out.hi)
+
+
+@njit(cache=True, error_model="numpy")
+def _tangent_rows(th, k, side, g, clearance, h, lim):
+    """Threat k's rows passed on ``side`` (``passing.side_rows``): ``h`` (N+1, 2),
+    ``lim`` (N+1,) before the hard moves."""
+    el0, el1 = th.frame[k, 0], th.frame[k, 1]
+    en0, en1 = side * -el1, side * el0
+    for i in range(h.shape[0]):
+        c0, c1 = th.centre[k, i, 0], th.centre[k, i, 1]
+        r0, r1 = g[i, 0] - c0, g[i, 1] - c1
+        s = _dot2(r0, r1, el0, el1)
+        d = _dot2(r0, r1, en0, en1)
+        d = d if (d >= clearance or math.isnan(d)) else clearance  # np.maximum
+        g0 = (c0 + s * el0) + d * en0
+        g1 = (c1 + s * el1) + d * en1
+        h0, h1 = c0 - g0, c1 - g1
+        nr = math.hypot(h0, h1)
+        h0, h1 = h0 / nr, h1 / nr
+        near = np.inf
+        for v in range(th.offsets.shape[1]):
+            near = _minf(near, _fma(h1, th.offsets[k, v, 1], h0 * th.offsets[k, v, 0]))
+        h[i, 0], h[i, 1] = h0, h1
+        lim[i] = (h0 * c0 + h1 * c1) + near
+
+
+@njit(SIDE_ROWS_SIG, cache=True, error_model="numpy")
+def side_rows(th, sides, gd, chair, out):
+    """The rows of every threat k passed on ``sides[k]`` (+1 / -1) about the guide ``gd``
+    into ``out`` (:class:`SideRows`): ``passing.side_rows`` then ``passing.hard_moves``
+    (the limits moved in by the footprint's support over the guide's heading intervals
+    plus the growth, capped at P's step-0 clearance plus the reach)."""
+    n1 = gd.robot.shape[0]
+    clearance = chair.fpar[0]
+    corners = chair.corners
+    elo = np.empty((n1, 2))
+    ehi = np.empty((n1, 2))
+    rho = np.empty(corners.shape[0])
+    for c in range(corners.shape[0]):
+        rho[c] = _cabs(corners[c, 0], corners[c, 1])
+    for i in range(n1):
+        # numpy's exp(1j * x) (rows_kernel._footprint_frame)
+        zi = _fma(0.0, 0.0, gd.lo[i])
+        elo[i, 0], elo[i, 1] = math.cos(zi), math.sin(zi)
+        zi = _fma(0.0, 0.0, gd.hi[i])
+        ehi[i, 0], ehi[i, 1] = math.cos(zi), math.sin(zi)
+    x0, x1 = chair.xi0[0], chair.xi0[1]
+    for k in range(sides.shape[0]):
+        h, lim = out.h[k], out.lim[k]
+        _tangent_rows(th, k, float(sides[k]), gd.robot, clearance, h, lim)
+        clear0 = _maxf(lim[0] - (h[0, 0] * x0 + h[0, 1] * x1), 0.0)
+        for i in range(n1):
+            sig = _maxf(_support(h[i], gd.lo[i], gd.hi[i], elo[i], ehi[i], corners, rho), 0.0)
+            lim[i] = lim[i] - _minf(sig + th.growth[k, i], clear0 + chair.reach[i])
+        for i in range(n1 - 1):
+            out.soft[k, i] = th.soft[k, i]
+
+
+@njit(WRITE_ROWS_SIG, cache=True, error_model="numpy")
+def write_rows(slot, rows, chair, values, ubound, o_spos, o_e):
+    """Rows i = 1..N of every threat into the QP's ``values`` / ``ubound`` at its slot
+    (``passing.write_slot_rows``): ``tau h`` on u(t < i), ``-soft`` on s_pos, ``-1`` on
+    e, the bound ``lim - soft - h' xi0``."""
+    n1 = rows.lim.shape[1]
+    N = n1 - 1
+    tau, x0, x1 = chair.fpar[1], chair.xi0[0], chair.xi0[1]
+    for k in range(slot.shape[0]):
+        s = slot[k]
+        base = s * N * (N + 1)
+        for i in range(1, n1):
+            hx, hy = rows.h[k, i, 0], rows.h[k, i, 1]
+            off = base + i * (i - 1)
+            vx, vy = tau * hx, tau * hy
+            for t in range(i):
+                values[off + 2 * t] = vx
+                values[off + 2 * t + 1] = vy
+            soft = rows.soft[k, i - 1]
+            values[o_spos + s * N + i - 1] = -soft
+            values[o_e + s * N + i - 1] = -1.0
+            ubound[s * N + i - 1] = (rows.lim[k, i] - soft) - _dot2(hx, hy, x0, x1)
+
+
+#: Compiled entries (``jit.entry_point``: no argument typing; for callers whose arrays
+#: have exactly the signatures' types).
+guide_entry = entry_point(guide)
+side_rows_entry = entry_point(side_rows)
+write_rows_entry = entry_point(write_rows)

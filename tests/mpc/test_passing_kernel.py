@@ -1,0 +1,163 @@
+"""The compiled side rows of the passing candidates (``mpc.passing_kernel``) equal the
+numpy path (``passing.side_rows``, ``passing.hard_moves``, ``passing.write_slot_rows``
+and ``decide._Candidates.rows_of``'s guide), to the bit.
+
+Checked on random threats (walking and standing, point and rectangle footprints, a
+guide beside, behind and inside the box) and in lockstep in the recorded 50-person
+``univ`` loop: every candidate's rows and QP entries built both ways."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from hawheel_core.mpc import controller as ctl
+from hawheel_core.mpc import decide as mdecide
+from hawheel_core.mpc import footprint as fp
+from hawheel_core.mpc import passing as mpass
+from hawheel_core.mpc import passing_kernel as pk
+from hawheel_core.mpc import rows as mrows
+from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.vehicle import integrate_unicycle, saturate_command
+from tests.mpc.test_qpsolve import _univ
+
+N, TAU = 20, 0.2
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    return np.ascontiguousarray(a, dtype=float).view(np.int64)
+
+
+def _assert_bits(a: np.ndarray, b: np.ndarray, what: str) -> None:
+    np.testing.assert_array_equal(a, b, err_msg=what)
+    np.testing.assert_array_equal(_bits(a), _bits(b), err_msg=what)  # signed zeros too
+
+
+def _case(rng: np.random.Generator, K: int, rectangle: bool) -> tuple:
+    """Random threats and guide: (Threats, Chair, Guide, sides, python inputs)."""
+    vp = VehicleParams()
+    corners = fp.corners_about_p(vp, 0.2) if rectangle else np.zeros((1, 2))
+    xi0 = rng.normal(size=2)
+    u = rng.normal(scale=0.6, size=(N, 2))
+    robot = np.vstack([xi0, xi0 + TAU * np.cumsum(u, axis=0)])
+    theta0 = float(rng.uniform(-math.pi, math.pi))
+    lo, hi = fp.heading_intervals(fp.predicted_headings(theta0, u, 0.2, TAU, vp.w_max),
+                                  vp.w_max * TAU)
+    start = robot[rng.integers(0, N + 1)] + rng.normal(scale=0.8, size=(K, 2))
+    vel = rng.normal(scale=0.8, size=(K, 2))
+    vel[rng.random(K) < 0.3] = 0.0  # standing people
+    centre = start[:, None, :] + TAU * np.arange(N + 1)[None, :, None] * vel[:, None, :]
+    half = 0.3 + 0.1 * rng.random(K)
+    offsets = np.stack([np.array([[1, 1], [-1, 1], [-1, -1], [1, -1]], float) * b for b in half])
+    ang = rng.uniform(0, 2 * math.pi, K)
+    frame = np.column_stack([np.cos(ang), np.sin(ang)])
+    reach = mrows.escape(N + 1, TAU, 0.6)
+    growth = np.where((np.hypot(vel[:, 0], vel[:, 1]) >= mpass.WALKING_MPS)[:, None],
+                      0.05 * TAU * np.arange(N + 1)[None, :], 0.0)
+    soft = np.stack([mpass.soft_gaps(0.4, rng.choice([0.0, 4.0]), N, TAU) for _ in range(K)])
+    sides = rng.choice([mpass.LEFT, mpass.RIGHT], K).astype(np.int64)
+    clearance = 0.3 + 0.05 + vp.width / 2.0
+    th = pk.Threats(centre, offsets, frame, growth, soft, np.arange(K, dtype=np.int64)[::-1].copy())
+    chair = pk.Chair(np.ascontiguousarray(corners), np.ascontiguousarray(reach), xi0,
+                     np.array([clearance, TAU, 0.2, vp.w_max, theta0]))
+    return th, chair, pk.Guide(robot, lo, hi), sides, (robot, lo, hi, u)
+
+
+@pytest.mark.parametrize("rectangle", [True, False])
+def test_side_rows_equal_the_numpy_rows_to_the_bit(rectangle: bool) -> None:
+    rng = np.random.default_rng(7 if rectangle else 8)
+    for _ in range(150):
+        K = int(rng.integers(1, 4))
+        th, chair, gd, sides, (robot, lo, hi, _) = _case(rng, K, rectangle)
+        out = pk.SideRows(np.empty((K, N + 1, 2)), np.empty((K, N + 1)), np.empty((K, N)))
+        pk.side_rows(th, sides, gd, chair, out)
+        for k in range(K):
+            h, lim = mpass.side_rows(th.centre[k], th.offsets[k], robot, th.frame[k],
+                                     int(sides[k]), float(chair.fpar[0]))
+            lim, soft = mpass.hard_moves(h, lim, chair.xi0, lo, hi, chair.corners, chair.reach,
+                                         th.growth[k], th.soft[k])
+            _assert_bits(out.h[k], h, "h")
+            _assert_bits(out.lim[k], lim, "lim")
+            _assert_bits(out.soft[k], soft, "soft")
+        # the QP entries
+        S = K + 1
+        nnz = S * N * (N + 1) + 2 * S * N
+        o_spos, o_e = S * N * (N + 1), S * N * (N + 1) + S * N
+        v_k, u_k = np.full(nnz, 7.0), np.full(S * N, 7.0)
+        v_p, u_p = v_k.copy(), u_k.copy()
+        pk.write_rows(th.slot, out, chair, v_k, u_k, o_spos, o_e)
+        for k in range(K):
+            mpass.write_slot_rows(v_p, u_p, o_spos, o_e, int(th.slot[k]), N, TAU, chair.xi0,
+                                  out.h[k, 1:], out.lim[k, 1:], out.soft[k])
+        _assert_bits(v_k, v_p, "values")
+        _assert_bits(u_k, u_p, "ubound")
+
+
+def test_guide_equals_the_shifted_solution_to_the_bit() -> None:
+    rng = np.random.default_rng(3)
+    vp = VehicleParams()
+    for _ in range(100):
+        _, chair, _, _, _ = _case(rng, 1, True)
+        x = rng.normal(scale=0.7, size=2 * N + 30)
+        gd = pk.Guide(np.empty((N + 1, 2)), np.empty(N + 1), np.empty(N + 1))
+        pk.guide(x, chair, gd)
+        # decide._Candidates.rows_of's numpy guide
+        u_c = x[: 2 * N].reshape(N, 2)[mdecide.shift_index(N)[:N]]
+        g = np.empty((N + 1, 2))
+        g[0] = chair.xi0
+        g[1:] = chair.xi0 + TAU * np.cumsum(u_c, axis=0)
+        lo, hi = fp.heading_intervals(fp.predicted_headings(float(chair.fpar[4]), u_c, 0.2, TAU,
+                                                            vp.w_max), vp.w_max * TAU)
+        _assert_bits(gd.robot, g, "guide")
+        _assert_bits(gd.lo, lo, "lo")
+        _assert_bits(gd.hi, hi, "hi")
+
+
+def test_candidates_rows_equal_in_the_50_person_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Each candidate's rows and QP entries, by the kernel and by numpy, in lockstep."""
+    seen = {"rows": 0, "warm": 0, "apply": 0}
+    kernel_rows, apply = mdecide._Candidates._kernel_rows_of, mdecide._Candidates.apply
+
+    def both_rows(self, combo):
+        rows = kernel_rows(self, combo)
+        self.kernel = False
+        del self.rows[combo]
+        ref = mdecide._Candidates.rows_of(self, combo)
+        self.kernel, self.rows[combo] = True, rows
+        seen["rows"] += 1
+        seen["warm"] += (self.ids, combo) in self.warm_prev
+        for a, b in zip(rows, ref, strict=True):
+            for x, y, what in zip(a, b, ("h", "lim", "soft"), strict=True):
+                _assert_bits(x, y, what)
+        return rows
+
+    def both_apply(self, combo):
+        st = self.ws.struct
+        if combo is None:
+            return apply(self, combo)
+        saved = st.values.copy(), st.u.copy()
+        apply(self, combo)
+        got = st.values.copy(), st.u.copy()
+        st.values[:], st.u[:] = saved
+        self.kernel = False
+        apply(self, combo)
+        self.kernel = True
+        seen["apply"] += 1
+        _assert_bits(got[0], st.values, "values")
+        _assert_bits(got[1], st.u, "ubound")
+
+    monkeypatch.setattr(mdecide._Candidates, "_kernel_rows_of", both_rows)
+    monkeypatch.setattr(mdecide._Candidates, "apply", both_apply)
+    p, vp = MpcParams(time_limit=10.0), VehicleParams()
+    c = np.array([7.5, 7.0]) + 3.0 * np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float)
+    ws = ctl.make_controller(p, vp, np.column_stack([np.tile(c, (3, 1)), np.full(12, np.nan)]))
+    assert ws.compiled_rows
+    pose = np.array([c[-1, 0], c[-1, 1], 0.0])
+    for ped, vel in _univ(60, p.tau):
+        out = ctl.controller_step(ws, pose, 0.0, ctl.Obstacles(ped_pos=ped, ped_vel=vel))
+        v, w = saturate_command(out.v, out.w, vp)
+        ctl.notify_applied(ws, v, w, pose)
+        pose = integrate_unicycle(pose, v, w, p.tau)
+    assert seen["rows"] > 60 and seen["warm"] > 10 and seen["apply"] > 60, seen
