@@ -29,6 +29,7 @@ from hawheel_core.mpc import rows_kernel as rk
 from hawheel_core.mpc.qpsolve import solve_qp
 from hawheel_core.mpc.solver import QpResult
 from hawheel_core.mpc.workspace import L1_TOL, ControllerWorkspace, shift_index, wall_segments
+from hawheel_core.params import PERSONAL_M
 
 KIND_PED = mrows.KIND_PED
 #: A side passes in front of a walker when its normal is within acos(FRONT_COS) of the
@@ -51,10 +52,15 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
             + q_true[lay.i_e:] @ e + e @ e)
     if lay.first_slack:  # the executed step's own acceleration slack, priced linearly
         cost += q_true[lay.i_sacc0:lay.i_sacc0 + 2] @ x[lay.i_sacc0:lay.i_sacc0 + 2]
-    pred = np.empty((N + 1, 2))
-    rk.positions(np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, pred)
-    cost += p.proxemic_weight * mpass.proxemic_cost(
-        pred, centres, p.ped_radius + ws.vehicle.width / 2.0)
+    reach = p.ped_radius + ws.vehicle.width / 2.0
+    if (ws.compiled_rows and centres.flags.c_contiguous and centres.dtype == np.float64
+            and centres.shape[0] * N <= pk.MAX_SUM):
+        cost += p.proxemic_weight * pk.proxemic_cost_entry(
+            np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, centres, reach, PERSONAL_M)
+    else:  # the reference
+        pred = np.empty((N + 1, 2))
+        rk.positions(np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, pred)
+        cost += p.proxemic_weight * mpass.proxemic_cost(pred, centres, reach)
     return float(cost), bool(e.max(initial=0.0) <= L1_TOL)
 
 

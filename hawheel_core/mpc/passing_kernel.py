@@ -27,6 +27,7 @@ from hawheel_core.mpc.rows_kernel import (
     _minf,
     _support,
     headings,
+    positions,
 )
 
 
@@ -91,6 +92,7 @@ SIDEROWS_T = types.NamedTuple((_f3, _f2, _f2), SideRows)
 SIDE_ROWS_SIG = types.void(THREATS_T, _i1, GUIDE_T, CHAIR_T, SIDEROWS_T)
 WRITE_ROWS_SIG = types.void(_i1, SIDEROWS_T, CHAIR_T, _f1, _f1, types.int64, types.int64)
 GUIDE_SIG = types.void(_f1, CHAIR_T, GUIDE_T)
+PROXEMIC_SIG = types.float64(_f2, _f1, types.float64, _f3, types.float64, types.float64)
 
 
 @njit(GUIDE_SIG, cache=True, error_model="numpy")
@@ -196,8 +198,75 @@ def write_rows(slot, rows, chair, values, ubound, o_spos, o_e):
             ubound[s * N + i - 1] = (rows.lim[k, i] - soft) - _dot2(hx, hy, x0, x1)
 
 
+@njit(cache=True, error_model="numpy")
+def _block_sum(a, lo, n):
+    """``sum(a[lo:lo + n])`` for n <= 128 in numpy's order (8 accumulators)."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r = np.empty(8)
+    for j in range(8):
+        r[j] = a[lo + j]
+    i = 8
+    while i < n - (n % 8):
+        for j in range(8):
+            r[j] += a[lo + i + j]
+        i += 8
+    res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+def _split_level(inner):
+    """numpy's pairwise split over ``inner`` (no recursion: numba's cache cannot load a
+    recursive kernel): blocks of 128 summed by ``inner``'s halves beyond that."""
+
+    def level(a, lo, n):
+        if n <= 128:
+            return _block_sum(a, lo, n)
+        n2 = n // 2
+        n2 -= n2 % 8
+        return inner(a, lo, n2) + inner(a, lo + n2, n - n2)
+
+    return njit(cache=True, error_model="numpy")(level)
+
+
+_sum_256 = _split_level(_block_sum)
+_sum_512 = _split_level(_sum_256)
+_sum_1024 = _split_level(_sum_512)
+_pairwise_sum = _split_level(_sum_1024)
+#: Most elements :func:`proxemic_cost` sums in numpy's order (its pairwise tree is at
+#: most four splits deep up to here).
+MAX_SUM = 1928
+
+
+@njit(PROXEMIC_SIG, cache=True, error_model="numpy")
+def proxemic_cost(u, xi0, tau, centres, reach, personal):
+    """``passing.proxemic_cost`` of the plan from P's inputs ``u`` (N, 2) [m/s] at
+    ``xi0``: ``sum max(0, personal - gap)^2`` over steps 1..N and the people ``centres``
+    (m, N+1, 2), gap = distance - ``reach`` [m]; m N <= ``MAX_SUM``."""
+    N = u.shape[0]
+    pred = np.empty((N + 1, 2))
+    positions(u, xi0, tau, pred)
+    m = centres.shape[0]
+    val = np.empty(m * N)
+    for j in range(m):
+        for i in range(N):
+            gap = math.hypot(pred[i + 1, 0] - centres[j, i + 1, 0],
+                             pred[i + 1, 1] - centres[j, i + 1, 1]) - reach
+            d = personal - gap
+            d = d if (d >= 0.0 or math.isnan(d)) else 0.0  # np.maximum(d, 0)
+            val[j * N + i] = d * d
+    return _pairwise_sum(val, 0, m * N)
+
+
 #: Compiled entries (``jit.entry_point``: no argument typing; for callers whose arrays
 #: have exactly the signatures' types).
 guide_entry = entry_point(guide)
 side_rows_entry = entry_point(side_rows)
 write_rows_entry = entry_point(write_rows)
+proxemic_cost_entry = entry_point(proxemic_cost)

@@ -7,6 +7,7 @@ import it, so neither imports the other's module.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -37,9 +38,9 @@ class QpResult:
     solve_ms: float
     """Wall time of the solve call [ms]."""
 
-    @property
+    @functools.cached_property
     def usable(self) -> bool:
-        """True if ``x`` can be applied."""
+        """True if ``x`` can be applied (computed once: results are never changed)."""
         return self.status in (SOLVED, INACCURATE) and bool(np.all(np.isfinite(self.x)))
 
 

@@ -1,10 +1,11 @@
-"""The compiled side rows of the passing candidates (``mpc.passing_kernel``) equal the
-numpy path (``passing.side_rows``, ``passing.hard_moves``, ``passing.write_slot_rows``
-and ``decide._Candidates.rows_of``'s guide), to the bit.
+"""The compiled side rows and proxemic cost of the passing candidates
+(``mpc.passing_kernel``) equal the numpy path (``passing.side_rows``,
+``passing.hard_moves``, ``passing.write_slot_rows``, ``passing.proxemic_cost`` and
+``decide._Candidates.rows_of``'s guide), to the bit.
 
 Checked on random threats (walking and standing, point and rectangle footprints, a
 guide beside, behind and inside the box) and in lockstep in the recorded 50-person
-``univ`` loop: every candidate's rows and QP entries built both ways."""
+``univ`` loop: every candidate's rows, QP entries and score built both ways."""
 
 from __future__ import annotations
 
@@ -115,6 +116,20 @@ def test_guide_equals_the_shifted_solution_to_the_bit() -> None:
         _assert_bits(gd.hi, hi, "hi")
 
 
+def test_proxemic_cost_equals_numpy_to_the_bit() -> None:
+    rng = np.random.default_rng(5)
+    for m in [0, 1, 2, 5, 6, 7, 12, 16, 17, 30, 60, 96]:  # sums under 8, to 128, split 4 times
+        for _ in range(20):
+            u = rng.normal(scale=0.8, size=(N, 2))
+            xi0 = rng.normal(size=2)
+            pred = np.vstack([xi0, xi0 + TAU * np.cumsum(u, axis=0)])
+            centres = pred[None] + rng.normal(scale=1.0, size=(m, N + 1, 2))
+            want = mpass.proxemic_cost(pred, centres, 0.65)
+            got = pk.proxemic_cost(u, xi0, TAU, centres, 0.65, mpass.PERSONAL_M)
+            assert np.float64(got).view(np.int64) == np.float64(want).view(np.int64), (m, got,
+                                                                                         want)
+
+
 def test_candidates_rows_equal_in_the_50_person_loop(monkeypatch: pytest.MonkeyPatch) -> None:
     """Each candidate's rows and QP entries, by the kernel and by numpy, in lockstep."""
     seen = {"rows": 0, "warm": 0, "apply": 0}
@@ -148,6 +163,19 @@ def test_candidates_rows_equal_in_the_50_person_loop(monkeypatch: pytest.MonkeyP
         _assert_bits(got[0], st.values, "values")
         _assert_bits(got[1], st.u, "ubound")
 
+    score = mdecide.score
+
+    def both_scores(ws, *args):
+        got = score(ws, *args)
+        ws.compiled_rows = False
+        want = score(ws, *args)
+        ws.compiled_rows = True
+        seen["score"] = seen.get("score", 0) + 1
+        assert got[1] == want[1]
+        assert np.float64(got[0]).view(np.int64) == np.float64(want[0]).view(np.int64)
+        return got
+
+    monkeypatch.setattr(mdecide, "score", both_scores)
     monkeypatch.setattr(mdecide._Candidates, "_kernel_rows_of", both_rows)
     monkeypatch.setattr(mdecide._Candidates, "apply", both_apply)
     p, vp = MpcParams(time_limit=10.0), VehicleParams()
@@ -161,3 +189,4 @@ def test_candidates_rows_equal_in_the_50_person_loop(monkeypatch: pytest.MonkeyP
         ctl.notify_applied(ws, v, w, pose)
         pose = integrate_unicycle(pose, v, w, p.tau)
     assert seen["rows"] > 60 and seen["warm"] > 10 and seen["apply"] > 60, seen
+    assert seen["score"] > 60, seen
