@@ -86,7 +86,8 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
              xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict]:
     """The people slots in the QP, the threats among them with an open side, their
     (low-passed) relative frames and open sides; forgets people who left. On the last leg
-    a standing person farther from P than the goal is no threat (docs/internals.md)."""
+    a standing person farther from P than the goal is no threat, nor is one a wall keeps
+    apart from the plan (``passing.walled_off``; docs/internals.md)."""
     p, vp, state = ws.params, ws.vehicle, ws.passing
     ped = np.flatnonzero(geom.active & (skind == KIND_PED))
     present = set(sindex[ped].tolist())
@@ -107,6 +108,8 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     if len(top) and len(segs):
         near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
         segs = segs[near <= p.wall_range]
+        top = np.array([s for s in top.tolist()
+                        if not mpass.walled_off(geom.centre[s], robot, segs)], dtype=int)
     frames, sides_ok = {}, {}
     for s in top.tolist():
         frames[s] = mpass.smooth_frame(state, int(sindex[s]), mpass.relative_frame(

@@ -3,16 +3,15 @@
 After T-MPC (de Groot et al., IEEE T-RO 2024): homotopy-distinct guidance fixes the
 linearisation of the collision rows; the candidates are solved side by side and the
 best feasible one runs, preferring the one run before. Threats: the ``passing_people``
-nearest people whose predicted box the previous plan comes within ``passing_range``
-of. Side rows: in the frame of the relative motion the previous plan is moved to the
-chosen side (a guide) and every step's row is the box's tangent facing the guide, moved
-in by the footprint's swept support and the prediction's growth, with ``personal_gap``
-ramped in as soft tightening (:func:`soft_gaps`); only where the chair fits beside the
-person (:func:`open_sides`). Candidates: every side combination (2^K QPs) and *wait*;
-score = the QP's cost with the true reference plus the personal-space cost; the
-committed combination is kept unless infeasible or beaten by the hysteresis margin.
-
-Rows and scores in full: ``docs/internals.md`` (Passing sides).
+nearest people whose predicted box the previous plan comes within ``passing_range`` of,
+unless a wall keeps them apart (:func:`walled_off`). Side rows: in the frame of the
+relative motion the previous plan is moved to the chosen side (a guide); each step's row
+is the box's tangent facing the guide, moved in by the footprint's swept support and the
+prediction's growth, ``personal_gap`` ramped in as soft tightening (:func:`soft_gaps`);
+only where the chair fits beside the person (:func:`open_sides`). Candidates: every side
+combination (2^K QPs) and *wait*; score = the QP's cost with the true reference plus the
+personal-space cost; the committed combination is kept unless infeasible or beaten by
+the hysteresis margin. Rows and scores in full: ``docs/internals.md`` (Passing sides).
 """
 
 from __future__ import annotations
@@ -208,6 +207,30 @@ def open_sides(centre: np.ndarray, e_l: np.ndarray, segs: np.ndarray, need: floa
         if d.min() >= room - (OPEN_HYSTERESIS_M if side == keep else 0.0):
             out.append(side)
     return out
+
+
+def walled_off(centre: np.ndarray, robot: np.ndarray, segs: np.ndarray) -> bool:
+    """Is the person at ``centre`` (N+1, 2) walled off from the plan ``robot`` (N+1, 2):
+    a wall edge of ``segs`` (W, 2, 2) cuts their line of sight at step 0 and its line
+    keeps the two on opposite sides at every step? Such a person is not passed on a side
+    (the wall keeps them apart; the open-side test would leave only the person's own
+    side, beyond the wall, and its rows hold the chair back at the walker's pace)."""
+    if not len(segs):
+        return False
+    a, e = segs[:, 0], segs[:, 1] - segs[:, 0]
+
+    def side(pts: np.ndarray) -> np.ndarray:  # (W, n) cross products: which side of each line
+        return e[:, :1] * (pts[None, :, 1] - a[:, None, 1]) - e[:, 1:] * (
+            pts[None, :, 0] - a[:, None, 0])
+
+    s_r, s_c = side(robot), side(centre)
+    apart = ((s_r > 0).all(1) & (s_c < 0).all(1)) | ((s_r < 0).all(1) & (s_c > 0).all(1))
+    if not apart.any():
+        return False
+    d = centre[0] - robot[0]  # the line of sight at step 0 meets the edge itself
+    ends = segs[apart] - robot[0]
+    o = d[0] * ends[:, :, 1] - d[1] * ends[:, :, 0]
+    return bool((o[:, 0] * o[:, 1] <= 0.0).any())
 
 
 def threats(centre: np.ndarray, radius: float, robot: np.ndarray, half_width: float,
