@@ -302,8 +302,8 @@ class MpcParams(ParamSet):
     predict_blend: float = param(0.0, ge=0, le=1)
     """Share [-] of a person's observed mean velocity over the last ``predict_history``
     in their predicted velocity (``mpc.predict``; the QP's boxes and the evasion), the
-    rest the detector's; 0: the detector's alone (on the ETH/UCY tracks the detector's
-    is the better one at 1-4 s in four of six scenes, docs/benchmark.md)."""
+    rest the detector's; 0: the detector's alone (0.5 gains a seed or two in a hundred on
+    ETH/UCY but costs circle_blind two contacts, docs/benchmark.md)."""
     predict_history: float = param(0.8, unit="s", gt=0, le=5)
     """How far back [s] the observed mean velocity of ``predict_blend`` reaches."""
     predict_growth: float = param(0.0, unit="m/s", ge=0, le=2)

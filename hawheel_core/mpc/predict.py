@@ -43,21 +43,17 @@ ASSOC_SLACK_M = 0.1
 
 def associate(new: np.ndarray, old: np.ndarray, gate: float) -> np.ndarray:
     """For each of the ``new`` positions (m, 2) the row of ``old`` (n, 2) that is the same
-    person (-1: none): nearest pairs first, each within ``gate`` [m] and used once (NaN
-    rows match nothing)."""
+    person (-1: none): mutual nearest neighbours within ``gate`` [m] (NaN rows match
+    nothing)."""
     out = np.full(len(new), -1, dtype=np.int64)
     if not len(new) or not len(old):
         return out
     d = np.hypot(new[:, None, 0] - old[None, :, 0], new[:, None, 1] - old[None, :, 1])
-    d = np.where(np.isfinite(d), d, np.inf)
-    order = np.argsort(d, axis=None, kind="stable")
-    used_new, used_old = np.zeros(len(new), bool), np.zeros(len(old), bool)
-    for flat in order:
-        i, j = divmod(int(flat), len(old))
-        if d[i, j] > gate:
-            break
-        if not used_new[i] and not used_old[j]:
-            out[i], used_new[i], used_old[j] = j, True, True
+    d[~np.isfinite(d)] = np.inf
+    j = np.argmin(d, axis=1)
+    i = np.arange(len(new))
+    ok = (np.argmin(d, axis=0)[j] == i) & (d[i, j] <= gate)
+    out[ok] = j[ok]
     return out
 
 

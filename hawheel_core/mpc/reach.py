@@ -52,7 +52,9 @@ def path_reach_times(centres: np.ndarray, c0: np.ndarray, tau: float, a: float, 
     """:func:`reach_times` for predicted paths ``centres`` (m, N+1, 2) [m] at ``k tau``
     (a predictor plug-in's): the first sample time (m,) [s] with ``|c_k - c0| <= a + b k
     tau`` (inf if none)."""
-    c = np.asarray(centres, float).reshape(len(centres), -1, 2)
+    c = np.asarray(centres, float)
+    if not len(c):
+        return np.zeros(0)
     t = tau * np.arange(c.shape[1])
     d = np.hypot(c[..., 0] - c0[0], c[..., 1] - c0[1]) - (a + b * t)[None, :]
     hit = d <= 0.0

@@ -62,3 +62,12 @@ def test_the_plan_keeps_clear_of_the_recorded_future_not_the_standing_person() -
     blind = np.hypot(*(_plan(walker, False) - walker).T)
     assert told.min() >= P.ped_radius + P.ped_margin + VP.width / 2.0
     assert blind.min() < 0.1
+
+
+def test_a_future_of_people_out_of_range_enters_no_row() -> None:
+    """Nobody within range (the reach filter gets no candidates): the step runs, as
+    without the future."""
+    assert path_reach_times(np.zeros((0, N + 1, 2)), np.zeros(2), TAU, 1.0, 1.0).shape == (0,)
+    far = np.tile([[40.0, 0.0]], (N + 1, 1))
+    assert np.isfinite(_plan(far, True)).all()
+    np.testing.assert_allclose(_plan(far, True), _plan(far, False))

@@ -53,9 +53,9 @@ def test_curving_walker_and_the_blend():
     p = MpcParams(predict_blend=0.5)
     pr = mp.predict_people(p, np.zeros((1, 2)), det, h)
     np.testing.assert_allclose(pr.velocity[0], 0.5 * det[0] + 0.5 * chord)
-    # blend 0 (default): the detector's alone, whatever the history says
-    np.testing.assert_allclose(mp.predict_people(MpcParams(), np.zeros((1, 2)), det, h)
-                               .velocity, det)
+    # blend 0 (the thesis): the detector's alone, whatever the history says
+    np.testing.assert_allclose(mp.predict_people(MpcParams(predict_blend=0.0),
+                                                 np.zeros((1, 2)), det, h).velocity, det)
     # a person without history keeps the detector's velocity
     np.testing.assert_allclose(mp.blend_velocity(det, np.full((1, 2), np.nan), 0.7), det)
 
