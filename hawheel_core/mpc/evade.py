@@ -17,6 +17,7 @@ into a person within 0.6 s. Rules in full: ``docs/internals.md`` (Evasion).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -71,6 +72,26 @@ def targets(v_max: float, n_dir: int, polygon_sides: int) -> np.ndarray:
     e = np.stack([np.cos(ang), np.sin(ang)], axis=1)
     top = v_max * math.cos(math.pi / polygon_sides)
     return np.vstack([top * e, 0.5 * top * e, np.zeros((1, 2))])
+
+
+@functools.lru_cache(maxsize=8)
+def _target_steps(v_max: float, n_dir: int, polygon_sides: int, horizon: int) -> np.ndarray:
+    """:func:`targets` held over the horizon (2 n_dir + 1, N, 2), read-only."""
+    tg = targets(v_max, n_dir, polygon_sides)
+    out = np.repeat(tg[:, None, :], horizon, axis=1)
+    out.setflags(write=False)
+    return out
+
+
+def _samples(p: MpcParams, u_plan: np.ndarray) -> np.ndarray:
+    """Per-step targets (M, N, 2) [m/s]: the QP's plan ``u_plan`` (N, 2), then
+    :func:`targets` held."""
+    held = _target_steps(float(p.v_max), int(p.evade_directions), int(p.speed_polygon_sides),
+                         int(p.horizon))
+    out = np.empty((held.shape[0] + 1, held.shape[1], 2))
+    out[0] = u_plan
+    out[1:] = held
+    return out
 
 
 def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcParams,
@@ -287,8 +308,7 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     ``python``: the numpy references instead of ``evade_kernel``; ``future`` (m, N+1, 2):
     a predictor's centres instead (``Obstacles.ped_future``)."""
     N = p.horizon
-    tg = targets(p.v_max, p.evade_directions, p.speed_polygon_sides)
-    target = np.concatenate([u_plan[None], np.repeat(tg[:, None, :], N, axis=1)])
+    target = _samples(p, u_plan)
     ro = rollout(pose, u_last, target, p, vp, python=python)
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),

@@ -173,6 +173,11 @@ def clearance(pose: np.ndarray, tau: float, fp: Footprint, bo: Bodies, out: Clea
                 best, j = np.inf, 0
                 for q in range(P):
                     cx, cy = bo.centre[q, k, 0], bo.centre[q, k, 1]
+                    # |q - C| - circumradius - body bounds d from below (a 1 nm cushion
+                    # against rounding): a body that cannot be nearer is skipped
+                    lb = best + (fp.circumradius + body) + 1e-9
+                    if q and lb > 0.0 and (cx - x) * (cx - x) + (cy - y) * (cy - y) > lb * lb:
+                        continue
                     d = math.hypot(cx - x, cy - y) - (fp.circumradius + body)
                     if d < fp.far:
                         d = rect_distance(x, y, c, s, cx, cy, fp) - body

@@ -71,6 +71,28 @@ def test_compiled_clearance_is_the_reference_bit_for_bit(seed: int) -> None:
     assert np.isinf(empty[0]).all() and np.isinf(empty[1]).all() and not empty[2].any()
 
 
+@pytest.mark.parametrize("seed", range(3))
+def test_compiled_clearance_in_a_dense_crowd_is_the_reference_bit_for_bit(seed: int) -> None:
+    """50 people around the rollouts (the kernel skips the bodies its bound rules out),
+    some overlapping the footprint, some at the same place (ties: the first)."""
+    rng = np.random.default_rng(20 + seed)
+    ro = evade.rollout(np.array([0.0, 0.0, rng.uniform(-3, 3)]), rng.uniform(-0.5, 0.5, 2),
+                       _targets(rng, 3), P, VP)
+    K = P.horizon + 1
+    start = rng.uniform(-3, 3, (50, 2))
+    start[10:15] = start[:5]  # same place, later index
+    start[15:18] = 0.0  # on the chair
+    vel = rng.uniform(-1, 1, (50, 2))
+    centres = start[:, None, :] + P.tau * np.arange(K)[None, :, None] * vel[:, None, :]
+    body = BODY_RADIUS_M + 0.05 * seed * P.tau * np.arange(K)
+    ref = evade.clearance_of(ro.pose, VP, centres, body, P.tau, np.zeros((0, 2)))
+    fast = evade.clearance_of(ro.pose, VP, centres, body, P.tau, np.zeros((0, 2)),
+                              python=False)
+    for a, b in zip(ref, fast, strict=True):
+        assert np.array_equal(a.view(np.int64), b.view(np.int64))
+    assert (ref[0] < 0.0).any() and (ref[0] < evade.FAR_M).any()
+
+
 def test_constant_velocity_centres_are_the_references_prediction() -> None:
     rng = np.random.default_rng(5)
     pp, pv = rng.uniform(-2, 2, (6, 2)), rng.uniform(-1, 1, (6, 2))
