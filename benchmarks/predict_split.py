@@ -14,7 +14,8 @@ evasion and the reach filter take it; the short guards keep constant velocity):
 
 If the clairvoyant MPC succeeds much more often, the work is the prediction; if not,
 it is the MPC's decision. Per predictor: success / collision / at fault / time-out
-overall and per scene. The future is read from the recording only here (never in the
+overall and per scene, and the classes of the contacts (:func:`contact_fields`). The
+future is read from the recording only here (never in the
 default path). The last line is one JSON object.
 
     PYTHONPATH=. python benchmarks/predict_split.py --seeds 96 --first-seed 20000 \\
@@ -42,6 +43,13 @@ from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.oracle.future import Future, people_future
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from mpc_contacts import APPEARED_S, contact_part  # noqa: E402
+
+#: The contact fields look back this far [s]; C slower than this on average is ``slow``.
+LAST_S = 2.0
+SLOW_MPS = 0.2
 
 
 def truth_paths(fut: Future, k: int, n: int, ok: np.ndarray, truth_steps: int) -> np.ndarray:
@@ -126,7 +134,7 @@ def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
     v = np.abs(np.asarray(tr.speed, float))
     names = list(sim.STATUS_NAMES)
     left = float(np.hypot(*(tr.pose[-1, :2] - np.asarray(scene.goal, float)[:2])))
-    return {"suite": suite, "seed": seed, "label": scene.label, "predictor": predictor,
+    rec = {"suite": suite, "seed": seed, "label": scene.label, "predictor": predictor,
             "outcome": outcome.value, "fault": fault, "end_t": round(end_t, 2),
             "cpu_s": round(time.process_time() - t0, 2),
             "mismatch": getattr(chair, "mismatch", 0), "mean_speed": round(float(v.mean()), 3),
@@ -134,6 +142,29 @@ def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
             "violation_share": round(float(np.mean(np.asarray(tr.status) == names.index(
                 "violation"))), 3),
             "step_p99_ms": round(float(np.percentile(ms, 99)), 2) if len(ms) else math.nan}
+    if tr.contacts:
+        rec.update(contact_fields(tr, world.robot.vehicle))
+    return rec
+
+
+def contact_fields(tr: Any, vp: Any) -> dict[str, Any]:
+    """The first contact's class: ``appeared`` (the person seen less than
+    ``mpc_contacts.APPEARED_S`` before), ``slow`` (C's mean speed under ``SLOW_MPS`` over
+    the last ``LAST_S``) or ``moving``; where it touched (``mpc_contacts.contact_part``),
+    C's mean speed and the share of violation steps over the last ``LAST_S``."""
+    c = tr.contacts[0]
+    k = max(0, int(np.searchsorted(tr.t, c.t, side="right")) - 1)
+    last = slice(max(0, k - int(round(LAST_S / (tr.t[1] - tr.t[0])))), k + 1)
+    v = float(np.mean(np.abs(tr.speed[last])))
+    out: dict[str, Any] = {"contact_v_mps": round(v, 2), "contact_violation_share": round(
+        float(np.mean(tr.status[last] == sim.STATUS_NAMES.index("violation"))), 2)}
+    if str(c.kind) != "pedestrian":
+        return {**out, "contact_class": "wall", "contact_part": "wall"}
+    seen = np.flatnonzero(np.isfinite(tr.ped_pos[: k + 1, c.index, 0]))
+    seen_s = float(c.t - tr.t[seen[0]]) if len(seen) else 0.0
+    cls = "appeared" if seen_s < APPEARED_S else "slow" if v < SLOW_MPS else "moving"
+    return {**out, "contact_class": cls,
+            "contact_part": contact_part(tr.pose[k], tr.ped_pos[k, c.index], vp)}
 
 
 def summary(recs: list[dict[str, Any]]) -> dict[str, Any]:
@@ -150,6 +181,10 @@ def summary(recs: list[dict[str, Any]]) -> dict[str, Any]:
             "at_fault": round(sum(r["fault"] == "at_fault" for r in recs) / n, 3),
             "timeout": round(c["timeout"] / n, 3),
             "scenes": {k: f"{v[0]}/{v[1]}" for k, v in sorted(scenes.items())},
+            "contact_class": dict(collections.Counter(
+                r["contact_class"] for r in recs if "contact_class" in r)),
+            "contact_part": dict(collections.Counter(
+                r["contact_part"] for r in recs if "contact_part" in r)),
             "success_seeds": sorted(r["seed"] for r in recs if r["outcome"] == "success")}
 
 
