@@ -226,6 +226,11 @@ class MpcParams(ParamSet):
     passing_range: float = param(1.5, unit="m", ge=0)
     """A person is a threat (gets a passing-side decision) when the previous plan comes
     within this gap [m] of their predicted box over the horizon."""
+    narrow_passage: float = param(3.0, unit="m", ge=0, le=10.0)
+    """Reach [m] within which wall edges on opposite sides of P (a corridor, a door) make
+    a narrow passage, where the walkers' gap is not ramped (``personal_gap_ramp``;
+    ``mpc.narrow``: the far gap alone let a counter-flow herd the chair back); 0: the
+    ramp everywhere."""
     passing_hysteresis: float = param(0.05, ge=0, le=1)
     """A committed passing side is only left for a candidate whose cost is lower by this
     fraction [-] of the committed one's (plus ``passing_hysteresis_abs``); an infeasible
@@ -247,7 +252,8 @@ class MpcParams(ParamSet):
     (``mpc.passing``), so the plan opens the gap ahead instead of demanding it at once
     (among walkers who ignore the chair that braking or swerving is what gets it caught;
     4 s: ethucy success up, one square time-out, docs/benchmark.md); standing people
-    keep their fixed gap; 0 (default): the full gap at every step."""
+    keep their fixed gap, walkers between walls the full one (``narrow_passage``); 0
+    (default): the full gap at every step."""
     proxemic_weight: float = param(20.0, unit="1/m^2", ge=0)
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""

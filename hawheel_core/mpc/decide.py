@@ -22,6 +22,7 @@ from hawheel_core import geometry
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import footprint as fp
 from hawheel_core.mpc import guide as mguide
+from hawheel_core.mpc import narrow as mnarrow
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import passing_kernel as pk
 from hawheel_core.mpc import rows as mrows
@@ -122,11 +123,13 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
 
 
 class _Candidates:
-    """The candidates of one step: their side rows, solves, scores and warm starts."""
+    """The candidates of one step: their side rows, solves, scores and warm starts
+    (``narrow``: P is between walls, the walkers' gap is not ramped, ``mpc.narrow``)."""
 
     def __init__(self, ws: ControllerWorkspace, speed: tuple | None, geom: cons.SlotGeometry,
                  sindex: np.ndarray, top: np.ndarray, frames: dict, robot: np.ndarray,
-                 xi0: np.ndarray, theta0: float, u_sh: np.ndarray, centres: np.ndarray) -> None:
+                 xi0: np.ndarray, theta0: float, u_sh: np.ndarray, centres: np.ndarray,
+                 narrow: bool = False) -> None:
         p, vp, st = ws.params, ws.vehicle, ws.struct
         N, tau = p.horizon, p.tau
         self.ws, self.speed, self.geom, self.top, self.frames = ws, speed, geom, top, frames
@@ -137,7 +140,8 @@ class _Candidates:
         self.reach = mrows.escape(N + 1, tau, p.a_max)
         self.growth = p.ped_growth * mrows.step_times(N, tau)
         self.soft_gap = p.personal_gap if p.soft_position else 0.0
-        self.walker_gap = mpass.soft_gaps(self.soft_gap, p.personal_gap_ramp, N, tau)
+        self.walker_gap = mpass.soft_gaps(self.soft_gap, 0.0 if narrow else p.personal_gap_ramp,
+                                          N, tau)
         self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
@@ -386,8 +390,10 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     if not len(top):
         state.waiting = False
         return None
+    narrow = ws.params.personal_gap_ramp > 0.0 and mnarrow.between_walls(
+        xi0, wall_segments(ws, walls), ws.params.narrow_passage)
     cand = _Candidates(ws, speed, geom, sindex, top, frames, robot, xi0, theta0, u_sh,
-                       geom.centre[ped])
+                       geom.centre[ped], narrow)
     committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
                                                       sides_ok, robot)
     pick, waiting = _pick(ws, cand, committed, combos, guided)
