@@ -38,6 +38,16 @@ KIND_PED = mrows.KIND_PED
 FRONT_COS = 0.5
 
 
+_BLAS_MATCHES: list[bool] = []
+
+
+def _blas_matches() -> bool:
+    """Whether numpy's vector products are ``passing_kernel.ddot``'s here (checked once)."""
+    if not _BLAS_MATCHES:
+        _BLAS_MATCHES.append(pk.blas_matches())
+    return _BLAS_MATCHES[0]
+
+
 def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.ndarray,
           centres: np.ndarray) -> tuple[float, bool]:
     """A candidate's score (the QP cost with the true reference plus the personal-space
@@ -48,11 +58,18 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
     x = res.x
     N, S = lay.horizon, lay.slots
     u = x[: 2 * N]
-    sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_e], x[lay.i_e:]
-    cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + p.s_p * sp @ sp + p.s_a * sa @ sa
-            + q_true[lay.i_e:] @ e + e @ e)
-    if lay.first_slack:  # the executed step's own acceleration slack, priced linearly
-        cost += q_true[lay.i_sacc0:lay.i_sacc0 + 2] @ x[lay.i_sacc0:lay.i_sacc0 + 2]
+    if ws.compiled_rows and _blas_matches() and x.flags.c_contiguous and x.dtype == np.float64:
+        idx = np.array([2 * N, lay.i_spos, S, lay.i_sacc, lay.i_e,
+                        lay.i_sacc0 if lay.first_slack else -1], dtype=np.int64)
+        cost, emax = pk.qp_cost_entry(x, 0.5 * u @ st.P_uu, q_true, idx, float(p.s_p),
+                                      float(p.s_a))
+    else:  # the reference
+        sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_e], x[lay.i_e:]
+        cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + p.s_p * sp @ sp
+                + p.s_a * sa @ sa + q_true[lay.i_e:] @ e + e @ e)
+        if lay.first_slack:  # the executed step's own acceleration slack, priced linearly
+            cost += q_true[lay.i_sacc0:lay.i_sacc0 + 2] @ x[lay.i_sacc0:lay.i_sacc0 + 2]
+        emax = float(e.max(initial=0.0))
     reach = p.ped_radius + ws.vehicle.width / 2.0
     if (ws.compiled_rows and centres.flags.c_contiguous and centres.dtype == np.float64
             and centres.shape[0] * N <= pk.MAX_SUM):
@@ -62,7 +79,7 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
         pred = np.empty((N + 1, 2))
         rk.positions(np.ascontiguousarray(u.reshape(N, 2)), xi0, p.tau, pred)
         cost += p.proxemic_weight * mpass.proxemic_cost(pred, centres, reach)
-    return float(cost), bool(e.max(initial=0.0) <= L1_TOL)
+    return float(cost), bool(emax <= L1_TOL)
 
 
 def in_front(sides: tuple[int, ...], frames: list, velocities: np.ndarray) -> bool:
