@@ -257,6 +257,12 @@ class MpcParams(ParamSet):
     proxemic_weight: float = param(20.0, unit="1/m^2", ge=0)
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""
+    personal_gap_weight: float = param(300.0, gt=0)
+    """Price [cost units] of giving back a passing-side person's whole soft gap
+    (``personal_gap``, standing people's ``passing.STANDING_GAP_M``): a share f of it
+    costs ``personal_gap_weight f^2`` (``mpc.passing``; beyond the thesis). At the
+    position slack's ``s_p`` (>= ``s_p`` is ``s_p``) the gap is all but hard and the plan
+    lurches wherever it cannot be kept: the jerk among people (docs/benchmark.md)."""
     people_filter: PeopleFilter = "reach"
     """Which people enter the QP: ``reach`` only those whose predicted body (box grown by
     ``ped_growth``) can reach the chair's reachable footprint (C within ``v_max t``)

@@ -82,6 +82,14 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
     return float(cost), bool(emax <= L1_TOL)
 
 
+def reset_slack_boxes(ws: ControllerWorkspace) -> None:
+    """Every slot's position-slack box back to the thesis's ``[0, 1]`` (``[0, 0]``
+    without ``soft_position``), undoing the passing slots' (``mpass.write_slot_rows``)."""
+    st = ws.struct
+    rs = st.layout.r_slack
+    st.u[rs:rs + st.layout.slots] = 1.0 if ws.params.soft_position else 0.0
+
+
 def in_front(sides: tuple[int, ...], frames: list, velocities: np.ndarray) -> bool:
     """Do ``sides`` (+1 / -1 in each threat's relative-motion frame ``frames`` (2,))
     pass in front of a walker (the side's normal within acos(``FRONT_COS``) of their
@@ -159,6 +167,9 @@ class _Candidates:
         self.soft_gap = p.personal_gap if p.soft_position else 0.0
         self.walker_gap = mpass.soft_gaps(self.soft_gap, 0.0 if narrow else p.personal_gap_ramp,
                                           N, tau)
+        self.gap_scale = (mpass.gap_slack_scale(p.s_p, p.personal_gap_weight)
+                          if p.soft_position else 1.0)
+        """The passing slots' slack column scale (``passing.gap_slack_scale``)."""
         self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
@@ -267,6 +278,7 @@ class _Candidates:
         st = self.ws.struct
         N, tau = self.ws.params.horizon, self.ws.params.tau
         if combo is None:
+            reset_slack_boxes(self.ws)
             for s, (vals, ub) in self.own.items():
                 st.values[s * N * (N + 1):(s + 1) * N * (N + 1)] = vals[0]
                 st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] = vals[1]
@@ -277,10 +289,15 @@ class _Candidates:
             self.rows_of(combo)
             pk.write_rows_entry(self.kthreats.slot, self.krows[combo], self.kchair, st.values,
                                 st.u, st.o_spos, st.o_e)
+            if self.gap_scale != 1.0:  # the slack columns as write_slot_rows scales them
+                rs = st.layout.r_slack
+                for s in self.top.tolist():
+                    st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] *= self.gap_scale
+                    st.u[rs + s] = 1.0 / self.gap_scale
             return
         for s, (h, lim, soft) in zip(self.top.tolist(), self.rows_of(combo), strict=True):
             mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,
-                                  h[1:], lim[1:], soft)
+                                  h[1:], lim[1:], soft, st.layout.r_slack, self.gap_scale)
 
     def in_front(self, combo: tuple[int, ...]) -> bool:
         """Does ``combo`` pass in front of a walker and behind none (:func:`in_front`)?"""
@@ -403,6 +420,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     *wait* and return the chosen one's result (its rows stay in the QP and in ``hp_h``,
     ``hp_l``); None without a threat (the controller's rows stand)."""
     state = ws.passing
+    reset_slack_boxes(ws)
     ped, top, frames, sides_ok = _threats(ws, walls, geom, skind, sindex, robot, rvel, xi0)
     if not len(top):
         state.waiting = False

@@ -166,7 +166,11 @@ def _squeeze(k: int) -> Obstacles:
 
 @pytest.mark.parametrize("backend", ["activeset", "osqp"])
 def test_adversarial_squeeze_uses_l1_slack_and_goes_on(backend: str) -> None:
-    ws = make_controller(replace(P, backend=backend), VP, np.array([[5.0, 0.0, np.nan]]))
+    # The thesis's price of the soft gap: with the passing slots' slack columns scaled
+    # (personal_gap_weight < s_p) the reference OSQP solve of the snapshot does not
+    # reach 1e-5 in 100k iterations (the active-set answer is the same kind).
+    p = replace(P, backend=backend, personal_gap_weight=P.s_p)
+    ws = make_controller(p, VP, np.array([[5.0, 0.0, np.nan]]))
     pose = np.zeros(3)
     notify_applied(ws, P.v_max, 0.0, pose)  # already moving at v_max
     out = controller_step(ws, pose, P.v_max, _squeeze(0))

@@ -43,16 +43,19 @@ def test_hard_moves_take_the_ramped_gap_per_row():
 def test_walkers_overtaking_on_the_line_no_longer_push_the_chair_off_it():
     """ethucy seed 4 (zara1, along the flow): walkers overtake the chair at 1.2-1.8 m/s.
     With the whole gap demanded from the next step (``personal_gap_ramp: 0``, the
-    default) the chair swerves 2.7 m off its line at full speed and times out; with the
-    4 s ramp it reaches the goal."""
+    default) at the thesis's price (``personal_gap_weight`` = ``s_p``) the chair swerves
+    2.7 m off its line at full speed and times out; with the 4 s ramp it reaches the
+    goal, and so it does with the gap priced at 100."""
     from hawheel_core.bench.episode import run_episode
     from hawheel_core.bench.scenes import make_scene
 
     scene = make_scene("ethucy", 4)
 
-    def outcome(ramp: float) -> str:
-        mpc = replace(scene.world.mpc, time_limit=10.0, personal_gap_ramp=ramp)
+    def outcome(ramp: float, weight: float = P.s_p) -> str:
+        mpc = replace(scene.world.mpc, time_limit=10.0, personal_gap_ramp=ramp,
+                      personal_gap_weight=weight)
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc").outcome.value
 
     assert outcome(0.0) == "timeout"  # the situation
     assert outcome(RAMP_S) == "success"
+    assert outcome(0.0, 100.0) == "success"

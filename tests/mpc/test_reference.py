@@ -255,15 +255,21 @@ def test_line_reference_leads_a_stalled_p_towards_the_goal():
 
 def test_line_reference_gets_past_people_standing_across_the_way(monkeypatch):
     """Two people stand across the chair's way (a 1.6 m gap between their centres, 3 m
-    ahead; ``mpc.reference: line``, no plan). The bare line (re-anchored at P, pulling
-    at most a horizon ahead) stalls in front of them until the time limit; with the
-    stall's lead the chair squeezes through to its goal without contact."""
+    ahead; ``mpc.reference: line``, no plan). At the thesis's price of the soft gap
+    (``personal_gap_weight`` = ``s_p``) the bare line (re-anchored at P, pulling at most
+    a horizon ahead) stalls in front of them until the time limit; with the stall's
+    lead the chair squeezes through to its goal without contact, and so it does at the
+    default price, lead or not (it gives the gap back)."""
     peds = tuple(PedestrianSpec(id=f"p{i}", position=np.array([3.0, y]), velocity=np.zeros(2))
                  for i, y in enumerate((-0.8, 0.8)))
     w = _open_world(pedestrians=peds, mpc=MpcParams(reference="line"),
                     sim=SimParams(duration=30.0, lidar=False))
+    thesis = replace(w, mpc=replace(w.mpc, personal_gap_weight=w.mpc.s_p))
+    for world in (w, thesis):
+        tr = sim.simulate(world, np.random.default_rng(0))
+        assert tr.reached and not tr.contacts
+    monkeypatch.setattr(mref, "STALL_S", 1e9)  # no lead: the deadlock
+    tr = sim.simulate(thesis, np.random.default_rng(0))
+    assert not tr.reached and not tr.contacts
     tr = sim.simulate(w, np.random.default_rng(0))
     assert tr.reached and not tr.contacts
-    monkeypatch.setattr(mref, "STALL_S", 1e9)  # no lead: the deadlock
-    tr = sim.simulate(w, np.random.default_rng(0))
-    assert not tr.reached and not tr.contacts

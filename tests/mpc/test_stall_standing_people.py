@@ -7,7 +7,11 @@ The chair goes for the 2 m gaps between two of them, turns on the spot there bac
 forth (the passing side of one flipping with its plan) and has not arrived after 12.5 s
 (nor after 15 s) from either start. With a soft gap of 0.1 m from standing people
 instead of ``passing.STANDING_GAP_M`` 0.2 m it arrives in 9.8 / 8.4 s (not adopted:
-the docs)."""
+the docs). That was at the thesis's price of the soft gap (``mpc.personal_gap_weight``
+= ``s_p``, the gap all but hard); at the default price (300) it still stalls from both
+(strict xfail). With the gap priced at 100 the chair from 23 s gives the gap back where
+it cannot keep it and arrives in 8.2 s (from 20 s in 13.4 s; at 500 from 20 s in 11.6 s
+but not from 23 s: which gap it takes first decides)."""
 
 from __future__ import annotations
 
@@ -24,18 +28,29 @@ STANDING = ((1.267, 3.261), (-2.831, 1.096), (0.104, 1.631), (-0.235, -2.823), (
 START = (2.56, 2.55, 1.6)
 
 
-def _run(pose=START, duration=12.5):
+def _run(pose=START, duration=12.5, **mpc):
     w = episode_world(make_scene("square", 20052), "mpc")  # goal (0, 4), radius 0.3 m
     peds = tuple(replace(p, position=np.array(q, float))
                  for p, q in zip(w.pedestrians, STANDING, strict=True))
     w = replace(w, pedestrians=peds, robot=replace(w.robot, pose=np.array(pose, float)),
-                sim=replace(w.sim, duration=duration))
+                sim=replace(w.sim, duration=duration), mpc=replace(w.mpc, **mpc))
     return sim.simulate(w, np.random.default_rng(0))
 
 
+AT_23_S = (2.37, 3.6, 1.07)
+
+
 @pytest.mark.xfail(strict=True, reason="issue 15: stalls among standing people are open")
-@pytest.mark.parametrize("start", [START, (2.37, 3.6, 1.07)])  # at 20 s and at 23 s
+@pytest.mark.parametrize("start", [START, AT_23_S])  # at 20 s and at 23 s
 def test_a_chair_among_standing_people_gets_through(start):
     tr = _run(start)
     assert tr.reached and not tr.contacts
     assert tr.t[-1] <= 12.0  # 2.4-2.9 m to go: a stall of seconds, not for ever
+
+
+def test_with_the_soft_gap_priced_low_the_chair_gets_through_from_23_s():
+    """``mpc.personal_gap_weight`` 100: the gap is given back where the chair cannot keep
+    it in the 2 m gap between p0 and p4, and it arrives (the xfail above at 300)."""
+    tr = _run(AT_23_S, personal_gap_weight=100.0)
+    assert tr.reached and not tr.contacts
+    assert tr.t[-1] <= 12.0
