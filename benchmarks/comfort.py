@@ -17,6 +17,10 @@ plan (``bench.episode.BENCH_REFERENCE``, the line reference; ``--bench-reference
 Targets: every run reaches its goal without contact, <= 1 speed dip while cruising,
 RMS jerk of C <= 0.6 m/s^3; in every suite run the MPC's RMS jerk <= 1.5 x the ORCA
 chair's on the same seeds. Prints a table, then one JSON object (last line).
+
+``--held-out``: instead, the routes nobody tuned on (``HELD_OUT``, session 11), with
+``--shift DT`` every walker started ``DT`` s later along their path (``position + DT
+velocity``; negative: earlier), the same targets.
 """
 
 from __future__ import annotations
@@ -44,19 +48,40 @@ ROUTES = {
     "ne_to_sw": ((18.0, 18.0, math.pi), (2.5, 2.5)),
     "hall_w_to_e": ((1.0, 10.0, 0.0), (18.5, 10.5)),
 }
+#: Held-out start poses and goals (``--held-out``), checked but never tuned on (e_to_w,
+#: (18.5, 10.5) -> (1.5, 10), is left out: a walker starts on its start pose).
+HELD_OUT = {
+    "se_to_nw": ((17.0, 3.0, math.pi), (1.5, 17.5)),
+    "nw_to_ne": ((1.0, 18.0, 0.0), (17.5, 16.5)),
+    "ne_to_se": ((18.0, 18.0, -math.pi / 2), (17.0, 3.0)),
+    "sw_to_nw": ((1.0, 2.0, math.pi / 2), (1.5, 17.5)),
+    "se_to_sw": ((17.0, 3.0, math.pi), (2.5, 2.5)),
+    "ne_to_nw": ((18.0, 18.0, math.pi), (1.5, 17.5)),
+    "sw_to_se": ((1.5, 2.5, 0.0), (17.5, 2.5)),
+    "se_to_ne": ((17.5, 2.5, math.pi / 2), (17.5, 17.5)),
+    "hall_e_to_sw": ((18.5, 8.5, math.pi), (2.5, 4.0)),
+}
 DIP_TARGET, JERK_TARGET, RATIO_TARGET = 1, 0.6, 1.5
 
 
-def _worlds() -> dict:
+def _shifted(world, dt: float):
+    """``world`` with every walker ``dt`` [s] further along their path."""
+    peds = tuple(replace(p, position=np.asarray(p.position) + dt * np.asarray(p.velocity))
+                 for p in world.pedestrians)
+    return replace(world, pedestrians=peds)
+
+
+def _worlds(held_out: bool = False, shift: float = 0.0) -> dict:
     base = load_world(ROOT / "scenarios" / "default.yaml")
-    out = {"default": base, "6.2d": load_world(ROOT / "scenarios" / "thesis" / "6_2d.yaml")}
-    for name, (pose, goal) in ROUTES.items():
+    out = ({} if held_out else
+           {"default": base, "6.2d": load_world(ROOT / "scenarios" / "thesis" / "6_2d.yaml")})
+    for name, (pose, goal) in (HELD_OUT if held_out else ROUTES).items():
         gp = base.global_planner
         gr = replace(gp.goal_region, center=goal)
         out[name] = replace(base, name=f"default building {name}",
                             robot=replace(base.robot, pose=np.array(pose, float)),
                             global_planner=replace(gp, goal_region=gr))
-    return out
+    return {k: _shifted(w, shift) for k, w in out.items()} if shift else out
 
 
 def _ride(world, plan, reference: str) -> dict:
@@ -97,8 +122,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="comma-separated benchmark suites for the jerk ratio")
     ap.add_argument("--bench-reference", choices=("waypoints", "line"), default=None,
                     help="the benchmark MPC's mpc.reference (default: bench.episode's)")
+    ap.add_argument("--held-out", action="store_true",
+                    help="the held-out routes (HELD_OUT) instead of the benchmark's")
+    ap.add_argument("--shift", type=float, default=0.0,
+                    help="start every walker this many seconds later along their path")
     args = ap.parse_args(argv)
-    worlds = _worlds()
+    worlds = _worlds(args.held_out, args.shift)
     if args.routes:
         worlds = {k: v for k, v in worlds.items() if k in args.routes.split(",")}
     rows = {}
@@ -131,8 +160,8 @@ def main(argv: list[str] | None = None) -> int:
                                            for r in tr),
         "dips_ok": all(r.get("dips", 99) <= DIP_TARGET for r in tr),
         "jerk_ok": all((r.get("jerk_rms") or 99) <= JERK_TARGET for r in tr),
-        "bench_ratio_ok": bool(bench) and all(b["ratio"] <= RATIO_TARGET
-                                              for b in bench.values()),
+        "bench_ratio_ok": (all(b["ratio"] <= RATIO_TARGET for b in bench.values())
+                           if bench else None),  # None: no suite run
     }
     print(json.dumps({"routes": rows, "bench": bench, "targets": ok}))
     return 0
