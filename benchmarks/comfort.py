@@ -18,7 +18,7 @@ Targets: every run reaches its goal without contact, <= 1 speed dip while cruisi
 RMS jerk of C <= 0.6 m/s^3; in every suite run the MPC's RMS jerk <= 1.5 x the ORCA
 chair's on the same seeds. Prints a table, then one JSON object (last line).
 
-``--held-out``: instead, the routes nobody tuned on (``HELD_OUT``, session 11), with
+``--held-out``: instead, the routes nobody tuned on (``HELD_OUT``), with
 ``--shift DT`` every walker started ``DT`` s later along their path (``position + DT
 velocity``; negative: earlier), the same targets.
 """
