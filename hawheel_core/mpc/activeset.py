@@ -102,6 +102,11 @@ class ActiveSetWorkspace(QpWorkspace):
         self.Linv = np.ascontiguousarray(Linv)
         self.LinvT = np.ascontiguousarray(Linv.T)
         self.x0_map = np.ascontiguousarray(-(Linv.T @ Linv))  # x_unconstrained = x0_map @ q
+        # columns whose only entry in P is the diagonal: their factor entries are 1 / sqrt(d)
+        off = np.count_nonzero(full, axis=0) - (np.diag(full) != 0.0)
+        self._separable = (off == 0) & (np.diag(full) > 0.0)
+        self._pdiag = np.diag(full).copy()
+        self._T = np.eye(len(full))
         # CSR copy of A; perm maps the CSC data order (update's Ax) to CSR order
         A = sp.csc_matrix(A)
         self.nnz_A = A.nnz
@@ -154,6 +159,7 @@ class ActiveSetWorkspace(QpWorkspace):
         for c in range(self.n):
             if prev[c] >= 0:
                 T[c] += T[prev[c]]
+        self._T = T
         self._fac = self._fac._replace(TLinvT=np.ascontiguousarray(T @ self.LinvT))
         kern.product_form_entry(self._rows_t)
 
@@ -170,6 +176,26 @@ class ActiveSetWorkspace(QpWorkspace):
                 raise ValueError("Ax must keep the sparsity given at setup")
             np.take(np.asarray(Ax, dtype=float), self._perm, out=self._data)
             kern.product_form_entry(self._rows_t)
+
+    def update_diagonal(self, index: np.ndarray, values: np.ndarray) -> None:
+        """``P``'s diagonal at the separable columns ``index`` (no other entry in their row
+        and column of ``P``) to ``values`` > 0: only their factor entries change (``L`` is
+        diagonal there: ``Linv_jj = 1 / sqrt(d)``); unchanged entries are left as set up."""
+        idx = np.asarray(index, dtype=np.int64)
+        vals = np.asarray(values, dtype=float)
+        if not self._separable[idx].all() or not (vals > 0.0).all():
+            raise ValueError("update_diagonal: separable columns and positive values only")
+        changed = vals != self._pdiag[idx]
+        if not changed.any():
+            return
+        fac = self._fac
+        for j, d in zip(idx[changed].tolist(), vals[changed].tolist(), strict=True):
+            self._pdiag[j] = d
+            li = 1.0 / np.sqrt(d)
+            fac.Linv[j, j] = li
+            fac.LinvT[j, j] = li
+            fac.x0_map[j, j] = -(li * li)
+            fac.TLinvT[:, j] = self._T[:, j] * li
 
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         if y is None:

@@ -38,16 +38,6 @@ KIND_PED = mrows.KIND_PED
 FRONT_COS = 0.5
 
 
-_BLAS_MATCHES: list[bool] = []
-
-
-def _blas_matches() -> bool:
-    """Whether numpy's vector products are ``passing_kernel.ddot``'s here (checked once)."""
-    if not _BLAS_MATCHES:
-        _BLAS_MATCHES.append(pk.blas_matches())
-    return _BLAS_MATCHES[0]
-
-
 def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.ndarray,
           centres: np.ndarray) -> tuple[float, bool]:
     """A candidate's score (the QP cost with the true reference plus the personal-space
@@ -58,14 +48,14 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
     x = res.x
     N, S = lay.horizon, lay.slots
     u = x[: 2 * N]
-    if ws.compiled_rows and _blas_matches() and x.flags.c_contiguous and x.dtype == np.float64:
+    if ws.compiled_rows and x.flags.c_contiguous and x.dtype == np.float64:
         idx = np.array([2 * N, lay.i_spos, S, lay.i_sacc, lay.i_e,
                         lay.i_sacc0 if lay.first_slack else -1], dtype=np.int64)
-        cost, emax = pk.qp_cost_entry(x, 0.5 * u @ st.P_uu, q_true, idx, float(p.s_p),
+        cost, emax = pk.qp_cost_entry(x, 0.5 * u @ st.P_uu, q_true, idx, st.spos_price,
                                       float(p.s_a))
     else:  # the reference
         sp, sa, e = x[lay.i_spos:lay.i_spos + S], x[lay.i_sacc:lay.i_e], x[lay.i_e:]
-        cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + p.s_p * sp @ sp
+        cost = (0.5 * u @ st.P_uu @ u + q_true[: 2 * N] @ u + (st.spos_price * sp) @ sp
                 + p.s_a * sa @ sa + q_true[lay.i_e:] @ e + e @ e)
         if lay.first_slack:  # the executed step's own acceleration slack, priced linearly
             cost += q_true[lay.i_sacc0:lay.i_sacc0 + 2] @ x[lay.i_sacc0:lay.i_sacc0 + 2]
@@ -82,12 +72,10 @@ def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.nd
     return float(cost), bool(emax <= L1_TOL)
 
 
-def reset_slack_boxes(ws: ControllerWorkspace) -> None:
-    """Every slot's position-slack box back to the thesis's ``[0, 1]`` (``[0, 0]``
-    without ``soft_position``), undoing the passing slots' (``mpass.write_slot_rows``)."""
-    st = ws.struct
-    rs = st.layout.r_slack
-    st.u[rs:rs + st.layout.slots] = 1.0 if ws.params.soft_position else 0.0
+def reset_slack_prices(ws: ControllerWorkspace) -> None:
+    """Every slot's position-slack price back to the thesis's ``s_p``, undoing the
+    passing slots' (``passing.gap_slack_price``)."""
+    ws.struct.spos_price[:] = ws.params.s_p
 
 
 def in_front(sides: tuple[int, ...], frames: list, velocities: np.ndarray) -> bool:
@@ -167,9 +155,8 @@ class _Candidates:
         self.soft_gap = p.personal_gap if p.soft_position else 0.0
         self.walker_gap = mpass.soft_gaps(self.soft_gap, 0.0 if narrow else p.personal_gap_ramp,
                                           N, tau)
-        self.gap_scale = (mpass.gap_slack_scale(p.s_p, p.personal_gap_weight)
-                          if p.soft_position else 1.0)
-        """The passing slots' slack column scale (``passing.gap_slack_scale``)."""
+        self.gap_price = mpass.gap_slack_price(p.s_p, p.personal_gap_weight)
+        """The passing slots' position-slack price (``passing.gap_slack_price``)."""
         self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
@@ -278,7 +265,7 @@ class _Candidates:
         st = self.ws.struct
         N, tau = self.ws.params.horizon, self.ws.params.tau
         if combo is None:
-            reset_slack_boxes(self.ws)
+            reset_slack_prices(self.ws)
             for s, (vals, ub) in self.own.items():
                 st.values[s * N * (N + 1):(s + 1) * N * (N + 1)] = vals[0]
                 st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] = vals[1]
@@ -289,15 +276,11 @@ class _Candidates:
             self.rows_of(combo)
             pk.write_rows_entry(self.kthreats.slot, self.krows[combo], self.kchair, st.values,
                                 st.u, st.o_spos, st.o_e)
-            if self.gap_scale != 1.0:  # the slack columns as write_slot_rows scales them
-                rs = st.layout.r_slack
-                for s in self.top.tolist():
-                    st.values[st.o_spos + s * N:st.o_spos + (s + 1) * N] *= self.gap_scale
-                    st.u[rs + s] = 1.0 / self.gap_scale
-            return
-        for s, (h, lim, soft) in zip(self.top.tolist(), self.rows_of(combo), strict=True):
-            mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,
-                                  h[1:], lim[1:], soft, st.layout.r_slack, self.gap_scale)
+        else:
+            for s, (h, lim, soft) in zip(self.top.tolist(), self.rows_of(combo), strict=True):
+                mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,
+                                      h[1:], lim[1:], soft)
+        st.spos_price[self.top] = self.gap_price
 
     def in_front(self, combo: tuple[int, ...]) -> bool:
         """Does ``combo`` pass in front of a walker and behind none (:func:`in_front`)?"""
@@ -420,7 +403,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     *wait* and return the chosen one's result (its rows stay in the QP and in ``hp_h``,
     ``hp_l``); None without a threat (the controller's rows stand)."""
     state = ws.passing
-    reset_slack_boxes(ws)
+    reset_slack_prices(ws)
     ped, top, frames, sides_ok = _threats(ws, walls, geom, skind, sindex, robot, rvel, xi0)
     if not len(top):
         state.waiting = False

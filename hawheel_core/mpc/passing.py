@@ -98,30 +98,24 @@ def _entry_index(horizon: int) -> tuple[np.ndarray, np.ndarray]:
 
 def write_slot_rows(values: np.ndarray, ubound: np.ndarray, o_spos: int, o_e: int,
                     slot: int, horizon: int, tau: float, xi0: np.ndarray, h: np.ndarray,
-                    lim: np.ndarray, soft: np.ndarray, r_slack: int = -1,
-                    scale: float = 1.0) -> None:
+                    lim: np.ndarray, soft: np.ndarray) -> None:
     """Position rows i = 1..N of one slot into the QP's ``values`` / ``ubound``
     (``QpStructure.set_position_rows`` for a single slot): unit normals ``h`` (N, 2),
-    limits ``lim`` (N,) [m] (after the hard moves), soft tightening ``soft`` (N,) [m].
-    With ``r_slack`` (the slack boxes' first row), the slot's slack column is ``scale``
-    times the tightening and its box ``[0, 1 / scale]`` (:func:`gap_slack_scale`)."""
+    limits ``lim`` (N,) [m] (after the hard moves), soft tightening ``soft`` (N,) [m]."""
     N = horizon
     step, axis = _entry_index(N)
     base = slot * N * (N + 1)
     values[base:base + N * (N + 1)] = tau * h[step, axis]
-    values[o_spos + slot * N:o_spos + (slot + 1) * N] = -scale * soft
+    values[o_spos + slot * N:o_spos + (slot + 1) * N] = -soft
     values[o_e + slot * N:o_e + (slot + 1) * N] = -1.0
     ubound[slot * N:(slot + 1) * N] = lim - soft - h @ xi0
-    if r_slack >= 0:
-        ubound[r_slack + slot] = 1.0 / scale
 
 
-def gap_slack_scale(s_p: float, gap_weight: float) -> float:
-    """Scale c = sqrt(``s_p`` / ``gap_weight``) (>= 1) of a passing slot's slack column:
-    the slack s then gives back the tightening's share c s at cost ``s_p`` s^2, i.e. a
-    share f of the soft gap costs ``gap_weight`` f^2 (``mpc.personal_gap_weight``), with
-    the QP's Hessian unchanged."""
-    return math.sqrt(s_p / gap_weight) if 0.0 < gap_weight < s_p else 1.0
+def gap_slack_price(s_p: float, gap_weight: float) -> float:
+    """Price of a passing slot's position slack (the share of its soft gap given back,
+    ``[0, 1]``): ``gap_weight`` (``mpc.personal_gap_weight``), i.e. a share f costs
+    ``gap_weight f^2``; at or above the thesis's ``s_p`` it is ``s_p``."""
+    return gap_weight if 0.0 < gap_weight < s_p else s_p
 
 
 def relative_frame(centre: np.ndarray, vel: np.ndarray, rvel: np.ndarray,

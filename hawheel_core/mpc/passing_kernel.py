@@ -93,7 +93,7 @@ SIDE_ROWS_SIG = types.void(THREATS_T, _i1, GUIDE_T, CHAIR_T, SIDEROWS_T)
 WRITE_ROWS_SIG = types.void(_i1, SIDEROWS_T, CHAIR_T, _f1, _f1, types.int64, types.int64)
 GUIDE_SIG = types.void(_f1, CHAIR_T, GUIDE_T)
 PROXEMIC_SIG = types.float64(_f2, _f1, types.float64, _f3, types.float64, types.float64)
-QP_COST_SIG = types.UniTuple(types.float64, 2)(_f1, _f1, _f1, _i1, types.float64, types.float64)
+QP_COST_SIG = types.UniTuple(types.float64, 2)(_f1, _f1, _f1, _i1, _f1, types.float64)
 
 
 @njit(GUIDE_SIG, cache=True, error_model="numpy")
@@ -266,64 +266,38 @@ def proxemic_cost(u, xi0, tau, centres, reach, personal):
 
 
 @njit(cache=True, error_model="numpy")
-def ddot(x, y):
-    """``x @ y`` of two vectors as OpenBLAS's Haswell ddot sums it: blocks of 16 into four
-    4-lane fused accumulators, folded high onto low, pairwise, then the rest in order
-    (:func:`blas_matches` tells whether this machine's numpy does the same)."""
-    n = x.shape[0]
-    n1 = n - n % 16
+def _dot(x, y):
+    """``x @ y`` of two vectors, summed in order."""
     dot = 0.0
-    if n1:
-        acc = np.zeros((4, 4))
-        for i in range(0, n1, 16):
-            for j in range(4):
-                for lane in range(4):
-                    t = i + 4 * j + lane
-                    acc[j, lane] = _fma(x[t], y[t], acc[j, lane])
-        a0 = (acc[0, 0] + acc[0, 2]) + (acc[1, 0] + acc[1, 2])
-        a1 = (acc[0, 1] + acc[0, 3]) + (acc[1, 1] + acc[1, 3])
-        b0 = (acc[2, 0] + acc[2, 2]) + (acc[3, 0] + acc[3, 2])
-        b1 = (acc[2, 1] + acc[2, 3]) + (acc[3, 1] + acc[3, 3])
-        dot = (a0 + b0) + (a1 + b1)
-    for i in range(n1, n):
-        dot += y[i] * x[i]
+    for i in range(x.shape[0]):
+        dot += x[i] * y[i]
     return dot
 
 
 @njit(QP_COST_SIG, cache=True, error_model="numpy")
 def qp_cost(x, w, q, idx, s_p, s_a):
     """``decide.score``'s QP cost of the solution ``x`` with the true linear cost ``q``:
-    ``w @ u + q_u @ u + (s_p sp) @ sp + (s_a sa) @ sa + q_e @ e + e @ e`` (``w = (u / 2)
-    P_uu``, from numpy), plus ``q @ x`` over the executed step's own slack when ``idx[5] >=
-    0``; ``idx`` = (2N, i_spos, S, i_sacc, i_e, i_sacc0). Returns (cost, max(0, e))."""
+    ``w @ u + q_u @ u + (s_p sp) @ sp + (s_a sa) @ sa + q_e @ e + e @ e`` (``s_p`` (S,):
+    the slots' position-slack prices; ``w = (u / 2) P_uu``, from numpy), plus ``q @ x``
+    over the executed step's own slack when ``idx[5] >= 0``; ``idx`` = (2N, i_spos, S,
+    i_sacc, i_e, i_sacc0). Returns (cost, max(0, e))."""
     n2, i_spos, S, i_sacc, i_e, i_sacc0 = idx[0], idx[1], idx[2], idx[3], idx[4], idx[5]
     u = x[:n2]
     sp = x[i_spos:i_spos + S]
     sa = x[i_sacc:i_e]
     e = x[i_e:]
-    cost = ddot(w, u) + ddot(q[:n2], u)
-    cost = cost + ddot(s_p * sp, sp)
-    cost = cost + ddot(s_a * sa, sa)
-    cost = cost + ddot(q[i_e:], e)
-    cost = cost + ddot(e, e)
+    cost = _dot(w, u) + _dot(q[:n2], u)
+    for j in range(S):
+        cost += s_p[j] * sp[j] * sp[j]
+    for j in range(sa.shape[0]):
+        cost += s_a * sa[j] * sa[j]
+    cost = cost + _dot(q[i_e:], e) + _dot(e, e)
     if i_sacc0 >= 0:
-        cost += ddot(q[i_sacc0:i_sacc0 + 2], x[i_sacc0:i_sacc0 + 2])
+        cost += _dot(q[i_sacc0:i_sacc0 + 2], x[i_sacc0:i_sacc0 + 2])
     emax = 0.0
     for i in range(e.shape[0]):
         emax = e[i] if (e[i] > emax or math.isnan(e[i])) else emax
     return cost, emax
-
-
-def blas_matches(lengths: range = range(1, 70), trials: int = 4) -> bool:
-    """Does numpy's ``x @ y`` of vectors equal :func:`ddot` to the bit on this machine
-    (random vectors of each length)?"""
-    rng = np.random.default_rng(0)
-    for n in lengths:
-        for _ in range(trials):
-            x, y = rng.normal(size=n), rng.normal(size=n)
-            if np.float64(x @ y).view(np.int64) != np.float64(ddot(x, y)).view(np.int64):
-                return False
-    return True
 
 
 #: Compiled entries (``jit.entry_point``: no argument typing; for callers whose arrays

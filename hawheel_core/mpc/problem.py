@@ -292,6 +292,10 @@ class QpStructure:
         p_full[: 2 * N, : 2 * N] = p_uu
         d = np.arange(lay.i_spos, lay.i_spos + S)
         p_full[d, d] = 2.0 * params.s_p
+        self.spos_price = np.full(S, float(params.s_p))
+        """Each slot's position-slack price (S,) [cost units]: ``s_p``, or a passing
+        slot's ``personal_gap_weight`` (``mpc.decide``); ``qpsolve.solve_qp`` puts
+        ``2 spos_price`` on ``P``'s diagonal."""
         d = np.arange(lay.i_sacc, lay.i_e)  # s_acc (and s_acc0)
         p_full[d, d] = 2.0 * params.s_a
         d = np.arange(lay.i_e, lay.i_e + S)

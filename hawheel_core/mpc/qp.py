@@ -60,6 +60,11 @@ class QpWorkspace:
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         raise NotImplementedError
 
+    def update_diagonal(self, index: np.ndarray, values: np.ndarray) -> None:
+        """Set ``P``'s diagonal at the columns ``index`` to ``values``; each such column's
+        only entry in ``P`` is its diagonal (a separable variable, e.g. a slack)."""
+        raise NotImplementedError
+
     def prefix_chains(self, prev: np.ndarray) -> None:
         """Declare columns that are increments of running sums (``t_c = x_c + t_prev[c]``,
         -1: none), a structure a backend may exploit; the default ignores it."""

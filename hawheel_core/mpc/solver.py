@@ -84,6 +84,25 @@ class OsqpWorkspace(QpWorkspace):
         self._solver.setup(P, q, A, l, u, **self.settings)
         self.n_setups += 1
         self.n, self.m, self.nnz_A = A.shape[1], A.shape[0], A.nnz
+        self._Pd = np.array(P.data, dtype=float)  # upper triangle, CSC data order
+        self._Pcol = np.diff(P.indptr)
+        self._Pdiag = np.asarray(P.indptr[:-1], dtype=np.int64)  # a 1-entry column's entry
+        rows = np.bincount(P.indices, minlength=self.n)  # entries in each row of the triangle
+        diag = P.diagonal()
+        self._separable = (self._Pcol == 1) & (rows == 1) & (diag > 0.0)
+
+    def update_diagonal(self, index: np.ndarray, values: np.ndarray) -> None:
+        """Separable columns only; OSQP refactorises when a value changes."""
+        assert self._solver is not None, "setup first"
+        idx = np.asarray(index, dtype=np.int64)
+        vals = np.asarray(values, dtype=float)
+        if not self._separable[idx].all() or not (vals > 0.0).all():
+            raise ValueError("update_diagonal: separable columns and positive values only")
+        at = self._Pdiag[idx]
+        if np.array_equal(self._Pd[at], vals):
+            return
+        self._Pd[at] = vals
+        self._solver.update(Px=self._Pd)
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
                u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:

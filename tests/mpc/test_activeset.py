@@ -164,3 +164,43 @@ def test_near_parallel_rows_reach_osqps_optimum(seed: int) -> None:
     warm = ws.solve()
     assert warm.status == SOLVED
     np.testing.assert_allclose(warm.x, cold.x, atol=1e-8)
+
+
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_a_separable_diagonal_update_equals_a_new_setup(backend: str) -> None:
+    """``update_diagonal`` on slack-like columns (only their diagonal in P, some inside
+    a prefix chain's span, as the MPC's position slacks) gives the answer of a workspace
+    set up with the changed P; a coupled column is refused."""
+    rng = np.random.default_rng(5)
+    n, m, k = 14, 30, 4
+    Pd, q, A, l, u = random_qp(rng, n, m)
+    sep = np.arange(n - k, n)  # make the last k columns separable
+    Pd[sep, :] = 0.0
+    Pd[:, sep] = 0.0
+    Pd[sep, sep] = rng.uniform(1.0, 5.0, k)
+    new = Pd.copy()
+    new[sep[1:3], sep[1:3]] = [0.03, 40.0]
+
+    def make(P):
+        if backend == "osqp":
+            ws = OsqpWorkspace(eps_abs=1e-10, eps_rel=1e-10, polishing=True, max_iter=200000,
+                               time_limit=100.0)
+            ws.setup(sp.csc_matrix(np.triu(P)), q, sp.csc_matrix(A), l, u)
+            return ws
+        ws = _ws(P, q, A, l, u)
+        ws.prefix_chains(np.r_[-1, np.arange(n - k - 1), np.full(k, -1)])
+        return ws
+
+    ws, ref = make(Pd), make(new)
+    first = ws.solve()
+    ws.update_diagonal(sep, new[sep, sep])
+    ws.warm_start(first.x, first.y)
+    got, want = ws.solve(), ref.solve()
+    assert got.status == want.status == SOLVED
+    np.testing.assert_allclose(got.x, want.x, atol=1e-9 if backend == "activeset" else 1e-6)
+    check_kkt(new, q, A, l, u, got.x, got.y)
+    if backend == "activeset":
+        for a, b in zip(ws._fac, ref._fac, strict=True):
+            np.testing.assert_allclose(a, b, rtol=1e-15, atol=0.0)
+    with pytest.raises(ValueError, match="separable"):
+        ws.update_diagonal(np.array([0]), np.array([2.0]))

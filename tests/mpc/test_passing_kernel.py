@@ -10,7 +10,6 @@ guide beside, behind and inside the box) and in lockstep in the recorded 50-pers
 from __future__ import annotations
 
 import math
-from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -131,44 +130,9 @@ def test_proxemic_cost_equals_numpy_to_the_bit() -> None:
                                                                                          want)
 
 
-def _haswell_ddot(x: list, y: list) -> float:
-    """OpenBLAS's Haswell ddot in exact arithmetic where it fuses (a known answer that
-    does not depend on this machine's numpy)."""
-    def fma(a: float, b: float, c: float) -> float:
-        return float(Fraction(a) * Fraction(b) + Fraction(c))
-
-    n = len(x)
-    n1 = n - n % 16
-    dot = 0.0
-    if n1:
-        acc = [[0.0] * 4 for _ in range(4)]
-        for i in range(0, n1, 16):
-            for j in range(4):
-                for lane in range(4):
-                    acc[j][lane] = fma(x[i + 4 * j + lane], y[i + 4 * j + lane], acc[j][lane])
-        half = [(a[0] + a[2], a[1] + a[3]) for a in acc]
-        lo = (half[0][0] + half[1][0]) + (half[2][0] + half[3][0])
-        hi = (half[0][1] + half[1][1]) + (half[2][1] + half[3][1])
-        dot = lo + hi
-    for i in range(n1, n):
-        dot += y[i] * x[i]
-    return dot
-
-
-def test_ddot_sums_as_openblas_haswell() -> None:
-    rng = np.random.default_rng(12)
-    for n in range(1, 50):
-        x, y = rng.normal(size=n), rng.normal(size=n)
-        want = _haswell_ddot(x.tolist(), y.tolist())
-        assert np.float64(pk.ddot(x, y)).view(np.int64) == np.float64(want).view(np.int64), n
-
-
-def test_qp_cost_equals_numpy_where_its_vector_products_match() -> None:
-    """``qp_cost`` against ``decide.score``'s numpy expression on random solutions; on a
-    machine whose OpenBLAS sums vectors in another order the score keeps numpy's."""
-    if not pk.blas_matches():
-        assert not mdecide._blas_matches()
-        return
+def test_qp_cost_equals_numpy() -> None:
+    """``qp_cost`` against ``decide.score``'s numpy expression on random solutions (the
+    sums in another order: equal to 1e-12)."""
     rng = np.random.default_rng(11)
     for S in (0, 1, 5, 16, 24):
         for first in (False, True):
@@ -181,18 +145,20 @@ def test_qp_cost_equals_numpy_where_its_vector_products_match() -> None:
             P = rng.normal(size=(n2, n2))
             P = P @ P.T
             u, sp, sa, e = x[:n2], x[i_spos:i_spos + S], x[i_sacc:i_e], x[i_e:]
-            want = (0.5 * u @ P @ u + q[:n2] @ u + 3.0 * sp @ sp + 7.0 * sa @ sa
+            price = rng.choice([3.0, 300.0, 1e4], size=S)  # the slots' slack prices
+            want = (0.5 * u @ P @ u + q[:n2] @ u + (price * sp) @ sp + 7.0 * sa @ sa
                     + q[i_e:] @ e + e @ e)
             if first:
                 want += q[i_sacc0:i_sacc0 + 2] @ x[i_sacc0:i_sacc0 + 2]
             idx = np.array([n2, i_spos, S, i_sacc, i_e, i_sacc0], dtype=np.int64)
-            got, emax = pk.qp_cost(x, 0.5 * u @ P, q, idx, 3.0, 7.0)
-            assert np.float64(got).view(np.int64) == np.float64(want).view(np.int64)
+            got, emax = pk.qp_cost(x, 0.5 * u @ P, q, idx, price, 7.0)
+            assert got == pytest.approx(want, rel=1e-12, abs=1e-12)
             assert emax == e.max(initial=0.0)
 
 
 def test_candidates_rows_equal_in_the_50_person_loop(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Each candidate's rows and QP entries, by the kernel and by numpy, in lockstep."""
+    """Each candidate's rows and QP entries, by the kernel and by numpy, in lockstep (to
+    the bit; the scores to 1e-12)."""
     seen = {"rows": 0, "warm": 0, "apply": 0}
     kernel_rows, apply = mdecide._Candidates._kernel_rows_of, mdecide._Candidates.apply
 
@@ -233,7 +199,7 @@ def test_candidates_rows_equal_in_the_50_person_loop(monkeypatch: pytest.MonkeyP
         ws.compiled_rows = True
         seen["score"] = seen.get("score", 0) + 1
         assert got[1] == want[1]
-        assert np.float64(got[0]).view(np.int64) == np.float64(want[0]).view(np.int64)
+        assert got[0] == pytest.approx(want[0], rel=1e-12)  # qp_cost sums in its own order
         return got
 
     monkeypatch.setattr(mdecide, "score", both_scores)
