@@ -1,8 +1,9 @@
 """Why the MPC's benchmark episodes end in contact: class and reason of each one.
 
 Re-runs the MPC episodes of a ``hawheel bench`` output that ended in a collision (they
-are deterministic) and prints, per contact: the label (``at_fault`` / ``struck``,
-``collision.py``), where on the footprint the person touched (front / side / rear, from
+are deterministic) and prints, per contact: the loop's label (``at_fault`` / ``unseen``
+/ ``struck``, ``collision.fault_of``), how long the person had been in the world
+(``present_s``, the loop's), where on the footprint the person touched (front / side / rear, from
 the person's centre in the chair frame at the contact), both speeds along the line
 between them, the person's speed, whether the person came from behind the chair's
 heading and the MPC status of the last steps (violation = no plan kept clear of every
@@ -11,9 +12,9 @@ reason.
 
     python benchmarks/mpc_contacts.py bench_results/circle_blind [--max 40]
 
-Reasons (first that applies): ``wall`` (a wall contact); ``appeared`` (the person was
-first seen less than ``APPEARED_S`` before the contact: a replayed track that begins
-beside the chair); ``unavoidable-struck`` (chair
+Reasons (first that applies): ``wall`` (a wall contact); ``appeared`` (labelled
+``unseen``: the person entered the world less than the chair's stopping time before
+the contact, a replayed track that begins beside the chair); ``unavoidable-struck`` (chair
 at rest or moving away, the person walked into it, after a violation in the last 1 s:
 no plan kept clear) or ``struck``; ``infeasible`` (at fault, after a violation in the
 last 1 s); ``from-behind`` (the person came from behind the chair's heading, faster
@@ -36,9 +37,6 @@ from hawheel_core.bench.episode import run_episode
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.params import VehicleParams
-
-#: A person first seen less than this before the contact [s] appeared there.
-APPEARED_S = 1.0
 
 
 def contact_part(pose: np.ndarray, person: np.ndarray, vp: VehicleParams) -> str:
@@ -77,13 +75,13 @@ def analyse(suite: str, seed: int) -> list[dict]:
             rel = p - pose[:2]
             rec["person_speed"] = round(float(np.hypot(*v)), 2)
             rec["from_behind"] = bool(rel @ head < 0 and v @ head > abs(tr.speed[k]))
-            seen = np.flatnonzero(np.isfinite(tr.ped_pos[: k + 1, c.index, 0]))
-            rec["seen_s"] = round(float(c.t - tr.t[seen[0]]), 2) if len(seen) else 0.0
+            rec["present_s"] = (round(float(c.present_s), 2) if math.isfinite(c.present_s)
+                                else None)
         else:
             rec["part"] = "wall"
         if rec["kind"] != "pedestrian":
             reason = "wall"
-        elif rec["seen_s"] < APPEARED_S:
+        elif rec["fault"] == "unseen":
             reason = "appeared"
         elif rec["fault"] == "struck":
             reason = "unavoidable-struck" if rec["violation_recent"] else "struck"

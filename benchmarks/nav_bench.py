@@ -79,13 +79,15 @@ def main(argv: list[str] | None = None) -> int:
                         realtime=args.realtime)
         print(f"\n== circle crossing, humans {cond} the chair (seeds {seeds[0]}-{seeds[-1]}) ==")
         print(f"{'planner':10s} {'success':>8s} {'collision':>9s} {'timeout':>8s} "
-              f"{'time [s]':>9s} {'intimate':>9s} {'at fault':>8s} {'struck':>7s} "
+              f"{'time [s]':>9s} {'intimate':>9s} {'at fault':>8s} {'unseen':>7s} "
+              f"{'struck':>7s} "
               f"{'jerk':>5s} {'p99 ms':>7s}")
         cond_out: dict[str, object] = {}
         for p, s in res["summary"].items():
             print(f"{p:10s} {s['success']:8.3f} {s['collision']:9.3f} {s['timeout']:8.3f} "
                   f"{s['time_to_goal_s']:9.2f} {100 * s['intimate_space_frac']:8.2f}% "
-                  f"{s['collision_at_fault']:8.3f} {s['collision_struck']:7.3f} "
+                  f"{s['collision_at_fault']:8.3f} {s['collision_unseen']:7.3f} "
+                  f"{s['collision_struck']:7.3f} "
                   f"{s['jerk_rms']:5.2f} {s['solve_ms_p99']:7.1f}")
             cond_out[p] = {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                            for k, v in s.items()}

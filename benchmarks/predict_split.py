@@ -45,7 +45,7 @@ from hawheel_core.bench.scenes import make_scene
 from hawheel_core.oracle.future import Future, people_future
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from mpc_contacts import APPEARED_S, contact_part  # noqa: E402
+from mpc_contacts import contact_part  # noqa: E402
 
 #: The contact fields look back this far [s]; C slower than this on average is ``slow``.
 LAST_S = 2.0
@@ -148,10 +148,11 @@ def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
 
 
 def contact_fields(tr: Any, vp: Any) -> dict[str, Any]:
-    """The first contact's class: ``appeared`` (the person seen less than
-    ``mpc_contacts.APPEARED_S`` before), ``slow`` (C's mean speed under ``SLOW_MPS`` over
-    the last ``LAST_S``) or ``moving``; where it touched (``mpc_contacts.contact_part``),
-    C's mean speed and the share of violation steps over the last ``LAST_S``."""
+    """The first contact's class: ``appeared`` (the loop's label ``unseen``: the person
+    entered the world less than the chair's stopping time before), ``slow`` (C's mean
+    speed under ``SLOW_MPS`` over the last ``LAST_S``) or ``moving``; where it touched
+    (``mpc_contacts.contact_part``), C's mean speed and the share of violation steps over
+    the last ``LAST_S``."""
     c = tr.contacts[0]
     k = max(0, int(np.searchsorted(tr.t, c.t, side="right")) - 1)
     last = slice(max(0, k - int(round(LAST_S / (tr.t[1] - tr.t[0])))), k + 1)
@@ -160,9 +161,7 @@ def contact_fields(tr: Any, vp: Any) -> dict[str, Any]:
         float(np.mean(tr.status[last] == sim.STATUS_NAMES.index("violation"))), 2)}
     if str(c.kind) != "pedestrian":
         return {**out, "contact_class": "wall", "contact_part": "wall"}
-    seen = np.flatnonzero(np.isfinite(tr.ped_pos[: k + 1, c.index, 0]))
-    seen_s = float(c.t - tr.t[seen[0]]) if len(seen) else 0.0
-    cls = "appeared" if seen_s < APPEARED_S else "slow" if v < SLOW_MPS else "moving"
+    cls = "appeared" if c.fault == "unseen" else "slow" if v < SLOW_MPS else "moving"
     return {**out, "contact_class": cls,
             "contact_part": contact_part(tr.pose[k], tr.ped_pos[k, c.index], vp)}
 

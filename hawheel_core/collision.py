@@ -1,14 +1,15 @@
 """Footprint clearance to pedestrians, fixed obstacles and walls (SPEC 9): the one place
 that decides a contact (``Geometry.contacts``; ``sim.py`` at every sub-step, the
-metrics at the logged steps).
+metrics at the logged steps) and labels it (``fault_of``).
 
 The footprint is the oriented rectangle of ``vehicle.footprint_corners``; a point's
 distance to it is ``hypot(max(|qx| - L/2, 0), max(|qy| - W/2, 0))`` in the chair frame.
 A body disc is hit when that distance is below its radius (clearance = distance - r).
 A wall polygon (convex or not; two vertices = a segment) is hit when an edge crosses
-the rectangle or one contains the other; its clearance is the least end-point distance
-otherwise. A contact is ``at_fault`` when the chair's velocity at its nearest footprint
-point towards the other one exceeds ``FAULT_SPEED``, else ``struck``.
+the rectangle or one contains the other. A contact is ``struck`` unless the chair moves
+towards the other one faster than ``FAULT_SPEED``; then ``at_fault`` if the other one
+had been in the world for the chair's ``stopping_time``, else ``unseen`` (passive
+motion safety, Bouraine, Fraichard & Salhi 2012).
 
 Details: ``docs/internals.md`` (Contacts and clearance).
 """
@@ -26,7 +27,7 @@ from hawheel_core.geometry import (
     point_in_polygon,
     segments_intersect,
 )
-from hawheel_core.params import BODY_RADIUS_M, VehicleParams
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 from hawheel_core.trace import ContactKind, Fault
 from hawheel_core.vehicle import footprint_corners
 
@@ -162,9 +163,28 @@ def approach_speeds(pose: np.ndarray, v: float, w: float, vp: VehicleParams,
     return float(vq @ e), float(-(ov @ e))
 
 
-def fault_of(chair_speed: float) -> Fault:
-    """``at_fault`` when the chair moved towards the other one faster than FAULT_SPEED."""
-    return Fault.AT_FAULT if chair_speed > FAULT_SPEED else Fault.STRUCK
+def emergency_decel(mp: MpcParams) -> float:
+    """The chair's hardest braking [m/s^2]: ``mpc.guard_decel`` (a powered wheelchair's
+    emergency stop), never less than ``mpc.a_max``; the same for every chair policy."""
+    return max(float(mp.guard_decel), float(mp.a_max))
+
+
+def stopping_time(speed: float, mp: MpcParams) -> float:
+    """Time [s] the chair needs to notice someone and stand still from ``speed`` [m/s]:
+    one control step ``tau`` (the next plan sees them) plus ``|speed| / emergency_decel``."""
+    return float(mp.tau) + abs(float(speed)) / emergency_decel(mp)
+
+
+def fault_of(chair_speed: float, present_s: float = math.inf,
+             stop_s: float = 0.0) -> Fault:
+    """The label of a contact: ``struck`` unless the chair moved towards the other one
+    faster than FAULT_SPEED (``chair_speed``, ``approach_speeds``); then ``at_fault`` when
+    the other one had been in the world ``present_s`` [s] >= the chair's stopping time
+    ``stop_s`` [s] (``stopping_time``), else ``unseen`` (passive motion safety: a chair
+    is to blame only for contacts it could have stopped short of)."""
+    if chair_speed <= FAULT_SPEED:
+        return Fault.STRUCK
+    return Fault.AT_FAULT if present_s >= stop_s else Fault.UNSEEN
 
 
 @dataclass(frozen=True)
@@ -273,11 +293,13 @@ __all__ = [
     "Hit",
     "approach_speeds",
     "disc_clearance",
+    "emergency_decel",
     "fault_of",
     "footprint_wall_clearance",
     "nearest_footprint_point",
     "overlap_point",
     "footprint_hits_polygon",
     "point_footprint_distance",
+    "stopping_time",
     "wall_clearance",
 ]

@@ -9,7 +9,7 @@
   acceleration violations against ``v_max`` / ``a_max`` plus the reported slack.
 - Comfort of C (planar acceleration and jerk, speed dips, cruise speed spread).
 - Solver outcomes by status (``trace.StepStatus``), contacts (counted, labelled at
-  fault / struck) and, with ``sim.perception``, the tracking quality (``mot.py``).
+  fault / unseen / struck) and, with ``sim.perception``, the tracking quality (``mot.py``).
 
 Undefined values are None, so the dict is JSON. Definitions: ``docs/internals.md``
 (Run metrics).
@@ -158,20 +158,24 @@ def _rms(a: np.ndarray) -> float | None:
 
 def contact_metrics(trace: Trace, world: World) -> dict[str, Any]:
     """Contact counts (sub-step contacts, else the logged steps' rising edges), their
-    at-fault / struck labels and the contacts themselves."""
+    at-fault / unseen / struck labels (``collision.fault_of``; ``*_at_fault_any``: at
+    fault or unseen, the chair moving towards the other one whatever their history)
+    and the contacts themselves."""
     collisions = max(len(trace.contacts), _geometric_contacts(trace, world))
-    at_fault = sum(1 for c in trace.contacts if c.fault is Fault.AT_FAULT)
-    struck = sum(1 for c in trace.contacts if c.fault is Fault.STRUCK)
+    n = {f: sum(1 for c in trace.contacts if c.fault is f) for f in Fault}
+    any_fault = n[Fault.AT_FAULT] + n[Fault.UNSEEN]
     return {
         "collisions": int(collisions),
         "collision": bool(collisions > 0),
-        "collisions_at_fault": int(at_fault),
-        "collisions_struck": int(struck),
-        "collision_at_fault": bool(at_fault > 0),
-        "collision_struck": bool(struck > 0),
-        "contacts": [{"t": round(c.t, 6), "kind": c.kind.value, "with": c.name,
-                      "label": c.fault.value, "chair_speed": round(c.chair_speed, 4),
-                      "other_speed": round(c.other_speed, 4)} for c in trace.contacts],
+        "collisions_at_fault": int(n[Fault.AT_FAULT]),
+        "collisions_unseen": int(n[Fault.UNSEEN]),
+        "collisions_at_fault_any": int(any_fault),
+        "collisions_struck": int(n[Fault.STRUCK]),
+        "collision_at_fault": bool(n[Fault.AT_FAULT] > 0),
+        "collision_unseen": bool(n[Fault.UNSEEN] > 0),
+        "collision_at_fault_any": bool(any_fault > 0),
+        "collision_struck": bool(n[Fault.STRUCK] > 0),
+        "contacts": [c.record() for c in trace.contacts],
     }
 
 

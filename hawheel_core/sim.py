@@ -8,7 +8,8 @@ noise and finite-difference velocities; or lidar, ``perception.py`` and ``tracke
 2. predict (inside the MPC, constant velocity, thesis 3.2.1), 3. plan (the policy's
 ``step``), 4. control (``vehicle.saturate_command``), 5. integrate (exact unicycle,
 thesis 3.1.1, over ``sim.substeps``; contacts checked at every sub-step, each contact
-start a labelled :class:`~hawheel_core.trace.Contact`), 6. log. It stops at the goal,
+start a :class:`~hawheel_core.trace.Contact` labelled by ``collision.fault_of``, given
+how long the person had been in the world, ``Contact.present_s``), 6. log. It stops at the goal,
 at ``sim.duration`` or at the first contact with ``sim.stop_on_collision``. Same world,
 plan and generator state give a bitwise equal trace (the wall-clock cap is lifted
 unless ``sim.wall_clock_limits``). Details: ``docs/internals.md`` (The closed loop).
@@ -132,6 +133,8 @@ class _Loop:
         self.segments = lidar.walls_to_segments(self.geom.walls)
         self.crowd = Crowd.create(world, self.tau, self.geom.segments)
         self.ids = tuple(p.id for p in world.pedestrians)
+        # time [s] each person entered the world (NaN: not in it now; -inf: from the start)
+        self.since = np.where(np.isfinite(self.crowd.pos[:, 0]), -math.inf, math.nan)
         obs = world.map.obstacles
         self.fixed_rad = np.array([o.radius for o in obs], dtype=float)
         self.fixed_sides = np.array([o.n_sides for o in obs], dtype=int)
@@ -210,15 +213,24 @@ class _Loop:
             ov = ped_vel[h.index] if h.kind is ContactKind.PEDESTRIAN else np.zeros(2)
             cs, os_ = collision.approach_speeds(pose, v, w, self.vp, h.point, ov,
                                                 inside=h.kind is ContactKind.WALL)
-            name = (self.ids[h.index] if h.kind is ContactKind.PEDESTRIAN
-                    else f"{h.kind.value} {h.index}")
-            c = Contact(t=t, kind=h.kind, index=h.index, name=name,
-                        fault=collision.fault_of(cs), chair_speed=cs, other_speed=os_)
+            person = h.kind is ContactKind.PEDESTRIAN
+            name = self.ids[h.index] if person else f"{h.kind.value} {h.index}"
+            age = t - float(self.since[h.index]) if person else math.inf
+            fault = collision.fault_of(cs, age, collision.stopping_time(v, self.world.mpc))
+            c = Contact(t=t, kind=h.kind, index=h.index, name=name, fault=fault,
+                        chair_speed=cs, other_speed=os_, present_s=age)
             self.contacts.append(c)
             self.events.append(Event(t, EventKind.CONTACT, name, c))
             began = True
         self.in_contact = now
         return began
+
+    def arrivals(self, t: float, pos: np.ndarray) -> None:
+        """Note who is in the world at t (positions (J, 2), NaN: not in it): a person
+        entering it has been there since t; one leaving it is gone."""
+        here = np.isfinite(pos[:, 0])
+        self.since[here & np.isnan(self.since)] = t
+        self.since[~here] = math.nan
 
     def record(self, **row: Any) -> None:
         for k, v in row.items():
@@ -273,6 +285,7 @@ class _Loop:
                 c_vel = np.array([v * math.cos(pose[2]), v * math.sin(pose[2])])
                 crowd.advance(t + tau, tau, pose[:2], c_vel)
                 p1 = crowd.pos
+                self.arrivals(t + tau, p1)
                 near = self.geom.near(pose[:2], abs(v) * tau + vp.circumradius + 0.05, p0, p1)
                 for s in range(1, substeps + 1):
                     pose = integrate_unicycle(pose, v, w, h)

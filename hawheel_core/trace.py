@@ -7,6 +7,7 @@ producer; metrics (``metrics.py``) and the workbench are consumers.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from enum import IntEnum, StrEnum
 
@@ -43,11 +44,17 @@ class ContactKind(StrEnum):
 
 
 class Fault(StrEnum):
-    """Who ran into whom (issue 14): the chair moving towards the other one, or not."""
+    """Who ran into whom (issue 14; ``collision.fault_of``): the chair moving towards the
+    other one, and whether it could have known of them in time (passive safety)."""
 
     AT_FAULT = "at_fault"
     """The chair's velocity at its nearest footprint point, along the line to the other
-    one, exceeded ``collision.FAULT_SPEED``."""
+    one, exceeded ``collision.FAULT_SPEED``, and the other one had been in the world at
+    least the chair's stopping time (``collision.stopping_time``)."""
+    UNSEEN = "unseen"
+    """The chair moved towards the other one, but they appeared in the world less than
+    the chair's stopping time before the contact (a replayed track that begins beside
+    the chair): no controller could have stopped in time."""
     STRUCK = "struck"
     """The chair was at rest or moving away: the other one ran into it."""
 
@@ -68,6 +75,17 @@ class Contact:
     """Chair's speed towards the other one [m/s] (negative: moving away)."""
     other_speed: float
     """The other one's speed towards the chair [m/s] (0 for walls and obstacles)."""
+    present_s: float = math.inf
+    """How long [s] the other one had been in the world at the contact (inf: since the
+    run began, and for walls and obstacles)."""
+
+    def record(self) -> dict[str, object]:
+        """The contact as a JSON object (``present_s`` None: in the world from the start)."""
+        return {"t": round(self.t, 6), "kind": self.kind.value, "with": self.name,
+                "label": self.fault.value, "chair_speed": round(self.chair_speed, 4),
+                "other_speed": round(self.other_speed, 4),
+                "present_s": round(self.present_s, 4) if math.isfinite(self.present_s)
+                else None}
 
 
 class EventKind(StrEnum):

@@ -9,6 +9,7 @@ import pytest
 
 from hawheel_core import collision
 from hawheel_core.params import VehicleParams
+from hawheel_core.trace import Fault
 
 VP = VehicleParams()  # 1.05 x 0.66 m about C
 
@@ -81,3 +82,26 @@ def test_contacts_at_equals_all_walls_on_a_traced_map():
         assert all(shapely.distance(fp, polys[i]) < 1e-9 for i in got)
         touched += bool(want)
     assert 10 <= touched <= 55
+
+
+def test_stopping_time_is_one_step_plus_braking_at_the_emergency_deceleration():
+    from hawheel_core.params import MpcParams
+
+    mp = MpcParams()  # tau 0.2 s, guard_decel 1.5 m/s^2, a_max 0.35 m/s^2
+    assert collision.stopping_time(0.6, mp) == pytest.approx(0.2 + 0.6 / 1.5)
+    assert collision.stopping_time(-0.6, mp) == pytest.approx(0.6)  # reversing too
+    assert collision.stopping_time(0.0, mp) == pytest.approx(0.2)
+    # without the guard the chair brakes at a_max: a longer stop
+    no_guard = MpcParams(guard_decel=0.0)
+    assert collision.stopping_time(0.7, no_guard) == pytest.approx(0.2 + 0.7 / 0.35)
+
+
+def test_fault_of_needs_motion_towards_the_other_and_time_to_have_stopped():
+    stop = 0.6
+    assert collision.fault_of(0.5, math.inf, stop) is Fault.AT_FAULT  # there from the start
+    assert collision.fault_of(0.5, stop, stop) is Fault.AT_FAULT  # exactly the stopping time
+    assert collision.fault_of(0.5, stop - 1e-6, stop) is Fault.UNSEEN
+    assert collision.fault_of(0.5, 0.05, stop) is Fault.UNSEEN
+    # at rest or too slow: struck, whatever the other's history
+    assert collision.fault_of(collision.FAULT_SPEED, 0.05, stop) is Fault.STRUCK
+    assert collision.fault_of(-0.3, math.inf, stop) is Fault.STRUCK

@@ -15,10 +15,10 @@ from hawheel_core.bench.episode import Outcome, episode_world, run_episode
 from hawheel_core.bench.runner import save_scene
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.metrics import compute_metrics
-from hawheel_core.params import BODY_RADIUS_M, SimParams, VehicleParams
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, SimParams, VehicleParams
 from hawheel_core.scenario import load_world
 from hawheel_core.trace import ContactKind, Fault
-from hawheel_core.world import MapSpec, PedestrianSpec, RobotSpec, World
+from hawheel_core.world import MapSpec, PedestrianSpec, ReplayTrack, RobotSpec, World
 from tests.test_sim import STANDIN, _make
 
 _ARRAYS = ("t", "pose", "speed", "omega", "u", "u_applied", "ped_pos", "ped_vel", "status")
@@ -170,3 +170,77 @@ def test_episode_world_carries_the_human_model():
     w = episode_world(make_scene("doorway", 3), "mpc")
     assert {p.behaviour for p in w.pedestrians} == {"social_force"}
     assert w.sim.goal_radius == 0.3 and w.sim.chair == "mpc"
+
+
+# --- people who appear beside the chair (passive motion safety) ---------------------
+
+#: The step at which the appearing person is first in the loop's world, and its time [s].
+_K_APPEAR = 16
+_T_APPEAR = _K_APPEAR * 0.2
+
+
+def _ahead_world(chair: str, pedestrians: tuple = (), speed: float = 0.6) -> World:
+    return World(name="appear", seed=0,
+                 map=MapSpec(bounds=np.array([[0.0, -5.0], [20.0, 5.0]])),
+                 robot=RobotSpec(pose=np.array([1.0, 0.0, 0.0]), speed=speed),
+                 goals=(np.array([15.0, 0.0]),), pedestrians=pedestrians,
+                 sim=SimParams(duration=_T_APPEAR + 1.0, lidar=False,
+                               stop_on_collision=True, chair=chair, goal_radius=0.3))
+
+
+def _nose_track(pose: np.ndarray, begins: float, vel: np.ndarray | None = None
+                ) -> PedestrianSpec:
+    """A recorded person standing (or walking at ``vel``) 2 cm ahead of the chair's nose
+    at ``_T_APPEAR`` (``pose``: the chair's pose then), their track beginning at ``begins``."""
+    vp = VehicleParams()
+    head = np.array([np.cos(pose[2]), np.sin(pose[2])])
+    q = pose[:2] + head * (vp.length / 2 + vp.footprint_offset + BODY_RADIUS_M + 0.02)
+    vel = np.zeros(2) if vel is None else vel
+    t = np.array([begins, _T_APPEAR, _T_APPEAR + 2.0])
+    xy = q + (t - _T_APPEAR)[:, None] * vel
+    return PedestrianSpec(id="w", position=xy[0], velocity=vel, behaviour="replay",
+                          track=ReplayTrack(t=t, xy=xy))
+
+
+def _appearing_contact(chair: str, lead_s: float, backend=None):
+    """The contact of ``chair`` with a person whose track begins ``lead_s`` before
+    ``_T_APPEAR`` just ahead of where the chair is then (found by a run without them:
+    nobody is in the world before, so the chair drives the same)."""
+    alone = sim.simulate(_ahead_world(chair), np.random.default_rng(0), controller=backend)
+    assert len(alone.t) > _K_APPEAR and not alone.contacts
+    pose = alone.pose[_K_APPEAR]
+    w = _ahead_world(chair, (_nose_track(pose, _T_APPEAR - lead_s),))
+    tr = sim.simulate(w, np.random.default_rng(0), controller=backend)
+    np.testing.assert_allclose(tr.pose[: _K_APPEAR + 1], alone.pose[: _K_APPEAR + 1])
+    assert len(tr.contacts) == 1
+    return tr.contacts[0]
+
+
+@pytest.mark.parametrize("chair", sim.CHAIRS)
+def test_person_appearing_at_the_moving_chairs_nose_is_unseen_for_every_planner(chair):
+    # the track begins 0.05 s before the step the loop first has them, 2 cm ahead of the
+    # nose: no chair can stop in one step (stopping time 0.2 s + v / 1.5 m/s^2)
+    c = _appearing_contact(chair, 0.05)
+    assert c.kind is ContactKind.PEDESTRIAN and c.chair_speed > collision.FAULT_SPEED
+    assert 0.0 < c.present_s <= 0.2 + 1e-9
+    assert c.present_s < collision.stopping_time(c.chair_speed, MpcParams())
+    assert c.fault is Fault.UNSEEN
+
+
+def test_same_person_present_three_seconds_before_is_at_fault():
+    # the blind straight-line chair drives into the same standing person, whose track
+    # now begins 3 s earlier: time enough to stop
+    c = _appearing_contact("straight", 3.0)
+    assert c.present_s == pytest.approx(3.0 + 0.05, abs=0.2)
+    assert c.fault is Fault.AT_FAULT
+
+
+def test_person_appearing_and_walking_into_a_chair_at_rest_is_struck():
+    w0 = _ahead_world("mpc", speed=0.0)
+    pose = np.asarray(w0.robot.pose, float)
+    w = replace(w0, pedestrians=(_nose_track(pose, _T_APPEAR - 0.05, np.array([-0.8, 0.0])),))
+    backend = SimpleNamespace(**{**vars(STANDIN),
+                                 "make_controller": lambda mp, vp, wp: _make(mp, vp, wp, 0.0)})
+    (c,) = sim.simulate(w, np.random.default_rng(0), controller=backend).contacts
+    assert c.present_s <= 0.2 + 1e-9 and c.chair_speed == 0.0
+    assert c.fault is Fault.STRUCK

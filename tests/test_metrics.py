@@ -118,7 +118,21 @@ def test_collision_event_fails_success():
     assert m["collisions"] == 1 and not m["success"] and m["reached"]
     assert m["collision"] and m["collision_struck"] and not m["collision_at_fault"]
     assert m["contacts"] == [{"t": 0.3, "kind": "pedestrian", "with": "a", "label": "struck",
-                              "chair_speed": 0.0, "other_speed": 1.0}]
+                              "chair_speed": 0.0, "other_speed": 1.0, "present_s": None}]
+
+
+def test_unseen_contact_is_counted_apart_and_in_at_fault_any():
+    c = [Contact(t=0.3, kind=ContactKind.PEDESTRIAN, index=0, name="a", fault=f,
+                 chair_speed=0.5, other_speed=0.2, present_s=0.05)
+         for f in (Fault.UNSEEN, Fault.AT_FAULT)]
+    m = compute_metrics(_trace(contacts=(c[0],)), _world())
+    assert m["collision"] and m["collision_unseen"] and m["collision_at_fault_any"]
+    assert not m["collision_at_fault"] and not m["collision_struck"]
+    assert (m["collisions_unseen"], m["collisions_at_fault_any"]) == (1, 1)
+    assert m["contacts"][0]["label"] == "unseen" and m["contacts"][0]["present_s"] == 0.05
+    m = compute_metrics(_trace(contacts=tuple(c)), _world())
+    assert (m["collisions_at_fault"], m["collisions_unseen"], m["collisions_at_fault_any"]
+            ) == (1, 1, 2)
 
 
 def test_geometric_collision_without_events():

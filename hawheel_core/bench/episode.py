@@ -11,7 +11,7 @@ That world is exactly what ``hawheel bench --save-scenes`` writes as a scenario
 file, so ``hawheel run`` of the file gives the episode's trace.
 
 Outcome (CrowdNav, Chen et al. 2019): ``collision`` at the first contact (the loop
-stops there; each contact labelled at fault or struck), ``success`` when C comes
+stops there; each contact labelled at fault, unseen or struck), ``success`` when C comes
 within ``goal_radius`` of the goal, else ``timeout`` at the time limit.
 """
 

@@ -1,7 +1,7 @@
 """Per-episode benchmark metrics and their aggregation (docs/benchmark.md has the sources).
 
 - outcome: ``success``, ``collision`` (footprint against a body disc or a wall; labelled
-  at fault or struck, ``collision.fault_of``), ``timeout`` (CrowdNav, Chen et al. 2019);
+  at fault, unseen or struck, ``collision.fault_of``), ``timeout`` (CrowdNav, Chen et al. 2019);
   ``time_to_goal_s``, ``collision_speed``, ``path_length_m``;
 - surface-to-surface clearance: ``min_dist_m`` and the shares of steps within Hall's
   intimate (0.45 m) and personal (1.2 m) zones and CrowdNav's 0.2 m discomfort distance;
@@ -33,6 +33,8 @@ TABLE_METRICS: tuple[tuple[str, str, str, float], ...] = (
     ("success", "success", "%", 100.0),
     ("collision", "collision", "%", 100.0),
     ("collision_at_fault", "collision, chair at fault", "%", 100.0),
+    ("collision_unseen", "collision, other just appeared", "%", 100.0),
+    ("collision_at_fault_any", "collision, chair moving (any history)", "%", 100.0),
     ("collision_struck", "collision, chair struck", "%", 100.0),
     ("timeout", "timeout", "%", 100.0),
     ("time_to_goal_s", "time to goal", "s", 1.0),
@@ -166,19 +168,27 @@ def episode_metrics(ep: Any) -> dict[str, float]:
         start_speed=w.robot.speed, v_max=w.mpc.v_max, eps=w.mpc.eps,
         solve_ms=tr.solve_ms if is_mpc else None, status=tr.status if is_mpc else None,
         status_names=ep.status_names)
-    faults = {c.fault for c in tr.contacts}
-    m["collision_at_fault"] = float(Fault.AT_FAULT in faults)
-    m["collision_struck"] = float(Fault.STRUCK in faults and Fault.AT_FAULT not in faults)
+    m |= fault_shares(tr.contacts)
     if is_mpc and len(tr.guard) == len(tr.t):  # steps the footprint-sweep guard changed
         m["guard_steps"] = float(np.count_nonzero(tr.guard))
     return m
 
 
+def fault_shares(contacts: tuple) -> dict[str, float]:
+    """An episode's collision by its worst label (at fault, else unseen, else struck:
+    the three add up to ``collision``) and ``collision_at_fault_any`` (at fault or
+    unseen: the rule before unseen existed, the chair moving towards the other one)."""
+    faults = {c.fault for c in contacts}
+    fault, unseen = Fault.AT_FAULT in faults, Fault.UNSEEN in faults
+    return {"collision_at_fault": float(fault),
+            "collision_unseen": float(unseen and not fault),
+            "collision_at_fault_any": float(fault or unseen),
+            "collision_struck": float(Fault.STRUCK in faults and not (fault or unseen))}
+
+
 def contact_records(tr: Any) -> list[dict[str, Any]]:
     """The trace's contacts as JSON objects (episodes.jsonl)."""
-    return [{"t": round(c.t, 6), "kind": c.kind.value, "with": c.name,
-             "label": c.fault.value, "chair_speed": round(c.chair_speed, 4),
-             "other_speed": round(c.other_speed, 4)} for c in tr.contacts]
+    return [c.record() for c in tr.contacts]
 
 
 def bootstrap_ci(x: np.ndarray, n_boot: int = 2000, level: float = 0.95,

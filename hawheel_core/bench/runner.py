@@ -125,7 +125,8 @@ def run_job(job: Job) -> dict[str, Any]:
             rec["_solve_ms"] = [float(x) for x in tr.solve_ms if np.isfinite(x)]
     except Exception as exc:  # noqa: BLE001 - one bad episode must not stop a suite
         rec.update({"outcome": "error", "error": 1.0, "success": 0.0, "collision": 0.0,
-                    "collision_at_fault": 0.0, "collision_struck": 0.0, "timeout": 0.0,
+                    "collision_at_fault": 0.0, "collision_unseen": 0.0,
+                    "collision_at_fault_any": 0.0, "collision_struck": 0.0, "timeout": 0.0,
                     "message": f"{type(exc).__name__}: {exc}",
                     "traceback": traceback.format_exc(limit=6)})
     return rec
@@ -239,8 +240,8 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
                 cis[planner][key] = [v, v, v, float(len(pooled))]
                 continue
             x = np.array([r.get(key, math.nan) for r in rows], dtype=float)
-            if key in ("success", "collision", "collision_at_fault", "collision_struck",
-                       "timeout", "error"):
+            if key in ("success", "collision", "collision_at_fault", "collision_unseen",
+                       "collision_at_fault_any", "collision_struck", "timeout", "error"):
                 x = np.nan_to_num(x)
             mean, lo, hi, n = bootstrap_ci(x)
             means[planner][key] = mean

@@ -7,7 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from hawheel_core.bench.metrics import bootstrap_ci, clearances, trace_metrics
+from hawheel_core.bench.metrics import bootstrap_ci, clearances, fault_shares, trace_metrics
+from hawheel_core.trace import Contact, ContactKind, Fault
 
 L, W = 1.05, 0.66  # footprint: front 0.525 m ahead of C, sides 0.33 m
 
@@ -87,3 +88,18 @@ def test_bootstrap_interval() -> None:
     assert lo == pytest.approx(0.3 - half, abs=0.006)
     assert hi == pytest.approx(0.3 + half, abs=0.006)
     assert all(math.isnan(v) for v in bootstrap_ci(np.array([np.nan]))[:3])
+
+
+def test_fault_shares_label_an_episode_by_its_worst_contact() -> None:
+    def cs(*faults: Fault) -> tuple[Contact, ...]:
+        return tuple(Contact(t=1.0, kind=ContactKind.PEDESTRIAN, index=0, name="a", fault=f,
+                             chair_speed=0.3, other_speed=0.0) for f in faults)
+
+    keys = ("collision_at_fault", "collision_unseen", "collision_struck",
+            "collision_at_fault_any")
+    cases = {(): (0, 0, 0, 0), (Fault.STRUCK,): (0, 0, 1, 0),
+             (Fault.UNSEEN, Fault.STRUCK): (0, 1, 0, 1),
+             (Fault.STRUCK, Fault.AT_FAULT, Fault.UNSEEN): (1, 0, 0, 1)}
+    for faults, want in cases.items():
+        got = fault_shares(cs(*faults))
+        assert tuple(got[k] for k in keys) == want, faults
