@@ -107,6 +107,11 @@ class MpcParams(ParamSet):
     """Weight per step of P's commanded jerk ``(u(i) - 2 u(i-1) + u(i-2)) / tau^2`` in
     the cost, ``u(-1)``, ``u(-2)`` the last two applied commands (``mpc.problem``;
     beyond the thesis: a smoother ride); 0: the thesis's cost."""
+    chair_jerk_weight: float = param(0.0, unit="1/(m/s^3)^2", ge=0, le=1e3)
+    """Weight of C's jerk in the executed step, ``|(u(0) - u_c) / tau^2|^2`` with u_c the
+    command that continues C's own speed trend and lateral acceleration
+    (``mpc.shaper``; beyond the thesis: P's jerk term lets the turn rate ramp, a steady
+    lateral jerk of C); 0: off."""
     n_aux: float = param(2.0, gt=0.5)
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
     v_max: float = param(0.7, unit="m/s", gt=0, le=3.0)

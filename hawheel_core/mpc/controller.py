@@ -35,6 +35,7 @@ from hawheel_core.mpc import qpsolve as mqp
 from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
+from hawheel_core.mpc import shaper as mshaper
 from hawheel_core.mpc import slots as mslots
 from hawheel_core.mpc import sweep as msweep
 from hawheel_core.mpc import workspace as mws
@@ -239,6 +240,7 @@ def notify_applied(ws: ControllerWorkspace, v: float, w: float, pose: np.ndarray
     th = float(pose[2]) + (0.5 * ws.params.tau * float(w) if ws.midpoint else 0.0)
     ws.u_last = fl_matrix(th, ws.params.eps) @ np.array([v, w], dtype=float)
     ws.v_last, ws.w_last = float(v), float(w)
+    ws.chair_vel[0] = mshaper.planar_velocity(float(v), float(pose[2]))
 
 
 def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
@@ -313,6 +315,7 @@ def _idle_output(ws: ControllerWorkspace, pose: np.ndarray, w: float, status: in
     p = ws.params
     u = fl_matrix(float(pose[2]), p.eps) @ np.array([0.0, w])
     ws.u_last, ws.v_last, ws.w_last = u, 0.0, float(w)
+    mshaper.push(ws.chair_vel, np.zeros(2))
     ws.u_prev = np.zeros((p.horizon, 2))
     xi0 = point_p(pose, p.eps)
     pred = np.repeat(xi0[None, :], p.horizon + 1, axis=0)
@@ -579,6 +582,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     st.set_last_command(ws.u_last)
     if st.layout.first_slack:
         st.set_first_slack_price(ws.v_last)
+    if p.chair_jerk_weight > 0.0:
+        st.set_anchor(mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
+                                     ws.w_last, ws.vehicle.w_max))
     st.set_cost(xi0, ref, u_ref)
     if speed_rows is None and (ws.x_prev is None or ws.y_prev is None):
         speed_rows = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
@@ -606,6 +612,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.u_prev = U
     ws.u_last = u0
     ws.v_last, ws.w_last = float(vw[0]), float(vw[1])
+    mshaper.push(ws.chair_vel, mshaper.planar_velocity(ws.v_last, float(pose[2])))
     pred = np.empty((N + 1, 2))
     rk.positions(np.ascontiguousarray(U), xi0, tau, pred)
     hh = hp_h.reshape(-1, 2)[row_cell]  # hp_h[:, 1:] and hp_l[:, 1:] of the active rows

@@ -5,7 +5,8 @@ the thesis's ``sum |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2`` plus the
 weights (``ref(i)`` and the feed-forward ``|u(i) - u_ref(i)|_R^2`` when tracking a
 trajectory), and beyond the thesis the smoothing terms ``w_a |(u(i) - u(i-1)) / tau|^2 +
 w_j |(u(i) - 2 u(i-1) + u(i-2)) / tau^2|^2`` (P's commanded acceleration and jerk,
-``u(-1)``, ``u(-2)`` the last two applied commands; ``accel_weight``, ``jerk_weight``).
+``u(-1)``, ``u(-2)`` the last two applied commands; ``accel_weight``, ``jerk_weight``),
+and u(0)'s anchor to C's own motion ``w_c |(u(0) - u_c) / tau^2|^2`` (``mpc.shaper``).
 Condensed: ``J = 1/2 U' P U + q' U + const``. Decision vector ``[u (2N), s_pos (S),
 s_acc (2), (s_acc0 (2),) e (S)]``; rows: position (slot j, step i), speed, acceleration
 against the last command, slack boxes (``s_acc0``: the executed step's own acceleration
@@ -279,6 +280,11 @@ class QpStructure:
         p_sm, self._g_acc, self._g_jerk = smoothing_cost(params)
         self.smoothing = bool(params.accel_weight > 0.0 or params.jerk_weight > 0.0)
         p_uu = p_uu + p_sm
+        self.w_anchor = 2.0 * float(params.chair_jerk_weight) / params.tau**4
+        """Curvature ``2 w_c / tau^4`` of u(0)'s anchor (``mpc.shaper``; 0: none)."""
+        p_uu[:2, :2] += self.w_anchor * np.eye(2)
+        self.u_anchor = np.zeros(2)
+        """u(0)'s anchor u_c (2,) [m/s] (:meth:`set_anchor`)."""
         self.u_last = np.zeros(2)
         """Last applied command u(-1) (2,) [m/s] (:meth:`set_last_command`)."""
         self.u_last2 = np.zeros(2)
@@ -340,7 +346,14 @@ class QpStructure:
         if self.smoothing:
             c1, c2 = difference_offsets(N, self.tau, self.u_last, self.u_last2)
             q = q + self._g_acc @ c1 + self._g_jerk @ c2
+        if self.w_anchor > 0.0:
+            q[:2] -= self.w_anchor * self.u_anchor
         self.q[: 2 * N] = q
+
+    def set_anchor(self, u_c: np.ndarray) -> None:
+        """u(0)'s anchor u_c (2,) [m/s] of ``chair_jerk_weight`` (``mpc.shaper.anchor``;
+        call before :meth:`set_cost`)."""
+        self.u_anchor = np.asarray(u_c, float).reshape(2).copy()
 
     def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
                           active: np.ndarray, dl: float | np.ndarray) -> None:

@@ -76,6 +76,9 @@ class ControllerWorkspace:
     """C's forward speed [m/s] of the last applied command (``mpc.speed_ramp``)."""
     w_last: float = 0.0
     """C's turn rate [rad/s] of the last applied command (``mpc.turn_jerk``)."""
+    chair_vel: np.ndarray = field(default_factory=lambda: np.zeros((2, 2)))
+    """C's planar velocity (2, 2) [m/s] of the last two commands, newest first
+    (``mpc.shaper``)."""
     people_history: mpredict.History = field(default_factory=lambda: mpredict.History(0.0))
     """People's observed positions (``mpc.predict``; kept with ``predict_blend`` > 0)."""
     _walls_src: tuple | None = None
