@@ -125,7 +125,9 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
 
     ``max_obstacles`` and ``wall_slots`` are the initial slot capacities; they grow
     when more obstacles are in range (each growth is one new solver setup, counted in
-    ``ws.setups``), so the QP carries no more inactive rows than needed.
+    ``ws.setups``), so the QP carries no more inactive rows than needed; a setup copies
+    a template built once per process (``workspace.setup``), and the people capacities
+    up to ``max_people`` are built here, so no step of a growing crowd factorises.
     ``trajectory``: the plan's samples (``Plan.samples``: t, x, y, heading, speed of C);
     with ``mpc.reference: trajectory`` the horizon tracks it (``mpc/reference.py``),
     else (or without it) the thesis's waypoint regulation.
@@ -147,6 +149,10 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
     if trajectory is not None and params.reference in ("trajectory", "line"):
         _attach(ws, mref.trajectory_of(trajectory, params.eps, mws.speed_cap(params)))
     mws.setup(ws)
+    cap = ws.max_obstacles
+    while cap < params.max_people:  # the people capacities a crowd grows into, built now
+        cap *= 2
+        mws.prepare(ws, cap)
     mrows.warm_kernels(ws)
     wall_select.warm()
     return ws

@@ -302,6 +302,8 @@ class QpStructure:
         """Each slot's position-slack price (S,) [cost units]: ``s_p``, or a passing
         slot's ``personal_gap_weight`` (``mpc.decide``); ``qpsolve.solve_qp`` puts
         ``2 spos_price`` on ``P``'s diagonal."""
+        self.spos_price_set = self.spos_price.copy()
+        """The prices the solver has (``qpsolve.solve_qp``)."""
         d = np.arange(lay.i_sacc, lay.i_e)  # s_acc (and s_acc0)
         p_full[d, d] = 2.0 * params.s_a
         d = np.arange(lay.i_e, lay.i_e + S)

@@ -67,7 +67,10 @@ def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
     lay = st.layout
     try:
         qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
-        qp.update_diagonal(np.arange(lay.i_spos, lay.i_spos + lay.slots), 2.0 * st.spos_price)
+        if not np.array_equal(st.spos_price, st.spos_price_set):  # a passing slot's price
+            qp.update_diagonal(np.arange(lay.i_spos, lay.i_spos + lay.slots),
+                               2.0 * st.spos_price)
+            st.spos_price_set[:] = st.spos_price
         if fresh is not None and fresh.usable and len(fresh.y) == lay.m:
             qp.warm_start(fresh.x, fresh.y)
         elif warm is not None and len(warm[0]) == lay.n and len(warm[1]) == lay.m:

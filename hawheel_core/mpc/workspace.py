@@ -8,6 +8,8 @@ a capacity grows; the warm-start shift maps every per-step block one step ahead.
 
 from __future__ import annotations
 
+import collections
+import copy
 import functools
 import math
 from collections.abc import Callable
@@ -15,6 +17,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hawheel_core import blas
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
@@ -116,25 +119,94 @@ class ControllerWorkspace:
     """The line reference's speed and stall state (``mpc.reference: line``, no plan)."""
 
 
-def setup(ws: ControllerWorkspace) -> None:
-    p = ws.params
-    layout = QpLayout(p.horizon, ws.max_obstacles + ws.wall_slots, cons.n_speed_rows(p),
+#: Set-up QP structures and solvers by (params, capacities, backend, settings), the
+#: most recently used last (``setup`` copies them; at most :data:`TEMPLATES_KEPT`).
+_TEMPLATES: collections.OrderedDict = collections.OrderedDict()
+TEMPLATES_KEPT = 16
+
+
+def _build(p: MpcParams, max_obstacles: int, wall_slots: int, backend: str,
+           settings: dict) -> tuple[QpStructure, QpWorkspace]:
+    """A new QP structure for the capacities and its solver, set up (the expensive part
+    of a slot-capacity growth: patterns, ``P``'s factor, the row products); BLAS on one
+    thread, as in the closed loop, so a template's bits do not depend on where it was
+    built (a threaded factorisation rounds differently)."""
+    with blas.single_threaded():
+        return _build_now(p, max_obstacles, wall_slots, backend, settings)
+
+
+def _build_now(p: MpcParams, max_obstacles: int, wall_slots: int, backend: str,
+               settings: dict) -> tuple[QpStructure, QpWorkspace]:
+    """:func:`_build` in the current BLAS threading."""
+    layout = QpLayout(p.horizon, max_obstacles + wall_slots, cons.n_speed_rows(p),
                       first_slack=p.first_slack_weight > 0.0)
-    old = getattr(ws, "struct", None)
-    ws.struct = QpStructure(p, layout)
-    if old is not None:
-        ws.struct.keep_history(old)
+    struct = QpStructure(p, layout)
     # Walls are rigid, a person's box is a prediction: when no plan keeps clear of both,
     # the exact penalty gives up a person's row before a wall's.
-    ws.struct.q[layout.i_e + ws.max_obstacles:] = WALL_L1_FACTOR * p.l1_weight
+    struct.q[layout.i_e + max_obstacles:] = WALL_L1_FACTOR * p.l1_weight
     coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
-    ws.struct.set_speed_rows(coef, lo, hi)
-    ws.qp = make_workspace(ws.backend, p.max_iter, p.time_limit, **ws.solver_settings)
-    ws.qp.setup(ws.struct.P, ws.struct.q, ws.struct.a_matrix(), ws.struct.l, ws.struct.u)
+    struct.set_speed_rows(coef, lo, hi)
+    qp = make_workspace(backend, p.max_iter, p.time_limit, **settings)
+    qp.setup(struct.P, struct.q, struct.a_matrix(), struct.l, struct.u)
     # P's velocities u(i) sum to its positions: the position rows are short over the sums
     prev = np.full(layout.n, -1, dtype=np.int64)
     prev[2:2 * layout.horizon] = np.arange(2 * layout.horizon - 2)
-    ws.qp.prefix_chains(prev)
+    qp.prefix_chains(prev)
+    return struct, qp
+
+
+def _template_key(ws: ControllerWorkspace, max_obstacles: int, wall_slots: int) -> tuple | None:
+    """The template cache's key (None: not cached; OSQP's solver is not copyable)."""
+    if ws.backend != "activeset":
+        return None
+    try:
+        key = (ws.params, max_obstacles, wall_slots, ws.backend,
+               tuple(sorted(ws.solver_settings.items())))
+        hash(key)
+    except TypeError:
+        return None
+    return key
+
+
+def _structure_and_solver(ws: ControllerWorkspace, max_obstacles: int, wall_slots: int,
+                          keep: bool = True) -> tuple[QpStructure, QpWorkspace] | None:
+    """Copies of the set-up structure and solver for the capacities, built once per
+    process and key (the copies' arrays equal a new setup's to the bit); ``keep``
+    False only builds the template (``prepare``)."""
+    key = _template_key(ws, max_obstacles, wall_slots)
+    if key is None:
+        return _build(ws.params, max_obstacles, wall_slots, ws.backend, ws.solver_settings)
+    tpl = _TEMPLATES.get(key)
+    if tpl is None:
+        tpl = _TEMPLATES[key] = _build(ws.params, max_obstacles, wall_slots, ws.backend,
+                                       ws.solver_settings)
+        while len(_TEMPLATES) > TEMPLATES_KEPT:
+            _TEMPLATES.popitem(last=False)
+    else:
+        _TEMPLATES.move_to_end(key)
+    if not keep:
+        return None
+    memo = {id(ws.params): ws.params}
+    return copy.deepcopy(tpl[0], memo), copy.deepcopy(tpl[1], memo)
+
+
+def prepare(ws: ControllerWorkspace, max_obstacles: int) -> None:
+    """Build the template of a larger people capacity ahead (at controller setup), so
+    the step whose people outgrow the current one only copies it."""
+    _structure_and_solver(ws, max_obstacles, ws.wall_slots, keep=False)
+
+
+def setup(ws: ControllerWorkspace) -> None:
+    """(Re)build the QP for the current slot capacities: the structure and the solver
+    (copies of a per-process template, ``_structure_and_solver``), the applied-command
+    history kept, the warm starts dropped, the warm-start shift maps."""
+    old = getattr(ws, "struct", None)
+    built = _structure_and_solver(ws, ws.max_obstacles, ws.wall_slots)
+    assert built is not None
+    ws.struct, ws.qp = built
+    layout = ws.struct.layout
+    if old is not None:
+        ws.struct.keep_history(old)
     ws.setups += 1
     ws.x_prev = ws.y_prev = None
     ws.passing.warm = {}
