@@ -26,7 +26,7 @@ ChairName = Literal["mpc", "orca", "sf", "straight"]
 FootprintMode = Literal["point", "rectangle"]
 PeopleFilter = Literal["reach", "range"]
 EvadeMode = Literal["off", "violation", "always"]
-GuideMode = Literal["off", "near"]
+GuideMode = Literal["off", "near", "search"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -341,7 +341,8 @@ class MpcParams(ParamSet):
     finds a clear motion; if one is clear over the whole horizon it is P's reference and
     fixes the passing sides; ``off`` (default: on held-out ETH/UCY seeds ``near`` did not
     do better, docs/benchmark.md): the controller's own reference and sides (the
-    thesis)."""
+    thesis); ``search``: as ``near`` with the oracle's space-time A* to the horizon
+    (``oracle.receding``: time there plus time to the goal) as the search."""
     guide_growth: float = param(0.1, unit="m/s", ge=0, le=2)
     """Growth [m/s] of a predicted body's radius over the guide's horizon (uncertainty)."""
     guide_margin: float = param(0.05, unit="m", ge=0, le=1)

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import functools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -26,7 +26,10 @@ from hawheel_core.mpc import guide_kernel as gk
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import reach as mreach
 from hawheel_core.mpc import workspace as mws
+from hawheel_core.oracle import kernel as okernel
 from hawheel_core.oracle.kernel import commands
+from hawheel_core.oracle.receding import cv_bodies
+from hawheel_core.oracle.search import CONSERVATIVE, chair_tuple, lattice_tuple
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 
 #: Pruning cell [m] and heading bins of the search.
@@ -62,6 +65,8 @@ SIDE_M = 0.05
 HOLD_STEPS = 10
 #: Footprint growth [m] against walls in the search.
 WALL_MARGIN_M = 0.05
+#: ``guide: search``: weight of the oracle kernel's heuristic (weighted A*).
+SEARCH_H_WEIGHT = 1.5
 
 
 @dataclass(frozen=True)
@@ -182,11 +187,43 @@ def plan(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
                              np.ascontiguousarray(cmd[:, 0]), np.ascontiguousarray(cmd[:, 1]),
                              chair, cr) >= 0.0:
             return _guide(p, pose, cmd, chair, True, 0, prev.age + 1)
+    if p.guide == "search":
+        cmd, found, n = oracle_search(p, vp, pose, u_last, cr)
+        return _guide(p, pose, cmd, chair, found, n, 0)
     i0, j0 = start_indices(pose, u_last, p.eps, lat)
     out, node, n, parent, vidx, widx, depth, _ = run_search(
         float(pose[0]), float(pose[1]), float(pose[2]), i0, j0, chair, lat, cr, python)
     cmd = commands(node, parent, vidx, widx, lat.dv, lat.omegas)
     return _guide(p, pose, cmd, chair, out == gk.REACHED, int(n), 0)
+
+
+@functools.lru_cache(maxsize=8)
+def oracle_tables(p: MpcParams, vp: VehicleParams) -> tuple[okernel.Chair, okernel.Lattice]:
+    """The oracle kernel's tuples for ``guide: search``: its lattice (``CONSERVATIVE``'s
+    controls, the guide's pruning cells, ``guide_nodes`` states) over the MPC's horizon,
+    ending there (``oracle.receding``), bodies growing by ``guide_growth`` beyond
+    ``guide_margin``."""
+    spec = replace(CONSERVATIVE, margin=p.guide_margin, max_nodes=int(p.guide_nodes),
+                   h_weight=SEARCH_H_WEIGHT, check=CHECK, cell=CELL_M, n_theta=N_THETA)
+    chair = chair_tuple(vp, p, 1, spec, np.zeros(2), p.switch_radius, p.guide_growth)
+    return chair, lattice_tuple(p, vp, spec, p.horizon, horizon_goal=True)
+
+
+def oracle_search(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
+                  cr: gk.Crowd) -> tuple[np.ndarray, bool, int]:
+    """``guide: search``: the oracle's A* over the crowd's constant-velocity future to the
+    horizon (time there plus time to the goal); (commands (n, 2), clear over the
+    horizon, states made)."""
+    chair, lat = oracle_tables(p, vp)
+    chair = chair._replace(goal_x=float(cr.goal[0]), goal_y=float(cr.goal[1]))
+    bodies = cv_bodies(cr.pos, cr.vel, cr.wall_xy, cr.wall_ptr, p.horizon, p.tau)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    v = c * u_last[0] + s * u_last[1]
+    i0 = int(min(max(round(v / lat.dv), lat.v_lo), lat.v_hi))
+    out, node, n, _, parent, vidx, widx = okernel.astar(
+        float(pose[0]), float(pose[1]), float(pose[2]), i0, bodies, chair, lat)
+    return (commands(node, parent, vidx, widx, lat.dv, lat.omegas), out == okernel.FOUND,
+            int(n))
 
 
 def _guide(p: MpcParams, pose: np.ndarray, cmd: np.ndarray, chair: gk.Chair, reached: bool,

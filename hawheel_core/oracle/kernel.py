@@ -63,6 +63,9 @@ class Chair(NamedTuple):
     goal_y: float
     goal_r: float
     """C must come within goal_r [m] of the goal."""
+    growth: float = 0.0
+    """Growth [m/s] of every body's radius with the time into the search (a predicted
+    future's uncertainty; 0 for a known one)."""
 
 
 class Lattice(NamedTuple):
@@ -93,6 +96,9 @@ class Lattice(NamedTuple):
     h_weight: float
     """Weight of the heuristic in f (1: A*, the fastest; > 1: weighted A*, a solution
     within that factor of the fastest, found sooner)."""
+    horizon_goal: bool = False
+    """States at ``max_depth`` end the search too (a receding horizon: cost = the time
+    there plus the heuristic's time to the goal)."""
 
 
 #: Search outcomes.
@@ -231,7 +237,7 @@ def step_free(x: float, y: float, th: float, v: float, w: float, k: int, chair: 
             py = ped[k, j, 1] + a * (ped[k + 1, j, 1] - ped[k, j, 1])
             if not (np.isfinite(px) and np.isfinite(py)):
                 continue
-            lim = chair.body_r + chair.margin
+            lim = chair.body_r + chair.margin + chair.growth * (k + a) * chair.tau
             if chair.sweep:
                 lim += own + spd[k, j] * h / 2.0
             dx, dy = px - x, py - y
@@ -259,7 +265,8 @@ def near_people(x: float, y: float, k: int, v_top: float, w_top: float, chair: C
     (v_top + w_top R) tau, the person spd tau); their count."""
     ped, spd = bodies.ped, bodies.speed
     h = chair.tau / chair.check
-    base = abs(chair.offset) + chair.reach + chair.body_r + abs(chair.margin)
+    base = (abs(chair.offset) + chair.reach + chair.body_r + abs(chair.margin)
+            + chair.growth * (k + 1) * chair.tau)
     move = (v_top + w_top * chair.reach) * (chair.tau + h / 2.0)
     m = 0
     for j in range(ped.shape[1]):
@@ -349,9 +356,11 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
           lat: Lattice) -> tuple[int, int, int, float, np.ndarray, np.ndarray, np.ndarray]:
     """Fastest lattice trajectory to the goal disc (module docstring).
 
-    Returns (outcome FOUND / EXHAUSTED / BUDGET, goal node, nodes made, the largest f
-    popped (with ``h_weight`` 1 a lower bound [s] on the lattice's fastest arrival),
-    parent, speed index, turn-rate index per node); node 0 is the start.
+    Returns (outcome FOUND / EXHAUSTED / BUDGET, goal node (otherwise the deepest node
+    made, the least f among those), nodes made, the largest f popped (with ``h_weight``
+    1 a lower bound [s] on the lattice's fastest arrival), parent, speed index, turn-rate
+    index per node); node 0 is the start. With ``lat.horizon_goal`` a state at
+    ``max_depth`` is a goal state too.
     """
     cap = lat.max_nodes
     parent = np.full(cap, -1, np.int32)
@@ -375,6 +384,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
     goal[0] = d0 <= 0.0
     n = 1
     f_top = 0.0
+    best, best_k, best_f = 0, 0, hf[0]
     while nh > 0:
         f_top = max(f_top, hf[0])
         node, nh = _pop(hf, hn, nh)
@@ -401,18 +411,20 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
                 if not _insert(table, _key(x, y, th, i, k + 1, lat)):
                     continue
                 if n >= cap:
-                    return (BUDGET, -1, n, f_top, parent[:n].copy(), vidx[:n].copy(),
+                    return (BUDGET, best, n, f_top, parent[:n].copy(), vidx[:n].copy(),
                             widx[:n].copy())
                 px[n], py[n], pth[n] = x, y, th
                 parent[n], vidx[n], widx[n], depth[n] = node, i, b, k + 1
                 d = math.hypot(x - chair.goal_x, y - chair.goal_y) - chair.goal_r
-                goal[n] = d <= 0.0
+                goal[n] = d <= 0.0 or (lat.horizon_goal and k + 1 >= lat.max_depth)
                 g = (k + 1) * chair.tau
                 # equal f: the deeper state first (1e-9 s per step, far below a step)
                 f = g + lat.h_weight * time_to_go(d, v, lat.v_h, lat.a_h) - 1e-9 * (k + 1)
+                if k + 1 > best_k or (k + 1 == best_k and f < best_f):
+                    best, best_k, best_f = n, k + 1, f
                 nh = _push(hf, hn, nh, f, n)
                 n += 1
-    return EXHAUSTED, -1, n, f_top, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
+    return EXHAUSTED, best, n, f_top, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
 
 
 def commands(node: int, parent: np.ndarray, vidx: np.ndarray, widx: np.ndarray, dv: float,

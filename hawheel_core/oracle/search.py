@@ -24,7 +24,7 @@ from hawheel_core.bench.scenes import Scene
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.certificate import DEFAULT_GRID, Certificate, ReachGrid, certify
 from hawheel_core.oracle.future import Future, people_future
-from hawheel_core.params import BODY_RADIUS_M
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 
 #: Contact margin [m] of the conservative search (float rounding of the replay).
 SAFE_MARGIN = 1e-6
@@ -104,7 +104,6 @@ def build(scene: Scene, future: Future, spec: SearchSpec
           ) -> tuple[kernel.Bodies, kernel.Chair, kernel.Lattice, tuple[float, float, float, int]]:
     """The kernel's named tuples for ``spec`` on ``scene`` and the start state."""
     w = scene.world
-    vp, mp = w.robot.vehicle, w.mpc
     tau = future.tau
     walls = future.walls
     xy = np.concatenate([np.asarray(p, float) for p in walls]) if walls else np.zeros((0, 2))
@@ -112,27 +111,43 @@ def build(scene: Scene, future: Future, spec: SearchSpec
     pos = np.ascontiguousarray(future.pos, dtype=float)
     speed = np.nan_to_num(np.hypot(*np.moveaxis(np.diff(pos, axis=0), 2, 0)) / tau)
     bodies = kernel.Bodies(pos, np.ascontiguousarray(xy), ptr, np.ascontiguousarray(speed))
-    r_goal = scene.goal_radius - 1e-7 if spec.margin > 0 else scene.goal_radius - spec.margin
+    chair = chair_tuple(w.robot.vehicle, w.mpc, int(w.sim.substeps), spec, scene.goal,
+                        scene.goal_radius)
+    lat = lattice_tuple(w.mpc, w.robot.vehicle, spec, future.pos.shape[0] - 2)
+    pose = np.asarray(w.robot.pose, float)
+    i0 = int(round(float(w.robot.speed) / lat.dv))
+    return bodies, chair, lat, (float(pose[0]), float(pose[1]), float(pose[2]), i0)
+
+
+def chair_tuple(vp: VehicleParams, mp: MpcParams, substeps: int, spec: SearchSpec,
+                goal: np.ndarray, goal_radius: float, growth: float = 0.0) -> kernel.Chair:
+    """The kernel's :class:`~kernel.Chair` for ``spec``: the footprint of ``vp``, the
+    loop's ``substeps`` (times ``spec.check``), the goal disc, bodies growing by
+    ``growth`` [m/s]."""
+    r_goal = goal_radius - 1e-7 if spec.margin > 0 else goal_radius - spec.margin
     reach = math.hypot(vp.length / 2 + abs(vp.footprint_offset), vp.width / 2)
-    chair = kernel.Chair(vp.length / 2, vp.width / 2, vp.footprint_offset, BODY_RADIUS_M,
-                         spec.margin, tau, max(1, int(w.sim.substeps)) * spec.check,
-                         spec.sweep, reach, float(mp.eps), float(scene.goal[0]),
-                         float(scene.goal[1]), float(r_goal))
-    dv = mp.a_max * tau / spec.v_quanta
+    return kernel.Chair(vp.length / 2, vp.width / 2, vp.footprint_offset, BODY_RADIUS_M,
+                        spec.margin, float(mp.tau), max(1, substeps) * spec.check,
+                        spec.sweep, reach, float(mp.eps), float(goal[0]), float(goal[1]),
+                        float(r_goal), float(growth))
+
+
+def lattice_tuple(mp: MpcParams, vp: VehicleParams, spec: SearchSpec, max_depth: int,
+                  horizon_goal: bool = False) -> kernel.Lattice:
+    """The kernel's :class:`~kernel.Lattice` for ``spec`` and the chair's limits, the
+    goal reachable up to step ``max_depth`` (``horizon_goal``: any state there ends)."""
+    dv = mp.a_max * mp.tau / spec.v_quanta
     extra = 0 if spec.couple else 1
     v_hi = int(math.floor(mp.v_max / dv + 1e-9)) + extra
     steps = int(round(spec.accel * spec.v_quanta))
-    lat = kernel.Lattice(
+    return kernel.Lattice(
         dv=dv, v_lo=-v_hi if spec.reverse else 0, v_hi=v_hi,
         dvi=np.arange(-steps, steps + 1, dtype=np.int64),
         omegas=np.linspace(-vp.w_max, vp.w_max, spec.n_omega),
         vp_max=mp.v_max if spec.couple else math.inf,
         v_h=v_hi * dv, a_h=spec.accel * mp.a_max, cell=spec.cell, n_theta=spec.n_theta,
-        max_depth=future.pos.shape[0] - 2, max_nodes=spec.max_nodes,
-        h_weight=float(spec.h_weight))
-    pose = np.asarray(w.robot.pose, float)
-    i0 = int(round(float(w.robot.speed) / dv))
-    return bodies, chair, lat, (float(pose[0]), float(pose[1]), float(pose[2]), i0)
+        max_depth=int(max_depth), max_nodes=spec.max_nodes,
+        h_weight=float(spec.h_weight), horizon_goal=bool(horizon_goal))
 
 
 def run_search(scene: Scene, future: Future, spec: SearchSpec, python: bool = False

@@ -151,3 +151,27 @@ def test_replayed_walkers_are_met_with_the_guide_and_not_without(monkeypatch):
     assert all(str(c.fault) == "struck" for c in guarded.trace.contacts)
     on = run("near", fault_guard=True)
     assert on.outcome == Outcome.SUCCESS and not on.trace.contacts
+
+
+def test_search_mode_is_the_oracle_search_to_the_horizon():
+    """``guide: search``: a walker at 1.5 m/s head-on; the guide is the oracle kernel's
+    A* over the same constant-velocity bodies ending at the horizon (its commands, found
+    directly with ``oracle.receding``'s tables), clear of every grown body over the whole
+    horizon (the collision module's check) and out of the walker's line."""
+    from hawheel_core.oracle import kernel as okernel
+    from hawheel_core.oracle.receding import cv_bodies
+
+    p = replace(P, guide="search", guide_nodes=4000)
+    pp, pv = np.array([[6.0, 0.05]]), np.array([[-1.5, 0.0]])
+    pose, u = np.array([0.0, 0.0, 0.0]), np.array([0.63, 0.0])
+    g = mg.plan(p, VP, pose, u, pp, pv, NO_WALLS, np.array([8.0, 0.0]), 0.3, None)
+    assert g is not None and g.reached and len(g.cmd) == p.horizon
+    chair, lat = mg.oracle_tables(p, VP)
+    bodies = cv_bodies(pp, pv, np.zeros((0, 2)), np.zeros(1, np.int64), p.horizon, p.tau)
+    out, node, _, _, parent, vidx, widx = okernel.astar(
+        0.0, 0.0, 0.0, 9, bodies, chair._replace(goal_x=8.0, goal_y=0.0), lat)
+    assert out == okernel.FOUND
+    np.testing.assert_allclose(g.cmd, okernel.commands(node, parent, vidx, widx, lat.dv,
+                                                       lat.omegas), atol=1e-12)
+    assert (_clearances(g, pp, pv, p) > -1e-6).all()
+    assert abs(g.poses[:, 1]).max() > 0.4

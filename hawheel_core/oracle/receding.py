@@ -1,0 +1,176 @@
+"""A receding-horizon search chair: the oracle's space-time A* over the *predicted* future.
+
+Every ``replan`` control steps the chair searches (``oracle/kernel.py``, the oracle's own
+kernel and lattice) over the people's constant-velocity future from the current
+observation (thesis 3.2.1), each body growing by ``growth`` [m/s] with the time ahead,
+for ``horizon_s``; a state at the horizon ends the search with cost = its time plus the
+heuristic's time to the goal (``Lattice.horizon_goal``), so A* returns the motion that
+stays clear of the prediction and leaves the chair nearest (in time) to the goal. The
+chair executes its first ``replan`` commands, one per step, as :class:`OracleChair`
+does. When no motion stays clear over the whole horizon it searches the bare prediction (no
+growth or margin) and takes the deeper result, else the deepest clear motion (the
+longest it survives the prediction; ``brake``: only its turn, slowing down); with none
+at all, it brakes straight on.
+Never the recorded future: only ``Seen`` enters.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from hawheel_core.agents.chairs import ChairCommand, Seen
+from hawheel_core.oracle import kernel
+from hawheel_core.oracle.search import CONSERVATIVE, SearchSpec, chair_tuple, lattice_tuple
+from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.vehicle import fl_matrix, point_p
+
+
+@dataclass(frozen=True)
+class RecedingSpec:
+    """The receding search's horizon, rate, prediction and budget."""
+
+    horizon_s: float = 6.0
+    """Search horizon [s]."""
+    replan: int = 1
+    """Control steps between searches (the plan's first ``replan`` commands run)."""
+    growth: float = 0.1
+    """Growth [m/s] of each predicted body's radius with the time ahead."""
+    margin: float = 0.05
+    """Extra clearance [m] of the footprint from a body."""
+    max_nodes: int = 20_000
+    """States per search."""
+    h_weight: float = 1.5
+    """Weight of the heuristic (> 1: weighted A*, found sooner)."""
+    relax: bool = True
+    """With no clear motion, search the bare prediction too (:meth:`search`)."""
+    brake: bool = False
+    """With no motion clear over the horizon even then, follow the deepest one's first
+    turn rate but slow down by ``a_max tau`` (and search again next step)."""
+
+
+def predicted_bodies(seen: Seen, steps: int, tau: float) -> kernel.Bodies:
+    """The seen people's constant-velocity centres at steps 0..``steps`` and the walls."""
+    walls = [np.asarray(w, float) for w in seen.walls]
+    xy = np.concatenate(walls) if walls else np.zeros((0, 2))
+    ptr = np.cumsum([0] + [len(w) for w in walls]).astype(np.int64)
+    return cv_bodies(seen.ped_pos, seen.ped_vel, xy, ptr, steps, tau)
+
+
+def cv_bodies(ped_pos: np.ndarray, ped_vel: np.ndarray, wall_xy: np.ndarray,
+              wall_ptr: np.ndarray, steps: int, tau: float) -> kernel.Bodies:
+    """People at ``ped_pos`` (m, 2) [m] moving on at ``ped_vel`` (m, 2) [m/s] (thesis
+    3.2.1), at steps 0..``steps``, and the convex wall polygons ``wall_xy``/``wall_ptr``."""
+    pp = np.asarray(ped_pos, float).reshape(-1, 2)
+    pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
+    pp, pv = pp[ok], pv[ok]
+    t = tau * np.arange(steps + 1)
+    ped = np.ascontiguousarray(pp[None, :, :] + t[:, None, None] * pv[None, :, :])
+    speed = np.ascontiguousarray(np.tile(np.hypot(pv[:, 0], pv[:, 1]), (steps, 1)))
+    return kernel.Bodies(ped, np.ascontiguousarray(wall_xy, dtype=float),
+                         np.asarray(wall_ptr, np.int64), speed)
+
+
+class RecedingSearchChair:
+    """The receding-horizon search chair (module docstring)."""
+
+    name = "search"
+
+    def __init__(self, mp: MpcParams, vp: VehicleParams, goal: np.ndarray, goal_radius: float,
+                 substeps: int, spec: RecedingSpec = RecedingSpec()) -> None:
+        self.mp, self.spec = mp, spec
+        self.steps = max(1, int(round(spec.horizon_s / mp.tau)))
+        sspec: SearchSpec = replace(CONSERVATIVE, margin=spec.margin,
+                                    max_nodes=spec.max_nodes, h_weight=spec.h_weight)
+        self.chair = chair_tuple(vp, mp, substeps, sspec, np.asarray(goal, float),
+                                 goal_radius, spec.growth)
+        self.lat = lattice_tuple(mp, vp, sspec, self.steps, horizon_goal=True)
+        self.bare = self.chair._replace(growth=0.0, margin=1e-6)
+        self.plan = np.zeros((0, 2))
+        self.k = 0
+        self.search_ms: list[float] = []
+        self.outcomes: list[int] = []
+
+    def search(self, pose: np.ndarray, speed: float, seen: Seen) -> np.ndarray:
+        """The commands (n, 2) of one search from ``pose`` at ``speed``: with bodies
+        growing by ``growth``; when no motion stays clear of them over the horizon, again
+        with the bare prediction (no growth, no margin), and the deeper of the two."""
+        bodies = predicted_bodies(seen, self.steps, float(self.mp.tau))
+        i0 = int(min(max(round(speed / self.lat.dv), self.lat.v_lo), self.lat.v_hi))
+        start = (float(pose[0]), float(pose[1]), float(pose[2]), i0)
+        out, cmd = self._astar(start, bodies, self.chair)
+        if out != kernel.FOUND and self.spec.relax and (self.chair.growth or self.chair.margin):
+            out2, cmd2 = self._astar(start, bodies, self.bare)
+            if out2 == kernel.FOUND or len(cmd2) > len(cmd):
+                out, cmd = out2 + 10, cmd2
+        self.outcomes.append(int(out))
+        if self.spec.brake and out % 10 != kernel.FOUND:
+            v = max(0.0, speed - float(self.mp.a_max * self.mp.tau))
+            return np.array([[min(v, cmd[0, 0]) if len(cmd) else v,
+                              cmd[0, 1] if len(cmd) else 0.0]])
+        return cmd
+
+    def _astar(self, start: tuple[float, float, float, int], bodies: kernel.Bodies,
+               chair: kernel.Chair) -> tuple[int, np.ndarray]:
+        out, node, _, _, parent, vidx, widx = kernel.astar(*start, bodies, chair, self.lat)
+        return int(out), kernel.commands(node, parent, vidx, widx, self.lat.dv,
+                                         self.lat.omegas)
+
+    def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
+        t0 = time.perf_counter()
+        ms = 0.0
+        if self.k % self.spec.replan == 0 or not len(self.plan):
+            self.plan = self.search(pose, speed, seen)
+            ms = (time.perf_counter() - t0) * 1e3
+            self.search_ms.append(ms)
+        self.k += 1
+        if len(self.plan):
+            (v, w), self.plan = self.plan[0], self.plan[1:]
+        else:  # no clear first step at all: brake straight on
+            v, w = max(0.0, speed - self.mp.a_max * self.mp.tau), 0.0
+        eps = float(self.mp.eps)
+        pred = np.vstack([point_p(pose, eps)] * (self.mp.horizon + 1))
+        return ChairCommand(v=float(v), w=float(w),
+                            u=fl_matrix(float(pose[2]), eps) @ np.array([v, w]),
+                            predicted=pred, solve_ms=ms)
+
+    def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
+        return fl_matrix(float(pose[2]), float(self.mp.eps)) @ np.array([v, w])
+
+
+class SearchOrMpcChair(RecedingSearchChair):
+    """The search chair whose motion is the MPC's (``mpc``: an ``MpcChair``, stepped
+    every step so its warm state follows the chair) when no search motion is clear of
+    the prediction over the horizon (the MPC's evasion and fault guard then act)."""
+
+    name = "search"
+
+    def __init__(self, mpc: object, *args: object, **kw: object) -> None:
+        super().__init__(*args, **kw)  # type: ignore[arg-type]
+        self.mpc = mpc
+        self.mpc_steps = 0
+
+    def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
+        out = self.mpc.step(pose, speed, seen)  # type: ignore[attr-defined]
+        own = super().step(pose, speed, seen)
+        if self.outcomes and self.outcomes[-1] % 10 == kernel.FOUND:
+            return own
+        self.plan = np.zeros((0, 2))  # search again next step
+        self.mpc_steps += 1
+        return replace(out, solve_ms=out.solve_ms + own.solve_ms)
+
+    def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
+        return self.mpc.applied(v, w, pose)  # type: ignore[attr-defined]
+
+
+def step_stats(ms: list[float]) -> dict[str, float]:
+    """Median, p99 and max [ms] of the search times."""
+    a = np.asarray(ms, float)
+    if not len(a):
+        return {"median_ms": math.nan, "p99_ms": math.nan, "max_ms": math.nan}
+    return {"median_ms": float(np.median(a)), "p99_ms": float(np.percentile(a, 99)),
+            "max_ms": float(a.max())}

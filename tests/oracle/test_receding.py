@@ -1,0 +1,113 @@
+"""The receding-horizon search chair: the oracle's kernel with a horizon goal and growing
+bodies, and the chair in the closed loop on hand-built scenes."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hawheel_core import sim
+from hawheel_core.agents.chairs import Seen
+from hawheel_core.bench.episode import episode_world, outcome_of
+from hawheel_core.oracle import kernel
+from hawheel_core.oracle.receding import RecedingSearchChair, RecedingSpec, predicted_bodies
+from hawheel_core.oracle.search import CONSERVATIVE, chair_tuple, lattice_tuple
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
+from tests.oracle.handmade import scene, walker
+
+MP, VP = MpcParams(), VehicleParams()
+
+
+def _seen(pos, vel, walls=()) -> Seen:
+    z = np.zeros((0, 2))
+    return Seen(ped_pos=np.asarray(pos, float).reshape(-1, 2),
+                ped_vel=np.asarray(vel, float).reshape(-1, 2), fixed_pos=z,
+                fixed_radius=np.zeros(0), fixed_sides=np.zeros(0, int), walls=tuple(walls))
+
+
+def test_the_horizon_ends_the_search_in_open_space():
+    """Goal 20 m ahead, 10 steps: A* ends at the horizon with the fastest straight run
+    (one speed quantum more each step, no turn); without the horizon goal the same
+    lattice is exhausted and its deepest node is 10 steps deep."""
+    chair = chair_tuple(VP, MP, 4, CONSERVATIVE, np.array([20.0, 0.0]), 0.3)
+    bodies = predicted_bodies(_seen([[50.0, 50.0]], [[0.0, 0.0]]), 10, MP.tau)
+    lat = lattice_tuple(MP, VP, CONSERVATIVE, 10, horizon_goal=True)
+    out, node, _, _, parent, vidx, widx = kernel.astar(0.0, 0.0, 0.0, 0, bodies, chair, lat)
+    assert out == kernel.FOUND
+    cmd = kernel.commands(node, parent, vidx, widx, lat.dv, lat.omegas)
+    want_v = np.minimum(np.arange(1, 11), lat.v_hi) * lat.dv
+    np.testing.assert_allclose(cmd[:, 0], want_v, atol=1e-12)
+    np.testing.assert_allclose(cmd[:, 1], 0.0, atol=1e-12)
+    lat0 = lat._replace(horizon_goal=False, max_nodes=50_000)
+    out, node, *_ , parent, vidx, widx = kernel.astar(0.0, 0.0, 0.0, 0, bodies, chair, lat0)
+    assert out in (kernel.EXHAUSTED, kernel.BUDGET)
+    assert len(kernel.commands(node, parent, vidx, widx, lat.dv, lat.omegas)) == 10
+
+
+def test_growth_widens_a_body_with_the_time_ahead():
+    """A standing person 0.1 m beyond the body radius from the footprint: clear at step
+    0 and at step 10 without growth; with growth 0.1 m/s (+0.2 m by step 10) a contact
+    there but not at step 0."""
+    p = np.array([VP.length / 2 + VP.footprint_offset + BODY_RADIUS_M + 0.1, 0.0])
+    bodies = predicted_bodies(_seen([p], [[0.0, 0.0]]), 12, MP.tau)
+    near = np.zeros(1, np.int64)
+    for growth, at10 in ((0.0, True), (0.1, False)):
+        chair = chair_tuple(VP, MP, 4, CONSERVATIVE, np.array([9.0, 0.0]), 0.3, growth)
+        chair = chair._replace(sweep=False, margin=0.0)
+        assert kernel.step_free(0.0, 0.0, 0.0, 0.0, 0.0, 0, chair, bodies, near, 1)[0]
+        assert kernel.step_free(0.0, 0.0, 0.0, 0.0, 0.0, 10, chair, bodies, near, 1)[0] == at10
+
+
+def _run(sc, chair=None):
+    world = episode_world(sc, "straight")
+    tr = sim.simulate(world, np.random.default_rng(0), chair=chair)
+    return outcome_of(tr, sc.time_limit)[0].value, tr
+
+
+def test_the_search_chair_passes_a_head_on_walker():
+    """A person walks head-on down the chair's line at 1 m/s: the straight-line chair is
+    hit; the search chair, seeing only the person's position and velocity, steps aside
+    and reaches the goal without contact."""
+    sc = scene([walker("p0", (7.0, 0.0), (-1.0, 0.0), 15.0)], (0.0, 0.0), (8.0, 0.0), 25.0)
+    assert _run(sc)[0] == "collision"
+    world = episode_world(sc, "straight")
+    chair = RecedingSearchChair(world.mpc, world.robot.vehicle, sc.goal, sc.goal_radius,
+                                world.sim.substeps, RecedingSpec(horizon_s=4.0))
+    out, tr = _run(sc, chair)
+    assert out == "success" and not tr.contacts
+    assert chair.search_ms and all(o == kernel.FOUND for o in chair.outcomes)
+    assert np.abs(tr.pose[:, 1]).max() > 0.5  # it left the walker's lane
+
+
+def _hybrid(sc):
+    from dataclasses import replace
+
+    from hawheel_core.agents.chairs import MpcChair
+    from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
+    from hawheel_core.oracle.receding import SearchOrMpcChair
+
+    world = episode_world(sc, "straight")
+    mp = replace(world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
+    mpc = MpcChair(mp, world.robot.vehicle, sim.waypoints_of(world, None))
+    return SearchOrMpcChair(mpc, world.mpc, world.robot.vehicle, sc.goal, sc.goal_radius,
+                            world.sim.substeps, RecedingSpec(horizon_s=4.0))
+
+
+def test_search_or_mpc_is_the_search_while_it_is_clear_and_the_mpc_otherwise():
+    """Head-on walker (every search clear): the hybrid drives exactly as the search
+    chair. The row sweeping the corridor (no motion clear): the MPC drives at exactly
+    the steps whose search found nothing clear, and only there."""
+    from tests.oracle.handmade import sweep
+
+    sc = scene([walker("p0", (7.0, 0.0), (-1.0, 0.0), 15.0)], (0.0, 0.0), (8.0, 0.0), 25.0)
+    world = episode_world(sc, "straight")
+    alone = _run(sc, RecedingSearchChair(world.mpc, world.robot.vehicle, sc.goal,
+                                         sc.goal_radius, world.sim.substeps,
+                                         RecedingSpec(horizon_s=4.0)))[1]
+    chair = _hybrid(sc)
+    both = _run(sc, chair)[1]
+    assert chair.mpc_steps == 0
+    np.testing.assert_array_equal(both.pose, alone.pose)
+    chair = _hybrid(sweep())
+    _run(sweep(), chair)
+    unclear = sum(o % 10 != kernel.FOUND for o in chair.outcomes)
+    assert chair.mpc_steps == unclear > 0
