@@ -295,7 +295,8 @@ def _capped_speed_rows(ws: ControllerWorkspace, u_sh: np.ndarray, terminal: bool
 
 def _evade(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles, u_plan: np.ndarray,
            ref: np.ndarray) -> np.ndarray:
-    """P's inputs (N, 2) to execute when the QP kept nothing clear (``mpc.evade``)."""
+    """P's inputs (N, 2) to execute when the QP kept nothing clear (``mpc.evade``): braking
+    to rest within ``dv_max`` a step when every sample touches soon (``evade.must_stop``)."""
     state = ws.passing
     ev = mevade.evade(ws.params, ws.vehicle, pose, ws.u_last, u_plan,
                       ref if ref.ndim == 1 else ref[-1], obs.ped_pos, obs.ped_vel,
@@ -303,6 +304,8 @@ def _evade(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles, u_plan: np
                       history=ws.people_history, future=obs.ped_future)
     state.evade = ev
     state.evade_hold = ev.choice if ev.choice > 0 else None
+    if mevade.must_stop(ev):  # a contact soon whatever the chair does
+        return _brake(ws.u_last, ws.params.dv_max, ws.params.horizon)
     return ev.u
 
 

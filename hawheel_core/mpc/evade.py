@@ -48,6 +48,14 @@ RANKED_M = PERSONAL_M
 #: ``GUARD_GAP_M`` [m].
 GUARD_STEPS = 3
 GUARD_GAP_M = 0.05
+#: When every sample touches a predicted body within this many steps [-] (0 .. 5) and
+#: the chosen one does not move away from it faster than ``FLEE_MPS`` [m/s] (-1 .. 0)
+#: at the contact, the chair brakes to rest at ``mpc.a_max`` instead
+#: (:func:`must_stop`): the contact's closing speed is the prediction's, and a turning or
+#: creeping chair may still drive into the person when they come; a chair at rest does
+#: not. A chair moving away keeps moving away (braking lets them catch it).
+STOP_STEPS = 2
+FLEE_MPS = -0.1
 #: Closing speed [m/s] of the chair on a person above which a contact is its fault
 #: (``collision.FAULT_SPEED``).
 FAULT_SPEED = collision.FAULT_SPEED
@@ -293,6 +301,8 @@ class Evasion:
     """Its index: 0 the QP's plan, then :func:`targets`' order."""
     steps_to_contact: int
     """Its time to contact [steps] (N + 1: clear over the horizon)."""
+    closing: float = -math.inf
+    """The chair's closing speed [m/s] on the person at that contact (-inf: none)."""
 
 
 def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
@@ -342,7 +352,14 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     i, k_c = rank(clear, closing, p_end, np.asarray(ref_end, float), p.evade_margin,
                   p.proxemic_weight, 0, hold, wall_free,
                   near_steps)
-    return Evasion(ro.u[i], i, k_c)
+    return Evasion(ro.u[i], i, k_c, float(closing[i, k_c]) if k_c <= N else -math.inf)
+
+
+def must_stop(ev: Evasion) -> bool:
+    """Does the evasion ``ev`` leave a contact within ``STOP_STEPS`` steps (every sample
+    touches by then: :func:`rank` takes the longest time to contact) without moving away
+    from the person faster than ``FLEE_MPS``?"""
+    return ev.steps_to_contact <= STOP_STEPS and ev.closing > FLEE_MPS
 
 
 def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,

@@ -196,3 +196,43 @@ def test_growth_ranks_the_samples_but_the_plan_stands_by_the_bodies_own_size():
     people, _, _ = evade.clearance(ro.pose, VP, into, still, P.tau, 0.3, np.zeros((0, 2)))
     k_c = [int(np.argmax(np.r_[people[i, 1:] < P.evade_margin, True])) for i in range(len(ro.u))]
     assert k_c[ev1.choice] >= k_c[ev0.choice]
+
+
+def test_a_contact_no_sample_avoids_soon_is_met_at_rest(monkeypatch):
+    """A walker closing on the chair's side at 1.2 m/s while it turns at 0.3 m/s, boxed in
+    by two more: every evasion sample touches within one step and the chosen one does not
+    move away, so the executed plan brakes to rest along P's velocity within ``dv_max`` a
+    step (``evade.must_stop``: a turning chair may swing into the walker, at fault,
+    where the prediction said struck). Without the rule the evasion's sample runs on. A
+    chair moving away from the contact keeps moving."""
+    from hawheel_core.mpc.controller import (
+        Obstacles,
+        controller_step,
+        make_controller,
+        notify_applied,
+    )
+
+    ev = evade.Evasion(np.zeros((P.horizon, 2)), 0, evade.STOP_STEPS, 0.0)
+    assert evade.must_stop(ev)
+    assert not evade.must_stop(replace(ev, closing=evade.FLEE_MPS - 0.1))
+    assert not evade.must_stop(replace(ev, steps_to_contact=evade.STOP_STEPS + 1))
+    obs = Obstacles(ped_pos=np.array([[0.0, -0.75], [0.0, 0.8], [1.1, 0.0]]),
+                    ped_vel=np.array([[0.0, 1.2], [0.0, -0.6], [-0.8, 0.0]]))
+
+    def plan() -> tuple[np.ndarray, np.ndarray, object]:
+        ws = make_controller(replace(P, time_limit=10.0), VP, np.array([[10.0, 0.0, np.nan]]))
+        pose = np.zeros(3)
+        notify_applied(ws, 0.3, 0.8, pose)
+        u_last = ws.u_last.copy()
+        controller_step(ws, pose, 0.3, obs)
+        return ws.u_prev, u_last, ws.passing.evade
+
+    U, u_last, ev = plan()
+    assert ev is not None and evade.must_stop(ev)
+    sp = np.hypot(U[:, 0], U[:, 1])
+    want = np.maximum(math.hypot(*u_last) - P.dv_max * np.arange(1, P.horizon + 1), 0.0)
+    assert np.allclose(sp, want, atol=1e-9)  # to rest at a_max ...
+    assert np.allclose(U[0] / sp[0], u_last / math.hypot(*u_last))  # ... along P's velocity
+    monkeypatch.setattr(evade, "STOP_STEPS", -1)
+    U, _, _ = plan()
+    assert not np.allclose(np.hypot(U[:, 0], U[:, 1]), want, atol=1e-3)
