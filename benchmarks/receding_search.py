@@ -6,11 +6,14 @@ oracle's space-time A* over the people's constant-velocity prediction (bodies gr
 by ``--growth``) for a horizon ``H``, the first ``K`` commands executed through the loop
 (``sim.simulate``, which judges contacts as for every planner). Per configuration:
 success / collision / at fault / time-out, per scene, contact classes
-(``predict_split.contact_fields``) and the per-search CPU-free wall time [ms] (median,
+(``predict_split.contact_fields``) and the per-search wall time [ms] (median,
 p99, max). The last line is one JSON object.
 
     PYTHONPATH=. python benchmarks/receding_search.py --seeds 96 --first-seed 0 \\
-        --horizons 4,6,8 --replans 1,3,5 [--growth 0.1] [--nodes 20000] [--out DIR]
+        --horizons 4,6,8 --replans 1,3,5 [--growth 0.2] [--nodes 20000] [--out DIR]
+    # the search's motion, the MPC's when no search motion is clear:
+    PYTHONPATH=. python benchmarks/receding_search.py --horizons 4 --growth 0.2 \\
+        --mpc-fallback --nodes 500
 """
 
 from __future__ import annotations
@@ -83,6 +86,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--growth", type=float, default=RecedingSpec.growth)
     ap.add_argument("--margin", type=float, default=RecedingSpec.margin)
     ap.add_argument("--nodes", type=int, default=RecedingSpec.max_nodes)
+    ap.add_argument("--cell", type=float, default=RecedingSpec.cell, help="pruning cell [m]")
+    ap.add_argument("--n-theta", type=int, default=RecedingSpec.n_theta)
     ap.add_argument("--h-weight", type=float, default=RecedingSpec.h_weight)
     ap.add_argument("--no-relax", action="store_true", help="no second, bare search")
     ap.add_argument("--mpc-fallback", action="store_true",
@@ -92,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     specs = [RecedingSpec(horizon_s=float(h), replan=int(k), growth=a.growth, margin=a.margin,
                           max_nodes=a.nodes, h_weight=a.h_weight,
-                          relax=not a.no_relax, brake=a.brake)
+                          relax=not a.no_relax, brake=a.brake,
+                          cell=a.cell, n_theta=a.n_theta)
              for h, k in itertools.product(a.horizons.split(","), a.replans.split(","))]
     res: dict[str, Any] = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds,
                            "configs": []}

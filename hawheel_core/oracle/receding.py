@@ -47,6 +47,10 @@ class RecedingSpec:
     """Weight of the heuristic (> 1: weighted A*, found sooner)."""
     relax: bool = True
     """With no clear motion, search the bare prediction too (:meth:`search`)."""
+    cell: float = CONSERVATIVE.cell
+    """Pruning cell [m] (the oracle's by default)."""
+    n_theta: int = CONSERVATIVE.n_theta
+    """Pruning heading bins."""
     brake: bool = False
     """With no motion clear over the horizon even then, follow the deepest one's first
     turn rate but slow down by ``a_max tau`` (and search again next step)."""
@@ -85,7 +89,8 @@ class RecedingSearchChair:
         self.mp, self.spec = mp, spec
         self.steps = max(1, int(round(spec.horizon_s / mp.tau)))
         sspec: SearchSpec = replace(CONSERVATIVE, margin=spec.margin,
-                                    max_nodes=spec.max_nodes, h_weight=spec.h_weight)
+                                    max_nodes=spec.max_nodes, h_weight=spec.h_weight,
+                                    cell=spec.cell, n_theta=spec.n_theta)
         self.chair = chair_tuple(vp, mp, substeps, sspec, np.asarray(goal, float),
                                  goal_radius, spec.growth)
         self.lat = lattice_tuple(mp, vp, sspec, self.steps, horizon_goal=True)
