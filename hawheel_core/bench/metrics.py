@@ -119,12 +119,17 @@ def _proxemics(pose: np.ndarray, ped_pos: np.ndarray, length: float, width: floa
 def _comfort(t: np.ndarray, pose: np.ndarray, speed: np.ndarray, omega: np.ndarray,
              start_speed: float, v_max: float, eps: float) -> dict[str, float]:
     """Peak and RMS acceleration and jerk of the chair's velocity (from ``start_speed``)
-    and the share of steps where P's speed exceeds ``v_max``."""
+    and the share of steps where P's speed exceeds ``v_max``. A last row less than a
+    control step after the one before is the loop's contact state (``sim.py``: the pose
+    where a sub-step touched, with the step's command): it holds no new command, so it
+    is left out of the acceleration and jerk."""
     k = len(t)
     keys = ("accel_peak", "accel_rms", "jerk_peak", "jerk_rms", "speed_violation_frac")
     if not k:
         return dict.fromkeys(keys, 0.0)
     m: dict[str, float] = {}
+    if k > 2 and t[-1] - t[-2] < 0.999 * float(np.median(np.diff(t[:-1]))):
+        t, pose, speed, omega, k = t[:-1], pose[:-1], speed[:-1], omega[:-1], k - 1
     vel = speed[:, None] * np.stack([np.cos(pose[:, 2]), np.sin(pose[:, 2])], axis=1)
     v_start = start_speed * np.array([math.cos(pose[0, 2]), math.sin(pose[0, 2])])
     dt = np.diff(np.r_[t[0] - (t[1] - t[0] if k > 1 else 0.2), t])

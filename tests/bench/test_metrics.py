@@ -65,6 +65,25 @@ def test_turn_counts_as_acceleration_and_speed_violation() -> None:
     assert math.isnan(m["min_dist_m"]) and m["intimate_space_frac"] == 0.0
 
 
+def test_contact_state_row_holds_no_new_command() -> None:
+    # 0.5 m/s, braking to 0.3 m/s at step 4, then the loop's contact state 0.05 s later
+    # (sim.py: the touching sub-step's pose with the step's command, turned a little)
+    t, pose, v, w = _straight(5)
+    v[4] = 0.3
+    full = trace_metrics(t, pose, v, w, np.zeros((5, 0, 2)), outcome="collision", end_t=0.85,
+                         length=L, width=W, start_speed=0.5)
+    t6 = np.r_[t, 0.85]
+    pose6 = np.vstack([pose, [0.415, 0.0, 0.05]])
+    cut = trace_metrics(t6, pose6, np.r_[v, 0.3], np.r_[w, 1.0], np.zeros((6, 0, 2)),
+                        outcome="collision", end_t=0.85, length=L, width=W, start_speed=0.5)
+    # A_4 = -0.2 / 0.2 = -1, J_4 = -5, J_5 = +5: the contact row (dt 0.05) would add
+    # |J_5| of ~1 / 0.05 = 20 m/s^3
+    assert full["jerk_peak"] == pytest.approx(5.0)
+    for key in ("accel_peak", "accel_rms", "jerk_peak", "jerk_rms"):
+        assert cut[key] == pytest.approx(full[key]), key
+    assert cut["collision_speed"] == pytest.approx(0.3)
+
+
 def test_mpc_step_times_and_infeasible_steps() -> None:
     t, pose, v, w = _straight(5)
     ms = np.array([1.0, 2.0, 3.0, 4.0, 100.0])
