@@ -19,7 +19,6 @@ p99, max). The last line is one JSON object.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
 import json
 import sys
@@ -30,14 +29,12 @@ from typing import Any
 import numpy as np
 
 from hawheel_core import sim
-from hawheel_core.agents.chairs import MpcChair
 from hawheel_core.bench.episode import episode_world, outcome_of
-from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.oracle.receding import (
     RecedingSearchChair,
     RecedingSpec,
-    SearchOrMpcChair,
+    search_or_mpc_chair,
     step_stats,
 )
 
@@ -50,15 +47,14 @@ def run_one(suite: str, seed: int, spec: RecedingSpec, mpc_fallback: bool = Fals
     """One episode of the search chair (``mpc_fallback``: the MPC's command when no
     search motion is clear, ``SearchOrMpcChair``): its record."""
     scene = make_scene(suite, seed)
-    world = episode_world(scene, "straight")  # the loop's settings; the chair is ours
-    args = (world.mpc, world.robot.vehicle, np.asarray(scene.goal, float),
-            float(scene.goal_radius), int(world.sim.substeps), spec)
-    if mpc_fallback:
-        mp = dataclasses.replace(world.mpc, time_limit=DETERMINISTIC_QP_TIME_S)
-        chair: RecedingSearchChair = SearchOrMpcChair(
-            MpcChair(mp, world.robot.vehicle, sim.waypoints_of(world, None)), *args)
+    world = episode_world(scene, "mpc")  # the loop's settings; the chair is ours
+    chair: RecedingSearchChair
+    if mpc_fallback:  # as ``hawheel bench --planners search_mpc`` with spec SEARCH_MPC
+        chair = search_or_mpc_chair(world, spec)
     else:
-        chair = RecedingSearchChair(*args)
+        chair = RecedingSearchChair(world.mpc, world.robot.vehicle,
+                                    np.asarray(scene.goal, float), float(scene.goal_radius),
+                                    int(world.sim.substeps), spec)
     t0 = time.process_time()
     tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
     outcome, end_t = outcome_of(tr, scene.time_limit)

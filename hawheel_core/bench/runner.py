@@ -28,7 +28,14 @@ from typing import Any
 
 import numpy as np
 
-from hawheel_core.bench.episode import PLANNERS, episode_world, run_episode
+from hawheel_core import sim
+from hawheel_core.bench.episode import (
+    PLANNERS,
+    Episode,
+    episode_world,
+    outcome_of,
+    run_episode,
+)
 from hawheel_core.bench.metrics import (
     TABLE_METRICS,
     bootstrap_ci,
@@ -39,9 +46,12 @@ from hawheel_core.bench.scenes import SUITES, make_scene
 from hawheel_core.fileio import atomic_write
 from hawheel_core.workers import process_pool
 
-#: Planners ``hawheel bench`` runs: the loop's chairs and the oracle (issue 22; blind
-#: scenes only: ``hawheel_core/oracle``).
-BENCH_PLANNERS = (*PLANNERS, "oracle")
+#: Planners ``hawheel bench`` runs: the loop's chairs, ``search_mpc`` (opt-in: the
+#: receding search's motion, the MPC's when none is clear, ``oracle/receding.py``) and the
+#: oracle (issue 22; blind scenes only: ``hawheel_core/oracle``).
+BENCH_PLANNERS = (*PLANNERS, "search_mpc", "oracle")
+#: Planners whose step time [ms] the report has (the MPC's; search_mpc: search and MPC).
+TIMED_PLANNERS = ("mpc", "search_mpc")
 
 #: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
 TRAJ_STRIDE = 2
@@ -97,7 +107,7 @@ def run_job(job: Job) -> dict[str, Any]:
         rec["time_limit"] = float(scene.time_limit)
         rec["realtime"] = job.realtime
         rec["perception"] = job.perception
-        if job.save_scene is not None and job.planner != "oracle":
+        if job.save_scene is not None and job.planner not in ("oracle", "search_mpc"):
             rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene),
                                            job.perception)
         rec["label"] = scene.label
@@ -107,13 +117,16 @@ def run_job(job: Job) -> dict[str, Any]:
             ep = _oracle_episode(scene, rec)
             if ep is None:
                 return rec
+        elif job.planner == "search_mpc":
+            ep = search_mpc_episode(scene, job.perception)
         else:
             ep = run_episode(scene, job.planner, job.perception)
         rec["outcome"] = ep.outcome.value
         rec.update(episode_metrics(ep))
         if job.perception and job.planner != "oracle":
             from hawheel_core import mot
-            rec.update(mot.perception_metrics(ep.trace, episode_world(scene, job.planner, True)))
+            world = episode_world(scene, _loop_chair(job.planner), True)
+            rec.update(mot.perception_metrics(ep.trace, world))
         rec["contacts"] = contact_records(ep.trace)
         rec["error"] = 0.0
         tr = ep.trace
@@ -121,7 +134,7 @@ def run_job(job: Job) -> dict[str, Any]:
                         "ped": np.round(tr.ped_pos[::TRAJ_STRIDE], 3).tolist(),
                         "goal": np.asarray(scene.goal, float).tolist(),
                         "walls": [np.asarray(w, float).tolist() for w in scene.world.map.walls]}
-        if job.planner == "mpc":
+        if job.planner in TIMED_PLANNERS:
             rec["_solve_ms"] = [float(x) for x in tr.solve_ms if np.isfinite(x)]
     except Exception as exc:  # noqa: BLE001 - one bad episode must not stop a suite
         rec.update({"outcome": "error", "error": 1.0, "success": 0.0, "collision": 0.0,
@@ -130,6 +143,24 @@ def run_job(job: Job) -> dict[str, Any]:
                     "message": f"{type(exc).__name__}: {exc}",
                     "traceback": traceback.format_exc(limit=6)})
     return rec
+
+
+def _loop_chair(planner: str) -> str:
+    """The ``sim.chair`` of a bench planner's world (search_mpc: the MPC's settings)."""
+    return "mpc" if planner == "search_mpc" else planner
+
+
+def search_mpc_episode(scene: Any, perception: bool = False) -> Episode:
+    """The ``search_mpc`` episode of ``scene``: the MPC's world (``episode_world``) driven
+    by ``oracle.receding.search_or_mpc_chair`` (``SEARCH_MPC``) through ``sim.simulate``."""
+    from hawheel_core.oracle.receding import search_or_mpc_chair
+
+    world = episode_world(scene, "mpc", perception)
+    trace = sim.simulate(world, np.random.default_rng(world.seed),
+                         chair=search_or_mpc_chair(world))
+    outcome, end_t = outcome_of(trace, scene.time_limit)
+    return Episode(scene=scene, planner="search_mpc", outcome=outcome, trace=trace,
+                   end_t=end_t)
 
 
 def _oracle_episode(scene: Any, rec: dict[str, Any]) -> Any:

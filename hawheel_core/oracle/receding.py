@@ -22,11 +22,13 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from hawheel_core.agents.chairs import ChairCommand, Seen
+from hawheel_core import sim
+from hawheel_core.agents.chairs import ChairCommand, MpcChair, Seen
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.search import CONSERVATIVE, SearchSpec, chair_tuple, lattice_tuple
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import fl_matrix, point_p
+from hawheel_core.world import World
 
 
 @dataclass(frozen=True)
@@ -54,6 +56,11 @@ class RecedingSpec:
     brake: bool = False
     """With no motion clear over the horizon even then, follow the deepest one's first
     turn rate but slow down by ``a_max tau`` (and search again next step)."""
+
+
+#: The bench planner ``search_mpc``'s search (``SearchOrMpcChair``): a 4 s horizon,
+#: searched every step over bodies growing by 0.2 m/s, 500 states a search.
+SEARCH_MPC = RecedingSpec(horizon_s=4.0, replan=1, growth=0.2, max_nodes=500)
 
 
 def predicted_bodies(seen: Seen, steps: int, tau: float) -> kernel.Bodies:
@@ -160,16 +167,32 @@ class SearchOrMpcChair(RecedingSearchChair):
         self.mpc_steps = 0
 
     def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
+        """The search's command, else the MPC's; ``solve_ms``: the whole step's wall time
+        (the MPC's step and the search together)."""
+        t0 = time.perf_counter()
         out = self.mpc.step(pose, speed, seen)  # type: ignore[attr-defined]
         own = super().step(pose, speed, seen)
-        if self.outcomes and self.outcomes[-1] % 10 == kernel.FOUND:
-            return own
-        self.plan = np.zeros((0, 2))  # search again next step
-        self.mpc_steps += 1
-        return replace(out, solve_ms=out.solve_ms + own.solve_ms)
+        if not (self.outcomes and self.outcomes[-1] % 10 == kernel.FOUND):
+            self.plan = np.zeros((0, 2))  # search again next step
+            self.mpc_steps += 1
+            own = out
+        return replace(own, solve_ms=(time.perf_counter() - t0) * 1e3)
 
     def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
         return self.mpc.applied(v, w, pose)  # type: ignore[attr-defined]
+
+
+def search_or_mpc_chair(world: World, spec: RecedingSpec = SEARCH_MPC) -> SearchOrMpcChair:
+    """The search-or-MPC chair of ``world`` (its MPC, vehicle, first goal, goal radius and
+    sub-steps; the QP's wall-clock cap only with ``sim.wall_clock_limits``, as
+    ``sim.make_chair``)."""
+    mp = world.mpc
+    if not world.sim.wall_clock_limits:
+        mp = replace(mp, time_limit=sim.NO_TIME_LIMIT_S)
+    vp = world.robot.vehicle
+    mpc = MpcChair(mp, vp, sim.waypoints_of(world, None))
+    return SearchOrMpcChair(mpc, world.mpc, vp, np.asarray(world.goals[0], float),
+                            float(world.sim.goal_radius), int(world.sim.substeps), spec)
 
 
 def step_stats(ms: list[float]) -> dict[str, float]:

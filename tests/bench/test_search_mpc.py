@@ -1,0 +1,58 @@
+"""The opt-in bench planner ``search_mpc`` (``oracle/receding.py``'s search-or-MPC
+chair): run by ``hawheel bench`` through the runner, metrics and tables as every planner,
+its episode the one ``benchmarks/receding_search.py --mpc-fallback`` runs."""
+
+from __future__ import annotations
+
+import importlib.util
+import inspect
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from hawheel_core.bench.runner import Job, run_job, run_suite
+from hawheel_core.cli import main as cli_main
+from hawheel_core.oracle.receding import SEARCH_MPC
+
+ROOT = Path(__file__).resolve().parents[2]
+#: ethucy seed where the search-or-MPC chair arrives and the MPC is struck (tuning seed).
+SEED = 24
+
+
+def _receding_search():
+    path = ROOT / "benchmarks" / "receding_search.py"
+    spec = importlib.util.spec_from_file_location("receding_search", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)  # type: ignore[union-attr]
+    return mod
+
+
+def test_search_mpc_episode_equals_receding_search_script():
+    """Same seed, same chair: the bench record's outcome and end time are the script's
+    (``--mpc-fallback`` with the bench's spec); it is not the MPC's (struck here), and
+    its step time (search and MPC) is reported."""
+    rec = run_job(Job("ethucy", SEED, "search_mpc"))
+    ref = _receding_search().run_one("ethucy", SEED, SEARCH_MPC, mpc_fallback=True)
+    assert rec["outcome"] == ref["outcome"] == "success"
+    assert rec["episode_s"] == pytest.approx(ref["end_t"], abs=0.01)
+    assert ref["mpc_steps"] > 0 and ref["searches"] > ref["mpc_steps"]
+    assert run_job(Job("ethucy", SEED, "mpc"))["outcome"] == "collision"
+    assert math.isfinite(rec["solve_ms_p99"]) and rec["solve_ms_p99"] > 0
+
+
+def test_search_mpc_through_run_suite_and_cli(tmp_path):
+    """``hawheel bench ethucy --planners mpc,search_mpc``: both columns in the table,
+    the step-time row filled for both; not among the default planners."""
+    rc = cli_main(["bench", "ethucy", "--seeds", "1", "--first-seed", str(SEED),
+                   "--planners", "mpc,search_mpc", "--workers", "1", "--out",
+                   str(tmp_path), "--no-plots"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["search_mpc"]["success"] == 1.0 and summary["mpc"]["success"] == 0.0
+    table = (tmp_path / "table.md").read_text()
+    assert "| metric | mpc | search_mpc |" in table
+    step = next(line for line in table.splitlines() if "p99 step" in line)
+    assert "–" not in step
+    assert "search_mpc" not in inspect.signature(run_suite).parameters["planners"].default
