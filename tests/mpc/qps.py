@@ -1,8 +1,24 @@
-"""Random strictly convex QPs and a KKT check for tests/mpc/test_activeset*.py."""
+"""Random strictly convex QPs and a KKT check for tests/mpc/test_activeset*.py; an MPC
+QP with every row open for test_problem.py and test_shaper.py."""
 
 from __future__ import annotations
 
 import numpy as np
+
+from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc.problem import INF, QpLayout, QpStructure
+from hawheel_core.params import MpcParams
+
+
+def free_structure(p: MpcParams) -> QpStructure:
+    """The MPC's QP with open speed rows and one inactive position slot."""
+    st = QpStructure(p, QpLayout(p.horizon, 1, cons.n_speed_rows(p)))
+    coef, _, _ = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
+    N, K = p.horizon, st.layout.n_speed
+    st.set_speed_rows(coef, np.full((N, K), -INF), np.full((N, K), INF))
+    st.set_position_rows(np.zeros(2), np.zeros((1, N, 2)), np.zeros((1, N)),
+                         np.zeros((1, N), bool), p.dl_sl)
+    return st
 
 
 def random_qp(rng: np.random.Generator, n: int, m: int, n_eq: int = 0, dup: int = 0,

@@ -17,6 +17,7 @@ from hawheel_core.mpc.problem import (
 )
 from hawheel_core.mpc.solver import OsqpWorkspace
 from hawheel_core.params import MpcParams
+from tests.mpc.qps import free_structure
 
 
 def test_terminal_weight_default_is_9_67() -> None:
@@ -51,13 +52,8 @@ def _riccati_first_gain(p: MpcParams) -> float:
 
 
 def _unconstrained_structure(p: MpcParams) -> QpStructure:
-    st = QpStructure(p, QpLayout(p.horizon, 1, cons.n_speed_rows(p)))
-    coef, _, _ = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
-    N, K = p.horizon, st.layout.n_speed
-    st.set_speed_rows(coef, np.full((N, K), -INF), np.full((N, K), INF))
-    st.set_position_rows(np.zeros(2), np.zeros((1, N, 2)), np.zeros((1, N)),
-                         np.zeros((1, N), bool), p.dl_sl)
-    r = st.layout.r_acc
+    st = free_structure(p)
+    N, r = p.horizon, st.layout.r_acc
     st.l[r:r + 4 * N] = -INF
     st.u[r:r + 4 * N] = INF
     return st

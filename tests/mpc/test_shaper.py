@@ -8,11 +8,11 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import shaper
-from hawheel_core.mpc.problem import INF, QpLayout, QpStructure
+from hawheel_core.mpc.problem import INF
 from hawheel_core.mpc.solver import OsqpWorkspace
 from hawheel_core.params import MpcParams
+from tests.mpc.qps import free_structure
 
 
 def test_anchor_continues_speed_trend_and_lateral_acceleration() -> None:
@@ -41,16 +41,6 @@ def test_anchor_at_low_speed_keeps_the_turn_rate_within_its_limit() -> None:
     np.testing.assert_allclose(h, [[3.0, 4.0], [1.0, 2.0]])
 
 
-def _free(p: MpcParams) -> QpStructure:
-    st = QpStructure(p, QpLayout(p.horizon, 1, cons.n_speed_rows(p)))
-    coef, _, _ = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
-    N, K = p.horizon, st.layout.n_speed
-    st.set_speed_rows(coef, np.full((N, K), -INF), np.full((N, K), INF))
-    st.set_position_rows(np.zeros(2), np.zeros((1, N, 2)), np.zeros((1, N)),
-                         np.zeros((1, N), bool), p.dl_sl)
-    return st
-
-
 def test_anchor_cost_equals_direct_cost_and_pulls_u0() -> None:
     """The QP's cost with ``chair_jerk_weight`` is the cost without it plus ``w_c
     |(u(0) - u_c) / tau^2|^2`` (up to a constant), and a heavy weight puts the
@@ -62,7 +52,7 @@ def test_anchor_cost_equals_direct_cost_and_pulls_u0() -> None:
     u_c = np.array([0.4, -0.1])
     quads = []
     for p in (p0, p1):
-        st = _free(p)
+        st = free_structure(p)
         st.set_last_command(u1)
         st.set_anchor(u_c)
         st.set_cost(xi0, ref, None)
@@ -79,7 +69,7 @@ def test_anchor_cost_equals_direct_cost_and_pulls_u0() -> None:
     d = [quad(1, x) - quad(0, x) - e for x, e in zip(xs, extra, strict=True)]
     assert d[0] == pytest.approx(d[1], abs=1e-7)
     heavy = replace(p0, chair_jerk_weight=1e3)
-    st = _free(heavy)
+    st = free_structure(heavy)
     st.set_last_command(u1)
     st.set_anchor(u_c)
     st.set_cost(xi0, ref, None)
