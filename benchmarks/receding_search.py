@@ -13,7 +13,7 @@ p99, max). The last line is one JSON object.
         --horizons 4,6,8 --replans 1,3,5 [--growth 0.2] [--nodes 20000] [--out DIR]
     # the search's motion, the MPC's when no search motion is clear:
     PYTHONPATH=. python benchmarks/receding_search.py --horizons 4 --growth 0.2 \\
-        --mpc-fallback --nodes 500
+        --mpc-fallback --nodes 500 [--strict --no-relax]
 """
 
 from __future__ import annotations
@@ -89,11 +89,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--mpc-fallback", action="store_true",
                     help="the MPC's command when no search motion is clear")
     ap.add_argument("--brake", action="store_true", help="slow down when nothing is clear")
+    ap.add_argument("--strict", action="store_true",
+                    help="--mpc-fallback: the MPC also when a motion is clear of the bare "
+                         "prediction only")
     ap.add_argument("--out", type=Path, default=None, help="write episodes.jsonl here")
     a = ap.parse_args(argv)
     specs = [RecedingSpec(horizon_s=float(h), replan=int(k), growth=a.growth, margin=a.margin,
                           max_nodes=a.nodes, h_weight=a.h_weight,
-                          relax=not a.no_relax, brake=a.brake,
+                          relax=not a.no_relax, brake=a.brake, strict=a.strict,
                           cell=a.cell, n_theta=a.n_theta)
              for h, k in itertools.product(a.horizons.split(","), a.replans.split(","))]
     res: dict[str, Any] = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds,

@@ -56,6 +56,9 @@ class RecedingSpec:
     brake: bool = False
     """With no motion clear over the horizon even then, follow the deepest one's first
     turn rate but slow down by ``a_max tau`` (and search again next step)."""
+    strict: bool = False
+    """:class:`SearchOrMpcChair`: a motion clear of the bare prediction only (the
+    relaxed search's) is not clear: the MPC drives."""
 
 
 #: The bench planner ``search_mpc``'s search (``SearchOrMpcChair``): a 4 s horizon,
@@ -157,7 +160,8 @@ class RecedingSearchChair:
 class SearchOrMpcChair(RecedingSearchChair):
     """The search chair whose motion is the MPC's (``mpc``: an ``MpcChair``, stepped
     every step so its warm state follows the chair) when no search motion is clear of
-    the prediction over the horizon (the MPC's evasion and fault guard then act)."""
+    the prediction over the horizon (the MPC's evasion and fault guard then act;
+    ``strict``: also when one is clear of the bare prediction only)."""
 
     name = "search"
 
@@ -172,7 +176,9 @@ class SearchOrMpcChair(RecedingSearchChair):
         t0 = time.perf_counter()
         out = self.mpc.step(pose, speed, seen)  # type: ignore[attr-defined]
         own = super().step(pose, speed, seen)
-        if not (self.outcomes and self.outcomes[-1] % 10 == kernel.FOUND):
+        last = self.outcomes[-1] if self.outcomes else kernel.BUDGET
+        clear = last == kernel.FOUND if self.spec.strict else last % 10 == kernel.FOUND
+        if not clear:
             self.plan = np.zeros((0, 2))  # search again next step
             self.mpc_steps += 1
             own = out

@@ -111,3 +111,26 @@ def test_search_or_mpc_is_the_search_while_it_is_clear_and_the_mpc_otherwise():
     _run(sweep(), chair)
     unclear = sum(o % 10 != kernel.FOUND for o in chair.outcomes)
     assert chair.mpc_steps == unclear > 0
+
+
+def test_strict_hands_the_mpc_the_motions_clear_of_the_bare_prediction_only():
+    """circle_blind seed 20003 (tuning seed; people blind to the chair): the hybrid
+    executes the search's motions clear of the bare prediction only (no growth, no
+    margin) and is struck at the centre; ``strict`` gives those steps to the MPC, which
+    drives exactly at the steps no search was clear at, and the chair arrives."""
+    from dataclasses import replace
+
+    from hawheel_core.bench.runner import Job, job_scene
+    from hawheel_core.oracle.receding import SEARCH_MPC, search_or_mpc_chair
+
+    sc = job_scene(Job("circle_blind", 20003, "search_mpc"))
+    world = episode_world(sc, "mpc")
+    runs = {}
+    for strict in (False, True):
+        chair = search_or_mpc_chair(world, replace(SEARCH_MPC, strict=strict))
+        tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
+        runs[strict] = (outcome_of(tr, sc.time_limit)[0], chair)
+    assert runs[False][0] == "collision" and runs[True][0] == "success"
+    loose, strict_chair = runs[False][1], runs[True][1]
+    assert sum(o == 10 for o in loose.outcomes) > loose.mpc_steps  # bare-only motions ran
+    assert strict_chair.mpc_steps == sum(o != kernel.FOUND for o in strict_chair.outcomes)
