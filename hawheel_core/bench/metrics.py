@@ -166,7 +166,7 @@ def episode_metrics(ep: Any) -> dict[str, float]:
     """Metrics of a :class:`~hawheel_core.bench.episode.Episode`."""
     tr, w = ep.trace, ep.scene.world
     vp = w.robot.vehicle
-    is_mpc = ep.planner in ("mpc", "search_mpc")  # a step time and the MPC's status
+    is_mpc = ep.planner == "mpc" or ep.planner.startswith("search_mpc")  # step time, status
     m = trace_metrics(
         tr.t, tr.pose, tr.speed, tr.omega, tr.ped_pos, outcome=ep.outcome, end_t=ep.end_t,
         length=vp.length, width=vp.width, offset=vp.footprint_offset,

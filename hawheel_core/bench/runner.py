@@ -46,12 +46,14 @@ from hawheel_core.bench.scenes import SUITES, make_scene
 from hawheel_core.fileio import atomic_write
 from hawheel_core.workers import process_pool
 
-#: Planners ``hawheel bench`` runs: the loop's chairs, ``search_mpc`` (opt-in: the
-#: receding search's motion, the MPC's when none is clear, ``oracle/receding.py``) and the
+#: Search-or-MPC planners (opt-in: the receding search's motion, the MPC's when none is
+#: clear; ``oracle/receding.py``'s ``SEARCH_PLANNERS``).
+SEARCH_MPC_PLANNERS = ("search_mpc", "search_mpc_strict")
+#: Planners ``hawheel bench`` runs: the loop's chairs, the search-or-MPC ones and the
 #: oracle (issue 22; blind scenes only: ``hawheel_core/oracle``).
-BENCH_PLANNERS = (*PLANNERS, "search_mpc", "oracle")
-#: Planners whose step time [ms] the report has (the MPC's; search_mpc: search and MPC).
-TIMED_PLANNERS = ("mpc", "search_mpc")
+BENCH_PLANNERS = (*PLANNERS, *SEARCH_MPC_PLANNERS, "oracle")
+#: Planners whose step time [ms] the report has (the MPC's; search or MPC: both).
+TIMED_PLANNERS = ("mpc", *SEARCH_MPC_PLANNERS)
 
 #: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
 TRAJ_STRIDE = 2
@@ -107,7 +109,7 @@ def run_job(job: Job) -> dict[str, Any]:
         rec["time_limit"] = float(scene.time_limit)
         rec["realtime"] = job.realtime
         rec["perception"] = job.perception
-        if job.save_scene is not None and job.planner not in ("oracle", "search_mpc"):
+        if job.save_scene is not None and job.planner not in ("oracle", *SEARCH_MPC_PLANNERS):
             rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene),
                                            job.perception)
         rec["label"] = scene.label
@@ -117,8 +119,8 @@ def run_job(job: Job) -> dict[str, Any]:
             ep = _oracle_episode(scene, rec)
             if ep is None:
                 return rec
-        elif job.planner == "search_mpc":
-            ep = search_mpc_episode(scene, job.perception)
+        elif job.planner in SEARCH_MPC_PLANNERS:
+            ep = search_mpc_episode(scene, job.perception, job.planner)
         else:
             ep = run_episode(scene, job.planner, job.perception)
         rec["outcome"] = ep.outcome.value
@@ -146,20 +148,22 @@ def run_job(job: Job) -> dict[str, Any]:
 
 
 def _loop_chair(planner: str) -> str:
-    """The ``sim.chair`` of a bench planner's world (search_mpc: the MPC's settings)."""
-    return "mpc" if planner == "search_mpc" else planner
+    """The ``sim.chair`` of a bench planner's world (search or MPC: the MPC's settings)."""
+    return "mpc" if planner in SEARCH_MPC_PLANNERS else planner
 
 
-def search_mpc_episode(scene: Any, perception: bool = False) -> Episode:
-    """The ``search_mpc`` episode of ``scene``: the MPC's world (``episode_world``) driven
-    by ``oracle.receding.search_or_mpc_chair`` (``SEARCH_MPC``) through ``sim.simulate``."""
-    from hawheel_core.oracle.receding import search_or_mpc_chair
+def search_mpc_episode(scene: Any, perception: bool = False,
+                       planner: str = "search_mpc") -> Episode:
+    """The ``planner`` (``SEARCH_MPC_PLANNERS``) episode of ``scene``: the MPC's world
+    (``episode_world``) driven by ``oracle.receding.search_or_mpc_chair`` with the
+    planner's spec (``SEARCH_PLANNERS``) through ``sim.simulate``."""
+    from hawheel_core.oracle.receding import SEARCH_PLANNERS, search_or_mpc_chair
 
     world = episode_world(scene, "mpc", perception)
     trace = sim.simulate(world, np.random.default_rng(world.seed),
-                         chair=search_or_mpc_chair(world))
+                         chair=search_or_mpc_chair(world, SEARCH_PLANNERS[planner]))
     outcome, end_t = outcome_of(trace, scene.time_limit)
-    return Episode(scene=scene, planner="search_mpc", outcome=outcome, trace=trace,
+    return Episode(scene=scene, planner=planner, outcome=outcome, trace=trace,
                    end_t=end_t)
 
 

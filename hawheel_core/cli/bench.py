@@ -19,8 +19,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seeds", type=int, default=100, help="episodes per planner (default 100)")
     p.add_argument("--first-seed", type=int, default=0, help="first seed (default 0)")
     p.add_argument("--planners", default="mpc,orca,sf,straight",
-                   help="comma-separated planners among mpc, orca, sf, straight, search_mpc "
-                        "(opt-in: receding search, the MPC when nothing is clear), oracle "
+                   help="comma-separated planners among mpc, orca, sf, straight, search_mpc, "
+                        "search_mpc_strict (opt-in: receding search, the MPC when nothing "
+                        "is clear), oracle "
                         "(the clairvoyant bound; blind suites only)")
     p.add_argument("--humans", choices=("orca", "sf"), default=None,
                    help="human model for the synthetic suites (default: the suite's)")

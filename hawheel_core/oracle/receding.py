@@ -64,6 +64,10 @@ class RecedingSpec:
 #: The bench planner ``search_mpc``'s search (``SearchOrMpcChair``): a 4 s horizon,
 #: searched every step over bodies growing by 0.2 m/s, 500 states a search.
 SEARCH_MPC = RecedingSpec(horizon_s=4.0, replan=1, growth=0.2, max_nodes=500)
+#: The bench's search-or-MPC planners and their specs (``search_mpc_strict``: ``strict``,
+#: without the bare re-search, which no longer decides a step then).
+SEARCH_PLANNERS = {"search_mpc": SEARCH_MPC,
+                   "search_mpc_strict": replace(SEARCH_MPC, strict=True, relax=False)}
 
 
 def predicted_bodies(seen: Seen, steps: int, tau: float) -> kernel.Bodies:

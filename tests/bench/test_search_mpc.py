@@ -56,3 +56,18 @@ def test_search_mpc_through_run_suite_and_cli(tmp_path):
     step = next(line for line in table.splitlines() if "p99 step" in line)
     assert "–" not in step
     assert "search_mpc" not in inspect.signature(run_suite).parameters["planners"].default
+
+
+def test_search_mpc_strict_is_a_bench_planner_with_the_strict_spec():
+    """circle_blind seed 20003 (tuning seed): ``search_mpc`` is struck where it runs the
+    search's motions clear of the bare prediction only; ``search_mpc_strict`` (those steps
+    the MPC's) arrives without contact, as ``receding_search.py --strict --no-relax``."""
+    from dataclasses import replace
+
+    loose = run_job(Job("circle_blind", 20003, "search_mpc"))
+    strict = run_job(Job("circle_blind", 20003, "search_mpc_strict"))
+    assert loose["outcome"] == "collision" and strict["outcome"] == "success"
+    spec = replace(SEARCH_MPC, strict=True, relax=False)
+    ref = _receding_search().run_one("circle_blind", 20003, spec, mpc_fallback=True)
+    assert ref["outcome"] == "success"
+    assert strict["episode_s"] == pytest.approx(ref["end_t"], abs=0.01)
