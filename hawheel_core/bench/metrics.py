@@ -25,6 +25,14 @@ from hawheel_core.params import BODY_RADIUS_M, INTIMATE_M, PERSONAL_M
 from hawheel_core.trace import Fault
 
 DISCOMFORT_M = 0.2
+#: Search-or-MPC planners (opt-in: the receding search's motion, the MPC's when none is
+#: clear; ``oracle/receding.py``'s ``SEARCH_PLANNERS``).
+SEARCH_MPC_PLANNERS = ("search_mpc", "search_mpc_strict")
+#: Planners whose traces carry the MPC's step time and status (search or MPC: both).
+TIMED_PLANNERS = ("mpc", *SEARCH_MPC_PLANNERS)
+#: Per-episode outcome shares (0 or 1; an errored episode counts 0 in each).
+OUTCOME_SHARES = ("success", "collision", "collision_at_fault", "collision_unseen",
+                  "collision_at_fault_any", "collision_struck", "timeout")
 SPEED_TOL = 1e-3
 INFEASIBLE = ("violation", "failed")
 
@@ -166,7 +174,7 @@ def episode_metrics(ep: Any) -> dict[str, float]:
     """Metrics of a :class:`~hawheel_core.bench.episode.Episode`."""
     tr, w = ep.trace, ep.scene.world
     vp = w.robot.vehicle
-    is_mpc = ep.planner == "mpc" or ep.planner.startswith("search_mpc")  # step time, status
+    is_mpc = ep.planner in TIMED_PLANNERS
     m = trace_metrics(
         tr.t, tr.pose, tr.speed, tr.omega, tr.ped_pos, outcome=ep.outcome, end_t=ep.end_t,
         length=vp.length, width=vp.width, offset=vp.footprint_offset,

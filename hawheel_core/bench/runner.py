@@ -37,7 +37,10 @@ from hawheel_core.bench.episode import (
     run_episode,
 )
 from hawheel_core.bench.metrics import (
+    OUTCOME_SHARES,
+    SEARCH_MPC_PLANNERS,
     TABLE_METRICS,
+    TIMED_PLANNERS,
     bootstrap_ci,
     contact_records,
     episode_metrics,
@@ -46,14 +49,9 @@ from hawheel_core.bench.scenes import SUITES, make_scene
 from hawheel_core.fileio import atomic_write
 from hawheel_core.workers import process_pool
 
-#: Search-or-MPC planners (opt-in: the receding search's motion, the MPC's when none is
-#: clear; ``oracle/receding.py``'s ``SEARCH_PLANNERS``).
-SEARCH_MPC_PLANNERS = ("search_mpc", "search_mpc_strict")
 #: Planners ``hawheel bench`` runs: the loop's chairs, the search-or-MPC ones and the
 #: oracle (issue 22; blind scenes only: ``hawheel_core/oracle``).
 BENCH_PLANNERS = (*PLANNERS, *SEARCH_MPC_PLANNERS, "oracle")
-#: Planners whose step time [ms] the report has (the MPC's; search or MPC: both).
-TIMED_PLANNERS = ("mpc", *SEARCH_MPC_PLANNERS)
 
 #: Steps kept per trajectory for the plots (every ``TRAJ_STRIDE``-th).
 TRAJ_STRIDE = 2
@@ -139,9 +137,7 @@ def run_job(job: Job) -> dict[str, Any]:
         if job.planner in TIMED_PLANNERS:
             rec["_solve_ms"] = [float(x) for x in tr.solve_ms if np.isfinite(x)]
     except Exception as exc:  # noqa: BLE001 - one bad episode must not stop a suite
-        rec.update({"outcome": "error", "error": 1.0, "success": 0.0, "collision": 0.0,
-                    "collision_at_fault": 0.0, "collision_unseen": 0.0,
-                    "collision_at_fault_any": 0.0, "collision_struck": 0.0, "timeout": 0.0,
+        rec.update({"outcome": "error", "error": 1.0, **dict.fromkeys(OUTCOME_SHARES, 0.0),
                     "message": f"{type(exc).__name__}: {exc}",
                     "traceback": traceback.format_exc(limit=6)})
     return rec
@@ -275,8 +271,7 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
                 cis[planner][key] = [v, v, v, float(len(pooled))]
                 continue
             x = np.array([r.get(key, math.nan) for r in rows], dtype=float)
-            if key in ("success", "collision", "collision_at_fault", "collision_unseen",
-                       "collision_at_fault_any", "collision_struck", "timeout", "error"):
+            if key in (*OUTCOME_SHARES, "error"):
                 x = np.nan_to_num(x)
             mean, lo, hi, n = bootstrap_ci(x)
             means[planner][key] = mean

@@ -71,3 +71,10 @@ def test_search_mpc_strict_is_a_bench_planner_with_the_strict_spec():
     ref = _receding_search().run_one("circle_blind", 20003, spec, mpc_fallback=True)
     assert ref["outcome"] == "success"
     assert strict["episode_s"] == pytest.approx(ref["end_t"], abs=0.01)
+
+
+def test_bench_names_every_search_planner_of_receding() -> None:
+    from hawheel_core.bench.metrics import SEARCH_MPC_PLANNERS
+    from hawheel_core.oracle.receding import SEARCH_PLANNERS
+
+    assert set(SEARCH_MPC_PLANNERS) == set(SEARCH_PLANNERS)
