@@ -153,11 +153,14 @@ def search_mpc_episode(scene: Any, perception: bool = False,
     """The ``planner`` (``SEARCH_MPC_PLANNERS``) episode of ``scene``: the MPC's world
     (``episode_world``) driven by ``oracle.receding.search_or_mpc_chair`` with the
     planner's spec (``SEARCH_PLANNERS``) through ``sim.simulate``."""
+    from hawheel_core.oracle.guided import GUIDED_PLANNERS, search_guided_chair
     from hawheel_core.oracle.receding import SEARCH_PLANNERS, search_or_mpc_chair
 
     world = episode_world(scene, "mpc", perception)
-    trace = sim.simulate(world, np.random.default_rng(world.seed),
-                         chair=search_or_mpc_chair(world, SEARCH_PLANNERS[planner]))
+    chair = (search_guided_chair(world, *GUIDED_PLANNERS[planner])
+             if planner in GUIDED_PLANNERS else
+             search_or_mpc_chair(world, SEARCH_PLANNERS[planner]))
+    trace = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
     outcome, end_t = outcome_of(trace, scene.time_limit)
     return Episode(scene=scene, planner=planner, outcome=outcome, trace=trace,
                    end_t=end_t)

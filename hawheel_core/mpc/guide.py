@@ -87,6 +87,12 @@ class Guide:
     """Its commands (n, 2): v [m/s], w [rad/s] per step."""
     age: int = 0
     """Steps since its search (``REPLAN_STEPS``)."""
+    reference: bool = True
+    """A guide given from outside (``PassingState.external``) is P's reference (False:
+    it fixes the passing sides only)."""
+    u_anchor: np.ndarray | None = None
+    """u(0)'s anchor (2,) [m/s] for ``mpc.chair_jerk_weight`` in place of
+    ``mpc.shaper.anchor`` (None: the shaper's)."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -227,16 +233,16 @@ def oracle_search(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.
 
 
 def _guide(p: MpcParams, pose: np.ndarray, cmd: np.ndarray, chair: gk.Chair, reached: bool,
-           nodes: int, age: int) -> Guide:
+           nodes: int, age: int, reference: bool = True) -> Guide:
     """The guide of commands ``cmd`` (n, 2) from ``pose``: poses, P's reference over the
-    horizon (held at the end) and its velocity."""
+    horizon (held at the end) and its velocity (``reference``: :attr:`Guide.reference`)."""
     poses = replay(pose, cmd, chair)
     N, eps = p.horizon, p.eps
     k = np.minimum(np.arange(N + 1), len(poses) - 1)
     q = poses[k]
     p_ref = q[:, :2] + eps * np.stack([np.cos(q[:, 2]), np.sin(q[:, 2])], axis=1)
     u_ref = np.diff(p_ref, axis=0) / p.tau
-    return Guide(poses, p_ref, u_ref, bool(reached), nodes, cmd, age)
+    return Guide(poses, p_ref, u_ref, bool(reached), nodes, cmd, age, reference)
 
 
 def replay(pose: np.ndarray, cmd: np.ndarray, chair: gk.Chair) -> np.ndarray:
@@ -277,11 +283,15 @@ def threatened(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.nda
 
 def steer(ws: mws.ControllerWorkspace, pose: np.ndarray, obs, ref: np.ndarray,
           u_ref: np.ndarray | None) -> tuple[np.ndarray, np.ndarray | None]:
-    """P's reference for this step: the guide's (``mpc.guide: near``) while the previous
-    plan is threatened (:func:`threatened`) and ``HOLD_STEPS`` after, else ``ref``,
-    ``u_ref`` as they are; the guide is kept in ``ws.passing.guide``."""
+    """P's reference for this step: the guide given from outside (``ws.passing.external``,
+    this step only), else the guide's (``mpc.guide: near``) while the previous plan is
+    threatened (:func:`threatened`) and ``HOLD_STEPS`` after, else ``ref``, ``u_ref`` as
+    they are; the guide is kept in ``ws.passing.guide``."""
     p = ws.params
     state = ws.passing
+    if state.external is not None:  # given from outside (``oracle.guided``)
+        g, state.guide, state.external = state.external, state.external, None
+        return (g.p_ref, g.u_ref) if g.reference else (ref, u_ref)
     pp, pv = np.asarray(obs.ped_pos), np.asarray(obs.ped_vel)
     if p.guide == "off" or len(pp) != len(pv):  # (a mismatch is the slots' error)
         state.guide = None

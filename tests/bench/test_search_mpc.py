@@ -75,6 +75,7 @@ def test_search_mpc_strict_is_a_bench_planner_with_the_strict_spec():
 
 def test_bench_names_every_search_planner_of_receding() -> None:
     from hawheel_core.bench.metrics import SEARCH_MPC_PLANNERS
+    from hawheel_core.oracle.guided import GUIDED_PLANNERS
     from hawheel_core.oracle.receding import SEARCH_PLANNERS
 
-    assert set(SEARCH_MPC_PLANNERS) == set(SEARCH_PLANNERS)
+    assert set(SEARCH_MPC_PLANNERS) == set(SEARCH_PLANNERS) | set(GUIDED_PLANNERS)

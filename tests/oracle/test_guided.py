@@ -1,0 +1,100 @@
+"""The search-guided chair (``oracle.guided``): the receding search's clear motion is the
+MPC's guide (P's reference, the passing sides, u(0)'s anchor); the MPC drives."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import replace
+
+import numpy as np
+
+from hawheel_core import sim
+from hawheel_core.bench.episode import episode_world, outcome_of
+from hawheel_core.bench.runner import Job, job_scene, run_job
+from hawheel_core.cli import main as cli_main
+from hawheel_core.mpc import controller as ctl
+from hawheel_core.mpc import guide as mg
+from hawheel_core.mpc.obstacles import Obstacles
+from hawheel_core.oracle import guided, kernel
+from hawheel_core.params import MpcParams, VehicleParams
+
+MP, VP = MpcParams(), VehicleParams()
+#: circle tuning seed (people see the chair) where the lattice's steps are jerky.
+SEED = 20003
+
+
+def _turning_guide(p: MpcParams, pose: np.ndarray) -> mg.Guide:
+    cmd = np.tile([0.5, 0.4], (p.horizon, 1))
+    return mg._guide(p, pose, cmd, mg.lattice(p, VP)[0], True, 0, 0)
+
+
+def test_an_external_guide_is_this_steps_reference_and_sides():
+    """``PassingState.external``: steer returns its reference (or, with ``reference``
+    False, the controller's own) and keeps it as the step's guide, for one step only."""
+    ws = ctl.make_controller(MP, VP, np.array([[8.0, 0.0, np.nan]]))
+    pose = np.zeros(3)
+    g = _turning_guide(MP, pose)
+    own = np.array([8.0, 0.0])
+    ws.passing.external = g
+    ref, u_ref = mg.steer(ws, pose, Obstacles(), own, None)
+    assert ref is g.p_ref and u_ref is g.u_ref
+    assert ws.passing.guide is g and ws.passing.external is None
+    ws.passing.external = replace(g, reference=False)
+    ref, u_ref = mg.steer(ws, pose, Obstacles(), own, None)
+    assert ref is own and u_ref is None and ws.passing.guide.reference is False
+    ref, _ = mg.steer(ws, pose, Obstacles(), own, None)  # guide off, nothing given
+    assert ref is own and ws.passing.guide is None
+
+
+def test_the_guides_anchor_replaces_the_shapers():
+    """With ``chair_jerk_weight`` the QP's u(0) anchor is the guide's ``u_anchor`` when
+    given, and the executed command moves towards it (a left turn the straight run to
+    the goal would not make)."""
+    p = replace(MP, chair_jerk_weight=3.0)
+    pose = np.zeros(3)
+    runs = {}
+    for given in (False, True):
+        ws = ctl.make_controller(p, VP, np.array([[8.0, 0.0, np.nan]]))
+        ctl.notify_applied(ws, 0.5, 0.0, pose)
+        u_c = np.array([0.5, 0.2 * 0.6])
+        if given:
+            ws.passing.external = replace(_turning_guide(p, pose), u_anchor=u_c)
+        out = ctl.controller_step(ws, pose, 0.5, Obstacles())
+        runs[given] = out.w
+        if given:
+            np.testing.assert_array_equal(ws.struct.u_anchor, u_c)
+    assert runs[True] > runs[False] + 0.1
+
+
+def test_the_guided_chair_keeps_the_searchs_lane_and_the_mpcs_smoothness():
+    """circle seed 20003: the guided chair arrives without contact, guided at every step
+    whose search found a clear motion and the MPC alone at the others only, and through
+    the bench its RMS jerk is below ``search_mpc_strict``'s (the lattice's steps
+    executed; same search) on the same scene."""
+    sc = job_scene(Job("circle", SEED, "search_guided"))
+    world = episode_world(sc, "mpc")
+    chair = guided.search_guided_chair(world)
+    tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
+    assert outcome_of(tr, sc.time_limit)[0] == "success" and not tr.contacts
+    unclear = sum(o != kernel.FOUND for o in chair.outcomes)
+    assert unclear <= chair.mpc_steps <= unclear + 1  # + 1: an empty motion at the goal
+    assert 0 < chair.mpc_steps < 0.5 * len(chair.outcomes)
+    rec = run_job(Job("circle", SEED, "search_guided"))
+    strict = run_job(Job("circle", SEED, "search_mpc_strict"))
+    assert rec["outcome"] == strict["outcome"] == "success"
+    assert rec["jerk_rms"] < 0.5 * strict["jerk_rms"]
+
+
+def test_search_guided_through_the_bench_cli(tmp_path):
+    """``hawheel bench circle --planners mpc,search_guided``: both columns, the step-time
+    row filled (search and MPC)."""
+    rc = cli_main(["bench", "circle", "--seeds", "1", "--first-seed", str(SEED),
+                   "--planners", "mpc,search_guided", "--workers", "1", "--out",
+                   str(tmp_path), "--no-plots"])
+    assert rc == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["search_guided"]["success"] == 1.0
+    table = (tmp_path / "table.md").read_text()
+    assert "| metric | mpc | search_guided |" in table
+    step = next(line for line in table.splitlines() if "p99 step" in line)
+    assert "–" not in step
