@@ -116,6 +116,8 @@ class ActiveSetWorkspace(QpWorkspace):
         self._indptr = np.ascontiguousarray(tag.indptr, dtype=np.int64)
         self._indices = np.ascontiguousarray(tag.indices, dtype=np.int64)
         self._data = np.ascontiguousarray(np.asarray(A.data, dtype=float)[self._perm])
+        self._gather_src: np.ndarray | None = None  # update_gathered's perm and its composition
+        self._gather = self._perm
         self.q = np.array(q, dtype=float)
         self.l = np.array(l, dtype=float)
         self.u = np.array(u, dtype=float)
@@ -176,6 +178,21 @@ class ActiveSetWorkspace(QpWorkspace):
                 raise ValueError("Ax must keep the sparsity given at setup")
             np.take(np.asarray(Ax, dtype=float), self._perm, out=self._data)
             kern.product_form_entry(self._rows_t)
+
+    def update_gathered(self, q: np.ndarray, l: np.ndarray, u: np.ndarray,  # noqa: E741
+                        values: np.ndarray, perm: np.ndarray) -> None:
+        """:meth:`update` with ``Ax = values[perm]``, gathered in one pass straight into
+        the CSR data (``perm`` composed with the CSC-to-CSR order once per ``perm``)."""
+        if self._gather_src is not perm:
+            if len(perm) != self.nnz_A:
+                raise ValueError("Ax must keep the sparsity given at setup")
+            self._gather = np.ascontiguousarray(np.asarray(perm, dtype=np.int64)[self._perm])
+            self._gather_src = perm
+        self.q[:] = q
+        self.l[:] = l
+        self.u[:] = u
+        np.take(values, self._gather, out=self._data)
+        kern.product_form_entry(self._rows_t)
 
     def update_diagonal(self, index: np.ndarray, values: np.ndarray) -> None:
         """``P``'s diagonal at the separable columns ``index`` (no other entry in their row

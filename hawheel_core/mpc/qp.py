@@ -57,6 +57,13 @@ class QpWorkspace:
                u: np.ndarray | None = None, Ax: np.ndarray | None = None) -> None:
         raise NotImplementedError
 
+    def update_gathered(self, q: np.ndarray, l: np.ndarray, u: np.ndarray,  # noqa: E741
+                        values: np.ndarray, perm: np.ndarray) -> None:
+        """``update(q=, l=, u=, Ax=values[perm])``: ``A``'s data gathered from ``values``
+        by ``perm`` (nnz,) (the same permutation every call of a setup); a backend may
+        compose the gather with its own data order."""
+        self.update(q=q, l=l, u=u, Ax=values[perm])
+
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         raise NotImplementedError
 

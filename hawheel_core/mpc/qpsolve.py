@@ -66,7 +66,7 @@ def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
     st, qp = ws.struct, ws.qp
     lay = st.layout
     try:
-        qp.update(q=st.q, l=st.l, u=st.u, Ax=st.a_data())
+        qp.update_gathered(st.q, st.l, st.u, st.values, st.perm)
         if not np.array_equal(st.spos_price, st.spos_price_set):  # a passing slot's price
             qp.update_diagonal(np.arange(lay.i_spos, lay.i_spos + lay.slots),
                                2.0 * st.spos_price)

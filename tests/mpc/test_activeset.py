@@ -204,3 +204,40 @@ def test_a_separable_diagonal_update_equals_a_new_setup(backend: str) -> None:
             np.testing.assert_allclose(a, b, rtol=1e-15, atol=0.0)
     with pytest.raises(ValueError, match="separable"):
         ws.update_diagonal(np.array([0]), np.array([2.0]))
+
+
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_a_gathered_update_equals_the_update_of_the_gathered_data(backend: str) -> None:
+    """``update_gathered(q, l, u, values, perm)`` leaves the workspace as ``update(q=, l=,
+    u=, Ax=values[perm])`` does, to the bit (the same answer from the same warm start),
+    also after ``perm`` is replaced by another permutation object."""
+    rng = np.random.default_rng(8)
+    n, m = 12, 26
+    Pd, q, A, l, u = random_qp(rng, n, m)
+    Acsc = sp.csc_matrix(A)
+    nnz = Acsc.nnz
+
+    def make():
+        ws = (_ws(Pd, q, Acsc, l, u) if backend == "activeset"
+              else OsqpWorkspace(eps_abs=1e-10, eps_rel=1e-10, time_limit=100.0))
+        if backend == "osqp":
+            ws.setup(sp.csc_matrix(np.triu(Pd)), q, Acsc, l, u)
+        return ws
+
+    a, b = make(), make()
+    for trial in range(3):
+        perm = rng.permutation(nnz + 5)[:nnz] if trial < 2 else rng.permutation(nnz)
+        values = rng.normal(size=perm.max() + 1)
+        values[perm] = Acsc.data * rng.uniform(0.5, 1.5, nnz)  # the pattern's entries
+        q2, l2, u2 = q + rng.normal(size=n), l - 0.1, u + 0.1
+        a.update_gathered(q2, l2, u2, values, perm)
+        b.update(q=q2, l=l2, u=u2, Ax=values[perm])
+        if backend == "activeset":
+            for x, y in zip(a._rows_t, b._rows_t, strict=True):
+                assert np.array_equal(x, y, equal_nan=True)
+        ra, rb = a.solve(), b.solve()
+        assert ra.status == rb.status == SOLVED
+        assert np.array_equal(ra.x, rb.x)
+    with pytest.raises(ValueError, match="sparsity"):
+        a.update_gathered(q, l, u, values, perm[:-1])
+
