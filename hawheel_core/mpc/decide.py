@@ -148,8 +148,13 @@ class _Candidates:
         self.ws, self.speed, self.geom, self.top, self.frames = ws, speed, geom, top, frames
         self.robot, self.xi0, self.theta0, self.centres = robot, xi0, theta0, centres
         self.front = ws.ref_front
-        theta = fp.predicted_headings(theta0, u_sh, p.eps, tau, vp.w_max)
-        self.lo, self.hi = fp.heading_intervals(theta, vp.w_max * tau)
+        if ws.compiled_rows:  # the same intervals, compiled
+            self.lo, self.hi = np.empty(N + 1), np.empty(N + 1)
+            pk.intervals_entry(float(theta0), np.ascontiguousarray(u_sh, dtype=float),
+                               float(p.eps), float(tau), float(vp.w_max), self.lo, self.hi)
+        else:
+            theta = fp.predicted_headings(theta0, u_sh, p.eps, tau, vp.w_max)
+            self.lo, self.hi = fp.heading_intervals(theta, vp.w_max * tau)
         self.reach = mrows.escape(N + 1, tau, p.a_max)
         self.growth = p.ped_growth * mrows.step_times(N, tau)
         self.soft_gap = p.personal_gap if p.soft_position else 0.0

@@ -94,6 +94,8 @@ WRITE_ROWS_SIG = types.void(_i1, SIDEROWS_T, CHAIR_T, _f1, _f1, types.int64, typ
 GUIDE_SIG = types.void(_f1, CHAIR_T, GUIDE_T)
 PROXEMIC_SIG = types.float64(_f2, _f1, types.float64, _f3, types.float64, types.float64)
 QP_COST_SIG = types.UniTuple(types.float64, 2)(_f1, _f1, _f1, _i1, _f1, types.float64)
+INTERVALS_SIG = types.void(types.float64, _f2, types.float64, types.float64, types.float64,
+                           _f1, _f1)
 
 
 @njit(GUIDE_SIG, cache=True, error_model="numpy")
@@ -117,6 +119,14 @@ def guide(x, chair, out):
         out.robot[i + 1, 0] = chair.xi0[0] + tau * c0
         out.robot[i + 1, 1] = chair.xi0[1] + tau * c1
     headings(theta0, u, eps, tau, w_max, w_max * tau, out.lo, out.hi)
+
+
+@njit(INTERVALS_SIG, cache=True, error_model="numpy")
+def intervals(theta0, u, eps, tau, w_max, lo, hi):
+    """The heading intervals ``lo, hi`` (N+1,) [rad] of P's inputs ``u`` (N, 2) [m/s] from
+    ``theta0`` (``footprint.predicted_headings`` then ``heading_intervals`` with one
+    step's largest turn ``w_max tau``; the same bits)."""
+    headings(theta0, u, eps, tau, w_max, w_max * tau, lo, hi)
 
 
 @njit(cache=True, error_model="numpy")
@@ -303,6 +313,7 @@ def qp_cost(x, w, q, idx, s_p, s_a):
 #: Compiled entries (``jit.entry_point``: no argument typing; for callers whose arrays
 #: have exactly the signatures' types).
 guide_entry = entry_point(guide)
+intervals_entry = entry_point(intervals)
 side_rows_entry = entry_point(side_rows)
 write_rows_entry = entry_point(write_rows)
 proxemic_cost_entry = entry_point(proxemic_cost)

@@ -116,6 +116,23 @@ def test_guide_equals_the_shifted_solution_to_the_bit() -> None:
         _assert_bits(gd.hi, hi, "hi")
 
 
+def test_the_step_heading_intervals_equal_numpy_to_the_bit() -> None:
+    """``passing_kernel.intervals`` (``decide._Candidates``'s default guide) equals
+    ``footprint.predicted_headings`` then ``heading_intervals``, turns saturated or not."""
+    rng = np.random.default_rng(4)
+    vp = VehicleParams()
+    for scale in (0.05, 0.6, 3.0):
+        for _ in range(50):
+            u = rng.normal(scale=scale, size=(N, 2))
+            theta0 = float(rng.uniform(-4.0, 4.0))
+            lo, hi = np.empty(N + 1), np.empty(N + 1)
+            pk.intervals_entry(theta0, u, 0.2, TAU, float(vp.w_max), lo, hi)
+            want = fp.heading_intervals(fp.predicted_headings(theta0, u, 0.2, TAU, vp.w_max),
+                                        vp.w_max * TAU)
+            _assert_bits(lo, want[0], "lo")
+            _assert_bits(hi, want[1], "hi")
+
+
 def test_proxemic_cost_equals_numpy_to_the_bit() -> None:
     rng = np.random.default_rng(5)
     for m in [0, 1, 2, 5, 6, 7, 12, 16, 17, 30, 60, 96]:  # sums under 8, to 128, split 4 times
