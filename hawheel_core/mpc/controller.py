@@ -27,6 +27,7 @@ import numpy as np
 from hawheel_core import wall_select
 from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import decide as mdecide
+from hawheel_core.mpc import density as mdensity
 from hawheel_core.mpc import evade as mevade
 from hawheel_core.mpc import guide as mguide
 from hawheel_core.mpc import pose as posectl
@@ -261,10 +262,13 @@ def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
 def _density_speed(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles) -> float:
     """P's speed limit [m/s] for the local density (``mpc.density_speed``): ``v_max``
     less ``density_speed`` per person beyond the first within ``density_radius`` of C,
-    at least ``density_v_min``."""
+    at least ``density_v_min`` (u(0)'s of ``mpc.density`` with its band or look-ahead)."""
     p = ws.params
     if p.density_speed <= 0.0 or p.density_radius <= 0.0:
         return p.v_max
+    if p.density_band > 0.0 or p.density_lookahead > 0.0:  # u(0)'s of mpc.density
+        return float(mdensity.speed_caps(p, pose, ws.u_prev[:1], obs.ped_pos,
+                                         obs.ped_vel)[0])
     pp = np.asarray(obs.ped_pos, float).reshape(-1, 2)
     if len(pp) < 2:
         return p.v_max
@@ -276,9 +280,10 @@ def _density_speed(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles) ->
 
 
 def _capped_speed_rows(ws: ControllerWorkspace, u_sh: np.ndarray, terminal: bool,
-                       heading: float, v_cap: float) -> tuple:
-    """The speed rows with P's limit lowered to ``v_cap`` [m/s], ramped down from the last
-    command's speed by ``dv_max`` a step (the acceleration rows keep them feasible)."""
+                       heading: float, v_cap: float | np.ndarray) -> tuple:
+    """The speed rows with P's limit lowered to ``v_cap`` [m/s] (or (N,), per step),
+    ramped down from the last command's speed by ``dv_max`` a step (the acceleration rows
+    keep them feasible)."""
     p = ws.params
     coef, lo, hi = cons.speed_rows(p, u_sh, terminal, heading, ws.u_last)
     n = int(p.speed_polygon_sides)
@@ -301,7 +306,8 @@ def _evade(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles, u_plan: np
     ev = mevade.evade(ws.params, ws.vehicle, pose, ws.u_last, u_plan,
                       ref if ref.ndim == 1 else ref[-1], obs.ped_pos, obs.ped_vel,
                       mws.wall_segments(ws, obs.walls), state.evade_hold,
-                      history=ws.people_history, future=obs.ped_future)
+                      history=ws.people_history, future=obs.ped_future,
+                      a_last=ws.struct.u_last - ws.struct.u_last2)
     state.evade = ev
     state.evade_hold = ev.choice if ev.choice > 0 else None
     if mevade.must_stop(ev):  # a contact soon whatever the chair does
@@ -387,8 +393,10 @@ def _set_speed_rows(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstac
     when rebuilt, None when the structure's rows stand."""
     p, st = ws.params, ws.struct
     theta = float(pose[2])
-    v_cap = _density_speed(ws, pose, obstacles)
-    if v_cap < p.v_max and p.speed_mode == "polygon":
+    v_cap: float | np.ndarray = _density_speed(ws, pose, obstacles)
+    if p.density_speed > 0.0 and (p.density_band > 0.0 or p.density_lookahead > 0.0):
+        v_cap = mdensity.speed_caps(p, pose, u_sh, obstacles.ped_pos, obstacles.ped_vel)
+    if np.min(v_cap) < p.v_max and p.speed_mode == "polygon":
         speed = _capped_speed_rows(ws, u_sh, terminal, theta, v_cap)
         st.set_speed_rows(*speed)
         ws._speed_key = None  # rebuilt once the cap is lifted

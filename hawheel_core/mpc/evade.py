@@ -56,6 +56,10 @@ GUARD_GAP_M = 0.05
 #: not. A chair moving away keeps moving away (braking lets them catch it).
 STOP_STEPS = 2
 FLEE_MPS = -0.1
+#: The jerk-limited samples (``mpc.evade_jerk``) are taken when the chosen one keeps clear
+#: for more than this share of the horizon (0 .. 1), else the full-step samples are
+#: ranked too, and the jerk-limited choice stands when it keeps clear as long.
+SHAPED_CLEAR = 0.5
 #: Closing speed [m/s] of the chair on a person above which a contact is its fault
 #: (``collision.FAULT_SPEED``).
 FAULT_SPEED = collision.FAULT_SPEED
@@ -99,6 +103,32 @@ def _samples(p: MpcParams, u_plan: np.ndarray) -> np.ndarray:
     out = np.empty((held.shape[0] + 1, held.shape[1], 2))
     out[0] = u_plan
     out[1:] = held
+    return out
+
+
+def shaped_targets(target: np.ndarray, u_last: np.ndarray, a_last: np.ndarray, dv: float,
+                   da: float) -> np.ndarray:
+    """Per-step targets (M, N, 2) [m/s] that reach ``target`` (M, N, 2) from P's last
+    velocity ``u_last`` (2,) with its change per step (per axis) starting at ``a_last``
+    (2,) [m/s] (the last applied one), changing by at most ``da`` [m/s] a step and at
+    most ``dv``: the time-optimal approach of a jerk-limited axis (near the target the
+    change is the largest from which steps shrinking by da stop within the rest e,
+    about ``sqrt(2 da e)``). :func:`rollout` follows them (its
+    ``dv`` clip does not bind), so the evasion ramps in instead of stepping its
+    acceleration."""
+    M, N = target.shape[0], target.shape[1]
+    u = np.broadcast_to(np.asarray(u_last, float), (M, 2)).copy()
+    a = np.broadcast_to(np.clip(np.asarray(a_last, float), -dv, dv), (M, 2)).copy()
+    out = np.empty((M, N, 2))
+    for k in range(N):
+        e = target[:, k] - u
+        # the largest change from which steps shrinking by da stop within e
+        want = np.clip(np.sign(e) * 0.5 * (np.sqrt(da * da + 8.0 * da * np.abs(e)) - da),
+                       -dv, dv)
+        want = np.where(np.abs(e) <= np.abs(want), e, want)  # no overshoot at the end
+        a = a + np.clip(want - a, -da, da)
+        u = u + a
+        out[:, k] = u
     return out
 
 
@@ -309,16 +339,21 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
           u_plan: np.ndarray, ref_end: np.ndarray, ped_pos: np.ndarray, ped_vel: np.ndarray,
           segs: np.ndarray, hold: int | None, python: bool = False,
           history: mpredict.History | None = None,
-          future: np.ndarray | None = None) -> Evasion:
+          future: np.ndarray | None = None, a_last: np.ndarray | None = None) -> Evasion:
     """Choose among the QP's plan ``u_plan`` (N, 2) [m/s] and the sampled targets (module
     docstring) from ``pose`` (3,) with P's last velocity ``u_last`` (2,); people
     ``ped_pos``, ``ped_vel`` (m, 2) (their bodies predicted by ``mpc.predict`` from them
     and the observed ``history``), wall edges ``segs`` (S, 2, 2), P's reference at the
     horizon's end ``ref_end`` (2,) [m], ``hold`` the previous step's choice (or None);
     ``python``: the numpy references instead of ``evade_kernel``; ``future`` (m, N+1, 2):
-    a predictor's centres instead (``Obstacles.ped_future``)."""
+    a predictor's centres instead (``Obstacles.ped_future``); ``a_last`` (2,) [m/s]: the
+    last applied change of P's velocity, for ``mpc.evade_jerk``'s shaped samples."""
     N = p.horizon
     target = _samples(p, u_plan)
+    shape = p.evade_jerk > 0.0 and a_last is not None
+    if shape:  # the held targets jerk-limited (the QP's plan, sample 0, as it is)
+        da = p.evade_jerk * p.tau * p.tau
+        target[1:] = shaped_targets(target[1:], u_last, a_last, p.dv_max, da)
     ro = rollout(pose, u_last, target, p, vp, python=python)
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),
@@ -345,14 +380,26 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
         bad = np.minimum(own[0, 1:], walls[0, 1:]) < p.evade_margin
         if not bad[:near_steps].any():
             return Evasion(ro.u[0], 0, int(np.argmax(bad)) + 1 if bad.any() else N + 1)
-    clear = np.minimum(people, walls)
-    wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
-    cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
-    p_end = ro.pose[:, -1, :2] + p.eps * np.stack([cth, sth], axis=1)
-    i, k_c = rank(clear, closing, p_end, np.asarray(ref_end, float), p.evade_margin,
-                  p.proxemic_weight, 0, hold, wall_free,
-                  near_steps)
-    return Evasion(ro.u[i], i, k_c, float(closing[i, k_c]) if k_c <= N else -math.inf)
+
+    def choice(ro: Rollouts, people: np.ndarray, walls: np.ndarray, closing: np.ndarray
+               ) -> Evasion:
+        clear = np.minimum(people, walls)
+        wall_free = (walls[:, 1:] >= p.evade_margin).all(axis=1)
+        cth, sth = np.cos(ro.pose[:, -1, 2]), np.sin(ro.pose[:, -1, 2])
+        p_end = ro.pose[:, -1, :2] + p.eps * np.stack([cth, sth], axis=1)
+        i, k_c = rank(clear, closing, p_end, np.asarray(ref_end, float), p.evade_margin,
+                      p.proxemic_weight, 0, hold, wall_free,
+                      near_steps)
+        return Evasion(ro.u[i], i, k_c, float(closing[i, k_c]) if k_c <= N else -math.inf)
+
+    ev = choice(ro, people, walls, closing)
+    if not shape or ev.steps_to_contact > SHAPED_CLEAR * N:
+        return ev
+    # no jerk-limited motion keeps clear: the samples at full dv_max steps
+    ro = rollout(pose, u_last, _samples(p, u_plan), p, vp, python=python)
+    full = choice(ro, *clearance_of(ro.pose, vp, pred.centres[keep], pred.radius, p.tau,
+                                    pts, python))
+    return ev if ev.steps_to_contact >= full.steps_to_contact else full
 
 
 def must_stop(ev: Evasion) -> bool:
