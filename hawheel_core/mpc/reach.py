@@ -13,7 +13,12 @@ is dropped; the QP keeps at most ``max_people``, earliest reach first.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
+from numba import types
+
+from hawheel_core.jit import entry_point, njit
 
 
 def reach_times(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: float,
@@ -47,6 +52,52 @@ def reach_times(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: flo
     return out
 
 
+_f1, _f2 = types.float64[::1], types.float64[:, ::1]
+
+
+@njit(types.void(_f2, _f2, _f1, types.float64, types.float64, types.float64, _f1),
+      cache=True, error_model="numpy")
+def reach_times_kernel(pos, vel, c0, horizon_s, a, b, out):
+    """:func:`reach_times` into ``out`` (m,), compiled: the same operations per person in
+    the same order (the same bits)."""
+    for i in range(pos.shape[0]):
+        d0, d1 = pos[i, 0] - c0[0], pos[i, 1] - c0[1]
+        v0, v1 = vel[i, 0], vel[i, 1]
+        A = (v0 * v0 + v1 * v1) - b * b
+        B = (d0 * v0 + d1 * v1) - a * b
+        C = (d0 * d0 + d1 * d1) - a * a
+        if C <= 0.0:
+            out[i] = 0.0
+            continue
+        out[i] = np.inf
+        if not C > 0.0:
+            continue
+        disc = B * B - A * C
+        if abs(A) <= 1e-12:  # linear
+            t = -C / (2.0 * B) if B < 0.0 else np.inf
+        elif disc >= 0.0:
+            sq = math.sqrt(disc if disc >= 0.0 else 0.0)
+            t = np.inf if (A > 0.0 and B >= 0.0) else (-B - sq) / A
+        else:
+            t = np.inf
+        if math.isfinite(t) and t >= 0.0 and t <= horizon_s:
+            out[i] = t
+
+
+_reach_entry = entry_point(reach_times_kernel)
+
+
+def reach_times_fast(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: float,
+                     a: float, b: float) -> np.ndarray:
+    """:func:`reach_times` by :func:`reach_times_kernel` (the same answer, to the bit)."""
+    out = np.empty(len(pos))
+    _reach_entry(np.ascontiguousarray(pos, dtype=float).reshape(-1, 2),
+                 np.ascontiguousarray(vel, dtype=float).reshape(-1, 2),
+                 np.ascontiguousarray(c0, dtype=float), float(horizon_s), float(a), float(b),
+                 out)
+    return out
+
+
 def path_reach_times(centres: np.ndarray, c0: np.ndarray, tau: float, a: float, b: float
                      ) -> np.ndarray:
     """:func:`reach_times` for predicted paths ``centres`` (m, N+1, 2) [m] at ``k tau``
@@ -63,11 +114,14 @@ def path_reach_times(centres: np.ndarray, c0: np.ndarray, tau: float, a: float, 
 
 def select_people(pos: np.ndarray, vel: np.ndarray, c0: np.ndarray, horizon_s: float,
                   a: float, b: float, max_people: int,
-                  paths: tuple[np.ndarray, float] | None = None) -> np.ndarray:
+                  paths: tuple[np.ndarray, float] | None = None,
+                  compiled: bool = False) -> np.ndarray:
     """Indices (sorted) of the people (m,) who can reach the chair's reachable footprint
-    within ``horizon_s`` (:func:`reach_times`; ``paths``: (centres, tau) of
-    :func:`path_reach_times` instead), at most ``max_people``, earliest first."""
-    t = (reach_times(pos, vel, c0, horizon_s, a, b) if paths is None
+    within ``horizon_s`` (:func:`reach_times`, ``compiled``: :func:`reach_times_fast`;
+    ``paths``: (centres, tau) of :func:`path_reach_times` instead), at most
+    ``max_people``, earliest first."""
+    times = reach_times_fast if compiled else reach_times
+    t = (times(pos, vel, c0, horizon_s, a, b) if paths is None
          else path_reach_times(paths[0], c0, paths[1], a, b))
     idx = np.flatnonzero(np.isfinite(t))
     if len(idx) > max_people:

@@ -251,5 +251,6 @@ def reach_filter(ws: ControllerWorkspace, xi0: np.ndarray, pp: np.ndarray, pv: n
     a = vp.circumradius + p.ped_radius + p.ped_margin
     sel = mreach.select_people(pp[cand], pv[cand], c0, p.horizon * p.tau, a,
                                p.v_max + p.ped_growth, p.max_people,
-                               None if paths is None else (paths[cand], p.tau))
+                               None if paths is None else (paths[cand], p.tau),
+                               compiled=ws.compiled_rows)
     return cand[sel]

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from hawheel_core import collision, datasets
-from hawheel_core.mpc.reach import reach_times, select_people
+from hawheel_core.mpc.reach import reach_times, reach_times_fast, select_people
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle
 
@@ -101,3 +101,30 @@ def test_filter_keeps_everyone_who_can_reach_the_footprint(frame):
         if len(out):
             assert t[out].min() >= t[capped].max()
     assert dropped_some  # the filter is not the identity on these frames
+
+
+def test_the_compiled_reach_times_equal_numpy_to_the_bit():
+    """``reach_times_fast`` (the QP's filter with compiled rows) gives ``reach_times``'s
+    times to the bit: inside at once, reaching, never, standing, a speed equal to the
+    growth bound (the linear case), and on recorded ``univ`` frames."""
+    rng = np.random.default_rng(11)
+    b = P.v_max + P.ped_growth
+    cases = []
+    for _ in range(40):
+        m = int(rng.integers(0, 60))
+        pos = rng.normal(scale=4.0, size=(m, 2))
+        vel = rng.normal(scale=1.0, size=(m, 2))
+        vel[rng.random(m) < 0.2] = 0.0
+        lin = rng.random(m) < 0.2  # |v| = b: the linear case
+        ang = rng.uniform(0.0, 2 * np.pi, m)
+        vel[lin] = b * np.column_stack([np.cos(ang), np.sin(ang)])[lin]
+        cases.append((pos, vel, rng.normal(size=2)))
+    cases += [(pos, vel, np.array([7.5, 7.0])) for pos, vel in univ_frames(5)]
+    hits = 0
+    for pos, vel, c0 in cases:
+        for a in (0.3, VP.circumradius + P.ped_radius + P.ped_margin, 2.0):
+            want = reach_times(pos, vel, c0, HORIZON_S, a, b)
+            got = reach_times_fast(pos, vel, c0, HORIZON_S, a, b)
+            assert np.array_equal(got.view(np.int64), want.view(np.int64))
+            hits += int(np.count_nonzero((want > 0.0) & np.isfinite(want)))
+    assert hits > 100  # reaching later, not only at once or never
