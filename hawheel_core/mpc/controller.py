@@ -600,8 +600,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     if st.layout.first_slack:
         st.set_first_slack_price(ws.v_last)
     if p.chair_jerk_weight > 0.0:
-        g = ws.passing.guide
-        st.set_anchor(g.u_anchor if g is not None and g.u_anchor is not None else
+        u_c, ws.passing.u_anchor = ws.passing.u_anchor, None
+        st.set_anchor(u_c if u_c is not None else
                       mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
                                      ws.w_last, ws.vehicle.w_max))
     st.set_cost(xi0, ref, u_ref)

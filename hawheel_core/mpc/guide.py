@@ -90,9 +90,6 @@ class Guide:
     reference: bool = True
     """A guide given from outside (``PassingState.external``) is P's reference (False:
     it fixes the passing sides only)."""
-    u_anchor: np.ndarray | None = None
-    """u(0)'s anchor (2,) [m/s] for ``mpc.chair_jerk_weight`` in place of
-    ``mpc.shaper.anchor`` (None: the shaper's)."""
 
 
 @functools.lru_cache(maxsize=8)

@@ -67,6 +67,9 @@ class PassingState:
     external: object = None
     """A ``mpc.guide.Guide`` given from outside for the next step only (``oracle.guided``:
     the search chair's motion), used in place of the guide's own search."""
+    u_anchor: object = None
+    """u(0)'s anchor (2,) [m/s] for ``mpc.chair_jerk_weight`` given from outside for the
+    next step only (``oracle.guided``), in place of ``mpc.shaper.anchor``."""
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,8 @@ becomes the MPC's guide for the step (``mpc.guide``'s hook ``PassingState.extern
 P's reference over the horizon (positions and velocity feed-forward) and the passing
 side of every person it passes (``mpc.decide`` keeps them while feasible), and u(0) is
 anchored to P's mean velocity along its first steps (the QP's ``chair_jerk_weight``
-term, ``mpc.shaper``: the search's command, its steps averaged). The QP keeps its hard
+term through ``PassingState.u_anchor``: the search's command, its steps averaged; when
+the MPC drives alone, to its own last plan). The QP keeps its hard
 constraints, personal-gap cost and smoothing terms, and the evasion and the guards act
 on its command as always. Without a clear motion the MPC drives alone, as in
 ``search_mpc_strict``. So the search's decision (which lane, which side, how early) is
@@ -40,8 +41,12 @@ class GuidedParams(ParamSet):
     passing sides only, P keeps the controller's own reference)."""
     anchor_weight: float = param(3.0, unit="1/(m/s^3)^2", ge=0, le=1e3)
     """The guided MPC's ``chair_jerk_weight``: u(0) is held near the search's motion
-    (:attr:`anchor_steps`), and near C's own motion (``mpc.shaper``) when the MPC
-    drives alone; 0: no anchor."""
+    (:attr:`anchor_steps`), and (:attr:`plan_anchor`) near the MPC's own last plan when
+    it drives alone; 0: no anchor."""
+    plan_anchor: bool = True
+    """When the MPC drives alone, u(0) is anchored to its last plan's (shifted a step;
+    False: to C's own motion, ``mpc.shaper.anchor``, which at ``anchor_weight`` 3
+    holds the chair back)."""
     anchor_steps: int = param(3, unit="steps", ge=1, le=20)
     """The anchor is P's mean velocity along the search's motion over its first
     ``anchor_steps`` steps (1: its first command; more: the lattice's steps averaged)."""
@@ -68,6 +73,8 @@ class SearchGuidedChair(RecedingSearchChair):
         self.replay_chair = mguide.lattice(mp, vp)[0]
         self.mpc_steps = 0
         """Steps the MPC drove without a guide."""
+        self.u_anchor: np.ndarray | None = None
+        """This step's anchor for u(0) (``PassingState.u_anchor``; None: the shaper's)."""
 
     def guide(self, pose: np.ndarray, speed: float, seen: Seen) -> mguide.Guide | None:
         """This step's guide: the search's motion when it is clear of the grown
@@ -82,16 +89,20 @@ class SearchGuidedChair(RecedingSearchChair):
         if self.gp.anchor_weight <= 0.0:
             return g
         k = min(self.gp.anchor_steps, len(cmd))
-        return replace(g, u_anchor=(g.p_ref[k] - g.p_ref[0]) / (k * self.mp.tau))
+        u_c = (g.p_ref[k] - g.p_ref[0]) / (k * self.mp.tau)
+        self.u_anchor = u_c
+        return g
 
     def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
         """The MPC's command with the search's guide (``solve_ms``: the whole step's wall
         time, search and MPC)."""
         t0 = time.perf_counter()
+        ws = self.mpc.ws
+        self.u_anchor = ws.u_prev[1].copy() if self.gp.plan_anchor else None
         g = self.guide(pose, speed, seen)
         self.search_ms.append((time.perf_counter() - t0) * 1e3)
         self.mpc_steps += g is None
-        self.mpc.ws.passing.external = g
+        ws.passing.external, ws.passing.u_anchor = g, self.u_anchor
         out = self.mpc.step(pose, speed, seen)
         return replace(out, solve_ms=(time.perf_counter() - t0) * 1e3)
 

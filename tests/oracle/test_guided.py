@@ -46,10 +46,10 @@ def test_an_external_guide_is_this_steps_reference_and_sides():
     assert ref is own and ws.passing.guide is None
 
 
-def test_the_guides_anchor_replaces_the_shapers():
-    """With ``chair_jerk_weight`` the QP's u(0) anchor is the guide's ``u_anchor`` when
-    given, and the executed command moves towards it (a left turn the straight run to
-    the goal would not make)."""
+def test_an_external_anchor_replaces_the_shapers_for_one_step():
+    """With ``chair_jerk_weight`` the QP's u(0) anchor is ``PassingState.u_anchor`` when
+    given (then cleared), and the executed command moves towards it (a left turn the
+    straight run to the goal would not make)."""
     p = replace(MP, chair_jerk_weight=3.0)
     pose = np.zeros(3)
     runs = {}
@@ -58,12 +58,31 @@ def test_the_guides_anchor_replaces_the_shapers():
         ctl.notify_applied(ws, 0.5, 0.0, pose)
         u_c = np.array([0.5, 0.2 * 0.6])
         if given:
-            ws.passing.external = replace(_turning_guide(p, pose), u_anchor=u_c)
+            ws.passing.u_anchor = u_c
         out = ctl.controller_step(ws, pose, 0.5, Obstacles())
         runs[given] = out.w
         if given:
             np.testing.assert_array_equal(ws.struct.u_anchor, u_c)
+            assert ws.passing.u_anchor is None
     assert runs[True] > runs[False] + 0.1
+
+
+def test_alone_the_mpc_is_anchored_to_its_own_plan_not_held_back():
+    """doorway seed 20008 (tuning seed): where no search motion is clear the guided MPC's
+    u(0) is anchored to its own last plan (``plan_anchor``) and it arrives about when
+    the MPC does; anchored to C's own motion (the shaper) it is held back for seconds."""
+    times = {}
+    for plan_anchor in (True, False):
+        gp = replace(guided.GUIDED, plan_anchor=plan_anchor)
+        sc = job_scene(Job("doorway", 20008, "search_guided"))
+        world = episode_world(sc, "mpc")
+        chair = guided.search_guided_chair(world, guided.SEARCH_GUIDED, gp)
+        tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
+        out, times[plan_anchor] = outcome_of(tr, sc.time_limit)
+        assert out == "success"
+    mpc = run_job(Job("doorway", 20008, "mpc"))
+    assert times[True] <= 1.1 * mpc["episode_s"]
+    assert times[False] >= times[True] + 3.0
 
 
 def test_the_guided_chair_keeps_the_searchs_lane_and_the_mpcs_smoothness():
