@@ -85,6 +85,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cell", type=float, default=RecedingSpec.cell, help="pruning cell [m]")
     ap.add_argument("--n-theta", type=int, default=RecedingSpec.n_theta)
     ap.add_argument("--h-weight", type=float, default=RecedingSpec.h_weight)
+    ap.add_argument("--partial", type=float, default=RecedingSpec.partial_s,
+                    help="a budget-spent search clear this long [s] counts as clear")
+    ap.add_argument("--lane-w", type=float, default=RecedingSpec.lane_w,
+                    help="cost [s/s] of standing in a person's predicted lane")
+    ap.add_argument("--lane-s", type=float, default=RecedingSpec.lane_s)
+    ap.add_argument("--lane-r", type=float, default=RecedingSpec.lane_r)
+    ap.add_argument("--fine", type=float, default=RecedingSpec.fine_s,
+                    help="steps of one period up to this time ahead [s], then --hold")
+    ap.add_argument("--hold", type=int, default=RecedingSpec.hold)
+    ap.add_argument("--keep", action="store_true",
+                    help="keep the last clear motion's rest while it stays clear")
     ap.add_argument("--no-relax", action="store_true", help="no second, bare search")
     ap.add_argument("--mpc-fallback", action="store_true",
                     help="the MPC's command when no search motion is clear")
@@ -97,7 +108,9 @@ def main(argv: list[str] | None = None) -> int:
     specs = [RecedingSpec(horizon_s=float(h), replan=int(k), growth=a.growth, margin=a.margin,
                           max_nodes=a.nodes, h_weight=a.h_weight,
                           relax=not a.no_relax, brake=a.brake, strict=a.strict,
-                          cell=a.cell, n_theta=a.n_theta)
+                          cell=a.cell, n_theta=a.n_theta, partial_s=a.partial,
+                          lane_w=a.lane_w, lane_s=a.lane_s, lane_r=a.lane_r,
+                          fine_s=a.fine, hold=a.hold, keep=a.keep)
              for h, k in itertools.product(a.horizons.split(","), a.replans.split(","))]
     res: dict[str, Any] = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds,
                            "configs": []}

@@ -66,6 +66,13 @@ class Chair(NamedTuple):
     growth: float = 0.0
     """Growth [m/s] of every body's radius with the time into the search (a predicted
     future's uncertainty; 0 for a known one)."""
+    lane_w: float = 0.0
+    """Cost [s per s] of C's footprint centre in a person's lane (0: cost = time only)."""
+    lane_s: float = 0.0
+    """A person's lane: the segment they walk in the next ``lane_s`` [s] at their speed
+    of the step (:func:`lane_cost`)."""
+    lane_r: float = 0.5
+    """Width [m] of the lane cost's ramp beyond contact (the cost falls from 1 to 0)."""
 
 
 class Lattice(NamedTuple):
@@ -99,6 +106,12 @@ class Lattice(NamedTuple):
     horizon_goal: bool = False
     """States at ``max_depth`` end the search too (a receding horizon: cost = the time
     there plus the heuristic's time to the goal)."""
+    hold_from: int = 1 << 30
+    """From this depth on a successor holds its turn rate for ``hold`` steps (coarser
+    time far ahead; the speed ramps by the successor's change every step of it)."""
+    hold: int = 1
+    """Steps a successor spans from ``hold_from`` on (the last ones end at
+    ``max_depth``)."""
 
 
 #: Search outcomes.
@@ -281,6 +294,73 @@ def near_people(x: float, y: float, k: int, v_top: float, w_top: float, chair: C
 
 
 @njit
+def lane_cost(x: float, y: float, th: float, k: int, chair: Chair, bodies: Bodies) -> float:
+    """The lane cost of C at (x, y, th) at step k: ``lane_w tau`` times the sum over people
+    of ``max(0, 1 - c / lane_r)``, c the distance of the footprint centre from the
+    segment the person walks in the next ``lane_s`` at its step-(k-1) velocity, less the
+    footprint's half-width and the body radius."""
+    ped = bodies.ped
+    K = ped.shape[0] - 1
+    ka = min(k, K)
+    kb = max(ka - 1, 0)
+    cx = x + chair.offset * math.cos(th)
+    cy = y + chair.offset * math.sin(th)
+    far = chair.lane_r + chair.half_w + chair.body_r
+    tot = 0.0
+    for j in range(ped.shape[1]):
+        px, py = ped[ka, j, 0], ped[ka, j, 1]
+        if not (np.isfinite(px) and np.isfinite(py)):
+            continue
+        vx, vy = 0.0, 0.0
+        if ka > kb and np.isfinite(ped[kb, j, 0]):
+            vx = (px - ped[kb, j, 0]) / chair.tau
+            vy = (py - ped[kb, j, 1]) / chair.tau
+        ex, ey = vx * chair.lane_s, vy * chair.lane_s
+        if (min(px, px + ex) - far > cx or max(px, px + ex) + far < cx
+                or min(py, py + ey) - far > cy or max(py, py + ey) + far < cy):
+            continue
+        dx, dy = cx - px, cy - py
+        ll = ex * ex + ey * ey
+        a = 0.0 if ll <= 0.0 else min(max((dx * ex + dy * ey) / ll, 0.0), 1.0)
+        d = math.hypot(dx - a * ex, dy - a * ey) - chair.half_w - chair.body_r
+        if d < chair.lane_r:
+            tot += 1.0 - max(d, 0.0) / chair.lane_r
+    return chair.lane_w * chair.tau * tot
+
+
+@njit
+def span(k: int, lat: Lattice) -> int:
+    """Steps spanned by a successor of a depth-k state (``Lattice.hold``)."""
+    if k < lat.hold_from or lat.hold <= 1:
+        return 1
+    return max(1, min(lat.hold, lat.max_depth - k))
+
+
+@njit
+def held_step(x: float, y: float, th: float, i0: int, di: int, w: float, k: int, hs: int,
+              chair: Chair, bodies: Bodies, lat: Lattice, near: np.ndarray
+              ) -> tuple[bool, float, float, float, int, float]:
+    """``hs`` steps from speed index i0, changing it by ``di`` each step (within the
+    lattice's bounds) at turn rate w: (no contact at any, end pose, end speed index,
+    lane cost along them)."""
+    v_top = max(abs(lat.v_lo), abs(lat.v_hi)) * lat.dv
+    w_top = np.max(np.abs(lat.omegas))
+    i, lane = i0, 0.0
+    for s in range(hs):
+        i = min(max(i + di, lat.v_lo), lat.v_hi)
+        v = i * lat.dv
+        if math.sqrt(v * v + chair.eps * chair.eps * w * w) > lat.vp_max + 1e-12:
+            return False, x, y, th, i, lane
+        m = near_people(x, y, k + s, v_top, w_top, chair, bodies, near)
+        ok, x, y, th = step_free(x, y, th, v, w, k + s, chair, bodies, near, m)
+        if not ok:
+            return False, x, y, th, i, lane
+        if chair.lane_w > 0.0:
+            lane += lane_cost(x, y, th, k + s + 1, chair, bodies)
+    return True, x, y, th, i, lane
+
+
+@njit
 def time_to_go(d: float, v: float, v_h: float, a_h: float) -> float:
     """Least time [s] to cover d [m] from speed v at acceleration a_h up to speed v_h."""
     if d <= 0.0:
@@ -367,6 +447,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
     vidx = np.zeros(cap, np.int16)
     widx = np.full(cap, -1, np.int8)
     depth = np.zeros(cap, np.int16)
+    extra = np.zeros(cap)  # lane cost [s] accumulated from the start
     px, py, pth = np.empty(cap), np.empty(cap), np.empty(cap)
     goal = np.zeros(cap, np.bool_)
     size = 1
@@ -375,6 +456,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
     table = np.zeros(size, np.int64)
     hf, hn = np.empty(cap), np.empty(cap, np.int32)
     near = np.empty(bodies.ped.shape[1], np.int64)
+    near2 = np.empty(bodies.ped.shape[1], np.int64)
     v_top = max(abs(lat.v_lo), abs(lat.v_hi)) * lat.dv
     w_top = np.max(np.abs(lat.omegas))
     px[0], py[0], pth[0], vidx[0] = x0, y0, th0, i0
@@ -394,47 +476,82 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
         k = int(depth[node])
         if k >= lat.max_depth:
             continue
+        hs = span(k, lat)
+        k1 = k + hs
         n_near = near_people(px[node], py[node], k, v_top, w_top, chair, bodies, near)
         for a in range(lat.dvi.shape[0]):
             i = int(vidx[node]) + int(lat.dvi[a])
-            if i < lat.v_lo or i > lat.v_hi:
+            if hs == 1 and (i < lat.v_lo or i > lat.v_hi):
                 continue
             v = i * lat.dv
             for b in range(lat.omegas.shape[0]):
                 w = lat.omegas[b]
-                if math.sqrt(v * v + chair.eps * chair.eps * w * w) > lat.vp_max + 1e-12:
-                    continue
-                ok, x, y, th = step_free(px[node], py[node], pth[node], v, w, k, chair, bodies,
-                                         near, n_near)
+                lane = 0.0
+                if hs == 1:
+                    if math.sqrt(v * v + chair.eps * chair.eps * w * w) > lat.vp_max + 1e-12:
+                        continue
+                    ok, x, y, th = step_free(px[node], py[node], pth[node], v, w, k, chair,
+                                             bodies, near, n_near)
+                    if ok and chair.lane_w > 0.0:
+                        lane = lane_cost(x, y, th, k1, chair, bodies)
+                else:
+                    ok, x, y, th, i, lane = held_step(px[node], py[node], pth[node],
+                                                      int(vidx[node]), int(lat.dvi[a]), w, k,
+                                                      hs, chair, bodies, lat, near2)
+                    v = i * lat.dv
                 if not ok:
                     continue
-                if not _insert(table, _key(x, y, th, i, k + 1, lat)):
+                if not _insert(table, _key(x, y, th, i, k1, lat)):
                     continue
                 if n >= cap:
                     return (BUDGET, best, n, f_top, parent[:n].copy(), vidx[:n].copy(),
                             widx[:n].copy())
                 px[n], py[n], pth[n] = x, y, th
-                parent[n], vidx[n], widx[n], depth[n] = node, i, b, k + 1
+                parent[n], vidx[n], widx[n], depth[n] = node, i, b, k1
+                extra[n] = extra[node] + lane
                 d = math.hypot(x - chair.goal_x, y - chair.goal_y) - chair.goal_r
-                goal[n] = d <= 0.0 or (lat.horizon_goal and k + 1 >= lat.max_depth)
-                g = (k + 1) * chair.tau
+                goal[n] = d <= 0.0 or (lat.horizon_goal and k1 >= lat.max_depth)
+                g = k1 * chair.tau + extra[n]
                 # equal f: the deeper state first (1e-9 s per step, far below a step)
-                f = g + lat.h_weight * time_to_go(d, v, lat.v_h, lat.a_h) - 1e-9 * (k + 1)
-                if k + 1 > best_k or (k + 1 == best_k and f < best_f):
-                    best, best_k, best_f = n, k + 1, f
+                f = g + lat.h_weight * time_to_go(d, v, lat.v_h, lat.a_h) - 1e-9 * k1
+                if k1 > best_k or (k1 == best_k and f < best_f):
+                    best, best_k, best_f = n, k1, f
                 nh = _push(hf, hn, nh, f, n)
                 n += 1
     return EXHAUSTED, best, n, f_top, parent[:n].copy(), vidx[:n].copy(), widx[:n].copy()
 
 
 def commands(node: int, parent: np.ndarray, vidx: np.ndarray, widx: np.ndarray, dv: float,
-             omegas: np.ndarray) -> np.ndarray:
+             omegas: np.ndarray, lat: Lattice | None = None) -> np.ndarray:
     """The (v, w) commands (n, 2) [m/s, rad/s] from the start (node 0) to ``node``: the
     parent chain of a search's node arrays, each node's speed index times ``dv`` and its
-    turn rate ``omegas[widx]``."""
+    turn rate ``omegas[widx]``; with ``lat``'s holds (``Lattice.hold``) one per step, the
+    speed ramping by a quantum a step from the parent's to the node's."""
+    if lat is not None and lat.hold > 1:
+        return _held_commands(node, parent, vidx, widx, omegas, lat)
     chain = []
     while node > 0:
         chain.append(node)
         node = int(parent[node])
     chain.reverse()
     return np.array([[vidx[c] * dv, omegas[widx[c]]] for c in chain]).reshape(-1, 2)
+
+
+def _held_commands(node: int, parent: np.ndarray, vidx: np.ndarray, widx: np.ndarray,
+                   omegas: np.ndarray, lat: Lattice) -> np.ndarray:
+    """:func:`commands` of a lattice with holds: each node's span of steps."""
+    chain = []
+    while node > 0:
+        chain.append(node)
+        node = int(parent[node])
+    chain.reverse()
+    rows, k, prev = [], 0, int(vidx[0])
+    for c in chain:
+        hs, end = int(span(k, lat)), int(vidx[c])
+        step = (end > prev) - (end < prev)
+        for s in range(hs):
+            i = prev + step * (s + 1)
+            i = min(i, end) if step > 0 else max(i, end)
+            rows.append([i * lat.dv, omegas[widx[c]]])
+        k, prev = k + hs, end
+    return np.array(rows, float).reshape(-1, 2)

@@ -59,6 +59,27 @@ class RecedingSpec:
     strict: bool = False
     """:class:`SearchOrMpcChair`: a motion clear of the bare prediction only (the
     relaxed search's) is not clear: the MPC drives."""
+    lane_w: float = 0.0
+    """Cost [s per s] of standing in a person's predicted lane (``kernel.lane_cost``; 0:
+    the cost is the time alone)."""
+    lane_s: float = 2.0
+    """Length [s] of a person's predicted lane ahead of them."""
+    lane_r: float = 0.5
+    """Width [m] of the lane cost's ramp beyond contact."""
+    fine_s: float = math.inf
+    """Steps of one control period up to this time ahead [s]; beyond it a successor holds
+    its turn rate for ``hold`` steps (``kernel.Lattice.hold``: a longer horizon for the
+    same states)."""
+    hold: int = 1
+    """Control steps a successor spans beyond ``fine_s``."""
+    keep: bool = False
+    """When the search finds no clear motion, keep the rest of the last clear one
+    (extended by its last command, else by a quantum slower, straight) if it is still
+    clear of the new grown prediction over the horizon (``KEPT``)."""
+    partial_s: float = math.inf
+    """A search that spends its budget (``kernel.BUDGET``) with its deepest motion clear
+    of the grown prediction for at least this long [s] counts as clear (``PARTIAL``): the
+    chair drives it (inf: never)."""
 
 
 #: The bench planner ``search_mpc``'s search (``SearchOrMpcChair``): a 4 s horizon,
@@ -68,6 +89,14 @@ SEARCH_MPC = RecedingSpec(horizon_s=4.0, replan=1, growth=0.2, max_nodes=500)
 #: without the bare re-search, which no longer decides a step then).
 SEARCH_PLANNERS = {"search_mpc": SEARCH_MPC,
                    "search_mpc_strict": replace(SEARCH_MPC, strict=True, relax=False)}
+
+
+#: Outcome of a search that spent its budget with a motion clear for ``partial_s``.
+PARTIAL = 3
+#: Outcome of a search whose motion is the last clear one's rest (``keep``).
+KEPT = 4
+#: The outcomes whose motion is clear of the grown prediction.
+CLEAR = (kernel.FOUND, PARTIAL, KEPT)
 
 
 def predicted_bodies(seen: Seen, steps: int, tau: float) -> kernel.Bodies:
@@ -106,8 +135,12 @@ class RecedingSearchChair:
                                     max_nodes=spec.max_nodes, h_weight=spec.h_weight,
                                     cell=spec.cell, n_theta=spec.n_theta)
         self.chair = chair_tuple(vp, mp, substeps, sspec, np.asarray(goal, float),
-                                 goal_radius, spec.growth)
+                                 goal_radius, spec.growth)._replace(
+            lane_w=float(spec.lane_w), lane_s=float(spec.lane_s), lane_r=float(spec.lane_r))
         self.lat = lattice_tuple(mp, vp, sspec, self.steps, horizon_goal=True)
+        if spec.hold > 1 and math.isfinite(spec.fine_s):
+            self.lat = self.lat._replace(hold_from=int(round(spec.fine_s / mp.tau)),
+                                         hold=int(spec.hold))
         self.bare = self.chair._replace(growth=0.0, margin=1e-6)
         self.plan = np.zeros((0, 2))
         self.k = 0
@@ -122,22 +155,59 @@ class RecedingSearchChair:
         i0 = int(min(max(round(speed / self.lat.dv), self.lat.v_lo), self.lat.v_hi))
         start = (float(pose[0]), float(pose[1]), float(pose[2]), i0)
         out, cmd = self._astar(start, bodies, self.chair)
-        if out != kernel.FOUND and self.spec.relax and (self.chair.growth or self.chair.margin):
+        if out == kernel.BUDGET and len(cmd) * float(self.mp.tau) >= self.spec.partial_s - 1e-9:
+            out = PARTIAL
+        if out not in CLEAR and self.spec.keep and len(self.plan):
+            kept = self._kept(pose, speed, bodies)
+            if kept is not None:
+                out, cmd = KEPT, kept
+        loose = self.chair.growth or self.chair.margin
+        if out not in CLEAR and self.spec.relax and loose:
             out2, cmd2 = self._astar(start, bodies, self.bare)
             if out2 == kernel.FOUND or len(cmd2) > len(cmd):
                 out, cmd = out2 + 10, cmd2
         self.outcomes.append(int(out))
-        if self.spec.brake and out % 10 != kernel.FOUND:
+        if self.spec.brake and out % 10 not in CLEAR:
             v = max(0.0, speed - float(self.mp.a_max * self.mp.tau))
             return np.array([[min(v, cmd[0, 0]) if len(cmd) else v,
                               cmd[0, 1] if len(cmd) else 0.0]])
         return cmd
 
+    def _kept(self, pose: np.ndarray, speed: float, bodies: kernel.Bodies
+              ) -> np.ndarray | None:
+        """The last clear motion's rest (``self.plan``) extended to the horizon, if its
+        first command is within a speed quantum of ``speed`` and it touches no grown
+        body at any step (the kernel's contact test); else None."""
+        rest, dv = self.plan, self.lat.dv
+        if abs(rest[0, 0] - speed) > dv + 1e-9:
+            return None
+        v, w = rest[-1]
+        for tail in ((v, w), (max(0.0, v - dv), 0.0)):
+            cmd = np.vstack([rest] + [np.array([tail])] * (self.steps - len(rest)))
+            if self._clear(pose, cmd, bodies):
+                return cmd
+        return None
+
+    def _clear(self, pose: np.ndarray, cmd: np.ndarray, bodies: kernel.Bodies) -> bool:
+        """``cmd`` from ``pose`` touches no grown body (``kernel.step_free``)."""
+        lat, chair = self.lat, self.chair
+        v_top = max(abs(lat.v_lo), abs(lat.v_hi)) * lat.dv
+        w_top = float(np.max(np.abs(lat.omegas)))
+        near = np.empty(bodies.ped.shape[1], np.int64)
+        x, y, th = float(pose[0]), float(pose[1]), float(pose[2])
+        for k, (v, w) in enumerate(cmd):
+            m = kernel.near_people(x, y, k, v_top, w_top, chair, bodies, near)
+            ok, x, y, th = kernel.step_free(x, y, th, float(v), float(w), k, chair, bodies,
+                                            near, m)
+            if not ok:
+                return False
+        return True
+
     def _astar(self, start: tuple[float, float, float, int], bodies: kernel.Bodies,
                chair: kernel.Chair) -> tuple[int, np.ndarray]:
         out, node, _, _, parent, vidx, widx = kernel.astar(*start, bodies, chair, self.lat)
         return int(out), kernel.commands(node, parent, vidx, widx, self.lat.dv,
-                                         self.lat.omegas)
+                                         self.lat.omegas, self.lat)
 
     def step(self, pose: np.ndarray, speed: float, seen: Seen) -> ChairCommand:
         t0 = time.perf_counter()
@@ -181,7 +251,7 @@ class SearchOrMpcChair(RecedingSearchChair):
         out = self.mpc.step(pose, speed, seen)  # type: ignore[attr-defined]
         own = super().step(pose, speed, seen)
         last = self.outcomes[-1] if self.outcomes else kernel.BUDGET
-        clear = last == kernel.FOUND if self.spec.strict else last % 10 == kernel.FOUND
+        clear = last in CLEAR if self.spec.strict else last % 10 in CLEAR
         if not clear:
             self.plan = np.zeros((0, 2))  # search again next step
             self.mpc_steps += 1

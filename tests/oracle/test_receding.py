@@ -3,6 +3,9 @@ bodies, and the chair in the closed loop on hand-built scenes."""
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import numpy as np
 
 from hawheel_core import sim
@@ -134,3 +137,114 @@ def test_strict_hands_the_mpc_the_motions_clear_of_the_bare_prediction_only():
     loose, strict_chair = runs[False][1], runs[True][1]
     assert sum(o == 10 for o in loose.outcomes) > loose.mpc_steps  # bare-only motions ran
     assert strict_chair.mpc_steps == sum(o != kernel.FOUND for o in strict_chair.outcomes)
+
+
+def _lane_chair(lane_w=2.0, lane_s=2.0, lane_r=0.5):
+    return chair_tuple(VP, MP, 4, CONSERVATIVE, np.array([9.0, 0.0]), 0.3)._replace(
+        lane_w=lane_w, lane_s=lane_s, lane_r=lane_r)
+
+
+def test_the_lane_cost_prices_the_segment_a_walker_covers_next():
+    """A walker at (3, 0) walking -x at 1 m/s, lane 2 s: its lane is the segment to
+    (1, 0). C's footprint centre on it costs ``lane_w tau``; 0.25 m beyond contact beside
+    it (half-width + body radius + 0.25 m) half that; beyond ``lane_r`` or behind the
+    walker nothing; a standing walker's lane is its body."""
+    chair = _lane_chair()
+    bodies = predicted_bodies(_seen([[3.0, 0.0]], [[-1.0, 0.0]]), 5, MP.tau)
+    tau, off = MP.tau, VP.footprint_offset
+    edge = VP.width / 2 + BODY_RADIUS_M
+    walker_at_1 = 3.0 - 1.0 * tau  # where the walker is at step 1
+    cases = (((walker_at_1 - 1.0, 0.0), 1.0),  # on the lane, 1 m ahead of the walker
+             ((walker_at_1 - 1.0, edge + 0.25), 0.5),
+             ((walker_at_1 - 1.0, edge + 0.55), 0.0),
+             ((walker_at_1 - 2.0 - edge - 0.6, 0.0), 0.0),  # beyond the lane's end
+             ((walker_at_1 + edge + 0.6, 0.0), 0.0))  # behind the walker
+    for (cx, cy), share in cases:
+        got = kernel.lane_cost(cx - off, cy, 0.0, 1, chair, bodies)
+        assert math.isclose(got, 2.0 * tau * share, abs_tol=1e-9), (cx, cy, got)
+    still = predicted_bodies(_seen([[3.0, 0.0]], [[0.0, 0.0]]), 5, MP.tau)
+    assert math.isclose(kernel.lane_cost(3.0 - off, edge + 0.25, 0.0, 1, chair, still),
+                        0.5 * 2.0 * tau, abs_tol=1e-9)
+    assert kernel.lane_cost(3.0 - off, edge + 0.25, 0.0, 1, chair._replace(lane_w=0.0),
+                            still) == 0.0
+
+
+def test_the_lane_cost_steers_the_search_out_of_a_walkers_lane_sooner():
+    """A walker 12 m ahead, 0.8 m to the left, walking towards the chair at 1 m/s (no
+    contact within the 2 s horizon, nor on the line): the time-only search drives
+    straight on; with the lane cost the chair moves to the right, away from the lane."""
+    seen = _seen([[12.0, 0.8]], [[-1.0, 0.0]])
+    ends = {}
+    for lane_w in (0.0, 2.0):
+        spec = RecedingSpec(horizon_s=2.0, growth=0.0, lane_w=lane_w, lane_s=11.0,
+                            max_nodes=20_000, h_weight=1.0)
+        chair = RecedingSearchChair(MP, VP, np.array([20.0, 0.0]), 0.3, 4, spec)
+        cmd = chair.search(np.array([0.0, 0.0, 0.0]), 0.0, seen)
+        assert chair.outcomes[-1] == kernel.FOUND and len(cmd) == chair.steps
+        from hawheel_core.oracle.search import replay_poses
+
+        ends[lane_w] = replay_poses((0.0, 0.0, 0.0), cmd, chair.chair)[-1]
+    assert abs(ends[0.0][1]) < 1e-9
+    assert ends[2.0][1] < -0.1
+
+
+def test_held_steps_reach_a_longer_horizon_clear_step_by_step():
+    """A head-on walker 5 m ahead, 0.3 m to the left, bodies growing by 0.1 m/s, 500
+    states: one control step a state spends them short of the 6 s horizon; with steps
+    held 3 periods beyond 1 s the search reaches it (30 steps), and every command of
+    its motion is one control step within the chair's limits (a speed change of at
+    most one quantum, P's speed <= v_max), and the motion, checked one step at a time
+    with the oracle's contact test, touches no one."""
+    seen = _seen([[5.0, 0.3]], [[-1.0, 0.0]])
+    spec = RecedingSpec(horizon_s=6.0, growth=0.1, max_nodes=500, relax=False,
+                        fine_s=1.0, hold=3)
+    chair = RecedingSearchChair(MP, VP, np.array([10.0, 0.0]), 0.3, 4, spec)
+    cmd = chair.search(np.array([0.0, 0.0, 0.0]), 0.35, seen)
+    assert chair.outcomes[-1] == kernel.FOUND and len(cmd) == chair.steps == 30
+    dv = chair.lat.dv
+    assert np.all(np.abs(np.diff(np.concatenate([[0.35], cmd[:, 0]]))) <= dv + 1e-9)
+    assert np.all(np.hypot(cmd[:, 0], MP.eps * cmd[:, 1]) <= MP.v_max + 1e-9)
+    bodies = predicted_bodies(seen, chair.steps, MP.tau)
+    near = np.arange(1, dtype=np.int64)
+    x, y, th = 0.0, 0.0, 0.0
+    for k, (v, w) in enumerate(cmd):
+        ok, x, y, th = kernel.step_free(x, y, th, v, w, k, chair.chair, bodies, near, 1)
+        assert ok, k
+    fine = RecedingSearchChair(MP, VP, np.array([10.0, 0.0]), 0.3, 4,
+                               replace(spec, fine_s=math.inf, hold=1))
+    fine.search(np.array([0.0, 0.0, 0.0]), 0.35, seen)
+    assert fine.outcomes[-1] == kernel.BUDGET
+
+
+def test_keep_drives_the_last_clear_motion_on_while_it_stays_clear():
+    """A search clear of a head-on walker, then searches whose budget (5 states) runs
+    out: with ``keep`` the chair drives the first motion's next commands (``KEPT``) while
+    they stay clear of the new prediction, and stops keeping them once a person stands
+    on them; without ``keep`` the spent search gives no clear motion."""
+    from hawheel_core.oracle.receding import KEPT
+
+    seen = _seen([[5.0, 0.3]], [[-1.0, 0.0]])
+    pose = np.array([0.0, 0.0, 0.0])
+    for keep in (False, True):
+        spec = RecedingSpec(horizon_s=4.0, growth=0.1, max_nodes=20_000, relax=False,
+                            keep=keep)
+        chair = RecedingSearchChair(MP, VP, np.array([10.0, 0.0]), 0.3, 4, spec)
+        first = chair.search(pose, 0.35, seen)
+        assert chair.outcomes[-1] == kernel.FOUND
+        chair.plan = first[1:]  # the first command ran (as ``step`` leaves it)
+        chair.lat = chair.lat._replace(max_nodes=5)
+        from hawheel_core.oracle.search import replay_poses
+
+        here = replay_poses((0.0, 0.0, 0.0), first[:1], chair.chair)[-1]
+        moved = _seen([[5.0 - MP.tau, 0.3]], [[-1.0, 0.0]])
+        cmd = chair.search(here, float(first[0, 0]), moved)
+        if not keep:
+            assert chair.outcomes[-1] == kernel.BUDGET
+            continue
+        assert chair.outcomes[-1] == KEPT and len(cmd) == chair.steps
+        np.testing.assert_array_equal(cmd[:len(first) - 1], first[1:])
+        on_path = replay_poses(tuple(here), first[1:4], chair.chair)[-1]
+        blocked = _seen([[5.0 - MP.tau, 0.3], on_path[:2]], [[-1.0, 0.0], [0.0, 0.0]])
+        chair.plan = first[1:]
+        chair.search(here, float(first[0, 0]), blocked)
+        assert chair.outcomes[-1] in (kernel.BUDGET, kernel.EXHAUSTED)
