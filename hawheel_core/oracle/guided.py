@@ -25,8 +25,12 @@ import numpy as np
 from hawheel_core import sim
 from hawheel_core.agents.chairs import ChairCommand, MpcChair, Seen
 from hawheel_core.mpc import guide as mguide
-from hawheel_core.oracle import kernel
-from hawheel_core.oracle.receding import SEARCH_PLANNERS, RecedingSearchChair, RecedingSpec
+from hawheel_core.oracle.receding import (
+    CLEAR,
+    SEARCH_PLANNERS,
+    RecedingSearchChair,
+    RecedingSpec,
+)
 from hawheel_core.params import MpcParams, VehicleParams
 from hawheel_core.paramspec import ParamSet, param
 from hawheel_core.world import World
@@ -81,7 +85,8 @@ class SearchGuidedChair(RecedingSearchChair):
         prediction over the horizon (``strict``; else None)."""
         cmd = self.search(pose, speed, seen)
         out = self.outcomes[-1]
-        clear = out == kernel.FOUND if self.spec.strict else out % 10 == kernel.FOUND
+        clear = out in CLEAR if self.spec.strict else out % 10 in CLEAR
+        self.plan = cmd[1:] if clear else np.zeros((0, 2))  # its rest (``spec.keep``)
         if not clear or not len(cmd):
             return None
         g = mguide._guide(self.mp, pose, cmd, self.replay_chair, True, 0, 0,

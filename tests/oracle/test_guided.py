@@ -15,7 +15,8 @@ from hawheel_core.cli import main as cli_main
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import guide as mg
 from hawheel_core.mpc.obstacles import Obstacles
-from hawheel_core.oracle import guided, kernel
+from hawheel_core.oracle import guided
+from hawheel_core.oracle.receding import CLEAR
 from hawheel_core.params import MpcParams, VehicleParams
 
 MP, VP = MpcParams(), VehicleParams()
@@ -95,7 +96,7 @@ def test_the_guided_chair_keeps_the_searchs_lane_and_the_mpcs_smoothness():
     chair = guided.search_guided_chair(world)
     tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
     assert outcome_of(tr, sc.time_limit)[0] == "success" and not tr.contacts
-    unclear = sum(o != kernel.FOUND for o in chair.outcomes)
+    unclear = sum(o not in CLEAR for o in chair.outcomes)
     assert unclear <= chair.mpc_steps <= unclear + 1  # + 1: an empty motion at the goal
     assert 0 < chair.mpc_steps < 0.5 * len(chair.outcomes)
     rec = run_job(Job("circle", SEED, "search_guided"))
