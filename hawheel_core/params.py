@@ -282,7 +282,7 @@ class MpcParams(ParamSet):
     first (0: no density adaptation); the limit never drops below ``density_v_min``."""
     density_v_min: float = param(0.4, unit="m/s", gt=0)
     """Lowest density-adapted speed limit of P [m/s]."""
-    density_band: float = param(0.0, unit="m", ge=0)
+    density_band: float = param(0.5, unit="m", ge=0)
     """Width [m] of the band about ``density_radius`` over which a person's count in the
     density fades from 1 to 0 (``mpc.density``; 0: the hard count within the radius)."""
     density_lookahead: float = param(0.0, unit="s", ge=0)
@@ -301,10 +301,11 @@ class MpcParams(ParamSet):
     evade_margin: float = param(0.05, unit="m", ge=0, le=1)
     """Clearance [m] between the footprint and a predicted body below which an evasion
     sample counts as a contact (``mpc.evade``)."""
-    evade_jerk: float = param(0.0, unit="m/s^3", ge=0)
+    evade_jerk: float = param(1.0, unit="m/s^3", ge=0)
     """Jerk bound [m/s^3] of P's velocity in the evasion's sampled motions, from the last
-    two applied commands (``mpc.evade.shaped_targets``): taken when one of them keeps
-    clear over the horizon, else the samples at full ``dv_max`` steps (0: those only)."""
+    two applied commands (``mpc.evade.shaped_targets``): taken when the chosen one keeps
+    clear for over half the horizon (``evade.SHAPED_CLEAR``) or as long as the samples at
+    full ``dv_max`` steps (0: those only)."""
     guard_decel: float = param(1.5, unit="m/s^2", ge=0, le=5)
     """Emergency deceleration [m/s^2] of the guard (``mpc.evade.guard``): when the plan
     would drive the footprint into a person within 0.6 s, P brakes at this rate instead

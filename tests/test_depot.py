@@ -124,12 +124,14 @@ def test_mpc_only_spin_between_box_columns_needs_the_sweep_guard(depot, headings
     # the sweep guard (``mpc.sweep``) keeps every executed step off it. Whether one
     # start heading touches without the guard follows 1e-10 changes of the QP answers
     # (a0f17d5's entering rule, the running-sum rows), so the unguarded case is three
-    # headings, most of which touch (~165 cells, 6 contacts each).
+    # headings, most of which touch (~165 cells, 6 contacts each), recorded with the
+    # evasion's full-step samples (``evade_jerk`` 0; the ramped ones miss the box there).
     goal = np.array([27.71, 4.24])
     touched = 0
     for heading in headings:
-        d = dataclasses.replace(depot, mpc=dataclasses.replace(depot.mpc, jerk_weight=0.0,
-                                                               sweep_guard=guard))
+        d = dataclasses.replace(depot, mpc=dataclasses.replace(
+            depot.mpc, jerk_weight=0.0, sweep_guard=guard,
+            evade_jerk=depot.mpc.evade_jerk if guard else 0.0))
         w, trace = _mpc_only(d, np.array([22.61, 7.77, heading]), goal, 20.0, lidar=False)
         hits = _cells_under_footprint(w, trace, _grid_boxes(depot))
         if guard:

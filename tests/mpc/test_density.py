@@ -66,7 +66,8 @@ def test_band_spreads_the_limit_change_over_steps():
     """Without the band the limit drops by ``density_speed`` the step a person crosses
     the radius, and so does the command; with it the command's step changes at cruise
     stay a fraction of that."""
-    hard = _speeds_past_standing_people(replace(DETERMINISTIC, passing_people=0))
+    hard = _speeds_past_standing_people(replace(DETERMINISTIC, passing_people=0,
+                                                density_band=0.0))
     soft = _speeds_past_standing_people(replace(DETERMINISTIC, passing_people=0,
                                                 density_band=1.0))
     cruise = slice(20, 60)  # past the start's ramp

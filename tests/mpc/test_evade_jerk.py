@@ -9,7 +9,7 @@ import pytest
 from hawheel_core.mpc import evade
 from hawheel_core.params import MpcParams, VehicleParams
 
-P, VP = MpcParams(), VehicleParams()
+P, VP = MpcParams(evade_jerk=0.0), VehicleParams()
 
 
 def test_shaped_targets_ramp_in_and_stop_at_the_target():
