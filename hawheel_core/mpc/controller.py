@@ -262,13 +262,10 @@ def _brake(u_last: np.ndarray, dv: float, steps: int) -> np.ndarray:
 def _density_speed(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles) -> float:
     """P's speed limit [m/s] for the local density (``mpc.density_speed``): ``v_max``
     less ``density_speed`` per person beyond the first within ``density_radius`` of C,
-    at least ``density_v_min`` (u(0)'s of ``mpc.density`` with its band or look-ahead)."""
+    at least ``density_v_min`` (the hard count; ``mpc.density`` with a band or look-ahead)."""
     p = ws.params
     if p.density_speed <= 0.0 or p.density_radius <= 0.0:
         return p.v_max
-    if p.density_band > 0.0 or p.density_lookahead > 0.0:  # u(0)'s of mpc.density
-        return float(mdensity.speed_caps(p, pose, ws.u_prev[:1], obs.ped_pos,
-                                         obs.ped_vel)[0])
     pp = np.asarray(obs.ped_pos, float).reshape(-1, 2)
     if len(pp) < 2:
         return p.v_max
@@ -393,9 +390,11 @@ def _set_speed_rows(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstac
     when rebuilt, None when the structure's rows stand."""
     p, st = ws.params, ws.struct
     theta = float(pose[2])
-    v_cap: float | np.ndarray = _density_speed(ws, pose, obstacles)
+    v_cap: float | np.ndarray
     if p.density_speed > 0.0 and (p.density_band > 0.0 or p.density_lookahead > 0.0):
         v_cap = mdensity.speed_caps(p, pose, u_sh, obstacles.ped_pos, obstacles.ped_vel)
+    else:
+        v_cap = _density_speed(ws, pose, obstacles)
     if np.min(v_cap) < p.v_max and p.speed_mode == "polygon":
         speed = _capped_speed_rows(ws, u_sh, terminal, theta, v_cap)
         st.set_speed_rows(*speed)

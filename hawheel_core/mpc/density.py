@@ -45,7 +45,14 @@ def speed_caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, ped_pos: np.nda
         return np.full(n_h, p.v_max)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     k = int(round(p.density_lookahead / p.tau))
-    steps = np.minimum(np.arange(n_h), k)  # the look-ahead of u(i)'s limit [tau]
+    if k == 0:  # every step's limit is u(0)'s: counted once
+        return np.full(n_h, _caps(p, pose, u_sh, pp, pv, np.zeros(1, int))[0])
+    return _caps(p, pose, u_sh, pp, pv, np.minimum(np.arange(n_h), k))
+
+
+def _caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, pp: np.ndarray, pv: np.ndarray,
+          steps: np.ndarray) -> np.ndarray:
+    """:func:`speed_caps` for the look-ahead ``steps`` (n,) [tau] of each limit."""
     c = np.asarray(pose[:2], float) + p.tau * np.vstack(
         [np.zeros((1, 2)), np.cumsum(u_sh, axis=0)])[steps]
     t = p.tau * steps

@@ -25,6 +25,20 @@ def test_limit_of_by_hand():
     assert lim == pytest.approx([0.7, 0.7, 0.625, 0.55, 0.4])
 
 
+def test_caps_without_look_ahead_are_u0s_at_every_step_by_hand():
+    """No look-ahead: every step's limit counts the walkers where they are now (1.2 m and
+    2.25 m from C, band 1 m about 2 m: 1 + 0.25 people), whatever C's shifted plan."""
+    p = MpcParams(density_band=1.0, density_lookahead=0.0, density_radius=2.0,
+                  density_speed=0.2, v_max=0.7, density_v_min=0.1)
+    pose = np.array([1.0, 2.0, 0.3])
+    u_sh = np.tile([0.6, 0.1], (p.horizon, 1))
+    ped = pose[:2] + np.array([[1.2, 0.0], [0.0, -2.25]])
+    vel = np.array([[-1.0, 0.0], [0.0, 1.0]])
+    caps = mdensity.speed_caps(p, pose, u_sh, ped, vel)
+    assert caps.shape == (p.horizon,)
+    assert caps == pytest.approx(np.full(p.horizon, 0.7 - 0.2 * 0.25))
+
+
 def test_caps_look_ahead_at_the_predicted_crowd():
     """Two walkers 3 m ahead coming at 1 m/s, the chair at 0.5 m/s: u(i)'s limit counts
     them where they and C are at min(i tau, lookahead) (closing 1.5 m/s)."""
