@@ -3,7 +3,7 @@
 The limit is ``v_max`` less ``density_speed`` per person beyond the first near C, at
 least ``density_v_min``. Counted with a hard radius (``density_band`` 0) it jumps by
 ``density_speed`` the step a walker crosses ``density_radius``, and the speed rows pass
-that jump to the command in one step (docs/benchmark.md, jerk13). Here a person counts
+that jump to the command in one step. Here a person counts
 ``clip((R + b/2 - d) / b, 0, 1)`` at distance d (R ``density_radius``, b
 ``density_band``), so the count, and the limit, change continuously as people walk;
 with ``density_lookahead`` each horizon step's limit counts the people (at constant
