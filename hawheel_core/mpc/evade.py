@@ -107,7 +107,7 @@ def _samples(p: MpcParams, u_plan: np.ndarray) -> np.ndarray:
 
 
 def shaped_targets(target: np.ndarray, u_last: np.ndarray, a_last: np.ndarray, dv: float,
-                   da: float) -> np.ndarray:
+                   da: float, python: bool = True) -> np.ndarray:
     """Per-step targets (M, N, 2) [m/s] that reach ``target`` (M, N, 2) from P's last
     velocity ``u_last`` (2,) with its change per step (per axis) starting at ``a_last``
     (2,) [m/s] (the last applied one), changing by at most ``da`` [m/s] a step and at
@@ -115,8 +115,14 @@ def shaped_targets(target: np.ndarray, u_last: np.ndarray, a_last: np.ndarray, d
     change is the largest from which steps shrinking by da stop within the rest e,
     about ``sqrt(2 da e)``). :func:`rollout` follows them (its
     ``dv`` clip does not bind), so the evasion ramps in instead of stepping its
-    acceleration."""
+    acceleration. ``python``: this numpy reference, else ``evade_kernel.shaped_targets``."""
     M, N = target.shape[0], target.shape[1]
+    if not python:
+        out = np.empty((M, N, 2))
+        ek.shaped_targets(np.ascontiguousarray(target, dtype=float),
+                          np.ascontiguousarray(u_last, dtype=float),
+                          np.ascontiguousarray(a_last, dtype=float), float(dv), float(da), out)
+        return out
     u = np.broadcast_to(np.asarray(u_last, float), (M, 2)).copy()
     a = np.broadcast_to(np.clip(np.asarray(a_last, float), -dv, dv), (M, 2)).copy()
     out = np.empty((M, N, 2))
@@ -353,7 +359,7 @@ def evade(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     shape = p.evade_jerk > 0.0 and a_last is not None
     if shape:  # the held targets jerk-limited (the QP's plan, sample 0, as it is)
         da = p.evade_jerk * p.tau * p.tau
-        target[1:] = shaped_targets(target[1:], u_last, a_last, p.dv_max, da)
+        target[1:] = shaped_targets(target[1:], u_last, a_last, p.dv_max, da, python)
     ro = rollout(pose, u_last, target, p, vp, python=python)
     reach = vp.circumradius + p.v_max * N * p.tau + WALL_STEP_M
     pts = wall_points(np.asarray(segs, float).reshape(-1, 2, 2), np.asarray(pose[:2], float),

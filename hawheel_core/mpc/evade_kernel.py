@@ -137,6 +137,28 @@ def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, mo: Motio
 
 
 @njit
+def shaped_targets(target: np.ndarray, u_last: np.ndarray, a_last: np.ndarray, dv: float,
+                   da: float, out: np.ndarray) -> None:
+    """``evade.shaped_targets`` into ``out`` (M, N, 2): each axis of each sample
+    approaches its targets with its change per step moving by at most ``da``."""
+    M, N = target.shape[0], target.shape[1]
+    for m in range(M):
+        for ax in range(2):
+            u = u_last[ax]
+            a = min(max(a_last[ax], -dv), dv)
+            for k in range(N):
+                e = target[m, k, ax] - u
+                sg = 1.0 if e > 0.0 else (-1.0 if e < 0.0 else 0.0)
+                want = sg * 0.5 * (math.sqrt(da * da + 8.0 * da * abs(e)) - da)
+                want = min(max(want, -dv), dv)
+                if abs(e) <= abs(want):
+                    want = e
+                a = a + min(max(want - a, -da), da)
+                u = u + a
+                out[m, k, ax] = u
+
+
+@njit
 def rect_distance(x: float, y: float, c: float, s: float, px: float, py: float,
                   fp: Footprint) -> float:
     """Distance [m] from the point (px, py) to the footprint at the pose (x, y) with

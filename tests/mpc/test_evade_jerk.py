@@ -34,6 +34,21 @@ def test_shaped_targets_start_from_the_last_change():
     assert dx == pytest.approx([-0.05, -0.03, -0.01, 0.01, 0.03])
 
 
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_compiled_shaped_targets_equal_numpy_to_the_bit(seed):
+    """``evade_kernel.shaped_targets`` against the numpy reference on random targets, last
+    velocities and changes (some beyond dv, some targets met exactly)."""
+    rng = np.random.default_rng(seed)
+    tg = rng.uniform(-0.8, 0.8, (34, 20, 2))
+    u_last = rng.uniform(-0.5, 0.5, 2)
+    tg[:3] = u_last  # already at the target: e = 0
+    a_last = rng.uniform(-0.12, 0.12, 2)
+    for dv, da in ((0.07, 0.02), (0.05, 0.005), (0.1, 0.1)):
+        ref = evade.shaped_targets(tg, u_last, a_last, dv, da)
+        out = evade.shaped_targets(tg, u_last, a_last, dv, da, python=False)
+        assert np.array_equal(out, ref)
+
+
 def test_evasion_with_time_ramps_in_and_without_it_does_not():
     """A standing person 1.6 m ahead of a chair at 0.5 m/s whose plan runs into them:
     with ``evade_jerk`` the chosen sample's first change of P's velocity is within the
