@@ -42,6 +42,7 @@ from hawheel_core.agents.chairs import ChairCommand, MpcChair, Seen
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
+from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle.future import Future, people_future
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -212,7 +213,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{i + 1}/{len(jobs)}] {json.dumps(recs[-1])}", file=sys.stderr)
     if a.out is not None:
         a.out.mkdir(parents=True, exist_ok=True)
-        (a.out / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs))
     res = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds, "set": sets,
            "predictors": {pr: summary([r for r in recs if r["predictor"] == pr])
                           for pr in preds}}

@@ -31,6 +31,7 @@ import numpy as np
 from hawheel_core import sim
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.scenes import make_scene
+from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle.receding import (
     RecedingSearchChair,
     RecedingSpec,
@@ -135,7 +136,7 @@ def main(argv: list[str] | None = None) -> int:
         recs_all += recs
     if a.out is not None:
         a.out.mkdir(parents=True, exist_ok=True)
-        (a.out / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs_all))
+        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs_all))
     print(json.dumps(res))
     return 0
 

@@ -41,6 +41,7 @@ import numpy as np
 from hawheel_core import sim
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.scenes import make_scene
+from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.future import Future, people_future
 from hawheel_core.oracle.receding import (
@@ -211,7 +212,7 @@ def main(argv: list[str] | None = None) -> int:
            "parts": dict(collections.Counter(r["part"] for r in recs if "part" in r))}
     if a.out is not None:
         a.out.mkdir(parents=True, exist_ok=True)
-        (a.out / "episodes.jsonl").write_text("".join(json.dumps(r) + "\n" for r in recs))
+        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs))
     print(json.dumps(res))
     return 0
 
