@@ -119,9 +119,10 @@ def shaped_targets(target: np.ndarray, u_last: np.ndarray, a_last: np.ndarray, d
     M, N = target.shape[0], target.shape[1]
     if not python:
         out = np.empty((M, N, 2))
-        ek.shaped_targets(np.ascontiguousarray(target, dtype=float),
-                          np.ascontiguousarray(u_last, dtype=float),
-                          np.ascontiguousarray(a_last, dtype=float), float(dv), float(da), out)
+        ek.shaped_targets_entry(np.ascontiguousarray(target, dtype=float),
+                                np.ascontiguousarray(u_last, dtype=float),
+                                np.ascontiguousarray(a_last, dtype=float), float(dv),
+                                float(da), out)
         return out
     u = np.broadcast_to(np.asarray(u_last, float), (M, 2)).copy()
     a = np.broadcast_to(np.clip(np.asarray(a_last, float), -dv, dv), (M, 2)).copy()
@@ -148,9 +149,9 @@ def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, p: MpcPar
     tau, eps, dv = p.tau, p.eps, p.dv_max if dv is None else dv
     if not python:
         out = ek.RolloutBuf(np.empty((M, N, 2)), np.empty((M, N + 1, 3)), np.empty((M, N)))
-        ek.rollout(np.ascontiguousarray(pose0, dtype=float),
-                   np.ascontiguousarray(u_last, dtype=float),
-                   np.ascontiguousarray(target, dtype=float), _motion(p, vp, dv), out)
+        ek.rollout_entry(np.ascontiguousarray(pose0, dtype=float),
+                         np.ascontiguousarray(u_last, dtype=float),
+                         np.ascontiguousarray(target, dtype=float), _motion(p, vp, dv), out)
         return Rollouts(out.u, out.pose, out.speed)
     x = np.full(M, float(pose0[0]))
     y = np.full(M, float(pose0[1]))
@@ -243,12 +244,12 @@ def clearance_of(pose: np.ndarray, vp: VehicleParams, centres: np.ndarray, body:
     hl, hw = vp.length / 2.0, vp.width / 2.0
     if not python:
         out = ek.ClearBuf(np.empty((M, K)), np.empty((M, K)), np.empty((M, K)))
-        ek.clearance(np.ascontiguousarray(pose, dtype=float), float(tau),
-                     ek.Footprint(hl, hw, float(vp.footprint_offset), vp.circumradius, FAR_M),
-                     ek.Bodies(np.ascontiguousarray(centres),
-                               np.ascontiguousarray(body, dtype=float),
-                               np.ascontiguousarray(np.asarray(wall_pts, float).reshape(-1, 2))),
-                     out)
+        ek.clearance_entry(np.ascontiguousarray(pose, dtype=float), float(tau), _footprint(vp),
+                           ek.Bodies(np.ascontiguousarray(centres),
+                                     np.ascontiguousarray(body, dtype=float),
+                                     np.ascontiguousarray(
+                                         np.asarray(wall_pts, float).reshape(-1, 2))),
+                           out)
         return out.people, out.walls, out.closing
 
     def rect_dist(q: np.ndarray, px: np.ndarray, py: np.ndarray) -> np.ndarray:
@@ -466,14 +467,31 @@ FAULT_W_SCALES = (1.0, 0.5, 0.0)
 FAULT_TURNS = (-1.0, -0.5, 0.5, 1.0)
 
 
+@functools.lru_cache(maxsize=8)
+def _footprint(vp: VehicleParams) -> ek.Footprint:
+    """The kernels' footprint of ``vp`` (one per vehicle)."""
+    return ek.Footprint(vp.length / 2.0, vp.width / 2.0, float(vp.footprint_offset),
+                        vp.circumradius, FAR_M)
+
+
 def _first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, vp: VehicleParams,
-                    tau: float, pp: np.ndarray, pv: np.ndarray, radius: float
-                    ) -> tuple[np.ndarray, np.ndarray]:
+                    tau: float, pp: np.ndarray, pv: np.ndarray, radius: float,
+                    python: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """Per command (C,): the chair's closing speed [m/s] at its first contact with a
     person (constant velocity, body ``radius``) over ``FAULT_STEPS`` steps of holding
     (v, w), as ``collision.approach_speeds`` measures it (-inf: no contact), and the
-    sample index of that contact (a large number when none)."""
+    sample index of that contact (``FAULT_STEPS FAULT_SAMPLES + 1`` when none);
+    ``python``: this numpy reference, else ``evade_kernel.first_contacts``."""
     n = FAULT_STEPS * FAULT_SAMPLES
+    if not python:
+        closing, first = np.empty(len(v)), np.empty(len(v), dtype=np.int64)
+        ek.first_contacts_entry(np.ascontiguousarray(pose, dtype=float),
+                                np.ascontiguousarray(v, dtype=float),
+                                np.ascontiguousarray(w, dtype=float), _footprint(vp),
+                                float(tau), np.ascontiguousarray(pp, dtype=float),
+                                np.ascontiguousarray(pv, dtype=float), float(radius),
+                                FAULT_STEPS, FAULT_SAMPLES, closing, first)
+        return closing, first
     t = tau * np.arange(1, n + 1) / FAULT_SAMPLES  # (T,)
     dth = w[:, None] * t[None]
     chord = v[:, None] * t[None] * np.sinc(dth / (2.0 * math.pi))
@@ -509,15 +527,16 @@ def _first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, vp: VehicleP
 
 
 def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: float,
-                v_floor: float, ped_pos: np.ndarray, ped_vel: np.ndarray
-                ) -> tuple[float, float] | None:
+                v_floor: float, ped_pos: np.ndarray, ped_vel: np.ndarray,
+                python: bool = False) -> tuple[float, float] | None:
     """The command (v, w) to execute instead of (v, w) [m/s, rad/s] when holding it would
     drive the footprint into a person (closing faster than ``FAULT_SPEED`` less
     ``FAULT_MARGIN`` at the first contact, people at constant velocity, within
     ``FAULT_STEPS`` steps): the nearest command with the speed scaled towards
     ``v_floor`` [m/s] (the least reachable this step) and the turn rate towards 0 that
     does not, else one turning the footprint away (``FAULT_TURNS``), else the one
-    closing slowest; None when (v, w) stands."""
+    closing slowest; None when (v, w) stands. ``python``: the numpy reference of the
+    contacts instead of ``evade_kernel.first_contacts``."""
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     ok = np.isfinite(pp).all(axis=1)
@@ -535,7 +554,7 @@ def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: 
     r = BODY_RADIUS_M + FAULT_GROW_M
     limit = FAULT_SPEED - FAULT_MARGIN
     closing, _ = _first_contacts(np.asarray(pose, float), np.array([v]), np.array([w]), vp,
-                                 p.tau, pp, pv, r)
+                                 p.tau, pp, pv, r, python)
     if closing[0] <= limit:
         return None
     lo = min(max(v_floor, 0.0), abs(v)) * (1.0 if v >= 0 else -1.0)
@@ -545,7 +564,7 @@ def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: 
     away = [(a, vp.w_max * f) for a in vs for f in FAULT_TURNS]
     cand = np.array(less + away)
     closing, _ = _first_contacts(np.asarray(pose, float), cand[:, 0], cand[:, 1], vp, p.tau,
-                                 pp, pv, r)
+                                 pp, pv, r, python)
     for group in (np.arange(len(less)), len(less) + np.arange(len(away))):
         good = group[closing[group] <= limit]
         if len(good):  # nearest to the request: speed first, then turn rate

@@ -18,8 +18,9 @@ import math
 from typing import NamedTuple
 
 import numpy as np
+from numba import types
 
-from hawheel_core.jit import njit
+from hawheel_core.jit import entry_point, njit
 
 
 class Motion(NamedTuple):
@@ -93,6 +94,21 @@ class ClearBuf(NamedTuple):
     """(M, K) [m/s] the chair's closing speed on that person over the step before."""
 
 
+# Explicit signatures (C-contiguous float64 arrays), so the callers can use the compiled
+# entries below (``jit.entry_point``: no argument typing a call).
+_f1, _f2, _f3 = types.float64[::1], types.float64[:, ::1], types.float64[:, :, ::1]
+MOTION_T = types.NamedUniTuple(types.float64, 9, Motion)
+FOOTPRINT_T = types.NamedUniTuple(types.float64, 5, Footprint)
+BODIES_T = types.NamedTuple((_f3, _f1, _f2), Bodies)
+ROLLOUT_T = types.NamedTuple((_f3, _f3, _f2), RolloutBuf)
+CLEAR_T = types.NamedUniTuple(_f2, 3, ClearBuf)
+ROLLOUT_SIG = types.void(_f1, _f1, _f3, MOTION_T, ROLLOUT_T)
+SHAPED_SIG = types.void(_f3, _f1, _f1, types.float64, types.float64, _f3)
+CLEARANCE_SIG = types.void(_f3, types.float64, FOOTPRINT_T, BODIES_T, CLEAR_T)
+CONTACTS_SIG = types.void(_f1, _f1, _f1, FOOTPRINT_T, types.float64, _f2, _f2, types.float64,
+                          types.int64, types.int64, _f1, types.int64[::1])
+
+
 @njit
 def _sinc(x: float) -> float:
     """numpy's ``sinc``: sin(pi x) / (pi x), with numpy's guard at 0."""
@@ -102,7 +118,7 @@ def _sinc(x: float) -> float:
     return math.sin(y) / y
 
 
-@njit
+@njit(ROLLOUT_SIG)
 def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, mo: Motion,
             out: RolloutBuf) -> None:
     """Roll the chair out from ``pose0`` (3,) with P's last velocity ``u_last`` (2,)
@@ -136,7 +152,7 @@ def rollout(pose0: np.ndarray, u_last: np.ndarray, target: np.ndarray, mo: Motio
             out.pose[m, k + 1, 0], out.pose[m, k + 1, 1], out.pose[m, k + 1, 2] = x, y, th
 
 
-@njit
+@njit(SHAPED_SIG)
 def shaped_targets(target: np.ndarray, u_last: np.ndarray, a_last: np.ndarray, dv: float,
                    da: float, out: np.ndarray) -> None:
     """``evade.shaped_targets`` into ``out`` (M, N, 2): each axis of each sample
@@ -169,7 +185,7 @@ def rect_distance(x: float, y: float, c: float, s: float, px: float, py: float,
     return math.hypot(max(abs(lx) - fp.half_l, 0.0), max(abs(ly) - fp.half_w, 0.0))
 
 
-@njit
+@njit(CLEARANCE_SIG)
 def clearance(pose: np.ndarray, tau: float, fp: Footprint, bo: Bodies, out: ClearBuf
               ) -> None:
     """Footprint clearances at the poses ``pose`` (M, K, 3) into ``out``
@@ -227,5 +243,58 @@ def clearance(pose: np.ndarray, tau: float, fp: Footprint, bo: Bodies, out: Clea
             out.walls[m, k] = wbest
 
 
+@njit(CONTACTS_SIG)
+def first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, fp: Footprint, tau: float,
+                   pp: np.ndarray, pv: np.ndarray, radius: float, steps: int, samples: int,
+                   closing: np.ndarray, first: np.ndarray) -> None:
+    """``evade._first_contacts`` into ``closing`` (C,) [m/s] and ``first`` (C,): each
+    command (v, w) held from ``pose`` (3,) for ``steps`` steps sampled ``samples`` times
+    a step; the first sample and person (in that order) whose body (``radius``) the
+    footprint touches, and the chair's closing speed on them there (-inf and
+    ``steps samples + 1``: none)."""
+    n = steps * samples
+    P = pp.shape[0]
+    for c in range(v.shape[0]):
+        closing[c] = -np.inf
+        first[c] = n + 1
+        vc, wc = v[c], w[c]
+        for k in range(n):
+            t = tau * float(k + 1) / samples
+            dth = wc * t
+            chord = vc * t * _sinc(dth / (2.0 * math.pi))
+            mid = pose[2] + 0.5 * dth
+            x = pose[0] + chord * math.cos(mid)
+            y = pose[1] + chord * math.sin(mid)
+            th = pose[2] + dth
+            cs, sn = math.cos(th), math.sin(th)
+            hit = False
+            for j in range(P):
+                dx = (pp[j, 0] + t * pv[j, 0]) - x
+                dy = (pp[j, 1] + t * pv[j, 1]) - y
+                lx = cs * dx + sn * dy - fp.offset
+                ly = -sn * dx + cs * dy
+                qx = min(max(lx, -fp.half_l), fp.half_l)
+                qy = min(max(ly, -fp.half_w), fp.half_w)
+                if math.hypot(lx - qx, ly - qy) - radius < 0.0:
+                    ex, ey = lx - qx, ly - qy
+                    if math.hypot(ex, ey) < 1e-9:  # the centre inside: the line from C
+                        ex, ey = lx + fp.offset, ly
+                    norm = max(math.hypot(ex, ey), 1e-12)
+                    rx, ry = qx + fp.offset, qy
+                    closing[c] = (vc * ex + wc * (-ry * ex + rx * ey)) / norm
+                    first[c] = k
+                    hit = True
+                    break
+            if hit:
+                break
+
+
 #: The kernels (``evade.rollout_and_clearance(..., python=True)`` runs their ``py_func``).
-KERNELS = ("_sinc", "rect_distance", "rollout", "clearance")
+KERNELS = ("_sinc", "rect_distance", "rollout", "clearance", "first_contacts")
+
+#: Compiled entries (``jit.entry_point``: no argument typing; the callers in ``mpc.evade``
+#: pass exactly the signatures' types).
+rollout_entry = entry_point(rollout)
+shaped_targets_entry = entry_point(shaped_targets)
+clearance_entry = entry_point(clearance)
+first_contacts_entry = entry_point(first_contacts)

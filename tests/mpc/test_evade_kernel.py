@@ -144,3 +144,52 @@ def test_far_wall_points_left_out_change_no_choice(monkeypatch) -> None:
     pts = evade.wall_points(segs, np.zeros(2), 4.0)
     reach = VP.circumradius + P.v_max * P.horizon * P.tau + evade.WALL_STEP_M
     assert (np.hypot(*pts.T) > reach + evade.RANKED_M).sum() > 100  # most are left out
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_the_compiled_first_contacts_equal_numpy_to_the_bit(seed: int) -> None:
+    """The fault guard's contacts (``evade_kernel.first_contacts``) against the numpy
+    reference: people near and far, straight and turning commands (w = 0: sinc's guard),
+    a centre inside the footprint, several people touching at once (first by sample,
+    then by person)."""
+    rng = np.random.default_rng(70 + seed)
+    pose = np.array([*rng.uniform(-2, 2, 2), rng.uniform(-4, 4)])
+    n = 1 + 3 * seed
+    ang, dist = rng.uniform(-np.pi, np.pi, n), rng.uniform(1.2, 2.5, n)
+    pp = pose[:2] + dist[:, None] * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    pv = rng.uniform(-1.2, 1.2, (n, 2))
+    if seed % 2:
+        pp[0] = pose[:2] + 0.05 * rng.standard_normal(2)  # inside the footprint
+    else:  # standing straight ahead (the 0.6 m/s straight command reaches them)
+        gap = VP.length / 2.0 + BODY_RADIUS_M + evade.FAULT_GROW_M + 0.15
+        pp[0] = pose[:2] + gap * np.array([np.cos(pose[2]), np.sin(pose[2])])
+        pv[0] = 0.0
+    v = np.concatenate([rng.uniform(-0.3, 0.9, 30), [0.0, 0.6, 0.6]])
+    w = np.concatenate([rng.uniform(-1.5, 1.5, 30), [0.0, 0.0, -0.7]])
+    r = BODY_RADIUS_M + evade.FAULT_GROW_M
+    ref = evade._first_contacts(pose, v, w, VP, P.tau, pp, pv, r)
+    fast = evade._first_contacts(pose, v, w, VP, P.tau, pp, pv, r, python=False)
+    for a, b in zip(ref, fast, strict=True):
+        assert a.shape == b.shape
+        assert np.array_equal(a, b)
+    hit = np.isfinite(ref[0])
+    assert hit.any()
+    assert seed % 2 or not hit.all()  # a centre inside touches whatever the command
+    assert ref[1].dtype == fast[1].dtype
+
+
+def test_the_fault_guard_is_the_same_compiled_or_not() -> None:
+    """``evade.fault_guard`` decides the same with the kernel and the numpy contacts, on
+    commands driving into walkers from every side."""
+    rng = np.random.default_rng(5)
+    changed = 0
+    for _ in range(60):
+        pose = np.array([0.0, 0.0, rng.uniform(-3, 3)])
+        pp = rng.uniform(-1.2, 1.2, (4, 2))
+        pv = rng.uniform(-1.0, 1.0, (4, 2))
+        v, w = rng.uniform(0.0, 0.7), rng.uniform(-1.0, 1.0)
+        ref = evade.fault_guard(P, VP, pose, v, w, 0.1, pp, pv, python=True)
+        fast = evade.fault_guard(P, VP, pose, v, w, 0.1, pp, pv)
+        assert ref == fast
+        changed += ref is not None
+    assert changed >= 5
