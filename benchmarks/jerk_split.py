@@ -177,6 +177,16 @@ def split(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "steps": n, "rms_mean": float(np.mean([e["rms"] for e in episodes]))}
 
 
+def _value(s: str) -> Any:
+    """A ``--set`` value: an int, a float, else the string (a mode name)."""
+    for kind in (int, float):
+        try:
+            return kind(s)
+        except ValueError:
+            pass
+    return s
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--suite", default="square")
@@ -190,7 +200,7 @@ def main(argv: list[str] | None = None) -> int:
         key, _, val = kv.partition("=")
         if not val:
             ap.error(f"--set {kv!r}: expected KEY=VALUE")
-        over[key] = float(val)
+        over[key] = _value(val)
     _install()
     t0 = time.time()
     eps = []

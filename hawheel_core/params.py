@@ -228,6 +228,11 @@ class MpcParams(ParamSet):
     dense p99 but changed the ethucy outcomes (``docs/performance.md``). Active-set
     iterations: none with ``backend: osqp``. The thesis solves one QP per step
     (``passing_people: 0``), so it has none."""
+    passing_keep: int = param(0, unit="steps", ge=0, le=50)
+    """Steps [-] a person who drops out of the ``passing_people`` nearest threats stays a
+    threat on their committed side (at most ``passing_people`` such; ``mpc.decide``): a third
+    walker trading places with one of the two step by step swaps the passing rows (soft
+    gap, growth) in and out each step, and the plan with them; 0: the nearest only."""
     passing_range: float = param(1.5, unit="m", ge=0)
     """A person is a threat (gets a passing-side decision) when the previous plan comes
     within this gap [m] of their predicted box over the horizon."""

@@ -111,6 +111,7 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     state.frame = {k: e for k, e in state.frame.items() if k in present}
     top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
                             vp.width / 2.0, p.passing_range, p.passing_people)]
+    top, kept = _kept_threats(ws, ped, sindex, top)
     if ws.waypoint_index == len(ws.waypoints) - 1:
         # on the last leg, a standing person beyond the goal is not passed: no side
         to_goal = math.dist(xi0, ws.waypoints[-1, :2])
@@ -131,8 +132,31 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
         sides_ok[s] = mpass.open_sides(
             geom.centre[s], frames[s], segs, p.ped_radius + vp.width + 0.1,
             vp.width / 2.0 + p.wall_margin, state.side.get(int(sindex[s])))
+        if s in kept:  # a kept threat holds its side (or is let go)
+            sides_ok[s] = [x for x in sides_ok[s] if x == state.side.get(int(sindex[s]))]
     top = np.array([s for s in top.tolist() if sides_ok[s]], dtype=int)
     return ped, top, frames, sides_ok
+
+
+def _kept_threats(ws: ControllerWorkspace, ped: np.ndarray, sindex: np.ndarray,
+                  top: np.ndarray) -> tuple[np.ndarray, set]:
+    """``top`` (the nearest threats) and, with ``mpc.passing_keep``, the people among
+    ``ped`` who were among them within that many steps and have a side: they stay
+    threats on that side only (``passing_people`` more at most, the latest), so a walker
+    leaving the nearest two for a step keeps their passing rows; and the kept slots."""
+    p, state = ws.params, ws.passing
+    if p.passing_keep <= 0:
+        return top, set()
+    for s in top.tolist():
+        state.threat_step[int(sindex[s])] = ws.steps
+    present = set(sindex[ped].tolist())
+    state.threat_step = {k: t for k, t in state.threat_step.items() if k in present}
+    chosen = set(top.tolist())
+    recent = [(t, s) for s in ped.tolist() if s not in chosen
+              and (t := state.threat_step.get(int(sindex[s]))) is not None
+              and ws.steps - t <= p.passing_keep and int(sindex[s]) in state.side]
+    keep = [s for _, s in sorted(recent, reverse=True)[:p.passing_people]]
+    return np.append(top, keep).astype(int), set(keep)
 
 
 class _Candidates:

@@ -52,6 +52,9 @@ class PassingState:
     """Person index -> controller step at which the side was last changed."""
     frame: dict = field(default_factory=dict)
     """Person index -> their low-passed relative-motion frame ``e_l`` (2,) (``smooth_frame``)."""
+    threat_step: dict = field(default_factory=dict)
+    """Person index -> controller step at which they were last among the nearest threats
+    (``mpc.passing_keep``)."""
     waiting: bool = False
     """The last executed candidate was *wait*."""
     warm: dict = field(default_factory=dict)
