@@ -427,12 +427,24 @@ def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     ``python``: the numpy references instead of ``evade_kernel``."""
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    n = GUARD_STEPS
+    reach = vp.circumradius + BODY_RADIUS_M + GUARD_GAP_M + p.v_max * n * p.tau
+    dv = max(p.a_max, p.guard_decel) * p.tau
+    if not python:  # in one kernel call, the same arithmetic
+        if not len(pp) or p.guard_decel <= 0.0:
+            return None
+        out = np.empty((len(u_plan), 2))
+        lim = ek.GuardLimits(float(n), reach, float(p.guard_decel), BODY_RADIUS_M, GUARD_GAP_M,
+                             FAULT_SPEED)
+        hit = ek.guard_brake_entry(
+            np.ascontiguousarray(pose, dtype=float), np.ascontiguousarray(u_last, dtype=float),
+            np.ascontiguousarray(u_plan, dtype=float), _motion(p, vp, dv), _footprint(vp),
+            np.ascontiguousarray(pp), np.ascontiguousarray(pv), lim, out)
+        return out if hit else None
     ok = np.isfinite(pp).all(axis=1) & np.isfinite(pv).all(axis=1)
     pp, pv = pp[ok], pv[ok]
     if not len(pp) or p.guard_decel <= 0.0:
         return None
-    n = GUARD_STEPS
-    reach = vp.circumradius + BODY_RADIUS_M + GUARD_GAP_M + p.v_max * n * p.tau
     near = np.hypot(*(pp - pose[:2]).T) - np.hypot(*pv.T) * n * p.tau <= reach
     if not near.any():
         return None
@@ -440,8 +452,7 @@ def guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, u_last: np.ndarray,
     sp = float(np.hypot(*u_last))
     mag = np.maximum(sp - p.guard_decel * p.tau * np.arange(1, p.horizon + 1), 0.0)
     brake = (mag / max(sp, 1e-12))[:, None] * np.asarray(u_last, float)[None, :]
-    ro = rollout(pose, u_last, np.stack([u_plan[:n], brake[:n]]), p, vp,
-                 max(p.a_max, p.guard_decel) * p.tau, python)
+    ro = rollout(pose, u_last, np.stack([u_plan[:n], brake[:n]]), p, vp, dv, python)
     people, _, closing = clearance(ro.pose, vp, pp, pv, p.tau, 0.0, np.zeros((0, 2)), python)
     hit = (people[0, 1:] < GUARD_GAP_M) & (closing[0, 1:] > FAULT_SPEED)
     if not hit.any():
@@ -465,6 +476,8 @@ FAULT_V_SCALES = (1.0, 0.75, 0.5, 0.25, 0.0)
 FAULT_W_SCALES = (1.0, 0.5, 0.0)
 #: Turn rates [w_max] the fault guard also tries (turning the footprint away).
 FAULT_TURNS = (-1.0, -0.5, 0.5, 1.0)
+_FAULT_SCALES = ek.FaultScales(np.array(FAULT_V_SCALES), np.array(FAULT_W_SCALES),
+                               np.array(FAULT_TURNS))
 
 
 @functools.lru_cache(maxsize=8)
@@ -535,10 +548,28 @@ def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: 
     ``FAULT_STEPS`` steps): the nearest command with the speed scaled towards
     ``v_floor`` [m/s] (the least reachable this step) and the turn rate towards 0 that
     does not, else one turning the footprint away (``FAULT_TURNS``), else the one
-    closing slowest; None when (v, w) stands. ``python``: the numpy reference of the
-    contacts instead of ``evade_kernel.first_contacts``."""
+    closing slowest; None when (v, w) stands. ``python``: this numpy reference, else
+    ``evade_kernel.fault_command`` (the same arithmetic in one call)."""
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    if not python:
+        if not len(pp):
+            return None
+        horizon = FAULT_STEPS * p.tau
+        reach = (vp.circumradius + BODY_RADIUS_M + FAULT_GROW_M
+                 + (abs(v) + abs(w) * vp.circumradius) * horizon)
+        lo = min(max(v_floor, 0.0), abs(v)) * (1.0 if v >= 0 else -1.0)
+        lim = ek.FaultLimits(reach, horizon, BODY_RADIUS_M + FAULT_GROW_M,
+                             FAULT_SPEED - FAULT_MARGIN, float(lo), float(p.eps),
+                             float(vp.w_max))
+        out = np.empty(2)
+        if not ek.fault_command_entry(np.ascontiguousarray(pose, dtype=float),
+                                      np.array([v, w], dtype=float), _footprint(vp),
+                                      float(p.tau), np.ascontiguousarray(pp),
+                                      np.ascontiguousarray(pv), lim, _FAULT_SCALES,
+                                      FAULT_STEPS, FAULT_SAMPLES, out):
+            return None
+        return float(out[0]), float(out[1])
     ok = np.isfinite(pp).all(axis=1)
     pp, pv = pp[ok], np.nan_to_num(pv[ok])
     if not len(pp):
@@ -554,7 +585,7 @@ def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: 
     r = BODY_RADIUS_M + FAULT_GROW_M
     limit = FAULT_SPEED - FAULT_MARGIN
     closing, _ = _first_contacts(np.asarray(pose, float), np.array([v]), np.array([w]), vp,
-                                 p.tau, pp, pv, r, python)
+                                 p.tau, pp, pv, r)
     if closing[0] <= limit:
         return None
     lo = min(max(v_floor, 0.0), abs(v)) * (1.0 if v >= 0 else -1.0)
@@ -564,7 +595,7 @@ def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: 
     away = [(a, vp.w_max * f) for a in vs for f in FAULT_TURNS]
     cand = np.array(less + away)
     closing, _ = _first_contacts(np.asarray(pose, float), cand[:, 0], cand[:, 1], vp, p.tau,
-                                 pp, pv, r, python)
+                                 pp, pv, r)
     for group in (np.arange(len(less)), len(less) + np.arange(len(away))):
         good = group[closing[group] <= limit]
         if len(good):  # nearest to the request: speed first, then turn rate

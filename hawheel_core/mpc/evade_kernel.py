@@ -72,6 +72,53 @@ class Bodies(NamedTuple):
     """(W, 2) [m] wall points."""
 
 
+class GuardLimits(NamedTuple):
+    """The braking guard's look-ahead and limits (``evade.guard``)."""
+
+    steps: float
+    """Look-ahead [steps] (a whole number)."""
+    reach: float
+    """People farther [m] (less their speed times the look-ahead) are left out."""
+    decel: float
+    """Braking deceleration [m/s^2]."""
+    radius: float
+    """People's body radius [m]."""
+    gap: float
+    """Clearance [m] under which a contact counts."""
+    fault_speed: float
+    """Closing speed [m/s] above which the chair drives into them."""
+
+
+class FaultLimits(NamedTuple):
+    """The fault guard's look-ahead and limits for one command (``evade.fault_guard``)."""
+
+    reach: float
+    """People farther [m] (less their speed times ``horizon``) are left out."""
+    horizon: float
+    """Look-ahead [s]."""
+    radius: float
+    """People's body radius [m] (with the look-ahead's growth)."""
+    limit: float
+    """Closing speed [m/s] above which a command drives into a person."""
+    low: float
+    """Forward speed [m/s] the speed scalings go towards."""
+    eps: float
+    """Weight [m] of the turn rate's change in the nearest command."""
+    w_max: float
+    """Largest turn rate [rad/s]."""
+
+
+class FaultScales(NamedTuple):
+    """The fault guard's replacement commands (``evade.FAULT_*_SCALES``, ``FAULT_TURNS``)."""
+
+    v: np.ndarray
+    """(a,) speed scalings [-] from ``low`` (0) to the request (1)."""
+    w: np.ndarray
+    """(b,) turn-rate scalings [-] of the request."""
+    turns: np.ndarray
+    """(c,) turn rates [w_max] that turn the footprint away."""
+
+
 class RolloutBuf(NamedTuple):
     """Rollout outputs (M samples, N steps)."""
 
@@ -105,6 +152,12 @@ CLEAR_T = types.NamedUniTuple(_f2, 3, ClearBuf)
 ROLLOUT_SIG = types.void(_f1, _f1, _f3, MOTION_T, ROLLOUT_T)
 SHAPED_SIG = types.void(_f3, _f1, _f1, types.float64, types.float64, _f3)
 CLEARANCE_SIG = types.void(_f3, types.float64, FOOTPRINT_T, BODIES_T, CLEAR_T)
+GUARD_T = types.NamedUniTuple(types.float64, 6, GuardLimits)
+GUARD_SIG = types.int64(_f1, _f1, _f2, MOTION_T, FOOTPRINT_T, _f2, _f2, GUARD_T, _f2)
+FAULT_T = types.NamedUniTuple(types.float64, 7, FaultLimits)
+SCALES_T = types.NamedUniTuple(_f1, 3, FaultScales)
+FAULT_SIG = types.int64(_f1, _f1, FOOTPRINT_T, types.float64, _f2, _f2, FAULT_T, SCALES_T,
+                        types.int64, types.int64, _f1)
 CONTACTS_SIG = types.void(_f1, _f1, _f1, FOOTPRINT_T, types.float64, _f2, _f2, types.float64,
                           types.int64, types.int64, _f1, types.int64[::1])
 
@@ -289,6 +342,155 @@ def first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, fp: Footprint
                 break
 
 
+@njit(GUARD_SIG)
+def guard_brake(pose0: np.ndarray, u_last: np.ndarray, u_plan: np.ndarray, mo: Motion,
+                fp: Footprint, pp: np.ndarray, pv: np.ndarray, lim: GuardLimits,
+                u_out: np.ndarray) -> int:
+    """``evade.guard``: the people (``pp``, ``pv`` (m, 2); non-finite ones left out) who
+    can come near over ``lim.steps`` steps, the plan's first inputs ``u_plan`` (N, 2) and
+    braking at ``lim.decel`` rolled out (:func:`rollout`) and their clearances to those
+    people at constant velocity; 1 and the braking inputs (N, 2) in ``u_out`` when the plan
+    comes within ``lim.gap`` closing faster than ``lim.fault_speed`` and braking closes on
+    them less, else 0 (the plan stands)."""
+    m, N = pp.shape[0], u_plan.shape[0]
+    steps = int(lim.steps)
+    near = np.empty(m, dtype=np.int64)
+    P = 0
+    for q in range(m):
+        if not (math.isfinite(pp[q, 0]) and math.isfinite(pp[q, 1])
+                and math.isfinite(pv[q, 0]) and math.isfinite(pv[q, 1])):
+            continue
+        d = (math.hypot(pp[q, 0] - pose0[0], pp[q, 1] - pose0[1])
+             - math.hypot(pv[q, 0], pv[q, 1]) * steps * mo.tau)
+        if d <= lim.reach:
+            near[P] = q
+            P += 1
+    if P == 0:
+        return 0
+    sp = math.hypot(u_last[0], u_last[1])
+    brake = np.empty((N, 2))
+    for i in range(N):
+        mag = max(sp - lim.decel * mo.tau * float(i + 1), 0.0)
+        brake[i, 0] = (mag / max(sp, 1e-12)) * u_last[0]
+        brake[i, 1] = (mag / max(sp, 1e-12)) * u_last[1]
+    n = min(steps, N)
+    target = np.empty((2, n, 2))
+    target[0] = u_plan[:n]
+    target[1] = brake[:n]
+    ro = RolloutBuf(np.empty((2, n, 2)), np.empty((2, n + 1, 3)), np.empty((2, n)))
+    rollout(pose0, u_last, target, mo, ro)
+    K = n + 1
+    centres = np.empty((P, K, 2))
+    for j in range(P):
+        q = near[j]
+        for k in range(K):
+            t = mo.tau * float(k)
+            centres[j, k, 0] = pp[q, 0] + t * pv[q, 0]
+            centres[j, k, 1] = pp[q, 1] + t * pv[q, 1]
+    out = ClearBuf(np.empty((2, K)), np.empty((2, K)), np.empty((2, K)))
+    clearance(ro.pose, mo.tau, fp, Bodies(centres, np.full(K, lim.radius), np.empty((0, 2))),
+              out)
+    first = 0
+    for k in range(1, K):
+        if out.people[0, k] < lim.gap and out.closing[0, k] > lim.fault_speed:
+            first = k
+            break
+    if first == 0:
+        return 0
+    plan_max, brake_max = -np.inf, -np.inf
+    for k in range(1, first + 1):
+        plan_max = max(plan_max, out.closing[0, k])
+        brake_max = max(brake_max, out.closing[1, k])
+    if brake_max >= plan_max:
+        return 0
+    u_out[:n] = ro.u[1]
+    u_out[n:] = brake[n:]
+    return 1
+
+@njit
+def _nan_to_num(x: float) -> float:
+    """numpy's ``nan_to_num`` of one float: NaN 0, infinities the largest finite ones."""
+    if math.isnan(x):
+        return 0.0
+    if math.isinf(x):
+        return 1.7976931348623157e308 if x > 0.0 else -1.7976931348623157e308
+    return x
+
+
+@njit
+def _nearest_good(v: np.ndarray, w: np.ndarray, closing: np.ndarray, lo: int, hi: int,
+                  cmd: np.ndarray, lim: FaultLimits) -> int:
+    """Among the commands ``lo:hi`` that close at most ``lim.limit``, the nearest to the
+    request ``cmd`` (speed first, then ``eps`` times the turn rate; first on ties), or -1."""
+    best, i = np.inf, -1
+    for k in range(lo, hi):
+        if closing[k] <= lim.limit:
+            cost = abs(v[k] - cmd[0]) + lim.eps * abs(w[k] - cmd[1])
+            if i < 0 or cost < best:
+                best, i = cost, k
+    return i
+
+
+@njit(FAULT_SIG)
+def fault_command(pose: np.ndarray, cmd: np.ndarray, fp: Footprint, tau: float,
+                  ped_pos: np.ndarray, ped_vel: np.ndarray, lim: FaultLimits,
+                  sc: FaultScales, steps: int, samples: int, out: np.ndarray) -> int:
+    """``evade.fault_guard`` for the command ``cmd`` (2,) (v, w): the people (``ped_pos``
+    finite, ``ped_vel`` through ``nan_to_num``) within ``lim.reach``, the request's first
+    contact (:func:`first_contacts`); 0 when it stands, else 1 and the replacement (v, w)
+    in ``out`` (2,): the nearest of the scaled-down commands that does not drive into
+    anyone, else of the turning ones, else the one closing slowest."""
+    m = ped_pos.shape[0]
+    keep = np.empty(m, dtype=np.int64)
+    P = 0
+    for q in range(m):
+        if not (math.isfinite(ped_pos[q, 0]) and math.isfinite(ped_pos[q, 1])):
+            continue
+        vx, vy = _nan_to_num(ped_vel[q, 0]), _nan_to_num(ped_vel[q, 1])
+        d = (math.hypot(ped_pos[q, 0] - pose[0], ped_pos[q, 1] - pose[1])
+             - math.hypot(vx, vy) * lim.horizon)
+        if d <= lim.reach:
+            keep[P] = q
+            P += 1
+    if P == 0:
+        return 0
+    pp, pv = np.empty((P, 2)), np.empty((P, 2))
+    for j in range(P):
+        q = keep[j]
+        pp[j, 0], pp[j, 1] = ped_pos[q, 0], ped_pos[q, 1]
+        pv[j, 0], pv[j, 1] = _nan_to_num(ped_vel[q, 0]), _nan_to_num(ped_vel[q, 1])
+    one, first = np.empty(1), np.empty(1, dtype=np.int64)
+    first_contacts(pose, cmd[:1].copy(), cmd[1:].copy(), fp, tau, pp, pv, lim.radius, steps,
+                   samples, one, first)
+    if one[0] <= lim.limit:
+        return 0
+    v, w = cmd[0], cmd[1]
+    na, nb, nc = sc.v.shape[0], sc.w.shape[0], sc.turns.shape[0]
+    n_less = na * nb
+    cv, cw = np.empty(n_less + na * nc), np.empty(n_less + na * nc)
+    k = 0
+    for a in range(na):
+        for b in range(nb):
+            cv[k], cw[k] = lim.low + sc.v[a] * (v - lim.low), w * sc.w[b]
+            k += 1
+    for a in range(na):
+        for b in range(nc):
+            cv[k], cw[k] = lim.low + sc.v[a] * (v - lim.low), lim.w_max * sc.turns[b]
+            k += 1
+    closing, first = np.empty(k), np.empty(k, dtype=np.int64)
+    first_contacts(pose, cv, cw, fp, tau, pp, pv, lim.radius, steps, samples, closing, first)
+    i = _nearest_good(cv, cw, closing, 0, n_less, cmd, lim)
+    if i < 0:
+        i = _nearest_good(cv, cw, closing, n_less, k, cmd, lim)
+    if i < 0:
+        i = 0
+        for j in range(1, k):
+            if closing[j] < closing[i]:
+                i = j
+    out[0], out[1] = cv[i], cw[i]
+    return 1
+
+
 #: The kernels (``evade.rollout_and_clearance(..., python=True)`` runs their ``py_func``).
 KERNELS = ("_sinc", "rect_distance", "rollout", "clearance", "first_contacts")
 
@@ -298,3 +500,5 @@ rollout_entry = entry_point(rollout)
 shaped_targets_entry = entry_point(shaped_targets)
 clearance_entry = entry_point(clearance)
 first_contacts_entry = entry_point(first_contacts)
+guard_brake_entry = entry_point(guard_brake)
+fault_command_entry = entry_point(fault_command)

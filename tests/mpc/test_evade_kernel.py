@@ -179,17 +179,58 @@ def test_the_compiled_first_contacts_equal_numpy_to_the_bit(seed: int) -> None:
 
 
 def test_the_fault_guard_is_the_same_compiled_or_not() -> None:
-    """``evade.fault_guard`` decides the same with the kernel and the numpy contacts, on
-    commands driving into walkers from every side."""
+    """``evade.fault_guard`` in one kernel (``evade_kernel.fault_command``) returns the
+    numpy reference's command to the bit, on commands driving into walkers from every
+    side (undetected people and NaN / infinite velocities among them): kept, scaled
+    down, turned away."""
     rng = np.random.default_rng(5)
-    changed = 0
-    for _ in range(60):
+    kept = less = away = 0
+    for i in range(300):
         pose = np.array([0.0, 0.0, rng.uniform(-3, 3)])
-        pp = rng.uniform(-1.2, 1.2, (4, 2))
-        pv = rng.uniform(-1.0, 1.0, (4, 2))
-        v, w = rng.uniform(0.0, 0.7), rng.uniform(-1.0, 1.0)
-        ref = evade.fault_guard(P, VP, pose, v, w, 0.1, pp, pv, python=True)
-        fast = evade.fault_guard(P, VP, pose, v, w, 0.1, pp, pv)
+        n = 1 + i % 6
+        pp = rng.uniform(-1.2, 1.2, (n, 2))
+        pv = rng.uniform(-1.0, 1.0, (n, 2))
+        if i % 7 == 0:
+            pp[0] = np.nan
+        if i % 5 == 0:
+            pv[-1] = [np.nan, np.inf][i % 2]
+        v, w = rng.uniform(-0.2, 0.7), rng.uniform(-1.0, 1.0)
+        v_floor = rng.uniform(0.0, 0.4)
+        with np.errstate(over="ignore"):  # an infinite velocity's hypot
+            ref = evade.fault_guard(P, VP, pose, v, w, v_floor, pp, pv, python=True)
+        fast = evade.fault_guard(P, VP, pose, v, w, v_floor, pp, pv)
         assert ref == fast
-        changed += ref is not None
-    assert changed >= 5
+        if ref is None:
+            kept += 1
+        elif any(ref[1] == w * f for f in evade.FAULT_W_SCALES):
+            less += 1
+        else:
+            away += 1
+    assert kept >= 20 and less >= 20 and away >= 5
+
+
+def test_the_compiled_guard_brakes_as_numpy_to_the_bit() -> None:
+    """``evade.guard`` with its check in one kernel (``evade_kernel.guard_brake``) returns
+    the numpy reference's inputs to the bit: plans driving at walkers close ahead, some
+    braking, some standing (the brake closes no less, or no contact)."""
+    rng = np.random.default_rng(11)
+    braked = stood = 0
+    for _ in range(120):
+        th = rng.uniform(-np.pi, np.pi)
+        e = np.array([np.cos(th), np.sin(th)])
+        pose = np.array([*rng.uniform(-1, 1, 2), th])
+        speed = rng.uniform(0.2, 0.7)
+        u_last = speed * e
+        u_plan = np.repeat((speed + rng.uniform(-0.1, 0.2)) * e[None], P.horizon, axis=0)
+        ahead = pose[:2] + rng.uniform(0.75, 1.2) * e + rng.uniform(-0.3, 0.3, 2)
+        pp = np.vstack([ahead, pose[:2] + rng.uniform(-3, 3, (3, 2))])
+        pv = np.vstack([rng.uniform(-0.8, 0.8, (1, 2)), rng.uniform(-1, 1, (3, 2))])
+        ref = evade.guard(P, VP, pose, u_last, u_plan, pp, pv, python=True)
+        fast = evade.guard(P, VP, pose, u_last, u_plan, pp, pv)
+        assert (ref is None) == (fast is None)
+        if ref is not None:
+            assert np.array_equal(ref, fast)
+            braked += 1
+        else:
+            stood += 1
+    assert braked >= 10 and stood >= 10
