@@ -15,7 +15,8 @@ records, without changing them, which controller stage set each executed command
 
 For each episode's first contact with a person: the stage shares over the last
 ``LAST_S``, the stage of the steps the chair was slow (< ``SLOW_MPS``) in that time,
-the speeds, where it touched (front / side / rear), and whether an escape existed
+the speeds, the heading turned on the spot (< ``SPIN_MPS``) in that time, where it
+touched (front / side / rear), and whether an escape existed
 knowing the recorded future (``search_contacts.truth_escape``, from 1, 2, 3 s before,
 forward and with reverse). For a time-out: the share of the episode at rest and the
 stages of those steps. The last line is one JSON object.
@@ -55,6 +56,10 @@ LAST_S = 3.0
 #: The chair counts as slow below this speed [m/s], at rest below ``REST_MPS``.
 SLOW_MPS = 0.15
 REST_MPS = 0.05
+#: Steps slower than this [m/s] count as turning on the spot; a contact after at least
+#: ``SPIN_DEG`` [deg] of it in the last ``LAST_S`` counts as spinning.
+SPIN_MPS = 0.2
+SPIN_DEG = 45.0
 
 _REC: list[dict[str, Any]] = []
 _CUR: dict[str, Any] = {}
@@ -171,6 +176,8 @@ def episode(suite: str, seed: int, over: dict[str, float], escapes: bool) -> dic
         "slow_stages": dict(collections.Counter(
             lab for lab, s in zip(last, sp, strict=True) if s < SLOW_MPS)),
         "stage_at": labels[kc],
+        "spin_deg": round(spin_deg(tr.pose[max(0, kc - n):kc + 1, 2],
+                                   speed[max(0, kc - n):kc + 1])),
         "evade_share": round(float(np.mean([lab.startswith("evade") for lab in last])), 2)})
     if escapes:
         fut = people_future(scene)
@@ -188,6 +195,15 @@ def episode(suite: str, seed: int, over: dict[str, float], escapes: bool) -> dic
                     fut, scene, world, tr.pose[k0], v0, k0, depth, rev)
     rec["class"] = classify(rec)
     return rec
+
+
+def spin_deg(heading: np.ndarray, speed: np.ndarray) -> float:
+    """Heading turned [deg] over steps slower than ``SPIN_MPS`` (turning on the spot):
+    headings (K,) [rad] and speeds (K,) [m/s] of consecutive steps."""
+    if len(heading) < 2:
+        return 0.0
+    turn = np.abs(np.diff(np.unwrap(heading)))
+    return float(np.degrees(turn[np.abs(speed[1:]) < SPIN_MPS].sum()))
 
 
 def classify(r: dict[str, Any]) -> str:
@@ -248,6 +264,7 @@ def main(argv: list[str] | None = None) -> int:
     res = {"suite": a.suite, "first_seed": a.first_seed, "seeds": n, "set": over,
            "success": round(sum(r["outcome"] == "success" for r in recs) / n, 3),
            "contacts": len(hit), "at_rest": sum(r["at_rest"] for r in hit),
+           "spinning": sum(r["spin_deg"] >= SPIN_DEG for r in hit),
            "timeouts": len(tout),
            "classes": dict(collections.Counter(r["class"] for r in hit).most_common()),
            "slow_steps_by_stage": dict(slow.most_common()),

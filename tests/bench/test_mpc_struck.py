@@ -54,3 +54,12 @@ def test_a_contact_is_classed_by_the_stage_of_its_slow_steps():
     assert m.classify({**rec, "at_rest": False}) == "slow_evade"
     assert m.classify({**rec, "slow_stages": {}}) == "moving_evade_stop"
     assert m.classify({**rec, "present_s": 0.4}) == "appeared"
+
+
+def test_only_the_turn_of_slow_steps_counts_as_spinning():
+    m = _mod()
+    heading = np.radians([170.0, 180.0, -170.0, -150.0, -150.0])  # across the wrap
+    speed = np.array([0.0, 0.05, 0.1, 0.5, 0.0])
+    # 10 + 10 deg while slow, the 20 deg at 0.5 m/s not counted
+    assert abs(m.spin_deg(heading, speed) - 20.0) < 1e-9
+    assert m.spin_deg(heading[:1], speed[:1]) == 0.0
