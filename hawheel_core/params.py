@@ -293,6 +293,33 @@ class MpcParams(ParamSet):
     density_lookahead: float = param(0.0, unit="s", ge=0)
     """How far ahead [s] each horizon step's density limit counts the people about C's
     predicted position (``mpc.density``; 0: every step counts them about C now)."""
+    react_share: float = param(0.0, ge=0, le=1)
+    """A walker whose observed share of giving way to the chair (``mpc.reaction``) is at
+    least this [-] counts as reacting: their soft gap ramps in over ``react_gap_ramp``,
+    their box grows at ``react_growth`` of ``ped_growth``, their soft gap is priced at
+    ``react_gap_weight`` and they weigh ``react_density`` in the density count; 0
+    (default): nobody does (the estimate is not taken)."""
+    react_window: float = param(5.0, unit="s", gt=0, le=10)
+    """Memory [s] of the evidence of giving way (``mpc.reaction``)."""
+    react_evidence: float = param(0.2, unit="s", gt=0, le=10)
+    """Time in conflict [s] (within the memory) for a share at full confidence."""
+    react_pool: float = param(3.0, ge=0, le=10)
+    """Weight [-] of the whole crowd's evidence in each walker's (``mpc.reaction``; 0:
+    each walker's own alone): people who meet the chair in one scene tend to be alike."""
+    react_radius: float = param(0.9, unit="m", gt=0, le=3)
+    """Combined radius [m] of the chair and a walker in the velocity obstacle that
+    measures a conflict (``mpc.reaction``; the chair's circumradius plus a body)."""
+    react_horizon: float = param(5.0, unit="s", gt=0, le=20)
+    """Time horizon [s] of that velocity obstacle (RVO2's usual 5 s)."""
+    react_gap_ramp: float = param(6.0, unit="s", ge=0, le=60)
+    """``personal_gap_ramp`` [s] for a reacting walker (``react_share``)."""
+    react_gap_weight: float = param(300.0, gt=0)
+    """``personal_gap_weight`` for a reacting walker (``react_share``)."""
+    react_growth: float = param(0.5, ge=0, le=1)
+    """Share [-] of ``ped_growth`` a reacting walker's box grows at."""
+    react_density: float = param(0.0, ge=0, le=1)
+    """Weight [-] of a reacting walker in the density count (1: as anyone; 0: not
+    counted)."""
     evade: EvadeMode = "violation"
     """``violation``: when no QP candidate keeps clear (violation) or the solve fails,
     execute the sampled motion (or the QP's plan) that keeps the footprint clear of the

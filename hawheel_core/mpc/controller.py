@@ -33,6 +33,7 @@ from hawheel_core.mpc import guide as mguide
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import predict as mpredict
 from hawheel_core.mpc import qpsolve as mqp
+from hawheel_core.mpc import reaction as mreact
 from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc import rows_kernel as rk
@@ -146,6 +147,7 @@ def make_controller(params: MpcParams, vehicle: VehicleParams, waypoints: np.nda
                              bool(midpoint))
     ws.u_prev = np.zeros((params.horizon, 2))
     ws.people_history = mpredict.History(params.predict_history)
+    ws.reactions = mreact.Reactions(params.react_window)
     ws.rows_cache = mrows.make_cache(params, vehicle)
     if trajectory is not None and params.reference in ("trajectory", "line"):
         _attach(ws, mref.trajectory_of(trajectory, params.eps, mws.speed_cap(params)))
@@ -276,6 +278,14 @@ def _density_speed(ws: ControllerWorkspace, pose: np.ndarray, obs: Obstacles) ->
     return max(min(p.v_max, p.density_v_min), p.v_max - p.density_speed * (n - 1))
 
 
+def _density_weight(ws: ControllerWorkspace) -> np.ndarray | None:
+    """Each person's weight (m,) in the density count: ``react_density`` for those who
+    give way (``mpc.reaction``), else 1; None: everyone 1."""
+    if ws.react is None or ws.params.react_density >= 1.0 or not ws.react.any():
+        return None
+    return np.where(ws.react, ws.params.react_density, 1.0)
+
+
 def _capped_speed_rows(ws: ControllerWorkspace, u_sh: np.ndarray, terminal: bool,
                        heading: float, v_cap: float | np.ndarray) -> tuple:
     """The speed rows with P's limit lowered to ``v_cap`` [m/s] (or (N,), per step),
@@ -392,7 +402,8 @@ def _set_speed_rows(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstac
     theta = float(pose[2])
     v_cap: float | np.ndarray
     if p.density_speed > 0.0 and (p.density_band > 0.0 or p.density_lookahead > 0.0):
-        v_cap = mdensity.speed_caps(p, pose, u_sh, obstacles.ped_pos, obstacles.ped_vel)
+        v_cap = mdensity.speed_caps(p, pose, u_sh, obstacles.ped_pos, obstacles.ped_vel,
+                                    _density_weight(ws))
     else:
         v_cap = _density_speed(ws, pose, obstacles)
     if np.min(v_cap) < p.v_max and p.speed_mode == "polygon":
@@ -567,6 +578,10 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     if p.predict_blend > 0.0:  # observed positions for the people's prediction
         ws.people_history.observe(ws.steps * tau, obstacles.ped_pos)
         obstacles = _blended_future(ws, obstacles)
+    if p.react_share > 0.0:  # who gives way (mpc.reaction), from C's applied velocity
+        ws.reactions.observe(p, ws.steps * tau, obstacles.ped_pos, obstacles.ped_vel,
+                             pose[:2], ws.chair_vel[0])
+        ws.react = mreact.reacts(p, ws.reactions.share(p), len(ws.reactions.pos))
     idle = _advance_phase(ws, pose, obstacles, t0)
     if idle is not None:
         return idle

@@ -184,12 +184,19 @@ class _Candidates:
         self.soft_gap = p.personal_gap if p.soft_position else 0.0
         self.walker_gap = mpass.soft_gaps(self.soft_gap, 0.0 if narrow else p.personal_gap_ramp,
                                           N, tau)
+        self.react_gap = mpass.soft_gaps(self.soft_gap, 0.0 if narrow else p.react_gap_ramp,
+                                         N, tau)
+        """A walker who gives way's soft gaps (``mpc.reaction``, ``react_gap_ramp``)."""
         self.gap_price = mpass.gap_slack_price(p.s_p, p.personal_gap_weight)
         """The passing slots' position-slack price (``passing.gap_slack_price``)."""
         self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
         self.ids = tuple(int(sindex[s]) for s in top)
+        react = ws.react
+        self.reacts = tuple(bool(react is not None and i < len(react) and react[i])
+                            for i in self.ids)
+        """Does each threat give way (``mpc.reaction``)?"""
         self.warm_prev, self.warm_now = ws.passing.warm, {}
         self.rows: dict = {}
         self.q_true = st.q.copy()
@@ -219,8 +226,7 @@ class _Candidates:
         soft = np.empty((K, N))
         for k in range(K):
             if walking[k]:
-                growth[k] = self.growth
-                soft[k] = self.walker_gap
+                growth[k], soft[k] = self._walker_rows(self.reacts[k])
             else:
                 soft[k] = min(self.soft_gap, mpass.STANDING_GAP_M)
         self.kthreats = pk.Threats(
@@ -236,6 +242,13 @@ class _Candidates:
                                np.ascontiguousarray(self.lo, dtype=float),
                                np.ascontiguousarray(self.hi, dtype=float))
         self.krows: dict = {}
+
+    def _walker_rows(self, reacts: bool) -> tuple[np.ndarray, np.ndarray]:
+        """A walker's box growth (N+1,) [m] and soft gaps (N,) [m]: ``react_growth`` and
+        ``react_gap_ramp`` for one who gives way (``mpc.reaction``)."""
+        if reacts:
+            return self.growth * self.ws.params.react_growth, self.react_gap
+        return self.growth, self.walker_gap
 
     def _kernel_rows_of(self, combo: tuple[int, ...]) -> list:
         """:meth:`rows_of` by ``passing_kernel`` (the same rows, to the bit)."""
@@ -276,16 +289,17 @@ class _Candidates:
             glo, ghi = fp.heading_intervals(
                 fp.predicted_headings(self.theta0, u_c, p.eps, tau, vp.w_max), vp.w_max * tau)
         out = []
-        for s, side in zip(self.top.tolist(), combo, strict=True):
+        for s, side, reacts in zip(self.top.tolist(), combo, self.reacts, strict=True):
             h, lim = mpass.side_rows(geom.centre[s], geom.offsets[s], g, self.frames[s], side,
                                      self.clearance)
             # A standing person's position is certain and they are often where someone
             # must pass close (a goal beside them): no growth, the smaller gap.
             walking = math.hypot(*geom.velocity[s]) >= mpass.WALKING_MPS
+            growth, gap = self._walker_rows(reacts)
             out.append((h, *mpass.hard_moves(
                 h, lim, xi0, glo, ghi, self.corners, self.reach,
-                self.growth if walking else 0.0 * self.growth,
-                self.walker_gap if walking else min(self.soft_gap, mpass.STANDING_GAP_M))))
+                growth if walking else 0.0 * self.growth,
+                gap if walking else min(self.soft_gap, mpass.STANDING_GAP_M))))
         self.rows[combo] = out
         return out
 
@@ -310,6 +324,9 @@ class _Candidates:
                 mpass.write_slot_rows(st.values, st.u, st.o_spos, st.o_e, s, N, tau, self.xi0,
                                       h[1:], lim[1:], soft)
         st.spos_price[self.top] = self.gap_price
+        if any(self.reacts):  # walkers who give way: ``react_gap_weight``
+            st.spos_price[self.top[np.array(self.reacts)]] = mpass.gap_slack_price(
+                self.ws.params.s_p, self.ws.params.react_gap_weight)
 
     def in_front(self, combo: tuple[int, ...]) -> bool:
         """Does ``combo`` pass in front of a walker and behind none (:func:`in_front`)?"""
@@ -437,7 +454,8 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     if not len(top):
         state.waiting = False
         return None
-    narrow = ws.params.personal_gap_ramp > 0.0 and mnarrow.between_walls(
+    ramp = ws.params.personal_gap_ramp > 0.0 or (ws.react is not None and bool(ws.react.any()))
+    narrow = ramp and mnarrow.between_walls(
         xi0, wall_segments(ws, walls), ws.params.narrow_passage)
     cand = _Candidates(ws, speed, geom, sindex, top, frames, robot, xi0, theta0, u_sh,
                        geom.centre[ped], narrow)

@@ -18,13 +18,18 @@ import numpy as np
 from hawheel_core.params import MpcParams
 
 
-def soft_count(d: np.ndarray, radius: float, band: float) -> np.ndarray:
+def soft_count(d: np.ndarray, radius: float, band: float,
+               weight: np.ndarray | None = None) -> np.ndarray:
     """People counted (...,) from distances ``d`` (..., m) [m]: each weighs 1 within
     ``radius - band/2``, 0 beyond ``radius + band/2``, linear between (``band`` 0: the
-    hard count ``d <= radius``)."""
+    hard count ``d <= radius``), times their ``weight`` (m,) when given."""
     if band <= 0.0:
+        inside = (d <= radius).astype(float)
+    else:
+        inside = np.clip((radius + 0.5 * band - d) / band, 0.0, 1.0)
+    if weight is None and band <= 0.0:
         return np.count_nonzero(d <= radius, axis=-1).astype(float)
-    return np.clip((radius + 0.5 * band - d) / band, 0.0, 1.0).sum(axis=-1)
+    return (inside if weight is None else inside * weight).sum(axis=-1)
 
 
 def limit_of(p: MpcParams, n: np.ndarray) -> np.ndarray:
@@ -34,11 +39,12 @@ def limit_of(p: MpcParams, n: np.ndarray) -> np.ndarray:
 
 
 def speed_caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, ped_pos: np.ndarray,
-               ped_vel: np.ndarray) -> np.ndarray:
+               ped_vel: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
     """P's speed limit (N,) [m/s] for each horizon step's input u(i): the people within
     the band about C at ``pose`` (3,) moved by the shifted previous inputs ``u_sh`` (N, 2)
     [m/s] up to step i (at most ``density_lookahead`` [s] ahead), the people at
-    ``ped_pos`` (m, 2) [m] moving at ``ped_vel`` (m, 2) [m/s]."""
+    ``ped_pos`` (m, 2) [m] moving at ``ped_vel`` (m, 2) [m/s], each counted with
+    ``weight`` (m,) (None: 1; ``mpc.react_density``)."""
     n_h = len(u_sh)
     pp = np.asarray(ped_pos, float).reshape(-1, 2)
     if len(pp) < 2:
@@ -46,19 +52,19 @@ def speed_caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, ped_pos: np.nda
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
     k = int(round(p.density_lookahead / p.tau))
     if k == 0:  # every step's limit is u(0)'s: counted once
-        return np.full(n_h, _caps(p, pose, u_sh, pp, pv, np.zeros(1, int))[0])
-    return _caps(p, pose, u_sh, pp, pv, np.minimum(np.arange(n_h), k))
+        return np.full(n_h, _caps(p, pose, u_sh, pp, pv, np.zeros(1, int), weight)[0])
+    return _caps(p, pose, u_sh, pp, pv, np.minimum(np.arange(n_h), k), weight)
 
 
 def _caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, pp: np.ndarray, pv: np.ndarray,
-          steps: np.ndarray) -> np.ndarray:
+          steps: np.ndarray, weight: np.ndarray | None = None) -> np.ndarray:
     """:func:`speed_caps` for the look-ahead ``steps`` (n,) [tau] of each limit."""
     c = np.asarray(pose[:2], float) + p.tau * np.vstack(
         [np.zeros((1, 2)), np.cumsum(u_sh, axis=0)])[steps]
     t = p.tau * steps
     rel = pp[None, :, :] + t[:, None, None] * pv[None, :, :] - c[:, None, :]
     d = np.hypot(rel[..., 0], rel[..., 1])
-    return limit_of(p, soft_count(d, p.density_radius, p.density_band))
+    return limit_of(p, soft_count(d, p.density_radius, p.density_band, weight))
 
 
 __all__ = ["limit_of", "soft_count", "speed_caps"]

@@ -22,6 +22,7 @@ from hawheel_core.mpc import constraints as cons
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import predict as mpredict
+from hawheel_core.mpc import reaction as mreact
 from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
 from hawheel_core.mpc.problem import QpLayout, QpStructure
@@ -84,6 +85,10 @@ class ControllerWorkspace:
     (``mpc.shaper``)."""
     people_history: mpredict.History = field(default_factory=lambda: mpredict.History(0.0))
     """People's observed positions (``mpc.predict``; kept with ``predict_blend`` > 0)."""
+    reactions: mreact.Reactions = field(default_factory=lambda: mreact.Reactions(1.0))
+    """Each walker's evidence of giving way (``mpc.reaction``; kept with ``react_share`` > 0)."""
+    react: np.ndarray | None = None
+    """Which of this step's people (m,) give way (``reaction.reacts``); None: not estimated."""
     _walls_src: tuple | None = None
     _walls: cons.PreparedWalls | None = None
     _shift_x: np.ndarray | None = None
