@@ -15,8 +15,8 @@ from hawheel_core.cli import main as cli_main
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import guide as mg
 from hawheel_core.mpc.obstacles import Obstacles
-from hawheel_core.oracle import guided
-from hawheel_core.oracle.receding import CLEAR
+from hawheel_core.oracle import guided, kernel
+from hawheel_core.oracle.receding import CLEAR, KEPT
 from hawheel_core.params import MpcParams, VehicleParams
 
 MP, VP = MpcParams(), VehicleParams()
@@ -74,7 +74,7 @@ def test_alone_the_mpc_is_anchored_to_its_own_plan_not_held_back():
     the MPC does; anchored to C's own motion (the shaper) it is held back for seconds."""
     times = {}
     for plan_anchor in (True, False):
-        gp = replace(guided.GUIDED, plan_anchor=plan_anchor)
+        gp = guided.GuidedParams(plan_anchor=plan_anchor)  # the anchored MPC alone
         sc = job_scene(Job("doorway", 20008, "search_guided"))
         world = episode_world(sc, "mpc")
         chair = guided.search_guided_chair(world, guided.SEARCH_GUIDED, gp)
@@ -119,3 +119,75 @@ def test_search_guided_through_the_bench_cli(tmp_path):
     assert "| metric | mpc | search_guided |" in table
     step = next(line for line in table.splitlines() if "p99 step" in line)
     assert "–" not in step
+
+
+def _chair(**gp: object) -> guided.SearchGuidedChair:
+    world = episode_world(job_scene(Job("circle", SEED, "search_guided")), "mpc")
+    return guided.search_guided_chair(world, guided.SEARCH_GUIDED,
+                                      guided.GuidedParams(**gp))
+
+
+def test_the_anchors_speed_is_jerk_limited_and_braking_free_if_asked():
+    """``anchor_jerk``: from a steady 0.5 m/s (acceleration 0) an anchor 0.07 m/s faster
+    (the lattice's quantum, 0.35 m/s^2 over tau 0.2 s) is cut to 0.5 + 1.5 * 0.2 * 0.2
+    = 0.56 m/s; a slower one is cut as much unless ``brake_free``; the heading's
+    cross component and an unbounded chair's anchor are kept as they are."""
+    th = 0.3
+    e, n = np.array([np.cos(th), np.sin(th)]), np.array([-np.sin(th), np.cos(th)])
+    for brake_free in (False, True):
+        ch = _chair(anchor_jerk=1.5, brake_free=brake_free)
+        ch.v_hist = [0.5, 0.5]
+        up = ch._jerk_limited(0.57 * e + 0.02 * n, th)
+        np.testing.assert_allclose(up, 0.56 * e + 0.02 * n, atol=1e-12)
+        down = ch._jerk_limited(0.43 * e, th)
+        np.testing.assert_allclose(down, (0.43 if brake_free else 0.44) * e, atol=1e-12)
+    free = _chair()
+    free.v_hist = [0.5, 0.5]
+    np.testing.assert_array_equal(free._jerk_limited(0.57 * e, th), 0.57 * e)
+
+
+def test_the_anchors_turn_is_limited_in_centripetal_acceleration():
+    """``turn_jerk``: at 0.5 m/s without turning an anchor turning at 0.8 rad/s (v w =
+    0.4 m/s^2) is cut to v w = 1.0 * 0.2 = 0.2 m/s^2, w 0.4 rad/s; its speed is kept."""
+    ch = _chair(turn_jerk=1.0)
+    ch.v_hist, ch.w_last = [0.5, 0.5], 0.0
+    eps = float(ch.mp.eps)
+    out = ch._jerk_limited(np.array([0.5, eps * 0.8]), 0.0)
+    np.testing.assert_allclose(out, [0.5, eps * 0.4], atol=1e-12)
+
+
+def test_between_searches_the_last_clear_motion_is_kept_while_clear():
+    """``search_every`` 2 on circle seed 20003: the step after a search that found a clear
+    motion mostly keeps it, one step on (``KEPT``), and never two steps running (the
+    search runs every other step there); the episode still arrives without contact;
+    with 1 every step searches."""
+    for every in (1, 2):
+        world = episode_world(job_scene(Job("circle", SEED, "search_guided")), "mpc")
+        ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
+                                        guided.GuidedParams(search_every=every))
+        tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
+        o = ch.outcomes
+        kept = [i for i in range(1, len(o)) if o[i] == KEPT]
+        found = sum(x == kernel.FOUND for x in o)
+        assert not tr.contacts and found >= 10
+        if every == 1:
+            assert not kept
+        else:
+            assert all(o[i - 1] == kernel.FOUND for i in kept)
+            assert len(kept) >= 0.8 * found
+
+
+def test_alone_the_plain_mpc_drives_and_is_not_struck_where_the_anchored_one_is():
+    """circle_blind seed 20181 (tuning seed; the MPC arrives): after 3 s without a clear
+    search motion the anchored MPC (u(0) held to its own last plan) is struck from the
+    side at 10.9 s; with ``plain_alone`` those steps are the bench MPC's own and the
+    chair arrives without contact."""
+    sc = job_scene(Job("circle_blind", 20181, "search_guided"))
+    for plain in (False, True):
+        world = episode_world(sc, "mpc")
+        ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
+                                        guided.GuidedParams(plain_alone=plain))
+        tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
+        assert (ch.plain is not None) == plain
+        assert outcome_of(tr, sc.time_limit)[0] == ("success" if plain else "collision")
+        assert bool(tr.contacts) != plain
