@@ -242,7 +242,7 @@ class ActiveSetWorkspace(QpWorkspace):
                 status = TIME_LIMIT
                 break
         k = int(ist[kern.I_K])
-        y = kern.duals(self._rows, self._sign, self._lam, k, m)
+        y = kern.duals_entry(self._rows, self._sign, self._lam, k, m)
         x = self._x.copy()
         if not np.isfinite(x).all():  # NaN/inf data: the comparisons cannot tell
             status = ERROR

@@ -812,8 +812,9 @@ def duals(rows, sign, lam, k, m):
     return y
 
 
-#: Compiled entries of :func:`seed` and :func:`iterate` (``jit.entry_point``; the
-#: backend's arrays have exactly their signatures' types).
+#: Compiled entries of :func:`seed`, :func:`iterate`, :func:`duals` (``jit.entry_point``;
+#: the backend's arrays have exactly their signatures' types).
 seed_entry = entry_point(seed)
 product_form_entry = entry_point(product_form)
 iterate_entry = entry_point(iterate)
+duals_entry = entry_point(duals)
