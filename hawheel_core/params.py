@@ -247,6 +247,11 @@ class MpcParams(ParamSet):
     committed side is always left."""
     passing_hysteresis_abs: float = param(1.0, ge=0)
     """Absolute part [cost units] of the switching margin (``passing_hysteresis``)."""
+    wait_not_turn: float = param(0.0, unit="deg", ge=0, le=180)
+    """When the chosen passing candidate turns a slow chair (under ``decide.TURN_MPS``)
+    by more than this angle [deg] in its first ``decide.TURN_S`` (a turn on the spot
+    among walkers), *wait* is executed instead if feasible, for at most
+    ``decide.TURN_WAIT_S`` in a row (``mpc.decide``; 0: off)."""
     ped_growth: float = param(0.1, unit="m/s", ge=0)
     """Growth [m/s] of a predicted person's box over the horizon in the passing-side rows
     (``mpc.passing``; prediction uncertainty: the hard row of step k keeps the footprint

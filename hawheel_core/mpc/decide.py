@@ -9,7 +9,8 @@ candidate passing in front of a walker tracks a reference led farther
 infeasible, the fallbacks until one is feasible: the alternative, the
 controller's own rows, wait (P's reference at P); else the least violating one. The
 candidates of a step share ``mpc.step_iter_budget`` QP iterations; once it is spent
-the rest are skipped.
+the rest are skipped. With ``mpc.wait_not_turn`` a slow chair waits rather than turn on
+the spot among walkers.
 """
 
 from __future__ import annotations
@@ -36,6 +37,23 @@ KIND_PED = mrows.KIND_PED
 #: A side passes in front of a walker when its normal is within acos(FRONT_COS) of the
 #: walker's velocity (``in_front``), 0 .. 1.
 FRONT_COS = 0.5
+#: A plan turns the chair on the spot (``mpc.wait_not_turn``) when C is slower than
+#: TURN_MPS [m/s] and the plan's heading turns by more than the limit within TURN_S [s].
+TURN_MPS = 0.2
+TURN_S = 1.0
+#: Longest wait [s] in a row instead of a turn on the spot; then the turn is taken.
+TURN_WAIT_S = 2.0
+
+
+def turn_on_spot(u: np.ndarray, theta0: float, v_last: float, eps: float, tau: float,
+                 w_max: float, steps: int) -> float:
+    """The heading change [deg] of P's plan ``u`` (N, 2) [m/s] over its first ``steps``
+    steps from ``theta0`` [rad] (``footprint.predicted_headings``) when C is slower than
+    ``TURN_MPS`` (``v_last`` [m/s]); 0 when it is not."""
+    if abs(v_last) >= TURN_MPS:
+        return 0.0
+    th = fp.predicted_headings(theta0, u[:steps], eps, tau, w_max)
+    return float(np.degrees(abs(th[-1] - th[0])))
 
 
 def score(ws: ControllerWorkspace, res: QpResult, q_true: np.ndarray, xi0: np.ndarray,
@@ -462,6 +480,18 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
                                                       sides_ok, robot)
     pick, waiting = _pick(ws, cand, committed, combos, guided)
+    p, res = ws.params, cand.results[pick]
+    turning = (p.wait_not_turn > 0.0 and not waiting and cand.feas[pick]
+               and bool(np.any(np.hypot(geom.velocity[top, 0], geom.velocity[top, 1])
+                               >= mpass.WALKING_MPS))  # a threat walks
+               and turn_on_spot(res.x[: 2 * p.horizon].reshape(-1, 2), theta0, ws.v_last,
+                                p.eps, p.tau, ws.vehicle.w_max, int(round(TURN_S / p.tau)))
+               > p.wait_not_turn)
+    if turning and state.turn_wait * p.tau < TURN_WAIT_S and cand.solve(committed, stop=True):
+        pick, waiting = len(cand.cands) - 1, True  # stand rather than turn on the spot
+        state.turn_wait += 1
+    elif not turning:
+        state.turn_wait = 0  # after TURN_WAIT_S the turn is taken until it is done
     cand.keep_warm_starts()
     chosen = cand.cands[pick]
     cand.apply(chosen)

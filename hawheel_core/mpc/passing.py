@@ -57,6 +57,8 @@ class PassingState:
     (``mpc.passing_keep``)."""
     waiting: bool = False
     """The last executed candidate was *wait*."""
+    turn_wait: int = 0
+    """Steps in a row *wait* stood in for a turn on the spot (``mpc.wait_not_turn``)."""
     warm: dict = field(default_factory=dict)
     """(people, sides) -> (x, y) of that candidate's last solution (its warm start)."""
     evade: object = None
