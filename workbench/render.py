@@ -16,7 +16,8 @@ step k.
 from __future__ import annotations
 
 import contextlib
-from collections.abc import Callable
+import threading
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -110,7 +111,8 @@ class SceneRenderer:
         cursor and a compared baseline) or "all"."""
         self.scene = scene
         self.static, self.moving = parts in ("all", "static"), parts in ("all", "moving")
-        self._atomic = atomic or contextlib.nullcontext
+        self._server_atomic = atomic or contextlib.nullcontext
+        self._lock = threading.RLock()
         self.nodes: dict[str, Any] = {}
         self.world: World | None = None
         self.trace: Trace | None = None
@@ -159,14 +161,23 @@ class SceneRenderer:
         return pts is None or not np.allclose(np.asarray(pts).reshape(-1, 3)[0], HIDDEN)
 
     # --- helpers -------------------------------------------------------------
+    @contextlib.contextmanager
+    def _atomic(self) -> Iterator[None]:
+        """One thread at a time makes or updates this renderer's nodes (two tabs'
+        clicks must not both create a node: viser removes the first of two with one
+        name), and the server groups the messages."""
+        with self._lock, self._server_atomic():
+            yield
+
     def _replace(self, name: str, make: Callable[[], Any]) -> Any:
-        old = self.nodes.pop(name, None)
-        if old is not None:
-            with contextlib.suppress(Exception):
-                old.remove()
-        h = make()
-        self.nodes[name] = h
-        return h
+        with self._lock:
+            old = self.nodes.pop(name, None)
+            if old is not None:
+                with contextlib.suppress(Exception):
+                    old.remove()
+            h = make()
+            self.nodes[name] = h
+            return h
 
     def _segments(self, name: str, points: np.ndarray, color: tuple[int, int, int],
                   thickness: float, visible: bool = True) -> Any:
@@ -175,15 +186,16 @@ class SceneRenderer:
         show = visible and len(pts) > 0 and not self.is_hidden(name)
         if len(pts) == 0:
             pts = np.zeros((1, 2, 3), np.float32) + HIDDEN
-        h = self.nodes.get(name)
-        if h is None:
-            h = self.scene.add_line_segments(name, pts, color, thickness=thickness,
-                                             thickness_units="screen", visible=show)
-            self.nodes[name] = h
-        else:
-            h.points = pts
-            h.visible = show
-        return h
+        with self._lock:
+            h = self.nodes.get(name)
+            if h is None:
+                h = self.scene.add_line_segments(name, pts, color, thickness=thickness,
+                                                 thickness_units="screen", visible=show)
+                self.nodes[name] = h
+            else:
+                h.points = pts
+                h.visible = show
+            return h
 
     def _points(self, name: str, points: np.ndarray, color: tuple[int, int, int],
                 size: float, visible: bool = True) -> Any:
@@ -191,16 +203,17 @@ class SceneRenderer:
         show = visible and len(pts) > 0 and not self.is_hidden(name)
         if len(pts) == 0:
             pts = HIDDEN[None, :].copy()
-        h = self.nodes.get(name)
-        if h is None:
-            h = self.scene.add_point_cloud(name, pts, color, point_size=size,
-                                           precision="float32", point_shape="circle",
-                                           visible=show)
-            self.nodes[name] = h
-        else:
-            h.points = pts
-            h.visible = show
-        return h
+        with self._lock:
+            h = self.nodes.get(name)
+            if h is None:
+                h = self.scene.add_point_cloud(name, pts, color, point_size=size,
+                                               precision="float32", point_shape="circle",
+                                               visible=show)
+                self.nodes[name] = h
+            else:
+                h.points = pts
+                h.visible = show
+            return h
 
     # --- world ---------------------------------------------------------------
     def show_world(self, world: World, layered_map: Any | None = None) -> None:

@@ -135,6 +135,44 @@ def test_real_server_accepts_every_node() -> None:
         server.stop()
 
 
+def test_cursor_from_many_tabs_at_once_on_a_real_server() -> None:
+    """Eight threads show the cursor at once on a fresh renderer: each node is made
+    once and every update lands (viser removes the first of two nodes with one name,
+    so an unlocked check-then-create fails here in every trial)."""
+    import sys
+    import threading
+
+    import viser
+
+    server = viser.ViserServer(host="127.0.0.1", port=0, verbose=False)
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)  # switch threads as often as the interpreter allows
+    try:
+        for _ in range(5):
+            r = SceneRenderer(server.scene, server.atomic, parts="moving")
+            barrier, errors = threading.Barrier(8), []
+
+            def tab(i: int, r: SceneRenderer = r, barrier: threading.Barrier = barrier,
+                    errors: list = errors) -> None:
+                barrier.wait()
+                try:
+                    for j in range(3):
+                        r.show_cursor((1.0 + i, 2.0 + j))
+                except Exception as exc:  # a removed handle, as before the lock
+                    errors.append(exc)
+
+            threads = [threading.Thread(target=tab, args=(i,)) for i in range(8)]
+            for t in threads:
+                t.start()
+            for t in threads:
+                t.join()
+            assert errors == []
+            assert r.nodes["/cursor/cross"].points.shape == (2, 2, 3)
+    finally:
+        sys.setswitchinterval(old)
+        server.stop()
+
+
 def test_hidden_layer_stays_hidden_across_updates(
         rendered: tuple[RecordingScene, SceneRenderer]) -> None:
     scene, r = rendered
