@@ -49,7 +49,8 @@ _REC: list[dict[str, Any]] = []
 _CUR: dict[str, Any] = {}
 
 
-def _wrap(mod: Any, name: str, post: Any) -> None:
+def wrap(mod: Any, name: str, post: Any) -> None:
+    """Replace ``mod.name`` by a call that runs ``post(args, result)`` after it."""
     f = getattr(mod, name)
 
     def g(*a: Any, **k: Any) -> Any:
@@ -60,14 +61,20 @@ def _wrap(mod: Any, name: str, post: Any) -> None:
     setattr(mod, name, g)
 
 
+def wrap_stages(cur: dict[str, Any]) -> None:
+    """Record into ``cur``, each controller step, what its stages did: the QP's u(0)
+    and status, the safeguarded u(0), the braking guard, the sweep and fault guards."""
+    wrap(ctl, "_read_solution", lambda a, r: cur.update(qp_u0=r[0][0].copy(), status=r[1]))
+    wrap(ctl, "_safeguard", lambda a, r: cur.update(safe_u0=r[0].copy()))
+    wrap(mevade, "guard", lambda a, r: cur.update(brake=r is not None))
+    wrap(ctl, "_sweep_guard", lambda a, r: cur.update(sweep=int(r[2])))
+    wrap(ctl, "_fault_guard", lambda a, r: cur.update(
+        fault=not np.allclose(np.asarray(a[4]), np.asarray(r[1]))))
+
+
 def _install() -> None:
     """Wrap the controller's stages (recording only)."""
-    _wrap(ctl, "_read_solution", lambda a, r: _CUR.update(qp_u0=r[0][0].copy(), status=r[1]))
-    _wrap(ctl, "_safeguard", lambda a, r: _CUR.update(safe_u0=r[0].copy()))
-    _wrap(mevade, "guard", lambda a, r: _CUR.update(brake=r is not None))
-    _wrap(ctl, "_sweep_guard", lambda a, r: _CUR.update(sweep=int(r[2])))
-    _wrap(ctl, "_fault_guard", lambda a, r: _CUR.update(
-        fault=not np.allclose(np.asarray(a[4]), np.asarray(r[1]))))
+    wrap_stages(_CUR)
     step = ctl.controller_step
 
     def recorded(ws: Any, pose: np.ndarray, speed: float, obs: Any) -> Any:

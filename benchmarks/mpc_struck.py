@@ -48,6 +48,7 @@ from hawheel_core.mpc import evade as mevade
 from hawheel_core.oracle.future import people_future
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from jerk_split import wrap, wrap_stages  # noqa: E402
 from mpc_contacts import contact_part  # noqa: E402
 from search_contacts import BACK_S, SURVIVE_S, truth_escape  # noqa: E402
 
@@ -65,28 +66,13 @@ _REC: list[dict[str, Any]] = []
 _CUR: dict[str, Any] = {}
 
 
-def _wrap(mod: Any, name: str, post: Any) -> None:
-    f = getattr(mod, name)
-
-    def g(*a: Any, **k: Any) -> Any:
-        r = f(*a, **k)
-        post(a, r)
-        return r
-
-    setattr(mod, name, g)
-
-
 def _install() -> None:
-    """Wrap the controller's stages (recording only)."""
-    _wrap(ctl, "_read_solution", lambda a, r: _CUR.update(qp_u0=r[0][0].copy(), status=r[1]))
-    _wrap(ctl, "_safeguard", lambda a, r: _CUR.update(safe_u0=r[0].copy()))
-    _wrap(mevade, "guard", lambda a, r: _CUR.update(brake=r is not None))
-    _wrap(mevade, "must_stop", lambda a, r: _CUR.update(stop=bool(r)))
-    _wrap(ctl, "_sweep_guard", lambda a, r: _CUR.update(sweep=int(r[2])))
-    _wrap(ctl, "_fault_guard", lambda a, r: _CUR.update(
-        fault=not np.allclose(np.asarray(a[4]), np.asarray(r[1]))))
-    _wrap(ctl, "_density_speed", lambda a, r: _CUR.update(cap=float(r)))
-    _wrap(mdensity, "speed_caps", lambda a, r: _CUR.update(cap=float(np.min(r))))
+    """Wrap the controller's stages (recording only): jerk_split's, the evasion's stop
+    and the crowd speed limit."""
+    wrap_stages(_CUR)
+    wrap(mevade, "must_stop", lambda a, r: _CUR.update(stop=bool(r)))
+    wrap(ctl, "_density_speed", lambda a, r: _CUR.update(cap=float(r)))
+    wrap(mdensity, "speed_caps", lambda a, r: _CUR.update(cap=float(np.min(r))))
     step = ctl.controller_step
 
     def recorded(ws: Any, pose: np.ndarray, speed: float, obs: Any) -> Any:
