@@ -134,13 +134,19 @@ def label(r: dict[str, Any], prev: dict[str, Any] | None) -> str:
     return "qp:decision held" if r.get("dec") is not None else "qp:no threat"
 
 
+def mpc_scene(suite: str, seed: int, over: dict[str, Any]) -> Any:
+    """The bench scene of ``suite`` / ``seed`` for the MPC, its ``mpc`` fields ``over``."""
+    scene = job_scene(Job(suite, seed, "mpc"))
+    if not over:
+        return scene
+    w = scene.world
+    return dataclasses.replace(scene, world=dataclasses.replace(
+        w, mpc=dataclasses.replace(w.mpc, **over)))
+
+
 def episode_split(suite: str, seed: int, over: dict[str, float]) -> dict[str, Any]:
     """One episode's per-step labels and jerk² (module docstring)."""
-    scene = job_scene(Job(suite, seed, "mpc"))
-    if over:
-        w = scene.world
-        scene = dataclasses.replace(scene, world=dataclasses.replace(
-            w, mpc=dataclasses.replace(w.mpc, **over)))
+    scene = mpc_scene(suite, seed, over)
     _REC.clear()
     ep = run_episode(scene, "mpc")
     tr = ep.trace

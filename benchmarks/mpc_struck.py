@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import collections
-import dataclasses
 import json
 import math
 import sys
@@ -40,7 +39,6 @@ from typing import Any
 import numpy as np
 
 from hawheel_core.bench.episode import episode_world, run_episode
-from hawheel_core.bench.runner import Job, job_scene
 from hawheel_core.fileio import atomic_write
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import density as mdensity
@@ -48,7 +46,7 @@ from hawheel_core.mpc import evade as mevade
 from hawheel_core.oracle.future import people_future
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from jerk_split import wrap, wrap_stages  # noqa: E402
+from jerk_split import mpc_scene, wrap, wrap_stages  # noqa: E402
 from mpc_contacts import contact_part  # noqa: E402
 from search_contacts import BACK_S, SURVIVE_S, truth_escape  # noqa: E402
 
@@ -115,11 +113,7 @@ def label(r: dict[str, Any]) -> str:
 
 def episode(suite: str, seed: int, over: dict[str, float], escapes: bool) -> dict[str, Any]:
     """One MPC episode's stages and its contact's or time-out's diagnosis."""
-    scene = job_scene(Job(suite, seed, "mpc"))
-    if over:
-        w = scene.world
-        scene = dataclasses.replace(scene, world=dataclasses.replace(
-            w, mpc=dataclasses.replace(w.mpc, **over)))
+    scene = mpc_scene(suite, seed, over)
     _REC.clear()
     ep = run_episode(scene, "mpc")
     tr = ep.trace
