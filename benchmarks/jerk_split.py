@@ -107,9 +107,8 @@ def _decision_label(r: dict[str, Any], prev: dict[str, Any]) -> str | None:
     return "qp:threat set change + flip"
 
 
-def label(r: dict[str, Any], prev: dict[str, Any] | None) -> str:
-    """The stage that set step ``r``'s command (module docstring); ``prev``: the step
-    before (None at the first)."""
+def guard_label(r: dict[str, Any]) -> str | None:
+    """The guard that set step ``r``'s command (idle, fault, sweep, braking), or None."""
     if r.get("idle"):
         return "idle"
     if r.get("fault"):
@@ -118,6 +117,15 @@ def label(r: dict[str, Any], prev: dict[str, Any] | None) -> str:
         return "sweep_guard"
     if r.get("brake"):
         return "brake_guard"
+    return None
+
+
+def label(r: dict[str, Any], prev: dict[str, Any] | None) -> str:
+    """The stage that set step ``r``'s command (module docstring); ``prev``: the step
+    before (None at the first)."""
+    guard = guard_label(r)
+    if guard is not None:
+        return guard
     if r.get("evade_on") and not np.allclose(r["safe_u0"], r["qp_u0"], atol=1e-9):
         return "evade"
     if r.get("status") == ctl.STATUS_FAILED:

@@ -39,15 +39,15 @@ from typing import Any
 import numpy as np
 
 from hawheel_core.bench.episode import episode_world, run_episode
-from hawheel_core.fileio import atomic_write
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import density as mdensity
 from hawheel_core.mpc import evade as mevade
 from hawheel_core.oracle.future import people_future
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from jerk_split import mpc_scene, wrap, wrap_stages  # noqa: E402
+from jerk_split import guard_label, mpc_scene, wrap, wrap_stages  # noqa: E402
 from mpc_contacts import contact_part  # noqa: E402
+from predict_split import write_episodes  # noqa: E402
 from search_contacts import BACK_S, SURVIVE_S, truth_escape  # noqa: E402
 
 #: Look-back [s] of the stage shares before a contact.
@@ -89,14 +89,9 @@ def _install() -> None:
 
 def label(r: dict[str, Any]) -> str:
     """The stage that set a step's command (module docstring)."""
-    if r.get("idle"):
-        return "idle"
-    if r.get("fault"):
-        return "fault_guard"
-    if r.get("sweep", 0):
-        return "sweep_guard"
-    if r.get("brake"):
-        return "brake_guard"
+    guard = guard_label(r)
+    if guard is not None:
+        return guard
     if r.get("stop"):
         return "evade_stop"
     if r.get("evade_on"):
@@ -253,9 +248,7 @@ def main(argv: list[str] | None = None) -> int:
            "timeout_rest_share": [r["rest_share"] for r in tout],
            "timeout_rest_stages": dict(trest.most_common()),
            "wall_s": round(time.time() - t0)}
-    if a.out is not None:
-        a.out.mkdir(parents=True, exist_ok=True)
-        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs))
+    write_episodes(a.out, recs)
     print(json.dumps(res))
     return 0
 

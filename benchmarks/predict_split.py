@@ -188,6 +188,14 @@ def summary(recs: list[dict[str, Any]]) -> dict[str, Any]:
             "success_seeds": sorted(r["seed"] for r in recs if r["outcome"] == "success")}
 
 
+def write_episodes(out: Path | None, recs: list[dict[str, Any]]) -> None:
+    """``recs`` as ``out/episodes.jsonl``, one JSON object a line, written atomically
+    (``fileio.atomic_write``: no half-written file); ``out`` None: nothing."""
+    if out is not None:
+        out.mkdir(parents=True, exist_ok=True)
+        atomic_write(out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--suite", default="ethucy")
@@ -211,9 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         for i, j in enumerate(jobs):
             recs.append(run_one(j))
             print(f"[{i + 1}/{len(jobs)}] {json.dumps(recs[-1])}", file=sys.stderr)
-    if a.out is not None:
-        a.out.mkdir(parents=True, exist_ok=True)
-        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs))
+    write_episodes(a.out, recs)
     res = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds, "set": sets,
            "predictors": {pr: summary([r for r in recs if r["predictor"] == pr])
                           for pr in preds}}

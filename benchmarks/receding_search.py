@@ -31,7 +31,6 @@ import numpy as np
 from hawheel_core import sim
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.scenes import make_scene
-from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle.receding import (
     RecedingSearchChair,
     RecedingSpec,
@@ -40,7 +39,7 @@ from hawheel_core.oracle.receding import (
 )
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from predict_split import contact_fields, summary  # noqa: E402
+from predict_split import contact_fields, summary, write_episodes  # noqa: E402
 
 
 def run_one(suite: str, seed: int, spec: RecedingSpec, mpc_fallback: bool = False
@@ -134,9 +133,7 @@ def main(argv: list[str] | None = None) -> int:
               f"{s['at_fault']:.3f} time-out {s['timeout']:.3f}; search median "
               f"{s['search']['median_ms']:.1f} p99 {s['search']['p99_ms']:.1f} ms  {s['scenes']}")
         recs_all += recs
-    if a.out is not None:
-        a.out.mkdir(parents=True, exist_ok=True)
-        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs_all))
+    write_episodes(a.out, recs_all)
     print(json.dumps(res))
     return 0
 

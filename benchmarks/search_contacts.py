@@ -41,7 +41,6 @@ import numpy as np
 from hawheel_core import sim
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.scenes import make_scene
-from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.future import Future, people_future
 from hawheel_core.oracle.receding import (
@@ -54,6 +53,7 @@ from hawheel_core.oracle.search import CONSERVATIVE, chair_tuple, lattice_tuple
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpc_contacts import contact_part  # noqa: E402
+from predict_split import write_episodes  # noqa: E402
 
 #: Look-back for who drove [s]; escapes must survive this long after the contact [s].
 LAST_S = 2.0
@@ -210,9 +210,7 @@ def main(argv: list[str] | None = None) -> int:
            "success": round(sum(r["outcome"] == "success" for r in recs) / n, 3),
            "classes": dict(collections.Counter(r["class"] for r in recs if "class" in r)),
            "parts": dict(collections.Counter(r["part"] for r in recs if "part" in r))}
-    if a.out is not None:
-        a.out.mkdir(parents=True, exist_ok=True)
-        atomic_write(a.out / "episodes.jsonl", "".join(json.dumps(r) + "\n" for r in recs))
+    write_episodes(a.out, recs)
     print(json.dumps(res))
     return 0
 
