@@ -457,6 +457,27 @@ def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...]
     return int(np.argmin(cand.scores)), False
 
 
+def _wait_not_turn(ws: ControllerWorkspace, cand: _Candidates, committed: tuple, pick: int,
+                   waiting: bool, geom: cons.SlotGeometry, top: np.ndarray,
+                   theta0: float) -> tuple[int, bool]:
+    """With ``mpc.wait_not_turn``: *wait* instead of the picked candidate when it turns a
+    slow chair on the spot among walking threats (:func:`turn_on_spot`), for at most
+    ``TURN_WAIT_S`` in a row; the (pick, waiting) executed."""
+    p, state, res = ws.params, ws.passing, cand.results[pick]
+    turning = (p.wait_not_turn > 0.0 and not waiting and cand.feas[pick]
+               and bool(np.any(np.hypot(geom.velocity[top, 0], geom.velocity[top, 1])
+                               >= mpass.WALKING_MPS))  # a threat walks
+               and turn_on_spot(res.x[: 2 * p.horizon].reshape(-1, 2), theta0, ws.v_last,
+                                p.eps, p.tau, ws.vehicle.w_max, int(round(TURN_S / p.tau)))
+               > p.wait_not_turn)
+    if turning and state.turn_wait * p.tau < TURN_WAIT_S and cand.solve(committed, stop=True):
+        state.turn_wait += 1
+        return len(cand.cands) - 1, True  # stand rather than turn on the spot
+    if not turning:
+        state.turn_wait = 0  # after TURN_WAIT_S the turn is taken until it is done
+    return pick, waiting
+
+
 def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
                    walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
                    skind: np.ndarray, sindex: np.ndarray,
@@ -480,18 +501,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
                                                       sides_ok, robot)
     pick, waiting = _pick(ws, cand, committed, combos, guided)
-    p, res = ws.params, cand.results[pick]
-    turning = (p.wait_not_turn > 0.0 and not waiting and cand.feas[pick]
-               and bool(np.any(np.hypot(geom.velocity[top, 0], geom.velocity[top, 1])
-                               >= mpass.WALKING_MPS))  # a threat walks
-               and turn_on_spot(res.x[: 2 * p.horizon].reshape(-1, 2), theta0, ws.v_last,
-                                p.eps, p.tau, ws.vehicle.w_max, int(round(TURN_S / p.tau)))
-               > p.wait_not_turn)
-    if turning and state.turn_wait * p.tau < TURN_WAIT_S and cand.solve(committed, stop=True):
-        pick, waiting = len(cand.cands) - 1, True  # stand rather than turn on the spot
-        state.turn_wait += 1
-    elif not turning:
-        state.turn_wait = 0  # after TURN_WAIT_S the turn is taken until it is done
+    pick, waiting = _wait_not_turn(ws, cand, committed, pick, waiting, geom, top, theta0)
     cand.keep_warm_starts()
     chosen = cand.cands[pick]
     cand.apply(chosen)

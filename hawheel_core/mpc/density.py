@@ -24,11 +24,11 @@ def soft_count(d: np.ndarray, radius: float, band: float,
     ``radius - band/2``, 0 beyond ``radius + band/2``, linear between (``band`` 0: the
     hard count ``d <= radius``), times their ``weight`` (m,) when given."""
     if band <= 0.0:
+        if weight is None:
+            return np.count_nonzero(d <= radius, axis=-1).astype(float)
         inside = (d <= radius).astype(float)
     else:
         inside = np.clip((radius + 0.5 * band - d) / band, 0.0, 1.0)
-    if weight is None and band <= 0.0:
-        return np.count_nonzero(d <= radius, axis=-1).astype(float)
     return (inside if weight is None else inside * weight).sum(axis=-1)
 
 
