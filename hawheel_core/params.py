@@ -112,6 +112,11 @@ class MpcParams(ParamSet):
     command that continues C's own speed trend and lateral acceleration
     (``mpc.shaper``; beyond the thesis: P's jerk term lets the turn rate ramp, a steady
     lateral jerk of C); 0: off."""
+    turn_rate_weight: float = param(0.0, unit="1/(m/s^3)^2", ge=0, le=1e3)
+    """Weight per step of C's lateral jerk from its turn rate's change over the horizon,
+    ``(v(k) (w(k) - w(k-1)) / tau)^2`` with ``w(k) = n' u(k) / eps`` at the previous plan's
+    headings and speeds (re-linearised every step), ``w(-1)`` the executed turn rate
+    (``mpc.turn_cost``; beyond the thesis: C's jerk from a swinging turn rate); 0: off."""
     n_aux: float = param(2.0, gt=0.5)
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
     v_max: float = param(0.7, unit="m/s", gt=0, le=3.0)

@@ -106,6 +106,11 @@ class ActiveSetWorkspace(QpWorkspace):
         off = np.count_nonzero(full, axis=0) - (np.diag(full) != 0.0)
         self._separable = (off == 0) & (np.diag(full) > 0.0)
         self._pdiag = np.diag(full).copy()
+        # k splits P when no entry joins columns < k to columns >= k (update_block)
+        r, c = np.nonzero(full)
+        reach = np.full(len(full), -1)
+        np.maximum.at(reach, r, c)
+        self._split = np.maximum.accumulate(reach) < np.arange(1, len(full) + 1)
         self._T = np.eye(len(full))
         # CSR copy of A; perm maps the CSC data order (update's Ax) to CSR order
         A = sp.csc_matrix(A)
@@ -213,6 +218,26 @@ class ActiveSetWorkspace(QpWorkspace):
             fac.LinvT[j, j] = li
             fac.x0_map[j, j] = -(li * li)
             fac.TLinvT[:, j] = self._T[:, j] * li
+
+    def update_block(self, block: np.ndarray) -> None:
+        """``P``'s leading block (k, k) to ``block``: only the factor's leading blocks change
+        (``P`` is block diagonal there; the chains of :meth:`prefix_chains` stay in it)."""
+        b = np.asarray(block, dtype=float)
+        k = len(b)
+        if b.shape != (k, k) or not 0 < k <= self.n or not self._split[k - 1]:
+            raise ValueError("update_block: a leading block that no entry joins to the rest")
+        try:
+            chol = np.linalg.cholesky(b)
+        except np.linalg.LinAlgError as exc:
+            raise ValueError("update_block: the block must be positive definite") from exc
+        li, info = sla.lapack.dtrtri(chol, lower=1)
+        if info != 0:
+            raise ValueError("update_block: the block's factor is singular")
+        fac = self._fac
+        fac.Linv[:k, :k] = li
+        fac.LinvT[:k, :k] = li.T
+        fac.x0_map[:k, :k] = -(li.T @ li)
+        fac.TLinvT[:k, :k] = self._T[:k, :k] @ li.T
 
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         if y is None:

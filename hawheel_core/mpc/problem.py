@@ -3,10 +3,10 @@
 Model (thesis eq. 4.4): P as a double integrator, ``Xi = Abar xi(0) + Bbar U``. Cost:
 the thesis's ``sum |xi(i) - ref|_Q^2 + |u(i)|_R^2 + |xi(N) - ref|_S^2`` plus the slack
 weights (``ref(i)`` and the feed-forward ``|u(i) - u_ref(i)|_R^2`` when tracking a
-trajectory), and beyond the thesis the smoothing terms ``w_a |(u(i) - u(i-1)) / tau|^2 +
-w_j |(u(i) - 2 u(i-1) + u(i-2)) / tau^2|^2`` (P's commanded acceleration and jerk,
-``u(-1)``, ``u(-2)`` the last two applied commands; ``accel_weight``, ``jerk_weight``),
-and u(0)'s anchor to C's own motion ``w_c |(u(0) - u_c) / tau^2|^2`` (``mpc.shaper``).
+trajectory), and beyond the thesis P's commanded acceleration and jerk ``w_a |(u(i) -
+u(i-1)) / tau|^2 + w_j |(u(i) - 2 u(i-1) + u(i-2)) / tau^2|^2`` (``u(-1)``, ``u(-2)``
+the last two applied commands), u(0)'s anchor ``w_c |(u(0) - u_c) / tau^2|^2``
+(``mpc.shaper``) and the turn rate's change (``mpc.turn_cost``: ``P_uu`` per step).
 Condensed: ``J = 1/2 U' P U + q' U + const``. Decision vector ``[u (2N), s_pos (S),
 s_acc (2), (s_acc0 (2),) e (S)]``; rows: position (slot j, step i), speed, acceleration
 against the last command, slack boxes (``s_acc0``: the executed step's own acceleration
@@ -56,6 +56,12 @@ def condensed_cost(params: MpcParams) -> tuple[np.ndarray, np.ndarray]:
     p_uu = 2.0 * (bbar.T @ qbar @ bbar + rbar)
     g = 2.0 * bbar.T @ qbar
     return p_uu, g
+
+
+def varying_hessian(params: MpcParams) -> bool:
+    """Does ``P_uu`` change per step (a cost at the previous plan's headings,
+    ``mpc.turn_cost``: :meth:`QpStructure.set_heading_cost`)?"""
+    return params.turn_rate_weight > 0.0
 
 
 def difference_matrices(horizon: int, tau: float) -> tuple[np.ndarray, np.ndarray]:
@@ -291,7 +297,14 @@ class QpStructure:
         """The one before, u(-2) (2,) [m/s]."""
         self._have_last = False
         self.G_sum = self.G.reshape(2 * N, N + 1, 2).sum(axis=1)
+        self.P_uu0 = p_uu
+        """The constant part of ``P_uu`` (2N, 2N) (all but the turn-rate cost)."""
         self.P_uu = p_uu
+        """This step's ``P_uu`` (2N, 2N): ``P_uu0`` plus :meth:`set_heading_cost`'s part."""
+        self.q_heading: np.ndarray | None = None
+        """The heading-dependent cost's gradient part (2N,) (``mpc.turn_cost``; None: off)."""
+        self.P_uu_set = True
+        """The solver holds ``P_uu`` (``qpsolve.solve_qp`` calls ``update_block``)."""
         self.P_uu_inv = np.linalg.inv(p_uu)
         n = lay.n
         p_full = np.zeros((n, n))
@@ -308,7 +321,14 @@ class QpStructure:
         p_full[d, d] = 2.0 * params.s_a
         d = np.arange(lay.i_e, lay.i_e + S)
         p_full[d, d] = 2.0 * L1_CURVATURE
-        self.P = sp.csc_matrix(np.triu(p_full))
+        if varying_hessian(params):  # u's block changes per step: all its entries kept
+            up = np.triu(p_full)
+            keep = up != 0.0
+            keep[: 2 * N, : 2 * N] = np.triu(np.ones((2 * N, 2 * N), dtype=bool))
+            r, c = np.nonzero(keep)
+            self.P = sp.csc_matrix((up[r, c], (r, c)), shape=(n, n))
+        else:
+            self.P = sp.csc_matrix(np.triu(p_full))
         self.P.sort_indices()
         self.q = np.zeros(n)
         self.q[lay.i_sacc + 2:lay.i_e] = params.first_slack_weight  # s_acc0, if any
@@ -350,7 +370,18 @@ class QpStructure:
             q = q + self._g_acc @ c1 + self._g_jerk @ c2
         if self.w_anchor > 0.0:
             q[:2] -= self.w_anchor * self.u_anchor
+        if self.q_heading is not None:
+            q = q + self.q_heading
         self.q[: 2 * N] = q
+
+    def set_heading_cost(self, hess: np.ndarray, grad: np.ndarray) -> None:
+        """This step's cost linearised about the previous plan's headings (e.g.
+        ``mpc.turn_cost.step_cost``): Hessian part ``hess`` (2N, 2N) on ``P_uu0``,
+        gradient part ``grad`` (2N,) (call before :meth:`set_cost`; the solver takes the
+        block at the next solve, ``qpsolve.solve_qp``)."""
+        self.P_uu = self.P_uu0 + hess
+        self.q_heading = np.asarray(grad, float)
+        self.P_uu_set = False
 
     def set_anchor(self, u_c: np.ndarray) -> None:
         """u(0)'s anchor u_c (2,) [m/s] of ``chair_jerk_weight`` (``mpc.shaper.anchor``;

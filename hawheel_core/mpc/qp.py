@@ -72,6 +72,12 @@ class QpWorkspace:
         only entry in ``P`` is its diagonal (a separable variable, e.g. a slack)."""
         raise NotImplementedError
 
+    def update_block(self, block: np.ndarray) -> None:
+        """Set ``P``'s leading (k, k) block to ``block`` (dense, symmetric, positive
+        definite); ``P`` has no entry joining the first k columns to the others (e.g. the
+        inputs' block of the MPC, ``mpc.turn_cost``)."""
+        raise NotImplementedError
+
     def prefix_chains(self, prev: np.ndarray) -> None:
         """Declare columns that are increments of running sums (``t_c = x_c + t_prev[c]``,
         -1: none), a structure a backend may exploit; the default ignores it."""

@@ -71,6 +71,9 @@ def solve_qp(ws: ControllerWorkspace, speed: tuple | None,
             qp.update_diagonal(np.arange(lay.i_spos, lay.i_spos + lay.slots),
                                2.0 * st.spos_price)
             st.spos_price_set[:] = st.spos_price
+        if not st.P_uu_set:  # the turn-rate cost's Hessian (mpc.turn_cost)
+            qp.update_block(st.P_uu)
+            st.P_uu_set = True
         if fresh is not None and fresh.usable and len(fresh.y) == lay.m:
             qp.warm_start(fresh.x, fresh.y)
         elif warm is not None and len(warm[0]) == lay.n and len(warm[1]) == lay.m:

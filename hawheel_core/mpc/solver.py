@@ -86,6 +86,8 @@ class OsqpWorkspace(QpWorkspace):
         self.n, self.m, self.nnz_A = A.shape[1], A.shape[0], A.nnz
         self._Pd = np.array(P.data, dtype=float)  # upper triangle, CSC data order
         self._Pcol = np.diff(P.indptr)
+        self._Prow = np.asarray(P.indices, dtype=np.int64)
+        self._block_at: tuple | None = None
         self._Pdiag = np.asarray(P.indptr[:-1], dtype=np.int64)  # a 1-entry column's entry
         rows = np.bincount(P.indices, minlength=self.n)  # entries in each row of the triangle
         diag = P.diagonal()
@@ -102,6 +104,24 @@ class OsqpWorkspace(QpWorkspace):
         if np.array_equal(self._Pd[at], vals):
             return
         self._Pd[at] = vals
+        self._solver.update(Px=self._Pd)
+
+    def update_block(self, block: np.ndarray) -> None:
+        """The leading block's entries of ``P``'s pattern (set up with all of them); OSQP
+        refactorises."""
+        assert self._solver is not None, "setup first"
+        b = np.asarray(block, dtype=float)
+        k = len(b)
+        if self._block_at is None or len(self._block_at[0]) != k * (k + 1) // 2:
+            cols = np.repeat(np.arange(self.n), self._Pcol)
+            at = np.flatnonzero(cols < k)
+            join = (cols >= k) & (self._Prow < k)
+            if len(at) != k * (k + 1) // 2 or join.any():
+                raise ValueError("update_block: P's pattern must hold the whole leading "
+                                 "block's triangle and nothing joining it to the rest")
+            self._block_at = (at, self._Prow[at], cols[at])
+        at, r, c = self._block_at
+        self._Pd[at] = b[r, c]
         self._solver.update(Px=self._Pd)
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,

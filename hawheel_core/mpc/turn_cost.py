@@ -1,0 +1,97 @@
+"""A cost on the change of C's turn rate over the horizon (issue 15, beyond the thesis).
+
+The feedback linearisation (thesis 3.1.2) gives C's turn rate from P's velocity at the
+heading: ``w = n(theta)' u / eps``, ``n = (-sin theta, cos theta)``, linear in u for a
+given heading. A turn rate that swings while P's velocity is smooth moves C's planar
+acceleration by ``v dw/dt`` across the heading: C's jerk that P's own jerk term cannot
+see (docs/benchmark.md, jerk14). With the headings ``theta(k)`` and forward speeds
+``v(k)`` predicted from the previous plan (re-linearised every step) the cost
+``w_t sum_k (max(|v(k)|, V_MIN) (w(k) - w(k-1)) / tau)^2``, ``w(-1)`` the executed turn
+rate, is quadratic in the QP's inputs: a Hessian part ``2 w_t D'D`` (``D`` (N, 2N),
+:func:`rate_rows` scaled by the speeds) that changes with the headings, and a gradient
+part from ``w(-1)`` (``mpc.turn_rate_weight``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hawheel_core.mpc.footprint import predicted_headings
+
+#: Speed floor [m/s] of the cost's scale: a chair turning on the spot still pays a little.
+V_MIN = 0.05
+
+
+def rate_rows(headings: np.ndarray, eps: float, tau: float) -> np.ndarray:
+    """``D`` (N, 2N): row k of ``D U`` is ``(w(k) - w(k-1)) / tau`` [rad/s^2] with
+    ``w(k) = n(headings[k])' u(k) / eps`` and ``w(-1) = 0`` (the executed turn rate
+    enters through :func:`rate_offset`); ``headings`` (N,) [rad] at which u(k) runs."""
+    th = np.asarray(headings, float)
+    n = len(th)
+    a = np.stack([-np.sin(th), np.cos(th)], axis=1) / (eps * tau)  # (N, 2)
+    d = np.zeros((n, 2 * n))
+    k = np.arange(n)
+    d[k, 2 * k] = a[:, 0]
+    d[k, 2 * k + 1] = a[:, 1]
+    d[k[1:], 2 * k[:-1]] = -a[:-1, 0]
+    d[k[1:], 2 * k[:-1] + 1] = -a[:-1, 1]
+    return d
+
+
+def rate_offset(n: int, tau: float, w_last: float) -> np.ndarray:
+    """``c`` (N,) so that ``D U + c`` are the turn-rate changes with ``w(-1) = w_last``
+    [rad/s]."""
+    c = np.zeros(n)
+    c[0] = -float(w_last) / tau
+    return c
+
+
+def turn_cost(headings: np.ndarray, speeds: np.ndarray, eps: float, tau: float,
+              weight: float, w_last: float) -> tuple[np.ndarray, np.ndarray]:
+    """Hessian part (2N, 2N) and gradient (2N,) of the cost (module docstring) at
+    ``headings`` (N,) [rad] and forward speeds ``speeds`` (N,) [m/s], weight ``w_t``
+    and the executed turn rate ``w_last`` [rad/s]."""
+    s = np.maximum(np.abs(np.asarray(speeds, float)), V_MIN)
+    d = rate_rows(headings, eps, tau) * s[:, None]
+    c = rate_offset(len(headings), tau, w_last) * s
+    return 2.0 * weight * (d.T @ d), 2.0 * weight * (d.T @ c)
+
+
+def plan_headings(theta0: float, u_sh: np.ndarray, eps: float, tau: float,
+                  w_max: float) -> np.ndarray:
+    """Headings (N,) [rad] at which u(0..N-1) run: from ``theta0`` [rad] under the
+    previous plan shifted one step ``u_sh`` (N, 2) [m/s] (``footprint.predicted_headings``)."""
+    return predicted_headings(theta0, u_sh[:-1], eps, tau, w_max)
+
+
+def plan_speeds(headings: np.ndarray, u_sh: np.ndarray, v_last: float) -> np.ndarray:
+    """C's forward speeds (N,) [m/s] of the shifted plan ``u_sh`` (N, 2) at
+    ``headings`` (N,), ``v(k) = e(theta(k))' u_sh(k)``; step 0 the executed one,
+    ``v_last``."""
+    v = np.cos(headings) * u_sh[:, 0] + np.sin(headings) * u_sh[:, 1]
+    v[0] = v_last
+    return v
+
+
+def step_cost(theta0: float, u_sh: np.ndarray, v_last: float, w_last: float,
+              eps: float, tau: float, w_max: float, weight: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """This step's Hessian part and gradient (:func:`turn_cost`) about the previous plan
+    shifted one step ``u_sh`` (N, 2) [m/s] from heading ``theta0`` [rad], after the
+    executed command (``v_last`` [m/s], ``w_last`` [rad/s])."""
+    th = plan_headings(theta0, u_sh, eps, tau, w_max)
+    return turn_cost(th, plan_speeds(th, u_sh, v_last), eps, tau, weight, w_last)
+
+
+def rate_changes(u: np.ndarray, headings: np.ndarray, eps: float, tau: float,
+                 w_last: float) -> np.ndarray:
+    """The turn-rate changes (N,) [rad/s^2] of inputs ``u`` (N, 2) [m/s] at
+    ``headings`` (N,): ``(w(k) - w(k-1)) / tau``, ``w(-1) = w_last``."""
+    th = np.asarray(headings, float)
+    u = np.asarray(u, float).reshape(-1, 2)
+    w = (-np.sin(th) * u[:, 0] + np.cos(th) * u[:, 1]) / eps
+    return np.diff(np.concatenate([[float(w_last)], w])) / tau
+
+
+__all__ = ["V_MIN", "plan_headings", "plan_speeds", "rate_changes", "rate_offset",
+           "rate_rows", "step_cost", "turn_cost"]
