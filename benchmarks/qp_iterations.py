@@ -84,7 +84,7 @@ def replay(path: str) -> dict:
         for c in range(n):
             if prev[c] >= 0:
                 T[c] += T[prev[c]]
-        fac = kern.Factor(np.ascontiguousarray(linv), np.ascontiguousarray(linv.T),
+        fac = kern.factor(np.ascontiguousarray(linv), np.ascontiguousarray(linv.T),
                           np.ascontiguousarray(d[f"S{s}_x0"]), np.ascontiguousarray(T @ linv.T))
         l = np.array(d[f"q{i}_l"], dtype=float)  # noqa: E741 - the QP's name
         m = len(l)
@@ -96,7 +96,7 @@ def replay(path: str) -> dict:
         work = kern.Work(np.zeros((n, n)), np.zeros((n, n)), np.zeros(n + 1),
                          np.zeros(n + 1, dtype=np.int64), np.zeros(n + 1), np.zeros(n),
                          np.zeros((3, m)), np.zeros((5, n)), np.zeros(8, dtype=np.int64),
-                         np.zeros(8), np.zeros(2 * n), np.zeros(m, dtype=np.int64))
+                         np.zeros(8), np.zeros(2 * n + 1), np.zeros(m, dtype=np.int64))
         tol = float(d[f"q{i}_tol"])
         kern.seed_entry(rows, fac, np.array(d[f"q{i}_wy"], dtype=float),
                         bool(d[f"q{i}_uw"]), tol, work)

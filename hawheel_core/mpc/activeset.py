@@ -65,13 +65,15 @@ def warm_up() -> float:
 
 
 def mv_buffers(indptr: np.ndarray) -> tuple[np.ndarray, ...]:
-    """``askernel.Rows``'s ``mv_indptr, mv_end, mv_indices, mv_data, mv_seen`` for the
-    CSR row pointers ``indptr`` (room 2 nnz_i + 1 a row; nothing seen yet)."""
+    """``askernel.Rows``'s ``mv_indptr, mv_end, mv_indices, mv_data, mv_seen, pk_col,
+    pk_dat`` for the CSR row pointers ``indptr`` (room 2 nnz_i + 1 a row; nothing seen
+    yet)."""
     m, nnz = len(indptr) - 1, int(indptr[-1])
     start = (2 * np.asarray(indptr) + np.arange(m + 1)).astype(np.int64)
     cap = 2 * nnz + m
     return (start, np.zeros(m, dtype=np.int64), np.zeros(cap, dtype=np.int64),
-            np.zeros(cap), np.full(nnz, np.nan))
+            np.zeros(cap), np.full(nnz, np.nan), np.full((m, 4), -1, dtype=np.int64),
+            np.zeros((m, 4)))
 
 
 class ActiveSetWorkspace(QpWorkspace):
@@ -143,12 +145,12 @@ class ActiveSetWorkspace(QpWorkspace):
         self._prev = np.full(n, -1, dtype=np.int64)
         # row i over the sums at 2 indptr[i] + i (askernel.product_form)
         self._mv = mv_buffers(self._indptr)
-        self._fac = kern.Factor(self.Linv, self.LinvT, self.x0_map, self.LinvT)
+        self._fac = kern.factor(self.Linv, self.LinvT, self.x0_map, self.LinvT)
         self._rows_t = kern.Rows(self._indptr, self._indices, self._data, self.q, self.l, self.u,
                                  self._prev, *self._mv)
         self._work_t = kern.Work(self._QT, self._R, self._lam, self._rows, self._sign, self._x,
                                  self._rowbuf, self._work, self._istate, self._fstate,
-                                 np.zeros(2 * n), np.zeros(m, dtype=np.int64))
+                                 np.zeros(2 * n + 1), np.zeros(m, dtype=np.int64))
         kern.product_form_entry(self._rows_t)
         self.n_setups += 1
 
@@ -161,13 +163,14 @@ class ActiveSetWorkspace(QpWorkspace):
         if prev.shape != (self.n,) or np.any(prev >= np.arange(self.n)) or np.any(prev < -1):
             raise ValueError("prefix chains: prev (n,) with -1 <= prev[c] < c")
         self._prev[:] = prev
-        self._mv[-1][:] = np.nan  # every row anew
+        self._mv[4][:] = np.nan  # mv_seen: every row anew
         T = np.eye(self.n)
         for c in range(self.n):
             if prev[c] >= 0:
                 T[c] += T[prev[c]]
         self._T = T
-        self._fac = self._fac._replace(TLinvT=np.ascontiguousarray(T @ self.LinvT))
+        self._fac = kern.factor(self.Linv, self.LinvT, self.x0_map,
+                                  np.ascontiguousarray(T @ self.LinvT))
         kern.product_form_entry(self._rows_t)
 
     def update(self, q: np.ndarray | None = None, l: np.ndarray | None = None,
@@ -238,6 +241,7 @@ class ActiveSetWorkspace(QpWorkspace):
         fac.LinvT[:k, :k] = li.T
         fac.x0_map[:k, :k] = -(li.T @ li)
         fac.TLinvT[:k, :k] = self._T[:k, :k] @ li.T
+        self._fac = kern.factor(fac.Linv, fac.LinvT, fac.x0_map, fac.TLinvT)  # new zeros
 
     def warm_start(self, x: np.ndarray | None, y: np.ndarray | None) -> None:
         if y is None:

@@ -65,6 +65,31 @@ class Factor(NamedTuple):
     TLinvT: np.ndarray
     """Row g: ``(L^-1 T[g, :]')'``, the y-space normal of the running sum ``t_g`` of
     :class:`Rows`'s chains (``t = T x``; ``LinvT``'s row g where g is in no chain)."""
+    lrows: np.ndarray
+    """(n + 1 + nnz,) int64: the non-zero columns of each row of ``Linv``, ascending
+    (:func:`pattern`); the loops over ``L^-1`` skip its exact zeros (P's x and y
+    components and its slack columns are decoupled: ~1/6 of the triangle is non-zero)."""
+    lcols: np.ndarray
+    """The non-zero columns of each row of ``LinvT`` (:func:`pattern`)."""
+    trows: np.ndarray
+    """The non-zero columns of each row of ``TLinvT`` (:func:`pattern`)."""
+
+
+def pattern(M: np.ndarray) -> np.ndarray:
+    """The non-zero columns of each row of ``M`` (r, c) in one int64 array: row i's are
+    ``out[out[i]:out[i + 1]]``, ascending (``out[:r + 1]`` the offsets)."""
+    rows, cols = np.nonzero(M)
+    ptr = len(M) + 1 + np.concatenate([[0], np.cumsum(np.bincount(rows, minlength=len(M)))])
+    return np.ascontiguousarray(np.concatenate([ptr, cols]), dtype=np.int64)
+
+
+def factor(Linv: np.ndarray, LinvT: np.ndarray, x0_map: np.ndarray, TLinvT: np.ndarray
+           ) -> Factor:
+    """:class:`Factor` with its patterns. Skipping an exact zero leaves every sum as it
+    was (a sum started at +0 is never -0, so adding +-0 changes nothing): the same bits
+    as the dense loops. ``update_diagonal`` keeps the patterns (a separable column's
+    diagonal stays non-zero)."""
+    return Factor(Linv, LinvT, x0_map, TLinvT, pattern(Linv), pattern(LinvT), pattern(TLinvT))
 
 
 class Rows(NamedTuple):
@@ -98,6 +123,13 @@ class Rows(NamedTuple):
     mv_seen: np.ndarray
     """(nnz,) ``data`` as the form was last written (NaN: never; per row, rows whose
     values did not change are not rewritten)."""
+    pk_col: np.ndarray
+    """(m, 4) int64: row i's form over ``[x; t]`` in four slots when it has at most four
+    entries (padding: coefficient 0 on ``Work.xt``'s zero slot 2n); ``pk_col[i, 0] < 0``:
+    longer, read ``mv_*``. :func:`_farthest` reads it without a loop per row, summing
+    ``(s0 + s1) + (s2 + s3)`` as the loop over ``mv_*`` does (the same bits)."""
+    pk_dat: np.ndarray
+    """(m, 4) its coefficients."""
 
 
 class Work(NamedTuple):
@@ -124,7 +156,8 @@ class Work(NamedTuple):
     fstate: np.ndarray
     """(8,) float (``F_*``): entering row's slack, multiplier, |d|^2, threshold, ..."""
     xt: np.ndarray
-    """(2n,): ``[x; t]``, the iterate and its running sums (``Rows.prev``)."""
+    """(2n + 1,): ``[x; t; 0]``, the iterate, its running sums (``Rows.prev``) and a zero
+    (``Rows.pk_col``'s padding)."""
     live: np.ndarray
     """(m,) int64: the rows with a finite bound, in order (``istate[I_LIVE]`` of them):
     the only ones that can be violated."""
@@ -135,8 +168,9 @@ class Work(NamedTuple):
 # helpers are only called from the kernels (jit.INNER: no Python/C entry points)
 _F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _f1, _f2, _i1 = types.float64[::1], types.float64[:, ::1], types.int64[::1]
-FACTOR_T = types.NamedUniTuple(_f2, 4, Factor)
-ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1, _i1, _i1, _i1, _i1, _f1, _f1),
+FACTOR_T = types.NamedTuple((_f2, _f2, _f2, _f2, _i1, _i1, _i1), Factor)
+_i2 = types.int64[:, ::1]
+ROWS_T = types.NamedTuple((_i1, _i1, _f1, _f1, _f1, _f1, _i1, _i1, _i1, _i1, _f1, _f1, _i2, _f2),
                          Rows)
 WORK_T = types.NamedTuple((_f2, _f2, _f1, _i1, _f1, _f1, _f2, _f2, _i1, _f1, _f1, _i1),
                          Work)
@@ -152,7 +186,7 @@ _sig = {
     "_seed_drop": _i8(WORK_T, _i8, _i8, _f1, _f8),
     "_seed_x": _f8(ROWS_T, FACTOR_T, WORK_T, _i8, _f1),
     "seed": _i8(ROWS_T, FACTOR_T, _f1, _b1, _f8, WORK_T),
-    "_step_x": f"void({_F1}, {_F2}, {_F1}, f8, {_F1})",
+    "_step_x": f"void({_F1}, {_F2}, {_I1}, {_F1}, f8, {_F1})",
     "_sums": types.void(ROWS_T, WORK_T),
     "_row_ninv": f"f8({_F1}, {_I1}, {_F1}, i8)",
     "_farthest": types.Tuple((_i8, _f8, _i8, _f8))(ROWS_T, FACTOR_T, WORK_T),
@@ -170,7 +204,7 @@ _sig = {
 def _normal(out, qp, fac, row, sgn):
     """out = sgn L^-1 a_row (y-space normal of a signed row), from the row's form over
     ``[x; t]`` (:func:`product_form`)."""
-    LinvT, TLinvT = fac.LinvT, fac.TLinvT
+    LinvT, TLinvT, lcols, trows = fac.LinvT, fac.TLinvT, fac.lcols, fac.trows
     n = LinvT.shape[0]
     for i in range(n):
         out[i] = 0.0
@@ -179,11 +213,14 @@ def _normal(out, qp, fac, row, sgn):
         if a != 0.0:
             j = qp.mv_indices[t]
             if j < n:
-                for i in range(j, n):  # (L^-T)[j, :] = (L^-1)[:, j], zero left of j
+                for e in range(lcols[j], lcols[j + 1]):  # (L^-T)[j, :]'s non-zeros
+                    i = lcols[e]
                     out[i] += a * LinvT[j, i]
             else:
-                for i in range(n):
-                    out[i] += a * TLinvT[j - n, i]
+                g = j - n
+                for e in range(trows[g], trows[g + 1]):
+                    i = trows[e]
+                    out[i] += a * TLinvT[g, i]
 
 
 @njit(_sig["product_form"], cache=True, error_model="numpy")
@@ -197,8 +234,11 @@ def product_form(qp):
     left as it is. Returns the entries."""
     indptr, indices, data, prev = qp.indptr, qp.indices, qp.data, qp.prev
     optr, oend, oind, odat, seen = qp.mv_indptr, qp.mv_end, qp.mv_indices, qp.mv_data, qp.mv_seen
+    pcol, pdat = qp.pk_col, qp.pk_dat
     n = prev.shape[0]
     m = indptr.shape[0] - 1
+    if pcol.shape[0] != m or pcol.shape[1] != 4 or pdat.shape[0] != m or pdat.shape[1] != 4:
+        raise ValueError("product_form: pk_col / pk_dat must be (m, 4)")
     for i in range(m + 1):
         if optr[i] != 2 * indptr[i] + i:
             raise ValueError("product_form: mv_indptr must be 2 indptr[i] + i")
@@ -256,6 +296,12 @@ def product_form(qp):
                 o += 1
         oend[i] = o
         total += o - out
+        if o - out <= 4:  # the four-slot copy (padding: 0 on the zero slot 2n)
+            for r in range(4):
+                pcol[i, r] = oind[out + r] if out + r < o else 2 * n
+                pdat[i, r] = odat[out + r] if out + r < o else 0.0
+        else:
+            pcol[i, 0] = -1
     return total
 
 
@@ -446,11 +492,12 @@ def _seed_x(qp, fac, ws, k, xu):
             s += R[c, b] * lam[b]
         for i in range(n):
             tmp[i] += s * QT[c, i]
+    lcols = fac.lcols
     xmax = 0.0
     for i in range(n):
         s = xu[i]
-        for c in range(i, n):
-            s += LinvT[i, c] * tmp[c]
+        for e in range(lcols[i], lcols[i + 1]):  # (L^-T)[i, :]'s non-zeros, ascending
+            s += LinvT[i, lcols[e]] * tmp[lcols[e]]
         x[i] = s
         if abs(s) > xmax:
             xmax = abs(s)
@@ -477,6 +524,8 @@ def seed(qp, fac, warm_y, use_warm, tol, ws):
     m = qp.l.shape[0]
     ist = ws.istate
     ninv = ws.rowbuf[B_NINV]
+    if ws.xt.shape[0] != 2 * n + 1:
+        raise ValueError("seed: Work.xt must have 2n + 1 entries")
     # x_unc = x0_map @ q
     xu = np.empty(n)
     for i in range(n):
@@ -514,26 +563,17 @@ def seed(qp, fac, warm_y, use_warm, tol, ws):
 
 
 @njit(_sig["_step_x"], **_INNER)
-def _step_x(x, Linv, v, t, z):
-    """x += t L^-T v, as z = sum_c v_c (L^-1)[c, :] (rows of L^-1: axpys)."""
+def _step_x(x, Linv, lrows, v, t, z):
+    """x += t L^-T v, as z = sum_c v_c (L^-1)[c, :] over the non-zeros of each row
+    (``lrows``); each z[i] adds rows c >= i in order."""
     n = x.shape[0]
     for i in range(n):
         z[i] = 0.0
-    c = 0
-    while c + 4 <= n:  # four rows per pass; each z[i] adds rows c >= i in order
-        v0, v1, v2, v3 = v[c], v[c + 1], v[c + 2], v[c + 3]
-        for i in range(c + 1):
-            z[i] = (((z[i] + v0 * Linv[c, i]) + v1 * Linv[c + 1, i]) + v2 * Linv[c + 2, i]) \
-                + v3 * Linv[c + 3, i]
-        for r in range(1, 4):
-            for i in range(c + 1, c + r + 1):
-                z[i] += v[c + r] * Linv[c + r, i]
-        c += 4
-    while c < n:
+    for c in range(n):
         vc = v[c]
-        for i in range(c + 1):
+        for e in range(lrows[c], lrows[c + 1]):
+            i = lrows[e]
             z[i] += vc * Linv[c, i]
-        c += 1
     for i in range(n):
         x[i] += t * z[i]
 
@@ -548,6 +588,7 @@ def _sums(qp, ws):
         xt[c] = xc
         pc = prev[c]
         xt[n + c] = xc + xt[n + pc] if pc >= 0 else xc
+    xt[2 * n] = 0.0
 
 
 @njit(_sig["_row_ninv"], **_INNER)
@@ -573,6 +614,7 @@ def _farthest(qp, fac, ws):
     no row is violated (resp. no rows)."""
     indptr, data = qp.indptr, qp.data
     optr, oend, oind, odat = qp.mv_indptr, qp.mv_end, qp.mv_indices, qp.mv_data
+    pcol, pdat = qp.pk_col, qp.pk_dat
     lbm = ws.rowbuf[B_LB]
     ubm = ws.rowbuf[B_UB]
     ninv = ws.rowbuf[B_NINV]
@@ -585,18 +627,24 @@ def _farthest(qp, fac, ws):
     for e in range(ws.istate[I_LIVE]):  # a row without a finite bound is never violated
         i = live[e]
         # (A x)_i over [x; t], four partial sums (long rows: no single chain)
-        t = optr[i]
-        t1 = oend[i]
-        s0 = s1 = s2 = s3 = 0.0
-        while t + 4 <= t1:
-            s0 += odat[t] * xt[oind[t]]
-            s1 += odat[t + 1] * xt[oind[t + 1]]
-            s2 += odat[t + 2] * xt[oind[t + 2]]
-            s3 += odat[t + 3] * xt[oind[t + 3]]
-            t += 4
-        while t < t1:
-            s0 += odat[t] * xt[oind[t]]
-            t += 1
+        if pcol[i, 0] >= 0:  # at most four entries: one per sum, padded with +0
+            s0 = 0.0 + pdat[i, 0] * xt[pcol[i, 0]]
+            s1 = 0.0 + pdat[i, 1] * xt[pcol[i, 1]]
+            s2 = 0.0 + pdat[i, 2] * xt[pcol[i, 2]]
+            s3 = 0.0 + pdat[i, 3] * xt[pcol[i, 3]]
+        else:
+            t = optr[i]
+            t1 = oend[i]
+            s0 = s1 = s2 = s3 = 0.0
+            while t + 4 <= t1:
+                s0 += odat[t] * xt[oind[t]]
+                s1 += odat[t + 1] * xt[oind[t + 1]]
+                s2 += odat[t + 2] * xt[oind[t + 2]]
+                s3 += odat[t + 3] * xt[oind[t + 3]]
+                t += 4
+            while t < t1:
+                s0 += odat[t] * xt[oind[t]]
+                t += 1
         axi = (s0 + s1) + (s2 + s3)
         v0 = lbm[i] - axi
         v1 = axi - ubm[i]
@@ -691,7 +739,7 @@ def _full_step(fac, ws, k, t1, nz):
     sp_ = ws.fstate[F_SIGN]
     lam, r = ws.lam, ws.work[W_R]
     dperp = ws.work[W_DPERP]
-    _step_x(ws.x, fac.Linv, dperp, t1, ws.work[W_T])
+    _step_x(ws.x, fac.Linv, fac.lrows, dperp, t1, ws.work[W_T])
     for c in range(k):
         lam[c] -= t1 * r[c]
     lam[k] = ws.fstate[F_UP] + t1
@@ -718,7 +766,7 @@ def _partial_step(qp, fac, ws, k, jd, t1, t2, nz):
     s_p = fst[F_SP]
     up = fst[F_UP]
     if t1 < np.inf:
-        _step_x(ws.x, fac.Linv, dperp, t2, ws.work[W_T])
+        _step_x(ws.x, fac.Linv, fac.lrows, dperp, t2, ws.work[W_T])
         s_p += t2 * nz
     for c in range(k):
         lam[c] -= t2 * r[c]

@@ -205,3 +205,84 @@ def test_non_finite_data_gives_an_error_status() -> None:
     assert res.status == ERROR and not res.usable
     new.update(q=q)  # and it recovers with good data
     assert new.solve().status == SOLVED
+
+
+def _dense_loops(ws: ActiveSetWorkspace) -> None:
+    """``ws`` with the kernels' dense loops: every entry of L^-1's triangle, of L^-T's
+    and of T L^-T in the patterns, and no four-slot rows (the arithmetic before
+    ``askernel.pattern`` and ``Rows.pk_col``)."""
+    n = ws.n
+    ws._fac = ws._fac._replace(lrows=askernel.pattern(np.tril(np.ones((n, n)))),
+                               lcols=askernel.pattern(np.triu(np.ones((n, n)))),
+                               trows=askernel.pattern(np.ones((n, n))))
+    ws._rows_t.pk_col[:, 0] = -1
+
+
+@pytest.mark.parametrize("n_peds", [n for n, _ in LOOPS])
+def test_skipping_exact_zeros_gives_the_dense_loops_bits(n_peds: int) -> None:
+    """The recorded closed-loop QPs (P's running sums declared as the controller does)
+    solved with the sparse patterns of L^-1 and the four-slot rows, and with the dense
+    loops: the same x, y and iterations to the bit, from the same warm starts."""
+    pre = f"loop{n_peds}_"
+    m, n = (int(v) for v in DATA[f"{pre}shape"])
+    P = sp.csc_matrix((DATA[f"{pre}P_data"], DATA[f"{pre}P_indices"], DATA[f"{pre}P_indptr"]),
+                      shape=(n, n))
+    A = sp.csc_matrix((DATA[f"{pre}A_data"], DATA[f"{pre}A_indices"], DATA[f"{pre}A_indptr"]),
+                      shape=(m, n))
+    n_u = 2 * MpcParams().horizon
+    prev = np.where((np.arange(n) >= 2) & (np.arange(n) < n_u), np.arange(n) - 2, -1)
+    pair = []
+    for _ in range(2):
+        ws = ActiveSetWorkspace(max_iter=1000, time_limit=100.0)
+        ws.setup(P, DATA[f"{pre}q0"], A, DATA[f"{pre}l0"], DATA[f"{pre}u0"])
+        ws.prefix_chains(prev)
+        pair.append(ws)
+    sparse, dense = pair
+    assert len(sparse._fac.lrows) - n - 1 < 0.5 * n * (n + 1) / 2  # the patterns skip
+    assert (sparse._rows_t.pk_col[:, 0] >= 0).sum() > m // 2  # most rows in four slots
+    iters = 0
+    for i in range(len(DATA[f"{pre}q"])):
+        got = []
+        for ws in pair:
+            ws.update(q=DATA[f"{pre}q"][i], l=DATA[f"{pre}l"][i], u=DATA[f"{pre}u"][i],
+                      Ax=DATA[f"{pre}Ax"][i])
+            if ws is dense:
+                _dense_loops(ws)
+            ws.warm_start(None, DATA[f"{pre}y"][i])
+            got.append(ws.solve())
+        a, b = got
+        assert a.status == b.status and a.iters == b.iters
+        assert a.x.tobytes() == b.x.tobytes() and a.y.tobytes() == b.y.tobytes()
+        iters += a.iters
+    assert iters > 500
+
+
+def test_a_new_leading_block_renews_the_patterns() -> None:
+    """``update_block`` with a block that joins what the set-up one kept apart (P's x and
+    y components, as ``mpc.turn_cost`` does): the patterns follow, so the solve equals one
+    set up with that block from the start (a stale pattern skips the new entries)."""
+    rng = np.random.default_rng(5)
+    k, n, m = 12, 18, 40
+    split = np.zeros((n, n))
+    for par in (0, 1):  # x and y components apart in the leading block
+        M = rng.normal(size=(k // 2, k // 2))
+        split[par:k:2, par:k:2] = M @ M.T + 0.5 * np.eye(k // 2)
+    split[k:, k:] = np.diag(rng.uniform(1.0, 2.0, n - k))
+    M = rng.normal(size=(k, k))
+    block = M @ M.T + 0.5 * np.eye(k)
+    joined = split.copy()
+    joined[:k, :k] = block
+    A = rng.normal(size=(m, n))
+    q = rng.normal(size=n) * 4.0
+    l, u = -rng.uniform(0.02, 0.3, m), rng.uniform(0.02, 0.3, m)
+    prev = np.where((np.arange(n) >= 2) & (np.arange(n) < k), np.arange(n) - 2, -1)
+    out = []
+    for P, new in ((split, block), (joined, None)):
+        ws = _workspace(P, q, A, l, u)
+        ws.prefix_chains(prev)
+        if new is not None:
+            ws.update_block(new)
+        out.append(ws.solve())
+    got, want = out
+    assert got.status == want.status == SOLVED and want.iters > 5
+    np.testing.assert_allclose(got.x, want.x, atol=1e-9, rtol=0.0)

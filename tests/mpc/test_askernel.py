@@ -160,10 +160,10 @@ def test_chained_and_plain_solves_agree(seed: int) -> None:
 def test_product_form_refuses_too_small_buffers() -> None:
     csr = sp.csr_matrix(np.ones((2, 3)))
     ip = csr.indptr.astype(np.int64)
-    start, end, ind, dat, seen = mv_buffers(ip)
+    start, end, ind, dat, seen, pcol, pdat = mv_buffers(ip)
     rows = kern.Rows(ip, csr.indices.astype(np.int64), csr.data, np.zeros(3), np.zeros(2),
                      np.zeros(2), np.array([-1, 0, 1]), start, end, ind[:csr.nnz],
-                     dat[:csr.nnz], seen)
+                     dat[:csr.nnz], seen, pcol, pdat)
     with pytest.raises(ValueError, match="2 nnz"):
         kern.product_form(rows)
 
