@@ -611,7 +611,7 @@ def _farthest(qp, fac, ws):
     """(the violated row farthest from x in x-space, i.e. the largest violation over
     ``|a_i|``, its violation, the most violated row, its violation): flat indices over
     [lower sides, upper sides], first index on ties (numpy's argmax); -1 and -inf when
-    no row is violated (resp. no rows)."""
+    no row is violated."""
     indptr, data = qp.indptr, qp.data
     optr, oend, oind, odat = qp.mv_indptr, qp.mv_end, qp.mv_indices, qp.mv_data
     pcol, pdat = qp.pk_col, qp.pk_dat
@@ -626,6 +626,10 @@ def _farthest(qp, fac, ws):
     _sums(qp, ws)
     for e in range(ws.istate[I_LIVE]):  # a row without a finite bound is never violated
         i = live[e]
+        lo = lbm[i]
+        hi = ubm[i]
+        if lo == -np.inf and hi == np.inf:  # its bound in the working set: not violated
+            continue
         # (A x)_i over [x; t], four partial sums (long rows: no single chain)
         if pcol[i, 0] >= 0:  # at most four entries: one per sum, padded with +0
             s0 = 0.0 + pdat[i, 0] * xt[pcol[i, 0]]
@@ -646,15 +650,17 @@ def _farthest(qp, fac, ws):
                 s0 += odat[t] * xt[oind[t]]
                 t += 1
         axi = (s0 + s1) + (s2 + s3)
-        v0 = lbm[i] - axi
-        v1 = axi - ubm[i]
-        if v0 > bv0:
-            bv0 = v0
-            pv0 = i
-        if v1 > bv1:
-            bv1 = v1
-            pv1 = i
+        v0 = lo - axi
+        v1 = axi - hi
+        # Only a violated row can enter: the most violated one is asked for only when it
+        # is violated, so rows within their bounds are left out of both maxima.
         if v0 > 0.0 or v1 > 0.0:
+            if v0 > bv0:
+                bv0 = v0
+                pv0 = i
+            if v1 > bv1:
+                bv1 = v1
+                pv1 = i
             g = _row_ninv(ninv, indptr, data, i)
             if v0 > 0.0 and v0 * g > bw0:
                 bw0 = v0 * g

@@ -17,11 +17,12 @@ import math
 
 import numpy as np
 
-from hawheel_core.jit import F1, F2, INNER, njit
+from hawheel_core.jit import F1, F2, I1, INNER, njit
 
-_F1, _F2, _INNER = F1, F2, INNER
+_F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _sig = {
     "dots": f"void({_F2}, i8, {_F1}, {_F1})",
+    "dots_at": f"void({_F2}, i8, {_F1}, {_I1}, i8, {_F1})",
     "axpys": f"void({_F2}, i8, {_F1}, {_F1})",
     "orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
     "append": f"void({_F2}, {_F2}, i8, {_F1}, {_F1}, f8)",
@@ -60,6 +61,34 @@ def dots(QT, k, v, out):
         c += 1
 
 
+@njit(_sig["dots_at"], **_INNER)
+def dots_at(QT, k, v, at, na, out):
+    """:func:`dots` over the entries ``at[:na]`` of v only (ascending; every other entry
+    of v is 0, and adding +-0 to a sum started at +0 changes nothing: the same bits)."""
+    c = 0
+    while c + 4 <= k:
+        s0 = s1 = s2 = s3 = 0.0
+        for t in range(na):
+            i = at[t]
+            vi = v[i]
+            s0 += QT[c, i] * vi
+            s1 += QT[c + 1, i] * vi
+            s2 += QT[c + 2, i] * vi
+            s3 += QT[c + 3, i] * vi
+        out[c] = s0
+        out[c + 1] = s1
+        out[c + 2] = s2
+        out[c + 3] = s3
+        c += 4
+    while c < k:
+        s0 = 0.0
+        for t in range(na):
+            i = at[t]
+            s0 += QT[c, i] * v[i]
+        out[c] = s0
+        c += 1
+
+
 @njit(_sig["axpys"], **_INNER)
 def axpys(QT, k, s, v):
     """v -= s[c] QT[c] for c < k in that order, four rows per pass over v (each entry
@@ -81,13 +110,20 @@ def axpys(QT, k, s, v):
 
 @njit(_sig["orth"], **_INNER)
 def orth(QT, k, d, dd, dperp, w, tmp):
-    """w = Q'd, dperp = d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
+    """w = Q'd (over d's non-zeros: a row's normal has few outside P's inputs), dperp =
+    d - Q w (+ one more pass if cancellation); returns |dperp|^2."""
     n = d.shape[0]
     for i in range(n):
         dperp[i] = d[i]
     if k == 0:
         return dd
-    dots(QT, k, d, w)
+    at = np.empty(n, dtype=np.int64)
+    na = 0
+    for i in range(n):
+        if d[i] != 0.0:
+            at[na] = i
+            na += 1
+    dots_at(QT, k, d, at, na, w)
     axpys(QT, k, w, dperp)
     nz = 0.0
     for i in range(n):

@@ -175,3 +175,34 @@ def test_bad_chains_are_refused() -> None:
     for prev in ([-1, 1, -1], [-1, 0], [-1, -2, 0]):
         with pytest.raises(ValueError, match="prefix chains"):
             ws.prefix_chains(np.array(prev))
+
+
+def test_dots_over_the_non_zeros_equal_dots_to_the_bit() -> None:
+    """``qrupdate.dots_at`` (orth's Q'd over d's non-zeros) gives ``dots``'s bits for a
+    d with zeros, signed zeros and tiny entries, for every row count k."""
+    from numba import njit
+
+    from hawheel_core.mpc import qrupdate
+
+    @njit
+    def both(QT, k, v, out_a, out_b):
+        n = v.shape[0]
+        at = np.empty(n, dtype=np.int64)
+        na = 0
+        for i in range(n):
+            if v[i] != 0.0:
+                at[na] = i
+                na += 1
+        qrupdate.dots(QT, k, v, out_a)
+        qrupdate.dots_at(QT, k, v, at, na, out_b)
+
+    rng = np.random.default_rng(12)
+    n = 37
+    for k in range(0, 12):
+        QT = rng.normal(size=(n, n))
+        v = rng.normal(size=n) * np.where(rng.random(n) < 0.6, 0.0, 1.0)
+        v[::7] = -0.0
+        v[3] = 1e-300
+        a, b = np.zeros(n), np.ones(n)
+        both(QT, k, v, a, b)
+        assert a[:k].tobytes() == b[:k].tobytes()
