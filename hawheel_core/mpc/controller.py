@@ -616,6 +616,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         st.set_first_slack_price(ws.v_last)
     if p.chair_jerk_weight > 0.0:
         u_c, ws.passing.u_anchor = ws.passing.u_anchor, None
+        st.set_anchor_scale(ws.passing.anchor_scale)
         st.set_anchor(u_c if u_c is not None else
                       mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
                                      ws.w_last, ws.vehicle.w_max))

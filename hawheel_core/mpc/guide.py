@@ -90,6 +90,9 @@ class Guide:
     reference: bool = True
     """A guide given from outside (``PassingState.external``) is P's reference (False:
     it fixes the passing sides only)."""
+    blend: float = 1.0
+    """With :attr:`reference`, P's reference is this share [0, 1] of the guide's and the
+    rest the controller's own (``oracle.guided``'s fade)."""
 
 
 @functools.lru_cache(maxsize=8)
@@ -288,7 +291,9 @@ def steer(ws: mws.ControllerWorkspace, pose: np.ndarray, obs, ref: np.ndarray,
     state = ws.passing
     if state.external is not None:  # given from outside (``oracle.guided``)
         g, state.guide, state.external = state.external, state.external, None
-        return (g.p_ref, g.u_ref) if g.reference else (ref, u_ref)
+        if not g.reference:
+            return ref, u_ref
+        return (g.p_ref, g.u_ref) if g.blend >= 1.0 else blended(g, ref, u_ref)
     pp, pv = np.asarray(obs.ped_pos), np.asarray(obs.ped_vel)
     if p.guide == "off" or len(pp) != len(pv):  # (a mismatch is the slots' error)
         state.guide = None
@@ -308,6 +313,17 @@ def steer(ws: mws.ControllerWorkspace, pose: np.ndarray, obs, ref: np.ndarray,
     if not REFERENCE:
         return ref, u_ref
     return g.p_ref, g.u_ref
+
+
+def blended(g: Guide, ref: np.ndarray, u_ref: np.ndarray | None
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """P's reference (N+1, 2) [m] and velocity (N, 2) [m/s]: ``g.blend`` of the guide's
+    and the rest of the controller's own ``ref`` (a point (2,) [m] or (N+1, 2)) and
+    ``u_ref`` (None: no feed-forward)."""
+    a = float(g.blend)
+    own = np.broadcast_to(np.asarray(ref, float), g.p_ref.shape)
+    u_own = np.zeros_like(g.u_ref) if u_ref is None else np.asarray(u_ref, float)
+    return a * g.p_ref + (1.0 - a) * own, a * g.u_ref + (1.0 - a) * u_own
 
 
 def side(g: Guide, centre: np.ndarray, e_l: np.ndarray) -> int:

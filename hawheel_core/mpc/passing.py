@@ -75,6 +75,9 @@ class PassingState:
     u_anchor: object = None
     """u(0)'s anchor (2,) [m/s] for ``mpc.chair_jerk_weight`` given from outside for the
     next step only (``oracle.guided``), in place of ``mpc.shaper.anchor``."""
+    anchor_scale: float = 1.0
+    """The share [0, 1] of ``mpc.chair_jerk_weight`` in this and later steps' cost, set
+    from outside (``oracle.guided``: the search's anchor faded in and out)."""
 
 
 @dataclass(frozen=True)

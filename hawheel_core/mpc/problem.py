@@ -288,6 +288,12 @@ class QpStructure:
         p_uu = p_uu + p_sm
         self.w_anchor = 2.0 * float(params.chair_jerk_weight) / params.tau**4
         """Curvature ``2 w_c / tau^4`` of u(0)'s anchor (``mpc.shaper``; 0: none)."""
+        self.w_anchor_full = self.w_anchor
+        """The curvature at :meth:`set_anchor_scale` 1."""
+        self.anchor_scale = 1.0
+        """The share of ``chair_jerk_weight`` in the cost (:meth:`set_anchor_scale`)."""
+        self._p_uu_inv: dict = {}
+        self._uu0 = p_uu[:2, :2].copy()
         p_uu[:2, :2] += self.w_anchor * np.eye(2)
         self.u_anchor = np.zeros(2)
         """u(0)'s anchor u_c (2,) [m/s] (:meth:`set_anchor`)."""
@@ -306,6 +312,7 @@ class QpStructure:
         self.P_uu_set = True
         """The solver holds ``P_uu`` (``qpsolve.solve_qp`` calls ``update_block``)."""
         self.P_uu_inv = np.linalg.inv(p_uu)
+        self._p_uu_inv[1.0] = self.P_uu_inv
         n = lay.n
         p_full = np.zeros((n, n))
         p_full[: 2 * N, : 2 * N] = p_uu
@@ -387,6 +394,25 @@ class QpStructure:
         """u(0)'s anchor u_c (2,) [m/s] of ``chair_jerk_weight`` (``mpc.shaper.anchor``;
         call before :meth:`set_cost`)."""
         self.u_anchor = np.asarray(u_c, float).reshape(2).copy()
+
+    def set_anchor_scale(self, scale: float) -> None:
+        """u(0)'s anchor at ``scale`` (in [0, 1]) times ``chair_jerk_weight`` (its share
+        faded in and out, ``oracle.guided``): ``P_uu``'s u(0) block and its inverse (each
+        scale's once); the solver takes the block at the next solve (``P_uu_set``)."""
+        scale = float(scale)
+        if scale == self.anchor_scale:
+            return
+        self.w_anchor = scale * self.w_anchor_full
+        self.anchor_scale = scale
+        uu = self.P_uu0.copy()
+        uu[:2, :2] = self._uu0 + self.w_anchor * np.eye(2)
+        self.P_uu = uu + (self.P_uu - self.P_uu0) if self.q_heading is not None else uu
+        self.P_uu0 = uu
+        inv = self._p_uu_inv.get(scale)
+        if inv is None:
+            inv = self._p_uu_inv[scale] = np.linalg.inv(uu)
+        self.P_uu_inv = inv
+        self.P_uu_set = False
 
     def set_position_rows(self, xi0: np.ndarray, h: np.ndarray, lim: np.ndarray,
                           active: np.ndarray, dl: float | np.ndarray) -> None:

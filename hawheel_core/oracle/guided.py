@@ -9,7 +9,9 @@ reference (positions, velocity feed-forward), the passing side of each person it
 its first steps (``chair_jerk_weight`` through ``PassingState.u_anchor``). The QP keeps
 its hard constraints and costs, the evasion and guards act as always. Without a clear
 motion the MPC drives alone, anchored to its own last plan (``plain_alone``: a second
-MPC without the anchor, the bench MPC's own). So the search decides the lane, the side
+MPC without the anchor, the bench MPC's own). With ``fade_s`` there is one MPC whose
+anchor's share of the cost is ramped up while the search's motion is clear and down
+while not (no switch between controllers). So the search decides the lane, the side
 and how early; the executed command is the MPC's smooth one, not the lattice's steps.
 """
 
@@ -70,12 +72,22 @@ class GuidedParams(ParamSet):
     """When no search motion is clear the command is a second MPC's, the bench MPC's own
     (no u(0) anchor; stepped on those steps only, told every applied command), not
     the anchored one's."""
+    fade_s: float = param(0.0, unit="s", ge=0, le=10.0)
+    """One MPC, its anchor faded in and out (0: off, :attr:`plain_alone` decides): the
+    share of :attr:`anchor_weight` in the MPC's cost (``PassingState.anchor_scale``)
+    rises by ``tau / fade_s`` a step while the search's motion is clear, falls by
+    ``tau /`` :attr:`fade_out_s` while not, and blends the guide's reference with the
+    MPC's own (``Guide.blend``); no second MPC."""
+    fade_out_s: float = param(0.4, unit="s", gt=0, le=10.0)
+    """The fade's time [s] from the full anchor to none (:attr:`fade_s`)."""
     search_every: int = param(1, unit="steps", ge=1, le=10)
     """A search every this many steps; in between the last clear motion, one step on,
     is the guide while it stays clear of the new grown prediction (``spec.keep``'s
     test; else a search)."""
 
 
+#: The fade's share is a multiple of 1 / FADE_LEVELS (each level's QP factor is kept).
+FADE_LEVELS = 20
 #: The bench planner ``search_guided``'s search spec (``search_mpc_strict``'s) and params.
 SEARCH_GUIDED = SEARCH_PLANNERS["search_mpc_strict"]
 GUIDED = GuidedParams(plain_alone=True, search_every=2)
@@ -95,7 +107,8 @@ class SearchGuidedChair(RecedingSearchChair):
         super().__init__(mp, vp, goal, goal_radius, substeps, spec)
         self.mpc, self.gp = mpc, gp
         self.plain = (MpcChair(replace(mp, time_limit=mpc.ws.params.time_limit), vp,
-                               mpc.ws.waypoints.copy()) if gp.plain_alone else None)
+                               mpc.ws.waypoints.copy())
+                      if gp.plain_alone and gp.fade_s <= 0.0 else None)
         """The MPC of the steps without a clear motion (:attr:`GuidedParams.plain_alone`)."""
         self.replay_chair = mguide.lattice(mp, vp)[0]
         self.mpc_steps = 0
@@ -108,6 +121,8 @@ class SearchGuidedChair(RecedingSearchChair):
         """C's commanded turn rate [rad/s] a step ago (:attr:`GuidedParams.turn_jerk`)."""
         self.since = 0
         """Steps since the last search (:attr:`GuidedParams.search_every`)."""
+        self.share = 0.0
+        """The anchor's faded share [0, 1] (:attr:`GuidedParams.fade_s`)."""
 
     def guide(self, pose: np.ndarray, speed: float, seen: Seen) -> mguide.Guide | None:
         """This step's guide: the search's motion when it is clear of the grown
@@ -176,12 +191,26 @@ class SearchGuidedChair(RecedingSearchChair):
         g = self.guide(pose, speed, seen)
         self.search_ms.append((time.perf_counter() - t0) * 1e3)
         self.mpc_steps += g is None
+        if self.gp.fade_s > 0.0:
+            g = self._faded(g)
         if g is None and self.plain is not None:
             out = self.plain.step(pose, speed, seen)
         else:
             ws.passing.external, ws.passing.u_anchor = g, self.u_anchor
             out = self.mpc.step(pose, speed, seen)
         return replace(out, solve_ms=(time.perf_counter() - t0) * 1e3)
+
+    def _faded(self, g: mguide.Guide | None) -> mguide.Guide | None:
+        """The anchor's share one step on (:attr:`GuidedParams.fade_s`), set as the MPC's
+        ``anchor_scale``; ``g`` with its reference blended by it."""
+        tau = float(self.mp.tau)
+        if g is None:
+            self.share = max(0.0, self.share - tau / self.gp.fade_out_s)
+        else:
+            self.share = min(1.0, self.share + tau / self.gp.fade_s)
+        self.share = round(self.share * FADE_LEVELS) / FADE_LEVELS
+        self.mpc.ws.passing.anchor_scale = self.share
+        return None if g is None else replace(g, blend=self.share)
 
     def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
         if self.plain is not None:

@@ -191,3 +191,55 @@ def test_alone_the_plain_mpc_drives_and_is_not_struck_where_the_anchored_one_is(
         assert (ch.plain is not None) == plain
         assert outcome_of(tr, sc.time_limit)[0] == ("success" if plain else "collision")
         assert bool(tr.contacts) != plain
+
+
+def test_an_anchor_scale_is_the_qp_of_the_scaled_weight():
+    """``PassingState.anchor_scale`` s (the fade's share): the step's command equals that
+    of a controller built with ``chair_jerk_weight`` s w (same anchor), for s 0.35, 0
+    and 1 (the u(0) block, its inverse and the solver's factor follow it)."""
+    w = 3.0
+    pose = np.zeros(3)
+    u_c = np.array([0.5, 0.2 * 0.6])
+    obs = Obstacles()  # no passing side to decide: one QP, no near-tie between sides
+
+    def command(weight: float, scale: float | None) -> tuple[float, float]:
+        ws = ctl.make_controller(replace(MP, chair_jerk_weight=weight), VP,
+                                 np.array([[8.0, 0.0, np.nan]]))
+        ctl.notify_applied(ws, 0.5, 0.0, pose)
+        if scale is not None:
+            ws.passing.anchor_scale = scale
+        ws.passing.u_anchor = u_c
+        out = ctl.controller_step(ws, pose, 0.5, obs)
+        if scale is not None:
+            assert ws.struct.anchor_scale == scale
+            np.testing.assert_allclose(ws.struct.P_uu_inv @ ws.struct.P_uu, np.eye(2 * MP.horizon),
+                                       atol=1e-9)
+        return out.v, out.w
+
+    cmds = {s: command(w, s) for s in (0.35, 0.0, 1.0)}
+    for s, vw in cmds.items():
+        np.testing.assert_allclose(vw, command(s * w, None), atol=1e-6)
+    assert abs(cmds[1.0][1] - cmds[0.0][1]) > 0.05  # the anchor moves the command
+
+
+def test_the_fade_ramps_the_anchor_and_blends_the_reference():
+    """``fade_s`` 1 s, ``fade_out_s`` 0.4 s (tau 0.2 s): the share rises by 0.2 a step
+    while the search's motion is clear and falls by 0.5 while not, is the MPC's
+    ``anchor_scale``, and the guide's reference is blended by it (``Guide.blend``); no
+    second MPC."""
+    ch = _chair(fade_s=1.0, plain_alone=True)
+    assert ch.plain is None
+    g = _turning_guide(MP, np.zeros(3))
+    shares = []
+    for clear in (1, 1, 1, 0, 1, 1, 1, 1, 1, 0, 0, 0):
+        out = ch._faded(g if clear else None)
+        shares.append(ch.mpc.ws.passing.anchor_scale)
+        assert (out is None) == (not clear)
+        if out is not None:
+            assert out.blend == shares[-1]
+    np.testing.assert_allclose(shares, [0.2, 0.4, 0.6, 0.1, 0.3, 0.5, 0.7, 0.9, 1.0, 0.5,
+                                        0.0, 0.0], atol=1e-12)
+    own = np.array([8.0, 0.0])
+    ref, u_ref = mg.blended(replace(g, blend=0.25), own, None)
+    np.testing.assert_allclose(ref, 0.25 * g.p_ref + 0.75 * own, atol=1e-12)
+    np.testing.assert_allclose(u_ref, 0.25 * g.u_ref, atol=1e-12)
