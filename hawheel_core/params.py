@@ -117,6 +117,12 @@ class MpcParams(ParamSet):
     ``(v(k) (w(k) - w(k-1)) / tau)^2`` with ``w(k) = n' u(k) / eps`` at the previous plan's
     headings and speeds (re-linearised every step), ``w(-1)`` the executed turn rate
     (``mpc.turn_cost``; beyond the thesis: C's jerk from a swinging turn rate); 0: off."""
+    horizon_jerk_weight: float = param(0.0, unit="1/(m/s^3)^2", ge=0, le=1e3)
+    """Weight per step of C's planar jerk over the horizon, ``|(V(k) - 2 V(k-1) + V(k-2))
+    / tau^2|^2`` with C's velocity ``V(k) = e e' u(k)`` linearised about the previous plan
+    (its headings through the turn rates; re-linearised every step), ``V(-1)``, ``V(-2)``
+    the last two executed (``mpc.turn_cost.chair_jerk_cost``; beyond the thesis: the jerk
+    the ride is judged by, which P's jerk term misses); 0: off."""
     n_aux: float = param(2.0, gt=0.5)
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
     v_max: float = param(0.7, unit="m/s", gt=0, le=3.0)

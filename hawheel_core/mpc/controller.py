@@ -620,9 +620,9 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         st.set_anchor(u_c if u_c is not None else
                       mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
                                      ws.w_last, ws.vehicle.w_max))
-    if p.turn_rate_weight > 0.0:  # about the previous plan (mpc.turn_cost)
-        st.set_heading_cost(*mturn.step_cost(float(pose[2]), u_sh, ws.v_last, ws.w_last, p.eps,
-                                          tau, ws.vehicle.w_max, p.turn_rate_weight))
+    if p.turn_rate_weight > 0.0 or p.horizon_jerk_weight > 0.0:  # mpc.turn_cost
+        st.set_heading_cost(*mturn.plan_cost(p, float(pose[2]), u_sh, ws.v_last, ws.w_last,
+                                             ws.chair_vel, ws.vehicle.w_max))
     st.set_cost(xi0, ref, u_ref)
     if speed_rows is None and (ws.x_prev is None or ws.y_prev is None):
         speed_rows = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)

@@ -61,7 +61,7 @@ def condensed_cost(params: MpcParams) -> tuple[np.ndarray, np.ndarray]:
 def varying_hessian(params: MpcParams) -> bool:
     """Does ``P_uu`` change per step (a cost at the previous plan's headings,
     ``mpc.turn_cost``: :meth:`QpStructure.set_heading_cost`)?"""
-    return params.turn_rate_weight > 0.0
+    return params.turn_rate_weight > 0.0 or params.horizon_jerk_weight > 0.0
 
 
 def difference_matrices(horizon: int, tau: float) -> tuple[np.ndarray, np.ndarray]:

@@ -14,9 +14,13 @@ part from ``w(-1)`` (``mpc.turn_rate_weight``).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from hawheel_core.mpc.footprint import predicted_headings
+from hawheel_core.mpc.problem import difference_matrices, difference_offsets
+from hawheel_core.params import MpcParams
 
 #: Speed floor [m/s] of the cost's scale: a chair turning on the spot still pays a little.
 V_MIN = 0.05
@@ -83,6 +87,80 @@ def step_cost(theta0: float, u_sh: np.ndarray, v_last: float, w_last: float,
     return turn_cost(th, plan_speeds(th, u_sh, v_last), eps, tau, weight, w_last)
 
 
+def chair_velocities(theta0: float, u: np.ndarray, eps: float, tau: float, w_max: float
+                     ) -> np.ndarray:
+    """C's planar velocities (N, 2) [m/s] under P's velocities ``u`` (N, 2) from heading
+    ``theta0`` [rad]: ``V(k) = e e' u(k)`` at the headings of the rollout
+    (``footprint.predicted_headings``)."""
+    th = predicted_headings(theta0, u[:-1], eps, tau, w_max)
+    e = np.stack([np.cos(th), np.sin(th)], axis=1)
+    return e * np.sum(e * u, axis=1)[:, None]
+
+
+def velocity_jacobian(theta0: float, u0: np.ndarray, eps: float, tau: float,
+                      w_max: float) -> tuple[np.ndarray, np.ndarray]:
+    """C's velocities ``V0`` (2N,) under ``u0`` (N, 2) and their derivative ``G`` (2N, 2N)
+    in U there: ``dV(k) = e e' du(k) + (v n + eps w e) dtheta(k)``, the heading's change
+    ``dtheta(k+1) = (1 - tau v / eps) dtheta(k) + tau n' du(k) / eps`` (thesis 3.1.2,
+    ``w = n' u / eps``; ``v``, ``w``, ``e``, ``n`` at the rollout's step k)."""
+    n_st = len(u0)
+    th = predicted_headings(theta0, u0[:-1], eps, tau, w_max)
+    e = np.stack([np.cos(th), np.sin(th)], axis=1)
+    nrm = np.stack([-e[:, 1], e[:, 0]], axis=1)
+    v = np.sum(e * u0, axis=1)
+    w = np.sum(nrm * u0, axis=1) / eps
+    dth = np.zeros((n_st, 2 * n_st))
+    for k in range(n_st - 1):
+        dth[k + 1] = (1.0 - tau * v[k] / eps) * dth[k]
+        dth[k + 1, 2 * k:2 * k + 2] += tau / eps * nrm[k]
+    f = v[:, None] * nrm + eps * w[:, None] * e  # (N, 2)
+    g = (f[:, :, None] * dth[:, None, :]).reshape(2 * n_st, 2 * n_st)
+    k = np.arange(n_st)
+    g.reshape(n_st, 2, n_st, 2)[k, :, k, :] += e[:, :, None] * e[:, None, :]  # e e'
+    return (e * v[:, None]).reshape(-1), g
+
+
+@functools.lru_cache(maxsize=8)
+def _second_difference(n: int, tau: float) -> np.ndarray:
+    """``D2`` (2N, 2N) of ``problem.difference_matrices`` (built once per size)."""
+    return difference_matrices(n, tau)[1]
+
+
+def chair_jerk_cost(theta0: float, u0: np.ndarray, hist: np.ndarray, eps: float,
+                    tau: float, w_max: float, weight: float
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Hessian part (2N, 2N) and gradient (2N,) of ``w_j sum_k |(V(k) - 2 V(k-1) +
+    V(k-2)) / tau^2|^2``, C's planar jerk over the horizon, with C's velocities
+    linearised about the previous plan shifted one step ``u0`` (N, 2) [m/s]
+    (:func:`velocity_jacobian`) and ``V(-1)``, ``V(-2)`` C's last two executed ones
+    ``hist`` (2, 2) (newest first, ``mpc.shaper``)."""
+    n_st = len(u0)
+    v0, g = velocity_jacobian(theta0, u0, eps, tau, w_max)
+    d2 = _second_difference(n_st, tau)
+    _, c2 = difference_offsets(n_st, tau, hist[0], hist[1])
+    a = d2 @ g
+    b = d2 @ (v0 - g @ np.asarray(u0, float).reshape(-1)) + c2
+    return 2.0 * weight * (a.T @ a), 2.0 * weight * (a.T @ b)
+
+
+def plan_cost(p: MpcParams, theta0: float, u_sh: np.ndarray, v_last: float,
+              w_last: float, hist: np.ndarray, w_max: float
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """This step's Hessian part and gradient of the costs on (``p.turn_rate_weight``,
+    :func:`step_cost`) and (``p.horizon_jerk_weight``, :func:`chair_jerk_cost`) about
+    the previous plan shifted one step ``u_sh`` (N, 2) [m/s] from heading ``theta0``."""
+    hess, grad = np.zeros((2 * len(u_sh), 2 * len(u_sh))), np.zeros(2 * len(u_sh))
+    if p.turn_rate_weight > 0.0:
+        h, g = step_cost(theta0, u_sh, v_last, w_last, p.eps, p.tau, w_max,
+                         p.turn_rate_weight)
+        hess, grad = hess + h, grad + g
+    if p.horizon_jerk_weight > 0.0:
+        h, g = chair_jerk_cost(theta0, u_sh, hist, p.eps, p.tau, w_max,
+                               p.horizon_jerk_weight)
+        hess, grad = hess + h, grad + g
+    return hess, grad
+
+
 def rate_changes(u: np.ndarray, headings: np.ndarray, eps: float, tau: float,
                  w_last: float) -> np.ndarray:
     """The turn-rate changes (N,) [rad/s^2] of inputs ``u`` (N, 2) [m/s] at
@@ -93,5 +171,6 @@ def rate_changes(u: np.ndarray, headings: np.ndarray, eps: float, tau: float,
     return np.diff(np.concatenate([[float(w_last)], w])) / tau
 
 
-__all__ = ["V_MIN", "plan_headings", "plan_speeds", "rate_changes", "rate_offset",
-           "rate_rows", "step_cost", "turn_cost"]
+__all__ = ["V_MIN", "chair_jerk_cost", "chair_velocities", "plan_cost", "plan_headings",
+           "plan_speeds", "rate_changes", "rate_offset", "rate_rows", "step_cost", "turn_cost",
+           "velocity_jacobian"]

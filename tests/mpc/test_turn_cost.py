@@ -12,9 +12,16 @@ import scipy.sparse as sp
 
 from hawheel_core.mpc import turn_cost as tc
 from hawheel_core.mpc.activeset import ActiveSetWorkspace
+from hawheel_core.mpc.controller import (
+    Obstacles,
+    controller_step,
+    make_controller,
+    notify_applied,
+)
 from hawheel_core.mpc.problem import INF
 from hawheel_core.mpc.solver import OsqpWorkspace
-from hawheel_core.params import MpcParams
+from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.vehicle import integrate_unicycle, saturate_command
 from tests.mpc.qps import free_structure
 
 
@@ -123,3 +130,56 @@ def test_update_block_rejects_a_block_joined_to_the_rest() -> None:
     ws.setup(st.P, st.q, st.a_matrix(), st.l, st.u)
     with pytest.raises(ValueError, match="leading block"):
         ws.update_block(st.P_uu[:15, :15])
+
+
+def test_velocity_jacobian_matches_finite_differences() -> None:
+    """C's velocities of a turning plan and their derivative in U against central
+    differences of the rollout (``chair_velocities``; no turn-rate clipping)."""
+    rng = np.random.default_rng(1)
+    u0 = rng.normal(size=(6, 2)) * 0.3
+    v0, g = tc.velocity_jacobian(0.4, u0, 0.2, 0.2, 100.0)
+    np.testing.assert_allclose(v0, tc.chair_velocities(0.4, u0, 0.2, 0.2, 100.0).reshape(-1),
+                               atol=1e-12)
+    num = np.zeros_like(g)
+    for j in range(12):
+        du = np.zeros(12)
+        du[j] = 1e-6
+        hi = tc.chair_velocities(0.4, u0 + du.reshape(6, 2), 0.2, 0.2, 100.0)
+        lo = tc.chair_velocities(0.4, u0 - du.reshape(6, 2), 0.2, 0.2, 100.0)
+        num[:, j] = (hi - lo).reshape(-1) / 2e-6
+    np.testing.assert_allclose(g, num, atol=1e-8)
+
+
+def test_chair_jerk_cost_at_the_plan_is_its_jerk() -> None:
+    """Hand example: at heading 0, after C moved at 0.3 then 0.4 m/s along x, a plan of
+    P at (0.5, 0) m/s every step has C's jerks (0.5 - 0.8 + 0.3) / tau^2 = 0, then
+    (0.5 - 1.0 + 0.4) / tau^2 = -2.5 m/s^3, then 0: the cost at the plan itself (where
+    the linearisation is exact) is ``w_j`` 6.25; at U = 0 (linear there too, the
+    headings held) it is ``w_j`` times the history's own jerks squared."""
+    u0 = np.tile([0.5, 0.0], (5, 1))
+    hist = np.array([[0.4, 0.0], [0.3, 0.0]])
+    hess, grad = tc.chair_jerk_cost(0.0, u0, hist, 0.2, 0.2, 1.0, 0.8)
+    const = 0.8 * (((-2.0 * 0.4 + 0.3) / 0.04) ** 2 + (0.4 / 0.04) ** 2)  # value at U = 0
+    x = u0.reshape(-1)
+    assert 0.5 * x @ hess @ x + grad @ x + const == pytest.approx(0.8 * 6.25, abs=1e-9)
+
+
+def test_horizon_jerk_in_the_loop_lowers_c_jerk() -> None:
+    """Closed loop (unicycle) on a free route with a turn: with ``horizon_jerk_weight``
+    the executed commands' RMS jerk of C is lower than without it."""
+    veh = VehicleParams()
+    rms = {}
+    for w in (0.0, 1.0):
+        p = replace(MpcParams(), horizon_jerk_weight=w, time_limit=1e3)
+        ws = make_controller(p, veh, np.array([[3.0, 0.0, np.nan], [3.0, 3.0, np.nan]]))
+        pose = np.zeros(3)
+        vel = []
+        for _ in range(60):
+            out = controller_step(ws, pose, 0.0, Obstacles())
+            v, om = saturate_command(out.v, out.w, veh)
+            notify_applied(ws, v, om, pose)
+            vel.append(v * np.array([math.cos(pose[2]), math.sin(pose[2])]))
+            pose = integrate_unicycle(pose, v, om, p.tau)
+        j = np.diff(np.array(vel), 2, axis=0) / p.tau**2
+        rms[w] = float(np.sqrt(np.mean(np.sum(j**2, axis=1))))
+    assert rms[1.0] < 0.8 * rms[0.0]
