@@ -196,6 +196,12 @@ class MpcParams(ParamSet):
     reverse_speed: float = param(0.1, unit="m/s", ge=0)
     """P's velocity along the current heading is at least -reverse_speed [m/s] (inf: no
     bound, the thesis). Reversing P with a sideways part spins the chair round."""
+    forward_row: bool = False
+    """Beyond the thesis (``polygon`` mode, finite ``reverse_speed``): the speed polygon's
+    faces are at ``v_max`` (it circumscribes the speed disc) and the reverse row also
+    bounds P's velocity along the heading, ``e' u(i) <= v_max``: C's forward speed
+    (``v = e' u``), so the chair cruises at ``v_max`` rather than at the inscribed
+    polygon's apothem ``v_max cos(pi/n)``. False: the inscribed polygon, ``|u| <= v_max``."""
     turn_clearance: float = param(0.05, unit="m", ge=0)
     """Turning on the spot (final pose) only when the disc of the footprint's circumradius
     about C keeps this far [m] from walls and pedestrians' body discs; else wait."""
@@ -306,6 +312,11 @@ class MpcParams(ParamSet):
     density_band: float = param(0.5, unit="m", ge=0)
     """Width [m] of the band about ``density_radius`` over which a person's count in the
     density fades from 1 to 0 (``mpc.density``; 0: the hard count within the radius)."""
+    density_recede: float = param(0.0, unit="m/s", ge=0, le=3.0)
+    """People moving away from C count less towards the density (``mpc.density``): a
+    person's count is scaled by ``clip(1 - r / density_recede, 0, 1)``, r [m/s] the rate
+    at which their distance to C grows (their velocity against P's next input), so
+    people walking away or left behind do not slow the chair; 0: everyone counts."""
     density_lookahead: float = param(0.0, unit="s", ge=0)
     """How far ahead [s] each horizon step's density limit counts the people about C's
     predicted position (``mpc.density``; 0: every step counts them about C now)."""
@@ -315,6 +326,12 @@ class MpcParams(ParamSet):
     their box grows at ``react_growth`` of ``ped_growth``, their soft gap is priced at
     ``react_gap_weight`` and they weigh ``react_density`` in the density count; 0
     (default): nobody does (the estimate is not taken)."""
+    react_prior: bool = False
+    """With ``react_share`` > 0: every walker counts as reacting until the evidence
+    (``mpc.reaction``, pooled) is confident (``react_evidence``) that their share is
+    below ``react_share``, instead of only once it shows them giving way: a cautious prior
+    that circle-like crowds give way, revoked as soon as walkers keep their course in
+    conflict with the chair. False: nobody reacts until the evidence shows it."""
     react_window: float = param(5.0, unit="s", gt=0, le=10)
     """Memory [s] of the evidence of giving way (``mpc.reaction``)."""
     react_evidence: float = param(0.2, unit="s", gt=0, le=10)

@@ -410,7 +410,8 @@ def _speed_rows_reverse(params: MpcParams, u_prev: np.ndarray, terminal: bool,
     e, low = reverse_row(params, heading, u_last)
     if params.speed_mode == "polygon":  # only the reverse column changes from step to step
         base = _polygon_rows(N, float(params.v_max), float(params.dv_max),
-                             int(params.speed_polygon_sides), bool(terminal), True)
+                             int(params.speed_polygon_sides), bool(terminal), True,
+                             bool(params.forward_row))
         coef, lo, hi = base[0].copy(), base[1].copy(), base[2]
         coef[:, -1] = e
         lo[:, -1] = low
@@ -443,21 +444,23 @@ def _ramp(N: int, dv: float) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=16)
-def _polygon_rows(N: int, v: float, dv: float, n: int, terminal: bool, reverse: bool
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def _polygon_rows(N: int, v: float, dv: float, n: int, terminal: bool, reverse: bool,
+                  forward: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """``polygon`` mode rows (read-only, cached): coef (N, K, 2), lo, hi (N, K); with
-    ``reverse`` one more column (coefficients 0, bounds -inf..inf) for the reverse row."""
+    ``reverse`` one more column (coefficients 0, bounds -inf..v, v with ``forward``, else
+    inf) for the reverse row; ``forward`` (``mpc.forward_row``): the faces at ``v``, not
+    at the inscribed apothem ``v cos(pi/n)``."""
     kk = n // 2 if n % 2 == 0 else n
     ang = 2.0 * np.pi * np.arange(kk) / n
     coef = np.array(np.broadcast_to(np.stack([np.cos(ang), np.sin(ang)], axis=-1), (N, kk, 2)))
-    bound = np.full((N, kk), v * np.cos(np.pi / n))
+    bound = np.full((N, kk), v * (1.0 if forward else np.cos(np.pi / n)))
     if terminal:
         bound[-1] = dv * np.cos(np.pi / n)
     lo = -bound if n % 2 == 0 else np.full((N, kk), -INF)
     if reverse:
         coef = np.concatenate([coef, np.zeros((N, 1, 2))], axis=1)
         lo = np.concatenate([lo, np.full((N, 1), -INF)], axis=1)
-        bound = np.concatenate([bound, np.full((N, 1), INF)], axis=1)
+        bound = np.concatenate([bound, np.full((N, 1), v if forward else INF)], axis=1)
     for a in (coef, lo, bound):
         a.setflags(write=False)
     return coef, lo, bound

@@ -298,11 +298,14 @@ def _capped_speed_rows(ws: ControllerWorkspace, u_sh: np.ndarray, terminal: bool
     kk = n // 2 if n % 2 == 0 else n
     now = float(np.hypot(*ws.u_last))
     vlim = np.minimum(p.v_max, np.maximum(v_cap, now - p.dv_max * np.arange(1, p.horizon + 1)))
-    bound = vlim[:, None] * math.cos(math.pi / n)
+    fwd = mws.forward_row(p)
+    bound = vlim[:, None] * (1.0 if fwd else math.cos(math.pi / n))
     hi, lo = hi.copy(), lo.copy()
     hi[:, :kk] = np.minimum(hi[:, :kk], bound)
     if n % 2 == 0:
         lo[:, :kk] = np.maximum(lo[:, :kk], -bound)
+    if fwd:  # the forward row (the reverse column) at the capped speed too
+        hi[:, -1] = np.minimum(hi[:, -1], vlim)
     return coef, lo, hi
 
 
@@ -582,7 +585,11 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     if p.react_share > 0.0:  # who gives way (mpc.reaction), from C's applied velocity
         ws.reactions.observe(p, ws.steps * tau, obstacles.ped_pos, obstacles.ped_vel,
                              pose[:2], ws.chair_vel[0])
-        ws.react = mreact.reacts(p, ws.reactions.share(p), len(ws.reactions.pos))
+        if p.react_prior:  # everyone gives way until confidently seen not to
+            share, conf = ws.reactions.evidence(p)
+            ws.react = mreact.reacts(p, share, len(ws.reactions.pos), conf)
+        else:
+            ws.react = mreact.reacts(p, ws.reactions.share(p), len(ws.reactions.pos))
     idle = _advance_phase(ws, pose, obstacles, t0)
     if idle is not None:
         return idle

@@ -8,7 +8,8 @@ that jump to the command in one step. Here a person counts
 ``density_band``), so the count, and the limit, change continuously as people walk;
 with ``density_lookahead`` each horizon step's limit counts the people (at constant
 velocity) about C's predicted position then (the shifted previous plan), so the plan
-slows before the crowd is near instead of when it is.
+slows before the crowd is near instead of when it is. With ``density_recede`` a person
+whose distance to C grows counts less (:func:`recede_weight`).
 """
 
 from __future__ import annotations
@@ -50,10 +51,25 @@ def speed_caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, ped_pos: np.nda
     if len(pp) < 2:
         return np.full(n_h, p.v_max)
     pv = np.asarray(ped_vel, float).reshape(-1, 2)
+    if p.density_recede > 0.0:
+        w = recede_weight(p.density_recede, pose, u_sh[0], pp, pv)
+        weight = w if weight is None else weight * w
     k = int(round(p.density_lookahead / p.tau))
     if k == 0:  # every step's limit is u(0)'s: counted once
         return np.full(n_h, _caps(p, pose, u_sh, pp, pv, np.zeros(1, int), weight)[0])
     return _caps(p, pose, u_sh, pp, pv, np.minimum(np.arange(n_h), k), weight)
+
+
+def recede_weight(recede: float, pose: np.ndarray, u: np.ndarray, pp: np.ndarray,
+                  pv: np.ndarray) -> np.ndarray:
+    """Each person's density weight (m,) ``clip(1 - r / recede, 0, 1)``: r [m/s] the rate
+    at which their distance to C at ``pose`` (3,) grows, from their position ``pp`` (m, 2)
+    [m] and velocity ``pv`` (m, 2) [m/s] against C moving at P's input ``u`` (2,) [m/s];
+    ``recede`` [m/s] > 0 (``mpc.density_recede``)."""
+    rel = pp - np.asarray(pose[:2], float)
+    d = np.maximum(np.hypot(rel[:, 0], rel[:, 1]), 1e-9)
+    rate = np.einsum("ij,ij->i", rel, pv - np.asarray(u, float).reshape(1, 2)) / d
+    return np.clip(1.0 - rate / recede, 0.0, 1.0)
 
 
 def _caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, pp: np.ndarray, pv: np.ndarray,
@@ -67,4 +83,4 @@ def _caps(p: MpcParams, pose: np.ndarray, u_sh: np.ndarray, pp: np.ndarray, pv: 
     return limit_of(p, soft_count(d, p.density_radius, p.density_band, weight))
 
 
-__all__ = ["limit_of", "soft_count", "speed_caps"]
+__all__ = ["limit_of", "recede_weight", "soft_count", "speed_caps"]

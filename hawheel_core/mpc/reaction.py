@@ -9,7 +9,8 @@ need ``u``, ``|u| >= MIN_NEED_MPS``) and calm (no conflict with another walker f
 against ``|u|``. Both are summed over an exponential memory (``react_window``), pooled
 with the crowd's (``react_pool``); the share is their ratio in [0, 1] (ORCA ~0.5, one
 who ignores the chair ~0) times the confidence ``min(1, time in conflict /
-react_evidence)``. ``mpc.decide`` and ``mpc.density`` ease the soft gap, box growth and
+react_evidence)``; with ``react_prior`` everyone counts until that evidence is
+confident they do not. ``mpc.decide`` and ``mpc.density`` ease the soft gap, box growth and
 density count of those at least ``react_share``; the hard clearance stays against the
 constant-velocity body. Details: docs/internals.md, "Who gives way".
 """
@@ -162,6 +163,12 @@ class Reactions:
         """Each walker's share (m,) in [0, 1] of giving way (module docstring), scaled by
         the confidence of the evidence; with ``react_pool`` k each walker's evidence is
         theirs plus k times the whole crowd's (people who meet the chair alike)."""
+        s, conf = self.evidence(p)
+        return s * conf
+
+    def evidence(self, p: MpcParams) -> tuple[np.ndarray, np.ndarray]:
+        """Each walker's share (m,) in [0, 1] and its confidence (m,) ``min(1, time in
+        conflict / react_evidence)``, both pooled (:meth:`share`)."""
         k = p.react_pool
         gain = self.gain + k * self.gain.sum()
         need = self.need + k * self.need.sum()
@@ -169,14 +176,18 @@ class Reactions:
         s = np.zeros(len(gain))
         ok = need > 0.0
         s[ok] = np.clip(gain[ok] / need[ok], 0.0, 1.0)
-        return s * np.minimum(1.0, seen / p.react_evidence)
+        return s, np.minimum(1.0, seen / p.react_evidence)
 
 
-def reacts(p: MpcParams, share: np.ndarray | None, m: int) -> np.ndarray:
+def reacts(p: MpcParams, share: np.ndarray | None, m: int,
+           conf: np.ndarray | None = None) -> np.ndarray:
     """Which of ``m`` people (m,) count as giving way: share at least ``react_share``
-    (all False without an estimate)."""
+    (all False without an estimate); with ``react_prior`` and the (unscaled) ``share``'s
+    confidence ``conf`` (m,), all but those confidently below it."""
     if share is None or p.react_share <= 0.0 or len(share) != m:
         return np.zeros(m, dtype=bool)
+    if p.react_prior and conf is not None:
+        return ~((np.asarray(conf) >= 1.0) & (np.asarray(share) < p.react_share))
     return np.asarray(share) >= p.react_share
 
 

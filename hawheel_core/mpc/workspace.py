@@ -231,9 +231,17 @@ def setup(ws: ControllerWorkspace) -> None:
 
 
 def speed_cap(p: MpcParams) -> float:
-    """P's speed cap [m/s]: ``v_max``, or the speed polygon's apothem."""
-    return p.v_max * (math.cos(math.pi / p.speed_polygon_sides)
-                      if p.speed_mode == "polygon" else 1.0)
+    """P's speed cap [m/s] ahead: ``v_max``, or the inscribed speed polygon's apothem
+    (``polygon`` mode without ``forward_row``)."""
+    if p.speed_mode != "polygon" or forward_row(p):
+        return p.v_max
+    return p.v_max * math.cos(math.pi / p.speed_polygon_sides)
+
+
+def forward_row(p: MpcParams) -> bool:
+    """Whether the speed rows bound P's velocity along the heading by ``v_max`` (``mpc.
+    forward_row``; it rides on the reverse row, so needs a finite ``reverse_speed``)."""
+    return bool(p.forward_row) and p.speed_mode == "polygon" and math.isfinite(p.reverse_speed)
 
 
 @functools.lru_cache(maxsize=8)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import workspace as mws
 from hawheel_core.params import MpcParams
 
 A = 0.5  # half side of the test square
@@ -190,7 +191,7 @@ def test_convex_hull_and_non_convex_wall_pieces() -> None:
 
 @pytest.mark.parametrize("sides", [16, 8, 7])
 def test_speed_polygon_is_inscribed(sides: int) -> None:
-    p = replace(MpcParams(), speed_polygon_sides=sides)
+    p = replace(MpcParams(), speed_polygon_sides=sides, forward_row=False)
     coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), terminal=True)
     assert coef.shape[1] == cons.n_speed_rows(p)
     vertex_ang = np.pi * (2 * np.arange(sides) + 1) / sides
@@ -213,6 +214,33 @@ def test_speed_polygon_is_inscribed(sides: int) -> None:
     assert t.max() == pytest.approx(p.dv_max, rel=1e-5)
 
 
+@pytest.mark.parametrize("sides", [16, 7])
+def test_forward_row_caps_the_speed_along_the_heading_at_v_max(sides: int) -> None:
+    """``mpc.forward_row``: along the heading P (and so C, v = e' u) reaches v_max exactly
+    whatever the heading, where the inscribed polygon gives its apothem at a face; in any
+    direction |u| stays within the circumscribed polygon, v_max / cos(pi/n)."""
+    p = replace(MpcParams(), speed_polygon_sides=sides, forward_row=True)
+    N = p.horizon
+    ang = np.linspace(-np.pi, np.pi, 721)
+    ring = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    for th in (np.pi / 2, 0.0, 0.3, np.pi / sides):
+        coef, lo, hi = cons.speed_rows(p, np.zeros((N, 2)), False, th, np.zeros(2))
+        e = np.array([[np.cos(th), np.sin(th)]])
+        for d, cap in ((e, p.v_max), (ring, p.v_max / np.cos(np.pi / sides))):
+            proj = d @ coef[0].T
+            with np.errstate(divide="ignore"):
+                t = np.minimum(np.where(proj > 1e-12, hi[0] / proj, np.inf).min(axis=1),
+                               np.where(proj < -1e-12, lo[0] / proj, np.inf).min(axis=1))
+            assert np.all(t <= cap * (1 + 1e-9))
+        assert t.min() >= p.reverse_speed - 1e-9  # backwards: the reverse row
+        proj = e @ coef[0].T
+        t_fwd = np.where(proj > 1e-12, hi[0] / proj, np.inf).min()
+        assert t_fwd == pytest.approx(p.v_max, rel=1e-9)
+    assert mws.speed_cap(p) == p.v_max
+    assert mws.speed_cap(replace(p, forward_row=False)) == pytest.approx(
+        p.v_max * np.cos(np.pi / sides))
+
+
 def test_speed_thesis_mode() -> None:
     p = replace(MpcParams(), speed_mode="thesis", reverse_speed=np.inf)  # the thesis rows only
     N = p.horizon
@@ -233,7 +261,7 @@ def test_speed_thesis_mode() -> None:
 def test_reverse_row_bounds_p_velocity_along_the_heading() -> None:
     """The extra row per step: e(heading)' u(i) >= -reverse_speed, relaxed to what
     braking from u_last reaches (e' u_last + (i+1) dv_max)."""
-    p = replace(MpcParams(), reverse_speed=0.1)
+    p = replace(MpcParams(), reverse_speed=0.1, forward_row=False)
     N, th = p.horizon, 0.7
     e = np.array([np.cos(th), np.sin(th)])
     base = cons.speed_rows(replace(p, reverse_speed=np.inf), np.zeros((N, 2)), False)[0]

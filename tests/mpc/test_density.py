@@ -25,6 +25,33 @@ def test_limit_of_by_hand():
     assert lim == pytest.approx([0.7, 0.7, 0.625, 0.55, 0.4])
 
 
+def test_recede_weight_by_hand():
+    """``mpc.density_recede`` 0.25 m/s, C at rest at the origin: a walker 1 m ahead walking
+    at it counts 1, one walking away at 0.1 m/s 0.6, at 0.5 m/s 0; a walker beside C
+    walking across (range rate 0) counts 1, but 0 once C drives away from them at 0.3 m/s."""
+    pose = np.array([0.0, 0.0, 0.0])
+    pp = np.array([[1.0, 0.0], [1.0, 0.0], [-1.0, 0.0], [0.0, 1.0]])
+    pv = np.array([[-0.5, 0.0], [0.1, 0.0], [-0.5, 0.0], [0.7, 0.0]])
+    w = mdensity.recede_weight(0.25, pose, np.zeros(2), pp, pv)
+    assert w == pytest.approx([1.0, 0.6, 0.0, 1.0])
+    w = mdensity.recede_weight(0.25, pose, np.array([0.0, -0.3]), pp[3:], pv[3:])
+    assert w == pytest.approx([0.0])
+
+
+def test_caps_do_not_count_people_walking_away():
+    """Three walkers 1 m about C walking away at 0.5 m/s: the limit stays at v_max with
+    ``density_recede``, and drops by two people's ``density_speed`` without it."""
+    p = MpcParams(density_band=0.5, density_radius=2.0, density_speed=0.05, v_max=0.7)
+    pose = np.array([0.0, 0.0, 0.0])
+    u_sh = np.tile([0.5, 0.0], (p.horizon, 1))
+    ang = np.array([1.0, 2.0, 3.0])
+    ped = np.stack([np.cos(ang), np.sin(ang)], axis=1)
+    vel = 0.5 * ped + u_sh[0]
+    assert mdensity.speed_caps(p, pose, u_sh, ped, vel) == pytest.approx(np.full(p.horizon, 0.6))
+    on = replace(p, density_recede=0.2)
+    assert mdensity.speed_caps(on, pose, u_sh, ped, vel) == pytest.approx(np.full(p.horizon, 0.7))
+
+
 def test_caps_without_look_ahead_are_u0s_at_every_step_by_hand():
     """No look-ahead: every step's limit counts the walkers where they are now (1.2 m and
     2.25 m from C, band 1 m about 2 m: 1 + 0.25 people), whatever C's shifted plan."""

@@ -74,6 +74,26 @@ def test_a_walker_who_deflects_away_gets_a_high_share_a_straight_one_none():
     assert towards.share(P)[0] == 0.0
 
 
+def test_the_prior_counts_everyone_until_a_walker_is_seen_keeping_course():
+    """``react_prior``: before any evidence every walker counts as giving way; a straight
+    walker, once the conflict has lasted ``react_evidence``, is revoked; the ORCA-share
+    walker stays. Without the prior nobody counts before the evidence shows it."""
+    prior = MpcParams(react_share=0.2, react_pool=0.0, react_prior=True)
+    pos, vel = np.array([4.0, 0.1]), np.array([-1.0, 0.0])
+    fresh = mreact.Reactions(prior.react_window)
+    fresh.observe(prior, 0.0, pos[None], vel[None], np.zeros(2), np.array([0.5, 0.0]))
+    share, conf = fresh.evidence(prior)
+    assert conf[0] == 0.0
+    assert mreact.reacts(prior, share, 1, conf)[0]
+    assert not mreact.reacts(P, fresh.share(P), 1)[0]
+    straight = _walk(prior, pos, vel, lambda v, u: v)
+    share, conf = straight.evidence(prior)
+    assert conf[0] == 1.0 and share[0] == 0.0
+    assert not mreact.reacts(prior, share, 1, conf)[0]
+    half = _walk(prior, pos, vel, lambda v, u: v + 0.5 * u)
+    assert mreact.reacts(prior, *half.evidence(prior)[:1], 1, half.evidence(prior)[1])[0]
+
+
 def test_a_walker_busy_with_someone_else_gives_no_evidence():
     """The same deflecting walker with a person standing on their line 1.5 m ahead: the
     change may be for that person, so there is no evidence (share 0)."""
