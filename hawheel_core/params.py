@@ -269,6 +269,11 @@ class MpcParams(ParamSet):
     by more than this angle [deg] in its first ``decide.TURN_S`` (a turn on the spot
     among walkers), *wait* is executed instead if feasible, for at most
     ``decide.TURN_WAIT_S`` in a row (``mpc.decide``; 0: off)."""
+    lane_leave: float = param(0.0, unit="s", ge=0, le=8.0)
+    """Look-ahead [s] of the lane-leaving decision (``mpc.lane``): while the chair's route
+    enters a walker's predicted lane within it, a manoeuvre rolled out with the unicycle's
+    limits (curve out at speed, cross ahead, slow, back out) that keeps clear of every
+    lane is P's reference and fixes the passing sides; 0: off."""
     ped_growth: float = param(0.1, unit="m/s", ge=0)
     """Growth [m/s] of a predicted person's box over the horizon in the passing-side rows
     (``mpc.passing``; prediction uncertainty: the hard row of step k keeps the footprint

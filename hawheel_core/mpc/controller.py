@@ -30,6 +30,7 @@ from hawheel_core.mpc import decide as mdecide
 from hawheel_core.mpc import density as mdensity
 from hawheel_core.mpc import evade as mevade
 from hawheel_core.mpc import guide as mguide
+from hawheel_core.mpc import lane as mlane
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import predict as mpredict
 from hawheel_core.mpc import qpsolve as mqp
@@ -598,6 +599,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     ws.heading = float(pose[2])
     ref, u_ref = _reference(ws, pose, xi0, idx)
     ref, u_ref = mguide.steer(ws, pose, obstacles, ref, u_ref)
+    if p.lane_leave > 0.0:
+        ref, u_ref = mlane.steer(ws, pose, obstacles, ref, u_ref)
     if ws.passing.guide is not None:
         ws.ref_front = None
     terminal = idx == len(ws.waypoints) - 1

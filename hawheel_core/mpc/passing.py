@@ -69,6 +69,8 @@ class PassingState:
     """The last step's ``mpc.guide.Guide`` (None: not consulted)."""
     guide_until: int = -1
     """Controller step up to which the guide stays on after the last threat."""
+    lane: object = None
+    """The held ``mpc.lane.Lane`` manoeuvre (None: none)."""
     external: object = None
     """A ``mpc.guide.Guide`` given from outside for the next step only (``oracle.guided``:
     the search chair's motion), used in place of the guide's own search."""
