@@ -22,6 +22,7 @@ from hawheel_core.jit import F1, F2, I1, INNER, njit
 _F1, _F2, _I1, _INNER = F1, F2, I1, INNER
 _sig = {
     "dots": f"void({_F2}, i8, {_F1}, {_F1})",
+    "nonzeros": f"i8({_F1}, {_I1})",
     "dots_at": f"void({_F2}, i8, {_F1}, {_I1}, i8, {_F1})",
     "axpys": f"void({_F2}, i8, {_F1}, {_F1})",
     "orth": f"f8({_F2}, i8, {_F1}, f8, {_F1}, {_F1}, {_F1})",
@@ -59,6 +60,18 @@ def dots(QT, k, v, out):
             s0 += QT[c, i] * v[i]
         out[c] = s0
         c += 1
+
+
+@njit(_sig["nonzeros"], **_INNER)
+def nonzeros(v, at):
+    """Write the indices of v's non-zero entries to ``at`` (ascending); return their
+    count (the ``at[:na]`` that :func:`dots_at` reads)."""
+    na = 0
+    for i in range(v.shape[0]):
+        if v[i] != 0.0:
+            at[na] = i
+            na += 1
+    return na
 
 
 @njit(_sig["dots_at"], **_INNER)
@@ -118,11 +131,7 @@ def orth(QT, k, d, dd, dperp, w, tmp):
     if k == 0:
         return dd
     at = np.empty(n, dtype=np.int64)
-    na = 0
-    for i in range(n):
-        if d[i] != 0.0:
-            at[na] = i
-            na += 1
+    na = nonzeros(d, at)
     dots_at(QT, k, d, at, na, w)
     axpys(QT, k, w, dperp)
     nz = 0.0

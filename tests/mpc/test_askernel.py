@@ -186,13 +186,8 @@ def test_dots_over_the_non_zeros_equal_dots_to_the_bit() -> None:
 
     @njit
     def both(QT, k, v, out_a, out_b):
-        n = v.shape[0]
-        at = np.empty(n, dtype=np.int64)
-        na = 0
-        for i in range(n):
-            if v[i] != 0.0:
-                at[na] = i
-                na += 1
+        at = np.empty(v.shape[0], dtype=np.int64)
+        na = qrupdate.nonzeros(v, at)
         qrupdate.dots(QT, k, v, out_a)
         qrupdate.dots_at(QT, k, v, at, na, out_b)
 
