@@ -107,7 +107,7 @@ def manoeuvres(p: MpcParams, pose: np.ndarray, goal: np.ndarray, held: Lane | No
     """Heading (M,) [rad] and speed (M,) [m/s] targets: the route (index 0: towards
     ``goal`` (2,) at cruise speed), the curve-outs either side, the heading held, slow
     to rest, back out, and the ``held`` manoeuvre last (module docstring)."""
-    cruise = p.v_max * math.cos(math.pi / p.speed_polygon_sides)
+    cruise = mws.speed_cap(p)
     route = math.atan2(goal[1] - pose[1], goal[0] - pose[0])
     th = float(pose[2])
     hd, sp = [route], [cruise]
@@ -181,7 +181,7 @@ def steer(ws: mws.ControllerWorkspace, pose: np.ndarray, obs, ref: np.ndarray,
     held: Lane | None = state.lane
     K = int(math.ceil(p.lane_leave / p.tau - 1e-9))
     T = K * p.tau
-    cruise = p.v_max * math.cos(math.pi / p.speed_polygon_sides)
+    cruise = mws.speed_cap(p)
     reach = vp.circumradius + cruise * T
     pp, pv = _people(pose, obs.ped_pos, obs.ped_vel, reach, T)
     segs = mws.wall_segments(ws, obs.walls)
