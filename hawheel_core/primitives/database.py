@@ -102,19 +102,58 @@ def write_npz(path: str | Path, arrays: dict[str, np.ndarray]) -> None:
 
     Written through ``fileio.atomic_writer`` (a temporary name unique to the writer,
     then renamed): two writers of the same file never mix their bytes (the last rename
-    wins)."""
+    wins). An exception or signal mid-write (Ctrl-C, SIGTERM) propagates unchanged and
+    leaves neither the target nor the temporary file (see :class:`_Detachable`)."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    with atomic_writer(path) as out, \
-            zipfile.ZipFile(out, "w", compression=zipfile.ZIP_DEFLATED) as zf:
-        for name in sorted(arrays):
-            a = np.ascontiguousarray(arrays[name])
-            info = zipfile.ZipInfo(name + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
-            info.compress_type = zipfile.ZIP_DEFLATED
-            info.external_attr = 0o644 << 16
-            # streamed (no in-memory copy of the array); same bytes as writestr
-            with zf.open(info, "w", force_zip64=a.nbytes > 2**31 - 2**24) as f:
-                np.lib.format.write_array(f, a, allow_pickle=False)
+    with atomic_writer(path) as out:
+        sink = _Detachable(out)
+        zf = zipfile.ZipFile(sink, "w", compression=zipfile.ZIP_DEFLATED)  # type: ignore[arg-type]
+        try:
+            for name in sorted(arrays):
+                _write_member(zf, name + ".npy", np.ascontiguousarray(arrays[name]))
+            zf.close()
+        except BaseException:
+            sink.detach()
+            zf.fp = None  # abandoned: ZipFile.close and __del__ return at once
+            raise
+
+
+def _write_member(zf: zipfile.ZipFile, name: str, a: np.ndarray) -> None:
+    """One array streamed into the archive (no in-memory copy; same bytes as writestr)."""
+    info = zipfile.ZipInfo(name, date_time=(1980, 1, 1, 0, 0, 0))
+    info.compress_type = zipfile.ZIP_DEFLATED
+    info.external_attr = 0o644 << 16
+    with zf.open(info, "w", force_zip64=a.nbytes > 2**31 - 2**24) as f:
+        np.lib.format.write_array(f, a, allow_pickle=False)
+
+
+class _Detachable:
+    """The archive's file, until an interrupt abandons the archive; then a sink.
+
+    A signal between ``ZipFile.open`` marking a member open and handing it back leaves
+    the archive unclosable and the member handle unreachable; when the handle is
+    collected, after the file is gone, its close writes here and goes nowhere instead of
+    raising from ``__del__``."""
+
+    def __init__(self, f: Any) -> None:
+        self._f: Any = f
+
+    def detach(self) -> None:
+        self._f = None
+
+    def write(self, b: bytes) -> int:
+        return len(b) if self._f is None else self._f.write(b)
+
+    def tell(self) -> int:
+        return 0 if self._f is None else self._f.tell()
+
+    def seek(self, offset: int, whence: int = 0) -> int:
+        return 0 if self._f is None else self._f.seek(offset, whence)
+
+    def flush(self) -> None:
+        if self._f is not None:
+            self._f.flush()
 
 
 def save_database(path: str | Path, grid: GridSpec, reps: RepData,

@@ -186,3 +186,63 @@ def test_unknown_format_version_is_refused(tiny_db, tmp_path):
     write_npz(p, arrays)
     with pytest.raises(ValueError, match="future.npz: format version 99"):
         open_database(p)
+
+
+def _interrupt_after_open_to_write(monkeypatch):
+    """Ctrl-C between ZipFile.open marking the member open and handing the handle back
+    (the race CI hit: the archive can no longer be closed). The handle stays alive until
+    the test drops it (as the interrupted frame keeps it until the program unwinds)."""
+    import zipfile
+
+    real = zipfile.ZipFile._open_to_write
+
+    def opened_then_interrupted(self, *args, **kwargs):
+        kept.append(real(self, *args, **kwargs))
+        raise KeyboardInterrupt
+
+    kept: list = []
+    monkeypatch.setattr(zipfile.ZipFile, "_open_to_write", opened_then_interrupted)
+    return kept
+
+
+def _interrupt_in_second_array(monkeypatch):
+    """Ctrl-C while the second member's bytes stream out."""
+    calls = []
+    real = np.lib.format.write_array
+
+    def write_then_interrupt(f, a, **kwargs):
+        calls.append(1)
+        if len(calls) == 2:
+            f.write(b"x" * 100)
+            raise KeyboardInterrupt
+        real(f, a, **kwargs)
+
+    monkeypatch.setattr(np.lib.format, "write_array", write_then_interrupt)
+    return []
+
+
+@pytest.mark.parametrize("interrupt", [_interrupt_after_open_to_write,
+                                       _interrupt_in_second_array])
+def test_interrupt_mid_write_propagates_and_leaves_the_target_untouched(
+        interrupt, tmp_path, monkeypatch):
+    import gc
+    import sys
+
+    from hawheel_core.primitives.database import write_npz
+
+    p = tmp_path / "db.npz"
+    p.write_bytes(b"the old database")
+    unraisable = []
+    monkeypatch.setattr(sys, "unraisablehook", unraisable.append)
+    kept = interrupt(monkeypatch)
+    with pytest.raises(KeyboardInterrupt):
+        write_npz(p, {"a": np.arange(1000.0), "b": np.ones((50, 3)), "c": np.zeros(7)})
+    kept.clear()
+    gc.collect()
+    assert p.read_bytes() == b"the old database"
+    assert sorted(q.name for q in tmp_path.iterdir()) == ["db.npz"]
+    assert unraisable == []
+    monkeypatch.undo()
+    write_npz(p, {"a": np.arange(3.0)})
+    with np.load(p) as z:
+        np.testing.assert_array_equal(z["a"], np.arange(3.0))
