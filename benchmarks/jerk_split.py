@@ -199,13 +199,26 @@ def split(episodes: list[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _value(s: str) -> Any:
-    """A ``--set`` value: an int, a float, else the string (a mode name)."""
+    """A ``--set`` value: true / false, an int, a float, else the string (a mode name)."""
+    if s.lower() in ("true", "false"):
+        return s.lower() == "true"
     for kind in (int, float):
         try:
             return kind(s)
         except ValueError:
             pass
     return s
+
+
+def overrides(pairs: list[str], ap: argparse.ArgumentParser) -> dict[str, Any]:
+    """The ``--set KEY=VALUE`` pairs as ``mpc`` field overrides (:func:`_value`)."""
+    over: dict[str, Any] = {}
+    for kv in pairs:
+        key, _, val = kv.partition("=")
+        if not val:
+            ap.error(f"--set {kv!r}: expected KEY=VALUE")
+        over[key] = _value(val)
+    return over
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -216,12 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="an mpc parameter for every episode (repeatable)")
     a = ap.parse_args(argv)
-    over = {}
-    for kv in a.set:
-        key, _, val = kv.partition("=")
-        if not val:
-            ap.error(f"--set {kv!r}: expected KEY=VALUE")
-        over[key] = _value(val)
+    over = overrides(a.set, ap)
     _install()
     t0 = time.time()
     eps = []

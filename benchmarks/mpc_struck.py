@@ -45,7 +45,7 @@ from hawheel_core.mpc import evade as mevade
 from hawheel_core.oracle.future import people_future
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from jerk_split import guard_label, mpc_scene, wrap, wrap_stages  # noqa: E402
+from jerk_split import guard_label, mpc_scene, overrides, wrap, wrap_stages  # noqa: E402
 from mpc_contacts import contact_part  # noqa: E402
 from predict_split import write_episodes  # noqa: E402
 from search_contacts import BACK_S, SURVIVE_S, truth_escape  # noqa: E402
@@ -204,15 +204,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-escape", action="store_true", help="skip the escape searches")
     ap.add_argument("--out", type=Path, default=None, help="write episodes.jsonl here")
     a = ap.parse_args(argv)
-    over: dict[str, Any] = {}
-    for kv in a.set:
-        key, _, val = kv.partition("=")
-        if not val:
-            ap.error(f"--set {kv!r}: expected KEY=VALUE")
-        try:
-            over[key] = int(val) if val.lstrip("-").isdigit() else float(val)
-        except ValueError:
-            over[key] = val
+    over = overrides(a.set, ap)
     _install()
     t0 = time.time()
     recs = []

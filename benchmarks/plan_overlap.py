@@ -46,7 +46,7 @@ from hawheel_core.params import BODY_RADIUS_M, VehicleParams
 from hawheel_core.trace import ContactKind
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from jerk_split import mpc_scene  # noqa: E402
+from jerk_split import mpc_scene, overrides  # noqa: E402
 
 #: Clearance [m] below which a plan step counts as an overlap (QP accuracy, mm).
 TOL_M = 0.005
@@ -155,19 +155,6 @@ def run_bench(suite: str, seed: int, over: dict[str, Any], steps: int) -> dict[s
             **summarise(rec, float(scene.world.mpc.tau), ct)}
 
 
-def _overrides(pairs: list[str], ap: argparse.ArgumentParser) -> dict[str, Any]:
-    over: dict[str, Any] = {}
-    for kv in pairs:
-        key, _, val = kv.partition("=")
-        if not val:
-            ap.error(f"--set {kv!r}: expected KEY=VALUE")
-        try:
-            over[key] = int(val) if val.lstrip("-").isdigit() else float(val)
-        except ValueError:
-            over[key] = {"true": True, "false": False}.get(val.lower(), val)
-    return over
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--scenario", type=Path, action="append", default=[],
@@ -180,7 +167,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="an mpc parameter for every run (repeatable)")
     a = ap.parse_args(argv)
-    over = _overrides(a.set, ap)
+    over = overrides(a.set, ap)
     steps = a.steps
     t0 = time.time()
     jobs = ([("scenario", p) for p in a.scenario] if a.scenario else
