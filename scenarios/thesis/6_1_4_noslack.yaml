@@ -19,5 +19,5 @@ goals:
 # The thesis's soft tightening under study: one face per step (passing_people: 0), as
 # in the thesis (the passing-side rows keep the same clearance with and without slack),
 # and the thesis's cost (jerk_weight: 0; with the jerk term both runs keep 0.68-0.69 m).
-mpc: {soft_position: false, dl_sl: 0.5, passing_people: 0, jerk_weight: 0, speed_ramp: 0, turn_jerk: 0}
+mpc: {soft_position: false, dl_sl: 0.5, passing_people: 0, jerk_weight: 0, speed_ramp: 0, turn_jerk: 0, horizon_jerk_weight: 0, turn_row: false}
 sim: {duration: 30}
