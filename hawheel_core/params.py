@@ -397,6 +397,14 @@ class MpcParams(ParamSet):
     sweep_clearance: float = param(0.03, unit="m", ge=0, le=0.5)
     """Clearance [m] the swept footprint must keep from anything it was not already
     closer to (``mpc.sweep``)."""
+    unstick_after: float = param(1.0, unit="s", ge=0, le=60)
+    """Time [s] the sweep guard may hold the chair at rest before it creeps out
+    (``mpc.sweep.unstick_command``: forward or back at ``unstick_speed``, the way that
+    leaves the footprint farthest from what holds it; beyond the thesis: the QP keeps
+    asking for the turn a wall blocks); 0: held for as long as the QP asks."""
+    unstick_speed: float = param(0.1, unit="m/s", gt=0, le=0.5)
+    """Speed [m/s] of the held chair's creep (``unstick_after``), at most ``a_max tau``
+    forward and ``reverse_speed`` back."""
     predict_blend: float = param(0.0, ge=0, le=1)
     """Share [-] of a person's observed mean velocity over the last ``predict_history``
     in their predicted velocity (``mpc.predict``; the QP's boxes and the evasion), the

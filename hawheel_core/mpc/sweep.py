@@ -8,8 +8,10 @@ thesis): swept on its exact arc after saturation (no footprint point moving more
 now), it is unsafe when the footprint comes closer than ``sweep_clearance`` to
 something it was not already closer to. Then the nearest safe command replaces it: the
 turn rate scaled down, then the speed (down to what the emergency deceleration allows),
-then a stop (always safe); if none is, the least-violating one. Cheap: what C cannot
-reach and what is farther now than the step's largest move plus the clearance
+then a stop (always safe); if none is, the least-violating one. A chair the guard has
+held at rest for ``mpc.unstick_after`` creeps out (:func:`unstick_command`): the QP keeps
+asking for the turn the wall blocks, so without it the stop would hold for ever. Cheap:
+what C cannot reach and what is farther now than the step's largest move plus the clearance
 (clearance is 1-Lipschitz in the motion) are dropped before the sweep.
 """
 
@@ -37,8 +39,8 @@ W_SCALES = (0.75, 0.5, 0.25, 0.0)
 V_SCALES = (0.75, 0.5, 0.25, 0.0)
 
 #: Codes of :attr:`Guarded.code`.
-GUARD_NONE, GUARD_TURN, GUARD_SLOW, GUARD_STOP, GUARD_LEAST = 0, 1, 2, 3, 4
-GUARD_NAMES = ("none", "turn", "slow", "stop", "least")
+GUARD_NONE, GUARD_TURN, GUARD_SLOW, GUARD_STOP, GUARD_LEAST, GUARD_UNSTICK = 0, 1, 2, 3, 4, 5
+GUARD_NAMES = ("none", "turn", "slow", "stop", "least", "unstick")
 
 
 @dataclass(frozen=True)
@@ -51,7 +53,8 @@ class Guarded:
     """Turn rate [rad/s] to execute."""
     code: int
     """What changed (:data:`GUARD_NAMES`): 0 nothing, 1 the turn rate was scaled, 2 the
-    speed, 3 stop, 4 nothing was safe (the least-violating command)."""
+    speed, 3 stop, 4 nothing was safe (the least-violating command), 5 a held chair's
+    creep (:func:`unstick_command`)."""
 
 
 @dataclass(frozen=True)
@@ -207,6 +210,20 @@ def guard_command(pose: np.ndarray, v: float, w: float, vp: VehicleParams, tau: 
     # All replacements swept at once; the first safe one in order wins.
     cands = [(*saturate_command(a, b, vp), code)
              for a, b, code in _candidates(vs, ws_, max(v_floor, 0.0))]
+    bad, moves = _sweep_violations(pose, cands, vp, tau, near, now, clearance)
+    ok = np.flatnonzero(bad <= 0.0)
+    if len(ok):
+        i = int(ok[0])
+        return Guarded(cands[i][0], cands[i][1], GUARD_STOP if moves[i] <= 0.0 else cands[i][2])
+    i = int(np.argmin(bad))
+    return Guarded(cands[i][0], cands[i][1], GUARD_LEAST)
+
+
+def _sweep_violations(pose: np.ndarray, cands: list, vp: VehicleParams, tau: float,
+                      near: Near, now: np.ndarray, clearance: float
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """For commands ``cands`` [(v, w, ...)] swept at once from ``pose``: how far [m] each
+    comes below ``min(clearance, now)`` (0: safe) and the step's largest move [m]."""
     va, wa = np.array([c[0] for c in cands]), np.array([c[1] for c in cands])
     moves = (np.abs(va) + np.abs(wa) * vp.circumradius) * tau
     k = np.where(moves > 0.0, np.maximum(np.ceil(moves / SAMPLE_M), 1), 0).astype(np.int64)
@@ -219,12 +236,35 @@ def guard_command(pose: np.ndarray, v: float, w: float, vp: VehicleParams, tau: 
                                    vp, near)
         below = np.minimum(clearance, now - TOL_M)[None, :] - clr
         np.maximum.at(bad, owner, below.max(axis=1, initial=0.0))
-    ok = np.flatnonzero(bad <= 0.0)
-    if len(ok):
-        i = int(ok[0])
-        return Guarded(cands[i][0], cands[i][1], GUARD_STOP if moves[i] <= 0.0 else cands[i][2])
-    i = int(np.argmin(bad))
-    return Guarded(cands[i][0], cands[i][1], GUARD_LEAST)
+    return bad, moves
+
+
+def unstick_command(pose: np.ndarray, w: float, vp: VehicleParams, tau: float,
+                    clearance: float, segs: np.ndarray, centres: np.ndarray,
+                    radii: np.ndarray, v_fwd: float, v_back: float) -> Guarded | None:
+    """A chair held at rest by the guard while asking for the turn rate ``w`` [rad/s]:
+    of the creeps forward at ``v_fwd`` and back at ``v_back`` [m/s], straight or turning
+    the asked way, the safe one (the guard's own sweep) that ends with the footprint
+    farthest from what is near (its least clearance after the step, then forward first);
+    None when none is safe or nothing is near."""
+    pose = np.asarray(pose, float)
+    cands = [(*saturate_command(v, ww, vp), GUARD_UNSTICK)
+             for v in (v_fwd, -v_back) for ww in (w, 0.0) if v != 0.0]
+    if not cands:
+        return None
+    reach = vp.circumradius + (max(v_fwd, v_back) + abs(w) * vp.circumradius) * tau + clearance
+    near = near_obstacles(pose, vp, reach, segs, centres, radii)
+    if near.empty:
+        return None
+    now = footprint_clearances(pose[None], vp, near)[0]
+    bad, _ = _sweep_violations(pose, cands, vp, tau, near, now, clearance)
+    ends = np.array([arc_poses(pose, c[0], c[1], tau, 1)[-1] for c in cands])
+    least = footprint_clearances(ends, vp, near).min(axis=1)
+    ok = [i for i in np.argsort(-least, kind="stable") if bad[i] <= 0.0]
+    if not ok:
+        return None
+    v, ww, code = cands[int(ok[0])]
+    return Guarded(v, ww, code)
 
 
 def turn_is_free(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obstacles) -> bool:
@@ -279,5 +319,14 @@ def guard_step(ws: ControllerWorkspace, pose: np.ndarray, v: float, w: float,
     th = float(pose[2])
     v_now = abs(math.cos(th) * ws.u_last[0] + math.sin(th) * ws.u_last[1])
     v_floor = max(0.0, v_now - max(p.guard_decel, p.a_max) * p.tau)
-    return guard_command(pose, v, w, ws.vehicle, p.tau, p.sweep_clearance,
-                         wall_segments(ws, obs.walls), centres, radii, v_floor)
+    g = guard_command(pose, v, w, ws.vehicle, p.tau, p.sweep_clearance,
+                      wall_segments(ws, obs.walls), centres, radii, v_floor)
+    held = g.code in (GUARD_STOP, GUARD_LEAST) and v_now <= p.unstick_speed
+    ws.guard_held = ws.guard_held + 1 if held else 0
+    if p.unstick_after <= 0.0 or ws.guard_held * p.tau < p.unstick_after - 1e-9:
+        return g
+    creep = min(p.unstick_speed, p.a_max * p.tau)
+    back = min(creep, p.reverse_speed)
+    u = unstick_command(pose, w, ws.vehicle, p.tau, p.sweep_clearance,
+                        wall_segments(ws, obs.walls), centres, radii, creep, back)
+    return g if u is None else u

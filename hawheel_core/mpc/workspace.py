@@ -74,6 +74,8 @@ class ControllerWorkspace:
     slack_steps: int = 0
     guard_steps: int = 0
     """Steps whose command the sweep guard changed (``mpc.sweep.guard_step``)."""
+    guard_held: int = 0
+    """Steps running the sweep guard has held the chair at rest (``mpc.unstick_after``)."""
     fault_steps: int = 0
     """Steps whose command the fault guard changed (``mpc.evade.fault_guard``)."""
     v_last: float = 0.0
