@@ -188,7 +188,7 @@ class MpcParams(ParamSet):
     point where the predicted footprint crosses that one less; beside a box, past its
     lateral vertex, the face's line cuts the chair's rear: ``footprint.lane_rows``), and
     the one with the smaller penalty is kept. False: the thesis's rows only."""
-    turn_row: bool = False
+    turn_row: bool = True
     """Beyond the thesis: the executed step keeps C's turn-rate limit in the QP, ``|n'
     u(0)| <= |eps| w_max`` (n the heading's normal; ``constraints.turn_row``), so the
     command needs no saturation, which scales v down with w (C's speed dips, jerk).

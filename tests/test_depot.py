@@ -125,12 +125,15 @@ def test_mpc_only_spin_between_box_columns_needs_the_sweep_guard(depot, headings
     # start heading touches without the guard follows 1e-10 changes of the QP answers
     # (a0f17d5's entering rule, the running-sum rows), so the unguarded case is three
     # headings, most of which touch (~165 cells, 6 contacts each), recorded with the
-    # evasion's full-step samples (``evade_jerk`` 0; the ramped ones miss the box there).
+    # evasion's full-step samples (``evade_jerk`` 0; the ramped ones miss the box there)
+    # and the loop's saturation of the turn rate (``turn_row`` off: with the turn row one
+    # of the three unguarded starts touches).
     goal = np.array([27.71, 4.24])
     touched = 0
     for heading in headings:
         d = dataclasses.replace(depot, mpc=dataclasses.replace(
             depot.mpc, jerk_weight=0.0, sweep_guard=guard,
+            turn_row=depot.mpc.turn_row if guard else False,
             evade_jerk=depot.mpc.evade_jerk if guard else 0.0))
         w, trace = _mpc_only(d, np.array([22.61, 7.77, heading]), goal, 20.0, lidar=False)
         hits = _cells_under_footprint(w, trace, _grid_boxes(depot))

@@ -31,14 +31,14 @@ def _receding_search():
 
 def test_search_mpc_episode_equals_receding_search_script():
     """Same seed, same chair: the bench record's outcome and end time are the script's
-    (``--mpc-fallback`` with the bench's spec); it is not the MPC's (struck here), and
-    its step time (search and MPC) is reported."""
+    (``--mpc-fallback`` with the bench's spec); it is not the MPC's (which does not
+    arrive here: it times out), and its step time (search and MPC) is reported."""
     rec = run_job(Job("ethucy", SEED, "search_mpc"))
     ref = _receding_search().run_one("ethucy", SEED, SEARCH_MPC, mpc_fallback=True)
     assert rec["outcome"] == ref["outcome"] == "success"
     assert rec["episode_s"] == pytest.approx(ref["end_t"], abs=0.01)
     assert ref["mpc_steps"] > 0 and ref["searches"] > ref["mpc_steps"]
-    assert run_job(Job("ethucy", SEED, "mpc"))["outcome"] == "collision"
+    assert run_job(Job("ethucy", SEED, "mpc"))["outcome"] == "timeout"
     assert math.isfinite(rec["solve_ms_p99"]) and rec["solve_ms_p99"] > 0
 
 

@@ -242,7 +242,8 @@ def test_forward_row_caps_the_speed_along_the_heading_at_v_max(sides: int) -> No
 
 
 def test_speed_thesis_mode() -> None:
-    p = replace(MpcParams(), speed_mode="thesis", reverse_speed=np.inf)  # the thesis rows only
+    p = replace(MpcParams(), speed_mode="thesis", reverse_speed=np.inf,
+                turn_row=False)  # the thesis rows only
     N = p.horizon
     u_prev = np.zeros((N, 2))
     u_prev[:5] = [0.3, 0.4]  # fast: linearised about (0.6, 0.8)

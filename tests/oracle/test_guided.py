@@ -160,9 +160,11 @@ def test_between_searches_the_last_clear_motion_is_kept_while_clear():
     """``search_every`` 2 on circle seed 20003: the step after a search that found a clear
     motion mostly keeps it, one step on (``KEPT``), and never two steps running (the
     search runs every other step there); the episode still arrives without contact;
-    with 1 every step searches."""
+    with 1 every step searches. Recorded with the loop's saturation of the turn rate
+    (``turn_row`` off; with it 25 of 40 found motions are kept)."""
     for every in (1, 2):
         world = episode_world(job_scene(Job("circle", SEED, "search_guided")), "mpc")
+        world = replace(world, mpc=replace(world.mpc, turn_row=False))
         ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
                                         guided.GuidedParams(search_every=every))
         tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
@@ -181,10 +183,12 @@ def test_alone_the_plain_mpc_drives_and_is_not_struck_where_the_anchored_one_is(
     """circle_blind seed 20181 (tuning seed; the MPC arrives): after 3 s without a clear
     search motion the anchored MPC (u(0) held to its own last plan) is struck from the
     side at 10.9 s; with ``plain_alone`` those steps are the bench MPC's own and the
-    chair arrives without contact."""
+    chair arrives without contact. Recorded with the loop's saturation of the turn rate
+    (``turn_row`` off; with it the anchored MPC arrives too)."""
     sc = job_scene(Job("circle_blind", 20181, "search_guided"))
     for plain in (False, True):
         world = episode_world(sc, "mpc")
+        world = replace(world, mpc=replace(world.mpc, turn_row=False))
         ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
                                         guided.GuidedParams(plain_alone=plain))
         tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
