@@ -322,8 +322,11 @@ def guard_step(ws: ControllerWorkspace, pose: np.ndarray, v: float, w: float,
     g = guard_command(pose, v, w, ws.vehicle, p.tau, p.sweep_clearance,
                       wall_segments(ws, obs.walls), centres, radii, v_floor)
     held = g.code in (GUARD_STOP, GUARD_LEAST) and v_now <= p.unstick_speed
-    ws.guard_held = ws.guard_held + 1 if held else 0
-    if p.unstick_after <= 0.0 or ws.guard_held * p.tau < p.unstick_after - 1e-9:
+    if g.code == GUARD_NONE:  # the QP's own command passes: free again
+        ws.guard_held = 0
+    elif held:  # a scaled-down command (codes 1, 2) keeps the count: not free yet
+        ws.guard_held += 1
+    if not held or p.unstick_after <= 0.0 or ws.guard_held * p.tau < p.unstick_after - 1e-9:
         return g
     creep = min(p.unstick_speed, p.a_max * p.tau)
     back = min(creep, p.reverse_speed)

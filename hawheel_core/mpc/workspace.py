@@ -75,7 +75,8 @@ class ControllerWorkspace:
     guard_steps: int = 0
     """Steps whose command the sweep guard changed (``mpc.sweep.guard_step``)."""
     guard_held: int = 0
-    """Steps running the sweep guard has held the chair at rest (``mpc.unstick_after``)."""
+    """Steps the sweep guard has held the chair at rest since it last let the QP's own
+    command pass (``mpc.unstick_after``)."""
     fault_steps: int = 0
     """Steps whose command the fault guard changed (``mpc.evade.fault_guard``)."""
     v_last: float = 0.0

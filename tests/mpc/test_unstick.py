@@ -42,8 +42,13 @@ def test_a_chair_held_at_a_wall_creeps_out_and_arrives(heading):
     assert tr.reached and not tr.contacts
     creeps = np.flatnonzero(tr.guard == sg.GUARD_UNSTICK)
     assert 1 <= len(creeps) <= 5
-    # not before the guard held it for unstick_after (5 steps, the creep the 5th)
-    assert np.all(tr.guard[creeps[0] - 4:creeps[0]] == sg.GUARD_STOP)
+    # not before the guard held it for unstick_after since it last let the QP's own
+    # command pass (5 held steps, the creep the 5th; scaled-down commands between)
+    free = np.flatnonzero(tr.guard[:creeps[0]] == sg.GUARD_NONE)
+    since = tr.guard[(free[-1] + 1 if len(free) else 0):creeps[0]]
+    p = MpcParams()
+    assert np.isin(since, (sg.GUARD_STOP, sg.GUARD_LEAST)).sum() == round(
+        p.unstick_after / p.tau) - 1
 
 
 def _segs() -> np.ndarray:
