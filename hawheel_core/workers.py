@@ -6,7 +6,10 @@ run, and a SIGTERM to the parent left the workers behind. :func:`process_pool` i
 same executor, but on any exception (``KeyboardInterrupt``, the CLI's SIGTERM
 exception, an error) it cancels the queued tasks and terminates the workers, then
 re-raises. Workers ignore SIGINT: a Ctrl-C in a terminal goes to the whole process
-group, and only the parent should decide (no traceback per worker).
+group, and only the parent should decide (no traceback per worker). SIGTERM ends a
+worker at once (the default action): a forked worker would otherwise inherit the CLI's
+handler, which raises in the worker when :func:`stop_pool` terminates it, and
+multiprocessing prints that as a traceback.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ STOPPED: list[bool] = []
 
 def _worker_init() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
 
 
 def stop_pool(ex: ProcessPoolExecutor, timeout: float = 5.0) -> None:
