@@ -27,6 +27,7 @@ FootprintMode = Literal["point", "rectangle"]
 PeopleFilter = Literal["reach", "range"]
 EvadeMode = Literal["off", "violation", "always"]
 GuideMode = Literal["off", "near", "search"]
+PassingFrame = Literal["aim", "sight"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -250,6 +251,16 @@ class MpcParams(ParamSet):
     threat on their committed side (at most ``passing_people`` such; ``mpc.decide``): a third
     walker trading places with one of the two step by step swaps the passing rows (soft
     gap, growth) in and out each step, and the plan with them; 0: the nearest only."""
+    passing_frame: PassingFrame = "aim"
+    """A standing person's passing frame when the chair's predicted motion is slow
+    (``passing.relative_frame``): ``aim`` the way P is asked to go (P's reference at the
+    horizon's end), ``sight`` the line of sight to the person (before session 19: the
+    frame, and with it a committed side, swung as the chair turned on the spot)."""
+    passing_group_gap: float = param(1.1, unit="m", ge=0, le=5.0)
+    """Standing people whose boxes are nearer each other than this gap [m] are passed as
+    one group (``passing.standing_groups``): a standing threat's group members take its
+    passing side and frame, so no candidate goes between them (the chair's width plus
+    twice ``passing.STANDING_GAP_M`` is 1.06 m); 0: each person on their own."""
     passing_range: float = param(1.5, unit="m", ge=0)
     """A person is a threat (gets a passing-side decision) when the previous plan comes
     within this gap [m] of their predicted box over the horizon."""

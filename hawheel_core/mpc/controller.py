@@ -634,6 +634,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         st.set_heading_cost(*mturn.plan_cost(p, float(pose[2]), u_sh, ws.v_last, ws.w_last,
                                              ws.chair_vel, ws.vehicle.w_max))
     st.set_cost(xi0, ref, u_ref)
+    ws.aim = np.array(ref if ref.ndim == 1 else ref[-1], dtype=float)
     if speed_rows is None and (ws.x_prev is None or ws.y_prev is None):
         speed_rows = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
     ws.decision = None

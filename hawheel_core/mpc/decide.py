@@ -115,11 +115,12 @@ def in_front(sides: tuple[int, ...], frames: list, velocities: np.ndarray) -> bo
 
 def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
              skind: np.ndarray, sindex: np.ndarray, robot: np.ndarray, rvel: np.ndarray,
-             xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict]:
-    """The people slots in the QP, the threats among them with an open side, their
-    (low-passed) relative frames and open sides; forgets people who left. On the last leg
-    a standing person farther from P than the goal is no threat, nor is one a wall keeps
-    apart from the plan (``passing.walled_off``; docs/internals.md)."""
+             xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict, list]:
+    """The people slots in the QP, the threats among them with an open side and the
+    standing people grouped with them (``passing.standing_groups``), their (low-passed)
+    relative frames (a group's threat's) and open sides (those open beside every member),
+    and the groups as positions in the threats; forgets people who left. Only people
+    :func:`_passable` are passed."""
     p, vp, state = ws.params, ws.vehicle, ws.passing
     ped = np.flatnonzero(geom.active & (skind == KIND_PED))
     present = set(sindex[ped].tolist())
@@ -130,30 +131,80 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
                             vp.width / 2.0, p.passing_range, p.passing_people)]
     top, kept = _kept_threats(ws, ped, sindex, top)
-    if ws.waypoint_index == len(ws.waypoints) - 1:
-        # on the last leg, a standing person beyond the goal is not passed: no side
-        to_goal = math.dist(xi0, ws.waypoints[-1, :2])
-        top = np.array([s for s in top.tolist()
-                        if math.hypot(*geom.velocity[s]) >= mpass.WALKING_MPS
-                        or math.dist(xi0, geom.centre[s, 0]) - p.ped_radius
-                        - vp.width / 2.0 < to_goal], dtype=int)
     segs = wall_segments(ws, walls)
-    if len(top) and len(segs):
+    if len(segs):
         near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
         segs = segs[near <= p.wall_range]
-        top = np.array([s for s in top.tolist()
-                        if not mpass.walled_off(geom.centre[s], robot, segs)], dtype=int)
+    speed = np.hypot(geom.velocity[:, 0], geom.velocity[:, 1])
+    eligible = np.zeros(len(geom.centre), dtype=bool)
+    for s in _group_candidates(ws, geom, ped, top, speed).tolist():
+        eligible[s] = _passable(ws, geom, s, robot, xi0, segs)
+    top = top[eligible[top]]
+    groups = mpass.standing_groups(geom.centre[:, 0], speed, top, p.ped_radius + p.ped_margin,
+                                   p.passing_group_gap, eligible)
+    frames, sides_ok = _frames_and_sides(ws, geom, sindex, groups, rvel, xi0, segs, kept)
+    groups = [g for g in groups if sides_ok[g[0]]]
+    top = np.array([m for g in groups for m in g], dtype=int)
+    at = {s: j for j, s in enumerate(top.tolist())}
+    return ped, top, frames, sides_ok, [[at[m] for m in g] for g in groups]
+
+
+def _frames_and_sides(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: np.ndarray,
+                      groups: list[list[int]], rvel: np.ndarray, xi0: np.ndarray,
+                      segs: np.ndarray, kept: set) -> tuple[dict, dict]:
+    """Each threat's (low-passed) frame and open sides (``passing``; a slow chair frames
+    a standing one by its aim, ``mpc.passing_frame``); a group's members share its
+    threat's frame, and its sides are those open beside every member."""
+    p, vp, state = ws.params, ws.vehicle, ws.passing
     frames, sides_ok = {}, {}
-    for s in top.tolist():
+    for group in groups:
+        s = group[0]
+        standing = math.hypot(*geom.velocity[s]) < mpass.WALKING_MPS
         frames[s] = mpass.smooth_frame(state, int(sindex[s]), mpass.relative_frame(
-            geom.centre[s], geom.velocity[s], rvel, xi0))
-        sides_ok[s] = mpass.open_sides(
-            geom.centre[s], frames[s], segs, p.ped_radius + vp.width + 0.1,
-            vp.width / 2.0 + p.wall_margin, state.side.get(int(sindex[s])))
+            geom.centre[s], geom.velocity[s], rvel, xi0,
+            ws.aim if p.passing_frame == "aim" and standing else None))
+        ok = [mpass.LEFT, mpass.RIGHT]
+        for m in group:
+            frames[m] = frames[s]
+            open_m = mpass.open_sides(
+                geom.centre[m], frames[s], segs, p.ped_radius + vp.width + 0.1,
+                vp.width / 2.0 + p.wall_margin, state.side.get(int(sindex[s])))
+            ok = [x for x in ok if x in open_m]
         if s in kept:  # a kept threat holds its side (or is let go)
-            sides_ok[s] = [x for x in sides_ok[s] if x == state.side.get(int(sindex[s]))]
-    top = np.array([s for s in top.tolist() if sides_ok[s]], dtype=int)
-    return ped, top, frames, sides_ok
+            ok = [x for x in ok if x == state.side.get(int(sindex[s]))]
+        for m in group:
+            sides_ok[m] = ok
+    return frames, sides_ok
+
+
+def _group_candidates(ws: ControllerWorkspace, geom: cons.SlotGeometry, ped: np.ndarray,
+                      top: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """The threats ``top`` and the standing people of ``ped`` near enough to a standing
+    threat to be in its group (``passing.standing_groups``: within ``GROUP_MAX`` + 1
+    links)."""
+    p = ws.params
+    anchors = top[speed[top] < mpass.WALKING_MPS]
+    if p.passing_group_gap <= 0.0 or not len(anchors):
+        return top
+    reach = (mpass.GROUP_MAX + 1) * (2.0 * (p.ped_radius + p.ped_margin) + p.passing_group_gap)
+    c = geom.centre[:, 0]
+    d = np.hypot(*(c[ped][:, None, :] - c[anchors][None, :, :]).transpose(2, 0, 1))
+    near = ped[(speed[ped] < mpass.WALKING_MPS) & (d.min(axis=1) < reach)]
+    return np.union1d(top, near)
+
+
+def _passable(ws: ControllerWorkspace, geom: cons.SlotGeometry, s: int, robot: np.ndarray,
+              xi0: np.ndarray, segs: np.ndarray) -> bool:
+    """May person slot ``s`` get a passing side? Not on the last leg a standing person
+    beyond the goal, nor one a wall keeps apart from the plan ``robot``
+    (``passing.walled_off``; docs/internals.md)."""
+    p, vp = ws.params, ws.vehicle
+    if (ws.waypoint_index == len(ws.waypoints) - 1
+            and math.hypot(*geom.velocity[s]) < mpass.WALKING_MPS
+            and math.dist(xi0, geom.centre[s, 0]) - p.ped_radius - vp.width / 2.0
+            >= math.dist(xi0, ws.waypoints[-1, :2])):
+        return False  # on the last leg a standing person beyond the goal is not passed
+    return not (len(segs) and mpass.walled_off(geom.centre[s], robot, segs))
 
 
 def _kept_threats(ws: ControllerWorkspace, ped: np.ndarray, sindex: np.ndarray,
@@ -417,21 +468,26 @@ class _Candidates:
 
 
 def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: np.ndarray,
-                          top: np.ndarray, frames: dict, sides_ok: dict, robot: np.ndarray
+                          top: np.ndarray, frames: dict, sides_ok: dict, robot: np.ndarray,
+                          groups: list[list[int]]
                           ) -> tuple[tuple[int, ...], list[tuple[int, ...]], bool]:
     """The committed sides (the guide's, ``mpc.guide``; else the last ones, the natural
-    side for a new threat), all open combinations, and whether the guide gave a side."""
+    side for a new threat; a group's members its threat's), all open combinations (one
+    side per group), and whether the guide gave a side."""
     state = ws.passing
     guided = [0] * len(top) if state.guide is None else [  # the guide's homotopy
         mguide.side(state.guide, geom.centre[s], frames[s]) for s in top]
-    committed = tuple(g or state.side.get(int(sindex[s])) or
-                      mpass.natural_side(geom.centre[s], robot, frames[s])
-                      for g, s in zip(guided, top.tolist(), strict=True))
-    committed = tuple(c if c in sides_ok[s] else sides_ok[s][0]
-                      for s, c in zip(top.tolist(), committed, strict=True))
-    combos = [c for c in mpass.combinations(len(top))
+    committed = [g or state.side.get(int(sindex[s])) or
+                 mpass.natural_side(geom.centre[s], robot, frames[s])
+                 for g, s in zip(guided, top.tolist(), strict=True)]
+    committed = [c if c in sides_ok[s] else sides_ok[s][0]
+                 for s, c in zip(top.tolist(), committed, strict=True)]
+    for group in groups:
+        for j in group[1:]:
+            committed[j] = committed[group[0]]
+    combos = [c for c in mpass.unit_combinations(groups, len(top))
               if all(x in sides_ok[s] for s, x in zip(top.tolist(), c, strict=True))]
-    return committed, combos, any(guided)
+    return tuple(committed), combos, any(guided)
 
 
 def _pick(ws: ControllerWorkspace, cand: _Candidates, committed: tuple[int, ...],
@@ -489,7 +545,8 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     ``hp_l``); None without a threat (the controller's rows stand)."""
     state = ws.passing
     reset_slack_prices(ws)
-    ped, top, frames, sides_ok = _threats(ws, walls, geom, skind, sindex, robot, rvel, xi0)
+    ped, top, frames, sides_ok, groups = _threats(ws, walls, geom, skind, sindex, robot,
+                                                  rvel, xi0)
     if not len(top):
         state.waiting = False
         return None
@@ -499,7 +556,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     cand = _Candidates(ws, speed, geom, sindex, top, frames, robot, xi0, theta0, u_sh,
                        geom.centre[ped], narrow)
     committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
-                                                      sides_ok, robot)
+                                                      sides_ok, robot, groups)
     pick, waiting = _pick(ws, cand, committed, combos, guided)
     pick, waiting = _wait_not_turn(ws, cand, committed, pick, waiting, geom, top, theta0)
     cand.keep_warm_starts()

@@ -33,11 +33,18 @@ LEFT, RIGHT = 1, -1
 #: ``STANDING_GAP_M`` [m] (CrowdNav's discomfort distance).
 WALKING_MPS = 0.3
 STANDING_GAP_M = 0.2
+#: Most people [-] a standing threat's group takes in besides the threat
+#: (``standing_groups``).
+GROUP_MAX = 4
 #: Label of the wait candidate in :attr:`Decision.sides`.
 WAIT = 0
 #: Share of the new relative-motion frame taken per step (``smooth_frame``), (0, 1]; 1: the
 #: raw frame.
 FRAME_BLEND = 0.3
+#: Below this relative speed [m/s] the frame is not the relative motion
+#: (``relative_frame``); P's aim must be farther than AIM_MIN_M [m] to give it.
+FRAME_MIN_MPS = 0.1
+AIM_MIN_M = 0.1
 #: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.5.
 OPEN_HYSTERESIS_M = 0.3
 
@@ -135,13 +142,23 @@ def gap_slack_price(s_p: float, gap_weight: float) -> float:
 
 
 def relative_frame(centre: np.ndarray, vel: np.ndarray, rvel: np.ndarray,
-                   xi0: np.ndarray) -> np.ndarray:
-    """Unit ``e_l`` (2,): the chair's mean predicted velocity minus the person's (or the
-    line of sight P -> person when that is under 0.1 m/s)."""
+                   xi0: np.ndarray, aim: np.ndarray | None = None) -> np.ndarray:
+    """Unit ``e_l`` (2,): the chair's mean predicted velocity minus the person's; when
+    that is under ``FRAME_MIN_MPS`` the way P is asked to go, P -> ``aim`` (2,) [m] (given
+    for a standing person: a slow chair beside them), or else the line of sight P ->
+    person.
+
+    A slow chair's own motion is no frame: turning on the spot or backing off, its
+    predicted velocity swings or reverses, and with it the meaning of a committed side
+    (the chair dithered for seconds before people standing across the way)."""
     rel = rvel[1:].mean(axis=0) - vel
     n = math.hypot(rel[0], rel[1])
-    if n < 0.1:
-        rel = centre[0] - xi0
+    if n < FRAME_MIN_MPS:
+        to_aim = None if aim is None else np.asarray(aim, float) - xi0
+        if to_aim is not None and math.hypot(to_aim[0], to_aim[1]) > AIM_MIN_M:
+            rel = to_aim
+        else:
+            rel = centre[0] - xi0
         n = max(math.hypot(rel[0], rel[1]), 1e-9)
     return rel / n
 
@@ -265,6 +282,51 @@ def threats(centre: np.ndarray, radius: float, robot: np.ndarray, half_width: fl
     gap = np.hypot(*(robot[None] - centre).transpose(2, 0, 1)).min(axis=1) - radius - half_width
     idx = np.flatnonzero(gap < passing_range)
     return idx[np.argsort(gap[idx], kind="stable")[:k]]
+
+
+def standing_groups(centre0: np.ndarray, speed: np.ndarray, threats: np.ndarray,
+                    radius: float, gap: float, eligible: np.ndarray) -> list[list[int]]:
+    """Each threat's group (indices into the people ``centre0`` (M, 2) [m] now, ``speed``
+    (M,) [m/s]): itself first, then the ``eligible`` (M,) standing people linked to it
+    through boxes (circumradius ``radius`` [m]) nearer each other than ``gap`` [m], at
+    most ``GROUP_MAX`` more, nearest link first; a walking threat is alone. A person is
+    in one group only, the first (nearest) threat's that reaches them, so a standing
+    threat in a nearer threat's group has none of its own."""
+    standing = (speed < WALKING_MPS) & eligible
+    link = 2.0 * radius + gap
+    taken: set[int] = set()
+    out = []
+    for t in threats.tolist():
+        if t in taken:  # a standing threat inside a nearer threat's group is passed with it
+            continue
+        taken.add(t)
+        group = [t]
+        if speed[t] < WALKING_MPS and gap > 0.0:
+            frontier = [t]
+            while frontier and len(group) <= GROUP_MAX:
+                d = np.hypot(*(centre0 - centre0[frontier.pop(0)]).T)
+                for j in np.argsort(d, kind="stable").tolist():
+                    if d[j] >= link or len(group) > GROUP_MAX:
+                        break
+                    if standing[j] and j not in taken:
+                        taken.add(j)
+                        group.append(j)
+                        frontier.append(j)
+        out.append(group)
+    return out
+
+
+def unit_combinations(units: list[list[int]], k: int) -> list[tuple[int, ...]]:
+    """Side tuples (length ``k``) over the positions of ``units`` (lists of positions
+    0..k-1, together a partition): every member of a unit takes its side (2^len(units))."""
+    out = []
+    for sides in combinations(len(units)):
+        combo = [0] * k
+        for unit, side in zip(units, sides, strict=True):
+            for j in unit:
+                combo[j] = side
+        out.append(tuple(combo))
+    return out
 
 
 def proxemic_cost(pred: np.ndarray, centres: np.ndarray, reach: float) -> float:

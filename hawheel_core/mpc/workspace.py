@@ -125,6 +125,9 @@ class ControllerWorkspace:
     ``reference.FRONT_LEAD_STEPS``); None without a plan or with the guide's reference."""
     line: mref.LineState = field(default_factory=mref.LineState)
     """The line reference's speed and stall state (``mpc.reference: line``, no plan)."""
+    aim: np.ndarray | None = None
+    """P's reference at the horizon's end this step (2,) [m]: where the chair is asked to
+    go (``passing.relative_frame`` for a slow chair); None before the first step."""
 
 
 #: Set-up QP structures and solvers by (params, capacities, backend, settings), the

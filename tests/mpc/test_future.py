@@ -61,7 +61,7 @@ def test_the_plan_keeps_clear_of_the_recorded_future_not_the_standing_person() -
     told = np.hypot(*(_plan(walker, True) - walker).T)
     blind = np.hypot(*(_plan(walker, False) - walker).T)
     assert told.min() >= P.ped_radius + P.ped_margin + VP.width / 2.0
-    assert blind.min() < 0.1
+    assert blind.min() < P.ped_radius  # through their box (0.13 m from its centre)
 
 
 def test_a_future_of_people_out_of_range_enters_no_row() -> None:

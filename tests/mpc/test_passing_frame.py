@@ -43,3 +43,25 @@ def test_a_committed_side_keeps_its_room_within_the_hysteresis():
     assert mpass.open_sides(centre, e_l, segs, 0.8, room, keep=mpass.RIGHT) == [mpass.RIGHT]
     tight = 0.2 + mpass.OPEN_HYSTERESIS_M + 0.05
     assert mpass.open_sides(centre, e_l, segs, 0.8, tight, keep=mpass.LEFT) == [mpass.RIGHT]
+
+
+def test_a_slow_chair_frames_a_standing_person_by_where_it_is_asked_to_go():
+    """With the chair at rest or turning on the spot (its predicted velocity's mean under
+    ``FRAME_MIN_MPS``) the frame is P -> aim, whatever the chair's own small motion; the
+    line of sight without an aim; a moving chair's frame is its relative motion."""
+    xi0, centre = np.array([0.0, 0.0]), np.array([[1.0, 1.0]])
+    aim = np.array([3.0, 0.0])
+    still = np.zeros((21, 2))
+    turning = 0.2 * np.stack([np.cos(np.linspace(0, 2 * np.pi, 21)),
+                              np.sin(np.linspace(0, 2 * np.pi, 21))], axis=1)  # P circling
+    for rvel in (still, turning, -0.5 * turning):
+        np.testing.assert_allclose(mpass.relative_frame(centre, np.zeros(2), rvel, xi0, aim),
+                                   [1.0, 0.0], atol=1e-12)
+    np.testing.assert_allclose(mpass.relative_frame(centre, np.zeros(2), still, xi0),
+                               np.array([1.0, 1.0]) / math.sqrt(2.0))  # the line of sight
+    np.testing.assert_allclose(  # an aim at P itself gives no direction
+        mpass.relative_frame(centre, np.zeros(2), still, xi0, xi0 + 0.05),
+        np.array([1.0, 1.0]) / math.sqrt(2.0))
+    moving = np.tile([0.0, 0.5], (21, 1))
+    np.testing.assert_allclose(mpass.relative_frame(centre, np.zeros(2), moving, xi0, aim),
+                               [0.0, 1.0])

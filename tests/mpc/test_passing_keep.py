@@ -3,7 +3,10 @@ their side for that many steps (``mpc.decide``). ``square`` seed 20011's first 4
 (a tuning seed): three walkers near the start trade the second place step by step, and
 without the keep the passing rows of one swap in and out with the other's (measured: the
 threat set changes in 17 of 22 step pairs, a person is back within two steps of leaving
-it 14 times; with a keep of 6 steps 6 and 1)."""
+it 14 times; with a keep of 6 steps 6 and 1). Recorded with the line of sight as a
+slow chair's frame for standing people and everyone on their own
+(``mpc.passing_frame: sight``, ``passing_group_gap`` 0: the walkers stand at the
+start)."""
 
 from __future__ import annotations
 
@@ -35,8 +38,9 @@ class _Recording(MpcChair):
 
 def _threat_sets(**mpc) -> list[frozenset]:
     w = episode_world(make_scene("square", 20011), "mpc")
-    w = replace(w, sim=replace(w.sim, duration=4.6), mpc=replace(
-        w.mpc, time_limit=DETERMINISTIC_QP_TIME_S, **mpc))
+    w = replace(w, sim=replace(w.sim, duration=4.6), mpc=replace(  # as recorded:
+        w.mpc, time_limit=DETERMINISTIC_QP_TIME_S, passing_frame="sight",
+        passing_group_gap=0.0, **mpc))
     chair = _Recording(w)
     sim.simulate(w, np.random.default_rng(w.seed), chair=chair)
     return chair.sets

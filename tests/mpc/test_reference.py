@@ -256,20 +256,28 @@ def test_line_reference_leads_a_stalled_p_towards_the_goal():
 def test_line_reference_gets_past_people_standing_across_the_way(monkeypatch):
     """Two people stand across the chair's way (a 1.6 m gap between their centres, 3 m
     ahead; ``mpc.reference: line``, no plan). At the thesis's price of the soft gap
-    (``personal_gap_weight`` = ``s_p``) the bare line (re-anchored at P, pulling at most
-    a horizon ahead) stalls in front of them until the time limit; with the stall's
-    lead the chair squeezes through to its goal without contact, and so it does at the
-    default price, lead or not (it gives the gap back)."""
+    (``personal_gap_weight`` = ``s_p``), each passed on their own and in the line of
+    sight's frame (``passing_group_gap`` 0, ``passing_frame: sight``, as before session
+    19), the bare line (re-anchored at P, pulling at most a horizon ahead) stalls in
+    front of them until the time limit; with the stall's lead the chair squeezes through
+    to its goal without contact, and so it does at the default price, lead or not (it
+    gives the gap back). With the defaults (the two a group, passed at one end) it
+    arrives at either price, lead or not."""
     peds = tuple(PedestrianSpec(id=f"p{i}", position=np.array([3.0, y]), velocity=np.zeros(2))
                  for i, y in enumerate((-0.8, 0.8)))
     w = _open_world(pedestrians=peds, mpc=MpcParams(reference="line"),
                     sim=SimParams(duration=30.0, lidar=False))
     thesis = replace(w, mpc=replace(w.mpc, personal_gap_weight=w.mpc.s_p))
-    for world in (w, thesis):
+    old = [replace(x, mpc=replace(x.mpc, passing_group_gap=0.0, passing_frame="sight"))
+           for x in (w, thesis)]
+
+    def arrives(world) -> bool:
         tr = sim.simulate(world, np.random.default_rng(0))
-        assert tr.reached and not tr.contacts
+        assert not tr.contacts
+        return tr.reached
+
+    assert all(arrives(x) for x in (w, thesis, *old))
     monkeypatch.setattr(mref, "STALL_S", 1e9)  # no lead: the deadlock
-    tr = sim.simulate(thesis, np.random.default_rng(0))
-    assert not tr.reached and not tr.contacts
-    tr = sim.simulate(w, np.random.default_rng(0))
-    assert tr.reached and not tr.contacts
+    assert not arrives(old[1])
+    assert all(arrives(x) for x in (w, thesis, old[0]))
+
