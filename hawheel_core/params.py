@@ -257,10 +257,11 @@ class MpcParams(ParamSet):
     horizon's end), ``sight`` the line of sight to the person (before session 19: the
     frame, and with it a committed side, swung as the chair turned on the spot)."""
     passing_group_gap: float = param(1.1, unit="m", ge=0, le=5.0)
-    """Standing people whose boxes are nearer each other than this gap [m] are passed as
-    one group (``passing.standing_groups``): a standing threat's group members take its
-    passing side and frame, so no candidate goes between them (the chair's width plus
-    twice ``passing.STANDING_GAP_M`` is 1.06 m); 0: each person on their own."""
+    """People standing, or walking together (``passing.GROUP_SPEED_MPS``), whose boxes are
+    nearer each other than this gap [m] are passed as one group
+    (``passing.people_groups``): a threat's group members take its passing side and
+    frame, so no candidate goes between them (the chair's width plus twice
+    ``passing.STANDING_GAP_M`` is 1.06 m); 0: each person on their own."""
     passing_range: float = param(1.5, unit="m", ge=0)
     """A person is a threat (gets a passing-side decision) when the previous plan comes
     within this gap [m] of their predicted box over the horizon."""

@@ -15,6 +15,7 @@ the spot among walkers.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -117,7 +118,7 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
              skind: np.ndarray, sindex: np.ndarray, robot: np.ndarray, rvel: np.ndarray,
              xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict, list]:
     """The people slots in the QP, the threats among them with an open side and the
-    standing people grouped with them (``passing.standing_groups``), their (low-passed)
+    people grouped with them (``passing.people_groups``), their (low-passed)
     relative frames (a group's threat's) and open sides (those open beside every member),
     and the groups as positions in the threats; forgets people who left. Only people
     :func:`_passable` are passed."""
@@ -135,13 +136,16 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     if len(segs):
         near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
         segs = segs[near <= p.wall_range]
-    speed = np.hypot(geom.velocity[:, 0], geom.velocity[:, 1])
-    eligible = np.zeros(len(geom.centre), dtype=bool)
-    for s in _group_candidates(ws, geom, ped, top, speed).tolist():
-        eligible[s] = _passable(ws, geom, s, robot, xi0, segs)
-    top = top[eligible[top]]
-    groups = mpass.standing_groups(geom.centre[:, 0], speed, top, p.ped_radius + p.ped_margin,
-                                   p.passing_group_gap, eligible)
+    in_qp = np.zeros(len(geom.centre), dtype=bool)
+    in_qp[ped] = True
+
+    @functools.cache
+    def passable(s: int) -> bool:
+        return bool(in_qp[s]) and _passable(ws, geom, s, robot, xi0, segs)
+
+    top = np.array([s for s in top.tolist() if passable(s)], dtype=int)
+    groups = mpass.people_groups(geom.centre[:, 0], geom.velocity, top,
+                                 p.ped_radius + p.ped_margin, p.passing_group_gap, passable)
     frames, sides_ok = _frames_and_sides(ws, geom, sindex, groups, rvel, xi0, segs, kept)
     groups = [g for g in groups if sides_ok[g[0]]]
     top = np.array([m for g in groups for m in g], dtype=int)
@@ -175,22 +179,6 @@ def _frames_and_sides(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: 
         for m in group:
             sides_ok[m] = ok
     return frames, sides_ok
-
-
-def _group_candidates(ws: ControllerWorkspace, geom: cons.SlotGeometry, ped: np.ndarray,
-                      top: np.ndarray, speed: np.ndarray) -> np.ndarray:
-    """The threats ``top`` and the standing people of ``ped`` near enough to a standing
-    threat to be in its group (``passing.standing_groups``: within ``GROUP_MAX`` + 1
-    links)."""
-    p = ws.params
-    anchors = top[speed[top] < mpass.WALKING_MPS]
-    if p.passing_group_gap <= 0.0 or not len(anchors):
-        return top
-    reach = (mpass.GROUP_MAX + 1) * (2.0 * (p.ped_radius + p.ped_margin) + p.passing_group_gap)
-    c = geom.centre[:, 0]
-    d = np.hypot(*(c[ped][:, None, :] - c[anchors][None, :, :]).transpose(2, 0, 1))
-    near = ped[(speed[ped] < mpass.WALKING_MPS) & (d.min(axis=1) < reach)]
-    return np.union1d(top, near)
 
 
 def _passable(ws: ControllerWorkspace, geom: cons.SlotGeometry, s: int, robot: np.ndarray,

@@ -19,6 +19,7 @@ from __future__ import annotations
 import functools
 import itertools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,9 +34,10 @@ LEFT, RIGHT = 1, -1
 #: ``STANDING_GAP_M`` [m] (CrowdNav's discomfort distance).
 WALKING_MPS = 0.3
 STANDING_GAP_M = 0.2
-#: Most people [-] a standing threat's group takes in besides the threat
-#: (``standing_groups``).
+#: Most people [-] a threat's group takes in besides the threat (``people_groups``);
+#: walkers whose velocities differ by less than GROUP_SPEED_MPS [m/s] walk together.
 GROUP_MAX = 4
+GROUP_SPEED_MPS = 0.3
 #: Label of the wait candidate in :attr:`Decision.sides`.
 WAIT = 0
 #: Share of the new relative-motion frame taken per step (``smooth_frame``), (0, 1]; 1: the
@@ -284,36 +286,46 @@ def threats(centre: np.ndarray, radius: float, robot: np.ndarray, half_width: fl
     return idx[np.argsort(gap[idx], kind="stable")[:k]]
 
 
-def standing_groups(centre0: np.ndarray, speed: np.ndarray, threats: np.ndarray,
-                    radius: float, gap: float, eligible: np.ndarray) -> list[list[int]]:
-    """Each threat's group (indices into the people ``centre0`` (M, 2) [m] now, ``speed``
-    (M,) [m/s]): itself first, then the ``eligible`` (M,) standing people linked to it
-    through boxes (circumradius ``radius`` [m]) nearer each other than ``gap`` [m], at
-    most ``GROUP_MAX`` more, nearest link first; a walking threat is alone. A person is
-    in one group only, the first (nearest) threat's that reaches them, so a standing
-    threat in a nearer threat's group has none of its own."""
-    standing = (speed < WALKING_MPS) & eligible
+def people_groups(centre0: np.ndarray, velocity: np.ndarray, threats: np.ndarray,
+                  radius: float, gap: float, passable: Callable[[int], bool]
+                  ) -> list[list[int]]:
+    """Each threat's group (indices into the people ``centre0`` (M, 2) [m] now,
+    ``velocity`` (M, 2) [m/s]): itself first, then the people linked to it through boxes
+    (circumradius ``radius`` [m]) nearer each other than ``gap`` [m], nearest link first,
+    at most ``GROUP_MAX`` more, each ``passable``: with a standing threat the standing
+    people, with a walking one the walkers within ``GROUP_SPEED_MPS`` of its velocity
+    (walking together). A person is in one group only, the first (nearest) threat's that
+    reaches them, so a threat in a nearer threat's group has none of its own."""
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
     link = 2.0 * radius + gap
     taken: set[int] = set()
     out = []
     for t in threats.tolist():
-        if t in taken:  # a standing threat inside a nearer threat's group is passed with it
+        if t in taken:  # a threat inside a nearer threat's group is passed with it
             continue
         taken.add(t)
         group = [t]
-        if speed[t] < WALKING_MPS and gap > 0.0:
-            frontier = [t]
-            while frontier and len(group) <= GROUP_MAX:
-                d = np.hypot(*(centre0 - centre0[frontier.pop(0)]).T)
-                for j in np.argsort(d, kind="stable").tolist():
-                    if d[j] >= link or len(group) > GROUP_MAX:
-                        break
-                    if standing[j] and j not in taken:
-                        taken.add(j)
-                        group.append(j)
-                        frontier.append(j)
+        frontier = [t] if gap > 0.0 else []
+        while frontier and len(group) <= GROUP_MAX:
+            d = np.hypot(*(centre0 - centre0[frontier.pop(0)]).T)
+            for j in np.argsort(d, kind="stable").tolist():
+                if d[j] >= link or len(group) > GROUP_MAX:
+                    break
+                if j not in taken and _together(velocity, speed, t, j) and passable(j):
+                    taken.add(j)
+                    group.append(j)
+                    frontier.append(j)
         out.append(group)
     return out
+
+
+def _together(velocity: np.ndarray, speed: np.ndarray, t: int, j: int) -> bool:
+    """Does person ``j`` move as threat ``t`` does: both standing, or both walking within
+    ``GROUP_SPEED_MPS`` of each other's velocity?"""
+    if speed[t] < WALKING_MPS:
+        return bool(speed[j] < WALKING_MPS)
+    dv = velocity[j] - velocity[t]
+    return bool(speed[j] >= WALKING_MPS and math.hypot(dv[0], dv[1]) < GROUP_SPEED_MPS)
 
 
 def unit_combinations(units: list[list[int]], k: int) -> list[tuple[int, ...]]:

@@ -41,6 +41,8 @@ V_SCALES = (0.75, 0.5, 0.25, 0.0)
 #: Codes of :attr:`Guarded.code`.
 GUARD_NONE, GUARD_TURN, GUARD_SLOW, GUARD_STOP, GUARD_LEAST, GUARD_UNSTICK = 0, 1, 2, 3, 4, 5
 GUARD_NAMES = ("none", "turn", "slow", "stop", "least", "unstick")
+#: Longest creep [steps] in a row out of a hold (``_creep``).
+CREEP_STEPS = 5
 
 
 @dataclass(frozen=True)
@@ -241,12 +243,14 @@ def _sweep_violations(pose: np.ndarray, cands: list, vp: VehicleParams, tau: flo
 
 def unstick_command(pose: np.ndarray, w: float, vp: VehicleParams, tau: float,
                     clearance: float, segs: np.ndarray, centres: np.ndarray,
-                    radii: np.ndarray, v_fwd: float, v_back: float) -> Guarded | None:
+                    radii: np.ndarray, v_fwd: float, v_back: float,
+                    keep: int = 0) -> Guarded | None:
     """A chair held at rest by the guard while asking for the turn rate ``w`` [rad/s]:
     of the creeps forward at ``v_fwd`` and back at ``v_back`` [m/s], straight or turning
     the asked way, the safe one (the guard's own sweep) that ends with the footprint
-    farthest from what is near (its least clearance after the step, then forward first);
-    None when none is safe or nothing is near."""
+    farthest from what is near (its least clearance after the step, then forward first),
+    one going the way ``keep`` (+1 forward, -1 back, 0 either) first; None when none is
+    safe or nothing is near."""
     pose = np.asarray(pose, float)
     cands = [(*saturate_command(v, ww, vp), GUARD_UNSTICK)
              for v in (v_fwd, -v_back) for ww in (w, 0.0) if v != 0.0]
@@ -261,6 +265,7 @@ def unstick_command(pose: np.ndarray, w: float, vp: VehicleParams, tau: float,
     ends = np.array([arc_poses(pose, c[0], c[1], tau, 1)[-1] for c in cands])
     least = footprint_clearances(ends, vp, near).min(axis=1)
     ok = [i for i in np.argsort(-least, kind="stable") if bad[i] <= 0.0]
+    ok.sort(key=lambda i: keep != 0 and math.copysign(1.0, cands[i][0]) != keep)
     if not ok:
         return None
     v, ww, code = cands[int(ok[0])]
@@ -323,13 +328,33 @@ def guard_step(ws: ControllerWorkspace, pose: np.ndarray, v: float, w: float,
                       wall_segments(ws, obs.walls), centres, radii, v_floor)
     held = g.code in (GUARD_STOP, GUARD_LEAST) and v_now <= p.unstick_speed
     if g.code == GUARD_NONE:  # the QP's own command passes: free again
-        ws.guard_held = 0
-    elif held:  # a scaled-down command (codes 1, 2) keeps the count: not free yet
-        ws.guard_held += 1
-    if not held or p.unstick_after <= 0.0 or ws.guard_held * p.tau < p.unstick_after - 1e-9:
+        ws.guard_held, ws.creep = 0, 0
         return g
+    if held:  # a scaled-down command (codes 1, 2) keeps the count: not free yet
+        ws.guard_held += 1
+    if not ws.creep and (not held or p.unstick_after <= 0.0
+                         or ws.guard_held * p.tau < p.unstick_after - 1e-9):
+        return g
+    return _creep(ws, pose, w, obs, g, centres, radii)
+
+
+def _creep(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obstacles, g: Guarded,
+           centres: np.ndarray, radii: np.ndarray) -> Guarded:
+    """The held chair's creep (:func:`unstick_command`), kept going the same way while the
+    guard still changes the QP's command, for at most ``CREEP_STEPS`` in a row (a creep
+    of one step was undone by the QP's next, backing, command; corridor 40028); then the
+    hold's count starts again."""
+    p = ws.params
     creep = min(p.unstick_speed, p.a_max * p.tau)
     back = min(creep, p.reverse_speed)
+    way = int(math.copysign(1, ws.creep)) if ws.creep else 0
     u = unstick_command(pose, w, ws.vehicle, p.tau, p.sweep_clearance,
-                        wall_segments(ws, obs.walls), centres, radii, creep, back)
-    return g if u is None else u
+                        wall_segments(ws, obs.walls), centres, radii, creep, back, way)
+    if u is None:
+        ws.creep = 0
+        return g
+    steps = abs(ws.creep) + 1
+    ws.creep = 0 if steps >= CREEP_STEPS else int(math.copysign(steps, u.v))
+    if not ws.creep:
+        ws.guard_held = 0
+    return u

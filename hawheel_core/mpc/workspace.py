@@ -77,6 +77,9 @@ class ControllerWorkspace:
     guard_held: int = 0
     """Steps the sweep guard has held the chair at rest since it last let the QP's own
     command pass (``mpc.unstick_after``)."""
+    creep: int = 0
+    """The held chair's creep under way (``mpc.sweep``): its steps so far, signed by its
+    way (+ forward, - back); 0: none."""
     fault_steps: int = 0
     """Steps whose command the fault guard changed (``mpc.evade.fault_guard``)."""
     v_last: float = 0.0

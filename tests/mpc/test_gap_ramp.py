@@ -45,7 +45,8 @@ def test_walkers_overtaking_on_the_line_no_longer_push_the_chair_off_it():
     With the whole gap demanded from the next step (``personal_gap_ramp: 0``, the
     default) at the thesis's price (``personal_gap_weight`` = ``s_p``) the chair swerves
     2.7 m off its line at full speed and times out; with the 4 s ramp it reaches the
-    goal, and so it does with the gap priced at 100."""
+    goal, and so it does with the gap priced at 100. Everyone passed on their own
+    (``passing_group_gap`` 0: as a group the overtaking walkers no longer push it off)."""
     from hawheel_core.bench.episode import run_episode
     from hawheel_core.bench.scenes import make_scene
 
@@ -53,7 +54,7 @@ def test_walkers_overtaking_on_the_line_no_longer_push_the_chair_off_it():
 
     def outcome(ramp: float, weight: float = P.s_p) -> str:
         mpc = replace(scene.world.mpc, time_limit=10.0, personal_gap_ramp=ramp,
-                      personal_gap_weight=weight)
+                      personal_gap_weight=weight, passing_group_gap=0.0)
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc").outcome.value
 
     assert outcome(0.0) == "timeout"  # the situation

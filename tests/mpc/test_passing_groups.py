@@ -1,5 +1,5 @@
-"""mpc.passing: standing people passed as one group (``passing.standing_groups``,
-``mpc.passing_group_gap``), by hand and in the closed loop."""
+"""mpc.passing: people standing or walking together passed as one group
+(``passing.people_groups``, ``mpc.passing_group_gap``), by hand and in the closed loop."""
 
 from __future__ import annotations
 
@@ -18,10 +18,14 @@ R = 0.3  # box circumradius [m]: boxes 1.5 m apart (centres) are 0.9 m apart
 GAP = 1.1
 
 
-def _groups(centres, speeds, threats, eligible=None, gap=GAP):
+def _groups(centres, speeds, threats, passable=None, gap=GAP, velocity=None):
+    """``people_groups`` of people at ``centres`` walking along +x at ``speeds`` (or at
+    ``velocity`` (M, 2))."""
     c = np.asarray(centres, float)
-    ok = np.ones(len(c), bool) if eligible is None else np.asarray(eligible, bool)
-    return mpass.standing_groups(c, np.asarray(speeds, float), np.asarray(threats), R, gap, ok)
+    v = (np.stack([np.asarray(speeds, float), np.zeros(len(c))], axis=1)
+         if velocity is None else np.asarray(velocity, float))
+    ok = (lambda j: True) if passable is None else (lambda j: bool(passable[j]))
+    return mpass.people_groups(c, v, np.asarray(threats), R, gap, ok)
 
 
 def test_a_row_of_standing_people_is_one_group_from_its_middle():
@@ -33,11 +37,20 @@ def test_a_row_of_standing_people_is_one_group_from_its_middle():
     assert _groups(row, [0, 0, 0, 0], [1], gap=0.0) == [[1]]  # 0: off
 
 
-def test_walkers_and_ineligible_people_stay_out_and_a_walking_threat_is_alone():
+def test_walkers_and_people_not_passable_stay_out_of_a_standing_group():
     row = [(-1.5, 0.0), (0.0, 0.0), (1.5, 0.0)]
     assert _groups(row, [0, 0, 1.0], [1]) == [[1, 0]]  # the walker at 1.5 m is no member
-    assert _groups(row, [0, 0, 0], [1], eligible=[True, True, False]) == [[1, 0]]
-    assert _groups(row, [0, 1.0, 0], [1]) == [[1]]  # a walking threat has no group
+    assert _groups(row, [0, 0, 0], [1], passable=[True, True, False]) == [[1, 0]]
+    assert _groups(row, [0, 1.0, 0], [1]) == [[1]]  # a walking threat takes no standing one
+
+
+def test_walkers_keeping_the_same_velocity_are_a_group():
+    pair = [(0.0, 0.0), (0.0, 1.2), (0.0, -1.2)]  # side by side, 0.6 m between boxes
+    assert _groups(pair, [1.0, 1.0, 1.0], [0]) == [[0, 1, 2]]
+    assert _groups(pair, [1.0, 1.25, 0.6], [0]) == [[0, 1]]  # 0.25 m/s apart: together
+    # Crossing paths at the same speed: 1.41 m/s apart, not together.
+    v = [(1.0, 0.0), (0.0, 1.0), (1.0, 0.0)]
+    assert _groups(pair, None, [0], velocity=v) == [[0, 2]]
 
 
 def test_a_standing_threat_in_a_nearer_threats_group_is_passed_with_it():
@@ -89,3 +102,26 @@ def test_a_wide_enough_gap_in_the_row_is_taken():
     tr = _row_run(2.0)  # 1.4 m between the boxes
     assert tr.reached and not tr.contacts
     assert 0.3 < abs(_x_at_row(tr)) < 2.0 - 0.3  # between two of them
+
+
+def _couple_run(**mpc):
+    """Two people walking side by side (1.6 m apart, 1 m/s, ignoring the chair) straight
+    at the chair's line from 8.5 m ahead, 0.3 m to its right of centre."""
+    w = episode_world(make_scene("square", 20052), "mpc")
+    peds = tuple(PedestrianSpec(id=f"c{i}", position=np.array([0.3 + dx, 4.5]),
+                                velocity=np.array([0.0, -1.0])) for i, dx in enumerate((-0.8, 0.8)))
+    w = replace(w, pedestrians=peds, sim=replace(w.sim, duration=25.0),
+                mpc=replace(w.mpc, **mpc))
+    return sim.simulate(w, np.random.default_rng(0))
+
+
+def test_a_couple_walking_together_is_passed_on_one_side_without_hesitation():
+    """The pair is passed outside (the chair beyond the nearer one's body when their line
+    passes it) and, as one group, a second sooner than each on their own (measured
+    15.8 s against 16.8 s)."""
+    tr, alone = _couple_run(), _couple_run(passing_group_gap=0.0)
+    for t in (tr, alone):
+        assert t.reached and not t.contacts
+        k = np.flatnonzero(t.pose[: len(t.ped_pos), 1] >= t.ped_pos[:, 0, 1])[0]
+        assert not -0.5 - R < t.pose[k, 0] < 1.1 + R  # outside the pair
+    assert tr.t[-1] <= alone.t[-1] - 0.5

@@ -199,7 +199,7 @@ def _episode(suite: str, seed: int, **over):
     return trace, outcome, episode_metrics(ep), told.told
 
 
-REACT = dict(react_share=0.2)
+REACT = dict(react_share=0.2, passing_group_gap=0.0)  # as recorded: each on their own
 
 
 def test_circle_walkers_who_see_the_chair_are_told_and_blind_ones_are_not():

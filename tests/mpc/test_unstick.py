@@ -79,3 +79,23 @@ def test_nothing_near_no_creep():
     pose = np.array([5.0, 0.0, 0.0])
     assert sg.unstick_command(pose, 1.0, VP, 0.2, 0.03, _segs(), np.zeros((0, 2)),
                               np.zeros(0), 0.1, 0.1) is None
+
+
+@pytest.mark.parametrize("pose", [(3.22, -1.20, 155.0), (3.22, -1.20, 160.0),
+                                  (3.0, 1.2, -155.0)])
+def test_a_creep_keeps_its_way_while_the_qp_would_undo_it(pose):
+    """Corridor 40028's hold (a report seed, looked at for diagnosis): the chair 0.55 m
+    from a wall, turned away from its goal (14, 0). A creep of one step was undone by the
+    QP's next command, backing towards the wall, so it was never free in 40 s (session
+    18's code); kept going its way for up to ``CREEP_STEPS`` (measured: free after 10-12
+    s) it gets out and arrives."""
+    w = World(name="held at a wall", seed=0,
+              map=MapSpec(bounds=np.array([[-2.0, -3.0], [16.0, 3.0]]), walls=WALLS),
+              robot=RobotSpec(pose=np.array([pose[0], pose[1], math.radians(pose[2])])),
+              goals=(np.array([14.0, 0.0]),), mpc=MpcParams(),
+              sim=SimParams(duration=35.0, lidar=False))
+    tr = sim.simulate(w, np.random.default_rng(0))
+    assert tr.reached and not tr.contacts
+    assert tr.t[np.flatnonzero(tr.speed > 0.3)[0]] <= 14.0
+    runs = np.diff(np.flatnonzero(np.diff(np.r_[0, tr.guard == sg.GUARD_UNSTICK, 0])))[::2]
+    assert runs.max() <= sg.CREEP_STEPS and runs.max() >= 2  # creeps of several steps
