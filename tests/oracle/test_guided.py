@@ -184,11 +184,12 @@ def test_alone_the_plain_mpc_drives_and_is_not_struck_where_the_anchored_one_is(
     search motion the anchored MPC (u(0) held to its own last plan) is struck from the
     side at 10.9 s; with ``plain_alone`` those steps are the bench MPC's own and the
     chair arrives without contact. Recorded with the loop's saturation of the turn rate
-    (``turn_row`` off; with it the anchored MPC arrives too)."""
+    (``turn_row`` off; with it the anchored MPC arrives too) and everyone passed on their
+    own (``passing_group_gap`` 0)."""
     sc = job_scene(Job("circle_blind", 20181, "search_guided"))
     for plain in (False, True):
         world = episode_world(sc, "mpc")
-        world = replace(world, mpc=replace(world.mpc, turn_row=False))
+        world = replace(world, mpc=replace(world.mpc, turn_row=False, passing_group_gap=0.0))
         ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
                                         guided.GuidedParams(plain_alone=plain))
         tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
