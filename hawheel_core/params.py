@@ -254,8 +254,8 @@ class MpcParams(ParamSet):
     passing_frame: PassingFrame = "aim"
     """A standing person's passing frame when the chair's predicted motion is slow
     (``passing.relative_frame``): ``aim`` the way P is asked to go (P's reference at the
-    horizon's end), ``sight`` the line of sight to the person (before session 19: the
-    frame, and with it a committed side, swung as the chair turned on the spot)."""
+    horizon's end), ``sight`` the line of sight to the person (the frame, and with it a
+    committed side, swings as the chair turns on the spot)."""
     passing_group_gap: float = param(1.1, unit="m", ge=0, le=5.0)
     """People standing, or walking together (``passing.GROUP_SPEED_MPS``), whose boxes are
     nearer each other than this gap [m] are passed as one group

@@ -341,9 +341,9 @@ def guard_step(ws: ControllerWorkspace, pose: np.ndarray, v: float, w: float,
 def _creep(ws: ControllerWorkspace, pose: np.ndarray, w: float, obs: Obstacles, g: Guarded,
            centres: np.ndarray, radii: np.ndarray) -> Guarded:
     """The held chair's creep (:func:`unstick_command`), kept going the same way while the
-    guard still changes the QP's command, for at most ``CREEP_STEPS`` in a row (a creep
-    of one step was undone by the QP's next, backing, command; corridor 40028); then the
-    hold's count starts again."""
+    guard still changes the QP's command, for at most ``CREEP_STEPS`` in a row (a QP
+    that asks to back towards the wall would undo a creep of one step); then the hold's
+    count starts again."""
     p = ws.params
     creep = min(p.unstick_speed, p.a_max * p.tau)
     back = min(creep, p.reverse_speed)

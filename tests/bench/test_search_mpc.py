@@ -18,7 +18,7 @@ from hawheel_core.oracle.receding import SEARCH_MPC
 
 ROOT = Path(__file__).resolve().parents[2]
 #: ethucy seed where the search-or-MPC chair arrives in 10.2 s and the MPC in 18.8 s
-#: (tuning seed; the MPC was struck there until session 18, timed out in session 18).
+#: (tuning seed).
 SEED = 24
 
 

@@ -257,9 +257,9 @@ def test_line_reference_gets_past_people_standing_across_the_way(monkeypatch):
     """Two people stand across the chair's way (a 1.6 m gap between their centres, 3 m
     ahead; ``mpc.reference: line``, no plan). At the thesis's price of the soft gap
     (``personal_gap_weight`` = ``s_p``), each passed on their own and in the line of
-    sight's frame (``passing_group_gap`` 0, ``passing_frame: sight``, as before session
-    19), the bare line (re-anchored at P, pulling at most a horizon ahead) stalls in
-    front of them until the time limit; with the stall's lead the chair squeezes through
+    sight's frame (``passing_group_gap`` 0, ``passing_frame: sight``), the bare line
+    (re-anchored at P, pulling at most a horizon ahead) stalls in front of them until
+    the time limit; with the stall's lead the chair squeezes through
     to its goal without contact, and so it does at the default price, lead or not (it
     gives the gap back). With the defaults (the two a group, passed at one end) it
     arrives at either price, lead or not."""

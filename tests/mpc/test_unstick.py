@@ -86,9 +86,8 @@ def test_nothing_near_no_creep():
 def test_a_creep_keeps_its_way_while_the_qp_would_undo_it(pose):
     """Corridor 40028's hold (a report seed, looked at for diagnosis): the chair 0.55 m
     from a wall, turned away from its goal (14, 0). A creep of one step was undone by the
-    QP's next command, backing towards the wall, so it was never free in 40 s (session
-    18's code); kept going its way for up to ``CREEP_STEPS`` (measured: free after 10-12
-    s) it gets out and arrives."""
+    QP's next command, backing towards the wall, so it was never free in 40 s; kept
+    going its way for up to ``CREEP_STEPS`` it gets out and arrives."""
     w = World(name="held at a wall", seed=0,
               map=MapSpec(bounds=np.array([[-2.0, -3.0], [16.0, 3.0]]), walls=WALLS),
               robot=RobotSpec(pose=np.array([pose[0], pose[1], math.radians(pose[2])])),
