@@ -129,6 +129,7 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
         del state.side[k]
         state.since.pop(k, None)
     state.frame = {k: e for k, e in state.frame.items() if k in present}
+    state.stint = {k: v for k, v in state.stint.items() if k in present}
     top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
                             vp.width / 2.0, p.passing_range, p.passing_people)]
     top, kept = _kept_threats(ws, ped, sindex, top)
@@ -250,6 +251,8 @@ class _Candidates:
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
         self.ids = tuple(int(sindex[s]) for s in top)
+        self.gap_share = self._gap_shares(ws)
+        """Each threat's share [0, 1] of its walker's soft gap (``mpc.threat_gap_ramp``)."""
         react = ws.react
         self.reacts = tuple(bool(react is not None and i < len(react) and react[i])
                             for i in self.ids)
@@ -283,7 +286,7 @@ class _Candidates:
         soft = np.empty((K, N))
         for k in range(K):
             if walking[k]:
-                growth[k], soft[k] = self._walker_rows(self.reacts[k])
+                growth[k], soft[k] = self._walker_rows(self.reacts[k], self.gap_share[k])
             else:
                 soft[k] = min(self.soft_gap, mpass.STANDING_GAP_M)
         self.kthreats = pk.Threats(
@@ -300,12 +303,22 @@ class _Candidates:
                                np.ascontiguousarray(self.hi, dtype=float))
         self.krows: dict = {}
 
-    def _walker_rows(self, reacts: bool) -> tuple[np.ndarray, np.ndarray]:
-        """A walker's box growth (N+1,) [m] and soft gaps (N,) [m]: ``react_growth`` and
-        ``react_gap_ramp`` for one who gives way (``mpc.reaction``)."""
+    def _gap_shares(self, ws: ControllerWorkspace) -> tuple[float, ...]:
+        """The share of the soft gap each threat has grown to since their stint among
+        the threats began (``mpc.threat_gap_ramp``, ``passing.stint_age``)."""
+        ages = mpass.stint_age(ws.passing, self.ids, ws.steps)
+        ramp = ws.params.threat_gap_ramp
+        if ramp <= 0.0:
+            return tuple(1.0 for _ in ages)
+        return tuple(min(1.0, a * ws.params.tau / ramp) for a in ages)
+
+    def _walker_rows(self, reacts: bool, share: float) -> tuple[np.ndarray, np.ndarray]:
+        """A walker's box growth (N+1,) [m] and soft gaps (N,) [m], ``share`` of them
+        (:meth:`_gap_shares`): ``react_growth`` and ``react_gap_ramp`` for one who gives
+        way (``mpc.reaction``)."""
         if reacts:
-            return self.growth * self.ws.params.react_growth, self.react_gap
-        return self.growth, self.walker_gap
+            return self.growth * self.ws.params.react_growth, share * self.react_gap
+        return self.growth, share * self.walker_gap
 
     def _kernel_rows_of(self, combo: tuple[int, ...]) -> list:
         """:meth:`rows_of` by ``passing_kernel`` (the same rows, to the bit)."""
@@ -346,13 +359,14 @@ class _Candidates:
             glo, ghi = fp.heading_intervals(
                 fp.predicted_headings(self.theta0, u_c, p.eps, tau, vp.w_max), vp.w_max * tau)
         out = []
-        for s, side, reacts in zip(self.top.tolist(), combo, self.reacts, strict=True):
+        for s, side, reacts, share in zip(self.top.tolist(), combo, self.reacts,
+                                          self.gap_share, strict=True):
             h, lim = mpass.side_rows(geom.centre[s], geom.offsets[s], g, self.frames[s], side,
                                      self.clearance)
             # A standing person's position is certain and they are often where someone
             # must pass close (a goal beside them): no growth, the smaller gap.
             walking = math.hypot(*geom.velocity[s]) >= mpass.WALKING_MPS
-            growth, gap = self._walker_rows(reacts)
+            growth, gap = self._walker_rows(reacts, share)
             out.append((h, *mpass.hard_moves(
                 h, lim, xi0, glo, ghi, self.corners, self.reach,
                 growth if walking else 0.0 * self.growth,

@@ -46,6 +46,9 @@ FRAME_BLEND = 0.3
 #: Below this relative speed [m/s] the frame is not the relative motion
 #: (``relative_frame``); P's aim must be farther than AIM_MIN_M [m] to give it.
 FRAME_MIN_MPS = 0.1
+#: A person out of the threats for more than this many steps [-] starts a new stint
+#: (``stint_age``; ``mpc.threat_gap_ramp``), 0 .. 25.
+STINT_GAP_STEPS = 5
 AIM_MIN_M = 0.1
 #: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.5.
 OPEN_HYSTERESIS_M = 0.3
@@ -61,6 +64,9 @@ class PassingState:
     """Person index -> controller step at which the side was last changed."""
     frame: dict = field(default_factory=dict)
     """Person index -> their low-passed relative-motion frame ``e_l`` (2,) (``smooth_frame``)."""
+    stint: dict = field(default_factory=dict)
+    """Person index -> (first, last) controller step of their current stint among the
+    threats (``mpc.threat_gap_ramp``)."""
     threat_step: dict = field(default_factory=dict)
     """Person index -> controller step at which they were last among the nearest threats
     (``mpc.passing_keep``)."""
@@ -363,6 +369,20 @@ def choose(scores: list[float], feasible: list[bool], committed: int | None,
         return best
     margin = hysteresis * abs(scores[committed]) + hysteresis_abs
     return best if scores[best] < scores[committed] - margin else committed
+
+
+def stint_age(state: PassingState, ids: tuple[int, ...], step: int) -> list[int]:
+    """Steps [-] each of ``ids`` has been a threat in their current stint, this
+    controller ``step`` counted as 1 (``state.stint``, updated; a stint survives a gap
+    of up to ``STINT_GAP_STEPS``)."""
+    ages = []
+    for i in ids:
+        first, last = state.stint.get(i, (step, step))
+        if step - last > STINT_GAP_STEPS:
+            first = step
+        state.stint[i] = (first, step)
+        ages.append(step - first + 1)
+    return ages
 
 
 def combinations(k: int) -> list[tuple[int, ...]]:
