@@ -300,7 +300,9 @@ class MpcParams(ParamSet):
     become a threat (``mpc.decide``: ``min(1, (steps as a threat) tau / threat_gap_ramp)``
     of it; a threat again within ``passing.STINT_GAP_STEPS`` keeps their stint): the
     plan moves aside over that time instead of in one step (the swerve a new threat
-    set draws is much of the chair's jerk among dense walkers); 0: the whole gap at once."""
+    set draws is much of the chair's jerk among dense walkers). A held lane manoeuvre
+    (``lane_leave``) takes the whole gap: it was rolled out to keep it. 0: the whole gap
+    at once."""
     personal_gap_ramp: float = param(0.0, unit="s", ge=0, le=60.0)
     """Time [s] over which ``personal_gap`` to a walker ramps in along the horizon: the
     soft gap of step k is ``personal_gap min(1, k tau / personal_gap_ramp)``

@@ -305,10 +305,11 @@ class _Candidates:
 
     def _gap_shares(self, ws: ControllerWorkspace) -> tuple[float, ...]:
         """The share of the soft gap each threat has grown to since their stint among
-        the threats began (``mpc.threat_gap_ramp``, ``passing.stint_age``)."""
+        the threats began (``mpc.threat_gap_ramp``, ``passing.stint_age``; the whole of
+        it while a lane manoeuvre is held)."""
         ages = mpass.stint_age(ws.passing, self.ids, ws.steps)
         ramp = ws.params.threat_gap_ramp
-        if ramp <= 0.0:
+        if ramp <= 0.0 or ws.passing.lane is not None:
             return tuple(1.0 for _ in ages)
         return tuple(min(1.0, a * ws.params.tau / ramp) for a in ages)
 

@@ -17,8 +17,8 @@ from hawheel_core.cli import main as cli_main
 from hawheel_core.oracle.receding import SEARCH_MPC
 
 ROOT = Path(__file__).resolve().parents[2]
-#: ethucy seed where the search-or-MPC chair arrives in 10.2 s and the MPC in 18.8 s
-#: (tuning seed).
+#: ethucy seed where the search-or-MPC chair arrives in 10.2 s and the MPC does not
+#: (a time-out at 25 s; tuning seed).
 SEED = 24
 
 
@@ -32,28 +32,28 @@ def _receding_search():
 
 def test_search_mpc_episode_equals_receding_search_script():
     """Same seed, same chair: the bench record's outcome and end time are the script's
-    (``--mpc-fallback`` with the bench's spec); it is not the MPC's (which arrives here
-    8 s later), and its step time (search and MPC) is reported."""
+    (``--mpc-fallback`` with the bench's spec); it is not the MPC's (which does not
+    arrive here), and its step time (search and MPC) is reported."""
     rec = run_job(Job("ethucy", SEED, "search_mpc"))
     ref = _receding_search().run_one("ethucy", SEED, SEARCH_MPC, mpc_fallback=True)
     assert rec["outcome"] == ref["outcome"] == "success"
     assert rec["episode_s"] == pytest.approx(ref["end_t"], abs=0.01)
     assert ref["mpc_steps"] > 0 and ref["searches"] > ref["mpc_steps"]
     alone = run_job(Job("ethucy", SEED, "mpc"))
-    assert alone["outcome"] == "success" and alone["episode_s"] > rec["episode_s"] + 5.0
+    assert alone["outcome"] != "success" and alone["episode_s"] > rec["episode_s"] + 5.0
     assert math.isfinite(rec["solve_ms_p99"]) and rec["solve_ms_p99"] > 0
 
 
 def test_search_mpc_through_run_suite_and_cli(tmp_path):
     """``hawheel bench ethucy --planners mpc,search_mpc``: both columns in the table,
-    the step-time row filled for both; not among the default planners."""
+    the step-time row filled for both (the MPC does not arrive here); not among the
+    default planners."""
     rc = cli_main(["bench", "ethucy", "--seeds", "1", "--first-seed", str(SEED),
                    "--planners", "mpc,search_mpc", "--workers", "1", "--out",
                    str(tmp_path), "--no-plots"])
     assert rc == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["search_mpc"]["success"] == summary["mpc"]["success"] == 1.0
-    assert summary["search_mpc"]["time_to_goal_s"] < summary["mpc"]["time_to_goal_s"] - 5.0
+    assert summary["search_mpc"]["success"] == 1.0 and summary["mpc"]["success"] == 0.0
     table = (tmp_path / "table.md").read_text()
     assert "| metric | mpc | search_mpc |" in table
     step = next(line for line in table.splitlines() if "p99 step" in line)

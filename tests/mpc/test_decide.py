@@ -26,10 +26,12 @@ def _steps(monkeypatch: pytest.MonkeyPatch, budget: int, frames: list) -> list[l
         return r
 
     monkeypatch.setattr(activeset.ActiveSetWorkspace, "solve", solve)
-    # the thesis's price of the soft gap and the loop's saturation of the turn rate
-    # (``turn_row`` off): the premise (over 20 % saved) was measured there (17 % with the row)
+    # the thesis's price of the soft gap, the loop's saturation of the turn rate
+    # (``turn_row`` off) and a new threat's whole gap at once (``threat_gap_ramp`` 0):
+    # the premise (over 20 % saved) was measured there (17 % with the row, 16 % with
+    # the ramp)
     p = MpcParams(time_limit=10.0, step_iter_budget=budget, personal_gap_weight=1e4,
-                  turn_row=False)
+                  turn_row=False, threat_gap_ramp=0.0)
     vp = VehicleParams()
     c = np.array([7.5, 7.0]) + 3.0 * np.array([[1, -1], [1, 1], [-1, 1], [-1, -1]], float)
     ws = ctl.make_controller(p, vp, np.column_stack([np.tile(c, (3, 1)), np.full(12, np.nan)]))

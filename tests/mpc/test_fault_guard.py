@@ -79,8 +79,9 @@ def test_replayed_walker_strikes_a_chair_that_no_longer_turns_into_them():
     (at fault, 0.05 m/s); with the fault guard the walker strikes it (struck). Recorded
     at the thesis's price of the soft gap (``personal_gap_weight`` = ``s_p``), the
     evasion's full-step samples (``evade_jerk`` 0), the hard density count
-    (``density_band`` 0) and everyone passed on their own (``passing_group_gap`` 0;
-    with standing groups the chair is struck without the guard too)."""
+    (``density_band`` 0), everyone passed on their own (``passing_group_gap`` 0;
+    with standing groups the chair is struck without the guard too) and a new threat's
+    whole gap at once (``threat_gap_ramp`` 0)."""
     from hawheel_core.bench.episode import run_episode
     from hawheel_core.bench.scenes import make_scene
 
@@ -88,7 +89,7 @@ def test_replayed_walker_strikes_a_chair_that_no_longer_turns_into_them():
 
     def faults(on: bool) -> list[str]:
         mpc = replace(scene.world.mpc, time_limit=10.0, fault_guard=on, evade_jerk=0.0,
-                      density_band=0.0, passing_group_gap=0.0)
+                      density_band=0.0, passing_group_gap=0.0, threat_gap_ramp=0.0)
         mpc = replace(mpc, personal_gap_weight=mpc.s_p)
         ep = run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
         return [str(c.fault) for c in ep.trace.contacts]

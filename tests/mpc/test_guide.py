@@ -131,7 +131,8 @@ def test_replayed_walkers_are_met_with_the_guide_and_not_without(monkeypatch):
     and the thesis's price of the soft gap (``personal_gap_weight`` = ``s_p``), the
     evasion's full-step samples (``evade_jerk`` 0) and the loop's saturation of the turn
     rate (``turn_row`` off: with the turn row the controller alone collides, but not at
-    fault), everyone passed on their own (``passing_group_gap`` 0)."""
+    fault), everyone passed on their own (``passing_group_gap`` 0) and a new threat's
+    whole gap at once (``threat_gap_ramp`` 0)."""
     from hawheel_core.bench import episode
     from hawheel_core.bench.episode import Outcome, run_episode
     from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
@@ -143,7 +144,7 @@ def test_replayed_walkers_are_met_with_the_guide_and_not_without(monkeypatch):
     def run(guide: str, fault_guard: bool):
         mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, guide=guide,
                       fault_guard=fault_guard, evade_jerk=0.0, turn_row=False,
-                      passing_group_gap=0.0)
+                      passing_group_gap=0.0, threat_gap_ramp=0.0)
         mpc = replace(mpc, personal_gap_weight=mpc.s_p)
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
 

@@ -54,13 +54,15 @@ def test_choose_takes_the_clear_manoeuvre_nearest_the_route_and_holds_within_the
     assert mlane.choose(clear, walls, p_end, p0, goal, 2.0, None) == (2, 4)
 
 
-def _side_walker(lane_leave: float, seconds: float = 7.0, turn_row: bool = True) -> dict:
+def _side_walker(lane_leave: float, seconds: float = 7.0, turn_row: bool = True,
+                 threat_gap_ramp: float = MpcParams().threat_gap_ramp) -> dict:
     """A chair at 0.6 m/s heading +x to a goal 12 m ahead, a walker ignoring it 3 s out
     from the left on a collision course (from (2, 3) at 1 m/s towards -y: both reach
     (2, 0) at about 3 s): the least clearance [m], the least speed [m/s] in the first 4 s,
     the heading turned below 0.2 m/s [deg], the chair's farthest |y| [m] before the
     walker crosses its line."""
-    p = MpcParams(reference="line", lane_leave=lane_leave, turn_row=turn_row)
+    p = MpcParams(reference="line", lane_leave=lane_leave, turn_row=turn_row,
+                  threat_gap_ramp=threat_gap_ramp)
     ws = ctl.make_controller(p, VP, np.array([[12.0, 0.0, np.nan]]))
     pose, v = np.zeros(3), 0.6
     ws.u_last, ws.v_last = np.array([v, 0.0]), v
@@ -85,8 +87,10 @@ def _side_walker(lane_leave: float, seconds: float = 7.0, turn_row: bool = True)
 
 def test_a_walker_from_the_side_3_s_out_is_left_at_speed_without_a_turn_on_the_spot():
     # the premise measured with the loop's saturation of the turn rate (``turn_row`` off;
-    # with the row the crawl is 0.121 m/s and the spin 45 deg)
-    off, on = _side_walker(0.0, turn_row=False), _side_walker(4.0)
+    # with the row the crawl is 0.121 m/s and the spin 45 deg) and the walker's whole gap
+    # at once (``threat_gap_ramp`` 0; with the ramp 0.125 m/s and 54 deg)
+    off = _side_walker(0.0, turn_row=False, threat_gap_ramp=0.0)
+    on = _side_walker(4.0)
     # without the decision the chair brakes to a crawl and turns on the spot
     assert off["spin_deg"] > 30.0 and off["v_min"] < 0.12
     # with it the chair curves out of the walker's lane at speed, clear of them

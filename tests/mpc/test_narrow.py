@@ -42,13 +42,14 @@ def test_a_counter_flow_does_not_herd_the_chair_back_down_the_corridor():
     whole gap between walls it gives way beside them and is past them (x > 7 m). Recorded
     at the thesis's price of the soft gap (``personal_gap_weight`` = ``s_p``; at the
     default price it is not herded back with either: x 8.0 / 6.4 m after 12 s), everyone
-    passed on their own (``passing_group_gap`` 0)."""
+    passed on their own (``passing_group_gap`` 0) and a new threat's whole gap at once
+    (``threat_gap_ramp`` 0; with the 2 s ramp it is not herded back either: x 8.0 m)."""
     scene = replace(make_scene("corridor", 20262), time_limit=12.0)
 
     def run(reach: float):
         mpc = replace(scene.world.mpc, time_limit=10.0, personal_gap_ramp=4.0,
                       narrow_passage=reach, personal_gap_weight=scene.world.mpc.s_p,
-                      passing_group_gap=0.0)
+                      passing_group_gap=0.0, threat_gap_ramp=0.0)
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc").trace
 
     herded = run(0.0)

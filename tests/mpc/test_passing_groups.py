@@ -117,9 +117,10 @@ def _couple_run(**mpc):
 
 def test_a_couple_walking_together_is_passed_on_one_side_without_hesitation():
     """The pair is passed outside (the chair beyond the nearer one's body when their line
-    passes it) and, as one group, a second sooner than each on their own (measured
-    15.8 s against 16.8 s)."""
-    tr, alone = _couple_run(), _couple_run(passing_group_gap=0.0)
+    passes it) and, as one group, sooner than each on their own (measured 15.4 s against
+    16.8 s). Each on their own recorded with their whole gap at once (``threat_gap_ramp``
+    0; with the ramp the chair goes between them and is short of the goal at 25 s)."""
+    tr, alone = _couple_run(), _couple_run(passing_group_gap=0.0, threat_gap_ramp=0.0)
     for t in (tr, alone):
         assert t.reached and not t.contacts
         k = np.flatnonzero(t.pose[: len(t.ped_pos), 1] >= t.ped_pos[:, 0, 1])[0]

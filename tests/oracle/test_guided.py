@@ -161,10 +161,11 @@ def test_between_searches_the_last_clear_motion_is_kept_while_clear():
     motion mostly keeps it, one step on (``KEPT``), and never two steps running (the
     search runs every other step there); the episode still arrives without contact;
     with 1 every step searches. Recorded with the loop's saturation of the turn rate
-    (``turn_row`` off; with it 25 of 40 found motions are kept)."""
+    (``turn_row`` off; with it 25 of 40 found motions are kept) and a new threat's whole
+    gap at once (``threat_gap_ramp`` 0)."""
     for every in (1, 2):
         world = episode_world(job_scene(Job("circle", SEED, "search_guided")), "mpc")
-        world = replace(world, mpc=replace(world.mpc, turn_row=False))
+        world = replace(world, mpc=replace(world.mpc, turn_row=False, threat_gap_ramp=0.0))
         ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
                                         guided.GuidedParams(search_every=every))
         tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
@@ -184,12 +185,14 @@ def test_alone_the_plain_mpc_drives_and_is_not_struck_where_the_anchored_one_is(
     search motion the anchored MPC (u(0) held to its own last plan) is struck from the
     side at 10.9 s; with ``plain_alone`` those steps are the bench MPC's own and the
     chair arrives without contact. Recorded with the loop's saturation of the turn rate
-    (``turn_row`` off; with it the anchored MPC arrives too) and everyone passed on their
-    own (``passing_group_gap`` 0)."""
+    (``turn_row`` off; with it the anchored MPC arrives too), everyone passed on their
+    own (``passing_group_gap`` 0) and a new threat's whole gap at once
+    (``threat_gap_ramp`` 0)."""
     sc = job_scene(Job("circle_blind", 20181, "search_guided"))
     for plain in (False, True):
         world = episode_world(sc, "mpc")
-        world = replace(world, mpc=replace(world.mpc, turn_row=False, passing_group_gap=0.0))
+        world = replace(world, mpc=replace(world.mpc, turn_row=False, passing_group_gap=0.0,
+                                           threat_gap_ramp=0.0))
         ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
                                         guided.GuidedParams(plain_alone=plain))
         tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)
