@@ -46,10 +46,10 @@ FRAME_BLEND = 0.3
 #: Below this relative speed [m/s] the frame is not the relative motion
 #: (``relative_frame``); P's aim must be farther than AIM_MIN_M [m] to give it.
 FRAME_MIN_MPS = 0.1
+AIM_MIN_M = 0.1
 #: A person out of the threats for more than this many steps [-] starts a new stint
 #: (``stint_age``; ``mpc.threat_gap_ramp``), 0 .. 25.
 STINT_GAP_STEPS = 5
-AIM_MIN_M = 0.1
 #: Room [m] a committed side may lose before :func:`open_sides` closes it, 0 .. 0.5.
 OPEN_HYSTERESIS_M = 0.3
 
