@@ -25,7 +25,7 @@ from hawheel_core.mpc import predict as mpredict
 from hawheel_core.mpc import reaction as mreact
 from hawheel_core.mpc import reference as mref
 from hawheel_core.mpc import rows as mrows
-from hawheel_core.mpc.problem import QpLayout, QpStructure
+from hawheel_core.mpc.problem import QpLayout, QpStructure, varying_hessian
 from hawheel_core.mpc.solver import QpWorkspace, make_workspace
 from hawheel_core.params import MpcParams, VehicleParams
 
@@ -151,7 +151,10 @@ def _build(p: MpcParams, max_obstacles: int, wall_slots: int, backend: str,
 
 def _build_now(p: MpcParams, max_obstacles: int, wall_slots: int, backend: str,
                settings: dict) -> tuple[QpStructure, QpWorkspace]:
-    """:func:`_build` in the current BLAS threading."""
+    """:func:`_build` in the current BLAS threading. OSQP polishes its answer when the
+    Hessian varies per step (``mpc.turn_cost``): the jerk costs then set the problem's
+    scale, and at the default relative tolerance the plan stops short of the goal or
+    overshoots it."""
     layout = QpLayout(p.horizon, max_obstacles + wall_slots, cons.n_speed_rows(p),
                       first_slack=p.first_slack_weight > 0.0)
     struct = QpStructure(p, layout)
@@ -160,6 +163,8 @@ def _build_now(p: MpcParams, max_obstacles: int, wall_slots: int, backend: str,
     struct.q[layout.i_e + max_obstacles:] = WALL_L1_FACTOR * p.l1_weight
     coef, lo, hi = cons.speed_rows(p, np.zeros((p.horizon, 2)), True)
     struct.set_speed_rows(coef, lo, hi)
+    if backend == "osqp" and varying_hessian(p):
+        settings = {"polishing": True, **settings}
     qp = make_workspace(backend, p.max_iter, p.time_limit, **settings)
     qp.setup(struct.P, struct.q, struct.a_matrix(), struct.l, struct.u)
     # P's velocities u(i) sum to its positions: the position rows are short over the sums

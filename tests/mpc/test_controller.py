@@ -56,8 +56,23 @@ def _loop(ws: ControllerWorkspace, pose: np.ndarray, steps: int, model: str,
     ("particle", 0.0, "activeset"), ("unicycle", 0.6, "activeset"),
     ("particle", 0.0, "osqp"), ("unicycle", 0.6, "osqp"), ("unicycle", -0.4, "thesis")])
 def test_converges_monotonically_with_defaults(model: str, theta0: float, backend: str) -> None:
-    goal = np.array([4.0, 3.0])
     p = replace(P, speed_mode="thesis") if backend == "thesis" else replace(P, backend=backend)
+    _converges_monotonically(p, model, theta0, backend)
+
+
+@pytest.mark.parametrize("model,theta0", [("particle", 0.0), ("unicycle", 0.6)])
+@pytest.mark.parametrize("backend", ["activeset", "osqp"])
+def test_converges_monotonically_with_the_chair_jerk_cost(model: str, theta0: float,
+                                                          backend: str) -> None:
+    """With C's jerk priced over the horizon (``horizon_jerk_weight``, opt-in) the chair
+    still stops at the goal without overshooting it, on both backends (OSQP at its
+    default tolerance overshot and crept: it polishes when the Hessian varies)."""
+    p = replace(P, backend=backend, horizon_jerk_weight=0.5)
+    _converges_monotonically(p, model, theta0, backend)
+
+
+def _converges_monotonically(p: MpcParams, model: str, theta0: float, backend: str) -> None:
+    goal = np.array([4.0, 3.0])
     # The particle is P itself (heading fixed at 0): u maps to (v, w) by T(0)^-1 exactly.
     # Its heading never follows the motion, so the reverse bound (about the unicycle's
     # zero dynamics) does not apply to it.
