@@ -475,14 +475,16 @@ def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sind
                           groups: list[list[int]]
                           ) -> tuple[tuple[int, ...], list[tuple[int, ...]], bool]:
     """The committed sides (the guide's, ``mpc.guide``; else the last ones, the natural
-    side for a new threat; a group's members its threat's), all open combinations (one
-    side per group), and whether the guide gave a side."""
+    side for a new threat, a group's over all its members; a group's members its
+    threat's), all open combinations (one side per group), and whether the guide gave a
+    side."""
     state = ws.passing
     guided = [0] * len(top) if state.guide is None else [  # the guide's homotopy
         mguide.side(state.guide, geom.centre[s], frames[s]) for s in top]
+    members = {g[0]: top[g] for g in groups}
     committed = [g or state.side.get(int(sindex[s])) or
-                 mpass.natural_side(geom.centre[s], robot, frames[s])
-                 for g, s in zip(guided, top.tolist(), strict=True)]
+                 mpass.natural_group_side(geom.centre[members.get(j, [s])], robot, frames[s])
+                 for j, (g, s) in enumerate(zip(guided, top.tolist(), strict=True))]
     committed = [c if c in sides_ok[s] else sides_ok[s][0]
                  for s, c in zip(top.tolist(), committed, strict=True)]
     for group in groups:

@@ -198,6 +198,20 @@ def natural_side(centre: np.ndarray, robot: np.ndarray, e_l: np.ndarray) -> int:
     return LEFT if d > 0.05 else RIGHT
 
 
+def natural_group_side(centres: np.ndarray, robot: np.ndarray, e_l: np.ndarray) -> int:
+    """The side the previous plan passes a group on with the least way round: its
+    lateral offsets ``d`` (left positive) at each member's closest approach, centres
+    (K, N+1, 2); left past every member is short by ``-min d``, right by ``max d``, so
+    left when the plan is left of the group's lateral midpoint. One person:
+    :func:`natural_side`."""
+    d = np.empty(len(centres))
+    for m, centre in enumerate(centres):
+        r = robot - centre
+        i = int(np.argmin(np.hypot(r[:, 0], r[:, 1])))
+        d[m] = -e_l[1] * r[i, 0] + e_l[0] * r[i, 1]
+    return LEFT if (d.min() + d.max()) / 2.0 > 0.05 else RIGHT
+
+
 def side_rows(centre: np.ndarray, offsets: np.ndarray, robot: np.ndarray, e_l: np.ndarray,
               side: int, clearance: float) -> tuple[np.ndarray, np.ndarray]:
     """Rows (module docstring) before the hard moves: unit ``h`` (N+1, 2), ``l`` (N+1,)

@@ -104,6 +104,36 @@ def test_a_wide_enough_gap_in_the_row_is_taken():
     assert 0.3 < abs(_x_at_row(tr)) < 2.0 - 0.3  # between two of them
 
 
+def _shortfall(centres, robot, e_l, side: int) -> float:
+    """Brute force: how far [m] the plan ``robot`` (N+1, 2) must move sideways (along
+    ``side`` times e_l's left normal) so that, at each member's closest approach, it is
+    on that side of every member of ``centres`` (K, N+1, 2)."""
+    n = side * np.array([-e_l[1], e_l[0]])
+    need = [-(robot[i] - c[i]) @ n for c in centres
+            for i in [int(np.argmin(np.hypot(*(robot - c).T)))]]
+    return max(0.0, max(need))
+
+
+@pytest.mark.parametrize("xs", [(-0.5, 1.1), (-1.1, 0.5), (-0.3, 0.2, 1.4), (0.4, 2.0),
+                                (-2.0, -0.6), (-0.8, 0.7)])
+def test_a_new_groups_natural_side_is_the_shorter_way_round(xs):
+    """A plan straight north along x = 0 and people standing across it at ``xs``: the
+    natural side (a new threat's committed side) is the one with the smaller lateral
+    shortfall (brute force), whichever member is the group's threat; one person alone
+    keeps :func:`passing.natural_side`."""
+    robot = np.stack([np.zeros(21), np.linspace(-3.0, 3.0, 21)], axis=1)
+    e_l = np.array([0.0, 1.0])
+    centres = np.array([np.tile([x, 0.5], (21, 1)) for x in xs])
+    side = mpass.natural_group_side(centres, robot, e_l)
+    short = {s: _shortfall(centres, robot, e_l, s) for s in (mpass.LEFT, mpass.RIGHT)}
+    assert short[side] <= short[-side]
+    if xs == (-0.5, 1.1):  # the nearer member alone would send the chair the long way
+        assert mpass.natural_side(centres[0], robot, e_l) == -side
+    for c in centres:
+        assert (mpass.natural_group_side(c[None], robot, e_l)
+                == mpass.natural_side(c, robot, e_l))
+
+
 def _couple_run(**mpc):
     """Two people walking side by side (1.6 m apart, 1 m/s, ignoring the chair) straight
     at the chair's line from 8.5 m ahead, 0.3 m to its right of centre."""
