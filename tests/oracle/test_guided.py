@@ -220,8 +220,9 @@ def test_an_anchor_scale_is_the_qp_of_the_scaled_weight():
         out = ctl.controller_step(ws, pose, 0.5, obs)
         if scale is not None:
             assert ws.struct.anchor_scale == scale
-            np.testing.assert_allclose(ws.struct.P_uu_inv @ ws.struct.P_uu, np.eye(2 * MP.horizon),
-                                       atol=1e-9)
+            # the inverse of the constant part (the seed's), C's jerk cost aside
+            np.testing.assert_allclose(ws.struct.P_uu_inv @ ws.struct.P_uu0,
+                                       np.eye(2 * MP.horizon), atol=1e-9)
         return out.v, out.w
 
     cmds = {s: command(w, s) for s in (0.35, 0.0, 1.0)}
