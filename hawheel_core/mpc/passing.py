@@ -190,20 +190,12 @@ def smooth_frame(state: PassingState, key: int, e_l: np.ndarray) -> np.ndarray:
     return e_l
 
 
-def natural_side(centre: np.ndarray, robot: np.ndarray, e_l: np.ndarray) -> int:
-    """The side the previous plan passes on (at its closest approach); right on a tie."""
-    r = robot - centre
-    i = int(np.argmin(np.hypot(r[:, 0], r[:, 1])))
-    d = -e_l[1] * r[i, 0] + e_l[0] * r[i, 1]
-    return LEFT if d > 0.05 else RIGHT
-
-
 def natural_group_side(centres: np.ndarray, robot: np.ndarray, e_l: np.ndarray) -> int:
     """The side the previous plan passes a group on with the least way round: its
     lateral offsets ``d`` (left positive) at each member's closest approach, centres
     (K, N+1, 2); left past every member is short by ``-min d``, right by ``max d``, so
-    left when the plan is left of the group's lateral midpoint. One person:
-    :func:`natural_side`."""
+    left when the plan is left of the group's lateral midpoint (one person: left of
+    them by more than 0.05 m); right on a tie."""
     d = np.empty(len(centres))
     for m, centre in enumerate(centres):
         r = robot - centre

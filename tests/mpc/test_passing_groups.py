@@ -120,18 +120,18 @@ def test_a_new_groups_natural_side_is_the_shorter_way_round(xs):
     """A plan straight north along x = 0 and people standing across it at ``xs``: the
     natural side (a new threat's committed side) is the one with the smaller lateral
     shortfall (brute force), whichever member is the group's threat; one person alone
-    keeps :func:`passing.natural_side`."""
+    is passed on the side the plan is on (left beyond 0.05 m)."""
     robot = np.stack([np.zeros(21), np.linspace(-3.0, 3.0, 21)], axis=1)
     e_l = np.array([0.0, 1.0])
     centres = np.array([np.tile([x, 0.5], (21, 1)) for x in xs])
     side = mpass.natural_group_side(centres, robot, e_l)
     short = {s: _shortfall(centres, robot, e_l, s) for s in (mpass.LEFT, mpass.RIGHT)}
     assert short[side] <= short[-side]
+    alone = [mpass.natural_group_side(c[None], robot, e_l) for c in centres]
+    # the plan along x = 0 is left of a person (e_l north) when they stand at x > 0.05
+    assert alone == [mpass.LEFT if x > 0.05 else mpass.RIGHT for x in xs]
     if xs == (-0.5, 1.1):  # the nearer member alone would send the chair the long way
-        assert mpass.natural_side(centres[0], robot, e_l) == -side
-    for c in centres:
-        assert (mpass.natural_group_side(c[None], robot, e_l)
-                == mpass.natural_side(c, robot, e_l))
+        assert alone[0] == -side
 
 
 def _couple_run(**mpc):
