@@ -490,11 +490,12 @@ def _footprint(vp: VehicleParams) -> ek.Footprint:
 def _first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, vp: VehicleParams,
                     tau: float, pp: np.ndarray, pv: np.ndarray, radius: float,
                     python: bool = True) -> tuple[np.ndarray, np.ndarray]:
-    """Per command (C,): the chair's closing speed [m/s] at its first contact with a
-    person (constant velocity, body ``radius``) over ``FAULT_STEPS`` steps of holding
-    (v, w), as ``collision.approach_speeds`` measures it (-inf: no contact), and the
-    sample index of that contact (``FAULT_STEPS FAULT_SAMPLES + 1`` when none);
-    ``python``: this numpy reference, else ``evade_kernel.first_contacts``."""
+    """Per command (C,): the largest of the chair's closing speeds [m/s] on each person
+    it touches (constant velocity, body ``radius``) over ``FAULT_STEPS`` steps of
+    holding (v, w), each at that person's first contact, as ``collision.approach_speeds``
+    measures it (-inf: no contact; squeezed between two people, backing off one may drive
+    into the other), and the first contact's sample index (``FAULT_STEPS FAULT_SAMPLES +
+    1`` when none); ``python``: this numpy reference, else ``evade_kernel.first_contacts``."""
     n = FAULT_STEPS * FAULT_SAMPLES
     if not python:
         closing, first = np.empty(len(v)), np.empty(len(v), dtype=np.int64)
@@ -521,13 +522,10 @@ def _first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, vp: VehicleP
     qx = np.clip(lx, -vp.length / 2.0, vp.length / 2.0)
     qy = np.clip(ly, -vp.width / 2.0, vp.width / 2.0)
     gap = np.hypot(lx - qx, ly - qy) - radius  # (C, T, P)
-    touch = gap < 0.0
-    flat = touch.reshape(len(v), -1)
-    hit = flat.any(axis=1)
-    first = np.where(hit, np.argmax(flat, axis=1), n * len(pp) + 1)
-    k = np.minimum(first // max(len(pp), 1), n - 1)
-    j = np.where(hit, first % max(len(pp), 1), 0)
-    ci = np.arange(len(v))
+    touch = gap < 0.0  # (C, T, P)
+    hit = touch.any(axis=1)  # (C, P): touched over the look-ahead
+    k = np.argmax(touch, axis=1)  # (C, P): that person's first touching sample
+    ci, j = np.arange(len(v))[:, None], np.arange(len(pp))[None, :]
     ex, ey = lx[ci, k, j] - qx[ci, k, j], ly[ci, k, j] - qy[ci, k, j]
     norm = np.hypot(ex, ey)
     inside = norm < 1e-9  # the centre inside the footprint: the line from C
@@ -535,8 +533,11 @@ def _first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, vp: VehicleP
     ey = np.where(inside, ly[ci, k, j], ey)
     norm = np.maximum(np.hypot(ex, ey), 1e-12)
     rx, ry = qx[ci, k, j] + vp.footprint_offset, qy[ci, k, j]  # lever arm, chair frame
-    closing = (v * ex + w * (-ry * ex + rx * ey)) / norm  # (v, 0) + w x r, along e
-    return np.where(hit, closing, -np.inf), np.where(hit, k, n + 1)
+    vv, ww = v[:, None], w[:, None]
+    closing = (vv * ex + ww * (-ry * ex + rx * ey)) / norm  # (v, 0) + w x r, along e
+    closing = np.where(hit, closing, -np.inf).max(axis=1, initial=-np.inf)
+    first = np.where(hit, k, n + 1).min(axis=1, initial=n + 1)
+    return closing, first
 
 
 def fault_guard(p: MpcParams, vp: VehicleParams, pose: np.ndarray, v: float, w: float,

@@ -302,15 +302,18 @@ def first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, fp: Footprint
                    closing: np.ndarray, first: np.ndarray) -> None:
     """``evade._first_contacts`` into ``closing`` (C,) [m/s] and ``first`` (C,): each
     command (v, w) held from ``pose`` (3,) for ``steps`` steps sampled ``samples`` times
-    a step; the first sample and person (in that order) whose body (``radius``) the
-    footprint touches, and the chair's closing speed on them there (-inf and
-    ``steps samples + 1``: none)."""
+    a step; the first sample at which the footprint touches a body (``radius``), and the
+    largest of the chair's closing speeds on each person touched, at their own first
+    touching sample (-inf and ``steps samples + 1``: none)."""
     n = steps * samples
     P = pp.shape[0]
+    seen = np.zeros(P, dtype=np.bool_)
     for c in range(v.shape[0]):
         closing[c] = -np.inf
         first[c] = n + 1
         vc, wc = v[c], w[c]
+        seen[:] = False
+        left = P
         for k in range(n):
             t = tau * float(k + 1) / samples
             dth = wc * t
@@ -320,8 +323,9 @@ def first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, fp: Footprint
             y = pose[1] + chord * math.sin(mid)
             th = pose[2] + dth
             cs, sn = math.cos(th), math.sin(th)
-            hit = False
             for j in range(P):
+                if seen[j]:
+                    continue
                 dx = (pp[j, 0] + t * pv[j, 0]) - x
                 dy = (pp[j, 1] + t * pv[j, 1]) - y
                 lx = cs * dx + sn * dy - fp.offset
@@ -334,11 +338,11 @@ def first_contacts(pose: np.ndarray, v: np.ndarray, w: np.ndarray, fp: Footprint
                         ex, ey = lx + fp.offset, ly
                     norm = max(math.hypot(ex, ey), 1e-12)
                     rx, ry = qx + fp.offset, qy
-                    closing[c] = (vc * ex + wc * (-ry * ex + rx * ey)) / norm
-                    first[c] = k
-                    hit = True
-                    break
-            if hit:
+                    closing[c] = max(closing[c], (vc * ex + wc * (-ry * ex + rx * ey)) / norm)
+                    first[c] = min(first[c], k)
+                    seen[j] = True
+                    left -= 1
+            if left == 0:
                 break
 
 

@@ -8,6 +8,7 @@ import math
 from dataclasses import replace
 
 import numpy as np
+import pytest
 
 from hawheel_core import collision
 from hawheel_core.mpc import evade
@@ -96,3 +97,29 @@ def test_replayed_walker_strikes_a_chair_that_no_longer_turns_into_them():
 
     assert faults(False) == ["at_fault"]
     assert "at_fault" not in faults(True)
+
+
+def test_squeezed_between_two_the_guard_judges_every_contact_not_the_first():
+    """A walker already touching the chair's front walks on into it while the chair
+    backs off at 0.3 m/s towards a person standing just behind: the first contact (the
+    walker's) closes at less than nothing, the second (backing into the one behind) at
+    0.3 m/s. The closing speed judged is the larger (brute force per person, both
+    backends), so the guard slows the backing instead of letting it drive into them
+    (ethucy 60074: the chair turning at 0.07 m/s swung a corner into a second walker at
+    0.11 m/s while the first struck it)."""
+    front, rear = VP.footprint_offset + VP.length / 2.0, VP.footprint_offset - VP.length / 2.0
+    pp = np.array([[front + BODY_RADIUS_M - 0.02, 0.0], [rear - BODY_RADIUS_M - 0.04, 0.0]])
+    pv = np.array([[-0.3, 0.0], [0.0, 0.0]])
+    pose, v, w = np.zeros(3), -0.3, 0.0
+    r = BODY_RADIUS_M + evade.FAULT_GROW_M
+    alone = [_first_contact_speed(pose, v, w, pp[i], pv[i]) for i in range(2)]
+    assert alone[0] < 0.0 < evade.FAULT_SPEED < alone[1]
+    for python in (True, False):
+        closing, first = evade._first_contacts(pose, np.array([v]), np.array([w]), VP, P.tau,
+                                               pp, pv, r, python=python)
+        assert closing[0] == pytest.approx(max(alone), abs=0.02)
+        assert first[0] == 0  # the walker in front touches from the first sample
+        cmd = evade.fault_guard(P, VP, pose, v, w, -0.1, pp, pv, python=python)
+        assert cmd is not None and cmd[0] > v  # backs off slower (or not at all)
+        after = _first_contact_speed(pose, *cmd, pp[1], pv[1])
+        assert after is None or after <= evade.FAULT_SPEED
