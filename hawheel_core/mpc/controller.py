@@ -46,7 +46,7 @@ from hawheel_core.mpc import workspace as mws
 from hawheel_core.mpc.obstacles import Obstacles, _empty2, cov_growth
 from hawheel_core.mpc.solver import QpResult
 from hawheel_core.mpc.workspace import ControllerWorkspace
-from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 from hawheel_core.vehicle import fl_matrix, fl_matrix_inv, point_p, saturate_command
 
 __all__ = ["STATUS_NAMES", "ControlOutput", "ControllerWorkspace", "Obstacles",
@@ -631,8 +631,10 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                       mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
                                      ws.w_last, ws.vehicle.w_max))
     if p.turn_rate_weight > 0.0 or p.horizon_jerk_weight > 0.0:  # mpc.turn_cost
+        share = mturn.jerk_fade(p, pose[:2], ws.chair_vel[0], obstacles.ped_pos,
+                                obstacles.ped_vel, ws.vehicle.circumradius + BODY_RADIUS_M)
         st.set_heading_cost(*mturn.plan_cost(p, float(pose[2]), u_sh, ws.v_last, ws.w_last,
-                                             ws.chair_vel, ws.vehicle.w_max))
+                                             ws.chair_vel, ws.vehicle.w_max, share))
     st.set_cost(xi0, ref, u_ref)
     ws.aim = np.array(ref if ref.ndim == 1 else ref[-1], dtype=float)
     if speed_rows is None and (ws.x_prev is None or ws.y_prev is None):

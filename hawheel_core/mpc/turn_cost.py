@@ -143,20 +143,51 @@ def chair_jerk_cost(theta0: float, u0: np.ndarray, hist: np.ndarray, eps: float,
     return 2.0 * weight * (a.T @ a), 2.0 * weight * (a.T @ b)
 
 
+def contact_times(c: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray,
+                  radius: float) -> np.ndarray:
+    """Times [s] (m,) until each person's centre (``pos``, ``vel`` (m, 2) [m/s]) comes
+    within ``radius`` [m] of a point at ``c`` (2,) moving at ``v`` (2,), all at constant
+    velocity: the smallest ``t >= 0`` with ``|d + t dv| = radius`` (0 when within now,
+    inf when never; NaN velocities count as standing)."""
+    d = np.asarray(pos, float).reshape(-1, 2) - np.asarray(c, float)
+    dv = np.nan_to_num(np.asarray(vel, float).reshape(-1, 2)) - np.asarray(v, float)
+    a = np.sum(dv * dv, axis=1)
+    b = np.sum(d * dv, axis=1)
+    cc = np.sum(d * d, axis=1) - radius * radius
+    disc = b * b - a * cc
+    t = np.full(len(d), np.inf)
+    hit = (cc > 0.0) & (b < 0.0) & (disc >= 0.0) & (a > 0.0)
+    t[hit] = (-b[hit] - np.sqrt(disc[hit])) / a[hit]
+    t[cc <= 0.0] = 0.0
+    return t
+
+
+def jerk_fade(p: MpcParams, c: np.ndarray, v: np.ndarray, pos: np.ndarray,
+              vel: np.ndarray, radius: float) -> float:
+    """Share [0, 1] of ``p.horizon_jerk_weight`` this step: ``min(1, t_c / fade)``,
+    ``t_c`` the soonest of :func:`contact_times` (C at ``c`` moving at ``v`` [m/s], the
+    chair's circumradius plus a body ``radius`` [m]); 1 with ``p.horizon_jerk_fade`` 0."""
+    if p.horizon_jerk_fade <= 0.0 or not len(pos):
+        return 1.0
+    t_c = float(np.min(contact_times(c, v, pos, vel, radius)))
+    return min(1.0, t_c / p.horizon_jerk_fade)
+
+
 def plan_cost(p: MpcParams, theta0: float, u_sh: np.ndarray, v_last: float,
-              w_last: float, hist: np.ndarray, w_max: float
+              w_last: float, hist: np.ndarray, w_max: float, jerk_share: float = 1.0
               ) -> tuple[np.ndarray, np.ndarray]:
     """This step's Hessian part and gradient of the costs on (``p.turn_rate_weight``,
-    :func:`step_cost`) and (``p.horizon_jerk_weight``, :func:`chair_jerk_cost`) about
-    the previous plan shifted one step ``u_sh`` (N, 2) [m/s] from heading ``theta0``."""
+    :func:`step_cost`) and (``p.horizon_jerk_weight`` times ``jerk_share``,
+    :func:`chair_jerk_cost`, :func:`jerk_fade`) about the previous plan shifted one
+    step ``u_sh`` (N, 2) [m/s] from heading ``theta0``."""
     hess, grad = np.zeros((2 * len(u_sh), 2 * len(u_sh))), np.zeros(2 * len(u_sh))
     if p.turn_rate_weight > 0.0:
         h, g = step_cost(theta0, u_sh, v_last, w_last, p.eps, p.tau, w_max,
                          p.turn_rate_weight)
         hess, grad = hess + h, grad + g
-    if p.horizon_jerk_weight > 0.0:
+    if p.horizon_jerk_weight > 0.0 and jerk_share > 0.0:
         h, g = chair_jerk_cost(theta0, u_sh, hist, p.eps, p.tau, w_max,
-                               p.horizon_jerk_weight)
+                               p.horizon_jerk_weight * jerk_share)
         hess, grad = hess + h, grad + g
     return hess, grad
 
@@ -171,6 +202,7 @@ def rate_changes(u: np.ndarray, headings: np.ndarray, eps: float, tau: float,
     return np.diff(np.concatenate([[float(w_last)], w])) / tau
 
 
-__all__ = ["V_MIN", "chair_jerk_cost", "chair_velocities", "plan_cost", "plan_headings",
+__all__ = ["V_MIN", "chair_jerk_cost", "chair_velocities", "contact_times", "jerk_fade",
+           "plan_cost", "plan_headings",
            "plan_speeds", "rate_changes", "rate_offset", "rate_rows", "step_cost", "turn_cost",
            "velocity_jacobian"]

@@ -183,3 +183,61 @@ def test_horizon_jerk_in_the_loop_lowers_c_jerk() -> None:
         j = np.diff(np.array(vel), 2, axis=0) / p.tau**2
         rms[w] = float(np.sqrt(np.mean(np.sum(j**2, axis=1))))
     assert rms[1.0] < 0.8 * rms[0.0]
+
+
+def test_contact_times_match_a_sampled_search() -> None:
+    """Against brute force: the first of 40,001 samples over 8 s where a person's centre
+    is within the radius of the moving point (random crowds, some within already)."""
+    rng = np.random.default_rng(5)
+    t = np.linspace(0.0, 8.0, 40_001)
+    for _ in range(20):
+        c, v = rng.uniform(-1, 1, 2), rng.uniform(-0.7, 0.7, 2)
+        pos, vel = rng.uniform(-4, 4, (8, 2)), rng.uniform(-1.5, 1.5, (8, 2))
+        got = tc.contact_times(c, v, pos, vel, 0.87)
+        for i in range(8):
+            gap = np.hypot(*(pos[i] + t[:, None] * (vel[i] - v) - c).T)
+            inside = np.flatnonzero(gap <= 0.87)
+            want = t[inside[0]] if len(inside) else np.inf
+            if np.isinf(want):
+                assert got[i] > 8.0
+            else:
+                assert got[i] == pytest.approx(want, abs=2e-4)
+
+
+def test_jerk_fade_is_the_soonest_contact_over_the_fade() -> None:
+    """Hand example: a walker 3 m ahead closing at 0.5 m/s on a chair driving at 0.5 m/s
+    meets its 0.87 m disc after (3 - 0.87) / 1 = 2.13 s; one beside it at 1 m lateral
+    never does. Share 2.13 / 3 with a 3 s fade, 1 with 2 s, 0 or no people."""
+    pos = np.array([[3.0, 0.0], [0.0, 1.0]])
+    vel = np.array([[-0.5, 0.0], [0.5, 0.0]])
+    c, v = np.zeros(2), np.array([0.5, 0.0])
+    p = MpcParams()
+    assert tc.jerk_fade(replace(p, horizon_jerk_fade=3.0), c, v, pos, vel, 0.87) == \
+        pytest.approx(2.13 / 3.0)
+    assert tc.jerk_fade(replace(p, horizon_jerk_fade=2.0), c, v, pos, vel, 0.87) == 1.0
+    assert tc.jerk_fade(p, c, v, pos, vel, 0.87) == 1.0
+    assert tc.jerk_fade(replace(p, horizon_jerk_fade=3.0), c, v, pos[:0], vel[:0], 0.87) == 1.0
+
+
+def test_the_step_prices_c_jerk_by_the_soonest_contact(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The controller's step hands the fade's share to the cost: 0 with a walker within
+    the chair's disc (circumradius plus a body) now, (2 - 0.87) / 3 for one 2 m ahead
+    walking at the standing chair at 1 m/s, 1 for one walking away."""
+    veh = VehicleParams()
+    shares = []
+    plan_cost = tc.plan_cost
+
+    def spy(*a: object) -> tuple[np.ndarray, np.ndarray]:
+        shares.append(a[-1])
+        return plan_cost(*a)
+
+    monkeypatch.setattr(tc, "plan_cost", spy)
+    p = replace(MpcParams(), horizon_jerk_weight=0.5, horizon_jerk_fade=3.0, time_limit=1e3)
+    radius = veh.circumradius + 0.25
+    for at, vel, want in (((0.6, 0.3), (0.0, 0.0), 0.0),
+                          ((2.0, 0.0), (-1.0, 0.0), (2.0 - radius) / 3.0),
+                          ((2.0, 0.0), (1.0, 0.0), 1.0)):
+        ws = make_controller(p, veh, np.array([[6.0, 3.0, np.nan]]))
+        controller_step(ws, np.zeros(3), 0.0,
+                        Obstacles(ped_pos=np.array([at]), ped_vel=np.array([vel])))
+        assert shares[-1] == pytest.approx(want)
