@@ -127,9 +127,10 @@ class MpcParams(ParamSet):
     horizon_jerk_fade: float = param(0.0, unit="s", ge=0, le=10)
     """Time to contact [s] below which ``horizon_jerk_weight`` fades linearly to 0: the
     weight times ``min(1, t_c / horizon_jerk_fade)``, ``t_c`` the soonest contact of a
-    person's body with the chair's circumradius disc about C at constant velocities
-    (``mpc.turn_cost.jerk_fade``: the ride smooth, the reaction to a walker who keeps
-    coming not held back by the chair's momentum); 0: the whole weight always."""
+    person's body with the chair's circumradius disc about C at constant velocities;
+    off below C's speed ``turn_cost.FADE_MPS`` (``mpc.turn_cost.jerk_fade``: the ride
+    smooth, the reaction to a walker who keeps coming and a chair at rest not held to
+    the motion it had); 0: the whole weight always."""
     n_aux: float = param(2.0, gt=0.5)
     """Auxiliary law gain k = -1/(n tau); sets the terminal weight s."""
     v_max: float = param(0.7, unit="m/s", gt=0, le=3.0)

@@ -24,6 +24,11 @@ from hawheel_core.params import MpcParams
 
 #: Speed floor [m/s] of the cost's scale: a chair turning on the spot still pays a little.
 V_MIN = 0.05
+#: With ``mpc.horizon_jerk_fade``, C's jerk cost is off below this forward speed [m/s] of
+#: C: a chair at rest has no ride to smooth, and the cost would hold it to the turn it is
+#: in (into a wall the sweep guard then stops it at). Off, not faded: a share that follows
+#: the speed step by step lets a slow chair wiggle among people who stand.
+FADE_MPS = 0.2
 
 
 def rate_rows(headings: np.ndarray, eps: float, tau: float) -> np.ndarray:
@@ -162,12 +167,17 @@ def contact_times(c: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray
     return t
 
 
-def jerk_fade(p: MpcParams, c: np.ndarray, v: np.ndarray, pos: np.ndarray,
+def jerk_fade(p: MpcParams, c: np.ndarray, v: np.ndarray, speed: float, pos: np.ndarray,
               vel: np.ndarray, radius: float) -> float:
     """Share [0, 1] of ``p.horizon_jerk_weight`` this step: ``min(1, t_c / fade)``,
-    ``t_c`` the soonest of :func:`contact_times` (C at ``c`` moving at ``v`` [m/s], the
-    chair's circumradius plus a body ``radius`` [m]); 1 with ``p.horizon_jerk_fade`` 0."""
-    if p.horizon_jerk_fade <= 0.0 or not len(pos):
+    ``t_c`` the soonest of :func:`contact_times` (C at ``c`` moving at ``v`` (2,) [m/s],
+    the chair's circumradius plus a body ``radius`` [m]); 0 while C's forward ``speed``
+    [m/s] is below ``FADE_MPS``; 1 with ``p.horizon_jerk_fade`` 0."""
+    if p.horizon_jerk_fade <= 0.0:
+        return 1.0
+    if abs(speed) < FADE_MPS:
+        return 0.0
+    if not len(pos):
         return 1.0
     t_c = float(np.min(contact_times(c, v, pos, vel, radius)))
     return min(1.0, t_c / p.horizon_jerk_fade)
@@ -202,7 +212,7 @@ def rate_changes(u: np.ndarray, headings: np.ndarray, eps: float, tau: float,
     return np.diff(np.concatenate([[float(w_last)], w])) / tau
 
 
-__all__ = ["V_MIN", "chair_jerk_cost", "chair_velocities", "contact_times", "jerk_fade",
-           "plan_cost", "plan_headings",
+__all__ = ["FADE_MPS", "V_MIN", "chair_jerk_cost", "chair_velocities", "contact_times",
+           "jerk_fade", "plan_cost", "plan_headings",
            "plan_speeds", "rate_changes", "rate_offset", "rate_rows", "step_cost", "turn_cost",
            "velocity_jacobian"]

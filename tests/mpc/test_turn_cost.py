@@ -207,22 +207,28 @@ def test_contact_times_match_a_sampled_search() -> None:
 def test_jerk_fade_is_the_soonest_contact_over_the_fade() -> None:
     """Hand example: a walker 3 m ahead closing at 0.5 m/s on a chair driving at 0.5 m/s
     meets its 0.87 m disc after (3 - 0.87) / 1 = 2.13 s; one beside it at 1 m lateral
-    never does. Share 2.13 / 3 with a 3 s fade, 1 with 2 s, 0 or no people."""
+    never does. Share 2.13 / 3 with a 3 s fade, 1 with 2 s, 1 with no fade; among nobody
+    1 at ``FADE_MPS`` (0.2 m/s) and 0 just below it or at rest."""
     pos = np.array([[3.0, 0.0], [0.0, 1.0]])
     vel = np.array([[-0.5, 0.0], [0.5, 0.0]])
     c, v = np.zeros(2), np.array([0.5, 0.0])
-    p = MpcParams()
-    assert tc.jerk_fade(replace(p, horizon_jerk_fade=3.0), c, v, pos, vel, 0.87) == \
-        pytest.approx(2.13 / 3.0)
-    assert tc.jerk_fade(replace(p, horizon_jerk_fade=2.0), c, v, pos, vel, 0.87) == 1.0
-    assert tc.jerk_fade(p, c, v, pos, vel, 0.87) == 1.0
-    assert tc.jerk_fade(replace(p, horizon_jerk_fade=3.0), c, v, pos[:0], vel[:0], 0.87) == 1.0
+    p = replace(MpcParams(), horizon_jerk_fade=0.0)
+    p3 = replace(p, horizon_jerk_fade=3.0)
+    assert tc.FADE_MPS == 0.2
+    assert tc.jerk_fade(p3, c, v, 0.5, pos, vel, 0.87) == pytest.approx(2.13 / 3.0)
+    assert tc.jerk_fade(replace(p, horizon_jerk_fade=2.0), c, v, 0.5, pos, vel, 0.87) == 1.0
+    assert tc.jerk_fade(p, c, v, 0.5, pos, vel, 0.87) == 1.0
+    assert tc.jerk_fade(p, c, v, 0.0, pos, vel, 0.87) == 1.0
+    assert tc.jerk_fade(p3, c, v * 0.4, 0.2, pos[:0], vel[:0], 0.87) == 1.0
+    assert tc.jerk_fade(p3, c, v * 0.38, -0.19, pos[:0], vel[:0], 0.87) == 0.0
+    assert tc.jerk_fade(p3, c, v * 0, 0.0, pos[1:], vel[1:], 0.87) == 0.0
 
 
 def test_the_step_prices_c_jerk_by_the_soonest_contact(monkeypatch: pytest.MonkeyPatch) -> None:
-    """The controller's step hands the fade's share to the cost: 0 with a walker within
-    the chair's disc (circumradius plus a body) now, (2 - 0.87) / 3 for one 2 m ahead
-    walking at the standing chair at 1 m/s, 1 for one walking away."""
+    """The controller's step hands the fade's share to the cost, for a chair driving at
+    0.5 m/s along x: 0 with a walker within the chair's disc (circumradius plus a body)
+    now, (3 - 0.87) / 3 for one 3 m ahead walking at it at 0.5 m/s, 1 for one walking
+    away; 0 for a chair at 0.1 m/s with that one."""
     veh = VehicleParams()
     shares = []
     plan_cost = tc.plan_cost
@@ -234,10 +240,12 @@ def test_the_step_prices_c_jerk_by_the_soonest_contact(monkeypatch: pytest.Monke
     monkeypatch.setattr(tc, "plan_cost", spy)
     p = replace(MpcParams(), horizon_jerk_weight=0.5, horizon_jerk_fade=3.0, time_limit=1e3)
     radius = veh.circumradius + 0.25
-    for at, vel, want in (((0.6, 0.3), (0.0, 0.0), 0.0),
-                          ((2.0, 0.0), (-1.0, 0.0), (2.0 - radius) / 3.0),
-                          ((2.0, 0.0), (1.0, 0.0), 1.0)):
+    for speed, at, vel, want in ((0.5, (0.6, 0.3), (0.0, 0.0), 0.0),
+                                 (0.5, (3.0, 0.0), (-0.5, 0.0), (3.0 - radius) / 3.0),
+                                 (0.5, (3.0, 0.0), (1.0, 0.0), 1.0),
+                                 (0.1, (3.0, 0.0), (1.0, 0.0), 0.0)):
         ws = make_controller(p, veh, np.array([[6.0, 3.0, np.nan]]))
-        controller_step(ws, np.zeros(3), 0.0,
+        notify_applied(ws, speed, 0.0, np.zeros(3))
+        controller_step(ws, np.zeros(3), speed,
                         Obstacles(ped_pos=np.array([at]), ped_vel=np.array([vel])))
         assert shares[-1] == pytest.approx(want)
