@@ -153,7 +153,7 @@ def contact_times(c: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray
     """Times [s] (m,) until each person's centre (``pos``, ``vel`` (m, 2) [m/s]) comes
     within ``radius`` [m] of a point at ``c`` (2,) moving at ``v`` (2,), all at constant
     velocity: the smallest ``t >= 0`` with ``|d + t dv| = radius`` (0 when within now,
-    inf when never; NaN velocities count as standing)."""
+    inf when never or the centre is NaN; NaN velocities count as standing)."""
     d = np.asarray(pos, float).reshape(-1, 2) - np.asarray(c, float)
     dv = np.nan_to_num(np.asarray(vel, float).reshape(-1, 2)) - np.asarray(v, float)
     a = np.sum(dv * dv, axis=1)

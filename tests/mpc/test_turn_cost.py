@@ -202,6 +202,11 @@ def test_contact_times_match_a_sampled_search() -> None:
                 assert got[i] > 8.0
             else:
                 assert got[i] == pytest.approx(want, abs=2e-4)
+    # an unseen centre (NaN) never meets the chair; a NaN velocity stands
+    got = tc.contact_times(np.zeros(2), np.array([0.5, 0.0]),
+                           np.array([[np.nan, np.nan], [2.0, 0.0]]),
+                           np.array([[-1.0, 0.0], [np.nan, np.nan]]), 0.87)
+    assert got[0] == np.inf and got[1] == pytest.approx((2.0 - 0.87) / 0.5)
 
 
 def test_jerk_fade_is_the_soonest_contact_over_the_fade() -> None:
