@@ -147,8 +147,11 @@ class BenchPanel:
                         self._worst.append(self.gui.add_image(img, label=png.name))
                     except OSError:
                         pass
-                btn = self.gui.add_button(f"Play worst {planner} episode")
+                # shown once its callback is in: a click on a button the browser already
+                # has but the server has no handler for yet would be lost
+                btn = self.gui.add_button(f"Play worst {planner} episode", visible=False)
                 btn.on_click(lambda e, p=planner: self.play_worst(p, e.client))
+                btn.visible = True
                 self._worst.append(btn)
 
     def play_choice(self, client: Any = None, wait: bool = False) -> bool:

@@ -57,7 +57,8 @@ def test_one_click_from_worst_plot_to_playing_the_episode(wb: Workbench) -> None
             _wait(lambda: view.bench.records, 30, "the bench folder to open")
             pg.get_by_role("button", name="Play worst straight episode").click()
             _wait(lambda: view.playback.trace is not None
-                  and wb.store.snapshot.path is None, 120, "the episode to play")
+                  and wb.store.snapshot.path is None, 120, "the episode to play",
+                  lambda: view.bench.table.content)
             rec = facade.worst_episode(view.bench.records, "straight")
             assert rec is not None
             _, trace, _ = facade.episode_run(rec)
