@@ -633,7 +633,8 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     if p.turn_rate_weight > 0.0 or p.horizon_jerk_weight > 0.0:  # mpc.turn_cost
         share = mturn.jerk_fade(p, pose[:2], ws.chair_vel[0], ws.v_last,
                                 obstacles.ped_pos, obstacles.ped_vel,
-                                ws.vehicle.circumradius + BODY_RADIUS_M)
+                                ws.vehicle.circumradius + BODY_RADIUS_M
+                                ) if p.horizon_jerk_weight > 0.0 else 1.0
         st.set_heading_cost(*mturn.plan_cost(p, float(pose[2]), u_sh, ws.v_last, ws.w_last,
                                              ws.chair_vel, ws.vehicle.w_max, share))
     st.set_cost(xi0, ref, u_ref)

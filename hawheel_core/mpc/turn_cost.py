@@ -15,11 +15,13 @@ part from ``w(-1)`` (``mpc.turn_rate_weight``).
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
 from hawheel_core.mpc.footprint import predicted_headings
 from hawheel_core.mpc.problem import difference_matrices, difference_offsets
+from hawheel_core.mpc.reach import reach_times
 from hawheel_core.params import MpcParams
 
 #: Speed floor [m/s] of the cost's scale: a chair turning on the spot still pays a little.
@@ -152,19 +154,10 @@ def contact_times(c: np.ndarray, v: np.ndarray, pos: np.ndarray, vel: np.ndarray
                   radius: float) -> np.ndarray:
     """Times [s] (m,) until each person's centre (``pos``, ``vel`` (m, 2) [m/s]) comes
     within ``radius`` [m] of a point at ``c`` (2,) moving at ``v`` (2,), all at constant
-    velocity: the smallest ``t >= 0`` with ``|d + t dv| = radius`` (0 when within now,
-    inf when never or the centre is NaN; NaN velocities count as standing)."""
-    d = np.asarray(pos, float).reshape(-1, 2) - np.asarray(c, float)
-    dv = np.nan_to_num(np.asarray(vel, float).reshape(-1, 2)) - np.asarray(v, float)
-    a = np.sum(dv * dv, axis=1)
-    b = np.sum(d * dv, axis=1)
-    cc = np.sum(d * d, axis=1) - radius * radius
-    disc = b * b - a * cc
-    t = np.full(len(d), np.inf)
-    hit = (cc > 0.0) & (b < 0.0) & (disc >= 0.0) & (a > 0.0)
-    t[hit] = (-b[hit] - np.sqrt(disc[hit])) / a[hit]
-    t[cc <= 0.0] = 0.0
-    return t
+    velocity (``reach.reach_times`` of the relative motion, no horizon; 0 when within
+    now, inf when never or the centre is NaN; NaN velocities count as standing)."""
+    rel = np.nan_to_num(np.asarray(vel, float).reshape(-1, 2)) - np.asarray(v, float)
+    return reach_times(pos, rel, c, math.inf, radius, 0.0)
 
 
 def jerk_fade(p: MpcParams, c: np.ndarray, v: np.ndarray, speed: float, pos: np.ndarray,
