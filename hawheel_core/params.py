@@ -28,6 +28,7 @@ PeopleFilter = Literal["reach", "range"]
 EvadeMode = Literal["off", "violation", "always"]
 GuideMode = Literal["off", "near", "search"]
 PassingFrame = Literal["aim", "sight"]
+PersonMemory = Literal["row", "id"]
 
 #: Hall's proxemic zones [m] (SPEC section 1).
 INTIMATE_M = 0.45
@@ -258,6 +259,13 @@ class MpcParams(ParamSet):
     threat on their committed side (at most ``passing_people`` such; ``mpc.decide``): a third
     walker trading places with one of the two step by step swaps the passing rows (soft
     gap, growth) in and out each step, and the plan with them; 0: the nearest only."""
+    person_memory: PersonMemory = "row"
+    """What the controller's memory of a person (committed passing side, relative frame,
+    threat stint, QP slot) is keyed by: ``id``, their id (``Obstacles.ped_ids``, else
+    matched between steps, ``mpc.identity``), so it follows them; ``row``, their row in
+    the detector's arrays, which changes owner when someone listed before comes or goes
+    (the memory is then handed to another person or lost: how every figure before
+    session 23 was measured; ``id`` costs ethucy arrivals, docs/benchmark.md)."""
     passing_frame: PassingFrame = "aim"
     """A standing person's passing frame when the chair's predicted motion is slow
     (``passing.relative_frame``): ``aim`` the way P is asked to go (P's reference at the

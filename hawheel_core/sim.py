@@ -187,18 +187,18 @@ class _Loop:
                                                   known_walls=self.segments)
             self.tracker = tracker.step(self.tracker, blobs, self.tau, scan=scan)
             tracks = tracker.confirmed_tracks(self.tracker)
-            ped_p, ped_v, cov = tracks.pos, tracks.vel, tracks.pos_cov
+            ped_p, ped_v, cov, ids = tracks.pos, tracks.vel, tracks.pos_cov, tracks.ids
             # the map's walls (the scan's hits on them were left out) + what it does not know
             walls = g.walls + tuple(perception.segments_to_polygons(wall_segs, pose[:2]))
             self.log["tracks"].append(tracks)
         else:
             ok = np.all(np.isfinite(det), axis=1)
-            ped_p, ped_v = det[ok], det_vel[ok]
+            ped_p, ped_v, ids = det[ok], det_vel[ok], np.flatnonzero(ok)
             walls = g.walls
         seen = Seen(ped_pos=np.asarray(ped_p, float).reshape(-1, 2),
                     ped_vel=np.asarray(ped_v, float).reshape(-1, 2), fixed_pos=g.fixed_pos,
                     fixed_radius=self.fixed_rad, fixed_sides=self.fixed_sides, walls=walls,
-                    ped_pos_cov=cov)
+                    ped_pos_cov=cov, ped_ids=np.asarray(ids, dtype=np.int64))
         return seen, scan
 
     def touch(self, t: float, pose: np.ndarray, v: float, w: float, ped: np.ndarray,

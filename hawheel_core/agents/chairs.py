@@ -46,6 +46,9 @@ class Seen:
     """Wall polygons (n, 2) [m] (the map's, plus perceived ones with ``sim.perception``)."""
     ped_pos_cov: np.ndarray | None = None
     """Position covariances (m, 2, 2) [m^2] of perceived tracks (None: the detector's)."""
+    ped_ids: np.ndarray | None = None
+    """A persistent id (m,) per person: the world's person index (detector) or the track
+    id (perception); None: unknown."""
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,9 @@ class MpcChair:
         predictor plug-in's ``ped_future``)."""
         if seen.ped_pos_cov is not None:
             extra["ped_pos_cov"] = seen.ped_pos_cov
+        if seen.ped_ids is not None and "ped_ids" in getattr(
+                self.backend.Obstacles, "__dataclass_fields__", ()):  # a stand-in may lack it
+            extra["ped_ids"] = seen.ped_ids
         return self.backend.Obstacles(
             ped_pos=np.asarray(seen.ped_pos, float).reshape(-1, 2),
             ped_vel=np.asarray(seen.ped_vel, float).reshape(-1, 2),

@@ -30,6 +30,7 @@ from hawheel_core.mpc import decide as mdecide
 from hawheel_core.mpc import density as mdensity
 from hawheel_core.mpc import evade as mevade
 from hawheel_core.mpc import guide as mguide
+from hawheel_core.mpc import identity as mident
 from hawheel_core.mpc import lane as mlane
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import predict as mpredict
@@ -580,6 +581,11 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     N, tau = p.horizon, p.tau
     pose = np.asarray(pose, dtype=float)
     ws.steps += 1
+    if p.person_memory == "id":
+        ws.person_ids = mident.person_ids(ws.identities, obstacles.ped_pos, obstacles.ped_vel,
+                                          obstacles.ped_ids, tau)
+    else:  # the row is the key (mpc.person_memory)
+        ws.person_ids = np.arange(len(np.asarray(obstacles.ped_pos).reshape(-1, 2)))
     if p.predict_blend > 0.0:  # observed positions for the people's prediction
         ws.people_history.observe(ws.steps * tau, obstacles.ped_pos)
         obstacles = _blended_future(ws, obstacles)

@@ -114,17 +114,27 @@ def in_front(sides: tuple[int, ...], frames: list, velocities: np.ndarray) -> bo
     return front
 
 
+def person_keys(ids: np.ndarray, skind: np.ndarray, sindex: np.ndarray) -> np.ndarray:
+    """Each slot's person key (S,) (``ids`` (m,): this step's key of each person, their id
+    or row, ``mpc.person_memory``; -1 for a slot that holds no person): the key of the
+    passing state's memory of them."""
+    ped = (skind == KIND_PED) & (sindex >= 0)
+    out = np.full(len(sindex), -1, dtype=np.int64)
+    out[ped] = np.asarray(ids, dtype=np.int64)[sindex[ped]]
+    return out
+
+
 def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.SlotGeometry,
-             skind: np.ndarray, sindex: np.ndarray, robot: np.ndarray, rvel: np.ndarray,
+             skind: np.ndarray, keys: np.ndarray, robot: np.ndarray, rvel: np.ndarray,
              xi0: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict, dict, list]:
     """The people slots in the QP, the threats among them with an open side and the
     people grouped with them (``passing.people_groups``), their (low-passed)
     relative frames (a group's threat's) and open sides (those open beside every member),
     and the groups as positions in the threats; forgets people who left. Only people
-    :func:`_passable` are passed."""
+    :func:`_passable` are passed; ``keys``: each slot's person key (:func:`person_keys`)."""
     p, vp, state = ws.params, ws.vehicle, ws.passing
     ped = np.flatnonzero(geom.active & (skind == KIND_PED))
-    present = set(sindex[ped].tolist())
+    present = set(keys[ped].tolist())
     for k in [k for k in state.side if k not in present]:
         del state.side[k]
         state.since.pop(k, None)
@@ -132,7 +142,7 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     state.stint = {k: v for k, v in state.stint.items() if k in present}
     top = ped[mpass.threats(geom.centre[ped], p.ped_radius + p.ped_margin, robot,
                             vp.width / 2.0, p.passing_range, p.passing_people)]
-    top, kept = _kept_threats(ws, ped, sindex, top)
+    top, kept = _kept_threats(ws, ped, keys, top)
     segs = wall_segments(ws, walls)
     if len(segs):
         near = geometry.distance_point_segment(xi0[None], segs[:, 0], segs[:, 1])
@@ -147,14 +157,14 @@ def _threats(ws: ControllerWorkspace, walls: tuple[np.ndarray, ...], geom: cons.
     top = np.array([s for s in top.tolist() if passable(s)], dtype=int)
     groups = mpass.people_groups(geom.centre[:, 0], geom.velocity, top,
                                  p.ped_radius + p.ped_margin, p.passing_group_gap, passable)
-    frames, sides_ok = _frames_and_sides(ws, geom, sindex, groups, rvel, xi0, segs, kept)
+    frames, sides_ok = _frames_and_sides(ws, geom, keys, groups, rvel, xi0, segs, kept)
     groups = [g for g in groups if sides_ok[g[0]]]
     top = np.array([m for g in groups for m in g], dtype=int)
     at = {s: j for j, s in enumerate(top.tolist())}
     return ped, top, frames, sides_ok, [[at[m] for m in g] for g in groups]
 
 
-def _frames_and_sides(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: np.ndarray,
+def _frames_and_sides(ws: ControllerWorkspace, geom: cons.SlotGeometry, keys: np.ndarray,
                       groups: list[list[int]], rvel: np.ndarray, xi0: np.ndarray,
                       segs: np.ndarray, kept: set) -> tuple[dict, dict]:
     """Each threat's (low-passed) frame and open sides (``passing``; a slow chair frames
@@ -165,7 +175,7 @@ def _frames_and_sides(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: 
     for group in groups:
         s = group[0]
         standing = math.hypot(*geom.velocity[s]) < mpass.WALKING_MPS
-        frames[s] = mpass.smooth_frame(state, int(sindex[s]), mpass.relative_frame(
+        frames[s] = mpass.smooth_frame(state, int(keys[s]), mpass.relative_frame(
             geom.centre[s], geom.velocity[s], rvel, xi0,
             ws.aim if p.passing_frame == "aim" and standing else None))
         ok = [mpass.LEFT, mpass.RIGHT]
@@ -173,10 +183,10 @@ def _frames_and_sides(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: 
             frames[m] = frames[s]
             open_m = mpass.open_sides(
                 geom.centre[m], frames[s], segs, p.ped_radius + vp.width + 0.1,
-                vp.width / 2.0 + p.wall_margin, state.side.get(int(sindex[s])))
+                vp.width / 2.0 + p.wall_margin, state.side.get(int(keys[s])))
             ok = [x for x in ok if x in open_m]
         if s in kept:  # a kept threat holds its side (or is let go)
-            ok = [x for x in ok if x == state.side.get(int(sindex[s]))]
+            ok = [x for x in ok if x == state.side.get(int(keys[s]))]
         for m in group:
             sides_ok[m] = ok
     return frames, sides_ok
@@ -196,7 +206,7 @@ def _passable(ws: ControllerWorkspace, geom: cons.SlotGeometry, s: int, robot: n
     return not (len(segs) and mpass.walled_off(geom.centre[s], robot, segs))
 
 
-def _kept_threats(ws: ControllerWorkspace, ped: np.ndarray, sindex: np.ndarray,
+def _kept_threats(ws: ControllerWorkspace, ped: np.ndarray, keys: np.ndarray,
                   top: np.ndarray) -> tuple[np.ndarray, set]:
     """``top`` (the nearest threats) and, with ``mpc.passing_keep``, the people among
     ``ped`` who were among them within that many steps and have a side: they stay
@@ -206,13 +216,13 @@ def _kept_threats(ws: ControllerWorkspace, ped: np.ndarray, sindex: np.ndarray,
     if p.passing_keep <= 0:
         return top, set()
     for s in top.tolist():
-        state.threat_step[int(sindex[s])] = ws.steps
-    present = set(sindex[ped].tolist())
+        state.threat_step[int(keys[s])] = ws.steps
+    present = set(keys[ped].tolist())
     state.threat_step = {k: t for k, t in state.threat_step.items() if k in present}
     chosen = set(top.tolist())
     recent = [(t, s) for s in ped.tolist() if s not in chosen
-              and (t := state.threat_step.get(int(sindex[s]))) is not None
-              and ws.steps - t <= p.passing_keep and int(sindex[s]) in state.side]
+              and (t := state.threat_step.get(int(keys[s]))) is not None
+              and ws.steps - t <= p.passing_keep and int(keys[s]) in state.side]
     keep = [s for _, s in sorted(recent, reverse=True)[:p.passing_people]]
     return np.append(top, keep).astype(int), set(keep)
 
@@ -222,9 +232,9 @@ class _Candidates:
     (``narrow``: P is between walls, the walkers' gap is not ramped, ``mpc.narrow``)."""
 
     def __init__(self, ws: ControllerWorkspace, speed: tuple | None, geom: cons.SlotGeometry,
-                 sindex: np.ndarray, top: np.ndarray, frames: dict, robot: np.ndarray,
-                 xi0: np.ndarray, theta0: float, u_sh: np.ndarray, centres: np.ndarray,
-                 narrow: bool = False) -> None:
+                 sindex: np.ndarray, keys: np.ndarray, top: np.ndarray, frames: dict,
+                 robot: np.ndarray, xi0: np.ndarray, theta0: float, u_sh: np.ndarray,
+                 centres: np.ndarray, narrow: bool = False) -> None:
         p, vp, st = ws.params, ws.vehicle, ws.struct
         N, tau = p.horizon, p.tau
         self.ws, self.speed, self.geom, self.top, self.frames = ws, speed, geom, top, frames
@@ -250,12 +260,13 @@ class _Candidates:
         self.clearance = p.ped_radius + p.ped_margin + vp.width / 2.0
         self.corners = (ws.rows_cache.corners if p.footprint == "rectangle"
                         else np.zeros((1, 2)))  # point: P
-        self.ids = tuple(int(sindex[s]) for s in top)
+        self.ids = tuple(int(keys[s]) for s in top)
+        """The threats' person keys (``mpc.person_memory``): their memory's keys."""
         self.gap_share = self._gap_shares(ws)
         """Each threat's share [0, 1] of its walker's soft gap (``mpc.threat_gap_ramp``)."""
         react = ws.react
         self.reacts = tuple(bool(react is not None and i < len(react) and react[i])
-                            for i in self.ids)
+                            for i in (int(sindex[s]) for s in top))
         """Does each threat give way (``mpc.reaction``)?"""
         self.warm_prev, self.warm_now = ws.passing.warm, {}
         self.rows: dict = {}
@@ -470,7 +481,7 @@ class _Candidates:
         self.ws.passing.warm = self.warm_now
 
 
-def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sindex: np.ndarray,
+def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, keys: np.ndarray,
                           top: np.ndarray, frames: dict, sides_ok: dict, robot: np.ndarray,
                           groups: list[list[int]]
                           ) -> tuple[tuple[int, ...], list[tuple[int, ...]], bool]:
@@ -482,7 +493,7 @@ def _committed_and_combos(ws: ControllerWorkspace, geom: cons.SlotGeometry, sind
     guided = [0] * len(top) if state.guide is None else [  # the guide's homotopy
         mguide.side(state.guide, geom.centre[s], frames[s]) for s in top]
     members = {g[0]: top[g] for g in groups}
-    committed = [g or state.side.get(int(sindex[s])) or
+    committed = [g or state.side.get(int(keys[s])) or
                  mpass.natural_group_side(geom.centre[members.get(j, [s])], robot, frames[s])
                  for j, (g, s) in enumerate(zip(guided, top.tolist(), strict=True))]
     committed = [c if c in sides_ok[s] else sides_ok[s][0]
@@ -550,7 +561,8 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     ``hp_l``); None without a threat (the controller's rows stand)."""
     state = ws.passing
     reset_slack_prices(ws)
-    ped, top, frames, sides_ok, groups = _threats(ws, walls, geom, skind, sindex, robot,
+    keys = person_keys(ws.person_ids, skind, sindex)
+    ped, top, frames, sides_ok, groups = _threats(ws, walls, geom, skind, keys, robot,
                                                   rvel, xi0)
     if not len(top):
         state.waiting = False
@@ -558,9 +570,9 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
     ramp = ws.params.personal_gap_ramp > 0.0 or (ws.react is not None and bool(ws.react.any()))
     narrow = ramp and mnarrow.between_walls(
         xi0, wall_segments(ws, walls), ws.params.narrow_passage)
-    cand = _Candidates(ws, speed, geom, sindex, top, frames, robot, xi0, theta0, u_sh,
+    cand = _Candidates(ws, speed, geom, sindex, keys, top, frames, robot, xi0, theta0, u_sh,
                        geom.centre[ped], narrow)
-    committed, combos, guided = _committed_and_combos(ws, geom, sindex, top, frames,
+    committed, combos, guided = _committed_and_combos(ws, geom, keys, top, frames,
                                                       sides_ok, robot, groups)
     pick, waiting = _pick(ws, cand, committed, combos, guided)
     pick, waiting = _wait_not_turn(ws, cand, committed, pick, waiting, geom, top, theta0)
@@ -571,7 +583,7 @@ def decide_passing(ws: ControllerWorkspace, speed: tuple | None,
         chosen = committed
     else:
         for s, side, (h, lim, _) in zip(top.tolist(), chosen, cand.rows_of(chosen), strict=True):
-            key = int(sindex[s])
+            key = int(keys[s])
             if state.side.get(key) != side:
                 state.since[key] = ws.steps
             state.side[key] = side

@@ -40,6 +40,10 @@ class Obstacles:
     """People's centres (m, N+1, 2) [m] at ``k tau``, k = 0..N, from a predictor plug-in
     (row k = 0 at ``ped_pos``), or None: constant velocity (4.3.1). The QP's boxes, the
     passing decision and the evasion take them; the short guards keep constant velocity."""
+    ped_ids: np.ndarray | None = None
+    """A persistent id (m,) per person (a tracker's track id, the world's person index),
+    distinct integers, or None: the controller matches people between steps itself
+    (``mpc.identity``). Its memory of a person (passing side, slot) follows the id."""
 
 
 #: Standard deviations of position uncertainty added to a pedestrian box (0 .. 4).

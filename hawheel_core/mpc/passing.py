@@ -59,16 +59,17 @@ class PassingState:
     """Committed passing sides (the controller workspace keeps one)."""
 
     side: dict = field(default_factory=dict)
-    """Person index -> side (+1 left, -1 right, in the relative-motion frame)."""
+    """Person (their key, ``mpc.person_memory``: id or row) -> side (+1 left, -1 right,
+    in the relative-motion frame)."""
     since: dict = field(default_factory=dict)
-    """Person index -> controller step at which the side was last changed."""
+    """Person -> controller step at which the side was last changed."""
     frame: dict = field(default_factory=dict)
-    """Person index -> their low-passed relative-motion frame ``e_l`` (2,) (``smooth_frame``)."""
+    """Person -> their low-passed relative-motion frame ``e_l`` (2,) (``smooth_frame``)."""
     stint: dict = field(default_factory=dict)
-    """Person index -> (first, last) controller step of their current stint among the
+    """Person -> (first, last) controller step of their current stint among the
     threats (``mpc.threat_gap_ramp``)."""
     threat_step: dict = field(default_factory=dict)
-    """Person index -> controller step at which they were last among the nearest threats
+    """Person -> controller step at which they were last among the nearest threats
     (``mpc.passing_keep``)."""
     waiting: bool = False
     """The last executed candidate was *wait*."""
@@ -102,7 +103,8 @@ class Decision:
     """The executed candidate of one step."""
 
     people: tuple[int, ...]
-    """Person indices with a decided side."""
+    """The people with a decided side, by their memory key (``mpc.person_memory``: their
+    id, ``mpc.identity``, or their row)."""
     sides: tuple[int, ...]
     """Their sides (+1 / -1)."""
     wait: bool

@@ -3,7 +3,8 @@
 People and fixed obstacles within ``obstacle_range`` of P (people also through the
 reach filter, ``mpc.reach``), the nearest visible wall pieces (``wall_select``); the
 slot capacities grow on demand (a new QP setup). An obstacle keeps its slot while it
-stays in the QP, so the warm start's multipliers stay with it.
+stays in the QP (a person by their key, ``mpc.person_memory``), so the warm start's
+multipliers stay with it.
 """
 
 from __future__ import annotations
@@ -168,10 +169,14 @@ def select_slots(ws: ControllerWorkspace, xi0: np.ndarray, obs: Obstacles
     _grow_capacity(ws, len(keep), len(widx))
     if len(keep) > ws.max_obstacles:
         keep = np.sort(keep[np.argsort(dist[keep], kind="stable")[: ws.max_obstacles]])
-    # Stable slots: an obstacle keeps its slot while it stays in the QP.
+    # Stable slots: an obstacle keeps its slot while it stays in the QP (a person by key).
     kind_k, index_k = pts.kind[keep], pts.index[keep]
-    pslot = assign_slots(ws._slot_of, list(zip(kind_k.tolist(), index_k.tolist(),
-                                               strict=True)), ws.max_obstacles)
+    who = index_k.copy()
+    is_ped = kind_k == KIND_PED
+    if is_ped.any():
+        who[is_ped] = ws.person_ids[index_k[is_ped]]
+    pslot = assign_slots(ws._slot_of, list(zip(kind_k.tolist(), who.tolist(), strict=True)),
+                         ws.max_obstacles)
     wslot = assign_slots(ws._wall_slot_of, [(KIND_WALL, i) for i in widx.tolist()],
                          ws.wall_slots)
     ws._slot_of, ws._wall_slot_of = pslot, wslot

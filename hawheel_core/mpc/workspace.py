@@ -19,6 +19,7 @@ import numpy as np
 
 from hawheel_core import blas
 from hawheel_core.mpc import constraints as cons
+from hawheel_core.mpc import identity as mident
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.mpc import pose as posectl
 from hawheel_core.mpc import predict as mpredict
@@ -94,6 +95,11 @@ class ControllerWorkspace:
     reactions: mreact.Reactions = field(default_factory=lambda: mreact.Reactions(1.0))
     """Each walker's evidence of giving way (``mpc.reaction``; kept with ``react_share`` > 0)."""
     react: np.ndarray | None = None
+    identities: mident.Identities = field(default_factory=mident.Identities)
+    """The last step's people and their ids (``mpc.identity``)."""
+    person_ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    """This step's memory key of each person (m,): their id (``mpc.identity.person_ids``)
+    or their row (``mpc.person_memory``)."""
     """Which of this step's people (m,) give way (``reaction.reacts``); None: not estimated."""
     _walls_src: tuple | None = None
     _walls: cons.PreparedWalls | None = None
