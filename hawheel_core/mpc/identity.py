@@ -4,11 +4,10 @@ With ``mpc.person_memory: id`` the controller's memory of a person (committed pa
 side, relative-motion frame, threat stint, QP slot and warm start:
 ``mpc.passing.PassingState``, ``mpc.slots``) is keyed by this id, not by the row of the
 detector's arrays: those hold whoever is seen, so a row changes owner whenever someone
-listed before it comes or goes. With
-``Obstacles.ped_ids`` (a tracker's ids, the world's person index) those are the ids;
-without, each person is matched to the last step's people moved on at their velocity
-(``predict.associate``: mutual nearest neighbours within ``ASSOC_SPEED tau +
-ASSOC_SLACK_M``), the unmatched get new ids, in row order.
+listed before it comes or goes. With ``Obstacles.ped_ids`` (a tracker's ids, the world's
+person index) those are the ids; without, each person is matched to the last step's
+people moved on at their velocity (``predict.associate``: mutual nearest neighbours
+within ``ASSOC_SPEED tau + ASSOC_SLACK_M``), the unmatched get new ids, in row order.
 """
 
 from __future__ import annotations
