@@ -264,8 +264,8 @@ class MpcParams(ParamSet):
     threat stint, QP slot) is keyed by: ``id``, their id (``Obstacles.ped_ids``, else
     matched between steps, ``mpc.identity``), so it follows them; ``row``, their row in
     the detector's arrays, which changes owner when someone listed before comes or goes
-    (the memory is then handed to another person or lost: how every figure before
-    session 23 was measured; ``id`` costs ethucy arrivals, docs/benchmark.md)."""
+    (the memory is then handed to another person or lost; the default, with which the
+    benchmark's figures were measured; what ``id`` costs there: docs/benchmark.md)."""
     passing_frame: PassingFrame = "aim"
     """A standing person's passing frame when the chair's predicted motion is slow
     (``passing.relative_frame``): ``aim`` the way P is asked to go (P's reference at the
