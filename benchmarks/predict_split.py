@@ -13,13 +13,17 @@ evasion and the reach filter take it; the short guards keep constant velocity):
   history only.
 
 If the clairvoyant MPC succeeds much more often, the work is the prediction; if not,
-it is the MPC's decision. Per predictor: success / collision / at fault / time-out
-overall and per scene, and the classes of the contacts (:func:`contact_fields`). The
-future is read from the recording only here (never in the
+it is the MPC's decision. ``--chair search`` asks the same of the receding search
+(``search_mpc_strict``: a space-time A* over the predicted bodies every step, the MPC's
+command where no searched motion is clear; ``--growth`` its bodies' growth [m/s]): the
+predictor's future of the people it sees is what it searches over (``cv`` or
+``truth*``; the MPC under it keeps constant velocity). Per predictor: success /
+collision / at fault / time-out overall and per scene, and the classes of the contacts
+(:func:`contact_fields`). The future is read from the recording only here (never in the
 default path). The last line is one JSON object.
 
     PYTHONPATH=. python benchmarks/predict_split.py --seeds 96 --first-seed 20000 \\
-        --predictors cv,truth [--workers 1] [--out DIR]
+        --predictors cv,truth [--chair mpc|search] [--growth 0.2] [--workers 1] [--out DIR]
 """
 
 from __future__ import annotations
@@ -43,7 +47,9 @@ from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.fileio import atomic_write
+from hawheel_core.oracle import kernel
 from hawheel_core.oracle.future import Future, people_future
+from hawheel_core.oracle.receding import SEARCH_PLANNERS, SearchOrMpcChair, search_or_mpc_chair
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpc_contacts import contact_part  # noqa: E402
@@ -102,6 +108,60 @@ class FutureMpcChair(MpcChair):
                             guard=int(out.guard))
 
 
+#: Where a searched body stands once its track has ended [m] (out of every search's reach).
+FAR_M = 1e6
+
+
+def truth_bodies(fut: Future, k: int, steps: int, ok: np.ndarray, truth_steps: int,
+                 walls: kernel.Bodies) -> kernel.Bodies:
+    """The search's bodies (``kernel.Bodies``) of the seen people ``ok`` (J,) at steps
+    k..k+``steps`` from :func:`truth_paths` (an ended track far away, its speed 0), with
+    the walls of ``walls``."""
+    ped = truth_paths(fut, k, steps, ok, truth_steps).transpose(1, 0, 2)  # (n+1, m, 2)
+    known = np.isfinite(ped).all(axis=2)
+    ped = np.where(known[..., None], ped, FAR_M)
+    speed = np.hypot(*(np.diff(ped, axis=0) / fut.tau).transpose(2, 0, 1))
+    speed = np.where(known[1:] & known[:-1], speed, 0.0)
+    return kernel.Bodies(np.ascontiguousarray(ped), walls.wall_xy, walls.wall_ptr,
+                         np.ascontiguousarray(speed))
+
+
+class FutureSearchChair(SearchOrMpcChair):
+    """``search_mpc_strict``'s chair searching over the recorded future of the people it
+    sees (``truth*`` predictors, :meth:`tell`; module docstring)."""
+
+    fut: Future
+    truth_steps: int
+    mismatch: int = 0
+
+    def tell(self, fut: Future, predictor: str) -> FutureSearchChair:
+        """Search over ``fut`` as ``predictor`` (``truth`` / ``truthT``) has it."""
+        self.fut, self.mismatch = fut, 0
+        self.truth_steps = (self.steps if predictor == "truth" else
+                            int(round(float(predictor[5:]) / self.mp.tau)))
+        return self
+
+    def bodies(self, seen: Seen) -> kernel.Bodies:
+        cv = super().bodies(seen)
+        now = self.fut.pos[min(self.k, len(self.fut.pos) - 1)]
+        ok = np.isfinite(now).all(axis=1)
+        if ok.sum() != len(seen.ped_pos) or not np.allclose(now[ok], seen.ped_pos, atol=1e-6):
+            self.mismatch += 1
+            return cv
+        return truth_bodies(self.fut, self.k, self.steps, ok, self.truth_steps, cv)
+
+
+def search_chair(world: Any, fut: Future | None, predictor: str, growth: float) -> Any:
+    """``search_mpc_strict``'s chair of ``world`` with bodies growing by ``growth``
+    [m/s], searching over ``predictor``'s future (``cv``: the bench planner's own)."""
+    spec = dataclasses.replace(SEARCH_PLANNERS["search_mpc_strict"], growth=growth)
+    if predictor == "cv":
+        return search_or_mpc_chair(world, spec)
+    if not predictor.startswith("truth") or fut is None:
+        raise ValueError(f"--chair search takes the predictors cv and truth*, not {predictor!r}")
+    return search_or_mpc_chair(world, spec, FutureSearchChair).tell(fut, predictor)
+
+
 def parse_sets(items: list[str]) -> dict[str, Any]:
     """``mpc.KEY=VALUE`` overrides (``--set``), values as JSON where they parse."""
     out: dict[str, Any] = {}
@@ -114,9 +174,10 @@ def parse_sets(items: list[str]) -> dict[str, Any]:
     return out
 
 
-def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
-    """One episode: (suite, seed, predictor, MPC overrides) -> its record."""
-    suite, seed, predictor, sets = arg
+def run_one(arg: tuple[str, int, str, dict[str, Any], str, float]) -> dict[str, Any]:
+    """One episode: (suite, seed, predictor, MPC overrides, chair, search growth) -> its
+    record."""
+    suite, seed, predictor, sets, which, growth = arg
     scene = make_scene(suite, seed)
     mpc = dataclasses.replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, **sets)
     if not predictor.startswith("truth") and predictor != "cv":
@@ -124,8 +185,11 @@ def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
     scene = dataclasses.replace(scene, world=dataclasses.replace(scene.world, mpc=mpc))
     world = episode_world(scene, "mpc")
     chair = None
-    if predictor.startswith("truth"):
-        chair = FutureMpcChair(world, people_future(scene), predictor)
+    fut = people_future(scene) if predictor.startswith("truth") else None
+    if which == "search":
+        chair = search_chair(world, fut, predictor, growth)
+    elif fut is not None:
+        chair = FutureMpcChair(world, fut, predictor)
     t0 = time.process_time()
     tr = sim.simulate(world, np.random.default_rng(world.seed), chair=chair)
     outcome, end_t = outcome_of(tr, scene.time_limit)
@@ -136,6 +200,7 @@ def run_one(arg: tuple[str, int, str, dict[str, Any]]) -> dict[str, Any]:
     names = list(sim.STATUS_NAMES)
     left = float(np.hypot(*(tr.pose[-1, :2] - np.asarray(scene.goal, float)[:2])))
     rec = {"suite": suite, "seed": seed, "label": scene.label, "predictor": predictor,
+           "chair": which,
             "outcome": outcome.value, "fault": fault, "end_t": round(end_t, 2),
             "cpu_s": round(time.process_time() - t0, 2),
             "mismatch": getattr(chair, "mismatch", 0), "mean_speed": round(float(v.mean()), 3),
@@ -202,6 +267,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=24)
     ap.add_argument("--first-seed", type=int, default=20000)
     ap.add_argument("--predictors", default="cv,truth")
+    ap.add_argument("--chair", choices=("mpc", "search"), default="mpc",
+                    help="the MPC, or search_mpc_strict's receding search over the prediction")
+    ap.add_argument("--growth", type=float, default=SEARCH_PLANNERS["search_mpc_strict"].growth,
+                    help="--chair search: its bodies' growth [m/s]")
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--out", type=Path, default=None, help="write episodes.jsonl here")
     ap.add_argument("--set", action="append", default=[], metavar="mpc.KEY=VALUE",
@@ -209,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     preds = [s.strip() for s in a.predictors.split(",") if s.strip()]
     sets = parse_sets(a.set)
-    jobs = [(a.suite, s, pr, sets) for pr in preds
+    jobs = [(a.suite, s, pr, sets, a.chair, a.growth) for pr in preds
             for s in range(a.first_seed, a.first_seed + a.seeds)]
     if a.workers > 1:
         with multiprocessing.get_context("spawn").Pool(a.workers) as pool:
@@ -221,6 +290,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[{i + 1}/{len(jobs)}] {json.dumps(recs[-1])}", file=sys.stderr)
     write_episodes(a.out, recs)
     res = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds, "set": sets,
+           "chair": a.chair, "growth": a.growth if a.chair == "search" else None,
            "predictors": {pr: summary([r for r in recs if r["predictor"] == pr])
                           for pr in preds}}
     for pr, s in res["predictors"].items():

@@ -151,7 +151,7 @@ class RecedingSearchChair:
         """The commands (n, 2) of one search from ``pose`` at ``speed``: with bodies
         growing by ``growth``; when no motion stays clear of them over the horizon, again
         with the bare prediction (no growth, no margin), and the deeper of the two."""
-        bodies = predicted_bodies(seen, self.steps, float(self.mp.tau))
+        bodies = self.bodies(seen)
         i0 = int(min(max(round(speed / self.lat.dv), self.lat.v_lo), self.lat.v_hi))
         start = (float(pose[0]), float(pose[1]), float(pose[2]), i0)
         out, cmd = self._astar(start, bodies, self.chair)
@@ -172,6 +172,11 @@ class RecedingSearchChair:
             return np.array([[min(v, cmd[0, 0]) if len(cmd) else v,
                               cmd[0, 1] if len(cmd) else 0.0]])
         return cmd
+
+    def bodies(self, seen: Seen) -> kernel.Bodies:
+        """The people the search avoids over its horizon: the seen people at constant
+        velocity (:func:`predicted_bodies`); a subclass may predict otherwise."""
+        return predicted_bodies(seen, self.steps, float(self.mp.tau))
 
     def _kept(self, pose: np.ndarray, speed: float, bodies: kernel.Bodies
               ) -> np.ndarray | None:
@@ -262,16 +267,17 @@ class SearchOrMpcChair(RecedingSearchChair):
         return self.mpc.applied(v, w, pose)  # type: ignore[attr-defined]
 
 
-def search_or_mpc_chair(world: World, spec: RecedingSpec = SEARCH_MPC) -> SearchOrMpcChair:
+def search_or_mpc_chair(world: World, spec: RecedingSpec = SEARCH_MPC,
+                        cls: type[SearchOrMpcChair] = SearchOrMpcChair) -> SearchOrMpcChair:
     """The search-or-MPC chair of ``world`` (its MPC, vehicle, first goal, goal radius and
     sub-steps; the QP's wall-clock cap only with ``sim.wall_clock_limits``, as
-    ``sim.make_chair``)."""
+    ``sim.make_chair``), a ``cls`` (e.g. one predicting otherwise, :meth:`bodies`)."""
     mp = world.mpc
     if not world.sim.wall_clock_limits:
         mp = replace(mp, time_limit=sim.NO_TIME_LIMIT_S)
     vp = world.robot.vehicle
     mpc = MpcChair(mp, vp, sim.waypoints_of(world, None))
-    return SearchOrMpcChair(mpc, world.mpc, vp, np.asarray(world.goals[0], float),
+    return cls(mpc, world.mpc, vp, np.asarray(world.goals[0], float),
                             float(world.sim.goal_radius), int(world.sim.substeps), spec)
 
 
