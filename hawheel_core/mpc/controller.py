@@ -572,6 +572,86 @@ def _fault_guard(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles
     return fl_matrix(th, p.eps) @ vw, vw
 
 
+def _observe_people(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles
+                    ) -> Obstacles:
+    """The step's people: their memory keys (``mpc.person_memory``), with
+    ``predict_blend`` the observed history and the blended future, with ``react_share``
+    who gives way (``mpc.reaction``, from C's applied velocity); the obstacles the
+    controller plans against."""
+    p = ws.params
+    tau = p.tau
+    if p.person_memory == "id":
+        ws.person_ids = mident.person_ids(ws.identities, obstacles.ped_pos, obstacles.ped_vel,
+                                          obstacles.ped_ids, tau)
+    else:  # the row is the key (mpc.person_memory)
+        ws.person_ids = np.arange(len(np.asarray(obstacles.ped_pos).reshape(-1, 2)))
+    if p.predict_blend > 0.0:  # observed positions for the people's prediction
+        ws.people_history.observe(ws.steps * tau, obstacles.ped_pos)
+        obstacles = _blended_future(ws, obstacles)
+    if p.react_share > 0.0:
+        ws.reactions.observe(p, ws.steps * tau, obstacles.ped_pos, obstacles.ped_vel,
+                             pose[:2], ws.chair_vel[0])
+        if p.react_prior:  # everyone gives way until confidently seen not to
+            share, conf = ws.reactions.evidence(p)
+            ws.react = mreact.reacts(p, share, len(ws.reactions.pos), conf)
+        else:
+            ws.react = mreact.reacts(p, ws.reactions.share(p), len(ws.reactions.pos))
+    return obstacles
+
+
+def _set_costs(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
+               xi0: np.ndarray, ref: np.ndarray, u_ref: np.ndarray, u_sh: np.ndarray) -> None:
+    """The QP's step-dependent rows and costs besides the collision rows: the turn row,
+    the last command, the first step's slack price, u(0)'s anchor
+    (``chair_jerk_weight``), the heading cost (``mpc.turn_cost``) and the tracking cost
+    of P's reference ``ref`` / ``u_ref``; P's aim."""
+    p, st = ws.params, ws.struct
+    if p.turn_row:
+        st.set_turn_row(cons.turn_column(p), *cons.turn_row(p, float(pose[2]), ws.u_last,
+                                                             ws.vehicle.w_max))
+    st.set_last_command(ws.u_last)
+    if st.layout.first_slack:
+        st.set_first_slack_price(ws.v_last)
+    if p.chair_jerk_weight > 0.0:
+        u_c, ws.passing.u_anchor = ws.passing.u_anchor, None
+        st.set_anchor_scale(ws.passing.anchor_scale)
+        st.set_anchor(u_c if u_c is not None else
+                      mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
+                                     ws.w_last, ws.vehicle.w_max))
+    if p.turn_rate_weight > 0.0 or p.horizon_jerk_weight > 0.0:  # mpc.turn_cost
+        share = mturn.jerk_fade(p, pose[:2], ws.chair_vel[0], ws.v_last,
+                                obstacles.ped_pos, obstacles.ped_vel,
+                                ws.vehicle.circumradius + BODY_RADIUS_M
+                                ) if p.horizon_jerk_weight > 0.0 else 1.0
+        st.set_heading_cost(*mturn.plan_cost(p, float(pose[2]), u_sh, ws.v_last, ws.w_last,
+                                             ws.chair_vel, ws.vehicle.w_max, share))
+    st.set_cost(xi0, ref, u_ref)
+    ws.aim = np.array(ref if ref.ndim == 1 else ref[-1], dtype=float)
+
+
+def _command(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
+             U: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """The executed command from the plan ``U`` (N, 2): u(0) as (v, w)
+    (:func:`command_from_u`), the speed ramp, the sweep and fault guards; stored as the
+    last command. Returns
+    (u0 (2,) [m/s], (v [m/s], w [rad/s]), the sweep guard's code)."""
+    p = ws.params
+    u0 = U[0].copy()
+    vw = command_from_u(u0, float(pose[2]), p.eps, p.tau, ws.vehicle.w_max, ws.midpoint)
+    if (p.speed_ramp > 0.0 or p.turn_jerk > 0.0) and ws.passing.evade is None:
+        u0, vw = _speed_ramp(ws, pose, u0, vw)
+    guard = msweep.GUARD_NONE
+    if p.sweep_guard:
+        u0, vw, guard = _sweep_guard(ws, pose, obstacles, u0, vw)
+    if p.fault_guard:
+        u0, vw = _fault_guard(ws, pose, obstacles, u0, vw)
+    ws.u_prev = U
+    ws.u_last = u0
+    ws.v_last, ws.w_last = float(vw[0]), float(vw[1])
+    mshaper.push(ws.chair_vel, mshaper.planar_velocity(ws.v_last, float(pose[2])))
+    return u0, vw, guard
+
+
 def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                     obstacles: Obstacles) -> ControlOutput:
     """One MPC step at ``pose`` (3,) (x, y [m] of C, theta [rad]); ``speed`` [m/s] is
@@ -581,22 +661,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
     N, tau = p.horizon, p.tau
     pose = np.asarray(pose, dtype=float)
     ws.steps += 1
-    if p.person_memory == "id":
-        ws.person_ids = mident.person_ids(ws.identities, obstacles.ped_pos, obstacles.ped_vel,
-                                          obstacles.ped_ids, tau)
-    else:  # the row is the key (mpc.person_memory)
-        ws.person_ids = np.arange(len(np.asarray(obstacles.ped_pos).reshape(-1, 2)))
-    if p.predict_blend > 0.0:  # observed positions for the people's prediction
-        ws.people_history.observe(ws.steps * tau, obstacles.ped_pos)
-        obstacles = _blended_future(ws, obstacles)
-    if p.react_share > 0.0:  # who gives way (mpc.reaction), from C's applied velocity
-        ws.reactions.observe(p, ws.steps * tau, obstacles.ped_pos, obstacles.ped_vel,
-                             pose[:2], ws.chair_vel[0])
-        if p.react_prior:  # everyone gives way until confidently seen not to
-            share, conf = ws.reactions.evidence(p)
-            ws.react = mreact.reacts(p, share, len(ws.reactions.pos), conf)
-        else:
-            ws.react = mreact.reacts(p, ws.reactions.share(p), len(ws.reactions.pos))
+    obstacles = _observe_people(ws, pose, obstacles)
     idle = _advance_phase(ws, pose, obstacles, t0)
     if idle is not None:
         return idle
@@ -624,27 +689,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
         hp_h, hp_l = hp.h, hp.l
         inside_now = bool((hp.inside[:, 0] & geom.active).any())
     speed_rows = _set_speed_rows(ws, pose, obstacles, u_sh, terminal)
-    if p.turn_row:
-        st.set_turn_row(cons.turn_column(p), *cons.turn_row(p, float(pose[2]), ws.u_last,
-                                                             ws.vehicle.w_max))
-    st.set_last_command(ws.u_last)
-    if st.layout.first_slack:
-        st.set_first_slack_price(ws.v_last)
-    if p.chair_jerk_weight > 0.0:
-        u_c, ws.passing.u_anchor = ws.passing.u_anchor, None
-        st.set_anchor_scale(ws.passing.anchor_scale)
-        st.set_anchor(u_c if u_c is not None else
-                      mshaper.anchor(float(pose[2]), p.eps, ws.chair_vel, ws.v_last,
-                                     ws.w_last, ws.vehicle.w_max))
-    if p.turn_rate_weight > 0.0 or p.horizon_jerk_weight > 0.0:  # mpc.turn_cost
-        share = mturn.jerk_fade(p, pose[:2], ws.chair_vel[0], ws.v_last,
-                                obstacles.ped_pos, obstacles.ped_vel,
-                                ws.vehicle.circumradius + BODY_RADIUS_M
-                                ) if p.horizon_jerk_weight > 0.0 else 1.0
-        st.set_heading_cost(*mturn.plan_cost(p, float(pose[2]), u_sh, ws.v_last, ws.w_last,
-                                             ws.chair_vel, ws.vehicle.w_max, share))
-    st.set_cost(xi0, ref, u_ref)
-    ws.aim = np.array(ref if ref.ndim == 1 else ref[-1], dtype=float)
+    _set_costs(ws, pose, obstacles, xi0, ref, u_ref, u_sh)
     if speed_rows is None and (ws.x_prev is None or ws.y_prev is None):
         speed_rows = cons.speed_rows(p, u_sh, terminal, float(pose[2]), ws.u_last)
     ws.decision = None
@@ -659,19 +704,7 @@ def controller_step(ws: ControllerWorkspace, pose: np.ndarray, speed: float,
                                           float(pose[2]), u_sh, act), fast, hp_h, hp_l)
     U, status, (s_pos, s_acc, l1) = _read_solution(ws, res, geom.active, inside_now)
     U = _safeguard(ws, pose, obstacles, U, ref, status)
-    u0 = U[0].copy()
-    vw = command_from_u(u0, float(pose[2]), p.eps, tau, ws.vehicle.w_max, ws.midpoint)
-    if (p.speed_ramp > 0.0 or p.turn_jerk > 0.0) and ws.passing.evade is None:
-        u0, vw = _speed_ramp(ws, pose, u0, vw)
-    guard = msweep.GUARD_NONE
-    if p.sweep_guard:
-        u0, vw, guard = _sweep_guard(ws, pose, obstacles, u0, vw)
-    if p.fault_guard:
-        u0, vw = _fault_guard(ws, pose, obstacles, u0, vw)
-    ws.u_prev = U
-    ws.u_last = u0
-    ws.v_last, ws.w_last = float(vw[0]), float(vw[1])
-    mshaper.push(ws.chair_vel, mshaper.planar_velocity(ws.v_last, float(pose[2])))
+    u0, vw, guard = _command(ws, pose, obstacles, U)
     pred = np.empty((N + 1, 2))
     rk.positions(np.ascontiguousarray(U), xi0, tau, pred)
     hh = hp_h.reshape(-1, 2)[row_cell]  # hp_h[:, 1:] and hp_l[:, 1:] of the active rows
