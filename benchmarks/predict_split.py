@@ -9,8 +9,8 @@ evasion and the reach filter take it; the short guards keep constant velocity):
 - ``truth``: the recorded future over the whole horizon (a clairvoyant prediction);
 - ``truthT`` (e.g. ``truth1``, ``truth2.4``): the recorded future for the first T s,
   then constant velocity at the recorded velocity of that moment;
-- any model of ``mpc.predict_models`` (``predict_model`` names), from the observed
-  history only.
+- ``orca`` (``--chair search`` only): the seen people as an ORCA crowd among
+  themselves, each keeping their current velocity as their preference.
 
 If the clairvoyant MPC succeeds much more often, the work is the prediction; if not,
 it is the MPC's decision. ``--chair search`` asks the same of the receding search
@@ -43,6 +43,7 @@ import numpy as np
 
 from hawheel_core import sim
 from hawheel_core.agents.chairs import ChairCommand, MpcChair, Seen
+from hawheel_core.agents.orca import OrcaCrowd
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
@@ -50,6 +51,7 @@ from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.future import Future, people_future
 from hawheel_core.oracle.receding import SEARCH_PLANNERS, SearchOrMpcChair, search_or_mpc_chair
+from hawheel_core.params import BODY_RADIUS_M
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from mpc_contacts import contact_part  # noqa: E402
@@ -151,15 +153,63 @@ class FutureSearchChair(SearchOrMpcChair):
         return truth_bodies(self.fut, self.k, self.steps, ok, self.truth_steps, cv)
 
 
+def orca_paths(seen: Seen, steps: int, tau: float) -> np.ndarray:
+    """The seen people's centres (steps+1, m, 2) [m] as an ORCA crowd among themselves
+    (RVO2 via ``agents.orca``, the chair left out): each keeps their current velocity
+    as their preference (a goal 100 m along it, a standing person where they are) and
+    yields to the others and the walls."""
+    pos = np.asarray(seen.ped_pos, float).reshape(-1, 2)
+    vel = np.asarray(seen.ped_vel, float).reshape(-1, 2)
+    out = np.empty((steps + 1, len(pos), 2))
+    out[0] = pos
+    if not len(pos):
+        return out
+    speed = np.hypot(vel[:, 0], vel[:, 1])
+    crowd = OrcaCrowd(pos, vel, pos + 100.0 * vel, tau, walls=tuple(seen.walls),
+                      see_robot=False, v_pref=np.maximum(speed, 1e-3),
+                      agent_radius=BODY_RADIUS_M)
+    far = np.array([1e6, 1e6])
+    for k in range(1, steps + 1):
+        out[k] = crowd.step(far, np.zeros(2))[0]
+    return out
+
+
+class OrcaSearchChair(SearchOrMpcChair):
+    """``search_mpc_strict``'s chair searching over :func:`orca_paths` (predictor
+    ``orca``: the people's interactions among themselves, from what is seen now)."""
+
+    def bodies(self, seen: Seen) -> kernel.Bodies:
+        cv = super().bodies(seen)
+        if not len(cv.ped[0]):
+            return cv
+        ped = orca_paths(seen, self.steps, float(self.mp.tau))
+        speed = np.hypot(*(np.diff(ped, axis=0) / float(self.mp.tau)).transpose(2, 0, 1))
+        return kernel.Bodies(np.ascontiguousarray(ped), cv.wall_xy, cv.wall_ptr,
+                             np.ascontiguousarray(speed))
+
+
 def search_chair(world: Any, fut: Future | None, predictor: str, growth: float) -> Any:
     """``search_mpc_strict``'s chair of ``world`` with bodies growing by ``growth``
     [m/s], searching over ``predictor``'s future (``cv``: the bench planner's own)."""
     spec = dataclasses.replace(SEARCH_PLANNERS["search_mpc_strict"], growth=growth)
     if predictor == "cv":
         return search_or_mpc_chair(world, spec)
+    if predictor == "orca":
+        return search_or_mpc_chair(world, spec, OrcaSearchChair)
     if not predictor.startswith("truth") or fut is None:
-        raise ValueError(f"--chair search takes the predictors cv and truth*, not {predictor!r}")
+        raise ValueError(f"--chair search takes the predictors cv, orca and truth*, not "
+                         f"{predictor!r}")
     return search_or_mpc_chair(world, spec, FutureSearchChair).tell(fut, predictor)
+
+
+def known_predictor(name: str, chair: str) -> bool:
+    """Is ``name`` a predictor of ``chair`` (module docstring)?"""
+    if name == "cv" or name == "truth" or (name == "orca" and chair == "search"):
+        return True
+    try:
+        return name.startswith("truth") and float(name[5:]) > 0.0
+    except ValueError:
+        return False
 
 
 def parse_sets(items: list[str]) -> dict[str, Any]:
@@ -180,8 +230,6 @@ def run_one(arg: tuple[str, int, str, dict[str, Any], str, float]) -> dict[str, 
     suite, seed, predictor, sets, which, growth = arg
     scene = make_scene(suite, seed)
     mpc = dataclasses.replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, **sets)
-    if not predictor.startswith("truth") and predictor != "cv":
-        mpc = dataclasses.replace(mpc, predict_model=predictor)
     scene = dataclasses.replace(scene, world=dataclasses.replace(scene.world, mpc=mpc))
     world = episode_world(scene, "mpc")
     chair = None
@@ -277,6 +325,10 @@ def main(argv: list[str] | None = None) -> int:
                     help="an MPC parameter for every predictor (repeatable)")
     a = ap.parse_args(argv)
     preds = [s.strip() for s in a.predictors.split(",") if s.strip()]
+    bad = [pr for pr in preds if not known_predictor(pr, a.chair)]
+    if bad:
+        ap.error(f"--predictors: {', '.join(bad)} unknown for --chair {a.chair} (cv, truth, "
+                 f"truthT{', orca' if a.chair == 'search' else ''})")
     sets = parse_sets(a.set)
     jobs = [(a.suite, s, pr, sets, a.chair, a.growth) for pr in preds
             for s in range(a.first_seed, a.first_seed + a.seeds)]

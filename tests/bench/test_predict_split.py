@@ -121,3 +121,23 @@ def test_cv_is_the_bench_planner_and_a_model_predictor_is_refused():
     bench = run_job(Job("ethucy", 1, "search_mpc_strict"))
     assert rec["outcome"] == bench["outcome"]
     assert rec["end_t"] == pytest.approx(bench["episode_s"], abs=1e-9)
+
+
+def test_orca_paths_are_constant_velocity_alone_and_keep_apart_head_on():
+    m = _mod()
+    # alone on parallel lanes 10 m apart, and one standing: constant velocity, standing still
+    pos = np.array([[0.0, 0.0], [0.0, 10.0], [5.0, 5.0]])
+    vel = np.array([[1.0, 0.0], [-0.8, 0.0], [0.0, 0.0]])
+    paths = m.orca_paths(_seen(pos, vel, np.arange(3)), 10, TAU)
+    t = TAU * np.arange(11)[:, None]
+    assert np.allclose(paths[:, 0], pos[0] + t * vel[0], atol=1e-3)
+    assert np.allclose(paths[:, 1], pos[1] + t * vel[1], atol=1e-3)
+    assert np.allclose(paths[:, 2], pos[2], atol=1e-3)
+    # head-on, 4 m apart at 1 m/s each: constant velocity overlaps them at 2 s, the ORCA
+    # crowd keeps their bodies apart
+    pos = np.array([[0.0, 0.0], [4.0, 0.01]])
+    vel = np.array([[1.0, 0.0], [-1.0, 0.0]])
+    paths = m.orca_paths(_seen(pos, vel, np.arange(2)), 20, TAU)
+    gap = np.hypot(*(paths[:, 0] - paths[:, 1]).T)
+    assert gap.min() >= 2 * 0.25 - 0.02
+    assert paths[-1, 0, 0] > 2.5  # they pass each other, not stop
