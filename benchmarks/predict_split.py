@@ -16,8 +16,8 @@ If the clairvoyant MPC succeeds much more often, the work is the prediction; if 
 it is the MPC's decision. ``--chair search`` asks the same of the receding search
 (``search_mpc_strict``: a space-time A* over the predicted bodies every step, the MPC's
 command where no searched motion is clear; ``--growth`` its bodies' growth [m/s]): the
-predictor's future of the people it sees is what it searches over (``cv`` or
-``truth*``; the MPC under it keeps constant velocity). Per predictor: success /
+predictor's future of the people it sees is what it searches over (``cv``, ``orca``
+or ``truth*``; the MPC under it keeps constant velocity). Per predictor: success /
 collision / at fault / time-out overall and per scene, and the classes of the contacts
 (:func:`contact_fields`). The future is read from the recording only here (never in the
 default path). The last line is one JSON object.
@@ -160,6 +160,8 @@ def orca_paths(seen: Seen, steps: int, tau: float) -> np.ndarray:
     yields to the others and the walls."""
     pos = np.asarray(seen.ped_pos, float).reshape(-1, 2)
     vel = np.asarray(seen.ped_vel, float).reshape(-1, 2)
+    ok = np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1)  # as cv_bodies
+    pos, vel = pos[ok], vel[ok]
     out = np.empty((steps + 1, len(pos), 2))
     out[0] = pos
     if not len(pos):
@@ -248,7 +250,7 @@ def run_one(arg: tuple[str, int, str, dict[str, Any], str, float]) -> dict[str, 
     names = list(sim.STATUS_NAMES)
     left = float(np.hypot(*(tr.pose[-1, :2] - np.asarray(scene.goal, float)[:2])))
     rec = {"suite": suite, "seed": seed, "label": scene.label, "predictor": predictor,
-           "chair": which,
+            "chair": which,
             "outcome": outcome.value, "fault": fault, "end_t": round(end_t, 2),
             "cpu_s": round(time.process_time() - t0, 2),
             "mismatch": getattr(chair, "mismatch", 0), "mean_speed": round(float(v.mean()), 3),

@@ -633,8 +633,7 @@ def _command(ws: ControllerWorkspace, pose: np.ndarray, obstacles: Obstacles,
              U: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
     """The executed command from the plan ``U`` (N, 2): u(0) as (v, w)
     (:func:`command_from_u`), the speed ramp, the sweep and fault guards; stored as the
-    last command. Returns
-    (u0 (2,) [m/s], (v [m/s], w [rad/s]), the sweep guard's code)."""
+    last command. Returns u0 (2,) [m/s], (v [m/s], w [rad/s]) and the sweep guard's code."""
     p = ws.params
     u0 = U[0].copy()
     vw = command_from_u(u0, float(pose[2]), p.eps, p.tau, ws.vehicle.w_max, ws.midpoint)

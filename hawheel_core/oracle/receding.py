@@ -271,14 +271,15 @@ def search_or_mpc_chair(world: World, spec: RecedingSpec = SEARCH_MPC,
                         cls: type[SearchOrMpcChair] = SearchOrMpcChair) -> SearchOrMpcChair:
     """The search-or-MPC chair of ``world`` (its MPC, vehicle, first goal, goal radius and
     sub-steps; the QP's wall-clock cap only with ``sim.wall_clock_limits``, as
-    ``sim.make_chair``), a ``cls`` (e.g. one predicting otherwise, :meth:`bodies`)."""
+    ``sim.make_chair``) as a ``cls`` (e.g. one that predicts otherwise: its
+    :meth:`~RecedingSearchChair.bodies`)."""
     mp = world.mpc
     if not world.sim.wall_clock_limits:
         mp = replace(mp, time_limit=sim.NO_TIME_LIMIT_S)
     vp = world.robot.vehicle
     mpc = MpcChair(mp, vp, sim.waypoints_of(world, None))
     return cls(mpc, world.mpc, vp, np.asarray(world.goals[0], float),
-                            float(world.sim.goal_radius), int(world.sim.substeps), spec)
+               float(world.sim.goal_radius), int(world.sim.substeps), spec)
 
 
 def step_stats(ms: list[float]) -> dict[str, float]:
