@@ -190,6 +190,59 @@ class OrcaSearchChair(SearchOrMpcChair):
                              np.ascontiguousarray(speed))
 
 
+#: The turn rate of ``ctrv`` is measured over this many control steps [-] (the replays'
+#: annotations are 0.4 s apart: their velocity turns once per two 0.2 s steps) and
+#: clipped to ``CTRV_MAX_W`` [rad/s].
+CTRV_STEPS = 2
+CTRV_MAX_W = 1.5
+
+
+def ctrv_paths(pos: np.ndarray, vel: np.ndarray, omega: np.ndarray, steps: int,
+               tau: float) -> np.ndarray:
+    """Centres (steps+1, m, 2) [m] of people at ``pos`` (m, 2) [m] moving at ``vel``
+    (m, 2) [m/s] whose velocity turns at ``omega`` (m,) [rad/s] at constant speed
+    (constant turn rate and velocity), integrated exactly over each step."""
+    t = tau * np.arange(steps + 1)[:, None]  # (n+1, 1)
+    w = np.asarray(omega, float)[None, :]
+    th0 = np.arctan2(vel[:, 1], vel[:, 0])[None, :]
+    sp = np.hypot(vel[:, 0], vel[:, 1])[None, :]
+    small = np.abs(w) < 1e-6
+    ws = np.where(small, 1.0, w)
+    dx = np.where(small, sp * t * np.cos(th0), sp / ws * (np.sin(th0 + ws * t) - np.sin(th0)))
+    dy = np.where(small, sp * t * np.sin(th0), -sp / ws * (np.cos(th0 + ws * t) - np.cos(th0)))
+    return np.stack([pos[None, :, 0] + dx, pos[None, :, 1] + dy], axis=-1)
+
+
+class CtrvSearchChair(SearchOrMpcChair):
+    """``search_mpc_strict``'s chair searching over :func:`ctrv_paths`: each seen
+    person's turn rate from their velocity ``CTRV_STEPS`` steps ago (by ``Seen.ped_ids``;
+    0 for someone new or standing)."""
+
+    def bodies(self, seen: Seen) -> kernel.Bodies:
+        cv = super().bodies(seen)
+        tau = float(self.mp.tau)
+        pos = np.asarray(seen.ped_pos, float).reshape(-1, 2)
+        vel = np.asarray(seen.ped_vel, float).reshape(-1, 2)
+        ok = np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1)  # as cv_bodies
+        ids = np.asarray(seen.ped_ids, int)[ok]
+        pos, vel = pos[ok], vel[ok]
+        hist = getattr(self, "history", [])
+        self.history = (hist + [dict(zip(ids.tolist(), vel, strict=True))])[-(CTRV_STEPS + 1):]
+        omega = np.zeros(len(ids))
+        if len(self.history) > CTRV_STEPS:
+            old = self.history[0]
+            for j, i in enumerate(ids.tolist()):
+                v0 = old.get(i)
+                if v0 is None or min(np.hypot(*v0), np.hypot(*vel[j])) < 0.3:
+                    continue
+                d = math.atan2(v0[0] * vel[j, 1] - v0[1] * vel[j, 0], float(v0 @ vel[j]))
+                omega[j] = np.clip(d / (CTRV_STEPS * tau), -CTRV_MAX_W, CTRV_MAX_W)
+        ped = ctrv_paths(pos, vel, omega, self.steps, tau)
+        speed = np.tile(np.hypot(vel[:, 0], vel[:, 1]), (self.steps, 1))
+        return kernel.Bodies(np.ascontiguousarray(ped), cv.wall_xy, cv.wall_ptr,
+                             np.ascontiguousarray(speed))
+
+
 def search_chair(world: Any, fut: Future | None, predictor: str, growth: float) -> Any:
     """``search_mpc_strict``'s chair of ``world`` with bodies growing by ``growth``
     [m/s], searching over ``predictor``'s future (``cv``: the bench planner's own)."""
@@ -198,15 +251,17 @@ def search_chair(world: Any, fut: Future | None, predictor: str, growth: float) 
         return search_or_mpc_chair(world, spec)
     if predictor == "orca":
         return search_or_mpc_chair(world, spec, OrcaSearchChair)
+    if predictor == "ctrv":
+        return search_or_mpc_chair(world, spec, CtrvSearchChair)
     if not predictor.startswith("truth") or fut is None:
-        raise ValueError(f"--chair search takes the predictors cv, orca and truth*, not "
+        raise ValueError(f"--chair search takes the predictors cv, orca, ctrv and truth*, not "
                          f"{predictor!r}")
     return search_or_mpc_chair(world, spec, FutureSearchChair).tell(fut, predictor)
 
 
 def known_predictor(name: str, chair: str) -> bool:
     """Is ``name`` a predictor of ``chair`` (module docstring)?"""
-    if name == "cv" or name == "truth" or (name == "orca" and chair == "search"):
+    if name == "cv" or name == "truth" or (name in ("orca", "ctrv") and chair == "search"):
         return True
     try:
         return name.startswith("truth") and float(name[5:]) > 0.0
@@ -330,7 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     bad = [pr for pr in preds if not known_predictor(pr, a.chair)]
     if bad:
         ap.error(f"--predictors: {', '.join(bad)} unknown for --chair {a.chair} (cv, truth, "
-                 f"truthT{', orca' if a.chair == 'search' else ''})")
+                 f"truthT{', orca, ctrv' if a.chair == 'search' else ''})")
     sets = parse_sets(a.set)
     jobs = [(a.suite, s, pr, sets, a.chair, a.growth) for pr in preds
             for s in range(a.first_seed, a.first_seed + a.seeds)]

@@ -141,3 +141,36 @@ def test_orca_paths_are_constant_velocity_alone_and_keep_apart_head_on():
     gap = np.hypot(*(paths[:, 0] - paths[:, 1]).T)
     assert gap.min() >= 2 * 0.25 - 0.02
     assert paths[-1, 0, 0] > 2.5  # they pass each other, not stop
+
+
+def test_ctrv_paths_straight_and_on_a_circle():
+    m = _mod()
+    pos = np.array([[1.0, 2.0], [2.0, 0.0]])
+    vel = np.array([[0.5, -0.5], [0.0, 1.0]])
+    straight = m.ctrv_paths(pos, vel, np.zeros(2), 10, TAU)
+    t = TAU * np.arange(11)[:, None]
+    assert np.allclose(straight, pos[None] + t[..., None] * vel[None])
+    # person 1 on the circle of radius 2 about the origin: omega = v / R
+    circ = m.ctrv_paths(pos, vel, np.array([0.0, 0.5]), 10, TAU)
+    ang = 0.5 * t[:, 0]
+    assert np.allclose(circ[:, 1], np.c_[2 * np.cos(ang), 2 * np.sin(ang)])
+
+
+def test_the_ctrv_search_measures_a_walkers_turn_rate():
+    m = _mod()
+    scene = make_scene("ethucy", 1)
+    chair = m.search_chair(episode_world(scene, "mpc"), None, "ctrv", 0.2)
+    assert isinstance(chair, m.CtrvSearchChair)
+    w, R = 0.4, 2.5  # a walker at 1 m/s on a circle of radius 2.5 m
+    for k in range(m.CTRV_STEPS + 1):
+        a = w * TAU * k
+        seen = _seen(np.array([[R * np.cos(a), R * np.sin(a)]]),
+                     np.array([[-np.sin(a), np.cos(a)]]), np.array([7]))
+        b = chair.bodies(seen)
+    a0 = w * TAU * m.CTRV_STEPS
+    ang = a0 + w * TAU * np.arange(chair.steps + 1)
+    assert np.allclose(b.ped[:, 0], np.c_[R * np.cos(ang), R * np.sin(ang)], atol=1e-9)
+    # someone new has no history: constant velocity
+    seen = _seen(np.array([[0.0, 0.0]]), np.array([[1.0, 0.0]]), np.array([8]))
+    b = chair.bodies(seen)
+    assert np.allclose(b.ped[:, 0, 1], 0.0)
