@@ -28,7 +28,7 @@ DISCOMFORT_M = 0.2
 #: Search-or-MPC planners (opt-in: the receding search's motion, the MPC's when none is
 #: clear; ``oracle/receding.py``'s ``SEARCH_PLANNERS``; ``search_guided``: the search's
 #: motion guides the MPC, ``oracle/guided.py``'s ``GUIDED_PLANNERS``).
-SEARCH_MPC_PLANNERS = ("search_mpc", "search_mpc_strict", "search_guided")
+SEARCH_MPC_PLANNERS = ("search_mpc", "search_mpc_strict", "search_mpc_smooth", "search_guided")
 #: Planners whose traces carry the MPC's step time and status (search or MPC: both).
 TIMED_PLANNERS = ("mpc", *SEARCH_MPC_PLANNERS)
 #: Per-episode outcome shares (0 or 1; an errored episode counts 0 in each).

@@ -21,8 +21,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--planners", default="mpc,orca,sf,straight",
                    help="comma-separated planners among mpc, orca, sf, straight, search_mpc, "
                         "search_mpc_strict (opt-in: receding search, the MPC when nothing "
-                        "is clear), search_guided (opt-in: the search's motion guides "
-                        "the MPC), oracle "
+                        "is clear), search_mpc_smooth (the same, turn rate and "
+                        "acceleration changing one quantum a step), search_guided "
+                        "(opt-in: the search's motion guides the MPC), oracle "
                         "(the clairvoyant bound; blind suites only)")
     p.add_argument("--humans", choices=("orca", "sf"), default=None,
                    help="human model for the synthetic suites (default: the suite's)")

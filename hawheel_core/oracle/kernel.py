@@ -112,6 +112,16 @@ class Lattice(NamedTuple):
     hold: int = 1
     """Steps a successor spans from ``hold_from`` on (the last ones end at
     ``max_depth``)."""
+    w_step: int = 1 << 20
+    """Largest change of the turn-rate index (into ``omegas``) from a step to the next
+    (1: turn rates change by one quantum a step; large: any)."""
+    a_step: int = 1 << 20
+    """Largest change of the speed-change index (into ``dvi``) from a step to the next
+    (1: the acceleration changes by one quantum a step; large: any)."""
+    w0: int = -1
+    """Turn-rate index of the step before the start (-1: unknown, the first step free)."""
+    a0: int = -1
+    """Speed-change index of the step before the start (-1: unknown)."""
 
 
 #: Search outcomes.
@@ -446,6 +456,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
     parent = np.full(cap, -1, np.int32)
     vidx = np.zeros(cap, np.int16)
     widx = np.full(cap, -1, np.int8)
+    aidx = np.full(cap, -1, np.int8)  # the speed change into each node (``a_step``)
     depth = np.zeros(cap, np.int16)
     extra = np.zeros(cap)  # lane cost [s] accumulated from the start
     px, py, pth = np.empty(cap), np.empty(cap), np.empty(cap)
@@ -479,12 +490,18 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
         hs = span(k, lat)
         k1 = k + hs
         n_near = near_people(px[node], py[node], k, v_top, w_top, chair, bodies, near)
+        wb = lat.w0 if node == 0 else int(widx[node])
+        ab = lat.a0 if node == 0 else int(aidx[node])
         for a in range(lat.dvi.shape[0]):
             i = int(vidx[node]) + int(lat.dvi[a])
             if hs == 1 and (i < lat.v_lo or i > lat.v_hi):
                 continue
+            if ab >= 0 and abs(a - ab) > lat.a_step:
+                continue
             v = i * lat.dv
             for b in range(lat.omegas.shape[0]):
+                if wb >= 0 and abs(b - wb) > lat.w_step:
+                    continue
                 w = lat.omegas[b]
                 lane = 0.0
                 if hs == 1:
@@ -508,6 +525,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
                             widx[:n].copy())
                 px[n], py[n], pth[n] = x, y, th
                 parent[n], vidx[n], widx[n], depth[n] = node, i, b, k1
+                aidx[n] = a
                 extra[n] = extra[node] + lane
                 d = math.hypot(x - chair.goal_x, y - chair.goal_y) - chair.goal_r
                 goal[n] = d <= 0.0 or (lat.horizon_goal and k1 >= lat.max_depth)

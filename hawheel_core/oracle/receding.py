@@ -76,6 +76,10 @@ class RecedingSpec:
     """When the search finds no clear motion, keep the rest of the last clear one
     (extended by its last command, else by a quantum slower, straight) if it is still
     clear of the new grown prediction over the horizon (``KEPT``)."""
+    smooth: bool = False
+    """Turn rate and acceleration change by at most one lattice quantum a step, from the
+    command last applied on (``kernel.Lattice.w_step`` / ``a_step``): a jerk-limited
+    motion instead of the lattice's jumps."""
     partial_s: float = math.inf
     """A search that spends its budget (``kernel.BUDGET``) with its deepest motion clear
     of the grown prediction for at least this long [s] counts as clear (``PARTIAL``): the
@@ -86,9 +90,12 @@ class RecedingSpec:
 #: searched every step over bodies growing by 0.2 m/s, 500 states a search.
 SEARCH_MPC = RecedingSpec(horizon_s=4.0, replan=1, growth=0.2, max_nodes=500)
 #: The bench's search-or-MPC planners and their specs (``search_mpc_strict``: ``strict``,
-#: without the bare re-search, which no longer decides a step then).
+#: without the bare re-search, which no longer decides a step then;
+#: ``search_mpc_smooth``: the same on the ``smooth`` lattice).
 SEARCH_PLANNERS = {"search_mpc": SEARCH_MPC,
-                   "search_mpc_strict": replace(SEARCH_MPC, strict=True, relax=False)}
+                   "search_mpc_strict": replace(SEARCH_MPC, strict=True, relax=False),
+                   "search_mpc_smooth": replace(SEARCH_MPC, strict=True, relax=False,
+                                                smooth=True)}
 
 
 #: Outcome of a search that spent its budget with a motion clear for ``partial_s``.
@@ -141,7 +148,11 @@ class RecedingSearchChair:
         if spec.hold > 1 and math.isfinite(spec.fine_s):
             self.lat = self.lat._replace(hold_from=int(round(spec.fine_s / mp.tau)),
                                          hold=int(spec.hold))
+        if spec.smooth:
+            self.lat = self.lat._replace(w_step=1, a_step=1)
         self.bare = self.chair._replace(growth=0.0, margin=1e-6)
+        self.applied_vw = (math.nan, math.nan, math.nan)
+        """(v, w) last applied and the speed applied before [m/s, rad/s, m/s]."""
         self.plan = np.zeros((0, 2))
         self.k = 0
         self.search_ms: list[float] = []
@@ -154,6 +165,8 @@ class RecedingSearchChair:
         bodies = self.bodies(seen)
         i0 = int(min(max(round(speed / self.lat.dv), self.lat.v_lo), self.lat.v_hi))
         start = (float(pose[0]), float(pose[1]), float(pose[2]), i0)
+        if self.spec.smooth:
+            self.lat = self._continuing(self.lat)
         out, cmd = self._astar(start, bodies, self.chair)
         if out == kernel.BUDGET and len(cmd) * float(self.mp.tau) >= self.spec.partial_s - 1e-9:
             out = PARTIAL
@@ -172,6 +185,22 @@ class RecedingSearchChair:
             return np.array([[min(v, cmd[0, 0]) if len(cmd) else v,
                               cmd[0, 1] if len(cmd) else 0.0]])
         return cmd
+
+    def _continuing(self, lat: kernel.Lattice) -> kernel.Lattice:
+        """``lat`` continuing from the command last applied (``smooth``): the turn-rate
+        and speed-change indices nearest to it (-1 before the first)."""
+        v, w, v_before = self.applied_vw
+        if not math.isfinite(w):
+            return lat._replace(w0=-1, a0=-1)
+        w0 = int(np.argmin(np.abs(lat.omegas - w)))
+        a0 = -1
+        if math.isfinite(v_before):
+            a0 = int(np.argmin(np.abs(lat.dvi * lat.dv - (v - v_before))))
+        return lat._replace(w0=w0, a0=a0)
+
+    def remember(self, v: float, w: float) -> None:
+        """Keep the applied command (v [m/s], w [rad/s]) for :meth:`_continuing`."""
+        self.applied_vw = (float(v), float(w), self.applied_vw[0])
 
     def bodies(self, seen: Seen) -> kernel.Bodies:
         """The people the search avoids over its horizon: the seen people at constant
@@ -233,6 +262,7 @@ class RecedingSearchChair:
                             predicted=pred, solve_ms=ms)
 
     def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
+        self.remember(v, w)
         return fl_matrix(float(pose[2]), float(self.mp.eps)) @ np.array([v, w])
 
 
@@ -264,6 +294,7 @@ class SearchOrMpcChair(RecedingSearchChair):
         return replace(own, solve_ms=(time.perf_counter() - t0) * 1e3)
 
     def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
+        self.remember(v, w)
         return self.mpc.applied(v, w, pose)  # type: ignore[attr-defined]
 
 

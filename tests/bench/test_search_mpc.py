@@ -82,3 +82,19 @@ def test_bench_names_every_search_planner_of_receding() -> None:
     from hawheel_core.oracle.receding import SEARCH_PLANNERS
 
     assert set(SEARCH_MPC_PLANNERS) == set(SEARCH_PLANNERS) | set(GUIDED_PLANNERS)
+
+
+def test_search_mpc_smooth_is_the_strict_search_on_the_smooth_lattice():
+    """ethucy seed 1 (hotel along+, a tuning seed): both strict searches arrive; on the
+    smooth lattice the chair's RMS jerk is under 0.6 of the plain lattice's (its turn
+    rate and acceleration change one quantum a step)."""
+    from dataclasses import replace
+
+    from hawheel_core.oracle.receding import SEARCH_PLANNERS
+
+    assert SEARCH_PLANNERS["search_mpc_smooth"] == replace(
+        SEARCH_PLANNERS["search_mpc_strict"], smooth=True)
+    plain = run_job(Job("ethucy", 1, "search_mpc_strict"))
+    smooth = run_job(Job("ethucy", 1, "search_mpc_smooth"))
+    assert plain["outcome"] == smooth["outcome"] == "success"
+    assert smooth["jerk_rms"] < 0.6 * plain["jerk_rms"]

@@ -248,3 +248,56 @@ def test_keep_drives_the_last_clear_motion_on_while_it_stays_clear():
         chair.plan = first[1:]
         chair.search(here, float(first[0, 0]), blocked)
         assert chair.outcomes[-1] in (kernel.BUDGET, kernel.EXHAUSTED)
+
+
+def _index_steps(chair: RecedingSearchChair, cmd: np.ndarray, v0: float) -> tuple:
+    """Turn-rate indices and speed-change indices of ``cmd`` (n, 2) from speed ``v0``."""
+    lat = chair.lat
+    wi = np.array([int(np.argmin(np.abs(lat.omegas - w))) for w in cmd[:, 1]])
+    dv = np.diff(np.concatenate([[v0], cmd[:, 0]]))
+    ai = np.rint(dv / lat.dv).astype(int)
+    return wi, ai
+
+
+def test_smooth_changes_turn_rate_and_acceleration_one_quantum_a_step():
+    """A goal behind the chair (it must turn round) and a head-on walker: the lattice's
+    fastest motion jumps between turn rates and accelerations; with ``smooth`` every
+    step's turn-rate index and speed change differ from the step before by at most one
+    quantum, from the command applied last (full left turn, speeding up: the first
+    step keeps turning left at least half the rate), and the motion stays clear."""
+    seen = _seen([[-4.0, 0.3]], [[1.0, 0.0]])
+    pose = np.array([0.0, 0.0, 0.0])
+    jumps = {}
+    for smooth in (False, True):
+        spec = RecedingSpec(horizon_s=4.0, growth=0.1, max_nodes=20_000, relax=False,
+                            smooth=smooth)
+        chair = RecedingSearchChair(MP, VP, np.array([-8.0, 0.0]), 0.3, 4, spec)
+        chair.remember(0.28, 1.0)
+        chair.remember(0.35, 1.0)  # applied last: 0.35 m/s at 1 rad/s, 0.07 m/s faster
+        cmd = chair.search(pose, 0.35, seen)
+        assert chair.outcomes[-1] == kernel.FOUND and len(cmd) == chair.steps
+        wi, ai = _index_steps(chair, cmd, 0.35)
+        jumps[smooth] = (np.abs(np.diff(wi)).max(), np.abs(np.diff(ai)).max())
+        if smooth:
+            top = len(chair.lat.omegas) - 1
+            assert wi[0] >= top - 1 and ai[0] >= 0  # continues the last command
+            bodies = predicted_bodies(seen, chair.steps, MP.tau)
+            near = np.arange(1, dtype=np.int64)
+            x, y, th = pose
+            for k, (v, w) in enumerate(cmd):
+                ok, x, y, th = kernel.step_free(x, y, th, v, w, k, chair.chair, bodies,
+                                                near, 1)
+                assert ok, k
+    assert jumps[True] == (1, 1)
+    assert max(jumps[False]) > 1
+
+
+def test_smooth_is_the_plain_lattice_before_any_command():
+    """Without a command applied yet the first step is free, as the plain lattice's."""
+    spec = RecedingSpec(horizon_s=2.0, growth=0.0, max_nodes=20_000, smooth=True)
+    chair = RecedingSearchChair(MP, VP, np.array([10.0, 0.0]), 0.3, 4, spec)
+    lat = chair._continuing(chair.lat)
+    assert (lat.w0, lat.a0) == (-1, -1) and (lat.w_step, lat.a_step) == (1, 1)
+    chair.remember(0.0, 0.2)
+    lat = chair._continuing(chair.lat)
+    assert lat.w0 == int(np.argmin(np.abs(lat.omegas - 0.2))) and lat.a0 == -1
