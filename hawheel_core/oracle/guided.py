@@ -213,6 +213,7 @@ class SearchGuidedChair(RecedingSearchChair):
         return None if g is None else replace(g, blend=self.share)
 
     def applied(self, v: float, w: float, pose: np.ndarray) -> np.ndarray:
+        self.remember(v, w)  # a smooth spec's search continues from it
         if self.plain is not None:
             self.plain.applied(v, w, pose)
         return self.mpc.applied(v, w, pose)
