@@ -114,18 +114,33 @@ class FutureMpcChair(MpcChair):
 FAR_M = 1e6
 
 
-def truth_bodies(fut: Future, k: int, steps: int, ok: np.ndarray, truth_steps: int,
-                 walls: kernel.Bodies) -> kernel.Bodies:
-    """The search's bodies (``kernel.Bodies``) of the seen people ``ok`` (J,) at steps
-    k..k+``steps`` from :func:`truth_paths` (an ended track far away, its speed 0), with
-    the walls of ``walls``."""
-    ped = truth_paths(fut, k, steps, ok, truth_steps).transpose(1, 0, 2)  # (n+1, m, 2)
+def path_bodies(ped: np.ndarray, tau: float, walls: kernel.Bodies) -> kernel.Bodies:
+    """The search's bodies (``kernel.Bodies``) on the centres ``ped`` (n+1, m, 2) [m]
+    (NaN: not known then, put far away with speed 0), each step's speed from the
+    positions, with the walls of ``walls``."""
     known = np.isfinite(ped).all(axis=2)
     ped = np.where(known[..., None], ped, FAR_M)
-    speed = np.hypot(*(np.diff(ped, axis=0) / fut.tau).transpose(2, 0, 1))
+    speed = np.hypot(*(np.diff(ped, axis=0) / tau).transpose(2, 0, 1))
     speed = np.where(known[1:] & known[:-1], speed, 0.0)
     return kernel.Bodies(np.ascontiguousarray(ped), walls.wall_xy, walls.wall_ptr,
                          np.ascontiguousarray(speed))
+
+
+def truth_bodies(fut: Future, k: int, steps: int, ok: np.ndarray, truth_steps: int,
+                 walls: kernel.Bodies) -> kernel.Bodies:
+    """The search's bodies of the seen people ``ok`` (J,) at steps k..k+``steps`` from
+    :func:`truth_paths` (an ended track far away, its speed 0; :func:`path_bodies`)."""
+    ped = truth_paths(fut, k, steps, ok, truth_steps).transpose(1, 0, 2)  # (n+1, m, 2)
+    return path_bodies(ped, fut.tau, walls)
+
+
+def seen_people(seen: Seen) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The seen people with a finite position and velocity, as ``cv_bodies`` takes them:
+    positions (m, 2) [m], velocities (m, 2) [m/s] and the mask (M,) of their rows."""
+    pos = np.asarray(seen.ped_pos, float).reshape(-1, 2)
+    vel = np.asarray(seen.ped_vel, float).reshape(-1, 2)
+    ok = np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1)
+    return pos[ok], vel[ok], ok
 
 
 class FutureSearchChair(SearchOrMpcChair):
@@ -158,10 +173,7 @@ def orca_paths(seen: Seen, steps: int, tau: float) -> np.ndarray:
     (RVO2 via ``agents.orca``, the chair left out): each keeps their current velocity
     as their preference (a goal 100 m along it, a standing person where they are) and
     yields to the others and the walls."""
-    pos = np.asarray(seen.ped_pos, float).reshape(-1, 2)
-    vel = np.asarray(seen.ped_vel, float).reshape(-1, 2)
-    ok = np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1)  # as cv_bodies
-    pos, vel = pos[ok], vel[ok]
+    pos, vel, _ = seen_people(seen)
     out = np.empty((steps + 1, len(pos), 2))
     out[0] = pos
     if not len(pos):
@@ -184,10 +196,8 @@ class OrcaSearchChair(SearchOrMpcChair):
         cv = super().bodies(seen)
         if not len(cv.ped[0]):
             return cv
-        ped = orca_paths(seen, self.steps, float(self.mp.tau))
-        speed = np.hypot(*(np.diff(ped, axis=0) / float(self.mp.tau)).transpose(2, 0, 1))
-        return kernel.Bodies(np.ascontiguousarray(ped), cv.wall_xy, cv.wall_ptr,
-                             np.ascontiguousarray(speed))
+        return path_bodies(orca_paths(seen, self.steps, float(self.mp.tau)),
+                           float(self.mp.tau), cv)
 
 
 #: The turn rate of ``ctrv`` is measured over this many control steps [-] (the replays'
@@ -221,11 +231,8 @@ class CtrvSearchChair(SearchOrMpcChair):
     def bodies(self, seen: Seen) -> kernel.Bodies:
         cv = super().bodies(seen)
         tau = float(self.mp.tau)
-        pos = np.asarray(seen.ped_pos, float).reshape(-1, 2)
-        vel = np.asarray(seen.ped_vel, float).reshape(-1, 2)
-        ok = np.isfinite(pos).all(axis=1) & np.isfinite(vel).all(axis=1)  # as cv_bodies
+        pos, vel, ok = seen_people(seen)
         ids = np.asarray(seen.ped_ids, int)[ok]
-        pos, vel = pos[ok], vel[ok]
         hist = getattr(self, "history", [])
         self.history = (hist + [dict(zip(ids.tolist(), vel, strict=True))])[-(CTRV_STEPS + 1):]
         omega = np.zeros(len(ids))
