@@ -20,6 +20,7 @@ from typing import NamedTuple
 import numpy as np
 
 from hawheel_core.jit import njit
+from hawheel_core.params import INTIMATE_M
 
 
 class Bodies(NamedTuple):
@@ -73,6 +74,12 @@ class Chair(NamedTuple):
     of the step (:func:`lane_cost`)."""
     lane_r: float = 0.5
     """Width [m] of the lane cost's ramp beyond contact (the cost falls from 1 to 0)."""
+    near_w: float = 0.0
+    """Cost [s per s] of a person's predicted body touching the footprint (0: none;
+    :func:`near_cost`)."""
+    near_r: float = INTIMATE_M
+    """Clearance [m] below which a person costs (Hall's intimate zone); the cost falls
+    linearly from ``near_w`` at contact to 0 there."""
 
 
 class Lattice(NamedTuple):
@@ -339,6 +346,39 @@ def lane_cost(x: float, y: float, th: float, k: int, chair: Chair, bodies: Bodie
 
 
 @njit
+def near_cost(x: float, y: float, th: float, k: int, chair: Chair, bodies: Bodies) -> float:
+    """The personal-space cost of the chair at (x, y, th) at step k: ``near_w tau`` times
+    the sum over people of ``max(0, 1 - g / near_r)``, g the clearance of their
+    predicted body (centre at step k, no growth) from the footprint."""
+    ped = bodies.ped
+    ka = min(k, ped.shape[0] - 1)
+    far = abs(chair.offset) + chair.reach + chair.body_r + chair.near_r
+    tot = 0.0
+    for j in range(ped.shape[1]):
+        px, py = ped[ka, j, 0], ped[ka, j, 1]
+        if not (np.isfinite(px) and np.isfinite(py)):
+            continue
+        if abs(px - x) > far or abs(py - y) > far:
+            continue
+        g = body_gap(x, y, th, px, py, chair.half_l, chair.half_w, chair.offset) - chair.body_r
+        if g < chair.near_r:
+            tot += 1.0 - max(g, 0.0) / chair.near_r
+    return chair.near_w * chair.tau * tot
+
+
+@njit
+def step_cost(x: float, y: float, th: float, k: int, chair: Chair, bodies: Bodies) -> float:
+    """The cost [s] beyond the time of ending step k - 1 at (x, y, th): the lane cost and
+    the personal-space cost, each only when weighted."""
+    c = 0.0
+    if chair.lane_w > 0.0:
+        c += lane_cost(x, y, th, k, chair, bodies)
+    if chair.near_w > 0.0:
+        c += near_cost(x, y, th, k, chair, bodies)
+    return c
+
+
+@njit
 def span(k: int, lat: Lattice) -> int:
     """Steps spanned by a successor of a depth-k state (``Lattice.hold``)."""
     if k < lat.hold_from or lat.hold <= 1:
@@ -365,8 +405,8 @@ def held_step(x: float, y: float, th: float, i0: int, di: int, w: float, k: int,
         ok, x, y, th = step_free(x, y, th, v, w, k + s, chair, bodies, near, m)
         if not ok:
             return False, x, y, th, i, lane
-        if chair.lane_w > 0.0:
-            lane += lane_cost(x, y, th, k + s + 1, chair, bodies)
+        if chair.lane_w > 0.0 or chair.near_w > 0.0:
+            lane += step_cost(x, y, th, k + s + 1, chair, bodies)
     return True, x, y, th, i, lane
 
 
@@ -458,7 +498,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
     widx = np.full(cap, -1, np.int8)
     aidx = np.full(cap, -1, np.int8)  # the speed change into each node (``a_step``)
     depth = np.zeros(cap, np.int16)
-    extra = np.zeros(cap)  # lane cost [s] accumulated from the start
+    extra = np.zeros(cap)  # lane and personal-space cost [s] accumulated from the start
     px, py, pth = np.empty(cap), np.empty(cap), np.empty(cap)
     goal = np.zeros(cap, np.bool_)
     size = 1
@@ -509,8 +549,8 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
                         continue
                     ok, x, y, th = step_free(px[node], py[node], pth[node], v, w, k, chair,
                                              bodies, near, n_near)
-                    if ok and chair.lane_w > 0.0:
-                        lane = lane_cost(x, y, th, k1, chair, bodies)
+                    if ok and (chair.lane_w > 0.0 or chair.near_w > 0.0):
+                        lane = step_cost(x, y, th, k1, chair, bodies)
                 else:
                     ok, x, y, th, i, lane = held_step(px[node], py[node], pth[node],
                                                       int(vidx[node]), int(lat.dvi[a]), w, k,

@@ -26,7 +26,7 @@ from hawheel_core import sim
 from hawheel_core.agents.chairs import ChairCommand, MpcChair, Seen
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.search import CONSERVATIVE, SearchSpec, chair_tuple, lattice_tuple
-from hawheel_core.params import MpcParams, VehicleParams
+from hawheel_core.params import INTIMATE_M, MpcParams, VehicleParams
 from hawheel_core.vehicle import fl_matrix, point_p
 from hawheel_core.world import World
 
@@ -53,6 +53,10 @@ class RecedingSpec:
     """Pruning cell [m] (the oracle's by default)."""
     n_theta: int = CONSERVATIVE.n_theta
     """Pruning heading bins."""
+    v_quanta: int = CONSERVATIVE.v_quanta
+    """Speed quantum = a_max tau / v_quanta (``SearchSpec.v_quanta``)."""
+    n_omega: int = CONSERVATIVE.n_omega
+    """Turn rates evenly over [-w_max, w_max] (``SearchSpec.n_omega``)."""
     brake: bool = False
     """With no motion clear over the horizon even then, follow the deepest one's first
     turn rate but slow down by ``a_max tau`` (and search again next step)."""
@@ -66,6 +70,11 @@ class RecedingSpec:
     """Length [s] of a person's predicted lane ahead of them."""
     lane_r: float = 0.5
     """Width [m] of the lane cost's ramp beyond contact."""
+    near_w: float = 0.0
+    """Cost [s per s] of a predicted body touching the footprint, falling to 0 at
+    ``near_r`` (``kernel.near_cost``; 0: none)."""
+    near_r: float = INTIMATE_M
+    """Clearance [m] from which a predicted body costs."""
     fine_s: float = math.inf
     """Steps of one control period up to this time ahead [s]; beyond it a successor holds
     its turn rate for ``hold`` steps (``kernel.Lattice.hold``: a longer horizon for the
@@ -140,10 +149,12 @@ class RecedingSearchChair:
         self.steps = max(1, int(round(spec.horizon_s / mp.tau)))
         sspec: SearchSpec = replace(CONSERVATIVE, margin=spec.margin,
                                     max_nodes=spec.max_nodes, h_weight=spec.h_weight,
-                                    cell=spec.cell, n_theta=spec.n_theta)
+                                    cell=spec.cell, n_theta=spec.n_theta,
+                                    v_quanta=spec.v_quanta, n_omega=spec.n_omega)
         self.chair = chair_tuple(vp, mp, substeps, sspec, np.asarray(goal, float),
                                  goal_radius, spec.growth)._replace(
-            lane_w=float(spec.lane_w), lane_s=float(spec.lane_s), lane_r=float(spec.lane_r))
+            lane_w=float(spec.lane_w), lane_s=float(spec.lane_s), lane_r=float(spec.lane_r),
+            near_w=float(spec.near_w), near_r=float(spec.near_r))
         self.lat = lattice_tuple(mp, vp, sspec, self.steps, horizon_goal=True)
         if spec.hold > 1 and math.isfinite(spec.fine_s):
             self.lat = self.lat._replace(hold_from=int(round(spec.fine_s / mp.tau)),

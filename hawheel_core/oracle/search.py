@@ -173,7 +173,8 @@ def run_search(scene: Scene, future: Future, spec: SearchSpec, python: bool = Fa
 
 
 _KERNELS = ("_wrap", "integrate", "body_gap", "_extent", "hits_wall", "step_free",
-            "near_people", "lane_cost", "time_to_go", "_key", "_insert", "_push", "_pop")
+            "near_people", "lane_cost", "near_cost", "step_cost", "time_to_go", "_key",
+            "_insert", "_push", "_pop")
 _SAVED: dict[str, object] = {}
 
 

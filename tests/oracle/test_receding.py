@@ -301,3 +301,77 @@ def test_smooth_is_the_plain_lattice_before_any_command():
     chair.remember(0.0, 0.2)
     lat = chair._continuing(chair.lat)
     assert lat.w0 == int(np.argmin(np.abs(lat.omegas - 0.2))) and lat.a0 == -1
+
+
+def test_the_near_cost_prices_a_predicted_body_within_the_intimate_zone():
+    """A person standing 0.1 m / 0.3 m / 0.5 m beside the footprint's left side: with
+    ``near_w`` 2 s per s the step costs ``2 tau (1 - g / 0.45)`` (a hand value of the
+    linear ramp), nothing beyond 0.45 m, nothing with ``near_w`` 0; two people add up."""
+    chair = chair_tuple(VP, MP, 4, CONSERVATIVE, np.array([9.0, 0.0]), 0.3)._replace(
+        near_w=2.0)
+    tau, off = MP.tau, VP.footprint_offset
+    side = VP.width / 2 + BODY_RADIUS_M  # body centre's lateral offset at contact
+    for g in (0.1, 0.3, 0.5):
+        bodies = predicted_bodies(_seen([[off, side + g]], [[0.0, 0.0]]), 3, tau)
+        want = 2.0 * tau * max(0.0, 1.0 - g / 0.45)
+        got = kernel.near_cost(0.0, 0.0, 0.0, 1, chair, bodies)
+        assert math.isclose(got, want, abs_tol=1e-9), (g, got, want)
+        assert kernel.near_cost(0.0, 0.0, 0.0, 1, chair._replace(near_w=0.0), bodies) == 0.0
+    two = predicted_bodies(_seen([[off, side + 0.1], [off, -side - 0.3]],
+                                 [[0.0, 0.0], [0.0, 0.0]]), 3, tau)
+    assert math.isclose(kernel.near_cost(0.0, 0.0, 0.0, 1, chair, two),
+                        2.0 * tau * ((1 - 0.1 / 0.45) + (1 - 0.3 / 0.45)), abs_tol=1e-9)
+    assert kernel.step_cost(0.0, 0.0, 0.0, 1, chair, two) == kernel.near_cost(
+        0.0, 0.0, 0.0, 1, chair, two)
+
+
+def test_the_near_cost_makes_the_search_pass_a_standing_person_wider():
+    """A person standing 2 m ahead, 0.75 m left of the line to a goal 3.5 m ahead (clear
+    of the footprint by 0.17 m when passing straight), the chair at cruise: the
+    time-only search grazes them; with ``near_w`` it passes at least 0.3 m clear and
+    arrives at most 0.4 s later; ``near_w`` 0 is the time-only search to the command."""
+    seen = _seen([[2.0, 0.75]], [[0.0, 0.0]])
+    runs = {}
+    for near_w in (0.0, 3.0):
+        spec = RecedingSpec(horizon_s=6.0, growth=0.0, margin=0.0, near_w=near_w,
+                            max_nodes=20_000, h_weight=1.0)
+        chair = RecedingSearchChair(MP, VP, np.array([3.5, 0.0]), 0.3, 4, spec)
+        cmd = chair.search(np.array([0.0, 0.0, 0.0]), MP.v_max, seen)
+        assert chair.outcomes[-1] == kernel.FOUND
+        from hawheel_core.oracle.search import replay_poses
+
+        poses = replay_poses((0.0, 0.0, 0.0), cmd, chair.chair)
+        gap = min(kernel.body_gap(x, y, th, 2.0, 0.75, VP.length / 2, VP.width / 2,
+                                  VP.footprint_offset) - BODY_RADIUS_M for x, y, th in poses)
+        runs[near_w] = (len(cmd), gap, cmd)
+    plain = RecedingSearchChair(MP, VP, np.array([3.5, 0.0]), 0.3, 4,
+                                RecedingSpec(horizon_s=6.0, growth=0.0, margin=0.0,
+                                             max_nodes=20_000, h_weight=1.0))
+    assert np.array_equal(plain.search(np.array([0.0, 0.0, 0.0]), MP.v_max, seen),
+                          runs[0.0][2])
+    assert runs[0.0][0] < 30  # the goal within the horizon
+    assert runs[0.0][1] < 0.25
+    assert runs[3.0][1] >= 0.3
+    assert runs[3.0][0] - runs[0.0][0] <= 2
+
+
+def test_compiled_costs_equal_the_python_reference():
+    """The search with the lane and the personal-space cost (two walkers crossing the
+    chair's way, one standing beside it) returns the same nodes, commands and outcome
+    compiled and in the kernels' pure-Python reference."""
+    from hawheel_core.oracle.search import _as_python
+
+    seen = _seen([[3.0, 1.5], [2.0, -2.0], [1.5, 0.8]], [[0.0, -0.8], [0.2, 1.0], [0.0, 0.0]])
+    spec = RecedingSpec(horizon_s=2.0, growth=0.1, lane_w=1.0, near_w=2.0, max_nodes=600)
+    chair = RecedingSearchChair(MP, VP, np.array([6.0, 0.0]), 0.3, 4, spec)
+    bodies = chair.bodies(seen)
+    args = (0.0, 0.0, 0.0, 5, bodies, chair.chair, chair.lat)
+    got = kernel.astar(*args)
+    _as_python(True)
+    try:
+        want = kernel.astar.py_func(*args)
+    finally:
+        _as_python(False)
+    assert got[:3] == want[:3] and got[3] == want[3]
+    for a, b in zip(got[4:], want[4:], strict=True):
+        np.testing.assert_array_equal(a, b)
