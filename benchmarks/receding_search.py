@@ -13,7 +13,7 @@ p99, max). The last line is one JSON object.
         --horizons 4,6,8 --replans 1,3,5 [--growth 0.2] [--nodes 20000] [--out DIR]
     # the search's motion, the MPC's when no search motion is clear:
     PYTHONPATH=. python benchmarks/receding_search.py --horizons 4 --growth 0.2 \\
-        --mpc-fallback --nodes 500 [--strict --no-relax]
+        --mpc-fallback --nodes 500 [--strict --no-relax] [--smooth] [--near-w 1]
 """
 
 from __future__ import annotations
@@ -91,6 +91,12 @@ def main(argv: list[str] | None = None) -> int:
                     help="cost [s/s] of standing in a person's predicted lane")
     ap.add_argument("--lane-s", type=float, default=RecedingSpec.lane_s)
     ap.add_argument("--lane-r", type=float, default=RecedingSpec.lane_r)
+    ap.add_argument("--near-w", type=float, default=RecedingSpec.near_w,
+                    help="cost [s/s] of a predicted body touching the footprint, falling "
+                         "to 0 at --near-r [m]")
+    ap.add_argument("--near-r", type=float, default=RecedingSpec.near_r)
+    ap.add_argument("--smooth", action="store_true",
+                    help="turn rate and acceleration change by one quantum a step")
     ap.add_argument("--fine", type=float, default=RecedingSpec.fine_s,
                     help="steps of one period up to this time ahead [s], then --hold")
     ap.add_argument("--hold", type=int, default=RecedingSpec.hold)
@@ -110,6 +116,7 @@ def main(argv: list[str] | None = None) -> int:
                           relax=not a.no_relax, brake=a.brake, strict=a.strict,
                           cell=a.cell, n_theta=a.n_theta, partial_s=a.partial,
                           lane_w=a.lane_w, lane_s=a.lane_s, lane_r=a.lane_r,
+                          near_w=a.near_w, near_r=a.near_r, smooth=a.smooth,
                           fine_s=a.fine, hold=a.hold, keep=a.keep)
              for h, k in itertools.product(a.horizons.split(","), a.replans.split(","))]
     res: dict[str, Any] = {"suite": a.suite, "first_seed": a.first_seed, "seeds": a.seeds,
