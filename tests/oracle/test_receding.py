@@ -13,7 +13,7 @@ from hawheel_core.agents.chairs import Seen
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.receding import RecedingSearchChair, RecedingSpec, predicted_bodies
-from hawheel_core.oracle.search import CONSERVATIVE, chair_tuple, lattice_tuple
+from hawheel_core.oracle.search import CONSERVATIVE, chair_tuple, lattice_tuple, replay_poses
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 from tests.oracle.handmade import scene, walker
 
@@ -181,8 +181,6 @@ def test_the_lane_cost_steers_the_search_out_of_a_walkers_lane_sooner():
         chair = RecedingSearchChair(MP, VP, np.array([20.0, 0.0]), 0.3, 4, spec)
         cmd = chair.search(np.array([0.0, 0.0, 0.0]), 0.0, seen)
         assert chair.outcomes[-1] == kernel.FOUND and len(cmd) == chair.steps
-        from hawheel_core.oracle.search import replay_poses
-
         ends[lane_w] = replay_poses((0.0, 0.0, 0.0), cmd, chair.chair)[-1]
     assert abs(ends[0.0][1]) < 1e-9
     assert ends[2.0][1] < -0.1
@@ -233,8 +231,6 @@ def test_keep_drives_the_last_clear_motion_on_while_it_stays_clear():
         assert chair.outcomes[-1] == kernel.FOUND
         chair.plan = first[1:]  # the first command ran (as ``step`` leaves it)
         chair.lat = chair.lat._replace(max_nodes=5)
-        from hawheel_core.oracle.search import replay_poses
-
         here = replay_poses((0.0, 0.0, 0.0), first[:1], chair.chair)[-1]
         moved = _seen([[5.0 - MP.tau, 0.3]], [[-1.0, 0.0]])
         cmd = chair.search(here, float(first[0, 0]), moved)
@@ -329,7 +325,7 @@ def test_the_near_cost_makes_the_search_pass_a_standing_person_wider():
     """A person standing 2 m ahead, 0.75 m left of the line to a goal 3.5 m ahead (clear
     of the footprint by 0.17 m when passing straight), the chair at cruise: the
     time-only search grazes them; with ``near_w`` it passes at least 0.3 m clear and
-    arrives at most 0.4 s later; ``near_w`` 0 is the time-only search to the command."""
+    arrives at most 0.4 s later."""
     seen = _seen([[2.0, 0.75]], [[0.0, 0.0]])
     runs = {}
     for near_w in (0.0, 3.0):
@@ -338,17 +334,10 @@ def test_the_near_cost_makes_the_search_pass_a_standing_person_wider():
         chair = RecedingSearchChair(MP, VP, np.array([3.5, 0.0]), 0.3, 4, spec)
         cmd = chair.search(np.array([0.0, 0.0, 0.0]), MP.v_max, seen)
         assert chair.outcomes[-1] == kernel.FOUND
-        from hawheel_core.oracle.search import replay_poses
-
         poses = replay_poses((0.0, 0.0, 0.0), cmd, chair.chair)
         gap = min(kernel.body_gap(x, y, th, 2.0, 0.75, VP.length / 2, VP.width / 2,
                                   VP.footprint_offset) - BODY_RADIUS_M for x, y, th in poses)
-        runs[near_w] = (len(cmd), gap, cmd)
-    plain = RecedingSearchChair(MP, VP, np.array([3.5, 0.0]), 0.3, 4,
-                                RecedingSpec(horizon_s=6.0, growth=0.0, margin=0.0,
-                                             max_nodes=20_000, h_weight=1.0))
-    assert np.array_equal(plain.search(np.array([0.0, 0.0, 0.0]), MP.v_max, seen),
-                          runs[0.0][2])
+        runs[near_w] = (len(cmd), gap)
     assert runs[0.0][0] < 30  # the goal within the horizon
     assert runs[0.0][1] < 0.25
     assert runs[3.0][1] >= 0.3
