@@ -352,7 +352,7 @@ def near_cost(x: float, y: float, th: float, k: int, chair: Chair, bodies: Bodie
     predicted body (centre at step k, no growth) from the footprint."""
     ped = bodies.ped
     ka = min(k, ped.shape[0] - 1)
-    far = abs(chair.offset) + chair.reach + chair.body_r + chair.near_r
+    far = chair.reach + chair.body_r + chair.near_r  # reach: from C, the offset in it
     tot = 0.0
     for j in range(ped.shape[1]):
         px, py = ped[ka, j, 0], ped[ka, j, 1]
@@ -405,8 +405,7 @@ def held_step(x: float, y: float, th: float, i0: int, di: int, w: float, k: int,
         ok, x, y, th = step_free(x, y, th, v, w, k + s, chair, bodies, near, m)
         if not ok:
             return False, x, y, th, i, lane
-        if chair.lane_w > 0.0 or chair.near_w > 0.0:
-            lane += step_cost(x, y, th, k + s + 1, chair, bodies)
+        lane += step_cost(x, y, th, k + s + 1, chair, bodies)
     return True, x, y, th, i, lane
 
 
@@ -549,7 +548,7 @@ def astar(x0: float, y0: float, th0: float, i0: int, bodies: Bodies, chair: Chai
                         continue
                     ok, x, y, th = step_free(px[node], py[node], pth[node], v, w, k, chair,
                                              bodies, near, n_near)
-                    if ok and (chair.lane_w > 0.0 or chair.near_w > 0.0):
+                    if ok:
                         lane = step_cost(x, y, th, k1, chair, bodies)
                 else:
                     ok, x, y, th, i, lane = held_step(px[node], py[node], pth[node],
