@@ -15,7 +15,7 @@ one JSON object. Not covered here: the 50-person step p99 (``benchmarks/mpc_step
 
     python benchmarks/crowd_bench.py --first-seed 80000 [--scale 0.5]
         [--planners mpc,orca,sf,straight] [--suites circle_blind,ethucy] [--workers 1]
-        [--out DIR] [--from DIR ...]
+        [--out DIR] [--from DIR ...] [--mpc NAME:KEY=VALUE,...]
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any
 
 from hawheel_core.bench.runner import run_suite, summarise
+from hawheel_core.bench.variants import MpcVariant, parse_variant
 
 #: Episodes per suite (issue 15's benchmark; circle_blind's 500 "where time allows").
 SEEDS = {"circle_blind": 500, "circle": 100, "square": 50, "corridor": 50, "doorway": 50,
@@ -76,12 +77,13 @@ TARGETS = _targets()
 _OPS = {">=": operator.ge, "<=": operator.le}
 
 
-def check(target: Target, summary: dict[str, dict[str, float]]) -> dict[str, Any]:
+def check(target: Target, summary: dict[str, dict[str, float]],
+          planner: str = "mpc") -> dict[str, Any]:
     """``{suite, target, value, ok}`` of ``target`` on one suite's ``{planner: {metric:
-    mean}}``; ``ok`` None (not checked) when the MPC, the ORCA chair of a ratio or the
-    value is missing."""
+    mean}}`` for ``planner`` (the MPC or a named variant of it); ``ok`` None (not checked)
+    when the planner, the ORCA chair of a ratio or the value is missing."""
     row = {"suite": target.suite, "target": target.name, "value": None, "ok": None}
-    mpc = summary.get("mpc", {}).get(target.metric)
+    mpc = summary.get(planner, {}).get(target.metric)
     if mpc is None or not math.isfinite(mpc):
         return row
     value = float(mpc)
@@ -135,8 +137,10 @@ def from_dirs(folders: list[Path], suite: str) -> dict[str, Any] | None:
 
 
 def print_suite(suite: str, seeds: list[int], res: dict[str, Any],
-                checks: list[dict[str, Any]]) -> None:
-    """The suite's planners, its targets and the MPC's failed episodes."""
+                checks: list[dict[str, Any]],
+                variant_checks: dict[str, list[dict[str, Any]]] | None = None) -> None:
+    """The suite's planners, its targets (the MPC's, then each variant's) and the MPC's
+    failed episodes."""
     first = f"seeds {seeds[0]}-{seeds[-1]}" if seeds else "saved run"
     print(f"\n== {suite} ({first}) ==")
     print(f"{'planner':10s} {'success':>8s} {'collision':>9s} {'at fault':>8s} "
@@ -148,10 +152,11 @@ def print_suite(suite: str, seeds: list[int], res: dict[str, Any],
               f"{s['time_to_goal_s']:9.2f} {100 * s['intimate_space_frac']:8.1f}% "
               f"{100 * s['discomfort_frac']:7.1f}% {s['jerk_rms']:6.3f} "
               f"{s['solve_ms_p99']:7.1f}")
-    for c in checks:
-        verdict = {True: "ok", False: "MISSED", None: "not checked"}[c["ok"]]
-        val = "-" if c["value"] is None else f"{c['value']:.3f}"
-        print(f"  target {c['target']}: {val} {verdict}")
+    for name, rows in [("", checks), *(variant_checks or {}).items()]:
+        for c in rows:
+            verdict = {True: "ok", False: "MISSED", None: "not checked"}[c["ok"]]
+            val = "-" if c["value"] is None else f"{c['value']:.3f}"
+            print(f"  {name + ' ' if name else ''}target {c['target']}: {val} {verdict}")
     classes: dict[str, list[str]] = {}
     for f in failures(res["records"]):
         key = f.get("fault") or f["outcome"]
@@ -200,8 +205,17 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--from", dest="source", nargs="+", default=None, metavar="DIR",
                     help="check the runs saved under DIR/SUITE (merged over the DIRs: "
                     "e.g. one per planner) instead of running")
+    ap.add_argument("--mpc", action="append", default=[], metavar="NAME:KEY=VALUE,...",
+                    help="also run the MPC with these parameters as planner NAME, its "
+                    "targets checked too (repeatable; hawheel bench --mpc)")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
+    variants: list[MpcVariant] = []
+    for text in args.mpc:
+        try:
+            variants.append(parse_variant(text, taken=[v.name for v in variants]))
+        except ValueError as exc:
+            ap.error(f"--mpc {text}: {exc}")
     if not 0.0 < args.scale <= 100.0:
         ap.error(f"--scale must be in (0, 100], got {args.scale}")
     suites = [s for s in args.suites.split(",") if s]
@@ -211,9 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     planners = [p for p in args.planners.split(",") if p]
     t0 = time.perf_counter()
     result: dict[str, Any] = {"first_seed": None if args.source else args.first_seed,
-                              "planners": [] if args.source else planners,
+                              "planners": [] if args.source else list(planners),
                               "from": args.source, "suites": {}, "targets": [],
-                              "mpc_failures": {}}
+                              "mpc_failures": {}, "variant_targets": {}}
     for suite in suites:
         n = max(1, round(SEEDS[suite] * args.scale))
         seeds = list(range(args.first_seed, args.first_seed + n))
@@ -226,9 +240,14 @@ def main(argv: list[str] | None = None) -> int:
         else:
             out = f"{args.out}/{suite}" if args.out else None
             res = run_suite(suite, seeds, planners, workers=args.workers, out=out,
-                            progress=not args.quiet, plots=out is not None)
+                            progress=not args.quiet, plots=out is not None,
+                            variants=variants)
         checks = [check(t, res["summary"]) for t in TARGETS if t.suite == suite]
-        print_suite(suite, seeds, res, checks)
+        vchecks = {v.name: [check(t, res["summary"], v.name) for t in TARGETS
+                            if t.suite == suite] for v in variants}
+        for name, rows in vchecks.items():
+            result["variant_targets"].setdefault(name, []).extend(rows)
+        print_suite(suite, seeds, res, checks, vchecks)
         result["suites"][suite] = {"seeds": [seeds[0], seeds[-1], len(seeds)], **{
             p: {k: (None if isinstance(v, float) and not math.isfinite(v) else v)
                 for k, v in s.items()} for p, s in res["summary"].items()}}

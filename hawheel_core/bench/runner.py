@@ -46,6 +46,7 @@ from hawheel_core.bench.metrics import (
     episode_metrics,
 )
 from hawheel_core.bench.scenes import SUITES, make_scene
+from hawheel_core.bench.variants import MpcVariant
 from hawheel_core.fileio import atomic_write
 from hawheel_core.workers import process_pool
 
@@ -77,6 +78,14 @@ class Job:
     perception: bool = False
     """The chair drives on lidar-perceived people and walls (``--perception``); the record
     then has the tracking quality (``mot.py``: mota, id_switches, vel_rmse_mps, ...)."""
+    variant: MpcVariant | None = None
+    """A named MPC variant (``bench.variants``): ``planner`` is its name, and the episode
+    runs its base planner with its MPC parameters."""
+
+    @property
+    def runs(self) -> str:
+        """The planner the episode runs (a variant's base)."""
+        return self.planner if self.variant is None else self.variant.base
 
 
 #: QP wall-time cap [s] of deterministic runs: far above any solve, so the iteration
@@ -88,6 +97,9 @@ def job_scene(job: Job) -> Any:
     """The scene of ``job`` with its overrides (time cap, blind people, QP time cap):
     what ``run_job`` runs, and what the workbench rebuilds an episode from."""
     scene = make_scene(job.suite, job.seed, humans=job.humans)  # type: ignore[arg-type]
+    if job.variant is not None:
+        scene = replace(scene, world=replace(scene.world,
+                                             mpc=job.variant.apply(scene.world.mpc)))
     if job.time_limit is not None:
         scene = replace(scene, time_limit=float(job.time_limit))
     if job.blind and scene.humans != "replay":
@@ -102,30 +114,31 @@ def job_scene(job: Job) -> Any:
 def run_job(job: Job) -> dict[str, Any]:
     """Run one episode; never raises (an exception becomes ``outcome: error``)."""
     rec: dict[str, Any] = {"suite": job.suite, "seed": job.seed, "planner": job.planner}
+    planner = job.runs
     try:
         scene = job_scene(job)
         rec["time_limit"] = float(scene.time_limit)
         rec["realtime"] = job.realtime
         rec["perception"] = job.perception
-        if job.save_scene is not None and job.planner not in ("oracle", *SEARCH_MPC_PLANNERS):
-            rec["scene_file"] = save_scene(scene, job.planner, Path(job.save_scene),
-                                           job.perception)
+        if job.save_scene is not None and planner not in ("oracle", *SEARCH_MPC_PLANNERS):
+            rec["scene_file"] = save_scene(scene, planner, Path(job.save_scene),
+                                           job.perception, name=job.planner)
         rec["label"] = scene.label
         rec["humans"] = scene.humans
         rec["see_robot"] = scene.see_robot
-        if job.planner == "oracle":
+        if planner == "oracle":
             ep = _oracle_episode(scene, rec)
             if ep is None:
                 return rec
-        elif job.planner in SEARCH_MPC_PLANNERS:
-            ep = search_mpc_episode(scene, job.perception, job.planner)
+        elif planner in SEARCH_MPC_PLANNERS:
+            ep = search_mpc_episode(scene, job.perception, planner)
         else:
-            ep = run_episode(scene, job.planner, job.perception)
+            ep = run_episode(scene, planner, job.perception)
         rec["outcome"] = ep.outcome.value
         rec.update(episode_metrics(ep))
-        if job.perception and job.planner != "oracle":
+        if job.perception and planner != "oracle":
             from hawheel_core import mot
-            world = episode_world(scene, _loop_chair(job.planner), True)
+            world = episode_world(scene, _loop_chair(planner), True)
             rec.update(mot.perception_metrics(ep.trace, world))
         rec["contacts"] = contact_records(ep.trace)
         rec["error"] = 0.0
@@ -134,7 +147,7 @@ def run_job(job: Job) -> dict[str, Any]:
                         "ped": np.round(tr.ped_pos[::TRAJ_STRIDE], 3).tolist(),
                         "goal": np.asarray(scene.goal, float).tolist(),
                         "walls": [np.asarray(w, float).tolist() for w in scene.world.map.walls]}
-        if job.planner in TIMED_PLANNERS:
+        if planner in TIMED_PLANNERS:
             rec["_solve_ms"] = [float(x) for x in tr.solve_ms if np.isfinite(x)]
     except Exception as exc:  # noqa: BLE001 - one bad episode must not stop a suite
         rec.update({"outcome": "error", "error": 1.0, **dict.fromkeys(OUTCOME_SHARES, 0.0),
@@ -177,16 +190,19 @@ def _oracle_episode(scene: Any, rec: dict[str, Any]) -> Any:
     return res.episode
 
 
-def save_scene(scene: Any, planner: str, folder: Path, perception: bool = False) -> str:
-    """Write the episode's world (``episode_world``) as ``folder/SUITE_SEED_PLANNER.yaml``
-    (atomically); returns the path."""
+def save_scene(scene: Any, planner: str, folder: Path, perception: bool = False,
+               name: str | None = None) -> str:
+    """Write the episode's world (``episode_world``) as ``folder/SUITE_SEED_NAME.yaml``
+    (``name``: the run's planner name, default ``planner``; atomically); returns the
+    path."""
     from hawheel_core.scenario import save_scenario
     from hawheel_core.scenario.fromworld import world_to_scenario
 
     world = episode_world(scene, planner, perception)
-    desc = (f"hawheel bench {scene.suite} seed {scene.seed} ({scene.label}), chair {planner}: "
+    name = name or planner
+    desc = (f"hawheel bench {scene.suite} seed {scene.seed} ({scene.label}), chair {name}: "
             f"humans {scene.humans}{'' if scene.see_robot else ' ignoring the chair'}")
-    path = folder / f"{scene.suite}_{scene.seed:04d}_{planner}.yaml"
+    path = folder / f"{scene.suite}_{scene.seed:04d}_{name}.yaml"
     save_scenario(world_to_scenario(world, desc), path)
     return str(path)
 
@@ -203,22 +219,30 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
               humans: str | None = None, time_limit: float | None = None,
               realtime: bool = False, blind: bool = False,
               save_scenes: str | os.PathLike[str] | None = None,
-              perception: bool = False) -> list[Job]:
-    """Jobs of a suite; ValueError for an unknown suite or planner."""
+              perception: bool = False, variants: Iterable[MpcVariant] = ()) -> list[Job]:
+    """Jobs of a suite (each planner, then each named MPC variant, on every seed);
+    ValueError for an unknown suite or planner or a variant named like another planner."""
     if suite not in SUITES:
         raise ValueError(f"unknown suite {suite!r}; expected one of {', '.join(SUITES)}")
-    planners = list(planners)
+    planners, variants = list(planners), list(variants)
     bad = [p for p in planners if p not in BENCH_PLANNERS]
-    if bad or not planners:
+    if bad or not (planners or variants):
         raise ValueError(f"unknown planner(s) {bad}; expected some of "
                          f"{', '.join(BENCH_PLANNERS)}")
+    names = [v.name for v in variants]
+    clash = sorted({n for n in names if n in BENCH_PLANNERS or names.count(n) > 1})
+    if clash:
+        raise ValueError(f"variant name(s) {', '.join(clash)} used twice in the run")
     if "oracle" in planners and not blind and oracle_refusal(suite):
         raise ValueError(oracle_refusal(suite))
     if time_limit is not None and not time_limit > 0:
         raise ValueError(f"time_limit must be positive, got {time_limit}")
     save = None if save_scenes is None else str(save_scenes)
+    runs: list[tuple[str, MpcVariant | None]] = [(p, None) for p in planners]
+    runs += [(v.name, v) for v in variants]
     return [Job(suite, int(s), p, humans, time_limit, realtime=realtime, blind=blind,
-                save_scene=save, perception=perception) for p in planners for s in seeds]
+                save_scene=save, perception=perception, variant=v)
+            for p, v in runs for s in seeds]
 
 
 def _execute(jobs: list[Job], workers: int, scheduler: str | None,
@@ -283,8 +307,9 @@ def summarise(records: list[dict[str, Any]]) -> tuple[dict[str, dict[str, float]
     return means, cis
 
 
-def _planner_order(p: str) -> int:
-    return BENCH_PLANNERS.index(p) if p in BENCH_PLANNERS else len(BENCH_PLANNERS)
+def _planner_order(p: str) -> tuple[int, str]:
+    """The bench's planners in their order, then named variants by name."""
+    return (BENCH_PLANNERS.index(p), "") if p in BENCH_PLANNERS else (len(BENCH_PLANNERS), p)
 
 
 def _fmt(v: float, scale: float) -> str:
@@ -335,8 +360,10 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
               humans: str | None = None, progress: bool = True, plots: bool = True,
               time_limit: float | None = None, realtime: bool = False,
               blind: bool = False, save_scenes: str | os.PathLike[str] | None = None,
-              perception: bool = False) -> dict[str, Any]:
-    """Run a suite and write its reports to ``out`` (module docstring).
+              perception: bool = False, variants: Iterable[MpcVariant] = ()
+              ) -> dict[str, Any]:
+    """Run a suite and write its reports to ``out`` (module docstring; ``variants``:
+    named MPC variants, ``bench.variants``, beside ``planners``).
 
     Returns ``{"summary": {planner: {metric: mean}}, "ci": ..., "records": [...],
     "table": markdown}``.
@@ -345,7 +372,7 @@ def run_suite(suite: str, seeds: int | Iterable[int] = 100,
     if save_scenes is not None:
         Path(save_scenes).mkdir(parents=True, exist_ok=True)
     jobs = make_jobs(suite, seed_list, planners, humans, time_limit, realtime, blind,
-                     save_scenes, perception)
+                     save_scenes, perception, variants)
     bar = None
     if progress:
         from tqdm import tqdm

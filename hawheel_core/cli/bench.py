@@ -25,6 +25,10 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "acceleration changing one quantum a step), search_guided "
                         "(opt-in: the search's motion guides the MPC), oracle "
                         "(the clairvoyant bound; blind suites only)")
+    p.add_argument("--mpc", action="append", default=[], metavar="NAME:KEY=VALUE,...",
+                   help="also run the MPC with these parameters as planner NAME on the same "
+                        "seeds (repeatable; NAME@search_mpc_smooth:... for a search chair's "
+                        "MPC), e.g. --mpc slow:v_max=0.5,ped_growth=0.15")
     p.add_argument("--humans", choices=("orca", "sf"), default=None,
                    help="human model for the synthetic suites (default: the suite's)")
     p.add_argument("--blind", action="store_true",
@@ -58,9 +62,10 @@ def _run(args: argparse.Namespace) -> int:
         problems.append(f"suite: unknown {args.suite!r}; expected one of {', '.join(SUITES)}")
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     bad = [p for p in planners if p not in PLANNERS]
-    if bad or not planners:
+    if bad or not (planners or args.mpc):
         problems.append(f"--planners: unknown {', '.join(bad) or '(none)'}; "
                         f"expected some of {', '.join(PLANNERS)}")
+    variants = _variants(args.mpc, problems)
     if "oracle" in planners and args.suite in SUITES and not args.blind:
         from hawheel_core.bench.runner import oracle_refusal
 
@@ -89,7 +94,7 @@ def _run(args: argparse.Namespace) -> int:
                            progress=not args.quiet, plots=not args.no_plots,
                            time_limit=args.time_limit, realtime=args.realtime,
                            blind=args.blind, save_scenes=args.save_scenes,
-                           perception=args.perception)
+                           perception=args.perception, variants=variants)
     except OSError as exc:
         print(f"hawheel bench: {exc}", file=sys.stderr)
         return 1
@@ -100,3 +105,17 @@ def _run(args: argparse.Namespace) -> int:
     print(f"wrote {out}/episodes.jsonl, summary.json, summary_ci.json, table.md"
           + ("" if args.no_plots else ", metrics.png, worst_*.png"))
     return 0 if not errors else 3
+
+
+def _variants(texts: list[str], problems: list[str]) -> list:
+    """The ``--mpc`` variants (``bench.variants.parse_variant``); each bad one adds its
+    reason to ``problems``."""
+    from hawheel_core.bench.variants import parse_variant
+
+    out: list = []
+    for text in texts:
+        try:
+            out.append(parse_variant(text, taken=[v.name for v in out]))
+        except ValueError as exc:
+            problems.append(f"--mpc {text}: {exc}")
+    return out

@@ -62,6 +62,16 @@ def test_the_jerk_ratio_is_to_orca_of_the_same_run_and_not_passed_without_it():
     assert m.check(_target(m, "circle", "time_to_goal_s"), {"orca": {}})["ok"] is None
 
 
+def test_a_variant_is_checked_on_its_own_row_and_its_jerk_against_orca():
+    m = _mod()
+    t = _target(m, "ethucy", "jerk_rms")
+    summary = {"mpc": {"jerk_rms": 1.3}, "orca": {"jerk_rms": 0.8}, "calm": {"jerk_rms": 1.1}}
+    assert m.check(t, summary)["ok"] is False  # the MPC: 1.625x
+    row = m.check(t, summary, "calm")
+    assert row["value"] == 1.1 / 0.8 and row["ok"] is True
+    assert m.check(t, summary, "absent")["ok"] is None
+
+
 def test_failures_are_the_mpcs_non_arrivals_with_their_contact():
     m = _mod()
     recs = [
