@@ -348,12 +348,18 @@ def episode_run(rec: dict) -> tuple[World, Trace, dict]:
     if rec.get("planner") == "oracle":
         raise ValueError("oracle episodes are replayed by hawheel_core.oracle, not here")
     humans = rec.get("humans") if rec.get("humans") in ("orca", "sf") else None
+    variant = None
+    if isinstance(rec.get("variant"), dict):  # a named MPC variant (hawheel bench --mpc)
+        from hawheel_core.bench.variants import from_record
+
+        variant = from_record(str(rec["planner"]), rec["variant"])
     job = Job(str(rec["suite"]), int(rec["seed"]), str(rec["planner"]), humans,
               rec.get("time_limit"), realtime=bool(rec.get("realtime", False)),
-              blind=rec.get("see_robot") is False, perception=bool(rec.get("perception")))
+              blind=rec.get("see_robot") is False, perception=bool(rec.get("perception")),
+              variant=variant)
     scene = job_scene(job)
-    ep = run_episode(scene, job.planner, job.perception)
-    return episode_world(scene, job.planner, job.perception), ep.trace, episode_metrics(ep)
+    ep = run_episode(scene, job.runs, job.perception)
+    return episode_world(scene, job.runs, job.perception), ep.trace, episode_metrics(ep)
 
 
 def world_scenario(world: World, description: str = "") -> Scenario:

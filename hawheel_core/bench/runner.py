@@ -115,6 +115,8 @@ def run_job(job: Job) -> dict[str, Any]:
     """Run one episode; never raises (an exception becomes ``outcome: error``)."""
     rec: dict[str, Any] = {"suite": job.suite, "seed": job.seed, "planner": job.planner}
     planner = job.runs
+    if job.variant is not None:  # what rebuilds the episode (the workbench's Bench tab)
+        rec["variant"] = {"base": job.variant.base, "mpc": dict(job.variant.overrides)}
     try:
         scene = job_scene(job)
         rec["time_limit"] = float(scene.time_limit)

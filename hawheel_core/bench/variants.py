@@ -92,6 +92,20 @@ def parse_overrides(pairs: Iterable[str]) -> dict[str, Any]:
     return out
 
 
+def from_record(name: str, saved: dict[str, Any]) -> MpcVariant:
+    """The variant of a bench record (its ``planner`` name and ``variant`` field:
+    ``{"base": ..., "mpc": {field: value}}``), checked as :func:`parse_variant` checks
+    text; ValueError saying what is wrong."""
+    base = str(saved.get("base", "mpc"))
+    mpc = saved.get("mpc", {})
+    if base not in BASES or not isinstance(mpc, dict):
+        raise ValueError(f"variant {name}: expected base one of {', '.join(BASES)} and a "
+                         "table of MPC parameters")
+    over = parse_overrides(f"{k}={str(v).lower() if isinstance(v, bool) else v}"
+                           for k, v in mpc.items())
+    return MpcVariant(name, tuple(over.items()), base)
+
+
 def parse_variant(text: str, taken: Iterable[str] = ()) -> MpcVariant:
     """``NAME:KEY=VALUE,KEY=VALUE`` (or ``NAME@BASE:...`` for a search chair's MPC) as a
     variant; ``taken``: names already used in the run. ValueError saying what is wrong."""
@@ -113,4 +127,4 @@ def parse_variant(text: str, taken: Iterable[str] = ()) -> MpcVariant:
     return MpcVariant(name, tuple(over.items()), base)
 
 
-__all__ = ["BASES", "FIXED", "MpcVariant", "parse_overrides", "parse_variant"]
+__all__ = ["BASES", "FIXED", "MpcVariant", "from_record", "parse_overrides", "parse_variant"]

@@ -127,3 +127,20 @@ def test_cli_refuses_a_bench_folder_without_episodes(tmp_path: Path,
 
     assert main(["--no-run", "--port", "0", "--bench", str(tmp_path)]) == 2
     assert "no episodes.jsonl" in capsys.readouterr().err
+
+
+def test_a_named_mpc_variant_is_rebuilt_with_its_parameters(tmp_path: Path) -> None:
+    from hawheel_core.bench.variants import parse_variant
+
+    out = tmp_path / "runs" / "circle"
+    run_suite("circle", [20000], planners=(), out=out, progress=False, plots=False,
+              variants=[parse_variant("slow:v_max=0.5")])
+    (rec,) = facade.load_episodes(out)
+    assert rec["planner"] == "slow" and rec["variant"] == {"base": "mpc",
+                                                           "mpc": {"v_max": 0.5}}
+    world, _, m = facade.episode_run(rec)
+    assert world.mpc.v_max == 0.5 and world.sim.chair == "mpc"
+    assert m["time_to_goal_s"] == rec["time_to_goal_s"]  # the run's episode again
+    rec["variant"] = {"base": "mpc", "mpc": {"v_max": -1}}
+    with pytest.raises(ValueError, match="v_max"):
+        facade.episode_run(rec)
