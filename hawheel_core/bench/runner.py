@@ -234,7 +234,8 @@ def make_jobs(suite: str, seeds: Iterable[int], planners: Iterable[str],
     names = [v.name for v in variants]
     clash = sorted({n for n in names if n in BENCH_PLANNERS or names.count(n) > 1})
     if clash:
-        raise ValueError(f"variant name(s) {', '.join(clash)} used twice in the run")
+        raise ValueError(f"variant name(s) {', '.join(clash)}: a bench planner's name or "
+                         "used twice in the run")
     if "oracle" in planners and not blind and oracle_refusal(suite):
         raise ValueError(oracle_refusal(suite))
     if time_limit is not None and not time_limit > 0:
