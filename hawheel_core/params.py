@@ -301,11 +301,13 @@ class MpcParams(ParamSet):
     enters a walker's predicted lane within it, a manoeuvre rolled out with the unicycle's
     limits (curve out at speed, cross ahead, slow, back out) that keeps clear of every
     lane is P's reference and fixes the passing sides; 0: off."""
-    ped_growth: float = param(0.1, unit="m/s", ge=0)
+    ped_growth: float = param(0.15, unit="m/s", ge=0)
     """Growth [m/s] of a predicted person's box over the horizon in the passing-side rows
     (``mpc.passing``; prediction uncertainty: the hard row of step k keeps the footprint
     ``ped_growth k tau`` farther, capped as the footprint move is, ``mpc.footprint``);
-    0: a fixed box. People without a passing decision keep the thesis's fixed box."""
+    0: a fixed box. People without a passing decision keep the thesis's fixed box. With
+    ``personal_gap_ramp`` 4 s, 0.15 keeps blind crowds as clear as 0.1 did without the
+    ramp (docs/benchmark.md, Session 26)."""
     personal_gap: float = param(0.45, unit="m", ge=0)
     """Gap [m] the footprint prefers to keep from a person's box in the passing-side rows
     (soft, the position slack s_pos gives it back at cost s_p; Hall's intimate zone
@@ -318,14 +320,14 @@ class MpcParams(ParamSet):
     set draws is much of the chair's jerk among dense walkers). A held lane manoeuvre
     (``lane_leave``) takes the whole gap: it was rolled out to keep it. 0: the whole gap
     at once."""
-    personal_gap_ramp: float = param(0.0, unit="s", ge=0, le=60.0)
+    personal_gap_ramp: float = param(4.0, unit="s", ge=0, le=60.0)
     """Time [s] over which ``personal_gap`` to a walker ramps in along the horizon: the
     soft gap of step k is ``personal_gap min(1, k tau / personal_gap_ramp)``
     (``mpc.passing``), so the plan opens the gap ahead instead of demanding it at once
-    (among walkers who ignore the chair that braking or swerving is what gets it caught;
-    4 s: ethucy success up, one square time-out, docs/benchmark.md); standing people
-    keep their fixed gap, walkers between walls the full one (``narrow_passage``); 0
-    (default): the full gap at every step."""
+    (among walkers who ignore the chair that braking or swerving is what gets it caught:
+    with ``ped_growth`` 0.15, 4 s turns ethucy time-outs and contacts into arrivals,
+    docs/benchmark.md, Session 26); standing people keep their fixed gap, walkers
+    between walls the full one (``narrow_passage``); 0: the full gap at every step."""
     proxemic_weight: float = param(20.0, unit="1/m^2", ge=0)
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""

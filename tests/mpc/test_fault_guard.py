@@ -14,6 +14,7 @@ from hawheel_core import collision
 from hawheel_core.mpc import evade
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle
+from tests.mpc.earlier import EARLIER_GAP
 
 P, VP = MpcParams(), VehicleParams()
 
@@ -90,7 +91,8 @@ def test_replayed_walker_strikes_a_chair_that_no_longer_turns_into_them():
 
     def faults(on: bool) -> list[str]:
         mpc = replace(scene.world.mpc, time_limit=10.0, fault_guard=on, evade_jerk=0.0,
-                      density_band=0.0, passing_group_gap=0.0, threat_gap_ramp=0.0)
+                      density_band=0.0, passing_group_gap=0.0, threat_gap_ramp=0.0,
+                      **EARLIER_GAP)
         mpc = replace(mpc, personal_gap_weight=mpc.s_p)
         ep = run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
         return [str(c.fault) for c in ep.trace.contacts]

@@ -11,6 +11,7 @@ import pytest
 
 from hawheel_core.mpc import passing
 from hawheel_core.params import MpcParams
+from tests.mpc.earlier import EARLIER_GAP
 
 P = MpcParams()
 #: The ramp measured in docs/benchmark.md (opt-in).
@@ -54,7 +55,8 @@ def test_walkers_overtaking_on_the_line_no_longer_push_the_chair_off_it():
 
     def outcome(ramp: float, weight: float = P.s_p) -> str:
         mpc = replace(scene.world.mpc, time_limit=10.0, personal_gap_ramp=ramp,
-                      personal_gap_weight=weight, passing_group_gap=0.0)
+                      personal_gap_weight=weight, passing_group_gap=0.0,
+                      ped_growth=EARLIER_GAP["ped_growth"])
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc").outcome.value
 
     assert outcome(0.0) == "timeout"  # the situation

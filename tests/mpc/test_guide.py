@@ -15,6 +15,7 @@ from hawheel_core import collision
 from hawheel_core.mpc import guide as mg
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
+from tests.mpc.earlier import EARLIER_GAP
 
 P, VP = MpcParams(guide_nodes=600), VehicleParams()
 NO_WALLS = np.zeros((0, 2, 2))
@@ -144,7 +145,7 @@ def test_replayed_walkers_are_met_with_the_guide_and_not_without(monkeypatch):
     def run(guide: str, fault_guard: bool):
         mpc = replace(scene.world.mpc, time_limit=DETERMINISTIC_QP_TIME_S, guide=guide,
                       fault_guard=fault_guard, evade_jerk=0.0, turn_row=False,
-                      passing_group_gap=0.0, threat_gap_ramp=0.0)
+                      passing_group_gap=0.0, threat_gap_ramp=0.0, **EARLIER_GAP)
         mpc = replace(mpc, personal_gap_weight=mpc.s_p)
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc")
 

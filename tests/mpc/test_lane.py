@@ -11,6 +11,7 @@ from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import lane as mlane
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
 from hawheel_core.vehicle import integrate_unicycle, saturate_command
+from tests.mpc.earlier import EARLIER_GAP
 
 VP = VehicleParams()
 
@@ -62,7 +63,7 @@ def _side_walker(lane_leave: float, seconds: float = 7.0, turn_row: bool = True,
     the heading turned below 0.2 m/s [deg], the chair's farthest |y| [m] before the
     walker crosses its line."""
     p = MpcParams(reference="line", lane_leave=lane_leave, turn_row=turn_row,
-                  threat_gap_ramp=threat_gap_ramp)
+                  threat_gap_ramp=threat_gap_ramp, **EARLIER_GAP)
     ws = ctl.make_controller(p, VP, np.array([[12.0, 0.0, np.nan]]))
     pose, v = np.zeros(3), 0.6
     ws.u_last, ws.v_last = np.array([v, 0.0]), v

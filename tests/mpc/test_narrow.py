@@ -13,6 +13,7 @@ from hawheel_core import sim
 from hawheel_core.bench.episode import episode_world, run_episode
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.mpc import narrow
+from tests.mpc.earlier import EARLIER_GAP
 
 #: The doorway's wall (x 4.9 .. 5.1, the door |y| < 0.75) as its two boxes' edges.
 WALL = np.array([[[4.9, -5.0], [5.1, -5.0]], [[5.1, -5.0], [5.1, -0.75]],
@@ -49,7 +50,8 @@ def test_a_counter_flow_does_not_herd_the_chair_back_down_the_corridor():
     def run(reach: float):
         mpc = replace(scene.world.mpc, time_limit=10.0, personal_gap_ramp=4.0,
                       narrow_passage=reach, personal_gap_weight=scene.world.mpc.s_p,
-                      passing_group_gap=0.0, threat_gap_ramp=0.0)
+                      passing_group_gap=0.0, threat_gap_ramp=0.0,
+                      ped_growth=EARLIER_GAP["ped_growth"])
         return run_episode(replace(scene, world=replace(scene.world, mpc=mpc)), "mpc").trace
 
     herded = run(0.0)

@@ -13,6 +13,7 @@ from hawheel_core.bench.episode import episode_world
 from hawheel_core.bench.scenes import make_scene
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.world import PedestrianSpec
+from tests.mpc.earlier import EARLIER_GAP
 
 R = 0.3  # box circumradius [m]: boxes 1.5 m apart (centres) are 0.9 m apart
 GAP = 1.1
@@ -150,7 +151,8 @@ def test_a_couple_walking_together_is_passed_on_one_side_without_hesitation():
     passes it) and, as one group, sooner than each on their own (measured 15.4 s against
     16.8 s). Each on their own recorded with their whole gap at once (``threat_gap_ramp``
     0; with the ramp the chair goes between them and is short of the goal at 25 s)."""
-    tr, alone = _couple_run(), _couple_run(passing_group_gap=0.0, threat_gap_ramp=0.0)
+    tr = _couple_run(**EARLIER_GAP)
+    alone = _couple_run(passing_group_gap=0.0, threat_gap_ramp=0.0, **EARLIER_GAP)
     for t in (tr, alone):
         assert t.reached and not t.contacts
         k = np.flatnonzero(t.pose[: len(t.ped_pos), 1] >= t.ped_pos[:, 0, 1])[0]

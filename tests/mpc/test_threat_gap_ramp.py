@@ -14,6 +14,7 @@ from hawheel_core.bench.scenes import make_scene
 from hawheel_core.mpc import passing as mpass
 from hawheel_core.params import MpcParams
 from hawheel_core.world import PedestrianSpec
+from tests.mpc.earlier import EARLIER_GAP
 
 TAU = MpcParams().tau
 
@@ -56,7 +57,8 @@ def test_the_swerve_for_new_threats_is_softer_with_the_ramp(walkers):
     """Walkers becoming threats one after another: with the ramp the chair's sharpest
     jerk is at least 7 % lower (measured 11-16 %), it arrives as soon and as far from
     everyone (the hard rows are the same)."""
-    ramp, off = _walkers_run(walkers), _walkers_run(walkers, threat_gap_ramp=0.0)
+    ramp = _walkers_run(walkers, **EARLIER_GAP)
+    off = _walkers_run(walkers, threat_gap_ramp=0.0, **EARLIER_GAP)
     assert MpcParams().threat_gap_ramp > 0.0
     for tr in (ramp, off):
         assert tr.reached and not tr.contacts
