@@ -13,13 +13,19 @@ from pathlib import Path
 import pytest
 
 from hawheel_core.bench.runner import Job, run_job, run_suite
+from hawheel_core.bench.variants import parse_variant
 from hawheel_core.cli import main as cli_main
 from hawheel_core.oracle.receding import SEARCH_MPC
+from tests.mpc.earlier import EARLIER_GAP
 
 ROOT = Path(__file__).resolve().parents[2]
 #: ethucy seed where the search-or-MPC chair arrives in 10.2 s and the MPC does not
-#: (a time-out at 25 s; tuning seed).
+#: (a time-out at 25 s; tuning seed), both recorded at the growth and ramp of
+#: ``tests/mpc/earlier.py`` (the MPC at today's defaults arrives there too).
 SEED = 24
+#: The MPC at those settings, as a bench variant.
+EARLIER_TEXT = "earlier:" + ",".join(f"{k}={v}" for k, v in EARLIER_GAP.items())
+EARLIER = parse_variant(EARLIER_TEXT)
 
 
 def _receding_search():
@@ -39,7 +45,7 @@ def test_search_mpc_episode_equals_receding_search_script():
     assert rec["outcome"] == ref["outcome"] == "success"
     assert rec["episode_s"] == pytest.approx(ref["end_t"], abs=0.01)
     assert ref["mpc_steps"] > 0 and ref["searches"] > ref["mpc_steps"]
-    alone = run_job(Job("ethucy", SEED, "mpc"))
+    alone = run_job(Job("ethucy", SEED, EARLIER.name, variant=EARLIER))
     assert alone["outcome"] != "success" and alone["episode_s"] > rec["episode_s"] + 5.0
     assert math.isfinite(rec["solve_ms_p99"]) and rec["solve_ms_p99"] > 0
 
@@ -50,12 +56,12 @@ def test_search_mpc_through_run_suite_and_cli(tmp_path):
     default planners."""
     rc = cli_main(["bench", "ethucy", "--seeds", "1", "--first-seed", str(SEED),
                    "--planners", "mpc,search_mpc", "--workers", "1", "--out",
-                   str(tmp_path), "--no-plots"])
+                   str(tmp_path), "--no-plots", "--mpc", EARLIER_TEXT])
     assert rc == 0
     summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["search_mpc"]["success"] == 1.0 and summary["mpc"]["success"] == 0.0
+    assert summary["search_mpc"]["success"] == 1.0 and summary["earlier"]["success"] == 0.0
     table = (tmp_path / "table.md").read_text()
-    assert "| metric | mpc | search_mpc |" in table
+    assert "| metric | mpc | search_mpc | earlier |" in table
     step = next(line for line in table.splitlines() if "p99 step" in line)
     assert "–" not in step
     assert "search_mpc" not in inspect.signature(run_suite).parameters["planners"].default
@@ -67,8 +73,10 @@ def test_search_mpc_strict_is_a_bench_planner_with_the_strict_spec():
     the MPC's) arrives without contact, as ``receding_search.py --strict --no-relax``."""
     from dataclasses import replace
 
-    loose = run_job(Job("circle_blind", 20003, "search_mpc"))
-    strict = run_job(Job("circle_blind", 20003, "search_mpc_strict"))
+    loose = run_job(Job("circle_blind", 20003, "search_mpc", variant=replace(
+        EARLIER, name="search_mpc", base="search_mpc")))
+    strict = run_job(Job("circle_blind", 20003, "search_mpc_strict", variant=replace(
+        EARLIER, name="search_mpc_strict", base="search_mpc_strict")))
     assert loose["outcome"] == "collision" and strict["outcome"] == "success"
     spec = replace(SEARCH_MPC, strict=True, relax=False)
     ref = _receding_search().run_one("circle_blind", 20003, spec, mpc_fallback=True)

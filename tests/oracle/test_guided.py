@@ -18,6 +18,7 @@ from hawheel_core.mpc.obstacles import Obstacles
 from hawheel_core.oracle import guided, kernel
 from hawheel_core.oracle.receding import CLEAR, KEPT
 from hawheel_core.params import MpcParams, VehicleParams
+from tests.mpc.earlier import EARLIER_GAP
 
 MP, VP = MpcParams(), VehicleParams()
 #: circle tuning seed (people see the chair) where the lattice's steps are jerky.
@@ -162,10 +163,11 @@ def test_between_searches_the_last_clear_motion_is_kept_while_clear():
     search runs every other step there); the episode still arrives without contact;
     with 1 every step searches. Recorded with the loop's saturation of the turn rate
     (``turn_row`` off; with it 25 of 40 found motions are kept) and a new threat's whole
-    gap at once (``threat_gap_ramp`` 0)."""
+    gap at once (``threat_gap_ramp`` 0), the growth and ramp of ``tests/mpc/earlier.py``."""
     for every in (1, 2):
         world = episode_world(job_scene(Job("circle", SEED, "search_guided")), "mpc")
-        world = replace(world, mpc=replace(world.mpc, turn_row=False, threat_gap_ramp=0.0))
+        world = replace(world, mpc=replace(world.mpc, turn_row=False, threat_gap_ramp=0.0,
+                                           **EARLIER_GAP))
         ch = guided.search_guided_chair(world, guided.SEARCH_GUIDED,
                                         guided.GuidedParams(search_every=every))
         tr = sim.simulate(world, np.random.default_rng(world.seed), chair=ch)

@@ -15,6 +15,7 @@ from hawheel_core.oracle import kernel
 from hawheel_core.oracle.receding import RecedingSearchChair, RecedingSpec, predicted_bodies
 from hawheel_core.oracle.search import CONSERVATIVE, chair_tuple, lattice_tuple, replay_poses
 from hawheel_core.params import BODY_RADIUS_M, MpcParams, VehicleParams
+from tests.mpc.earlier import EARLIER_GAP
 from tests.oracle.handmade import scene, walker
 
 MP, VP = MpcParams(), VehicleParams()
@@ -128,6 +129,7 @@ def test_strict_hands_the_mpc_the_motions_clear_of_the_bare_prediction_only():
 
     sc = job_scene(Job("circle_blind", 20003, "search_mpc"))
     world = episode_world(sc, "mpc")
+    world = replace(world, mpc=replace(world.mpc, **EARLIER_GAP))  # as recorded
     runs = {}
     for strict in (False, True):
         chair = search_or_mpc_chair(world, replace(SEARCH_MPC, strict=strict))
