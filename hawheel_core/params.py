@@ -307,7 +307,7 @@ class MpcParams(ParamSet):
     ``ped_growth k tau`` farther, capped as the footprint move is, ``mpc.footprint``);
     0: a fixed box. People without a passing decision keep the thesis's fixed box. With
     ``personal_gap_ramp`` 4 s, 0.15 keeps blind crowds as clear as 0.1 did without the
-    ramp (docs/benchmark.md, Session 26)."""
+    ramp (docs/benchmark.md, "the ramp with a faster-growing box")."""
     personal_gap: float = param(0.45, unit="m", ge=0)
     """Gap [m] the footprint prefers to keep from a person's box in the passing-side rows
     (soft, the position slack s_pos gives it back at cost s_p; Hall's intimate zone
@@ -324,10 +324,11 @@ class MpcParams(ParamSet):
     """Time [s] over which ``personal_gap`` to a walker ramps in along the horizon: the
     soft gap of step k is ``personal_gap min(1, k tau / personal_gap_ramp)``
     (``mpc.passing``), so the plan opens the gap ahead instead of demanding it at once
-    (among walkers who ignore the chair that braking or swerving is what gets it caught:
-    with ``ped_growth`` 0.15, 4 s turns ethucy time-outs and contacts into arrivals,
-    docs/benchmark.md, Session 26); standing people keep their fixed gap, walkers
-    between walls the full one (``narrow_passage``); 0: the full gap at every step."""
+    (among walkers who ignore the chair that braking or swerving is what gets it caught;
+    with ``ped_growth`` 0.15: circle and square faster, blind crowds as clear, ETH/UCY
+    arrivals up on tuning seeds and even on fresh ones, docs/benchmark.md, "the ramp
+    with a faster-growing box"); standing people keep their fixed gap, walkers between
+    walls the full one (``narrow_passage``); 0: the full gap at every step."""
     proxemic_weight: float = param(20.0, unit="1/m^2", ge=0)
     """Weight [1/m^2 per step] of the personal-space cost ``sum max(0, PERSONAL_M -
     gap)^2`` that ranks passing-side candidates (``mpc.passing``); 0: progress only."""

@@ -99,10 +99,10 @@ def test_a_chair_arriving_across_the_plans_final_heading_reaches_the_goal():
 def test_a_walker_crossing_along_the_wall_does_not_turn_the_chair_round(t_meet, vel):
     # Measured at the thesis's price of the soft gap: at the default (300) the case
     # (7.0, (-0.45, -0.1)) turns 90.6 degrees (77.8 at s_p; docs/benchmark.md), the
-    # others within 1 degree of these. With the growth and ramp defaults of
-    # tests/mpc/earlier.py: at today's (0.15 m/s, 4 s) that case turns the chair round
-    # (177 degrees at the default price, arriving; at s_p it is struck), the others
-    # turn 34-37 degrees (docs/benchmark.md, Session 26).
+    # others within 1 degree of these. With the growth and ramp of tests/mpc/earlier.py:
+    # at the defaults (0.15 m/s, 4 s) that case turns the chair round (177 degrees at the
+    # default price, arriving; at s_p it is struck), the others turn 34-37 degrees
+    # (docs/benchmark.md, "the ramp with a faster-growing box").
     ok, turn, _ = _ride(t_meet, vel, personal_gap_weight=MpcParams().s_p, **EARLIER_GAP)
     assert ok
     assert turn < 90.0
