@@ -35,6 +35,7 @@ import numpy as np
 
 from hawheel_core.bench.episode import run_episode
 from hawheel_core.bench.runner import Job, job_scene
+from hawheel_core.bench.variants import parse_overrides
 from hawheel_core.mpc import controller as ctl
 from hawheel_core.mpc import evade as mevade
 
@@ -198,27 +199,13 @@ def split(episodes: list[dict[str, Any]]) -> dict[str, Any]:
             "steps": n, "rms_mean": float(np.mean([e["rms"] for e in episodes]))}
 
 
-def _value(s: str) -> Any:
-    """A ``--set`` value: true / false, an int, a float, else the string (a mode name)."""
-    if s.lower() in ("true", "false"):
-        return s.lower() == "true"
-    for kind in (int, float):
-        try:
-            return kind(s)
-        except ValueError:
-            pass
-    return s
-
-
 def overrides(pairs: list[str], ap: argparse.ArgumentParser) -> dict[str, Any]:
-    """The ``--set KEY=VALUE`` pairs as ``mpc`` field overrides (:func:`_value`)."""
-    over: dict[str, Any] = {}
-    for kv in pairs:
-        key, _, val = kv.partition("=")
-        if not val:
-            ap.error(f"--set {kv!r}: expected KEY=VALUE")
-        over[key] = _value(val)
-    return over
+    """The ``--set KEY=VALUE`` pairs as checked ``mpc`` field overrides
+    (``bench.variants.parse_overrides``, as ``hawheel bench --mpc``)."""
+    try:
+        return parse_overrides(pairs)
+    except ValueError as exc:
+        ap.error(f"--set: {exc}")
 
 
 def main(argv: list[str] | None = None) -> int:

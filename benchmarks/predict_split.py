@@ -47,6 +47,7 @@ from hawheel_core.agents.orca import OrcaCrowd
 from hawheel_core.bench.episode import episode_world, outcome_of
 from hawheel_core.bench.runner import DETERMINISTIC_QP_TIME_S
 from hawheel_core.bench.scenes import make_scene
+from hawheel_core.bench.variants import parse_overrides
 from hawheel_core.fileio import atomic_write
 from hawheel_core.oracle import kernel
 from hawheel_core.oracle.future import Future, people_future
@@ -277,15 +278,9 @@ def known_predictor(name: str, chair: str) -> bool:
 
 
 def parse_sets(items: list[str]) -> dict[str, Any]:
-    """``mpc.KEY=VALUE`` overrides (``--set``), values as JSON where they parse."""
-    out: dict[str, Any] = {}
-    for it in items:
-        key, _, val = it.partition("=")
-        try:
-            out[key.removeprefix("mpc.")] = json.loads(val)
-        except json.JSONDecodeError:
-            out[key.removeprefix("mpc.")] = val
-    return out
+    """``mpc.KEY=VALUE`` overrides (``--set``), checked and typed by the field
+    (``bench.variants.parse_overrides``, as ``hawheel bench --mpc``)."""
+    return parse_overrides(items)
 
 
 def run_one(arg: tuple[str, int, str, dict[str, Any], str, float]) -> dict[str, Any]:
@@ -393,7 +388,10 @@ def main(argv: list[str] | None = None) -> int:
     if bad:
         ap.error(f"--predictors: {', '.join(bad)} unknown for --chair {a.chair} (cv, truth, "
                  f"truthT{', orca, ctrv' if a.chair == 'search' else ''})")
-    sets = parse_sets(a.set)
+    try:
+        sets = parse_sets(a.set)
+    except ValueError as exc:
+        ap.error(f"--set: {exc}")
     jobs = [(a.suite, s, pr, sets, a.chair, a.growth) for pr in preds
             for s in range(a.first_seed, a.first_seed + a.seeds)]
     if a.workers > 1:
